@@ -150,6 +150,19 @@ class Grid:
         """Nominal flight altitude ``z·ℓ`` of levels, metres above ground."""
         return np.asarray(level, dtype=float) * self.cell_size
 
+    def flat_index(self, col: ArrayLike, row: ArrayLike, level: ArrayLike) -> NDArray[np.int64]:
+        """Flat cube index ``(z-1)·m·n + y·n + x`` of cubes (col x, row y, level z from 1)."""
+        m, n = self.height, self.width
+        return (np.asarray(level, dtype=np.int64) - 1) * (m * n) + np.asarray(row, dtype=np.int64) * n + np.asarray(
+            col, dtype=np.int64
+        )
+
+    def unravel(self, flat: ArrayLike) -> NDArray[np.int64]:
+        """int64 (..., 3): (x, y, z) of flat cube indices, z from 1 (the inverse of :meth:`flat_index`)."""
+        m, n = self.height, self.width
+        f = np.asarray(flat, dtype=np.int64)
+        return np.stack([f % n, (f // n) % m, f // (m * n) + 1], axis=-1)
+
     def contains(self, col: ArrayLike, row: ArrayLike) -> NDArray[np.bool_]:
         """Whether ground cells (col, row) lie in the box."""
         col, row = np.asarray(col), np.asarray(row)

@@ -1,0 +1,78 @@
+"""The towers each cube sees, as compressed rows over the flat cube index.
+
+This is the per-cube view of the (cube, tower) pairs that both searches (the explicit CSR graph
+and the implicit search) and the smoothing of flown lines read. Flat cube index:
+``(z-1)·m·n + y·n + x`` (:meth:`bvlos.grid.Grid.flat_index`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class CubeTowers:
+    """Pairs grouped by cube.
+
+    Attributes
+    ----------
+    shape3d
+        (h, m, n) of the box.
+    indptr
+        int64 (h·m·n + 1,): the pairs of cube ``f`` are ``indptr[f]:indptr[f+1]``.
+    tower
+        int64 (P,): tower index of each pair, increasing within a cube.
+    link
+        float64 (P,): L(c, t) of each pair, in (0, 1].
+    handover_success
+        float64 (P,): P_HSR of attaching to (or handing over to) the pair's tower in that cube.
+    """
+
+    shape3d: tuple[int, int, int]
+    indptr: NDArray[np.int64]
+    tower: NDArray[np.int64]
+    link: NDArray[np.float64]
+    handover_success: NDArray[np.float64]
+
+    @classmethod
+    def from_pairs(
+        cls,
+        shape3d: tuple[int, int, int],
+        cube: NDArray[np.int64],
+        tower: NDArray[np.int64],
+        link: NDArray[np.float64],
+        handover_success: float | NDArray[np.float64] = 0.5,
+    ) -> CubeTowers:
+        """Group (flat cube, tower) pairs; they need not be sorted."""
+        h, m, n = shape3d
+        cube = np.asarray(cube, dtype=np.int64)
+        tower = np.asarray(tower, dtype=np.int64)
+        if cube.shape != tower.shape or cube.ndim != 1:
+            raise ValueError(f"cube and tower must be 1-D arrays of one length, not {cube.shape} and {tower.shape}")
+        p_hsr = np.broadcast_to(np.asarray(handover_success, dtype=float), cube.shape)
+        order = np.lexsort((tower, cube))
+        counts = np.bincount(cube, minlength=h * m * n)
+        indptr = np.zeros(h * m * n + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        return cls(
+            shape3d=(int(h), int(m), int(n)),
+            indptr=indptr,
+            tower=tower[order],
+            link=np.asarray(link, dtype=float)[order],
+            handover_success=np.ascontiguousarray(p_hsr[order]),
+        )
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.tower.size)
+
+    def covered(self) -> NDArray[np.bool_]:
+        """bool (h, m, n): cubes that see at least one tower."""
+        return (np.diff(self.indptr) > 0).reshape(self.shape3d)
+
+    def pairs_of(self, flat: int) -> slice:
+        """The slice of the pair arrays that belongs to cube ``flat``."""
+        return slice(int(self.indptr[flat]), int(self.indptr[flat + 1]))
