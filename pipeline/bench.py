@@ -23,10 +23,11 @@ from pathlib import Path
 import numpy as np
 from pyproj import CRS
 
+from bvlos.config.parameters import DroneProfile
 from bvlos.grid import Grid
 from bvlos.ingest.obstacles import obstacle_blocked
 from bvlos.model.link import link_reliability, visible_pairs
-from bvlos.model.risk import DroneProfile, ground_risk
+from bvlos.model.risk import ground_risk
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import solve_route
 
@@ -86,7 +87,7 @@ def physical_synthetic(n: int = 200, m: int = 200, h: int = 12, towers: int = 20
     through the pipeline's own ``build_area_graph``."""
     import pandas as pd
 
-    from bvlos.area import area_from_dict
+    from bvlos.config.parse import area_from_dict
     from bvlos.ingest.towers import towers_from_cells
     from bvlos.layers import Layers
     from bvlos.plan.mission import build_area_graph
@@ -163,7 +164,7 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     data = Path(os.environ.get("BVLOS_REAL_DATA", ROOT.parent / "shared" / "data"))
     if not (data / "helsinki").is_dir():
         return None
-    from bvlos.area import area_from_dict
+    from bvlos.config.parse import area_from_dict
     from bvlos.io.sources import read_inputs
     from bvlos.layers import build_layers, build_towers
 

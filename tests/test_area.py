@@ -12,11 +12,10 @@ from pathlib import Path
 import pytest
 from pyproj import CRS
 
-from bvlos.area import Area, Mission
+from bvlos.config.area import Area, Mission
+from bvlos.config.parameters import DroneProfile, Objective
 from bvlos.errors import InputError
 from bvlos.io.area import read_area
-from bvlos.model.risk import DroneProfile
-from bvlos.plan.graph import Objective
 
 TOWERS_CSV = (
     "radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,averageSignal\n"

@@ -15,8 +15,9 @@ import math
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import Objective
 from bvlos.model.link import link_reliability, visible_pairs
-from bvlos.plan.graph import Objective, build_graph
+from bvlos.plan.graph import build_graph
 from oracles import ELL, oracle_link, oracle_safeness
 
 PAPER = Objective()  # the paper preset: every factor weighted 1

@@ -11,8 +11,8 @@ import pytest
 import shapely
 from pyproj import CRS
 
-from bvlos.area import Mission
 from bvlos.cli import main
+from bvlos.config.area import Mission
 from bvlos.export.groundcontrol import (
     fence_polygons,
     file_stem,

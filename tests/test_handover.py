@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import Handover
 from bvlos.errors import InputError
-from bvlos.model.handover import Handover, handover_success
+from bvlos.model.handover import handover_success
 from bvlos.plan.graph import build_graph
 
 

@@ -12,14 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from bvlos.model.link import (
-    ENVIRONMENTS,
-    elevation_angle,
-    link_reliability,
-    los_probability,
-    normalised_power,
-    visible_pairs,
-)
+from bvlos.config.parameters import ENVIRONMENTS
+from bvlos.model.link import elevation_angle, link_reliability, los_probability, normalised_power, visible_pairs
 
 CELL = 10.0  # ℓ, metres
 TOWER = (2, 2)  # the tower's ground cell (x_t, y_t), at level 1

@@ -37,6 +37,7 @@ import pytest
 from pyproj import CRS, Transformer
 from shapely.geometry import LineString, Point, box
 
+from bvlos.config.area import is_osm_file
 from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import (
@@ -50,14 +51,7 @@ from bvlos.ingest.heights import (
 )
 from bvlos.ingest.obstacles import obstacles_from_features, rasterize_obstacles
 from bvlos.ingest.towers import towers_from_cells
-from bvlos.io.osm import (
-    BUILDING_COLUMNS,
-    is_osm_file,
-    read_osm,
-    read_osm_buildings,
-    read_osm_obstacles,
-    read_osm_telecom,
-)
+from bvlos.io.osm import BUILDING_COLUMNS, read_osm, read_osm_buildings, read_osm_obstacles, read_osm_telecom
 
 UTM35 = CRS.from_epsg(32635)
 X0, Y0 = 385000.0, 6671000.0

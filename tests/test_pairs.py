@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import PhysicalLink, RadioProfile
 from bvlos.model.pairs import candidate_pairs, coverage_levels, usable_towers_per_cube
-from bvlos.model.radio import PhysicalLink, physical_link
-from bvlos.model.transmitters import RadioProfile, Transmitters, transmitters_from_radio
+from bvlos.model.radio import physical_link
+from bvlos.model.transmitters import Transmitters, transmitters_from_radio
 from bvlos.model.viewshed import line_of_sight
 
 

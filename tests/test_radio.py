@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import ENVIRONMENTS, RADIO_PROFILES, PhysicalLink, RadioProfile
 from bvlos.errors import InputError
-from bvlos.model.link import ENVIRONMENTS, link_reliability, visible_pairs
+from bvlos.model.link import link_reliability, visible_pairs
 from bvlos.model.pairs import candidate_pairs
 from bvlos.model.radio import (
-    PhysicalLink,
     free_space_path_loss_db,
     friis_received_power_dbm,
     itu_los_probability,
@@ -22,7 +22,7 @@ from bvlos.model.radio import (
     physical_link,
     vertical_pattern_db,
 )
-from bvlos.model.transmitters import RADIO_PROFILES, RadioProfile, Transmitters, transmitters_from_radio
+from bvlos.model.transmitters import Transmitters, transmitters_from_radio
 
 
 # -- Friis and path loss --------------------------------------------------------------------------------------

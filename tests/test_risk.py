@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import DroneProfile
 from bvlos.model.risk import (
     ALPHA_F,
     BETA_F,
-    DroneProfile,
     G,
     event_probability,
     fatality_probability,

@@ -18,9 +18,10 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import Objective
 from bvlos.errors import NoRouteError
 from bvlos.model.link import link_reliability, visible_pairs
-from bvlos.plan.graph import Objective, build_graph
+from bvlos.plan.graph import build_graph
 from bvlos.plan.route import Route, route_from_vertices, solve_route
 from oracles import ELL, oracle_link, oracle_safeness
 

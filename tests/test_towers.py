@@ -18,11 +18,12 @@ import pandas as pd
 import pytest
 from pyproj import CRS, Transformer
 
+from bvlos.config.rules import CellFilter
 from bvlos.errors import DataWarning, InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import building_heights
 from bvlos.ingest.obstacles import rasterize_obstacles
-from bvlos.ingest.towers import CellFilter, cluster_labels, filter_cells, towers_from_cells
+from bvlos.ingest.towers import cluster_labels, filter_cells, towers_from_cells
 from bvlos.io.opencellid import COLUMNS, read_opencellid
 from bvlos.io.osm import read_osm
 

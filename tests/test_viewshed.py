@@ -13,10 +13,9 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
+from bvlos.config.parameters import ENVIRONMENTS, ITU_ENVIRONMENTS
 from bvlos.errors import InputError
-from bvlos.model.link import ENVIRONMENTS
 from bvlos.model.viewshed import (
-    ITU_ENVIRONMENTS,
     antenna_heights,
     building_statistics,
     building_statistics_from_obstacles,

@@ -21,17 +21,10 @@ import shapely
 from pyproj import CRS, Transformer
 from shapely.geometry import Point, box
 
+from bvlos.config.rules import DEFAULT_OSM_BUFFERS, ZoneRules, resolve_osm_buffers
 from bvlos.errors import DataWarning, InputError
 from bvlos.grid import Grid
-from bvlos.ingest.nofly import (
-    DEFAULT_OSM_BUFFERS,
-    ZoneRules,
-    apply_zone_rules,
-    nofly_counts,
-    nofly_summary,
-    rasterize_nofly,
-    resolve_osm_buffers,
-)
+from bvlos.ingest.nofly import apply_zone_rules, nofly_counts, nofly_summary, rasterize_nofly
 from bvlos.io.zones import ZONE_COLUMNS, buffer_m, circle_polygon, read_zones
 
 UTM35 = CRS.from_epsg(32635)

@@ -19,7 +19,7 @@ import numpy as np
 import shapely
 
 from bvlos import __version__
-from bvlos.area import Area
+from bvlos.config.area import Area
 from bvlos.errors import BvlosError, DataWarning
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import write_layer

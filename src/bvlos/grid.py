@@ -153,8 +153,10 @@ class Grid:
     def flat_index(self, col: ArrayLike, row: ArrayLike, level: ArrayLike) -> NDArray[np.int64]:
         """Flat cube index ``(z-1)·m·n + y·n + x`` of cubes (col x, row y, level z from 1)."""
         m, n = self.height, self.width
-        return (np.asarray(level, dtype=np.int64) - 1) * (m * n) + np.asarray(row, dtype=np.int64) * n + np.asarray(
-            col, dtype=np.int64
+        return (
+            (np.asarray(level, dtype=np.int64) - 1) * (m * n)
+            + np.asarray(row, dtype=np.int64) * n
+            + np.asarray(col, dtype=np.int64)
         )
 
     def unravel(self, flat: ArrayLike) -> NDArray[np.int64]:

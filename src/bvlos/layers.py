@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from bvlos.area import OSM, Area
+from bvlos.config.area import OSM, Area
 from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import building_heights

@@ -23,16 +23,13 @@ import shapely
 from numpy.typing import NDArray
 from rasterio.features import rasterize
 
+from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.grid import WGS84, Grid, utm_crs
 from bvlos.ingest.heights import OBSTACLE_HEIGHTS, obstacle_heights, obstacle_kinds, parse_height
 
 log = logging.getLogger(__name__)
 
-#: Default radius of the disc a node obstacle becomes, metres.
-NODE_BUFFER_M = 2.0
-#: Default buffer on each side of a line obstacle (power line, aerialway), metres.
-LINE_BUFFER_M = 5.0
 #: Columns of the table :func:`obstacles_from_features` returns.
 OBSTACLE_COLUMNS = ["osm_type", "osm_id", "kind", "height", "rule", "name"]
 _BELOW_GROUND = frozenset({"underground", "underwater", "indoor"})

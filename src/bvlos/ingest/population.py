@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from pyproj import CRS
 from rasterio.transform import Affine
 
+from bvlos.config.parameters import M2_PER_RESIDENT
 from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import METRES_PER_LEVEL
@@ -58,7 +59,6 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: Floor area per resident, m² (Finland ≈ 40 m² per person; the EU average is similar).
-M2_PER_RESIDENT = 40.0
 #: OSM ``building=*`` values whose floor area houses residents.
 RESIDENTIAL_TYPES: frozenset[str] = frozenset(
     {

@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
 
 import geopandas as gpd
 import numpy as np
@@ -31,6 +30,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from bvlos.config.rules import CellFilter, unix_day
 from bvlos.errors import InputError
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.heights import parse_height
@@ -38,8 +38,6 @@ from bvlos.ingest.obstacles import objects, osm_ids
 
 log = logging.getLogger(__name__)
 
-#: Radio types OpenCelliD uses.
-RADIOS = ("GSM", "UMTS", "LTE", "NR", "CDMA")
 #: ``communication:*`` keys of OSM telecom sites and the radio each names.
 OSM_RADIO_KEYS = {
     "communication:gsm": "GSM",
@@ -78,89 +76,6 @@ def is_telecom_site(get: Callable[[str], object]) -> bool:
 
 
 # ------------------------------------------------------------------------------ filters
-def _tuple(values: object, name: str, cast: Callable[[Any], object]) -> tuple[Any, ...]:
-    if values is None:
-        return ()
-    if isinstance(values, str | int):
-        values = [values]
-    if not isinstance(values, Iterable):
-        raise InputError(f"towers.{name} = {values!r}: expected a list")
-    try:
-        return tuple(cast(v) for v in values)
-    except (TypeError, ValueError):
-        raise InputError(f"towers.{name} = {values!r}: expected a list of {cast.__name__}") from None
-
-
-def _unix_day(day: dt.date) -> float:
-    when = day if isinstance(day, dt.datetime) else dt.datetime(day.year, day.month, day.day)
-    if when.tzinfo is None:
-        when = when.replace(tzinfo=dt.UTC)
-    return when.timestamp()
-
-
-@dataclass(frozen=True)
-class CellFilter:
-    """Which source rows to keep; an empty criterion keeps every row.
-
-    Attributes
-    ----------
-    radio
-        radio types to keep (``GSM``, ``UMTS``, ``LTE``, ``NR``, ``CDMA``; case-insensitive).
-    mcc
-        mobile country codes to keep (244 = Finland).
-    net
-        mobile network codes (operators) to keep (in Finland 91 Telia, 5 Elisa, 12 DNA).
-    min_samples
-        keep rows with at least this many measurements (``samples``).
-    updated_after
-        keep rows last updated (``updated``, unix seconds) at or after 00:00 UTC of this date
-        (a ``datetime.date``, ``datetime.datetime`` or ISO ``"YYYY-MM-DD"``).
-
-    Notes
-    -----
-    A row whose value is missing passes that criterion: OSM telecom sites have no mcc, net,
-    samples or update time, and often no radio, and are kept unless a known value fails.
-    After construction ``radio``, ``mcc`` and ``net`` are tuples (radios upper-case) and
-    ``updated_after`` a ``datetime.date`` or None.
-    """
-
-    radio: Sequence[str] = ()
-    mcc: Sequence[int] = ()
-    net: Sequence[int] = ()
-    min_samples: int = 0
-    updated_after: dt.date | str | None = None
-
-    def __post_init__(self) -> None:
-        radio = tuple(str(r).upper() for r in _tuple(self.radio, "radio", str))
-        unknown = [r for r in radio if r not in RADIOS]
-        if unknown:
-            raise InputError(
-                f"towers.radio = {list(radio)}: unknown radio {unknown[0]!r}; expected {', '.join(RADIOS)}"
-            )
-        object.__setattr__(self, "radio", radio)
-        for name in ("mcc", "net"):
-            codes = _tuple(getattr(self, name), name, int)
-            if any(c < 0 for c in codes):  # type: ignore[operator]
-                raise InputError(f"towers.{name} = {list(codes)}: codes must be non-negative integers")
-            object.__setattr__(self, name, codes)
-        if isinstance(self.min_samples, bool) or not isinstance(self.min_samples, int | np.integer):
-            raise InputError(f"towers.min_samples = {self.min_samples!r}: expected a whole number")
-        if self.min_samples < 0:
-            raise InputError(f"towers.min_samples = {self.min_samples}: must be 0 or more")
-        day = self.updated_after
-        if isinstance(day, str):
-            try:
-                day = dt.date.fromisoformat(day)
-            except ValueError:
-                raise InputError(f"towers.updated_after = {day!r}: expected a date such as 2024-01-31") from None
-            object.__setattr__(self, "updated_after", day)
-        elif day is not None and not isinstance(day, dt.date):
-            raise InputError(f"towers.updated_after = {day!r}: expected a date such as 2024-01-31")
-
-    @property
-    def active(self) -> bool:
-        """Whether any criterion is set."""
-        return bool(self.radio or self.mcc or self.net or self.min_samples or self.updated_after)
 
 
 def filter_cells(cells: pd.DataFrame, flt: CellFilter) -> tuple[pd.DataFrame, dict[str, int]]:
@@ -203,7 +118,7 @@ def filter_cells(cells: pd.DataFrame, flt: CellFilter) -> tuple[pd.DataFrame, di
         tests.append(("min_samples", samples.isna() | (samples >= flt.min_samples)))
     if isinstance(flt.updated_after, dt.date):  # a str was parsed to a date by CellFilter
         updated = pd.to_numeric(column("updated"), errors="coerce")
-        tests.append(("updated_after", updated.isna() | (updated >= _unix_day(flt.updated_after))))
+        tests.append(("updated_after", updated.isna() | (updated >= unix_day(flt.updated_after))))
     keep = pd.Series(True, index=cells.index)
     dropped: dict[str, int] = {}
     for name, passes in tests:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from bvlos.area import Area, area_from_dict
+from bvlos.config.area import Area
+from bvlos.config.parse import area_from_dict
 from bvlos.errors import InputError
 
 

@@ -35,15 +35,15 @@ import osmium
 import pandas as pd
 import shapely
 
+from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.grid import WGS84
 from bvlos.ingest.heights import LINE_KINDS, OBSTACLE_HEIGHTS, match_kind
-from bvlos.ingest.obstacles import LINE_BUFFER_M, NODE_BUFFER_M, obstacles_from_features
+from bvlos.ingest.obstacles import obstacles_from_features
 from bvlos.ingest.towers import OSM_CELL_COLUMNS, TELECOM_TAGS, cells_from_osm, is_telecom_site
 
 log = logging.getLogger(__name__)
 
-OSM_SUFFIXES = (".osm.pbf", ".pbf", ".osm", ".osm.bz2", ".osm.gz", ".osc")
 #: Tags kept as columns of the buildings table.
 BUILDING_TAGS = (
     "building",
@@ -63,10 +63,6 @@ BUILDING_COLUMNS = [*BUILDING_TAGS, "osm_type", "osm_id"]
 OBSTACLE_TAGS = ("height", "diameter", "rotor:diameter", "location", "layer", "name", "building", "building:part")
 
 Bbox = tuple[float, float, float, float]
-
-
-def is_osm_file(path: Path) -> bool:
-    return path.name.lower().endswith(OSM_SUFFIXES)
 
 
 @dataclass(frozen=True)

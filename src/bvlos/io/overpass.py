@@ -27,10 +27,11 @@ import geopandas as gpd
 import pandas as pd
 import shapely
 
+from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.grid import WGS84
 from bvlos.ingest.heights import OBSTACLE_HEIGHTS
-from bvlos.ingest.obstacles import LINE_BUFFER_M, NODE_BUFFER_M, obstacles_from_features
+from bvlos.ingest.obstacles import obstacles_from_features
 from bvlos.ingest.towers import OSM_CELL_COLUMNS, cells_from_osm
 from bvlos.io.osm import BUILDING_COLUMNS, BUILDING_TAGS, OsmFeatures, empty_buildings
 

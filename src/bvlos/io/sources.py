@@ -15,11 +15,11 @@ import geopandas as gpd
 import pandas as pd
 import shapely
 
-from bvlos.area import OSM, OVERPASS, Area
+from bvlos.config.area import OSM, OVERPASS, Area, is_osm_file
 from bvlos.errors import DataWarning, InputError
 from bvlos.grid import WGS84
 from bvlos.io.opencellid import read_opencellid
-from bvlos.io.osm import OsmFeatures, is_osm_file, read_osm, read_osm_telecom
+from bvlos.io.osm import OsmFeatures, read_osm, read_osm_telecom
 from bvlos.io.overpass import read_overpass
 from bvlos.io.population import read_population
 from bvlos.io.raster import Raster

@@ -68,9 +68,10 @@ from pyproj import CRS, Transformer
 from shapely.geometry import Polygon, shape
 from shapely.geometry.base import BaseGeometry
 
+from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZoneRules, resolve_osm_buffers
 from bvlos.errors import DataWarning, InputError
 from bvlos.grid import WGS84, utm_crs
-from bvlos.ingest.nofly import BLOCKS, KIND, LOWER, UPPER, ZoneRules, apply_zone_rules, resolve_osm_buffers
+from bvlos.ingest.nofly import apply_zone_rules
 
 try:  # optional: schema validation of ED-269 / ED-318 documents
     from implicitdict import ImplicitDict

@@ -21,56 +21,11 @@ for that.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import expit
 
-from bvlos.errors import InputError
-
-HANDOVER_MODELS = ("constant", "link")
-
-
-@dataclass(frozen=True)
-class Handover:
-    """Parameters of the handover model; see the module docstring.
-
-    Attributes
-    ----------
-    model
-        ``"constant"`` or ``"link"``.
-    success
-        P_HSR of the constant model (the paper's ½).
-    p_max
-        ceiling of the link model.
-    hysteresis_db
-        margin above the sensitivity at which the link model gives ``p_max/2``, dB.
-    scale_db
-        steepness of the link model, dB.
-    """
-
-    model: str = "constant"
-    success: float = 0.5
-    p_max: float = 0.99
-    hysteresis_db: float = 3.0
-    scale_db: float = 2.0
-
-    def __post_init__(self) -> None:
-        problems = []
-        if self.model not in HANDOVER_MODELS:
-            problems.append(f"model = {self.model!r} is not one of {', '.join(map(repr, HANDOVER_MODELS))}")
-        if not (0.0 <= self.success <= 1.0):
-            problems.append(f"success = {self.success} must lie in [0, 1]")
-        if not (0.0 < self.p_max <= 1.0):
-            problems.append(f"p_max = {self.p_max} must lie in (0, 1]")
-        if not math.isfinite(self.hysteresis_db):
-            problems.append(f"hysteresis_db = {self.hysteresis_db} must be a finite number of dB")
-        if not (self.scale_db > 0 and math.isfinite(self.scale_db)):
-            problems.append(f"scale_db = {self.scale_db} must be a positive number of dB")
-        if problems:
-            raise InputError("handover: " + "; ".join(problems))
+from bvlos.config.parameters import Handover
 
 
 def handover_success(

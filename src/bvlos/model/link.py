@@ -15,13 +15,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.config.parameters import ENVIRONMENTS
+
 #: Al-Hourani S-curve parameters (α, β) by environment.
-ENVIRONMENTS: dict[str, tuple[float, float]] = {
-    "suburban": (4.88, 0.43),
-    "urban": (9.61, 0.16),
-    "dense_urban": (12.08, 0.11),
-    "highrise_urban": (27.23, 0.08),
-}
 
 
 def los_probability(theta_deg: ArrayLike, alpha: float, beta: float) -> NDArray[np.float64]:

@@ -21,16 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError
-from bvlos.model.radio import (
-    PhysicalLink,
-    _check_towers,
-    _linear_mw,
-    _power,
-    _tx_of,
-    _usable,
-    path_loss_db,
-)
+from bvlos.model.radio import _check_towers, _linear_mw, _power, _tx_of, _usable, path_loss_db
 from bvlos.model.transmitters import Transmitters
 from bvlos.model.viewshed import Viewshed
 

@@ -6,31 +6,16 @@ nominal altitude ``a(z) = z·ℓ``; ground safeness ``P_GS = 1 - R``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from bvlos.config.parameters import DroneProfile
 
 #: Gravity used for the impact speed, m/s² (MODEL.md's worked example: v_imp = 18.444 m/s).
 G = 9.81
 #: Dalamagkidis fatality model constants, joules.
 ALPHA_F = 1e6
 BETA_F = 100.0
-
-
-@dataclass(frozen=True)
-class DroneProfile:
-    """The drone, for the ground-risk model.
-
-    Defaults are MODEL.md's worked example: a 4 kg multirotor at 12 m/s with an exposed
-    (lethal) area of 0.8 m², 10⁻³ failures per flight hour, sheltering factor 0.5.
-    """
-
-    mass_kg: float = 4.0
-    cruise_speed_mps: float = 12.0
-    exposed_area_m2: float = 0.8
-    failure_rate_per_hour: float = 1e-3
-    sheltering: float = 0.5
 
 
 def event_probability(cell_size: float, drone: DroneProfile) -> float:

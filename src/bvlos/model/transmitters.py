@@ -16,80 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.config.parameters import RADIO_PREFERENCE, RADIO_PROFILES, RadioProfile
 from bvlos.errors import InputError
 
 log = logging.getLogger(__name__)
 
-
-def thermal_noise_dbm(bandwidth_hz: float, noise_figure_db: float = 9.0) -> float:
-    """Receiver noise ``-174 dBm/Hz + 10·log10(B) + NF`` in dBm (290 K)."""
-    return -174.0 + 10.0 * math.log10(bandwidth_hz) + noise_figure_db
-
-
-@dataclass(frozen=True)
-class RadioProfile:
-    """The transmitter of one radio type (a macro cell site), and what its receiver measures.
-
-    Attributes
-    ----------
-    tx_power_dbm
-        total transmit power at the antenna port, dBm (FIELD.md: LTE macro 43-46 dBm).
-    antenna_gain_dbi
-        boresight gain of the sector antenna, dBi (FIELD.md: 15-18 dBi).
-    frequency_mhz
-        carrier frequency, MHz.
-    antenna_height_m
-        antenna height above ground, metres (FIELD.md: sites 25-40 m high).
-    reference_offset_db
-        dB from the total transmit power to the power of the reference signal the receiver measures and
-        the sensitivity is stated in: LTE RSRP is per resource element, ``10·log10(12·N_RB)`` below the
-        total (30.8 dB for 20 MHz, 100 RB); NR SS-RSRP likewise (35.2 dB for 100 MHz at 30 kHz, 273 RB);
-        UMTS RSCP is the CPICH, about 10 % of the power (10 dB); GSM RxLev is the whole BCCH carrier (0 dB);
-        CDMA pilot about 20 % (7 dB). 0 compares the total received power with the sensitivity.
-    noise_dbm
-        receiver noise in the bandwidth of that reference signal, dBm (:func:`thermal_noise_dbm` with a
-        9 dB noise figure: 15 kHz -123.2, 30 kHz -120.2, 200 kHz -112.0, 1.2288 MHz -104.1, 3.84 MHz
-        -99.2); used by ``reliability = "sinr"``.
-    sinr_threshold_db
-        SINR of that reference signal below which the control link fails, dB: LTE/NR -6 (the Q_in
-        threshold of radio-link monitoring), UMTS CPICH Ec/Io -15, CDMA pilot Ec/Io -15, GSM C/I 9.
-    """
-
-    tx_power_dbm: float
-    antenna_gain_dbi: float
-    frequency_mhz: float
-    antenna_height_m: float
-    reference_offset_db: float = 0.0
-    noise_dbm: float = -123.2
-    sinr_threshold_db: float = -6.0
-
-    def __post_init__(self) -> None:
-        problems = []
-        for name in ("tx_power_dbm", "antenna_gain_dbi", "reference_offset_db", "noise_dbm", "sinr_threshold_db"):
-            if not math.isfinite(getattr(self, name)):
-                problems.append(f"{name} = {getattr(self, name)} must be a finite number")
-        if not (self.frequency_mhz > 0 and math.isfinite(self.frequency_mhz)):
-            problems.append(f"frequency_mhz = {self.frequency_mhz} must be a positive number of MHz")
-        if not (self.antenna_height_m >= 0 and math.isfinite(self.antenna_height_m)):
-            problems.append(f"antenna_height_m = {self.antenna_height_m} must be a number of metres ≥ 0")
-        if problems:
-            raise InputError("radio profile: " + "; ".join(problems))
-
-
-#: Default transmitters by OpenCelliD ``radio`` value: FIELD.md "Link model parameters" for LTE (46 dBm,
-#: 15 dBi, sites 25-40 m), typical macro values for the others.
-RADIO_PROFILES: dict[str, RadioProfile] = {
-    "GSM": RadioProfile(43.0, 15.0, 900.0, 30.0, 0.0, round(thermal_noise_dbm(200e3), 1), 9.0),
-    "UMTS": RadioProfile(43.0, 15.0, 2100.0, 30.0, 10.0, round(thermal_noise_dbm(3.84e6), 1), -15.0),
-    "LTE": RadioProfile(46.0, 15.0, 1800.0, 30.0, 10.0 * math.log10(1200.0), round(thermal_noise_dbm(15e3), 1), -6.0),
-    "NR": RadioProfile(
-        46.0, 17.0, 3500.0, 25.0, 10.0 * math.log10(273.0 * 12.0), round(thermal_noise_dbm(30e3), 1), -6.0
-    ),
-    "CDMA": RadioProfile(43.0, 15.0, 850.0, 30.0, 7.0, round(thermal_noise_dbm(1.2288e6), 1), -15.0),
-}
-
-#: Order in which a tower merged from rows of several radio types picks the one the drone uses.
-RADIO_PREFERENCE: tuple[str, ...] = ("LTE", "NR", "UMTS", "GSM", "CDMA")
 
 _TX_FIELDS = (
     "tx_power_dbm",

@@ -54,6 +54,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.config.parameters import ROOFTOP_MAST_M
 from bvlos.errors import InputError
 
 if TYPE_CHECKING:
@@ -62,7 +63,6 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: Height of an antenna mast above the roof of the building of its cell, metres.
-ROOFTOP_MAST_M = 3.0
 
 
 def antenna_heights(
@@ -386,13 +386,6 @@ def line_of_sight(
 
 
 # -- the Al-Hourani S-curve from building statistics -----------------------------------------------------------
-#: ITU-R P.1410 (α, β buildings/km², γ m) of the four standard environments.
-ITU_ENVIRONMENTS: dict[str, tuple[float, float, float]] = {
-    "suburban": (0.1, 750.0, 8.0),
-    "urban": (0.3, 500.0, 15.0),
-    "dense_urban": (0.5, 300.0, 20.0),
-    "highrise_urban": (0.5, 300.0, 50.0),
-}
 
 # Al-Hourani et al. 2014 Table I: a = Σ C_A[i][j]·(αβ)^i·γ^j, b likewise with C_B (i + j ≤ 3).
 _C_A = np.array(

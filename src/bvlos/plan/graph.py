@@ -26,6 +26,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from bvlos.config.parameters import Objective
+
 log = logging.getLogger(__name__)
 
 #: The 26 neighbour offsets (dz, dy, dx), every coordinate within 1, not all 0.
@@ -33,15 +35,6 @@ NEIGHBOUR_OFFSETS: NDArray[np.int64] = np.array(
     [(dz, dy, dx) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dz, dy, dx) != (0, 0, 0)],
     dtype=np.int64,
 )
-
-
-@dataclass(frozen=True)
-class Objective:
-    """Weights of the three factors in the edge weight (MODEL.md §5); the paper's default is all 1."""
-
-    ground_safeness: float = 1.0
-    link_reliability: float = 1.0
-    handover: float = 1.0
 
 
 @dataclass(frozen=True)

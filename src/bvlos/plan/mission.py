@@ -8,7 +8,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from bvlos.area import Area, Mission
+from bvlos.config.area import Area, Mission
+from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError, NoRouteError
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
@@ -16,7 +17,7 @@ from bvlos.layers import Layers
 from bvlos.model.handover import handover_success
 from bvlos.model.link import link_reliability, visible_pairs
 from bvlos.model.pairs import candidate_pairs
-from bvlos.model.radio import PhysicalLink, physical_link
+from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.graph import DependabilityGraph, build_graph

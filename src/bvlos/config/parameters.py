@@ -1,0 +1,386 @@
+"""Model parameters an area file sets, with their defaults: the configuration owns them, the stages read them.
+
+- link environments of the Al-Hourani S-curve (MODEL.md §3) and of ITU-R P.1410;
+- the physical link model (:class:`PhysicalLink`, formulas in :mod:`bvlos.model.radio`) and the
+  transmitter of each radio type (:class:`RadioProfile`);
+- the handover model (:class:`Handover`, formulas in :mod:`bvlos.model.handover`);
+- the drone of the ground-risk model (:class:`DroneProfile`, MODEL.md §4);
+- the objective weights (:class:`Objective`, MODEL.md §5);
+- defaults of the ingest stages (obstacle buffers, floor area per resident).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from bvlos.errors import InputError
+
+#: Al-Hourani et al. 2014 S-curve parameters (α, β) by environment (MODEL.md §3).
+ENVIRONMENTS: dict[str, tuple[float, float]] = {
+    "suburban": (4.88, 0.43),
+    "urban": (9.61, 0.16),
+    "dense_urban": (12.08, 0.11),
+    "highrise_urban": (27.23, 0.08),
+}
+
+
+#: ITU-R P.1410 (α, β buildings/km², γ m) of the four standard environments.
+ITU_ENVIRONMENTS: dict[str, tuple[float, float, float]] = {
+    "suburban": (0.1, 750.0, 8.0),
+    "urban": (0.3, 500.0, 15.0),
+    "dense_urban": (0.5, 300.0, 20.0),
+    "highrise_urban": (0.5, 300.0, 50.0),
+}
+
+
+#: Mean excess path loss (η_LoS, η_NLoS) in dB over free space, Al-Hourani et al. 2014 (2 GHz), by
+#: environment (FIELD.md).
+EXCESS_LOSS: dict[str, tuple[float, float]] = {
+    "suburban": (0.1, 21.0),
+    "urban": (1.0, 20.0),
+    "dense_urban": (1.6, 23.0),
+    "highrise_urban": (2.3, 34.0),
+}
+
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "visibility": ("sensitivity", "square"),
+    "reliability": ("shadowing", "sinr", "logistic", "normalised"),
+    "line_of_sight": ("itu_p1410", "al_hourani", "obstacles"),
+    "elevation_reference": ("antenna", "ground"),
+    "antenna_pattern": ("3gpp", "none"),
+    "excess_loss": ("al_hourani", "none"),
+}
+
+
+@dataclass(frozen=True)
+class PhysicalLink:
+    """Parameters of the physical link model; the module docstring gives the formulas.
+
+    Attributes
+    ----------
+    environment
+        ``suburban``, ``urban``, ``dense_urban`` or ``highrise_urban``: its ITU-R P.1410 building statistics,
+        Al-Hourani S-curve (a, b) and excess losses.
+    itu_buildings
+        ITU-R P.1410 (α, β buildings/km², γ metres) overriding the environment's, e.g. from
+        :class:`bvlos.model.viewshed.BuildingStatistics` ``itu_parameters()``.
+    s_curve
+        (a, b) overriding the environment's S-curve, e.g. from :func:`bvlos.model.viewshed.fit_al_hourani`.
+    excess_loss
+        ``"al_hourani"``: subtract the environment's mean excess path loss (η_LoS, η_NLoS) dB;
+        ``"none"``: free space (η = 0) in both states.
+    excess_loss_db
+        (η_LoS, η_NLoS) dB overriding the environment's.
+    line_of_sight
+        ``"itu_p1410"``: the ray crosses ``N = floor(d_G·sqrt(α·β)/1000)`` buildings at ``d_i = (i+½)·d_G/N``
+        whose heights are Rayleigh(γ), so ``P_LoS = Π_i (1 - exp(-h_i²/(2γ²)))`` with ``h_i`` the ray's
+        height there (ITU-R P.1410-5 §2.1.5, the model the Al-Hourani S-curve was fitted to, for a ground
+        terminal); it takes both heights into account, the antenna's and the drone's.
+        ``"al_hourani"``: P_LoS from the S-curve of θ (``elevation_reference``); it assumes one end on the
+        ground. ``"obstacles"``: P_LoS = 1 when the ray from the antenna clears the obstacle layer, else 0
+        (needs the ``clear`` flags of :mod:`bvlos.model.viewshed`). In every case a link without line of
+        sight is received at the NLoS power (diffraction, reflections), not lost.
+    elevation_reference
+        angle θ fed to the S-curve: ``"antenna"``: ``atan2(|a - h_t|, d_G)``, the elevation at which the lower
+        end sees the upper one; ``"ground"``: the paper's ``atan2(a, d_G)``.
+    rx_gain_dbi
+        drone antenna gain, dBi (0: an omnidirectional whip).
+    losses_db
+        cable, feeder and body losses, dB.
+    path_loss_exponent
+        n of the close-in path loss ``FSPL(1 m) + 10·n·log10(d / 1 m)``; 2 is free space (Friis).
+    antenna_pattern
+        ``"3gpp"``: vertical pattern of the sector antenna, ``A_V = -min(12·((φ - tilt)/θ_3dB)², SLA_V)``
+        dB with φ the depression angle of the drone below the antenna's horizon (3GPP TR 36.814 Table
+        A.2.1.1-2, used by TR 36.777 for aerial UEs); a drone above the main lobe is served by side lobes,
+        ``side_lobe_db`` down. Horizontally the drone is taken to be in the best sector (omni), since
+        OpenCelliD gives no azimuths. ``"none"``: isotropic at ``antenna_gain_dbi``.
+    downtilt_deg, vertical_beamwidth_deg, side_lobe_db
+        tilt (degrees below the horizon), half-power beamwidth θ_3dB (degrees) and side-lobe level SLA_V
+        (dB) of the vertical pattern.
+    sensitivity_dbm
+        required reference-signal power, dBm (FIELD.md: about -100 dBm RSRP; a service threshold, above the
+        UE's reference sensitivity).
+    min_los_probability
+        a tower is visible only when P_LoS ≥ this.
+    max_range_m
+        towers farther than this ground distance are never visible, nor interfere (None: no limit); it
+        bounds the cost.
+    max_towers
+        keep the k towers of largest expected power per cell (None: every visible tower).
+    visibility
+        ``"sensitivity"``: visible when ``P̄_r ≥ sensitivity_dbm``, ``P_LoS ≥ min_los_probability`` and
+        ``d_G ≤ max_range_m``; ``"square"``: the paper's ``|Δx| ≤ z`` and ``|Δy| ≤ z``.
+    reliability
+        the map p from the power in a state to the probability that the link holds, increasing in the
+        power:
+
+        - ``"shadowing"``: ``p = Φ((P_r - sensitivity - margin_db)/σ)``, the probability that log-normal
+          shadowing of σ dB (``shadowing_los_db``, ``shadowing_nlos_db``; 3GPP TR 38.901 UMa: 4 and 6 dB)
+          leaves the power above the sensitivity plus margin;
+        - ``"sinr"``: ``p = Φ((min(P_r - sensitivity, SINR - threshold) - margin_db)/σ)`` with
+          ``SINR = P_r - 10·log10(load·I + N)``: I the expected power received from every other tower on
+          the same carrier within range (linear sum, from :func:`bvlos.model.pairs.candidate_pairs`), ``load`` =
+          ``interference_load``, N and the threshold from the tower's :class:`RadioProfile`. A drone in
+          the air sees many cells in line of sight, so it is interference-limited (3GPP TR 36.777);
+        - ``"logistic"``: ``p = 1/(1 + exp(-(P_r - sensitivity - margin_db)/scale_db))``;
+        - ``"normalised"``: the paper's ``L = P_LoS·(ℓ/max(d_S, ℓ))²`` (no dBm at all).
+    margin_db, scale_db, shadowing_los_db, shadowing_nlos_db
+        parameters of the maps above, dB.
+    interference_load
+        fraction of the time-frequency resources of the interfering cells that are busy, in [0, 1].
+    """
+
+    environment: str = "urban"
+    itu_buildings: tuple[float, float, float] | None = None
+    s_curve: tuple[float, float] | None = None
+    excess_loss: str = "al_hourani"
+    excess_loss_db: tuple[float, float] | None = None
+    line_of_sight: str = "itu_p1410"
+    elevation_reference: str = "antenna"
+    rx_gain_dbi: float = 0.0
+    losses_db: float = 2.0
+    path_loss_exponent: float = 2.0
+    antenna_pattern: str = "3gpp"
+    downtilt_deg: float = 6.0
+    vertical_beamwidth_deg: float = 10.0
+    side_lobe_db: float = 20.0
+    sensitivity_dbm: float = -100.0
+    min_los_probability: float = 0.0
+    max_range_m: float | None = 5000.0
+    max_towers: int | None = 8
+    visibility: str = "sensitivity"
+    reliability: str = "shadowing"
+    margin_db: float = 3.0
+    scale_db: float = 2.0
+    shadowing_los_db: float = 4.0
+    shadowing_nlos_db: float = 6.0
+    interference_load: float = 0.5
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name, choices in _CHOICES.items():
+            value = getattr(self, name)
+            if value not in choices:
+                problems.append(f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}")
+        if self.environment not in ENVIRONMENTS:
+            problems.append(f"environment = {self.environment!r} is not one of {', '.join(ENVIRONMENTS)}")
+        if self.itu_buildings is not None:
+            abg = tuple(self.itu_buildings)
+            if len(abg) != 3 or not all(math.isfinite(float(v)) and float(v) >= 0 for v in abg) or abg[0] > 1:
+                problems.append(f"itu_buildings = {self.itu_buildings!r} must be (α in [0, 1], β ≥ 0 per km², γ ≥ 0 m)")
+        for name in ("s_curve", "excess_loss_db"):
+            pair = getattr(self, name)
+            if pair is not None and (len(pair) != 2 or not all(math.isfinite(float(v)) for v in pair)):
+                problems.append(f"{name} = {pair!r} must be two finite numbers")
+            elif name == "s_curve" and pair is not None and not (pair[0] > 0 and pair[1] > 0):
+                problems.append(f"s_curve = {pair!r} must be two positive numbers (a, b)")
+        for name in ("rx_gain_dbi", "losses_db", "downtilt_deg", "side_lobe_db", "sensitivity_dbm", "margin_db"):
+            if not math.isfinite(getattr(self, name)):
+                problems.append(f"{name} = {getattr(self, name)} must be a finite number")
+        for name in (
+            "path_loss_exponent",
+            "vertical_beamwidth_deg",
+            "scale_db",
+            "shadowing_los_db",
+            "shadowing_nlos_db",
+        ):
+            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+                problems.append(f"{name} = {getattr(self, name)} must be a positive number")
+        for name in ("min_los_probability", "interference_load"):
+            if not (0.0 <= getattr(self, name) <= 1.0):
+                problems.append(f"{name} = {getattr(self, name)} must lie in [0, 1]")
+        if self.max_range_m is not None and not (self.max_range_m > 0 and math.isfinite(self.max_range_m)):
+            problems.append(f"max_range_m = {self.max_range_m} must be a positive number of metres or None")
+        if self.max_towers is not None and (int(self.max_towers) != self.max_towers or self.max_towers < 1):
+            problems.append(f"max_towers = {self.max_towers} must be a whole number ≥ 1 or None (every tower)")
+        if problems:
+            raise InputError("link model: " + "; ".join(problems))
+
+    @classmethod
+    def paper(cls, environment: str = "urban") -> PhysicalLink:
+        """The parameters under which the model is the paper preset (with :meth:`Transmitters.paper`)."""
+        return cls(
+            environment=environment,
+            excess_loss="none",
+            line_of_sight="al_hourani",
+            elevation_reference="ground",
+            antenna_pattern="none",
+            max_range_m=None,
+            max_towers=None,
+            visibility="square",
+            reliability="normalised",
+        )
+
+    @property
+    def s_curve_ab(self) -> tuple[float, float]:
+        """(a, b) of the P_LoS S-curve in use."""
+        if self.s_curve is not None:
+            return float(self.s_curve[0]), float(self.s_curve[1])
+        return ENVIRONMENTS[self.environment]
+
+    @property
+    def itu_abg(self) -> tuple[float, float, float]:
+        """ITU-R P.1410 (α, β, γ) in use."""
+        if self.itu_buildings is not None:
+            a, b, g = self.itu_buildings
+            return float(a), float(b), float(g)
+        return ITU_ENVIRONMENTS[self.environment]
+
+    @property
+    def excess_db(self) -> tuple[float, float]:
+        """(η_LoS, η_NLoS) dB in use."""
+        if self.excess_loss == "none":
+            return 0.0, 0.0
+        if self.excess_loss_db is not None:
+            return float(self.excess_loss_db[0]), float(self.excess_loss_db[1])
+        return EXCESS_LOSS[self.environment]
+
+
+def thermal_noise_dbm(bandwidth_hz: float, noise_figure_db: float = 9.0) -> float:
+    """Receiver noise ``-174 dBm/Hz + 10·log10(B) + NF`` in dBm (290 K)."""
+    return -174.0 + 10.0 * math.log10(bandwidth_hz) + noise_figure_db
+
+
+@dataclass(frozen=True)
+class RadioProfile:
+    """The transmitter of one radio type (a macro cell site), and what its receiver measures.
+
+    Attributes
+    ----------
+    tx_power_dbm
+        total transmit power at the antenna port, dBm (FIELD.md: LTE macro 43-46 dBm).
+    antenna_gain_dbi
+        boresight gain of the sector antenna, dBi (FIELD.md: 15-18 dBi).
+    frequency_mhz
+        carrier frequency, MHz.
+    antenna_height_m
+        antenna height above ground, metres (FIELD.md: sites 25-40 m high).
+    reference_offset_db
+        dB from the total transmit power to the power of the reference signal the receiver measures and
+        the sensitivity is stated in: LTE RSRP is per resource element, ``10·log10(12·N_RB)`` below the
+        total (30.8 dB for 20 MHz, 100 RB); NR SS-RSRP likewise (35.2 dB for 100 MHz at 30 kHz, 273 RB);
+        UMTS RSCP is the CPICH, about 10 % of the power (10 dB); GSM RxLev is the whole BCCH carrier (0 dB);
+        CDMA pilot about 20 % (7 dB). 0 compares the total received power with the sensitivity.
+    noise_dbm
+        receiver noise in the bandwidth of that reference signal, dBm (:func:`thermal_noise_dbm` with a
+        9 dB noise figure: 15 kHz -123.2, 30 kHz -120.2, 200 kHz -112.0, 1.2288 MHz -104.1, 3.84 MHz
+        -99.2); used by ``reliability = "sinr"``.
+    sinr_threshold_db
+        SINR of that reference signal below which the control link fails, dB: LTE/NR -6 (the Q_in
+        threshold of radio-link monitoring), UMTS CPICH Ec/Io -15, CDMA pilot Ec/Io -15, GSM C/I 9.
+    """
+
+    tx_power_dbm: float
+    antenna_gain_dbi: float
+    frequency_mhz: float
+    antenna_height_m: float
+    reference_offset_db: float = 0.0
+    noise_dbm: float = -123.2
+    sinr_threshold_db: float = -6.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("tx_power_dbm", "antenna_gain_dbi", "reference_offset_db", "noise_dbm", "sinr_threshold_db"):
+            if not math.isfinite(getattr(self, name)):
+                problems.append(f"{name} = {getattr(self, name)} must be a finite number")
+        if not (self.frequency_mhz > 0 and math.isfinite(self.frequency_mhz)):
+            problems.append(f"frequency_mhz = {self.frequency_mhz} must be a positive number of MHz")
+        if not (self.antenna_height_m >= 0 and math.isfinite(self.antenna_height_m)):
+            problems.append(f"antenna_height_m = {self.antenna_height_m} must be a number of metres ≥ 0")
+        if problems:
+            raise InputError("radio profile: " + "; ".join(problems))
+
+
+#: Default transmitters by OpenCelliD ``radio`` value: FIELD.md "Link model parameters" for LTE (46 dBm,
+#: 15 dBi, sites 25-40 m), typical macro values for the others.
+RADIO_PROFILES: dict[str, RadioProfile] = {
+    "GSM": RadioProfile(43.0, 15.0, 900.0, 30.0, 0.0, round(thermal_noise_dbm(200e3), 1), 9.0),
+    "UMTS": RadioProfile(43.0, 15.0, 2100.0, 30.0, 10.0, round(thermal_noise_dbm(3.84e6), 1), -15.0),
+    "LTE": RadioProfile(46.0, 15.0, 1800.0, 30.0, 10.0 * math.log10(1200.0), round(thermal_noise_dbm(15e3), 1), -6.0),
+    "NR": RadioProfile(
+        46.0, 17.0, 3500.0, 25.0, 10.0 * math.log10(273.0 * 12.0), round(thermal_noise_dbm(30e3), 1), -6.0
+    ),
+    "CDMA": RadioProfile(43.0, 15.0, 850.0, 30.0, 7.0, round(thermal_noise_dbm(1.2288e6), 1), -15.0),
+}
+
+#: Order in which a tower merged from rows of several radio types picks the one the drone uses.
+RADIO_PREFERENCE: tuple[str, ...] = ("LTE", "NR", "UMTS", "GSM", "CDMA")
+
+
+HANDOVER_MODELS = ("constant", "link")
+
+
+@dataclass(frozen=True)
+class Handover:
+    """Parameters of the handover model; see the module docstring.
+
+    Attributes
+    ----------
+    model
+        ``"constant"`` or ``"link"``.
+    success
+        P_HSR of the constant model (the paper's ½).
+    p_max
+        ceiling of the link model.
+    hysteresis_db
+        margin above the sensitivity at which the link model gives ``p_max/2``, dB.
+    scale_db
+        steepness of the link model, dB.
+    """
+
+    model: str = "constant"
+    success: float = 0.5
+    p_max: float = 0.99
+    hysteresis_db: float = 3.0
+    scale_db: float = 2.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        if self.model not in HANDOVER_MODELS:
+            problems.append(f"model = {self.model!r} is not one of {', '.join(map(repr, HANDOVER_MODELS))}")
+        if not (0.0 <= self.success <= 1.0):
+            problems.append(f"success = {self.success} must lie in [0, 1]")
+        if not (0.0 < self.p_max <= 1.0):
+            problems.append(f"p_max = {self.p_max} must lie in (0, 1]")
+        if not math.isfinite(self.hysteresis_db):
+            problems.append(f"hysteresis_db = {self.hysteresis_db} must be a finite number of dB")
+        if not (self.scale_db > 0 and math.isfinite(self.scale_db)):
+            problems.append(f"scale_db = {self.scale_db} must be a positive number of dB")
+        if problems:
+            raise InputError("handover: " + "; ".join(problems))
+
+
+@dataclass(frozen=True)
+class DroneProfile:
+    """The drone, for the ground-risk model.
+
+    Defaults are MODEL.md's worked example: a 4 kg multirotor at 12 m/s with an exposed
+    (lethal) area of 0.8 m², 10⁻³ failures per flight hour, sheltering factor 0.5.
+    """
+
+    mass_kg: float = 4.0
+    cruise_speed_mps: float = 12.0
+    exposed_area_m2: float = 0.8
+    failure_rate_per_hour: float = 1e-3
+    sheltering: float = 0.5
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Weights of the three factors in the edge weight (MODEL.md §5); the paper's default is all 1."""
+
+    ground_safeness: float = 1.0
+    link_reliability: float = 1.0
+    handover: float = 1.0
+
+
+#: Default radius of the disc a node obstacle becomes, metres.
+NODE_BUFFER_M = 2.0
+#: Default buffer on each side of a line obstacle (power line, aerialway), metres.
+LINE_BUFFER_M = 5.0
+#: Residential floor area per resident, m² (the dasymetric refinement and the OSM-only estimate).
+M2_PER_RESIDENT = 40.0
+#: A tower on a building stands this far above its roof, metres.
+ROOFTOP_MAST_M = 3.0
