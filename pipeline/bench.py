@@ -89,8 +89,8 @@ def physical_synthetic(n: int = 200, m: int = 200, h: int = 12, towers: int = 20
 
     from bvlos.config.parse import area_from_dict
     from bvlos.ingest.towers import towers_from_cells
-    from bvlos.layers import Layers
-    from bvlos.plan.mission import build_area_graph
+    from bvlos.pipeline.layers import Layers
+    from bvlos.pipeline.missions import build_area_graph
 
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory() as tmp:
@@ -165,8 +165,8 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     if not (data / "helsinki").is_dir():
         return None
     from bvlos.config.parse import area_from_dict
-    from bvlos.io.sources import read_inputs
-    from bvlos.layers import build_layers, build_towers
+    from bvlos.pipeline.inputs import read_inputs
+    from bvlos.pipeline.layers import build_layers, build_towers
 
     h = data / "helsinki"
     area = area_from_dict(

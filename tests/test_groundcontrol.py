@@ -22,7 +22,7 @@ from bvlos.export.groundcontrol import (
     wpl_text,
 )
 from bvlos.grid import Grid
-from bvlos.plan.mission import MissionResult
+from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.route import Route
 from conftest import OK_MISSION, cell_lonlat, write_small_area
 

@@ -14,8 +14,8 @@ import rasterio
 
 from bvlos.cli import main
 from bvlos.io.area import read_area
-from bvlos.io.sources import read_inputs
-from bvlos.layers import build_layers, build_towers
+from bvlos.pipeline.inputs import read_inputs
+from bvlos.pipeline.layers import build_layers, build_towers
 from conftest import OK_MISSION, write_small_area
 
 
@@ -128,7 +128,7 @@ def test_invalid_zone_geometry_is_repaired_and_counted(tmp_path, capsys, caplog)
         )
     )
     with caplog.at_level("WARNING", logger="bvlos"):
-        code, _, _ = run(["-q", "route", str(area), "--out", str(tmp_path / "out")], capsys)
+        code, _, _ = run(["route", str(area), "--out", str(tmp_path / "out")], capsys)
     assert code == 0
     # logged as one warning line by the CLI, not raised
     (record,) = [r for r in caplog.records if "repaired" in r.getMessage()]
@@ -214,7 +214,7 @@ def test_overpass_source_is_wired_with_the_box_and_the_cache_folder(tmp_path, mo
     import pandas as pd
     import shapely
 
-    import bvlos.io.sources as sources
+    import bvlos.pipeline.inputs as sources
     from bvlos.io.osm import OsmFeatures, empty_buildings
 
     area_file = write_small_area(tmp_path / "src", [OK_MISSION])

@@ -14,9 +14,11 @@ import pytest
 import shapely
 from pyproj import CRS
 
+from bvlos.config.rules import ZONE_COLUMNS
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
-from bvlos.io.zones import ZONE_COLUMNS, read_osm_zones, read_zones
+from bvlos.io.zones.osm import read_osm_zones
+from readers import read_zones_ruled
 
 pytestmark = pytest.mark.realdata
 
@@ -38,7 +40,7 @@ def cell_centres(grid: Grid) -> np.ndarray:
 
 @pytest.mark.parametrize(("name", "count", "kinds"), FINNISH)
 def test_finnish_files_ingest(real_data: Path, name: str, count: int, kinds: dict[str, int]) -> None:
-    zones = read_zones(real_data / "finland" / name)  # no warning: every type has a rule
+    zones = read_zones_ruled(real_data / "finland" / name)  # no warning: every type has a rule
     assert list(zones.columns) == [*ZONE_COLUMNS, "geometry"]
     assert len(zones) == count and zones.crs.to_epsg() == 4326
     assert zones["kind"].value_counts().to_dict() == kinds
@@ -50,7 +52,7 @@ def test_finnish_files_ingest(real_data: Path, name: str, count: int, kinds: dic
 
 
 def test_kruununhaka_blocks_every_level_in_helsinki_centre(real_data: Path) -> None:
-    zones = read_zones(real_data / "finland" / "zones_prohibited_restricted.geojson")
+    zones = read_zones_ruled(real_data / "finland" / "zones_prohibited_restricted.geojson")
     grid = Grid.from_bbox(HELSINKI_CENTRE, 10.0, 120.0)
     blocked = rasterize_nofly(zones, grid)
     assert blocked.shape == (12, grid.height, grid.width)
@@ -71,7 +73,7 @@ def test_kruununhaka_blocks_every_level_in_helsinki_centre(real_data: Path) -> N
 
 
 def test_efhk_control_zone_blocks_only_above_50_m(real_data: Path) -> None:
-    zones = read_zones(real_data / "finland" / "zones_controlled_airspace.geojson")
+    zones = read_zones_ruled(real_data / "finland" / "zones_controlled_airspace.geojson")
     # 300 m × 300 m at about 24.96E 60.32N, inside Helsinki-Vantaa CTR N
     grid = Grid.from_bbox((24.957, 60.3185, 24.963, 60.3215), 10.0, 120.0)
     ctr = zones[zones["identifier"] == "EFHK_CTR_N"]
@@ -85,7 +87,7 @@ def test_efhk_control_zone_blocks_only_above_50_m(real_data: Path) -> None:
 
 
 def test_runways_ingest_and_block(real_data: Path) -> None:
-    zones = read_zones(real_data / "finland" / "zones_runways.geojson")
+    zones = read_zones_ruled(real_data / "finland" / "zones_runways.geojson")
     assert zones.loc[zones["name"] == "Helsinki-Vantaa", "kind"].tolist() == ["R", "R2"]
     utm = CRS.from_epsg(32635)
     efhk = zones[zones["identifier"] == "EFHK-R"].to_crs(utm).geometry.iloc[0]

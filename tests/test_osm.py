@@ -42,7 +42,6 @@ from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import (
     DEFAULT_HEIGHT,
-    OBSTACLE_HEIGHTS,
     building_heights,
     obstacle_heights,
     obstacle_kinds,
@@ -51,7 +50,10 @@ from bvlos.ingest.heights import (
 )
 from bvlos.ingest.obstacles import obstacles_from_features, rasterize_obstacles
 from bvlos.ingest.towers import towers_from_cells
-from bvlos.io.osm import BUILDING_COLUMNS, read_osm, read_osm_buildings, read_osm_obstacles, read_osm_telecom
+from bvlos.io.osm import BUILDING_COLUMNS, read_osm_buildings
+from bvlos.osmtags import OBSTACLE_HEIGHTS
+from readers import read_osm_ingested as read_osm
+from readers import read_osm_obstacles, read_osm_telecom
 
 UTM35 = CRS.from_epsg(32635)
 X0, Y0 = 385000.0, 6671000.0
@@ -490,7 +492,7 @@ def fixture_bbox() -> tuple[float, float, float, float]:
 
 
 def test_overpass_matches_the_xml_reader(tmp_path: Path, osm_xml: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from bvlos.io.overpass import read_overpass
+    from readers import read_overpass_ingested as read_overpass
 
     cache = tmp_path / "cache"
     calls = fake_overpass(monkeypatch, fixture_map().overpass_json())
@@ -529,7 +531,14 @@ def test_overpass_matches_the_xml_reader(tmp_path: Path, osm_xml: Path, monkeypa
 
 
 def test_overpass_single_tables_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from bvlos.io.overpass import read_overpass_buildings, read_overpass_obstacles, read_overpass_telecom
+    from bvlos.io.overpass import read_overpass_buildings
+    from readers import read_overpass_ingested
+
+    def read_overpass_obstacles(bbox, cache):
+        return read_overpass_ingested(bbox, cache).obstacles
+
+    def read_overpass_telecom(bbox, cache):
+        return read_overpass_ingested(bbox, cache).telecom
 
     fake_overpass(monkeypatch, fixture_map().overpass_json())
     cache = tmp_path / "cache"
@@ -554,7 +563,7 @@ def test_overpass_single_tables_and_errors(tmp_path: Path, monkeypatch: pytest.M
 @pytest.mark.skipif(not os.environ.get("BVLOS_NETWORK_TESTS"), reason="needs the internet: set BVLOS_NETWORK_TESTS=1")
 def test_overpass_real_download(tmp_path: Path) -> None:
     pytest.importorskip("osmnx")
-    from bvlos.io.overpass import read_overpass
+    from readers import read_overpass_ingested as read_overpass
 
     bbox = (24.9370, 60.1660, 24.9400, 60.1685)  # around Hotelli Torni, Helsinki
     got = read_overpass(bbox, tmp_path / "cache")

@@ -11,9 +11,9 @@ import rasterio
 from bvlos.cli import main
 from bvlos.errors import InputError
 from bvlos.io.area import read_area
-from bvlos.io.sources import read_inputs
-from bvlos.layers import build_layers, build_towers
-from bvlos.plan.mission import build_area_graph, plan_missions
+from bvlos.pipeline.inputs import read_inputs
+from bvlos.pipeline.layers import build_layers, build_towers
+from bvlos.pipeline.missions import build_area_graph, plan_missions
 from conftest import OK_MISSION, write_small_area
 
 

@@ -25,7 +25,7 @@ from bvlos.ingest.heights import building_heights
 from bvlos.ingest.obstacles import rasterize_obstacles
 from bvlos.ingest.towers import cluster_labels, filter_cells, towers_from_cells
 from bvlos.io.opencellid import COLUMNS, read_opencellid
-from bvlos.io.osm import read_osm
+from readers import read_osm_ingested as read_osm
 
 UTM35 = CRS.from_epsg(32635)
 X0, Y0 = 385000.0, 6671000.0

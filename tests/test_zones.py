@@ -21,11 +21,12 @@ import shapely
 from pyproj import CRS, Transformer
 from shapely.geometry import Point, box
 
-from bvlos.config.rules import DEFAULT_OSM_BUFFERS, ZoneRules, resolve_osm_buffers
+from bvlos.config.rules import DEFAULT_OSM_BUFFERS, ZONE_COLUMNS, ZoneRules, resolve_osm_buffers
 from bvlos.errors import DataWarning, InputError
+from bvlos.geometry import buffer_m, circle_polygon
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import apply_zone_rules, nofly_counts, nofly_summary, rasterize_nofly
-from bvlos.io.zones import ZONE_COLUMNS, buffer_m, circle_polygon, read_zones
+from readers import read_zones_ruled
 
 UTM35 = CRS.from_epsg(32635)
 X0, Y0, SIDE, CELL = 385000.0, 6672000.0, 200.0, 10.0
@@ -133,7 +134,7 @@ def test_ed269_polygon_in_feet_blocks_levels_1_to_3(tmp_path: Path, grid: Grid) 
     path = write(
         tmp_path, "zones.json", ed269_doc(ed269_zone("EFX1", "PROHIBITED", [ed269_volume(poly, 0, 100, "FT")]))
     )
-    zones = read_zones(path)
+    zones = read_zones_ruled(path)
     assert list(zones.columns) == [*ZONE_COLUMNS, "geometry"]
     assert zones.crs.to_epsg() == 4326
     row = zones.iloc[0]
@@ -152,7 +153,7 @@ def test_ed269_circle(tmp_path: Path, grid: Grid) -> None:
     cx, cy = centre(10, 10)
     circle = {"type": "Circle", "center": lonlat(cx, cy), "radius": 40}
     zone = ed269_zone("EFX2", "REQ_AUTHORISATION", [ed269_volume(circle, None, None)])
-    zones = read_zones(write(tmp_path, "circle.json", ed269_doc(zone)))
+    zones = read_zones_ruled(write(tmp_path, "circle.json", ed269_doc(zone)))
     blocked = rasterize_nofly(zones, grid)
     cols, rows = np.meshgrid(np.arange(20), np.arange(20))
     dist = np.hypot(X0 + (cols + 0.5) * CELL - cx, Y1 - (rows + 0.5) * CELL - cy)
@@ -169,7 +170,7 @@ def test_ed269_circle(tmp_path: Path, grid: Grid) -> None:
 def test_ed269_conditional_does_not_block(tmp_path: Path, grid: Grid) -> None:
     poly = {"type": "Polygon", "coordinates": [ring(0, 0, 20, 20)]}
     doc = ed269_doc(ed269_zone("EFX3", "CONDITIONAL", [ed269_volume(poly, 0, 120)]))
-    zones = read_zones(write(tmp_path, "cond.json", doc))
+    zones = read_zones_ruled(write(tmp_path, "cond.json", doc))
     assert not zones["blocks"].any()
     assert not rasterize_nofly(zones, grid).any()
 
@@ -179,7 +180,7 @@ def test_ed269_several_volumes_and_bare_list(tmp_path: Path, grid: Grid) -> None
     west = {"type": "Polygon", "coordinates": [ring(0.2, 0.2, 9.8, 19.8)]}
     east = {"type": "Polygon", "coordinates": [ring(10.2, 0.2, 19.8, 19.8)]}
     zone = ed269_zone("EFX4", "PROHIBITED", [ed269_volume(west, 0, 20), ed269_volume(east, 60, 120)])
-    zones = read_zones(write(tmp_path, "list.json", [zone]))  # a bare list of zone versions
+    zones = read_zones_ruled(write(tmp_path, "list.json", [zone]))  # a bare list of zone versions
     assert len(zones) == 2 and zones["identifier"].tolist() == ["EFX4", "EFX4"]
     blocked = rasterize_nofly(zones, grid)
     # [0, 20]: levels 1 [5, 15) and 2 [15, 25); [60, 120]: levels 6 [55, 65) .. 12 [115, 125)
@@ -191,7 +192,7 @@ def test_ed269_amsl_is_taken_as_agl_with_a_warning(tmp_path: Path, grid: Grid) -
     poly = {"type": "Polygon", "coordinates": [ring(0, 0, 5, 5)]}
     doc = ed269_doc(ed269_zone("EFX5", "PROHIBITED", [ed269_volume(poly, 30, 60, ref="AMSL")]))
     with pytest.warns(DataWarning, match="1 zone volume.* AMSL/WGS84 limits.*taken as heights above ground"):
-        zones = read_zones(write(tmp_path, "amsl.json", doc))
+        zones = read_zones_ruled(write(tmp_path, "amsl.json", doc))
     assert (zones["lower_m"].iloc[0], zones["upper_m"].iloc[0]) == (30.0, 60.0)
     assert rasterize_nofly(zones, grid)[:, 2, 2].tolist() == [False, False, True, True, True, True] + [False] * 6
 
@@ -203,7 +204,7 @@ def test_ed269_invalid_geometry_is_repaired_and_counted(tmp_path: Path, grid: Gr
     bowtie = {"type": "Polygon", "coordinates": [[a, c, b, d, a]]}
     doc = ed269_doc(ed269_zone("EFX6", "PROHIBITED", [ed269_volume(bowtie, None, None)]))
     with pytest.warns(DataWarning, match="1 invalid zone geometr"):
-        zones = read_zones(write(tmp_path, "bowtie.json", doc))
+        zones = read_zones_ruled(write(tmp_path, "bowtie.json", doc))
     assert zones.geometry.is_valid.all()
     blocked = rasterize_nofly(zones, grid)
     assert blocked[0, 5, 1] and blocked[0, 5, 8]  # inside the west and east triangles
@@ -215,12 +216,12 @@ def test_ed269_not_conforming_to_the_schema_is_read_with_a_warning(tmp_path: Pat
     zone = ed269_zone("EFX7", "PROHIBITED", [ed269_volume(poly, 0, 50.5)])
     del zone["zoneAuthority"]
     with pytest.warns(DataWarning, match="do not conform to the ED-269 schema.*zoneAuthority.*read leniently"):
-        zones = read_zones(write(tmp_path, "loose.json", ed269_doc(zone)))
+        zones = read_zones_ruled(write(tmp_path, "loose.json", ed269_doc(zone)))
     assert zones["upper_m"].iloc[0] == 50.5  # not truncated to an int as the uas-standards model would
 
 
 def test_ed269_empty_document(tmp_path: Path) -> None:
-    zones = read_zones(write(tmp_path, "empty.json", ed269_doc()))
+    zones = read_zones_ruled(write(tmp_path, "empty.json", ed269_doc()))
     assert len(zones) == 0 and list(zones.columns) == [*ZONE_COLUMNS, "geometry"]
 
 
@@ -247,7 +248,7 @@ def test_ed318_polygon_circle_and_conditional(tmp_path: Path, grid: Grid) -> Non
             "EFY3", "CONDITIONAL", {"type": "Polygon", "coordinates": [ring(0, 0, 20, 20)], "layer": layer(0, 120)}
         ),
     )
-    zones = read_zones(write(tmp_path, "ed318.geojson", doc))
+    zones = read_zones_ruled(write(tmp_path, "ed318.geojson", doc))
     assert zones["format"].tolist() == ["ED-318"] * 3
     assert zones["name"].tolist() == ["zone EFY1", "zone EFY2", "zone EFY3"]
     assert zones["blocks"].tolist() == [True, True, False]
@@ -267,7 +268,7 @@ def test_ed318_geometry_collection_gives_one_row_per_volume(tmp_path: Path, grid
             {"type": "Polygon", "coordinates": [ring(0.2, 0.2, 9.8, 9.8)], "layer": layer(30, 120)},
         ],
     }
-    zones = read_zones(write(tmp_path, "cake.geojson", ed318_doc(ed318_feature("EFY4", "PROHIBITED", geometry))))
+    zones = read_zones_ruled(write(tmp_path, "cake.geojson", ed318_doc(ed318_feature("EFY4", "PROHIBITED", geometry))))
     assert len(zones) == 2 and zones["lower_m"].tolist() == [0.0, 30.0]
     blocked = rasterize_nofly(zones, grid)
     assert blocked[:, 2, 2].tolist() == ALL  # both volumes
@@ -280,7 +281,7 @@ def test_ed318_not_conforming_warns(tmp_path: Path) -> None:
     feature["geometry"]["layer"] = layer(0, 100, "M")  # uas-standards wants lower-case "m"
     doc = {"type": "FeatureCollection", "features": [feature]}  # and a 'metadata' member
     with pytest.warns(DataWarning, match="2 part.*ED-318 schema.*metadata"):
-        zones = read_zones(write(tmp_path, "loose318.geojson", doc))
+        zones = read_zones_ruled(write(tmp_path, "loose318.geojson", doc))
     assert zones["upper_m"].iloc[0] == 100.0
 
 
@@ -288,7 +289,7 @@ def test_ed318_not_conforming_warns(tmp_path: Path) -> None:
 def test_plain_type_l_blocks_only_above_50_m(tmp_path: Path, grid: Grid) -> None:
     # Finnish type L, "flight allowed up to 50 m": lower_m = 50, upper_m = NaN; level 5's cube [45, 55) reaches above
     doc = plain_doc(({"name": "CTR", "type": "L"}, ring(0, 0, 20, 20)))
-    zones = read_zones(write(tmp_path, "ctr.geojson", doc))
+    zones = read_zones_ruled(write(tmp_path, "ctr.geojson", doc))
     row = zones.iloc[0]
     assert row["kind"] == "L" and row["blocks"] and row["lower_m"] == 50.0 and math.isnan(row["upper_m"])
     blocked = rasterize_nofly(zones, grid)
@@ -301,7 +302,7 @@ def test_plain_type_l_blocks_only_above_50_m(tmp_path: Path, grid: Grid) -> None
     [("R", True), ("R2", True), ("D", True), ("prohibited", True), ("NO_RESTRICTION", False), ("USPACE", False)],
 )
 def test_default_rules(tmp_path: Path, kind: str, blocks: bool) -> None:
-    zones = read_zones(write(tmp_path, "k.geojson", plain_doc(({"type": kind}, ring(0, 0, 2, 2)))))
+    zones = read_zones_ruled(write(tmp_path, "k.geojson", plain_doc(({"type": kind}, ring(0, 0, 2, 2)))))
     assert zones["blocks"].tolist() == [blocks]
     assert zones["lower_m"].isna().all()
 
@@ -311,7 +312,7 @@ def test_unknown_kind_blocks_with_a_counted_warning(tmp_path: Path, grid: Grid) 
         ({"type": "X"}, ring(0, 0, 2, 2)), ({"type": "X"}, ring(4, 4, 6, 6)), ({"type": "R"}, ring(8, 8, 9, 9))
     )
     with pytest.warns(DataWarning, match=r"2 zone\(s\) of a kind with no rule \('X' ×2\) blocked"):
-        zones = read_zones(write(tmp_path, "x.geojson", doc))
+        zones = read_zones_ruled(write(tmp_path, "x.geojson", doc))
     assert zones["blocks"].all()
     assert rasterize_nofly(zones, grid)[:, 5, 5].all()
 
@@ -320,7 +321,7 @@ def test_untyped_file_blocks_everything_silently(tmp_path: Path, grid: Grid) -> 
     doc = plain_doc(({"name": "zone"}, ring(0, 0, 2, 2)))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        zones = read_zones(write(tmp_path, "plain.geojson", doc))
+        zones = read_zones_ruled(write(tmp_path, "plain.geojson", doc))
     assert zones["kind"].isna().all() and zones["blocks"].all() and zones["name"].tolist() == ["zone"]
     assert rasterize_nofly(zones, grid)[:, 0, 0].all()
 
@@ -330,7 +331,7 @@ def test_plain_limits_columns_and_kind_column(tmp_path: Path, grid: Grid) -> Non
         ({"class": "PROHIBITED", "type": "ignored", "lower_m": 20, "upper_m": 40}, ring(0, 0, 2, 2)),
         ({"class": "CONDITIONAL", "type": "ignored"}, ring(4, 4, 6, 6)),
     )
-    zones = read_zones(write(tmp_path, "cols.geojson", doc), ZoneRules(kind_column="class"))
+    zones = read_zones_ruled(write(tmp_path, "cols.geojson", doc), ZoneRules(kind_column="class"))
     assert zones["kind"].tolist() == ["PROHIBITED", "CONDITIONAL"]
     assert zones["blocks"].tolist() == [True, False]
     blocked = rasterize_nofly(zones, grid)
@@ -346,7 +347,7 @@ def test_rules_override_defaults(tmp_path: Path, grid: Grid) -> None:
         ({"type": "L"}, ring(8, 8, 10, 10)),
     )
     rules = ZoneRules.from_dict({"allow": ["r"], "block": ["CONDITIONAL"], "ceiling_m": {"L": 90}}, "test [no_fly]")
-    zones = read_zones(write(tmp_path, "o.geojson", doc), rules)
+    zones = read_zones_ruled(write(tmp_path, "o.geojson", doc), rules)
     assert zones["blocks"].tolist() == [False, True, True]
     assert zones["lower_m"].tolist()[2] == 90.0
     blocked = rasterize_nofly(zones, grid)
@@ -366,7 +367,7 @@ def test_ceiling_above_the_zone_top_does_not_block() -> None:
 def test_broken_json(tmp_path: Path) -> None:
     path = write(tmp_path, "broken.json", '{"features": [ {"identifier": "A",, } ]')
     with pytest.raises(InputError, match=r"broken\.json: not valid JSON \(.* at line 1 column \d+\)"):
-        read_zones(path)
+        read_zones_ruled(path)
 
 
 def test_file_without_crs(tmp_path: Path) -> None:
@@ -375,12 +376,12 @@ def test_file_without_crs(tmp_path: Path) -> None:
         warnings.simplefilter("ignore", UserWarning)  # geopandas: "'crs' was not provided"
         gpd.GeoDataFrame({"type": ["R"]}, geometry=[box(0, 0, 1, 1)], crs=None).to_file(path, engine="pyogrio")
     with pytest.raises(InputError, match=r"nocrs\.gpkg: no-fly zones have no CRS; set one"):
-        read_zones(path)
+        read_zones_ruled(path)
 
 
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"nothere\.json: no such no-fly zone file"):
-        read_zones(tmp_path / "nothere.json")
+        read_zones_ruled(tmp_path / "nothere.json")
 
 
 def test_unknown_uom(tmp_path: Path) -> None:
@@ -390,17 +391,17 @@ def test_unknown_uom(tmp_path: Path) -> None:
         pytest.warns(DataWarning, match="ED-269 schema"),
         pytest.raises(InputError, match=r"zone 0 \(EFX8\) volume 0: uomDimensions 'KM' is not a known unit; use M"),
     ):
-        read_zones(write(tmp_path, "km.json", doc))
+        read_zones_ruled(write(tmp_path, "km.json", doc))
 
 
 def test_ed318_unknown_uom_and_reference(tmp_path: Path) -> None:
     geometry = {"type": "Polygon", "coordinates": [ring(0, 0, 5, 5)], "layer": layer(0, 10, "yd", "STD")}
     doc = ed318_doc(ed318_feature("EFY6", "PROHIBITED", geometry))
     with pytest.warns(DataWarning, match="ED-318 schema"), pytest.raises(InputError, match=r"uom 'yd'"):
-        read_zones(write(tmp_path, "yd.geojson", doc))
+        read_zones_ruled(write(tmp_path, "yd.geojson", doc))
     geometry["layer"] = layer(0, 10, "m", "STD")
     with pytest.warns(DataWarning), pytest.raises(InputError, match=r"lowerReference 'STD' is not a known vertical"):
-        read_zones(write(tmp_path, "std.geojson", ed318_doc(ed318_feature("EFY6", "PROHIBITED", geometry))))
+        read_zones_ruled(write(tmp_path, "std.geojson", ed318_doc(ed318_feature("EFY6", "PROHIBITED", geometry))))
 
 
 @pytest.mark.parametrize(
@@ -431,7 +432,7 @@ def test_ed269_volume_problems(tmp_path: Path, volume: dict, message: str) -> No
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)  # some of these also break the schema
         with pytest.raises(InputError, match=r"bad\.json: zone 0 \(EFX9\) volume 0: .*" + message):
-            read_zones(write(tmp_path, "bad.json", doc))
+            read_zones_ruled(write(tmp_path, "bad.json", doc))
 
 
 def test_every_problem_in_one_message(tmp_path: Path) -> None:
@@ -441,24 +442,24 @@ def test_every_problem_in_one_message(tmp_path: Path) -> None:
         ed269_zone("B", "PROHIBITED", [ed269_volume(circle, 0, 10, uom="NM")]),
     )
     with pytest.warns(DataWarning), pytest.raises(InputError, match=r"'KM'.*; zone 1 \(B\) volume 0: .*'NM'"):
-        read_zones(write(tmp_path, "two.json", doc))
+        read_zones_ruled(write(tmp_path, "two.json", doc))
 
 
 def test_plain_non_numeric_limits(tmp_path: Path) -> None:
     doc = plain_doc(({"type": "R", "upper_m": "high"}, ring(0, 0, 2, 2)))
     with pytest.raises(InputError, match=r"column 'upper_m' has values that are not numbers \(rows 0\)"):
-        read_zones(write(tmp_path, "nn.geojson", doc))
+        read_zones_ruled(write(tmp_path, "nn.geojson", doc))
 
 
 def test_missing_kind_column(tmp_path: Path) -> None:
     doc = plain_doc(({"type": "R"}, ring(0, 0, 2, 2)))
     with pytest.raises(InputError, match=r"kind_column 'zone_class' is not a column of the file; columns are type"):
-        read_zones(write(tmp_path, "kc.geojson", doc), ZoneRules(kind_column="zone_class"))
+        read_zones_ruled(write(tmp_path, "kc.geojson", doc), ZoneRules(kind_column="zone_class"))
 
 
 def test_json_of_another_kind(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"other\.json: JSON is neither ED-269, ED-318 nor GeoJSON"):
-        read_zones(write(tmp_path, "other.json", {"zones": []}))
+        read_zones_ruled(write(tmp_path, "other.json", {"zones": []}))
 
 
 # ------------------------------------------------------------------------------ ZoneRules.from_dict
@@ -557,7 +558,7 @@ def test_nofly_summary(tmp_path: Path, grid: Grid) -> None:
         ({"type": "L"}, ring(10, 0, 20, 20)),  # east half, levels 5..12
         ({"type": "CONDITIONAL"}, ring(0, 0, 20, 20)),
     )
-    zones = read_zones(write(tmp_path, "s.geojson", doc))
+    zones = read_zones_ruled(write(tmp_path, "s.geojson", doc))
     blocked = rasterize_nofly(zones, grid)
     counts = nofly_counts(zones, blocked)
     assert counts.zones == 3

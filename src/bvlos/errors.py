@@ -21,4 +21,20 @@ class NoRouteError(BvlosError, LookupError):
 
 
 class DataWarning(UserWarning):
-    """A recoverable problem in a data source (a row dropped, a geometry repaired); counted in the log."""
+    """A recoverable problem in a data source (a row dropped, a geometry repaired); counted in the log.
+
+    The specific classes below say which kind; misuse of the API (wrong shapes or types) raises
+    ``ValueError`` / ``TypeError`` instead, so a bug never looks like a problem of the user's data.
+    """
+
+
+class GeometryRepairedWarning(DataWarning):
+    """Invalid geometries were repaired (``make_valid``) or dropped."""
+
+
+class VerticalReferenceWarning(DataWarning):
+    """A vertical limit's reference was assumed (AMSL or no reference read as above ground)."""
+
+
+class RowsDroppedWarning(DataWarning):
+    """Source rows or objects were left out (unreadable values, missing coordinates)."""

@@ -105,6 +105,8 @@ class CellFilter:
 
 #: Columns of a zone table: vertical limits (metres above ground; NaN = unlimited), the raw kind, and whether it blocks.
 LOWER, UPPER, KIND, BLOCKS = "lower_m", "upper_m", "kind", "blocks"
+#: Columns of every zone table after the rules, in order (plus ``geometry``).
+ZONE_COLUMNS = ("name", "source", KIND, BLOCKS, LOWER, UPPER, "identifier", "format")
 
 #: Default rules by (normalised) kind: ``("block", None)``, ``("allow", None)`` or ``("ceiling", metres)``.
 #: ED-269 restrictions / ED-318 types, then the Finnish AIP types of the dronemap files

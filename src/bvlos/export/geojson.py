@@ -11,7 +11,7 @@ import numpy as np
 
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
-from bvlos.plan.mission import MissionResult
+from bvlos.pipeline.missions import MissionResult
 
 
 def route_length(grid: Grid, cells: np.ndarray) -> float:

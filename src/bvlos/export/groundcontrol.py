@@ -24,7 +24,7 @@ import shapely
 from numpy.typing import NDArray
 
 from bvlos.grid import Grid
-from bvlos.plan.mission import MissionResult
+from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.route import Route
 
 #: MAVLink commands and frames used.

@@ -39,11 +39,13 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
+
+from bvlos.osmtags import OBSTACLE_HEIGHTS
 
 #: Metres per storey, for ``building:levels``, ``roof:levels`` and ``building:min_level``.
 METRES_PER_LEVEL = 3.0
@@ -146,45 +148,6 @@ DEFAULT_HEIGHTS: dict[str, float] = {
     "bridge": 10.0,
     "ship": 10.0,
 }
-
-#: Default heights in metres of non-building obstacles by ``key=value``, for objects with no
-#: readable ``height``. Order matters: an object takes the first kind it carries.
-OBSTACLE_HEIGHTS: dict[str, float] = {
-    "man_made=communications_tower": 100.0,
-    "man_made=chimney": 40.0,
-    "man_made=crane": 40.0,
-    "man_made=mast": 30.0,
-    "man_made=tower": 30.0,
-    "man_made=water_tower": 30.0,
-    "man_made=lighthouse": 20.0,
-    "man_made=silo": 20.0,
-    "man_made=storage_tank": 10.0,
-    "man_made=flagpole": 10.0,
-    "man_made=utility_pole": 10.0,
-    "generator:source=wind": 150.0,  # wind turbine: hub plus blade
-    "power=tower": 40.0,
-    "power=portal": 15.0,
-    "power=pole": 10.0,
-    "power=catenary_mast": 8.0,
-    "power=line": 20.0,
-    "power=minor_line": 10.0,
-    "aerialway=pylon": 15.0,
-    "aerialway=cable_car": 15.0,
-    "aerialway=gondola": 15.0,
-    "aerialway=mixed_lift": 15.0,
-    "aerialway=chair_lift": 10.0,
-}
-#: Kinds that are lines even when their way is closed; they are buffered by ``line_buffer_m``.
-LINE_KINDS = frozenset(
-    {
-        "power=line",
-        "power=minor_line",
-        "aerialway=cable_car",
-        "aerialway=gondola",
-        "aerialway=mixed_lift",
-        "aerialway=chair_lift",
-    }
-)
 
 _FEET_UNITS = ("ft", "feet", "foot", "'")
 _VALUE = re.compile(
@@ -310,18 +273,6 @@ def building_heights(tags: pd.DataFrame) -> tuple[NDArray[np.float64], pd.Series
     use = out.isna()
     out[use], rule[use] = DEFAULT_HEIGHT, "default"
     return out.to_numpy(dtype=float), rule
-
-
-def match_kind(get: Callable[[str], object], kinds: Mapping[str, float]) -> str | None:
-    """The first ``key=value`` of ``kinds`` that an object carries, or None.
-
-    ``get(key)`` returns the object's value for a key (None when absent), e.g. ``tags.get``.
-    """
-    for kind in kinds:
-        key, _, value = kind.partition("=")
-        if get(key) == value:
-            return kind
-    return None
 
 
 def obstacle_kinds(tags: pd.DataFrame, kinds: Mapping[str, float] | None = None) -> pd.Series:

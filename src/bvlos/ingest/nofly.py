@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from pyproj import Transformer
 from rasterio.features import rasterize
 
-from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZoneRules, is_missing_kind
+from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZONE_COLUMNS, ZoneRules, is_missing_kind
 from bvlos.errors import DataWarning, InputError
 from bvlos.grid import Grid
 
@@ -89,6 +89,9 @@ def apply_zone_rules(zones: gpd.GeoDataFrame, rules: ZoneRules, *, source: str =
     out[LOWER] = lower
     out[UPPER] = upper
     out[BLOCKS] = blocks
+    first = [c for c in ZONE_COLUMNS if c in out]
+    out = out[[*first, *(c for c in out.columns if c not in first)]]
+    log.info("%s: %s zone volumes, %s blocking", source, f"{n:,}", f"{int(blocks.sum()):,}")
     return out
 
 

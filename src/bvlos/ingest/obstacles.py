@@ -26,7 +26,8 @@ from rasterio.features import rasterize
 from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.grid import WGS84, Grid, utm_crs
-from bvlos.ingest.heights import OBSTACLE_HEIGHTS, obstacle_heights, obstacle_kinds, parse_height
+from bvlos.ingest.heights import obstacle_heights, obstacle_kinds, parse_height
+from bvlos.osmtags import OBSTACLE_HEIGHTS
 
 log = logging.getLogger(__name__)
 

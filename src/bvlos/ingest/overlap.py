@@ -1,15 +1,15 @@
 """Exact area of overlap of source pixels / polygons with grid cells, in the grid's CRS.
 
 The population layer (:mod:`bvlos.ingest.population`) spreads each source item's residents over the
-cells in proportion to these areas. The result of every function here is an :class:`_Overlaps`: parallel
+cells in proportion to these areas. The result of every function here is an :class:`Overlaps`: parallel
 arrays, one row per (ground cell, item) pair with a positive overlap, the cell as the flat index
 ``y·n + x`` of the (m, n) ground grid and the area in m².
 
-- Raster pixels (:func:`_raster_items`): a cell whose four corners fall in the same pixel takes ``ℓ²``
+- Raster pixels (:func:`raster_items`): a cell whose four corners fall in the same pixel takes ``ℓ²``
   of it; every other cell is clipped exactly against the quadrilaterals of the pixels it touches (their
   corners transformed with pyproj, edges straight between them) by :func:`clip_area` (vectorised
   Sutherland-Hodgman, numpy).
-- Polygons (:func:`_polygon_overlaps`): a cell no polygon boundary passes within one cell of takes
+- Polygons (:func:`polygon_overlaps`): a cell no polygon boundary passes within one cell of takes
   ``ℓ²`` of the polygon at its centre; the others are intersected exactly with shapely, via an STRtree.
 """
 
@@ -30,7 +30,7 @@ from bvlos.grid import Grid
 
 
 @dataclass(frozen=True)
-class _Overlaps:
+class Overlaps:
     """Intersections of source items with ground cells: parallel arrays, one row per (cell, item)."""
 
     cell: NDArray[np.int64]  # flat cell index y·n + x
@@ -45,47 +45,47 @@ def _cell_boxes(grid: Grid, cells: NDArray[np.int64]) -> NDArray[np.object_]:
     return shapely.box(x0, y1 - ell, x0 + ell, y1)
 
 
-def _mixed_overlaps(grid: Grid, cells: NDArray[np.int64], geoms: NDArray[np.object_]) -> _Overlaps:
+def _mixed_overlaps(grid: Grid, cells: NDArray[np.int64], geoms: NDArray[np.object_]) -> Overlaps:
     """Exact intersection areas of the cells ``cells`` with the polygons ``geoms`` (grid CRS)."""
     if cells.size == 0 or geoms.size == 0:
         empty = np.zeros(0, np.int64)
-        return _Overlaps(empty, empty, np.zeros(0))
+        return Overlaps(empty, empty, np.zeros(0))
     boxes = _cell_boxes(grid, cells)
     i, j = shapely.STRtree(geoms).query(boxes, predicate="intersects")
     area = shapely.area(shapely.intersection(boxes[i], geoms[j]))
     keep = area > 0
-    return _Overlaps(cells[i[keep]], j[keep].astype(np.int64), area[keep])
+    return Overlaps(cells[i[keep]], j[keep].astype(np.int64), area[keep])
 
 
-def _sum_by(index: NDArray[np.int64], weights: NDArray[np.float64], size: int) -> NDArray[np.float64]:
+def sum_by(index: NDArray[np.int64], weights: NDArray[np.float64], size: int) -> NDArray[np.float64]:
     """``out[i] = Σ weights[index == i]``, float64 (size,)."""
     return np.bincount(index, weights=weights, minlength=size).astype(np.float64, copy=False)
 
 
-def _only(geoms: NDArray[np.object_], keep: NDArray[np.bool_]) -> NDArray[np.object_]:
+def only_overlapping(geoms: NDArray[np.object_], keep: NDArray[np.bool_]) -> NDArray[np.object_]:
     """``geoms`` with None where not ``keep``."""
     out = np.full(geoms.size, None, dtype=object)
     out[keep] = geoms[keep]
     return out
 
 
-def _concat(*parts: _Overlaps) -> _Overlaps:
-    return _Overlaps(
+def _concat(*parts: Overlaps) -> Overlaps:
+    return Overlaps(
         np.concatenate([p.cell for p in parts]),
         np.concatenate([p.item for p in parts]),
         np.concatenate([p.area for p in parts]),
     )
 
 
-def _valid_counts(values: NDArray[np.floating], nodata: float | None) -> NDArray[np.bool_]:
+def valid_counts(values: NDArray[np.floating], nodata: float | None) -> NDArray[np.bool_]:
     valid = np.isfinite(values) & (values >= 0)
     if nodata is not None and np.isfinite(nodata):
         valid &= values != nodata
     return valid
 
 
-def _select(ov: _Overlaps, keep: NDArray[np.bool_]) -> _Overlaps:
-    return _Overlaps(ov.cell[keep], ov.item[keep], ov.area[keep])
+def select_overlaps(ov: Overlaps, keep: NDArray[np.bool_]) -> Overlaps:
+    return Overlaps(ov.cell[keep], ov.item[keep], ov.area[keep])
 
 
 # ---------------------------------------------------------------------------------------- rasters
@@ -174,7 +174,7 @@ class _RasterItems:
     qx: NDArray[np.float64]  # (k, 4) corners of the pixels, grid CRS
     qy: NDArray[np.float64]
     quad_area: NDArray[np.float64]  # (k,) their areas, m² (inf where degenerate)
-    overlaps: _Overlaps  # item = index into the k tracked pixels
+    overlaps: Overlaps  # item = index into the k tracked pixels
 
     def box_total(self, grid: Grid) -> float:
         """``Σ count · area(pixel ∩ box) / area(pixel)``, clipping each pixel by the whole box."""
@@ -190,7 +190,7 @@ def _corner_reduce(fn: np.ufunc, a: NDArray[np.float64]) -> NDArray[np.float64]:
     return fn(fn(a[:-1, :-1], a[:-1, 1:]), fn(a[1:, :-1], a[1:, 1:]))
 
 
-def _raster_items(
+def raster_items(
     counts: NDArray[np.floating], transform: Affine, crs: CRS, grid: Grid, nodata: float | None
 ) -> _RasterItems:
     """Pixels with residents or nodata, and their exact overlaps with the cells.
@@ -214,7 +214,7 @@ def _raster_items(
         np.zeros((0, 4)),
         np.zeros((0, 4)),
         np.zeros(0),
-        _Overlaps(empty, empty, np.zeros(0)),
+        Overlaps(empty, empty, np.zeros(0)),
     )
     to_src = Transformer.from_crs(grid.crs, crs, always_xy=True)
     to_grid = Transformer.from_crs(crs, grid.crs, always_xy=True)
@@ -247,7 +247,7 @@ def _raster_items(
         return none
     window = values[r0:r1, c0:c1]
     h, w = window.shape
-    valid = _valid_counts(window, nodata)
+    valid = valid_counts(window, nodata)
     tracked = (valid & (window > 0)) | ~valid
     index = np.full((h, w), -1, np.int64)
     tr, tc = np.nonzero(tracked)
@@ -275,7 +275,7 @@ def _raster_items(
     item = index[lo_r[cells], lo_c[cells]]
     keep = item >= 0
     keep[keep] = good[item[keep]]
-    whole = _Overlaps(cells[keep], item[keep], np.full(int(keep.sum()), ell * ell))
+    whole = Overlaps(cells[keep], item[keep], np.full(int(keep.sum()), ell * ell))
 
     # the other cells: every pixel in their range, clipped exactly
     mixed = np.flatnonzero(cell_ok & ~pure & (lo_c <= hi_c) & (lo_r <= hi_r))
@@ -301,12 +301,12 @@ def _raster_items(
         qx=qx,
         qy=qy,
         quad_area=quad_area,
-        overlaps=_concat(whole, _Overlaps(pair_cell[hit], pair_item[hit], area[hit])),
+        overlaps=_concat(whole, Overlaps(pair_cell[hit], pair_item[hit], area[hit])),
     )
 
 
 # -------------------------------------------------------------------------------------- polygons
-def _polygon_overlaps(grid: Grid, geoms: NDArray[np.object_]) -> _Overlaps:
+def polygon_overlaps(grid: Grid, geoms: NDArray[np.object_]) -> Overlaps:
     """Exact overlaps of polygons (grid CRS; None for none) with the cells.
 
     Cells no polygon boundary comes within one cell of lie wholly inside one polygon or none
@@ -318,7 +318,7 @@ def _polygon_overlaps(grid: Grid, geoms: NDArray[np.object_]) -> _Overlaps:
     have = np.flatnonzero(~shapely.is_missing(geoms))
     if have.size == 0:
         empty = np.zeros(0, np.int64)
-        return _Overlaps(empty, empty, np.zeros(0))
+        return Overlaps(empty, empty, np.zeros(0))
     geoms_h = geoms[have]
     t = grid.transform
     edge = rasterize(
@@ -350,14 +350,14 @@ def _polygon_overlaps(grid: Grid, geoms: NDArray[np.object_]) -> _Overlaps:
     mixed |= cover > 1
     flat_label = label.ravel()
     whole_cells = np.flatnonzero(~mixed.ravel() & (flat_label >= 0))
-    whole = _Overlaps(
+    whole = Overlaps(
         whole_cells, have[flat_label[whole_cells]].astype(np.int64), np.full(whole_cells.size, grid.cell_size**2)
     )
     exact = _mixed_overlaps(grid, np.flatnonzero(mixed.ravel()), geoms_h)
-    return _concat(whole, _Overlaps(exact.cell, have[exact.item].astype(np.int64), exact.area))
+    return _concat(whole, Overlaps(exact.cell, have[exact.item].astype(np.int64), exact.area))
 
 
-def _box_fraction(grid: Grid, geoms: NDArray[np.object_], areas: NDArray[np.float64]) -> NDArray[np.float64]:
+def box_fraction(grid: Grid, geoms: NDArray[np.object_], areas: NDArray[np.float64]) -> NDArray[np.float64]:
     """``area(geom ∩ box) / area(geom)`` for each geometry (0 for missing ones)."""
     out = np.zeros(geoms.size)
     have = ~shapely.is_missing(geoms)

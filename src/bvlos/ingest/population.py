@@ -43,18 +43,18 @@ from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import METRES_PER_LEVEL
 from bvlos.ingest.overlap import (
-    _box_fraction,
-    _only,
-    _Overlaps,
-    _polygon_overlaps,
-    _raster_items,
-    _select,
-    _sum_by,
-    _valid_counts,
+    Overlaps,
+    box_fraction,
+    only_overlapping,
+    polygon_overlaps,
+    raster_items,
+    select_overlaps,
+    sum_by,
+    valid_counts,
 )
 
 if TYPE_CHECKING:
-    from bvlos.io.raster import Raster
+    from bvlos.raster import Raster
 
 log = logging.getLogger(__name__)
 
@@ -151,14 +151,14 @@ def _summary(
     )
 
 
-def _nodata_overlapping(nodata: NDArray[np.bool_], ov: _Overlaps) -> int:
+def _nodata_overlapping(nodata: NDArray[np.bool_], ov: Overlaps) -> int:
     return int(np.unique(ov.item[nodata[ov.item]]).size) if ov.item.size else 0
 
 
-def _spread(grid: Grid, ov: _Overlaps, density: NDArray[np.float64]) -> NDArray[np.float64]:
+def _spread(grid: Grid, ov: Overlaps, density: NDArray[np.float64]) -> NDArray[np.float64]:
     """Residents per cell, float64 (m, n): Σ density(item) · area(cell ∩ item)."""
     m, n = grid.shape
-    return _sum_by(ov.cell, density[ov.item] * ov.area, m * n).reshape(m, n)
+    return sum_by(ov.cell, density[ov.item] * ov.area, m * n).reshape(m, n)
 
 
 @overload
@@ -224,7 +224,7 @@ def population_from_raster(
     (cell, pixel) pair for the cells that straddle a pixel edge (all cells when ℓ ≥ the pixel
     size); pixels holding 0 are skipped. About 3 s for 10⁶ cells of 10 m over 100 m pixels.
     """
-    items = _raster_items(counts, transform, crs, grid, nodata)
+    items = raster_items(counts, transform, crs, grid, nodata)
     residents = _spread(grid, items.overlaps, items.counts / items.quad_area)
     source_total = items.box_total(grid)
     summary = _summary(grid, residents, source_total, _nodata_overlapping(items.nodata, items.overlaps))
@@ -264,7 +264,7 @@ def _in_grid_crs(gdf: gpd.GeoDataFrame, grid: Grid, what: str) -> NDArray[np.obj
     # only what can touch the box
     near = ~shapely.is_missing(geoms)
     near[near] = shapely.intersects(geoms[near], shapely.box(*grid.raster_bounds))
-    return _only(geoms, near)
+    return only_overlapping(geoms, near)
 
 
 @overload
@@ -342,20 +342,20 @@ def population_from_polygons(
             f"{gdf[column][text].iloc[0]!r}"
         )
     geoms = _in_grid_crs(gdf, grid, "population polygons")
-    valid = _valid_counts(values, None)
+    valid = valid_counts(values, None)
     area = np.where(shapely.is_missing(geoms), np.inf, shapely.area(geoms))
     area = np.where(area > 0, area, np.inf)
     counts = np.where(valid, values, 0.0)
     use = counts > 0
-    ov = _polygon_overlaps(grid, _only(geoms, use | ~valid))
+    ov = polygon_overlaps(grid, only_overlapping(geoms, use | ~valid))
     nodata = int(np.unique(ov.item[~valid[ov.item]]).size)
-    ov_res = _select(ov, use[ov.item])
+    ov_res = select_overlaps(ov, use[ov.item])
     n_fallback = area_only = 0
     if floor_area is None:
         residents = _spread(grid, ov_res, counts / area)
     else:
         residents, n_fallback, area_only = _weighted(grid, ov_res, counts / area, floor_area, fallback)
-    source_total = float((counts[use] * _box_fraction(grid, geoms[use], area[use])).sum())
+    source_total = float((counts[use] * box_fraction(grid, geoms[use], area[use])).sum())
     summary = _summary(grid, residents, source_total, nodata, n_fallback, area_only, "polygons")
     log.info("%s", summary)
     out = residents.astype(np.float32)
@@ -374,7 +374,7 @@ def _check_layer(values: NDArray[np.floating], grid: Grid, name: str) -> NDArray
 
 def _weighted(
     grid: Grid,
-    ov: _Overlaps,
+    ov: Overlaps,
     density: NDArray[np.float64],
     floor_area: NDArray[np.floating],
     fallback: NDArray[np.floating] | None,
@@ -385,13 +385,13 @@ def _weighted(
     weights = [_check_layer(floor_area, grid, "floor_area").ravel()]
     if fallback is not None:
         weights.append(_check_layer(fallback, grid, "fallback floor area").ravel())
-    in_box = _sum_by(ov.item, density[ov.item] * ov.area, k)  # residents per item
+    in_box = sum_by(ov.item, density[ov.item] * ov.area, k)  # residents per item
     share = np.zeros(ov.area.size)
     done = in_box <= 0
     fallback_items = 0
     for level, per_cell in enumerate(weights):
         w = ov.area * per_cell[ov.cell] / grid.cell_size**2  # floor area of the cell inside the item
-        total = _sum_by(ov.item, w, k)
+        total = sum_by(ov.item, w, k)
         use = ~done & (total > 0)
         if level == 0:
             fallback_items = int((~done & ~use).sum())
@@ -401,7 +401,7 @@ def _weighted(
     rest = ~done  # residents but no floor area anywhere: by area
     rows = rest[ov.item]
     share[rows] = ov.area[rows] / in_box[ov.item[rows]] * density[ov.item[rows]]
-    residents = _sum_by(ov.cell, in_box[ov.item] * share, m * n).reshape(m, n)
+    residents = sum_by(ov.cell, in_box[ov.item] * share, m * n).reshape(m, n)
     return residents, fallback_items, int(rest.sum())
 
 
@@ -473,7 +473,7 @@ def refine_dasymetric(
     summary
         Only with ``return_summary=True``.
     """
-    items = _raster_items(coarse_counts, transform, crs, grid, nodata)
+    items = raster_items(coarse_counts, transform, crs, grid, nodata)
     residents, fallback_items, area_items = _weighted(
         grid, items.overlaps, items.counts / items.quad_area, floor_area, fallback
     )
@@ -543,9 +543,9 @@ def floor_area_from_buildings(
         tagged = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
         levels = np.where(np.isfinite(tagged) & (tagged > 0), np.round(tagged), levels)
     geoms = _in_grid_crs(buildings_gdf, grid, "buildings")
-    geoms = _only(geoms, keep)
-    ov = _polygon_overlaps(grid, geoms)
-    return _sum_by(ov.cell, ov.area * levels[ov.item], m * n).reshape(m, n)
+    geoms = only_overlapping(geoms, keep)
+    ov = polygon_overlaps(grid, geoms)
+    return sum_by(ov.cell, ov.area * levels[ov.item], m * n).reshape(m, n)
 
 
 def population_from_floor_area(

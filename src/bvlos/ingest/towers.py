@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import geopandas as gpd
@@ -35,47 +35,12 @@ from bvlos.errors import InputError
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.heights import parse_height
 from bvlos.ingest.obstacles import objects, osm_ids
+from bvlos.osmtags import OSM_RADIO_KEYS
 
 log = logging.getLogger(__name__)
 
-#: ``communication:*`` keys of OSM telecom sites and the radio each names.
-OSM_RADIO_KEYS = {
-    "communication:gsm": "GSM",
-    "communication:umts": "UMTS",
-    "communication:lte": "LTE",
-    "communication:5g": "NR",
-    "communication:nr": "NR",
-}
-#: Tags read from OSM telecom sites.
-TELECOM_TAGS = (
-    "telecom",
-    "communication:mobile_phone",
-    "man_made",
-    "tower:type",
-    *OSM_RADIO_KEYS,
-    "operator",
-    "height",
-    "name",
-)
 #: Columns of the rows :func:`cells_from_osm` returns.
 OSM_CELL_COLUMNS = ["radio", "mcc", "net", "operator", "lon", "lat", "height", "source_id", "source"]
-
-
-def is_telecom_site(get: Callable[[str], object]) -> bool:
-    """Whether an OSM object is a mobile-network site; ``get(key)`` returns its tag value or None.
-
-    ``telecom=antenna|bts``, ``communication:mobile_phone`` other than ``no``, or
-    ``man_made=mast|tower`` with ``tower:type=communication``.
-    """
-    mobile = get("communication:mobile_phone")
-    return (
-        get("telecom") in ("antenna", "bts")
-        or (mobile is not None and mobile != "no")
-        or (get("man_made") in ("mast", "tower") and get("tower:type") == "communication")
-    )
-
-
-# ------------------------------------------------------------------------------ filters
 
 
 def filter_cells(cells: pd.DataFrame, flt: CellFilter) -> tuple[pd.DataFrame, dict[str, int]]:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bvlos.errors import DataWarning, InputError
+from bvlos.errors import InputError, RowsDroppedWarning
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +82,9 @@ def read_opencellid(path: Path) -> pd.DataFrame:
     lat = pd.to_numeric(frame["lat"], errors="coerce")
     ok = lon.between(-180, 180) & lat.between(-90, 90)
     if (~ok).any():
-        warnings.warn(f"{path}: {int((~ok).sum()):,} rows without a valid lon/lat dropped", DataWarning, stacklevel=2)
+        warnings.warn(
+            f"{path}: {int((~ok).sum()):,} rows without a valid lon/lat dropped", RowsDroppedWarning, stacklevel=2
+        )
     frame = frame[ok].copy()
     frame["lon"], frame["lat"] = lon[ok].astype(float), lat[ok].astype(float)
     ids = frame[["radio", "mcc", "net", "area", "cell"]].astype(str)

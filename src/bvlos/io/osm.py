@@ -1,7 +1,7 @@
 """Read OSM extracts (``.osm.pbf``, ``.osm`` XML, ``.osm.bz2``/``.gz``) with pyosmium.
 
-Three tables come out of one pass over the file (:func:`read_osm`), or one each from
-:func:`read_osm_buildings`, :func:`read_osm_obstacles` and :func:`read_osm_telecom`:
+Three raw tables come out of one pass over the file (:func:`read_osm`; buildings alone from
+:func:`read_osm_buildings`):
 
 buildings
     areas tagged ``building`` or ``building:part``: closed ways and multipolygon relations,
@@ -11,10 +11,11 @@ buildings
     self-intersecting ring) is dropped and counted, unless ``partial_ways=True``, which builds
     its footprint from the nodes the extract has (repaired with ``make_valid``).
 obstacles
-    non-building obstacles (towers, masts, chimneys, power lines, ...) with a height and a
-    footprint, see :func:`bvlos.ingest.obstacles.obstacles_from_features`.
+    non-building obstacles (towers, masts, chimneys, power lines, ...) as tagged features; the
+    ingest stage gives them heights and footprints (:func:`bvlos.ingest.obstacles.obstacles_from_features`).
 telecom
-    mobile-network sites as tower source rows, see :func:`bvlos.ingest.towers.cells_from_osm`.
+    mobile-network sites as tagged features; :func:`bvlos.ingest.towers.cells_from_osm` makes
+    them tower source rows.
 
 Each GeoDataFrame's ``attrs`` carries the counts of what was read and left out (also logged):
 ``attrs["tagged"]`` the OSM objects tagged ``building`` (``building nodes``, ``building ways``,
@@ -35,12 +36,9 @@ import osmium
 import pandas as pd
 import shapely
 
-from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.grid import WGS84
-from bvlos.ingest.heights import LINE_KINDS, OBSTACLE_HEIGHTS, match_kind
-from bvlos.ingest.obstacles import obstacles_from_features
-from bvlos.ingest.towers import OSM_CELL_COLUMNS, TELECOM_TAGS, cells_from_osm, is_telecom_site
+from bvlos.osmtags import LINE_KINDS, OBSTACLE_HEIGHTS, TELECOM_TAGS, is_telecom_site, match_kind
 
 log = logging.getLogger(__name__)
 
@@ -252,11 +250,12 @@ def read_osm(
     obstacles: bool = True,
     telecom: bool = True,
     obstacle_kinds: Mapping[str, float] | None = None,
-    line_buffer_m: float = LINE_BUFFER_M,
-    node_buffer_m: float = NODE_BUFFER_M,
     partial_ways: bool = False,
 ) -> OsmFeatures:
-    """Buildings, non-building obstacles and telecom sites of an OSM file, in one pass.
+    """Buildings, non-building obstacle features and telecom-site features of an OSM file, in one pass.
+
+    Raw tables: tags as read, no heights or buffers (the ingest stage adds them:
+    :func:`bvlos.ingest.obstacles.obstacles_from_features`, :func:`bvlos.ingest.towers.cells_from_osm`).
 
     Parameters
     ----------
@@ -267,18 +266,18 @@ def read_osm(
     buildings, obstacles, telecom
         which tables to read (the others come back empty).
     obstacle_kinds
-        default height (metres) per ``key=value`` obstacle kind; the kinds read.
-        :data:`bvlos.ingest.heights.OBSTACLE_HEIGHTS` when None.
-    line_buffer_m, node_buffer_m
-        buffer on each side of line obstacles, and radius of node obstacles, metres.
+        the ``key=value`` obstacle kinds to read (the keys of a mapping of default heights);
+        :data:`bvlos.osmtags.OBSTACLE_HEIGHTS` when None.
     partial_ways
         build buildings whose way the extract cut from the nodes it has, instead of dropping them.
 
     Returns
     -------
     OsmFeatures
-        ``buildings`` as :func:`read_osm_buildings`, ``obstacles`` as :func:`read_osm_obstacles`,
-        ``telecom`` as :func:`read_osm_telecom`.
+        ``buildings`` as :func:`read_osm_buildings`; ``obstacles``: one row per object of an
+        obstacle kind, its tags (:data:`OBSTACLE_TAGS` and the kinds' keys), ``osm_type``, ``osm_id``
+        and its point, line or polygon geometry; ``telecom``: one row per telecom site
+        (:data:`bvlos.osmtags.TELECOM_TAGS`, ``osm_type``, ``osm_id``, geometry). EPSG:4326.
     """
     kinds = (OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds) if obstacles else None
     bld, raw_obs, raw_tel = _scan(path, buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
@@ -290,13 +289,10 @@ def read_osm(
         log.info(
             "%s: %s building areas read%s", path.name, f"{len(bld):,}", f" (left out: {dropped})" if dropped else ""
         )
-    obs = obstacles_from_features(
-        _clip(raw_obs, bbox), kinds=kinds, line_buffer_m=line_buffer_m, node_buffer_m=node_buffer_m
-    )
-    tel = cells_from_osm(_clip(raw_tel, bbox)) if telecom else cells_from_osm(gpd.GeoDataFrame(geometry=[]))
+    tel = _clip(raw_tel, bbox)
     if telecom:
         log.info("%s: %s telecom sites", path.name, f"{len(tel):,}")
-    return OsmFeatures(buildings=bld, obstacles=obs, telecom=tel[OSM_CELL_COLUMNS])
+    return OsmFeatures(buildings=bld, obstacles=_clip(raw_obs, bbox), telecom=tel)
 
 
 def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bool = False) -> gpd.GeoDataFrame:
@@ -318,63 +314,3 @@ def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bo
         ``osm_id``; MultiPolygon geometry (holes for inner rings). ``attrs`` as the module says.
     """
     return read_osm(path, bbox, obstacles=False, telecom=False, partial_ways=partial_ways).buildings
-
-
-def read_osm_obstacles(
-    path: Path,
-    bbox: Bbox | None = None,
-    *,
-    line_buffer_m: float = LINE_BUFFER_M,
-    node_buffer_m: float = NODE_BUFFER_M,
-    kinds: Mapping[str, float] | None = None,
-) -> gpd.GeoDataFrame:
-    """Non-building obstacles with heights (metres) and buffered footprints, EPSG:4326.
-
-    Parameters
-    ----------
-    path
-        the OSM file.
-    bbox
-        ``(west, south, east, north)``, WGS 84: keep only obstacles that intersect it.
-    line_buffer_m
-        buffer on each side of power lines and aerialways, metres (default 5).
-    node_buffer_m
-        radius of the disc of a node without ``diameter``, metres (default 2).
-    kinds
-        default height per ``key=value`` kind, the kinds read (default
-        :data:`bvlos.ingest.heights.OBSTACLE_HEIGHTS`); add e.g. ``"natural=tree": 15.0``.
-
-    Returns
-    -------
-    geopandas.GeoDataFrame
-        columns ``osm_type``, ``osm_id``, ``kind``, ``height`` (float64 metres), ``rule``
-        (``height``/``kind default``), ``name``, polygon geometry; ready for
-        :func:`bvlos.ingest.obstacles.rasterize_obstacles` together with the buildings.
-    """
-    return read_osm(
-        path,
-        bbox,
-        buildings=False,
-        telecom=False,
-        obstacle_kinds=kinds,
-        line_buffer_m=line_buffer_m,
-        node_buffer_m=node_buffer_m,
-    ).obstacles
-
-
-def read_osm_telecom(path: Path, bbox: Bbox | None = None) -> pd.DataFrame:
-    """Mobile-network sites of an OSM file as tower source rows.
-
-    ``telecom=antenna|bts``, ``communication:mobile_phone=yes``, ``man_made=mast|tower`` with
-    ``tower:type=communication``; a way is placed at its centroid. Towers beyond the box still
-    serve it, so give a ``bbox`` grown by the towers' reach (h cells), or none.
-
-    Returns
-    -------
-    pandas.DataFrame
-        columns ``radio``, ``mcc``, ``net``, ``operator``, ``lon``, ``lat``, ``height``,
-        ``source_id`` (``osm-node-123``), ``source`` (see
-        :func:`bvlos.ingest.towers.cells_from_osm`); ready for
-        :func:`bvlos.ingest.towers.towers_from_cells`, alone or with OpenCelliD rows.
-    """
-    return read_osm(path, bbox, buildings=False, obstacles=False).telecom

@@ -27,13 +27,10 @@ import geopandas as gpd
 import pandas as pd
 import shapely
 
-from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.grid import WGS84
-from bvlos.ingest.heights import OBSTACLE_HEIGHTS
-from bvlos.ingest.obstacles import obstacles_from_features
-from bvlos.ingest.towers import OSM_CELL_COLUMNS, cells_from_osm
 from bvlos.io.osm import BUILDING_COLUMNS, BUILDING_TAGS, OsmFeatures, empty_buildings
+from bvlos.osmtags import OBSTACLE_HEIGHTS
 
 log = logging.getLogger(__name__)
 
@@ -203,44 +200,26 @@ def read_overpass(
     cache_folder: Path,
     *,
     obstacle_kinds: Mapping[str, float] | None = None,
-    line_buffer_m: float = LINE_BUFFER_M,
-    node_buffer_m: float = NODE_BUFFER_M,
     timeout_s: float = 180.0,
     overpass_url: str | None = None,
 ) -> OsmFeatures:
-    """Buildings, obstacles and telecom sites of a bbox from one (cached) Overpass download.
+    """Buildings, obstacle features and telecom-site features of a bbox from one (cached) Overpass download.
 
-    The same tables as :func:`bvlos.io.osm.read_osm`; see :func:`download_osm_features` for the
-    parameters shared with it.
+    The same raw tables as :func:`bvlos.io.osm.read_osm` (``obstacles`` and ``telecom`` are the
+    downloaded features themselves: the ingest stage keeps the objects of its kinds and sites);
+    see :func:`download_osm_features` for the parameters shared with it.
     """
     kinds = OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds
     tags = OVERPASS_TAGS if obstacle_kinds is None else overpass_tags(kinds)
     features = download_osm_features(bbox, cache_folder, tags=tags, timeout_s=timeout_s, overpass_url=overpass_url)
     buildings = buildings_from_features(features)
-    obstacles = obstacles_from_features(features, kinds=kinds, line_buffer_m=line_buffer_m, node_buffer_m=node_buffer_m)
-    telecom = cells_from_osm(features)[OSM_CELL_COLUMNS]
-    log.info(
-        "overpass: %s building areas, %s obstacles, %s telecom sites",
-        f"{len(buildings):,}",
-        f"{len(obstacles):,}",
-        f"{len(telecom):,}",
-    )
-    return OsmFeatures(buildings=buildings, obstacles=obstacles, telecom=telecom)
+    log.info("overpass: %s building areas, %s features", f"{len(buildings):,}", f"{len(features):,}")
+    return OsmFeatures(buildings=buildings, obstacles=features, telecom=features)
 
 
 def read_overpass_buildings(bbox: Bbox, cache_folder: Path, **kwargs: object) -> gpd.GeoDataFrame:
     """Building and building-part areas of a bbox from Overpass (columns of ``read_osm_buildings``)."""
     return read_overpass(bbox, cache_folder, **kwargs).buildings  # type: ignore[arg-type]
-
-
-def read_overpass_obstacles(bbox: Bbox, cache_folder: Path, **kwargs: object) -> gpd.GeoDataFrame:
-    """Non-building obstacles of a bbox from Overpass (columns of ``read_osm_obstacles``)."""
-    return read_overpass(bbox, cache_folder, **kwargs).obstacles  # type: ignore[arg-type]
-
-
-def read_overpass_telecom(bbox: Bbox, cache_folder: Path, **kwargs: object) -> pd.DataFrame:
-    """Telecom sites of a bbox from Overpass (columns of ``read_osm_telecom``)."""
-    return read_overpass(bbox, cache_folder, **kwargs).telecom  # type: ignore[arg-type]
 
 
 __all__ = [
@@ -251,6 +230,4 @@ __all__ = [
     "overpass_tags",
     "read_overpass",
     "read_overpass_buildings",
-    "read_overpass_obstacles",
-    "read_overpass_telecom",
 ]

@@ -15,8 +15,9 @@ import pandas as pd
 from pyproj import CRS
 
 from bvlos.errors import DataWarning, InputError
-from bvlos.io.raster import Raster, read_raster
+from bvlos.io.raster import read_raster
 from bvlos.io.vector import read_vector
+from bvlos.raster import Raster
 
 VECTOR_SUFFIXES = (".gpkg", ".geojson", ".json", ".shp", ".fgb", ".gml", ".kml", ".sqlite", ".geojsonl", ".geojsons")
 #: Band descriptions that name a flag or quality band rather than counts.

@@ -2,35 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import rasterio
-from numpy.typing import NDArray
 from pyproj import CRS
 from rasterio.errors import RasterioIOError
-from rasterio.transform import Affine
 from rasterio.warp import transform_bounds
 from rasterio.windows import Window, from_bounds
 
 from bvlos.errors import InputError
-
-
-@dataclass(frozen=True)
-class Raster:
-    """One band of a raster file: values (rows, cols), transform, CRS and nodata.
-
-    ``description`` is the band's description in the file, if any (e.g. Eurostat's
-    ``"T: total population 2021 (persons per 1km cell)"``); ``band`` the band read (1-based).
-    """
-
-    values: NDArray[np.float64]
-    transform: Affine
-    crs: CRS
-    nodata: float | None
-    description: str | None = None
-    band: int = 1
+from bvlos.raster import Raster
 
 
 def _window(

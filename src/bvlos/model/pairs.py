@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError
-from bvlos.model.radio import _check_towers, _linear_mw, _power, _tx_of, _usable, path_loss_db
+from bvlos.model.radio import check_towers, linear_mw, path_loss_db, received_power, tx_of, usable_pairs
 from bvlos.model.transmitters import Transmitters
 from bvlos.model.viewshed import Viewshed
 
@@ -185,7 +185,7 @@ def candidate_pairs(
     """
     free = np.asarray(free, dtype=bool)
     h, m, n = free.shape
-    tc, tr = _check_towers(tower_col, tower_row, transmitters)
+    tc, tr = check_towers(tower_col, tower_row, transmitters)
     use_obstacles = model.line_of_sight == "obstacles"
     if use_obstacles:
         if obstacles is None:
@@ -227,7 +227,7 @@ def candidate_pairs(
             continue
         ground_flat = gy * n + gx
         free_t = free_flat[:, ground_flat]
-        tx = _tx_of(transmitters, t)
+        tx = tx_of(transmitters, t)
 
         # with the k strongest kept, the viewshed is needed only where the LoS or NLoS power could beat the
         # cube's k-th best: a cube changes only through this tower while it is processed
@@ -259,7 +259,9 @@ def candidate_pairs(
             flat_all = (z - 1) * m * n + _pick(ground_flat, idx)
             if prune:
                 lit = np.ones(flat_all.size, dtype=bool)
-                _, p_l, p_n, _, _ = _power(_pick(g2, idx), _pick(ground, idx), z * cell_size, cell_size, tx, model, lit)
+                _, p_l, p_n, _, _ = received_power(
+                    _pick(g2, idx), _pick(ground, idx), z * cell_size, cell_size, tx, model, lit
+                )
                 bound = np.maximum(p_l, p_n)
                 cand = bound > kept.worst[flat_all]
                 if model.visibility == "sensitivity":
@@ -269,12 +271,12 @@ def candidate_pairs(
                     pending.append((z, idx, flat_all, p_l, p_n))
                 continue
             clr = None if min_alt is None else (z * cell_size >= _pick(min_alt, idx))
-            p_los, p_l, p_n, power, _ = _power(
+            p_los, p_l, p_n, power, _ = received_power(
                 _pick(g2, idx), _pick(ground, idx), z * cell_size, cell_size, tx, model, clr
             )
             if sinr:
-                total[carrier_of[t], flat_all] += _linear_mw(p_los, p_l, p_n)
-            ok = _usable(_pick(dx, idx), _pick(dy, idx), float(z), _pick(ground, idx), p_los, power, model)
+                total[carrier_of[t], flat_all] += linear_mw(p_los, p_l, p_n)
+            ok = usable_pairs(_pick(dx, idx), _pick(dy, idx), float(z), _pick(ground, idx), p_los, power, model)
             kept.add(flat_all[ok], t, power[ok], np.zeros(int(ok.sum()), bool) if clr is None else clr[ok])
         if pending:
             assert shed is not None
@@ -283,9 +285,9 @@ def candidate_pairs(
             min_alt[targets] = shed.visible_altitude(int(tc[t]), int(tr[t]), float(tx.height), gx[targets], gy[targets])
             for z, idx, flat_all, p_l, p_n in pending:
                 clr = z * cell_size >= _pick(min_alt, idx)
-                p_los = np.where(clr, 1.0, 0.0) + np.zeros_like(p_l)  # as _power computes them
+                p_los = np.where(clr, 1.0, 0.0) + np.zeros_like(p_l)  # as received_power computes them
                 power = p_los * p_l + (1.0 - p_los) * p_n
-                ok = _usable(_pick(dx, idx), _pick(dy, idx), float(z), _pick(ground, idx), p_los, power, model)
+                ok = usable_pairs(_pick(dx, idx), _pick(dy, idx), float(z), _pick(ground, idx), p_los, power, model)
                 kept.add(flat_all[ok], t, power[ok], clr[ok])
 
     cell, tower, clear = kept.pairs()

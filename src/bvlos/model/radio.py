@@ -213,7 +213,7 @@ class PairLinks:
 
 
 @dataclass(frozen=True)
-class _Tx:
+class TowerTx:
     """Per-pair (or one tower's) transmitter values, broadcastable against the geometry."""
 
     eirp: NDArray[np.float64] | float  # P_t - O_ref + G_t, dBm
@@ -223,9 +223,9 @@ class _Tx:
     threshold: NDArray[np.float64] | float
 
 
-def _tx_of(transmitters: Transmitters, index: NDArray[np.int64] | int) -> _Tx:
+def tx_of(transmitters: Transmitters, index: NDArray[np.int64] | int) -> TowerTx:
     eirp = transmitters.tx_power_dbm - transmitters.reference_offset_db + transmitters.antenna_gain_dbi
-    return _Tx(
+    return TowerTx(
         eirp=eirp[index],
         frequency=transmitters.frequency_mhz[index],
         height=transmitters.antenna_height_m[index],
@@ -234,12 +234,12 @@ def _tx_of(transmitters: Transmitters, index: NDArray[np.int64] | int) -> _Tx:
     )
 
 
-def _power(
+def received_power(
     g2: NDArray[np.float64],
     ground: NDArray[np.float64],
     altitude: NDArray[np.float64] | float,
     cell_size: float,
-    tx: _Tx,
+    tx: TowerTx,
     model: PhysicalLink,
     clear: NDArray[np.bool_] | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -280,7 +280,7 @@ def _power(
     return p_los, power_los, power_nlos, power, slant
 
 
-def _usable(
+def usable_pairs(
     dx: NDArray[np.float64],
     dy: NDArray[np.float64],
     z: NDArray[np.float64] | float,
@@ -297,12 +297,12 @@ def _usable(
     return usable
 
 
-def _linear_mw(p_los: NDArray[np.float64], power_los: NDArray[np.float64], power_nlos: NDArray[np.float64]):
+def linear_mw(p_los: NDArray[np.float64], power_los: NDArray[np.float64], power_nlos: NDArray[np.float64]):
     """Expected received power in mW (the linear mean over the LoS and NLoS states)."""
     return p_los * 10.0 ** (power_los / 10.0) + (1.0 - p_los) * 10.0 ** (power_nlos / 10.0)
 
 
-def _check_towers(tower_col: ArrayLike, tower_row: ArrayLike, transmitters: Transmitters) -> tuple[NDArray, NDArray]:
+def check_towers(tower_col: ArrayLike, tower_row: ArrayLike, transmitters: Transmitters) -> tuple[NDArray, NDArray]:
     tc = np.asarray(tower_col, dtype=np.int64).reshape(-1)
     tr = np.asarray(tower_row, dtype=np.int64).reshape(-1)
     if tc.size != tr.size or tc.size != len(transmitters):
@@ -364,7 +364,7 @@ def physical_link(
     Vectorised in blocks of 2¹⁸ pairs; about 15 float64 temporaries per pair in a block.
     """
     h, m, n = shape3d
-    tc, tr = _check_towers(tower_col, tower_row, transmitters)
+    tc, tr = check_towers(tower_col, tower_row, transmitters)
     cell = np.asarray(cell, dtype=np.int64).reshape(-1)
     tower = np.asarray(tower, dtype=np.int64).reshape(-1)
     n_pairs = cell.size
@@ -395,8 +395,8 @@ def physical_link(
         zf = z.astype(float)
         g2 = dx**2 + dy**2
         ground = cell_size * np.hypot(dx, dy)
-        tx = _tx_of(transmitters, t)
-        p_los, p_l, p_n, power, slant = _power(
+        tx = tx_of(transmitters, t)
+        p_los, p_l, p_n, power, slant = received_power(
             g2, ground, zf * cell_size, cell_size, tx, model, None if clr is None else clr[s]
         )
         link, sinr_block = _reliability(
@@ -404,7 +404,7 @@ def physical_link(
         )
         out["power_los_dbm"][s], out["power_nlos_dbm"][s], out["power_dbm"][s] = p_l, p_n, power
         out["p_los"][s], out["link"][s] = p_los, link
-        usable[s] = _usable(dx, dy, zf, ground, p_los, power, model)
+        usable[s] = usable_pairs(dx, dy, zf, ground, p_los, power, model)
         if sinr is not None:
             sinr[s] = sinr_block
     return PairLinks(**out, usable=usable, sinr_db=sinr)
@@ -416,7 +416,7 @@ def _reliability(
     power_nlos: NDArray[np.float64],
     slant: NDArray[np.float64],
     cell_size: float,
-    tx: _Tx,
+    tx: TowerTx,
     model: PhysicalLink,
     total_mw: NDArray[np.float64] | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
@@ -432,7 +432,7 @@ def _reliability(
     sinr = None
     if model.reliability == "sinr":
         assert total_mw is not None
-        own = _linear_mw(p_los, power_los, power_nlos)
+        own = linear_mw(p_los, power_los, power_nlos)
         interference = model.interference_load * np.maximum(total_mw - own, 0.0) + 10.0 ** (tx.noise / 10.0)
         i_db = 10.0 * np.log10(interference)
         sinr_margin = -i_db - tx.threshold - model.margin_db

@@ -1,7 +1,9 @@
 """Read every source an area file names: OSM (file or Overpass), tower rows, zones, population.
 
-This is the one place the pipeline touches the disk (or the network) for its inputs; what it
-returns is turned into layers by :mod:`bvlos.layers`.
+The raw readers of :mod:`bvlos.io` return tables as the files hold them; this stage calls them as
+the area file says and applies the per-record ingest rules (obstacle heights and footprints, OSM
+telecom sites as tower rows, the zone rules), so that :mod:`bvlos.pipeline.layers` gets tables ready
+to rasterise.
 """
 
 from __future__ import annotations
@@ -18,13 +20,17 @@ import shapely
 from bvlos.config.area import OSM, OVERPASS, Area, is_osm_file
 from bvlos.errors import DataWarning, InputError
 from bvlos.grid import WGS84
+from bvlos.ingest.nofly import apply_zone_rules
+from bvlos.ingest.obstacles import obstacles_from_features
+from bvlos.ingest.towers import OSM_CELL_COLUMNS, cells_from_osm
 from bvlos.io.opencellid import read_opencellid
-from bvlos.io.osm import OsmFeatures, read_osm, read_osm_telecom
+from bvlos.io.osm import OsmFeatures, read_osm
 from bvlos.io.overpass import read_overpass
 from bvlos.io.population import read_population
-from bvlos.io.raster import Raster
 from bvlos.io.vector import read_vector
-from bvlos.io.zones import read_osm_zones, read_zones
+from bvlos.io.zones import read_zones
+from bvlos.io.zones.osm import read_osm_zones
+from bvlos.raster import Raster
 
 log = logging.getLogger(__name__)
 
@@ -63,26 +69,32 @@ def _clip(gdf: gpd.GeoDataFrame, bbox: tuple[float, float, float, float]) -> gpd
     return gdf[gdf.intersects(shapely.box(*bbox))].reset_index(drop=True)
 
 
+def ingest_osm(raw: OsmFeatures, area: Area) -> OsmFeatures:
+    """Obstacle features with heights and footprints, telecom-site features as tower source rows."""
+    opts = area.obstacles
+    obstacles = obstacles_from_features(
+        raw.obstacles, line_buffer_m=opts.line_buffer_m, node_buffer_m=opts.node_buffer_m
+    )
+    return OsmFeatures(
+        buildings=raw.buildings, obstacles=obstacles, telecom=cells_from_osm(raw.telecom)[OSM_CELL_COLUMNS]
+    )
+
+
 def read_osm_source(area: Area) -> OsmFeatures | None:
-    """Buildings, obstacles and telecom sites of the buildings' OSM source (file or Overpass)."""
+    """Buildings, obstacles and telecom sites of the buildings' OSM source (file or Overpass), ingested."""
     source, opts = area.sources.osm_source, area.obstacles
     if source is None:
         return None
     if source == OVERPASS:
-        return read_overpass(
-            area.grid.bbox_wgs84(DOWNLOAD_MARGIN_M), area.sources.cache_folder,
-            line_buffer_m=opts.line_buffer_m, node_buffer_m=opts.node_buffer_m,
-        )  # fmt: skip
+        return ingest_osm(read_overpass(area.grid.bbox_wgs84(DOWNLOAD_MARGIN_M), area.sources.cache_folder), area)
     assert isinstance(source, Path)
     # telecom sites up to the towers' reach still serve the box; buildings and obstacles are clipped after
     margin = BUILDING_MARGIN_M
     if OSM in area.sources.towers:
         margin = max(margin, area.tower_reach * area.grid.cell_size)
     bbox = area.grid.bbox_wgs84(margin) if margin < 1e6 else None
-    return read_osm(
-        source, bbox, obstacles=opts.osm_obstacles, partial_ways=opts.partial_ways,
-        line_buffer_m=opts.line_buffer_m, node_buffer_m=opts.node_buffer_m,
-    )  # fmt: skip
+    raw = read_osm(source, bbox, obstacles=opts.osm_obstacles, partial_ways=opts.partial_ways)
+    return ingest_osm(raw, area)
 
 
 def read_tower_rows(area: Area, osm: OsmFeatures | None) -> pd.DataFrame:
@@ -93,7 +105,7 @@ def read_tower_rows(area: Area, osm: OsmFeatures | None) -> pd.DataFrame:
             assert osm is not None  # area.py checks that an OSM source exists
             frames.append(osm.telecom)
         elif isinstance(source, Path) and is_osm_file(source):
-            frames.append(read_osm_telecom(source))
+            frames.append(cells_from_osm(read_osm(source, buildings=False, obstacles=False).telecom)[OSM_CELL_COLUMNS])
         else:
             assert isinstance(source, Path)
             frames.append(read_opencellid(source))
@@ -107,7 +119,8 @@ def read_tower_rows(area: Area, osm: OsmFeatures | None) -> pd.DataFrame:
 def read_zone_sources(area: Area) -> gpd.GeoDataFrame | None:
     """Every no-fly zone volume: zone files, and OSM-derived zones when asked for."""
     src = area.sources
-    frames = [read_zones(p, area.zone_rules) for p in src.no_fly]
+    rules = area.zone_rules
+    frames = [apply_zone_rules(read_zones(p, kind_column=rules.kind_column), rules, source=str(p)) for p in src.no_fly]
     if src.no_fly_osm is not None:
         osm_file = src.osm_source if src.no_fly_osm == OSM else src.no_fly_osm
         if not isinstance(osm_file, Path):

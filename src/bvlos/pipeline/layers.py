@@ -1,4 +1,4 @@
-"""The four layers on the box grid, built from what :func:`bvlos.io.sources.read_inputs` read.
+"""The four layers on the box grid, built from what :func:`bvlos.pipeline.inputs.read_inputs` read.
 
 Pure compute: obstacles (tallest top per ground cell), no-fly cubes, population and ground
 risk, the free cubes, and the towers serving the box.
@@ -22,8 +22,8 @@ from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.obstacles import obstacle_blocked, rasterize_obstacles
 from bvlos.ingest.population import floor_area_from_buildings, population_from_source
 from bvlos.ingest.towers import Towers, filter_cells, towers_from_cells
-from bvlos.io.sources import Inputs
 from bvlos.model.risk import ground_risk
+from bvlos.pipeline.inputs import Inputs
 
 log = logging.getLogger(__name__)
 

@@ -13,13 +13,13 @@ from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError, NoRouteError
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
-from bvlos.layers import Layers
 from bvlos.model.handover import handover_success
 from bvlos.model.link import link_reliability, visible_pairs
 from bvlos.model.pairs import candidate_pairs
 from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
+from bvlos.pipeline.layers import Layers
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import Route, solve_route
 
@@ -77,8 +77,7 @@ def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int,
 def pair_links(area: Area, towers: Towers, cell: NDArray[np.int64], tower: NDArray[np.int64]) -> NDArray[np.float64]:
     """L(c, t) of (flat cell, tower) pairs under the paper preset."""
     grid = area.grid
-    h, m, n = grid.shape3d
-    x, y, z = cell % n, (cell // n) % m, cell // (m * n) + 1
+    x, y, z = grid.unravel(cell).T
     return link_reliability(x - towers.col[tower], y - towers.row[tower], z, grid.cell_size, area.environment)
 
 
@@ -131,18 +130,22 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
     )
 
 
+def solve_missions(
+    area: Area, graph: DependabilityGraph, ends: list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]
+) -> list[MissionResult]:
+    """Solve each checked mission on the area's graph."""
+    grid, results = area.grid, []
+    for mission, s, g in ends:
+        try:
+            route = solve_route(graph, int(grid.flat_index(*s)), int(grid.flat_index(*g)))
+            results.append(MissionResult(mission, s, g, route=route))
+        except NoRouteError as exc:
+            results.append(MissionResult(mission, s, g, reason=str(exc)))
+    return results
+
+
 def plan_missions(area: Area, layers: Layers, towers: Towers) -> tuple[DependabilityGraph, list[MissionResult]]:
     """Check the missions, build the graph and solve each mission."""
     ends = check_missions(area, layers)
     graph = build_area_graph(area, layers, towers)
-    h, m, n = area.grid.shape3d
-    results = []
-    for mission, s, g in ends:
-        flat_s = (s[2] - 1) * m * n + s[1] * n + s[0]
-        flat_g = (g[2] - 1) * m * n + g[1] * n + g[0]
-        try:
-            route = solve_route(graph, flat_s, flat_g)
-            results.append(MissionResult(mission, s, g, route=route))
-        except NoRouteError as exc:
-            results.append(MissionResult(mission, s, g, reason=str(exc)))
-    return graph, results
+    return graph, solve_missions(area, graph, ends)

@@ -1,0 +1,140 @@
+"""The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
+graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
+writes it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bvlos.config.area import Area
+from bvlos.grid import Grid
+from bvlos.ingest.towers import Towers
+from bvlos.io.area import read_area
+from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
+from bvlos.pipeline.inputs import Inputs, read_inputs
+from bvlos.pipeline.layers import Layers, build_layers, build_towers
+from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
+from bvlos.plan.graph import DependabilityGraph
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """What the towers give each cube.
+
+    Attributes
+    ----------
+    link
+        float32 (h, m, n): best link reliability over the cube's towers, 0 without one.
+    towers
+        uint16 (h, m, n): number of towers the cube can use.
+    """
+
+    link: NDArray[np.float32]
+    towers: NDArray[np.uint16]
+
+
+@dataclass(frozen=True)
+class AreaPlan:
+    """Everything :func:`plan_area` computed for one area.
+
+    Attributes
+    ----------
+    area
+        the validated area file.
+    inputs
+        the sources as read (zones, buildings, tower rows, population).
+    layers
+        obstacles, no-fly cubes, population, ground risk and free cubes on the grid.
+    towers
+        the towers serving the box.
+    graph
+        the dependability graph the missions were solved on.
+    results
+        one :class:`~bvlos.pipeline.missions.MissionResult` per mission, in the area file's order.
+    coverage
+        best link and usable tower count per cube.
+    timings
+        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``).
+    """
+
+    area: Area
+    inputs: Inputs
+    layers: Layers
+    towers: Towers
+    graph: DependabilityGraph
+    results: tuple[MissionResult, ...]
+    coverage: Coverage
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
+
+    @property
+    def grid(self) -> Grid:
+        return self.area.grid
+
+    @property
+    def all_routed(self) -> bool:
+        """Whether every mission has a route."""
+        return all(r.route is not None for r in self.results)
+
+
+@contextmanager
+def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
+    t0 = time.perf_counter()
+    yield
+    timings[stage] = time.perf_counter() - t0
+
+
+def plan_area(area: Area | str | Path) -> AreaPlan:
+    """Plan every mission of an area.
+
+    Parameters
+    ----------
+    area
+        an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+
+    Returns
+    -------
+    AreaPlan
+        layers, towers, graph, one result per mission (a route or the reason there is none) and
+        the coverage; write it with :func:`bvlos.write_outputs`.
+
+    Raises
+    ------
+    InputError
+        a bad area file or data source, or a mission end outside the box, in an obstacle or a
+        no-fly zone (every problem in one message).
+    """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    timings: dict[str, float] = {}
+    with _timed(timings, "read"):
+        inputs = read_inputs(area)
+    with _timed(timings, "layers"):
+        layers = build_layers(area, inputs)
+    with _timed(timings, "towers"):
+        towers = build_towers(area, inputs)
+    ends = check_missions(area, layers)
+    with _timed(timings, "graph"):
+        graph = build_area_graph(area, layers, towers)
+    with _timed(timings, "search"):
+        results = solve_missions(area, graph, ends)
+    pair_flat = graph.cells[graph.pair_cell]
+    coverage = Coverage(
+        link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, pair_flat),
+    )
+    log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
+    return AreaPlan(
+        area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,
+        results=tuple(results), coverage=coverage, timings=timings,
+    )  # fmt: skip
