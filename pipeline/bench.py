@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from pyproj import CRS
 
+import bvlos
 from bvlos.config.parameters import DroneProfile
 from bvlos.grid import Grid
 from bvlos.ingest.obstacles import obstacle_blocked
@@ -165,8 +166,6 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     if not (data / "helsinki").is_dir():
         return None
     from bvlos.config.parse import area_from_dict
-    from bvlos.pipeline.inputs import read_inputs
-    from bvlos.pipeline.layers import build_layers, build_towers
 
     h = data / "helsinki"
     area = area_from_dict(
@@ -181,10 +180,10 @@ def ingest_large_helsinki() -> dict[str, object] | None:
         ROOT / "bench.toml",
     )  # fmt: skip
     t0 = time.perf_counter()
-    inputs = read_inputs(area)
+    inputs = bvlos.read_inputs(area)
     t1 = time.perf_counter()
-    layers = build_layers(area, inputs)
-    towers = build_towers(area, inputs)
+    layers = bvlos.build_layers(area, inputs)
+    towers = bvlos.build_towers(area, inputs)
     t2 = time.perf_counter()
     return {
         "buildings": len(inputs.buildings) if inputs.buildings is not None else 0,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import pytest
 import rasterio
 
 from bvlos.cli import main
-from conftest import SMALL_CELL, SMALL_X0, SMALL_Y1, cell_lonlat, write_small_area
+from conftest import ROOT, SMALL_CELL, SMALL_X0, SMALL_Y1, cell_lonlat, write_small_area
 
 OK = ("along-row-3", (3, 3, 20.0), (13, 3, 20.0))
 NO_TOWER = ("to-the-dark-corner", (3, 3, 20.0), (18, 12, 20.0))
@@ -155,3 +156,39 @@ def test_console_script_runs_as_a_program(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "mission 'along-row-3': ok" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["-v", "route", "{area}", "--out", "{out}"],
+        ["route", "{area}", "--out", "{out}", "-v"],
+        ["-q", "route", "{area}", "--out", "{out}"],
+        ["route", "{area}", "-q", "--out", "{out}"],
+    ],
+)
+def test_verbosity_on_either_side_of_the_subcommand(tmp_path, capsys, args):
+    area = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    argv = [a.format(area=area, out=tmp_path / "out") for a in args]
+    code, _, _ = run(argv, capsys)
+    assert code == 0
+    level = logging.getLogger("bvlos").level
+    assert level == (logging.ERROR if "-q" in argv else logging.DEBUG)  # -q: only the error line
+
+
+def test_verbose_and_quiet_are_exclusive(tmp_path, capsys):
+    area = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    code, _, err = run(["-v", "route", str(area), "-q", "--out", str(tmp_path / "out")], capsys)
+    assert code == 2 and "mutually exclusive" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_quiet_leaves_stderr_empty_in_a_real_process(tmp_path):
+    """Under -q nothing but an error line reaches stderr (here: no error, so nothing)."""
+    area = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    done = subprocess.run(
+        [sys.executable, "-m", "bvlos.cli", "route", str(area), "--out", str(tmp_path / "out"), "-q"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == "" and "mission 'kamppi-to-kaisaniemi': ok" in done.stdout

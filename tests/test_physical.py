@@ -8,12 +8,10 @@ import numpy as np
 import pytest
 import rasterio
 
+import bvlos
 from bvlos.cli import main
 from bvlos.errors import InputError
 from bvlos.io.area import read_area
-from bvlos.pipeline.inputs import read_inputs
-from bvlos.pipeline.layers import build_layers, build_towers
-from bvlos.pipeline.missions import build_area_graph, plan_missions
 from conftest import OK_MISSION, write_small_area
 
 
@@ -106,12 +104,9 @@ def test_real_helsinki_paper_vs_physical(tmp_path, real_data, capsys):
     shares, results = {}, {}
     for model in ("paper", "physical"):
         area = helsinki_area(tmp_path, real_data, model)
-        inputs = read_inputs(area)
-        layers = build_layers(area, inputs)
-        towers = build_towers(area, inputs)
-        graph = build_area_graph(area, layers, towers)
-        shares[model] = graph.n_cells / int(layers.free.sum())
-        _, results[model] = plan_missions(area, layers, towers)
+        plan = bvlos.plan_area(area)
+        shares[model] = plan.graph.n_cells / int(plan.layers.free.sum())
+        results[model] = plan.results
     with capsys.disabled():
         print(
             f"\nfree cubes with at least one usable tower, small Helsinki box, real OpenCelliD centre file: "

@@ -142,10 +142,3 @@ def solve_missions(
         except NoRouteError as exc:
             results.append(MissionResult(mission, s, g, reason=str(exc)))
     return results
-
-
-def plan_missions(area: Area, layers: Layers, towers: Towers) -> tuple[DependabilityGraph, list[MissionResult]]:
-    """Check the missions, build the graph and solve each mission."""
-    ends = check_missions(area, layers)
-    graph = build_area_graph(area, layers, towers)
-    return graph, solve_missions(area, graph, ends)
