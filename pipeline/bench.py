@@ -187,7 +187,7 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     t2 = time.perf_counter()
     return {
         "buildings": len(inputs.buildings) if inputs.buildings is not None else 0,
-        "tower_rows": len(inputs.cells), "towers": len(towers),
+        "tower_rows": len(inputs.tower_rows), "towers": len(towers),
         "residents": round(float(layers.population.sum())),
         "read_s": round(t1 - t0, 3), "layers_s": round(t2 - t1, 3), "total_s": round(t2 - t0, 3),
     }  # fmt: skip

@@ -172,7 +172,7 @@ def test_large_helsinki_every_source(tmp_path, real_data):
     assert len(inputs.buildings) > 1500
     assert {"man_made=flagpole", "man_made=mast", "man_made=chimney"} <= set(inputs.obstacles["kind"])
     # the region file's 7,575 rows and the extract's 8 telecom nodes
-    assert len(inputs.cells) == 7575 + 8
+    assert len(inputs.tower_rows) == 7575 + 8
     layers = build_layers(area, inputs)
     towers = build_towers(area, inputs)
     ids = [i for ids in towers.table["source_ids"] for i in ids]

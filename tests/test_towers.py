@@ -23,7 +23,7 @@ from bvlos.errors import DataWarning, InputError
 from bvlos.grid import Grid
 from bvlos.ingest.heights import building_heights
 from bvlos.ingest.obstacles import rasterize_obstacles
-from bvlos.ingest.towers import cluster_labels, filter_cells, towers_from_cells
+from bvlos.ingest.towers import cluster_labels, filter_tower_rows, towers_from_cells
 from bvlos.io.opencellid import COLUMNS, read_opencellid
 from readers import read_osm_ingested as read_osm
 
@@ -96,23 +96,23 @@ def cells_table() -> pd.DataFrame:
 def test_filter_cells_counts_per_criterion() -> None:
     cells = cells_table()
     flt = CellFilter(radio=["LTE", "NR"], mcc=[244], net=[91, 12], min_samples=5, updated_after=dt.date(2025, 6, 1))
-    kept, dropped = filter_cells(cells, flt)
+    kept, dropped = filter_tower_rows(cells, flt)
     # c1 GSM, c7 UMTS: radio; c2 mcc 246; c3 net 5; c4 2 samples; c6 one second before midnight
     assert kept["source_id"].tolist() == ["c0", "c5"]
     assert dropped == {"radio": 2, "mcc": 1, "net": 1, "min_samples": 1, "updated_after": 1}
     assert kept.index.tolist() == [0, 1]
     # a row counts under the first criterion it fails: c1 is GSM and would also fail net=[5]
-    _, dropped = filter_cells(cells, CellFilter(radio=["LTE"], net=[5]))
+    _, dropped = filter_tower_rows(cells, CellFilter(radio=["LTE"], net=[5]))
     assert dropped == {"radio": 3, "net": 4}
 
 
 def test_filter_cells_nothing_set_and_missing_values() -> None:
     cells = cells_table()
-    kept, dropped = filter_cells(cells, CellFilter())
+    kept, dropped = filter_tower_rows(cells, CellFilter())
     assert len(kept) == 8 and dropped == {}
     # OSM rows have no mcc, net, samples or update time, and here no radio: each criterion passes them
     osm = pd.DataFrame({"radio": [None, "GSM", "GSM,LTE"], "source_id": ["osm-node-1", "osm-node-2", "osm-node-3"]})
-    kept, dropped = filter_cells(
+    kept, dropped = filter_tower_rows(
         osm, CellFilter(radio=["LTE"], mcc=[244], net=[91], min_samples=5, updated_after="2025-01-01")
     )
     assert kept["source_id"].tolist() == ["osm-node-1", "osm-node-3"]  # unknown radio, or LTE among others
@@ -217,13 +217,13 @@ def test_read_opencellid_bad_rows_and_files(tmp_path: Path) -> None:
 def test_real_region_csv_filters(real_data: Path) -> None:
     cells = read_opencellid(real_data / "helsinki" / "opencellid_helsinki_region.csv")
     assert len(cells) == 7575
-    lte, dropped = filter_cells(cells, CellFilter(radio=["LTE"]))
+    lte, dropped = filter_tower_rows(cells, CellFilter(radio=["LTE"]))
     assert len(lte) == 7334 and dropped == {"radio": 241}
-    gsm, dropped = filter_cells(cells, CellFilter(radio=["GSM"]))
+    gsm, dropped = filter_tower_rows(cells, CellFilter(radio=["GSM"]))
     assert len(gsm) == 185 and dropped == {"radio": 7390}
     # Telia LTE with 10+ samples updated since June 2025
     flt = CellFilter(radio=["LTE"], net=[91], min_samples=10, updated_after=dt.date(2025, 6, 1))
-    kept, dropped = filter_cells(cells, flt)
+    kept, dropped = filter_tower_rows(cells, flt)
     assert dropped == {"radio": 241, "net": 4853, "min_samples": 814, "updated_after": 369}
     assert len(kept) == 7575 - sum(dropped.values()) == 1298
 
@@ -233,11 +233,11 @@ def test_real_finland_file(real_data: Path) -> None:
     cells = read_opencellid(real_data / "finland" / "opencellid_244_finland.csv.gz")  # no header, gzip
     assert len(cells) == 33615
     assert cells["radio"].value_counts().to_dict() == {"LTE": 31570, "GSM": 1512, "UMTS": 463, "NR": 70}
-    kept, dropped = filter_cells(cells, CellFilter(mcc=[244]))
+    kept, dropped = filter_tower_rows(cells, CellFilter(mcc=[244]))
     assert len(kept) == 33615 and dropped == {"mcc": 0}
-    _, dropped = filter_cells(cells, CellFilter(mcc=[238]))  # Denmark: none
+    _, dropped = filter_tower_rows(cells, CellFilter(mcc=[238]))  # Denmark: none
     assert dropped == {"mcc": 33615}
-    nr, _ = filter_cells(cells, CellFilter(mcc=[244], radio=["NR"]))
+    nr, _ = filter_tower_rows(cells, CellFilter(mcc=[244], radio=["NR"]))
     assert len(nr) == 70
 
 
@@ -286,7 +286,7 @@ def test_real_ingest_time(real_data: Path) -> None:
         ignore_index=True,
     )
     h = rasterize_obstacles(gpd.GeoDataFrame(layer, geometry="geometry", crs=4326), box)
-    cells, _ = filter_cells(
+    cells, _ = filter_tower_rows(
         read_opencellid(real_data / "helsinki" / "opencellid_helsinki_region.csv"), CellFilter(radio=["LTE"])
     )
     towers = towers_from_cells(pd.concat([cells, osm.telecom], ignore_index=True), box, reach=12, cluster_radius_m=6.0)

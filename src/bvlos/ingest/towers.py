@@ -2,7 +2,7 @@
 
 Stages, each pure:
 
-1. :func:`filter_cells` keeps the rows a :class:`CellFilter` accepts (radio, country, operator,
+1. :func:`filter_tower_rows` keeps the rows a :class:`CellFilter` accepts (radio, country, operator,
    number of samples, last update), counting the rows each criterion drops;
 2. :func:`cells_from_osm` turns OSM telecom sites into rows of the same shape
    (``source_id`` ``osm-node-123``), so both sources can be concatenated;
@@ -43,7 +43,7 @@ log = logging.getLogger(__name__)
 OSM_CELL_COLUMNS = ["radio", "mcc", "net", "operator", "lon", "lat", "height", "source_id", "source"]
 
 
-def filter_cells(cells: pd.DataFrame, flt: CellFilter) -> tuple[pd.DataFrame, dict[str, int]]:
+def filter_tower_rows(cells: pd.DataFrame, flt: CellFilter) -> tuple[pd.DataFrame, dict[str, int]]:
     """The rows of ``cells`` that ``flt`` keeps, and how many rows each criterion dropped.
 
     Parameters

@@ -1,7 +1,7 @@
 """Read OpenCelliD cell exports (CSV with or without header, optionally gzip-compressed).
 
 Filtering (radio, mcc, net, samples, last update) is a separate, pure step:
-:class:`bvlos.ingest.towers.CellFilter` and :func:`bvlos.ingest.towers.filter_cells`.
+:class:`bvlos.ingest.towers.CellFilter` and :func:`bvlos.ingest.towers.filter_tower_rows`.
 """
 
 from __future__ import annotations

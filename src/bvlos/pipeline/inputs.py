@@ -44,7 +44,7 @@ class Inputs:
 
     Attributes
     ----------
-    cells
+    tower_rows
         tower source rows (OpenCelliD cells and OSM telecom sites), unfiltered, WGS 84.
     buildings
         building footprints with OSM tag columns, or with a ``height`` column (vector files).
@@ -56,7 +56,7 @@ class Inputs:
         a count raster, count polygons, or None.
     """
 
-    cells: pd.DataFrame
+    tower_rows: pd.DataFrame
     buildings: gpd.GeoDataFrame | None = None
     obstacles: gpd.GeoDataFrame | None = None
     zones: gpd.GeoDataFrame | None = None
@@ -172,7 +172,7 @@ def read_inputs(area: Area) -> Inputs:
                 f"{[round(v, 5) for v in grid.bbox_wgs84()]} (WGS 84); check its extent and CRS"
             )
     return Inputs(
-        cells=read_tower_rows(area, osm),
+        tower_rows=read_tower_rows(area, osm),
         buildings=buildings,
         obstacles=obstacles,
         zones=read_zone_sources(area),

@@ -21,7 +21,7 @@ from bvlos.ingest.heights import building_heights
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.obstacles import obstacle_blocked, rasterize_obstacles
 from bvlos.ingest.population import floor_area_from_buildings, population_from_source
-from bvlos.ingest.towers import Towers, filter_cells, towers_from_cells
+from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
 from bvlos.pipeline.inputs import Inputs
 
@@ -126,7 +126,7 @@ def build_towers(area: Area, inputs: Inputs) -> Towers:
     """Towers serving the box: rows filtered, clustered into sites, merged per ground cell, kept
     up to :attr:`Area.tower_reach` cells beyond the box edge."""
     opts = area.towers
-    cells, dropped = filter_cells(inputs.cells, opts.filter)
+    cells, dropped = filter_tower_rows(inputs.tower_rows, opts.filter)
     if any(dropped.values()):
         log.info("tower rows dropped by [towers]: %s", ", ".join(f"{n:,} by {k}" for k, n in dropped.items() if n))
     reach = area.tower_reach
@@ -134,7 +134,7 @@ def build_towers(area: Area, inputs: Inputs) -> Towers:
     log.info("towers: %s source rows -> %s towers serving the box", f"{len(cells):,}", f"{len(towers):,}")
     if len(towers) == 0:
         raise InputError(
-            f"{area.path}: none of the {len(inputs.cells):,} tower rows of sources.towers lies in or within "
+            f"{area.path}: none of the {len(inputs.tower_rows):,} tower rows of sources.towers lies in or within "
             f"{reach} cells of the box; check the files, the [towers] filter and the box"
         )
     return towers
