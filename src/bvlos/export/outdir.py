@@ -1,0 +1,518 @@
+"""The output folder: it always holds exactly one complete run, the old one or the new one.
+
+A run is written into a fresh sibling folder and swapped in by two renames, under an exclusive lock, so an
+interrupt, a kill, a second writer or a re-run with fewer missions never leaves a mix of runs behind.
+
+Names beside ``out = <parent>/<name>`` (all in ``<parent>``):
+
+``.<name>.lock``
+    The lock file: an exclusive, non-blocking :func:`fcntl.flock`; it holds the writer's pid. The kernel releases
+    the lock when the writer dies, whatever kills it; the file is removed at the end of a run, and a file left by a
+    killed run is harmless (the next run locks and removes it).
+``.<name>.new-XXXXXXXX``
+    The run being built (8 random hex digits). Removed on an error or an interrupt; left only by a killed process,
+    and then removed by the next run, under the lock.
+``.<name>.old``
+    The previous run, during the swap only. A kill between the two renames leaves ``.old`` and no ``out``; the next
+    run restores ``.old`` to ``out`` before anything else, under the lock. A kill after the swap leaves ``.old``
+    beside the new ``out``; the next run removes it.
+``<name>/.bvlos-output``
+    The marker of a bvlos run. A folder that exists, is not empty and holds neither the marker nor only
+    ``legacy_names`` is refused rather than replaced, so ``--out .`` or ``--out ~`` never deletes anything.
+
+Symlinks: every symlink in the path of ``out``, ``out`` itself included, is followed (a symlinked ``out`` keeps
+pointing at the folder that now holds the new run). Nothing inside ``out`` is followed: the new run is built in a
+fresh folder, so an old symlink inside ``out`` cannot redirect a write, and removing the old run removes symlinks,
+never their targets.
+
+Signals: SIGINT and SIGTERM are deferred during the two renames (in the main thread), so only SIGKILL or a power cut
+can fall between them. :func:`terminate_as_interrupt` turns SIGTERM into :class:`KeyboardInterrupt` so the clean-up
+runs. :func:`fault_point` lets a test stop the process at the named points of :data:`FAULT_POINTS`.
+
+This module imports only the standard library and :mod:`bvlos.errors`, so a subprocess that uses it starts fast.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import hashlib
+import logging
+import os
+import re
+import secrets
+import shutil
+import signal
+import threading
+from collections import defaultdict
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from types import FrameType
+
+from bvlos.errors import InputError
+
+log = logging.getLogger(__name__)
+
+#: The file that marks a folder as one bvlos run, written into every run.
+MARKER = ".bvlos-output"
+#: Environment variables of :func:`fault_point`.
+FAULT_AT_ENV, FAULT_SIGNAL_ENV = "BVLOS_FAULT_AT", "BVLOS_FAULT_SIGNAL"
+#: The fault points: ``writing`` is the caller's (call ``fault_point("writing")`` half-way through its writes);
+#: the others are :func:`staged_output`'s, in the order they are passed.
+FAULT_POINTS = ("writing", "before_swap", "between_renames", "after_swap")
+
+_NEW_DIGITS = 8  # random hex digits of the staging folder
+_SIBLING_EXTRA = len(".") + len(".new-") + _NEW_DIGITS  # the longest sibling name is the name plus this
+_HASH_DIGITS = 10  # hex digits of the hash that keeps a cut stem distinct (40 bits)
+_HASH_LEVELS = (0, _HASH_DIGITS, 16, 32, 64)  # unique_stems: longer hashes while names still clash
+_MIN_STEM_BYTES = 16
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+_FIXES = {
+    errno.EACCES: "check the folder's permissions or choose another --out",
+    errno.EPERM: "check the folder's permissions or choose another --out",
+    errno.EROFS: "the file system is read-only; choose another --out",
+    errno.ENAMETOOLONG: "choose a shorter --out",
+    errno.ENOTDIR: "a part of the path is a file, not a folder; choose another --out",
+    errno.ENOSPC: "free some disk space or choose another --out",
+    errno.EDQUOT: "free some disk space or choose another --out",
+}
+
+
+class SignalInterrupt(KeyboardInterrupt):
+    """A :class:`KeyboardInterrupt` raised by a signal other than SIGINT; ``signum`` is the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = ()) -> Iterator[Path]:
+    """Build a run in a fresh folder beside ``out`` and swap it in whole when the block ends without error.
+
+    Parameters
+    ----------
+    out
+        The output folder. Created with its parents when missing; symlinks in its path (``out`` itself included)
+        are followed, nothing inside it is.
+    legacy_names
+        Top-level names a run of an older bvlos (without the marker) may hold, e.g. ``{"layers", "plans",
+        "routes.geojson", "towers.geojson"}``: such a folder is replaced too. Any other non-empty folder without
+        :data:`MARKER` is refused.
+
+    Yields
+    ------
+    Path
+        The empty staging folder ``<parent>/.<name>.new-XXXXXXXX`` (only :data:`MARKER` in it): write every output
+        into it. On success it becomes ``out`` and the previous run is removed; on an exception, a
+        :class:`KeyboardInterrupt` or a :class:`SignalInterrupt` it is removed, ``out`` is untouched and the
+        exception goes on.
+
+    Raises
+    ------
+    InputError
+        Before anything is written, in one line naming the path, the problem and the fix: ``out`` is an existing
+        file, lies under a file, is the root, the current folder or a mount point, its name is too long, its
+        parent cannot be created or written, another bvlos run holds the lock (with that run's pid), or it is a
+        folder that is not a bvlos run. After the block: an OSError of a write into the staging folder (disk
+        full...) or of the swap.
+
+    Notes
+    -----
+    Order: check the path, create the parent, take the lock, restore ``.old`` or remove it, remove leftover
+    ``.new-*`` folders, create the staging folder, yield, then ``out -> .old``, ``new -> out``, remove ``.old``,
+    remove the lock file. The files are not fsync'ed: the guarantee covers a killed process, not a power cut.
+    """
+    shown = os.fspath(out)
+    target = _check_path(shown)
+    parent, name = target.parent, target.name
+    lock_path = parent / f".{name}.lock"
+    fd = _acquire_lock(lock_path, shown)
+    try:
+        _recover(target, shown)
+        _check_replaceable(target, shown, frozenset(legacy_names))
+        new = _make_staging(parent, name, shown)
+        try:
+            yield new
+            fault_point("before_swap")
+            _swap(new, target, shown)
+        except BaseException as exc:
+            shutil.rmtree(new, ignore_errors=True)
+            if isinstance(exc, OSError) and _inside(exc.filename, new):
+                raise _input_error(shown, exc, "write the run") from exc
+            raise
+    finally:
+        _release_lock(fd, lock_path)
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into a :class:`SignalInterrupt` (a :class:`KeyboardInterrupt`) in the main thread for the block.
+
+    So ``kill PID`` runs the same clean-up as Ctrl-C. The previous handler is restored afterwards (the default one
+    when the previous handler was not installed from Python). Outside the main thread this does nothing: Python
+    handles signals in the main thread only.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def fault_point(name: str) -> None:
+    """Send this process the signal ``$BVLOS_FAULT_SIGNAL`` (default SIGKILL) when ``$BVLOS_FAULT_AT`` is ``name``.
+
+    A test hook: it does nothing unless the environment asks for it. ``name`` is one of :data:`FAULT_POINTS`.
+    """
+    if os.environ.get(FAULT_AT_ENV) != name:
+        return
+    signame = os.environ.get(FAULT_SIGNAL_ENV, "SIGKILL")
+    sig = getattr(signal, signame, None)
+    if not isinstance(sig, signal.Signals):
+        raise ValueError(f"{FAULT_SIGNAL_ENV}={signame!r} is not a signal name; expected e.g. SIGINT, SIGTERM, SIGKILL")
+    os.kill(os.getpid(), sig)
+
+
+def safe_file_stem(name: str, max_bytes: int = 100) -> str:
+    """A file-name-safe form of a mission name, at most ``max_bytes`` bytes, at any length of the name.
+
+    Every character outside ``[A-Za-z0-9._-]`` becomes ``_`` (one each), leading dots are dropped, an empty result
+    is ``mission``. When that is longer than ``max_bytes`` it is cut and ``-`` and the first 10 hex digits of the
+    SHA-256 of the full name (UTF-8) are appended, so two long names that share a prefix stay distinct. The result is
+    ASCII (bytes = characters) and depends on the name only.
+
+    Parameters
+    ----------
+    name
+        The mission name, any string.
+    max_bytes
+        The longest stem, at least 16; 100 leaves room for any suffix (``.waypoints``) and the folder's name limit.
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"name must be a str, not {type(name).__name__}")
+    if max_bytes < _MIN_STEM_BYTES:
+        raise ValueError(f"max_bytes must be at least {_MIN_STEM_BYTES}, got {max_bytes}")
+    stem = _plain_stem(name)
+    return stem if len(stem) <= max_bytes else _hashed_stem(name, max_bytes, _HASH_DIGITS)
+
+
+def unique_stems(names: Iterable[str], max_bytes: int = 100) -> dict[str, str]:
+    """Map every mission name to a distinct :func:`safe_file_stem`, whatever the order of the names.
+
+    Names whose stems clash, ignoring case (``"a b"`` and ``"a_b"``; ``"Route"`` and ``"route"``, which are one
+    file on macOS and Windows), get the cut stem and a hash of the name instead, with a longer hash while they
+    still clash. A repeated name maps to its one stem.
+
+    Raises
+    ------
+    InputError
+        When names still clash with a 64-digit hash: only names made up to collide do that.
+    """
+    distinct = list(dict.fromkeys(names))
+    level = dict.fromkeys(distinct, 0)
+    while True:
+        stems = {n: _stem_at(n, max_bytes, level[n]) for n in distinct}
+        groups: defaultdict[str, list[str]] = defaultdict(list)
+        for n, stem in stems.items():
+            groups[stem.lower()].append(n)
+        clashing = [group for group in groups.values() if len(group) > 1]
+        if not clashing:
+            return stems
+        for group in clashing:
+            for n in group:
+                if level[n] == len(_HASH_LEVELS) - 1:
+                    raise InputError(
+                        f"mission names {group[0]!r} and {group[1]!r} give the same file name {stems[n]!r}; "
+                        "rename one of them"
+                    )
+                level[n] += 1
+
+
+# --- the path ---------------------------------------------------------------------------------------------------
+
+
+def _check_path(shown: str) -> Path:
+    """``out`` resolved, checked and with its parent created; InputError on every problem."""
+    try:
+        target = Path(os.path.realpath(shown))
+        cwd = os.path.realpath(os.getcwd())
+    except OSError as exc:
+        raise _input_error(shown, exc, "resolve the path") from exc
+    if target.parent == target:
+        raise InputError(f"--out {shown}: is the root folder; choose a folder below it")
+    if target == Path(cwd) or target in Path(cwd).parents:
+        raise InputError(
+            f"--out {shown}: is the current folder or holds it, and bvlos replaces its output folder whole; "
+            "choose another --out or run from elsewhere"
+        )
+    existing = _nearest_existing(target, shown)
+    if existing == target and not target.is_dir():
+        raise InputError(f"--out {shown}: is an existing file, not a folder; remove it or choose another --out")
+    if existing == target and os.path.ismount(target):
+        raise InputError(
+            f"--out {shown}: is a mount point, and bvlos replaces its output folder whole by renames; "
+            "choose a folder inside it for --out"
+        )
+    if existing != target and not existing.is_dir():
+        raise InputError(f"--out {shown}: is under a file ({existing} is a file, not a folder); choose another --out")
+    name_max = _name_max(existing)
+    size = len(os.fsencode(target.name))
+    if size + _SIBLING_EXTRA > name_max:
+        raise InputError(
+            f"--out {shown}: the folder's name is {size} bytes, at most {name_max - _SIBLING_EXTRA} fit (the run is "
+            f"built in .<name>.new-{'X' * _NEW_DIGITS} beside it); choose a shorter --out"
+        )
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _input_error(shown, exc, f"create the folder {target.parent}") from exc
+    return target
+
+
+def _nearest_existing(target: Path, shown: str) -> Path:
+    """``target`` or its nearest ancestor that exists (a file when ``target`` lies under a file)."""
+    for path in (target, *target.parents):
+        try:
+            os.stat(path)
+        except (FileNotFoundError, NotADirectoryError):
+            continue
+        except OSError as exc:
+            raise _input_error(shown, exc, "inspect the path") from exc
+        return path
+    raise InputError(f"--out {shown}: no part of the path exists; choose another --out")  # pragma: no cover
+
+
+def _name_max(folder: Path) -> int:
+    """The longest file name the file system of ``folder`` (a folder, or a file there) takes, in bytes."""
+    try:
+        return int(os.pathconf(folder if folder.is_dir() else folder.parent, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
+
+
+def _check_replaceable(target: Path, shown: str, legacy_names: frozenset[str]) -> None:
+    """Refuse to replace a non-empty folder that is not a bvlos run."""
+    try:
+        names = set(os.listdir(target))
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise _input_error(shown, exc, f"read the folder {target}") from exc
+    if not names or MARKER in names or names <= legacy_names:
+        return
+    listed = ", ".join(sorted(names)[:3]) + (", ..." if len(names) > 3 else "")
+    raise InputError(
+        f"--out {shown}: the folder holds files that are not a bvlos run ({listed}) and bvlos replaces its output "
+        "folder whole; choose a new or empty folder for --out, or remove this one"
+    )
+
+
+def _inside(filename: object, folder: Path) -> bool:
+    """Whether ``filename`` (an OSError's) lies in ``folder``."""
+    if not isinstance(filename, str | bytes | os.PathLike):
+        return False
+    path = Path(os.path.abspath(os.fsdecode(filename)))
+    return path == folder or folder in path.parents
+
+
+def _input_error(shown: str, exc: OSError, doing: str) -> InputError:
+    """An OSError as one line: the path, what failed, why, and the fix."""
+    why = exc.strerror or str(exc)
+    where = ""
+    if exc.filename is not None:  # the path that failed, unless the message names it already
+        failed = os.fsdecode(exc.filename)
+        if failed not in doing and os.path.abspath(failed) != os.path.abspath(shown):
+            where = f" ({failed})"
+    fix = _FIXES.get(exc.errno or 0, "choose another --out")
+    return InputError(f"--out {shown}: cannot {doing}: {why}{where}; {fix}")
+
+
+# --- the lock ---------------------------------------------------------------------------------------------------
+
+
+def _acquire_lock(lock_path: Path, shown: str) -> int:
+    """Open ``lock_path`` and take an exclusive, non-blocking flock on it; the file descriptor."""
+    for _ in range(10):
+        try:
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise _input_error(shown, exc, "create the lock file beside it") from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = _read_pid(fd)
+            os.close(fd)
+            raise InputError(
+                f"--out {shown}: another bvlos run is writing this folder (pid {pid}); "
+                "wait for it or choose another --out"
+            ) from None
+        except OSError as exc:
+            os.close(fd)
+            raise _input_error(shown, exc, f"lock {lock_path}") from exc
+        # a run that ends removes its lock file while it holds it: a file we locked after that is not at the path
+        try:
+            current = os.stat(lock_path, follow_symlinks=False)
+        except FileNotFoundError:
+            current = None
+        if current is not None and os.path.samestat(os.fstat(fd), current):
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            return fd
+        os.close(fd)
+    raise InputError(f"--out {shown}: the lock file {lock_path} keeps changing; wait for the other runs and retry")
+
+
+def _read_pid(fd: int) -> str:
+    """The pid written in a lock file, or ``unknown``."""
+    try:
+        text = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+    except OSError:
+        return "unknown"
+    return text if text.isdigit() else "unknown"
+
+
+def _release_lock(fd: int, lock_path: Path) -> None:
+    """Remove the lock file while holding it, then release it."""
+    with contextlib.suppress(OSError):
+        os.unlink(lock_path)
+    os.close(fd)
+
+
+# --- staging, recovery and the swap ---------------------------------------------------------------------------------
+
+
+def _make_staging(parent: Path, name: str, shown: str) -> Path:
+    """A fresh, empty ``.<name>.new-XXXXXXXX`` in ``parent``, with the marker; mode 0o777 less the umask."""
+    for _ in range(100):
+        path = parent / f".{name}.new-{secrets.token_hex(_NEW_DIGITS // 2)}"
+        try:
+            os.mkdir(path, 0o777)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise _input_error(shown, exc, "create the staging folder beside it") from exc
+        try:
+            (path / MARKER).write_text("This folder is one complete bvlos run; each run replaces it whole.\n")
+        except BaseException:
+            shutil.rmtree(path, ignore_errors=True)
+            raise
+        return path
+    raise InputError(f"--out {shown}: cannot find a free staging folder name in {parent}; remove its .new-* folders")
+
+
+def _recover(target: Path, shown: str) -> None:
+    """Under the lock: restore ``.old`` when ``out`` is missing (else remove it), remove leftover ``.new-*``."""
+    parent, name = target.parent, target.name
+    old = parent / f".{name}.old"
+    if os.path.lexists(old):
+        if not os.path.lexists(target) and old.is_dir() and not old.is_symlink():
+            try:
+                os.rename(old, target)
+            except OSError as exc:
+                raise _input_error(shown, exc, f"restore the previous run from {old}") from exc
+            log.warning("restored %s from %s: a run was killed while swapping folders", target, old.name)
+        else:
+            _remove_leftover(old, shown)
+    leftover = re.compile(re.escape(f".{name}.new-") + f"[0-9a-f]{{{_NEW_DIGITS}}}")
+    try:
+        entries = [e.name for e in os.scandir(parent) if leftover.fullmatch(e.name)]
+    except OSError as exc:
+        raise _input_error(shown, exc, f"read the folder {parent}") from exc
+    for entry in entries:
+        _remove_leftover(parent / entry, shown)
+    if entries:
+        log.info("removed %d unfinished run(s) beside %s", len(entries), target)
+
+
+def _remove_leftover(path: Path, shown: str) -> None:
+    """Remove a leftover folder (or a file or symlink at its name); symlinks inside are removed, not followed."""
+    try:
+        if path.is_symlink() or not path.is_dir():
+            path.unlink()
+        else:
+            shutil.rmtree(path)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        why = exc.strerror or str(exc)
+        raise InputError(
+            f"--out {shown}: cannot remove {path}, left by an earlier run: {why}; remove it by hand"
+        ) from exc
+
+
+def _swap(new: Path, target: Path, shown: str) -> None:
+    """``target -> .old``, ``new -> target``, remove ``.old``; SIGINT and SIGTERM wait for the two renames."""
+    old = target.parent / f".{target.name}.old"
+    had_old = os.path.lexists(target)
+    with _deferred_signals():
+        try:
+            if had_old:
+                os.rename(target, old)
+                fault_point("between_renames")
+                try:
+                    os.rename(new, target)
+                except OSError:
+                    os.rename(old, target)
+                    raise
+            else:
+                os.rename(new, target)
+        except OSError as exc:
+            raise _input_error(shown, exc, "move the new run in place") from exc
+    fault_point("after_swap")
+    if had_old:
+        try:
+            shutil.rmtree(old)
+        except OSError as exc:  # the new run is in place; the next run removes .old again
+            log.warning("could not remove the previous run %s: %s", old, exc)
+
+
+@contextlib.contextmanager
+def _deferred_signals() -> Iterator[None]:
+    """Record SIGINT and SIGTERM during the block and deliver them, to the handlers of before, after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def record(signum: int, frame: FrameType | None) -> None:
+        pending.append(signum)
+
+    saved = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not None:  # None: installed outside Python, cannot be put back
+            saved[sig] = signal.signal(sig, record)
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        for signum in dict.fromkeys(pending):
+            signal.raise_signal(signum)
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    raise SignalInterrupt(signum)
+
+
+# --- stems ------------------------------------------------------------------------------------------------------
+
+
+def _plain_stem(name: str) -> str:
+    return _UNSAFE.sub("_", name).lstrip(".") or "mission"
+
+
+def _hashed_stem(name: str, max_bytes: int, digits: int) -> str:
+    digits = min(digits, max_bytes - 2)
+    digest = hashlib.sha256(name.encode("utf-8", "surrogatepass")).hexdigest()[:digits]
+    return f"{_plain_stem(name)[: max_bytes - digits - 1]}-{digest}"
+
+
+def _stem_at(name: str, max_bytes: int, level: int) -> str:
+    if level == 0:
+        return safe_file_stem(name, max_bytes)
+    return _hashed_stem(name, max_bytes, _HASH_LEVELS[level])
