@@ -1,0 +1,356 @@
+"""Open a bvlos output folder's ``project.qgs`` with real PyQGIS and check every layer; print JSON.
+
+Run with Debian's system python (PyQGIS does not import in the project's venv)::
+
+    QT_QPA_PLATFORM=offscreen /usr/bin/python3 tests/qgis_check.py OUT_DIR [--crs EPSG:3067] [--band 6]
+        [--render DIR]
+
+For each output file present in OUT_DIR the project must hold exactly one layer on it, and that layer must be
+valid, in the expected CRS (GeoJSON EPSG:4326, rasters the project's CRS), of the expected geometry type and
+feature count (counted here from the GeoJSON), under the expected top-level group, with the intended renderer
+(categorised with one category per distinct value, graduated covering every value, single-band pseudocolour on the
+intended band with a ramp of more than one item, paletted 0/1 masks). Each ``.qml`` next to a file must load with
+``loadNamedStyle`` onto a fresh layer and give the same renderer. ``--render DIR`` also renders the project's
+initial view and each layer alone to PNGs and fails on an image that is mostly black or a layer that draws
+nothing. Exits 1 on any failure, 2 when the project does not open.
+
+Standalone on purpose: it imports neither bvlos nor anything outside the standard library and PyQGIS, and its
+expectations are written out here, independent of the code that wrote the project.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+from qgis.core import (  # noqa: E402
+    Qgis,
+    QgsApplication,
+    QgsCategorizedSymbolRenderer,
+    QgsCoordinateReferenceSystem,
+    QgsCoordinateTransform,
+    QgsGraduatedSymbolRenderer,
+    QgsLayerTreeGroup,
+    QgsMapRendererParallelJob,
+    QgsMapSettings,
+    QgsPalettedRasterRenderer,
+    QgsProject,
+    QgsRasterLayer,
+    QgsRectangle,
+    QgsSingleBandPseudoColorRenderer,
+    QgsSingleSymbolRenderer,
+    QgsVectorLayer,
+    QgsWkbTypes,
+)
+from qgis.PyQt.QtCore import QSize  # noqa: E402
+from qgis.PyQt.QtGui import QColor  # noqa: E402
+
+# file -> (kind, expectation, top-level group)
+EXPECTED = {
+    "points.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "kind"}, "Routes"),
+    "segments.geojson": ("vector", {"geometry": "Line", "renderer": "graduated", "attr": "p_lr"}, "Routes"),
+    "routes.geojson": ("vector", {"geometry": "Line", "renderer": "categorized", "attr": "mission"}, "Routes"),
+    "towers.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "radio"}, "Routes"),
+    "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched"}, "Zones & obstacles"),
+    "layers/nofly.tif": ("raster", {"renderer": "paletted", "per_level": False}, "Zones & obstacles"),
+    "layers/obstacles.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Zones & obstacles"),
+    "layers/coverage.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
+    "layers/coverage_towers.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
+    "layers/risk.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
+    "layers/population.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Layers"),
+    "layers/free.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),
+    "layers/nofly_levels.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),
+}
+GEOMETRY = {
+    "Point": QgsWkbTypes.PointGeometry,
+    "Line": QgsWkbTypes.LineGeometry,
+    "Polygon": QgsWkbTypes.PolygonGeometry,
+}
+
+
+def geojson_features(path: Path) -> list[dict]:
+    with path.open(encoding="utf-8") as f:
+        return json.load(f)["features"]
+
+
+def distinct(features: list[dict], field: str) -> set[str]:
+    return {str(f["properties"][field]) for f in features if (f.get("properties") or {}).get(field) is not None}
+
+
+def check_vector_renderer(layer: QgsVectorLayer, exp: dict, features: list[dict], fails: list[str]) -> dict:
+    r = layer.renderer()
+    info: dict = {"renderer": type(r).__name__}
+    kind = exp["renderer"]
+    if kind == "categorized":
+        if not isinstance(r, QgsCategorizedSymbolRenderer):
+            fails.append(f"renderer {type(r).__name__}, expected QgsCategorizedSymbolRenderer")
+            return info
+        values = [str(c.value()) for c in r.categories()]
+        info.update(attr=r.classAttribute(), categories=values)
+        if r.classAttribute() != exp["attr"]:
+            fails.append(f"categorised on {r.classAttribute()!r}, expected {exp['attr']!r}")
+        data = distinct(features, exp["attr"])
+        if len(values) != len(set(values)):
+            fails.append(f"duplicate categories {values}")
+        if exp["attr"] == "kind":  # the points style lists start/goal/handover even when some are absent
+            if not data <= set(values):
+                fails.append(f"kinds {sorted(data - set(values))} have no category")
+        elif set(values) != data:
+            fails.append(f"categories {sorted(values)} != distinct {exp['attr']} values {sorted(data)}")
+        for c in r.categories():
+            if c.symbol() is None or c.symbol().symbolLayerCount() < 1:
+                fails.append(f"category {c.value()!r} has no symbol")
+    elif kind == "graduated":
+        if not isinstance(r, QgsGraduatedSymbolRenderer):
+            fails.append(f"renderer {type(r).__name__}, expected QgsGraduatedSymbolRenderer")
+            return info
+        ranges = [(rg.lowerValue(), rg.upperValue()) for rg in r.ranges()]
+        info.update(attr=r.classAttribute(), ranges=ranges)
+        if r.classAttribute() != exp["attr"]:
+            fails.append(f"graduated on {r.classAttribute()!r}, expected {exp['attr']!r}")
+        if len(ranges) < 2:
+            fails.append(f"{len(ranges)} range(s), expected at least 2")
+        for f in features:
+            v = f["properties"].get(exp["attr"])
+            if v is not None and not any(lo <= float(v) <= hi for lo, hi in ranges):
+                fails.append(f"{exp['attr']} = {v} is in no range")
+    elif kind == "hatched":
+        if not isinstance(r, QgsSingleSymbolRenderer):
+            fails.append(f"renderer {type(r).__name__}, expected QgsSingleSymbolRenderer")
+            return info
+        classes = [r.symbol().symbolLayer(i).layerType() for i in range(r.symbol().symbolLayerCount())]
+        info.update(symbol_layers=classes)
+        if "LinePatternFill" not in classes:
+            fails.append(f"symbol layers {classes} have no LinePatternFill (hatching)")
+    return info
+
+
+def check_raster_renderer(layer: QgsRasterLayer, exp: dict, band: int | None, fails: list[str]) -> dict:
+    r = layer.renderer()
+    info: dict = {"renderer": type(r).__name__, "bands": layer.bandCount()}
+    if exp["renderer"] == "pseudocolor":
+        if not isinstance(r, QgsSingleBandPseudoColorRenderer):
+            fails.append(f"renderer {type(r).__name__}, expected QgsSingleBandPseudoColorRenderer")
+            return info
+        shader = r.shader().rasterShaderFunction()
+        items = shader.colorRampItemList()
+        info.update(
+            band=r.band(),
+            min=r.classificationMin(),
+            max=r.classificationMax(),
+            ramp_items=len(items),
+            labels=[it.label for it in items],
+        )
+        if len(items) < 2:
+            fails.append(f"colour ramp has {len(items)} item(s)")
+        if not (math.isfinite(r.classificationMin()) and r.classificationMax() > r.classificationMin()):
+            fails.append(f"min/max {r.classificationMin()}/{r.classificationMax()} not increasing")
+        if any(not it.label for it in items):
+            fails.append("a ramp item has no label")
+        got = r.band()
+    elif exp["renderer"] == "paletted":
+        if not isinstance(r, QgsPalettedRasterRenderer):
+            fails.append(f"renderer {type(r).__name__}, expected QgsPalettedRasterRenderer")
+            return info
+        classes = {int(c.value): (c.color.alpha(), c.label) for c in r.classes()}
+        info.update(band=r.band(), classes={str(k): v for k, v in classes.items()})
+        if set(classes) != {0, 1}:
+            fails.append(f"palette values {sorted(classes)}, expected 0 and 1")
+        elif classes[0][0] != 0 or classes[1][0] == 0:
+            fails.append("value 0 must be transparent and value 1 coloured")
+        got = r.band()
+    else:
+        raise AssertionError(exp)
+    if exp["per_level"]:
+        if band is not None and got != band:
+            fails.append(f"band {got}, expected {band}")
+        if not 1 <= got <= layer.bandCount():
+            fails.append(f"band {got} outside 1..{layer.bandCount()}")
+    elif got != 1:
+        fails.append(f"band {got}, expected 1")
+    return info
+
+
+def top_group(project: QgsProject, layer_id: str) -> str:
+    node = project.layerTreeRoot().findLayer(layer_id)
+    names = []
+    parent = node.parent() if node else None
+    while isinstance(parent, QgsLayerTreeGroup) and parent.parent() is not None:
+        names.append(parent.name())
+        parent = parent.parent()
+    return names[-1] if names else ""
+
+
+def source_path(layer) -> Path:
+    return Path(layer.source().split("|")[0])
+
+
+def image_stats(image) -> dict:
+    """Fractions of black (all channels < 16) and of non-background (not white, not transparent) pixels."""
+    w, h = image.width(), image.height()
+    black = drawn = total = 0
+    for y in range(0, h, 2):
+        for x in range(0, w, 2):
+            c = QColor(image.pixel(x, y))
+            total += 1
+            if c.red() < 16 and c.green() < 16 and c.blue() < 16:
+                black += 1
+            if (c.red(), c.green(), c.blue()) != (255, 255, 255):
+                drawn += 1
+    return {"black": round(black / total, 4), "drawn": round(drawn / total, 4)}
+
+
+def render(project: QgsProject, layers: list, extent: QgsRectangle, path: Path, size: int = 600) -> dict:
+    settings = QgsMapSettings()
+    settings.setLayers(layers)
+    settings.setDestinationCrs(project.crs())
+    settings.setTransformContext(project.transformContext())
+    settings.setBackgroundColor(QColor(255, 255, 255))
+    settings.setOutputSize(QSize(size, size))
+    settings.setExtent(extent)
+    job = QgsMapRendererParallelJob(settings)
+    job.start()
+    job.waitForFinished()
+    image = job.renderedImage()
+    image.save(str(path), "PNG")
+    return {"png": str(path), **image_stats(image)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out_dir", type=Path)
+    ap.add_argument("--project", default="project.qgs", help="project file in OUT_DIR (default project.qgs)")
+    ap.add_argument("--crs", help="expected project and raster CRS, e.g. EPSG:3067")
+    ap.add_argument("--band", type=int, help="expected band of the per-level rasters")
+    ap.add_argument("--render", type=Path, help="render the initial view and each layer to PNGs in this folder")
+    args = ap.parse_args(argv)
+    app = QgsApplication([], False)
+    app.initQgis()
+    try:
+        report, status = run_checks(args)  # every layer object dies on return, before exitQgis (else a segfault)
+        print(json.dumps(report, indent=1, default=str))
+    finally:
+        QgsProject.instance().clear()
+        app.exitQgis()
+    return status
+
+
+def run_checks(args: argparse.Namespace) -> tuple[dict, int]:
+    """The checks; (report, exit status)."""
+    out_dir = args.out_dir.resolve()
+    report: dict = {"project": str(out_dir / args.project), "qgis": Qgis.QGIS_VERSION, "layers": {}}
+    fails: list[str] = []
+    project = QgsProject.instance()
+    if not project.read(str(out_dir / args.project)):
+        return {**report, "ok": False, "failures": [f"project does not open: {project.error()}"]}, 2
+    report["crs"] = project.crs().authid()
+    if args.crs and project.crs() != QgsCoordinateReferenceSystem(args.crs):
+        fails.append(f"project CRS {project.crs().authid()}, expected {args.crs}")
+    view = project.viewSettings().defaultViewExtent()
+    report["view_extent"] = [view.xMinimum(), view.yMinimum(), view.xMaximum(), view.yMaximum()]
+    if view.isEmpty():
+        fails.append("the project has no initial extent")
+
+    layers = list(project.mapLayers().values())
+    report["layer_count"] = len(layers)
+    known = set()
+    for rel, (kind, exp, group) in EXPECTED.items():
+        path = out_dir / rel
+        if not path.is_file():
+            continue
+        known.add(rel)
+        lf: list[str] = []
+        matches = [lyr for lyr in layers if source_path(lyr).exists() and source_path(lyr).samefile(path)]
+        entry: dict = {}
+        report["layers"][rel] = entry
+        if len(matches) != 1:
+            fails.append(f"{rel}: {len(matches)} project layers on this file, expected 1")
+            continue
+        layer = matches[0]
+        entry.update(
+            name=layer.name(), valid=layer.isValid(), crs=layer.crs().authid(), group=top_group(project, layer.id())
+        )
+        if not layer.isValid():
+            lf.append("layer is not valid")
+        if entry["group"] != group:
+            lf.append(f"in group {entry['group']!r}, expected {group!r}")
+        qml = path.with_suffix(".qml")
+        if kind == "vector":
+            features = geojson_features(path)
+            entry.update(
+                features=layer.featureCount(), geometry=QgsWkbTypes.geometryDisplayString(layer.geometryType())
+            )
+            if layer.crs() != QgsCoordinateReferenceSystem("EPSG:4326"):
+                lf.append(f"CRS {layer.crs().authid()}, expected EPSG:4326")
+            if layer.geometryType() != GEOMETRY[exp["geometry"]]:
+                lf.append(f"geometry {entry['geometry']}, expected {exp['geometry']}")
+            if layer.featureCount() != len(features):
+                lf.append(f"{layer.featureCount()} features, the file has {len(features)}")
+            entry["style"] = check_vector_renderer(layer, exp, features, lf)
+            fresh = QgsVectorLayer(str(path), "fresh", "ogr")
+        else:
+            if layer.crs() != project.crs():
+                lf.append(f"CRS {layer.crs().authid()}, expected the project's {project.crs().authid()}")
+            if not view.contains(layer.extent()):
+                lf.append("the initial view does not contain the layer's extent")
+            entry["style"] = check_raster_renderer(layer, exp, args.band, lf)
+            fresh = QgsRasterLayer(str(path), "fresh", "gdal")
+        if qml.is_file():
+            msg, ok = fresh.loadNamedStyle(str(qml))
+            entry["qml"] = {"loaded": bool(ok), "message": msg}
+            if not ok:
+                lf.append(f"loadNamedStyle({qml.name}) failed: {msg}")
+            else:
+                qf: list[str] = []
+                if kind == "vector":
+                    check_vector_renderer(fresh, exp, features, qf)
+                else:
+                    check_raster_renderer(fresh, exp, args.band, qf)
+                lf.extend(f"{qml.name}: {f}" for f in qf)
+        else:
+            lf.append(f"no style {qml.name} next to the file")
+        entry["failures"] = lf
+        fails.extend(f"{rel}: {f}" for f in lf)
+    if len(layers) != len(known):
+        fails.append(f"the project has {len(layers)} layers for {len(known)} output files")
+    if report["layers"] and args.band is None:
+        bands = {e["style"].get("band") for r, e in report["layers"].items() if EXPECTED[r][1].get("per_level")}
+        if len(bands) > 1:
+            fails.append(f"the per-level rasters show different bands {sorted(bands)}")
+
+    if args.render:
+        args.render.mkdir(parents=True, exist_ok=True)
+        shown = project.layerTreeRoot().checkedLayers()
+        renders = {"project": render(project, shown, view, args.render / "project.png")}
+        renders["project"]["layers"] = [lyr.name() for lyr in shown]
+        for lyr in layers:
+            extent = lyr.extent()
+            if lyr.crs() != project.crs():
+                extent = QgsCoordinateTransform(lyr.crs(), project.crs(), project).transformBoundingBox(extent)
+            extent = (
+                view
+                if isinstance(lyr, QgsRasterLayer)
+                else extent.buffered(max(extent.width(), extent.height(), 1) * 0.1)
+            )
+            stem = source_path(lyr).stem
+            renders[stem] = render(project, [lyr], extent, args.render / f"{stem}.png", size=300)
+        for name, stats in renders.items():
+            if stats["black"] > 0.5:
+                fails.append(f"render {name}: {stats['black']:.0%} of the image is black")
+            if stats["drawn"] == 0:
+                fails.append(f"render {name}: nothing drawn")
+        report["renders"] = renders
+
+    report["failures"] = fails
+    report["ok"] = not fails
+    return report, 0 if not fails else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,384 @@
+"""QGIS styles and project: the XML written (everywhere), and real PyQGIS opening it (where the system has it)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+from pyproj import CRS, Transformer
+from rasterio.transform import from_origin
+
+from bvlos.export.qgis import (
+    default_level,
+    geometric_stops,
+    linear_stops,
+    present_layers,
+    radio_colour,
+    tower_count_stops,
+    write_project,
+    write_qgis,
+    write_styles,
+)
+from bvlos.grid import Grid
+
+CHECKER = Path(__file__).with_name("qgis_check.py")
+SYSTEM_PYTHON = os.environ.get("BVLOS_QGIS_PYTHON", "/usr/bin/python3")  # the python that has PyQGIS
+
+# The test area: EPSG:3067 (ETRS89 / TM35FIN), 20 x 20 cells of 10 m from (385000, 6672000), 12 levels (10..120 m).
+# The level nearest 60 m is 6, so the per-level rasters must show band 6.
+X0, Y1, CELL, N, H = 385000.0, 6672200.0, 10.0, 20, 12
+GRID = Grid(CRS.from_epsg(3067), (X0, Y1 - N * CELL, X0 + N * CELL, Y1), CELL, H)
+TO_LONLAT = Transformer.from_crs(3067, 4326, always_xy=True)
+
+
+def lonlat(col: float, row: float) -> list[float]:
+    lon, lat = TO_LONLAT.transform(X0 + (col + 0.5) * CELL, Y1 - (row + 0.5) * CELL)
+    return [round(lon, 7), round(lat, 7)]
+
+
+def corner(col: float, row: float) -> list[float]:
+    lon, lat = TO_LONLAT.transform(X0 + col * CELL, Y1 - row * CELL)
+    return [round(lon, 7), round(lat, 7)]
+
+
+def write_tif(path: Path, arr: np.ndarray) -> None:
+    arr = arr[None] if arr.ndim == 2 else arr
+    profile = dict(driver="GTiff", width=N, height=N, count=arr.shape[0], dtype=arr.dtype.name)
+    with rasterio.open(path, "w", crs="EPSG:3067", transform=from_origin(X0, Y1, CELL, CELL), **profile) as dst:
+        dst.write(arr)
+
+
+def per_level(band6_max: float, other_max: float, dtype: str) -> np.ndarray:
+    """(12, 20, 20): a ramp 0..max along x in every band; band 6 peaks at ``band6_max``, the others at ``other_max``."""
+    ramp = np.tile(np.linspace(0.0, 1.0, N), (N, 1))
+    out = np.stack([ramp * (band6_max if z == 6 else other_max) for z in range(1, H + 1)])
+    return out.astype(dtype)
+
+
+def feature(geometry: dict | None, **props: object) -> dict:
+    return {"type": "Feature", "geometry": geometry, "properties": props}
+
+
+def write_fc(path: Path, features: list[dict]) -> None:
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": features}), encoding="utf-8")
+
+
+def make_outputs(folder: Path, *, with_new: bool = True) -> Path:
+    """A small output folder as ``bvlos route`` writes it, plus (``with_new``) segments, points and zones."""
+    (folder / "layers").mkdir(parents=True)
+    obstacles = np.zeros((N, N), np.float32)
+    obstacles[5:7, 5:7] = 37.5  # tallest: 37.5 m -> stops 0, 10, 20, 30, 40 m
+    write_tif(folder / "layers" / "obstacles.tif", obstacles)
+    nofly = np.zeros((N, N), np.uint8)
+    nofly[12:16, 12:16] = 1
+    write_tif(folder / "layers" / "nofly.tif", nofly)
+    write_tif(folder / "layers" / "nofly_levels.tif", np.repeat(nofly[None], H, axis=0))
+    write_tif(folder / "layers" / "population.tif", per_level(48.0, 48.0, "float32")[0])
+    write_tif(folder / "layers" / "risk.tif", per_level(3.2e-10, 9e-10, "float32"))
+    write_tif(folder / "layers" / "free.tif", (1 - np.repeat(nofly[None], H, axis=0)).astype(np.uint8))
+    write_tif(folder / "layers" / "coverage.tif", per_level(0.64, 0.9, "float32"))
+    write_tif(folder / "layers" / "coverage_towers.tif", np.rint(per_level(3.0, 7.0, "float32")).astype(np.uint8))
+    north = [[*lonlat(c, 2), 60.0] for c in range(2, 18)]
+    south = [[*lonlat(c, 17), 60.0] for c in range(2, 18)]
+    write_fc(
+        folder / "routes.geojson",
+        [
+            feature({"type": "LineString", "coordinates": north}, mission="north", status="ok", dependability=0.31),
+            feature({"type": "LineString", "coordinates": south}, mission="south", status="ok", dependability=0.12),
+            feature(None, mission="blocked", status="no route", dependability=0.0),
+        ],
+    )
+    write_fc(
+        folder / "towers.geojson",
+        [
+            feature({"type": "Point", "coordinates": lonlat(3, 3)}, tower_id=1, radio="LTE"),
+            feature({"type": "Point", "coordinates": lonlat(10, 3)}, tower_id=2, radio="GSM,LTE"),
+            feature({"type": "Point", "coordinates": lonlat(16, 16)}, tower_id=3, radio="LTE"),
+        ],
+    )
+    if with_new:
+        legs = [
+            (north[:8], 0.5, False, 1),
+            (north[7:], 0.12, True, 2),
+            (south[:8], 0.03, False, 3),
+            (south[7:], 0.3, True, 2),
+        ]
+        write_fc(
+            folder / "segments.geojson",
+            [
+                feature({"type": "LineString", "coordinates": c}, p_lr=p, handover=h, tower_id=t, mission=m)
+                for (c, p, h, t), m in zip(legs, ["north", "north", "south", "south"], strict=True)
+            ],
+        )
+        write_fc(
+            folder / "points.geojson",
+            [
+                feature({"type": "Point", "coordinates": north[0][:2]}, kind="start", mission="north"),
+                feature({"type": "Point", "coordinates": north[-1][:2]}, kind="goal", mission="north"),
+                feature({"type": "Point", "coordinates": north[7][:2]}, kind="handover", mission="north"),
+                feature({"type": "Point", "coordinates": south[0][:2]}, kind="start", mission="south"),
+                feature({"type": "Point", "coordinates": south[-1][:2]}, kind="goal", mission="south"),
+            ],
+        )
+        ring = [corner(12, 12), corner(16, 12), corner(16, 16), corner(12, 16), corner(12, 12)]  # the no-fly cells
+        write_fc(
+            folder / "zones.geojson",
+            [
+                feature(
+                    {"type": "Polygon", "coordinates": [ring]}, name="Heliport", kind="nofly", lower_m=0, upper_m=120
+                )
+            ],
+        )
+    return folder
+
+
+def renderer_of(qml: Path) -> ET.Element:
+    root = ET.parse(qml).getroot()
+    assert root.tag == "qgis" and root.get("version", "").startswith("3.22")
+    found = root.find("pipe/rasterrenderer")
+    return found if found is not None else root.find("renderer-v2")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# pure parts
+
+
+@pytest.mark.parametrize(
+    ("levels", "cell", "expected"),
+    [(12, 10.0, 6), (4, 10.0, 4), (8, 15.0, 4), (4, 25.0, 2), (5, 24.0, 2), (3, 100.0, 1), (24, 5.0, 12)],
+)
+def test_default_level_is_nearest_60m(levels: int, cell: float, expected: int) -> None:
+    # 60/10 = 6; h = 4 caps at 4; 60/15 = 4; 60/25 = 2.4 -> 2; 60/24 = 2.5 ties 48 m / 72 m -> lower 2; 0.6 -> 1
+    assert default_level(levels, cell) == expected
+
+
+def test_default_level_rejects_misuse() -> None:
+    with pytest.raises(ValueError, match="levels = 0 must be a positive integer"):
+        default_level(0, 10.0)
+    with pytest.raises(ValueError, match="cell_size = -1"):
+        default_level(4, -1.0)
+
+
+def test_stops() -> None:
+    assert linear_stops(37.5) == [0.0, 10.0, 20.0, 30.0, 40.0]  # step 7.5 -> 10
+    assert linear_stops(9.0) == [0.0, 2.0, 4.0, 6.0, 8.0, 10.0]  # step 1.8 -> 2
+    assert geometric_stops(0.64) == [0.0, 0.02, 0.04, 0.08, 0.16, 0.32, 0.64]
+    # 3.1e-10 / 32 = 9.6875e-12 -> 9.7e-12, / 16 = 1.9375e-11 -> 1.9e-11, 3.875e-11 -> 3.9e-11, 7.75e-11 -> 7.8e-11
+    assert geometric_stops(3.1e-10) == [0.0, 9.7e-12, 1.9e-11, 3.9e-11, 7.8e-11, 1.6e-10, 3.1e-10]
+    assert geometric_stops(np.float32(3.2e-10)) == [0.0, 1e-11, 2e-11, 4e-11, 8e-11, 1.6e-10, 3.2e-10]
+    assert tower_count_stops(3) == ([0.0, 1.0, 2.0, 3.0], ["0 towers", "1 tower", "2 towers", "3 towers"])
+    # 20 towers in at most 8 classes: uppers ceil(20k/8) = 3, 5, 8, 10, 13, 15, 18, 20
+    stops, labels = tower_count_stops(20)
+    assert stops == [0, 3, 5, 8, 10, 13, 15, 18, 20]
+    assert labels[:3] == ["0 towers", "1–3 towers", "4–5 towers"] and labels[-1] == "19–20 towers"
+
+
+def test_radio_colour_takes_the_newest_generation() -> None:
+    assert radio_colour("GSM,LTE") == radio_colour("LTE") != radio_colour("GSM")
+    assert radio_colour("NR, LTE") == radio_colour("NR")
+    assert radio_colour("something") == "#636363"
+
+
+def test_styles_xml(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out")
+    written = write_styles(out, levels=H, cell_size=CELL)
+    assert {p.relative_to(out).as_posix() for p in written} == {
+        "points.qml", "segments.qml", "routes.qml", "towers.qml", "zones.qml",
+        "layers/nofly.qml", "layers/obstacles.qml", "layers/coverage.qml", "layers/coverage_towers.qml",
+        "layers/risk.qml", "layers/population.qml", "layers/free.qml", "layers/nofly_levels.qml",
+    }  # fmt: skip
+
+    cov = renderer_of(out / "layers" / "coverage.qml")
+    assert (cov.get("type"), cov.get("band")) == ("singlebandpseudocolor", "6")
+    items = cov.findall("rastershader/colorrampshader/item")
+    # band 6 peaks at 0.64 (band 1 at 0.9): 0.64 / 2^k
+    assert [float(i.get("value")) for i in items] == [0.0, 0.02, 0.04, 0.08, 0.16, 0.32, 0.64]
+    assert items[0].get("label") == "0 (no link)" and items[-1].get("label") == "0.64"
+    assert items[0].get("color") == "#bdbdbd"  # grey: no tower in sight
+    assert cov.find("rasterTransparency/singleValuePixelList") is None  # 0 is shown, not transparent
+    assert (float(cov.get("classificationMin")), float(cov.get("classificationMax"))) == (0.0, 0.64)
+
+    risk = renderer_of(out / "layers" / "risk.qml")
+    assert risk.get("band") == "6"
+    labels = [i.get("label") for i in risk.findall("rastershader/colorrampshader/item")]
+    assert labels[-1] == "3.2e-10 per crossing" and labels[0] == "0 per crossing"
+    assert risk.find("rasterTransparency/singleValuePixelList/pixelListEntry").attrib == {
+        "min": "0", "max": "0", "percentTransparent": "100",
+    }  # fmt: skip
+
+    obst = renderer_of(out / "layers" / "obstacles.qml")
+    assert obst.get("band") == "1"
+    assert [i.get("label") for i in obst.findall("rastershader/colorrampshader/item")] == [
+        "0 m", "10 m", "20 m", "30 m", "40 m",
+    ]  # fmt: skip
+    pop = renderer_of(out / "layers" / "population.qml")
+    assert pop.findall("rastershader/colorrampshader/item")[-1].get("label") == "48 residents"
+
+    towers_per_cube = renderer_of(out / "layers" / "coverage_towers.qml")
+    shader = towers_per_cube.find("rastershader/colorrampshader")
+    assert shader.get("colorRampType") == "DISCRETE"
+    assert [i.get("label") for i in shader.findall("item")] == ["0 towers", "1 tower", "2 towers", "3 towers"]
+
+    free = renderer_of(out / "layers" / "free.qml")
+    assert (free.get("type"), free.get("band")) == ("paletted", "6")
+    entries = {e.get("value"): e for e in free.findall("colorPalette/paletteEntry")}
+    assert entries["0"].get("alpha") == "0" and entries["1"].get("label") == "free cube at 60 m (level 6)"
+    assert renderer_of(out / "layers" / "nofly.qml").get("band") == "1"
+
+    routes = renderer_of(out / "routes.qml")
+    assert (routes.get("type"), routes.get("attr")) == ("categorizedSymbol", "mission")
+    assert [c.get("value") for c in routes.findall("categories/category")] == ["north", "south", "blocked"]
+    assert len(routes.findall("symbols/symbol")) == 3
+    towers = renderer_of(out / "towers.qml")
+    assert [c.get("value") for c in towers.findall("categories/category")] == ["GSM,LTE", "LTE"]
+    segs = renderer_of(out / "segments.qml")
+    assert (segs.get("type"), segs.get("attr")) == ("graduatedSymbol", "p_lr")
+    # p_lr peaks at 0.5: 0.5/16 = 0.03125 -> 0.031, 0.0625 -> 0.063 (half up), 0.125 -> 0.13, 0.25
+    bounds = [(float(r.get("lower")), float(r.get("upper"))) for r in segs.findall("ranges/range")]
+    assert bounds == [(0.0, 0.031), (0.031, 0.063), (0.063, 0.13), (0.13, 0.25), (0.25, 0.5)]
+    points = renderer_of(out / "points.qml")
+    marks = {c.get("value"): c.get("symbol") for c in points.findall("categories/category")}
+    assert set(marks) == {"start", "goal", "handover"}
+    shapes = {s.get("name"): s.find("layer/Option/Option[@name='name']").get("value") for s in points.iter("symbol")}
+    assert {k: shapes[v] for k, v in marks.items()} == {"start": "circle", "goal": "square", "handover": "diamond"}
+    zones = renderer_of(out / "zones.qml")
+    assert zones.get("type") == "singleSymbol"
+    assert [la.get("class") for la in zones.findall("symbols/symbol/layer")] == ["LinePatternFill", "SimpleFill"]
+
+
+def test_styles_other_level_and_given_missions(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    write_styles(out, levels=H, cell_size=CELL, default_level=1, mission_names=["a", "b"])
+    cov = renderer_of(out / "layers" / "coverage.qml")
+    assert cov.get("band") == "1" and float(cov.get("classificationMax")) == 0.9  # band 1 peaks at 0.9
+    assert [c.get("value") for c in renderer_of(out / "routes.qml").findall("categories/category")] == ["a", "b"]
+    assert not (out / "segments.qml").exists()
+    with pytest.raises(ValueError, match=r"default_level = 13 must be a level in 1\.\.12"):
+        write_styles(out, levels=H, cell_size=CELL, default_level=13)
+
+
+def test_project_xml(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    written = write_qgis(out, GRID, title="test area")
+    assert written[-1] == out / "project.qgs" and len(written) == 11  # 10 styles and the project
+    root = ET.parse(out / "project.qgs").getroot()
+    assert root.tag == "qgis" and root.get("version", "").startswith("3.22")
+    assert root.find("projectCrs/spatialrefsys/authid").text == "EPSG:3067"
+    assert root.find("properties/Paths/Absolute").text == "false"
+    sources = [m.find("datasource").text for m in root.findall("projectlayers/maplayer")]
+    # only the files present (no segments, points, zones), in layers-panel order, relative
+    assert sources == [
+        "./routes.geojson", "./towers.geojson", "./layers/nofly.tif", "./layers/obstacles.tif",
+        "./layers/coverage.tif", "./layers/coverage_towers.tif", "./layers/risk.tif", "./layers/population.tif",
+        "./layers/free.tif", "./layers/nofly_levels.tif",
+    ]  # fmt: skip
+    tree = root.find("layer-tree-group")
+    groups = {
+        g.get("name"): [la.get("source") for la in g.iter("layer-tree-layer")] for g in tree.iter("layer-tree-group")
+    }
+    assert groups["Routes"] == ["./routes.geojson", "./towers.geojson"]
+    assert groups["Zones & obstacles"] == ["./layers/nofly.tif", "./layers/obstacles.tif"]
+    assert groups["Coverage"] == ["./layers/coverage.tif", "./layers/coverage_towers.tif"]
+    assert [g.get("name") for g in tree.findall("layer-tree-group")] == ["Routes", "Zones & obstacles", "Layers"]
+    cov = next(m for m in root.findall("projectlayers/maplayer") if m.find("datasource").text.endswith("coverage.tif"))
+    assert cov.find("layername").text == "coverage — link reliability at 60 m (level 6)"
+    assert cov.find("pipe/rasterrenderer").get("band") == "6"
+    assert cov.find("srs/spatialrefsys/authid").text == "EPSG:3067"
+    routes = root.find("projectlayers/maplayer")
+    assert routes.get("geometry") == "Line" and routes.find("srs/spatialrefsys/authid").text == "EPSG:4326"
+    # the box 385000..385200 x 6672000..6672200 widened by 5 % of 200 m = 10 m on each side
+    view = root.find("ProjectViewSettings/DefaultViewExtent")
+    assert [float(view.get(k)) for k in ("xmin", "ymin", "xmax", "ymax")] == [384990.0, 6671990.0, 385210.0, 6672210.0]
+
+
+def test_project_names_the_level_its_styles_show(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    write_styles(out, levels=H, cell_size=CELL, default_level=2)
+    write_project(out, crs=GRID.crs, extent=GRID.raster_bounds, levels=H, cell_size=CELL)  # its own default: 6
+    names = [m.find("layername").text for m in ET.parse(out / "project.qgs").getroot().iter("maplayer")]
+    assert "risk — ground risk per crossing at 20 m (level 2)" in names
+
+
+def test_project_rejects_misuse(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    with pytest.raises(ValueError, match="must be the grid's projected CRS"):
+        write_project(out, crs="EPSG:4326", extent=(0, 0, 1, 1), levels=H, cell_size=CELL)
+    with pytest.raises(ValueError, match=r"extent \[1, 0, 0, 1\] must be"):
+        write_project(out, crs=3067, extent=(1, 0, 0, 1), levels=H, cell_size=CELL)
+    assert [i.key for i in present_layers(tmp_path)] == []
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# real QGIS
+
+
+def pyqgis_missing() -> str | None:
+    """Why PyQGIS cannot run here, or None."""
+    if not Path(SYSTEM_PYTHON).exists():
+        return f"{SYSTEM_PYTHON} not found"
+    probe = subprocess.run([SYSTEM_PYTHON, "-c", "import qgis.core"], capture_output=True, text=True, timeout=60)
+    if probe.returncode != 0:
+        last = (probe.stderr.strip().splitlines() or ["?"])[-1]
+        return f"PyQGIS does not import in {SYSTEM_PYTHON} ({last}); apt-get install python3-qgis qgis-providers"
+    return None
+
+
+def run_checker(out: Path, *extra: str) -> dict:
+    reason = pyqgis_missing()
+    if reason:
+        pytest.skip(reason)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    env.update(QT_QPA_PLATFORM="offscreen", XDG_RUNTIME_DIR=str(out.parent / "xdg"))
+    (out.parent / "xdg").mkdir(mode=0o700, exist_ok=True)
+    proc = subprocess.run(
+        [SYSTEM_PYTHON, str(CHECKER), str(out), *extra], capture_output=True, text=True, timeout=300, env=env
+    )
+    assert proc.stdout.strip(), f"checker printed nothing; stderr:\n{proc.stderr[-3000:]}"
+    report = json.loads(proc.stdout)
+    assert proc.returncode == 0 and report["ok"], json.dumps(report["failures"], indent=1)
+    return report
+
+
+def test_pyqgis_opens_the_project(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out")
+    write_qgis(out, GRID)
+    report = run_checker(out, "--crs", "EPSG:3067", "--band", "6", "--render", str(tmp_path / "png"))
+    assert report["layer_count"] == 13
+    layers = report["layers"]
+    assert layers["routes.geojson"]["features"] == 3
+    assert layers["routes.geojson"]["style"]["categories"] == ["north", "south", "blocked"]
+    assert layers["points.geojson"]["features"] == 5 and layers["segments.geojson"]["features"] == 4
+    assert layers["layers/coverage.tif"]["style"]["band"] == 6
+    assert layers["layers/coverage.tif"]["style"]["ramp_items"] == 7
+    assert all(e["qml"]["loaded"] for e in layers.values())
+    # the initial view draws something and is not black
+    assert report["renders"]["project"]["drawn"] > 0.2 and report["renders"]["project"]["black"] < 0.05
+
+
+def test_pyqgis_checker_fails_on_a_wrong_band(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    write_qgis(out, GRID, default_level=3)
+    with pytest.raises(AssertionError, match="band 3, expected 6"):
+        run_checker(out, "--band", "6")
+
+
+def test_project_moves_with_its_folder(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    write_qgis(out, GRID)
+    moved = tmp_path / "elsewhere" / "copy"
+    shutil.copytree(out, moved)
+    shutil.rmtree(out)
+    run_checker(moved, "--crs", "EPSG:3067")
+
+
+if __name__ == "__main__":  # build a folder to look at: python tests/test_qgis.py DIR
+    folder = make_outputs(Path(sys.argv[1]))
+    print(write_qgis(folder, GRID)[-1])
