@@ -526,10 +526,9 @@ def critical_area(
         glide_area = math.pi * (r + w / 2.0) ** 2 + zeros
         slide_area = inert - glide_area
     else:  # NAWCAD
-        energy = (
-            NAWCAD_LETHAL_KINETIC_ENERGY_J
-            if lethal_kinetic_energy_j is None
-            else np.asarray(lethal_kinetic_energy_j, dtype=np.float64)
+        energy = np.asarray(
+            NAWCAD_LETHAL_KINETIC_ENERGY_J if lethal_kinetic_energy_j is None else lethal_kinetic_energy_j,
+            dtype=np.float64,
         )
         v_min = np.sqrt(2.0 * energy / m) + zeros
         t_safe = np.maximum(0.0, (v_h - v_min) / acceleration)
