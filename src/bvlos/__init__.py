@@ -16,32 +16,85 @@ The common calls live in the package namespace::
 
 from __future__ import annotations
 
+import importlib
 import logging
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
-from bvlos.config.area import Area, Mission  # noqa: E402
-from bvlos.config.parameters import DroneProfile, Handover, Objective, PhysicalLink  # noqa: E402
-from bvlos.errors import (  # noqa: E402
-    BvlosError,
-    DataWarning,
-    GeometryRepairedWarning,
-    InputError,
-    NoRouteError,
-    RowsDroppedWarning,
-    VerticalReferenceWarning,
-)
-from bvlos.export.outputs import write_layers, write_outputs  # noqa: E402
-from bvlos.grid import Grid  # noqa: E402
-from bvlos.io.area import read_area  # noqa: E402
-from bvlos.pipeline.area_plan import AreaPlan, Coverage, plan_area  # noqa: E402
-from bvlos.pipeline.inputs import Inputs, read_inputs  # noqa: E402
-from bvlos.pipeline.layers import Layers, build_layers, build_towers  # noqa: E402
-from bvlos.pipeline.missions import MissionResult, build_area_graph  # noqa: E402
-from bvlos.plan.graph import DependabilityGraph, build_graph  # noqa: E402
-from bvlos.plan.route import Route, solve_route  # noqa: E402
+#: Where each name of the face lives; imported on first use, so ``import bvlos`` (and any light
+#: submodule such as :mod:`bvlos.export.outdir`) stays cheap.
+_FACE = {
+    "Area": "bvlos.config.area",
+    "AreaPlan": "bvlos.pipeline.area_plan",
+    "BvlosError": "bvlos.errors",
+    "Coverage": "bvlos.pipeline.area_plan",
+    "DataWarning": "bvlos.errors",
+    "DependabilityGraph": "bvlos.plan.graph",
+    "DroneProfile": "bvlos.config.parameters",
+    "GeometryRepairedWarning": "bvlos.errors",
+    "Grid": "bvlos.grid",
+    "Handover": "bvlos.config.parameters",
+    "InputError": "bvlos.errors",
+    "Inputs": "bvlos.pipeline.inputs",
+    "Layers": "bvlos.pipeline.layers",
+    "Mission": "bvlos.config.area",
+    "MissionResult": "bvlos.pipeline.missions",
+    "NoRouteError": "bvlos.errors",
+    "Objective": "bvlos.config.parameters",
+    "PhysicalLink": "bvlos.config.parameters",
+    "Route": "bvlos.plan.route",
+    "RowsDroppedWarning": "bvlos.errors",
+    "VerticalReferenceWarning": "bvlos.errors",
+    "build_area_graph": "bvlos.pipeline.missions",
+    "build_graph": "bvlos.plan.graph",
+    "build_layers": "bvlos.pipeline.layers",
+    "build_towers": "bvlos.pipeline.layers",
+    "plan_area": "bvlos.pipeline.area_plan",
+    "read_area": "bvlos.io.area",
+    "read_inputs": "bvlos.pipeline.inputs",
+    "solve_route": "bvlos.plan.route",
+    "write_layers": "bvlos.export.outputs",
+    "write_outputs": "bvlos.export.outputs",
+}
+
+if TYPE_CHECKING:
+    from bvlos.config.area import Area, Mission
+    from bvlos.config.parameters import DroneProfile, Handover, Objective, PhysicalLink
+    from bvlos.errors import (
+        BvlosError,
+        DataWarning,
+        GeometryRepairedWarning,
+        InputError,
+        NoRouteError,
+        RowsDroppedWarning,
+        VerticalReferenceWarning,
+    )
+    from bvlos.export.outputs import write_layers, write_outputs
+    from bvlos.grid import Grid
+    from bvlos.io.area import read_area
+    from bvlos.pipeline.area_plan import AreaPlan, Coverage, plan_area
+    from bvlos.pipeline.inputs import Inputs, read_inputs
+    from bvlos.pipeline.layers import Layers, build_layers, build_towers
+    from bvlos.pipeline.missions import MissionResult, build_area_graph
+    from bvlos.plan.graph import DependabilityGraph, build_graph
+    from bvlos.plan.route import Route, solve_route
+
+
+def __getattr__(name: str) -> Any:
+    module = _FACE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'bvlos' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_FACE})
+
 
 __all__ = [
     "Area",
