@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 import subprocess
 import sys
 
@@ -31,8 +32,11 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
     code, stdout, _ = run(["route", str(area), "--out", str(out)], capsys)
     assert code == 0
     assert "mission 'along-row-3': ok" in stdout
-    names = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    names = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file() and p.suffix != ".qml")
+    styles = {p.relative_to(out).as_posix() for p in out.rglob("*.qml")}
+    assert {"routes.qml", "towers.qml", "layers/coverage.qml", "layers/free.qml", "layers/risk.qml"} <= styles
     assert names == [
+        ".bvlos-output",
         "layers/coverage.tif",
         "layers/coverage_towers.tif",
         "layers/free.tif",
@@ -44,6 +48,7 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
         "plans/along-row-3.plan",
         "plans/along-row-3.waypoints",
         "plans/routes.kml",
+        "project.qgs",
         "routes.geojson",
         "towers.geojson",
     ]
@@ -192,3 +197,33 @@ def test_quiet_leaves_stderr_empty_in_a_real_process(tmp_path):
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert done.stderr == "" and "mission 'kamppi-to-kaisaniemi': ok" in done.stdout
+
+
+def test_rerun_with_fewer_missions_leaves_no_stale_plan(tmp_path, capsys):
+    back = ("back-along-row-3", (13, 3, 20.0), (3, 3, 20.0))
+    out = tmp_path / "out"
+    assert run(["route", str(write_small_area(tmp_path / "a", [OK, back])), "--out", str(out)], capsys)[0] == 0
+    assert sorted(p.name for p in (out / "plans").glob("*.plan")) == ["along-row-3.plan", "back-along-row-3.plan"]
+    assert run(["route", str(write_small_area(tmp_path / "b", [OK])), "--out", str(out)], capsys)[0] == 0
+    assert sorted(p.name for p in (out / "plans").glob("*.plan")) == ["along-row-3.plan"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "out"]  # no lock, staging or old folder left
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [("file.txt", r"--out .*file\.txt: .*file"), ("file.txt/sub", r"--out .*sub: is under a file")],
+)
+def test_out_path_problems_exit_2(tmp_path, capsys, out, message):
+    (tmp_path / "file.txt").write_text("keep me")
+    area = write_small_area(tmp_path / "src", [OK])
+    code, _, err = run(["route", str(area), "--out", str(tmp_path / out)], capsys)
+    assert code == 2 and re.search(message, err), err
+    assert err.count("\n") == 1 and (tmp_path / "file.txt").read_text() == "keep me"
+
+
+def test_long_mission_name_gets_a_safe_plan_file(tmp_path, capsys):
+    long = ("x" * 300, (3, 3, 20.0), (13, 3, 20.0))
+    out = tmp_path / "out"
+    assert run(["route", str(write_small_area(tmp_path / "src", [long])), "--out", str(out)], capsys)[0] == 0
+    (plan,) = (out / "plans").glob("*.plan")
+    assert len(plan.name.encode()) <= 110 and plan.name.startswith("x" * 50)

@@ -23,6 +23,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from bvlos.export.outdir import unique_stems
 from bvlos.grid import Grid
 from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.route import Route
@@ -149,14 +150,11 @@ def write_ground_control(
 ) -> None:  # fmt: skip
     """Write ``<mission>.plan`` and ``<mission>.waypoints`` for every routed mission, and ``routes.kml``."""
     folder.mkdir(parents=True, exist_ok=True)
-    seen: set[str] = set()
+    stems = unique_stems(r.mission.name for r in results)  # safe at any length, distinct
     for r in results:
         if r.route is None:
             continue
-        stem = file_stem(r.mission.name)
-        while stem in seen:  # two names with the same safe form
-            stem += "_"
-        seen.add(stem)
+        stem = stems[r.mission.name]
         plan = qgc_plan(r.route, grid, cruise_speed_mps, fence)
         (folder / f"{stem}.plan").write_text(json.dumps(plan, indent=1) + "\n", encoding="utf-8")
         (folder / f"{stem}.waypoints").write_text(wpl_text(r.route, grid), encoding="utf-8")

@@ -6,15 +6,14 @@ Layout of ``out_dir``::
     towers.geojson          the towers serving the box
     layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers
     plans/<mission>.plan    QGroundControl plans, <mission>.waypoints (MAVLink WPL 110), routes.kml
+    *.qml, project.qgs      QGIS styles next to each layer, and a project that opens them all
+    .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
 
-Every file is written into a temporary folder beside ``out_dir`` first, so bad input leaves the
-folder as it was.
+The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.outdir`).
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,12 @@ import numpy as np
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import write_layer
 from bvlos.export.groundcontrol import fence_polygons, write_ground_control
+from bvlos.export.outdir import MARKER, fault_point, staged_output, terminate_as_interrupt
+from bvlos.export.qgis import write_qgis
 from bvlos.pipeline.area_plan import AreaPlan
+
+#: What output folders of bvlos before the run marker held: such a folder may be replaced.
+LEGACY_NAMES = frozenset({"layers", "plans", "routes.geojson", "towers.geojson"})
 
 
 def write_layers(folder: Path, plan: AreaPlan) -> None:
@@ -43,23 +47,25 @@ def write_layers(folder: Path, plan: AreaPlan) -> None:
 def write_outputs(plan: AreaPlan, out_dir: str | Path) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
 
-    Files are written into a temporary folder beside ``out_dir``, then moved in place.
+    The whole run is built in a sibling folder and swapped in under a lock
+    (:func:`bvlos.export.outdir.staged_output`): ``out_dir`` always holds one complete run, the
+    previous one or this one, and nothing of a previous run survives (no stale plans). SIGTERM
+    interrupts like Ctrl-C, and the staging folder is removed.
+
+    Raises
+    ------
+    InputError
+        ``out_dir`` is a file, lies under a file, cannot be written, or another run holds it.
     """
     out = Path(out_dir)
     grid, area = plan.grid, plan.area
     results = list(plan.results)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f".{out.name}-", dir=out.parent) as tmp_name:
-        tmp = Path(tmp_name)
+    with terminate_as_interrupt(), staged_output(out, legacy_names=LEGACY_NAMES) as tmp:
         write_layers(tmp / "layers", plan)
+        fault_point("writing")
         write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers))
         write_geojson(tmp / "towers.geojson", towers_geojson(plan.towers, grid))
         fence = fence_polygons(plan.inputs.zones, grid)
         write_ground_control(tmp / "plans", results, grid, area.drone.cruise_speed_mps, fence)
-        written = []
-        for f in sorted(p for p in tmp.rglob("*") if p.is_file()):
-            dest = out / f.relative_to(tmp)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.move(f, dest)
-            written.append(dest)
-    return written
+        write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
+    return sorted(p for p in out.resolve().rglob("*") if p.is_file() and p.name != MARKER)
