@@ -346,16 +346,8 @@ def _handover(p: _Problems, t: dict[str, Any]) -> Handover:
         return Handover()
 
 
-def area_from_dict(data: dict[str, Any], path: Path) -> Area:
-    """Validate a parsed area file; ``path`` names it in messages and anchors relative paths."""
-    p = _Problems(str(path))
-    base = path.parent
-    _unknown(p, data, "", "")
-
-    name = data.get("name")
-    if not isinstance(name, str) or not NAME_RE.match(name):
-        p.add("name", f"{name!r} must be a name of letters, digits, '_', '-' or '.'")
-
+def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None]:
+    """The box (``crs``, ``bounds`` or ``bbox``, ``cell_size_m``, ``ceiling_m``) and ``clearance_m``."""
     crs: CRS | None = None
     if "crs" in data:
         try:
@@ -392,6 +384,74 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
                         grid = Grid.from_bbox(bbox, cell, ceiling, crs)
         except InputError as exc:
             p.add("bounds" if "bounds" in data else "bbox", str(exc))
+    return grid, clearance
+
+
+def _objective(p: _Problems, t: dict[str, Any]) -> Objective:
+    """``[objective]``: the weight of each factor in the edge weight."""
+    weights = {
+        k: _number(p, t, k, f"objective.{k}", 1.0, low=0.0, high=math.inf)
+        for k in ("ground_safeness", "link_reliability", "handover")
+    }
+    return Objective(**{k: 1.0 if v is None else v for k, v in weights.items()})
+
+
+def _drone(p: _Problems, t: dict[str, Any]) -> DroneProfile:
+    """``[drone]``: the drone of the ground-risk model."""
+    d = DroneProfile()
+    values = {
+        k: _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
+        for k in ("mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour")
+    }
+    sheltering = _number(p, t, "sheltering", "drone.sheltering", d.sheltering, positive=True, high=1.0)
+    values["sheltering"] = sheltering
+    return DroneProfile(**{k: getattr(d, k) if v is None else v for k, v in values.items()})
+
+
+def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
+    """``[[missions]]``: name, start and goal of each."""
+    missions: list[Mission] = []
+    if not isinstance(raw_missions, list):
+        p.add("missions", "must be an array of tables: [[missions]]")
+        raw_missions = []
+    seen: set[str] = set()
+    for i, m in enumerate(raw_missions):
+        label = f"missions[{i}]"
+        if not isinstance(m, dict):
+            p.add(label, "must be a table with name, start and goal")
+            continue
+        _unknown(p, m, "missions", label)
+        mname = m.get("name")
+        if not isinstance(mname, str) or not mname:
+            p.add(f"{label}.name", f"{mname!r} must be a non-empty string")
+            mname = label
+        elif mname in seen:
+            p.add(f"{label}.name", f"mission name {mname!r} is used twice")
+        seen.add(mname)
+        ends = []
+        for end in ("start", "goal"):
+            context = f" (mission '{mname}')"
+            v = _numbers(p, m.get(end), f"{label}.{end}", 3, context)
+            if v is not None and not (-180 <= v[0] <= 180 and -90 <= v[1] <= 90 and v[2] >= 0):
+                p.add(f"{label}.{end}", f"{list(v)} must be [lon, lat, altitude_m] with altitude >= 0", context)
+                v = None
+            ends.append(v)
+        if ends[0] is not None and ends[1] is not None:
+            missions.append(Mission(name=mname, start=ends[0], goal=ends[1]))  # type: ignore[arg-type]
+    return tuple(missions)
+
+
+def area_from_dict(data: dict[str, Any], path: Path) -> Area:
+    """Validate a parsed area file; ``path`` names it in messages and anchors relative paths."""
+    p = _Problems(str(path))
+    base = path.parent
+    _unknown(p, data, "", "")
+
+    name = data.get("name")
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        p.add("name", f"{name!r} must be a name of letters, digits, '_', '-' or '.'")
+
+    grid, clearance = _grid(p, data)
 
     sources = _sources(p, base, _table(p, data, "sources"))
     obstacles = _obstacles(p, _table(p, data, "obstacles"))
@@ -422,52 +482,13 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     if handover.model == "link" and link.model != "physical":
         p.add("handover.model", "'link' needs received powers: set [link] model = \"physical\"")
 
-    objective_t = _table(p, data, "objective")
-    weights = {
-        k: _number(p, objective_t, k, f"objective.{k}", 1.0, low=0.0, high=math.inf)
-        for k in ("ground_safeness", "link_reliability", "handover")
-    }
+    objective = _objective(p, _table(p, data, "objective"))
+    drone = _drone(p, _table(p, data, "drone"))
 
-    drone_t = _table(p, data, "drone")
-    defaults = DroneProfile()
-    drone_values = {
-        k: _number(p, drone_t, k, f"drone.{k}", getattr(defaults, k), positive=True)
-        for k in ("mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour")
-    }
-    sheltering = _number(p, drone_t, "sheltering", "drone.sheltering", defaults.sheltering, positive=True, high=1.0)
-
-    missions: list[Mission] = []
-    raw_missions = data.get("missions", [])
-    if not isinstance(raw_missions, list):
-        p.add("missions", "must be an array of tables: [[missions]]")
-        raw_missions = []
-    seen: set[str] = set()
-    for i, m in enumerate(raw_missions):
-        label = f"missions[{i}]"
-        if not isinstance(m, dict):
-            p.add(label, "must be a table with name, start and goal")
-            continue
-        _unknown(p, m, "missions", label)
-        mname = m.get("name")
-        if not isinstance(mname, str) or not mname:
-            p.add(f"{label}.name", f"{mname!r} must be a non-empty string")
-            mname = label
-        elif mname in seen:
-            p.add(f"{label}.name", f"mission name {mname!r} is used twice")
-        seen.add(mname)
-        ends = []
-        for end in ("start", "goal"):
-            context = f" (mission '{mname}')"
-            v = _numbers(p, m.get(end), f"{label}.{end}", 3, context)
-            if v is not None and not (-180 <= v[0] <= 180 and -90 <= v[1] <= 90 and v[2] >= 0):
-                p.add(f"{label}.{end}", f"{list(v)} must be [lon, lat, altitude_m] with altitude >= 0", context)
-                v = None
-            ends.append(v)
-        if ends[0] is not None and ends[1] is not None:
-            missions.append(Mission(name=mname, start=ends[0], goal=ends[1]))  # type: ignore[arg-type]
+    missions = _missions(p, data.get("missions", []))
 
     p.raise_if_any()
-    assert grid is not None and clearance is not None and sheltering is not None
+    assert grid is not None and clearance is not None
     return Area(
         name=name,  # type: ignore[arg-type]
         path=path,
@@ -475,9 +496,9 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         sources=sources,
         clearance_m=clearance,
         environment=environment,
-        objective=Objective(**weights),  # type: ignore[arg-type]
-        drone=DroneProfile(**drone_values, sheltering=sheltering),  # type: ignore[arg-type]
-        missions=tuple(missions),
+        objective=objective,
+        drone=drone,
+        missions=missions,
         obstacles=obstacles,
         towers=tower_options,
         population=population,
