@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bvlos.config.flight import Flight
 from bvlos.config.parameters import (
     LINE_BUFFER_M,
     M2_PER_RESIDENT,
@@ -143,11 +144,18 @@ DEFAULT_MAX_TOWERS = 4
 
 @dataclass(frozen=True)
 class Mission:
-    """A flight from ``start`` to ``goal``, each ``(lon, lat, altitude m above ground)``."""
+    """A flight from ``start`` to ``goal``, each ``(lon, lat, altitude m above ground)``.
+
+    The altitudes are those of the first and last cruise cube; with take-off and landing on
+    (``[flight]``), the drone takes off from the ground below ``start`` (the roof, with
+    ``start_on_roof``) and lands on the ground below ``goal`` (the roof, with ``goal_on_roof``).
+    """
 
     name: str
     start: tuple[float, float, float]
     goal: tuple[float, float, float]
+    start_on_roof: bool = False
+    goal_on_roof: bool = False
 
 
 @dataclass(frozen=True)
@@ -169,6 +177,7 @@ class Area:
     zone_rules: ZoneRules = ZoneRules()
     link: LinkSettings = LinkSettings()
     handover: Handover = Handover()
+    flight: Flight = Flight()
 
     @property
     def tower_reach(self) -> int:

@@ -365,15 +365,26 @@ class DroneProfile:
     exposed_area_m2: float = 0.8
     failure_rate_per_hour: float = 1e-3
     sheltering: float = 0.5
+    #: vertical speeds of take-off and landing, m/s, and the endurance in minutes (None: not checked)
+    climb_speed_mps: float = 3.0
+    descent_speed_mps: float = 2.0
+    endurance_min: float | None = None
 
 
 @dataclass(frozen=True)
 class Objective:
-    """Weights of the three factors in the edge weight (MODEL.md §5); the paper's default is all 1."""
+    """Weights of the three factors in the edge weight (MODEL.md §5); the paper's default is all 1.
+
+    ``distance_per_km`` and ``climb_per_100m`` add flight costs to each move's weight (MODEL.md §9):
+    per km of 3D length between the two cube centres, per 100 m climbed. They change which route
+    is optimal, never the reported probabilities.
+    """
 
     ground_safeness: float = 1.0
     link_reliability: float = 1.0
     handover: float = 1.0
+    distance_per_km: float = 0.0
+    climb_per_100m: float = 0.0
 
 
 #: Default radius of the disc a node obstacle becomes, metres.

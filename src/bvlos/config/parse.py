@@ -29,6 +29,7 @@ from bvlos.config.area import (
     Sources,
     TowerOptions,
 )
+from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
 from bvlos.config.parameters import (
     ENVIRONMENTS,
     RADIO_PREFERENCE,
@@ -63,6 +64,7 @@ _KEYS: dict[str, set[str]] = {
         "handover",
         "objective",
         "drone",
+        "flight",
         "missions",
     },
     "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder"},
@@ -74,9 +76,19 @@ _KEYS: dict[str, set[str]] = {
     "handover": {f.name for f in fields(Handover)},
     "radio": {"preference", "default", *RADIO_PROFILES},
     "radio_profile": {f.name for f in fields(RadioProfile)},
-    "objective": {"ground_safeness", "link_reliability", "handover"},
-    "drone": {"mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour", "sheltering"},
-    "missions": {"name", "start", "goal"},
+    "objective": {"ground_safeness", "link_reliability", "handover", "distance_per_km", "climb_per_100m"},
+    "flight": set(FLIGHT_KEYS),
+    "drone": {
+        "mass_kg",
+        "cruise_speed_mps",
+        "exposed_area_m2",
+        "failure_rate_per_hour",
+        "sheltering",
+        "climb_speed_mps",
+        "descent_speed_mps",
+        "endurance_min",
+    },
+    "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof"},
 }
 
 
@@ -387,13 +399,25 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
     return grid, clearance
 
 
-def _objective(p: _Problems, t: dict[str, Any]) -> Objective:
-    """``[objective]``: the weight of each factor in the edge weight."""
-    weights = {
-        k: _number(p, t, k, f"objective.{k}", 1.0, low=0.0, high=math.inf)
-        for k in ("ground_safeness", "link_reliability", "handover")
-    }
-    return Objective(**{k: 1.0 if v is None else v for k, v in weights.items()})
+def _objective(p: _Problems, t: dict[str, Any], flight: Flight) -> Objective:
+    """``[objective]``: the weight of each factor in the edge weight, and the flight costs (their
+    defaults from the ``[flight]`` preset)."""
+    distance, climb = FLIGHT_COSTS[flight.preset]
+    defaults = {"ground_safeness": 1.0, "link_reliability": 1.0, "handover": 1.0,
+                "distance_per_km": distance, "climb_per_100m": climb}  # fmt: skip
+    weights = {k: _number(p, t, k, f"objective.{k}", d, low=0.0, high=math.inf) for k, d in defaults.items()}
+    return Objective(**{k: defaults[k] if v is None else v for k, v in weights.items()})
+
+
+def _flight(p: _Problems, t: dict[str, Any]) -> Flight:
+    """``[flight]``: the preset and its overrides (MODEL.md §9)."""
+    try:
+        return flight_from_dict(t)
+    except InputError as exc:
+        p.add("flight", str(exc).removeprefix("flight: "))
+    except TypeError as exc:
+        p.add("flight", str(exc))
+    return Flight()
 
 
 def _drone(p: _Problems, t: dict[str, Any]) -> DroneProfile:
@@ -405,6 +429,10 @@ def _drone(p: _Problems, t: dict[str, Any]) -> DroneProfile:
     }
     sheltering = _number(p, t, "sheltering", "drone.sheltering", d.sheltering, positive=True, high=1.0)
     values["sheltering"] = sheltering
+    for k in ("climb_speed_mps", "descent_speed_mps"):
+        values[k] = _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
+    values["endurance_min"] = _number(p, t, "endurance_min", "drone.endurance_min", None, positive=True)
+    values = {k: v for k, v in values.items() if v is not None or k == "endurance_min"}
     return DroneProfile(**{k: getattr(d, k) if v is None else v for k, v in values.items()})
 
 
@@ -436,8 +464,11 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
                 p.add(f"{label}.{end}", f"{list(v)} must be [lon, lat, altitude_m] with altitude >= 0", context)
                 v = None
             ends.append(v)
+        roofs = [_bool(p, m, f"{end}_on_roof", f"{label}.{end}_on_roof", False) for end in ("start", "goal")]
         if ends[0] is not None and ends[1] is not None:
-            missions.append(Mission(name=mname, start=ends[0], goal=ends[1]))  # type: ignore[arg-type]
+            missions.append(
+                Mission(name=mname, start=ends[0], goal=ends[1], start_on_roof=roofs[0], goal_on_roof=roofs[1])  # type: ignore[arg-type]
+            )
     return tuple(missions)
 
 
@@ -482,7 +513,8 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     if handover.model == "link" and link.model != "physical":
         p.add("handover.model", "'link' needs received powers: set [link] model = \"physical\"")
 
-    objective = _objective(p, _table(p, data, "objective"))
+    flight = _flight(p, _table(p, data, "flight"))
+    objective = _objective(p, _table(p, data, "objective"), flight)
     drone = _drone(p, _table(p, data, "drone"))
 
     missions = _missions(p, data.get("missions", []))
@@ -498,6 +530,7 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         environment=environment,
         objective=objective,
         drone=drone,
+        flight=flight,
         missions=missions,
         obstacles=obstacles,
         towers=tower_options,

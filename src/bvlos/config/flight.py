@@ -1,0 +1,127 @@
+"""``[flight]``: what flying needs on top of the paper's model (MODEL.md §9), as two presets.
+
+``preset = "paper"`` (the default when ``[flight]`` is absent) is MODEL.md §1–8 exactly: no minimum
+altitude, no clearances beyond ``clearance_m``, corner cutting allowed, the route from the start
+cube to the goal cube, the cell path flown as it is. ``preset = "operational"`` is what an operator
+would upload; every key can be overridden on top of either preset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+from bvlos.errors import InputError
+
+#: How a flight ends: MAV_CMD_NAV_LAND at the goal, return to launch, or loiter at the goal; "none"
+#: writes no end item (the paper preset, as bvlos always did).
+ENDS = ("land", "rtl", "loiter", "none")
+
+
+@dataclass(frozen=True)
+class Flight:
+    """The flight settings (MODEL.md §9).
+
+    Attributes
+    ----------
+    preset
+        ``"paper"`` or ``"operational"``: the defaults the other keys override.
+    min_altitude_m
+        cubes whose flight altitude z·ℓ is below this are blocked, except in the take-off and
+        landing columns, metres above ground.
+    horizontal_clearance_m
+        obstacle footprints are buffered by this before rasterising, metres.
+    zone_buffer_m
+        no-fly zones are buffered by this before rasterising, metres.
+    corner_cutting
+        allow a move whose block {x, x+dx} × {y, y+dy} × {z, z+dz} holds a blocked cube.
+    takeoff, landing
+        the route starts with the vertical climb from the ground (or roof) below the start and ends
+        with the descent to the ground (or roof) below the goal.
+    smoothing
+        fly fewer straight legs instead of the cell path (:mod:`bvlos.plan.smoothing`).
+    smoothing_tolerance
+        a smoothed line may score this much (relative) worse than the cell path.
+    end
+        one of :data:`ENDS`: the last item of the exported plan.
+    fence_max_vertices
+        total vertices of the geofence polygons of an exported plan (PX4 keeps 64).
+    fence_margin_m
+        zones farther than this from a route are left out of its geofence, metres.
+    """
+
+    preset: str = "paper"
+    min_altitude_m: float = 0.0
+    horizontal_clearance_m: float = 0.0
+    zone_buffer_m: float = 0.0
+    corner_cutting: bool = True
+    takeoff: bool = False
+    landing: bool = False
+    smoothing: bool = False
+    smoothing_tolerance: float = 0.01
+    end: str = "none"
+    fence_max_vertices: int = 64
+    fence_margin_m: float = 2000.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        if self.preset not in FLIGHT_PRESETS_NAMES:
+            problems.append(f"preset = {self.preset!r} is not one of {', '.join(map(repr, FLIGHT_PRESETS_NAMES))}")
+        for name in ("min_altitude_m", "horizontal_clearance_m", "zone_buffer_m", "smoothing_tolerance"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (0 <= value < math.inf):
+                problems.append(f"{name} = {value!r} must be a number ≥ 0")
+        if self.fence_margin_m is not None and not (self.fence_margin_m > 0):
+            problems.append(f"fence_margin_m = {self.fence_margin_m!r} must be a number of metres > 0")
+        for name in ("corner_cutting", "takeoff", "landing", "smoothing"):
+            if not isinstance(getattr(self, name), bool):
+                problems.append(f"{name} = {getattr(self, name)!r} must be true or false")
+        if self.end not in ENDS:
+            problems.append(f"end = {self.end!r} is not one of {', '.join(map(repr, ENDS))}")
+        fmv = self.fence_max_vertices
+        if isinstance(fmv, bool) or not isinstance(fmv, int) or fmv < 3:
+            problems.append(f"fence_max_vertices = {fmv!r} must be a whole number ≥ 3")
+        if problems:
+            raise InputError("flight: " + "; ".join(problems))
+
+    @property
+    def operational(self) -> bool:
+        """Whether any rule beyond the paper is on (then routes get the flight report)."""
+        return self != Flight()
+
+
+FLIGHT_PRESETS_NAMES = ("paper", "operational")
+
+#: The operational preset (README "Flight presets" gives the reasons for each value).
+OPERATIONAL = dict(
+    preset="operational",
+    min_altitude_m=30.0,
+    horizontal_clearance_m=5.0,
+    zone_buffer_m=10.0,
+    corner_cutting=False,
+    takeoff=True,
+    landing=True,
+    smoothing=True,
+    smoothing_tolerance=0.01,
+    end="land",
+    fence_max_vertices=64,
+    fence_margin_m=2000.0,
+)
+
+#: ``[objective]`` flight costs of each preset: weight per km flown, per 100 m climbed.
+FLIGHT_COSTS = {"paper": (0.0, 0.0), "operational": (0.05, 0.05)}
+
+#: Keys of ``[flight]``.
+FLIGHT_KEYS = frozenset(f.name for f in fields(Flight))
+
+
+def flight_from_dict(table: dict[str, Any]) -> Flight:
+    """``[flight]`` on top of its preset; raises InputError naming every bad key."""
+    preset = table.get("preset", "paper")
+    if preset not in FLIGHT_PRESETS_NAMES:
+        raise InputError(f"flight: preset = {preset!r} is not one of {', '.join(map(repr, FLIGHT_PRESETS_NAMES))}")
+    base = Flight(**OPERATIONAL) if preset == "operational" else Flight()  # type: ignore[arg-type]
+    values = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool) and k.endswith("_m") else v)
+              for k, v in table.items() if k != "preset"}  # fmt: skip
+    return replace(base, **values)  # type: ignore[arg-type]
