@@ -102,7 +102,7 @@ def levels_blocked(lower: float, upper: float, grid: Grid) -> NDArray[np.bool_]:
     return (bottom <= upper) & (top > lower)
 
 
-def _blocking_rows(zones: gpd.GeoDataFrame, grid: Grid) -> gpd.GeoDataFrame:
+def _blocking_rows(zones: gpd.GeoDataFrame, grid: Grid, buffer_m: float = 0.0) -> gpd.GeoDataFrame:
     """Rows that block, with a geometry, near the grid, in the grid's CRS."""
     if zones.crs is None:
         raise InputError("no-fly zones have no CRS; set one (GeoDataFrame.set_crs) before rasterising")
@@ -114,16 +114,19 @@ def _blocking_rows(zones: gpd.GeoDataFrame, grid: Grid) -> gpd.GeoDataFrame:
         # keep the zones that can reach the box before reprojecting (a national file has thousands)
         t = Transformer.from_crs(grid.crs, gdf.crs, always_xy=True)
         xmin, ymin, xmax, ymax = grid.raster_bounds
-        pad = grid.cell_size
+        pad = grid.cell_size + buffer_m
         bounds = t.transform_bounds(xmin - pad, ymin - pad, xmax + pad, ymax + pad, densify_pts=21)
         if all(math.isfinite(b) for b in bounds):
             gdf = gdf.iloc[gdf.sindex.query(shapely.box(*bounds), predicate="intersects")]
         gdf = gdf.to_crs(grid.crs)
+    if buffer_m > 0 and len(gdf):
+        gdf = gdf.set_geometry(gdf.geometry.buffer(buffer_m, quad_segs=8))
     return gdf
 
 
-def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid) -> NDArray[np.bool_]:
-    """Cubes in a no-fly zone; bool, shape (h, m, n).
+def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> NDArray[np.bool_]:
+    """Cubes in a no-fly zone; bool, shape (h, m, n). Zones are grown by ``buffer_m`` metres first
+    (``[flight] zone_buffer_m``), horizontally.
 
     A zone blocks every cube of every cell it touches (``all_touched``), at every level,
     unless it has ``lower_m`` / ``upper_m`` columns (metres above ground; NaN = unlimited),
@@ -138,7 +141,7 @@ def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid) -> NDArray[np.bool_]:
     blocked = np.zeros(grid.shape3d, dtype=bool)
     if zones.empty:
         return blocked
-    gdf = _blocking_rows(zones, grid)
+    gdf = _blocking_rows(zones, grid, buffer_m)
     if not len(gdf):
         return blocked
     lower = gdf[LOWER].to_numpy(dtype=float) if LOWER in gdf else np.full(len(gdf), np.nan)

@@ -43,7 +43,14 @@ class Layers:
     risk
         float64 (h, m, n): ground risk R per cube.
     free
-        bool (h, m, n): cubes no layer blocks.
+        bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free).
+    clear_obstacles
+        float64 (m, n): H of the footprints grown by the horizontal clearance (``obstacles`` when
+        it is 0); what blocks cubes, and the take-off and landing columns.
+    min_level
+        the lowest cruise level (from ``[flight] min_altitude_m``; 1 under the paper preset).
+    obstacle_table
+        the obstacles as vectors in the grid's CRS (``height``, labels): what routes are verified against.
     """
 
     grid: Grid
@@ -52,6 +59,9 @@ class Layers:
     population: NDArray[np.float32]
     risk: NDArray[np.float64]
     free: NDArray[np.bool_]
+    clear_obstacles: NDArray[np.float64] | None = None
+    min_level: int = 1
+    obstacle_table: gpd.GeoDataFrame | None = None
 
 
 def building_heights_of(buildings: gpd.GeoDataFrame) -> NDArray[np.float64]:
@@ -64,19 +74,43 @@ def building_heights_of(buildings: gpd.GeoDataFrame) -> NDArray[np.float64]:
     return heights
 
 
-def build_obstacles(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | None) -> NDArray[np.float64]:
-    """H: buildings and other obstacles rasterised together, the tallest top in each ground cell."""
+#: Columns kept in the obstacle table beside ``height``: what names an obstacle in messages.
+LABEL_COLUMNS = ("osm_type", "osm_id", "name", "building", "building:part", "kind", "min_height")
+
+
+def obstacle_table(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | None) -> gpd.GeoDataFrame:
+    """Buildings and other obstacles in one table in the grid's CRS: ``height`` (metres, the top),
+    the columns of :data:`LABEL_COLUMNS` they have, and their footprints."""
     tables = []
     if inputs.buildings is not None and heights is not None:
         b = inputs.buildings
-        tables.append(gpd.GeoDataFrame({"height": heights}, geometry=b.geometry.values, crs=b.crs).to_crs(grid.crs))
+        cols = {c: b[c].to_numpy() for c in LABEL_COLUMNS if c in b and c != "min_height"}
+        tables.append(gpd.GeoDataFrame({"height": heights, **cols}, geometry=b.geometry.values, crs=b.crs))
     if inputs.obstacles is not None and len(inputs.obstacles):
         o = inputs.obstacles
         log.info("other obstacles: %s", ", ".join(f"{n:,} {k}" for k, n in o["kind"].value_counts().items()))
-        tables.append(gpd.GeoDataFrame({"height": o["height"]}, geometry=o.geometry.values, crs=o.crs).to_crs(grid.crs))
+        cols = {c: o[c].to_numpy() for c in LABEL_COLUMNS if c in o and c != "height"}
+        tables.append(gpd.GeoDataFrame({"height": o["height"], **cols}, geometry=o.geometry.values, crs=o.crs))
     if not tables:
+        return gpd.GeoDataFrame({"height": np.zeros(0)}, geometry=[], crs=grid.crs)
+    tables = [t.to_crs(grid.crs) for t in tables]
+    return gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs)
+
+
+def build_obstacles(table: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> NDArray[np.float64]:
+    """H: the obstacles rasterised together, the tallest top in each ground cell; footprints grown
+    by ``buffer_m`` metres first (the horizontal clearance)."""
+    if not len(table):
         return np.zeros(grid.shape, np.float64)
-    return rasterize_obstacles(gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs), grid)
+    if buffer_m > 0:
+        table = table.set_geometry(table.geometry.buffer(buffer_m, quad_segs=4))
+    return rasterize_obstacles(table, grid)
+
+
+def lowest_cruise_level(grid: Grid, min_altitude_m: float) -> int:
+    """The lowest level z whose flight altitude z·ℓ is at least ``min_altitude_m`` (at most h)."""
+    z = int(np.ceil(min_altitude_m / grid.cell_size - 1e-9))
+    return int(min(max(z, 1), grid.levels))
 
 
 def build_population(area: Area, inputs: Inputs, heights: NDArray[np.float64] | None) -> NDArray[np.float32]:
@@ -106,20 +140,29 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     heights = None
     if inputs.buildings is not None and len(inputs.buildings):
         heights = building_heights_of(inputs.buildings)
-    obstacles = build_obstacles(inputs, grid, heights)
+    flight = area.flight
+    table = obstacle_table(inputs, grid, heights)
+    obstacles = build_obstacles(table, grid)
+    buffer = flight.horizontal_clearance_m
+    clear = build_obstacles(table, grid, buffer_m=buffer) if buffer > 0 else obstacles
     nofly = np.zeros(grid.shape3d, bool)
     if inputs.zones is not None:
-        nofly = rasterize_nofly(inputs.zones, grid)
+        nofly = rasterize_nofly(inputs.zones, grid, buffer_m=flight.zone_buffer_m)
         log.info("%s", nofly_summary(inputs.zones, nofly))
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
-    free = ~(obstacle_blocked(obstacles, grid, area.clearance_m) | nofly)
+    free = ~(obstacle_blocked(clear, grid, area.clearance_m) | nofly)
+    min_level = lowest_cruise_level(grid, flight.min_altitude_m)
+    free[: min_level - 1] = False  # below the minimum altitude: take-off and landing columns only
     log.info(
         "layers: %s×%s×%s cubes, %.1f%% free; obstacles in %.1f%% of ground cells; no-fly in %.1f%%; %s residents",
         grid.width, grid.height, grid.levels, 100 * free.mean(), 100 * (obstacles > 0).mean(),
         100 * nofly.any(axis=0).mean(), f"{population.sum():,.0f}",
     )  # fmt: skip
-    return Layers(grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free)
+    return Layers(
+        grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
+        clear_obstacles=clear, min_level=min_level, obstacle_table=table,
+    )  # fmt: skip
 
 
 def build_towers(area: Area, inputs: Inputs) -> Towers:
