@@ -65,7 +65,9 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
     np.testing.assert_allclose(coords[0, :2], cell_lonlat(3, 3), atol=1e-7)
     np.testing.assert_allclose(coords[-1, :2], cell_lonlat(13, 3), atol=1e-7)
     assert coords[0, 2] == 20.0 and coords[-1, 2] == 20.0
-    assert set(coords[:, 2]) <= {10.0, 20.0, 30.0, 40.0}
+    waypoint = np.array(props["waypoint"])
+    assert set(coords[waypoint, 2]) <= {10.0, 20.0, 30.0, 40.0}  # waypoints at cube centres; splits between
+    assert len(props["cells"]) == waypoint.sum()  # paper preset: the cell path is flown as it is
     # the three products multiply to the dependability, which is at most the first attachment's 1/2
     assert props["dependability"] == pytest.approx(
         props["ground_safeness"] * props["link_reliability"] * props["handover_success"], rel=1e-12
@@ -76,7 +78,8 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
     # three towers five cells apart along row 3: the route needs at least two handovers
     assert props["handovers"] >= 2
     assert props["handover_success"] == pytest.approx(0.5 ** (props["handovers"] + 1))
-    assert len(props["towers"]) == len(coords)
+    assert len(props["towers"]) == len(coords) - 1 == len(props["leg_kinds"])  # one serving tower per leg
+    assert len(set(props["towers"])) == props["flown_handovers"] + 1 or props["flown_handovers"] >= 2
     assert props["length_m"] >= 100.0  # at least the 10 cells between the ends
 
     towers = json.loads((out / "towers.geojson").read_text())

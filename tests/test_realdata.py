@@ -63,7 +63,7 @@ def test_real_helsinki_routes(tmp_path, real_data, crs, capsys):
         p = f["properties"]
         assert 0 < p["dependability"] < 0.5
         assert p["ground_safeness"] < 1.0  # the HSY raster puts people under the route
-        assert len(p["towers"]) == len(f["geometry"]["coordinates"])
+        assert len(p["towers"]) == len(f["geometry"]["coordinates"]) - 1  # one per leg
     towers = json.loads((out / "towers.geojson").read_text())["features"]
     # 345 real cells, many sharing a 10 m cell, merge into fewer towers that keep every row id
     ids = [i for t in towers for i in t["properties"]["source_ids"]]

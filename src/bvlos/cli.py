@@ -62,13 +62,13 @@ def _configure_logging(ctx: click.Context) -> None:
 
 def _report(plan: AreaPlan) -> None:
     for r in plan.results:
-        if r.route is not None:
+        if r.status == "ok" and r.route is not None:
             click.echo(
                 f"mission '{r.mission.name}': ok, dependability {r.route.dependability:.6g}, "
                 f"{len(r.route.cells)} cells, {r.route.handovers} handover(s)"
             )
         else:
-            click.echo(f"mission '{r.mission.name}': no route: {r.reason}")
+            click.echo(f"mission '{r.mission.name}': {r.status.replace('_', ' ')}: {r.reason}")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

@@ -7,45 +7,53 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from bvlos.config.parameters import DroneProfile
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.pipeline.missions import MissionResult
+from bvlos.plan.flight import LEG_KINDS
+
+#: Foreign member of every FeatureCollection bvlos writes: what the third coordinate means.
+ALTITUDE_NOTE = (
+    "the third coordinate is the altitude in metres above the ground (the box is taken as flat), "
+    "not above the WGS 84 ellipsoid as RFC 7946 defines it"
+)
+
+_EMPTY = dict.fromkeys(
+    ("dependability", "log10_dependability", "cost", "weighted_cost", "ground_safeness", "link_reliability",
+     "handover_success", "handovers", "flown_dependability", "log10_flown_dependability", "flown_handovers",
+     "length_m", "straight_line_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints",
+     "lowest_cruise_altitude_m", "home_altitude_m"),
+)  # fmt: skip
 
 
-def route_length(grid: Grid, cells: np.ndarray) -> float:
-    """3D length in metres of the polyline through the centres of (x, y, z) cells."""
-    steps = np.diff(cells.astype(float), axis=0) * grid.cell_size
-    return float(np.sqrt((steps**2).sum(axis=1)).sum())
+def _r(value: float, digits: int = 2) -> float | None:
+    return None if not math.isfinite(value) else round(float(value), digits)
 
 
-def route_feature(result: MissionResult, grid: Grid, towers: Towers) -> dict[str, Any]:
-    """One Feature: a 3D LineString ``[lon, lat, altitude m above ground]`` through the visited cells."""
-    props: dict[str, Any] = {"mission": result.mission.name, "status": result.status}
-    route = result.route
-    if route is None:
-        props.update(
-            reason=result.reason,
-            dependability=0.0,
-            log10_dependability=None,
-            cost=None,
-            weighted_cost=None,
-            ground_safeness=None,
-            link_reliability=None,
-            handover_success=None,
-            handovers=None,
-            length_m=None,
-            towers=[],
-        )
+def straight_line_m(result: MissionResult, grid: Grid) -> float:
+    """2D distance in metres between the mission's start and goal points."""
+    (x0, x1), (y0, y1) = grid.from_lonlat([result.mission.start[0], result.mission.goal[0]],
+                                          [result.mission.start[1], result.mission.goal[1]])  # fmt: skip
+    return float(math.hypot(float(x1 - x0), float(y1 - y0)))
+
+
+def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
+    """One Feature: the flown line as a 3D LineString ``[lon, lat, altitude m above ground]``, one position
+    per point (waypoints and tower split points), and the route's report."""
+    props: dict[str, Any] = {"mission": result.mission.name, "status": result.status, "reason": result.reason}
+    route, line = result.route, result.flown
+    if route is None or line is None:
+        props.update(_EMPTY, dependability=0.0, towers=[], cells=[])
         return {"type": "Feature", "geometry": None, "properties": props}
-    x, y = grid.centre_of(route.cells[:, 0], route.cells[:, 1])
-    lon, lat = grid.to_lonlat(x, y)
-    alt = grid.altitude_of(route.cells[:, 2])
+    lon, lat = grid.to_lonlat(line.points[:, 0], line.points[:, 1])
     coords = [
-        [round(float(a), 7), round(float(b), 7), round(float(c), 2)] for a, b, c in zip(lon, lat, alt, strict=True)
+        [round(float(a), 7), round(float(b), 7), round(float(c), 2)]
+        for a, b, c in zip(lon, lat, line.points[:, 2], strict=True)
     ]
-    tower_ids = towers.table["tower_id"].to_numpy()[route.towers].tolist()
+    ids = towers.table["tower_id"].to_numpy()
+    climb, descent = line.cruise_climb_descent_m()
+    flown = line.cost
     props.update(
         dependability=route.dependability,
         log10_dependability=-route.cost / math.log(10.0),  # exact where the product underflows to 0
@@ -55,16 +63,34 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers) -> dict[str
         link_reliability=route.link_reliability,
         handover_success=route.handover_success,
         handovers=route.handovers,
-        length_m=round(route_length(grid, route.cells), 2),
-        towers=tower_ids,
+        flown_dependability=flown.dependability,
+        log10_flown_dependability=-flown.cost / math.log(10.0),
+        flown_handovers=flown.handovers,
+        length_m=_r(line.length_m),
+        straight_line_m=_r(straight_line_m(result, grid)),
+        climb_m=_r(climb),
+        descent_m=_r(descent),
+        flight_time_s=_r(line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps), 1),
+        n_waypoints=line.n_waypoints,
+        lowest_cruise_altitude_m=_r(line.lowest_cruise_altitude_m),
+        home_altitude_m=_r(line.home_altitude_m),
+        towers=ids[line.leg_tower].tolist(),
+        leg_kinds=[LEG_KINDS[k] for k in line.leg_kind],
+        waypoint=line.waypoint.tolist(),
+        violations=[str(v) for v in result.violations],
         cells=route.cells.tolist(),
+        cell_towers=ids[route.towers].tolist(),
     )
     return {"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords}, "properties": props}
 
 
-def routes_geojson(results: list[MissionResult], grid: Grid, towers: Towers) -> dict[str, Any]:
+def routes_geojson(results: list[MissionResult], grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
     """FeatureCollection with one Feature per mission."""
-    return {"type": "FeatureCollection", "features": [route_feature(r, grid, towers) for r in results]}
+    return {
+        "type": "FeatureCollection",
+        "altitude": ALTITUDE_NOTE,
+        "features": [route_feature(r, grid, towers, drone) for r in results],
+    }
 
 
 def towers_geojson(towers: Towers, grid: Grid) -> dict[str, Any]:

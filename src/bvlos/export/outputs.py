@@ -63,7 +63,7 @@ def write_outputs(plan: AreaPlan, out_dir: str | Path) -> list[Path]:
     with terminate_as_interrupt(), staged_output(out, legacy_names=LEGACY_NAMES) as tmp:
         write_layers(tmp / "layers", plan)
         fault_point("writing")
-        write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers))
+        write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers, area.drone))
         write_geojson(tmp / "towers.geojson", towers_geojson(plan.towers, grid))
         fence = fence_polygons(plan.inputs.zones, grid)
         write_ground_control(tmp / "plans", results, grid, area.drone.cruise_speed_mps, fence)

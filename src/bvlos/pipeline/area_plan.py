@@ -20,6 +20,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
+from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
 from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
@@ -65,7 +66,7 @@ class AreaPlan:
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``, ``fly``).
     """
 
     area: Area
@@ -83,8 +84,8 @@ class AreaPlan:
 
     @property
     def all_routed(self) -> bool:
-        """Whether every mission has a route."""
-        return all(r.route is not None for r in self.results)
+        """Whether every mission has a route that passed verification (status ``ok``)."""
+        return all(r.status == "ok" for r in self.results)
 
 
 @contextmanager
@@ -128,6 +129,8 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
         graph = build_area_graph(area, layers, towers)
     with _timed(timings, "search"):
         results = solve_missions(area, graph, ends)
+    with _timed(timings, "fly"):
+        results = fly_missions(area, inputs, layers, graph, results, ends)
     pair_flat = graph.cells[graph.pair_cell]
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),

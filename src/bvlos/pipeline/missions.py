@@ -20,25 +20,46 @@ from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.pipeline.layers import Layers
+from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import Route, solve_route
+from bvlos.plan.verify import Violation
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
+class MissionEnds:
+    """A mission's start and goal cubes (x, y, z), and its take-off and landing columns (or None)."""
+
+    mission: Mission
+    start: tuple[int, int, int]
+    goal: tuple[int, int, int]
+    takeoff: Column | None = None
+    landing: Column | None = None
+
+
+@dataclass(frozen=True)
 class MissionResult:
-    """The outcome of one mission: a route, or the reason there is none."""
+    """The outcome of one mission: a route (and the line flown), or the reason there is none.
+
+    ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
+    found but its flown line fails verification against the vector inputs: ``violations``).
+    """
 
     mission: Mission
     start: tuple[int, int, int]
     goal: tuple[int, int, int]
     route: Route | None = None
     reason: str | None = None
+    flown: FlownLine | None = None
+    violations: tuple[Violation, ...] = ()
 
     @property
     def status(self) -> str:
-        return "ok" if self.route is not None else "no_route"
+        if self.route is None:
+            return "no_route"
+        return "rejected" if self.violations else "ok"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:
@@ -48,27 +69,76 @@ def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, in
     return int(col), int(row), int(grid.level_of(point[2]))
 
 
-def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]:
-    """Cells of every mission's ends; an end outside the box, in an obstacle or a no-fly zone is an error."""
-    grid, problems, out = area.grid, [], []
+def _column(
+    area: Area, layers: Layers, where: str, end: str, cube: tuple[int, int, int], on_roof: bool
+) -> tuple[Column | None, str | None]:
+    """The take-off / landing column of a mission end, or the problem with it."""
+    grid, x, y, z = area.grid, *cube
+    what = "take-off" if end == "start" else "landing"
+    clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
+    roof = float(layers.obstacles[y, x])
+    if on_roof and roof <= 0:
+        return None, f"{where}: {what} on the roof, but no building stands in its cell; set {end}_on_roof = false"
+    surface = roof if on_roof else 0.0
+    obstacle, zone = column_blockers(x, y, z, surface, clear, layers.nofly)
+    if not obstacle and not zone:
+        return Column(x=x, y=y, surface_m=surface, level=z), None
+    cause = (
+        f"an obstacle {obstacle:.1f} m tall stands within the {area.flight.horizontal_clearance_m:g} m clearance"
+        if obstacle
+        else "a no-fly zone covers it"
+    )
+    near = nearest_clear_cell(x, y, z, clear, layers.nofly)
+    if near is None:
+        hint = "no ground cell of the box has a clear column"
+    else:
+        lon, lat = grid.to_lonlat(*grid.centre_of(*near))
+        hint = f"the nearest clear point is [{float(lon):.6f}, {float(lat):.6f}]"
+    roof_hint = "" if on_roof or roof <= 0 else f" (or use the {roof:.1f} m roof: {end}_on_roof = true)"
+    return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
+
+
+def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
+    """Cells of every mission's ends, and their take-off and landing columns.
+
+    A cruise altitude below the minimum altitude is raised to the lowest cruise level. An end outside
+    the box, in an obstacle or a no-fly zone, or a take-off / landing column that is not clear, is an
+    error (every problem in one message).
+    """
+    grid, flight, problems, out = area.grid, area.flight, [], []
     for mission in area.missions:
-        ends = []
+        cubes, columns = [], []
         for label, point in (("start", mission.start), ("goal", mission.goal)):
             x, y, z = mission_cell(grid, point)
-            ends.append((x, y, z))
+            z = max(z, layers.min_level)
+            cubes.append((x, y, z))
             where = f"mission '{mission.name}' {label} {list(point)}"
+            column = None
             if not grid.contains(x, y):
                 problems.append(f"{where} lies outside the box")
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
             elif not layers.free[z - 1, y, x]:
+                clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
                 problems.append(
-                    f"{where} lies in an obstacle ({layers.obstacles[y, x]:.1f} m tall) at level {z}; "
-                    f"raise its altitude"
+                    f"{where} lies in an obstacle ({clear[y, x]:.1f} m tall"
+                    f"{' within the horizontal clearance' if clear[y, x] > layers.obstacles[y, x] else ''}) "
+                    f"at level {z}; raise its altitude"
                 )
-        if ends[0] == ends[1]:
-            problems.append(f"mission '{mission.name}': start and goal are the same cell {list(ends[0])}")
-        out.append((mission, ends[0], ends[1]))
+            elif (flight.takeoff and label == "start") or (flight.landing and label == "goal"):
+                what = "takeoff" if label == "start" else "landing"
+                on_roof = mission.start_on_roof if label == "start" else mission.goal_on_roof
+                column, problem = _column(
+                    area, layers, where, "start" if label == "start" else "goal", (x, y, z), on_roof
+                )
+                if problem:
+                    problems.append(
+                        problem.replace(f"the {'start' if label == 'start' else 'goal'} column", f"the {what} column")
+                    )
+            columns.append(column)
+        if cubes[0] == cubes[1]:
+            problems.append(f"mission '{mission.name}': start and goal are the same cell {list(cubes[0])}")
+        out.append(MissionEnds(mission, cubes[0], cubes[1], takeoff=columns[0], landing=columns[1]))
     if problems:
         raise InputError(f"{area.path}: " + "; ".join(problems))
     return out
@@ -130,15 +200,13 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
     )
 
 
-def solve_missions(
-    area: Area, graph: DependabilityGraph, ends: list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]
-) -> list[MissionResult]:
-    """Solve each checked mission on the area's graph."""
+def solve_missions(area: Area, graph: DependabilityGraph, ends: list[MissionEnds]) -> list[MissionResult]:
+    """Solve each checked mission on the area's graph (the cell path; :mod:`bvlos.pipeline.flights` flies it)."""
     grid, results = area.grid, []
-    for mission, s, g in ends:
+    for e in ends:
         try:
-            route = solve_route(graph, int(grid.flat_index(*s)), int(grid.flat_index(*g)))
-            results.append(MissionResult(mission, s, g, route=route))
+            route = solve_route(graph, int(grid.flat_index(*e.start)), int(grid.flat_index(*e.goal)))
+            results.append(MissionResult(e.mission, e.start, e.goal, route=route))
         except NoRouteError as exc:
-            results.append(MissionResult(mission, s, g, reason=str(exc)))
+            results.append(MissionResult(e.mission, e.start, e.goal, reason=str(exc)))
     return results

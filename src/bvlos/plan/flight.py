@@ -1,0 +1,214 @@
+"""The flown line of a route (MODEL.md §9): take-off column, cruise legs, landing column.
+
+Coordinates: a flown line is float64 (k, 3) of ``x, y`` in the grid's CRS (metres) and the altitude
+in metres above ground. The cruise part comes from the cell path (smoothed or not) in cube units
+(:mod:`bvlos.plan.smoothing`: ``u = x + ½`` at a cell centre, ``v = y + ½``, ``w = z``), converted
+by :func:`cube_to_grid`. Take-off and landing are vertical legs at the centre of the start and goal
+cells (within ℓ/√2 of the mission's points), from the surface (ground, or the roof below) to the
+first and from the last cruise altitude.
+
+Leg kinds: :data:`TAKEOFF`, :data:`CRUISE`, :data:`LANDING`. A cruise leg is split where the serving
+tower changes, so every leg has one serving tower; split points are not waypoints of the plan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from bvlos.grid import Grid
+from bvlos.plan.smoothing import LineCost
+
+TAKEOFF, CRUISE, LANDING = 0, 1, 2
+LEG_KINDS = ("takeoff", "cruise", "landing")
+
+
+@dataclass(frozen=True)
+class Column:
+    """A take-off or landing column: the ground cell, the surface the drone stands on, the cruise level."""
+
+    x: int
+    y: int
+    surface_m: float
+    level: int
+
+
+def cube_to_grid(points: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:
+    """float64 (k, 3) ``x, y, altitude`` of points in cube units ``(u, v, w)``."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    xmin, _, _, ymax = grid.bounds
+    ell = grid.cell_size
+    return np.column_stack([xmin + p[:, 0] * ell, ymax - p[:, 1] * ell, p[:, 2] * ell])
+
+
+def column_blockers(
+    x: int, y: int, level: int, surface_m: float, clear_obstacles: NDArray[np.float64], nofly: NDArray[np.bool_]
+) -> tuple[float, bool]:
+    """What stands in a column from ``surface_m`` up to ``level``: the tallest obstacle top within the
+    horizontal clearance above the surface (0 when none), and whether a no-fly zone blocks any cube
+    of the column."""
+    top = float(clear_obstacles[y, x])
+    obstacle = top if top > surface_m + 1e-6 else 0.0
+    return obstacle, bool(nofly[:level, y, x].any())
+
+
+def nearest_clear_cell(
+    x: int, y: int, level: int, clear_obstacles: NDArray[np.float64], nofly: NDArray[np.bool_]
+) -> tuple[int, int] | None:
+    """The ground cell nearest (x, y) whose column from the ground up to ``level`` is clear of
+    obstacles (with the horizontal clearance) and of no-fly zones, or None when there is none."""
+    clear = (clear_obstacles <= 0) & ~nofly[:level].any(axis=0)
+    if not clear.any():
+        return None
+    if clear[y, x]:
+        return x, y
+    _, (rows, cols) = ndimage.distance_transform_edt(~clear, return_indices=True)
+    return int(cols[y, x]), int(rows[y, x])
+
+
+@dataclass(frozen=True)
+class FlownLine:
+    """The line a route flies.
+
+    Attributes
+    ----------
+    points
+        float64 (k, 3): ``x, y`` (grid CRS, metres) and altitude (metres above ground) of every
+        point, waypoints and tower split points, start first.
+    waypoint
+        bool (k,): the points an autopilot flies to (not the split points).
+    leg_kind
+        int64 (k-1,): :data:`TAKEOFF`, :data:`CRUISE` or :data:`LANDING` of each leg.
+    leg_tower
+        int64 (k-1,): the serving tower of each leg; for take-off and landing, that of the first /
+        last cruise leg.
+    home_altitude_m, landing_altitude_m
+        the surface the drone takes off from and lands on, metres above ground (a roof: > 0).
+    cost
+        the length-weighted score of the cruise line (its ``dependability`` is the route's
+        ``flown_dependability``).
+    """
+
+    points: NDArray[np.float64]
+    waypoint: NDArray[np.bool_]
+    leg_kind: NDArray[np.int64]
+    leg_tower: NDArray[np.int64]
+    home_altitude_m: float
+    landing_altitude_m: float
+    cost: LineCost
+
+    @property
+    def legs(self) -> NDArray[np.float64]:
+        """float64 (k-1, 2, 3): the two ends of each leg."""
+        return np.stack([self.points[:-1], self.points[1:]], axis=1)
+
+    def leg_lengths(self) -> NDArray[np.float64]:
+        """float64 (k-1,): 3D length of each leg, metres."""
+        return np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.leg_lengths().sum())
+
+    def cruise_climb_descent_m(self) -> tuple[float, float]:
+        """Total climb and descent of the cruise legs, metres (take-off and landing apart)."""
+        dz = np.diff(self.points[:, 2])[self.leg_kind == CRUISE]
+        return float(dz[dz > 0].sum()), float(-dz[dz < 0].sum())
+
+    def flight_time_s(self, cruise_speed_mps: float, climb_speed_mps: float, descent_speed_mps: float) -> float:
+        """Cruise legs at the cruise speed, take-off at the climb speed, landing at the descent speed."""
+        length = self.leg_lengths()
+        speed = np.select(
+            [self.leg_kind == TAKEOFF, self.leg_kind == LANDING], [climb_speed_mps, descent_speed_mps], cruise_speed_mps
+        )
+        return float((length / speed).sum())
+
+    @property
+    def n_waypoints(self) -> int:
+        return int(self.waypoint.sum())
+
+    @property
+    def lowest_cruise_altitude_m(self) -> float:
+        cruise = np.zeros(len(self.points), dtype=bool)
+        legs = np.flatnonzero(self.leg_kind == CRUISE)
+        cruise[legs] = cruise[legs + 1] = True
+        return float(self.points[cruise, 2].min()) if cruise.any() else float("nan")
+
+    def shortest_cruise_leg_m(self, *, inner: bool = True) -> float:
+        """The shortest distance between consecutive cruise waypoints (split points ignored), metres;
+        ``inner`` leaves out the first and the last cruise leg."""
+        idx = np.flatnonzero(self.waypoint)
+        kinds = self.leg_kind
+        pts = self.points[idx]
+        lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        # a waypoint-to-waypoint leg is cruise when the first original leg after it is cruise
+        cruise = np.array([kinds[min(i, len(kinds) - 1)] == CRUISE for i in idx[:-1]], dtype=bool)
+        lengths = lengths[cruise]
+        if inner and lengths.size > 2:
+            lengths = lengths[1:-1]
+        return float(lengths.min()) if lengths.size else float("nan")
+
+
+def flown_line(
+    waypoints: NDArray[np.float64],
+    cost: LineCost,
+    grid: Grid,
+    *,
+    takeoff: Column | None = None,
+    landing: Column | None = None,
+) -> FlownLine:
+    """Assemble the flown line from cruise waypoints (cube units, float (j, 3)), the score of that line
+    (whose split points become extra points of the line), and the take-off and landing columns."""
+    wp = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+    split_legs = np.asarray(cost.split_legs, dtype=np.int64)
+    split_points = np.asarray(cost.split_points, dtype=float).reshape(-1, 3)
+    order = np.lexsort((np.linalg.norm(split_points - wp[np.minimum(split_legs, len(wp) - 1)], axis=1), split_legs))
+    split_legs, split_points = split_legs[order], split_points[order]
+    # cruise points: each waypoint followed by the split points of the leg it starts
+    insert_at = np.searchsorted(np.arange(len(wp)), split_legs, side="right")
+    points = np.insert(wp, insert_at, split_points, axis=0)
+    is_waypoint = np.insert(np.ones(len(wp), dtype=bool), insert_at, False)
+    leg_tower = np.asarray(cost.piece_towers, dtype=np.int64)
+    # pieces change at split points only: a leg between two points gets the piece it lies in
+    piece = np.cumsum(~is_waypoint[:-1])  # split points passed before each leg starts
+    leg_tower = leg_tower[np.minimum(piece, len(leg_tower) - 1)]
+    xyz = cube_to_grid(points, grid)
+    kind = np.full(len(xyz) - 1, CRUISE, dtype=np.int64)
+    home = land = math.nan
+    if takeoff is not None:
+        xyz = np.vstack([[xyz[0, 0], xyz[0, 1], takeoff.surface_m], xyz])
+        is_waypoint = np.concatenate([[True], is_waypoint])
+        kind = np.concatenate([[TAKEOFF], kind])
+        leg_tower = np.concatenate([leg_tower[:1], leg_tower])
+        home = takeoff.surface_m
+    if landing is not None:
+        xyz = np.vstack([xyz, [xyz[-1, 0], xyz[-1, 1], landing.surface_m]])
+        is_waypoint = np.concatenate([is_waypoint, [True]])
+        kind = np.concatenate([kind, [LANDING]])
+        leg_tower = np.concatenate([leg_tower, leg_tower[-1:]])
+        land = landing.surface_m
+    return FlownLine(
+        points=xyz, waypoint=is_waypoint, leg_kind=kind, leg_tower=leg_tower,
+        home_altitude_m=0.0 if math.isnan(home) else home, landing_altitude_m=0.0 if math.isnan(land) else land,
+        cost=cost,
+    )  # fmt: skip
+
+
+def self_crossings(points: NDArray[np.float64]) -> int:
+    """How many pairs of non-adjacent legs of the plan-view line (x, y) cross or touch."""
+    import shapely
+
+    p = np.asarray(points, dtype=float)[:, :2]
+    keep = np.r_[True, np.any(np.diff(p, axis=0) != 0, axis=1)]  # vertical legs vanish in plan view
+    p = p[keep]
+    if len(p) < 4:
+        return 0
+    segs = shapely.linestrings(np.stack([p[:-1], p[1:]], axis=1))
+    tree = shapely.STRtree(segs)
+    a, b = tree.query(segs, predicate="intersects")
+    far = b > a + 1
+    return int(far.sum())
