@@ -48,7 +48,13 @@ def report(folder: Path) -> list[dict[str, object]]:
         kinds = p.get("leg_kinds") or ["cruise"] * (len(c) - 1)
         cruise = np.array([k == "cruise" for k in kinds])
         dz = np.diff(xyz[:, 2])
-        wp = np.array(p.get("waypoint") or [True] * len(c))
+        if "waypoint" in p:
+            wp = np.array(p["waypoint"])
+        else:  # before the flown line: the plan's waypoints were the cell path's turning points
+            steps = np.diff(np.array(p["cells"]), axis=0)
+            wp = np.zeros(len(c), dtype=bool)
+            wp[[0, -1]] = True
+            wp[1:-1] = (steps[1:] != steps[:-1]).any(axis=1)
         wpts = xyz[wp]
         legs = np.linalg.norm(np.diff(wpts, axis=0), axis=1)
         inner = legs[1:-1] if legs.size > 2 else legs
@@ -58,7 +64,7 @@ def report(folder: Path) -> list[dict[str, object]]:
             "area": folder.name,
             "mission": p["mission"],
             "status": p["status"],
-            "length / straight": round(horizontal / p["straight_line_m"], 2) if p.get("straight_line_m") else None,
+            "length / straight": round(horizontal / float(np.linalg.norm(xyz[-1, :2] - xyz[0, :2])), 2),
             "climb m": round(float(dz[cruise][dz[cruise] > 0].sum()), 0),
             "waypoints": int(wp.sum()),
             "cells": len(p["cells"]),
