@@ -18,6 +18,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import DroneProfile
 from bvlos.errors import InputError
 from bvlos.model.descent import (
     ANNEX_F_FRICTION_COEFFICIENT,
@@ -35,7 +36,6 @@ from bvlos.model.descent import (
     vertical_fall,
 )
 from bvlos.model.drones import DRONE_PRESETS, Drone
-from bvlos.model.risk import DroneProfile
 
 
 def _casex():

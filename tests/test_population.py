@@ -121,7 +121,7 @@ def test_aligned_raster_cells_get_count_over_cells_per_pixel():
     """100 m pixels over 10 m cells, same CRS and origin: each cell holds count/100."""
     grid = Grid.from_bounds((X0, Y0, X0 + 200, Y0 + 200), UTM35, 10.0, 40.0)
     counts = np.array([[100.0, 0.0], [40.0, 8.0]])
-    out = population_from_raster(counts, from_origin(X0, Y0 + 200, 100, 100), UTM35, grid)
+    out, _ = population_from_raster(counts, from_origin(X0, Y0 + 200, 100, 100), UTM35, grid)
     assert out.dtype == np.float32 and out.shape == (20, 20)
     np.testing.assert_allclose(out[:10, :10], 1.0)
     np.testing.assert_allclose(out[:10, 10:], 0.0)
@@ -139,7 +139,7 @@ def test_cells_larger_than_pixels_and_offset():
     grid = Grid.from_bounds((X0, Y0, X0 + 300, Y0 + 300), UTM35, 150.0, 150.0)
     counts = np.arange(1.0, 17.0).reshape(4, 4)  # 4 × 4 pixels
     t = from_origin(X0 - 50, Y0 + 350, 100, 100)
-    out = population_from_raster(counts, t, UTM35, grid)
+    out, _ = population_from_raster(counts, t, UTM35, grid)
     w = np.array([[0.5, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.5]])  # overlap of pixel columns (and rows) with cells
     expected = w @ counts @ w.T
     np.testing.assert_allclose(out, expected, rtol=1e-6)
@@ -150,7 +150,7 @@ def test_worldpop_like_geographic_raster_total_and_cells(ell):
     """EPSG:4326 3″ raster onto a UTM box: total within 0.5 % of the polygon oracle (in fact ~1e-9)."""
     counts, t = worldpop_like()
     grid = Grid.from_bbox([24.91, 60.165, 24.95, 60.185], ell, 1000.0)
-    out, summary = population_from_raster(counts, t, WGS84, grid, return_summary=True)
+    out, summary = population_from_raster(counts, t, WGS84, grid)
     expected = overlap_total(counts, t, WGS84, grid)
     assert expected > 10_000
     assert out.sum(dtype=np.float64) == pytest.approx(expected, rel=0.005)
@@ -166,7 +166,7 @@ def test_per_cell_values_match_brute_force_intersection():
     t = from_origin(ex - 37, ey + 41, 70, 70)
     counts = np.random.default_rng(2).integers(0, 50, size=(6, 6)).astype(float)
     grid = Grid.from_bounds((X0, Y0, X0 + 240, Y0 + 240), UTM35, 30.0, 30.0)
-    out = population_from_raster(counts, t, crs, grid)
+    out, _ = population_from_raster(counts, t, crs, grid)
     np.testing.assert_allclose(out, per_cell(counts, t, crs, grid), rtol=1e-5, atol=1e-5)
 
 
@@ -174,7 +174,7 @@ def test_box_partly_outside_raster():
     """Only the overlap counts; cells beyond the raster hold 0."""
     grid = Grid.from_bounds((X0, Y0, X0 + 400, Y0 + 200), UTM35, 10.0, 40.0)
     counts = np.full((2, 2), 50.0)
-    out = population_from_raster(counts, from_origin(X0 - 100, Y0 + 200, 100, 100), UTM35, grid)
+    out, _ = population_from_raster(counts, from_origin(X0 - 100, Y0 + 200, 100, 100), UTM35, grid)
     assert out[:, 10:].sum() == 0
     assert out.sum() == pytest.approx(100.0)  # the east column of pixels lies in the box
 
@@ -184,21 +184,19 @@ def test_nodata_pixels_count_as_zero_and_are_counted():
     grid = Grid.from_bounds((X0, Y0, X0 + 300, Y0 + 100), UTM35, 10.0, 40.0)
     counts = np.array([[10.0, -99999.0, np.nan, -5.0, 7.0, -99999.0]])  # the last two lie east of the box
     t = from_origin(X0, Y0 + 100, 100, 100)
-    out, summary = population_from_raster(counts, t, UTM35, grid, nodata=-99999.0, return_summary=True)
+    out, summary = population_from_raster(counts, t, UTM35, grid, nodata=-99999.0)
     assert out.sum() == pytest.approx(10.0)
     assert summary.nodata_items == 2  # the -99999 and the NaN pixels over the box; -5 lies east of it
     assert summary.grid_total == pytest.approx(10.0) and summary.source_total == pytest.approx(10.0)
     assert (out[:, 10:] == 0).all()
     # with no nodata value declared, -99999 is nodata all the same, being negative
-    out, summary = population_from_raster(counts, t, UTM35, grid, return_summary=True)
+    out, summary = population_from_raster(counts, t, UTM35, grid)
     assert out.sum() == pytest.approx(10.0) and summary.nodata_items == 2
 
 
 def test_raster_outside_box_gives_zeros():
     grid = Grid.from_bounds((X0, Y0, X0 + 100, Y0 + 100), UTM35, 10.0, 40.0)
-    out, summary = population_from_raster(
-        np.full((3, 3), 9.0), from_origin(X0 + 5000, Y0, 100, 100), UTM35, grid, return_summary=True
-    )
+    out, summary = population_from_raster(np.full((3, 3), 9.0), from_origin(X0 + 5000, Y0, 100, 100), UTM35, grid)
     assert out.shape == (10, 10) and out.sum() == 0
     assert summary.source_total == 0 and summary.difference_pct == 0 and summary.cells_with_residents == 0
 
@@ -242,12 +240,12 @@ def test_read_raster_window_gives_same_layer(tmp_path):
     part = read_raster(path, bounds=grid.raster_bounds, bounds_crs=grid.crs)
     assert part.values.size < whole.values.size / 10
     assert part.nodata == -99999.0
-    a = population_from_raster(whole.values, whole.transform, whole.crs, grid, whole.nodata)
-    b = population_from_raster(part.values, part.transform, part.crs, grid, part.nodata)
+    a, _ = population_from_raster(whole.values, whole.transform, whole.crs, grid, whole.nodata)
+    b, _ = population_from_raster(part.values, part.transform, part.crs, grid, part.nodata)
     np.testing.assert_allclose(a, b, rtol=1e-6)
     far = read_raster(path, bounds=(0.0, 0.0, 1.0, 1.0), bounds_crs="EPSG:4326")
     assert far.values.shape == (0, 0)
-    assert population_from_raster(far.values, far.transform, far.crs, grid).sum() == 0
+    assert population_from_raster(far.values, far.transform, far.crs, grid)[0].sum() == 0
 
 
 def test_read_population_vector_missing_column(tmp_path):
@@ -272,7 +270,7 @@ def test_polygons_allocated_by_area():
         geometry=[shapely.box(X0, top - 30, X0 + 30, top), shapely.box(X0 + 55, top - 35, X0 + 85, top - 5)],
         crs=UTM35,
     )
-    out = population_from_polygons(gdf, grid)
+    out, _ = population_from_polygons(gdf, grid)
     np.testing.assert_allclose(out[:3, :3], 10.0)  # 90 over 9 whole cells
     # the offset square: 9 residents over 900 m² = 0.01 per m²; cells fully inside take 1, edges 0.5, corners 0.25
     expected = np.zeros((4, 4))
@@ -293,7 +291,7 @@ def test_polygons_in_wgs84_match_brute_force_and_handle_nodata_and_overlaps():
         shapely.box(24.9440, 60.1715, 24.9470, 60.1740),
     ]
     gdf = gpd.GeoDataFrame({"population": [300.0, 120.0, 50.0, np.nan]}, geometry=polys, crs=WGS84)
-    out, summary = population_from_polygons(gdf, grid, return_summary=True)
+    out, summary = population_from_polygons(gdf, grid)
     g = gdf.to_crs(grid.crs)
     m, n = grid.shape
     xmin, _, _, ymax = grid.raster_bounds
@@ -388,7 +386,7 @@ def harbour_case() -> tuple[Grid, np.ndarray, object, gpd.GeoDataFrame]:
 def test_dasymetric_keeps_people_off_the_water():
     grid, counts, t, gdf = harbour_case()
     fa = floor_area_from_buildings(gdf, np.array([9.0, 6.0, 40.0]), grid)
-    out, summary = refine_dasymetric(counts, t, UTM35, fa, grid, return_summary=True)
+    out, summary = refine_dasymetric(counts, t, UTM35, fa, grid)
     west, east = out[:, :10], out[:, 10:]
     assert west.sum() == pytest.approx(1000.0, rel=1e-6) and east.sum() == pytest.approx(50.0, rel=1e-6)
     assert west[:, 5:].sum() == 0  # the water half
@@ -398,7 +396,7 @@ def test_dasymetric_keeps_people_off_the_water():
     assert (summary.fallback_items, summary.area_items) == (1, 1)
     assert "1 coarse pixels had no residential floor area (1 spread by area)" in str(summary)
     # the uniform layer does put people on the water
-    assert population_from_raster(counts, t, UTM35, grid)[:, 5:10].sum() == pytest.approx(500.0)
+    assert population_from_raster(counts, t, UTM35, grid)[0][:, 5:10].sum() == pytest.approx(500.0)
 
 
 def test_dasymetric_fallback_layer_and_partial_pixels():
@@ -407,12 +405,12 @@ def test_dasymetric_fallback_layer_and_partial_pixels():
     fa = floor_area_from_buildings(gdf, np.array([9.0, 6.0, 40.0]), grid)
     other = np.zeros(grid.shape)
     other[4, 15] = 300.0
-    out, summary = refine_dasymetric(counts, t, UTM35, fa, grid, fallback=other, return_summary=True)
+    out, summary = refine_dasymetric(counts, t, UTM35, fa, grid, fallback=other)
     assert out[4, 15] == pytest.approx(50.0) and out[:, 10:].sum() == pytest.approx(50.0)
     assert (summary.fallback_items, summary.area_items) == (1, 0)
     # shift the raster 500 m west: half of the west pixel, all its buildings, lies outside the box
     shifted = from_origin(X0 - 500, Y0 + 1000, 1000, 1000)
-    out = refine_dasymetric(counts, shifted, UTM35, fa, grid)
+    out, _ = refine_dasymetric(counts, shifted, UTM35, fa, grid)
     assert out[:, :5].sum() == pytest.approx(500.0)  # the west pixel's half inside the box: no building there
     assert out[:, 5:15].sum() == pytest.approx(50.0 * 1000 / 1000)
 
@@ -458,7 +456,7 @@ def test_real_hsy_raster_total(real_data, crs, ell):
     """HSY 2015 250 m (EPSG:3879): residents on the grid = the pixels' residents over the box."""
     raster = read_population(real_data / "helsinki" / "population_hsy_2015_250m_epsg3879.tif")
     grid = real_grid(crs, ell)
-    out, summary = population_from_raster(raster.values, raster.transform, raster.crs, grid, return_summary=True)
+    out, summary = population_from_raster(raster.values, raster.transform, raster.crs, grid)
     if crs == "EPSG:3879":
         expected = separable_total(raster.values, raster.transform, grid)
     else:
@@ -479,7 +477,7 @@ def test_real_eurostat_raster_total(real_data, crs, ell):
         persons = src.read(1).astype(float)
     np.testing.assert_array_equal(raster.values, persons)
     grid = real_grid(crs, ell)
-    out = population_from_raster(raster.values, raster.transform, raster.crs, grid)
+    out, _ = population_from_raster(raster.values, raster.transform, raster.crs, grid)
     if crs == "EPSG:3035":
         expected = separable_total(persons, raster.transform, grid)
     else:
@@ -497,7 +495,7 @@ def test_real_eurostat_clips(real_data, folder, bbox):
     """Kotka (Karhula extract's box) and Monaco (only the French side is in the grid): total over the overlap."""
     raster = read_population(real_data / folder / "population_eurostat_2021_1km_epsg3035.tif")
     grid = Grid.from_bbox(bbox, 20.0, 100.0)
-    out = population_from_raster(raster.values, raster.transform, raster.crs, grid)
+    out, _ = population_from_raster(raster.values, raster.transform, raster.crs, grid)
     expected = overlap_total(raster.values, raster.transform, raster.crs, grid)
     assert expected > 1000
     assert out.sum(dtype=np.float64) == pytest.approx(expected, rel=0.005)
@@ -510,7 +508,7 @@ def test_real_hsy_2020_polygons_total(real_data, ell):
     gdf = read_population(real_data / "helsinki" / "population_hsy_2020_centre_250m.gpkg")
     assert gdf["population"].sum() == 71_724
     grid = real_grid(None, ell)
-    out = population_from_polygons(gdf, grid, column="population")
+    out, _ = population_from_polygons(gdf, grid, column="population")
     g = gdf.to_crs(grid.crs)
     expected = float((g["population"] * g.intersection(shapely.box(*grid.raster_bounds)).area / g.area).sum())
     assert expected > 20_000
@@ -535,10 +533,8 @@ def test_real_dasymetric_helsinki_harbour_is_empty(real_data):
     fa = floor_area_from_buildings(buildings, heights, grid)
     every = floor_area_from_buildings(buildings, heights, grid, residential_types=None)
     assert 0 < fa.sum() < every.sum()
-    out, summary = refine_dasymetric(
-        raster.values, raster.transform, raster.crs, fa, grid, fallback=every, return_summary=True
-    )
-    uniform = population_from_raster(raster.values, raster.transform, raster.crs, grid)
+    out, summary = refine_dasymetric(raster.values, raster.transform, raster.crs, fa, grid, fallback=every)
+    uniform, _ = population_from_raster(raster.values, raster.transform, raster.crs, grid)
     x0, y0 = grid.from_lonlat(HARBOUR[0], HARBOUR[3])
     x1, y1 = grid.from_lonlat(HARBOUR[2], HARBOUR[1])
     (c0, r0), (c1, r1) = grid.cell_of(x0, y0), grid.cell_of(x1, y1)
@@ -563,6 +559,6 @@ def test_dasymetric_with_uniform_floor_area_equals_the_uniform_layer():
     t = from_origin(ex - 420, ey + 380, 1000, 1000)
     counts = np.random.default_rng(4).integers(0, 3000, size=(5, 5)).astype(float)
     grid = Grid.from_bounds((X0, Y0, X0 + 3000, Y0 + 3000), UTM35, 50.0, 100.0)
-    uniform = population_from_raster(counts, t, crs, grid)
-    refined = refine_dasymetric(counts, t, crs, np.full(grid.shape, 123.0), grid)
+    uniform, _ = population_from_raster(counts, t, crs, grid)
+    refined, _ = refine_dasymetric(counts, t, crs, np.full(grid.shape, 123.0), grid)
     np.testing.assert_allclose(refined, uniform, rtol=1e-5, atol=1e-6)

@@ -14,14 +14,14 @@ from bvlos.config.parameters import ENVIRONMENTS, RADIO_PROFILES, PhysicalLink, 
 from bvlos.errors import InputError
 from bvlos.model.link import link_reliability, visible_pairs
 from bvlos.model.pairs import candidate_pairs
-from bvlos.model.radio import (
+from bvlos.model.propagation import (
     free_space_path_loss_db,
     friis_received_power_dbm,
     itu_los_probability,
     path_loss_db,
-    physical_link,
     vertical_pattern_db,
 )
+from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import Transmitters, transmitters_from_radio
 
 

@@ -16,8 +16,9 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from bvlos.config.parameters import Objective
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.graph import Objective, build_graph
+from bvlos.plan.graph import build_graph
 from bvlos.plan.route import solve_route
 from bvlos.plan.smoothing import (
     cell_centres,

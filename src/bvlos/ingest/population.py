@@ -28,7 +28,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, overload
+from typing import TYPE_CHECKING
 
 import geopandas as gpd
 import numpy as np
@@ -161,35 +161,13 @@ def _spread(grid: Grid, ov: Overlaps, density: NDArray[np.float64]) -> NDArray[n
     return sum_by(ov.cell, density[ov.item] * ov.area, m * n).reshape(m, n)
 
 
-@overload
 def population_from_raster(
     counts: NDArray[np.floating],
     transform: Affine,
     crs: CRS,
     grid: Grid,
     nodata: float | None = None,
-    *,
-    return_summary: Literal[False] = False,
-) -> NDArray[np.float32]: ...
-@overload
-def population_from_raster(
-    counts: NDArray[np.floating],
-    transform: Affine,
-    crs: CRS,
-    grid: Grid,
-    nodata: float | None = None,
-    *,
-    return_summary: Literal[True],
-) -> tuple[NDArray[np.float32], PopulationSummary]: ...
-def population_from_raster(
-    counts: NDArray[np.floating],
-    transform: Affine,
-    crs: CRS,
-    grid: Grid,
-    nodata: float | None = None,
-    *,
-    return_summary: bool = False,
-) -> NDArray[np.float32] | tuple[NDArray[np.float32], PopulationSummary]:
+) -> tuple[NDArray[np.float32], PopulationSummary]:
     """Residents per ground cell from a raster of residents per pixel, in any CRS.
 
     Parameters
@@ -204,15 +182,13 @@ def population_from_raster(
         The box.
     nodata
         The raster's nodata value, if any.
-    return_summary
-        Also return the :class:`PopulationSummary`.
 
     Returns
     -------
     residents
         float32, shape (m, n): residents in each ground cell (density ``ρ = residents / ℓ²``).
     summary
-        Only with ``return_summary=True``.
+        :class:`PopulationSummary`: totals in and out, logged as one line.
 
     Notes
     -----
@@ -230,7 +206,7 @@ def population_from_raster(
     summary = _summary(grid, residents, source_total, _nodata_overlapping(items.nodata, items.overlaps))
     log.info("%s", summary)
     out = residents.astype(np.float32)
-    return (out, summary) if return_summary else out
+    return out, summary
 
 
 # -------------------------------------------------------------------------------------- polygons
@@ -267,7 +243,6 @@ def _in_grid_crs(gdf: gpd.GeoDataFrame, grid: Grid, what: str) -> NDArray[np.obj
     return only_overlapping(geoms, near)
 
 
-@overload
 def population_from_polygons(
     gdf: gpd.GeoDataFrame,
     grid: Grid,
@@ -275,27 +250,7 @@ def population_from_polygons(
     *,
     floor_area: NDArray[np.floating] | None = None,
     fallback: NDArray[np.floating] | None = None,
-    return_summary: Literal[False] = False,
-) -> NDArray[np.float32]: ...
-@overload
-def population_from_polygons(
-    gdf: gpd.GeoDataFrame,
-    grid: Grid,
-    column: str = "population",
-    *,
-    floor_area: NDArray[np.floating] | None = None,
-    fallback: NDArray[np.floating] | None = None,
-    return_summary: Literal[True],
-) -> tuple[NDArray[np.float32], PopulationSummary]: ...
-def population_from_polygons(
-    gdf: gpd.GeoDataFrame,
-    grid: Grid,
-    column: str = "population",
-    *,
-    floor_area: NDArray[np.floating] | None = None,
-    fallback: NDArray[np.floating] | None = None,
-    return_summary: bool = False,
-) -> NDArray[np.float32] | tuple[NDArray[np.float32], PopulationSummary]:
+) -> tuple[NDArray[np.float32], PopulationSummary]:
     """Residents per ground cell from polygons holding a count each (a vector population grid).
 
     Parameters
@@ -313,8 +268,6 @@ def population_from_polygons(
         then spread over it as by :func:`refine_dasymetric` instead of by area.
     fallback
         Optional second floor-area layer, as in :func:`refine_dasymetric`.
-    return_summary
-        Also return the :class:`PopulationSummary`.
 
     Returns
     -------
@@ -322,7 +275,7 @@ def population_from_polygons(
         float32, shape (m, n): residents per ground cell; the total over the box is
         ``Σ count · area(polygon ∩ box) / area(polygon)`` (areas in the grid's CRS).
     summary
-        Only with ``return_summary=True``.
+        :class:`PopulationSummary`: totals in and out, logged as one line.
 
     Raises
     ------
@@ -359,7 +312,7 @@ def population_from_polygons(
     summary = _summary(grid, residents, source_total, nodata, n_fallback, area_only, "polygons")
     log.info("%s", summary)
     out = residents.astype(np.float32)
-    return (out, summary) if return_summary else out
+    return out, summary
 
 
 # ------------------------------------------------------------------------------------ dasymetric
@@ -405,7 +358,6 @@ def _weighted(
     return residents, fallback_items, int(rest.sum())
 
 
-@overload
 def refine_dasymetric(
     coarse_counts: NDArray[np.floating],
     transform: Affine,
@@ -415,31 +367,7 @@ def refine_dasymetric(
     nodata: float | None = None,
     *,
     fallback: NDArray[np.floating] | None = None,
-    return_summary: Literal[False] = False,
-) -> NDArray[np.float32]: ...
-@overload
-def refine_dasymetric(
-    coarse_counts: NDArray[np.floating],
-    transform: Affine,
-    crs: CRS,
-    floor_area: NDArray[np.floating],
-    grid: Grid,
-    nodata: float | None = None,
-    *,
-    fallback: NDArray[np.floating] | None = None,
-    return_summary: Literal[True],
-) -> tuple[NDArray[np.float32], PopulationSummary]: ...
-def refine_dasymetric(
-    coarse_counts: NDArray[np.floating],
-    transform: Affine,
-    crs: CRS,
-    floor_area: NDArray[np.floating],
-    grid: Grid,
-    nodata: float | None = None,
-    *,
-    fallback: NDArray[np.floating] | None = None,
-    return_summary: bool = False,
-) -> NDArray[np.float32] | tuple[NDArray[np.float32], PopulationSummary]:
+) -> tuple[NDArray[np.float32], PopulationSummary]:
     """Residents per ground cell, each coarse pixel's residents spread over the floor area inside it.
 
     Parameters
@@ -459,8 +387,6 @@ def refine_dasymetric(
     fallback
         Optional second floor-area layer (e.g. of all buildings), float (m, n), m², used for
         the coarse pixels that have residents but no ``floor_area`` inside the box.
-    return_summary
-        Also return the :class:`PopulationSummary`.
 
     Returns
     -------
@@ -471,7 +397,7 @@ def refine_dasymetric(
         area (nor ``fallback``) are spread by area, as :func:`population_from_raster` does, and
         counted in the summary (``fallback_items``, ``area_items``).
     summary
-        Only with ``return_summary=True``.
+        :class:`PopulationSummary`: totals in and out, logged as one line.
     """
     items = raster_items(coarse_counts, transform, crs, grid, nodata)
     residents, fallback_items, area_items = _weighted(
@@ -483,7 +409,7 @@ def refine_dasymetric(
     )
     log.info("%s", summary)
     out = residents.astype(np.float32)
-    return (out, summary) if return_summary else out
+    return out, summary
 
 
 def floor_area_from_buildings(
@@ -624,9 +550,7 @@ def population_from_source(
             return np.zeros(grid.shape, np.float32), None
         return population_from_floor_area(floor_area, m2_per_resident), None
     if isinstance(source, gpd.GeoDataFrame):
-        return population_from_polygons(
-            source, grid, column, floor_area=floor_area, fallback=fallback, return_summary=True
-        )
+        return population_from_polygons(source, grid, column, floor_area=floor_area, fallback=fallback)
     if floor_area is not None:
         return refine_dasymetric(
             source.values,
@@ -636,6 +560,5 @@ def population_from_source(
             grid,
             source.nodata,
             fallback=fallback,
-            return_summary=True,
         )
-    return population_from_raster(source.values, source.transform, source.crs, grid, source.nodata, return_summary=True)
+    return population_from_raster(source.values, source.transform, source.crs, grid, source.nodata)

@@ -41,8 +41,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Literal
 
+from bvlos.config.parameters import DroneProfile
 from bvlos.errors import InputError
-from bvlos.model.risk import DroneProfile
 
 #: Radius of a standard person seen from above, metres (JARUS Annex F; casex ``AnnexFParms.person_radius``).
 PERSON_RADIUS_M = 0.3

@@ -23,7 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError
-from bvlos.model.radio import check_towers, linear_mw, path_loss_db, received_power, tx_of, usable_pairs
+from bvlos.model.propagation import path_loss_db
+from bvlos.model.radio import check_towers, linear_mw, received_power, tx_of, usable_pairs
 from bvlos.model.transmitters import Transmitters
 from bvlos.model.viewshed import Viewshed
 

@@ -68,8 +68,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.config.parameters import Objective
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.graph import Objective
 
 log = logging.getLogger(__name__)
 
