@@ -101,3 +101,19 @@ def test_the_check_catches_what_it_should(module: str, target: str, expected: st
     uphill = RANKS[there] > RANKS[here] or (RANKS[there] == RANKS[here] and RANKS[here] > 0 and here != there)
     sibling = there in FORBIDDEN.get(here, set())
     assert {"uphill": uphill and not sibling, "sibling": sibling, "ok": not uphill and not sibling}[expected]
+
+
+def test_api_misuse_is_not_a_user_error():
+    """Wrong shapes reach callers as plain ValueError, never as the InputError the CLI shows as a data problem."""
+    import numpy as np
+
+    import bvlos
+    from bvlos.model.viewshed import Viewshed
+    from bvlos.plan.cubetowers import CubeTowers
+
+    with pytest.raises(ValueError) as err:
+        Viewshed(np.zeros((2, 2, 2)), 10.0)
+    assert not isinstance(err.value, bvlos.InputError)
+    with pytest.raises(ValueError) as err:
+        CubeTowers.from_pairs((1, 2, 2), np.array([0, 1]), np.array([0]), np.array([0.5]))
+    assert not isinstance(err.value, bvlos.InputError)

@@ -346,7 +346,7 @@ def test_floor_area_from_buildings():
     np.testing.assert_allclose(fa, expected, atol=1e-6)
     everything = floor_area_from_buildings(gdf, heights, grid, residential_types=None)
     assert everything.sum() == pytest.approx(expected.sum() + 400 * 10)  # the office: 30 m -> 10 levels
-    with pytest.raises(InputError, match=r"heights has shape \(2,\)"):
+    with pytest.raises(ValueError, match=r"heights has shape \(2,\)"):
         floor_area_from_buildings(gdf, heights[:2], grid)
 
 
@@ -417,7 +417,7 @@ def test_dasymetric_fallback_layer_and_partial_pixels():
 
 def test_dasymetric_rejects_misaligned_floor_area():
     grid, counts, t, _ = harbour_case()
-    with pytest.raises(InputError, match=r"floor_area has shape \(3, 3\); the grid's layers have shape \(10, 20\)"):
+    with pytest.raises(ValueError, match=r"floor_area has shape \(3, 3\); the grid's layers have shape \(10, 20\)"):
         refine_dasymetric(counts, t, UTM35, np.zeros((3, 3)), grid)
 
 

@@ -148,9 +148,9 @@ def test_elevation_reference_of_the_s_curve(pattern: str) -> None:
 
 
 def test_obstacles_model_needs_clear_flags() -> None:
-    with pytest.raises(InputError, match=r'line_of_sight = "obstacles" needs clear='):
+    with pytest.raises(ValueError, match=r'line_of_sight = "obstacles" needs clear='):
         _one_pair(PhysicalLink(line_of_sight="obstacles"), clear=None)
-    with pytest.raises(InputError, match=r'reliability = "sinr" needs total_power_mw='):
+    with pytest.raises(ValueError, match=r'reliability = "sinr" needs total_power_mw='):
         _one_pair(PhysicalLink(reliability="sinr"), clear=None)
 
 

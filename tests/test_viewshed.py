@@ -208,7 +208,7 @@ def test_line_of_sight_of_pairs_matches_the_altitude_map() -> None:
         ground = cell[sel] % (m * n)
         a_min = visible_altitude(obstacles, tc[t], tr[t], heights[t], CELL, ground % n, ground // n)
         np.testing.assert_array_equal(got[sel], (cell[sel] // (m * n) + 1) * CELL >= a_min)
-    with pytest.raises(InputError, match=r"obstacles have shape \(3, 3\); the box needs \(14, 17\)"):
+    with pytest.raises(ValueError, match=r"obstacles have shape \(3, 3\); the box needs \(14, 17\)"):
         line_of_sight(np.zeros((3, 3)), (h, m, n), cell, tower, tc, tr, heights, CELL)
 
 

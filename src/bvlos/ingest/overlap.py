@@ -25,7 +25,6 @@ from rasterio.features import MergeAlg, rasterize
 from rasterio.transform import Affine
 from scipy.ndimage import binary_dilation
 
-from bvlos.errors import InputError
 from bvlos.grid import Grid
 
 
@@ -203,7 +202,7 @@ def raster_items(
     """
     values = np.asarray(counts, dtype=np.float64)
     if values.ndim != 2:
-        raise InputError(f"population counts must be a 2D array (rows, cols), got shape {values.shape}")
+        raise ValueError(f"population counts must be a 2D array (rows, cols), got shape {values.shape}")
     rows, cols = values.shape
     m, n = grid.shape
     ell = grid.cell_size

@@ -319,9 +319,9 @@ def population_from_polygons(
 def _check_layer(values: NDArray[np.floating], grid: Grid, name: str) -> NDArray[np.float64]:
     arr = np.asarray(values, dtype=np.float64)
     if arr.shape != grid.shape:
-        raise InputError(f"{name} has shape {arr.shape}; the grid's layers have shape {grid.shape} (m, n)")
+        raise ValueError(f"{name} has shape {arr.shape}; the grid's layers have shape {grid.shape} (m, n)")
     if not np.isfinite(arr).all() or (arr < 0).any():
-        raise InputError(f"{name} must be finite and non-negative (m² of floor area per cell)")
+        raise ValueError(f"{name} must be finite and non-negative (m² of floor area per cell)")
     return arr
 
 
@@ -447,7 +447,7 @@ def floor_area_from_buildings(
     m, n = grid.shape
     heights = np.asarray(heights, dtype=float)
     if heights.shape != (len(buildings_gdf),):
-        raise InputError(f"heights has shape {heights.shape}; expected one per building ({len(buildings_gdf)},)")
+        raise ValueError(f"heights has shape {heights.shape}; expected one per building ({len(buildings_gdf)},)")
     if len(buildings_gdf) == 0:
         return np.zeros((m, n))
     if "building" in buildings_gdf.columns:
@@ -495,7 +495,7 @@ def population_from_floor_area(
         raise InputError(f"m2_per_resident = {m2_per_resident} must be a positive number of m² per resident")
     arr = np.asarray(floor_area, dtype=np.float64)
     if not np.isfinite(arr).all() or (arr < 0).any():
-        raise InputError("floor_area must be finite and non-negative (m² of floor area per cell)")
+        raise ValueError("floor_area must be finite and non-negative (m² of floor area per cell)")
     residents = arr / m2_per_resident
     log.info(
         "population: %s residents estimated from %s m² of residential floor area at %s m² each, %s cells",

@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import PhysicalLink
-from bvlos.errors import InputError
 from bvlos.model.propagation import path_loss_db
 from bvlos.model.radio import check_towers, linear_mw, received_power, tx_of, usable_pairs
 from bvlos.model.transmitters import Transmitters
@@ -190,10 +189,10 @@ def candidate_pairs(
     use_obstacles = model.line_of_sight == "obstacles"
     if use_obstacles:
         if obstacles is None:
-            raise InputError('line_of_sight = "obstacles" needs the obstacle layer (obstacles=...)')
+            raise ValueError('line_of_sight = "obstacles" needs the obstacle layer (obstacles=...)')
         obstacles = np.asarray(obstacles, dtype=float)
         if obstacles.shape != (m, n):
-            raise InputError(f"obstacles have shape {obstacles.shape}; the box needs {(m, n)}")
+            raise ValueError(f"obstacles have shape {obstacles.shape}; the box needs {(m, n)}")
 
     shed = Viewshed(obstacles, cell_size) if obstacles is not None and use_obstacles else None
     radius = _range_cells(model, cell_size, h, m, n)

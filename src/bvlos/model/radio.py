@@ -144,7 +144,7 @@ def received_power(
     )
     if model.line_of_sight == "obstacles":
         if clear is None:
-            raise InputError('line_of_sight = "obstacles" needs the clear flags of bvlos.model.viewshed')
+            raise ValueError('line_of_sight = "obstacles" needs the clear flags of bvlos.model.viewshed')
         p_los = np.where(clear, 1.0, 0.0) + np.zeros_like(ground)
     elif model.line_of_sight == "itu_p1410":
         p_los = itu_los_probability(ground, tx.height, altitude, *model.itu_abg)
@@ -255,20 +255,20 @@ def physical_link(
     tower = np.asarray(tower, dtype=np.int64).reshape(-1)
     n_pairs = cell.size
     if tower.size != n_pairs:
-        raise InputError(f"pairs: {n_pairs} cells but {tower.size} towers; they must be one per pair")
+        raise ValueError(f"pairs: {n_pairs} cells but {tower.size} towers; they must be one per pair")
     clr = None
     if model.line_of_sight == "obstacles":
         if clear is None:
-            raise InputError('line_of_sight = "obstacles" needs clear= (Pairs.clear or viewshed.line_of_sight)')
+            raise ValueError('line_of_sight = "obstacles" needs clear= (Pairs.clear or viewshed.line_of_sight)')
         clr = np.asarray(clear, dtype=bool).reshape(-1)
     total = None
     if model.reliability == "sinr":
         if total_power_mw is None:
-            raise InputError('reliability = "sinr" needs total_power_mw= (Pairs.total_power_mw of candidate_pairs)')
+            raise ValueError('reliability = "sinr" needs total_power_mw= (Pairs.total_power_mw of candidate_pairs)')
         total = np.asarray(total_power_mw, dtype=float).reshape(-1)
     for name, arr in (("clear", clr), ("total_power_mw", total)):
         if arr is not None and arr.size != n_pairs:
-            raise InputError(f"{name} has {arr.size} values for {n_pairs} pairs")
+            raise ValueError(f"{name} has {arr.size} values for {n_pairs} pairs")
     out = {k: np.empty(n_pairs) for k in ("power_los_dbm", "power_nlos_dbm", "power_dbm", "p_los", "link")}
     usable = np.empty(n_pairs, dtype=bool)
     sinr = np.empty(n_pairs) if total is not None else None

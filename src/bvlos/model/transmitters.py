@@ -65,7 +65,7 @@ class Transmitters:
         if self.carrier is not None:
             shapes.add(np.shape(self.carrier))
         if len(shapes) != 1 or len(next(iter(shapes))) != 1:
-            raise InputError(f"transmitters: every array must have the same shape (T,); got {sorted(shapes)}")
+            raise ValueError(f"transmitters: every array must have the same shape (T,); got {sorted(shapes)}")
         if self.carrier is None:
             khz = np.rint(np.asarray(self.frequency_mhz, dtype=float) * 1000.0).astype(np.int64)
             object.__setattr__(self, "carrier", khz)

@@ -170,7 +170,7 @@ class Viewshed:
     def __init__(self, obstacles: NDArray[np.floating], cell_size: float) -> None:
         obstacles = np.asarray(obstacles, dtype=float)
         if obstacles.ndim != 2:
-            raise InputError(f"obstacles must be a 2D (m, n) layer; got shape {obstacles.shape}")
+            raise ValueError(f"obstacles must be a 2D (m, n) layer; got shape {obstacles.shape}")
         self.shape = obstacles.shape
         self.cell_size = float(cell_size)
         m, n = obstacles.shape
@@ -362,7 +362,7 @@ def line_of_sight(
     h, m, n = shape3d
     obstacles = np.asarray(obstacles, dtype=float)
     if obstacles.shape != (m, n):
-        raise InputError(f"obstacles have shape {obstacles.shape}; the box needs {(m, n)}")
+        raise ValueError(f"obstacles have shape {obstacles.shape}; the box needs {(m, n)}")
     cell = np.asarray(cell, dtype=np.int64).reshape(-1)
     tower = np.asarray(tower, dtype=np.int64).reshape(-1)
     tc = np.asarray(tower_col, dtype=np.int64).reshape(-1)
