@@ -15,16 +15,27 @@ Edges (directed, weight ``-ln P`` scaled by the objective weights)
   ``P = L(c',t)·P_GS(c')``, weight ``k_GS·(-ln P_GS(c')) + k_LR·(-ln L(c',t))``.
 
 Edges whose probability is 0 are left out.
+
+Flight rules (MODEL.md §9, optional; ``rules`` and ``free`` of :func:`build_graph`)
+----------------------------------------------------------------------------------
+- without corner cutting, a move (dx, dy, dz) from cube (x, y, z) exists only if every cube of
+  the block {x, x+dx} × {y, y+dy} × {z, z+dz} is free;
+- flight costs add ``distance_per_km × (3D centre distance, km) + climb_per_100m × max(0, dz)·ℓ/100``
+  to the weight of each inter-edge (never to the probabilities).
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from bvlos.plan.search import FlightRules
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +44,24 @@ NEIGHBOUR_OFFSETS: NDArray[np.int64] = np.array(
     [(dz, dy, dx) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dz, dy, dx) != (0, 0, 0)],
     dtype=np.int64,
 )
+
+
+def _corner_blocks() -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The cubes strictly inside each offset's block, as CSR: offsets ``block[ptr[o]:ptr[o+1]]``
+    (dz, dy, dx) relative to the source, excluding the source (0, 0, 0) and the target itself."""
+    ptr: list[int] = [0]
+    block: list[tuple[int, ...]] = []
+    for o in NEIGHBOUR_OFFSETS:
+        for sub in np.ndindex(2, 2, 2):
+            d = tuple(int(o[i]) * sub[i] for i in range(3))
+            if d != (0, 0, 0) and d != tuple(o.tolist()) and d not in block[ptr[-1] :]:
+                block.append(d)
+        ptr.append(len(block))
+    return np.array(ptr, dtype=np.int64), np.array(block, dtype=np.int64).reshape(-1, 3)
+
+
+#: For each of the 26 offsets, the intermediate cubes of its block (see ``_corner_blocks``).
+BLOCK_PTR, BLOCK_OFFSETS = _corner_blocks()
 
 
 @dataclass(frozen=True)
@@ -106,6 +135,39 @@ def _neg_log(p: NDArray[np.float64], k: float) -> NDArray[np.float64]:
     return k * -np.log(p)
 
 
+def pair_weights(
+    pair_safeness: NDArray[np.float64], link: NDArray[np.float64], p_hsr: NDArray[np.float64], objective: Objective
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Weights of the up-edge into each pair and of a move into each pair (inf: no edge).
+
+    Both searches (this CSR graph and :mod:`bvlos.plan.search`) take their weights from here, so
+    that they are bit-identical. All arrays float64 (P,); the move weight excludes flight costs.
+    """
+    up = p_hsr > 0
+    w_up = np.full(p_hsr.size, np.inf)
+    w_up[up] = _neg_log(p_hsr[up], objective.handover)
+    ok = link * pair_safeness > 0
+    w_move = np.full(link.size, np.inf)
+    w_move[ok] = _neg_log(pair_safeness[ok], objective.ground_safeness) + _neg_log(link[ok], objective.link_reliability)
+    return w_up, w_move
+
+
+def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[np.float64] | None:
+    """float64 (26,): the flight cost of each ``NEIGHBOUR_OFFSETS`` move, or None when the rules add none.
+
+    ``distance_per_km × ℓ·|(dx, dy, dz)| / 1000 + climb_per_100m × max(0, dz)·ℓ / 100`` (MODEL.md §9).
+    """
+    if rules is None or (rules.distance_per_km == 0 and rules.climb_per_100m == 0):
+        return None
+    if cell_size is None or not cell_size > 0:
+        raise ValueError(f"flight costs need the cell size in metres (cell_size > 0), not {cell_size!r}")
+    off = NEIGHBOUR_OFFSETS.astype(float)
+    dz, dy, dx = off[:, 0], off[:, 1], off[:, 2]
+    length_km = cell_size * np.sqrt(dx * dx + dy * dy + dz * dz) / 1000.0
+    climb_100m = np.maximum(dz, 0.0) * cell_size / 100.0
+    return rules.distance_per_km * length_km + rules.climb_per_100m * climb_100m
+
+
 def build_graph(
     shape3d: tuple[int, int, int],
     pair_cell_flat: NDArray[np.int64],
@@ -114,6 +176,10 @@ def build_graph(
     safeness: NDArray[np.float64],
     handover_success: float | NDArray[np.float64] = 0.5,
     objective: Objective = Objective(),
+    *,
+    free: NDArray[np.bool_] | None = None,
+    rules: FlightRules | None = None,
+    cell_size: float | None = None,
 ) -> DependabilityGraph:
     """Build the decoupled dependability graph.
 
@@ -132,6 +198,13 @@ def build_graph(
         P_HSR, a constant or float64 (P,) per target pair.
     objective
         weights of the three factors.
+    free
+        bool, shape (h, m, n): the free cubes; needed when ``rules.corner_cutting`` is False.
+        Every pair must lie on a free cube.
+    rules
+        :class:`bvlos.plan.search.FlightRules` (MODEL.md §9); None, the paper preset, adds nothing.
+    cell_size
+        ℓ in metres; needed when the rules have flight costs.
 
     Notes
     -----
@@ -148,15 +221,22 @@ def build_graph(
     cell_safeness = np.asarray(safeness, dtype=float).reshape(-1)[cells]
     p_hsr = np.broadcast_to(np.asarray(handover_success, dtype=float), (n_pairs,)).copy()
     link = np.asarray(link, dtype=float)
+    free_flat = None
+    if free is not None:
+        free_flat = np.asarray(free).reshape(-1)
+        if np.shape(free) != (h, m, n) or free_flat.dtype != np.bool_:
+            raise ValueError(f"free must be a bool array of shape {(h, m, n)}, not {np.shape(free)} {free_flat.dtype}")
+        if not free_flat[pair_cell_flat].all():
+            raise ValueError("every (cell, tower) pair must lie on a free cube")
+    no_corner_cutting = rules is not None and not rules.corner_cutting
+    if no_corner_cutting and free_flat is None:
+        raise ValueError("rules.corner_cutting=False needs the free mask (free=...)")
+    flight = flight_costs(rules, cell_size)
 
     # inter-edges v_c^t -> v_c'^t carry the destination pair's probability
-    p_dest = link * cell_safeness[pair_cell]
-    ok = p_dest > 0
-    w_dest = np.full(n_pairs, np.inf)
-    w_dest[ok] = _neg_log(cell_safeness[pair_cell][ok], objective.ground_safeness) + _neg_log(
-        link[ok], objective.link_reliability
-    )
-    moves = _inter_edges(shape3d, pair_cell_flat, pair_tower, ok)
+    w_up, w_dest = pair_weights(cell_safeness[pair_cell], link, p_hsr, objective)
+    ok = np.isfinite(w_dest)
+    moves = _inter_edges(shape3d, pair_cell_flat, pair_tower, ok, free_flat if no_corner_cutting else None)
 
     # CSR rows: cell vertices (up-edges to their pairs), then pair vertices (down-edge, moves)
     n_vertices = n_cells + n_pairs
@@ -174,14 +254,14 @@ def build_graph(
     data = np.empty(n_edges, dtype=np.float64)
     up_end = indptr[n_cells]
     indices[:up_end] = n_cells + np.flatnonzero(up)  # pairs are sorted by cell, so rows are contiguous
-    data[:up_end] = _neg_log(p_hsr[up], objective.handover)
+    data[:up_end] = w_up[up]
     slot = indptr[n_cells:-1].copy()
     indices[slot] = pair_cell
     data[slot] = 0.0  # the down-edges v_c^t -> v_c: explicit zeros, kept as edges
     slot += 1
-    for src, dst in moves:
+    for o, (src, dst) in enumerate(moves):
         indices[slot[src]] = n_cells + dst
-        data[slot[src]] = w_dest[dst]
+        data[slot[src]] = w_dest[dst] if flight is None else w_dest[dst] + flight[o]
         slot[src] += 1
     matrix = sp.csr_array((data, indices, indptr.astype(itype)), shape=(n_vertices, n_vertices))
     log.info(
@@ -208,9 +288,12 @@ def _inter_edges(
     pair_cell_flat: NDArray[np.int64],
     pair_tower: NDArray[np.int64],
     target_ok: NDArray[np.bool_],
+    block_free: NDArray[np.bool_] | None = None,
 ) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
     """(source pair, target pair) index arrays, one per neighbour offset, for the moves
     between 26-neighbour cells that see the same tower; targets must satisfy ``target_ok``.
+    With ``block_free`` (bool (h·m·n,)), a move also needs every cube of its block free
+    (no corner cutting).
 
     Each offset's sources are distinct and increasing. The lookup is a binary search of
     ``flat·T + t`` keys, which the sorted pairs already are in order.
@@ -225,12 +308,15 @@ def _inter_edges(
     y = (pair_cell_flat // n) % m
     z = pair_cell_flat // (m * n)
     out = []
-    for dz, dy, dx in NEIGHBOUR_OFFSETS:
+    for o, (dz, dy, dx) in enumerate(NEIGHBOUR_OFFSETS):
         inside = (x + dx >= 0) & (x + dx < n) & (y + dy >= 0) & (y + dy < m) & (z + dz >= 0) & (z + dz < h)
         src = np.flatnonzero(inside)
         nkey = keys[src] + ((dz * m + dy) * n + dx) * n_towers
         pos = np.searchsorted(keys, nkey)
         pos[pos == n_pairs] = 0
         hit = (keys[pos] == nkey) & target_ok[pos]
+        if block_free is not None:
+            for bz, by, bx in BLOCK_OFFSETS[BLOCK_PTR[o] : BLOCK_PTR[o + 1]]:
+                hit &= block_free[pair_cell_flat[src] + (bz * m + by) * n + bx]
         out.append((src[hit], pos[hit]))
     return out

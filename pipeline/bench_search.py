@@ -1,0 +1,175 @@
+"""Benchmark of the implicit search at city scale: prints one JSON object.
+
+A synthetic 1000 x 1000 x 12 box of 10 m cells (10 km x 10 km, ceiling 120 m), paper preset:
+40 towers per km² (4,000 towers at random ground cells), 20 % of the ground cells built up
+(heights 5-60 m), random population. Timed, with the peak RSS of each stage (VmHWM, reset
+between stages through /proc/self/clear_refs where the kernel allows it):
+
+- the pairs (``visible_pairs``), their links, ``CubeTowers.from_pairs`` and ``build_implicit_graph``;
+- the first call of the search on a tiny box (numba compile, or loading its cache);
+- one 2 km mission at 60 m, and one box-diagonal mission at 60 m.
+
+Usage: ``python pipeline/bench_search.py [--size 1000] [--towers-per-km2 40] [--cold]``;
+``--cold`` compiles into a fresh numba cache directory, so the first call includes compilation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import resource
+import sys
+import tempfile
+import time
+
+
+def _peak_mib() -> float:
+    """Peak RSS since the last reset, MiB."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
+def _reset_peak() -> bool:
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+class _Settled(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.last = ""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        msg = record.getMessage()
+        if msg.startswith("implicit search settled"):
+            self.last = msg.split()[-2]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--size", type=int, default=1000, help="n = m, cells")
+    parser.add_argument("--levels", type=int, default=12)
+    parser.add_argument("--towers-per-km2", type=float, default=40.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--cold", action="store_true", help="compile numba functions into a fresh cache")
+    args = parser.parse_args()
+    if args.cold:
+        os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="bvlos-numba-")
+
+    import numpy as np  # after NUMBA_CACHE_DIR is set
+    from pyproj import CRS
+
+    from bvlos.grid import Grid
+    from bvlos.ingest.obstacles import obstacle_blocked
+    from bvlos.model.link import link_reliability, visible_pairs
+    from bvlos.model.risk import DroneProfile, ground_risk
+    from bvlos.plan.cubetowers import CubeTowers
+    from bvlos.plan.search import build_implicit_graph, solve_implicit
+
+    settled = _Settled()
+    search_log = logging.getLogger("bvlos.plan.search")
+    search_log.addHandler(settled)
+    search_log.setLevel(logging.DEBUG)
+
+    n = m = args.size
+    h = args.levels
+    ell = 10.0
+    rng = np.random.default_rng(args.seed)
+    result: dict[str, object] = {"box": [n, m, h], "cell_size_m": ell}
+    stages: dict[str, dict[str, float]] = {}
+    can_reset = _reset_peak()
+    result["peak_reset_per_stage"] = can_reset
+
+    cpu0 = [time.process_time()]
+
+    def stage(name: str, t0: float) -> None:
+        cpu = time.process_time()
+        stages[name] = {
+            "s": round(time.perf_counter() - t0, 3),
+            "cpu_s": round(cpu - cpu0[0], 3),
+            "peak_rss_mib": _peak_mib(),
+        }
+        _reset_peak()
+        cpu0[0] = time.process_time()
+
+    result["load_average_at_start"] = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    grid = Grid.from_bounds([0, 0, n * ell, m * ell], CRS.from_epsg(32635), ell, h * ell)
+    obstacles = np.where(rng.random((m, n)) < 0.2, rng.uniform(5, 60, (m, n)), 0.0)
+    free = ~obstacle_blocked(obstacles, grid)
+    residents = rng.gamma(0.5, 2.0, (m, n))
+    safeness = 1.0 - ground_risk(residents, grid.cell_size, h, DroneProfile())
+    n_towers = int(round(args.towers_per_km2 * (n * ell / 1000) * (m * ell / 1000)))
+    tc, tr = rng.integers(0, n, n_towers), rng.integers(0, m, n_towers)
+    z6 = 6
+    mid = m // 2
+    short = ((n // 2 - 100, mid, z6), (n // 2 + 100, mid, z6))  # 200 cells = 2 km
+    diagonal = ((2, 2, z6), (n - 3, m - 3, z6))
+    ends = [*short, *diagonal]
+    for i, (x, y, _) in enumerate(ends):
+        free[:, y, x] = True
+        tc[i], tr[i] = x, y  # every end sees a tower
+    result["towers"] = n_towers
+    stage("layers", t0)
+
+    t0 = time.perf_counter()
+    cell, tower = visible_pairs(free, tc, tr)
+    stage("visible_pairs", t0)
+    t0 = time.perf_counter()
+    x, y, z = cell % n, (cell // n) % m, cell // (m * n) + 1
+    link = link_reliability(x - tc[tower], y - tr[tower], z, ell, "urban")
+    del x, y, z
+    stage("link_reliability", t0)
+    t0 = time.perf_counter()
+    towers = CubeTowers.from_pairs(grid.shape3d, cell, tower, link, 0.5)
+    del cell, tower, link
+    stage("cube_towers", t0)
+    t0 = time.perf_counter()
+    graph = build_implicit_graph(towers, safeness, free, cell_size=ell)
+    stage("build_implicit_graph", t0)
+    result["pairs"] = graph.n_pairs
+    result["cell_vertices"] = graph.n_cells
+    result["cubes"] = graph.n_cubes
+
+    t0 = time.perf_counter()
+    tiny = np.ones((1, 3, 3), dtype=bool)
+    tiny_towers = CubeTowers.from_pairs((1, 3, 3), np.arange(9), np.zeros(9, np.int64), np.full(9, 0.9))
+    solve_implicit(build_implicit_graph(tiny_towers, np.ones((1, 3, 3)), tiny), 0, [8])
+    stage("first_call_compile_or_cache_load", t0)
+
+    def flat(c: tuple[int, int, int]) -> int:
+        return (c[2] - 1) * m * n + c[1] * n + c[0]
+
+    for name, (s, g) in [("search_2km", short), ("search_diagonal", diagonal)]:
+        _reset_peak()
+        cpu0[0] = time.process_time()
+        t0 = time.perf_counter()
+        (route,) = solve_implicit(graph, flat(s), [flat(g)])
+        stage(name, t0)
+        stages[name].update(
+            settled_vertices=int(settled.last.replace(",", "")),
+            route_cells=len(route.cells),
+            handovers=route.handovers,
+            cost=round(route.cost, 4),
+        )
+    result["stages"] = stages
+    result["total_s"] = round(sum(v["s"] for v in stages.values()), 3)
+    result["load_average_at_end"] = os.getloadavg()[0]
+    json.dump(result, sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+if __name__ == "__main__":
+    main()

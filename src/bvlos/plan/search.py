@@ -1,0 +1,714 @@
+"""Dijkstra on the decoupled dependability graph without storing its edges (MODEL.md §5-§6, §9).
+
+The explicit graph of :mod:`bvlos.plan.graph` stores about 26 edges per (cube, tower) pair; at
+city scale (1000 × 1000 × 12 cubes) that is gigabytes. :func:`solve_implicit` runs Dijkstra on the
+same graph, generating each vertex's edges when it is settled from the per-cube tower lists of
+:class:`~bvlos.plan.cubetowers.CubeTowers`, so that memory is O(pairs): the pair tables, their two
+weights, and per vertex a distance and a predecessor (the heap holds only the search's frontier).
+
+Vertices and edges are those of :mod:`bvlos.plan.graph`: a cell vertex ``v_c`` for every cube that
+sees a tower, a pair vertex ``v_c^t`` for every pair; up-edges ``v_c -> v_c^t`` of weight
+``k_HSR·(-ln P_HSR)``, down-edges ``v_c^t -> v_c`` of weight 0, moves ``v_c^t -> v_c'^t`` between
+26-neighbours that both see ``t``, of weight ``k_GS·(-ln P_GS(c')) + k_LR·(-ln L(c',t))`` plus the
+flight costs of :class:`FlightRules`. Edges of probability 0 do not exist.
+
+Tie-break
+---------
+Both :func:`solve_implicit` and :func:`solve_explicit` (the same Dijkstra over the CSR graph) pop
+the heap in the order of the key (distance, vertex id), with the vertex ids of
+:mod:`bvlos.plan.graph` (cell vertices first, by flat index; then pair vertices in pair order), and
+replace a predecessor only on a strict improvement; their edge weights come from one function
+(:func:`bvlos.plan.graph.pair_weights`) and are summed in one order. So both return the same
+routes, not only the same costs: the predecessor of a vertex is the first settled vertex that
+reaches it at its final distance. The implicit search numbers its vertices by cube flat index and
+``h·m·n + pair``, which orders them as the explicit ids do, and reports routes in the explicit ids.
+
+Measured (``pipeline/bench_search.py``, 1000 × 1000 × 12 cubes, 4,000 towers, 11.5 M pairs): a 2 km
+mission settles 1.8 M vertices in about 1 s; the box diagonal settles all 17.5 M in about 10.5 s.
+The kernels are memory-bound (the loads of the neighbour cubes' tower lists and distances).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bvlos.errors import InputError, NoRouteError
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.graph import (
+    BLOCK_OFFSETS,
+    BLOCK_PTR,
+    NEIGHBOUR_OFFSETS,
+    DependabilityGraph,
+    Objective,
+    flight_costs,
+    pair_weights,
+)
+from bvlos.plan.route import Route, route_from_vertices
+
+log = logging.getLogger(__name__)
+
+_PAPER_OBJECTIVE = Objective()  # every factor weighted 1
+_RANK_BLOCK = 256  # cubes per block of the covered-cube rank table
+_HEAP_CAPACITY = 1 << 16  # initial heap entries; the heap doubles when a kernel runs out
+
+
+@dataclass(frozen=True)
+class FlightRules:
+    """Operational flight rules of MODEL.md §9 that shape the graph's moves.
+
+    Attributes
+    ----------
+    corner_cutting
+        True (paper preset): every 26-neighbour move between free cubes exists. False: a move
+        (dx, dy, dz) from (x, y, z) exists only if every cube of {x, x+dx} × {y, y+dy} × {z, z+dz}
+        is free.
+    distance_per_km
+        weight added to a move per km of 3D distance between the two cube centres (≥ 0).
+    climb_per_100m
+        weight added to a move per 100 m of climb, ``max(0, dz)·ℓ / 100`` (≥ 0).
+    """
+
+    corner_cutting: bool = True
+    distance_per_km: float = 0.0
+    climb_per_100m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("distance_per_km", "climb_per_100m"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"FlightRules.{name} must be a finite number >= 0, not {value!r}")
+
+    @property
+    def has_flight_costs(self) -> bool:
+        return self.distance_per_km > 0 or self.climb_per_100m > 0
+
+
+@dataclass(frozen=True)
+class ImplicitGraph:
+    """The decoupled dependability graph as per-pair tables, its edges generated on demand.
+
+    Build it with :func:`build_implicit_graph`; one instance serves every mission of a box.
+
+    Attributes
+    ----------
+    towers
+        the pairs grouped by cube (pairs only on free cubes).
+    free
+        bool (h·m·n,): the free cubes, flat.
+    safeness
+        float64 (h·m·n,): P_GS of every cube, flat.
+    pair_cube
+        int32 or int64 (P,): flat cube index of each pair.
+    w_up
+        float64 (P,): weight of the up-edge into each pair, inf when P_HSR = 0.
+    w_move
+        float64 (P,): weight of a move into each pair without flight costs, inf when its
+        probability is 0.
+    flight
+        float64 (26,): flight cost of each ``NEIGHBOUR_OFFSETS`` move (zeros without flight costs).
+    has_flight_costs, corner_cutting
+        the rules in effect.
+    n_cells
+        C, the number of covered cubes (cell vertices).
+    max_cube_pairs
+        the most towers one cube sees.
+    rank_block
+        int64 (ceil(h·m·n / 256) + 1,): covered cubes before each block of 256 flat indices.
+    """
+
+    towers: CubeTowers
+    free: NDArray[np.bool_] = field(repr=False)
+    safeness: NDArray[np.float64] = field(repr=False)
+    pair_cube: NDArray[np.integer] = field(repr=False)
+    w_up: NDArray[np.float64] = field(repr=False)
+    w_move: NDArray[np.float64] = field(repr=False)
+    flight: NDArray[np.float64] = field(repr=False)
+    has_flight_costs: bool
+    corner_cutting: bool
+    n_cells: int
+    max_cube_pairs: int
+    rank_block: NDArray[np.int64] = field(repr=False)
+
+    @property
+    def shape3d(self) -> tuple[int, int, int]:
+        return self.towers.shape3d
+
+    @property
+    def n_cubes(self) -> int:
+        h, m, n = self.shape3d
+        return h * m * n
+
+    @property
+    def n_pairs(self) -> int:
+        return self.towers.n_pairs
+
+    @property
+    def n_vertices(self) -> int:
+        return self.n_cells + self.n_pairs
+
+    def cell_vertex(self, flat: int) -> int | None:
+        """Vertex id (explicit numbering) of cube ``flat``, or None when it sees no tower."""
+        indptr = self.towers.indptr
+        if indptr[flat] == indptr[flat + 1]:
+            return None
+        return int(self._cell_rank(np.array([flat]))[0])
+
+    def _cell_rank(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Rank of each flat index among the covered cubes (its cell vertex id)."""
+        indptr = self.towers.indptr
+        base = (flat // _RANK_BLOCK) * _RANK_BLOCK
+        within = [np.count_nonzero(np.diff(indptr[b : f + 1])) for b, f in zip(base, flat, strict=True)]
+        return self.rank_block[flat // _RANK_BLOCK] + np.asarray(within, dtype=np.int64)
+
+
+def build_implicit_graph(
+    towers: CubeTowers,
+    safeness: NDArray[np.float64],
+    free: NDArray[np.bool_],
+    *,
+    objective: Objective = _PAPER_OBJECTIVE,
+    rules: FlightRules = FlightRules(),
+    cell_size: float | None = None,
+) -> ImplicitGraph:
+    """Prepare the per-pair tables of the implicit search.
+
+    Parameters
+    ----------
+    towers
+        the (cube, tower) pairs with L(c, t) and P_HSR; every pair on a free cube.
+    safeness
+        float64, shape (h, m, n): P_GS of every cube.
+    free
+        bool, shape (h, m, n): the free cubes.
+    objective
+        weights (k_GS, k_LR, k_HSR), each finite and ≥ 0.
+    rules
+        corner cutting and flight costs (MODEL.md §9).
+    cell_size
+        ℓ in metres; needed when ``rules`` has flight costs.
+
+    Notes
+    -----
+    Memory: about 8·(h·m·n) bytes of references plus 20–24 bytes per pair (two float64 weights, the
+    cube of each pair), on top of ``towers``. Time: one ``log`` per pair.
+    """
+    h, m, n = towers.shape3d
+    safeness = np.asarray(safeness)
+    if safeness.shape != (h, m, n):
+        raise ValueError(f"safeness must have the box's shape {(h, m, n)}, not {safeness.shape}")
+    if np.shape(free) != (h, m, n) or np.asarray(free).dtype != np.bool_:
+        raise ValueError(f"free must be a bool array of shape {(h, m, n)}, not {np.shape(free)}")
+    for name in ("ground_safeness", "link_reliability", "handover"):
+        k = getattr(objective, name)
+        if not (math.isfinite(k) and k >= 0):
+            raise ValueError(f"Objective.{name} must be finite and >= 0 for Dijkstra, not {k!r}")
+    n_cubes = h * m * n
+    free_flat = np.ascontiguousarray(free).reshape(-1)
+    safe_flat = np.ascontiguousarray(safeness, dtype=np.float64).reshape(-1)
+    counts = np.diff(towers.indptr)
+    itype = np.int32 if n_cubes < 2**31 - 1 else np.int64
+    pair_cube: NDArray[np.integer] = np.repeat(np.arange(n_cubes, dtype=itype), counts)
+    if not free_flat[pair_cube].all():
+        raise ValueError("every (cube, tower) pair must lie on a free cube; drop the pairs of blocked cubes")
+    w_up, w_move = pair_weights(safe_flat[pair_cube], towers.link, towers.handover_success, objective)
+    flight = flight_costs(rules, cell_size)
+    covered = counts > 0
+    pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.int64)
+    pad[:n_cubes] = covered
+    rank_block = np.concatenate([[0], np.cumsum(pad.reshape(-1, _RANK_BLOCK).sum(axis=1))]).astype(np.int64)
+    graph = ImplicitGraph(
+        towers=towers,
+        free=free_flat,
+        safeness=safe_flat,
+        pair_cube=pair_cube,
+        w_up=w_up,
+        w_move=w_move,
+        flight=np.zeros(26) if flight is None else flight,
+        has_flight_costs=flight is not None,
+        corner_cutting=rules.corner_cutting,
+        n_cells=int(rank_block[-1]),
+        max_cube_pairs=int(counts.max(initial=0)),
+        rank_block=rank_block,
+    )
+    log.info(
+        "implicit dependability graph: %s cell vertices, %s pair vertices", f"{graph.n_cells:,}", f"{graph.n_pairs:,}"
+    )
+    return graph
+
+
+# --------------------------------------------------------------------------- the heap
+
+
+@numba.njit(cache=True)
+def _before(ka, va, kb, vb):
+    """Heap order: (distance, vertex id)."""
+    return ka < kb or (ka == kb and va < vb)
+
+
+@numba.njit(cache=True)
+def _push(hkey, hid, size, d, v):
+    """Push (d, v) on the 4-ary heap ``hkey, hid`` of ``size`` entries (the caller ensures capacity)."""
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 2
+        if not _before(d, v, hkey[parent], hid[parent]):
+            break
+        hkey[i] = hkey[parent]
+        hid[i] = hid[parent]
+        i = parent
+    hkey[i] = d
+    hid[i] = v
+
+
+@numba.njit(cache=True)
+def _is_goal(goals, u):
+    """Binary search of ``u`` in the sorted ``goals``."""
+    lo, hi = 0, goals.size
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if goals[mid] < u:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo < goals.size and goals[lo] == u
+
+
+# --------------------------------------------------------------------------- the two searches
+#
+# A lazy heap: a vertex is pushed on every strict improvement of its distance, so each (d, v)
+# key is unique and the heap pops in (d, v) order; an entry whose d exceeds dist[v] is stale.
+# Early stop only once every goal is settled, so on return a goal is reached iff its distance
+# is finite. The kernels never reallocate the heap (an array reassigned in the loop halves
+# their speed): they return when fewer than ``max_degree`` slots are left, and the driver
+# (:func:`_run`) grows the heap and calls them again to resume.
+
+
+@numba.njit(cache=True)
+def _dijkstra_csr(indptr, indices, data, n_cells, goals, dist, pred, hkey, hid, size, remaining, settled, max_degree):
+    """Dijkstra over CSR until every (sorted, unique) cell vertex in ``goals`` is settled.
+
+    Returns (size, remaining, settled); the search is over when size or remaining is 0.
+    """
+    while size > 0:
+        if size + max_degree > hkey.size:
+            break
+        # pop the minimum (inlined: a call with array arguments costs an atomic incref/decref per array)
+        du, u = hkey[0], hid[0]
+        size -= 1
+        if size > 0:
+            d, v = hkey[size], hid[size]
+            i = 0
+            while True:
+                c = 4 * i + 1
+                if c >= size:
+                    break
+                best, bk, bv = c, hkey[c], hid[c]
+                for c2 in range(c + 1, min(c + 4, size)):
+                    if hkey[c2] < bk or (hkey[c2] == bk and hid[c2] < bv):
+                        best, bk, bv = c2, hkey[c2], hid[c2]
+                if not (bk < d or (bk == d and bv < v)):
+                    break
+                hkey[i] = bk
+                hid[i] = bv
+                i = best
+            hkey[i] = d
+            hid[i] = v
+        if du > dist[u]:
+            continue
+        settled += 1
+        if u < n_cells and _is_goal(goals, u):
+            remaining -= 1
+            if remaining == 0:
+                break
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            d = du + data[e]
+            if d < dist[v]:
+                dist[v] = d
+                pred[v] = u
+                _push(hkey, hid, size, d, v)
+                size += 1
+    return size, remaining, settled
+
+
+@numba.njit(cache=True)
+def _dijkstra_implicit(
+    h,
+    m,
+    n,
+    indptr,
+    tower,
+    pair_cube,
+    w_up,
+    w_move,
+    free,
+    corner_cutting,
+    flight,
+    has_flight,
+    offsets,
+    block_ptr,
+    block_offsets,
+    goals,
+    dist,
+    pred,
+    hkey,
+    hid,
+    size,
+    remaining,
+    settled,
+    max_degree,
+):
+    """Dijkstra on the implicit graph; vertex ids: cube flat index for cell vertices, h·m·n + j for pair j.
+
+    Returns (size, remaining, settled) as :func:`_dijkstra_csr`.
+    """
+    n_cubes = h * m * n
+    mn = m * n
+    delta = np.empty(26, dtype=np.int64)
+    for o in range(26):
+        delta[o] = (offsets[o, 0] * m + offsets[o, 1]) * n + offsets[o, 2]
+    block_delta = np.empty(block_offsets.shape[0], dtype=np.int64)
+    for k in range(block_offsets.shape[0]):
+        block_delta[k] = (block_offsets[k, 0] * m + block_offsets[k, 1]) * n + block_offsets[k, 2]
+    while size > 0:
+        if size + max_degree > hkey.size:
+            break
+        # pop the minimum (inlined: a call with array arguments costs an atomic incref/decref per array)
+        du, u = hkey[0], hid[0]
+        size -= 1
+        if size > 0:
+            d, v = hkey[size], hid[size]
+            i = 0
+            while True:
+                c = 4 * i + 1
+                if c >= size:
+                    break
+                best, bk, bv = c, hkey[c], hid[c]
+                for c2 in range(c + 1, min(c + 4, size)):
+                    if hkey[c2] < bk or (hkey[c2] == bk and hid[c2] < bv):
+                        best, bk, bv = c2, hkey[c2], hid[c2]
+                if not (bk < d or (bk == d and bv < v)):
+                    break
+                hkey[i] = bk
+                hid[i] = bv
+                i = best
+            hkey[i] = d
+            hid[i] = v
+        if du > dist[u]:
+            continue
+        settled += 1
+        if u < n_cubes:  # cell vertex: up-edges to its pairs
+            if _is_goal(goals, u):
+                remaining -= 1
+                if remaining == 0:
+                    break
+            for j in range(indptr[u], indptr[u + 1]):
+                d = du + w_up[j]
+                v = n_cubes + j
+                if d < dist[v]:
+                    dist[v] = d
+                    pred[v] = u
+                    _push(hkey, hid, size, d, v)
+                    size += 1
+            continue
+        j = u - n_cubes
+        f = pair_cube[j]
+        t = tower[j]
+        d = du + 0.0  # the down-edge
+        if d < dist[f]:
+            dist[f] = d
+            pred[f] = u
+            _push(hkey, hid, size, d, f)
+            size += 1
+        x = f % n
+        y = (f // n) % m
+        z = f // mn
+        for o in range(26):
+            xx = x + offsets[o, 2]
+            yy = y + offsets[o, 1]
+            zz = z + offsets[o, 0]
+            if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
+                continue
+            g = f + delta[o]
+            # tower t in the sorted list of cube g (inlined, as the pop)
+            k = indptr[g]
+            end = indptr[g + 1]
+            if end - k > 8:
+                hi = end
+                while k < hi:
+                    mid = (k + hi) >> 1
+                    if tower[mid] < t:
+                        k = mid + 1
+                    else:
+                        hi = mid
+            else:
+                while k < end and tower[k] < t:
+                    k += 1
+            if k == end or tower[k] != t:
+                continue
+            w = w_move[k]
+            if not w < np.inf:
+                continue
+            if not corner_cutting:
+                ok = True
+                for b in range(block_ptr[o], block_ptr[o + 1]):
+                    if not free[f + block_delta[b]]:
+                        ok = False
+                        break
+                if not ok:
+                    continue
+            if has_flight:
+                w = w + flight[o]
+            d = du + w
+            v = n_cubes + k
+            if d < dist[v]:
+                dist[v] = d
+                pred[v] = u
+                _push(hkey, hid, size, d, v)
+                size += 1
+    return size, remaining, settled
+
+
+@numba.njit(cache=True)
+def _trace(pred, start, goal):
+    """Vertex path start .. goal from the predecessors."""
+    k = 1
+    v = goal
+    while v != start:
+        v = pred[v]
+        k += 1
+    out = np.empty(k, dtype=np.int64)
+    v = goal
+    for i in range(k - 1, -1, -1):
+        out[i] = v
+        v = pred[v]
+    return out
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def _check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDArray[np.int64]:
+    """The goals as int64 (k,); misuse raises TypeError/ValueError, start == goal InputError."""
+    if not isinstance(start_flat, int | np.integer) or isinstance(start_flat, bool):
+        raise TypeError(f"start_flat must be an integer flat index, not {start_flat!r}")
+    goals = np.atleast_1d(np.asarray(goal_flats))
+    if goals.ndim != 1 or not np.issubdtype(goals.dtype, np.integer):
+        raise TypeError(f"goal_flats must be a 1-D array of integer flat indices, not {goals.dtype} {goals.shape}")
+    for name, value in [("start_flat", np.asarray([start_flat])), ("goal_flats", goals)]:
+        bad = (value < 0) | (value >= n_cubes)
+        if bad.any():
+            raise ValueError(f"{name} {value[bad].tolist()} outside the box's flat indices 0..{n_cubes - 1}")
+    if (goals == start_flat).any():
+        raise InputError("start and goal are the same cell; a route needs two different cells")
+    return goals.astype(np.int64)
+
+
+def _run(
+    kernel: Callable[..., tuple[int, int, int]],
+    args: tuple[object, ...],
+    n_vertices: int,
+    start: int,
+    goals: NDArray[np.int64],
+    max_degree: int,
+) -> tuple[NDArray[np.float64], NDArray[np.integer], int]:
+    """Drive a Dijkstra kernel from ``start``: (dist, pred, settled vertices), int32 ids while they fit."""
+    itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
+    dist = np.full(n_vertices, np.inf)
+    pred: NDArray[np.integer] = np.full(n_vertices, -1, dtype=itype)
+    hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
+    hid = np.empty(hkey.size, dtype=itype)
+    dist[start], hkey[0], hid[0] = 0.0, 0.0, start
+    size, remaining, settled = 1, goals.size, 0
+    while True:
+        size, remaining, settled = kernel(*args, goals, dist, pred, hkey, hid, size, remaining, settled, max_degree)
+        if size == 0 or remaining == 0:
+            return dist, pred, settled
+        log.debug("heap grown to %d entries", 2 * hkey.size)
+        hkey = np.concatenate([hkey, np.empty_like(hkey)])  # the heap is full: double it and resume
+        hid = np.concatenate([hid, np.empty_like(hid)])
+
+
+def _collect(
+    goal_vertices: list[int | None],
+    goals: NDArray[np.int64],
+    start: int,
+    dist: NDArray[np.float64],
+    pred: NDArray[np.integer],
+    unreachable: str,
+) -> list[tuple[NDArray[np.int64], float] | None]:
+    """Per goal, (vertex path, weighted cost), or None when not reached; raise for "raise"."""
+    out: list[tuple[NDArray[np.int64], float] | None] = []
+    missing = []
+    for flat, g in zip(goals.tolist(), goal_vertices, strict=True):
+        if g is None or not np.isfinite(dist[g]):
+            missing.append(flat)
+            out.append(None)
+        else:
+            out.append((_trace(pred, start, g), float(dist[g])))
+    if missing and unreachable == "raise":
+        raise NoRouteError(
+            f"no path of free cells with tower coverage joins the start cell to goal cell(s) {missing} (flat indices)"
+        )
+    return out
+
+
+def _start_goal_vertices(
+    vertex_of: Callable[[int], int | None], start_flat: int, goals: NDArray[np.int64], unreachable: str
+) -> tuple[int, list[int | None]]:
+    """Vertex ids of the start and the goals (None: the goal sees no tower)."""
+    if unreachable not in ("raise", "none"):
+        raise ValueError(f'unreachable must be "raise" or "none", not {unreachable!r}')
+    s = vertex_of(int(start_flat))
+    if s is None:
+        raise NoRouteError("no tower is visible from the start cell")
+    g = [vertex_of(int(f)) for f in goals]
+    if unreachable == "raise" and any(v is None for v in g):
+        bad = [int(f) for f, v in zip(goals, g, strict=True) if v is None]
+        raise NoRouteError(f"no tower is visible from the goal cell(s) {bad} (flat indices)")
+    return s, g
+
+
+def solve_explicit(
+    graph: DependabilityGraph,
+    start_flat: int,
+    goal_flats: ArrayLike,
+    *,
+    unreachable: Literal["raise", "none"] = "raise",
+) -> list[Route | None]:
+    """Routes of maximum dependability from one start cell to each goal cell, on the explicit CSR graph.
+
+    The same Dijkstra and tie-break as :func:`solve_implicit` (module docstring), so both return
+    equal routes.
+
+    Parameters
+    ----------
+    graph
+        the explicit graph of :func:`bvlos.plan.graph.build_graph`.
+    start_flat
+        flat cube index ``(z-1)·m·n + y·n + x`` of the start.
+    goal_flats
+        int (k,) (or one int): flat cube indices of the goals; one search serves them all.
+    unreachable
+        "raise": a goal without a route raises :class:`NoRouteError`; "none": its entry is None.
+
+    Returns
+    -------
+    list of Route (or None), one per goal, in order.
+
+    Raises
+    ------
+    InputError
+        a goal is the start cell.
+    NoRouteError
+        the start sees no tower; with "raise", a goal sees no tower or has no path.
+    """
+    h, m, n = graph.shape3d
+    goals = _check_mission(h * m * n, start_flat, goal_flats)
+    s, goal_vertices = _start_goal_vertices(graph.cell_vertex, start_flat, goals, unreachable)
+    targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
+    mat = graph.matrix
+    max_degree = int(np.diff(mat.indptr).max(initial=0))
+    args = (mat.indptr, mat.indices, mat.data, graph.n_cells)
+    dist, pred, settled = _run(_dijkstra_csr, args, graph.n_vertices, s, targets, max_degree)
+    log.debug("explicit search settled %s vertices", f"{settled:,}")
+    found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
+    return [None if r is None else route_from_vertices(graph, r[0], weighted_cost=r[1]) for r in found]
+
+
+def solve_implicit(
+    graph: ImplicitGraph,
+    start_flat: int,
+    goal_flats: ArrayLike,
+    *,
+    unreachable: Literal["raise", "none"] = "raise",
+) -> list[Route | None]:
+    """Routes of maximum dependability from one start cell to each goal cell, without storing edges.
+
+    One Dijkstra from the start's cell vertex, stopped when every goal's cell vertex is settled.
+    Parameters, returns and errors as :func:`solve_explicit`; the routes are equal to its routes
+    on the explicit graph built from the same layers and rules (``Route.vertices`` in the explicit
+    numbering of :mod:`bvlos.plan.graph`).
+
+    Notes
+    -----
+    Memory: per vertex (h·m·n cubes + P pairs) a float64 distance and an int32 predecessor (int64
+    beyond 2³¹ vertices), 12 bytes; the heap holds 12 bytes per entry (one per strict improvement
+    not yet popped, typically a small fraction of the vertices). Time: each settled pair vertex
+    scans its 26 neighbour cubes' sorted tower lists.
+    """
+    goals = _check_mission(graph.n_cubes, start_flat, goal_flats)
+    indptr = graph.towers.indptr
+
+    def vertex_of(flat: int) -> int | None:
+        return flat if indptr[flat] < indptr[flat + 1] else None
+
+    s, goal_vertices = _start_goal_vertices(vertex_of, start_flat, goals, unreachable)
+    h, m, n = graph.shape3d
+    targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
+    args = (
+        h,
+        m,
+        n,
+        indptr,
+        graph.towers.tower,
+        graph.pair_cube,
+        graph.w_up,
+        graph.w_move,
+        graph.free,
+        graph.corner_cutting,
+        graph.flight,
+        graph.has_flight_costs,
+        NEIGHBOUR_OFFSETS,
+        BLOCK_PTR,
+        BLOCK_OFFSETS,
+    )
+    max_degree = max(27, graph.max_cube_pairs)
+    dist, pred, settled = _run(_dijkstra_implicit, args, graph.n_cubes + graph.n_pairs, s, targets, max_degree)
+    log.debug("implicit search settled %s vertices", f"{settled:,}")
+    found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
+    return [None if r is None else _route_from_path(graph, r[0], r[1]) for r in found]
+
+
+def _route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cost: float) -> Route:
+    """The Route of an implicit vertex path (cube flat index for cells, h·m·n + j for pairs),
+    computed as :func:`bvlos.plan.route.route_from_vertices` does."""
+    n_cubes = graph.n_cubes
+    h, m, n = graph.shape3d
+    towers = graph.towers
+    a, b = path[:-1], path[1:]
+    up = (a < n_cubes) & (b >= n_cubes)
+    move = (a >= n_cubes) & (b >= n_cubes)
+    hsr = towers.handover_success[b[up] - n_cubes]
+    dest = b[move] - n_cubes
+    link = towers.link[dest]
+    dest_cube = graph.pair_cube[dest].astype(np.int64)
+    safe = graph.safeness[dest_cube]
+    first_pair = b[up][0] - n_cubes
+    flat = np.concatenate([[path[0]], dest_cube]).astype(np.int64)
+    tower = np.concatenate([[towers.tower[first_pair]], towers.tower[dest]]).astype(np.int64)
+    p_gs, p_lr, p_hsr = float(np.prod(safe)), float(np.prod(link)), float(np.prod(hsr))
+    cost = float(-np.log(safe).sum() - np.log(link).sum() - np.log(hsr).sum())
+    is_cell = path < n_cubes
+    vertices = np.where(is_cell, 0, path - n_cubes + graph.n_cells)
+    vertices[is_cell] = graph._cell_rank(path[is_cell])
+    return Route(
+        cells=np.stack([flat % n, (flat // n) % m, flat // (m * n) + 1], axis=-1),
+        towers=tower,
+        dependability=p_gs * p_lr * p_hsr,
+        cost=cost,
+        weighted_cost=weighted_cost,
+        ground_safeness=p_gs,
+        link_reliability=p_lr,
+        handover_success=p_hsr,
+        handovers=max(int(up.sum()) - 1, 0),
+        vertices=vertices.astype(np.int64),
+    )
