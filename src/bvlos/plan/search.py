@@ -24,7 +24,7 @@ reaches it at its final distance. The implicit search numbers its vertices by cu
 ``h·m·n + pair``, which orders them as the explicit ids do, and reports routes in the explicit ids.
 
 Measured (``pipeline/bench_search.py``, 1000 × 1000 × 12 cubes, 4,000 towers, 11.5 M pairs): a 2 km
-mission settles 1.8 M vertices in about 1 s; the box diagonal settles all 17.5 M in about 10.5 s.
+mission settles 1.8 M vertices in about 1 s; the box diagonal settles all 17.5 M in about 11 s (CPU).
 The kernels are memory-bound (the loads of the neighbour cubes' tower lists and distances).
 """
 
