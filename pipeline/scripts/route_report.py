@@ -55,9 +55,10 @@ def report(folder: Path) -> list[dict[str, object]]:
             wp = np.zeros(len(c), dtype=bool)
             wp[[0, -1]] = True
             wp[1:-1] = (steps[1:] != steps[:-1]).any(axis=1)
-        wpts = xyz[wp]
-        legs = np.linalg.norm(np.diff(wpts, axis=0), axis=1)
-        inner = legs[1:-1] if legs.size > 2 else legs
+        idx = np.flatnonzero(wp)
+        legs = np.linalg.norm(np.diff(xyz[idx], axis=0), axis=1)
+        legs = legs[[kinds[min(i, len(kinds) - 1)] == "cruise" for i in idx[:-1]]]  # cruise legs only
+        inner = legs[1:-1] if legs.size > 2 else legs  # the first and last cruise legs are the ends
         horizontal = float(np.linalg.norm(np.diff(xyz[:, :2], axis=0), axis=1).sum())
         cruise_pts = np.unique(np.r_[np.flatnonzero(cruise), np.flatnonzero(cruise) + 1])
         rows.append({
@@ -68,7 +69,7 @@ def report(folder: Path) -> list[dict[str, object]]:
             "climb m": round(float(dz[cruise][dz[cruise] > 0].sum()), 0),
             "waypoints": int(wp.sum()),
             "cells": len(p["cells"]),
-            "shortest inner leg m": round(float(inner.min()), 1) if inner.size else None,
+            "shortest inner cruise leg m": round(float(inner.min()), 1) if inner.size else None,
             "lowest cruise m": round(float(xyz[cruise_pts, 2].min()), 0),
             "self-crossings": self_crossings(xyz),
             "corner cuts": corner_cuts(np.array(p["cells"]), free),

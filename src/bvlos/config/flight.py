@@ -110,7 +110,7 @@ OPERATIONAL = dict(
 )
 
 #: ``[objective]`` flight costs of each preset: weight per km flown, per 100 m climbed.
-FLIGHT_COSTS = {"paper": (0.0, 0.0), "operational": (0.05, 0.05)}
+FLIGHT_COSTS = {"paper": (0.0, 0.0), "operational": (0.05, 0.3)}
 
 #: Keys of ``[flight]``.
 FLIGHT_KEYS = frozenset(f.name for f in fields(Flight))

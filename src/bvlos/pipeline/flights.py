@@ -24,7 +24,7 @@ from bvlos.pipeline.missions import MissionEnds, MissionResult
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import LANDING, TAKEOFF, Column, FlownLine, flown_line
 from bvlos.plan.graph import DependabilityGraph
-from bvlos.plan.smoothing import cell_centres, line_cost, smooth_path, turning_points
+from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
 from bvlos.plan.verify import Volumes, build_volumes, verify_line
 
 log = logging.getLogger(__name__)
@@ -86,15 +86,54 @@ def fly_route(area: Area, layers: Layers, towers: CubeTowers, result: MissionRes
     cells = result.route.cells
     safeness = 1.0 - layers.risk
     if flight.smoothing:
+        # string pulling spends half the tolerance, so that merging short legs has room left
         smoothed = smooth_path(
-            cells, towers, safeness, layers.free, objective, smoothing_tolerance=flight.smoothing_tolerance
+            cells, towers, safeness, layers.free, objective, smoothing_tolerance=flight.smoothing_tolerance / 2
         )
-        waypoints, cost = smoothed.waypoints, smoothed.flown
+        budget = (1.0 + flight.smoothing_tolerance) * smoothed.cell_path.weighted_cost * (1 + 1e-9)
+        waypoints, cost = merge_short_legs(
+            smoothed.waypoints, smoothed.flown, flyable(layers.free, towers), budget,
+            lambda wp: line_cost(wp, towers, safeness, objective),
+        )  # fmt: skip
     else:
         keep = turning_points(cells) if flight.operational else np.arange(len(cells))
         waypoints = cell_centres(cells[keep])
         cost = line_cost(waypoints, towers, safeness, objective)
     return flown_line(waypoints, cost, area.grid, takeoff=ends.takeoff, landing=ends.landing)
+
+
+#: Cruise legs shorter than this many cells are merged into their neighbours where the line allows it.
+MIN_LEG_CELLS = 2.0
+
+
+def merge_short_legs(
+    waypoints: NDArray[np.float64],
+    cost: LineCost,
+    allowed: NDArray[np.bool_],
+    budget: float,
+    score: Callable[[NDArray[np.float64]], LineCost],
+) -> tuple[NDArray[np.float64], LineCost]:
+    """Drop waypoints next to a leg shorter than :data:`MIN_LEG_CELLS` cells while the leg that replaces
+    the two is valid (every cube it touches ``allowed``) and the line still scores at most ``budget``.
+
+    Waypoints are in cube units (float (j, 3)); the shortest legs are tried first.
+    """
+    wp = np.asarray(waypoints, dtype=float)
+    while len(wp) > 2:
+        legs = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+        short = np.minimum(legs[:-1], legs[1:])  # the shorter leg beside each interior waypoint
+        for i in np.argsort(short, kind="stable") + 1:
+            if short[i - 1] >= MIN_LEG_CELLS:
+                return wp, cost
+            if leg_valid(wp[i - 1], wp[i + 1], allowed):
+                candidate = np.delete(wp, i, axis=0)
+                c = score(candidate)
+                if c.weighted_cost <= budget:
+                    wp, cost = candidate, c
+                    break
+        else:
+            return wp, cost
+    return wp, cost
 
 
 def fly_missions(

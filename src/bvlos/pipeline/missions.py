@@ -23,6 +23,7 @@ from bvlos.pipeline.layers import Layers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import Route, solve_route
+from bvlos.plan.search import FlightRules
 from bvlos.plan.verify import Violation
 
 log = logging.getLogger(__name__)
@@ -196,7 +197,16 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
             f"{pairs.cell.size:,}", f"{int(keep.sum()):,}", model.sensitivity_dbm,
         )  # fmt: skip
     return build_graph(
-        grid.shape3d, cell, tower, link, 1.0 - layers.risk, handover_success=p_hsr, objective=area.objective
+        grid.shape3d, cell, tower, link, 1.0 - layers.risk, handover_success=p_hsr, objective=area.objective,
+        free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
+    )  # fmt: skip
+
+
+def flight_rules(area: Area) -> FlightRules:
+    """The search rules of the area's ``[flight]`` and ``[objective]`` (MODEL.md §9)."""
+    o = area.objective
+    return FlightRules(
+        corner_cutting=area.flight.corner_cutting, distance_per_km=o.distance_per_km, climb_per_100m=o.climb_per_100m
     )
 
 
