@@ -48,6 +48,8 @@ _FACE = {
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
     "VerticalReferenceWarning": "bvlos.errors",
+    "FenceWarning": "bvlos.errors",
+    "Violation": "bvlos.plan.verify",
     "build_area_graph": "bvlos.pipeline.missions",
     "build_graph": "bvlos.plan.graph",
     "build_layers": "bvlos.pipeline.layers",
@@ -56,6 +58,8 @@ _FACE = {
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.pipeline.inputs",
     "solve_route": "bvlos.plan.route",
+    "verification_context": "bvlos.pipeline.verification",
+    "verify_file": "bvlos.pipeline.verification",
     "write_layers": "bvlos.export.outputs",
     "write_outputs": "bvlos.export.outputs",
 }
@@ -66,6 +70,7 @@ if TYPE_CHECKING:
     from bvlos.errors import (
         BvlosError,
         DataWarning,
+        FenceWarning,
         GeometryRepairedWarning,
         InputError,
         NoRouteError,
@@ -79,8 +84,10 @@ if TYPE_CHECKING:
     from bvlos.pipeline.inputs import Inputs, read_inputs
     from bvlos.pipeline.layers import Layers, build_layers, build_towers
     from bvlos.pipeline.missions import MissionResult, build_area_graph
+    from bvlos.pipeline.verification import verification_context, verify_file
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.route import Route, solve_route
+    from bvlos.plan.verify import Violation
 
 
 def __getattr__(name: str) -> Any:
@@ -104,6 +111,7 @@ __all__ = [
     "DataWarning",
     "DependabilityGraph",
     "DroneProfile",
+    "FenceWarning",
     "GeometryRepairedWarning",
     "Grid",
     "Handover",
@@ -118,6 +126,7 @@ __all__ = [
     "Route",
     "RowsDroppedWarning",
     "VerticalReferenceWarning",
+    "Violation",
     "__version__",
     "build_area_graph",
     "build_graph",
@@ -127,6 +136,8 @@ __all__ = [
     "read_area",
     "read_inputs",
     "solve_route",
+    "verification_context",
+    "verify_file",
     "write_layers",
     "write_outputs",
 ]

@@ -2,6 +2,9 @@
 
 ``bvlos [-v|-q] route AREA_FILE [--out DIR] [-v|-q]``. Exit status: 0 when every mission has a route, 1 when
 some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
+
+``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
+violation on stdout, 2 on a bad area or file.
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ import click
 from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning
 from bvlos.export.outputs import write_outputs
+from bvlos.io.area import read_area
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.verification import read_flown_lines, verification_context, verify_lines
 
 log = logging.getLogger("bvlos")
 
@@ -95,8 +100,34 @@ def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     return 0 if plan.all_routed else 1
 
 
+@cli.command()
+@click.argument("area_file", type=click.Path(path_type=Path))
+@click.argument("routes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@verbosity_options
+@click.pass_context
+def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int:
+    """Check the flown lines of ROUTES (routes.geojson, .plan or .waypoints files) against AREA_FILE's original
+    vector inputs: obstacles with both clearances, no-fly zones, altitude bounds, coverage, endurance, and for
+    routes.geojson the reported dependabilities."""
+    _configure_logging(ctx)
+    area = read_area(area_file)
+    lines = {path: read_flown_lines(path, area.grid) for path in routes}  # every file read before the layers
+    context = verification_context(area)
+    failed = False
+    for path, file_lines in lines.items():
+        violations = verify_lines(context, file_lines)
+        for v in violations:
+            click.echo(f"{path}: {v.what}: {v}")
+        if violations:
+            failed = True
+        else:
+            click.echo(f"{path}: {len(file_lines)} line(s), all hold")
+    return 1 if failed else 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 1 some missions without a route, 2 bad input)."""
+    """Run the command line; returns the exit status (0 ok, 1 some missions without a route or some lines that fail
+    verification, 2 bad input)."""
     try:
         with warnings.catch_warnings():
             # recoverable data problems are logged and counted, never raised, whatever the caller's filters

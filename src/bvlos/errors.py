@@ -38,3 +38,8 @@ class VerticalReferenceWarning(DataWarning):
 
 class RowsDroppedWarning(DataWarning):
     """Source rows or objects were left out (unreadable values, missing coordinates)."""
+
+
+class FenceWarning(DataWarning):
+    """A no-fly zone near a route was left out of its plan's geofence (the vertex budget, or the route
+    passes within the fence clearance); the message names the zone, the mission and the reason."""

@@ -1,19 +1,56 @@
-"""Routes for ground-control software: QGroundControl ``.plan`` files, MAVLink WPL 110 waypoint
+"""Flown lines for ground-control software: QGroundControl ``.plan`` files, MAVLink WPL 110 waypoint
 lists and KML.
 
-A route's waypoints are its turning points: the visited cell centres where the direction of
-flight changes, plus the start and the goal (cells in a straight run add nothing for an
-autopilot flying straight lines between waypoints). Altitudes are metres above the take-off
-point (MAVLink frame 3, ``MAV_FRAME_GLOBAL_RELATIVE_ALT``; KML ``relativeToGround``): the box is
-flat, so above ground is above home. The ``.plan`` geofence holds the no-fly zones that block
-from the ground to the ceiling as exclusion polygons. There is no land or return-to-launch item:
-add the one the operation needs in QGroundControl.
+Every export is built from a route's **flown line** (:class:`~bvlos.plan.flight.FlownLine`), and only
+for results with status ``ok``: a rejected route gets no plan.
+
+Mission items (one list for the ``.plan`` and the ``.waypoints`` file)
+    1. Home (``plannedHomePosition``; row 0 of the ``.waypoints``) at the start point, on the
+       surface the drone stands on: the ground, or the roof (its altitude is then ``home_altitude_m``
+       and the plan's metadata says so).
+    2. ``MAV_CMD_NAV_TAKEOFF`` (22) at home, to the first cruise altitude. It covers the take-off
+       column, so the column's top is not repeated as a waypoint.
+    3. ``MAV_CMD_DO_CHANGE_SPEED`` (178; param1 = 1 ground speed, param2 = the drone's
+       ``cruise_speed_mps``, param3 = -1 throttle unchanged) in ``MAV_FRAME_MISSION`` (2), no
+       position: the speed the ground-risk model assumed.
+    4. ``MAV_CMD_NAV_WAYPOINT`` (16) at every cruise waypoint after the take-off (tower split points
+       are not waypoints), the last one above the goal.
+    5. The end item of ``[flight] end``: ``land`` = ``MAV_CMD_NAV_LAND`` (21) at the goal, a
+       vertical descent from the last waypoint; ``rtl`` = ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` (20, the
+       autopilot's return path, not planned nor verified by bvlos); ``loiter`` =
+       ``MAV_CMD_NAV_LOITER_UNLIM`` (17) at the last waypoint; ``none`` writes none (the paper preset).
+
+Altitudes
+    Items with a position use ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3): metres above home. bvlos plans
+    altitudes above the ground of a box taken as flat, so an item's altitude is its altitude above
+    ground minus the home altitude (a roof take-off at 20 m and a cruise at 60 m above ground write
+    40 m). This is right only on flat ground: where the terrain rises or falls from home the drone
+    flies that much lower or higher above it. The plan's metadata says so; terrain frames are not
+    written. A landing on a roof at the goal writes the roof's altitude relative to home.
+
+Yaw
+    ``param4`` (yaw) of the take-off, waypoint, land and loiter items is NaN: keep the heading
+    (0 would turn the nose north). QGroundControl writes a NaN parameter as JSON ``null`` and reads
+    ``null`` back as NaN, so the ``.plan`` holds ``null``; the ``.waypoints`` file writes ``nan``,
+    which pymavlink's ``mavwp`` loader and QGroundControl read as NaN.
+
+Geofence (``.plan`` only)
+    The zones that block every level, whole (not clipped at the box) and buffered by
+    ``[flight] zone_buffer_m`` (the zones as the planner used them), within ``fence_margin_m`` of the
+    route, simplified conservatively by :func:`bvlos.export.fence.build_fence` to at most
+    ``fence_max_vertices`` vertices in total and at least the horizontal clearance (≥ 1 m) from the
+    route. A buffered zone that comes closer than that to the route is fenced unbuffered; a zone left
+    out all the same (or for the vertex budget) is a :class:`~bvlos.errors.FenceWarning`.
 """
 
 from __future__ import annotations
 
 import json
-import re
+import logging
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import escape
@@ -22,103 +59,383 @@ import geopandas as gpd
 import numpy as np
 import shapely
 from numpy.typing import NDArray
+from pyproj import Transformer
 
+from bvlos.config.flight import Flight
+from bvlos.config.parameters import DroneProfile
+from bvlos.config.rules import BLOCKS, LOWER, UPPER
+from bvlos.errors import FenceWarning
+from bvlos.export.fence import BEYOND_MARGIN, OVER_BUDGET, WITHIN_CLEARANCE, Fence, build_fence
 from bvlos.export.outdir import unique_stems
 from bvlos.grid import Grid
+from bvlos.ingest.nofly import levels_blocked
 from bvlos.pipeline.missions import MissionResult
-from bvlos.plan.route import Route
+from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
+from bvlos.plan.verify import volume_labels
 
-#: MAVLink commands and frames used.
-MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF = 16, 22
-MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT = 0, 3
-#: QGroundControl firmware and vehicle types: PX4, multirotor.
-FIRMWARE_PX4, VEHICLE_MULTIROTOR = 12, 2
+log = logging.getLogger(__name__)
 
-
-def file_stem(name: str) -> str:
-    """A file-name-safe form of a mission name."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "mission"
-
-
-def turning_points(cells: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Indices of the cells where the step direction changes, with the first and the last, shape (k,)."""
-    if len(cells) <= 2:
-        return np.arange(len(cells))
-    steps = np.diff(cells, axis=0)
-    turns = np.flatnonzero((steps[1:] != steps[:-1]).any(axis=1)) + 1
-    return np.concatenate([[0], turns, [len(cells) - 1]])
-
-
-def route_waypoints(route: Route, grid: Grid) -> NDArray[np.float64]:
-    """(k, 3) array of ``lon, lat, altitude m above ground`` at the route's turning points."""
-    cells = route.cells[turning_points(route.cells)]
-    x, y = grid.centre_of(cells[:, 0], cells[:, 1])
-    lon, lat = grid.to_lonlat(x, y)
-    return np.column_stack([lon, lat, grid.altitude_of(cells[:, 2])])
+#: MAVLink commands used.
+MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_RETURN_TO_LAUNCH = 16, 17, 20
+MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_DO_CHANGE_SPEED = 21, 22, 178
+#: MAVLink frames used: absolute (home row of the WPL), mission (no position), relative to home.
+MAV_FRAME_GLOBAL, MAV_FRAME_MISSION, MAV_FRAME_GLOBAL_RELATIVE_ALT = 0, 2, 3
+#: QGroundControl firmware and vehicle types: PX4, multirotor; its "relative to launch" altitude mode.
+FIRMWARE_PX4, VEHICLE_MULTIROTOR, ALTITUDE_MODE_RELATIVE = 12, 2, 1
+#: The least plan-view distance of a geofence polygon from the route, metres.
+MIN_FENCE_CLEARANCE_M = 1.0
+#: What the plan's metadata says about the altitude frame.
+ALTITUDE_NOTE = (
+    "altitudes are MAV_FRAME_GLOBAL_RELATIVE_ALT (3), metres above home; bvlos plans altitudes above the ground of "
+    "a box taken as flat, so each is the altitude above ground minus the home altitude; this is right only on flat "
+    "ground: where the terrain rises or falls from home, the drone flies that much lower or higher above it"
+)
 
 
-def _item(seq: int, command: int, lat: float, lon: float, alt: float, param1: float = 0.0) -> dict[str, Any]:
-    return {
-        "type": "SimpleItem", "autoContinue": True, "command": command, "doJumpId": seq,
-        "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT, "params": [param1, 0, 0, None, round(lat, 8), round(lon, 8), alt],
-        "AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": 1,
-    }  # fmt: skip
+@dataclass(frozen=True)
+class MissionItem:
+    """One MAVLink mission item.
 
-
-def qgc_plan(
-    route: Route, grid: Grid, cruise_speed_mps: float, fence: list[shapely.Polygon] | None = None
-) -> dict[str, Any]:
-    """A QGroundControl ``.plan`` (JSON): take-off at the start, then a waypoint at each turning point.
-
-    ``fence`` polygons (WGS 84) become exclusion polygons of the geofence.
+    Attributes
+    ----------
+    command
+        ``MAV_CMD`` number.
+    frame
+        ``MAV_FRAME``: 3 (relative to home) for items with a position, 2 (mission) for the others.
+    params
+        The seven parameters; for items with a position param5/param6 are latitude/longitude
+        (degrees, WGS 84) and param7 the altitude (metres above home). NaN = unset (the yaw).
     """
-    points = route_waypoints(route, grid)
-    lon0, lat0, alt0 = points[0]
-    items = [_item(1, MAV_CMD_NAV_TAKEOFF, lat0, lon0, float(alt0))]
-    items += [_item(i + 2, MAV_CMD_NAV_WAYPOINT, lat, lon, float(alt)) for i, (lon, lat, alt) in enumerate(points[1:])]
+
+    command: int
+    frame: int
+    params: tuple[float, float, float, float, float, float, float]
+
+    @property
+    def has_position(self) -> bool:
+        return self.frame != MAV_FRAME_MISSION
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """What a ``.plan`` / ``.waypoints`` file holds for one mission.
+
+    Attributes
+    ----------
+    mission
+        The mission's name.
+    home
+        ``(lat, lon, altitude)`` of home: degrees WGS 84, metres above ground (the roof's height
+        for a roof take-off, else 0).
+    on_roof
+        Whether home is on a roof.
+    landing_altitude_m
+        The surface at the goal, metres above ground.
+    items
+        The mission items after home.
+    fence
+        Exclusion polygons, WGS 84 (lon, lat).
+    fence_left_out
+        One line per zone near the route that is not in the fence, with the reason.
+    end
+        ``[flight] end``.
+    """
+
+    mission: str
+    home: tuple[float, float, float]
+    on_roof: bool
+    landing_altitude_m: float
+    items: tuple[MissionItem, ...]
+    end: str
+    fence: list[shapely.Polygon] = field(default_factory=list)
+    fence_left_out: list[str] = field(default_factory=list)
+
+
+def _lat_lon(grid: Grid, point: NDArray[np.float64]) -> tuple[float, float]:
+    lon, lat = grid.to_lonlat(point[0], point[1])
+    return float(lat), float(lon)
+
+
+def _positioned(command: int, lat: float, lon: float, alt: float, p1: float = 0.0, p2: float = 0.0) -> MissionItem:
+    return MissionItem(command, MAV_FRAME_GLOBAL_RELATIVE_ALT, (p1, p2, 0.0, math.nan, lat, lon, alt))
+
+
+def mission_items(line: FlownLine, grid: Grid, *, cruise_speed_mps: float, end: str) -> list[MissionItem]:
+    """The mission items of a flown line (module docstring): take-off, speed, waypoints, end item.
+
+    Parameters
+    ----------
+    line
+        The flown line (x, y in the grid's CRS, altitude above ground).
+    grid
+        Its grid.
+    cruise_speed_mps
+        param2 of ``DO_CHANGE_SPEED``, m/s (> 0).
+    end
+        ``land``, ``rtl``, ``loiter`` or ``none``.
+    """
+    if not (cruise_speed_mps > 0 and math.isfinite(cruise_speed_mps)):
+        raise ValueError(f"cruise_speed_mps = {cruise_speed_mps}; expected m/s > 0")
+    if end not in ("land", "rtl", "loiter", "none"):
+        raise ValueError(f"end = {end!r}; expected 'land', 'rtl', 'loiter' or 'none'")
+    pts, kinds, home = line.points, line.leg_kind, line.home_altitude_m
+    first = 1 if kinds.size and kinds[0] == TAKEOFF else 0  # the first cruise point
+    last = len(pts) - 2 if kinds.size and kinds[-1] == LANDING else len(pts) - 1  # the last cruise point
+    lat0, lon0 = _lat_lon(grid, pts[0])
+    items = [_positioned(MAV_CMD_NAV_TAKEOFF, lat0, lon0, float(pts[first, 2]) - home)]
+    items.append(
+        MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, (1.0, float(cruise_speed_mps), -1.0, 0, 0, 0, 0))
+    )
+    for i in range(first + 1, last + 1):
+        if line.waypoint[i]:
+            lat, lon = _lat_lon(grid, pts[i])
+            items.append(_positioned(MAV_CMD_NAV_WAYPOINT, lat, lon, float(pts[i, 2]) - home))
+    if end == "land":
+        lat, lon = _lat_lon(grid, pts[-1])
+        items.append(_positioned(MAV_CMD_NAV_LAND, lat, lon, line.landing_altitude_m - home))
+    elif end == "rtl":
+        items.append(MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_FRAME_MISSION, (0.0,) * 7))  # type: ignore[arg-type]
+    elif end == "loiter":
+        lat, lon = _lat_lon(grid, pts[last])
+        items.append(_positioned(MAV_CMD_NAV_LOITER_UNLIM, lat, lon, float(pts[last, 2]) - home))
+    return items
+
+
+# ----------------------------------------------------------------------------------------------
+# The geofence
+
+
+@dataclass(frozen=True)
+class FenceZones:
+    """The zones a geofence may hold: those that block every level, in the grid's CRS.
+
+    Attributes
+    ----------
+    raw, buffered
+        object (q,): the zone shapes as read, and buffered by ``zone_buffer_m``.
+    labels
+        object (q,): their names in messages (``zone 'EFR12'``).
+    """
+
+    raw: NDArray[np.object_]
+    buffered: NDArray[np.object_]
+    labels: NDArray[np.object_]
+
+    def __len__(self) -> int:
+        return int(self.raw.size)
+
+
+def fence_zones(
+    zones: gpd.GeoDataFrame | None, grid: Grid, *, zone_buffer_m: float = 0.0, margin_m: float = 2000.0
+) -> FenceZones:
+    """The zones that block every level of the grid (``lower_m``/``upper_m`` over the whole flight band),
+    whole, in the grid's CRS, within ``margin_m`` of the box (metres).
+
+    Zones with vertical limits inside the flight band (e.g. blocked only above 50 m) are left out:
+    an exclusion polygon forbids every height.
+    """
+    empty = np.empty(0, dtype=object)
+    if zones is None or zones.empty:
+        return FenceZones(empty, empty, empty)
+    if zones.crs is None:
+        raise ValueError("zones have no CRS; set one (GeoDataFrame.set_crs)")
+    gdf = zones[zones.geometry.notna() & ~zones.geometry.is_empty]
+    if BLOCKS in gdf:
+        gdf = gdf[gdf[BLOCKS].astype(object).where(gdf[BLOCKS].notna(), True).astype(bool).to_numpy()]
+    n = len(gdf)
+    lower = gdf[LOWER].to_numpy(dtype=float) if LOWER in gdf else np.full(n, np.nan)
+    upper = gdf[UPPER].to_numpy(dtype=float) if UPPER in gdf else np.full(n, np.nan)
+    lower, upper = np.nan_to_num(lower, nan=-np.inf), np.nan_to_num(upper, nan=np.inf)
+    every = np.array([levels_blocked(lo, up, grid).all() for lo, up in zip(lower, upper, strict=True)], dtype=bool)
+    gdf = gdf[every]
+    if gdf.empty:
+        return FenceZones(empty, empty, empty)
+    if gdf.crs != grid.crs:
+        xmin, ymin, xmax, ymax = grid.raster_bounds
+        pad = margin_m + zone_buffer_m + grid.cell_size
+        t = Transformer.from_crs(grid.crs, gdf.crs, always_xy=True)
+        bounds = t.transform_bounds(xmin - pad, ymin - pad, xmax + pad, ymax + pad, densify_pts=21)
+        if all(math.isfinite(b) for b in bounds):
+            gdf = gdf.iloc[np.sort(gdf.sindex.query(shapely.box(*bounds), predicate="intersects"))]
+        gdf = gdf.to_crs(grid.crs)
+    raw = gdf.geometry.to_numpy()
+    buffered = shapely.buffer(raw, zone_buffer_m, quad_segs=8) if zone_buffer_m > 0 else raw
+    return FenceZones(raw=raw, buffered=buffered, labels=volume_labels(gdf, "zone"))
+
+
+def _left_out_text(
+    zones: FenceZones, zone: int, reason: str, distance_m: float, clearance_m: float, budget: int
+) -> str:
+    label = zones.labels[zone]
+    if reason == WITHIN_CLEARANCE:
+        why = f"the route passes {distance_m:.1f} m from it, within the {clearance_m:g} m fence clearance"
+    elif reason == OVER_BUDGET:
+        why = f"no vertices left of the {budget} the autopilot keeps (fence_max_vertices)"
+    else:
+        why = reason
+    return f"{label} ({distance_m:.0f} m from the route): {why}"
+
+
+def route_fence(zones: FenceZones, line: FlownLine, flight: Flight, *, mission: str = "") -> tuple[Fence, list[str]]:
+    """The geofence of one flown line, and the zones near it left out (one line each, warned).
+
+    The clearance is the horizontal clearance, at least :data:`MIN_FENCE_CLEARANCE_M`; a buffered
+    zone closer than that to the line is fenced as it was read (the buffer is the planner's margin,
+    the zone itself is the limit).
+    """
+    xy = np.asarray(line.points[:, :2], dtype=float)
+    clearance = max(float(flight.horizontal_clearance_m), MIN_FENCE_CLEARANCE_M)
+    if len(zones) == 0:
+        return Fence(polygons=[], zone=np.zeros(0, np.int64), left_out=[]), []
+    route = shapely.linestrings(xy) if len(xy) > 1 else shapely.points(xy[0])
+    near = shapely.distance(zones.buffered, route) < clearance
+    shapes = np.where(near, zones.raw, zones.buffered)
+    if near.any():
+        log.info(
+            "mission '%s': %d zone(s) fenced without the zone buffer (the route passes near it)", mission, near.sum()
+        )
+    fence = build_fence(
+        list(shapes), [xy], clearance_m=clearance, margin_m=flight.fence_margin_m,
+        max_vertices=flight.fence_max_vertices,
+    )  # fmt: skip
+    left = [
+        _left_out_text(zones, lo.zone, lo.reason, lo.distance_m, clearance, flight.fence_max_vertices)
+        for lo in fence.left_out
+        if lo.reason != BEYOND_MARGIN
+    ]
+    for text in left:
+        warnings.warn(f"mission '{mission}': geofence leaves out {text}", FenceWarning, stacklevel=2)
+    return fence, left
+
+
+def _to_wgs84(polygons: Sequence[shapely.Polygon], grid: Grid) -> list[shapely.Polygon]:
+    out = []
+    for p in polygons:
+        xy = np.asarray(p.exterior.coords)
+        lon, lat = grid.to_lonlat(xy[:, 0], xy[:, 1])
+        out.append(shapely.Polygon(np.column_stack([lon, lat])))
+    return out
+
+
+def flight_plan(
+    result: MissionResult,
+    grid: Grid,
+    *,
+    cruise_speed_mps: float,
+    flight: Flight,
+    zones: FenceZones | None = None,
+) -> FlightPlan:
+    """The plan of one result with status ``ok`` (ValueError otherwise)."""
+    line = result.flown
+    if result.status != "ok" or line is None:
+        raise ValueError(f"mission '{result.mission.name}' has status {result.status}; only an ok route gets a plan")
+    items = mission_items(line, grid, cruise_speed_mps=cruise_speed_mps, end=flight.end)
+    fence, left = route_fence(zones, line, flight, mission=result.mission.name) if zones is not None else (None, [])
+    lat0, lon0 = _lat_lon(grid, line.points[0])
+    return FlightPlan(
+        mission=result.mission.name, home=(lat0, lon0, line.home_altitude_m), on_roof=line.home_altitude_m > 0,
+        landing_altitude_m=line.landing_altitude_m, items=tuple(items), end=flight.end,
+        fence=_to_wgs84(fence.polygons, grid) if fence is not None else [], fence_left_out=left,
+    )  # fmt: skip
+
+
+# ----------------------------------------------------------------------------------------------
+# The files
+
+
+def _json_number(value: float, digits: int) -> float | None:
+    """A parameter for QGroundControl's JSON: NaN as null (as QGroundControl writes it)."""
+    return None if math.isnan(value) else round(float(value), digits)
+
+
+def _plan_item(seq: int, item: MissionItem) -> dict[str, Any]:
+    p = item.params
+    digits = (6, 6, 6, 6, 8, 8, 3) if item.has_position else (6,) * 7
+    out: dict[str, Any] = {
+        "type": "SimpleItem", "autoContinue": True, "command": item.command, "doJumpId": seq, "frame": item.frame,
+        "params": [_json_number(v, d) for v, d in zip(p, digits, strict=True)],
+    }  # fmt: skip
+    if item.has_position:
+        out.update({"AMSLAltAboveTerrain": None, "Altitude": round(p[6], 3), "AltitudeMode": ALTITUDE_MODE_RELATIVE})
+    return out
+
+
+def qgc_plan(plan: FlightPlan, *, cruise_speed_mps: float) -> dict[str, Any]:
+    """A QGroundControl ``.plan`` (JSON, ``fileType`` Plan version 1, mission version 2).
+
+    The top-level ``bvlos`` object (QGroundControl ignores keys it does not know) holds the
+    metadata: the mission, the altitude frame and its flat-ground caveat, the home surface, the end
+    item and the zones left out of the fence.
+    """
+    lat0, lon0, home_alt = plan.home
     polygons = [
         {"inclusion": False, "version": 1,
          "polygon": [[round(lat, 8), round(lon, 8)] for lon, lat in list(p.exterior.coords)[:-1]]}
-        for p in fence or []
+        for p in plan.fence
     ]  # fmt: skip
+    surface = "roof" if plan.on_roof else "ground"
+    meta = {
+        "generator": "bvlos",
+        "mission": plan.mission,
+        "altitude_frame": ALTITUDE_NOTE,
+        "home_surface": surface,
+        "home_altitude_m": round(home_alt, 3),
+        "home_note": (
+            f"home is on the {surface} at the start point, {home_alt:g} m above ground; plannedHomePosition's "
+            "altitude is that height above ground, not above mean sea level (the vehicle's own home replaces it)"
+        ),
+        "landing_altitude_m": round(plan.landing_altitude_m, 3),
+        "cruise_speed_mps": cruise_speed_mps,
+        "end": plan.end,
+        "fence_vertices": sum(len(p.exterior.coords) - 1 for p in plan.fence),
+        "fence_left_out": list(plan.fence_left_out),
+    }
     return {
         "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
         "mission": {
             "version": 2, "firmwareType": FIRMWARE_PX4, "vehicleType": VEHICLE_MULTIROTOR,
             "cruiseSpeed": cruise_speed_mps, "hoverSpeed": cruise_speed_mps / 2,
-            "plannedHomePosition": [round(float(lat0), 8), round(float(lon0), 8), 0], "items": items,
+            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "plannedHomePosition": [round(lat0, 8), round(lon0, 8), round(home_alt, 3)],
+            "items": [_plan_item(i + 1, item) for i, item in enumerate(plan.items)],
         },
         "geoFence": {"version": 2, "polygons": polygons, "circles": []},
         "rallyPoints": {"version": 2, "points": []},
+        "bvlos": meta,
     }  # fmt: skip
 
 
-def wpl_text(route: Route, grid: Grid) -> str:
-    """MAVLink ``QGC WPL 110`` text: row 0 is home (the start, on the ground), then take-off and waypoints."""
-    points = route_waypoints(route, grid)
-    lon0, lat0, alt0 = points[0]
-    rows = [(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, lat0, lon0, 0.0),
-            (1, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_TAKEOFF, lat0, lon0, alt0)]  # fmt: skip
-    rows += [(i + 2, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, lat, lon, alt)
-             for i, (lon, lat, alt) in enumerate(points[1:])]  # fmt: skip
+def _wpl_number(value: float, digits: int) -> str:
+    return "nan" if math.isnan(value) else f"{value:.{digits}f}"
+
+
+def wpl_text(plan: FlightPlan) -> str:
+    """MAVLink ``QGC WPL 110`` text: row 0 is home (absolute frame, altitude = the home altitude above
+    ground), then the mission items; NaN parameters are written ``nan``."""
+    lat0, lon0, home_alt = plan.home
+    rows = [(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, (0.0, 0.0, 0.0, 0.0, lat0, lon0, home_alt))]
+    rows += [(i + 1, 0, it.frame, it.command, it.params) for i, it in enumerate(plan.items)]
     lines = ["QGC WPL 110"]
-    for index, current, frame, command, lat, lon, alt in rows:
-        lines.append("\t".join(map(str, [index, current, frame, command, 0, 0, 0, 0,
-                                         f"{lat:.8f}", f"{lon:.8f}", f"{alt:.2f}", 1])))  # fmt: skip
+    for index, current, frame, command, p in rows:
+        values = [_wpl_number(v, d) for v, d in zip(p, (6, 6, 6, 6, 8, 8, 3), strict=True)]
+        lines.append("\t".join([str(index), str(current), str(frame), str(command), *values, "1"]))
     return "\n".join(lines) + "\n"
 
 
-def kml_document(results: list[MissionResult], grid: Grid) -> str:
-    """KML with one ``LineString`` (``relativeToGround``) per mission that has a route."""
+def kml_document(results: Sequence[MissionResult], grid: Grid) -> str:
+    """KML with one ``LineString`` (``relativeToGround``: the altitude above ground) per ok route, every
+    point of its flown line."""
     marks = []
     for r in results:
-        if r.route is None:
+        if r.status != "ok" or r.flown is None or r.route is None:
             continue
-        points = route_waypoints(r.route, grid)
-        coords = " ".join(f"{lon:.8f},{lat:.8f},{alt:.2f}" for lon, lat, alt in points)
+        pts = r.flown.points
+        lon, lat = grid.to_lonlat(pts[:, 0], pts[:, 1])
+        coords = " ".join(f"{a:.8f},{b:.8f},{c:.2f}" for a, b, c in zip(lon, lat, pts[:, 2], strict=True))
         marks.append(
             f"<Placemark><name>{escape(r.mission.name)}</name>"
-            f"<description>dependability {r.route.dependability:.6g}, {r.route.handovers} handover(s)</description>"
+            f"<description>flown dependability {r.flown.cost.dependability:.6g}, "
+            f"{r.flown.cost.handovers} handover(s)</description>"
             f"<LineString><altitudeMode>relativeToGround</altitudeMode><coordinates>{coords}</coordinates>"
             "</LineString></Placemark>"
         )
@@ -126,36 +443,23 @@ def kml_document(results: list[MissionResult], grid: Grid) -> str:
             + "".join(marks) + "</Document></kml>\n")  # fmt: skip
 
 
-def fence_polygons(zones: gpd.GeoDataFrame | None, grid: Grid) -> list[shapely.Polygon]:
-    """The parts inside the box (WGS 84) of the zones that block every level, for a 2D geofence.
-
-    Zones with vertical limits inside the flight band (e.g. blocked only above 50 m) are left out:
-    an exclusion polygon would forbid all heights.
-    """
-    if zones is None or zones.empty:
-        return []
-    ceiling = (grid.levels + 0.5) * grid.cell_size
-    lower = zones["lower_m"].to_numpy(float) if "lower_m" in zones else np.full(len(zones), np.nan)
-    upper = zones["upper_m"].to_numpy(float) if "upper_m" in zones else np.full(len(zones), np.nan)
-    blocks = zones["blocks"].fillna(True).to_numpy(bool) if "blocks" in zones else np.ones(len(zones), bool)
-    full = blocks & ~(lower > 0.5 * grid.cell_size) & ~(upper < ceiling)
-    clipped = zones[full].to_crs("EPSG:4326").geometry.intersection(shapely.box(*grid.bbox_wgs84()))
-    parts = shapely.get_parts(clipped[~clipped.is_empty].to_numpy())
-    return [p for p in parts if isinstance(p, shapely.Polygon) and not p.is_empty]
-
-
 def write_ground_control(
-    folder: Path, results: list[MissionResult], grid: Grid, cruise_speed_mps: float,
-    fence: list[shapely.Polygon] | None = None,
-) -> None:  # fmt: skip
-    """Write ``<mission>.plan`` and ``<mission>.waypoints`` for every routed mission, and ``routes.kml``."""
+    folder: Path,
+    results: Sequence[MissionResult],
+    grid: Grid,
+    drone: DroneProfile,
+    flight: Flight,
+    zones: FenceZones | None = None,
+) -> None:
+    """Write ``<mission>.plan`` and ``<mission>.waypoints`` for every result with status ``ok``, and ``routes.kml``."""
     folder.mkdir(parents=True, exist_ok=True)
     stems = unique_stems(r.mission.name for r in results)  # safe at any length, distinct
     for r in results:
-        if r.route is None:
+        if r.status != "ok" or r.flown is None:
             continue
         stem = stems[r.mission.name]
-        plan = qgc_plan(r.route, grid, cruise_speed_mps, fence)
-        (folder / f"{stem}.plan").write_text(json.dumps(plan, indent=1) + "\n", encoding="utf-8")
-        (folder / f"{stem}.waypoints").write_text(wpl_text(r.route, grid), encoding="utf-8")
+        plan = flight_plan(r, grid, cruise_speed_mps=drone.cruise_speed_mps, flight=flight, zones=zones)
+        text = json.dumps(qgc_plan(plan, cruise_speed_mps=drone.cruise_speed_mps), indent=1, allow_nan=False)
+        (folder / f"{stem}.plan").write_text(text + "\n", encoding="utf-8")
+        (folder / f"{stem}.waypoints").write_text(wpl_text(plan), encoding="utf-8")
     (folder / "routes.kml").write_text(kml_document(results, grid), encoding="utf-8")

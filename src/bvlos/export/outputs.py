@@ -5,7 +5,7 @@ Layout of ``out_dir``::
     routes.geojson          one 3D LineString per routed mission (RFC 7946)
     towers.geojson          the towers serving the box
     layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers
-    plans/<mission>.plan    QGroundControl plans, <mission>.waypoints (MAVLink WPL 110), routes.kml
+    plans/<mission>.plan    QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
     *.qml, project.qgs      QGIS styles next to each layer, and a project that opens them all
     .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
 
@@ -20,7 +20,7 @@ import numpy as np
 
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import write_layer
-from bvlos.export.groundcontrol import fence_polygons, write_ground_control
+from bvlos.export.groundcontrol import fence_zones, write_ground_control
 from bvlos.export.outdir import MARKER, fault_point, staged_output, terminate_as_interrupt
 from bvlos.export.qgis import write_qgis
 from bvlos.pipeline.area_plan import AreaPlan
@@ -65,7 +65,8 @@ def write_outputs(plan: AreaPlan, out_dir: str | Path) -> list[Path]:
         fault_point("writing")
         write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers, area.drone))
         write_geojson(tmp / "towers.geojson", towers_geojson(plan.towers, grid))
-        fence = fence_polygons(plan.inputs.zones, grid)
-        write_ground_control(tmp / "plans", results, grid, area.drone.cruise_speed_mps, fence)
+        flight = area.flight
+        zones = fence_zones(plan.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m)
+        write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones)
         write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
     return sorted(p for p in out.resolve().rglob("*") if p.is_file() and p.name != MARKER)

@@ -52,15 +52,16 @@ def verification_volumes(area: Area, inputs: Inputs, layers: Layers) -> Volumes:
 
 
 def coverage_test(
-    grid: Grid, towers: CubeTowers, columns: list[Column | None]
+    grid: Grid, towers: CubeTowers, columns: list[Column | None], *, nudge: float = 1e-7
 ) -> Callable[[NDArray[np.float64]], NDArray[np.bool_]]:
     """``covered(points)`` for verification: the cube of each point sees a tower; the take-off and
-    landing columns (below their cruise level) are exempt."""
+    landing columns (below their cruise level) are exempt. A point within ``nudge`` (cube units, on
+    each axis) of a covered cube counts as covered."""
     covered = towers.covered()
     h, m, n = grid.shape3d
 
     ell, (xmin, _, _, ymax) = grid.cell_size, grid.bounds
-    nudges = np.array([[dx, dy, dz] for dx in (-1, 1) for dy in (-1, 1) for dz in (-1, 1)], dtype=float) * 1e-7
+    nudges = np.array([[dx, dy, dz] for dx in (-1, 1) for dy in (-1, 1) for dz in (-1, 1)], dtype=float) * nudge
 
     def test(points: NDArray[np.float64]) -> NDArray[np.bool_]:
         p = np.asarray(points, dtype=float)

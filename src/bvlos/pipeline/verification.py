@@ -1,0 +1,532 @@
+"""``bvlos verify``: the lines of written files checked against an area's original vector inputs.
+
+The files are the ones a flight is drawn with or uploaded from (:mod:`bvlos.io.flightfiles`):
+
+``routes.geojson``
+    Each feature's LineString is the flown line ``[lon, lat, altitude m above ground]``; its
+    ``leg_kinds`` property names the take-off and landing legs (without it, a vertical first leg
+    that climbs is the take-off and a vertical last leg that descends the landing) and
+    ``waypoint`` which points are waypoints (the others are tower split points). The reported
+    dependabilities are recomputed too (below).
+``.plan`` (QGroundControl) and ``.waypoints`` (QGC WPL 110)
+    The line the autopilot flies: home, then ``MAV_CMD_NAV_TAKEOFF`` straight up from home to its
+    altitude, each waypoint (``NAV_WAYPOINT``, ``LOITER_*``, ``SPLINE_WAYPOINT``) in a straight
+    leg, and ``NAV_LAND`` at its position (reached at the current altitude) straight down to its
+    altitude. Altitudes are relative to home (frames 3 and 6); the home altitude above ground is
+    the ``.plan``'s ``bvlos.home_altitude_m`` metadata, else the home position's altitude
+    (``plannedHomePosition``, row 0 of a ``.waypoints``), which bvlos writes as metres above
+    ground: a plan QGroundControl re-saved may hold the home's altitude above mean sea level
+    there, and must then be checked from bvlos's own file. The line ends at ``NAV_LAND``,
+    ``NAV_LOITER_UNLIM`` or ``NAV_RETURN_TO_LAUNCH`` (the autopilot's return path is not
+    checked); items that do not move the drone (``DO_*``, ``CONDITION_*``, ``NAV_DELAY``, ROI)
+    are skipped. Leg i joins point i and point i + 1 of that line (point 0 = home).
+
+Checks (:func:`bvlos.plan.verify.verify_line`, with the area's clearances): no leg enters an obstacle
+volume (footprint + horizontal clearance, top + vertical clearance; the take-off and landing legs
+against the bare obstacles) or a zone volume (buffered by ``zone_buffer_m``); cruise altitudes within
+``[min_altitude_m, ceiling]``; every point of a cruise leg in a cube that sees a tower (the take-off
+and landing columns are exempt); the flight time within ``[drone] endurance_min``. For a GeoJSON
+route the dependabilities are recomputed from the layers and compared at 1e-6 relative (violation
+``dependability``): ``flown_dependability`` / ``log10_flown_dependability`` and
+``flown_handovers`` by the length-weighted score of the cruise waypoints
+(:func:`bvlos.plan.smoothing.line_cost`), and ``dependability``, ``log10_dependability``,
+``ground_safeness``, ``link_reliability``, ``handover_success`` and ``handovers`` of the cell path
+(``cells`` with ``cell_towers``), whose every move must be an edge of the area's graph.
+
+Tolerances
+    The files round coordinates (1e-7° ≈ 1 cm in a GeoJSON, 1e-8° in a plan; altitudes to 1 cm
+    and 1 mm), so limits hold within :data:`FILE_TOLERANCE_M`; a cruise waypoint within
+    :data:`SNAP_CUBES` cube sides of a cube centre is read as that centre for the dependability
+    (bvlos's waypoints are cube centres).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bvlos.config.area import Area
+from bvlos.errors import InputError
+from bvlos.grid import Grid
+from bvlos.io.area import read_area
+from bvlos.io.flightfiles import GEOJSON, PlannedMission, RouteFeature, read_flight_file
+from bvlos.pipeline.flights import coverage_test, cube_towers_of, verification_volumes
+from bvlos.pipeline.inputs import read_inputs
+from bvlos.pipeline.layers import Layers, build_layers, build_towers
+from bvlos.pipeline.missions import build_area_graph
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column
+from bvlos.plan.graph import DependabilityGraph
+from bvlos.plan.route import route_from_vertices
+from bvlos.plan.smoothing import LineCost, line_cost
+from bvlos.plan.verify import Violation, Volumes, verify_line
+
+log = logging.getLogger(__name__)
+
+#: Metres within which a limit counts as kept when checking a file (its rounding, with a margin).
+FILE_TOLERANCE_M = 0.02
+#: A cruise waypoint within this many cube sides of a cube centre (on every axis) is that centre.
+SNAP_CUBES = 5e-3
+#: Relative difference beyond which a reported dependability is a violation.
+DEPENDABILITY_RTOL = 1e-6
+
+#: MAVLink commands read from plans.
+NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME = 16, 17, 18, 19
+NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, NAV_LOITER_TO_ALT, NAV_SPLINE_WAYPOINT = 20, 21, 22, 31, 82
+#: Navigation commands that fly to their position; ones that do not move the drone.
+_MOVES = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_LOITER_TO_ALT, NAV_SPLINE_WAYPOINT}
+_STILL = {80, 92, 93}  # NAV_ROI, NAV_GUIDED_ENABLE, NAV_DELAY
+#: Commands from this number up are not navigation commands (DO_*, CONDITION_*, ...).
+_FIRST_NON_NAV = 96
+#: Frames whose altitude is relative to home.
+_RELATIVE_FRAMES = {3, 6}
+
+
+@dataclass(frozen=True)
+class FileLine:
+    """A flown line read from a file.
+
+    Attributes
+    ----------
+    mission
+        The mission's name, for the messages.
+    points
+        float64 (k, 3): ``x, y`` in the grid's CRS (metres), altitude metres above ground.
+    leg_kind
+        int64 (k-1,): :data:`~bvlos.plan.flight.TAKEOFF`, ``CRUISE`` or ``LANDING``.
+    waypoint
+        bool (k,): the points that are waypoints (a GeoJSON's split points are not).
+    properties
+        The GeoJSON feature's properties (None for a plan).
+    source
+        The file, and the format (``geojson``, ``plan``, ``waypoints``).
+    """
+
+    mission: str
+    points: NDArray[np.float64]
+    leg_kind: NDArray[np.int64]
+    waypoint: NDArray[np.bool_]
+    properties: dict[str, Any] | None
+    source: Path
+    format: str
+
+    @property
+    def cruise_range(self) -> tuple[int, int]:
+        """Indices of the first and last cruise points."""
+        k = len(self.points)
+        first = 1 if self.leg_kind.size and self.leg_kind[0] == TAKEOFF else 0
+        last = k - 2 if self.leg_kind.size and self.leg_kind[-1] == LANDING else k - 1
+        return first, max(first, last)
+
+
+def _to_grid(grid: Grid, lon: Any, lat: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    x, y = grid.from_lonlat(np.asarray(lon, dtype=float), np.asarray(lat, dtype=float))
+    return np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+
+
+def _kinds_of(props: dict[str, Any], xyz: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Leg kinds from ``leg_kinds``, else inferred from vertical first / last legs."""
+    k = len(xyz)
+    named = props.get("leg_kinds")
+    if isinstance(named, list) and len(named) == k - 1 and all(n in LEG_KINDS for n in named):
+        return np.array([LEG_KINDS.index(n) for n in named], dtype=np.int64)
+    kinds = np.full(k - 1, CRUISE, dtype=np.int64)
+    flat = np.all(np.abs(np.diff(xyz[:, :2], axis=0)) < 1e-9, axis=1)
+    if k >= 3 and flat[0] and xyz[1, 2] > xyz[0, 2]:
+        kinds[0] = TAKEOFF
+    if k >= 3 and flat[-1] and xyz[-2, 2] > xyz[-1, 2] and (k >= 4 or kinds[0] != TAKEOFF):
+        kinds[-1] = LANDING
+    return kinds
+
+
+def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine:
+    """The flown line of a ``routes.geojson`` feature."""
+    c = feature.coordinates
+    x, y = _to_grid(grid, c[:, 0], c[:, 1])
+    points = np.column_stack([x, y, c[:, 2]])
+    props = feature.properties
+    mask = props.get("waypoint")
+    if isinstance(mask, list) and len(mask) == len(points) and all(isinstance(b, bool) for b in mask):
+        waypoint = np.array(mask, dtype=bool)
+    else:
+        waypoint = np.ones(len(points), dtype=bool)
+    return FileLine(feature.name, points, _kinds_of(props, c), waypoint, props, path, GEOJSON)
+
+
+def _home_altitude(planned: PlannedMission) -> float:
+    value = planned.metadata.get("home_altitude_m")
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value):
+        return float(value)
+    return float(planned.home[2])
+
+
+def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str) -> FileLine:
+    """The line an autopilot flies through a plan's items (module docstring)."""
+    path = planned.path or Path(planned.name)
+    h0 = _home_altitude(planned)
+    lat0, lon0, _ = planned.home
+    x0, y0 = _to_grid(grid, lon0, lat0)
+    points: list[tuple[float, float, float]] = [(float(x0), float(y0), h0)]
+    kinds: list[int] = []
+
+    def go(x: float, y: float, alt: float, kind: int) -> None:
+        points.append((x, y, alt))
+        kinds.append(kind)
+
+    ended = None
+    for item in planned.items:
+        cmd, where = item.command, f"{path}: mission item {item.index} (command {item.command})"
+        if cmd >= _FIRST_NON_NAV or cmd in _STILL:
+            continue
+        if ended is not None:
+            log.info("%s: items after the %s are not flown and not checked", path, ended)
+            break
+        if cmd not in _MOVES | {NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH}:
+            raise InputError(f"{where}: a navigation command bvlos verify does not read; use waypoints, take-off, land")
+        if cmd == NAV_RETURN_TO_LAUNCH:
+            log.info("mission '%s': the return to launch is the autopilot's path and is not checked", planned.name)
+            ended = "return to launch"
+            continue
+        if item.frame not in _RELATIVE_FRAMES:
+            raise InputError(
+                f"{where}: frame {item.frame}; bvlos checks altitudes relative to home only (frame 3), "
+                "an absolute or terrain frame cannot be checked on the box's flat ground"
+            )
+        cx, cy, calt = points[-1]
+        lat, lon, rel = (float(v) for v in item.params[4:7])
+        if math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0):
+            tx, ty = (float(v) for v in _to_grid(grid, lon, lat))
+        else:
+            tx, ty = cx, cy
+        alt = h0 + rel if math.isfinite(rel) else calt
+        if cmd == NAV_TAKEOFF:
+            go(cx, cy, alt, TAKEOFF)
+            if math.hypot(tx - cx, ty - cy) > 1e-6:
+                go(tx, ty, alt, CRUISE)
+        elif cmd == NAV_LAND:
+            if math.hypot(tx - cx, ty - cy) > 1e-6:
+                go(tx, ty, calt, CRUISE)
+            go(tx, ty, h0 + rel if math.isfinite(rel) else 0.0, LANDING)
+            ended = "landing"
+        else:
+            go(tx, ty, alt, CRUISE)
+            if cmd == NAV_LOITER_UNLIM:
+                ended = "unlimited loiter"
+    if len(points) < 2:
+        raise InputError(f"{path}: the plan has no item that moves the drone (take-off, waypoint, land)")
+    return FileLine(
+        mission=planned.name, points=np.array(points, dtype=np.float64), leg_kind=np.array(kinds, dtype=np.int64),
+        waypoint=np.ones(len(points), dtype=bool), properties=None, source=path, format=fmt,
+    )  # fmt: skip
+
+
+def read_flown_lines(path: str | Path, grid: Grid) -> list[FileLine]:
+    """Every flown line of a ``routes.geojson``, ``.plan`` or ``.waypoints`` file, in the grid's CRS.
+
+    Raises
+    ------
+    InputError
+        A file that is none of the three, or holds an item bvlos cannot follow.
+    """
+    p = Path(path)
+    fmt, content = read_flight_file(p)
+    if fmt == GEOJSON:
+        assert isinstance(content, list)
+        return [line_from_feature(f, grid, p) for f in content]
+    assert isinstance(content, PlannedMission)
+    return [line_from_plan(content, grid, fmt)]
+
+
+# ----------------------------------------------------------------------------------------------
+# The area
+
+
+@dataclass(frozen=True, eq=False)
+class VerificationContext:
+    """What the lines of one area are checked against, built once for many files.
+
+    Attributes
+    ----------
+    area
+        The area file.
+    layers
+        Its layers (safeness = 1 - risk).
+    graph
+        Its dependability graph (the cell paths' moves and pairs).
+    towers
+        The towers each cube sees (coverage, the flown line's score).
+    volumes
+        The obstacle and zone volumes from the original vector inputs.
+    """
+
+    area: Area
+    layers: Layers
+    graph: DependabilityGraph
+    towers: CubeTowers
+    volumes: Volumes
+
+    @property
+    def grid(self) -> Grid:
+        return self.area.grid
+
+
+def verification_context(area: Area | str | Path) -> VerificationContext:
+    """Read an area's sources and build its layers, towers, graph and volumes (no mission is solved)."""
+    if not isinstance(area, Area):
+        area = read_area(area)
+    inputs = read_inputs(area)
+    layers = build_layers(area, inputs)
+    graph = build_area_graph(area, layers, build_towers(area, inputs))
+    return VerificationContext(
+        area=area, layers=layers, graph=graph, towers=cube_towers_of(graph),
+        volumes=verification_volumes(area, inputs, layers),
+    )  # fmt: skip
+
+
+# ----------------------------------------------------------------------------------------------
+# Dependabilities
+
+
+def _cube_units(points: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:
+    """Points in cube units (:mod:`bvlos.plan.smoothing`), each coordinate snapped to a cube centre when within
+    :data:`SNAP_CUBES`."""
+    xmin, _, _, ymax = grid.bounds
+    ell = grid.cell_size
+    uvw = np.column_stack([(points[:, 0] - xmin) / ell, (ymax - points[:, 1]) / ell, points[:, 2] / ell])
+    centre = np.column_stack([np.floor(uvw[:, 0]) + 0.5, np.floor(uvw[:, 1]) + 0.5, np.round(uvw[:, 2])])
+    return np.where(np.abs(uvw - centre) <= SNAP_CUBES, centre, uvw)
+
+
+def _relative_gap(reported: float, recomputed: float) -> float:
+    """|reported / recomputed - 1| from two natural logarithms (probabilities that may underflow)."""
+    if reported == recomputed:
+        return 0.0
+    if not (math.isfinite(reported) and math.isfinite(recomputed)):
+        return math.inf
+    return abs(math.expm1(reported - recomputed))
+
+
+def _mismatch(mission: str, name: str, reported: Any, recomputed: float, gap: float) -> Violation | None:
+    if not gap > DEPENDABILITY_RTOL:
+        return None
+    detail = f"reports {name} = {reported:.9g}; recomputed from the layers: {recomputed:.9g}"
+    return Violation(mission=mission, leg=None, what="dependability", detail=detail, by_how_much=gap, how="off",
+                     unit="relative")  # fmt: skip
+
+
+def _compare(
+    mission: str, props: dict[str, Any], names: Sequence[tuple[str, str]], values: dict[str, float]
+) -> list[Violation]:
+    """Reported properties against recomputed values; ``names`` pairs each property with its kind:
+    ``p`` probability, ``log10`` log10 of one, ``count`` a whole number."""
+    out = []
+    for name, kind in names:
+        rep = props.get(name)
+        if rep is None or isinstance(rep, bool) or not isinstance(rep, int | float):
+            continue
+        rec = values[name]
+        if kind == "count":
+            gap = abs(rep - rec) / max(abs(rec), 1.0)
+        elif kind == "log10":
+            gap = _relative_gap(float(rep) * math.log(10.0), rec * math.log(10.0))
+        else:
+            ln_rep = math.log(rep) if rep > 0 else -math.inf
+            ln_rec = math.log(rec) if rec > 0 else -math.inf
+            gap = 0.0 if rep == rec == 0 else _relative_gap(ln_rep, ln_rec)
+        v = _mismatch(mission, name, rep, rec, gap)
+        if v is not None:
+            out.append(v)
+    return out
+
+
+def _flown_score(context: VerificationContext, line: FileLine) -> LineCost:
+    first, last = line.cruise_range
+    keep = np.zeros(len(line.points), dtype=bool)
+    keep[first : last + 1] = line.waypoint[first : last + 1]
+    keep[first] = keep[last] = True
+    uvw = _cube_units(line.points[keep], context.grid)
+    return line_cost(uvw, context.towers, 1.0 - context.layers.risk, context.area.objective)
+
+
+def _pair_vertices(graph: DependabilityGraph, cell_vertex: NDArray[np.int64], tower: NDArray[np.int64]) -> NDArray:
+    """Pair vertex of each (cell vertex, tower), -1 where the cell does not see the tower."""
+    span = int(max(graph.pair_tower.max(initial=0), tower.max(initial=0))) + 1
+    keys = graph.pair_cell * span + graph.pair_tower  # increasing: pairs are sorted by cell, then tower
+    want = cell_vertex * span + tower
+    pos = np.searchsorted(keys, want).clip(max=max(keys.size - 1, 0))
+    hit = (keys.size > 0) & (keys[pos] == want) & (cell_vertex >= 0) & (tower >= 0)
+    return np.where(hit, graph.n_cells + pos, -1)
+
+
+def _has_edge(graph: DependabilityGraph, a: int, b: int) -> bool:
+    m = graph.matrix
+    row = m.indices[m.indptr[a] : m.indptr[a + 1]]
+    return bool((row == b).any())
+
+
+def cell_path_vertices(
+    graph: DependabilityGraph, grid: Grid, cells: NDArray[np.int64], towers: NDArray[np.int64]
+) -> tuple[NDArray[np.int64] | None, str | None]:
+    """The graph's vertex path of a cell path (``cells`` int64 (k, 3) x, y, z; ``towers`` int64 (k,), the
+    tower counted on entering each cell, the first attachment's for the start), or the reason there is none."""
+    x, y, z = cells.T
+    h, m, n = grid.shape3d
+    inside = (x >= 0) & (x < n) & (y >= 0) & (y < m) & (z >= 1) & (z <= h)
+    if not inside.all():
+        return None, f"cell {cells[np.flatnonzero(~inside)[0]].tolist()} lies outside the box"
+    flat = np.asarray(grid.flat_index(x, y, z), dtype=np.int64)
+    cv = np.searchsorted(graph.cells, flat).clip(max=max(graph.cells.size - 1, 0))
+    ok = (graph.cells.size > 0) & (graph.cells[cv] == flat)
+    if not ok.all():
+        return None, f"cell {cells[np.flatnonzero(~ok)[0]].tolist()} is not a cell of the graph (blocked or uncovered)"
+    here = _pair_vertices(graph, cv, towers)
+    prev = _pair_vertices(graph, cv[:-1], towers[1:])  # a handover happens in the cell before
+    path = [int(cv[0]), int(here[0])]
+    for i in range(1, len(cells)):
+        if towers[i] != towers[i - 1]:
+            path += [int(cv[i - 1]), int(prev[i - 1])]
+        path.append(int(here[i]))
+    path.append(int(cv[-1]))
+    if min(path) < 0:
+        i = int(np.flatnonzero((here < 0) | np.r_[False, prev < 0])[0])
+        return None, f"cell {cells[i].tolist()} does not see tower {int(towers[i])}"
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        if a != b and not _has_edge(graph, a, b):
+            xa = graph.cell_xyz(np.array([a if a < graph.n_cells else graph.pair_cell[a - graph.n_cells]]))[0]
+            xb = graph.cell_xyz(np.array([b if b < graph.n_cells else graph.pair_cell[b - graph.n_cells]]))[0]
+            return None, f"the move {xa.tolist()} -> {xb.tolist()} is not an edge of the graph"
+    compact = [path[0]] + [b for a, b in zip(path[:-1], path[1:], strict=True) if a != b]
+    return np.asarray(compact, dtype=np.int64), None
+
+
+_FLOWN = (("flown_dependability", "p"), ("log10_flown_dependability", "log10"), ("flown_handovers", "count"))
+_CELL = (
+    ("dependability", "p"), ("log10_dependability", "log10"), ("ground_safeness", "p"), ("link_reliability", "p"),
+    ("handover_success", "p"), ("handovers", "count"),
+)  # fmt: skip
+
+
+def dependability_violations(context: VerificationContext, line: FileLine) -> list[Violation]:
+    """The reported dependabilities of a GeoJSON route against their recomputation (module docstring)."""
+    props = line.properties or {}
+    out: list[Violation] = []
+    if any(props.get(name) is not None for name, _ in _FLOWN):
+        try:
+            score = _flown_score(context, line)
+        except ValueError as exc:  # the line leaves the box or a cube without a tower: coverage says where
+            detail = f"the flown dependability cannot be recomputed: {exc}"
+            return [Violation(line.mission, None, "dependability", detail, math.inf, "off", unit="relative")]
+        values = {"flown_dependability": score.dependability, "log10_flown_dependability": -score.cost / math.log(10),
+                  "flown_handovers": float(score.handovers)}  # fmt: skip
+        out += _compare(line.mission, props, _FLOWN, values)
+    cells, ids = props.get("cells"), props.get("cell_towers")
+    if cells is not None and ids is not None and any(props.get(name) is not None for name, _ in _CELL):
+        try:
+            c = np.asarray(cells, dtype=np.int64).reshape(-1, 3)
+            t = np.asarray(ids, dtype=np.int64).reshape(-1)
+        except (TypeError, ValueError):
+            raise InputError(f"{line.source}: mission '{line.mission}': cells / cell_towers are not integers") from None
+        if len(c) != len(t) or len(c) < 2:
+            raise InputError(
+                f"{line.source}: mission '{line.mission}': {len(c)} cells and {len(t)} cell_towers; "
+                "expected one tower per cell, ≥ 2 cells"
+            )
+        vertices, problem = cell_path_vertices(context.graph, context.grid, c, t)
+        if vertices is None:
+            detail = f"the cell path's dependability cannot be recomputed: {problem}"
+            out.append(Violation(line.mission, None, "dependability", detail, math.inf, "off", unit="relative"))
+        else:
+            r = route_from_vertices(context.graph, vertices)
+            values = {"dependability": r.dependability, "log10_dependability": -r.cost / math.log(10),
+                      "ground_safeness": r.ground_safeness, "link_reliability": r.link_reliability,
+                      "handover_success": r.handover_success, "handovers": float(r.handovers)}  # fmt: skip
+            out += _compare(line.mission, props, _CELL, values)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Lines
+
+
+def _column(grid: Grid, point: NDArray[np.float64], top: NDArray[np.float64]) -> Column:
+    col, row = grid.cell_of(point[0], point[1])
+    return Column(x=int(col), y=int(row), surface_m=float(point[2]), level=int(grid.level_of(top[2])))
+
+
+def verify_flown_line(context: VerificationContext, line: FileLine) -> list[Violation]:
+    """Every violation of one line read from a file (module docstring), dependabilities last."""
+    area, grid = context.area, context.grid
+    flight, drone = area.flight, area.drone
+    pts, kinds = line.points, line.leg_kind
+    columns: list[Column | None] = [None, None]
+    if kinds.size and kinds[0] == TAKEOFF:
+        columns[0] = _column(grid, pts[0], pts[1])
+    if kinds.size and kinds[-1] == LANDING:
+        columns[1] = _column(grid, pts[-1], pts[-2])
+    length = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    speed = np.select([kinds == TAKEOFF, kinds == LANDING], [drone.climb_speed_mps, drone.descent_speed_mps],
+                      drone.cruise_speed_mps)  # fmt: skip
+    violations = verify_line(
+        line.mission, pts, context.volumes,
+        takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
+        landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
+        min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 else None,
+        ceiling_m=grid.levels * grid.cell_size,
+        flight_time_min=float((length / speed).sum()) / 60.0, endurance_min=drone.endurance_min,
+        covered=coverage_test(grid, context.towers, columns, nudge=FILE_TOLERANCE_M / grid.cell_size),
+        sample_m=grid.cell_size / 4, tolerance_m=FILE_TOLERANCE_M,
+    )  # fmt: skip
+    if line.format == GEOJSON:
+        violations += dependability_violations(context, line)
+    return violations
+
+
+def verify_lines(context: VerificationContext, lines: Iterable[FileLine]) -> list[Violation]:
+    """The violations of many lines, in their order."""
+    out: list[Violation] = []
+    for line in lines:
+        found = verify_flown_line(context, line)
+        log.info("%s: mission '%s': %s", line.source, line.mission, f"{len(found)} violation(s)" if found else "ok")
+        out += found
+    return out
+
+
+def verify_file(
+    area: Area | str | Path, path: str | Path, *, context: VerificationContext | None = None
+) -> list[Violation]:
+    """Check every flown line of a ``routes.geojson``, ``.plan`` or ``.waypoints`` file against an area.
+
+    Parameters
+    ----------
+    area
+        The area (an :class:`~bvlos.config.area.Area` or the path of its TOML file) the lines fly in.
+    path
+        The file.
+    context
+        The area's :func:`verification_context`, to check many files against one build.
+
+    Returns
+    -------
+    list of Violation
+        Empty when every line holds; else one per breach (``str(v)`` names the mission, the leg,
+        what, where and by how much).
+
+    Raises
+    ------
+    InputError
+        A bad area file or data source, or a file bvlos cannot read as a flown line.
+    """
+    if context is None:
+        area = area if isinstance(area, Area) else read_area(area)
+        lines = read_flown_lines(path, area.grid)  # a bad file fails before the layers are built
+        context = verification_context(area)
+    else:
+        lines = read_flown_lines(path, context.grid)
+    return verify_lines(context, lines)
