@@ -165,9 +165,8 @@ def test_waypoints_entering_the_no_fly_zone(written, tmp_path, capsys):
     lon, lat = cell_lonlat(18, 17)  # inside the zone (cells 16.2..19.5 x 15.2..19.5)
 
     def change(rows):
-        rows[4][8:10] = [f"{lat:.8f}", f"{lon:.8f}"]  # row 3 is the waypoint above the goal, row 4 the land
-
-        rows[3][8:10] = [f"{lat:.8f}", f"{lon:.8f}"]
+        for row in (3, 4):  # the waypoint above the goal and the land
+            rows[row][8:10] = [f"{lat:.8f}", f"{lon:.8f}"]
 
     bad = edited(out / "plans" / "along-row-3.waypoints", tmp_path, change)
     code, lines = run_verify(area, [bad], capsys)
