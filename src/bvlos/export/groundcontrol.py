@@ -9,7 +9,10 @@ Mission items (one list for the ``.plan`` and the ``.waypoints`` file)
        surface the drone stands on: the ground, or the roof (its altitude is then ``home_altitude_m``
        and the plan's metadata says so).
     2. ``MAV_CMD_NAV_TAKEOFF`` (22) at home, to the first cruise altitude. It covers the take-off
-       column, so the column's top is not repeated as a waypoint.
+       column, so the column's top is not repeated as a waypoint. Without a take-off column (the
+       paper preset, ``[flight] takeoff = false``) there is no take-off item: the plan starts with a
+       waypoint at the start cube and assumes the drone is in the air there; bvlos has planned no
+       climb from the ground, which may stand under a roof.
     3. ``MAV_CMD_DO_CHANGE_SPEED`` (178; param1 = 1 ground speed, param2 = the drone's
        ``cruise_speed_mps``, param3 = -1 throttle unchanged) in ``MAV_FRAME_MISSION`` (2), no
        position: the speed the ground-risk model assumed.
@@ -182,7 +185,10 @@ def mission_items(line: FlownLine, grid: Grid, *, cruise_speed_mps: float, end: 
     first = 1 if kinds.size and kinds[0] == TAKEOFF else 0  # the first cruise point
     last = len(pts) - 2 if kinds.size and kinds[-1] == LANDING else len(pts) - 1  # the last cruise point
     lat0, lon0 = _lat_lon(grid, pts[0])
-    items = [_positioned(MAV_CMD_NAV_TAKEOFF, lat0, lon0, float(pts[first, 2]) - home)]
+    if first:
+        items = [_positioned(MAV_CMD_NAV_TAKEOFF, lat0, lon0, float(pts[first, 2]) - home)]
+    else:  # no take-off column (the paper preset): the plan starts in the air at the start cube
+        items = [_positioned(MAV_CMD_NAV_WAYPOINT, lat0, lon0, float(pts[0, 2]) - home)]
     items.append(
         MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, (1.0, float(cruise_speed_mps), -1.0, 0, 0, 0, 0))
     )

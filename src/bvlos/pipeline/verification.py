@@ -219,6 +219,9 @@ def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str) -> FileLine:
             go(tx, ty, alt, CRUISE)
             if cmd == NAV_LOITER_UNLIM:
                 ended = "unlimited loiter"
+    if kinds and kinds[0] != TAKEOFF:
+        # no take-off: the plan starts in the air at its first waypoint (the paper preset's plans)
+        points, kinds = points[1:], kinds[1:]
     if len(points) < 2:
         raise InputError(f"{path}: the plan has no item that moves the drone (take-off, waypoint, land)")
     return FileLine(
