@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from bvlos.config.parameters import PhysicalLink
 from bvlos.model.propagation import path_loss_db
 from bvlos.model.radio import check_towers, linear_mw, received_power, tx_of, usable_pairs
+from bvlos.model.strongest import cube_links, fast_path
 from bvlos.model.transmitters import Transmitters
 from bvlos.model.viewshed import Viewshed
 
@@ -138,6 +139,7 @@ def candidate_pairs(
     model: PhysicalLink = PhysicalLink(),  # noqa: B008 (a frozen dataclass, immutable)
     *,
     obstacles: NDArray[np.floating] | None = None,
+    exhaustive: bool = False,
 ) -> Pairs:
     """Every (free cell, visible tower) pair, or the ``model.max_towers`` strongest towers of each cell.
 
@@ -158,6 +160,10 @@ def candidate_pairs(
     obstacles
         float (m, n): obstacle tops, metres. Needed when ``model.line_of_sight = "obstacles"``: each tower's
         viewshed (:func:`bvlos.model.viewshed.visible_altitude`) gives the ``clear`` flag of its pairs.
+    exhaustive
+        enumerate every (tower, cube) pair even where :func:`bvlos.model.strongest.cube_links` ranks the
+        towers nearest first (``max_towers`` set, no ``"sinr"``, ``visibility = "sensitivity"``); both give
+        the same pairs, the nearest-first ranking in a fraction of the time (the reference for tests).
 
     Returns
     -------
@@ -179,10 +185,15 @@ def candidate_pairs(
     not evaluated, and under ``line_of_sight = "obstacles"`` the tower's viewshed is computed only for the
     ground cells where its LoS or NLoS power could.
 
-    Time is ``O(Σ_t |cells in range of t| · h)`` plus one viewshed per tower under ``"obstacles"``. For a
-    200 x 200 x 12 box of 10 m cells and 200 towers, k = 8 (3.6 M pairs): about 5 s (``"itu_p1410"``,
-    ``"al_hourani"``), 8 s (``"obstacles"``) and 300 MB at the peak with :func:`~bvlos.model.radio.physical_link`.
+    Exhaustive, time is ``O(Σ_t |cells in range of t| · h)`` plus one viewshed per tower under
+    ``"obstacles"``: for a 200 x 200 x 12 box of 10 m cells and 200 towers, k = 8 (3.6 M pairs), about 5 s
+    (``"itu_p1410"``, ``"al_hourani"``), 8 s (``"obstacles"``) and 300 MB at the peak with
+    :func:`~bvlos.model.radio.physical_link`. Nearest first, see :mod:`bvlos.model.strongest` (which also
+    gives the links: the pipeline calls :func:`~bvlos.model.strongest.cube_links` directly).
     """
+    if not exhaustive and fast_path(model):
+        links = cube_links(free, tower_col, tower_row, transmitters, cell_size, model, obstacles=obstacles)
+        return Pairs(cell=links.cell(), tower=links.tower.astype(np.int64), clear=links.clear)
     free = np.asarray(free, dtype=bool)
     h, m, n = free.shape
     tc, tr = check_towers(tower_col, tower_row, transmitters)

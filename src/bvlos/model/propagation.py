@@ -81,6 +81,16 @@ def _p1410_table(h_tx: NDArray[np.float64], h_rx: NDArray[np.float64], n_max: in
     return out
 
 
+def itu_los_table(h_tx_m: ArrayLike, h_rx_m: ArrayLike, n_max: int, height_scale_m: float) -> NDArray[np.float64]:
+    """float64 (C, n_max + 1): :func:`itu_los_probability` for N = 0..n_max buildings, per pair of heights (C,).
+
+    The same numbers as :func:`itu_los_probability` gives for one pair of heights (tables of its lookup).
+    """
+    h_tx = np.asarray(h_tx_m, dtype=float).reshape(-1)
+    h_rx = np.asarray(h_rx_m, dtype=float).reshape(-1)
+    return _p1410_table(h_tx, h_rx, int(n_max), float(height_scale_m))
+
+
 def itu_los_probability(
     ground_m: ArrayLike,
     h_tx_m: ArrayLike,

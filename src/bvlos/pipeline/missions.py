@@ -15,8 +15,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.model.handover import handover_success
 from bvlos.model.link import link_reliability, visible_pairs
-from bvlos.model.pairs import candidate_pairs
-from bvlos.model.radio import physical_link
+from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.pipeline.layers import Layers
@@ -182,19 +181,12 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
             layers.obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m
         )
         tx = tx.with_antenna_height(heights)
-        pairs = candidate_pairs(
-            layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles
-        )
-        links = physical_link(
-            grid.shape3d, pairs.cell, pairs.tower, towers.col, towers.row, tx, grid.cell_size, model,
-            clear=pairs.clear, total_power_mw=pairs.total_power_mw,
-        )  # fmt: skip
-        keep = links.usable
-        cell, tower, link = pairs.cell[keep], pairs.tower[keep], links.link[keep]
-        p_hsr = handover_success(links.power_dbm[keep], model.sensitivity_dbm, area.handover)
+        links = cube_links(layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles)
+        cell, tower, link = links.cell(), links.tower.astype(np.int64), links.link.astype(np.float64)
+        p_hsr = handover_success(links.power_dbm, model.sensitivity_dbm, area.handover)
         log.info(
-            "physical link model: %s candidate pairs, %s usable (received power ≥ %g dBm)",
-            f"{pairs.cell.size:,}", f"{int(keep.sum()):,}", model.sensitivity_dbm,
+            "physical link model: %s usable (cube, tower) pairs (received power ≥ %g dBm), %s link budgets evaluated",
+            f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
         )  # fmt: skip
     return build_graph(
         grid.shape3d, cell, tower, link, 1.0 - layers.risk, handover_success=p_hsr, objective=area.objective,

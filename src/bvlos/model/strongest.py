@@ -1,0 +1,766 @@
+"""The k strongest towers of every cube under the physical link model, nearest first, at city scale.
+
+:func:`cube_links` gives, for every free cube of an (h, m, n) box, the ``model.max_towers`` towers of
+largest expected received power ``P̄_r`` (ties: the lower tower index) among the usable ones, with the
+link reliability L and ``P̄_r`` of each: the pairs of the exhaustive
+:func:`bvlos.model.pairs.candidate_pairs` and the values of :func:`bvlos.model.radio.physical_link`,
+without visiting every (tower, cube) pair.
+
+Algorithm
+---------
+The ground is cut into tiles of ``tile × tile`` cells (tiles run in parallel, numba ``prange``). For each
+tile the towers are taken in rings of ground distance ``d`` to the tile's rectangle (0-320 m, 320-640 m,
+640-1280 m, ... from a grid-bucket index of the towers), each ring sorted by ``d``; each cube of the tile
+takes the towers in that order, keeps its k best in place, and
+
+- is done at the first tower whose ``B_z(d)`` is below the cube's k-th best (or the sensitivity):
+  ``B_z(d)`` bounds the expected power of every transmitter at a ground distance ``≥ d`` from a cube of
+  level z, so no later tower can enter;
+- skips a tower whose own bound at its distance (the same bound for its transmitter alone, in bins of
+  one cell) is below the k-th best, without evaluating its link budget.
+
+The bounds are exact upper bounds, not estimates: for every distinct transmitter (EIRP, frequency,
+antenna height) and ground-distance bin they take the path loss at the bin's nearest slant distance, the
+vertical antenna pattern at the best depression angle within the bin, and the excess loss at the largest
+P_LoS of any farther cube (the suffix maximum of the ITU-R P.1410 table over the building count, the
+S-curve at the bin's largest elevation, 1 under the obstacle layer), plus 1e-6 dB for rounding. So the
+pairs are those of the exhaustive enumeration; tests/test_strongest.py checks it on random boxes under
+every line-of-sight model. The link budget of a pair is computed with the same operations as
+:func:`bvlos.model.radio.received_power` (ties stay ties).
+
+Under ``line_of_sight = "obstacles"`` the viewshed of a (ground cell, tower) is computed only when some
+level of the column could take the tower in one of its two states (LoS or NLoS power), by walking the
+ray :func:`bvlos.model.viewshed.visible_altitude` uses for that cell (same rays, same arithmetic, so the
+same answers; the walk stops once the ray is blocked above the ceiling).
+
+Memory and cost
+---------------
+The result holds 12 bytes per pair (int32 tower, float32 L and P̄_r; 13 with the ``clear`` flags under
+``"obstacles"``) plus 8 bytes per cube (``indptr``); while running, ``k`` slots per cube (the same 12-13
+bytes each) and per tile a few hundred kB. A link budget costs about 60-100 ns; at 40 towers per km²
+with the default model a cube evaluates about 6-7 of them (``evaluations``), so a 1000 x 1000 x 12 box
+(45 M pairs) takes about 11 s of CPU and 0.9 GB at the peak. Under ``"obstacles"`` the bound must assume
+line of sight, and cubes low among buildings evaluate 50-100 towers (plus their ray walks): about 20x the
+time of ``"itu_p1410"``. Models outside the fast path (``max_towers = None``, ``reliability = "sinr"``,
+which sums the power of every tower, and ``visibility = "square"``) fall back to the exhaustive
+:func:`~bvlos.model.pairs.candidate_pairs` and :func:`~bvlos.model.radio.physical_link`.
+
+Pair order
+----------
+Flat cube index ``(z-1)·m·n + y·n + x``; pairs sorted by cube, then tower, as
+:class:`bvlos.plan.cubetowers.CubeTowers` and :func:`bvlos.plan.graph.build_graph` take them.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bvlos.config.parameters import PhysicalLink
+from bvlos.model.propagation import free_space_path_loss_db, itu_los_table
+from bvlos.model.radio import check_towers
+from bvlos.model.transmitters import Transmitters
+
+log = logging.getLogger(__name__)
+
+#: dB added to the bound of the stopping rule, far above rounding errors (~1e-13 dB).
+_GUARD_DB = 1e-6
+#: Ground-distance radius of the first ring of towers, in cells.
+_FIRST_RING_CELLS = 32
+#: Rays per lattice step of the viewshed (:func:`bvlos.model.viewshed.visible_altitude`'s default).
+_OVERSAMPLE = 2
+_RAD2DEG = 180.0 / math.pi
+
+# indices of the model scalars in the parameter vector of the kernels
+(
+    _ELL,
+    _TEN_N,
+    _ETA_L,
+    _ETA_N,
+    _SENS,
+    _MIN_LOS,
+    _MAX_RANGE,
+    _PATTERN,
+    _TILT,
+    _BW,
+    _SLA,
+    _LOS,
+    _ANT_REF,
+    _SA,
+    _SB,
+    _CKM,
+    _REL,
+    _MARGIN,
+    _SCALE,
+    _SIG_L,
+    _SIG_N,
+    _N_PRM,
+) = range(22)
+_LOS_MODES = {"itu_p1410": 0, "al_hourani": 1, "obstacles": 2}
+_REL_MODES = {"shadowing": 0, "logistic": 1, "normalised": 2}
+
+
+@dataclass(frozen=True)
+class CubeLinks:
+    """The towers each cube uses, with their link, grouped by cube.
+
+    Attributes
+    ----------
+    shape3d
+        (h, m, n) of the box.
+    indptr
+        int64 (h·m·n + 1,): the pairs of cube ``f`` (flat index ``(z-1)·m·n + y·n + x``) are
+        ``indptr[f]:indptr[f+1]``.
+    tower
+        int32 (P,): tower index of each pair, increasing within a cube.
+    link
+        float32 (P,): link reliability L of each pair, in [0, 1].
+    power_dbm
+        float32 (P,): expected received power ``P̄_r`` of each pair, dBm (for
+        :func:`bvlos.model.handover.handover_success`).
+    clear
+        bool (P,): the ray from the antenna clears the obstacle layer, under ``line_of_sight =
+        "obstacles"``; None otherwise.
+    evaluations
+        (cube, tower) link budgets evaluated (a measure of the work).
+    """
+
+    shape3d: tuple[int, int, int]
+    indptr: NDArray[np.int64]
+    tower: NDArray[np.int32]
+    link: NDArray[np.float32]
+    power_dbm: NDArray[np.float32]
+    clear: NDArray[np.bool_] | None = None
+    evaluations: int = 0
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.tower.size)
+
+    def cell(self) -> NDArray[np.int64]:
+        """int64 (P,): flat cube index of each pair."""
+        return np.repeat(np.arange(self.indptr.size - 1, dtype=np.int64), np.diff(self.indptr))
+
+    @property
+    def nbytes(self) -> int:
+        arrays = (self.indptr, self.tower, self.link, self.power_dbm, self.clear)
+        return int(sum(a.nbytes for a in arrays if a is not None))
+
+
+def fast_path(model: PhysicalLink) -> bool:
+    """Whether :func:`cube_links` ranks towers nearest first for ``model`` (else it enumerates every pair)."""
+    return model.max_towers is not None and model.reliability != "sinr" and model.visibility == "sensitivity"
+
+
+# --------------------------------------------------------------------------- the link budget of one pair
+
+
+@numba.njit(cache=True, inline="always")
+def _budget(prm, g2, ground, alt, dh, gain, fspl0, itu, hg, z, clear):
+    """(P_LoS, P_r,LoS, P_r,NLoS, P̄_r, d_S) of one pair, as :func:`bvlos.model.radio.received_power`."""
+    ell = prm[_ELL]
+    slant = ell * math.sqrt(g2 + (dh / ell) ** 2)
+    d = slant if slant > 1.0 else 1.0
+    base = gain - (fspl0 + prm[_TEN_N] * math.log10(d / 1.0))
+    angle = 0.0
+    if prm[_PATTERN] > 0 or prm[_ANT_REF] > 0:
+        angle = math.atan2(dh, ground) * _RAD2DEG
+    if prm[_PATTERN] > 0:
+        x = 12.0 * ((-angle - prm[_TILT]) / prm[_BW]) ** 2
+        base = base + -(x if x < prm[_SLA] else prm[_SLA])
+    p_l = base - prm[_ETA_L]
+    p_n = base - prm[_ETA_N]
+    los = prm[_LOS]
+    if los == 0:
+        p = itu[hg, z, int(math.floor(ground * prm[_CKM]))]
+    elif los == 1:
+        if prm[_ANT_REF] > 0:
+            theta = abs(angle)
+        else:
+            theta = math.atan2(alt, ground) * _RAD2DEG
+        a = prm[_SA]
+        p = 1.0 / (1.0 + a * math.exp(-prm[_SB] * (theta - a)))
+    else:
+        p = 1.0 if clear else 0.0
+    power = p * p_l + (1.0 - p) * p_n
+    return p, p_l, p_n, power, slant
+
+
+@numba.njit(cache=True)
+def _ndtr(x):
+    return 0.5 * math.erfc(-x / math.sqrt(2.0))
+
+
+@numba.njit(cache=True)
+def _reliability(prm, p, p_l, p_n, slant):
+    """L of one pair (``shadowing``, ``logistic`` or ``normalised``), as :func:`bvlos.model.radio.physical_link`."""
+    rel = prm[_REL]
+    if rel == 2:
+        ell = prm[_ELL]
+        d = slant if slant > ell else ell
+        return p * (ell / d) ** 2
+    margin = prm[_SENS] + prm[_MARGIN]
+    if rel == 1:
+        s = prm[_SCALE]
+        return p / (1.0 + math.exp(-(p_l - margin) / s)) + (1.0 - p) / (1.0 + math.exp(-(p_n - margin) / s))
+    return p * _ndtr((p_l - margin) / prm[_SIG_L]) + (1.0 - p) * _ndtr((p_n - margin) / prm[_SIG_N])
+
+
+@numba.njit(cache=True)
+def _usable(prm, p, power, ground):
+    return power >= prm[_SENS] and p >= prm[_MIN_LOS] and ground <= prm[_MAX_RANGE]
+
+
+# --------------------------------------------------------------------------- the viewshed of one pair
+
+
+@numba.njit(cache=True)
+def _altitude(padded, m, n, cell_size, col, row, h_a, radius, tx, ty, a_max):
+    """:func:`bvlos.model.viewshed.visible_altitude` of one target cell (the same rays, the same arithmetic).
+
+    ``radius`` is the Chebyshev radius of the square of ray ends (oversample × the box radius of the tower);
+    the target's ray is walked from the tower to it, cells A and B of every column. The walk stops with
+    +inf as soon as A exceeds ``a_max`` (A only grows along the walk).
+    """
+    ox, oy = tx - col, ty - row
+    cheb = max(abs(ox), abs(oy))
+    if cheb == 0:
+        return -np.inf
+    xmajor = abs(ox) >= abs(oy)
+    major = ox if xmajor else oy
+    minor = oy if xmajor else ox
+    sign = 1 if major > 0 else -1
+    q = (2 * radius * minor + cheb) // (2 * cheb)  # round(R·minor/c), halves up
+    aq = abs(q)
+    q_sign = -1 if q < 0 else 1
+    two_r = 2 * radius
+    mx, my = (sign, 0) if xmajor else (0, sign)
+    nx_, ny_ = (0, q_sign) if xmajor else (q_sign, 0)
+    kappa = cell_size * math.hypot(float(radius), float(q)) / radius
+    w = minor * q_sign
+    best = -np.inf
+    stride = n + 2
+    dist = cell_size * math.hypot(float(ox), float(oy))
+    for i in range(1, cheb + 1):
+        r_a = ((2 * i - 1) * aq + radius) // two_r
+        r_b = -(-((2 * i + 1) * aq + radius) // two_r) - 1
+        two = r_b != r_a
+        u_cross = (r_a + 0.5) * radius / max(aq, 1) if two else i + 0.5
+        gx = min(max(col + mx * i + nx_ * r_a, -1), n) + 1
+        gy = min(max(row + my * i + ny_ * r_a, -1), m) + 1
+        rise = padded[gy * stride + gx] - h_a
+        s_a = rise / (kappa * ((i - 0.5) if rise > 0 else u_cross))
+        s_b = -np.inf
+        if two:
+            gx = min(max(col + mx * i + nx_ * r_b, -1), n) + 1
+            gy = min(max(row + my * i + ny_ * r_b, -1), m) + 1
+            rise = padded[gy * stride + gx] - h_a
+            s_b = rise / (kappa * (u_cross if rise > 0 else i + 0.5))
+        if i == cheb:
+            if two and w == r_b and s_a > best:  # the target is cell B: cell A of its column lies before it
+                best = s_a
+            break
+        if s_a > best or s_b > best:
+            best = max(best, s_a, s_b)
+            if h_a + dist * best > a_max:
+                return np.inf
+    if np.isneginf(best):
+        return -np.inf
+    return h_a + dist * best
+
+
+# --------------------------------------------------------------------------- the bound of the stopping rule
+
+
+@numba.njit(cache=True)
+def _bounds(prm, h, n_bins, bin_w, g_gain, g_fspl0, g_height, g_hgrp, itu_max, per_group):
+    """Upper bounds of the expected power of a transmitter at a ground distance in [j·bin_w, (j+1)·bin_w).
+
+    float64 (G, h, n_bins) per distinct transmitter when ``per_group``, else (1, h, n_bins): the maximum
+    over them. The last bin reaches to infinity.
+    """
+    out = np.full((g_gain.size if per_group else 1, h, n_bins), -np.inf)
+    tilt = prm[_TILT]
+    for z in range(h):
+        alt = (z + 1) * prm[_ELL]
+        for j in range(n_bins):
+            d_lo = j * bin_w
+            d_hi = np.inf if j == n_bins - 1 else (j + 1) * bin_w
+            for g in range(g_gain.size):
+                dh = alt - g_height[g]
+                slant = math.sqrt(d_lo * d_lo + dh * dh)
+                d = slant if slant > 1.0 else 1.0
+                base = g_gain[g] - (g_fspl0[g] + prm[_TEN_N] * math.log10(d))
+                if prm[_PATTERN] > 0:
+                    phi_a = -math.atan2(dh, d_lo) * _RAD2DEG
+                    phi_b = -math.atan2(dh, d_hi) * _RAD2DEG
+                    lo, hi = min(phi_a, phi_b), max(phi_a, phi_b)
+                    phi = min(max(tilt, lo), hi)
+                    x = 12.0 * ((phi - tilt) / prm[_BW]) ** 2
+                    base -= x if x < prm[_SLA] else prm[_SLA]
+                los = prm[_LOS]
+                if los == 0:
+                    row = itu_max[g_hgrp[g], z]
+                    p = row[min(int(math.floor(d_lo * prm[_CKM])), row.size - 1)]
+                elif los == 1:
+                    if prm[_ANT_REF] > 0:
+                        theta = abs(math.atan2(dh, d_lo) * _RAD2DEG)
+                    else:
+                        theta = math.atan2(alt, d_lo) * _RAD2DEG
+                    a = prm[_SA]
+                    p = 1.0 / (1.0 + a * math.exp(-prm[_SB] * (theta - a)))
+                else:
+                    p = 1.0
+                value = base - min(prm[_ETA_N], p * prm[_ETA_L] + (1.0 - p) * prm[_ETA_N])
+                gi = g if per_group else 0
+                if value > out[gi, z, j]:
+                    out[gi, z, j] = value
+    return out
+
+
+# --------------------------------------------------------------------------- one tile
+
+
+@numba.njit(cache=True)
+def _better(pa, ta, pb, tb):
+    """Key order of the ranking: larger power first, then the lower tower."""
+    return pa > pb or (pa == pb and ta < tb)
+
+
+@numba.njit(cache=True)
+def _ring(x0, x1, y0, y1, r_lo, r_hi, ell, tcol, trow, bptr, btower, bx0, by0, bsize, nbx, nby, lt, ld):
+    """Towers whose ground distance to the tile's cells is in [r_lo, r_hi), sorted by it; returns their count."""
+    if np.isinf(r_hi):
+        cx0, cx1, cy0, cy1 = 0, nbx - 1, 0, nby - 1
+    else:
+        reach = int(math.ceil(r_hi / ell)) + 1
+        cx0 = max(0, (x0 - reach - bx0) // bsize)
+        cx1 = min(nbx - 1, (x1 + reach - bx0) // bsize)
+        cy0 = max(0, (y0 - reach - by0) // bsize)
+        cy1 = min(nby - 1, (y1 + reach - by0) // bsize)
+    count = 0
+    for by in range(cy0, cy1 + 1):
+        for bx in range(cx0, cx1 + 1):
+            b = by * nbx + bx
+            for e in range(bptr[b], bptr[b + 1]):
+                t = btower[e]
+                dx = max(x0 - tcol[t], 0, tcol[t] - x1)
+                dy = max(y0 - trow[t], 0, trow[t] - y1)
+                d = ell * math.hypot(float(dx), float(dy))
+                if d >= r_lo and d < r_hi:
+                    lt[count] = t
+                    ld[count] = d
+                    count += 1
+    order = np.argsort(ld[:count])
+    lt[:count] = lt[:count][order]
+    ld[:count] = ld[:count][order]
+    return count
+
+
+@numba.njit(cache=True)
+def _tile(
+    x0, y0, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
+    gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
+    out_count, out_tower, out_link, out_power, out_clear, lt, ld,
+):  # fmt: skip
+    """The k strongest towers of every cube of one tile; returns the link budgets evaluated.
+
+    Per cube (c, z) of the tile, ``lim`` is the power a tower must beat to enter (the sensitivity, then
+    the k-th best once k are kept); the cube is done at the first tower whose ``bstar`` bound falls below
+    it, and a tower whose own ``gb`` bound is below it is skipped. Under the obstacle layer (line of sight
+    mode 2) the viewshed of a (ground cell, tower) is computed when a level first needs it: when the
+    tower could enter in one of the two states.
+    """
+    x1 = min(x0 + tile, n) - 1
+    y1 = min(y0 + tile, m) - 1
+    nx = x1 - x0 + 1
+    nc = nx * (y1 - y0 + 1)
+    mn = m * n
+    ell = prm[_ELL]
+    sens = prm[_SENS]
+    max_range = prm[_MAX_RANGE]
+    obstacles = prm[_LOS] == 2
+    n_gbins = gb.shape[1]
+    n_bins = bstar.shape[0]
+    active = np.zeros((nc, h), dtype=np.bool_)
+    cell_active = np.zeros(nc, dtype=np.int64)
+    cnt = np.zeros((nc, h), dtype=np.int64)
+    lim = np.full((nc, h), sens)
+    bp = np.empty((nc, h, k))
+    bt = np.empty((nc, h, k), dtype=np.int64)
+    b_los = np.empty((nc, h, k))
+    b_pl = np.empty((nc, h, k))
+    b_pn = np.empty((nc, h, k))
+    b_sl = np.empty((nc, h, k))
+    wp = np.full((nc, h), -np.inf)  # the weakest kept (the k-th best once cnt = k)
+    wt = np.full((nc, h), -1, dtype=np.int64)
+    ws = np.zeros((nc, h), dtype=np.int64)
+    n_active = 0
+    for c in range(nc):
+        g = (y0 + c // nx) * n + x0 + c % nx
+        for z in range(h):
+            if free[z, g]:
+                active[c, z] = True
+                cell_active[c] += 1
+                n_active += 1
+    evaluations = 0
+    r_lo, r_hi = 0.0, _FIRST_RING_CELLS * ell
+    while n_active > 0:
+        if r_hi > max_d:
+            r_hi = np.inf
+        count = _ring(x0, x1, y0, y1, r_lo, r_hi, ell, tcol, trow, bptr, btower, bx0, by0, bsize, nbx, nby, lt, ld)
+        for c in range(nc):
+            if cell_active[c] == 0:
+                continue
+            x = x0 + c % nx
+            y = y0 + c // nx
+            for j in range(count):
+                t = lt[j]
+                b = min(int(ld[j] * (1.0 - 1e-12) / bin_w), n_bins - 1)
+                dx = float(x - tcol[t])
+                dy = float(y - trow[t])
+                ground = ell * math.hypot(dx, dy)
+                in_range = ground <= max_range
+                g2 = dx**2 + dy**2
+                hg = hgrp[t]
+                tg = tgrp[t]
+                jb = min(int(ground / gbin_w), n_gbins - 1)
+                a_min = np.nan  # the viewshed altitude A of this (ground cell, tower), when first needed
+                for z in range(h):
+                    if not active[c, z]:
+                        continue
+                    need = lim[c, z]
+                    if bstar[b, z] + _GUARD_DB < need:  # no tower from here on can enter: this cube is done
+                        active[c, z] = False
+                        cell_active[c] -= 1
+                        n_active -= 1
+                        continue
+                    if not in_range or gb[tg, jb, z] < need:
+                        continue
+                    alt = (z + 1) * ell
+                    dh = alt - height[t]
+                    evaluations += 1
+                    p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, True)
+                    if obstacles:
+                        # the two states: line of sight (p = 1, the budget above) or not (p = 0, power p_n);
+                        # the viewshed decides only when one of them could enter
+                        full = cnt[c, z] == k
+                        los_in = _usable(prm, 1.0, p_l, ground) and (not full or _better(p_l, t, wp[c, z], wt[c, z]))
+                        nlos_in = _usable(prm, 0.0, p_n, ground) and (not full or _better(p_n, t, wp[c, z], wt[c, z]))
+                        if not (los_in or nlos_in):
+                            continue
+                        if np.isnan(a_min):
+                            a_min = _altitude(
+                                padded, m, n, ell, tcol[t], trow[t], height[t], vs_radius[t], x, y, h * ell
+                            )
+                        if not alt >= a_min:
+                            p, p_l, p_n, power, slant = _budget(
+                                prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, False
+                            )
+                    if not _usable(prm, p, power, ground):
+                        continue
+                    # keep the k best in place
+                    if cnt[c, z] < k:
+                        s = cnt[c, z]
+                        cnt[c, z] += 1
+                    elif _better(power, t, wp[c, z], wt[c, z]):
+                        s = ws[c, z]
+                    else:
+                        continue
+                    bp[c, z, s], bt[c, z, s] = power, t
+                    b_los[c, z, s], b_pl[c, z, s], b_pn[c, z, s], b_sl[c, z, s] = p, p_l, p_n, slant
+                    if cnt[c, z] == k:
+                        w = 0
+                        for q in range(1, k):
+                            if _better(bp[c, z, w], bt[c, z, w], bp[c, z, q], bt[c, z, q]):
+                                w = q
+                        ws[c, z], wp[c, z], wt[c, z] = w, bp[c, z, w], bt[c, z, w]
+                        if wp[c, z] > lim[c, z]:
+                            lim[c, z] = wp[c, z]
+                if cell_active[c] == 0:
+                    break
+        if np.isinf(r_hi):
+            break
+        r_lo, r_hi = r_hi, 2.0 * r_hi
+
+    # the kept towers of every cube, increasing, with their link
+    for c in range(nc):
+        g = (y0 + c // nx) * n + x0 + c % nx
+        for z in range(h):
+            f = z * mn + g
+            q = cnt[c, z]
+            out_count[f] = q
+            for r in range(q):  # selection (k is small)
+                s = -1
+                for u in range(q):
+                    if bt[c, z, u] >= 0 and (s < 0 or bt[c, z, u] < bt[c, z, s]):
+                        s = u
+                out_tower[f * k + r] = bt[c, z, s]
+                out_power[f * k + r] = bp[c, z, s]
+                out_link[f * k + r] = _reliability(prm, b_los[c, z, s], b_pl[c, z, s], b_pn[c, z, s], b_sl[c, z, s])
+                if obstacles:
+                    out_clear[f * k + r] = b_los[c, z, s] == 1.0
+                bt[c, z, s] = -1
+    return evaluations
+
+
+@numba.njit(cache=True, parallel=True)
+def _run(
+    tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w,
+    bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
+    out_count, out_tower, out_link, out_power, out_clear,
+):  # fmt: skip
+    """Every tile, in parallel (a tile writes only its own cubes); returns the link budgets evaluated."""
+    tiles_x = -(-n // tile)
+    n_tiles = tiles_x * (-(-m // tile))
+    evaluations = 0
+    for i in numba.prange(n_tiles):
+        lt = np.empty(tcol.size, dtype=np.int64)
+        ld = np.empty(tcol.size)
+        evaluations += _tile(
+            (i % tiles_x) * tile, (i // tiles_x) * tile, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0,
+            height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d,
+            padded, vs_radius, out_count, out_tower, out_link, out_power, out_clear, lt, ld,
+        )  # fmt: skip
+    return evaluations
+
+
+@numba.njit(cache=True)
+def _compact_slots(out_count, k, tower, link, power, clear, with_clear):
+    """Move the filled slots of the (cube, k) tables to their fronts, in cube order; returns indptr."""
+    indptr = np.zeros(out_count.size + 1, dtype=np.int64)
+    w = 0
+    for f in range(out_count.size):
+        for r in range(out_count[f]):
+            tower[w] = tower[f * k + r]
+            link[w] = link[f * k + r]
+            power[w] = power[f * k + r]
+            if with_clear:
+                clear[w] = clear[f * k + r]
+            w += 1
+        indptr[f + 1] = w
+    return indptr
+
+
+# --------------------------------------------------------------------------- the driver
+
+
+def _parameters(model: PhysicalLink, cell_size: float) -> NDArray[np.float64]:
+    prm = np.zeros(_N_PRM)
+    prm[_ELL] = cell_size
+    prm[_TEN_N] = 10.0 * model.path_loss_exponent
+    prm[_ETA_L], prm[_ETA_N] = model.excess_db
+    prm[_SENS] = model.sensitivity_dbm
+    prm[_MIN_LOS] = model.min_los_probability
+    prm[_MAX_RANGE] = np.inf if model.max_range_m is None else model.max_range_m
+    prm[_PATTERN] = model.antenna_pattern == "3gpp"
+    prm[_TILT], prm[_BW], prm[_SLA] = model.downtilt_deg, model.vertical_beamwidth_deg, model.side_lobe_db
+    prm[_LOS] = _LOS_MODES[model.line_of_sight]
+    prm[_ANT_REF] = model.elevation_reference == "antenna"
+    prm[_SA], prm[_SB] = model.s_curve_ab
+    alpha, beta, gamma = model.itu_abg
+    prm[_CKM] = math.sqrt(alpha * beta) / 1000.0
+    prm[_REL] = _REL_MODES.get(model.reliability, 0)
+    prm[_MARGIN], prm[_SCALE] = model.margin_db, model.scale_db
+    prm[_SIG_L], prm[_SIG_N] = model.shadowing_los_db, model.shadowing_nlos_db
+    return prm
+
+
+def _itu_tables(
+    model: PhysicalLink, heights: NDArray[np.float64], h: int, cell_size: float, max_ground: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """ITU-R P.1410 P_LoS per (antenna height, level, building count), its suffix maximum over the count, and
+    the height group of each tower; a (1, h, 1) table of ones when the model does not use it."""
+    if model.line_of_sight != "itu_p1410":
+        ones = np.ones((1, h, 1))
+        return ones, ones, np.zeros(heights.size, dtype=np.int64)
+    alpha, beta, gamma = model.itu_abg
+    per_km = math.sqrt(alpha * beta)
+    values, group = np.unique(heights, return_inverse=True)
+    if per_km == 0 or gamma <= 0:
+        ones = np.ones((values.size, h, 1))
+        return ones, ones, group.reshape(-1).astype(np.int64)
+    n_max = int(math.floor(max_ground * (per_km / 1000.0))) + 2
+    h_tx = np.repeat(values, h)
+    h_rx = np.tile(np.arange(1, h + 1) * cell_size, values.size)
+    table = itu_los_table(h_tx, h_rx, n_max, gamma).reshape(values.size, h, n_max + 1)
+    suffix = np.maximum.accumulate(table[:, :, ::-1], axis=2)[:, :, ::-1]
+    return np.ascontiguousarray(table), np.ascontiguousarray(suffix), group.reshape(-1).astype(np.int64)
+
+
+#: Entries of the per-transmitter bound table (float32); coarser distance bins beyond it.
+_GROUP_TABLE = 1 << 23
+
+
+def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max):  # type: ignore[no-untyped-def]
+    """The bounds of the stopping rule and of the per-pair screen.
+
+    Returns ``bin_w``, ``bstar`` (float64 (n_bins, h): the largest power of any transmitter at a ground
+    distance ≥ j·bin_w), the transmitter group of each tower (int64 (T,)), ``gb`` (float32 (G, n_g, h):
+    the largest power of group g in each bin of ``gbin_w`` metres, rounded up) and ``gbin_w``.
+    """
+    keys = np.stack([gain, fspl0, height, hgrp.astype(float)], axis=1)
+    uniq, tgrp = np.unique(keys, axis=0, return_inverse=True)
+    g_args = (uniq[:, 0].copy(), uniq[:, 1].copy(), uniq[:, 2].copy(), uniq[:, 3].astype(np.int64), itu_max)
+    bin_w = float(cell_size)
+    n_bins = int(max_d / bin_w) + 2
+    factor = max(1, math.ceil(uniq.shape[0] * h * n_bins / _GROUP_TABLE))
+    gbin_w = bin_w * factor
+    gb64 = _bounds(prm, h, int(max_d / gbin_w) + 2, gbin_w, *g_args, True)
+    bstar = gb64.max(axis=0) if factor == 1 else _bounds(prm, h, n_bins, bin_w, *g_args, False)[0]
+    bstar = np.ascontiguousarray(np.maximum.accumulate(bstar[:, ::-1], axis=1)[:, ::-1].T)  # (n_bins, h), ≥ j·bin_w
+    gb = np.ascontiguousarray((gb64 + 1e-3).astype(np.float32).transpose(0, 2, 1))  # (G, n_g, h); +1e-3 dB
+    # keeps it a bound in float32 (steps of ~1e-5 dB at these magnitudes)
+    del gb64
+    return bin_w, bstar, tgrp.reshape(-1).astype(np.int64), gb, gbin_w
+
+
+def cube_links(
+    free: NDArray[np.bool_],
+    tower_col: ArrayLike,
+    tower_row: ArrayLike,
+    transmitters: Transmitters,
+    cell_size: float,
+    model: PhysicalLink = PhysicalLink(),  # noqa: B008 (a frozen dataclass, immutable)
+    *,
+    obstacles: NDArray[np.floating] | None = None,
+    tile: int = 8,
+) -> CubeLinks:
+    """The ``model.max_towers`` strongest usable towers of every free cube, with their link reliability.
+
+    Parameters
+    ----------
+    free
+        bool, shape (h, m, n): the free cubes.
+    tower_col, tower_row
+        int (T,): ground cells of the towers (may lie outside the box).
+    transmitters
+        the transmitter of each tower (T,), antenna heights as used (rooftops included).
+    cell_size
+        ℓ, metres.
+    model
+        the link parameters.
+    obstacles
+        float (m, n): obstacle tops, metres; needed when ``model.line_of_sight = "obstacles"``.
+    tile
+        ground cells per side of a tile (the unit of work that shares one sorted tower list).
+
+    Returns
+    -------
+    CubeLinks
+        the pairs of :func:`bvlos.model.pairs.candidate_pairs` with the L and ``P̄_r`` of
+        :func:`bvlos.model.radio.physical_link` (float32), grouped by cube, towers increasing.
+
+    Notes
+    -----
+    See the module docstring for the algorithm, its exactness, memory and cost.
+    """
+    free = np.asarray(free, dtype=bool)
+    if free.ndim != 3:
+        raise ValueError(f"free must be a (h, m, n) bool array, not shape {free.shape}")
+    h, m, n = free.shape
+    tc, tr = check_towers(tower_col, tower_row, transmitters)
+    if model.line_of_sight == "obstacles":
+        if obstacles is None:
+            raise ValueError('line_of_sight = "obstacles" needs the obstacle layer (obstacles=...)')
+        obstacles = np.asarray(obstacles, dtype=float)
+        if obstacles.shape != (m, n):
+            raise ValueError(f"obstacles have shape {obstacles.shape}; the box needs {(m, n)}")
+    if not fast_path(model):
+        return _exhaustive(free, tc, tr, transmitters, cell_size, model, obstacles)
+    k = int(model.max_towers)  # type: ignore[arg-type]
+    n_cubes = h * m * n
+    if tc.size == 0 or n_cubes == 0:
+        empty = np.zeros(0)
+        return CubeLinks(
+            (h, m, n), np.zeros(n_cubes + 1, np.int64), empty.astype(np.int32), empty.astype(np.float32),
+            empty.astype(np.float32), np.zeros(0, bool) if model.line_of_sight == "obstacles" else None,
+        )  # fmt: skip
+
+    # transmitters: the gains and the free-space loss at 1 m as radio.received_power computes them
+    eirp = transmitters.tx_power_dbm - transmitters.reference_offset_db + transmitters.antenna_gain_dbi
+    gain = eirp + (model.rx_gain_dbi - model.losses_db)
+    fspl0 = np.array([free_space_path_loss_db(1.0, f) for f in transmitters.frequency_mhz], dtype=float)
+    height = np.ascontiguousarray(transmitters.antenna_height_m, dtype=float)
+    far_x = np.maximum(np.abs(tc), np.abs(tc - (n - 1))).max()
+    far_y = np.maximum(np.abs(tr), np.abs(tr - (m - 1))).max()
+    max_ground = cell_size * math.hypot(float(far_x), float(far_y))
+    max_d = max_ground if model.max_range_m is None else min(max_ground, float(model.max_range_m))
+    itu, itu_max, hgrp = _itu_tables(model, height, h, cell_size, max_d)
+    prm = _parameters(model, cell_size)
+
+    bin_w, bstar, tgrp, gb, gbin_w = _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max)
+
+    # grid buckets of the towers, one per tile
+    bsize = int(tile)
+    bx0, by0 = int(min(tc.min(), 0)), int(min(tr.min(), 0))
+    nbx = int((max(tc.max(), n - 1) - bx0) // bsize + 1)
+    nby = int((max(tr.max(), m - 1) - by0) // bsize + 1)
+    bucket = ((tr - by0) // bsize) * nbx + (tc - bx0) // bsize
+    btower = np.argsort(bucket, kind="stable").astype(np.int64)
+    bptr = np.zeros(nbx * nby + 1, dtype=np.int64)
+    np.cumsum(np.bincount(bucket, minlength=nbx * nby), out=bptr[1:])
+
+    free2 = np.ascontiguousarray(free.reshape(h, m * n))
+    use_obstacles = model.line_of_sight == "obstacles"
+    if use_obstacles:
+        padded = np.zeros((m + 2) * (n + 2) + 1)  # as Viewshed: a border of open ground, a last -inf entry
+        padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = obstacles
+        padded[-1] = -np.inf
+        box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
+        vs_radius = (box_radius * _OVERSAMPLE).astype(np.int64)
+    else:
+        padded, vs_radius = np.zeros(1), np.zeros(1, dtype=np.int64)
+    out_count = np.zeros(n_cubes, dtype=np.int32)
+    out_tower = np.empty(n_cubes * k, dtype=np.int32)
+    out_link = np.empty(n_cubes * k, dtype=np.float32)
+    out_power = np.empty(n_cubes * k, dtype=np.float32)
+    out_clear = np.zeros(n_cubes * k if use_obstacles else 1, dtype=bool)
+    evaluations = _run(
+        tile, n, m, h, k, free2, prm, tc, tr, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w,
+        bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
+        out_count, out_tower, out_link, out_power, out_clear,
+    )  # fmt: skip
+    indptr = _compact_slots(out_count, k, out_tower, out_link, out_power, out_clear, use_obstacles)
+    n_pairs = int(indptr[-1])
+    for a in (out_tower, out_link, out_power) + ((out_clear,) if use_obstacles else ()):
+        a.resize(n_pairs, refcheck=False)  # shrinks in place: no copy of the pairs
+    log.info(
+        "physical link pairs: %s (cube, tower) pairs over %s cubes from %s towers, %s link budgets evaluated",
+        f"{n_pairs:,}", f"{int(np.count_nonzero(out_count)):,}", f"{tc.size:,}", f"{evaluations:,}",
+    )  # fmt: skip
+    return CubeLinks(
+        shape3d=(h, m, n), indptr=indptr, tower=out_tower, link=out_link, power_dbm=out_power,
+        clear=out_clear if use_obstacles else None, evaluations=int(evaluations),
+    )  # fmt: skip
+
+
+def _exhaustive(free, tc, tr, transmitters, cell_size, model, obstacles):  # type: ignore[no-untyped-def]
+    """Models outside the fast path: every pair enumerated, then its link."""
+    from bvlos.model.pairs import candidate_pairs  # the exhaustive enumeration lives there
+    from bvlos.model.radio import physical_link
+
+    h, m, n = free.shape
+    pairs = candidate_pairs(free, tc, tr, transmitters, cell_size, model, obstacles=obstacles, exhaustive=True)
+    links = physical_link(
+        (h, m, n), pairs.cell, pairs.tower, tc, tr, transmitters, cell_size, model,
+        clear=pairs.clear, total_power_mw=pairs.total_power_mw,
+    )  # fmt: skip
+    keep = links.usable
+    cell = pairs.cell[keep]
+    indptr = np.zeros(h * m * n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cell, minlength=h * m * n), out=indptr[1:])
+    return CubeLinks(
+        shape3d=(h, m, n),
+        indptr=indptr,
+        tower=pairs.tower[keep].astype(np.int32),
+        link=links.link[keep].astype(np.float32),
+        power_dbm=links.power_dbm[keep].astype(np.float32),
+        clear=None if pairs.clear is None else pairs.clear[keep],
+        evaluations=int(pairs.cell.size),
+    )
