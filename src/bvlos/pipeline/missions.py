@@ -19,6 +19,7 @@ from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.pipeline.layers import Layers
+from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import Route, solve_route
@@ -165,32 +166,45 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     return model
 
 
-def build_area_graph(area: Area, layers: Layers, towers: Towers) -> DependabilityGraph:
-    """The dependability graph of the area, under its link model."""
+def area_cube_towers(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
+    """The towers each free cube uses, with L(c, t) and P_HSR, under the area's link model.
+
+    Paper preset: every tower of the visibility square (:func:`bvlos.model.link.visible_pairs`). Physical
+    model: the ``max_towers`` strongest usable towers, nearest first (:func:`bvlos.model.strongest.cube_links`,
+    float32 links widened to float64). Feed it to :func:`bvlos.plan.search.build_implicit_graph`, or its
+    pairs (``np.repeat`` of the cubes by ``diff(indptr)``) to :func:`bvlos.plan.graph.build_graph`.
+    """
     grid = area.grid
     if area.link.model == "paper":
         cell, tower = visible_pairs(layers.free, towers.col, towers.row)
         link = pair_links(area, towers, cell, tower)
-        p_hsr: float | NDArray[np.float64] = area.handover.success
-    else:
-        model, settings = physical_model(area, layers), area.link
-        tx = transmitters_from_radio(
-            towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
-        )
-        heights = antenna_heights(
-            layers.obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m
-        )
-        tx = tx.with_antenna_height(heights)
-        links = cube_links(layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles)
-        cell, tower, link = links.cell(), links.tower.astype(np.int64), links.link.astype(np.float64)
-        p_hsr = handover_success(links.power_dbm, model.sensitivity_dbm, area.handover)
-        log.info(
-            "physical link model: %s usable (cube, tower) pairs (received power ≥ %g dBm), %s link budgets evaluated",
-            f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
-        )  # fmt: skip
+        return CubeTowers.from_pairs(grid.shape3d, cell, tower, link, area.handover.success)
+    model, settings = physical_model(area, layers), area.link
+    tx = transmitters_from_radio(
+        towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
+    )
+    heights = antenna_heights(layers.obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
+    tx = tx.with_antenna_height(heights)
+    links = cube_links(layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles)
+    log.info(
+        "physical link model: %s usable (cube, tower) pairs (received power ≥ %g dBm), %s link budgets evaluated",
+        f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
+    )  # fmt: skip
+    p_hsr = handover_success(links.power_dbm, model.sensitivity_dbm, area.handover)
+    return CubeTowers(
+        shape3d=grid.shape3d, indptr=links.indptr, tower=links.tower.astype(np.int64),
+        link=links.link.astype(np.float64), handover_success=p_hsr,
+    )  # fmt: skip
+
+
+def build_area_graph(area: Area, layers: Layers, towers: Towers) -> DependabilityGraph:
+    """The dependability graph of the area, under its link model (the explicit CSR graph)."""
+    grid = area.grid
+    cube = area_cube_towers(area, layers, towers)
+    cell = np.repeat(np.arange(cube.indptr.size - 1, dtype=np.int64), np.diff(cube.indptr))
     return build_graph(
-        grid.shape3d, cell, tower, link, 1.0 - layers.risk, handover_success=p_hsr, objective=area.objective,
-        free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
+        grid.shape3d, cell, cube.tower, cube.link, 1.0 - layers.risk, handover_success=cube.handover_success,
+        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
     )  # fmt: skip
 
 

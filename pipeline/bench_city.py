@@ -1,0 +1,323 @@
+"""The city-scale black box of issue 10, end to end from files: prints one JSON object.
+
+For each box of n x n ground cells (10 m cells, 120 m ceiling: 12 levels) the area is written to a
+temporary folder as a user would give it: random buildings on about 20 % of the ground cells
+(5-60 m, one footprint per cell, GeoJSON with a ``height`` column), OpenCelliD-format towers at 40
+per km² (CSV, LTE, random positions; one at each mission end), an area file per link model (paper
+preset, physical model with its defaults: ITU-R P.1410 line of sight, k = 4 strongest towers,
+5 km range), and two missions at 60 m: 2 km east-west through the middle and the box diagonal.
+
+Every (box, model) runs in its own subprocess, so its peak RSS (VmHWM) is its own:
+
+- ``stages``: the stage functions with the implicit search (what ``plan_area`` will call): ingest
+  (``read_inputs``), layers (``build_layers``, ``build_towers``), pairs
+  (:func:`bvlos.pipeline.missions.area_cube_towers`), graph (``build_implicit_graph``), search
+  (``solve_implicit``, one per mission); the peak RSS of each stage (VmHWM reset between stages when the
+  kernel allows it) and the estimate of :func:`bvlos.plan.estimate.estimate_plan`;
+- ``plan_area``: ``bvlos.plan_area`` + ``bvlos.write_outputs`` end to end (today the explicit CSR
+  graph), when the estimate says it fits in the memory available (``--explicit always`` forces it).
+
+Usage: ``python pipeline/bench_city.py [--sizes 200 500 1000] [--models paper physical]
+[--explicit auto|always|never] [--keep DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CELL = 10.0
+LEVELS = 12
+TOWERS_PER_KM2 = 40.0
+ORIGIN = (385000.0, 6670000.0)  # UTM 35N (EPSG:32635), south-west corner of the box
+
+
+def _peak_mib() -> float:
+    """Peak RSS since the last reset (VmHWM), MiB."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
+def _reset_peak() -> bool:
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def _available_mib() -> float:
+    with open("/proc/meminfo") as fh:
+        for line in fh:
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) / 1024
+    return float("inf")
+
+
+# --------------------------------------------------------------------------- the area files
+
+
+def ends(n: int) -> dict[str, tuple[tuple[int, int], tuple[int, int]]]:
+    """Ground cells (col, row) of the two missions' ends in an n x n box."""
+    mid = n // 2
+    return {
+        "2km": ((max(2, mid - 100), mid), (min(n - 3, mid + 100), mid)),
+        "diagonal": ((2, 2), (n - 3, n - 3)),
+    }
+
+
+def write_area(folder: Path, n: int, seed: int = 0) -> dict[str, Path]:
+    """Buildings, towers and one area file per model for an n x n box; returns the area files."""
+    import geopandas as gpd
+    import numpy as np
+    import pandas as pd
+    from pyproj import Transformer
+    from shapely import box as boxes
+
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    x0, y0 = ORIGIN
+    x1, y1 = x0 + n * CELL, y0 + n * CELL
+    built = rng.random((n, n)) < 0.2
+    height = rng.uniform(5.0, 60.0, (n, n))
+    mission_cells = [c for pair in ends(n).values() for c in pair]
+    for col, row in mission_cells:  # open ground around the mission ends
+        built[max(0, row - 1) : row + 2, max(0, col - 1) : col + 2] = False
+    row, col = np.nonzero(built)
+    left, top = x0 + col * CELL, y1 - row * CELL  # rows run south from the north edge
+    footprints = boxes(left + 0.5, top - CELL + 0.5, left + CELL - 0.5, top - 0.5)  # inside its cell
+    gdf = gpd.GeoDataFrame({"height": np.round(height[row, col], 1)}, geometry=footprints, crs="EPSG:32635")
+    gdf.to_crs("EPSG:4326").to_file(folder / "buildings.geojson", driver="GeoJSON")
+
+    to_lonlat = Transformer.from_crs("EPSG:32635", "EPSG:4326", always_xy=True)
+    n_towers = int(round(TOWERS_PER_KM2 * (n * CELL / 1000.0) ** 2))
+    tx, ty = rng.uniform(x0, x1, n_towers), rng.uniform(y0, y1, n_towers)
+    for i, (c, r) in enumerate(mission_cells):  # every end sees a tower in its own cell
+        tx[i], ty[i] = x0 + (c + 0.5) * CELL, y1 - (r + 0.5) * CELL
+    lon, lat = to_lonlat.transform(tx, ty)
+    stamp = 1_700_000_000
+    pd.DataFrame(
+        {
+            "radio": "LTE", "mcc": 244, "net": 91, "area": 1000 + np.arange(n_towers) // 100,
+            "cell": np.arange(n_towers) + 1, "unit": -1, "lon": np.round(lon, 7), "lat": np.round(lat, 7),
+            "range": 1000, "samples": 10, "changeable": 1, "created": stamp, "updated": stamp, "averageSignal": 0,
+        }
+    ).to_csv(folder / "towers.csv", index=False)  # fmt: skip
+
+    missions = []
+    for name, ((sc, sr), (gc, gr)) in ends(n).items():
+        (slon, glon), (slat, glat) = to_lonlat.transform(
+            [x0 + (sc + 0.5) * CELL, x0 + (gc + 0.5) * CELL], [y1 - (sr + 0.5) * CELL, y1 - (gr + 0.5) * CELL]
+        )
+        missions.append(
+            f'[[missions]]\nname = "{name}"\nstart = [{slon:.7f}, {slat:.7f}, 60]\ngoal = [{glon:.7f}, {glat:.7f}, 60]\n'
+        )
+    out = {}
+    for model in ("paper", "physical"):
+        path = folder / f"city-{n}-{model}.toml"
+        path.write_text(
+            f'name = "city-{n}-{model}"\ncrs = "EPSG:32635"\nbounds = [{x0}, {y0}, {x1}, {y1}]\n'
+            f"cell_size_m = {CELL:g}\nceiling_m = {CELL * LEVELS:g}\n\n"
+            '[sources]\nbuildings = "buildings.geojson"\ntowers = ["towers.csv"]\n\n'
+            f'[link]\nmodel = "{model}"\n\n' + "\n".join(missions)
+        )
+        out[model] = path
+    return out
+
+
+# --------------------------------------------------------------------------- the children
+
+
+class _Settled(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.last = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        msg = record.getMessage()
+        if msg.endswith("vertices") and "search settled" in msg:
+            self.last = int(msg.split()[-2].replace(",", ""))
+
+
+def run_stages(area_path: Path) -> dict[str, object]:
+    """The stage functions with the implicit search."""
+    import numpy as np
+
+    import bvlos
+    from bvlos.pipeline.missions import area_cube_towers, check_missions, flight_rules
+    from bvlos.plan.estimate import estimate_area
+    from bvlos.plan.search import build_implicit_graph, solve_implicit
+
+    settled = _Settled()
+    logging.getLogger("bvlos.plan.search").addHandler(settled)
+    logging.getLogger("bvlos.plan.search").setLevel(logging.DEBUG)
+    stages: dict[str, dict[str, float]] = {}
+    cpu0 = [time.process_time()]
+
+    def stage(name: str, t0: float) -> None:
+        stages[name] = {
+            "s": round(time.perf_counter() - t0, 3),
+            "cpu_s": round(time.process_time() - cpu0[0], 3),
+            "peak_rss_mib": _peak_mib(),
+        }
+        _reset_peak()
+        cpu0[0] = time.process_time()
+
+    result: dict[str, object] = {"peak_reset_per_stage": _reset_peak()}
+    t0 = time.perf_counter()
+    area = bvlos.read_area(area_path)
+    inputs = bvlos.read_inputs(area)
+    stage("ingest", t0)
+    t0 = time.perf_counter()
+    layers = bvlos.build_layers(area, inputs)
+    towers = bvlos.build_towers(area, inputs)
+    ends_ = check_missions(area, layers)
+    stage("layers", t0)
+    estimate = estimate_area(area, towers, free=layers.free)
+    t0 = time.perf_counter()
+    cube_towers = area_cube_towers(area, layers, towers)
+    stage("pairs", t0)
+    t0 = time.perf_counter()
+    graph = build_implicit_graph(
+        cube_towers, 1.0 - layers.risk, layers.free, objective=area.objective, rules=flight_rules(area),
+        cell_size=area.grid.cell_size,
+    )  # fmt: skip
+    stage("graph", t0)
+    grid = area.grid
+    search: dict[str, object] = {}
+    t_search = time.perf_counter()
+    for e in ends_:
+        t1 = time.perf_counter()
+        (route,) = solve_implicit(graph, int(grid.flat_index(*e.start)), [int(grid.flat_index(*e.goal))])
+        search[e.mission.name] = {
+            "s": round(time.perf_counter() - t1, 3), "settled_vertices": settled.last,
+            "route_cells": int(len(route.cells)), "handovers": route.handovers,
+            "dependability": float(f"{route.dependability:.6g}"),
+        }  # fmt: skip
+    stage("search", t_search)
+    result.update(
+        towers=len(towers), cubes=int(np.prod(grid.shape3d)), free_cubes=int(layers.free.sum()),
+        vertices=graph.n_vertices, pairs=graph.n_pairs, missions=search, stages=stages,
+        total_s=round(sum(v["s"] for v in stages.values()), 3),
+        peak_rss_mib=max(v["peak_rss_mib"] for v in stages.values()),
+        estimate={"pairs": estimate.pairs, "peak_mib": round(estimate.bytes / 2**20, 1),
+                  "seconds": round(estimate.seconds, 1)},
+    )  # fmt: skip
+    return result
+
+
+def run_plan_area(area_path: Path, out: Path) -> dict[str, object]:
+    """``bvlos.plan_area`` and ``bvlos.write_outputs`` end to end."""
+    import bvlos
+    from bvlos.plan.estimate import estimate_area
+
+    settled = _Settled()
+    logging.getLogger("bvlos.plan").addHandler(settled)
+    t0 = time.perf_counter()
+    plan = bvlos.plan_area(area_path)
+    t1 = time.perf_counter()
+    bvlos.write_outputs(plan, out)
+    t2 = time.perf_counter()
+    estimate = estimate_area(plan.area, plan.towers, free=plan.layers.free, search="explicit")
+    graph = plan.graph
+    return {
+        "vertices": graph.n_vertices, "edges": getattr(graph, "n_edges", None),
+        "pairs": getattr(graph, "n_pairs", None),
+        "stages": {k: round(v, 3) for k, v in plan.timings.items()} | {"outputs": round(t2 - t1, 3)},
+        "total_s": round(t2 - t0, 3), "peak_rss_mib": _peak_mib(),
+        "missions": {r.mission.name: r.status for r in plan.results},
+        "estimate": {"pairs": estimate.pairs, "peak_mib": round(estimate.bytes / 2**20, 1),
+                     "seconds": round(estimate.seconds, 1)},
+    }  # fmt: skip
+
+
+def _child(mode: str, area_path: Path, out: Path) -> None:
+    result = run_stages(area_path) if mode == "stages" else run_plan_area(area_path, out)
+    json.dump(result, sys.stdout)
+    sys.stdout.write("\n")
+
+
+def _spawn(mode: str, area_path: Path, out: Path) -> dict[str, object]:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, __file__, "--child", mode, str(area_path), str(out)],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+    if proc.returncode != 0:
+        tail = proc.stderr.strip().splitlines()[-3:]
+        return {"error": f"exit {proc.returncode}", "stderr": tail, "wall_s": round(time.perf_counter() - t0, 1)}
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    result["process_s"] = round(time.perf_counter() - t0, 3)  # including imports and the numba cache load
+    return result
+
+
+def black_box(
+    sizes: tuple[int, ...] = (200, 500, 1000),
+    models: tuple[str, ...] = ("paper", "physical"),
+    explicit: str = "auto",
+    keep: Path | None = None,
+) -> dict[str, object]:
+    """Every (box, model): the stages with the implicit search, and plan_area where it fits."""
+    from bvlos.plan.estimate import estimate_plan
+
+    results: dict[str, object] = {"load_average_at_start": os.getloadavg()[0], "cpus": os.cpu_count()}
+    with tempfile.TemporaryDirectory(prefix="bvlos-city-") as tmp:
+        base = keep if keep is not None else Path(tmp)
+        for n in sizes:
+            folder = base / f"city-{n}"
+            t0 = time.perf_counter()
+            areas = write_area(folder, n)
+            results[f"write_area_{n}_s"] = round(time.perf_counter() - t0, 2)
+            n_towers = int(round(TOWERS_PER_KM2 * (n * CELL / 1000.0) ** 2))
+            for model in models:
+                key = f"{n}x{n}x{LEVELS}_{model}"
+                entry: dict[str, object] = {"stages_implicit": _spawn("stages", areas[model], folder / "out")}
+                guess = estimate_plan((LEVELS, n, n), n_towers, model, 4, search="explicit")
+                fits = guess.bytes / 2**20 < 0.8 * _available_mib()
+                if explicit == "always" or (explicit == "auto" and fits):
+                    entry["plan_area"] = _spawn("plan_area", areas[model], folder / f"out-{model}")
+                else:
+                    entry["plan_area"] = {
+                        "skipped": f"estimated {guess.bytes / 2**30:.1f} GiB for the explicit graph "
+                        f"({guess.edges:,} edges); {_available_mib() / 1024:.1f} GiB available"
+                    }
+                results[key] = entry
+    results["load_average_at_end"] = os.getloadavg()[0]
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
+    parser.add_argument("--models", nargs="+", default=["paper", "physical"], choices=["paper", "physical"])
+    parser.add_argument("--explicit", default="auto", choices=["auto", "always", "never"])
+    parser.add_argument("--keep", type=Path, help="write the area files here and keep them")
+    parser.add_argument("--child", nargs=3, metavar=("MODE", "AREA", "OUT"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        _child(args.child[0], Path(args.child[1]), Path(args.child[2]))
+        return
+    result = black_box(tuple(args.sizes), tuple(args.models), args.explicit, args.keep)
+    json.dump(result, sys.stdout, indent=1)
+    sys.stdout.write("\n")
+
+
+if __name__ == "__main__":
+    main()
