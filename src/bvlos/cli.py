@@ -58,6 +58,9 @@ def _configure_logging(ctx: click.Context) -> None:
     level = logging.ERROR if quiet else (logging.DEBUG if verbose else logging.INFO)
     logging.basicConfig(format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     log.setLevel(level)
+    # other libraries (rasterio, pyogrio, GDAL through them) log their warnings at the default level; under -q
+    # nothing but bvlos's own error line may reach stderr
+    logging.getLogger().setLevel(logging.CRITICAL if quiet else logging.WARNING)
 
 
 def _report(plan: AreaPlan) -> None:

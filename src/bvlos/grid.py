@@ -29,6 +29,87 @@ def utm_crs(lon: float, lat: float) -> CRS:
     return CRS.from_epsg((32600 if lat >= 0 else 32700) + zone)
 
 
+#: Largest accepted departure of a CRS's scale factor from 1 inside the box (1 %): beyond it a cell of ℓ CRS
+#: metres is not ℓ metres on the ground.
+MAX_SCALE_ERROR = 0.01
+
+#: Degrees by which a box may lie outside its CRS's area of use before it is refused (UTM zones are used
+#: a little beyond their 6° strip).
+AREA_OF_USE_MARGIN_DEG = 2.0
+
+
+def scale_factors(crs: CRS, lon: ArrayLike, lat: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(meridional, parallel) scale factors of a projected ``crs`` at WGS 84 points; NaN where undefined."""
+    from pyproj import Proj
+
+    lon_a, lat_a = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
+    try:
+        f = Proj(crs).get_factors(lon_a, lat_a, errcheck=False)
+    except Exception:  # pyproj raises ProjError / CRSError / RuntimeError for projections without factors
+        nan = np.full(lon_a.shape, np.nan)
+        return nan, nan.copy()
+    return np.asarray(f.meridional_scale, dtype=float), np.asarray(f.parallel_scale, dtype=float)
+
+
+def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size: float) -> list[str]:
+    """Why ``crs`` cannot carry a box over ``bounds`` (in ``crs``): outside its area of use, or not true to scale.
+
+    Parameters
+    ----------
+    crs
+        projected CRS in metres.
+    bounds
+        ``(xmin, ymin, xmax, ymax)`` in ``crs``.
+    cell_size
+        ℓ, metres, to give the real size of a cell in the message.
+
+    Returns
+    -------
+    list of str
+        empty when the box centre lies within :data:`AREA_OF_USE_MARGIN_DEG` of the CRS's area of use and
+        the scale factors at the centre and the corners lie within :data:`MAX_SCALE_ERROR` of 1.
+    """
+    xmin, ymin, xmax, ymax = bounds
+    to_wgs84 = Transformer.from_crs(crs, WGS84, always_xy=True)
+    xs = np.array([(xmin + xmax) / 2, xmin, xmax, xmin, xmax])
+    ys = np.array([(ymin + ymax) / 2, ymin, ymin, ymax, ymax])
+    lon, lat = (np.asarray(v, dtype=float) for v in to_wgs84.transform(xs, ys, errcheck=False))
+    name = crs.to_string()
+    if not (np.isfinite(lon[0]) and np.isfinite(lat[0])):
+        return [f"the box centre {[xs[0], ys[0]]} has no WGS 84 position in {name}; check the bounds and crs"]
+    where = f"the box centre lies at lon {lon[0]:.4f}, lat {lat[0]:.4f}"
+    aou = crs.area_of_use
+    if aou is not None:
+        m = AREA_OF_USE_MARGIN_DEG
+        if not (aou.west - m <= lon[0] <= aou.east + m and aou.south - m <= lat[0] <= aou.north + m):
+            return [
+                f"{where}, outside the area of use of {name} ({aou.name.rstrip('.')}: lon {aou.west:g}..{aou.east:g}, "
+                f"lat {aou.south:g}..{aou.north:g}); bounds are in the CRS's metres (give degrees as "
+                f"bbox = [west, south, east, north], longitude first) or name the CRS of the place"
+            ]
+    k_mer, k_par = scale_factors(crs, lon, lat)
+    error = np.maximum(np.abs(k_mer - 1.0), np.abs(k_par - 1.0))
+    if np.all(np.isfinite(error)) and error.max() <= MAX_SCALE_ERROR:
+        return []
+    utm = utm_crs(float(lon[0]), float(lat[0])).to_string()
+    if np.isfinite(error[0]) and error[0] <= MAX_SCALE_ERROR:
+        worst = float(np.nanmax(error)) if np.isfinite(error).any() else math.inf
+        reach = f"reaches {1 + worst:.4g}" if math.isfinite(worst) else "is undefined"
+        return [
+            f"the box is too large for one projected CRS: {name} is true to scale at its centre (lon {lon[0]:.4f}, "
+            f"lat {lat[0]:.4f}) but its scale factor {reach} at the corners (more than {100 * MAX_SCALE_ERROR:g} % "
+            f"off), so cells there are not {cell_size:g} m on the ground; plan a smaller box (a few hundred km at most)"
+        ]
+    km, kp = float(k_mer[0]), float(k_par[0])
+    return [
+        f"{name} is not true to scale in the box: at its centre (lon {lon[0]:.4f}, lat {lat[0]:.4f}) the scale "
+        f"factor is {km:.4g} north-south and {kp:.4g} east-west, so a {cell_size:g} m cell is "
+        f"{cell_size / kp:.3g} m x {cell_size / km:.3g} m on the ground (more than {100 * MAX_SCALE_ERROR:g} % "
+        f"off); use a CRS true to scale there, e.g. its UTM zone {utm} (the default when crs is left out)"
+    ]
+    return []
+
+
 @dataclass(frozen=True)
 class Grid:
     """A box of cubic cells of side ``cell_size`` metres in a projected metric CRS.
@@ -143,8 +224,9 @@ class Grid:
 
     def level_of(self, altitude: ArrayLike) -> NDArray[np.int64]:
         """Level ``clamp(round(altitude/ℓ), 1, h)`` of altitudes in metres above ground (halves round up)."""
-        z = np.floor(np.asarray(altitude, dtype=float) / self.cell_size + 0.5).astype(np.int64)
-        return np.clip(z, 1, self.levels)
+        # clamp as floats first: a huge or infinite altitude must reach the top level, not overflow int64
+        z = np.floor(np.asarray(altitude, dtype=float) / self.cell_size + 0.5)
+        return np.clip(z, 1, self.levels).astype(np.int64)
 
     def altitude_of(self, level: ArrayLike) -> NDArray[np.float64]:
         """Nominal flight altitude ``z·ℓ`` of levels, metres above ground."""

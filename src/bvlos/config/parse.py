@@ -42,7 +42,7 @@ from bvlos.config.parameters import (
 )
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.errors import InputError
-from bvlos.grid import Grid
+from bvlos.grid import Grid, crs_problems
 
 _KEYS: dict[str, set[str]] = {
     "": {
@@ -80,8 +80,12 @@ _KEYS: dict[str, set[str]] = {
 }
 
 
+#: Problems listed in one error message; the rest are counted ("and N more problem(s)").
+MAX_PROBLEMS = 10
+
+
 class _Problems:
-    """Collects every problem of one file, then raises once."""
+    """Collects every problem of one file, then raises once (the first :data:`MAX_PROBLEMS` listed)."""
 
     def __init__(self, source: str) -> None:
         self.source = source
@@ -93,7 +97,9 @@ class _Problems:
 
     def raise_if_any(self) -> None:
         if self.items:
-            raise InputError(f"{self.source}: " + "; ".join(self.items))
+            more = len(self.items) - MAX_PROBLEMS
+            tail = f"; and {more:,} more problem(s)" if more > 0 else ""
+            raise InputError(f"{self.source}: " + "; ".join(self.items[:MAX_PROBLEMS]) + tail)
 
 
 def _number(
@@ -139,6 +145,9 @@ def _path(p: _Problems, base: Path, value: Any, label: str) -> Path | None:
         return None
     path = Path(value).expanduser()
     path = path if path.is_absolute() else (base / path)
+    if path.is_dir():
+        p.add(label, f"{path} is a directory, not a file; name the file inside it")
+        return None
     if not path.is_file():
         p.add(label, f"file {path} does not exist")
         return None
@@ -155,8 +164,13 @@ def _paths(p: _Problems, base: Path, value: Any, label: str) -> tuple[Path, ...]
 
 
 def _unknown(p: _Problems, table: dict[str, Any], section: str, label: str) -> None:
-    for key in sorted(set(table) - _KEYS[section]):
+    unknown = set(table) - _KEYS[section]
+    listed = sorted(unknown)[: MAX_PROBLEMS // 2] if len(unknown) > MAX_PROBLEMS else sorted(unknown)
+    for key in listed:
         p.add(f"{label}.{key}" if label else key, f"unknown key (expected one of {', '.join(sorted(_KEYS[section]))})")
+    if len(unknown) > len(listed):
+        where = f"[{label}]" if label else "the top level"
+        p.add("", f"and {len(unknown) - len(listed):,} more unknown key(s) in {where}")
 
 
 def _table(p: _Problems, data: dict[str, Any], key: str) -> dict[str, Any]:
@@ -276,6 +290,40 @@ def _population(p: _Problems, t: dict[str, Any]) -> PopulationOptions:
     )
 
 
+_LINK_FIELD_TYPES = {f.name: str(f.type) for f in fields(PhysicalLink)}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _link_value_problem(key: str, value: Any) -> str | None:
+    """What is wrong with the type of one physical-model key of ``[link]``, or None."""
+    kind = _LINK_FIELD_TYPES.get(key, "")
+    optional = "None" in kind
+    if kind.startswith("tuple"):
+        ok = isinstance(value, list) and all(_is_number(v) for v in value)
+        return None if ok or (optional and value is None) else f"{value!r} must be a list of numbers"
+    if kind.startswith(("float", "int")):
+        if key == "max_towers" and value is None:
+            return None
+        return None if _is_number(value) else f"{value!r} must be a number, not {type(value).__name__}"
+    if kind.startswith("str"):
+        return None if isinstance(value, str) else f"{value!r} must be a string"
+    return None
+
+
+def _link_model_problems(p: _Problems, message: str) -> None:
+    """Each problem :class:`PhysicalLink` reports (``"link model: a = 1 must ...; b = ..."``) under its key."""
+    body = message.removeprefix("link model: ")
+    for part in body.split("; "):
+        name, sep, _ = part.partition(" = ")
+        if sep and name in _LINK_FIELD_TYPES:
+            p.add(f"link.{name}", part)
+        else:
+            p.add("link", part)
+
+
 def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment: str) -> LinkSettings:
     model = t.get("model", "paper")
     if model not in ("paper", "physical"):
@@ -296,12 +344,16 @@ def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment:
             continue
         if key == "max_towers" and value in ("all", 0):
             value = None
+        problem = _link_value_problem(key, value)
+        if problem:
+            p.add(f"link.{key}", problem)
+            continue
         kwargs[key] = tuple(value) if isinstance(value, list) else value
     mast = _number(p, t, "rooftop_mast_m", "link.rooftop_mast_m", ROOFTOP_MAST_M, low=0.0, high=math.inf)
     try:
         physical = PhysicalLink(**kwargs)
     except (InputError, TypeError, ValueError) as exc:
-        p.add("link", str(exc))
+        _link_model_problems(p, str(exc))
         physical = None
     profiles = dict(RADIO_PROFILES)
     for radio in sorted(set(radio_t) & set(RADIO_PROFILES)):
@@ -384,6 +436,18 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
                         grid = Grid.from_bbox(bbox, cell, ceiling, crs)
         except InputError as exc:
             p.add("bounds" if "bounds" in data else "bbox", str(exc))
+    if grid is not None and clearance is not None and clearance > (grid.levels - 0.5) * grid.cell_size:
+        p.add(
+            "clearance_m",
+            f"{clearance:g} m blocks every cube: it is added to every obstacle top and to the bare ground, and the "
+            f"top level's cube starts at {(grid.levels - 0.5) * grid.cell_size:g} m; give a clearance below that",
+        )
+    if grid is not None:
+        problems = crs_problems(grid.crs, grid.bounds, grid.cell_size)
+        for text in problems:
+            p.add("crs" if "is not true to scale" in text else ("bounds" if "bounds" in data else "bbox"), text)
+        if problems:
+            grid = None
     return grid, clearance
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import gzip
 import logging
+import re
 import warnings
 from pathlib import Path
 
@@ -17,6 +18,8 @@ import pandas as pd
 from bvlos.errors import InputError, RowsDroppedWarning
 
 log = logging.getLogger(__name__)
+
+_SEP_NAMES = {",": "comma", ";": "semicolon", "\t": "tab"}
 
 COLUMNS = [
     "radio",
@@ -36,10 +39,22 @@ COLUMNS = [
 ]
 
 
-def _first_line(path: Path) -> str:
+def _first_lines(path: Path, count: int = 2) -> list[str]:
     opener = gzip.open if path.suffix == ".gz" else open
     with opener(path, "rt", encoding="utf-8", errors="replace") as f:  # type: ignore[operator]
-        return f.readline()
+        return [line for _, line in zip(range(count), f, strict=False)]
+
+
+def _dialect(lines: list[str]) -> tuple[str, str]:
+    """(delimiter, decimal mark) of a CSV from its first lines: comma, semicolon or tab; a semicolon or tab
+    file whose numbers have a decimal comma (``24,94``) reads with ``decimal=","``."""
+    first = lines[0] if lines else ""
+    counts = {sep: first.count(sep) for sep in (",", ";", "\t")}
+    sep = max(counts, key=lambda k: counts[k]) if any(counts.values()) else ","
+    if sep == ",":
+        return ",", "."
+    sample = "".join(lines[1:] if len(lines) > 1 else lines)
+    return sep, ("," if re.search(r"\d,\d", sample) else ".")
 
 
 def read_opencellid(path: Path) -> pd.DataFrame:
@@ -60,13 +75,17 @@ def read_opencellid(path: Path) -> pd.DataFrame:
         with :class:`bvlos.errors.DataWarning`).
     """
     try:
-        first = _first_line(path)
+        lines = _first_lines(path)
     except (OSError, EOFError) as exc:
         raise InputError(f"{path}: cannot read the OpenCelliD file ({exc})") from None
-    has_header = first.lower().startswith("radio,")
+    sep, decimal = _dialect(lines)
+    first = lines[0] if lines else ""
+    has_header = first.lower().lstrip("\ufeff").startswith("radio" + sep)
     try:
         frame = pd.read_csv(
             path,
+            sep=sep,
+            decimal=decimal,
             header=0 if has_header else None,
             names=None if has_header else COLUMNS,
             compression="infer",
@@ -75,12 +94,24 @@ def read_opencellid(path: Path) -> pd.DataFrame:
         )
     except (OSError, ValueError, pd.errors.ParserError) as exc:
         raise InputError(f"{path}: cannot parse the OpenCelliD CSV ({exc})") from None
+    dialect = f"read as {_SEP_NAMES[sep]}-separated" + (" with decimal commas" if decimal == "," else "")
     missing = [c for c in ("radio", "mcc", "net", "area", "cell", "lon", "lat") if c not in frame]
     if missing:
-        raise InputError(f"{path}: OpenCelliD CSV lacks column(s) {', '.join(missing)}; expected {','.join(COLUMNS)}")
+        found = ", ".join(map(str, list(frame.columns)[:20]))
+        raise InputError(
+            f"{path}: OpenCelliD CSV lacks column(s) {', '.join(missing)} ({dialect}; columns found: {found}); "
+            f"expected {','.join(COLUMNS)}"
+        )
     lon = pd.to_numeric(frame["lon"], errors="coerce")
     lat = pd.to_numeric(frame["lat"], errors="coerce")
     ok = lon.between(-180, 180) & lat.between(-90, 90)
+    if len(frame) and not ok.any():
+        head = "header row" if has_header else "no header row"
+        raise InputError(
+            f"{path}: none of the {len(frame):,} rows has a valid lon/lat ({dialect}, {head}; first line "
+            f"{first.strip()[:100]!r}); "
+            f"give lon and lat in degrees, as OpenCelliD exports them (comma-separated, decimal point)"
+        )
     if (~ok).any():
         warnings.warn(
             f"{path}: {int((~ok).sum()):,} rows without a valid lon/lat dropped", RowsDroppedWarning, stacklevel=2

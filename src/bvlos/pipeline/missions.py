@@ -48,6 +48,19 @@ def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, in
     return int(col), int(row), int(grid.level_of(point[2]))
 
 
+def _obstacle_problem(area: Area, layers: Layers, where: str, x: int, y: int, z: int) -> str:
+    """Why the cube (x, y, z) of a mission end is blocked: the obstacle itself, or the clearance added to it."""
+    grid, height, clearance = area.grid, float(layers.obstacles[y, x]), area.clearance_m
+    bottom = (z - 0.5) * grid.cell_size
+    if clearance > 0 and height <= bottom:
+        return (
+            f"{where} is blocked at level {z} (cube bottom {bottom:g} m) by clearance_m = {clearance:g} m added to "
+            f"the {height:.1f} m obstacle top there; clearance_m is the cause: lower it below {bottom - height:g} m "
+            f"or raise the altitude"
+        )
+    return f"{where} lies in an obstacle ({height:.1f} m tall) at level {z}; raise its altitude"
+
+
 def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]:
     """Cells of every mission's ends; an end outside the box, in an obstacle or a no-fly zone is an error."""
     grid, problems, out = area.grid, [], []
@@ -62,10 +75,7 @@ def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int,
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
             elif not layers.free[z - 1, y, x]:
-                problems.append(
-                    f"{where} lies in an obstacle ({layers.obstacles[y, x]:.1f} m tall) at level {z}; "
-                    f"raise its altitude"
-                )
+                problems.append(_obstacle_problem(area, layers, where, x, y, z))
         if ends[0] == ends[1]:
             problems.append(f"mission '{mission.name}': start and goal are the same cell {list(ends[0])}")
         out.append((mission, ends[0], ends[1]))
