@@ -38,7 +38,7 @@ from pyproj import CRS, Transformer
 from shapely.geometry import LineString, Point, box
 
 from bvlos.config.area import is_osm_file
-from bvlos.errors import InputError
+from bvlos.errors import InputError, PartialFeatureWarning
 from bvlos.grid import Grid
 from bvlos.ingest.heights import (
     DEFAULT_HEIGHT,
@@ -192,7 +192,7 @@ def test_is_osm_file() -> None:
 
 
 def test_read_osm_buildings_from_xml(osm_xml: Path) -> None:
-    b = read_osm_buildings(osm_xml)
+    b = read_osm_buildings(osm_xml, partial_ways=False)
     assert list(b.columns) == [*BUILDING_COLUMNS, "geometry"]
     assert b.crs.to_epsg() == 4326
     got = {(t, i) for t, i in zip(b["osm_type"], b["osm_id"], strict=True)}
@@ -200,7 +200,7 @@ def test_read_osm_buildings_from_xml(osm_xml: Path) -> None:
     assert got == {("relation", 1), ("way", 20), ("way", 21), ("way", 32)}
     assert set(b.geom_type) == {"MultiPolygon"}
     assert b.attrs["tagged"] == {"building relations": 1, "building ways": 3, "part ways": 1, "building nodes": 1}
-    assert b.attrs["dropped"] == {"incomplete building ways": 1, "building nodes": 1}
+    assert b.attrs["dropped"] == {"incomplete building ways": 1, "building=entrance nodes (not buildings)": 1}
     # the courtyard is a hole: 48² - 28² = 1520 m² of roof (±1 cm rounding of the corners)
     rel = b[b["osm_type"] == "relation"].to_crs(UTM35).geometry.iloc[0]
     assert len(rel.geoms) == 1 and len(rel.geoms[0].interiors) == 1
@@ -213,8 +213,10 @@ def test_read_osm_buildings_from_xml(osm_xml: Path) -> None:
 
 
 def test_read_osm_buildings_partial_ways(osm_xml: Path) -> None:
-    b = read_osm_buildings(osm_xml, partial_ways=True)
+    with pytest.warns(PartialFeatureWarning, match=r"1 building way\(s\) cut by the extract's edge"):
+        b = read_osm_buildings(osm_xml)  # the default: keep what the extract has
     cut = b[b["osm_id"] == 22]
+    assert cut["footprint"].tolist() == ["partial_way"]
     assert len(cut) == 1 and "dropped" in b.attrs and "incomplete building ways" not in b.attrs["dropped"]
     # the four nodes the extract has make the 10 m x 8 m square
     assert cut.to_crs(UTM35).area.iloc[0] == pytest.approx(80.0, abs=0.5)
@@ -501,7 +503,7 @@ def test_overpass_matches_the_xml_reader(tmp_path: Path, osm_xml: Path, monkeypa
     # osmnx saved the response as <sha1 of the request URL>.json in the cache folder
     files = list(cache.glob("*.json"))
     assert len(files) == 1 and len(files[0].stem) == 40
-    want = read_osm(osm_xml)
+    want = read_osm(osm_xml, partial_ways=False)  # Overpass has no cut way 22
 
     b, w = got.buildings, want.buildings
     assert list(b.columns) == list(w.columns) == [*BUILDING_COLUMNS, "geometry"]
@@ -576,11 +578,11 @@ def test_overpass_real_download(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------------ real extracts
 @pytest.mark.realdata
 def test_real_helsinki_large_extract(real_data: Path) -> None:
-    features = read_osm(real_data / "helsinki" / "helsinki_centre_large.osm.pbf")
+    features = read_osm(real_data / "helsinki" / "helsinki_centre_large.osm.pbf", partial_ways=False)
     b = features.buildings
     tagged = b.attrs["tagged"]
     # README's 1,588 buildings count every OSM object tagged building=*: 1,368 ways, 130 relations
-    # and 90 nodes (87 of them building=entrance door nodes, which have no footprint)
+    # and 90 nodes (87 of them building=entrance door nodes, which are not buildings)
     assert tagged["building ways"] + tagged["building relations"] + tagged["building nodes"] == 1588
     assert (tagged["building ways"], tagged["building relations"], tagged["building nodes"]) == (1368, 130, 90)
     # plus 263 ways and 23 relations that are building parts only
@@ -588,7 +590,8 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
     # areas: 1,631 ways less 109 that the extract cut at its edge, 153 relations less 6 not assembled
     assert b.attrs["dropped"] == {
         "incomplete building ways": 109,
-        "building nodes": 90,
+        "building nodes": 3,
+        "building=entrance nodes (not buildings)": 87,
         "building relations not assembled": 6,
     }
     assert len(b) == 1631 - 109 + 153 - 6 == 1669
@@ -621,9 +624,19 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
     assert obs.attrs["dropped"]["tagged as a building"] == 3  # two towers and a chimney with building tags
     assert obs.attrs["dropped"]["below ground"] == 1
 
-    # partial ways: 86 of the 109 cut ways keep 3 or more nodes in the extract
-    repaired = read_osm_buildings(real_data / "helsinki" / "helsinki_centre_large.osm.pbf", partial_ways=True)
-    assert len(repaired) == 1669 + 86 and repaired.attrs["dropped"]["incomplete building ways"] == 23
+    # the default keeps what the extract has: the 109 cut ways (86 keep 3 or more nodes and are closed on
+    # them, 23 keep 1 or 2 and are grown into 10 m wide footprints), 5 of the 6 multipolygons from the
+    # members present (the sixth has none of its ways in the extract) and the 3 real building nodes
+    # (yes, kiosk, roof) as 10 m squares
+    with pytest.warns(PartialFeatureWarning, match=r"109 building way\(s\) cut .* and 5 multipolygon\(s\)"):
+        repaired = read_osm_buildings(real_data / "helsinki" / "helsinki_centre_large.osm.pbf")
+    assert len(repaired) == 1669 + 109 + 5 + 3
+    assert repaired["footprint"].value_counts().to_dict() == {
+        "area": 1669, "partial_way": 109, "partial_relation": 5, "node": 3
+    }  # fmt: skip
+    assert repaired.attrs["dropped"] == {
+        "building=entrance nodes (not buildings)": 87, "building relations not assembled": 1
+    }  # fmt: skip
 
 
 @pytest.mark.realdata

@@ -44,7 +44,7 @@ TIMESTAMP = 1_700_000_000  # fixed, so the file is reproducible
 
 def main(out: Path = HERE) -> None:
     """Write the three scenario files into ``out`` (default: sample_data/helsinki/)."""
-    buildings = read_osm_buildings(OSM)
+    buildings = read_osm_buildings(OSM, partial_ways=False)  # the scenario was made from the whole buildings only
     buildings = buildings[buildings["building"].notna()].copy()  # whole buildings, not parts
     heights, _ = building_heights(buildings)
     buildings["height_m"] = heights

@@ -38,3 +38,21 @@ class VerticalReferenceWarning(DataWarning):
 
 class RowsDroppedWarning(DataWarning):
     """Source rows or objects were left out (unreadable values, missing coordinates)."""
+
+
+class ZoneNotPlacedWarning(DataWarning):
+    """A blocking no-fly zone reaches the box but was burnt into none of its cells."""
+
+
+class PartialFeatureWarning(DataWarning):
+    """OSM objects the extract cut at its edge were kept from what it has (ways closed from the nodes present,
+    multipolygons assembled from the members present)."""
+
+
+class BuildingNodeWarning(DataWarning):
+    """Buildings mapped as a single node were given a default footprint."""
+
+
+class CoverageWarning(DataWarning):
+    """The box reaches beyond the area a source covers (an OSM extract's bounds): no data there is not
+    the same as nothing there."""

@@ -86,7 +86,7 @@ class ObstacleOptions:
     osm_obstacles: bool = True
     line_buffer_m: float = LINE_BUFFER_M
     node_buffer_m: float = NODE_BUFFER_M
-    partial_ways: bool = False
+    partial_ways: bool = True
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from pyproj import Transformer
 from rasterio.features import rasterize
 
 from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZONE_COLUMNS, ZoneRules, is_missing_kind
-from bvlos.errors import DataWarning, InputError
+from bvlos.errors import DataWarning, InputError, ZoneNotPlacedWarning
 from bvlos.grid import Grid
 
 log = logging.getLogger(__name__)
@@ -147,7 +147,9 @@ def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid) -> NDArray[np.bool_]:
     masks = np.stack([levels_blocked(lo, up, grid) for lo, up in zip(lower, upper, strict=True)])
     # one rasterisation per distinct set of blocked levels (usually one: all levels)
     patterns, which = np.unique(masks, axis=0, return_inverse=True)
+    which = which.ravel()
     geoms = gdf.geometry.to_numpy()
+    footprints: dict[int, NDArray[np.bool_]] = {}
     for k, levels in enumerate(patterns):
         if not levels.any():
             continue
@@ -160,7 +162,52 @@ def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid) -> NDArray[np.bool_]:
             dtype="uint8",
         ).astype(bool)
         blocked[levels] |= footprint[None, :, :]
+        footprints[k] = footprint
+    _check_placed(gdf, geoms, which, footprints, grid)
     return blocked
+
+
+def _check_placed(
+    gdf: gpd.GeoDataFrame,
+    geoms: NDArray[np.object_],
+    which: NDArray[np.intp],
+    footprints: dict[int, NDArray[np.bool_]],
+    grid: Grid,
+) -> None:
+    """Warn about blocking zones that reach the box but were burnt into none of its cells.
+
+    A zone whose limits miss every level (e.g. a lower limit above the ceiling) is only logged; a zone that
+    should block and marks no cell where it meets the box (a degenerate geometry) is a
+    :class:`~bvlos.errors.ZoneNotPlacedWarning`: a zone must never vanish silently.
+    """
+    box = shapely.box(*grid.raster_bounds)
+    meets = shapely.intersects(geoms, box)
+    if not meets.any():
+        return
+    idx = np.flatnonzero(meets)
+    no_level = idx[[int(which[i]) not in footprints for i in idx]]
+    if len(no_level):
+        log.info(
+            "%s zone(s) reach the box but their vertical limits miss every level up to the ceiling %g m",
+            f"{len(no_level):,}", grid.levels * grid.cell_size,
+        )  # fmt: skip
+    placed = idx[[int(which[i]) in footprints for i in idx]]
+    if not len(placed):
+        return
+    points = shapely.point_on_surface(shapely.intersection(geoms[placed], box))
+    col, row = grid.cell_of(shapely.get_x(points), shapely.get_y(points))
+    col = np.clip(col, 0, grid.width - 1)
+    row = np.clip(row, 0, grid.height - 1)
+    hit = np.array([footprints[int(which[i])][r, c] for i, r, c in zip(placed, row, col, strict=True)], dtype=bool)
+    lost = placed[~hit]
+    if len(lost):
+        names = gdf["name"].astype(str).to_numpy()[lost] if "name" in gdf else lost.astype(str)
+        shown = ", ".join(repr(v) for v in names[:5]) + (f" and {len(lost) - 5:,} more" if len(lost) > 5 else "")
+        warnings.warn(
+            f"{len(lost):,} no-fly zone(s) ({shown}) reach the box but block none of its cells; check their geometry",
+            ZoneNotPlacedWarning,
+            stacklevel=3,
+        )
 
 
 @dataclass(frozen=True)

@@ -5,11 +5,18 @@ Three raw tables come out of one pass over the file (:func:`read_osm`; buildings
 
 buildings
     areas tagged ``building`` or ``building:part``: closed ways and multipolygon relations,
-    assembled by libosmium (inner rings are holes). Buildings mapped as nodes have no footprint
-    and are left out (in Helsinki they are almost all ``building=entrance`` door nodes). A way
-    that cannot be assembled (nodes missing because the extract cut it at its edge, or a
-    self-intersecting ring) is dropped and counted, unless ``partial_ways=True``, which builds
-    its footprint from the nodes the extract has (repaired with ``make_valid``).
+    assembled by libosmium (inner rings are holes). A building must never vanish because the
+    extract cut it, so by default (``partial_ways=True``, the conservative reading) what the file
+    has is kept: a way whose nodes the extract cut at its edge (or whose ring self-intersects) is
+    closed from the nodes present (repaired with ``make_valid``), and a multipolygon relation
+    libosmium cannot assemble (members missing) is assembled from the member ways present, each
+    open outer or inner line closed on itself. A building mapped as a single node (``building=yes``,
+    ``kiosk``, ...) becomes a square of :data:`BUILDING_NODE_SIZE_M` metres centred on it; nodes whose
+    value is not a building (:data:`NOT_BUILDING_VALUES`: ``entrance`` and ``door`` nodes mark the
+    doors of buildings mapped as areas, which is what most building nodes in Helsinki are; ``no``,
+    ``demolished``, ...) are left out and counted. The column ``footprint`` says where each
+    footprint came from (:data:`FOOTPRINTS`). ``partial_ways=False`` drops cut ways and relations
+    and building nodes instead (counted).
 obstacles
     non-building obstacles (towers, masts, chimneys, power lines, ...) as tagged features; the
     ingest stage gives them heights and footprints (:func:`bvlos.ingest.obstacles.obstacles_from_features`).
@@ -20,12 +27,16 @@ telecom
 Each GeoDataFrame's ``attrs`` carries the counts of what was read and left out (also logged):
 ``attrs["tagged"]`` the OSM objects tagged ``building`` (``building nodes``, ``building ways``,
 ``building relations``) and parts (``part ways``, ``part relations``, parts that are not also
-tagged ``building``); ``attrs["dropped"]`` the objects left out by reason.
+tagged ``building``); ``attrs["dropped"]`` the objects left out by reason; ``attrs["extent"]`` the
+``(west, south, east, north)`` the file covers (its header's bounding box when it has one, else the
+extent of the nodes read) and ``attrs["extent_from"]`` (``"header"`` or ``"nodes"``).
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import warnings
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -36,7 +47,7 @@ import osmium
 import pandas as pd
 import shapely
 
-from bvlos.errors import InputError
+from bvlos.errors import BuildingNodeWarning, InputError, PartialFeatureWarning
 from bvlos.grid import WGS84
 from bvlos.osmtags import LINE_KINDS, OBSTACLE_HEIGHTS, TELECOM_TAGS, is_telecom_site, match_kind
 
@@ -55,8 +66,18 @@ BUILDING_TAGS = (
     "name",
     "roof:height",
 )
+#: Where a footprint came from (column ``footprint``): assembled by libosmium, a cut or invalid way closed from
+#: the nodes present, a multipolygon assembled from the members present, a building node's default square.
+FOOTPRINTS = ("area", "partial_way", "partial_relation", "node")
 #: Columns of the buildings table, before its geometry.
-BUILDING_COLUMNS = [*BUILDING_TAGS, "osm_type", "osm_id"]
+BUILDING_COLUMNS = [*BUILDING_TAGS, "osm_type", "osm_id", "footprint"]
+#: Side of the square footprint given to a building mapped as a node, metres (a kiosk, a small hut: one cell).
+BUILDING_NODE_SIZE_M = 10.0
+#: ``building=*`` values of nodes that are not buildings: doors of buildings mapped as areas, and buildings that
+#: are gone or not built.
+NOT_BUILDING_VALUES = frozenset({"entrance", "door", "no", "demolished", "razed", "destroyed", "removed", "proposed"})
+#: Metres per degree of latitude (WGS 84 mean), for the small squares of building nodes.
+_M_PER_DEG = 111_320.0
 #: Tags read from obstacle objects, besides the keys of their kinds.
 OBSTACLE_TAGS = ("height", "diameter", "rotor:diameter", "location", "layer", "name", "building", "building:part")
 
@@ -90,6 +111,88 @@ def _polygon(coords: list[tuple[float, float]]) -> shapely.Geometry | None:
     polys = shapely.get_parts(geom)
     polys = polys[shapely.get_type_id(polys) == 3]  # the polygons of a repaired ring
     return shapely.multipolygons(polys) if len(polys) else None
+
+
+def node_square(lon: float, lat: float, size_m: float = BUILDING_NODE_SIZE_M) -> shapely.Geometry:
+    """A square of ``size_m`` metres centred on (lon, lat), as a WGS 84 MultiPolygon (the footprint of a
+    building node; degrees from metres by the local scale, exact to well under 1 % for a 10 m square)."""
+    half_lat = size_m / 2 / _M_PER_DEG
+    half_lon = half_lat / max(math.cos(math.radians(lat)), 1e-6)
+    return shapely.multipolygons([shapely.box(lon - half_lon, lat - half_lat, lon + half_lon, lat + half_lat)])
+
+
+def _thin_footprint(coords: list[tuple[float, float]], size_m: float = BUILDING_NODE_SIZE_M) -> shapely.Geometry | None:
+    """What is left of a cut way with fewer than 3 distinct nodes: its node(s) or wall segment grown by
+    ``size_m / 2`` metres (square ends), as a WGS 84 MultiPolygon; None without a node."""
+    pts = list(dict.fromkeys(coords))
+    if not pts:
+        return None
+    if len(pts) == 1:
+        return node_square(*pts[0], size_m)
+    lat0 = sum(p[1] for p in pts) / len(pts)
+    kx = _M_PER_DEG * max(math.cos(math.radians(lat0)), 1e-6)
+    line = shapely.LineString([(x * kx, y * _M_PER_DEG) for x, y in pts])
+    grown = shapely.buffer(line, size_m / 2, cap_style="square", join_style="mitre")
+    ring = [(x / kx, y / _M_PER_DEG) for x, y in grown.exterior.coords]
+    return shapely.multipolygons([shapely.Polygon(ring)])
+
+
+def _rings(lines: list[list[tuple[float, float]]]) -> shapely.Geometry | None:
+    """The area enclosed by member ways: lines merged end to end, each merged line closed on itself."""
+    parts = [shapely.LineString(c) for c in lines if len(c) >= 2]
+    if not parts:
+        return None
+    merged = shapely.line_merge(shapely.multilinestrings(parts))
+    polys = [_polygon(list(line.coords)) for line in shapely.get_parts(merged)]
+    polys = [p for p in polys if p is not None]
+    return shapely.union_all(polys) if polys else None
+
+
+def _partial_relations(
+    path: Path, members: dict[int, tuple[dict[str, object], list[tuple[int, str]]]]
+) -> list[tuple[dict[str, object], shapely.Geometry]]:
+    """Multipolygons libosmium could not assemble, from the member ways the extract has (a second pass)."""
+    way_ids = {ref for _, refs in members.values() for ref, _ in refs}
+    coords: dict[int, list[tuple[float, float]]] = {}
+    if way_ids:
+        processor = (
+            osmium.FileProcessor(str(path))
+            .with_locations()
+            .with_filter(osmium.filter.EntityFilter(osmium.osm.WAY))
+            .with_filter(osmium.filter.IdFilter(way_ids))
+        )
+        for way in processor:
+            coords[way.id] = [(n.lon, n.lat) for n in way.nodes if n.location.valid()]
+    out = []
+    for rec, refs in members.values():
+        outer = _rings([coords[r] for r, role in refs if role != "inner" and r in coords])
+        if outer is None:
+            continue
+        inner = _rings([coords[r] for r, role in refs if role == "inner" and r in coords])
+        geom = outer if inner is None else shapely.difference(outer, inner)
+        polys = shapely.get_parts(geom)
+        polys = polys[shapely.get_type_id(polys) == 3]
+        if len(polys):
+            out.append((rec, shapely.multipolygons(polys)))
+    return out
+
+
+def _extent(path: Path, seen: list[float]) -> tuple[tuple[float, float, float, float] | None, str]:
+    """The file's bounding box from its header, else the extent of the nodes read ``[w, s, e, n]``."""
+    try:
+        reader = osmium.io.Reader(str(path), osmium.osm.NOTHING)
+        try:
+            box = reader.header().box()
+        finally:
+            reader.close()
+        if box.valid():
+            bl, tr = box.bottom_left, box.top_right
+            return (bl.lon, bl.lat, tr.lon, tr.lat), "header"
+    except RuntimeError:
+        pass
+    if math.isfinite(seen[0]):
+        return (seen[0], seen[1], seen[2], seen[3]), "nodes"
+    return None, "nodes"
 
 
 def _frame(records: list[dict[str, object]], geoms: list[object], columns: list[str]) -> gpd.GeoDataFrame:
@@ -128,6 +231,10 @@ def _scan(
     t_geom: list[object] = []
     pending: dict[int, tuple[dict[str, object], list[tuple[float, float]], bool]] = {}  # ways awaiting an area
     assembled: set[int] = set()
+    assembled_rel: set[int] = set()
+    relations: dict[int, tuple[dict[str, object], list[tuple[int, str]]]] = {}  # multipolygons: way members
+    nodes: list[tuple[dict[str, object], shapely.Geometry]] = []
+    seen = [math.inf, math.inf, -math.inf, -math.inf]  # extent of the located nodes read
     tagged: Counter[str] = Counter()
     dropped: Counter[str] = Counter()
     factory = osmium.geom.WKBFactory()
@@ -147,8 +254,8 @@ def _scan(
                     rec = _tags(tags, BUILDING_TAGS)
                     rec["osm_type"] = "way" if obj.from_way() else "relation"
                     rec["osm_id"] = obj.orig_id()
-                    if obj.from_way():
-                        assembled.add(obj.orig_id())
+                    rec["footprint"] = "area"
+                    (assembled if obj.from_way() else assembled_rel).add(obj.orig_id())
                     b_rec.append(rec)
                     b_wkb.append(wkb)
                 elif kinds is not None and not obj.from_way() and match_kind(tags.get, kinds):
@@ -167,16 +274,40 @@ def _scan(
             if isinstance(obj, osmium.osm.Relation):
                 if is_building:
                     tagged[("building" if "building" in tags else "part") + " relations"] += 1
+                    if tags.get("type") in ("multipolygon", "boundary"):
+                        rec = _tags(tags, BUILDING_TAGS)
+                        rec["osm_type"], rec["osm_id"], rec["footprint"] = "relation", obj.id, "partial_relation"
+                        refs = [(m.ref, m.role) for m in obj.members if m.type == "w"]
+                        relations[obj.id] = (rec, refs)
                 continue
             if isinstance(obj, osmium.osm.Node):
+                if obj.location.valid():
+                    lon, lat = obj.location.lon, obj.location.lat
+                    seen[:] = [min(seen[0], lon), min(seen[1], lat), max(seen[2], lon), max(seen[3], lat)]
                 if is_building:
                     tagged["building nodes" if "building" in tags else "part nodes"] += 1
+                    value = str(tags.get("building", "")).strip().lower()
+                    if "building" not in tags:
+                        dropped["building:part nodes"] += 1
+                    elif value in NOT_BUILDING_VALUES:
+                        dropped[f"building={value} nodes (not buildings)"] += 1
+                    elif not obj.location.valid():
+                        dropped["building nodes without a location"] += 1
+                    elif partial_ways:
+                        rec = _tags(tags, BUILDING_TAGS)
+                        rec["osm_type"], rec["osm_id"], rec["footprint"] = "node", obj.id, "node"
+                        nodes.append((rec, node_square(obj.location.lon, obj.location.lat)))
+                    else:
+                        dropped["building nodes"] += 1
                 if not (kind or site):
                     continue
                 geom: object = shapely.Point(obj.location.lon, obj.location.lat)
                 osm_type = "node"
             elif isinstance(obj, osmium.osm.Way):
                 coords = [(n.lon, n.lat) for n in obj.nodes if n.location.valid()]
+                if coords:
+                    xs, ys = zip(*coords, strict=True)
+                    seen[:] = [min(seen[0], *xs), min(seen[1], *ys), max(seen[2], *xs), max(seen[3], *ys)]
                 closed = len(obj.nodes) > 3 and obj.nodes[0].ref == obj.nodes[-1].ref
                 if is_building:
                     tagged[("building" if "building" in tags else "part") + " ways"] += 1
@@ -184,7 +315,7 @@ def _scan(
                         dropped["open building ways"] += 1
                     else:
                         rec = _tags(tags, BUILDING_TAGS)
-                        rec["osm_type"], rec["osm_id"] = "way", obj.id
+                        rec["osm_type"], rec["osm_id"], rec["footprint"] = "way", obj.id, "partial_way"
                         pending[obj.id] = (rec, coords, len(coords) == len(obj.nodes))
                 if not (kind or site):
                     continue
@@ -218,20 +349,18 @@ def _scan(
     for wid, (rec, coords, complete) in pending.items():
         if wid in assembled:
             continue
-        geom = _polygon(coords) if partial_ways else None
+        geom = (_polygon(coords) or (None if complete else _thin_footprint(coords))) if partial_ways else None
         if geom is None:
             dropped["invalid building ways" if complete else "incomplete building ways"] += 1
             continue
         b_rec.append(rec)
         repaired.append(geom)
-    if buildings:
-        if tagged["building nodes"]:
-            dropped["building nodes"] = tagged["building nodes"]
-        built = sum(1 for r in b_rec if r["osm_type"] == "relation")
-        relations = tagged["building relations"] + tagged["part relations"]
-        if relations > built:
-            dropped["building relations not assembled"] = relations - built
-    b_geoms = [*shapely.from_wkb(b_wkb), *repaired] if b_wkb else repaired
+    partial = {rid: v for rid, v in relations.items() if rid not in assembled_rel}
+    rebuilt = _partial_relations(path, partial) if (buildings and partial_ways and partial) else []
+    if buildings and len(partial) > len(rebuilt):
+        dropped["building relations not assembled"] = len(partial) - len(rebuilt)
+    b_rec += [r for r, _ in rebuilt] + [r for r, _ in nodes]
+    b_geoms = [*(shapely.from_wkb(b_wkb) if b_wkb else []), *repaired, *(g for _, g in rebuilt), *(g for _, g in nodes)]
     bld = _frame(b_rec, b_geoms, BUILDING_COLUMNS)
     obs = _frame(o_rec, o_geom, [*obstacle_columns, "osm_type", "osm_id"])
     tel = _frame(t_rec, t_geom, [*TELECOM_TAGS, "osm_type", "osm_id"])
@@ -239,6 +368,7 @@ def _scan(
     bld.attrs["dropped"] = {k: v for k, v in dropped.items() if v}
     if partial_ways and repaired:
         bld.attrs["repaired"] = len(repaired)
+    bld.attrs["extent"], bld.attrs["extent_from"] = _extent(path, seen)
     return bld, obs, tel
 
 
@@ -250,7 +380,7 @@ def read_osm(
     obstacles: bool = True,
     telecom: bool = True,
     obstacle_kinds: Mapping[str, float] | None = None,
-    partial_ways: bool = False,
+    partial_ways: bool = True,
 ) -> OsmFeatures:
     """Buildings, non-building obstacle features and telecom-site features of an OSM file, in one pass.
 
@@ -269,7 +399,8 @@ def read_osm(
         the ``key=value`` obstacle kinds to read (the keys of a mapping of default heights);
         :data:`bvlos.osmtags.OBSTACLE_HEIGHTS` when None.
     partial_ways
-        build buildings whose way the extract cut from the nodes it has, instead of dropping them.
+        keep what the extract has (the default, see the module docstring): cut ways closed from the nodes
+        present, multipolygons assembled from the members present, building nodes as squares; False drops them.
 
     Returns
     -------
@@ -289,13 +420,36 @@ def read_osm(
         log.info(
             "%s: %s building areas read%s", path.name, f"{len(bld):,}", f" (left out: {dropped})" if dropped else ""
         )
+        warn_partial_buildings(bld, path.name)
     tel = _clip(raw_tel, bbox)
     if telecom:
         log.info("%s: %s telecom sites", path.name, f"{len(tel):,}")
     return OsmFeatures(buildings=bld, obstacles=_clip(raw_obs, bbox), telecom=tel)
 
 
-def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bool = False) -> gpd.GeoDataFrame:
+def warn_partial_buildings(buildings: gpd.GeoDataFrame, source: str) -> None:
+    """One counted warning per kind of footprint kept from partial data (the ``footprint`` column)."""
+    if "footprint" not in buildings or buildings.empty:
+        return
+    counts = buildings["footprint"].value_counts()
+    ways, rels, nodes = (int(counts.get(k, 0)) for k in ("partial_way", "partial_relation", "node"))
+    if ways or rels:
+        warnings.warn(
+            f"{source}: {ways:,} building way(s) cut by the extract's edge (or invalid) closed from the nodes present"
+            f" and {rels:,} multipolygon(s) assembled from the members present; use a larger extract to have them"
+            f" whole",
+            PartialFeatureWarning,
+            stacklevel=3,
+        )
+    if nodes:
+        warnings.warn(
+            f"{source}: {nodes:,} building(s) mapped as a node given a {BUILDING_NODE_SIZE_M:g} m square footprint",
+            BuildingNodeWarning,
+            stacklevel=3,
+        )
+
+
+def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bool = True) -> gpd.GeoDataFrame:
     """Building and building-part areas (closed ways and multipolygon relations), EPSG:4326.
 
     Parameters
@@ -305,12 +459,13 @@ def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bo
     bbox
         ``(west, south, east, north)``, WGS 84: keep only areas that intersect it.
     partial_ways
-        build ways the extract cut at its edge from the nodes it has (see the module docstring).
+        keep what the extract has of cut ways, multipolygons and building nodes (see the module docstring).
 
     Returns
     -------
     geopandas.GeoDataFrame
-        columns :data:`BUILDING_TAGS` (tag text or None), ``osm_type`` (``way``/``relation``),
-        ``osm_id``; MultiPolygon geometry (holes for inner rings). ``attrs`` as the module says.
+        columns :data:`BUILDING_TAGS` (tag text or None), ``osm_type`` (``node``/``way``/``relation``),
+        ``osm_id``, ``footprint`` (:data:`FOOTPRINTS`); MultiPolygon geometry (holes for inner rings).
+        ``attrs`` as the module says.
     """
     return read_osm(path, bbox, obstacles=False, telecom=False, partial_ways=partial_ways).buildings

@@ -29,7 +29,15 @@ import shapely
 
 from bvlos.errors import InputError
 from bvlos.grid import WGS84
-from bvlos.io.osm import BUILDING_COLUMNS, BUILDING_TAGS, OsmFeatures, empty_buildings
+from bvlos.io.osm import (
+    BUILDING_COLUMNS,
+    BUILDING_TAGS,
+    NOT_BUILDING_VALUES,
+    OsmFeatures,
+    empty_buildings,
+    node_square,
+    warn_partial_buildings,
+)
 from bvlos.osmtags import OBSTACLE_HEIGHTS
 
 log = logging.getLogger(__name__)
@@ -172,8 +180,9 @@ def _as_records(frame: pd.DataFrame, columns: list[str]) -> pd.DataFrame:
 def buildings_from_features(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
     """The buildings table of :func:`bvlos.io.osm.read_osm_buildings` from osmnx features.
 
-    Ways and relations tagged ``building`` or ``building:part`` with a polygonal geometry;
-    nodes are left out, as in the pyosmium reader.
+    Ways and relations tagged ``building`` or ``building:part`` with a polygonal geometry, and
+    building nodes as squares (the values of :data:`bvlos.io.osm.NOT_BUILDING_VALUES` left out), as in
+    the pyosmium reader.
     """
     if features.empty:
         return empty_buildings()
@@ -183,15 +192,28 @@ def buildings_from_features(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
             tagged |= features[key].notna()
     polygonal = features.geom_type.isin(["Polygon", "MultiPolygon"])
     keep = tagged & polygonal & features["osm_type"].isin(["way", "relation"])
+    node = tagged & (features["osm_type"] == "node") & (features.geom_type == "Point")
+    value = features["building"].astype(str).str.strip().str.lower() if "building" in features else None
+    is_bldg = features["building"].notna() if "building" in features else pd.Series(False, index=features.index)
+    not_bldg = node & (~is_bldg | (value.isin(NOT_BUILDING_VALUES) if value is not None else True))
+    node_kept = node & ~not_bldg
     sel = features[keep.to_numpy()]
     frame = _as_records(pd.DataFrame(sel.drop(columns="geometry")), BUILDING_COLUMNS)
     frame["osm_id"] = sel["osm_id"].astype("int64").to_numpy()
+    frame["footprint"] = "area"
     parts, index = shapely.get_parts(sel.geometry.to_numpy(), return_index=True)
-    geoms = shapely.multipolygons(parts, indices=index) if len(sel) else []
-    out = gpd.GeoDataFrame(frame.reset_index(drop=True), geometry=list(geoms), crs=WGS84)
-    nodes = int((tagged & (features["osm_type"] == "node")).sum())
-    out.attrs["tagged"] = {"building nodes": nodes}
-    out.attrs["dropped"] = {"building nodes": nodes} if nodes else {}
+    geoms = list(shapely.multipolygons(parts, indices=index)) if len(sel) else []
+    nodes = features[node_kept.to_numpy()]
+    if len(nodes):
+        nframe = _as_records(pd.DataFrame(nodes.drop(columns="geometry")), BUILDING_COLUMNS)
+        nframe["osm_id"] = nodes["osm_id"].astype("int64").to_numpy()
+        nframe["footprint"] = "node"
+        frame = pd.concat([frame, nframe], ignore_index=True)
+        geoms += [node_square(p.x, p.y) for p in nodes.geometry]
+    out = gpd.GeoDataFrame(frame.reset_index(drop=True), geometry=geoms, crs=WGS84)
+    n_nodes = int(node.sum())
+    out.attrs["tagged"] = {"building nodes": n_nodes}
+    out.attrs["dropped"] = {"building nodes (not buildings)": int(not_bldg.sum())} if not_bldg.any() else {}
     return out
 
 
@@ -214,6 +236,7 @@ def read_overpass(
     features = download_osm_features(bbox, cache_folder, tags=tags, timeout_s=timeout_s, overpass_url=overpass_url)
     buildings = buildings_from_features(features)
     log.info("overpass: %s building areas, %s features", f"{len(buildings):,}", f"{len(features):,}")
+    warn_partial_buildings(buildings, "overpass")
     return OsmFeatures(buildings=buildings, obstacles=features, telecom=features)
 
 

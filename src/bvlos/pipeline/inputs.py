@@ -14,12 +14,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import geopandas as gpd
+import numpy as np
 import pandas as pd
 import shapely
+from rasterio.features import rasterize
 
 from bvlos.config.area import OSM, OVERPASS, Area, is_osm_file
-from bvlos.errors import DataWarning, InputError
-from bvlos.grid import WGS84
+from bvlos.errors import CoverageWarning, DataWarning, InputError
+from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import apply_zone_rules
 from bvlos.ingest.obstacles import obstacles_from_features
 from bvlos.ingest.towers import OSM_CELL_COLUMNS, cells_from_osm
@@ -97,6 +99,34 @@ def read_osm_source(area: Area) -> OsmFeatures | None:
     return ingest_osm(raw, area)
 
 
+def cells_outside(grid: Grid, extent: tuple[float, float, float, float]) -> int:
+    """Ground cells of the box whose centre lies outside a WGS 84 ``(west, south, east, north)`` extent."""
+    ring = shapely.segmentize(shapely.box(*extent), max(extent[2] - extent[0], extent[3] - extent[1]) / 64)
+    lon, lat = np.asarray(ring.exterior.coords).T
+    x, y = grid.from_lonlat(lon, lat)
+    inside = rasterize(
+        [(shapely.Polygon(np.column_stack([x, y])), 1)], out_shape=grid.shape, transform=grid.transform, fill=0,
+        dtype="uint8",
+    )  # fmt: skip
+    return int(inside.size - np.count_nonzero(inside))
+
+
+def warn_beyond_extent(grid: Grid, extent: tuple[float, float, float, float] | None, source: str, how: str) -> None:
+    """A :class:`~bvlos.errors.CoverageWarning` when the box reaches beyond what a source covers."""
+    if extent is None:
+        return
+    outside = cells_outside(grid, extent)
+    if outside:
+        total = grid.width * grid.height
+        warnings.warn(
+            f"{source}: {outside:,} of the box's {total:,} ground cells ({100 * outside / total:.1f} %) lie beyond the "
+            f"extract's {how} {[round(v, 6) for v in extent]}: no building or obstacle is known there, which is not "
+            f"the same as none; use an extract that covers the box {[round(v, 6) for v in grid.bbox_wgs84()]}",
+            CoverageWarning,
+            stacklevel=3,
+        )
+
+
 def read_tower_rows(area: Area, osm: OsmFeatures | None) -> pd.DataFrame:
     """Every tower source row: OpenCelliD files, OSM files' telecom sites, and ``"osm"``."""
     frames = []
@@ -150,6 +180,9 @@ def read_inputs(area: Area) -> Inputs:
                 log.info(
                     "OSM %s left out: %s", what, ", ".join(f"{n:,} {k}" for k, n in table.attrs["dropped"].items())
                 )
+        if isinstance(src.buildings, Path):
+            how = "bounding box (its header)" if osm.buildings.attrs.get("extent_from") == "header" else "node extent"
+            warn_beyond_extent(grid, osm.buildings.attrs.get("extent"), src.buildings.name, how)
         bbox = grid.bbox_wgs84(BUILDING_MARGIN_M)
         buildings = _clip(osm.buildings, bbox)
         obstacles = _clip(osm.obstacles, bbox) if area.obstacles.osm_obstacles else None
