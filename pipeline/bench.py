@@ -193,6 +193,95 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     }  # fmt: skip
 
 
+def write_synthetic_area(
+    folder: Path, n: int, m: int, h: int, towers: int, seed: int = 0, missions: int = 1, link: str = "paper"
+) -> Path:
+    """An area file on disk: an n x m box of 10 m cells in UTM 35N, h levels, ``towers`` OpenCelliD rows at random
+    ground cells, 2 x 2-cell buildings over about 20 % of the ground (3-60 m), and ``missions`` missions at 70 m (above every building)."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    x0, y1, ell = 385000.0, 6672000.0 + 10.0 * m, 10.0
+    grid = Grid.from_bounds([x0, y1 - ell * m, x0 + ell * n, y1], CRS.from_epsg(32635), ell, h * ell)
+    col, row = rng.integers(0, n, towers), rng.integers(0, m, towers)
+    lon, lat = grid.to_lonlat(*grid.centre_of(col, row))
+    lines = ["radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,averageSignal"]
+    lines += [f"LTE,244,91,1,{i},0,{a:.7f},{b:.7f},1000,5,1,1600000000,1600000000,0" for i, (a, b) in
+              enumerate(zip(lon, lat, strict=True))]  # fmt: skip
+    (folder / "towers.csv").write_text("\n".join(lines) + "\n")
+    count = int(0.2 * n * m / 4)
+    bx, by = rng.integers(0, n - 2, count), rng.integers(0, m - 2, count)
+    features = [
+        {"type": "Feature", "properties": {"height": float(rng.uniform(3, 60))},
+         "geometry": {"type": "Polygon", "coordinates": [[
+             [x0 + ell * a + 1, y1 - ell * b - 1], [x0 + ell * (a + 2) - 1, y1 - ell * b - 1],
+             [x0 + ell * (a + 2) - 1, y1 - ell * (b + 2) + 1], [x0 + ell * a + 1, y1 - ell * (b + 2) + 1],
+             [x0 + ell * a + 1, y1 - ell * b - 1]]]}}
+        for a, b in zip(bx.tolist(), by.tolist(), strict=True)
+    ]  # fmt: skip
+    crs = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::32635"}}
+    (folder / "buildings.geojson").write_text(json.dumps({"type": "FeatureCollection", "crs": crs, "features": features}))
+    text = [
+        'name = "synthetic"', 'crs = "EPSG:32635"', f"bounds = [{x0}, {y1 - ell * m}, {x0 + ell * n}, {y1}]",
+        "cell_size_m = 10", f"ceiling_m = {h * ell}", "[sources]", 'towers = ["towers.csv"]',
+        'buildings = "buildings.geojson"', f'[link]\nmodel = "{link}"',
+    ]  # fmt: skip
+    ends = rng.integers(1, min(n, m) - 1, (missions, 4))
+    for i, (a, b, c, d) in enumerate(ends.tolist()):
+        (sa, sb), (ga, gb) = (grid.to_lonlat(*grid.centre_of(a, b)), grid.to_lonlat(*grid.centre_of(c, d)))
+        text += ["[[missions]]", f'name = "m{i}"', f"start = [{float(sa):.7f}, {float(sb):.7f}, 70]",
+                 f"goal = [{float(ga):.7f}, {float(gb):.7f}, 70]"]  # fmt: skip
+    path = folder / "synthetic.toml"
+    path.write_text("\n".join(text) + "\n")
+    return path
+
+
+def _rss_mib() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _plan_child(area_file: str) -> None:
+    """In a child process: plan an area, print the estimate, the baseline and the peak RSS as JSON."""
+    import warnings
+
+    from bvlos.pipeline.estimate import estimate_memory
+
+    warnings.simplefilter("ignore")
+    area = bvlos.read_area(area_file)
+    base = _rss_mib()
+    plan = bvlos.plan_area(area, max_memory_bytes=2**50)
+    est = estimate_memory(area, plan.layers.free, plan.towers.col, plan.towers.row)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"estimate_mib": round(est.total_bytes / 2**20, 1), "pairs": est.pairs,
+                      "edges_estimated": est.edges, "edges": plan.graph.n_edges, "baseline_rss_mib": round(base, 1),
+                      "peak_rss_mib": round(peak, 1)}))  # fmt: skip
+
+
+def memory_estimate_vs_peak(boxes: tuple[tuple[int, int, int, int, str], ...] | None = None) -> list[dict[str, object]]:
+    """The memory guard's estimate against the measured peak RSS (above the process's RSS before planning), for
+    synthetic boxes (n, m, h, towers, link model), each planned in a child process."""
+    import subprocess
+
+    boxes = boxes or ((100, 100, 12, 50, "paper"), (200, 200, 12, 200, "paper"), (300, 300, 12, 400, "paper"),
+                      (200, 200, 12, 200, "physical"))  # fmt: skip
+    out = []
+    for n, m, h, towers, link in boxes:
+        with tempfile.TemporaryDirectory() as tmp:
+            area = write_synthetic_area(Path(tmp), n, m, h, towers, link=link)
+            code = f"import sys; sys.path.insert(0, {str(ROOT / 'pipeline')!r}); import bench; bench._plan_child({str(area)!r})"
+            done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+            if done.returncode:
+                raise RuntimeError(done.stderr[-2000:])
+            row = json.loads(done.stdout.strip().splitlines()[-1])
+        used = row["peak_rss_mib"] - row["baseline_rss_mib"]
+        row.update(box=[n, m, h], towers=towers, link=link, used_mib=round(used, 1),
+                   estimate_over_used=round(row["estimate_mib"] / used, 2))  # fmt: skip
+        out.append(row)
+    return out
+
+
 def main() -> None:
     result: dict[str, object] = {"synthetic_200x200x12_200_towers": synthetic()}
     result["physical_200x200x12_200_towers"] = physical_synthetic()

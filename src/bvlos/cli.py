@@ -20,6 +20,7 @@ from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning
 from bvlos.export.outputs import write_outputs
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.estimate import parse_memory
 
 log = logging.getLogger("bvlos")
 
@@ -84,13 +85,25 @@ def cli() -> None:
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@click.option(
+    "--max-memory",
+    "max_memory",
+    metavar="SIZE",
+    help="Refuse a plan estimated to need more memory than SIZE (e.g. 4G, 512M); default: the available memory.",
+)
 @verbosity_options
 @click.pass_context
-def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
+def route(ctx: click.Context, area_file: Path, out: Path | None, max_memory: str | None) -> int:
     """Plan every mission of AREA_FILE (TOML, e.g. pipeline/areas/helsinki.toml) and write the outputs."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
-    plan = plan_area(area_file)
+    limit = None
+    if max_memory is not None:
+        try:
+            limit = parse_memory(max_memory)
+        except BvlosError as exc:
+            raise click.BadParameter(str(exc), param_hint="--max-memory") from None
+    plan = plan_area(area_file, max_memory_bytes=limit)
     out = out if out is not None else Path("build") / plan.area.name
     write_outputs(plan, out)
     _report(plan)

@@ -20,6 +20,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
+from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
 from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
@@ -94,13 +95,16 @@ def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
     timings[stage] = time.perf_counter() - t0
 
 
-def plan_area(area: Area | str | Path) -> AreaPlan:
+def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
     ----------
     area
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    max_memory_bytes
+        refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
+        available on the machine.
 
     Returns
     -------
@@ -111,11 +115,13 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     Raises
     ------
     InputError
-        a bad area file or data source, or a mission end outside the box, in an obstacle or a
-        no-fly zone (every problem in one message).
+        a bad area file or data source, a mission end outside the box, in an obstacle or a no-fly zone
+        (every problem in one message), or a plan larger than the memory limit (checked before the layers
+        and again before the graph are built).
     """
     if not isinstance(area, Area):
         area = read_area(area)
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     with _timed(timings, "read"):
         inputs = read_inputs(area)
@@ -124,6 +130,7 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     with _timed(timings, "towers"):
         towers = build_towers(area, inputs)
     ends = check_missions(area, layers)
+    check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "graph"):
         graph = build_area_graph(area, layers, towers)
     with _timed(timings, "search"):
