@@ -197,7 +197,8 @@ def write_synthetic_area(
     folder: Path, n: int, m: int, h: int, towers: int, seed: int = 0, missions: int = 1, link: str = "paper"
 ) -> Path:
     """An area file on disk: an n x m box of 10 m cells in UTM 35N, h levels, ``towers`` OpenCelliD rows at random
-    ground cells, 2 x 2-cell buildings over about 20 % of the ground (3-60 m), and ``missions`` missions at 70 m (above every building)."""
+    ground cells, 2 x 2-cell buildings over about 20 % of the ground (3-60 m), and ``missions``
+    missions at 70 m (above every building)."""
     rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
     x0, y1, ell = 385000.0, 6672000.0 + 10.0 * m, 10.0
@@ -219,7 +220,9 @@ def write_synthetic_area(
         for a, b in zip(bx.tolist(), by.tolist(), strict=True)
     ]  # fmt: skip
     crs = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::32635"}}
-    (folder / "buildings.geojson").write_text(json.dumps({"type": "FeatureCollection", "crs": crs, "features": features}))
+    (folder / "buildings.geojson").write_text(
+        json.dumps({"type": "FeatureCollection", "crs": crs, "features": features})
+    )
     text = [
         'name = "synthetic"', 'crs = "EPSG:32635"', f"bounds = [{x0}, {y1 - ell * m}, {x0 + ell * n}, {y1}]",
         "cell_size_m = 10", f"ceiling_m = {h * ell}", "[sources]", 'towers = ["towers.csv"]',
@@ -270,7 +273,10 @@ def memory_estimate_vs_peak(boxes: tuple[tuple[int, int, int, int, str], ...] | 
     for n, m, h, towers, link in boxes:
         with tempfile.TemporaryDirectory() as tmp:
             area = write_synthetic_area(Path(tmp), n, m, h, towers, link=link)
-            code = f"import sys; sys.path.insert(0, {str(ROOT / 'pipeline')!r}); import bench; bench._plan_child({str(area)!r})"
+            code = (
+                f"import sys; sys.path.insert(0, {str(ROOT / 'pipeline')!r}); import bench; "
+                f"bench._plan_child({str(area)!r})"
+            )
             done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
             if done.returncode:
                 raise RuntimeError(done.stderr[-2000:])

@@ -181,7 +181,7 @@ def _check_placed(
     :class:`~bvlos.errors.ZoneNotPlacedWarning`: a zone must never vanish silently.
     """
     box = shapely.box(*grid.raster_bounds)
-    meets = shapely.intersects(geoms, box)
+    meets = shapely.intersects(geoms, box) & ~shapely.touches(geoms, box)  # sharing only an edge is not inside
     if not meets.any():
         return
     idx = np.flatnonzero(meets)

@@ -97,9 +97,8 @@ class MemoryEstimate:
     def __str__(self) -> str:
         text = f"{_count(self.cubes)} cubes ({format_bytes(self.layers_bytes)} of layers)"
         if self.pairs:
-            text += (
-                f", {self.pairs:,} cell-tower pairs and {self.edges:,} edges ({format_bytes(self.graph_bytes)} of graph)"
-            )
+            graph = format_bytes(self.graph_bytes)
+            text += f", {self.pairs:,} cell-tower pairs and {self.edges:,} edges ({graph} of graph)"
         return text + f": about {format_bytes(self.total_bytes)}"
 
 

@@ -169,10 +169,39 @@ def _overlaps(population: Raster | gpd.GeoDataFrame, area: Area) -> bool:
     return bool(population.to_crs(area.grid.crs).intersects(box).any())
 
 
+def check_box_near_towers(area: Area, rows: pd.DataFrame) -> None:
+    """The box must lie within reach of some tower row: a box placed wrong (a bbox with latitude first, bounds
+    in degrees) is reported as such here, before any other source is blamed for not overlapping it."""
+    grid, reach = area.grid, area.tower_reach
+    lon, lat = rows["lon"].to_numpy(dtype=float), rows["lat"].to_numpy(dtype=float)
+    if not len(lon):
+        return
+    col, row = grid.cell_of(*grid.from_lonlat(lon, lat))
+    near = (col >= -reach) & (col < grid.width + reach) & (row >= -reach) & (row < grid.height + reach)
+    if near.any():
+        return
+    w, s, e, n = grid.bbox_wgs84()
+    cx, cy = (w + e) / 2, (s + n) / 2
+    extent = (float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max()))
+    hint = "; check the box and the tower files"
+    if extent[0] <= cy <= extent[2] and extent[1] <= cx <= extent[3]:
+        hint = (
+            f"; the box looks swapped (latitude first): bbox is [west, south, east, north], e.g. "
+            f"[{s:.5f}, {w:.5f}, {n:.5f}, {e:.5f}]"
+        )
+    raise InputError(
+        f"{area.path}: the box (centre lon {cx:.5f}, lat {cy:.5f}) lies far from every one of the {len(lon):,} tower "
+        f"rows of sources.towers (lon {extent[0]:.4f}..{extent[2]:.4f}, lat {extent[1]:.4f}..{extent[3]:.4f}; none "
+        f"within {reach} cells){hint}"
+    )
+
+
 def read_inputs(area: Area) -> Inputs:
-    """Read every source the area file names."""
+    """Read every source the area file names (the tower rows first: they place the box)."""
     src, grid = area.sources, area.grid
     osm = read_osm_source(area)
+    tower_rows = read_tower_rows(area, osm)
+    check_box_near_towers(area, tower_rows)
     buildings = obstacles = None
     if osm is not None:
         for what, table in (("buildings", osm.buildings), ("obstacles", osm.obstacles)):
@@ -205,7 +234,7 @@ def read_inputs(area: Area) -> Inputs:
                 f"{[round(v, 5) for v in grid.bbox_wgs84()]} (WGS 84); check its extent and CRS"
             )
     return Inputs(
-        tower_rows=read_tower_rows(area, osm),
+        tower_rows=tower_rows,
         buildings=buildings,
         obstacles=obstacles,
         zones=read_zone_sources(area),

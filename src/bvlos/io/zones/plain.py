@@ -137,9 +137,7 @@ def _check_lonlat(path: Path, gdf: gpd.GeoDataFrame, wgs84: gpd.GeoSeries, names
     log_.problem(f"zone(s) {_listed(names, bad)}: coordinates (first {first}) {why}")
 
 
-def _zone_areas(
-    wgs84: gpd.GeoSeries, radius: NDArray[np.float64], names: list[str], log_: ZoneLog
-) -> gpd.GeoSeries:
+def _zone_areas(wgs84: gpd.GeoSeries, radius: NDArray[np.float64], names: list[str], log_: ZoneLog) -> gpd.GeoSeries:
     """Zone geometries as areas: points and lines grown by their ``radius_m`` (circles, buffers); without a
     radius a point or line zone is a problem (it would block nothing or a single cell)."""
     kinds = wgs84.geom_type.to_numpy()
