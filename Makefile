@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 AREA   ?= helsinki
 STAMP  := $(VENV)/.installed
 
-.PHONY: route test lint bench clean scenario
+.PHONY: route test lint bench nightly clean scenario
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python pipeline/bench.py
+
+# The property-based tests with 16 times the examples (hypothesis profile "nightly").
+nightly: $(STAMP)
+	BVLOS_HYPOTHESIS_PROFILE=nightly $(BIN)/python -m pytest tests/test_properties.py -q
 
 # Regenerates the documented tower and no-fly scenario of sample_data/helsinki/ from the OSM extract.
 scenario: $(STAMP)

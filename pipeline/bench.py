@@ -285,6 +285,85 @@ def memory_estimate_vs_peak(boxes: tuple[tuple[int, int, int, int, str], ...] | 
         row.update(box=[n, m, h], towers=towers, link=link, used_mib=round(used, 1),
                    estimate_over_used=round(row["estimate_mib"] / used, 2))  # fmt: skip
         out.append(row)
+    sample = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    done = subprocess.run(
+        [sys.executable, "-c", f"import sys; sys.path.insert(0, {str(ROOT / 'pipeline')!r}); import bench; "
+         f"bench._plan_child({str(sample)!r})"], capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    row = json.loads(done.stdout.strip().splitlines()[-1])
+    used = row["peak_rss_mib"] - row["baseline_rss_mib"]
+    row.update(area="helsinki sample (paper preset)", used_mib=round(used, 1),
+               estimate_over_used=round(row["estimate_mib"] / used, 2))  # fmt: skip
+    out.append(row)
+    return out
+
+
+def _route_child(area: Path, out: Path, *extra: str) -> dict[str, object]:
+    """``bvlos -q route`` in a child process: exit status, seconds, peak RSS, the error line."""
+    import subprocess
+
+    code = (
+        "import resource, sys, time; from bvlos.cli import main; t0 = time.perf_counter(); "
+        f"rc = main(['-q', 'route', {str(area)!r}, '--out', {str(out)!r}, *{list(extra)!r}]); "
+        "print(f'@@ {rc} {time.perf_counter() - t0:.3f} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}')"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    tail = [line for line in done.stdout.splitlines() if line.startswith("@@ ")]
+    if not tail:
+        raise RuntimeError(done.stderr[-2000:])
+    _, rc, seconds, rss = tail[-1].split()
+    return {"exit": int(rc), "seconds": float(seconds), "peak_rss_mib": round(int(rss) / 1024, 1),
+            "error": done.stderr.strip()[:300]}  # fmt: skip
+
+
+def many_missions(count: int = 10_000, seed: int = 0) -> dict[str, object]:
+    """``count`` missions between random free cells at 100 m in the sample Helsinki area, planned and written."""
+    import warnings
+
+    rng = np.random.default_rng(seed)
+    sample = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        area = bvlos.read_area(sample)
+        layers = bvlos.build_layers(area, bvlos.read_inputs(area))
+    grid = area.grid
+    z = 10
+    ys, xs = np.nonzero(layers.free[z - 1])
+    pick = rng.integers(0, xs.size, (count, 2))
+    lon, lat = grid.to_lonlat(*grid.centre_of(xs[pick], ys[pick]))
+    text = sample.read_text().split("[[missions]]")[0].replace("../../sample_data", str(ROOT / "sample_data"))
+    for i in range(count):
+        if pick[i, 0] == pick[i, 1]:
+            continue
+        text += (f'[[missions]]\nname = "m{i:05d}"\nstart = [{lon[i, 0]:.7f}, {lat[i, 0]:.7f}, {z * 10}]\n'
+                 f"goal = [{lon[i, 1]:.7f}, {lat[i, 1]:.7f}, {z * 10}]\n")  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "many.toml"
+        path.write_text(text)
+        return {"missions": count, **_route_child(path, Path(tmp) / "out")}
+
+
+def million_towers(rows: int = 1_000_000, seed: int = 0) -> dict[str, object]:
+    """A million OpenCelliD rows spread across Finland, then all inside the sample Helsinki box: the first plans,
+    the second is refused up front (the memory guard, once the towers are known)."""
+    rng = np.random.default_rng(seed)
+    sample = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    base = sample.read_text().replace("../../sample_data", str(ROOT / "sample_data"))
+    header = "radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,averageSignal\n"
+    out: dict[str, object] = {"rows": rows}
+    boxes = {"across_finland": (20.6, 59.8, 31.5, 70.0), "inside_one_box": (24.93518, 60.16416, 24.95341, 60.17911)}
+    for label, (w, s, e, n) in boxes.items():
+        lon, lat = rng.uniform(w, e, rows), rng.uniform(s, n, rows)
+        with tempfile.TemporaryDirectory() as tmp:
+            csv = Path(tmp) / "cells.csv"
+            with csv.open("w") as f:
+                f.write(header)
+                f.writelines(f"LTE,244,91,1,{i},0,{a:.6f},{b:.6f},1000,5,1,1600000000,1600000000,0\n"
+                             for i, (a, b) in enumerate(zip(lon, lat, strict=True)))  # fmt: skip
+            area = Path(tmp) / "area.toml"
+            area.write_text(base.replace(f'towers = ["{ROOT / "sample_data"}/helsinki/scenario_towers.csv"]',
+                                         f'towers = ["{csv}"]'))  # fmt: skip
+            out[label] = _route_child(area, Path(tmp) / "out")
     return out
 
 
@@ -297,6 +376,9 @@ def main() -> None:
     ingest = ingest_large_helsinki()
     if ingest is not None:
         result["ingest_large_helsinki_region_cells_hsy"] = ingest
+    result["memory_estimate_vs_peak"] = memory_estimate_vs_peak()
+    result["million_opencellid_rows"] = million_towers()
+    result["missions_10000_helsinki_sample"] = many_missions()
     result["peak_rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     json.dump(result, sys.stdout, indent=1)
     print()

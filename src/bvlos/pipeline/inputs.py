@@ -217,7 +217,7 @@ def read_inputs(area: Area) -> Inputs:
         obstacles = _clip(osm.obstacles, bbox) if area.obstacles.osm_obstacles else None
     elif isinstance(src.buildings, Path):
         buildings = read_vector(src.buildings, "buildings")
-        if "height" not in buildings:
+        if "height" not in buildings and len(buildings):
             columns = ", ".join(str(c) for c in buildings.columns if c != buildings.geometry.name)
             raise InputError(f"{src.buildings}: buildings file has no 'height' column (metres); columns are {columns}")
     if buildings is not None and buildings.empty:
