@@ -162,7 +162,8 @@ def _partial_relations(
             .with_filter(osmium.filter.IdFilter(way_ids))
         )
         for way in processor:
-            coords[way.id] = [(n.lon, n.lat) for n in way.nodes if n.location.valid()]
+            if isinstance(way, osmium.osm.Way):
+                coords[way.id] = [(n.lon, n.lat) for n in way.nodes if n.location.valid()]
     out = []
     for rec, refs in members.values():
         outer = _rings([coords[r] for r, role in refs if role != "inner" and r in coords])
