@@ -317,11 +317,12 @@ def _route_child(area: Path, out: Path, *extra: str) -> dict[str, object]:
 
 
 def many_missions(count: int = 10_000, seed: int = 0) -> dict[str, object]:
-    """``count`` missions between random free cells at 100 m in the sample Helsinki area, planned and written."""
+    """``count`` missions between random free cells at 100 m in the sample Helsinki area under the paper preset
+    (``helsinki-paper.toml``), planned and written."""
     import warnings
 
     rng = np.random.default_rng(seed)
-    sample = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    sample = ROOT / "pipeline" / "areas" / "helsinki-paper.toml"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         area = bvlos.read_area(sample)

@@ -44,7 +44,6 @@ from bvlos.pipeline.inputs import cells_outside
 from conftest import ROOT, SMALL_CRS, SMALL_X0, SMALL_Y0, SMALL_Y1, TO_LONLAT, cell_lonlat, write_small_area
 
 OK = ("along-row-3", (3, 3, 20.0), (13, 3, 20.0))
-HELSINKI = ROOT / "pipeline" / "areas" / "helsinki.toml"
 
 
 def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
@@ -568,10 +567,11 @@ def _process(args: list[str]) -> subprocess.CompletedProcess[str]:
 
 
 def test_quiet_leaves_only_the_error_line_and_default_ends_with_it(tmp_path):
-    """The sample area warns (cut buildings, a box beyond its extract); a bad mission makes it exit 2."""
-    area = tmp_path / "h.toml"
-    text = HELSINKI.read_text().replace("../../sample_data", str(ROOT / "sample_data"))
-    area.write_text(text.replace("start = [24.94059, 60.17162, 80]", "start = [25.5, 60.17162, 80]"))
+    """The small area on the cut extract warns (cut buildings, a node, a box beyond the extract); a mission
+    outside the box makes it exit 2."""
+    area = write_small_area(tmp_path / "src", [OK, ("away", (3, 3, 20.0), (30, 3, 20.0))])
+    osm = _osm_xml(area.parent)
+    area.write_text(area.read_text().replace('buildings = "buildings.geojson"', f'buildings = "{osm.name}"'))
     quiet = _process(["-q", "route", str(area), "--out", str(tmp_path / "o")])
     assert quiet.returncode == 2
     assert (
@@ -583,6 +583,7 @@ def test_quiet_leaves_only_the_error_line_and_default_ends_with_it(tmp_path):
     lines = loud.stderr.strip().splitlines()
     assert loud.returncode == 2 and lines[-1] == quiet.stderr.strip()
     assert any(line.startswith("WARNING bvlos: ") and "cut by the extract's edge" in line for line in lines)
+    assert any(line.startswith("WARNING bvlos: ") and "lie beyond the extract's bounding box" in line for line in lines)
     assert all(re.match(r"(INFO|WARNING) [\w.]+: |bvlos: error: ", line) for line in lines), lines
 
 
