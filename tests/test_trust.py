@@ -457,8 +457,9 @@ def test_crs_off_scale_at_helsinki_is_refused(tmp_path, crs, ok):
         ),
         (
             "bbox = [60.164, 24.935, 60.179, 24.953]",
-            r"the box \(centre lon 60\.17[0-9]*, lat 24\.94[0-9]*\) lies far from every one of the 49 tower rows "
-            r".*the box looks swapped \(latitude first\): bbox is \[west, south, east, north\]",
+            r"none of the 49 tower rows of sources\.towers lies in or within 12 cells of the box \(centre lon "
+            r"60\.17[0-9]*, lat 24\.94[0-9]*\); the rows lie within lon 24\.9358\.\.24\.9532, .*the box looks swapped "
+            r"\(latitude first\): bbox is \[west, south, east, north\]",
         ),
     ],
 )

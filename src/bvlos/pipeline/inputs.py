@@ -190,9 +190,9 @@ def check_box_near_towers(area: Area, rows: pd.DataFrame) -> None:
             f"[{s:.5f}, {w:.5f}, {n:.5f}, {e:.5f}]"
         )
     raise InputError(
-        f"{area.path}: the box (centre lon {cx:.5f}, lat {cy:.5f}) lies far from every one of the {len(lon):,} tower "
-        f"rows of sources.towers (lon {extent[0]:.4f}..{extent[2]:.4f}, lat {extent[1]:.4f}..{extent[3]:.4f}; none "
-        f"within {reach} cells){hint}"
+        f"{area.path}: none of the {len(lon):,} tower rows of sources.towers lies in or within {reach} cells of the "
+        f"box (centre lon {cx:.5f}, lat {cy:.5f}); the rows lie within lon {extent[0]:.4f}..{extent[2]:.4f}, lat "
+        f"{extent[1]:.4f}..{extent[3]:.4f}{hint}"
     )
 
 
