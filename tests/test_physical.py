@@ -105,7 +105,7 @@ def test_real_helsinki_paper_vs_physical(tmp_path, real_data, capsys):
     for model in ("paper", "physical"):
         area = helsinki_area(tmp_path, real_data, model)
         plan = bvlos.plan_area(area)
-        shares[model] = plan.graph.n_cells / int(plan.layers.free.sum())
+        shares[model] = plan.search.n_cells / int(plan.layers.free.sum())
         results[model] = plan.results
     with capsys.disabled():
         print(

@@ -23,8 +23,9 @@ from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
-from bvlos.plan.graph import DependabilityGraph
+from bvlos.pipeline.missions import MissionResult, build_area_pairs, build_area_search, check_missions, solve_missions
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.search import ImplicitGraph
 
 log = logging.getLogger(__name__)
 
@@ -59,21 +60,25 @@ class AreaPlan:
         obstacles, no-fly cubes, population, ground risk and free cubes on the grid.
     towers
         the towers serving the box.
-    graph
-        the dependability graph the missions were solved on.
+    cube_towers
+        the towers each cube sees (the (cube, tower) pairs with L and P_HSR).
+    search
+        the implicit dependability graph the missions were solved on
+        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
     results
         one :class:`~bvlos.pipeline.missions.MissionResult` per mission, in the area file's order.
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``, ``fly``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
     """
 
     area: Area
     inputs: Inputs
     layers: Layers
     towers: Towers
-    graph: DependabilityGraph
+    cube_towers: CubeTowers
+    search: ImplicitGraph
     results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
@@ -125,19 +130,20 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     with _timed(timings, "towers"):
         towers = build_towers(area, inputs)
     ends = check_missions(area, layers)
+    with _timed(timings, "pairs"):
+        cube_towers = build_area_pairs(area, layers, towers)
     with _timed(timings, "graph"):
-        graph = build_area_graph(area, layers, towers)
+        search = build_area_search(area, layers, cube_towers)
     with _timed(timings, "search"):
-        results = solve_missions(area, graph, ends)
+        results = solve_missions(area, search, ends)
     with _timed(timings, "fly"):
-        results = fly_missions(area, inputs, layers, graph, results, ends)
-    pair_flat = graph.cells[graph.pair_cell]
+        results = fly_missions(area, inputs, layers, cube_towers, results, ends)
     coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, pair_flat),
+        link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),
     )
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
-        area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
         results=tuple(results), coverage=coverage, timings=timings,
     )  # fmt: skip

@@ -141,14 +141,13 @@ def fly_missions(
     area: Area,
     inputs: Inputs,
     layers: Layers,
-    graph: DependabilityGraph,
+    towers: CubeTowers,
     results: list[MissionResult],
     ends: list[MissionEnds],
 ) -> list[MissionResult]:
     """Every routed mission with its flown line and the violations found (none: ``ok``)."""
     if not any(r.route is not None for r in results):
         return results
-    towers = cube_towers_of(graph)
     volumes = verification_volumes(area, inputs, layers)
     flight, drone, grid = area.flight, area.drone, area.grid
     out = []

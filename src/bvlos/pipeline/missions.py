@@ -20,10 +20,11 @@ from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.pipeline.layers import Layers
+from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
-from bvlos.plan.route import Route, solve_route
-from bvlos.plan.search import FlightRules
+from bvlos.plan.route import Route
+from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.plan.verify import Violation
 
 log = logging.getLogger(__name__)
@@ -166,8 +167,8 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     return model
 
 
-def build_area_graph(area: Area, layers: Layers, towers: Towers) -> DependabilityGraph:
-    """The dependability graph of the area, under its link model."""
+def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
+    """The (free cube, usable tower) pairs of the area under its link model, with L and P_HSR, grouped by cube."""
     grid = area.grid
     if area.link.model == "paper":
         cell, tower = visible_pairs(layers.free, towers.col, towers.row)
@@ -196,9 +197,25 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
             "physical link model: %s candidate pairs, %s usable (received power ≥ %g dBm)",
             f"{pairs.cell.size:,}", f"{int(keep.sum()):,}", model.sensitivity_dbm,
         )  # fmt: skip
+    return CubeTowers.from_pairs(grid.shape3d, cell, tower, link, p_hsr)
+
+
+def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
+    """The explicit CSR dependability graph of the area (the reference for small boxes and tests;
+    :func:`build_area_search` is what :func:`bvlos.plan_area` searches, with equal routes)."""
+    ct = towers if isinstance(towers, CubeTowers) else build_area_pairs(area, layers, towers)
+    cube = np.repeat(np.arange(ct.indptr.size - 1, dtype=np.int64), np.diff(ct.indptr))
     return build_graph(
-        grid.shape3d, cell, tower, link, 1.0 - layers.risk, handover_success=p_hsr, objective=area.objective,
-        free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
+        ct.shape3d, cube, ct.tower, ct.link, 1.0 - layers.risk, handover_success=ct.handover_success,
+        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=area.grid.cell_size,
+    )  # fmt: skip
+
+
+def build_area_search(area: Area, layers: Layers, towers: CubeTowers) -> ImplicitGraph:
+    """The implicit dependability graph of the area: memory proportional to the pairs, not the edges."""
+    return build_implicit_graph(
+        towers, 1.0 - layers.risk, layers.free, objective=area.objective, rules=flight_rules(area),
+        cell_size=area.grid.cell_size,
     )  # fmt: skip
 
 
@@ -210,13 +227,32 @@ def flight_rules(area: Area) -> FlightRules:
     )
 
 
-def solve_missions(area: Area, graph: DependabilityGraph, ends: list[MissionEnds]) -> list[MissionResult]:
-    """Solve each checked mission on the area's graph (the cell path; :mod:`bvlos.pipeline.flights` flies it)."""
-    grid, results = area.grid, []
-    for e in ends:
+def solve_missions(area: Area, search: ImplicitGraph, ends: list[MissionEnds]) -> list[MissionResult]:
+    """Solve each checked mission on the area's implicit graph; missions that share a start cube share
+    one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.pipeline.flights`
+    flies them."""
+    grid = area.grid
+    by_start: dict[int, list[int]] = {}
+    for i, e in enumerate(ends):
+        by_start.setdefault(int(grid.flat_index(*e.start)), []).append(i)
+    results: list[MissionResult | None] = [None] * len(ends)
+    for start, idx in by_start.items():
+        goals = [int(grid.flat_index(*ends[i].goal)) for i in idx]
         try:
-            route = solve_route(graph, int(grid.flat_index(*e.start)), int(grid.flat_index(*e.goal)))
-            results.append(MissionResult(e.mission, e.start, e.goal, route=route))
+            routes: list[Route | None] = solve_implicit(search, start, goals, unreachable="none")
         except NoRouteError as exc:
-            results.append(MissionResult(e.mission, e.start, e.goal, reason=str(exc)))
-    return results
+            routes, why = [None] * len(idx), str(exc)
+        else:
+            why = ""
+        for i, goal, route in zip(idx, goals, routes, strict=True):
+            e = ends[i]
+            if route is not None:
+                results[i] = MissionResult(e.mission, e.start, e.goal, route=route)
+                continue
+            reason = why or (
+                "no tower is visible from the goal cell"
+                if search.cell_vertex(goal) is None
+                else "no path of free cells with tower coverage joins the start and the goal"
+            )
+            results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
+    return [r for r in results if r is not None]
