@@ -56,3 +56,8 @@ class BuildingNodeWarning(DataWarning):
 class CoverageWarning(DataWarning):
     """The box reaches beyond the area a source covers (an OSM extract's bounds): no data there is not
     the same as nothing there."""
+
+
+class FenceWarning(DataWarning):
+    """A no-fly zone near a route was left out of its plan's geofence (the vertex budget, or the route
+    passes within the fence clearance); the message names the zone, the mission and the reason."""
