@@ -211,6 +211,7 @@ def _optimum(g: nx.DiGraph, start: tuple[int, int, int], goal: tuple[int, int, i
 def test_routes_avoid_blocked_cubes_and_report_the_product_of_the_optimum(scene: Scene) -> None:
     plan, free, towers, safeness = plan_scene(scene)
     g = decoupled_nx(free, towers, safeness)
+    graph = bvlos.build_area_graph(plan.area, plan.layers, plan.towers)  # the explicit graph: the same routes
     for result in plan.results:
         start, goal = result.start, result.goal
         best = _optimum(g, start, goal)
@@ -219,7 +220,7 @@ def test_routes_avoid_blocked_cubes_and_report_the_product_of_the_optimum(scene:
             continue
         r = result.route
         assert all(free[z - 1, y, x] for x, y, z in r.cells.tolist())  # no route enters a blocked cube
-        check_route_against_layers(r, plan.graph, free, towers, safeness, start, goal)
+        check_route_against_layers(r, graph, free, towers, safeness, start, goal)
         assert best is not None and r.dependability == pytest.approx(best, rel=1e-9)
 
 

@@ -5,21 +5,25 @@ and the grid is known (:func:`estimate_memory` with no towers: the per-cube laye
 and the towers are known (the (cell, tower) pairs and the graph). Both refuse with an
 :class:`~bvlos.errors.InputError` that gives the numbers and what to change.
 
-What is counted (MODEL.md §5 sizes; bytes per item measured on the paper preset, see ``pipeline/bench.py``):
+What is counted (MODEL.md §5 sizes; bytes per item fitted to the peak RSS of ``plan_area`` on synthetic boxes
+and the sample area, ``pipeline/bench.py`` ``memory_estimate_vs_peak``):
 
 - cubes ``N = h·m·n``: the per-cube layers and their temporaries (no-fly, obstacle and free masks, ground risk
   and safeness in float64, coverage in float32 + uint16): :data:`BYTES_PER_CUBE`; under the physical model with
   ``max_towers = k`` the k best towers of every cube are kept in place, ``13·k + 16`` bytes per cube more;
 - ground cells ``m·n``: the 2D layers (obstacle tops, population, rasterisation buffers): :data:`BYTES_PER_CELL`;
-- pairs ``P``: the (cell, tower) pairs and their link values, the graph's pair vertices and per-pair
-  temporaries: :data:`BYTES_PER_PAIR`. Under the paper preset P is counted exactly from the free cubes and the
-  towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box: ``Σ_z (1+2z)²`` per tower
-  inside, and fewer at the edge, :func:`paper_pairs`); under the physical model it is bounded by
-  ``min(k, towers in range)`` per free cube (:func:`physical_pairs`);
-- a fixed :data:`FIXED_BYTES` for what planning loads whatever the box;
+- pairs ``P``: the (cell, tower) pairs (:class:`~bvlos.plan.cubetowers.CubeTowers`), their link values, the
+  implicit search's pair vertices and per-pair temporaries: :data:`BYTES_PER_PAIR` (the physical model's link
+  budget holds more per pair: :data:`BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted exactly from
+  the free cubes and the towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box:
+  ``Σ_z (1+2z)²`` per tower inside, and fewer at the edge, :func:`paper_pairs`); under the physical model it is
+  bounded by ``min(k, towers in range)`` per free cube (:func:`physical_pairs`);
+- a fixed :data:`FIXED_BYTES` for what planning loads whatever the box (the numba-compiled search, GDAL
+  drivers, scipy);
 - edges ``E = P·(2 + 26·φ)`` with φ the free share of the cubes (an up and a down edge per pair, and a move to
-  each of the 26 neighbours that is free): the CSR arrays (int32 index + float64 weight) and the move lists
-  built on the way: :data:`BYTES_PER_EDGE`.
+  each of the 26 neighbours that is free) are counted for the log, but cost nothing: ``plan_area`` searches the
+  implicit graph and never stores them (:data:`BYTES_PER_EDGE` = 0; the explicit CSR graph of
+  :func:`bvlos.build_area_graph` takes about 28 bytes per edge more).
 
 The limit is the machine's available memory (``MemAvailable`` of ``/proc/meminfo``) unless the caller gives one
 (``plan_area(..., max_memory_bytes=...)``, ``bvlos route --max-memory 4G``).
@@ -46,12 +50,14 @@ BYTES_PER_CUBE = 40
 #: Bytes per ground cell (m·n) of the 2D layers and rasterisation buffers.
 BYTES_PER_CELL = 64
 #: Bytes per (cell, tower) pair: pair arrays, link values, pair vertices, sorting and per-pair temporaries.
-BYTES_PER_PAIR = 120
-#: Bytes per graph edge: CSR index and weight, and the (source, target) move lists built before them.
-BYTES_PER_EDGE = 30
-#: Bytes planning adds whatever the box: libraries loaded on first use (GDAL drivers, scipy.sparse.csgraph),
+BYTES_PER_PAIR = 64
+#: The same under the physical model (received powers, states and their temporaries per pair).
+BYTES_PER_PAIR_PHYSICAL = 110
+#: Bytes per graph edge stored: none, the search is implicit.
+BYTES_PER_EDGE = 0
+#: Bytes planning adds whatever the box: libraries loaded and compiled on first use (numba, GDAL drivers, scipy),
 #: reader buffers.
-FIXED_BYTES = 48 * 2**20
+FIXED_BYTES = 160 * 2**20
 #: Moves out of a cube: its 26 neighbours.
 NEIGHBOURS = 26
 
@@ -74,6 +80,8 @@ class MemoryEstimate:
         expected graph edges.
     per_cube_bytes
         bytes per cube of the layers (more under the physical model's k best towers).
+    per_pair_bytes
+        bytes per pair (more under the physical model).
     """
 
     cubes: float
@@ -81,6 +89,7 @@ class MemoryEstimate:
     pairs: int = 0
     edges: int = 0
     per_cube_bytes: int = BYTES_PER_CUBE
+    per_pair_bytes: int = BYTES_PER_PAIR
 
     @property
     def layers_bytes(self) -> float:
@@ -88,7 +97,7 @@ class MemoryEstimate:
 
     @property
     def graph_bytes(self) -> float:
-        return float(self.pairs * BYTES_PER_PAIR + self.edges * BYTES_PER_EDGE)
+        return float(self.pairs * self.per_pair_bytes + self.edges * BYTES_PER_EDGE)
 
     @property
     def total_bytes(self) -> float:
@@ -98,7 +107,7 @@ class MemoryEstimate:
         text = f"{_count(self.cubes)} cubes ({format_bytes(self.layers_bytes)} of layers)"
         if self.pairs:
             graph = format_bytes(self.graph_bytes)
-            text += f", {self.pairs:,} cell-tower pairs and {self.edges:,} edges ({graph} of graph)"
+            text += f", {self.pairs:,} cell-tower pairs ({graph}; {self.edges:,} edges, not stored)"
         return text + f": about {format_bytes(self.total_bytes)}"
 
 
@@ -255,14 +264,22 @@ def estimate_memory(
         pairs = physical_pairs(free, tower_col, tower_row, radius, physical.max_towers)
     share = float(np.asarray(free).mean()) if np.asarray(free).size else 0.0
     edges = int(pairs * (2 + NEIGHBOURS * share))
+    physical = area.link.model == "physical" and area.link.physical is not None
     return MemoryEstimate(
-        cubes=est.cubes, ground_cells=est.ground_cells, pairs=pairs, edges=edges, per_cube_bytes=est.per_cube_bytes
+        cubes=est.cubes,
+        ground_cells=est.ground_cells,
+        pairs=pairs,
+        edges=edges,
+        per_cube_bytes=est.per_cube_bytes,
+        per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if physical else BYTES_PER_PAIR,
     )
 
 
 def _advice(area: Area, est: MemoryEstimate, limit: int) -> str:
     grid = area.grid
-    factor = est.total_bytes / max(limit, 1)
+    if limit <= FIXED_BYTES:
+        return f"a limit above the {format_bytes(FIXED_BYTES)} any plan needs"
+    factor = (est.total_bytes - FIXED_BYTES) / (limit - FIXED_BYTES)  # what the box's arrays must shrink by
     if not est.pairs:  # the layers alone: they grow as 1/ℓ³ and as the ceiling
         ceiling = grid.levels * grid.cell_size / factor / 1.1
         tips = [f"cell_size_m above {grid.cell_size * factor ** (1 / 3) * 1.05:.3g} m"]
