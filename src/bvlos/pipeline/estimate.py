@@ -264,14 +264,14 @@ def estimate_memory(
         pairs = physical_pairs(free, tower_col, tower_row, radius, physical.max_towers)
     share = float(np.asarray(free).mean()) if np.asarray(free).size else 0.0
     edges = int(pairs * (2 + NEIGHBOURS * share))
-    physical = area.link.model == "physical" and area.link.physical is not None
+    is_physical = area.link.model == "physical" and area.link.physical is not None
     return MemoryEstimate(
         cubes=est.cubes,
         ground_cells=est.ground_cells,
         pairs=pairs,
         edges=edges,
         per_cube_bytes=est.per_cube_bytes,
-        per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if physical else BYTES_PER_PAIR,
+        per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if is_physical else BYTES_PER_PAIR,
     )
 
 
