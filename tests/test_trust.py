@@ -369,9 +369,9 @@ def test_too_many_towers_are_refused_once_known(tmp_path, capsys):
     refused(
         area,
         capsys,
-        # 400 towers, one per ground cell: 51,972 pairs (as many as visible_pairs builds) x 64 B + 160 MiB fixed
-        # + 89 KiB of layers = 163.3 MiB > 162 MiB > the 160.1 MiB known before the towers
-        r"the plan needs about 163 MiB, more than --max-memory \(162 MiB\).* 51,972 cell-tower pairs .*"
+        # 400 towers, one per ground cell: 51,972 pairs (as many as visible_pairs builds) x 100 B + 160 MiB fixed
+        # + 89 KiB of layers = 165.0 MiB > 162 MiB > the 160.1 MiB known before the towers
+        r"the plan needs about 165 MiB, more than --max-memory \(162 MiB\).* 51,972 cell-tower pairs .*"
         r"give fewer towers \(\[towers\] radio / net / min_samples filters\)",
         "--max-memory",
         "162M",

@@ -50,7 +50,7 @@ BYTES_PER_CUBE = 40
 #: Bytes per ground cell (m·n) of the 2D layers and rasterisation buffers.
 BYTES_PER_CELL = 64
 #: Bytes per (cell, tower) pair: pair arrays, link values, pair vertices, sorting and per-pair temporaries.
-BYTES_PER_PAIR = 64
+BYTES_PER_PAIR = 100
 #: The same under the physical model (received powers, states and their temporaries per pair).
 BYTES_PER_PAIR_PHYSICAL = 110
 #: Bytes per graph edge stored: none, the search is implicit.
