@@ -229,7 +229,8 @@ def test_unknown_top_level_key(tmp_path: Path) -> None:
 
 def test_unknown_drone_key(tmp_path: Path) -> None:
     path = write_area(tmp_path, tables=SOURCES + "[drone]\nspeed = 3\n")
-    with raises_naming(path, "drone.speed", r"unknown key \(expected one of cruise_speed_mps,"):
+    expected = r"unknown key \(expected one of characteristic_dimension_m, .*cruise_speed_mps,"
+    with raises_naming(path, "drone.speed", expected):
         read_area(path)
 
 

@@ -33,6 +33,8 @@ _FACE = {
     "Coverage": "bvlos.pipeline.area_plan",
     "DataWarning": "bvlos.errors",
     "DependabilityGraph": "bvlos.plan.graph",
+    "Drone": "bvlos.config.drones",
+    "DRONE_PRESETS": "bvlos.config.drones",
     "DroneProfile": "bvlos.config.parameters",
     "GeometryRepairedWarning": "bvlos.errors",
     "Grid": "bvlos.grid",
@@ -45,6 +47,7 @@ _FACE = {
     "NoRouteError": "bvlos.errors",
     "Objective": "bvlos.config.parameters",
     "PhysicalLink": "bvlos.config.parameters",
+    "RiskSettings": "bvlos.config.risk",
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
     "VerticalReferenceWarning": "bvlos.errors",
@@ -52,6 +55,7 @@ _FACE = {
     "build_graph": "bvlos.plan.graph",
     "build_layers": "bvlos.pipeline.layers",
     "build_towers": "bvlos.pipeline.layers",
+    "pareto_front": "bvlos.pipeline.pareto",
     "plan_area": "bvlos.pipeline.area_plan",
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.pipeline.inputs",
@@ -62,7 +66,9 @@ _FACE = {
 
 if TYPE_CHECKING:
     from bvlos.config.area import Area, Mission
+    from bvlos.config.drones import DRONE_PRESETS, Drone
     from bvlos.config.parameters import DroneProfile, Handover, Objective, PhysicalLink
+    from bvlos.config.risk import RiskSettings
     from bvlos.errors import (
         BvlosError,
         DataWarning,
@@ -79,6 +85,7 @@ if TYPE_CHECKING:
     from bvlos.pipeline.inputs import Inputs, read_inputs
     from bvlos.pipeline.layers import Layers, build_layers, build_towers
     from bvlos.pipeline.missions import MissionResult, build_area_graph
+    from bvlos.pipeline.pareto import pareto_front
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.route import Route, solve_route
 
@@ -102,7 +109,9 @@ __all__ = [
     "BvlosError",
     "Coverage",
     "DataWarning",
+    "DRONE_PRESETS",
     "DependabilityGraph",
+    "Drone",
     "DroneProfile",
     "GeometryRepairedWarning",
     "Grid",
@@ -115,6 +124,7 @@ __all__ = [
     "NoRouteError",
     "Objective",
     "PhysicalLink",
+    "RiskSettings",
     "Route",
     "RowsDroppedWarning",
     "VerticalReferenceWarning",
@@ -123,6 +133,7 @@ __all__ = [
     "build_graph",
     "build_layers",
     "build_towers",
+    "pareto_front",
     "plan_area",
     "read_area",
     "read_inputs",

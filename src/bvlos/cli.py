@@ -2,6 +2,10 @@
 
 ``bvlos [-v|-q] route AREA_FILE [--out DIR] [-v|-q]``. Exit status: 0 when every mission has a route, 1 when
 some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
+
+``bvlos pareto AREA_FILE --mission NAME [--out DIR]``: the route outputs, plus ``pareto_<mission>.geojson``, the
+non-dominated routes of the mission over (expected fatalities, link reliability, handovers, length) found by
+sweeping the objective weights. Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
 """
 
 from __future__ import annotations
@@ -17,9 +21,11 @@ from typing import Any
 import click
 
 from bvlos import __version__
-from bvlos.errors import BvlosError, DataWarning
+from bvlos.errors import BvlosError, DataWarning, NoRouteError
 from bvlos.export.outputs import write_outputs
+from bvlos.export.pareto import write_pareto
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.pareto import mission_result, pareto_front
 
 log = logging.getLogger("bvlos")
 
@@ -67,6 +73,8 @@ def _report(plan: AreaPlan) -> None:
                 f"mission '{r.mission.name}': ok, dependability {r.route.dependability:.6g}, "
                 f"{len(r.route.cells)} cells, {r.route.handovers} handover(s)"
             )
+        elif r.status == "rejected":
+            click.echo(f"mission '{r.mission.name}': rejected: {r.reason}")
         else:
             click.echo(f"mission '{r.mission.name}': no route: {r.reason}")
 
@@ -93,6 +101,37 @@ def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0 if plan.all_routed else 1
+
+
+@cli.command()
+@click.argument("area_file", type=click.Path(path_type=Path))
+@click.option("--mission", "mission", required=True, help="Name of the mission of AREA_FILE.")
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@verbosity_options
+@click.pass_context
+def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) -> int:
+    """Non-dominated routes of one mission over (expected fatalities, link reliability, handovers, length)."""
+    _configure_logging(ctx)
+    t0 = time.perf_counter()
+    plan = plan_area(area_file)
+    mission_result(plan, mission)  # an unknown name is bad input, before anything is written
+    out = out if out is not None else Path("build") / plan.area.name
+    try:
+        front = pareto_front(plan, mission)
+    except NoRouteError as exc:
+        write_outputs(plan, out)
+        click.echo(f"mission '{mission}': no route: {exc}")
+        return 1
+    write_outputs(plan, out)
+    path = write_pareto(out, plan, mission, front)
+    for i, item in enumerate(front):
+        f = item.factors
+        click.echo(
+            f"{i}: expected fatalities {f['expected_fatalities']:.3g}, link reliability {f['link_reliability']:.6g}, "
+            f"{f['handovers']} handover(s), {f['length_m']:.0f} m ({len(item.weights)} weight setting(s))"
+        )
+    log.info("wrote %s (%d routes) in %.1f s", path, len(front), time.perf_counter() - t0)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

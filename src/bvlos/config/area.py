@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.parameters import (
     LINE_BUFFER_M,
     M2_PER_RESIDENT,
@@ -25,6 +26,7 @@ from bvlos.config.parameters import (
     PhysicalLink,
     RadioProfile,
 )
+from bvlos.config.risk import RiskSettings
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.grid import Grid
 
@@ -152,7 +154,13 @@ class Mission:
 
 @dataclass(frozen=True)
 class Area:
-    """A validated area file."""
+    """A validated area file.
+
+    ``aircraft`` is the whole ``[drone]`` (a preset of :data:`~bvlos.config.drones.DRONE_PRESETS` with the fields
+    the file overrides); ``drone`` is its view for the paper's ground-risk model (MODEL.md §4,
+    :meth:`~bvlos.config.drones.Drone.to_profile` with ``[drone] sheltering``). ``risk`` is ``[risk]``, None when
+    the file has none (the paper preset).
+    """
 
     name: str
     path: Path
@@ -169,6 +177,8 @@ class Area:
     zone_rules: ZoneRules = ZoneRules()
     link: LinkSettings = LinkSettings()
     handover: Handover = Handover()
+    aircraft: Drone = DRONE_PRESETS["paper"]
+    risk: RiskSettings | None = None
 
     @property
     def tower_reach(self) -> int:

@@ -29,6 +29,7 @@ from bvlos.config.area import (
     Sources,
     TowerOptions,
 )
+from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.parameters import (
     ENVIRONMENTS,
     RADIO_PREFERENCE,
@@ -39,6 +40,12 @@ from bvlos.config.parameters import (
     Objective,
     PhysicalLink,
     RadioProfile,
+)
+from bvlos.config.risk import (
+    CRITICAL_AREA_CHOICES,
+    FATALITY_MODELS,
+    RISK_MODELS,
+    RiskSettings,
 )
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.errors import InputError
@@ -63,6 +70,7 @@ _KEYS: dict[str, set[str]] = {
         "handover",
         "objective",
         "drone",
+        "risk",
         "missions",
     },
     "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder"},
@@ -75,7 +83,8 @@ _KEYS: dict[str, set[str]] = {
     "radio": {"preference", "default", *RADIO_PROFILES},
     "radio_profile": {f.name for f in fields(RadioProfile)},
     "objective": {"ground_safeness", "link_reliability", "handover"},
-    "drone": {"mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour", "sheltering"},
+    "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
+    "risk": {f.name for f in fields(RiskSettings)},
     "missions": {"name", "start", "goal"},
 }
 
@@ -396,16 +405,94 @@ def _objective(p: _Problems, t: dict[str, Any]) -> Objective:
     return Objective(**{k: 1.0 if v is None else v for k, v in weights.items()})
 
 
-def _drone(p: _Problems, t: dict[str, Any]) -> DroneProfile:
-    """``[drone]``: the drone of the ground-risk model."""
-    d = DroneProfile()
-    values = {
-        k: _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
-        for k in ("mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour")
-    }
-    sheltering = _number(p, t, "sheltering", "drone.sheltering", d.sheltering, positive=True, high=1.0)
-    values["sheltering"] = sheltering
-    return DroneProfile(**{k: getattr(d, k) if v is None else v for k, v in values.items()})
+#: ``[drone]`` keys that are numbers (the rest: ``preset``, ``name``, ``kind``, ``parachute``, ``sheltering``).
+_DRONE_NUMBERS = tuple(f.name for f in fields(Drone) if f.name not in ("name", "kind", "parachute"))
+
+
+def _drone(p: _Problems, t: dict[str, Any]) -> tuple[Drone, DroneProfile]:
+    """``[drone]``: a preset (``"paper"``, MODEL.md's worked example, by default) with any field overridden, and
+    its view for the paper's ground-risk model (with ``sheltering``).
+
+    ``max_speed_mps`` left out is the preset's, raised to ``cruise_speed_mps`` when that is faster.
+    """
+    preset = t.get("preset", "paper")
+    if not isinstance(preset, str) or preset not in DRONE_PRESETS:
+        p.add("drone.preset", f"{preset!r} is not one of {', '.join(map(repr, DRONE_PRESETS))}")
+        preset = "paper"
+    base = DRONE_PRESETS[preset]
+    changes: dict[str, Any] = {}
+    for key in _DRONE_NUMBERS:
+        if key in t:
+            value = _number(p, t, key, f"drone.{key}", None, positive=True)
+            if value is not None:
+                changes[key] = value
+    for key in ("name", "kind"):
+        if key in t:
+            if isinstance(t[key], str) and t[key]:
+                changes[key] = t[key]
+            else:
+                p.add(f"drone.{key}", f"{t[key]!r} must be a non-empty string")
+    if "parachute" in t:
+        changes["parachute"] = _bool(p, t, "parachute", "drone.parachute", base.parachute)
+    if "max_speed_mps" not in changes and changes.get("cruise_speed_mps", 0.0) > base.max_speed_mps:
+        changes["max_speed_mps"] = changes["cruise_speed_mps"]
+    sheltering = _number(p, t, "sheltering", "drone.sheltering", 0.5, positive=True, high=1.0)
+    try:
+        aircraft = replace(base, **changes)
+    except InputError as exc:
+        p.add("drone", str(exc))
+        aircraft = base
+    return aircraft, aircraft.to_profile(sheltering=0.5 if sheltering is None else sheltering)
+
+
+def _risk(p: _Problems, data: dict[str, Any], aircraft: Drone) -> RiskSettings | None:
+    """``[risk]``: None when the file has none (the paper preset, no budget)."""
+    if "risk" not in data:
+        return None
+    t = _table(p, data, "risk")
+    d = RiskSettings()
+    kwargs: dict[str, Any] = {}
+    choices_of = {"model": RISK_MODELS, "critical_area": CRITICAL_AREA_CHOICES, "fatality": FATALITY_MODELS}
+    for key, choices in choices_of.items():
+        value = t.get(key, getattr(d, key))
+        if value not in choices:
+            p.add(f"risk.{key}", f"{value!r} is not one of {', '.join(map(repr, choices))}")
+        else:
+            kwargs[key] = value
+    for key, low, high in (
+        ("wind_speed_mps", 0.0, math.inf),
+        ("wind_from_deg", -math.inf, math.inf),
+        ("heading_deg", -math.inf, math.inf),
+        ("heading_spread_deg", 0.0, 180.0),
+        ("sheltering_radius_m", 0.0, math.inf),
+    ):
+        if key in t:
+            value = _number(p, t, key, f"risk.{key}", None, low=low, high=high)
+            if value is not None:
+                kwargs[key] = value
+    budget = t.get("max_fatality_rate_per_hour", d.max_fatality_rate_per_hour)
+    if budget is False:
+        kwargs["max_fatality_rate_per_hour"] = None
+    else:
+        value = _number(p, t, "max_fatality_rate_per_hour", "risk.max_fatality_rate_per_hour", budget, positive=True)
+        if value is not None:
+            kwargs["max_fatality_rate_per_hour"] = value
+    if "max_igrc" in t:
+        cls = t["max_igrc"]
+        if isinstance(cls, bool) or not isinstance(cls, int) or not 1 <= cls <= 10:
+            p.add("risk.max_igrc", f"{cls!r} must be a whole number from 1 to 10 (SORA 2.5 Table 2)")
+        else:
+            kwargs["max_igrc"] = cls
+    model = kwargs.get("model", d.model)
+    if model == "glide" and aircraft.glide_ratio is None:
+        p.add("risk.model", "'glide' needs a glide ratio: set drone.glide_ratio (or a fixed-wing preset)")
+    if model == "parachute" and not aircraft.parachute:
+        p.add("risk.model", "'parachute' needs drone.parachute = true and drone.parachute_descent_speed_mps")
+    try:
+        return RiskSettings(**kwargs)
+    except InputError as exc:
+        p.add("risk", str(exc))
+        return d
 
 
 def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
@@ -483,7 +570,8 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         p.add("handover.model", "'link' needs received powers: set [link] model = \"physical\"")
 
     objective = _objective(p, _table(p, data, "objective"))
-    drone = _drone(p, _table(p, data, "drone"))
+    aircraft, drone = _drone(p, _table(p, data, "drone"))
+    risk = _risk(p, data, aircraft)
 
     missions = _missions(p, data.get("missions", []))
 
@@ -505,4 +593,6 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         zone_rules=zone_rules,
         link=link,
         handover=handover,
+        aircraft=aircraft,
+        risk=risk,
     )

@@ -22,7 +22,7 @@ def route_length(grid: Grid, cells: np.ndarray) -> float:
 
 def route_feature(result: MissionResult, grid: Grid, towers: Towers) -> dict[str, Any]:
     """One Feature: a 3D LineString ``[lon, lat, altitude m above ground]`` through the visited cells."""
-    props: dict[str, Any] = {"mission": result.mission.name, "status": result.status}
+    props: dict[str, Any] = {"mission": result.mission.name, "status": result.status, **(result.risk or {})}
     route = result.route
     if route is None:
         props.update(

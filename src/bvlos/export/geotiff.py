@@ -18,8 +18,10 @@ def write_layer(
     *,
     nodata: float | None = None,
     descriptions: list[str] | None = None,
+    units: str | None = None,
 ) -> None:
-    """Write a (m, n) or (bands, m, n) array as a deflate-compressed GeoTIFF with the grid's CRS and transform."""
+    """Write a (m, n) or (bands, m, n) array as a deflate-compressed GeoTIFF with the grid's CRS and transform;
+    ``descriptions`` name the bands, ``units`` is every band's unit."""
     arr = values[None] if values.ndim == 2 else values
     if arr.shape[1:] != grid.shape:
         raise ValueError(f"layer shape {arr.shape[1:]} is not the grid's {grid.shape}")
@@ -38,3 +40,6 @@ def write_layer(
         dst.write(arr)
         for i, text in enumerate(descriptions or [], start=1):
             dst.set_band_description(i, text)
+        if units is not None:
+            for i in range(1, arr.shape[0] + 1):
+                dst.set_band_unit(i, units)

@@ -4,7 +4,8 @@ Layout of ``out_dir``::
 
     routes.geojson          one 3D LineString per routed mission (RFC 7946)
     towers.geojson          the towers serving the box
-    layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers
+    layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers,
+                            risk_rate (with [risk])
     plans/<mission>.plan    QGroundControl plans, <mission>.waypoints (MAVLink WPL 110), routes.kml
     *.qml, project.qgs      QGIS styles next to each layer, and a project that opens them all
     .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
@@ -40,6 +41,10 @@ def write_layers(folder: Path, plan: AreaPlan) -> None:
     write_layer(folder / "population.tif", layers.population.astype(np.float32), grid)
     write_layer(folder / "risk.tif", layers.risk.astype(np.float32), grid, descriptions=levels)
     write_layer(folder / "free.tif", layers.free.astype(np.uint8), grid, descriptions=levels)
+    if layers.risk_rate is not None:  # [risk]: expected fatalities per flight hour over each cube
+        rate_bands = [f"{d}, fatalities per flight hour" for d in levels]
+        write_layer(folder / "risk_rate.tif", layers.risk_rate.astype(np.float32), grid, descriptions=rate_bands,
+                    units="fatalities per flight hour")  # fmt: skip
     write_layer(folder / "coverage.tif", plan.coverage.link, grid, descriptions=levels)
     write_layer(folder / "coverage_towers.tif", plan.coverage.towers, grid, descriptions=levels)
 

@@ -30,7 +30,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bvlos.model.drones import PERSON_RADIUS_M, Drone
+from bvlos.config.drones import PERSON_RADIUS_M, Drone
+from bvlos.config.risk import CRITICAL_AREA_MODELS
 from bvlos.model.risk import G
 
 #: Density of air at sea level, kg/m³ (casex ``constants.AIR_DENSITY``).
@@ -83,7 +84,6 @@ FUELS: dict[str, tuple[float, float]] = {
 TNT_ENERGY_DENSITY_MJ_PER_KG = 4.184
 
 CriticalAreaModel = Literal["RCC", "RTI", "FAA", "NAWCAD", "JARUS"]
-CRITICAL_AREA_MODELS: tuple[str, ...] = ("RCC", "RTI", "FAA", "NAWCAD", "JARUS")
 DescentMode = Literal["ballistic", "glide", "parachute", "vertical"]
 
 

@@ -40,6 +40,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.config.drones import Drone
 from bvlos.errors import InputError
 from bvlos.model.descent import (
     CriticalAreaModel,
@@ -48,7 +49,6 @@ from bvlos.model.descent import (
     descent_of,
     impact_kernel,
 )
-from bvlos.model.drones import Drone
 from bvlos.model.risk import ALPHA_F, BETA_F
 
 log = logging.getLogger(__name__)
@@ -399,3 +399,45 @@ def fatality_rate_by_level(
                                         fatality_factor=factor)  # fmt: skip
     log.debug("fatality rates for %d levels of %d x %d cells (%s)", levels, pop.shape[1], pop.shape[0], drone.name)
     return out
+
+
+def building_coverage(obstacles: ArrayLike, cell_size: float, radius_m: float) -> NDArray[np.float64]:
+    """Fraction of the ground cells with an obstacle in the square window around each cell.
+
+    The window is ``(2r+1) × (2r+1)`` cells, ``r = round(radius_m / ℓ)``, clipped at the grid's edges (the
+    fraction is over the window's cells inside the grid). With the obstacle layer (tallest top per cell,
+    rasterised ``all_touched``) this is the building coverage β that :func:`sheltering_from_coverage` maps to a
+    sheltering factor; ``all_touched`` counts a cell a footprint only touches, so β is an upper bound.
+
+    Parameters
+    ----------
+    obstacles
+        float, shape (m, n): obstacle top per ground cell, metres (0 = none).
+    cell_size
+        ℓ, metres.
+    radius_m
+        half-width of the window, metres, ``>= 0`` (0: the cell itself).
+
+    Returns
+    -------
+    float64, shape (m, n), in [0, 1].
+    """
+    covered = np.asarray(obstacles, dtype=np.float64)
+    if covered.ndim != 2:
+        raise ValueError(f"building_coverage: obstacles must be 2-D (m, n); got shape {covered.shape}")
+    if not (cell_size > 0 and math.isfinite(radius_m) and radius_m >= 0):
+        raise ValueError("building_coverage: cell_size must be positive and radius_m a number >= 0")
+    covered = (covered > 0).astype(np.float64)
+    r = int(round(radius_m / cell_size))
+    if r == 0:
+        return covered
+    m, n = covered.shape
+
+    def box_sum(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        s = np.zeros((m + 1, n + 1))
+        s[1:, 1:] = a.cumsum(axis=0).cumsum(axis=1)
+        y0, y1 = np.clip(np.arange(m) - r, 0, m), np.clip(np.arange(m) + r + 1, 0, m)
+        x0, x1 = np.clip(np.arange(n) - r, 0, n), np.clip(np.arange(n) + r + 1, 0, n)
+        return s[y1][:, x1] - s[y0][:, x1] - s[y1][:, x0] + s[y0][:, x0]
+
+    return np.clip(box_sum(covered) / box_sum(np.ones((m, n))), 0.0, 1.0)

@@ -23,6 +23,7 @@ from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
 from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
+from bvlos.pipeline.risk import assess_results
 from bvlos.plan.graph import DependabilityGraph
 
 log = logging.getLogger(__name__)
@@ -127,7 +128,7 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     with _timed(timings, "graph"):
         graph = build_area_graph(area, layers, towers)
     with _timed(timings, "search"):
-        results = solve_missions(area, graph, ends)
+        results = assess_results(area, layers, solve_missions(area, graph, ends))
     pair_flat = graph.cells[graph.pair_cell]
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),

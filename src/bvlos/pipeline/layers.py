@@ -24,6 +24,7 @@ from bvlos.ingest.population import floor_area_from_buildings, population_from_s
 from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
 from bvlos.pipeline.inputs import Inputs
+from bvlos.pipeline.risk import build_risk_layers
 
 log = logging.getLogger(__name__)
 
@@ -41,9 +42,14 @@ class Layers:
     population
         float32 (m, n): residents per ground cell.
     risk
-        float64 (h, m, n): ground risk R per cube.
+        float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's (MODEL.md §4), or
+        with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.pipeline.risk`).
     free
-        bool (h, m, n): cubes no layer blocks.
+        bool (h, m, n): cubes no layer blocks (nor, with ``[risk]``, the risk budget).
+    risk_rate
+        float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
+    risk_blocked
+        bool (h, m, n): cubes free of obstacles and zones that the risk budget blocks; None without ``[risk]``.
     """
 
     grid: Grid
@@ -52,6 +58,8 @@ class Layers:
     population: NDArray[np.float32]
     risk: NDArray[np.float64]
     free: NDArray[np.bool_]
+    risk_rate: NDArray[np.float64] | None = None
+    risk_blocked: NDArray[np.bool_] | None = None
 
 
 def building_heights_of(buildings: gpd.GeoDataFrame) -> NDArray[np.float64]:
@@ -114,12 +122,18 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
     free = ~(obstacle_blocked(obstacles, grid, area.clearance_m) | nofly)
+    risk_rate = risk_blocked = None
+    if area.risk is not None:
+        risk_rate, risk, free, risk_blocked = build_risk_layers(area, population, obstacles, free)
     log.info(
         "layers: %s×%s×%s cubes, %.1f%% free; obstacles in %.1f%% of ground cells; no-fly in %.1f%%; %s residents",
         grid.width, grid.height, grid.levels, 100 * free.mean(), 100 * (obstacles > 0).mean(),
         100 * nofly.any(axis=0).mean(), f"{population.sum():,.0f}",
     )  # fmt: skip
-    return Layers(grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free)
+    return Layers(
+        grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
+        risk_rate=risk_rate, risk_blocked=risk_blocked,
+    )  # fmt: skip
 
 
 def build_towers(area: Area, inputs: Inputs) -> Towers:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,10 +36,16 @@ class MissionResult:
     goal: tuple[int, int, int]
     route: Route | None = None
     reason: str | None = None
+    #: ground risk in real units (:func:`bvlos.pipeline.risk.route_risk`), with ``[risk]`` only
+    risk: dict[str, Any] | None = None
+    #: the route ``[risk] max_igrc`` turned away (``route`` is then None)
+    rejected: Route | None = None
 
     @property
     def status(self) -> str:
-        return "ok" if self.route is not None else "no_route"
+        if self.route is not None:
+            return "ok"
+        return "rejected" if self.rejected is not None else "no_route"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:
@@ -46,6 +53,13 @@ def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, in
     x, y = grid.from_lonlat(point[0], point[1])
     col, row = grid.cell_of(x, y)
     return int(col), int(row), int(grid.level_of(point[2]))
+
+
+def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
+    """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
+    route (:func:`bvlos.pipeline.risk.assess_results` says why) rather than being bad input."""
+    x, y, z = cell
+    return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
 
 
 def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]:
@@ -61,7 +75,7 @@ def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int,
                 problems.append(f"{where} lies outside the box")
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
-            elif not layers.free[z - 1, y, x]:
+            elif not layers.free[z - 1, y, x] and not over_budget(layers, (x, y, z)):
                 problems.append(
                     f"{where} lies in an obstacle ({layers.obstacles[y, x]:.1f} m tall) at level {z}; "
                     f"raise its altitude"

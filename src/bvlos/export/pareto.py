@@ -1,0 +1,51 @@
+"""The Pareto front of a mission as one GeoJSON FeatureCollection (``pareto_<mission>.geojson``)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from bvlos.export.geojson import route_feature
+from bvlos.export.outdir import safe_file_stem
+from bvlos.pipeline.area_plan import AreaPlan
+from bvlos.pipeline.missions import MissionResult
+from bvlos.pipeline.pareto import FACTORS, ParetoRoute, mission_result
+
+
+def pareto_geojson(plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> dict[str, Any]:
+    """One Feature per route of the front, as in ``routes.geojson``, plus its factors and weights.
+
+    Properties added to those of a route: ``rank`` (0 = fewest expected fatalities), ``expected_fatalities``,
+    ``max_fatality_rate_per_hour``, ``flight_time_s``, ``weights`` (every ``{ground_safeness, link_reliability,
+    handover}`` setting of the sweep that found the route), and the collection's ``factors`` name the four the
+    front is over and whether each is minimised.
+    """
+    result = mission_result(plan, mission)
+    features = []
+    for rank, item in enumerate(front):
+        single = MissionResult(result.mission, result.start, result.goal, route=item.route)
+        feature = route_feature(single, plan.grid, plan.towers)
+        feature["properties"].update(
+            rank=rank,
+            **{k: item.factors[k] for k in ("expected_fatalities", "max_fatality_rate_per_hour", "flight_time_s")},
+            weights=[asdict(w) for w in item.weights],
+        )
+        features.append(feature)
+    return {
+        "type": "FeatureCollection",
+        "mission": mission,
+        "factors": [{"name": name, "minimise": low} for name, low in FACTORS],
+        "features": features,
+    }
+
+
+def write_pareto(out_dir: Path, plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> Path:
+    """Write ``pareto_<mission>.geojson`` into ``out_dir`` (atomically: a temporary file renamed); its path."""
+    path = Path(out_dir) / f"pareto_{safe_file_stem(mission)}.geojson"
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(pareto_geojson(plan, mission, front), indent=1, allow_nan=False) + "\n", "utf-8")
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,220 @@
+"""The Pareto front of one mission: the non-dominated routes over (expected fatalities, link reliability, handovers,
+length) found by sweeping the objective weights of MODEL.md §5 (issue 13).
+
+The three factors live on scales far apart (per cube, ``-ln P_GS`` is about 10⁻¹⁰ while ``-ln L`` is 10⁻³ to 10),
+so one weight setting says little; the sweep runs Dijkstra under every setting of a grid (by default ``k_GS`` on a
+log grid from 1 to 10¹⁴ and 0, against a few ``(k_LR, k_HSR)`` pairs) and keeps the routes no other route beats
+on all four factors at once.
+
+Only the graph's weights change between settings, never the layers nor its structure: the edge weight is linear in
+the weights, ``w = k_GS·a + k_LR·b + k_HSR·c``, and :func:`bvlos.plan.graph.build_graph` keeps the same edges
+whatever the weights (an edge is left out only when its probability is 0). :class:`Reweighter` splits the plan's
+graph into those three parts once and combines them per setting.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from bvlos.config.parameters import Objective
+from bvlos.errors import InputError, NoRouteError
+from bvlos.pipeline.area_plan import AreaPlan
+from bvlos.pipeline.missions import MissionResult
+from bvlos.pipeline.risk import cell_seconds, paper_rate
+from bvlos.plan.graph import DependabilityGraph
+from bvlos.plan.route import Route, solve_route
+
+log = logging.getLogger(__name__)
+
+#: Default sweep: k_GS = 0 and 10^0 .. 10^14, against these (k_LR, k_HSR); plus ground risk alone (1, 0, 0) ×
+#: the same k_GS.
+DEFAULT_GROUND_WEIGHTS: tuple[float, ...] = (0.0, *(10.0**e for e in range(15)))
+DEFAULT_COMMUNICATION_WEIGHTS: tuple[tuple[float, float], ...] = ((1.0, 1.0), (1.0, 0.0), (0.0, 1.0), (1.0, 10.0))
+#: The four factors of the front and whether each is minimised (True) or maximised (False).
+FACTORS: tuple[tuple[str, bool], ...] = (
+    ("expected_fatalities", True),
+    ("link_reliability", False),
+    ("handovers", True),
+    ("length_m", True),
+)
+
+
+def weight_grid(
+    ground: Sequence[float] = DEFAULT_GROUND_WEIGHTS,
+    communication: Sequence[tuple[float, float]] = DEFAULT_COMMUNICATION_WEIGHTS,
+) -> list[Objective]:
+    """Every ``Objective(k_GS, k_LR, k_HSR)`` of ``ground × communication``, plus ground risk alone
+    ``(k_GS, 0, 0)`` for each positive ``k_GS``; settings with every weight 0 are left out."""
+    out = [Objective(k, lr, hsr) for k in ground for lr, hsr in communication if k or lr or hsr]
+    out += [Objective(k, 0.0, 0.0) for k in ground if k > 0]
+    return list(dict.fromkeys(out))
+
+
+class Reweighter:
+    """The graph of a plan under any objective weights, without rebuilding layers, pairs or edges.
+
+    The edges of MODEL.md §5 are recognised by position in the CSR (module :mod:`bvlos.plan.graph`): the rows of
+    the cell vertices hold the up edges (``-ln P_HSR`` of the target pair), the rows of the pair vertices the
+    down edge (weight 0) and the moves (``-ln P_GS`` and ``-ln L`` of the target pair). Each setting's weights are
+    then computed exactly as :func:`~bvlos.plan.graph.build_graph` computes them.
+
+    Parameters
+    ----------
+    graph
+        the plan's graph (any weights).
+
+    Notes
+    -----
+    Memory: two float64 arrays of the edge count (about 250 MB for 16 million edges) and one of the up edges.
+    """
+
+    def __init__(self, graph: DependabilityGraph) -> None:
+        m, n_cells = graph.matrix, graph.n_cells
+        up_end = int(m.indptr[n_cells])
+        cols = m.indices.astype(np.int64)
+        self.up_end = up_end
+        with np.errstate(divide="ignore"):
+            self.handover = -np.log(graph.handover_success[cols[:up_end] - n_cells])
+            move = np.flatnonzero(cols >= n_cells)
+            move = move[move >= up_end]
+            dst = cols[move] - n_cells
+            self.ground = np.zeros(m.nnz)
+            self.link = np.zeros(m.nnz)
+            self.ground[move] = -np.log(graph.safeness[graph.pair_cell[dst]])
+            self.link[move] = -np.log(graph.link[dst])
+        self.base = graph
+
+    def graph(self, objective: Objective) -> DependabilityGraph:
+        """The graph with edge weights ``k_GS·(-ln P_GS) + k_LR·(-ln L)`` on moves, ``k_HSR·(-ln P_HSR)`` up."""
+        data = np.zeros_like(self.ground)
+        if objective.ground_safeness:
+            data += objective.ground_safeness * self.ground
+        if objective.link_reliability:
+            data += objective.link_reliability * self.link
+        if objective.handover:
+            data[: self.up_end] = objective.handover * self.handover
+        m = self.base.matrix
+        return replace(self.base, matrix=sp.csr_array((data, m.indices, m.indptr), shape=m.shape))
+
+
+@dataclass(frozen=True)
+class ParetoRoute:
+    """One route of the front.
+
+    Attributes
+    ----------
+    route
+        the route (its ``weighted_cost`` is that of the first weight setting that found it).
+    factors
+        ``expected_fatalities`` (per flight), ``link_reliability`` (product), ``handovers``, ``length_m`` (3D,
+        through the cube centres), and ``ground_safeness``, ``handover_success``, ``dependability``,
+        ``max_fatality_rate_per_hour``, ``flight_time_s``.
+    weights
+        every weight setting of the sweep that found this route.
+    """
+
+    route: Route
+    factors: dict[str, float]
+    weights: tuple[Objective, ...] = field(default_factory=tuple)
+
+
+def route_factors(plan: AreaPlan, route: Route) -> dict[str, float]:
+    """The factors of a route: the four of the front and the other products.
+
+    Expected fatalities use the plan's fatality-rate layer (``[risk]``), or the paper's R as a rate
+    (:func:`bvlos.pipeline.risk.paper_rate`) without one.
+    """
+    grid, layers, area = plan.grid, plan.layers, plan.area
+    rate_layer = layers.risk_rate
+    if rate_layer is None:
+        rate_layer = paper_rate(layers.risk, grid.cell_size, area.drone)
+    x, y, z = route.cells[:, 0], route.cells[:, 1], route.cells[:, 2]
+    seconds = cell_seconds(route.cells, grid.cell_size, area.aircraft.cruise_speed_mps)
+    rate = rate_layer[z - 1, y, x]
+    steps = np.diff(route.cells.astype(float), axis=0) * grid.cell_size
+    return {
+        "expected_fatalities": float(np.sum(rate * seconds) / 3600.0),
+        "link_reliability": route.link_reliability,
+        "handovers": int(route.handovers),
+        "length_m": round(float(np.sqrt((steps**2).sum(axis=1)).sum()), 2),
+        "ground_safeness": route.ground_safeness,
+        "handover_success": route.handover_success,
+        "dependability": route.dependability,
+        "log10_dependability": -route.cost / math.log(10.0),
+        "max_fatality_rate_per_hour": float(rate.max()),
+        "flight_time_s": round(float(seconds.sum()), 2),
+    }
+
+
+def _key(factors: dict[str, float]) -> tuple[float, ...]:
+    """The factors as a vector to minimise."""
+    return tuple(float(factors[name]) if low else -float(factors[name]) for name, low in FACTORS)
+
+
+def dominates(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether factors ``a`` are at least as good as ``b`` in all four and better in one."""
+    ka, kb = _key(a), _key(b)
+    return all(p <= q for p, q in zip(ka, kb, strict=True)) and ka != kb
+
+
+def non_dominated(items: Sequence[ParetoRoute]) -> list[ParetoRoute]:
+    """The routes no other route dominates, sorted by expected fatalities (then length)."""
+    keep = [a for a in items if not any(dominates(b.factors, a.factors) for b in items if b is not a)]
+    return sorted(keep, key=lambda r: (r.factors["expected_fatalities"], r.factors["length_m"]))
+
+
+def mission_result(plan: AreaPlan, mission: str) -> MissionResult:
+    """The plan's result of the mission named ``mission``."""
+    for result in plan.results:
+        if result.mission.name == mission:
+            return result
+    names = ", ".join(repr(r.mission.name) for r in plan.results) or "none"
+    raise InputError(f"{plan.area.path}: no mission named {mission!r} (missions: {names})")
+
+
+def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] | None = None) -> list[ParetoRoute]:
+    """The non-dominated routes of ``mission`` over the weight settings ``objectives`` (:func:`weight_grid`).
+
+    Routes that visit the same cubes with the same towers are one route; routes with equal factors are one
+    (the first found). Runs one Dijkstra per setting on the plan's graph, reweighted.
+
+    Raises
+    ------
+    InputError
+        no mission of that name.
+    NoRouteError
+        no setting gives the mission a route (the ends see no tower, or nothing joins them).
+    """
+    result = mission_result(plan, mission)
+    settings = weight_grid() if objectives is None else list(objectives)
+    grid = plan.grid
+    start, goal = int(grid.flat_index(*result.start)), int(grid.flat_index(*result.goal))
+    reweighter = Reweighter(plan.graph)
+    found: dict[tuple[float, ...], ParetoRoute] = {}
+    by_path: dict[bytes, tuple[float, ...]] = {}
+    for objective in settings:
+        route = solve_route(reweighter.graph(objective), start, goal)  # NoRouteError: the ends, not the weights
+        path = route.cells.tobytes() + route.towers.tobytes()
+        key = by_path.get(path)
+        if key is None:
+            factors = route_factors(plan, route)
+            key = _key(factors)
+            by_path[path] = key
+            if key not in found:
+                found[key] = ParetoRoute(route=route, factors=factors)
+        found[key] = replace(found[key], weights=(*found[key].weights, objective))
+    front = non_dominated(list(found.values()))
+    log.info(
+        "pareto front of '%s': %d weight settings, %d distinct routes, %d non-dominated",
+        mission, len(settings), len(found), len(front),
+    )  # fmt: skip
+    if not front:
+        raise NoRouteError(f"mission '{mission}': no route under any weight setting")
+    return front

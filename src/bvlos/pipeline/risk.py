@@ -1,0 +1,242 @@
+"""Ground risk in real units wired into the plan (issue 13): the fatality-rate layer, the risk budget, and each
+route's expected fatalities and SORA iGRC.
+
+With ``[risk]`` absent nothing here runs and the paper preset holds exactly (MODEL.md §4). With ``[risk]``:
+
+- :func:`build_risk_layers`: ``rate`` (h, m, n), expected fatalities per flight hour over each cube
+  (:func:`bvlos.model.sora.fatality_rate_by_level`: the impact kernel of the chosen descent convolved over the
+  population, sheltering from the obstacle layer's building coverage around each cell); ``model = "paper"`` is
+  the paper's R turned into a rate, ``rate = R · 3600·v/ℓ`` (one crossing of a cube takes ``ℓ/v`` seconds).
+  The risk layer the graph uses, ``P_GS = 1 - R``, becomes the same model's risk of one crossing,
+  ``R = rate · ℓ/(3600·v)`` (exactly the paper's R under ``model = "paper"``), so the objective and the budget
+  weigh one quantity. Cubes whose rate exceeds ``max_fatality_rate_per_hour`` are not free.
+- :func:`route_risk`: a route's expected fatalities (Σ rate × time over each cube at cruise speed), its largest
+  rate and population density overflown, and its iGRC (SORA 2.5 Table 2).
+- :func:`assess_results`: those numbers on every mission result, ``max_igrc`` applied, and the reason of a
+  mission the budget leaves without a route.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from bvlos.config.area import Area
+from bvlos.config.drones import Drone
+from bvlos.config.parameters import DroneProfile
+from bvlos.errors import InputError
+from bvlos.grid import Grid
+from bvlos.model.risk import ground_risk
+from bvlos.model.sora import building_coverage, fatality_rate_by_level, igrc
+from bvlos.plan.route import Route
+
+if TYPE_CHECKING:
+    from bvlos.pipeline.layers import Layers
+    from bvlos.pipeline.missions import MissionResult
+
+log = logging.getLogger(__name__)
+
+#: The keys :func:`route_risk` adds to a route's properties.
+ROUTE_RISK_KEYS = (
+    "expected_fatalities",
+    "max_fatality_rate_per_hour",
+    "max_population_density_per_km2",
+    "igrc",
+    "flight_time_s",
+)
+
+
+def paper_rate(risk: NDArray[np.float64], cell_size: float, drone: DroneProfile) -> NDArray[np.float64]:
+    """The paper's R per crossing as a rate: ``R · 3600·v/ℓ`` fatalities per flight hour, shape of ``risk``."""
+    return np.asarray(risk, dtype=np.float64) * (3600.0 * drone.cruise_speed_mps / cell_size)
+
+
+def fatality_rate_layer(
+    area: Area, population: NDArray[np.floating], obstacles: NDArray[np.floating]
+) -> NDArray[np.float64]:
+    """Expected fatalities per flight hour over every cube under the area's ``[risk]``.
+
+    Returns
+    -------
+    float64, shape (h, m, n): band ``z-1`` is level z (altitude z·ℓ).
+    """
+    settings, grid = area.risk, area.grid
+    if settings is None:
+        raise ValueError("fatality_rate_layer: the area has no [risk]")
+    if settings.model == "paper":
+        return paper_rate(ground_risk(population, grid.cell_size, grid.levels, area.drone), grid.cell_size, area.drone)
+    coverage = building_coverage(obstacles, grid.cell_size, settings.sheltering_radius_m)
+    return fatality_rate_by_level(
+        population, grid.cell_size, grid.levels, area.aircraft, coverage=coverage,
+        descent=settings.model,  # type: ignore[arg-type]
+        model=settings.critical_area,  # type: ignore[arg-type]
+        fatality=settings.fatality,  # type: ignore[arg-type]
+        heading_deg=settings.heading_deg, heading_spread_deg=settings.heading_spread_deg, wind_mps=settings.wind_mps,
+    )  # fmt: skip
+
+
+def build_risk_layers(
+    area: Area,
+    population: NDArray[np.floating],
+    obstacles: NDArray[np.floating],
+    free: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """The rate layer, the risk per crossing, the free cubes within the budget and the cubes the budget blocks.
+
+    Parameters
+    ----------
+    population
+        float (m, n): residents per ground cell.
+    obstacles
+        float (m, n): obstacle top per ground cell, metres (its building coverage gives the sheltering).
+    free
+        bool (h, m, n): the cubes no obstacle or zone blocks.
+
+    Returns
+    -------
+    (rate, risk, free, blocked)
+        float64 (h, m, n) fatalities per flight hour; float64 (h, m, n) fatalities per crossing; bool (h, m, n)
+        ``free`` less the blocked cubes; bool (h, m, n) cubes that were free and whose rate exceeds
+        ``max_fatality_rate_per_hour``.
+    """
+    settings, grid = area.risk, area.grid
+    assert settings is not None
+    rate = fatality_rate_layer(area, population, obstacles)
+    if settings.model == "paper":
+        risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
+    else:
+        risk = rate * (grid.cell_size / (3600.0 * area.aircraft.cruise_speed_mps))
+    budget = settings.max_fatality_rate_per_hour
+    blocked = free & (rate > budget) if budget is not None else np.zeros_like(free)
+    n_free = int(free.sum())
+    log.info(
+        "ground risk (%s, %s critical area, %s fatality, %s): up to %.3g fatalities per flight hour over a free cube",
+        settings.model, settings.critical_area, settings.fatality, area.aircraft.name,
+        float(rate[free].max()) if n_free else 0.0,
+    )  # fmt: skip
+    if budget is not None:
+        log.info(
+            "risk budget: %s of %s free cubes blocked (fatality rate above %g per flight hour)",
+            f"{int(blocked.sum()):,}", f"{n_free:,}", budget,
+        )  # fmt: skip
+    return rate, risk, free & ~blocked, blocked
+
+
+def cell_seconds(cells: NDArray[np.int64], cell_size: float, speed_mps: float) -> NDArray[np.float64]:
+    """Time spent in each cube of a cell path flown at ``speed_mps`` through the cube centres, seconds.
+
+    Each leg between two consecutive centres is split half to each of its cubes (the first and last cubes get
+    half a leg); float64 (k,).
+    """
+    cells = np.asarray(cells, dtype=np.float64)
+    legs = np.sqrt((np.diff(cells, axis=0) ** 2).sum(axis=1)) * cell_size
+    half = np.concatenate([[0.0], legs]) / 2.0 + np.concatenate([legs, [0.0]]) / 2.0
+    return half / speed_mps
+
+
+def route_risk(route: Route, layers: Layers, grid: Grid, drone: Drone) -> dict[str, Any]:
+    """A route's ground risk in real units; ``{}`` when the layers have no rate (``[risk]`` absent).
+
+    Returns
+    -------
+    dict
+        ``expected_fatalities`` (Σ rate × time in each cube at cruise speed, :func:`cell_seconds`),
+        ``max_fatality_rate_per_hour`` (the largest rate of a cube flown), ``max_population_density_per_km2``
+        (the largest density of a ground cell flown over), ``igrc`` (SORA 2.5 Table 2 for the drone's
+        characteristic dimension and max speed at that density; None where the table has no class, see
+        ``igrc_note``) and ``flight_time_s``.
+    """
+    if layers.risk_rate is None:
+        return {}
+    x, y, z = route.cells[:, 0], route.cells[:, 1], route.cells[:, 2]
+    seconds = cell_seconds(route.cells, grid.cell_size, drone.cruise_speed_mps)
+    rate = layers.risk_rate[z - 1, y, x]
+    density = float(np.max(layers.population[y, x])) / grid.cell_size**2 * 1e6
+    out: dict[str, Any] = {
+        "expected_fatalities": float(np.sum(rate * seconds) / 3600.0),
+        "max_fatality_rate_per_hour": float(rate.max()),
+        "max_population_density_per_km2": round(density, 3),
+    }
+    try:
+        out["igrc"] = int(
+            igrc(drone.characteristic_dimension_m, drone.max_speed_mps, density, mass_kg=drone.mass_kg).item()
+        )
+    except InputError as exc:
+        out["igrc"], out["igrc_note"] = None, str(exc)
+    out["flight_time_s"] = round(float(seconds.sum()), 2)
+    return out
+
+
+def _connected(free: NDArray[np.bool_], a: tuple[int, int, int], b: tuple[int, int, int]) -> bool:
+    """Whether cubes a and b, (x, y, z), are joined by 26-neighbour free cubes."""
+    xa, ya, za = a
+    xb, yb, zb = b
+    if not (free[za - 1, ya, xa] and free[zb - 1, yb, xb]):
+        return False
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3, 3), bool))
+    return bool(labels[za - 1, ya, xa] == labels[zb - 1, yb, xb])
+
+
+def _budget_reason(area: Area, layers: Layers, result: MissionResult) -> tuple[str | None, bool]:
+    """Why the budget leaves the mission without a route, with numbers, and whether that replaces the solver's
+    reason (an end in a blocked cube has no vertex, so the solver's "no tower visible" would mislead); None when
+    the budget is not the cause."""
+    settings, blocked, rate = area.risk, layers.risk_blocked, layers.risk_rate
+    if settings is None or blocked is None or rate is None or not blocked.any():
+        return None, False
+    budget = settings.max_fatality_rate_per_hour
+    summary = (
+        f"[risk] max_fatality_rate_per_hour = {budget:g} blocks {int(blocked.sum()):,} of "
+        f"{int((layers.free | blocked).sum()):,} free cubes (rates up to {float(rate[blocked].max()):.3g} per hour)"
+    )
+    for label, (x, y, z) in (("start", result.start), ("goal", result.goal)):
+        if blocked[z - 1, y, x]:
+            text = (
+                f"the {label} cube {[x, y, z]} has an expected {float(rate[z - 1, y, x]):.3g} fatalities per flight "
+                f"hour, above the risk budget: {summary}"
+            )
+            return text, True
+    if _connected(layers.free | blocked, result.start, result.goal) and not _connected(
+        layers.free, result.start, result.goal
+    ):
+        return f"no path of free cubes within the risk budget joins the start and the goal: {summary}", False
+    return None, False
+
+
+def assess_results(area: Area, layers: Layers, results: list[MissionResult]) -> list[MissionResult]:
+    """Every result with its :func:`route_risk` numbers, ``max_igrc`` applied and budget failures explained.
+
+    Unchanged (the same objects) when the area has no ``[risk]``. A route above ``max_igrc`` becomes a result
+    with status ``rejected``: ``route`` None, the route kept as ``rejected``, the reason with its class and
+    density.
+    """
+    settings = area.risk
+    if settings is None or layers.risk_rate is None:
+        return results
+    out = []
+    empty = dict.fromkeys(ROUTE_RISK_KEYS)
+    for result in results:
+        if result.route is None:
+            reason, replaces = _budget_reason(area, layers, result)
+            text = result.reason if reason is None else (reason if replaces else f"{result.reason}; {reason}")
+            out.append(replace(result, risk=empty, reason=text))
+            continue
+        numbers = route_risk(result.route, layers, area.grid, area.aircraft)
+        cls = numbers["igrc"]
+        if settings.max_igrc is not None and (cls is None or cls > settings.max_igrc):
+            shown = "no class (not part of SORA)" if cls is None else f"iGRC {cls}"
+            reason = (
+                f"rejected by [risk] max_igrc = {settings.max_igrc}: the route's {shown} at "
+                f"{numbers['max_population_density_per_km2']:,.0f} people/km² overflown (drone "
+                f"{area.aircraft.characteristic_dimension_m:g} m, {area.aircraft.max_speed_mps:g} m/s)"
+            )
+            out.append(replace(result, route=None, rejected=result.route, reason=reason, risk=numbers))
+            log.info("mission '%s': %s", result.mission.name, reason)
+            continue
+        out.append(replace(result, risk=numbers))
+    return out

@@ -1,0 +1,121 @@
+"""The weight sweep and its Pareto front (bvlos.pipeline.pareto, bvlos.export.pareto, ``bvlos pareto``)."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bvlos
+from bvlos.cli import main
+from bvlos.config.parameters import Objective
+from bvlos.pipeline.missions import build_area_graph
+from bvlos.pipeline.pareto import (
+    FACTORS,
+    ParetoRoute,
+    Reweighter,
+    dominates,
+    non_dominated,
+    pareto_front,
+    weight_grid,
+)
+from conftest import OK_MISSION, write_small_area
+
+
+def assert_non_dominated(factors: list[dict]) -> None:
+    """Pairwise: no route is at least as good in all four factors and better in one."""
+    for a, b in itertools.permutations(factors, 2):
+        at_least = (
+            a["expected_fatalities"] <= b["expected_fatalities"]
+            and a["link_reliability"] >= b["link_reliability"]
+            and a["handovers"] <= b["handovers"]
+            and a["length_m"] <= b["length_m"]
+        )
+        equal = all(a[k] == b[k] for k, _ in FACTORS)
+        assert not (at_least and not equal), (a, b)
+
+
+@pytest.fixture(scope="module")
+def small_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan:
+    folder = tmp_path_factory.mktemp("pareto")
+    return bvlos.plan_area(write_small_area(folder, [OK_MISSION], extra="[risk]\nmax_fatality_rate_per_hour = false\n"))
+
+
+@pytest.mark.parametrize("objective", [Objective(1e9, 1, 1), Objective(0, 1, 0), Objective(3, 0, 0.5), Objective()])
+def test_reweighted_graph_equals_the_graph_built_with_the_weights(small_plan, objective: Objective) -> None:
+    want = build_area_graph(replace(small_plan.area, objective=objective), small_plan.layers, small_plan.towers)
+    got = Reweighter(small_plan.graph).graph(objective)
+    np.testing.assert_array_equal(got.matrix.indptr, want.matrix.indptr)
+    np.testing.assert_array_equal(got.matrix.indices, want.matrix.indices)
+    np.testing.assert_array_equal(got.matrix.data, want.matrix.data)  # bit for bit
+
+
+def test_weight_grid() -> None:
+    grid = weight_grid(ground=(0.0, 10.0), communication=((1.0, 1.0), (0.0, 1.0)))
+    assert grid == [
+        Objective(0, 1, 1), Objective(0, 0, 1), Objective(10, 1, 1), Objective(10, 0, 1), Objective(10, 0, 0),
+    ]  # fmt: skip
+    assert len(weight_grid()) == 16 * 4 + 15  # k_GS in 0, 1 .. 1e14 × 4 pairs, and ground alone for 15 k_GS > 0
+
+
+def _item(ef: float, lr: float, ho: int, length: float) -> ParetoRoute:
+    factors = {"expected_fatalities": ef, "link_reliability": lr, "handovers": ho, "length_m": length}
+    return ParetoRoute(route=None, factors=factors)  # type: ignore[arg-type]
+
+
+def test_dominance_by_hand() -> None:
+    a, b = _item(1e-9, 0.99, 3, 100.0), _item(2e-9, 0.98, 3, 120.0)
+    assert dominates(a.factors, b.factors) and not dominates(b.factors, a.factors)
+    c = _item(5e-10, 0.90, 5, 150.0)  # safer but worse in the rest: on the front with a
+    d = _item(1e-9, 0.99, 3, 100.0)  # equal to a: neither dominates
+    assert not dominates(a.factors, d.factors) and not dominates(d.factors, a.factors)
+    front = non_dominated([a, b, c])
+    assert [f.factors["expected_fatalities"] for f in front] == [5e-10, 1e-9]
+
+
+def test_front_of_the_small_area(small_plan) -> None:
+    front = pareto_front(small_plan, OK_MISSION[0])
+    assert len(front) >= 1
+    assert_non_dominated([f.factors for f in front])
+    seen = set()
+    for item in front:
+        route = item.route
+        assert item.factors["link_reliability"] == route.link_reliability
+        assert item.factors["handovers"] == route.handovers
+        assert item.weights  # every route carries the settings that found it
+        key = route.cells.tobytes() + route.towers.tobytes()
+        assert key not in seen
+        seen.add(key)
+
+
+def test_unknown_mission(small_plan) -> None:
+    with pytest.raises(bvlos.InputError, match=r"no mission named 'nope' \(missions: 'along-row-3'\)"):
+        pareto_front(small_plan, "nope")
+
+
+def test_cli_pareto_writes_the_front(tmp_path: Path, capsys, monkeypatch) -> None:
+    area = write_small_area(tmp_path / "src", [OK_MISSION], extra="[risk]\nmax_fatality_rate_per_hour = false\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["-q", "pareto", str(area), "--mission", OK_MISSION[0]]) == 0
+    path = tmp_path / "build" / "small" / "pareto_along-row-3.geojson"
+    data = json.loads(path.read_text())
+    assert data["type"] == "FeatureCollection" and data["mission"] == OK_MISSION[0]
+    assert [f["name"] for f in data["factors"]] == ["expected_fatalities", "link_reliability", "handovers", "length_m"]
+    props = [f["properties"] for f in data["features"]]
+    assert [p["rank"] for p in props] == list(range(len(props)))
+    assert all(p["status"] == "ok" and p["weights"] for p in props)
+    assert set(props[0]["weights"][0]) == {"ground_safeness", "link_reliability", "handover"}
+    assert_non_dominated(props)
+    assert (tmp_path / "build" / "small" / "routes.geojson").exists()  # the folder stays one bvlos run
+
+
+def test_cli_pareto_unknown_mission_exit_2(tmp_path: Path, capsys) -> None:
+    area = write_small_area(tmp_path / "src", [OK_MISSION])
+    assert main(["pareto", str(area), "--mission", "nope", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no mission named 'nope'" in err
+    assert not (tmp_path / "out").exists()
