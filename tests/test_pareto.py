@@ -64,7 +64,7 @@ def test_weight_grid() -> None:
 
 def _item(ef: float, lr: float, ho: int, length: float) -> ParetoRoute:
     factors = {"expected_fatalities": ef, "link_reliability": lr, "handovers": ho, "length_m": length}
-    return ParetoRoute(route=None, factors=factors)  # type: ignore[arg-type]
+    return ParetoRoute(result=None, factors=factors)  # type: ignore[arg-type]
 
 
 def test_dominance_by_hand() -> None:
@@ -108,7 +108,8 @@ def test_cli_pareto_writes_the_front(tmp_path: Path, capsys, monkeypatch) -> Non
     props = [f["properties"] for f in data["features"]]
     assert [p["rank"] for p in props] == list(range(len(props)))
     assert all(p["status"] == "ok" and p["weights"] for p in props)
-    assert set(props[0]["weights"][0]) == {"ground_safeness", "link_reliability", "handover"}
+    weights = {"ground_safeness", "link_reliability", "handover", "distance_per_km", "climb_per_100m"}
+    assert set(props[0]["weights"][0]) == weights
     assert_non_dominated(props)
     assert (tmp_path / "build" / "small" / "routes.geojson").exists()  # the folder stays one bvlos run
 

@@ -21,7 +21,7 @@ from bvlos.cli import main
 from bvlos.config.risk import RiskSettings
 from bvlos.model.descent import critical_area, descent_of
 from bvlos.model.sora import building_coverage, fatality_probability_from_energy
-from bvlos.pipeline.risk import cell_seconds, fatality_rate_layer
+from bvlos.pipeline.risk import cell_seconds, fatality_rate_layer, line_samples, route_risk
 from conftest import OK_MISSION, write_small_area
 
 
@@ -98,6 +98,7 @@ def test_ballistic_rate_layer_written_with_units(tmp_path: Path) -> None:
 
 
 def test_route_numbers_by_brute_force(tmp_path: Path) -> None:
+    """Under the paper preset the flown line is the cell path: half of each leg in each of its two cubes."""
     plan = bvlos.plan_area(small(tmp_path, "max_fatality_rate_per_hour = false\n"))
     (result,) = plan.results
     cells, rate = result.route.cells, plan.layers.risk_rate
@@ -109,12 +110,31 @@ def test_route_numbers_by_brute_force(tmp_path: Path) -> None:
         seconds += t
     risk = result.risk
     assert risk["expected_fatalities"] == pytest.approx(expected, rel=1e-12)
-    assert risk["flight_time_s"] == pytest.approx(seconds, abs=0.01)
     assert risk["max_fatality_rate_per_hour"] == max(rate[z - 1, y, x] for x, y, z in cells.tolist())
     assert risk["max_population_density_per_km2"] == pytest.approx(16000.0, rel=1e-3)
     # the paper preset's drone: 1.1 m and 23 m/s is the 3 m / 35 m/s column; 16,000 /km² is the "< 50,000" row
     assert risk["igrc"] == 7
     np.testing.assert_allclose(cell_seconds(cells, 10.0, 12.0).sum(), seconds, rtol=1e-12)
+    # the cell path and the flown line give the same numbers
+    assert route_risk(result.route, plan.layers, plan.area) == pytest.approx(risk, rel=1e-12)
+    _, sample_seconds = line_samples(result.flown, plan.grid, 12.0, 3.0, 2.0)
+    assert sample_seconds.sum() == pytest.approx(result.flown.flight_time_s(12.0, 3.0, 2.0), rel=1e-12)
+
+
+def test_take_off_and_landing_count_at_their_speeds(tmp_path: Path) -> None:
+    """The operational preset: vertical take-off at 3 m/s and landing at 2 m/s, from and to the ground."""
+    risk = 'max_fatality_rate_per_hour = false\n[flight]\npreset = "operational"\n'
+    plan = bvlos.plan_area(small(tmp_path, risk))
+    (result,) = plan.results
+    line, rate = result.flown, plan.layers.risk_rate
+    cells, seconds = line_samples(line, plan.grid, 12.0, 3.0, 2.0)
+    assert seconds.sum() == pytest.approx(line.flight_time_s(12.0, 3.0, 2.0), rel=1e-12)
+    # the take-off column from 0 m to the first cruise altitude at 3 m/s, in the cell of the start
+    first_cruise = line.points[1, 2]
+    takeoff = (cells[:, 0] == 3) & (cells[:, 1] == 3) & (np.arange(len(cells)) < len(cells) // 2)
+    assert seconds[takeoff].sum() >= first_cruise / 3.0 - 1e-9
+    expected = float((rate[cells[:, 2] - 1, cells[:, 1], cells[:, 0]] * seconds).sum() / 3600.0)
+    assert result.risk["expected_fatalities"] == pytest.approx(expected, rel=1e-12)
 
 
 def test_budget_blocks_cubes_and_the_route_keeps_within_it(tmp_path: Path, caplog) -> None:
@@ -166,11 +186,11 @@ def test_max_igrc_rejects_the_route(tmp_path: Path, capsys) -> None:
         "overflown (drone 1.1 m, 23 m/s)" in stdout
     )
     feature = json.loads((out / "routes.geojson").read_text())["features"][0]
-    assert feature["geometry"] is None
     assert feature["properties"]["status"] == "rejected" and feature["properties"]["igrc"] == 7
-    assert not (out / "plans" / "along-row-3.plan").exists()
+    assert feature["geometry"] is not None  # kept, as routes rejected by verification are
     plan = bvlos.plan_area(area)
-    assert plan.results[0].rejected is not None and plan.results[0].route is None
+    assert plan.results[0].rejection is not None and plan.results[0].route is not None
+    assert not plan.all_routed
 
 
 def test_risk_settings_reach_the_layer(tmp_path: Path) -> None:

@@ -14,14 +14,14 @@ from bvlos.config.parameters import ENVIRONMENTS, RADIO_PROFILES, PhysicalLink, 
 from bvlos.errors import InputError
 from bvlos.model.link import link_reliability, visible_pairs
 from bvlos.model.pairs import candidate_pairs
-from bvlos.model.radio import (
+from bvlos.model.propagation import (
     free_space_path_loss_db,
     friis_received_power_dbm,
     itu_los_probability,
     path_loss_db,
-    physical_link,
     vertical_pattern_db,
 )
+from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import Transmitters, transmitters_from_radio
 
 
@@ -148,9 +148,9 @@ def test_elevation_reference_of_the_s_curve(pattern: str) -> None:
 
 
 def test_obstacles_model_needs_clear_flags() -> None:
-    with pytest.raises(InputError, match=r'line_of_sight = "obstacles" needs clear='):
+    with pytest.raises(ValueError, match=r'line_of_sight = "obstacles" needs clear='):
         _one_pair(PhysicalLink(line_of_sight="obstacles"), clear=None)
-    with pytest.raises(InputError, match=r'reliability = "sinr" needs total_power_mw='):
+    with pytest.raises(ValueError, match=r'reliability = "sinr" needs total_power_mw='):
         _one_pair(PhysicalLink(reliability="sinr"), clear=None)
 
 

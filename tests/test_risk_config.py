@@ -38,7 +38,8 @@ def test_preset_and_overrides(tmp_path: Path) -> None:
     area = area_with(tmp_path, '[drone]\npreset = "mavic3"\nfailure_rate_per_hour = 2e-4\nsheltering = 0.8\n')
     assert area.aircraft == replace(DRONE_PRESETS["mavic3"], failure_rate_per_hour=2e-4)
     # the paper view: the Mavic's exposed area is a disc of radius 0.3 + 0.62/2 = 0.61 m
-    assert area.drone == DroneProfile(0.895, 9.0, math.pi * 0.61**2, 2e-4, 0.8)
+    # and the preset's take-off and landing speeds and endurance (DJI: 8 and 6 m/s, 46 min)
+    assert area.drone == DroneProfile(0.895, 9.0, math.pi * 0.61**2, 2e-4, 0.8, 8.0, 6.0, 46.0)
 
 
 def test_every_field_is_overridable(tmp_path: Path) -> None:
@@ -72,6 +73,12 @@ exposed_area_m2 = 2
     )  # fmt: skip
     assert (a.glide_ratio, a.glide_speed_mps, a.parachute, a.parachute_descent_speed_mps) == (10.0, 14.0, True, 5.0)
     assert (a.parachute_area_m2, a.exposed_area_m2, a.failure_rate_per_hour) == (3.0, 2.0, 3e-4)
+
+
+def test_without_a_preset_the_flight_speeds_are_the_defaults(tmp_path: Path) -> None:
+    area = area_with(tmp_path, "[drone]\nmass_kg = 2\nclimb_speed_mps = 4\n")
+    assert (area.drone.climb_speed_mps, area.drone.descent_speed_mps, area.drone.endurance_min) == (4.0, 2.0, None)
+    assert area.aircraft.climb_speed_mps == 4.0 and area.aircraft.descent_speed_mps == 2.0
 
 
 def test_a_faster_cruise_raises_the_unset_max_speed(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bvlos.config.drones import DRONE_PRESETS, Drone
+from bvlos.config.flight import Flight
 from bvlos.config.parameters import (
     LINE_BUFFER_M,
     M2_PER_RESIDENT,
@@ -145,11 +146,18 @@ DEFAULT_MAX_TOWERS = 4
 
 @dataclass(frozen=True)
 class Mission:
-    """A flight from ``start`` to ``goal``, each ``(lon, lat, altitude m above ground)``."""
+    """A flight from ``start`` to ``goal``, each ``(lon, lat, altitude m above ground)``.
+
+    The altitudes are those of the first and last cruise cube; with take-off and landing on
+    (``[flight]``), the drone takes off from the ground below ``start`` (the roof, with
+    ``start_on_roof``) and lands on the ground below ``goal`` (the roof, with ``goal_on_roof``).
+    """
 
     name: str
     start: tuple[float, float, float]
     goal: tuple[float, float, float]
+    start_on_roof: bool = False
+    goal_on_roof: bool = False
 
 
 @dataclass(frozen=True)
@@ -179,6 +187,7 @@ class Area:
     handover: Handover = Handover()
     aircraft: Drone = DRONE_PRESETS["paper"]
     risk: RiskSettings | None = None
+    flight: Flight = Flight()
 
     @property
     def tower_reach(self) -> int:

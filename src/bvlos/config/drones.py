@@ -174,7 +174,8 @@ class Drone:
 #: Named presets. Keys are the names an area file's ``[drone] preset`` uses.
 DRONE_PRESETS: dict[str, Drone] = {
     # The paper's worked example (MODEL.md §8): 4 kg, 12 m/s, exposed area 0.8 m², 1e-3 failures per hour.
-    # The paper gives nothing else; the other fields are those of the Matrice 30 class below.
+    # The paper gives nothing else; the vertical speeds are bvlos's take-off and landing defaults
+    # (DroneProfile: 3 and 2 m/s), the other fields those of the Matrice 30 class below.
     "paper": Drone(
         name="paper",
         kind="multirotor",
@@ -185,8 +186,8 @@ DRONE_PRESETS: dict[str, Drone] = {
         failure_rate_per_hour=1e-3,
         drag_coefficient=0.8,
         frontal_area_m2=0.15,
-        climb_speed_mps=6.0,
-        descent_speed_mps=5.0,
+        climb_speed_mps=3.0,
+        descent_speed_mps=2.0,
         endurance_min=41.0,
         exposed_area_m2=0.8,
     ),

@@ -30,6 +30,7 @@ from bvlos.config.area import (
     TowerOptions,
 )
 from bvlos.config.drones import DRONE_PRESETS, Drone
+from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
 from bvlos.config.parameters import (
     ENVIRONMENTS,
     RADIO_PREFERENCE,
@@ -71,6 +72,7 @@ _KEYS: dict[str, set[str]] = {
         "objective",
         "drone",
         "risk",
+        "flight",
         "missions",
     },
     "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder"},
@@ -82,10 +84,11 @@ _KEYS: dict[str, set[str]] = {
     "handover": {f.name for f in fields(Handover)},
     "radio": {"preference", "default", *RADIO_PROFILES},
     "radio_profile": {f.name for f in fields(RadioProfile)},
-    "objective": {"ground_safeness", "link_reliability", "handover"},
+    "objective": {"ground_safeness", "link_reliability", "handover", "distance_per_km", "climb_per_100m"},
+    "flight": set(FLIGHT_KEYS),
     "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
     "risk": {f.name for f in fields(RiskSettings)},
-    "missions": {"name", "start", "goal"},
+    "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof"},
 }
 
 
@@ -396,13 +399,25 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
     return grid, clearance
 
 
-def _objective(p: _Problems, t: dict[str, Any]) -> Objective:
-    """``[objective]``: the weight of each factor in the edge weight."""
-    weights = {
-        k: _number(p, t, k, f"objective.{k}", 1.0, low=0.0, high=math.inf)
-        for k in ("ground_safeness", "link_reliability", "handover")
-    }
-    return Objective(**{k: 1.0 if v is None else v for k, v in weights.items()})
+def _objective(p: _Problems, t: dict[str, Any], flight: Flight) -> Objective:
+    """``[objective]``: the weight of each factor in the edge weight, and the flight costs (their
+    defaults from the ``[flight]`` preset)."""
+    distance, climb = FLIGHT_COSTS[flight.preset]
+    defaults = {"ground_safeness": 1.0, "link_reliability": 1.0, "handover": 1.0,
+                "distance_per_km": distance, "climb_per_100m": climb}  # fmt: skip
+    weights = {k: _number(p, t, k, f"objective.{k}", d, low=0.0, high=math.inf) for k, d in defaults.items()}
+    return Objective(**{k: defaults[k] if v is None else v for k, v in weights.items()})
+
+
+def _flight(p: _Problems, t: dict[str, Any]) -> Flight:
+    """``[flight]``: the preset and its overrides (MODEL.md §9)."""
+    try:
+        return flight_from_dict(t)
+    except InputError as exc:
+        p.add("flight", str(exc).removeprefix("flight: "))
+    except TypeError as exc:
+        p.add("flight", str(exc))
+    return Flight()
 
 
 #: ``[drone]`` keys that are numbers (the rest: ``preset``, ``name``, ``kind``, ``parachute``, ``sheltering``).
@@ -413,7 +428,9 @@ def _drone(p: _Problems, t: dict[str, Any]) -> tuple[Drone, DroneProfile]:
     """``[drone]``: a preset (``"paper"``, MODEL.md's worked example, by default) with any field overridden, and
     its view for the paper's ground-risk model (with ``sheltering``).
 
-    ``max_speed_mps`` left out is the preset's, raised to ``cruise_speed_mps`` when that is faster.
+    ``max_speed_mps`` left out is the preset's, raised to ``cruise_speed_mps`` when that is faster. The
+    take-off and landing speeds and the endurance of the flight checks are the file's, else the named preset's,
+    else :class:`~bvlos.config.parameters.DroneProfile`'s (endurance not checked).
     """
     preset = t.get("preset", "paper")
     if not isinstance(preset, str) or preset not in DRONE_PRESETS:
@@ -442,7 +459,13 @@ def _drone(p: _Problems, t: dict[str, Any]) -> tuple[Drone, DroneProfile]:
     except InputError as exc:
         p.add("drone", str(exc))
         aircraft = base
-    return aircraft, aircraft.to_profile(sheltering=0.5 if sheltering is None else sheltering)
+    profile = aircraft.to_profile(sheltering=0.5 if sheltering is None else sheltering)
+    named, d = "preset" in t, DroneProfile()
+    flight = {
+        k: getattr(aircraft if named or k in changes else d, k)
+        for k in ("climb_speed_mps", "descent_speed_mps", "endurance_min")
+    }
+    return aircraft, replace(profile, **flight)
 
 
 def _risk(p: _Problems, data: dict[str, Any], aircraft: Drone) -> RiskSettings | None:
@@ -523,8 +546,11 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
                 p.add(f"{label}.{end}", f"{list(v)} must be [lon, lat, altitude_m] with altitude >= 0", context)
                 v = None
             ends.append(v)
+        roofs = [_bool(p, m, f"{end}_on_roof", f"{label}.{end}_on_roof", False) for end in ("start", "goal")]
         if ends[0] is not None and ends[1] is not None:
-            missions.append(Mission(name=mname, start=ends[0], goal=ends[1]))  # type: ignore[arg-type]
+            missions.append(
+                Mission(name=mname, start=ends[0], goal=ends[1], start_on_roof=roofs[0], goal_on_roof=roofs[1])  # type: ignore[arg-type]
+            )
     return tuple(missions)
 
 
@@ -569,7 +595,8 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     if handover.model == "link" and link.model != "physical":
         p.add("handover.model", "'link' needs received powers: set [link] model = \"physical\"")
 
-    objective = _objective(p, _table(p, data, "objective"))
+    flight = _flight(p, _table(p, data, "flight"))
+    objective = _objective(p, _table(p, data, "objective"), flight)
     aircraft, drone = _drone(p, _table(p, data, "drone"))
     risk = _risk(p, data, aircraft)
 
@@ -586,6 +613,7 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         environment=environment,
         objective=objective,
         drone=drone,
+        flight=flight,
         missions=missions,
         obstacles=obstacles,
         towers=tower_options,

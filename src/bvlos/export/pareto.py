@@ -11,26 +11,26 @@ from typing import Any
 from bvlos.export.geojson import route_feature
 from bvlos.export.outdir import safe_file_stem
 from bvlos.pipeline.area_plan import AreaPlan
-from bvlos.pipeline.missions import MissionResult
 from bvlos.pipeline.pareto import FACTORS, ParetoRoute, mission_result
 
 
 def pareto_geojson(plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> dict[str, Any]:
     """One Feature per route of the front, as in ``routes.geojson``, plus its factors and weights.
 
-    Properties added to those of a route: ``rank`` (0 = fewest expected fatalities), ``expected_fatalities``,
-    ``max_fatality_rate_per_hour``, ``flight_time_s``, ``weights`` (every ``{ground_safeness, link_reliability,
-    handover}`` setting of the sweep that found the route), and the collection's ``factors`` name the four the
-    front is over and whether each is minimised.
+    Properties added to those of a route: ``rank`` (0 = fewest expected fatalities), the four factors of the
+    front (``expected_fatalities``, ``link_reliability``, ``handovers``, ``length_m``) and
+    ``max_fatality_rate_per_hour`` as :func:`bvlos.pipeline.pareto.route_factors` gives them, ``weights``
+    (every ``{ground_safeness, link_reliability, handover, distance_per_km, climb_per_100m}`` setting of the
+    sweep that found the route); the collection's ``factors`` name the four and whether each is minimised.
     """
-    result = mission_result(plan, mission)
+    mission_result(plan, mission)  # the name exists
     features = []
     for rank, item in enumerate(front):
-        single = MissionResult(result.mission, result.start, result.goal, route=item.route)
-        feature = route_feature(single, plan.grid, plan.towers)
+        feature = route_feature(item.result, plan.grid, plan.towers, plan.area.drone)
         feature["properties"].update(
             rank=rank,
-            **{k: item.factors[k] for k in ("expected_fatalities", "max_fatality_rate_per_hour", "flight_time_s")},
+            **{k: item.factors[k] for k, _ in FACTORS},
+            max_fatality_rate_per_hour=item.factors["max_fatality_rate_per_hour"],
             weights=[asdict(w) for w in item.weights],
         )
         features.append(feature)

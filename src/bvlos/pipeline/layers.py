@@ -45,7 +45,15 @@ class Layers:
         float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's (MODEL.md §4), or
         with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.pipeline.risk`).
     free
-        bool (h, m, n): cubes no layer blocks (nor, with ``[risk]``, the risk budget).
+        bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free; with ``[risk]``, nor
+        the risk budget).
+    clear_obstacles
+        float64 (m, n): H of the footprints grown by the horizontal clearance (``obstacles`` when
+        it is 0); what blocks cubes, and the take-off and landing columns.
+    min_level
+        the lowest cruise level (from ``[flight] min_altitude_m``; 1 under the paper preset).
+    obstacle_table
+        the obstacles as vectors in the grid's CRS (``height``, labels): what routes are verified against.
     risk_rate
         float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
     risk_blocked
@@ -58,6 +66,9 @@ class Layers:
     population: NDArray[np.float32]
     risk: NDArray[np.float64]
     free: NDArray[np.bool_]
+    clear_obstacles: NDArray[np.float64] | None = None
+    min_level: int = 1
+    obstacle_table: gpd.GeoDataFrame | None = None
     risk_rate: NDArray[np.float64] | None = None
     risk_blocked: NDArray[np.bool_] | None = None
 
@@ -72,19 +83,43 @@ def building_heights_of(buildings: gpd.GeoDataFrame) -> NDArray[np.float64]:
     return heights
 
 
-def build_obstacles(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | None) -> NDArray[np.float64]:
-    """H: buildings and other obstacles rasterised together, the tallest top in each ground cell."""
+#: Columns kept in the obstacle table beside ``height``: what names an obstacle in messages.
+LABEL_COLUMNS = ("osm_type", "osm_id", "name", "building", "building:part", "kind", "min_height")
+
+
+def obstacle_table(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | None) -> gpd.GeoDataFrame:
+    """Buildings and other obstacles in one table in the grid's CRS: ``height`` (metres, the top),
+    the columns of :data:`LABEL_COLUMNS` they have, and their footprints."""
     tables = []
     if inputs.buildings is not None and heights is not None:
         b = inputs.buildings
-        tables.append(gpd.GeoDataFrame({"height": heights}, geometry=b.geometry.values, crs=b.crs).to_crs(grid.crs))
+        cols = {c: b[c].to_numpy() for c in LABEL_COLUMNS if c in b and c != "min_height"}
+        tables.append(gpd.GeoDataFrame({"height": heights, **cols}, geometry=b.geometry.values, crs=b.crs))
     if inputs.obstacles is not None and len(inputs.obstacles):
         o = inputs.obstacles
         log.info("other obstacles: %s", ", ".join(f"{n:,} {k}" for k, n in o["kind"].value_counts().items()))
-        tables.append(gpd.GeoDataFrame({"height": o["height"]}, geometry=o.geometry.values, crs=o.crs).to_crs(grid.crs))
+        cols = {c: o[c].to_numpy() for c in LABEL_COLUMNS if c in o and c != "height"}
+        tables.append(gpd.GeoDataFrame({"height": o["height"], **cols}, geometry=o.geometry.values, crs=o.crs))
     if not tables:
+        return gpd.GeoDataFrame({"height": np.zeros(0)}, geometry=[], crs=grid.crs)
+    tables = [t.to_crs(grid.crs) for t in tables]
+    return gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs)
+
+
+def build_obstacles(table: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> NDArray[np.float64]:
+    """H: the obstacles rasterised together, the tallest top in each ground cell; footprints grown
+    by ``buffer_m`` metres first (the horizontal clearance)."""
+    if not len(table):
         return np.zeros(grid.shape, np.float64)
-    return rasterize_obstacles(gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs), grid)
+    if buffer_m > 0:
+        table = table.set_geometry(table.geometry.buffer(buffer_m, quad_segs=4))
+    return rasterize_obstacles(table, grid)
+
+
+def lowest_cruise_level(grid: Grid, min_altitude_m: float) -> int:
+    """The lowest level z whose flight altitude z·ℓ is at least ``min_altitude_m`` (at most h)."""
+    z = int(np.ceil(min_altitude_m / grid.cell_size - 1e-9))
+    return int(min(max(z, 1), grid.levels))
 
 
 def build_population(area: Area, inputs: Inputs, heights: NDArray[np.float64] | None) -> NDArray[np.float32]:
@@ -114,14 +149,20 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     heights = None
     if inputs.buildings is not None and len(inputs.buildings):
         heights = building_heights_of(inputs.buildings)
-    obstacles = build_obstacles(inputs, grid, heights)
+    flight = area.flight
+    table = obstacle_table(inputs, grid, heights)
+    obstacles = build_obstacles(table, grid)
+    buffer = flight.horizontal_clearance_m
+    clear = build_obstacles(table, grid, buffer_m=buffer) if buffer > 0 else obstacles
     nofly = np.zeros(grid.shape3d, bool)
     if inputs.zones is not None:
-        nofly = rasterize_nofly(inputs.zones, grid)
+        nofly = rasterize_nofly(inputs.zones, grid, buffer_m=flight.zone_buffer_m)
         log.info("%s", nofly_summary(inputs.zones, nofly))
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
-    free = ~(obstacle_blocked(obstacles, grid, area.clearance_m) | nofly)
+    free = ~(obstacle_blocked(clear, grid, area.clearance_m) | nofly)
+    min_level = lowest_cruise_level(grid, flight.min_altitude_m)
+    free[: min_level - 1] = False  # below the minimum altitude: take-off and landing columns only
     risk_rate = risk_blocked = None
     if area.risk is not None:
         risk_rate, risk, free, risk_blocked = build_risk_layers(area, population, obstacles, free)
@@ -132,6 +173,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     )  # fmt: skip
     return Layers(
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
+        clear_obstacles=clear, min_level=min_level, obstacle_table=table,
         risk_rate=risk_rate, risk_blocked=risk_blocked,
     )  # fmt: skip
 

@@ -21,31 +21,51 @@ from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.pipeline.layers import Layers
+from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import Route, solve_route
+from bvlos.plan.verify import Violation
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
+class MissionEnds:
+    """A mission's start and goal cubes (x, y, z), and its take-off and landing columns (or None)."""
+
+    mission: Mission
+    start: tuple[int, int, int]
+    goal: tuple[int, int, int]
+    takeoff: Column | None = None
+    landing: Column | None = None
+
+
+@dataclass(frozen=True)
 class MissionResult:
-    """The outcome of one mission: a route, or the reason there is none."""
+    """The outcome of one mission: a route (and the line flown), or the reason there is none.
+
+    ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
+    found but its flown line fails verification against the vector inputs: ``violations``; or its ground
+    risk class is above ``[risk] max_igrc``: ``rejection``).
+    """
 
     mission: Mission
     start: tuple[int, int, int]
     goal: tuple[int, int, int]
     route: Route | None = None
     reason: str | None = None
+    flown: FlownLine | None = None
+    violations: tuple[Violation, ...] = ()
     #: ground risk in real units (:func:`bvlos.pipeline.risk.route_risk`), with ``[risk]`` only
     risk: dict[str, Any] | None = None
-    #: the route ``[risk] max_igrc`` turned away (``route`` is then None)
-    rejected: Route | None = None
+    #: why ``[risk] max_igrc`` rejects the route, or None
+    rejection: str | None = None
 
     @property
     def status(self) -> str:
-        if self.route is not None:
-            return "ok"
-        return "rejected" if self.rejected is not None else "no_route"
+        if self.route is None:
+            return "no_route"
+        return "rejected" if self.violations or self.rejection else "ok"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:
@@ -55,6 +75,35 @@ def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, in
     return int(col), int(row), int(grid.level_of(point[2]))
 
 
+def _column(
+    area: Area, layers: Layers, where: str, end: str, cube: tuple[int, int, int], on_roof: bool
+) -> tuple[Column | None, str | None]:
+    """The take-off / landing column of a mission end, or the problem with it."""
+    grid, x, y, z = area.grid, *cube
+    what = "take-off" if end == "start" else "landing"
+    clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
+    roof = float(layers.obstacles[y, x])
+    if on_roof and roof <= 0:
+        return None, f"{where}: {what} on the roof, but no building stands in its cell; set {end}_on_roof = false"
+    surface = roof if on_roof else 0.0
+    obstacle, zone = column_blockers(x, y, z, surface, clear, layers.nofly)
+    if not obstacle and not zone:
+        return Column(x=x, y=y, surface_m=surface, level=z), None
+    cause = (
+        f"an obstacle {obstacle:.1f} m tall stands within the {area.flight.horizontal_clearance_m:g} m clearance"
+        if obstacle
+        else "a no-fly zone covers it"
+    )
+    near = nearest_clear_cell(x, y, z, clear, layers.nofly)
+    if near is None:
+        hint = "no ground cell of the box has a clear column"
+    else:
+        lon, lat = grid.to_lonlat(*grid.centre_of(*near))
+        hint = f"the nearest clear point is [{float(lon):.6f}, {float(lat):.6f}]"
+    roof_hint = "" if on_roof or roof <= 0 else f" (or use the {roof:.1f} m roof: {end}_on_roof = true)"
+    return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
+
+
 def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
     """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
     route (:func:`bvlos.pipeline.risk.assess_results` says why) rather than being bad input."""
@@ -62,27 +111,47 @@ def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
     return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
 
 
-def check_missions(area: Area, layers: Layers) -> list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]:
-    """Cells of every mission's ends; an end outside the box, in an obstacle or a no-fly zone is an error."""
-    grid, problems, out = area.grid, [], []
+def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
+    """Cells of every mission's ends, and their take-off and landing columns.
+
+    A cruise altitude below the minimum altitude is raised to the lowest cruise level. An end outside
+    the box, in an obstacle or a no-fly zone, or a take-off / landing column that is not clear, is an
+    error (every problem in one message).
+    """
+    grid, flight, problems, out = area.grid, area.flight, [], []
     for mission in area.missions:
-        ends = []
+        cubes, columns = [], []
         for label, point in (("start", mission.start), ("goal", mission.goal)):
             x, y, z = mission_cell(grid, point)
-            ends.append((x, y, z))
+            z = max(z, layers.min_level)
+            cubes.append((x, y, z))
             where = f"mission '{mission.name}' {label} {list(point)}"
+            column = None
             if not grid.contains(x, y):
                 problems.append(f"{where} lies outside the box")
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
             elif not layers.free[z - 1, y, x] and not over_budget(layers, (x, y, z)):
+                clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
                 problems.append(
-                    f"{where} lies in an obstacle ({layers.obstacles[y, x]:.1f} m tall) at level {z}; "
-                    f"raise its altitude"
+                    f"{where} lies in an obstacle ({clear[y, x]:.1f} m tall"
+                    f"{' within the horizontal clearance' if clear[y, x] > layers.obstacles[y, x] else ''}) "
+                    f"at level {z}; raise its altitude"
                 )
-        if ends[0] == ends[1]:
-            problems.append(f"mission '{mission.name}': start and goal are the same cell {list(ends[0])}")
-        out.append((mission, ends[0], ends[1]))
+            elif (flight.takeoff and label == "start") or (flight.landing and label == "goal"):
+                what = "takeoff" if label == "start" else "landing"
+                on_roof = mission.start_on_roof if label == "start" else mission.goal_on_roof
+                column, problem = _column(
+                    area, layers, where, "start" if label == "start" else "goal", (x, y, z), on_roof
+                )
+                if problem:
+                    problems.append(
+                        problem.replace(f"the {'start' if label == 'start' else 'goal'} column", f"the {what} column")
+                    )
+            columns.append(column)
+        if cubes[0] == cubes[1]:
+            problems.append(f"mission '{mission.name}': start and goal are the same cell {list(cubes[0])}")
+        out.append(MissionEnds(mission, cubes[0], cubes[1], takeoff=columns[0], landing=columns[1]))
     if problems:
         raise InputError(f"{area.path}: " + "; ".join(problems))
     return out
@@ -144,15 +213,13 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
     )
 
 
-def solve_missions(
-    area: Area, graph: DependabilityGraph, ends: list[tuple[Mission, tuple[int, int, int], tuple[int, int, int]]]
-) -> list[MissionResult]:
-    """Solve each checked mission on the area's graph."""
+def solve_missions(area: Area, graph: DependabilityGraph, ends: list[MissionEnds]) -> list[MissionResult]:
+    """Solve each checked mission on the area's graph (the cell path; :mod:`bvlos.pipeline.flights` flies it)."""
     grid, results = area.grid, []
-    for mission, s, g in ends:
+    for e in ends:
         try:
-            route = solve_route(graph, int(grid.flat_index(*s)), int(grid.flat_index(*g)))
-            results.append(MissionResult(mission, s, g, route=route))
+            route = solve_route(graph, int(grid.flat_index(*e.start)), int(grid.flat_index(*e.goal)))
+            results.append(MissionResult(e.mission, e.start, e.goal, route=route))
         except NoRouteError as exc:
-            results.append(MissionResult(mission, s, g, reason=str(exc)))
+            results.append(MissionResult(e.mission, e.start, e.goal, reason=str(exc)))
     return results

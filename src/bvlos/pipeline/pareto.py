@@ -26,8 +26,9 @@ import scipy.sparse as sp
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.pipeline.area_plan import AreaPlan
-from bvlos.pipeline.missions import MissionResult
-from bvlos.pipeline.risk import cell_seconds, paper_rate
+from bvlos.pipeline.flights import fly_missions
+from bvlos.pipeline.missions import MissionResult, check_missions
+from bvlos.pipeline.risk import assess_results, flight_cells, paper_rate
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.route import Route, solve_route
 
@@ -110,46 +111,55 @@ class ParetoRoute:
 
     Attributes
     ----------
-    route
-        the route (its ``weighted_cost`` is that of the first weight setting that found it).
+    result
+        the mission result of the route: cell path, flown line (verified: every route of the front is ``ok``),
+        ground-risk numbers with ``[risk]``.
     factors
-        ``expected_fatalities`` (per flight), ``link_reliability`` (product), ``handovers``, ``length_m`` (3D,
-        through the cube centres), and ``ground_safeness``, ``handover_success``, ``dependability``,
-        ``max_fatality_rate_per_hour``, ``flight_time_s``.
+        ``expected_fatalities`` (of the flight), ``link_reliability`` (product), ``handovers``, ``length_m``
+        (of the flown line), and ``ground_safeness``, ``handover_success``, ``dependability``,
+        ``log10_dependability``, ``max_fatality_rate_per_hour``.
     weights
         every weight setting of the sweep that found this route.
     """
 
-    route: Route
+    result: MissionResult
     factors: dict[str, float]
     weights: tuple[Objective, ...] = field(default_factory=tuple)
 
+    @property
+    def route(self) -> Route:
+        assert self.result.route is not None
+        return self.result.route
 
-def route_factors(plan: AreaPlan, route: Route) -> dict[str, float]:
-    """The factors of a route: the four of the front and the other products.
 
-    Expected fatalities use the plan's fatality-rate layer (``[risk]``), or the paper's R as a rate
+def route_factors(plan: AreaPlan, result: MissionResult) -> dict[str, float]:
+    """The factors of a flown route: the four of the front and the other products.
+
+    Expected fatalities are those of the flight along its flown line (:func:`bvlos.pipeline.risk.flight_cells`),
+    over the plan's fatality-rate layer (``[risk]``), or the paper's R as a rate
     (:func:`bvlos.pipeline.risk.paper_rate`) without one.
     """
-    grid, layers, area = plan.grid, plan.layers, plan.area
+    grid, layers, area, route = plan.grid, plan.layers, plan.area, result.route
+    assert route is not None
     rate_layer = layers.risk_rate
     if rate_layer is None:
         rate_layer = paper_rate(layers.risk, grid.cell_size, area.drone)
-    x, y, z = route.cells[:, 0], route.cells[:, 1], route.cells[:, 2]
-    seconds = cell_seconds(route.cells, grid.cell_size, area.aircraft.cruise_speed_mps)
-    rate = rate_layer[z - 1, y, x]
-    steps = np.diff(route.cells.astype(float), axis=0) * grid.cell_size
+    cells, seconds = flight_cells(route, area, result.flown)
+    rate = rate_layer[cells[:, 2] - 1, cells[:, 1], cells[:, 0]]
+    if result.flown is not None:
+        length = result.flown.length_m
+    else:
+        length = float(np.linalg.norm(np.diff(route.cells.astype(float), axis=0), axis=1).sum() * grid.cell_size)
     return {
         "expected_fatalities": float(np.sum(rate * seconds) / 3600.0),
         "link_reliability": route.link_reliability,
         "handovers": int(route.handovers),
-        "length_m": round(float(np.sqrt((steps**2).sum(axis=1)).sum()), 2),
+        "length_m": round(length, 2),
         "ground_safeness": route.ground_safeness,
         "handover_success": route.handover_success,
         "dependability": route.dependability,
         "log10_dependability": -route.cost / math.log(10.0),
         "max_fatality_rate_per_hour": float(rate.max()),
-        "flight_time_s": round(float(seconds.sum()), 2),
     }
 
 
@@ -182,39 +192,55 @@ def mission_result(plan: AreaPlan, mission: str) -> MissionResult:
 def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] | None = None) -> list[ParetoRoute]:
     """The non-dominated routes of ``mission`` over the weight settings ``objectives`` (:func:`weight_grid`).
 
-    Routes that visit the same cubes with the same towers are one route; routes with equal factors are one
-    (the first found). Runs one Dijkstra per setting on the plan's graph, reweighted.
+    One Dijkstra per setting on the plan's graph, reweighted; every distinct route (cubes and towers) is then
+    flown and verified as the plan's routes are (:func:`bvlos.pipeline.flights.fly_missions`, smoothed under
+    the setting that found it first, so the flown line keeps what the weights asked for) and measured
+    (:func:`route_factors`); routes that fail verification or ``[risk] max_igrc`` are left out, routes with
+    equal factors are one (the first found). The settings take the area's flight costs (``distance_per_km``,
+    ``climb_per_100m``).
 
     Raises
     ------
     InputError
         no mission of that name.
     NoRouteError
-        no setting gives the mission a route (the ends see no tower, or nothing joins them).
+        no setting gives the mission a route (the ends see no tower, or nothing joins them), or no route found
+        passes verification.
     """
     result = mission_result(plan, mission)
-    settings = weight_grid() if objectives is None else list(objectives)
-    grid = plan.grid
+    grid, area = plan.grid, plan.area
+    costs = {"distance_per_km": area.objective.distance_per_km, "climb_per_100m": area.objective.climb_per_100m}
+    settings = [replace(o, **costs) for o in (weight_grid() if objectives is None else objectives)]
     start, goal = int(grid.flat_index(*result.start)), int(grid.flat_index(*result.goal))
     reweighter = Reweighter(plan.graph)
-    found: dict[tuple[float, ...], ParetoRoute] = {}
-    by_path: dict[bytes, tuple[float, ...]] = {}
+    routes: dict[bytes, Route] = {}
+    found_by: dict[bytes, list[Objective]] = {}
     for objective in settings:
         route = solve_route(reweighter.graph(objective), start, goal)  # NoRouteError: the ends, not the weights
         path = route.cells.tobytes() + route.towers.tobytes()
-        key = by_path.get(path)
-        if key is None:
-            factors = route_factors(plan, route)
-            key = _key(factors)
-            by_path[path] = key
-            if key not in found:
-                found[key] = ParetoRoute(route=route, factors=factors)
-        found[key] = replace(found[key], weights=(*found[key].weights, objective))
+        routes.setdefault(path, route)
+        found_by.setdefault(path, []).append(objective)
+    (ends,) = [e for e in check_missions(area, plan.layers) if e.mission.name == mission]
+    flown = []
+    for path, route in routes.items():
+        flying = replace(area, objective=found_by[path][0])
+        candidate = MissionResult(result.mission, result.start, result.goal, route=route)
+        (item,) = fly_missions(flying, plan.inputs, plan.layers, plan.graph, [candidate], [ends])
+        flown += assess_results(area, plan.layers, [item])
+    found: dict[tuple[float, ...], ParetoRoute] = {}
+    for path, item in zip(routes, flown, strict=True):
+        if item.status != "ok":
+            continue
+        factors = route_factors(plan, item)
+        key = _key(factors)
+        if key not in found:
+            found[key] = ParetoRoute(result=item, factors=factors)
+        found[key] = replace(found[key], weights=(*found[key].weights, *found_by[path]))
     front = non_dominated(list(found.values()))
     log.info(
-        "pareto front of '%s': %d weight settings, %d distinct routes, %d non-dominated",
-        mission, len(settings), len(found), len(front),
+        "pareto front of '%s': %d weight settings, %d distinct routes, %d flown and verified, %d non-dominated",
+        mission, len(settings), len(routes), len(found), len(front),
     )  # fmt: skip
     if not front:
-        raise NoRouteError(f"mission '{mission}': no route under any weight setting")
+        raise NoRouteError(f"mission '{mission}': none of the {len(routes)} routes of the sweep passes verification")
     return front

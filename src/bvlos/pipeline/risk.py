@@ -10,8 +10,9 @@ With ``[risk]`` absent nothing here runs and the paper preset holds exactly (MOD
   The risk layer the graph uses, ``P_GS = 1 - R``, becomes the same model's risk of one crossing,
   ``R = rate · ℓ/(3600·v)`` (exactly the paper's R under ``model = "paper"``), so the objective and the budget
   weigh one quantity. Cubes whose rate exceeds ``max_fatality_rate_per_hour`` are not free.
-- :func:`route_risk`: a route's expected fatalities (Σ rate × time over each cube at cruise speed), its largest
-  rate and population density overflown, and its iGRC (SORA 2.5 Table 2).
+- :func:`route_risk`: a route's expected fatalities (Σ rate × time in each cube along the flown line: cruise at
+  the cruise speed, take-off and landing at the climb and descent speeds; along the cell path when there is no
+  flown line), its largest rate and population density overflown, and its iGRC (SORA 2.5 Table 2).
 - :func:`assess_results`: those numbers on every mission result, ``max_igrc`` applied, and the reason of a
   mission the budget leaves without a route.
 """
@@ -27,12 +28,12 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from bvlos.config.area import Area
-from bvlos.config.drones import Drone
 from bvlos.config.parameters import DroneProfile
 from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.model.risk import ground_risk
 from bvlos.model.sora import building_coverage, fatality_rate_by_level, igrc
+from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
 from bvlos.plan.route import Route
 
 if TYPE_CHECKING:
@@ -47,8 +48,9 @@ ROUTE_RISK_KEYS = (
     "max_fatality_rate_per_hour",
     "max_population_density_per_km2",
     "igrc",
-    "flight_time_s",
 )
+#: Samples per cell length along a flown line (:func:`line_samples`).
+SAMPLES_PER_CELL = 4
 
 
 def paper_rate(risk: NDArray[np.float64], cell_size: float, drone: DroneProfile) -> NDArray[np.float64]:
@@ -139,22 +141,75 @@ def cell_seconds(cells: NDArray[np.int64], cell_size: float, speed_mps: float) -
     return half / speed_mps
 
 
-def route_risk(route: Route, layers: Layers, grid: Grid, drone: Drone) -> dict[str, Any]:
+def line_samples(
+    line: FlownLine, grid: Grid, cruise_speed_mps: float, climb_speed_mps: float, descent_speed_mps: float
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The cubes a flown line passes through and the time spent at each sample, seconds.
+
+    Each leg is cut into an even number of pieces of at most ℓ / :data:`SAMPLES_PER_CELL`; a piece counts in
+    the cube of its midpoint (level ``round(altitude / ℓ)`` clamped to 1..h, so the lowest part of a take-off
+    counts at level 1) for its length over the leg's speed (take-off at the climb speed, landing at the descent
+    speed, cruise at the cruise speed). The times add up to :meth:`FlownLine.flight_time_s`.
+
+    Returns
+    -------
+    (cells, seconds)
+        int64 (k, 3) ``x, y, z`` and float64 (k,).
+    """
+    points = np.asarray(line.points, dtype=np.float64)
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    # an even count per leg: no midpoint falls on the face (or corner) half-way between two neighbour cubes
+    pieces = 2 * np.maximum(1, np.ceil(lengths * SAMPLES_PER_CELL / (2 * grid.cell_size))).astype(np.int64)
+    leg = np.repeat(np.arange(lengths.size), pieces)
+    j = np.arange(leg.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    frac = (j + 0.5) / pieces[leg]
+    mid = points[leg] + frac[:, None] * (points[leg + 1] - points[leg])
+    speed = np.select(
+        [line.leg_kind == TAKEOFF, line.leg_kind == LANDING], [climb_speed_mps, descent_speed_mps], cruise_speed_mps
+    )
+    seconds = (lengths / speed / pieces)[leg]
+    xmin, _, _, ymax = grid.bounds
+    h, m, n = grid.shape3d
+    x = np.clip(np.floor((mid[:, 0] - xmin) / grid.cell_size), 0, n - 1).astype(np.int64)
+    y = np.clip(np.floor((ymax - mid[:, 1]) / grid.cell_size), 0, m - 1).astype(np.int64)
+    z = np.clip(np.floor(mid[:, 2] / grid.cell_size + 0.5), 1, h).astype(np.int64)
+    return np.stack([x, y, z], axis=1), seconds
+
+
+def flight_cells(
+    route: Route, area: Area, line: FlownLine | None = None
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The cubes (x, y, z) a flight passes through and the seconds spent at each: the flown line's samples
+    (:func:`line_samples`), or the cell path at cruise speed (:func:`cell_seconds`) when ``line`` is None."""
+    grid, drone = area.grid, area.drone
+    if line is None:
+        return route.cells, cell_seconds(route.cells, grid.cell_size, drone.cruise_speed_mps)
+    return line_samples(line, grid, drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
+
+
+def route_risk(route: Route, layers: Layers, area: Area, line: FlownLine | None = None) -> dict[str, Any]:
     """A route's ground risk in real units; ``{}`` when the layers have no rate (``[risk]`` absent).
+
+    Parameters
+    ----------
+    route
+        the route (its cell path is used when ``line`` is None).
+    line
+        the flown line (take-off, cruise, landing), sampled by :func:`line_samples`.
 
     Returns
     -------
     dict
-        ``expected_fatalities`` (Σ rate × time in each cube at cruise speed, :func:`cell_seconds`),
-        ``max_fatality_rate_per_hour`` (the largest rate of a cube flown), ``max_population_density_per_km2``
-        (the largest density of a ground cell flown over), ``igrc`` (SORA 2.5 Table 2 for the drone's
-        characteristic dimension and max speed at that density; None where the table has no class, see
-        ``igrc_note``) and ``flight_time_s``.
+        ``expected_fatalities`` (Σ rate × time in each cube), ``max_fatality_rate_per_hour`` (the largest rate
+        of a cube flown), ``max_population_density_per_km2`` (the largest density of a ground cell flown over,
+        people per km²) and ``igrc`` (SORA 2.5 Table 2 for ``area.aircraft``'s characteristic dimension and max
+        speed at that density; None where the table has no class, then ``igrc_note`` says why).
     """
     if layers.risk_rate is None:
         return {}
-    x, y, z = route.cells[:, 0], route.cells[:, 1], route.cells[:, 2]
-    seconds = cell_seconds(route.cells, grid.cell_size, drone.cruise_speed_mps)
+    grid, aircraft = area.grid, area.aircraft
+    cells, seconds = flight_cells(route, area, line)
+    x, y, z = cells[:, 0], cells[:, 1], cells[:, 2]
     rate = layers.risk_rate[z - 1, y, x]
     density = float(np.max(layers.population[y, x])) / grid.cell_size**2 * 1e6
     out: dict[str, Any] = {
@@ -163,12 +218,10 @@ def route_risk(route: Route, layers: Layers, grid: Grid, drone: Drone) -> dict[s
         "max_population_density_per_km2": round(density, 3),
     }
     try:
-        out["igrc"] = int(
-            igrc(drone.characteristic_dimension_m, drone.max_speed_mps, density, mass_kg=drone.mass_kg).item()
-        )
+        cls = igrc(aircraft.characteristic_dimension_m, aircraft.max_speed_mps, density, mass_kg=aircraft.mass_kg)
+        out["igrc"] = int(cls.item())
     except InputError as exc:
         out["igrc"], out["igrc_note"] = None, str(exc)
-    out["flight_time_s"] = round(float(seconds.sum()), 2)
     return out
 
 
@@ -211,9 +264,8 @@ def _budget_reason(area: Area, layers: Layers, result: MissionResult) -> tuple[s
 def assess_results(area: Area, layers: Layers, results: list[MissionResult]) -> list[MissionResult]:
     """Every result with its :func:`route_risk` numbers, ``max_igrc`` applied and budget failures explained.
 
-    Unchanged (the same objects) when the area has no ``[risk]``. A route above ``max_igrc`` becomes a result
-    with status ``rejected``: ``route`` None, the route kept as ``rejected``, the reason with its class and
-    density.
+    Unchanged (the same objects) when the area has no ``[risk]``. A route above ``max_igrc`` is ``rejected``
+    (``rejection`` and the reason give its class and density); it keeps its route and flown line.
     """
     settings = area.risk
     if settings is None or layers.risk_rate is None:
@@ -226,17 +278,18 @@ def assess_results(area: Area, layers: Layers, results: list[MissionResult]) -> 
             text = result.reason if reason is None else (reason if replaces else f"{result.reason}; {reason}")
             out.append(replace(result, risk=empty, reason=text))
             continue
-        numbers = route_risk(result.route, layers, area.grid, area.aircraft)
+        numbers = route_risk(result.route, layers, area, result.flown)
         cls = numbers["igrc"]
         if settings.max_igrc is not None and (cls is None or cls > settings.max_igrc):
             shown = "no class (not part of SORA)" if cls is None else f"iGRC {cls}"
-            reason = (
+            rejection = (
                 f"rejected by [risk] max_igrc = {settings.max_igrc}: the route's {shown} at "
                 f"{numbers['max_population_density_per_km2']:,.0f} people/km² overflown (drone "
                 f"{area.aircraft.characteristic_dimension_m:g} m, {area.aircraft.max_speed_mps:g} m/s)"
             )
-            out.append(replace(result, route=None, rejected=result.route, reason=reason, risk=numbers))
-            log.info("mission '%s': %s", result.mission.name, reason)
+            reason = f"{result.reason}; {rejection}" if result.reason else rejection
+            out.append(replace(result, risk=numbers, rejection=rejection, reason=reason))
+            log.info("mission '%s': %s", result.mission.name, rejection)
             continue
         out.append(replace(result, risk=numbers))
     return out
