@@ -45,13 +45,29 @@ def small_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan:
     return bvlos.plan_area(write_small_area(folder, [OK_MISSION], extra="[risk]\nmax_fatality_rate_per_hour = false\n"))
 
 
-@pytest.mark.parametrize("objective", [Objective(1e9, 1, 1), Objective(0, 1, 0), Objective(3, 0, 0.5), Objective()])
-def test_reweighted_graph_equals_the_graph_built_with_the_weights(small_plan, objective: Objective) -> None:
-    want = build_area_graph(replace(small_plan.area, objective=objective), small_plan.layers, small_plan.towers)
-    got = Reweighter(small_plan.graph).graph(objective)
+@pytest.fixture(scope="module")
+def operational_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan:
+    """The small area under the operational flight preset: no corner cutting, flight costs per km and climb."""
+    folder = tmp_path_factory.mktemp("pareto-operational")
+    ok = ("along-row-3", (3, 2, 30.0), (13, 2, 30.0))  # ends with clear take-off and landing columns
+    extra = '[flight]\npreset = "operational"\nmin_altitude_m = 0\nhorizontal_clearance_m = 0\n'
+    return bvlos.plan_area(write_small_area(folder, [ok], extra=extra))
+
+
+@pytest.mark.parametrize(
+    "objective",
+    [Objective(1e9, 1, 1), Objective(0, 1, 0), Objective(3, 0, 0.5), Objective(), Objective(1, 1, 1, 0.7, 0.2)],
+)
+@pytest.mark.parametrize("which", ["small_plan", "operational_plan"])
+def test_reweighted_graph_equals_the_graph_built_with_the_weights(request, which: str, objective: Objective) -> None:
+    plan = request.getfixturevalue(which)
+    want = build_area_graph(replace(plan.area, objective=objective), plan.layers, plan.towers)
+    got = Reweighter(plan.graph, plan.grid.cell_size).graph(objective)
     np.testing.assert_array_equal(got.matrix.indptr, want.matrix.indptr)
     np.testing.assert_array_equal(got.matrix.indices, want.matrix.indices)
     np.testing.assert_array_equal(got.matrix.data, want.matrix.data)  # bit for bit
+    if which == "operational_plan":
+        assert not plan.area.flight.corner_cutting
 
 
 def test_weight_grid() -> None:

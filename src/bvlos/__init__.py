@@ -51,6 +51,8 @@ _FACE = {
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
     "VerticalReferenceWarning": "bvlos.errors",
+    "FenceWarning": "bvlos.errors",
+    "Violation": "bvlos.plan.verify",
     "build_area_graph": "bvlos.pipeline.missions",
     "build_graph": "bvlos.plan.graph",
     "build_layers": "bvlos.pipeline.layers",
@@ -60,6 +62,8 @@ _FACE = {
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.pipeline.inputs",
     "solve_route": "bvlos.plan.route",
+    "verification_context": "bvlos.pipeline.verification",
+    "verify_file": "bvlos.pipeline.verification",
     "write_layers": "bvlos.export.outputs",
     "write_outputs": "bvlos.export.outputs",
 }
@@ -72,6 +76,7 @@ if TYPE_CHECKING:
     from bvlos.errors import (
         BvlosError,
         DataWarning,
+        FenceWarning,
         GeometryRepairedWarning,
         InputError,
         NoRouteError,
@@ -86,8 +91,10 @@ if TYPE_CHECKING:
     from bvlos.pipeline.layers import Layers, build_layers, build_towers
     from bvlos.pipeline.missions import MissionResult, build_area_graph
     from bvlos.pipeline.pareto import pareto_front
+    from bvlos.pipeline.verification import verification_context, verify_file
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.route import Route, solve_route
+    from bvlos.plan.verify import Violation
 
 
 def __getattr__(name: str) -> Any:
@@ -113,6 +120,7 @@ __all__ = [
     "DependabilityGraph",
     "Drone",
     "DroneProfile",
+    "FenceWarning",
     "GeometryRepairedWarning",
     "Grid",
     "Handover",
@@ -128,6 +136,7 @@ __all__ = [
     "Route",
     "RowsDroppedWarning",
     "VerticalReferenceWarning",
+    "Violation",
     "__version__",
     "build_area_graph",
     "build_graph",
@@ -138,6 +147,8 @@ __all__ = [
     "read_area",
     "read_inputs",
     "solve_route",
+    "verification_context",
+    "verify_file",
     "write_layers",
     "write_outputs",
 ]

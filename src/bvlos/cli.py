@@ -6,6 +6,9 @@ some have none (outputs still written), 2 on bad input (one line on stderr, noth
 ``bvlos pareto AREA_FILE --mission NAME [--out DIR]``: the route outputs, plus ``pareto_<mission>.geojson``, the
 non-dominated routes of the mission over (expected fatalities, link reliability, handovers, length) found by
 sweeping the objective weights. Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
+
+``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
+violation on stdout, 2 on a bad area or file.
 """
 
 from __future__ import annotations
@@ -24,8 +27,10 @@ from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning, NoRouteError
 from bvlos.export.outputs import write_outputs
 from bvlos.export.pareto import write_pareto
+from bvlos.io.area import read_area
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
 from bvlos.pipeline.pareto import mission_result, pareto_front
+from bvlos.pipeline.verification import read_flown_lines, verification_context, verify_lines
 
 log = logging.getLogger("bvlos")
 
@@ -132,8 +137,34 @@ def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) 
     return 0
 
 
+@cli.command()
+@click.argument("area_file", type=click.Path(path_type=Path))
+@click.argument("routes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@verbosity_options
+@click.pass_context
+def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int:
+    """Check the flown lines of ROUTES (routes.geojson, .plan or .waypoints files) against AREA_FILE's original
+    vector inputs: obstacles with both clearances, no-fly zones, altitude bounds, coverage, endurance, and for
+    routes.geojson the reported dependabilities."""
+    _configure_logging(ctx)
+    area = read_area(area_file)
+    lines = {path: read_flown_lines(path, area.grid) for path in routes}  # every file read before the layers
+    context = verification_context(area)
+    failed = False
+    for path, file_lines in lines.items():
+        violations = verify_lines(context, file_lines)
+        for v in violations:
+            click.echo(f"{path}: {v.what}: {v}")
+        if violations:
+            failed = True
+        else:
+            click.echo(f"{path}: {len(file_lines)} line(s), all hold")
+    return 1 if failed else 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 1 some missions without a route, 2 bad input)."""
+    """Run the command line; returns the exit status (0 ok, 1 some missions without a route or some lines that fail
+    verification, 2 bad input)."""
     try:
         with warnings.catch_warnings():
             # recoverable data problems are logged and counted, never raised, whatever the caller's filters

@@ -29,8 +29,9 @@ from bvlos.pipeline.area_plan import AreaPlan
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.missions import MissionResult, check_missions
 from bvlos.pipeline.risk import assess_results, flight_cells, paper_rate
-from bvlos.plan.graph import DependabilityGraph
+from bvlos.plan.graph import NEIGHBOUR_OFFSETS, DependabilityGraph, flight_costs
 from bvlos.plan.route import Route, solve_route
+from bvlos.plan.search import FlightRules
 
 log = logging.getLogger(__name__)
 
@@ -63,24 +64,29 @@ class Reweighter:
 
     The edges of MODEL.md §5 are recognised by position in the CSR (module :mod:`bvlos.plan.graph`): the rows of
     the cell vertices hold the up edges (``-ln P_HSR`` of the target pair), the rows of the pair vertices the
-    down edge (weight 0) and the moves (``-ln P_GS`` and ``-ln L`` of the target pair). Each setting's weights are
-    then computed exactly as :func:`~bvlos.plan.graph.build_graph` computes them.
+    down edge (weight 0) and the moves (``-ln P_GS`` and ``-ln L`` of the target pair, plus the flight costs of
+    MODEL.md §9 by the move's offset, :func:`bvlos.plan.graph.flight_costs`). Each setting's weights are then
+    computed in the order :func:`~bvlos.plan.graph.build_graph` computes them, so they are the same bit for bit;
+    which moves exist (corner cutting) does not depend on the weights.
 
     Parameters
     ----------
     graph
         the plan's graph (any weights).
+    cell_size
+        ℓ, metres; needed for settings with flight costs.
 
     Notes
     -----
-    Memory: two float64 arrays of the edge count (about 250 MB for 16 million edges) and one of the up edges.
+    Memory: two float64 arrays and one int8 array of the edge count (about 270 MB for 16 million edges) and
+    one float64 array of the up edges.
     """
 
-    def __init__(self, graph: DependabilityGraph) -> None:
+    def __init__(self, graph: DependabilityGraph, cell_size: float | None = None) -> None:
         m, n_cells = graph.matrix, graph.n_cells
         up_end = int(m.indptr[n_cells])
         cols = m.indices.astype(np.int64)
-        self.up_end = up_end
+        self.up_end, self.cell_size = up_end, cell_size
         with np.errstate(divide="ignore"):
             self.handover = -np.log(graph.handover_success[cols[:up_end] - n_cells])
             move = np.flatnonzero(cols >= n_cells)
@@ -90,15 +96,35 @@ class Reweighter:
             self.link = np.zeros(m.nnz)
             self.ground[move] = -np.log(graph.safeness[graph.pair_cell[dst]])
             self.link[move] = -np.log(graph.link[dst])
+        # the offset (index into NEIGHBOUR_OFFSETS) of every move, -1 elsewhere
+        src = np.searchsorted(m.indptr, move, side="right") - 1 - n_cells
+        h, rows, width = graph.shape3d
+        a = graph.cells[graph.pair_cell[src]]
+        b = graph.cells[graph.pair_cell[dst]]
+        dz = b // (rows * width) - a // (rows * width)
+        dy = (b // width) % rows - (a // width) % rows
+        dx = b % width - a % width
+        index = np.full(27, -1, dtype=np.int8)
+        index[(NEIGHBOUR_OFFSETS[:, 0] + 1) * 9 + (NEIGHBOUR_OFFSETS[:, 1] + 1) * 3 + NEIGHBOUR_OFFSETS[:, 2] + 1] = (
+            np.arange(len(NEIGHBOUR_OFFSETS))
+        )
+        self.offset = np.full(m.nnz, -1, dtype=np.int8)
+        self.offset[move] = index[(dz + 1) * 9 + (dy + 1) * 3 + dx + 1]
         self.base = graph
 
     def graph(self, objective: Objective) -> DependabilityGraph:
-        """The graph with edge weights ``k_GS·(-ln P_GS) + k_LR·(-ln L)`` on moves, ``k_HSR·(-ln P_HSR)`` up."""
+        """The graph with edge weights ``k_GS·(-ln P_GS) + k_LR·(-ln L) + flight cost`` on moves and
+        ``k_HSR·(-ln P_HSR)`` on up edges."""
         data = np.zeros_like(self.ground)
         if objective.ground_safeness:
             data += objective.ground_safeness * self.ground
         if objective.link_reliability:
             data += objective.link_reliability * self.link
+        rules = FlightRules(distance_per_km=objective.distance_per_km, climb_per_100m=objective.climb_per_100m)
+        flight = flight_costs(rules, self.cell_size)
+        if flight is not None:
+            moves = self.offset >= 0
+            data[moves] += flight[self.offset[moves]]
         if objective.handover:
             data[: self.up_end] = objective.handover * self.handover
         m = self.base.matrix
@@ -212,7 +238,7 @@ def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] |
     costs = {"distance_per_km": area.objective.distance_per_km, "climb_per_100m": area.objective.climb_per_100m}
     settings = [replace(o, **costs) for o in (weight_grid() if objectives is None else objectives)]
     start, goal = int(grid.flat_index(*result.start)), int(grid.flat_index(*result.goal))
-    reweighter = Reweighter(plan.graph)
+    reweighter = Reweighter(plan.graph, grid.cell_size)
     routes: dict[bytes, Route] = {}
     found_by: dict[bytes, list[Objective]] = {}
     for objective in settings:
