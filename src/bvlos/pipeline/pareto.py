@@ -99,11 +99,12 @@ class Reweighter:
         # the offset (index into NEIGHBOUR_OFFSETS) of every move, -1 elsewhere
         src = np.searchsorted(m.indptr, move, side="right") - 1 - n_cells
         h, rows, width = graph.shape3d
-        a = graph.cells[graph.pair_cell[src]]
-        b = graph.cells[graph.pair_cell[dst]]
-        dz = b // (rows * width) - a // (rows * width)
-        dy = (b // width) % rows - (a // width) % rows
-        dx = b % width - a % width
+        flat = graph.cells[graph.pair_cell]  # per pair
+        pz, py, px = ((flat // (rows * width)).astype(np.int32), ((flat // width) % rows).astype(np.int32),
+                      (flat % width).astype(np.int32))  # fmt: skip
+        del flat
+        dz, dy, dx = pz[dst] - pz[src], py[dst] - py[src], px[dst] - px[src]
+        del src, dst
         index = np.full(27, -1, dtype=np.int8)
         index[(NEIGHBOUR_OFFSETS[:, 0] + 1) * 9 + (NEIGHBOUR_OFFSETS[:, 1] + 1) * 3 + NEIGHBOUR_OFFSETS[:, 2] + 1] = (
             np.arange(len(NEIGHBOUR_OFFSETS))
@@ -263,9 +264,11 @@ def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] |
             found[key] = ParetoRoute(result=item, factors=factors)
         found[key] = replace(found[key], weights=(*found[key].weights, *found_by[path]))
     front = non_dominated(list(found.values()))
+    n_ok = sum(item.status == "ok" for item in flown)
     log.info(
-        "pareto front of '%s': %d weight settings, %d distinct routes, %d flown and verified, %d non-dominated",
-        mission, len(settings), len(routes), len(found), len(front),
+        "pareto front of '%s': %d weight settings, %d distinct routes, %d flown and verified (%d distinct factors), "
+        "%d non-dominated",
+        mission, len(settings), len(routes), n_ok, len(found), len(front),
     )  # fmt: skip
     if not front:
         raise NoRouteError(f"mission '{mission}': none of the {len(routes)} routes of the sweep passes verification")
