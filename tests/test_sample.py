@@ -65,3 +65,51 @@ def test_helsinki_real_area_plans_every_mission(tmp_path, real_data, capsys):
     features = json.loads((out / "routes.geojson").read_text())["features"]
     assert [f["properties"]["status"] for f in features] == ["ok", "ok"]
     assert all(0.5 < f["properties"]["dependability"] < 1 for f in features)
+
+
+def _corner_cuts(cells: np.ndarray, free: np.ndarray) -> int:
+    """Moves whose block {x, x+dx} × {y, y+dy} × {z, z+dz} holds a cube that is not free."""
+    count = 0
+    for a, b in zip(cells[:-1], cells[1:], strict=True):
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        count += int(not free[lo[2] - 1 : hi[2], lo[1] : hi[1] + 1, lo[0] : hi[0] + 1].all())
+    return count
+
+
+def test_helsinki_operational_routes_meet_the_flying_targets():
+    """The issue's targets for the operational preset on the sample area (README "Flight presets")."""
+    import bvlos
+
+    _check_flying_targets(bvlos.plan_area(ROOT / "pipeline" / "areas" / "helsinki.toml"))
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_helsinki_real_operational_routes_meet_the_flying_targets(real_data):
+    import bvlos
+
+    _check_flying_targets(bvlos.plan_area(ROOT / "pipeline" / "areas" / "helsinki-real.toml"))
+
+
+def _check_flying_targets(plan) -> None:  # noqa: ANN001
+    from bvlos.plan.flight import self_crossings
+
+    ell = plan.grid.cell_size
+    assert plan.area.flight.preset == "operational"
+    for r in plan.results:
+        assert r.status == "ok", r.reason
+        line, route = r.flown, r.route
+        assert line is not None and route is not None
+        name = r.mission.name
+        assert self_crossings(line.points) == 0, name
+        climb, _ = line.cruise_climb_descent_m()
+        first, last = r.mission.start[2], r.mission.goal[2]
+        assert climb <= abs(last - first) + 60.0, (name, climb)
+        horizontal = np.linalg.norm(np.diff(line.points[:, :2], axis=0), axis=1).sum()
+        straight = np.linalg.norm(line.points[-1, :2] - line.points[0, :2])
+        assert horizontal <= 1.4 * straight, (name, horizontal / straight)
+        assert line.shortest_cruise_leg_m(inner=True) >= 2 * ell - 1e-6, name
+        assert line.lowest_cruise_altitude_m >= plan.area.flight.min_altitude_m
+        assert _corner_cuts(route.cells, plan.layers.free) == 0, name
+        assert line.points[0, 2] == line.home_altitude_m == 0.0 and line.points[-1, 2] == 0.0
+        assert line.n_waypoints < len(route.cells) / 4  # the plan keeps a few waypoints, not the cells
