@@ -98,7 +98,7 @@ def labels(graph) -> list[tuple]:
         return (flat % n, (flat // n) % m, flat // (m * n) + 1)
 
     out = [("c", xyz(int(f))) for f in graph.cells]
-    out += [("p", xyz(int(graph.cells[c])), int(t)) for c, t in zip(graph.pair_cell, graph.pair_tower, strict=True)]
+    out += [("p", xyz(int(graph.cells[c])), int(t)) for c, t in zip(graph.pair_cell_vertex, graph.pair_tower, strict=True)]
     return out
 
 
@@ -174,7 +174,7 @@ def test_figure5_counts_and_edges():
     assert graph.n_edges == 24
     # vertex numbering: cells by flat index, then pairs sorted by cell then tower
     assert graph.cells.tolist() == [13, 17, 18]
-    assert graph.pair_cell.tolist() == [0, 0, 1, 1, 2, 2, 2]
+    assert graph.pair_cell_vertex.tolist() == [0, 0, 1, 1, 2, 2, 2]
     assert graph.pair_tower.tolist() == [1, 2, 0, 1, 0, 1, 2]
 
     A, B, C = 0, 1, 2
@@ -215,14 +215,14 @@ def test_figure5_down_edges_are_explicit_zeros_in_csr():
         for col, val in zip(cols, vals, strict=True):
             if val == 0.0:
                 stored_zero += 1
-                assert row >= c and col == graph.pair_cell[row - c]  # only down edges weigh 0
+                assert row >= c and col == graph.pair_cell_vertex[row - c]  # only down edges weigh 0
     assert stored_zero == 7  # one per pair vertex
-    for j in range(graph.pair_cell.size):
+    for j in range(graph.pair_cell_vertex.size):
         row = c + j
         cols = mat.indices[mat.indptr[row] : mat.indptr[row + 1]].tolist()
-        assert int(graph.pair_cell[j]) in cols  # stored, not an implicit zero
-        assert mat[row, int(graph.pair_cell[j])] == 0.0
-        assert mat[int(graph.pair_cell[j]), row] == pytest.approx(math.log(2.0), rel=1e-14)
+        assert int(graph.pair_cell_vertex[j]) in cols  # stored, not an implicit zero
+        assert mat[row, int(graph.pair_cell_vertex[j])] == 0.0
+        assert mat[int(graph.pair_cell_vertex[j]), row] == pytest.approx(math.log(2.0), rel=1e-14)
     # an implicit (absent) entry is not an edge: there is no v_c -> v_c' edge
     assert mat[0, 1] == 0.0 and 1 not in mat.indices[mat.indptr[0] : mat.indptr[1]].tolist()
 
@@ -273,7 +273,7 @@ def test_random_box_edges_and_weights_match_algorithm1(seed):
         assert got[e] == pytest.approx(w, rel=1e-9, abs=1e-15)
     # the tables explain the vertices
     h, m, n = free.shape
-    for j, (c, t) in enumerate(zip(graph.pair_cell, graph.pair_tower, strict=True)):
+    for j, (c, t) in enumerate(zip(graph.pair_cell_vertex, graph.pair_tower, strict=True)):
         flat = int(graph.cells[c])
         x, y, z = flat % n, (flat // n) % m, flat // (m * n) + 1
         assert graph.link[j] == pytest.approx(oracle_link(x, y, z, *towers[t]), rel=1e-12)

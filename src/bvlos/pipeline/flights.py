@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 def cube_towers_of(graph: DependabilityGraph) -> CubeTowers:
     """The towers each cube of the graph sees, with their links and P_HSR."""
     return CubeTowers.from_pairs(
-        graph.shape3d, graph.cells[graph.pair_cell], graph.pair_tower, graph.link, graph.handover_success
+        graph.shape3d, graph.cells[graph.pair_cell_vertex], graph.pair_tower, graph.link, graph.handover_success
     )
 
 

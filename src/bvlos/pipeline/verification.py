@@ -361,7 +361,7 @@ def _flown_score(context: VerificationContext, line: FileLine) -> LineCost:
 def _pair_vertices(graph: DependabilityGraph, cell_vertex: NDArray[np.int64], tower: NDArray[np.int64]) -> NDArray:
     """Pair vertex of each (cell vertex, tower), -1 where the cell does not see the tower."""
     span = int(max(graph.pair_tower.max(initial=0), tower.max(initial=0))) + 1
-    keys = graph.pair_cell * span + graph.pair_tower  # increasing: pairs are sorted by cell, then tower
+    keys = graph.pair_cell_vertex * span + graph.pair_tower  # increasing: pairs are sorted by cell, then tower
     want = cell_vertex * span + tower
     pos = np.searchsorted(keys, want).clip(max=max(keys.size - 1, 0))
     hit = (keys.size > 0) & (keys[pos] == want) & (cell_vertex >= 0) & (tower >= 0)
@@ -402,8 +402,8 @@ def cell_path_vertices(
         return None, f"cell {cells[i].tolist()} does not see tower {int(towers[i])}"
     for a, b in zip(path[:-1], path[1:], strict=True):
         if a != b and not _has_edge(graph, a, b):
-            xa = graph.cell_xyz(np.array([a if a < graph.n_cells else graph.pair_cell[a - graph.n_cells]]))[0]
-            xb = graph.cell_xyz(np.array([b if b < graph.n_cells else graph.pair_cell[b - graph.n_cells]]))[0]
+            xa = graph.cell_xyz(np.array([a if a < graph.n_cells else graph.pair_cell_vertex[a - graph.n_cells]]))[0]
+            xb = graph.cell_xyz(np.array([b if b < graph.n_cells else graph.pair_cell_vertex[b - graph.n_cells]]))[0]
             return None, f"the move {xa.tolist()} -> {xb.tolist()} is not an edge of the graph"
     compact = [path[0]] + [b for a, b in zip(path[:-1], path[1:], strict=True) if a != b]
     return np.asarray(compact, dtype=np.int64), None

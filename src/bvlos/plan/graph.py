@@ -5,7 +5,7 @@ Vertex numbering
 - ``0 .. C-1``: the cell vertices ``v_c``, one per free cell that sees at least one tower,
   in increasing flat index ``(z-1)·m·n + y·n + x`` (``DependabilityGraph.cells``);
 - ``C .. C+P-1``: the pair vertices ``v_c^t``, one per (cell, visible tower), sorted by cell
-  then tower (``pair_cell`` gives the cell vertex, ``pair_tower`` the tower index).
+  then tower (``pair_cell_vertex`` gives the cell vertex, ``pair_tower`` the tower index).
 
 Edges (directed, weight ``-ln P`` scaled by the objective weights)
 ------------------------------------------------------------------
@@ -78,8 +78,9 @@ class DependabilityGraph:
         (h, m, n) of the box.
     cells
         int64 (C,): flat index of each cell vertex.
-    pair_cell, pair_tower
-        int64 (P,): cell vertex and tower index of pair vertex ``C + j``.
+    pair_cell_vertex, pair_tower
+        int64 (P,): the cell vertex (an index into ``cells``, not a flat index) and the tower index
+        of pair vertex ``C + j``.
     link
         float64 (P,): L(c, t) of each pair.
     safeness
@@ -91,7 +92,7 @@ class DependabilityGraph:
     matrix: sp.csr_array
     shape3d: tuple[int, int, int]
     cells: NDArray[np.int64]
-    pair_cell: NDArray[np.int64]
+    pair_cell_vertex: NDArray[np.int64]
     pair_tower: NDArray[np.int64]
     link: NDArray[np.float64]
     safeness: NDArray[np.float64]
@@ -209,7 +210,7 @@ def build_graph(
     pair_cell_flat = np.asarray(pair_cell_flat, dtype=np.int64)
     pair_tower = np.asarray(pair_tower, dtype=np.int64)
     n_pairs = pair_cell_flat.size
-    cells, pair_cell = np.unique(pair_cell_flat, return_inverse=True)
+    cells, pair_vertex = np.unique(pair_cell_flat, return_inverse=True)
     n_cells = cells.size
     cell_safeness = np.asarray(safeness, dtype=float).reshape(-1)[cells]
     p_hsr = np.broadcast_to(np.asarray(handover_success, dtype=float), (n_pairs,)).copy()
@@ -227,14 +228,14 @@ def build_graph(
     flight = flight_costs(rules, cell_size)
 
     # inter-edges v_c^t -> v_c'^t carry the destination pair's probability
-    w_up, w_dest = pair_weights(cell_safeness[pair_cell], link, p_hsr, objective)
+    w_up, w_dest = pair_weights(cell_safeness[pair_vertex], link, p_hsr, objective)
     ok = np.isfinite(w_dest)
     moves = _inter_edges(shape3d, pair_cell_flat, pair_tower, ok, free_flat if no_corner_cutting else None)
 
     # CSR rows: cell vertices (up-edges to their pairs), then pair vertices (down-edge, moves)
     n_vertices = n_cells + n_pairs
     up = p_hsr > 0
-    up_count = np.bincount(pair_cell[up], minlength=n_cells)
+    up_count = np.bincount(pair_vertex[up], minlength=n_cells)
     move_count = np.zeros(n_pairs, dtype=np.int64)
     for src, _ in moves:
         move_count[src] += 1  # each source appears once per offset
@@ -249,7 +250,7 @@ def build_graph(
     indices[:up_end] = n_cells + np.flatnonzero(up)  # pairs are sorted by cell, so rows are contiguous
     data[:up_end] = w_up[up]
     slot = indptr[n_cells:-1].copy()
-    indices[slot] = pair_cell
+    indices[slot] = pair_vertex
     data[slot] = 0.0  # the down-edges v_c^t -> v_c: explicit zeros, kept as edges
     slot += 1
     for o, (src, dst) in enumerate(moves):
@@ -268,7 +269,7 @@ def build_graph(
         matrix=matrix,
         shape3d=(h, m, n),
         cells=cells,
-        pair_cell=pair_cell.astype(np.int64),
+        pair_cell_vertex=pair_vertex.astype(np.int64),
         pair_tower=pair_tower,
         link=link,
         safeness=cell_safeness,

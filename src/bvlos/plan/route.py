@@ -90,10 +90,10 @@ def route_from_vertices(graph: DependabilityGraph, vertices: NDArray[np.int64], 
     hsr = graph.handover_success[b[up] - c]
     dest = b[move] - c
     link = graph.link[dest]
-    safe = graph.safeness[graph.pair_cell[dest]]
+    safe = graph.safeness[graph.pair_cell_vertex[dest]]
     # cells: the start, then each inter-edge's destination
     first_pair = b[up][0] - c if up.any() else None
-    cell_vertices = np.concatenate([[v[0]], graph.pair_cell[dest]]).astype(np.int64)
+    cell_vertices = np.concatenate([[v[0]], graph.pair_cell_vertex[dest]]).astype(np.int64)
     towers = np.concatenate(
         [[graph.pair_tower[first_pair]] if first_pair is not None else [-1], graph.pair_tower[dest]]
     ).astype(np.int64)
