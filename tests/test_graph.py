@@ -98,7 +98,9 @@ def labels(graph) -> list[tuple]:
         return (flat % n, (flat // n) % m, flat // (m * n) + 1)
 
     out = [("c", xyz(int(f))) for f in graph.cells]
-    out += [("p", xyz(int(graph.cells[c])), int(t)) for c, t in zip(graph.pair_cell_vertex, graph.pair_tower, strict=True)]
+    out += [
+        ("p", xyz(int(graph.cells[c])), int(t)) for c, t in zip(graph.pair_cell_vertex, graph.pair_tower, strict=True)
+    ]
     return out
 
 

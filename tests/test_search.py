@@ -168,7 +168,9 @@ def graph_edges(graph) -> dict[tuple, float]:
         return (flat % n, (flat // n) % m, flat // (m * n) + 1)
 
     lab = [("c", xyz(int(f))) for f in graph.cells]
-    lab += [("p", xyz(int(graph.cells[c])), int(t)) for c, t in zip(graph.pair_cell_vertex, graph.pair_tower, strict=True)]
+    lab += [
+        ("p", xyz(int(graph.cells[c])), int(t)) for c, t in zip(graph.pair_cell_vertex, graph.pair_tower, strict=True)
+    ]
     coo = graph.matrix.tocoo()
     return {(lab[int(r)], lab[int(c)]): float(w) for r, c, w in zip(coo.row, coo.col, coo.data, strict=True)}
 
