@@ -53,15 +53,21 @@ class CubeTowers:
         if cube.shape != tower.shape or cube.ndim != 1:
             raise ValueError(f"cube and tower must be 1-D arrays of one length, not {cube.shape} and {tower.shape}")
         p_hsr = np.broadcast_to(np.asarray(handover_success, dtype=float), cube.shape)
-        order = np.lexsort((tower, cube))
+        link = np.asarray(link, dtype=float)
         counts = np.bincount(cube, minlength=h * m * n)
         indptr = np.zeros(h * m * n + 1, dtype=np.int64)
         np.cumsum(counts, out=indptr[1:])
+        ordered = cube.size < 2 or bool(
+            np.all((cube[1:] > cube[:-1]) | ((cube[1:] == cube[:-1]) & (tower[1:] > tower[:-1])))
+        )
+        if ordered:  # the pair enumerators already sort by cube then tower: no copy
+            return cls((int(h), int(m), int(n)), indptr, tower, link, np.ascontiguousarray(p_hsr))
+        order = np.lexsort((tower, cube))
         return cls(
             shape3d=(int(h), int(m), int(n)),
             indptr=indptr,
             tower=tower[order],
-            link=np.asarray(link, dtype=float)[order],
+            link=link[order],
             handover_success=np.ascontiguousarray(p_hsr[order]),
         )
 
