@@ -17,12 +17,13 @@ from bvlos.pipeline.missions import build_area_graph
 from bvlos.pipeline.pareto import (
     FACTORS,
     ParetoRoute,
-    Reweighter,
     dominates,
     non_dominated,
     pareto_front,
+    route_under,
     weight_grid,
 )
+from bvlos.plan.search import solve_explicit
 from conftest import OK_MISSION, write_small_area
 
 
@@ -59,15 +60,26 @@ def operational_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan
     [Objective(1e9, 1, 1), Objective(0, 1, 0), Objective(3, 0, 0.5), Objective(), Objective(1, 1, 1, 0.7, 0.2)],
 )
 @pytest.mark.parametrize("which", ["small_plan", "operational_plan"])
-def test_reweighted_graph_equals_the_graph_built_with_the_weights(request, which: str, objective: Objective) -> None:
+def test_route_under_a_setting_is_the_explicit_graphs(request, which: str, objective: Objective) -> None:
+    """The sweep's search with a setting's weights finds the route of the explicit CSR graph built with them."""
     plan = request.getfixturevalue(which)
-    want = build_area_graph(replace(plan.area, objective=objective), plan.layers, plan.towers)
-    got = Reweighter(plan.graph, plan.grid.cell_size).graph(objective)
-    np.testing.assert_array_equal(got.matrix.indptr, want.matrix.indptr)
-    np.testing.assert_array_equal(got.matrix.indices, want.matrix.indices)
-    np.testing.assert_array_equal(got.matrix.data, want.matrix.data)  # bit for bit
+    result = plan.results[0]
+    start, goal = (int(plan.grid.flat_index(*c)) for c in (result.start, result.goal))
+    graph = build_area_graph(replace(plan.area, objective=objective), plan.layers, plan.cube_towers)
+    (want,) = solve_explicit(graph, start, [goal])
+    got = route_under(plan, objective, start, goal)
+    np.testing.assert_array_equal(got.cells, want.cells)
+    np.testing.assert_array_equal(got.towers, want.towers)
+    assert got.weighted_cost == want.weighted_cost and got.dependability == want.dependability
     if which == "operational_plan":
-        assert not plan.area.flight.corner_cutting
+        assert not plan.area.flight.corner_cutting and plan.area.objective.distance_per_km > 0
+
+
+def test_route_under_the_area_objective_is_the_plans(operational_plan) -> None:
+    plan, result = operational_plan, operational_plan.results[0]
+    start, goal = (int(plan.grid.flat_index(*c)) for c in (result.start, result.goal))
+    route = route_under(plan, plan.area.objective, start, goal)
+    np.testing.assert_array_equal(route.cells, result.route.cells)
 
 
 def test_weight_grid() -> None:

@@ -6,10 +6,10 @@ so one weight setting says little; the sweep runs Dijkstra under every setting o
 log grid from 1 to 10¹⁴ and 0, against a few ``(k_LR, k_HSR)`` pairs) and keeps the routes no other route beats
 on all four factors at once.
 
-Only the graph's weights change between settings, never the layers nor its structure: the edge weight is linear in
-the weights, ``w = k_GS·a + k_LR·b + k_HSR·c``, and :func:`bvlos.plan.graph.build_graph` keeps the same edges
-whatever the weights (an edge is left out only when its probability is 0). :class:`Reweighter` splits the plan's
-graph into those three parts once and combines them per setting.
+Only the graph's weights change between settings, never the layers nor the (cube, tower) pairs: each setting
+rebuilds the implicit graph of :func:`bvlos.pipeline.missions.build_area_search` (its per-pair weights, one
+``log`` per pair) on the plan's ``cube_towers`` and runs one search (:func:`bvlos.plan.search.solve_implicit`,
+the routes of the explicit graph of :func:`bvlos.plan.graph.build_graph` with the same weights).
 """
 
 from __future__ import annotations
@@ -21,17 +21,15 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.pipeline.area_plan import AreaPlan
 from bvlos.pipeline.flights import fly_missions
-from bvlos.pipeline.missions import MissionResult, check_missions
+from bvlos.pipeline.missions import MissionResult, build_area_search, check_missions
 from bvlos.pipeline.risk import assess_results, flight_cells, paper_rate
-from bvlos.plan.graph import NEIGHBOUR_OFFSETS, DependabilityGraph, flight_costs
-from bvlos.plan.route import Route, solve_route
-from bvlos.plan.search import FlightRules
+from bvlos.plan.route import Route
+from bvlos.plan.search import solve_implicit
 
 log = logging.getLogger(__name__)
 
@@ -57,79 +55,6 @@ def weight_grid(
     out = [Objective(k, lr, hsr) for k in ground for lr, hsr in communication if k or lr or hsr]
     out += [Objective(k, 0.0, 0.0) for k in ground if k > 0]
     return list(dict.fromkeys(out))
-
-
-class Reweighter:
-    """The graph of a plan under any objective weights, without rebuilding layers, pairs or edges.
-
-    The edges of MODEL.md §5 are recognised by position in the CSR (module :mod:`bvlos.plan.graph`): the rows of
-    the cell vertices hold the up edges (``-ln P_HSR`` of the target pair), the rows of the pair vertices the
-    down edge (weight 0) and the moves (``-ln P_GS`` and ``-ln L`` of the target pair, plus the flight costs of
-    MODEL.md §9 by the move's offset, :func:`bvlos.plan.graph.flight_costs`). Each setting's weights are then
-    computed in the order :func:`~bvlos.plan.graph.build_graph` computes them, so they are the same bit for bit;
-    which moves exist (corner cutting) does not depend on the weights.
-
-    Parameters
-    ----------
-    graph
-        the plan's graph (any weights).
-    cell_size
-        ℓ, metres; needed for settings with flight costs.
-
-    Notes
-    -----
-    Memory: two float64 arrays and one int8 array of the edge count (about 270 MB for 16 million edges) and
-    one float64 array of the up edges.
-    """
-
-    def __init__(self, graph: DependabilityGraph, cell_size: float | None = None) -> None:
-        m, n_cells = graph.matrix, graph.n_cells
-        up_end = int(m.indptr[n_cells])
-        cols = m.indices.astype(np.int64)
-        self.up_end, self.cell_size = up_end, cell_size
-        with np.errstate(divide="ignore"):
-            self.handover = -np.log(graph.handover_success[cols[:up_end] - n_cells])
-            move = np.flatnonzero(cols >= n_cells)
-            move = move[move >= up_end]
-            dst = cols[move] - n_cells
-            self.ground = np.zeros(m.nnz)
-            self.link = np.zeros(m.nnz)
-            self.ground[move] = -np.log(graph.safeness[graph.pair_cell[dst]])
-            self.link[move] = -np.log(graph.link[dst])
-        # the offset (index into NEIGHBOUR_OFFSETS) of every move, -1 elsewhere
-        src = np.searchsorted(m.indptr, move, side="right") - 1 - n_cells
-        h, rows, width = graph.shape3d
-        flat = graph.cells[graph.pair_cell]  # per pair
-        pz, py, px = ((flat // (rows * width)).astype(np.int32), ((flat // width) % rows).astype(np.int32),
-                      (flat % width).astype(np.int32))  # fmt: skip
-        del flat
-        dz, dy, dx = pz[dst] - pz[src], py[dst] - py[src], px[dst] - px[src]
-        del src, dst
-        index = np.full(27, -1, dtype=np.int8)
-        index[(NEIGHBOUR_OFFSETS[:, 0] + 1) * 9 + (NEIGHBOUR_OFFSETS[:, 1] + 1) * 3 + NEIGHBOUR_OFFSETS[:, 2] + 1] = (
-            np.arange(len(NEIGHBOUR_OFFSETS))
-        )
-        self.offset = np.full(m.nnz, -1, dtype=np.int8)
-        self.offset[move] = index[(dz + 1) * 9 + (dy + 1) * 3 + dx + 1]
-        self.base = graph
-
-    def graph(self, objective: Objective) -> DependabilityGraph:
-        """The graph with edge weights ``k_GS·(-ln P_GS) + k_LR·(-ln L) + flight cost`` on moves and
-        ``k_HSR·(-ln P_HSR)`` on up edges."""
-        data = np.zeros_like(self.ground)
-        if objective.ground_safeness:
-            data += objective.ground_safeness * self.ground
-        if objective.link_reliability:
-            data += objective.link_reliability * self.link
-        rules = FlightRules(distance_per_km=objective.distance_per_km, climb_per_100m=objective.climb_per_100m)
-        flight = flight_costs(rules, self.cell_size)
-        if flight is not None:
-            moves = self.offset >= 0
-            data[moves] += flight[self.offset[moves]]
-        if objective.handover:
-            data[: self.up_end] = objective.handover * self.handover
-        m = self.base.matrix
-        return replace(self.base, matrix=sp.csr_array((data, m.indices, m.indptr), shape=m.shape))
 
 
 @dataclass(frozen=True)
@@ -216,10 +141,26 @@ def mission_result(plan: AreaPlan, mission: str) -> MissionResult:
     raise InputError(f"{plan.area.path}: no mission named {mission!r} (missions: {names})")
 
 
+def route_under(plan: AreaPlan, objective: Objective, start_flat: int, goal_flat: int) -> Route:
+    """The route of maximum weighted dependability from one cube to another under ``objective``: the plan's
+    pairs, layers and flight rules, the implicit graph rebuilt with these weights.
+
+    Raises
+    ------
+    NoRouteError
+        the ends see no tower, or nothing joins them.
+    """
+    search = build_area_search(replace(plan.area, objective=objective), plan.layers, plan.cube_towers)
+    (route,) = solve_implicit(search, start_flat, [goal_flat])
+    assert route is not None
+    return route
+
+
 def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] | None = None) -> list[ParetoRoute]:
     """The non-dominated routes of ``mission`` over the weight settings ``objectives`` (:func:`weight_grid`).
 
-    One Dijkstra per setting on the plan's graph, reweighted; every distinct route (cubes and towers) is then
+    One search per setting on the plan's pairs with that setting's weights (:func:`route_under`); every
+    distinct route (cubes and towers) is then
     flown and verified as the plan's routes are (:func:`bvlos.pipeline.flights.fly_missions`, smoothed under
     the setting that found it first, so the flown line keeps what the weights asked for) and measured
     (:func:`route_factors`); routes that fail verification or ``[risk] max_igrc`` are left out, routes with
@@ -239,11 +180,10 @@ def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] |
     costs = {"distance_per_km": area.objective.distance_per_km, "climb_per_100m": area.objective.climb_per_100m}
     settings = [replace(o, **costs) for o in (weight_grid() if objectives is None else objectives)]
     start, goal = int(grid.flat_index(*result.start)), int(grid.flat_index(*result.goal))
-    reweighter = Reweighter(plan.graph, grid.cell_size)
     routes: dict[bytes, Route] = {}
     found_by: dict[bytes, list[Objective]] = {}
     for objective in settings:
-        route = solve_route(reweighter.graph(objective), start, goal)  # NoRouteError: the ends, not the weights
+        route = route_under(plan, objective, start, goal)  # NoRouteError: the ends, not the weights
         path = route.cells.tobytes() + route.towers.tobytes()
         routes.setdefault(path, route)
         found_by.setdefault(path, []).append(objective)
@@ -252,7 +192,7 @@ def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] |
     for path, route in routes.items():
         flying = replace(area, objective=found_by[path][0])
         candidate = MissionResult(result.mission, result.start, result.goal, route=route)
-        (item,) = fly_missions(flying, plan.inputs, plan.layers, plan.graph, [candidate], [ends])
+        (item,) = fly_missions(flying, plan.inputs, plan.layers, plan.cube_towers, [candidate], [ends])
         flown += assess_results(area, plan.layers, [item])
     found: dict[tuple[float, ...], ParetoRoute] = {}
     for path, item in zip(routes, flown, strict=True):
