@@ -29,6 +29,7 @@ from bvlos.config.area import (
     Sources,
     TowerOptions,
 )
+from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
 from bvlos.config.parameters import (
     ENVIRONMENTS,
@@ -40,6 +41,12 @@ from bvlos.config.parameters import (
     Objective,
     PhysicalLink,
     RadioProfile,
+)
+from bvlos.config.risk import (
+    CRITICAL_AREA_CHOICES,
+    FATALITY_MODELS,
+    RISK_MODELS,
+    RiskSettings,
 )
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.errors import InputError
@@ -64,6 +71,7 @@ _KEYS: dict[str, set[str]] = {
         "handover",
         "objective",
         "drone",
+        "risk",
         "flight",
         "missions",
     },
@@ -78,16 +86,8 @@ _KEYS: dict[str, set[str]] = {
     "radio_profile": {f.name for f in fields(RadioProfile)},
     "objective": {"ground_safeness", "link_reliability", "handover", "distance_per_km", "climb_per_100m"},
     "flight": set(FLIGHT_KEYS),
-    "drone": {
-        "mass_kg",
-        "cruise_speed_mps",
-        "exposed_area_m2",
-        "failure_rate_per_hour",
-        "sheltering",
-        "climb_speed_mps",
-        "descent_speed_mps",
-        "endurance_min",
-    },
+    "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
+    "risk": {f.name for f in fields(RiskSettings)},
     "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof"},
 }
 
@@ -484,20 +484,102 @@ def _flight(p: _Problems, t: dict[str, Any]) -> Flight:
     return Flight()
 
 
-def _drone(p: _Problems, t: dict[str, Any]) -> DroneProfile:
-    """``[drone]``: the drone of the ground-risk model."""
-    d = DroneProfile()
-    values = {
-        k: _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
-        for k in ("mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour")
+#: ``[drone]`` keys that are numbers (the rest: ``preset``, ``name``, ``kind``, ``parachute``, ``sheltering``).
+_DRONE_NUMBERS = tuple(f.name for f in fields(Drone) if f.name not in ("name", "kind", "parachute"))
+
+
+def _drone(p: _Problems, t: dict[str, Any]) -> tuple[Drone, DroneProfile]:
+    """``[drone]``: a preset (``"paper"``, MODEL.md's worked example, by default) with any field overridden, and
+    its view for the paper's ground-risk model (with ``sheltering``).
+
+    ``max_speed_mps`` left out is the preset's, raised to ``cruise_speed_mps`` when that is faster. The
+    take-off and landing speeds and the endurance of the flight checks are the file's, else the named preset's,
+    else :class:`~bvlos.config.parameters.DroneProfile`'s (endurance not checked).
+    """
+    preset = t.get("preset", "paper")
+    if not isinstance(preset, str) or preset not in DRONE_PRESETS:
+        p.add("drone.preset", f"{preset!r} is not one of {', '.join(map(repr, DRONE_PRESETS))}")
+        preset = "paper"
+    base = DRONE_PRESETS[preset]
+    changes: dict[str, Any] = {}
+    for key in _DRONE_NUMBERS:
+        if key in t:
+            value = _number(p, t, key, f"drone.{key}", None, positive=True)
+            if value is not None:
+                changes[key] = value
+    for key in ("name", "kind"):
+        if key in t:
+            if isinstance(t[key], str) and t[key]:
+                changes[key] = t[key]
+            else:
+                p.add(f"drone.{key}", f"{t[key]!r} must be a non-empty string")
+    if "parachute" in t:
+        changes["parachute"] = _bool(p, t, "parachute", "drone.parachute", base.parachute)
+    if "max_speed_mps" not in changes and changes.get("cruise_speed_mps", 0.0) > base.max_speed_mps:
+        changes["max_speed_mps"] = changes["cruise_speed_mps"]
+    sheltering = _number(p, t, "sheltering", "drone.sheltering", 0.5, positive=True, high=1.0)
+    try:
+        aircraft = replace(base, **changes)
+    except InputError as exc:
+        p.add("drone", str(exc))
+        aircraft = base
+    profile = aircraft.to_profile(sheltering=0.5 if sheltering is None else sheltering)
+    named, d = "preset" in t, DroneProfile()
+    flight = {
+        k: getattr(aircraft if named or k in changes else d, k)
+        for k in ("climb_speed_mps", "descent_speed_mps", "endurance_min")
     }
-    sheltering = _number(p, t, "sheltering", "drone.sheltering", d.sheltering, positive=True, high=1.0)
-    values["sheltering"] = sheltering
-    for k in ("climb_speed_mps", "descent_speed_mps"):
-        values[k] = _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
-    values["endurance_min"] = _number(p, t, "endurance_min", "drone.endurance_min", None, positive=True)
-    values = {k: v for k, v in values.items() if v is not None or k == "endurance_min"}
-    return DroneProfile(**{k: getattr(d, k) if v is None else v for k, v in values.items()})
+    return aircraft, replace(profile, **flight)
+
+
+def _risk(p: _Problems, data: dict[str, Any], aircraft: Drone) -> RiskSettings | None:
+    """``[risk]``: None when the file has none (the paper preset, no budget)."""
+    if "risk" not in data:
+        return None
+    t = _table(p, data, "risk")
+    d = RiskSettings()
+    kwargs: dict[str, Any] = {}
+    choices_of = {"model": RISK_MODELS, "critical_area": CRITICAL_AREA_CHOICES, "fatality": FATALITY_MODELS}
+    for key, choices in choices_of.items():
+        value = t.get(key, getattr(d, key))
+        if value not in choices:
+            p.add(f"risk.{key}", f"{value!r} is not one of {', '.join(map(repr, choices))}")
+        else:
+            kwargs[key] = value
+    for key, low, high in (
+        ("wind_speed_mps", 0.0, math.inf),
+        ("wind_from_deg", -math.inf, math.inf),
+        ("heading_deg", -math.inf, math.inf),
+        ("heading_spread_deg", 0.0, 180.0),
+        ("sheltering_radius_m", 0.0, math.inf),
+    ):
+        if key in t:
+            value = _number(p, t, key, f"risk.{key}", None, low=low, high=high)
+            if value is not None:
+                kwargs[key] = value
+    budget = t.get("max_fatality_rate_per_hour", d.max_fatality_rate_per_hour)
+    if budget is False:
+        kwargs["max_fatality_rate_per_hour"] = None
+    else:
+        value = _number(p, t, "max_fatality_rate_per_hour", "risk.max_fatality_rate_per_hour", budget, positive=True)
+        if value is not None:
+            kwargs["max_fatality_rate_per_hour"] = value
+    if "max_igrc" in t:
+        cls = t["max_igrc"]
+        if isinstance(cls, bool) or not isinstance(cls, int) or not 1 <= cls <= 10:
+            p.add("risk.max_igrc", f"{cls!r} must be a whole number from 1 to 10 (SORA 2.5 Table 2)")
+        else:
+            kwargs["max_igrc"] = cls
+    model = kwargs.get("model", d.model)
+    if model == "glide" and aircraft.glide_ratio is None:
+        p.add("risk.model", "'glide' needs a glide ratio: set drone.glide_ratio (or a fixed-wing preset)")
+    if model == "parachute" and not aircraft.parachute:
+        p.add("risk.model", "'parachute' needs drone.parachute = true and drone.parachute_descent_speed_mps")
+    try:
+        return RiskSettings(**kwargs)
+    except InputError as exc:
+        p.add("risk", str(exc))
+        return d
 
 
 def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
@@ -579,7 +661,8 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
 
     flight = _flight(p, _table(p, data, "flight"))
     objective = _objective(p, _table(p, data, "objective"), flight)
-    drone = _drone(p, _table(p, data, "drone"))
+    aircraft, drone = _drone(p, _table(p, data, "drone"))
+    risk = _risk(p, data, aircraft)
 
     missions = _missions(p, data.get("missions", []))
 
@@ -602,4 +685,6 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         zone_rules=zone_rules,
         link=link,
         handover=handover,
+        aircraft=aircraft,
+        risk=risk,
     )

@@ -25,6 +25,7 @@ from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
 from bvlos.pipeline.missions import MissionResult, build_area_pairs, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.risk import assess_results
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
 
@@ -144,7 +145,7 @@ def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -
     with _timed(timings, "search"):
         results = solve_missions(area, search, ends)
     with _timed(timings, "fly"):
-        results = fly_missions(area, inputs, layers, cube_towers, results, ends)
+        results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
         towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),

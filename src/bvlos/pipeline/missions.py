@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,7 +47,8 @@ class MissionResult:
     """The outcome of one mission: a route (and the line flown), or the reason there is none.
 
     ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
-    found but its flown line fails verification against the vector inputs: ``violations``).
+    found but its flown line fails verification against the vector inputs: ``violations``; or its ground
+    risk class is above ``[risk] max_igrc``: ``rejection``).
     """
 
     mission: Mission
@@ -56,12 +58,16 @@ class MissionResult:
     reason: str | None = None
     flown: FlownLine | None = None
     violations: tuple[Violation, ...] = ()
+    #: ground risk in real units (:func:`bvlos.pipeline.risk.route_risk`), with ``[risk]`` only
+    risk: dict[str, Any] | None = None
+    #: why ``[risk] max_igrc`` rejects the route, or None
+    rejection: str | None = None
 
     @property
     def status(self) -> str:
         if self.route is None:
             return "no_route"
-        return "rejected" if self.violations else "ok"
+        return "rejected" if self.violations or self.rejection else "ok"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:
@@ -116,6 +122,13 @@ def _column(
     return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
 
 
+def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
+    """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
+    route (:func:`bvlos.pipeline.risk.assess_results` says why) rather than being bad input."""
+    x, y, z = cell
+    return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
+
+
 def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
     """Cells of every mission's ends, and their take-off and landing columns.
 
@@ -136,7 +149,7 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
                 problems.append(f"{where} lies outside the box")
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
-            elif not layers.free[z - 1, y, x]:
+            elif not layers.free[z - 1, y, x] and not over_budget(layers, (x, y, z)):
                 problems.append(_obstacle_problem(area, layers, where, x, y, z))
             elif (flight.takeoff and label == "start") or (flight.landing and label == "goal"):
                 what = "takeoff" if label == "start" else "landing"
