@@ -193,6 +193,181 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     }  # fmt: skip
 
 
+def write_synthetic_area(
+    folder: Path, n: int, m: int, h: int, towers: int, seed: int = 0, missions: int = 1, link: str = "paper"
+) -> Path:
+    """An area file on disk: an n x m box of 10 m cells in UTM 35N, h levels, ``towers`` OpenCelliD rows at random
+    ground cells, 2 x 2-cell buildings over about 20 % of the ground (3-60 m), and ``missions``
+    missions at 70 m (above every building)."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    x0, y1, ell = 385000.0, 6672000.0 + 10.0 * m, 10.0
+    grid = Grid.from_bounds([x0, y1 - ell * m, x0 + ell * n, y1], CRS.from_epsg(32635), ell, h * ell)
+    col, row = rng.integers(0, n, towers), rng.integers(0, m, towers)
+    lon, lat = grid.to_lonlat(*grid.centre_of(col, row))
+    lines = ["radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,averageSignal"]
+    lines += [f"LTE,244,91,1,{i},0,{a:.7f},{b:.7f},1000,5,1,1600000000,1600000000,0" for i, (a, b) in
+              enumerate(zip(lon, lat, strict=True))]  # fmt: skip
+    (folder / "towers.csv").write_text("\n".join(lines) + "\n")
+    count = int(0.2 * n * m / 4)
+    bx, by = rng.integers(0, n - 2, count), rng.integers(0, m - 2, count)
+    features = [
+        {"type": "Feature", "properties": {"height": float(rng.uniform(3, 60))},
+         "geometry": {"type": "Polygon", "coordinates": [[
+             [x0 + ell * a + 1, y1 - ell * b - 1], [x0 + ell * (a + 2) - 1, y1 - ell * b - 1],
+             [x0 + ell * (a + 2) - 1, y1 - ell * (b + 2) + 1], [x0 + ell * a + 1, y1 - ell * (b + 2) + 1],
+             [x0 + ell * a + 1, y1 - ell * b - 1]]]}}
+        for a, b in zip(bx.tolist(), by.tolist(), strict=True)
+    ]  # fmt: skip
+    crs = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::32635"}}
+    (folder / "buildings.geojson").write_text(
+        json.dumps({"type": "FeatureCollection", "crs": crs, "features": features})
+    )
+    text = [
+        'name = "synthetic"', 'crs = "EPSG:32635"', f"bounds = [{x0}, {y1 - ell * m}, {x0 + ell * n}, {y1}]",
+        "cell_size_m = 10", f"ceiling_m = {h * ell}", "[sources]", 'towers = ["towers.csv"]',
+        'buildings = "buildings.geojson"', f'[link]\nmodel = "{link}"',
+    ]  # fmt: skip
+    ends = rng.integers(1, min(n, m) - 1, (missions, 4))
+    for i, (a, b, c, d) in enumerate(ends.tolist()):
+        (sa, sb), (ga, gb) = (grid.to_lonlat(*grid.centre_of(a, b)), grid.to_lonlat(*grid.centre_of(c, d)))
+        text += ["[[missions]]", f'name = "m{i}"', f"start = [{float(sa):.7f}, {float(sb):.7f}, 70]",
+                 f"goal = [{float(ga):.7f}, {float(gb):.7f}, 70]"]  # fmt: skip
+    path = folder / "synthetic.toml"
+    path.write_text("\n".join(text) + "\n")
+    return path
+
+
+def _rss_mib() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _plan_child(area_file: str) -> None:
+    """In a child process: plan an area, print the estimate, the baseline and the peak RSS as JSON."""
+    import warnings
+
+    from bvlos.pipeline.estimate import estimate_memory
+
+    warnings.simplefilter("ignore")
+    area = bvlos.read_area(area_file)
+    base = _rss_mib()
+    plan = bvlos.plan_area(area, max_memory_bytes=2**50)
+    est = estimate_memory(area, plan.layers.free, plan.towers.col, plan.towers.row)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"estimate_mib": round(est.total_bytes / 2**20, 1), "pairs": est.pairs,
+                      "pair_vertices": int(plan.search.pair_cube.size), "baseline_rss_mib": round(base, 1),
+                      "peak_rss_mib": round(peak, 1)}))  # fmt: skip
+
+
+def memory_estimate_vs_peak(boxes: tuple[tuple[int, int, int, int, str], ...] | None = None) -> list[dict[str, object]]:
+    """The memory guard's estimate against the measured peak RSS (above the process's RSS before planning), for
+    synthetic boxes (n, m, h, towers, link model), each planned in a child process."""
+    import subprocess
+
+    boxes = boxes or ((100, 100, 12, 50, "paper"), (200, 200, 12, 200, "paper"), (300, 300, 12, 400, "paper"),
+                      (200, 200, 12, 200, "physical"))  # fmt: skip
+    out = []
+    for n, m, h, towers, link in boxes:
+        with tempfile.TemporaryDirectory() as tmp:
+            area = write_synthetic_area(Path(tmp), n, m, h, towers, link=link)
+            code = (
+                f"import sys; sys.path.insert(0, {str(ROOT / 'pipeline')!r}); import bench; "
+                f"bench._plan_child({str(area)!r})"
+            )
+            done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+            if done.returncode:
+                raise RuntimeError(done.stderr[-2000:])
+            row = json.loads(done.stdout.strip().splitlines()[-1])
+        used = row["peak_rss_mib"] - row["baseline_rss_mib"]
+        row.update(box=[n, m, h], towers=towers, link=link, used_mib=round(used, 1),
+                   estimate_over_used=round(row["estimate_mib"] / used, 2))  # fmt: skip
+        out.append(row)
+    sample = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    done = subprocess.run(
+        [sys.executable, "-c", f"import sys; sys.path.insert(0, {str(ROOT / 'pipeline')!r}); import bench; "
+         f"bench._plan_child({str(sample)!r})"], capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    row = json.loads(done.stdout.strip().splitlines()[-1])
+    used = row["peak_rss_mib"] - row["baseline_rss_mib"]
+    row.update(area="helsinki sample (paper preset)", used_mib=round(used, 1),
+               estimate_over_used=round(row["estimate_mib"] / used, 2))  # fmt: skip
+    out.append(row)
+    return out
+
+
+def _route_child(area: Path, out: Path, *extra: str) -> dict[str, object]:
+    """``bvlos -q route`` in a child process: exit status, seconds, peak RSS, the error line."""
+    import subprocess
+
+    code = (
+        "import resource, sys, time; from bvlos.cli import main; t0 = time.perf_counter(); "
+        f"rc = main(['-q', 'route', {str(area)!r}, '--out', {str(out)!r}, *{list(extra)!r}]); "
+        "print(f'@@ {rc} {time.perf_counter() - t0:.3f} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}')"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    tail = [line for line in done.stdout.splitlines() if line.startswith("@@ ")]
+    if not tail:
+        raise RuntimeError(done.stderr[-2000:])
+    _, rc, seconds, rss = tail[-1].split()
+    return {"exit": int(rc), "seconds": float(seconds), "peak_rss_mib": round(int(rss) / 1024, 1),
+            "error": done.stderr.strip()[:300]}  # fmt: skip
+
+
+def many_missions(count: int = 10_000, seed: int = 0) -> dict[str, object]:
+    """``count`` missions between random free cells at 100 m in the sample Helsinki area under the paper preset
+    (``helsinki-paper.toml``), planned and written."""
+    import warnings
+
+    rng = np.random.default_rng(seed)
+    sample = ROOT / "pipeline" / "areas" / "helsinki-paper.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        area = bvlos.read_area(sample)
+        layers = bvlos.build_layers(area, bvlos.read_inputs(area))
+    grid = area.grid
+    z = 10
+    ys, xs = np.nonzero(layers.free[z - 1])
+    pick = rng.integers(0, xs.size, (count, 2))
+    lon, lat = grid.to_lonlat(*grid.centre_of(xs[pick], ys[pick]))
+    text = sample.read_text().split("[[missions]]")[0].replace("../../sample_data", str(ROOT / "sample_data"))
+    for i in range(count):
+        if pick[i, 0] == pick[i, 1]:
+            continue
+        text += (f'[[missions]]\nname = "m{i:05d}"\nstart = [{lon[i, 0]:.7f}, {lat[i, 0]:.7f}, {z * 10}]\n'
+                 f"goal = [{lon[i, 1]:.7f}, {lat[i, 1]:.7f}, {z * 10}]\n")  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "many.toml"
+        path.write_text(text)
+        return {"missions": count, **_route_child(path, Path(tmp) / "out")}
+
+
+def million_towers(rows: int = 1_000_000, seed: int = 0) -> dict[str, object]:
+    """A million OpenCelliD rows spread across Finland, then all inside the sample Helsinki box: the first plans,
+    the second is refused up front (the memory guard, once the towers are known)."""
+    rng = np.random.default_rng(seed)
+    sample = ROOT / "pipeline" / "areas" / "helsinki.toml"
+    base = sample.read_text().replace("../../sample_data", str(ROOT / "sample_data"))
+    header = "radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,averageSignal\n"
+    out: dict[str, object] = {"rows": rows}
+    boxes = {"across_finland": (20.6, 59.8, 31.5, 70.0), "inside_one_box": (24.93518, 60.16416, 24.95341, 60.17911)}
+    for label, (w, s, e, n) in boxes.items():
+        lon, lat = rng.uniform(w, e, rows), rng.uniform(s, n, rows)
+        with tempfile.TemporaryDirectory() as tmp:
+            csv = Path(tmp) / "cells.csv"
+            with csv.open("w") as f:
+                f.write(header)
+                f.writelines(f"LTE,244,91,1,{i},0,{a:.6f},{b:.6f},1000,5,1,1600000000,1600000000,0\n"
+                             for i, (a, b) in enumerate(zip(lon, lat, strict=True)))  # fmt: skip
+            area = Path(tmp) / "area.toml"
+            area.write_text(base.replace(f'towers = ["{ROOT / "sample_data"}/helsinki/scenario_towers.csv"]',
+                                         f'towers = ["{csv}"]'))  # fmt: skip
+            out[label] = _route_child(area, Path(tmp) / "out")
+    return out
+
+
 def main() -> None:
     result: dict[str, object] = {"synthetic_200x200x12_200_towers": synthetic()}
     result["physical_200x200x12_200_towers"] = physical_synthetic()
@@ -202,6 +377,9 @@ def main() -> None:
     ingest = ingest_large_helsinki()
     if ingest is not None:
         result["ingest_large_helsinki_region_cells_hsy"] = ingest
+    result["memory_estimate_vs_peak"] = memory_estimate_vs_peak()
+    result["million_opencellid_rows"] = million_towers()
+    result["missions_10000_helsinki_sample"] = many_missions()
     result["peak_rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     json.dump(result, sys.stdout, indent=1)
     print()

@@ -11,7 +11,7 @@ Every (box, model) runs in its own subprocess, so its peak RSS (VmHWM) is its ow
 
 - ``stages``: the stage functions with the implicit search (what ``plan_area`` will call): ingest
   (``read_inputs``), layers (``build_layers``, ``build_towers``), pairs
-  (:func:`bvlos.pipeline.missions.area_cube_towers`), graph (``build_implicit_graph``), search
+  (:func:`bvlos.pipeline.missions.build_area_pairs`), graph (``build_area_search``), search
   (``solve_implicit``, one per mission); the peak RSS of each stage (VmHWM reset between stages when the
   kernel allows it) and the estimate of :func:`bvlos.plan.estimate.estimate_plan`;
 - ``plan_area``: ``bvlos.plan_area`` + ``bvlos.write_outputs`` end to end (today the explicit CSR
@@ -160,9 +160,9 @@ def run_stages(area_path: Path) -> dict[str, object]:
     import numpy as np
 
     import bvlos
-    from bvlos.pipeline.missions import area_cube_towers, check_missions, flight_rules
+    from bvlos.pipeline.missions import build_area_pairs, build_area_search, check_missions
     from bvlos.plan.estimate import estimate_area
-    from bvlos.plan.search import build_implicit_graph, solve_implicit
+    from bvlos.plan.search import solve_implicit
 
     settled = _Settled()
     logging.getLogger("bvlos.plan.search").addHandler(settled)
@@ -191,13 +191,10 @@ def run_stages(area_path: Path) -> dict[str, object]:
     stage("layers", t0)
     estimate = estimate_area(area, towers, free=layers.free)
     t0 = time.perf_counter()
-    cube_towers = area_cube_towers(area, layers, towers)
+    cube_towers = build_area_pairs(area, layers, towers)
     stage("pairs", t0)
     t0 = time.perf_counter()
-    graph = build_implicit_graph(
-        cube_towers, 1.0 - layers.risk, layers.free, objective=area.objective, rules=flight_rules(area),
-        cell_size=area.grid.cell_size,
-    )  # fmt: skip
+    graph = build_area_search(area, layers, cube_towers)
     stage("graph", t0)
     grid = area.grid
     search: dict[str, object] = {}

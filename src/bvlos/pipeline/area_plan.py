@@ -20,11 +20,14 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
+from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
-from bvlos.plan.graph import DependabilityGraph
+from bvlos.pipeline.missions import MissionResult, build_area_pairs, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.risk import assess_results
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.search import ImplicitGraph
 
 log = logging.getLogger(__name__)
 
@@ -59,21 +62,25 @@ class AreaPlan:
         obstacles, no-fly cubes, population, ground risk and free cubes on the grid.
     towers
         the towers serving the box.
-    graph
-        the dependability graph the missions were solved on.
+    cube_towers
+        the towers each cube sees (the (cube, tower) pairs with L and P_HSR).
+    search
+        the implicit dependability graph the missions were solved on
+        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
     results
         one :class:`~bvlos.pipeline.missions.MissionResult` per mission, in the area file's order.
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``, ``fly``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
     """
 
     area: Area
     inputs: Inputs
     layers: Layers
     towers: Towers
-    graph: DependabilityGraph
+    cube_towers: CubeTowers
+    search: ImplicitGraph
     results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
@@ -95,13 +102,16 @@ def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
     timings[stage] = time.perf_counter() - t0
 
 
-def plan_area(area: Area | str | Path) -> AreaPlan:
+def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
     ----------
     area
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    max_memory_bytes
+        refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
+        available on the machine.
 
     Returns
     -------
@@ -112,11 +122,13 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     Raises
     ------
     InputError
-        a bad area file or data source, or a mission end outside the box, in an obstacle or a
-        no-fly zone (every problem in one message).
+        a bad area file or data source, a mission end outside the box, in an obstacle or a no-fly zone
+        (every problem in one message), or a plan larger than the memory limit (checked before the layers
+        and again before the graph are built).
     """
     if not isinstance(area, Area):
         area = read_area(area)
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     with _timed(timings, "read"):
         inputs = read_inputs(area)
@@ -125,19 +137,21 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     with _timed(timings, "towers"):
         towers = build_towers(area, inputs)
     ends = check_missions(area, layers)
+    check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
+    with _timed(timings, "pairs"):
+        cube_towers = build_area_pairs(area, layers, towers)
     with _timed(timings, "graph"):
-        graph = build_area_graph(area, layers, towers)
+        search = build_area_search(area, layers, cube_towers)
     with _timed(timings, "search"):
-        results = solve_missions(area, graph, ends)
+        results = solve_missions(area, search, ends)
     with _timed(timings, "fly"):
-        results = fly_missions(area, inputs, layers, graph, results, ends)
-    pair_flat = graph.cells[graph.pair_cell]
+        results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
     coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, pair_flat),
+        link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),
     )
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
-        area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
         results=tuple(results), coverage=coverage, timings=timings,
     )  # fmt: skip

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,8 +23,8 @@ from bvlos.pipeline.layers import Layers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
-from bvlos.plan.route import Route, solve_route
-from bvlos.plan.search import FlightRules
+from bvlos.plan.route import Route
+from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.plan.verify import Violation
 
 log = logging.getLogger(__name__)
@@ -45,7 +46,8 @@ class MissionResult:
     """The outcome of one mission: a route (and the line flown), or the reason there is none.
 
     ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
-    found but its flown line fails verification against the vector inputs: ``violations``).
+    found but its flown line fails verification against the vector inputs: ``violations``; or its ground
+    risk class is above ``[risk] max_igrc``: ``rejection``).
     """
 
     mission: Mission
@@ -55,12 +57,16 @@ class MissionResult:
     reason: str | None = None
     flown: FlownLine | None = None
     violations: tuple[Violation, ...] = ()
+    #: ground risk in real units (:func:`bvlos.pipeline.risk.route_risk`), with ``[risk]`` only
+    risk: dict[str, Any] | None = None
+    #: why ``[risk] max_igrc`` rejects the route, or None
+    rejection: str | None = None
 
     @property
     def status(self) -> str:
         if self.route is None:
             return "no_route"
-        return "rejected" if self.violations else "ok"
+        return "rejected" if self.violations or self.rejection else "ok"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:
@@ -68,6 +74,22 @@ def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, in
     x, y = grid.from_lonlat(point[0], point[1])
     col, row = grid.cell_of(x, y)
     return int(col), int(row), int(grid.level_of(point[2]))
+
+
+def _obstacle_problem(area: Area, layers: Layers, where: str, x: int, y: int, z: int) -> str:
+    """Why the cube (x, y, z) of a mission end is blocked: the obstacle itself, or the clearance added to it."""
+    grid, clearance = area.grid, area.clearance_m
+    clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
+    height = float(clear[y, x])
+    bottom = (z - 0.5) * grid.cell_size
+    if clearance > 0 and height <= bottom:
+        return (
+            f"{where} is blocked at level {z} (cube bottom {bottom:g} m) by clearance_m = {clearance:g} m added to "
+            f"the {height:.1f} m obstacle top there; clearance_m is the cause: lower it below {bottom - height:g} m "
+            f"or raise the altitude"
+        )
+    within = " within the horizontal clearance" if height > layers.obstacles[y, x] else ""
+    return f"{where} lies in an obstacle ({height:.1f} m tall{within}) at level {z}; raise its altitude"
 
 
 def _column(
@@ -99,6 +121,13 @@ def _column(
     return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
 
 
+def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
+    """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
+    route (:func:`bvlos.pipeline.risk.assess_results` says why) rather than being bad input."""
+    x, y, z = cell
+    return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
+
+
 def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
     """Cells of every mission's ends, and their take-off and landing columns.
 
@@ -119,13 +148,8 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
                 problems.append(f"{where} lies outside the box")
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
-            elif not layers.free[z - 1, y, x]:
-                clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
-                problems.append(
-                    f"{where} lies in an obstacle ({clear[y, x]:.1f} m tall"
-                    f"{' within the horizontal clearance' if clear[y, x] > layers.obstacles[y, x] else ''}) "
-                    f"at level {z}; raise its altitude"
-                )
+            elif not layers.free[z - 1, y, x] and not over_budget(layers, (x, y, z)):
+                problems.append(_obstacle_problem(area, layers, where, x, y, z))
             elif (flight.takeoff and label == "start") or (flight.landing and label == "goal"):
                 what = "takeoff" if label == "start" else "landing"
                 on_roof = mission.start_on_roof if label == "start" else mission.goal_on_roof
@@ -166,13 +190,12 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     return model
 
 
-def area_cube_towers(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
-    """The towers each free cube uses, with L(c, t) and P_HSR, under the area's link model.
+def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
+    """The (free cube, usable tower) pairs of the area under its link model, with L and P_HSR, grouped by cube.
 
     Paper preset: every tower of the visibility square (:func:`bvlos.model.link.visible_pairs`). Physical
-    model: the ``max_towers`` strongest usable towers, nearest first (:func:`bvlos.model.strongest.cube_links`,
-    float32 links widened to float64). Feed it to :func:`bvlos.plan.search.build_implicit_graph`, or its
-    pairs (``np.repeat`` of the cubes by ``diff(indptr)``) to :func:`bvlos.plan.graph.build_graph`.
+    model: the ``max_towers`` strongest usable towers of every cube, nearest first
+    (:func:`bvlos.model.strongest.cube_links`; its float32 links widened to float64).
     """
     grid = area.grid
     if area.link.model == "paper":
@@ -197,14 +220,22 @@ def area_cube_towers(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     )  # fmt: skip
 
 
-def build_area_graph(area: Area, layers: Layers, towers: Towers) -> DependabilityGraph:
-    """The dependability graph of the area, under its link model (the explicit CSR graph)."""
-    grid = area.grid
-    cube = area_cube_towers(area, layers, towers)
-    cell = np.repeat(np.arange(cube.indptr.size - 1, dtype=np.int64), np.diff(cube.indptr))
+def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
+    """The explicit CSR dependability graph of the area (the reference for small boxes and tests;
+    :func:`build_area_search` is what :func:`bvlos.plan_area` searches, with equal routes)."""
+    ct = towers if isinstance(towers, CubeTowers) else build_area_pairs(area, layers, towers)
+    cube = np.repeat(np.arange(ct.indptr.size - 1, dtype=np.int64), np.diff(ct.indptr))
     return build_graph(
-        grid.shape3d, cell, cube.tower, cube.link, 1.0 - layers.risk, handover_success=cube.handover_success,
-        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
+        ct.shape3d, cube, ct.tower, ct.link, 1.0 - layers.risk, handover_success=ct.handover_success,
+        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=area.grid.cell_size,
+    )  # fmt: skip
+
+
+def build_area_search(area: Area, layers: Layers, towers: CubeTowers) -> ImplicitGraph:
+    """The implicit dependability graph of the area: memory proportional to the pairs, not the edges."""
+    return build_implicit_graph(
+        towers, 1.0 - layers.risk, layers.free, objective=area.objective, rules=flight_rules(area),
+        cell_size=area.grid.cell_size,
     )  # fmt: skip
 
 
@@ -216,13 +247,32 @@ def flight_rules(area: Area) -> FlightRules:
     )
 
 
-def solve_missions(area: Area, graph: DependabilityGraph, ends: list[MissionEnds]) -> list[MissionResult]:
-    """Solve each checked mission on the area's graph (the cell path; :mod:`bvlos.pipeline.flights` flies it)."""
-    grid, results = area.grid, []
-    for e in ends:
+def solve_missions(area: Area, search: ImplicitGraph, ends: list[MissionEnds]) -> list[MissionResult]:
+    """Solve each checked mission on the area's implicit graph; missions that share a start cube share
+    one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.pipeline.flights`
+    flies them."""
+    grid = area.grid
+    by_start: dict[int, list[int]] = {}
+    for i, e in enumerate(ends):
+        by_start.setdefault(int(grid.flat_index(*e.start)), []).append(i)
+    results: list[MissionResult | None] = [None] * len(ends)
+    for start, idx in by_start.items():
+        goals = [int(grid.flat_index(*ends[i].goal)) for i in idx]
         try:
-            route = solve_route(graph, int(grid.flat_index(*e.start)), int(grid.flat_index(*e.goal)))
-            results.append(MissionResult(e.mission, e.start, e.goal, route=route))
+            routes: list[Route | None] = solve_implicit(search, start, goals, unreachable="none")
         except NoRouteError as exc:
-            results.append(MissionResult(e.mission, e.start, e.goal, reason=str(exc)))
-    return results
+            routes, why = [None] * len(idx), str(exc)
+        else:
+            why = ""
+        for i, goal, route in zip(idx, goals, routes, strict=True):
+            e = ends[i]
+            if route is not None:
+                results[i] = MissionResult(e.mission, e.start, e.goal, route=route)
+                continue
+            reason = why or (
+                "no tower is visible from the goal cell"
+                if search.cell_vertex(goal) is None
+                else "no path of free cells with tower coverage joins the start and the goal"
+            )
+            results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
+    return [r for r in results if r is not None]
