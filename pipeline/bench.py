@@ -4,7 +4,8 @@ A synthetic 200 x 200 x 12 box of 10 m cells with 200 towers at random ground ce
 the ground cells built up (heights 3-60 m) and random population; the graph is built with
 the paper preset and one mission is solved from a corner to the opposite corner at 60 m.
 When the real Helsinki data is present, the real-data planning run of the small extract is
-timed too.
+timed too. Last, ``city_black_box``: issue 10's black box written to files and planned end to end
+at 200², 500² and 1000² x 12 under both link models (``pipeline/bench_city.py``; several minutes).
 """
 
 from __future__ import annotations
@@ -381,6 +382,11 @@ def main() -> None:
     result["million_opencellid_rows"] = million_towers()
     result["missions_10000_helsinki_sample"] = many_missions()
     result["peak_rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    # issue 10's black box from files, 200² to 1000² x 12, both models, each run in its own process
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_city import black_box
+
+    result["city_black_box"] = black_box()
     json.dump(result, sys.stdout, indent=1)
     print()
 

@@ -7,18 +7,20 @@ per km² (CSV, LTE, random positions; one at each mission end), an area file per
 preset, physical model with its defaults: ITU-R P.1410 line of sight, k = 4 strongest towers,
 5 km range), and two missions at 60 m: 2 km east-west through the middle and the box diagonal.
 
-Every (box, model) runs in its own subprocess, so its peak RSS (VmHWM) is its own:
+Every (box, model) runs in its own subprocess per mode, so its peak RSS (VmHWM) is its own:
 
-- ``stages``: the stage functions with the implicit search (what ``plan_area`` will call): ingest
-  (``read_inputs``), layers (``build_layers``, ``build_towers``), pairs
-  (:func:`bvlos.pipeline.missions.build_area_pairs`), graph (``build_area_search``), search
-  (``solve_implicit``, one per mission); the peak RSS of each stage (VmHWM reset between stages when the
-  kernel allows it) and the estimate of :func:`bvlos.plan.estimate.estimate_plan`;
-- ``plan_area``: ``bvlos.plan_area`` + ``bvlos.write_outputs`` end to end (today the explicit CSR
-  graph), when the estimate says it fits in the memory available (``--explicit always`` forces it).
+- ``plan_area``: ``bvlos.plan_area`` + ``bvlos.write_outputs`` end to end (the implicit search), the
+  seconds of its stages (read, layers, towers, pairs, graph, search, fly, outputs);
+- ``stages`` (on request): the same stage functions one by one, with the peak RSS of each (VmHWM
+  reset between stages where the kernel allows it) and the vertices each search settled;
+- ``explicit``: the explicit CSR builder (``build_area_graph``) and ``solve_explicit`` after the same
+  layers and pairs, when :func:`bvlos.plan.estimate.estimate_plan` says it fits in 70 % of the memory
+  available (``--explicit always`` forces it).
+
+Each result carries the estimate of :func:`bvlos.plan.estimate.estimate_area` beside the measurement.
 
 Usage: ``python pipeline/bench_city.py [--sizes 200 500 1000] [--models paper physical]
-[--explicit auto|always|never] [--keep DIR]``.
+[--modes plan_area stages explicit] [--explicit auto|always|never] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -75,10 +77,10 @@ def _available_mib() -> float:
 
 def ends(n: int) -> dict[str, tuple[tuple[int, int], tuple[int, int]]]:
     """Ground cells (col, row) of the two missions' ends in an n x n box."""
-    mid = n // 2
+    mid, inset = n // 2, max(2, n // 20)  # the diagonal's ends 5 % in from the corners (towers serve both sides)
     return {
         "2km": ((max(2, mid - 100), mid), (min(n - 3, mid + 100), mid)),
-        "diagonal": ((2, 2), (n - 3, n - 3)),
+        "diagonal": ((inset, inset), (n - 1 - inset, n - 1 - inset)),
     }
 
 
@@ -125,9 +127,8 @@ def write_area(folder: Path, n: int, seed: int = 0) -> dict[str, Path]:
         (slon, glon), (slat, glat) = to_lonlat.transform(
             [x0 + (sc + 0.5) * CELL, x0 + (gc + 0.5) * CELL], [y1 - (sr + 0.5) * CELL, y1 - (gr + 0.5) * CELL]
         )
-        missions.append(
-            f'[[missions]]\nname = "{name}"\nstart = [{slon:.7f}, {slat:.7f}, 60]\ngoal = [{glon:.7f}, {glat:.7f}, 60]\n'
-        )
+        start, goal = f"[{slon:.7f}, {slat:.7f}, 60]", f"[{glon:.7f}, {glat:.7f}, 60]"
+        missions.append(f'[[missions]]\nname = "{name}"\nstart = {start}\ngoal = {goal}\n')
     out = {}
     for model in ("paper", "physical"):
         path = folder / f"city-{n}-{model}.toml"
@@ -220,22 +221,22 @@ def run_stages(area_path: Path) -> dict[str, object]:
 
 
 def run_plan_area(area_path: Path, out: Path) -> dict[str, object]:
-    """``bvlos.plan_area`` and ``bvlos.write_outputs`` end to end."""
+    """``bvlos.plan_area`` and ``bvlos.write_outputs`` end to end (the implicit search)."""
     import bvlos
     from bvlos.plan.estimate import estimate_area
 
     settled = _Settled()
-    logging.getLogger("bvlos.plan").addHandler(settled)
+    logging.getLogger("bvlos.plan.search").addHandler(settled)
+    logging.getLogger("bvlos.plan.search").setLevel(logging.DEBUG)
     t0 = time.perf_counter()
     plan = bvlos.plan_area(area_path)
     t1 = time.perf_counter()
     bvlos.write_outputs(plan, out)
     t2 = time.perf_counter()
-    estimate = estimate_area(plan.area, plan.towers, free=plan.layers.free, search="explicit")
-    graph = plan.graph
+    estimate = estimate_area(plan.area, plan.towers, free=plan.layers.free)
+    search = plan.search
     return {
-        "vertices": graph.n_vertices, "edges": getattr(graph, "n_edges", None),
-        "pairs": getattr(graph, "n_pairs", None),
+        "vertices": search.n_vertices, "pairs": search.n_pairs, "settled_vertices_last_search": settled.last,
         "stages": {k: round(v, 3) for k, v in plan.timings.items()} | {"outputs": round(t2 - t1, 3)},
         "total_s": round(t2 - t0, 3), "peak_rss_mib": _peak_mib(),
         "missions": {r.mission.name: r.status for r in plan.results},
@@ -244,8 +245,47 @@ def run_plan_area(area_path: Path, out: Path) -> dict[str, object]:
     }  # fmt: skip
 
 
+def run_explicit(area_path: Path) -> dict[str, object]:
+    """The explicit CSR graph (``build_area_graph``) and ``solve_explicit`` per mission, after the same layers."""
+    import bvlos
+    from bvlos.pipeline.missions import build_area_graph, build_area_pairs, check_missions
+    from bvlos.plan.estimate import estimate_area
+    from bvlos.plan.search import solve_explicit
+
+    t0 = time.perf_counter()
+    area = bvlos.read_area(area_path)
+    inputs = bvlos.read_inputs(area)
+    layers = bvlos.build_layers(area, inputs)
+    towers = bvlos.build_towers(area, inputs)
+    ends_ = check_missions(area, layers)
+    t1 = time.perf_counter()
+    cube_towers = build_area_pairs(area, layers, towers)
+    t2 = time.perf_counter()
+    graph = build_area_graph(area, layers, cube_towers)
+    del cube_towers
+    t3 = time.perf_counter()
+    grid = area.grid
+    for e in ends_:
+        solve_explicit(graph, int(grid.flat_index(*e.start)), [int(grid.flat_index(*e.goal))])
+    t4 = time.perf_counter()
+    estimate = estimate_area(area, towers, free=layers.free, search="explicit")
+    return {
+        "vertices": graph.n_vertices, "edges": graph.n_edges,
+        "stages": {"ingest_layers": round(t1 - t0, 3), "pairs": round(t2 - t1, 3), "graph": round(t3 - t2, 3),
+                   "search": round(t4 - t3, 3)},
+        "total_s": round(t4 - t0, 3), "peak_rss_mib": _peak_mib(),
+        "estimate": {"edges": estimate.edges, "peak_mib": round(estimate.bytes / 2**20, 1),
+                     "seconds": round(estimate.seconds, 1)},
+    }  # fmt: skip
+
+
 def _child(mode: str, area_path: Path, out: Path) -> None:
-    result = run_stages(area_path) if mode == "stages" else run_plan_area(area_path, out)
+    if mode == "stages":
+        result = run_stages(area_path)
+    elif mode == "explicit":
+        result = run_explicit(area_path)
+    else:
+        result = run_plan_area(area_path, out)
     json.dump(result, sys.stdout)
     sys.stdout.write("\n")
 
@@ -268,10 +308,11 @@ def _spawn(mode: str, area_path: Path, out: Path) -> dict[str, object]:
 def black_box(
     sizes: tuple[int, ...] = (200, 500, 1000),
     models: tuple[str, ...] = ("paper", "physical"),
+    modes: tuple[str, ...] = ("plan_area", "explicit"),
     explicit: str = "auto",
     keep: Path | None = None,
 ) -> dict[str, object]:
-    """Every (box, model): the stages with the implicit search, and plan_area where it fits."""
+    """Every (box, model): ``plan_area`` end to end, the stages, the explicit builder where it fits."""
     from bvlos.plan.estimate import estimate_plan
 
     results: dict[str, object] = {"load_average_at_start": os.getloadavg()[0], "cpus": os.cpu_count()}
@@ -284,18 +325,19 @@ def black_box(
             results[f"write_area_{n}_s"] = round(time.perf_counter() - t0, 2)
             n_towers = int(round(TOWERS_PER_KM2 * (n * CELL / 1000.0) ** 2))
             for model in models:
-                key = f"{n}x{n}x{LEVELS}_{model}"
-                entry: dict[str, object] = {"stages_implicit": _spawn("stages", areas[model], folder / "out")}
-                guess = estimate_plan((LEVELS, n, n), n_towers, model, 4, search="explicit")
-                fits = guess.bytes / 2**20 < 0.8 * _available_mib()
-                if explicit == "always" or (explicit == "auto" and fits):
-                    entry["plan_area"] = _spawn("plan_area", areas[model], folder / f"out-{model}")
-                else:
-                    entry["plan_area"] = {
-                        "skipped": f"estimated {guess.bytes / 2**30:.1f} GiB for the explicit graph "
-                        f"({guess.edges:,} edges); {_available_mib() / 1024:.1f} GiB available"
-                    }
-                results[key] = entry
+                entry: dict[str, object] = {}
+                for mode in modes:
+                    if mode == "explicit":
+                        guess = estimate_plan((LEVELS, n, n), n_towers, model, 4, search="explicit")
+                        fits = guess.bytes / 2**20 < 0.7 * _available_mib()
+                        if explicit == "never" or (explicit == "auto" and not fits):
+                            entry[mode] = {
+                                "skipped": f"estimated {guess.bytes / 2**30:.1f} GiB for the explicit graph "
+                                f"({guess.edges:,} edges), {_available_mib() / 1024:.1f} GiB available"
+                            }
+                            continue
+                    entry[mode] = _spawn(mode, areas[model], folder / f"out-{model}")
+                results[f"{n}x{n}x{LEVELS}_{model}"] = entry
     results["load_average_at_end"] = os.getloadavg()[0]
     return results
 
@@ -304,6 +346,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
     parser.add_argument("--models", nargs="+", default=["paper", "physical"], choices=["paper", "physical"])
+    parser.add_argument(
+        "--modes", nargs="+", default=["plan_area", "explicit"], choices=["plan_area", "stages", "explicit"]
+    )
     parser.add_argument("--explicit", default="auto", choices=["auto", "always", "never"])
     parser.add_argument("--keep", type=Path, help="write the area files here and keep them")
     parser.add_argument("--child", nargs=3, metavar=("MODE", "AREA", "OUT"), help=argparse.SUPPRESS)
@@ -311,7 +356,7 @@ def main() -> None:
     if args.child:
         _child(args.child[0], Path(args.child[1]), Path(args.child[2]))
         return
-    result = black_box(tuple(args.sizes), tuple(args.models), args.explicit, args.keep)
+    result = black_box(tuple(args.sizes), tuple(args.models), tuple(args.modes), args.explicit, args.keep)
     json.dump(result, sys.stdout, indent=1)
     sys.stdout.write("\n")
 

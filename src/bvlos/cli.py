@@ -9,6 +9,9 @@ sweeping the objective weights. Exit status 0 with a front, 1 when the mission h
 
 ``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
 violation on stdout, 2 on a bad area or file.
+
+``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area file and its
+tower sources only; 0, or 2 on a bad area.
 """
 
 from __future__ import annotations
@@ -176,6 +179,21 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
         else:
             click.echo(f"{path}: {len(file_lines)} line(s), all hold")
     return 1 if failed else 0
+
+
+@cli.command()
+@click.argument("area_file", type=click.Path(path_type=Path))
+@verbosity_options
+@click.pass_context
+def info(ctx: click.Context, area_file: Path) -> int:
+    """Estimate the pairs, peak memory and time of planning AREA_FILE, without planning it (reads the area file
+    and its tower sources only)."""
+    from bvlos.pipeline.info import area_estimate
+
+    _configure_logging(ctx)
+    for line in area_estimate(area_file).lines():
+        click.echo(line)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

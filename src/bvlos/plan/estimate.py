@@ -1,0 +1,328 @@
+"""Pairs, peak memory and time of a plan from the box, the towers and the link model, before anything heavy runs.
+
+:func:`estimate_plan` works from sizes alone (the box, the number of towers, the model, k); with the layers and
+the towers at hand :func:`estimate_area` counts the pairs from the free cubes and the towers' cells (exactly
+under the paper preset). ``bvlos info AREA_FILE`` prints it (:func:`bvlos.pipeline.info.area_estimate`).
+
+The refined estimator of issue 10: :mod:`bvlos.pipeline.estimate` (the memory guard of ``plan_area``) is the
+first one, with per-item constants of the same kind; this one adds the time, the explicit graph and the
+physical model's pairs at city scale, and is calibrated on ``pipeline/bench_city.py``.
+
+Model
+-----
+Sizes: cubes ``N = h·m·n``, ground cells ``G = m·n``, pairs P, and for the explicit graph edges
+``E = P·(2 + 26·φ·s)`` (an up and a down edge per pair, a move to each free neighbour that sees the same
+tower; φ the free share of the cubes, s the share of neighbours that keep the tower: 1 under the paper
+preset, :data:`PHYSICAL_SHARED_NEIGHBOURS` under the physical model's k strongest).
+
+- P, paper preset: every tower sees the free cubes of its square ``|Δx|, |Δy| ≤ z`` at level z, clipped to
+  the box (counted exactly from the towers' cells, or its expectation for towers spread evenly);
+- P, physical model: ``min(k, towers in range)`` per free cube (towers in range counted in the square of
+  side ``2·range + 1``, so an upper bound), which is ``k`` per free cube at city densities.
+
+Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTES_PER_GROUND_CELL`·G +
+bytes per pair·P (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR graph is built). The implicit search
+holds per pair the (cube, tower) tables, L, P_HSR, the two edge weights and a distance and predecessor per
+vertex, with their temporaries; the constants are fitted to the peak RSS of ``plan_area`` + ``write_outputs``
+on the black-box boxes of issue 10 (200², 500², 1000² × 12, both models; within ±15 % there).
+
+Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
+cube for the physical model's ranking; graph: per pair; search: per vertex settled, a full search per
+mission; outputs: per cube), in CPU seconds of the benchmark machine (two cores, the physical ranking runs on
+both). On a loaded machine the wall time grows accordingly.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from bvlos.config.area import Area
+    from bvlos.ingest.towers import Towers
+
+log = logging.getLogger(__name__)
+
+#: What any plan loads whatever the box (Python, numpy, GDAL, numba and its compiled kernels), bytes.
+FIXED_BYTES = 270 * 2**20
+#: Per cube: free / no-fly masks, ground risk and safeness (float64), coverage, the search's per-cube tables.
+BYTES_PER_CUBE = 48
+#: Per ground cell: the 2D layers, the building footprints as read (at about one building per five cells).
+BYTES_PER_GROUND_CELL = 100
+#: Per pair under the paper preset: pairs, L and P_HSR (float64), the implicit graph's weights and pair cube,
+#: a distance and predecessor per pair vertex, temporaries of the link and weight computations.
+BYTES_PER_PAIR_PAPER = 100
+#: Per pair under the physical model (the k-slot ranking tables shrink into the pairs; float32 links).
+BYTES_PER_PAIR_PHYSICAL = 82
+#: Per edge of the explicit CSR graph (indices and weights, 12 bytes, and the build's temporaries).
+BYTES_PER_EDGE = 30
+#: Share of a cube's free neighbours that keep a tower among their k strongest (measured, 500² × 12 at
+#: 40 towers per km², k = 4).
+PHYSICAL_SHARED_NEIGHBOURS = 0.87
+
+# CPU seconds per item (the benchmark machine)
+_READ_PER_GROUND_CELL = 3.0e-6
+_LAYERS_PER_CUBE = 0.30e-6
+_PAPER_PAIRS_PER_PAIR = 0.35e-6
+_PHYSICAL_PAIRS_PER_CUBE = 1.3e-6  # the ranking, nearest first (CPU of both threads)
+_PHYSICAL_OBSTACLES_FACTOR = 15.0  # line of sight from the obstacle layer: the ranking's cost is about 15x
+_GRAPH_PER_PAIR = 0.15e-6
+_SEARCH_PER_VERTEX = 0.75e-6
+_OUTPUTS_PER_CUBE = 0.25e-6
+_EXPLICIT_PER_EDGE = 0.06e-6
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What a plan will take.
+
+    Attributes
+    ----------
+    pairs
+        (cube, tower) pairs (pair vertices).
+    bytes
+        peak resident memory of ``plan_area`` and ``write_outputs``, bytes.
+    seconds
+        CPU seconds of the whole plan on the benchmark machine (its stages in ``stage_seconds``).
+    cubes
+        h·m·n.
+    edges
+        edges of the explicit graph (stored only with ``search = "explicit"``).
+    search
+        ``"implicit"`` (what ``plan_area`` runs) or ``"explicit"`` (the CSR reference).
+    stage_seconds
+        seconds per stage: read, layers, pairs, graph, search, outputs.
+    """
+
+    pairs: int
+    bytes: int
+    seconds: float
+    cubes: int
+    edges: int
+    search: str
+    stage_seconds: dict[str, float] = field(default_factory=dict, compare=False)
+
+    def __str__(self) -> str:
+        stored = "stored" if self.search == "explicit" else "not stored"
+        stages = ", ".join(f"{k} {v:.1f} s" for k, v in self.stage_seconds.items())
+        return (
+            f"{self.cubes:,} cubes, {self.pairs:,} cube-tower pairs, {self.edges:,} edges ({stored}): "
+            f"peak about {_gib(self.bytes)}, about {self.seconds:.0f} s ({stages})"
+        )
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB" if n >= 2**30 else f"{n / 2**20:.0f} MiB"
+
+
+def _clipped_span(size: int, radius: int) -> int:
+    """Σ over the cells x of a row of ``size`` of |[x - radius, x + radius] ∩ [0, size)|."""
+    x = np.arange(size)
+    return int((np.minimum(x + radius, size - 1) - np.maximum(x - radius, 0) + 1).sum())
+
+
+def _square_sum(free2d: NDArray[np.bool_], col: NDArray[np.int64], row: NDArray[np.int64], radius: int) -> int:
+    """Σ over towers of the free ground cells within Chebyshev ``radius`` (a summed-area table)."""
+    m, n = free2d.shape
+    table = np.zeros((m + 1, n + 1), dtype=np.int64)
+    np.cumsum(np.cumsum(free2d, axis=0, dtype=np.int64), axis=1, out=table[1:, 1:])
+    x0, x1 = np.clip(col - radius, 0, n), np.clip(col + radius + 1, 0, n)
+    y0, y1 = np.clip(row - radius, 0, m), np.clip(row + radius + 1, 0, m)
+    return int((table[y1, x1] - table[y0, x1] - table[y1, x0] + table[y0, x0]).sum())
+
+
+def _towers_in_range(col: NDArray[np.int64], row: NDArray[np.int64], m: int, n: int, radius: int) -> NDArray:
+    """int64 (m, n): towers within Chebyshev ``radius`` of each ground cell (towers outside the box included)."""
+    x0, y0 = int(min(col.min(), 0)), int(min(row.min(), 0))
+    w, hgt = int(max(col.max(), n - 1)) - x0 + 1, int(max(row.max(), m - 1)) - y0 + 1
+    grid = np.zeros((hgt + 1, w + 1), dtype=np.int64)
+    np.add.at(grid, (row - y0 + 1, col - x0 + 1), 1)
+    table = np.cumsum(np.cumsum(grid, axis=0), axis=1)
+    ys, xs = np.arange(m) - y0, np.arange(n) - x0
+    ya, yb = np.clip(ys - radius, 0, hgt), np.clip(ys + radius + 1, 0, hgt)
+    xa, xb = np.clip(xs - radius, 0, w), np.clip(xs + radius + 1, 0, w)
+    return table[yb][:, xb] - table[ya][:, xb] - table[yb][:, xa] + table[ya][:, xa]
+
+
+def count_pairs(
+    free: NDArray[np.bool_],
+    tower_col: ArrayLike,
+    tower_row: ArrayLike,
+    model: Literal["paper", "physical"],
+    max_towers: int | None = 4,
+    range_cells: int | None = None,
+) -> int:
+    """Pairs of a box from its free cubes and its towers' ground cells.
+
+    Parameters
+    ----------
+    free
+        bool (h, m, n): the free cubes.
+    tower_col, tower_row
+        int (T,): the towers' ground cells (may lie outside the box).
+    model
+        ``"paper"``: exact, the free cubes of each tower's square ``|Δx|, |Δy| ≤ z``; ``"physical"``:
+        ``min(k, towers within range_cells (Chebyshev))`` per free cube, an upper bound.
+    max_towers
+        k of the physical model (None: every tower in range).
+    range_cells
+        the physical model's range in cells (None: every tower).
+    """
+    free = np.asarray(free, dtype=bool)
+    if free.ndim != 3:
+        raise ValueError(f"free must be a (h, m, n) bool array, not shape {free.shape}")
+    col = np.asarray(tower_col, dtype=np.int64).reshape(-1)
+    row = np.asarray(tower_row, dtype=np.int64).reshape(-1)
+    h, m, n = free.shape
+    if col.size == 0:
+        return 0
+    if model == "paper":
+        return sum(_square_sum(free[z - 1], col, row, z) for z in range(1, h + 1))
+    radius = m + n if range_cells is None else int(range_cells)
+    in_range = _towers_in_range(col, row, m, n, min(radius, m + n))
+    per_cube = in_range if max_towers is None else np.minimum(in_range, int(max_towers))
+    return int((free * per_cube[None]).sum())
+
+
+def _expected_pairs(
+    shape3d: tuple[int, int, int],
+    n_towers: int,
+    model: str,
+    max_towers: int | None,
+    free_fraction: float,
+    range_cells: int | None,
+) -> int:
+    """Pairs for ``n_towers`` spread evenly over the box."""
+    h, m, n = shape3d
+    if n_towers == 0:
+        return 0
+    density = n_towers / (m * n)  # towers per ground cell
+    if model == "paper":
+        return int(sum(free_fraction * density * _clipped_span(n, z) * _clipped_span(m, z) for z in range(1, h + 1)))
+    radius = m + n if range_cells is None else range_cells
+    in_range = n_towers * min(1.0, math.pi * radius**2 / (m * n))
+    per_cube = in_range if max_towers is None else min(float(max_towers), in_range)
+    return int(h * m * n * free_fraction * per_cube)
+
+
+def estimate_plan(
+    grid_shape3d: tuple[int, int, int],
+    n_towers: int,
+    model: Literal["paper", "physical"] = "paper",
+    max_towers: int | None = 4,
+    *,
+    search: Literal["implicit", "explicit"] = "implicit",
+    pairs: int | None = None,
+    free_fraction: float = 0.945,
+    range_cells: int | None = 500,
+    line_of_sight: str = "itu_p1410",
+    missions: int = 2,
+) -> Estimate:
+    """Pairs, peak memory and time of a plan, from sizes.
+
+    Parameters
+    ----------
+    grid_shape3d
+        (h, m, n) of the box.
+    n_towers
+        towers serving the box.
+    model
+        the link model.
+    max_towers
+        k strongest towers per cube of the physical model (None: every visible tower).
+    search
+        ``"implicit"`` (``plan_area``) or ``"explicit"`` (the CSR graph of ``build_area_graph`` is built too).
+    pairs
+        the pairs when known (:func:`count_pairs`); else their expectation for towers spread evenly.
+    free_fraction
+        share of the cubes that are free (0.945 for buildings on 20 % of the ground, 5-60 m, 12 levels).
+    range_cells
+        the physical model's range in cells (``max_range_m / ℓ``; None: no limit).
+    line_of_sight
+        the physical model's line of sight (``"obstacles"`` ranks about 15x slower).
+    missions
+        searches to count (a mission settles at most every vertex).
+
+    Returns
+    -------
+    Estimate
+    """
+    h, m, n = (int(v) for v in grid_shape3d)
+    if min(h, m, n) < 1 or n_towers < 0:
+        raise ValueError(f"grid_shape3d {grid_shape3d} must be positive sizes and n_towers {n_towers} ≥ 0")
+    if model not in ("paper", "physical") or search not in ("implicit", "explicit"):
+        raise ValueError(f"model {model!r} must be 'paper' or 'physical', search {search!r} 'implicit' or 'explicit'")
+    cubes, ground = h * m * n, m * n
+    if pairs is None:
+        pairs = _expected_pairs((h, m, n), n_towers, model, max_towers, free_fraction, range_cells)
+    share = 1.0 if model == "paper" else PHYSICAL_SHARED_NEIGHBOURS
+    edges = int(pairs * (2 + 26 * free_fraction * share))
+    per_pair = BYTES_PER_PAIR_PAPER if model == "paper" else BYTES_PER_PAIR_PHYSICAL
+    total = FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs
+    if search == "explicit":
+        total += BYTES_PER_EDGE * edges
+
+    if model == "paper":
+        pair_s = _PAPER_PAIRS_PER_PAIR * pairs
+    else:
+        pair_s = _PHYSICAL_PAIRS_PER_CUBE * cubes * (_PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1)
+    covered = min(cubes, pairs)  # cell vertices: the cubes that see a tower
+    stage_seconds = {
+        "read": _READ_PER_GROUND_CELL * ground,
+        "layers": _LAYERS_PER_CUBE * cubes,
+        "pairs": pair_s,
+        "graph": _GRAPH_PER_PAIR * pairs + (_EXPLICIT_PER_EDGE * edges if search == "explicit" else 0.0),
+        "search": _SEARCH_PER_VERTEX * (covered + pairs) * missions,
+        "outputs": _OUTPUTS_PER_CUBE * cubes,
+    }
+    return Estimate(
+        pairs=int(pairs), bytes=int(total), seconds=float(sum(stage_seconds.values())), cubes=cubes, edges=edges,
+        search=search, stage_seconds=stage_seconds,
+    )  # fmt: skip
+
+
+def estimate_area(
+    area: Area,
+    towers: Towers | None = None,
+    *,
+    free: NDArray[np.bool_] | None = None,
+    search: Literal["implicit", "explicit"] = "implicit",
+) -> Estimate:
+    """:func:`estimate_plan` of an area: its box, link model and missions; its towers and free cubes when given.
+
+    Parameters
+    ----------
+    area
+        the area.
+    towers
+        the towers serving the box (their number; with ``free`` their cells count the pairs), or None: none known.
+    free
+        bool (h, m, n): the free cubes, or None (their share taken as 0.945).
+    search
+        as :func:`estimate_plan`.
+    """
+    grid = area.grid
+    physical = area.link.physical if area.link.model == "physical" else None
+    model: Literal["paper", "physical"] = "physical" if physical is not None else "paper"
+    k = physical.max_towers if physical is not None else None
+    range_cells = None
+    if physical is not None and physical.max_range_m is not None:
+        range_cells = int(math.ceil(physical.max_range_m / grid.cell_size))
+    n_towers = 0 if towers is None else len(towers)
+    pairs = None
+    share = 0.945
+    if free is not None and towers is not None:
+        pairs = count_pairs(free, towers.col, towers.row, model, k, range_cells)
+        share = float(np.asarray(free).mean())
+    est = estimate_plan(
+        grid.shape3d, n_towers, model, k, search=search, pairs=pairs, free_fraction=share, range_cells=range_cells,
+        line_of_sight=physical.line_of_sight if physical is not None else "itu_p1410",
+        missions=len({tuple(m.start) for m in area.missions}) or 1,
+    )  # fmt: skip
+    log.debug("plan estimate: %s", est)
+    return est

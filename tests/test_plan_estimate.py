@@ -1,0 +1,91 @@
+"""Pairs, memory and time before planning (bvlos.plan.estimate, bvlos info).
+
+Pair counts are checked by hand and against the pairs the pipeline builds; the memory constants are checked
+against measured peaks by ``pipeline/bench_city.py``, not here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tests.conftest import OK_MISSION, write_small_area
+
+from bvlos.cli import main
+from bvlos.config.parameters import PhysicalLink
+from bvlos.model.link import visible_pairs
+from bvlos.model.strongest import cube_links
+from bvlos.model.transmitters import transmitters_from_radio
+from bvlos.pipeline.info import area_estimate
+from bvlos.plan.estimate import (
+    BYTES_PER_CUBE,
+    BYTES_PER_EDGE,
+    BYTES_PER_GROUND_CELL,
+    BYTES_PER_PAIR_PAPER,
+    FIXED_BYTES,
+    count_pairs,
+    estimate_plan,
+)
+
+
+def test_paper_pairs_of_evenly_spread_towers_by_hand() -> None:
+    # one tower per cell of a 3 x 3 box, one level: a tower sees its 3 x 3 square clipped to the box,
+    # 4 cells from a corner, 6 from an edge, 9 from the middle: 4·4 + 4·6 + 9 = 49 pairs
+    est = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0)
+    assert est.pairs == 49
+    assert est.cubes == 9
+    assert est.edges == 49 * (2 + 26)
+    assert est.bytes == FIXED_BYTES + 9 * BYTES_PER_CUBE + 9 * BYTES_PER_GROUND_CELL + 49 * BYTES_PER_PAIR_PAPER
+    explicit = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0, search="explicit")
+    assert explicit.bytes - est.bytes == BYTES_PER_EDGE * est.edges
+
+
+def test_physical_pairs_are_k_per_free_cube_at_city_density() -> None:
+    # 4,000 towers over 1000 x 1000 cells, all within the 500-cell range of most cubes: k = 4 per free cube
+    est = estimate_plan((12, 1000, 1000), 4000, "physical", 4, free_fraction=0.945)
+    assert est.pairs == int(12 * 1000 * 1000 * 0.945 * 4)
+    # one tower in the whole box: one pair per free cube
+    assert estimate_plan((2, 10, 10), 1, "physical", 4, free_fraction=1.0).pairs == 200
+
+
+def test_counted_pairs_match_the_pairs_built() -> None:
+    rng = np.random.default_rng(1)
+    free = rng.random((4, 20, 24)) < 0.9
+    col, row = rng.integers(-3, 27, 15), rng.integers(-3, 23, 15)
+    cell, _ = visible_pairs(free, col, row)
+    assert count_pairs(free, col, row, "paper") == cell.size
+    links = cube_links(free, col, row, transmitters_from_radio(["LTE"] * 15), 10.0, PhysicalLink(max_towers=3))
+    bound = count_pairs(free, col, row, "physical", 3, 500)
+    assert links.n_pairs <= bound == 3 * int(free.sum())  # every cube has 15 towers in range
+
+
+def test_estimate_grows_with_the_box_and_the_explicit_graph() -> None:
+    small = estimate_plan((12, 200, 200), 160, "physical", 4)
+    large = estimate_plan((12, 1000, 1000), 4000, "physical", 4)
+    assert small.bytes < large.bytes and small.seconds < large.seconds
+    assert estimate_plan((12, 1000, 1000), 4000, "physical", 4, search="explicit").bytes > 5 * large.bytes
+    assert set(large.stage_seconds) == {"read", "layers", "pairs", "graph", "search", "outputs"}
+    assert large.seconds == pytest.approx(sum(large.stage_seconds.values()))
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="model 'radio' must be"):
+        estimate_plan((1, 2, 2), 1, "radio")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="must be positive sizes"):
+        estimate_plan((0, 2, 2), 1)
+    with pytest.raises(ValueError, match=r"free must be a \(h, m, n\)"):
+        count_pairs(np.ones((2, 2), bool), [0], [0], "paper")
+
+
+def test_bvlos_info_prints_the_estimate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = write_small_area(tmp_path, [OK_MISSION])
+    est = area_estimate(path)
+    assert est.towers == 3
+    assert est.explicit.bytes > est.implicit.bytes > FIXED_BYTES
+    assert main(["-q", "info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "area small: 20 x 20 cells x 4 levels of 10 m" in out
+    assert "towers serving the box: 3" in out
+    assert "plan (implicit search):" in out and "cube-tower pairs" in out
+    assert main(["-q", "info", str(tmp_path / "missing.toml")]) == 2
