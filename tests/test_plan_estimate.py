@@ -35,7 +35,7 @@ def test_paper_pairs_of_evenly_spread_towers_by_hand() -> None:
     est = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0)
     assert est.pairs == 49
     assert est.cubes == 9
-    assert est.edges == 49 * (2 + 26)
+    assert est.edges == 1202  # 49 · (2 + 26 · 0.867 of the neighbours seeing the same tower) = 1202.6
     assert est.bytes == FIXED_BYTES + 9 * BYTES_PER_CUBE + 9 * BYTES_PER_GROUND_CELL + 49 * BYTES_PER_PAIR_PAPER
     explicit = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0, search="explicit")
     assert explicit.bytes - est.bytes == BYTES_PER_EDGE * est.edges
@@ -58,6 +58,15 @@ def test_counted_pairs_match_the_pairs_built() -> None:
     links = cube_links(free, col, row, transmitters_from_radio(["LTE"] * 15), 10.0, PhysicalLink(max_towers=3))
     bound = count_pairs(free, col, row, "physical", 3, 500)
     assert links.n_pairs <= bound == 3 * int(free.sum())  # every cube has 15 towers in range
+
+
+def test_a_mission_searches_the_vertices_within_its_length() -> None:
+    # 1000 x 1000 cells of 10 m: a 2 km mission searches π·2²/100 = 12.6 % of the box, the diagonal all of it
+    whole = estimate_plan((12, 1000, 1000), 4000, "physical", missions=1).stage_seconds["search"]
+    short = estimate_plan((12, 1000, 1000), 4000, "physical", mission_lengths_m=[2000.0]).stage_seconds["search"]
+    long = estimate_plan((12, 1000, 1000), 4000, "physical", mission_lengths_m=[14142.0]).stage_seconds["search"]
+    assert short == pytest.approx(0.12566 * whole, rel=1e-3)
+    assert long == pytest.approx(whole)
 
 
 def test_estimate_grows_with_the_box_and_the_explicit_graph() -> None:

@@ -37,12 +37,16 @@ Memory and cost
 ---------------
 The result holds 12 bytes per pair (int32 tower, float32 L and P̄_r; 13 with the ``clear`` flags under
 ``"obstacles"``) plus 8 bytes per cube (``indptr``); while running, ``k`` slots per cube (the same 12-13
-bytes each) and per tile a few hundred kB. A link budget costs about 60-100 ns; at 40 towers per km²
-with the default model a cube evaluates about 6-7 of them (``evaluations``), so a 1000 x 1000 x 12 box
-(45 M pairs) takes about 11 s of CPU and 0.9 GB at the peak. Under ``"obstacles"`` the bound must assume
-line of sight, and cubes low among buildings evaluate 50-100 towers (plus their ray walks): about 20x the
-time of ``"itu_p1410"``. Models outside the fast path (``max_towers = None``, ``reliability = "sinr"``,
-which sums the power of every tower, and ``visibility = "square"``) fall back to the exhaustive
+bytes each, shrunk in place into the result) and per tile a few hundred kB. A link budget costs about
+60-100 ns; at 40 towers per km² with the default model a cube evaluates about 6.5 of them
+(``evaluations``). Measured on the black box of issue 10 (``pipeline/bench_city.py``, 2 shared cores):
+1000 x 1000 x 12 cubes, 3,992 towers, k = 4: 45.4 M pairs from 74 M budgets in about 11 s of CPU, 0.9 GB
+(14 s for the pipeline's pairs stage with the float64 ``CubeTowers`` and P_HSR; the exhaustive loop
+needed about 4,000 towers x 785,000 cubes in range, some 45 minutes). Under ``"obstacles"`` the bound
+must assume line of sight, and cubes low among buildings evaluate 50-100 towers and walk their rays:
+about 3 s for 200 x 200 x 12 with 160 towers (5x faster than the exhaustive loop), 60 s of CPU for 500 x
+500 x 12 with 1,000 towers. Models outside the fast path (``max_towers = None``, ``reliability =
+"sinr"``, which sums the power of every tower, and ``visibility = "square"``) fall back to the exhaustive
 :func:`~bvlos.model.pairs.candidate_pairs` and :func:`~bvlos.model.radio.physical_link`.
 
 Pair order

@@ -12,8 +12,8 @@ Model
 -----
 Sizes: cubes ``N = h·m·n``, ground cells ``G = m·n``, pairs P, and for the explicit graph edges
 ``E = P·(2 + 26·φ·s)`` (an up and a down edge per pair, a move to each free neighbour that sees the same
-tower; φ the free share of the cubes, s the share of neighbours that keep the tower: 1 under the paper
-preset, :data:`PHYSICAL_SHARED_NEIGHBOURS` under the physical model's k strongest).
+tower; φ the free share of the cubes, s the share of those neighbours that see the pair's tower,
+:data:`SHARED_NEIGHBOURS`).
 
 - P, paper preset: every tower sees the free cubes of its square ``|Δx|, |Δy| ≤ z`` at level z, clipped to
   the box (counted exactly from the towers' cells, or its expectation for towers spread evenly);
@@ -27,15 +27,17 @@ vertex, with their temporaries; the constants are fitted to the peak RSS of ``pl
 on the black-box boxes of issue 10 (200², 500², 1000² × 12, both models; within ±15 % there).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
-cube for the physical model's ranking; graph: per pair; search: per vertex settled, a full search per
-mission; outputs: per cube), in CPU seconds of the benchmark machine (two cores, the physical ranking runs on
-both). On a loaded machine the wall time grows accordingly.
+cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
+settled; outputs: per cube), the wall time of the benchmark machine (two cores shared, load about 2). A
+search settles about the vertices within the mission's length of its start: the share ``min(1, π·L²/A)`` of
+the box (A its ground area, L the ground distance from start to goal; a whole search without the missions).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
@@ -61,20 +63,21 @@ BYTES_PER_PAIR_PAPER = 100
 BYTES_PER_PAIR_PHYSICAL = 82
 #: Per edge of the explicit CSR graph (indices and weights, 12 bytes, and the build's temporaries).
 BYTES_PER_EDGE = 30
-#: Share of a cube's free neighbours that keep a tower among their k strongest (measured, 500² × 12 at
-#: 40 towers per km², k = 4).
-PHYSICAL_SHARED_NEIGHBOURS = 0.87
+#: Share of a pair's free neighbour cubes that see the same tower, so that a move joins them (measured on the
+#: black box of issue 10, 200² to 1000² × 12 at 40 towers per km²: 23.3 edges per pair under the paper
+#: preset, 22.1 under the physical model's k = 4 strongest).
+SHARED_NEIGHBOURS = {"paper": 0.867, "physical": 0.818}
 
-# CPU seconds per item (the benchmark machine)
-_READ_PER_GROUND_CELL = 3.0e-6
-_LAYERS_PER_CUBE = 0.30e-6
-_PAPER_PAIRS_PER_PAIR = 0.35e-6
-_PHYSICAL_PAIRS_PER_CUBE = 1.3e-6  # the ranking, nearest first (CPU of both threads)
+# Seconds per item on the benchmark machine (2 cores, load about 2): the wall time of each stage of plan_area
+_READ_PER_GROUND_CELL = 1.8e-6
+_LAYERS_PER_CUBE = 0.33e-6
+_PAPER_PAIRS_PER_PAIR = 0.45e-6
+_PHYSICAL_PAIRS_PER_CUBE = 1.2e-6  # the ranking, nearest first, on both cores
 _PHYSICAL_OBSTACLES_FACTOR = 15.0  # line of sight from the obstacle layer: the ranking's cost is about 15x
-_GRAPH_PER_PAIR = 0.15e-6
-_SEARCH_PER_VERTEX = 0.75e-6
-_OUTPUTS_PER_CUBE = 0.25e-6
-_EXPLICIT_PER_EDGE = 0.06e-6
+_GRAPH_PER_PAIR = {"paper": 0.05e-6, "physical": 0.18e-6}
+_SEARCH_PER_VERTEX = {"paper": 0.65e-6, "physical": 1.1e-6}  # per vertex settled
+_OUTPUTS_PER_CUBE = 0.16e-6  # flying the routes and writing the outputs
+_EXPLICIT_PER_EDGE = 0.25e-6
 
 
 @dataclass(frozen=True)
@@ -222,6 +225,8 @@ def estimate_plan(
     range_cells: int | None = 500,
     line_of_sight: str = "itu_p1410",
     missions: int = 2,
+    mission_lengths_m: Sequence[float] | None = None,
+    cell_size: float = 10.0,
 ) -> Estimate:
     """Pairs, peak memory and time of a plan, from sizes.
 
@@ -246,7 +251,12 @@ def estimate_plan(
     line_of_sight
         the physical model's line of sight (``"obstacles"`` ranks about 15x slower).
     missions
-        searches to count (a mission settles at most every vertex).
+        searches to count when their lengths are not given (each settles every vertex).
+    mission_lengths_m
+        ground distance from start to goal of each search, metres (it settles the vertices within about
+        that distance of its start).
+    cell_size
+        ℓ, metres (for the missions' share of the box).
 
     Returns
     -------
@@ -260,8 +270,7 @@ def estimate_plan(
     cubes, ground = h * m * n, m * n
     if pairs is None:
         pairs = _expected_pairs((h, m, n), n_towers, model, max_towers, free_fraction, range_cells)
-    share = 1.0 if model == "paper" else PHYSICAL_SHARED_NEIGHBOURS
-    edges = int(pairs * (2 + 26 * free_fraction * share))
+    edges = int(pairs * (2 + 26 * free_fraction * SHARED_NEIGHBOURS[model]))
     per_pair = BYTES_PER_PAIR_PAPER if model == "paper" else BYTES_PER_PAIR_PHYSICAL
     total = FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs
     if search == "explicit":
@@ -271,13 +280,18 @@ def estimate_plan(
         pair_s = _PAPER_PAIRS_PER_PAIR * pairs
     else:
         pair_s = _PHYSICAL_PAIRS_PER_CUBE * cubes * (_PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1)
-    covered = min(cubes, pairs)  # cell vertices: the cubes that see a tower
+    vertices = min(cubes, pairs) + pairs  # cell vertices (the cubes that see a tower) and pair vertices
+    if mission_lengths_m is None:
+        searched = float(missions)
+    else:
+        box_m2 = m * n * cell_size**2
+        searched = sum(min(1.0, math.pi * float(d) ** 2 / box_m2) for d in mission_lengths_m)
     stage_seconds = {
         "read": _READ_PER_GROUND_CELL * ground,
         "layers": _LAYERS_PER_CUBE * cubes,
         "pairs": pair_s,
-        "graph": _GRAPH_PER_PAIR * pairs + (_EXPLICIT_PER_EDGE * edges if search == "explicit" else 0.0),
-        "search": _SEARCH_PER_VERTEX * (covered + pairs) * missions,
+        "graph": _GRAPH_PER_PAIR[model] * pairs + (_EXPLICIT_PER_EDGE * edges if search == "explicit" else 0.0),
+        "search": _SEARCH_PER_VERTEX[model] * vertices * searched,
         "outputs": _OUTPUTS_PER_CUBE * cubes,
     }
     return Estimate(
@@ -319,10 +333,15 @@ def estimate_area(
     if free is not None and towers is not None:
         pairs = count_pairs(free, towers.col, towers.row, model, k, range_cells)
         share = float(np.asarray(free).mean())
+    farthest: dict[tuple[float, ...], float] = {}  # one search per start, until its farthest goal is settled
+    for mission in area.missions:
+        (x0, x1), (y0, y1) = grid.from_lonlat([mission.start[0], mission.goal[0]], [mission.start[1], mission.goal[1]])
+        key = tuple(mission.start)
+        farthest[key] = max(farthest.get(key, 0.0), math.hypot(float(x1 - x0), float(y1 - y0)))
     est = estimate_plan(
         grid.shape3d, n_towers, model, k, search=search, pairs=pairs, free_fraction=share, range_cells=range_cells,
         line_of_sight=physical.line_of_sight if physical is not None else "itu_p1410",
-        missions=len({tuple(m.start) for m in area.missions}) or 1,
+        missions=1, mission_lengths_m=list(farthest.values()) or None, cell_size=grid.cell_size,
     )  # fmt: skip
     log.debug("plan estimate: %s", est)
     return est
