@@ -41,8 +41,8 @@ bytes each, shrunk in place into the result) and per tile a few hundred kB. A li
 60-100 ns; at 40 towers per km² with the default model a cube evaluates about 6.5 of them
 (``evaluations``). Measured on the black box of issue 10 (``pipeline/bench_city.py``, 2 shared cores):
 1000 x 1000 x 12 cubes, 3,992 towers, k = 4: 45.4 M pairs from 74 M budgets in about 11 s of CPU, 0.9 GB
-(14 s for the pipeline's pairs stage with the float64 ``CubeTowers`` and P_HSR; the exhaustive loop
-needed about 4,000 towers x 785,000 cubes in range, some 45 minutes). Under ``"obstacles"`` the bound
+(14 s for the pipeline's pairs stage with the float64 ``CubeTowers`` and P_HSR), where the exhaustive
+loop visits each tower's cubes within 5 km (up to 9 M each): about 45 minutes at 55 ns a pair. Under ``"obstacles"`` the bound
 must assume line of sight, and cubes low among buildings evaluate 50-100 towers and walk their rays:
 about 3 s for 200 x 200 x 12 with 160 towers (5x faster than the exhaustive loop), 60 s of CPU for 500 x
 500 x 12 with 1,000 towers. Models outside the fast path (``max_towers = None``, ``reliability =
