@@ -88,6 +88,9 @@ def test_helsinki_operational_routes_meet_the_flying_targets():
 def test_helsinki_real_operational_routes_meet_the_flying_targets(real_data):
     import bvlos
 
+    if real_data.resolve() != (ROOT.parent / "shared" / "data").resolve():
+        pytest.skip("helsinki-real.toml names ../shared/data; BVLOS_REAL_DATA points elsewhere")
+
     _check_flying_targets(bvlos.plan_area(ROOT / "pipeline" / "areas" / "helsinki-real.toml"))
 
 
