@@ -20,6 +20,7 @@ RANKS = {
     "geometry": 0,
     "raster": 0,
     "osmtags": 0,
+    "faults": 0,
     "config": 1,
     "io": 2,
     "model": 2,

@@ -51,13 +51,13 @@ from pathlib import Path
 from types import FrameType
 
 from bvlos.errors import InputError
+from bvlos.faults import fault_point
 
 log = logging.getLogger(__name__)
 
 #: The file that marks a folder as one bvlos run, written into every run.
 MARKER = ".bvlos-output"
 #: Environment variables of :func:`fault_point`.
-FAULT_AT_ENV, FAULT_SIGNAL_ENV = "BVLOS_FAULT_AT", "BVLOS_FAULT_SIGNAL"
 #: The fault points: ``writing`` is the caller's (call ``fault_point("writing")`` half-way through its writes);
 #: the others are :func:`staged_output`'s, in the order they are passed.
 FAULT_POINTS = ("writing", "before_swap", "between_renames", "after_swap")
@@ -162,20 +162,6 @@ def terminate_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
-
-
-def fault_point(name: str) -> None:
-    """Send this process the signal ``$BVLOS_FAULT_SIGNAL`` (default SIGKILL) when ``$BVLOS_FAULT_AT`` is ``name``.
-
-    A test hook: it does nothing unless the environment asks for it. ``name`` is one of :data:`FAULT_POINTS`.
-    """
-    if os.environ.get(FAULT_AT_ENV) != name:
-        return
-    signame = os.environ.get(FAULT_SIGNAL_ENV, "SIGKILL")
-    sig = getattr(signal, signame, None)
-    if not isinstance(sig, signal.Signals):
-        raise ValueError(f"{FAULT_SIGNAL_ENV}={signame!r} is not a signal name; expected e.g. SIGINT, SIGTERM, SIGKILL")
-    os.kill(os.getpid(), sig)
 
 
 def safe_file_stem(name: str, max_bytes: int = 100) -> str:

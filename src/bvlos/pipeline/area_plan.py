@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
+from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
@@ -97,6 +98,7 @@ class AreaPlan:
 
 @contextmanager
 def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
+    fault_point(f"stage:{stage}")
     t0 = time.perf_counter()
     yield
     timings[stage] = time.perf_counter() - t0
