@@ -3,18 +3,23 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 AREA   ?= helsinki
+# make routes: every area of pipeline/areas/, or AREAS="a b c"; WORKERS=N for N Dask workers
+AREAS  ?= $(basename $(notdir $(wildcard pipeline/areas/*.toml)))
 STAMP  := $(VENV)/.installed
 
-.PHONY: route test lint bench clean scenario
+.PHONY: route routes test lint bench clean scenario
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,lint]'
+	$(BIN)/python -m pip install --quiet -e '.[test,lint,dask]'
 	@touch $(STAMP)
 
 route: $(STAMP)
 	$(BIN)/bvlos route pipeline/areas/$(AREA).toml --out build/$(AREA)
+
+routes: $(STAMP)
+	$(BIN)/bvlos batch $(foreach a,$(AREAS),pipeline/areas/$(a).toml) --out build $(if $(WORKERS),--workers $(WORKERS))
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -4,7 +4,8 @@ A synthetic 200 x 200 x 12 box of 10 m cells with 200 towers at random ground ce
 the ground cells built up (heights 3-60 m) and random population; the graph is built with
 the paper preset and one mission is solved from a corner to the opposite corner at 60 m.
 When the real Helsinki data is present, the real-data planning run of the small extract is
-timed too.
+timed too, and the batch of 20 areas and 200 missions of ``pipeline/scripts/make_batch_areas.py``
+(serially, on 2 Dask workers with a cold stage cache, and again on the warm cache).
 """
 
 from __future__ import annotations
@@ -193,6 +194,66 @@ def ingest_large_helsinki() -> dict[str, object] | None:
     }  # fmt: skip
 
 
+def batch_helsinki(workers: int = 2) -> dict[str, object] | None:
+    """``bvlos batch`` over the 20 areas of ``make_batch_areas.py``: wall times serial (no cache), on ``workers``
+    Dask workers (cold cache, then the second run on the warm cache), and serial on the warm cache."""
+    import importlib.util
+    import shutil
+
+    from bvlos.cli import main as cli
+    from bvlos.pipeline.batch import SUMMARY_NAME, dask_available
+
+    data = Path(os.environ.get("BVLOS_REAL_DATA", ROOT.parent / "shared" / "data"))
+    if not (data / "helsinki").is_dir():
+        return None
+    spec = importlib.util.spec_from_file_location(
+        "make_batch_areas", ROOT / "pipeline" / "scripts" / "make_batch_areas.py"
+    )
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    work = ROOT / "build" / "bench-batch"
+    files = [str(p) for p in script.main(work / "areas")]
+    cache = work / "cache"
+    shutil.rmtree(cache, ignore_errors=True)
+
+    def run(name: str, *args: str) -> dict[str, object]:
+        out = work / name
+        t0 = time.perf_counter()
+        with contextlib.redirect_stdout(io.StringIO()):  # keep stdout pure JSON
+            code = cli(["-q", "batch", *files, "--out", str(out), *args])
+        seconds = time.perf_counter() - t0
+        statuses = [line.split(",")[3] for line in (out / SUMMARY_NAME).read_text().splitlines()[1:]]
+        return {
+            "exit": code,
+            "wall_s": round(seconds, 1),
+            "load_1min_after": round(os.getloadavg()[0], 1),  # other work on the machine slows the run down
+            "ok": statuses.count("ok"),
+            "not_ok": len(statuses) - statuses.count("ok"),
+        }
+
+    def outputs(name: str) -> dict[str, bytes]:
+        folder = work / name
+        return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+                if p.is_file() and p.name != SUMMARY_NAME}  # fmt: skip
+
+    result: dict[str, object] = {"areas": len(files), "missions": 10 * len(files), "dask": dask_available(),
+                                 "cpus": os.cpu_count(), "load_1min_before": round(os.getloadavg()[0], 1)}  # fmt: skip
+    result["serial_no_cache"] = run("serial", "--workers", "1", "--no-cache")
+    reference, same = outputs("serial"), []
+    for name, label, args in [
+        ("dask", f"workers_{workers}_cold_cache", ["--workers", str(workers)]),
+        ("dask", f"workers_{workers}_second_run", ["--workers", str(workers)]),
+        ("serial", "serial_second_run", ["--workers", "1"]),
+    ]:
+        result[label] = run(name, *args, "--cache", str(cache))
+        same.append(outputs(name) == reference)
+    result["identical_outputs"] = all(same)
+    result["cache_mib"] = round(sum(p.stat().st_size for p in cache.rglob("*") if p.is_file()) / 2**20, 1)
+    result["peak_child_rss_mib"] = round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)
+    return result
+
+
 def main() -> None:
     result: dict[str, object] = {"synthetic_200x200x12_200_towers": synthetic()}
     result["physical_200x200x12_200_towers"] = physical_synthetic()
@@ -202,6 +263,9 @@ def main() -> None:
     ingest = ingest_large_helsinki()
     if ingest is not None:
         result["ingest_large_helsinki_region_cells_hsy"] = ingest
+    batch = batch_helsinki()
+    if batch is not None:
+        result["batch_20_areas_200_missions"] = batch
     result["peak_rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     json.dump(result, sys.stdout, indent=1)
     print()

@@ -29,6 +29,7 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 _FACE = {
     "Area": "bvlos.config.area",
     "AreaPlan": "bvlos.pipeline.area_plan",
+    "BatchResult": "bvlos.pipeline.batch",
     "BvlosError": "bvlos.errors",
     "Coverage": "bvlos.pipeline.area_plan",
     "DataWarning": "bvlos.errors",
@@ -47,12 +48,14 @@ _FACE = {
     "PhysicalLink": "bvlos.config.parameters",
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
+    "StageCache": "bvlos.pipeline.cache",
     "VerticalReferenceWarning": "bvlos.errors",
     "build_area_graph": "bvlos.pipeline.missions",
     "build_graph": "bvlos.plan.graph",
     "build_layers": "bvlos.pipeline.layers",
     "build_towers": "bvlos.pipeline.layers",
     "plan_area": "bvlos.pipeline.area_plan",
+    "plan_batch": "bvlos.pipeline.batch",
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.pipeline.inputs",
     "solve_route": "bvlos.plan.route",
@@ -76,6 +79,8 @@ if TYPE_CHECKING:
     from bvlos.grid import Grid
     from bvlos.io.area import read_area
     from bvlos.pipeline.area_plan import AreaPlan, Coverage, plan_area
+    from bvlos.pipeline.batch import BatchResult, plan_batch
+    from bvlos.pipeline.cache import StageCache
     from bvlos.pipeline.inputs import Inputs, read_inputs
     from bvlos.pipeline.layers import Layers, build_layers, build_towers
     from bvlos.pipeline.missions import MissionResult, build_area_graph
@@ -99,6 +104,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "Area",
     "AreaPlan",
+    "BatchResult",
     "BvlosError",
     "Coverage",
     "DataWarning",
@@ -117,6 +123,7 @@ __all__ = [
     "PhysicalLink",
     "Route",
     "RowsDroppedWarning",
+    "StageCache",
     "VerticalReferenceWarning",
     "__version__",
     "build_area_graph",
@@ -124,6 +131,7 @@ __all__ = [
     "build_layers",
     "build_towers",
     "plan_area",
+    "plan_batch",
     "read_area",
     "read_inputs",
     "solve_route",

@@ -2,6 +2,10 @@
 
 ``bvlos [-v|-q] route AREA_FILE [--out DIR] [-v|-q]``. Exit status: 0 when every mission has a route, 1 when
 some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
+
+``bvlos batch AREA_FILE... [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-cache]``: every area into
+``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are not, 2 on a bad command line.
+``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning
 from bvlos.export.outputs import write_outputs
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.batch import AreaOutcome, BatchResult, dask_available, plan_batch, summary_rows
+from bvlos.pipeline.cache import DEFAULT_ROOT, StageCache
 
 log = logging.getLogger("bvlos")
 
@@ -93,6 +99,93 @@ def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0 if plan.all_routed else 1
+
+
+# ------------------------------------------------------------------------------ batch and cache
+def _batch_table(result: BatchResult) -> None:
+    rows = summary_rows(result.areas)
+    width = max([len(r["area"] or r["area_file"]) for r in rows] + [4])
+    mwidth = max([len(r["mission"]) for r in rows] + [7])
+    for r in rows:
+        if r["status"] == "ok" and r["dependability"]:
+            detail = f"dependability {float(r['dependability']):.6g}, {r['cells']} cells, {r['handovers']} handover(s)"
+        else:
+            detail = r["reason"]
+        click.echo(f"{r['area'] or r['area_file']:<{width}}  {r['mission']:<{mwidth}}  {r['status']:<8}  {detail}")
+    counts = ", ".join(f"{n} {status}" for status, n in result.counts().items() if n)
+    click.echo(f"{len(result.areas)} area(s): {counts}; summary {result.summary} ({result.executor})")
+
+
+@cli.command()
+@click.argument("area_files", nargs=-1, required=True, type=click.Path(path_type=Path, dir_okay=False))
+@click.option(
+    "--out", type=click.Path(path_type=Path, file_okay=False), default=Path("build"), show_default=True,
+    help="Batch folder: <DIR>/<area>/ per area and <DIR>/batch_summary.csv.",
+)  # fmt: skip
+@click.option(
+    "--workers", type=click.IntRange(min=1), default=None,
+    help="Dask worker processes on this machine (default: one per core); 1 plans the areas one by one here.",
+)  # fmt: skip
+@click.option("--scheduler", metavar="ADDRESS", help="A running Dask scheduler, e.g. tcp://host:8786.")
+@click.option("--no-cache", is_flag=True, help="Build every stage; neither read nor write the stage cache.")
+@click.option(
+    "--cache", "cache_dir", type=click.Path(path_type=Path, file_okay=False), default=DEFAULT_ROOT,
+    show_default=True, help="The stage cache folder.",
+)  # fmt: skip
+@verbosity_options
+@click.pass_context
+def batch(
+    ctx: click.Context, area_files: tuple[Path, ...], out: Path, workers: int | None, scheduler: str | None,
+    no_cache: bool, cache_dir: Path,
+) -> int:  # fmt: skip
+    """Plan every AREA_FILE into DIR/<area>/, reusing unchanged stages, on Dask when it is installed."""
+    _configure_logging(ctx)
+    if dask_available() and log.getEffectiveLevel() > logging.DEBUG:
+        import distributed  # noqa: F401  (its import sets its loggers' levels: quieten them after it)
+
+        logging.getLogger("distributed").setLevel(logging.WARNING)  # Dask's INFO lines (cluster start...) with -v
+    if scheduler is not None and workers is not None:
+        raise click.UsageError("--workers and --scheduler exclude each other: the scheduler's cluster has its workers")
+
+    def progress(outcome: AreaOutcome, done: int, total: int) -> None:
+        log.info("[%d/%d] %s: %s in %.1f s", done, total, outcome.name or outcome.file, outcome.status, outcome.seconds)
+
+    result = plan_batch(
+        area_files, out, write=write_outputs, workers=workers, scheduler=scheduler,
+        cache=None if no_cache else cache_dir, on_done=progress, log_level=log.getEffectiveLevel(),
+    )  # fmt: skip
+    _batch_table(result)
+    return 0 if result.all_ok else 1
+
+
+@cli.group()
+@verbosity_options
+def cache() -> None:
+    """The stage cache of `bvlos batch` (build/cache/stages/)."""
+
+
+@cache.command()
+@click.option(
+    "--cache", "cache_dir", type=click.Path(path_type=Path, file_okay=False), default=DEFAULT_ROOT,
+    show_default=True, help="The stage cache folder.",
+)  # fmt: skip
+@click.option(
+    "--downloads", is_flag=True,
+    help="Also remove the Overpass downloads (*.json) in the cache folder's parent (build/cache/).",
+)  # fmt: skip
+@verbosity_options
+@click.pass_context
+def clear(ctx: click.Context, cache_dir: Path, downloads: bool) -> int:
+    """Remove every stored stage; the Overpass downloads stay unless --downloads."""
+    _configure_logging(ctx)
+    removed = StageCache(cache_dir).clear()
+    click.echo(f"removed {removed} cached stage(s) from {cache_dir}")
+    if downloads:
+        files = sorted(cache_dir.parent.glob("*.json"))
+        for f in files:
+            f.unlink()
+        click.echo(f"removed {len(files)} Overpass download(s) from {cache_dir.parent}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,9 +20,10 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
-from bvlos.pipeline.inputs import Inputs, read_inputs
-from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
+from bvlos.pipeline.cache import AreaStages, StageCache
+from bvlos.pipeline.inputs import Inputs
+from bvlos.pipeline.layers import Layers
+from bvlos.pipeline.missions import MissionResult, check_missions, solve_missions
 from bvlos.plan.graph import DependabilityGraph
 
 log = logging.getLogger(__name__)
@@ -66,6 +67,9 @@ class AreaPlan:
         best link and usable tower count per cube.
     timings
         seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``).
+    cache_hits
+        with a stage cache: stage name -> True when reused, False when built (see
+        :mod:`bvlos.pipeline.cache`); empty without one.
     """
 
     area: Area
@@ -76,6 +80,7 @@ class AreaPlan:
     results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    cache_hits: dict[str, bool] = field(default_factory=dict, compare=False)
 
     @property
     def grid(self) -> Grid:
@@ -94,13 +99,17 @@ def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
     timings[stage] = time.perf_counter() - t0
 
 
-def plan_area(area: Area | str | Path) -> AreaPlan:
+def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None = None) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
     ----------
     area
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    cache
+        a :class:`~bvlos.pipeline.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
+        the read, layer, tower, pair and graph stages whose inputs are unchanged are reused from
+        it, the others built and stored. None (default): everything is built.
 
     Returns
     -------
@@ -117,15 +126,18 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     if not isinstance(area, Area):
         area = read_area(area)
     timings: dict[str, float] = {}
+    # read_inputs, build_layers, build_towers and build_area_graph, each reused from the cache when
+    # its inputs are unchanged (bvlos.pipeline.cache); without a cache, the plain calls
+    stages = AreaStages(area, cache)
     with _timed(timings, "read"):
-        inputs = read_inputs(area)
+        inputs = stages.read_inputs()
     with _timed(timings, "layers"):
-        layers = build_layers(area, inputs)
+        layers = stages.build_layers(inputs)
     with _timed(timings, "towers"):
-        towers = build_towers(area, inputs)
+        towers = stages.build_towers(inputs)
     ends = check_missions(area, layers)
     with _timed(timings, "graph"):
-        graph = build_area_graph(area, layers, towers)
+        graph = stages.build_area_graph(layers, towers)
     with _timed(timings, "search"):
         results = solve_missions(area, graph, ends)
     pair_flat = graph.cells[graph.pair_cell]
@@ -136,5 +148,5 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
         area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,
-        results=tuple(results), coverage=coverage, timings=timings,
+        results=tuple(results), coverage=coverage, timings=timings, cache_hits=stages.hits,
     )  # fmt: skip

@@ -1,0 +1,530 @@
+"""Batch runs: many areas, each planned and written into its own folder, one after the other or on Dask.
+
+:func:`plan_batch` plans every area file with :func:`~bvlos.pipeline.area_plan.plan_area` (reusing
+unchanged stages from a :class:`~bvlos.pipeline.cache.StageCache`), writes each plan into
+``out_dir/<area name>/`` with the writer it is given (:func:`bvlos.write_outputs`: this module sits
+below :mod:`bvlos.export` and does not import it), and ``out_dir/batch_summary.csv`` with one row
+per mission (or one per area that failed). A failure never stops the batch: each area ends as
+``ok``, ``no_route``, ``rejected`` (a mission status of a later verification stage) or ``error``
+with its one-line reason.
+
+Execution
+---------
+- serially in this process (``workers=1``, or when :mod:`distributed` is not installed);
+- on a :class:`distributed.LocalCluster` started for the batch (``workers=N``, default: as many as
+  the machine has cores, at most one per area), one process per worker, one thread each;
+- on an existing cluster (``scheduler="tcp://host:8786"`` or a :class:`distributed.Client`); its
+  workers need bvlos installed and the area files, their sources and ``out_dir`` at the same paths.
+
+One area per task. Areas are placed by their memory estimate (:func:`memory_estimate`): an area
+starts on a machine only while the estimates of the areas running there, its own included, stay
+within the machine's budget (:data:`MEMORY_FRACTION` of its memory on a local cluster, the sum of
+its workers' ``memory_limit`` on another), so two large areas are never planned at once on one
+machine; an area larger than every budget runs alone on the largest machine. The outputs are the
+same as a serial run's, byte for byte (only the ``seconds`` column of the summary differs).
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import io
+import logging
+import math
+import os
+import secrets
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from bvlos.config.area import Area
+from bvlos.errors import BvlosError, InputError
+from bvlos.io.area import read_area
+from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.cache import StageCache, as_cache
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+log = logging.getLogger(__name__)
+
+#: The file of the batch's summary in ``out_dir``.
+SUMMARY_NAME = "batch_summary.csv"
+#: Columns of the summary; :data:`TIMING_COLUMNS` are the ones that differ between identical runs.
+SUMMARY_COLUMNS = (
+    "area", "area_file", "mission", "status", "reason", "dependability", "log10_dependability", "cost",
+    "weighted_cost", "cells", "handovers", "reused", "seconds",
+)  # fmt: skip
+TIMING_COLUMNS = ("seconds",)
+#: Outcomes from best to worst; an area's status is its worst mission's.
+STATUSES = ("ok", "no_route", "rejected", "error")
+#: The simple memory estimate: bytes per cube (layers, coverage) and per (cube, tower) pair (pairs, graph edges).
+BYTES_PER_CUBE, BYTES_PER_PAIR = 100, 400
+#: Towers per cube assumed by :func:`memory_estimate` when the link model does not cap them.
+PAIRS_PER_CUBE = 4
+#: Share of a local machine's memory the areas planned at once may take together.
+MEMORY_FRACTION = 0.8
+#: Seconds to wait for the first worker of a cluster (and to reach its scheduler).
+WORKER_TIMEOUT_S = 30
+
+#: ``write(plan, folder)``: writes one area's outputs (:func:`bvlos.write_outputs`).
+Writer = Callable[[AreaPlan, Path], object]
+
+
+@dataclass(frozen=True)
+class MissionOutcome:
+    """One mission of a batch: its status and, with a route, the route's figures."""
+
+    name: str
+    status: str
+    reason: str | None = None
+    dependability: float | None = None
+    cost: float | None = None
+    weighted_cost: float | None = None
+    cells: int | None = None
+    handovers: int | None = None
+
+
+@dataclass(frozen=True)
+class AreaOutcome:
+    """One area of a batch.
+
+    Attributes
+    ----------
+    file
+        the area file as given.
+    name
+        the area's name (its output folder), None when the file could not be read.
+    status
+        ``ok`` when every mission has a route, else the worst mission status, ``error`` when the
+        area failed (then ``reason`` is the one-line error and ``missions`` is empty).
+    missions
+        one outcome per mission, in the area file's order.
+    cache_hits
+        stage -> reused (see :attr:`AreaPlan.cache_hits`).
+    seconds
+        wall time of planning and writing the area.
+    memory_estimate
+        bytes (:func:`memory_estimate`), 0 when the file could not be read.
+    """
+
+    file: str
+    name: str | None
+    status: str
+    reason: str | None = None
+    missions: tuple[MissionOutcome, ...] = ()
+    cache_hits: Mapping[str, bool] = field(default_factory=dict)
+    seconds: float = 0.0
+    memory_estimate: int = 0
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The areas of a batch in the order given, where the summary went, and how the batch ran."""
+
+    areas: tuple[AreaOutcome, ...]
+    summary: Path
+    executor: str
+
+    @property
+    def all_ok(self) -> bool:
+        """Whether every area and mission is ``ok``."""
+        return all(a.status == "ok" for a in self.areas)
+
+    def counts(self) -> dict[str, int]:
+        """Missions (and failed areas) per status."""
+        out = dict.fromkeys(STATUSES, 0)
+        for row in summary_rows(self.areas):
+            out[row["status"]] = out.get(row["status"], 0) + 1
+        return out
+
+
+# ------------------------------------------------------------------------------ memory
+def memory_estimate(area: Area) -> int:
+    """Bytes planning ``area`` is expected to need at its peak.
+
+    A simple stand-in until the estimator of issue 9 lands (point this function at it):
+    ``h·m·n`` cubes × :data:`BYTES_PER_CUBE` + pairs × :data:`BYTES_PER_PAIR`, with pairs = cubes ×
+    the physical model's ``max_towers`` (:data:`PAIRS_PER_CUBE` under the paper preset or ``"all"``).
+    """
+    h, m, n = area.grid.shape3d
+    cubes = h * m * n
+    physical = area.link.physical
+    per_cube = (
+        physical.max_towers if area.link.model != "paper" and physical and physical.max_towers else PAIRS_PER_CUBE
+    )
+    return int(cubes * BYTES_PER_CUBE + cubes * per_cube * BYTES_PER_PAIR)
+
+
+class MemoryPlanner:
+    """Which machine may start an area now: a free slot, and the estimates of its running areas
+    plus the new one within its budget. Pure bookkeeping; :func:`plan_batch` submits.
+
+    Parameters
+    ----------
+    hosts
+        machine -> (memory budget in bytes, slots: the number of areas it may run at once).
+    """
+
+    def __init__(self, hosts: Mapping[str, tuple[float, int]]) -> None:
+        if not hosts:
+            raise ValueError("MemoryPlanner needs at least one host")
+        self.budget = {h: float(b) for h, (b, _) in hosts.items()}
+        self.slots = {h: int(s) for h, (_, s) in hosts.items()}
+        self.used = dict.fromkeys(hosts, 0.0)
+        self.running = dict.fromkeys(hosts, 0)
+
+    def place(self, estimate: float) -> str | None:
+        """The machine to start an area of ``estimate`` bytes on, or None to wait for one to finish.
+
+        Among the machines with a free slot and room, the one with the most room left; an area
+        larger than every budget goes to the largest machine once it runs nothing else.
+        """
+        free = [h for h in self.budget if self.running[h] < self.slots[h]]
+        fits = [h for h in free if self.used[h] + estimate <= self.budget[h]]
+        if fits:
+            return max(fits, key=lambda h: self.budget[h] - self.used[h])
+        largest = max(self.budget, key=lambda h: self.budget[h])
+        if estimate > self.budget[largest] and self.running[largest] == 0 and self.slots[largest] > 0:
+            return largest
+        return None
+
+    def start(self, host: str, estimate: float) -> None:
+        self.used[host] += estimate
+        self.running[host] += 1
+
+    def finish(self, host: str, estimate: float) -> None:
+        self.used[host] -= estimate
+        self.running[host] -= 1
+
+
+def local_cluster_size(estimates: Sequence[int], workers: int | None, total_memory: int, cpus: int) -> tuple[int, int]:
+    """Workers and ``memory_limit`` per worker (bytes) of the local cluster of a batch.
+
+    ``workers`` (default: ``cpus``) capped at the number of areas; each worker may use
+    ``budget / workers``, or more when the largest area needs it (its estimate × 1.5, at most the
+    whole budget): the :class:`MemoryPlanner` keeps the areas running at once within the budget.
+    """
+    budget = int(total_memory * MEMORY_FRACTION)
+    n = max(1, min(workers or cpus, len(estimates)))
+    largest = max(estimates, default=0)
+    return n, int(min(budget, max(budget // n, 1.5 * largest)))
+
+
+# ------------------------------------------------------------------------------ one area
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if isinstance(exc, BvlosError) else f"{type(exc).__name__}: {text}"
+
+
+def _worst(statuses: Sequence[str]) -> str:
+    rank = {s: i for i, s in enumerate(STATUSES)}
+    return max(statuses, key=lambda s: rank.get(s, len(STATUSES)), default="ok")
+
+
+def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
+    """The :class:`AreaOutcome` of a planned area."""
+    missions = []
+    for r in plan.results:
+        route = r.route
+        missions.append(
+            MissionOutcome(
+                name=r.mission.name, status=r.status, reason=r.reason,
+                dependability=None if route is None else float(route.dependability),
+                cost=None if route is None else float(route.cost),
+                weighted_cost=None if route is None else float(route.weighted_cost),
+                cells=None if route is None else len(route.cells),
+                handovers=None if route is None else int(route.handovers),
+            )
+        )  # fmt: skip
+    return AreaOutcome(
+        file=file, name=plan.area.name, status=_worst([m.status for m in missions]), missions=tuple(missions),
+        cache_hits=dict(plan.cache_hits), seconds=seconds, memory_estimate=memory_estimate(plan.area),
+    )  # fmt: skip
+
+
+def plan_one(file: str, out_dir: str, cache: str | None, write: Writer) -> AreaOutcome:
+    """Plan one area file and write it into ``out_dir/<name>/``; every failure becomes an ``error`` outcome.
+
+    The task of :func:`plan_batch` (serial and on Dask): arguments are plain strings and a
+    module-level function, so that it pickles by reference.
+    """
+    t0 = time.perf_counter()
+    name = None
+    try:
+        area = read_area(file)
+        name = area.name
+        plan = plan_area(area, cache=cache)
+        write(plan, Path(out_dir) / area.name)
+        outcome = outcome_of(plan, file, time.perf_counter() - t0)
+    except Exception as exc:  # one area's failure, whatever it is, must not stop the batch
+        if not isinstance(exc, BvlosError):
+            log.exception("area %s failed", file)  # a bug: keep the traceback in the log
+        outcome = AreaOutcome(file=file, name=name, status="error", reason=_one_line(exc),
+                              seconds=time.perf_counter() - t0)  # fmt: skip
+    log.info("area %s: %s in %.1f s%s", name or file, outcome.status, outcome.seconds,
+             f" ({outcome.reason})" if outcome.reason else "")  # fmt: skip
+    return outcome
+
+
+# ------------------------------------------------------------------------------ the summary
+def _number(value: float | int | None) -> str:
+    return "" if value is None else repr(value)
+
+
+def summary_rows(areas: Sequence[AreaOutcome]) -> list[dict[str, str]]:
+    """One row per mission (one per failed area), in the order of the areas and their missions; every value a str."""
+    rows = []
+    for a in areas:
+        reused = " ".join(s for s, hit in a.cache_hits.items() if hit)
+        base = {"area": a.name or "", "area_file": a.file, "reused": reused, "seconds": f"{a.seconds:.3f}"}
+        if a.status == "error" or not a.missions:
+            rows.append({**base, "mission": "", "status": a.status, "reason": a.reason or ""})
+        for m in a.missions:
+            log10 = None if m.cost is None else -m.cost / math.log(10)
+            rows.append({
+                **base, "mission": m.name, "status": m.status, "reason": " ".join((m.reason or "").split()),
+                "dependability": _number(m.dependability), "log10_dependability": _number(log10),
+                "cost": _number(m.cost), "weighted_cost": _number(m.weighted_cost), "cells": _number(m.cells),
+                "handovers": _number(m.handovers),
+            })  # fmt: skip
+    return [{c: row.get(c, "") for c in SUMMARY_COLUMNS} for row in rows]
+
+
+def write_summary(areas: Sequence[AreaOutcome], path: Path) -> None:
+    """``batch_summary.csv``: :data:`SUMMARY_COLUMNS`, one row per mission; written whole, then renamed into place."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(summary_rows(areas))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(buf.getvalue(), encoding="utf-8")
+    tmp.replace(path)
+
+
+# ------------------------------------------------------------------------------ the batch
+def dask_available() -> bool:
+    """Whether :mod:`distributed` (the ``bvlos[dask]`` extra) is installed."""
+    return importlib.util.find_spec("distributed") is not None
+
+
+@dataclass
+class _Task:
+    index: int
+    file: str
+    name: str
+    estimate: int
+
+
+def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
+    """Read every area file: the ones to plan with their estimates, and the failures (unreadable, a name
+    another file already has, a name that is the summary's)."""
+    tasks: list[_Task] = []
+    failed: dict[int, AreaOutcome] = {}
+    names: dict[str, str] = {}
+    for i, file in enumerate(files):
+        try:
+            area = read_area(file)
+        except Exception as exc:  # a bad area file is that area's error, not the batch's
+            failed[i] = AreaOutcome(file=file, name=None, status="error", reason=_one_line(exc))
+            continue
+        if area.name in names or area.name == SUMMARY_NAME:
+            other = f"the summary file {SUMMARY_NAME}" if area.name == SUMMARY_NAME else names[area.name]
+            reason = f"{file}: name '{area.name}' is already that of {other}; rename the area"
+            failed[i] = AreaOutcome(file=file, name=area.name, status="error", reason=reason)
+            continue
+        names[area.name] = file
+        tasks.append(_Task(i, file, area.name, memory_estimate(area)))
+    return tasks, failed
+
+
+def _hosts(client: Client, budget: float | None) -> tuple[dict[str, tuple[float, int]], dict[str, list[str]]]:
+    """(budget, slots) and worker addresses per machine of the cluster."""
+    hosts: dict[str, tuple[float, int]] = {}
+    addresses: dict[str, list[str]] = {}
+    for address, w in client.scheduler_info(n_workers=-1)["workers"].items():
+        host = w.get("host", address)
+        limit = float(w.get("memory_limit") or math.inf)
+        b, s = hosts.get(host, (0.0, 0))
+        hosts[host] = (b + limit, s + int(w.get("nthreads", 1)))
+        addresses.setdefault(host, []).append(address)
+    if budget is not None:
+        hosts = {h: (budget, s) for h, (_, s) in hosts.items()}
+    return hosts, addresses
+
+
+def _set_log_level(level: int) -> None:
+    logging.getLogger("bvlos").setLevel(level)
+
+
+def _run_dask(
+    client: Client, tasks: list[_Task], out_dir: str, cache: str | None, write: Writer,
+    done: Callable[[int, AreaOutcome], None], budget: float | None, log_level: int | None,
+) -> None:  # fmt: skip
+    from distributed import wait
+
+    try:
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+    except TimeoutError:
+        raise InputError(
+            f"the Dask scheduler {client.scheduler.address} has no worker after {WORKER_TIMEOUT_S} s; start some"
+        ) from None
+    hosts, addresses = _hosts(client, budget)
+    if log_level is not None and os.getpid() not in client.run(os.getpid).values():
+        # workers in other processes: their bvlos records at this level, sent to this process's loggers
+        client.run(_set_log_level, log_level)
+        client.forward_logging("bvlos", level=log_level)
+    planner = MemoryPlanner(hosts)
+    token = secrets.token_hex(4)  # task keys unique to this batch, also on a cluster that ran one before
+    pending = sorted(tasks, key=lambda t: -t.estimate)  # the largest first; smaller ones fill in beside them
+    running: dict[Any, tuple[_Task, str]] = {}
+    while pending or running:
+        for task in list(pending):
+            host = planner.place(task.estimate)
+            if host is None:
+                continue
+            future = client.submit(plan_one, task.file, out_dir, cache, write, key=f"bvlos-area-{token}-{task.index}",
+                                   workers=addresses[host], allow_other_workers=False, pure=False)  # fmt: skip
+            planner.start(host, task.estimate)
+            running[future] = (task, host)
+            pending.remove(task)
+        if not running:
+            raise RuntimeError("MemoryPlanner placed no area on an idle cluster")  # cannot happen: a bug
+        finished, _ = wait(list(running), return_when="FIRST_COMPLETED")
+        for future in finished:
+            task, host = running.pop(future)
+            planner.finish(host, task.estimate)
+            try:
+                outcome = future.result()
+            except Exception as exc:  # the worker died (out of memory?) or the task was lost
+                reason = f"Dask worker failed: {_one_line(exc)}"
+                outcome = AreaOutcome(task.file, task.name, "error", reason, memory_estimate=task.estimate)
+            done(task.index, outcome)
+
+
+def plan_batch(
+    area_files: Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    write: Writer,
+    workers: int | None = None,
+    scheduler: str | Client | None = None,
+    cache: StageCache | str | Path | None = None,
+    on_done: Callable[[AreaOutcome, int, int], None] | None = None,
+    log_level: int | None = None,
+) -> BatchResult:
+    """Plan every area file into ``out_dir/<name>/`` and write ``out_dir/batch_summary.csv``.
+
+    Parameters
+    ----------
+    area_files
+        area files (TOML). One that cannot be read, or whose name another file of the batch
+        already has, is an ``error`` of its own.
+    out_dir
+        the batch folder.
+    write
+        ``write(plan, folder)`` for each area: :func:`bvlos.write_outputs`.
+    workers
+        1: serially in this process. N > 1: a local Dask cluster of N worker processes. None: as
+        many as the machine has cores (serial when there is one area, one core, or no Dask).
+    scheduler
+        the address of a running Dask scheduler, or a :class:`distributed.Client`; ``workers`` is then
+        not used.
+    cache
+        a :class:`~bvlos.pipeline.cache.StageCache` or its folder (every worker must reach it), or None.
+    on_done
+        ``on_done(outcome, done, total)`` after each area, in the order they finish (progress).
+    log_level
+        when given, the level of the ``bvlos`` loggers of worker processes, whose records are
+        forwarded to this process's.
+
+    Returns
+    -------
+    BatchResult
+        the outcomes in the order of ``area_files``.
+
+    Raises
+    ------
+    InputError
+        ``scheduler`` is given but :mod:`distributed` is not installed.
+    ValueError
+        ``workers`` < 1.
+    """
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, not {workers}")
+    files = [str(f) for f in area_files]
+    out = Path(out_dir)
+    store = as_cache(cache)
+    cache_root = None if store is None else str(store.root.resolve())
+    tasks, failed = _check(files)
+    total = len(files)
+    outcomes: dict[int, AreaOutcome] = {}
+
+    def done(index: int, outcome: AreaOutcome) -> None:
+        outcomes[index] = outcome
+        if on_done is not None:
+            on_done(outcome, len(outcomes), total)
+
+    for index, outcome in sorted(failed.items()):  # the unreadable files, reported first
+        done(index, outcome)
+    cpus = os.cpu_count() or 1
+    want = workers if workers is not None else cpus
+    if scheduler is None and (want == 1 or len(tasks) <= 1 or not dask_available()):
+        if want > 1 and len(tasks) > 1:
+            log.warning("batch: Dask is not installed (pip install 'bvlos[dask]'); planning the areas one by one")
+        executor = "serial"
+        for task in tasks:
+            done(task.index, plan_one(task.file, str(out), cache_root, write))
+    else:
+        executor = _on_dask(tasks, str(out), cache_root, write, done, workers, scheduler, log_level)
+    areas = tuple(outcomes[i] for i in range(total))
+    summary = out / SUMMARY_NAME
+    write_summary(areas, summary)
+    return BatchResult(areas=areas, summary=summary, executor=executor)
+
+
+def _on_dask(
+    tasks: list[_Task], out_dir: str, cache: str | None, write: Writer, done: Callable[[int, AreaOutcome], None],
+    workers: int | None, scheduler: str | Client | None, log_level: int | None,
+) -> str:  # fmt: skip
+    """Run the tasks on the given cluster, or on a local one sized from the machine; returns its description."""
+    if not dask_available():
+        raise InputError("--scheduler needs Dask: pip install 'bvlos[dask]'")
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None and not isinstance(scheduler, str):
+        _run_dask(scheduler, tasks, out_dir, cache, write, done, None, log_level)
+        return f"dask {scheduler.scheduler.address}"
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=WORKER_TIMEOUT_S)
+        except OSError as exc:
+            raise InputError(
+                f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); check the address"
+            ) from None
+        with client:
+            log.info("batch: Dask scheduler %s, dashboard %s", scheduler, client.dashboard_link)
+            _run_dask(client, tasks, out_dir, cache, write, done, None, log_level)
+        return f"dask {scheduler}"
+    import psutil  # a dependency of distributed
+
+    total_memory = int(psutil.virtual_memory().total)
+    n, per_worker = local_cluster_size([t.estimate for t in tasks], workers, total_memory, os.cpu_count() or 1)
+    # the scheduler's HTTP server always listens (dashboard_address=None still takes port 8787, and warns when
+    # another cluster has it): a free port instead; the dashboard itself needs bokeh
+    dashboard = importlib.util.find_spec("bokeh") is not None
+    with (
+        LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=per_worker,
+                     dashboard_address=":0") as cluster,
+        Client(cluster) as client,
+    ):  # fmt: skip
+        log.info(
+            "batch: local Dask cluster of %d workers, %.1f GiB each, areas placed within %.1f GiB%s", n,
+            per_worker / 2**30, total_memory * MEMORY_FRACTION / 2**30,
+            f"; dashboard {client.dashboard_link}" if dashboard else "",
+        )  # fmt: skip
+        _run_dask(client, tasks, out_dir, cache, write, done, total_memory * MEMORY_FRACTION, log_level)
+    return f"dask local {n} workers"

@@ -1,0 +1,640 @@
+"""A content-addressed cache of the expensive stages of :func:`bvlos.plan_area`.
+
+Stages and what each one's key hashes (besides the stage name and :func:`code_version`)
+--------------------------------------------------------------------------------------
+=================  ===================================================================  ===========
+stage              key                                                                  stored as
+=================  ===================================================================  ===========
+``read.sources``   every setting of the area but the zones, missions, objective,       pickle
+                   drone, link (its ``tower_reach`` instead), handover, clearance,
+                   [towers] and zone rules; the sha256 of every file it names
+``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
+                   ``true``), [no_fly], the grid; their sha256
+``layers.base``    ``read.sources``' key; clearance, drone, [population], the grid      ``.npy``
+                   (everything :func:`~bvlos.pipeline.layers.build_layers` makes
+                   without zones)
+``layers.nofly``   ``read.zones``' key and the grid                                     ``.npy``
+``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
+``pairs``          the sha256 of the free cubes and of every other layer but the        ``.npy``
+                   population and the ground risk; ``towers``' key; [link],
+                   [handover], ``environment``, the grid
+``graph``          ``pairs``' key, the sha256 of the ground risk; the objective, drone,  ``.npy``
+                   link, handover, the grid
+=================  ===================================================================  ===========
+
+Keys are built by *exclusion*: a stage's key holds every field of the :class:`Area` except the
+ones listed as irrelevant to it, so a section the area file gains later invalidates every stage
+until it is listed (a miss, never a wrong hit). Changing a mission reuses every stage; changing
+the objective weights reuses everything up to the pairs and rebuilds the graph (a fraction of a
+second); touching a zone file (a change of its content: only the sha256 counts, not the mtime)
+rebuilds ``read.zones``, ``layers.nofly``, ``pairs`` and ``graph`` and reuses the buildings, the
+base layers and the towers. The pairs are keyed on the *content* of the layers, so a zone edit
+that leaves the rasterised no-fly cubes as they were still reuses the pairs.
+
+Storage (``build/cache/stages/<stage>/<key>/``)
+-----------------------------------------------
+Arrays (layers, pairs, the graph's CSR arrays) as ``.npy``, memory-mapped read-only on load, so
+the workers of one machine share the page cache rather than copies. Tables (GeoDataFrames of
+the sources, the towers) as pickle: a GeoPackage or Parquet round trip would not keep every
+dtype, ``attrs`` and CRS exactly (and there is no Parquet engine among the dependencies).
+Each entry has an ``index.json`` (format, stage, key, code version, files with their sha256 and
+size). A pickle is only ever loaded when (1) the cache folder, the entry folder, its index and
+the pickle belong to the current user and are writable by no one else, (2) the index names this
+stage and key, and (3) the pickle's sha256 equals the one its index records: a file that bvlos
+did not write itself (another user's, a copied-in folder, a truncated write) is never unpickled.
+``.npy`` files are loaded with ``allow_pickle=False``. An entry is written in a hidden sibling
+folder and renamed into place, so concurrent workers never see half an entry, and two that
+build the same entry keep the first.
+
+Warnings (:class:`~bvlos.errors.DataWarning`) and log lines a stage emits are emitted when it runs,
+not when it is reused: the first run's log is the one to read for data problems.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import functools
+import hashlib
+import json
+import logging
+import os
+import pickle
+import re
+import secrets
+import shutil
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, replace
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from pyproj import CRS
+
+from bvlos.config.area import OSM, Area
+from bvlos.grid import Grid
+from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
+from bvlos.ingest.towers import Towers
+from bvlos.pipeline.inputs import Inputs, read_inputs, read_zone_sources
+from bvlos.pipeline.layers import Layers, build_layers, build_towers
+from bvlos.pipeline.missions import build_area_graph
+from bvlos.plan.graph import DependabilityGraph, build_graph
+
+log = logging.getLogger(__name__)
+
+#: Where the stages are stored by default (beside the Overpass downloads of ``build/cache``).
+DEFAULT_ROOT = Path("build/cache/stages")
+#: The stages, in the order :func:`bvlos.plan_area` runs them.
+STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs", "graph")
+#: Version of the folder layout and index; entries of another format are misses.
+CACHE_FORMAT = 1
+
+_KEY_RE = re.compile(r"^[0-9a-f]{64}$")
+_INDEX = "index.json"
+_VALUE = "value.pkl"
+_PACKAGE = Path(__file__).resolve().parents[1]
+
+# Area fields no stage reads (the name and file only appear in messages and outputs).
+_ALWAYS = ("name", "path", "missions")
+#: Area fields (dotted: a field of a section) each stage's key leaves out; every other field counts.
+IGNORED: Mapping[str, tuple[str, ...]] = {
+    "read.sources": (
+        *_ALWAYS, "sources.no_fly", "sources.no_fly_osm", "zone_rules", "clearance_m", "environment", "objective",
+        "drone", "towers", "link", "handover",
+    ),
+    "read.zones": (
+        *_ALWAYS, "sources.towers", "sources.population", "sources.cache_folder", "clearance_m", "environment",
+        "objective", "drone", "towers", "population", "obstacles", "link", "handover",
+    ),
+    "layers.base": (
+        *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
+    ),
+    "towers": (
+        *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",
+        "obstacles", "link", "handover",
+    ),
+    "pairs": (
+        *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
+    ),
+    "graph": (*_ALWAYS, "sources", "zone_rules", "clearance_m", "population", "obstacles", "towers"),
+}  # fmt: skip
+#: Layers the pairs never read (the graph reads the risk, and is keyed on it).
+PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk"})
+
+
+# ------------------------------------------------------------------------------ keys
+@functools.cache
+def code_version() -> str:
+    """The bvlos version and the sha256 of the package's source files, e.g. ``0.1.0+3f2a…``.
+
+    A release keys on its version; a development tree keys on its code too, so an entry built
+    by other code (a bug fixed since) is never reused.
+    """
+    digest = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        digest.update(path.relative_to(_PACKAGE).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    found = re.search(r'^__version__ = "([^"]+)"', (_PACKAGE / "__init__.py").read_text(encoding="utf-8"), re.M)
+    return f"{found.group(1) if found else 'unknown'}+{digest.hexdigest()[:16]}"
+
+
+def _sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def file_digest(path: Path, memo: dict[str, str | None] | None = None) -> str | None:
+    """sha256 of a file's content (hex), None for a folder or a missing file (its reader then reports it).
+
+    ``memo`` (resolved path -> digest) spares hashing a file twice within one plan; it is never kept across
+    plans, so a file rewritten between two plans is always hashed anew, whatever its mtime says.
+    """
+    key = str(path.resolve())
+    if memo is not None and key in memo:
+        return memo[key]
+    digest = _sha256_file(path) if path.is_file() else None
+    if memo is not None:
+        memo[key] = digest
+    return digest
+
+
+def array_digest(a: NDArray[Any]) -> str:
+    """sha256 of an array's dtype, shape and bytes (hex)."""
+    a = np.ascontiguousarray(a)
+    digest = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+    digest.update(a.reshape(-1).view(np.uint8).data)
+    return digest.hexdigest()
+
+
+def canonical(value: Any, memo: dict[str, str | None] | None = None) -> Any:
+    """A JSON-able, deterministic form of a setting: dataclasses field by field, mappings sorted,
+    paths with the sha256 of the file (``memo``: see :func:`file_digest`), CRSs as WKT, arrays by digest.
+
+    Raises
+    ------
+    TypeError
+        a value of a type with no canonical form (so that no key is ever built from an unstable ``repr``).
+    """
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    if isinstance(value, float):
+        return repr(value)  # exact, and NaN/inf stay valid JSON
+    if isinstance(value, np.generic):
+        return canonical(value.item(), memo)
+    if isinstance(value, Enum):
+        return canonical(value.value, memo)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out = {"__class__": f"{type(value).__module__}.{type(value).__qualname__}"}
+        out.update({f.name: canonical(getattr(value, f.name), memo) for f in dataclasses.fields(value)})
+        return out
+    if isinstance(value, Mapping):
+        return {"__map__": sorted([json.dumps(canonical(k, memo)), canonical(v, memo)] for k, v in value.items())}
+    if isinstance(value, list | tuple):
+        return [canonical(v, memo) for v in value]
+    if isinstance(value, set | frozenset):
+        return {"__set__": sorted(json.dumps(canonical(v, memo)) for v in value)}
+    if isinstance(value, Path):
+        return {"__path__": str(value.resolve()), "sha256": file_digest(value, memo)}
+    if isinstance(value, CRS):
+        return {"__crs__": value.to_wkt()}
+    if isinstance(value, dt.datetime | dt.date):
+        return value.isoformat()
+    if isinstance(value, np.ndarray):
+        return {"__array__": array_digest(value)}
+    raise TypeError(f"cannot build a cache key from a {type(value).__qualname__}: {value!r}")
+
+
+def area_settings(
+    area: Area, ignore: tuple[str, ...] = (), memo: dict[str, str | None] | None = None
+) -> dict[str, Any]:
+    """:func:`canonical` of ``area`` without the (dotted) fields in ``ignore``."""
+    out = canonical(area, memo)
+    for name in ignore:
+        *parents, last = name.split(".")
+        table = out
+        for p in parents:
+            table = table.get(p, {})
+        table.pop(last, None)
+    return out
+
+
+def stage_key(stage: str, **parts: Any) -> str:
+    """The key of a stage: sha256 (hex) of the stage name, :func:`code_version` and the canonical ``parts``."""
+    text = json.dumps(
+        {"stage": stage, "code": code_version(), "format": CACHE_FORMAT, **{k: canonical(v) for k, v in parts.items()}},
+        sort_keys=True,
+        separators=(",", ":"),
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# ------------------------------------------------------------------------------ the store
+class CacheEntryError(Exception):
+    """An entry that cannot be read: damaged or incomplete (a miss, and removed)."""
+
+
+class UntrustedEntryError(CacheEntryError):
+    """An entry whose files are not the current user's alone (a miss, and left alone)."""
+
+
+def _trusted(path: Path) -> bool:
+    """Whether ``path`` belongs to the current user and no one else may write it."""
+    try:
+        st = path.lstat()
+    except OSError:
+        return False
+    return st.st_uid == os.getuid() and not st.st_mode & 0o022 and not path.is_symlink()
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One stored stage: its folder and index."""
+
+    folder: Path
+    index: dict[str, Any]
+
+    def arrays(self, *, mmap: bool = True) -> dict[str, NDArray[Any]]:
+        """The stored arrays by name, read-only memory maps when ``mmap``."""
+        out = {}
+        for name, meta in self.index["files"].items():
+            if not name.endswith(".npy"):
+                continue
+            path = self.folder / name
+            if path.stat().st_size != meta["bytes"]:
+                raise CacheEntryError(f"{path}: size differs from the index")
+            out[name.removesuffix(".npy")] = np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
+        return out
+
+    def value(self) -> Any:
+        """The pickled value, after the ownership and checksum checks of the module docstring."""
+        path = self.folder / _VALUE
+        meta = self.index["files"].get(_VALUE)
+        if meta is None:
+            raise CacheEntryError(f"{self.folder}: no pickled value in the index")
+        for p in (self.folder.parent.parent, self.folder, self.folder / _INDEX, path):
+            if not _trusted(p):
+                raise UntrustedEntryError(f"{p} is not the current user's alone (or is a symlink); not unpickling it")
+        data = path.read_bytes()
+        if len(data) != meta["bytes"] or hashlib.sha256(data).hexdigest() != meta["sha256"]:
+            raise CacheEntryError(f"{path}: content differs from its index; not unpickling it")
+        return pickle.loads(data)  # our own file: checked above
+
+
+class StageCache:
+    """The stage store under ``root`` (default :data:`DEFAULT_ROOT`): one folder per stage and key.
+
+    Parameters
+    ----------
+    root
+        the folder; created on the first store.
+    """
+
+    def __init__(self, root: str | Path = DEFAULT_ROOT) -> None:
+        self.root = Path(root)
+
+    def __repr__(self) -> str:
+        return f"StageCache({str(self.root)!r})"
+
+    def _folder(self, stage: str, key: str) -> Path:
+        if stage not in STAGES or not _KEY_RE.match(key):
+            raise ValueError(f"stage {stage!r} / key {key!r}: expected one of {STAGES} and 64 hex digits")
+        return self.root / stage / key
+
+    def get(self, stage: str, key: str) -> Entry | None:
+        """The entry of ``stage`` under ``key``, or None (missing, or an index of another format or key)."""
+        folder = self._folder(stage, key)
+        try:
+            index = json.loads((folder / _INDEX).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        if not isinstance(index, dict) or (index.get("format"), index.get("stage"), index.get("key")) != (
+            CACHE_FORMAT,
+            stage,
+            key,
+        ):
+            return None
+        return Entry(folder, index)
+
+    def put(
+        self, stage: str, key: str, *, arrays: Mapping[str, NDArray[Any]] | None = None, value: Any = None,
+        meta: Mapping[str, Any] | None = None,
+    ) -> None:  # fmt: skip
+        """Store arrays (``.npy``) and/or a value (pickle) under ``key``; a no-op when another process got there first.
+
+        Disk errors are logged and swallowed: the cache is an optimisation, a run never fails on it.
+        """
+        folder = self._folder(stage, key)
+        tmp = folder.parent / f".tmp-{key[:16]}-{secrets.token_hex(4)}"
+        try:
+            self.root.mkdir(parents=True, exist_ok=True, mode=0o700)
+            tmp.mkdir(parents=True, mode=0o700)
+            files: dict[str, dict[str, Any]] = {}
+
+            def write(name: str, fill: Callable[[Any], None]) -> None:
+                path = tmp / name
+                with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
+                    fill(f)
+                files[name] = {"sha256": _sha256_file(path), "bytes": path.stat().st_size}
+
+            for name, a in (arrays or {}).items():
+                write(f"{name}.npy", functools.partial(_save_npy, a=a))
+            if value is not None or arrays is None:
+                data = pickle.dumps(value, protocol=5)
+                write(_VALUE, lambda f: f.write(data))
+            index = {"format": CACHE_FORMAT, "stage": stage, "key": key, "code": code_version(),
+                     "files": files, "meta": dict(meta or {})}  # fmt: skip
+            write(_INDEX, lambda f: f.write(json.dumps(index, indent=1, sort_keys=True).encode()))
+            try:
+                tmp.rename(folder)
+            except OSError:
+                if not (folder / _INDEX).is_file():
+                    raise
+                log.debug("cache: %s %s already stored by another process", stage, key[:12])
+        except OSError as exc:
+            log.warning("cache: could not store %s under %s (%s); running without it", stage, self.root, exc)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    def discard(self, stage: str, key: str) -> None:
+        """Remove one entry (one that failed to load)."""
+        shutil.rmtree(self._folder(stage, key), ignore_errors=True)
+
+    def entries(self) -> Iterator[Path]:
+        """Folders of the stored entries (``<root>/<stage>/<key>/`` with an index), and staging leftovers."""
+        for stage in STAGES:
+            folder = self.root / stage
+            if not folder.is_dir():
+                continue
+            for child in sorted(folder.iterdir()):
+                ours = (_KEY_RE.match(child.name) and (child / _INDEX).is_file()) or child.name.startswith(".tmp-")
+                if child.is_dir() and not child.is_symlink() and ours:
+                    yield child
+
+    def clear(self) -> int:
+        """Remove every entry; returns how many. Only folders this module writes are removed (never
+        anything else a mistyped ``--cache`` may point at), then the stage folders and the root when empty."""
+        count = 0
+        for folder in list(self.entries()):
+            shutil.rmtree(folder)
+            count += not folder.name.startswith(".tmp-")
+        for folder in (*(self.root / s for s in STAGES), self.root):
+            try:
+                folder.rmdir()
+            except OSError:
+                pass  # missing, or holds something not ours
+        return count
+
+
+def _save_npy(f: Any, a: NDArray[Any]) -> None:
+    np.save(f, np.ascontiguousarray(a), allow_pickle=False)
+
+
+def as_cache(cache: StageCache | str | Path | None) -> StageCache | None:
+    """A :class:`StageCache` from a cache, a folder, or None (no cache)."""
+    if cache is None or isinstance(cache, StageCache):
+        return cache
+    if isinstance(cache, str | Path):
+        return StageCache(cache)
+    raise TypeError(f"cache must be a StageCache, a folder or None, not {type(cache).__qualname__}")
+
+
+# ------------------------------------------------------------------------------ dataclasses <-> arrays
+def _to_arrays(obj: Any) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
+    """The array fields of a dataclass (a CSR matrix as three arrays), and the rest as JSON metadata;
+    None when a field is of another kind (then the stage is not stored)."""
+    arrays: dict[str, NDArray[Any]] = {}
+    meta: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.ndarray):
+            arrays[f.name] = v
+        elif isinstance(v, sp.csr_array):
+            arrays.update({f"{f.name}.data": v.data, f"{f.name}.indices": v.indices, f"{f.name}.indptr": v.indptr})
+            meta[f.name] = {"csr": list(v.shape)}
+        elif isinstance(v, Grid):
+            meta[f.name] = "grid"
+        elif isinstance(v, tuple) and all(isinstance(x, int) for x in v):
+            meta[f.name] = {"tuple": list(v)}
+        else:
+            log.debug("cache: %s.%s is a %s; not stored", type(obj).__name__, f.name, type(v).__name__)
+            return None
+    return arrays, meta
+
+
+def _from_arrays(cls: type[Any], arrays: dict[str, NDArray[Any]], meta: Mapping[str, Any], grid: Grid) -> Any:
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        m = meta.get(f.name)
+        if m == "grid":
+            kwargs[f.name] = grid
+        elif isinstance(m, dict) and "csr" in m:
+            parts = (arrays[f"{f.name}.data"], arrays[f"{f.name}.indices"], arrays[f"{f.name}.indptr"])
+            kwargs[f.name] = sp.csr_array(parts, shape=tuple(m["csr"]))
+        elif isinstance(m, dict) and "tuple" in m:
+            kwargs[f.name] = tuple(m["tuple"])
+        elif f.name in arrays:
+            kwargs[f.name] = arrays[f.name]
+        else:
+            raise CacheEntryError(f"field {f.name} of {cls.__name__} is not in the entry")
+    return cls(**kwargs)
+
+
+# ------------------------------------------------------------------------------ the stages
+class AreaStages:
+    """The stages of :func:`bvlos.plan_area` for one area, each reused from ``cache`` when its key is unchanged.
+
+    With ``cache=None`` every method calls the stage function itself. Call them in order:
+    :meth:`read_inputs`, :meth:`build_layers`, :meth:`build_towers`, :meth:`build_area_graph`.
+
+    Attributes
+    ----------
+    hits
+        stage name (:data:`STAGES`) -> True when reused, False when built (empty without a cache).
+    """
+
+    def __init__(self, area: Area, cache: StageCache | str | Path | None = None) -> None:
+        self.area = area
+        self.cache = as_cache(cache)
+        self.hits: dict[str, bool] = {}
+        self._keys: dict[str, str] = {}
+        self._digests: dict[str, str | None] = {}  # file digests of this plan
+
+    def _settings(self, stage: str) -> dict[str, Any]:
+        return area_settings(self.area, IGNORED[stage], self._digests)
+
+    # -- helpers
+    def _key(self, stage: str, **parts: Any) -> str:
+        key = stage_key(stage, **parts)
+        self._keys[stage] = key
+        return key
+
+    def _upstream(self, stage: str) -> str:
+        try:
+            return self._keys[stage]
+        except KeyError:
+            raise ValueError(f"AreaStages: run the {stage} stage first") from None
+
+    def _value(self, stage: str, key: str, build: Callable[[], Any]) -> Any:
+        """The pickled value of ``stage``: reused, or built and stored."""
+        assert self.cache is not None
+        entry = self.cache.get(stage, key)
+        if entry is not None:
+            try:
+                value = entry.value()
+                self._hit(stage, key, True)
+                return value
+            except UntrustedEntryError as exc:
+                log.warning("cache: %s; rebuilding it", exc)
+            except (CacheEntryError, OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
+                log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
+                self.cache.discard(stage, key)
+        value = build()
+        self._hit(stage, key, False)
+        self.cache.put(stage, key, value=value)
+        return value
+
+    def _arrays(self, stage: str, key: str) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
+        assert self.cache is not None
+        entry = self.cache.get(stage, key)
+        if entry is None:
+            return None
+        try:
+            return entry.arrays(), entry.index.get("meta", {})
+        except (CacheEntryError, OSError, ValueError) as exc:
+            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
+            self.cache.discard(stage, key)
+            return None
+
+    def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
+        found = self._arrays(stage, key)
+        if found is None:
+            return None
+        try:
+            return _from_arrays(cls, found[0], found[1], self.area.grid)
+        except (CacheEntryError, KeyError, ValueError, TypeError) as exc:
+            log.warning("cache: %s %s unusable (%s); rebuilding it", stage, key[:12], exc)
+            return None
+
+    def _store(
+        self, stage: str, key: str, obj: Any = None, *, arrays: Mapping[str, NDArray[Any]] | None = None
+    ) -> None:
+        """Store a dataclass of arrays (``obj``), or ``arrays``."""
+        assert self.cache is not None
+        if arrays is not None:
+            self.cache.put(stage, key, arrays=arrays)
+            return
+        parts = _to_arrays(obj)
+        if parts is not None:
+            self.cache.put(stage, key, arrays=parts[0], meta=parts[1])
+
+    def _hit(self, stage: str, key: str, hit: bool) -> None:
+        self.hits[stage] = hit
+        log.info("cache: %s %s (%s)", stage, "reused" if hit else "built", key[:12])
+
+    # -- the stages
+    def read_inputs(self) -> Inputs:
+        """:func:`~bvlos.pipeline.inputs.read_inputs`, as two stages: the zones apart from everything else."""
+        area = self.area
+        if self.cache is None:
+            return read_inputs(area)
+        rest_key = self._key("read.sources", settings=self._settings("read.sources"), tower_reach=area.tower_reach)
+        zones_settings = self._settings("read.zones")
+        if area.sources.no_fly_osm != OSM:
+            zones_settings["sources"].pop("buildings", None)
+        zones_key = self._key("read.zones", settings=zones_settings)
+        without_zones = replace(area, sources=replace(area.sources, no_fly=(), no_fly_osm=None))
+        rest = self._value("read.sources", rest_key, lambda: read_inputs(without_zones))
+        zones = self._value("read.zones", zones_key, lambda: read_zone_sources(area))
+        return replace(rest, zones=zones)
+
+    def build_layers(self, inputs: Inputs) -> Layers:
+        """:func:`~bvlos.pipeline.layers.build_layers`: the layers without zones, and the no-fly cubes apart."""
+        area, grid = self.area, self.area.grid
+        if self.cache is None:
+            return build_layers(area, inputs)
+        base_key = self._key(
+            "layers.base", sources=self._upstream("read.sources"), settings=self._settings("layers.base")
+        )
+        base = self._load_dataclass("layers.base", base_key, Layers)
+        self._hit("layers.base", base_key, base is not None)
+        if base is None:
+            base = build_layers(area, replace(inputs, zones=None))
+            self._store("layers.base", base_key, base)
+        nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid)
+        found = self._arrays("layers.nofly", nofly_key)
+        self._hit("layers.nofly", nofly_key, found is not None)
+        if found is not None:
+            nofly = found[0]["nofly"]
+        elif inputs.zones is None:
+            nofly = np.zeros(grid.shape3d, bool)
+            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
+        else:
+            nofly = rasterize_nofly(inputs.zones, grid)
+            log.info("%s", nofly_summary(inputs.zones, nofly))
+            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
+        layers = replace(base, nofly=nofly, free=base.free & ~nofly)
+        log.info("layers: %.1f%% free, no-fly in %.1f%% of ground cells", 100 * layers.free.mean(),
+                 100 * nofly.any(axis=0).mean())  # fmt: skip
+        return layers
+
+    def build_towers(self, inputs: Inputs) -> Towers:
+        """:func:`~bvlos.pipeline.layers.build_towers`."""
+        area = self.area
+        if self.cache is None:
+            return build_towers(area, inputs)
+        key = self._key(
+            "towers", sources=self._upstream("read.sources"), settings=self._settings("towers"),
+            tower_reach=area.tower_reach,
+        )  # fmt: skip
+        towers: Towers = self._value("towers", key, lambda: build_towers(area, inputs))
+        return towers
+
+    def build_area_graph(self, layers: Layers, towers: Towers) -> DependabilityGraph:
+        """:func:`~bvlos.pipeline.missions.build_area_graph`, as two stages: the (cell, tower) pairs with their
+        link and handover probabilities, and the graph over them under the objective."""
+        area = self.area
+        if self.cache is None:
+            return build_area_graph(area, layers, towers)
+        layer_digests = {
+            f.name: array_digest(getattr(layers, f.name))
+            for f in dataclasses.fields(layers)
+            if f.name not in PAIRS_IGNORE_LAYERS
+        }
+        pairs_key = self._key(
+            "pairs",
+            layers=layer_digests,
+            towers=self._upstream("towers"),
+            settings=self._settings("pairs"),
+        )
+        graph_key = self._key(
+            "graph", pairs=pairs_key, risk=array_digest(layers.risk), settings=self._settings("graph")
+        )
+        graph: DependabilityGraph | None = self._load_dataclass("graph", graph_key, DependabilityGraph)
+        if graph is not None:
+            self._hit("pairs", pairs_key, True)  # not loaded: the graph holds them
+            self._hit("graph", graph_key, True)
+            return graph
+        found = self._arrays("pairs", pairs_key)
+        self._hit("pairs", pairs_key, found is not None)
+        if found is None:
+            graph = build_area_graph(area, layers, towers)
+            pairs = {
+                "cell": graph.cells[graph.pair_cell], "tower": graph.pair_tower, "link": graph.link,
+                "handover_success": graph.handover_success,
+            }  # fmt: skip
+            self._store("pairs", pairs_key, arrays=pairs)
+        else:
+            p = found[0]
+            # the last step of build_area_graph, on the stored pairs
+            graph = build_graph(
+                area.grid.shape3d, p["cell"], p["tower"], p["link"], 1.0 - layers.risk,
+                handover_success=p["handover_success"], objective=area.objective,
+            )  # fmt: skip
+        self._hit("graph", graph_key, False)
+        self._store("graph", graph_key, graph)
+        return graph

@@ -1,0 +1,194 @@
+"""The stage cache: what each change reuses and rebuilds, byte-identical outputs, and never unpickling foreign files."""
+
+from __future__ import annotations
+
+import builtins
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bvlos
+from bvlos.cli import main
+from bvlos.config.area import Area, Sources
+from bvlos.pipeline.cache import IGNORED, STAGES, StageCache, canonical, stage_key
+from conftest import OK_MISSION, cell_lonlat, write_small_area
+
+ALL_BUILT = dict.fromkeys(STAGES, False)
+ALL_REUSED = dict.fromkeys(STAGES, True)
+SECOND_MISSION = ("row-3-back", (12, 3, 20.0), (4, 3, 30.0))
+
+
+def files_of(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def plan_and_write(area_file: Path, out: Path, cache: Path | None) -> bvlos.AreaPlan:
+    plan = bvlos.plan_area(area_file, cache=cache)
+    bvlos.write_outputs(plan, out)
+    return plan
+
+
+@pytest.fixture
+def area_file(tmp_path: Path) -> Path:
+    return write_small_area(tmp_path / "area", [OK_MISSION, SECOND_MISSION])
+
+
+def test_second_run_reuses_every_stage_with_the_same_outputs(area_file: Path, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    fresh = plan_and_write(area_file, tmp_path / "fresh", None)
+    assert fresh.cache_hits == {}
+    first = plan_and_write(area_file, tmp_path / "first", cache)
+    second = plan_and_write(area_file, tmp_path / "second", cache)
+    assert first.cache_hits == ALL_BUILT
+    assert second.cache_hits == ALL_REUSED
+    reference = files_of(tmp_path / "fresh")
+    assert files_of(tmp_path / "first") == reference
+    assert files_of(tmp_path / "second") == reference
+    # reused arrays are read-only memory maps of the .npy files, not copies
+    assert isinstance(second.layers.obstacles, np.memmap)
+    assert not second.layers.obstacles.flags.writeable
+    assert not second.graph.matrix.data.flags.writeable and not second.graph.matrix.indices.flags.writeable
+
+
+def test_a_changed_mission_reuses_layers_and_pairs_and_routes_like_a_fresh_run(
+    area_file: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    cache = tmp_path / "cache"
+    plan_and_write(area_file, tmp_path / "first", cache)
+    text = area_file.read_text()
+    s, g = cell_lonlat(12, 3), cell_lonlat(8, 6)
+    changed = text.replace('name = "row-3-back"', 'name = "row-3-to-8"')
+    changed = changed.split("[[missions]]")
+    changed[-1] = (
+        f'\nname = "row-3-to-8"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 20.0]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 30.0]\n'
+    )
+    area_file.write_text("[[missions]]".join(changed))
+    with caplog.at_level(logging.INFO, logger="bvlos"):
+        second = plan_and_write(area_file, tmp_path / "second", cache)
+    assert second.cache_hits == ALL_REUSED
+    assert "cache: layers.base reused" in caplog.text and "cache: pairs reused" in caplog.text
+    plan_and_write(area_file, tmp_path / "fresh", None)
+    assert files_of(tmp_path / "second") == files_of(tmp_path / "fresh")
+    assert [r.mission.name for r in second.results] == ["along-row-3", "row-3-to-8"]
+
+
+def test_changed_objective_weights_reuse_the_pairs_and_rebuild_the_graph(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    plan_and_write(write_small_area(tmp_path / "a", [OK_MISSION]), tmp_path / "first", cache)
+    weighted = write_small_area(tmp_path / "a", [OK_MISSION], extra="[objective]\nground_safeness = 0.25")
+    second = plan_and_write(weighted, tmp_path / "second", cache)
+    assert second.cache_hits == {**ALL_REUSED, "graph": False}
+    plan_and_write(weighted, tmp_path / "fresh", None)
+    assert files_of(tmp_path / "second") == files_of(tmp_path / "fresh")
+
+
+def test_a_changed_zone_file_rebuilds_exactly_the_stages_that_depend_on_it(area_file: Path, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    plan_and_write(area_file, tmp_path / "first", cache)
+    zones = area_file.parent / "nofly.geojson"
+    os.utime(zones, ns=(1, 1))  # a new mtime with the same content counts as no change
+    assert bvlos.plan_area(area_file, cache=cache).cache_hits == ALL_REUSED
+    zone = json.loads(zones.read_text())
+    corners = [cell_lonlat(c, r) for c, r in [(10.2, 15.2), (13.5, 15.2), (13.5, 19.5), (10.2, 19.5), (10.2, 15.2)]]
+    zone["features"][0]["geometry"]["coordinates"] = [[list(p) for p in corners]]
+    zones.write_text(json.dumps(zone))
+    second = plan_and_write(area_file, tmp_path / "second", cache)
+    assert second.cache_hits == {
+        "read.sources": True, "read.zones": False, "layers.base": True, "layers.nofly": False,
+        "towers": True, "pairs": False, "graph": False,
+    }  # fmt: skip
+    assert second.layers.nofly[:, 16, 11].all() and not second.layers.nofly[:, 16, 17].any()
+    plan_and_write(area_file, tmp_path / "fresh", None)
+    assert files_of(tmp_path / "second") == files_of(tmp_path / "fresh")
+
+
+def test_a_changed_tower_filter_keeps_the_sources_and_layers(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    bvlos.plan_area(write_small_area(tmp_path / "a", [OK_MISSION]), cache=cache)
+    plan = bvlos.plan_area(
+        write_small_area(tmp_path / "a", [OK_MISSION], extra="[towers]\nmin_samples = 2"), cache=cache
+    )
+    assert plan.cache_hits == {**ALL_REUSED, "towers": False, "pairs": False, "graph": False}
+
+
+def test_a_tampered_pickle_is_never_unpickled(
+    area_file: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    cache = tmp_path / "cache"
+    bvlos.plan_area(area_file, cache=cache)
+
+    class Payload:
+        def __reduce__(self) -> tuple[object, tuple[str]]:
+            return exec, ("import builtins; builtins.bvlos_test_unpickled = True",)
+
+    (entry,) = (cache / "towers").iterdir()
+    (entry / "value.pkl").write_bytes(pickle.dumps(Payload()))
+    with caplog.at_level(logging.WARNING, logger="bvlos"):
+        plan = bvlos.plan_area(area_file, cache=cache)
+    assert not hasattr(builtins, "bvlos_test_unpickled")
+    assert "content differs from its index; not unpickling it" in caplog.text
+    assert plan.cache_hits["towers"] is False
+    assert bvlos.plan_area(area_file, cache=cache).cache_hits == ALL_REUSED  # rebuilt and stored again
+
+    # an index that matches the forged pickle does not help when others may write the files
+    (entry,) = (cache / "towers").iterdir()
+    data = pickle.dumps(Payload())
+    (entry / "value.pkl").write_bytes(data)
+    index = json.loads((entry / "index.json").read_text())
+    index["files"]["value.pkl"] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    (entry / "index.json").write_text(json.dumps(index))
+    os.chmod(entry / "value.pkl", 0o666)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="bvlos"):
+        plan = bvlos.plan_area(area_file, cache=cache)
+    assert not hasattr(builtins, "bvlos_test_unpickled")
+    assert "is not the current user's alone" in caplog.text
+    assert plan.cache_hits["towers"] is False
+
+
+def test_cache_clear_removes_only_the_stages(
+    area_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = tmp_path / "cache"
+    stages = root / "stages"
+    bvlos.plan_area(area_file, cache=stages)
+    (root / "0123abcd.json").write_text("{}")  # an Overpass download
+    (stages / "notes.txt").write_text("mine")  # something not the cache's
+    assert main(["cache", "clear", "--cache", str(stages)]) == 0
+    assert f"removed {len(STAGES)} cached stage(s)" in capsys.readouterr().out
+    assert sorted(p.name for p in stages.iterdir()) == ["notes.txt"]
+    assert (root / "0123abcd.json").is_file()
+    assert main(["cache", "clear", "--cache", str(stages), "--downloads"]) == 0
+    assert not (root / "0123abcd.json").exists()
+    assert StageCache(stages).clear() == 0
+
+
+def test_every_ignored_field_exists() -> None:
+    """A misspelt name in IGNORED would silently key a stage on a setting it does not read."""
+    fields = {f.name: f.type for f in dataclasses.fields(Area)}
+    sub = {f.name for f in dataclasses.fields(Sources)}
+    for stage, names in IGNORED.items():
+        assert stage in STAGES
+        for name in names:
+            head, _, tail = name.partition(".")
+            assert head in fields, (stage, name)
+            assert not tail or (head == "sources" and tail in sub), (stage, name)
+
+
+def test_keys_change_with_settings_and_reject_unknown_types(tmp_path: Path) -> None:
+    data = tmp_path / "a.csv"
+    data.write_text("1\n")
+    k1 = stage_key("towers", file=data)
+    data.write_text("2\n")
+    assert stage_key("towers", file=data) != k1
+    assert stage_key("towers", x=0.1) != stage_key("towers", x=0.1000000001)
+    assert canonical({"b": 1, "a": (1, 2)}) == canonical({"a": [1, 2], "b": 1})
+    with pytest.raises(TypeError, match="cannot build a cache key from a object"):
+        canonical(object())
