@@ -6,6 +6,8 @@ some have none (outputs still written), 2 on bad input (one line on stderr, noth
 ``bvlos batch AREA_FILE... [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-cache]``: every area into
 ``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are not, 2 on a bad command line.
 ``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
+``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
+violation on stdout, 2 on a bad area or file.
 """
 
 from __future__ import annotations
@@ -23,9 +25,11 @@ import click
 from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning
 from bvlos.export.outputs import write_outputs
+from bvlos.io.area import read_area
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
 from bvlos.pipeline.batch import AreaOutcome, BatchResult, dask_available, plan_batch, summary_rows
 from bvlos.pipeline.cache import DEFAULT_ROOT, StageCache
+from bvlos.pipeline.verification import read_flown_lines, verification_context, verify_lines
 
 log = logging.getLogger("bvlos")
 
@@ -68,13 +72,13 @@ def _configure_logging(ctx: click.Context) -> None:
 
 def _report(plan: AreaPlan) -> None:
     for r in plan.results:
-        if r.route is not None:
+        if r.status == "ok" and r.route is not None:
             click.echo(
                 f"mission '{r.mission.name}': ok, dependability {r.route.dependability:.6g}, "
                 f"{len(r.route.cells)} cells, {r.route.handovers} handover(s)"
             )
         else:
-            click.echo(f"mission '{r.mission.name}': no route: {r.reason}")
+            click.echo(f"mission '{r.mission.name}': {r.status.replace('_', ' ')}: {r.reason}")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -99,6 +103,31 @@ def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0 if plan.all_routed else 1
+
+
+@cli.command()
+@click.argument("area_file", type=click.Path(path_type=Path))
+@click.argument("routes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@verbosity_options
+@click.pass_context
+def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int:
+    """Check the flown lines of ROUTES (routes.geojson, .plan or .waypoints files) against AREA_FILE's original
+    vector inputs: obstacles with both clearances, no-fly zones, altitude bounds, coverage, endurance, and for
+    routes.geojson the reported dependabilities."""
+    _configure_logging(ctx)
+    area = read_area(area_file)
+    lines = {path: read_flown_lines(path, area.grid) for path in routes}  # every file read before the layers
+    context = verification_context(area)
+    failed = False
+    for path, file_lines in lines.items():
+        violations = verify_lines(context, file_lines)
+        for v in violations:
+            click.echo(f"{path}: {v.what}: {v}")
+        if violations:
+            failed = True
+        else:
+            click.echo(f"{path}: {len(file_lines)} line(s), all hold")
+    return 1 if failed else 0
 
 
 # ------------------------------------------------------------------------------ batch and cache
@@ -189,7 +218,8 @@ def clear(ctx: click.Context, cache_dir: Path, downloads: bool) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 1 some missions without a route, 2 bad input)."""
+    """Run the command line; returns the exit status (0 ok, 1 some missions without a route or some lines that fail
+    verification, 2 bad input)."""
     try:
         with warnings.catch_warnings():
             # recoverable data problems are logged and counted, never raised, whatever the caller's filters

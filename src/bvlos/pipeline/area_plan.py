@@ -21,6 +21,7 @@ from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.cache import AreaStages, StageCache
+from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs
 from bvlos.pipeline.layers import Layers
 from bvlos.pipeline.missions import MissionResult, check_missions, solve_missions
@@ -66,7 +67,7 @@ class AreaPlan:
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``, ``fly``).
     cache_hits
         with a stage cache: stage name -> True when reused, False when built (see
         :mod:`bvlos.pipeline.cache`); empty without one.
@@ -88,8 +89,8 @@ class AreaPlan:
 
     @property
     def all_routed(self) -> bool:
-        """Whether every mission has a route."""
-        return all(r.route is not None for r in self.results)
+        """Whether every mission has a route that passed verification (status ``ok``)."""
+        return all(r.status == "ok" for r in self.results)
 
 
 @contextmanager
@@ -140,6 +141,8 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
         graph = stages.build_area_graph(layers, towers)
     with _timed(timings, "search"):
         results = solve_missions(area, graph, ends)
+    with _timed(timings, "fly"):
+        results = fly_missions(area, inputs, layers, graph, results, ends)
     pair_flat = graph.cells[graph.pair_cell]
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),

@@ -10,16 +10,16 @@ stage              key                                                          
                    [towers] and zone rules; the sha256 of every file it names
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
                    ``true``), [no_fly], the grid; their sha256
-``layers.base``    ``read.sources``' key; clearance, drone, [population], the grid      ``.npy``
-                   (everything :func:`~bvlos.pipeline.layers.build_layers` makes
-                   without zones)
-``layers.nofly``   ``read.zones``' key and the grid                                     ``.npy``
+``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight],     ``.npy`` (+
+                   the grid (everything :func:`~bvlos.pipeline.layers.build_layers`     pickle of
+                   makes without zones)                                                 the table)
+``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``            ``.npy``
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
-``pairs``          the sha256 of the free cubes and of every other layer but the        ``.npy``
+``pairs``          the sha256 of the free cubes and of every other layer array but the  ``.npy``
                    population and the ground risk; ``towers``' key; [link],
                    [handover], ``environment``, the grid
 ``graph``          ``pairs``' key, the sha256 of the ground risk; the objective, drone,  ``.npy``
-                   link, handover, the grid
+                   link, handover, [flight], the grid
 =================  ===================================================================  ===========
 
 Keys are built by *exclusion*: a stage's key holds every field of the :class:`Area` except the
@@ -37,8 +37,8 @@ Arrays (layers, pairs, the graph's CSR arrays) as ``.npy``, memory-mapped read-o
 the workers of one machine share the page cache rather than copies. Tables (GeoDataFrames of
 the sources, the towers) as pickle: a GeoPackage or Parquet round trip would not keep every
 dtype, ``attrs`` and CRS exactly (and there is no Parquet engine among the dependencies).
-Each entry has an ``index.json`` (format, stage, key, code version, files with their sha256 and
-size). A pickle is only ever loaded when (1) the cache folder, the entry folder, its index and
+Each entry has an ``index.json`` (format, stage, key, code version, its files with their size, and
+the sha256 of the pickle). A pickle is only ever loaded when (1) the cache folder, the entry folder, its index and
 the pickle belong to the current user and are writable by no one else, (2) the index names this
 stage and key, and (3) the pickle's sha256 equals the one its index records: a file that bvlos
 did not write itself (another user's, a copied-in folder, a truncated write) is never unpickled.
@@ -80,8 +80,8 @@ from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.towers import Towers
 from bvlos.pipeline.inputs import Inputs, read_inputs, read_zone_sources
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import build_area_graph
-from bvlos.plan.graph import DependabilityGraph, build_graph
+from bvlos.pipeline.missions import AreaPairs, area_pairs, build_area_graph, graph_from_pairs
+from bvlos.plan.graph import DependabilityGraph
 
 log = logging.getLogger(__name__)
 
@@ -103,26 +103,28 @@ _ALWAYS = ("name", "path", "missions")
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
         *_ALWAYS, "sources.no_fly", "sources.no_fly_osm", "zone_rules", "clearance_m", "environment", "objective",
-        "drone", "towers", "link", "handover",
+        "drone", "towers", "link", "handover", "flight",
     ),
     "read.zones": (
         *_ALWAYS, "sources.towers", "sources.population", "sources.cache_folder", "clearance_m", "environment",
-        "objective", "drone", "towers", "population", "obstacles", "link", "handover",
+        "objective", "drone", "towers", "population", "obstacles", "link", "handover", "flight",
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
     ),
     "towers": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",
-        "obstacles", "link", "handover",
+        "obstacles", "link", "handover", "flight",
     ),
     "pairs": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
+        "flight",
     ),
     "graph": (*_ALWAYS, "sources", "zone_rules", "clearance_m", "population", "obstacles", "towers"),
 }  # fmt: skip
-#: Layers the pairs never read (the graph reads the risk, and is keyed on it).
-PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk"})
+#: Layers the pairs never read (the graph reads the risk, and is keyed on it; the obstacle table is the vector
+#: form of ``obstacles``, for verification).
+PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk", "obstacle_table"})
 
 
 # ------------------------------------------------------------------------------ keys
@@ -169,6 +171,17 @@ def array_digest(a: NDArray[Any]) -> str:
     digest = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
     digest.update(a.reshape(-1).view(np.uint8).data)
     return digest.hexdigest()
+
+
+def _layer_digest(value: Any) -> Any:
+    """An array by its digest, a scalar as itself; anything else counts by the key of the layers it came with."""
+    return (
+        array_digest(value)
+        if isinstance(value, np.ndarray)
+        else canonical(value)
+        if isinstance(value, _SCALARS)
+        else None
+    )
 
 
 def canonical(value: Any, memo: dict[str, str | None] | None = None) -> Any:
@@ -339,7 +352,9 @@ class StageCache:
                 path = tmp / name
                 with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
                     fill(f)
-                files[name] = {"sha256": _sha256_file(path), "bytes": path.stat().st_size}
+                files[name] = {"bytes": path.stat().st_size}
+                if not name.endswith(".npy"):  # .npy loads without pickle: its size and header suffice
+                    files[name]["sha256"] = _sha256_file(path)
 
             for name, a in (arrays or {}).items():
                 write(f"{name}.npy", functools.partial(_save_npy, a=a))
@@ -404,11 +419,15 @@ def as_cache(cache: StageCache | str | Path | None) -> StageCache | None:
 
 
 # ------------------------------------------------------------------------------ dataclasses <-> arrays
-def _to_arrays(obj: Any) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
-    """The array fields of a dataclass (a CSR matrix as three arrays), and the rest as JSON metadata;
-    None when a field is of another kind (then the stage is not stored)."""
+_SCALARS = (bool, int, float, str, type(None))
+
+
+def _to_arrays(obj: Any) -> tuple[dict[str, NDArray[Any]], dict[str, Any], dict[str, Any]]:
+    """A dataclass as (arrays, JSON metadata, other values): ndarray fields (a CSR matrix as three arrays) for
+    ``.npy``, the grid and scalars in the index, anything else (e.g. a GeoDataFrame) to pickle."""
     arrays: dict[str, NDArray[Any]] = {}
     meta: dict[str, Any] = {}
+    extras: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         if isinstance(v, np.ndarray):
@@ -418,15 +437,18 @@ def _to_arrays(obj: Any) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | Non
             meta[f.name] = {"csr": list(v.shape)}
         elif isinstance(v, Grid):
             meta[f.name] = "grid"
+        elif isinstance(v, _SCALARS) and not (isinstance(v, float) and not np.isfinite(v)):
+            meta[f.name] = {"value": v}
         elif isinstance(v, tuple) and all(isinstance(x, int) for x in v):
             meta[f.name] = {"tuple": list(v)}
         else:
-            log.debug("cache: %s.%s is a %s; not stored", type(obj).__name__, f.name, type(v).__name__)
-            return None
-    return arrays, meta
+            extras[f.name] = v
+    return arrays, meta, extras
 
 
-def _from_arrays(cls: type[Any], arrays: dict[str, NDArray[Any]], meta: Mapping[str, Any], grid: Grid) -> Any:
+def _from_arrays(
+    cls: type[Any], arrays: dict[str, NDArray[Any]], meta: Mapping[str, Any], extras: Mapping[str, Any], grid: Grid
+) -> Any:
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
         m = meta.get(f.name)
@@ -435,10 +457,14 @@ def _from_arrays(cls: type[Any], arrays: dict[str, NDArray[Any]], meta: Mapping[
         elif isinstance(m, dict) and "csr" in m:
             parts = (arrays[f"{f.name}.data"], arrays[f"{f.name}.indices"], arrays[f"{f.name}.indptr"])
             kwargs[f.name] = sp.csr_array(parts, shape=tuple(m["csr"]))
+        elif isinstance(m, dict) and "value" in m:
+            kwargs[f.name] = m["value"]
         elif isinstance(m, dict) and "tuple" in m:
             kwargs[f.name] = tuple(m["tuple"])
         elif f.name in arrays:
             kwargs[f.name] = arrays[f.name]
+        elif f.name in extras:
+            kwargs[f.name] = extras[f.name]
         else:
             raise CacheEntryError(f"field {f.name} of {cls.__name__} is not in the entry")
     return cls(**kwargs)
@@ -511,26 +537,31 @@ class AreaStages:
             return None
 
     def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
-        found = self._arrays(stage, key)
-        if found is None:
+        """A dataclass stored by :meth:`_store`, or None."""
+        assert self.cache is not None
+        entry = self.cache.get(stage, key)
+        if entry is None:
             return None
         try:
-            return _from_arrays(cls, found[0], found[1], self.area.grid)
-        except (CacheEntryError, KeyError, ValueError, TypeError) as exc:
-            log.warning("cache: %s %s unusable (%s); rebuilding it", stage, key[:12], exc)
-            return None
+            extras = entry.value() if "value.pkl" in entry.index["files"] else {}
+            return _from_arrays(cls, entry.arrays(), entry.index.get("meta", {}), extras, self.area.grid)
+        except UntrustedEntryError as exc:
+            log.warning("cache: %s; rebuilding it", exc)
+        except (CacheEntryError, OSError, KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
+            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
+            self.cache.discard(stage, key)
+        return None
 
     def _store(
         self, stage: str, key: str, obj: Any = None, *, arrays: Mapping[str, NDArray[Any]] | None = None
     ) -> None:
-        """Store a dataclass of arrays (``obj``), or ``arrays``."""
+        """Store a dataclass (``obj``: arrays as ``.npy``, scalars in the index, the rest pickled), or ``arrays``."""
         assert self.cache is not None
         if arrays is not None:
             self.cache.put(stage, key, arrays=arrays)
             return
-        parts = _to_arrays(obj)
-        if parts is not None:
-            self.cache.put(stage, key, arrays=parts[0], meta=parts[1])
+        arrays, meta, extras = _to_arrays(obj)
+        self.cache.put(stage, key, arrays=arrays, meta=meta, value=extras or None)
 
     def _hit(self, stage: str, key: str, hit: bool) -> None:
         self.hits[stage] = hit
@@ -565,7 +596,8 @@ class AreaStages:
         if base is None:
             base = build_layers(area, replace(inputs, zones=None))
             self._store("layers.base", base_key, base)
-        nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid)
+        buffer_m = area.flight.zone_buffer_m
+        nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m)
         found = self._arrays("layers.nofly", nofly_key)
         self._hit("layers.nofly", nofly_key, found is not None)
         if found is not None:
@@ -574,7 +606,7 @@ class AreaStages:
             nofly = np.zeros(grid.shape3d, bool)
             self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
         else:
-            nofly = rasterize_nofly(inputs.zones, grid)
+            nofly = rasterize_nofly(inputs.zones, grid, buffer_m=buffer_m)
             log.info("%s", nofly_summary(inputs.zones, nofly))
             self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
         layers = replace(base, nofly=nofly, free=base.free & ~nofly)
@@ -601,15 +633,15 @@ class AreaStages:
         if self.cache is None:
             return build_area_graph(area, layers, towers)
         layer_digests = {
-            f.name: array_digest(getattr(layers, f.name))
+            f.name: _layer_digest(getattr(layers, f.name))
             for f in dataclasses.fields(layers)
             if f.name not in PAIRS_IGNORE_LAYERS
         }
+        if any(v is None for v in layer_digests.values()):  # a layer with no digest: count the layers' own key
+            layer_digests["layers.base"] = self._upstream("layers.base")
+            layer_digests["layers.nofly"] = self._upstream("layers.nofly")
         pairs_key = self._key(
-            "pairs",
-            layers=layer_digests,
-            towers=self._upstream("towers"),
-            settings=self._settings("pairs"),
+            "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs")
         )
         graph_key = self._key(
             "graph", pairs=pairs_key, risk=array_digest(layers.risk), settings=self._settings("graph")
@@ -619,22 +651,12 @@ class AreaStages:
             self._hit("pairs", pairs_key, True)  # not loaded: the graph holds them
             self._hit("graph", graph_key, True)
             return graph
-        found = self._arrays("pairs", pairs_key)
-        self._hit("pairs", pairs_key, found is not None)
-        if found is None:
-            graph = build_area_graph(area, layers, towers)
-            pairs = {
-                "cell": graph.cells[graph.pair_cell], "tower": graph.pair_tower, "link": graph.link,
-                "handover_success": graph.handover_success,
-            }  # fmt: skip
-            self._store("pairs", pairs_key, arrays=pairs)
-        else:
-            p = found[0]
-            # the last step of build_area_graph, on the stored pairs
-            graph = build_graph(
-                area.grid.shape3d, p["cell"], p["tower"], p["link"], 1.0 - layers.risk,
-                handover_success=p["handover_success"], objective=area.objective,
-            )  # fmt: skip
+        pairs: AreaPairs | None = self._load_dataclass("pairs", pairs_key, AreaPairs)
+        self._hit("pairs", pairs_key, pairs is not None)
+        if pairs is None:
+            pairs = area_pairs(area, layers, towers)
+            self._store("pairs", pairs_key, pairs)
+        graph = graph_from_pairs(area, layers, pairs)
         self._hit("graph", graph_key, False)
         self._store("graph", graph_key, graph)
         return graph
