@@ -228,10 +228,13 @@ def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
     """The :class:`AreaOutcome` of a planned area."""
     missions = []
     for r in plan.results:
-        route = r.route
+        route, reason = r.route, r.reason
+        violations = r.violations
+        if reason is None and violations:  # rejected: the first violation, and how many more
+            reason = str(violations[0]) + (f" (and {len(violations) - 1} more)" if len(violations) > 1 else "")
         missions.append(
             MissionOutcome(
-                name=r.mission.name, status=r.status, reason=r.reason,
+                name=r.mission.name, status=r.status, reason=reason,
                 dependability=None if route is None else float(route.dependability),
                 cost=None if route is None else float(route.cost),
                 weighted_cost=None if route is None else float(route.weighted_cost),
