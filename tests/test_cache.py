@@ -54,7 +54,7 @@ def test_second_run_reuses_every_stage_with_the_same_outputs(area_file: Path, tm
     # reused arrays are read-only memory maps of the .npy files, not copies
     assert isinstance(second.layers.obstacles, np.memmap)
     assert not second.layers.obstacles.flags.writeable
-    assert not second.graph.matrix.data.flags.writeable and not second.graph.matrix.indices.flags.writeable
+    assert not second.cube_towers.link.flags.writeable and not second.cube_towers.indptr.flags.writeable
 
 
 def test_a_changed_mission_reuses_layers_and_pairs_and_routes_like_a_fresh_run(
@@ -79,12 +79,16 @@ def test_a_changed_mission_reuses_layers_and_pairs_and_routes_like_a_fresh_run(
     assert [r.mission.name for r in second.results] == ["along-row-3", "row-3-to-8"]
 
 
-def test_changed_objective_weights_reuse_the_pairs_and_rebuild_the_graph(tmp_path: Path) -> None:
+def test_changed_objective_weights_reuse_every_stage(tmp_path: Path) -> None:
     cache = tmp_path / "cache"
-    plan_and_write(write_small_area(tmp_path / "a", [OK_MISSION]), tmp_path / "first", cache)
+    first = plan_and_write(write_small_area(tmp_path / "a", [OK_MISSION]), tmp_path / "first", cache)
     weighted = write_small_area(tmp_path / "a", [OK_MISSION], extra="[objective]\nground_safeness = 0.25")
     second = plan_and_write(weighted, tmp_path / "second", cache)
-    assert second.cache_hits == {**ALL_REUSED, "graph": False}
+    assert second.cache_hits == ALL_REUSED
+    r1, r2 = first.results[0].route, second.results[0].route
+    assert r1 is not None and r2 is not None
+    # the search used the new weights (k_GS = 0.25 shrinks the ground term), not the stored ones
+    assert r2.weighted_cost < r1.weighted_cost
     plan_and_write(weighted, tmp_path / "fresh", None)
     assert files_of(tmp_path / "second") == files_of(tmp_path / "fresh")
 
@@ -102,7 +106,7 @@ def test_a_changed_zone_file_rebuilds_exactly_the_stages_that_depend_on_it(area_
     second = plan_and_write(area_file, tmp_path / "second", cache)
     assert second.cache_hits == {
         "read.sources": True, "read.zones": False, "layers.base": True, "layers.nofly": False,
-        "towers": True, "pairs": False, "graph": False,
+        "towers": True, "pairs": False,
     }  # fmt: skip
     assert second.layers.nofly[:, 16, 11].all() and not second.layers.nofly[:, 16, 17].any()
     plan_and_write(area_file, tmp_path / "fresh", None)
@@ -115,7 +119,7 @@ def test_a_changed_tower_filter_keeps_the_sources_and_layers(tmp_path: Path) -> 
     plan = bvlos.plan_area(
         write_small_area(tmp_path / "a", [OK_MISSION], extra="[towers]\nmin_samples = 2"), cache=cache
     )
-    assert plan.cache_hits == {**ALL_REUSED, "towers": False, "pairs": False, "graph": False}
+    assert plan.cache_hits == {**ALL_REUSED, "towers": False, "pairs": False}
 
 
 def test_a_tampered_pickle_is_never_unpickled(

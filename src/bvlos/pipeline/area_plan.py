@@ -24,8 +24,9 @@ from bvlos.pipeline.cache import AreaStages, StageCache
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs
 from bvlos.pipeline.layers import Layers
-from bvlos.pipeline.missions import MissionResult, check_missions, solve_missions
-from bvlos.plan.graph import DependabilityGraph
+from bvlos.pipeline.missions import MissionResult, build_area_search, check_missions, solve_missions
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.search import ImplicitGraph
 
 log = logging.getLogger(__name__)
 
@@ -60,14 +61,17 @@ class AreaPlan:
         obstacles, no-fly cubes, population, ground risk and free cubes on the grid.
     towers
         the towers serving the box.
-    graph
-        the dependability graph the missions were solved on.
+    cube_towers
+        the towers each cube sees (the (cube, tower) pairs with L and P_HSR).
+    search
+        the implicit dependability graph the missions were solved on
+        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
     results
         one :class:`~bvlos.pipeline.missions.MissionResult` per mission, in the area file's order.
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``, ``fly``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
     cache_hits
         with a stage cache: stage name -> True when reused, False when built (see
         :mod:`bvlos.pipeline.cache`); empty without one.
@@ -77,7 +81,8 @@ class AreaPlan:
     inputs: Inputs
     layers: Layers
     towers: Towers
-    graph: DependabilityGraph
+    cube_towers: CubeTowers
+    search: ImplicitGraph
     results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
@@ -109,8 +114,8 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
     cache
         a :class:`~bvlos.pipeline.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
-        the read, layer, tower, pair and graph stages whose inputs are unchanged are reused from
-        it, the others built and stored. None (default): everything is built.
+        the read, layer, tower and pair stages whose inputs are unchanged are reused from it, the
+        others built and stored. None (default): everything is built.
 
     Returns
     -------
@@ -127,8 +132,8 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
     if not isinstance(area, Area):
         area = read_area(area)
     timings: dict[str, float] = {}
-    # read_inputs, build_layers, build_towers and build_area_graph, each reused from the cache when
-    # its inputs are unchanged (bvlos.pipeline.cache); without a cache, the plain calls
+    # read_inputs, build_layers, build_towers and build_area_pairs, each reused from the cache when its
+    # inputs are unchanged (bvlos.pipeline.cache); without a cache, the plain calls
     stages = AreaStages(area, cache)
     with _timed(timings, "read"):
         inputs = stages.read_inputs()
@@ -137,19 +142,20 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
     with _timed(timings, "towers"):
         towers = stages.build_towers(inputs)
     ends = check_missions(area, layers)
+    with _timed(timings, "pairs"):
+        cube_towers = stages.build_area_pairs(layers, towers)
     with _timed(timings, "graph"):
-        graph = stages.build_area_graph(layers, towers)
+        search = build_area_search(area, layers, cube_towers)
     with _timed(timings, "search"):
-        results = solve_missions(area, graph, ends)
+        results = solve_missions(area, search, ends)
     with _timed(timings, "fly"):
-        results = fly_missions(area, inputs, layers, graph, results, ends)
-    pair_flat = graph.cells[graph.pair_cell]
+        results = fly_missions(area, inputs, layers, cube_towers, results, ends)
     coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, pair_flat),
+        link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),
     )
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
-        area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
         results=tuple(results), coverage=coverage, timings=timings, cache_hits=stages.hits,
     )  # fmt: skip

@@ -17,23 +17,24 @@ stage              key                                                          
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
 ``pairs``          the sha256 of the free cubes and of every other layer array but the  ``.npy``
                    population and the ground risk; ``towers``' key; [link],
-                   [handover], ``environment``, the grid
-``graph``          ``pairs``' key, the sha256 of the ground risk; the objective, drone,  ``.npy``
-                   link, handover, [flight], the grid
+                   [handover], ``environment``, the grid (the
+                   :class:`~bvlos.plan.cubetowers.CubeTowers`)
 =================  ===================================================================  ===========
+
+The implicit search graph over the pairs (:func:`~bvlos.pipeline.missions.build_area_search`) is
+not stored: it takes about 10 ms for 36,000 cubes, less than reading it back.
 
 Keys are built by *exclusion*: a stage's key holds every field of the :class:`Area` except the
 ones listed as irrelevant to it, so a section the area file gains later invalidates every stage
-until it is listed (a miss, never a wrong hit). Changing a mission reuses every stage; changing
-the objective weights reuses everything up to the pairs and rebuilds the graph (a fraction of a
-second); touching a zone file (a change of its content: only the sha256 counts, not the mtime)
-rebuilds ``read.zones``, ``layers.nofly``, ``pairs`` and ``graph`` and reuses the buildings, the
-base layers and the towers. The pairs are keyed on the *content* of the layers, so a zone edit
+until it is listed (a miss, never a wrong hit). Changing a mission or the objective
+weights reuses every stage; touching a zone file (a change of its content: only the sha256
+counts, not the mtime) rebuilds ``read.zones``, ``layers.nofly`` and ``pairs`` and reuses the
+buildings, the base layers and the towers. The pairs are keyed on the *content* of the layers, so a zone edit
 that leaves the rasterised no-fly cubes as they were still reuses the pairs.
 
 Storage (``build/cache/stages/<stage>/<key>/``)
 -----------------------------------------------
-Arrays (layers, pairs, the graph's CSR arrays) as ``.npy``, memory-mapped read-only on load, so
+Arrays (layers, pairs) as ``.npy``, memory-mapped read-only on load, so
 the workers of one machine share the page cache rather than copies. Tables (GeoDataFrames of
 the sources, the towers) as pickle: a GeoPackage or Parquet round trip would not keep every
 dtype, ``attrs`` and CRS exactly (and there is no Parquet engine among the dependencies).
@@ -80,15 +81,15 @@ from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.towers import Towers
 from bvlos.pipeline.inputs import Inputs, read_inputs, read_zone_sources
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import AreaPairs, area_pairs, build_area_graph, graph_from_pairs
-from bvlos.plan.graph import DependabilityGraph
+from bvlos.pipeline.missions import build_area_pairs
+from bvlos.plan.cubetowers import CubeTowers
 
 log = logging.getLogger(__name__)
 
 #: Where the stages are stored by default (beside the Overpass downloads of ``build/cache``).
 DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order :func:`bvlos.plan_area` runs them.
-STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs", "graph")
+STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
 #: Version of the folder layout and index; entries of another format are misses.
 CACHE_FORMAT = 1
 
@@ -120,10 +121,9 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
         "flight",
     ),
-    "graph": (*_ALWAYS, "sources", "zone_rules", "clearance_m", "population", "obstacles", "towers"),
 }  # fmt: skip
-#: Layers the pairs never read (the graph reads the risk, and is keyed on it; the obstacle table is the vector
-#: form of ``obstacles``, for verification).
+#: Layers the pairs never read (the search graph reads the risk; the obstacle table is the vector form of
+#: ``obstacles``, for verification).
 PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk", "obstacle_table"})
 
 
@@ -475,7 +475,7 @@ class AreaStages:
     """The stages of :func:`bvlos.plan_area` for one area, each reused from ``cache`` when its key is unchanged.
 
     With ``cache=None`` every method calls the stage function itself. Call them in order:
-    :meth:`read_inputs`, :meth:`build_layers`, :meth:`build_towers`, :meth:`build_area_graph`.
+    :meth:`read_inputs`, :meth:`build_layers`, :meth:`build_towers`, :meth:`build_area_pairs`.
 
     Attributes
     ----------
@@ -626,12 +626,11 @@ class AreaStages:
         towers: Towers = self._value("towers", key, lambda: build_towers(area, inputs))
         return towers
 
-    def build_area_graph(self, layers: Layers, towers: Towers) -> DependabilityGraph:
-        """:func:`~bvlos.pipeline.missions.build_area_graph`, as two stages: the (cell, tower) pairs with their
-        link and handover probabilities, and the graph over them under the objective."""
+    def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
+        """:func:`~bvlos.pipeline.missions.build_area_pairs`: the (cube, tower) pairs with L and P_HSR."""
         area = self.area
         if self.cache is None:
-            return build_area_graph(area, layers, towers)
+            return build_area_pairs(area, layers, towers)
         layer_digests = {
             f.name: _layer_digest(getattr(layers, f.name))
             for f in dataclasses.fields(layers)
@@ -640,23 +639,12 @@ class AreaStages:
         if any(v is None for v in layer_digests.values()):  # a layer with no digest: count the layers' own key
             layer_digests["layers.base"] = self._upstream("layers.base")
             layer_digests["layers.nofly"] = self._upstream("layers.nofly")
-        pairs_key = self._key(
+        key = self._key(
             "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs")
         )
-        graph_key = self._key(
-            "graph", pairs=pairs_key, risk=array_digest(layers.risk), settings=self._settings("graph")
-        )
-        graph: DependabilityGraph | None = self._load_dataclass("graph", graph_key, DependabilityGraph)
-        if graph is not None:
-            self._hit("pairs", pairs_key, True)  # not loaded: the graph holds them
-            self._hit("graph", graph_key, True)
-            return graph
-        pairs: AreaPairs | None = self._load_dataclass("pairs", pairs_key, AreaPairs)
-        self._hit("pairs", pairs_key, pairs is not None)
+        pairs: CubeTowers | None = self._load_dataclass("pairs", key, CubeTowers)
+        self._hit("pairs", key, pairs is not None)
         if pairs is None:
-            pairs = area_pairs(area, layers, towers)
-            self._store("pairs", pairs_key, pairs)
-        graph = graph_from_pairs(area, layers, pairs)
-        self._hit("graph", graph_key, False)
-        self._store("graph", graph_key, graph)
-        return graph
+            pairs = build_area_pairs(area, layers, towers)
+            self._store("pairs", key, pairs)
+        return pairs
