@@ -7,7 +7,7 @@ AREA   ?= helsinki
 AREAS  ?= $(basename $(notdir $(wildcard pipeline/areas/*.toml)))
 STAMP  := $(VENV)/.installed
 
-.PHONY: route routes test lint bench clean scenario
+.PHONY: route routes test lint bench nightly clean scenario
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python pipeline/bench.py
+
+# The property-based tests with 16 times the examples (hypothesis profile "nightly").
+nightly: $(STAMP)
+	BVLOS_HYPOTHESIS_PROFILE=nightly $(BIN)/python -m pytest tests/test_properties.py -q
 
 # Regenerates the documented tower and no-fly scenario of sample_data/helsinki/ from the OSM extract.
 scenario: $(STAMP)

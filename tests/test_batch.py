@@ -184,8 +184,9 @@ def test_batch_needs_an_area_file(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_memory_estimate_of_the_small_area(tmp_path: Path) -> None:
     area = bvlos.read_area(write_small_area(tmp_path, [OK_MISSION]))
-    # 20 x 20 x 4 = 1,600 cubes: 1,600 x 100 B + 1,600 cubes x 4 pairs x 400 B (paper preset)
-    assert memory_estimate(area) == 160_000 + 2_560_000
+    # 20 x 20 x 4 = 1,600 cubes and 400 ground cells under the paper preset: the estimator's 160 MiB fixed,
+    # 40 B per cube and 64 B per ground cell, and 4 pairs per cube at 100 B per pair
+    assert memory_estimate(area) == 160 * 2**20 + 1_600 * 40 + 400 * 64 + 1_600 * 4 * 100
 
 
 def test_two_large_areas_never_run_at_once_on_one_machine() -> None:

@@ -40,6 +40,24 @@ class RowsDroppedWarning(DataWarning):
     """Source rows or objects were left out (unreadable values, missing coordinates)."""
 
 
+class ZoneNotPlacedWarning(DataWarning):
+    """A blocking no-fly zone reaches the box but was burnt into none of its cells."""
+
+
+class PartialFeatureWarning(DataWarning):
+    """OSM objects the extract cut at its edge were kept from what it has (ways closed from the nodes present,
+    multipolygons assembled from the members present)."""
+
+
+class BuildingNodeWarning(DataWarning):
+    """Buildings mapped as a single node were given a default footprint."""
+
+
+class CoverageWarning(DataWarning):
+    """The box reaches beyond the area a source covers (an OSM extract's bounds): no data there is not
+    the same as nothing there."""
+
+
 class FenceWarning(DataWarning):
     """A no-fly zone near a route was left out of its plan's geofence (the vertex budget, or the route
     passes within the fence clearance); the message names the zone, the mission and the reason."""

@@ -29,6 +29,7 @@ from bvlos.config.area import (
     Sources,
     TowerOptions,
 )
+from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
 from bvlos.config.parameters import (
     ENVIRONMENTS,
@@ -41,9 +42,15 @@ from bvlos.config.parameters import (
     PhysicalLink,
     RadioProfile,
 )
+from bvlos.config.risk import (
+    CRITICAL_AREA_CHOICES,
+    FATALITY_MODELS,
+    RISK_MODELS,
+    RiskSettings,
+)
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.errors import InputError
-from bvlos.grid import Grid
+from bvlos.grid import Grid, crs_problems
 
 _KEYS: dict[str, set[str]] = {
     "": {
@@ -64,6 +71,7 @@ _KEYS: dict[str, set[str]] = {
         "handover",
         "objective",
         "drone",
+        "risk",
         "flight",
         "missions",
     },
@@ -78,22 +86,18 @@ _KEYS: dict[str, set[str]] = {
     "radio_profile": {f.name for f in fields(RadioProfile)},
     "objective": {"ground_safeness", "link_reliability", "handover", "distance_per_km", "climb_per_100m"},
     "flight": set(FLIGHT_KEYS),
-    "drone": {
-        "mass_kg",
-        "cruise_speed_mps",
-        "exposed_area_m2",
-        "failure_rate_per_hour",
-        "sheltering",
-        "climb_speed_mps",
-        "descent_speed_mps",
-        "endurance_min",
-    },
+    "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
+    "risk": {f.name for f in fields(RiskSettings)},
     "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof"},
 }
 
 
+#: Problems listed in one error message; the rest are counted ("and N more problem(s)").
+MAX_PROBLEMS = 10
+
+
 class _Problems:
-    """Collects every problem of one file, then raises once."""
+    """Collects every problem of one file, then raises once (the first :data:`MAX_PROBLEMS` listed)."""
 
     def __init__(self, source: str) -> None:
         self.source = source
@@ -105,7 +109,9 @@ class _Problems:
 
     def raise_if_any(self) -> None:
         if self.items:
-            raise InputError(f"{self.source}: " + "; ".join(self.items))
+            more = len(self.items) - MAX_PROBLEMS
+            tail = f"; and {more:,} more problem(s)" if more > 0 else ""
+            raise InputError(f"{self.source}: " + "; ".join(self.items[:MAX_PROBLEMS]) + tail)
 
 
 def _number(
@@ -151,6 +157,9 @@ def _path(p: _Problems, base: Path, value: Any, label: str) -> Path | None:
         return None
     path = Path(value).expanduser()
     path = path if path.is_absolute() else (base / path)
+    if path.is_dir():
+        p.add(label, f"{path} is a directory, not a file; name the file inside it")
+        return None
     if not path.is_file():
         p.add(label, f"file {path} does not exist")
         return None
@@ -167,8 +176,13 @@ def _paths(p: _Problems, base: Path, value: Any, label: str) -> tuple[Path, ...]
 
 
 def _unknown(p: _Problems, table: dict[str, Any], section: str, label: str) -> None:
-    for key in sorted(set(table) - _KEYS[section]):
+    unknown = set(table) - _KEYS[section]
+    listed = sorted(unknown)[: MAX_PROBLEMS // 2] if len(unknown) > MAX_PROBLEMS else sorted(unknown)
+    for key in listed:
         p.add(f"{label}.{key}" if label else key, f"unknown key (expected one of {', '.join(sorted(_KEYS[section]))})")
+    if len(unknown) > len(listed):
+        where = f"[{label}]" if label else "the top level"
+        p.add("", f"and {len(unknown) - len(listed):,} more unknown key(s) in {where}")
 
 
 def _table(p: _Problems, data: dict[str, Any], key: str) -> dict[str, Any]:
@@ -288,6 +302,40 @@ def _population(p: _Problems, t: dict[str, Any]) -> PopulationOptions:
     )
 
 
+_LINK_FIELD_TYPES = {f.name: str(f.type) for f in fields(PhysicalLink)}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _link_value_problem(key: str, value: Any) -> str | None:
+    """What is wrong with the type of one physical-model key of ``[link]``, or None."""
+    kind = _LINK_FIELD_TYPES.get(key, "")
+    optional = "None" in kind
+    if kind.startswith("tuple"):
+        ok = isinstance(value, list) and all(_is_number(v) for v in value)
+        return None if ok or (optional and value is None) else f"{value!r} must be a list of numbers"
+    if kind.startswith(("float", "int")):
+        if key == "max_towers" and value is None:
+            return None
+        return None if _is_number(value) else f"{value!r} must be a number, not {type(value).__name__}"
+    if kind.startswith("str"):
+        return None if isinstance(value, str) else f"{value!r} must be a string"
+    return None
+
+
+def _link_model_problems(p: _Problems, message: str) -> None:
+    """Each problem :class:`PhysicalLink` reports (``"link model: a = 1 must ...; b = ..."``) under its key."""
+    body = message.removeprefix("link model: ")
+    for part in body.split("; "):
+        name, sep, _ = part.partition(" = ")
+        if sep and name in _LINK_FIELD_TYPES:
+            p.add(f"link.{name}", part)
+        else:
+            p.add("link", part)
+
+
 def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment: str) -> LinkSettings:
     model = t.get("model", "paper")
     if model not in ("paper", "physical"):
@@ -308,12 +356,16 @@ def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment:
             continue
         if key == "max_towers" and value in ("all", 0):
             value = None
+        problem = _link_value_problem(key, value)
+        if problem:
+            p.add(f"link.{key}", problem)
+            continue
         kwargs[key] = tuple(value) if isinstance(value, list) else value
     mast = _number(p, t, "rooftop_mast_m", "link.rooftop_mast_m", ROOFTOP_MAST_M, low=0.0, high=math.inf)
     try:
         physical = PhysicalLink(**kwargs)
     except (InputError, TypeError, ValueError) as exc:
-        p.add("link", str(exc))
+        _link_model_problems(p, str(exc))
         physical = None
     profiles = dict(RADIO_PROFILES)
     for radio in sorted(set(radio_t) & set(RADIO_PROFILES)):
@@ -396,6 +448,18 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
                         grid = Grid.from_bbox(bbox, cell, ceiling, crs)
         except InputError as exc:
             p.add("bounds" if "bounds" in data else "bbox", str(exc))
+    if grid is not None and clearance is not None and clearance > (grid.levels - 0.5) * grid.cell_size:
+        p.add(
+            "clearance_m",
+            f"{clearance:g} m blocks every cube: it is added to every obstacle top and to the bare ground, and the "
+            f"top level's cube starts at {(grid.levels - 0.5) * grid.cell_size:g} m; give a clearance below that",
+        )
+    if grid is not None:
+        problems = crs_problems(grid.crs, grid.bounds, grid.cell_size)
+        for text in problems:
+            p.add("crs" if "is not true to scale" in text else ("bounds" if "bounds" in data else "bbox"), text)
+        if problems:
+            grid = None
     return grid, clearance
 
 
@@ -420,20 +484,102 @@ def _flight(p: _Problems, t: dict[str, Any]) -> Flight:
     return Flight()
 
 
-def _drone(p: _Problems, t: dict[str, Any]) -> DroneProfile:
-    """``[drone]``: the drone of the ground-risk model."""
-    d = DroneProfile()
-    values = {
-        k: _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
-        for k in ("mass_kg", "cruise_speed_mps", "exposed_area_m2", "failure_rate_per_hour")
+#: ``[drone]`` keys that are numbers (the rest: ``preset``, ``name``, ``kind``, ``parachute``, ``sheltering``).
+_DRONE_NUMBERS = tuple(f.name for f in fields(Drone) if f.name not in ("name", "kind", "parachute"))
+
+
+def _drone(p: _Problems, t: dict[str, Any]) -> tuple[Drone, DroneProfile]:
+    """``[drone]``: a preset (``"paper"``, MODEL.md's worked example, by default) with any field overridden, and
+    its view for the paper's ground-risk model (with ``sheltering``).
+
+    ``max_speed_mps`` left out is the preset's, raised to ``cruise_speed_mps`` when that is faster. The
+    take-off and landing speeds and the endurance of the flight checks are the file's, else the named preset's,
+    else :class:`~bvlos.config.parameters.DroneProfile`'s (endurance not checked).
+    """
+    preset = t.get("preset", "paper")
+    if not isinstance(preset, str) or preset not in DRONE_PRESETS:
+        p.add("drone.preset", f"{preset!r} is not one of {', '.join(map(repr, DRONE_PRESETS))}")
+        preset = "paper"
+    base = DRONE_PRESETS[preset]
+    changes: dict[str, Any] = {}
+    for key in _DRONE_NUMBERS:
+        if key in t:
+            value = _number(p, t, key, f"drone.{key}", None, positive=True)
+            if value is not None:
+                changes[key] = value
+    for key in ("name", "kind"):
+        if key in t:
+            if isinstance(t[key], str) and t[key]:
+                changes[key] = t[key]
+            else:
+                p.add(f"drone.{key}", f"{t[key]!r} must be a non-empty string")
+    if "parachute" in t:
+        changes["parachute"] = _bool(p, t, "parachute", "drone.parachute", base.parachute)
+    if "max_speed_mps" not in changes and changes.get("cruise_speed_mps", 0.0) > base.max_speed_mps:
+        changes["max_speed_mps"] = changes["cruise_speed_mps"]
+    sheltering = _number(p, t, "sheltering", "drone.sheltering", 0.5, positive=True, high=1.0)
+    try:
+        aircraft = replace(base, **changes)
+    except InputError as exc:
+        p.add("drone", str(exc))
+        aircraft = base
+    profile = aircraft.to_profile(sheltering=0.5 if sheltering is None else sheltering)
+    named, d = "preset" in t, DroneProfile()
+    flight = {
+        k: getattr(aircraft if named or k in changes else d, k)
+        for k in ("climb_speed_mps", "descent_speed_mps", "endurance_min")
     }
-    sheltering = _number(p, t, "sheltering", "drone.sheltering", d.sheltering, positive=True, high=1.0)
-    values["sheltering"] = sheltering
-    for k in ("climb_speed_mps", "descent_speed_mps"):
-        values[k] = _number(p, t, k, f"drone.{k}", getattr(d, k), positive=True)
-    values["endurance_min"] = _number(p, t, "endurance_min", "drone.endurance_min", None, positive=True)
-    values = {k: v for k, v in values.items() if v is not None or k == "endurance_min"}
-    return DroneProfile(**{k: getattr(d, k) if v is None else v for k, v in values.items()})
+    return aircraft, replace(profile, **flight)
+
+
+def _risk(p: _Problems, data: dict[str, Any], aircraft: Drone) -> RiskSettings | None:
+    """``[risk]``: None when the file has none (the paper preset, no budget)."""
+    if "risk" not in data:
+        return None
+    t = _table(p, data, "risk")
+    d = RiskSettings()
+    kwargs: dict[str, Any] = {}
+    choices_of = {"model": RISK_MODELS, "critical_area": CRITICAL_AREA_CHOICES, "fatality": FATALITY_MODELS}
+    for key, choices in choices_of.items():
+        value = t.get(key, getattr(d, key))
+        if value not in choices:
+            p.add(f"risk.{key}", f"{value!r} is not one of {', '.join(map(repr, choices))}")
+        else:
+            kwargs[key] = value
+    for key, low, high in (
+        ("wind_speed_mps", 0.0, math.inf),
+        ("wind_from_deg", -math.inf, math.inf),
+        ("heading_deg", -math.inf, math.inf),
+        ("heading_spread_deg", 0.0, 180.0),
+        ("sheltering_radius_m", 0.0, math.inf),
+    ):
+        if key in t:
+            value = _number(p, t, key, f"risk.{key}", None, low=low, high=high)
+            if value is not None:
+                kwargs[key] = value
+    budget = t.get("max_fatality_rate_per_hour", d.max_fatality_rate_per_hour)
+    if budget is False:
+        kwargs["max_fatality_rate_per_hour"] = None
+    else:
+        value = _number(p, t, "max_fatality_rate_per_hour", "risk.max_fatality_rate_per_hour", budget, positive=True)
+        if value is not None:
+            kwargs["max_fatality_rate_per_hour"] = value
+    if "max_igrc" in t:
+        cls = t["max_igrc"]
+        if isinstance(cls, bool) or not isinstance(cls, int) or not 1 <= cls <= 10:
+            p.add("risk.max_igrc", f"{cls!r} must be a whole number from 1 to 10 (SORA 2.5 Table 2)")
+        else:
+            kwargs["max_igrc"] = cls
+    model = kwargs.get("model", d.model)
+    if model == "glide" and aircraft.glide_ratio is None:
+        p.add("risk.model", "'glide' needs a glide ratio: set drone.glide_ratio (or a fixed-wing preset)")
+    if model == "parachute" and not aircraft.parachute:
+        p.add("risk.model", "'parachute' needs drone.parachute = true and drone.parachute_descent_speed_mps")
+    try:
+        return RiskSettings(**kwargs)
+    except InputError as exc:
+        p.add("risk", str(exc))
+        return d
 
 
 def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
@@ -515,7 +661,8 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
 
     flight = _flight(p, _table(p, data, "flight"))
     objective = _objective(p, _table(p, data, "objective"), flight)
-    drone = _drone(p, _table(p, data, "drone"))
+    aircraft, drone = _drone(p, _table(p, data, "drone"))
+    risk = _risk(p, data, aircraft)
 
     missions = _missions(p, data.get("missions", []))
 
@@ -538,4 +685,6 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         zone_rules=zone_rules,
         link=link,
         handover=handover,
+        aircraft=aircraft,
+        risk=risk,
     )

@@ -21,10 +21,12 @@ from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.cache import AreaStages, StageCache
+from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs
 from bvlos.pipeline.layers import Layers
 from bvlos.pipeline.missions import MissionResult, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.risk import assess_results
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
 
@@ -105,13 +107,18 @@ def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
     timings[stage] = time.perf_counter() - t0
 
 
-def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None = None) -> AreaPlan:
+def plan_area(
+    area: Area | str | Path, *, max_memory_bytes: int | None = None, cache: StageCache | str | Path | None = None
+) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
     ----------
     area
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    max_memory_bytes
+        refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
+        available on the machine.
     cache
         a :class:`~bvlos.pipeline.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
         the read, layer, tower and pair stages whose inputs are unchanged are reused from it, the
@@ -126,11 +133,13 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
     Raises
     ------
     InputError
-        a bad area file or data source, or a mission end outside the box, in an obstacle or a
-        no-fly zone (every problem in one message).
+        a bad area file or data source, a mission end outside the box, in an obstacle or a no-fly zone
+        (every problem in one message), or a plan larger than the memory limit (checked before the layers
+        and again before the graph are built).
     """
     if not isinstance(area, Area):
         area = read_area(area)
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     # read_inputs, build_layers, build_towers and build_area_pairs, each reused from the cache when its
     # inputs are unchanged (bvlos.pipeline.cache); without a cache, the plain calls
@@ -142,6 +151,7 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
     with _timed(timings, "towers"):
         towers = stages.build_towers(inputs)
     ends = check_missions(area, layers)
+    check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs"):
         cube_towers = stages.build_area_pairs(layers, towers)
     with _timed(timings, "graph"):
@@ -149,7 +159,7 @@ def plan_area(area: Area | str | Path, *, cache: StageCache | str | Path | None 
     with _timed(timings, "search"):
         results = solve_missions(area, search, ends)
     with _timed(timings, "fly"):
-        results = fly_missions(area, inputs, layers, cube_towers, results, ends)
+        results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
         towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),

@@ -35,7 +35,7 @@ import os
 import secrets
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -44,6 +44,7 @@ from bvlos.errors import BvlosError, InputError
 from bvlos.io.area import read_area
 from bvlos.pipeline.area_plan import AreaPlan, plan_area
 from bvlos.pipeline.cache import StageCache, as_cache
+from bvlos.pipeline.estimate import BYTES_PER_PAIR, BYTES_PER_PAIR_PHYSICAL, estimate_memory
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -60,8 +61,6 @@ SUMMARY_COLUMNS = (
 TIMING_COLUMNS = ("seconds",)
 #: Outcomes from best to worst; an area's status is its worst mission's.
 STATUSES = ("ok", "no_route", "rejected", "error")
-#: The simple memory estimate: bytes per cube (layers, coverage) and per (cube, tower) pair (pairs, graph edges).
-BYTES_PER_CUBE, BYTES_PER_PAIR = 100, 400
 #: Towers per cube assumed by :func:`memory_estimate` when the link model does not cap them.
 PAIRS_PER_CUBE = 4
 #: Share of a local machine's memory the areas planned at once may take together.
@@ -143,19 +142,19 @@ class BatchResult:
 
 # ------------------------------------------------------------------------------ memory
 def memory_estimate(area: Area) -> int:
-    """Bytes planning ``area`` is expected to need at its peak.
+    """Bytes planning ``area`` is expected to need at its peak, from the area file alone (no data read).
 
-    A simple stand-in until the estimator of issue 9 lands (point this function at it):
-    ``h·m·n`` cubes × :data:`BYTES_PER_CUBE` + pairs × :data:`BYTES_PER_PAIR`, with pairs = cubes ×
-    the physical model's ``max_towers`` (:data:`PAIRS_PER_CUBE` under the paper preset or ``"all"``).
+    :func:`bvlos.pipeline.estimate.estimate_memory` of the grid (the fixed part and the layers), plus the pairs
+    it cannot count before the towers are read: every cube with the physical model's ``max_towers``
+    (:data:`PAIRS_PER_CUBE` under the paper preset or ``"all"``) at the estimator's bytes per pair. An upper
+    bound for the box; :func:`plan_area` then checks the exact estimate once the layers and towers are known.
     """
-    h, m, n = area.grid.shape3d
-    cubes = h * m * n
-    physical = area.link.physical
-    per_cube = (
-        physical.max_towers if area.link.model != "paper" and physical and physical.max_towers else PAIRS_PER_CUBE
-    )
-    return int(cubes * BYTES_PER_CUBE + cubes * per_cube * BYTES_PER_PAIR)
+    est = estimate_memory(area)
+    physical = area.link.physical if area.link.model != "paper" else None
+    per_cube = physical.max_towers if physical is not None and physical.max_towers else PAIRS_PER_CUBE
+    pairs = int(est.cubes) * per_cube
+    per_pair = BYTES_PER_PAIR_PHYSICAL if physical is not None else BYTES_PER_PAIR
+    return int(replace(est, pairs=pairs, per_pair_bytes=per_pair).total_bytes)
 
 
 class MemoryPlanner:

@@ -14,12 +14,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import geopandas as gpd
+import numpy as np
 import pandas as pd
 import shapely
+from rasterio.features import rasterize
 
 from bvlos.config.area import OSM, OVERPASS, Area, is_osm_file
-from bvlos.errors import DataWarning, InputError
-from bvlos.grid import WGS84
+from bvlos.errors import CoverageWarning, DataWarning, InputError
+from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import apply_zone_rules
 from bvlos.ingest.obstacles import obstacles_from_features
 from bvlos.ingest.towers import OSM_CELL_COLUMNS, cells_from_osm
@@ -97,6 +99,34 @@ def read_osm_source(area: Area) -> OsmFeatures | None:
     return ingest_osm(raw, area)
 
 
+def cells_outside(grid: Grid, extent: tuple[float, float, float, float]) -> int:
+    """Ground cells of the box whose centre lies outside a WGS 84 ``(west, south, east, north)`` extent."""
+    ring = shapely.segmentize(shapely.box(*extent), max(extent[2] - extent[0], extent[3] - extent[1]) / 64)
+    lon, lat = np.asarray(ring.exterior.coords).T
+    x, y = grid.from_lonlat(lon, lat)
+    inside = rasterize(
+        [(shapely.Polygon(np.column_stack([x, y])), 1)], out_shape=grid.shape, transform=grid.transform, fill=0,
+        dtype="uint8",
+    )  # fmt: skip
+    return int(inside.size - np.count_nonzero(inside))
+
+
+def warn_beyond_extent(grid: Grid, extent: tuple[float, float, float, float] | None, source: str, how: str) -> None:
+    """A :class:`~bvlos.errors.CoverageWarning` when the box reaches beyond what a source covers."""
+    if extent is None:
+        return
+    outside = cells_outside(grid, extent)
+    if outside:
+        total = grid.width * grid.height
+        warnings.warn(
+            f"{source}: {outside:,} of the box's {total:,} ground cells ({100 * outside / total:.1f} %) lie beyond the "
+            f"extract's {how} {[round(v, 6) for v in extent]}: no building or obstacle is known there, which is not "
+            f"the same as none; use an extract that covers the box {[round(v, 6) for v in grid.bbox_wgs84()]}",
+            CoverageWarning,
+            stacklevel=3,
+        )
+
+
 def read_tower_rows(area: Area, osm: OsmFeatures | None) -> pd.DataFrame:
     """Every tower source row: OpenCelliD files, OSM files' telecom sites, and ``"osm"``."""
     frames = []
@@ -139,10 +169,39 @@ def _overlaps(population: Raster | gpd.GeoDataFrame, area: Area) -> bool:
     return bool(population.to_crs(area.grid.crs).intersects(box).any())
 
 
+def check_box_near_towers(area: Area, rows: pd.DataFrame) -> None:
+    """The box must lie within reach of some tower row: a box placed wrong (a bbox with latitude first, bounds
+    in degrees) is reported as such here, before any other source is blamed for not overlapping it."""
+    grid, reach = area.grid, area.tower_reach
+    lon, lat = rows["lon"].to_numpy(dtype=float), rows["lat"].to_numpy(dtype=float)
+    if not len(lon):
+        return
+    col, row = grid.cell_of(*grid.from_lonlat(lon, lat))
+    near = (col >= -reach) & (col < grid.width + reach) & (row >= -reach) & (row < grid.height + reach)
+    if near.any():
+        return
+    w, s, e, n = grid.bbox_wgs84()
+    cx, cy = (w + e) / 2, (s + n) / 2
+    extent = (float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max()))
+    hint = "; check the box and the tower files"
+    if extent[0] <= cy <= extent[2] and extent[1] <= cx <= extent[3]:
+        hint = (
+            f"; the box looks swapped (latitude first): bbox is [west, south, east, north], e.g. "
+            f"[{s:.5f}, {w:.5f}, {n:.5f}, {e:.5f}]"
+        )
+    raise InputError(
+        f"{area.path}: none of the {len(lon):,} tower rows of sources.towers lies in or within {reach} cells of the "
+        f"box (centre lon {cx:.5f}, lat {cy:.5f}); the rows lie within lon {extent[0]:.4f}..{extent[2]:.4f}, lat "
+        f"{extent[1]:.4f}..{extent[3]:.4f}{hint}"
+    )
+
+
 def read_inputs(area: Area) -> Inputs:
-    """Read every source the area file names."""
+    """Read every source the area file names (the tower rows first: they place the box)."""
     src, grid = area.sources, area.grid
     osm = read_osm_source(area)
+    tower_rows = read_tower_rows(area, osm)
+    check_box_near_towers(area, tower_rows)
     buildings = obstacles = None
     if osm is not None:
         for what, table in (("buildings", osm.buildings), ("obstacles", osm.obstacles)):
@@ -150,12 +209,15 @@ def read_inputs(area: Area) -> Inputs:
                 log.info(
                     "OSM %s left out: %s", what, ", ".join(f"{n:,} {k}" for k, n in table.attrs["dropped"].items())
                 )
+        if isinstance(src.buildings, Path):
+            how = "bounding box (its header)" if osm.buildings.attrs.get("extent_from") == "header" else "node extent"
+            warn_beyond_extent(grid, osm.buildings.attrs.get("extent"), src.buildings.name, how)
         bbox = grid.bbox_wgs84(BUILDING_MARGIN_M)
         buildings = _clip(osm.buildings, bbox)
         obstacles = _clip(osm.obstacles, bbox) if area.obstacles.osm_obstacles else None
     elif isinstance(src.buildings, Path):
         buildings = read_vector(src.buildings, "buildings")
-        if "height" not in buildings:
+        if "height" not in buildings and len(buildings):
             columns = ", ".join(str(c) for c in buildings.columns if c != buildings.geometry.name)
             raise InputError(f"{src.buildings}: buildings file has no 'height' column (metres); columns are {columns}")
     if buildings is not None and buildings.empty:
@@ -172,7 +234,7 @@ def read_inputs(area: Area) -> Inputs:
                 f"{[round(v, 5) for v in grid.bbox_wgs84()]} (WGS 84); check its extent and CRS"
             )
     return Inputs(
-        tower_rows=read_tower_rows(area, osm),
+        tower_rows=tower_rows,
         buildings=buildings,
         obstacles=obstacles,
         zones=read_zone_sources(area),

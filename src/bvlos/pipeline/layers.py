@@ -24,6 +24,7 @@ from bvlos.ingest.population import floor_area_from_buildings, population_from_s
 from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
 from bvlos.pipeline.inputs import Inputs
+from bvlos.pipeline.risk import build_risk_layers
 
 log = logging.getLogger(__name__)
 
@@ -41,9 +42,11 @@ class Layers:
     population
         float32 (m, n): residents per ground cell.
     risk
-        float64 (h, m, n): ground risk R per cube.
+        float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's (MODEL.md §4), or
+        with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.pipeline.risk`).
     free
-        bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free).
+        bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free; with ``[risk]``, nor
+        the risk budget).
     clear_obstacles
         float64 (m, n): H of the footprints grown by the horizontal clearance (``obstacles`` when
         it is 0); what blocks cubes, and the take-off and landing columns.
@@ -51,6 +54,10 @@ class Layers:
         the lowest cruise level (from ``[flight] min_altitude_m``; 1 under the paper preset).
     obstacle_table
         the obstacles as vectors in the grid's CRS (``height``, labels): what routes are verified against.
+    risk_rate
+        float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
+    risk_blocked
+        bool (h, m, n): cubes free of obstacles and zones that the risk budget blocks; None without ``[risk]``.
     """
 
     grid: Grid
@@ -62,6 +69,8 @@ class Layers:
     clear_obstacles: NDArray[np.float64] | None = None
     min_level: int = 1
     obstacle_table: gpd.GeoDataFrame | None = None
+    risk_rate: NDArray[np.float64] | None = None
+    risk_blocked: NDArray[np.bool_] | None = None
 
 
 def building_heights_of(buildings: gpd.GeoDataFrame) -> NDArray[np.float64]:
@@ -154,6 +163,9 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     free = ~(obstacle_blocked(clear, grid, area.clearance_m) | nofly)
     min_level = lowest_cruise_level(grid, flight.min_altitude_m)
     free[: min_level - 1] = False  # below the minimum altitude: take-off and landing columns only
+    risk_rate = risk_blocked = None
+    if area.risk is not None:
+        risk_rate, risk, free, risk_blocked = build_risk_layers(area, population, obstacles, free)
     log.info(
         "layers: %s×%s×%s cubes, %.1f%% free; obstacles in %.1f%% of ground cells; no-fly in %.1f%%; %s residents",
         grid.width, grid.height, grid.levels, 100 * free.mean(), 100 * (obstacles > 0).mean(),
@@ -162,6 +174,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     return Layers(
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
         clear_obstacles=clear, min_level=min_level, obstacle_table=table,
+        risk_rate=risk_rate, risk_blocked=risk_blocked,
     )  # fmt: skip
 
 
