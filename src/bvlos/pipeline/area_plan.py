@@ -21,11 +21,12 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
+from bvlos.pipeline.cache import AreaStages, StageCache
 from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
-from bvlos.pipeline.inputs import Inputs, read_inputs
-from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import MissionResult, build_area_pairs, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.inputs import Inputs
+from bvlos.pipeline.layers import Layers
+from bvlos.pipeline.missions import MissionResult, build_area_search, check_missions, solve_missions
 from bvlos.pipeline.risk import assess_results
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
@@ -74,6 +75,9 @@ class AreaPlan:
         best link and usable tower count per cube.
     timings
         seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
+    cache_hits
+        with a stage cache: stage name -> True when reused, False when built (see
+        :mod:`bvlos.pipeline.cache`); empty without one.
     """
 
     area: Area
@@ -85,6 +89,7 @@ class AreaPlan:
     results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    cache_hits: dict[str, bool] = field(default_factory=dict, compare=False)
 
     @property
     def grid(self) -> Grid:
@@ -104,7 +109,9 @@ def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
     timings[stage] = time.perf_counter() - t0
 
 
-def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -> AreaPlan:
+def plan_area(
+    area: Area | str | Path, *, max_memory_bytes: int | None = None, cache: StageCache | str | Path | None = None
+) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
@@ -114,6 +121,10 @@ def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -
     max_memory_bytes
         refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
         available on the machine.
+    cache
+        a :class:`~bvlos.pipeline.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
+        the read, layer, tower and pair stages whose inputs are unchanged are reused from it, the
+        others built and stored. None (default): everything is built.
 
     Returns
     -------
@@ -132,16 +143,19 @@ def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -
         area = read_area(area)
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
+    # read_inputs, build_layers, build_towers and build_area_pairs, each reused from the cache when its
+    # inputs are unchanged (bvlos.pipeline.cache); without a cache, the plain calls
+    stages = AreaStages(area, cache)
     with _timed(timings, "read"):
-        inputs = read_inputs(area)
+        inputs = stages.read_inputs()
     with _timed(timings, "layers"):
-        layers = build_layers(area, inputs)
+        layers = stages.build_layers(inputs)
     with _timed(timings, "towers"):
-        towers = build_towers(area, inputs)
+        towers = stages.build_towers(inputs)
     ends = check_missions(area, layers)
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs"):
-        cube_towers = build_area_pairs(area, layers, towers)
+        cube_towers = stages.build_area_pairs(layers, towers)
     with _timed(timings, "graph"):
         search = build_area_search(area, layers, cube_towers)
     with _timed(timings, "search"):
@@ -155,5 +169,5 @@ def plan_area(area: Area | str | Path, *, max_memory_bytes: int | None = None) -
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
-        results=tuple(results), coverage=coverage, timings=timings,
+        results=tuple(results), coverage=coverage, timings=timings, cache_hits=stages.hits,
     )  # fmt: skip
