@@ -29,6 +29,7 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 _FACE = {
     "Area": "bvlos.config.area",
     "AreaPlan": "bvlos.pipeline.area_plan",
+    "BatchResult": "bvlos.pipeline.batch",
     "BvlosError": "bvlos.errors",
     "Coverage": "bvlos.pipeline.area_plan",
     "DataWarning": "bvlos.errors",
@@ -50,6 +51,7 @@ _FACE = {
     "RiskSettings": "bvlos.config.risk",
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
+    "StageCache": "bvlos.pipeline.cache",
     "VerticalReferenceWarning": "bvlos.errors",
     "FenceWarning": "bvlos.errors",
     "Violation": "bvlos.plan.verify",
@@ -59,6 +61,7 @@ _FACE = {
     "build_towers": "bvlos.pipeline.layers",
     "pareto_front": "bvlos.pipeline.pareto",
     "plan_area": "bvlos.pipeline.area_plan",
+    "plan_batch": "bvlos.pipeline.batch",
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.pipeline.inputs",
     "solve_route": "bvlos.plan.route",
@@ -87,6 +90,8 @@ if TYPE_CHECKING:
     from bvlos.grid import Grid
     from bvlos.io.area import read_area
     from bvlos.pipeline.area_plan import AreaPlan, Coverage, plan_area
+    from bvlos.pipeline.batch import BatchResult, plan_batch
+    from bvlos.pipeline.cache import StageCache
     from bvlos.pipeline.inputs import Inputs, read_inputs
     from bvlos.pipeline.layers import Layers, build_layers, build_towers
     from bvlos.pipeline.missions import MissionResult, build_area_graph
@@ -113,6 +118,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "Area",
     "AreaPlan",
+    "BatchResult",
     "BvlosError",
     "Coverage",
     "DataWarning",
@@ -135,6 +141,7 @@ __all__ = [
     "RiskSettings",
     "Route",
     "RowsDroppedWarning",
+    "StageCache",
     "VerticalReferenceWarning",
     "Violation",
     "__version__",
@@ -144,6 +151,7 @@ __all__ = [
     "build_towers",
     "pareto_front",
     "plan_area",
+    "plan_batch",
     "read_area",
     "read_inputs",
     "solve_route",
