@@ -58,6 +58,11 @@ EXPECTED = {
     "routes.geojson": ("vector", {"geometry": "Line", "renderer": "categorized", "attr": "mission"}, "Routes"),
     "towers.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "radio"}, "Routes"),
     "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched"}, "Zones & obstacles"),
+    "obstacles.geojson": (
+        "vector",
+        {"geometry": "Polygon", "renderer": "graduated", "attr": "height_m"},
+        "Zones & obstacles",
+    ),
     "layers/nofly.tif": ("raster", {"renderer": "paletted", "per_level": False}, "Zones & obstacles"),
     "layers/obstacles.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Zones & obstacles"),
     "layers/coverage.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),

@@ -27,7 +27,7 @@ def test_plan_area_and_write_outputs(tmp_path):
     assert plan.area.name == "helsinki" and plan.all_routed
     assert [r.status for r in plan.results] == ["ok"] * len(plan.area.missions)
     assert plan.coverage.link.shape == plan.grid.shape3d == plan.layers.free.shape
-    assert set(plan.timings) == {"read", "layers", "towers", "graph", "search", "fly"}
+    assert set(plan.timings) == {"read", "layers", "towers", "pairs", "graph", "search", "fly"}
     # the same area as an Area object gives the same routes
     again = bvlos.plan_area(bvlos.read_area(HELSINKI))
     assert [r.route.dependability for r in again.results] == [r.route.dependability for r in plan.results]

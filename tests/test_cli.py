@@ -31,7 +31,7 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
     out = tmp_path / "out"
     code, stdout, _ = run(["route", str(area), "--out", str(out)], capsys)
     assert code == 0
-    assert "mission 'along-row-3': ok" in stdout
+    assert re.search(r"^along-row-3\s+ok\s", stdout, re.M)  # its row of the table
     names = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file() and p.suffix != ".qml")
     styles = {p.relative_to(out).as_posix() for p in out.rglob("*.qml")}
     assert {"routes.qml", "towers.qml", "layers/coverage.qml", "layers/free.qml", "layers/risk.qml"} <= styles
@@ -45,12 +45,20 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
         "layers/obstacles.tif",
         "layers/population.tif",
         "layers/risk.tif",
+        "manifest.json",
+        "obstacles.geojson",
+        "overview.png",
         "plans/along-row-3.plan",
         "plans/along-row-3.waypoints",
         "plans/routes.kml",
+        "points.geojson",
+        "profiles/along-row-3.png",
         "project.qgs",
         "routes.geojson",
+        "segments.geojson",
+        "summary.csv",
         "towers.geojson",
+        "zones.geojson",
     ]
 
     routes = json.loads((out / "routes.geojson").read_text())
@@ -163,7 +171,7 @@ def test_console_script_runs_as_a_program(tmp_path):
         check=False,
     )
     assert proc.returncode == 0, proc.stderr
-    assert "mission 'along-row-3': ok" in proc.stdout
+    assert re.search(r"^along-row-3\s+ok\s", proc.stdout, re.M)
 
 
 @pytest.mark.parametrize(
@@ -199,7 +207,7 @@ def test_quiet_leaves_stderr_empty_in_a_real_process(tmp_path):
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert done.stderr == "" and "mission 'kamppi-to-kaisaniemi': ok" in done.stdout
+    assert done.stderr == "" and re.search(r"^kamppi-to-kaisaniemi\s+ok\s", done.stdout, re.M)
 
 
 def test_rerun_with_fewer_missions_leaves_no_stale_plan(tmp_path, capsys):

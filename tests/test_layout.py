@@ -15,6 +15,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "bvlos"
 
 #: Rank of each part of the package; a module may import its own part and parts of a lower rank.
 RANKS = {
+    "_version": 0,
     "errors": 0,
     "grid": 0,
     "geometry": 0,

@@ -20,7 +20,7 @@ import importlib
 import logging
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from bvlos._version import __version__
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -28,6 +28,7 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 #: submodule such as :mod:`bvlos.export.outdir`) stays cheap.
 _FACE = {
     "Area": "bvlos.config.area",
+    "AreaLayers": "bvlos.pipeline.area_plan",
     "AreaPlan": "bvlos.pipeline.area_plan",
     "BvlosError": "bvlos.errors",
     "Coverage": "bvlos.pipeline.area_plan",
@@ -51,6 +52,7 @@ _FACE = {
     "FenceWarning": "bvlos.errors",
     "Violation": "bvlos.plan.verify",
     "build_area_graph": "bvlos.pipeline.missions",
+    "build_area_layers": "bvlos.pipeline.area_plan",
     "build_graph": "bvlos.plan.graph",
     "build_layers": "bvlos.pipeline.layers",
     "build_towers": "bvlos.pipeline.layers",
@@ -80,7 +82,7 @@ if TYPE_CHECKING:
     from bvlos.export.outputs import write_layers, write_outputs
     from bvlos.grid import Grid
     from bvlos.io.area import read_area
-    from bvlos.pipeline.area_plan import AreaPlan, Coverage, plan_area
+    from bvlos.pipeline.area_plan import AreaLayers, AreaPlan, Coverage, build_area_layers, plan_area
     from bvlos.pipeline.inputs import Inputs, read_inputs
     from bvlos.pipeline.layers import Layers, build_layers, build_towers
     from bvlos.pipeline.missions import MissionResult, build_area_graph
@@ -105,6 +107,7 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "Area",
+    "AreaLayers",
     "AreaPlan",
     "BvlosError",
     "Coverage",
@@ -129,6 +132,7 @@ __all__ = [
     "Violation",
     "__version__",
     "build_area_graph",
+    "build_area_layers",
     "build_graph",
     "build_layers",
     "build_towers",

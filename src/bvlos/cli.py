@@ -5,6 +5,12 @@ some have none (outputs still written), 2 on bad input (one line on stderr, noth
 
 ``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
 violation on stdout, 2 on a bad area or file.
+
+``bvlos [-v|-q] layers AREA_FILE [--out DIR]``: the layers only (no graph, no routes): rasters, towers, zones,
+obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
+
+On a terminal, the stages of a run show as progress bars on stderr (rich); nothing when stderr is not a
+terminal or with ``-q``. The library only calls the ``progress`` hook the CLI passes in.
 """
 
 from __future__ import annotations
@@ -13,7 +19,8 @@ import logging
 import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +29,9 @@ import click
 from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning
 from bvlos.export.outputs import write_outputs
+from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
-from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.area_plan import STAGES, AreaPlan, Progress, build_area_layers, plan_area
 from bvlos.pipeline.verification import read_flown_lines, verification_context, verify_lines
 
 log = logging.getLogger("bvlos")
@@ -61,18 +69,68 @@ def _configure_logging(ctx: click.Context) -> None:
     if verbose and quiet:
         raise click.UsageError("-v/--verbose and -q/--quiet are mutually exclusive")
     level = logging.ERROR if quiet else (logging.DEBUG if verbose else logging.INFO)
-    logging.basicConfig(format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(format="%(levelname)s %(name)s: %(message)s", handlers=[_StderrHandler()])
     log.setLevel(level)
 
 
+class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """Writes to whatever ``sys.stderr`` is at the time, so log lines go above the progress bars."""
+
+    @property  # type: ignore[override]
+    def stream(self) -> Any:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: Any) -> None:  # StreamHandler.__init__ sets it
+        pass
+
+
+class _ProgressBars:
+    """The ``progress(stage, done, total)`` hook as rich progress bars on stderr, one per stage."""
+
+    def __init__(self) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+        self._bars = Progress(
+            SpinnerColumn(finished_text="[green]✓"), TextColumn("{task.description}"), BarColumn(),
+            MofNCompleteColumn(), TimeElapsedColumn(), console=Console(stderr=True),
+        )  # fmt: skip
+        self._tasks: dict[str, Any] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        task = self._tasks.get(stage)
+        if task is None:
+            task = self._tasks[stage] = self._bars.add_task(STAGES.get(stage, stage), total=total)
+        self._bars.update(task, completed=done, total=total)
+
+    def start(self) -> None:
+        self._bars.start()
+
+    def stop(self) -> None:
+        self._bars.stop()
+
+
+@contextmanager
+def _progress(ctx: click.Context) -> Iterator[Progress | None]:
+    """Progress bars when stderr is a terminal and ``-q`` is not given, else None."""
+    quiet = ctx.find_root().ensure_object(dict).get("quiet", 0)
+    if quiet or not sys.stderr.isatty():
+        yield None
+        return
+    bars = _ProgressBars()
+    bars.start()
+    try:
+        yield bars
+    finally:
+        bars.stop()
+
+
 def _report(plan: AreaPlan) -> None:
+    """The one-screen table of the missions, then the reason of each one without an ``ok`` route."""
+    click.echo(summary_table(summary_rows(list(plan.results), plan.grid, plan.area.drone)))
     for r in plan.results:
-        if r.status == "ok" and r.route is not None:
-            click.echo(
-                f"mission '{r.mission.name}': ok, dependability {r.route.dependability:.6g}, "
-                f"{len(r.route.cells)} cells, {r.route.handovers} handover(s)"
-            )
-        else:
+        if r.status != "ok":
             click.echo(f"mission '{r.mission.name}': {r.status.replace('_', ' ')}: {r.reason}")
 
 
@@ -92,12 +150,32 @@ def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     """Plan every mission of AREA_FILE (TOML, e.g. pipeline/areas/helsinki.toml) and write the outputs."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
-    plan = plan_area(area_file)
-    out = out if out is not None else Path("build") / plan.area.name
-    write_outputs(plan, out)
+    with _progress(ctx) as progress:
+        plan = plan_area(area_file, progress=progress)
+        out = out if out is not None else Path("build") / plan.area.name
+        write_outputs(plan, out, progress=progress)
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0 if plan.all_routed else 1
+
+
+@cli.command()
+@click.argument("area_file", type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@verbosity_options
+@click.pass_context
+def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
+    """Build the layers of AREA_FILE without planning (no graph, no routes) and write them with the towers, zones,
+    obstacles, the overview map, the QGIS styles and project, and the manifest."""
+    _configure_logging(ctx)
+    t0 = time.perf_counter()
+    with _progress(ctx) as progress:
+        built = build_area_layers(area_file, progress=progress)
+        out = out if out is not None else Path("build") / built.area.name
+        write_outputs(built, out, progress=progress)
+    click.echo(f"layers of '{built.area.name}' written to {out}")
+    log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
+    return 0
 
 
 @cli.command()

@@ -1,12 +1,21 @@
-"""Write everything an :class:`~bvlos.pipeline.area_plan.AreaPlan` holds into one output folder.
+"""Write everything an :class:`~bvlos.pipeline.area_plan.AreaPlan` (or an
+:class:`~bvlos.pipeline.area_plan.AreaLayers`) holds into one output folder.
 
-Layout of ``out_dir``::
+Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not marked *):
 
-    routes.geojson          one 3D LineString per routed mission (RFC 7946)
+    routes.geojson *        one 3D LineString per mission (RFC 7946)
+    segments.geojson *      one 3D LineString per leg, with its factors (bvlos.export.vectors)
+    points.geojson *        starts, goals and handover points
     towers.geojson          the towers serving the box
+    zones.geojson           the no-fly zones as used (rules applied, buffered)
+    obstacles.geojson       obstacle footprints with heights (when at most 20,000)
     layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers
-    plans/<mission>.plan    QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
+    plans/<mission>.plan *  QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
+    overview.png            the map of the area (and its routes)
+    profiles/<mission>.png * altitude, link, ground risk and serving tower along each flown route
+    summary.csv *           one row per mission
     *.qml, project.qgs      QGIS styles next to each layer, and a project that opens them all
+    manifest.json           version, area file, inputs, settings, grid, sizes, outputs' hashes, run timings
     .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
 
 The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.outdir`).
@@ -14,43 +23,178 @@ The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.out
 
 from __future__ import annotations
 
+import json
+import logging
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
-from bvlos.export.geotiff import write_layer
+from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
-from bvlos.export.outdir import MARKER, fault_point, staged_output, terminate_as_interrupt
+from bvlos.export.manifest import build_manifest, output_records
+from bvlos.export.outdir import MARKER, fault_point, staged_output, terminate_as_interrupt, unique_stems
 from bvlos.export.qgis import write_qgis
-from bvlos.pipeline.area_plan import AreaPlan
+from bvlos.export.summary import summary_rows, write_summary_csv
+from bvlos.export.vectors import (
+    RouteLegs,
+    obstacles_geojson,
+    points_geojson,
+    route_legs,
+    segments_geojson,
+    zones_geojson,
+)
+from bvlos.ingest.nofly import blocking_zones
+from bvlos.pipeline.area_plan import AreaLayers, AreaPlan
+from bvlos.pipeline.flights import cube_towers_of
+
+log = logging.getLogger(__name__)
 
 #: What output folders of bvlos before the run marker held: such a folder may be replaced.
 LEGACY_NAMES = frozenset({"layers", "plans", "routes.geojson", "towers.geojson"})
+MANIFEST = "manifest.json"
+
+#: The rasters of ``layers/``: stem -> (units, what band values mean, overview resampling, per level).
+RASTERS: dict[str, tuple[str, str, str, bool]] = {
+    "obstacles": ("m", "tallest obstacle top per ground cell, metres above ground (0: none)", "nearest", False),
+    "nofly": ("1", "1: a no-fly zone blocks the cell at some level; 0: at none", "nearest", False),
+    "nofly_levels": ("1", "1: a no-fly zone blocks the cube; 0: it does not", "nearest", True),
+    "population": ("residents", "residents per ground cell", "average", False),
+    "risk": ("1", "ground risk R: probability of a fatality per crossing of the cube", "average", True),
+    "free": ("1", "1: the cube is free (no obstacle, no zone, not below the minimum altitude); 0: blocked", "nearest",
+             True),
+    "coverage": ("1", "best link reliability L over the towers of the cube (0: no usable tower)", "average", True),
+    "coverage_towers": ("towers", "number of towers the cube can use", "nearest", True),
+}  # fmt: skip
 
 
-def write_layers(folder: Path, plan: AreaPlan) -> None:
-    """Every layer of the plan as a GeoTIFF in ``folder``, one band per level for the 3D ones."""
+def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
+    """Every layer of the plan as a GeoTIFF in ``folder`` (one band per level for the 3D ones), each band with
+    a description and a unit, and the tags of :func:`bvlos.export.geotiff.write_layer`; the files written."""
     grid, layers = plan.grid, plan.layers
     folder.mkdir(parents=True, exist_ok=True)
-    levels = [f"level {z}: {z * grid.cell_size:g} m" for z in range(1, grid.levels + 1)]
-    write_layer(folder / "obstacles.tif", layers.obstacles.astype(np.float32), grid)
-    write_layer(folder / "nofly.tif", np.asarray(layers.nofly.any(axis=0), dtype=np.uint8), grid)
-    write_layer(folder / "nofly_levels.tif", layers.nofly.astype(np.uint8), grid, descriptions=levels)
-    write_layer(folder / "population.tif", layers.population.astype(np.float32), grid)
-    write_layer(folder / "risk.tif", layers.risk.astype(np.float32), grid, descriptions=levels)
-    write_layer(folder / "free.tif", layers.free.astype(np.uint8), grid, descriptions=levels)
-    write_layer(folder / "coverage.tif", plan.coverage.link, grid, descriptions=levels)
-    write_layer(folder / "coverage_towers.tif", plan.coverage.towers, grid, descriptions=levels)
+    arrays: dict[str, NDArray[Any]] = {
+        "obstacles": layers.obstacles.astype(np.float32),
+        "nofly": np.asarray(layers.nofly.any(axis=0), dtype=np.uint8),
+        "nofly_levels": layers.nofly.astype(np.uint8),
+        "population": layers.population.astype(np.float32),
+        "risk": layers.risk.astype(np.float32),
+        "free": layers.free.astype(np.uint8),
+        "coverage": plan.coverage.link,
+        "coverage_towers": plan.coverage.towers,
+    }
+    written = []
+    for stem, values in arrays.items():
+        units, meaning, resampling, per_level = RASTERS[stem]
+        tags = {"layer": stem, "units": units, "values": meaning, "cell_size_m": f"{grid.cell_size:g}",
+                "levels": str(grid.levels if per_level else 1)}  # fmt: skip
+        if per_level:
+            descriptions, band_tags = level_descriptions(grid), level_tags(grid)
+        else:
+            descriptions, band_tags = [f"{stem}: {meaning}"], None
+        path = folder / f"{stem}.tif"
+        write_layer(
+            path, values, grid, descriptions=descriptions, units=units, tags=tags, band_tags=band_tags,
+            resampling=resampling,
+        )  # fmt: skip
+        written.append(path)
+    return written
 
 
-def write_outputs(plan: AreaPlan, out_dir: str | Path) -> list[Path]:
+@contextmanager
+def _step(timings: dict[str, float], name: str, progress: Callable[[str, int, int], None] | None,
+          done: list[int], total: int) -> Iterator[None]:  # fmt: skip
+    t0 = time.perf_counter()
+    yield
+    timings[f"write.{name}"] = time.perf_counter() - t0
+    done[0] += 1
+    if progress is not None:
+        progress("write", done[0], total)
+
+
+def _sizes(plan: AreaPlan | AreaLayers) -> dict[str, int]:
+    layers = plan.layers
+    sizes = {
+        "towers": len(plan.towers),
+        "free_cubes": int(layers.free.sum()),
+        "covered_cubes": int((plan.coverage.towers > 0).sum()),
+    }
+    if isinstance(plan, AreaPlan):
+        g = plan.graph
+        sizes.update(pairs=int(g.pair_cell.size), graph_vertices=g.n_vertices, graph_cells=g.n_cells,
+                     graph_edges=g.n_edges)  # fmt: skip
+    else:
+        sizes.update(pairs=plan.pairs.n_pairs)
+    return sizes
+
+
+def _note(plan: AreaPlan | AreaLayers) -> str:
+    """The small print under the map: the sources (OSM ones with their attribution)."""
+    src = plan.area.sources
+    names = [str(getattr(s, "name", s)) for s in (src.buildings, *src.towers, *src.no_fly, src.population) if s]
+    text = "sources: " + ", ".join(dict.fromkeys(names))
+    if plan.area.sources.osm_source is not None or any(str(s) == "osm" for s in src.towers):
+        text += ". Map data © OpenStreetMap contributors (ODbL 1.0)"
+    return text
+
+
+def write_maps(tmp: Path, plan: AreaPlan | AreaLayers, legs: list[RouteLegs], zones: Any) -> None:
+    """``overview.png`` and, for a plan, ``profiles/<mission>.png`` of every flown route."""
+    from bvlos.export.maps import close, overview_figure, profile_figure, save_png
+
+    results = list(plan.results) if isinstance(plan, AreaPlan) else []
+    layers, grid, area = plan.layers, plan.grid, plan.area
+    cuts = ", ".join(f"{v} {k}" for k, v in _sizes(plan).items() if k in ("towers",))
+    fig = overview_figure(
+        grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
+        towers=plan.towers, zones=zones, legs=legs, missions=results,
+        title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, {cuts}",
+        note=_note(plan),
+    )  # fmt: skip
+    save_png(fig, tmp / "overview.png")
+    close(fig)
+    stems = unique_stems(r.mission.name for r in results)
+    ids = plan.towers.table["tower_id"].to_numpy()
+    drone = area.drone
+    for rl in legs:
+        line = rl.result.flown
+        assert line is not None
+        time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
+        fig = profile_figure(rl, grid, layers.obstacles, ids, min_altitude_m=area.flight.min_altitude_m,
+                             flight_time_s=time_s)  # fmt: skip
+        save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png")
+        close(fig)
+
+
+def write_outputs(
+    plan: AreaPlan | AreaLayers,
+    out_dir: str | Path,
+    *,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
+
+    An :class:`~bvlos.pipeline.area_plan.AreaLayers` (no planning) gets the layers, towers, zones,
+    obstacles, the overview map, the QGIS styles and project, and the manifest.
 
     The whole run is built in a sibling folder and swapped in under a lock
     (:func:`bvlos.export.outdir.staged_output`): ``out_dir`` always holds one complete run, the
     previous one or this one, and nothing of a previous run survives (no stale plans). SIGTERM
     interrupts like Ctrl-C, and the staging folder is removed.
+
+    Parameters
+    ----------
+    plan
+        what :func:`bvlos.plan_area` or :func:`bvlos.build_area_layers` returned.
+    out_dir
+        the output folder.
+    progress
+        called as ``progress("write", done, total)`` after each group of files, or None.
 
     Raises
     ------
@@ -59,14 +203,52 @@ def write_outputs(plan: AreaPlan, out_dir: str | Path) -> list[Path]:
     """
     out = Path(out_dir)
     grid, area = plan.grid, plan.area
-    results = list(plan.results)
+    is_plan = isinstance(plan, AreaPlan)
+    results = list(plan.results) if isinstance(plan, AreaPlan) else []
+    timings: dict[str, float] = dict(plan.timings)
+    total, done = (7 if is_plan else 5), [0]
+    if progress is not None:
+        progress("write", 0, total)
+    flight = area.flight
     with terminate_as_interrupt(), staged_output(out, legacy_names=LEGACY_NAMES) as tmp:
-        write_layers(tmp / "layers", plan)
+        with _step(timings, "layers", progress, done, total):
+            write_layers(tmp / "layers", plan)
         fault_point("writing")
-        write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers, area.drone))
-        write_geojson(tmp / "towers.geojson", towers_geojson(plan.towers, grid))
-        flight = area.flight
-        zones = fence_zones(plan.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m)
-        write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones)
-        write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
+        legs: list[RouteLegs] = []
+        ids = plan.towers.table["tower_id"].to_numpy()
+        with _step(timings, "vectors", progress, done, total):
+            if isinstance(plan, AreaPlan):
+                legs = route_legs(results, cube_towers_of(plan.graph), 1.0 - plan.layers.risk, grid.cell_size)
+                write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers, area.drone))
+                write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
+                write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids))
+            write_geojson(tmp / "towers.geojson", towers_geojson(plan.towers, grid))
+            write_geojson(tmp / "zones.geojson", zones_geojson(plan.inputs.zones, grid, buffer_m=flight.zone_buffer_m))
+            obstacles = obstacles_geojson(plan.layers.obstacle_table)
+            if obstacles is not None:
+                write_geojson(tmp / "obstacles.geojson", obstacles)
+            else:
+                log.info("obstacles.geojson not written: more than 20,000 obstacles (see layers/obstacles.tif)")
+        if is_plan:
+            with _step(timings, "plans", progress, done, total):
+                zones = fence_zones(
+                    plan.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m
+                )
+                write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones)
+        with _step(timings, "maps", progress, done, total):
+            used = plan.inputs.zones
+            shapes = [] if used is None or not len(used) else list(
+                blocking_zones(used, grid, buffer_m=flight.zone_buffer_m).geometry.to_numpy()
+            )  # fmt: skip
+            write_maps(tmp, plan, legs, shapes)
+        if is_plan:
+            with _step(timings, "summary", progress, done, total):
+                write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))
+        with _step(timings, "qgis", progress, done, total):
+            write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
+        with _step(timings, "manifest", progress, done, total):
+            outputs = output_records(tmp, exclude={MANIFEST, MARKER})
+            manifest = build_manifest(area, sizes=_sizes(plan), outputs=outputs, timings=timings)
+            text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
+            (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")
     return sorted(p for p in out.resolve().rglob("*") if p.is_file() and p.name != MARKER)

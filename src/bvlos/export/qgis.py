@@ -24,7 +24,7 @@ import json
 import logging
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,7 +51,8 @@ class LayerInfo:
     Attributes
     ----------
     key
-        Short name, also the data file's stem (``coverage``) and the style's (``coverage.qml``).
+        Short name, also the data file's stem (``coverage``) and the style's (``coverage.qml``), except for
+        ``obstacle_footprints`` (``obstacles.geojson``: the raster ``layers/obstacles.tif`` has the key ``obstacles``).
     path
         Data file relative to the output folder, POSIX separators.
     title
@@ -84,6 +85,9 @@ LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("towers", "towers.geojson", "towers by radio", ("Routes",), True),
     LayerInfo("zones", "zones.geojson", "no-fly zones", ("Zones & obstacles",), True),
     LayerInfo("nofly", "layers/nofly.tif", "no-fly cells (any level)", ("Zones & obstacles",), True),
+    LayerInfo(
+        "obstacle_footprints", "obstacles.geojson", "obstacle footprints by height (m)", ("Zones & obstacles",), False
+    ),
     LayerInfo("obstacles", "layers/obstacles.tif", "obstacle height (m)", ("Zones & obstacles",), True),
     LayerInfo("coverage", "layers/coverage.tif", "link reliability", ("Layers", "Coverage"), True, True),
     LayerInfo("coverage_towers", "layers/coverage_towers.tif", "usable towers", ("Layers", "Coverage"), False, True),
@@ -597,29 +601,77 @@ def points_style(kinds: Sequence[str] = ("start", "goal", "handover")) -> Style:
     return categorized_style("kind", cats)
 
 
-def segments_style(stops: Sequence[float]) -> Style:
-    """Legs graduated by link reliability ``p_lr``: one range per pair of consecutive stops, red (poor) to green."""
+def _graduated_style(
+    attr: str,
+    stops: Sequence[float],
+    colours: Sequence[str],
+    symbol: Callable[[str, str], ET.Element],
+    label: Callable[[float, float], str],
+) -> Style:
+    """``graduatedSymbol`` on field ``attr``: one range per pair of consecutive stops, ``symbol(name, colour)``."""
     if len(stops) < 2 or any(b <= a for a, b in zip(stops, stops[1:], strict=False)):
         raise ValueError(f"stops {list(stops)} must be at least 2 increasing values")
-    colours = ramp_colours(RAMPS["segments"], len(stops) - 1)
-    renderer = _renderer("graduatedSymbol", attr="p_lr", graduatedMethod="GraduatedColor")
+    renderer = _renderer("graduatedSymbol", attr=attr, graduatedMethod="GraduatedColor")
     ranges, symbols = _el("ranges"), _el("symbols")
     for i, (lo, hi) in enumerate(zip(stops, stops[1:], strict=False)):
-        label = f"link reliability {lo:.3g} – {hi:.3g}"
         ranges.append(
-            _el("range", {"lower": _num(lo), "upper": _num(hi), "label": label, "symbol": i, "render": "true"})
+            _el("range", {"lower": _num(lo), "upper": _num(hi), "label": label(lo, hi), "symbol": i, "render": "true"})
         )
-        symbols.append(line_symbol(str(i), colours[i], 1.3))
+        symbols.append(symbol(str(i), colours[i]))
     method = _el(
         "classificationMethod",
         {"id": "Custom"},
         _el("symmetricMode", {"enabled": "0", "symmetrypoint": "0", "astride": "0"}),
         _el("labelFormat", {"format": "%1 - %2", "trimtrailingzeroes": "1", "labelprecision": "3"}),
     )
-    renderer.extend([ranges, symbols, _el("source-symbol", {}, line_symbol("0", colours[0], 1.3))])
+    renderer.extend([ranges, symbols, _el("source-symbol", {}, symbol("0", colours[0]))])
     renderer.extend([_gradient_ramp(colours), method])
     renderer.extend([_el("rotation"), _el("sizescale")])
     return _vector_style(renderer)
+
+
+def segments_style(stops: Sequence[float]) -> Style:
+    """Legs graduated by link reliability ``p_lr``: one range per pair of consecutive stops, red (poor) to green."""
+    if len(stops) < 2:
+        raise ValueError(f"stops {list(stops)} must be at least 2 increasing values")
+    colours = ramp_colours(RAMPS["segments"], len(stops) - 1)
+    return _graduated_style(
+        "p_lr",
+        stops,
+        colours,
+        lambda name, c: line_symbol(name, c, 1.3),
+        lambda lo, hi: f"link reliability {lo:.3g} – {hi:.3g}",
+    )
+
+
+def fill_symbol(name: str, colour: str, outline: str = "#3b2314", alpha: float = 1.0) -> ET.Element:
+    """A polygon filled with ``colour`` and a thin ``outline``."""
+    layer = _symbol_layer(
+        "SimpleFill",
+        {
+            "style": "solid",
+            "color": _qgis_rgba(colour),
+            "outline_color": _qgis_rgba(outline),
+            "outline_style": "solid",
+            "outline_width": "0.15",
+            "outline_width_unit": "MM",
+            "joinstyle": "miter",
+            "offset": "0,0",
+            "offset_unit": "MM",
+        },
+    )
+    return _symbol("fill", name, [layer], alpha)
+
+
+def footprints_style(stops: Sequence[float]) -> Style:
+    """Obstacle footprints graduated by ``height_m`` in the obstacle raster's browns (labels in metres)."""
+    if len(stops) < 2:
+        raise ValueError(f"stops {list(stops)} must be at least 2 increasing values")
+    colours = ramp_colours(RAMPS["obstacles"], len(stops) - 1)
+    return _graduated_style(
+        "height_m", stops, colours, lambda name, c: fill_symbol(name, c, alpha=0.85),
+        lambda lo, hi: f"{lo:g} – {hi:g} m",
+    )  # fmt: skip
 
 
 def zones_style() -> Style:
@@ -710,6 +762,10 @@ def layer_style(
         return segments_style(geometric_stops(top if top > 0 else 1.0, halvings=4))
     if info.key == "zones":
         return zones_style()
+    if info.key == "obstacle_footprints":
+        heights = [float(v) for v in _distinct(features, "height_m")]
+        top = max((v for v in heights if math.isfinite(v)), default=0.0)
+        return footprints_style(linear_stops(top if top > 0 else cell_size))
     raise ValueError(f"no style for layer {info.key!r}")
 
 
@@ -803,7 +859,10 @@ def _geometry_of(features: list[dict[str, Any]], default: str) -> str:
     return default
 
 
-_DEFAULT_GEOMETRY = {"routes": "Line", "segments": "Line", "points": "Point", "towers": "Point", "zones": "Polygon"}
+_DEFAULT_GEOMETRY = {
+    "routes": "Line", "segments": "Line", "points": "Point", "towers": "Point", "zones": "Polygon",
+    "obstacle_footprints": "Polygon",
+}  # fmt: skip
 
 
 def _maplayer(out_dir: Path, info: LayerInfo, name: str, style: Style, crs: CRS) -> ET.Element:

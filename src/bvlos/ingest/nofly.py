@@ -102,6 +102,12 @@ def levels_blocked(lower: float, upper: float, grid: Grid) -> NDArray[np.bool_]:
     return (bottom <= upper) & (top > lower)
 
 
+def blocking_zones(zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> gpd.GeoDataFrame:
+    """The zones :func:`rasterize_nofly` rasterises: rows that block, with a geometry, that can reach the box,
+    in the grid's CRS, grown by ``buffer_m`` metres (what ``zones.geojson`` shows)."""
+    return _blocking_rows(zones, grid, buffer_m) if len(zones) else zones
+
+
 def _blocking_rows(zones: gpd.GeoDataFrame, grid: Grid, buffer_m: float = 0.0) -> gpd.GeoDataFrame:
     """Rows that block, with a geometry, near the grid, in the grid's CRS."""
     if zones.crs is None:

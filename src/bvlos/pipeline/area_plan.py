@@ -1,13 +1,18 @@
 """The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
 graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
-writes it.
+writes it. :func:`build_area_layers` stops before the graph (the layers, towers and coverage only).
+
+Progress. Both take ``progress``, a callable ``progress(stage, done, total)`` (:data:`Progress`): it is
+called with ``done = 0`` when a stage starts, ``done = total`` when it ends, and in between for stages
+made of steps (``search``: one step per mission). Stages, in order: :data:`STAGES`. The library never
+prints; the command line turns the calls into progress bars on a terminal.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,10 +28,32 @@ from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import MissionResult, build_area_graph, check_missions, solve_missions
+from bvlos.pipeline.missions import (
+    AreaPairs,
+    MissionResult,
+    area_pairs,
+    build_area_graph,
+    check_missions,
+    solve_missions,
+)
 from bvlos.plan.graph import DependabilityGraph
 
 log = logging.getLogger(__name__)
+
+#: ``progress(stage, done, total)``: see the module docstring.
+Progress = Callable[[str, int, int], None]
+
+#: The stages :func:`plan_area` reports, with what they do (``write`` is :func:`bvlos.write_outputs`'s).
+STAGES = {
+    "read": "reading the sources",
+    "layers": "rasterising the layers",
+    "towers": "towers",
+    "pairs": "cube-tower pairs and links",
+    "graph": "dependability graph",
+    "search": "route search",
+    "fly": "flying and verifying the routes",
+    "write": "writing the outputs",
+}
 
 
 @dataclass(frozen=True)
@@ -66,7 +93,7 @@ class AreaPlan:
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``graph``, ``search``, ``fly``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
     """
 
     area: Area
@@ -88,20 +115,94 @@ class AreaPlan:
         return all(r.status == "ok" for r in self.results)
 
 
+@dataclass(frozen=True)
+class AreaLayers:
+    """What :func:`build_area_layers` computed for one area: everything of an :class:`AreaPlan` up to the
+    graph (``bvlos layers``); :func:`bvlos.write_outputs` writes it as it writes a plan, without routes."""
+
+    area: Area
+    inputs: Inputs
+    layers: Layers
+    towers: Towers
+    pairs: AreaPairs
+    coverage: Coverage
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
+
+    @property
+    def grid(self) -> Grid:
+        return self.area.grid
+
+
 @contextmanager
-def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
+def _timed(timings: dict[str, float], stage: str, progress: Progress | None = None) -> Iterator[None]:
+    if progress is not None:
+        progress(stage, 0, 1)
     t0 = time.perf_counter()
     yield
     timings[stage] = time.perf_counter() - t0
+    if progress is not None:
+        progress(stage, 1, 1)
 
 
-def plan_area(area: Area | str | Path) -> AreaPlan:
+def _sources_and_layers(
+    area: Area, timings: dict[str, float], progress: Progress | None
+) -> tuple[Inputs, Layers, Towers]:
+    with _timed(timings, "read", progress):
+        inputs = read_inputs(area)
+    with _timed(timings, "layers", progress):
+        layers = build_layers(area, inputs)
+    with _timed(timings, "towers", progress):
+        towers = build_towers(area, inputs)
+    return inputs, layers, towers
+
+
+def _pairs_and_coverage(
+    area: Area, layers: Layers, towers: Towers, timings: dict[str, float], progress: Progress | None
+) -> tuple[AreaPairs, Coverage]:
+    with _timed(timings, "pairs", progress):
+        pairs = area_pairs(area, layers, towers)
+    coverage = Coverage(
+        link=coverage_levels(area.grid.shape3d, pairs.cell, pairs.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, pairs.cell),
+    )
+    return pairs, coverage
+
+
+def build_area_layers(area: Area | str | Path, *, progress: Progress | None = None) -> AreaLayers:
+    """The layers, towers, pairs and coverage of an area, without planning (no graph, no missions solved).
+
+    Parameters
+    ----------
+    area
+        an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    progress
+        called as ``progress(stage, done, total)`` (module docstring), or None.
+
+    Raises
+    ------
+    InputError
+        a bad area file or data source.
+    """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    timings: dict[str, float] = {}
+    inputs, layers, towers = _sources_and_layers(area, timings, progress)
+    pairs, coverage = _pairs_and_coverage(area, layers, towers, timings, progress)
+    log.info("layers of %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
+    return AreaLayers(
+        area=area, inputs=inputs, layers=layers, towers=towers, pairs=pairs, coverage=coverage, timings=timings
+    )
+
+
+def plan_area(area: Area | str | Path, *, progress: Progress | None = None) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
     ----------
     area
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    progress
+        called as ``progress(stage, done, total)`` (module docstring), or None.
 
     Returns
     -------
@@ -118,24 +219,21 @@ def plan_area(area: Area | str | Path) -> AreaPlan:
     if not isinstance(area, Area):
         area = read_area(area)
     timings: dict[str, float] = {}
-    with _timed(timings, "read"):
-        inputs = read_inputs(area)
-    with _timed(timings, "layers"):
-        layers = build_layers(area, inputs)
-    with _timed(timings, "towers"):
-        towers = build_towers(area, inputs)
-    ends = check_missions(area, layers)
-    with _timed(timings, "graph"):
-        graph = build_area_graph(area, layers, towers)
+    inputs, layers, towers = _sources_and_layers(area, timings, progress)
+    ends = check_missions(area, layers)  # before the pairs: a bad mission end fails fast
+    pairs, coverage = _pairs_and_coverage(area, layers, towers, timings, progress)
+    with _timed(timings, "graph", progress):
+        graph = build_area_graph(area, layers, towers, pairs)
     with _timed(timings, "search"):
-        results = solve_missions(area, graph, ends)
-    with _timed(timings, "fly"):
+        results = []
+        for i, e in enumerate(ends):
+            if progress is not None:
+                progress("search", i, len(ends))
+            results += solve_missions(area, graph, [e])
+        if progress is not None:
+            progress("search", len(ends), len(ends))
+    with _timed(timings, "fly", progress):
         results = fly_missions(area, inputs, layers, graph, results, ends)
-    pair_flat = graph.cells[graph.pair_cell]
-    coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, pair_flat, graph.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, pair_flat),
-    )
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
         area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,

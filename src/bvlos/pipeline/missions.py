@@ -166,8 +166,34 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     return model
 
 
-def build_area_graph(area: Area, layers: Layers, towers: Towers) -> DependabilityGraph:
-    """The dependability graph of the area, under its link model."""
+@dataclass(frozen=True)
+class AreaPairs:
+    """The (free cube, tower) pairs of an area under its link model, sorted by cube then tower.
+
+    Attributes
+    ----------
+    cell
+        int64 (P,): flat cube index ``(z-1)·m·n + y·n + x`` of each pair.
+    tower
+        int64 (P,): tower index.
+    link
+        float64 (P,): L(c, t).
+    handover_success
+        P_HSR: a constant, or float64 (P,) per pair.
+    """
+
+    cell: NDArray[np.int64]
+    tower: NDArray[np.int64]
+    link: NDArray[np.float64]
+    handover_success: float | NDArray[np.float64]
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.cell.size)
+
+
+def area_pairs(area: Area, layers: Layers, towers: Towers) -> AreaPairs:
+    """The pairs of the area's graph: which tower each free cube sees, its link and P_HSR."""
     grid = area.grid
     if area.link.model == "paper":
         cell, tower = visible_pairs(layers.free, towers.col, towers.row)
@@ -196,9 +222,16 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers) -> Dependabilit
             "physical link model: %s candidate pairs, %s usable (received power ≥ %g dBm)",
             f"{pairs.cell.size:,}", f"{int(keep.sum()):,}", model.sensitivity_dbm,
         )  # fmt: skip
+    return AreaPairs(cell=cell, tower=tower, link=link, handover_success=p_hsr)
+
+
+def build_area_graph(area: Area, layers: Layers, towers: Towers, pairs: AreaPairs | None = None) -> DependabilityGraph:
+    """The dependability graph of the area, under its link model (from ``pairs`` when they are computed already)."""
+    grid = area.grid
+    p = pairs if pairs is not None else area_pairs(area, layers, towers)
     return build_graph(
-        grid.shape3d, cell, tower, link, 1.0 - layers.risk, handover_success=p_hsr, objective=area.objective,
-        free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
+        grid.shape3d, p.cell, p.tower, p.link, 1.0 - layers.risk, handover_success=p.handover_success,
+        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
     )  # fmt: skip
 
 

@@ -1,0 +1,383 @@
+"""PNG pictures of a run: an overview map of the area and an altitude / link profile per route (matplotlib, Agg).
+
+``overview.png``
+    the box in its projected CRS (km): obstacle heights as a grey hillshade, residents per cell in purple,
+    no-fly cells in red with the zones as used hatched, towers as triangles by radio, and every flown route
+    coloured cube by cube by the link reliability L of its serving tower, with its start (numbered
+    circle), goal (square) and handovers (yellow diamonds); the legend gives each route's status and
+    flown dependability.
+``profiles/<mission>.png``
+    against the distance flown (3D, from the start of the line: the take-off point when there is one):
+    the altitude of the line and the obstacle tops below it (with the minimum altitude and the ceiling),
+    L of the serving tower, the ground risk 1 − P_GS of each cube (log scale), and the serving tower;
+    handovers as dashed lines.
+
+Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no display, no pyplot state)
+and saved without a ``Software`` or date entry, so the same run gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bvlos.export.qgis import MISSION_COLOURS, radio_colour
+from bvlos.export.vectors import RouteLegs
+from bvlos.grid import Grid
+from bvlos.plan.flight import FlownLine
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: Resolution of the saved PNGs, dots per inch.
+DPI = 110
+#: Width of the map in the overview, inches (the height follows the box, up to MAP_MAX_HEIGHT_IN).
+MAP_WIDTH_IN = 5.2
+MAP_MAX_HEIGHT_IN = 8.0
+#: Residents per cell below the densest cell's / this are not drawn.
+POPULATION_RANGE = 300.0
+
+_LINK_CMAP = "RdYlGn"
+_HANDOVER = "#ffd92f"
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_png(fig: Figure, path: Path) -> None:
+    """Save ``fig`` as a PNG with no Software / date metadata (the same figure gives the same bytes)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format="png", dpi=DPI, metadata={"Software": None})
+
+
+def line_at(points: NDArray[np.float64], distance: NDArray[np.float64]) -> NDArray[np.float64]:
+    """float64 (k, 3): the points of a polyline (float (j, 3), metres) at 3D ``distance`` from its start."""
+    p = np.asarray(points, dtype=float)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    d = np.clip(np.asarray(distance, dtype=float), 0.0, cum[-1])
+    return np.column_stack([np.interp(d, cum, p[:, i]) for i in range(3)])
+
+
+def obstacle_tops(
+    line: FlownLine, obstacles: NDArray[np.float64], grid: Grid, step_m: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Distances flown (every ``step_m`` metres and at each point) and the obstacle top (m) of the ground
+    cell below the line there (0 outside the box)."""
+    total = line.length_m
+    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    d = np.unique(np.concatenate([np.arange(0.0, total, step_m), cum]))
+    xyz = line_at(line.points, d)
+    col, row = grid.cell_of(xyz[:, 0], xyz[:, 1])
+    inside = grid.contains(col, row)
+    tops = np.zeros(d.size)
+    tops[inside] = obstacles[row[inside], col[inside]]
+    return d, tops
+
+
+def _cube_paths(rl: RouteLegs) -> list[NDArray[np.float64]]:
+    """(x, y) polylines of the line inside each cube of positive length (with the vertices it turns at)."""
+    line, prof = rl.result.flown, rl.profile
+    assert line is not None
+    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    paths = []
+    for a, b in zip(prof.start_m, prof.end_m, strict=True):
+        inner = cum[(cum > a) & (cum < b)]
+        paths.append(line_at(line.points, np.concatenate([[a], inner, [b]]))[:, :2])
+    return paths
+
+
+def _km_formatter() -> Any:
+    """Tick labels in km, as many decimals as each needs (``385.025``, ``6672.8``, ``6673``)."""
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda value, _pos: f"{value / 1000:.7g}")
+
+
+def _grey_relief(obstacles: NDArray[np.float64], cell_size: float) -> NDArray[np.float64]:
+    """RGB (m, n, 3): the ground near white, obstacles in greys darker with height, shaded from the north-west."""
+    from matplotlib.colors import LightSource
+
+    h = np.asarray(obstacles, dtype=float)
+    top = float(h.max()) if h.size and h.max() > 0 else 1.0
+    shade = LightSource(azdeg=315, altdeg=45).hillshade(h, vert_exag=1.0, dx=cell_size, dy=cell_size)
+    tone = np.where(h > 0, (0.82 - 0.45 * np.clip(h / top, 0, 1)) * (0.65 + 0.35 * shade), 0.97)
+    return np.repeat(tone[:, :, None], 3, axis=2)
+
+
+def _legend_text(rl_status: str, dependability: float, log10: float | None) -> str:
+    if rl_status == "no_route":
+        return "no route"
+    dep = f"{dependability:.3g}" if dependability > 0 else (f"1e{log10:.1f}" if log10 is not None else "0")
+    return f"{rl_status}, flown dependability {dep}"
+
+
+def overview_figure(
+    grid: Grid,
+    *,
+    obstacles: NDArray[np.float64],
+    nofly: NDArray[np.bool_],
+    population: NDArray[np.floating],
+    towers: Any,
+    zones: Sequence[Any] = (),
+    legs: Sequence[RouteLegs] = (),
+    missions: Sequence[Any] = (),
+    title: str = "",
+    note: str = "",
+) -> Figure:
+    """The overview map (module docstring).
+
+    Parameters
+    ----------
+    grid
+        the box.
+    obstacles
+        float (m, n): obstacle tops, metres.
+    nofly
+        bool (m, n): cells a no-fly zone blocks at some level.
+    population
+        float (m, n): residents per cell.
+    towers
+        :class:`~bvlos.ingest.towers.Towers` (``col``, ``row``, ``table.radio``, ``table.tower_id``).
+    zones
+        shapely polygons in the grid's CRS (the zones as used), hatched.
+    legs
+        the flown routes (:func:`bvlos.export.vectors.route_legs`).
+    missions
+        every :class:`~bvlos.pipeline.missions.MissionResult` (those without a flown line show their ends).
+    title, note
+        the title, and a line of small print under the map (sources, attribution).
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import MaxNLocator, NullFormatter
+
+    xmin, ymin, xmax, ymax = grid.raster_bounds
+    aspect = (ymax - ymin) / (xmax - xmin)
+    map_w = MAP_WIDTH_IN
+    map_h = map_w * aspect
+    if map_h > MAP_MAX_HEIGHT_IN:
+        map_w, map_h = MAP_MAX_HEIGHT_IN / aspect, MAP_MAX_HEIGHT_IN
+    left, right, top, bottom = 0.75, 3.1, 0.45, 1.65  # inches around the map: legend right, colour bars below
+    fig_w, fig_h = left + map_w + right, top + map_h + bottom
+    fig = _new_figure(fig_w, fig_h)
+    ax = fig.add_axes((left / fig_w, bottom / fig_h, map_w / fig_w, map_h / fig_h))
+    extent = (xmin, xmax, ymin, ymax)
+    ax.imshow(_grey_relief(obstacles, grid.cell_size), extent=extent, origin="upper", interpolation="nearest")
+    pop = np.ma.masked_less_equal(np.asarray(population, dtype=float), 0)
+    pop_norm = None
+    if pop.count():
+        hi = float(pop.max())
+        lo = max(float(pop.min()), hi / POPULATION_RANGE)  # sparser cells stay clear: the obstacles show
+        pop_norm = LogNorm(vmin=lo, vmax=hi if hi > lo else lo * 10)
+        pop = np.ma.masked_less(pop, lo)
+        ax.imshow(
+            pop, extent=extent, origin="upper", cmap="Purples", norm=pop_norm, alpha=0.45, interpolation="nearest"
+        )
+    if np.any(nofly):
+        red = np.zeros((*nofly.shape, 4))
+        red[nofly] = (0.89, 0.10, 0.11, 0.35)
+        ax.imshow(red, extent=extent, origin="upper", interpolation="nearest")
+    for z in zones:
+        for poly in getattr(z, "geoms", [z]):
+            if poly.geom_type != "Polygon":
+                continue
+            x, y = poly.exterior.xy
+            ax.fill(x, y, facecolor="none", edgecolor="#b2182b", hatch="///", linewidth=1.0)
+    # towers in (and just around) the box
+    tx, ty = grid.centre_of(towers.col, towers.row)
+    near = (tx > xmin - grid.cell_size) & (tx < xmax + grid.cell_size) & (ty > ymin - grid.cell_size)
+    near &= ty < ymax + grid.cell_size
+    radios = towers.table["radio"].astype(str).to_numpy()
+    for radio in sorted(set(radios[near])):
+        sel = near & (radios == radio)
+        ax.scatter(tx[sel], ty[sel], marker="^", s=42, c=radio_colour(radio), edgecolors="black", linewidths=0.6,
+                   zorder=4, label=f"tower ({radio})")  # fmt: skip
+    # routes
+    links = np.concatenate([rl.profile.link for rl in legs]) if legs else np.zeros(0)
+    lo = float(links.min()) if links.size else 0.0
+    hi = float(links.max()) if links.size else 1.0
+    link_norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1e-6)
+    handles: list[Any] = []
+    for i, result in enumerate(missions):
+        number = i + 1
+        colour = MISSION_COLOURS[i % len(MISSION_COLOURS)]
+        rl = next((r for r in legs if r.result is result), None)
+        if rl is not None and result.flown is not None:
+            pts = result.flown.points
+            ax.plot(pts[:, 0], pts[:, 1], color="black", linewidth=5.0, alpha=0.55, zorder=5, solid_capstyle="round")
+            lc = LineCollection(_cube_paths(rl), cmap=_LINK_CMAP, norm=link_norm, linewidths=3.0, zorder=6)
+            lc.set_array(rl.profile.link)
+            ax.add_collection(lc)
+            hand = [j for j in np.flatnonzero(rl.factors.handover) if j != int(np.flatnonzero(rl.factors.handover)[0])]
+            if hand:
+                ax.scatter(pts[hand, 0], pts[hand, 1], marker="D", s=30, c=_HANDOVER, edgecolors="black",
+                           linewidths=0.7, zorder=8)  # fmt: skip
+            start, goal = pts[0, :2], pts[-1, :2]
+            flown = result.flown.cost
+            log10 = -flown.cost / math.log(10.0) if math.isfinite(flown.cost) else None
+            text = _legend_text(result.status, flown.dependability, log10)
+        else:
+            start = np.array(grid.from_lonlat(result.mission.start[0], result.mission.start[1]), dtype=float)
+            goal = np.array(grid.from_lonlat(result.mission.goal[0], result.mission.goal[1]), dtype=float)
+            ax.plot([start[0], goal[0]], [start[1], goal[1]], color=colour, linestyle=":", linewidth=1.5, zorder=5)
+            text = _legend_text(result.status, 0.0, None)
+        ax.scatter([goal[0]], [goal[1]], marker="s", s=60, c=colour, edgecolors="white", linewidths=1.2, zorder=9)
+        ax.scatter([start[0]], [start[1]], marker="o", s=150, c=colour, edgecolors="white", linewidths=1.2, zorder=9)
+        ax.annotate(str(number), (start[0], start[1]), color="white", fontsize=7, fontweight="bold", ha="center",
+                    va="center", zorder=10)  # fmt: skip
+        handles.append(
+            Line2D([], [], marker="o", color=colour, linestyle="none", markersize=8,
+                   label=f"{number} {result.mission.name}\n   {text}")
+        )  # fmt: skip
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.xaxis.set_major_formatter(_km_formatter())
+    ax.yaxis.set_major_formatter(_km_formatter())
+    crs = grid.crs.to_authority()
+    crs_name = f"{crs[0]}:{crs[1]}" if crs else grid.crs.name
+    ax.set_xlabel(f"easting, km ({crs_name})", fontsize=8)
+    ax.set_ylabel("northing, km", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_title(title, fontsize=10, loc="left")
+    marks = [
+        Line2D([], [], marker="s", color="#636363", linestyle="none", markersize=7, label="goal (landing)"),
+        Line2D([], [], marker="D", color=_HANDOVER, markeredgecolor="black", linestyle="none", markersize=6,
+               label="handover"),
+        Patch(facecolor=(0.89, 0.10, 0.11, 0.35), edgecolor="#b2182b", hatch="///", label="no-fly zone (as used)"),
+        Patch(facecolor="#8c8c8c", label="obstacles (darker = taller)"),
+    ]  # fmt: skip
+    tower_handles, _ = ax.get_legend_handles_labels()
+    ax.legend(
+        handles=handles + marks + tower_handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
+        frameon=False, borderaxespad=0.0, handletextpad=0.4, labelspacing=0.8, title="routes",
+        title_fontproperties=FontProperties(size=8, weight="bold"), alignment="left",
+    )  # fmt: skip
+    from matplotlib.cm import ScalarMappable
+
+    bar_w, bar_y, bar_h = map_w * 0.46, 0.8, 0.11
+    cax = fig.add_axes((left / fig_w, bar_y / fig_h, bar_w / fig_w, bar_h / fig_h))
+    cb = fig.colorbar(ScalarMappable(norm=link_norm, cmap=_LINK_CMAP), cax=cax, orientation="horizontal")
+    cb.set_label("link reliability L of the serving tower, per cube", fontsize=7)
+    cb.ax.xaxis.set_major_locator(MaxNLocator(5))
+    cb.ax.tick_params(labelsize=6)
+    if pop_norm is not None:
+        pax = fig.add_axes(((left + map_w - bar_w) / fig_w, bar_y / fig_h, bar_w / fig_w, bar_h / fig_h))
+        pb = fig.colorbar(ScalarMappable(norm=pop_norm, cmap="Purples"), cax=pax, orientation="horizontal")
+        pb.set_label("residents per cell", fontsize=7)
+        pb.ax.tick_params(labelsize=6, which="both")
+        pb.ax.xaxis.set_minor_formatter(NullFormatter())
+    if note:
+        text = textwrap.fill(note, width=int((fig_w - left - 0.2) * 20))
+        fig.text(left / fig_w, 0.06 / fig_h, text, fontsize=6, color="#404040", ha="left", va="bottom")
+    return fig
+
+
+def _steps(ax: Axes, edges: NDArray[np.float64], values: NDArray[np.float64], **kwargs: Any) -> None:
+    if values.size:
+        ax.stairs(values, edges, **kwargs)
+
+
+def profile_figure(
+    rl: RouteLegs,
+    grid: Grid,
+    obstacles: NDArray[np.float64],
+    tower_ids: NDArray[np.int64],
+    *,
+    min_altitude_m: float = 0.0,
+    flight_time_s: float | None = None,
+) -> Figure:
+    """The profile of one flown route (module docstring)."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    result, line, prof = rl.result, rl.result.flown, rl.profile
+    assert line is not None
+    fig = _new_figure(9.0, 7.2)
+    axes = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": [2.4, 1.1, 1.1, 1.1], "hspace": 0.12})
+    fig.subplots_adjust(top=0.94, bottom=0.08, left=0.1, right=0.98)
+    ax_alt, ax_link, ax_risk, ax_tower = axes
+    d_obs, tops = obstacle_tops(line, obstacles, grid, grid.cell_size / 4)
+    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    ax_alt.fill_between(
+        d_obs, 0, tops, step="mid", color="#8c8c8c", alpha=0.8, linewidth=0, label="obstacle tops below"
+    )
+    ax_alt.plot(cum, line.points[:, 2], color="#08519c", linewidth=1.8, label="flown altitude")
+    wp = line.waypoint
+    ax_alt.plot(cum[wp], line.points[wp, 2], "o", color="#08519c", markersize=3, label="waypoints")
+    ceiling = grid.levels * grid.cell_size
+    ax_alt.axhline(ceiling, color="#e31a1c", linestyle=":", linewidth=1, label=f"ceiling {ceiling:g} m")
+    if min_altitude_m > 0:
+        ax_alt.axhline(min_altitude_m, color="#ff7f00", linestyle=":", linewidth=1,
+                       label=f"minimum altitude {min_altitude_m:g} m")  # fmt: skip
+    ax_alt.set_ylim(0, ceiling * 1.32)
+    ax_alt.set_ylabel("metres above ground", fontsize=8)
+    ax_alt.legend(fontsize=7, loc="upper center", ncol=5, frameon=False, handlelength=1.6, columnspacing=1.2)
+    edges = np.concatenate([prof.start_m, prof.end_m[-1:]]) if prof.start_m.size else np.zeros(1)
+    _steps(ax_link, edges, prof.link, color="#1a9641", linewidth=1.4, baseline=None)
+    ax_link.set_ylabel("link\nreliability L", fontsize=8)
+    if prof.link.size:
+        lo, hi = float(prof.link.min()), float(prof.link.max())
+        if lo >= 0.5:  # near 1: show the dips
+            ax_link.set_ylim(max(0.0, lo - 0.15 * (1 - lo) - 0.01), 1.005)
+        else:  # small (the paper's P_norm): from 0 to just above the best
+            ax_link.set_ylim(0.0, min(1.02, hi * 1.15 if hi > 0 else 1.0))
+    risk = 1.0 - prof.safeness
+    if np.any(risk > 0):
+        _steps(ax_risk, edges, np.where(risk > 0, risk, np.nan), color="#800026", linewidth=1.4, baseline=None)
+        ax_risk.set_yscale("log")
+        ax_risk.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
+    ax_risk.set_ylabel("ground risk\n1 − P_GS", fontsize=8)
+    # the serving tower: one row per tower, in order of first use
+    ids = tower_ids[prof.tower] if prof.tower.size else np.zeros(0, dtype=np.int64)
+    order = list(dict.fromkeys(ids.tolist()))
+    rows = np.array([order.index(t) for t in ids.tolist()], dtype=float)
+    _steps(ax_tower, edges, rows, color="#756bb1", linewidth=2.0, baseline=None)
+    ax_tower.set_yticks(range(len(order)), [""] * len(order))
+    ax_tower.set_ylim(max(len(order) - 0.4, 0.6), -0.9)  # the first tower on top
+    starts = np.flatnonzero(prof.attach)
+    ends = np.append(starts[1:], len(ids))
+    for a, b in zip(starts, ends, strict=True):  # the tower id above each run
+        ax_tower.annotate(str(ids[a]), ((edges[a] + edges[b]) / 2, rows[a]), xytext=(0, 3), textcoords="offset points",
+                          ha="center", va="bottom", fontsize=6, color="#54278f")  # fmt: skip
+    ax_tower.set_ylabel("serving\ntower", fontsize=8)
+    ax_tower.set_xlabel("distance flown, m (3D, from the start of the line)", fontsize=8)
+    # handovers (changes of tower after the first attachment)
+    for j in np.flatnonzero(prof.attach)[1:]:
+        for ax in axes:
+            ax.axvline(prof.start_m[j], color="#b8860b", linestyle="--", linewidth=0.8, alpha=0.9)
+    for ax in axes:
+        ax.tick_params(labelsize=7, which="both")
+        ax.set_xlim(0, max(cum[-1], 1.0))
+        ax.grid(True, color="#e0e0e0", linewidth=0.5)
+    flown = line.cost
+    log10 = -flown.cost / math.log(10.0)
+    dep = f"{flown.dependability:.3g}" if flown.dependability > 0 else f"1e{log10:.1f}"
+    time_text = f", {flight_time_s / 60:.1f} min" if flight_time_s is not None else ""
+    ax_alt.set_title(
+        f"{result.mission.name} ({result.status}): flown dependability {dep}, {flown.handovers} handover(s) "
+        f"(dashed), {line.length_m:,.0f} m{time_text}",
+        fontsize=9, loc="left",
+    )  # fmt: skip
+    return fig
+
+
+def close(fig: Figure) -> None:
+    """Release a figure's memory (figures made here are not registered with pyplot)."""
+    fig.clear()

@@ -1,0 +1,252 @@
+"""The vector layers beside ``routes.geojson``: legs, points, zones and obstacle footprints (RFC 7946, WGS 84).
+
+- ``segments.geojson``: one LineString Z per leg of each flown line (legs are split where the serving
+  tower changes, so each has one tower), with its three factors (:mod:`bvlos.plan.legs`): the product
+  of ``p_gs · p_lr · p_hsr`` over a route's legs is its ``flown_dependability``;
+- ``points.geojson``: each mission's start and goal (``kind``), and the handover points (where a leg
+  with a new serving tower starts);
+- ``zones.geojson``: the no-fly zones as the no-fly layer used them: the blocking ones that reach the
+  box, after the ``[no_fly]`` rules, grown by ``[flight] zone_buffer_m``, with their vertical limits
+  and the levels they block;
+- ``obstacles.geojson``: the obstacle footprints with their heights (as rasterised, before the
+  horizontal clearance), written when there are at most :data:`MAX_OBSTACLE_FEATURES`.
+
+Positions are ``[lon, lat]`` rounded to 1e-7° (about 1 cm), with the altitude in metres above the
+ground as the third coordinate where there is one (:data:`~bvlos.export.geojson.ALTITUDE_NOTE`, stated
+in each file as the foreign member ``altitude``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import geopandas as gpd
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from bvlos.config.rules import KIND, LOWER, UPPER
+from bvlos.export.geojson import ALTITUDE_NOTE
+from bvlos.grid import WGS84, Grid
+from bvlos.ingest.nofly import blocking_zones, levels_blocked
+from bvlos.pipeline.missions import MissionResult
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.flight import CRUISE, LEG_KINDS
+from bvlos.plan.legs import CubeProfile, LegFactors, cube_profile, leg_factors
+from bvlos.plan.verify import volume_labels
+
+#: obstacles.geojson is written only for at most this many footprints (a city's would be tens of MB).
+MAX_OBSTACLE_FEATURES = 20_000
+
+_LN10 = math.log(10.0)
+
+
+@dataclass(frozen=True)
+class RouteLegs:
+    """A flown route explained leg by leg and cube by cube (what segments, points and profiles show)."""
+
+    result: MissionResult
+    profile: CubeProfile
+    factors: LegFactors
+
+
+def route_legs(
+    results: list[MissionResult], towers: CubeTowers, safeness: NDArray[np.float64], cell_size: float
+) -> list[RouteLegs]:
+    """:class:`RouteLegs` of every result with a flown line (``ok`` and ``rejected``), in order."""
+    out = []
+    for r in results:
+        if r.flown is not None:
+            profile = cube_profile(r.flown, towers, safeness, cell_size)
+            out.append(RouteLegs(r, profile, leg_factors(r.flown, profile, cell_size)))
+    return out
+
+
+def _lonlat_alt(grid: Grid, points: NDArray[np.float64]) -> list[list[float]]:
+    lon, lat = grid.to_lonlat(points[:, 0], points[:, 1])
+    return [
+        [round(float(a), 7), round(float(b), 7), round(float(c), 2)]
+        for a, b, c in zip(np.atleast_1d(lon), np.atleast_1d(lat), points[:, 2], strict=True)
+    ]
+
+
+def _log10(cost: float) -> float | None:
+    return None if not math.isfinite(cost) else -cost / _LN10 + 0.0  # + 0.0: no "-0.0"
+
+
+def _prob(cost: float) -> float:
+    return math.exp(-cost) if math.isfinite(cost) else 0.0
+
+
+def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) -> list[dict[str, Any]]:
+    """One LineString Z Feature per leg of the route's flown line, start first."""
+    line, f = legs.result.flown, legs.factors
+    assert line is not None
+    coords = _lonlat_alt(grid, line.points)
+    length = line.leg_lengths()
+    distance = np.concatenate([[0.0], np.cumsum(length)])
+    cumulative = f.cumulative_cost
+    features = []
+    for i in range(len(line.leg_kind)):
+        props = {
+            "mission": legs.result.mission.name,
+            "status": legs.result.status,
+            "step": i,
+            "leg_kind": LEG_KINDS[int(line.leg_kind[i])],
+            "tower_id": int(tower_ids[line.leg_tower[i]]),
+            "handover": bool(f.handover[i]),
+            "p_gs": float(f.ground_safeness[i]),
+            "p_lr": float(f.link_reliability[i]),
+            "p_hsr": float(f.handover_success[i]),
+            "cost": float(f.cost[i]),
+            "dependability": _prob(float(f.cost[i])),
+            "cumulative_dependability": _prob(float(cumulative[i])),
+            "log10_cumulative_dependability": _log10(float(cumulative[i])),
+            "link_min": None if math.isnan(f.link_min[i]) else float(f.link_min[i]),
+            "altitude_m": round(float(line.points[i, 2]), 2),
+            "altitude_end_m": round(float(line.points[i + 1, 2]), 2),
+            "distance_m": round(float(distance[i]), 2),
+            "length_m": round(float(length[i]), 2),
+        }
+        geometry = {"type": "LineString", "coordinates": [coords[i], coords[i + 1]]}
+        features.append({"type": "Feature", "geometry": geometry, "properties": props})
+    return features
+
+
+def segments_geojson(legs: list[RouteLegs], grid: Grid, tower_ids: NDArray[np.int64]) -> dict[str, Any]:
+    """FeatureCollection of every leg of every flown route (:func:`segment_features`)."""
+    features = [feat for r in legs for feat in segment_features(r, grid, tower_ids)]
+    return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
+
+
+def _point(coords: list[float], **props: Any) -> dict[str, Any]:
+    return {"type": "Feature", "geometry": {"type": "Point", "coordinates": coords}, "properties": props}
+
+
+def points_geojson(
+    results: list[MissionResult], legs: list[RouteLegs], grid: Grid, tower_ids: NDArray[np.int64]
+) -> dict[str, Any]:
+    """FeatureCollection of Points Z: every mission's ``start`` and ``goal`` (where the flown line starts and
+    ends: the take-off and landing surfaces; the mission's own points when it has no route) and the
+    ``handover`` points of the flown lines (the start of each leg whose serving tower is new)."""
+    by_name = {r.result.mission.name: r for r in legs}
+    features = []
+    for result in results:
+        name, status = result.mission.name, result.status
+        rl = by_name.get(name)
+        if rl is None or result.flown is None:
+            for kind, p in (("start", result.mission.start), ("goal", result.mission.goal)):
+                pos = [round(float(p[0]), 7), round(float(p[1]), 7), round(float(p[2]), 2)]
+                features.append(_point(pos, mission=name, status=status, kind=kind, tower_id=None, altitude_m=p[2]))
+            continue
+        line, f = result.flown, rl.factors
+        coords = _lonlat_alt(grid, line.points)
+        distance = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+        ids = tower_ids[line.leg_tower]
+        last = len(line.points) - 1
+        features.append(
+            _point(coords[0], mission=name, status=status, kind="start", tower_id=int(ids[0]),
+                   altitude_m=coords[0][2], distance_m=0.0, step=0)
+        )  # fmt: skip
+        cruise = np.flatnonzero(line.leg_kind == CRUISE)
+        first = int(cruise[0]) if cruise.size else -1
+        for i in np.flatnonzero(f.handover):
+            if i == first:
+                continue  # the first attachment is not a handover
+            features.append(
+                _point(coords[i], mission=name, status=status, kind="handover", tower_id=int(ids[i]),
+                       from_tower_id=int(ids[i - 1]), p_hsr=float(f.handover_success[i]), altitude_m=coords[i][2],
+                       distance_m=round(float(distance[i]), 2), step=int(i))
+            )  # fmt: skip
+        features.append(
+            _point(coords[last], mission=name, status=status, kind="goal", tower_id=int(ids[-1]),
+                   altitude_m=coords[last][2], distance_m=round(float(distance[last]), 2), step=last - 1)
+        )  # fmt: skip
+    return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
+
+
+def _geometry(geom: shapely.Geometry) -> dict[str, Any] | None:
+    """GeoJSON of a WGS 84 geometry: positions rounded to 1e-7°, polygon rings counter-clockwise (RFC 7946)."""
+    if geom is None or geom.is_empty:
+        return None
+    geom = shapely.transform(geom, lambda c: np.round(c, 7))
+    geom = shapely.orient_polygons(geom, exterior_cw=False)
+    out: dict[str, Any] = json_ready(shapely.geometry.mapping(geom))
+    return out
+
+
+def json_ready(value: Any) -> Any:
+    """Tuples as lists, numpy scalars as Python numbers (what ``json.dumps`` writes the same every time)."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _number(value: Any) -> float | None:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _text(value: Any) -> str | None:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    return str(value)
+
+
+def zones_geojson(zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float = 0.0) -> dict[str, Any]:
+    """FeatureCollection of the blocking zones that reach the box, grown by ``buffer_m`` metres, as Polygons /
+    MultiPolygons: ``name``, ``kind``, ``source`` (file name), ``identifier``, ``format``, ``lower_m`` /
+    ``upper_m`` (metres above ground, null = unlimited, after the ``[no_fly]`` rules), ``buffer_m`` and
+    ``levels`` (the levels z it blocks)."""
+    features: list[dict[str, Any]] = []
+    if zones is not None and len(zones):
+        used = blocking_zones(zones, grid, buffer_m=buffer_m)
+        lower = used[LOWER].to_numpy(dtype=float) if LOWER in used else np.full(len(used), np.nan)
+        upper = used[UPPER].to_numpy(dtype=float) if UPPER in used else np.full(len(used), np.nan)
+        wgs = used.geometry.to_crs(WGS84).to_numpy()
+        for i, row in enumerate(used.itertuples(index=False)):
+            lo, up = lower[i], upper[i]
+            levels = levels_blocked(-math.inf if math.isnan(lo) else lo, math.inf if math.isnan(up) else up, grid)
+            source = _text(getattr(row, "source", None))
+            props = {
+                "name": _text(getattr(row, "name", None)),
+                "kind": _text(getattr(row, KIND, None)),
+                "source": Path(source).name if source else None,
+                "identifier": _text(getattr(row, "identifier", None)),
+                "format": _text(getattr(row, "format", None)),
+                "lower_m": _number(lo),
+                "upper_m": _number(up),
+                "buffer_m": float(buffer_m),
+                "levels": (np.flatnonzero(levels) + 1).tolist(),
+            }
+            features.append({"type": "Feature", "geometry": _geometry(wgs[i]), "properties": props})
+    return {"type": "FeatureCollection", "features": features}
+
+
+def obstacles_geojson(
+    table: gpd.GeoDataFrame | None, *, max_features: int = MAX_OBSTACLE_FEATURES
+) -> dict[str, Any] | None:
+    """FeatureCollection of the obstacle footprints (``height_m`` of the top, metres above ground; ``label``,
+    e.g. ``building way/123 'Name'``), or None when there are more than ``max_features``."""
+    if table is None:
+        return {"type": "FeatureCollection", "features": []}
+    if len(table) > max_features:
+        return None
+    labels = volume_labels(table, "obstacle") if len(table) else np.empty(0, dtype=object)
+    heights = table["height"].to_numpy(dtype=float) if len(table) else np.zeros(0)
+    wgs = table.geometry.to_crs(WGS84).to_numpy() if len(table) else []
+    features = [
+        {"type": "Feature", "geometry": _geometry(g), "properties": {"height_m": _number(h), "label": str(lab)}}
+        for g, h, lab in zip(wgs, heights, labels, strict=True)
+    ]
+    return {"type": "FeatureCollection", "features": features}
