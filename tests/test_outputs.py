@@ -228,7 +228,12 @@ def test_manifest_hashes_match_the_files(small):
     grid = m["grid"]
     assert grid["crs"] == "EPSG:32635" and grid["shape"] == [4, 20, 20] and grid["cell_size_m"] == 10.0
     assert grid["transform"] == [10.0, 0.0, 385000.0, 0.0, -10.0, 6672200.0]
-    assert m["sizes"]["towers"] == 3 and m["sizes"]["graph_edges"] > 0 and m["sizes"]["pairs"] > 0
+    sizes = m["sizes"]
+    assert (
+        sizes["towers"] == 3 and sizes["pairs"] > 0 and sizes["graph_vertices"] == sizes["graph_cells"] + sizes["pairs"]
+    )
+    with rasterio.open(out / "layers" / "coverage_towers.tif") as src:
+        assert sizes["max_towers_per_cube"] == int(src.read().max())
     stages = set(m["run"]["timings_s"])
     assert {"read", "layers", "towers", "pairs", "graph", "search", "fly", "write.maps"} <= stages
     tomllib.loads(m["area"]["content"])  # the content is the TOML text itself
@@ -299,7 +304,7 @@ def test_layers_command_writes_layers_only(tmp_path, capsys):
                                 "coverage_towers")),
     }  # fmt: skip
     m = read(out / "manifest.json")
-    assert "graph_edges" not in m["sizes"] and m["sizes"]["pairs"] > 0
+    assert "graph_vertices" not in m["sizes"] and m["sizes"]["pairs"] > 0
     assert "graph" not in m["run"]["timings_s"] and "pairs" in m["run"]["timings_s"]
     # the coverage is the one planning computes
     plan = bvlos.plan_area(write_small_area(tmp_path / "again", [OK_MISSION]))
@@ -315,7 +320,8 @@ def test_progress_hook_sees_every_stage(small):
         mine = [c for c in calls if c[0] == stage]
         assert mine[0][1] == 0 and mine[-1][1] == mine[-1][2]  # starts at 0, ends complete
         assert [c[1] for c in mine] == sorted(c[1] for c in mine)
-    assert [c for c in calls if c[0] == "search"] == [("search", 0, 2), ("search", 1, 2), ("search", 2, 2)]
+    search = [c for c in calls if c[0] == "search"]  # the two missions share a start: one search
+    assert search[0] == ("search", 0, 2) and search[-1] == ("search", 2, 2)
     assert [c for c in calls if c[0] == "write"] == [("write", k, 7) for k in range(8)]
 
 

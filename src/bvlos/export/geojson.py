@@ -41,7 +41,12 @@ def straight_line_m(result: MissionResult, grid: Grid) -> float:
 def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
     """One Feature: the flown line as a 3D LineString ``[lon, lat, altitude m above ground]``, one position
     per point (waypoints and tower split points), and the route's report."""
-    props: dict[str, Any] = {"mission": result.mission.name, "status": result.status, "reason": result.reason}
+    props: dict[str, Any] = {
+        "mission": result.mission.name,
+        "status": result.status,
+        "reason": result.reason,
+        **(result.risk or {}),
+    }
     route, line = result.route, result.flown
     if route is None or line is None:
         props.update(_EMPTY, dependability=0.0, towers=[], cells=[])

@@ -9,7 +9,8 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     towers.geojson          the towers serving the box
     zones.geojson           the no-fly zones as used (rules applied, buffered)
     obstacles.geojson       obstacle footprints with heights (when at most 20,000)
-    layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers
+    layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers,
+                            risk_rate (with [risk])
     plans/<mission>.plan *  QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
     overview.png            the map of the area (and its routes)
     profiles/<mission>.png * altitude, link, ground risk and serving tower along each flown route
@@ -51,7 +52,6 @@ from bvlos.export.vectors import (
 )
 from bvlos.ingest.nofly import blocking_zones
 from bvlos.pipeline.area_plan import AreaLayers, AreaPlan
-from bvlos.pipeline.flights import cube_towers_of
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +70,8 @@ RASTERS: dict[str, tuple[str, str, str, bool]] = {
              True),
     "coverage": ("1", "best link reliability L over the towers of the cube (0: no usable tower)", "average", True),
     "coverage_towers": ("towers", "number of towers the cube can use", "nearest", True),
+    "risk_rate": ("fatalities per flight hour", "expected fatalities per flight hour over the cube ([risk])",
+                  "average", True),
 }  # fmt: skip
 
 
@@ -88,6 +90,8 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
         "coverage": plan.coverage.link,
         "coverage_towers": plan.coverage.towers,
     }
+    if layers.risk_rate is not None:  # [risk]: expected fatalities per flight hour over each cube
+        arrays["risk_rate"] = layers.risk_rate.astype(np.float32)
     written = []
     for stem, values in arrays.items():
         units, meaning, resampling, per_level = RASTERS[stem]
@@ -124,12 +128,11 @@ def _sizes(plan: AreaPlan | AreaLayers) -> dict[str, int]:
         "free_cubes": int(layers.free.sum()),
         "covered_cubes": int((plan.coverage.towers > 0).sum()),
     }
-    if isinstance(plan, AreaPlan):
-        g = plan.graph
-        sizes.update(pairs=int(g.pair_cell.size), graph_vertices=g.n_vertices, graph_cells=g.n_cells,
-                     graph_edges=g.n_edges)  # fmt: skip
-    else:
-        sizes.update(pairs=plan.pairs.n_pairs)
+    sizes.update(
+        pairs=plan.cube_towers.n_pairs, max_towers_per_cube=int(np.diff(plan.cube_towers.indptr).max(initial=0))
+    )
+    if isinstance(plan, AreaPlan):  # the implicit graph: its vertices; edges are generated, never stored
+        sizes.update(graph_vertices=plan.search.n_vertices, graph_cells=plan.search.n_cells)
     return sizes
 
 
@@ -218,7 +221,7 @@ def write_outputs(
         ids = plan.towers.table["tower_id"].to_numpy()
         with _step(timings, "vectors", progress, done, total):
             if isinstance(plan, AreaPlan):
-                legs = route_legs(results, cube_towers_of(plan.graph), 1.0 - plan.layers.risk, grid.cell_size)
+                legs = route_legs(results, plan.cube_towers, 1.0 - plan.layers.risk, grid.cell_size)
                 write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers, area.drone))
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids))

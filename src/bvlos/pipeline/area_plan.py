@@ -1,10 +1,10 @@
 """The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
 graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
-writes it. :func:`build_area_layers` stops before the graph (the layers, towers and coverage only).
+writes it. :func:`build_area_layers` stops before the graph (the layers, towers, pairs and coverage).
 
 Progress. Both take ``progress``, a callable ``progress(stage, done, total)`` (:data:`Progress`): it is
 called with ``done = 0`` when a stage starts, ``done = total`` when it ends, and in between for stages
-made of steps (``search``: one step per mission). Stages, in order: :data:`STAGES`. The library never
+made of steps (``search``: missions solved). Stages, in order: :data:`STAGES`. The library never
 prints; the command line turns the calls into progress bars on a terminal.
 """
 
@@ -28,15 +28,10 @@ from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import (
-    AreaPairs,
-    MissionResult,
-    area_pairs,
-    build_area_graph,
-    check_missions,
-    solve_missions,
-)
-from bvlos.plan.graph import DependabilityGraph
+from bvlos.pipeline.missions import MissionResult, build_area_pairs, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.risk import assess_results
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.search import ImplicitGraph
 
 log = logging.getLogger(__name__)
 
@@ -86,8 +81,11 @@ class AreaPlan:
         obstacles, no-fly cubes, population, ground risk and free cubes on the grid.
     towers
         the towers serving the box.
-    graph
-        the dependability graph the missions were solved on.
+    cube_towers
+        the towers each cube sees (the (cube, tower) pairs with L and P_HSR).
+    search
+        the implicit dependability graph the missions were solved on
+        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
     results
         one :class:`~bvlos.pipeline.missions.MissionResult` per mission, in the area file's order.
     coverage
@@ -100,7 +98,8 @@ class AreaPlan:
     inputs: Inputs
     layers: Layers
     towers: Towers
-    graph: DependabilityGraph
+    cube_towers: CubeTowers
+    search: ImplicitGraph
     results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
@@ -124,7 +123,7 @@ class AreaLayers:
     inputs: Inputs
     layers: Layers
     towers: Towers
-    pairs: AreaPairs
+    cube_towers: CubeTowers
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
 
@@ -156,20 +155,16 @@ def _sources_and_layers(
     return inputs, layers, towers
 
 
-def _pairs_and_coverage(
-    area: Area, layers: Layers, towers: Towers, timings: dict[str, float], progress: Progress | None
-) -> tuple[AreaPairs, Coverage]:
-    with _timed(timings, "pairs", progress):
-        pairs = area_pairs(area, layers, towers)
-    coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, pairs.cell, pairs.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, pairs.cell),
+def _coverage(shape3d: tuple[int, int, int], cube_towers: CubeTowers) -> Coverage:
+    pair_cube = np.repeat(np.arange(cube_towers.indptr.size - 1, dtype=np.int64), np.diff(cube_towers.indptr))
+    return Coverage(
+        link=coverage_levels(shape3d, pair_cube, cube_towers.link), towers=usable_towers_per_cube(shape3d, pair_cube)
     )
-    return pairs, coverage
 
 
 def build_area_layers(area: Area | str | Path, *, progress: Progress | None = None) -> AreaLayers:
-    """The layers, towers, pairs and coverage of an area, without planning (no graph, no missions solved).
+    """The layers, towers, pairs and coverage of an area, without planning (no graph, no missions solved or
+    checked).
 
     Parameters
     ----------
@@ -187,11 +182,13 @@ def build_area_layers(area: Area | str | Path, *, progress: Progress | None = No
         area = read_area(area)
     timings: dict[str, float] = {}
     inputs, layers, towers = _sources_and_layers(area, timings, progress)
-    pairs, coverage = _pairs_and_coverage(area, layers, towers, timings, progress)
+    with _timed(timings, "pairs", progress):
+        cube_towers = build_area_pairs(area, layers, towers)
     log.info("layers of %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaLayers(
-        area=area, inputs=inputs, layers=layers, towers=towers, pairs=pairs, coverage=coverage, timings=timings
-    )
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers,
+        coverage=_coverage(area.grid.shape3d, cube_towers), timings=timings,
+    )  # fmt: skip
 
 
 def plan_area(area: Area | str | Path, *, progress: Progress | None = None) -> AreaPlan:
@@ -220,22 +217,26 @@ def plan_area(area: Area | str | Path, *, progress: Progress | None = None) -> A
         area = read_area(area)
     timings: dict[str, float] = {}
     inputs, layers, towers = _sources_and_layers(area, timings, progress)
-    ends = check_missions(area, layers)  # before the pairs: a bad mission end fails fast
-    pairs, coverage = _pairs_and_coverage(area, layers, towers, timings, progress)
+    ends = check_missions(area, layers)
+    with _timed(timings, "pairs", progress):
+        cube_towers = build_area_pairs(area, layers, towers)
     with _timed(timings, "graph", progress):
-        graph = build_area_graph(area, layers, towers, pairs)
+        search = build_area_search(area, layers, cube_towers)
     with _timed(timings, "search"):
-        results = []
-        for i, e in enumerate(ends):
-            if progress is not None:
-                progress("search", i, len(ends))
-            results += solve_missions(area, graph, [e])
-        if progress is not None:
-            progress("search", len(ends), len(ends))
+        steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
+        if steps is not None:
+            steps(0)
+        results = solve_missions(area, search, ends, progress=steps)
+        if steps is not None:
+            steps(len(ends))
     with _timed(timings, "fly", progress):
-        results = fly_missions(area, inputs, layers, graph, results, ends)
+        results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
+    coverage = Coverage(
+        link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),
+    )
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
-        area=area, inputs=inputs, layers=layers, towers=towers, graph=graph,
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
         results=tuple(results), coverage=coverage, timings=timings,
     )  # fmt: skip

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,10 +22,11 @@ from bvlos.model.radio import physical_link
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.pipeline.layers import Layers
+from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
-from bvlos.plan.route import Route, solve_route
-from bvlos.plan.search import FlightRules
+from bvlos.plan.route import Route
+from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.plan.verify import Violation
 
 log = logging.getLogger(__name__)
@@ -45,7 +48,8 @@ class MissionResult:
     """The outcome of one mission: a route (and the line flown), or the reason there is none.
 
     ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
-    found but its flown line fails verification against the vector inputs: ``violations``).
+    found but its flown line fails verification against the vector inputs: ``violations``; or its ground
+    risk class is above ``[risk] max_igrc``: ``rejection``).
     """
 
     mission: Mission
@@ -55,12 +59,16 @@ class MissionResult:
     reason: str | None = None
     flown: FlownLine | None = None
     violations: tuple[Violation, ...] = ()
+    #: ground risk in real units (:func:`bvlos.pipeline.risk.route_risk`), with ``[risk]`` only
+    risk: dict[str, Any] | None = None
+    #: why ``[risk] max_igrc`` rejects the route, or None
+    rejection: str | None = None
 
     @property
     def status(self) -> str:
         if self.route is None:
             return "no_route"
-        return "rejected" if self.violations else "ok"
+        return "rejected" if self.violations or self.rejection else "ok"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:
@@ -99,6 +107,13 @@ def _column(
     return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
 
 
+def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
+    """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
+    route (:func:`bvlos.pipeline.risk.assess_results` says why) rather than being bad input."""
+    x, y, z = cell
+    return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
+
+
 def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
     """Cells of every mission's ends, and their take-off and landing columns.
 
@@ -119,7 +134,7 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
                 problems.append(f"{where} lies outside the box")
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
-            elif not layers.free[z - 1, y, x]:
+            elif not layers.free[z - 1, y, x] and not over_budget(layers, (x, y, z)):
                 clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
                 problems.append(
                     f"{where} lies in an obstacle ({clear[y, x]:.1f} m tall"
@@ -166,34 +181,8 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     return model
 
 
-@dataclass(frozen=True)
-class AreaPairs:
-    """The (free cube, tower) pairs of an area under its link model, sorted by cube then tower.
-
-    Attributes
-    ----------
-    cell
-        int64 (P,): flat cube index ``(z-1)·m·n + y·n + x`` of each pair.
-    tower
-        int64 (P,): tower index.
-    link
-        float64 (P,): L(c, t).
-    handover_success
-        P_HSR: a constant, or float64 (P,) per pair.
-    """
-
-    cell: NDArray[np.int64]
-    tower: NDArray[np.int64]
-    link: NDArray[np.float64]
-    handover_success: float | NDArray[np.float64]
-
-    @property
-    def n_pairs(self) -> int:
-        return int(self.cell.size)
-
-
-def area_pairs(area: Area, layers: Layers, towers: Towers) -> AreaPairs:
-    """The pairs of the area's graph: which tower each free cube sees, its link and P_HSR."""
+def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
+    """The (free cube, usable tower) pairs of the area under its link model, with L and P_HSR, grouped by cube."""
     grid = area.grid
     if area.link.model == "paper":
         cell, tower = visible_pairs(layers.free, towers.col, towers.row)
@@ -222,16 +211,25 @@ def area_pairs(area: Area, layers: Layers, towers: Towers) -> AreaPairs:
             "physical link model: %s candidate pairs, %s usable (received power ≥ %g dBm)",
             f"{pairs.cell.size:,}", f"{int(keep.sum()):,}", model.sensitivity_dbm,
         )  # fmt: skip
-    return AreaPairs(cell=cell, tower=tower, link=link, handover_success=p_hsr)
+    return CubeTowers.from_pairs(grid.shape3d, cell, tower, link, p_hsr)
 
 
-def build_area_graph(area: Area, layers: Layers, towers: Towers, pairs: AreaPairs | None = None) -> DependabilityGraph:
-    """The dependability graph of the area, under its link model (from ``pairs`` when they are computed already)."""
-    grid = area.grid
-    p = pairs if pairs is not None else area_pairs(area, layers, towers)
+def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
+    """The explicit CSR dependability graph of the area (the reference for small boxes and tests;
+    :func:`build_area_search` is what :func:`bvlos.plan_area` searches, with equal routes)."""
+    ct = towers if isinstance(towers, CubeTowers) else build_area_pairs(area, layers, towers)
+    cube = np.repeat(np.arange(ct.indptr.size - 1, dtype=np.int64), np.diff(ct.indptr))
     return build_graph(
-        grid.shape3d, p.cell, p.tower, p.link, 1.0 - layers.risk, handover_success=p.handover_success,
-        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=grid.cell_size,
+        ct.shape3d, cube, ct.tower, ct.link, 1.0 - layers.risk, handover_success=ct.handover_success,
+        objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=area.grid.cell_size,
+    )  # fmt: skip
+
+
+def build_area_search(area: Area, layers: Layers, towers: CubeTowers) -> ImplicitGraph:
+    """The implicit dependability graph of the area: memory proportional to the pairs, not the edges."""
+    return build_implicit_graph(
+        towers, 1.0 - layers.risk, layers.free, objective=area.objective, rules=flight_rules(area),
+        cell_size=area.grid.cell_size,
     )  # fmt: skip
 
 
@@ -243,13 +241,36 @@ def flight_rules(area: Area) -> FlightRules:
     )
 
 
-def solve_missions(area: Area, graph: DependabilityGraph, ends: list[MissionEnds]) -> list[MissionResult]:
-    """Solve each checked mission on the area's graph (the cell path; :mod:`bvlos.pipeline.flights` flies it)."""
-    grid, results = area.grid, []
-    for e in ends:
+def solve_missions(
+    area: Area, search: ImplicitGraph, ends: list[MissionEnds], *, progress: Callable[[int], None] | None = None
+) -> list[MissionResult]:
+    """Solve each checked mission on the area's implicit graph; missions that share a start cube share
+    one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.pipeline.flights`
+    flies them. ``progress(done)``, when given, is called after each search with the missions solved so far."""
+    grid = area.grid
+    by_start: dict[int, list[int]] = {}
+    for i, e in enumerate(ends):
+        by_start.setdefault(int(grid.flat_index(*e.start)), []).append(i)
+    results: list[MissionResult | None] = [None] * len(ends)
+    for start, idx in by_start.items():
+        goals = [int(grid.flat_index(*ends[i].goal)) for i in idx]
         try:
-            route = solve_route(graph, int(grid.flat_index(*e.start)), int(grid.flat_index(*e.goal)))
-            results.append(MissionResult(e.mission, e.start, e.goal, route=route))
+            routes: list[Route | None] = solve_implicit(search, start, goals, unreachable="none")
         except NoRouteError as exc:
-            results.append(MissionResult(e.mission, e.start, e.goal, reason=str(exc)))
-    return results
+            routes, why = [None] * len(idx), str(exc)
+        else:
+            why = ""
+        for i, goal, route in zip(idx, goals, routes, strict=True):
+            e = ends[i]
+            if route is not None:
+                results[i] = MissionResult(e.mission, e.start, e.goal, route=route)
+                continue
+            reason = why or (
+                "no tower is visible from the goal cell"
+                if search.cell_vertex(goal) is None
+                else "no path of free cells with tower coverage joins the start and the goal"
+            )
+            results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
+        if progress is not None:
+            progress(sum(r is not None for r in results))
+    return [r for r in results if r is not None]
