@@ -453,7 +453,7 @@ def test_the_module_imports_only_the_standard_library():
     code = "import sys, bvlos.export.outdir; print(sorted(m for m in sys.modules if m.startswith('bvlos')))"
     env = {**os.environ, "PYTHONPATH": SRC}
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert done.stdout.strip() == "['bvlos', 'bvlos.errors', 'bvlos.export', 'bvlos.export.outdir']"
+    assert done.stdout.strip() == "['bvlos', 'bvlos._version', 'bvlos.errors', 'bvlos.export', 'bvlos.export.outdir']"
     heavy = "import sys, bvlos.export.outdir; print([m for m in ('numpy', 'shapely', 'rasterio') if m in sys.modules])"
     assert subprocess.run([sys.executable, "-c", heavy], env=env, capture_output=True, text=True).stdout == "[]\n"
 

@@ -99,6 +99,8 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
                 "levels": str(grid.levels if per_level else 1)}  # fmt: skip
         if per_level:
             descriptions, band_tags = level_descriptions(grid), level_tags(grid)
+            if stem == "risk_rate":  # as bvlos.pipeline.risk has always described its bands
+                descriptions = [f"{d}, {units}" for d in descriptions]
         else:
             descriptions, band_tags = [f"{stem}: {meaning}"], None
         path = folder / f"{stem}.tif"
