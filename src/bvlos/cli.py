@@ -37,6 +37,7 @@ from bvlos.export.pareto import write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.pipeline.area_plan import STAGES, AreaPlan, Progress, build_area_layers, plan_area
+from bvlos.pipeline.estimate import parse_memory
 from bvlos.pipeline.pareto import mission_result, pareto_front
 from bvlos.pipeline.verification import read_flown_lines, verification_context, verify_lines
 
@@ -77,6 +78,9 @@ def _configure_logging(ctx: click.Context) -> None:
     level = logging.ERROR if quiet else (logging.DEBUG if verbose else logging.INFO)
     logging.basicConfig(format="%(levelname)s %(name)s: %(message)s", handlers=[_StderrHandler()])
     log.setLevel(level)
+    # other libraries (rasterio, pyogrio, GDAL through them) log their warnings at the default level; under -q
+    # nothing but bvlos's own error line may reach stderr
+    logging.getLogger().setLevel(logging.CRITICAL if quiet else logging.WARNING)
 
 
 class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
@@ -150,14 +154,26 @@ def cli() -> None:
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@click.option(
+    "--max-memory",
+    "max_memory",
+    metavar="SIZE",
+    help="Refuse a plan estimated to need more memory than SIZE (e.g. 4G, 512M); default: the available memory.",
+)
 @verbosity_options
 @click.pass_context
-def route(ctx: click.Context, area_file: Path, out: Path | None) -> int:
+def route(ctx: click.Context, area_file: Path, out: Path | None, max_memory: str | None) -> int:
     """Plan every mission of AREA_FILE (TOML, e.g. pipeline/areas/helsinki.toml) and write the outputs."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
+    limit = None
+    if max_memory is not None:
+        try:
+            limit = parse_memory(max_memory)
+        except BvlosError as exc:
+            raise click.BadParameter(str(exc), param_hint="--max-memory") from None
     with _progress(ctx) as progress:
-        plan = plan_area(area_file, progress=progress)
+        plan = plan_area(area_file, progress=progress, max_memory_bytes=limit)
         out = out if out is not None else Path("build") / plan.area.name
         write_outputs(plan, out, progress=progress)
     _report(plan)

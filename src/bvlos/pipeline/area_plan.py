@@ -25,6 +25,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
+from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs, read_inputs
 from bvlos.pipeline.layers import Layers, build_layers, build_towers
@@ -162,7 +163,9 @@ def _coverage(shape3d: tuple[int, int, int], cube_towers: CubeTowers) -> Coverag
     )
 
 
-def build_area_layers(area: Area | str | Path, *, progress: Progress | None = None) -> AreaLayers:
+def build_area_layers(
+    area: Area | str | Path, *, progress: Progress | None = None, max_memory_bytes: int | None = None
+) -> AreaLayers:
     """The layers, towers, pairs and coverage of an area, without planning (no graph, no missions solved or
     checked).
 
@@ -172,16 +175,20 @@ def build_area_layers(area: Area | str | Path, *, progress: Progress | None = No
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
     progress
         called as ``progress(stage, done, total)`` (module docstring), or None.
+    max_memory_bytes
+        as for :func:`plan_area`.
 
     Raises
     ------
     InputError
-        a bad area file or data source.
+        a bad area file or data source, or a box larger than the memory limit.
     """
     if not isinstance(area, Area):
         area = read_area(area)
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     inputs, layers, towers = _sources_and_layers(area, timings, progress)
+    check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs", progress):
         cube_towers = build_area_pairs(area, layers, towers)
     log.info("layers of %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
@@ -191,7 +198,9 @@ def build_area_layers(area: Area | str | Path, *, progress: Progress | None = No
     )  # fmt: skip
 
 
-def plan_area(area: Area | str | Path, *, progress: Progress | None = None) -> AreaPlan:
+def plan_area(
+    area: Area | str | Path, *, progress: Progress | None = None, max_memory_bytes: int | None = None
+) -> AreaPlan:
     """Plan every mission of an area.
 
     Parameters
@@ -200,6 +209,9 @@ def plan_area(area: Area | str | Path, *, progress: Progress | None = None) -> A
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
     progress
         called as ``progress(stage, done, total)`` (module docstring), or None.
+    max_memory_bytes
+        refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
+        available on the machine.
 
     Returns
     -------
@@ -210,14 +222,17 @@ def plan_area(area: Area | str | Path, *, progress: Progress | None = None) -> A
     Raises
     ------
     InputError
-        a bad area file or data source, or a mission end outside the box, in an obstacle or a
-        no-fly zone (every problem in one message).
+        a bad area file or data source, a mission end outside the box, in an obstacle or a no-fly zone
+        (every problem in one message), or a plan larger than the memory limit (checked before the layers
+        and again before the graph are built).
     """
     if not isinstance(area, Area):
         area = read_area(area)
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     inputs, layers, towers = _sources_and_layers(area, timings, progress)
     ends = check_missions(area, layers)
+    check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs", progress):
         cube_towers = build_area_pairs(area, layers, towers)
     with _timed(timings, "graph", progress):

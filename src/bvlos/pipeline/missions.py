@@ -78,6 +78,22 @@ def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, in
     return int(col), int(row), int(grid.level_of(point[2]))
 
 
+def _obstacle_problem(area: Area, layers: Layers, where: str, x: int, y: int, z: int) -> str:
+    """Why the cube (x, y, z) of a mission end is blocked: the obstacle itself, or the clearance added to it."""
+    grid, clearance = area.grid, area.clearance_m
+    clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
+    height = float(clear[y, x])
+    bottom = (z - 0.5) * grid.cell_size
+    if clearance > 0 and height <= bottom:
+        return (
+            f"{where} is blocked at level {z} (cube bottom {bottom:g} m) by clearance_m = {clearance:g} m added to "
+            f"the {height:.1f} m obstacle top there; clearance_m is the cause: lower it below {bottom - height:g} m "
+            f"or raise the altitude"
+        )
+    within = " within the horizontal clearance" if height > layers.obstacles[y, x] else ""
+    return f"{where} lies in an obstacle ({height:.1f} m tall{within}) at level {z}; raise its altitude"
+
+
 def _column(
     area: Area, layers: Layers, where: str, end: str, cube: tuple[int, int, int], on_roof: bool
 ) -> tuple[Column | None, str | None]:
@@ -135,12 +151,7 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
             elif layers.nofly[z - 1, y, x]:
                 problems.append(f"{where} lies in a no-fly zone at level {z}")
             elif not layers.free[z - 1, y, x] and not over_budget(layers, (x, y, z)):
-                clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
-                problems.append(
-                    f"{where} lies in an obstacle ({clear[y, x]:.1f} m tall"
-                    f"{' within the horizontal clearance' if clear[y, x] > layers.obstacles[y, x] else ''}) "
-                    f"at level {z}; raise its altitude"
-                )
+                problems.append(_obstacle_problem(area, layers, where, x, y, z))
             elif (flight.takeoff and label == "start") or (flight.landing and label == "goal"):
                 what = "takeoff" if label == "start" else "landing"
                 on_roof = mission.start_on_roof if label == "start" else mission.goal_on_roof
