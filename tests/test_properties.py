@@ -253,6 +253,9 @@ def test_outputs_are_byte_identical_on_repeated_runs(scene: Scene) -> None:
             trees.append(_tree(out))
     assert trees[0].keys() == trees[1].keys()
     assert {"project.qgs", "routes.qml", "routes.geojson", "layers/free.tif"} <= trees[0].keys()
+    # manifest.json differs in its run section (timings) only
+    manifests = [json.loads(t.pop("manifest.json")) for t in trees]
+    assert [m.pop("run") is not None for m in manifests] == [True, True] and manifests[0] == manifests[1]
     assert [k for k in trees[0] if trees[0][k] != trees[1][k]] == []
 
 
