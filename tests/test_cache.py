@@ -18,7 +18,7 @@ import bvlos
 from bvlos.cli import main
 from bvlos.config.area import Area, Sources
 from bvlos.pipeline.cache import IGNORED, STAGES, StageCache, canonical, stage_key
-from conftest import OK_MISSION, cell_lonlat, write_small_area
+from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 ALL_BUILT = dict.fromkeys(STAGES, False)
 ALL_REUSED = dict.fromkeys(STAGES, True)
@@ -26,7 +26,7 @@ SECOND_MISSION = ("row-3-back", (12, 3, 20.0), (4, 3, 30.0))
 
 
 def files_of(folder: Path) -> dict[str, bytes]:
-    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return output_files(folder)
 
 
 def plan_and_write(area_file: Path, out: Path, cache: Path | None) -> bvlos.AreaPlan:
