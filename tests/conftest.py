@@ -132,3 +132,21 @@ def write_small_area(
 
 #: A mission of the small area that has a route: along the row of towers at 20 m.
 OK_MISSION = ("along-row-3", (3, 3, 20.0), (13, 3, 20.0))
+
+
+def output_files(folder: Path, *, skip: tuple[str, ...] = ()) -> dict[str, bytes]:
+    """Every file of an output folder and its bytes; manifest.json without its ``run`` section (timings),
+    so that two runs with unchanged inputs compare equal."""
+
+    def content(p: Path) -> bytes:
+        if p.name != "manifest.json":
+            return p.read_bytes()
+        manifest = json.loads(p.read_text())
+        manifest.pop("run", None)
+        return json.dumps(manifest, sort_keys=True).encode()
+
+    return {
+        p.relative_to(folder).as_posix(): content(p)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name not in skip
+    }

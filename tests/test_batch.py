@@ -23,7 +23,7 @@ from bvlos.pipeline.batch import (
     plan_batch,
 )
 from bvlos.pipeline.cache import STAGES
-from conftest import OK_MISSION, cell_lonlat, write_small_area
+from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 NO_TOWER_MISSION = ("from-the-corner", (19, 0, 20.0), (13, 3, 20.0))  # (19, 0) sees no tower: no_route
 
@@ -39,11 +39,7 @@ def make_areas(folder: Path, names: list[str]) -> list[Path]:
 
 
 def files_of(folder: Path) -> dict[str, bytes]:
-    return {
-        p.relative_to(folder).as_posix(): p.read_bytes()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != SUMMARY_NAME
-    }
+    return output_files(folder, skip=(SUMMARY_NAME,))
 
 
 def summary(folder: Path, *, timings: bool = False) -> list[dict[str, str]]:

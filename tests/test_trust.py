@@ -510,7 +510,7 @@ def test_semicolon_decimal_comma_csv_is_read(tmp_path, capsys):
         out.append(";".join(v))
     towers.write_text("\n".join(out) + "\n")
     code, stdout, _ = run(["route", str(area), "--out", str(tmp_path / "out")], capsys)
-    assert code == 0 and "mission 'along-row-3': ok" in stdout
+    assert code == 0 and re.search(r"^along-row-3\s+ok\s", stdout, re.M)  # its row of the route table
 
 
 def test_an_unreadable_csv_says_what_it_found(tmp_path, capsys):

@@ -1,13 +1,18 @@
 """The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
 graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
-writes it.
+writes it. :func:`build_area_layers` stops before the graph (the layers, towers, pairs and coverage).
+
+Progress. Both take ``progress``, a callable ``progress(stage, done, total)`` (:data:`Progress`): it is
+called with ``done = 0`` when a stage starts, ``done = total`` when it ends, and in between for stages
+made of steps (``search``: missions solved). Stages, in order: :data:`STAGES`. The library never
+prints; the command line turns the calls into progress bars on a terminal.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +37,21 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
 
 log = logging.getLogger(__name__)
+
+#: ``progress(stage, done, total)``: see the module docstring.
+Progress = Callable[[str, int, int], None]
+
+#: The stages :func:`plan_area` reports, with what they do (``write`` is :func:`bvlos.write_outputs`'s).
+STAGES = {
+    "read": "reading the sources",
+    "layers": "rasterising the layers",
+    "towers": "towers",
+    "pairs": "cube-tower pairs and links",
+    "graph": "dependability graph",
+    "search": "route search",
+    "fly": "flying and verifying the routes",
+    "write": "writing the outputs",
+}
 
 
 @dataclass(frozen=True)
@@ -101,16 +121,99 @@ class AreaPlan:
         return all(r.status == "ok" for r in self.results)
 
 
+@dataclass(frozen=True)
+class AreaLayers:
+    """What :func:`build_area_layers` computed for one area: everything of an :class:`AreaPlan` up to the
+    graph (``bvlos layers``); :func:`bvlos.write_outputs` writes it as it writes a plan, without routes."""
+
+    area: Area
+    inputs: Inputs
+    layers: Layers
+    towers: Towers
+    cube_towers: CubeTowers
+    coverage: Coverage
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
+
+    @property
+    def grid(self) -> Grid:
+        return self.area.grid
+
+
 @contextmanager
-def _timed(timings: dict[str, float], stage: str) -> Iterator[None]:
+def _timed(timings: dict[str, float], stage: str, progress: Progress | None = None) -> Iterator[None]:
     fault_point(f"stage:{stage}")
+    if progress is not None:
+        progress(stage, 0, 1)
     t0 = time.perf_counter()
     yield
     timings[stage] = time.perf_counter() - t0
+    if progress is not None:
+        progress(stage, 1, 1)
+
+
+def _sources_and_layers(
+    stages: AreaStages, timings: dict[str, float], progress: Progress | None
+) -> tuple[Inputs, Layers, Towers]:
+    """read_inputs, build_layers and build_towers, each reused from the cache when its inputs are unchanged
+    (:mod:`bvlos.pipeline.cache`); without a cache, the plain calls."""
+    with _timed(timings, "read", progress):
+        inputs = stages.read_inputs()
+    with _timed(timings, "layers", progress):
+        layers = stages.build_layers(inputs)
+    with _timed(timings, "towers", progress):
+        towers = stages.build_towers(inputs)
+    return inputs, layers, towers
+
+
+def _coverage(shape3d: tuple[int, int, int], cube_towers: CubeTowers) -> Coverage:
+    pair_cube = np.repeat(np.arange(cube_towers.indptr.size - 1, dtype=np.int64), np.diff(cube_towers.indptr))
+    return Coverage(
+        link=coverage_levels(shape3d, pair_cube, cube_towers.link), towers=usable_towers_per_cube(shape3d, pair_cube)
+    )
+
+
+def build_area_layers(
+    area: Area | str | Path, *, progress: Progress | None = None, max_memory_bytes: int | None = None
+) -> AreaLayers:
+    """The layers, towers, pairs and coverage of an area, without planning (no graph, no missions solved or
+    checked).
+
+    Parameters
+    ----------
+    area
+        an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    progress
+        called as ``progress(stage, done, total)`` (module docstring), or None.
+    max_memory_bytes
+        as for :func:`plan_area`.
+
+    Raises
+    ------
+    InputError
+        a bad area file or data source, or a box larger than the memory limit.
+    """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
+    timings: dict[str, float] = {}
+    stages = AreaStages(area, None)
+    inputs, layers, towers = _sources_and_layers(stages, timings, progress)
+    check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
+    with _timed(timings, "pairs", progress):
+        cube_towers = stages.build_area_pairs(layers, towers)
+    log.info("layers of %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
+    return AreaLayers(
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers,
+        coverage=_coverage(area.grid.shape3d, cube_towers), timings=timings,
+    )  # fmt: skip
 
 
 def plan_area(
-    area: Area | str | Path, *, max_memory_bytes: int | None = None, cache: StageCache | str | Path | None = None
+    area: Area | str | Path,
+    *,
+    progress: Progress | None = None,
+    max_memory_bytes: int | None = None,
+    cache: StageCache | str | Path | None = None,
 ) -> AreaPlan:
     """Plan every mission of an area.
 
@@ -118,6 +221,8 @@ def plan_area(
     ----------
     area
         an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+    progress
+        called as ``progress(stage, done, total)`` (module docstring), or None.
     max_memory_bytes
         refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
         available on the machine.
@@ -143,24 +248,22 @@ def plan_area(
         area = read_area(area)
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
-    # read_inputs, build_layers, build_towers and build_area_pairs, each reused from the cache when its
-    # inputs are unchanged (bvlos.pipeline.cache); without a cache, the plain calls
     stages = AreaStages(area, cache)
-    with _timed(timings, "read"):
-        inputs = stages.read_inputs()
-    with _timed(timings, "layers"):
-        layers = stages.build_layers(inputs)
-    with _timed(timings, "towers"):
-        towers = stages.build_towers(inputs)
+    inputs, layers, towers = _sources_and_layers(stages, timings, progress)
     ends = check_missions(area, layers)
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
-    with _timed(timings, "pairs"):
+    with _timed(timings, "pairs", progress):
         cube_towers = stages.build_area_pairs(layers, towers)
-    with _timed(timings, "graph"):
+    with _timed(timings, "graph", progress):
         search = build_area_search(area, layers, cube_towers)
     with _timed(timings, "search"):
-        results = solve_missions(area, search, ends)
-    with _timed(timings, "fly"):
+        steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
+        if steps is not None:
+            steps(0)
+        results = solve_missions(area, search, ends, progress=steps)
+        if steps is not None:
+            steps(len(ends))
+    with _timed(timings, "fly", progress):
         results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),

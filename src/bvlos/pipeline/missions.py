@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -247,10 +248,12 @@ def flight_rules(area: Area) -> FlightRules:
     )
 
 
-def solve_missions(area: Area, search: ImplicitGraph, ends: list[MissionEnds]) -> list[MissionResult]:
+def solve_missions(
+    area: Area, search: ImplicitGraph, ends: list[MissionEnds], *, progress: Callable[[int], None] | None = None
+) -> list[MissionResult]:
     """Solve each checked mission on the area's implicit graph; missions that share a start cube share
     one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.pipeline.flights`
-    flies them."""
+    flies them. ``progress(done)``, when given, is called after each search with the missions solved so far."""
     grid = area.grid
     by_start: dict[int, list[int]] = {}
     for i, e in enumerate(ends):
@@ -275,4 +278,6 @@ def solve_missions(area: Area, search: ImplicitGraph, ends: list[MissionEnds]) -
                 else "no path of free cells with tower coverage joins the start and the goal"
             )
             results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
+        if progress is not None:
+            progress(sum(r is not None for r in results))
     return [r for r in results if r is not None]
