@@ -24,7 +24,7 @@ Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTE
 bytes per pair·P (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR graph is built). The implicit search
 holds per pair the (cube, tower) tables, L, P_HSR, the two edge weights and a distance and predecessor per
 vertex, with their temporaries; the constants are fitted to the peak RSS of ``plan_area`` + ``write_outputs``
-on the black-box boxes of issue 10 (200², 500², 1000² × 12, both models; within ±15 % there).
+on the black-box boxes of issue 10 (200², 500², 1000² × 12, both models; within -8 % to +14 % there).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
 cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
@@ -50,8 +50,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: What any plan loads whatever the box (Python, numpy, GDAL, numba and its compiled kernels), bytes.
-FIXED_BYTES = 270 * 2**20
+#: What any plan loads whatever the box (Python, numpy, GDAL, numba and its kernels, the map outputs), bytes.
+FIXED_BYTES = 320 * 2**20
 #: Per cube: free / no-fly masks, ground risk and safeness (float64), coverage, the search's per-cube tables.
 BYTES_PER_CUBE = 48
 #: Per ground cell: the 2D layers, the building footprints as read (at about one building per five cells).
