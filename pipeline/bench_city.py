@@ -43,7 +43,7 @@ TOWERS_PER_KM2 = 40.0
 ORIGIN = (385000.0, 6670000.0)  # UTM 35N (EPSG:32635), south-west corner of the box
 
 
-def _peak_mib() -> float:
+def peak_mib() -> float:
     """Peak RSS since the last reset (VmHWM), MiB."""
     try:
         with open("/proc/self/status") as fh:
@@ -55,7 +55,8 @@ def _peak_mib() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
-def _reset_peak() -> bool:
+def reset_peak() -> bool:
+    """Reset the peak RSS (VmHWM) of this process; whether the kernel allowed it."""
     try:
         with open("/proc/self/clear_refs", "w") as fh:
             fh.write("5")
@@ -175,12 +176,12 @@ def run_stages(area_path: Path) -> dict[str, object]:
         stages[name] = {
             "s": round(time.perf_counter() - t0, 3),
             "cpu_s": round(time.process_time() - cpu0[0], 3),
-            "peak_rss_mib": _peak_mib(),
+            "peak_rss_mib": peak_mib(),
         }
-        _reset_peak()
+        reset_peak()
         cpu0[0] = time.process_time()
 
-    result: dict[str, object] = {"peak_reset_per_stage": _reset_peak()}
+    result: dict[str, object] = {"peak_reset_per_stage": reset_peak()}
     t0 = time.perf_counter()
     area = bvlos.read_area(area_path)
     inputs = bvlos.read_inputs(area)
@@ -238,7 +239,7 @@ def run_plan_area(area_path: Path, out: Path) -> dict[str, object]:
     return {
         "vertices": search.n_vertices, "pairs": search.n_pairs, "settled_vertices_last_search": settled.last,
         "stages": {k: round(v, 3) for k, v in plan.timings.items()} | {"outputs": round(t2 - t1, 3)},
-        "total_s": round(t2 - t0, 3), "peak_rss_mib": _peak_mib(),
+        "total_s": round(t2 - t0, 3), "peak_rss_mib": peak_mib(),
         "missions": {r.mission.name: r.status for r in plan.results},
         "estimate": {"pairs": estimate.pairs, "peak_mib": round(estimate.bytes / 2**20, 1),
                      "seconds": round(estimate.seconds, 1)},
@@ -273,7 +274,7 @@ def run_explicit(area_path: Path) -> dict[str, object]:
         "vertices": graph.n_vertices, "edges": graph.n_edges,
         "stages": {"ingest_layers": round(t1 - t0, 3), "pairs": round(t2 - t1, 3), "graph": round(t3 - t2, 3),
                    "search": round(t4 - t3, 3)},
-        "total_s": round(t4 - t0, 3), "peak_rss_mib": _peak_mib(),
+        "total_s": round(t4 - t0, 3), "peak_rss_mib": peak_mib(),
         "estimate": {"edges": estimate.edges, "peak_mib": round(estimate.bytes / 2**20, 1),
                      "seconds": round(estimate.seconds, 1)},
     }  # fmt: skip

@@ -19,31 +19,11 @@ import argparse
 import json
 import logging
 import os
-import resource
 import sys
 import tempfile
 import time
 
-
-def _peak_mib() -> float:
-    """Peak RSS since the last reset, MiB."""
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return round(int(line.split()[1]) / 1024, 1)
-    except OSError:
-        pass
-    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
-
-
-def _reset_peak() -> bool:
-    try:
-        with open("/proc/self/clear_refs", "w") as fh:
-            fh.write("5")
-        return True
-    except OSError:
-        return False
+from bench_city import peak_mib, reset_peak  # the same peak-RSS probe, one copy
 
 
 class _Settled(logging.Handler):
@@ -90,7 +70,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     result: dict[str, object] = {"box": [n, m, h], "cell_size_m": ell}
     stages: dict[str, dict[str, float]] = {}
-    can_reset = _reset_peak()
+    can_reset = reset_peak()
     result["peak_reset_per_stage"] = can_reset
 
     cpu0 = [time.process_time()]
@@ -100,9 +80,9 @@ def main() -> None:
         stages[name] = {
             "s": round(time.perf_counter() - t0, 3),
             "cpu_s": round(cpu - cpu0[0], 3),
-            "peak_rss_mib": _peak_mib(),
+            "peak_rss_mib": peak_mib(),
         }
-        _reset_peak()
+        reset_peak()
         cpu0[0] = time.process_time()
 
     result["load_average_at_start"] = os.getloadavg()[0]
@@ -154,7 +134,7 @@ def main() -> None:
         return (c[2] - 1) * m * n + c[1] * n + c[0]
 
     for name, (s, g) in [("search_2km", short), ("search_diagonal", diagonal)]:
-        _reset_peak()
+        reset_peak()
         cpu0[0] = time.process_time()
         t0 = time.perf_counter()
         (route,) = solve_implicit(graph, flat(s), [flat(g)])
