@@ -153,7 +153,7 @@ class _Settled(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         msg = record.getMessage()
-        if msg.endswith("vertices") and "search settled" in msg:
+        if "vertices" in msg and "settled" in msg and "search" in msg:
             self.last = int(msg.split()[-2].replace(",", ""))
 
 

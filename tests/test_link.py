@@ -13,7 +13,14 @@ import numpy as np
 import pytest
 
 from bvlos.config.parameters import ENVIRONMENTS
-from bvlos.model.link import elevation_angle, link_reliability, los_probability, normalised_power, visible_pairs
+from bvlos.model.link import (
+    elevation_angle,
+    link_reliability,
+    los_probability,
+    normalised_power,
+    visible_links,
+    visible_pairs,
+)
 
 CELL = 10.0  # ℓ, metres
 TOWER = (2, 2)  # the tower's ground cell (x_t, y_t), at level 1
@@ -263,3 +270,38 @@ def test_visible_pairs_match_brute_force() -> None:
     ]
     cell, tower = visible_pairs(free, cols, rows)
     assert list(zip(cell.tolist(), tower.tolist(), strict=True)) == sorted(expected)
+
+
+def test_visible_links_group_the_brute_force_pairs_with_the_table_formula() -> None:
+    # The same square rule written out, and L by the formula of MODEL.md §3 with math.
+    rng = np.random.default_rng(11)
+    h, m, n = 4, 7, 9
+    free = rng.random((h, m, n)) > 0.25
+    cols = [0, 8, 4, -3, 11, 4, 4]
+    rows = [0, 6, 3, 2, -2, 3, 0]  # towers 3 and 4 lie outside the box; 2 and 5 share a cell
+    alpha, beta = URBAN
+    expected = []
+    for z, y, x in itertools.product(range(1, h + 1), range(m), range(n)):
+        for t in range(len(cols)):
+            dx, dy = x - cols[t], y - rows[t]
+            if free[z - 1, y, x] and abs(dx) <= z and abs(dy) <= z:
+                d_g = CELL * math.hypot(dx, dy)
+                d_s = CELL * math.sqrt(dx * dx + dy * dy + (z - 1) ** 2)
+                theta = math.degrees(math.atan2(z * CELL, d_g))
+                p_los = 1 / (1 + alpha * math.exp(-beta * (theta - alpha)))
+                expected.append(((z - 1) * m * n + y * n + x, t, p_los * (CELL / max(d_s, CELL)) ** 2))
+    indptr, tower, link = visible_links(free, cols, rows, CELL)
+    assert indptr.dtype == np.int64 and tower.dtype == np.int32 and link.dtype == np.float64
+    assert indptr.shape == (h * m * n + 1,) and indptr[0] == 0
+    cube = np.repeat(np.arange(h * m * n), np.diff(indptr))
+    assert list(zip(cube.tolist(), tower.tolist(), strict=True)) == [(c, t) for c, t, _ in expected]
+    np.testing.assert_allclose(link, [v for _, _, v in expected], rtol=1e-12)
+
+
+def test_visible_links_without_towers_or_free_cubes() -> None:
+    indptr, tower, link = visible_links(np.ones((2, 3, 3), dtype=bool), [], [], CELL)
+    assert indptr.tolist() == [0] * 19 and tower.size == 0 and link.size == 0
+    indptr, tower, _ = visible_links(np.zeros((2, 3, 3), dtype=bool), [1], [1], CELL)
+    assert indptr[-1] == 0 and tower.size == 0
+    with pytest.raises(ValueError, match="free must be a bool array of shape"):
+        visible_links(np.ones((3, 3), dtype=bool), [1], [1], CELL)

@@ -281,3 +281,26 @@ def test_building_heights_without_tag_columns() -> None:
     heights, rule = building_heights(tags)
     assert heights.tolist() == [20.0, 10.0, 3.0]
     assert rule.tolist() == ["type default", "default", "type default"]
+
+
+def test_geojson_shapes_equal_the_geo_interface() -> None:
+    # What rasterio reads of each mapping: the type and the ring / part coordinates.
+    from shapely.geometry import LineString, MultiPolygon, Point, Polygon
+
+    from bvlos.geometry import geojson_shapes
+
+    hole = Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(1, 1), (2, 1), (2, 2)]])
+    geoms = [
+        Polygon([(0, 0), (1, 0), (1, 1)]), LineString([(0, 0), (2, 2)]), Polygon(), hole,
+        MultiPolygon([Polygon([(5, 5), (6, 5), (6, 6)])]), Point(1, 2), Polygon([(9, 9), (9, 8), (8, 8)]),
+    ]  # fmt: skip
+    got = geojson_shapes(geoms)
+    kinds = ["Polygon", "LineString", "Polygon", "Polygon", "MultiPolygon", "Point", "Polygon"]
+    assert [g["type"] for g in got] == kinds
+    assert [np.asarray(r).tolist() for r in got[3]["coordinates"]] == [
+        [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]],
+        [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 1.0]],
+    ]
+    assert [np.asarray(r).tolist() for r in got[6]["coordinates"]] == [[[9, 9], [9, 8], [8, 8], [9, 9]]]
+    assert got[2]["coordinates"] == () and got[5] == Point(1, 2).__geo_interface__
+    assert geojson_shapes([]) == []

@@ -377,10 +377,51 @@ def test_multi_goal_equals_single_goal(seed):
     goals = np.array(case.covered[1:])
     multi = solve_implicit(graph, start, goals, unreachable="none")
     for goal, route in zip(goals.tolist(), multi, strict=True):
-        (single,) = solve_implicit(graph, start, [goal], unreachable="none")
+        (single,) = solve_implicit(graph, start, [goal], unreachable="none", bidirectional=False)
         assert (single is None) == (route is None)
         if route is not None:
             assert_same_route(single, route)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 4, 5, 7])  # the middle cubes of seeds 3 and 6 reach no other
+@pytest.mark.parametrize("rules", RULES.values(), ids=RULES.keys())
+@pytest.mark.parametrize("objective", OBJECTIVES.values(), ids=OBJECTIVES.keys())
+def test_bidirectional_implicit_equals_explicit(seed, rules, objective):
+    """One goal at a time (the bidirectional search): equal routes on both graphs, the one-way costs."""
+    case = Case(seed, quantised=seed % 2 == 0, per_pair_hsr=seed % 4 >= 2)
+    start = case.covered[len(case.covered) // 2]
+    goals, _, one_way = all_routes(case, objective, rules, start)
+    explicit, implicit = case.explicit(objective, rules), case.implicit(objective, rules)
+    found = 0
+    for goal, want in zip(goals.tolist(), one_way, strict=True):
+        (a,) = solve_explicit(explicit, start, [goal], unreachable="none")
+        (b,) = solve_implicit(implicit, start, [goal], unreachable="none")
+        assert (a is None) == (b is None) == (want is None)
+        if a is None:
+            continue
+        found += 1
+        assert_same_route(a, b)
+        assert a.cells[0].tolist() == xyz(case, start) and a.cells[-1].tolist() == xyz(case, goal)
+        assert b.weighted_cost == pytest.approx(want.weighted_cost, rel=1e-9, abs=1e-12)
+        if objective == OBJECTIVES["paper"] and not rules.has_flight_costs:  # else equal costs, maybe other routes
+            assert b.dependability == pytest.approx(want.dependability, rel=1e-9, abs=1e-300)
+    assert found > 0
+
+
+def test_bidirectional_heap_growth_and_misuse(monkeypatch):
+    case = Case(11, quantised=True, per_pair_hsr=False)
+    graph, explicit = case.implicit(Objective(), FlightRules()), case.explicit(Objective(), FlightRules())
+    start, goals = case.covered[0], case.covered[1:]
+    before = [solve_implicit(graph, start, [g], unreachable="none")[0] for g in goals]
+    monkeypatch.setattr(search, "_HEAP_CAPACITY", 1)
+    for goal, a in zip(goals, before, strict=True):
+        for b in (solve_implicit(graph, start, [goal], unreachable="none")[0],
+                  solve_explicit(explicit, start, [goal], unreachable="none")[0]):  # fmt: skip
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert_same_route(a, b)
+    with pytest.raises(ValueError, match="a bidirectional search has one goal, not 2"):
+        solve_implicit(graph, start, goals[:2], bidirectional=True)
 
 
 def test_heap_growth_resumes_the_search(monkeypatch):

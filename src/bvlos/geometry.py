@@ -1,14 +1,19 @@
-"""Small geometry helpers in metres on WGS 84 data: circles as polygons, buffers in the local UTM zone."""
+"""Small geometry helpers: circles as polygons and buffers in metres on WGS 84 data (in the local UTM
+zone), and shapely geometries as GeoJSON-like mappings for rasterio."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import geopandas as gpd
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 from pyproj import CRS, Transformer
 from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
 
 from bvlos.grid import WGS84, utm_crs
 
@@ -48,4 +53,30 @@ def buffer_m(geoms: gpd.GeoSeries, distance_m: np.ndarray) -> gpd.GeoSeries:
         part = gpd.GeoSeries(geoms.iloc[sel].to_numpy(), crs=geoms.crs).to_crs(epsg=epsg)
         grown = part.buffer(distance_m[sel], quad_segs=16).to_crs(geoms.crs)
         out.iloc[sel] = grown.to_numpy()
+    return out
+
+
+def geojson_shapes(geoms: NDArray[np.object_] | Sequence[BaseGeometry]) -> list[dict[str, Any]]:
+    """GeoJSON-like mappings of shapely geometries, for :func:`rasterio.features.rasterize`.
+
+    Equal to ``[g.__geo_interface__ for g in geoms]`` for what rasterio reads, but polygons are
+    converted in bulk (their ring coordinates as float64 (k, 2) arrays), about ten times faster:
+    at city scale (10⁵–10⁶ building footprints) ``__geo_interface__`` is most of the rasterising time.
+    Other geometry types use ``__geo_interface__``.
+    """
+    geoms = np.asarray(geoms, dtype=object)
+    out: list[dict[str, Any]] = [{}] * len(geoms)
+    kind = shapely.get_type_id(geoms)
+    poly = np.flatnonzero(kind == shapely.GeometryType.POLYGON)
+    rings, ring_of = shapely.get_rings(geoms[poly], return_index=True)
+    coords, coord_of = shapely.get_coordinates(rings, return_index=True)
+    ring_coords = np.split(coords, np.flatnonzero(np.diff(coord_of)) + 1) if coords.size else []
+    starts = np.flatnonzero(np.diff(ring_of, prepend=-1))  # the first ring of each polygon with rings
+    ends = np.append(starts[1:], ring_of.size) if starts.size else starts
+    for first, end in zip(starts.tolist(), ends.tolist(), strict=True):
+        out[int(poly[ring_of[first]])] = {"type": "Polygon", "coordinates": ring_coords[first:end]}
+    for i in np.flatnonzero(kind != shapely.GeometryType.POLYGON).tolist() + [
+        int(i) for i in poly[np.setdiff1d(np.arange(poly.size), ring_of)]
+    ]:  # other types, and polygons without rings (empty)
+        out[i] = geoms[i].__geo_interface__
     return out

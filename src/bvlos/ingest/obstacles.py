@@ -25,6 +25,7 @@ from rasterio.features import rasterize
 
 from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
+from bvlos.geometry import geojson_shapes
 from bvlos.grid import WGS84, Grid, utm_crs
 from bvlos.ingest.heights import obstacle_heights, obstacle_kinds, parse_height
 from bvlos.osmtags import OBSTACLE_HEIGHTS
@@ -172,7 +173,7 @@ def rasterize_obstacles(obstacles: gpd.GeoDataFrame, grid: Grid, height_column: 
     if values.size == 0:
         return np.zeros(grid.shape, dtype=np.float64)
     return rasterize(
-        zip(geoms, values, strict=True),
+        zip(geojson_shapes(geoms), values, strict=True),
         out_shape=grid.shape,
         transform=grid.transform,
         fill=0.0,

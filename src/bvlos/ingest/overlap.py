@@ -25,6 +25,7 @@ from rasterio.features import MergeAlg, rasterize
 from rasterio.transform import Affine
 from scipy.ndimage import binary_dilation
 
+from bvlos.geometry import geojson_shapes
 from bvlos.grid import Grid
 
 
@@ -329,8 +330,9 @@ def polygon_overlaps(grid: Grid, geoms: NDArray[np.object_]) -> Overlaps:
         dtype="uint8",
     ).astype(bool)
     mixed = binary_dilation(edge, structure=np.ones((3, 3), bool))
+    shapes = geojson_shapes(geoms_h)
     label = rasterize(
-        zip(geoms_h, np.arange(have.size, dtype=np.int32), strict=True),
+        zip(shapes, np.arange(have.size, dtype=np.int32), strict=True),
         out_shape=(m, n),
         transform=t,
         fill=-1,
@@ -338,7 +340,7 @@ def polygon_overlaps(grid: Grid, geoms: NDArray[np.object_]) -> Overlaps:
         dtype="int32",
     )
     cover = rasterize(
-        ((g, 1) for g in geoms_h),
+        ((g, 1) for g in shapes),
         out_shape=(m, n),
         transform=t,
         fill=0,

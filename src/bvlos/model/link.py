@@ -12,6 +12,9 @@ A drone in cell ``c = (x_c, y_c, z_c)`` and a tower at ground cell ``(x_t, y_t)`
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -93,3 +96,98 @@ def visible_pairs(
     tower = np.concatenate(towers) if towers else np.zeros(0, np.int64)
     order = np.lexsort((tower, cell))
     return cell[order], tower[order]
+
+
+def visible_links(
+    free: NDArray[np.bool_],
+    tower_col: ArrayLike,
+    tower_row: ArrayLike,
+    cell_size: float,
+    environment: str = "urban",
+) -> tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]]:
+    """The pairs of :func:`visible_pairs` grouped by cube, with their L (:func:`link_reliability`).
+
+    Parameters
+    ----------
+    free
+        bool, shape (h, m, n): the free cubes.
+    tower_col, tower_row
+        int, shape (T,): ground cells of the towers (may lie outside the box).
+    cell_size
+        ℓ, metres.
+    environment
+        the Al-Hourani environment of ``P_LoS``.
+
+    Returns
+    -------
+    indptr
+        int64, shape (h·m·n + 1,): the pairs of flat cube ``c`` are ``indptr[c]:indptr[c+1]``.
+    tower
+        int32, shape (P,): tower index of each pair, increasing within a cube.
+    link
+        float64, shape (P,): L(c, t) of each pair.
+
+    Notes
+    -----
+    Compiled (numba), two passes over the ``Σ_z (1+2z)²·T`` candidates (count, then fill): no
+    sort and no temporary per candidate. Equal to ``visible_pairs`` + ``link_reliability`` to
+    rounding (the same formula, scalar maths).
+    """
+    free = np.ascontiguousarray(free, dtype=np.bool_)
+    if free.ndim != 3:
+        raise ValueError(f"free must be a bool array of shape (h, m, n), not {free.shape}")
+    tc = np.ascontiguousarray(tower_col, dtype=np.int64)
+    tr = np.ascontiguousarray(tower_row, dtype=np.int64)
+    if tc.shape != tr.shape or tc.ndim != 1:
+        raise ValueError(f"tower_col and tower_row must be 1-D arrays of one length, not {tc.shape} and {tr.shape}")
+    if tc.size >= 2**31 - 1:
+        raise ValueError(f"at most 2**31 - 2 towers, not {tc.size:,}")
+    alpha, beta = ENVIRONMENTS[environment]
+    h, m, n = free.shape
+    counts = _count_visible(free, tc, tr)
+    indptr = np.zeros(h * m * n + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    tower = np.empty(int(indptr[-1]), dtype=np.int32)
+    link = np.empty(int(indptr[-1]), dtype=np.float64)
+    _fill_visible(free, tc, tr, float(cell_size), float(alpha), float(beta), indptr, tower, link)
+    return indptr, tower, link
+
+
+@numba.njit(cache=True)
+def _count_visible(free, tc, tr):
+    """Per flat cube, the towers of its visibility square."""
+    h, m, n = free.shape
+    counts = np.zeros(h * m * n, dtype=np.int64)
+    for t in range(tc.size):
+        for z in range(1, h + 1):
+            for y in range(max(0, tr[t] - z), min(m, tr[t] + z + 1)):
+                base = ((z - 1) * m + y) * n
+                for x in range(max(0, tc[t] - z), min(n, tc[t] + z + 1)):
+                    if free[z - 1, y, x]:
+                        counts[base + x] += 1
+    return counts
+
+
+@numba.njit(cache=True)
+def _fill_visible(free, tc, tr, ell, alpha, beta, indptr, tower, link):
+    """Fill the pairs, towers in index order within a cube, with L (MODEL.md §3)."""
+    h, m, n = free.shape
+    cursor = indptr[:-1].copy()
+    for t in range(tc.size):
+        for z in range(1, h + 1):
+            for y in range(max(0, tr[t] - z), min(m, tr[t] + z + 1)):
+                base = ((z - 1) * m + y) * n
+                dy = float(y - tr[t])
+                for x in range(max(0, tc[t] - z), min(n, tc[t] + z + 1)):
+                    if not free[z - 1, y, x]:
+                        continue
+                    dx = float(x - tc[t])
+                    d_ground = ell * math.hypot(dx, dy)
+                    d_slant = ell * math.sqrt(dx * dx + dy * dy + (z - 1.0) ** 2)
+                    theta = math.degrees(math.atan2(z * ell, d_ground))
+                    p_los = 1.0 / (1.0 + alpha * math.exp(-beta * (theta - alpha)))
+                    p_norm = (ell / max(d_slant, ell)) ** 2
+                    k = cursor[base + x]
+                    cursor[base + x] = k + 1
+                    tower[k] = t
+                    link[k] = p_los * p_norm

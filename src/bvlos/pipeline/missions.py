@@ -8,7 +8,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bvlos.config.area import Area, Mission
 from bvlos.config.parameters import PhysicalLink
@@ -16,7 +15,7 @@ from bvlos.errors import InputError, NoRouteError
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.model.handover import handover_success
-from bvlos.model.link import link_reliability, visible_pairs
+from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
@@ -170,13 +169,6 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
     return out
 
 
-def pair_links(area: Area, towers: Towers, cell: NDArray[np.int64], tower: NDArray[np.int64]) -> NDArray[np.float64]:
-    """L(c, t) of (flat cell, tower) pairs under the paper preset."""
-    grid = area.grid
-    x, y, z = grid.unravel(cell).T
-    return link_reliability(x - towers.col[tower], y - towers.row[tower], z, grid.cell_size, area.environment)
-
-
 def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     """The area's physical link model, with the S-curve / ITU parameters fitted from its buildings when asked."""
     model, link = area.link.physical, area.link
@@ -194,15 +186,15 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
 def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     """The (free cube, usable tower) pairs of the area under its link model, with L and P_HSR, grouped by cube.
 
-    Paper preset: every tower of the visibility square (:func:`bvlos.model.link.visible_pairs`). Physical
+    Paper preset: every tower of the visibility square (:func:`bvlos.model.link.visible_links`). Physical
     model: the ``max_towers`` strongest usable towers of every cube, nearest first
-    (:func:`bvlos.model.strongest.cube_links`; its float32 links widened to float64).
+    (:func:`bvlos.model.strongest.cube_links`; its float32 links widened to float64). Tower ids are int32.
     """
     grid = area.grid
     if area.link.model == "paper":
-        cell, tower = visible_pairs(layers.free, towers.col, towers.row)
-        link = pair_links(area, towers, cell, tower)
-        return CubeTowers.from_pairs(grid.shape3d, cell, tower, link, area.handover.success)
+        indptr, tower, link = visible_links(layers.free, towers.col, towers.row, grid.cell_size, area.environment)
+        p_hsr = np.full(tower.size, area.handover.success, dtype=np.float64)
+        return CubeTowers(shape3d=grid.shape3d, indptr=indptr, tower=tower, link=link, handover_success=p_hsr)
     model, settings = physical_model(area, layers), area.link
     tx = transmitters_from_radio(
         towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
@@ -216,7 +208,7 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     )  # fmt: skip
     p_hsr = handover_success(links.power_dbm, model.sensitivity_dbm, area.handover)
     return CubeTowers(
-        shape3d=grid.shape3d, indptr=links.indptr, tower=links.tower.astype(np.int64),
+        shape3d=grid.shape3d, indptr=links.indptr, tower=links.tower.astype(np.int32, copy=False),
         link=links.link.astype(np.float64), handover_success=p_hsr,
     )  # fmt: skip
 
@@ -227,7 +219,7 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) ->
     ct = towers if isinstance(towers, CubeTowers) else build_area_pairs(area, layers, towers)
     cube = np.repeat(np.arange(ct.indptr.size - 1, dtype=np.int64), np.diff(ct.indptr))
     return build_graph(
-        ct.shape3d, cube, ct.tower, ct.link, 1.0 - layers.risk, handover_success=ct.handover_success,
+        ct.shape3d, cube, ct.tower.astype(np.int64), ct.link, 1.0 - layers.risk, handover_success=ct.handover_success,
         objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=area.grid.cell_size,
     )  # fmt: skip
 

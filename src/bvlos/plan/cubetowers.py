@@ -24,7 +24,7 @@ class CubeTowers:
     indptr
         int64 (h·m·n + 1,): the pairs of cube ``f`` are ``indptr[f]:indptr[f+1]``.
     tower
-        int64 (P,): tower index of each pair, increasing within a cube.
+        int32 or int64 (P,): tower index of each pair, increasing within a cube.
     link
         float64 (P,): L(c, t) of each pair, in (0, 1].
     handover_success
@@ -33,7 +33,7 @@ class CubeTowers:
 
     shape3d: tuple[int, int, int]
     indptr: NDArray[np.int64]
-    tower: NDArray[np.int64]
+    tower: NDArray[np.integer]
     link: NDArray[np.float64]
     handover_success: NDArray[np.float64]
 

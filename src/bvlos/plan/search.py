@@ -42,8 +42,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
+from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import BLOCK_OFFSETS, BLOCK_PTR, NEIGHBOUR_OFFSETS, DependabilityGraph, flight_costs, pair_weights
+from bvlos.plan.heap import push
 from bvlos.plan.route import Route, route_from_vertices
 
 log = logging.getLogger(__name__)
@@ -237,30 +239,6 @@ def build_implicit_graph(
     return graph
 
 
-# --------------------------------------------------------------------------- the heap
-
-
-@numba.njit(cache=True)
-def _before(ka, va, kb, vb):
-    """Heap order: (distance, vertex id)."""
-    return ka < kb or (ka == kb and va < vb)
-
-
-@numba.njit(cache=True)
-def _push(hkey, hid, size, d, v):
-    """Push (d, v) on the 4-ary heap ``hkey, hid`` of ``size`` entries (the caller ensures capacity)."""
-    i = size
-    while i > 0:
-        parent = (i - 1) >> 2
-        if not _before(d, v, hkey[parent], hid[parent]):
-            break
-        hkey[i] = hkey[parent]
-        hid[i] = hid[parent]
-        i = parent
-    hkey[i] = d
-    hid[i] = v
-
-
 @numba.njit(cache=True)
 def _is_goal(goals, u):
     """Binary search of ``u`` in the sorted ``goals``."""
@@ -327,7 +305,7 @@ def _dijkstra_csr(indptr, indices, data, n_cells, goals, dist, pred, hkey, hid, 
             if d < dist[v]:
                 dist[v] = d
                 pred[v] = u
-                _push(hkey, hid, size, d, v)
+                push(hkey, hid, size, d, v)
                 size += 1
     return size, remaining, settled
 
@@ -409,7 +387,7 @@ def _dijkstra_implicit(
                 if d < dist[v]:
                     dist[v] = d
                     pred[v] = u
-                    _push(hkey, hid, size, d, v)
+                    push(hkey, hid, size, d, v)
                     size += 1
             continue
         j = u - n_cubes
@@ -419,7 +397,7 @@ def _dijkstra_implicit(
         if d < dist[f]:
             dist[f] = d
             pred[f] = u
-            _push(hkey, hid, size, d, f)
+            push(hkey, hid, size, d, f)
             size += 1
         x = f % n
         y = (f // n) % m
@@ -465,7 +443,7 @@ def _dijkstra_implicit(
             if d < dist[v]:
                 dist[v] = d
                 pred[v] = u
-                _push(hkey, hid, size, d, v)
+                push(hkey, hid, size, d, v)
                 size += 1
     return size, remaining, settled
 
@@ -483,6 +461,23 @@ def _trace(pred, start, goal):
     for i in range(k - 1, -1, -1):
         out[i] = v
         v = pred[v]
+    return out
+
+
+@numba.njit(cache=True)
+def _trace_next(succ, first, goal):
+    """Vertex path first .. goal from the successors of a backward search."""
+    k = 1
+    v = first
+    while v != goal:
+        v = succ[v]
+        k += 1
+    out = np.empty(k, dtype=np.int64)
+    v = first
+    for i in range(k):
+        out[i] = v
+        if i + 1 < k:
+            v = succ[v]
     return out
 
 
@@ -528,6 +523,69 @@ def _run(
         log.debug("heap grown to %d entries", 2 * hkey.size)
         hkey = np.concatenate([hkey, np.empty_like(hkey)])  # the heap is full: double it and resume
         hid = np.concatenate([hid, np.empty_like(hid)])
+
+
+def _run_both_ways(
+    kernel: Callable[..., int],
+    args: tuple[object, ...],
+    n_vertices: int,
+    start: int,
+    goal: int,
+    max_degree: int,
+) -> tuple[NDArray[np.int64] | None, float, int]:
+    """Drive a bidirectional kernel (:mod:`bvlos.plan.bidirectional`) from ``start`` to ``goal``:
+    (vertex path or None when there is none, its weighted cost, settled vertices)."""
+    itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
+    sides = []
+    for root in (start, goal):
+        dist = np.full(n_vertices, np.inf)
+        pred: NDArray[np.integer] = np.full(n_vertices, -1, dtype=itype)
+        hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
+        hid = np.empty(hkey.size, dtype=itype)
+        dist[root], hkey[0], hid[0] = 0.0, 0.0, root
+        sides.append([dist, pred, hkey, hid])
+    state = np.array([1, 1, 0, -1, -1], dtype=np.int64)
+    mu = np.array([np.inf])
+    while True:
+        (df, pf, hkf, hif), (db, pb, hkb, hib) = sides
+        code = kernel(*args, df, pf, hkf, hif, db, pb, hkb, hib, state, mu, max_degree)
+        if code == 0:
+            break
+        side = sides[code - 1]  # that heap is full: double it and resume
+        log.debug("%s heap grown to %d entries", "forward" if code == 1 else "backward", 2 * side[2].size)
+        side[2] = np.concatenate([side[2], np.empty_like(side[2])])
+        side[3] = np.concatenate([side[3], np.empty_like(side[3])])
+    settled = int(state[2])
+    if not np.isfinite(mu[0]):
+        return None, float("inf"), settled
+    (_, pf, _, _), (_, pb, _, _) = sides
+    head = _trace(pf, start, int(state[3]))
+    tail = _trace_next(pb, int(state[4]), goal)
+    return np.concatenate([head, tail]), float(mu[0]), settled
+
+
+def _both_ways(bidirectional: bool | None, targets: NDArray[np.int64]) -> bool:
+    """Whether to search from both ends: asked for, or by default with one reachable goal vertex."""
+    if bidirectional and targets.size > 1:
+        raise ValueError(f"a bidirectional search has one goal, not {targets.size}; pass bidirectional=False")
+    return targets.size == 1 and bidirectional is not False
+
+
+def _collect_path(
+    goal_vertices: list[int | None],
+    goals: NDArray[np.int64],
+    path: NDArray[np.int64] | None,
+    cost: float,
+    unreachable: str,
+) -> list[tuple[NDArray[np.int64], float] | None]:
+    """:func:`_collect` for the one goal vertex of a bidirectional search (``path`` None: no route)."""
+    found = [None if g is None or path is None else (path, cost) for g in goal_vertices]
+    missing = [int(f) for f, r in zip(goals, found, strict=True) if r is None]
+    if missing and unreachable == "raise":
+        raise NoRouteError(
+            f"no path of free cells with tower coverage joins the start cell to goal cell(s) {missing} (flat indices)"
+        )
+    return found
 
 
 def _collect(
@@ -576,6 +634,7 @@ def solve_explicit(
     goal_flats: ArrayLike,
     *,
     unreachable: Literal["raise", "none"] = "raise",
+    bidirectional: bool | None = None,
 ) -> list[Route | None]:
     """Routes of maximum dependability from one start cell to each goal cell, on the explicit CSR graph.
 
@@ -592,6 +651,12 @@ def solve_explicit(
         int (k,) (or one int): flat cube indices of the goals; one search serves them all.
     unreachable
         "raise": a goal without a route raises :class:`NoRouteError`; "none": its entry is None.
+    bidirectional
+        search from both ends at once (:mod:`bvlos.plan.bidirectional`; one goal only): about half
+        the vertices settled on a long mission. None (default): when there is one goal; False: the
+        one-way search, which serves any number of goals. Either gives the optimal cost; the
+        route among equal-cost ones may differ between the two, never between the explicit and
+        the implicit graph.
 
     Returns
     -------
@@ -603,17 +668,27 @@ def solve_explicit(
         a goal is the start cell.
     NoRouteError
         the start sees no tower; with "raise", a goal sees no tower or has no path.
+    ValueError
+        ``bidirectional=True`` with more than one goal.
     """
     h, m, n = graph.shape3d
     goals = _check_mission(h * m * n, start_flat, goal_flats)
     s, goal_vertices = _start_goal_vertices(graph.cell_vertex, start_flat, goals, unreachable)
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
     mat = graph.matrix
-    max_degree = int(np.diff(mat.indptr).max(initial=0))
-    args = (mat.indptr, mat.indices, mat.data, graph.n_cells)
-    dist, pred, settled = _run(_dijkstra_csr, args, graph.n_vertices, s, targets, max_degree)
-    log.debug("explicit search settled %s vertices", f"{settled:,}")
-    found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
+    if _both_ways(bidirectional, targets):
+        rev = mat.T.tocsr()
+        max_degree = int(max(np.diff(mat.indptr).max(initial=0), np.diff(rev.indptr).max(initial=0)))
+        args: tuple[object, ...] = (mat.indptr, mat.indices, mat.data, rev.indptr, rev.indices, rev.data)
+        path, cost, settled = _run_both_ways(bidirectional_csr, args, graph.n_vertices, s, int(targets[0]), max_degree)
+        log.debug("explicit search (both ways) settled %s vertices", f"{settled:,}")
+        found = _collect_path(goal_vertices, goals, path, cost, unreachable)
+    else:
+        max_degree = int(np.diff(mat.indptr).max(initial=0))
+        args = (mat.indptr, mat.indices, mat.data, graph.n_cells)
+        dist, pred, settled = _run(_dijkstra_csr, args, graph.n_vertices, s, targets, max_degree)
+        log.debug("explicit search settled %s vertices", f"{settled:,}")
+        found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
     return [None if r is None else route_from_vertices(graph, r[0], weighted_cost=r[1]) for r in found]
 
 
@@ -623,10 +698,12 @@ def solve_implicit(
     goal_flats: ArrayLike,
     *,
     unreachable: Literal["raise", "none"] = "raise",
+    bidirectional: bool | None = None,
 ) -> list[Route | None]:
     """Routes of maximum dependability from one start cell to each goal cell, without storing edges.
 
-    One Dijkstra from the start's cell vertex, stopped when every goal's cell vertex is settled.
+    One Dijkstra from the start's cell vertex, stopped when every goal's cell vertex is settled, or with
+    one goal (by default) a bidirectional one (:mod:`bvlos.plan.bidirectional`).
     Parameters, returns and errors as :func:`solve_explicit`; the routes are equal to its routes
     on the explicit graph built from the same layers and rules (``Route.vertices`` in the explicit
     numbering of :mod:`bvlos.plan.graph`).
@@ -665,9 +742,15 @@ def solve_implicit(
         BLOCK_OFFSETS,
     )
     max_degree = max(27, graph.max_cube_pairs)
-    dist, pred, settled = _run(_dijkstra_implicit, args, graph.n_cubes + graph.n_pairs, s, targets, max_degree)
-    log.debug("implicit search settled %s vertices", f"{settled:,}")
-    found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
+    n_vertices = graph.n_cubes + graph.n_pairs
+    if _both_ways(bidirectional, targets):
+        path, cost, settled = _run_both_ways(bidirectional_implicit, args, n_vertices, s, int(targets[0]), max_degree)
+        log.debug("implicit search (both ways) settled %s vertices", f"{settled:,}")
+        found = _collect_path(goal_vertices, goals, path, cost, unreachable)
+    else:
+        dist, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree)
+        log.debug("implicit search settled %s vertices", f"{settled:,}")
+        found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
     return [None if r is None else _route_from_path(graph, r[0], r[1]) for r in found]
 
 
