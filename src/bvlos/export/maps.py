@@ -359,9 +359,10 @@ def profile_figure(
     ax_tower.set_ylabel("serving\ntower", fontsize=8)
     ax_tower.set_xlabel("distance flown, m (3D, from the start of the line)", fontsize=8)
     # handovers (changes of tower after the first attachment)
-    for j in np.flatnonzero(prof.attach)[1:]:
-        for ax in axes:
-            ax.axvline(prof.start_m[j], color="#b8860b", linestyle="--", linewidth=0.8, alpha=0.9)
+    handover_m = prof.start_m[np.flatnonzero(prof.attach)[1:]]
+    for ax in axes:  # one collection per axis (a line per handover is slow on long routes)
+        ax.vlines(handover_m, 0, 1, transform=ax.get_xaxis_transform(), color="#b8860b", linestyle="--",
+                  linewidth=0.8, alpha=0.9)  # fmt: skip
     for ax in axes:
         ax.tick_params(labelsize=7, which="both")
         ax.set_xlim(0, max(cum[-1], 1.0))

@@ -27,9 +27,11 @@ Flight rules (MODEL.md §9, optional; ``rules`` and ``free`` of :func:`build_gra
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
@@ -122,28 +124,36 @@ class DependabilityGraph:
         return np.stack([flat % n, (flat // n) % m, flat // (m * n) + 1], axis=-1)
 
 
-def _neg_log(p: NDArray[np.float64], k: float) -> NDArray[np.float64]:
-    """k·(-ln p) for p in (0, 1]; exactly 0 when k = 0."""
-    if k == 0:
-        return np.zeros_like(p)
-    return k * -np.log(p)
-
-
 def pair_weights(
     pair_safeness: NDArray[np.float64], link: NDArray[np.float64], p_hsr: NDArray[np.float64], objective: Objective
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Weights of the up-edge into each pair and of a move into each pair (inf: no edge).
 
     Both searches (this CSR graph and :mod:`bvlos.plan.search`) take their weights from here, so
-    that they are bit-identical. All arrays float64 (P,); the move weight excludes flight costs.
+    that they are bit-identical. All arrays float64 (P,); the move weight excludes flight costs:
+    ``w_up = k_HSR·(-ln P_HSR)`` (inf when P_HSR = 0), ``w_move = k_GS·(-ln P_GS) + k_LR·(-ln L)``
+    (inf when P_GS·L = 0), a term exactly 0 when its k is 0. Compiled, without temporaries.
     """
-    up = p_hsr > 0
-    w_up = np.full(p_hsr.size, np.inf)
-    w_up[up] = _neg_log(p_hsr[up], objective.handover)
-    ok = link * pair_safeness > 0
-    w_move = np.full(link.size, np.inf)
-    w_move[ok] = _neg_log(pair_safeness[ok], objective.ground_safeness) + _neg_log(link[ok], objective.link_reliability)
+    arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (pair_safeness, link, p_hsr)]
+    w_up, w_move = np.empty(arrays[0].size), np.empty(arrays[0].size)
+    _pair_weights(*arrays, float(objective.ground_safeness), float(objective.link_reliability),
+                  float(objective.handover), w_up, w_move)  # fmt: skip
     return w_up, w_move
+
+
+@numba.njit(cache=True)
+def _pair_weights(safe, link, p_hsr, k_gs, k_lr, k_hsr, w_up, w_move):
+    for i in range(safe.size):
+        if p_hsr[i] > 0:
+            w_up[i] = 0.0 if k_hsr == 0 else k_hsr * -math.log(p_hsr[i])
+        else:
+            w_up[i] = np.inf
+        if link[i] * safe[i] > 0:
+            w_gs = 0.0 if k_gs == 0 else k_gs * -math.log(safe[i])
+            w_lr = 0.0 if k_lr == 0 else k_lr * -math.log(link[i])
+            w_move[i] = w_gs + w_lr
+        else:
+            w_move[i] = np.inf
 
 
 def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[np.float64] | None:
