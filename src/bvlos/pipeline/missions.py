@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -19,6 +21,7 @@ from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
+from bvlos.pipeline.estimate import available_memory
 from bvlos.pipeline.layers import Layers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
@@ -241,24 +244,36 @@ def flight_rules(area: Area) -> FlightRules:
 
 
 def solve_missions(
-    area: Area, search: ImplicitGraph, ends: list[MissionEnds], *, progress: Callable[[int], None] | None = None
+    area: Area,
+    search: ImplicitGraph,
+    ends: list[MissionEnds],
+    *,
+    progress: Callable[[int], None] | None = None,
+    workers: int | None = None,
 ) -> list[MissionResult]:
     """Solve each checked mission on the area's implicit graph; missions that share a start cube share
     one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.pipeline.flights`
-    flies them. ``progress(done)``, when given, is called after each search with the missions solved so far."""
+    flies them. ``progress(done)``, when given, is called after each search with the missions solved so far.
+
+    The searches of different starts run in ``workers`` threads at once (the compiled searches
+    release the GIL), by default as many as the machine has cores, fewer when their buffers
+    (:func:`search_bytes` each) would not fit in half the available memory. The results do not
+    depend on the number of threads.
+    """
     grid = area.grid
     by_start: dict[int, list[int]] = {}
     for i, e in enumerate(ends):
         by_start.setdefault(int(grid.flat_index(*e.start)), []).append(i)
+    groups = [(start, idx, [int(grid.flat_index(*ends[i].goal)) for i in idx]) for start, idx in by_start.items()]
     results: list[MissionResult | None] = [None] * len(ends)
-    for start, idx in by_start.items():
-        goals = [int(grid.flat_index(*ends[i].goal)) for i in idx]
+
+    def run(start: int, goals: list[int]) -> tuple[list[Route | None], str]:
         try:
-            routes: list[Route | None] = solve_implicit(search, start, goals, unreachable="none")
+            return solve_implicit(search, start, goals, unreachable="none"), ""
         except NoRouteError as exc:
-            routes, why = [None] * len(idx), str(exc)
-        else:
-            why = ""
+            return [None] * len(goals), str(exc)
+
+    def record(idx: list[int], goals: list[int], routes: list[Route | None], why: str) -> None:
         for i, goal, route in zip(idx, goals, routes, strict=True):
             e = ends[i]
             if route is not None:
@@ -272,4 +287,32 @@ def solve_missions(
             results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
         if progress is not None:
             progress(sum(r is not None for r in results))
+
+    threads = search_threads(search, len(groups), workers)
+    if threads <= 1:
+        for start, idx, goals in groups:
+            record(idx, goals, *run(start, goals))
+    else:
+        log.info("%d searches, %d at a time", len(groups), threads)
+        with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="bvlos-search") as pool:
+            futures = {pool.submit(run, start, goals): (idx, goals) for start, idx, goals in groups}
+            for future in as_completed(futures):
+                record(*futures[future], *future.result())
     return [r for r in results if r is not None]
+
+
+def search_bytes(search: ImplicitGraph) -> int:
+    """Bytes one search allocates: a float64 distance and an int32 predecessor per vertex, both ways."""
+    return 2 * 12 * (search.n_cubes + search.n_pairs)
+
+
+def search_threads(search: ImplicitGraph, searches: int, workers: int | None = None) -> int:
+    """How many searches to run at once: ``workers`` (default: the cores), at most ``searches``, and no
+    more than fit in half the available memory (:func:`bvlos.pipeline.estimate.available_memory`)."""
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, not {workers}")
+    want = min(workers or os.cpu_count() or 1, searches)
+    free = available_memory()
+    if want > 1 and free is not None:
+        want = max(1, min(want, int(0.5 * free // max(search_bytes(search), 1))))
+    return want

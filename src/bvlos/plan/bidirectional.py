@@ -47,7 +47,7 @@ def _side(hkf, hkb, state, mu):
     return 1 if top_f <= top_b else 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def bidirectional_csr(indptr, indices, data, rindptr, rindices, rdata, df, pf, hkf, hif, db, pb, hkb, hib, state,
                       mu, max_degree):  # fmt: skip
     """Bidirectional Dijkstra over a CSR graph (``r*``: its transpose). Returns 0, 1 or 2 (module docstring)."""
@@ -97,7 +97,7 @@ def bidirectional_csr(indptr, indices, data, rindptr, rindices, rdata, df, pf, h
                         mu[0], state[3], state[4] = cand, x, u
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def bidirectional_implicit(
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free, corner_cutting, flight, has_flight, offsets, block_ptr,
     block_offsets, df, pf, hkf, hif, db, pb, hkb, hib, state, mu, max_degree,

@@ -262,7 +262,7 @@ def _is_goal(goals, u):
 # (:func:`_run`) grows the heap and calls them again to resume.
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _dijkstra_csr(indptr, indices, data, n_cells, goals, dist, pred, hkey, hid, size, remaining, settled, max_degree):
     """Dijkstra over CSR until every (sorted, unique) cell vertex in ``goals`` is settled.
 
@@ -310,7 +310,7 @@ def _dijkstra_csr(indptr, indices, data, n_cells, goals, dist, pred, hkey, hid, 
     return size, remaining, settled
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _dijkstra_implicit(
     h,
     m,
