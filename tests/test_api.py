@@ -48,9 +48,8 @@ def test_bad_area_file_is_an_input_error(tmp_path):
 
 def test_searches_of_different_starts_in_threads_equal_the_serial_ones(tmp_path):
     """solve_missions with 2 threads gives the routes of 1 thread, in mission order."""
-    from conftest import write_small_area
-
     from bvlos.pipeline.missions import build_area_pairs, build_area_search, check_missions, solve_missions
+    from conftest import write_small_area
 
     missions = [
         ("a", (3, 3, 20.0), (13, 3, 20.0)), ("b", (13, 3, 20.0), (3, 4, 20.0)), ("c", (8, 3, 20.0), (2, 2, 30.0)),

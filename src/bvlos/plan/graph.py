@@ -134,10 +134,10 @@ def pair_weights(
     ``w_up = k_HSR·(-ln P_HSR)`` (inf when P_HSR = 0), ``w_move = k_GS·(-ln P_GS) + k_LR·(-ln L)``
     (inf when P_GS·L = 0), a term exactly 0 when its k is 0. Compiled, without temporaries.
     """
-    arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (pair_safeness, link, p_hsr)]
-    w_up, w_move = np.empty(arrays[0].size), np.empty(arrays[0].size)
-    _pair_weights(*arrays, float(objective.ground_safeness), float(objective.link_reliability),
-                  float(objective.handover), w_up, w_move)  # fmt: skip
+    safe, lr, hsr = (np.ascontiguousarray(a, dtype=np.float64) for a in (pair_safeness, link, p_hsr))
+    w_up, w_move = np.empty(safe.size), np.empty(safe.size)
+    k = objective
+    _pair_weights(safe, lr, hsr, float(k.ground_safeness), float(k.link_reliability), float(k.handover), w_up, w_move)
     return w_up, w_move
 
 
