@@ -321,7 +321,7 @@ def _plan_child(area_file: str) -> None:
     est = estimate_memory(area, plan.layers.free, plan.towers.col, plan.towers.row)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({"estimate_mib": round(est.total_bytes / 2**20, 1), "pairs": est.pairs,
-                      "pair_vertices": int(plan.search.pair_cube.size), "baseline_rss_mib": round(base, 1),
+                      "pair_vertices": int(plan.search.n_pairs), "baseline_rss_mib": round(base, 1),
                       "peak_rss_mib": round(peak, 1)}))  # fmt: skip
 
 

@@ -265,10 +265,12 @@ def plan_area(
             steps(len(ends))
     with _timed(timings, "fly", progress):
         results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
+    pair_cube = search.pair_cube()
     coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),
+        link=coverage_levels(area.grid.shape3d, pair_cube, cube_towers.link),
+        towers=usable_towers_per_cube(area.grid.shape3d, pair_cube),
     )
+    del pair_cube
     log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,

@@ -13,7 +13,9 @@ Tie-break (why both kernels return the same route, as the one-way kernels of
 only on strict improvement, so both sides settle the same vertices in the same order on either
 graph; the candidates evaluated are then the same set, and the kernels keep the least by
 (length, forward-side vertex id, backward-side vertex id), which does not depend on the order in
-which a vertex's edges are scanned. The implicit vertex ids order as the explicit ones do.
+which a vertex's edges are scanned. Both graphs number their vertices in the column order of
+:mod:`bvlos.plan.columns` (the explicit one renumbered by :func:`bvlos.plan.search.solve_explicit`).
+The implicit kernel inlines its heap pop and tower lookups (as the one-way kernel does).
 
 State: ``state`` int64 (5,) = (forward heap size, backward heap size, settled vertices, meet_a,
 meet_b); ``mu`` float64 (1,). A kernel returns 0 when the search is over, 1 when the forward heap
@@ -27,6 +29,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from bvlos.plan.columns import column_deltas
 from bvlos.plan.heap import pop, push
 
 
@@ -102,25 +105,40 @@ def bidirectional_implicit(
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free, corner_cutting, flight, has_flight, offsets, block_ptr,
     block_offsets, df, pf, hkf, hif, db, pb, hkb, hib, state, mu, max_degree,
 ):  # fmt: skip
-    """Bidirectional Dijkstra on the implicit graph of :func:`bvlos.plan.search.solve_implicit` (its vertex
-    ids and edges). Returns 0, 1 or 2 (module docstring)."""
+    """Bidirectional Dijkstra on the implicit graph of :func:`bvlos.plan.search.solve_implicit` (its column
+    vertex ids, edges and tie-break). Returns 0, 1 or 2 (module docstring)."""
     n_cubes = h * m * n
-    mn = m * n
-    delta = np.empty(26, dtype=np.int64)
-    for o in range(26):
-        delta[o] = (offsets[o, 0] * m + offsets[o, 1]) * n + offsets[o, 2]
-    block_delta = np.empty(block_offsets.shape[0], dtype=np.int64)
-    for k in range(block_offsets.shape[0]):
-        block_delta[k] = (block_offsets[k, 0] * m + block_offsets[k, 1]) * n + block_offsets[k, 2]
+    nh = n * h
+    delta, block_delta = column_deltas(h, n, offsets, block_offsets)
     while True:
-        side = _side(hkf, hkb, state, mu)
-        if side == 0:
+        if state[0] == 0 or state[1] == 0 or hkf[0] + hkb[0] >= mu[0]:  # as _side, inlined
             return 0
-        if side == 1:
+        if hkf[0] <= hkb[0]:
             if state[0] + max_degree > hkf.size:
                 return 1
-            du, u = pop(hkf, hif, state[0])
-            state[0] -= 1
+            size = state[0]
+            du, u = hkf[0], hif[0]  # pop (inlined, as find: a call costs a reference count per array)
+            size -= 1
+            if size > 0:
+                d, v = hkf[size], hif[size]
+                i = 0
+                while True:
+                    c = 4 * i + 1
+                    if c >= size:
+                        break
+                    best, bk, bv = c, hkf[c], hif[c]
+                    for c2 in range(c + 1, min(c + 4, size)):
+                        k2 = hkf[c2]
+                        if k2 < bk or (k2 == bk and hif[c2] < bv):
+                            best, bk, bv = c2, k2, hif[c2]
+                    if not (bk < d or (bk == d and bv < v)):
+                        break
+                    hkf[i] = bk
+                    hif[i] = bv
+                    i = best
+                hkf[i] = d
+                hif[i] = v
+            state[0] = size
             if du > df[u]:
                 continue
             state[2] += 1
@@ -135,7 +153,7 @@ def bidirectional_implicit(
                         state[0] += 1
                     if d < np.inf and db[v] < np.inf:
                         cand = d + db[v]
-                        if _better(cand, u, v, mu, state):
+                        if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and v < state[4]))):
                             mu[0], state[3], state[4] = cand, u, v
                 continue
             j = u - n_cubes
@@ -149,21 +167,21 @@ def bidirectional_implicit(
                 state[0] += 1
             if db[f] < np.inf:
                 cand = d + db[f]
-                if _better(cand, u, f, mu, state):
+                if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and f < state[4]))):
                     mu[0], state[3], state[4] = cand, u, f
-            x = f % n
-            y = (f // n) % m
-            z = f // mn
+            z = f % h
+            x = (f // h) % n
+            y = f // nh
             for o in range(26):
                 xx = x + offsets[o, 2]
                 yy = y + offsets[o, 1]
                 zz = z + offsets[o, 0]
                 if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
                     continue
-                g = f + delta[o]
+                g = f + delta[o]  # find tower t in the sorted list of cube g (inlined)
                 k = indptr[g]
                 end = indptr[g + 1]
-                if end - k > 8:  # binary search of t in the sorted list; a scan when short
+                if end - k > 8:
                     hi = end
                     while k < hi:
                         mid = (k + hi) >> 1
@@ -198,13 +216,34 @@ def bidirectional_implicit(
                     state[0] += 1
                 if db[v] < np.inf:
                     cand = d + db[v]
-                    if _better(cand, u, v, mu, state):
+                    if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and v < state[4]))):
                         mu[0], state[3], state[4] = cand, u, v
         else:
             if state[1] + max_degree > hkb.size:
                 return 2
-            du, u = pop(hkb, hib, state[1])
-            state[1] -= 1
+            size = state[1]
+            du, u = hkb[0], hib[0]  # pop (inlined, as find: a call costs a reference count per array)
+            size -= 1
+            if size > 0:
+                d, v = hkb[size], hib[size]
+                i = 0
+                while True:
+                    c = 4 * i + 1
+                    if c >= size:
+                        break
+                    best, bk, bv = c, hkb[c], hib[c]
+                    for c2 in range(c + 1, min(c + 4, size)):
+                        k2 = hkb[c2]
+                        if k2 < bk or (k2 == bk and hib[c2] < bv):
+                            best, bk, bv = c2, k2, hib[c2]
+                    if not (bk < d or (bk == d and bv < v)):
+                        break
+                    hkb[i] = bk
+                    hib[i] = bv
+                    i = best
+                hkb[i] = d
+                hib[i] = v
+            state[1] = size
             if du > db[u]:
                 continue
             state[2] += 1
@@ -219,7 +258,7 @@ def bidirectional_implicit(
                         state[1] += 1
                     if df[xv] < np.inf:
                         cand = df[xv] + d
-                        if _better(cand, xv, u, mu, state):
+                        if cand < mu[0] or (cand == mu[0] and (xv < state[3] or (xv == state[3] and u < state[4]))):
                             mu[0], state[3], state[4] = cand, xv, u
                 continue
             j = u - n_cubes
@@ -233,14 +272,14 @@ def bidirectional_implicit(
                 state[1] += 1
             if d < np.inf and df[g] < np.inf:
                 cand = df[g] + d
-                if _better(cand, g, u, mu, state):
+                if cand < mu[0] or (cand == mu[0] and (g < state[3] or (g == state[3] and u < state[4]))):
                     mu[0], state[3], state[4] = cand, g, u
             w0 = w_move[j]
             if not w0 < np.inf:  # no move enters this pair
                 continue
-            x = g % n
-            y = (g // n) % m
-            z = g // mn
+            z = g % h
+            x = (g // h) % n
+            y = g // nh
             for o in range(26):  # the moves f -> g of offset o, from f = g - offset
                 xx = x - offsets[o, 2]
                 yy = y - offsets[o, 1]
@@ -250,7 +289,7 @@ def bidirectional_implicit(
                 f = g - delta[o]
                 k = indptr[f]
                 end = indptr[f + 1]
-                if end - k > 8:  # binary search of t in the sorted list; a scan when short
+                if end - k > 8:
                     hi = end
                     while k < hi:
                         mid = (k + hi) >> 1
@@ -283,5 +322,5 @@ def bidirectional_implicit(
                     state[1] += 1
                 if df[xv] < np.inf:
                     cand = df[xv] + d
-                    if _better(cand, xv, u, mu, state):
+                    if cand < mu[0] or (cand == mu[0] and (xv < state[3] or (xv == state[3] and u < state[4]))):
                         mu[0], state[3], state[4] = cand, xv, u

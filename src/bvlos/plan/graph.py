@@ -141,19 +141,30 @@ def pair_weights(
     return w_up, w_move
 
 
+@numba.njit(cache=True, inline="always")
+def up_weight(p_hsr, k_hsr):
+    """Weight of an up-edge: ``k_HSR·(-ln P_HSR)``, inf when P_HSR = 0, exactly 0 when k_HSR = 0."""
+    if p_hsr > 0:
+        return 0.0 if k_hsr == 0 else k_hsr * -math.log(p_hsr)
+    return np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def move_weight(safe, link, k_gs, k_lr):
+    """Weight of a move into a pair, without flight costs: ``k_GS·(-ln P_GS) + k_LR·(-ln L)``, inf when
+    P_GS·L = 0, a term exactly 0 when its k is 0."""
+    if link * safe > 0:
+        w_gs = 0.0 if k_gs == 0 else k_gs * -math.log(safe)
+        w_lr = 0.0 if k_lr == 0 else k_lr * -math.log(link)
+        return w_gs + w_lr
+    return np.inf
+
+
 @numba.njit(cache=True)
 def _pair_weights(safe, link, p_hsr, k_gs, k_lr, k_hsr, w_up, w_move):
     for i in range(safe.size):
-        if p_hsr[i] > 0:
-            w_up[i] = 0.0 if k_hsr == 0 else k_hsr * -math.log(p_hsr[i])
-        else:
-            w_up[i] = np.inf
-        if link[i] * safe[i] > 0:
-            w_gs = 0.0 if k_gs == 0 else k_gs * -math.log(safe[i])
-            w_lr = 0.0 if k_lr == 0 else k_lr * -math.log(link[i])
-            w_move[i] = w_gs + w_lr
-        else:
-            w_move[i] = np.inf
+        w_up[i] = up_weight(p_hsr[i], k_hsr)
+        w_move[i] = move_weight(safe[i], link[i], k_gs, k_lr)
 
 
 def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[np.float64] | None:

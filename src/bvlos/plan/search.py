@@ -15,17 +15,23 @@ flight costs of :class:`FlightRules`. Edges of probability 0 do not exist.
 Tie-break
 ---------
 Both :func:`solve_implicit` and :func:`solve_explicit` (the same Dijkstra over the CSR graph) pop
-the heap in the order of the key (distance, vertex id), with the vertex ids of
-:mod:`bvlos.plan.graph` (cell vertices first, by flat index; then pair vertices in pair order), and
-replace a predecessor only on a strict improvement; their edge weights come from one function
-(:func:`bvlos.plan.graph.pair_weights`) and are summed in one order. So both return the same
-routes, not only the same costs: the predecessor of a vertex is the first settled vertex that
-reaches it at its final distance. The implicit search numbers its vertices by cube flat index and
-``h·m·n + pair``, which orders them as the explicit ids do, and reports routes in the explicit ids.
+the heap in the order of the key (distance, vertex id) and replace a predecessor only on a strict
+improvement; their edge weights come from the same scalar functions
+(:func:`bvlos.plan.graph.up_weight`, :func:`~bvlos.plan.graph.move_weight`) and are summed in one
+order. The vertex ids of the order are those of the implicit search, in **column order**
+(:mod:`bvlos.plan.columns`: cell vertices by column cube ``(y·n + x)·h + z - 1``, then pair vertices
+by column cube and tower); :func:`solve_explicit` renumbers its CSR graph so
+(:func:`column_vertex_order`). So both return the same routes, not only the same costs: the
+predecessor of a vertex is the first settled vertex that reaches it at its final distance. Routes
+are reported in the explicit numbering of :mod:`bvlos.plan.graph` (``Route.vertices``).
 
-Measured (``pipeline/bench_search.py``, 1000 × 1000 × 12 cubes, 4,000 towers, 11.5 M pairs): a 2 km
-mission settles 1.8 M vertices in about 1 s; the box diagonal settles all 17.5 M in about 11 s (CPU).
-The kernels are memory-bound (the loads of the neighbour cubes' tower lists and distances).
+One goal: by default a bidirectional search (:mod:`bvlos.plan.bidirectional`), with the same
+tie-break on both graphs; several goals sharing a start: one one-way search until all are settled.
+
+Measured (``pipeline/bench_city.py``, 1000 × 1000 × 12 cubes, 3,992 towers, 11.4 M pairs, paper
+preset, 2 cores shared): a 2 km mission in about 1.3 s, the box diagonal (12.3 M of 17.4 M vertices
+settled both ways) in about 6.5 s; the level-major order of the model took 8.9 s both ways and 10.2 s
+one way. The kernels are memory-bound (the loads of the neighbour cubes' tower lists and distances).
 """
 
 from __future__ import annotations
@@ -43,8 +49,17 @@ from numpy.typing import ArrayLike, NDArray
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
+from bvlos.plan.columns import canonical_of, column_deltas, column_of
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.graph import BLOCK_OFFSETS, BLOCK_PTR, NEIGHBOUR_OFFSETS, DependabilityGraph, flight_costs, pair_weights
+from bvlos.plan.graph import (
+    BLOCK_OFFSETS,
+    BLOCK_PTR,
+    NEIGHBOUR_OFFSETS,
+    DependabilityGraph,
+    flight_costs,
+    move_weight,
+    up_weight,
+)
 from bvlos.plan.heap import push
 from bvlos.plan.route import Route, route_from_vertices
 
@@ -90,23 +105,28 @@ class FlightRules:
 class ImplicitGraph:
     """The decoupled dependability graph as per-pair tables, its edges generated on demand.
 
-    Build it with :func:`build_implicit_graph`; one instance serves every mission of a box.
+    Build it with :func:`build_implicit_graph`; one instance serves every mission of a box. The
+    search reads its tables in column order (:mod:`bvlos.plan.columns`), ``col_*``.
 
     Attributes
     ----------
     towers
-        the pairs grouped by cube (pairs only on free cubes).
-    free
-        bool (h·m·n,): the free cubes, flat.
+        the pairs grouped by cube (pairs only on free cubes), canonical order.
     safeness
-        float64 (h·m·n,): P_GS of every cube, flat.
-    pair_cube
-        int32 or int64 (P,): flat cube index of each pair.
-    w_up
-        float64 (P,): weight of the up-edge into each pair, inf when P_HSR = 0.
-    w_move
-        float64 (P,): weight of a move into each pair without flight costs, inf when its
+        float64 (h·m·n,): P_GS of every cube, flat (canonical).
+    col_indptr
+        int64 (h·m·n + 1,): the pairs of column cube ``q`` are ``col_indptr[q]:col_indptr[q+1]``.
+    col_tower
+        int32 or int64 (P,): tower of each column pair, increasing within a cube.
+    col_pair_cube
+        int32 or int64 (P,): column cube of each column pair.
+    col_w_up
+        float64 (P,): weight of the up-edge into each column pair, inf when P_HSR = 0.
+    col_w_move
+        float64 (P,): weight of a move into each column pair without flight costs, inf when its
         probability is 0.
+    col_free
+        bool (h·m·n,): the free cubes, column order.
     flight
         float64 (26,): flight cost of each ``NEIGHBOUR_OFFSETS`` move (zeros without flight costs).
     has_flight_costs, corner_cutting
@@ -120,11 +140,13 @@ class ImplicitGraph:
     """
 
     towers: CubeTowers
-    free: NDArray[np.bool_] = field(repr=False)
     safeness: NDArray[np.float64] = field(repr=False)
-    pair_cube: NDArray[np.integer] = field(repr=False)
-    w_up: NDArray[np.float64] = field(repr=False)
-    w_move: NDArray[np.float64] = field(repr=False)
+    col_indptr: NDArray[np.int64] = field(repr=False)
+    col_tower: NDArray[np.integer] = field(repr=False)
+    col_pair_cube: NDArray[np.integer] = field(repr=False)
+    col_w_up: NDArray[np.float64] = field(repr=False)
+    col_w_move: NDArray[np.float64] = field(repr=False)
+    col_free: NDArray[np.bool_] = field(repr=False)
     flight: NDArray[np.float64] = field(repr=False)
     has_flight_costs: bool
     corner_cutting: bool
@@ -148,6 +170,11 @@ class ImplicitGraph:
     @property
     def n_vertices(self) -> int:
         return self.n_cells + self.n_pairs
+
+    def pair_cube(self) -> NDArray[np.int64]:
+        """int64 (P,): canonical flat cube of each (canonical) pair."""
+        counts = np.diff(self.towers.indptr)
+        return np.repeat(np.arange(self.n_cubes, dtype=np.int64), counts)
 
     def cell_vertex(self, flat: int) -> int | None:
         """Vertex id (explicit numbering) of cube ``flat``, or None when it sees no tower."""
@@ -209,11 +236,22 @@ def build_implicit_graph(
     free_flat = np.ascontiguousarray(free).reshape(-1)
     safe_flat = np.ascontiguousarray(safeness, dtype=np.float64).reshape(-1)
     counts = np.diff(towers.indptr)
-    itype = np.int32 if n_cubes < 2**31 - 1 else np.int64
-    pair_cube: NDArray[np.integer] = np.repeat(np.arange(n_cubes, dtype=itype), counts)
-    if not free_flat[pair_cube].all():
+    if bool((counts > 0)[~free_flat].any()):
         raise ValueError("every (cube, tower) pair must lie on a free cube; drop the pairs of blocked cubes")
-    w_up, w_move = pair_weights(safe_flat[pair_cube], towers.link, towers.handover_success, objective)
+    itype = np.int32 if n_cubes < 2**31 - 1 else np.int64
+    n_pairs = towers.n_pairs
+    col_indptr = np.empty(n_cubes + 1, dtype=np.int64)
+    col_tower = np.empty(n_pairs, dtype=towers.tower.dtype)
+    col_pair_cube: NDArray[np.integer] = np.empty(n_pairs, dtype=itype)
+    col_w_up, col_w_move = np.empty(n_pairs), np.empty(n_pairs)
+    col_free = np.empty(n_cubes, dtype=np.bool_)
+    o = objective
+    _column_tables(
+        h, m, n, towers.indptr, np.ascontiguousarray(towers.tower), np.ascontiguousarray(towers.link, dtype=float),
+        np.ascontiguousarray(towers.handover_success, dtype=float), safe_flat, free_flat, float(o.ground_safeness),
+        float(o.link_reliability), float(o.handover), col_indptr, col_tower, col_pair_cube, col_w_up, col_w_move,
+        col_free,
+    )  # fmt: skip
     flight = flight_costs(rules, cell_size)
     covered = counts > 0
     pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.int64)
@@ -221,11 +259,13 @@ def build_implicit_graph(
     rank_block = np.concatenate([[0], np.cumsum(pad.reshape(-1, _RANK_BLOCK).sum(axis=1))]).astype(np.int64)
     graph = ImplicitGraph(
         towers=towers,
-        free=free_flat,
         safeness=safe_flat,
-        pair_cube=pair_cube,
-        w_up=w_up,
-        w_move=w_move,
+        col_indptr=col_indptr,
+        col_tower=col_tower,
+        col_pair_cube=col_pair_cube,
+        col_w_up=col_w_up,
+        col_w_move=col_w_move,
+        col_free=col_free,
         flight=np.zeros(26) if flight is None else flight,
         has_flight_costs=flight is not None,
         corner_cutting=rules.corner_cutting,
@@ -237,6 +277,30 @@ def build_implicit_graph(
         "implicit dependability graph: %s cell vertices, %s pair vertices", f"{graph.n_cells:,}", f"{graph.n_pairs:,}"
     )
     return graph
+
+
+@numba.njit(cache=True)
+def _column_tables(h, m, n, indptr, tower, link, p_hsr, safe, free, k_gs, k_lr, k_hsr, col_indptr, col_tower,
+                   col_pair_cube, col_w_up, col_w_move, col_free):  # fmt: skip
+    """Fill the column-order tables (:mod:`bvlos.plan.columns`) from the canonical pairs, with the
+    weights of :func:`bvlos.plan.graph.pair_weights` (the same scalar functions)."""
+    col_indptr[0] = 0
+    k = 0
+    q = 0
+    for y in range(m):
+        for x in range(n):
+            for z in range(h):
+                c = (z * m + y) * n + x
+                col_free[q] = free[c]
+                s = safe[c]
+                for j in range(indptr[c], indptr[c + 1]):
+                    col_tower[k] = tower[j]
+                    col_pair_cube[k] = q
+                    col_w_up[k] = up_weight(p_hsr[j], k_hsr)
+                    col_w_move[k] = move_weight(s, link[j], k_gs, k_lr)
+                    k += 1
+                q += 1
+                col_indptr[q] = k
 
 
 @numba.njit(cache=True)
@@ -337,23 +401,18 @@ def _dijkstra_implicit(
     settled,
     max_degree,
 ):
-    """Dijkstra on the implicit graph; vertex ids: cube flat index for cell vertices, h·m·n + j for pair j.
+    """Dijkstra on the implicit graph in column order (:mod:`bvlos.plan.columns`); vertex ids: column
+    cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column order).
 
     Returns (size, remaining, settled) as :func:`_dijkstra_csr`.
     """
     n_cubes = h * m * n
-    mn = m * n
-    delta = np.empty(26, dtype=np.int64)
-    for o in range(26):
-        delta[o] = (offsets[o, 0] * m + offsets[o, 1]) * n + offsets[o, 2]
-    block_delta = np.empty(block_offsets.shape[0], dtype=np.int64)
-    for k in range(block_offsets.shape[0]):
-        block_delta[k] = (block_offsets[k, 0] * m + block_offsets[k, 1]) * n + block_offsets[k, 2]
+    nh = n * h
+    delta, block_delta = column_deltas(h, n, offsets, block_offsets)
     while size > 0:
         if size + max_degree > hkey.size:
             break
-        # pop the minimum (inlined: a call with array arguments costs an atomic incref/decref per array)
-        du, u = hkey[0], hid[0]
+        du, u = hkey[0], hid[0]  # pop (inlined, as find: a call costs a reference count per array)
         size -= 1
         if size > 0:
             d, v = hkey[size], hid[size]
@@ -364,8 +423,9 @@ def _dijkstra_implicit(
                     break
                 best, bk, bv = c, hkey[c], hid[c]
                 for c2 in range(c + 1, min(c + 4, size)):
-                    if hkey[c2] < bk or (hkey[c2] == bk and hid[c2] < bv):
-                        best, bk, bv = c2, hkey[c2], hid[c2]
+                    k2 = hkey[c2]
+                    if k2 < bk or (k2 == bk and hid[c2] < bv):
+                        best, bk, bv = c2, k2, hid[c2]
                 if not (bk < d or (bk == d and bv < v)):
                     break
                 hkey[i] = bk
@@ -399,17 +459,16 @@ def _dijkstra_implicit(
             pred[f] = u
             push(hkey, hid, size, d, f)
             size += 1
-        x = f % n
-        y = (f // n) % m
-        z = f // mn
+        z = f % h
+        x = (f // h) % n
+        y = f // nh
         for o in range(26):
             xx = x + offsets[o, 2]
             yy = y + offsets[o, 1]
             zz = z + offsets[o, 0]
             if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
                 continue
-            g = f + delta[o]
-            # tower t in the sorted list of cube g (inlined, as the pop)
+            g = f + delta[o]  # find tower t in the sorted list of cube g (inlined)
             k = indptr[g]
             end = indptr[g + 1]
             if end - k > 8:
@@ -673,9 +732,16 @@ def solve_explicit(
     """
     h, m, n = graph.shape3d
     goals = _check_mission(h * m * n, start_flat, goal_flats)
-    s, goal_vertices = _start_goal_vertices(graph.cell_vertex, start_flat, goals, unreachable)
+    s_old, goal_old = _start_goal_vertices(graph.cell_vertex, start_flat, goals, unreachable)
+    # search in the column order of the implicit search (the tie-break), then map the paths back
+    order = column_vertex_order(graph)
+    new_id = np.empty_like(order)
+    new_id[order] = np.arange(order.size)
+    mat = graph.matrix[order][:, order].tocsr()
+    s = int(new_id[s_old])
+    goal_vertices = [None if g is None else int(new_id[g]) for g in goal_old]
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
-    mat = graph.matrix
+    n_cells = graph.n_cells
     if _both_ways(bidirectional, targets):
         rev = mat.T.tocsr()
         max_degree = int(max(np.diff(mat.indptr).max(initial=0), np.diff(rev.indptr).max(initial=0)))
@@ -685,11 +751,21 @@ def solve_explicit(
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
         max_degree = int(np.diff(mat.indptr).max(initial=0))
-        args = (mat.indptr, mat.indices, mat.data, graph.n_cells)
+        args = (mat.indptr, mat.indices, mat.data, n_cells)
         dist, pred, settled = _run(_dijkstra_csr, args, graph.n_vertices, s, targets, max_degree)
         log.debug("explicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
-    return [None if r is None else route_from_vertices(graph, r[0], weighted_cost=r[1]) for r in found]
+    return [None if r is None else route_from_vertices(graph, order[r[0]], weighted_cost=r[1]) for r in found]
+
+
+def column_vertex_order(graph: DependabilityGraph) -> NDArray[np.int64]:
+    """The explicit graph's vertex ids in the order of the implicit search's ids (:mod:`bvlos.plan.columns`):
+    cell vertices by column cube, then pair vertices by column cube and tower. int64 (V,): a permutation."""
+    shape3d = graph.shape3d
+    cell_order = np.argsort(column_of(graph.cells, shape3d), kind="stable")
+    pair_q = column_of(graph.cells[graph.pair_cell_vertex], shape3d)
+    pair_order = np.lexsort((graph.pair_tower, pair_q))
+    return np.concatenate([cell_order, graph.n_cells + pair_order]).astype(np.int64)
 
 
 def solve_implicit(
@@ -721,26 +797,17 @@ def solve_implicit(
     def vertex_of(flat: int) -> int | None:
         return flat if indptr[flat] < indptr[flat + 1] else None
 
-    s, goal_vertices = _start_goal_vertices(vertex_of, start_flat, goals, unreachable)
+    s_flat, goal_flat_vertices = _start_goal_vertices(vertex_of, start_flat, goals, unreachable)
     h, m, n = graph.shape3d
+    # the search's vertex ids: column cubes (bvlos.plan.columns)
+    s = int(column_of(s_flat, graph.shape3d))
+    goal_vertices = [None if g is None else int(column_of(g, graph.shape3d)) for g in goal_flat_vertices]
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
     args = (
-        h,
-        m,
-        n,
-        indptr,
-        graph.towers.tower,
-        graph.pair_cube,
-        graph.w_up,
-        graph.w_move,
-        graph.free,
-        graph.corner_cutting,
-        graph.flight,
-        graph.has_flight_costs,
-        NEIGHBOUR_OFFSETS,
-        BLOCK_PTR,
+        h, m, n, graph.col_indptr, graph.col_tower, graph.col_pair_cube, graph.col_w_up, graph.col_w_move,
+        graph.col_free, graph.corner_cutting, graph.flight, graph.has_flight_costs, NEIGHBOUR_OFFSETS, BLOCK_PTR,
         BLOCK_OFFSETS,
-    )
+    )  # fmt: skip
     max_degree = max(27, graph.max_cube_pairs)
     n_vertices = graph.n_cubes + graph.n_pairs
     if _both_ways(bidirectional, targets):
@@ -755,27 +822,30 @@ def solve_implicit(
 
 
 def _route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cost: float) -> Route:
-    """The Route of an implicit vertex path (cube flat index for cells, h·m·n + j for pairs),
-    computed as :func:`bvlos.plan.route.route_from_vertices` does."""
+    """The Route of an implicit vertex path in column ids (column cube for cells, h·m·n + k for column
+    pairs), computed as :func:`bvlos.plan.route.route_from_vertices` does."""
     n_cubes = graph.n_cubes
     h, m, n = graph.shape3d
     towers = graph.towers
+    is_cell = path < n_cubes
+    cube = np.where(is_cell, path, graph.col_pair_cube[np.where(is_cell, 0, path - n_cubes)]).astype(np.int64)
+    flat_of = canonical_of(cube, graph.shape3d)  # canonical cube of each vertex
+    pair = towers.indptr[flat_of] + (path - n_cubes - graph.col_indptr[cube])  # canonical pair (pair vertices)
     a, b = path[:-1], path[1:]
     up = (a < n_cubes) & (b >= n_cubes)
     move = (a >= n_cubes) & (b >= n_cubes)
-    hsr = towers.handover_success[b[up] - n_cubes]
-    dest = b[move] - n_cubes
+    hsr = towers.handover_success[pair[1:][up]]
+    dest = pair[1:][move]
     link = towers.link[dest]
-    dest_cube = graph.pair_cube[dest].astype(np.int64)
+    dest_cube = flat_of[1:][move]
     safe = graph.safeness[dest_cube]
-    first_pair = b[up][0] - n_cubes
-    flat = np.concatenate([[path[0]], dest_cube]).astype(np.int64)
+    first_pair = pair[1:][up][0]
+    flat = np.concatenate([[flat_of[0]], dest_cube]).astype(np.int64)
     tower = np.concatenate([[towers.tower[first_pair]], towers.tower[dest]]).astype(np.int64)
     p_gs, p_lr, p_hsr = float(np.prod(safe)), float(np.prod(link)), float(np.prod(hsr))
     cost = float(-np.log(safe).sum() - np.log(link).sum() - np.log(hsr).sum())
-    is_cell = path < n_cubes
-    vertices = np.where(is_cell, 0, path - n_cubes + graph.n_cells)
-    vertices[is_cell] = graph._cell_rank(path[is_cell])
+    vertices = np.where(is_cell, 0, pair + graph.n_cells)
+    vertices[is_cell] = graph._cell_rank(flat_of[is_cell])
     return Route(
         cells=np.stack([flat % n, (flat // n) % m, flat // (m * n) + 1], axis=-1),
         towers=tower,

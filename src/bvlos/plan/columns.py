@@ -1,0 +1,60 @@
+"""The column order of the implicit search: the cubes of one ground cell next to each other.
+
+The model numbers cubes level by level (flat index ``(z-1)·m·n + y·n + x``), so a cube's 26
+neighbours lie in nine runs up to ``m·n`` entries apart: at city scale (10⁶ ground cells) every
+move of the search reads tower lists and distances megabytes apart, and the search is bound by
+cache and TLB misses. The implicit search therefore stores its tables in **column order**
+
+    q = (y·n + x)·h + (z - 1),
+
+where the neighbours of a cube lie in three runs of ``3·h`` entries, ``n·h`` apart: 1.4 to 2 times
+faster at 1000 × 1000 × 12 (``pipeline/bench_city.py``; measured with the kernels' tower lookups
+written out inline: a numba call with array arguments costs a reference count per array and
+added a third). Within a cube the pairs keep their order
+(by tower), so a column-ordered pair ``k`` of column cube ``q`` is the canonical pair
+``indptr[c] + (k - col_indptr[q])`` of the canonical cube ``c``.
+
+The searches break ties by these column ids (:mod:`bvlos.plan.search`, "Tie-break"); the explicit
+reference search renumbers its graph in the same order, so that both return the same routes.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+
+@numba.njit(cache=True)
+def column_deltas(h, n, offsets, block_offsets):
+    """Index steps of the 26 moves and of the corner-cutting blocks in column order."""
+    nh = n * h
+    delta = np.empty(26, dtype=np.int64)
+    for o in range(26):
+        delta[o] = offsets[o, 1] * nh + offsets[o, 2] * h + offsets[o, 0]
+    block_delta = np.empty(block_offsets.shape[0], dtype=np.int64)
+    for k in range(block_offsets.shape[0]):
+        block_delta[k] = block_offsets[k, 1] * nh + block_offsets[k, 2] * h + block_offsets[k, 0]
+    return delta, block_delta
+
+
+def column_of(flat: NDArray[np.integer] | int, shape3d: tuple[int, int, int]) -> NDArray[np.int64]:
+    """Column cube index of canonical flat cube indices (int64, the shape of ``flat``)."""
+    h, m, n = shape3d
+    flat = np.asarray(flat, dtype=np.int64)
+    z, y, x = flat // (m * n), (flat // n) % m, flat % n
+    return (y * n + x) * h + z
+
+
+def canonical_of(q: NDArray[np.integer] | int, shape3d: tuple[int, int, int]) -> NDArray[np.int64]:
+    """Canonical flat index of column cube indices (int64, the shape of ``q``)."""
+    h, m, n = shape3d
+    q = np.asarray(q, dtype=np.int64)
+    z, r = q % h, q // h
+    return (z * m + r // n) * n + r % n
+
+
+def column_order(shape3d: tuple[int, int, int]) -> NDArray[np.int64]:
+    """The canonical flat index of each column cube, int64 (h·m·n,): a permutation."""
+    h, m, n = shape3d
+    return np.arange(h * m * n, dtype=np.int64).reshape(h, m, n).transpose(1, 2, 0).ravel()
