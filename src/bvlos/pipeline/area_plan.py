@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +31,7 @@ from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs
 from bvlos.pipeline.layers import Layers
-from bvlos.pipeline.missions import MissionResult, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.missions import MissionEnds, MissionResult, build_area_search, check_missions, solve_missions
 from bvlos.pipeline.risk import assess_results
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
@@ -244,6 +244,55 @@ def plan_area(
         (every problem in one message), or a plan larger than the memory limit (checked before the layers
         and again before the graph are built).
     """
+    stages = build_plan_stages(area, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache)
+    timings = dict(stages.timings)
+    results = plan_missions(stages, progress=progress, timings=timings)
+    plan = assemble_plan(stages, results, timings=timings)
+    log.info("planned %s: %s", plan.area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
+    return plan
+
+
+# ------------------------------------------------------------------------------ plan_area in three parts
+# (bvlos.pipeline.batch runs them as Dask tasks of their own: the stages once, each start group apart, one writer)
+@dataclass(frozen=True)
+class PlanStages:
+    """What :func:`plan_area` builds before it solves a mission: everything every mission's search reads.
+
+    Attributes
+    ----------
+    area, inputs, layers, towers, cube_towers, search
+        as in :class:`AreaPlan`.
+    ends
+        the checked ends of every mission, in the area file's order.
+    timings
+        seconds of the stages ``read`` to ``graph``.
+    cache_hits
+        as :attr:`AreaPlan.cache_hits`.
+    """
+
+    area: Area
+    inputs: Inputs
+    layers: Layers
+    towers: Towers
+    cube_towers: CubeTowers
+    search: ImplicitGraph
+    ends: tuple[MissionEnds, ...]
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
+    cache_hits: dict[str, bool] = field(default_factory=dict, compare=False)
+
+
+def build_plan_stages(
+    area: Area | str | Path,
+    *,
+    progress: Progress | None = None,
+    max_memory_bytes: int | None = None,
+    cache: StageCache | str | Path | None = None,
+) -> PlanStages:
+    """The stages ``read`` to ``graph`` of :func:`plan_area` (same parameters and errors), the missions checked.
+
+    With a ``cache`` whose entries are all present, every array of the result is a read-only memory map
+    of the cache's ``.npy`` files: processes of one machine that load the same area share those pages.
+    """
     if not isinstance(area, Area):
         area = read_area(area)
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
@@ -256,21 +305,93 @@ def plan_area(
         cube_towers = stages.build_area_pairs(layers, towers)
     with _timed(timings, "graph", progress):
         search = build_area_search(area, layers, cube_towers)
-    with _timed(timings, "search"):
+    return PlanStages(
+        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
+        ends=tuple(ends), timings=timings, cache_hits=stages.hits,
+    )  # fmt: skip
+
+
+def start_groups(stages: PlanStages) -> list[tuple[int, ...]]:
+    """Indices of the missions (into ``area.missions``) that share a start cube, one tuple per distinct start, in
+    the order of their first mission: the searches of :func:`~bvlos.pipeline.missions.solve_missions`."""
+    grid = stages.area.grid
+    groups: dict[int, list[int]] = {}
+    for i, e in enumerate(stages.ends):
+        groups.setdefault(int(grid.flat_index(*e.start)), []).append(i)
+    return [tuple(g) for g in groups.values()]
+
+
+def plan_missions(
+    stages: PlanStages,
+    missions: Sequence[int] | None = None,
+    *,
+    progress: Progress | None = None,
+    timings: dict[str, float] | None = None,
+) -> list[MissionResult]:
+    """Solve, fly and assess the given missions on the stages: the ``search`` and ``fly`` stages of :func:`plan_area`.
+
+    Parameters
+    ----------
+    stages
+        from :func:`build_plan_stages`; only read.
+    missions
+        indices into ``stages.area.missions`` (default: all). Each mission's result depends on that
+        mission alone, so solving a :func:`start_groups` group apart gives its missions' results of the whole.
+    progress
+        as for :func:`plan_area` (``search``: missions solved, then ``fly``).
+    timings
+        when given, the seconds of ``search`` and ``fly`` are added to it.
+
+    Returns
+    -------
+    list of MissionResult
+        in the order of ``missions``.
+    """
+    area = stages.area
+    picked = range(len(stages.ends)) if missions is None else missions
+    ends = []
+    for i in picked:
+        if not 0 <= int(i) < len(stages.ends):
+            raise ValueError(f"mission index {i} out of range for {len(stages.ends)} missions")
+        ends.append(stages.ends[int(i)])
+    spent: dict[str, float] = {}
+    with _timed(spent, "search"):
         steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
         if steps is not None:
             steps(0)
-        results = solve_missions(area, search, ends, progress=steps)
+        results = solve_missions(area, stages.search, ends, progress=steps)
         if steps is not None:
             steps(len(ends))
-    with _timed(timings, "fly", progress):
-        results = assess_results(area, layers, fly_missions(area, inputs, layers, cube_towers, results, ends))
+    with _timed(spent, "fly", progress):
+        flown = fly_missions(area, stages.inputs, stages.layers, stages.cube_towers, results, ends)
+        results = assess_results(area, stages.layers, flown)
+    if timings is not None:
+        for k, v in spent.items():
+            timings[k] = timings.get(k, 0.0) + v
+    return results
+
+
+def assemble_plan(
+    stages: PlanStages,
+    results: Sequence[MissionResult],
+    *,
+    timings: dict[str, float] | None = None,
+    cache_hits: dict[str, bool] | None = None,
+) -> AreaPlan:
+    """The :class:`AreaPlan` of the stages and one result per mission, in the area file's order.
+
+    ``timings`` and ``cache_hits`` default to the stages' (pass the ones of the run that built them).
+    """
+    if len(results) != len(stages.ends):
+        raise ValueError(f"{len(results)} results for {len(stages.ends)} missions")
+    area, search, cube_towers = stages.area, stages.search, stages.cube_towers
     coverage = Coverage(
         link=coverage_levels(area.grid.shape3d, search.pair_cube, cube_towers.link),
         towers=usable_towers_per_cube(area.grid.shape3d, search.pair_cube),
     )
-    log.info("planned %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaPlan(
-        area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
-        results=tuple(results), coverage=coverage, timings=timings, cache_hits=stages.hits,
+        area=area, inputs=stages.inputs, layers=stages.layers, towers=stages.towers, cube_towers=cube_towers,
+        search=search, results=tuple(results), coverage=coverage,
+        timings=dict(stages.timings if timings is None else timings),
+        cache_hits=dict(stages.cache_hits if cache_hits is None else cache_hits),
     )  # fmt: skip

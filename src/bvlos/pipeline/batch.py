@@ -42,9 +42,18 @@ from typing import TYPE_CHECKING, Any
 from bvlos.config.area import Area
 from bvlos.errors import BvlosError, InputError
 from bvlos.io.area import read_area
-from bvlos.pipeline.area_plan import AreaPlan, plan_area
+from bvlos.pipeline.area_plan import (
+    AreaPlan,
+    PlanStages,
+    assemble_plan,
+    build_plan_stages,
+    plan_area,
+    plan_missions,
+    start_groups,
+)
 from bvlos.pipeline.cache import StageCache, as_cache
 from bvlos.pipeline.estimate import BYTES_PER_PAIR, BYTES_PER_PAIR_PHYSICAL, estimate_memory
+from bvlos.pipeline.missions import MissionResult
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -67,6 +76,8 @@ PAIRS_PER_CUBE = 4
 MEMORY_FRACTION = 0.8
 #: Seconds to wait for the first worker of a cluster (and to reach its scheduler).
 WORKER_TIMEOUT_S = 30
+#: Distinct mission starts (searches) from which an area on Dask may run one task per start (:func:`plan_batch`).
+MIN_START_GROUPS = 2
 
 #: ``write(plan, folder)``: writes one area's outputs (:func:`bvlos.write_outputs`).
 Writer = Callable[[AreaPlan, Path], object]
@@ -107,6 +118,9 @@ class AreaOutcome:
         wall time of planning and writing the area.
     memory_estimate
         bytes (:func:`memory_estimate`), 0 when the file could not be read.
+    mission_tasks
+        the Dask tasks its missions were planned in, one per start group (:func:`plan_start_group`); 0 when the
+        whole area was one task (serially, or an area not split).
     """
 
     file: str
@@ -117,6 +131,7 @@ class AreaOutcome:
     cache_hits: Mapping[str, bool] = field(default_factory=dict)
     seconds: float = 0.0
     memory_estimate: int = 0
+    mission_tasks: int = 0
 
 
 @dataclass(frozen=True)
@@ -190,6 +205,10 @@ class MemoryPlanner:
             return largest
         return None
 
+    def fits(self, host: str, estimate: float) -> bool:
+        """Whether ``host`` has a free slot and room for ``estimate`` more bytes (a mission task beside its area)."""
+        return self.running[host] < self.slots[host] and self.used[host] + estimate <= self.budget[host]
+
     def start(self, host: str, estimate: float) -> None:
         self.used[host] += estimate
         self.running[host] += 1
@@ -199,15 +218,18 @@ class MemoryPlanner:
         self.running[host] -= 1
 
 
-def local_cluster_size(estimates: Sequence[int], workers: int | None, total_memory: int, cpus: int) -> tuple[int, int]:
+def local_cluster_size(
+    estimates: Sequence[int], workers: int | None, total_memory: int, cpus: int, *, parallel: int | None = None
+) -> tuple[int, int]:
     """Workers and ``memory_limit`` per worker (bytes) of the local cluster of a batch.
 
-    ``workers`` (default: ``cpus``) capped at the number of areas; each worker may use
-    ``budget / workers``, or more when the largest area needs it (its estimate × 1.5, at most the
-    whole budget): the :class:`MemoryPlanner` keeps the areas running at once within the budget.
+    ``workers`` (default: ``cpus``) capped at ``parallel``, the most tasks that may run at once (default: the
+    number of areas); each worker may use ``budget / workers``, or more when the largest area needs it (its
+    estimate × 1.5, at most the whole budget): the :class:`MemoryPlanner` keeps the areas running at once within
+    the budget.
     """
     budget = int(total_memory * MEMORY_FRACTION)
-    n = max(1, min(workers or cpus, len(estimates)))
+    n = max(1, min(workers or cpus, len(estimates) if parallel is None else parallel))
     largest = max(estimates, default=0)
     return n, int(min(budget, max(budget // n, 1.5 * largest)))
 
@@ -258,17 +280,146 @@ def plan_one(file: str, out_dir: str, cache: str | None, write: Writer) -> AreaO
     try:
         area = read_area(file)
         name = area.name
-        plan = plan_area(area, cache=cache)
-        write(plan, Path(out_dir) / area.name)
-        outcome = outcome_of(plan, file, time.perf_counter() - t0)
+        outcome = _write_plan(plan_area(area, cache=cache), file, out_dir, write, t0)
     except Exception as exc:  # one area's failure, whatever it is, must not stop the batch
-        if not isinstance(exc, BvlosError):
-            log.exception("area %s failed", file)  # a bug: keep the traceback in the log
-        outcome = AreaOutcome(file=file, name=name, status="error", reason=_one_line(exc),
-                              seconds=time.perf_counter() - t0)  # fmt: skip
-    log.info("area %s: %s in %.1f s%s", name or file, outcome.status, outcome.seconds,
+        outcome = _failed(exc, file, name, t0)
+    return _logged(outcome)
+
+
+# ------------------------------------------------------------------------------ one area as several tasks
+@dataclass(frozen=True)
+class PreparedArea:
+    """An area whose stages :func:`prepare_area` built into the stage cache, to be planned one start group per task.
+
+    Attributes
+    ----------
+    file, name
+        the area file and the area's name.
+    groups
+        mission indices per distinct start (:func:`~bvlos.pipeline.area_plan.start_groups`).
+    cache_hits, timings
+        of the stages as :func:`prepare_area` built or reused them (the plan reports these).
+    search_bytes
+        bytes a start group's task needs beyond the shared, memory-mapped stages: the search graph's part of the
+        area's exact estimate (:attr:`~bvlos.pipeline.estimate.MemoryEstimate.graph_bytes`).
+    seconds
+        wall time of :func:`prepare_area`.
+    """
+
+    file: str
+    name: str
+    groups: tuple[tuple[int, ...], ...]
+    cache_hits: dict[str, bool]
+    timings: dict[str, float]
+    search_bytes: int
+    seconds: float
+
+
+@dataclass(frozen=True)
+class GroupResult:
+    """What :func:`plan_start_group` returns: the results of its missions, or the one-line error."""
+
+    missions: tuple[int, ...]
+    results: tuple[MissionResult, ...] = ()
+    timings: dict[str, float] = field(default_factory=dict)
+    error: str | None = None
+
+
+def _write_plan(plan: AreaPlan, file: str, out_dir: str, write: Writer, t0: float, tasks: int = 0) -> AreaOutcome:
+    write(plan, Path(out_dir) / plan.area.name)
+    return replace(outcome_of(plan, file, time.perf_counter() - t0), mission_tasks=tasks)
+
+
+def _logged(outcome: AreaOutcome) -> AreaOutcome:
+    log.info("area %s: %s in %.1f s%s", outcome.name or outcome.file, outcome.status, outcome.seconds,
              f" ({outcome.reason})" if outcome.reason else "")  # fmt: skip
     return outcome
+
+
+def _failed(exc: Exception, file: str, name: str | None, t0: float) -> AreaOutcome:
+    if not isinstance(exc, BvlosError):
+        log.exception("area %s failed", file)  # a bug: keep the traceback in the log
+    return AreaOutcome(file=file, name=name, status="error", reason=_one_line(exc), seconds=time.perf_counter() - t0)
+
+
+def prepare_area(
+    file: str, out_dir: str, cache: str, write: Writer, min_groups: int = MIN_START_GROUPS
+) -> AreaOutcome | PreparedArea:
+    """The first task of an area on Dask: its stages built into (or reused from) ``cache``, then either planned and
+    written here (fewer than ``min_groups`` distinct starts, or a failure: an :class:`AreaOutcome`) or left to one
+    :func:`plan_start_group` task per start and a :func:`write_prepared` task (a :class:`PreparedArea`)."""
+    t0 = time.perf_counter()
+    name = None
+    try:
+        area = read_area(file)
+        name = area.name
+        stages = build_plan_stages(area, cache=cache)
+        groups = start_groups(stages)
+        if len(groups) < min_groups:
+            timings = dict(stages.timings)
+            results = plan_missions(stages, timings=timings)
+            return _logged(_write_plan(assemble_plan(stages, results, timings=timings), file, out_dir, write, t0))
+        layers, towers = stages.layers, stages.towers
+        search_bytes = int(estimate_memory(area, layers.free, towers.col, towers.row).graph_bytes)
+    except Exception as exc:  # one area's failure, whatever it is, must not stop the batch
+        return _logged(_failed(exc, file, name, t0))
+    log.info("area %s: %d missions from %d starts, one task per start", name, len(stages.ends), len(groups))
+    return PreparedArea(
+        file=file, name=area.name, groups=tuple(groups), cache_hits=dict(stages.cache_hits),
+        timings=dict(stages.timings), search_bytes=search_bytes, seconds=time.perf_counter() - t0,
+    )  # fmt: skip
+
+
+def _load_stages(file: str, cache: str) -> PlanStages:
+    """The stages of an area from the cache :func:`prepare_area` filled: read-only memory maps of its arrays
+    (a stage missing from it, e.g. after a failed store, is built again, with the same result)."""
+    return build_plan_stages(read_area(file), cache=cache)
+
+
+def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupResult:
+    """A mission task: the missions of one start (indices into the area's missions) planned over the stages of
+    ``cache``. Every failure becomes the result's ``error``."""
+    try:
+        stages = _load_stages(file, cache)
+        timings: dict[str, float] = {}
+        results = plan_missions(stages, missions, timings=timings)
+    except Exception as exc:  # reported by the area's writer
+        if not isinstance(exc, BvlosError):
+            log.exception("area %s, missions %s failed", file, list(missions))
+        return GroupResult(missions=missions, error=_one_line(exc))
+    return GroupResult(missions=missions, results=tuple(results), timings=timings)
+
+
+def write_prepared(
+    prepared: PreparedArea, out_dir: str, cache: str, write: Writer, *groups: GroupResult
+) -> AreaOutcome:
+    """The last task of an area planned by start: the :class:`AreaPlan` of the stages and the groups' results in the
+    area file's order, written into ``out_dir/<name>/`` (the area's only writer)."""
+    t0 = time.perf_counter() - prepared.seconds
+    try:
+        errors = [g.error for g in groups if g.error is not None]
+        if errors:
+            raise _GroupError(errors[0])
+        stages = _load_stages(prepared.file, cache)
+        results: list[MissionResult | None] = [None] * len(stages.ends)
+        timings = dict(prepared.timings)
+        for g in groups:
+            for i, r in zip(g.missions, g.results, strict=True):
+                results[i] = r
+            for k, v in g.timings.items():
+                timings[k] = timings.get(k, 0.0) + v
+        if any(r is None for r in results) or len(groups) != len(prepared.groups):
+            raise RuntimeError(f"the start groups of {prepared.file} do not cover its missions")  # cannot happen
+        plan = assemble_plan(
+            stages, [r for r in results if r is not None], timings=timings, cache_hits=prepared.cache_hits
+        )
+        return _logged(_write_plan(plan, prepared.file, out_dir, write, t0, len(groups)))
+    except Exception as exc:  # one area's failure, whatever it is, must not stop the batch
+        return _logged(_failed(exc, prepared.file, prepared.name, t0))
+
+
+class _GroupError(BvlosError):
+    """A start group's task failed: its one-line error (already logged) is the area's."""
 
 
 # ------------------------------------------------------------------------------ the summary
@@ -319,6 +470,7 @@ class _Task:
     file: str
     name: str
     estimate: int
+    starts: int = 1  # distinct mission start points: the most tasks its missions may run as
 
 
 def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
@@ -339,7 +491,8 @@ def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
             failed[i] = AreaOutcome(file=file, name=area.name, status="error", reason=reason)
             continue
         names[area.name] = file
-        tasks.append(_Task(i, file, area.name, memory_estimate(area)))
+        starts = len({m.start for m in area.missions})
+        tasks.append(_Task(i, file, area.name, memory_estimate(area), max(starts, 1)))
     return tasks, failed
 
 
@@ -362,9 +515,26 @@ def _set_log_level(level: int) -> None:
     logging.getLogger("bvlos").setLevel(level)
 
 
+#: ``on_task(description, done, submitted)``: after each Dask task (:func:`plan_batch`).
+TaskProgress = Callable[[str, int, int], None]
+
+
+@dataclass
+class _Split:
+    """An area planned by start on Dask: its reservation on ``host`` and the groups not yet submitted."""
+
+    task: _Task
+    host: str
+    prepared: PreparedArea
+    queue: list[int]
+    futures: list[Any] = field(default_factory=list)
+    own_slot_free: bool = True  # the area's own slot (held from prepare_area to write_prepared)
+
+
 def _run_dask(
     client: Client, tasks: list[_Task], out_dir: str, cache: str | None, write: Writer,
     done: Callable[[int, AreaOutcome], None], budget: float | None, log_level: int | None,
+    mission_tasks: bool | None = None, on_task: TaskProgress | None = None,
 ) -> None:  # fmt: skip
     from distributed import wait
 
@@ -380,31 +550,93 @@ def _run_dask(
         client.run(_set_log_level, log_level)
         client.forward_logging("bvlos", level=log_level)
     planner = MemoryPlanner(hosts)
+    slots = sum(s for _, s in hosts.values())
     token = secrets.token_hex(4)  # task keys unique to this batch, also on a cluster that ran one before
     pending = sorted(tasks, key=lambda t: -t.estimate)  # the largest first; smaller ones fill in beside them
-    running: dict[Any, tuple[_Task, str]] = {}
-    while pending or running:
+    # future -> (kind, area task, host, bytes it holds beyond its area's reservation, split state)
+    running: dict[Any, tuple[str, _Task, str, float, _Split | None]] = {}
+    group_of: dict[Any, int] = {}  # a group task's future -> its group
+    started: dict[int, float] = {}  # area index -> when it was submitted
+    splits: list[_Split] = []
+    counts = {"done": 0, "submitted": 0}
+
+    def submit(kind: str, task: _Task, host: str, extra: float, split: _Split | None, key: str, *args: Any) -> Any:
+        fn = {"area": plan_one, "prepare": prepare_area, "group": plan_start_group, "write": write_prepared}[kind]
+        future = client.submit(fn, *args, key=f"bvlos-{kind}-{token}-{key}", workers=addresses[host],
+                               allow_other_workers=False, pure=False)  # fmt: skip
+        running[future] = (kind, task, host, extra, split)
+        counts["submitted"] += 1
+        return future
+
+    while pending or running or splits:
         for task in list(pending):
             host = planner.place(task.estimate)
             if host is None:
                 continue
-            future = client.submit(plan_one, task.file, out_dir, cache, write, key=f"bvlos-area-{token}-{task.index}",
-                                   workers=addresses[host], allow_other_workers=False, pure=False)  # fmt: skip
             planner.start(host, task.estimate)
-            running[future] = (task, host)
             pending.remove(task)
+            started[task.index] = time.perf_counter()
+            # one task per start when the cluster would otherwise leave workers idle (auto), or always (True)
+            by_start = cache is not None and mission_tasks is not False and slots > 1
+            if by_start and (mission_tasks or len(pending) < slots - 1):
+                submit("prepare", task, host, 0.0, None, str(task.index), task.file, out_dir, cache, write)
+            else:
+                submit("area", task, host, 0.0, None, str(task.index), task.file, out_dir, cache, write)
+        for split in splits:
+            while split.queue:
+                g = split.queue[0]
+                if split.own_slot_free:
+                    split.own_slot_free, extra = False, 0.0
+                elif planner.fits(split.host, split.prepared.search_bytes):
+                    extra = float(split.prepared.search_bytes)
+                    planner.start(split.host, extra)
+                else:
+                    break
+                split.queue.pop(0)
+                future = submit(
+                    "group", split.task, split.host, extra, split, f"{split.task.index}-{g}",
+                    split.prepared.file, cache, split.prepared.groups[g],
+                )  # fmt: skip
+                group_of[future] = g
+                split.futures.append(future)
+                if not split.queue:  # the area's writer, once every group is submitted: it waits for them
+                    submit("write", split.task, split.host, 0.0, split, str(split.task.index),
+                           split.prepared, out_dir, cache, write, *split.futures)  # fmt: skip
+        splits = [s for s in splits if s.queue]
         if not running:
             raise RuntimeError("MemoryPlanner placed no area on an idle cluster")  # cannot happen: a bug
         finished, _ = wait(list(running), return_when="FIRST_COMPLETED")
         for future in finished:
-            task, host = running.pop(future)
-            planner.finish(host, task.estimate)
+            kind, task, host, extra, split = running.pop(future)
+            counts["done"] += 1
+            if kind == "group":
+                assert split is not None
+                if extra:
+                    planner.finish(host, extra)
+                else:
+                    split.own_slot_free = True
+                group = split.prepared.groups[group_of.pop(future)]
+                description = f"{task.name}: missions {', '.join(str(i) for i in group)} (one start)"
+                if on_task is not None:
+                    on_task(description, counts["done"], counts["submitted"])
+                continue
             try:
                 outcome = future.result()
             except Exception as exc:  # the worker died (out of memory?) or the task was lost
                 reason = f"Dask worker failed: {_one_line(exc)}"
                 outcome = AreaOutcome(task.file, task.name, "error", reason, memory_estimate=task.estimate)
-            done(task.index, outcome)
+            if isinstance(outcome, PreparedArea):
+                groups = len(outcome.groups)
+                splits.append(_Split(task=task, host=host, prepared=outcome, queue=list(range(groups))))
+                description = f"{task.name}: stages built or reused, {groups} start(s)"
+            else:
+                planner.finish(host, task.estimate)
+                if kind == "write":  # the area's wall time: from its first task to its writer's end
+                    outcome = replace(outcome, seconds=time.perf_counter() - started[task.index])
+                done(task.index, outcome)
+                description = f"{task.name}: {outcome.status}"
+            if on_task is not None:
+                on_task(description, counts["done"], counts["submitted"])
 
 
 def plan_batch(
@@ -417,6 +649,8 @@ def plan_batch(
     cache: StageCache | str | Path | None = None,
     on_done: Callable[[AreaOutcome, int, int], None] | None = None,
     log_level: int | None = None,
+    mission_tasks: bool | None = None,
+    on_task: TaskProgress | None = None,
 ) -> BatchResult:
     """Plan every area file into ``out_dir/<name>/`` and write ``out_dir/batch_summary.csv``.
 
@@ -442,6 +676,14 @@ def plan_batch(
     log_level
         when given, the level of the ``bvlos`` loggers of worker processes, whose records are
         forwarded to this process's.
+    mission_tasks
+        on Dask with a ``cache``: whether an area with :data:`MIN_START_GROUPS` or more distinct mission
+        starts is planned one task per start (:func:`prepare_area`, :func:`plan_start_group`,
+        :func:`write_prepared`; module docstring). None (default): when the cluster has more than one worker
+        thread and fewer areas wait than it has other threads when the area starts; True: on every cluster;
+        False: never (one task per area).
+    on_task
+        ``on_task(description, done, submitted)`` after each Dask task, in the order they finish (progress).
 
     Returns
     -------
@@ -474,23 +716,40 @@ def plan_batch(
         done(index, outcome)
     cpus = os.cpu_count() or 1
     want = workers if workers is not None else cpus
-    if scheduler is None and (want == 1 or len(tasks) <= 1 or not dask_available()):
-        if want > 1 and len(tasks) > 1:
+    parallel = sum(_parallel(t, cache_root, mission_tasks) for t in tasks)
+    if scheduler is None and (want == 1 or parallel <= 1 or not dask_available()):
+        if want > 1 and parallel > 1:
             log.warning("batch: Dask is not installed (pip install 'bvlos[dask]'); planning the areas one by one")
         executor = "serial"
         for task in tasks:
             done(task.index, plan_one(task.file, str(out), cache_root, write))
     else:
-        executor = _on_dask(tasks, str(out), cache_root, write, done, workers, scheduler, log_level)
+        executor = _on_dask(
+            tasks, str(out), cache_root, write, done, workers, scheduler, log_level, mission_tasks, on_task
+        )
     areas = tuple(outcomes[i] for i in range(total))
     summary = out / SUMMARY_NAME
     write_summary(areas, summary)
     return BatchResult(areas=areas, summary=summary, executor=executor)
 
 
+def _dashboard(client: Client) -> str:
+    """Where to watch the batch's tasks: the dashboard's link (it needs bokeh, part of the ``bvlos[dask]`` extra)."""
+    if importlib.util.find_spec("bokeh") is None:
+        return "no dashboard (it needs bokeh: pip install 'bvlos[dask]')"
+    return f"dashboard {client.dashboard_link}"
+
+
+def _parallel(task: _Task, cache: str | None, mission_tasks: bool | None) -> int:
+    """The most Dask tasks an area may run at once: one per start when it may be planned by start, else one."""
+    by_start = cache is not None and mission_tasks is not False and task.starts >= MIN_START_GROUPS
+    return task.starts if by_start else 1
+
+
 def _on_dask(
     tasks: list[_Task], out_dir: str, cache: str | None, write: Writer, done: Callable[[int, AreaOutcome], None],
     workers: int | None, scheduler: str | Client | None, log_level: int | None,
+    mission_tasks: bool | None = None, on_task: TaskProgress | None = None,
 ) -> str:  # fmt: skip
     """Run the tasks on the given cluster, or on a local one sized from the machine; returns its description."""
     if not dask_available():
@@ -498,7 +757,7 @@ def _on_dask(
     from distributed import Client, LocalCluster
 
     if scheduler is not None and not isinstance(scheduler, str):
-        _run_dask(scheduler, tasks, out_dir, cache, write, done, None, log_level)
+        _run_dask(scheduler, tasks, out_dir, cache, write, done, None, log_level, mission_tasks, on_task)
         return f"dask {scheduler.scheduler.address}"
     if scheduler is not None:
         try:
@@ -508,25 +767,37 @@ def _on_dask(
                 f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); check the address"
             ) from None
         with client:
-            log.info("batch: Dask scheduler %s, dashboard %s", scheduler, client.dashboard_link)
-            _run_dask(client, tasks, out_dir, cache, write, done, None, log_level)
+            log.info("batch: Dask scheduler %s; %s", scheduler, _dashboard(client))
+            _run_dask(client, tasks, out_dir, cache, write, done, None, log_level, mission_tasks, on_task)
         return f"dask {scheduler}"
     import psutil  # a dependency of distributed
 
     total_memory = int(psutil.virtual_memory().total)
-    n, per_worker = local_cluster_size([t.estimate for t in tasks], workers, total_memory, os.cpu_count() or 1)
+    n, per_worker = local_cluster_size(
+        [t.estimate for t in tasks], workers, total_memory, os.cpu_count() or 1,
+        parallel=sum(_parallel(t, cache, mission_tasks) for t in tasks),
+    )  # fmt: skip
     # the scheduler's HTTP server always listens (dashboard_address=None still takes port 8787, and warns when
-    # another cluster has it): a free port instead; the dashboard itself needs bokeh
-    dashboard = importlib.util.find_spec("bokeh") is not None
+    # another cluster has it): a free port instead
     with (
         LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=per_worker,
                      dashboard_address=":0") as cluster,
         Client(cluster) as client,
     ):  # fmt: skip
         log.info(
-            "batch: local Dask cluster of %d workers, %.1f GiB each, areas placed within %.1f GiB%s", n,
-            per_worker / 2**30, total_memory * MEMORY_FRACTION / 2**30,
-            f"; dashboard {client.dashboard_link}" if dashboard else "",
+            "batch: local Dask cluster of %d workers, %.1f GiB each, areas placed within %.1f GiB; %s", n,
+            per_worker / 2**30, total_memory * MEMORY_FRACTION / 2**30, _dashboard(client),
         )  # fmt: skip
-        _run_dask(client, tasks, out_dir, cache, write, done, total_memory * MEMORY_FRACTION, log_level)
+        _run_dask(
+            client,
+            tasks,
+            out_dir,
+            cache,
+            write,
+            done,
+            total_memory * MEMORY_FRACTION,
+            log_level,
+            mission_tasks,
+            on_task,
+        )
     return f"dask local {n} workers"
