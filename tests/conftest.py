@@ -22,6 +22,15 @@ def real_data_dir() -> Path | None:
     return path if path.is_dir() else None
 
 
+@pytest.fixture(autouse=True)
+def _own_stage_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Every test's ``bvlos route`` / ``batch`` (and their child processes) use a stage cache of their own, never the
+    repository's ``build/cache/stages`` nor another test's: ``$BVLOS_STAGE_CACHE``, the default of ``--cache``."""
+    folder = tmp_path_factory.mktemp("stage-cache")
+    monkeypatch.setenv("BVLOS_STAGE_CACHE", str(folder))
+    return folder
+
+
 @pytest.fixture
 def real_data() -> Path:
     path = real_data_dir()

@@ -1,9 +1,11 @@
 """The ``bvlos`` command line, a thin layer over :func:`bvlos.plan_area` and :func:`bvlos.write_outputs`.
 
-``bvlos [-v|-q] route AREA_FILE [--out DIR] [-v|-q]``. Exit status: 0 when every mission has a route, 1 when
-some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
+``bvlos [-v|-q] route AREA_FILE [--out DIR] [--no-cache] [--cache DIR] [-v|-q]``. Exit status: 0 when every mission
+has a route, 1 when some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
+``route`` and ``batch`` reuse the unchanged stages from the stage cache (``--cache DIR``, default
+``build/cache/stages`` or ``$BVLOS_STAGE_CACHE``; ``--no-cache`` neither reads nor writes it).
 
-``bvlos batch AREA_FILE... [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-cache]``: every area into
+``bvlos batch AREA_FILE... [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-cache] [--cache DIR]``: every area into
 ``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are not, 2 on a bad command line.
 ``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
 ``bvlos pareto AREA_FILE --mission NAME [--out DIR]``: the route outputs, plus ``pareto_<mission>.geojson``, the
@@ -153,6 +155,31 @@ def _report(plan: AreaPlan) -> None:
             click.echo(f"mission '{r.mission.name}': {r.status.replace('_', ' ')}: {r.reason}")
 
 
+#: Environment variable naming the stage cache folder (the default of ``--cache``).
+CACHE_ENV = "BVLOS_STAGE_CACHE"
+
+
+def _cache_dir_option(f: Callable[..., Any]) -> Callable[..., Any]:
+    return click.option(
+        "--cache", "cache_dir", type=click.Path(path_type=Path, file_okay=False), default=DEFAULT_ROOT,
+        envvar=CACHE_ENV, show_default=True, show_envvar=True, help="The stage cache folder.",
+    )(f)  # fmt: skip
+
+
+def cache_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--no-cache`` and ``--cache DIR`` (default ``build/cache/stages``, or ``$BVLOS_STAGE_CACHE``)."""
+    f = _cache_dir_option(f)
+    return click.option("--no-cache", is_flag=True, help="Build every stage; neither read nor write the stage cache.")(
+        f
+    )
+
+
+def _log_reuse(plan: AreaPlan, cache_dir: Path | None) -> None:
+    if cache_dir is not None:
+        reused = [s for s, hit in plan.cache_hits.items() if hit]
+        log.info("stage cache %s: reused %s", cache_dir, ", ".join(reused) if reused else "nothing (all built)")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="bvlos")
 @verbosity_options
@@ -169,10 +196,14 @@ def cli() -> None:
     metavar="SIZE",
     help="Refuse a plan estimated to need more memory than SIZE (e.g. 4G, 512M); default: the available memory.",
 )
+@cache_options
 @verbosity_options
 @click.pass_context
-def route(ctx: click.Context, area_file: Path, out: Path | None, max_memory: str | None) -> int:
-    """Plan every mission of AREA_FILE (TOML, e.g. pipeline/areas/helsinki.toml) and write the outputs."""
+def route(
+    ctx: click.Context, area_file: Path, out: Path | None, max_memory: str | None, no_cache: bool, cache_dir: Path
+) -> int:
+    """Plan every mission of AREA_FILE (TOML, e.g. pipeline/areas/helsinki.toml) and write the outputs, reusing the
+    stages (sources, layers, towers, pairs) whose inputs are unchanged from the stage cache."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
     limit = None
@@ -182,9 +213,11 @@ def route(ctx: click.Context, area_file: Path, out: Path | None, max_memory: str
         except BvlosError as exc:
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
     with _progress(ctx) as progress:
-        plan = plan_area(area_file, progress=progress, max_memory_bytes=limit)
+        cache = None if no_cache else cache_dir
+        plan = plan_area(area_file, progress=progress, max_memory_bytes=limit, cache=cache)
         out = out if out is not None else Path("build") / plan.area.name
         write_outputs(plan, out, progress=progress)
+    _log_reuse(plan, cache)
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0 if plan.all_routed else 1
@@ -307,11 +340,7 @@ def _batch_table(result: BatchResult) -> None:
     help="Dask worker processes on this machine (default: one per core); 1 plans the areas one by one here.",
 )  # fmt: skip
 @click.option("--scheduler", metavar="ADDRESS", help="A running Dask scheduler, e.g. tcp://host:8786.")
-@click.option("--no-cache", is_flag=True, help="Build every stage; neither read nor write the stage cache.")
-@click.option(
-    "--cache", "cache_dir", type=click.Path(path_type=Path, file_okay=False), default=DEFAULT_ROOT,
-    show_default=True, help="The stage cache folder.",
-)  # fmt: skip
+@cache_options
 @verbosity_options
 @click.pass_context
 def batch(
@@ -328,11 +357,17 @@ def batch(
         raise click.UsageError("--workers and --scheduler exclude each other: the scheduler's cluster has its workers")
 
     def progress(outcome: AreaOutcome, done: int, total: int) -> None:
-        log.info("[%d/%d] %s: %s in %.1f s", done, total, outcome.name or outcome.file, outcome.status, outcome.seconds)
+        tasks = f", {outcome.mission_tasks} mission tasks" if outcome.mission_tasks else ""
+        log.info("[%d/%d] %s: %s in %.1f s%s", done, total, outcome.name or outcome.file, outcome.status,
+                 outcome.seconds, tasks)  # fmt: skip
+
+    def task_progress(description: str, done: int, submitted: int) -> None:
+        log.info("Dask task %d/%d done: %s", done, submitted, description)
 
     result = plan_batch(
         area_files, out, write=write_outputs, workers=workers, scheduler=scheduler,
         cache=None if no_cache else cache_dir, on_done=progress, log_level=log.getEffectiveLevel(),
+        on_task=task_progress,
     )  # fmt: skip
     _batch_table(result)
     return 0 if result.all_ok else 1
@@ -341,14 +376,11 @@ def batch(
 @cli.group()
 @verbosity_options
 def cache() -> None:
-    """The stage cache of `bvlos batch` (build/cache/stages/)."""
+    """The stage cache of `bvlos route` and `bvlos batch` (build/cache/stages/, or $BVLOS_STAGE_CACHE)."""
 
 
 @cache.command()
-@click.option(
-    "--cache", "cache_dir", type=click.Path(path_type=Path, file_okay=False), default=DEFAULT_ROOT,
-    show_default=True, help="The stage cache folder.",
-)  # fmt: skip
+@_cache_dir_option
 @click.option(
     "--downloads", is_flag=True,
     help="Also remove the Overpass downloads (*.json) in the cache folder's parent (build/cache/).",

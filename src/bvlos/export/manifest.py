@@ -24,7 +24,8 @@ Everything but the ``run`` section is deterministic: the same inputs and setting
     the manifest itself and the run marker excepted.
 ``run``
     seconds per stage (``timings``: the pipeline's, then ``write`` stages), and cache use: the Overpass
-    cache folder and the responses it holds (when the buildings come from Overpass).
+    cache folder and the responses it holds (when the buildings come from Overpass), and ``stages``: each stage
+    of the stage cache ``"reused"`` or ``"built"`` (null for a run without the stage cache).
 """
 
 from __future__ import annotations
@@ -169,8 +170,11 @@ def build_manifest(
     sizes: Mapping[str, int],
     outputs: Mapping[str, Mapping[str, Any]],
     timings: Mapping[str, float],
+    stages: Mapping[str, bool] | None = None,
 ) -> dict[str, Any]:
-    """The manifest (module docstring) of a run of ``area``."""
+    """The manifest (module docstring) of a run of ``area``; ``stages``: stage -> reused (stage cache), or None."""
+    cache = cache_record(area)
+    cache["stages"] = {k: "reused" if hit else "built" for k, hit in stages.items()} if stages else None
     return {
         "bvlos": __version__,
         "area": area_record(area),
@@ -179,5 +183,5 @@ def build_manifest(
         "grid": grid_record(area.grid),
         "sizes": dict(sizes),
         "outputs": dict(outputs),
-        "run": {"timings_s": {k: round(float(v), 4) for k, v in timings.items()}, "cache": cache_record(area)},
+        "run": {"timings_s": {k: round(float(v), 4) for k, v in timings.items()}, "cache": cache},
     }

@@ -253,7 +253,9 @@ def write_outputs(
             write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
-            manifest = build_manifest(area, sizes=_sizes(plan), outputs=outputs, timings=timings)
+            manifest = build_manifest(
+                area, sizes=_sizes(plan), outputs=outputs, timings=timings, stages=getattr(plan, "cache_hits", None)
+            )
             text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
             (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")
     return sorted(p for p in out.resolve().rglob("*") if p.is_file() and p.name != MARKER)

@@ -1,0 +1,143 @@
+"""Issue 12's last parts: the missions of an area with several starts as Dask tasks of their own over the cached
+stages (byte-identical to the serial run), progress and the dashboard link of ``bvlos batch --workers 2``, and
+``bvlos route`` on the stage cache."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import bvlos
+from bvlos.cli import main
+from bvlos.pipeline.area_plan import build_plan_stages, plan_missions, start_groups
+from bvlos.pipeline.batch import SUMMARY_NAME, TIMING_COLUMNS, plan_batch
+from bvlos.pipeline.cache import STAGES
+from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
+
+# three distinct starts, the fourth mission shares the first's: three searches, four missions
+MISSIONS = [
+    OK_MISSION,
+    ("back", (12, 3, 20.0), (4, 3, 30.0)),
+    ("from-8", (8, 3, 30.0), (13, 4, 20.0)),
+    ("shared-start", (3, 3, 20.0), (8, 6, 30.0)),
+]
+
+
+def summary(folder: Path) -> list[dict[str, str]]:
+    with open(folder / SUMMARY_NAME, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="module")
+def dask_cluster() -> Iterator[Any]:
+    """A LocalCluster of 2 worker processes (as tests/test_batch.py's, for the same reasons)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", memory_limit="1GiB"
+    ) as cluster:
+        yield cluster
+
+
+def test_start_groups_and_plan_missions_apart_equal_the_whole(tmp_path: Path) -> None:
+    stages = build_plan_stages(write_small_area(tmp_path, MISSIONS))
+    assert start_groups(stages) == [(0, 3), (1,), (2,)]
+    whole = plan_missions(stages)
+    apart = {i: r for g in start_groups(stages) for i, r in zip(g, plan_missions(stages, g), strict=True)}
+    for i, r in enumerate(whole):  # the same route, figure for figure, whether solved alone or with all
+        other = apart[i]
+        assert r.route is not None and other.route is not None and other.mission == r.mission
+        assert other.route.cells.tolist() == r.route.cells.tolist() and other.route.cost == r.route.cost
+        assert other.flown is not None and r.flown is not None and other.flown.points.tolist() == r.flown.points.tolist()
+    assert [r.status for r in whole] == ["ok"] * 4
+    with pytest.raises(ValueError, match="mission index 4 out of range for 4 missions"):
+        plan_missions(stages, [4])
+
+
+def test_missions_as_dask_tasks_equal_the_serial_run_file_for_file(tmp_path: Path, dask_cluster: Any) -> None:
+    from distributed import Client
+
+    area = write_small_area(tmp_path / "area", MISSIONS)
+    serial = plan_batch([area], tmp_path / "serial", write=bvlos.write_outputs, workers=1)
+    tasks: list[str] = []
+    with Client(dask_cluster) as client:
+        on_dask = plan_batch(
+            [area], tmp_path / "dask", write=bvlos.write_outputs, scheduler=client, cache=tmp_path / "cache",
+            on_task=lambda description, done, submitted: tasks.append(description),
+        )  # fmt: skip
+    assert serial.areas[0].mission_tasks == 0
+    assert on_dask.areas[0].mission_tasks == 3  # one task per start
+    # the prepare task, three start groups, the writer
+    assert tasks[0] == "small: stages built or reused, 3 start(s)"
+    assert sorted(tasks[1:4]) == [
+        "small: missions 0, 3 (one start)", "small: missions 1 (one start)", "small: missions 2 (one start)",
+    ]  # fmt: skip
+    assert tasks[4:] == ["small: ok"]
+    assert output_files(tmp_path / "dask", skip=(SUMMARY_NAME,)) == output_files(
+        tmp_path / "serial", skip=(SUMMARY_NAME,)
+    )
+    rows = summary(tmp_path / "dask")
+    assert rows == summary(tmp_path / "serial")
+    assert [(r["mission"], r["status"]) for r in rows] == [(m[0], "ok") for m in MISSIONS]
+    # the writer reports the stages as its area's first task found them: all built in a fresh cache
+    manifest = json.loads((tmp_path / "dask" / "small" / "manifest.json").read_text())
+    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(STAGES, "built")
+
+
+def test_without_a_cache_or_when_asked_not_to_the_area_is_one_task(tmp_path: Path, dask_cluster: Any) -> None:
+    from distributed import Client
+
+    area = write_small_area(tmp_path / "area", MISSIONS)
+    with Client(dask_cluster) as client:
+        no_cache = plan_batch([area], tmp_path / "a", write=bvlos.write_outputs, scheduler=client)
+        asked = plan_batch([area], tmp_path / "b", write=bvlos.write_outputs, scheduler=client,
+                           cache=tmp_path / "cache", mission_tasks=False)  # fmt: skip
+    assert no_cache.areas[0].mission_tasks == 0 and asked.areas[0].mission_tasks == 0
+    assert output_files(tmp_path / "a", skip=(SUMMARY_NAME,)) == output_files(tmp_path / "b", skip=(SUMMARY_NAME,))
+
+
+def test_batch_with_two_workers_prints_the_dashboard_and_task_progress(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("distributed")
+    pytest.importorskip("bokeh")
+    area = write_small_area(tmp_path / "area", MISSIONS[:3])
+    assert main(["batch", str(area), "--out", str(tmp_path / "dask"), "--workers", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "batch: local Dask cluster of 2 workers" in err
+    assert "; dashboard http://127.0.0.1:" in err and "/status" in err
+    assert "Dask task 1/1 done: small: stages built or reused, 3 start(s)" in err
+    assert err.count("(one start)") == 3 and "Dask task 5/5 done: small: ok" in err
+    assert "[1/1] small: ok in " in err and ", 3 mission tasks" in err
+    assert main(["-q", "batch", str(area), "--out", str(tmp_path / "serial"), "--workers", "1", "--no-cache"]) == 0
+    assert output_files(tmp_path / "dask", skip=(SUMMARY_NAME,)) == output_files(tmp_path / "serial", skip=(SUMMARY_NAME,))
+
+
+def test_route_reuses_the_stages_after_a_mission_change(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], _own_stage_cache: Path
+) -> None:
+    area = write_small_area(tmp_path / "area", MISSIONS[:2])
+    assert main(["route", str(area), "--out", str(tmp_path / "first")]) == 0
+    assert "reused nothing (all built)" in capsys.readouterr().err
+    assert (_own_stage_cache / "pairs").is_dir()  # the default cache: $BVLOS_STAGE_CACHE, this test's own
+    s, g = cell_lonlat(12, 4), cell_lonlat(8, 6)
+    text = area.read_text().split("[[missions]]")
+    text[-1] = f'\nname = "changed"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 20.0]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 30.0]\n'
+    area.write_text("[[missions]]".join(text))
+    assert main(["route", str(area), "--out", str(tmp_path / "second")]) == 0
+    err = capsys.readouterr().err
+    assert f"stage cache {_own_stage_cache}: reused {', '.join(STAGES)}" in err
+    assert "cache: layers.base reused" in err and "cache: pairs reused" in err
+    manifest = json.loads((tmp_path / "second" / "manifest.json").read_text())
+    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(STAGES, "reused")
+    other = tmp_path / "other-cache"
+    assert main(["-q", "route", str(area), "--out", str(tmp_path / "fresh"), "--no-cache", "--cache", str(other)]) == 0
+    assert not other.exists()
+    assert json.loads((tmp_path / "fresh" / "manifest.json").read_text())["run"]["cache"]["stages"] is None
+    assert output_files(tmp_path / "second") == output_files(tmp_path / "fresh")
+    routes = json.loads((tmp_path / "second" / "routes.geojson").read_text())
+    assert [f["properties"]["mission"] for f in routes["features"]] == ["along-row-3", "changed"]
