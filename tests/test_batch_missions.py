@@ -52,7 +52,8 @@ def test_start_groups_and_plan_missions_apart_equal_the_whole(tmp_path: Path) ->
         other = apart[i]
         assert r.route is not None and other.route is not None and other.mission == r.mission
         assert other.route.cells.tolist() == r.route.cells.tolist() and other.route.cost == r.route.cost
-        assert other.flown is not None and r.flown is not None and other.flown.points.tolist() == r.flown.points.tolist()
+        assert other.flown is not None and r.flown is not None
+        assert other.flown.points.tolist() == r.flown.points.tolist()
     assert [r.status for r in whole] == ["ok"] * 4
     with pytest.raises(ValueError, match="mission index 4 out of range for 4 missions"):
         plan_missions(stages, [4])
@@ -114,7 +115,8 @@ def test_batch_with_two_workers_prints_the_dashboard_and_task_progress(
     assert err.count("(one start)") == 3 and "Dask task 5/5 done: small: ok" in err
     assert "[1/1] small: ok in " in err and ", 3 mission tasks" in err
     assert main(["-q", "batch", str(area), "--out", str(tmp_path / "serial"), "--workers", "1", "--no-cache"]) == 0
-    assert output_files(tmp_path / "dask", skip=(SUMMARY_NAME,)) == output_files(tmp_path / "serial", skip=(SUMMARY_NAME,))
+    skip = (SUMMARY_NAME,)
+    assert output_files(tmp_path / "dask", skip=skip) == output_files(tmp_path / "serial", skip=skip)
 
 
 def test_route_reuses_the_stages_after_a_mission_change(

@@ -22,6 +22,18 @@ within the machine's budget (:data:`MEMORY_FRACTION` of its memory on a local cl
 its workers' ``memory_limit`` on another), so two large areas are never planned at once on one
 machine; an area larger than every budget runs alone on the largest machine. The outputs are the
 same as a serial run's, byte for byte (only the ``seconds`` column of the summary differs).
+
+Missions as tasks of their own
+------------------------------
+On Dask with a stage cache, an area whose missions start from :data:`MIN_START_GROUPS` or more distinct
+cubes may run as several tasks (``mission_tasks`` of :func:`plan_batch`; by default when the cluster has
+more than one worker thread and, when the area starts, fewer areas wait than it has other threads):
+:func:`prepare_area` builds or reuses the stages into the cache, one :func:`plan_start_group` task per
+start loads them read-only (memory maps: the workers of one machine share the pages) and solves, flies
+and assesses its missions, and :func:`write_prepared` (the area's one writer) assembles the plan in the
+area file's order and writes it. All of them run on the machine the area was placed on: the first start
+in the area's own slot, each further one at once only with a free slot and the graph part of the area's
+exact estimate within that machine's budget. The outputs are those of :func:`plan_one`, byte for byte.
 """
 
 from __future__ import annotations
@@ -515,6 +527,11 @@ def _set_log_level(level: int) -> None:
     logging.getLogger("bvlos").setLevel(level)
 
 
+#: The functions of the Dask tasks of a batch, by kind (the task keys' prefix after ``bvlos-``).
+_TASK_FUNCTIONS: dict[str, Callable[..., Any]] = {
+    "area": plan_one, "prepare": prepare_area, "group": plan_start_group, "write": write_prepared,
+}  # fmt: skip
+
 #: ``on_task(description, done, submitted)``: after each Dask task (:func:`plan_batch`).
 TaskProgress = Callable[[str, int, int], None]
 
@@ -561,8 +578,8 @@ def _run_dask(
     counts = {"done": 0, "submitted": 0}
 
     def submit(kind: str, task: _Task, host: str, extra: float, split: _Split | None, key: str, *args: Any) -> Any:
-        fn = {"area": plan_one, "prepare": prepare_area, "group": plan_start_group, "write": write_prepared}[kind]
-        future = client.submit(fn, *args, key=f"bvlos-{kind}-{token}-{key}", workers=addresses[host],
+        fn = _TASK_FUNCTIONS[kind]
+        future: Any = client.submit(fn, *args, key=f"bvlos-{kind}-{token}-{key}", workers=addresses[host],
                                allow_other_workers=False, pure=False)  # fmt: skip
         running[future] = (kind, task, host, extra, split)
         counts["submitted"] += 1
@@ -607,15 +624,15 @@ def _run_dask(
             raise RuntimeError("MemoryPlanner placed no area on an idle cluster")  # cannot happen: a bug
         finished, _ = wait(list(running), return_when="FIRST_COMPLETED")
         for future in finished:
-            kind, task, host, extra, split = running.pop(future)
+            kind, task, host, extra, owner = running.pop(future)
             counts["done"] += 1
             if kind == "group":
-                assert split is not None
+                assert owner is not None
                 if extra:
                     planner.finish(host, extra)
                 else:
-                    split.own_slot_free = True
-                group = split.prepared.groups[group_of.pop(future)]
+                    owner.own_slot_free = True
+                group = owner.prepared.groups[group_of.pop(future)]
                 description = f"{task.name}: missions {', '.join(str(i) for i in group)} (one start)"
                 if on_task is not None:
                     on_task(description, counts["done"], counts["submitted"])
