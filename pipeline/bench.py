@@ -155,7 +155,7 @@ def real_helsinki() -> dict[str, object] | None:
         )
         t0 = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):  # keep stdout pure JSON
-            code = main(["-q", "route", str(area), "--out", str(Path(tmp) / "out")])
+            code = main(["-q", "route", str(area), "--out", str(Path(tmp) / "out"), "--no-cache"])  # a cold run
         return {
             "area": "helsinki small extract, real OpenCelliD + HSY",
             "exit": code,
@@ -362,12 +362,12 @@ def memory_estimate_vs_peak(boxes: tuple[tuple[int, int, int, int, str], ...] | 
 
 
 def _route_child(area: Path, out: Path, *extra: str) -> dict[str, object]:
-    """``bvlos -q route`` in a child process: exit status, seconds, peak RSS, the error line."""
+    """``bvlos -q route --no-cache`` (a cold run) in a child process: exit status, seconds, peak RSS, the error line."""
     import subprocess
 
     code = (
         "import resource, sys, time; from bvlos.cli import main; t0 = time.perf_counter(); "
-        f"rc = main(['-q', 'route', {str(area)!r}, '--out', {str(out)!r}, *{list(extra)!r}]); "
+        f"rc = main(['-q', 'route', {str(area)!r}, '--out', {str(out)!r}, '--no-cache', *{list(extra)!r}]); "
         "print(f'@@ {rc} {time.perf_counter() - t0:.3f} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}')"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
