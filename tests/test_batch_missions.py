@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import csv
 import json
+import re
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -101,37 +104,41 @@ def test_without_a_cache_or_when_asked_not_to_the_area_is_one_task(tmp_path: Pat
     assert output_files(tmp_path / "a", skip=(SUMMARY_NAME,)) == output_files(tmp_path / "b", skip=(SUMMARY_NAME,))
 
 
-def test_batch_with_two_workers_prints_the_dashboard_and_task_progress(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_batch_with_two_workers_prints_the_dashboard_and_task_progress(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
     pytest.importorskip("bokeh")
     area = write_small_area(tmp_path / "area", MISSIONS[:3])
-    assert main(["batch", str(area), "--out", str(tmp_path / "dask"), "--workers", "2"]) == 0
-    err = capsys.readouterr().err
-    assert "batch: local Dask cluster of 2 workers" in err
-    assert "; dashboard http://127.0.0.1:" in err and "/status" in err
+    done = subprocess.run(  # a program of its own, as a user runs it: what reaches its stderr
+        [sys.executable, "-m", "bvlos.cli", "batch", str(area), "--out", str(tmp_path / "dask"), "--workers", "2"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    err = done.stderr
+    assert re.search(
+        r"batch: local Dask cluster of 2 workers, .*; dashboard http://127\.0\.0\.1:\d+/status$", err, re.M
+    )
     assert "Dask task 1/1 done: small: stages built or reused, 3 start(s)" in err
     assert err.count("(one start)") == 3 and "Dask task 5/5 done: small: ok" in err
-    assert "[1/1] small: ok in " in err and ", 3 mission tasks" in err
+    assert re.search(r"\[1/1\] small: ok in [0-9.]+ s, 3 mission tasks$", err, re.M)
     assert main(["-q", "batch", str(area), "--out", str(tmp_path / "serial"), "--workers", "1", "--no-cache"]) == 0
     skip = (SUMMARY_NAME,)
     assert output_files(tmp_path / "dask", skip=skip) == output_files(tmp_path / "serial", skip=skip)
 
 
 def test_route_reuses_the_stages_after_a_mission_change(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], _own_stage_cache: Path
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, _own_stage_cache: Path
 ) -> None:
     area = write_small_area(tmp_path / "area", MISSIONS[:2])
     assert main(["route", str(area), "--out", str(tmp_path / "first")]) == 0
-    assert "reused nothing (all built)" in capsys.readouterr().err
+    assert "reused nothing (all built)" in caplog.text
     assert (_own_stage_cache / "pairs").is_dir()  # the default cache: $BVLOS_STAGE_CACHE, this test's own
     s, g = cell_lonlat(12, 4), cell_lonlat(8, 6)
     text = area.read_text().split("[[missions]]")
     text[-1] = f'\nname = "changed"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 20.0]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 30.0]\n'
     area.write_text("[[missions]]".join(text))
+    caplog.clear()
     assert main(["route", str(area), "--out", str(tmp_path / "second")]) == 0
-    err = capsys.readouterr().err
+    err = caplog.text
     assert f"stage cache {_own_stage_cache}: reused {', '.join(STAGES)}" in err
     assert "cache: layers.base reused" in err and "cache: pairs reused" in err
     manifest = json.loads((tmp_path / "second" / "manifest.json").read_text())
