@@ -681,8 +681,10 @@ def plan_batch(
     write
         ``write(plan, folder)`` for each area: :func:`bvlos.write_outputs`.
     workers
-        1: serially in this process. N > 1: a local Dask cluster of N worker processes. None: as
-        many as the machine has cores (serial when there is one area, one core, or no Dask).
+        1: serially in this process. N > 1: a local Dask cluster of N worker processes (at most as many as
+        tasks may run at once: one per area, or per start of an area that may run by start). None: as many as
+        the machine has cores (serial when only one task could run: one area with one start, or without a
+        cache; one core; or no Dask).
     scheduler
         the address of a running Dask scheduler, or a :class:`distributed.Client`; ``workers`` is then
         not used.
@@ -697,8 +699,8 @@ def plan_batch(
         on Dask with a ``cache``: whether an area with :data:`MIN_START_GROUPS` or more distinct mission
         starts is planned one task per start (:func:`prepare_area`, :func:`plan_start_group`,
         :func:`write_prepared`; module docstring). None (default): when the cluster has more than one worker
-        thread and fewer areas wait than it has other threads when the area starts; True: on every cluster;
-        False: never (one task per area).
+        thread and fewer areas wait than it has other threads when the area starts; True: whenever the
+        cluster has more than one thread; False: never (one task per area).
     on_task
         ``on_task(description, done, submitted)`` after each Dask task, in the order they finish (progress).
 
