@@ -1,6 +1,9 @@
 """The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
 graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
 writes it. :func:`build_area_layers` stops before the graph (the layers, towers, pairs and coverage).
+:func:`plan_area` is three parts in a row, which :mod:`bvlos.pipeline.batch` runs as Dask tasks of their own:
+:func:`build_plan_stages` (read to graph), :func:`plan_missions` (search, fly, assess: any subset of the
+missions, e.g. one :func:`start_groups` group) and :func:`assemble_plan`.
 
 Progress. Both take ``progress``, a callable ``progress(stage, done, total)`` (:data:`Progress`): it is
 called with ``done = 0`` when a stage starts, ``done = total`` when it ends, and in between for stages
