@@ -234,9 +234,14 @@ def batch_helsinki(workers: int = 2) -> dict[str, object] | None:
             "not_ok": len(statuses) - statuses.count("ok"),
         }
 
+    def content(p: Path) -> bytes:  # a manifest without its run section (timings), as the tests compare them
+        if p.name != "manifest.json":
+            return p.read_bytes()
+        return json.dumps({k: v for k, v in json.loads(p.read_text()).items() if k != "run"}, sort_keys=True).encode()
+
     def outputs(name: str) -> dict[str, bytes]:
         folder = work / name
-        return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+        return {str(p.relative_to(folder)): content(p) for p in sorted(folder.rglob("*"))
                 if p.is_file() and p.name != SUMMARY_NAME}  # fmt: skip
 
     result: dict[str, object] = {"areas": len(files), "missions": 10 * len(files), "dask": dask_available(),
