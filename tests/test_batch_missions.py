@@ -18,7 +18,7 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.pipeline.area_plan import build_plan_stages, plan_missions, start_groups
-from bvlos.pipeline.batch import SUMMARY_NAME, TIMING_COLUMNS, plan_batch
+from bvlos.pipeline.batch import SUMMARY_NAME, TIMING_COLUMNS, bundle, plan_batch
 from bvlos.pipeline.cache import STAGES
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
@@ -62,6 +62,14 @@ def test_start_groups_and_plan_missions_apart_equal_the_whole(tmp_path: Path) ->
         plan_missions(stages, [4])
 
 
+def test_bundles_hold_whole_start_groups_in_order() -> None:
+    groups = [(0, 3), (1,), (2,), (4,), (5,)]
+    assert bundle(groups, 2) == [(0, 3, 1, 2), (4, 5)]
+    assert bundle(groups, 4) == [(0, 3, 1), (2,), (4,), (5,)]
+    assert bundle(groups, 9) == [(0, 3), (1,), (2,), (4,), (5,)]
+    assert bundle(groups, 0) == [(0, 3, 1, 2, 4, 5)]
+
+
 def test_missions_as_dask_tasks_equal_the_serial_run_file_for_file(tmp_path: Path, dask_cluster: Any) -> None:
     from distributed import Client
 
@@ -71,14 +79,14 @@ def test_missions_as_dask_tasks_equal_the_serial_run_file_for_file(tmp_path: Pat
     with Client(dask_cluster) as client:
         on_dask = plan_batch(
             [area], tmp_path / "dask", write=bvlos.write_outputs, scheduler=client, cache=tmp_path / "cache",
-            on_task=lambda description, done, submitted: tasks.append(description),
+            mission_tasks=True, on_task=lambda description, done, submitted: tasks.append(description),
         )  # fmt: skip
     assert serial.areas[0].mission_tasks == 0
     assert on_dask.areas[0].mission_tasks == 3  # one task per start
     # the prepare task, three start groups, the writer
-    assert tasks[0] == "small: stages built or reused, 3 start(s)"
+    assert tasks[0] == "small: stages built or reused, 3 starts in 3 tasks"
     assert sorted(tasks[1:4]) == [
-        "small: missions 0, 3 (one start)", "small: missions 1 (one start)", "small: missions 2 (one start)",
+        "small: missions 0, 3 (1 start)", "small: missions 1 (1 start)", "small: missions 2 (1 start)",
     ]  # fmt: skip
     assert tasks[4:] == ["small: ok"]
     assert output_files(tmp_path / "dask", skip=(SUMMARY_NAME,)) == output_files(
@@ -92,15 +100,17 @@ def test_missions_as_dask_tasks_equal_the_serial_run_file_for_file(tmp_path: Pat
     assert manifest["run"]["cache"]["stages"] == dict.fromkeys(STAGES, "built")
 
 
-def test_without_a_cache_or_when_asked_not_to_the_area_is_one_task(tmp_path: Path, dask_cluster: Any) -> None:
+def test_without_a_cache_when_asked_not_to_or_too_small_the_area_is_one_task(tmp_path: Path, dask_cluster: Any) -> None:
     from distributed import Client
 
     area = write_small_area(tmp_path / "area", MISSIONS)
     with Client(dask_cluster) as client:
-        no_cache = plan_batch([area], tmp_path / "a", write=bvlos.write_outputs, scheduler=client)
+        no_cache = plan_batch([area], tmp_path / "a", write=bvlos.write_outputs, scheduler=client, mission_tasks=True)
         asked = plan_batch([area], tmp_path / "b", write=bvlos.write_outputs, scheduler=client,
                            cache=tmp_path / "cache", mission_tasks=False)  # fmt: skip
-    assert no_cache.areas[0].mission_tasks == 0 and asked.areas[0].mission_tasks == 0
+        # by default: 3 starts x 1,600 cubes is far below MIN_SEARCH_WORK
+        small = plan_batch([area], tmp_path / "c", write=bvlos.write_outputs, scheduler=client, cache=tmp_path / "c2")
+    assert [r.areas[0].mission_tasks for r in (no_cache, asked, small)] == [0, 0, 0]
     assert output_files(tmp_path / "a", skip=(SUMMARY_NAME,)) == output_files(tmp_path / "b", skip=(SUMMARY_NAME,))
 
 
@@ -109,7 +119,8 @@ def test_batch_with_two_workers_prints_the_dashboard_and_task_progress(tmp_path:
     pytest.importorskip("bokeh")
     area = write_small_area(tmp_path / "area", MISSIONS[:3])
     done = subprocess.run(  # a program of its own, as a user runs it: what reaches its stderr
-        [sys.executable, "-m", "bvlos.cli", "batch", str(area), "--out", str(tmp_path / "dask"), "--workers", "2"],
+        [sys.executable, "-m", "bvlos.cli", "batch", str(area), "--out", str(tmp_path / "dask"), "--workers", "2",
+         "--mission-tasks"],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -117,8 +128,8 @@ def test_batch_with_two_workers_prints_the_dashboard_and_task_progress(tmp_path:
     assert re.search(
         r"batch: local Dask cluster of 2 workers, .*; dashboard http://127\.0\.0\.1:\d+/status$", err, re.M
     )
-    assert "Dask task 1/1 done: small: stages built or reused, 3 start(s)" in err
-    assert err.count("(one start)") == 3 and "Dask task 5/5 done: small: ok" in err
+    assert "Dask task 1/1 done: small: stages built or reused, 3 starts in 3 tasks" in err
+    assert err.count("(1 start)") == 3 and "Dask task 5/5 done: small: ok" in err
     assert re.search(r"\[1/1\] small: ok in [0-9.]+ s, 3 mission tasks$", err, re.M)
     assert main(["-q", "batch", str(area), "--out", str(tmp_path / "serial"), "--workers", "1", "--no-cache"]) == 0
     skip = (SUMMARY_NAME,)

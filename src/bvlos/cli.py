@@ -340,12 +340,17 @@ def _batch_table(result: BatchResult) -> None:
     help="Dask worker processes on this machine (default: one per core); 1 plans the areas one by one here.",
 )  # fmt: skip
 @click.option("--scheduler", metavar="ADDRESS", help="A running Dask scheduler, e.g. tcp://host:8786.")
+@click.option(
+    "--mission-tasks/--no-mission-tasks", default=None,
+    help="On Dask: plan the missions of every area with several starts in tasks of their own over its cached stages, "
+    "or never (default: for areas with enough search work, when workers would idle).",
+)  # fmt: skip
 @cache_options
 @verbosity_options
 @click.pass_context
 def batch(
     ctx: click.Context, area_files: tuple[Path, ...], out: Path, workers: int | None, scheduler: str | None,
-    no_cache: bool, cache_dir: Path,
+    mission_tasks: bool | None, no_cache: bool, cache_dir: Path,
 ) -> int:  # fmt: skip
     """Plan every AREA_FILE into DIR/<area>/, reusing unchanged stages, on Dask when it is installed."""
     _configure_logging(ctx)
@@ -367,7 +372,7 @@ def batch(
     result = plan_batch(
         area_files, out, write=write_outputs, workers=workers, scheduler=scheduler,
         cache=None if no_cache else cache_dir, on_done=progress, log_level=log.getEffectiveLevel(),
-        on_task=task_progress,
+        on_task=task_progress, mission_tasks=mission_tasks,
     )  # fmt: skip
     _batch_table(result)
     return 0 if result.all_ok else 1

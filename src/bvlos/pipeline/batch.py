@@ -26,14 +26,16 @@ same as a serial run's, byte for byte (only the ``seconds`` column of the summar
 Missions as tasks of their own
 ------------------------------
 On Dask with a stage cache, an area whose missions start from :data:`MIN_START_GROUPS` or more distinct
-cubes may run as several tasks (``mission_tasks`` of :func:`plan_batch`; by default when the cluster has
-more than one worker thread and, when the area starts, fewer areas wait than it has other threads):
-:func:`prepare_area` builds or reuses the stages into the cache, one :func:`plan_start_group` task per
-start loads them read-only (memory maps: the workers of one machine share the pages) and solves, flies
-and assesses its missions, and :func:`write_prepared` (the area's one writer) assembles the plan in the
-area file's order and writes it. All of them run on the machine the area was placed on: the first start
-in the area's own slot, each further one at once only with a free slot and the graph part of the area's
-exact estimate within that machine's budget. The outputs are those of :func:`plan_one`, byte for byte.
+cubes may run as several tasks (``mission_tasks`` of :func:`plan_batch`; by default when its starts ×
+cubes reach :data:`MIN_SEARCH_WORK`, the cluster has more than one worker thread and, when the area
+starts, fewer areas wait than it has other threads): :func:`prepare_area` builds or reuses the stages
+into the cache; :func:`plan_start_group` tasks, each with whole start groups (:func:`bundle`: at most
+:data:`TASKS_PER_THREAD` per worker thread of the machine), load them read-only (memory maps: the workers
+of one machine share the pages) and solve, fly and assess their missions; :func:`write_prepared` (the
+area's one writer) assembles the plan in the area file's order and writes it. All of them run on the
+machine the area was placed on: the first mission task in the area's own slot, each further one at once
+only with a free slot and the graph part of the area's exact estimate within that machine's budget. The
+outputs are those of :func:`plan_one`, byte for byte.
 """
 
 from __future__ import annotations
@@ -88,8 +90,14 @@ PAIRS_PER_CUBE = 4
 MEMORY_FRACTION = 0.8
 #: Seconds to wait for the first worker of a cluster (and to reach its scheduler).
 WORKER_TIMEOUT_S = 30
-#: Distinct mission starts (searches) from which an area on Dask may run one task per start (:func:`plan_batch`).
+#: Distinct mission starts (searches) from which an area on Dask may run its missions as tasks (:func:`plan_batch`).
 MIN_START_GROUPS = 2
+#: Searches × cubes from which an area is split by default: about 10 s of search at the ~0.5 µs per cube and start
+#: measured on the sample Helsinki area (218,280 cubes, 3 starts: 0.35 s), against a few seconds of overhead (a
+#: cluster, and each task loading the stages and rebuilding the search graph).
+MIN_SEARCH_WORK = 20_000_000
+#: Mission tasks per worker thread of the area's machine at most: starts are bundled into that many tasks.
+TASKS_PER_THREAD = 2
 
 #: ``write(plan, folder)``: writes one area's outputs (:func:`bvlos.write_outputs`).
 Writer = Callable[[AreaPlan, Path], object]
@@ -131,8 +139,8 @@ class AreaOutcome:
     memory_estimate
         bytes (:func:`memory_estimate`), 0 when the file could not be read.
     mission_tasks
-        the Dask tasks its missions were planned in, one per start group (:func:`plan_start_group`); 0 when the
-        whole area was one task (serially, or an area not split).
+        the Dask tasks its missions were planned in (:func:`plan_start_group`: whole start groups each); 0 when
+        the whole area was one task (serially, or an area not split).
     """
 
     file: str
@@ -375,7 +383,7 @@ def prepare_area(
         search_bytes = int(estimate_memory(area, layers.free, towers.col, towers.row).graph_bytes)
     except Exception as exc:  # one area's failure, whatever it is, must not stop the batch
         return _logged(_failed(exc, file, name, t0))
-    log.info("area %s: %d missions from %d starts, one task per start", name, len(stages.ends), len(groups))
+    log.info("area %s: %d missions from %d starts, planned as tasks of their own", name, len(stages.ends), len(groups))
     return PreparedArea(
         file=file, name=area.name, groups=tuple(groups), cache_hits=dict(stages.cache_hits),
         timings=dict(stages.timings), search_bytes=search_bytes, seconds=time.perf_counter() - t0,
@@ -389,8 +397,9 @@ def _load_stages(file: str, cache: str) -> PlanStages:
 
 
 def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupResult:
-    """A mission task: the missions of one start (indices into the area's missions) planned over the stages of
-    ``cache``. Every failure becomes the result's ``error``."""
+    """A mission task: the missions of one or more starts (indices into the area's missions, whole
+    :func:`~bvlos.pipeline.area_plan.start_groups`) planned over the stages of ``cache``. Every failure becomes the
+    result's ``error``."""
     try:
         stages = _load_stages(file, cache)
         timings: dict[str, float] = {}
@@ -420,7 +429,7 @@ def write_prepared(
                 results[i] = r
             for k, v in g.timings.items():
                 timings[k] = timings.get(k, 0.0) + v
-        if any(r is None for r in results) or len(groups) != len(prepared.groups):
+        if any(r is None for r in results):
             raise RuntimeError(f"the start groups of {prepared.file} do not cover its missions")  # cannot happen
         plan = assemble_plan(
             stages, [r for r in results if r is not None], timings=timings, cache_hits=prepared.cache_hits
@@ -483,6 +492,7 @@ class _Task:
     name: str
     estimate: int
     starts: int = 1  # distinct mission start points: the most tasks its missions may run as
+    cubes: int = 0
 
 
 def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
@@ -504,7 +514,8 @@ def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
             continue
         names[area.name] = file
         starts = len({m.start for m in area.missions})
-        tasks.append(_Task(i, file, area.name, memory_estimate(area), max(starts, 1)))
+        h, m, n = area.grid.shape3d
+        tasks.append(_Task(i, file, area.name, memory_estimate(area), max(starts, 1), h * m * n))
     return tasks, failed
 
 
@@ -538,12 +549,14 @@ TaskProgress = Callable[[str, int, int], None]
 
 @dataclass
 class _Split:
-    """An area planned by start on Dask: its reservation on ``host`` and the groups not yet submitted."""
+    """An area planned by start on Dask: its reservation on ``host`` and the mission tasks not yet submitted."""
 
     task: _Task
     host: str
     prepared: PreparedArea
-    queue: list[int]
+    bundles: list[tuple[int, ...]]  # missions per task (:func:`bundle`)
+    starts: list[int]  # starts per task
+    queue: list[int]  # tasks not yet submitted
     futures: list[Any] = field(default_factory=list)
     own_slot_free: bool = True  # the area's own slot (held from prepare_area to write_prepared)
 
@@ -594,8 +607,7 @@ def _run_dask(
             pending.remove(task)
             started[task.index] = time.perf_counter()
             # one task per start when the cluster would otherwise leave workers idle (auto), or always (True)
-            by_start = cache is not None and mission_tasks is not False and slots > 1
-            if by_start and (mission_tasks or len(pending) < slots - 1):
+            if slots > 1 and _may_split(task, cache, mission_tasks) and (mission_tasks or len(pending) < slots - 1):
                 submit("prepare", task, host, 0.0, None, str(task.index), task.file, out_dir, cache, write)
             else:
                 submit("area", task, host, 0.0, None, str(task.index), task.file, out_dir, cache, write)
@@ -612,7 +624,7 @@ def _run_dask(
                 split.queue.pop(0)
                 future = submit(
                     "group", split.task, split.host, extra, split, f"{split.task.index}-{g}",
-                    split.prepared.file, cache, split.prepared.groups[g],
+                    split.prepared.file, cache, split.bundles[g],
                 )  # fmt: skip
                 group_of[future] = g
                 split.futures.append(future)
@@ -632,8 +644,10 @@ def _run_dask(
                     planner.finish(host, extra)
                 else:
                     owner.own_slot_free = True
-                group = owner.prepared.groups[group_of.pop(future)]
-                description = f"{task.name}: missions {', '.join(str(i) for i in group)} (one start)"
+                g = group_of.pop(future)
+                starts = owner.starts[g]
+                missions = ", ".join(str(i) for i in owner.bundles[g])
+                description = f"{task.name}: missions {missions} ({starts} start{'s' if starts > 1 else ''})"
                 if on_task is not None:
                     on_task(description, counts["done"], counts["submitted"])
                 continue
@@ -643,9 +657,11 @@ def _run_dask(
                 reason = f"Dask worker failed: {_one_line(exc)}"
                 outcome = AreaOutcome(task.file, task.name, "error", reason, memory_estimate=task.estimate)
             if isinstance(outcome, PreparedArea):
-                groups = len(outcome.groups)
-                splits.append(_Split(task=task, host=host, prepared=outcome, queue=list(range(groups))))
-                description = f"{task.name}: stages built or reused, {groups} start(s)"
+                groups = outcome.groups
+                bundles = bundle(groups, TASKS_PER_THREAD * planner.slots[host])
+                sizes = [len(b) for b in bundle([(1,)] * len(groups), len(bundles))]  # starts per bundle
+                splits.append(_Split(task, host, outcome, bundles, sizes, list(range(len(bundles)))))
+                description = f"{task.name}: stages built or reused, {len(groups)} starts in {len(bundles)} tasks"
             else:
                 planner.finish(host, task.estimate)
                 if kind == "write":  # the area's wall time: from its first task to its writer's end
@@ -697,10 +713,11 @@ def plan_batch(
         forwarded to this process's.
     mission_tasks
         on Dask with a ``cache``: whether an area with :data:`MIN_START_GROUPS` or more distinct mission
-        starts is planned one task per start (:func:`prepare_area`, :func:`plan_start_group`,
-        :func:`write_prepared`; module docstring). None (default): when the cluster has more than one worker
-        thread and fewer areas wait than it has other threads when the area starts; True: whenever the
-        cluster has more than one thread; False: never (one task per area).
+        starts plans its missions in tasks of their own (:func:`prepare_area`, :func:`plan_start_group`,
+        :func:`write_prepared`; module docstring). None (default): when its starts × cubes reach
+        :data:`MIN_SEARCH_WORK`, the cluster has more than one worker thread and fewer areas wait than it has
+        other threads when the area starts; True: whenever the cluster has more than one thread; False:
+        never (one task per area).
     on_task
         ``on_task(description, done, submitted)`` after each Dask task, in the order they finish (progress).
 
@@ -759,10 +776,34 @@ def _dashboard(client: Client) -> str:
     return f"dashboard {client.dashboard_link}"
 
 
+def _may_split(task: _Task, cache: str | None, mission_tasks: bool | None) -> bool:
+    """Whether the area may run its missions as tasks of their own: a cache, several starts, and ``mission_tasks``
+    True, or None and at least :data:`MIN_SEARCH_WORK` searches × cubes."""
+    if cache is None or mission_tasks is False or task.starts < MIN_START_GROUPS:
+        return False
+    return bool(mission_tasks) or task.starts * task.cubes >= MIN_SEARCH_WORK
+
+
 def _parallel(task: _Task, cache: str | None, mission_tasks: bool | None) -> int:
-    """The most Dask tasks an area may run at once: one per start when it may be planned by start, else one."""
-    by_start = cache is not None and mission_tasks is not False and task.starts >= MIN_START_GROUPS
-    return task.starts if by_start else 1
+    """The most Dask tasks an area may run at once: one per start when it may be split, else one."""
+    return task.starts if _may_split(task, cache, mission_tasks) else 1
+
+
+def bundle(groups: Sequence[tuple[int, ...]], tasks: int) -> list[tuple[int, ...]]:
+    """The start groups in at most ``tasks`` contiguous bundles of nearly equal numbers of groups (searches), each
+    bundle the missions of its groups in order: one mission task each.
+
+    >>> bundle([(0, 3), (1,), (2,), (4,), (5,)], 2)
+    [(0, 3, 1, 2), (4, 5)]
+    """
+    k = max(1, min(tasks, len(groups)))
+    size, extra = divmod(len(groups), k)
+    out, at = [], 0
+    for i in range(k):
+        step = size + (i < extra)
+        out.append(tuple(m for g in groups[at : at + step] for m in g))
+        at += step
+    return out
 
 
 def _on_dask(
