@@ -5,8 +5,9 @@ has a route, 1 when some have none (outputs still written), 2 on bad input (one 
 ``route`` and ``batch`` reuse the unchanged stages from the stage cache (``--cache DIR``, default
 ``build/cache/stages`` or ``$BVLOS_STAGE_CACHE``; ``--no-cache`` neither reads nor writes it).
 
-``bvlos batch AREA_FILE... [--out DIR] [--workers N] [--scheduler ADDRESS] [--no-cache] [--cache DIR]``: every area into
-``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are not, 2 on a bad command line.
+``bvlos batch AREA_FILE... [--out DIR] [--workers N] [--scheduler ADDRESS] [--[no-]mission-tasks] [--no-cache]
+[--cache DIR]``: every area into ``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are
+not, 2 on a bad command line. On Dask, the dashboard's link first, then one log line per finished task and area.
 ``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
 ``bvlos pareto AREA_FILE --mission NAME [--out DIR]``: the route outputs, plus ``pareto_<mission>.geojson``, the
 non-dominated routes of the mission over (expected fatalities, link reliability, handovers, length) found by
