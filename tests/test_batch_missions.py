@@ -161,3 +161,17 @@ def test_route_reuses_the_stages_after_a_mission_change(
     assert output_files(tmp_path / "second") == output_files(tmp_path / "fresh")
     routes = json.loads((tmp_path / "second" / "routes.geojson").read_text())
     assert [f["properties"]["mission"] for f in routes["features"]] == ["along-row-3", "changed"]
+
+
+def test_cached_layers_of_a_risk_budget_equal_the_fresh_ones(tmp_path: Path) -> None:
+    """The budget blocks free cubes only: none in a no-fly zone, also when the layers come in two cached stages."""
+    area = write_small_area(tmp_path / "a", [OK_MISSION], extra="[risk]\n")
+    fresh = bvlos.plan_area(area).layers
+    cached = bvlos.plan_area(area, cache=tmp_path / "cache").layers
+    reused = bvlos.plan_area(area, cache=tmp_path / "cache").layers
+    assert fresh.risk_blocked is not None and fresh.risk_blocked.any() and not (fresh.risk_blocked & fresh.nofly).any()
+    for layers in (cached, reused):
+        assert layers.risk_blocked is not None
+        assert (
+            layers.risk_blocked.tolist() == fresh.risk_blocked.tolist() and layers.free.tolist() == fresh.free.tolist()
+        )
