@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,15 @@ def real_data_dir() -> Path | None:
     env = os.environ.get("BVLOS_REAL_DATA")
     path = Path(env) if env else ROOT.parent / "shared" / "data"
     return path if path.is_dir() else None
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _no_repository_stage_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """A guard for module- and session-scoped fixtures that run ``bvlos route`` before :func:`_own_stage_cache`
+    exists: a session folder, never the repository's ``build/cache/stages`` (each test then gets its own)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("BVLOS_STAGE_CACHE", str(tmp_path_factory.mktemp("session-stage-cache")))
+        yield
 
 
 @pytest.fixture(autouse=True)

@@ -32,7 +32,7 @@ def _route(area: Path, out: Path, fault: str | None = None, signal: str | None =
     if fault:
         env.update(BVLOS_FAULT_AT=fault, BVLOS_FAULT_SIGNAL=signal or "SIGKILL")
     done = subprocess.run(
-        [sys.executable, "-m", "bvlos.cli", "-q", "route", str(area), "--out", str(out)],
+        [sys.executable, "-m", "bvlos.cli", "-q", "route", str(area), "--out", str(out), "--no-cache"],
         env=env, capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     return done.returncode
