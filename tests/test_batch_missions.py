@@ -175,3 +175,17 @@ def test_cached_layers_of_a_risk_budget_equal_the_fresh_ones(tmp_path: Path) -> 
         assert (
             layers.risk_blocked.tolist() == fresh.risk_blocked.tolist() and layers.free.tolist() == fresh.free.tolist()
         )
+
+
+def test_a_reused_stage_warns_again_as_its_build_did(tmp_path: Path) -> None:
+    from bvlos.errors import RowsDroppedWarning
+
+    area = write_small_area(tmp_path / "a", [OK_MISSION])
+    towers = area.parent / "towers.csv"
+    towers.write_text(towers.read_text() + "LTE,244,91,1,999,0,,,1000,5,1,1600000000,1600000000,0\n")  # no position
+    with pytest.warns(RowsDroppedWarning) as built:
+        first = bvlos.plan_area(area, cache=tmp_path / "cache")
+    with pytest.warns(RowsDroppedWarning) as reused:
+        second = bvlos.plan_area(area, cache=tmp_path / "cache")
+    assert not any(first.cache_hits.values()) and all(second.cache_hits.values())
+    assert [(w.category, str(w.message)) for w in reused] == [(w.category, str(w.message)) for w in built]

@@ -47,8 +47,9 @@ did not write itself (another user's, a copied-in folder, a truncated write) is 
 folder and renamed into place, so concurrent workers never see half an entry, and two that
 build the same entry keep the first.
 
-Warnings (:class:`~bvlos.errors.DataWarning`) and log lines a stage emits are emitted when it runs,
-not when it is reused: the first run's log is the one to read for data problems.
+Warnings (:class:`~bvlos.errors.DataWarning` and the others) a stage emits are recorded in its index
+and emitted again, with their category and message, whenever the entry is reused, so that a second
+``bvlos route`` tells the same data problems as the first; its plain log lines are not repeated.
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ import pickle
 import re
 import secrets
 import shutil
+import sys
+import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
 from enum import Enum
@@ -122,6 +125,8 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
         "flight",
     ),
 }  # fmt: skip
+#: Key of the index's ``meta`` that holds the warnings a stage emitted: [["module:Category", "message"], ...].
+WARNINGS_META = "__warnings__"
 #: Layers the pairs never read (the search graph reads the risk; the obstacle table is the vector form of
 #: ``obstacles``, for verification).
 PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk", "obstacle_table"})
@@ -470,6 +475,19 @@ def _from_arrays(
     return cls(**kwargs)
 
 
+def _replay(meta: Mapping[str, Any]) -> None:
+    """Emit again the warnings a reused entry's build emitted (:data:`WARNINGS_META`), each with its category when
+    that is a Warning of a module already imported (none is imported for it), else as a UserWarning."""
+    for name, message in meta.get(WARNINGS_META, ()):
+        module, _, qualname = str(name).partition(":")
+        category: Any = sys.modules.get(module)
+        for part in qualname.split("."):
+            category = getattr(category, part, None)
+        if not (isinstance(category, type) and issubclass(category, Warning)):
+            category = UserWarning
+        warnings.warn(str(message), category, stacklevel=3)
+
+
 # ------------------------------------------------------------------------------ the stages
 class AreaStages:
     """The stages of :func:`bvlos.plan_area` for one area, each reused from ``cache`` when its key is unchanged.
@@ -489,11 +507,25 @@ class AreaStages:
         self.hits: dict[str, bool] = {}
         self._keys: dict[str, str] = {}
         self._digests: dict[str, str | None] = {}  # file digests of this plan
+        self._warned: dict[str, list[list[str]]] = {}  # stage -> the warnings its build emitted
 
     def _settings(self, stage: str) -> dict[str, Any]:
         return area_settings(self.area, IGNORED[stage], self._digests)
 
     # -- helpers
+    def _build(self, stage: str, build: Callable[[], Any]) -> Any:
+        """``build()``, its warnings recorded for the entry (and emitted as usual, once it returns)."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            value = build()
+        self._warned[stage] = [[f"{w.category.__module__}:{w.category.__qualname__}", str(w.message)] for w in caught]
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return value
+
+    def _meta(self, stage: str, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        return {**(meta or {}), WARNINGS_META: self._warned.get(stage, [])}
+
     def _key(self, stage: str, **parts: Any) -> str:
         key = stage_key(stage, **parts)
         self._keys[stage] = key
@@ -513,15 +545,16 @@ class AreaStages:
             try:
                 value = entry.value()
                 self._hit(stage, key, True)
+                _replay(entry.index.get("meta", {}))
                 return value
             except UntrustedEntryError as exc:
                 log.warning("cache: %s; rebuilding it", exc)
             except (CacheEntryError, OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
                 log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
                 self.cache.discard(stage, key)
-        value = build()
+        value = self._build(stage, build)
         self._hit(stage, key, False)
-        self.cache.put(stage, key, value=value)
+        self.cache.put(stage, key, value=value, meta=self._meta(stage))
         return value
 
     def _arrays(self, stage: str, key: str) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
@@ -530,11 +563,13 @@ class AreaStages:
         if entry is None:
             return None
         try:
-            return entry.arrays(), entry.index.get("meta", {})
+            found = entry.arrays(), entry.index.get("meta", {})
         except (CacheEntryError, OSError, ValueError) as exc:
             log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
             self.cache.discard(stage, key)
             return None
+        _replay(found[1])
+        return found
 
     def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
         """A dataclass stored by :meth:`_store`, or None."""
@@ -544,7 +579,10 @@ class AreaStages:
             return None
         try:
             extras = entry.value() if "value.pkl" in entry.index["files"] else {}
-            return _from_arrays(cls, entry.arrays(), entry.index.get("meta", {}), extras, self.area.grid)
+            meta = entry.index.get("meta", {})
+            obj = _from_arrays(cls, entry.arrays(), meta, extras, self.area.grid)
+            _replay(meta)
+            return obj
         except UntrustedEntryError as exc:
             log.warning("cache: %s; rebuilding it", exc)
         except (CacheEntryError, OSError, KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
@@ -558,10 +596,10 @@ class AreaStages:
         """Store a dataclass (``obj``: arrays as ``.npy``, scalars in the index, the rest pickled), or ``arrays``."""
         assert self.cache is not None
         if arrays is not None:
-            self.cache.put(stage, key, arrays=arrays)
+            self.cache.put(stage, key, arrays=arrays, meta=self._meta(stage))
             return
         arrays, meta, extras = _to_arrays(obj)
-        self.cache.put(stage, key, arrays=arrays, meta=meta, value=extras or None)
+        self.cache.put(stage, key, arrays=arrays, meta=self._meta(stage, meta), value=extras or None)
 
     def _hit(self, stage: str, key: str, hit: bool) -> None:
         self.hits[stage] = hit
@@ -594,7 +632,7 @@ class AreaStages:
         base = self._load_dataclass("layers.base", base_key, Layers)
         self._hit("layers.base", base_key, base is not None)
         if base is None:
-            base = build_layers(area, replace(inputs, zones=None))
+            base = self._build("layers.base", lambda: build_layers(area, replace(inputs, zones=None)))
             self._store("layers.base", base_key, base)
         buffer_m = area.flight.zone_buffer_m
         nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m)
@@ -606,7 +644,8 @@ class AreaStages:
             nofly = np.zeros(grid.shape3d, bool)
             self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
         else:
-            nofly = rasterize_nofly(inputs.zones, grid, buffer_m=buffer_m)
+            zones = inputs.zones
+            nofly = self._build("layers.nofly", lambda: rasterize_nofly(zones, grid, buffer_m=buffer_m))
             log.info("%s", nofly_summary(inputs.zones, nofly))
             self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
         # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone
@@ -647,6 +686,6 @@ class AreaStages:
         pairs: CubeTowers | None = self._load_dataclass("pairs", key, CubeTowers)
         self._hit("pairs", key, pairs is not None)
         if pairs is None:
-            pairs = build_area_pairs(area, layers, towers)
+            pairs = self._build("pairs", lambda: build_area_pairs(area, layers, towers))
             self._store("pairs", key, pairs)
         return pairs
