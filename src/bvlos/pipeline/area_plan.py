@@ -330,6 +330,7 @@ def plan_missions(
     *,
     progress: Progress | None = None,
     timings: dict[str, float] | None = None,
+    threads: int | None = None,
 ) -> list[MissionResult]:
     """Solve, fly and assess the given missions on the stages: the ``search`` and ``fly`` stages of :func:`plan_area`.
 
@@ -344,6 +345,9 @@ def plan_missions(
         as for :func:`plan_area` (``search``: missions solved, then ``fly``).
     timings
         when given, the seconds of ``search`` and ``fly`` are added to it.
+    threads
+        searches at once (``workers`` of :func:`~bvlos.pipeline.missions.solve_missions`; default: the cores);
+        the results do not depend on it.
 
     Returns
     -------
@@ -362,7 +366,7 @@ def plan_missions(
         steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
         if steps is not None:
             steps(0)
-        results = solve_missions(area, stages.search, ends, progress=steps)
+        results = solve_missions(area, stages.search, ends, progress=steps, workers=threads)
         if steps is not None:
             steps(len(ends))
     with _timed(spent, "fly", progress):

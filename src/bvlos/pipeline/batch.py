@@ -403,7 +403,8 @@ def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupR
     try:
         stages = _load_stages(file, cache)
         timings: dict[str, float] = {}
-        results = plan_missions(stages, missions, timings=timings)
+        # one search at a time: the task holds one worker thread, and its siblings the others
+        results = plan_missions(stages, missions, timings=timings, threads=1)
     except Exception as exc:  # reported by the area's writer
         if not isinstance(exc, BvlosError):
             log.exception("area %s, missions %s failed", file, list(missions))
