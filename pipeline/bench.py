@@ -155,7 +155,7 @@ def real_helsinki() -> dict[str, object] | None:
         )
         t0 = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):  # keep stdout pure JSON
-            code = main(["-q", "route", str(area), "--out", str(Path(tmp) / "out")])
+            code = main(["-q", "route", str(area), "--out", str(Path(tmp) / "out"), "--no-cache"])  # a cold run
         return {
             "area": "helsinki small extract, real OpenCelliD + HSY",
             "exit": code,
@@ -234,9 +234,14 @@ def batch_helsinki(workers: int = 2) -> dict[str, object] | None:
             "not_ok": len(statuses) - statuses.count("ok"),
         }
 
+    def content(p: Path) -> bytes:  # a manifest without its run section (timings), as the tests compare them
+        if p.name != "manifest.json":
+            return p.read_bytes()
+        return json.dumps({k: v for k, v in json.loads(p.read_text()).items() if k != "run"}, sort_keys=True).encode()
+
     def outputs(name: str) -> dict[str, bytes]:
         folder = work / name
-        return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+        return {str(p.relative_to(folder)): content(p) for p in sorted(folder.rglob("*"))
                 if p.is_file() and p.name != SUMMARY_NAME}  # fmt: skip
 
     result: dict[str, object] = {"areas": len(files), "missions": 10 * len(files), "dask": dask_available(),
@@ -362,12 +367,12 @@ def memory_estimate_vs_peak(boxes: tuple[tuple[int, int, int, int, str], ...] | 
 
 
 def _route_child(area: Path, out: Path, *extra: str) -> dict[str, object]:
-    """``bvlos -q route`` in a child process: exit status, seconds, peak RSS, the error line."""
+    """``bvlos -q route --no-cache`` (a cold run) in a child process: exit status, seconds, peak RSS, the error line."""
     import subprocess
 
     code = (
         "import resource, sys, time; from bvlos.cli import main; t0 = time.perf_counter(); "
-        f"rc = main(['-q', 'route', {str(area)!r}, '--out', {str(out)!r}, *{list(extra)!r}]); "
+        f"rc = main(['-q', 'route', {str(area)!r}, '--out', {str(out)!r}, '--no-cache', *{list(extra)!r}]); "
         "print(f'@@ {rc} {time.perf_counter() - t0:.3f} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}')"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
