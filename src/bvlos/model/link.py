@@ -153,13 +153,13 @@ def visible_links(
     return indptr, tower, link
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _count_visible(free, tc, tr):
-    """Per flat cube, the towers of its visibility square."""
+    """Per flat cube, the towers of its visibility square (levels in parallel: their cubes are apart)."""
     h, m, n = free.shape
     counts = np.zeros(h * m * n, dtype=np.int64)
-    for t in range(tc.size):
-        for z in range(1, h + 1):
+    for z in numba.prange(1, h + 1):
+        for t in range(tc.size):
             for y in range(max(0, tr[t] - z), min(m, tr[t] + z + 1)):
                 base = ((z - 1) * m + y) * n
                 for x in range(max(0, tc[t] - z), min(n, tc[t] + z + 1)):
@@ -168,13 +168,13 @@ def _count_visible(free, tc, tr):
     return counts
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _fill_visible(free, tc, tr, ell, alpha, beta, indptr, tower, link):
-    """Fill the pairs, towers in index order within a cube, with L (MODEL.md §3)."""
+    """Fill the pairs, towers in index order within a cube, with L (MODEL.md §3); levels in parallel."""
     h, m, n = free.shape
     cursor = indptr[:-1].copy()
-    for t in range(tc.size):
-        for z in range(1, h + 1):
+    for z in numba.prange(1, h + 1):
+        for t in range(tc.size):
             for y in range(max(0, tr[t] - z), min(m, tr[t] + z + 1)):
                 base = ((z - 1) * m + y) * n
                 dy = float(y - tr[t])

@@ -254,9 +254,9 @@ def build_implicit_graph(
     )  # fmt: skip
     flight = flight_costs(rules, cell_size)
     covered = counts > 0
-    pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.int64)
+    pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.bool_)
     pad[:n_cubes] = covered
-    rank_block = np.concatenate([[0], np.cumsum(pad.reshape(-1, _RANK_BLOCK).sum(axis=1))]).astype(np.int64)
+    rank_block = np.concatenate([[0], np.cumsum(pad.reshape(-1, _RANK_BLOCK).sum(axis=1, dtype=np.int64))])
     graph = ImplicitGraph(
         towers=towers,
         safeness=safe_flat,
@@ -279,28 +279,38 @@ def build_implicit_graph(
     return graph
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _column_tables(h, m, n, indptr, tower, link, p_hsr, safe, free, k_gs, k_lr, k_hsr, col_indptr, col_tower,
                    col_pair_cube, col_w_up, col_w_move, col_free):  # fmt: skip
     """Fill the column-order tables (:mod:`bvlos.plan.columns`) from the canonical pairs, with the
-    weights of :func:`bvlos.plan.graph.pair_weights` (the same scalar functions)."""
+    weights of :func:`bvlos.plan.graph.pair_weights` (the same scalar functions).
+
+    Rows ``y`` in parallel: a row's column cubes ``[y·n·h, (y+1)·n·h)`` and their pairs are a block of
+    their own, and within it the canonical rows ``(z, y, ·)`` are read in order.
+    """
+    nh = n * h
     col_indptr[0] = 0
-    k = 0
-    q = 0
-    for y in range(m):
-        for x in range(n):
-            for z in range(h):
+    for y in numba.prange(m):  # pairs per column cube
+        for z in range(h):
+            for x in range(n):
                 c = (z * m + y) * n + x
+                col_indptr[y * nh + x * h + z + 1] = indptr[c + 1] - indptr[c]
+    for q in range(h * m * n):
+        col_indptr[q + 1] += col_indptr[q]
+    for y in numba.prange(m):
+        for z in range(h):
+            for x in range(n):
+                c = (z * m + y) * n + x
+                q = y * nh + x * h + z
                 col_free[q] = free[c]
                 s = safe[c]
+                k = col_indptr[q]
                 for j in range(indptr[c], indptr[c + 1]):
                     col_tower[k] = tower[j]
                     col_pair_cube[k] = q
                     col_w_up[k] = up_weight(p_hsr[j], k_hsr)
                     col_w_move[k] = move_weight(s, link[j], k_gs, k_lr)
                     k += 1
-                q += 1
-                col_indptr[q] = k
 
 
 @numba.njit(cache=True)
