@@ -7,7 +7,8 @@ When the real Helsinki data is present, the real-data planning run of the small 
 timed too, and the batch of 20 areas and 200 missions of ``pipeline/scripts/make_batch_areas.py``
 (serially, on 2 Dask workers with a cold stage cache, and again on the warm cache). Last,
 ``city_black_box``: issue 10's black box written to files and planned end to end at 200², 500² and
-1000² x 12 under both link models (``pipeline/bench_city.py``; minutes).
+1000² x 12 under both link models, and the plain networkx program of the paper preset at 200²
+(``pipeline/bench_city.py``; minutes).
 """
 
 from __future__ import annotations
@@ -456,7 +457,7 @@ def main() -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_city import black_box
 
-    result["city_black_box"] = black_box()
+    result["city_black_box"] = black_box(modes=("plan_area", "explicit", "networkx"))
     json.dump(result, sys.stdout, indent=1)
     print()
 

@@ -13,6 +13,9 @@ Every (box, model) runs in its own subprocess per mode, so its peak RSS (VmHWM) 
   seconds of its stages (read, layers, towers, pairs, graph, search, fly, outputs);
 - ``stages`` (on request): the same stage functions one by one, with the peak RSS of each (VmHWM
   reset between stages where the kernel allows it) and the vertices each search settled;
+- ``networkx`` (on request; paper preset): the same graph as a plain networkx program (edges added one by
+  one in Python, ``dijkstra_path_length``) on the same layers, and its ratio to bvlos's pairs, graph and
+  search (issue 10: at least 30 on 200² × 12);
 - ``explicit``: the explicit CSR builder (``build_area_graph``) and ``solve_explicit`` after the same
   layers and pairs, when :func:`bvlos.plan.estimate.estimate_plan` says it fits in 70 % of the memory
   available (``--explicit always`` forces it).
@@ -280,9 +283,78 @@ def run_explicit(area_path: Path) -> dict[str, object]:
     }  # fmt: skip
 
 
+def run_networkx(area_path: Path) -> dict[str, object]:
+    """The paper preset as a plain networkx program on the same layers: the decoupled graph built edge by
+    edge in Python and ``networkx.dijkstra_path_length`` per mission, against bvlos's pairs, graph and
+    search (issue 10: the end-to-end ratio is to stay at least 30)."""
+    import math
+
+    import networkx as nx
+    import numpy as np
+
+    import bvlos
+    from bvlos.model.link import link_reliability, visible_pairs
+    from bvlos.pipeline.missions import build_area_pairs, build_area_search, check_missions
+    from bvlos.plan.graph import NEIGHBOUR_OFFSETS
+    from bvlos.plan.search import solve_implicit
+
+    t0 = time.perf_counter()
+    area = bvlos.read_area(area_path)
+    inputs = bvlos.read_inputs(area)
+    layers = bvlos.build_layers(area, inputs)
+    towers = bvlos.build_towers(area, inputs)
+    ends = check_missions(area, layers)
+    common_s = time.perf_counter() - t0
+    grid = area.grid
+    h, m, n = grid.shape3d
+    starts_goals = [(int(grid.flat_index(*e.start)), int(grid.flat_index(*e.goal))) for e in ends]
+
+    t0 = time.perf_counter()
+    cube_towers = build_area_pairs(area, layers, towers)
+    search = build_area_search(area, layers, cube_towers)
+    bvlos_costs = [solve_implicit(search, s, [g])[0].weighted_cost for s, g in starts_goals]
+    bvlos_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()  # the plain program: pairs, then every edge of MODEL.md §5 added one by one
+    cell, tower = visible_pairs(layers.free, towers.col, towers.row)
+    x, y, z = cell % n, (cell // n) % m, cell // (m * n) + 1
+    link = link_reliability(x - towers.col[tower], y - towers.row[tower], z, grid.cell_size, area.environment)
+    safe = 1.0 - layers.risk.reshape(-1)
+    hsr = area.handover.success
+    sees = {(int(c), int(t)): float(lr) for c, t, lr in zip(cell, tower, link, strict=True)}
+    g = nx.DiGraph()
+    for c, t in sees:
+        g.add_edge(("c", c), ("p", c, t), w=-math.log(hsr))
+        g.add_edge(("p", c, t), ("c", c), w=0.0)
+        cz, cy, cx = c // (m * n), (c // n) % m, c % n
+        for dz, dy, dx in NEIGHBOUR_OFFSETS.tolist():
+            zz, yy, xx = cz + dz, cy + dy, cx + dx
+            if 0 <= zz < h and 0 <= yy < m and 0 <= xx < n:
+                d = (zz * m + yy) * n + xx
+                target = sees.get((d, t))
+                if target is not None and target * safe[d] > 0:
+                    g.add_edge(("p", c, t), ("p", d, t), w=-math.log(safe[d]) - math.log(target))
+    build_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    nx_costs = [nx.dijkstra_path_length(g, ("c", s), ("c", e), weight="w") for s, e in starts_goals]
+    nx_search_s = time.perf_counter() - t0
+    nx_s = build_s + nx_search_s
+    return {
+        "pairs": int(cell.size), "edges": g.number_of_edges(), "common_read_layers_s": round(common_s, 2),
+        "bvlos_pairs_graph_search_s": round(bvlos_s, 3), "networkx_build_s": round(build_s, 1),
+        "networkx_search_s": round(nx_search_s, 1),
+        "ratio_graph_and_search": round(nx_s / bvlos_s, 1),
+        "ratio_end_to_end": round((common_s + nx_s) / (common_s + bvlos_s), 1),
+        "costs_equal": bool(np.allclose(bvlos_costs, nx_costs, rtol=1e-9)),
+        "peak_rss_mib": peak_mib(),
+    }  # fmt: skip
+
+
 def _child(mode: str, area_path: Path, out: Path) -> None:
     if mode == "stages":
         result = run_stages(area_path)
+    elif mode == "networkx":
+        result = run_networkx(area_path)
     elif mode == "explicit":
         result = run_explicit(area_path)
     else:
@@ -328,6 +400,8 @@ def black_box(
             for model in models:
                 entry: dict[str, object] = {}
                 for mode in modes:
+                    if mode == "networkx" and (model != "paper" or n > 200):
+                        continue  # the plain program is for the paper preset on a small box
                     if mode == "explicit":
                         guess = estimate_plan((LEVELS, n, n), n_towers, model, 4, search="explicit")
                         fits = guess.bytes / 2**20 < 0.7 * _available_mib()
@@ -348,7 +422,7 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
     parser.add_argument("--models", nargs="+", default=["paper", "physical"], choices=["paper", "physical"])
     parser.add_argument(
-        "--modes", nargs="+", default=["plan_area", "explicit"], choices=["plan_area", "stages", "explicit"]
+        "--modes", nargs="+", default=["plan_area", "explicit"], choices=["plan_area", "stages", "explicit", "networkx"]
     )
     parser.add_argument("--explicit", default="auto", choices=["auto", "always", "never"])
     parser.add_argument("--keep", type=Path, help="write the area files here and keep them")

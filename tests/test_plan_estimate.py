@@ -24,6 +24,7 @@ from bvlos.plan.estimate import (
     BYTES_PER_GROUND_CELL,
     BYTES_PER_PAIR_PAPER,
     FIXED_BYTES,
+    SEARCH_BYTES_PER_VERTEX,
     count_pairs,
     estimate_plan,
 )
@@ -32,13 +33,15 @@ from bvlos.plan.estimate import (
 def test_paper_pairs_of_evenly_spread_towers_by_hand() -> None:
     # one tower per cell of a 3 x 3 box, one level: a tower sees its 3 x 3 square clipped to the box,
     # 4 cells from a corner, 6 from an edge, 9 from the middle: 4·4 + 4·6 + 9 = 49 pairs
-    est = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0)
+    est = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0, searches_at_once=2)
     assert est.pairs == 49
     assert est.cubes == 9
     assert est.edges == 1202  # 49 · (2 + 26 · 0.867 of the neighbours seeing the same tower) = 1202.6
-    assert est.bytes == FIXED_BYTES + 9 * BYTES_PER_CUBE + 9 * BYTES_PER_GROUND_CELL + 49 * BYTES_PER_PAIR_PAPER
-    explicit = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0, search="explicit")
-    assert explicit.bytes - est.bytes == BYTES_PER_EDGE * est.edges
+    # vertices: min(9 free cubes, 49 pairs) + 49 = 58, two searches' buffers at once
+    fixed = FIXED_BYTES + 9 * BYTES_PER_CUBE + 9 * BYTES_PER_GROUND_CELL + 49 * BYTES_PER_PAIR_PAPER
+    assert est.bytes == fixed + 2 * 58 * SEARCH_BYTES_PER_VERTEX
+    explicit = estimate_plan((1, 3, 3), 9, "paper", free_fraction=1.0, search="explicit")  # one search at a time
+    assert explicit.bytes == fixed + 58 * SEARCH_BYTES_PER_VERTEX + BYTES_PER_EDGE * est.edges
 
 
 def test_physical_pairs_are_k_per_free_cube_at_city_density() -> None:

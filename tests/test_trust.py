@@ -342,10 +342,10 @@ def test_available_memory_reads_meminfo(tmp_path):
     [
         (
             "cell_size_m = 0.5\nceiling_m = 40",
-            # 12.8 M cubes x 40 B + 160,000 ground cells x 64 B + 160 MiB fixed; the arrays (498 MiB) must shrink
-            # 498 / (256 - 160) = 5.19 times: 0.5 m x 5.19^(1/3) x 1.05 = 0.909 m
-            r"the plan needs about 658 MiB, more than --max-memory \(256 MiB\): the box is 400 x 400 cells x 80 levels "
-            r"of 0\.5 m = 12,800,000 cubes .*give cell_size_m above 0\.909 m",
+            # 12.8 M cubes x 48 B + 160,000 ground cells x 100 B + 320 MiB fixed = 921.2 MiB; the arrays (601.2 MiB)
+            # must shrink 601.2 / (512 - 320) = 3.131 times: 0.5 m x 3.131^(1/3) x 1.05 = 0.768 m
+            r"the plan needs about 921 MiB, more than --max-memory \(512 MiB\): the box is 400 x 400 cells x 80 levels "
+            r"of 0\.5 m = 12,800,000 cubes .*give cell_size_m above 0\.768 m",
         ),
         ("cell_size_m = 10\nceiling_m = 1e300", r"the box is 20 x 20 cells x 1e\+299 levels of 10 m = 4e\+301 cubes"),
         ("cell_size_m = 10\nceiling_m = 1e6", r"x 100,000 levels of 10 m = 40,000,000 cubes .*ceiling_m below"),
@@ -355,7 +355,7 @@ def test_a_box_too_large_is_refused_before_reading(tmp_path, capsys, extra, mess
     area = write_small_area(tmp_path / "src", [OK])
     text = area.read_text().replace("cell_size_m = 10.0\n", "").replace("ceiling_m = 40\n", extra + "\n")
     area.write_text(text)
-    refused(area, capsys, message, "--max-memory", "256M")
+    refused(area, capsys, message, "--max-memory", "512M")
 
 
 def test_too_many_towers_are_refused_once_known(tmp_path, capsys):
@@ -369,12 +369,13 @@ def test_too_many_towers_are_refused_once_known(tmp_path, capsys):
     refused(
         area,
         capsys,
-        # 400 towers, one per ground cell: 51,972 pairs (as many as visible_pairs builds) x 100 B + 160 MiB fixed
-        # + 89 KiB of layers = 165.0 MiB > 162 MiB > the 160.1 MiB known before the towers
-        r"the plan needs about 165 MiB, more than --max-memory \(162 MiB\).* 51,972 cell-tower pairs .*"
+        # 400 towers, one per ground cell: 51,972 pairs (as many as visible_pairs builds) x 48 B, one search's
+        # 24 B x (at most 1,600 free cubes + 51,972 pairs), 114 KiB of layers, 320 MiB fixed: about 323.7 MiB
+        # > 322 MiB > the 320.1 MiB known before the towers
+        r"the plan needs about 32[34] MiB, more than --max-memory \(322 MiB\).* 51,972 cell-tower pairs .*"
         r"give fewer towers \(\[towers\] radio / net / min_samples filters\)",
         "--max-memory",
-        "162M",
+        "322M",
     )
 
 

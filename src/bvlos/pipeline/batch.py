@@ -189,7 +189,9 @@ def memory_estimate(area: Area) -> int:
     per_cube = physical.max_towers if physical is not None and physical.max_towers else PAIRS_PER_CUBE
     pairs = int(est.cubes) * per_cube
     per_pair = BYTES_PER_PAIR_PHYSICAL if physical is not None else BYTES_PER_PAIR
-    return int(replace(est, pairs=pairs, per_pair_bytes=per_pair).total_bytes)
+    starts = max(1, min(len({tuple(m.start) for m in area.missions}), os.cpu_count() or 1))
+    return int(replace(est, pairs=pairs, per_pair_bytes=per_pair, vertices=int(est.cubes) + pairs,
+                       searches=starts).total_bytes)  # fmt: skip
 
 
 class MemoryPlanner:

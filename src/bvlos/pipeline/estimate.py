@@ -5,25 +5,26 @@ and the grid is known (:func:`estimate_memory` with no towers: the per-cube laye
 and the towers are known (the (cell, tower) pairs and the graph). Both refuse with an
 :class:`~bvlos.errors.InputError` that gives the numbers and what to change.
 
-What is counted (MODEL.md §5 sizes; bytes per item fitted to the peak RSS of ``plan_area`` on synthetic boxes
-and the sample area, ``pipeline/bench.py`` ``memory_estimate_vs_peak``):
+What is counted (MODEL.md §5 sizes; bytes per item shared with :mod:`bvlos.plan.estimate`, fitted to the peak
+RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of ``pipeline/bench_city.py``):
 
 - cubes ``N = h·m·n``: the per-cube layers and their temporaries (no-fly, obstacle and free masks, ground risk
-  and safeness in float64, coverage in float32 + uint16): :data:`BYTES_PER_CUBE`; under the physical model with
-  ``max_towers = k`` the k best towers of every cube are kept in place, ``13·k + 16`` bytes per cube more;
+  and safeness in float64, coverage): :data:`BYTES_PER_CUBE`;
 - ground cells ``m·n``: the 2D layers (obstacle tops, population, rasterisation buffers): :data:`BYTES_PER_CELL`;
 - pairs ``P``: the (cell, tower) pairs (:class:`~bvlos.plan.cubetowers.CubeTowers`), their link values, the
-  implicit search's pair vertices and per-pair temporaries: :data:`BYTES_PER_PAIR` (the physical model's link
-  budget holds more per pair: :data:`BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted exactly from
-  the free cubes and the towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box:
-  ``Σ_z (1+2z)²`` per tower inside, and fewer at the edge, :func:`paper_pairs`); under the physical model it is
-  bounded by ``min(k, towers in range)`` per free cube (:func:`physical_pairs`);
+  implicit search's column tables and per-pair temporaries: :data:`BYTES_PER_PAIR` (physical model:
+  :data:`BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted exactly from the free cubes and the
+  towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box: ``Σ_z (1+2z)²`` per tower
+  inside, and fewer at the edge, :func:`paper_pairs`); under the physical model it is bounded by
+  ``min(k, towers in range)`` per free cube (:func:`physical_pairs`);
+- the searches' buffers: :data:`SEARCH_BYTES_PER_VERTEX` per vertex (``min(free cubes, P) + P``) for each search
+  held at once (one per distinct start, at most the cores);
 - a fixed :data:`FIXED_BYTES` for what planning loads whatever the box (the numba-compiled search, GDAL
-  drivers, scipy);
+  drivers, scipy, matplotlib for the maps);
 - edges ``E = P·(2 + 26·φ)`` with φ the free share of the cubes (an up and a down edge per pair, and a move to
   each of the 26 neighbours that is free) are counted for the log, but cost nothing: ``plan_area`` searches the
   implicit graph and never stores them (:data:`BYTES_PER_EDGE` = 0; the explicit CSR graph of
-  :func:`bvlos.build_area_graph` takes about 28 bytes per edge more).
+  :func:`bvlos.build_area_graph` takes about 30 bytes per edge more).
 
 The limit is the machine's available memory (``MemAvailable`` of ``/proc/meminfo``) unless the caller gives one
 (``plan_area(..., max_memory_bytes=...)``, ``bvlos route --max-memory 4G``).
@@ -33,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,22 +44,26 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.area import Area
 from bvlos.errors import InputError
+from bvlos.plan import estimate as plan_estimate
 
 log = logging.getLogger(__name__)
 
+# One set of constants with the refined estimator (bvlos.plan.estimate, fitted on pipeline/bench_city.py).
 #: Bytes per cube (h·m·n) of the layers and the arrays built from them, temporaries included.
-BYTES_PER_CUBE = 40
+BYTES_PER_CUBE = plan_estimate.BYTES_PER_CUBE
 #: Bytes per ground cell (m·n) of the 2D layers and rasterisation buffers.
-BYTES_PER_CELL = 64
-#: Bytes per (cell, tower) pair: pair arrays, link values, pair vertices, sorting and per-pair temporaries.
-BYTES_PER_PAIR = 100
-#: The same under the physical model (received powers, states and their temporaries per pair).
-BYTES_PER_PAIR_PHYSICAL = 110
+BYTES_PER_CELL = plan_estimate.BYTES_PER_GROUND_CELL
+#: Bytes per (cell, tower) pair: the pairs, the implicit search's column tables, per-pair temporaries.
+BYTES_PER_PAIR = plan_estimate.BYTES_PER_PAIR_PAPER
+#: The same under the physical model.
+BYTES_PER_PAIR_PHYSICAL = plan_estimate.BYTES_PER_PAIR_PHYSICAL
+#: Bytes per vertex of each search running at once (distance and predecessor, both ways).
+SEARCH_BYTES_PER_VERTEX = plan_estimate.SEARCH_BYTES_PER_VERTEX
 #: Bytes per graph edge stored: none, the search is implicit.
 BYTES_PER_EDGE = 0
 #: Bytes planning adds whatever the box: libraries loaded and compiled on first use (numba, GDAL drivers, scipy),
-#: reader buffers.
-FIXED_BYTES = 160 * 2**20
+#: reader buffers, the map outputs.
+FIXED_BYTES = plan_estimate.FIXED_BYTES
 #: Moves out of a cube: its 26 neighbours.
 NEIGHBOURS = 26
 
@@ -82,6 +88,10 @@ class MemoryEstimate:
         bytes per cube of the layers (more under the physical model's k best towers).
     per_pair_bytes
         bytes per pair (more under the physical model).
+    vertices
+        search vertices (covered cubes, at most the free ones, and pairs).
+    searches
+        searches whose buffers are held at once (one per start, at most the cores).
     """
 
     cubes: float
@@ -90,6 +100,8 @@ class MemoryEstimate:
     edges: int = 0
     per_cube_bytes: int = BYTES_PER_CUBE
     per_pair_bytes: int = BYTES_PER_PAIR
+    vertices: int = 0
+    searches: int = 1
 
     @property
     def layers_bytes(self) -> float:
@@ -97,7 +109,8 @@ class MemoryEstimate:
 
     @property
     def graph_bytes(self) -> float:
-        return float(self.pairs * self.per_pair_bytes + self.edges * BYTES_PER_EDGE)
+        search = SEARCH_BYTES_PER_VERTEX * self.vertices * self.searches
+        return float(self.pairs * self.per_pair_bytes + search + self.edges * BYTES_PER_EDGE)
 
     @property
     def total_bytes(self) -> float:
@@ -220,13 +233,6 @@ def physical_pairs(
     return total
 
 
-def _per_cube_bytes(area: Area) -> int:
-    physical = area.link.physical
-    if area.link.model == "physical" and physical is not None and physical.max_towers is not None:
-        return BYTES_PER_CUBE + 13 * int(physical.max_towers) + 16
-    return BYTES_PER_CUBE
-
-
 def estimate_memory(
     area: Area,
     free: NDArray[np.bool_] | None = None,
@@ -253,7 +259,7 @@ def estimate_memory(
     grid = area.grid
     h, m, n = (float(v) for v in grid.shape3d)  # floats: a ceiling of 1e300 must not overflow
     cubes = h * m * n
-    est = MemoryEstimate(cubes=cubes, ground_cells=m * n, per_cube_bytes=_per_cube_bytes(area))
+    est = MemoryEstimate(cubes=cubes, ground_cells=m * n)
     if free is None or tower_col is None or tower_row is None:
         return est
     if area.link.model == "paper" or area.link.physical is None:
@@ -265,6 +271,7 @@ def estimate_memory(
     share = float(np.asarray(free).mean()) if np.asarray(free).size else 0.0
     edges = int(pairs * (2 + NEIGHBOURS * share))
     is_physical = area.link.model == "physical" and area.link.physical is not None
+    starts = len({tuple(mission.start) for mission in area.missions})
     return MemoryEstimate(
         cubes=est.cubes,
         ground_cells=est.ground_cells,
@@ -272,6 +279,8 @@ def estimate_memory(
         edges=edges,
         per_cube_bytes=est.per_cube_bytes,
         per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if is_physical else BYTES_PER_PAIR,
+        vertices=min(int(np.count_nonzero(free)), pairs) + pairs,
+        searches=max(1, min(starts, os.cpu_count() or 1)),
     )
 
 

@@ -21,10 +21,11 @@ tower; φ the free share of the cubes, s the share of those neighbours that see 
   side ``2·range + 1``, so an upper bound), which is ``k`` per free cube at city densities.
 
 Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTES_PER_GROUND_CELL`·G +
-bytes per pair·P (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR graph is built). The implicit search
-holds per pair the (cube, tower) tables, L, P_HSR, the two edge weights and a distance and predecessor per
-vertex, with their temporaries; the constants are fitted to the peak RSS of ``plan_area`` + ``write_outputs``
-on the black-box boxes of issue 10 (200², 500², 1000² × 12, both models; within -8 % to +14 % there).
+bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·S (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
+graph is built), with V = min(free cubes, P) + P the vertices and S the searches held at once (one per
+start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`). The constants are fitted to the
+peak RSS of ``plan_area`` + ``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``:
+500² and 1000² × 12, both models, within ±3 % there; 200² within +25 %, where the fixed part dominates).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
 cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
@@ -56,11 +58,13 @@ FIXED_BYTES = 320 * 2**20
 BYTES_PER_CUBE = 48
 #: Per ground cell: the 2D layers, the building footprints as read (at about one building per five cells).
 BYTES_PER_GROUND_CELL = 100
-#: Per pair under the paper preset: pairs, L and P_HSR (float64), the implicit graph's weights and pair cube,
-#: a distance and predecessor per pair vertex, temporaries of the link and weight computations.
-BYTES_PER_PAIR_PAPER = 100
+#: Per pair under the paper preset: the pairs (int32 tower, float64 L and P_HSR), the implicit search's
+#: column tables (tower, pair cube, two float64 weights), temporaries of the link and weight computations.
+BYTES_PER_PAIR_PAPER = 48
 #: Per pair under the physical model (the k-slot ranking tables shrink into the pairs; float32 links).
-BYTES_PER_PAIR_PHYSICAL = 82
+BYTES_PER_PAIR_PHYSICAL = 46
+#: Per vertex of each search running at once: a float64 distance and an int32 predecessor, both ways.
+SEARCH_BYTES_PER_VERTEX = 24
 #: Per edge of the explicit CSR graph (indices and weights, 12 bytes, and the build's temporaries).
 BYTES_PER_EDGE = 30
 #: Share of a pair's free neighbour cubes that see the same tower, so that a move joins them (measured on the
@@ -70,13 +74,14 @@ SHARED_NEIGHBOURS = {"paper": 0.867, "physical": 0.818}
 
 # Seconds per item on the benchmark machine (2 cores, load about 2): the wall time of each stage of plan_area
 _READ_PER_GROUND_CELL = 1.8e-6
-_LAYERS_PER_CUBE = 0.33e-6
-_PAPER_PAIRS_PER_PAIR = 0.45e-6
-_PHYSICAL_PAIRS_PER_CUBE = 1.2e-6  # the ranking, nearest first, on both cores
+_LAYERS_PER_CUBE = 0.22e-6
+_PAPER_PAIRS_PER_PAIR = 0.1e-6  # on both cores
+_PHYSICAL_PAIRS_PER_CUBE = 0.6e-6  # the ranking, nearest first, on both cores
 _PHYSICAL_OBSTACLES_FACTOR = 15.0  # line of sight from the obstacle layer: the ranking's cost is about 15x
-_GRAPH_PER_PAIR = {"paper": 0.05e-6, "physical": 0.18e-6}
-_SEARCH_PER_VERTEX = {"paper": 0.65e-6, "physical": 1.1e-6}  # per vertex settled
-_OUTPUTS_PER_CUBE = 0.16e-6  # flying the routes and writing the outputs
+_GRAPH_PER_PAIR = {"paper": 0.12e-6, "physical": 0.09e-6}  # the column tables, on both cores
+_SEARCH_PER_VERTEX = {"paper": 0.35e-6, "physical": 0.5e-6}  # per vertex within reach (searches one by one)
+_OUTPUTS_FIXED = 1.2  # flying the routes and writing the outputs: the maps, styles and project
+_OUTPUTS_PER_CUBE = 0.18e-6
 _EXPLICIT_PER_EDGE = 0.25e-6
 
 
@@ -227,6 +232,7 @@ def estimate_plan(
     missions: int = 2,
     mission_lengths_m: Sequence[float] | None = None,
     cell_size: float = 10.0,
+    searches_at_once: int | None = None,
 ) -> Estimate:
     """Pairs, peak memory and time of a plan, from sizes.
 
@@ -257,6 +263,9 @@ def estimate_plan(
         that distance of its start).
     cell_size
         ℓ, metres (for the missions' share of the box).
+    searches_at_once
+        searches whose buffers are held at once (:func:`bvlos.pipeline.missions.search_threads`); default:
+        the searches, at most the cores (1 for the explicit graph).
 
     Returns
     -------
@@ -272,7 +281,12 @@ def estimate_plan(
         pairs = _expected_pairs((h, m, n), n_towers, model, max_towers, free_fraction, range_cells)
     edges = int(pairs * (2 + 26 * free_fraction * SHARED_NEIGHBOURS[model]))
     per_pair = BYTES_PER_PAIR_PAPER if model == "paper" else BYTES_PER_PAIR_PHYSICAL
+    vertices = min(int(free_fraction * cubes), pairs) + pairs  # cell vertices (at most the free cubes) and pairs
+    searches = len(mission_lengths_m) if mission_lengths_m is not None else missions
+    if searches_at_once is None:
+        searches_at_once = 1 if search == "explicit" else max(1, min(searches, os.cpu_count() or 1))
     total = FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs
+    total += SEARCH_BYTES_PER_VERTEX * vertices * searches_at_once
     if search == "explicit":
         total += BYTES_PER_EDGE * edges
 
@@ -280,7 +294,6 @@ def estimate_plan(
         pair_s = _PAPER_PAIRS_PER_PAIR * pairs
     else:
         pair_s = _PHYSICAL_PAIRS_PER_CUBE * cubes * (_PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1)
-    vertices = min(cubes, pairs) + pairs  # cell vertices (the cubes that see a tower) and pair vertices
     if mission_lengths_m is None:
         searched = float(missions)
     else:
@@ -292,7 +305,7 @@ def estimate_plan(
         "pairs": pair_s,
         "graph": _GRAPH_PER_PAIR[model] * pairs + (_EXPLICIT_PER_EDGE * edges if search == "explicit" else 0.0),
         "search": _SEARCH_PER_VERTEX[model] * vertices * searched,
-        "outputs": _OUTPUTS_PER_CUBE * cubes,
+        "outputs": _OUTPUTS_FIXED + _OUTPUTS_PER_CUBE * cubes,
     }
     return Estimate(
         pairs=int(pairs), bytes=int(total), seconds=float(sum(stage_seconds.values())), cubes=cubes, edges=edges,
