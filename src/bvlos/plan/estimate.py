@@ -25,7 +25,7 @@ bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·S (+ :data:`BYTES_PER_ED
 graph is built), with V = min(free cubes, P) + P the vertices and S the searches held at once (one per
 start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`). The constants are fitted to the
 peak RSS of ``plan_area`` + ``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``:
-500² and 1000² × 12, both models, within ±3 % there; 200² within +25 %, where the fixed part dominates).
+200², 500² and 1000² × 12, both models: within ±3 % at 500² and 1000², -8 % to -5 % at 200²).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
 cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
