@@ -238,3 +238,20 @@ def test_long_mission_name_gets_a_safe_plan_file(tmp_path, capsys):
     assert run(["route", str(write_small_area(tmp_path / "src", [long])), "--out", str(out)], capsys)[0] == 0
     (plan,) = (out / "plans").glob("*.plan")
     assert len(plan.name.encode()) <= 110 and plan.name.startswith("x" * 50)
+
+
+def test_a_bad_out_is_refused_before_planning(tmp_path, capsys, monkeypatch):
+    """--out under a file fails at once (exit 2, one line), not after the whole plan."""
+    import bvlos.cli
+
+    area = write_small_area(tmp_path / "src", [OK])
+    (tmp_path / "afile").write_text("x")
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("planned before checking --out")
+
+    monkeypatch.setattr(bvlos.cli, "plan_area", no_planning)
+    code = main(["route", str(area), "--out", str(tmp_path / "afile" / "out"), "--no-cache"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "--out" in err and "is under a file" in err and "choose another --out" in err

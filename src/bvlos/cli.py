@@ -41,6 +41,7 @@ import click
 
 from bvlos import __version__
 from bvlos.errors import BvlosError, DataWarning, NoRouteError
+from bvlos.export.outdir import check_output_folder
 from bvlos.export.outputs import write_outputs
 from bvlos.export.pareto import write_pareto
 from bvlos.export.summary import summary_rows, summary_table
@@ -213,10 +214,12 @@ def route(
             limit = parse_memory(max_memory)
         except BvlosError as exc:
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
+    area = read_area(area_file)
+    out = out if out is not None else Path("build") / area.name
+    check_output_folder(out)  # before the work, not after it
     with _progress(ctx) as progress:
         cache = None if no_cache else cache_dir
-        plan = plan_area(area_file, progress=progress, max_memory_bytes=limit, cache=cache)
-        out = out if out is not None else Path("build") / plan.area.name
+        plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache)
         write_outputs(plan, out, progress=progress)
     _log_reuse(plan, cache)
     _report(plan)
@@ -234,9 +237,11 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     obstacles, the overview map, the QGIS styles and project, and the manifest."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
+    area = read_area(area_file)
+    out = out if out is not None else Path("build") / area.name
+    check_output_folder(out)  # before the work, not after it
     with _progress(ctx) as progress:
-        built = build_area_layers(area_file, progress=progress)
-        out = out if out is not None else Path("build") / built.area.name
+        built = build_area_layers(area, progress=progress)
         write_outputs(built, out, progress=progress)
     click.echo(f"layers of '{built.area.name}' written to {out}")
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)

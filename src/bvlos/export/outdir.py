@@ -222,8 +222,14 @@ def unique_stems(names: Iterable[str], max_bytes: int = 100) -> dict[str, str]:
 # --- the path ---------------------------------------------------------------------------------------------------
 
 
-def _check_path(shown: str) -> Path:
-    """``out`` resolved, checked and with its parent created; InputError on every problem."""
+def check_output_folder(out: str | os.PathLike[str]) -> None:
+    """Refuse now an output folder that :func:`staged_output` would refuse after the work (a file, under a file,
+    the current folder, the root, a mount point, a name too long): InputError naming it. Creates nothing."""
+    _check_path(os.fspath(out), create=False)
+
+
+def _check_path(shown: str, create: bool = True) -> Path:
+    """``out`` resolved, checked and (``create``) with its parent created; InputError on every problem."""
     try:
         target = Path(os.path.realpath(shown))
         cwd = os.path.realpath(os.getcwd())
@@ -253,10 +259,11 @@ def _check_path(shown: str) -> Path:
             f"--out {shown}: the folder's name is {size} bytes, at most {name_max - _SIBLING_EXTRA} fit (the run is "
             f"built in .<name>.new-{'X' * _NEW_DIGITS} beside it); choose a shorter --out"
         )
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _input_error(shown, exc, f"create the folder {target.parent}") from exc
+    if create:
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise _input_error(shown, exc, f"create the folder {target.parent}") from exc
     return target
 
 
