@@ -489,3 +489,24 @@ def test_corridor_route_by_hand():
     # then tower: (0,t0)=4, (1,t0)=5, (3,t1)=6, (4,t1)=7
     assert route.vertices.tolist() == [2, 6, 7, 3]
     assert graph.cell_vertex(3) == 2 and graph.cell_vertex(2) is None
+
+
+@pytest.mark.parametrize("min_bytes", [0, 1 << 40])  # populated pages, numpy's allocator
+def test_search_buffers_are_filled_arrays(monkeypatch, min_bytes):
+    from bvlos.plan import buffers
+
+    monkeypatch.setattr(buffers, "POPULATE_MIN_BYTES", min_bytes)
+    a = buffers.full(1000, np.inf)
+    b = buffers.full(1000, -1, dtype=np.int32)
+    assert a.shape == (1000,) and a.dtype == np.float64 and np.all(a == np.inf)
+    assert b.dtype == np.int32 and np.all(b == -1)
+    a[3], b[5] = 1.5, 7  # writable
+    assert a[3] == 1.5 and b[5] == 7 and buffers.full(0, 0.0).size == 0
+    monkeypatch.setattr(search, "_HEAP_CAPACITY", 1)  # and a search on them gives the routes of the explicit graph
+    case = Case(5, quantised=True, per_pair_hsr=False)
+    start = case.covered[len(case.covered) // 2]
+    goals, explicit, implicit = all_routes(case, Objective(), FlightRules(), start)
+    for a_route, b_route in zip(explicit, implicit, strict=True):
+        assert (a_route is None) == (b_route is None)
+        if a_route is not None:
+            assert_same_route(a_route, b_route)

@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
+from bvlos.plan import buffers
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
 from bvlos.plan.columns import canonical_of, column_deltas, column_of
 from bvlos.plan.cubetowers import CubeTowers
@@ -68,6 +69,7 @@ log = logging.getLogger(__name__)
 _PAPER_OBJECTIVE = Objective()  # every factor weighted 1
 _RANK_BLOCK = 256  # cubes per block of the covered-cube rank table
 _HEAP_CAPACITY = 1 << 16  # initial heap entries; the heap doubles when a kernel runs out
+_POPULATE_SHARE = 0.25  # a search expected to reach this share of the box maps its buffers at once
 
 
 @dataclass(frozen=True)
@@ -576,11 +578,12 @@ def _run(
     start: int,
     goals: NDArray[np.int64],
     max_degree: int,
+    populate: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.integer], int]:
     """Drive a Dijkstra kernel from ``start``: (dist, pred, settled vertices), int32 ids while they fit."""
     itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
-    dist = np.full(n_vertices, np.inf)
-    pred: NDArray[np.integer] = np.full(n_vertices, -1, dtype=itype)
+    dist = buffers.full(n_vertices, np.inf, populate=populate)
+    pred: NDArray[np.integer] = buffers.full(n_vertices, -1, dtype=itype, populate=populate)
     hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
     hid = np.empty(hkey.size, dtype=itype)
     dist[start], hkey[0], hid[0] = 0.0, 0.0, start
@@ -601,14 +604,15 @@ def _run_both_ways(
     start: int,
     goal: int,
     max_degree: int,
+    populate: bool = False,
 ) -> tuple[NDArray[np.int64] | None, float, int]:
     """Drive a bidirectional kernel (:mod:`bvlos.plan.bidirectional`) from ``start`` to ``goal``:
     (vertex path or None when there is none, its weighted cost, settled vertices)."""
     itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
     sides = []
     for root in (start, goal):
-        dist = np.full(n_vertices, np.inf)
-        pred: NDArray[np.integer] = np.full(n_vertices, -1, dtype=itype)
+        dist = buffers.full(n_vertices, np.inf, populate=populate)
+        pred: NDArray[np.integer] = buffers.full(n_vertices, -1, dtype=itype, populate=populate)
         hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
         hid = np.empty(hkey.size, dtype=itype)
         dist[root], hkey[0], hid[0] = 0.0, 0.0, root
@@ -820,12 +824,18 @@ def solve_implicit(
     )  # fmt: skip
     max_degree = max(27, graph.max_cube_pairs)
     n_vertices = graph.n_cubes + graph.n_pairs
+    # a search reaches about the ground within its farthest goal's distance: when that is much of the box,
+    # map its buffers at once (bvlos.plan.buffers), else let it fault in the pages it touches
+    sx, sy = s_flat % n, (s_flat // n) % m
+    reach = max(math.hypot(int(g) % n - sx, (int(g) // n) % m - sy) for g in goals)
+    populate = math.pi * reach**2 / (m * n) >= _POPULATE_SHARE
     if _both_ways(bidirectional, targets):
-        path, cost, settled = _run_both_ways(bidirectional_implicit, args, n_vertices, s, int(targets[0]), max_degree)
+        goal = int(targets[0])
+        path, cost, settled = _run_both_ways(bidirectional_implicit, args, n_vertices, s, goal, max_degree, populate)
         log.debug("implicit search (both ways) settled %s vertices", f"{settled:,}")
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
-        dist, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree)
+        dist, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree, populate)
         log.debug("implicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
     return [None if r is None else _route_from_path(graph, r[0], r[1]) for r in found]
