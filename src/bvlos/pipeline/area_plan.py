@@ -392,12 +392,7 @@ def assemble_plan(
     if len(results) != len(stages.ends):
         raise ValueError(f"{len(results)} results for {len(stages.ends)} missions")
     area, search, cube_towers = stages.area, stages.search, stages.cube_towers
-    pair_cube = search.pair_cube()
-    coverage = Coverage(
-        link=coverage_levels(area.grid.shape3d, pair_cube, cube_towers.link),
-        towers=usable_towers_per_cube(area.grid.shape3d, pair_cube),
-    )
-    del pair_cube
+    coverage = _coverage(area.grid.shape3d, cube_towers)
     return AreaPlan(
         area=area, inputs=stages.inputs, layers=stages.layers, towers=stages.towers, cube_towers=cube_towers,
         search=search, results=tuple(results), coverage=coverage,

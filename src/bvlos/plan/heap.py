@@ -2,8 +2,9 @@
 
 Entries are ordered by (distance, vertex id), which makes the pop order a function of the set of
 entries alone (the tie-break of :mod:`bvlos.plan.search`). The caller owns the arrays and the size
-and ensures capacity before a push; :func:`pop` is inlined into the kernels (a call with array
-arguments costs an atomic reference count per array).
+and ensures capacity before a push. The explicit (reference) kernels call :func:`pop`; the implicit
+ones write it out inline, as their tower lookups (a numba call with array arguments costs a reference
+count per array, a third of the search time there).
 """
 
 from __future__ import annotations

@@ -61,7 +61,7 @@ from bvlos.plan.graph import (
     move_weight,
     up_weight,
 )
-from bvlos.plan.heap import push
+from bvlos.plan.heap import pop, push
 from bvlos.plan.route import Route, route_from_vertices
 
 log = logging.getLogger(__name__)
@@ -172,11 +172,6 @@ class ImplicitGraph:
     @property
     def n_vertices(self) -> int:
         return self.n_cells + self.n_pairs
-
-    def pair_cube(self) -> NDArray[np.int64]:
-        """int64 (P,): canonical flat cube of each (canonical) pair."""
-        counts = np.diff(self.towers.indptr)
-        return np.repeat(np.arange(self.n_cubes, dtype=np.int64), counts)
 
     def cell_vertex(self, flat: int) -> int | None:
         """Vertex id (explicit numbering) of cube ``flat``, or None when it sees no tower."""
@@ -347,27 +342,8 @@ def _dijkstra_csr(indptr, indices, data, n_cells, goals, dist, pred, hkey, hid, 
     while size > 0:
         if size + max_degree > hkey.size:
             break
-        # pop the minimum (inlined: a call with array arguments costs an atomic incref/decref per array)
-        du, u = hkey[0], hid[0]
+        du, u = pop(hkey, hid, size)  # the reference search: a call is fine here
         size -= 1
-        if size > 0:
-            d, v = hkey[size], hid[size]
-            i = 0
-            while True:
-                c = 4 * i + 1
-                if c >= size:
-                    break
-                best, bk, bv = c, hkey[c], hid[c]
-                for c2 in range(c + 1, min(c + 4, size)):
-                    if hkey[c2] < bk or (hkey[c2] == bk and hid[c2] < bv):
-                        best, bk, bv = c2, hkey[c2], hid[c2]
-                if not (bk < d or (bk == d and bv < v)):
-                    break
-                hkey[i] = bk
-                hid[i] = bv
-                i = best
-            hkey[i] = d
-            hid[i] = v
         if du > dist[u]:
             continue
         settled += 1
