@@ -37,10 +37,10 @@ from bvlos.pipeline.estimate import (
     FIXED_BYTES,
     available_memory,
     estimate_memory,
-    paper_pairs,
     parse_memory,
 )
 from bvlos.pipeline.inputs import cells_outside
+from bvlos.plan.estimate import count_pairs
 from conftest import ROOT, SMALL_CRS, SMALL_X0, SMALL_Y0, SMALL_Y1, TO_LONLAT, cell_lonlat, write_small_area
 
 OK = ("along-row-3", (3, 3, 20.0), (13, 3, 20.0))
@@ -313,7 +313,7 @@ def test_paper_pairs_counts_what_visible_pairs_builds(seed):
     free = rng.random((5, 17, 23)) < 0.7
     col, row = rng.integers(-6, 29, 40), rng.integers(-6, 23, 40)  # some beyond the edges
     cell, _ = visible_pairs(free, col, row)
-    assert paper_pairs(free, col, row) == cell.size
+    assert count_pairs(free, col, row, "paper") == cell.size
 
 
 @pytest.mark.parametrize(

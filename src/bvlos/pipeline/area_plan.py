@@ -34,7 +34,14 @@ from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
 from bvlos.pipeline.inputs import Inputs
 from bvlos.pipeline.layers import Layers
-from bvlos.pipeline.missions import MissionEnds, MissionResult, build_area_search, check_missions, solve_missions
+from bvlos.pipeline.missions import (
+    MissionEnds,
+    MissionResult,
+    build_area_search,
+    check_missions,
+    group_by_start,
+    solve_missions,
+)
 from bvlos.pipeline.risk import assess_results
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
@@ -317,11 +324,7 @@ def build_plan_stages(
 def start_groups(stages: PlanStages) -> list[tuple[int, ...]]:
     """Indices of the missions (into ``area.missions``) that share a start cube, one tuple per distinct start, in
     the order of their first mission: the searches of :func:`~bvlos.pipeline.missions.solve_missions`."""
-    grid = stages.area.grid
-    groups: dict[int, list[int]] = {}
-    for i, e in enumerate(stages.ends):
-        groups.setdefault(int(grid.flat_index(*e.start)), []).append(i)
-    return [tuple(g) for g in groups.values()]
+    return [tuple(g) for g in group_by_start(stages.area.grid, stages.ends)]
 
 
 def plan_missions(

@@ -15,8 +15,8 @@ RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of ``pipeline/b
   implicit search's column tables and per-pair temporaries: :data:`BYTES_PER_PAIR` (physical model:
   :data:`BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted exactly from the free cubes and the
   towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box: ``Σ_z (1+2z)²`` per tower
-  inside, and fewer at the edge, :func:`paper_pairs`); under the physical model it is bounded by
-  ``min(k, towers in range)`` per free cube (:func:`physical_pairs`);
+  inside, and fewer at the edge, :func:`bvlos.plan.estimate.count_pairs`); under the physical model it is bounded by
+  ``min(k, towers in range)`` per free cube (the same function);
 - the searches' buffers: :data:`SEARCH_BYTES_PER_VERTEX` per vertex (``min(free cubes, P) + P``) for each search
   held at once (one per distinct start, at most the cores);
 - a fixed :data:`FIXED_BYTES` for what planning loads whatever the box (the numba-compiled search, GDAL
@@ -168,71 +168,6 @@ def available_memory(meminfo: Path = Path("/proc/meminfo")) -> int | None:
     return None
 
 
-def _square_counts(free: NDArray[np.bool_], col: NDArray[np.int64], row: NDArray[np.int64], radius: int) -> int:
-    """Σ over towers of the free cubes of one level within Chebyshev ``radius`` cells (a summed-area table)."""
-    m, n = free.shape
-    table = np.zeros((m + 1, n + 1), dtype=np.int64)
-    np.cumsum(np.cumsum(free, axis=0, dtype=np.int64), axis=1, out=table[1:, 1:])
-    x0, x1 = np.clip(col - radius, 0, n), np.clip(col + radius + 1, 0, n)
-    y0, y1 = np.clip(row - radius, 0, m), np.clip(row + radius + 1, 0, m)
-    return int((table[y1, x1] - table[y0, x1] - table[y1, x0] + table[y0, x0]).sum())
-
-
-def paper_pairs(free: NDArray[np.bool_], tower_col: ArrayLike, tower_row: ArrayLike) -> int:
-    """The exact number of (free cube, visible tower) pairs of the paper's square rule.
-
-    Parameters
-    ----------
-    free
-        bool (h, m, n): the free cubes.
-    tower_col, tower_row
-        int (T,): the towers' ground cells (may lie outside the box).
-
-    Returns
-    -------
-    int
-        ``Σ_z Σ_t`` free cubes of level z within ``z`` cells (Chebyshev) of tower t: at most ``Σ_z (1+2z)²`` per
-        tower. What :func:`bvlos.model.link.visible_pairs` returns, counted in O(h·m·n + h·T) without building it.
-    """
-    free = np.asarray(free, dtype=bool)
-    col, row = np.asarray(tower_col, dtype=np.int64), np.asarray(tower_row, dtype=np.int64)
-    if col.size == 0:
-        return 0
-    return sum(_square_counts(free[z - 1], col, row, z) for z in range(1, free.shape[0] + 1))
-
-
-def physical_pairs(
-    free: NDArray[np.bool_], tower_col: ArrayLike, tower_row: ArrayLike, radius_cells: int, max_towers: int | None
-) -> int:
-    """An upper bound of the pairs of the physical model: every tower within range of a free cube, at most k.
-
-    Parameters
-    ----------
-    free
-        bool (h, m, n): the free cubes.
-    tower_col, tower_row
-        int (T,): the towers' ground cells.
-    radius_cells
-        the model's range in cells (``max_range_m / ℓ``; a square bounds the disc).
-    max_towers
-        k, the strongest towers kept per cube, or None (every one).
-    """
-    free = np.asarray(free, dtype=bool)
-    col, row = np.asarray(tower_col, dtype=np.int64), np.asarray(tower_row, dtype=np.int64)
-    h, m, n = free.shape
-    if col.size == 0:
-        return 0
-    radius = int(min(radius_cells, m + n))
-    total = 0
-    for z in range(h):
-        in_range = _square_counts(free[z], col, row, radius)
-        if max_towers is None:
-            total += in_range
-        else:
-            total += min(in_range, int(max_towers) * int(free[z].sum()))
-    return total
-
-
 def estimate_memory(
     area: Area,
     free: NDArray[np.bool_] | None = None,
@@ -263,11 +198,11 @@ def estimate_memory(
     if free is None or tower_col is None or tower_row is None:
         return est
     if area.link.model == "paper" or area.link.physical is None:
-        pairs = paper_pairs(free, tower_col, tower_row)
+        pairs = plan_estimate.count_pairs(free, tower_col, tower_row, "paper")
     else:
         physical = area.link.physical
         radius = area.tower_reach if physical.visibility != "square" else grid.levels
-        pairs = physical_pairs(free, tower_col, tower_row, radius, physical.max_towers)
+        pairs = plan_estimate.count_pairs(free, tower_col, tower_row, "physical", physical.max_towers, radius)
     share = float(np.asarray(free).mean()) if np.asarray(free).size else 0.0
     edges = int(pairs * (2 + NEIGHBOURS * share))
     is_physical = area.link.model == "physical" and area.link.physical is not None

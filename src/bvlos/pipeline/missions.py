@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from typing import Any
@@ -261,10 +261,10 @@ def solve_missions(
     depend on the number of threads.
     """
     grid = area.grid
-    by_start: dict[int, list[int]] = {}
-    for i, e in enumerate(ends):
-        by_start.setdefault(int(grid.flat_index(*e.start)), []).append(i)
-    groups = [(start, idx, [int(grid.flat_index(*ends[i].goal)) for i in idx]) for start, idx in by_start.items()]
+    groups = [
+        (int(grid.flat_index(*ends[idx[0]].start)), idx, [int(grid.flat_index(*ends[i].goal)) for i in idx])
+        for idx in group_by_start(grid, ends)
+    ]
     results: list[MissionResult | None] = [None] * len(ends)
 
     def run(start: int, goals: list[int]) -> tuple[list[Route | None], str]:
@@ -299,6 +299,15 @@ def solve_missions(
             for future in as_completed(futures):
                 record(*futures[future], *future.result())
     return [r for r in results if r is not None]
+
+
+def group_by_start(grid: Grid, ends: Sequence[MissionEnds]) -> list[list[int]]:
+    """Indices of the missions that share a start cube (one search each), one list per distinct start, in the
+    order of their first mission."""
+    groups: dict[int, list[int]] = {}
+    for i, e in enumerate(ends):
+        groups.setdefault(int(grid.flat_index(*e.start)), []).append(i)
+    return list(groups.values())
 
 
 def search_bytes(search: ImplicitGraph) -> int:

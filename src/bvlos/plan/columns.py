@@ -52,9 +52,3 @@ def canonical_of(q: NDArray[np.integer] | int, shape3d: tuple[int, int, int]) ->
     q = np.asarray(q, dtype=np.int64)
     z, r = q % h, q // h
     return (z * m + r // n) * n + r % n
-
-
-def column_order(shape3d: tuple[int, int, int]) -> NDArray[np.int64]:
-    """The canonical flat index of each column cube, int64 (h·m·n,): a permutation."""
-    h, m, n = shape3d
-    return np.arange(h * m * n, dtype=np.int64).reshape(h, m, n).transpose(1, 2, 0).ravel()

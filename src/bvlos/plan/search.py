@@ -511,23 +511,6 @@ def _trace(pred, start, goal):
     return out
 
 
-@numba.njit(cache=True)
-def _trace_next(succ, first, goal):
-    """Vertex path first .. goal from the successors of a backward search."""
-    k = 1
-    v = first
-    while v != goal:
-        v = succ[v]
-        k += 1
-    out = np.empty(k, dtype=np.int64)
-    v = first
-    for i in range(k):
-        out[i] = v
-        if i + 1 < k:
-            v = succ[v]
-    return out
-
-
 # --------------------------------------------------------------------------- public API
 
 
@@ -609,7 +592,7 @@ def _run_both_ways(
         return None, float("inf"), settled
     (_, pf, _, _), (_, pb, _, _) = sides
     head = _trace(pf, start, int(state[3]))
-    tail = _trace_next(pb, int(state[4]), goal)
+    tail = _trace(pb, goal, int(state[4]))[::-1]  # meet_b .. goal along the backward predecessors
     return np.concatenate([head, tail]), float(mu[0]), settled
 
 
