@@ -491,8 +491,9 @@ def test_corridor_route_by_hand():
     assert graph.cell_vertex(3) == 2 and graph.cell_vertex(2) is None
 
 
-@pytest.mark.parametrize("min_bytes", [0, 1 << 40])  # populated pages, numpy's allocator
-def test_search_buffers_are_filled_arrays(monkeypatch, min_bytes):
+@pytest.mark.parametrize("share", [0.0, 1e9])  # every search maps its buffers at once; none does
+@pytest.mark.parametrize("min_bytes", [0, 1 << 40])  # our own maps, numpy's allocator
+def test_search_buffers_are_filled_arrays(monkeypatch, min_bytes, share):
     from bvlos.plan import buffers
 
     monkeypatch.setattr(buffers, "POPULATE_MIN_BYTES", min_bytes)
@@ -502,7 +503,13 @@ def test_search_buffers_are_filled_arrays(monkeypatch, min_bytes):
     assert b.dtype == np.int32 and np.all(b == -1)
     a[3], b[5] = 1.5, 7  # writable
     assert a[3] == 1.5 and b[5] == 7 and buffers.full(0, 0.0).size == 0
+    for populate in (True, False):
+        z = buffers.zeros(1000, np.int64, populate=populate)
+        assert z.shape == (1000,) and z.dtype == np.int64 and not z.any()
+        z[999] = 5
+        assert z[999] == 5
     monkeypatch.setattr(search, "_HEAP_CAPACITY", 1)  # and a search on them gives the routes of the explicit graph
+    monkeypatch.setattr(search, "_POPULATE_SHARE", share)
     case = Case(5, quantised=True, per_pair_hsr=False)
     start = case.covered[len(case.covered) // 2]
     goals, explicit, implicit = all_routes(case, Objective(), FlightRules(), start)
@@ -510,3 +517,24 @@ def test_search_buffers_are_filled_arrays(monkeypatch, min_bytes):
         assert (a_route is None) == (b_route is None)
         if a_route is not None:
             assert_same_route(a_route, b_route)
+    graphs = case.explicit(Objective(), FlightRules()), case.implicit(Objective(), FlightRules())
+    for goal in goals[:: max(1, len(goals) // 5)].tolist():  # both ways (one goal each)
+        (a_route,) = solve_explicit(graphs[0], start, [goal], unreachable="none")
+        (b_route,) = solve_implicit(graphs[1], start, [goal], unreachable="none")
+        assert (a_route is None) == (b_route is None)
+        if a_route is not None:
+            assert_same_route(a_route, b_route)
+
+
+def test_distance_labels_keep_order_and_value():
+    """bvlos.plan.labels: label 0 is +inf, labels order as the distances reversed, and round-trip exactly."""
+    from bvlos.plan.labels import INF_BITS, distance, distances, label
+
+    d = np.array([0.0, 5e-324, 1e-300, 1e-12, 0.5, 0.6931471805599453, 1.0, 2.0 + 2**-51, 1e300, np.inf])
+    labels = np.array([label(x) for x in d])
+    assert labels[0] == INF_BITS == 0x7FF0000000000000 and labels[-1] == 0
+    assert np.all(np.diff(labels) < 0)  # a smaller distance has a larger label
+    assert distances(labels).tolist() == d.tolist()
+    assert [distance(lab) for lab in labels] == d.tolist()
+    assert label(-0.0 + 0.0) == INF_BITS  # a zero-weight edge from distance 0 (the kernels' -ln 1 = -0.0)
+    assert not np.zeros(3, dtype=np.int64).any() and np.isinf(distances(np.zeros(3, dtype=np.int64))).all()

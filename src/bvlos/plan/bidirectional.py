@@ -1,12 +1,19 @@
 """Bidirectional Dijkstra kernels for one start and one goal, on the explicit and the implicit graph.
 
 A forward search from the start and a backward search (along reversed edges) from the goal run in
-turn: the side whose heap top is smaller steps (the forward one on a tie). Every edge ``a -> b``
-scanned by either side while the other has reached its far end gives a candidate path of length
-``df[a] + w + db[b]``; ``mu`` is the least candidate, and the search stops once
-``top_f + top_b ≥ mu`` (or a heap is empty). On a box with the start and the goal far apart each
-side settles about the ball of half the route's cost, so a long mission settles roughly half the
-vertices a one-way search does.
+turn: the side that has settled fewer vertices steps (the forward one on a tie). Every edge
+``a -> b`` scanned by either side while the other has reached its far end gives a candidate path of
+length ``df[a] + w + db[b]``; ``mu`` is the least candidate, and the search stops once
+``top_f + top_b ≥ mu`` (or a heap is empty), whichever side stepped. On a box with the start and the
+goal far apart a long mission settles roughly half the vertices a one-way search does.
+
+Why balance the settled vertices rather than the distances (stepping the side whose heap top is
+smaller): the cost of a route is mostly its handovers (``-ln 0.5`` each under the physical model,
+moves cost 10⁻⁵ to 10⁻³), so a side floods a whole tower's coverage at almost one distance, and one
+side's ball of a given radius can hold several times the other's. Measured at 1000 × 1000 × 12
+(``pipeline/bench_city.py``): a 2 km mission under the physical model settled 1.5 M vertices instead
+of 2.8 M (1.1 s instead of 2.4 s), the box diagonal 37.7 M instead of 35.8 M (about 5 % more
+time); under the paper preset both rules settle the same to 2 %.
 
 Tie-break (why both kernels return the same route, as the one-way kernels of
 :mod:`bvlos.plan.search` do): the heaps pop in (distance, vertex id) order and predecessors change
@@ -17,9 +24,10 @@ which a vertex's edges are scanned. Both graphs number their vertices in the col
 :mod:`bvlos.plan.columns` (the explicit one renumbered by :func:`bvlos.plan.search.solve_explicit`).
 The implicit kernel inlines its heap pop and tower lookups (as the one-way kernel does).
 
-State: ``state`` int64 (5,) = (forward heap size, backward heap size, settled vertices, meet_a,
-meet_b); ``mu`` float64 (1,). A kernel returns 0 when the search is over, 1 when the forward heap
-needs room, 2 when the backward heap does (the driver grows it and calls again). The route is
+State: ``state`` int64 (6,) = (forward heap size, backward heap size, forward settled vertices,
+meet_a, meet_b, backward settled vertices); ``mu`` float64 (1,). A kernel returns 0 when the
+search is over, 1 when the forward heap needs room, 2 when the backward heap does (the driver grows
+it and calls again). The route is
 ``start .. meet_a`` by the forward predecessors, then ``meet_b .. goal`` by the backward ones
 (``pb[v]`` is the next vertex toward the goal).
 """
@@ -31,6 +39,7 @@ import numpy as np
 
 from bvlos.plan.columns import column_deltas
 from bvlos.plan.heap import pop, push
+from bvlos.plan.labels import distance, label
 
 
 @numba.njit(cache=True, inline="always")
@@ -42,12 +51,9 @@ def _better(cand, a, b, mu, state):
 @numba.njit(cache=True, inline="always")
 def _side(hkf, hkb, state, mu):
     """0: stop; 1: step forward; 2: step backward."""
-    inf = np.inf
-    top_f = hkf[0] if state[0] > 0 else inf
-    top_b = hkb[0] if state[1] > 0 else inf
-    if state[0] == 0 or state[1] == 0 or top_f + top_b >= mu[0]:
+    if state[0] == 0 or state[1] == 0 or hkf[0] + hkb[0] >= mu[0]:
         return 0
-    return 1 if top_f <= top_b else 2
+    return 1 if state[2] <= state[5] else 2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -85,7 +91,7 @@ def bidirectional_csr(indptr, indices, data, rindptr, rindices, rdata, df, pf, h
             state[1] -= 1
             if du > db[u]:
                 continue
-            state[2] += 1
+            state[5] += 1
             for e in range(rindptr[u], rindptr[u + 1]):
                 x = rindices[e]
                 d = du + rdata[e]
@@ -106,14 +112,15 @@ def bidirectional_implicit(
     block_offsets, df, pf, hkf, hif, db, pb, hkb, hib, state, mu, max_degree,
 ):  # fmt: skip
     """Bidirectional Dijkstra on the implicit graph of :func:`bvlos.plan.search.solve_implicit` (its column
-    vertex ids, edges and tie-break). Returns 0, 1 or 2 (module docstring)."""
+    vertex ids, edges and tie-break). ``df``, ``db``: distance labels (:mod:`bvlos.plan.labels`).
+    Returns 0, 1 or 2 (module docstring)."""
     n_cubes = h * m * n
     nh = n * h
     delta, block_delta = column_deltas(h, n, offsets, block_offsets)
     while True:
         if state[0] == 0 or state[1] == 0 or hkf[0] + hkb[0] >= mu[0]:  # as _side, inlined
             return 0
-        if hkf[0] <= hkb[0]:
+        if state[2] <= state[5]:  # the side that has settled fewer vertices steps
             if state[0] + max_degree > hkf.size:
                 return 1
             size = state[0]
@@ -139,34 +146,37 @@ def bidirectional_implicit(
                 hkf[i] = d
                 hif[i] = v
             state[0] = size
-            if du > df[u]:
+            if label(du) < df[u]:
                 continue
             state[2] += 1
             if u < n_cubes:  # cell vertex: up-edges to its pairs
                 for j in range(indptr[u], indptr[u + 1]):
                     d = du + w_up[j]
                     v = n_cubes + j
-                    if d < df[v]:
-                        df[v] = d
+                    ld = label(d)
+                    if ld > df[v]:
+                        df[v] = ld
                         pf[v] = u
                         push(hkf, hif, state[0], d, v)
                         state[0] += 1
-                    if d < np.inf and db[v] < np.inf:
-                        cand = d + db[v]
+                    if d < np.inf and db[v] != 0:
+                        cand = d + distance(db[v])
                         if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and v < state[4]))):
                             mu[0], state[3], state[4] = cand, u, v
                 continue
             j = u - n_cubes
             f = pair_cube[j]
             t = tower[j]
+            r = j - indptr[f]  # t's rank in its cube
             d = du + 0.0  # the down-edge
-            if d < df[f]:
-                df[f] = d
+            ld = label(d)
+            if ld > df[f]:
+                df[f] = ld
                 pf[f] = u
                 push(hkf, hif, state[0], d, f)
                 state[0] += 1
-            if db[f] < np.inf:
-                cand = d + db[f]
+            if db[f] != 0:
+                cand = d + distance(db[f])
                 if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and f < state[4]))):
                     mu[0], state[3], state[4] = cand, u, f
             z = f % h
@@ -178,22 +188,25 @@ def bidirectional_implicit(
                 zz = z + offsets[o, 0]
                 if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
                     continue
-                g = f + delta[o]  # find tower t in the sorted list of cube g (inlined)
-                k = indptr[g]
+                g = f + delta[o]  # find tower t in cube g's sorted list: first at t's rank r in cube f
+                k0 = indptr[g]
                 end = indptr[g + 1]
-                if end - k > 8:
-                    hi = end
-                    while k < hi:
-                        mid = (k + hi) >> 1
-                        if tower[mid] < t:
-                            k = mid + 1
-                        else:
-                            hi = mid
-                else:
-                    while k < end and tower[k] < t:
-                        k += 1
-                if k == end or tower[k] != t:
-                    continue
+                k = k0 + r
+                if k >= end or tower[k] != t:
+                    k = k0
+                    if end - k0 > 8:
+                        hi = end
+                        while k < hi:
+                            mid = (k + hi) >> 1
+                            if tower[mid] < t:
+                                k = mid + 1
+                            else:
+                                hi = mid
+                    else:
+                        while k < end and tower[k] < t:
+                            k += 1
+                    if k == end or tower[k] != t:
+                        continue
                 w = w_move[k]
                 if not w < np.inf:
                     continue
@@ -209,13 +222,14 @@ def bidirectional_implicit(
                     w = w + flight[o]
                 d = du + w
                 v = n_cubes + k
-                if d < df[v]:
-                    df[v] = d
+                ld = label(d)
+                if ld > df[v]:
+                    df[v] = ld
                     pf[v] = u
                     push(hkf, hif, state[0], d, v)
                     state[0] += 1
-                if db[v] < np.inf:
-                    cand = d + db[v]
+                if db[v] != 0:
+                    cand = d + distance(db[v])
                     if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and v < state[4]))):
                         mu[0], state[3], state[4] = cand, u, v
         else:
@@ -244,34 +258,37 @@ def bidirectional_implicit(
                 hkb[i] = d
                 hib[i] = v
             state[1] = size
-            if du > db[u]:
+            if label(du) < db[u]:
                 continue
-            state[2] += 1
+            state[5] += 1
             if u < n_cubes:  # cell vertex: reversed down-edges (weight 0) from its pairs
                 for j in range(indptr[u], indptr[u + 1]):
                     d = du + 0.0
                     xv = n_cubes + j
-                    if d < db[xv]:
-                        db[xv] = d
+                    ld = label(d)
+                    if ld > db[xv]:
+                        db[xv] = ld
                         pb[xv] = u
                         push(hkb, hib, state[1], d, xv)
                         state[1] += 1
-                    if df[xv] < np.inf:
-                        cand = df[xv] + d
+                    if df[xv] != 0:
+                        cand = distance(df[xv]) + d
                         if cand < mu[0] or (cand == mu[0] and (xv < state[3] or (xv == state[3] and u < state[4]))):
                             mu[0], state[3], state[4] = cand, xv, u
                 continue
             j = u - n_cubes
             g = pair_cube[j]
             t = tower[j]
+            r = j - indptr[g]  # t's rank in its cube
             d = du + w_up[j]  # the reversed up-edge from cell g
-            if d < db[g]:
-                db[g] = d
+            ld = label(d)
+            if ld > db[g]:
+                db[g] = ld
                 pb[g] = u
                 push(hkb, hib, state[1], d, g)
                 state[1] += 1
-            if d < np.inf and df[g] < np.inf:
-                cand = df[g] + d
+            if d < np.inf and df[g] != 0:
+                cand = distance(df[g]) + d
                 if cand < mu[0] or (cand == mu[0] and (g < state[3] or (g == state[3] and u < state[4]))):
                     mu[0], state[3], state[4] = cand, g, u
             w0 = w_move[j]
@@ -286,22 +303,25 @@ def bidirectional_implicit(
                 zz = z - offsets[o, 0]
                 if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
                     continue
-                f = g - delta[o]
-                k = indptr[f]
+                f = g - delta[o]  # find tower t in cube f's sorted list: first at t's rank r in cube g
+                k0 = indptr[f]
                 end = indptr[f + 1]
-                if end - k > 8:
-                    hi = end
-                    while k < hi:
-                        mid = (k + hi) >> 1
-                        if tower[mid] < t:
-                            k = mid + 1
-                        else:
-                            hi = mid
-                else:
-                    while k < end and tower[k] < t:
-                        k += 1
-                if k == end or tower[k] != t:
-                    continue
+                k = k0 + r
+                if k >= end or tower[k] != t:
+                    k = k0
+                    if end - k0 > 8:
+                        hi = end
+                        while k < hi:
+                            mid = (k + hi) >> 1
+                            if tower[mid] < t:
+                                k = mid + 1
+                            else:
+                                hi = mid
+                    else:
+                        while k < end and tower[k] < t:
+                            k += 1
+                    if k == end or tower[k] != t:
+                        continue
                 if not corner_cutting:
                     ok = True
                     for b in range(block_ptr[o], block_ptr[o + 1]):
@@ -315,12 +335,13 @@ def bidirectional_implicit(
                     w = w + flight[o]
                 d = du + w
                 xv = n_cubes + k
-                if d < db[xv]:
-                    db[xv] = d
+                ld = label(d)
+                if ld > db[xv]:
+                    db[xv] = ld
                     pb[xv] = u
                     push(hkb, hib, state[1], d, xv)
                     state[1] += 1
-                if df[xv] < np.inf:
-                    cand = df[xv] + d
+                if df[xv] != 0:
+                    cand = distance(df[xv]) + d
                     if cand < mu[0] or (cand == mu[0] and (xv < state[3] or (xv == state[3] and u < state[4]))):
                         mu[0], state[3], state[4] = cand, xv, u

@@ -9,6 +9,12 @@ populated buffers (``pipeline/bench_city.py``). :func:`full` asks for populated 
 platform has ``MAP_POPULATE`` (Linux) and falls back to :func:`numpy.full` elsewhere, for small
 arrays, and for searches expected to reach a small part of the box (which then fault in only the
 pages they touch: :func:`bvlos.plan.search.solve_implicit` decides).
+
+:func:`zeros` is for arrays that start at zero (the distance labels of :mod:`bvlos.plan.labels`):
+fresh anonymous pages are zero, so a populated map needs no fill, and an unpopulated one costs
+nothing until a page is written. It maps the unpopulated ones itself, in 4 KiB pages: numpy asks
+for transparent huge pages on large arrays, and a search that writes a few vertices per 2 MiB then
+faults in and zeroes all of it (a 2 km mission at 1000 × 1000 × 12 physical: about 1 s of its 3.4 s).
 """
 
 from __future__ import annotations
@@ -22,19 +28,36 @@ from numpy.typing import DTypeLike, NDArray
 POPULATE_MIN_BYTES = 1 << 24
 
 
+def _mapped(nbytes: int, populate: bool = True) -> mmap.mmap | None:
+    """An anonymous private map of ``nbytes``, its pages mapped at once if ``populate``; None below
+    :data:`POPULATE_MIN_BYTES`, without ``MAP_POPULATE`` when asked for it, or when the map fails
+    (numpy's allocator decides then)."""
+    flag = getattr(mmap, "MAP_POPULATE", 0)
+    if nbytes < max(POPULATE_MIN_BYTES, 1) or (populate and not flag):
+        return None
+    try:
+        return mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | (flag if populate else 0))
+    except (OSError, AttributeError):  # not enough memory to map it all now, or no anonymous maps here
+        return None
+
+
+def zeros(n: int, dtype: DTypeLike = np.float64, *, populate: bool = True) -> NDArray:
+    """A 1-D array of ``n`` zeros, its pages mapped at once when large and ``populate``, else faulted in
+    4 KiB at a time as they are written. The memory is released when the array (and every view of it)
+    is garbage-collected."""
+    dt = np.dtype(dtype)
+    buf = _mapped(int(n) * dt.itemsize, populate)
+    return np.zeros(n, dtype=dt) if buf is None else np.frombuffer(buf, dtype=dt, count=int(n))
+
+
 def full(n: int, fill_value: float, dtype: DTypeLike = np.float64, *, populate: bool = True) -> NDArray:
     """A 1-D array of ``n`` elements set to ``fill_value``, its pages mapped at once when large and ``populate``.
 
     The memory is released when the array (and every view of it) is garbage-collected.
     """
     dt = np.dtype(dtype)
-    nbytes = int(n) * dt.itemsize
-    flag = getattr(mmap, "MAP_POPULATE", 0)
-    if not populate or nbytes < max(POPULATE_MIN_BYTES, 1) or not flag:
-        return np.full(n, fill_value, dtype=dt)
-    try:
-        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | flag)
-    except OSError:  # not enough memory to map it all now: numpy's lazy allocation decides
+    buf = _mapped(int(n) * dt.itemsize) if populate else None
+    if buf is None:
         return np.full(n, fill_value, dtype=dt)
     out = np.frombuffer(buf, dtype=dt, count=int(n))
     out.fill(fill_value)

@@ -62,6 +62,7 @@ from bvlos.plan.graph import (
     up_weight,
 )
 from bvlos.plan.heap import pop, push
+from bvlos.plan.labels import INF_BITS, distances, label
 from bvlos.plan.route import Route, route_from_vertices
 
 log = logging.getLogger(__name__)
@@ -380,7 +381,7 @@ def _dijkstra_implicit(
     block_ptr,
     block_offsets,
     goals,
-    dist,
+    lab,
     pred,
     hkey,
     hid,
@@ -392,7 +393,8 @@ def _dijkstra_implicit(
     """Dijkstra on the implicit graph in column order (:mod:`bvlos.plan.columns`); vertex ids: column
     cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column order).
 
-    Returns (size, remaining, settled) as :func:`_dijkstra_csr`.
+    ``lab`` holds distance labels (:mod:`bvlos.plan.labels`). Returns (size, remaining, settled) as
+    :func:`_dijkstra_csr`.
     """
     n_cubes = h * m * n
     nh = n * h
@@ -421,7 +423,7 @@ def _dijkstra_implicit(
                 i = best
             hkey[i] = d
             hid[i] = v
-        if du > dist[u]:
+        if label(du) < lab[u]:  # stale: du > dist(u)
             continue
         settled += 1
         if u < n_cubes:  # cell vertex: up-edges to its pairs
@@ -432,8 +434,9 @@ def _dijkstra_implicit(
             for j in range(indptr[u], indptr[u + 1]):
                 d = du + w_up[j]
                 v = n_cubes + j
-                if d < dist[v]:
-                    dist[v] = d
+                ld = label(d)
+                if ld > lab[v]:
+                    lab[v] = ld
                     pred[v] = u
                     push(hkey, hid, size, d, v)
                     size += 1
@@ -441,9 +444,11 @@ def _dijkstra_implicit(
         j = u - n_cubes
         f = pair_cube[j]
         t = tower[j]
+        r = j - indptr[f]  # t's rank in its cube
         d = du + 0.0  # the down-edge
-        if d < dist[f]:
-            dist[f] = d
+        ld = label(d)
+        if ld > lab[f]:
+            lab[f] = ld
             pred[f] = u
             push(hkey, hid, size, d, f)
             size += 1
@@ -456,22 +461,25 @@ def _dijkstra_implicit(
             zz = z + offsets[o, 0]
             if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
                 continue
-            g = f + delta[o]  # find tower t in the sorted list of cube g (inlined)
-            k = indptr[g]
+            g = f + delta[o]  # find tower t in cube g's sorted list: first at t's rank r in cube f
+            k0 = indptr[g]
             end = indptr[g + 1]
-            if end - k > 8:
-                hi = end
-                while k < hi:
-                    mid = (k + hi) >> 1
-                    if tower[mid] < t:
-                        k = mid + 1
-                    else:
-                        hi = mid
-            else:
-                while k < end and tower[k] < t:
-                    k += 1
-            if k == end or tower[k] != t:
-                continue
+            k = k0 + r
+            if k >= end or tower[k] != t:
+                k = k0
+                if end - k0 > 8:
+                    hi = end
+                    while k < hi:
+                        mid = (k + hi) >> 1
+                        if tower[mid] < t:
+                            k = mid + 1
+                        else:
+                            hi = mid
+                else:
+                    while k < end and tower[k] < t:
+                        k += 1
+                if k == end or tower[k] != t:
+                    continue
             w = w_move[k]
             if not w < np.inf:
                 continue
@@ -487,8 +495,9 @@ def _dijkstra_implicit(
                 w = w + flight[o]
             d = du + w
             v = n_cubes + k
-            if d < dist[v]:
-                dist[v] = d
+            ld = label(d)
+            if ld > lab[v]:
+                lab[v] = ld
                 pred[v] = u
                 push(hkey, hid, size, d, v)
                 size += 1
@@ -530,6 +539,25 @@ def _check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDAr
     return goals.astype(np.int64)
 
 
+def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool, labels: bool) -> list[NDArray]:
+    """[dist, pred, heap keys, heap ids] of one search from ``root``: distances as float64 (``inf``:
+    unreached), or with ``labels`` as the zero-started labels of :mod:`bvlos.plan.labels`; int32 ids
+    while they fit."""
+    itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
+    if labels:
+        dist = buffers.zeros(n_vertices, np.int64, populate=populate)
+        pred: NDArray[np.integer] = buffers.zeros(n_vertices, itype, populate=populate)
+        dist[root] = INF_BITS  # the label of distance 0
+    else:
+        dist = buffers.full(n_vertices, np.inf, populate=populate)
+        pred = buffers.full(n_vertices, -1, dtype=itype, populate=populate)
+        dist[root] = 0.0
+    hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
+    hid = np.empty(hkey.size, dtype=itype)
+    hkey[0], hid[0] = 0.0, root
+    return [dist, pred, hkey, hid]
+
+
 def _run(
     kernel: Callable[..., tuple[int, int, int]],
     args: tuple[object, ...],
@@ -538,14 +566,10 @@ def _run(
     goals: NDArray[np.int64],
     max_degree: int,
     populate: bool = False,
-) -> tuple[NDArray[np.float64], NDArray[np.integer], int]:
-    """Drive a Dijkstra kernel from ``start``: (dist, pred, settled vertices), int32 ids while they fit."""
-    itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
-    dist = buffers.full(n_vertices, np.inf, populate=populate)
-    pred: NDArray[np.integer] = buffers.full(n_vertices, -1, dtype=itype, populate=populate)
-    hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
-    hid = np.empty(hkey.size, dtype=itype)
-    dist[start], hkey[0], hid[0] = 0.0, 0.0, start
+    labels: bool = False,
+) -> tuple[NDArray, NDArray[np.integer], int]:
+    """Drive a Dijkstra kernel from ``start``: (dist or labels, pred, settled vertices)."""
+    dist, pred, hkey, hid = _search_buffers(n_vertices, start, max_degree, populate, labels)
     size, remaining, settled = 1, goals.size, 0
     while True:
         size, remaining, settled = kernel(*args, goals, dist, pred, hkey, hid, size, remaining, settled, max_degree)
@@ -564,19 +588,12 @@ def _run_both_ways(
     goal: int,
     max_degree: int,
     populate: bool = False,
+    labels: bool = False,
 ) -> tuple[NDArray[np.int64] | None, float, int]:
     """Drive a bidirectional kernel (:mod:`bvlos.plan.bidirectional`) from ``start`` to ``goal``:
     (vertex path or None when there is none, its weighted cost, settled vertices)."""
-    itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
-    sides = []
-    for root in (start, goal):
-        dist = buffers.full(n_vertices, np.inf, populate=populate)
-        pred: NDArray[np.integer] = buffers.full(n_vertices, -1, dtype=itype, populate=populate)
-        hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
-        hid = np.empty(hkey.size, dtype=itype)
-        dist[root], hkey[0], hid[0] = 0.0, 0.0, root
-        sides.append([dist, pred, hkey, hid])
-    state = np.array([1, 1, 0, -1, -1], dtype=np.int64)
+    sides = [_search_buffers(n_vertices, root, max_degree, populate, labels) for root in (start, goal)]
+    state = np.array([1, 1, 0, -1, -1, 0], dtype=np.int64)
     mu = np.array([np.inf])
     while True:
         (df, pf, hkf, hif), (db, pb, hkb, hib) = sides
@@ -587,7 +604,7 @@ def _run_both_ways(
         log.debug("%s heap grown to %d entries", "forward" if code == 1 else "backward", 2 * side[2].size)
         side[2] = np.concatenate([side[2], np.empty_like(side[2])])
         side[3] = np.concatenate([side[3], np.empty_like(side[3])])
-    settled = int(state[2])
+    settled = int(state[2] + state[5])
     if not np.isfinite(mu[0]):
         return None, float("inf"), settled
     (_, pf, _, _), (_, pb, _, _) = sides
@@ -624,19 +641,21 @@ def _collect(
     goal_vertices: list[int | None],
     goals: NDArray[np.int64],
     start: int,
-    dist: NDArray[np.float64],
+    dist_of: Callable[[int], float],
     pred: NDArray[np.integer],
     unreachable: str,
 ) -> list[tuple[NDArray[np.int64], float] | None]:
-    """Per goal, (vertex path, weighted cost), or None when not reached; raise for "raise"."""
+    """Per goal, (vertex path, weighted cost), or None when not reached; raise for "raise".
+    ``dist_of``: a vertex's distance, ``inf`` when unreached."""
     out: list[tuple[NDArray[np.int64], float] | None] = []
     missing = []
     for flat, g in zip(goals.tolist(), goal_vertices, strict=True):
-        if g is None or not np.isfinite(dist[g]):
+        d = np.inf if g is None else dist_of(g)
+        if not np.isfinite(d):
             missing.append(flat)
             out.append(None)
         else:
-            out.append((_trace(pred, start, g), float(dist[g])))
+            out.append((_trace(pred, start, g), d))
     if missing and unreachable == "raise":
         raise NoRouteError(
             f"no path of free cells with tower coverage joins the start cell to goal cell(s) {missing} (flat indices)"
@@ -727,7 +746,7 @@ def solve_explicit(
         args = (mat.indptr, mat.indices, mat.data, n_cells)
         dist, pred, settled = _run(_dijkstra_csr, args, graph.n_vertices, s, targets, max_degree)
         log.debug("explicit search settled %s vertices", f"{settled:,}")
-        found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
+        found = _collect(goal_vertices, goals, s, lambda g: float(dist[g]), pred, unreachable)
     return [None if r is None else route_from_vertices(graph, order[r[0]], weighted_cost=r[1]) for r in found]
 
 
@@ -790,13 +809,15 @@ def solve_implicit(
     populate = math.pi * reach**2 / (m * n) >= _POPULATE_SHARE
     if _both_ways(bidirectional, targets):
         goal = int(targets[0])
-        path, cost, settled = _run_both_ways(bidirectional_implicit, args, n_vertices, s, goal, max_degree, populate)
+        path, cost, settled = _run_both_ways(
+            bidirectional_implicit, args, n_vertices, s, goal, max_degree, populate, labels=True
+        )
         log.debug("implicit search (both ways) settled %s vertices", f"{settled:,}")
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
-        dist, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree, populate)
+        lab, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree, populate, labels=True)
         log.debug("implicit search settled %s vertices", f"{settled:,}")
-        found = _collect(goal_vertices, goals, s, dist, pred, unreachable)
+        found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
     return [None if r is None else _route_from_path(graph, r[0], r[1]) for r in found]
 
 
