@@ -25,6 +25,7 @@ from bvlos.plan.estimate import (
     BYTES_PER_PAIR_PAPER,
     FIXED_BYTES,
     SEARCH_BYTES_PER_VERTEX,
+    buffers_written,
     count_pairs,
     estimate_plan,
 )
@@ -70,6 +71,21 @@ def test_a_mission_searches_the_vertices_within_its_length() -> None:
     long = estimate_plan((12, 1000, 1000), 4000, "physical", mission_lengths_m=[14142.0]).stage_seconds["search"]
     assert short == pytest.approx(0.12566 * whole, rel=1e-3)
     assert long == pytest.approx(whole)
+
+
+def test_a_short_search_holds_only_the_buffers_it_writes() -> None:
+    # a search reaching 1 % of the box writes 1 % of its labels; one reaching 25 % or more maps them whole
+    assert buffers_written([0.01], 1) == 0.01
+    assert buffers_written([0.25, 0.01], 2) == pytest.approx(1.01)
+    assert buffers_written([0.01, 0.5, 0.02], 2) == pytest.approx(1.02)  # the two largest held at once
+    assert buffers_written([0.01, 0.02], 2, "explicit") == 2.0  # the explicit search fills its arrays
+    assert buffers_written([], 2) == 1.0
+    # 1000 x 1000 cells of 10 m: the 2 km mission's search (12.6 % of the box) and the diagonal's, at once
+    h, g = 12, 1000 * 1000
+    both = estimate_plan((h, 1000, 1000), 4000, "paper", pairs=10**7, mission_lengths_m=[2000.0, 14142.0])
+    diagonal = estimate_plan((h, 1000, 1000), 4000, "paper", pairs=10**7, mission_lengths_m=[14142.0])
+    vertices = min(int(0.945 * h * g), 10**7) + 10**7
+    assert both.bytes - diagonal.bytes == pytest.approx(0.12566 * vertices * SEARCH_BYTES_PER_VERTEX, rel=1e-3)
 
 
 def test_estimate_grows_with_the_box_and_the_explicit_graph() -> None:

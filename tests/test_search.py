@@ -509,7 +509,7 @@ def test_search_buffers_are_filled_arrays(monkeypatch, min_bytes, share):
         z[999] = 5
         assert z[999] == 5
     monkeypatch.setattr(search, "_HEAP_CAPACITY", 1)  # and a search on them gives the routes of the explicit graph
-    monkeypatch.setattr(search, "_POPULATE_SHARE", share)
+    monkeypatch.setattr(buffers, "POPULATE_SHARE", share)
     case = Case(5, quantised=True, per_pair_hsr=False)
     start = case.covered[len(case.covered) // 2]
     goals, explicit, implicit = all_routes(case, Objective(), FlightRules(), start)

@@ -19,7 +19,9 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     manifest.json           version, area file, inputs, settings, grid, sizes, outputs' hashes, run timings
     .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
 
-The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.outdir`).
+The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.outdir`). The GeoTIFFs are
+written in a second thread while the vectors, plans and maps are made (GDAL compresses them without holding
+Python's lock): at 1000 × 1000 × 12 cubes that hides their 0.9 s behind the maps.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import json
 import logging
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -123,6 +126,13 @@ def _step(timings: dict[str, float], name: str, progress: Callable[[str, int, in
         progress("write", done[0], total)
 
 
+def _timed(function: Callable[..., Any], *args: Any) -> float:
+    """Call ``function(*args)``; its wall time, seconds."""
+    t0 = time.perf_counter()
+    function(*args)
+    return time.perf_counter() - t0
+
+
 def _sizes(plan: AreaPlan | AreaLayers) -> dict[str, int]:
     layers = plan.layers
     sizes = {
@@ -154,11 +164,11 @@ def write_maps(tmp: Path, plan: AreaPlan | AreaLayers, legs: list[RouteLegs], zo
 
     results = list(plan.results) if isinstance(plan, AreaPlan) else []
     layers, grid, area = plan.layers, plan.grid, plan.area
-    cuts = ", ".join(f"{v} {k}" for k, v in _sizes(plan).items() if k in ("towers",))
     fig = overview_figure(
         grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
         towers=plan.towers, zones=zones, legs=legs, missions=results,
-        title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, {cuts}",
+        title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
+        f"{len(plan.towers)} towers",
         note=_note(plan),
     )  # fmt: skip
     save_png(fig, tmp / "overview.png")
@@ -215,9 +225,12 @@ def write_outputs(
     if progress is not None:
         progress("write", 0, total)
     flight = area.flight
-    with terminate_as_interrupt(), staged_output(out, legacy_names=LEGACY_NAMES) as tmp:
-        with _step(timings, "layers", progress, done, total):
-            write_layers(tmp / "layers", plan)
+    with (
+        terminate_as_interrupt(),
+        staged_output(out, legacy_names=LEGACY_NAMES) as tmp,
+        ThreadPoolExecutor(max_workers=1, thread_name_prefix="bvlos-layers") as layer_thread,
+    ):  # the executor is left (its thread joined) before the staging folder is swapped in or removed
+        layers_written = layer_thread.submit(_timed, write_layers, tmp / "layers", plan)
         fault_point("writing")
         legs: list[RouteLegs] = []
         ids = plan.towers.table["tower_id"].to_numpy()
@@ -249,8 +262,11 @@ def write_outputs(
         if is_plan:
             with _step(timings, "summary", progress, done, total):
                 write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))
+        with _step(timings, "layers", progress, done, total):
+            layers_time = layers_written.result()  # raises what writing them raised
         with _step(timings, "qgis", progress, done, total):
             write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
+        timings["write.layers"] = layers_time  # their own time, in the second thread
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(

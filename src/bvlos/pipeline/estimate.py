@@ -18,7 +18,9 @@ RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of ``pipeline/b
   inside, and fewer at the edge, :func:`bvlos.plan.estimate.count_pairs`); under the physical model it is bounded by
   ``min(k, towers in range)`` per free cube (the same function);
 - the searches' buffers: :data:`SEARCH_BYTES_PER_VERTEX` per vertex (``min(free cubes, P) + P``) for each search
-  held at once (one per distinct start, at most the cores);
+  held at once (one per distinct start, at most the cores), times the share of them it writes
+  (:func:`bvlos.plan.estimate.buffers_written`: all of them for a search expected to reach a quarter of the
+  box or more, else about that share);
 - a fixed :data:`FIXED_BYTES` for what planning loads whatever the box (the numba-compiled search, GDAL
   drivers, scipy, matplotlib for the maps);
 - edges ``E = P·(2 + 26·φ)`` with φ the free share of the cubes (an up and a down edge per pair, and a move to
@@ -91,7 +93,7 @@ class MemoryEstimate:
     vertices
         search vertices (covered cubes, at most the free ones, and pairs).
     searches
-        searches whose buffers are held at once (one per start, at most the cores).
+        search buffers held at once, in whole buffers (:func:`bvlos.plan.estimate.buffers_written`).
     """
 
     cubes: float
@@ -101,7 +103,7 @@ class MemoryEstimate:
     per_cube_bytes: int = BYTES_PER_CUBE
     per_pair_bytes: int = BYTES_PER_PAIR
     vertices: int = 0
-    searches: int = 1
+    searches: float = 1.0
 
     @property
     def layers_bytes(self) -> float:
@@ -215,7 +217,7 @@ def estimate_memory(
         per_cube_bytes=est.per_cube_bytes,
         per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if is_physical else BYTES_PER_PAIR,
         vertices=min(int(np.count_nonzero(free)), pairs) + pairs,
-        searches=max(1, min(starts, os.cpu_count() or 1)),
+        searches=plan_estimate.buffers_written(plan_estimate.reach_shares(area), min(starts, os.cpu_count() or 1)),
     )
 
 

@@ -26,6 +26,8 @@ from numpy.typing import DTypeLike, NDArray
 
 #: Below this many bytes numpy's allocator is used.
 POPULATE_MIN_BYTES = 1 << 24
+#: A search expected to reach this share of the box maps its buffers at once (:func:`bvlos.plan.search.solve_implicit`).
+POPULATE_SHARE = 0.25
 
 
 def _mapped(nbytes: int, populate: bool = True) -> mmap.mmap | None:

@@ -21,9 +21,12 @@ tower; φ the free share of the cubes, s the share of those neighbours that see 
   side ``2·range + 1``, so an upper bound), which is ``k`` per free cube at city densities.
 
 Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTES_PER_GROUND_CELL`·G +
-bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·S (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
-graph is built), with V = min(free cubes, P) + P the vertices and S the searches held at once (one per
-start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`). The constants are fitted to the
+bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·Σ a (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
+graph is built), with V = min(free cubes, P) + P the vertices, and the sum over the S searches held at once
+(one per start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`; the S largest) of the share
+``a`` of its buffers a search writes: 1 when it is expected to reach :data:`bvlos.plan.buffers.POPULATE_SHARE`
+of the box or more (its buffers are mapped whole), else that share (its zero-started labels fault in only the
+pages it writes, :mod:`bvlos.plan.labels`; 1 for the explicit search, whose arrays are filled). The constants are fitted to the
 peak RSS of ``plan_area`` + ``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``:
 200², 500² and 1000² × 12, both models: within ±3 % at 500² and 1000², -8 % to -5 % at 200²).
 
@@ -46,6 +49,8 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bvlos.plan.buffers import POPULATE_SHARE
+
 if TYPE_CHECKING:
     from bvlos.config.area import Area
     from bvlos.ingest.towers import Towers
@@ -63,7 +68,8 @@ BYTES_PER_GROUND_CELL = 100
 BYTES_PER_PAIR_PAPER = 48
 #: Per pair under the physical model (the k-slot ranking tables shrink into the pairs; float32 links).
 BYTES_PER_PAIR_PHYSICAL = 46
-#: Per vertex of each search running at once: a float64 distance and an int32 predecessor, both ways.
+#: Per vertex of each search running at once: an int64 label (or float64 distance) and an int32 predecessor,
+#: both ways.
 SEARCH_BYTES_PER_VERTEX = 24
 #: Per edge of the explicit CSR graph (indices and weights, 12 bytes, and the build's temporaries).
 BYTES_PER_EDGE = 30
@@ -218,6 +224,35 @@ def _expected_pairs(
     return int(h * m * n * free_fraction * per_cube)
 
 
+def buffers_written(
+    shares: Sequence[float], searches_at_once: int, search: Literal["implicit", "explicit"] = "implicit"
+) -> float:
+    """Search buffers held at once, in whole buffers (of ``SEARCH_BYTES_PER_VERTEX`` per vertex): the sum over
+    the ``searches_at_once`` largest of the searches' shares of the box (module docstring), 1 without searches."""
+    written = sorted((1.0 if search == "explicit" or a >= POPULATE_SHARE else a for a in shares), reverse=True)
+    return float(sum(written[: max(1, searches_at_once)])) if written else 1.0
+
+
+def farthest_goals_m(area: Area) -> list[float]:
+    """Per start of ``area``'s missions (one search each, until its farthest goal is settled), the ground
+    distance to that goal, metres."""
+    grid = area.grid
+    farthest: dict[tuple[float, ...], float] = {}
+    for mission in area.missions:
+        (x0, x1), (y0, y1) = grid.from_lonlat([mission.start[0], mission.goal[0]], [mission.start[1], mission.goal[1]])
+        key = tuple(mission.start)
+        farthest[key] = max(farthest.get(key, 0.0), math.hypot(float(x1 - x0), float(y1 - y0)))
+    return list(farthest.values())
+
+
+def reach_shares(area: Area) -> list[float]:
+    """Per start of ``area``'s missions, the share ``min(1, π·L²/A)`` of the box its search is expected to
+    reach (L: :func:`farthest_goals_m`, A the box's ground area)."""
+    grid = area.grid
+    box_m2 = grid.width * grid.height * grid.cell_size**2
+    return [min(1.0, math.pi * d**2 / box_m2) for d in farthest_goals_m(area)]
+
+
 def estimate_plan(
     grid_shape3d: tuple[int, int, int],
     n_towers: int,
@@ -285,8 +320,14 @@ def estimate_plan(
     searches = len(mission_lengths_m) if mission_lengths_m is not None else missions
     if searches_at_once is None:
         searches_at_once = 1 if search == "explicit" else max(1, min(searches, os.cpu_count() or 1))
+    if mission_lengths_m is None:
+        shares = [1.0] * missions
+    else:
+        box_m2 = m * n * cell_size**2
+        shares = [min(1.0, math.pi * float(d) ** 2 / box_m2) for d in mission_lengths_m]
+    searched = sum(shares)
     total = FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs
-    total += SEARCH_BYTES_PER_VERTEX * vertices * searches_at_once
+    total += SEARCH_BYTES_PER_VERTEX * vertices * buffers_written(shares, searches_at_once, search)
     if search == "explicit":
         total += BYTES_PER_EDGE * edges
 
@@ -294,11 +335,6 @@ def estimate_plan(
         pair_s = _PAPER_PAIRS_PER_PAIR * pairs
     else:
         pair_s = _PHYSICAL_PAIRS_PER_CUBE * cubes * (_PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1)
-    if mission_lengths_m is None:
-        searched = float(missions)
-    else:
-        box_m2 = m * n * cell_size**2
-        searched = sum(min(1.0, math.pi * float(d) ** 2 / box_m2) for d in mission_lengths_m)
     stage_seconds = {
         "read": _READ_PER_GROUND_CELL * ground,
         "layers": _LAYERS_PER_CUBE * cubes,
@@ -346,15 +382,11 @@ def estimate_area(
     if free is not None and towers is not None:
         pairs = count_pairs(free, towers.col, towers.row, model, k, range_cells)
         share = float(np.asarray(free).mean())
-    farthest: dict[tuple[float, ...], float] = {}  # one search per start, until its farthest goal is settled
-    for mission in area.missions:
-        (x0, x1), (y0, y1) = grid.from_lonlat([mission.start[0], mission.goal[0]], [mission.start[1], mission.goal[1]])
-        key = tuple(mission.start)
-        farthest[key] = max(farthest.get(key, 0.0), math.hypot(float(x1 - x0), float(y1 - y0)))
+    farthest = farthest_goals_m(area)
     est = estimate_plan(
         grid.shape3d, n_towers, model, k, search=search, pairs=pairs, free_fraction=share, range_cells=range_cells,
         line_of_sight=physical.line_of_sight if physical is not None else "itu_p1410",
-        missions=1, mission_lengths_m=list(farthest.values()) or None, cell_size=grid.cell_size,
+        missions=1, mission_lengths_m=farthest or None, cell_size=grid.cell_size,
     )  # fmt: skip
     log.debug("plan estimate: %s", est)
     return est

@@ -70,7 +70,6 @@ log = logging.getLogger(__name__)
 _PAPER_OBJECTIVE = Objective()  # every factor weighted 1
 _RANK_BLOCK = 256  # cubes per block of the covered-cube rank table
 _HEAP_CAPACITY = 1 << 16  # initial heap entries; the heap doubles when a kernel runs out
-_POPULATE_SHARE = 0.25  # a search expected to reach this share of the box maps its buffers at once
 
 
 @dataclass(frozen=True)
@@ -118,7 +117,8 @@ class ImplicitGraph:
     safeness
         float64 (h·m·n,): P_GS of every cube, flat (canonical).
     col_indptr
-        int64 (h·m·n + 1,): the pairs of column cube ``q`` are ``col_indptr[q]:col_indptr[q+1]``.
+        int32 (int64 from 2³¹ pairs) (h·m·n + 1,): the pairs of column cube ``q`` are
+        ``col_indptr[q]:col_indptr[q+1]``.
     col_tower
         int32 or int64 (P,): tower of each column pair, increasing within a cube.
     col_pair_cube
@@ -144,7 +144,7 @@ class ImplicitGraph:
 
     towers: CubeTowers
     safeness: NDArray[np.float64] = field(repr=False)
-    col_indptr: NDArray[np.int64] = field(repr=False)
+    col_indptr: NDArray[np.integer] = field(repr=False)
     col_tower: NDArray[np.integer] = field(repr=False)
     col_pair_cube: NDArray[np.integer] = field(repr=False)
     col_w_up: NDArray[np.float64] = field(repr=False)
@@ -238,7 +238,8 @@ def build_implicit_graph(
         raise ValueError("every (cube, tower) pair must lie on a free cube; drop the pairs of blocked cubes")
     itype = np.int32 if n_cubes < 2**31 - 1 else np.int64
     n_pairs = towers.n_pairs
-    col_indptr = np.empty(n_cubes + 1, dtype=np.int64)
+    ptype = np.int32 if n_pairs < 2**31 - 1 else np.int64  # half the bytes the search loads per neighbour
+    col_indptr = np.empty(n_cubes + 1, dtype=ptype)
     col_tower = np.empty(n_pairs, dtype=towers.tower.dtype)
     col_pair_cube: NDArray[np.integer] = np.empty(n_pairs, dtype=itype)
     col_w_up, col_w_move = np.empty(n_pairs), np.empty(n_pairs)
@@ -806,7 +807,7 @@ def solve_implicit(
     # map its buffers at once (bvlos.plan.buffers), else let it fault in the pages it touches
     sx, sy = s_flat % n, (s_flat // n) % m
     reach = max(math.hypot(int(g) % n - sx, (int(g) // n) % m - sy) for g in goals)
-    populate = math.pi * reach**2 / (m * n) >= _POPULATE_SHARE
+    populate = math.pi * reach**2 / (m * n) >= buffers.POPULATE_SHARE
     if _both_ways(bidirectional, targets):
         goal = int(targets[0])
         path, cost, settled = _run_both_ways(
