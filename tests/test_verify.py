@@ -22,7 +22,7 @@ import shapely
 from pyproj import Transformer
 
 from bvlos.errors import InputError
-from bvlos.plan.verify import Violation, build_volumes, verify_line, violation_text, volume_labels
+from bvlos.plan.verify import Violation, VolumeLabels, build_volumes, verify_line, violation_text, volume_labels
 
 CRS = "EPSG:32635"
 X0, Y0 = 385000.0, 6672000.0
@@ -260,6 +260,9 @@ def test_labels():
     )  # fmt: skip
     assert list(volume_labels(gdf, "obstacle")) == ["man_made=mast node/5", "obstacle 'Tower'", "obstacle #2",
                                                     "obstacle #7"]  # fmt: skip
+    lazy = VolumeLabels(gdf, "obstacle")  # each made alone, as the whole table makes it
+    assert len(lazy) == 4 and [lazy[i] for i in range(4)] == list(volume_labels(gdf, "obstacle"))
+    assert lazy.first(np.array([False, True, True, True]), 2) == ["obstacle 'Tower'", "obstacle #2"]
     gdf["label"] = ["a", "b", "c", "d"]
     assert list(volume_labels(gdf, "obstacle")) == ["a", "b", "c", "d"]
 

@@ -28,7 +28,6 @@ from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
-from bvlos.model.pairs import coverage_levels, usable_towers_per_cube
 from bvlos.pipeline.cache import AreaStages, StageCache
 from bvlos.pipeline.estimate import check_memory, estimate_memory
 from bvlos.pipeline.flights import fly_missions
@@ -176,10 +175,8 @@ def _sources_and_layers(
 
 
 def _coverage(shape3d: tuple[int, int, int], cube_towers: CubeTowers) -> Coverage:
-    pair_cube = np.repeat(np.arange(cube_towers.indptr.size - 1, dtype=np.int64), np.diff(cube_towers.indptr))
-    return Coverage(
-        link=coverage_levels(shape3d, pair_cube, cube_towers.link), towers=usable_towers_per_cube(shape3d, pair_cube)
-    )
+    link, towers = cube_towers.best_links()
+    return Coverage(link=link, towers=towers)
 
 
 def build_area_layers(

@@ -311,7 +311,8 @@ def group_by_start(grid: Grid, ends: Sequence[MissionEnds]) -> list[list[int]]:
 
 
 def search_bytes(search: ImplicitGraph) -> int:
-    """Bytes one search allocates: a float64 distance and an int32 predecessor per vertex, both ways."""
+    """Bytes one search may write at most: an int64 distance label and an int32 predecessor per vertex, both ways
+    (a search reaching a small part of the box writes about that part: :mod:`bvlos.plan.labels`)."""
     return 2 * 12 * (search.n_cubes + search.n_pairs)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -79,6 +80,28 @@ class CubeTowers:
         """bool (h, m, n): cubes that see at least one tower."""
         return (np.diff(self.indptr) > 0).reshape(self.shape3d)
 
+    def best_links(self) -> tuple[NDArray[np.float32], NDArray[np.uint16]]:
+        """Per cube, the best L over its towers (float32 (h, m, n), 0 without one) and their number (uint16,
+        saturating): :func:`bvlos.model.pairs.coverage_levels` and
+        :func:`~bvlos.model.pairs.usable_towers_per_cube` of the pairs, in one pass over the cubes that
+        allocates only the two results (1.0 s to 0.1 s at 1000 × 1000 × 12 cubes)."""
+        link = np.empty(self.indptr.size - 1, dtype=np.float32)
+        count = np.empty(self.indptr.size - 1, dtype=np.uint16)
+        _best_links(self.indptr, self.link, link, count)
+        return link.reshape(self.shape3d), count.reshape(self.shape3d)
+
     def pairs_of(self, flat: int) -> slice:
         """The slice of the pair arrays that belongs to cube ``flat``."""
         return slice(int(self.indptr[flat]), int(self.indptr[flat + 1]))
+
+
+@numba.njit(cache=True, parallel=True)
+def _best_links(indptr, link, best, count):
+    for c in numba.prange(best.size):
+        lo, hi = indptr[c], indptr[c + 1]
+        top = 0.0
+        for j in range(lo, hi):
+            if link[j] > top:
+                top = link[j]
+        best[c] = top
+        count[c] = min(hi - lo, 65535)

@@ -21,14 +21,15 @@ tower; φ the free share of the cubes, s the share of those neighbours that see 
   side ``2·range + 1``, so an upper bound), which is ``k`` per free cube at city densities.
 
 Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTES_PER_GROUND_CELL`·G +
-bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·Σ a (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
-graph is built), with V = min(free cubes, P) + P the vertices, and the sum over the S searches held at once
-(one per start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`; the S largest) of the share
-``a`` of its buffers a search writes: 1 when it is expected to reach :data:`bvlos.plan.buffers.POPULATE_SHARE`
-of the box or more (its buffers are mapped whole), else that share (its zero-started labels fault in only the
-pages it writes, :mod:`bvlos.plan.labels`; 1 for the explicit search, whose arrays are filled). The constants are fitted to the
-peak RSS of ``plan_area`` + ``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``:
-200², 500² and 1000² × 12, both models: within ±3 % at 500² and 1000², -8 % to -5 % at 200²).
+bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·Σa (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
+graph is built), with V = min(free cubes, P) + P the vertices. The sum is over the S searches held at once
+(one per start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`; the S largest), ``a`` the
+share of its buffers a search writes (:func:`buffers_written`): 1 when it is expected to reach
+:data:`bvlos.plan.buffers.POPULATE_SHARE` of the box or more (its buffers are mapped whole) or for the
+explicit search (its arrays are filled), else that share (its zero-started labels fault in only the pages
+it writes, :mod:`bvlos.plan.labels`). The constants are fitted to the peak RSS of ``plan_area`` +
+``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``: 200², 500² and 1000² × 12,
+both models: within ±3 % at 500² and 1000², -8 % to -5 % at 200²).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
 cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
@@ -326,7 +327,7 @@ def estimate_plan(
         box_m2 = m * n * cell_size**2
         shares = [min(1.0, math.pi * float(d) ** 2 / box_m2) for d in mission_lengths_m]
     searched = sum(shares)
-    total = FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs
+    total = float(FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs)
     total += SEARCH_BYTES_PER_VERTEX * vertices * buffers_written(shares, searches_at_once, search)
     if search == "explicit":
         total += BYTES_PER_EDGE * edges

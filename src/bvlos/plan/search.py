@@ -239,7 +239,7 @@ def build_implicit_graph(
     itype = np.int32 if n_cubes < 2**31 - 1 else np.int64
     n_pairs = towers.n_pairs
     ptype = np.int32 if n_pairs < 2**31 - 1 else np.int64  # half the bytes the search loads per neighbour
-    col_indptr = np.empty(n_cubes + 1, dtype=ptype)
+    col_indptr: NDArray[np.integer] = np.empty(n_cubes + 1, dtype=ptype)
     col_tower = np.empty(n_pairs, dtype=towers.tower.dtype)
     col_pair_cube: NDArray[np.integer] = np.empty(n_pairs, dtype=itype)
     col_w_up, col_w_move = np.empty(n_pairs), np.empty(n_pairs)

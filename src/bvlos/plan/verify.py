@@ -173,7 +173,8 @@ class Volumes:
     lower, upper
         float64 (q,): vertical limits of each zone, metres above ground (``-inf``/``inf`` = unlimited).
     obstacle_labels, zone_labels
-        object (p,), (q,): the names used in messages, e.g. ``"building way/123"``, ``"zone 'EFR12'"``.
+        :class:`VolumeLabels` (p,), (q,): the names used in messages, e.g. ``"building way/123"``,
+        ``"zone 'EFR12'"`` (``labels[i]``, made when asked for).
     horizontal_clearance_m, clearance_m, zone_buffer_m
         The clearances, metres.
     """
@@ -182,11 +183,11 @@ class Volumes:
     obstacles: NDArray[np.object_]
     height: NDArray[np.float64]
     min_height: NDArray[np.float64]
-    obstacle_labels: NDArray[np.object_]
+    obstacle_labels: VolumeLabels
     zones: NDArray[np.object_]
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
-    zone_labels: NDArray[np.object_]
+    zone_labels: VolumeLabels
     horizontal_clearance_m: float = 0.0
     clearance_m: float = 0.0
     zone_buffer_m: float = 0.0
@@ -238,6 +239,24 @@ def volume_labels(gdf: pd.DataFrame, noun: str) -> NDArray[np.object_]:
     return (word + " " + pd.Series(ident, dtype=object)).to_numpy(dtype=object)
 
 
+class VolumeLabels:
+    """The :func:`volume_labels` of a table's rows, each made when it is asked for: a city has 10⁵ obstacles
+    and a report names a few (making them all took 0.4 s of a 1000 × 1000 box's flight checks)."""
+
+    def __init__(self, gdf: pd.DataFrame, noun: str) -> None:
+        self._gdf, self._noun = gdf, noun
+
+    def __len__(self) -> int:
+        return len(self._gdf)
+
+    def __getitem__(self, i: int) -> str:
+        return str(volume_labels(self._gdf.iloc[[int(i)]], self._noun)[0])
+
+    def first(self, mask: NDArray[np.bool_], k: int) -> list[str]:
+        """The labels of the first ``k`` rows where ``mask`` is True."""
+        return [str(v) for v in volume_labels(self._gdf.iloc[np.flatnonzero(mask)[:k]], self._noun)]
+
+
 def _numbers(gdf: pd.DataFrame, name: str) -> NDArray[np.float64]:
     if name not in gdf:
         return np.full(len(gdf), np.nan)
@@ -254,19 +273,18 @@ def _in_crs(gdf: gpd.GeoDataFrame, crs: CRS, what: str) -> gpd.GeoDataFrame:
 
 def _obstacle_table(
     obstacles: gpd.GeoDataFrame | None, crs: CRS, missing_height_m: float | None
-) -> tuple[NDArray[np.object_], NDArray[np.float64], NDArray[np.float64], NDArray[np.object_]]:
+) -> tuple[NDArray[np.object_], NDArray[np.float64], NDArray[np.float64], VolumeLabels]:
     if obstacles is None or obstacles.empty:
-        empty = np.empty(0, dtype=object)
-        return empty, np.empty(0), np.empty(0), empty
+        return np.empty(0, dtype=object), np.empty(0), np.empty(0), VolumeLabels(pd.DataFrame(), "obstacle")
     if "height" not in obstacles:
         raise InputError("obstacles have no 'height' column (metres above ground of the top); add one")
     gdf = _in_crs(obstacles, crs, "obstacles")
-    labels = volume_labels(gdf, "obstacle")
+    labels = VolumeLabels(gdf, "obstacle")
     height = _numbers(gdf, "height")
     missing = ~np.isfinite(height)
     if missing.any():
         if missing_height_m is None:
-            names = ", ".join(labels[missing][:5]) + (", ..." if missing.sum() > 5 else "")
+            names = ", ".join(labels.first(missing, 5)) + (", ..." if missing.sum() > 5 else "")
             raise InputError(
                 f"{int(missing.sum()):,} obstacles have no height ({names}); fill the 'height' column "
                 "(e.g. bvlos.ingest.heights.building_heights) or pass missing_height_m"
@@ -279,10 +297,9 @@ def _obstacle_table(
 
 def _zone_table(
     zones: gpd.GeoDataFrame | None, crs: CRS
-) -> tuple[NDArray[np.object_], NDArray[np.float64], NDArray[np.float64], NDArray[np.object_]]:
+) -> tuple[NDArray[np.object_], NDArray[np.float64], NDArray[np.float64], VolumeLabels]:
     if zones is None or zones.empty:
-        empty = np.empty(0, dtype=object)
-        return empty, np.empty(0), np.empty(0), empty
+        return np.empty(0, dtype=object), np.empty(0), np.empty(0), VolumeLabels(pd.DataFrame(), "zone")
     gdf = _in_crs(zones, crs, "zones")
     if "blocks" in gdf:
         flags = gdf["blocks"].astype(object).where(gdf["blocks"].notna(), True)  # a missing flag blocks
@@ -291,7 +308,7 @@ def _zone_table(
     upper = np.nan_to_num(_numbers(gdf, "upper_m"), nan=np.inf)
     keep = lower <= upper
     gdf = gdf[keep]
-    return gdf.geometry.to_numpy(), lower[keep], upper[keep], volume_labels(gdf, "zone")
+    return gdf.geometry.to_numpy(), lower[keep], upper[keep], VolumeLabels(gdf, "zone")
 
 
 def build_volumes(
