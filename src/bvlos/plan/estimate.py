@@ -29,7 +29,7 @@ share of its buffers a search writes (:func:`buffers_written`): 1 when it is exp
 explicit search (its arrays are filled), else that share (its zero-started labels fault in only the pages
 it writes, :mod:`bvlos.plan.labels`). The constants are fitted to the peak RSS of ``plan_area`` +
 ``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``: 200², 500² and 1000² × 12,
-both models: within ±3 % at 500² and 1000², -8 % to -5 % at 200²).
+both models: within -2 % to +8 % at 500² and 1000²).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
 cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex

@@ -28,10 +28,15 @@ are reported in the explicit numbering of :mod:`bvlos.plan.graph` (``Route.verti
 One goal: by default a bidirectional search (:mod:`bvlos.plan.bidirectional`), with the same
 tie-break on both graphs; several goals sharing a start: one one-way search until all are settled.
 
-Measured (``pipeline/bench_city.py``, 1000 × 1000 × 12 cubes, 3,992 towers, 11.4 M pairs, paper
-preset, 2 cores shared): a 2 km mission in about 1.3 s, the box diagonal (12.3 M of 17.4 M vertices
-settled both ways) in about 6.5 s; the level-major order of the model took 8.9 s both ways and 10.2 s
-one way. The kernels are memory-bound (the loads of the neighbour cubes' tower lists and distances).
+Distances are kept as the zero-started labels of :mod:`bvlos.plan.labels` by the implicit kernels (the
+explicit reference keeps float64 distances filled with ``inf``), so a search that reaches a small part of the
+box faults in only the pages it writes.
+
+Measured (``pipeline/bench_city.py --modes stages``, 1000 × 1000 × 12 cubes, 3,992 towers, 2 cores): paper
+preset (11.4 M pairs), a 2 km mission in 0.47 s (1.0 M vertices settled both ways), the box diagonal
+(12.3 M of 17.4 M vertices) in about 7 s; physical model (45.4 M pairs), 1.0 s (1.5 M) and 33.5 s (37.7 M of
+56.7 M). The level-major order of the model took 8.9 s both ways and 10.2 s one way on the paper diagonal.
+The kernels are memory-bound (the loads of the neighbour cubes' tower lists and labels).
 """
 
 from __future__ import annotations
@@ -779,9 +784,11 @@ def solve_implicit(
 
     Notes
     -----
-    Memory: per vertex (h·m·n cubes + P pairs) a float64 distance and an int32 predecessor (int64
-    beyond 2³¹ vertices), 12 bytes; the heap holds 12 bytes per entry (one per strict improvement
-    not yet popped, typically a small fraction of the vertices). Time: each settled pair vertex
+    Memory: per vertex (h·m·n cubes + P pairs) an int64 distance label and an int32 predecessor (int64
+    beyond 2³¹ vertices), 12 bytes each way, of which only the pages the search writes are faulted in
+    (all of them, mapped at once, when it is expected to reach a quarter of the box or more); the heap
+    holds 12 bytes per entry (one per strict improvement not yet popped, typically a small fraction of
+    the vertices). Time: each settled pair vertex
     scans its 26 neighbour cubes' sorted tower lists.
     """
     goals = _check_mission(graph.n_cubes, start_flat, goal_flats)
