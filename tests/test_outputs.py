@@ -334,3 +334,32 @@ def test_pyqgis_opens_the_written_project(small):
     layers = report["layers"]
     assert layers["segments.geojson"]["features"] == len(read(out / "segments.geojson")["features"])
     assert layers["obstacles.geojson"]["features"] == 1 and layers["zones.geojson"]["features"] == 1
+
+
+def test_geojson_is_written_one_feature_per_line(tmp_path: Path) -> None:
+    from bvlos.export.geojson import write_geojson
+
+    features = [{"type": "Feature", "geometry": {"type": "Point", "coordinates": [24.9, 60.2, 30.5]},
+                 "properties": {"label": f"building way/{i} 'Mäki'", "height_m": 12.5}} for i in range(3)]  # fmt: skip
+    collection = {"type": "FeatureCollection", "name": "obstacles", "features": features}
+    write_geojson(tmp_path / "a.geojson", collection)
+    text = (tmp_path / "a.geojson").read_text(encoding="utf-8")
+    assert json.loads(text) == collection
+    lines = text.splitlines()
+    assert lines[0] == '{"type": "FeatureCollection", "name": "obstacles", "features": ['
+    assert [json.loads(line.rstrip(",")) for line in lines[1:-1]] == features and lines[-1] == "]}"
+    write_geojson(tmp_path / "b.geojson", {"type": "FeatureCollection", "features": []})
+    assert json.loads((tmp_path / "b.geojson").read_text()) == {"type": "FeatureCollection", "features": []}
+
+
+def test_geometries_in_bulk_equal_one_at_a_time() -> None:
+    from bvlos.export.vectors import _geometries, _geometry
+
+    cw = shapely.Polygon([(24.1, 60.1), (24.1, 60.2), (24.2, 60.2), (24.2, 60.1)])  # clockwise: turned round
+    geoms = [cw, None, shapely.Polygon(), shapely.MultiPolygon([cw, shapely.box(25.0, 61.0, 25.1, 61.1)]),
+             shapely.LineString([(24.123456789, 60.0, 10.0), (24.2, 60.1, 20.0)]), shapely.Point(24.0000000449, 60.5),
+             cw.buffer(0.01)]  # fmt: skip
+    bulk = _geometries(np.array(geoms, dtype=object))
+    assert [json.dumps(b) for b in bulk] == [json.dumps(_geometry(g)) for g in geoms]
+    assert bulk[1] is None and bulk[2] is None and bulk[5] == {"type": "Point", "coordinates": [24.0, 60.5]}
+    assert _geometries([]) == []
