@@ -73,7 +73,8 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
     np.testing.assert_allclose(coords[0, :2], cell_lonlat(3, 3), atol=1e-7)
     np.testing.assert_allclose(coords[-1, :2], cell_lonlat(13, 3), atol=1e-7)
     assert coords[0, 2] == 20.0 and coords[-1, 2] == 20.0
-    waypoint = np.array(props["waypoint"])
+    assert set(props["waypoint"]) <= {0, 1}
+    waypoint = np.array(props["waypoint"], dtype=bool)
     assert set(coords[waypoint, 2]) <= {10.0, 20.0, 30.0, 40.0}  # waypoints at cube centres; splits between
     assert len(props["cells"]) == waypoint.sum()  # paper preset: the cell path is flown as it is
     # the three products multiply to the dependability, which is at most the first attachment's 1/2

@@ -131,6 +131,15 @@ def test_geojson_is_rfc7946(small, name):
             rings = f["geometry"]["coordinates"]
             assert shapely.LinearRing(rings[0]).is_ccw
             assert all(not shapely.LinearRing(r).is_ccw for r in rings[1:])
+    # and geopandas (pyogrio, GDAL) reads every feature and property, as a user would
+    import geopandas as gpd
+
+    table = gpd.read_file(out / f"{name}.geojson")
+    assert len(table) == len(fc["features"]) and table.crs.to_epsg() in (4326, 4979)  # 4979 for 3D positions
+    if name == "routes":  # the per-position waypoint flags, 1/0 (a list of booleans made pyogrio fail)
+        ok = fc["features"][0]["properties"]
+        assert set(ok["waypoint"]) == {0, 1} or set(ok["waypoint"]) == {1}
+        assert list(table["waypoint"].iloc[0]) == ok["waypoint"]
 
 
 def test_points_zones_and_obstacles(small):

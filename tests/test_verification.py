@@ -151,7 +151,7 @@ def test_geojson_cutting_a_building_corner(written, tmp_path):
         coords = doc["features"][0]["geometry"]["coordinates"]
         coords[2:2] = [[a[0], a[1], 20.0], [b[0], b[1], 20.0]]
         props["leg_kinds"][1:1] = ["cruise", "cruise"]
-        props["waypoint"][2:2] = [True, True]
+        props["waypoint"][2:2] = [1, 1]
 
     violations = verify_file(area, edited(out / "routes.geojson", tmp_path, change), context=context)
     obstacle = [v for v in violations if v.what == "obstacle"]

@@ -81,7 +81,7 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         home_altitude_m=_r(line.home_altitude_m),
         towers=ids[line.leg_tower].tolist(),
         leg_kinds=[LEG_KINDS[k] for k in line.leg_kind],
-        waypoint=line.waypoint.tolist(),
+        waypoint=line.waypoint.astype(int).tolist(),  # 1/0: GDAL reads a list of booleans, but pyogrio fails on it
         violations=[str(v) for v in result.violations],
         cells=route.cells.tolist(),
         cell_towers=ids[route.towers].tolist(),

@@ -152,8 +152,8 @@ def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine
     x, y = _to_grid(grid, c[:, 0], c[:, 1])
     points = np.column_stack([x, y, c[:, 2]])
     props = feature.properties
-    mask = props.get("waypoint")
-    if isinstance(mask, list) and len(mask) == len(points) and all(isinstance(b, bool) for b in mask):
+    mask = props.get("waypoint")  # 1/0 per position (files written before December 2026: true/false)
+    if isinstance(mask, list) and len(mask) == len(points) and all(b in (0, 1) for b in mask):
         waypoint = np.array(mask, dtype=bool)
     else:
         waypoint = np.ones(len(points), dtype=bool)
