@@ -31,9 +31,9 @@ POPULATE_SHARE = 0.25
 
 
 def _mapped(nbytes: int, populate: bool = True) -> mmap.mmap | None:
-    """An anonymous private map of ``nbytes``, its pages mapped at once if ``populate``; None below
-    :data:`POPULATE_MIN_BYTES`, without ``MAP_POPULATE`` when asked for it, or when the map fails
-    (numpy's allocator decides then)."""
+    """An anonymous private map of ``nbytes``, its pages mapped at once if ``populate``. None (numpy's
+    allocator decides then) below :data:`POPULATE_MIN_BYTES`, when ``populate`` is asked for on a platform
+    without ``MAP_POPULATE``, or when the map fails."""
     flag = getattr(mmap, "MAP_POPULATE", 0)
     if nbytes < max(POPULATE_MIN_BYTES, 1) or (populate and not flag):
         return None
