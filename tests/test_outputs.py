@@ -362,13 +362,20 @@ def test_geojson_is_written_one_feature_per_line(tmp_path: Path) -> None:
 
 
 def test_geometries_in_bulk_equal_one_at_a_time() -> None:
-    from bvlos.export.vectors import _geometries, _geometry
+    from bvlos.export.vectors import _geometries, json_ready
+
+    def one(g):  # shapely's own mapping of the rounded, counter-clockwise geometry
+        if g is None or g.is_empty:
+            return None
+        g = shapely.orient_polygons(shapely.transform(g, lambda c: np.round(c, 7)), exterior_cw=False)
+        return json_ready(shapely.geometry.mapping(g))
 
     cw = shapely.Polygon([(24.1, 60.1), (24.1, 60.2), (24.2, 60.2), (24.2, 60.1)])  # clockwise: turned round
     geoms = [cw, None, shapely.Polygon(), shapely.MultiPolygon([cw, shapely.box(25.0, 61.0, 25.1, 61.1)]),
              shapely.LineString([(24.123456789, 60.0, 10.0), (24.2, 60.1, 20.0)]), shapely.Point(24.0000000449, 60.5),
              cw.buffer(0.01)]  # fmt: skip
     bulk = _geometries(np.array(geoms, dtype=object))
-    assert [json.dumps(b) for b in bulk] == [json.dumps(_geometry(g)) for g in geoms]
+    assert [json.dumps(b) for b in bulk] == [json.dumps(one(g)) for g in geoms]
+    assert bulk[0]["coordinates"][0] == [[24.1, 60.1], [24.2, 60.1], [24.2, 60.2], [24.1, 60.2], [24.1, 60.1]]
     assert bulk[1] is None and bulk[2] is None and bulk[5] == {"type": "Point", "coordinates": [24.0, 60.5]}
     assert _geometries([]) == []

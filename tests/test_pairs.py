@@ -101,14 +101,13 @@ def test_coverage_levels_and_counts() -> None:
 
 
 def test_plan_coverage_from_cube_runs_equals_the_pair_functions() -> None:
-    # the plan's coverage (bvlos.pipeline.area_plan._coverage) works from the per-cube runs of the pairs
-    from bvlos.pipeline.area_plan import _coverage
+    # the plan's coverage (CubeTowers.best_links) works from the per-cube runs of the pairs
     from bvlos.plan.cubetowers import CubeTowers
 
-    cov = _coverage((2, 1, 3), CubeTowers.from_pairs((2, 1, 3), np.array([0, 0, 4]), np.array([3, 5, 1]),
-                                                     np.array([0.2, 0.7, 0.5])))  # fmt: skip
-    np.testing.assert_allclose(cov.link.reshape(-1), [0.7, 0, 0, 0, 0.5, 0], atol=1e-7)
-    np.testing.assert_array_equal(cov.towers.reshape(-1), [2, 0, 0, 0, 1, 0])
+    link, towers = CubeTowers.from_pairs((2, 1, 3), np.array([0, 0, 4]), np.array([3, 5, 1]),
+                                         np.array([0.2, 0.7, 0.5])).best_links()  # fmt: skip
+    np.testing.assert_allclose(link.reshape(-1), [0.7, 0, 0, 0, 0.5, 0], atol=1e-7)
+    np.testing.assert_array_equal(towers.reshape(-1), [2, 0, 0, 0, 1, 0])
     rng = np.random.default_rng(3)
     shape = (3, 7, 9)
     cube = rng.integers(0, 3 * 7 * 9, 400)
@@ -117,7 +116,7 @@ def test_plan_coverage_from_cube_runs_equals_the_pair_functions() -> None:
     cube, tower = key // 1000, key % 1000
     link = rng.random(cube.size)
     pairs = CubeTowers.from_pairs(shape, cube, tower, link)
-    got = _coverage(shape, pairs)
-    assert got.link.dtype == np.float32 and got.towers.dtype == np.uint16
-    np.testing.assert_array_equal(got.link, coverage_levels(shape, cube, link))
-    np.testing.assert_array_equal(got.towers, usable_towers_per_cube(shape, cube))
+    best, count = pairs.best_links()
+    assert best.dtype == np.float32 and count.dtype == np.uint16
+    np.testing.assert_array_equal(best, coverage_levels(shape, cube, link))
+    np.testing.assert_array_equal(count, usable_towers_per_cube(shape, cube))

@@ -264,9 +264,9 @@ def write_outputs(
                 write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))
         with _step(timings, "layers", progress, done, total):
             layers_time = layers_written.result()  # raises what writing them raised
+        timings["write.layers"] = layers_time  # their own time in the second thread, not this wait
         with _step(timings, "qgis", progress, done, total):
             write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
-        timings["write.layers"] = layers_time  # their own time, in the second thread
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(

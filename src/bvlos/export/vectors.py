@@ -169,19 +169,10 @@ def points_geojson(
     return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
 
 
-def _geometry(geom: shapely.Geometry) -> dict[str, Any] | None:
-    """GeoJSON of a WGS 84 geometry: positions rounded to 1e-7°, polygon rings counter-clockwise (RFC 7946)."""
-    if geom is None or geom.is_empty:
-        return None
-    geom = shapely.transform(geom, lambda c: np.round(c, 7))
-    geom = shapely.orient_polygons(geom, exterior_cw=False)
-    out: dict[str, Any] = json_ready(shapely.geometry.mapping(geom))
-    return out
-
-
 def _geometries(geoms: NDArray[np.object_] | list[Any]) -> list[dict[str, Any] | None]:
-    """:func:`_geometry` of many geometries at once (rounded, oriented and written by GEOS in bulk, then parsed:
-    the same values, 0.05 s instead of 0.3 s for 8,000 building footprints)."""
+    """GeoJSON geometries of WGS 84 geometries (None for a missing or empty one): positions rounded to 1e-7°,
+    polygon rings counter-clockwise (RFC 7946). Rounded, oriented and written by GEOS in bulk, then parsed:
+    0.05 s for 8,000 building footprints, where one ``shapely.geometry.mapping`` each took 0.3 s."""
     arr = np.asarray(geoms, dtype=object)
     if arr.size == 0:
         return []
@@ -229,7 +220,7 @@ def zones_geojson(zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float
         used = blocking_zones(zones, grid, buffer_m=buffer_m)
         lower = used[LOWER].to_numpy(dtype=float) if LOWER in used else np.full(len(used), np.nan)
         upper = used[UPPER].to_numpy(dtype=float) if UPPER in used else np.full(len(used), np.nan)
-        wgs = used.geometry.to_crs(WGS84).to_numpy()
+        wgs = _geometries(used.geometry.to_crs(WGS84).to_numpy())
         for i, row in enumerate(used.itertuples(index=False)):
             lo, up = lower[i], upper[i]
             levels = levels_blocked(-math.inf if math.isnan(lo) else lo, math.inf if math.isnan(up) else up, grid)
@@ -245,7 +236,7 @@ def zones_geojson(zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float
                 "buffer_m": float(buffer_m),
                 "levels": (np.flatnonzero(levels) + 1).tolist(),
             }
-            features.append({"type": "Feature", "geometry": _geometry(wgs[i]), "properties": props})
+            features.append({"type": "Feature", "geometry": wgs[i], "properties": props})
     return {"type": "FeatureCollection", "features": features}
 
 

@@ -174,11 +174,6 @@ def _sources_and_layers(
     return inputs, layers, towers
 
 
-def _coverage(shape3d: tuple[int, int, int], cube_towers: CubeTowers) -> Coverage:
-    link, towers = cube_towers.best_links()
-    return Coverage(link=link, towers=towers)
-
-
 def build_area_layers(
     area: Area | str | Path, *, progress: Progress | None = None, max_memory_bytes: int | None = None
 ) -> AreaLayers:
@@ -211,7 +206,7 @@ def build_area_layers(
     log.info("layers of %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaLayers(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers,
-        coverage=_coverage(area.grid.shape3d, cube_towers), timings=timings,
+        coverage=Coverage(*cube_towers.best_links()), timings=timings,
     )  # fmt: skip
 
 
@@ -392,7 +387,7 @@ def assemble_plan(
     if len(results) != len(stages.ends):
         raise ValueError(f"{len(results)} results for {len(stages.ends)} missions")
     area, search, cube_towers = stages.area, stages.search, stages.cube_towers
-    coverage = _coverage(area.grid.shape3d, cube_towers)
+    coverage = Coverage(*cube_towers.best_links())
     return AreaPlan(
         area=area, inputs=stages.inputs, layers=stages.layers, towers=stages.towers, cube_towers=cube_towers,
         search=search, results=tuple(results), coverage=coverage,

@@ -246,12 +246,16 @@ def farthest_goals_m(area: Area) -> list[float]:
     return list(farthest.values())
 
 
+def _shares(lengths_m: Sequence[float], box_m2: float) -> list[float]:
+    """The share ``min(1, π·L²/A)`` of a box of ground area A that a search to a goal L metres away reaches."""
+    return [min(1.0, math.pi * float(d) ** 2 / box_m2) for d in lengths_m]
+
+
 def reach_shares(area: Area) -> list[float]:
-    """Per start of ``area``'s missions, the share ``min(1, π·L²/A)`` of the box its search is expected to
-    reach (L: :func:`farthest_goals_m`, A the box's ground area)."""
+    """Per start of ``area``'s missions, the share of the box its search is expected to reach (:func:`_shares`
+    of :func:`farthest_goals_m`)."""
     grid = area.grid
-    box_m2 = grid.width * grid.height * grid.cell_size**2
-    return [min(1.0, math.pi * d**2 / box_m2) for d in farthest_goals_m(area)]
+    return _shares(farthest_goals_m(area), grid.width * grid.height * grid.cell_size**2)
 
 
 def estimate_plan(
@@ -324,8 +328,7 @@ def estimate_plan(
     if mission_lengths_m is None:
         shares = [1.0] * missions
     else:
-        box_m2 = m * n * cell_size**2
-        shares = [min(1.0, math.pi * float(d) ** 2 / box_m2) for d in mission_lengths_m]
+        shares = _shares(mission_lengths_m, m * n * cell_size**2)
     searched = sum(shares)
     total = float(FIXED_BYTES + BYTES_PER_CUBE * cubes + BYTES_PER_GROUND_CELL * ground + per_pair * pairs)
     total += SEARCH_BYTES_PER_VERTEX * vertices * buffers_written(shares, searches_at_once, search)
