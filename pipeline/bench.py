@@ -94,8 +94,8 @@ def physical_synthetic(n: int = 200, m: int = 200, h: int = 12, towers: int = 20
 
     from bvlos.config.parse import area_from_dict
     from bvlos.ingest.towers import towers_from_cells
-    from bvlos.pipeline.layers import Layers
-    from bvlos.pipeline.missions import build_area_graph
+    from bvlos.workflow.layers import Layers
+    from bvlos.workflow.missions import build_area_graph
 
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory() as tmp:
@@ -204,7 +204,7 @@ def batch_helsinki(workers: int = 2) -> dict[str, object] | None:
     import shutil
 
     from bvlos.cli import main as cli
-    from bvlos.pipeline.batch import SUMMARY_NAME, dask_available
+    from bvlos.workflow.batch import SUMMARY_NAME, dask_available
 
     data = Path(os.environ.get("BVLOS_REAL_DATA", ROOT.parent / "shared" / "data"))
     if not (data / "helsinki").is_dir():
@@ -318,7 +318,7 @@ def _plan_child(area_file: str) -> None:
     """In a child process: plan an area, print the estimate, the baseline and the peak RSS as JSON."""
     import warnings
 
-    from bvlos.pipeline.estimate import estimate_memory
+    from bvlos.workflow.estimate import estimate_memory
 
     warnings.simplefilter("ignore")
     area = bvlos.read_area(area_file)

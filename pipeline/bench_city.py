@@ -165,9 +165,9 @@ def run_stages(area_path: Path) -> dict[str, object]:
     import numpy as np
 
     import bvlos
-    from bvlos.pipeline.missions import build_area_pairs, build_area_search, check_missions
     from bvlos.plan.estimate import estimate_area
     from bvlos.plan.search import solve_implicit
+    from bvlos.workflow.missions import build_area_pairs, build_area_search, check_missions
 
     settled = _Settled()
     logging.getLogger("bvlos.plan.search").addHandler(settled)
@@ -252,9 +252,9 @@ def run_plan_area(area_path: Path, out: Path) -> dict[str, object]:
 def run_explicit(area_path: Path) -> dict[str, object]:
     """The explicit CSR graph (``build_area_graph``) and ``solve_explicit`` per mission, after the same layers."""
     import bvlos
-    from bvlos.pipeline.missions import build_area_graph, build_area_pairs, check_missions
     from bvlos.plan.estimate import estimate_area
     from bvlos.plan.search import solve_explicit
+    from bvlos.workflow.missions import build_area_graph, build_area_pairs, check_missions
 
     t0 = time.perf_counter()
     area = bvlos.read_area(area_path)
@@ -294,9 +294,9 @@ def run_networkx(area_path: Path) -> dict[str, object]:
 
     import bvlos
     from bvlos.model.link import link_reliability, visible_pairs
-    from bvlos.pipeline.missions import build_area_pairs, build_area_search, check_missions
     from bvlos.plan.graph import NEIGHBOUR_OFFSETS
     from bvlos.plan.search import solve_implicit
+    from bvlos.workflow.missions import build_area_pairs, build_area_search, check_missions
 
     t0 = time.perf_counter()
     area = bvlos.read_area(area_path)

@@ -48,7 +48,7 @@ def test_bad_area_file_is_an_input_error(tmp_path):
 
 def test_searches_of_different_starts_in_threads_equal_the_serial_ones(tmp_path):
     """solve_missions with 2 threads gives the routes of 1 thread, in mission order."""
-    from bvlos.pipeline.missions import build_area_pairs, build_area_search, check_missions, solve_missions
+    from bvlos.workflow.missions import build_area_pairs, build_area_search, check_missions, solve_missions
     from conftest import write_small_area
 
     missions = [

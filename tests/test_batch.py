@@ -13,8 +13,8 @@ import pytest
 
 import bvlos
 from bvlos.cli import main
-from bvlos.pipeline import batch
-from bvlos.pipeline.batch import (
+from bvlos.workflow import batch
+from bvlos.workflow.batch import (
     SUMMARY_NAME,
     TIMING_COLUMNS,
     MemoryPlanner,
@@ -22,7 +22,7 @@ from bvlos.pipeline.batch import (
     memory_estimate,
     plan_batch,
 )
-from bvlos.pipeline.cache import STAGES
+from bvlos.workflow.cache import CACHED_STAGES
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 NO_TOWER_MISSION = ("from-the-corner", (19, 0, 20.0), (13, 3, 20.0))  # (19, 0) sees no tower: no_route
@@ -89,7 +89,7 @@ def test_the_cli_on_a_running_scheduler(tmp_path: Path, dask_cluster: Any, capsy
     out = capsys.readouterr().out
     assert f"2 area(s): 4 ok; summary {tmp_path / 'dask' / SUMMARY_NAME} (dask {address})" in out
     assert main([*args, "--scheduler", address]) == 0  # the workers reuse what they stored
-    assert {r["reused"] for r in summary(tmp_path / "dask")} == {" ".join(STAGES)}
+    assert {r["reused"] for r in summary(tmp_path / "dask")} == {" ".join(CACHED_STAGES)}
 
 
 def test_without_dask_the_batch_runs_serially_with_the_same_files(

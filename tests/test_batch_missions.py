@@ -17,9 +17,9 @@ import pytest
 
 import bvlos
 from bvlos.cli import main
-from bvlos.pipeline.area_plan import build_plan_stages, plan_missions, start_groups
-from bvlos.pipeline.batch import SUMMARY_NAME, TIMING_COLUMNS, bundle, plan_batch
-from bvlos.pipeline.cache import STAGES
+from bvlos.workflow.area_plan import build_plan_stages, plan_missions, start_groups
+from bvlos.workflow.batch import SUMMARY_NAME, TIMING_COLUMNS, bundle, plan_batch
+from bvlos.workflow.cache import CACHED_STAGES
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 # three distinct starts, the fourth mission shares the first's: three searches, four missions
@@ -97,7 +97,7 @@ def test_missions_as_dask_tasks_equal_the_serial_run_file_for_file(tmp_path: Pat
     assert [(r["mission"], r["status"]) for r in rows] == [(m[0], "ok") for m in MISSIONS]
     # the writer reports the stages as its area's first task found them: all built in a fresh cache
     manifest = json.loads((tmp_path / "dask" / "small" / "manifest.json").read_text())
-    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(STAGES, "built")
+    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(CACHED_STAGES, "built")
 
 
 def test_without_a_cache_when_asked_not_to_or_too_small_the_area_is_one_task(tmp_path: Path, dask_cluster: Any) -> None:
@@ -150,10 +150,10 @@ def test_route_reuses_the_stages_after_a_mission_change(
     caplog.clear()
     assert main(["route", str(area), "--out", str(tmp_path / "second")]) == 0
     err = caplog.text
-    assert f"stage cache {_own_stage_cache}: reused {', '.join(STAGES)}" in err
+    assert f"stage cache {_own_stage_cache}: reused {', '.join(CACHED_STAGES)}" in err
     assert "cache: layers.base reused" in err and "cache: pairs reused" in err
     manifest = json.loads((tmp_path / "second" / "manifest.json").read_text())
-    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(STAGES, "reused")
+    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(CACHED_STAGES, "reused")
     other = tmp_path / "other-cache"
     assert main(["-q", "route", str(area), "--out", str(tmp_path / "fresh"), "--no-cache", "--cache", str(other)]) == 0
     assert not other.exists()

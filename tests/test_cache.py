@@ -17,11 +17,11 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.config.area import Area, Sources
-from bvlos.pipeline.cache import IGNORED, STAGES, StageCache, canonical, stage_key
+from bvlos.workflow.cache import CACHED_STAGES, IGNORED, StageCache, canonical, stage_key
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
-ALL_BUILT = dict.fromkeys(STAGES, False)
-ALL_REUSED = dict.fromkeys(STAGES, True)
+ALL_BUILT = dict.fromkeys(CACHED_STAGES, False)
+ALL_REUSED = dict.fromkeys(CACHED_STAGES, True)
 SECOND_MISSION = ("row-3-back", (12, 3, 20.0), (4, 3, 30.0))
 
 
@@ -166,7 +166,7 @@ def test_cache_clear_removes_only_the_stages(
     (root / "0123abcd.json").write_text("{}")  # an Overpass download
     (stages / "notes.txt").write_text("mine")  # something not the cache's
     assert main(["cache", "clear", "--cache", str(stages)]) == 0
-    assert f"removed {len(STAGES)} cached stage(s)" in capsys.readouterr().out
+    assert f"removed {len(CACHED_STAGES)} cached stage(s)" in capsys.readouterr().out
     assert sorted(p.name for p in stages.iterdir()) == ["notes.txt"]
     assert (root / "0123abcd.json").is_file()
     assert main(["cache", "clear", "--cache", str(stages), "--downloads"]) == 0
@@ -179,7 +179,7 @@ def test_every_ignored_field_exists() -> None:
     fields = {f.name: f.type for f in dataclasses.fields(Area)}
     sub = {f.name for f in dataclasses.fields(Sources)}
     for stage, names in IGNORED.items():
-        assert stage in STAGES
+        assert stage in CACHED_STAGES
         for name in names:
             head, _, tail = name.partition(".")
             assert head in fields, (stage, name)

@@ -3,7 +3,7 @@
 Every expected value here is written out by hand or computed by oracle code in this file
 (plain Python loops over cells, towers and neighbours, and the formulas of MODEL.md §3-§4
 written with ``math``), never by the code under test. ``visible_pairs`` and
-``link_reliability`` are only used, as ``bvlos.pipeline.missions.build_area_graph`` uses them, to
+``link_reliability`` are only used, as ``bvlos.workflow.missions.build_area_graph`` uses them, to
 produce the inputs of ``build_graph``; the oracles check them too.
 """
 
@@ -80,7 +80,7 @@ def make_graph(
     p_hsr: float = 0.5,
     objective: Objective = PAPER,
 ):
-    """Wire the inputs as bvlos.pipeline.missions.build_area_graph does."""
+    """Wire the inputs as bvlos.workflow.missions.build_area_graph does."""
     h, m, n = free.shape
     tc = np.array([t[0] for t in towers], dtype=np.int64)
     tr = np.array([t[1] for t in towers], dtype=np.int64)

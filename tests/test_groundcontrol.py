@@ -39,11 +39,11 @@ from bvlos.export.groundcontrol import (
     write_ground_control,
 )
 from bvlos.grid import Grid
-from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, FlownLine
 from bvlos.plan.route import Route
 from bvlos.plan.smoothing import LineCost
 from bvlos.plan.verify import Violation
+from bvlos.workflow.missions import MissionResult
 from conftest import OK_MISSION, ROOT, SMALL_CELL, SMALL_X0, SMALL_Y1, cell_lonlat, write_small_area
 
 GRID = Grid.from_bounds([385000, 6672000, 385200, 6672200], CRS.from_epsg(32635), 10.0, 40.0)

@@ -14,8 +14,8 @@ import rasterio
 
 from bvlos.cli import main
 from bvlos.io.area import read_area
-from bvlos.pipeline.inputs import read_inputs
-from bvlos.pipeline.layers import build_layers, build_towers
+from bvlos.workflow.inputs import read_inputs
+from bvlos.workflow.layers import build_layers, build_towers
 from conftest import OK_MISSION, write_small_area
 
 
@@ -214,7 +214,7 @@ def test_overpass_source_is_wired_with_the_box_and_the_cache_folder(tmp_path, mo
     import pandas as pd
     import shapely
 
-    import bvlos.pipeline.inputs as sources
+    import bvlos.workflow.inputs as sources
     from bvlos.io.osm import OsmFeatures, empty_buildings
 
     area_file = write_small_area(tmp_path / "src", [OK_MISSION])

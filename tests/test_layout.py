@@ -1,4 +1,4 @@
-"""The package's imports run one way: errors/grid/helpers -> config -> io | model -> ingest -> plan -> pipeline
+"""The package's imports run one way: errors/grid/helpers -> config -> io | model -> ingest -> plan -> workflow
 -> export -> cli (read "A -> B" as "B may import A, never the reverse"); io and model never import each other.
 
 Every ``import`` statement of ``src/bvlos`` is checked, nested ones included.
@@ -27,7 +27,7 @@ RANKS = {
     "model": 2,
     "ingest": 3,
     "plan": 4,
-    "pipeline": 5,
+    "workflow": 5,
     "export": 6,
     "cli": 7,
     "__init__": 8,
@@ -95,7 +95,7 @@ def test_private_names_stay_private() -> None:
         ("bvlos.config.area", "bvlos.ingest.nofly", "uphill"),
         ("bvlos.io.osm", "bvlos.ingest.obstacles", "uphill"),
         ("bvlos.model.pairs", "bvlos.io.raster", "sibling"),
-        ("bvlos.pipeline.layers", "bvlos.ingest.nofly", "ok"),
+        ("bvlos.workflow.layers", "bvlos.ingest.nofly", "ok"),
     ],
 )
 def test_the_check_catches_what_it_should(module: str, target: str, expected: str) -> None:

@@ -1,4 +1,4 @@
-"""The weight sweep and its Pareto front (bvlos.pipeline.pareto, bvlos.export.pareto, ``bvlos pareto``)."""
+"""The weight sweep and its Pareto front (bvlos.workflow.pareto, bvlos.export.pareto, ``bvlos pareto``)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.config.parameters import Objective
-from bvlos.pipeline.missions import build_area_graph
-from bvlos.pipeline.pareto import (
+from bvlos.plan.search import solve_explicit
+from bvlos.workflow.missions import build_area_graph
+from bvlos.workflow.pareto import (
     FACTORS,
     ParetoRoute,
     dominates,
@@ -23,7 +24,6 @@ from bvlos.pipeline.pareto import (
     route_under,
     weight_grid,
 )
-from bvlos.plan.search import solve_explicit
 from conftest import OK_MISSION, write_small_area
 
 

@@ -17,7 +17,6 @@ from bvlos.config.parameters import PhysicalLink
 from bvlos.model.link import visible_pairs
 from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
-from bvlos.pipeline.info import area_estimate
 from bvlos.plan.estimate import (
     BYTES_PER_CUBE,
     BYTES_PER_EDGE,
@@ -29,6 +28,7 @@ from bvlos.plan.estimate import (
     count_pairs,
     estimate_plan,
 )
+from bvlos.workflow.info import area_estimate
 
 
 def test_paper_pairs_of_evenly_spread_towers_by_hand() -> None:

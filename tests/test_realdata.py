@@ -15,8 +15,8 @@ import rasterio
 
 from bvlos.cli import main
 from bvlos.io.area import read_area
-from bvlos.pipeline.inputs import read_inputs
-from bvlos.pipeline.layers import build_layers
+from bvlos.workflow.inputs import read_inputs
+from bvlos.workflow.layers import build_layers
 
 pytestmark = pytest.mark.realdata
 

@@ -111,7 +111,7 @@ def brute_force_optimum(g: nx.DiGraph, start, goal) -> float | None:
 
 
 def make_graph(free, towers, safeness, p_hsr=0.5, objective=PAPER):
-    """Wire the inputs as bvlos.pipeline.missions.build_area_graph does."""
+    """Wire the inputs as bvlos.workflow.missions.build_area_graph does."""
     h, m, n = free.shape
     tc = np.array([t[0] for t in towers], dtype=np.int64)
     tr = np.array([t[1] for t in towers], dtype=np.int64)

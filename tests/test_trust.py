@@ -31,7 +31,8 @@ from bvlos.errors import (
 from bvlos.grid import Grid
 from bvlos.io.osm import read_osm_buildings
 from bvlos.model.link import visible_pairs
-from bvlos.pipeline.estimate import (
+from bvlos.plan.estimate import count_pairs
+from bvlos.workflow.estimate import (
     BYTES_PER_CELL,
     BYTES_PER_CUBE,
     FIXED_BYTES,
@@ -39,8 +40,7 @@ from bvlos.pipeline.estimate import (
     estimate_memory,
     parse_memory,
 )
-from bvlos.pipeline.inputs import cells_outside
-from bvlos.plan.estimate import count_pairs
+from bvlos.workflow.inputs import cells_outside
 from conftest import ROOT, SMALL_CRS, SMALL_X0, SMALL_Y0, SMALL_Y1, TO_LONLAT, cell_lonlat, write_small_area
 
 OK = ("along-row-3", (3, 3, 20.0), (13, 3, 20.0))

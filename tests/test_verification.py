@@ -1,4 +1,4 @@
-"""``bvlos verify`` (bvlos.pipeline.verification, bvlos.io.flightfiles): written files checked against the area.
+"""``bvlos verify`` (bvlos.workflow.verify, bvlos.io.flightfiles): written files checked against the area.
 
 The area is conftest.py's small one (20 x 20 cells of 10 m, towers along row 3, a 25 m building over cells
 (5..6, 5..6) with its footprint at 51..69 m east and south of the north-west corner, a no-fly zone over cells
@@ -21,15 +21,15 @@ from bvlos.cli import main
 from bvlos.errors import InputError
 from bvlos.export.outputs import write_outputs
 from bvlos.io.flightfiles import PlannedItem, PlannedMission
-from bvlos.pipeline.area_plan import plan_area
-from bvlos.pipeline.verification import (
+from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF
+from bvlos.workflow.area_plan import plan_area
+from bvlos.workflow.verify import (
     cell_path_vertices,
     line_from_plan,
     read_flown_lines,
     verification_context,
     verify_file,
 )
-from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF
 from conftest import SMALL_X0, SMALL_Y1, TO_LONLAT, cell_lonlat, write_small_area
 
 FLIGHT = '[flight]\npreset = "operational"\nmin_altitude_m = 20\n'

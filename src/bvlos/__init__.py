@@ -28,11 +28,11 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 #: submodule such as :mod:`bvlos.export.outdir`) stays cheap.
 _FACE = {
     "Area": "bvlos.config.area",
-    "AreaLayers": "bvlos.pipeline.area_plan",
-    "AreaPlan": "bvlos.pipeline.area_plan",
-    "BatchResult": "bvlos.pipeline.batch",
+    "AreaLayers": "bvlos.workflow.area_plan",
+    "AreaPlan": "bvlos.workflow.area_plan",
+    "BatchResult": "bvlos.workflow.batch",
     "BvlosError": "bvlos.errors",
-    "Coverage": "bvlos.pipeline.area_plan",
+    "Coverage": "bvlos.workflow.area_plan",
     "DataWarning": "bvlos.errors",
     "DependabilityGraph": "bvlos.plan.graph",
     "Drone": "bvlos.config.drones",
@@ -42,33 +42,33 @@ _FACE = {
     "Grid": "bvlos.grid",
     "Handover": "bvlos.config.parameters",
     "InputError": "bvlos.errors",
-    "Inputs": "bvlos.pipeline.inputs",
-    "Layers": "bvlos.pipeline.layers",
+    "Inputs": "bvlos.workflow.inputs",
+    "Layers": "bvlos.workflow.layers",
     "Mission": "bvlos.config.area",
-    "MissionResult": "bvlos.pipeline.missions",
+    "MissionResult": "bvlos.workflow.missions",
     "NoRouteError": "bvlos.errors",
     "Objective": "bvlos.config.parameters",
     "PhysicalLink": "bvlos.config.parameters",
     "RiskSettings": "bvlos.config.risk",
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
-    "StageCache": "bvlos.pipeline.cache",
+    "StageCache": "bvlos.workflow.cache",
     "VerticalReferenceWarning": "bvlos.errors",
     "FenceWarning": "bvlos.errors",
     "Violation": "bvlos.plan.verify",
-    "build_area_graph": "bvlos.pipeline.missions",
-    "build_area_layers": "bvlos.pipeline.area_plan",
+    "build_area_graph": "bvlos.workflow.missions",
+    "build_area_layers": "bvlos.workflow.area_plan",
     "build_graph": "bvlos.plan.graph",
-    "build_layers": "bvlos.pipeline.layers",
-    "build_towers": "bvlos.pipeline.layers",
-    "pareto_front": "bvlos.pipeline.pareto",
-    "plan_area": "bvlos.pipeline.area_plan",
-    "plan_batch": "bvlos.pipeline.batch",
+    "build_layers": "bvlos.workflow.layers",
+    "build_towers": "bvlos.workflow.layers",
+    "pareto_front": "bvlos.workflow.pareto",
+    "plan_area": "bvlos.workflow.area_plan",
+    "plan_batch": "bvlos.workflow.batch",
     "read_area": "bvlos.io.area",
-    "read_inputs": "bvlos.pipeline.inputs",
+    "read_inputs": "bvlos.workflow.inputs",
     "solve_route": "bvlos.plan.route",
-    "verification_context": "bvlos.pipeline.verification",
-    "verify_file": "bvlos.pipeline.verification",
+    "verification_context": "bvlos.workflow.verify",
+    "verify_file": "bvlos.workflow.verify",
     "write_layers": "bvlos.export.outputs",
     "write_outputs": "bvlos.export.outputs",
 }
@@ -91,17 +91,17 @@ if TYPE_CHECKING:
     from bvlos.export.outputs import write_layers, write_outputs
     from bvlos.grid import Grid
     from bvlos.io.area import read_area
-    from bvlos.pipeline.area_plan import AreaLayers, AreaPlan, Coverage, build_area_layers, plan_area
-    from bvlos.pipeline.batch import BatchResult, plan_batch
-    from bvlos.pipeline.cache import StageCache
-    from bvlos.pipeline.inputs import Inputs, read_inputs
-    from bvlos.pipeline.layers import Layers, build_layers, build_towers
-    from bvlos.pipeline.missions import MissionResult, build_area_graph
-    from bvlos.pipeline.pareto import pareto_front
-    from bvlos.pipeline.verification import verification_context, verify_file
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.route import Route, solve_route
     from bvlos.plan.verify import Violation
+    from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Coverage, build_area_layers, plan_area
+    from bvlos.workflow.batch import BatchResult, plan_batch
+    from bvlos.workflow.cache import StageCache
+    from bvlos.workflow.inputs import Inputs, read_inputs
+    from bvlos.workflow.layers import Layers, build_layers, build_towers
+    from bvlos.workflow.missions import MissionResult, build_area_graph
+    from bvlos.workflow.pareto import pareto_front
+    from bvlos.workflow.verify import verification_context, verify_file
 
 
 def __getattr__(name: str) -> Any:

@@ -46,13 +46,13 @@ from bvlos.export.outputs import write_outputs
 from bvlos.export.pareto import write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
-from bvlos.pipeline.area_plan import STAGES, AreaPlan, Progress, build_area_layers, plan_area
-from bvlos.pipeline.batch import AreaOutcome, BatchResult, dask_available, plan_batch
-from bvlos.pipeline.batch import summary_rows as batch_summary_rows
-from bvlos.pipeline.cache import DEFAULT_ROOT, StageCache
-from bvlos.pipeline.estimate import parse_memory
-from bvlos.pipeline.pareto import mission_result, pareto_front
-from bvlos.pipeline.verification import read_flown_lines, verification_context, verify_lines
+from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
+from bvlos.workflow.batch import AreaOutcome, BatchResult, dask_available, plan_batch
+from bvlos.workflow.batch import summary_rows as batch_summary_rows
+from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
+from bvlos.workflow.estimate import parse_memory
+from bvlos.workflow.pareto import mission_result, pareto_front
+from bvlos.workflow.verify import read_flown_lines, verification_context, verify_lines
 
 log = logging.getLogger("bvlos")
 
@@ -124,7 +124,7 @@ class _ProgressBars:
     def __call__(self, stage: str, done: int, total: int) -> None:
         task = self._tasks.get(stage)
         if task is None:
-            task = self._tasks[stage] = self._bars.add_task(STAGES.get(stage, stage), total=total)
+            task = self._tasks[stage] = self._bars.add_task(PROGRESS_STAGES.get(stage, stage), total=total)
         self._bars.update(task, completed=done, total=total)
 
     def start(self) -> None:
@@ -312,7 +312,7 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
 def info(ctx: click.Context, area_file: Path) -> int:
     """Estimate the pairs, peak memory and time of planning AREA_FILE, without planning it (reads the area file
     and its tower sources only)."""
-    from bvlos.pipeline.info import area_estimate
+    from bvlos.workflow.info import area_estimate
 
     _configure_logging(ctx)
     for line in area_estimate(area_file).lines():

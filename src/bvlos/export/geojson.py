@@ -10,8 +10,8 @@ from typing import Any
 from bvlos.config.parameters import DroneProfile
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
-from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.flight import LEG_KINDS
+from bvlos.workflow.missions import MissionResult
 
 #: Foreign member of every FeatureCollection bvlos writes: what the third coordinate means.
 ALTITUDE_NOTE = (

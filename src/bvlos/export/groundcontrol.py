@@ -72,9 +72,9 @@ from bvlos.export.fence import BEYOND_MARGIN, OVER_BUDGET, WITHIN_CLEARANCE, Fen
 from bvlos.export.outdir import unique_stems
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import levels_blocked
-from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
 from bvlos.plan.verify import volume_labels
+from bvlos.workflow.missions import MissionResult
 
 log = logging.getLogger(__name__)
 

@@ -157,7 +157,7 @@ def overview_figure(
     legs
         the flown routes (:func:`bvlos.export.vectors.route_legs`).
     missions
-        every :class:`~bvlos.pipeline.missions.MissionResult` (those without a flown line show their ends).
+        every :class:`~bvlos.workflow.missions.MissionResult` (those without a flown line show their ends).
     title, note
         the title, and a line of small print under the map (sources, attribution).
     """

@@ -1,5 +1,5 @@
-"""Write everything an :class:`~bvlos.pipeline.area_plan.AreaPlan` (or an
-:class:`~bvlos.pipeline.area_plan.AreaLayers`) holds into one output folder.
+"""Write everything an :class:`~bvlos.workflow.area_plan.AreaPlan` (or an
+:class:`~bvlos.workflow.area_plan.AreaLayers`) holds into one output folder.
 
 Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not marked *):
 
@@ -54,7 +54,7 @@ from bvlos.export.vectors import (
     zones_geojson,
 )
 from bvlos.ingest.nofly import blocking_zones
-from bvlos.pipeline.area_plan import AreaLayers, AreaPlan
+from bvlos.workflow.area_plan import AreaLayers, AreaPlan
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +102,7 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
                 "levels": str(grid.levels if per_level else 1)}  # fmt: skip
         if per_level:
             descriptions, band_tags = level_descriptions(grid), level_tags(grid)
-            if stem == "risk_rate":  # as bvlos.pipeline.risk has always described its bands
+            if stem == "risk_rate":  # as bvlos.workflow.risk has always described its bands
                 descriptions = [f"{d}, {units}" for d in descriptions]
         else:
             descriptions, band_tags = [f"{stem}: {meaning}"], None
@@ -194,7 +194,7 @@ def write_outputs(
 ) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
 
-    An :class:`~bvlos.pipeline.area_plan.AreaLayers` (no planning) gets the layers, towers, zones,
+    An :class:`~bvlos.workflow.area_plan.AreaLayers` (no planning) gets the layers, towers, zones,
     obstacles, the overview map, the QGIS styles and project, and the manifest.
 
     The whole run is built in a sibling folder and swapped in under a lock

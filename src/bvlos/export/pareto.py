@@ -10,8 +10,8 @@ from typing import Any
 
 from bvlos.export.geojson import route_feature
 from bvlos.export.outdir import safe_file_stem
-from bvlos.pipeline.area_plan import AreaPlan
-from bvlos.pipeline.pareto import FACTORS, ParetoRoute, mission_result
+from bvlos.workflow.area_plan import AreaPlan
+from bvlos.workflow.pareto import FACTORS, ParetoRoute, mission_result
 
 
 def pareto_geojson(plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> dict[str, Any]:
@@ -19,7 +19,7 @@ def pareto_geojson(plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> di
 
     Properties added to those of a route: ``rank`` (0 = fewest expected fatalities), the four factors of the
     front (``expected_fatalities``, ``link_reliability``, ``handovers``, ``length_m``) and
-    ``max_fatality_rate_per_hour`` as :func:`bvlos.pipeline.pareto.route_factors` gives them, ``weights``
+    ``max_fatality_rate_per_hour`` as :func:`bvlos.workflow.pareto.route_factors` gives them, ``weights``
     (every ``{ground_safeness, link_reliability, handover, distance_per_km, climb_per_100m}`` setting of the
     sweep that found the route); the collection's ``factors`` name the four and whether each is minimised.
     """

@@ -19,7 +19,7 @@ from typing import Any
 from bvlos.config.parameters import DroneProfile
 from bvlos.export.geojson import straight_line_m
 from bvlos.grid import Grid
-from bvlos.pipeline.missions import MissionResult
+from bvlos.workflow.missions import MissionResult
 
 COLUMNS = (
     "mission", "status", "flown_dependability", "log10_flown_dependability", "ground_safeness", "link_reliability",

@@ -33,11 +33,11 @@ from bvlos.config.rules import KIND, LOWER, UPPER
 from bvlos.export.geojson import ALTITUDE_NOTE
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import blocking_zones, levels_blocked
-from bvlos.pipeline.missions import MissionResult
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LEG_KINDS
 from bvlos.plan.legs import CubeProfile, LegFactors, cube_profile, leg_factors
 from bvlos.plan.verify import volume_labels
+from bvlos.workflow.missions import MissionResult
 
 #: obstacles.geojson is written only for at most this many footprints (a city's would be tens of MB).
 MAX_OBSTACLE_FEATURES = 20_000

@@ -2,7 +2,7 @@
 ``QGC WPL 110`` waypoint lists and bvlos's ``routes.geojson``.
 
 Raw readers: they return what the files hold (WGS 84 degrees, the files' altitudes), checked for
-form only; :mod:`bvlos.pipeline.verification` turns them into flown lines. A file that cannot be
+form only; :mod:`bvlos.workflow.verify` turns them into flown lines. A file that cannot be
 read as one of the three is an :class:`~bvlos.errors.InputError` naming the file and the place.
 """
 

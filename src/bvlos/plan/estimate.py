@@ -2,9 +2,9 @@
 
 :func:`estimate_plan` works from sizes alone (the box, the number of towers, the model, k); with the layers and
 the towers at hand :func:`estimate_area` counts the pairs from the free cubes and the towers' cells (exactly
-under the paper preset). ``bvlos info AREA_FILE`` prints it (:func:`bvlos.pipeline.info.area_estimate`).
+under the paper preset). ``bvlos info AREA_FILE`` prints it (:func:`bvlos.workflow.info.area_estimate`).
 
-The refined estimator of issue 10: :mod:`bvlos.pipeline.estimate` (the memory guard of ``plan_area``) is the
+The refined estimator of issue 10: :mod:`bvlos.workflow.estimate` (the memory guard of ``plan_area``) is the
 first one, with per-item constants of the same kind; this one adds the time, the explicit graph and the
 physical model's pairs at city scale, and is calibrated on ``pipeline/bench_city.py``.
 
@@ -23,7 +23,7 @@ tower; φ the free share of the cubes, s the share of those neighbours that see 
 Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTES_PER_GROUND_CELL`·G +
 bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·Σa (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
 graph is built), with V = min(free cubes, P) + P the vertices. The sum is over the S searches held at once
-(one per start, at most the cores: :func:`bvlos.pipeline.missions.search_threads`; the S largest), ``a`` the
+(one per start, at most the cores: :func:`bvlos.workflow.missions.search_threads`; the S largest), ``a`` the
 share of its buffers a search writes (:func:`buffers_written`): 1 when it is expected to reach
 :data:`bvlos.plan.buffers.POPULATE_SHARE` of the box or more (its buffers are mapped whole) or for the
 explicit search (its arrays are filled), else that share (its zero-started labels fault in only the pages
@@ -304,7 +304,7 @@ def estimate_plan(
     cell_size
         ℓ, metres (for the missions' share of the box).
     searches_at_once
-        searches whose buffers are held at once (:func:`bvlos.pipeline.missions.search_threads`); default:
+        searches whose buffers are held at once (:func:`bvlos.workflow.missions.search_threads`); default:
         the searches, at most the cores (1 for the explicit graph).
 
     Returns

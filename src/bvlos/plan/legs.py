@@ -131,7 +131,7 @@ def cube_profile(line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float
     line
         a flown line (its ``cost`` the score of its cruise part).
     towers
-        the towers each cube sees (the graph's pairs: :func:`bvlos.pipeline.flights.cube_towers_of`).
+        the towers each cube sees (the graph's pairs: :func:`bvlos.workflow.flight.cube_towers_of`).
     safeness
         float64 (h, m, n): P_GS of every cube.
     cell_size

@@ -1,4 +1,4 @@
-"""Ground risk in real units wired end to end (bvlos.pipeline.risk): the rate layer, the budget, route numbers.
+"""Ground risk in real units wired end to end (bvlos.workflow.risk): the rate layer, the budget, route numbers.
 
 The small synthetic area of conftest.py: 20 × 20 cells of 10 m, 4 levels, 1.6 residents in every cell
 (16,000 people/km²), one 25 m building over cells (5..6, 5..6), towers along row 3.
@@ -21,7 +21,7 @@ from bvlos.cli import main
 from bvlos.config.risk import RiskSettings
 from bvlos.model.descent import critical_area, descent_of
 from bvlos.model.sora import building_coverage, fatality_probability_from_energy
-from bvlos.pipeline.risk import cell_seconds, fatality_rate_layer, line_samples, route_risk
+from bvlos.workflow.risk import cell_seconds, fatality_rate_layer, line_samples, route_risk
 from conftest import OK_MISSION, write_small_area
 
 

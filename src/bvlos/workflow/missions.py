@@ -21,14 +21,14 @@ from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
-from bvlos.pipeline.estimate import available_memory
-from bvlos.pipeline.layers import Layers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.route import Route
 from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.plan.verify import Violation
+from bvlos.workflow.estimate import available_memory
+from bvlos.workflow.layers import Layers
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +60,7 @@ class MissionResult:
     reason: str | None = None
     flown: FlownLine | None = None
     violations: tuple[Violation, ...] = ()
-    #: ground risk in real units (:func:`bvlos.pipeline.risk.route_risk`), with ``[risk]`` only
+    #: ground risk in real units (:func:`bvlos.workflow.risk.route_risk`), with ``[risk]`` only
     risk: dict[str, Any] | None = None
     #: why ``[risk] max_igrc`` rejects the route, or None
     rejection: str | None = None
@@ -126,7 +126,7 @@ def _column(
 
 def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
     """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
-    route (:func:`bvlos.pipeline.risk.assess_results` says why) rather than being bad input."""
+    route (:func:`bvlos.workflow.risk.assess_results` says why) rather than being bad input."""
     x, y, z = cell
     return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
 
@@ -252,7 +252,7 @@ def solve_missions(
     workers: int | None = None,
 ) -> list[MissionResult]:
     """Solve each checked mission on the area's implicit graph; missions that share a start cube share
-    one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.pipeline.flights`
+    one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.workflow.flight`
     flies them. ``progress(done)``, when given, is called after each search with the missions solved so far.
 
     The searches of different starts run in ``workers`` threads at once (the compiled searches
@@ -318,7 +318,7 @@ def search_bytes(search: ImplicitGraph) -> int:
 
 def search_threads(search: ImplicitGraph, searches: int, workers: int | None = None) -> int:
     """How many searches to run at once: ``workers`` (default: the cores), at most ``searches``, and no
-    more than fit in half the available memory (:func:`bvlos.pipeline.estimate.available_memory`)."""
+    more than fit in half the available memory (:func:`bvlos.workflow.estimate.available_memory`)."""
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be at least 1, not {workers}")
     want = min(workers or os.cpu_count() or 1, searches)

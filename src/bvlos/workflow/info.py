@@ -13,10 +13,10 @@ from pathlib import Path
 
 from bvlos.config.area import OSM, Area
 from bvlos.io.area import read_area
-from bvlos.pipeline.estimate import available_memory
-from bvlos.pipeline.inputs import Inputs, read_tower_rows
-from bvlos.pipeline.layers import build_towers
 from bvlos.plan.estimate import Estimate, estimate_area
+from bvlos.workflow.estimate import available_memory
+from bvlos.workflow.inputs import Inputs, read_tower_rows
+from bvlos.workflow.layers import build_towers
 
 log = logging.getLogger(__name__)
 

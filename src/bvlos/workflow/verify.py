@@ -57,16 +57,16 @@ from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.io.area import read_area
 from bvlos.io.flightfiles import GEOJSON, PlannedMission, RouteFeature, read_flight_file
-from bvlos.pipeline.flights import coverage_test, cube_towers_of, verification_volumes
-from bvlos.pipeline.inputs import read_inputs
-from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import build_area_graph
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.route import route_from_vertices
 from bvlos.plan.smoothing import LineCost, line_cost
 from bvlos.plan.verify import Violation, Volumes, verify_line
+from bvlos.workflow.flight import coverage_test, cube_towers_of, verification_volumes
+from bvlos.workflow.inputs import read_inputs
+from bvlos.workflow.layers import Layers, build_layers, build_towers
+from bvlos.workflow.missions import build_area_graph
 
 log = logging.getLogger(__name__)
 

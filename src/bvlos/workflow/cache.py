@@ -11,7 +11,7 @@ stage              key                                                          
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
                    ``true``), [no_fly], the grid; their sha256
 ``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight],     ``.npy`` (+
-                   the grid (everything :func:`~bvlos.pipeline.layers.build_layers`     pickle of
+                   the grid (everything :func:`~bvlos.workflow.layers.build_layers`     pickle of
                    makes without zones)                                                 the table)
 ``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``            ``.npy``
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
@@ -21,7 +21,7 @@ stage              key                                                          
                    :class:`~bvlos.plan.cubetowers.CubeTowers`)
 =================  ===================================================================  ===========
 
-The implicit search graph over the pairs (:func:`~bvlos.pipeline.missions.build_area_search`) is
+The implicit search graph over the pairs (:func:`~bvlos.workflow.missions.build_area_search`) is
 not stored: it takes about 10 ms for 36,000 cubes, less than reading it back.
 
 Keys are built by *exclusion*: a stage's key holds every field of the :class:`Area` except the
@@ -82,17 +82,17 @@ from bvlos.config.area import OSM, Area
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.towers import Towers
-from bvlos.pipeline.inputs import Inputs, read_inputs, read_zone_sources
-from bvlos.pipeline.layers import Layers, build_layers, build_towers
-from bvlos.pipeline.missions import build_area_pairs
 from bvlos.plan.cubetowers import CubeTowers
+from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
+from bvlos.workflow.layers import Layers, build_layers, build_towers
+from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)
 
 #: Where the stages are stored by default (beside the Overpass downloads of ``build/cache``).
 DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order :func:`bvlos.plan_area` runs them.
-STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
+CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
 #: Version of the folder layout and index; entries of another format are misses.
 CACHE_FORMAT = 1
 
@@ -319,8 +319,8 @@ class StageCache:
         return f"StageCache({str(self.root)!r})"
 
     def _folder(self, stage: str, key: str) -> Path:
-        if stage not in STAGES or not _KEY_RE.match(key):
-            raise ValueError(f"stage {stage!r} / key {key!r}: expected one of {STAGES} and 64 hex digits")
+        if stage not in CACHED_STAGES or not _KEY_RE.match(key):
+            raise ValueError(f"stage {stage!r} / key {key!r}: expected one of {CACHED_STAGES} and 64 hex digits")
         return self.root / stage / key
 
     def get(self, stage: str, key: str) -> Entry | None:
@@ -386,7 +386,7 @@ class StageCache:
 
     def entries(self) -> Iterator[Path]:
         """Folders of the stored entries (``<root>/<stage>/<key>/`` with an index), and staging leftovers."""
-        for stage in STAGES:
+        for stage in CACHED_STAGES:
             folder = self.root / stage
             if not folder.is_dir():
                 continue
@@ -402,7 +402,7 @@ class StageCache:
         for folder in list(self.entries()):
             shutil.rmtree(folder)
             count += not folder.name.startswith(".tmp-")
-        for folder in (*(self.root / s for s in STAGES), self.root):
+        for folder in (*(self.root / s for s in CACHED_STAGES), self.root):
             try:
                 folder.rmdir()
             except OSError:
@@ -498,7 +498,7 @@ class AreaStages:
     Attributes
     ----------
     hits
-        stage name (:data:`STAGES`) -> True when reused, False when built (empty without a cache).
+        stage name (:data:`CACHED_STAGES`) -> True when reused, False when built (empty without a cache).
     """
 
     def __init__(self, area: Area, cache: StageCache | str | Path | None = None) -> None:
@@ -607,7 +607,7 @@ class AreaStages:
 
     # -- the stages
     def read_inputs(self) -> Inputs:
-        """:func:`~bvlos.pipeline.inputs.read_inputs`, as two stages: the zones apart from everything else."""
+        """:func:`~bvlos.workflow.inputs.read_inputs`, as two stages: the zones apart from everything else."""
         area = self.area
         if self.cache is None:
             return read_inputs(area)
@@ -622,7 +622,7 @@ class AreaStages:
         return replace(rest, zones=zones)
 
     def build_layers(self, inputs: Inputs) -> Layers:
-        """:func:`~bvlos.pipeline.layers.build_layers`: the layers without zones, and the no-fly cubes apart."""
+        """:func:`~bvlos.workflow.layers.build_layers`: the layers without zones, and the no-fly cubes apart."""
         area, grid = self.area, self.area.grid
         if self.cache is None:
             return build_layers(area, inputs)
@@ -656,7 +656,7 @@ class AreaStages:
         return layers
 
     def build_towers(self, inputs: Inputs) -> Towers:
-        """:func:`~bvlos.pipeline.layers.build_towers`."""
+        """:func:`~bvlos.workflow.layers.build_towers`."""
         area = self.area
         if self.cache is None:
             return build_towers(area, inputs)
@@ -668,7 +668,7 @@ class AreaStages:
         return towers
 
     def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
-        """:func:`~bvlos.pipeline.missions.build_area_pairs`: the (cube, tower) pairs with L and P_HSR."""
+        """:func:`~bvlos.workflow.missions.build_area_pairs`: the (cube, tower) pairs with L and P_HSR."""
         area = self.area
         if self.cache is None:
             return build_area_pairs(area, layers, towers)

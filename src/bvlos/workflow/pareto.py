@@ -7,7 +7,7 @@ log grid from 1 to 10¹⁴ and 0, against a few ``(k_LR, k_HSR)`` pairs) and kee
 on all four factors at once.
 
 Only the graph's weights change between settings, never the layers nor the (cube, tower) pairs: each setting
-rebuilds the implicit graph of :func:`bvlos.pipeline.missions.build_area_search` (its per-pair weights, one
+rebuilds the implicit graph of :func:`bvlos.workflow.missions.build_area_search` (its per-pair weights, one
 ``log`` per pair) on the plan's ``cube_towers`` and runs one search (:func:`bvlos.plan.search.solve_implicit`,
 the routes of the explicit graph of :func:`bvlos.plan.graph.build_graph` with the same weights).
 """
@@ -24,12 +24,12 @@ import numpy as np
 
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
-from bvlos.pipeline.area_plan import AreaPlan
-from bvlos.pipeline.flights import fly_missions
-from bvlos.pipeline.missions import MissionResult, build_area_search, check_missions
-from bvlos.pipeline.risk import assess_results, flight_cells, paper_rate
 from bvlos.plan.route import Route
 from bvlos.plan.search import solve_implicit
+from bvlos.workflow.area_plan import AreaPlan
+from bvlos.workflow.flight import fly_missions
+from bvlos.workflow.missions import MissionResult, build_area_search, check_missions
+from bvlos.workflow.risk import assess_results, flight_cells, paper_rate
 
 log = logging.getLogger(__name__)
 
@@ -87,9 +87,9 @@ class ParetoRoute:
 def route_factors(plan: AreaPlan, result: MissionResult) -> dict[str, float]:
     """The factors of a flown route: the four of the front and the other products.
 
-    Expected fatalities are those of the flight along its flown line (:func:`bvlos.pipeline.risk.flight_cells`),
+    Expected fatalities are those of the flight along its flown line (:func:`bvlos.workflow.risk.flight_cells`),
     over the plan's fatality-rate layer (``[risk]``), or the paper's R as a rate
-    (:func:`bvlos.pipeline.risk.paper_rate`) without one.
+    (:func:`bvlos.workflow.risk.paper_rate`) without one.
     """
     grid, layers, area, route = plan.grid, plan.layers, plan.area, result.route
     assert route is not None
@@ -161,7 +161,7 @@ def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] |
 
     One search per setting on the plan's pairs with that setting's weights (:func:`route_under`); every
     distinct route (cubes and towers) is then
-    flown and verified as the plan's routes are (:func:`bvlos.pipeline.flights.fly_missions`, smoothed under
+    flown and verified as the plan's routes are (:func:`bvlos.workflow.flight.fly_missions`, smoothed under
     the setting that found it first, so the flown line keeps what the weights asked for) and measured
     (:func:`route_factors`); routes that fail verification or ``[risk] max_igrc`` are left out, routes with
     equal factors are one (the first found). The settings take the area's flight costs (``distance_per_km``,

@@ -1,4 +1,4 @@
-"""The four layers on the box grid, built from what :func:`bvlos.pipeline.inputs.read_inputs` read.
+"""The four layers on the box grid, built from what :func:`bvlos.workflow.inputs.read_inputs` read.
 
 Pure compute: obstacles (tallest top per ground cell), no-fly cubes, population and ground
 risk, the free cubes, and the towers serving the box.
@@ -23,8 +23,8 @@ from bvlos.ingest.obstacles import obstacle_blocked, rasterize_obstacles
 from bvlos.ingest.population import floor_area_from_buildings, population_from_source
 from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
-from bvlos.pipeline.inputs import Inputs
-from bvlos.pipeline.risk import build_risk_layers
+from bvlos.workflow.inputs import Inputs
+from bvlos.workflow.risk import build_risk_layers
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +43,7 @@ class Layers:
         float32 (m, n): residents per ground cell.
     risk
         float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's (MODEL.md §4), or
-        with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.pipeline.risk`).
+        with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.workflow.risk`).
     free
         bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free; with ``[risk]``, nor
         the risk budget).

@@ -37,8 +37,8 @@ from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
 from bvlos.plan.route import Route
 
 if TYPE_CHECKING:
-    from bvlos.pipeline.layers import Layers
-    from bvlos.pipeline.missions import MissionResult
+    from bvlos.workflow.layers import Layers
+    from bvlos.workflow.missions import MissionResult
 
 log = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 
 The raw readers of :mod:`bvlos.io` return tables as the files hold them; this stage calls them as
 the area file says and applies the per-record ingest rules (obstacle heights and footprints, OSM
-telecom sites as tower rows, the zone rules), so that :mod:`bvlos.pipeline.layers` gets tables ready
+telecom sites as tower rows, the zone rules), so that :mod:`bvlos.workflow.layers` gets tables ready
 to rasterise.
 """
 

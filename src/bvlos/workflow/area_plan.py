@@ -1,13 +1,13 @@
 """The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
 graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
 writes it. :func:`build_area_layers` stops before the graph (the layers, towers, pairs and coverage).
-:func:`plan_area` is three parts in a row, which :mod:`bvlos.pipeline.batch` runs as Dask tasks of their own:
+:func:`plan_area` is three parts in a row, which :mod:`bvlos.workflow.batch` runs as Dask tasks of their own:
 :func:`build_plan_stages` (read to graph), :func:`plan_missions` (search, fly, assess: any subset of the
 missions, e.g. one :func:`start_groups` group) and :func:`assemble_plan`.
 
 Progress. Both take ``progress``, a callable ``progress(stage, done, total)`` (:data:`Progress`): it is
 called with ``done = 0`` when a stage starts, ``done = total`` when it ends, and in between for stages
-made of steps (``search``: missions solved). Stages, in order: :data:`STAGES`. The library never
+made of steps (``search``: missions solved). Stages, in order: :data:`PROGRESS_STAGES`. The library never
 prints; the command line turns the calls into progress bars on a terminal.
 """
 
@@ -28,12 +28,14 @@ from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
-from bvlos.pipeline.cache import AreaStages, StageCache
-from bvlos.pipeline.estimate import check_memory, estimate_memory
-from bvlos.pipeline.flights import fly_missions
-from bvlos.pipeline.inputs import Inputs
-from bvlos.pipeline.layers import Layers
-from bvlos.pipeline.missions import (
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.search import ImplicitGraph
+from bvlos.workflow.cache import AreaStages, StageCache
+from bvlos.workflow.estimate import check_memory, estimate_memory
+from bvlos.workflow.flight import fly_missions
+from bvlos.workflow.inputs import Inputs
+from bvlos.workflow.layers import Layers
+from bvlos.workflow.missions import (
     MissionEnds,
     MissionResult,
     build_area_search,
@@ -41,9 +43,7 @@ from bvlos.pipeline.missions import (
     group_by_start,
     solve_missions,
 )
-from bvlos.pipeline.risk import assess_results
-from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.search import ImplicitGraph
+from bvlos.workflow.risk import assess_results
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +51,7 @@ log = logging.getLogger(__name__)
 Progress = Callable[[str, int, int], None]
 
 #: The stages :func:`plan_area` reports, with what they do (``write`` is :func:`bvlos.write_outputs`'s).
-STAGES = {
+PROGRESS_STAGES = {
     "read": "reading the sources",
     "layers": "rasterising the layers",
     "towers": "towers",
@@ -99,14 +99,14 @@ class AreaPlan:
         the implicit dependability graph the missions were solved on
         (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
     results
-        one :class:`~bvlos.pipeline.missions.MissionResult` per mission, in the area file's order.
+        one :class:`~bvlos.workflow.missions.MissionResult` per mission, in the area file's order.
     coverage
         best link and usable tower count per cube.
     timings
         seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
     cache_hits
         with a stage cache: stage name -> True when reused, False when built (see
-        :mod:`bvlos.pipeline.cache`); empty without one.
+        :mod:`bvlos.workflow.cache`); empty without one.
     """
 
     area: Area
@@ -164,7 +164,7 @@ def _sources_and_layers(
     stages: AreaStages, timings: dict[str, float], progress: Progress | None
 ) -> tuple[Inputs, Layers, Towers]:
     """read_inputs, build_layers and build_towers, each reused from the cache when its inputs are unchanged
-    (:mod:`bvlos.pipeline.cache`); without a cache, the plain calls."""
+    (:mod:`bvlos.workflow.cache`); without a cache, the plain calls."""
     with _timed(timings, "read", progress):
         inputs = stages.read_inputs()
     with _timed(timings, "layers", progress):
@@ -226,10 +226,10 @@ def plan_area(
     progress
         called as ``progress(stage, done, total)`` (module docstring), or None.
     max_memory_bytes
-        refuse a plan whose estimated memory (:mod:`bvlos.pipeline.estimate`) exceeds this; None: the memory
+        refuse a plan whose estimated memory (:mod:`bvlos.workflow.estimate`) exceeds this; None: the memory
         available on the machine.
     cache
-        a :class:`~bvlos.pipeline.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
+        a :class:`~bvlos.workflow.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
         the read, layer, tower and pair stages whose inputs are unchanged are reused from it, the
         others built and stored. None (default): everything is built.
 
@@ -255,7 +255,7 @@ def plan_area(
 
 
 # ------------------------------------------------------------------------------ plan_area in three parts
-# (bvlos.pipeline.batch runs them as Dask tasks of their own: the stages once, each start group apart, one writer)
+# (bvlos.workflow.batch runs them as Dask tasks of their own: the stages once, each start group apart, one writer)
 @dataclass(frozen=True)
 class PlanStages:
     """What :func:`plan_area` builds before it solves a mission: everything every mission's search reads.
@@ -315,7 +315,7 @@ def build_plan_stages(
 
 def start_groups(stages: PlanStages) -> list[tuple[int, ...]]:
     """Indices of the missions (into ``area.missions``) that share a start cube, one tuple per distinct start, in
-    the order of their first mission: the searches of :func:`~bvlos.pipeline.missions.solve_missions`."""
+    the order of their first mission: the searches of :func:`~bvlos.workflow.missions.solve_missions`."""
     return [tuple(g) for g in group_by_start(stages.area.grid, stages.ends)]
 
 
@@ -341,7 +341,7 @@ def plan_missions(
     timings
         when given, the seconds of ``search`` and ``fly`` are added to it.
     threads
-        searches at once (``workers`` of :func:`~bvlos.pipeline.missions.solve_missions`; default: the cores);
+        searches at once (``workers`` of :func:`~bvlos.workflow.missions.solve_missions`; default: the cores);
         the results do not depend on it.
 
     Returns

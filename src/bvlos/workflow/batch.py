@@ -1,7 +1,7 @@
 """Batch runs: many areas, each planned and written into its own folder, one after the other or on Dask.
 
-:func:`plan_batch` plans every area file with :func:`~bvlos.pipeline.area_plan.plan_area` (reusing
-unchanged stages from a :class:`~bvlos.pipeline.cache.StageCache`), writes each plan into
+:func:`plan_batch` plans every area file with :func:`~bvlos.workflow.area_plan.plan_area` (reusing
+unchanged stages from a :class:`~bvlos.workflow.cache.StageCache`), writes each plan into
 ``out_dir/<area name>/`` with the writer it is given (:func:`bvlos.write_outputs`: this module sits
 below :mod:`bvlos.export` and does not import it), and ``out_dir/batch_summary.csv`` with one row
 per mission (or one per area that failed). A failure never stops the batch: each area ends as
@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING, Any
 from bvlos.config.area import Area
 from bvlos.errors import BvlosError, InputError
 from bvlos.io.area import read_area
-from bvlos.pipeline.area_plan import (
+from bvlos.workflow.area_plan import (
     AreaPlan,
     PlanStages,
     assemble_plan,
@@ -65,9 +65,9 @@ from bvlos.pipeline.area_plan import (
     plan_missions,
     start_groups,
 )
-from bvlos.pipeline.cache import StageCache, as_cache
-from bvlos.pipeline.estimate import BYTES_PER_PAIR, BYTES_PER_PAIR_PHYSICAL, estimate_memory
-from bvlos.pipeline.missions import MissionResult
+from bvlos.workflow.cache import StageCache, as_cache
+from bvlos.workflow.estimate import BYTES_PER_PAIR, BYTES_PER_PAIR_PHYSICAL, estimate_memory
+from bvlos.workflow.missions import MissionResult
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -179,7 +179,7 @@ class BatchResult:
 def memory_estimate(area: Area) -> int:
     """Bytes planning ``area`` is expected to need at its peak, from the area file alone (no data read).
 
-    :func:`bvlos.pipeline.estimate.estimate_memory` of the grid (the fixed part and the layers), plus the pairs
+    :func:`bvlos.workflow.estimate.estimate_memory` of the grid (the fixed part and the layers), plus the pairs
     it cannot count before the towers are read: every cube with the physical model's ``max_towers``
     (:data:`PAIRS_PER_CUBE` under the paper preset or ``"all"``) at the estimator's bytes per pair. An upper
     bound for the box; :func:`plan_area` then checks the exact estimate once the layers and towers are known.
@@ -318,12 +318,12 @@ class PreparedArea:
     file, name
         the area file and the area's name.
     groups
-        mission indices per distinct start (:func:`~bvlos.pipeline.area_plan.start_groups`).
+        mission indices per distinct start (:func:`~bvlos.workflow.area_plan.start_groups`).
     cache_hits, timings
         of the stages as :func:`prepare_area` built or reused them (the plan reports these).
     search_bytes
         bytes a start group's task needs beyond the shared, memory-mapped stages: the search graph's part of the
-        area's exact estimate (:attr:`~bvlos.pipeline.estimate.MemoryEstimate.graph_bytes`).
+        area's exact estimate (:attr:`~bvlos.workflow.estimate.MemoryEstimate.graph_bytes`).
     seconds
         wall time of :func:`prepare_area`.
     """
@@ -400,7 +400,7 @@ def _load_stages(file: str, cache: str) -> PlanStages:
 
 def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupResult:
     """A mission task: the missions of one or more starts (indices into the area's missions, whole
-    :func:`~bvlos.pipeline.area_plan.start_groups`) planned over the stages of ``cache``. Every failure becomes the
+    :func:`~bvlos.workflow.area_plan.start_groups`) planned over the stages of ``cache``. Every failure becomes the
     result's ``error``."""
     try:
         stages = _load_stages(file, cache)
@@ -708,7 +708,7 @@ def plan_batch(
         the address of a running Dask scheduler, or a :class:`distributed.Client`; ``workers`` is then
         not used.
     cache
-        a :class:`~bvlos.pipeline.cache.StageCache` or its folder (every worker must reach it), or None.
+        a :class:`~bvlos.workflow.cache.StageCache` or its folder (every worker must reach it), or None.
     on_done
         ``on_done(outcome, done, total)`` after each area, in the order they finish (progress).
     log_level
