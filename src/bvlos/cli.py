@@ -39,7 +39,7 @@ from typing import Any
 
 import click
 
-from bvlos import __version__
+from bvlos._version import __version__
 from bvlos.errors import BvlosError, DataWarning, NoRouteError
 from bvlos.export.outdir import check_output_folder
 from bvlos.export.outputs import write_outputs
