@@ -16,6 +16,7 @@ arrays, one row per (ground cell, item) pair with a positive overlap, the cell a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import shapely
@@ -186,7 +187,12 @@ class _RasterItems:
         return float((self.counts[use] * inside / self.quad_area[use]).sum())
 
 
-def _corner_reduce(fn: np.ufunc, a: NDArray[np.float64]) -> NDArray[np.float64]:
+_Scalar = TypeVar("_Scalar", bound=np.generic)
+
+
+def _corner_reduce(fn: np.ufunc, a: NDArray[_Scalar]) -> NDArray[_Scalar]:
+    """``fn`` of each cell's four corners: shape (m + 1, n + 1) -> (m, n), the dtype of ``a`` (bool for the
+    ``finite`` mask, float64 for the pixel coordinates)."""
     return fn(fn(a[:-1, :-1], a[:-1, 1:]), fn(a[1:, :-1], a[1:, 1:]))
 
 
