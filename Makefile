@@ -7,12 +7,12 @@ AREA   ?= helsinki
 AREAS  ?= $(basename $(notdir $(wildcard pipeline/areas/*.toml)))
 STAMP  := $(VENV)/.installed
 
-.PHONY: route routes test lint bench nightly clean scenario
+.PHONY: route routes test lint docs bench nightly clean scenario
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,lint,dask]'
+	$(BIN)/python -m pip install --quiet -e '.[test,lint,dask,docs]'
 	@touch $(STAMP)
 
 route: $(STAMP)
@@ -28,6 +28,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests pipeline
 	$(BIN)/ruff format --check src tests pipeline
 	$(BIN)/mypy
+
+# The mkdocs site (mkdocs.yml; API pages from the docstrings) in build/site; a warning fails it.
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict -d build/site
 
 bench: $(STAMP)
 	$(BIN)/python pipeline/bench.py
