@@ -16,17 +16,9 @@ import rasterio
 from pyproj import CRS, Transformer
 from rasterio.transform import from_origin
 
-from bvlos.export.qgis import (
-    default_level,
-    geometric_stops,
-    linear_stops,
-    present_layers,
-    radio_colour,
-    tower_count_stops,
-    write_project,
-    write_qgis,
-    write_styles,
-)
+from bvlos.export.colour_ranges import geometric_stops, linear_stops, present_layers, tower_count_stops
+from bvlos.export.qgis import write_project, write_qgis, write_styles
+from bvlos.export.styles import default_level, radio_colour
 from bvlos.grid import Grid
 
 CHECKER = Path(__file__).with_name("qgis_check.py")

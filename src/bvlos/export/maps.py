@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bvlos.export.qgis import MISSION_COLOURS, radio_colour
+from bvlos.export.styles import MISSION_COLOURS, radio_colour
 from bvlos.export.vectors import RouteLegs
 from bvlos.grid import Grid
 from bvlos.plan.flight import FlownLine

@@ -1,0 +1,173 @@
+"""Colour ranges from the data: the stops of each layer's colour ramp, and the style of an output file as written,
+with its range read from the file.
+
+Stops (pure): :func:`linear_stops` (0 to a round maximum in round steps, for heights), :func:`geometric_stops`
+(halvings down from a maximum rounded up to 2 significant digits, for values that fall off fast: link reliability,
+ground risk, population), :func:`tower_count_stops` (one class per count, or ranges past 8 classes).
+
+Reading (the only file reads of the styles): :func:`layer_style` takes the largest finite value of the band shown
+(rasterio, masked by nodata) or the distinct values of a GeoJSON property (``mission``, ``radio``, ``kind``,
+``p_lr``, ``height_m``) and builds the layer's style of :mod:`bvlos.export.styles`; :func:`present_layers` lists
+the known outputs a folder holds. Each raster band read is loaded whole, as float64.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rasterio
+
+from bvlos.export.styles import (
+    LAYERS,
+    MASKS,
+    NO_LINK_COLOUR,
+    LayerInfo,
+    Style,
+    footprints_style,
+    mask_style,
+    points_style,
+    pseudocolor_style,
+    routes_style,
+    segments_style,
+    towers_style,
+    unit_label,
+    zones_style,
+)
+
+EMPTY_MAX = {"risk": 1e-9, "population": 1.0}  # ramp top of a layer that is 0 everywhere
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Stops (pure)
+
+
+def _round_sig(value: float, digits: int = 2, up: bool = False) -> float:
+    """``value`` > 0 rounded to ``digits`` significant digits (half up; rounded up when ``up``, float32 noise aside)."""
+    exp = math.floor(math.log10(value)) - digits + 1
+    scaled = value / 10.0**exp
+    scaled = math.ceil(scaled * (1 - 1e-6)) if up else math.floor(scaled + 0.5 + 1e-9)
+    return float(f"{scaled * 10.0**exp:.{digits + 1}g}")
+
+
+def linear_stops(vmax: float, count: int = 5) -> list[float]:
+    """0, s, 2s, ... up to the first multiple of a round step s (1, 2, 2.5 or 5 × 10^k) that reaches ``vmax`` > 0."""
+    raw = vmax / count
+    mag = 10.0 ** math.floor(math.log10(raw))
+    step = next(f * mag for f in (1.0, 2.0, 2.5, 5.0, 10.0) if f * mag >= raw * (1 - 1e-9))
+    k = max(math.ceil(vmax / step - 1e-9), 1)
+    return [float(f"{i * step:.12g}") for i in range(k + 1)]
+
+
+def geometric_stops(vmax: float, halvings: int = 5) -> list[float]:
+    """0, then top/2^halvings ... top/2, top, with top = ``vmax`` > 0 rounded up to 2 significant digits.
+
+    For values that fall off fast (link reliability ~ 1/d², ground risk): more colours at the low end.
+    """
+    top = _round_sig(vmax, 2, up=True)
+    stops = [0.0] + [_round_sig(top / 2.0**k, 2) for k in range(halvings, 0, -1)] + [top]
+    return sorted(set(stops))
+
+
+def tower_count_stops(vmax: int, max_classes: int = 8) -> tuple[list[float], list[str]]:
+    """DISCRETE stops and labels for counts 0..vmax: one class per count up to ``max_classes``, else ranges."""
+    vmax = max(int(vmax), 1)
+    if vmax <= max_classes:
+        uppers = list(range(vmax + 1))
+    else:
+        uppers = [0] + sorted({int(math.ceil(vmax * k / max_classes)) for k in range(1, max_classes + 1)})
+    labels, lower = [], 0
+    for u in uppers:
+        labels.append(unit_label("coverage_towers", u) if u == lower else f"{lower}–{u} towers")
+        lower = u + 1
+    return [float(u) for u in uppers], labels
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Reading what the folder holds
+
+
+def geojson_features(path: Path) -> list[dict[str, Any]]:
+    with path.open(encoding="utf-8") as f:
+        features = json.load(f).get("features", [])
+    return features
+
+
+def _distinct(features: list[dict[str, Any]], field: str) -> list[str]:
+    """Distinct non-null values of ``field`` as strings, in order of first appearance."""
+    seen: dict[str, None] = {}
+    for feat in features:
+        value = (feat.get("properties") or {}).get(field)
+        if value is not None:
+            seen.setdefault(str(value), None)
+    return list(seen)
+
+
+def _band_max(path: Path, band: int) -> float:
+    """Largest finite value of ``band`` (0 when none is finite or positive)."""
+    with rasterio.open(path) as src:
+        if band > src.count:
+            raise ValueError(f"{path.name} has {src.count} band(s); band {band} was asked for")
+        data = src.read(band, masked=True).astype(np.float64)
+    values = data.compressed()
+    values = values[np.isfinite(values)]
+    return float(values.max()) if values.size else 0.0
+
+
+def _band_count(path: Path) -> int:
+    with rasterio.open(path) as src:
+        return int(src.count)
+
+
+def layer_style(
+    out_dir: Path, info: LayerInfo, *, level: int, cell_size: float, mission_names: Sequence[str] | None = None
+) -> Style:
+    """The style of one output layer present in ``out_dir``, with its range taken from the data.
+
+    Multi-band rasters show band ``level`` (clamped to the file's band count); single-band ones band 1.
+    """
+    path = out_dir / info.path
+    if info.is_raster:
+        band = min(level, _band_count(path)) if info.per_level else 1
+        altitude = f" at {band * cell_size:g} m (level {band})" if info.per_level else ""
+        if info.key in MASKS:
+            return mask_style(info.key, band, suffix=altitude)
+        vmax = _band_max(path, band)
+        if info.key == "coverage_towers":
+            stops, labels = tower_count_stops(int(round(vmax)))
+            return pseudocolor_style(info.key, band, stops, discrete=True, labels=labels)
+        if info.key == "obstacles":
+            return pseudocolor_style(info.key, band, linear_stops(vmax if vmax > 0 else cell_size))
+        if info.key == "coverage":
+            stops = geometric_stops(vmax if vmax > 0 else 1.0)
+            return pseudocolor_style(info.key, band, stops, zero_transparent=False, zero_colour=NO_LINK_COLOUR)
+        # all zero (no population anywhere): a nominal range; every pixel is 0 and transparent anyway
+        return pseudocolor_style(info.key, band, geometric_stops(vmax if vmax > 0 else EMPTY_MAX[info.key]))
+    features = geojson_features(path)
+    if info.key == "routes":
+        return routes_style(list(mission_names) if mission_names is not None else _distinct(features, "mission"))
+    if info.key == "towers":
+        return towers_style(sorted(_distinct(features, "radio")))
+    if info.key == "points":
+        kinds = ["start", "goal", "handover"]
+        return points_style(kinds + [k for k in _distinct(features, "kind") if k not in kinds])
+    if info.key == "segments":
+        values = [float(v) for v in _distinct(features, "p_lr")]
+        top = max((v for v in values if math.isfinite(v)), default=0.0)
+        return segments_style(geometric_stops(top if top > 0 else 1.0, halvings=4))
+    if info.key == "zones":
+        return zones_style()
+    if info.key == "obstacle_footprints":
+        heights = [float(v) for v in _distinct(features, "height_m")]
+        top = max((v for v in heights if math.isfinite(v)), default=0.0)
+        return footprints_style(linear_stops(top if top > 0 else cell_size))
+    raise ValueError(f"no style for layer {info.key!r}")
+
+
+def present_layers(out_dir: Path) -> list[LayerInfo]:
+    """The known output layers whose files exist in ``out_dir``, in layers-panel order."""
+    return [info for info in LAYERS if (Path(out_dir) / info.path).is_file()]
