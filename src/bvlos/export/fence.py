@@ -277,15 +277,49 @@ def build_fence(
     TypeError
         a zone that is not polygonal.
     """
+    _check_limits(clearance_m, margin_m, max_vertices)
+    route = _route_geometry(routes)
+    parts, left_out = _zone_parts(zones, route, clearance_m=clearance_m, margin_m=margin_m)
+    chosen, budget, over = _fit_budget(parts, route, clearance_m=clearance_m, max_vertices=int(max_vertices))
+    left_out += over
+    level = _spend(chosen, budget)
+
+    polygons = [front[level[k]][2] for k, (_, _, _, front) in enumerate(chosen)]
+    zone_of = np.array([i for _, i, _, _ in chosen], dtype=np.int64)
+    fence = Fence(polygons=polygons, zone=zone_of, left_out=left_out)
+    _check_promises(fence, route, clearance_m=clearance_m, max_vertices=max_vertices)
+    warn = [lo for lo in left_out if lo.reason != BEYOND_MARGIN]
+    log.info(
+        "fence: %d polygons, %d vertices of %d; %d zone parts beyond %.0f m%s",
+        len(polygons), fence.vertices, max_vertices, len(left_out) - len(warn), margin_m,
+        f"; {len(warn)} left out: " + "; ".join(map(str, warn)) if warn else "",
+    )  # fmt: skip
+    return fence
+
+
+#: (distance from the routes m, zone, part, hole-free piece) of a zone part to fence.
+_Part = tuple[float, int, int, shapely.Polygon]
+#: (distance m, zone, part, Pareto front of (vertices, area, polygon)) of a part given a shape.
+_Chosen = tuple[float, int, int, list[tuple[int, float, shapely.Polygon]]]
+
+
+def _check_limits(clearance_m: float, margin_m: float, max_vertices: int) -> None:
+    """Raise ValueError for a negative or non-finite clearance, a negative margin, or fewer than 3 vertices."""
     if not (math.isfinite(clearance_m) and clearance_m >= 0):
         raise ValueError(f"clearance_m = {clearance_m}; expected metres ≥ 0")
     if not (margin_m >= 0):
         raise ValueError(f"margin_m = {margin_m}; expected metres ≥ 0")
     if int(max_vertices) != max_vertices or max_vertices < 3:
         raise ValueError(f"max_vertices = {max_vertices}; expected an integer ≥ 3 (a triangle)")
-    route = _route_geometry(routes)
+
+
+def _zone_parts(
+    zones: Iterable[shapely.Geometry], route: shapely.Geometry, *, clearance_m: float, margin_m: float
+) -> tuple[list[_Part], list[LeftOut]]:
+    """The hole-free pieces of the zone parts to fence, nearest first, and the parts left out (beyond
+    ``margin_m`` or within ``clearance_m`` of a route), in zone and part order."""
     left_out: list[LeftOut] = []
-    parts: list[tuple[float, int, int, shapely.Polygon]] = []  # (distance, zone, part, hole-free piece)
+    parts: list[_Part] = []
     for i, zone in enumerate(list(zones)):
         for j, poly in enumerate(_polygons_of(zone, i)):
             dist = float(shapely.distance(poly, route))
@@ -298,9 +332,18 @@ def build_fence(
                     filled = shapely.Polygon(piece.exterior)
                     parts.append((float(shapely.distance(filled, route)), i, j, filled))
     parts.sort(key=lambda p: p[0])
+    return parts, left_out
 
-    chosen: list[tuple[float, int, int, list[tuple[int, float, shapely.Polygon]]]] = []
-    budget = int(max_vertices)
+
+def _fit_budget(
+    parts: list[_Part], route: shapely.Geometry, *, clearance_m: float, max_vertices: int
+) -> tuple[list[_Chosen], int, list[LeftOut]]:
+    """Give each part, nearest first, its fewest-vertex candidate while the budget allows: the parts kept with
+    their Pareto fronts, the vertices left to spend, and the parts left out (over budget, or within the
+    clearance after all), in the order of ``parts``."""
+    chosen: list[_Chosen] = []
+    left_out: list[LeftOut] = []
+    budget = max_vertices
     for dist, i, j, piece in parts:
         front = _candidates(piece, route, clearance_m, dist) if budget >= 3 else []
         if budget < 3:
@@ -312,27 +355,19 @@ def build_fence(
         else:
             budget -= front[0][0]
             chosen.append((dist, i, j, front))
-    level = _spend(chosen, budget)
+    return chosen, budget, left_out
 
-    polygons = [front[level[k]][2] for k, (_, _, _, front) in enumerate(chosen)]
-    zone_of = np.array([i for _, i, _, _ in chosen], dtype=np.int64)
-    fence = Fence(polygons=polygons, zone=zone_of, left_out=left_out)
-    # the promises, checked once more on the result
-    for (_, i, _, _), poly in zip(chosen, polygons, strict=True):
+
+def _check_promises(fence: Fence, route: shapely.Geometry, *, clearance_m: float, max_vertices: int) -> None:
+    """The promises, checked once more on the result: every polygon keeps the clearance, the vertices fit."""
+    for i, poly in zip(fence.zone, fence.polygons, strict=True):
         if shapely.distance(poly, route) < clearance_m:
             raise AssertionError(f"fence polygon of zone {i} comes closer than {clearance_m} m to a route")
     if fence.vertices > max_vertices:
         raise AssertionError(f"fence has {fence.vertices} vertices, more than {max_vertices}")
-    warn = [lo for lo in left_out if lo.reason != BEYOND_MARGIN]
-    log.info(
-        "fence: %d polygons, %d vertices of %d; %d zone parts beyond %.0f m%s",
-        len(polygons), fence.vertices, max_vertices, len(left_out) - len(warn), margin_m,
-        f"; {len(warn)} left out: " + "; ".join(map(str, warn)) if warn else "",
-    )  # fmt: skip
-    return fence
 
 
-def _spend(chosen: list[tuple[float, int, int, list[tuple[int, float, shapely.Polygon]]]], budget: int) -> list[int]:
+def _spend(chosen: list[_Chosen], budget: int) -> list[int]:
     """Index into each part's Pareto front after spending ``budget`` spare vertices greedily."""
     level = [0] * len(chosen)
     while True:
