@@ -49,6 +49,7 @@ _FACE = {
     "NoRouteError": "bvlos.errors",
     "Objective": "bvlos.config.parameters",
     "PhysicalLink": "bvlos.config.parameters",
+    "Planning": "bvlos.workflow.area_plan",
     "RiskSettings": "bvlos.config.risk",
     "Route": "bvlos.plan.route",
     "RowsDroppedWarning": "bvlos.errors",
@@ -94,7 +95,7 @@ if TYPE_CHECKING:
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.route import Route, solve_route
     from bvlos.plan.verify import Violation
-    from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Coverage, build_area_layers, plan_area
+    from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Coverage, Planning, build_area_layers, plan_area
     from bvlos.workflow.batch import BatchResult, plan_batch
     from bvlos.workflow.cache import StageCache
     from bvlos.workflow.inputs import Inputs, read_inputs
@@ -141,6 +142,7 @@ __all__ = [
     "NoRouteError",
     "Objective",
     "PhysicalLink",
+    "Planning",
     "RiskSettings",
     "Route",
     "RowsDroppedWarning",

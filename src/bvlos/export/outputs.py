@@ -1,6 +1,10 @@
 """Write everything an :class:`~bvlos.workflow.area_plan.AreaPlan` (or an
 :class:`~bvlos.workflow.area_plan.AreaLayers`) holds into one output folder.
 
+Both give their layers part (``area_layers``: layers, towers, zones, coverage) and their planning part
+(``planning``: the graph and the missions' results, None without planning); the layer outputs are written
+from the first, the route outputs (marked * below) when the second exists.
+
 Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not marked *):
 
     routes.geojson *        one 3D LineString per mission (RFC 7946)
@@ -54,7 +58,8 @@ from bvlos.export.vectors import (
     zones_geojson,
 )
 from bvlos.ingest.nofly import blocking_zones
-from bvlos.workflow.area_plan import AreaLayers, AreaPlan
+from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
+from bvlos.workflow.missions import MissionResult
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +86,8 @@ RASTERS: dict[str, tuple[str, str, str, bool]] = {
 def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
     """Every layer of the plan as a GeoTIFF in ``folder`` (one band per level for the 3D ones), each band with
     a description and a unit, and the tags of :func:`bvlos.export.geotiff.write_layer`; the files written."""
-    grid, layers = plan.grid, plan.layers
+    part = plan.area_layers
+    grid, layers = part.grid, part.layers
     folder.mkdir(parents=True, exist_ok=True)
     arrays: dict[str, NDArray[Any]] = {
         "obstacles": layers.obstacles.astype(np.float32),
@@ -90,8 +96,8 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
         "population": layers.population.astype(np.float32),
         "risk": layers.risk.astype(np.float32),
         "free": layers.free.astype(np.uint8),
-        "coverage": plan.coverage.link,
-        "coverage_towers": plan.coverage.towers,
+        "coverage": part.coverage.link,
+        "coverage_towers": part.coverage.towers,
     }
     if layers.risk_rate is not None:  # [risk]: expected fatalities per flight hour over each cube
         arrays["risk_rate"] = layers.risk_rate.astype(np.float32)
@@ -133,48 +139,47 @@ def _timed(function: Callable[..., Any], *args: Any) -> float:
     return time.perf_counter() - t0
 
 
-def _sizes(plan: AreaPlan | AreaLayers) -> dict[str, int]:
-    layers = plan.layers
+def _sizes(part: AreaLayers, planning: Planning | None) -> dict[str, int]:
+    layers = part.layers
     sizes = {
-        "towers": len(plan.towers),
+        "towers": len(part.towers),
         "free_cubes": int(layers.free.sum()),
-        "covered_cubes": int((plan.coverage.towers > 0).sum()),
+        "covered_cubes": int((part.coverage.towers > 0).sum()),
     }
     sizes.update(
-        pairs=plan.cube_towers.n_pairs, max_towers_per_cube=int(np.diff(plan.cube_towers.indptr).max(initial=0))
+        pairs=part.cube_towers.n_pairs, max_towers_per_cube=int(np.diff(part.cube_towers.indptr).max(initial=0))
     )
-    if isinstance(plan, AreaPlan):  # the implicit graph: its vertices; edges are generated, never stored
-        sizes.update(graph_vertices=plan.search.n_vertices, graph_cells=plan.search.n_cells)
+    if planning is not None:  # the implicit graph: its vertices; edges are generated, never stored
+        sizes.update(graph_vertices=planning.search.n_vertices, graph_cells=planning.search.n_cells)
     return sizes
 
 
-def _note(plan: AreaPlan | AreaLayers) -> str:
+def _note(part: AreaLayers) -> str:
     """The small print under the map: the sources (OSM ones with their attribution)."""
-    src = plan.area.sources
+    src = part.area.sources
     names = [str(getattr(s, "name", s)) for s in (src.buildings, *src.towers, *src.no_fly, src.population) if s]
     text = "sources: " + ", ".join(dict.fromkeys(names))
-    if plan.area.sources.osm_source is not None or any(str(s) == "osm" for s in src.towers):
+    if part.area.sources.osm_source is not None or any(str(s) == "osm" for s in src.towers):
         text += ". Map data © OpenStreetMap contributors (ODbL 1.0)"
     return text
 
 
-def write_maps(tmp: Path, plan: AreaPlan | AreaLayers, legs: list[RouteLegs], zones: Any) -> None:
-    """``overview.png`` and, for a plan, ``profiles/<mission>.png`` of every flown route."""
+def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: list[RouteLegs], zones: Any) -> None:
+    """``overview.png`` and ``profiles/<mission>.png`` of every flown route of ``legs`` (none without planning)."""
     from bvlos.export.maps import close, overview_figure, profile_figure, save_png
 
-    results = list(plan.results) if isinstance(plan, AreaPlan) else []
-    layers, grid, area = plan.layers, plan.grid, plan.area
+    layers, grid, area = part.layers, part.grid, part.area
     fig = overview_figure(
         grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
-        towers=plan.towers, zones=zones, legs=legs, missions=results,
+        towers=part.towers, zones=zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
-        f"{len(plan.towers)} towers",
-        note=_note(plan),
+        f"{len(part.towers)} towers",
+        note=_note(part),
     )  # fmt: skip
     save_png(fig, tmp / "overview.png")
     close(fig)
     stems = unique_stems(r.mission.name for r in results)
-    ids = plan.towers.table["tower_id"].to_numpy()
+    ids = part.towers.table["tower_id"].to_numpy()
     drone = area.drone
     for rl in legs:
         line = rl.result.flown
@@ -217,11 +222,11 @@ def write_outputs(
         ``out_dir`` is a file, lies under a file, cannot be written, or another run holds it.
     """
     out = Path(out_dir)
-    grid, area = plan.grid, plan.area
-    is_plan = isinstance(plan, AreaPlan)
-    results = list(plan.results) if isinstance(plan, AreaPlan) else []
+    part, planning = plan.area_layers, plan.planning
+    grid, area = part.grid, part.area
+    results = list(planning.results) if planning is not None else []
     timings: dict[str, float] = dict(plan.timings)
-    total, done = (7 if is_plan else 5), [0]
+    total, done = (7 if planning is not None else 5), [0]
     if progress is not None:
         progress("write", 0, total)
     flight = area.flight
@@ -230,36 +235,36 @@ def write_outputs(
         staged_output(out, legacy_names=LEGACY_NAMES) as tmp,
         ThreadPoolExecutor(max_workers=1, thread_name_prefix="bvlos-layers") as layer_thread,
     ):  # the executor is left (its thread joined) before the staging folder is swapped in or removed
-        layers_written = layer_thread.submit(_timed, write_layers, tmp / "layers", plan)
+        layers_written = layer_thread.submit(_timed, write_layers, tmp / "layers", part)
         fault_point("writing")
         legs: list[RouteLegs] = []
-        ids = plan.towers.table["tower_id"].to_numpy()
+        ids = part.towers.table["tower_id"].to_numpy()
         with _step(timings, "vectors", progress, done, total):
-            if isinstance(plan, AreaPlan):
-                legs = route_legs(results, plan.cube_towers, 1.0 - plan.layers.risk, grid.cell_size)
-                write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, plan.towers, area.drone))
+            if planning is not None:
+                legs = route_legs(results, part.cube_towers, 1.0 - part.layers.risk, grid.cell_size)
+                write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, part.towers, area.drone))
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids))
-            write_geojson(tmp / "towers.geojson", towers_geojson(plan.towers, grid))
-            write_geojson(tmp / "zones.geojson", zones_geojson(plan.inputs.zones, grid, buffer_m=flight.zone_buffer_m))
-            obstacles = obstacles_geojson(plan.layers.obstacle_table)
+            write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
+            write_geojson(tmp / "zones.geojson", zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m))
+            obstacles = obstacles_geojson(part.layers.obstacle_table)
             if obstacles is not None:
                 write_geojson(tmp / "obstacles.geojson", obstacles)
             else:
                 log.info("obstacles.geojson not written: more than 20,000 obstacles (see layers/obstacles.tif)")
-        if is_plan:
+        if planning is not None:
             with _step(timings, "plans", progress, done, total):
                 zones = fence_zones(
-                    plan.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m
+                    part.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m
                 )
                 write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones)
         with _step(timings, "maps", progress, done, total):
-            used = plan.inputs.zones
+            used = part.inputs.zones
             shapes = [] if used is None or not len(used) else list(
                 blocking_zones(used, grid, buffer_m=flight.zone_buffer_m).geometry.to_numpy()
             )  # fmt: skip
-            write_maps(tmp, plan, legs, shapes)
-        if is_plan:
+            write_maps(tmp, part, results, legs, shapes)
+        if planning is not None:
             with _step(timings, "summary", progress, done, total):
                 write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))
         with _step(timings, "layers", progress, done, total):
@@ -270,7 +275,7 @@ def write_outputs(
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(
-                area, sizes=_sizes(plan), outputs=outputs, timings=timings, stages=getattr(plan, "cache_hits", None)
+                area, sizes=_sizes(part, planning), outputs=outputs, timings=timings, stages=part.cache_hits
             )
             text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
             (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")

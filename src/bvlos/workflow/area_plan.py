@@ -61,6 +61,8 @@ PROGRESS_STAGES = {
     "fly": "flying and verifying the routes",
     "write": "writing the outputs",
 }
+#: The stages of an :class:`AreaLayers` (:func:`build_area_layers`), the first of :data:`PROGRESS_STAGES`.
+LAYER_STAGES = ("read", "layers", "towers", "pairs")
 
 
 @dataclass(frozen=True)
@@ -80,8 +82,10 @@ class Coverage:
 
 
 @dataclass(frozen=True)
-class AreaPlan:
-    """Everything :func:`plan_area` computed for one area.
+class AreaLayers:
+    """What :func:`build_area_layers` computed for one area, everything up to the graph (``bvlos layers``); an
+    :class:`AreaPlan` holds one as its :attr:`~AreaPlan.area_layers`. :func:`bvlos.write_outputs` writes the
+    layer outputs of this part, of a plan or not.
 
     Attributes
     ----------
@@ -95,18 +99,13 @@ class AreaPlan:
         the towers serving the box.
     cube_towers
         the towers each cube sees (the (cube, tower) pairs with L and P_HSR).
-    search
-        the implicit dependability graph the missions were solved on
-        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
-    results
-        one :class:`~bvlos.workflow.missions.MissionResult` per mission, in the area file's order.
     coverage
         best link and usable tower count per cube.
     timings
-        seconds per stage (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``, ``fly``).
+        seconds per stage (``read``, ``layers``, ``towers``, ``pairs``).
     cache_hits
         with a stage cache: stage name -> True when reused, False when built (see
-        :mod:`bvlos.workflow.cache`); empty without one.
+        :mod:`bvlos.workflow.cache`, whose stages are all of this part); empty without one.
     """
 
     area: Area
@@ -114,8 +113,6 @@ class AreaPlan:
     layers: Layers
     towers: Towers
     cube_towers: CubeTowers
-    search: ImplicitGraph
-    results: tuple[MissionResult, ...]
     coverage: Coverage
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     cache_hits: dict[str, bool] = field(default_factory=dict, compare=False)
@@ -125,27 +122,105 @@ class AreaPlan:
         return self.area.grid
 
     @property
+    def area_layers(self) -> AreaLayers:
+        """Itself: the layers part, as :attr:`AreaPlan.area_layers` is a plan's."""
+        return self
+
+    @property
+    def planning(self) -> Planning | None:
+        """None: nothing was planned (a plan's is :attr:`AreaPlan.planning`)."""
+        return None
+
+
+@dataclass(frozen=True)
+class Planning:
+    """What planning adds to an area's layers: the graph and one result per mission.
+
+    Attributes
+    ----------
+    search
+        the implicit dependability graph the missions were solved on
+        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
+    results
+        one :class:`~bvlos.workflow.missions.MissionResult` per mission, in the area file's order.
+    """
+
+    search: ImplicitGraph
+    results: tuple[MissionResult, ...]
+
+    @property
     def all_routed(self) -> bool:
         """Whether every mission has a route that passed verification (status ``ok``)."""
         return all(r.status == "ok" for r in self.results)
 
 
 @dataclass(frozen=True)
-class AreaLayers:
-    """What :func:`build_area_layers` computed for one area: everything of an :class:`AreaPlan` up to the
-    graph (``bvlos layers``); :func:`bvlos.write_outputs` writes it as it writes a plan, without routes."""
+class AreaPlan:
+    """Everything :func:`plan_area` computed for one area: its layers part and its planning part.
 
-    area: Area
-    inputs: Inputs
-    layers: Layers
-    towers: Towers
-    cube_towers: CubeTowers
-    coverage: Coverage
+    The attributes of both parts read as the plan's own: ``plan.grid``, ``plan.area``, ``plan.inputs``,
+    ``plan.layers``, ``plan.towers``, ``plan.cube_towers``, ``plan.coverage`` and ``plan.cache_hits`` are those of
+    :attr:`area_layers`; ``plan.search``, ``plan.results`` and ``plan.all_routed`` those of :attr:`planning`.
+
+    Attributes
+    ----------
+    area_layers
+        the area file, sources, layers, towers, pairs and coverage (:class:`AreaLayers`).
+    planning
+        the graph the missions were solved on and one result per mission (:class:`Planning`).
+    timings
+        seconds per stage of the whole run (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``,
+        ``fly``).
+    """
+
+    area_layers: AreaLayers
+    planning: Planning
     timings: dict[str, float] = field(default_factory=dict, compare=False)
 
     @property
+    def area(self) -> Area:
+        return self.area_layers.area
+
+    @property
     def grid(self) -> Grid:
-        return self.area.grid
+        return self.area_layers.grid
+
+    @property
+    def inputs(self) -> Inputs:
+        return self.area_layers.inputs
+
+    @property
+    def layers(self) -> Layers:
+        return self.area_layers.layers
+
+    @property
+    def towers(self) -> Towers:
+        return self.area_layers.towers
+
+    @property
+    def cube_towers(self) -> CubeTowers:
+        return self.area_layers.cube_towers
+
+    @property
+    def coverage(self) -> Coverage:
+        return self.area_layers.coverage
+
+    @property
+    def cache_hits(self) -> dict[str, bool]:
+        return self.area_layers.cache_hits
+
+    @property
+    def search(self) -> ImplicitGraph:
+        return self.planning.search
+
+    @property
+    def results(self) -> tuple[MissionResult, ...]:
+        return self.planning.results
+
+    @property
+    def all_routed(self) -> bool:
+        """Whether every mission has a route that passed verification (status ``ok``)."""
+        return self.planning.all_routed
 
 
 @contextmanager
@@ -206,7 +281,7 @@ def build_area_layers(
     log.info("layers of %s: %s", area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return AreaLayers(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers,
-        coverage=Coverage(*cube_towers.best_links()), timings=timings,
+        coverage=Coverage(*cube_towers.best_links()), timings=timings, cache_hits=stages.hits,
     )  # fmt: skip
 
 
@@ -386,11 +461,11 @@ def assemble_plan(
     """
     if len(results) != len(stages.ends):
         raise ValueError(f"{len(results)} results for {len(stages.ends)} missions")
-    area, search, cube_towers = stages.area, stages.search, stages.cube_towers
-    coverage = Coverage(*cube_towers.best_links())
-    return AreaPlan(
-        area=area, inputs=stages.inputs, layers=stages.layers, towers=stages.towers, cube_towers=cube_towers,
-        search=search, results=tuple(results), coverage=coverage,
-        timings=dict(stages.timings if timings is None else timings),
+    run_timings = dict(stages.timings if timings is None else timings)
+    area_layers = AreaLayers(
+        area=stages.area, inputs=stages.inputs, layers=stages.layers, towers=stages.towers,
+        cube_towers=stages.cube_towers, coverage=Coverage(*stages.cube_towers.best_links()),
+        timings={k: v for k, v in run_timings.items() if k in LAYER_STAGES},
         cache_hits=dict(stages.cache_hits if cache_hits is None else cache_hits),
     )  # fmt: skip
+    return AreaPlan(area_layers, Planning(search=stages.search, results=tuple(results)), timings=run_timings)
