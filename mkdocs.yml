@@ -2,9 +2,6 @@ site_name: bvlos
 site_description: Plan BVLoS drone flights of maximum dependability from real maps
 docs_dir: docs
 strict: true
-# docs/_griffe_namespace.py is a build helper, not a page
-exclude_docs: |
-  _*.py
 # links and anchors that do not resolve fail the strict build
 validation:
   omitted_files: warn
@@ -46,9 +43,6 @@ plugins:
         python:
           paths: [src]
           options:
-            extensions:
-              # bvlos.config and bvlos.workflow have no __init__.py yet; remove with docs/_griffe_namespace.py
-              - docs/_griffe_namespace.py:NamespaceSubpackages
             docstring_style: numpy
             show_source: false
             show_root_heading: true
