@@ -34,6 +34,15 @@ nav:
   - Internals:
       - Architecture: architecture.md
       - API reference: reference/api.md
+      - Modules:
+          - Base modules: reference/internals/base.md
+          - config: reference/internals/config.md
+          - io: reference/internals/io.md
+          - model: reference/internals/model.md
+          - ingest: reference/internals/ingest.md
+          - plan: reference/internals/plan.md
+          - workflow: reference/internals/workflow.md
+          - export: reference/internals/export.md
 
 plugins:
   - search
