@@ -46,6 +46,8 @@ nav:
 
 plugins:
   - search
+  # links to any heading by its id ([model §3][model-link]) from the docstrings too
+  - autorefs
   - mkdocstrings:
       default_handler: python
       handlers:
