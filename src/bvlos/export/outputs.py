@@ -25,7 +25,7 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
 
 The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.outdir`). The GeoTIFFs are
 written in a second thread while the vectors, plans and maps are made (GDAL compresses them without holding
-Python's lock): at 1000 × 1000 × 12 cubes that hides their 0.9 s behind the maps.
+Python's lock), so their time hides behind the maps'.
 """
 
 from __future__ import annotations

@@ -172,7 +172,7 @@ def points_geojson(
 def _geometries(geoms: NDArray[np.object_] | list[Any]) -> list[dict[str, Any] | None]:
     """GeoJSON geometries of WGS 84 geometries (None for a missing or empty one): positions rounded to 1e-7°,
     polygon rings counter-clockwise (RFC 7946). Rounded, oriented and written by GEOS in bulk, then parsed:
-    0.05 s for 8,000 building footprints, where one ``shapely.geometry.mapping`` each took 0.3 s."""
+    several times faster than one ``shapely.geometry.mapping`` per geometry."""
     arr = np.asarray(geoms, dtype=object)
     if arr.size == 0:
         return []

@@ -198,7 +198,7 @@ def population_from_raster(
     smaller or larger than the pixels. Cost: one pyproj transform of the ``(m+1)(n+1)`` cell
     corners and of the pixel corners, plus one polygon clip (:func:`~bvlos.ingest.overlap.clip_area`, vectorised) per
     (cell, pixel) pair for the cells that straddle a pixel edge (all cells when ℓ ≥ the pixel
-    size); pixels holding 0 are skipped. About 3 s for 10⁶ cells of 10 m over 100 m pixels.
+    size); pixels holding 0 are skipped.
     """
     items = raster_items(counts, transform, crs, grid, nodata)
     residents = _spread(grid, items.overlaps, items.counts / items.quad_area)

@@ -32,7 +32,7 @@ the corner of a cell the other misses. Against a dense-sampling oracle (tests/te
 answers agree for 99.7 % of (cell, level) pairs among rectangular buildings and 99.3 % on a field of
 30 % random-height cells (``oversample = 1``: 99.5 % and 98.9 %; 3: 99.8 % and 99.5 %), and exactly on
 the axes and diagonals. Cost per tower: the rays the cells asked for need, each walked as far as its
-farthest cell, in vectorised passes of at most 2¹⁹ (ray, column) slots: about 20 ms for 40 000 cells.
+farthest cell, in vectorised passes of at most 2¹⁹ (ray, column) slots.
 
 The Al-Hourani S-curve from building statistics
 -----------------------------------------------

@@ -2,10 +2,9 @@
 
 A search writes its distance and predecessor arrays (12 bytes per vertex each way, hundreds of MB at
 city scale) in random order, so each 4 KiB page of fresh memory is faulted in on its own, in the
-middle of the search. On the virtual machines this project runs on a fault is expensive (fresh
-memory costs about 2.5 ms per MB faulted page by page, 0.4 ms per MB mapped at once with
-``MAP_POPULATE``); at 1000 × 1000 × 12 cubes the searches of ``plan_area`` took about 1 s less with
-populated buffers (``pipeline/bench_city.py``). :func:`full` asks for populated pages where the
+middle of the search. Where faults are expensive (virtual machines), mapping the pages at once with
+``MAP_POPULATE`` costs several times less per MB than faulting them page by page (``pipeline/bench_city.py``
+measures the searches both ways). :func:`full` asks for populated pages where the
 platform has ``MAP_POPULATE`` (Linux) and falls back to :func:`numpy.full` elsewhere, for small
 arrays, and for searches expected to reach a small part of the box (which then fault in only the
 pages they touch: :func:`bvlos.plan.search.solve_implicit` decides).
@@ -14,7 +13,7 @@ pages they touch: :func:`bvlos.plan.search.solve_implicit` decides).
 fresh anonymous pages are zero, so a populated map needs no fill, and an unpopulated one costs
 nothing until a page is written. It maps the unpopulated ones itself, in 4 KiB pages: numpy asks
 for transparent huge pages on large arrays, and a search that writes a few vertices per 2 MiB then
-faults in and zeroes all of it (a 2 km mission at 1000 × 1000 × 12 physical: about 1 s of its 3.4 s).
+faults in and zeroes all of it: 512 times the memory the search needs.
 """
 
 from __future__ import annotations

@@ -7,10 +7,9 @@ cache and TLB misses. The implicit search therefore stores its tables in **colum
 
     q = (y·n + x)·h + (z - 1),
 
-where the neighbours of a cube lie in three runs of ``3·h`` entries, ``n·h`` apart: 1.4 to 2 times
-faster at 1000 × 1000 × 12 (``pipeline/bench_city.py``; measured with the kernels' tower lookups
-written out inline: a numba call with array arguments costs a reference count per array and
-added a third). Within a cube the pairs keep their order
+where the neighbours of a cube lie in three runs of ``3·h`` entries, ``n·h`` apart, so a move reads
+memory close to the one before (``pipeline/bench_city.py`` measures the gain at city scale). Within a cube
+the pairs keep their order
 (by tower), so a column-ordered pair ``k`` of column cube ``q`` is the canonical pair
 ``indptr[c] + (k - col_indptr[q])`` of the canonical cube ``c``.
 

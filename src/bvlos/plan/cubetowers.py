@@ -84,7 +84,7 @@ class CubeTowers:
         """Per cube, the best L over its towers (float32 (h, m, n), 0 without one) and their number (uint16,
         saturating): :func:`bvlos.model.pairs.coverage_levels` and
         :func:`~bvlos.model.pairs.usable_towers_per_cube` of the pairs, in one pass over the cubes that
-        allocates only the two results (1.0 s to 0.1 s at 1000 × 1000 × 12 cubes)."""
+        allocates only the two results (no per-pair temporaries)."""
         link = np.empty(self.indptr.size - 1, dtype=np.float32)
         count = np.empty(self.indptr.size - 1, dtype=np.uint16)
         _best_links(self.indptr, self.link, link, count)

@@ -241,7 +241,7 @@ def volume_labels(gdf: pd.DataFrame, noun: str) -> NDArray[np.object_]:
 
 class VolumeLabels:
     """The :func:`volume_labels` of a table's rows, each made when it is asked for: a city has 10⁵ obstacles
-    and a report names a few (making them all took 0.4 s of a 1000 × 1000 box's flight checks)."""
+    and a report names a few."""
 
     def __init__(self, gdf: pd.DataFrame, noun: str) -> None:
         self._gdf, self._noun = gdf, noun
