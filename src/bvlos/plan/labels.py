@@ -3,7 +3,8 @@ the pages of the vertices it reaches.
 
 A distance array set to ``inf`` must be written in full before a search starts: at 1000 × 1000 × 12
 cubes under the physical model (57 M vertices, two sides of a bidirectional search) that is 1.4 GB
-of fresh memory, every page faulted in, for a 2 km mission that writes about 7 % of it. The implicit kernels store instead, per vertex, the int64 **label**
+of fresh memory, every page faulted in, for a 2 km mission that writes about 7 % of it. The implicit kernels
+store instead, per vertex, the int64 **label**
 
     label(d) = INF_BITS - bits(d),
 
