@@ -19,10 +19,10 @@ from bvlos.workflow.batch import (
     TIMING_COLUMNS,
     MemoryPlanner,
     local_cluster_size,
-    memory_estimate,
     plan_batch,
 )
 from bvlos.workflow.cache import CACHED_STAGES
+from bvlos.workflow.estimate import memory_estimate
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 NO_TOWER_MISSION = ("from-the-corner", (19, 0, 20.0), (13, 3, 20.0))  # (19, 0) sees no tower: no_route

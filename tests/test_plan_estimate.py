@@ -28,7 +28,7 @@ from bvlos.plan.estimate import (
     count_pairs,
     estimate_plan,
 )
-from bvlos.workflow.info import area_estimate
+from bvlos.workflow.estimate import area_estimate
 
 
 def test_paper_pairs_of_evenly_spread_towers_by_hand() -> None:

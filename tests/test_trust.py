@@ -31,15 +31,8 @@ from bvlos.errors import (
 from bvlos.grid import Grid
 from bvlos.io.osm import read_osm_buildings
 from bvlos.model.link import visible_pairs
-from bvlos.plan.estimate import count_pairs
-from bvlos.workflow.estimate import (
-    BYTES_PER_CELL,
-    BYTES_PER_CUBE,
-    FIXED_BYTES,
-    available_memory,
-    estimate_memory,
-    parse_memory,
-)
+from bvlos.plan.estimate import BYTES_PER_CUBE, BYTES_PER_GROUND_CELL, FIXED_BYTES, count_pairs
+from bvlos.workflow.estimate import available_memory, estimate_memory, parse_memory
 from bvlos.workflow.inputs import cells_outside
 from conftest import ROOT, SMALL_CRS, SMALL_X0, SMALL_Y0, SMALL_Y1, TO_LONLAT, cell_lonlat, write_small_area
 
@@ -304,7 +297,7 @@ def test_estimate_of_the_layers_by_hand():
     )
     est = estimate_memory(area)
     assert (est.cubes, est.ground_cells, est.pairs) == (4 * 30 * 20, 600, 0)
-    assert est.total_bytes == FIXED_BYTES + 2400 * BYTES_PER_CUBE + 600 * BYTES_PER_CELL
+    assert est.total_bytes == FIXED_BYTES + 2400 * BYTES_PER_CUBE + 600 * BYTES_PER_GROUND_CELL
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -50,7 +50,7 @@ from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_
 from bvlos.workflow.batch import AreaOutcome, BatchResult, dask_available, plan_batch
 from bvlos.workflow.batch import summary_rows as batch_summary_rows
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
-from bvlos.workflow.estimate import parse_memory
+from bvlos.workflow.estimate import area_estimate, parse_memory
 from bvlos.workflow.pareto import mission_result, pareto_front
 from bvlos.workflow.verify import read_flown_lines, verification_context, verify_lines
 
@@ -312,8 +312,6 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
 def info(ctx: click.Context, area_file: Path) -> int:
     """Estimate the pairs, peak memory and time of planning AREA_FILE, without planning it (reads the area file
     and its tower sources only)."""
-    from bvlos.workflow.info import area_estimate
-
     _configure_logging(ctx)
     for line in area_estimate(area_file).lines():
         click.echo(line)

@@ -1,12 +1,14 @@
 """Pairs, peak memory and time of a plan from the box, the towers and the link model, before anything heavy runs.
 
-:func:`estimate_plan` works from sizes alone (the box, the number of towers, the model, k); with the layers and
-the towers at hand :func:`estimate_area` counts the pairs from the free cubes and the towers' cells (exactly
-under the paper preset). ``bvlos info AREA_FILE`` prints it (:func:`bvlos.workflow.info.area_estimate`).
+The one estimator of bvlos: every constant (bytes and seconds per item, fitted on ``pipeline/bench_city.py``) and
+the maths from sizes live here; :mod:`bvlos.workflow.estimate` applies them to an area at the points the workflow
+needs them (the memory guard of ``plan_area``, the placement of a batch's areas, ``bvlos info``).
 
-The refined estimator of issue 10: :mod:`bvlos.workflow.estimate` (the memory guard of ``plan_area``) is the
-first one, with per-item constants of the same kind; this one adds the time, the explicit graph and the
-physical model's pairs at city scale, and is calibrated on ``pipeline/bench_city.py``.
+- :func:`estimate_plan` works from sizes alone (the box, the number of towers, the model, k); with the layers and
+  the towers at hand :func:`estimate_area` counts the pairs from the free cubes and the towers' cells (exactly
+  under the paper preset). ``bvlos info AREA_FILE`` prints it (:func:`bvlos.workflow.estimate.area_estimate`).
+- :class:`MemoryEstimate` is the memory guard's form of the same sum (sizes and bytes, no time, the implicit
+  search only: no edge is stored), with the same per-item constants.
 
 Model
 -----
@@ -72,8 +74,14 @@ BYTES_PER_PAIR_PHYSICAL = 46
 #: Per vertex of each search running at once: an int64 label (or float64 distance) and an int32 predecessor,
 #: both ways.
 SEARCH_BYTES_PER_VERTEX = 24
-#: Per edge of the explicit CSR graph (indices and weights, 12 bytes, and the build's temporaries).
+#: Per edge of the explicit CSR graph (indices and weights, 12 bytes, and the build's temporaries). The implicit
+#: search of ``plan_area`` stores none.
 BYTES_PER_EDGE = 30
+#: Moves out of a cube: its 26 neighbours.
+NEIGHBOURS = 26
+#: Towers per cube assumed before the towers are read (:func:`bvlos.workflow.estimate.memory_estimate`), when the
+#: link model does not cap them.
+PAIRS_PER_CUBE = 4
 #: Share of a pair's free neighbour cubes that see the same tower, so that a move joins them (measured on the
 #: black box of issue 10, 200² to 1000² × 12 at 40 towers per km²: 23.3 edges per pair under the paper
 #: preset, 22.1 under the physical model's k = 4 strongest).
@@ -133,6 +141,75 @@ class Estimate:
 
 def _gib(n: float) -> str:
     return f"{n / 2**30:.2f} GiB" if n >= 2**30 else f"{n / 2**20:.0f} MiB"
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """The sizes of a plan and the bytes they take: the memory guard's estimate (no time; the implicit search).
+
+    Attributes
+    ----------
+    cubes
+        h·m·n (a float: a ceiling of 1e300 m gives more cubes than an int64 holds).
+    ground_cells
+        m·n.
+    pairs
+        expected (cell, tower) pairs (0 before the towers are known).
+    edges
+        expected graph edges, for the log: the implicit search stores none.
+    per_cube_bytes
+        bytes per cube of the layers.
+    per_pair_bytes
+        bytes per pair (:data:`BYTES_PER_PAIR_PAPER` or :data:`BYTES_PER_PAIR_PHYSICAL`).
+    vertices
+        search vertices (covered cubes, at most the free ones, and pairs).
+    searches
+        search buffers held at once, in whole buffers (:func:`buffers_written`).
+    """
+
+    cubes: float
+    ground_cells: float
+    pairs: int = 0
+    edges: int = 0
+    per_cube_bytes: int = BYTES_PER_CUBE
+    per_pair_bytes: int = BYTES_PER_PAIR_PAPER
+    vertices: int = 0
+    searches: float = 1.0
+
+    @property
+    def layers_bytes(self) -> float:
+        """Bytes of the per-cube and per-ground-cell layers."""
+        return self.cubes * self.per_cube_bytes + self.ground_cells * BYTES_PER_GROUND_CELL
+
+    @property
+    def graph_bytes(self) -> float:
+        """Bytes of the pairs and of the search buffers held at once."""
+        return float(self.pairs * self.per_pair_bytes + SEARCH_BYTES_PER_VERTEX * self.vertices * self.searches)
+
+    @property
+    def total_bytes(self) -> float:
+        """Peak bytes: :data:`FIXED_BYTES`, the layers and the graph."""
+        return FIXED_BYTES + self.layers_bytes + self.graph_bytes
+
+    def __str__(self) -> str:
+        text = f"{format_count(self.cubes)} cubes ({format_bytes(self.layers_bytes)} of layers)"
+        if self.pairs:
+            graph = format_bytes(self.graph_bytes)
+            text += f", {self.pairs:,} cell-tower pairs ({graph}; {self.edges:,} edges, not stored)"
+        return text + f": about {format_bytes(self.total_bytes)}"
+
+
+def format_count(v: float) -> str:
+    """A count with thousands separators, or in powers of ten when it is astronomical."""
+    return f"{int(v):,}" if abs(v) < 1e15 else f"{float(v):.3g}"
+
+
+def format_bytes(n: float) -> str:
+    """``1.5 GiB``-style text of a byte count."""
+    for unit, size in (("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if abs(n) >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{int(n)} B"
 
 
 def _clipped_span(size: int, radius: int) -> int:
@@ -319,7 +396,7 @@ def estimate_plan(
     cubes, ground = h * m * n, m * n
     if pairs is None:
         pairs = _expected_pairs((h, m, n), n_towers, model, max_towers, free_fraction, range_cells)
-    edges = int(pairs * (2 + 26 * free_fraction * SHARED_NEIGHBOURS[model]))
+    edges = int(pairs * (2 + NEIGHBOURS * free_fraction * SHARED_NEIGHBOURS[model]))
     per_pair = BYTES_PER_PAIR_PAPER if model == "paper" else BYTES_PER_PAIR_PHYSICAL
     vertices = min(int(free_fraction * cubes), pairs) + pairs  # cell vertices (at most the free cubes) and pairs
     searches = len(mission_lengths_m) if mission_lengths_m is not None else missions

@@ -16,8 +16,8 @@ Execution
 - on an existing cluster (``scheduler="tcp://host:8786"`` or a :class:`distributed.Client`); its
   workers need bvlos installed and the area files, their sources and ``out_dir`` at the same paths.
 
-One area per task. Areas are placed by their memory estimate (:func:`memory_estimate`): an area
-starts on a machine only while the estimates of the areas running there, its own included, stay
+One area per task. Areas are placed by their memory estimate (:func:`~bvlos.workflow.estimate.memory_estimate`): an
+area starts on a machine only while the estimates of the areas running there, its own included, stay
 within the machine's budget (:data:`MEMORY_FRACTION` of its memory on a local cluster, the sum of
 its workers' ``memory_limit`` on another), so two large areas are never planned at once on one
 machine; an area larger than every budget runs alone on the largest machine. The outputs are the
@@ -53,7 +53,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bvlos.config.area import Area
 from bvlos.errors import BvlosError, InputError
 from bvlos.io.area import read_area
 from bvlos.workflow.area_plan import (
@@ -66,7 +65,7 @@ from bvlos.workflow.area_plan import (
     start_groups,
 )
 from bvlos.workflow.cache import StageCache, as_cache
-from bvlos.workflow.estimate import BYTES_PER_PAIR, BYTES_PER_PAIR_PHYSICAL, estimate_memory
+from bvlos.workflow.estimate import estimate_memory, memory_estimate
 from bvlos.workflow.missions import MissionResult
 
 if TYPE_CHECKING:
@@ -84,8 +83,6 @@ SUMMARY_COLUMNS = (
 TIMING_COLUMNS = ("seconds",)
 #: Outcomes from best to worst; an area's status is its worst mission's.
 STATUSES = ("ok", "no_route", "rejected", "error")
-#: Towers per cube assumed by :func:`memory_estimate` when the link model does not cap them.
-PAIRS_PER_CUBE = 4
 #: Share of a local machine's memory the areas planned at once may take together.
 MEMORY_FRACTION = 0.8
 #: Seconds to wait for the first worker of a cluster (and to reach its scheduler).
@@ -137,7 +134,7 @@ class AreaOutcome:
     seconds
         wall time of planning and writing the area.
     memory_estimate
-        bytes (:func:`memory_estimate`), 0 when the file could not be read.
+        bytes (:func:`~bvlos.workflow.estimate.memory_estimate`), 0 when the file could not be read.
     mission_tasks
         the Dask tasks its missions were planned in (:func:`plan_start_group`: whole start groups each); 0 when
         the whole area was one task (serially, or an area not split).
@@ -176,24 +173,6 @@ class BatchResult:
 
 
 # ------------------------------------------------------------------------------ memory
-def memory_estimate(area: Area) -> int:
-    """Bytes planning ``area`` is expected to need at its peak, from the area file alone (no data read).
-
-    :func:`bvlos.workflow.estimate.estimate_memory` of the grid (the fixed part and the layers), plus the pairs
-    it cannot count before the towers are read: every cube with the physical model's ``max_towers``
-    (:data:`PAIRS_PER_CUBE` under the paper preset or ``"all"``) at the estimator's bytes per pair. An upper
-    bound for the box; :func:`plan_area` then checks the exact estimate once the layers and towers are known.
-    """
-    est = estimate_memory(area)
-    physical = area.link.physical if area.link.model != "paper" else None
-    per_cube = physical.max_towers if physical is not None and physical.max_towers else PAIRS_PER_CUBE
-    pairs = int(est.cubes) * per_cube
-    per_pair = BYTES_PER_PAIR_PHYSICAL if physical is not None else BYTES_PER_PAIR
-    starts = max(1, min(len({tuple(m.start) for m in area.missions}), os.cpu_count() or 1))
-    return int(replace(est, pairs=pairs, per_pair_bytes=per_pair, vertices=int(est.cubes) + pairs,
-                       searches=starts).total_bytes)  # fmt: skip
-
-
 class MemoryPlanner:
     """Which machine may start an area now: a free slot, and the estimates of its running areas
     plus the new one within its budget. Pure bookkeeping; :func:`plan_batch` submits.
@@ -323,7 +302,7 @@ class PreparedArea:
         of the stages as :func:`prepare_area` built or reused them (the plan reports these).
     search_bytes
         bytes a start group's task needs beyond the shared, memory-mapped stages: the search graph's part of the
-        area's exact estimate (:attr:`~bvlos.workflow.estimate.MemoryEstimate.graph_bytes`).
+        area's exact estimate (:attr:`~bvlos.plan.estimate.MemoryEstimate.graph_bytes`).
     seconds
         wall time of :func:`prepare_area`.
     """

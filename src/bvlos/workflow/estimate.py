@@ -1,35 +1,48 @@
-"""One memory estimator for a plan, and the guard that refuses a plan too large for the machine.
+"""What a plan will take, where the workflow needs to know it: the memory guard of ``plan_area``, the placement of a
+batch's areas and ``bvlos info``. The constants and the maths from sizes are :mod:`bvlos.plan.estimate`'s; this
+module applies them to an area, reads the machine's memory and refuses a plan too large for it.
 
+The memory guard
+----------------
 :func:`plan_area` calls :func:`check_memory` twice, before anything large is allocated: once the area is read
 and the grid is known (:func:`estimate_memory` with no towers: the per-cube layers), and again once the layers
 and the towers are known (the (cell, tower) pairs and the graph). Both refuse with an
 :class:`~bvlos.errors.InputError` that gives the numbers and what to change.
 
-What is counted (MODEL.md §5 sizes; bytes per item shared with :mod:`bvlos.plan.estimate`, fitted to the peak
+What is counted (MODEL.md §5 sizes; bytes per item of :mod:`bvlos.plan.estimate`, fitted to the peak
 RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of ``pipeline/bench_city.py``):
 
 - cubes ``N = h·m·n``: the per-cube layers and their temporaries (no-fly, obstacle and free masks, ground risk
-  and safeness in float64, coverage): :data:`BYTES_PER_CUBE`;
-- ground cells ``m·n``: the 2D layers (obstacle tops, population, rasterisation buffers): :data:`BYTES_PER_CELL`;
+  and safeness in float64, coverage): :data:`~bvlos.plan.estimate.BYTES_PER_CUBE`;
+- ground cells ``m·n``: the 2D layers (obstacle tops, population, rasterisation buffers):
+  :data:`~bvlos.plan.estimate.BYTES_PER_GROUND_CELL`;
 - pairs ``P``: the (cell, tower) pairs (:class:`~bvlos.plan.cubetowers.CubeTowers`), their link values, the
-  implicit search's column tables and per-pair temporaries: :data:`BYTES_PER_PAIR` (physical model:
-  :data:`BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted exactly from the free cubes and the
-  towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box: ``Σ_z (1+2z)²`` per tower
-  inside, and fewer at the edge, :func:`bvlos.plan.estimate.count_pairs`); under the physical model it is bounded by
-  ``min(k, towers in range)`` per free cube (the same function);
-- the searches' buffers: :data:`SEARCH_BYTES_PER_VERTEX` per vertex (``min(free cubes, P) + P``) for each search
-  held at once (one per distinct start, at most the cores), times the share of them it writes
-  (:func:`bvlos.plan.estimate.buffers_written`: all of them for a search expected to reach a quarter of the
-  box or more, else about that share);
-- a fixed :data:`FIXED_BYTES` for what planning loads whatever the box (the numba-compiled search, GDAL
-  drivers, scipy, matplotlib for the maps);
+  implicit search's column tables and per-pair temporaries: :data:`~bvlos.plan.estimate.BYTES_PER_PAIR_PAPER`
+  (physical model: :data:`~bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted
+  exactly from the free cubes and the towers (each tower's square of side ``1 + 2z`` at level z, clipped to the
+  box: ``Σ_z (1+2z)²`` per tower inside, and fewer at the edge, :func:`bvlos.plan.estimate.count_pairs`); under
+  the physical model it is bounded by ``min(k, towers in range)`` per free cube (the same function);
+- the searches' buffers: :data:`~bvlos.plan.estimate.SEARCH_BYTES_PER_VERTEX` per vertex (``min(free cubes, P) +
+  P``) for each search held at once (one per distinct start, at most the cores), times the share of them it
+  writes (:func:`bvlos.plan.estimate.buffers_written`: all of them for a search expected to reach a quarter of
+  the box or more, else about that share);
+- a fixed :data:`~bvlos.plan.estimate.FIXED_BYTES` for what planning loads whatever the box (the numba-compiled
+  search, GDAL drivers, scipy, matplotlib for the maps);
 - edges ``E = P·(2 + 26·φ)`` with φ the free share of the cubes (an up and a down edge per pair, and a move to
   each of the 26 neighbours that is free) are counted for the log, but cost nothing: ``plan_area`` searches the
-  implicit graph and never stores them (:data:`BYTES_PER_EDGE` = 0; the explicit CSR graph of
-  :func:`bvlos.build_area_graph` takes about 30 bytes per edge more).
+  implicit graph and never stores them (the explicit CSR graph of :func:`bvlos.build_area_graph` takes about
+  :data:`~bvlos.plan.estimate.BYTES_PER_EDGE` bytes per edge more).
 
 The limit is the machine's available memory (``MemAvailable`` of ``/proc/meminfo``) unless the caller gives one
 (``plan_area(..., max_memory_bytes=...)``, ``bvlos route --max-memory 4G``).
+
+Before any data is read
+-----------------------
+:func:`memory_estimate` bounds a plan from the area file alone, for placing a batch's areas on machines
+(:mod:`bvlos.workflow.placement`); :func:`area_estimate` reads the area file and its tower sources (not the
+buildings, zones or population) and estimates the pairs, the peak memory and the time of :func:`bvlos.plan_area`
+with :func:`bvlos.plan.estimate.estimate_area` (the free cubes' share taken as that of the benchmark city), for
+``bvlos info``.
 """
 
 from __future__ import annotations
@@ -38,105 +51,36 @@ import logging
 import math
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bvlos.config.area import Area
+from bvlos.config.area import OSM, Area
 from bvlos.errors import InputError
-from bvlos.plan import estimate as plan_estimate
+from bvlos.io.area import read_area
+from bvlos.plan.estimate import (
+    BYTES_PER_PAIR_PAPER,
+    BYTES_PER_PAIR_PHYSICAL,
+    FIXED_BYTES,
+    NEIGHBOURS,
+    PAIRS_PER_CUBE,
+    Estimate,
+    MemoryEstimate,
+    buffers_written,
+    count_pairs,
+    estimate_area,
+    format_bytes,
+    format_count,
+    reach_shares,
+)
+from bvlos.workflow.inputs import Inputs, read_tower_rows
+from bvlos.workflow.layers import build_towers
 
 log = logging.getLogger(__name__)
 
-# One set of constants with the refined estimator (bvlos.plan.estimate, fitted on pipeline/bench_city.py).
-#: Bytes per cube (h·m·n) of the layers and the arrays built from them, temporaries included.
-BYTES_PER_CUBE = plan_estimate.BYTES_PER_CUBE
-#: Bytes per ground cell (m·n) of the 2D layers and rasterisation buffers.
-BYTES_PER_CELL = plan_estimate.BYTES_PER_GROUND_CELL
-#: Bytes per (cell, tower) pair: the pairs, the implicit search's column tables, per-pair temporaries.
-BYTES_PER_PAIR = plan_estimate.BYTES_PER_PAIR_PAPER
-#: The same under the physical model.
-BYTES_PER_PAIR_PHYSICAL = plan_estimate.BYTES_PER_PAIR_PHYSICAL
-#: Bytes per vertex of each search running at once (distance and predecessor, both ways).
-SEARCH_BYTES_PER_VERTEX = plan_estimate.SEARCH_BYTES_PER_VERTEX
-#: Bytes per graph edge stored: none, the search is implicit.
-BYTES_PER_EDGE = 0
-#: Bytes planning adds whatever the box: libraries loaded and compiled on first use (numba, GDAL drivers, scipy),
-#: reader buffers, the map outputs.
-FIXED_BYTES = plan_estimate.FIXED_BYTES
-#: Moves out of a cube: its 26 neighbours.
-NEIGHBOURS = 26
-
 _UNITS = {"": 1, "b": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
-
-
-@dataclass(frozen=True)
-class MemoryEstimate:
-    """The sizes of a plan and the bytes they take.
-
-    Attributes
-    ----------
-    cubes
-        h·m·n (a float: a ceiling of 1e300 m gives more cubes than an int64 holds).
-    ground_cells
-        m·n.
-    pairs
-        expected (cell, tower) pairs (0 before the towers are known).
-    edges
-        expected graph edges.
-    per_cube_bytes
-        bytes per cube of the layers (more under the physical model's k best towers).
-    per_pair_bytes
-        bytes per pair (more under the physical model).
-    vertices
-        search vertices (covered cubes, at most the free ones, and pairs).
-    searches
-        search buffers held at once, in whole buffers (:func:`bvlos.plan.estimate.buffers_written`).
-    """
-
-    cubes: float
-    ground_cells: float
-    pairs: int = 0
-    edges: int = 0
-    per_cube_bytes: int = BYTES_PER_CUBE
-    per_pair_bytes: int = BYTES_PER_PAIR
-    vertices: int = 0
-    searches: float = 1.0
-
-    @property
-    def layers_bytes(self) -> float:
-        return self.cubes * self.per_cube_bytes + self.ground_cells * BYTES_PER_CELL
-
-    @property
-    def graph_bytes(self) -> float:
-        search = SEARCH_BYTES_PER_VERTEX * self.vertices * self.searches
-        return float(self.pairs * self.per_pair_bytes + search + self.edges * BYTES_PER_EDGE)
-
-    @property
-    def total_bytes(self) -> float:
-        return FIXED_BYTES + self.layers_bytes + self.graph_bytes
-
-    def __str__(self) -> str:
-        text = f"{_count(self.cubes)} cubes ({format_bytes(self.layers_bytes)} of layers)"
-        if self.pairs:
-            graph = format_bytes(self.graph_bytes)
-            text += f", {self.pairs:,} cell-tower pairs ({graph}; {self.edges:,} edges, not stored)"
-        return text + f": about {format_bytes(self.total_bytes)}"
-
-
-def _count(v: float) -> str:
-    """A count with thousands separators, or in powers of ten when it is astronomical."""
-    return f"{int(v):,}" if abs(v) < 1e15 else f"{float(v):.3g}"
-
-
-def format_bytes(n: float) -> str:
-    """``1.5 GiB``-style text of a byte count."""
-    for unit, size in (("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
-        if abs(n) >= size:
-            return f"{n / size:.3g} {unit}"
-    return f"{int(n)} B"
 
 
 def parse_memory(text: str | int | float) -> int:
@@ -200,11 +144,11 @@ def estimate_memory(
     if free is None or tower_col is None or tower_row is None:
         return est
     if area.link.model == "paper" or area.link.physical is None:
-        pairs = plan_estimate.count_pairs(free, tower_col, tower_row, "paper")
+        pairs = count_pairs(free, tower_col, tower_row, "paper")
     else:
         physical = area.link.physical
         radius = area.tower_reach if physical.visibility != "square" else grid.levels
-        pairs = plan_estimate.count_pairs(free, tower_col, tower_row, "physical", physical.max_towers, radius)
+        pairs = count_pairs(free, tower_col, tower_row, "physical", physical.max_towers, radius)
     share = float(np.asarray(free).mean()) if np.asarray(free).size else 0.0
     edges = int(pairs * (2 + NEIGHBOURS * share))
     is_physical = area.link.model == "physical" and area.link.physical is not None
@@ -215,9 +159,9 @@ def estimate_memory(
         pairs=pairs,
         edges=edges,
         per_cube_bytes=est.per_cube_bytes,
-        per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if is_physical else BYTES_PER_PAIR,
+        per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if is_physical else BYTES_PER_PAIR_PAPER,
         vertices=min(int(np.count_nonzero(free)), pairs) + pairs,
-        searches=plan_estimate.buffers_written(plan_estimate.reach_shares(area), min(starts, os.cpu_count() or 1)),
+        searches=buffers_written(reach_shares(area), min(starts, os.cpu_count() or 1)),
     )
 
 
@@ -271,7 +215,94 @@ def check_memory(area: Area, est: MemoryEstimate, limit_bytes: int | None, stage
     source = "--max-memory" if limit_bytes is not None else "the memory available on this machine"
     raise InputError(
         f"{area.path}: the plan needs about {format_bytes(est.total_bytes)}, more than {source} "
-        f"({format_bytes(limit)}): the box is {_count(n)} x {_count(m)} cells x {_count(h)} levels of "
-        f"{grid.cell_size:g} m = {est}; "
+        f"({format_bytes(limit)}): the box is {format_count(n)} x {format_count(m)} cells x {format_count(h)} "
+        f"levels of {grid.cell_size:g} m = {est}; "
         f"to plan it, give {_advice(area, est, limit)}"
     )
+
+
+# ------------------------------------------------------------------------------ before any data is read
+def memory_estimate(area: Area) -> int:
+    """Bytes planning ``area`` is expected to need at its peak, from the area file alone (no data read).
+
+    :func:`estimate_memory` of the grid (the fixed part and the layers), plus the pairs it cannot count before the
+    towers are read: every cube with the physical model's ``max_towers``
+    (:data:`~bvlos.plan.estimate.PAIRS_PER_CUBE` under the paper preset or ``"all"``) at the estimator's bytes per
+    pair. An upper bound for the box, by which a batch places its areas
+    (:class:`~bvlos.workflow.placement.MemoryPlanner`); :func:`plan_area` then checks the exact estimate once the
+    layers and towers are known.
+    """
+    est = estimate_memory(area)
+    physical = area.link.physical if area.link.model != "paper" else None
+    per_cube = physical.max_towers if physical is not None and physical.max_towers else PAIRS_PER_CUBE
+    pairs = int(est.cubes) * per_cube
+    per_pair = BYTES_PER_PAIR_PHYSICAL if physical is not None else BYTES_PER_PAIR_PAPER
+    starts = max(1, min(len({tuple(m.start) for m in area.missions}), os.cpu_count() or 1))
+    return int(replace(est, pairs=pairs, per_pair_bytes=per_pair, vertices=int(est.cubes) + pairs,
+                       searches=starts).total_bytes)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class AreaEstimate:
+    """An area, its towers and what planning it will take (``bvlos info``).
+
+    Attributes
+    ----------
+    area
+        the area file as read.
+    towers
+        towers serving the box (from the OpenCelliD / OSM files named; None when they come from ``"osm"``,
+        the buildings' source, which is not read here).
+    implicit, explicit
+        the estimates of ``plan_area`` (implicit search) and of the explicit CSR graph.
+    available_bytes
+        the machine's available memory (None where unknown).
+    """
+
+    area: Area
+    towers: int | None
+    implicit: Estimate
+    explicit: Estimate
+    available_bytes: int | None
+
+    def lines(self) -> list[str]:
+        """The report ``bvlos info`` prints."""
+        grid, area = self.area.grid, self.area
+        h, m, n = grid.shape3d
+        link = area.link.model
+        if area.link.physical is not None and link == "physical":
+            p = area.link.physical
+            link += f" (max_towers {p.max_towers if p.max_towers is not None else 'all'}, {p.line_of_sight})"
+        out = [
+            f"area {area.name}: {n:,} x {m:,} cells x {h} levels of {grid.cell_size:g} m "
+            f"({n * grid.cell_size / 1000:.3g} x {m * grid.cell_size / 1000:.3g} km, ceiling {h * grid.cell_size:g} m)",
+            f"link model: {link}; towers serving the box: "
+            + (f"{self.towers:,}" if self.towers is not None else "unknown (from the buildings' OSM source)"),
+            f"plan (implicit search): {self.implicit}",
+            f"explicit CSR graph (reference): {self.explicit}",
+        ]
+        if self.available_bytes is not None:
+            fits = "fits" if self.implicit.bytes <= self.available_bytes else "does NOT fit"
+            out.append(f"memory available: {self.available_bytes / 2**30:.1f} GiB: the plan {fits}")
+        return out
+
+
+def area_estimate(area: Area | str | Path) -> AreaEstimate:
+    """Estimate what :func:`bvlos.plan_area` will take for an area, reading only its tower sources.
+
+    Raises
+    ------
+    InputError
+        a bad area file or tower source.
+    """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    towers = None
+    if OSM not in area.sources.towers:
+        towers = build_towers(area, Inputs(tower_rows=read_tower_rows(area, None)))
+    implicit = estimate_area(area, towers)
+    explicit = estimate_area(area, towers, search="explicit")
+    return AreaEstimate(
+        area=area, towers=None if towers is None else len(towers), implicit=implicit, explicit=explicit,
+        available_bytes=available_memory(),
+    )  # fmt: skip
