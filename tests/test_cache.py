@@ -5,6 +5,7 @@ from __future__ import annotations
 import builtins
 import dataclasses
 import hashlib
+import importlib.metadata
 import json
 import logging
 import os
@@ -17,7 +18,7 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.config.area import Area, Sources
-from bvlos.workflow.cache import CACHED_STAGES, IGNORED, StageCache, canonical, stage_key
+from bvlos.workflow.cache import CACHED_STAGES, IGNORED, StageCache, canonical, code_version, stage_key
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 ALL_BUILT = dict.fromkeys(CACHED_STAGES, False)
@@ -196,3 +197,10 @@ def test_keys_change_with_settings_and_reject_unknown_types(tmp_path: Path) -> N
     assert canonical({"b": 1, "a": (1, 2)}) == canonical({"a": [1, 2], "b": 1})
     with pytest.raises(TypeError, match="cannot build a cache key from a object"):
         canonical(object())
+
+
+def test_the_code_version_starts_with_the_package_version() -> None:
+    """Keys name the installed release (the package metadata), never ``unknown``, then the sources' digest."""
+    version, _, digest = code_version().partition("+")
+    assert version == importlib.metadata.version("bvlos") == bvlos.__version__
+    assert len(digest) == 16 and int(digest, 16) >= 0

@@ -30,7 +30,7 @@ from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
-from bvlos.workflow.cache import AreaStages, StageCache
+from bvlos.workflow.cache import StageCache
 from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.flight import fly_missions
 from bvlos.workflow.inputs import Inputs
@@ -44,6 +44,7 @@ from bvlos.workflow.missions import (
     solve_missions,
 )
 from bvlos.workflow.risk import assess_results
+from bvlos.workflow.stage_runner import AreaStages
 
 log = logging.getLogger(__name__)
 

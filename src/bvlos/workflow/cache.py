@@ -1,4 +1,8 @@
-"""A content-addressed cache of the expensive stages of :func:`bvlos.plan_area`.
+"""A content-addressed store of the expensive stages of :func:`bvlos.plan_area`, and their keys.
+
+This module is the store (:class:`StageCache`: entries, their index and the checks before anything is loaded) and
+the key maths (:func:`canonical`, :func:`stage_key`, the digests, :func:`code_version`); the stage runner that
+builds or reuses each stage through it is :class:`bvlos.workflow.stage_runner.AreaStages`.
 
 Stages and what each one's key hashes (besides the stage name and :func:`code_version`)
 --------------------------------------------------------------------------------------
@@ -48,8 +52,9 @@ folder and renamed into place, so concurrent workers never see half an entry, an
 build the same entry keep the first.
 
 Warnings (:class:`~bvlos.errors.DataWarning` and the others) a stage emits are recorded in its index
-and emitted again, with their category and message, whenever the entry is reused, so that a second
-``bvlos route`` tells the same data problems as the first; its plain log lines are not repeated.
+(:data:`WARNINGS_META`) and emitted again by the stage runner, with their category and message, whenever the
+entry is reused, so that a second ``bvlos route`` tells the same data problems as the first; its plain log lines
+are not repeated.
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ import dataclasses
 import datetime as dt
 import functools
 import hashlib
+import importlib.metadata
 import json
 import logging
 import os
@@ -65,10 +71,8 @@ import pickle
 import re
 import secrets
 import shutil
-import sys
-import warnings
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -78,14 +82,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from pyproj import CRS
 
-from bvlos.config.area import OSM, Area
+from bvlos.config.area import Area
 from bvlos.grid import Grid
-from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
-from bvlos.ingest.towers import Towers
-from bvlos.plan.cubetowers import CubeTowers
-from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
-from bvlos.workflow.layers import Layers, build_layers, build_towers
-from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)
 
@@ -137,14 +135,18 @@ PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk", "obstacle_table"}
 def code_version() -> str:
     """The bvlos version and the sha256 of the package's source files, e.g. ``0.1.0+3f2a…``.
 
-    A release keys on its version; a development tree keys on its code too, so an entry built
-    by other code (a bug fixed since) is never reused.
+    The version is the installed package's (its metadata), ``unknown`` when bvlos is not installed. A release keys
+    on its version; a development tree keys on its code too, so an entry built by other code (a bug fixed since) is
+    never reused.
     """
     digest = hashlib.sha256()
     for path in sorted(_PACKAGE.rglob("*.py")):
         digest.update(path.relative_to(_PACKAGE).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
-    found = re.search(r'^__version__ = "([^"]+)"', (_PACKAGE / "__init__.py").read_text(encoding="utf-8"), re.M)
-    return f"{found.group(1) if found else 'unknown'}+{digest.hexdigest()[:16]}"
+    try:
+        version = importlib.metadata.version("bvlos")
+    except importlib.metadata.PackageNotFoundError:
+        version = "unknown"
+    return f"{version}+{digest.hexdigest()[:16]}"
 
 
 def _sha256_file(path: Path) -> str:
@@ -178,8 +180,9 @@ def array_digest(a: NDArray[Any]) -> str:
     return digest.hexdigest()
 
 
-def _layer_digest(value: Any) -> Any:
-    """An array by its digest, a scalar as itself; anything else counts by the key of the layers it came with."""
+def layer_digest(value: Any) -> Any:
+    """A layer in a key: an array by its digest, a scalar as itself; None for anything else (which then counts by
+    the key of the layers it came with)."""
     return (
         array_digest(value)
         if isinstance(value, np.ndarray)
@@ -302,6 +305,17 @@ class Entry:
             raise CacheEntryError(f"{path}: content differs from its index; not unpickling it")
         return pickle.loads(data)  # our own file: checked above
 
+    def dataclass(self, cls: type[Any], grid: Grid) -> Any:
+        """The dataclass :meth:`StageCache.put_dataclass` stored, its grid field (if any) ``grid``.
+
+        Raises
+        ------
+        CacheEntryError
+            a field missing from the entry, or a damaged file (:meth:`arrays`, :meth:`value`).
+        """
+        extras = self.value() if _VALUE in self.index["files"] else {}
+        return _from_arrays(cls, self.arrays(), self.index.get("meta", {}), extras, grid)
+
 
 class StageCache:
     """The stage store under ``root`` (default :data:`DEFAULT_ROOT`): one folder per stage and key.
@@ -379,6 +393,12 @@ class StageCache:
             log.warning("cache: could not store %s under %s (%s); running without it", stage, self.root, exc)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+
+    def put_dataclass(self, stage: str, key: str, obj: Any, *, meta: Mapping[str, Any] | None = None) -> None:
+        """Store a dataclass under ``key``: its arrays (a CSR matrix as three) as ``.npy``, its scalars in the
+        index beside ``meta``, its grid as a marker (given back on load), anything else pickled."""
+        arrays, fields, extras = _to_arrays(obj)
+        self.put(stage, key, arrays=arrays, meta={**fields, **(meta or {})}, value=extras or None)
 
     def discard(self, stage: str, key: str) -> None:
         """Remove one entry (one that failed to load)."""
@@ -473,219 +493,3 @@ def _from_arrays(
         else:
             raise CacheEntryError(f"field {f.name} of {cls.__name__} is not in the entry")
     return cls(**kwargs)
-
-
-def _replay(meta: Mapping[str, Any]) -> None:
-    """Emit again the warnings a reused entry's build emitted (:data:`WARNINGS_META`), each with its category when
-    that is a Warning of a module already imported (none is imported for it), else as a UserWarning."""
-    for name, message in meta.get(WARNINGS_META, ()):
-        module, _, qualname = str(name).partition(":")
-        category: Any = sys.modules.get(module)
-        for part in qualname.split("."):
-            category = getattr(category, part, None)
-        if not (isinstance(category, type) and issubclass(category, Warning)):
-            category = UserWarning
-        warnings.warn(str(message), category, stacklevel=3)
-
-
-# ------------------------------------------------------------------------------ the stages
-class AreaStages:
-    """The stages of :func:`bvlos.plan_area` for one area, each reused from ``cache`` when its key is unchanged.
-
-    With ``cache=None`` every method calls the stage function itself. Call them in order:
-    :meth:`read_inputs`, :meth:`build_layers`, :meth:`build_towers`, :meth:`build_area_pairs`.
-
-    Attributes
-    ----------
-    hits
-        stage name (:data:`CACHED_STAGES`) -> True when reused, False when built (empty without a cache).
-    """
-
-    def __init__(self, area: Area, cache: StageCache | str | Path | None = None) -> None:
-        self.area = area
-        self.cache = as_cache(cache)
-        self.hits: dict[str, bool] = {}
-        self._keys: dict[str, str] = {}
-        self._digests: dict[str, str | None] = {}  # file digests of this plan
-        self._warned: dict[str, list[list[str]]] = {}  # stage -> the warnings its build emitted
-
-    def _settings(self, stage: str) -> dict[str, Any]:
-        return area_settings(self.area, IGNORED[stage], self._digests)
-
-    # -- helpers
-    def _build(self, stage: str, build: Callable[[], Any]) -> Any:
-        """``build()``, its warnings recorded for the entry (and emitted as usual, once it returns)."""
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            value = build()
-        self._warned[stage] = [[f"{w.category.__module__}:{w.category.__qualname__}", str(w.message)] for w in caught]
-        for w in caught:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return value
-
-    def _meta(self, stage: str, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        return {**(meta or {}), WARNINGS_META: self._warned.get(stage, [])}
-
-    def _key(self, stage: str, **parts: Any) -> str:
-        key = stage_key(stage, **parts)
-        self._keys[stage] = key
-        return key
-
-    def _upstream(self, stage: str) -> str:
-        try:
-            return self._keys[stage]
-        except KeyError:
-            raise ValueError(f"AreaStages: run the {stage} stage first") from None
-
-    def _value(self, stage: str, key: str, build: Callable[[], Any]) -> Any:
-        """The pickled value of ``stage``: reused, or built and stored."""
-        assert self.cache is not None
-        entry = self.cache.get(stage, key)
-        if entry is not None:
-            try:
-                value = entry.value()
-                self._hit(stage, key, True)
-                _replay(entry.index.get("meta", {}))
-                return value
-            except UntrustedEntryError as exc:
-                log.warning("cache: %s; rebuilding it", exc)
-            except (CacheEntryError, OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
-                log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
-                self.cache.discard(stage, key)
-        value = self._build(stage, build)
-        self._hit(stage, key, False)
-        self.cache.put(stage, key, value=value, meta=self._meta(stage))
-        return value
-
-    def _arrays(self, stage: str, key: str) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
-        assert self.cache is not None
-        entry = self.cache.get(stage, key)
-        if entry is None:
-            return None
-        try:
-            found = entry.arrays(), entry.index.get("meta", {})
-        except (CacheEntryError, OSError, ValueError) as exc:
-            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
-            self.cache.discard(stage, key)
-            return None
-        _replay(found[1])
-        return found
-
-    def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
-        """A dataclass stored by :meth:`_store`, or None."""
-        assert self.cache is not None
-        entry = self.cache.get(stage, key)
-        if entry is None:
-            return None
-        try:
-            extras = entry.value() if "value.pkl" in entry.index["files"] else {}
-            meta = entry.index.get("meta", {})
-            obj = _from_arrays(cls, entry.arrays(), meta, extras, self.area.grid)
-            _replay(meta)
-            return obj
-        except UntrustedEntryError as exc:
-            log.warning("cache: %s; rebuilding it", exc)
-        except (CacheEntryError, OSError, KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
-            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
-            self.cache.discard(stage, key)
-        return None
-
-    def _store(
-        self, stage: str, key: str, obj: Any = None, *, arrays: Mapping[str, NDArray[Any]] | None = None
-    ) -> None:
-        """Store a dataclass (``obj``: arrays as ``.npy``, scalars in the index, the rest pickled), or ``arrays``."""
-        assert self.cache is not None
-        if arrays is not None:
-            self.cache.put(stage, key, arrays=arrays, meta=self._meta(stage))
-            return
-        arrays, meta, extras = _to_arrays(obj)
-        self.cache.put(stage, key, arrays=arrays, meta=self._meta(stage, meta), value=extras or None)
-
-    def _hit(self, stage: str, key: str, hit: bool) -> None:
-        self.hits[stage] = hit
-        log.info("cache: %s %s (%s)", stage, "reused" if hit else "built", key[:12])
-
-    # -- the stages
-    def read_inputs(self) -> Inputs:
-        """:func:`~bvlos.workflow.inputs.read_inputs`, as two stages: the zones apart from everything else."""
-        area = self.area
-        if self.cache is None:
-            return read_inputs(area)
-        rest_key = self._key("read.sources", settings=self._settings("read.sources"), tower_reach=area.tower_reach)
-        zones_settings = self._settings("read.zones")
-        if area.sources.no_fly_osm != OSM:
-            zones_settings["sources"].pop("buildings", None)
-        zones_key = self._key("read.zones", settings=zones_settings)
-        without_zones = replace(area, sources=replace(area.sources, no_fly=(), no_fly_osm=None))
-        rest = self._value("read.sources", rest_key, lambda: read_inputs(without_zones))
-        zones = self._value("read.zones", zones_key, lambda: read_zone_sources(area))
-        return replace(rest, zones=zones)
-
-    def build_layers(self, inputs: Inputs) -> Layers:
-        """:func:`~bvlos.workflow.layers.build_layers`: the layers without zones, and the no-fly cubes apart."""
-        area, grid = self.area, self.area.grid
-        if self.cache is None:
-            return build_layers(area, inputs)
-        base_key = self._key(
-            "layers.base", sources=self._upstream("read.sources"), settings=self._settings("layers.base")
-        )
-        base = self._load_dataclass("layers.base", base_key, Layers)
-        self._hit("layers.base", base_key, base is not None)
-        if base is None:
-            base = self._build("layers.base", lambda: build_layers(area, replace(inputs, zones=None)))
-            self._store("layers.base", base_key, base)
-        buffer_m = area.flight.zone_buffer_m
-        nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m)
-        found = self._arrays("layers.nofly", nofly_key)
-        self._hit("layers.nofly", nofly_key, found is not None)
-        if found is not None:
-            nofly = found[0]["nofly"]
-        elif inputs.zones is None:
-            nofly = np.zeros(grid.shape3d, bool)
-            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
-        else:
-            zones = inputs.zones
-            nofly = self._build("layers.nofly", lambda: rasterize_nofly(zones, grid, buffer_m=buffer_m))
-            log.info("%s", nofly_summary(inputs.zones, nofly))
-            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
-        # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone
-        blocked = None if base.risk_blocked is None else base.risk_blocked & ~nofly
-        layers = replace(base, nofly=nofly, free=base.free & ~nofly, risk_blocked=blocked)
-        log.info("layers: %.1f%% free, no-fly in %.1f%% of ground cells", 100 * layers.free.mean(),
-                 100 * nofly.any(axis=0).mean())  # fmt: skip
-        return layers
-
-    def build_towers(self, inputs: Inputs) -> Towers:
-        """:func:`~bvlos.workflow.layers.build_towers`."""
-        area = self.area
-        if self.cache is None:
-            return build_towers(area, inputs)
-        key = self._key(
-            "towers", sources=self._upstream("read.sources"), settings=self._settings("towers"),
-            tower_reach=area.tower_reach,
-        )  # fmt: skip
-        towers: Towers = self._value("towers", key, lambda: build_towers(area, inputs))
-        return towers
-
-    def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
-        """:func:`~bvlos.workflow.missions.build_area_pairs`: the (cube, tower) pairs with L and P_HSR."""
-        area = self.area
-        if self.cache is None:
-            return build_area_pairs(area, layers, towers)
-        layer_digests = {
-            f.name: _layer_digest(getattr(layers, f.name))
-            for f in dataclasses.fields(layers)
-            if f.name not in PAIRS_IGNORE_LAYERS
-        }
-        if any(v is None for v in layer_digests.values()):  # a layer with no digest: count the layers' own key
-            layer_digests["layers.base"] = self._upstream("layers.base")
-            layer_digests["layers.nofly"] = self._upstream("layers.nofly")
-        key = self._key(
-            "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs")
-        )
-        pairs: CubeTowers | None = self._load_dataclass("pairs", key, CubeTowers)
-        self._hit("pairs", key, pairs is not None)
-        if pairs is None:
-            pairs = self._build("pairs", lambda: build_area_pairs(area, layers, towers))
-            self._store("pairs", key, pairs)
-        return pairs

@@ -1,0 +1,264 @@
+"""The stage runner of :func:`bvlos.plan_area`: each expensive stage reused from the stage store when its key is
+unchanged, else built and stored.
+
+:class:`AreaStages` runs the stages of one area in order (:data:`~bvlos.workflow.cache.CACHED_STAGES`): the
+sources and the zones read apart (``read.sources``, ``read.zones``), the layers without zones and the no-fly
+cubes apart (``layers.base``, ``layers.nofly``), the towers, and the (cube, tower) pairs. What each stage's key
+hashes, and how the entries are stored and checked, is :mod:`bvlos.workflow.cache`'s; the stage functions are
+:mod:`bvlos.workflow.inputs`', :mod:`bvlos.workflow.layers`' and :mod:`bvlos.workflow.missions`'. Without a
+store every method calls its stage function itself.
+
+The warnings a stage's build emits are recorded in its entry (:data:`~bvlos.workflow.cache.WARNINGS_META`) and
+emitted again, with their category and message, whenever the entry is reused. An entry that cannot be read (damaged,
+incomplete, another user's) is a miss: it is built again, and removed unless it is another user's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import pickle
+import sys
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bvlos.config.area import OSM, Area
+from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
+from bvlos.ingest.towers import Towers
+from bvlos.plan.cubetowers import CubeTowers
+from bvlos.workflow.cache import (
+    IGNORED,
+    PAIRS_IGNORE_LAYERS,
+    WARNINGS_META,
+    CacheEntryError,
+    StageCache,
+    UntrustedEntryError,
+    area_settings,
+    as_cache,
+    layer_digest,
+    stage_key,
+)
+from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
+from bvlos.workflow.layers import Layers, build_layers, build_towers
+from bvlos.workflow.missions import build_area_pairs
+
+log = logging.getLogger(__name__)
+
+
+def _replay(meta: Mapping[str, Any]) -> None:
+    """Emit again the warnings a reused entry's build emitted (:data:`WARNINGS_META`), each with its category when
+    that is a Warning of a module already imported (none is imported for it), else as a UserWarning."""
+    for name, message in meta.get(WARNINGS_META, ()):
+        module, _, qualname = str(name).partition(":")
+        category: Any = sys.modules.get(module)
+        for part in qualname.split("."):
+            category = getattr(category, part, None)
+        if not (isinstance(category, type) and issubclass(category, Warning)):
+            category = UserWarning
+        warnings.warn(str(message), category, stacklevel=3)
+
+
+class AreaStages:
+    """The stages of :func:`bvlos.plan_area` for one area, each reused from ``cache`` when its key is unchanged.
+
+    With ``cache=None`` every method calls the stage function itself. Call them in order:
+    :meth:`read_inputs`, :meth:`build_layers`, :meth:`build_towers`, :meth:`build_area_pairs`.
+
+    Attributes
+    ----------
+    hits
+        stage name (:data:`CACHED_STAGES`) -> True when reused, False when built (empty without a cache).
+    """
+
+    def __init__(self, area: Area, cache: StageCache | str | Path | None = None) -> None:
+        self.area = area
+        self.cache = as_cache(cache)
+        self.hits: dict[str, bool] = {}
+        self._keys: dict[str, str] = {}
+        self._digests: dict[str, str | None] = {}  # file digests of this plan
+        self._warned: dict[str, list[list[str]]] = {}  # stage -> the warnings its build emitted
+
+    def _settings(self, stage: str) -> dict[str, Any]:
+        return area_settings(self.area, IGNORED[stage], self._digests)
+
+    # -- helpers
+    def _build(self, stage: str, build: Callable[[], Any]) -> Any:
+        """``build()``, its warnings recorded for the entry (and emitted as usual, once it returns)."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            value = build()
+        self._warned[stage] = [[f"{w.category.__module__}:{w.category.__qualname__}", str(w.message)] for w in caught]
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return value
+
+    def _meta(self, stage: str) -> dict[str, Any]:
+        """The index metadata of a stage's entry: the warnings its build emitted."""
+        return {WARNINGS_META: self._warned.get(stage, [])}
+
+    def _key(self, stage: str, **parts: Any) -> str:
+        key = stage_key(stage, **parts)
+        self._keys[stage] = key
+        return key
+
+    def _upstream(self, stage: str) -> str:
+        try:
+            return self._keys[stage]
+        except KeyError:
+            raise ValueError(f"AreaStages: run the {stage} stage first") from None
+
+    def _value(self, stage: str, key: str, build: Callable[[], Any]) -> Any:
+        """The pickled value of ``stage``: reused, or built and stored."""
+        assert self.cache is not None
+        entry = self.cache.get(stage, key)
+        if entry is not None:
+            try:
+                value = entry.value()
+                self._hit(stage, key, True)
+                _replay(entry.index.get("meta", {}))
+                return value
+            except UntrustedEntryError as exc:
+                log.warning("cache: %s; rebuilding it", exc)
+            except (CacheEntryError, OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
+                log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
+                self.cache.discard(stage, key)
+        value = self._build(stage, build)
+        self._hit(stage, key, False)
+        self.cache.put(stage, key, value=value, meta=self._meta(stage))
+        return value
+
+    def _arrays(self, stage: str, key: str) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
+        assert self.cache is not None
+        entry = self.cache.get(stage, key)
+        if entry is None:
+            return None
+        try:
+            found = entry.arrays(), entry.index.get("meta", {})
+        except (CacheEntryError, OSError, ValueError) as exc:
+            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
+            self.cache.discard(stage, key)
+            return None
+        _replay(found[1])
+        return found
+
+    def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
+        """A dataclass stored by :meth:`_store`, or None (missing or unusable: then rebuilt)."""
+        assert self.cache is not None
+        entry = self.cache.get(stage, key)
+        if entry is None:
+            return None
+        try:
+            obj = entry.dataclass(cls, self.area.grid)
+            _replay(entry.index.get("meta", {}))
+            return obj
+        except UntrustedEntryError as exc:
+            log.warning("cache: %s; rebuilding it", exc)
+        except (CacheEntryError, OSError, KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
+            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
+            self.cache.discard(stage, key)
+        return None
+
+    def _store(
+        self, stage: str, key: str, obj: Any = None, *, arrays: Mapping[str, NDArray[Any]] | None = None
+    ) -> None:
+        """Store a dataclass (``obj``: arrays as ``.npy``, scalars in the index, the rest pickled), or ``arrays``."""
+        assert self.cache is not None
+        if arrays is not None:
+            self.cache.put(stage, key, arrays=arrays, meta=self._meta(stage))
+            return
+        self.cache.put_dataclass(stage, key, obj, meta=self._meta(stage))
+
+    def _hit(self, stage: str, key: str, hit: bool) -> None:
+        self.hits[stage] = hit
+        log.info("cache: %s %s (%s)", stage, "reused" if hit else "built", key[:12])
+
+    # -- the stages
+    def read_inputs(self) -> Inputs:
+        """:func:`~bvlos.workflow.inputs.read_inputs`, as two stages: the zones apart from everything else."""
+        area = self.area
+        if self.cache is None:
+            return read_inputs(area)
+        rest_key = self._key("read.sources", settings=self._settings("read.sources"), tower_reach=area.tower_reach)
+        zones_settings = self._settings("read.zones")
+        if area.sources.no_fly_osm != OSM:
+            zones_settings["sources"].pop("buildings", None)
+        zones_key = self._key("read.zones", settings=zones_settings)
+        without_zones = replace(area, sources=replace(area.sources, no_fly=(), no_fly_osm=None))
+        rest = self._value("read.sources", rest_key, lambda: read_inputs(without_zones))
+        zones = self._value("read.zones", zones_key, lambda: read_zone_sources(area))
+        return replace(rest, zones=zones)
+
+    def build_layers(self, inputs: Inputs) -> Layers:
+        """:func:`~bvlos.workflow.layers.build_layers`: the layers without zones, and the no-fly cubes apart."""
+        area, grid = self.area, self.area.grid
+        if self.cache is None:
+            return build_layers(area, inputs)
+        base_key = self._key(
+            "layers.base", sources=self._upstream("read.sources"), settings=self._settings("layers.base")
+        )
+        base = self._load_dataclass("layers.base", base_key, Layers)
+        self._hit("layers.base", base_key, base is not None)
+        if base is None:
+            base = self._build("layers.base", lambda: build_layers(area, replace(inputs, zones=None)))
+            self._store("layers.base", base_key, base)
+        buffer_m = area.flight.zone_buffer_m
+        nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m)
+        found = self._arrays("layers.nofly", nofly_key)
+        self._hit("layers.nofly", nofly_key, found is not None)
+        if found is not None:
+            nofly = found[0]["nofly"]
+        elif inputs.zones is None:
+            nofly = np.zeros(grid.shape3d, bool)
+            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
+        else:
+            zones = inputs.zones
+            nofly = self._build("layers.nofly", lambda: rasterize_nofly(zones, grid, buffer_m=buffer_m))
+            log.info("%s", nofly_summary(inputs.zones, nofly))
+            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
+        # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone
+        blocked = None if base.risk_blocked is None else base.risk_blocked & ~nofly
+        layers = replace(base, nofly=nofly, free=base.free & ~nofly, risk_blocked=blocked)
+        log.info("layers: %.1f%% free, no-fly in %.1f%% of ground cells", 100 * layers.free.mean(),
+                 100 * nofly.any(axis=0).mean())  # fmt: skip
+        return layers
+
+    def build_towers(self, inputs: Inputs) -> Towers:
+        """:func:`~bvlos.workflow.layers.build_towers`."""
+        area = self.area
+        if self.cache is None:
+            return build_towers(area, inputs)
+        key = self._key(
+            "towers", sources=self._upstream("read.sources"), settings=self._settings("towers"),
+            tower_reach=area.tower_reach,
+        )  # fmt: skip
+        towers: Towers = self._value("towers", key, lambda: build_towers(area, inputs))
+        return towers
+
+    def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
+        """:func:`~bvlos.workflow.missions.build_area_pairs`: the (cube, tower) pairs with L and P_HSR."""
+        area = self.area
+        if self.cache is None:
+            return build_area_pairs(area, layers, towers)
+        layer_digests = {
+            f.name: layer_digest(getattr(layers, f.name))
+            for f in dataclasses.fields(layers)
+            if f.name not in PAIRS_IGNORE_LAYERS
+        }
+        if any(v is None for v in layer_digests.values()):  # a layer with no digest: count the layers' own key
+            layer_digests["layers.base"] = self._upstream("layers.base")
+            layer_digests["layers.nofly"] = self._upstream("layers.nofly")
+        key = self._key(
+            "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs")
+        )
+        pairs: CubeTowers | None = self._load_dataclass("pairs", key, CubeTowers)
+        self._hit("pairs", key, pairs is not None)
+        if pairs is None:
+            pairs = self._build("pairs", lambda: build_area_pairs(area, layers, towers))
+            self._store("pairs", key, pairs)
+        return pairs
