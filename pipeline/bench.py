@@ -204,7 +204,8 @@ def batch_helsinki(workers: int = 2) -> dict[str, object] | None:
     import shutil
 
     from bvlos.cli import main as cli
-    from bvlos.workflow.batch import SUMMARY_NAME, dask_available
+    from bvlos.workflow.batch import dask_available
+    from bvlos.workflow.outcomes import SUMMARY_NAME
 
     data = Path(os.environ.get("BVLOS_REAL_DATA", ROOT.parent / "shared" / "data"))
     if not (data / "helsinki").is_dir():

@@ -14,15 +14,11 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.workflow import batch
-from bvlos.workflow.batch import (
-    SUMMARY_NAME,
-    TIMING_COLUMNS,
-    MemoryPlanner,
-    local_cluster_size,
-    plan_batch,
-)
+from bvlos.workflow.batch import plan_batch
 from bvlos.workflow.cache import CACHED_STAGES
 from bvlos.workflow.estimate import memory_estimate
+from bvlos.workflow.outcomes import SUMMARY_NAME, TIMING_COLUMNS
+from bvlos.workflow.placement import MemoryPlanner, local_cluster_size
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 NO_TOWER_MISSION = ("from-the-corner", (19, 0, 20.0), (13, 3, 20.0))  # (19, 0) sees no tower: no_route

@@ -18,8 +18,9 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.workflow.area_plan import build_plan_stages, plan_missions, start_groups
-from bvlos.workflow.batch import SUMMARY_NAME, TIMING_COLUMNS, bundle, plan_batch
+from bvlos.workflow.batch import bundle, plan_batch
 from bvlos.workflow.cache import CACHED_STAGES
+from bvlos.workflow.outcomes import SUMMARY_NAME, TIMING_COLUMNS
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 # three distinct starts, the fourth mission shares the first's: three searches, four missions

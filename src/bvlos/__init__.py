@@ -30,7 +30,7 @@ _FACE = {
     "Area": "bvlos.config.area",
     "AreaLayers": "bvlos.workflow.area_plan",
     "AreaPlan": "bvlos.workflow.area_plan",
-    "BatchResult": "bvlos.workflow.batch",
+    "BatchResult": "bvlos.workflow.outcomes",
     "BvlosError": "bvlos.errors",
     "Coverage": "bvlos.workflow.area_plan",
     "DataWarning": "bvlos.errors",
@@ -95,11 +95,12 @@ if TYPE_CHECKING:
     from bvlos.plan.route import Route, solve_route
     from bvlos.plan.verify import Violation
     from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Coverage, build_area_layers, plan_area
-    from bvlos.workflow.batch import BatchResult, plan_batch
+    from bvlos.workflow.batch import plan_batch
     from bvlos.workflow.cache import StageCache
     from bvlos.workflow.inputs import Inputs, read_inputs
     from bvlos.workflow.layers import Layers, build_layers, build_towers
     from bvlos.workflow.missions import MissionResult, build_area_graph
+    from bvlos.workflow.outcomes import BatchResult
     from bvlos.workflow.pareto import pareto_front
     from bvlos.workflow.verify import verification_context, verify_file
 

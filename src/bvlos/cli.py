@@ -47,10 +47,11 @@ from bvlos.export.pareto import write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
-from bvlos.workflow.batch import AreaOutcome, BatchResult, dask_available, plan_batch
-from bvlos.workflow.batch import summary_rows as batch_summary_rows
+from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
 from bvlos.workflow.estimate import area_estimate, parse_memory
+from bvlos.workflow.outcomes import AreaOutcome, BatchResult
+from bvlos.workflow.outcomes import summary_rows as batch_summary_rows
 from bvlos.workflow.pareto import mission_result, pareto_front
 from bvlos.workflow.verify import read_flown_lines, verification_context, verify_lines
 

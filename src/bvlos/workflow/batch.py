@@ -4,9 +4,9 @@
 unchanged stages from a :class:`~bvlos.workflow.cache.StageCache`), writes each plan into
 ``out_dir/<area name>/`` with the writer it is given (:func:`bvlos.write_outputs`: this module sits
 below :mod:`bvlos.export` and does not import it), and ``out_dir/batch_summary.csv`` with one row
-per mission (or one per area that failed). A failure never stops the batch: each area ends as
-``ok``, ``no_route``, ``rejected`` (a mission status of a later verification stage) or ``error``
-with its one-line reason.
+per mission (or one per area that failed: :mod:`bvlos.workflow.outcomes`). A failure never stops the
+batch: each area ends as ``ok``, ``no_route``, ``rejected`` (a mission status of a later verification
+stage) or ``error`` with its one-line reason.
 
 Execution
 ---------
@@ -16,12 +16,9 @@ Execution
 - on an existing cluster (``scheduler="tcp://host:8786"`` or a :class:`distributed.Client`); its
   workers need bvlos installed and the area files, their sources and ``out_dir`` at the same paths.
 
-One area per task. Areas are placed by their memory estimate (:func:`~bvlos.workflow.estimate.memory_estimate`): an
-area starts on a machine only while the estimates of the areas running there, its own included, stay
-within the machine's budget (:data:`MEMORY_FRACTION` of its memory on a local cluster, the sum of
-its workers' ``memory_limit`` on another), so two large areas are never planned at once on one
-machine; an area larger than every budget runs alone on the largest machine. The outputs are the
-same as a serial run's, byte for byte (only the ``seconds`` column of the summary differs).
+One area per task, placed on a machine by its memory estimate (:mod:`bvlos.workflow.placement`: two
+large areas are never planned at once on one machine). The outputs are the same as a serial run's, byte
+for byte (only the ``seconds`` column of the summary differs).
 
 Missions as tasks of their own
 ------------------------------
@@ -40,15 +37,12 @@ outputs are those of :func:`plan_one`, byte for byte.
 
 from __future__ import annotations
 
-import csv
 import importlib.util
-import io
 import logging
-import math
 import os
 import secrets
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -67,24 +61,14 @@ from bvlos.workflow.area_plan import (
 from bvlos.workflow.cache import StageCache, as_cache
 from bvlos.workflow.estimate import estimate_memory, memory_estimate
 from bvlos.workflow.missions import MissionResult
+from bvlos.workflow.outcomes import SUMMARY_NAME, AreaOutcome, BatchResult, failure_reason, outcome_of, write_summary
+from bvlos.workflow.placement import MEMORY_FRACTION, MemoryPlanner, cluster_hosts, local_cluster_size
 
 if TYPE_CHECKING:
     from distributed import Client
 
 log = logging.getLogger(__name__)
 
-#: The file of the batch's summary in ``out_dir``.
-SUMMARY_NAME = "batch_summary.csv"
-#: Columns of the summary; :data:`TIMING_COLUMNS` are the ones that differ between identical runs.
-SUMMARY_COLUMNS = (
-    "area", "area_file", "mission", "status", "reason", "dependability", "log10_dependability", "cost",
-    "weighted_cost", "cells", "handovers", "reused", "seconds",
-)  # fmt: skip
-TIMING_COLUMNS = ("seconds",)
-#: Outcomes from best to worst; an area's status is its worst mission's.
-STATUSES = ("ok", "no_route", "rejected", "error")
-#: Share of a local machine's memory the areas planned at once may take together.
-MEMORY_FRACTION = 0.8
 #: Seconds to wait for the first worker of a cluster (and to reach its scheduler).
 WORKER_TIMEOUT_S = 30
 #: Distinct mission starts (searches) from which an area on Dask may run its missions as tasks (:func:`plan_batch`).
@@ -98,178 +82,11 @@ TASKS_PER_THREAD = 2
 
 #: ``write(plan, folder)``: writes one area's outputs (:func:`bvlos.write_outputs`).
 Writer = Callable[[AreaPlan, Path], object]
-
-
-@dataclass(frozen=True)
-class MissionOutcome:
-    """One mission of a batch: its status and, with a route, the route's figures."""
-
-    name: str
-    status: str
-    reason: str | None = None
-    dependability: float | None = None
-    cost: float | None = None
-    weighted_cost: float | None = None
-    cells: int | None = None
-    handovers: int | None = None
-
-
-@dataclass(frozen=True)
-class AreaOutcome:
-    """One area of a batch.
-
-    Attributes
-    ----------
-    file
-        the area file as given.
-    name
-        the area's name (its output folder), None when the file could not be read.
-    status
-        ``ok`` when every mission has a route, else the worst mission status, ``error`` when the
-        area failed (then ``reason`` is the one-line error and ``missions`` is empty).
-    missions
-        one outcome per mission, in the area file's order.
-    cache_hits
-        stage -> reused (see :attr:`AreaPlan.cache_hits`).
-    seconds
-        wall time of planning and writing the area.
-    memory_estimate
-        bytes (:func:`~bvlos.workflow.estimate.memory_estimate`), 0 when the file could not be read.
-    mission_tasks
-        the Dask tasks its missions were planned in (:func:`plan_start_group`: whole start groups each); 0 when
-        the whole area was one task (serially, or an area not split).
-    """
-
-    file: str
-    name: str | None
-    status: str
-    reason: str | None = None
-    missions: tuple[MissionOutcome, ...] = ()
-    cache_hits: Mapping[str, bool] = field(default_factory=dict)
-    seconds: float = 0.0
-    memory_estimate: int = 0
-    mission_tasks: int = 0
-
-
-@dataclass(frozen=True)
-class BatchResult:
-    """The areas of a batch in the order given, where the summary went, and how the batch ran."""
-
-    areas: tuple[AreaOutcome, ...]
-    summary: Path
-    executor: str
-
-    @property
-    def all_ok(self) -> bool:
-        """Whether every area and mission is ``ok``."""
-        return all(a.status == "ok" for a in self.areas)
-
-    def counts(self) -> dict[str, int]:
-        """Missions (and failed areas) per status."""
-        out = dict.fromkeys(STATUSES, 0)
-        for row in summary_rows(self.areas):
-            out[row["status"]] = out.get(row["status"], 0) + 1
-        return out
-
-
-# ------------------------------------------------------------------------------ memory
-class MemoryPlanner:
-    """Which machine may start an area now: a free slot, and the estimates of its running areas
-    plus the new one within its budget. Pure bookkeeping; :func:`plan_batch` submits.
-
-    Parameters
-    ----------
-    hosts
-        machine -> (memory budget in bytes, slots: the number of areas it may run at once).
-    """
-
-    def __init__(self, hosts: Mapping[str, tuple[float, int]]) -> None:
-        if not hosts:
-            raise ValueError("MemoryPlanner needs at least one host")
-        self.budget = {h: float(b) for h, (b, _) in hosts.items()}
-        self.slots = {h: int(s) for h, (_, s) in hosts.items()}
-        self.used = dict.fromkeys(hosts, 0.0)
-        self.running = dict.fromkeys(hosts, 0)
-
-    def place(self, estimate: float) -> str | None:
-        """The machine to start an area of ``estimate`` bytes on, or None to wait for one to finish.
-
-        Among the machines with a free slot and room, the one with the most room left; an area
-        larger than every budget goes to the largest machine once it runs nothing else.
-        """
-        free = [h for h in self.budget if self.running[h] < self.slots[h]]
-        fits = [h for h in free if self.used[h] + estimate <= self.budget[h]]
-        if fits:
-            return max(fits, key=lambda h: self.budget[h] - self.used[h])
-        largest = max(self.budget, key=lambda h: self.budget[h])
-        if estimate > self.budget[largest] and self.running[largest] == 0 and self.slots[largest] > 0:
-            return largest
-        return None
-
-    def fits(self, host: str, estimate: float) -> bool:
-        """Whether ``host`` has a free slot and room for ``estimate`` more bytes (a mission task beside its area)."""
-        return self.running[host] < self.slots[host] and self.used[host] + estimate <= self.budget[host]
-
-    def start(self, host: str, estimate: float) -> None:
-        self.used[host] += estimate
-        self.running[host] += 1
-
-    def finish(self, host: str, estimate: float) -> None:
-        self.used[host] -= estimate
-        self.running[host] -= 1
-
-
-def local_cluster_size(
-    estimates: Sequence[int], workers: int | None, total_memory: int, cpus: int, *, parallel: int | None = None
-) -> tuple[int, int]:
-    """Workers and ``memory_limit`` per worker (bytes) of the local cluster of a batch.
-
-    ``workers`` (default: ``cpus``) capped at ``parallel``, the most tasks that may run at once (default: the
-    number of areas); each worker may use ``budget / workers``, or more when the largest area needs it (its
-    estimate × 1.5, at most the whole budget): the :class:`MemoryPlanner` keeps the areas running at once within
-    the budget.
-    """
-    budget = int(total_memory * MEMORY_FRACTION)
-    n = max(1, min(workers or cpus, len(estimates) if parallel is None else parallel))
-    largest = max(estimates, default=0)
-    return n, int(min(budget, max(budget // n, 1.5 * largest)))
+#: ``on_task(description, done, submitted)``: after each Dask task (:func:`plan_batch`).
+TaskProgress = Callable[[str, int, int], None]
 
 
 # ------------------------------------------------------------------------------ one area
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if isinstance(exc, BvlosError) else f"{type(exc).__name__}: {text}"
-
-
-def _worst(statuses: Sequence[str]) -> str:
-    rank = {s: i for i, s in enumerate(STATUSES)}
-    return max(statuses, key=lambda s: rank.get(s, len(STATUSES)), default="ok")
-
-
-def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
-    """The :class:`AreaOutcome` of a planned area."""
-    missions = []
-    for r in plan.results:
-        route, reason = r.route, r.reason
-        violations = r.violations
-        if reason is None and violations:  # rejected: the first violation, and how many more
-            reason = str(violations[0]) + (f" (and {len(violations) - 1} more)" if len(violations) > 1 else "")
-        missions.append(
-            MissionOutcome(
-                name=r.mission.name, status=r.status, reason=reason,
-                dependability=None if route is None else float(route.dependability),
-                cost=None if route is None else float(route.cost),
-                weighted_cost=None if route is None else float(route.weighted_cost),
-                cells=None if route is None else len(route.cells),
-                handovers=None if route is None else int(route.handovers),
-            )
-        )  # fmt: skip
-    return AreaOutcome(
-        file=file, name=plan.area.name, status=_worst([m.status for m in missions]), missions=tuple(missions),
-        cache_hits=dict(plan.cache_hits), seconds=seconds, memory_estimate=memory_estimate(plan.area),
-    )  # fmt: skip
-
-
 def plan_one(file: str, out_dir: str, cache: str | None, write: Writer) -> AreaOutcome:
     """Plan one area file and write it into ``out_dir/<name>/``; every failure becomes an ``error`` outcome.
 
@@ -340,7 +157,9 @@ def _logged(outcome: AreaOutcome) -> AreaOutcome:
 def _failed(exc: Exception, file: str, name: str | None, t0: float) -> AreaOutcome:
     if not isinstance(exc, BvlosError):
         log.exception("area %s failed", file)  # a bug: keep the traceback in the log
-    return AreaOutcome(file=file, name=name, status="error", reason=_one_line(exc), seconds=time.perf_counter() - t0)
+    return AreaOutcome(
+        file=file, name=name, status="error", reason=failure_reason(exc), seconds=time.perf_counter() - t0
+    )
 
 
 def prepare_area(
@@ -389,7 +208,7 @@ def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupR
     except Exception as exc:  # reported by the area's writer
         if not isinstance(exc, BvlosError):
             log.exception("area %s, missions %s failed", file, list(missions))
-        return GroupResult(missions=missions, error=_one_line(exc))
+        return GroupResult(missions=missions, error=failure_reason(exc))
     return GroupResult(missions=missions, results=tuple(results), timings=timings)
 
 
@@ -425,42 +244,6 @@ class _GroupError(BvlosError):
     """A start group's task failed: its one-line error (already logged) is the area's."""
 
 
-# ------------------------------------------------------------------------------ the summary
-def _number(value: float | int | None) -> str:
-    return "" if value is None else repr(value)
-
-
-def summary_rows(areas: Sequence[AreaOutcome]) -> list[dict[str, str]]:
-    """One row per mission (one per failed area), in the order of the areas and their missions; every value a str."""
-    rows = []
-    for a in areas:
-        reused = " ".join(s for s, hit in a.cache_hits.items() if hit)
-        base = {"area": a.name or "", "area_file": a.file, "reused": reused, "seconds": f"{a.seconds:.3f}"}
-        if a.status == "error" or not a.missions:
-            rows.append({**base, "mission": "", "status": a.status, "reason": a.reason or ""})
-        for m in a.missions:
-            log10 = None if m.cost is None else -m.cost / math.log(10)
-            rows.append({
-                **base, "mission": m.name, "status": m.status, "reason": " ".join((m.reason or "").split()),
-                "dependability": _number(m.dependability), "log10_dependability": _number(log10),
-                "cost": _number(m.cost), "weighted_cost": _number(m.weighted_cost), "cells": _number(m.cells),
-                "handovers": _number(m.handovers),
-            })  # fmt: skip
-    return [{c: row.get(c, "") for c in SUMMARY_COLUMNS} for row in rows]
-
-
-def write_summary(areas: Sequence[AreaOutcome], path: Path) -> None:
-    """``batch_summary.csv``: :data:`SUMMARY_COLUMNS`, one row per mission; written whole, then renamed into place."""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(summary_rows(areas))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    tmp.replace(path)
-
-
 # ------------------------------------------------------------------------------ the batch
 def dask_available() -> bool:
     """Whether :mod:`distributed` (the ``bvlos[dask]`` extra) is installed."""
@@ -487,7 +270,7 @@ def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
         try:
             area = read_area(file)
         except Exception as exc:  # a bad area file is that area's error, not the batch's
-            failed[i] = AreaOutcome(file=file, name=None, status="error", reason=_one_line(exc))
+            failed[i] = AreaOutcome(file=file, name=None, status="error", reason=failure_reason(exc))
             continue
         if area.name in names or area.name == SUMMARY_NAME:
             other = f"the summary file {SUMMARY_NAME}" if area.name == SUMMARY_NAME else names[area.name]
@@ -499,159 +282,6 @@ def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
         h, m, n = area.grid.shape3d
         tasks.append(_Task(i, file, area.name, memory_estimate(area), max(starts, 1), h * m * n))
     return tasks, failed
-
-
-def _hosts(client: Client, budget: float | None) -> tuple[dict[str, tuple[float, int]], dict[str, list[str]]]:
-    """(budget, slots) and worker addresses per machine of the cluster."""
-    hosts: dict[str, tuple[float, int]] = {}
-    addresses: dict[str, list[str]] = {}
-    for address, w in client.scheduler_info(n_workers=-1)["workers"].items():
-        host = w.get("host", address)
-        limit = float(w.get("memory_limit") or math.inf)
-        b, s = hosts.get(host, (0.0, 0))
-        hosts[host] = (b + limit, s + int(w.get("nthreads", 1)))
-        addresses.setdefault(host, []).append(address)
-    if budget is not None:
-        hosts = {h: (budget, s) for h, (_, s) in hosts.items()}
-    return hosts, addresses
-
-
-def _set_log_level(level: int) -> None:
-    logging.getLogger("bvlos").setLevel(level)
-
-
-#: The functions of the Dask tasks of a batch, by kind (the task keys' prefix after ``bvlos-``).
-_TASK_FUNCTIONS: dict[str, Callable[..., Any]] = {
-    "area": plan_one, "prepare": prepare_area, "group": plan_start_group, "write": write_prepared,
-}  # fmt: skip
-
-#: ``on_task(description, done, submitted)``: after each Dask task (:func:`plan_batch`).
-TaskProgress = Callable[[str, int, int], None]
-
-
-@dataclass
-class _Split:
-    """An area planned by start on Dask: its reservation on ``host`` and the mission tasks not yet submitted."""
-
-    task: _Task
-    host: str
-    prepared: PreparedArea
-    bundles: list[tuple[int, ...]]  # missions per task (:func:`bundle`)
-    starts: list[int]  # starts per task
-    queue: list[int]  # tasks not yet submitted
-    futures: list[Any] = field(default_factory=list)
-    own_slot_free: bool = True  # the area's own slot (held from prepare_area to write_prepared)
-
-
-def _run_dask(
-    client: Client, tasks: list[_Task], out_dir: str, cache: str | None, write: Writer,
-    done: Callable[[int, AreaOutcome], None], budget: float | None, log_level: int | None,
-    mission_tasks: bool | None = None, on_task: TaskProgress | None = None,
-) -> None:  # fmt: skip
-    from distributed import wait
-
-    try:
-        client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
-    except TimeoutError:
-        raise InputError(
-            f"the Dask scheduler {client.scheduler.address} has no worker after {WORKER_TIMEOUT_S} s; start some"
-        ) from None
-    hosts, addresses = _hosts(client, budget)
-    if log_level is not None and os.getpid() not in client.run(os.getpid).values():
-        # workers in other processes: their bvlos records at this level, sent to this process's loggers
-        client.run(_set_log_level, log_level)
-        client.forward_logging("bvlos", level=log_level)
-    planner = MemoryPlanner(hosts)
-    slots = sum(s for _, s in hosts.values())
-    token = secrets.token_hex(4)  # task keys unique to this batch, also on a cluster that ran one before
-    pending = sorted(tasks, key=lambda t: -t.estimate)  # the largest first; smaller ones fill in beside them
-    # future -> (kind, area task, host, bytes it holds beyond its area's reservation, split state)
-    running: dict[Any, tuple[str, _Task, str, float, _Split | None]] = {}
-    group_of: dict[Any, int] = {}  # a group task's future -> its group
-    started: dict[int, float] = {}  # area index -> when it was submitted
-    splits: list[_Split] = []
-    counts = {"done": 0, "submitted": 0}
-
-    def submit(kind: str, task: _Task, host: str, extra: float, split: _Split | None, key: str, *args: Any) -> Any:
-        fn = _TASK_FUNCTIONS[kind]
-        future: Any = client.submit(fn, *args, key=f"bvlos-{kind}-{token}-{key}", workers=addresses[host],
-                               allow_other_workers=False, pure=False)  # fmt: skip
-        running[future] = (kind, task, host, extra, split)
-        counts["submitted"] += 1
-        return future
-
-    while pending or running or splits:
-        for task in list(pending):
-            host = planner.place(task.estimate)
-            if host is None:
-                continue
-            planner.start(host, task.estimate)
-            pending.remove(task)
-            started[task.index] = time.perf_counter()
-            # one task per start when the cluster would otherwise leave workers idle (auto), or always (True)
-            if slots > 1 and _may_split(task, cache, mission_tasks) and (mission_tasks or len(pending) < slots - 1):
-                submit("prepare", task, host, 0.0, None, str(task.index), task.file, out_dir, cache, write)
-            else:
-                submit("area", task, host, 0.0, None, str(task.index), task.file, out_dir, cache, write)
-        for split in splits:
-            while split.queue:
-                g = split.queue[0]
-                if split.own_slot_free:
-                    split.own_slot_free, extra = False, 0.0
-                elif planner.fits(split.host, split.prepared.search_bytes):
-                    extra = float(split.prepared.search_bytes)
-                    planner.start(split.host, extra)
-                else:
-                    break
-                split.queue.pop(0)
-                future = submit(
-                    "group", split.task, split.host, extra, split, f"{split.task.index}-{g}",
-                    split.prepared.file, cache, split.bundles[g],
-                )  # fmt: skip
-                group_of[future] = g
-                split.futures.append(future)
-                if not split.queue:  # the area's writer, once every group is submitted: it waits for them
-                    submit("write", split.task, split.host, 0.0, split, str(split.task.index),
-                           split.prepared, out_dir, cache, write, *split.futures)  # fmt: skip
-        splits = [s for s in splits if s.queue]
-        if not running:
-            raise RuntimeError("MemoryPlanner placed no area on an idle cluster")  # cannot happen: a bug
-        finished, _ = wait(list(running), return_when="FIRST_COMPLETED")
-        for future in finished:
-            kind, task, host, extra, owner = running.pop(future)
-            counts["done"] += 1
-            if kind == "group":
-                assert owner is not None
-                if extra:
-                    planner.finish(host, extra)
-                else:
-                    owner.own_slot_free = True
-                g = group_of.pop(future)
-                starts = owner.starts[g]
-                missions = ", ".join(str(i) for i in owner.bundles[g])
-                description = f"{task.name}: missions {missions} ({starts} start{'s' if starts > 1 else ''})"
-                if on_task is not None:
-                    on_task(description, counts["done"], counts["submitted"])
-                continue
-            try:
-                outcome = future.result()
-            except Exception as exc:  # the worker died (out of memory?) or the task was lost
-                reason = f"Dask worker failed: {_one_line(exc)}"
-                outcome = AreaOutcome(task.file, task.name, "error", reason, memory_estimate=task.estimate)
-            if isinstance(outcome, PreparedArea):
-                groups = outcome.groups
-                bundles = bundle(groups, TASKS_PER_THREAD * planner.slots[host])
-                sizes = [len(b) for b in bundle([(1,)] * len(groups), len(bundles))]  # starts per bundle
-                splits.append(_Split(task, host, outcome, bundles, sizes, list(range(len(bundles)))))
-                description = f"{task.name}: stages built or reused, {len(groups)} starts in {len(bundles)} tasks"
-            else:
-                planner.finish(host, task.estimate)
-                if kind == "write":  # the area's wall time: from its first task to its writer's end
-                    outcome = replace(outcome, seconds=time.perf_counter() - started[task.index])
-                done(task.index, outcome)
-                description = f"{task.name}: {outcome.status}"
-            if on_task is not None:
-                on_task(description, counts["done"], counts["submitted"])
 
 
 def plan_batch(
@@ -751,13 +381,6 @@ def plan_batch(
     return BatchResult(areas=areas, summary=summary, executor=executor)
 
 
-def _dashboard(client: Client) -> str:
-    """Where to watch the batch's tasks: the dashboard's link (it needs bokeh, part of the ``bvlos[dask]`` extra)."""
-    if importlib.util.find_spec("bokeh") is None:
-        return "no dashboard (it needs bokeh: pip install 'bvlos[dask]')"
-    return f"dashboard {client.dashboard_link}"
-
-
 def _may_split(task: _Task, cache: str | None, mission_tasks: bool | None) -> bool:
     """Whether the area may run its missions as tasks of their own: a cache, several starts, and ``mission_tasks``
     True, or None and at least :data:`MIN_SEARCH_WORK` searches × cubes."""
@@ -788,6 +411,7 @@ def bundle(groups: Sequence[tuple[int, ...]], tasks: int) -> list[tuple[int, ...
     return out
 
 
+# ------------------------------------------------------------------------------ on Dask
 def _on_dask(
     tasks: list[_Task], out_dir: str, cache: str | None, write: Writer, done: Callable[[int, AreaOutcome], None],
     workers: int | None, scheduler: str | Client | None, log_level: int | None,
@@ -815,6 +439,7 @@ def _on_dask(
     import psutil  # a dependency of distributed
 
     total_memory = int(psutil.virtual_memory().total)
+    budget = total_memory * MEMORY_FRACTION
     n, per_worker = local_cluster_size(
         [t.estimate for t in tasks], workers, total_memory, os.cpu_count() or 1,
         parallel=sum(_parallel(t, cache, mission_tasks) for t in tasks),
@@ -828,18 +453,211 @@ def _on_dask(
     ):  # fmt: skip
         log.info(
             "batch: local Dask cluster of %d workers, %.1f GiB each, areas placed within %.1f GiB; %s", n,
-            per_worker / 2**30, total_memory * MEMORY_FRACTION / 2**30, _dashboard(client),
+            per_worker / 2**30, budget / 2**30, _dashboard(client),
         )  # fmt: skip
-        _run_dask(
-            client,
-            tasks,
-            out_dir,
-            cache,
-            write,
-            done,
-            total_memory * MEMORY_FRACTION,
-            log_level,
-            mission_tasks,
-            on_task,
-        )
+        _run_dask(client, tasks, out_dir, cache, write, done, budget, log_level, mission_tasks, on_task)
     return f"dask local {n} workers"
+
+
+def _dashboard(client: Client) -> str:
+    """Where to watch the batch's tasks: the dashboard's link (it needs bokeh, part of the ``bvlos[dask]`` extra)."""
+    if importlib.util.find_spec("bokeh") is None:
+        return "no dashboard (it needs bokeh: pip install 'bvlos[dask]')"
+    return f"dashboard {client.dashboard_link}"
+
+
+def _set_log_level(level: int) -> None:
+    logging.getLogger("bvlos").setLevel(level)
+
+
+#: The functions of the Dask tasks of a batch, by kind (the task keys' prefix after ``bvlos-``).
+_TASK_FUNCTIONS: dict[str, Callable[..., Any]] = {
+    "area": plan_one, "prepare": prepare_area, "group": plan_start_group, "write": write_prepared,
+}  # fmt: skip
+
+
+@dataclass
+class _Split:
+    """An area planned by start on Dask: its reservation on ``host`` and the mission tasks not yet submitted."""
+
+    task: _Task
+    host: str
+    prepared: PreparedArea
+    bundles: list[tuple[int, ...]]  # missions per task (:func:`bundle`)
+    starts: list[int]  # starts per task
+    queue: list[int]  # tasks not yet submitted
+    futures: list[Any] = field(default_factory=list)
+    own_slot_free: bool = True  # the area's own slot (held from prepare_area to write_prepared)
+
+
+class _DaskRun:
+    """One batch on a Dask cluster: the tasks running (and where), the areas split by start, the progress.
+
+    Bookkeeping around ``client.submit``: :func:`_run_dask` starts the areas (:meth:`start_areas`) and the mission
+    tasks (:meth:`submit_groups`) the machines have room for, waits, and hands each finished task to
+    :meth:`finish`.
+    """
+
+    def __init__(
+        self, client: Client, hosts: dict[str, tuple[float, int]], addresses: dict[str, list[str]], out_dir: str,
+        cache: str | None, write: Writer, done: Callable[[int, AreaOutcome], None], mission_tasks: bool | None,
+        on_task: TaskProgress | None,
+    ) -> None:  # fmt: skip
+        self.client, self.addresses = client, addresses
+        self.out_dir, self.cache, self.write, self.done = out_dir, cache, write, done
+        self.mission_tasks, self.on_task = mission_tasks, on_task
+        self.planner = MemoryPlanner(hosts)
+        self.slots = sum(s for _, s in hosts.values())
+        self.token = secrets.token_hex(4)  # task keys unique to this batch, also on a cluster that ran one before
+        # future -> (kind, area task, host, bytes it holds beyond its area's reservation, split state)
+        self.running: dict[Any, tuple[str, _Task, str, float, _Split | None]] = {}
+        self.group_of: dict[Any, int] = {}  # a group task's future -> its group
+        self.started: dict[int, float] = {}  # area index -> when it was submitted
+        self.splits: list[_Split] = []
+        self.finished = 0  # tasks done
+        self.submitted = 0  # tasks submitted
+
+    def submit(
+        self, kind: str, task: _Task, host: str, extra: float, split: _Split | None, key: str, *args: Any
+    ) -> Any:
+        """Submit a task of ``kind`` (:data:`_TASK_FUNCTIONS`) to the workers of ``host``; returns its future."""
+        fn = _TASK_FUNCTIONS[kind]
+        task_key = f"bvlos-{kind}-{self.token}-{key}"
+        workers = self.addresses[host]
+        future: Any = self.client.submit(
+            fn, *args, key=task_key, workers=workers, allow_other_workers=False, pure=False
+        )
+        self.running[future] = (kind, task, host, extra, split)
+        self.submitted += 1
+        return future
+
+    def start_areas(self, pending: list[_Task]) -> None:
+        """Submit each waiting area (largest first) that a machine has room for, and take it off ``pending``: whole,
+        or its stages first when it is to run its missions as tasks of their own."""
+        for task in list(pending):
+            host = self.planner.place(task.estimate)
+            if host is None:
+                continue
+            self.planner.start(host, task.estimate)
+            pending.remove(task)
+            self.started[task.index] = time.perf_counter()
+            # one task per start when the cluster would otherwise leave workers idle (auto), or always (True)
+            fill = self.mission_tasks or len(pending) < self.slots - 1
+            kind = "prepare" if self.slots > 1 and _may_split(task, self.cache, self.mission_tasks) and fill else "area"
+            self.submit(kind, task, host, 0.0, None, str(task.index), task.file, self.out_dir, self.cache, self.write)
+
+    def submit_groups(self) -> None:
+        """Submit the mission tasks of the split areas while their machines have room, and an area's writer once its
+        last mission task is submitted (it waits for them)."""
+        for split in self.splits:
+            while split.queue:
+                extra = self._reserve(split)
+                if extra is None:
+                    break
+                g = split.queue.pop(0)
+                future = self.submit(
+                    "group", split.task, split.host, extra, split, f"{split.task.index}-{g}",
+                    split.prepared.file, self.cache, split.bundles[g],
+                )  # fmt: skip
+                self.group_of[future] = g
+                split.futures.append(future)
+                if not split.queue:
+                    self.submit("write", split.task, split.host, 0.0, split, str(split.task.index),
+                                split.prepared, self.out_dir, self.cache, self.write, *split.futures)  # fmt: skip
+        self.splits = [s for s in self.splits if s.queue]
+
+    def _reserve(self, split: _Split) -> float | None:
+        """Reserve room for the next mission task of ``split``: the bytes it holds beyond its area's reservation
+        (0 in the area's own slot), or None when its machine has no room now."""
+        if split.own_slot_free:
+            split.own_slot_free = False
+            return 0.0
+        if self.planner.fits(split.host, split.prepared.search_bytes):
+            extra = float(split.prepared.search_bytes)
+            self.planner.start(split.host, extra)
+            return extra
+        return None
+
+    def finish(self, future: Any) -> None:
+        """Account for a finished task: free its room, record its area's outcome or split it, report progress."""
+        kind, task, host, extra, owner = self.running.pop(future)
+        self.finished += 1
+        if kind == "group":
+            assert owner is not None
+            description = self._group_finished(future, task, host, extra, owner)
+        else:
+            description = self._area_task_finished(future, kind, task, host)
+        if self.on_task is not None:
+            self.on_task(description, self.finished, self.submitted)
+
+    def _group_finished(self, future: Any, task: _Task, host: str, extra: float, owner: _Split) -> str:
+        """Free a mission task's room; returns its description."""
+        if extra:
+            self.planner.finish(host, extra)
+        else:
+            owner.own_slot_free = True
+        g = self.group_of.pop(future)
+        starts = owner.starts[g]
+        missions = ", ".join(str(i) for i in owner.bundles[g])
+        return f"{task.name}: missions {missions} ({starts} start{'s' if starts > 1 else ''})"
+
+    def _area_task_finished(self, future: Any, kind: str, task: _Task, host: str) -> str:
+        """An area's task (whole, its stages, or its writer): the area split by start, or done and its room freed;
+        returns its description."""
+        try:
+            outcome = future.result()
+        except Exception as exc:  # the worker died (out of memory?) or the task was lost
+            reason = f"Dask worker failed: {failure_reason(exc)}"
+            outcome = AreaOutcome(task.file, task.name, "error", reason, memory_estimate=task.estimate)
+        if isinstance(outcome, PreparedArea):
+            groups = outcome.groups
+            bundles = bundle(groups, TASKS_PER_THREAD * self.planner.slots[host])
+            sizes = [len(b) for b in bundle([(1,)] * len(groups), len(bundles))]  # starts per bundle
+            self.splits.append(_Split(task, host, outcome, bundles, sizes, list(range(len(bundles)))))
+            return f"{task.name}: stages built or reused, {len(groups)} starts in {len(bundles)} tasks"
+        self.planner.finish(host, task.estimate)
+        if kind == "write":  # the area's wall time: from its first task to its writer's end
+            outcome = replace(outcome, seconds=time.perf_counter() - self.started[task.index])
+        self.done(task.index, outcome)
+        return f"{task.name}: {outcome.status}"
+
+
+def _wait_for_workers(client: Client) -> None:
+    """Wait up to :data:`WORKER_TIMEOUT_S` for the cluster's first worker."""
+    try:
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+    except TimeoutError:
+        raise InputError(
+            f"the Dask scheduler {client.scheduler.address} has no worker after {WORKER_TIMEOUT_S} s; start some"
+        ) from None
+
+
+def _forward_logging(client: Client, log_level: int | None) -> None:
+    """Workers in other processes: their bvlos records at ``log_level``, sent to this process's loggers."""
+    if log_level is not None and os.getpid() not in client.run(os.getpid).values():
+        client.run(_set_log_level, log_level)
+        client.forward_logging("bvlos", level=log_level)
+
+
+def _run_dask(
+    client: Client, tasks: list[_Task], out_dir: str, cache: str | None, write: Writer,
+    done: Callable[[int, AreaOutcome], None], budget: float | None, log_level: int | None,
+    mission_tasks: bool | None = None, on_task: TaskProgress | None = None,
+) -> None:  # fmt: skip
+    """Plan the areas on ``client``'s cluster, each placed within its machine's budget (module docstring), and call
+    ``done`` with each area's outcome as it finishes."""
+    from distributed import wait
+
+    _wait_for_workers(client)
+    hosts, addresses = cluster_hosts(client, budget)
+    _forward_logging(client, log_level)
+    run = _DaskRun(client, hosts, addresses, out_dir, cache, write, done, mission_tasks, on_task)
+    pending = sorted(tasks, key=lambda t: -t.estimate)  # the largest first; smaller ones fill in beside them
+    while pending or run.running or run.splits:
+        run.start_areas(pending)
+        run.submit_groups()
+        if not run.running:
+            raise RuntimeError("MemoryPlanner placed no area on an idle cluster")  # cannot happen: a bug
+        finished, _ = wait(list(run.running), return_when="FIRST_COMPLETED")
+        for future in finished:
+            run.finish(future)
