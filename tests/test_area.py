@@ -6,15 +6,18 @@ must name files that exist).
 
 from __future__ import annotations
 
+import pickle
 import re
 from pathlib import Path
 
 import pytest
 from pyproj import CRS
 
+import bvlos.config.parameters as parameters
+import bvlos.config.parse as parse
 from bvlos.config.area import Area, Mission
-from bvlos.config.parameters import DroneProfile, Objective
-from bvlos.errors import InputError
+from bvlos.config.parameters import DroneProfile, Objective, PhysicalLink
+from bvlos.errors import InputError, Problem, ProblemsError
 from bvlos.io.area import read_area
 
 TOWERS_CSV = (
@@ -334,3 +337,46 @@ def test_several_problems_in_one_message(tmp_path: Path) -> None:
     # one line, problems separated by '; '
     assert "\n" not in message
     assert message.count("; ") == 3
+
+
+# ------------------------------------------------------------------------------ problems placed by their key
+def test_problems_error_keeps_each_problem_and_its_key() -> None:
+    exc = ProblemsError("link model: ", [Problem("max_towers", "max_towers = 0 must be ..."), Problem("", "whole")])
+    assert isinstance(exc, InputError) and isinstance(exc, ValueError)
+    assert str(exc) == "link model: max_towers = 0 must be ...; whole"
+    again = pickle.loads(pickle.dumps(exc))
+    assert (type(again), str(again), again.problems) == (ProblemsError, str(exc), exc.problems)
+
+
+def test_link_model_reports_each_problem_with_its_field() -> None:
+    with pytest.raises(ProblemsError) as info:
+        PhysicalLink(max_towers=0, margin_db=float("nan"), visibility="round")
+    assert [problem.key for problem in info.value.problems] == ["visibility", "margin_db", "max_towers"]
+    assert str(info.value).startswith("link model: visibility = 'round' is not one of 'sensitivity', 'square'; ")
+
+
+def test_link_problem_goes_under_its_key_whatever_its_text(tmp_path: Path, monkeypatch) -> None:
+    """The [link] key of a problem is its Problem's key: a text that reads as another key's problem and holds
+    the separator stays whole under its own key (rewording a message cannot move it)."""
+    text = "margin_db = 3 looks like another key's problem; and holds the separator"
+    monkeypatch.setattr(parameters, "_number_problems", lambda link: [Problem("max_towers", text)])
+    path = write_area(tmp_path, tables=SOURCES + '[link]\nmodel = "physical"\n')
+    with pytest.raises(InputError) as info:
+        read_area(path)
+    assert str(info.value) == f"{path.resolve()}: key 'link.max_towers': {text}"
+
+
+@pytest.mark.parametrize(
+    ("head", "box_key"),
+    [(HEAD, "bounds"), ('name = "tiny"\nbbox = [24.94, 60.17, 24.945, 60.172]\ncell_size_m = 10\n', "bbox")],
+)
+def test_box_problem_goes_under_its_key_whatever_its_text(tmp_path: Path, monkeypatch, head: str, box_key: str) -> None:
+    """A CRS problem of the box goes under 'crs' or the box's key by its Problem's key, not by its words."""
+    problems = [Problem("crs", "reworded: the CRS is to change"), Problem("bounds", "is not true to scale (the box)")]
+    monkeypatch.setattr(parse, "crs_problems", lambda crs, bounds, cell_size: problems)
+    path = write_area(tmp_path, head)
+    with pytest.raises(InputError) as info:
+        read_area(path)
+    assert str(info.value) == (
+        f"{path.resolve()}: key 'crs': reworded: the CRS is to change; key '{box_key}': is not true to scale (the box)"
+    )

@@ -7,6 +7,9 @@ either (as rasterio does).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import NamedTuple
+
 
 class BvlosError(Exception):
     """Root of every error bvlos raises on purpose."""
@@ -14,6 +17,38 @@ class BvlosError(Exception):
 
 class InputError(BvlosError, ValueError):
     """An area file, a data source or a mission is wrong; the message says where and how to fix it."""
+
+
+class Problem(NamedTuple):
+    """One problem of a value: the field it belongs to (``key``, ``""`` for the value as a whole) and the text
+    shown to the user, which names that field itself (``"max_towers = 0 must be ..."``)."""
+
+    key: str
+    text: str
+
+
+class ProblemsError(InputError):
+    """An :class:`InputError` of several problems, each with the field it belongs to.
+
+    The message is ``prefix`` and the texts joined by ``"; "``; ``problems`` keeps them apart, so a caller that
+    knows where each field came from (the area file's TOML key of a parameter) places each problem by its
+    ``key``, never by reading the text.
+    """
+
+    def __init__(self, prefix: str, problems: Iterable[Problem]) -> None:
+        self.prefix = prefix
+        self.problems = tuple(problems)
+        super().__init__(prefix + "; ".join(problem.text for problem in self.problems))
+
+    def __reduce__(self) -> tuple[type[ProblemsError], tuple[str, tuple[Problem, ...]]]:
+        return type(self), (self.prefix, self.problems)
+
+
+def raise_problems(prefix: str, problems: Iterable[Problem]) -> None:
+    """Raise one :class:`ProblemsError` of every problem collected, if there is any."""
+    problems = tuple(problems)
+    if problems:
+        raise ProblemsError(prefix, problems)
 
 
 class NoRouteError(BvlosError, LookupError):

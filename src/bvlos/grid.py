@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from pyproj import CRS, Transformer
 from rasterio.transform import Affine, from_origin
 
-from bvlos.errors import InputError
+from bvlos.errors import InputError, Problem
 
 WGS84 = CRS.from_epsg(4326)
 
@@ -51,7 +51,7 @@ def scale_factors(crs: CRS, lon: ArrayLike, lat: ArrayLike) -> tuple[NDArray[np.
     return np.asarray(f.meridional_scale, dtype=float), np.asarray(f.parallel_scale, dtype=float)
 
 
-def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size: float) -> list[str]:
+def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size: float) -> list[Problem]:
     """Why ``crs`` cannot carry a box over ``bounds`` (in ``crs``): outside its area of use, or not true to scale.
 
     Parameters
@@ -65,9 +65,11 @@ def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size:
 
     Returns
     -------
-    list of str
+    list of Problem
         empty when the box centre lies within :data:`AREA_OF_USE_MARGIN_DEG` of the CRS's area of use and
-        the scale factors at the centre and the corners lie within :data:`MAX_SCALE_ERROR` of 1.
+        the scale factors at the centre and the corners lie within :data:`MAX_SCALE_ERROR` of 1; else the
+        problem, keyed ``"crs"`` when the CRS is not true to scale at the box centre (the CRS is to change) and
+        ``"bounds"`` when the box is at fault (outside the area of use, too large, no position).
     """
     xmin, ymin, xmax, ymax = bounds
     to_wgs84 = Transformer.from_crs(crs, WGS84, always_xy=True)
@@ -76,16 +78,23 @@ def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size:
     lon, lat = (np.asarray(v, dtype=float) for v in to_wgs84.transform(xs, ys, errcheck=False))
     name = crs.to_string()
     if not (np.isfinite(lon[0]) and np.isfinite(lat[0])):
-        return [f"the box centre {[xs[0], ys[0]]} has no WGS 84 position in {name}; check the bounds and crs"]
+        return [
+            Problem(
+                "bounds", f"the box centre {[xs[0], ys[0]]} has no WGS 84 position in {name}; check the bounds and crs"
+            )
+        ]
     where = f"the box centre lies at lon {lon[0]:.4f}, lat {lat[0]:.4f}"
     aou = crs.area_of_use
     if aou is not None:
         m = AREA_OF_USE_MARGIN_DEG
         if not (aou.west - m <= lon[0] <= aou.east + m and aou.south - m <= lat[0] <= aou.north + m):
             return [
-                f"{where}, outside the area of use of {name} ({aou.name.rstrip('.')}: lon {aou.west:g}..{aou.east:g}, "
-                f"lat {aou.south:g}..{aou.north:g}); bounds are in the CRS's metres (give degrees as "
-                f"bbox = [west, south, east, north], longitude first) or name the CRS of the place"
+                Problem(
+                    "bounds",
+                    f"{where}, outside the area of use of {name} ({aou.name.rstrip('.')}: lon {aou.west:g}.."
+                    f"{aou.east:g}, lat {aou.south:g}..{aou.north:g}); bounds are in the CRS's metres (give degrees "
+                    f"as bbox = [west, south, east, north], longitude first) or name the CRS of the place",
+                )
             ]
     k_mer, k_par = scale_factors(crs, lon, lat)
     error = np.maximum(np.abs(k_mer - 1.0), np.abs(k_par - 1.0))
@@ -96,16 +105,23 @@ def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size:
         worst = float(np.nanmax(error)) if np.isfinite(error).any() else math.inf
         reach = f"reaches {1 + worst:.4g}" if math.isfinite(worst) else "is undefined"
         return [
-            f"the box is too large for one projected CRS: {name} is true to scale at its centre (lon {lon[0]:.4f}, "
-            f"lat {lat[0]:.4f}) but its scale factor {reach} at the corners (more than {100 * MAX_SCALE_ERROR:g} % "
-            f"off), so cells there are not {cell_size:g} m on the ground; plan a smaller box (a few hundred km at most)"
+            Problem(
+                "bounds",
+                f"the box is too large for one projected CRS: {name} is true to scale at its centre (lon "
+                f"{lon[0]:.4f}, lat {lat[0]:.4f}) but its scale factor {reach} at the corners (more than "
+                f"{100 * MAX_SCALE_ERROR:g} % off), so cells there are not {cell_size:g} m on the ground; plan a "
+                f"smaller box (a few hundred km at most)",
+            )
         ]
     km, kp = float(k_mer[0]), float(k_par[0])
     return [
-        f"{name} is not true to scale in the box: at its centre (lon {lon[0]:.4f}, lat {lat[0]:.4f}) the scale "
-        f"factor is {km:.4g} north-south and {kp:.4g} east-west, so a {cell_size:g} m cell is "
-        f"{cell_size / kp:.3g} m x {cell_size / km:.3g} m on the ground (more than {100 * MAX_SCALE_ERROR:g} % "
-        f"off); use a CRS true to scale there, e.g. its UTM zone {utm} (the default when crs is left out)"
+        Problem(
+            "crs",
+            f"{name} is not true to scale in the box: at its centre (lon {lon[0]:.4f}, lat {lat[0]:.4f}) the scale "
+            f"factor is {km:.4g} north-south and {kp:.4g} east-west, so a {cell_size:g} m cell is "
+            f"{cell_size / kp:.3g} m x {cell_size / km:.3g} m on the ground (more than {100 * MAX_SCALE_ERROR:g} % "
+            f"off); use a CRS true to scale there, e.g. its UTM zone {utm} (the default when crs is left out)",
+        )
     ]
     return []
 

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from bvlos.errors import InputError
+from bvlos.errors import Problem, ProblemsError, raise_problems
 
 #: How a flight ends: MAV_CMD_NAV_LAND at the goal, return to launch, or loiter at the goal; "none"
 #: writes no end item (the paper preset, as bvlos always did).
@@ -67,23 +67,24 @@ class Flight:
     def __post_init__(self) -> None:
         problems = []
         if self.preset not in FLIGHT_PRESETS_NAMES:
-            problems.append(f"preset = {self.preset!r} is not one of {', '.join(map(repr, FLIGHT_PRESETS_NAMES))}")
+            problems.append(_preset_problem(self.preset))
         for name in ("min_altitude_m", "horizontal_clearance_m", "zone_buffer_m", "smoothing_tolerance"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (0 <= value < math.inf):
-                problems.append(f"{name} = {value!r} must be a number ≥ 0")
+                problems.append(Problem(name, f"{name} = {value!r} must be a number ≥ 0"))
         if self.fence_margin_m is not None and not (self.fence_margin_m > 0):
-            problems.append(f"fence_margin_m = {self.fence_margin_m!r} must be a number of metres > 0")
+            problems.append(
+                Problem("fence_margin_m", f"fence_margin_m = {self.fence_margin_m!r} must be a number of metres > 0")
+            )
         for name in ("corner_cutting", "takeoff", "landing", "smoothing"):
             if not isinstance(getattr(self, name), bool):
-                problems.append(f"{name} = {getattr(self, name)!r} must be true or false")
+                problems.append(Problem(name, f"{name} = {getattr(self, name)!r} must be true or false"))
         if self.end not in ENDS:
-            problems.append(f"end = {self.end!r} is not one of {', '.join(map(repr, ENDS))}")
+            problems.append(Problem("end", f"end = {self.end!r} is not one of {', '.join(map(repr, ENDS))}"))
         fmv = self.fence_max_vertices
         if isinstance(fmv, bool) or not isinstance(fmv, int) or fmv < 3:
-            problems.append(f"fence_max_vertices = {fmv!r} must be a whole number ≥ 3")
-        if problems:
-            raise InputError("flight: " + "; ".join(problems))
+            problems.append(Problem("fence_max_vertices", f"fence_max_vertices = {fmv!r} must be a whole number ≥ 3"))
+        raise_problems("flight: ", problems)
 
     @property
     def operational(self) -> bool:
@@ -109,6 +110,11 @@ OPERATIONAL = dict(
     fence_margin_m=2000.0,
 )
 
+
+def _preset_problem(preset: object) -> Problem:
+    return Problem("preset", f"preset = {preset!r} is not one of {', '.join(map(repr, FLIGHT_PRESETS_NAMES))}")
+
+
 #: ``[objective]`` flight costs of each preset: weight per km flown, per 100 m climbed.
 FLIGHT_COSTS = {"paper": (0.0, 0.0), "operational": (0.05, 0.3)}
 
@@ -120,7 +126,7 @@ def flight_from_dict(table: dict[str, Any]) -> Flight:
     """``[flight]`` on top of its preset; raises InputError naming every bad key."""
     preset = table.get("preset", "paper")
     if preset not in FLIGHT_PRESETS_NAMES:
-        raise InputError(f"flight: preset = {preset!r} is not one of {', '.join(map(repr, FLIGHT_PRESETS_NAMES))}")
+        raise ProblemsError("flight: ", [_preset_problem(preset)])
     base = Flight(**OPERATIONAL) if preset == "operational" else Flight()  # type: ignore[arg-type]
     values = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool) and k.endswith("_m") else v)
               for k, v in table.items() if k != "preset"}  # fmt: skip

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from bvlos.errors import InputError
+from bvlos.errors import Problem, raise_problems
 
 #: Al-Hourani et al. 2014 S-curve parameters (α, β) by environment (MODEL.md §3).
 ENVIRONMENTS: dict[str, tuple[float, float]] = {
@@ -159,44 +159,7 @@ class PhysicalLink:
     interference_load: float = 0.5
 
     def __post_init__(self) -> None:
-        problems = []
-        for name, choices in _CHOICES.items():
-            value = getattr(self, name)
-            if value not in choices:
-                problems.append(f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}")
-        if self.environment not in ENVIRONMENTS:
-            problems.append(f"environment = {self.environment!r} is not one of {', '.join(ENVIRONMENTS)}")
-        if self.itu_buildings is not None:
-            abg = tuple(self.itu_buildings)
-            if len(abg) != 3 or not all(math.isfinite(float(v)) and float(v) >= 0 for v in abg) or abg[0] > 1:
-                problems.append(f"itu_buildings = {self.itu_buildings!r} must be (α in [0, 1], β ≥ 0 per km², γ ≥ 0 m)")
-        for name in ("s_curve", "excess_loss_db"):
-            pair = getattr(self, name)
-            if pair is not None and (len(pair) != 2 or not all(math.isfinite(float(v)) for v in pair)):
-                problems.append(f"{name} = {pair!r} must be two finite numbers")
-            elif name == "s_curve" and pair is not None and not (pair[0] > 0 and pair[1] > 0):
-                problems.append(f"s_curve = {pair!r} must be two positive numbers (a, b)")
-        for name in ("rx_gain_dbi", "losses_db", "downtilt_deg", "side_lobe_db", "sensitivity_dbm", "margin_db"):
-            if not math.isfinite(getattr(self, name)):
-                problems.append(f"{name} = {getattr(self, name)} must be a finite number")
-        for name in (
-            "path_loss_exponent",
-            "vertical_beamwidth_deg",
-            "scale_db",
-            "shadowing_los_db",
-            "shadowing_nlos_db",
-        ):
-            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
-                problems.append(f"{name} = {getattr(self, name)} must be a positive number")
-        for name in ("min_los_probability", "interference_load"):
-            if not (0.0 <= getattr(self, name) <= 1.0):
-                problems.append(f"{name} = {getattr(self, name)} must lie in [0, 1]")
-        if self.max_range_m is not None and not (self.max_range_m > 0 and math.isfinite(self.max_range_m)):
-            problems.append(f"max_range_m = {self.max_range_m} must be a positive number of metres or None")
-        if self.max_towers is not None and (int(self.max_towers) != self.max_towers or self.max_towers < 1):
-            problems.append(f"max_towers = {self.max_towers} must be a whole number ≥ 1 or None (every tower)")
-        if problems:
-            raise InputError("link model: " + "; ".join(problems))
+        raise_problems("link model: ", [*_choice_problems(self), *_override_problems(self), *_number_problems(self)])
 
     @classmethod
     def paper(cls, environment: str = "urban") -> PhysicalLink:
@@ -236,6 +199,65 @@ class PhysicalLink:
         if self.excess_loss_db is not None:
             return float(self.excess_loss_db[0]), float(self.excess_loss_db[1])
         return EXCESS_LOSS[self.environment]
+
+
+def _choice_problems(link: PhysicalLink) -> list[Problem]:
+    """The keys of :class:`PhysicalLink` that name a choice (:data:`_CHOICES`, the environment) out of range."""
+    problems = []
+    for name, choices in _CHOICES.items():
+        value = getattr(link, name)
+        if value not in choices:
+            problems.append(Problem(name, f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}"))
+    if link.environment not in ENVIRONMENTS:
+        problems.append(
+            Problem("environment", f"environment = {link.environment!r} is not one of {', '.join(ENVIRONMENTS)}")
+        )
+    return problems
+
+
+def _override_problems(link: PhysicalLink) -> list[Problem]:
+    """The overrides of the environment's parameters (``itu_buildings``, ``s_curve``, ``excess_loss_db``) that are
+    not what they must be."""
+    problems = []
+    if link.itu_buildings is not None:
+        abg = tuple(link.itu_buildings)
+        if len(abg) != 3 or not all(math.isfinite(float(v)) and float(v) >= 0 for v in abg) or abg[0] > 1:
+            problems.append(
+                Problem(
+                    "itu_buildings",
+                    f"itu_buildings = {link.itu_buildings!r} must be (α in [0, 1], β ≥ 0 per km², γ ≥ 0 m)",
+                )
+            )
+    for name in ("s_curve", "excess_loss_db"):
+        pair = getattr(link, name)
+        if pair is not None and (len(pair) != 2 or not all(math.isfinite(float(v)) for v in pair)):
+            problems.append(Problem(name, f"{name} = {pair!r} must be two finite numbers"))
+        elif name == "s_curve" and pair is not None and not (pair[0] > 0 and pair[1] > 0):
+            problems.append(Problem(name, f"s_curve = {pair!r} must be two positive numbers (a, b)"))
+    return problems
+
+
+def _number_problems(link: PhysicalLink) -> list[Problem]:
+    """The numbers of :class:`PhysicalLink` out of their range."""
+    problems = []
+    for name in ("rx_gain_dbi", "losses_db", "downtilt_deg", "side_lobe_db", "sensitivity_dbm", "margin_db"):
+        if not math.isfinite(getattr(link, name)):
+            problems.append(Problem(name, f"{name} = {getattr(link, name)} must be a finite number"))
+    for name in ("path_loss_exponent", "vertical_beamwidth_deg", "scale_db", "shadowing_los_db", "shadowing_nlos_db"):
+        if not (getattr(link, name) > 0 and math.isfinite(getattr(link, name))):
+            problems.append(Problem(name, f"{name} = {getattr(link, name)} must be a positive number"))
+    for name in ("min_los_probability", "interference_load"):
+        if not (0.0 <= getattr(link, name) <= 1.0):
+            problems.append(Problem(name, f"{name} = {getattr(link, name)} must lie in [0, 1]"))
+    if link.max_range_m is not None and not (link.max_range_m > 0 and math.isfinite(link.max_range_m)):
+        problems.append(
+            Problem("max_range_m", f"max_range_m = {link.max_range_m} must be a positive number of metres or None")
+        )
+    if link.max_towers is not None and (int(link.max_towers) != link.max_towers or link.max_towers < 1):
+        problems.append(
+            Problem("max_towers", f"max_towers = {link.max_towers} must be a whole number ≥ 1 or None (every tower)")
+        )
+    return problems
 
 
 def thermal_noise_dbm(bandwidth_hz: float, noise_figure_db: float = 9.0) -> float:
@@ -284,13 +306,18 @@ class RadioProfile:
         problems = []
         for name in ("tx_power_dbm", "antenna_gain_dbi", "reference_offset_db", "noise_dbm", "sinr_threshold_db"):
             if not math.isfinite(getattr(self, name)):
-                problems.append(f"{name} = {getattr(self, name)} must be a finite number")
+                problems.append(Problem(name, f"{name} = {getattr(self, name)} must be a finite number"))
         if not (self.frequency_mhz > 0 and math.isfinite(self.frequency_mhz)):
-            problems.append(f"frequency_mhz = {self.frequency_mhz} must be a positive number of MHz")
+            problems.append(
+                Problem("frequency_mhz", f"frequency_mhz = {self.frequency_mhz} must be a positive number of MHz")
+            )
         if not (self.antenna_height_m >= 0 and math.isfinite(self.antenna_height_m)):
-            problems.append(f"antenna_height_m = {self.antenna_height_m} must be a number of metres ≥ 0")
-        if problems:
-            raise InputError("radio profile: " + "; ".join(problems))
+            problems.append(
+                Problem(
+                    "antenna_height_m", f"antenna_height_m = {self.antenna_height_m} must be a number of metres ≥ 0"
+                )
+            )
+        raise_problems("radio profile: ", problems)
 
 
 #: Default transmitters by OpenCelliD ``radio`` value: FIELD.md "Link model parameters" for LTE (46 dBm,
@@ -339,17 +366,20 @@ class Handover:
     def __post_init__(self) -> None:
         problems = []
         if self.model not in HANDOVER_MODELS:
-            problems.append(f"model = {self.model!r} is not one of {', '.join(map(repr, HANDOVER_MODELS))}")
+            problems.append(
+                Problem("model", f"model = {self.model!r} is not one of {', '.join(map(repr, HANDOVER_MODELS))}")
+            )
         if not (0.0 <= self.success <= 1.0):
-            problems.append(f"success = {self.success} must lie in [0, 1]")
+            problems.append(Problem("success", f"success = {self.success} must lie in [0, 1]"))
         if not (0.0 < self.p_max <= 1.0):
-            problems.append(f"p_max = {self.p_max} must lie in (0, 1]")
+            problems.append(Problem("p_max", f"p_max = {self.p_max} must lie in (0, 1]"))
         if not math.isfinite(self.hysteresis_db):
-            problems.append(f"hysteresis_db = {self.hysteresis_db} must be a finite number of dB")
+            problems.append(
+                Problem("hysteresis_db", f"hysteresis_db = {self.hysteresis_db} must be a finite number of dB")
+            )
         if not (self.scale_db > 0 and math.isfinite(self.scale_db)):
-            problems.append(f"scale_db = {self.scale_db} must be a positive number of dB")
-        if problems:
-            raise InputError("handover: " + "; ".join(problems))
+            problems.append(Problem("scale_db", f"scale_db = {self.scale_db} must be a positive number of dB"))
+        raise_problems("handover: ", problems)
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,7 @@ from bvlos.config.risk import (
     RiskSettings,
 )
 from bvlos.config.rules import CellFilter, ZoneRules
-from bvlos.errors import InputError
+from bvlos.errors import InputError, ProblemsError
 from bvlos.grid import Grid, crs_problems
 
 _KEYS: dict[str, set[str]] = {
@@ -325,15 +325,11 @@ def _link_value_problem(key: str, value: Any) -> str | None:
     return None
 
 
-def _link_model_problems(p: _Problems, message: str) -> None:
-    """Each problem :class:`PhysicalLink` reports (``"link model: a = 1 must ...; b = ..."``) under its key."""
-    body = message.removeprefix("link model: ")
-    for part in body.split("; "):
-        name, sep, _ = part.partition(" = ")
-        if sep and name in _LINK_FIELD_TYPES:
-            p.add(f"link.{name}", part)
-        else:
-            p.add("link", part)
+def _link_model_problems(p: _Problems, exc: ProblemsError) -> None:
+    """Each problem :class:`PhysicalLink` reports under the ``[link]`` key of its field (``link.max_towers``), by
+    the problem's ``key``; one of no field under ``link``."""
+    for problem in exc.problems:
+        p.add(f"link.{problem.key}" if problem.key in _LINK_FIELD_TYPES else "link", problem.text)
 
 
 def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment: str) -> LinkSettings:
@@ -362,11 +358,13 @@ def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment:
             continue
         kwargs[key] = tuple(value) if isinstance(value, list) else value
     mast = _number(p, t, "rooftop_mast_m", "link.rooftop_mast_m", ROOFTOP_MAST_M, low=0.0, high=math.inf)
+    physical: PhysicalLink | None = None
     try:
         physical = PhysicalLink(**kwargs)
-    except (InputError, TypeError, ValueError) as exc:
-        _link_model_problems(p, str(exc))
-        physical = None
+    except ProblemsError as exc:
+        _link_model_problems(p, exc)
+    except (TypeError, ValueError) as exc:
+        p.add("link", str(exc))
     profiles = dict(RADIO_PROFILES)
     for radio in sorted(set(radio_t) & set(RADIO_PROFILES)):
         sub = radio_t[radio]
@@ -428,26 +426,7 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
     if ("bounds" in data) == ("bbox" in data):
         p.add("bounds", "give exactly one of 'bounds' (in crs) or 'bbox' (WGS 84 west, south, east, north)")
     elif cell is not None and ceiling is not None:
-        try:
-            if "bounds" in data:
-                bounds = _numbers(p, data["bounds"], "bounds", 4)
-                if bounds is not None and crs is None:
-                    p.add("crs", "is required with 'bounds' (bounds are in crs); or give a WGS 84 'bbox'")
-                elif bounds is not None and crs is not None:
-                    grid = Grid.from_bounds(bounds, crs, cell, ceiling)
-            else:
-                bbox = _numbers(p, data["bbox"], "bbox", 4)
-                if bbox is not None:
-                    w, s, e, n = bbox
-                    if not (-180 <= w < e <= 180 and -90 <= s < n <= 90):
-                        p.add(
-                            "bbox",
-                            f"{list(bbox)} must be [west, south, east, north] in degrees, west < east, south < north",
-                        )
-                    else:
-                        grid = Grid.from_bbox(bbox, cell, ceiling, crs)
-        except InputError as exc:
-            p.add("bounds" if "bounds" in data else "bbox", str(exc))
+        grid = _box(p, data, crs, cell, ceiling)
     if grid is not None and clearance is not None and clearance > (grid.levels - 0.5) * grid.cell_size:
         p.add(
             "clearance_m",
@@ -456,11 +435,34 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
         )
     if grid is not None:
         problems = crs_problems(grid.crs, grid.bounds, grid.cell_size)
-        for text in problems:
-            p.add("crs" if "is not true to scale" in text else ("bounds" if "bounds" in data else "bbox"), text)
+        box_key = "bounds" if "bounds" in data else "bbox"
+        for problem in problems:
+            p.add("crs" if problem.key == "crs" else box_key, problem.text)
         if problems:
             grid = None
     return grid, clearance
+
+
+def _box(p: _Problems, data: dict[str, Any], crs: CRS | None, cell: float, ceiling: float) -> Grid | None:
+    """The grid of the file's ``bounds`` (in ``crs``) or ``bbox`` (WGS 84), or None when they are wrong."""
+    key = "bounds" if "bounds" in data else "bbox"
+    try:
+        values = _numbers(p, data[key], key, 4)
+        if values is None:
+            return None
+        if key == "bounds":
+            if crs is None:
+                p.add("crs", "is required with 'bounds' (bounds are in crs); or give a WGS 84 'bbox'")
+                return None
+            return Grid.from_bounds(values, crs, cell, ceiling)
+        w, s, e, n = values
+        if not (-180 <= w < e <= 180 and -90 <= s < n <= 90):
+            p.add("bbox", f"{list(values)} must be [west, south, east, north] in degrees, west < east, south < north")
+            return None
+        return Grid.from_bbox(values, cell, ceiling, crs)
+    except InputError as exc:
+        p.add(key, str(exc))
+        return None
 
 
 def _objective(p: _Problems, t: dict[str, Any], flight: Flight) -> Objective:
@@ -477,8 +479,8 @@ def _flight(p: _Problems, t: dict[str, Any]) -> Flight:
     """``[flight]``: the preset and its overrides (MODEL.md §9)."""
     try:
         return flight_from_dict(t)
-    except InputError as exc:
-        p.add("flight", str(exc).removeprefix("flight: "))
+    except ProblemsError as exc:
+        p.add("flight", "; ".join(problem.text for problem in exc.problems))
     except TypeError as exc:
         p.add("flight", str(exc))
     return Flight()
