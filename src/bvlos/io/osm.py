@@ -41,6 +41,7 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import geopandas as gpd
 import osmium
@@ -207,6 +208,212 @@ def _clip(gdf: gpd.GeoDataFrame, bbox: Bbox | None) -> gpd.GeoDataFrame:
     return gdf.reset_index(drop=True)
 
 
+class _Scan:
+    """The tables of one pass over an OSM file, filled object by object: one handler per kind of object (areas,
+    relations, nodes, ways), then :meth:`tables` assembles what is left (cut ways, partial multipolygons)."""
+
+    def __init__(
+        self, *, buildings: bool, kinds: Mapping[str, float] | None, telecom: bool, partial_ways: bool
+    ) -> None:
+        self.buildings, self.kinds, self.telecom, self.partial_ways = buildings, kinds, telecom, partial_ways
+        self.obstacle_columns = list(dict.fromkeys([*(k.partition("=")[0] for k in kinds or ()), *OBSTACLE_TAGS]))
+        self.b_rec: list[dict[str, object]] = []
+        self.b_wkb: list[str] = []  # hex WKB
+        self.o_rec: list[dict[str, object]] = []
+        self.o_geom: list[object] = []
+        self.t_rec: list[dict[str, object]] = []
+        self.t_geom: list[object] = []
+        self.pending: dict[int, tuple[dict[str, object], list[tuple[float, float]], bool]] = {}  # ways awaiting an area
+        self.assembled: set[int] = set()
+        self.assembled_rel: set[int] = set()
+        self.relations: dict[int, tuple[dict[str, object], list[tuple[int, str]]]] = {}  # multipolygons: way members
+        self.nodes: list[tuple[dict[str, object], shapely.Geometry]] = []
+        self.seen = [math.inf, math.inf, -math.inf, -math.inf]  # extent of the located nodes read
+        self.tagged: Counter[str] = Counter()
+        self.dropped: Counter[str] = Counter()
+        self.factory = osmium.geom.WKBFactory()
+
+    def keys(self) -> list[str]:
+        """The tag keys an object must carry to be read at all (the file filter)."""
+        keys: set[str] = set()
+        if self.buildings:
+            keys |= {"building", "building:part"}
+        if self.kinds is not None:
+            keys |= {k.partition("=")[0] for k in self.kinds}
+        if self.telecom:
+            keys |= {"telecom", "communication:mobile_phone", "man_made"}
+        return sorted(keys)
+
+    def add(self, obj: osmium.osm.OSMObject[Any] | osmium.osm.Changeset) -> None:
+        """Read one object of the file (a changeset is ignored)."""
+        tags = obj.tags
+        is_building = self.buildings and ("building" in tags or "building:part" in tags)
+        if isinstance(obj, osmium.osm.Area):
+            self._area(obj, is_building)
+            return
+        kind = match_kind(tags.get, self.kinds) if self.kinds is not None else None
+        site = self.telecom and is_telecom_site(tags.get)
+        if isinstance(obj, osmium.osm.Relation):
+            if is_building:
+                self._building_relation(obj)
+            return
+        if isinstance(obj, osmium.osm.Node):
+            self._node(obj, is_building)
+            if kind or site:
+                self._feature(obj, "node", shapely.Point(obj.location.lon, obj.location.lat), kind, site)
+        elif isinstance(obj, osmium.osm.Way):
+            coords, closed = self._way(obj, is_building)
+            if kind or site:
+                self._feature(obj, "way", _way_geometry(coords, closed, kind, len(obj.nodes)), kind, site)
+
+    def _area(self, obj: osmium.osm.Area, is_building: bool) -> None:
+        """An area libosmium assembled: a building footprint, or an obstacle multipolygon relation."""
+        tags = obj.tags
+        if is_building:
+            try:
+                wkb = self.factory.create_multipolygon(obj)
+            except RuntimeError:
+                return
+            rec = _tags(tags, BUILDING_TAGS)
+            rec["osm_type"] = "way" if obj.from_way() else "relation"
+            rec["osm_id"] = obj.orig_id()
+            rec["footprint"] = "area"
+            (self.assembled if obj.from_way() else self.assembled_rel).add(obj.orig_id())
+            self.b_rec.append(rec)
+            self.b_wkb.append(wkb)
+        elif self.kinds is not None and not obj.from_way() and match_kind(tags.get, self.kinds):
+            try:
+                wkb = self.factory.create_multipolygon(obj)
+            except RuntimeError:
+                self.dropped["obstacle relations not assembled"] += 1
+                return
+            rec = _tags(tags, tuple(self.obstacle_columns))
+            rec["osm_type"], rec["osm_id"] = "relation", obj.orig_id()
+            self.o_rec.append(rec)
+            self.o_geom.append(shapely.from_wkb(wkb))
+
+    def _building_relation(self, obj: osmium.osm.Relation) -> None:
+        """A building relation, counted; a multipolygon's way members kept in case libosmium cannot assemble it."""
+        tags = obj.tags
+        self.tagged[("building" if "building" in tags else "part") + " relations"] += 1
+        if tags.get("type") in ("multipolygon", "boundary"):
+            rec = _tags(tags, BUILDING_TAGS)
+            rec["osm_type"], rec["osm_id"], rec["footprint"] = "relation", obj.id, "partial_relation"
+            refs = [(m.ref, m.role) for m in obj.members if m.type == "w"]
+            self.relations[obj.id] = (rec, refs)
+
+    def _node(self, obj: osmium.osm.Node, is_building: bool) -> None:
+        """A node: the extent read, and a building node's square (or the reason it is left out)."""
+        if obj.location.valid():
+            lon, lat = obj.location.lon, obj.location.lat
+            seen = self.seen
+            seen[:] = [min(seen[0], lon), min(seen[1], lat), max(seen[2], lon), max(seen[3], lat)]
+        if not is_building:
+            return
+        tags = obj.tags
+        self.tagged["building nodes" if "building" in tags else "part nodes"] += 1
+        value = str(tags.get("building", "")).strip().lower()
+        if "building" not in tags:
+            self.dropped["building:part nodes"] += 1
+        elif value in NOT_BUILDING_VALUES:
+            self.dropped[f"building={value} nodes (not buildings)"] += 1
+        elif not obj.location.valid():
+            self.dropped["building nodes without a location"] += 1
+        elif self.partial_ways:
+            rec = _tags(tags, BUILDING_TAGS)
+            rec["osm_type"], rec["osm_id"], rec["footprint"] = "node", obj.id, "node"
+            self.nodes.append((rec, node_square(obj.location.lon, obj.location.lat)))
+        else:
+            self.dropped["building nodes"] += 1
+
+    def _way(self, obj: osmium.osm.Way, is_building: bool) -> tuple[list[tuple[float, float]], bool]:
+        """A way: the extent read, a closed building way kept until its area comes (or not); its located
+        coordinates and whether it is closed."""
+        coords = [(n.lon, n.lat) for n in obj.nodes if n.location.valid()]
+        if coords:
+            xs, ys = zip(*coords, strict=True)
+            seen = self.seen
+            seen[:] = [min(seen[0], *xs), min(seen[1], *ys), max(seen[2], *xs), max(seen[3], *ys)]
+        closed = len(obj.nodes) > 3 and obj.nodes[0].ref == obj.nodes[-1].ref
+        if is_building:
+            tags = obj.tags
+            self.tagged[("building" if "building" in tags else "part") + " ways"] += 1
+            if not closed:
+                self.dropped["open building ways"] += 1
+            else:
+                rec = _tags(tags, BUILDING_TAGS)
+                rec["osm_type"], rec["osm_id"], rec["footprint"] = "way", obj.id, "partial_way"
+                self.pending[obj.id] = (rec, coords, len(coords) == len(obj.nodes))
+        return coords, closed
+
+    def _feature(
+        self, obj: osmium.osm.OSMObject[Any], osm_type: str, geom: object, kind: str | None, site: bool
+    ) -> None:
+        """A node or way of an obstacle kind, a telecom site, or both."""
+        if kind:
+            rec = _tags(obj.tags, tuple(self.obstacle_columns))
+            rec["osm_type"], rec["osm_id"] = osm_type, obj.id
+            self.o_rec.append(rec)
+            self.o_geom.append(geom)
+        if site:
+            rec = _tags(obj.tags, TELECOM_TAGS)
+            rec["osm_type"], rec["osm_id"] = osm_type, obj.id
+            self.t_rec.append(rec)
+            self.t_geom.append(geom)
+
+    def _repaired_ways(self) -> list[object]:
+        """Footprints of the building ways without an area (cut at the extract's edge: nodes missing, or invalid
+        rings), their records added to the buildings'."""
+        repaired: list[object] = []
+        for wid, (rec, coords, complete) in self.pending.items():
+            if wid in self.assembled:
+                continue
+            geom = (_polygon(coords) or (None if complete else _thin_footprint(coords))) if self.partial_ways else None
+            if geom is None:
+                self.dropped["invalid building ways" if complete else "incomplete building ways"] += 1
+                continue
+            self.b_rec.append(rec)
+            repaired.append(geom)
+        return repaired
+
+    def tables(self, path: Path) -> tuple[gpd.GeoDataFrame, gpd.GeoDataFrame, gpd.GeoDataFrame]:
+        """The buildings (with what was left to assemble), obstacle and telecom tables, once the pass is over."""
+        repaired = self._repaired_ways()
+        partial = {rid: v for rid, v in self.relations.items() if rid not in self.assembled_rel}
+        rebuilt = _partial_relations(path, partial) if (self.buildings and self.partial_ways and partial) else []
+        if self.buildings and len(partial) > len(rebuilt):
+            self.dropped["building relations not assembled"] = len(partial) - len(rebuilt)
+        b_rec = self.b_rec + [r for r, _ in rebuilt] + [r for r, _ in self.nodes]
+        b_geoms = [
+            *(shapely.from_wkb(self.b_wkb) if self.b_wkb else []),
+            *repaired,
+            *(g for _, g in rebuilt),
+            *(g for _, g in self.nodes),
+        ]
+        bld = _frame(b_rec, b_geoms, BUILDING_COLUMNS)
+        obs = _frame(self.o_rec, self.o_geom, [*self.obstacle_columns, "osm_type", "osm_id"])
+        tel = _frame(self.t_rec, self.t_geom, [*TELECOM_TAGS, "osm_type", "osm_id"])
+        bld.attrs["tagged"] = dict(self.tagged)
+        bld.attrs["dropped"] = {k: v for k, v in self.dropped.items() if v}
+        if self.partial_ways and repaired:
+            bld.attrs["repaired"] = len(repaired)
+        bld.attrs["extent"], bld.attrs["extent_from"] = _extent(path, self.seen)
+        return bld, obs, tel
+
+
+def _way_geometry(
+    coords: list[tuple[float, float]], closed: bool, kind: str | None, n_nodes: int
+) -> shapely.Geometry | None:
+    """A feature way's geometry: a polygon when closed and whole (not a line kind), else its line or point."""
+    if closed and kind not in LINE_KINDS and len(coords) == n_nodes:
+        return _polygon(coords)
+    if len(coords) >= 2:
+        return shapely.LineString(coords)
+    if coords:
+        return shapely.Point(coords[0])
+    return None
+
+
 def _scan(
     path: Path,
     *,
@@ -216,161 +423,18 @@ def _scan(
     partial_ways: bool,
 ) -> tuple[gpd.GeoDataFrame, gpd.GeoDataFrame, gpd.GeoDataFrame]:
     """Raw tables of one pass: building areas, obstacle candidates and telecom candidates (EPSG:4326)."""
-    keys: set[str] = set()
-    if buildings:
-        keys |= {"building", "building:part"}
-    if kinds is not None:
-        keys |= {k.partition("=")[0] for k in kinds}
-    if telecom:
-        keys |= {"telecom", "communication:mobile_phone", "man_made"}
-    obstacle_columns = list(dict.fromkeys([*(k.partition("=")[0] for k in kinds or ()), *OBSTACLE_TAGS]))
-    b_rec: list[dict[str, object]] = []
-    b_wkb: list[str] = []  # hex WKB
-    o_rec: list[dict[str, object]] = []
-    o_geom: list[object] = []
-    t_rec: list[dict[str, object]] = []
-    t_geom: list[object] = []
-    pending: dict[int, tuple[dict[str, object], list[tuple[float, float]], bool]] = {}  # ways awaiting an area
-    assembled: set[int] = set()
-    assembled_rel: set[int] = set()
-    relations: dict[int, tuple[dict[str, object], list[tuple[int, str]]]] = {}  # multipolygons: way members
-    nodes: list[tuple[dict[str, object], shapely.Geometry]] = []
-    seen = [math.inf, math.inf, -math.inf, -math.inf]  # extent of the located nodes read
-    tagged: Counter[str] = Counter()
-    dropped: Counter[str] = Counter()
-    factory = osmium.geom.WKBFactory()
+    scan = _Scan(buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
     processor = osmium.FileProcessor(str(path))
     processor = processor.with_areas() if (buildings or kinds is not None) else processor.with_locations()
-    processor = processor.with_filter(osmium.filter.KeyFilter(*sorted(keys)))
+    processor = processor.with_filter(osmium.filter.KeyFilter(*scan.keys()))
     try:
         for obj in processor:
-            tags = obj.tags
-            is_building = buildings and ("building" in tags or "building:part" in tags)
-            if isinstance(obj, osmium.osm.Area):
-                if is_building:
-                    try:
-                        wkb = factory.create_multipolygon(obj)
-                    except RuntimeError:
-                        continue
-                    rec = _tags(tags, BUILDING_TAGS)
-                    rec["osm_type"] = "way" if obj.from_way() else "relation"
-                    rec["osm_id"] = obj.orig_id()
-                    rec["footprint"] = "area"
-                    (assembled if obj.from_way() else assembled_rel).add(obj.orig_id())
-                    b_rec.append(rec)
-                    b_wkb.append(wkb)
-                elif kinds is not None and not obj.from_way() and match_kind(tags.get, kinds):
-                    try:
-                        wkb = factory.create_multipolygon(obj)
-                    except RuntimeError:
-                        dropped["obstacle relations not assembled"] += 1
-                        continue
-                    rec = _tags(tags, tuple(obstacle_columns))
-                    rec["osm_type"], rec["osm_id"] = "relation", obj.orig_id()
-                    o_rec.append(rec)
-                    o_geom.append(shapely.from_wkb(wkb))
-                continue
-            kind = match_kind(tags.get, kinds) if kinds is not None else None
-            site = telecom and is_telecom_site(tags.get)
-            if isinstance(obj, osmium.osm.Relation):
-                if is_building:
-                    tagged[("building" if "building" in tags else "part") + " relations"] += 1
-                    if tags.get("type") in ("multipolygon", "boundary"):
-                        rec = _tags(tags, BUILDING_TAGS)
-                        rec["osm_type"], rec["osm_id"], rec["footprint"] = "relation", obj.id, "partial_relation"
-                        refs = [(m.ref, m.role) for m in obj.members if m.type == "w"]
-                        relations[obj.id] = (rec, refs)
-                continue
-            if isinstance(obj, osmium.osm.Node):
-                if obj.location.valid():
-                    lon, lat = obj.location.lon, obj.location.lat
-                    seen[:] = [min(seen[0], lon), min(seen[1], lat), max(seen[2], lon), max(seen[3], lat)]
-                if is_building:
-                    tagged["building nodes" if "building" in tags else "part nodes"] += 1
-                    value = str(tags.get("building", "")).strip().lower()
-                    if "building" not in tags:
-                        dropped["building:part nodes"] += 1
-                    elif value in NOT_BUILDING_VALUES:
-                        dropped[f"building={value} nodes (not buildings)"] += 1
-                    elif not obj.location.valid():
-                        dropped["building nodes without a location"] += 1
-                    elif partial_ways:
-                        rec = _tags(tags, BUILDING_TAGS)
-                        rec["osm_type"], rec["osm_id"], rec["footprint"] = "node", obj.id, "node"
-                        nodes.append((rec, node_square(obj.location.lon, obj.location.lat)))
-                    else:
-                        dropped["building nodes"] += 1
-                if not (kind or site):
-                    continue
-                geom: object = shapely.Point(obj.location.lon, obj.location.lat)
-                osm_type = "node"
-            elif isinstance(obj, osmium.osm.Way):
-                coords = [(n.lon, n.lat) for n in obj.nodes if n.location.valid()]
-                if coords:
-                    xs, ys = zip(*coords, strict=True)
-                    seen[:] = [min(seen[0], *xs), min(seen[1], *ys), max(seen[2], *xs), max(seen[3], *ys)]
-                closed = len(obj.nodes) > 3 and obj.nodes[0].ref == obj.nodes[-1].ref
-                if is_building:
-                    tagged[("building" if "building" in tags else "part") + " ways"] += 1
-                    if not closed:
-                        dropped["open building ways"] += 1
-                    else:
-                        rec = _tags(tags, BUILDING_TAGS)
-                        rec["osm_type"], rec["osm_id"], rec["footprint"] = "way", obj.id, "partial_way"
-                        pending[obj.id] = (rec, coords, len(coords) == len(obj.nodes))
-                if not (kind or site):
-                    continue
-                if closed and kind not in LINE_KINDS and len(coords) == len(obj.nodes):
-                    geom = _polygon(coords)
-                elif len(coords) >= 2:
-                    geom = shapely.LineString(coords)
-                elif coords:
-                    geom = shapely.Point(coords[0])
-                else:
-                    geom = None
-                osm_type = "way"
-            else:
-                continue
-            if kind:
-                rec = _tags(tags, tuple(obstacle_columns))
-                rec["osm_type"], rec["osm_id"] = osm_type, obj.id
-                o_rec.append(rec)
-                o_geom.append(geom)
-            if site:
-                rec = _tags(tags, TELECOM_TAGS)
-                rec["osm_type"], rec["osm_id"] = osm_type, obj.id
-                t_rec.append(rec)
-                t_geom.append(geom)
+            scan.add(obj)
     except RuntimeError as exc:
         raise InputError(
             f"{path}: cannot read the OSM file ({exc}); expected an .osm.pbf, .osm or .osm.bz2 extract"
         ) from None
-    # building ways without an area: cut at the extract's edge (nodes missing), or invalid rings
-    repaired: list[object] = []
-    for wid, (rec, coords, complete) in pending.items():
-        if wid in assembled:
-            continue
-        geom = (_polygon(coords) or (None if complete else _thin_footprint(coords))) if partial_ways else None
-        if geom is None:
-            dropped["invalid building ways" if complete else "incomplete building ways"] += 1
-            continue
-        b_rec.append(rec)
-        repaired.append(geom)
-    partial = {rid: v for rid, v in relations.items() if rid not in assembled_rel}
-    rebuilt = _partial_relations(path, partial) if (buildings and partial_ways and partial) else []
-    if buildings and len(partial) > len(rebuilt):
-        dropped["building relations not assembled"] = len(partial) - len(rebuilt)
-    b_rec += [r for r, _ in rebuilt] + [r for r, _ in nodes]
-    b_geoms = [*(shapely.from_wkb(b_wkb) if b_wkb else []), *repaired, *(g for _, g in rebuilt), *(g for _, g in nodes)]
-    bld = _frame(b_rec, b_geoms, BUILDING_COLUMNS)
-    obs = _frame(o_rec, o_geom, [*obstacle_columns, "osm_type", "osm_id"])
-    tel = _frame(t_rec, t_geom, [*TELECOM_TAGS, "osm_type", "osm_id"])
-    bld.attrs["tagged"] = dict(tagged)
-    bld.attrs["dropped"] = {k: v for k, v in dropped.items() if v}
-    if partial_ways and repaired:
-        bld.attrs["repaired"] = len(repaired)
-    bld.attrs["extent"], bld.attrs["extent_from"] = _extent(path, seen)
-    return bld, obs, tel
+    return scan.tables(path)
 
 
 def read_osm(
