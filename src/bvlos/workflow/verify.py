@@ -56,7 +56,7 @@ from bvlos.config.area import Area
 from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.io.area import read_area
-from bvlos.io.flightfiles import GEOJSON, PlannedMission, RouteFeature, read_flight_file
+from bvlos.io.flightfiles import GEOJSON, PlannedItem, PlannedMission, RouteFeature, read_flight_file
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column
 from bvlos.plan.graph import DependabilityGraph
@@ -167,58 +167,84 @@ def _home_altitude(planned: PlannedMission) -> float:
     return float(planned.home[2])
 
 
+#: A leg to the next point of a plan's line: ``(x, y, altitude m above ground, leg kind)``.
+_Leg = tuple[float, float, float, int]
+
+
+def _item_target(item: PlannedItem, grid: Grid, x: float, y: float) -> tuple[float, float, float]:
+    """An item's position in the grid's CRS (the current ``(x, y)`` when it has none: a latitude or longitude not
+    finite, or both 0) and its altitude relative to home in metres (NaN when it has none)."""
+    lat, lon, rel = (float(v) for v in item.params[4:7])
+    if math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0):
+        tx, ty = (float(v) for v in _to_grid(grid, lon, lat))
+        return tx, ty, rel
+    return x, y, rel
+
+
+def _item_legs(
+    item: PlannedItem, where: str, grid: Grid, h0: float, current: tuple[float, float, float]
+) -> tuple[list[_Leg], str | None]:
+    """The legs a navigation item other than the return to launch flies from the ``current`` point, and what ends
+    the line there (None when the line goes on).
+
+    Raises
+    ------
+    InputError
+        A navigation command bvlos does not read, or a frame not relative to home (``where`` names the item).
+    """
+    cmd = item.command
+    if cmd not in _MOVES | {NAV_TAKEOFF, NAV_LAND}:
+        raise InputError(f"{where}: a navigation command bvlos verify does not read; use waypoints, take-off, land")
+    if item.frame not in _RELATIVE_FRAMES:
+        raise InputError(
+            f"{where}: frame {item.frame}; bvlos checks altitudes relative to home only (frame 3), "
+            "an absolute or terrain frame cannot be checked on the box's flat ground"
+        )
+    cx, cy, calt = current
+    tx, ty, rel = _item_target(item, grid, cx, cy)
+    alt = h0 + rel if math.isfinite(rel) else calt
+    moves = math.hypot(tx - cx, ty - cy) > 1e-6
+    if cmd == NAV_TAKEOFF:
+        return [(cx, cy, alt, TAKEOFF), *([(tx, ty, alt, CRUISE)] if moves else [])], None
+    if cmd == NAV_LAND:
+        landed = h0 + rel if math.isfinite(rel) else 0.0
+        return [*([(tx, ty, calt, CRUISE)] if moves else []), (tx, ty, landed, LANDING)], "landing"
+    return [(tx, ty, alt, CRUISE)], "unlimited loiter" if cmd == NAV_LOITER_UNLIM else None
+
+
+def _plan_legs(planned: PlannedMission, grid: Grid, path: Path, home: tuple[float, float, float]) -> list[_Leg]:
+    """The legs flown through a plan's items from ``home``, up to what ends the line (module docstring)."""
+    h0, current = home[2], home
+    legs: list[_Leg] = []
+    ended = None
+    for item in planned.items:
+        cmd = item.command
+        if cmd >= _FIRST_NON_NAV or cmd in _STILL:
+            continue
+        if ended is not None:
+            log.info("%s: items after the %s are not flown and not checked", path, ended)
+            break
+        if cmd == NAV_RETURN_TO_LAUNCH:
+            log.info("mission '%s': the return to launch is the autopilot's path and is not checked", planned.name)
+            ended = "return to launch"
+            continue
+        where = f"{path}: mission item {item.index} (command {item.command})"
+        new, ended = _item_legs(item, where, grid, h0, current)
+        legs += new
+        current = legs[-1][:3]
+    return legs
+
+
 def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str) -> FileLine:
     """The line an autopilot flies through a plan's items (module docstring)."""
     path = planned.path or Path(planned.name)
     h0 = _home_altitude(planned)
     lat0, lon0, _ = planned.home
     x0, y0 = _to_grid(grid, lon0, lat0)
-    points: list[tuple[float, float, float]] = [(float(x0), float(y0), h0)]
-    kinds: list[int] = []
-
-    def go(x: float, y: float, alt: float, kind: int) -> None:
-        points.append((x, y, alt))
-        kinds.append(kind)
-
-    ended = None
-    for item in planned.items:
-        cmd, where = item.command, f"{path}: mission item {item.index} (command {item.command})"
-        if cmd >= _FIRST_NON_NAV or cmd in _STILL:
-            continue
-        if ended is not None:
-            log.info("%s: items after the %s are not flown and not checked", path, ended)
-            break
-        if cmd not in _MOVES | {NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH}:
-            raise InputError(f"{where}: a navigation command bvlos verify does not read; use waypoints, take-off, land")
-        if cmd == NAV_RETURN_TO_LAUNCH:
-            log.info("mission '%s': the return to launch is the autopilot's path and is not checked", planned.name)
-            ended = "return to launch"
-            continue
-        if item.frame not in _RELATIVE_FRAMES:
-            raise InputError(
-                f"{where}: frame {item.frame}; bvlos checks altitudes relative to home only (frame 3), "
-                "an absolute or terrain frame cannot be checked on the box's flat ground"
-            )
-        cx, cy, calt = points[-1]
-        lat, lon, rel = (float(v) for v in item.params[4:7])
-        if math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0):
-            tx, ty = (float(v) for v in _to_grid(grid, lon, lat))
-        else:
-            tx, ty = cx, cy
-        alt = h0 + rel if math.isfinite(rel) else calt
-        if cmd == NAV_TAKEOFF:
-            go(cx, cy, alt, TAKEOFF)
-            if math.hypot(tx - cx, ty - cy) > 1e-6:
-                go(tx, ty, alt, CRUISE)
-        elif cmd == NAV_LAND:
-            if math.hypot(tx - cx, ty - cy) > 1e-6:
-                go(tx, ty, calt, CRUISE)
-            go(tx, ty, h0 + rel if math.isfinite(rel) else 0.0, LANDING)
-            ended = "landing"
-        else:
-            go(tx, ty, alt, CRUISE)
-            if cmd == NAV_LOITER_UNLIM:
-                ended = "unlimited loiter"
+    home = (float(x0), float(y0), h0)
+    legs = _plan_legs(planned, grid, path, home)
+    points = [home, *((x, y, alt) for x, y, alt, _ in legs)]
+    kinds = [kind for *_, kind in legs]
     if kinds and kinds[0] != TAKEOFF:
         # no take-off: the plan starts in the air at its first waypoint (the paper preset's plans)
         points, kinds = points[1:], kinds[1:]
