@@ -93,8 +93,8 @@ def physical_synthetic(n: int = 200, m: int = 200, h: int = 12, towers: int = 20
     import pandas as pd
 
     from bvlos.config.parse import area_from_dict
+    from bvlos.ingest.layers import Layers
     from bvlos.ingest.towers import towers_from_cells
-    from bvlos.workflow.layers import Layers
     from bvlos.workflow.missions import build_area_graph
 
     rng = np.random.default_rng(seed)

@@ -43,7 +43,7 @@ _FACE = {
     "Handover": "bvlos.config.parameters",
     "InputError": "bvlos.errors",
     "Inputs": "bvlos.workflow.inputs",
-    "Layers": "bvlos.workflow.layers",
+    "Layers": "bvlos.ingest.layers",
     "Mission": "bvlos.config.area",
     "MissionResult": "bvlos.workflow.missions",
     "NoRouteError": "bvlos.errors",
@@ -90,6 +90,7 @@ if TYPE_CHECKING:
     )
     from bvlos.export.outputs import write_layers, write_outputs
     from bvlos.grid import Grid
+    from bvlos.ingest.layers import Layers
     from bvlos.io.area import read_area
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.route import Route, solve_route
@@ -98,7 +99,7 @@ if TYPE_CHECKING:
     from bvlos.workflow.batch import BatchResult, plan_batch
     from bvlos.workflow.cache import StageCache
     from bvlos.workflow.inputs import Inputs, read_inputs
-    from bvlos.workflow.layers import Layers, build_layers, build_towers
+    from bvlos.workflow.layers import build_layers, build_towers
     from bvlos.workflow.missions import MissionResult, build_area_graph
     from bvlos.workflow.pareto import pareto_front
     from bvlos.workflow.verify import verification_context, verify_file

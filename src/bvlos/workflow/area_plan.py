@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from bvlos.config.area import Area
 from bvlos.faults import fault_point
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.plan.cubetowers import CubeTowers
@@ -34,7 +35,6 @@ from bvlos.workflow.cache import AreaStages, StageCache
 from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.flight import fly_missions
 from bvlos.workflow.inputs import Inputs
-from bvlos.workflow.layers import Layers
 from bvlos.workflow.missions import (
     MissionEnds,
     MissionResult,

@@ -80,11 +80,12 @@ from pyproj import CRS
 
 from bvlos.config.area import OSM, Area
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
-from bvlos.workflow.layers import Layers, build_layers, build_towers
+from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)

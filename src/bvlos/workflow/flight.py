@@ -18,13 +18,13 @@ from numpy.typing import NDArray
 
 from bvlos.config.area import Area
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import LANDING, TAKEOFF, Column, FlownLine, flown_line
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
 from bvlos.plan.verify import Volumes, build_volumes, verify_line
 from bvlos.workflow.inputs import Inputs
-from bvlos.workflow.layers import Layers
 from bvlos.workflow.missions import MissionEnds, MissionResult
 
 log = logging.getLogger(__name__)

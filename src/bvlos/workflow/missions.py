@@ -15,6 +15,7 @@ from bvlos.config.area import Area, Mission
 from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError, NoRouteError
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.ingest.towers import Towers
 from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
@@ -28,7 +29,6 @@ from bvlos.plan.route import Route
 from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.plan.verify import Violation
 from bvlos.workflow.estimate import available_memory
-from bvlos.workflow.layers import Layers
 
 log = logging.getLogger(__name__)
 

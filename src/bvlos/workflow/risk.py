@@ -31,13 +31,13 @@ from bvlos.config.area import Area
 from bvlos.config.parameters import DroneProfile
 from bvlos.errors import InputError
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.model.risk import ground_risk
 from bvlos.model.sora import building_coverage, fatality_rate_by_level, igrc
 from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
 from bvlos.plan.route import Route
 
 if TYPE_CHECKING:
-    from bvlos.workflow.layers import Layers
     from bvlos.workflow.missions import MissionResult
 
 log = logging.getLogger(__name__)

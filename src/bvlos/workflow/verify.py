@@ -55,6 +55,7 @@ from numpy.typing import NDArray
 from bvlos.config.area import Area
 from bvlos.errors import InputError
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.io.area import read_area
 from bvlos.io.flightfiles import GEOJSON, PlannedItem, PlannedMission, RouteFeature, read_flight_file
 from bvlos.plan.cubetowers import CubeTowers
@@ -65,7 +66,7 @@ from bvlos.plan.smoothing import LineCost, line_cost
 from bvlos.plan.verify import Violation, Volumes, verify_line
 from bvlos.workflow.flight import coverage_test, cube_towers_of, verification_volumes
 from bvlos.workflow.inputs import read_inputs
-from bvlos.workflow.layers import Layers, build_layers, build_towers
+from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_graph
 
 log = logging.getLogger(__name__)

@@ -1,0 +1,56 @@
+"""The layers on the box grid as one value: what :func:`bvlos.workflow.layers.build_layers` makes of the inputs, and
+what the graph, the missions, the risk assessment and the outputs read."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import geopandas as gpd
+import numpy as np
+from numpy.typing import NDArray
+
+from bvlos.grid import Grid
+
+
+@dataclass(frozen=True)
+class Layers:
+    """The layers on the box grid.
+
+    Attributes
+    ----------
+    obstacles
+        float64 (m, n): tallest obstacle top, metres.
+    nofly
+        bool (h, m, n): cubes in a no-fly zone.
+    population
+        float32 (m, n): residents per ground cell.
+    risk
+        float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's (MODEL.md §4), or
+        with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.workflow.risk`).
+    free
+        bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free; with ``[risk]``, nor
+        the risk budget).
+    clear_obstacles
+        float64 (m, n): H of the footprints grown by the horizontal clearance (``obstacles`` when
+        it is 0); what blocks cubes, and the take-off and landing columns.
+    min_level
+        the lowest cruise level (from ``[flight] min_altitude_m``; 1 under the paper preset).
+    obstacle_table
+        the obstacles as vectors in the grid's CRS (``height``, labels): what routes are verified against.
+    risk_rate
+        float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
+    risk_blocked
+        bool (h, m, n): cubes free of obstacles and zones that the risk budget blocks; None without ``[risk]``.
+    """
+
+    grid: Grid
+    obstacles: NDArray[np.float64]
+    nofly: NDArray[np.bool_]
+    population: NDArray[np.float32]
+    risk: NDArray[np.float64]
+    free: NDArray[np.bool_]
+    clear_obstacles: NDArray[np.float64] | None = None
+    min_level: int = 1
+    obstacle_table: gpd.GeoDataFrame | None = None
+    risk_rate: NDArray[np.float64] | None = None
+    risk_blocked: NDArray[np.bool_] | None = None
