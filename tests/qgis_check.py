@@ -88,51 +88,66 @@ def distinct(features: list[dict], field: str) -> set[str]:
     return {str(f["properties"][field]) for f in features if (f.get("properties") or {}).get(field) is not None}
 
 
+def renderer_is(r, cls: type, fails: list[str]) -> bool:
+    """Whether the renderer ``r`` is a ``cls``; a failure when not."""
+    if isinstance(r, cls):
+        return True
+    fails.append(f"renderer {type(r).__name__}, expected {cls.__name__}")
+    return False
+
+
+def check_categories(r: QgsCategorizedSymbolRenderer, exp: dict, features: list[dict], fails: list[str]) -> dict:
+    """One category per distinct value of the attribute (the points' kinds: at least those present), each with a
+    symbol; what the report shows of it."""
+    values = [str(c.value()) for c in r.categories()]
+    if r.classAttribute() != exp["attr"]:
+        fails.append(f"categorised on {r.classAttribute()!r}, expected {exp['attr']!r}")
+    data = distinct(features, exp["attr"])
+    if len(values) != len(set(values)):
+        fails.append(f"duplicate categories {values}")
+    if exp["attr"] == "kind":  # the points style lists start/goal/handover even when some are absent
+        if not data <= set(values):
+            fails.append(f"kinds {sorted(data - set(values))} have no category")
+    elif set(values) != data:
+        fails.append(f"categories {sorted(values)} != distinct {exp['attr']} values {sorted(data)}")
+    for c in r.categories():
+        if c.symbol() is None or c.symbol().symbolLayerCount() < 1:
+            fails.append(f"category {c.value()!r} has no symbol")
+    return {"attr": r.classAttribute(), "categories": values}
+
+
+def check_ranges(r: QgsGraduatedSymbolRenderer, exp: dict, features: list[dict], fails: list[str]) -> dict:
+    """At least two ranges on the attribute, covering every value of the features; what the report shows of it."""
+    ranges = [(rg.lowerValue(), rg.upperValue()) for rg in r.ranges()]
+    if r.classAttribute() != exp["attr"]:
+        fails.append(f"graduated on {r.classAttribute()!r}, expected {exp['attr']!r}")
+    if len(ranges) < 2:
+        fails.append(f"{len(ranges)} range(s), expected at least 2")
+    for f in features:
+        v = f["properties"].get(exp["attr"])
+        if v is not None and not any(lo <= float(v) <= hi for lo, hi in ranges):
+            fails.append(f"{exp['attr']} = {v} is in no range")
+    return {"attr": r.classAttribute(), "ranges": ranges}
+
+
+def check_hatching(r: QgsSingleSymbolRenderer, fails: list[str]) -> dict:
+    """A symbol with a line pattern fill; what the report shows of it."""
+    classes = [r.symbol().symbolLayer(i).layerType() for i in range(r.symbol().symbolLayerCount())]
+    if "LinePatternFill" not in classes:
+        fails.append(f"symbol layers {classes} have no LinePatternFill (hatching)")
+    return {"symbol_layers": classes}
+
+
 def check_vector_renderer(layer: QgsVectorLayer, exp: dict, features: list[dict], fails: list[str]) -> dict:
     r = layer.renderer()
     info: dict = {"renderer": type(r).__name__}
     kind = exp["renderer"]
-    if kind == "categorized":
-        if not isinstance(r, QgsCategorizedSymbolRenderer):
-            fails.append(f"renderer {type(r).__name__}, expected QgsCategorizedSymbolRenderer")
-            return info
-        values = [str(c.value()) for c in r.categories()]
-        info.update(attr=r.classAttribute(), categories=values)
-        if r.classAttribute() != exp["attr"]:
-            fails.append(f"categorised on {r.classAttribute()!r}, expected {exp['attr']!r}")
-        data = distinct(features, exp["attr"])
-        if len(values) != len(set(values)):
-            fails.append(f"duplicate categories {values}")
-        if exp["attr"] == "kind":  # the points style lists start/goal/handover even when some are absent
-            if not data <= set(values):
-                fails.append(f"kinds {sorted(data - set(values))} have no category")
-        elif set(values) != data:
-            fails.append(f"categories {sorted(values)} != distinct {exp['attr']} values {sorted(data)}")
-        for c in r.categories():
-            if c.symbol() is None or c.symbol().symbolLayerCount() < 1:
-                fails.append(f"category {c.value()!r} has no symbol")
-    elif kind == "graduated":
-        if not isinstance(r, QgsGraduatedSymbolRenderer):
-            fails.append(f"renderer {type(r).__name__}, expected QgsGraduatedSymbolRenderer")
-            return info
-        ranges = [(rg.lowerValue(), rg.upperValue()) for rg in r.ranges()]
-        info.update(attr=r.classAttribute(), ranges=ranges)
-        if r.classAttribute() != exp["attr"]:
-            fails.append(f"graduated on {r.classAttribute()!r}, expected {exp['attr']!r}")
-        if len(ranges) < 2:
-            fails.append(f"{len(ranges)} range(s), expected at least 2")
-        for f in features:
-            v = f["properties"].get(exp["attr"])
-            if v is not None and not any(lo <= float(v) <= hi for lo, hi in ranges):
-                fails.append(f"{exp['attr']} = {v} is in no range")
-    elif kind == "hatched":
-        if not isinstance(r, QgsSingleSymbolRenderer):
-            fails.append(f"renderer {type(r).__name__}, expected QgsSingleSymbolRenderer")
-            return info
-        classes = [r.symbol().symbolLayer(i).layerType() for i in range(r.symbol().symbolLayerCount())]
-        info.update(symbol_layers=classes)
-        if "LinePatternFill" not in classes:
-            fails.append(f"symbol layers {classes} have no LinePatternFill (hatching)")
+    if kind == "categorized" and renderer_is(r, QgsCategorizedSymbolRenderer, fails):
+        info.update(check_categories(r, exp, features, fails))
+    elif kind == "graduated" and renderer_is(r, QgsGraduatedSymbolRenderer, fails):
+        info.update(check_ranges(r, exp, features, fails))
+    elif kind == "hatched" and renderer_is(r, QgsSingleSymbolRenderer, fails):
+        info.update(check_hatching(r, fails))
     return info
 
 
@@ -246,6 +261,143 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
+def check_project(project: QgsProject, crs: str | None, report: dict, fails: list[str]) -> QgsRectangle:
+    """The project's CRS (``crs`` when given) and its initial view, recorded in ``report``; the view."""
+    report["crs"] = project.crs().authid()
+    if crs and project.crs() != QgsCoordinateReferenceSystem(crs):
+        fails.append(f"project CRS {project.crs().authid()}, expected {crs}")
+    view = project.viewSettings().defaultViewExtent()
+    report["view_extent"] = [view.xMinimum(), view.yMinimum(), view.xMaximum(), view.yMaximum()]
+    if view.isEmpty():
+        fails.append("the project has no initial extent")
+    return view
+
+
+def check_vector_layer(layer: QgsVectorLayer, exp: dict, features: list[dict], entry: dict, lf: list[str]) -> None:
+    """A GeoJSON's layer: CRS, geometry type, feature count and renderer."""
+    entry.update(features=layer.featureCount(), geometry=QgsWkbTypes.geometryDisplayString(layer.geometryType()))
+    if layer.crs() != QgsCoordinateReferenceSystem("EPSG:4326"):
+        lf.append(f"CRS {layer.crs().authid()}, expected EPSG:4326")
+    if layer.geometryType() != GEOMETRY[exp["geometry"]]:
+        lf.append(f"geometry {entry['geometry']}, expected {exp['geometry']}")
+    if layer.featureCount() != len(features):
+        lf.append(f"{layer.featureCount()} features, the file has {len(features)}")
+    entry["style"] = check_vector_renderer(layer, exp, features, lf)
+
+
+def check_raster_layer(
+    layer: QgsRasterLayer, exp: dict, project: QgsProject, view: QgsRectangle, band: int | None, entry: dict,
+    lf: list[str],
+) -> None:  # fmt: skip
+    """A raster's layer: the project's CRS, inside the initial view, and its renderer."""
+    if layer.crs() != project.crs():
+        lf.append(f"CRS {layer.crs().authid()}, expected the project's {project.crs().authid()}")
+    if not view.contains(layer.extent()):
+        lf.append("the initial view does not contain the layer's extent")
+    entry["style"] = check_raster_renderer(layer, exp, band, lf)
+
+
+def check_qml(
+    path: Path, kind: str, exp: dict, features: list[dict], band: int | None, entry: dict, lf: list[str]
+) -> None:
+    """The ``.qml`` next to an output file: it loads onto a fresh layer and gives the intended renderer."""
+    qml = path.with_suffix(".qml")
+    if not qml.is_file():
+        lf.append(f"no style {qml.name} next to the file")
+        return
+    fresh = (
+        QgsVectorLayer(str(path), "fresh", "ogr") if kind == "vector" else QgsRasterLayer(str(path), "fresh", "gdal")
+    )
+    msg, ok = fresh.loadNamedStyle(str(qml))
+    entry["qml"] = {"loaded": bool(ok), "message": msg}
+    if not ok:
+        lf.append(f"loadNamedStyle({qml.name}) failed: {msg}")
+        return
+    qf: list[str] = []
+    if kind == "vector":
+        check_vector_renderer(fresh, exp, features, qf)
+    else:
+        check_raster_renderer(fresh, exp, band, qf)
+    lf.extend(f"{qml.name}: {f}" for f in qf)
+
+
+def check_layer(
+    project: QgsProject, layer, path: Path, expected: tuple[str, dict, str], view: QgsRectangle, band: int | None,
+    entry: dict,
+) -> list[str]:  # fmt: skip
+    """The project's one layer on an output file, and the file's ``.qml``: its failures (``entry`` filled)."""
+    kind, exp, group = expected
+    lf: list[str] = []
+    entry.update(
+        name=layer.name(), valid=layer.isValid(), crs=layer.crs().authid(), group=top_group(project, layer.id())
+    )
+    if not layer.isValid():
+        lf.append("layer is not valid")
+    if entry["group"] != group:
+        lf.append(f"in group {entry['group']!r}, expected {group!r}")
+    features: list[dict] = []
+    if kind == "vector":
+        features = geojson_features(path)
+        check_vector_layer(layer, exp, features, entry, lf)
+    else:
+        check_raster_layer(layer, exp, project, view, band, entry, lf)
+    check_qml(path, kind, exp, features, band, entry, lf)
+    return lf
+
+
+def check_layers(
+    project: QgsProject, layers: list, out_dir: Path, view: QgsRectangle, band: int | None, report: dict,
+    fails: list[str],
+) -> None:  # fmt: skip
+    """One valid, well-styled layer per output file present, no other layer, and one band for the per-level
+    rasters."""
+    known = set()
+    for rel, expected in EXPECTED.items():
+        path = out_dir / rel
+        if not path.is_file():
+            continue
+        known.add(rel)
+        matches = [lyr for lyr in layers if source_path(lyr).exists() and source_path(lyr).samefile(path)]
+        entry: dict = {}
+        report["layers"][rel] = entry
+        if len(matches) != 1:
+            fails.append(f"{rel}: {len(matches)} project layers on this file, expected 1")
+            continue
+        lf = check_layer(project, matches[0], path, expected, view, band, entry)
+        entry["failures"] = lf
+        fails.extend(f"{rel}: {f}" for f in lf)
+    if len(layers) != len(known):
+        fails.append(f"the project has {len(layers)} layers for {len(known)} output files")
+    if report["layers"] and band is None:
+        bands = {e["style"].get("band") for r, e in report["layers"].items() if EXPECTED[r][1].get("per_level")}
+        if len(bands) > 1:
+            fails.append(f"the per-level rasters show different bands {sorted(bands)}")
+
+
+def check_renders(project: QgsProject, layers: list, view: QgsRectangle, folder: Path, fails: list[str]) -> dict:
+    """The initial view and each layer alone rendered to PNGs in ``folder``: none mostly black, each drawing
+    something; their statistics."""
+    folder.mkdir(parents=True, exist_ok=True)
+    shown = project.layerTreeRoot().checkedLayers()
+    renders = {"project": render(project, shown, view, folder / "project.png")}
+    renders["project"]["layers"] = [lyr.name() for lyr in shown]
+    for lyr in layers:
+        extent = lyr.extent()
+        if lyr.crs() != project.crs():
+            extent = QgsCoordinateTransform(lyr.crs(), project.crs(), project).transformBoundingBox(extent)
+        extent = (
+            view if isinstance(lyr, QgsRasterLayer) else extent.buffered(max(extent.width(), extent.height(), 1) * 0.1)
+        )
+        stem = source_path(lyr).stem
+        renders[stem] = render(project, [lyr], extent, folder / f"{stem}.png", size=300)
+    for name, stats in renders.items():
+        if stats["black"] > 0.5:
+            fails.append(f"render {name}: {stats['black']:.0%} of the image is black")
+        if stats["drawn"] == 0:
+            fails.append(f"render {name}: nothing drawn")
+    return renders
+
+
 def run_checks(args: argparse.Namespace) -> tuple[dict, int]:
     """The checks; (report, exit status)."""
     out_dir = args.out_dir.resolve()
@@ -254,104 +406,12 @@ def run_checks(args: argparse.Namespace) -> tuple[dict, int]:
     project = QgsProject.instance()
     if not project.read(str(out_dir / args.project)):
         return {**report, "ok": False, "failures": [f"project does not open: {project.error()}"]}, 2
-    report["crs"] = project.crs().authid()
-    if args.crs and project.crs() != QgsCoordinateReferenceSystem(args.crs):
-        fails.append(f"project CRS {project.crs().authid()}, expected {args.crs}")
-    view = project.viewSettings().defaultViewExtent()
-    report["view_extent"] = [view.xMinimum(), view.yMinimum(), view.xMaximum(), view.yMaximum()]
-    if view.isEmpty():
-        fails.append("the project has no initial extent")
-
+    view = check_project(project, args.crs, report, fails)
     layers = list(project.mapLayers().values())
     report["layer_count"] = len(layers)
-    known = set()
-    for rel, (kind, exp, group) in EXPECTED.items():
-        path = out_dir / rel
-        if not path.is_file():
-            continue
-        known.add(rel)
-        lf: list[str] = []
-        matches = [lyr for lyr in layers if source_path(lyr).exists() and source_path(lyr).samefile(path)]
-        entry: dict = {}
-        report["layers"][rel] = entry
-        if len(matches) != 1:
-            fails.append(f"{rel}: {len(matches)} project layers on this file, expected 1")
-            continue
-        layer = matches[0]
-        entry.update(
-            name=layer.name(), valid=layer.isValid(), crs=layer.crs().authid(), group=top_group(project, layer.id())
-        )
-        if not layer.isValid():
-            lf.append("layer is not valid")
-        if entry["group"] != group:
-            lf.append(f"in group {entry['group']!r}, expected {group!r}")
-        qml = path.with_suffix(".qml")
-        if kind == "vector":
-            features = geojson_features(path)
-            entry.update(
-                features=layer.featureCount(), geometry=QgsWkbTypes.geometryDisplayString(layer.geometryType())
-            )
-            if layer.crs() != QgsCoordinateReferenceSystem("EPSG:4326"):
-                lf.append(f"CRS {layer.crs().authid()}, expected EPSG:4326")
-            if layer.geometryType() != GEOMETRY[exp["geometry"]]:
-                lf.append(f"geometry {entry['geometry']}, expected {exp['geometry']}")
-            if layer.featureCount() != len(features):
-                lf.append(f"{layer.featureCount()} features, the file has {len(features)}")
-            entry["style"] = check_vector_renderer(layer, exp, features, lf)
-            fresh = QgsVectorLayer(str(path), "fresh", "ogr")
-        else:
-            if layer.crs() != project.crs():
-                lf.append(f"CRS {layer.crs().authid()}, expected the project's {project.crs().authid()}")
-            if not view.contains(layer.extent()):
-                lf.append("the initial view does not contain the layer's extent")
-            entry["style"] = check_raster_renderer(layer, exp, args.band, lf)
-            fresh = QgsRasterLayer(str(path), "fresh", "gdal")
-        if qml.is_file():
-            msg, ok = fresh.loadNamedStyle(str(qml))
-            entry["qml"] = {"loaded": bool(ok), "message": msg}
-            if not ok:
-                lf.append(f"loadNamedStyle({qml.name}) failed: {msg}")
-            else:
-                qf: list[str] = []
-                if kind == "vector":
-                    check_vector_renderer(fresh, exp, features, qf)
-                else:
-                    check_raster_renderer(fresh, exp, args.band, qf)
-                lf.extend(f"{qml.name}: {f}" for f in qf)
-        else:
-            lf.append(f"no style {qml.name} next to the file")
-        entry["failures"] = lf
-        fails.extend(f"{rel}: {f}" for f in lf)
-    if len(layers) != len(known):
-        fails.append(f"the project has {len(layers)} layers for {len(known)} output files")
-    if report["layers"] and args.band is None:
-        bands = {e["style"].get("band") for r, e in report["layers"].items() if EXPECTED[r][1].get("per_level")}
-        if len(bands) > 1:
-            fails.append(f"the per-level rasters show different bands {sorted(bands)}")
-
+    check_layers(project, layers, out_dir, view, args.band, report, fails)
     if args.render:
-        args.render.mkdir(parents=True, exist_ok=True)
-        shown = project.layerTreeRoot().checkedLayers()
-        renders = {"project": render(project, shown, view, args.render / "project.png")}
-        renders["project"]["layers"] = [lyr.name() for lyr in shown]
-        for lyr in layers:
-            extent = lyr.extent()
-            if lyr.crs() != project.crs():
-                extent = QgsCoordinateTransform(lyr.crs(), project.crs(), project).transformBoundingBox(extent)
-            extent = (
-                view
-                if isinstance(lyr, QgsRasterLayer)
-                else extent.buffered(max(extent.width(), extent.height(), 1) * 0.1)
-            )
-            stem = source_path(lyr).stem
-            renders[stem] = render(project, [lyr], extent, args.render / f"{stem}.png", size=300)
-        for name, stats in renders.items():
-            if stats["black"] > 0.5:
-                fails.append(f"render {name}: {stats['black']:.0%} of the image is black")
-            if stats["drawn"] == 0:
-                fails.append(f"render {name}: nothing drawn")
-        report["renders"] = renders
-
+        report["renders"] = check_renders(project, layers, view, args.render, fails)
     report["failures"] = fails
     report["ok"] = not fails
     return report, 0 if not fails else 1
