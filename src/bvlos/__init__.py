@@ -43,9 +43,9 @@ _FACE = {
     "Handover": "bvlos.config.parameters",
     "InputError": "bvlos.errors",
     "Inputs": "bvlos.workflow.inputs",
-    "Layers": "bvlos.workflow.layers",
+    "Layers": "bvlos.ingest.layers",
     "Mission": "bvlos.config.area",
-    "MissionResult": "bvlos.workflow.missions",
+    "MissionResult": "bvlos.plan.results",
     "NoRouteError": "bvlos.errors",
     "Objective": "bvlos.config.parameters",
     "PhysicalLink": "bvlos.config.parameters",
@@ -91,16 +91,18 @@ if TYPE_CHECKING:
     )
     from bvlos.export.outputs import write_layers, write_outputs
     from bvlos.grid import Grid
+    from bvlos.ingest.layers import Layers
     from bvlos.io.area import read_area
     from bvlos.plan.graph import DependabilityGraph, build_graph
+    from bvlos.plan.results import MissionResult
     from bvlos.plan.route import Route, solve_route
     from bvlos.plan.verify import Violation
     from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Coverage, Planning, build_area_layers, plan_area
     from bvlos.workflow.batch import plan_batch
     from bvlos.workflow.cache import StageCache
     from bvlos.workflow.inputs import Inputs, read_inputs
-    from bvlos.workflow.layers import Layers, build_layers, build_towers
-    from bvlos.workflow.missions import MissionResult, build_area_graph
+    from bvlos.workflow.layers import build_layers, build_towers
+    from bvlos.workflow.missions import build_area_graph
     from bvlos.workflow.outcomes import BatchResult
     from bvlos.workflow.pareto import pareto_front
     from bvlos.workflow.verify import verification_context, verify_file

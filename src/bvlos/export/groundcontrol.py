@@ -73,8 +73,8 @@ from bvlos.export.outdir import unique_stems
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import levels_blocked
 from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
+from bvlos.plan.results import MissionResult
 from bvlos.plan.verify import volume_labels
-from bvlos.workflow.missions import MissionResult
 
 log = logging.getLogger(__name__)
 

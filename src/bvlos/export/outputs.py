@@ -58,8 +58,8 @@ from bvlos.export.vectors import (
     zones_geojson,
 )
 from bvlos.ingest.nofly import blocking_zones
+from bvlos.plan.results import MissionResult
 from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
-from bvlos.workflow.missions import MissionResult
 
 log = logging.getLogger(__name__)
 

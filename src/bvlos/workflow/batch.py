@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 
 from bvlos.errors import BvlosError, InputError
 from bvlos.io.area import read_area
+from bvlos.plan.results import MissionResult
 from bvlos.workflow.area_plan import (
     AreaPlan,
     PlanStages,
@@ -60,7 +61,6 @@ from bvlos.workflow.area_plan import (
 )
 from bvlos.workflow.cache import StageCache, as_cache
 from bvlos.workflow.estimate import estimate_memory, memory_estimate
-from bvlos.workflow.missions import MissionResult
 from bvlos.workflow.outcomes import SUMMARY_NAME, AreaOutcome, BatchResult, failure_reason, outcome_of, write_summary
 from bvlos.workflow.placement import MEMORY_FRACTION, MemoryPlanner, cluster_hosts, local_cluster_size
 

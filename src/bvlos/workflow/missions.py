@@ -7,7 +7,6 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 
@@ -15,6 +14,7 @@ from bvlos.config.area import Area, Mission
 from bvlos.config.parameters import PhysicalLink
 from bvlos.errors import InputError, NoRouteError
 from bvlos.grid import Grid
+from bvlos.ingest.layers import Layers
 from bvlos.ingest.towers import Towers
 from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
@@ -22,13 +22,12 @@ from bvlos.model.strongest import cube_links
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
+from bvlos.plan.flight import Column, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
+from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
 from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
-from bvlos.plan.verify import Violation
 from bvlos.workflow.estimate import available_memory
-from bvlos.workflow.layers import Layers
 
 log = logging.getLogger(__name__)
 
@@ -42,34 +41,6 @@ class MissionEnds:
     goal: tuple[int, int, int]
     takeoff: Column | None = None
     landing: Column | None = None
-
-
-@dataclass(frozen=True)
-class MissionResult:
-    """The outcome of one mission: a route (and the line flown), or the reason there is none.
-
-    ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
-    found but its flown line fails verification against the vector inputs: ``violations``; or its ground
-    risk class is above ``[risk] max_igrc``: ``rejection``).
-    """
-
-    mission: Mission
-    start: tuple[int, int, int]
-    goal: tuple[int, int, int]
-    route: Route | None = None
-    reason: str | None = None
-    flown: FlownLine | None = None
-    violations: tuple[Violation, ...] = ()
-    #: ground risk in real units (:func:`bvlos.workflow.risk.route_risk`), with ``[risk]`` only
-    risk: dict[str, Any] | None = None
-    #: why ``[risk] max_igrc`` rejects the route, or None
-    rejection: str | None = None
-
-    @property
-    def status(self) -> str:
-        if self.route is None:
-            return "no_route"
-        return "rejected" if self.violations or self.rejection else "ok"
 
 
 def mission_cell(grid: Grid, point: tuple[float, float, float]) -> tuple[int, int, int]:

@@ -24,11 +24,12 @@ import numpy as np
 
 from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
+from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
 from bvlos.plan.search import solve_implicit
 from bvlos.workflow.area_plan import AreaPlan
 from bvlos.workflow.flight import fly_missions
-from bvlos.workflow.missions import MissionResult, build_area_search, check_missions
+from bvlos.workflow.missions import build_area_search, check_missions
 from bvlos.workflow.risk import assess_results, flight_cells, paper_rate
 
 log = logging.getLogger(__name__)

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import OSM, Area
+from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
@@ -45,7 +46,7 @@ from bvlos.workflow.cache import (
     stage_key,
 )
 from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
-from bvlos.workflow.layers import Layers, build_layers, build_towers
+from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)

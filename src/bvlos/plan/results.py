@@ -1,0 +1,40 @@
+"""The outcome of one mission (its route, the line flown and their checks), as the planning gives it to the
+exports, the batch summary and the risk assessment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from bvlos.config.area import Mission
+from bvlos.plan.flight import FlownLine
+from bvlos.plan.route import Route
+from bvlos.plan.verify import Violation
+
+
+@dataclass(frozen=True)
+class MissionResult:
+    """The outcome of one mission: a route (and the line flown), or the reason there is none.
+
+    ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
+    found but its flown line fails verification against the vector inputs: ``violations``; or its ground
+    risk class is above ``[risk] max_igrc``: ``rejection``).
+    """
+
+    mission: Mission
+    start: tuple[int, int, int]
+    goal: tuple[int, int, int]
+    route: Route | None = None
+    reason: str | None = None
+    flown: FlownLine | None = None
+    violations: tuple[Violation, ...] = ()
+    #: ground risk in real units (:func:`bvlos.workflow.risk.route_risk`), with ``[risk]`` only
+    risk: dict[str, Any] | None = None
+    #: why ``[risk] max_igrc`` rejects the route, or None
+    rejection: str | None = None
+
+    @property
+    def status(self) -> str:
+        if self.route is None:
+            return "no_route"
+        return "rejected" if self.violations or self.rejection else "ok"
