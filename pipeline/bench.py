@@ -6,7 +6,7 @@ the paper preset and one mission is solved from a corner to the opposite corner 
 When the real Helsinki data is present, the real-data planning run of the small extract is
 timed too, and the batch of 20 areas and 200 missions of ``pipeline/scripts/make_batch_areas.py``
 (serially, on 2 Dask workers with a cold stage cache, and again on the warm cache). Last,
-``city_black_box``: issue 10's black box written to files and planned end to end at 200², 500² and
+``city_black_box``: the synthetic city box written to files and planned end to end at 200², 500² and
 1000² x 12 under both link models, and the plain networkx program of the paper preset at 200²
 (``pipeline/bench_city.py``; minutes).
 """
@@ -454,7 +454,7 @@ def main() -> None:
     if batch is not None:
         result["batch_20_areas_200_missions"] = batch
     result["peak_rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
-    # issue 10's black box from files, 200² to 1000² x 12, both models, each run in its own process
+    # the synthetic city box from files, 200² to 1000² x 12, both models, each run in its own process
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_city import black_box
 

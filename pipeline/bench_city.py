@@ -1,4 +1,4 @@
-"""The city-scale black box of issue 10, end to end from files: prints one JSON object.
+"""The city-scale black box (a synthetic city), end to end from files: prints one JSON object.
 
 For each box of n x n ground cells (10 m cells, 120 m ceiling: 12 levels) the area is written to a
 temporary folder as a user would give it: random buildings on about 20 % of the ground cells
@@ -15,7 +15,7 @@ Every (box, model) runs in its own subprocess per mode, so its peak RSS (VmHWM) 
   reset between stages where the kernel allows it) and the vertices each search settled;
 - ``networkx`` (on request; paper preset): the same graph as a plain networkx program (edges added one by
   one in Python, ``dijkstra_path_length``) on the same layers, and its ratio to bvlos's pairs, graph and
-  search (issue 10: at least 30 on 200² × 12);
+  search (the target: at least 30 on 200² × 12);
 - ``explicit``: the explicit CSR builder (``build_area_graph``) and ``solve_explicit`` after the same
   layers and pairs, when :func:`bvlos.plan.estimate.estimate_plan` says it fits in 70 % of the memory
   available (``--explicit always`` forces it).
@@ -286,7 +286,7 @@ def run_explicit(area_path: Path) -> dict[str, object]:
 def run_networkx(area_path: Path) -> dict[str, object]:
     """The paper preset as a plain networkx program on the same layers: the decoupled graph built edge by
     edge in Python and ``networkx.dijkstra_path_length`` per mission, against bvlos's pairs, graph and
-    search (issue 10: the end-to-end ratio is to stay at least 30)."""
+    search (the end-to-end ratio is to stay at least 30)."""
     import math
 
     import networkx as nx

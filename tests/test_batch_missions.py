@@ -1,4 +1,4 @@
-"""Issue 12's last parts: the missions of an area with several starts as Dask tasks of their own over the cached
+"""Batches split below the area: the missions of an area with several starts as Dask tasks of their own over the cached
 stages (byte-identical to the serial run), progress and the dashboard link of ``bvlos batch --workers 2``, and
 ``bvlos route`` on the stage cache."""
 

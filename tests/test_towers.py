@@ -274,7 +274,7 @@ def test_real_osm_telecom_with_opencellid(real_data: Path) -> None:
 
 @pytest.mark.realdata
 def test_real_ingest_time(real_data: Path) -> None:
-    # the budget: the whole ingest of the large extract + region CSV (+ HSY raster) under 5 s;
+    # the ingest budget: the whole ingest of the large extract + region CSV (+ HSY raster) under 5 s;
     # here reading, heights and rasterising on a 10 m grid over the extract's bbox, and the CSV
     bbox = (24.93018, 60.15916, 24.95841, 60.18411)
     box = Grid.from_bbox(bbox, 10.0, 120.0)

@@ -1,4 +1,4 @@
-"""The catalogue of bad input (issue 9): every class of input that was silently lost, crashed or got a wrong
+"""The catalogue of bad input: every class of input that was silently lost, crashed or got a wrong
 message, with the message it gets now. Mostly end to end through ``bvlos route`` on the small synthetic area
 of conftest.py (20 x 20 cells of 10 m, 4 levels, EPSG:32635)."""
 

@@ -1,4 +1,4 @@
-"""The area file's ``[risk]``: the ground-risk model in real units and the risk budget (issue 13).
+"""The area file's ``[risk]``: the ground-risk model in real units and the risk budget.
 
 Absent, the paper preset holds exactly (MODEL.md §4): the risk layer is the paper's R per crossing, there is no
 budget and no fatality rate. Present, :class:`RiskSettings` picks the descent, the critical area and the fatality

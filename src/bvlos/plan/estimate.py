@@ -30,7 +30,7 @@ share of its buffers a search writes (:func:`buffers_written`): 1 when it is exp
 :data:`bvlos.plan.buffers.POPULATE_SHARE` of the box or more (its buffers are mapped whole) or for the
 explicit search (its arrays are filled), else that share (its zero-started labels fault in only the pages
 it writes, :mod:`bvlos.plan.labels`). The constants are fitted to the peak RSS of ``plan_area`` +
-``write_outputs`` on the black-box boxes of issue 10 (``pipeline/bench_city.py``: 200², 500² and 1000² × 12,
+``write_outputs`` on the synthetic city boxes of ``pipeline/bench_city.py`` (200², 500² and 1000² × 12,
 both models: within -2 % to +8 % at 500² and 1000²).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
@@ -83,8 +83,8 @@ NEIGHBOURS = 26
 #: link model does not cap them.
 PAIRS_PER_CUBE = 4
 #: Share of a pair's free neighbour cubes that see the same tower, so that a move joins them (measured on the
-#: black box of issue 10, 200² to 1000² × 12 at 40 towers per km²: 23.3 edges per pair under the paper
-#: preset, 22.1 under the physical model's k = 4 strongest).
+#: synthetic city boxes of ``pipeline/bench_city.py``, 200² to 1000² × 12 at 40 towers per km²: 23.3 edges per
+#: pair under the paper preset, 22.1 under the physical model's k = 4 strongest).
 SHARED_NEIGHBOURS = {"paper": 0.867, "physical": 0.818}
 
 # Seconds per item on the benchmark machine (2 cores, load about 2): the wall time of each stage of plan_area

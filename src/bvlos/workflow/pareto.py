@@ -1,5 +1,5 @@
 """The Pareto front of one mission: the non-dominated routes over (expected fatalities, link reliability, handovers,
-length) found by sweeping the objective weights of MODEL.md §5 (issue 13).
+length) found by sweeping the objective weights of MODEL.md §5 .
 
 The three factors live on scales far apart (per cube, ``-ln P_GS`` is about 10⁻¹⁰ while ``-ln L`` is 10⁻³ to 10),
 so one weight setting says little; the sweep runs Dijkstra under every setting of a grid (by default ``k_GS`` on a

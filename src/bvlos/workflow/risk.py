@@ -1,4 +1,4 @@
-"""Ground risk in real units wired into the plan (issue 13): the fatality-rate layer, the risk budget, and each
+"""Ground risk in real units wired into the plan: the fatality-rate layer, the risk budget, and each
 route's expected fatalities and SORA iGRC.
 
 With ``[risk]`` absent nothing here runs and the paper preset holds exactly (MODEL.md §4). With ``[risk]``:
