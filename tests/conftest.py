@@ -25,7 +25,7 @@ def real_data_dir() -> Path | None:
 
 @pytest.fixture(autouse=True, scope="session")
 def _no_repository_stage_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """A guard for module- and session-scoped fixtures that run ``bvlos route`` before :func:`_own_stage_cache`
+    """A guard for module- and session-scoped fixtures that run ``bvlos route`` before `_own_stage_cache`
     exists: a session folder, never the repository's ``build/cache/stages`` (each test then gets its own)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("BVLOS_STAGE_CACHE", str(tmp_path_factory.mktemp("session-stage-cache")))

@@ -1,4 +1,4 @@
-"""Oracles for the graph and route tests: MODEL.md §3 and §4 written out with ``math``, independently
+"""Oracles for the graph and route tests: docs/model.md §3 and §4 written out with ``math``, independently
 of the code under test."""
 
 from __future__ import annotations
@@ -8,11 +8,11 @@ import math
 import numpy as np
 
 ELL = 10.0
-URBAN = (9.61, 0.16)  # Al-Hourani (alpha, beta), MODEL.md §3
+URBAN = (9.61, 0.16)  # Al-Hourani (alpha, beta), docs/model.md §3
 
 
 def oracle_link(x: int, y: int, z: int, xt: int, yt: int, ell: float = ELL) -> float:
-    """L(c, t) of MODEL.md §3, written independently with math."""
+    """L(c, t) of docs/model.md §3, written independently with math."""
     alpha, beta = URBAN
     d_ground = ell * math.sqrt((x - xt) ** 2 + (y - yt) ** 2)
     d_slant = ell * math.sqrt((x - xt) ** 2 + (y - yt) ** 2 + (z - 1) ** 2)
@@ -32,7 +32,7 @@ def oracle_safeness(
     rate_per_hour: float = 1e-3,
     shelter: float = 0.5,
 ) -> np.ndarray:
-    """P_GS = 1 - R of MODEL.md §4 for every cube, (h, m, n), written with math."""
+    """P_GS = 1 - R of docs/model.md §4 for every cube, (h, m, n), written with math."""
     m, n = residents.shape
     p_event = 1.0 - math.exp(-(rate_per_hour / 3600.0) * ell / speed)
     out = np.ones((h, m, n))

@@ -1,6 +1,6 @@
 """Raw readers followed by the ingest rules the pipeline applies, for tests that check both together.
 
-The raw readers (:mod:`bvlos.io`) return tables as the files hold them; :mod:`bvlos.workflow.inputs`
+The raw readers (`bvlos.io`) return tables as the files hold them; `bvlos.workflow.inputs`
 applies the ingest rules. These helpers do the same for one file at a time.
 """
 

@@ -135,7 +135,7 @@ def test_ballistic_descent_rejects_inputs_outside_casex_domain(kwargs: dict, mat
 
 
 def test_vertical_fall_is_the_paper_preset() -> None:
-    # MODEL.md §8 at z = 1: v_imp = sqrt(12² + 2·9.81·10) = sqrt(340.2) = 18.444 m/s; E = ½·4·340.2 = 680.4 J
+    # docs/model.md §8 at z = 1: v_imp = sqrt(12² + 2·9.81·10) = sqrt(340.2) = 18.444 m/s; E = ½·4·340.2 = 680.4 J
     d = vertical_fall(10.0, 12.0)
     assert float(d.impact_speed_mps) == pytest.approx(18.444, abs=1e-3)
     assert 0.5 * 4.0 * float(d.impact_speed_mps) ** 2 == pytest.approx(680.4, abs=1e-9)

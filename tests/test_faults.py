@@ -1,7 +1,7 @@
 """A `bvlos route` killed at fixed points of each stage and of the final swap leaves `--out` holding one complete
 run, the old or the new, and the next run leaves no temporary folder (the CLI end to end, in subprocesses).
 
-The hook is :func:`bvlos.faults.fault_point`: ``BVLOS_FAULT_AT`` names the point, ``BVLOS_FAULT_SIGNAL`` the
+The hook is `bvlos.faults.fault_point`: ``BVLOS_FAULT_AT`` names the point, ``BVLOS_FAULT_SIGNAL`` the
 signal the process sends itself there.
 """
 

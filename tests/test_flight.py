@@ -1,4 +1,4 @@
-"""The flown line (plan/flight.py) and the flight stage end to end on the small area (MODEL.md §9)."""
+"""The flown line (plan/flight.py) and the flight stage end to end on the small area (docs/model.md §9)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
-"""The decoupled dependability graph (MODEL.md §5, the paper's Algorithm 1 and Figure 5).
+"""The decoupled dependability graph (docs/model.md §5, the paper's Algorithm 1 and Figure 5).
 
 Every expected value here is written out by hand or computed by oracle code in this file
-(plain Python loops over cells, towers and neighbours, and the formulas of MODEL.md §3-§4
+(plain Python loops over cells, towers and neighbours, and the formulas of docs/model.md §3-§4
 written with ``math``), never by the code under test. ``visible_pairs`` and
 ``link_reliability`` are only used, as ``bvlos.workflow.missions.build_area_graph`` uses them, to
 produce the inputs of ``build_graph``; the oracles check them too.
@@ -28,7 +28,7 @@ OFFSETS = [d for d in itertools.product((-1, 0, 1), repeat=3) if d != (0, 0, 0)]
 
 
 def sees(x: int, y: int, z: int, towers: list[tuple[int, int]]) -> list[int]:
-    """f_T(c): towers within Chebyshev distance z of the cell (MODEL.md §3)."""
+    """f_T(c): towers within Chebyshev distance z of the cell (docs/model.md §3)."""
     return [i for i, (xt, yt) in enumerate(towers) if abs(x - xt) <= z and abs(y - yt) <= z]
 
 
@@ -127,7 +127,7 @@ def random_box(seed: int):
 
 
 def test_oracle_link_matches_model_worked_examples():
-    """The test's own L formula reproduces MODEL.md §8 (so the oracle itself is right)."""
+    """The test's own L formula reproduces docs/model.md §8 (so the oracle itself is right)."""
     for (x, y, z), expected in [
         ((2, 2, 1), 0.999975),
         ((2, 2, 3), 0.249994),
@@ -238,7 +238,7 @@ def test_random_box_counts_bound_and_exact(seed):
     h, m, n = free.shape
     graph = make_graph(free, towers, safeness)
 
-    # the paper's bound (MODEL.md §7), |T_i| = (1+2i)^2 as written ...
+    # the paper's bound (docs/model.md §7), |T_i| = (1+2i)^2 as written ...
     t_paper = [(1 + 2 * i) ** 2 for i in range(1, h + 1)]
     assert graph.n_vertices <= n * m * h + sum(t * n * m for t in t_paper)
     assert graph.n_edges <= 2 * sum(t * n * m for t in t_paper) + 2 * sum(26 * t * n * m for t in t_paper)
@@ -258,7 +258,7 @@ def test_random_box_counts_bound_and_exact(seed):
             if 0 <= c2[0] < n and 0 <= c2[1] < m and 1 <= c2[2] <= h and free[c2[2] - 1, c2[1], c2[0]]:
                 n_inter += len(set(sees(*c, towers)) & set(sees(*c2, towers)))
     # graph.py keeps a cell vertex only for free cells that see a tower: a free cell with no
-    # tower has no edge at all (MODEL.md §5 lists it, isolated; it can be on no route).
+    # tower has no edge at all (docs/model.md §5 lists it, isolated; it can be on no route).
     assert graph.n_cells == covered
     assert graph.n_vertices == covered + n_pairs
     assert graph.n_edges == 2 * n_pairs + n_inter

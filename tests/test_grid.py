@@ -1,4 +1,4 @@
-"""The box (MODEL.md §1): sizes, transform, cell <-> coordinates, levels, CRS choice, errors."""
+"""The box (docs/model.md §1): sizes, transform, cell <-> coordinates, levels, CRS choice, errors."""
 
 from __future__ import annotations
 

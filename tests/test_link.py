@@ -1,4 +1,4 @@
-"""Link reliability (MODEL.md §3) against the worked-example table of MODEL.md §8.
+"""Link reliability (docs/model.md §3) against the worked-example table of docs/model.md §8.
 
 Every expected number below is copied from the table (paper preset, urban, ℓ = 10 m, one tower
 at ground cell (2, 2)) or worked out by hand in a comment; none is computed with bvlos.
@@ -26,7 +26,7 @@ CELL = 10.0  # ℓ, metres
 TOWER = (2, 2)  # the tower's ground cell (x_t, y_t), at level 1
 URBAN = (9.61, 0.16)
 
-# MODEL.md §8, one row per drone cell:
+# docs/model.md §8, one row per drone cell:
 # (x, y, z), d_G (m), d_S (m), θ (°), P_LoS, P_norm, L
 # d_G, d_S and θ are printed rounded; the table's P_LoS and P_norm come from the exact values,
 # and P_LoS moves by up to 0.019 per degree here, so the inputs are written out exactly:
@@ -90,7 +90,7 @@ def _offsets(cell: tuple[int, int, int]) -> tuple[int, int, int]:
     ],
 )
 def test_environment_parameters(environment: str, alpha: float, beta: float) -> None:
-    # Al-Hourani et al. 2014, as listed in MODEL.md §3
+    # Al-Hourani et al. 2014, as listed in docs/model.md §3
     assert ENVIRONMENTS[environment] == (alpha, beta)
 
 
@@ -273,7 +273,7 @@ def test_visible_pairs_match_brute_force() -> None:
 
 
 def test_visible_links_group_the_brute_force_pairs_with_the_table_formula() -> None:
-    # The same square rule written out, and L by the formula of MODEL.md §3 with math.
+    # The same square rule written out, and L by the formula of docs/model.md §3 with math.
     rng = np.random.default_rng(11)
     h, m, n = 4, 7, 9
     free = rng.random((h, m, n)) > 0.25

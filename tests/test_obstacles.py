@@ -1,4 +1,4 @@
-"""The obstacle and no-fly layers (MODEL.md §2) and OSM building heights.
+"""The obstacle and no-fly layers (docs/model.md §2) and OSM building heights.
 
 ℓ = 10 m throughout, so the cube of level z spans [(z-½)·10, (z+½)·10):
 level 1 [5, 15), level 2 [15, 25), level 3 [25, 35), level 4 [35, 45).

@@ -581,7 +581,7 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
     features = read_osm(real_data / "helsinki" / "helsinki_centre_large.osm.pbf", partial_ways=False)
     b = features.buildings
     tagged = b.attrs["tagged"]
-    # README's 1,588 buildings count every OSM object tagged building=*: 1,368 ways, 130 relations
+    # the 1,588 buildings of ../shared/data/README.md count every OSM object tagged building=*: 1,368 ways, 130 relations
     # and 90 nodes (87 of them building=entrance door nodes, which are not buildings)
     assert tagged["building ways"] + tagged["building relations"] + tagged["building nodes"] == 1588
     assert (tagged["building ways"], tagged["building relations"], tagged["building nodes"]) == (1368, 130, 90)
@@ -643,5 +643,5 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
 def test_real_helsinki_small_extract_counts(real_data: Path) -> None:
     b = read_osm_buildings(real_data / "helsinki" / "helsinki_centre_small.osm.pbf")
     t = b.attrs["tagged"]
-    # README's 536 = 433 ways + 67 relations + 36 nodes tagged building
+    # ../shared/data/README.md's 536 = 433 ways + 67 relations + 36 nodes tagged building
     assert t["building ways"] + t["building relations"] + t["building nodes"] == 536

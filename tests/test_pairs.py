@@ -1,7 +1,7 @@
 """The (cell, tower) pairs of the physical link model (bvlos.model.pairs): k strongest, pair order, coverage.
 
 The k strongest towers are checked against a brute force over every (free cube, tower) pair ranked by the
-powers of :func:`bvlos.model.radio.physical_link`; the coverage values are written out by hand.
+powers of `bvlos.model.radio.physical_link`; the coverage values are written out by hand.
 """
 
 from __future__ import annotations

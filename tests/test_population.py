@@ -1,4 +1,4 @@
-"""The population layer (MODEL.md §2, §4): residents per ground cell from rasters, polygons and buildings.
+"""The population layer (docs/model.md §2, §4): residents per ground cell from rasters, polygons and buildings.
 
 Oracles, all independent of the code under test:
 

@@ -1,4 +1,4 @@
-"""Property-based tests of the safety rules, through :func:`bvlos.plan_area` on area files written to disk.
+"""Property-based tests of the safety rules, through `bvlos.plan_area` on area files written to disk.
 
 Hypothesis draws small boxes (in UTM 35N, ETRS-TM35FIN or GK25 around Helsinki), buildings and no-fly zones
 (the zones in another random CRS, WGS 84 included), towers (some just outside the box), residents and missions.

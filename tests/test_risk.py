@@ -1,8 +1,8 @@
-"""Ground risk (MODEL.md §4) against the worked example of MODEL.md §8.
+"""Ground risk (docs/model.md §4) against the worked example of docs/model.md §8.
 
 The example: 3 residents in a 10 m ground cell (ρ = 3 / 10² = 0.03 m⁻²), a drone of 4 kg at
 12 m/s with an exposed area of 0.8 m², 10⁻³ failures per flight hour, sheltering 0.5. Every
-expected number is copied from MODEL.md §8 or worked by hand in a comment.
+expected number is copied from docs/model.md §8 or worked by hand in a comment.
 """
 
 from __future__ import annotations
@@ -55,11 +55,11 @@ def test_impact_probability() -> None:
 
 
 def test_impact_speed_and_energy_of_the_example() -> None:
-    # MODEL.md §8 at z = 1 (a = 10 m): v_imp = sqrt(12² + 2·9.81·10) = sqrt(340.2) = 18.444 m/s,
+    # docs/model.md §8 at z = 1 (a = 10 m): v_imp = sqrt(12² + 2·9.81·10) = sqrt(340.2) = 18.444 m/s,
     # E_imp = ½ · 4 · 340.2 = 680.4 J. The module has no function for them; this pins the
     # inputs fatality_probability combines (cruise speed, G, mass) to the example's numbers.
     v_imp = math.sqrt(DRONE.cruise_speed_mps**2 + 2 * G * 10.0)
-    # sqrt(340.2) = 18.44451..., which MODEL.md prints truncated as 18.444: hence 1e-3
+    # sqrt(340.2) = 18.44451..., which docs/model.md prints truncated as 18.444: hence 1e-3
     assert v_imp == pytest.approx(18.444, abs=1e-3)
     assert 0.5 * DRONE.mass_kg * v_imp**2 == pytest.approx(680.4, abs=5e-2)
 
@@ -89,7 +89,7 @@ def test_ground_risk_worked_example() -> None:
     assert risk.dtype == np.float64
     # z = 1: 2.3148e-7 · 0.023714 · 0.025421 = 1.3955e-10
     assert risk[0, 0, 0] == pytest.approx(1.3955e-10, abs=5e-15)
-    # z = 3 (a = 30 m): 2.0238e-10 (MODEL.md §8)
+    # z = 3 (a = 30 m): 2.0238e-10 (docs/model.md §8)
     assert risk[2, 0, 0] == pytest.approx(2.0238e-10, abs=5e-15)
     # z = 2 lies between them
     assert risk[0, 0, 0] < risk[1, 0, 0] < risk[2, 0, 0]

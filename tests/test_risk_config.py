@@ -26,7 +26,7 @@ def test_without_drone_or_risk_the_paper_preset_holds(tmp_path: Path) -> None:
     area = area_with(tmp_path, "")
     assert area.risk is None
     assert area.aircraft == DRONE_PRESETS["paper"]
-    assert area.drone == DroneProfile()  # MODEL.md §8: 4 kg, 12 m/s, 0.8 m², 1e-3 /h, sheltering 0.5
+    assert area.drone == DroneProfile()  # docs/model.md §8: 4 kg, 12 m/s, 0.8 m², 1e-3 /h, sheltering 0.5
 
 
 def test_model_drones_is_the_config_module() -> None:

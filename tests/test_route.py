@@ -1,12 +1,12 @@
-"""The Maximum Path Dependability Problem (MODEL.md §6-§7): solve_route against oracles.
+"""The Maximum Path Dependability Problem (docs/model.md §6-§7): solve_route against oracles.
 
 Oracles in this file, all independent of the code under test:
 - the decoupled graph of Algorithm 1 rebuilt with plain loops as a networkx DiGraph, solved by
   brute force over every simple path (tiny boxes only);
-- the coupled graph of MODEL.md §7 (vertices (c, t), one edge per move and serving tower),
+- the coupled graph of docs/model.md §7 (vertices (c, t), one edge per move and serving tower),
   solved with networkx Dijkstra;
 - the dependability recomputed along the returned route from the layers, with the formulas of
-  MODEL.md §3 (link) and §4 (ground risk) written here with ``math``.
+  docs/model.md §3 (link) and §4 (ground risk) written here with ``math``.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def decoupled_nx(free, towers, safeness, p_hsr=0.5) -> nx.DiGraph:
 
 
 def coupled_nx(free, towers, safeness, start, goal, p_hsr=0.5) -> nx.DiGraph:
-    """The coupled graph of MODEL.md §7, plus 'S' (½ first attachment) and 'G' (free arrival)."""
+    """The coupled graph of docs/model.md §7, plus 'S' (½ first attachment) and 'G' (free arrival)."""
     g = nx.DiGraph()
     for c in free_cells(free):
         for t in sees(c, towers):
@@ -474,7 +474,7 @@ def test_goal_cut_off_by_coverage_gap_raises():
 
 
 def test_start_equal_to_goal_is_an_input_error():
-    # a one-cell route would have dependability 1 > 1/2, which MODEL.md §6 rules out
+    # a one-cell route would have dependability 1 > 1/2, which docs/model.md §6 rules out
     import pytest as _pytest
 
     from bvlos.errors import InputError

@@ -77,7 +77,7 @@ def _corner_cuts(cells: np.ndarray, free: np.ndarray) -> int:
 
 
 def test_helsinki_operational_routes_meet_the_flying_targets():
-    """The targets of the operational preset on the sample area (README "Flight presets")."""
+    """The targets of the operational preset on the sample area (docs/outputs.md "What the flight presets change")."""
     import bvlos
 
     _check_flying_targets(bvlos.plan_area(ROOT / "pipeline" / "areas" / "helsinki.toml"))

@@ -1,4 +1,4 @@
-"""The flown line (MODEL.md §9 "Smoothing"): supercover, the length-weighted score, string pulling.
+"""The flown line (docs/model.md §9 "Smoothing"): supercover, the length-weighted score, string pulling.
 
 Expected values are written out by hand (the supercover cases, the 3-cube line), or come from
 oracles in this file: an exact slab clipping of the segment against every cube's closed box with

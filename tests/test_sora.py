@@ -3,7 +3,7 @@
 The iGRC table below is written out by hand from JARUS SORA v2.5 Main Body (JAR-DEL-SRM-SORA-MB-2.5, 2024),
 Table 2, with the note that a UA of at most 250 g and 25 m/s is iGRC 1. casex 1.2.3 carries the older
 Annex F table; it is compared only where the two agree. Other expected values are worked by hand in the
-comments, or are MODEL.md §8's worked example.
+comments, or are docs/model.md §8's worked example.
 """
 
 from __future__ import annotations
@@ -188,7 +188,7 @@ def test_sheltering_from_coverage() -> None:
 
 
 def test_dalamagkidis_from_energy_is_the_paper_value() -> None:
-    # MODEL.md §8: E = 680.4 J, p_s = 0.5 → P_fatality = 0.025421
+    # docs/model.md §8: E = 680.4 J, p_s = 0.5 → P_fatality = 0.025421
     assert float(fatality_probability_from_energy(680.4, 0.5)) == pytest.approx(0.025421, abs=5e-7)
     # more shelter, lower fatality
     p = fatality_probability_from_energy(680.4, [0.25, 0.5, 1.0])
@@ -259,7 +259,7 @@ def test_rate_rejects_bad_kernels(kernel: np.ndarray, match: str) -> None:
 
 
 def test_paper_preset_still_gives_model_md_worked_example() -> None:
-    # MODEL.md §8: 3 residents in a 10 m cell, 4 kg, 12 m/s, 0.8 m², 1e-3 /h, sheltering 0.5:
+    # docs/model.md §8: 3 residents in a 10 m cell, 4 kg, 12 m/s, 0.8 m², 1e-3 /h, sheltering 0.5:
     # R = 1.3955e-10 at z = 1 and 2.0238e-10 at z = 3, from the preset's paper profile
     risk = ground_risk(np.array([[3.0]]), 10.0, 3, DRONE_PRESETS["paper"].to_profile())
     assert risk[0, 0, 0] == pytest.approx(1.3955e-10, abs=5e-15)

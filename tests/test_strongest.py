@@ -1,8 +1,8 @@
 """The k strongest towers nearest first (bvlos.model.strongest) against the exhaustive enumeration.
 
-The reference is :func:`bvlos.model.pairs.candidate_pairs` with ``exhaustive=True`` (every (tower, cube) pair
+The reference is `bvlos.model.pairs.candidate_pairs` with ``exhaustive=True`` (every (tower, cube) pair
 evaluated, itself checked against a brute force in tests/test_pairs.py) and the float64 links of
-:func:`bvlos.model.radio.physical_link`; the tie case is worked out by hand.
+`bvlos.model.radio.physical_link`; the tie case is worked out by hand.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Towers: OpenCelliD reading and filters, OSM telecom rows, clustering and the per-cell merge.
 
 The small grids are in UTM 35N (EPSG:32635), cells of 10 m, south-west corner (X0, Y0), rows
-counted from the north (MODEL.md §1).
+counted from the north (docs/model.md §1).
 """
 
 from __future__ import annotations

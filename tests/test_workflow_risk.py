@@ -44,11 +44,11 @@ def test_without_risk_nothing_changes(tmp_path: Path) -> None:
 def test_paper_model_keeps_the_paper_risk_and_turns_it_into_a_rate(tmp_path: Path) -> None:
     paper = bvlos.plan_area(small(tmp_path / "a", None))
     plan = bvlos.plan_area(small(tmp_path / "b", 'model = "paper"\nmax_fatality_rate_per_hour = false\n'))
-    np.testing.assert_array_equal(plan.layers.risk, paper.layers.risk)  # MODEL.md §4 exactly
+    np.testing.assert_array_equal(plan.layers.risk, paper.layers.risk)  # docs/model.md §4 exactly
     np.testing.assert_array_equal(plan.layers.free, paper.layers.free)
     # rate = R · 3600·v/ℓ = R · 4320. By hand at z = 1 for 1.6 residents per cell (ρ = 0.016 m⁻²):
     # P_event = 1 - exp(-1e-3/3600 · 10/12) = 2.3148e-7, P_impact = 1 - exp(-0.016 · 0.8) = 0.0127184,
-    # P_fatality = 0.025421 (MODEL.md §8), R = 7.4841e-11, rate = 3.2332e-7 per flight hour
+    # P_fatality = 0.025421 (docs/model.md §8), R = 7.4841e-11, rate = 3.2332e-7 per flight hour
     assert plan.layers.risk_rate[0, 10, 10] == pytest.approx(3.2332e-7, rel=2e-3)
     np.testing.assert_allclose(plan.layers.risk_rate, paper.layers.risk * 4320.0, rtol=1e-12)
     np.testing.assert_array_equal(plan.results[0].route.cells, paper.results[0].route.cells)

@@ -12,7 +12,7 @@ Missions: 10 per area between free cubes at 40 m (under the 50 m ceiling of the 
 The area files name the data by absolute path and go to ``build/`` (default ``build/bench-batch/areas``):
 no data is copied into the repository.
 
-``python pipeline/scripts/make_batch_areas.py [OUT_DIR]``; :func:`main` returns the files written.
+``python pipeline/scripts/make_batch_areas.py [OUT_DIR]``; `main` returns the files written.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def area_text(name: str, bbox: tuple[float, float, float, float], towers: str, m
 
 
 def pick_missions(area_file: Path, rng: np.random.Generator) -> list[str]:
-    """``[[missions]]`` tables between random free cubes at :data:`ALTITUDE_M`."""
+    """``[[missions]]`` tables between random free cubes at `ALTITUDE_M`."""
     area = bvlos.read_area(area_file)
     grid = area.grid
     layers = bvlos.build_layers(area, bvlos.read_inputs(area))

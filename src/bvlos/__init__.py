@@ -25,7 +25,7 @@ from bvlos._version import __version__
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 #: Where each name of the face lives; imported on first use, so ``import bvlos`` (and any light
-#: submodule such as :mod:`bvlos.export.outdir`) stays cheap.
+#: submodule such as `bvlos.export.outdir`) stays cheap.
 _FACE = {
     "Area": "bvlos.config.area",
     "AreaLayers": "bvlos.workflow.area_plan",

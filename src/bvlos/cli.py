@@ -1,4 +1,5 @@
-"""The ``bvlos`` command line, a thin layer over :func:`bvlos.plan_area` and :func:`bvlos.write_outputs`.
+"""The ``bvlos`` command line, a thin layer over [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] and
+[`bvlos.write_outputs`][bvlos.export.outputs.write_outputs].
 
 ``bvlos [-v|-q] route AREA_FILE [--out DIR] [--no-cache] [--cache DIR] [-v|-q]``. Exit status: 0 when every mission
 has a route, 1 when some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
@@ -62,7 +63,7 @@ EXIT_INPUT = 2
 
 
 def _log_warning(message: Warning | str, category: type[Warning], *args: object, **kwargs: object) -> None:
-    """Recoverable data problems (:class:`~bvlos.errors.DataWarning` and others) as one log line each."""
+    """Recoverable data problems ([`DataWarning`][bvlos.errors.DataWarning] and others) as one log line each."""
     log.warning("%s", message)
 
 

@@ -1,6 +1,6 @@
 """Errors and warnings of bvlos.
 
-Every error the user can cause is a :class:`BvlosError`; the CLI prints it as one line and
+Every error the user can cause is a [`BvlosError`][bvlos.errors.BvlosError]; the CLI prints it as one line and
 exits with status 2. The subclasses also inherit the matching builtin, so callers can catch
 either (as rasterio does).
 """
@@ -28,7 +28,7 @@ class Problem(NamedTuple):
 
 
 class ProblemsError(InputError):
-    """An :class:`InputError` of several problems, each with the field it belongs to.
+    """An [`InputError`][bvlos.errors.InputError] of several problems, each with the field it belongs to.
 
     The message is ``prefix`` and the texts joined by ``"; "``; ``problems`` keeps them apart, so a caller that
     knows where each field came from (the area file's TOML key of a parameter) places each problem by its
@@ -45,7 +45,7 @@ class ProblemsError(InputError):
 
 
 def raise_problems(prefix: str, problems: Iterable[Problem]) -> None:
-    """Raise one :class:`ProblemsError` of every problem collected, if there is any."""
+    """Raise one [`ProblemsError`][bvlos.errors.ProblemsError] of every problem collected, if there is any."""
     problems = tuple(problems)
     if problems:
         raise ProblemsError(prefix, problems)

@@ -3,8 +3,8 @@
 Nothing happens unless the environment asks for it: ``BVLOS_FAULT_AT=<point>`` and
 ``BVLOS_FAULT_SIGNAL=SIGINT|SIGTERM|SIGKILL`` (default SIGKILL). Points: the planning stages
 (``stage:read``, ``stage:layers``, ``stage:towers``, ``stage:pairs``, ``stage:graph``, ``stage:search``,
-``stage:fly``) and those of :mod:`bvlos.export.outdir` (``writing``, ``before_swap``, ``between_renames``,
-``after_swap``).
+``stage:fly``) and those of [`bvlos.export.outdir`][bvlos.export.outdir] (``writing``, ``before_swap``,
+``between_renames``, ``after_swap``).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ FAULT_AT_ENV, FAULT_SIGNAL_ENV = "BVLOS_FAULT_AT", "BVLOS_FAULT_SIGNAL"
 def fault_point(name: str) -> None:
     """Send this process the signal ``$BVLOS_FAULT_SIGNAL`` (default SIGKILL) when ``$BVLOS_FAULT_AT`` is ``name``.
 
-    A test hook: it does nothing unless the environment asks for it. ``name`` is one of :data:`FAULT_POINTS`.
+    A test hook: it does nothing unless the environment asks for it. ``name`` is one of `FAULT_POINTS`.
     """
     if os.environ.get(FAULT_AT_ENV) != name:
         return

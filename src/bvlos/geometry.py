@@ -57,7 +57,7 @@ def buffer_m(geoms: gpd.GeoSeries, distance_m: np.ndarray) -> gpd.GeoSeries:
 
 
 def geojson_shapes(geoms: NDArray[np.object_] | Sequence[BaseGeometry]) -> list[dict[str, Any]]:
-    """GeoJSON-like mappings of shapely geometries, for :func:`rasterio.features.rasterize`.
+    """GeoJSON-like mappings of shapely geometries, for `rasterio.features.rasterize`.
 
     Equal to ``[g.__geo_interface__ for g in geoms]`` for what rasterio reads, but polygons are
     converted in bulk (their ring coordinates as float64 (k, 2) arrays), about ten times faster:

@@ -1,6 +1,6 @@
 """The box: its CRS, transform and sizes, and the maths between cells and coordinates.
 
-Conventions (MODEL.md §1): columns ``x = 0..n-1`` run east, rows ``y = 0..m-1`` run south
+Conventions ([model §1][model-box]): columns ``x = 0..n-1`` run east, rows ``y = 0..m-1`` run south
 from the northern edge (raster order, ``transform = from_origin(xmin, ymax, ℓ, ℓ)``), levels
 ``z = 1..h`` with ``h = floor(ceiling / ℓ)``. Level z is flown at ``z·ℓ`` metres above ground
 and its cube spans ``[(z-½)ℓ, (z+½)ℓ)``. Arrays of the 3D box have shape ``(h, m, n)`` and
@@ -66,8 +66,9 @@ def crs_problems(crs: CRS, bounds: tuple[float, float, float, float], cell_size:
     Returns
     -------
     list of Problem
-        empty when the box centre lies within :data:`AREA_OF_USE_MARGIN_DEG` of the CRS's area of use and
-        the scale factors at the centre and the corners lie within :data:`MAX_SCALE_ERROR` of 1; else the
+        empty when the box centre lies within [`AREA_OF_USE_MARGIN_DEG`][bvlos.grid.AREA_OF_USE_MARGIN_DEG] of the CRS's
+        area of use and the scale factors at the centre and the corners lie within
+        [`MAX_SCALE_ERROR`][bvlos.grid.MAX_SCALE_ERROR] of 1; else the
         problem, keyed ``"crs"`` when the CRS is not true to scale at the box centre (the CRS is to change) and
         ``"bounds"`` when the box is at fault (outside the area of use, too large, no position).
     """
@@ -258,7 +259,7 @@ class Grid:
         )
 
     def unravel(self, flat: ArrayLike) -> NDArray[np.int64]:
-        """int64 (..., 3): (x, y, z) of flat cube indices, z from 1 (the inverse of :meth:`flat_index`)."""
+        """int64 (..., 3): (x, y, z) of flat cube indices, z from 1 (the inverse of `flat_index`)."""
         m, n = self.height, self.width
         f = np.asarray(flat, dtype=np.int64)
         return np.stack([f % n, (f // n) % m, f // (m * n) + 1], axis=-1)

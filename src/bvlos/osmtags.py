@@ -1,8 +1,8 @@
 """The OSM tag vocabulary bvlos reads: obstacle kinds with their default heights, and telecom sites.
 
-Shared by the raw readers (:mod:`bvlos.io.osm`, :mod:`bvlos.io.overpass`), which keep the objects
-these tags select, and the ingest stage (:mod:`bvlos.ingest.obstacles`, :mod:`bvlos.ingest.towers`),
-which turns them into layers.
+Shared by the raw readers ([`bvlos.io.osm`][bvlos.io.osm], [`bvlos.io.overpass`][bvlos.io.overpass]), which keep the
+objects these tags select, and the ingest stage ([`bvlos.ingest.obstacles`][bvlos.ingest.obstacles],
+[`bvlos.ingest.towers`][bvlos.ingest.towers]), which turns them into layers.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The validated area file: frozen dataclasses, one per section (the schema).
 
-:func:`bvlos.config.parse.area_from_dict` builds an :class:`Area` from a parsed TOML file; the
-stages read it and never the reverse.
+[`bvlos.config.parse.area_from_dict`][bvlos.config.parse.area_from_dict] builds an [`Area`][bvlos.config.area.Area] from
+a parsed TOML file; the stages read it and never the reverse.
 """
 
 from __future__ import annotations
@@ -164,9 +164,9 @@ class Mission:
 class Area:
     """A validated area file.
 
-    ``aircraft`` is the whole ``[drone]`` (a preset of :data:`~bvlos.config.drones.DRONE_PRESETS` with the fields
-    the file overrides); ``drone`` is its view for the paper's ground-risk model (MODEL.md §4,
-    :meth:`~bvlos.config.drones.Drone.to_profile` with ``[drone] sheltering``). ``risk`` is ``[risk]``, None when
+    ``aircraft`` is the whole ``[drone]`` (a preset of [`DRONE_PRESETS`][bvlos.config.drones.DRONE_PRESETS] with the
+    fields the file overrides); ``drone`` is its view for the paper's ground-risk model ([model §4][model-risk],
+    [`to_profile`][bvlos.config.drones.Drone.to_profile] with ``[drone] sheltering``). ``risk`` is ``[risk]``, None when
     the file has none (the paper preset).
     """
 

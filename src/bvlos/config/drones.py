@@ -1,11 +1,12 @@
 """Drones (the area file's ``[drone]``): the profile the descent, critical-area and SORA models need; presets.
 
-:class:`Drone` is the full profile (mass, size, speeds, drag, glide, parachute, failure rate); the paper's
-ground-risk model of MODEL.md §4 keeps its own small :class:`bvlos.config.parameters.DroneProfile`, and
-:meth:`Drone.to_profile` gives the equivalent one. ``DRONE_PRESETS["paper"].to_profile()`` is exactly
-``DroneProfile()``, the worked example of MODEL.md §8.
+[`Drone`][bvlos.config.drones.Drone] is the full profile (mass, size, speeds, drag, glide, parachute, failure rate); the
+paper's ground-risk model of [model §4][model-risk] keeps its own small
+[`bvlos.config.parameters.DroneProfile`][bvlos.config.parameters.DroneProfile], and
+[`Drone.to_profile`][bvlos.config.drones.Drone.to_profile] gives the equivalent one.
+``DRONE_PRESETS["paper"].to_profile()`` is exactly ``DroneProfile()``, the worked example of [model §8][model-examples].
 
-Sources of the presets (each also in :data:`DRONE_PRESETS`'s entry docstrings below):
+Sources of the presets (each also in [`DRONE_PRESETS`][bvlos.config.drones.DRONE_PRESETS]'s entry docstrings below):
 
 - ``mavic3``: DJI Mavic 3 Classic, DJI's published specification (take-off weight 895 g; unfolded without
   propellers 347.5 × 283 × 107.7 mm; max horizontal speed 21 m/s, 19 m/s in EU regions; max flight time
@@ -21,8 +22,8 @@ Sources of the presets (each also in :data:`DRONE_PRESETS`'s entry docstrings be
 
 Failure rates (per flight hour; no manufacturer publishes one):
 
-- small multirotors, 1e-3 /h: the value the paper's worked example assumes (MODEL.md §8), and the order of
-  the mishap rates of small military UAS in the US Office of the Secretary of Defense *UAV Reliability
+- small multirotors, 1e-3 /h: the value the paper's worked example assumes ([model §8][model-examples]), and the order
+  of the mishap rates of small military UAS in the US Office of the Secretary of Defense *UAV Reliability
   Study* (2003): RQ-2 Pioneer 334, RQ-5 Hunter 55 mishaps per 100,000 flight hours (3.3e-3 and 5.5e-4).
 - a fixed wing, 3e-4 /h: the same study's RQ-1 Predator, 32 mishaps per 100,000 flight hours, as the order of
   a mature fixed-wing UAS. A small commercial VTOL fixed wing may well be worse; this is a class value.
@@ -153,12 +154,12 @@ class Drone:
         return math.pi * (PERSON_RADIUS_M + self.characteristic_dimension_m / 2.0) ** 2
 
     def to_profile(self, *, sheltering: float = 0.5) -> DroneProfile:
-        """The equivalent profile for the paper's ground-risk model (MODEL.md §4).
+        """The equivalent profile for the paper's ground-risk model ([model §4][model-risk]).
 
         Parameters
         ----------
         sheltering
-            Dalamagkidis' sheltering factor p_s in (0, 1]; 0.5 is MODEL.md's default.
+            Dalamagkidis' sheltering factor p_s in (0, 1]; 0.5 is the default of [model §4][model-risk].
         """
         if not 0.0 < sheltering <= 1.0:
             raise ValueError(f"sheltering = {sheltering!r}: expected a number in (0, 1]")
@@ -173,7 +174,7 @@ class Drone:
 
 #: Named presets. Keys are the names an area file's ``[drone] preset`` uses.
 DRONE_PRESETS: dict[str, Drone] = {
-    # The paper's worked example (MODEL.md §8): 4 kg, 12 m/s, exposed area 0.8 m², 1e-3 failures per hour.
+    # The paper's worked example (docs/model.md §8): 4 kg, 12 m/s, exposed area 0.8 m², 1e-3 failures per hour.
     # The paper gives nothing else; the vertical speeds are bvlos's take-off and landing defaults
     # (DroneProfile: 3 and 2 m/s), the other fields those of the Matrice 30 class below.
     "paper": Drone(

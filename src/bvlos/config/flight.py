@@ -1,6 +1,6 @@
-"""``[flight]``: what flying needs on top of the paper's model (MODEL.md §9), as two presets.
+"""``[flight]``: what flying needs on top of the paper's model ([model §9][model-flight]), as two presets.
 
-``preset = "paper"`` (the default when ``[flight]`` is absent) is MODEL.md §1–8 exactly: no minimum
+``preset = "paper"`` (the default when ``[flight]`` is absent) is [model §1-8][model] exactly: no minimum
 altitude, no clearances beyond ``clearance_m``, corner cutting allowed, the route from the start
 cube to the goal cube, the cell path flown as it is. ``preset = "operational"`` is what an operator
 would upload; every key can be overridden on top of either preset.
@@ -21,7 +21,7 @@ ENDS = ("land", "rtl", "loiter", "none")
 
 @dataclass(frozen=True)
 class Flight:
-    """The flight settings (MODEL.md §9).
+    """The flight settings ([model §9][model-flight]).
 
     Attributes
     ----------
@@ -40,11 +40,11 @@ class Flight:
         the route starts with the vertical climb from the ground (or roof) below the start and ends
         with the descent to the ground (or roof) below the goal.
     smoothing
-        fly fewer straight legs instead of the cell path (:mod:`bvlos.plan.smoothing`).
+        fly fewer straight legs instead of the cell path ([`bvlos.plan.smoothing`][bvlos.plan.smoothing]).
     smoothing_tolerance
         a smoothed line may score this much (relative) worse than the cell path.
     end
-        one of :data:`ENDS`: the last item of the exported plan.
+        one of [`ENDS`][bvlos.config.flight.ENDS]: the last item of the exported plan.
     fence_max_vertices
         total vertices of the geofence polygons of an exported plan (PX4 keeps 64).
     fence_margin_m
@@ -94,7 +94,7 @@ class Flight:
 
 FLIGHT_PRESETS_NAMES = ("paper", "operational")
 
-#: The operational preset (README "Flight presets" gives the reasons for each value).
+#: The operational preset (docs/outputs.md "What the flight presets change" gives the reasons for each value).
 OPERATIONAL = dict(
     preset="operational",
     min_altitude_m=30.0,

@@ -1,11 +1,13 @@
 """Model parameters an area file sets, with their defaults: the configuration owns them, the stages read them.
 
-- link environments of the Al-Hourani S-curve (MODEL.md §3) and of ITU-R P.1410;
-- the physical link model (:class:`PhysicalLink`, formulas in :mod:`bvlos.model.radio`) and the
-  transmitter of each radio type (:class:`RadioProfile`);
-- the handover model (:class:`Handover`, formulas in :mod:`bvlos.model.handover`);
-- the drone of the ground-risk model (:class:`DroneProfile`, MODEL.md §4);
-- the objective weights (:class:`Objective`, MODEL.md §5);
+- link environments of the Al-Hourani S-curve ([model §3][model-link]) and of ITU-R P.1410;
+- the physical link model ([`PhysicalLink`][bvlos.config.parameters.PhysicalLink], formulas in
+  [`bvlos.model.radio`][bvlos.model.radio]) and the transmitter of each radio type
+  ([`RadioProfile`][bvlos.config.parameters.RadioProfile]);
+- the handover model ([`Handover`][bvlos.config.parameters.Handover], formulas in
+  [`bvlos.model.handover`][bvlos.model.handover]);
+- the drone of the ground-risk model ([`DroneProfile`][bvlos.config.parameters.DroneProfile], [model §4][model-risk]);
+- the objective weights ([`Objective`][bvlos.config.parameters.Objective], [model §5][model-graph]);
 - defaults of the ingest stages (obstacle buffers, floor area per resident).
 """
 
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 
 from bvlos.errors import Problem, raise_problems
 
-#: Al-Hourani et al. 2014 S-curve parameters (α, β) by environment (MODEL.md §3).
+#: Al-Hourani et al. 2014 S-curve parameters (α, β) by environment (docs/model.md §3).
 ENVIRONMENTS: dict[str, tuple[float, float]] = {
     "suburban": (4.88, 0.43),
     "urban": (9.61, 0.16),
@@ -64,9 +66,10 @@ class PhysicalLink:
         Al-Hourani S-curve (a, b) and excess losses.
     itu_buildings
         ITU-R P.1410 (α, β buildings/km², γ metres) overriding the environment's, e.g. from
-        :class:`bvlos.model.viewshed.BuildingStatistics` ``itu_parameters()``.
+        [`bvlos.model.viewshed.BuildingStatistics`][bvlos.model.viewshed.BuildingStatistics] ``itu_parameters()``.
     s_curve
-        (a, b) overriding the environment's S-curve, e.g. from :func:`bvlos.model.viewshed.fit_al_hourani`.
+        (a, b) overriding the environment's S-curve, e.g. from
+        [`bvlos.model.viewshed.fit_al_hourani`][bvlos.model.viewshed.fit_al_hourani].
     excess_loss
         ``"al_hourani"``: subtract the environment's mean excess path loss (η_LoS, η_NLoS) dB;
         ``"none"``: free space (η = 0) in both states.
@@ -79,8 +82,8 @@ class PhysicalLink:
         terminal); it takes both heights into account, the antenna's and the drone's.
         ``"al_hourani"``: P_LoS from the S-curve of θ (``elevation_reference``); it assumes one end on the
         ground. ``"obstacles"``: P_LoS = 1 when the ray from the antenna clears the obstacle layer, else 0
-        (needs the ``clear`` flags of :mod:`bvlos.model.viewshed`). In every case a link without line of
-        sight is received at the NLoS power (diffraction, reflections), not lost.
+        (needs the ``clear`` flags of [`bvlos.model.viewshed`][bvlos.model.viewshed]). In every case a link without line
+        of sight is received at the NLoS power (diffraction, reflections), not lost.
     elevation_reference
         angle θ fed to the S-curve: ``"antenna"``: ``atan2(|a - h_t|, d_G)``, the elevation at which the lower
         end sees the upper one; ``"ground"``: the paper's ``atan2(a, d_G)``.
@@ -121,9 +124,10 @@ class PhysicalLink:
           leaves the power above the sensitivity plus margin;
         - ``"sinr"``: ``p = Φ((min(P_r - sensitivity, SINR - threshold) - margin_db)/σ)`` with
           ``SINR = P_r - 10·log10(load·I + N)``: I the expected power received from every other tower on
-          the same carrier within range (linear sum, from :func:`bvlos.model.pairs.candidate_pairs`), ``load`` =
-          ``interference_load``, N and the threshold from the tower's :class:`RadioProfile`. A drone in
-          the air sees many cells in line of sight, so it is interference-limited (3GPP TR 36.777);
+          the same carrier within range (linear sum, from
+          [`bvlos.model.pairs.candidate_pairs`][bvlos.model.pairs.candidate_pairs]), ``load`` = ``interference_load``, N
+          and the threshold from the tower's [`RadioProfile`][bvlos.config.parameters.RadioProfile]. A drone in the air
+          sees many cells in line of sight, so it is interference-limited (3GPP TR 36.777);
         - ``"logistic"``: ``p = 1/(1 + exp(-(P_r - sensitivity - margin_db)/scale_db))``;
         - ``"normalised"``: the paper's ``L = P_LoS·(ℓ/max(d_S, ℓ))²`` (no dBm at all).
     margin_db, scale_db, shadowing_los_db, shadowing_nlos_db
@@ -163,7 +167,7 @@ class PhysicalLink:
 
     @classmethod
     def paper(cls, environment: str = "urban") -> PhysicalLink:
-        """The parameters under which the model is the paper preset (with :meth:`Transmitters.paper`)."""
+        """The parameters under which the model is the paper preset (with `Transmitters.paper`)."""
         return cls(
             environment=environment,
             excess_loss="none",
@@ -202,7 +206,8 @@ class PhysicalLink:
 
 
 def _choice_problems(link: PhysicalLink) -> list[Problem]:
-    """The keys of :class:`PhysicalLink` that name a choice (:data:`_CHOICES`, the environment) out of range."""
+    """The keys of [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] that name a choice (`_CHOICES`, the
+    environment) out of range."""
     problems = []
     for name, choices in _CHOICES.items():
         value = getattr(link, name)
@@ -238,7 +243,7 @@ def _override_problems(link: PhysicalLink) -> list[Problem]:
 
 
 def _number_problems(link: PhysicalLink) -> list[Problem]:
-    """The numbers of :class:`PhysicalLink` out of their range."""
+    """The numbers of [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] out of their range."""
     problems = []
     for name in ("rx_gain_dbi", "losses_db", "downtilt_deg", "side_lobe_db", "sensitivity_dbm", "margin_db"):
         if not math.isfinite(getattr(link, name)):
@@ -286,8 +291,9 @@ class RadioProfile:
         UMTS RSCP is the CPICH, about 10 % of the power (10 dB); GSM RxLev is the whole BCCH carrier (0 dB);
         CDMA pilot about 20 % (7 dB). 0 compares the total received power with the sensitivity.
     noise_dbm
-        receiver noise in the bandwidth of that reference signal, dBm (:func:`thermal_noise_dbm` with a
-        9 dB noise figure: 15 kHz -123.2, 30 kHz -120.2, 200 kHz -112.0, 1.2288 MHz -104.1, 3.84 MHz
+        receiver noise in the bandwidth of that reference signal, dBm
+        ([`thermal_noise_dbm`][bvlos.config.parameters.thermal_noise_dbm] with a 9 dB noise figure: 15 kHz -123.2, 30
+        kHz -120.2, 200 kHz -112.0, 1.2288 MHz -104.1, 3.84 MHz
         -99.2); used by ``reliability = "sinr"``.
     sinr_threshold_db
         SINR of that reference signal below which the control link fails, dB: LTE/NR -6 (the Q_in
@@ -386,7 +392,7 @@ class Handover:
 class DroneProfile:
     """The drone, for the ground-risk model.
 
-    Defaults are MODEL.md's worked example: a 4 kg multirotor at 12 m/s with an exposed
+    Defaults are the worked example of [model §8][model-examples]: a 4 kg multirotor at 12 m/s with an exposed
     (lethal) area of 0.8 m², 10⁻³ failures per flight hour, sheltering factor 0.5.
     """
 
@@ -403,9 +409,9 @@ class DroneProfile:
 
 @dataclass(frozen=True)
 class Objective:
-    """Weights of the three factors in the edge weight (MODEL.md §5); the paper's default is all 1.
+    """Weights of the three factors in the edge weight ([model §5][model-graph]); the paper's default is all 1.
 
-    ``distance_per_km`` and ``climb_per_100m`` add flight costs to each move's weight (MODEL.md §9):
+    ``distance_per_km`` and ``climb_per_100m`` add flight costs to each move's weight ([model §9][model-flight]):
     per km of 3D length between the two cube centres, per 100 m climbed. They change which route
     is optimal, never the reported probabilities.
     """

@@ -1,6 +1,6 @@
-"""Parse and validate an area file (a parsed TOML document) into :class:`bvlos.config.area.Area`.
+"""Parse and validate an area file (a parsed TOML document) into [`bvlos.config.area.Area`][bvlos.config.area.Area].
 
-Every key is checked and every problem collected before one :class:`~bvlos.errors.InputError` is
+Every key is checked and every problem collected before one [`InputError`][bvlos.errors.InputError] is
 raised; unknown keys are errors. Relative paths resolve against the area file's folder. One function
 per TOML section.
 """
@@ -97,7 +97,8 @@ MAX_PROBLEMS = 10
 
 
 class _Problems:
-    """Collects every problem of one file, then raises once (the first :data:`MAX_PROBLEMS` listed)."""
+    """Collects every problem of one file, then raises once (the first [`MAX_PROBLEMS`][bvlos.config.parse.MAX_PROBLEMS]
+    listed)."""
 
     def __init__(self, source: str) -> None:
         self.source = source
@@ -326,7 +327,8 @@ def _link_value_problem(key: str, value: Any) -> str | None:
 
 
 def _link_model_problems(p: _Problems, exc: ProblemsError) -> None:
-    """Each problem :class:`PhysicalLink` reports under the ``[link]`` key of its field (``link.max_towers``), by
+    """Each problem [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] reports under the ``[link]`` key of its field
+    (``link.max_towers``), by
     the problem's ``key``; one of no field under ``link``."""
     for problem in exc.problems:
         p.add(f"link.{problem.key}" if problem.key in _LINK_FIELD_TYPES else "link", problem.text)
@@ -476,7 +478,7 @@ def _objective(p: _Problems, t: dict[str, Any], flight: Flight) -> Objective:
 
 
 def _flight(p: _Problems, t: dict[str, Any]) -> Flight:
-    """``[flight]``: the preset and its overrides (MODEL.md §9)."""
+    """``[flight]``: the preset and its overrides ([model §9][model-flight])."""
     try:
         return flight_from_dict(t)
     except ProblemsError as exc:
@@ -491,12 +493,12 @@ _DRONE_NUMBERS = tuple(f.name for f in fields(Drone) if f.name not in ("name", "
 
 
 def _drone(p: _Problems, t: dict[str, Any]) -> tuple[Drone, DroneProfile]:
-    """``[drone]``: a preset (``"paper"``, MODEL.md's worked example, by default) with any field overridden, and
-    its view for the paper's ground-risk model (with ``sheltering``).
+    """``[drone]``: a preset (``"paper"``, the worked example of [model §8][model-examples], by default) with any field
+    overridden, and its view for the paper's ground-risk model (with ``sheltering``).
 
     ``max_speed_mps`` left out is the preset's, raised to ``cruise_speed_mps`` when that is faster. The
     take-off and landing speeds and the endurance of the flight checks are the file's, else the named preset's,
-    else :class:`~bvlos.config.parameters.DroneProfile`'s (endurance not checked).
+    else [`DroneProfile`][bvlos.config.parameters.DroneProfile]'s (endurance not checked).
     """
     preset = t.get("preset", "paper")
     if not isinstance(preset, str) or preset not in DRONE_PRESETS:

@@ -1,9 +1,11 @@
 """The area file's ``[risk]``: the ground-risk model in real units and the risk budget.
 
-Absent, the paper preset holds exactly (MODEL.md §4): the risk layer is the paper's R per crossing, there is no
-budget and no fatality rate. Present, :class:`RiskSettings` picks the descent, the critical area and the fatality
-model of :func:`bvlos.model.sora.fatality_rate_by_level`, the wind and headings of the impact kernel, and the
-budget: cubes above ``max_fatality_rate_per_hour`` are blocked and routes above ``max_igrc`` are rejected.
+Absent, the paper preset holds exactly ([model §4][model-risk]): the risk layer is the paper's R per crossing, there is
+no budget and no fatality rate. Present, [`RiskSettings`][bvlos.config.risk.RiskSettings] picks the descent, the
+critical area and the fatality model of
+[`bvlos.model.sora.fatality_rate_by_level`][bvlos.model.sora.fatality_rate_by_level], the wind and headings of the
+impact kernel, and the budget: cubes above ``max_fatality_rate_per_hour`` are blocked and routes above ``max_igrc`` are
+rejected.
 """
 
 from __future__ import annotations
@@ -13,11 +15,11 @@ from dataclasses import dataclass
 
 from bvlos.errors import InputError
 
-#: ``[risk] model``: how a failed drone comes down. ``"paper"`` is MODEL.md §4 (vertical fall, the exposed area,
+#: ``[risk] model``: how a failed drone comes down. ``"paper"`` is docs/model.md §4 (vertical fall, the exposed area,
 #: Dalamagkidis with the drone's sheltering factor) turned into a rate; the others are
-#: :func:`bvlos.model.descent.descent_of`'s modes.
+#: `bvlos.model.descent.descent_of`'s modes.
 RISK_MODELS: tuple[str, ...] = ("ballistic", "glide", "vertical", "parachute", "paper")
-#: ``[risk] critical_area``: casex's models (:func:`bvlos.model.descent.critical_area`), or ``"exposed"`` (the
+#: ``[risk] critical_area``: casex's models (`bvlos.model.descent.critical_area`), or ``"exposed"`` (the
 #: drone's exposed area of the paper model).
 CRITICAL_AREA_MODELS: tuple[str, ...] = ("RCC", "RTI", "FAA", "NAWCAD", "JARUS")
 CRITICAL_AREA_CHOICES: tuple[str, ...] = (*CRITICAL_AREA_MODELS, "exposed")
@@ -37,11 +39,13 @@ class RiskSettings:
     Attributes
     ----------
     model
-        one of :data:`RISK_MODELS`; ``"ballistic"`` by default.
+        one of [`RISK_MODELS`][bvlos.config.risk.RISK_MODELS]; ``"ballistic"`` by default.
     critical_area
-        one of :data:`CRITICAL_AREA_CHOICES`; ``"JARUS"`` (SORA Annex F) by default. Ignored by ``model = "paper"``.
+        one of [`CRITICAL_AREA_CHOICES`][bvlos.config.risk.CRITICAL_AREA_CHOICES]; ``"JARUS"`` (SORA Annex F) by
+        default. Ignored by ``model = "paper"``.
     fatality
-        one of :data:`FATALITY_MODELS`; ``"dalamagkidis"`` by default. Ignored by ``model = "paper"``.
+        one of [`FATALITY_MODELS`][bvlos.config.risk.FATALITY_MODELS]; ``"dalamagkidis"`` by default. Ignored by ``model
+        = "paper"``.
     wind_speed_mps, wind_from_deg
         a steady wind, m/s, blowing from ``wind_from_deg`` (degrees clockwise from north, as METAR): the impact
         moves downwind by the wind times the descent time.
@@ -51,7 +55,8 @@ class RiskSettings:
         heading_spread_deg``.
     sheltering_radius_m
         building coverage of the obstacle layer is averaged over the square of ``2·radius + ℓ`` around each cell
-        and mapped to the sheltering factor by :func:`bvlos.model.sora.sheltering_from_coverage`.
+        and mapped to the sheltering factor by
+        [`bvlos.model.sora.sheltering_from_coverage`][bvlos.model.sora.sheltering_from_coverage].
     max_fatality_rate_per_hour
         the budget: cubes whose rate exceeds it are blocked; None is no budget. Default 1e-6.
     max_igrc

@@ -123,7 +123,7 @@ DEFAULT_KIND_RULES: Mapping[str, tuple[str, float | None]] = {
     "L": ("ceiling", 50.0),
 }
 
-#: Kinds of OSM-derived zones and their default buffers, metres (see :func:`bvlos.io.zones.read_osm_zones`).
+#: Kinds of OSM-derived zones and their default buffers, metres (see `bvlos.io.zones.read_osm_zones`).
 #: ``hospital_helipad`` takes the ``helipad`` buffer when only that one is configured.
 DEFAULT_OSM_BUFFERS: Mapping[str, float] = {
     "aerodrome": 1000.0,
@@ -211,8 +211,8 @@ def _conflicts(block: Iterable[str], allow: Iterable[str], ceiling: Iterable[str
 class ZoneRules:
     """How a zone's kind decides whether, and from which height, it blocks.
 
-    The fields are overrides layered on :data:`DEFAULT_KIND_RULES`: a kind named here takes this
-    rule instead of its default. Kinds compare case-insensitively, and ``REQ_AUTHORIZATION``
+    The fields are overrides layered on [`DEFAULT_KIND_RULES`][bvlos.config.rules.DEFAULT_KIND_RULES]: a kind named here
+    takes this rule instead of its default. Kinds compare case-insensitively, and ``REQ_AUTHORIZATION``
     equals ``REQ_AUTHORISATION``.
 
     Parameters
@@ -229,9 +229,10 @@ class ZoneRules:
         ``restriction``, ``kind`` the file has. A file with none of them blocks everywhere.
     unknown
         ``"block"`` (default, the safe choice) or ``"allow"``: what a kind with no rule does; each
-        file's unknown kinds are counted in one :class:`~bvlos.errors.DataWarning`.
+        file's unknown kinds are counted in one [`DataWarning`][bvlos.errors.DataWarning].
     osm_buffers
-        ``(kind, metres)`` overrides of :data:`DEFAULT_OSM_BUFFERS` for OSM-derived zones.
+        ``(kind, metres)`` overrides of [`DEFAULT_OSM_BUFFERS`][bvlos.config.rules.DEFAULT_OSM_BUFFERS] for OSM-derived
+        zones.
     """
 
     block: tuple[str, ...] = ()
@@ -267,7 +268,7 @@ class ZoneRules:
         ``unknown = "block" | "allow"``, ``osm_buffers = {aerodrome = 1000, ...}`` (the
         ``[no_fly.osm_buffers]`` table). ``where`` names the table in messages (e.g.
         ``"areas/helsinki.toml [no_fly]"``); every problem is collected into one
-        :class:`~bvlos.errors.InputError` that names the key.
+        [`InputError`][bvlos.errors.InputError] that names the key.
         """
         if not isinstance(d, Mapping):
             raise InputError(f"{where}: must be a table of no-fly rules, got {d!r}")
@@ -315,7 +316,8 @@ class ZoneRules:
 
 
 def resolve_osm_buffers(buffers: Mapping[str, float] | None, where: str) -> dict[str, float]:
-    """:data:`DEFAULT_OSM_BUFFERS` updated by ``buffers`` (kind -> metres >= 0), checked.
+    """[`DEFAULT_OSM_BUFFERS`][bvlos.config.rules.DEFAULT_OSM_BUFFERS] updated by ``buffers`` (kind -> metres >= 0),
+    checked.
 
     ``hospital_helipad`` follows ``helipad`` unless it is given itself.
     """

@@ -1,14 +1,16 @@
 """Colour ranges from the data: the stops of each layer's colour ramp, and the style of an output file as written,
 with its range read from the file.
 
-Stops (pure): :func:`linear_stops` (0 to a round maximum in round steps, for heights), :func:`geometric_stops`
-(halvings down from a maximum rounded up to 2 significant digits, for values that fall off fast: link reliability,
-ground risk, population), :func:`tower_count_stops` (one class per count, or ranges past 8 classes).
+Stops (pure): [`linear_stops`][bvlos.export.colour_ranges.linear_stops] (0 to a round maximum in round steps, for
+heights), [`geometric_stops`][bvlos.export.colour_ranges.geometric_stops] (halvings down from a maximum rounded up to 2
+significant digits, for values that fall off fast: link reliability, ground risk, population),
+[`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes).
 
-Reading (the only file reads of the styles): :func:`layer_style` takes the largest finite value of the band shown
-(rasterio, masked by nodata) or the distinct values of a GeoJSON property (``mission``, ``radio``, ``kind``,
-``p_lr``, ``height_m``) and builds the layer's style of :mod:`bvlos.export.styles`; :func:`present_layers` lists
-the known outputs a folder holds. Each raster band read is loaded whole, as float64.
+Reading (the only file reads of the styles): [`layer_style`][bvlos.export.colour_ranges.layer_style] takes the largest
+finite value of the band shown (rasterio, masked by nodata) or the distinct values of a GeoJSON property (``mission``,
+``radio``, ``kind``, ``p_lr``, ``height_m``) and builds the layer's style of
+[`bvlos.export.styles`][bvlos.export.styles]; [`present_layers`][bvlos.export.colour_ranges.present_layers] lists the
+known outputs a folder holds. Each raster band read is loaded whole, as float64.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A conservative geofence for ground-control files: exclusion polygons that never shrink a zone.
 
-:func:`build_fence` turns whole zone shapes (not clipped at the box) into at most ``max_vertices``
-polygon vertices in total, the limit of the autopilot's fence storage (PX4 keeps
+[`build_fence`][bvlos.export.fence.build_fence] turns whole zone shapes (not clipped at the box) into at most
+``max_vertices`` polygon vertices in total, the limit of the autopilot's fence storage (PX4 keeps
 ``DM_KEY_FENCE_POINTS_MAX`` = 64 fence items on ordinary boards, 16 on memory-constrained ones;
 releases before the dataman rework also spend item 0 on a header, so give 63 there). Every output
 polygon
@@ -14,8 +14,8 @@ polygon
 
 Which zone parts
     A multipolygon becomes its polygons (parts). A part farther than ``margin_m`` from every route
-    is left out (default :data:`MARGIN_M` = 2 km: beyond a fly-away's first minute at cruise speed
-    a fence item does less than a nearer one). A part already closer than ``clearance_m`` to a
+    is left out (default [`MARGIN_M`][bvlos.export.fence.MARGIN_M] = 2 km: beyond a fly-away's first minute at cruise
+    speed a fence item does less than a nearer one). A part already closer than ``clearance_m`` to a
     route cannot be fenced without breaking the clearance and is left out. The nearest parts are
     served first; a part whose simplest shape no longer fits the budget is left out.
 
@@ -79,8 +79,8 @@ class LeftOut:
     part
         Index of the polygon within the zone (0 for a polygon).
     reason
-        :data:`BEYOND_MARGIN` (expected, nothing to warn about), :data:`WITHIN_CLEARANCE` (a route
-        passes closer than the clearance) or :data:`OVER_BUDGET` (no vertices left).
+        `BEYOND_MARGIN` (expected, nothing to warn about), `WITHIN_CLEARANCE` (a route
+        passes closer than the clearance) or `OVER_BUDGET` (no vertices left).
     distance_m
         Distance of the part from the nearest route, metres.
     """
@@ -268,7 +268,7 @@ def build_fence(
     -------
     Fence
         The polygons (nearest first), the zone of each, and the parts left out with the reason;
-        the caller warns about :data:`WITHIN_CLEARANCE` and :data:`OVER_BUDGET`.
+        the caller warns about `WITHIN_CLEARANCE` and `OVER_BUDGET`.
 
     Raises
     ------

@@ -124,7 +124,7 @@ def towers_geojson(towers: Towers, grid: Grid) -> dict[str, Any]:
 
 def write_geojson(path: Path, collection: dict[str, Any]) -> None:
     """Write a FeatureCollection as UTF-8 JSON, one feature per line (as GDAL writes GeoJSON: readable and
-    diffable line by line). Each feature is encoded by :mod:`json`'s C encoder, which an indented dump does
+    diffable line by line). Each feature is encoded by `json`'s C encoder, which an indented dump does
     not use (several times faster than an indented dump)."""
     head = [f"{json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in collection.items() if k != "features"]
     features = [json.dumps(f, allow_nan=False) for f in collection.get("features", [])]

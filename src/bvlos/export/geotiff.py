@@ -9,8 +9,8 @@ cube's span ``[(z-½)ℓ, (z+½)ℓ)``).
 No bvlos layer sets nodata: every cell of the box has a value that means something (0 m of obstacle,
 0 residents, a mask's 0, coverage 0 = no usable tower, which is a probability and not a gap).
 
-Large boxes (a side of more than :data:`COG_MIN_SIDE` cells) are written as Cloud-Optimised GeoTIFFs
-(GDAL's COG driver: 512 × 512 tiles, internal overviews halving down to one tile), so that QGIS
+Large boxes (a side of more than [`COG_MIN_SIDE`][bvlos.export.geotiff.COG_MIN_SIDE] cells) are written as
+Cloud-Optimised GeoTIFFs (GDAL's COG driver: 512 × 512 tiles, internal overviews halving down to one tile), so that QGIS
 draws them quickly at any zoom; smaller ones as plain tiled-when-useful GeoTIFFs. Both write the
 same bytes for the same arrays (no timestamp).
 """

@@ -1,7 +1,7 @@
 """Flown lines for ground-control software: QGroundControl ``.plan`` files, MAVLink WPL 110 waypoint
 lists and KML.
 
-Every export is built from a route's **flown line** (:class:`~bvlos.plan.flight.FlownLine`), and only
+Every export is built from a route's **flown line** ([`FlownLine`][bvlos.plan.flight.FlownLine]), and only
 for results with status ``ok``: a rejected route gets no plan.
 
 Mission items (one list for the ``.plan`` and the ``.waypoints`` file)
@@ -40,10 +40,10 @@ Yaw
 Geofence (``.plan`` only)
     The zones that block every level, whole (not clipped at the box) and buffered by
     ``[flight] zone_buffer_m`` (the zones as the planner used them), within ``fence_margin_m`` of the
-    route, simplified conservatively by :func:`bvlos.export.fence.build_fence` to at most
+    route, simplified conservatively by [`bvlos.export.fence.build_fence`][bvlos.export.fence.build_fence] to at most
     ``fence_max_vertices`` vertices in total and at least the horizontal clearance (≥ 1 m) from the
     route. A buffered zone that comes closer than that to the route is fenced unbuffered; a zone left
-    out all the same (or for the vertex budget) is a :class:`~bvlos.errors.FenceWarning`.
+    out all the same (or for the vertex budget) is a [`FenceWarning`][bvlos.errors.FenceWarning].
 """
 
 from __future__ import annotations
@@ -285,9 +285,9 @@ def _left_out_text(
 def route_fence(zones: FenceZones, line: FlownLine, flight: Flight, *, mission: str = "") -> tuple[Fence, list[str]]:
     """The geofence of one flown line, and the zones near it left out (one line each, warned).
 
-    The clearance is the horizontal clearance, at least :data:`MIN_FENCE_CLEARANCE_M`; a buffered
-    zone closer than that to the line is fenced as it was read (the buffer is the planner's margin,
-    the zone itself is the limit).
+    The clearance is the horizontal clearance, at least
+    [`MIN_FENCE_CLEARANCE_M`][bvlos.export.groundcontrol.MIN_FENCE_CLEARANCE_M]; a buffered zone closer than that to the
+    line is fenced as it was read (the buffer is the planner's margin, the zone itself is the limit).
     """
     xy = np.asarray(line.points[:, :2], dtype=float)
     clearance = max(float(flight.horizontal_clearance_m), MIN_FENCE_CLEARANCE_M)

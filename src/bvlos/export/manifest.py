@@ -10,7 +10,7 @@ Everything but the ``run`` section is deterministic: the same inputs and setting
     every source file the area names (``key`` in the area file, ``path`` as resolved, ``size`` in bytes,
     ``sha256``); ``"osm"`` / ``"overpass"`` sources are named without a file.
 ``settings``
-    every effective setting after the presets and defaults: the :class:`~bvlos.config.area.Area`
+    every effective setting after the presets and defaults: the [`Area`][bvlos.config.area.Area]
     dataclasses dumped field by field (paths as text, the CRS as its authority code or WKT, NaN as
     null, infinities as ``"inf"``).
 ``grid``

@@ -12,7 +12,7 @@
     L of the serving tower, the ground risk 1 − P_GS of each cube (log scale), and the serving tower;
     handovers as dashed lines.
 
-Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no display, no pyplot state)
+Figures are built on `matplotlib.figure.Figure` with the Agg canvas (no display, no pyplot state)
 and saved without a ``Software`` or date entry, so the same run gives the same bytes.
 """
 
@@ -151,13 +151,13 @@ def overview_figure(
     population
         float (m, n): residents per cell.
     towers
-        :class:`~bvlos.ingest.towers.Towers` (``col``, ``row``, ``table.radio``, ``table.tower_id``).
+        [`Towers`][bvlos.ingest.towers.Towers] (``col``, ``row``, ``table.radio``, ``table.tower_id``).
     zones
         shapely polygons in the grid's CRS (the zones as used), hatched.
     legs
-        the flown routes (:func:`bvlos.export.vectors.route_legs`).
+        the flown routes ([`bvlos.export.vectors.route_legs`][bvlos.export.vectors.route_legs]).
     missions
-        every :class:`~bvlos.plan.results.MissionResult` (those without a flown line show their ends).
+        every [`MissionResult`][bvlos.plan.results.MissionResult] (those without a flown line show their ends).
     title, note
         the title, and a line of small print under the map (sources, attribution).
     """

@@ -6,7 +6,7 @@ interrupt, a kill, a second writer or a re-run with fewer missions never leaves 
 Names beside ``out = <parent>/<name>`` (all in ``<parent>``):
 
 ``.<name>.lock``
-    The lock file: an exclusive, non-blocking :func:`fcntl.flock`; it holds the writer's pid. The kernel releases
+    The lock file: an exclusive, non-blocking `fcntl.flock`; it holds the writer's pid. The kernel releases
     the lock when the writer dies, whatever kills it; the file is removed at the end of a run, and a file left by a
     killed run is harmless (the next run locks and removes it).
 ``.<name>.new-XXXXXXXX``
@@ -26,10 +26,12 @@ fresh folder, so an old symlink inside ``out`` cannot redirect a write, and remo
 never their targets.
 
 Signals: SIGINT and SIGTERM are deferred during the two renames (in the main thread), so only SIGKILL or a power cut
-can fall between them. :func:`terminate_as_interrupt` turns SIGTERM into :class:`KeyboardInterrupt` so the clean-up
-runs. :func:`fault_point` lets a test stop the process at the named points of :data:`FAULT_POINTS`.
+can fall between them. [`terminate_as_interrupt`][bvlos.export.outdir.terminate_as_interrupt] turns SIGTERM into
+`KeyboardInterrupt` so the clean-up runs. [`fault_point`][bvlos.faults.fault_point] lets a test stop the process at the
+named points of [`FAULT_POINTS`][bvlos.export.outdir.FAULT_POINTS].
 
-This module imports only the standard library and :mod:`bvlos.errors`, so a subprocess that uses it starts fast.
+This module imports only the standard library and [`bvlos.errors`][bvlos.errors], so a subprocess that uses it starts
+fast.
 """
 
 from __future__ import annotations
@@ -57,9 +59,9 @@ log = logging.getLogger(__name__)
 
 #: The file that marks a folder as one bvlos run, written into every run.
 MARKER = ".bvlos-output"
-#: Environment variables of :func:`fault_point`.
+#: Environment variables of `fault_point`.
 #: The fault points: ``writing`` is the caller's (call ``fault_point("writing")`` half-way through its writes);
-#: the others are :func:`staged_output`'s, in the order they are passed.
+#: the others are `staged_output`'s, in the order they are passed.
 FAULT_POINTS = ("writing", "before_swap", "between_renames", "after_swap")
 
 _NEW_DIGITS = 8  # random hex digits of the staging folder
@@ -80,7 +82,7 @@ _FIXES = {
 
 
 class SignalInterrupt(KeyboardInterrupt):
-    """A :class:`KeyboardInterrupt` raised by a signal other than SIGINT; ``signum`` is the signal's number."""
+    """A `KeyboardInterrupt` raised by a signal other than SIGINT; ``signum`` is the signal's number."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
@@ -99,15 +101,15 @@ def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = 
     legacy_names
         Top-level names a run of an older bvlos (without the marker) may hold, e.g. ``{"layers", "plans",
         "routes.geojson", "towers.geojson"}``: such a folder is replaced too. Any other non-empty folder without
-        :data:`MARKER` is refused.
+        [`MARKER`][bvlos.export.outdir.MARKER] is refused.
 
     Yields
     ------
     Path
-        The empty staging folder ``<parent>/.<name>.new-XXXXXXXX`` (only :data:`MARKER` in it): write every output
-        into it. On success it becomes ``out`` and the previous run is removed; on an exception, a
-        :class:`KeyboardInterrupt` or a :class:`SignalInterrupt` it is removed, ``out`` is untouched and the
-        exception goes on.
+        The empty staging folder ``<parent>/.<name>.new-XXXXXXXX`` (only [`MARKER`][bvlos.export.outdir.MARKER] in it):
+        write every output into it. On success it becomes ``out`` and the previous run is removed; on an exception, a
+        `KeyboardInterrupt` or a [`SignalInterrupt`][bvlos.export.outdir.SignalInterrupt] it is removed, ``out`` is
+        untouched and the exception goes on.
 
     Raises
     ------
@@ -148,7 +150,8 @@ def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = 
 
 @contextlib.contextmanager
 def terminate_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into a :class:`SignalInterrupt` (a :class:`KeyboardInterrupt`) in the main thread for the block.
+    """Turn SIGTERM into a [`SignalInterrupt`][bvlos.export.outdir.SignalInterrupt] (a `KeyboardInterrupt`) in the main
+    thread for the block.
 
     So ``kill PID`` runs the same clean-up as Ctrl-C. The previous handler is restored afterwards (the default one
     when the previous handler was not installed from Python). Outside the main thread this does nothing: Python
@@ -188,7 +191,8 @@ def safe_file_stem(name: str, max_bytes: int = 100) -> str:
 
 
 def unique_stems(names: Iterable[str], max_bytes: int = 100) -> dict[str, str]:
-    """Map every mission name to a distinct :func:`safe_file_stem`, whatever the order of the names.
+    """Map every mission name to a distinct [`safe_file_stem`][bvlos.export.outdir.safe_file_stem], whatever the order
+    of the names.
 
     Names whose stems clash, ignoring case (``"a b"`` and ``"a_b"``; ``"Route"`` and ``"route"``, which are one
     file on macOS and Windows), get the cut stem and a hash of the name instead, with a longer hash while they
@@ -223,7 +227,8 @@ def unique_stems(names: Iterable[str], max_bytes: int = 100) -> dict[str, str]:
 
 
 def check_output_folder(out: str | os.PathLike[str]) -> None:
-    """Refuse now an output folder that :func:`staged_output` would refuse after the work (a file, under a file,
+    """Refuse now an output folder that [`staged_output`][bvlos.export.outdir.staged_output] would refuse after the work
+    (a file, under a file,
     the current folder, the root, a mount point, a name too long): InputError naming it. Creates nothing."""
     _check_path(os.fspath(out), create=False)
 

@@ -1,5 +1,5 @@
-"""Write everything an :class:`~bvlos.workflow.area_plan.AreaPlan` (or an
-:class:`~bvlos.workflow.area_plan.AreaLayers`) holds into one output folder.
+"""Write everything an [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] (or an
+[`AreaLayers`][bvlos.workflow.area_plan.AreaLayers]) holds into one output folder.
 
 Both give their layers part (``area_layers``: layers, towers, zones, coverage) and their planning part
 (``planning``: the graph and the missions' results, None without planning); the layer outputs are written
@@ -23,8 +23,8 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     manifest.json           version, area file, inputs, settings, grid, sizes, outputs' hashes, run timings
     .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
 
-The run is built beside ``out_dir`` and swapped in whole (:mod:`bvlos.export.outdir`). The GeoTIFFs are
-written in a second thread while the vectors, plans and maps are made (GDAL compresses them without holding
+The run is built beside ``out_dir`` and swapped in whole ([`bvlos.export.outdir`][bvlos.export.outdir]). The GeoTIFFs
+are written in a second thread while the vectors, plans and maps are made (GDAL compresses them without holding
 Python's lock), so their time hides behind the maps'.
 """
 
@@ -85,7 +85,8 @@ RASTERS: dict[str, tuple[str, str, str, bool]] = {
 
 def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
     """Every layer of the plan as a GeoTIFF in ``folder`` (one band per level for the 3D ones), each band with
-    a description and a unit, and the tags of :func:`bvlos.export.geotiff.write_layer`; the files written."""
+    a description and a unit, and the tags of [`bvlos.export.geotiff.write_layer`][bvlos.export.geotiff.write_layer];
+    the files written."""
     part = plan.area_layers
     grid, layers = part.grid, part.layers
     folder.mkdir(parents=True, exist_ok=True)
@@ -199,18 +200,19 @@ def write_outputs(
 ) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
 
-    An :class:`~bvlos.workflow.area_plan.AreaLayers` (no planning) gets the layers, towers, zones,
+    An [`AreaLayers`][bvlos.workflow.area_plan.AreaLayers] (no planning) gets the layers, towers, zones,
     obstacles, the overview map, the QGIS styles and project, and the manifest.
 
     The whole run is built in a sibling folder and swapped in under a lock
-    (:func:`bvlos.export.outdir.staged_output`): ``out_dir`` always holds one complete run, the
-    previous one or this one, and nothing of a previous run survives (no stale plans). SIGTERM
+    ([`bvlos.export.outdir.staged_output`][bvlos.export.outdir.staged_output]): ``out_dir`` always holds one complete
+    run, the previous one or this one, and nothing of a previous run survives (no stale plans). SIGTERM
     interrupts like Ctrl-C, and the staging folder is removed.
 
     Parameters
     ----------
     plan
-        what :func:`bvlos.plan_area` or :func:`bvlos.build_area_layers` returned.
+        what [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] or
+        [`bvlos.build_area_layers`][bvlos.workflow.area_plan.build_area_layers] returned.
     out_dir
         the output folder.
     progress

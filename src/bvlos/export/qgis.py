@@ -6,10 +6,11 @@ map; the project embeds the same XML in each ``<maplayer>``, so it opens styled 
 Paths in the project are relative (``./layers/coverage.tif``), so the folder can be moved or zipped. The project's
 CRS is the grid's projected one (the rasters'); the GeoJSON layers are in WGS 84 (RFC 7946).
 
-The styles come from :mod:`bvlos.export.styles` (the catalogue) with their ranges read from the data by
-:mod:`bvlos.export.colour_ranges`; the XML is built by :mod:`bvlos.export.qgisxml` in the form QGIS 3.22 writes
-(``<pipe>``/``<rasterrenderer>`` for rasters, ``<renderer-v2>`` for vectors). Nothing here imports QGIS;
-``tests/qgis_check.py`` opens the result with PyQGIS.
+The styles come from [`bvlos.export.styles`][bvlos.export.styles] (the catalogue) with their ranges read from the data
+by [`bvlos.export.colour_ranges`][bvlos.export.colour_ranges]; the XML is built by
+[`bvlos.export.qgisxml`][bvlos.export.qgisxml] in the form QGIS 3.22 writes (``<pipe>``/``<rasterrenderer>`` for
+rasters, ``<renderer-v2>`` for vectors). Nothing here imports QGIS; ``tests/qgis_check.py`` opens the result with
+PyQGIS.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def write_styles(
         ℓ, metres: level z is flown at z·ℓ.
     default_level
         Level (= band) shown by the per-level rasters; default the level nearest 60 m
-        (:func:`~bvlos.export.styles.default_level`).
+        ([`default_level`][bvlos.export.styles.default_level]).
     mission_names
         Categories of the routes' style; default the ``mission`` values of ``routes.geojson``.
 
@@ -185,21 +186,22 @@ def write_project(
 ) -> Path:
     """Write a QGIS project opening every known output present in ``out_dir``, styled and grouped.
 
-    Each layer embeds the style of its ``.qml`` when :func:`write_styles` wrote one, else the same style built
-    afresh. Only files that exist are listed; paths are relative to the project file.
+    Each layer embeds the style of its ``.qml`` when [`write_styles`][bvlos.export.qgis.write_styles] wrote one, else
+    the same style built afresh. Only files that exist are listed; paths are relative to the project file.
 
     Parameters
     ----------
     out_dir
         The output folder; the project is written there.
     crs
-        The grid's projected CRS (anything :meth:`pyproj.CRS.from_user_input` takes): the project's CRS and the
+        The grid's projected CRS (anything `pyproj.CRS.from_user_input` takes): the project's CRS and the
         rasters'.
     extent
         ``(xmin, ymin, xmax, ymax)`` in ``crs``, the box; the project opens on it widened by ``margin`` (a fraction
         of the larger side) on each side.
     levels, cell_size, default_level
-        As for :func:`write_styles`: the level shown and named in the per-level layers' names.
+        As for [`write_styles`][bvlos.export.qgis.write_styles]: the level shown and named in the per-level layers'
+        names.
     title
         Project title (default the folder's name).
     filename
@@ -303,7 +305,8 @@ def write_qgis(
     mission_names: Sequence[str] | None = None,
     title: str | None = None,
 ) -> list[Path]:
-    """:func:`write_styles` then :func:`write_project` for ``grid``'s CRS, box and levels; the files written."""
+    """[`write_styles`][bvlos.export.qgis.write_styles] then [`write_project`][bvlos.export.qgis.write_project] for
+    ``grid``'s CRS, box and levels; the files written."""
     h, cell = grid.levels, grid.cell_size
     written = write_styles(out_dir, levels=h, cell_size=cell, default_level=default_level, mission_names=mission_names)
     written.append(

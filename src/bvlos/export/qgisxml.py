@@ -1,4 +1,4 @@
-"""The XML of QGIS 3 styles and projects, built with :mod:`xml.etree.ElementTree` (nothing here imports QGIS).
+"""The XML of QGIS 3 styles and projects, built with `xml.etree.ElementTree` (nothing here imports QGIS).
 
 Elements are written in the form QGIS 3.22 writes them (``<qgis version="3.22...">``, symbol layers with both an
 ``<Option type="Map">`` and the legacy ``<prop k v>`` list). This module holds the pieces every style and the project

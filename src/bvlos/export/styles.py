@@ -1,17 +1,19 @@
-"""The style catalogue: every output layer bvlos may write (:data:`LAYERS`), its colours, and pure builders of
-its QGIS 3 style.
+"""The style catalogue: every output layer bvlos may write ([`LAYERS`][bvlos.export.styles.LAYERS]), its colours, and
+pure builders of its QGIS 3 style.
 
 The output folder holds GeoJSON in WGS 84 (``routes``, ``towers``, ``segments``, ``points``, ``zones``) and GeoTIFFs
 in the grid's projected CRS under ``layers/``. Multi-band rasters have one band per flight level: band ``z`` is level
-``z``, flown at ``z·ℓ`` metres. Each style shows ONE band, by default the level nearest 60 m (:func:`default_level`).
+``z``, flown at ``z·ℓ`` metres. Each style shows ONE band, by default the level nearest 60 m
+([`default_level`][bvlos.export.styles.default_level]).
 
-A :class:`Style` is the attributes and children of the ``<qgis>`` root of a ``.qml`` file, which the project's
-``<maplayer>`` embeds as they are. Rasters get a single-band pseudocolour renderer (:func:`pseudocolor_style`) or a
-paletted 0/1 mask (:func:`mask_style`); vectors a categorised (routes by mission, towers by radio, points by kind),
-graduated (legs by link reliability, footprints by height) or single-symbol (zones) renderer. Legend labels carry
-the units: metres, residents per cell, risk per crossing of one cube (scientific notation), link reliability 0-1,
-tower counts. The builders take the ramp's stops as arguments (:mod:`bvlos.export.colour_ranges` finds them in the
-data); nothing here reads a file.
+A [`Style`][bvlos.export.styles.Style] is the attributes and children of the ``<qgis>`` root of a ``.qml`` file, which
+the project's ``<maplayer>`` embeds as they are. Rasters get a single-band pseudocolour renderer
+([`pseudocolor_style`][bvlos.export.styles.pseudocolor_style]) or a paletted 0/1 mask
+([`mask_style`][bvlos.export.styles.mask_style]); vectors a categorised (routes by mission, towers by radio, points by
+kind), graduated (legs by link reliability, footprints by height) or single-symbol (zones) renderer. Legend labels carry
+the units: metres, residents per cell, risk per crossing of one cube (scientific notation), link reliability 0-1, tower
+counts. The builders take the ramp's stops as arguments ([`bvlos.export.colour_ranges`][bvlos.export.colour_ranges]
+finds them in the data); nothing here reads a file.
 """
 
 from __future__ import annotations
@@ -235,7 +237,7 @@ def pseudocolor_style(
     Parameters
     ----------
     key
-        Layer key (a key of :data:`RAMPS`): picks the colours, the units and the opacity.
+        Layer key (a key of [`RAMPS`][bvlos.export.styles.RAMPS]): picks the colours, the units and the opacity.
     band
         1-based band index (= the level for per-level rasters).
     stops
@@ -243,7 +245,7 @@ def pseudocolor_style(
     discrete
         ``DISCRETE`` ramp (a value takes the colour of the first stop ≥ it) instead of ``INTERPOLATED``.
     labels
-        Legend labels, one per stop (default :func:`unit_label`).
+        Legend labels, one per stop (default [`unit_label`][bvlos.export.styles.unit_label]).
     zero_transparent
         Pixels equal to 0 fully transparent.
     zero_colour
@@ -303,7 +305,8 @@ def pseudocolor_style(
 
 
 def mask_style(key: str, band: int, *, suffix: str = "") -> Style:
-    """Paletted 0/1 mask on ``band``: 0 transparent, 1 in the mask's colour (see :data:`MASKS`)."""
+    """Paletted 0/1 mask on ``band``: 0 transparent, 1 in the mask's colour (see
+    [`MASKS`][bvlos.export.styles.MASKS])."""
     colour, alpha, label0, label1 = MASKS[key]
     if band < 1:
         raise ValueError(f"band = {band} must be 1-based")

@@ -1,7 +1,7 @@
 """One row per mission: ``summary.csv`` and the table ``bvlos route`` prints at the end.
 
-Columns (:data:`COLUMNS`): the mission, its status, the flown line's dependability (and its log10, exact
-where the product underflows to 0) with its three factors and handovers, the cell path's dependability,
+Columns ([`COLUMNS`][bvlos.export.summary.COLUMNS]): the mission, its status, the flown line's dependability (and its
+log10, exact where the product underflows to 0) with its three factors and handovers, the cell path's dependability,
 the flown length, the straight line between the ends, the climb and descent of the cruise, the flight
 time, the number of waypoints, and the reason when there is no ``ok`` route. Empty cells where a
 mission has no route.
@@ -38,7 +38,8 @@ def _log10_link(cost: float, ground_safeness: float, handover_success: float) ->
 
 
 def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfile) -> list[dict[str, Any]]:
-    """One dict per mission with the keys of :data:`COLUMNS` (None where a value does not apply)."""
+    """One dict per mission with the keys of [`COLUMNS`][bvlos.export.summary.COLUMNS] (None where a value does not
+    apply)."""
     rows = []
     for r in results:
         row: dict[str, Any] = dict.fromkeys(COLUMNS)
@@ -71,7 +72,8 @@ def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfi
 
 
 def summary_csv(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows as CSV text (header :data:`COLUMNS`, ``\\n`` line ends, floats as Python writes them)."""
+    """The rows as CSV text (header [`COLUMNS`][bvlos.export.summary.COLUMNS], ``\\n`` line ends, floats as Python
+    writes them)."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     writer.writeheader()

@@ -1,7 +1,7 @@
 """The vector layers beside ``routes.geojson``: legs, points, zones and obstacle footprints (RFC 7946, WGS 84).
 
 - ``segments.geojson``: one LineString Z per leg of each flown line (legs are split where the serving
-  tower changes, so each has one tower), with its three factors (:mod:`bvlos.plan.legs`): the product
+  tower changes, so each has one tower), with its three factors ([`bvlos.plan.legs`][bvlos.plan.legs]): the product
   of ``p_gs · p_lr · p_hsr`` over a route's legs is its ``flown_dependability``;
 - ``points.geojson``: each mission's start and goal (``kind``), and the handover points (where a leg
   with a new serving tower starts);
@@ -9,10 +9,11 @@
   box, after the ``[no_fly]`` rules, grown by ``[flight] zone_buffer_m``, with their vertical limits
   and the levels they block;
 - ``obstacles.geojson``: the obstacle footprints with their heights (as rasterised, before the
-  horizontal clearance), written when there are at most :data:`MAX_OBSTACLE_FEATURES`.
+  horizontal clearance), written when there are at most
+  [`MAX_OBSTACLE_FEATURES`][bvlos.export.vectors.MAX_OBSTACLE_FEATURES].
 
 Positions are ``[lon, lat]`` rounded to 1e-7° (about 1 cm), with the altitude in metres above the
-ground as the third coordinate where there is one (:data:`~bvlos.export.geojson.ALTITUDE_NOTE`, stated
+ground as the third coordinate where there is one ([`ALTITUDE_NOTE`][bvlos.export.geojson.ALTITUDE_NOTE], stated
 in each file as the foreign member ``altitude``).
 """
 
@@ -57,7 +58,8 @@ class RouteLegs:
 def route_legs(
     results: list[MissionResult], towers: CubeTowers, safeness: NDArray[np.float64], cell_size: float
 ) -> list[RouteLegs]:
-    """:class:`RouteLegs` of every result with a flown line (``ok`` and ``rejected``), in order."""
+    """[`RouteLegs`][bvlos.export.vectors.RouteLegs] of every result with a flown line (``ok`` and ``rejected``), in
+    order."""
     out = []
     for r in results:
         if r.flown is not None:
@@ -118,7 +120,8 @@ def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) 
 
 
 def segments_geojson(legs: list[RouteLegs], grid: Grid, tower_ids: NDArray[np.int64]) -> dict[str, Any]:
-    """FeatureCollection of every leg of every flown route (:func:`segment_features`)."""
+    """FeatureCollection of every leg of every flown route
+    ([`segment_features`][bvlos.export.vectors.segment_features])."""
     features = [feat for r in legs for feat in segment_features(r, grid, tower_ids)]
     return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
 

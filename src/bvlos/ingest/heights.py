@@ -1,38 +1,42 @@
 """Obstacle heights from OSM tags: buildings and building parts, and non-building obstacles.
 
 Every height is the top of the object in metres above ground, the value the obstacle layer
-keeps (MODEL.md §2: ``H`` is the tallest top per ground cell, so a part's ``min_height``
+keeps ([model §2][model-layers]: ``H`` is the tallest top per ground cell, so a part's ``min_height``
 never lowers it).
 
-Reading free-text values (:func:`parse_height`)
+Reading free-text values ([`parse_height`][bvlos.ingest.heights.parse_height])
     ``"12.13 m"``, ``"12.13"``, ``"12,5"`` (a comma is a decimal separator, never a thousands
     separator), ``"39 ft"``, ``"3'"`` and ``"39'6\\""`` (feet and inches), ``"7 metres"``; a list
     ``"10 m;12 m"`` gives its **largest** value (the conservative choice for an obstacle). Metres
     unless feet are named. Anything else (``"ca 20"``, ``"20-25"``, ``"12 m 3"``), a value that is
-    not positive, or one above :data:`MAX_HEIGHT` m (a unit mistake) is no information (NaN).
-    Level counts (:func:`parse_levels`) read the same way, without units; 0 is allowed.
+    not positive, or one above [`MAX_HEIGHT`][bvlos.ingest.heights.MAX_HEIGHT] m (a unit mistake) is no information
+    (NaN). Level counts ([`parse_levels`][bvlos.ingest.heights.parse_levels]) read the same way, without units; 0 is
+    allowed.
 
-Buildings (:func:`building_heights`), first rule that applies, each building counted under one:
+Buildings ([`building_heights`][bvlos.ingest.heights.building_heights]), first rule that applies, each building counted
+under one:
 
 1. ``height``, else ``building:height`` -> rule ``height``. When the value does not exceed
-   the part's floor (``min_height``, else ``building:min_level`` × :data:`METRES_PER_LEVEL`) it
-   is read as the part's own height and added to the floor.
+   the part's floor (``min_height``, else ``building:min_level`` ×
+   [`METRES_PER_LEVEL`][bvlos.ingest.heights.METRES_PER_LEVEL]) it is read as the part's own height and added to the
+   floor.
 2. ``building:levels`` -> rule ``levels``: ``levels × 3 m`` plus the roof (``roof:height``,
    else ``roof:levels × 3 m``). Levels count from the ground (Simple 3D Buildings); when
    ``building:min_level`` is not below ``building:levels`` the levels are read as counted above
    it, ``(min_level + levels) × 3 m``.
 3. a floor but no height or levels (a part resting on another) -> rule ``min_height``:
    ``floor + roof:height``, else ``floor + 3 m``.
-4. the ``building`` value (else ``building:part``) in :data:`DEFAULT_HEIGHTS` -> ``type default``;
-5. :data:`DEFAULT_HEIGHT` (10 m, three levels and a roof) -> ``default``.
+4. the ``building`` value (else ``building:part``) in [`DEFAULT_HEIGHTS`][bvlos.ingest.heights.DEFAULT_HEIGHTS] ->
+``type default``;
+5. [`DEFAULT_HEIGHT`][bvlos.ingest.heights.DEFAULT_HEIGHT] (10 m, three levels and a roof) -> ``default``.
 
 A building whose outline is untagged keeps its default even where its parts are lower: the
 layer keeps the tallest top per cell, so a taller part wins where it stands, and an outline
 default over-states rather than under-states the obstacle.
 
-Non-building obstacles (:func:`obstacle_heights`): ``height`` when readable (rule ``height``),
-else the default of their kind in :data:`OBSTACLE_HEIGHTS` (rule ``kind default``). A kind is
-the first ``key=value`` of that table the object carries.
+Non-building obstacles ([`obstacle_heights`][bvlos.ingest.heights.obstacle_heights]): ``height`` when readable (rule
+``height``), else the default of their kind in [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] (rule ``kind
+default``). A kind is the first ``key=value`` of that table the object carries.
 """
 
 from __future__ import annotations
@@ -186,7 +190,7 @@ def parse_height(text: object) -> float:
     Returns
     -------
     float
-        metres, positive and at most :data:`MAX_HEIGHT`, or NaN.
+        metres, positive and at most [`MAX_HEIGHT`][bvlos.ingest.heights.MAX_HEIGHT], or NaN.
     """
     if _is_missing(text):
         return math.nan
@@ -202,7 +206,7 @@ def parse_levels(text: object) -> float:
     """A level count from ``building:levels``, ``roof:levels`` or ``building:min_level``.
 
     Decimal comma allowed, ``"2;3"`` gives 3; negative values (levels below ground) and
-    unreadable text give NaN, as do counts above :data:`MAX_LEVELS`.
+    unreadable text give NaN, as do counts above [`MAX_LEVELS`][bvlos.ingest.heights.MAX_LEVELS].
     """
     if _is_missing(text):
         return math.nan
@@ -276,7 +280,8 @@ def building_heights(tags: pd.DataFrame) -> tuple[NDArray[np.float64], pd.Series
 
 
 def obstacle_kinds(tags: pd.DataFrame, kinds: Mapping[str, float] | None = None) -> pd.Series:
-    """The kind (``key=value`` of ``kinds``, default :data:`OBSTACLE_HEIGHTS`) of each row, or None."""
+    """The kind (``key=value`` of ``kinds``, default [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS]) of each row,
+    or None."""
     kinds = OBSTACLE_HEIGHTS if kinds is None else kinds
     out = np.full(len(tags), None, dtype=object)
     for kind in kinds:
@@ -296,9 +301,9 @@ def obstacle_heights(
     tags
         one row per obstacle (k rows), with a ``height`` column when tagged.
     kind
-        str (k,): each row's ``key=value`` kind (see :func:`obstacle_kinds`).
+        str (k,): each row's ``key=value`` kind (see [`obstacle_kinds`][bvlos.ingest.heights.obstacle_kinds]).
     kinds
-        default height in metres per kind; :data:`OBSTACLE_HEIGHTS` when None.
+        default height in metres per kind; [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] when None.
 
     Returns
     -------

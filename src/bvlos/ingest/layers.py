@@ -1,4 +1,5 @@
-"""The layers on the box grid as one value: what :func:`bvlos.workflow.layers.build_layers` makes of the inputs, and
+"""The layers on the box grid as one value: what
+[`bvlos.workflow.layers.build_layers`][bvlos.workflow.layers.build_layers] makes of the inputs, and
 what the graph, the missions, the risk assessment and the outputs read."""
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ class Layers:
     population
         float32 (m, n): residents per ground cell.
     risk
-        float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's (MODEL.md §4), or
-        with ``[risk]`` that model's expected fatalities per crossing (:mod:`bvlos.workflow.risk`).
+        float64 (h, m, n): ground risk R per crossing of each cube (P_GS = 1 - R): the paper's ([model §4][model-risk]),
+        or with ``[risk]`` that model's expected fatalities per crossing ([`bvlos.workflow.risk`][bvlos.workflow.risk]).
     free
         bool (h, m, n): cubes no layer blocks (cruise: below ``min_level`` nothing is free; with ``[risk]``, nor
         the risk budget).

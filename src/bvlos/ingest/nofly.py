@@ -1,15 +1,15 @@
 """The no-fly layer: which zones block, at which heights, and the cubes they block.
 
-A zone table (as :func:`bvlos.io.zones.read_zones` returns it) has one row per zone volume,
+A zone table (as [`bvlos.io.zones.read_zones`][bvlos.io.zones.read_zones] returns it) has one row per zone volume,
 in any CRS, with the columns
 
 - ``kind``: the raw restriction or type of the source (``PROHIBITED``, ``R``, ``L``, ...);
 - ``blocks``: bool, whether the zone blocks any cube at all;
 - ``lower_m`` / ``upper_m``: float, metres above ground, NaN = unlimited below / above.
 
-:class:`ZoneRules` decides ``blocks`` and the lowest blocked height from the kind;
-:func:`rasterize_nofly` turns the table into the bool (h, m, n) layer of MODEL.md §2: a zone
-blocks every cube of every ground cell it touches whose span ``[(z-½)ℓ, (z+½)ℓ)`` overlaps
+[`ZoneRules`][bvlos.config.rules.ZoneRules] decides ``blocks`` and the lowest blocked height from the kind;
+[`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] turns the table into the bool (h, m, n) layer of [model
+§2][model-layers]: a zone blocks every cube of every ground cell it touches whose span ``[(z-½)ℓ, (z+½)ℓ)`` overlaps
 ``[lower_m, upper_m]``. A table with none of these columns (a plain polygon file) blocks every
 level, as in the paper.
 """
@@ -46,7 +46,7 @@ def apply_zone_rules(zones: gpd.GeoDataFrame, rules: ZoneRules, *, source: str =
         Zone table with ``kind``, ``lower_m``, ``upper_m`` (metres above ground, NaN = unlimited).
         A missing kind (None/NaN) is a zone of an untyped no-fly file: it blocks, silently. An
         empty string or a kind no rule names follows ``rules.unknown``, with one counted
-        :class:`~bvlos.errors.DataWarning` naming ``source``.
+        [`DataWarning`][bvlos.errors.DataWarning] naming ``source``.
     rules
         The kind rules.
     source
@@ -103,7 +103,8 @@ def levels_blocked(lower: float, upper: float, grid: Grid) -> NDArray[np.bool_]:
 
 
 def blocking_zones(zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> gpd.GeoDataFrame:
-    """The zones :func:`rasterize_nofly` rasterises: rows that block, with a geometry, that can reach the box,
+    """The zones [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] rasterises: rows that block, with a geometry,
+    that can reach the box,
     in the grid's CRS, grown by ``buffer_m`` metres (what ``zones.geojson`` shows)."""
     return _blocking_rows(zones, grid, buffer_m) if len(zones) else zones
 
@@ -187,7 +188,7 @@ def _check_placed(
 
     A zone whose limits miss every level (e.g. a lower limit above the ceiling) is only logged; a zone that
     should block and marks no cell where it meets the box (a degenerate geometry) is a
-    :class:`~bvlos.errors.ZoneNotPlacedWarning`: a zone must never vanish silently.
+    [`ZoneNotPlacedWarning`][bvlos.errors.ZoneNotPlacedWarning]: a zone must never vanish silently.
     """
     box = shapely.box(*grid.raster_bounds)
     meets = shapely.intersects(geoms, box) & ~shapely.touches(geoms, box)  # sharing only an edge is not inside
@@ -260,7 +261,7 @@ def nofly_counts(zones: gpd.GeoDataFrame | None, blocked: NDArray[np.bool_]) -> 
     zones
         The zone table (any CRS), or None when the area has no zones.
     blocked
-        bool (h, m, n), as :func:`rasterize_nofly` returns it.
+        bool (h, m, n), as [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] returns it.
     """
     by_kind: dict[str, tuple[int, int]] = {}
     n = 0

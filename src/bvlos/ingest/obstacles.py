@@ -1,7 +1,7 @@
 """The obstacle layer: tallest obstacle top per ground cell, and the cubes it blocks.
 
-Non-building obstacles from OSM (:func:`obstacles_from_features`) become footprints before they
-are rasterised: a node is a disc of ``node_buffer_m`` metres radius (or half its ``diameter``,
+Non-building obstacles from OSM ([`obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features]) become
+footprints before they are rasterised: a node is a disc of ``node_buffer_m`` metres radius (or half its ``diameter``,
 half the ``rotor:diameter`` of a wind turbine), a line (power lines, aerialways, any open way)
 is buffered by ``line_buffer_m`` metres on each side, a closed way or multipolygon keeps its
 area. Buffering is done in the UTM zone of the features' centre, the result is EPSG:4326.
@@ -32,7 +32,7 @@ from bvlos.osmtags import OBSTACLE_HEIGHTS
 
 log = logging.getLogger(__name__)
 
-#: Columns of the table :func:`obstacles_from_features` returns.
+#: Columns of the table `obstacles_from_features` returns.
 OBSTACLE_COLUMNS = ["osm_type", "osm_id", "kind", "height", "rule", "name"]
 _BELOW_GROUND = frozenset({"underground", "underwater", "indoor"})
 
@@ -69,8 +69,9 @@ def obstacles_from_features(
         (``man_made``, ``power``, ... ``height``, ``diameter``, ``location``, ``layer``, ``name``)
         and optionally ``osm_type``, ``osm_id``.
     kinds
-        default height in metres per ``key=value`` kind; :data:`bvlos.ingest.heights.OBSTACLE_HEIGHTS`
-        when None. Only objects of one of these kinds are kept.
+        default height in metres per ``key=value`` kind;
+        [`bvlos.osmtags.OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] when None. Only objects of one
+        of these kinds are kept.
     line_buffer_m
         buffer on each side of lines, metres (> 0).
     node_buffer_m

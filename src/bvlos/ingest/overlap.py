@@ -1,16 +1,16 @@
 """Exact area of overlap of source pixels / polygons with grid cells, in the grid's CRS.
 
-The population layer (:mod:`bvlos.ingest.population`) spreads each source item's residents over the
-cells in proportion to these areas. The result of every function here is an :class:`Overlaps`: parallel
-arrays, one row per (ground cell, item) pair with a positive overlap, the cell as the flat index
-``y·n + x`` of the (m, n) ground grid and the area in m².
+The population layer ([`bvlos.ingest.population`][bvlos.ingest.population]) spreads each source item's residents over
+the cells in proportion to these areas. The result of every function here is an
+[`Overlaps`][bvlos.ingest.overlap.Overlaps]: parallel arrays, one row per (ground cell, item) pair with a positive
+overlap, the cell as the flat index ``y·n + x`` of the (m, n) ground grid and the area in m².
 
-- Raster pixels (:func:`raster_items`): a cell whose four corners fall in the same pixel takes ``ℓ²``
-  of it; every other cell is clipped exactly against the quadrilaterals of the pixels it touches (their
-  corners transformed with pyproj, edges straight between them) by :func:`clip_area` (vectorised
-  Sutherland-Hodgman, numpy).
-- Polygons (:func:`polygon_overlaps`): a cell no polygon boundary passes within one cell of takes
-  ``ℓ²`` of the polygon at its centre; the others are intersected exactly with shapely, via an STRtree.
+- Raster pixels ([`raster_items`][bvlos.ingest.overlap.raster_items]): a cell whose four corners fall in the same pixel
+  takes ``ℓ²`` of it; every other cell is clipped exactly against the quadrilaterals of the pixels it touches (their
+  corners transformed with pyproj, edges straight between them) by [`clip_area`][bvlos.ingest.overlap.clip_area]
+  (vectorised Sutherland-Hodgman, numpy).
+- Polygons ([`polygon_overlaps`][bvlos.ingest.overlap.polygon_overlaps]): a cell no polygon boundary passes within one
+  cell of takes ``ℓ²`` of the polygon at its centre; the others are intersected exactly with shapely, via an STRtree.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def select_overlaps(ov: Overlaps, keep: NDArray[np.bool_]) -> Overlaps:
 
 
 # ---------------------------------------------------------------------------------------- rasters
-#: Pairs clipped at once by :func:`clip_area` (memory: about 2 kB per pair).
+#: Pairs clipped at once by `clip_area` (memory: about 2 kB per pair).
 CHUNK = 200_000
 #: Slack, in pixels, when finding the pixels a cell may touch (a corner this close to a pixel edge
 #: makes the cell be intersected exactly with both pixels).
@@ -204,7 +204,7 @@ def raster_items(
     A cell's four corners are mapped to fractional pixel coordinates; the pixels between their
     minimum and maximum are the ones the cell can touch (the map is affine at the scale of a cell).
     A cell touching one pixel takes ``ℓ²`` of it; the others are clipped exactly against the
-    quadrilaterals of the pixels they touch (:func:`clip_area`). Cells with a corner the
+    quadrilaterals of the pixels they touch ([`clip_area`][bvlos.ingest.overlap.clip_area]). Cells with a corner the
     transformation cannot map (outside the CRS's domain) are left empty.
     """
     values = np.asarray(counts, dtype=np.float64)

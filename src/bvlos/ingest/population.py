@@ -8,19 +8,22 @@ the exact area of intersection of the item with each cell, measured in the grid'
   boundary passes within one cell of it) takes ``ℓ²`` of that item;
 - every other cell is intersected exactly with the items it touches: pixels as quadrilaterals
   (their corners transformed with pyproj, edges straight between them) clipped by the cell
-  (:func:`bvlos.ingest.overlap.clip_area`, vectorised numpy); polygons with shapely, via an STRtree.
+  ([`bvlos.ingest.overlap.clip_area`][bvlos.ingest.overlap.clip_area], vectorised numpy); polygons with shapely, via an
+  STRtree.
 
 So the residents on the grid equal ``Σ count · area(item ∩ box) / area(item)`` up to rounding,
 whatever the source's CRS and whether the cells are smaller or larger than the pixels (counts
 are never averaged as densities through a resampler, which loses up to a few tenths of a percent
 when ℓ approaches the pixel size and biases geographic pixels by the sphere-vs-ellipsoid area).
 
-:func:`refine_dasymetric` spreads each coarse pixel's residents over the residential floor area
-inside it instead of uniformly (a 1 km census pixel must not put people in the harbour);
-:func:`population_from_floor_area` estimates residents from floor area alone.
+[`refine_dasymetric`][bvlos.ingest.population.refine_dasymetric] spreads each coarse pixel's residents over the
+residential floor area inside it instead of uniformly (a 1 km census pixel must not put people in the harbour);
+[`population_from_floor_area`][bvlos.ingest.population.population_from_floor_area] estimates residents from floor area
+alone.
 
 Nodata: pixels (or polygons) whose value is NaN, equals ``nodata`` or is negative hold no
-residents; those that overlap the box are counted in the :class:`PopulationSummary`.
+residents; those that overlap the box are counted in the
+[`PopulationSummary`][bvlos.ingest.population.PopulationSummary].
 """
 
 from __future__ import annotations
@@ -188,7 +191,7 @@ def population_from_raster(
     residents
         float32, shape (m, n): residents in each ground cell (density ``ρ = residents / ℓ²``).
     summary
-        :class:`PopulationSummary`: totals in and out, logged as one line.
+        [`PopulationSummary`][bvlos.ingest.population.PopulationSummary]: totals in and out, logged as one line.
 
     Notes
     -----
@@ -196,8 +199,8 @@ def population_from_raster(
     the pixel's quadrilateral in the grid's CRS (corners transformed with pyproj), so the total
     over the box equals ``Σ count · area(pixel ∩ box) / area(pixel)`` to rounding, for cells much
     smaller or larger than the pixels. Cost: one pyproj transform of the ``(m+1)(n+1)`` cell
-    corners and of the pixel corners, plus one polygon clip (:func:`~bvlos.ingest.overlap.clip_area`, vectorised) per
-    (cell, pixel) pair for the cells that straddle a pixel edge (all cells when ℓ ≥ the pixel
+    corners and of the pixel corners, plus one polygon clip ([`clip_area`][bvlos.ingest.overlap.clip_area], vectorised)
+    per (cell, pixel) pair for the cells that straddle a pixel edge (all cells when ℓ ≥ the pixel
     size); pixels holding 0 are skipped.
     """
     items = raster_items(counts, transform, crs, grid, nodata)
@@ -265,9 +268,9 @@ def population_from_polygons(
         Name of the count column.
     floor_area
         Optional residential floor area per cell, float (m, n), m²: each polygon's residents are
-        then spread over it as by :func:`refine_dasymetric` instead of by area.
+        then spread over it as by [`refine_dasymetric`][bvlos.ingest.population.refine_dasymetric] instead of by area.
     fallback
-        Optional second floor-area layer, as in :func:`refine_dasymetric`.
+        Optional second floor-area layer, as in [`refine_dasymetric`][bvlos.ingest.population.refine_dasymetric].
 
     Returns
     -------
@@ -275,7 +278,7 @@ def population_from_polygons(
         float32, shape (m, n): residents per ground cell; the total over the box is
         ``Σ count · area(polygon ∩ box) / area(polygon)`` (areas in the grid's CRS).
     summary
-        :class:`PopulationSummary`: totals in and out, logged as one line.
+        [`PopulationSummary`][bvlos.ingest.population.PopulationSummary]: totals in and out, logged as one line.
 
     Raises
     ------
@@ -379,7 +382,7 @@ def refine_dasymetric(
         The coarse raster's transform and CRS.
     floor_area
         float, shape (m, n), m²: residential floor area in each ground cell (see
-        :func:`floor_area_from_buildings`).
+        [`floor_area_from_buildings`][bvlos.ingest.population.floor_area_from_buildings]).
     grid
         The box.
     nodata
@@ -394,10 +397,11 @@ def refine_dasymetric(
         float32, shape (m, n). A coarse pixel's residents inside the box,
         ``count · area(pixel ∩ box) / area(pixel)``, are kept exactly and go to the cells in
         proportion to ``floor_area[c] · area(c ∩ pixel) / ℓ²``. Pixels with residents but no floor
-        area (nor ``fallback``) are spread by area, as :func:`population_from_raster` does, and
-        counted in the summary (``fallback_items``, ``area_items``).
+        area (nor ``fallback``) are spread by area, as
+        [`population_from_raster`][bvlos.ingest.population.population_from_raster] does, and counted in the summary
+        (``fallback_items``, ``area_items``).
     summary
-        :class:`PopulationSummary`: totals in and out, logged as one line.
+        [`PopulationSummary`][bvlos.ingest.population.PopulationSummary]: totals in and out, logged as one line.
     """
     items = raster_items(coarse_counts, transform, crs, grid, nodata)
     residents, fallback_items, area_items = _weighted(
@@ -423,11 +427,12 @@ def floor_area_from_buildings(
     Parameters
     ----------
     buildings_gdf
-        Building footprints (any CRS), e.g. from :func:`bvlos.io.osm.read_osm_buildings`, with
-        a ``building`` column (the OSM tag) and optionally ``building:levels``. Rows with no
+        Building footprints (any CRS), e.g. from [`bvlos.io.osm.read_osm_buildings`][bvlos.io.osm.read_osm_buildings],
+        with a ``building`` column (the OSM tag) and optionally ``building:levels``. Rows with no
         ``building`` value (``building:part`` only) are left out so parts do not count twice.
     heights
-        float (k,), metres, one per row (e.g. :func:`bvlos.ingest.heights.building_heights`).
+        float (k,), metres, one per row (e.g.
+        [`bvlos.ingest.heights.building_heights`][bvlos.ingest.heights.building_heights]).
     grid
         The box.
     residential_types
@@ -482,7 +487,8 @@ def population_from_floor_area(
     Parameters
     ----------
     floor_area
-        float, shape (m, n), m² of residential floor area per cell (:func:`floor_area_from_buildings`).
+        float, shape (m, n), m² of residential floor area per cell
+        ([`floor_area_from_buildings`][bvlos.ingest.population.floor_area_from_buildings]).
     m2_per_resident
         Floor area per resident, m² (default 40).
 
@@ -521,8 +527,8 @@ def population_from_source(
     Parameters
     ----------
     source
-        A count raster (:class:`bvlos.io.raster.Raster`, e.g. from
-        :func:`bvlos.io.population.read_population`), count polygons (GeoDataFrame with
+        A count raster ([`bvlos.io.raster.Raster`][bvlos.raster.Raster], e.g. from
+        [`bvlos.io.population.read_population`][bvlos.io.population.read_population]), count polygons (GeoDataFrame with
         ``column``), or ``None`` for an estimate from ``floor_area`` alone.
     grid
         The box.
@@ -530,10 +536,11 @@ def population_from_source(
         Count column of polygon sources.
     floor_area
         float (m, n), m² of residential floor area per cell: with a source, the dasymetric
-        refinement (:func:`refine_dasymetric`); without one, the OSM-only estimate
-        (:func:`population_from_floor_area`).
+        refinement ([`refine_dasymetric`][bvlos.ingest.population.refine_dasymetric]); without one, the OSM-only
+        estimate ([`population_from_floor_area`][bvlos.ingest.population.population_from_floor_area]).
     fallback
-        Second floor-area layer for the refinement (see :func:`refine_dasymetric`).
+        Second floor-area layer for the refinement (see
+        [`refine_dasymetric`][bvlos.ingest.population.refine_dasymetric]).
     m2_per_resident
         Floor area per resident for the OSM-only estimate, m².
 
@@ -543,7 +550,8 @@ def population_from_source(
         float32, shape (m, n), residents per ground cell (zeros when there is no source and no
         floor area).
     summary
-        The :class:`PopulationSummary`, or ``None`` for the OSM-only estimate and no source.
+        The [`PopulationSummary`][bvlos.ingest.population.PopulationSummary], or ``None`` for the OSM-only estimate and
+        no source.
     """
     if source is None:
         if floor_area is None:

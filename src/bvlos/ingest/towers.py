@@ -2,13 +2,15 @@
 
 Stages, each pure:
 
-1. :func:`filter_tower_rows` keeps the rows a :class:`CellFilter` accepts (radio, country, operator,
+1. [`filter_tower_rows`][bvlos.ingest.towers.filter_tower_rows] keeps the rows a
+[`CellFilter`][bvlos.config.rules.CellFilter] accepts (radio, country, operator,
    number of samples, last update), counting the rows each criterion drops;
-2. :func:`cells_from_osm` turns OSM telecom sites into rows of the same shape
+2. [`cells_from_osm`][bvlos.ingest.towers.cells_from_osm] turns OSM telecom sites into rows of the same shape
    (``source_id`` ``osm-node-123``), so both sources can be concatenated;
-3. :func:`towers_from_cells` optionally clusters rows within ``cluster_radius_m`` metres into one
-   site at their mean position (:func:`cluster_labels`: the sectors, bands and operators of one
-   mast sit a few metres apart in OpenCelliD's estimated positions), then merges the rows that
+3. [`towers_from_cells`][bvlos.ingest.towers.towers_from_cells] optionally clusters rows within ``cluster_radius_m``
+metres into one
+   site at their mean position ([`cluster_labels`][bvlos.ingest.towers.cluster_labels]: the sectors, bands and operators
+   of one mast sit a few metres apart in OpenCelliD's estimated positions), then merges the rows that
    fall in one ground cell into one tower (the paper allows at most one per cell), which keeps
    the radios, operators and ids of all of them. Towers outside the box are kept up to ``reach``
    cells from its edge, since they still serve the cells near it.
@@ -39,7 +41,7 @@ from bvlos.osmtags import OSM_RADIO_KEYS
 
 log = logging.getLogger(__name__)
 
-#: Columns of the rows :func:`cells_from_osm` returns.
+#: Columns of the rows `cells_from_osm` returns.
 OSM_CELL_COLUMNS = ["radio", "mcc", "net", "operator", "lon", "lat", "height", "source_id", "source"]
 
 
@@ -102,18 +104,18 @@ def filter_tower_rows(cells: pd.DataFrame, flt: CellFilter) -> tuple[pd.DataFram
 
 # ------------------------------------------------------------------------------ OSM sites
 def cells_from_osm(features: gpd.GeoDataFrame) -> pd.DataFrame:
-    """Source rows from OSM telecom sites (see :func:`is_telecom_site`).
+    """Source rows from OSM telecom sites (see `is_telecom_site`).
 
     Parameters
     ----------
     features
-        one row per OSM object with tag columns (:data:`TELECOM_TAGS`), ``osm_type``, ``osm_id``
+        one row per OSM object with tag columns (`TELECOM_TAGS`), ``osm_type``, ``osm_id``
         and a geometry (a node's point; a way's or relation's shape gives its centroid).
 
     Returns
     -------
     pandas.DataFrame
-        columns :data:`OSM_CELL_COLUMNS`: ``radio`` (comma-joined radios from
+        columns [`OSM_CELL_COLUMNS`][bvlos.ingest.towers.OSM_CELL_COLUMNS]: ``radio`` (comma-joined radios from
         ``communication:gsm|umts|lte|5g=yes``, or None), ``mcc``/``net`` (NaN: OSM does not
         know them), ``operator`` (the tag), ``lon``/``lat`` (WGS 84), ``height`` (metres, NaN when
         untagged), ``source_id`` (``osm-<type>-<id>``), ``source`` (``osm``).
@@ -257,7 +259,8 @@ def towers_from_cells(cells: pd.DataFrame, grid: Grid, reach: int, *, cluster_ra
         how many cells beyond the box edge a tower still serves (h under the paper preset).
     cluster_radius_m
         when positive, rows within this distance (metres, chained) first become one site at
-        their mean position (:func:`cluster_labels`); 0 (default) keeps each row's position.
+        their mean position ([`cluster_labels`][bvlos.ingest.towers.cluster_labels]); 0 (default) keeps each row's
+        position.
 
     Returns
     -------

@@ -2,8 +2,8 @@
 ``QGC WPL 110`` waypoint lists and bvlos's ``routes.geojson``.
 
 Raw readers: they return what the files hold (WGS 84 degrees, the files' altitudes), checked for
-form only; :mod:`bvlos.workflow.verify` turns them into flown lines. A file that cannot be
-read as one of the three is an :class:`~bvlos.errors.InputError` naming the file and the place.
+form only; [`bvlos.workflow.verify`][bvlos.workflow.verify] turns them into flown lines. A file that cannot be
+read as one of the three is an [`InputError`][bvlos.errors.InputError] naming the file and the place.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from bvlos.errors import InputError
 
-#: Formats :func:`read_flight_file` tells apart (by content, not by suffix).
+#: Formats `read_flight_file` tells apart (by content, not by suffix).
 GEOJSON, QGC_PLAN, WPL = "geojson", "plan", "waypoints"
 
 

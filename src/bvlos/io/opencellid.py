@@ -1,7 +1,8 @@
 """Read OpenCelliD cell exports (CSV with or without header, optionally gzip-compressed).
 
 Filtering (radio, mcc, net, samples, last update) is a separate, pure step:
-:class:`bvlos.ingest.towers.CellFilter` and :func:`bvlos.ingest.towers.filter_tower_rows`.
+[`bvlos.ingest.towers.CellFilter`][bvlos.config.rules.CellFilter] and
+[`bvlos.ingest.towers.filter_tower_rows`][bvlos.ingest.towers.filter_tower_rows].
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def read_opencellid(path: Path) -> pd.DataFrame:
     ----------
     path
         ``.csv`` or ``.csv.gz``, with the header row (``radio,mcc,net,...``) or without it
-        (country exports), columns :data:`COLUMNS`.
+        (country exports), columns [`COLUMNS`][bvlos.io.opencellid.COLUMNS].
 
     Returns
     -------
@@ -72,7 +73,7 @@ def read_opencellid(path: Path) -> pd.DataFrame:
         the OpenCelliD columns (``lon``/``lat`` float64 WGS 84 degrees, ``range`` metres,
         ``created``/``updated`` unix seconds), ``source_id`` (``radio-mcc-net-area-cell``) and
         ``source`` (``opencellid``). Rows without a valid position are dropped (counted, warned
-        with :class:`bvlos.errors.DataWarning`).
+        with [`bvlos.errors.DataWarning`][bvlos.errors.DataWarning]).
     """
     try:
         lines = _first_lines(path)

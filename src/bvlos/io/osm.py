@@ -1,7 +1,7 @@
 """Read OSM extracts (``.osm.pbf``, ``.osm`` XML, ``.osm.bz2``/``.gz``) with pyosmium.
 
-Three raw tables come out of one pass over the file (:func:`read_osm`; buildings alone from
-:func:`read_osm_buildings`):
+Three raw tables come out of one pass over the file ([`read_osm`][bvlos.io.osm.read_osm]; buildings alone from
+[`read_osm_buildings`][bvlos.io.osm.read_osm_buildings]):
 
 buildings
     areas tagged ``building`` or ``building:part``: closed ways and multipolygon relations,
@@ -11,18 +11,19 @@ buildings
     closed from the nodes present (repaired with ``make_valid``), and a multipolygon relation
     libosmium cannot assemble (members missing) is assembled from the member ways present, each
     open outer or inner line closed on itself. A building mapped as a single node (``building=yes``,
-    ``kiosk``, ...) becomes a square of :data:`BUILDING_NODE_SIZE_M` metres centred on it; nodes whose
-    value is not a building (:data:`NOT_BUILDING_VALUES`: ``entrance`` and ``door`` nodes mark the
-    doors of buildings mapped as areas, which is what most building nodes in Helsinki are; ``no``,
-    ``demolished``, ...) are left out and counted. The column ``footprint`` says where each
-    footprint came from (:data:`FOOTPRINTS`). ``partial_ways=False`` drops cut ways and relations
+    ``kiosk``, ...) becomes a square of [`BUILDING_NODE_SIZE_M`][bvlos.io.osm.BUILDING_NODE_SIZE_M] metres centred on
+    it; nodes whose value is not a building ([`NOT_BUILDING_VALUES`][bvlos.io.osm.NOT_BUILDING_VALUES]: ``entrance`` and
+    ``door`` nodes mark the doors of buildings mapped as areas, which is what most building nodes in Helsinki are;
+    ``no``, ``demolished``, ...) are left out and counted. The column ``footprint`` says where each
+    footprint came from ([`FOOTPRINTS`][bvlos.io.osm.FOOTPRINTS]). ``partial_ways=False`` drops cut ways and relations
     and building nodes instead (counted).
 obstacles
     non-building obstacles (towers, masts, chimneys, power lines, ...) as tagged features; the
-    ingest stage gives them heights and footprints (:func:`bvlos.ingest.obstacles.obstacles_from_features`).
+    ingest stage gives them heights and footprints
+    ([`bvlos.ingest.obstacles.obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features]).
 telecom
-    mobile-network sites as tagged features; :func:`bvlos.ingest.towers.cells_from_osm` makes
-    them tower source rows.
+    mobile-network sites as tagged features; [`bvlos.ingest.towers.cells_from_osm`][bvlos.ingest.towers.cells_from_osm]
+    makes them tower source rows.
 
 Each GeoDataFrame's ``attrs`` carries the counts of what was read and left out (also logged):
 ``attrs["tagged"]`` the OSM objects tagged ``building`` (``building nodes``, ``building ways``,
@@ -95,7 +96,7 @@ class OsmFeatures:
 
 
 def empty_buildings() -> gpd.GeoDataFrame:
-    """A buildings table with no rows (the columns of :func:`read_osm_buildings`)."""
+    """A buildings table with no rows (the columns of [`read_osm_buildings`][bvlos.io.osm.read_osm_buildings])."""
     return gpd.GeoDataFrame(pd.DataFrame(columns=BUILDING_COLUMNS, dtype=object), geometry=[], crs=WGS84)
 
 
@@ -210,7 +211,7 @@ def _clip(gdf: gpd.GeoDataFrame, bbox: Bbox | None) -> gpd.GeoDataFrame:
 
 class _Scan:
     """The tables of one pass over an OSM file, filled object by object: one handler per kind of object (areas,
-    relations, nodes, ways), then :meth:`tables` assembles what is left (cut ways, partial multipolygons)."""
+    relations, nodes, ways), then `tables` assembles what is left (cut ways, partial multipolygons)."""
 
     def __init__(
         self, *, buildings: bool, kinds: Mapping[str, float] | None, telecom: bool, partial_ways: bool
@@ -450,7 +451,8 @@ def read_osm(
     """Buildings, non-building obstacle features and telecom-site features of an OSM file, in one pass.
 
     Raw tables: tags as read, no heights or buffers (the ingest stage adds them:
-    :func:`bvlos.ingest.obstacles.obstacles_from_features`, :func:`bvlos.ingest.towers.cells_from_osm`).
+    [`bvlos.ingest.obstacles.obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features],
+    [`bvlos.ingest.towers.cells_from_osm`][bvlos.ingest.towers.cells_from_osm]).
 
     Parameters
     ----------
@@ -462,7 +464,7 @@ def read_osm(
         which tables to read (the others come back empty).
     obstacle_kinds
         the ``key=value`` obstacle kinds to read (the keys of a mapping of default heights);
-        :data:`bvlos.osmtags.OBSTACLE_HEIGHTS` when None.
+        [`bvlos.osmtags.OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] when None.
     partial_ways
         keep what the extract has (the default, see the module docstring): cut ways closed from the nodes
         present, multipolygons assembled from the members present, building nodes as squares; False drops them.
@@ -470,10 +472,10 @@ def read_osm(
     Returns
     -------
     OsmFeatures
-        ``buildings`` as :func:`read_osm_buildings`; ``obstacles``: one row per object of an
-        obstacle kind, its tags (:data:`OBSTACLE_TAGS` and the kinds' keys), ``osm_type``, ``osm_id``
-        and its point, line or polygon geometry; ``telecom``: one row per telecom site
-        (:data:`bvlos.osmtags.TELECOM_TAGS`, ``osm_type``, ``osm_id``, geometry). EPSG:4326.
+        ``buildings`` as [`read_osm_buildings`][bvlos.io.osm.read_osm_buildings]; ``obstacles``: one row per object of
+        an obstacle kind, its tags ([`OBSTACLE_TAGS`][bvlos.io.osm.OBSTACLE_TAGS] and the kinds' keys), ``osm_type``,
+        ``osm_id`` and its point, line or polygon geometry; ``telecom``: one row per telecom site
+        ([`bvlos.osmtags.TELECOM_TAGS`][bvlos.osmtags.TELECOM_TAGS], ``osm_type``, ``osm_id``, geometry). EPSG:4326.
     """
     kinds = (OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds) if obstacles else None
     bld, raw_obs, raw_tel = _scan(path, buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
@@ -529,8 +531,8 @@ def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bo
     Returns
     -------
     geopandas.GeoDataFrame
-        columns :data:`BUILDING_TAGS` (tag text or None), ``osm_type`` (``node``/``way``/``relation``),
-        ``osm_id``, ``footprint`` (:data:`FOOTPRINTS`); MultiPolygon geometry (holes for inner rings).
-        ``attrs`` as the module says.
+        columns [`BUILDING_TAGS`][bvlos.io.osm.BUILDING_TAGS] (tag text or None), ``osm_type``
+        (``node``/``way``/``relation``), ``osm_id``, ``footprint`` ([`FOOTPRINTS`][bvlos.io.osm.FOOTPRINTS]);
+        MultiPolygon geometry (holes for inner rings). ``attrs`` as the module says.
     """
     return read_osm(path, bbox, obstacles=False, telecom=False, partial_ways=partial_ways).buildings

@@ -1,13 +1,13 @@
 """Download an area's buildings, obstacles and telecom sites from the Overpass API with osmnx.
 
-One query per bbox asks for every tag bvlos reads (:data:`OVERPASS_TAGS`: buildings, building
-parts, the obstacle kinds and the telecom tags), so the three tables share one download. osmnx
+One query per bbox asks for every tag bvlos reads ([`OVERPASS_TAGS`][bvlos.io.overpass.OVERPASS_TAGS]: buildings,
+building parts, the obstacle kinds and the telecom tags), so the three tables share one download. osmnx
 caches the response as JSON in ``cache_folder`` (``<sha1 of the request URL>.json``, osmnx's
 own cache), so a second run with the same bbox needs no network. The tables have the columns
-of the pyosmium readers in :mod:`bvlos.io.osm`.
+of the pyosmium readers in [`bvlos.io.osm`][bvlos.io.osm].
 
-osmnx keeps its configuration in module globals; :func:`download_osm_features` sets them for the
-call only (cache folder, cache on, timeout, server) and restores them afterwards, so it is not
+osmnx keeps its configuration in module globals; [`download_osm_features`][bvlos.io.overpass.download_osm_features] sets
+them for the call only (cache folder, cache on, timeout, server) and restores them afterwards, so it is not
 safe to call from several threads at once. When the Overpass host does not resolve (offline),
 osmnx's rate-limit pause is switched off for the call, so a cache miss fails at once.
 
@@ -118,7 +118,7 @@ def download_osm_features(
     cache_folder
         where osmnx keeps its JSON responses (created when missing), e.g. ``build/cache/``.
     tags
-        the osmnx query tags; :data:`OVERPASS_TAGS` when None.
+        the osmnx query tags; [`OVERPASS_TAGS`][bvlos.io.overpass.OVERPASS_TAGS] when None.
     timeout_s
         Overpass server timeout, seconds.
     overpass_url
@@ -178,11 +178,11 @@ def _as_records(frame: pd.DataFrame, columns: list[str]) -> pd.DataFrame:
 
 
 def buildings_from_features(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
-    """The buildings table of :func:`bvlos.io.osm.read_osm_buildings` from osmnx features.
+    """The buildings table of [`bvlos.io.osm.read_osm_buildings`][bvlos.io.osm.read_osm_buildings] from osmnx features.
 
     Ways and relations tagged ``building`` or ``building:part`` with a polygonal geometry, and
-    building nodes as squares (the values of :data:`bvlos.io.osm.NOT_BUILDING_VALUES` left out), as in
-    the pyosmium reader.
+    building nodes as squares (the values of [`bvlos.io.osm.NOT_BUILDING_VALUES`][bvlos.io.osm.NOT_BUILDING_VALUES] left
+    out), as in the pyosmium reader.
     """
     if features.empty:
         return empty_buildings()
@@ -227,9 +227,9 @@ def read_overpass(
 ) -> OsmFeatures:
     """Buildings, obstacle features and telecom-site features of a bbox from one (cached) Overpass download.
 
-    The same raw tables as :func:`bvlos.io.osm.read_osm` (``obstacles`` and ``telecom`` are the
+    The same raw tables as [`bvlos.io.osm.read_osm`][bvlos.io.osm.read_osm] (``obstacles`` and ``telecom`` are the
     downloaded features themselves: the ingest stage keeps the objects of its kinds and sites);
-    see :func:`download_osm_features` for the parameters shared with it.
+    see [`download_osm_features`][bvlos.io.overpass.download_osm_features] for the parameters shared with it.
     """
     kinds = OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds
     tags = OVERPASS_TAGS if obstacle_kinds is None else overpass_tags(kinds)

@@ -1,7 +1,7 @@
 """Read a population source: a count raster or a vector grid of count polygons.
 
-The kind is told by the file name: vector formats (:data:`VECTOR_SUFFIXES`) are read with
-pyogrio, everything else with rasterio.
+The kind is told by the file name: vector formats ([`VECTOR_SUFFIXES`][bvlos.io.population.VECTOR_SUFFIXES]) are read
+with pyogrio, everything else with rasterio.
 """
 
 from __future__ import annotations
@@ -47,12 +47,12 @@ def read_population(
     band
         Raster band holding the counts, 1-based (default 1: Eurostat's band 2 is a
         confidentiality flag). A band whose description names a flag gives a
-        :class:`~bvlos.errors.DataWarning`.
+        [`DataWarning`][bvlos.errors.DataWarning].
     column
         Count column of a vector file.
     bounds, bounds_crs
         Rasters only: read just the window over these bounds (see
-        :func:`bvlos.io.raster.read_raster`).
+        [`bvlos.io.raster.read_raster`][bvlos.io.raster.read_raster]).
 
     Returns
     -------

@@ -4,21 +4,22 @@ The models follow ``casex`` (the JARUS WG-6 implementation of SORA Annex F, PyPI
 here with numpy broadcasting over every numeric argument; the tests hold them to casex 1.2.3 for scalar
 inputs (casex's own array paths use ``np.float``, gone since numpy 1.24).
 
-- :func:`ballistic_descent`: casex ``BallisticDescent2ndOrderDragApproximation.compute_ballistic_distance``,
-  the second-order drag approximation of la Cour-Harbo (2021). casex returns the impact angle in radians
-  although its docstring says degrees; here it is degrees.
-- :func:`vertical_fall`: the paper preset (MODEL.md §4): ``v_imp = sqrt(v² + 2·g·a)``, the impact in the
-  cell below.
-- :func:`glide_descent`: an unpowered glide at a fixed glide ratio and glide speed.
-- :func:`parachute_descent`: a steady vertical descent under canopy.
-- :func:`critical_area`: casex ``CriticalAreaModels.critical_area``. The JARUS model is casex 1.2.3's exactly
-  (half-disc ends, 290 J lethal energy doubled for aircraft of 1 m or less, no slide for those, Annex F's
-  obstacle reduction 0.6 for 1 m < width < 40 m). casex 1.2.3 dropped the RCC, RTI, FAA and NAWCAD models;
+- [`ballistic_descent`][bvlos.model.descent.ballistic_descent]: casex
+  ``BallisticDescent2ndOrderDragApproximation.compute_ballistic_distance``, the second-order drag approximation of la
+  Cour-Harbo (2021). casex returns the impact angle in radians although its docstring says degrees; here it is degrees.
+- [`vertical_fall`][bvlos.model.descent.vertical_fall]: the paper preset ([model §4][model-risk]): ``v_imp = sqrt(v² +
+  2·g·a)``, the impact in the cell below.
+- [`glide_descent`][bvlos.model.descent.glide_descent]: an unpowered glide at a fixed glide ratio and glide speed.
+- [`parachute_descent`][bvlos.model.descent.parachute_descent]: a steady vertical descent under canopy.
+- [`critical_area`][bvlos.model.descent.critical_area]: casex ``CriticalAreaModels.critical_area``. The JARUS model is
+  casex 1.2.3's exactly (half-disc ends, 290 J lethal energy doubled for aircraft of 1 m or less, no slide for those,
+  Annex F's obstacle reduction 0.6 for 1 m < width < 40 m). casex 1.2.3 dropped the RCC, RTI, FAA and NAWCAD models;
   they are casex 1.1.11's (the last release that had them).
-- :func:`impact_kernel`: the spread of the impact point over ground cells around the cell below the failure.
+- [`impact_kernel`][bvlos.model.descent.impact_kernel]: the spread of the impact point over ground cells around the cell
+  below the failure.
 
 Units: SI throughout (kg, m, s, m/s); angles in degrees, 90 = vertical impact; air density 1.225 kg/m³ and
-g = 9.81 m/s² (casex ``constants``; the same g as :mod:`bvlos.model.risk`).
+g = 9.81 m/s² (casex ``constants``; the same g as [`bvlos.model.risk`][bvlos.model.risk]).
 """
 
 from __future__ import annotations
@@ -230,12 +231,12 @@ def ballistic_descent(
 
 
 def vertical_fall(altitude_m: ArrayLike, speed_mps: ArrayLike) -> Descent:
-    """The paper preset (MODEL.md §4): impact speed ``sqrt(v² + 2·g·a)``, the impact in the cell below.
+    """The paper preset ([model §4][model-risk]): impact speed ``sqrt(v² + 2·g·a)``, the impact in the cell below.
 
     The impact speed is that of a drag-free fall from ``a`` metres starting at ``v`` m/s, exactly as
-    :func:`bvlos.model.risk.fatality_probability` computes it; the time is that of the drag-free vertical
-    fall, ``sqrt(2a/g)``; the horizontal distance is 0 by the paper's convention (the cell below); the
-    angle is that of the drag-free velocity, ``atan2(sqrt(2ga), v)``.
+    [`bvlos.model.risk.fatality_probability`][bvlos.model.risk.fatality_probability] computes it; the time is that of
+    the drag-free vertical fall, ``sqrt(2a/g)``; the horizontal distance is 0 by the paper's convention (the cell
+    below); the angle is that of the drag-free velocity, ``atan2(sqrt(2ga), v)``.
     """
     a, v = _floats(altitude_m, speed_mps)
     if np.any(a < 0) or np.any(v < 0):
@@ -368,7 +369,7 @@ def coefficient_of_restitution_from_impact_angle(impact_angle_deg: ArrayLike) ->
 def tnt_equivalent_mass(fuel: str, quantity: ArrayLike) -> NDArray[np.float64]:
     """TNT mass of the same energy as ``quantity`` of ``fuel`` (litres; kg for batteries and gases), kg.
 
-    ``fuel`` is a key of :data:`FUELS` (casex's table).
+    ``fuel`` is a key of [`FUELS`][bvlos.model.descent.FUELS] (casex's table).
     """
     try:
         energy, density = FUELS[fuel]
@@ -434,7 +435,8 @@ def critical_area(
         length of the aircraft, m (RCC only); None means the width.
     friction_coefficient, coefficient_of_restitution
         of the slide after impact; defaults are casex ``AircraftSpecs``'s 0.6 and 0.7. Annex F itself uses
-        :data:`ANNEX_F_FRICTION_COEFFICIENT` and :func:`coefficient_of_restitution_from_impact_angle`.
+        [`ANNEX_F_FRICTION_COEFFICIENT`][bvlos.model.descent.ANNEX_F_FRICTION_COEFFICIENT] and
+        [`coefficient_of_restitution_from_impact_angle`][bvlos.model.descent.coefficient_of_restitution_from_impact_angle].
     person_radius_m, person_height_m
         the standard person, 0.3 m and 1.8 m (casex, Annex F).
     lethal_kinetic_energy_j
@@ -443,7 +445,8 @@ def critical_area(
     obstacle_reduction
         JARUS: multiply the glide and slide areas (and the glide distance) by 0.6 for 1 m < width < 40 m.
     tnt_mass_kg
-        TNT equivalent of the fuel on board, kg (:func:`tnt_equivalent_mass`); 0 means no deflagration.
+        TNT equivalent of the fuel on board, kg ([`tnt_equivalent_mass`][bvlos.model.descent.tnt_equivalent_mass]); 0
+        means no deflagration.
     overlap
         fraction in [0, 1] of the smaller of the inert and deflagration areas that overlaps the other.
     debris_ratio

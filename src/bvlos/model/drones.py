@@ -1,7 +1,8 @@
-"""Drones for the descent, critical-area and SORA models: :class:`Drone` and :data:`DRONE_PRESETS`.
+"""Drones for the descent, critical-area and SORA models: [`Drone`][bvlos.config.drones.Drone] and
+[`DRONE_PRESETS`][bvlos.config.drones.DRONE_PRESETS].
 
 They are configuration (the area file's ``[drone]`` names a preset and overrides its fields), so they live in
-:mod:`bvlos.config.drones`; this module keeps the model's import path.
+[`bvlos.config.drones`][bvlos.config.drones]; this module keeps the model's import path.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Handover success P_HSR of the up-edges ``v_c -> v_c^t`` of the dependability graph (MODEL.md §5).
+"""Handover success P_HSR of the up-edges ``v_c -> v_c^t`` of the dependability graph ([model §5][model-graph]).
 
 Models
 ------
@@ -8,7 +8,7 @@ Models
 
       P_HSR(c, t) = p_max / (1 + exp(-(P̄_r(c, t) - sensitivity - hysteresis_db) / scale_db))
 
-  with ``P̄_r`` the expected received power of the target (:class:`bvlos.model.radio.PairLinks`
+  with ``P̄_r`` the expected received power of the target ([`bvlos.model.radio.PairLinks`][bvlos.model.radio.PairLinks]
   ``power_dbm``). It is increasing in ``P̄_r``, in ``(0, p_max)``, and ``p_max/2`` when the target is
   exactly ``hysteresis_db`` above the sensitivity. ``p_max < 1`` is the failure rate of even a strong
   handover (signalling, random access).
@@ -45,7 +45,7 @@ def handover_success(
 
     Returns
     -------
-    float64 (P,), for :func:`bvlos.plan.graph.build_graph` ``handover_success``.
+    float64 (P,), for [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] ``handover_success``.
     """
     power = np.asarray(power_dbm, dtype=float).reshape(-1)
     if handover.model == "constant":

@@ -1,4 +1,4 @@
-"""Link reliability of the wireless infrastructure layer, paper preset (MODEL.md §3).
+"""Link reliability of the wireless infrastructure layer, paper preset ([model §3][model-link]).
 
 A drone in cell ``c = (x_c, y_c, z_c)`` and a tower at ground cell ``(x_t, y_t)`` (level 1):
 
@@ -105,7 +105,8 @@ def visible_links(
     cell_size: float,
     environment: str = "urban",
 ) -> tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]]:
-    """The pairs of :func:`visible_pairs` grouped by cube, with their L (:func:`link_reliability`).
+    """The pairs of [`visible_pairs`][bvlos.model.link.visible_pairs] grouped by cube, with their L
+    ([`link_reliability`][bvlos.model.link.link_reliability]).
 
     Parameters
     ----------
@@ -170,7 +171,7 @@ def _count_visible(free, tc, tr):
 
 @numba.njit(cache=True, parallel=True)
 def _fill_visible(free, tc, tr, ell, alpha, beta, indptr, tower, link):
-    """Fill the pairs, towers in index order within a cube, with L (MODEL.md §3); levels in parallel."""
+    """Fill the pairs, towers in index order within a cube, with L ([model §3][model-link]); levels in parallel."""
     h, m, n = free.shape
     cursor = indptr[:-1].copy()
     for z in numba.prange(1, h + 1):

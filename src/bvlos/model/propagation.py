@@ -1,7 +1,7 @@
 """Radio propagation formulas of the physical link model: path loss (free space, close-in), Friis received
 power, the 3GPP vertical antenna pattern, and the ITU-R P.1410 line-of-sight probability.
 
-Pure functions of arrays; :mod:`bvlos.model.radio` combines them into the link budget of each
+Pure functions of arrays; [`bvlos.model.radio`][bvlos.model.radio] combines them into the link budget of each
 (cube, tower) pair.
 """
 
@@ -51,7 +51,8 @@ def friis_received_power_dbm(
     """Received power ``P_t + G_t + G_r - L - PL_n(d)`` dBm, broadcast over the inputs.
 
     For ``exponent = 2`` this is Friis, ``P_r = P_t + G_t + G_r - L + 20·log10(λ/(4π·d))``; for another
-    exponent n the close-in form ``PL = FSPL(1 m) + 10·n·log10(d / 1 m)`` (:func:`path_loss_db`).
+    exponent n the close-in form ``PL = FSPL(1 m) + 10·n·log10(d / 1 m)``
+    ([`path_loss_db`][bvlos.model.propagation.path_loss_db]).
     """
     gains = np.asarray(tx_power_dbm, dtype=float) + np.asarray(tx_gain_dbi, dtype=float)
     gains = gains + np.asarray(rx_gain_dbi, dtype=float) - np.asarray(losses_db, dtype=float)
@@ -82,9 +83,11 @@ def _p1410_table(h_tx: NDArray[np.float64], h_rx: NDArray[np.float64], n_max: in
 
 
 def itu_los_table(h_tx_m: ArrayLike, h_rx_m: ArrayLike, n_max: int, height_scale_m: float) -> NDArray[np.float64]:
-    """float64 (C, n_max + 1): :func:`itu_los_probability` for N = 0..n_max buildings, per pair of heights (C,).
+    """float64 (C, n_max + 1): [`itu_los_probability`][bvlos.model.propagation.itu_los_probability] for N = 0..n_max
+    buildings, per pair of heights (C,).
 
-    The same numbers as :func:`itu_los_probability` gives for one pair of heights (tables of its lookup).
+    The same numbers as [`itu_los_probability`][bvlos.model.propagation.itu_los_probability] gives for one pair of
+    heights (tables of its lookup).
     """
     h_tx = np.asarray(h_tx_m, dtype=float).reshape(-1)
     h_rx = np.asarray(h_rx_m, dtype=float).reshape(-1)

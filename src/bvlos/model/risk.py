@@ -1,4 +1,4 @@
-"""Ground risk of the risk-map layer (MODEL.md §4).
+"""Ground risk of the risk-map layer ([model §4][model-risk]).
 
 ``R = P_event · P_impact · P_fatality`` for the ground cell under a cube, at the cube's
 nominal altitude ``a(z) = z·ℓ``; ground safeness ``P_GS = 1 - R``.
@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import DroneProfile
 
-#: Gravity used for the impact speed, m/s² (MODEL.md's worked example: v_imp = 18.444 m/s).
+#: Gravity used for the impact speed, m/s² (docs/model.md's worked example: v_imp = 18.444 m/s).
 G = 9.81
 #: Dalamagkidis fatality model constants, joules.
 ALPHA_F = 1e6

@@ -1,9 +1,9 @@
 """SORA ground risk: the intrinsic ground-risk class, and expected fatalities in real units.
 
-**iGRC.** :data:`IGRC_TABLE` is Table 2 of the JARUS SORA v2.5 Main Body (JAR-DEL-SRM-SORA-MB-2.5, 2024),
-written out literally. Columns by maximum characteristic dimension *and* maximum speed (the column is the
-first one whose dimension and speed both bound the aircraft's); rows by the maximum population density of
-the operational area in people per km² (the controlled ground area, then ``< 5``, ``< 50``, ``< 500``,
+**iGRC.** [`IGRC_TABLE`][bvlos.model.sora.IGRC_TABLE] is Table 2 of the JARUS SORA v2.5 Main Body
+(JAR-DEL-SRM-SORA-MB-2.5, 2024), written out literally. Columns by maximum characteristic dimension *and* maximum speed
+(the column is the first one whose dimension and speed both bound the aircraft's); rows by the maximum population
+density of the operational area in people per km² (the controlled ground area, then ``< 5``, ``< 50``, ``< 500``,
 ``< 5,000``, ``< 50,000`` and ``> 50,000``); three cells of the last row are "not part of SORA". The note
 to the table makes a UA of at most 250 g and at most 25 m/s iGRC 1 whatever the density.
 
@@ -11,23 +11,24 @@ casex 1.2.3 reproduces the older Annex F table (``AnnexFTables.iGRC_tables``, de
 2,500, 25,000, 250,000 people/km²): its rows 25 … 25,000 equal SORA 2.5's rows ``< 50`` … ``< 50,000``, and
 its 250,000 row equals ``> 50,000`` in the two columns SORA 2.5 keeps. They differ in the controlled ground
 area (casex 1, 2, 3, 4, 5; SORA 2.5 1, 1, 2, 3, 3) and SORA 2.5's ``< 5`` row has no casex row.
-:func:`raw_igrc` is Annex F's formula behind casex's table, for any critical area.
+[`raw_igrc`][bvlos.model.sora.raw_igrc] is Annex F's formula behind casex's table, for any critical area.
 
 **Expected fatalities.** For a failure above ground cell c, the expected fatalities per flight hour are
 
 ``rate(c) = λ · Σ_k K[k] · ρ(c + k) · A_c · f(c + k)``
 
-with λ the failures per flight hour, K the impact kernel of :func:`bvlos.model.descent.impact_kernel`
-(weights summing to 1 on the cells around c), ρ the population density (people per m²), A_c the critical
-area (m²) and f a per-cell fatality factor in [0, 1]: 1 when A_c is already a lethal area (JARUS), or the
-Dalamagkidis probability of a fatality given a hit, with a sheltering factor from the building coverage of
-the impact cell. A flight's expected fatalities are ``Σ rate(c) × hours spent above c``.
+with λ the failures per flight hour, K the impact kernel of
+[`bvlos.model.descent.impact_kernel`][bvlos.model.descent.impact_kernel] (weights summing to 1 on the cells around c), ρ
+the population density (people per m²), A_c the critical area (m²) and f a per-cell fatality factor in [0, 1]: 1 when
+A_c is already a lethal area (JARUS), or the Dalamagkidis probability of a fatality given a hit, with a sheltering
+factor from the building coverage of the impact cell. A flight's expected fatalities are ``Σ rate(c) × hours spent above
+c``.
 
-**Sheltering from building coverage.** :func:`sheltering_from_coverage` maps the fraction of the ground
-that buildings cover, β in [0, 1], linearly to Dalamagkidis' sheltering factor,
+**Sheltering from building coverage.** [`sheltering_from_coverage`][bvlos.model.sora.sheltering_from_coverage] maps the
+fraction of the ground that buildings cover, β in [0, 1], linearly to Dalamagkidis' sheltering factor,
 ``p_s = 0.25 + 0.75·β``: open ground (β = 0) 0.25 (little shelter), built solid (β = 1) 1.0, and a
-typical European urban block (β ≈ 1/3) gives MODEL.md's default 0.5. The mapping is a modelling choice,
-not from the literature; casex's ``obstacle_simulation`` instead estimates how much of the critical area
+typical European urban block (β ≈ 1/3) gives the default of [model §4][model-risk] 0.5. The mapping is a modelling
+choice, not from the literature; casex's ``obstacle_simulation`` instead estimates how much of the critical area
 buildings cut off (Annex F keeps a fixed 0.6, which the JARUS critical area already includes).
 """
 
@@ -216,7 +217,8 @@ def sheltering_from_coverage(
 
 
 def fatality_probability_from_energy(impact_energy_j: ArrayLike, sheltering: ArrayLike) -> NDArray[np.float64]:
-    """Dalamagkidis: ``1 / (1 + sqrt(α/β)·(β/E)^(1/(4·p_s)))``, α = 10⁶ J, β = 100 J (MODEL.md §4), broadcast."""
+    """Dalamagkidis: ``1 / (1 + sqrt(α/β)·(β/E)^(1/(4·p_s)))``, α = 10⁶ J, β = 100 J ([model §4][model-risk]),
+    broadcast."""
     energy = np.asarray(impact_energy_j, dtype=np.float64)
     p_s = np.asarray(sheltering, dtype=np.float64)
     if np.any(energy <= 0) or np.any(p_s <= 0) or np.any(p_s > 1):
@@ -227,8 +229,8 @@ def fatality_probability_from_energy(impact_energy_j: ArrayLike, sheltering: Arr
 def _correlate(field: NDArray[np.float64], kernel: NDArray[np.float64]) -> NDArray[np.float64]:
     """``out[y, x] = Σ K[r+dy, r+dx] · field[y+dy, x+dx]``, zero outside the grid.
 
-    Shifted sums (exact) for kernels of up to :data:`DIRECT_KERNEL_WEIGHTS` nonzero weights; an FFT
-    convolution (relative error ~1e-12, clipped at 0) for larger rings.
+    Shifted sums (exact) for kernels of up to [`DIRECT_KERNEL_WEIGHTS`][bvlos.model.sora.DIRECT_KERNEL_WEIGHTS] nonzero
+    weights; an FFT convolution (relative error ~1e-12, clipped at 0) for larger rings.
     """
     m, n = field.shape
     r = kernel.shape[0] // 2
@@ -266,14 +268,17 @@ def fatality_rate_per_hour(
     population_density_per_m2
         float, shape (m, n): people per m² (residents of a cell / ℓ²).
     critical_area_m2
-        A_c, m² (:func:`bvlos.model.descent.critical_area` at the descent's impact speed and angle).
+        A_c, m² ([`bvlos.model.descent.critical_area`][bvlos.model.descent.critical_area] at the descent's impact speed
+        and angle).
     failure_rate_per_hour
         λ, failures per flight hour.
     kernel
-        float, shape (2r+1, 2r+1), summing to 1 (:func:`bvlos.model.descent.impact_kernel`).
+        float, shape (2r+1, 2r+1), summing to 1
+        ([`bvlos.model.descent.impact_kernel`][bvlos.model.descent.impact_kernel]).
     fatality_factor
         scalar or float shape (m, n) in [0, 1], at the impact cell: 1 when A_c is a lethal area (JARUS), or
-        :func:`fatality_probability_from_energy` with :func:`sheltering_from_coverage`.
+        [`fatality_probability_from_energy`][bvlos.model.sora.fatality_probability_from_energy] with
+        [`sheltering_from_coverage`][bvlos.model.sora.sheltering_from_coverage].
 
     Returns
     -------
@@ -308,7 +313,8 @@ def expected_fatalities(rate_per_hour: ArrayLike, x: ArrayLike, y: ArrayLike, se
     Parameters
     ----------
     rate_per_hour
-        float, shape (m, n) (one level of :func:`fatality_rate_by_level`, or :func:`fatality_rate_per_hour`).
+        float, shape (m, n) (one level of [`fatality_rate_by_level`][bvlos.model.sora.fatality_rate_by_level], or
+        [`fatality_rate_per_hour`][bvlos.model.sora.fatality_rate_per_hour]).
     x, y
         int, shape (k,): columns and rows of the cells flown (a cell may repeat).
     seconds
@@ -343,12 +349,14 @@ def fatality_rate_by_level(
 ) -> NDArray[np.float64]:
     """Expected fatalities per flight hour above every ground cell at every level z = 1..h (altitude z·ℓ).
 
-    For each level: the drone's descent from ``z·ℓ`` metres (:func:`bvlos.model.descent.descent_of`), the
+    For each level: the drone's descent from ``z·ℓ`` metres
+    ([`bvlos.model.descent.descent_of`][bvlos.model.descent.descent_of]), the
     critical area at its impact speed and angle (``model``; ``"exposed"`` is the paper's exposed area
     ``drone.effective_exposed_area_m2``), the impact kernel of its horizontal distance (headings as
-    :func:`~bvlos.model.descent.impact_kernel`, the wind ``wind_mps`` (east, north) times the descent time),
+    [`impact_kernel`][bvlos.model.descent.impact_kernel], the wind ``wind_mps`` (east, north) times the descent time),
     and the fatality factor: ``"dalamagkidis"`` is P_fatality at the impact energy with the sheltering of
-    :func:`sheltering_from_coverage` (0.5 everywhere without ``coverage``), ``"jarus"`` is 1.
+    [`sheltering_from_coverage`][bvlos.model.sora.sheltering_from_coverage] (0.5 everywhere without ``coverage``),
+    ``"jarus"`` is 1.
 
     Parameters
     ----------
@@ -406,8 +414,9 @@ def building_coverage(obstacles: ArrayLike, cell_size: float, radius_m: float) -
 
     The window is ``(2r+1) × (2r+1)`` cells, ``r = round(radius_m / ℓ)``, clipped at the grid's edges (the
     fraction is over the window's cells inside the grid). With the obstacle layer (tallest top per cell,
-    rasterised ``all_touched``) this is the building coverage β that :func:`sheltering_from_coverage` maps to a
-    sheltering factor; ``all_touched`` counts a cell a footprint only touches, so β is an upper bound.
+    rasterised ``all_touched``) this is the building coverage β that
+    [`sheltering_from_coverage`][bvlos.model.sora.sheltering_from_coverage] maps to a sheltering factor; ``all_touched``
+    counts a cell a footprint only touches, so β is an upper bound.
 
     Parameters
     ----------

@@ -41,7 +41,8 @@ class Transmitters:
     ----------
     tx_power_dbm, antenna_gain_dbi, frequency_mhz, antenna_height_m, reference_offset_db, noise_dbm,
     sinr_threshold_db
-        float64 (T,): the :class:`RadioProfile` fields of each tower (dBm, dBi, MHz, metres, dB).
+        float64 (T,): the [`RadioProfile`][bvlos.config.parameters.RadioProfile] fields of each tower (dBm, dBi, MHz,
+        metres, dB).
     carrier
         int64 (T,): towers with the same carrier interfere with each other (``reliability = "sinr"``); by
         default the carrier frequency in kHz. Give one value per operator and band when the sources tell

@@ -4,9 +4,9 @@ Geometry
 --------
 Obstacles are prisms: ground cell ``(x, y)`` holds a flat-topped block of height ``H[y, x]`` metres over its
 whole square. The antenna of a tower stands at the centre of its ground cell, ``h_t`` metres above ground
-(:func:`antenna_heights`: the radio profile's height, or a rooftop mast on the building of its cell); the
-drone of cube ``(x, y, z)`` is at the cube centre's ground position at the nominal altitude ``a(z) = z·ℓ``.
-The ray between them is blocked when it passes through the inside of an obstacle of a cell strictly
+([`antenna_heights`][bvlos.model.viewshed.antenna_heights]: the radio profile's height, or a rooftop mast on the
+building of its cell); the drone of cube ``(x, y, z)`` is at the cube centre's ground position at the nominal altitude
+``a(z) = z·ℓ``. The ray between them is blocked when it passes through the inside of an obstacle of a cell strictly
 between them: the tower's own cell is the mount and the drone's own cell lies below the drone (it is
 free), so both are ignored. Along the ray at horizontal distance d the ray is at
 ``r(d) = h_t + (a - h_t)·d/D`` (D the ground distance to the drone), linear, so a cell crossed over
@@ -157,7 +157,8 @@ def visible_altitude(
 
 
 class Viewshed:
-    """The obstacle layer prepared for :meth:`visible_altitude` calls (one per tower).
+    """The obstacle layer prepared for [`visible_altitude`][bvlos.model.viewshed.visible_altitude] calls (one per
+    tower).
 
     Parameters
     ----------
@@ -190,7 +191,7 @@ class Viewshed:
         *,
         oversample: int = 2,
     ) -> NDArray[np.float64]:
-        """:func:`visible_altitude` of one tower on this layer."""
+        """[`visible_altitude`][bvlos.model.viewshed.visible_altitude] of one tower on this layer."""
         return _visible_altitude(
             self._padded, self.shape, self.cell_size, col, row, antenna_height_m, target_col, target_row, oversample
         )
@@ -284,7 +285,8 @@ def _walk(
     cheb: NDArray[np.int64],
     minor: NDArray[np.int64],
 ) -> NDArray[np.float64]:
-    """max σ over the cells before each target on its ray (-inf when none); see :func:`visible_altitude`."""
+    """max σ over the cells before each target on its ray (-inf when none); see
+    [`visible_altitude`][bvlos.model.viewshed.visible_altitude]."""
     n_cols = int(reach.max())
     # walk every ray column by column: cells A (entered first) and B of column i = 1..reach
     i = np.arange(1, n_cols + 1, dtype=np.int64)[None, :]
@@ -347,17 +349,19 @@ def line_of_sight(
     tower_col, tower_row
         int (T,): ground cells of the towers.
     antenna_height_m
-        float, scalar or (T,): antenna heights, metres above ground (:func:`antenna_heights`).
+        float, scalar or (T,): antenna heights, metres above ground
+        ([`antenna_heights`][bvlos.model.viewshed.antenna_heights]).
     cell_size
         ℓ, metres.
 
     Returns
     -------
-    bool (P,): ``a(z) ≥ A_t(x, y)`` (:func:`visible_altitude`).
+    bool (P,): ``a(z) ≥ A_t(x, y)`` ([`visible_altitude`][bvlos.model.viewshed.visible_altitude]).
 
     Notes
     -----
-    One :func:`visible_altitude` per tower over the distinct ground cells of its pairs.
+    One [`visible_altitude`][bvlos.model.viewshed.visible_altitude] per tower over the distinct ground cells of its
+    pairs.
     """
     h, m, n = shape3d
     obstacles = np.asarray(obstacles, dtype=float)
@@ -421,16 +425,17 @@ def fit_al_hourani(built_up_ratio: float, buildings_per_km2: float, height_scale
         β, mean number of buildings per km².
     height_scale_m
         γ, scale of the Rayleigh distribution of building heights, metres (mean height / sqrt(π/2);
-        :class:`BuildingStatistics` estimates it).
+        [`BuildingStatistics`][bvlos.model.viewshed.BuildingStatistics] estimates it).
 
     Returns
     -------
-    (a, b) for :class:`bvlos.model.radio.PhysicalLink` ``s_curve``.
+    (a, b) for [`bvlos.model.radio.PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``s_curve``.
 
     Notes
     -----
     Al-Hourani, Kandeepan and Lardner 2014 (see the module docstring); α·β and γ are clipped to
-    :data:`FIT_DOMAIN`, which holds the four standard environments (α·β from 75 to 150, γ from 8 to 50 m).
+    [`FIT_DOMAIN`][bvlos.model.viewshed.FIT_DOMAIN], which holds the four standard environments (α·β from 75 to 150, γ
+    from 8 to 50 m).
     """
     alpha, beta, gamma = float(built_up_ratio), float(buildings_per_km2), float(height_scale_m)
     problems = []
@@ -486,11 +491,12 @@ class BuildingStatistics:
     count: int
 
     def s_curve(self) -> tuple[float, float]:
-        """(a, b) of :func:`fit_al_hourani`, for :class:`bvlos.model.radio.PhysicalLink` ``s_curve``."""
+        """(a, b) of [`fit_al_hourani`][bvlos.model.viewshed.fit_al_hourani], for
+        [`bvlos.model.radio.PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``s_curve``."""
         return fit_al_hourani(self.built_up_ratio, self.buildings_per_km2, self.height_scale_m)
 
     def itu_parameters(self) -> tuple[float, float, float]:
-        """(α, β, γ), for :class:`bvlos.model.radio.PhysicalLink` ``itu_buildings``."""
+        """(α, β, γ), for [`bvlos.model.radio.PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``itu_buildings``."""
         return (self.built_up_ratio, self.buildings_per_km2, self.height_scale_m)
 
 

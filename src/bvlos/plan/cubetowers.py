@@ -2,7 +2,7 @@
 
 This is the per-cube view of the (cube, tower) pairs that both searches (the explicit CSR graph
 and the implicit search) and the smoothing of flown lines read. Flat cube index:
-``(z-1)·m·n + y·n + x`` (:meth:`bvlos.grid.Grid.flat_index`).
+``(z-1)·m·n + y·n + x`` ([`bvlos.grid.Grid.flat_index`][bvlos.grid.Grid.flat_index]).
 """
 
 from __future__ import annotations
@@ -82,8 +82,9 @@ class CubeTowers:
 
     def best_links(self) -> tuple[NDArray[np.float32], NDArray[np.uint16]]:
         """Per cube, the best L over its towers (float32 (h, m, n), 0 without one) and their number (uint16,
-        saturating): :func:`bvlos.model.pairs.coverage_levels` and
-        :func:`~bvlos.model.pairs.usable_towers_per_cube` of the pairs, in one pass over the cubes that
+        saturating): [`bvlos.model.pairs.coverage_levels`][bvlos.model.pairs.coverage_levels] and
+        [`usable_towers_per_cube`][bvlos.model.pairs.usable_towers_per_cube] of the pairs, in one pass over the cubes
+        that
         allocates only the two results (no per-pair temporaries)."""
         link = np.empty(self.indptr.size - 1, dtype=np.float32)
         count = np.empty(self.indptr.size - 1, dtype=np.uint16)

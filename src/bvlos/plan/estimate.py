@@ -1,37 +1,41 @@
 """Pairs, peak memory and time of a plan from the box, the towers and the link model, before anything heavy runs.
 
 The one estimator of bvlos: every constant (bytes and seconds per item, fitted on ``pipeline/bench_city.py``) and
-the maths from sizes live here; :mod:`bvlos.workflow.estimate` applies them to an area at the points the workflow
-needs them (the memory guard of ``plan_area``, the placement of a batch's areas, ``bvlos info``).
+the maths from sizes live here; [`bvlos.workflow.estimate`][bvlos.workflow.estimate] applies them to an area at the
+points the workflow needs them (the memory guard of ``plan_area``, the placement of a batch's areas, ``bvlos info``).
 
-- :func:`estimate_plan` works from sizes alone (the box, the number of towers, the model, k); with the layers and
-  the towers at hand :func:`estimate_area` counts the pairs from the free cubes and the towers' cells (exactly
-  under the paper preset). ``bvlos info AREA_FILE`` prints it (:func:`bvlos.workflow.estimate.area_estimate`).
-- :class:`MemoryEstimate` is the memory guard's form of the same sum (sizes and bytes, no time, the implicit
-  search only: no edge is stored), with the same per-item constants.
+- [`estimate_plan`][bvlos.plan.estimate.estimate_plan] works from sizes alone (the box, the number of towers, the model,
+  k); with the layers and the towers at hand [`estimate_area`][bvlos.plan.estimate.estimate_area] counts the pairs from
+  the free cubes and the towers' cells (exactly under the paper preset). ``bvlos info AREA_FILE`` prints it
+  ([`bvlos.workflow.estimate.area_estimate`][bvlos.workflow.estimate.area_estimate]).
+- [`MemoryEstimate`][bvlos.plan.estimate.MemoryEstimate] is the memory guard's form of the same sum (sizes and bytes, no
+  time, the implicit search only: no edge is stored), with the same per-item constants.
 
 Model
 -----
 Sizes: cubes ``N = h·m·n``, ground cells ``G = m·n``, pairs P, and for the explicit graph edges
 ``E = P·(2 + 26·φ·s)`` (an up and a down edge per pair, a move to each free neighbour that sees the same
 tower; φ the free share of the cubes, s the share of those neighbours that see the pair's tower,
-:data:`SHARED_NEIGHBOURS`).
+[`SHARED_NEIGHBOURS`][bvlos.plan.estimate.SHARED_NEIGHBOURS]).
 
 - P, paper preset: every tower sees the free cubes of its square ``|Δx|, |Δy| ≤ z`` at level z, clipped to
   the box (counted exactly from the towers' cells, or its expectation for towers spread evenly);
 - P, physical model: ``min(k, towers in range)`` per free cube (towers in range counted in the square of
   side ``2·range + 1``, so an upper bound), which is ``k`` per free cube at city densities.
 
-Peak RSS (bytes) = :data:`FIXED_BYTES` + :data:`BYTES_PER_CUBE`·N + :data:`BYTES_PER_GROUND_CELL`·G +
-bytes per pair·P + :data:`SEARCH_BYTES_PER_VERTEX`·V·Σa (+ :data:`BYTES_PER_EDGE`·E when the explicit CSR
-graph is built), with V = min(free cubes, P) + P the vertices. The sum is over the S searches held at once
-(one per start, at most the cores: :func:`bvlos.workflow.missions.search_threads`; the S largest), ``a`` the
-share of its buffers a search writes (:func:`buffers_written`): 1 when it is expected to reach
-:data:`bvlos.plan.buffers.POPULATE_SHARE` of the box or more (its buffers are mapped whole) or for the
-explicit search (its arrays are filled), else that share (its zero-started labels fault in only the pages
-it writes, :mod:`bvlos.plan.labels`). The constants are fitted to the peak RSS of ``plan_area`` +
-``write_outputs`` on the synthetic city boxes of ``pipeline/bench_city.py`` (200², 500² and 1000² × 12,
-both models: within -2 % to +8 % at 500² and 1000²).
+Peak RSS (bytes) = [`FIXED_BYTES`][bvlos.plan.estimate.FIXED_BYTES] +
+[`BYTES_PER_CUBE`][bvlos.plan.estimate.BYTES_PER_CUBE]·N +
+[`BYTES_PER_GROUND_CELL`][bvlos.plan.estimate.BYTES_PER_GROUND_CELL]·G + bytes per pair·P +
+[`SEARCH_BYTES_PER_VERTEX`][bvlos.plan.estimate.SEARCH_BYTES_PER_VERTEX]·V·Σa (+
+[`BYTES_PER_EDGE`][bvlos.plan.estimate.BYTES_PER_EDGE]·E when the explicit CSR graph is built), with V = min(free cubes,
+P) + P the vertices. The sum is over the S searches held at once (one per start, at most the cores:
+[`bvlos.workflow.missions.search_threads`][bvlos.workflow.missions.search_threads]; the S largest), ``a`` the share of
+its buffers a search writes ([`buffers_written`][bvlos.plan.estimate.buffers_written]): 1 when it is expected to reach
+[`bvlos.plan.buffers.POPULATE_SHARE`][bvlos.plan.buffers.POPULATE_SHARE] of the box or more (its buffers are mapped
+whole) or for the explicit search (its arrays are filled), else that share (its zero-started labels fault in only the
+pages it writes, [`bvlos.plan.labels`][bvlos.plan.labels]). The constants are fitted to the peak RSS of ``plan_area`` +
+``write_outputs`` on the synthetic city boxes of ``pipeline/bench_city.py`` (200², 500² and 1000² × 12, both models:
+within -2 % to +8 % at 500² and 1000²).
 
 Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
 cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
@@ -79,7 +83,7 @@ SEARCH_BYTES_PER_VERTEX = 24
 BYTES_PER_EDGE = 30
 #: Moves out of a cube: its 26 neighbours.
 NEIGHBOURS = 26
-#: Towers per cube assumed before the towers are read (:func:`bvlos.workflow.estimate.memory_estimate`), when the
+#: Towers per cube assumed before the towers are read (`bvlos.workflow.estimate.memory_estimate`), when the
 #: link model does not cap them.
 PAIRS_PER_CUBE = 4
 #: Share of a pair's free neighbour cubes that see the same tower, so that a move joins them (measured on the
@@ -160,11 +164,12 @@ class MemoryEstimate:
     per_cube_bytes
         bytes per cube of the layers.
     per_pair_bytes
-        bytes per pair (:data:`BYTES_PER_PAIR_PAPER` or :data:`BYTES_PER_PAIR_PHYSICAL`).
+        bytes per pair ([`BYTES_PER_PAIR_PAPER`][bvlos.plan.estimate.BYTES_PER_PAIR_PAPER] or
+        [`BYTES_PER_PAIR_PHYSICAL`][bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL]).
     vertices
         search vertices (covered cubes, at most the free ones, and pairs).
     searches
-        search buffers held at once, in whole buffers (:func:`buffers_written`).
+        search buffers held at once, in whole buffers ([`buffers_written`][bvlos.plan.estimate.buffers_written]).
     """
 
     cubes: float
@@ -188,7 +193,7 @@ class MemoryEstimate:
 
     @property
     def total_bytes(self) -> float:
-        """Peak bytes: :data:`FIXED_BYTES`, the layers and the graph."""
+        """Peak bytes: [`FIXED_BYTES`][bvlos.plan.estimate.FIXED_BYTES], the layers and the graph."""
         return FIXED_BYTES + self.layers_bytes + self.graph_bytes
 
     def __str__(self) -> str:
@@ -329,8 +334,8 @@ def _shares(lengths_m: Sequence[float], box_m2: float) -> list[float]:
 
 
 def reach_shares(area: Area) -> list[float]:
-    """Per start of ``area``'s missions, the share of the box its search is expected to reach (:func:`_shares`
-    of :func:`farthest_goals_m`)."""
+    """Per start of ``area``'s missions, the share of the box its search is expected to reach (`_shares`
+    of [`farthest_goals_m`][bvlos.plan.estimate.farthest_goals_m])."""
     grid = area.grid
     return _shares(farthest_goals_m(area), grid.width * grid.height * grid.cell_size**2)
 
@@ -366,7 +371,8 @@ def estimate_plan(
     search
         ``"implicit"`` (``plan_area``) or ``"explicit"`` (the CSR graph of ``build_area_graph`` is built too).
     pairs
-        the pairs when known (:func:`count_pairs`); else their expectation for towers spread evenly.
+        the pairs when known ([`count_pairs`][bvlos.plan.estimate.count_pairs]); else their expectation for towers
+        spread evenly.
     free_fraction
         share of the cubes that are free (0.945 for buildings on 20 % of the ground, 5-60 m, 12 levels).
     range_cells
@@ -381,8 +387,9 @@ def estimate_plan(
     cell_size
         ℓ, metres (for the missions' share of the box).
     searches_at_once
-        searches whose buffers are held at once (:func:`bvlos.workflow.missions.search_threads`); default:
-        the searches, at most the cores (1 for the explicit graph).
+        searches whose buffers are held at once
+        ([`bvlos.workflow.missions.search_threads`][bvlos.workflow.missions.search_threads]); default: the searches, at
+        most the cores (1 for the explicit graph).
 
     Returns
     -------
@@ -437,7 +444,8 @@ def estimate_area(
     free: NDArray[np.bool_] | None = None,
     search: Literal["implicit", "explicit"] = "implicit",
 ) -> Estimate:
-    """:func:`estimate_plan` of an area: its box, link model and missions; its towers and free cubes when given.
+    """[`estimate_plan`][bvlos.plan.estimate.estimate_plan] of an area: its box, link model and missions; its towers and
+    free cubes when given.
 
     Parameters
     ----------
@@ -448,7 +456,7 @@ def estimate_area(
     free
         bool (h, m, n): the free cubes, or None (their share taken as 0.945).
     search
-        as :func:`estimate_plan`.
+        as [`estimate_plan`][bvlos.plan.estimate.estimate_plan].
     """
     grid = area.grid
     physical = area.link.physical if area.link.model == "physical" else None

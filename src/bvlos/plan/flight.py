@@ -1,13 +1,13 @@
-"""The flown line of a route (MODEL.md §9): take-off column, cruise legs, landing column.
+"""The flown line of a route ([model §9][model-flight]): take-off column, cruise legs, landing column.
 
 Coordinates: a flown line is float64 (k, 3) of ``x, y`` in the grid's CRS (metres) and the altitude
 in metres above ground. The cruise part comes from the cell path (smoothed or not) in cube units
-(:mod:`bvlos.plan.smoothing`: ``u = x + ½`` at a cell centre, ``v = y + ½``, ``w = z``), converted
-by :func:`cube_to_grid`. Take-off and landing are vertical legs at the centre of the start and goal
-cells (within ℓ/√2 of the mission's points), from the surface (ground, or the roof below) to the
+([`bvlos.plan.smoothing`][bvlos.plan.smoothing]: ``u = x + ½`` at a cell centre, ``v = y + ½``, ``w = z``), converted
+by [`cube_to_grid`][bvlos.plan.flight.cube_to_grid]. Take-off and landing are vertical legs at the centre of the start
+and goal cells (within ℓ/√2 of the mission's points), from the surface (ground, or the roof below) to the
 first and from the last cruise altitude.
 
-Leg kinds: :data:`TAKEOFF`, :data:`CRUISE`, :data:`LANDING`. A cruise leg is split where the serving
+Leg kinds: `TAKEOFF`, `CRUISE`, `LANDING`. A cruise leg is split where the serving
 tower changes, so every leg has one serving tower; split points are not waypoints of the plan.
 """
 
@@ -82,7 +82,7 @@ class FlownLine:
     waypoint
         bool (k,): the points an autopilot flies to (not the split points).
     leg_kind
-        int64 (k-1,): :data:`TAKEOFF`, :data:`CRUISE` or :data:`LANDING` of each leg.
+        int64 (k-1,): `TAKEOFF`, `CRUISE` or `LANDING` of each leg.
     leg_tower
         int64 (k-1,): the serving tower of each leg; for take-off and landing, that of the first /
         last cruise leg.

@@ -1,8 +1,8 @@
 """The 4-ary min-heap of the compiled Dijkstra kernels: keys (distance) and vertex ids in two arrays.
 
 Entries are ordered by (distance, vertex id), which makes the pop order a function of the set of
-entries alone (the tie-break of :mod:`bvlos.plan.search`). The caller owns the arrays and the size
-and ensures capacity before a push. The explicit (reference) kernels call :func:`pop`; the implicit
+entries alone (the tie-break of [`bvlos.plan.search`][bvlos.plan.search]). The caller owns the arrays and the size
+and ensures capacity before a push. The explicit (reference) kernels call [`pop`][bvlos.plan.heap.pop]; the implicit
 ones write it out inline, as their tower lookups (a numba call with array arguments costs a reference
 count per array, a third of the search time there).
 """

@@ -11,7 +11,7 @@ store instead, per vertex, the int64 **label**
 where ``bits`` reinterprets the float64 ``d ≥ 0`` as an integer (IEEE 754: for non-negative doubles
 the order of the bits is the order of the values) and ``INF_BITS = bits(+inf)``. So a zero label is
 an unreached vertex (distance +inf), ``d < dist(v)`` is ``label(d) > label[v]``, and the distance is
-recovered exactly (:func:`distance`). An array of zeros costs nothing until a page is written
+recovered exactly ([`distance`][bvlos.plan.labels.distance]). An array of zeros costs nothing until a page is written
 (``numpy.zeros`` asks the kernel for zeroed pages lazily). The predecessor array needs no encoding:
 it is read only along reached vertices.
 """

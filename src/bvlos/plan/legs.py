@@ -1,7 +1,7 @@
 """The dependability of a flown line leg by leg, and cube by cube along the distance flown.
 
-A :class:`~bvlos.plan.flight.FlownLine` carries the length-weighted score of its cruise line
-(:class:`~bvlos.plan.smoothing.LineCost`: the touched cubes in order, the length flown in each, the
+A [`FlownLine`][bvlos.plan.flight.FlownLine] carries the length-weighted score of its cruise line
+([`LineCost`][bvlos.plan.smoothing.LineCost]: the touched cubes in order, the length flown in each, the
 serving tower of each). This module splits that score over the line's legs, with the same rule:
 
 - a cruise leg's ground safeness is ``Π P_GS(c)^len(c, leg)`` and its link reliability
@@ -131,7 +131,8 @@ def cube_profile(line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float
     line
         a flown line (its ``cost`` the score of its cruise part).
     towers
-        the towers each cube sees (the graph's pairs: :func:`bvlos.workflow.flight.cube_towers_of`).
+        the towers each cube sees (the graph's pairs:
+        [`bvlos.workflow.flight.cube_towers_of`][bvlos.workflow.flight.cube_towers_of]).
     safeness
         float64 (h, m, n): P_GS of every cube.
     cell_size
@@ -179,7 +180,8 @@ def _neg_log(p: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def leg_factors(line: FlownLine, profile: CubeProfile, cell_size: float) -> LegFactors:
-    """The factors of every leg of ``line`` (module docstring), from its :func:`cube_profile`; ``cell_size`` ℓ in
+    """The factors of every leg of ``line`` (module docstring), from its [`cube_profile`][bvlos.plan.legs.cube_profile];
+    ``cell_size`` ℓ in
     metres."""
     prof = profile
     n_legs = len(line.leg_kind)

@@ -28,7 +28,7 @@ class MissionResult:
     reason: str | None = None
     flown: FlownLine | None = None
     violations: tuple[Violation, ...] = ()
-    #: ground risk in real units (:func:`bvlos.workflow.risk.route_risk`), with ``[risk]`` only
+    #: ground risk in real units (`bvlos.workflow.risk.route_risk`), with ``[risk]`` only
     risk: dict[str, Any] | None = None
     #: why ``[risk] max_igrc`` rejects the route, or None
     rejection: str | None = None

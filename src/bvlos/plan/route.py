@@ -1,4 +1,4 @@
-"""The Maximum Path Dependability Problem (MODEL.md §6): Dijkstra on -ln weights from ``v_s``."""
+"""The Maximum Path Dependability Problem ([model §6][model-mpdp]): Dijkstra on -ln weights from ``v_s``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The flown line: the cell path pulled into fewer straight 3D legs (MODEL.md §9, "Smoothing").
+"""The flown line: the cell path pulled into fewer straight 3D legs ([model §9][model-flight], "Smoothing").
 
 Coordinates
 -----------
@@ -27,11 +27,11 @@ over the cubes of positive length ``len(c)`` (cube units), with ``t(c)`` the ser
 first cube's attachment and every change of tower between consecutive cubes cost the
 ``P_HSR`` of the new (cube, tower) pair. The assignment ``t`` is the best one along the fixed line
 (a Viterbi pass over the towers each cube sees); staying on a tower needs both cubes to see it.
-Cubes touched with length 0 add nothing (they must still be valid, see :func:`leg_valid`).
+Cubes touched with length 0 add nothing (they must still be valid, see [`leg_valid`][bvlos.plan.smoothing.leg_valid]).
 ``dependability`` is the same product unweighted (all k = 1) for that assignment,
 ``Π P_GS^len · Π L^len · Π P_HSR``, and ``cost = -ln dependability`` never underflows.
 
-How this relates to the graph's cost (MODEL.md §5-6). The polyline through the cell centres of a
+How this relates to the graph's cost ([model §5-6][model]). The polyline through the cell centres of a
 cell path of cells ``c_0 .. c_{k-1}`` has positive length only in those cells (a diagonal step
 passes through an edge or a corner), and cell ``c_i`` gets ``(s_{i-1} + s_i) / 2`` where ``s_i``
 is the length of step i (1, √2 or √3; ``s_{-1} = s_{k-1} = 0``). The graph instead charges every
@@ -52,8 +52,8 @@ pair of the cube where the handover happens, just before the move); with a const
 
 Smoothing
 ---------
-:func:`smooth_path` pulls the string greedily: from the current waypoint (a cell of the path) it
-takes the furthest later cell centre whose leg is valid and keeps the whole line (legs so far, the
+[`smooth_path`][bvlos.plan.smoothing.smooth_path] pulls the string greedily: from the current waypoint (a cell of the
+path) it takes the furthest later cell centre whose leg is valid and keeps the whole line (legs so far, the
 new leg, then the rest of the cell path) within ``(1 + smoothing_tolerance)`` times the cell
 path's score; when none qualifies it follows the cell path to its next turning point. The whole
 line's score is evaluated exactly, the Viterbi split into a forward pass over the legs so far and
@@ -259,8 +259,8 @@ def _surely_invalid(p0: NDArray[np.float64], p1: NDArray[np.float64], allowed: N
 def leg_valid(p0: ArrayLike, p1: ArrayLike, allowed: NDArray[np.bool_]) -> bool:
     """Whether every cube the segment touches (length 0 included) lies in the box and is allowed.
 
-    ``allowed`` is bool (h, m, n), normally :func:`flyable` of the free mask (minimum altitude,
-    clearances and no-fly already in it) and the tower coverage.
+    ``allowed`` is bool (h, m, n), normally [`flyable`][bvlos.plan.smoothing.flyable] of the free mask (minimum
+    altitude, clearances and no-fly already in it) and the tower coverage.
     """
     allowed = np.asarray(allowed)
     if allowed.ndim != 3 or allowed.dtype != np.bool_:
@@ -552,9 +552,9 @@ class SmoothedLine:
     cell_index
         int64 (j,): index into the cell path of the cell each waypoint is the centre of.
     flown
-        :class:`LineCost` of the flown line.
+        [`LineCost`][bvlos.plan.smoothing.LineCost] of the flown line.
     cell_path
-        :class:`LineCost` of the cell path (the polyline through its cell centres).
+        [`LineCost`][bvlos.plan.smoothing.LineCost] of the cell path (the polyline through its cell centres).
     """
 
     waypoints: NDArray[np.float64]
@@ -620,7 +620,7 @@ def smooth_path(
     *,
     smoothing_tolerance: float = 0.01,
 ) -> SmoothedLine:
-    """Replace a cell path by fewer straight legs between its cell centres (MODEL.md §9).
+    """Replace a cell path by fewer straight legs between its cell centres ([model §9][model-flight]).
 
     Parameters
     ----------
@@ -628,7 +628,7 @@ def smooth_path(
         int64 (k, 3), k >= 2: ``(x, y, z)`` of the cell path, start first; consecutive cells are
         26-neighbours.
     towers
-        the towers each cube sees (:class:`~bvlos.plan.cubetowers.CubeTowers`).
+        the towers each cube sees ([`CubeTowers`][bvlos.plan.cubetowers.CubeTowers]).
     safeness
         float64 (h, m, n): P_GS of every cube.
     free

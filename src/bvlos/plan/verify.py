@@ -1,10 +1,10 @@
-"""Flown lines checked against the original vector inputs (MODEL.md §9, *Verification*).
+"""Flown lines checked against the original vector inputs ([model §9][model-flight], *Verification*).
 
 The planner works on cubes; this module checks the line the drone will fly against the vectors the
 cubes were made from, so a rounding in the rasters cannot hide a collision.
 
 Conventions
-    A **flown line** is float64 (k, 3): ``x, y`` in the CRS of the :class:`Volumes` (projected,
+    A **flown line** is float64 (k, 3): ``x, y`` in the CRS of the [`Volumes`][bvlos.plan.verify.Volumes] (projected,
     metres) and the altitude in metres above ground (the box is flat). Leg ``i`` is the straight
     segment from point ``i`` to point ``i + 1``, so there are ``k - 1`` legs; the altitude is linear
     along a leg. A leg whose two ends have the same ``x, y`` is vertical.
@@ -33,7 +33,7 @@ How much ("by_how_much")
 Coverage and dependability
     The coverage check takes a callable (``covered``) that says which sampled points of the line
     have a link; the dependability check needs the planner's scores and is left to the caller,
-    which builds :class:`Violation` objects with ``what="dependability"`` itself.
+    which builds [`Violation`][bvlos.plan.verify.Violation] objects with ``what="dependability"`` itself.
 
 Notes
 -----
@@ -87,7 +87,7 @@ class Violation:
     leg
         Index of the leg (0 = from point 0 to point 1), or None for a rule of the whole flight.
     what
-        One of :data:`WHATS`.
+        One of [`WHATS`][bvlos.plan.verify.WHATS].
     detail
         What happens, e.g. ``"enters building way/123 (top 24.0 m + 5.0 m clearance) at 12.3 m above ground"``.
     by_how_much
@@ -128,7 +128,7 @@ class Violation:
 
     @property
     def text(self) -> str:
-        """The one-line message (:func:`violation_text`)."""
+        """The one-line message ([`violation_text`][bvlos.plan.verify.violation_text])."""
         return violation_text(self)
 
     def __str__(self) -> str:
@@ -160,7 +160,7 @@ def violation_text(v: Violation) -> str:
 
 @dataclass(frozen=True, eq=False)
 class Volumes:
-    """Obstacle and zone volumes, prepared once for many lines (:func:`build_volumes`).
+    """Obstacle and zone volumes, prepared once for many lines ([`build_volumes`][bvlos.plan.verify.build_volumes]).
 
     Attributes
     ----------
@@ -173,7 +173,8 @@ class Volumes:
     lower, upper
         float64 (q,): vertical limits of each zone, metres above ground (``-inf``/``inf`` = unlimited).
     obstacle_labels, zone_labels
-        :class:`VolumeLabels` (p,), (q,): the names used in messages, e.g. ``"building way/123"``,
+        [`VolumeLabels`][bvlos.plan.verify.VolumeLabels] (p,), (q,): the names used in messages, e.g. ``"building
+        way/123"``,
         ``"zone 'EFR12'"`` (``labels[i]``, made when asked for).
     horizontal_clearance_m, clearance_m, zone_buffer_m
         The clearances, metres.
@@ -240,7 +241,8 @@ def volume_labels(gdf: pd.DataFrame, noun: str) -> NDArray[np.object_]:
 
 
 class VolumeLabels:
-    """The :func:`volume_labels` of a table's rows, each made when it is asked for: a city has 10⁵ obstacles
+    """The [`volume_labels`][bvlos.plan.verify.volume_labels] of a table's rows, each made when it is asked for: a city
+    has 10⁵ obstacles
     and a report names a few."""
 
     def __init__(self, gdf: pd.DataFrame, noun: str) -> None:
@@ -321,7 +323,7 @@ def build_volumes(
     zone_buffer_m: float = 0.0,
     missing_height_m: float | None = None,
 ) -> Volumes:
-    """Obstacle and zone volumes in ``crs``, ready for :func:`verify_line`.
+    """Obstacle and zone volumes in ``crs``, ready for [`verify_line`][bvlos.plan.verify.verify_line].
 
     Parameters
     ----------
@@ -329,13 +331,14 @@ def build_volumes(
         Footprints (polygons; any CRS, reprojected to ``crs``) with ``height`` (metres above
         ground of the tallest top), optionally ``min_height`` (metres; the floor of a part that
         starts above ground; NaN, ≤ 0 or ≥ height = from the ground), and for the labels
-        ``label`` or ``kind``/``building``/``osm_type``/``osm_id``/``name`` (:func:`volume_labels`).
-        Buildings and other obstacles may be concatenated into one table.
+        ``label`` or ``kind``/``building``/``osm_type``/``osm_id``/``name``
+        ([`volume_labels`][bvlos.plan.verify.volume_labels]). Buildings and other obstacles may be concatenated into one
+        table.
     zones
         Zone shapes (any CRS) with optional ``lower_m``/``upper_m`` (metres above ground, NaN =
         unlimited), ``blocks`` (False rows are skipped, a missing value blocks) and ``name``.
     crs
-        The projected CRS of the lines (the grid's), anything :class:`pyproj.CRS` accepts.
+        The projected CRS of the lines (the grid's), anything `pyproj.CRS` accepts.
     horizontal_clearance_m, clearance_m
         Obstacle footprints are buffered by the first; the second is added above the top and
         taken off the floor. Metres, ≥ 0.
@@ -343,8 +346,8 @@ def build_volumes(
         Zones are buffered by it, metres, ≥ 0.
     missing_height_m
         The height of an obstacle whose ``height`` is NaN; None (default) makes such a row an
-        :class:`~bvlos.errors.InputError` naming it: an obstacle of unknown height cannot be
-        verified, and the height rules of :mod:`bvlos.ingest.heights` never leave one.
+        [`InputError`][bvlos.errors.InputError] naming it: an obstacle of unknown height cannot be
+        verified, and the height rules of [`bvlos.ingest.heights`][bvlos.ingest.heights] never leave one.
 
     Raises
     ------
@@ -659,7 +662,7 @@ def verify_line(
     line
         float64 (k, 3), k ≥ 2: ``x, y`` in ``volumes.crs`` (metres), altitude metres above ground.
     volumes
-        From :func:`build_volumes`.
+        From [`build_volumes`][bvlos.plan.verify.build_volumes].
     takeoff_legs, landing_legs
         Leg indices (negative from the end: ``landing_legs=(-1,)``) exempt from the altitude bounds
         and checked against the bare obstacles (see the module docstring).

@@ -1,14 +1,19 @@
-"""The whole job as one call: :func:`plan_area` reads an area's sources, builds its layers, towers and
-graph, solves every mission, and returns an :class:`AreaPlan`; :func:`bvlos.export.write_outputs`
-writes it. :func:`build_area_layers` stops before the graph (the layers, towers, pairs and coverage).
-:func:`plan_area` is three parts in a row, which :mod:`bvlos.workflow.batch` runs as Dask tasks of their own:
-:func:`build_plan_stages` (read to graph), :func:`plan_missions` (search, fly, assess: any subset of the
-missions, e.g. one :func:`start_groups` group) and :func:`assemble_plan`.
+"""The whole job as one call: [`plan_area`][bvlos.workflow.area_plan.plan_area] reads an area's sources, builds its
+layers, towers and graph, solves every mission, and returns an [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan];
+[`bvlos.write_outputs`][bvlos.export.outputs.write_outputs] writes it.
+[`build_area_layers`][bvlos.workflow.area_plan.build_area_layers] stops before the graph (the layers, towers, pairs and
+coverage). [`plan_area`][bvlos.workflow.area_plan.plan_area] is three parts in a row, which
+[`bvlos.workflow.batch`][bvlos.workflow.batch] runs as Dask tasks of their own:
+[`build_plan_stages`][bvlos.workflow.area_plan.build_plan_stages] (read to graph),
+[`plan_missions`][bvlos.workflow.area_plan.plan_missions] (search, fly, assess: any subset of the missions, e.g. one
+[`start_groups`][bvlos.workflow.area_plan.start_groups] group) and
+[`assemble_plan`][bvlos.workflow.area_plan.assemble_plan].
 
-Progress. Both take ``progress``, a callable ``progress(stage, done, total)`` (:data:`Progress`): it is
-called with ``done = 0`` when a stage starts, ``done = total`` when it ends, and in between for stages
-made of steps (``search``: missions solved). Stages, in order: :data:`PROGRESS_STAGES`. The library never
-prints; the command line turns the calls into progress bars on a terminal.
+Progress. Both take ``progress``, a callable ``progress(stage, done, total)``
+([`Progress`][bvlos.workflow.area_plan.Progress]): it is called with ``done = 0`` when a stage starts, ``done = total``
+when it ends, and in between for stages made of steps (``search``: missions solved). Stages, in order:
+[`PROGRESS_STAGES`][bvlos.workflow.area_plan.PROGRESS_STAGES]. The library never prints; the command line turns the
+calls into progress bars on a terminal.
 """
 
 from __future__ import annotations
@@ -51,7 +56,7 @@ log = logging.getLogger(__name__)
 #: ``progress(stage, done, total)``: see the module docstring.
 Progress = Callable[[str, int, int], None]
 
-#: The stages :func:`plan_area` reports, with what they do (``write`` is :func:`bvlos.write_outputs`'s).
+#: The stages `plan_area` reports, with what they do (``write`` is `bvlos.write_outputs`'s).
 PROGRESS_STAGES = {
     "read": "reading the sources",
     "layers": "rasterising the layers",
@@ -62,7 +67,7 @@ PROGRESS_STAGES = {
     "fly": "flying and verifying the routes",
     "write": "writing the outputs",
 }
-#: The stages of an :class:`AreaLayers` (:func:`build_area_layers`), the first of :data:`PROGRESS_STAGES`.
+#: The stages of an `AreaLayers` (`build_area_layers`), the first of `PROGRESS_STAGES`.
 LAYER_STAGES = ("read", "layers", "towers", "pairs")
 
 
@@ -84,9 +89,10 @@ class Coverage:
 
 @dataclass(frozen=True)
 class AreaLayers:
-    """What :func:`build_area_layers` computed for one area, everything up to the graph (``bvlos layers``); an
-    :class:`AreaPlan` holds one as its :attr:`~AreaPlan.area_layers`. :func:`bvlos.write_outputs` writes the
-    layer outputs of this part, of a plan or not.
+    """What [`build_area_layers`][bvlos.workflow.area_plan.build_area_layers] computed for one area, everything up to
+    the graph (``bvlos layers``); an [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] holds one as its
+    [`area_layers`][bvlos.workflow.area_plan.AreaPlan.area_layers].
+    [`bvlos.write_outputs`][bvlos.export.outputs.write_outputs] writes the layer outputs of this part, of a plan or not.
 
     Attributes
     ----------
@@ -106,7 +112,7 @@ class AreaLayers:
         seconds per stage (``read``, ``layers``, ``towers``, ``pairs``).
     cache_hits
         with a stage cache: stage name -> True when reused, False when built (see
-        :mod:`bvlos.workflow.cache`, whose stages are all of this part); empty without one.
+        [`bvlos.workflow.cache`][bvlos.workflow.cache], whose stages are all of this part); empty without one.
     """
 
     area: Area
@@ -124,12 +130,13 @@ class AreaLayers:
 
     @property
     def area_layers(self) -> AreaLayers:
-        """Itself: the layers part, as :attr:`AreaPlan.area_layers` is a plan's."""
+        """Itself: the layers part, as [`AreaPlan.area_layers`][bvlos.workflow.area_plan.AreaPlan.area_layers] is a
+        plan's."""
         return self
 
     @property
     def planning(self) -> Planning | None:
-        """None: nothing was planned (a plan's is :attr:`AreaPlan.planning`)."""
+        """None: nothing was planned (a plan's is [`AreaPlan.planning`][bvlos.workflow.area_plan.AreaPlan.planning])."""
         return None
 
 
@@ -141,9 +148,10 @@ class Planning:
     ----------
     search
         the implicit dependability graph the missions were solved on
-        (:func:`bvlos.build_area_graph` builds the explicit CSR graph, with equal routes).
+        ([`bvlos.build_area_graph`][bvlos.workflow.missions.build_area_graph] builds the explicit CSR graph, with equal
+        routes).
     results
-        one :class:`~bvlos.plan.results.MissionResult` per mission, in the area file's order.
+        one [`MissionResult`][bvlos.plan.results.MissionResult] per mission, in the area file's order.
     """
 
     search: ImplicitGraph
@@ -157,18 +165,21 @@ class Planning:
 
 @dataclass(frozen=True)
 class AreaPlan:
-    """Everything :func:`plan_area` computed for one area: its layers part and its planning part.
+    """Everything [`plan_area`][bvlos.workflow.area_plan.plan_area] computed for one area: its layers part and its
+    planning part.
 
     The attributes of both parts read as the plan's own: ``plan.grid``, ``plan.area``, ``plan.inputs``,
     ``plan.layers``, ``plan.towers``, ``plan.cube_towers``, ``plan.coverage`` and ``plan.cache_hits`` are those of
-    :attr:`area_layers`; ``plan.search``, ``plan.results`` and ``plan.all_routed`` those of :attr:`planning`.
+    `area_layers`; ``plan.search``, ``plan.results`` and ``plan.all_routed`` those of `planning`.
 
     Attributes
     ----------
     area_layers
-        the area file, sources, layers, towers, pairs and coverage (:class:`AreaLayers`).
+        the area file, sources, layers, towers, pairs and coverage
+        ([`AreaLayers`][bvlos.workflow.area_plan.AreaLayers]).
     planning
-        the graph the missions were solved on and one result per mission (:class:`Planning`).
+        the graph the missions were solved on and one result per mission
+        ([`Planning`][bvlos.workflow.area_plan.Planning]).
     timings
         seconds per stage of the whole run (``read``, ``layers``, ``towers``, ``pairs``, ``graph``, ``search``,
         ``fly``).
@@ -240,7 +251,7 @@ def _sources_and_layers(
     stages: AreaStages, timings: dict[str, float], progress: Progress | None
 ) -> tuple[Inputs, Layers, Towers]:
     """read_inputs, build_layers and build_towers, each reused from the cache when its inputs are unchanged
-    (:mod:`bvlos.workflow.cache`); without a cache, the plain calls."""
+    ([`bvlos.workflow.cache`][bvlos.workflow.cache]); without a cache, the plain calls."""
     with _timed(timings, "read", progress):
         inputs = stages.read_inputs()
     with _timed(timings, "layers", progress):
@@ -259,11 +270,11 @@ def build_area_layers(
     Parameters
     ----------
     area
-        an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+        an [`Area`][bvlos.config.area.Area], or the path of an area file (TOML).
     progress
         called as ``progress(stage, done, total)`` (module docstring), or None.
     max_memory_bytes
-        as for :func:`plan_area`.
+        as for [`plan_area`][bvlos.workflow.area_plan.plan_area].
 
     Raises
     ------
@@ -298,14 +309,14 @@ def plan_area(
     Parameters
     ----------
     area
-        an :class:`~bvlos.config.area.Area`, or the path of an area file (TOML).
+        an [`Area`][bvlos.config.area.Area], or the path of an area file (TOML).
     progress
         called as ``progress(stage, done, total)`` (module docstring), or None.
     max_memory_bytes
-        refuse a plan whose estimated memory (:mod:`bvlos.workflow.estimate`) exceeds this; None: the memory
-        available on the machine.
+        refuse a plan whose estimated memory ([`bvlos.workflow.estimate`][bvlos.workflow.estimate]) exceeds this; None:
+        the memory available on the machine.
     cache
-        a :class:`~bvlos.workflow.cache.StageCache` or its folder (e.g. ``build/cache/stages``):
+        a [`StageCache`][bvlos.workflow.cache.StageCache] or its folder (e.g. ``build/cache/stages``):
         the read, layer, tower and pair stages whose inputs are unchanged are reused from it, the
         others built and stored. None (default): everything is built.
 
@@ -313,7 +324,7 @@ def plan_area(
     -------
     AreaPlan
         layers, towers, graph, one result per mission (a route or the reason there is none) and
-        the coverage; write it with :func:`bvlos.write_outputs`.
+        the coverage; write it with [`bvlos.write_outputs`][bvlos.export.outputs.write_outputs].
 
     Raises
     ------
@@ -334,18 +345,19 @@ def plan_area(
 # (bvlos.workflow.batch runs them as Dask tasks of their own: the stages once, each start group apart, one writer)
 @dataclass(frozen=True)
 class PlanStages:
-    """What :func:`plan_area` builds before it solves a mission: everything every mission's search reads.
+    """What [`plan_area`][bvlos.workflow.area_plan.plan_area] builds before it solves a mission: everything every
+    mission's search reads.
 
     Attributes
     ----------
     area, inputs, layers, towers, cube_towers, search
-        as in :class:`AreaPlan`.
+        as in [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan].
     ends
         the checked ends of every mission, in the area file's order.
     timings
         seconds of the stages ``read`` to ``graph``.
     cache_hits
-        as :attr:`AreaPlan.cache_hits`.
+        as [`AreaPlan.cache_hits`][bvlos.workflow.area_plan.AreaPlan.cache_hits].
     """
 
     area: Area
@@ -366,7 +378,8 @@ def build_plan_stages(
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
 ) -> PlanStages:
-    """The stages ``read`` to ``graph`` of :func:`plan_area` (same parameters and errors), the missions checked.
+    """The stages ``read`` to ``graph`` of [`plan_area`][bvlos.workflow.area_plan.plan_area] (same parameters and
+    errors), the missions checked.
 
     With a ``cache`` whose entries are all present, every array of the result is a read-only memory map
     of the cache's ``.npy`` files: processes of one machine that load the same area share those pages.
@@ -391,7 +404,7 @@ def build_plan_stages(
 
 def start_groups(stages: PlanStages) -> list[tuple[int, ...]]:
     """Indices of the missions (into ``area.missions``) that share a start cube, one tuple per distinct start, in
-    the order of their first mission: the searches of :func:`~bvlos.workflow.missions.solve_missions`."""
+    the order of their first mission: the searches of [`solve_missions`][bvlos.workflow.missions.solve_missions]."""
     return [tuple(g) for g in group_by_start(stages.area.grid, stages.ends)]
 
 
@@ -403,22 +416,24 @@ def plan_missions(
     timings: dict[str, float] | None = None,
     threads: int | None = None,
 ) -> list[MissionResult]:
-    """Solve, fly and assess the given missions on the stages: the ``search`` and ``fly`` stages of :func:`plan_area`.
+    """Solve, fly and assess the given missions on the stages: the ``search`` and ``fly`` stages of
+    [`plan_area`][bvlos.workflow.area_plan.plan_area].
 
     Parameters
     ----------
     stages
-        from :func:`build_plan_stages`; only read.
+        from [`build_plan_stages`][bvlos.workflow.area_plan.build_plan_stages]; only read.
     missions
         indices into ``stages.area.missions`` (default: all). Each mission's result depends on that
-        mission alone, so solving a :func:`start_groups` group apart gives its missions' results of the whole.
+        mission alone, so solving a [`start_groups`][bvlos.workflow.area_plan.start_groups] group apart gives its
+        missions' results of the whole.
     progress
-        as for :func:`plan_area` (``search``: missions solved, then ``fly``).
+        as for [`plan_area`][bvlos.workflow.area_plan.plan_area] (``search``: missions solved, then ``fly``).
     timings
         when given, the seconds of ``search`` and ``fly`` are added to it.
     threads
-        searches at once (``workers`` of :func:`~bvlos.workflow.missions.solve_missions`; default: the cores);
-        the results do not depend on it.
+        searches at once (``workers`` of [`solve_missions`][bvlos.workflow.missions.solve_missions]; default: the
+        cores); the results do not depend on it.
 
     Returns
     -------
@@ -456,7 +471,8 @@ def assemble_plan(
     timings: dict[str, float] | None = None,
     cache_hits: dict[str, bool] | None = None,
 ) -> AreaPlan:
-    """The :class:`AreaPlan` of the stages and one result per mission, in the area file's order.
+    """The [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] of the stages and one result per mission, in the area file's
+    order.
 
     ``timings`` and ``cache_hits`` default to the stages' (pass the ones of the run that built them).
     """

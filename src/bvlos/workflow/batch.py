@@ -1,38 +1,41 @@
 """Batch runs: many areas, each planned and written into its own folder, one after the other or on Dask.
 
-:func:`plan_batch` plans every area file with :func:`~bvlos.workflow.area_plan.plan_area` (reusing
-unchanged stages from a :class:`~bvlos.workflow.cache.StageCache`), writes each plan into
-``out_dir/<area name>/`` with the writer it is given (:func:`bvlos.write_outputs`: this module sits
-below :mod:`bvlos.export` and does not import it), and ``out_dir/batch_summary.csv`` with one row
-per mission (or one per area that failed: :mod:`bvlos.workflow.outcomes`). A failure never stops the
-batch: each area ends as ``ok``, ``no_route``, ``rejected`` (a mission status of a later verification
-stage) or ``error`` with its one-line reason.
+[`plan_batch`][bvlos.workflow.batch.plan_batch] plans every area file with
+[`plan_area`][bvlos.workflow.area_plan.plan_area] (reusing unchanged stages from a
+[`StageCache`][bvlos.workflow.cache.StageCache]), writes each plan into ``out_dir/<area name>/`` with the writer it is
+given ([`bvlos.write_outputs`][bvlos.export.outputs.write_outputs]: this module sits below
+[`bvlos.export`][bvlos.export] and does not import it), and ``out_dir/batch_summary.csv`` with one row per mission (or
+one per area that failed: [`bvlos.workflow.outcomes`][bvlos.workflow.outcomes]). A failure never stops the batch: each
+area ends as ``ok``, ``no_route``, ``rejected`` (a mission status of a later verification stage) or ``error`` with its
+one-line reason.
 
 Execution
 ---------
-- serially in this process (``workers=1``, or when :mod:`distributed` is not installed);
-- on a :class:`distributed.LocalCluster` started for the batch (``workers=N``, default: as many as
+- serially in this process (``workers=1``, or when `distributed` is not installed);
+- on a `distributed.LocalCluster` started for the batch (``workers=N``, default: as many as
   the machine has cores, at most one per area), one process per worker, one thread each;
-- on an existing cluster (``scheduler="tcp://host:8786"`` or a :class:`distributed.Client`); its
+- on an existing cluster (``scheduler="tcp://host:8786"`` or a `distributed.Client`); its
   workers need bvlos installed and the area files, their sources and ``out_dir`` at the same paths.
 
-One area per task, placed on a machine by its memory estimate (:mod:`bvlos.workflow.placement`: two
-large areas are never planned at once on one machine). The outputs are the same as a serial run's, byte
+One area per task, placed on a machine by its memory estimate ([`bvlos.workflow.placement`][bvlos.workflow.placement]:
+two large areas are never planned at once on one machine). The outputs are the same as a serial run's, byte
 for byte (only the ``seconds`` column of the summary differs).
 
 Missions as tasks of their own
 ------------------------------
-On Dask with a stage cache, an area whose missions start from :data:`MIN_START_GROUPS` or more distinct
-cubes may run as several tasks (``mission_tasks`` of :func:`plan_batch`; by default when its starts ×
-cubes reach :data:`MIN_SEARCH_WORK`, the cluster has more than one worker thread and, when the area
-starts, fewer areas wait than it has other threads): :func:`prepare_area` builds or reuses the stages
-into the cache; :func:`plan_start_group` tasks, each with whole start groups (:func:`bundle`: at most
-:data:`TASKS_PER_THREAD` per worker thread of the machine), load them read-only (memory maps: the workers
-of one machine share the pages) and solve, fly and assess their missions; :func:`write_prepared` (the
-area's one writer) assembles the plan in the area file's order and writes it. All of them run on the
-machine the area was placed on: the first mission task in the area's own slot, each further one at once
-only with a free slot and the graph part of the area's exact estimate within that machine's budget. The
-outputs are those of :func:`plan_one`, byte for byte.
+On Dask with a stage cache, an area whose missions start from
+[`MIN_START_GROUPS`][bvlos.workflow.batch.MIN_START_GROUPS] or more distinct cubes may run as several tasks
+(``mission_tasks`` of [`plan_batch`][bvlos.workflow.batch.plan_batch]; by default when its starts × cubes reach
+[`MIN_SEARCH_WORK`][bvlos.workflow.batch.MIN_SEARCH_WORK], the cluster has more than one worker thread and, when the
+area starts, fewer areas wait than it has other threads): [`prepare_area`][bvlos.workflow.batch.prepare_area] builds or
+reuses the stages into the cache; [`plan_start_group`][bvlos.workflow.batch.plan_start_group] tasks, each with whole
+start groups ([`bundle`][bvlos.workflow.batch.bundle]: at most
+[`TASKS_PER_THREAD`][bvlos.workflow.batch.TASKS_PER_THREAD] per worker thread of the machine), load them read-only
+(memory maps: the workers of one machine share the pages) and solve, fly and assess their missions;
+[`write_prepared`][bvlos.workflow.batch.write_prepared] (the area's one writer) assembles the plan in the area file's
+order and writes it. All of them run on the machine the area was placed on: the first mission task in the area's own
+slot, each further one at once only with a free slot and the graph part of the area's exact estimate within that
+machine's budget. The outputs are those of [`plan_one`][bvlos.workflow.batch.plan_one], byte for byte.
 """
 
 from __future__ import annotations
@@ -71,7 +74,7 @@ log = logging.getLogger(__name__)
 
 #: Seconds to wait for the first worker of a cluster (and to reach its scheduler).
 WORKER_TIMEOUT_S = 30
-#: Distinct mission starts (searches) from which an area on Dask may run its missions as tasks (:func:`plan_batch`).
+#: Distinct mission starts (searches) from which an area on Dask may run its missions as tasks (`plan_batch`).
 MIN_START_GROUPS = 2
 #: Searches × cubes from which an area is split by default: about 10 s of search at the ~0.5 µs per cube and start
 #: measured on the sample Helsinki area (218,280 cubes, 3 starts: 0.35 s), against a few seconds of overhead (a
@@ -80,9 +83,9 @@ MIN_SEARCH_WORK = 20_000_000
 #: Mission tasks per worker thread of the area's machine at most: starts are bundled into that many tasks.
 TASKS_PER_THREAD = 2
 
-#: ``write(plan, folder)``: writes one area's outputs (:func:`bvlos.write_outputs`).
+#: ``write(plan, folder)``: writes one area's outputs (`bvlos.write_outputs`).
 Writer = Callable[[AreaPlan, Path], object]
-#: ``on_task(description, done, submitted)``: after each Dask task (:func:`plan_batch`).
+#: ``on_task(description, done, submitted)``: after each Dask task (`plan_batch`).
 TaskProgress = Callable[[str, int, int], None]
 
 
@@ -90,7 +93,7 @@ TaskProgress = Callable[[str, int, int], None]
 def plan_one(file: str, out_dir: str, cache: str | None, write: Writer) -> AreaOutcome:
     """Plan one area file and write it into ``out_dir/<name>/``; every failure becomes an ``error`` outcome.
 
-    The task of :func:`plan_batch` (serial and on Dask): arguments are plain strings and a
+    The task of [`plan_batch`][bvlos.workflow.batch.plan_batch] (serial and on Dask): arguments are plain strings and a
     module-level function, so that it pickles by reference.
     """
     t0 = time.perf_counter()
@@ -107,21 +110,23 @@ def plan_one(file: str, out_dir: str, cache: str | None, write: Writer) -> AreaO
 # ------------------------------------------------------------------------------ one area as several tasks
 @dataclass(frozen=True)
 class PreparedArea:
-    """An area whose stages :func:`prepare_area` built into the stage cache, to be planned one start group per task.
+    """An area whose stages [`prepare_area`][bvlos.workflow.batch.prepare_area] built into the stage cache, to be
+    planned one start group per task.
 
     Attributes
     ----------
     file, name
         the area file and the area's name.
     groups
-        mission indices per distinct start (:func:`~bvlos.workflow.area_plan.start_groups`).
+        mission indices per distinct start ([`start_groups`][bvlos.workflow.area_plan.start_groups]).
     cache_hits, timings
-        of the stages as :func:`prepare_area` built or reused them (the plan reports these).
+        of the stages as [`prepare_area`][bvlos.workflow.batch.prepare_area] built or reused them (the plan reports
+        these).
     search_bytes
         bytes a start group's task needs beyond the shared, memory-mapped stages: the search graph's part of the
-        area's exact estimate (:attr:`~bvlos.plan.estimate.MemoryEstimate.graph_bytes`).
+        area's exact estimate ([`graph_bytes`][bvlos.plan.estimate.MemoryEstimate.graph_bytes]).
     seconds
-        wall time of :func:`prepare_area`.
+        wall time of [`prepare_area`][bvlos.workflow.batch.prepare_area].
     """
 
     file: str
@@ -135,7 +140,8 @@ class PreparedArea:
 
 @dataclass(frozen=True)
 class GroupResult:
-    """What :func:`plan_start_group` returns: the results of its missions, or the one-line error."""
+    """What [`plan_start_group`][bvlos.workflow.batch.plan_start_group] returns: the results of its missions, or the
+    one-line error."""
 
     missions: tuple[int, ...]
     results: tuple[MissionResult, ...] = ()
@@ -166,8 +172,11 @@ def prepare_area(
     file: str, out_dir: str, cache: str, write: Writer, min_groups: int = MIN_START_GROUPS
 ) -> AreaOutcome | PreparedArea:
     """The first task of an area on Dask: its stages built into (or reused from) ``cache``, then either planned and
-    written here (fewer than ``min_groups`` distinct starts, or a failure: an :class:`AreaOutcome`) or left to one
-    :func:`plan_start_group` task per start and a :func:`write_prepared` task (a :class:`PreparedArea`)."""
+    written here (fewer than ``min_groups`` distinct starts, or a failure: an
+    [`AreaOutcome`][bvlos.workflow.outcomes.AreaOutcome]) or left to one
+    [`plan_start_group`][bvlos.workflow.batch.plan_start_group] task per start and a
+    [`write_prepared`][bvlos.workflow.batch.write_prepared] task (a
+    [`PreparedArea`][bvlos.workflow.batch.PreparedArea])."""
     t0 = time.perf_counter()
     name = None
     try:
@@ -191,14 +200,16 @@ def prepare_area(
 
 
 def _load_stages(file: str, cache: str) -> PlanStages:
-    """The stages of an area from the cache :func:`prepare_area` filled: read-only memory maps of its arrays
+    """The stages of an area from the cache [`prepare_area`][bvlos.workflow.batch.prepare_area] filled: read-only memory
+    maps of its arrays
     (a stage missing from it, e.g. after a failed store, is built again, with the same result)."""
     return build_plan_stages(read_area(file), cache=cache)
 
 
 def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupResult:
     """A mission task: the missions of one or more starts (indices into the area's missions, whole
-    :func:`~bvlos.workflow.area_plan.start_groups`) planned over the stages of ``cache``. Every failure becomes the
+    [`start_groups`][bvlos.workflow.area_plan.start_groups]) planned over the stages of ``cache``. Every failure becomes
+    the
     result's ``error``."""
     try:
         stages = _load_stages(file, cache)
@@ -215,7 +226,8 @@ def plan_start_group(file: str, cache: str, missions: tuple[int, ...]) -> GroupR
 def write_prepared(
     prepared: PreparedArea, out_dir: str, cache: str, write: Writer, *groups: GroupResult
 ) -> AreaOutcome:
-    """The last task of an area planned by start: the :class:`AreaPlan` of the stages and the groups' results in the
+    """The last task of an area planned by start: the [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] of the stages and
+    the groups' results in the
     area file's order, written into ``out_dir/<name>/`` (the area's only writer)."""
     t0 = time.perf_counter() - prepared.seconds
     try:
@@ -246,7 +258,7 @@ class _GroupError(BvlosError):
 
 # ------------------------------------------------------------------------------ the batch
 def dask_available() -> bool:
-    """Whether :mod:`distributed` (the ``bvlos[dask]`` extra) is installed."""
+    """Whether `distributed` (the ``bvlos[dask]`` extra) is installed."""
     return importlib.util.find_spec("distributed") is not None
 
 
@@ -307,29 +319,31 @@ def plan_batch(
     out_dir
         the batch folder.
     write
-        ``write(plan, folder)`` for each area: :func:`bvlos.write_outputs`.
+        ``write(plan, folder)`` for each area: [`bvlos.write_outputs`][bvlos.export.outputs.write_outputs].
     workers
         1: serially in this process. N > 1: a local Dask cluster of N worker processes (at most as many as
         tasks may run at once: one per area, or per start of an area that may run by start). None: as many as
         the machine has cores (serial when only one task could run: one area with one start, or without a
         cache; one core; or no Dask).
     scheduler
-        the address of a running Dask scheduler, or a :class:`distributed.Client`; ``workers`` is then
+        the address of a running Dask scheduler, or a `distributed.Client`; ``workers`` is then
         not used.
     cache
-        a :class:`~bvlos.workflow.cache.StageCache` or its folder (every worker must reach it), or None.
+        a [`StageCache`][bvlos.workflow.cache.StageCache] or its folder (every worker must reach it), or None.
     on_done
         ``on_done(outcome, done, total)`` after each area, in the order they finish (progress).
     log_level
         when given, the level of the ``bvlos`` loggers of worker processes, whose records are
         forwarded to this process's.
     mission_tasks
-        on Dask with a ``cache``: whether an area with :data:`MIN_START_GROUPS` or more distinct mission
-        starts plans its missions in tasks of their own (:func:`prepare_area`, :func:`plan_start_group`,
-        :func:`write_prepared`; module docstring). None (default): when its starts × cubes reach
-        :data:`MIN_SEARCH_WORK`, the cluster has more than one worker thread and fewer areas wait than it has
-        other threads when the area starts; True: whenever the cluster has more than one thread; False:
-        never (one task per area).
+        on Dask with a ``cache``: whether an area with [`MIN_START_GROUPS`][bvlos.workflow.batch.MIN_START_GROUPS] or
+        more distinct mission starts plans its missions in tasks of their own
+        ([`prepare_area`][bvlos.workflow.batch.prepare_area],
+        [`plan_start_group`][bvlos.workflow.batch.plan_start_group],
+        [`write_prepared`][bvlos.workflow.batch.write_prepared]; module docstring). None (default): when its starts ×
+        cubes reach [`MIN_SEARCH_WORK`][bvlos.workflow.batch.MIN_SEARCH_WORK], the cluster has more than one worker
+        thread and fewer areas wait than it has other threads when the area starts; True: whenever the cluster has more
+        than one thread; False: never (one task per area).
     on_task
         ``on_task(description, done, submitted)`` after each Dask task, in the order they finish (progress).
 
@@ -341,7 +355,7 @@ def plan_batch(
     Raises
     ------
     InputError
-        ``scheduler`` is given but :mod:`distributed` is not installed.
+        ``scheduler`` is given but `distributed` is not installed.
     ValueError
         ``workers`` < 1.
     """
@@ -383,7 +397,7 @@ def plan_batch(
 
 def _may_split(task: _Task, cache: str | None, mission_tasks: bool | None) -> bool:
     """Whether the area may run its missions as tasks of their own: a cache, several starts, and ``mission_tasks``
-    True, or None and at least :data:`MIN_SEARCH_WORK` searches × cubes."""
+    True, or None and at least [`MIN_SEARCH_WORK`][bvlos.workflow.batch.MIN_SEARCH_WORK] searches × cubes."""
     if cache is None or mission_tasks is False or task.starts < MIN_START_GROUPS:
         return False
     return bool(mission_tasks) or task.starts * task.cubes >= MIN_SEARCH_WORK
@@ -483,7 +497,7 @@ class _Split:
     task: _Task
     host: str
     prepared: PreparedArea
-    bundles: list[tuple[int, ...]]  # missions per task (:func:`bundle`)
+    bundles: list[tuple[int, ...]]  # missions per task (`bundle`)
     starts: list[int]  # starts per task
     queue: list[int]  # tasks not yet submitted
     futures: list[Any] = field(default_factory=list)
@@ -493,9 +507,9 @@ class _Split:
 class _DaskRun:
     """One batch on a Dask cluster: the tasks running (and where), the areas split by start, the progress.
 
-    Bookkeeping around ``client.submit``: :func:`_run_dask` starts the areas (:meth:`start_areas`) and the mission
-    tasks (:meth:`submit_groups`) the machines have room for, waits, and hands each finished task to
-    :meth:`finish`.
+    Bookkeeping around ``client.submit``: `_run_dask` starts the areas (`start_areas`) and the mission
+    tasks (`submit_groups`) the machines have room for, waits, and hands each finished task to
+    `finish`.
     """
 
     def __init__(
@@ -520,7 +534,7 @@ class _DaskRun:
     def submit(
         self, kind: str, task: _Task, host: str, extra: float, split: _Split | None, key: str, *args: Any
     ) -> Any:
-        """Submit a task of ``kind`` (:data:`_TASK_FUNCTIONS`) to the workers of ``host``; returns its future."""
+        """Submit a task of ``kind`` (`_TASK_FUNCTIONS`) to the workers of ``host``; returns its future."""
         fn = _TASK_FUNCTIONS[kind]
         task_key = f"bvlos-{kind}-{self.token}-{key}"
         workers = self.addresses[host]
@@ -623,7 +637,7 @@ class _DaskRun:
 
 
 def _wait_for_workers(client: Client) -> None:
-    """Wait up to :data:`WORKER_TIMEOUT_S` for the cluster's first worker."""
+    """Wait up to [`WORKER_TIMEOUT_S`][bvlos.workflow.batch.WORKER_TIMEOUT_S] for the cluster's first worker."""
     try:
         client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
     except TimeoutError:

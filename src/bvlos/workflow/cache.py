@@ -1,10 +1,13 @@
-"""A content-addressed store of the expensive stages of :func:`bvlos.plan_area`, and their keys.
+"""A content-addressed store of the expensive stages of [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area], and
+their keys.
 
-This module is the store (:class:`StageCache`: entries, their index and the checks before anything is loaded) and
-the key maths (:func:`canonical`, :func:`stage_key`, the digests, :func:`code_version`); the stage runner that
-builds or reuses each stage through it is :class:`bvlos.workflow.stage_runner.AreaStages`.
+This module is the store ([`StageCache`][bvlos.workflow.cache.StageCache]: entries, their index and the checks before
+anything is loaded) and the key maths ([`canonical`][bvlos.workflow.cache.canonical],
+[`stage_key`][bvlos.workflow.cache.stage_key], the digests, [`code_version`][bvlos.workflow.cache.code_version]); the
+stage runner that builds or reuses each stage through it is
+[`bvlos.workflow.stage_runner.AreaStages`][bvlos.workflow.stage_runner.AreaStages].
 
-Stages and what each one's key hashes (besides the stage name and :func:`code_version`)
+Stages and what each one's key hashes (besides the stage name and [`code_version`][bvlos.workflow.cache.code_version])
 --------------------------------------------------------------------------------------
 =================  ===================================================================  ===========
 stage              key                                                                  stored as
@@ -15,20 +18,20 @@ stage              key                                                          
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
                    ``true``), [no_fly], the grid; their sha256
 ``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight],     ``.npy`` (+
-                   the grid (everything :func:`~bvlos.workflow.layers.build_layers`     pickle of
+                   the grid (everything [`build_layers`][bvlos.workflow.layers.build_layers]     pickle of
                    makes without zones)                                                 the table)
 ``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``            ``.npy``
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
 ``pairs``          the sha256 of the free cubes and of every other layer array but the  ``.npy``
                    population and the ground risk; ``towers``' key; [link],
                    [handover], ``environment``, the grid (the
-                   :class:`~bvlos.plan.cubetowers.CubeTowers`)
+                   [`CubeTowers`][bvlos.plan.cubetowers.CubeTowers])
 =================  ===================================================================  ===========
 
-The implicit search graph over the pairs (:func:`~bvlos.workflow.missions.build_area_search`) is
+The implicit search graph over the pairs ([`build_area_search`][bvlos.workflow.missions.build_area_search]) is
 not stored: it takes about 10 ms for 36,000 cubes, less than reading it back.
 
-Keys are built by *exclusion*: a stage's key holds every field of the :class:`Area` except the
+Keys are built by *exclusion*: a stage's key holds every field of the [`Area`][bvlos.config.area.Area] except the
 ones listed as irrelevant to it, so a section the area file gains later invalidates every stage
 until it is listed (a miss, never a wrong hit). Changing a mission or the objective
 weights reuses every stage; touching a zone file (a change of its content: only the sha256
@@ -51,10 +54,10 @@ did not write itself (another user's, a copied-in folder, a truncated write) is 
 folder and renamed into place, so concurrent workers never see half an entry, and two that
 build the same entry keep the first.
 
-Warnings (:class:`~bvlos.errors.DataWarning` and the others) a stage emits are recorded in its index
-(:data:`WARNINGS_META`) and emitted again by the stage runner, with their category and message, whenever the
-entry is reused, so that a second ``bvlos route`` tells the same data problems as the first; its plain log lines
-are not repeated.
+Warnings ([`DataWarning`][bvlos.errors.DataWarning] and the others) a stage emits are recorded in its index
+([`WARNINGS_META`][bvlos.workflow.cache.WARNINGS_META]) and emitted again by the stage runner, with their category and
+message, whenever the entry is reused, so that a second ``bvlos route`` tells the same data problems as the first; its
+plain log lines are not repeated.
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ log = logging.getLogger(__name__)
 
 #: Where the stages are stored by default (beside the Overpass downloads of ``build/cache``).
 DEFAULT_ROOT = Path("build/cache/stages")
-#: The stages, in the order :func:`bvlos.plan_area` runs them.
+#: The stages, in the order `bvlos.plan_area` runs them.
 CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
 #: Version of the folder layout and index; entries of another format are misses.
 CACHE_FORMAT = 1
@@ -194,7 +197,8 @@ def layer_digest(value: Any) -> Any:
 
 def canonical(value: Any, memo: dict[str, str | None] | None = None) -> Any:
     """A JSON-able, deterministic form of a setting: dataclasses field by field, mappings sorted,
-    paths with the sha256 of the file (``memo``: see :func:`file_digest`), CRSs as WKT, arrays by digest.
+    paths with the sha256 of the file (``memo``: see [`file_digest`][bvlos.workflow.cache.file_digest]), CRSs as WKT,
+    arrays by digest.
 
     Raises
     ------
@@ -233,7 +237,7 @@ def canonical(value: Any, memo: dict[str, str | None] | None = None) -> Any:
 def area_settings(
     area: Area, ignore: tuple[str, ...] = (), memo: dict[str, str | None] | None = None
 ) -> dict[str, Any]:
-    """:func:`canonical` of ``area`` without the (dotted) fields in ``ignore``."""
+    """[`canonical`][bvlos.workflow.cache.canonical] of ``area`` without the (dotted) fields in ``ignore``."""
     out = canonical(area, memo)
     for name in ignore:
         *parents, last = name.split(".")
@@ -245,7 +249,8 @@ def area_settings(
 
 
 def stage_key(stage: str, **parts: Any) -> str:
-    """The key of a stage: sha256 (hex) of the stage name, :func:`code_version` and the canonical ``parts``."""
+    """The key of a stage: sha256 (hex) of the stage name, [`code_version`][bvlos.workflow.cache.code_version] and the
+    canonical ``parts``."""
     text = json.dumps(
         {"stage": stage, "code": code_version(), "format": CACHE_FORMAT, **{k: canonical(v) for k, v in parts.items()}},
         sort_keys=True,
@@ -306,19 +311,21 @@ class Entry:
         return pickle.loads(data)  # our own file: checked above
 
     def dataclass(self, cls: type[Any], grid: Grid) -> Any:
-        """The dataclass :meth:`StageCache.put_dataclass` stored, its grid field (if any) ``grid``.
+        """The dataclass [`StageCache.put_dataclass`][bvlos.workflow.cache.StageCache.put_dataclass] stored, its grid
+        field (if any) ``grid``.
 
         Raises
         ------
         CacheEntryError
-            a field missing from the entry, or a damaged file (:meth:`arrays`, :meth:`value`).
+            a field missing from the entry, or a damaged file (`arrays`, `value`).
         """
         extras = self.value() if _VALUE in self.index["files"] else {}
         return _from_arrays(cls, self.arrays(), self.index.get("meta", {}), extras, grid)
 
 
 class StageCache:
-    """The stage store under ``root`` (default :data:`DEFAULT_ROOT`): one folder per stage and key.
+    """The stage store under ``root`` (default [`DEFAULT_ROOT`][bvlos.workflow.cache.DEFAULT_ROOT]): one folder per
+    stage and key.
 
     Parameters
     ----------
@@ -435,7 +442,7 @@ def _save_npy(f: Any, a: NDArray[Any]) -> None:
 
 
 def as_cache(cache: StageCache | str | Path | None) -> StageCache | None:
-    """A :class:`StageCache` from a cache, a folder, or None (no cache)."""
+    """A [`StageCache`][bvlos.workflow.cache.StageCache] from a cache, a folder, or None (no cache)."""
     if cache is None or isinstance(cache, StageCache):
         return cache
     if isinstance(cache, str | Path):

@@ -1,48 +1,54 @@
 """What a plan will take, where the workflow needs to know it: the memory guard of ``plan_area``, the placement of a
-batch's areas and ``bvlos info``. The constants and the maths from sizes are :mod:`bvlos.plan.estimate`'s; this
-module applies them to an area, reads the machine's memory and refuses a plan too large for it.
+batch's areas and ``bvlos info``. The constants and the maths from sizes are
+[`bvlos.plan.estimate`][bvlos.plan.estimate]'s; this module applies them to an area, reads the machine's memory and
+refuses a plan too large for it.
 
 The memory guard
 ----------------
-:func:`plan_area` calls :func:`check_memory` twice, before anything large is allocated: once the area is read
-and the grid is known (:func:`estimate_memory` with no towers: the per-cube layers), and again once the layers
-and the towers are known (the (cell, tower) pairs and the graph). Both refuse with an
-:class:`~bvlos.errors.InputError` that gives the numbers and what to change.
+`plan_area` calls [`check_memory`][bvlos.workflow.estimate.check_memory] twice, before anything large is allocated: once
+the area is read and the grid is known ([`estimate_memory`][bvlos.workflow.estimate.estimate_memory] with no towers: the
+per-cube layers), and again once the layers and the towers are known (the (cell, tower) pairs and the graph). Both
+refuse with an [`InputError`][bvlos.errors.InputError] that gives the numbers and what to change.
 
-What is counted (MODEL.md §5 sizes; bytes per item of :mod:`bvlos.plan.estimate`, fitted to the peak
-RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of ``pipeline/bench_city.py``):
+What is counted ([model §5][model-graph] sizes; bytes per item of [`bvlos.plan.estimate`][bvlos.plan.estimate], fitted
+to the peak RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of ``pipeline/bench_city.py``):
 
 - cubes ``N = h·m·n``: the per-cube layers and their temporaries (no-fly, obstacle and free masks, ground risk
-  and safeness in float64, coverage): :data:`~bvlos.plan.estimate.BYTES_PER_CUBE`;
+  and safeness in float64, coverage): [`BYTES_PER_CUBE`][bvlos.plan.estimate.BYTES_PER_CUBE];
 - ground cells ``m·n``: the 2D layers (obstacle tops, population, rasterisation buffers):
-  :data:`~bvlos.plan.estimate.BYTES_PER_GROUND_CELL`;
-- pairs ``P``: the (cell, tower) pairs (:class:`~bvlos.plan.cubetowers.CubeTowers`), their link values, the
-  implicit search's column tables and per-pair temporaries: :data:`~bvlos.plan.estimate.BYTES_PER_PAIR_PAPER`
-  (physical model: :data:`~bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL`). Under the paper preset P is counted
-  exactly from the free cubes and the towers (each tower's square of side ``1 + 2z`` at level z, clipped to the
-  box: ``Σ_z (1+2z)²`` per tower inside, and fewer at the edge, :func:`bvlos.plan.estimate.count_pairs`); under
-  the physical model it is bounded by ``min(k, towers in range)`` per free cube (the same function);
-- the searches' buffers: :data:`~bvlos.plan.estimate.SEARCH_BYTES_PER_VERTEX` per vertex (``min(free cubes, P) +
-  P``) for each search held at once (one per distinct start, at most the cores), times the share of them it
-  writes (:func:`bvlos.plan.estimate.buffers_written`: all of them for a search expected to reach a quarter of
-  the box or more, else about that share);
-- a fixed :data:`~bvlos.plan.estimate.FIXED_BYTES` for what planning loads whatever the box (the numba-compiled
+  [`BYTES_PER_GROUND_CELL`][bvlos.plan.estimate.BYTES_PER_GROUND_CELL];
+- pairs ``P``: the (cell, tower) pairs ([`CubeTowers`][bvlos.plan.cubetowers.CubeTowers]), their link values, the
+  implicit search's column tables and per-pair temporaries:
+  [`BYTES_PER_PAIR_PAPER`][bvlos.plan.estimate.BYTES_PER_PAIR_PAPER] (physical model:
+  [`BYTES_PER_PAIR_PHYSICAL`][bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL]). Under the paper preset P is counted exactly
+  from the free cubes and the towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box: ``Σ_z
+  (1+2z)²`` per tower inside, and fewer at the edge,
+  [`bvlos.plan.estimate.count_pairs`][bvlos.plan.estimate.count_pairs]); under the physical model it is bounded by
+  ``min(k, towers in range)`` per free cube (the same function);
+- the searches' buffers: [`SEARCH_BYTES_PER_VERTEX`][bvlos.plan.estimate.SEARCH_BYTES_PER_VERTEX] per vertex (``min(free
+  cubes, P) + P``) for each search held at once (one per distinct start, at most the cores), times the share of them it
+  writes ([`bvlos.plan.estimate.buffers_written`][bvlos.plan.estimate.buffers_written]: all of them for a search
+  expected to reach a quarter of the box or more, else about that share);
+- a fixed [`FIXED_BYTES`][bvlos.plan.estimate.FIXED_BYTES] for what planning loads whatever the box (the numba-compiled
   search, GDAL drivers, scipy, matplotlib for the maps);
 - edges ``E = P·(2 + 26·φ)`` with φ the free share of the cubes (an up and a down edge per pair, and a move to
   each of the 26 neighbours that is free) are counted for the log, but cost nothing: ``plan_area`` searches the
-  implicit graph and never stores them (the explicit CSR graph of :func:`bvlos.build_area_graph` takes about
-  :data:`~bvlos.plan.estimate.BYTES_PER_EDGE` bytes per edge more).
+  implicit graph and never stores them (the explicit CSR graph of
+  [`bvlos.build_area_graph`][bvlos.workflow.missions.build_area_graph] takes about
+  [`BYTES_PER_EDGE`][bvlos.plan.estimate.BYTES_PER_EDGE] bytes per edge more).
 
 The limit is the machine's available memory (``MemAvailable`` of ``/proc/meminfo``) unless the caller gives one
 (``plan_area(..., max_memory_bytes=...)``, ``bvlos route --max-memory 4G``).
 
 Before any data is read
 -----------------------
-:func:`memory_estimate` bounds a plan from the area file alone, for placing a batch's areas on machines
-(:mod:`bvlos.workflow.placement`); :func:`area_estimate` reads the area file and its tower sources (not the
-buildings, zones or population) and estimates the pairs, the peak memory and the time of :func:`bvlos.plan_area`
-with :func:`bvlos.plan.estimate.estimate_area` (the free cubes' share taken as that of the benchmark city), for
-``bvlos info``.
+[`memory_estimate`][bvlos.workflow.estimate.memory_estimate] bounds a plan from the area file alone, for placing a
+batch's areas on machines ([`bvlos.workflow.placement`][bvlos.workflow.placement]);
+[`area_estimate`][bvlos.workflow.estimate.area_estimate] reads the area file and its tower sources (not the buildings,
+zones or population) and estimates the pairs, the peak memory and the time of
+[`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] with
+[`bvlos.plan.estimate.estimate_area`][bvlos.plan.estimate.estimate_area] (the free cubes' share taken as that of the
+benchmark city), for ``bvlos info``.
 """
 
 from __future__ import annotations
@@ -225,11 +231,11 @@ def check_memory(area: Area, est: MemoryEstimate, limit_bytes: int | None, stage
 def memory_estimate(area: Area) -> int:
     """Bytes planning ``area`` is expected to need at its peak, from the area file alone (no data read).
 
-    :func:`estimate_memory` of the grid (the fixed part and the layers), plus the pairs it cannot count before the
-    towers are read: every cube with the physical model's ``max_towers``
-    (:data:`~bvlos.plan.estimate.PAIRS_PER_CUBE` under the paper preset or ``"all"``) at the estimator's bytes per
-    pair. An upper bound for the box, by which a batch places its areas
-    (:class:`~bvlos.workflow.placement.MemoryPlanner`); :func:`plan_area` then checks the exact estimate once the
+    [`estimate_memory`][bvlos.workflow.estimate.estimate_memory] of the grid (the fixed part and the layers), plus the
+    pairs it cannot count before the towers are read: every cube with the physical model's ``max_towers``
+    ([`PAIRS_PER_CUBE`][bvlos.plan.estimate.PAIRS_PER_CUBE] under the paper preset or ``"all"``) at the estimator's
+    bytes per pair. An upper bound for the box, by which a batch places its areas
+    ([`MemoryPlanner`][bvlos.workflow.placement.MemoryPlanner]); `plan_area` then checks the exact estimate once the
     layers and towers are known.
     """
     est = estimate_memory(area)
@@ -288,7 +294,8 @@ class AreaEstimate:
 
 
 def area_estimate(area: Area | str | Path) -> AreaEstimate:
-    """Estimate what :func:`bvlos.plan_area` will take for an area, reading only its tower sources.
+    """Estimate what [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] will take for an area, reading only its
+    tower sources.
 
     Raises
     ------

@@ -1,5 +1,5 @@
 """Fly each route: the flown line (smoothed or not, with take-off and landing) and its verification
-against the original vector inputs (MODEL.md §9).
+against the original vector inputs ([model §9][model-flight]).
 
 Under the paper preset the flown line is the cell path itself (every cell centre), with no take-off
 or landing; it is still verified, with the paper's clearances. A route whose flown line fails is
@@ -115,8 +115,8 @@ def merge_short_legs(
     budget: float,
     score: Callable[[NDArray[np.float64]], LineCost],
 ) -> tuple[NDArray[np.float64], LineCost]:
-    """Drop waypoints next to a leg shorter than :data:`MIN_LEG_CELLS` cells while the leg that replaces
-    the two is valid (every cube it touches ``allowed``) and the line still scores at most ``budget``.
+    """Drop waypoints next to a leg shorter than [`MIN_LEG_CELLS`][bvlos.workflow.flight.MIN_LEG_CELLS] cells while the
+    leg that replaces the two is valid (every cube it touches ``allowed``) and the line still scores at most ``budget``.
 
     Waypoints are in cube units (float (j, 3)); the shortest legs are tried first.
     """

@@ -1,8 +1,8 @@
 """Read every source an area file names: OSM (file or Overpass), tower rows, zones, population.
 
-The raw readers of :mod:`bvlos.io` return tables as the files hold them; this stage calls them as
+The raw readers of [`bvlos.io`][bvlos.io] return tables as the files hold them; this stage calls them as
 the area file says and applies the per-record ingest rules (obstacle heights and footprints, OSM
-telecom sites as tower rows, the zone rules), so that :mod:`bvlos.workflow.layers` gets tables ready
+telecom sites as tower rows, the zone rules), so that [`bvlos.workflow.layers`][bvlos.workflow.layers] gets tables ready
 to rasterise.
 """
 
@@ -53,7 +53,7 @@ class Inputs:
     obstacles
         non-building obstacles with ``height`` (metres) and ``kind``, or None.
     zones
-        no-fly zone volumes (:data:`bvlos.io.zones.ZONE_COLUMNS`), WGS 84, or None.
+        no-fly zone volumes ([`bvlos.io.zones.ZONE_COLUMNS`][bvlos.io.zones.ZONE_COLUMNS]), WGS 84, or None.
     population
         a count raster, count polygons, or None.
     """
@@ -112,7 +112,7 @@ def cells_outside(grid: Grid, extent: tuple[float, float, float, float]) -> int:
 
 
 def warn_beyond_extent(grid: Grid, extent: tuple[float, float, float, float] | None, source: str, how: str) -> None:
-    """A :class:`~bvlos.errors.CoverageWarning` when the box reaches beyond what a source covers."""
+    """A [`CoverageWarning`][bvlos.errors.CoverageWarning] when the box reaches beyond what a source covers."""
     if extent is None:
         return
     outside = cells_outside(grid, extent)

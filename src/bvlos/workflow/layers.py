@@ -1,4 +1,5 @@
-"""The four layers on the box grid, built from what :func:`bvlos.workflow.inputs.read_inputs` read.
+"""The four layers on the box grid, built from what
+[`bvlos.workflow.inputs.read_inputs`][bvlos.workflow.inputs.read_inputs] read.
 
 Pure compute: obstacles (tallest top per ground cell), no-fly cubes, population and ground
 risk, the free cubes, and the towers serving the box.
@@ -45,7 +46,7 @@ LABEL_COLUMNS = ("osm_type", "osm_id", "name", "building", "building:part", "kin
 
 def obstacle_table(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | None) -> gpd.GeoDataFrame:
     """Buildings and other obstacles in one table in the grid's CRS: ``height`` (metres, the top),
-    the columns of :data:`LABEL_COLUMNS` they have, and their footprints."""
+    the columns of [`LABEL_COLUMNS`][bvlos.workflow.layers.LABEL_COLUMNS] they have, and their footprints."""
     tables = []
     if inputs.buildings is not None and heights is not None:
         b = inputs.buildings
@@ -136,7 +137,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
 
 def build_towers(area: Area, inputs: Inputs) -> Towers:
     """Towers serving the box: rows filtered, clustered into sites, merged per ground cell, kept
-    up to :attr:`Area.tower_reach` cells beyond the box edge."""
+    up to [`Area.tower_reach`][bvlos.config.area.Area.tower_reach] cells beyond the box edge."""
     opts = area.towers
     cells, dropped = filter_tower_rows(inputs.tower_rows, opts.filter)
     if any(dropped.values()):

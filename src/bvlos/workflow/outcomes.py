@@ -1,11 +1,13 @@
 """What a batch reports: one outcome per area and per mission, and the summary CSV of them.
 
-:func:`~bvlos.workflow.batch.plan_batch` turns each area into an :class:`AreaOutcome` (:func:`outcome_of` of its
-plan, or the one-line reason of its failure: :func:`failure_reason`) and writes ``out_dir/batch_summary.csv``
-(:func:`write_summary`): one row per mission (one per area that failed), :data:`SUMMARY_COLUMNS`, every value text.
-A mission is ``ok``, ``no_route`` or ``rejected`` (a mission status of a later verification stage); an area is its
-worst mission's status (:data:`STATUSES`), or ``error``. Identical runs write identical summaries but for the
-:data:`TIMING_COLUMNS`.
+[`plan_batch`][bvlos.workflow.batch.plan_batch] turns each area into an
+[`AreaOutcome`][bvlos.workflow.outcomes.AreaOutcome] ([`outcome_of`][bvlos.workflow.outcomes.outcome_of] of its plan, or
+the one-line reason of its failure: [`failure_reason`][bvlos.workflow.outcomes.failure_reason]) and writes
+``out_dir/batch_summary.csv`` ([`write_summary`][bvlos.workflow.outcomes.write_summary]): one row per mission (one per
+area that failed), [`SUMMARY_COLUMNS`][bvlos.workflow.outcomes.SUMMARY_COLUMNS], every value text. A mission is ``ok``,
+``no_route`` or ``rejected`` (a mission status of a later verification stage); an area is its worst mission's status
+([`STATUSES`][bvlos.workflow.outcomes.STATUSES]), or ``error``. Identical runs write identical summaries but for the
+[`TIMING_COLUMNS`][bvlos.workflow.outcomes.TIMING_COLUMNS].
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from bvlos.workflow.estimate import memory_estimate
 
 #: The file of the batch's summary in ``out_dir``.
 SUMMARY_NAME = "batch_summary.csv"
-#: Columns of the summary; :data:`TIMING_COLUMNS` are the ones that differ between identical runs.
+#: Columns of the summary; `TIMING_COLUMNS` are the ones that differ between identical runs.
 SUMMARY_COLUMNS = (
     "area", "area_file", "mission", "status", "reason", "dependability", "log10_dependability", "cost",
     "weighted_cost", "cells", "handovers", "reused", "seconds",
@@ -64,14 +66,14 @@ class AreaOutcome:
     missions
         one outcome per mission, in the area file's order.
     cache_hits
-        stage -> reused (see :attr:`AreaPlan.cache_hits`).
+        stage -> reused (see [`AreaPlan.cache_hits`][bvlos.workflow.area_plan.AreaPlan.cache_hits]).
     seconds
         wall time of planning and writing the area.
     memory_estimate
-        bytes (:func:`~bvlos.workflow.estimate.memory_estimate`), 0 when the file could not be read.
+        bytes ([`memory_estimate`][bvlos.workflow.estimate.memory_estimate]), 0 when the file could not be read.
     mission_tasks
-        the Dask tasks its missions were planned in (:func:`~bvlos.workflow.batch.plan_start_group`: whole start
-        groups each); 0 when the whole area was one task (serially, or an area not split).
+        the Dask tasks its missions were planned in ([`plan_start_group`][bvlos.workflow.batch.plan_start_group]: whole
+        start groups each); 0 when the whole area was one task (serially, or an area not split).
     """
 
     file: str
@@ -115,13 +117,13 @@ def failure_reason(exc: BaseException) -> str:
 
 
 def _worst(statuses: Sequence[str]) -> str:
-    """The worst of the statuses (:data:`STATUSES`), ``ok`` without any."""
+    """The worst of the statuses ([`STATUSES`][bvlos.workflow.outcomes.STATUSES]), ``ok`` without any."""
     rank = {s: i for i, s in enumerate(STATUSES)}
     return max(statuses, key=lambda s: rank.get(s, len(STATUSES)), default="ok")
 
 
 def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
-    """The :class:`AreaOutcome` of a planned area."""
+    """The [`AreaOutcome`][bvlos.workflow.outcomes.AreaOutcome] of a planned area."""
     missions = []
     for r in plan.results:
         route, reason = r.route, r.reason
@@ -169,7 +171,8 @@ def summary_rows(areas: Sequence[AreaOutcome]) -> list[dict[str, str]]:
 
 
 def write_summary(areas: Sequence[AreaOutcome], path: Path) -> None:
-    """``batch_summary.csv``: :data:`SUMMARY_COLUMNS`, one row per mission; written whole, then renamed into place."""
+    """``batch_summary.csv``: [`SUMMARY_COLUMNS`][bvlos.workflow.outcomes.SUMMARY_COLUMNS], one row per mission; written
+    whole, then renamed into place."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
     writer.writeheader()

@@ -1,5 +1,5 @@
 """The Pareto front of one mission: the non-dominated routes over (expected fatalities, link reliability, handovers,
-length) found by sweeping the objective weights of MODEL.md §5 .
+length) found by sweeping the objective weights of [model §5][model-graph] .
 
 The three factors live on scales far apart (per cube, ``-ln P_GS`` is about 10⁻¹⁰ while ``-ln L`` is 10⁻³ to 10),
 so one weight setting says little; the sweep runs Dijkstra under every setting of a grid (by default ``k_GS`` on a
@@ -7,9 +7,10 @@ log grid from 1 to 10¹⁴ and 0, against a few ``(k_LR, k_HSR)`` pairs) and kee
 on all four factors at once.
 
 Only the graph's weights change between settings, never the layers nor the (cube, tower) pairs: each setting
-rebuilds the implicit graph of :func:`bvlos.workflow.missions.build_area_search` (its per-pair weights, one
-``log`` per pair) on the plan's ``cube_towers`` and runs one search (:func:`bvlos.plan.search.solve_implicit`,
-the routes of the explicit graph of :func:`bvlos.plan.graph.build_graph` with the same weights).
+rebuilds the implicit graph of [`bvlos.workflow.missions.build_area_search`][bvlos.workflow.missions.build_area_search]
+(its per-pair weights, one ``log`` per pair) on the plan's ``cube_towers`` and runs one search
+([`bvlos.plan.search.solve_implicit`][bvlos.plan.search.solve_implicit], the routes of the explicit graph of
+[`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] with the same weights).
 """
 
 from __future__ import annotations
@@ -88,9 +89,10 @@ class ParetoRoute:
 def route_factors(plan: AreaPlan, result: MissionResult) -> dict[str, float]:
     """The factors of a flown route: the four of the front and the other products.
 
-    Expected fatalities are those of the flight along its flown line (:func:`bvlos.workflow.risk.flight_cells`),
-    over the plan's fatality-rate layer (``[risk]``), or the paper's R as a rate
-    (:func:`bvlos.workflow.risk.paper_rate`) without one.
+    Expected fatalities are those of the flight along its flown line
+    ([`bvlos.workflow.risk.flight_cells`][bvlos.workflow.risk.flight_cells]), over the plan's fatality-rate layer
+    (``[risk]``), or the paper's R as a rate ([`bvlos.workflow.risk.paper_rate`][bvlos.workflow.risk.paper_rate])
+    without one.
     """
     grid, layers, area, route = plan.grid, plan.layers, plan.area, result.route
     assert route is not None
@@ -158,15 +160,17 @@ def route_under(plan: AreaPlan, objective: Objective, start_flat: int, goal_flat
 
 
 def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] | None = None) -> list[ParetoRoute]:
-    """The non-dominated routes of ``mission`` over the weight settings ``objectives`` (:func:`weight_grid`).
+    """The non-dominated routes of ``mission`` over the weight settings ``objectives``
+    ([`weight_grid`][bvlos.workflow.pareto.weight_grid]).
 
-    One search per setting on the plan's pairs with that setting's weights (:func:`route_under`); every
-    distinct route (cubes and towers) is then
-    flown and verified as the plan's routes are (:func:`bvlos.workflow.flight.fly_missions`, smoothed under
-    the setting that found it first, so the flown line keeps what the weights asked for) and measured
-    (:func:`route_factors`); routes that fail verification or ``[risk] max_igrc`` are left out, routes with
-    equal factors are one (the first found). The settings take the area's flight costs (``distance_per_km``,
-    ``climb_per_100m``).
+    One search per setting on the plan's pairs with that setting's weights
+    ([`route_under`][bvlos.workflow.pareto.route_under]); every distinct route (cubes and towers) is then
+    flown and verified as the plan's routes are
+    ([`bvlos.workflow.flight.fly_missions`][bvlos.workflow.flight.fly_missions], smoothed under the setting that found
+    it first, so the flown line keeps what the weights asked for) and measured
+    ([`route_factors`][bvlos.workflow.pareto.route_factors]); routes that fail verification or ``[risk] max_igrc`` are
+    left out, routes with equal factors are one (the first found). The settings take the area's flight costs
+    (``distance_per_km``, ``climb_per_100m``).
 
     Raises
     ------

@@ -1,12 +1,14 @@
 """Where and how many: the memory planning of a batch's areas across the machines of a Dask cluster.
 
-Each area has an estimate from its area file alone (:func:`bvlos.workflow.estimate.memory_estimate`, an upper bound
-for its box). A machine has a budget (:data:`MEMORY_FRACTION` of its memory on a local cluster, the sum of its
-workers' ``memory_limit`` on another: :func:`cluster_hosts`) and slots (its worker threads). The
-:class:`MemoryPlanner` starts an area on a machine only while the estimates of the areas running there, its own
-included, stay within the budget, so two large areas are never planned at once on one machine; an area larger
-than every budget runs alone on the largest machine. :func:`local_cluster_size` sizes the local cluster of a
-batch from the machine and the estimates.
+Each area has an estimate from its area file alone
+([`bvlos.workflow.estimate.memory_estimate`][bvlos.workflow.estimate.memory_estimate], an upper bound for its box). A
+machine has a budget ([`MEMORY_FRACTION`][bvlos.workflow.placement.MEMORY_FRACTION] of its memory on a local cluster,
+the sum of its workers' ``memory_limit`` on another: [`cluster_hosts`][bvlos.workflow.placement.cluster_hosts]) and
+slots (its worker threads). The [`MemoryPlanner`][bvlos.workflow.placement.MemoryPlanner] starts an area on a machine
+only while the estimates of the areas running there, its own included, stay within the budget, so two large areas are
+never planned at once on one machine; an area larger than every budget runs alone on the largest machine.
+[`local_cluster_size`][bvlos.workflow.placement.local_cluster_size] sizes the local cluster of a batch from the machine
+and the estimates.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ MEMORY_FRACTION = 0.8
 
 class MemoryPlanner:
     """Which machine may start an area now: a free slot, and the estimates of its running areas
-    plus the new one within its budget. Pure bookkeeping; :func:`~bvlos.workflow.batch.plan_batch`
+    plus the new one within its budget. Pure bookkeeping; [`plan_batch`][bvlos.workflow.batch.plan_batch]
     submits.
 
     Parameters
@@ -66,7 +68,7 @@ class MemoryPlanner:
         self.running[host] += 1
 
     def finish(self, host: str, estimate: float) -> None:
-        """Give back what :meth:`start` reserved."""
+        """Give back what `start` reserved."""
         self.used[host] -= estimate
         self.running[host] -= 1
 
@@ -78,8 +80,8 @@ def local_cluster_size(
 
     ``workers`` (default: ``cpus``) capped at ``parallel``, the most tasks that may run at once (default: the
     number of areas); each worker may use ``budget / workers``, or more when the largest area needs it (its
-    estimate × 1.5, at most the whole budget): the :class:`MemoryPlanner` keeps the areas running at once within
-    the budget.
+    estimate × 1.5, at most the whole budget): the [`MemoryPlanner`][bvlos.workflow.placement.MemoryPlanner] keeps the
+    areas running at once within the budget.
     """
     budget = int(total_memory * MEMORY_FRACTION)
     n = max(1, min(workers or cpus, len(estimates) if parallel is None else parallel))
@@ -88,7 +90,8 @@ def local_cluster_size(
 
 
 def cluster_hosts(client: Client, budget: float | None) -> tuple[dict[str, tuple[float, int]], dict[str, list[str]]]:
-    """(budget, slots) and worker addresses per machine of a Dask cluster: the hosts of a :class:`MemoryPlanner`.
+    """(budget, slots) and worker addresses per machine of a Dask cluster: the hosts of a
+    [`MemoryPlanner`][bvlos.workflow.placement.MemoryPlanner].
 
     A machine's budget is the sum of its workers' ``memory_limit`` (unlimited without one), or ``budget`` for every
     machine when given; its slots are its workers' threads.

@@ -1,20 +1,21 @@
 """Ground risk in real units wired into the plan: the fatality-rate layer, the risk budget, and each
 route's expected fatalities and SORA iGRC.
 
-With ``[risk]`` absent nothing here runs and the paper preset holds exactly (MODEL.md §4). With ``[risk]``:
+With ``[risk]`` absent nothing here runs and the paper preset holds exactly ([model §4][model-risk]). With ``[risk]``:
 
-- :func:`build_risk_layers`: ``rate`` (h, m, n), expected fatalities per flight hour over each cube
-  (:func:`bvlos.model.sora.fatality_rate_by_level`: the impact kernel of the chosen descent convolved over the
+- [`build_risk_layers`][bvlos.workflow.risk.build_risk_layers]: ``rate`` (h, m, n), expected fatalities per flight hour
+  over each cube ([`bvlos.model.sora.fatality_rate_by_level`][bvlos.model.sora.fatality_rate_by_level]: the impact
+  kernel of the chosen descent convolved over the
   population, sheltering from the obstacle layer's building coverage around each cell); ``model = "paper"`` is
   the paper's R turned into a rate, ``rate = R · 3600·v/ℓ`` (one crossing of a cube takes ``ℓ/v`` seconds).
   The risk layer the graph uses, ``P_GS = 1 - R``, becomes the same model's risk of one crossing,
   ``R = rate · ℓ/(3600·v)`` (exactly the paper's R under ``model = "paper"``), so the objective and the budget
   weigh one quantity. Cubes whose rate exceeds ``max_fatality_rate_per_hour`` are not free.
-- :func:`route_risk`: a route's expected fatalities (Σ rate × time in each cube along the flown line: cruise at
-  the cruise speed, take-off and landing at the climb and descent speeds; along the cell path when there is no
-  flown line), its largest rate and population density overflown, and its iGRC (SORA 2.5 Table 2).
-- :func:`assess_results`: those numbers on every mission result, ``max_igrc`` applied, and the reason of a
-  mission the budget leaves without a route.
+- [`route_risk`][bvlos.workflow.risk.route_risk]: a route's expected fatalities (Σ rate × time in each cube along the
+  flown line: cruise at the cruise speed, take-off and landing at the climb and descent speeds; along the cell path when
+  there is no flown line), its largest rate and population density overflown, and its iGRC (SORA 2.5 Table 2).
+- [`assess_results`][bvlos.workflow.risk.assess_results]: those numbers on every mission result, ``max_igrc`` applied,
+  and the reason of a mission the budget leaves without a route.
 """
 
 from __future__ import annotations
@@ -40,14 +41,14 @@ from bvlos.plan.route import Route
 
 log = logging.getLogger(__name__)
 
-#: The keys :func:`route_risk` adds to a route's properties.
+#: The keys `route_risk` adds to a route's properties.
 ROUTE_RISK_KEYS = (
     "expected_fatalities",
     "max_fatality_rate_per_hour",
     "max_population_density_per_km2",
     "igrc",
 )
-#: Samples per cell length along a flown line (:func:`line_samples`).
+#: Samples per cell length along a flown line (`line_samples`).
 SAMPLES_PER_CELL = 4
 
 
@@ -144,10 +145,11 @@ def line_samples(
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """The cubes a flown line passes through and the time spent at each sample, seconds.
 
-    Each leg is cut into an even number of pieces of at most ℓ / :data:`SAMPLES_PER_CELL`; a piece counts in
-    the cube of its midpoint (level ``round(altitude / ℓ)`` clamped to 1..h, so the lowest part of a take-off
-    counts at level 1) for its length over the leg's speed (take-off at the climb speed, landing at the descent
-    speed, cruise at the cruise speed). The times add up to :meth:`FlownLine.flight_time_s`.
+    Each leg is cut into an even number of pieces of at most ℓ /
+    [`SAMPLES_PER_CELL`][bvlos.workflow.risk.SAMPLES_PER_CELL]; a piece counts in the cube of its midpoint (level
+    ``round(altitude / ℓ)`` clamped to 1..h, so the lowest part of a take-off counts at level 1) for its length over the
+    leg's speed (take-off at the climb speed, landing at the descent speed, cruise at the cruise speed). The times add
+    up to [`FlownLine.flight_time_s`][bvlos.plan.flight.FlownLine.flight_time_s].
 
     Returns
     -------
@@ -178,7 +180,8 @@ def flight_cells(
     route: Route, area: Area, line: FlownLine | None = None
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """The cubes (x, y, z) a flight passes through and the seconds spent at each: the flown line's samples
-    (:func:`line_samples`), or the cell path at cruise speed (:func:`cell_seconds`) when ``line`` is None."""
+    ([`line_samples`][bvlos.workflow.risk.line_samples]), or the cell path at cruise speed
+    ([`cell_seconds`][bvlos.workflow.risk.cell_seconds]) when ``line`` is None."""
     grid, drone = area.grid, area.drone
     if line is None:
         return route.cells, cell_seconds(route.cells, grid.cell_size, drone.cruise_speed_mps)
@@ -193,7 +196,7 @@ def route_risk(route: Route, layers: Layers, area: Area, line: FlownLine | None 
     route
         the route (its cell path is used when ``line`` is None).
     line
-        the flown line (take-off, cruise, landing), sampled by :func:`line_samples`.
+        the flown line (take-off, cruise, landing), sampled by [`line_samples`][bvlos.workflow.risk.line_samples].
 
     Returns
     -------
@@ -260,7 +263,8 @@ def _budget_reason(area: Area, layers: Layers, result: MissionResult) -> tuple[s
 
 
 def assess_results(area: Area, layers: Layers, results: list[MissionResult]) -> list[MissionResult]:
-    """Every result with its :func:`route_risk` numbers, ``max_igrc`` applied and budget failures explained.
+    """Every result with its [`route_risk`][bvlos.workflow.risk.route_risk] numbers, ``max_igrc`` applied and budget
+    failures explained.
 
     Unchanged (the same objects) when the area has no ``[risk]``. A route above ``max_igrc`` is ``rejected``
     (``rejection`` and the reason give its class and density); it keeps its route and flown line.

@@ -1,14 +1,15 @@
-"""The stage runner of :func:`bvlos.plan_area`: each expensive stage reused from the stage store when its key is
-unchanged, else built and stored.
+"""The stage runner of [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area]: each expensive stage reused from the
+stage store when its key is unchanged, else built and stored.
 
-:class:`AreaStages` runs the stages of one area in order (:data:`~bvlos.workflow.cache.CACHED_STAGES`): the
-sources and the zones read apart (``read.sources``, ``read.zones``), the layers without zones and the no-fly
-cubes apart (``layers.base``, ``layers.nofly``), the towers, and the (cube, tower) pairs. What each stage's key
-hashes, and how the entries are stored and checked, is :mod:`bvlos.workflow.cache`'s; the stage functions are
-:mod:`bvlos.workflow.inputs`', :mod:`bvlos.workflow.layers`' and :mod:`bvlos.workflow.missions`'. Without a
-store every method calls its stage function itself.
+[`AreaStages`][bvlos.workflow.stage_runner.AreaStages] runs the stages of one area in order
+([`CACHED_STAGES`][bvlos.workflow.cache.CACHED_STAGES]): the sources and the zones read apart (``read.sources``,
+``read.zones``), the layers without zones and the no-fly cubes apart (``layers.base``, ``layers.nofly``), the towers,
+and the (cube, tower) pairs. What each stage's key hashes, and how the entries are stored and checked, is
+[`bvlos.workflow.cache`][bvlos.workflow.cache]'s; the stage functions are
+[`bvlos.workflow.inputs`][bvlos.workflow.inputs]', [`bvlos.workflow.layers`][bvlos.workflow.layers]' and
+[`bvlos.workflow.missions`][bvlos.workflow.missions]'. Without a store every method calls its stage function itself.
 
-The warnings a stage's build emits are recorded in its entry (:data:`~bvlos.workflow.cache.WARNINGS_META`) and
+The warnings a stage's build emits are recorded in its entry ([`WARNINGS_META`][bvlos.workflow.cache.WARNINGS_META]) and
 emitted again, with their category and message, whenever the entry is reused. An entry that cannot be read (damaged,
 incomplete, another user's) is a miss: it is built again, and removed unless it is another user's.
 """
@@ -53,7 +54,8 @@ log = logging.getLogger(__name__)
 
 
 def _replay(meta: Mapping[str, Any]) -> None:
-    """Emit again the warnings a reused entry's build emitted (:data:`WARNINGS_META`), each with its category when
+    """Emit again the warnings a reused entry's build emitted ([`WARNINGS_META`][bvlos.workflow.cache.WARNINGS_META]),
+    each with its category when
     that is a Warning of a module already imported (none is imported for it), else as a UserWarning."""
     for name, message in meta.get(WARNINGS_META, ()):
         module, _, qualname = str(name).partition(":")
@@ -66,15 +68,18 @@ def _replay(meta: Mapping[str, Any]) -> None:
 
 
 class AreaStages:
-    """The stages of :func:`bvlos.plan_area` for one area, each reused from ``cache`` when its key is unchanged.
+    """The stages of [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] for one area, each reused from ``cache``
+    when its key is unchanged.
 
     With ``cache=None`` every method calls the stage function itself. Call them in order:
-    :meth:`read_inputs`, :meth:`build_layers`, :meth:`build_towers`, :meth:`build_area_pairs`.
+    [`read_inputs`][bvlos.workflow.inputs.read_inputs], [`build_layers`][bvlos.workflow.layers.build_layers],
+    [`build_towers`][bvlos.workflow.layers.build_towers],
+    [`build_area_pairs`][bvlos.workflow.missions.build_area_pairs].
 
     Attributes
     ----------
     hits
-        stage name (:data:`CACHED_STAGES`) -> True when reused, False when built (empty without a cache).
+        stage name (`CACHED_STAGES`) -> True when reused, False when built (empty without a cache).
     """
 
     def __init__(self, area: Area, cache: StageCache | str | Path | None = None) -> None:
@@ -149,7 +154,7 @@ class AreaStages:
         return found
 
     def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
-        """A dataclass stored by :meth:`_store`, or None (missing or unusable: then rebuilt)."""
+        """A dataclass stored by `_store`, or None (missing or unusable: then rebuilt)."""
         assert self.cache is not None
         entry = self.cache.get(stage, key)
         if entry is None:
@@ -181,7 +186,7 @@ class AreaStages:
 
     # -- the stages
     def read_inputs(self) -> Inputs:
-        """:func:`~bvlos.workflow.inputs.read_inputs`, as two stages: the zones apart from everything else."""
+        """[`read_inputs`][bvlos.workflow.inputs.read_inputs], as two stages: the zones apart from everything else."""
         area = self.area
         if self.cache is None:
             return read_inputs(area)
@@ -196,7 +201,8 @@ class AreaStages:
         return replace(rest, zones=zones)
 
     def build_layers(self, inputs: Inputs) -> Layers:
-        """:func:`~bvlos.workflow.layers.build_layers`: the layers without zones, and the no-fly cubes apart."""
+        """[`build_layers`][bvlos.workflow.layers.build_layers]: the layers without zones, and the no-fly cubes
+        apart."""
         area, grid = self.area, self.area.grid
         if self.cache is None:
             return build_layers(area, inputs)
@@ -230,7 +236,7 @@ class AreaStages:
         return layers
 
     def build_towers(self, inputs: Inputs) -> Towers:
-        """:func:`~bvlos.workflow.layers.build_towers`."""
+        """[`build_towers`][bvlos.workflow.layers.build_towers]."""
         area = self.area
         if self.cache is None:
             return build_towers(area, inputs)
@@ -242,7 +248,7 @@ class AreaStages:
         return towers
 
     def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
-        """:func:`~bvlos.workflow.missions.build_area_pairs`: the (cube, tower) pairs with L and P_HSR."""
+        """[`build_area_pairs`][bvlos.workflow.missions.build_area_pairs]: the (cube, tower) pairs with L and P_HSR."""
         area = self.area
         if self.cache is None:
             return build_area_pairs(area, layers, towers)

@@ -1,6 +1,6 @@
 """``bvlos verify``: the lines of written files checked against an area's original vector inputs.
 
-The files are the ones a flight is drawn with or uploaded from (:mod:`bvlos.io.flightfiles`):
+The files are the ones a flight is drawn with or uploaded from ([`bvlos.io.flightfiles`][bvlos.io.flightfiles]):
 
 ``routes.geojson``
     Each feature's LineString is the flown line ``[lon, lat, altitude m above ground]``; its
@@ -21,23 +21,23 @@ The files are the ones a flight is drawn with or uploaded from (:mod:`bvlos.io.f
     checked); items that do not move the drone (``DO_*``, ``CONDITION_*``, ``NAV_DELAY``, ROI)
     are skipped. Leg i joins point i and point i + 1 of that line (point 0 = home).
 
-Checks (:func:`bvlos.plan.verify.verify_line`, with the area's clearances): no leg enters an obstacle
-volume (footprint + horizontal clearance, top + vertical clearance; the take-off and landing legs
+Checks ([`bvlos.plan.verify.verify_line`][bvlos.plan.verify.verify_line], with the area's clearances): no leg enters an
+obstacle volume (footprint + horizontal clearance, top + vertical clearance; the take-off and landing legs
 against the bare obstacles) or a zone volume (buffered by ``zone_buffer_m``); cruise altitudes within
 ``[min_altitude_m, ceiling]``; every point of a cruise leg in a cube that sees a tower (the take-off
 and landing columns are exempt); the flight time within ``[drone] endurance_min``. For a GeoJSON
 route the dependabilities are recomputed from the layers and compared at 1e-6 relative (violation
 ``dependability``): ``flown_dependability`` / ``log10_flown_dependability`` and
 ``flown_handovers`` by the length-weighted score of the cruise waypoints
-(:func:`bvlos.plan.smoothing.line_cost`), and ``dependability``, ``log10_dependability``,
+([`bvlos.plan.smoothing.line_cost`][bvlos.plan.smoothing.line_cost]), and ``dependability``, ``log10_dependability``,
 ``ground_safeness``, ``link_reliability``, ``handover_success`` and ``handovers`` of the cell path
 (``cells`` with ``cell_towers``), whose every move must be an edge of the area's graph.
 
 Tolerances
     The files round coordinates (1e-7° ≈ 1 cm in a GeoJSON, 1e-8° in a plan; altitudes to 1 cm
-    and 1 mm), so limits hold within :data:`FILE_TOLERANCE_M`; a cruise waypoint within
-    :data:`SNAP_CUBES` cube sides of a cube centre is read as that centre for the dependability
-    (bvlos's waypoints are cube centres).
+    and 1 mm), so limits hold within [`FILE_TOLERANCE_M`][bvlos.workflow.verify.FILE_TOLERANCE_M]; a cruise waypoint
+    within [`SNAP_CUBES`][bvlos.workflow.verify.SNAP_CUBES] cube sides of a cube centre is read as that centre for the
+    dependability (bvlos's waypoints are cube centres).
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class FileLine:
     points
         float64 (k, 3): ``x, y`` in the grid's CRS (metres), altitude metres above ground.
     leg_kind
-        int64 (k-1,): :data:`~bvlos.plan.flight.TAKEOFF`, ``CRUISE`` or ``LANDING``.
+        int64 (k-1,): ``TAKEOFF``, ``CRUISE`` or ``LANDING``.
     waypoint
         bool (k,): the points that are waypoints (a GeoJSON's split points are not).
     properties
@@ -325,8 +325,9 @@ def verification_context(area: Area | str | Path) -> VerificationContext:
 
 
 def _cube_units(points: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:
-    """Points in cube units (:mod:`bvlos.plan.smoothing`), each coordinate snapped to a cube centre when within
-    :data:`SNAP_CUBES`."""
+    """Points in cube units ([`bvlos.plan.smoothing`][bvlos.plan.smoothing]), each coordinate snapped to a cube centre
+    when within
+    [`SNAP_CUBES`][bvlos.workflow.verify.SNAP_CUBES]."""
     xmin, _, _, ymax = grid.bounds
     ell = grid.cell_size
     uvw = np.column_stack([(points[:, 0] - xmin) / ell, (ymax - points[:, 1]) / ell, points[:, 2] / ell])
@@ -536,11 +537,12 @@ def verify_file(
     Parameters
     ----------
     area
-        The area (an :class:`~bvlos.config.area.Area` or the path of its TOML file) the lines fly in.
+        The area (an [`Area`][bvlos.config.area.Area] or the path of its TOML file) the lines fly in.
     path
         The file.
     context
-        The area's :func:`verification_context`, to check many files against one build.
+        The area's [`verification_context`][bvlos.workflow.verify.verification_context], to check many files against one
+        build.
 
     Returns
     -------

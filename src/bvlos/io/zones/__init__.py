@@ -1,7 +1,7 @@
 """Read no-fly zones: EUROCAE ED-269 JSON, ED-318 GeoJSON, plain vector files, and OSM-derived zones.
 
 Every reader returns a zone table in EPSG:4326 with one row per zone volume and the columns of
-:data:`ZONE_COLUMNS`:
+[`ZONE_COLUMNS`][bvlos.config.rules.ZONE_COLUMNS]:
 
 ``name``
     The zone's name (or identifier).
@@ -12,7 +12,7 @@ Every reader returns a zone table in EPSG:4326 with one row per zone volume and 
     ``restriction`` / ``kind`` column (or ``ZoneRules.kind_column``), or an OSM kind
     (``aerodrome``, ``heliport``, ``helipad``, ``hospital_helipad``, ``military``, ``prison``).
 ``blocks``
-    bool, whether the zone blocks anything (from :class:`~bvlos.ingest.nofly.ZoneRules`).
+    bool, whether the zone blocks anything (from [`ZoneRules`][bvlos.config.rules.ZoneRules]).
 ``lower_m``, ``upper_m``
     float, metres above ground; NaN = unlimited below / above.
 ``identifier``
@@ -23,7 +23,7 @@ Every reader returns a zone table in EPSG:4326 with one row per zone volume and 
 Heights
     Feet convert at 0.3048 m. bvlos has no terrain model, so limits referenced to mean sea level
     (``AMSL``) or to the ellipsoid (``WGS84``) are taken as heights above ground, with one counted
-    :class:`~bvlos.errors.DataWarning` per file. That is exact at sea level; inland, an AMSL limit
+    [`DataWarning`][bvlos.errors.DataWarning] per file. That is exact at sea level; inland, an AMSL limit
     ``L`` really lies ``L - terrain`` above ground, so an upper limit is over-stated (more cubes
     blocked, the safe side) and a lower limit too (fewer cubes blocked). Give AGL limits to be exact.
 
@@ -40,7 +40,7 @@ Validation
     here). A document that does not conform gives one DataWarning and is still read, leniently;
     values are always taken from the JSON itself (the ED-269 model turns a limit of 100.5 into 100).
     What the reader cannot use (a geometry, a unit, a reference it does not know) is collected and
-    raised as one :class:`~bvlos.errors.InputError` naming the file, the zone and the fix.
+    raised as one [`InputError`][bvlos.errors.InputError] naming the file, the zone and the fix.
     Invalid geometries are repaired with ``make_valid`` and counted.
 
 Time
@@ -81,16 +81,17 @@ def read_zones(path: Path | str, *, kind_column: str | None = None) -> gpd.GeoDa
         ``geometry`` list, or a bare list of them), an ED-318 GeoJSON FeatureCollection (geometries
         with ``layer``/``extent``, or properties with ``identifier`` and ``variant``/``zoneAuthority``),
         or any vector file pyogrio reads (GeoJSON, GPKG, ...) with optional ``lower_m``/``upper_m``
-        columns (metres above ground) and a kind column (see :class:`~bvlos.ingest.nofly.ZoneRules`).
+        columns (metres above ground) and a kind column (see [`ZoneRules`][bvlos.config.rules.ZoneRules]).
     kind_column
         the column of a plain vector file that holds each zone's kind; by default the first of
-        :data:`KIND_COLUMNS` the file has.
+        `KIND_COLUMNS` the file has.
 
     Returns
     -------
     geopandas.GeoDataFrame
-        EPSG:4326, one row per zone volume, columns :data:`RAW_ZONE_COLUMNS` and ``geometry``;
-        :func:`bvlos.ingest.nofly.apply_zone_rules` decides which block (column ``blocks``).
+        EPSG:4326, one row per zone volume, columns [`RAW_ZONE_COLUMNS`][bvlos.io.zones.common.RAW_ZONE_COLUMNS] and
+        ``geometry``; [`bvlos.ingest.nofly.apply_zone_rules`][bvlos.ingest.nofly.apply_zone_rules] decides which block
+        (column ``blocks``).
 
     Raises
     ------

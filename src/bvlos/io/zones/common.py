@@ -226,6 +226,6 @@ def schema_warning(log_: ZoneLog, standard: str, message: str, bad: int = 1) -> 
 def zone_record(
     log_: ZoneLog, name: Any, kind: Any, lower: float, upper: float, ident: Any, fmt: str
 ) -> dict[str, Any]:
-    """One zone volume's row of :data:`ZONE_COLUMNS` (all but geometry)."""
+    """One zone volume's row of [`ZONE_COLUMNS`][bvlos.config.rules.ZONE_COLUMNS] (all but geometry)."""
     return {"name": str(name), "source": log_.path.name, KIND: "" if kind is None else kind,
             LOWER: lower, UPPER: upper, "identifier": ident, "format": fmt}  # fmt: skip

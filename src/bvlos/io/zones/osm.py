@@ -21,7 +21,7 @@ log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------------------------ OSM
-#: Keys read from OSM for :func:`read_osm_zones`.
+#: Keys read from OSM for `read_osm_zones`.
 OSM_ZONE_KEYS = ("aeroway", "landuse", "military", "amenity", "healthcare")
 
 
@@ -65,7 +65,7 @@ def read_osm_zones(
     path
         ``.osm.pbf`` / ``.osm`` file.
     buffers
-        Metres to grow each kind by, over :data:`~bvlos.ingest.nofly.DEFAULT_OSM_BUFFERS`
+        Metres to grow each kind by, over [`DEFAULT_OSM_BUFFERS`][bvlos.config.rules.DEFAULT_OSM_BUFFERS]
         (aerodrome 1000, heliport 150, helipad 150, hospital_helipad = helipad, military 0,
         prison 50). Buffers are made in the local UTM zone.
     bbox
@@ -74,7 +74,8 @@ def read_osm_zones(
     Returns
     -------
     geopandas.GeoDataFrame
-        EPSG:4326, columns :data:`ZONE_COLUMNS` (``blocks`` True, limits NaN, ``format = "OSM"``,
+        EPSG:4326, columns [`ZONE_COLUMNS`][bvlos.config.rules.ZONE_COLUMNS] (``blocks`` True, limits NaN, ``format =
+        "OSM"``,
         ``identifier = "way/123"``) plus ``buffer_m``, and ``geometry``.
     """
     path = Path(path)
