@@ -581,8 +581,8 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
     features = read_osm(real_data / "helsinki" / "helsinki_centre_large.osm.pbf", partial_ways=False)
     b = features.buildings
     tagged = b.attrs["tagged"]
-    # the 1,588 buildings of ../shared/data/README.md count every OSM object tagged building=*: 1,368 ways, 130 relations
-    # and 90 nodes (87 of them building=entrance door nodes, which are not buildings)
+    # the 1,588 buildings of ../shared/data/README.md count every OSM object tagged building=*: 1,368 ways,
+    # 130 relations and 90 nodes (87 of them building=entrance door nodes, which are not buildings)
     assert tagged["building ways"] + tagged["building relations"] + tagged["building nodes"] == 1588
     assert (tagged["building ways"], tagged["building relations"], tagged["building nodes"]) == (1368, 130, 90)
     # plus 263 ways and 23 relations that are building parts only
