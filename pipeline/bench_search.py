@@ -9,7 +9,8 @@ between stages through /proc/self/clear_refs where the kernel allows it):
 - the first call of the search on a tiny box (numba compile, or loading its cache);
 - one 2 km mission at 60 m, and one box-diagonal mission at 60 m.
 
-Usage: ``python pipeline/bench_search.py [--size 1000] [--towers-per-km2 40] [--cold]``;
+Usage: ``python pipeline/bench_search.py [--size 1000] [--towers-per-km2 40] [--one-way] [--cold]``;
+``--one-way`` times the one-way search instead of the bidirectional one (the default for one goal);
 ``--cold`` compiles into a fresh numba cache directory, so the first call includes compilation.
 """
 
@@ -33,7 +34,7 @@ class _Settled(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         msg = record.getMessage()
-        if msg.startswith("implicit search settled"):
+        if msg.startswith("implicit search") and "settled" in msg:  # one way or both ways
             self.last = msg.split()[-2]
 
 
@@ -43,6 +44,7 @@ def main() -> None:
     parser.add_argument("--levels", type=int, default=12)
     parser.add_argument("--towers-per-km2", type=float, default=40.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--one-way", action="store_true", help="the one-way search, not the bidirectional one")
     parser.add_argument("--cold", action="store_true", help="compile numba functions into a fresh cache")
     args = parser.parse_args()
     if args.cold:
@@ -68,7 +70,7 @@ def main() -> None:
     h = args.levels
     ell = 10.0
     rng = np.random.default_rng(args.seed)
-    result: dict[str, object] = {"box": [n, m, h], "cell_size_m": ell}
+    result: dict[str, object] = {"box": [n, m, h], "cell_size_m": ell, "bidirectional": not args.one_way}
     stages: dict[str, dict[str, float]] = {}
     can_reset = reset_peak()
     result["peak_reset_per_stage"] = can_reset
@@ -137,7 +139,7 @@ def main() -> None:
         reset_peak()
         cpu0[0] = time.process_time()
         t0 = time.perf_counter()
-        (route,) = solve_implicit(graph, flat(s), [flat(g)])
+        (route,) = solve_implicit(graph, flat(s), [flat(g)], bidirectional=not args.one_way)
         stage(name, t0)
         stages[name].update(
             settled_vertices=int(settled.last.replace(",", "")),
