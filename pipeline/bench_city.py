@@ -294,7 +294,7 @@ def run_networkx(area_path: Path) -> dict[str, object]:
 
     import bvlos
     from bvlos.model.link import link_reliability, visible_pairs
-    from bvlos.plan.graph import NEIGHBOUR_OFFSETS
+    from bvlos.plan.moves import NEIGHBOUR_OFFSETS
     from bvlos.plan.search import solve_implicit
     from bvlos.workflow.missions import build_area_pairs, build_area_search, check_missions
 

@@ -24,8 +24,9 @@ from bvlos.model.link import visible_pairs
 from bvlos.plan import search
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import build_graph
+from bvlos.plan.moves import FlightRules
 from bvlos.plan.route import solve_route
-from bvlos.plan.search import FlightRules, build_implicit_graph, solve_explicit, solve_implicit
+from bvlos.plan.search import build_implicit_graph, solve_explicit, solve_implicit
 from oracles import ELL, oracle_link
 
 OFFSETS = [d for d in itertools.product((-1, 0, 1), repeat=3) if d != (0, 0, 0)]  # (dx, dy, dz)

@@ -29,7 +29,6 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -37,35 +36,9 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from bvlos.config.parameters import Objective
-
-if TYPE_CHECKING:
-    from bvlos.plan.search import FlightRules
+from bvlos.plan.moves import BLOCK_OFFSETS, BLOCK_PTR, NEIGHBOUR_OFFSETS, FlightRules, flight_costs
 
 log = logging.getLogger(__name__)
-
-#: The 26 neighbour offsets (dz, dy, dx), every coordinate within 1, not all 0.
-NEIGHBOUR_OFFSETS: NDArray[np.int64] = np.array(
-    [(dz, dy, dx) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dz, dy, dx) != (0, 0, 0)],
-    dtype=np.int64,
-)
-
-
-def _corner_blocks() -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """The cubes strictly inside each offset's block, as CSR: offsets ``block[ptr[o]:ptr[o+1]]``
-    (dz, dy, dx) relative to the source, excluding the source (0, 0, 0) and the target itself."""
-    ptr: list[int] = [0]
-    block: list[tuple[int, ...]] = []
-    for o in NEIGHBOUR_OFFSETS:
-        for sub in np.ndindex(2, 2, 2):
-            d = tuple(int(o[i]) * sub[i] for i in range(3))
-            if d != (0, 0, 0) and d != tuple(o.tolist()) and d not in block[ptr[-1] :]:
-                block.append(d)
-        ptr.append(len(block))
-    return np.array(ptr, dtype=np.int64), np.array(block, dtype=np.int64).reshape(-1, 3)
-
-
-#: For each of the 26 offsets, the intermediate cubes of its block (see ``_corner_blocks``).
-BLOCK_PTR, BLOCK_OFFSETS = _corner_blocks()
 
 
 @dataclass(frozen=True)
@@ -167,22 +140,6 @@ def _pair_weights(safe, link, p_hsr, k_gs, k_lr, k_hsr, w_up, w_move):
         w_move[i] = move_weight(safe[i], link[i], k_gs, k_lr)
 
 
-def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[np.float64] | None:
-    """float64 (26,): the flight cost of each ``NEIGHBOUR_OFFSETS`` move, or None when the rules add none.
-
-    ``distance_per_km × ℓ·|(dx, dy, dz)| / 1000 + climb_per_100m × max(0, dz)·ℓ / 100`` (MODEL.md §9).
-    """
-    if rules is None or (rules.distance_per_km == 0 and rules.climb_per_100m == 0):
-        return None
-    if cell_size is None or not cell_size > 0:
-        raise ValueError(f"flight costs need the cell size in metres (cell_size > 0), not {cell_size!r}")
-    off = NEIGHBOUR_OFFSETS.astype(float)
-    dz, dy, dx = off[:, 0], off[:, 1], off[:, 2]
-    length_km = cell_size * np.sqrt(dx * dx + dy * dy + dz * dz) / 1000.0
-    climb_100m = np.maximum(dz, 0.0) * cell_size / 100.0
-    return rules.distance_per_km * length_km + rules.climb_per_100m * climb_100m
-
-
 def build_graph(
     shape3d: tuple[int, int, int],
     pair_cell_flat: NDArray[np.int64],
@@ -217,7 +174,7 @@ def build_graph(
         bool, shape (h, m, n): the free cubes; needed when ``rules.corner_cutting`` is False.
         Every pair must lie on a free cube.
     rules
-        :class:`bvlos.plan.search.FlightRules` (MODEL.md §9); None, the paper preset, adds nothing.
+        :class:`bvlos.plan.moves.FlightRules` (MODEL.md §9); None, the paper preset, adds nothing.
     cell_size
         ℓ in metres; needed when the rules have flight costs.
 

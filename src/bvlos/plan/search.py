@@ -10,7 +10,7 @@ Vertices and edges are those of :mod:`bvlos.plan.graph`: a cell vertex ``v_c`` f
 sees a tower, a pair vertex ``v_c^t`` for every pair; up-edges ``v_c -> v_c^t`` of weight
 ``k_HSR·(-ln P_HSR)``, down-edges ``v_c^t -> v_c`` of weight 0, moves ``v_c^t -> v_c'^t`` between
 26-neighbours that both see ``t``, of weight ``k_GS·(-ln P_GS(c')) + k_LR·(-ln L(c',t))`` plus the
-flight costs of :class:`FlightRules`. Edges of probability 0 do not exist.
+flight costs of :class:`~bvlos.plan.moves.FlightRules`. Edges of probability 0 do not exist.
 
 Tie-break
 ---------
@@ -57,17 +57,10 @@ from bvlos.plan import buffers
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
 from bvlos.plan.columns import canonical_of, column_deltas, column_of
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.graph import (
-    BLOCK_OFFSETS,
-    BLOCK_PTR,
-    NEIGHBOUR_OFFSETS,
-    DependabilityGraph,
-    flight_costs,
-    move_weight,
-    up_weight,
-)
+from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
 from bvlos.plan.labels import INF_BITS, distances, label
+from bvlos.plan.moves import BLOCK_OFFSETS, BLOCK_PTR, NEIGHBOUR_OFFSETS, FlightRules, flight_costs
 from bvlos.plan.route import Route, route_from_vertices
 
 log = logging.getLogger(__name__)
@@ -75,37 +68,6 @@ log = logging.getLogger(__name__)
 _PAPER_OBJECTIVE = Objective()  # every factor weighted 1
 _RANK_BLOCK = 256  # cubes per block of the covered-cube rank table
 _HEAP_CAPACITY = 1 << 16  # initial heap entries; the heap doubles when a kernel runs out
-
-
-@dataclass(frozen=True)
-class FlightRules:
-    """Operational flight rules of MODEL.md §9 that shape the graph's moves.
-
-    Attributes
-    ----------
-    corner_cutting
-        True (paper preset): every 26-neighbour move between free cubes exists. False: a move
-        (dx, dy, dz) from (x, y, z) exists only if every cube of {x, x+dx} × {y, y+dy} × {z, z+dz}
-        is free.
-    distance_per_km
-        weight added to a move per km of 3D distance between the two cube centres (≥ 0).
-    climb_per_100m
-        weight added to a move per 100 m of climb, ``max(0, dz)·ℓ / 100`` (≥ 0).
-    """
-
-    corner_cutting: bool = True
-    distance_per_km: float = 0.0
-    climb_per_100m: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("distance_per_km", "climb_per_100m"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"FlightRules.{name} must be a finite number >= 0, not {value!r}")
-
-    @property
-    def has_flight_costs(self) -> bool:
-        return self.distance_per_km > 0 or self.climb_per_100m > 0
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,9 @@ from bvlos.model.viewshed import antenna_heights, building_statistics_from_obsta
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, FlownLine, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
+from bvlos.plan.moves import FlightRules
 from bvlos.plan.route import Route
-from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
+from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.plan.verify import Violation
 from bvlos.workflow.estimate import available_memory
 from bvlos.workflow.layers import Layers

@@ -1,0 +1,91 @@
+"""The moves of the dependability graph between 26-neighbour cubes, and the flight rules that shape them
+(MODEL.md §9).
+
+A move goes from a cube to one of its 26 neighbours (``NEIGHBOUR_OFFSETS``, (dz, dy, dx) each within
+1, not all 0) under the tower both see. :class:`FlightRules` adds two optional rules:
+
+- without corner cutting, a move (dx, dy, dz) from cube (x, y, z) exists only if every cube of the
+  block {x, x+dx} × {y, y+dy} × {z, z+dz} is free (the cubes strictly between source and target:
+  ``BLOCK_OFFSETS[BLOCK_PTR[o]:BLOCK_PTR[o+1]]``, relative to the source);
+- flight costs add ``distance_per_km × (3D centre distance, km) + climb_per_100m × max(0, dz)·ℓ/100``
+  to the weight of a move (never to the probabilities).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: The 26 neighbour offsets (dz, dy, dx), every coordinate within 1, not all 0.
+NEIGHBOUR_OFFSETS: NDArray[np.int64] = np.array(
+    [(dz, dy, dx) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dz, dy, dx) != (0, 0, 0)],
+    dtype=np.int64,
+)
+
+
+def _corner_blocks() -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The cubes strictly inside each offset's block, as CSR: offsets ``block[ptr[o]:ptr[o+1]]``
+    (dz, dy, dx) relative to the source, excluding the source (0, 0, 0) and the target itself."""
+    ptr: list[int] = [0]
+    block: list[tuple[int, ...]] = []
+    for o in NEIGHBOUR_OFFSETS:
+        for sub in np.ndindex(2, 2, 2):
+            d = tuple(int(o[i]) * sub[i] for i in range(3))
+            if d != (0, 0, 0) and d != tuple(o.tolist()) and d not in block[ptr[-1] :]:
+                block.append(d)
+        ptr.append(len(block))
+    return np.array(ptr, dtype=np.int64), np.array(block, dtype=np.int64).reshape(-1, 3)
+
+
+#: For each of the 26 offsets, the intermediate cubes of its block (see ``_corner_blocks``).
+BLOCK_PTR, BLOCK_OFFSETS = _corner_blocks()
+
+
+@dataclass(frozen=True)
+class FlightRules:
+    """Operational flight rules of MODEL.md §9 that shape the graph's moves.
+
+    Attributes
+    ----------
+    corner_cutting
+        True (paper preset): every 26-neighbour move between free cubes exists. False: a move
+        (dx, dy, dz) from (x, y, z) exists only if every cube of {x, x+dx} × {y, y+dy} × {z, z+dz}
+        is free.
+    distance_per_km
+        weight added to a move per km of 3D distance between the two cube centres (≥ 0).
+    climb_per_100m
+        weight added to a move per 100 m of climb, ``max(0, dz)·ℓ / 100`` (≥ 0).
+    """
+
+    corner_cutting: bool = True
+    distance_per_km: float = 0.0
+    climb_per_100m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("distance_per_km", "climb_per_100m"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"FlightRules.{name} must be a finite number >= 0, not {value!r}")
+
+    @property
+    def has_flight_costs(self) -> bool:
+        return self.distance_per_km > 0 or self.climb_per_100m > 0
+
+
+def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[np.float64] | None:
+    """float64 (26,): the flight cost of each ``NEIGHBOUR_OFFSETS`` move, or None when the rules add none.
+
+    ``distance_per_km × ℓ·|(dx, dy, dz)| / 1000 + climb_per_100m × max(0, dz)·ℓ / 100`` (MODEL.md §9).
+    """
+    if rules is None or (rules.distance_per_km == 0 and rules.climb_per_100m == 0):
+        return None
+    if cell_size is None or not cell_size > 0:
+        raise ValueError(f"flight costs need the cell size in metres (cell_size > 0), not {cell_size!r}")
+    off = NEIGHBOUR_OFFSETS.astype(float)
+    dz, dy, dx = off[:, 0], off[:, 1], off[:, 2]
+    length_km = cell_size * np.sqrt(dx * dx + dy * dy + dz * dz) / 1000.0
+    climb_100m = np.maximum(dz, 0.0) * cell_size / 100.0
+    return rules.distance_per_km * length_km + rules.climb_per_100m * climb_100m
