@@ -22,14 +22,15 @@ graph; the candidates evaluated are then the same set, and the kernels keep the 
 (length, forward-side vertex id, backward-side vertex id), which does not depend on the order in
 which a vertex's edges are scanned. Both graphs number their vertices in the column order of
 :mod:`bvlos.plan.columns` (the explicit one renumbered by :func:`bvlos.plan.search.solve_explicit`).
-The implicit kernel inlines its heap pop and tower lookups (as the one-way kernel does).
 
-State: ``state`` int64 (6,) = (forward heap size, backward heap size, forward settled vertices,
-meet_a, meet_b, backward settled vertices); ``mu`` float64 (1,). A kernel returns 0 when the
-search is over, 1 when the forward heap needs room, 2 when the backward heap does (the driver grows
-it and calls again). The route is
-``start .. meet_a`` by the forward predecessors, then ``meet_b .. goal`` by the backward ones
-(``pb[v]`` is the next vertex toward the goal).
+Records (:mod:`bvlos.plan.kernels`): a kernel takes the graph's tables, the two sides'
+:class:`~bvlos.plan.kernels.SearchBuffers` and a :class:`~bvlos.plan.kernels.TwoWayState` (heap sizes,
+settled vertices, the best path's length ``mu`` and edge ``meet_a -> meet_b``), and returns (code,
+state): code 0 when the search is over, 1 when the forward heap needs room, 2 when the backward heap
+does (the driver grows it and calls again with the state). The route is ``start .. meet_a`` by the
+forward predecessors, then ``meet_b .. goal`` by the backward ones (the backward side's ``pred[v]`` is
+the next vertex toward the goal). The implicit kernel writes out its loops, as the one-way kernel does
+(:mod:`bvlos.plan.kernels`).
 """
 
 from __future__ import annotations
@@ -37,94 +38,71 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from bvlos.plan.columns import column_deltas
 from bvlos.plan.heap import pop, push
+from bvlos.plan.kernels import TwoWayState, better, scan_csr
 from bvlos.plan.labels import distance, label
 
 
-@numba.njit(cache=True, inline="always")
-def _better(cand, a, b, mu, state):
-    """Whether candidate (cand, a, b) comes before the best (mu, meet_a, meet_b)."""
-    return cand < mu[0] or (cand == mu[0] and (a < state[3] or (a == state[3] and b < state[4])))
-
-
-@numba.njit(cache=True, inline="always")
-def _side(hkf, hkb, state, mu):
-    """0: stop; 1: step forward; 2: step backward."""
-    if state[0] == 0 or state[1] == 0 or hkf[0] + hkb[0] >= mu[0]:
-        return 0
-    return 1 if state[2] <= state[5] else 2
-
-
 @numba.njit(cache=True, nogil=True)
-def bidirectional_csr(indptr, indices, data, rindptr, rindices, rdata, df, pf, hkf, hif, db, pb, hkb, hib, state,
-                      mu, max_degree):  # fmt: skip
-    """Bidirectional Dijkstra over a CSR graph (``r*``: its transpose). Returns 0, 1 or 2 (module docstring)."""
+def bidirectional_csr(csr, rcsr, fwd, bwd, state, max_degree):
+    """Bidirectional Dijkstra over a CSR graph ``csr`` (``rcsr``: its transpose), both
+    :class:`~bvlos.plan.kernels.CsrTables`; ``fwd``, ``bwd``: the sides'
+    :class:`~bvlos.plan.kernels.SearchBuffers` of float distances; ``state``: the
+    :class:`~bvlos.plan.kernels.TwoWayState` to resume from. Returns (0, 1 or 2, the state) (module docstring)."""
+    size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu = state
     while True:
-        side = _side(hkf, hkb, state, mu)
-        if side == 0:
-            return 0
-        if side == 1:
-            if state[0] + max_degree > hkf.size:
-                return 1
-            du, u = pop(hkf, hif, state[0])
-            state[0] -= 1
-            if du > df[u]:
+        if size_f == 0 or size_b == 0 or fwd.hkey[0] + bwd.hkey[0] >= mu:
+            code = 0
+            break
+        if settled_f <= settled_b:  # the side that has settled fewer vertices steps
+            if size_f + max_degree > fwd.hkey.size:
+                code = 1
+                break
+            du, u = pop(fwd.hkey, fwd.hid, size_f)
+            size_f -= 1
+            if du > fwd.dist[u]:
                 continue
-            state[2] += 1
-            for e in range(indptr[u], indptr[u + 1]):
-                v = indices[e]
-                d = du + data[e]
-                if d < df[v]:
-                    df[v] = d
-                    pf[v] = u
-                    push(hkf, hif, state[0], d, v)
-                    state[0] += 1
-                if db[v] < np.inf:
-                    cand = d + db[v]
-                    if _better(cand, u, v, mu, state):
-                        mu[0], state[3], state[4] = cand, u, v
+            settled_f += 1
+            size_f, mu, meet_a, meet_b = scan_csr(csr, fwd, size_f, u, du, bwd.dist, True, mu, meet_a, meet_b)
         else:
-            if state[1] + max_degree > hkb.size:
-                return 2
-            du, u = pop(hkb, hib, state[1])
-            state[1] -= 1
-            if du > db[u]:
+            if size_b + max_degree > bwd.hkey.size:
+                code = 2
+                break
+            du, u = pop(bwd.hkey, bwd.hid, size_b)
+            size_b -= 1
+            if du > bwd.dist[u]:
                 continue
-            state[5] += 1
-            for e in range(rindptr[u], rindptr[u + 1]):
-                x = rindices[e]
-                d = du + rdata[e]
-                if d < db[x]:
-                    db[x] = d
-                    pb[x] = u
-                    push(hkb, hib, state[1], d, x)
-                    state[1] += 1
-                if df[x] < np.inf:
-                    cand = df[x] + d
-                    if _better(cand, x, u, mu, state):
-                        mu[0], state[3], state[4] = cand, x, u
+            settled_b += 1
+            size_b, mu, meet_a, meet_b = scan_csr(rcsr, bwd, size_b, u, du, fwd.dist, False, mu, meet_a, meet_b)
+    return code, TwoWayState(size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu)
 
 
 @numba.njit(cache=True, nogil=True)
-def bidirectional_implicit(
-    h, m, n, indptr, tower, pair_cube, w_up, w_move, free, corner_cutting, flight, has_flight, offsets, block_ptr,
-    block_offsets, df, pf, hkf, hif, db, pb, hkb, hib, state, mu, max_degree,
-):  # fmt: skip
+def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa: C901 (both loops written out for speed)
     """Bidirectional Dijkstra on the implicit graph of :func:`bvlos.plan.search.solve_implicit` (its column
-    vertex ids, edges and tie-break). ``df``, ``db``: distance labels (:mod:`bvlos.plan.labels`).
-    Returns 0, 1 or 2 (module docstring)."""
+    vertex ids, edges and tie-break): ``tables``, ``moves`` as :func:`bvlos.plan.search._dijkstra_implicit`
+    takes them; ``fwd``, ``bwd``: the sides' :class:`~bvlos.plan.kernels.SearchBuffers` of distance labels
+    (:mod:`bvlos.plan.labels`). Returns as :func:`bidirectional_csr`.
+
+    Both sides' loops are written out, as the one-way kernel's (:mod:`bvlos.plan.kernels`).
+    """
+    h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
+    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves
+    df, pf, hkf, hif = fwd
+    db, pb, hkb, hib = bwd
+    size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu = state
     n_cubes = h * m * n
     nh = n * h
-    delta, block_delta = column_deltas(h, n, offsets, block_offsets)
     while True:
-        if state[0] == 0 or state[1] == 0 or hkf[0] + hkb[0] >= mu[0]:  # as _side, inlined
-            return 0
-        if state[2] <= state[5]:  # the side that has settled fewer vertices steps
-            if state[0] + max_degree > hkf.size:
-                return 1
-            size = state[0]
-            du, u = hkf[0], hif[0]  # pop (inlined, as find: a call costs a reference count per array)
+        if size_f == 0 or size_b == 0 or hkf[0] + hkb[0] >= mu:
+            code = 0
+            break
+        if settled_f <= settled_b:  # the side that has settled fewer vertices steps
+            if size_f + max_degree > hkf.size:
+                code = 1
+                break
+            size = size_f
+            du, u = hkf[0], hif[0]  # pop (written out)
             size -= 1
             if size > 0:
                 d, v = hkf[size], hif[size]
@@ -145,10 +123,10 @@ def bidirectional_implicit(
                     i = best
                 hkf[i] = d
                 hif[i] = v
-            state[0] = size
+            size_f = size
             if label(du) < df[u]:
                 continue
-            state[2] += 1
+            settled_f += 1
             if u < n_cubes:  # cell vertex: up-edges to its pairs
                 for j in range(indptr[u], indptr[u + 1]):
                     d = du + w_up[j]
@@ -157,12 +135,12 @@ def bidirectional_implicit(
                     if ld > df[v]:
                         df[v] = ld
                         pf[v] = u
-                        push(hkf, hif, state[0], d, v)
-                        state[0] += 1
+                        push(hkf, hif, size_f, d, v)
+                        size_f += 1
                     if d < np.inf and db[v] != 0:
                         cand = d + distance(db[v])
-                        if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and v < state[4]))):
-                            mu[0], state[3], state[4] = cand, u, v
+                        if better(cand, u, v, mu, meet_a, meet_b):
+                            mu, meet_a, meet_b = cand, u, v
                 continue
             j = u - n_cubes
             f = pair_cube[j]
@@ -173,12 +151,12 @@ def bidirectional_implicit(
             if ld > df[f]:
                 df[f] = ld
                 pf[f] = u
-                push(hkf, hif, state[0], d, f)
-                state[0] += 1
+                push(hkf, hif, size_f, d, f)
+                size_f += 1
             if db[f] != 0:
                 cand = d + distance(db[f])
-                if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and f < state[4]))):
-                    mu[0], state[3], state[4] = cand, u, f
+                if better(cand, u, f, mu, meet_a, meet_b):
+                    mu, meet_a, meet_b = cand, u, f
             z = f % h
             x = (f // h) % n
             y = f // nh
@@ -207,7 +185,7 @@ def bidirectional_implicit(
                             k += 1
                     if k == end or tower[k] != t:
                         continue
-                w = w_move[k]
+                w = w_move[k]  # the move rules (bvlos.plan.moves)
                 if not w < np.inf:
                     continue
                 if not corner_cutting:
@@ -226,17 +204,18 @@ def bidirectional_implicit(
                 if ld > df[v]:
                     df[v] = ld
                     pf[v] = u
-                    push(hkf, hif, state[0], d, v)
-                    state[0] += 1
+                    push(hkf, hif, size_f, d, v)
+                    size_f += 1
                 if db[v] != 0:
                     cand = d + distance(db[v])
-                    if cand < mu[0] or (cand == mu[0] and (u < state[3] or (u == state[3] and v < state[4]))):
-                        mu[0], state[3], state[4] = cand, u, v
+                    if better(cand, u, v, mu, meet_a, meet_b):
+                        mu, meet_a, meet_b = cand, u, v
         else:
-            if state[1] + max_degree > hkb.size:
-                return 2
-            size = state[1]
-            du, u = hkb[0], hib[0]  # pop (inlined, as find: a call costs a reference count per array)
+            if size_b + max_degree > hkb.size:
+                code = 2
+                break
+            size = size_b
+            du, u = hkb[0], hib[0]  # pop (written out)
             size -= 1
             if size > 0:
                 d, v = hkb[size], hib[size]
@@ -257,10 +236,10 @@ def bidirectional_implicit(
                     i = best
                 hkb[i] = d
                 hib[i] = v
-            state[1] = size
+            size_b = size
             if label(du) < db[u]:
                 continue
-            state[5] += 1
+            settled_b += 1
             if u < n_cubes:  # cell vertex: reversed down-edges (weight 0) from its pairs
                 for j in range(indptr[u], indptr[u + 1]):
                     d = du + 0.0
@@ -269,12 +248,12 @@ def bidirectional_implicit(
                     if ld > db[xv]:
                         db[xv] = ld
                         pb[xv] = u
-                        push(hkb, hib, state[1], d, xv)
-                        state[1] += 1
+                        push(hkb, hib, size_b, d, xv)
+                        size_b += 1
                     if df[xv] != 0:
                         cand = distance(df[xv]) + d
-                        if cand < mu[0] or (cand == mu[0] and (xv < state[3] or (xv == state[3] and u < state[4]))):
-                            mu[0], state[3], state[4] = cand, xv, u
+                        if better(cand, xv, u, mu, meet_a, meet_b):
+                            mu, meet_a, meet_b = cand, xv, u
                 continue
             j = u - n_cubes
             g = pair_cube[j]
@@ -285,12 +264,12 @@ def bidirectional_implicit(
             if ld > db[g]:
                 db[g] = ld
                 pb[g] = u
-                push(hkb, hib, state[1], d, g)
-                state[1] += 1
+                push(hkb, hib, size_b, d, g)
+                size_b += 1
             if d < np.inf and df[g] != 0:
                 cand = distance(df[g]) + d
-                if cand < mu[0] or (cand == mu[0] and (g < state[3] or (g == state[3] and u < state[4]))):
-                    mu[0], state[3], state[4] = cand, g, u
+                if better(cand, g, u, mu, meet_a, meet_b):
+                    mu, meet_a, meet_b = cand, g, u
             w0 = w_move[j]
             if not w0 < np.inf:  # no move enters this pair
                 continue
@@ -322,7 +301,7 @@ def bidirectional_implicit(
                             k += 1
                     if k == end or tower[k] != t:
                         continue
-                if not corner_cutting:
+                if not corner_cutting:  # the move rules (bvlos.plan.moves), from source f
                     ok = True
                     for b in range(block_ptr[o], block_ptr[o + 1]):
                         if not free[f + block_delta[b]]:
@@ -339,9 +318,10 @@ def bidirectional_implicit(
                 if ld > db[xv]:
                     db[xv] = ld
                     pb[xv] = u
-                    push(hkb, hib, state[1], d, xv)
-                    state[1] += 1
+                    push(hkb, hib, size_b, d, xv)
+                    size_b += 1
                 if df[xv] != 0:
                     cand = distance(df[xv]) + d
-                    if cand < mu[0] or (cand == mu[0] and (xv < state[3] or (xv == state[3] and u < state[4]))):
-                        mu[0], state[3], state[4] = cand, xv, u
+                    if better(cand, xv, u, mu, meet_a, meet_b):
+                        mu, meet_a, meet_b = cand, xv, u
+    return code, TwoWayState(size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu)

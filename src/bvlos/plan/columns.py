@@ -20,22 +20,8 @@ reference search renumbers its graph in the same order, so that both return the 
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
-
-
-@numba.njit(cache=True)
-def column_deltas(h, n, offsets, block_offsets):
-    """Index steps of the 26 moves and of the corner-cutting blocks in column order."""
-    nh = n * h
-    delta = np.empty(26, dtype=np.int64)
-    for o in range(26):
-        delta[o] = offsets[o, 1] * nh + offsets[o, 2] * h + offsets[o, 0]
-    block_delta = np.empty(block_offsets.shape[0], dtype=np.int64)
-    for k in range(block_offsets.shape[0]):
-        block_delta[k] = block_offsets[k, 1] * nh + block_offsets[k, 2] * h + block_offsets[k, 0]
-    return delta, block_delta
 
 
 def column_of(flat: NDArray[np.integer] | int, shape3d: tuple[int, int, int]) -> NDArray[np.int64]:

@@ -9,12 +9,18 @@ A move goes from a cube to one of its 26 neighbours (``NEIGHBOUR_OFFSETS``, (dz,
   ``BLOCK_OFFSETS[BLOCK_PTR[o]:BLOCK_PTR[o+1]]``, relative to the source);
 - flight costs add ``distance_per_km × (3D centre distance, km) + climb_per_100m × max(0, dz)·ℓ/100``
   to the weight of a move (never to the probabilities).
+
+:func:`bvlos.plan.graph.build_graph` applies both rules to the explicit graph's moves when it builds
+them; the implicit kernels (:mod:`bvlos.plan.search`, :mod:`bvlos.plan.bidirectional`) apply them to
+each move they scan, reading a :class:`MoveTable` (the moves' index steps in column order and the rules
+in effect).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -89,3 +95,36 @@ def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[
     length_km = cell_size * np.sqrt(dx * dx + dy * dy + dz * dz) / 1000.0
     climb_100m = np.maximum(dz, 0.0) * cell_size / 100.0
     return rules.distance_per_km * length_km + rules.climb_per_100m * climb_100m
+
+
+class MoveTable(NamedTuple):
+    """The 26 moves of one box in column order (:mod:`bvlos.plan.columns`) with the flight rules in
+    effect, as the compiled kernels read them; build it with :func:`move_table`."""
+
+    offsets: NDArray[np.int64]  # (26, 3): NEIGHBOUR_OFFSETS, (dz, dy, dx)
+    delta: NDArray[np.int64]  # (26,): column index step of each move
+    block_ptr: NDArray[np.int64]  # (27,): BLOCK_PTR
+    block_delta: NDArray[np.int64]  # (B,): column index step of each BLOCK_OFFSETS cube from the source
+    flight: NDArray[np.float64]  # (26,): flight cost of each move (zeros without flight costs)
+    corner_cutting: bool
+    has_flight_costs: bool
+
+
+def move_table(
+    shape3d: tuple[int, int, int], *, corner_cutting: bool = True, flight: NDArray[np.float64] | None = None
+) -> MoveTable:
+    """The moves of a box of ``shape3d`` (h, m, n), their index steps in column order ``(y·n + x)·h + z``.
+
+    ``flight``: float64 (26,), the flight cost of each move (:func:`flight_costs`), None for none.
+    """
+    h, _, n = shape3d
+    step = np.array([1, n * h, h], dtype=np.int64)  # column index step per unit of (dz, dy, dx)
+    return MoveTable(
+        offsets=NEIGHBOUR_OFFSETS,
+        delta=NEIGHBOUR_OFFSETS @ step,
+        block_ptr=BLOCK_PTR,
+        block_delta=BLOCK_OFFSETS @ step,
+        flight=np.zeros(26) if flight is None else np.asarray(flight, dtype=np.float64),
+        corner_cutting=bool(corner_cutting),
+        has_flight_costs=flight is not None,
+    )

@@ -37,6 +37,10 @@ preset (11.4 M pairs), a 2 km mission in 0.47 s (1.0 M vertices settled both way
 (12.3 M of 17.4 M vertices) in about 7 s; physical model (45.4 M pairs), 1.0 s (1.5 M) and 33.5 s (37.7 M of
 56.7 M). The level-major order of the model took 8.9 s both ways and 10.2 s one way on the paper diagonal.
 The kernels are memory-bound (the loads of the neighbour cubes' tower lists and labels).
+
+The kernels take typed records (:mod:`bvlos.plan.kernels`): the graph's tables, a
+:class:`~bvlos.plan.kernels.SearchBuffers` and the :class:`~bvlos.plan.kernels.OneWayState` they resume
+from; the implicit one writes out its loop.
 """
 
 from __future__ import annotations
@@ -55,12 +59,13 @@ from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.plan import buffers
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
-from bvlos.plan.columns import canonical_of, column_deltas, column_of
+from bvlos.plan.columns import canonical_of, column_of
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
+from bvlos.plan.kernels import CsrTables, ImplicitTables, OneWayState, SearchBuffers, TwoWayState, relax
 from bvlos.plan.labels import INF_BITS, distances, label
-from bvlos.plan.moves import BLOCK_OFFSETS, BLOCK_PTR, NEIGHBOUR_OFFSETS, FlightRules, flight_costs
+from bvlos.plan.moves import FlightRules, MoveTable, flight_costs, move_table
 from bvlos.plan.route import Route, route_from_vertices
 
 log = logging.getLogger(__name__)
@@ -97,10 +102,8 @@ class ImplicitGraph:
         probability is 0.
     col_free
         bool (h·m·n,): the free cubes, column order.
-    flight
-        float64 (26,): flight cost of each ``NEIGHBOUR_OFFSETS`` move (zeros without flight costs).
-    has_flight_costs, corner_cutting
-        the rules in effect.
+    moves
+        the moves in column order with the flight rules in effect (corner cutting, flight costs).
     n_cells
         C, the number of covered cubes (cell vertices).
     max_cube_pairs
@@ -117,9 +120,7 @@ class ImplicitGraph:
     col_w_up: NDArray[np.float64] = field(repr=False)
     col_w_move: NDArray[np.float64] = field(repr=False)
     col_free: NDArray[np.bool_] = field(repr=False)
-    flight: NDArray[np.float64] = field(repr=False)
-    has_flight_costs: bool
-    corner_cutting: bool
+    moves: MoveTable = field(repr=False)
     n_cells: int
     max_cube_pairs: int
     rank_block: NDArray[np.int64] = field(repr=False)
@@ -136,6 +137,14 @@ class ImplicitGraph:
     @property
     def n_pairs(self) -> int:
         return self.towers.n_pairs
+
+    @property
+    def tables(self) -> ImplicitTables:
+        """The ``col_*`` tables as the compiled kernels take them."""
+        h, m, n = self.shape3d
+        return ImplicitTables(
+            h, m, n, self.col_indptr, self.col_tower, self.col_pair_cube, self.col_w_up, self.col_w_move, self.col_free
+        )
 
     @property
     def n_vertices(self) -> int:
@@ -232,9 +241,7 @@ def build_implicit_graph(
         col_w_up=col_w_up,
         col_w_move=col_w_move,
         col_free=col_free,
-        flight=np.zeros(26) if flight is None else flight,
-        has_flight_costs=flight is not None,
-        corner_cutting=rules.corner_cutting,
+        moves=move_table((h, m, n), corner_cutting=rules.corner_cutting, flight=flight),
         n_cells=int(rank_block[-1]),
         max_cube_pairs=int(counts.max(initial=0)),
         rank_block=rank_block,
@@ -303,74 +310,53 @@ def _is_goal(goals, u):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_csr(indptr, indices, data, n_cells, goals, dist, pred, hkey, hid, size, remaining, settled, max_degree):
-    """Dijkstra over CSR until every (sorted, unique) cell vertex in ``goals`` is settled.
+def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
+    """Dijkstra over the CSR graph ``csr`` (:class:`~bvlos.plan.kernels.CsrTables`, cell vertices first)
+    until every (sorted, unique) cell vertex in ``goals`` is settled.
 
-    Returns (size, remaining, settled); the search is over when size or remaining is 0.
+    ``buf``: :class:`~bvlos.plan.kernels.SearchBuffers` of float distances; ``state``: the
+    :class:`~bvlos.plan.kernels.OneWayState` to resume from. Returns the state; the search is over when
+    its size or remaining is 0.
     """
+    size, remaining, settled = state
     while size > 0:
-        if size + max_degree > hkey.size:
+        if size + max_degree > buf.hkey.size:
             break
-        du, u = pop(hkey, hid, size)  # the reference search: a call is fine here
+        du, u = pop(buf.hkey, buf.hid, size)
         size -= 1
-        if du > dist[u]:
+        if du > buf.dist[u]:
             continue
         settled += 1
         if u < n_cells and _is_goal(goals, u):
             remaining -= 1
             if remaining == 0:
                 break
-        for e in range(indptr[u], indptr[u + 1]):
-            v = indices[e]
-            d = du + data[e]
-            if d < dist[v]:
-                dist[v] = d
-                pred[v] = u
-                push(hkey, hid, size, d, v)
-                size += 1
-    return size, remaining, settled
+        for e in range(csr.indptr[u], csr.indptr[u + 1]):
+            size = relax(buf, size, u, csr.indices[e], du + csr.data[e])
+    return OneWayState(size, remaining, settled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_implicit(
-    h,
-    m,
-    n,
-    indptr,
-    tower,
-    pair_cube,
-    w_up,
-    w_move,
-    free,
-    corner_cutting,
-    flight,
-    has_flight,
-    offsets,
-    block_ptr,
-    block_offsets,
-    goals,
-    lab,
-    pred,
-    hkey,
-    hid,
-    size,
-    remaining,
-    settled,
-    max_degree,
-):
-    """Dijkstra on the implicit graph in column order (:mod:`bvlos.plan.columns`); vertex ids: column
-    cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column order).
+def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C901 (its loop written out for speed)
+    """Dijkstra on the implicit graph in column order (:mod:`bvlos.plan.columns`): ``tables``, its
+    :class:`~bvlos.plan.kernels.ImplicitTables`; ``moves``, its :class:`~bvlos.plan.moves.MoveTable`.
+    Vertex ids: column cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column
+    order).
 
-    ``lab`` holds distance labels (:mod:`bvlos.plan.labels`). Returns (size, remaining, settled) as
-    :func:`_dijkstra_csr`.
+    ``buf`` holds distance labels (:mod:`bvlos.plan.labels`). Returns the state as :func:`_dijkstra_csr`.
+    The loop is written out (heap pop, tower lookup, move rules, relaxation), as
+    :mod:`bvlos.plan.kernels` explains.
     """
+    h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
+    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves
+    lab, pred, hkey, hid = buf
+    size, remaining, settled = state
     n_cubes = h * m * n
     nh = n * h
-    delta, block_delta = column_deltas(h, n, offsets, block_offsets)
     while size > 0:
         if size + max_degree > hkey.size:
             break
-        du, u = hkey[0], hid[0]  # pop (inlined, as find: a call costs a reference count per array)
+        du, u = hkey[0], hid[0]  # pop (written out)
         size -= 1
         if size > 0:
             d, v = hkey[size], hid[size]
@@ -448,7 +434,7 @@ def _dijkstra_implicit(
                         k += 1
                 if k == end or tower[k] != t:
                     continue
-            w = w_move[k]
+            w = w_move[k]  # the move rules (bvlos.plan.moves)
             if not w < np.inf:
                 continue
             if not corner_cutting:
@@ -469,7 +455,7 @@ def _dijkstra_implicit(
                 pred[v] = u
                 push(hkey, hid, size, d, v)
                 size += 1
-    return size, remaining, settled
+    return OneWayState(size, remaining, settled)
 
 
 @numba.njit(cache=True)
@@ -507,10 +493,9 @@ def _check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDAr
     return goals.astype(np.int64)
 
 
-def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool, labels: bool) -> list[NDArray]:
-    """[dist, pred, heap keys, heap ids] of one search from ``root``: distances as float64 (``inf``:
-    unreached), or with ``labels`` as the zero-started labels of :mod:`bvlos.plan.labels`; int32 ids
-    while they fit."""
+def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool, labels: bool) -> SearchBuffers:
+    """The arrays of one search from ``root``: distances as float64 (``inf``: unreached), or with
+    ``labels`` as the zero-started labels of :mod:`bvlos.plan.labels`; int32 ids while they fit."""
     itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
     if labels:
         dist = buffers.zeros(n_vertices, np.int64, populate=populate)
@@ -523,12 +508,19 @@ def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool,
     hkey = np.empty(max(_HEAP_CAPACITY, max_degree + 1))
     hid = np.empty(hkey.size, dtype=itype)
     hkey[0], hid[0] = 0.0, root
-    return [dist, pred, hkey, hid]
+    return SearchBuffers(dist, pred, hkey, hid)
+
+
+def _grown(buf: SearchBuffers) -> SearchBuffers:
+    """``buf`` with its heap doubled (the entries kept)."""
+    return buf._replace(
+        hkey=np.concatenate([buf.hkey, np.empty_like(buf.hkey)]), hid=np.concatenate([buf.hid, np.empty_like(buf.hid)])
+    )
 
 
 def _run(
-    kernel: Callable[..., tuple[int, int, int]],
-    args: tuple[object, ...],
+    kernel: Callable[..., OneWayState],
+    graph_args: tuple[object, ...],
     n_vertices: int,
     start: int,
     goals: NDArray[np.int64],
@@ -536,21 +528,21 @@ def _run(
     populate: bool = False,
     labels: bool = False,
 ) -> tuple[NDArray, NDArray[np.integer], int]:
-    """Drive a Dijkstra kernel from ``start``: (dist or labels, pred, settled vertices)."""
-    dist, pred, hkey, hid = _search_buffers(n_vertices, start, max_degree, populate, labels)
-    size, remaining, settled = 1, goals.size, 0
+    """Drive a one-way Dijkstra kernel from ``start`` (``graph_args``: its leading arguments, the graph's
+    records): (dist or labels, pred, settled vertices)."""
+    buf = _search_buffers(n_vertices, start, max_degree, populate, labels)
+    state = OneWayState(size=1, remaining=goals.size, settled=0)
     while True:
-        size, remaining, settled = kernel(*args, goals, dist, pred, hkey, hid, size, remaining, settled, max_degree)
-        if size == 0 or remaining == 0:
-            return dist, pred, settled
-        log.debug("heap grown to %d entries", 2 * hkey.size)
-        hkey = np.concatenate([hkey, np.empty_like(hkey)])  # the heap is full: double it and resume
-        hid = np.concatenate([hid, np.empty_like(hid)])
+        state = kernel(*graph_args, goals, buf, state, max_degree)
+        if state.size == 0 or state.remaining == 0:
+            return buf.dist, buf.pred, state.settled
+        log.debug("heap grown to %d entries", 2 * buf.hkey.size)
+        buf = _grown(buf)  # the heap is full: double it and resume
 
 
 def _run_both_ways(
-    kernel: Callable[..., int],
-    args: tuple[object, ...],
+    kernel: Callable[..., tuple[int, TwoWayState]],
+    graph_args: tuple[object, ...],
     n_vertices: int,
     start: int,
     goal: int,
@@ -558,27 +550,23 @@ def _run_both_ways(
     populate: bool = False,
     labels: bool = False,
 ) -> tuple[NDArray[np.int64] | None, float, int]:
-    """Drive a bidirectional kernel (:mod:`bvlos.plan.bidirectional`) from ``start`` to ``goal``:
-    (vertex path or None when there is none, its weighted cost, settled vertices)."""
+    """Drive a bidirectional kernel (:mod:`bvlos.plan.bidirectional`) from ``start`` to ``goal``
+    (``graph_args`` as :func:`_run`): (vertex path or None when there is none, its weighted cost, settled
+    vertices)."""
     sides = [_search_buffers(n_vertices, root, max_degree, populate, labels) for root in (start, goal)]
-    state = np.array([1, 1, 0, -1, -1, 0], dtype=np.int64)
-    mu = np.array([np.inf])
+    state = TwoWayState.start()
     while True:
-        (df, pf, hkf, hif), (db, pb, hkb, hib) = sides
-        code = kernel(*args, df, pf, hkf, hif, db, pb, hkb, hib, state, mu, max_degree)
+        code, state = kernel(*graph_args, sides[0], sides[1], state, max_degree)
         if code == 0:
             break
-        side = sides[code - 1]  # that heap is full: double it and resume
-        log.debug("%s heap grown to %d entries", "forward" if code == 1 else "backward", 2 * side[2].size)
-        side[2] = np.concatenate([side[2], np.empty_like(side[2])])
-        side[3] = np.concatenate([side[3], np.empty_like(side[3])])
-    settled = int(state[2] + state[5])
-    if not np.isfinite(mu[0]):
+        log.debug("%s heap grown to %d entries", "forward" if code == 1 else "backward", 2 * sides[code - 1].hkey.size)
+        sides[code - 1] = _grown(sides[code - 1])  # that heap is full: double it and resume
+    settled = state.settled_f + state.settled_b
+    if not np.isfinite(state.mu):
         return None, float("inf"), settled
-    (_, pf, _, _), (_, pb, _, _) = sides
-    head = _trace(pf, start, int(state[3]))
-    tail = _trace(pb, goal, int(state[4]))[::-1]  # meet_b .. goal along the backward predecessors
-    return np.concatenate([head, tail]), float(mu[0]), settled
+    head = _trace(sides[0].pred, start, state.meet_a)
+    tail = _trace(sides[1].pred, goal, state.meet_b)[::-1]  # meet_b .. goal along the backward predecessors
+    return np.concatenate([head, tail]), float(state.mu), settled
 
 
 def _both_ways(bidirectional: bool | None, targets: NDArray[np.int64]) -> bool:
@@ -705,13 +693,13 @@ def solve_explicit(
     if _both_ways(bidirectional, targets):
         rev = mat.T.tocsr()
         max_degree = int(max(np.diff(mat.indptr).max(initial=0), np.diff(rev.indptr).max(initial=0)))
-        args: tuple[object, ...] = (mat.indptr, mat.indices, mat.data, rev.indptr, rev.indices, rev.data)
-        path, cost, settled = _run_both_ways(bidirectional_csr, args, graph.n_vertices, s, int(targets[0]), max_degree)
+        both = (CsrTables(mat.indptr, mat.indices, mat.data), CsrTables(rev.indptr, rev.indices, rev.data))
+        path, cost, settled = _run_both_ways(bidirectional_csr, both, graph.n_vertices, s, int(targets[0]), max_degree)
         log.debug("explicit search (both ways) settled %s vertices", f"{settled:,}")
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
         max_degree = int(np.diff(mat.indptr).max(initial=0))
-        args = (mat.indptr, mat.indices, mat.data, n_cells)
+        args = (CsrTables(mat.indptr, mat.indices, mat.data), n_cells)
         dist, pred, settled = _run(_dijkstra_csr, args, graph.n_vertices, s, targets, max_degree)
         log.debug("explicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(dist[g]), pred, unreachable)
@@ -765,11 +753,7 @@ def solve_implicit(
     s = int(column_of(s_flat, graph.shape3d))
     goal_vertices = [None if g is None else int(column_of(g, graph.shape3d)) for g in goal_flat_vertices]
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
-    args = (
-        h, m, n, graph.col_indptr, graph.col_tower, graph.col_pair_cube, graph.col_w_up, graph.col_w_move,
-        graph.col_free, graph.corner_cutting, graph.flight, graph.has_flight_costs, NEIGHBOUR_OFFSETS, BLOCK_PTR,
-        BLOCK_OFFSETS,
-    )  # fmt: skip
+    args = (graph.tables, graph.moves)
     max_degree = max(27, graph.max_cube_pairs)
     n_vertices = graph.n_cubes + graph.n_pairs
     # a search reaches about the ground within its farthest goal's distance: when that is much of the box,
