@@ -10,10 +10,10 @@ goal far apart a long mission settles roughly half the vertices a one-way search
 Why balance the settled vertices rather than the distances (stepping the side whose heap top is
 smaller): the cost of a route is mostly its handovers (``-ln 0.5`` each under the physical model,
 moves cost 10⁻⁵ to 10⁻³), so a side floods a whole tower's coverage at almost one distance, and one
-side's ball of a given radius can hold several times the other's. Measured at 1000 × 1000 × 12
-(``pipeline/bench_city.py``): a 2 km mission under the physical model settled 1.5 M vertices instead
-of 2.8 M (1.1 s instead of 2.4 s), the box diagonal 37.7 M instead of 35.8 M (about 5 % more
-time); under the paper preset both rules settle the same to 2 %.
+side's ball of a given radius can hold several times the other's. At 1000 × 1000 × 12
+(``pipeline/bench_city.py``) a 2 km mission under the physical model settled 1.5 M vertices instead
+of 2.8 M, the box diagonal 37.7 M instead of 35.8 M; under the paper preset both rules settle the
+same to 2 %.
 
 Tie-break (why both kernels return the same route, as the one-way kernels of
 :mod:`bvlos.plan.search` do): the heaps pop in (distance, vertex id) order and predecessors change

@@ -32,11 +32,10 @@ Distances are kept as the zero-started labels of :mod:`bvlos.plan.labels` by the
 explicit reference keeps float64 distances filled with ``inf``), so a search that reaches a small part of the
 box faults in only the pages it writes.
 
-Measured (``pipeline/bench_city.py --modes stages``, 1000 × 1000 × 12 cubes, 3,992 towers, 2 cores): paper
-preset (11.4 M pairs), a 2 km mission in 0.47 s (1.0 M vertices settled both ways), the box diagonal
-(12.3 M of 17.4 M vertices) in about 7 s; physical model (45.4 M pairs), 1.0 s (1.5 M) and 33.5 s (37.7 M of
-56.7 M). The level-major order of the model took 8.9 s both ways and 10.2 s one way on the paper diagonal.
-The kernels are memory-bound (the loads of the neighbour cubes' tower lists and labels).
+Cost (``pipeline/bench_city.py --modes stages``, 1000 × 1000 × 12 cubes, 3,992 towers): paper preset
+(11.4 M pairs), a 2 km mission settles 1.0 M vertices both ways, the box diagonal 12.3 M of 17.4 M;
+physical model (45.4 M pairs), 1.5 M and 37.7 M of 56.7 M. The kernels are memory-bound (the loads of
+the neighbour cubes' tower lists and labels), hence the column order.
 
 The kernels take typed records (:mod:`bvlos.plan.kernels`): the graph's tables, a
 :class:`~bvlos.plan.kernels.SearchBuffers` and the :class:`~bvlos.plan.kernels.OneWayState` they resume
