@@ -24,9 +24,10 @@ from bvlos.model.viewshed import antenna_heights, building_statistics_from_obsta
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
+from bvlos.plan.moves import FlightRules
 from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
-from bvlos.plan.search import FlightRules, ImplicitGraph, build_implicit_graph, solve_implicit
+from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit
 from bvlos.workflow.estimate import available_memory
 
 log = logging.getLogger(__name__)
