@@ -131,8 +131,8 @@ def received_power(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """(P_LoS, P_r,LoS, P_r,NLoS, P̄_r, d_S) elementwise; ``g2 = Δx² + Δy²`` (cells²), ``ground = ℓ·hypot(Δx, Δy)``.
 
-    :func:`physical_link` and :func:`bvlos.model.pairs.candidate_pairs` both call this, so their numbers agree
-    bit for bit.
+    :func:`physical_link` and :func:`bvlos.model.enumeration.enumerate_pairs` both call this, so their numbers
+    agree bit for bit.
     """
     dh = altitude - tx.height  # the drone is above the antenna when > 0
     slant = cell_size * np.sqrt(g2 + (dh / cell_size) ** 2)
@@ -233,11 +233,12 @@ def physical_link(
     model
         the link parameters.
     clear
-        bool (P,): the ray from the antenna clears the obstacle layer (:attr:`bvlos.model.pairs.Pairs.clear`, or
-        :func:`bvlos.model.viewshed.line_of_sight`); needed when ``model.line_of_sight = "obstacles"``.
+        bool (P,): the ray from the antenna clears the obstacle layer
+        (:attr:`bvlos.model.enumeration.Pairs.clear`, or :func:`bvlos.model.viewshed.line_of_sight`); needed
+        when ``model.line_of_sight = "obstacles"``.
     total_power_mw
         float (P,): expected power received at the pair's cube from every tower on the pair's carrier,
-        its own included, mW (:attr:`bvlos.model.pairs.Pairs.total_power_mw`); needed when
+        its own included, mW (:attr:`bvlos.model.enumeration.Pairs.total_power_mw`); needed when
         ``model.reliability = "sinr"``.
 
     Returns

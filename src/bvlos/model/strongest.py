@@ -3,8 +3,9 @@
 :func:`cube_links` gives, for every free cube of an (h, m, n) box, the ``model.max_towers`` towers of
 largest expected received power ``P̄_r`` (ties: the lower tower index) among the usable ones, with the
 link reliability L and ``P̄_r`` of each: the pairs of the exhaustive
-:func:`bvlos.model.pairs.candidate_pairs` and the values of :func:`bvlos.model.radio.physical_link`,
-without visiting every (tower, cube) pair.
+:func:`bvlos.model.enumeration.enumerate_pairs` and the values of :func:`bvlos.model.radio.physical_link`,
+without visiting every (tower, cube) pair. It chooses the kernel: the nearest-first ranking below where
+:func:`fast_path` holds, else every pair enumerated, then its link.
 
 Algorithm
 ---------
@@ -37,17 +38,14 @@ Memory and cost
 ---------------
 The result holds 12 bytes per pair (int32 tower, float32 L and P̄_r; 13 with the ``clear`` flags under
 ``"obstacles"``) plus 8 bytes per cube (``indptr``); while running, ``k`` slots per cube (the same 12-13
-bytes each, shrunk in place into the result) and per tile a few hundred kB. A link budget costs about
-60-100 ns; at 40 towers per km² with the default model a cube evaluates about 6.5 of them
-(``evaluations``). Measured on the black box of issue 10 (``pipeline/bench_city.py``, 2 shared cores):
-1000 x 1000 x 12 cubes, 3,992 towers, k = 4: 45.4 M pairs from 74 M budgets in about 11 s of CPU, 0.9 GB
-(14 s for the pipeline's pairs stage with the float64 ``CubeTowers`` and P_HSR), where the exhaustive
-loop visits each tower's cubes within 5 km (up to 9 M each): about 45 minutes at 55 ns a pair. Under
-``"obstacles"`` the bound must assume line of sight, and cubes low among buildings evaluate 50-100
-towers and walk their rays: about 3 s for 200 x 200 x 12 with 160 towers (5x faster than the
-exhaustive loop), 60 s of CPU for 500 x 500 x 12 with 1,000 towers. Models outside the fast path
-(``max_towers = None``, ``reliability = "sinr"``, which sums the power of every tower, and ``visibility =
-"square"``) fall back to the exhaustive :func:`~bvlos.model.pairs.candidate_pairs` and
+bytes each, shrunk in place into the result) and per tile a few hundred kB. The work is the link budgets
+evaluated (``evaluations``): at 40 towers per km² with the default model a cube evaluates about 6.5 of them.
+On the city-scale black box of ``pipeline/bench_city.py`` (1000 x 1000 x 12 cubes, 3,992 towers, k = 4) that
+is 45.4 M pairs from 74 M budgets in 0.9 GB, where the exhaustive loop visits each tower's cubes within 5 km
+(up to 9 M each). Under ``"obstacles"`` the bound must assume line of sight, and cubes low among buildings
+evaluate 50-100 towers and walk their rays, so the gain over the exhaustive loop is much smaller. Models
+outside the fast path (``max_towers = None``, ``reliability = "sinr"``, which sums the power of every tower,
+and ``visibility = "square"``) take the exhaustive :func:`~bvlos.model.enumeration.enumerate_pairs` and
 :func:`~bvlos.model.radio.physical_link`.
 
 Pair order
@@ -67,8 +65,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import PhysicalLink
+from bvlos.model.enumeration import enumerate_pairs, obstacle_layer
 from bvlos.model.propagation import free_space_path_loss_db, itu_los_table
-from bvlos.model.radio import check_towers
+from bvlos.model.radio import check_towers, physical_link
 from bvlos.model.transmitters import Transmitters
 
 log = logging.getLogger(__name__)
@@ -663,21 +662,33 @@ def cube_links(
 
     Notes
     -----
-    See the module docstring for the algorithm, its exactness, memory and cost.
+    See the module docstring for the algorithm, its exactness, memory and cost. Where :func:`fast_path`
+    does not hold, every pair is enumerated (:func:`bvlos.model.enumeration.enumerate_pairs`), then its link
+    computed (:func:`~bvlos.model.radio.physical_link`).
     """
     free = np.asarray(free, dtype=bool)
     if free.ndim != 3:
         raise ValueError(f"free must be a (h, m, n) bool array, not shape {free.shape}")
     h, m, n = free.shape
     tc, tr = check_towers(tower_col, tower_row, transmitters)
-    if model.line_of_sight == "obstacles":
-        if obstacles is None:
-            raise ValueError('line_of_sight = "obstacles" needs the obstacle layer (obstacles=...)')
-        obstacles = np.asarray(obstacles, dtype=float)
-        if obstacles.shape != (m, n):
-            raise ValueError(f"obstacles have shape {obstacles.shape}; the box needs {(m, n)}")
+    layer = obstacle_layer(model, obstacles, (m, n))
     if not fast_path(model):
-        return _exhaustive(free, tc, tr, transmitters, cell_size, model, obstacles)
+        return _enumerated_links(free, tc, tr, transmitters, cell_size, model, layer)
+    return _nearest_first(free, tc, tr, transmitters, cell_size, model, layer, tile)
+
+
+def _nearest_first(
+    free: NDArray[np.bool_],
+    tc: NDArray[np.int64],
+    tr: NDArray[np.int64],
+    transmitters: Transmitters,
+    cell_size: float,
+    model: PhysicalLink,
+    obstacles: NDArray[np.float64] | None,
+    tile: int,
+) -> CubeLinks:
+    """The fast path of :func:`cube_links`, on checked inputs: the bound tables, the tower buckets, the tiles."""
+    h, m, n = free.shape
     k = int(model.max_towers)  # type: ignore[arg-type]
     n_cubes = h * m * n
     if tc.size == 0 or n_cubes == 0:
@@ -745,13 +756,18 @@ def cube_links(
     )  # fmt: skip
 
 
-def _exhaustive(free, tc, tr, transmitters, cell_size, model, obstacles):  # type: ignore[no-untyped-def]
-    """Models outside the fast path: every pair enumerated, then its link."""
-    from bvlos.model.pairs import candidate_pairs  # the exhaustive enumeration lives there
-    from bvlos.model.radio import physical_link
-
+def _enumerated_links(
+    free: NDArray[np.bool_],
+    tc: NDArray[np.int64],
+    tr: NDArray[np.int64],
+    transmitters: Transmitters,
+    cell_size: float,
+    model: PhysicalLink,
+    obstacles: NDArray[np.float64] | None,
+) -> CubeLinks:
+    """Models outside the fast path of :func:`cube_links`: every pair enumerated, then its link."""
     h, m, n = free.shape
-    pairs = candidate_pairs(free, tc, tr, transmitters, cell_size, model, obstacles=obstacles, exhaustive=True)
+    pairs = enumerate_pairs(free, tc, tr, transmitters, cell_size, model, obstacles=obstacles)
     links = physical_link(
         (h, m, n), pairs.cell, pairs.tower, tc, tr, transmitters, cell_size, model,
         clear=pairs.clear, total_power_mw=pairs.total_power_mw,
