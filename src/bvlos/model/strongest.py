@@ -366,44 +366,11 @@ def _ring(x0, x1, y0, y1, r_lo, r_hi, ell, tcol, trow, bptr, btower, bx0, by0, b
     return count
 
 
-@numba.njit(cache=True)
-def _tile(
-    x0, y0, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
-    gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
-    out_count, out_tower, out_link, out_power, out_clear, lt, ld,
-):  # fmt: skip
-    """The k strongest towers of every cube of one tile; returns the link budgets evaluated.
-
-    Per cube (c, z) of the tile, ``lim`` is the power a tower must beat to enter (the sensitivity, then
-    the k-th best once k are kept); the cube is done at the first tower whose ``bstar`` bound falls below
-    it, and a tower whose own ``gb`` bound is below it is skipped. Under the obstacle layer (line of sight
-    mode 2) the viewshed of a (ground cell, tower) is computed when a level first needs it: when the
-    tower could enter in one of the two states.
-    """
-    x1 = min(x0 + tile, n) - 1
-    y1 = min(y0 + tile, m) - 1
-    nx = x1 - x0 + 1
-    nc = nx * (y1 - y0 + 1)
-    mn = m * n
-    ell = prm[_ELL]
-    sens = prm[_SENS]
-    max_range = prm[_MAX_RANGE]
-    obstacles = prm[_LOS] == 2
-    n_gbins = gb.shape[1]
-    n_bins = bstar.shape[0]
+@numba.njit(cache=True, inline="always")
+def _active_cubes(x0, y0, nx, nc, n, h, free):
+    """The free cubes of the tile (bool (nc, h)), their count per ground cell (int64 (nc,)) and in all."""
     active = np.zeros((nc, h), dtype=np.bool_)
     cell_active = np.zeros(nc, dtype=np.int64)
-    cnt = np.zeros((nc, h), dtype=np.int64)
-    lim = np.full((nc, h), sens)
-    bp = np.empty((nc, h, k))
-    bt = np.empty((nc, h, k), dtype=np.int64)
-    b_los = np.empty((nc, h, k))
-    b_pl = np.empty((nc, h, k))
-    b_pn = np.empty((nc, h, k))
-    b_sl = np.empty((nc, h, k))
-    wp = np.full((nc, h), -np.inf)  # the weakest kept (the k-th best once cnt = k)
-    wt = np.full((nc, h), -1, dtype=np.int64)
-    ws = np.zeros((nc, h), dtype=np.int64)
     n_active = 0
     for c in range(nc):
         g = (y0 + c // nx) * n + x0 + c % nx
@@ -412,87 +379,125 @@ def _tile(
                 active[c, z] = True
                 cell_active[c] += 1
                 n_active += 1
-    evaluations = 0
-    r_lo, r_hi = 0.0, _FIRST_RING_CELLS * ell
-    while n_active > 0:
-        if r_hi > max_d:
-            r_hi = np.inf
-        count = _ring(x0, x1, y0, y1, r_lo, r_hi, ell, tcol, trow, bptr, btower, bx0, by0, bsize, nbx, nby, lt, ld)
-        for c in range(nc):
-            if cell_active[c] == 0:
-                continue
-            x = x0 + c % nx
-            y = y0 + c // nx
-            for j in range(count):
-                t = lt[j]
-                b = min(int(ld[j] * (1.0 - 1e-12) / bin_w), n_bins - 1)
-                dx = float(x - tcol[t])
-                dy = float(y - trow[t])
-                ground = ell * math.hypot(dx, dy)
-                in_range = ground <= max_range
-                g2 = dx**2 + dy**2
-                hg = hgrp[t]
-                tg = tgrp[t]
-                jb = min(int(ground / gbin_w), n_gbins - 1)
-                a_min = np.nan  # the viewshed altitude A of this (ground cell, tower), when first needed
-                for z in range(h):
-                    if not active[c, z]:
-                        continue
-                    need = lim[c, z]
-                    if bstar[b, z] + _GUARD_DB < need:  # no tower from here on can enter: this cube is done
-                        active[c, z] = False
-                        cell_active[c] -= 1
-                        n_active -= 1
-                        continue
-                    if not in_range or gb[tg, jb, z] < need:
-                        continue
-                    alt = (z + 1) * ell
-                    dh = alt - height[t]
-                    evaluations += 1
-                    p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, True)
-                    if obstacles:
-                        # the two states: line of sight (p = 1, the budget above) or not (p = 0, power p_n);
-                        # the viewshed decides only when one of them could enter
-                        full = cnt[c, z] == k
-                        los_in = _usable(prm, 1.0, p_l, ground) and (not full or _better(p_l, t, wp[c, z], wt[c, z]))
-                        nlos_in = _usable(prm, 0.0, p_n, ground) and (not full or _better(p_n, t, wp[c, z], wt[c, z]))
-                        if not (los_in or nlos_in):
-                            continue
-                        if np.isnan(a_min):
-                            a_min = _altitude(
-                                padded, m, n, ell, tcol[t], trow[t], height[t], vs_radius[t], x, y, h * ell
-                            )
-                        if not alt >= a_min:
-                            p, p_l, p_n, power, slant = _budget(
-                                prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, False
-                            )
-                    if not _usable(prm, p, power, ground):
-                        continue
-                    # keep the k best in place
-                    if cnt[c, z] < k:
-                        s = cnt[c, z]
-                        cnt[c, z] += 1
-                    elif _better(power, t, wp[c, z], wt[c, z]):
-                        s = ws[c, z]
-                    else:
-                        continue
-                    bp[c, z, s], bt[c, z, s] = power, t
-                    b_los[c, z, s], b_pl[c, z, s], b_pn[c, z, s], b_sl[c, z, s] = p, p_l, p_n, slant
-                    if cnt[c, z] == k:
-                        w = 0
-                        for q in range(1, k):
-                            if _better(bp[c, z, w], bt[c, z, w], bp[c, z, q], bt[c, z, q]):
-                                w = q
-                        ws[c, z], wp[c, z], wt[c, z] = w, bp[c, z, w], bt[c, z, w]
-                        if wp[c, z] > lim[c, z]:
-                            lim[c, z] = wp[c, z]
-                if cell_active[c] == 0:
-                    break
-        if np.isinf(r_hi):
-            break
-        r_lo, r_hi = r_hi, 2.0 * r_hi
+    return active, cell_active, n_active
 
-    # the kept towers of every cube, increasing, with their link
+
+@numba.njit(cache=True, inline="always")
+def _slots(nc, h, k, sens):
+    """The k slots of every cube (c, z) of a tile, empty: (cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws).
+
+    ``cnt`` the towers kept; ``lim`` the power a tower must beat to enter (the sensitivity ``sens``, then the
+    k-th best); per slot the expected power ``bp``, tower ``bt`` and budget (``b_los``, ``b_pl``, ``b_pn``,
+    ``b_sl``: P_LoS, P_r,LoS, P_r,NLoS, d_S); the weakest kept (the k-th best once ``cnt`` = k): its power
+    ``wp``, tower ``wt`` and slot ``ws``.
+    """
+    cnt = np.zeros((nc, h), dtype=np.int64)
+    lim = np.full((nc, h), sens)
+    bp = np.empty((nc, h, k))
+    bt = np.empty((nc, h, k), dtype=np.int64)
+    b_los = np.empty((nc, h, k))
+    b_pl = np.empty((nc, h, k))
+    b_pn = np.empty((nc, h, k))
+    b_sl = np.empty((nc, h, k))
+    wp = np.full((nc, h), -np.inf)
+    wt = np.full((nc, h), -1, dtype=np.int64)
+    ws = np.zeros((nc, h), dtype=np.int64)
+    return cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws
+
+
+@numba.njit(cache=True)
+def _weakest(bp, bt, c, z, k):
+    """The slot of the weakest of the k towers kept by cube (c, z) (among equal powers, the highest tower)."""
+    w = 0
+    for q in range(1, k):
+        if _better(bp[c, z, w], bt[c, z, w], bp[c, z, q], bt[c, z, q]):
+            w = q
+    return w
+
+
+@numba.njit(cache=True, inline="always")
+def _column(
+    c, x, y, count, lt, ld, m, n, h, k, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
+    gbin_w, padded, vs_radius, active, cell_active, slots,
+):  # fmt: skip
+    """The cubes above ground cell c = (x, y) of the tile against the ``count`` towers of a ring, nearest first.
+
+    Returns the link budgets evaluated and the cubes found done (no later tower can enter them). Inlined
+    into :func:`_tile` (at most 30 arguments: Python passes more as ``*args``, which numba cannot inline).
+    """
+    cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws = slots
+    ell = prm[_ELL]
+    max_range = prm[_MAX_RANGE]
+    obstacles = prm[_LOS] == 2
+    n_gbins = gb.shape[1]
+    n_bins = bstar.shape[0]
+    evaluations = 0
+    done = 0
+    for j in range(count):
+        t = lt[j]
+        b = min(int(ld[j] * (1.0 - 1e-12) / bin_w), n_bins - 1)
+        dx = float(x - tcol[t])
+        dy = float(y - trow[t])
+        ground = ell * math.hypot(dx, dy)
+        in_range = ground <= max_range
+        g2 = dx**2 + dy**2
+        hg = hgrp[t]
+        tg = tgrp[t]
+        jb = min(int(ground / gbin_w), n_gbins - 1)
+        a_min = np.nan  # the viewshed altitude A of this (ground cell, tower), when first needed
+        for z in range(h):
+            if not active[c, z]:
+                continue
+            need = lim[c, z]
+            if bstar[b, z] + _GUARD_DB < need:  # no tower from here on can enter: this cube is done
+                active[c, z] = False
+                cell_active[c] -= 1
+                done += 1
+                continue
+            if not in_range or gb[tg, jb, z] < need:
+                continue
+            alt = (z + 1) * ell
+            dh = alt - height[t]
+            evaluations += 1
+            p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, True)
+            if obstacles:
+                # the two states: line of sight (p = 1, the budget above) or not (p = 0, power p_n);
+                # the viewshed decides only when one of them could enter
+                full = cnt[c, z] == k
+                los_in = _usable(prm, 1.0, p_l, ground) and (not full or _better(p_l, t, wp[c, z], wt[c, z]))
+                nlos_in = _usable(prm, 0.0, p_n, ground) and (not full or _better(p_n, t, wp[c, z], wt[c, z]))
+                if not (los_in or nlos_in):
+                    continue
+                if np.isnan(a_min):
+                    a_min = _altitude(padded, m, n, ell, tcol[t], trow[t], height[t], vs_radius[t], x, y, h * ell)
+                if not alt >= a_min:
+                    p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, False)
+            if not _usable(prm, p, power, ground):
+                continue
+            # keep the k best in place
+            if cnt[c, z] < k:
+                s = cnt[c, z]
+                cnt[c, z] += 1
+            elif _better(power, t, wp[c, z], wt[c, z]):
+                s = ws[c, z]
+            else:
+                continue
+            bp[c, z, s], bt[c, z, s] = power, t
+            b_los[c, z, s], b_pl[c, z, s], b_pn[c, z, s], b_sl[c, z, s] = p, p_l, p_n, slant
+            if cnt[c, z] == k:
+                w = _weakest(bp, bt, c, z, k)
+                ws[c, z], wp[c, z], wt[c, z] = w, bp[c, z, w], bt[c, z, w]
+                lim[c, z] = max(lim[c, z], wp[c, z])
+        if cell_active[c] == 0:
+            break
+    return evaluations, done
+
+
+@numba.njit(cache=True)
+def _write_tile(x0, y0, nx, nc, n, h, k, mn, prm, slots, out_count, out_tower, out_link, out_power, out_clear):
+    """The kept towers of every cube of the tile, increasing, with their link, into the (cube, k) tables."""
+    cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws = slots
+    obstacles = prm[_LOS] == 2
     for c in range(nc):
         g = (y0 + c // nx) * n + x0 + c % nx
         for z in range(h):
@@ -510,6 +515,51 @@ def _tile(
                 if obstacles:
                     out_clear[f * k + r] = b_los[c, z, s] == 1.0
                 bt[c, z, s] = -1
+
+
+@numba.njit(cache=True)
+def _tile(
+    x0, y0, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
+    gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
+    out_count, out_tower, out_link, out_power, out_clear, lt, ld,
+):  # fmt: skip
+    """The k strongest towers of every cube of one tile; returns the link budgets evaluated.
+
+    Per cube (c, z) of the tile, ``lim`` is the power a tower must beat to enter (the sensitivity, then
+    the k-th best once k are kept); the cube is done at the first tower whose ``bstar`` bound falls below
+    it, and a tower whose own ``gb`` bound is below it is skipped. Under the obstacle layer (line of sight
+    mode 2) the viewshed of a (ground cell, tower) is computed when a level first needs it: when the
+    tower could enter in one of the two states. The steps: the slots (:func:`_slots`) and the free cubes
+    (:func:`_active_cubes`), then ring by ring of towers (:func:`_ring`) the cubes of each ground cell
+    (:func:`_column`), then the kept towers written out (:func:`_write_tile`). The first three are inlined
+    (numba ``inline="always"``): the slot arrays stay local to this function, as the hot loop needs.
+    """
+    x1 = min(x0 + tile, n) - 1
+    y1 = min(y0 + tile, m) - 1
+    nx = x1 - x0 + 1
+    nc = nx * (y1 - y0 + 1)
+    ell = prm[_ELL]
+    slots = _slots(nc, h, k, prm[_SENS])
+    active, cell_active, n_active = _active_cubes(x0, y0, nx, nc, n, h, free)
+    evaluations = 0
+    r_lo, r_hi = 0.0, _FIRST_RING_CELLS * ell
+    while n_active > 0:
+        if r_hi > max_d:
+            r_hi = np.inf
+        count = _ring(x0, x1, y0, y1, r_lo, r_hi, ell, tcol, trow, bptr, btower, bx0, by0, bsize, nbx, nby, lt, ld)
+        for c in range(nc):
+            if cell_active[c] == 0:
+                continue
+            e, done = _column(
+                c, x0 + c % nx, y0 + c // nx, count, lt, ld, m, n, h, k, prm, tcol, trow, gain, fspl0, height, hgrp,
+                itu, bstar, bin_w, tgrp, gb, gbin_w, padded, vs_radius, active, cell_active, slots,
+            )  # fmt: skip
+            evaluations += e
+            n_active -= done
+        if np.isinf(r_hi):
+            break
+        r_lo, r_hi = r_hi, 2.0 * r_hi
+    _write_tile(x0, y0, nx, nc, n, h, k, m * n, prm, slots, out_count, out_tower, out_link, out_power, out_clear)
     return evaluations
 
 
