@@ -17,10 +17,10 @@ Every (box, model) runs in its own subprocess per mode, so its peak RSS (VmHWM) 
   one in Python, ``dijkstra_path_length``) on the same layers, and its ratio to bvlos's pairs, graph and
   search (the target: at least 30 on 200² × 12);
 - ``explicit``: the explicit CSR builder (``build_area_graph``) and ``solve_explicit`` after the same
-  layers and pairs, when :func:`bvlos.plan.estimate.estimate_plan` says it fits in 70 % of the memory
+  layers and pairs, when `bvlos.plan.estimate.estimate_plan` says it fits in 70 % of the memory
   available (``--explicit always`` forces it).
 
-Each result carries the estimate of :func:`bvlos.plan.estimate.estimate_area` beside the measurement.
+Each result carries the estimate of `bvlos.plan.estimate.estimate_area` beside the measurement.
 
 Usage: ``python pipeline/bench_city.py [--sizes 200 500 1000] [--models paper physical]
 [--modes plan_area stages explicit] [--explicit auto|always|never] [--keep DIR]``.
@@ -315,7 +315,7 @@ def run_networkx(area_path: Path) -> dict[str, object]:
     bvlos_costs = [solve_implicit(search, s, [g])[0].weighted_cost for s, g in starts_goals]
     bvlos_s = time.perf_counter() - t0
 
-    t0 = time.perf_counter()  # the plain program: pairs, then every edge of MODEL.md §5 added one by one
+    t0 = time.perf_counter()  # the plain program: pairs, then every edge of docs/model.md §5 added one by one
     cell, tower = visible_pairs(layers.free, towers.col, towers.row)
     x, y, z = cell % n, (cell // n) % m, cell // (m * n) + 1
     link = link_reliability(x - towers.col[tower], y - towers.row[tower], z, grid.cell_size, area.environment)

@@ -1,4 +1,4 @@
-"""The implicit search (bvlos.plan.search) and the flight rules of the explicit builder (MODEL.md §5-§6, §9).
+"""The implicit search (bvlos.plan.search) and the flight rules of the explicit builder (docs/model.md §5-, §9).
 
 Oracles in this file, independent of the code under test:
 - the edges of the decoupled graph with the flight rules, enumerated with plain loops over cells,
@@ -50,7 +50,7 @@ RULES = {
 
 
 def sees(c: tuple[int, int, int], towers: list[tuple[int, int]]) -> list[int]:
-    """f_T(c): the towers within Chebyshev distance z of the cell (MODEL.md §3)."""
+    """f_T(c): the towers within Chebyshev distance z of the cell (docs/model.md §3)."""
     x, y, z = c
     return [i for i, (xt, yt) in enumerate(towers) if abs(x - xt) <= z and abs(y - yt) <= z]
 

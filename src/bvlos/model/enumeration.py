@@ -1,19 +1,21 @@
 """Every (cell, tower) pair of the physical link model, enumerated tower by tower: the exhaustive kernel.
 
-:func:`enumerate_pairs` gives every (free cube, visible tower) pair, or keeps the ``max_towers`` strongest
-towers of each cube, with the same link budget as :func:`bvlos.model.radio.physical_link`. It serves the
-models that :mod:`bvlos.model.strongest` does not rank nearest first (``max_towers = None``,
-``reliability = "sinr"``, ``visibility = "square"``), through :func:`bvlos.model.pairs.candidate_pairs` and
-:func:`bvlos.model.strongest.cube_links`, and it is the reference the nearest-first ranking is tested against;
-it calls neither of them. :class:`Pairs` (its result) and :func:`obstacle_layer` (the check of the obstacle
-input) are shared with them.
+[`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] gives every (free cube, visible tower) pair, or keeps the
+``max_towers`` strongest towers of each cube, with the same link budget as
+[`bvlos.model.radio.physical_link`][bvlos.model.radio.physical_link]. It serves the models that
+[`bvlos.model.strongest`][bvlos.model.strongest] does not rank nearest first (``max_towers = None``,
+``reliability = "sinr"``, ``visibility = "square"``), through
+[`bvlos.model.pairs.candidate_pairs`][bvlos.model.pairs.candidate_pairs] and
+[`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links], and it is the reference the nearest-first
+ranking is tested against; it calls neither of them. [`Pairs`][bvlos.model.enumeration.Pairs] (its result) and
+[`obstacle_layer`][bvlos.model.enumeration.obstacle_layer] (the check of the obstacle input) are shared with them.
 
 Algorithm
 ---------
 One pass per tower and level over the ground cells within range of the tower (the box clipped to
 ``max_range_m``, or to the paper's square), in float64, with the same code as
-:func:`~bvlos.model.radio.physical_link` (:func:`~bvlos.model.radio.received_power`,
-:func:`~bvlos.model.radio.usable_pairs`), so the powers that rank the towers are the ones it reports. With
+[`physical_link`][bvlos.model.radio.physical_link] ([`received_power`][bvlos.model.radio.received_power],
+[`usable_pairs`][bvlos.model.radio.usable_pairs]), so the powers that rank the towers are the ones it reports. With
 ``max_towers = k`` the k best of every cube are kept in place and a tower replaces the weakest only when
 strictly stronger; the towers come in increasing order, so ties go to the lower tower index.
 
@@ -30,14 +32,14 @@ With k, ``13·k`` bytes per cube (float64 power, int32 tower and bool clear flag
 themselves (16 bytes each); ``"sinr"`` adds 8 bytes per cube and carrier. Time is
 ``O(Σ_t |cells in range of t| · h)`` plus one viewshed per tower under ``"obstacles"``. A 200 x 200 x 12 box
 of 10 m cells with 200 towers and k = 8 (3.6 M pairs) peaks at about 300 MB with
-:func:`~bvlos.model.radio.physical_link`.
+[`physical_link`][bvlos.model.radio.physical_link].
 
 Pair order
 ----------
 A pair is ``(flat cell, tower)`` with the flat cell index ``(z-1)·m·n + y·n + x`` of the cube
-``(x, y, z)`` of an (h, m, n) box (z = 1..h) and the tower's index into the towers (T,). :class:`Pairs`
-are sorted by flat cell index, then tower, without repeats, as :func:`bvlos.plan.graph.build_graph`
-takes them.
+``(x, y, z)`` of an (h, m, n) box (z = 1..h) and the tower's index into the towers (T,).
+[`Pairs`][bvlos.model.enumeration.Pairs] are sorted by flat cell index, then tower, without repeats, as
+[`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them.
 """
 
 from __future__ import annotations
@@ -109,7 +111,8 @@ def _range_cells(model: PhysicalLink, cell_size: float, h: int, m: int, n: int) 
 
 
 class _Collector:
-    """The pairs kept by :func:`enumerate_pairs`: every usable one, or the k strongest of each cube in place.
+    """The pairs kept by [`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs]: every usable one, or the k
+    strongest of each cube in place.
 
     With k, slot arrays have one row per slot (float64 power, int32 tower, bool clear); a tower replaces the
     weakest slot only when strictly stronger, and the next slot to free is the weakest one, among equal
@@ -164,7 +167,7 @@ class _Collector:
         return np.nonzero(filled)[0].astype(np.int64), towers[filled].astype(np.int64), clears[filled]
 
 
-#: dB added to the screening bound of :func:`enumerate_pairs`, far above rounding errors (~1e-14 dB).
+#: dB added to the screening bound of `enumerate_pairs`, far above rounding errors (~1e-14 dB).
 _GUARD_DB = 1e-9
 
 
@@ -214,7 +217,8 @@ _Pending = tuple[int, NDArray[np.intp] | None, NDArray[np.int64], NDArray[np.flo
 
 
 class _Enumeration:
-    """The state of :func:`enumerate_pairs` over the towers: the box, the model, the kept pairs and the sums."""
+    """The state of [`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] over the towers: the box, the model,
+    the kept pairs and the sums."""
 
     def __init__(
         self,
@@ -283,7 +287,7 @@ class _Enumeration:
         self, idx: NDArray[np.intp] | None, w: _Window, z: int, tx: TowerTx, gain: NDArray[np.float64] | float
     ) -> tuple[bool, NDArray[np.intp] | None]:
         """The cells of ``idx`` where an upper bound of P̄_r (no pattern loss, the smaller excess loss) beats the
-        cube's k-th best (and the sensitivity); as :meth:`_cells` returns them."""
+        cube's k-th best (and the sensitivity); as `_cells` returns them."""
         model, cell_size = self.model, self.cell_size
         slant = cell_size * np.sqrt(_pick(w.g2, idx) + ((z * cell_size - tx.height) / cell_size) ** 2)
         bound = gain - path_loss_db(slant, tx.frequency, model.path_loss_exponent) - self.eta_min + _GUARD_DB
@@ -382,7 +386,7 @@ def enumerate_pairs(
         int (T,): ground cells of the towers (may lie outside the box).
     transmitters
         the transmitter of each tower (T,); its antenna heights are used as given (see
-        :func:`bvlos.model.viewshed.antenna_heights` for rooftop sites).
+        [`bvlos.model.viewshed.antenna_heights`][bvlos.model.viewshed.antenna_heights] for rooftop sites).
     cell_size
         ℓ, metres.
     model
@@ -390,13 +394,15 @@ def enumerate_pairs(
         the k of largest expected power ``P̄_r`` per cell (ties: the lower tower index).
     obstacles
         float (m, n): obstacle tops, metres. Needed when ``model.line_of_sight = "obstacles"``: each tower's
-        viewshed (:func:`bvlos.model.viewshed.visible_altitude`) gives the ``clear`` flag of its pairs.
+        viewshed ([`bvlos.model.viewshed.visible_altitude`][bvlos.model.viewshed.visible_altitude]) gives the ``clear``
+        flag of its pairs.
 
     Returns
     -------
     Pairs
-        sorted by cell then tower, as :func:`bvlos.plan.graph.build_graph` takes them, with the ``clear``
-        flags and the ``total_power_mw`` that :func:`~bvlos.model.radio.physical_link` needs for the model.
+        sorted by cell then tower, as [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them, with
+        the ``clear`` flags and the ``total_power_mw`` that [`physical_link`][bvlos.model.radio.physical_link] needs for
+        the model.
 
     Notes
     -----

@@ -1,18 +1,21 @@
 """The (cell, tower) pairs of the physical link model: which towers each cube can use, and its coverage.
 
-:func:`candidate_pairs` gives every (free cube, visible tower) pair, or keeps the ``max_towers`` strongest
-towers of each cube, with the same link budget as :func:`bvlos.model.radio.physical_link`. It chooses the
-kernel: :func:`bvlos.model.strongest.cube_links` ranks the towers nearest first where
-:func:`~bvlos.model.strongest.fast_path` says it can, :func:`bvlos.model.enumeration.enumerate_pairs` visits
-every (tower, cube) pair otherwise; both give the same pairs, and neither calls back here.
-:func:`coverage_levels` and :func:`usable_towers_per_cube` turn pairs into per-cube layers.
+[`candidate_pairs`][bvlos.model.pairs.candidate_pairs] gives every (free cube, visible tower) pair, or keeps the
+``max_towers`` strongest towers of each cube, with the same link budget as
+[`bvlos.model.radio.physical_link`][bvlos.model.radio.physical_link]. It chooses the kernel:
+[`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links] ranks the towers nearest first where
+[`fast_path`][bvlos.model.strongest.fast_path] says it can,
+[`bvlos.model.enumeration.enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] visits every (tower, cube) pair
+otherwise; both give the same pairs, and neither calls back here. [`coverage_levels`][bvlos.model.pairs.coverage_levels]
+and [`usable_towers_per_cube`][bvlos.model.pairs.usable_towers_per_cube] turn pairs into per-cube layers.
 
 Pair order
 ----------
 A pair is ``(flat cell, tower)`` with the flat cell index ``(z-1)·m·n + y·n + x`` of the cube
 ``(x, y, z)`` of an (h, m, n) box (z = 1..h) and the tower's index into the towers (T,).
-:class:`~bvlos.model.enumeration.Pairs` are sorted by flat cell index, then tower, without repeats, as
-:func:`bvlos.plan.graph.build_graph` takes them; the other functions of this module accept pairs in any order.
+[`Pairs`][bvlos.model.enumeration.Pairs] are sorted by flat cell index, then tower, without repeats, as
+[`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them; the other functions of this module accept
+pairs in any order.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ def candidate_pairs(
         int (T,): ground cells of the towers (may lie outside the box).
     transmitters
         the transmitter of each tower (T,); its antenna heights are used as given (see
-        :func:`bvlos.model.viewshed.antenna_heights` for rooftop sites).
+        [`bvlos.model.viewshed.antenna_heights`][bvlos.model.viewshed.antenna_heights] for rooftop sites).
     cell_size
         ℓ, metres.
     model
@@ -56,23 +59,27 @@ def candidate_pairs(
         the k of largest expected power ``P̄_r`` per cell (ties: the lower tower index).
     obstacles
         float (m, n): obstacle tops, metres. Needed when ``model.line_of_sight = "obstacles"``: each tower's
-        viewshed (:func:`bvlos.model.viewshed.visible_altitude`) gives the ``clear`` flag of its pairs.
+        viewshed ([`bvlos.model.viewshed.visible_altitude`][bvlos.model.viewshed.visible_altitude]) gives the ``clear``
+        flag of its pairs.
     exhaustive
-        enumerate every (tower, cube) pair even where :func:`bvlos.model.strongest.cube_links` ranks the
+        enumerate every (tower, cube) pair even where
+        [`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links] ranks the
         towers nearest first (``max_towers`` set, no ``"sinr"``, ``visibility = "sensitivity"``); both give
         the same pairs, the nearest-first ranking in a fraction of the time (the reference for tests).
 
     Returns
     -------
     Pairs
-        sorted by cell then tower, as :func:`bvlos.plan.graph.build_graph` takes them, with the ``clear``
-        flags and the ``total_power_mw`` that :func:`~bvlos.model.radio.physical_link` needs for the model.
+        sorted by cell then tower, as [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them, with
+        the ``clear`` flags and the ``total_power_mw`` that [`physical_link`][bvlos.model.radio.physical_link] needs for
+        the model.
 
     Notes
     -----
     The algorithm, exactness, memory and cost of each kernel are in its module's docstring: every pair,
-    :mod:`bvlos.model.enumeration`; nearest first, :mod:`bvlos.model.strongest` (which also gives the links:
-    the pipeline calls :func:`~bvlos.model.strongest.cube_links` directly).
+    [`bvlos.model.enumeration`][bvlos.model.enumeration]; nearest first,
+    [`bvlos.model.strongest`][bvlos.model.strongest] (which also gives the links: the pipeline calls
+    [`cube_links`][bvlos.model.strongest.cube_links] directly).
     """
     if exhaustive or not fast_path(model):
         return enumerate_pairs(free, tower_col, tower_row, transmitters, cell_size, model, obstacles=obstacles)

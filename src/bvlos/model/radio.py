@@ -1,6 +1,7 @@
 """Physical link model: received power in dBm, receiver sensitivity, antenna heights (beyond the paper).
 
-The paper preset (MODEL.md §3, :mod:`bvlos.model.link`) stays the default of the project; this module is
+The paper preset ([model §3][model-link], [`bvlos.model.link`][bvlos.model.link]) stays the default of the project; this
+module is
 the ``[link] model = "physical"`` option. For a drone in cell ``c = (x_c, y_c, z_c)`` and a tower ``t`` at
 ground cell ``(x_t, y_t)`` whose antenna is ``h_t`` metres above ground:
 
@@ -8,13 +9,13 @@ ground cell ``(x_t, y_t)`` whose antenna is ``h_t`` metres above ground:
   ``d_S = sqrt(d_G² + Δh²)``, metres (the drone flies at the nominal altitude ``a(z) = z·ℓ``);
 - line of sight: ``P_LoS`` from ITU-R P.1410 building statistics for the two terminal heights
   (``line_of_sight = "itu_p1410"``), from the Al-Hourani S-curve of the elevation angle (``"al_hourani"``),
-  or 0/1 from the obstacle layer (``"obstacles"``, :mod:`bvlos.model.viewshed`);
+  or 0/1 from the obstacle layer (``"obstacles"``, [`bvlos.model.viewshed`][bvlos.model.viewshed]);
 - received power of the reference signal the receiver measures (RSRP for LTE, SS-RSRP for NR, CPICH RSCP
   for UMTS, RxLev for GSM), in dBm, in the LoS and in the NLoS state::
 
       P_r = P_t - O_ref + G_t + A_V(φ) + G_r - L_sys - PL_n(d_S) - η_LoS|NLoS
 
-  with ``O_ref`` the offset from the total transmit power to that reference signal (:class:`RadioProfile`),
+  with ``O_ref`` the offset from the total transmit power to that reference signal (`RadioProfile`),
   ``A_V`` the vertical antenna pattern (dB ≤ 0), ``L_sys`` cable/body losses, ``PL_n`` the close-in
   path loss of exponent n (Friis for n = 2) and ``η`` the Al-Hourani mean excess path loss;
 - expected received power ``P̄_r = P_LoS·P_r,LoS + (1 - P_LoS)·P_r,NLoS`` (a dB average, as Al-Hourani's
@@ -23,18 +24,21 @@ ground cell ``(x_t, y_t)`` whose antenna is ``h_t`` metres above ground:
   within ``max_range_m``);
 - link reliability ``L = P_LoS·p_LoS + (1 - P_LoS)·p_NLoS`` with ``p`` a monotone map of the margin above the
   sensitivity (or, for ``"sinr"``, of the smaller of the margins above the sensitivity and above the SINR
-  threshold): see :class:`PhysicalLink` ``reliability``.
+  threshold): see [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``reliability``.
 
 Reduction to the paper preset
 -----------------------------
 ``PhysicalLink.paper(environment)`` (visibility ``"square"``, reliability ``"normalised"``, Al-Hourani line
 of sight with elevation reference ``"ground"``, no antenna pattern, no excess loss, every tower kept)
-with every antenna at height ``ℓ`` (the tower at level 1, :meth:`Transmitters.paper`) gives the pairs of
-:func:`bvlos.model.link.visible_pairs` and the ``L`` of :func:`bvlos.model.link.link_reliability`
-(tests/test_radio.py checks it to 1e-12 on random boxes).
+with every antenna at height ``ℓ`` (the tower at level 1,
+[`Transmitters.paper`][bvlos.model.transmitters.Transmitters.paper]) gives the pairs of
+[`bvlos.model.link.visible_pairs`][bvlos.model.link.visible_pairs] and the ``L`` of
+[`bvlos.model.link.link_reliability`][bvlos.model.link.link_reliability] (tests/test_radio.py checks it to 1e-12 on
+random boxes).
 
-Pairs are ``(flat cell, tower)`` with the flat cell index ``(z-1)·m·n + y·n + x``; :mod:`bvlos.model.pairs`
-enumerates them (sorted by cell then tower, as :func:`bvlos.plan.graph.build_graph` takes them).
+Pairs are ``(flat cell, tower)`` with the flat cell index ``(z-1)·m·n + y·n + x``;
+[`bvlos.model.pairs`][bvlos.model.pairs] enumerates them (sorted by cell then tower, as
+[`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them).
 
 Use
 ---
@@ -131,8 +135,9 @@ def received_power(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """(P_LoS, P_r,LoS, P_r,NLoS, P̄_r, d_S) elementwise; ``g2 = Δx² + Δy²`` (cells²), ``ground = ℓ·hypot(Δx, Δy)``.
 
-    :func:`physical_link` and :func:`bvlos.model.enumeration.enumerate_pairs` both call this, so their numbers
-    agree bit for bit.
+    [`physical_link`][bvlos.model.radio.physical_link] and
+    [`bvlos.model.enumeration.enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] both call this, so their
+    numbers agree bit for bit.
     """
     dh = altitude - tx.height  # the drone is above the antenna when > 0
     slant = cell_size * np.sqrt(g2 + (dh / cell_size) ** 2)
@@ -199,7 +204,7 @@ def check_towers(tower_col: ArrayLike, tower_row: ArrayLike, transmitters: Trans
     return tc, tr
 
 
-#: Pairs per vectorised block of :func:`physical_link` (bounds its temporary memory).
+#: Pairs per vectorised block of `physical_link` (bounds its temporary memory).
 _BLOCK = 1 << 18
 
 
@@ -234,11 +239,13 @@ def physical_link(
         the link parameters.
     clear
         bool (P,): the ray from the antenna clears the obstacle layer
-        (:attr:`bvlos.model.enumeration.Pairs.clear`, or :func:`bvlos.model.viewshed.line_of_sight`); needed
+        ([`bvlos.model.enumeration.Pairs.clear`][bvlos.model.enumeration.Pairs.clear], or
+        [`bvlos.model.viewshed.line_of_sight`][bvlos.model.viewshed.line_of_sight]); needed
         when ``model.line_of_sight = "obstacles"``.
     total_power_mw
         float (P,): expected power received at the pair's cube from every tower on the pair's carrier,
-        its own included, mW (:attr:`bvlos.model.enumeration.Pairs.total_power_mw`); needed when
+        its own included, mW
+        ([`bvlos.model.enumeration.Pairs.total_power_mw`][bvlos.model.enumeration.Pairs.total_power_mw]); needed when
         ``model.reliability = "sinr"``.
 
     Returns
@@ -307,7 +314,7 @@ def _reliability(
     model: PhysicalLink,
     total_mw: NDArray[np.float64] | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """(L, SINR dB or None) of pairs; see :class:`PhysicalLink` ``reliability``."""
+    """(L, SINR dB or None) of pairs; see [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``reliability``."""
     margin = model.sensitivity_dbm + model.margin_db
     if model.reliability == "normalised":
         return p_los * normalised_power(slant, cell_size), None

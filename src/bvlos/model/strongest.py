@@ -1,11 +1,12 @@
 """The k strongest towers of every cube under the physical link model, nearest first, at city scale.
 
-:func:`cube_links` gives, for every free cube of an (h, m, n) box, the ``model.max_towers`` towers of
-largest expected received power ``P̄_r`` (ties: the lower tower index) among the usable ones, with the
-link reliability L and ``P̄_r`` of each: the pairs of the exhaustive
-:func:`bvlos.model.enumeration.enumerate_pairs` and the values of :func:`bvlos.model.radio.physical_link`,
-without visiting every (tower, cube) pair. It chooses the kernel: the nearest-first ranking below where
-:func:`fast_path` holds, else every pair enumerated, then its link.
+[`cube_links`][bvlos.model.strongest.cube_links] gives, for every free cube of an (h, m, n) box, the
+``model.max_towers`` towers of largest expected received power ``P̄_r`` (ties: the lower tower index) among the usable
+ones, with the link reliability L and ``P̄_r`` of each: the pairs of the exhaustive
+[`bvlos.model.enumeration.enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] and the values of
+[`bvlos.model.radio.physical_link`][bvlos.model.radio.physical_link], without visiting every (tower, cube) pair. It
+chooses the kernel: the nearest-first ranking below where [`fast_path`][bvlos.model.strongest.fast_path] holds, else
+every pair enumerated, then its link.
 
 Algorithm
 ---------
@@ -27,12 +28,12 @@ P_LoS of any farther cube (the suffix maximum of the ITU-R P.1410 table over the
 S-curve at the bin's largest elevation, 1 under the obstacle layer), plus 1e-6 dB for rounding. So the
 pairs are those of the exhaustive enumeration; tests/test_strongest.py checks it on random boxes under
 every line-of-sight model. The link budget of a pair is computed with the same operations as
-:func:`bvlos.model.radio.received_power` (ties stay ties).
+[`bvlos.model.radio.received_power`][bvlos.model.radio.received_power] (ties stay ties).
 
 Under ``line_of_sight = "obstacles"`` the viewshed of a (ground cell, tower) is computed only when some
 level of the column could take the tower in one of its two states (LoS or NLoS power), by walking the
-ray :func:`bvlos.model.viewshed.visible_altitude` uses for that cell (same rays, same arithmetic, so the
-same answers; the walk stops once the ray is blocked above the ceiling).
+ray [`bvlos.model.viewshed.visible_altitude`][bvlos.model.viewshed.visible_altitude] uses for that cell (same rays, same
+arithmetic, so the same answers; the walk stops once the ray is blocked above the ceiling).
 
 Memory and cost
 ---------------
@@ -45,13 +46,14 @@ is 45.4 M pairs from 74 M budgets in 0.9 GB, where the exhaustive loop visits ea
 (up to 9 M each). Under ``"obstacles"`` the bound must assume line of sight, and cubes low among buildings
 evaluate 50-100 towers and walk their rays, so the gain over the exhaustive loop is much smaller. Models
 outside the fast path (``max_towers = None``, ``reliability = "sinr"``, which sums the power of every tower,
-and ``visibility = "square"``) take the exhaustive :func:`~bvlos.model.enumeration.enumerate_pairs` and
-:func:`~bvlos.model.radio.physical_link`.
+and ``visibility = "square"``) take the exhaustive [`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] and
+[`physical_link`][bvlos.model.radio.physical_link].
 
 Pair order
 ----------
 Flat cube index ``(z-1)·m·n + y·n + x``; pairs sorted by cube, then tower, as
-:class:`bvlos.plan.cubetowers.CubeTowers` and :func:`bvlos.plan.graph.build_graph` take them.
+[`bvlos.plan.cubetowers.CubeTowers`][bvlos.plan.cubetowers.CubeTowers] and
+[`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] take them.
 """
 
 from __future__ import annotations
@@ -76,7 +78,7 @@ log = logging.getLogger(__name__)
 _GUARD_DB = 1e-6
 #: Ground-distance radius of the first ring of towers, in cells.
 _FIRST_RING_CELLS = 32
-#: Rays per lattice step of the viewshed (:func:`bvlos.model.viewshed.visible_altitude`'s default).
+#: Rays per lattice step of the viewshed (`bvlos.model.viewshed.visible_altitude`'s default).
 _OVERSAMPLE = 2
 _RAD2DEG = 180.0 / math.pi
 
@@ -126,7 +128,7 @@ class CubeLinks:
         float32 (P,): link reliability L of each pair, in [0, 1].
     power_dbm
         float32 (P,): expected received power ``P̄_r`` of each pair, dBm (for
-        :func:`bvlos.model.handover.handover_success`).
+        [`bvlos.model.handover.handover_success`][bvlos.model.handover.handover_success]).
     clear
         bool (P,): the ray from the antenna clears the obstacle layer, under ``line_of_sight =
         "obstacles"``; None otherwise.
@@ -157,7 +159,8 @@ class CubeLinks:
 
 
 def fast_path(model: PhysicalLink) -> bool:
-    """Whether :func:`cube_links` ranks towers nearest first for ``model`` (else it enumerates every pair)."""
+    """Whether [`cube_links`][bvlos.model.strongest.cube_links] ranks towers nearest first for ``model`` (else it
+    enumerates every pair)."""
     return model.max_towers is not None and model.reliability != "sinr" and model.visibility == "sensitivity"
 
 
@@ -166,7 +169,8 @@ def fast_path(model: PhysicalLink) -> bool:
 
 @numba.njit(cache=True, inline="always")
 def _budget(prm, g2, ground, alt, dh, gain, fspl0, itu, hg, z, clear):
-    """(P_LoS, P_r,LoS, P_r,NLoS, P̄_r, d_S) of one pair, as :func:`bvlos.model.radio.received_power`."""
+    """(P_LoS, P_r,LoS, P_r,NLoS, P̄_r, d_S) of one pair, as
+    [`bvlos.model.radio.received_power`][bvlos.model.radio.received_power]."""
     ell = prm[_ELL]
     slant = ell * math.sqrt(g2 + (dh / ell) ** 2)
     d = slant if slant > 1.0 else 1.0
@@ -202,7 +206,8 @@ def _ndtr(x):
 
 @numba.njit(cache=True)
 def _reliability(prm, p, p_l, p_n, slant):
-    """L of one pair (``shadowing``, ``logistic`` or ``normalised``), as :func:`bvlos.model.radio.physical_link`."""
+    """L of one pair (``shadowing``, ``logistic`` or ``normalised``), as
+    [`bvlos.model.radio.physical_link`][bvlos.model.radio.physical_link]."""
     rel = prm[_REL]
     if rel == 2:
         ell = prm[_ELL]
@@ -225,7 +230,8 @@ def _usable(prm, p, power, ground):
 
 @numba.njit(cache=True)
 def _altitude(padded, m, n, cell_size, col, row, h_a, radius, tx, ty, a_max):
-    """:func:`bvlos.model.viewshed.visible_altitude` of one target cell (the same rays, the same arithmetic).
+    """[`bvlos.model.viewshed.visible_altitude`][bvlos.model.viewshed.visible_altitude] of one target cell (the same
+    rays, the same arithmetic).
 
     ``radius`` is the Chebyshev radius of the square of ray ends (oversample × the box radius of the tower);
     the target's ray is walked from the tower to it, cells A and B of every column. The walk stops with
@@ -423,7 +429,7 @@ def _column(
     """The cubes above ground cell c = (x, y) of the tile against the ``count`` towers of a ring, nearest first.
 
     Returns the link budgets evaluated and the cubes found done (no later tower can enter them). Inlined
-    into :func:`_tile` (at most 30 arguments: Python passes more as ``*args``, which numba cannot inline).
+    into `_tile` (at most 30 arguments: Python passes more as ``*args``, which numba cannot inline).
     """
     cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws = slots
     ell = prm[_ELL]
@@ -529,9 +535,9 @@ def _tile(
     the k-th best once k are kept); the cube is done at the first tower whose ``bstar`` bound falls below
     it, and a tower whose own ``gb`` bound is below it is skipped. Under the obstacle layer (line of sight
     mode 2) the viewshed of a (ground cell, tower) is computed when a level first needs it: when the
-    tower could enter in one of the two states. The steps: the slots (:func:`_slots`) and the free cubes
-    (:func:`_active_cubes`), then ring by ring of towers (:func:`_ring`) the cubes of each ground cell
-    (:func:`_column`), then the kept towers written out (:func:`_write_tile`). The first three are inlined
+    tower could enter in one of the two states. The steps: the slots (`_slots`) and the free cubes
+    (`_active_cubes`), then ring by ring of towers (`_ring`) the cubes of each ground cell
+    (`_column`), then the kept towers written out (`_write_tile`). The first three are inlined
     (numba ``inline="always"``): the slot arrays stay local to this function, as the hot loop needs.
     """
     x1 = min(x0 + tile, n) - 1
@@ -707,14 +713,16 @@ def cube_links(
     Returns
     -------
     CubeLinks
-        the pairs of :func:`bvlos.model.pairs.candidate_pairs` with the L and ``P̄_r`` of
-        :func:`bvlos.model.radio.physical_link` (float32), grouped by cube, towers increasing.
+        the pairs of [`bvlos.model.pairs.candidate_pairs`][bvlos.model.pairs.candidate_pairs] with the L and ``P̄_r`` of
+        [`bvlos.model.radio.physical_link`][bvlos.model.radio.physical_link] (float32), grouped by cube, towers
+        increasing.
 
     Notes
     -----
-    See the module docstring for the algorithm, its exactness, memory and cost. Where :func:`fast_path`
-    does not hold, every pair is enumerated (:func:`bvlos.model.enumeration.enumerate_pairs`), then its link
-    computed (:func:`~bvlos.model.radio.physical_link`).
+    See the module docstring for the algorithm, its exactness, memory and cost. Where
+    [`fast_path`][bvlos.model.strongest.fast_path] does not hold, every pair is enumerated
+    ([`bvlos.model.enumeration.enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs]), then its link computed
+    ([`physical_link`][bvlos.model.radio.physical_link]).
     """
     free = np.asarray(free, dtype=bool)
     if free.ndim != 3:
@@ -737,7 +745,8 @@ def _nearest_first(
     obstacles: NDArray[np.float64] | None,
     tile: int,
 ) -> CubeLinks:
-    """The fast path of :func:`cube_links`, on checked inputs: the bound tables, the tower buckets, the tiles."""
+    """The fast path of [`cube_links`][bvlos.model.strongest.cube_links], on checked inputs: the bound tables, the tower
+    buckets, the tiles."""
     h, m, n = free.shape
     k = int(model.max_towers)  # type: ignore[arg-type]
     n_cubes = h * m * n
@@ -815,7 +824,8 @@ def _enumerated_links(
     model: PhysicalLink,
     obstacles: NDArray[np.float64] | None,
 ) -> CubeLinks:
-    """Models outside the fast path of :func:`cube_links`: every pair enumerated, then its link."""
+    """Models outside the fast path of [`cube_links`][bvlos.model.strongest.cube_links]: every pair enumerated, then its
+    link."""
     h, m, n = free.shape
     pairs = enumerate_pairs(free, tc, tr, transmitters, cell_size, model, obstacles=obstacles)
     links = physical_link(

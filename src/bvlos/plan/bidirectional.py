@@ -16,21 +16,22 @@ of 2.8 M, the box diagonal 37.7 M instead of 35.8 M; under the paper preset both
 same to 2 %.
 
 Tie-break (why both kernels return the same route, as the one-way kernels of
-:mod:`bvlos.plan.search` do): the heaps pop in (distance, vertex id) order and predecessors change
+[`bvlos.plan.search`][bvlos.plan.search] do): the heaps pop in (distance, vertex id) order and predecessors change
 only on strict improvement, so both sides settle the same vertices in the same order on either
 graph; the candidates evaluated are then the same set, and the kernels keep the least by
 (length, forward-side vertex id, backward-side vertex id), which does not depend on the order in
 which a vertex's edges are scanned. Both graphs number their vertices in the column order of
-:mod:`bvlos.plan.columns` (the explicit one renumbered by :func:`bvlos.plan.search.solve_explicit`).
+[`bvlos.plan.columns`][bvlos.plan.columns] (the explicit one renumbered by
+[`bvlos.plan.search.solve_explicit`][bvlos.plan.search.solve_explicit]).
 
-Records (:mod:`bvlos.plan.kernels`): a kernel takes the graph's tables, the two sides'
-:class:`~bvlos.plan.kernels.SearchBuffers` and a :class:`~bvlos.plan.kernels.TwoWayState` (heap sizes,
+Records ([`bvlos.plan.kernels`][bvlos.plan.kernels]): a kernel takes the graph's tables, the two sides'
+[`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] and a [`TwoWayState`][bvlos.plan.kernels.TwoWayState] (heap sizes,
 settled vertices, the best path's length ``mu`` and edge ``meet_a -> meet_b``), and returns (code,
 state): code 0 when the search is over, 1 when the forward heap needs room, 2 when the backward heap
 does (the driver grows it and calls again with the state). The route is ``start .. meet_a`` by the
 forward predecessors, then ``meet_b .. goal`` by the backward ones (the backward side's ``pred[v]`` is
 the next vertex toward the goal). The implicit kernel writes out its loops, as the one-way kernel does
-(:mod:`bvlos.plan.kernels`).
+([`bvlos.plan.kernels`][bvlos.plan.kernels]).
 """
 
 from __future__ import annotations
@@ -46,9 +47,10 @@ from bvlos.plan.labels import distance, label
 @numba.njit(cache=True, nogil=True)
 def bidirectional_csr(csr, rcsr, fwd, bwd, state, max_degree):
     """Bidirectional Dijkstra over a CSR graph ``csr`` (``rcsr``: its transpose), both
-    :class:`~bvlos.plan.kernels.CsrTables`; ``fwd``, ``bwd``: the sides'
-    :class:`~bvlos.plan.kernels.SearchBuffers` of float distances; ``state``: the
-    :class:`~bvlos.plan.kernels.TwoWayState` to resume from. Returns (0, 1 or 2, the state) (module docstring)."""
+    [`CsrTables`][bvlos.plan.kernels.CsrTables]; ``fwd``, ``bwd``: the sides'
+    [`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] of float distances; ``state``: the
+    [`TwoWayState`][bvlos.plan.kernels.TwoWayState] to resume from. Returns (0, 1 or 2, the state) (module
+    docstring)."""
     size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu = state
     while True:
         if size_f == 0 or size_b == 0 or fwd.hkey[0] + bwd.hkey[0] >= mu:
@@ -79,12 +81,13 @@ def bidirectional_csr(csr, rcsr, fwd, bwd, state, max_degree):
 
 @numba.njit(cache=True, nogil=True)
 def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa: C901 (both loops written out for speed)
-    """Bidirectional Dijkstra on the implicit graph of :func:`bvlos.plan.search.solve_implicit` (its column
-    vertex ids, edges and tie-break): ``tables``, ``moves`` as :func:`bvlos.plan.search._dijkstra_implicit`
-    takes them; ``fwd``, ``bwd``: the sides' :class:`~bvlos.plan.kernels.SearchBuffers` of distance labels
-    (:mod:`bvlos.plan.labels`). Returns as :func:`bidirectional_csr`.
+    """Bidirectional Dijkstra on the implicit graph of
+    [`bvlos.plan.search.solve_implicit`][bvlos.plan.search.solve_implicit] (its column vertex ids, edges and tie-break):
+    ``tables``, ``moves`` as `bvlos.plan.search._dijkstra_implicit` takes them; ``fwd``, ``bwd``: the sides'
+    [`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] of distance labels ([`bvlos.plan.labels`][bvlos.plan.labels]).
+    Returns as [`bidirectional_csr`][bvlos.plan.bidirectional.bidirectional_csr].
 
-    Both sides' loops are written out, as the one-way kernel's (:mod:`bvlos.plan.kernels`).
+    Both sides' loops are written out, as the one-way kernel's ([`bvlos.plan.kernels`][bvlos.plan.kernels]).
     """
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
     offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves

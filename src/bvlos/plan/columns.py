@@ -13,7 +13,7 @@ the pairs keep their order
 (by tower), so a column-ordered pair ``k`` of column cube ``q`` is the canonical pair
 ``indptr[c] + (k - col_indptr[q])`` of the canonical cube ``c``.
 
-The searches break ties by these column ids (:mod:`bvlos.plan.search`, "Tie-break"); the explicit
+The searches break ties by these column ids ([`bvlos.plan.search`][bvlos.plan.search], "Tie-break"); the explicit
 reference search renumbers its graph in the same order, so that both return the same routes.
 """
 

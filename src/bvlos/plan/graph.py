@@ -1,4 +1,4 @@
-"""The decoupled dependability graph of the paper's Algorithm 1 (MODEL.md §5), as CSR.
+"""The decoupled dependability graph of the paper's Algorithm 1 ([model §5][model-graph]), as CSR.
 
 Vertex numbering
 ----------------
@@ -16,7 +16,8 @@ Edges (directed, weight ``-ln P`` scaled by the objective weights)
 
 Edges whose probability is 0 are left out.
 
-Flight rules (MODEL.md §9, optional; ``rules`` and ``free`` of :func:`build_graph`)
+Flight rules ([model §9][model-flight], optional; ``rules`` and ``free`` of
+[`build_graph`][bvlos.plan.graph.build_graph])
 ----------------------------------------------------------------------------------
 - without corner cutting, a move (dx, dy, dz) from cube (x, y, z) exists only if every cube of
   the block {x, x+dx} × {y, y+dy} × {z, z+dz} is free;
@@ -102,7 +103,7 @@ def pair_weights(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Weights of the up-edge into each pair and of a move into each pair (inf: no edge).
 
-    Both searches (this CSR graph and :mod:`bvlos.plan.search`) take their weights from here, so
+    Both searches (this CSR graph and [`bvlos.plan.search`][bvlos.plan.search]) take their weights from here, so
     that they are bit-identical. All arrays float64 (P,); the move weight excludes flight costs:
     ``w_up = k_HSR·(-ln P_HSR)`` (inf when P_HSR = 0), ``w_move = k_GS·(-ln P_GS) + k_LR·(-ln L)``
     (inf when P_GS·L = 0), a term exactly 0 when its k is 0. Compiled, without temporaries.
@@ -161,7 +162,7 @@ def build_graph(
         (h, m, n) of the box.
     pair_cell_flat, pair_tower
         int64 (P,): the (free cell, visible tower) pairs, sorted by cell then tower, as
-        :func:`bvlos.model.link.visible_pairs` returns them.
+        [`bvlos.model.link.visible_pairs`][bvlos.model.link.visible_pairs] returns them.
     link
         float64 (P,): L(c, t) of each pair.
     safeness
@@ -174,7 +175,8 @@ def build_graph(
         bool, shape (h, m, n): the free cubes; needed when ``rules.corner_cutting`` is False.
         Every pair must lie on a free cube.
     rules
-        :class:`bvlos.plan.moves.FlightRules` (MODEL.md §9); None, the paper preset, adds nothing.
+        [`bvlos.plan.moves.FlightRules`][bvlos.plan.moves.FlightRules] ([model §9][model-flight]); None, the paper
+        preset, adds nothing.
     cell_size
         ℓ in metres; needed when the rules have flight costs.
 

@@ -1,25 +1,28 @@
 """What the compiled Dijkstra kernels share: their typed records and the steps of the CSR kernels.
 
-The kernels of :mod:`bvlos.plan.search` (one way) and :mod:`bvlos.plan.bidirectional` take a few
-records instead of dozens of arrays and scalars; each is a :class:`typing.NamedTuple`, which numba
-compiles as a struct of its fields:
+The kernels of [`bvlos.plan.search`][bvlos.plan.search] (one way) and
+[`bvlos.plan.bidirectional`][bvlos.plan.bidirectional] take a few records instead of dozens of arrays and scalars; each
+is a `typing.NamedTuple`, which numba compiles as a struct of its fields:
 
-- the graph: :class:`CsrTables` (explicit) or :class:`ImplicitTables` (implicit, column order) with
-  the :class:`~bvlos.plan.moves.MoveTable` of its moves;
-- one search side's arrays, :class:`SearchBuffers` (distances or labels, predecessors, heap);
-- the state a kernel resumes from and returns, :class:`OneWayState` or :class:`TwoWayState`: a kernel
-  returns when the search is over or when a heap is full, and the driver grows that heap and calls it
-  again with the state it returned.
+- the graph: [`CsrTables`][bvlos.plan.kernels.CsrTables] (explicit) or
+  [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables] (implicit, column order) with the
+  [`MoveTable`][bvlos.plan.moves.MoveTable] of its moves;
+- one search side's arrays, [`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] (distances or labels, predecessors,
+  heap);
+- the state a kernel resumes from and returns, [`OneWayState`][bvlos.plan.kernels.OneWayState] or
+  [`TwoWayState`][bvlos.plan.kernels.TwoWayState]: a kernel returns when the search is over or when a heap is full, and
+  the driver grows that heap and calls it again with the state it returned.
 
 A numba call with array arguments (a record of arrays included) costs a reference count per array, also
-when numba inlines it. The CSR kernels, the reference searches, call the steps here (:func:`relax`,
-:func:`scan_csr`, :func:`better`) and :func:`bvlos.plan.heap.pop`. The implicit kernels unpack their
-records once, before their loop, and write out its steps (heap pop, tower lookup, the move rules of
-:mod:`bvlos.plan.moves`, relaxation), which the search benchmark (``pipeline/bench_search.py``) shows to
-pay: there a call per edge or per settled vertex adds its reference counts to every step of the search.
-They call only functions of scalars (:func:`better`, :func:`bvlos.plan.labels.label` and ``distance``),
-:func:`bvlos.plan.heap.push` once per improvement, and the one-way kernel its goal test once per settled
-cell vertex.
+when numba inlines it. The CSR kernels, the reference searches, call the steps here
+([`relax`][bvlos.plan.kernels.relax], [`scan_csr`][bvlos.plan.kernels.scan_csr], [`better`][bvlos.plan.kernels.better])
+and [`bvlos.plan.heap.pop`][bvlos.plan.heap.pop]. The implicit kernels unpack their records once, before their loop, and
+write out its steps (heap pop, tower lookup, the move rules of [`bvlos.plan.moves`][bvlos.plan.moves], relaxation),
+which the search benchmark (``pipeline/bench_search.py``) shows to pay: there a call per edge or per settled vertex adds
+its reference counts to every step of the search. They call only functions of scalars
+([`better`][bvlos.plan.kernels.better], [`bvlos.plan.labels.label`][bvlos.plan.labels.label] and ``distance``),
+[`bvlos.plan.heap.push`][bvlos.plan.heap.push] once per improvement, and the one-way kernel its goal test once per
+settled cell vertex.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ class CsrTables(NamedTuple):
 
 class ImplicitTables(NamedTuple):
     """The implicit graph's per-pair tables in column order (the ``col_*`` attributes of
-    :class:`bvlos.plan.search.ImplicitGraph`), for a kernel.
+    [`bvlos.plan.search.ImplicitGraph`][bvlos.plan.search.ImplicitGraph]), for a kernel.
 
     Vertex ids: column cube ``q`` (< h·m·n) for a cell vertex, h·m·n + k for column pair ``k``.
     """
@@ -78,8 +81,8 @@ class OneWayState(NamedTuple):
 
 
 class TwoWayState(NamedTuple):
-    """Where a bidirectional search stands (:mod:`bvlos.plan.bidirectional`): ``mu`` is the length of the
-    best path found, ``meet_a -> meet_b`` its edge from the forward side's vertex to the backward side's
+    """Where a bidirectional search stands ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]): ``mu`` is the
+    length of the best path found, ``meet_a -> meet_b`` its edge from the forward side's vertex to the backward side's
     (-1: none yet)."""
 
     size_f: int  # forward heap entries
@@ -118,7 +121,7 @@ def relax(buf, size, u, v, d):
 @numba.njit(cache=True, inline="always")
 def scan_csr(csr, buf, size, u, du, other, forward, mu, meet_a, meet_b):
     """Relax the out-edges in ``csr`` of ``u``, settled at ``du`` on side ``buf`` (heap size ``size``), and
-    keep the :func:`better` candidate of every edge whose far end the other side (float distances
+    keep the [`better`][bvlos.plan.kernels.better] candidate of every edge whose far end the other side (float distances
     ``other``) has reached. ``forward``: ``buf`` is the forward side, else ``csr`` is the reversed graph
     and the candidates run ``v -> u``. Returns (size, mu, meet_a, meet_b)."""
     for e in range(csr.indptr[u], csr.indptr[u + 1]):

@@ -1,8 +1,8 @@
 """The moves of the dependability graph between 26-neighbour cubes, and the flight rules that shape them
-(MODEL.md §9).
+([model §9][model-flight]).
 
 A move goes from a cube to one of its 26 neighbours (``NEIGHBOUR_OFFSETS``, (dz, dy, dx) each within
-1, not all 0) under the tower both see. :class:`FlightRules` adds two optional rules:
+1, not all 0) under the tower both see. [`FlightRules`][bvlos.plan.moves.FlightRules] adds two optional rules:
 
 - without corner cutting, a move (dx, dy, dz) from cube (x, y, z) exists only if every cube of the
   block {x, x+dx} × {y, y+dy} × {z, z+dz} is free (the cubes strictly between source and target:
@@ -10,10 +10,10 @@ A move goes from a cube to one of its 26 neighbours (``NEIGHBOUR_OFFSETS``, (dz,
 - flight costs add ``distance_per_km × (3D centre distance, km) + climb_per_100m × max(0, dz)·ℓ/100``
   to the weight of a move (never to the probabilities).
 
-:func:`bvlos.plan.graph.build_graph` applies both rules to the explicit graph's moves when it builds
-them; the implicit kernels (:mod:`bvlos.plan.search`, :mod:`bvlos.plan.bidirectional`) apply them to
-each move they scan, reading a :class:`MoveTable` (the moves' index steps in column order and the rules
-in effect).
+[`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] applies both rules to the explicit graph's moves when it
+builds them; the implicit kernels ([`bvlos.plan.search`][bvlos.plan.search],
+[`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]) apply them to each move they scan, reading a
+[`MoveTable`][bvlos.plan.moves.MoveTable] (the moves' index steps in column order and the rules in effect).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ BLOCK_PTR, BLOCK_OFFSETS = _corner_blocks()
 
 @dataclass(frozen=True)
 class FlightRules:
-    """Operational flight rules of MODEL.md §9 that shape the graph's moves.
+    """Operational flight rules of [model §9][model-flight] that shape the graph's moves.
 
     Attributes
     ----------
@@ -84,7 +84,7 @@ class FlightRules:
 def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[np.float64] | None:
     """float64 (26,): the flight cost of each ``NEIGHBOUR_OFFSETS`` move, or None when the rules add none.
 
-    ``distance_per_km × ℓ·|(dx, dy, dz)| / 1000 + climb_per_100m × max(0, dz)·ℓ / 100`` (MODEL.md §9).
+    ``distance_per_km × ℓ·|(dx, dy, dz)| / 1000 + climb_per_100m × max(0, dz)·ℓ / 100`` ([model §9][model-flight]).
     """
     if rules is None or (rules.distance_per_km == 0 and rules.climb_per_100m == 0):
         return None
@@ -98,8 +98,8 @@ def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[
 
 
 class MoveTable(NamedTuple):
-    """The 26 moves of one box in column order (:mod:`bvlos.plan.columns`) with the flight rules in
-    effect, as the compiled kernels read them; build it with :func:`move_table`."""
+    """The 26 moves of one box in column order ([`bvlos.plan.columns`][bvlos.plan.columns]) with the flight rules in
+    effect, as the compiled kernels read them; build it with [`move_table`][bvlos.plan.moves.move_table]."""
 
     offsets: NDArray[np.int64]  # (26, 3): NEIGHBOUR_OFFSETS, (dz, dy, dx)
     delta: NDArray[np.int64]  # (26,): column index step of each move
@@ -115,7 +115,8 @@ def move_table(
 ) -> MoveTable:
     """The moves of a box of ``shape3d`` (h, m, n), their index steps in column order ``(y·n + x)·h + z``.
 
-    ``flight``: float64 (26,), the flight cost of each move (:func:`flight_costs`), None for none.
+    ``flight``: float64 (26,), the flight cost of each move ([`flight_costs`][bvlos.plan.moves.flight_costs]), None for
+    none.
     """
     h, _, n = shape3d
     step = np.array([1, n * h, h], dtype=np.int64)  # column index step per unit of (dz, dy, dx)

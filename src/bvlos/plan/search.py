@@ -1,34 +1,34 @@
-"""Dijkstra on the decoupled dependability graph without storing its edges (MODEL.md §5-§6, §9).
+"""Dijkstra on the decoupled dependability graph without storing its edges ([model §5-6][model], §9).
 
-The explicit graph of :mod:`bvlos.plan.graph` stores about 26 edges per (cube, tower) pair; at
-city scale (1000 × 1000 × 12 cubes) that is gigabytes. :func:`solve_implicit` runs Dijkstra on the
-same graph, generating each vertex's edges when it is settled from the per-cube tower lists of
-:class:`~bvlos.plan.cubetowers.CubeTowers`, so that memory is O(pairs): the pair tables, their two
+The explicit graph of [`bvlos.plan.graph`][bvlos.plan.graph] stores about 26 edges per (cube, tower) pair; at
+city scale (1000 × 1000 × 12 cubes) that is gigabytes. [`solve_implicit`][bvlos.plan.search.solve_implicit] runs
+Dijkstra on the same graph, generating each vertex's edges when it is settled from the per-cube tower lists of
+[`CubeTowers`][bvlos.plan.cubetowers.CubeTowers], so that memory is O(pairs): the pair tables, their two
 weights, and per vertex a distance and a predecessor (the heap holds only the search's frontier).
 
-Vertices and edges are those of :mod:`bvlos.plan.graph`: a cell vertex ``v_c`` for every cube that
+Vertices and edges are those of [`bvlos.plan.graph`][bvlos.plan.graph]: a cell vertex ``v_c`` for every cube that
 sees a tower, a pair vertex ``v_c^t`` for every pair; up-edges ``v_c -> v_c^t`` of weight
 ``k_HSR·(-ln P_HSR)``, down-edges ``v_c^t -> v_c`` of weight 0, moves ``v_c^t -> v_c'^t`` between
 26-neighbours that both see ``t``, of weight ``k_GS·(-ln P_GS(c')) + k_LR·(-ln L(c',t))`` plus the
-flight costs of :class:`~bvlos.plan.moves.FlightRules`. Edges of probability 0 do not exist.
+flight costs of [`FlightRules`][bvlos.plan.moves.FlightRules]. Edges of probability 0 do not exist.
 
 Tie-break
 ---------
-Both :func:`solve_implicit` and :func:`solve_explicit` (the same Dijkstra over the CSR graph) pop
-the heap in the order of the key (distance, vertex id) and replace a predecessor only on a strict
-improvement; their edge weights come from the same scalar functions
-(:func:`bvlos.plan.graph.up_weight`, :func:`~bvlos.plan.graph.move_weight`) and are summed in one
-order. The vertex ids of the order are those of the implicit search, in **column order**
-(:mod:`bvlos.plan.columns`: cell vertices by column cube ``(y·n + x)·h + z - 1``, then pair vertices
-by column cube and tower); :func:`solve_explicit` renumbers its CSR graph so
-(:func:`column_vertex_order`). So both return the same routes, not only the same costs: the
-predecessor of a vertex is the first settled vertex that reaches it at its final distance. Routes
-are reported in the explicit numbering of :mod:`bvlos.plan.graph` (``Route.vertices``).
+Both [`solve_implicit`][bvlos.plan.search.solve_implicit] and [`solve_explicit`][bvlos.plan.search.solve_explicit] (the
+same Dijkstra over the CSR graph) pop the heap in the order of the key (distance, vertex id) and replace a predecessor
+only on a strict improvement; their edge weights come from the same scalar functions
+([`bvlos.plan.graph.up_weight`][bvlos.plan.graph.up_weight], [`move_weight`][bvlos.plan.graph.move_weight]) and are
+summed in one order. The vertex ids of the order are those of the implicit search, in **column order**
+([`bvlos.plan.columns`][bvlos.plan.columns]: cell vertices by column cube ``(y·n + x)·h + z - 1``, then pair vertices
+by column cube and tower); [`solve_explicit`][bvlos.plan.search.solve_explicit] renumbers its CSR graph so
+([`column_vertex_order`][bvlos.plan.search.column_vertex_order]). So both return the same routes, not only the same
+costs: the predecessor of a vertex is the first settled vertex that reaches it at its final distance. Routes
+are reported in the explicit numbering of [`bvlos.plan.graph`][bvlos.plan.graph] (``Route.vertices``).
 
-One goal: by default a bidirectional search (:mod:`bvlos.plan.bidirectional`), with the same
+One goal: by default a bidirectional search ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]), with the same
 tie-break on both graphs; several goals sharing a start: one one-way search until all are settled.
 
-Distances are kept as the zero-started labels of :mod:`bvlos.plan.labels` by the implicit kernels (the
+Distances are kept as the zero-started labels of [`bvlos.plan.labels`][bvlos.plan.labels] by the implicit kernels (the
 explicit reference keeps float64 distances filled with ``inf``), so a search that reaches a small part of the
 box faults in only the pages it writes.
 
@@ -37,8 +37,8 @@ Cost (``pipeline/bench_city.py --modes stages``, 1000 × 1000 × 12 cubes, 3,992
 physical model (45.4 M pairs), 1.5 M and 37.7 M of 56.7 M. The kernels are memory-bound (the loads of
 the neighbour cubes' tower lists and labels), hence the column order.
 
-The kernels take typed records (:mod:`bvlos.plan.kernels`): the graph's tables, a
-:class:`~bvlos.plan.kernels.SearchBuffers` and the :class:`~bvlos.plan.kernels.OneWayState` they resume
+The kernels take typed records ([`bvlos.plan.kernels`][bvlos.plan.kernels]): the graph's tables, a
+[`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] and the [`OneWayState`][bvlos.plan.kernels.OneWayState] they resume
 from; the implicit one writes out its loop.
 """
 
@@ -78,8 +78,8 @@ _HEAP_CAPACITY = 1 << 16  # initial heap entries; the heap doubles when a kernel
 class ImplicitGraph:
     """The decoupled dependability graph as per-pair tables, its edges generated on demand.
 
-    Build it with :func:`build_implicit_graph`; one instance serves every mission of a box. The
-    search reads its tables in column order (:mod:`bvlos.plan.columns`), ``col_*``.
+    Build it with [`build_implicit_graph`][bvlos.plan.search.build_implicit_graph]; one instance serves every mission of
+    a box. The search reads its tables in column order ([`bvlos.plan.columns`][bvlos.plan.columns]), ``col_*``.
 
     Attributes
     ----------
@@ -186,7 +186,7 @@ def build_implicit_graph(
     objective
         weights (k_GS, k_LR, k_HSR), each finite and ≥ 0.
     rules
-        corner cutting and flight costs (MODEL.md §9).
+        corner cutting and flight costs ([model §9][model-flight]).
     cell_size
         ℓ in metres; needed when ``rules`` has flight costs.
 
@@ -254,8 +254,8 @@ def build_implicit_graph(
 @numba.njit(cache=True, parallel=True)
 def _column_tables(h, m, n, indptr, tower, link, p_hsr, safe, free, k_gs, k_lr, k_hsr, col_indptr, col_tower,
                    col_pair_cube, col_w_up, col_w_move, col_free):  # fmt: skip
-    """Fill the column-order tables (:mod:`bvlos.plan.columns`) from the canonical pairs, with the
-    weights of :func:`bvlos.plan.graph.pair_weights` (the same scalar functions).
+    """Fill the column-order tables ([`bvlos.plan.columns`][bvlos.plan.columns]) from the canonical pairs, with the
+    weights of [`bvlos.plan.graph.pair_weights`][bvlos.plan.graph.pair_weights] (the same scalar functions).
 
     Rows ``y`` in parallel: a row's column cubes ``[y·n·h, (y+1)·n·h)`` and their pairs are a block of
     their own, and within it the canonical rows ``(z, y, ·)`` are read in order.
@@ -305,16 +305,16 @@ def _is_goal(goals, u):
 # Early stop only once every goal is settled, so on return a goal is reached iff its distance
 # is finite. The kernels never reallocate the heap (an array reassigned in the loop halves
 # their speed): they return when fewer than ``max_degree`` slots are left, and the driver
-# (:func:`_run`) grows the heap and calls them again to resume.
+# (`_run`) grows the heap and calls them again to resume.
 
 
 @numba.njit(cache=True, nogil=True)
 def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
-    """Dijkstra over the CSR graph ``csr`` (:class:`~bvlos.plan.kernels.CsrTables`, cell vertices first)
+    """Dijkstra over the CSR graph ``csr`` ([`CsrTables`][bvlos.plan.kernels.CsrTables], cell vertices first)
     until every (sorted, unique) cell vertex in ``goals`` is settled.
 
-    ``buf``: :class:`~bvlos.plan.kernels.SearchBuffers` of float distances; ``state``: the
-    :class:`~bvlos.plan.kernels.OneWayState` to resume from. Returns the state; the search is over when
+    ``buf``: [`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] of float distances; ``state``: the
+    [`OneWayState`][bvlos.plan.kernels.OneWayState] to resume from. Returns the state; the search is over when
     its size or remaining is 0.
     """
     size, remaining, settled = state
@@ -337,14 +337,14 @@ def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
 
 @numba.njit(cache=True, nogil=True)
 def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C901 (its loop written out for speed)
-    """Dijkstra on the implicit graph in column order (:mod:`bvlos.plan.columns`): ``tables``, its
-    :class:`~bvlos.plan.kernels.ImplicitTables`; ``moves``, its :class:`~bvlos.plan.moves.MoveTable`.
+    """Dijkstra on the implicit graph in column order ([`bvlos.plan.columns`][bvlos.plan.columns]): ``tables``, its
+    [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables]; ``moves``, its [`MoveTable`][bvlos.plan.moves.MoveTable].
     Vertex ids: column cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column
     order).
 
-    ``buf`` holds distance labels (:mod:`bvlos.plan.labels`). Returns the state as :func:`_dijkstra_csr`.
+    ``buf`` holds distance labels ([`bvlos.plan.labels`][bvlos.plan.labels]). Returns the state as `_dijkstra_csr`.
     The loop is written out (heap pop, tower lookup, move rules, relaxation), as
-    :mod:`bvlos.plan.kernels` explains.
+    [`bvlos.plan.kernels`][bvlos.plan.kernels] explains.
     """
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
     offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves
@@ -494,7 +494,7 @@ def _check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDAr
 
 def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool, labels: bool) -> SearchBuffers:
     """The arrays of one search from ``root``: distances as float64 (``inf``: unreached), or with
-    ``labels`` as the zero-started labels of :mod:`bvlos.plan.labels`; int32 ids while they fit."""
+    ``labels`` as the zero-started labels of [`bvlos.plan.labels`][bvlos.plan.labels]; int32 ids while they fit."""
     itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
     if labels:
         dist = buffers.zeros(n_vertices, np.int64, populate=populate)
@@ -549,8 +549,8 @@ def _run_both_ways(
     populate: bool = False,
     labels: bool = False,
 ) -> tuple[NDArray[np.int64] | None, float, int]:
-    """Drive a bidirectional kernel (:mod:`bvlos.plan.bidirectional`) from ``start`` to ``goal``
-    (``graph_args`` as :func:`_run`): (vertex path or None when there is none, its weighted cost, settled
+    """Drive a bidirectional kernel ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]) from ``start`` to ``goal``
+    (``graph_args`` as `_run`): (vertex path or None when there is none, its weighted cost, settled
     vertices)."""
     sides = [_search_buffers(n_vertices, root, max_degree, populate, labels) for root in (start, goal)]
     state = TwoWayState.start()
@@ -582,7 +582,7 @@ def _collect_path(
     cost: float,
     unreachable: str,
 ) -> list[tuple[NDArray[np.int64], float] | None]:
-    """:func:`_collect` for the one goal vertex of a bidirectional search (``path`` None: no route)."""
+    """`_collect` for the one goal vertex of a bidirectional search (``path`` None: no route)."""
     found = [None if g is None or path is None else (path, cost) for g in goal_vertices]
     missing = [int(f) for f, r in zip(goals, found, strict=True) if r is None]
     if missing and unreachable == "raise":
@@ -644,22 +644,22 @@ def solve_explicit(
 ) -> list[Route | None]:
     """Routes of maximum dependability from one start cell to each goal cell, on the explicit CSR graph.
 
-    The same Dijkstra and tie-break as :func:`solve_implicit` (module docstring), so both return
-    equal routes.
+    The same Dijkstra and tie-break as [`solve_implicit`][bvlos.plan.search.solve_implicit] (module docstring), so both
+    return equal routes.
 
     Parameters
     ----------
     graph
-        the explicit graph of :func:`bvlos.plan.graph.build_graph`.
+        the explicit graph of [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph].
     start_flat
         flat cube index ``(z-1)·m·n + y·n + x`` of the start.
     goal_flats
         int (k,) (or one int): flat cube indices of the goals; one search serves them all.
     unreachable
-        "raise": a goal without a route raises :class:`NoRouteError`; "none": its entry is None.
+        "raise": a goal without a route raises [`NoRouteError`][bvlos.errors.NoRouteError]; "none": its entry is None.
     bidirectional
-        search from both ends at once (:mod:`bvlos.plan.bidirectional`; one goal only): about half
-        the vertices settled on a long mission. None (default): when there is one goal; False: the
+        search from both ends at once ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]; one goal only): about
+        half the vertices settled on a long mission. None (default): when there is one goal; False: the
         one-way search, which serves any number of goals. Either gives the optimal cost; the
         route among equal-cost ones may differ between the two, never between the explicit and
         the implicit graph.
@@ -706,7 +706,8 @@ def solve_explicit(
 
 
 def column_vertex_order(graph: DependabilityGraph) -> NDArray[np.int64]:
-    """The explicit graph's vertex ids in the order of the implicit search's ids (:mod:`bvlos.plan.columns`):
+    """The explicit graph's vertex ids in the order of the implicit search's ids
+    ([`bvlos.plan.columns`][bvlos.plan.columns]):
     cell vertices by column cube, then pair vertices by column cube and tower. int64 (V,): a permutation."""
     shape3d = graph.shape3d
     cell_order = np.argsort(column_of(graph.cells, shape3d), kind="stable")
@@ -726,10 +727,10 @@ def solve_implicit(
     """Routes of maximum dependability from one start cell to each goal cell, without storing edges.
 
     One Dijkstra from the start's cell vertex, stopped when every goal's cell vertex is settled, or with
-    one goal (by default) a bidirectional one (:mod:`bvlos.plan.bidirectional`).
-    Parameters, returns and errors as :func:`solve_explicit`; the routes are equal to its routes
-    on the explicit graph built from the same layers and rules (``Route.vertices`` in the explicit
-    numbering of :mod:`bvlos.plan.graph`).
+    one goal (by default) a bidirectional one ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]).
+    Parameters, returns and errors as [`solve_explicit`][bvlos.plan.search.solve_explicit]; the routes are equal to its
+    routes on the explicit graph built from the same layers and rules (``Route.vertices`` in the explicit
+    numbering of [`bvlos.plan.graph`][bvlos.plan.graph]).
 
     Notes
     -----
@@ -776,7 +777,7 @@ def solve_implicit(
 
 def _route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cost: float) -> Route:
     """The Route of an implicit vertex path in column ids (column cube for cells, h·m·n + k for column
-    pairs), computed as :func:`bvlos.plan.route.route_from_vertices` does."""
+    pairs), computed as [`bvlos.plan.route.route_from_vertices`][bvlos.plan.route.route_from_vertices] does."""
     n_cubes = graph.n_cubes
     h, m, n = graph.shape3d
     towers = graph.towers

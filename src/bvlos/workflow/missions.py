@@ -98,7 +98,8 @@ def _column(
 
 def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
     """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
-    route (:func:`bvlos.workflow.risk.assess_results` says why) rather than being bad input."""
+    route ([`bvlos.workflow.risk.assess_results`][bvlos.workflow.risk.assess_results] says why) rather than being bad
+    input."""
     x, y, z = cell
     return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
 
@@ -161,9 +162,10 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
 def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     """The (free cube, usable tower) pairs of the area under its link model, with L and P_HSR, grouped by cube.
 
-    Paper preset: every tower of the visibility square (:func:`bvlos.model.link.visible_links`). Physical
-    model: the ``max_towers`` strongest usable towers of every cube, nearest first
-    (:func:`bvlos.model.strongest.cube_links`; its float32 links widened to float64). Tower ids are int32.
+    Paper preset: every tower of the visibility square
+    ([`bvlos.model.link.visible_links`][bvlos.model.link.visible_links]). Physical model: the ``max_towers`` strongest
+    usable towers of every cube, nearest first ([`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links];
+    its float32 links widened to float64). Tower ids are int32.
     """
     grid = area.grid
     if area.link.model == "paper":
@@ -190,7 +192,8 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
 
 def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
     """The explicit CSR dependability graph of the area (the reference for small boxes and tests;
-    :func:`build_area_search` is what :func:`bvlos.plan_area` searches, with equal routes)."""
+    [`build_area_search`][bvlos.workflow.missions.build_area_search] is what
+    [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] searches, with equal routes)."""
     ct = towers if isinstance(towers, CubeTowers) else build_area_pairs(area, layers, towers)
     cube = np.repeat(np.arange(ct.indptr.size - 1, dtype=np.int64), np.diff(ct.indptr))
     return build_graph(
@@ -208,7 +211,7 @@ def build_area_search(area: Area, layers: Layers, towers: CubeTowers) -> Implici
 
 
 def flight_rules(area: Area) -> FlightRules:
-    """The search rules of the area's ``[flight]`` and ``[objective]`` (MODEL.md §9)."""
+    """The search rules of the area's ``[flight]`` and ``[objective]`` ([model §9][model-flight])."""
     o = area.objective
     return FlightRules(
         corner_cutting=area.flight.corner_cutting, distance_per_km=o.distance_per_km, climb_per_100m=o.climb_per_100m
@@ -224,13 +227,14 @@ def solve_missions(
     workers: int | None = None,
 ) -> list[MissionResult]:
     """Solve each checked mission on the area's implicit graph; missions that share a start cube share
-    one search (it stops once all their goals are settled). The cell paths; :mod:`bvlos.workflow.flight`
-    flies them. ``progress(done)``, when given, is called after each search with the missions solved so far.
+    one search (it stops once all their goals are settled). The cell paths;
+    [`bvlos.workflow.flight`][bvlos.workflow.flight] flies them. ``progress(done)``, when given, is called after each
+    search with the missions solved so far.
 
     The searches of different starts run in ``workers`` threads at once (the compiled searches
     release the GIL), by default as many as the machine has cores, fewer when their buffers
-    (:func:`search_bytes` each) would not fit in half the available memory. The results do not
-    depend on the number of threads.
+    ([`search_bytes`][bvlos.workflow.missions.search_bytes] each) would not fit in half the available memory. The
+    results do not depend on the number of threads.
     """
     grid = area.grid
     groups = [
@@ -284,13 +288,14 @@ def group_by_start(grid: Grid, ends: Sequence[MissionEnds]) -> list[list[int]]:
 
 def search_bytes(search: ImplicitGraph) -> int:
     """Bytes one search may write at most: an int64 distance label and an int32 predecessor per vertex, both ways
-    (a search reaching a small part of the box writes about that part: :mod:`bvlos.plan.labels`)."""
+    (a search reaching a small part of the box writes about that part: [`bvlos.plan.labels`][bvlos.plan.labels])."""
     return 2 * 12 * (search.n_cubes + search.n_pairs)
 
 
 def search_threads(search: ImplicitGraph, searches: int, workers: int | None = None) -> int:
     """How many searches to run at once: ``workers`` (default: the cores), at most ``searches``, and no
-    more than fit in half the available memory (:func:`bvlos.workflow.estimate.available_memory`)."""
+    more than fit in half the available memory
+    ([`bvlos.workflow.estimate.available_memory`][bvlos.workflow.estimate.available_memory])."""
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be at least 1, not {workers}")
     want = min(workers or os.cpu_count() or 1, searches)
