@@ -31,7 +31,7 @@ lint: $(STAMP)
 
 # The mkdocs site (mkdocs.yml; API pages from the docstrings) in build/site; a warning fails it.
 docs: $(STAMP)
-	$(BIN)/mkdocs build --strict -d build/site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -d build/site
 
 bench: $(STAMP)
 	$(BIN)/python pipeline/bench.py
