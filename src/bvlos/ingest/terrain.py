@@ -1,8 +1,8 @@
 """The ground under the grid: per ground cell the highest and the lowest terrain, in metres AMSL (EGM96).
 
-A DEM gives heights at its nodes (the pixel centres, [`Dem`][bvlos.io.terrain.Dem]); between nodes the ground is
-taken as any surface within the heights of the four nodes around it (bilinear interpolation is one). So the
-highest ground a cell can stand on is the highest node of every DEM quad (four neighbouring nodes) the cell
+A DEM gives heights at its nodes (the pixel centres, [`bvlos.io.terrain.Dem`][bvlos.io.terrain.Dem]); between
+nodes the ground is taken as any surface within the heights of the four nodes around it (bilinear
+interpolation is one). So the highest ground a cell can stand on is the highest node of every DEM quad (four neighbouring nodes) the cell
 touches, and the lowest the lowest of them: both conservative at the DEM's resolution, whatever the cell size.
 Clearances, minimum altitudes and obstacle bases use ``high``; limits above ground (``ceiling_m``, zone ceilings
 in AGL) use ``low``.
@@ -21,19 +21,39 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
 
 import numpy as np
+from affine import Affine
 from numpy.typing import NDArray
 from pyproj import CRS, Transformer
 
 from bvlos.datums import AMSL_DATUM, convert_heights
 from bvlos.errors import InputError
 from bvlos.grid import Grid
-from bvlos.io.terrain import Dem
 
 #: Samples handled at once (bounds the memory of a chunk of rows: about 100 bytes per sample).
 _CHUNK_SAMPLES = 1 << 22
 _WGS84 = CRS.from_epsg(4326)
+
+
+class Dem(Protocol):
+    """A DEM as read ([`bvlos.io.terrain.Dem`][bvlos.io.terrain.Dem] is one): heights (rows, cols) in the file's
+    datum, NaN at voids, on the pixels of ``transform`` (corners) in ``crs``, pixel size ``resolution``."""
+
+    @property
+    def path(self) -> Path: ...
+    @property
+    def heights(self) -> NDArray[np.float64]: ...
+    @property
+    def transform(self) -> Affine: ...
+    @property
+    def crs(self) -> CRS: ...
+    @property
+    def resolution(self) -> tuple[float, float]: ...
+    @property
+    def bounds(self) -> tuple[float, float, float, float]: ...
 
 
 @dataclass(frozen=True)
