@@ -1,11 +1,11 @@
 """The ground under the grid: per ground cell the highest and the lowest terrain, in metres AMSL (EGM96).
 
-A DEM gives heights at its nodes (the pixel centres, [`bvlos.io.terrain.Dem`][bvlos.io.terrain.Dem]); between
-nodes the ground is taken as any surface within the heights of the four nodes around it (bilinear
-interpolation is one). So the highest ground a cell can stand on is the highest node of every DEM quad (four neighbouring nodes) the cell
-touches, and the lowest the lowest of them: both conservative at the DEM's resolution, whatever the cell size.
-Clearances, minimum altitudes and obstacle bases use ``high``; limits above ground (``ceiling_m``, zone ceilings
-in AGL) use ``low``.
+A DEM gives heights at its nodes (the pixel centres, [`bvlos.io.terrain.Dem`][bvlos.io.terrain.Dem]);
+between nodes the ground is taken as any surface within the heights of the four nodes around it (bilinear
+interpolation is one). So the highest ground a cell can stand on is the highest node of every DEM quad (four
+neighbouring nodes) the cell touches, and the lowest the lowest of them: both conservative at the DEM's
+resolution, whatever the cell size. Clearances, minimum altitudes and obstacle bases use ``high``; limits above
+ground (``ceiling_m``, zone ceilings in AGL) use ``low``.
 
 Touched quads are found by sampling each cell (its corners, edges and inside, in the grid's CRS) at a spacing of
 at most half a DEM node spacing, and locating each sample in the DEM's CRS; for cells much smaller than the
