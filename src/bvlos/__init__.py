@@ -67,6 +67,8 @@ _FACE = {
     "plan_batch": "bvlos.workflow.batch",
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.workflow.inputs",
+    "read_terrain": "bvlos.workflow.terrain",
+    "Terrain": "bvlos.ingest.terrain",
     "solve_route": "bvlos.plan.route",
     "verification_context": "bvlos.workflow.verify",
     "verify_file": "bvlos.workflow.verify",
@@ -92,6 +94,7 @@ if TYPE_CHECKING:
     from bvlos.export.outputs import write_layers, write_outputs
     from bvlos.grid import Grid
     from bvlos.ingest.layers import Layers
+    from bvlos.ingest.terrain import Terrain
     from bvlos.io.area import read_area
     from bvlos.plan.graph import DependabilityGraph, build_graph
     from bvlos.plan.results import MissionResult
@@ -105,6 +108,7 @@ if TYPE_CHECKING:
     from bvlos.workflow.missions import build_area_graph
     from bvlos.workflow.outcomes import BatchResult
     from bvlos.workflow.pareto import pareto_front
+    from bvlos.workflow.terrain import read_terrain
     from bvlos.workflow.verify import verification_context, verify_file
 
 
@@ -163,6 +167,8 @@ __all__ = [
     "plan_batch",
     "read_area",
     "read_inputs",
+    "read_terrain",
+    "Terrain",
     "solve_route",
     "verification_context",
     "verify_file",
