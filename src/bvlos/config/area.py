@@ -29,6 +29,7 @@ from bvlos.config.parameters import (
 )
 from bvlos.config.risk import RiskSettings
 from bvlos.config.rules import CellFilter, ZoneRules
+from bvlos.config.terrain import TerrainSettings
 from bvlos.grid import Grid
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -167,7 +168,7 @@ class Area:
     ``aircraft`` is the whole ``[drone]`` (a preset of [`DRONE_PRESETS`][bvlos.config.drones.DRONE_PRESETS] with the
     fields the file overrides); ``drone`` is its view for the paper's ground-risk model ([model §4][model-risk],
     [`to_profile`][bvlos.config.drones.Drone.to_profile] with ``[drone] sheltering``). ``risk`` is ``[risk]``, None when
-    the file has none (the paper preset).
+    the file has none (the paper preset). ``terrain`` is ``[terrain]``, None when the file has none (flat ground).
     """
 
     name: str
@@ -188,6 +189,7 @@ class Area:
     aircraft: Drone = DRONE_PRESETS["paper"]
     risk: RiskSettings | None = None
     flight: Flight = Flight()
+    terrain: TerrainSettings | None = None
 
     @property
     def tower_reach(self) -> int:

@@ -49,6 +49,7 @@ from bvlos.config.risk import (
     RiskSettings,
 )
 from bvlos.config.rules import CellFilter, ZoneRules
+from bvlos.config.terrain import DemSource, TerrainSettings, terrain_from_dict
 from bvlos.errors import InputError, ProblemsError
 from bvlos.grid import Grid, crs_problems
 
@@ -73,6 +74,7 @@ _KEYS: dict[str, set[str]] = {
         "drone",
         "risk",
         "flight",
+        "terrain",
         "missions",
     },
     "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder"},
@@ -89,6 +91,8 @@ _KEYS: dict[str, set[str]] = {
     "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
     "risk": {f.name for f in fields(RiskSettings)},
     "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof"},
+    "terrain": {"dem", "geoid_grids"},
+    "terrain.dem": {f.name for f in fields(DemSource)},
 }
 
 
@@ -586,6 +590,29 @@ def _risk(p: _Problems, data: dict[str, Any], aircraft: Drone) -> RiskSettings |
         return d
 
 
+def _terrain(p: _Problems, data: dict[str, Any], base: Path, flight_t: dict[str, Any]) -> TerrainSettings | None:
+    """``[terrain]``: None when the file has none (flat ground); it needs the operational flight preset."""
+    if "terrain" not in data:
+        return None
+    t = _table(p, data, "terrain")
+    if flight_t.get("preset", "paper") == "paper":
+        p.add(
+            "terrain",
+            "needs the operational flight preset (the paper's model is flat ground): "
+            'set [flight] preset = "operational" or remove [terrain]',
+        )
+    dems = t.get("dem", [])
+    for i, dem in enumerate(dems if isinstance(dems, list) else []):
+        if isinstance(dem, dict):
+            _unknown(p, dem, "terrain.dem", f"terrain.dem[{i}]")
+    try:
+        return terrain_from_dict(t, base)
+    except ProblemsError as exc:
+        for problem in exc.problems:
+            p.add(problem.key, problem.text)
+    return None
+
+
 def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
     """``[[missions]]``: name, start and goal of each."""
     missions: list[Mission] = []
@@ -663,10 +690,12 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     if handover.model == "link" and link.model != "physical":
         p.add("handover.model", "'link' needs received powers: set [link] model = \"physical\"")
 
-    flight = _flight(p, _table(p, data, "flight"))
+    flight_t = _table(p, data, "flight")
+    flight = _flight(p, flight_t)
     objective = _objective(p, _table(p, data, "objective"), flight)
     aircraft, drone = _drone(p, _table(p, data, "drone"))
     risk = _risk(p, data, aircraft)
+    terrain = _terrain(p, data, base, flight_t)
 
     missions = _missions(p, data.get("missions", []))
 
@@ -691,4 +720,5 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         handover=handover,
         aircraft=aircraft,
         risk=risk,
+        terrain=terrain,
     )
