@@ -8,11 +8,11 @@ Everything but the ``run`` section is deterministic: the same inputs and setting
     the area file: ``path``, ``sha256`` and its ``content`` (the TOML text), or nulls for an area built in code.
 ``inputs``
     every source file the area names (``key`` in the area file, ``path`` as resolved, ``size`` in bytes,
-    ``sha256``); ``"osm"`` / ``"overpass"`` sources are named without a file.
+    ``sha256``), the DEMs of ``[terrain]`` last; ``"osm"`` / ``"overpass"`` sources are named without a file.
 ``settings``
     every effective setting after the presets and defaults: the [`Area`][bvlos.config.area.Area]
     dataclasses dumped field by field (paths as text, the CRS as its authority code or WKT, NaN as
-    null, infinities as ``"inf"``).
+    null, infinities as ``"inf"``); ``terrain`` only when the area file has ``[terrain]``.
 ``grid``
     ``crs`` (authority code, or null), ``crs_wkt``, ``bounds``, ``raster_bounds``, ``transform`` (the six
     affine coefficients a, b, c, d, e, f), ``shape`` ``[h, m, n]``, ``cell_size_m``, ``levels``.
@@ -112,7 +112,8 @@ def grid_record(grid: Grid) -> dict[str, Any]:
 
 
 def source_files(area: Area) -> list[tuple[str, Path | str]]:
-    """``(key, source)`` of every source of the area file, in the order of ``[sources]``."""
+    """``(key, source)`` of every source of the area file, in the order of ``[sources]``, then the DEMs of
+    ``[terrain]``."""
     s = area.sources
     out: list[tuple[str, Path | str]] = [(f"sources.towers[{i}]", p) for i, p in enumerate(s.towers)]
     if s.buildings is not None:
@@ -122,6 +123,8 @@ def source_files(area: Area) -> list[tuple[str, Path | str]]:
         out.append(("sources.no_fly_osm", s.no_fly_osm))
     if s.population is not None:
         out.append(("sources.population", s.population))
+    if area.terrain is not None:
+        out += [(f"terrain.dem[{i}].path", dem.path) for i, dem in enumerate(area.terrain.dems)]
     return out
 
 
@@ -164,6 +167,15 @@ def output_records(folder: Path, exclude: set[str]) -> dict[str, dict[str, Any]]
     return out
 
 
+def settings_record(area: Area) -> dict[str, Any]:
+    """The ``settings`` of the manifest: [`jsonable`][bvlos.export.manifest.jsonable] of the area, without
+    ``terrain`` when it has none (the settings of areas from before ``[terrain]`` existed)."""
+    out: dict[str, Any] = jsonable(area)
+    if area.terrain is None:
+        out.pop("terrain", None)
+    return out
+
+
 def build_manifest(
     area: Area,
     *,
@@ -179,7 +191,7 @@ def build_manifest(
         "bvlos": __version__,
         "area": area_record(area),
         "inputs": input_records(area),
-        "settings": jsonable(area),
+        "settings": settings_record(area),
         "grid": grid_record(area.grid),
         "sizes": dict(sizes),
         "outputs": dict(outputs),

@@ -14,13 +14,14 @@ stage              key                                                          
 =================  ===================================================================  ===========
 ``read.sources``   every setting of the area but the zones, missions, objective,       pickle
                    drone, link (its ``tower_reach`` instead), handover, clearance,
-                   [towers] and zone rules; the sha256 of every file it names
+                   [towers], zone rules and terrain; the sha256 of every file it names
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
                    ``true``), [no_fly], the grid; their sha256
 ``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight],     ``.npy`` (+
                    the grid (everything [`build_layers`][bvlos.workflow.layers.build_layers]     pickle of
                    makes without zones)                                                 the table)
-``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``            ``.npy``
+``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``,           ``.npy``
+                   [terrain] (when present)
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
 ``pairs``          the sha256 of the free cubes and of every other layer array but the  ``.npy``
                    population and the ground risk; ``towers``' key; [link],
@@ -36,8 +37,11 @@ ones listed as irrelevant to it, so a section the area file gains later invalida
 until it is listed (a miss, never a wrong hit). Changing a mission or the objective
 weights reuses every stage; touching a zone file (a change of its content: only the sha256
 counts, not the mtime) rebuilds ``read.zones``, ``layers.nofly`` and ``pairs`` and reuses the
-buildings, the base layers and the towers. The pairs are keyed on the *content* of the layers, so a zone edit
-that leaves the rasterised no-fly cubes as they were still reuses the pairs.
+buildings, the base layers and the towers. ``[terrain]`` (the sha256 of every DEM and of the files of
+``geoid_grids``, the PROJ version: [`terrain_settings`][bvlos.workflow.cache.terrain_settings]) counts in the layers
+and every stage after them; an area without it keeps the keys it had before the section existed. The pairs are
+keyed on the *content* of the layers, so a zone edit that leaves the rasterised no-fly cubes as they were still
+reuses the pairs.
 
 Storage (``build/cache/stages/<stage>/<key>/``)
 -----------------------------------------------
@@ -81,11 +85,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyproj
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from pyproj import CRS
 
 from bvlos.config.area import Area
+from bvlos.config.terrain import TerrainSettings
 from bvlos.grid import Grid
 
 log = logging.getLogger(__name__)
@@ -108,11 +114,11 @@ _ALWAYS = ("name", "path", "missions")
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
         *_ALWAYS, "sources.no_fly", "sources.no_fly_osm", "zone_rules", "clearance_m", "environment", "objective",
-        "drone", "towers", "link", "handover", "flight",
+        "drone", "towers", "link", "handover", "flight", "terrain",
     ),
     "read.zones": (
         *_ALWAYS, "sources.towers", "sources.population", "sources.cache_folder", "clearance_m", "environment",
-        "objective", "drone", "towers", "population", "obstacles", "link", "handover", "flight",
+        "objective", "drone", "towers", "population", "obstacles", "link", "handover", "flight", "terrain",
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
@@ -234,11 +240,37 @@ def canonical(value: Any, memo: dict[str, str | None] | None = None) -> Any:
     raise TypeError(f"cannot build a cache key from a {type(value).__qualname__}: {value!r}")
 
 
+def terrain_settings(terrain: TerrainSettings, memo: dict[str, str | None] | None = None) -> dict[str, Any]:
+    """``[terrain]`` in a key: [`canonical`][bvlos.workflow.cache.canonical] of its settings (every DEM with the sha256
+    of its file), the sha256 of every file in ``geoid_grids`` (by name), and the versions of PROJ and pyproj.
+
+    The whole ``geoid_grids`` folder counts (its files, not its subfolders, which PROJ does not search): which grid
+    a datum takes is `bvlos.datums`' business, and a grid added or changed there is then a miss, never a wrong hit.
+    Grids PROJ finds on its own data path are keyed by the PROJ and pyproj versions only.
+    """
+    out: dict[str, Any] = canonical(terrain, memo)
+    folder = terrain.geoid_grids
+    if folder is not None and folder.is_dir():
+        files = sorted(f for f in folder.iterdir() if f.is_file())
+        out["geoid_grid_files"] = {f.name: file_digest(f, memo) for f in files}
+    out["proj"] = pyproj.proj_version_str
+    out["pyproj"] = pyproj.__version__
+    return out
+
+
 def area_settings(
     area: Area, ignore: tuple[str, ...] = (), memo: dict[str, str | None] | None = None
 ) -> dict[str, Any]:
-    """[`canonical`][bvlos.workflow.cache.canonical] of ``area`` without the (dotted) fields in ``ignore``."""
+    """[`canonical`][bvlos.workflow.cache.canonical] of ``area`` without the (dotted) fields in ``ignore``.
+
+    An area without ``[terrain]`` has no ``terrain`` entry (its keys are those of the areas from before the section
+    existed); one with it has [`terrain_settings`][bvlos.workflow.cache.terrain_settings].
+    """
     out = canonical(area, memo)
+    if area.terrain is None:
+        out.pop("terrain", None)
+    elif "terrain" in out:
+        out["terrain"] = terrain_settings(area.terrain, memo)
     for name in ignore:
         *parents, last = name.split(".")
         table = out

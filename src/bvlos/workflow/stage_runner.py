@@ -45,6 +45,7 @@ from bvlos.workflow.cache import (
     as_cache,
     layer_digest,
     stage_key,
+    terrain_settings,
 )
 from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
 from bvlos.workflow.layers import build_layers, build_towers
@@ -215,7 +216,10 @@ class AreaStages:
             base = self._build("layers.base", lambda: build_layers(area, replace(inputs, zones=None)))
             self._store("layers.base", base_key, base)
         buffer_m = area.flight.zone_buffer_m
-        nofly_key = self._key("layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m)
+        terrain = {} if area.terrain is None else {"terrain": terrain_settings(area.terrain, self._digests)}
+        nofly_key = self._key(
+            "layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m, **terrain
+        )
         found = self._arrays("layers.nofly", nofly_key)
         self._hit("layers.nofly", nofly_key, found is not None)
         if found is not None:
