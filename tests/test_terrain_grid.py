@@ -139,3 +139,43 @@ def test_nls_dem_in_n2000_becomes_egm96(real_data):
     shift = as_n2000.high - as_is.high
     assert np.all(np.abs(shift + 0.267) < 0.02)
     assert 20 < as_n2000.high.max() < 33 and as_n2000.low.min() < 1.0  # the hill and the sea (coded 0.25)
+
+
+@pytest.mark.realdata
+def test_read_terrain_of_an_area_file(tmp_path, real_data):
+    import bvlos
+
+    monaco = real_data / "monaco"
+    text = f"""
+name = "monaco"
+bbox = [7.405, 43.724, 7.440, 43.752]
+cell_size_m = 10
+ceiling_m = 120
+[sources]
+buildings = "{monaco / "monaco_2021.osm.pbf"}"
+towers = ["{monaco / "opencellid_monaco.csv"}"]
+[flight]
+preset = "operational"
+[terrain]
+geoid_grids = "{real_data / "geoid"}"
+[[terrain.dem]]
+path = "{monaco / "srtm3_N43E007.hgt.zip"}"
+datum = "egm96"
+[[missions]]
+name = "port-to-larvotto"
+start = [7.4237, 43.7350, 60]
+goal = [7.43317, 43.74704, 60]
+"""
+    path = tmp_path / "monaco.toml"
+    path.write_text(text)
+    terrain = bvlos.read_terrain(path)
+    area = bvlos.read_area(path)
+    assert isinstance(terrain, bvlos.Terrain) and terrain.high.shape == area.grid.shape
+    assert terrain.sources == (str(monaco / "srtm3_N43E007.hgt.zip"),) and terrain.datums == ("egm96",)
+    # the port (start) is at sea level, the box reaches the La Turbie slopes
+    col, row = area.grid.cell_of(*area.grid.from_lonlat(7.4237, 43.7350))
+    assert terrain.low[row, col] < 5 and terrain.high.max() > 490
+    # without [terrain] the ground stays flat: no terrain at all
+    flat = tmp_path / "flat.toml"
+    flat.write_text(text.split("[terrain]")[0] + text.split('datum = "egm96"\n')[1])
+    assert bvlos.read_terrain(flat) is None
