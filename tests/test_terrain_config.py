@@ -12,6 +12,7 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
 import pyproj
 import pytest
 from pyproj import CRS
@@ -24,7 +25,7 @@ from bvlos.errors import ProblemsError
 from bvlos.export.manifest import input_records, settings_record
 from bvlos.grid import Grid
 from bvlos.io.area import read_area
-from conftest import OK_MISSION, write_small_area
+from conftest import OK_MISSION, SMALL_CRS, write_small_area
 from test_area import HEAD, SOURCES, raises_naming, write_area
 from test_trust import refused
 
@@ -225,14 +226,27 @@ def test_the_terrain_keys_the_layers_and_after_with_the_dem_bytes(tmp_path: Path
     assert settings_digest(area, "layers.base", {}) != after["layers.base"]
 
 
+def _flat_dem(path: Path, height: float) -> None:
+    """A 10 m GeoTIFF DEM of ``height`` m (EGM96) over the small area of conftest.py and 100 m around it."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    with rasterio.open(
+        path, "w", driver="GTiff", width=40, height=40, count=1, dtype="float32", crs=SMALL_CRS,
+        transform=from_origin(384900, 6672300, 10, 10),
+    ) as dst:  # fmt: skip
+        dst.write(np.full((1, 40, 40), height, dtype=np.float32))
+
+
+@pytest.mark.filterwarnings("ignore:.*routes are still planned over flat ground:bvlos.errors.VerticalReferenceWarning")
 def test_a_changed_dem_rebuilds_the_layers_and_every_stage_after(tmp_path: Path) -> None:
     stages = tmp_path / "cache"
     (tmp_path / "area").mkdir()
-    (tmp_path / "area" / "dem.tif").write_bytes(b"heights\n")
+    _flat_dem(tmp_path / "area" / "dem.tif", 5.0)
     area = write_small_area(tmp_path / "area", [OK_MISSION], extra=OPERATIONAL + dem_table("dem.tif"))
     assert bvlos.plan_area(area, cache=stages).cache_hits == dict.fromkeys(cache.CACHED_STAGES, False)
     assert bvlos.plan_area(area, cache=stages).cache_hits == dict.fromkeys(cache.CACHED_STAGES, True)
-    (tmp_path / "area" / "dem.tif").write_bytes(b"other heights\n")
+    _flat_dem(tmp_path / "area" / "dem.tif", 6.0)
     hits = bvlos.plan_area(area, cache=stages).cache_hits
     assert hits == {"read.sources": True, "read.zones": True, "layers.base": False, "layers.nofly": False,
                     "towers": False, "pairs": False}  # fmt: skip
