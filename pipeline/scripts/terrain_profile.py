@@ -36,8 +36,8 @@ def ground_sampler(area: bvlos.Area):
     for source in area.terrain.dems:
         dem = read_dem(source.path, crs=source.crs, window_lonlat=window)
         rows, cols = dem.heights.shape
-        xs = np.array([(dem.transform * (c + 0.5, 0.5))[0] for c in range(cols)])
-        ys = np.array([(dem.transform * (0.5, r + 0.5))[1] for r in range(rows)])
+        xs, _ = dem.transform * (np.arange(cols) + 0.5, np.full(cols, 0.5))  # node centres (a north-up DEM)
+        _, ys = dem.transform * (np.full(rows, 0.5), np.arange(rows) + 0.5)
         order = np.argsort(ys)
         to_dem = Transformer.from_crs("EPSG:4326", dem.crs, always_xy=True)
         heights = dem.heights[order]
@@ -68,10 +68,10 @@ def profile(area: bvlos.Area, coords: list[list[float]], ground) -> dict[str, fl
     xs, ys, zs = [], [], []
     for i in range(len(pts) - 1):
         d = float(np.hypot(x[i + 1] - x[i], y[i + 1] - y[i]))
-        k = max(1, int(np.ceil(d / STEP_M)))
-        t = (np.arange(k) + 0.5) / k
-        if d == 0:
+        if d == 0:  # a vertical leg (take-off, landing): no ground track
             continue
+        k = int(np.ceil(d / STEP_M))
+        t = (np.arange(k) + 0.5) / k
         xs.append(x[i] + t * (x[i + 1] - x[i]))
         ys.append(y[i] + t * (y[i + 1] - y[i]))
         zs.append(pts[i, 2] + t * (pts[i + 1, 2] - pts[i, 2]))
