@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.grid import Grid
+from bvlos.ingest.terrain import Terrain
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,10 @@ class Layers:
         float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
     risk_blocked
         bool (h, m, n): cubes free of obstacles and zones that the risk budget blocks; None without ``[risk]``.
+    terrain
+        the ground under the grid ([`Terrain`][bvlos.ingest.terrain.Terrain]), None over flat ground. With it, level
+        z of ground cell (y, x) is z·ℓ above ``terrain.high[y, x]`` (terrain-following levels), and ``obstacles``
+        are tops above that ground.
     """
 
     grid: Grid
@@ -55,3 +60,10 @@ class Layers:
     obstacle_table: gpd.GeoDataFrame | None = None
     risk_rate: NDArray[np.float64] | None = None
     risk_blocked: NDArray[np.bool_] | None = None
+    terrain: Terrain | None = None
+
+    @property
+    def ground(self) -> NDArray[np.float64]:
+        """float64 (m, n): the ground each column's levels stand on, metres AMSL (``terrain.high``); zeros over flat
+        ground."""
+        return np.zeros(self.grid.shape) if self.terrain is None else self.terrain.high

@@ -26,7 +26,7 @@ from typing import Protocol
 
 import numpy as np
 from affine import Affine
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from pyproj import CRS, Transformer
 
 from bvlos.datums import AMSL_DATUM, convert_heights
@@ -75,6 +75,67 @@ class Terrain:
     low: NDArray[np.float64]
     sources: tuple[str, ...]
     datums: tuple[str, ...]
+    surfaces: tuple[DemSurface, ...] = ()
+
+    @property
+    def resolution_m(self) -> float:
+        """The finest node spacing of the DEMs, metres on the ground (inf without surfaces)."""
+        return min((s.spacing_m for s in self.surfaces), default=math.inf)
+
+    def ground_at(self, x: ArrayLike, y: ArrayLike, crs: CRS | str) -> NDArray[np.float64]:
+        """The DEM surface at points ``x, y`` (in ``crs``), metres AMSL (EGM96): bilinear between the four nodes
+        around each point, from the first DEM (in mosaic order) that has them; NaN where none has."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        out = np.full(np.broadcast_shapes(x.shape, y.shape), np.nan)
+        x, y = np.broadcast_to(x, out.shape), np.broadcast_to(y, out.shape)
+        for surface in self.surfaces:
+            todo = np.isnan(out)
+            if not todo.any():
+                break
+            out[todo] = surface.sample(x[todo], y[todo], crs)
+        return out
+
+
+@dataclass(frozen=True)
+class DemSurface:
+    """One DEM's nodes in EGM96 over the part read (the box, plus the margin asked for), for sampling.
+
+    Attributes
+    ----------
+    amsl
+        float64 (rows, cols): node heights, metres AMSL (EGM96), NaN at voids.
+    transform
+        the DEM's transform (pixel corners; nodes at the pixel centres).
+    crs_wkt
+        the DEM's horizontal CRS.
+    spacing_m
+        the smaller node spacing, metres on the ground.
+    """
+
+    amsl: NDArray[np.float64]
+    transform: Affine
+    crs_wkt: str
+    spacing_m: float
+
+    def sample(self, x: NDArray[np.float64], y: NDArray[np.float64], crs: CRS | str) -> NDArray[np.float64]:
+        """Bilinear heights at points ``x, y`` in ``crs``, NaN outside the nodes or next to a void."""
+        dx, dy = Transformer.from_crs(CRS.from_user_input(crs), CRS.from_wkt(self.crs_wkt), always_xy=True).transform(
+            x, y
+        )
+        u, v = ~self.transform * (np.asarray(dx, dtype=float), np.asarray(dy, dtype=float))
+        u, v = np.asarray(u) - 0.5, np.asarray(v) - 0.5  # node coordinates
+        c0, r0 = np.floor(u), np.floor(v)
+        rows, cols = self.amsl.shape
+        inside = (c0 >= 0) & (r0 >= 0) & (c0 + 1 < cols) & (r0 + 1 < rows)
+        out = np.full(u.shape, np.nan)
+        ci, ri = c0[inside].astype(np.intp), r0[inside].astype(np.intp)
+        fu, fv = u[inside] - ci, v[inside] - ri
+        a = self.amsl
+        top = a[ri, ci] * (1 - fu) + a[ri, ci + 1] * fu
+        bottom = a[ri + 1, ci] * (1 - fu) + a[ri + 1, ci + 1] * fu
+        out[inside] = top * (1 - fv) + bottom * fv
+        return out
 
 
 @dataclass(frozen=True)
@@ -178,7 +239,10 @@ def terrain_on_grid(grid: Grid, dems: Sequence[Dem], datums: Sequence[str]) -> T
         high[rows] = np.where(bad, -np.inf, hi).max(axis=2)
         low[rows] = np.where(bad, np.inf, lo).min(axis=2)
     _check_covered(grid, dems, missing, void)
-    return Terrain(high, low, tuple(str(d.path) for d in dems), tuple(datums))
+    surfaces = tuple(
+        DemSurface(nodes.amsl, nodes.dem.transform, nodes.dem.crs.to_wkt(), nodes.spacing_m) for nodes in all_nodes
+    )
+    return Terrain(high, low, tuple(str(d.path) for d in dems), tuple(datums), surfaces)
 
 
 def _check_covered(grid: Grid, dems: Sequence[Dem], missing: NDArray, void: NDArray) -> None:

@@ -91,6 +91,10 @@ class FlownLine:
     cost
         the length-weighted score of the cruise line (its ``dependability`` is the route's
         ``flown_dependability``).
+    ground_amsl
+        float64 (k,): the ground each point's altitude is measured from, metres AMSL (EGM96): the highest terrain
+        of its ground cell for cruise points, the terrain at the start and the goal for the take-off and landing
+        surfaces. None over flat ground (altitudes are then above the one flat ground, and nothing is AMSL).
     """
 
     points: NDArray[np.float64]
@@ -100,6 +104,12 @@ class FlownLine:
     home_altitude_m: float
     landing_altitude_m: float
     cost: LineCost
+    ground_amsl: NDArray[np.float64] | None = None
+
+    @property
+    def amsl(self) -> NDArray[np.float64] | None:
+        """float64 (k,): the altitude of every point, metres AMSL (EGM96); None over flat ground."""
+        return None if self.ground_amsl is None else self.points[:, 2] + self.ground_amsl
 
     @property
     def legs(self) -> NDArray[np.float64]:

@@ -24,6 +24,7 @@ from bvlos.errors import CoverageWarning, DataWarning, InputError
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import apply_zone_rules
 from bvlos.ingest.obstacles import obstacles_from_features
+from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.towers import OSM_CELL_COLUMNS, cells_from_osm
 from bvlos.io.opencellid import read_opencellid
 from bvlos.io.osm import OsmFeatures, read_osm
@@ -33,6 +34,7 @@ from bvlos.io.vector import read_vector
 from bvlos.io.zones import read_zones
 from bvlos.io.zones.osm import read_osm_zones
 from bvlos.raster import Raster
+from bvlos.workflow.terrain import TOWER_MARGIN_M, read_terrain
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +58,9 @@ class Inputs:
         no-fly zone volumes ([`bvlos.io.zones.ZONE_COLUMNS`][bvlos.io.zones.ZONE_COLUMNS]), WGS 84, or None.
     population
         a count raster, count polygons, or None.
+    terrain
+        the ground under the grid from ``[terrain]`` (read over the box plus the towers' reach, at most
+        [`TOWER_MARGIN_M`][bvlos.workflow.terrain.TOWER_MARGIN_M]), or None: flat ground.
     """
 
     tower_rows: pd.DataFrame
@@ -63,6 +68,7 @@ class Inputs:
     obstacles: gpd.GeoDataFrame | None = None
     zones: gpd.GeoDataFrame | None = None
     population: Raster | gpd.GeoDataFrame | None = None
+    terrain: Terrain | None = None
 
 
 def _clip(gdf: gpd.GeoDataFrame, bbox: tuple[float, float, float, float]) -> gpd.GeoDataFrame:
@@ -199,6 +205,7 @@ def check_box_near_towers(area: Area, rows: pd.DataFrame) -> None:
 def read_inputs(area: Area) -> Inputs:
     """Read every source the area file names (the tower rows first: they place the box)."""
     src, grid = area.sources, area.grid
+    terrain = read_terrain(area, margin_m=min(area.tower_reach * grid.cell_size, TOWER_MARGIN_M))
     osm = read_osm_source(area)
     tower_rows = read_tower_rows(area, osm)
     check_box_near_towers(area, tower_rows)
@@ -239,4 +246,5 @@ def read_inputs(area: Area) -> Inputs:
         obstacles=obstacles,
         zones=read_zone_sources(area),
         population=population,
+        terrain=terrain,
     )

@@ -131,7 +131,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     return Layers(
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
         clear_obstacles=clear, min_level=min_level, obstacle_table=table,
-        risk_rate=risk_rate, risk_blocked=risk_blocked,
+        risk_rate=risk_rate, risk_blocked=risk_blocked, terrain=inputs.terrain,
     )  # fmt: skip
 
 
