@@ -78,6 +78,7 @@ class Case:
         self.towers = [tuple(int(v) for v in spots[i]) for i in rng.choice(len(spots), size=k, replace=False)]
         # P_GS: mostly high, some exactly 1, a few exactly 0 (no move may enter those cubes)
         self.safeness = np.where(rng.random((h, m, n)) < 0.3, 1.0, 1.0 - 0.2 * rng.random((h, m, n)))
+        self.ground: np.ndarray | None = None  # (m, n) metres over terrain; set by the terrain tests
         self.safeness[rng.random((h, m, n)) < 0.04] = 0.0
         tc = np.array([t[0] for t in self.towers])
         tr = np.array([t[1] for t in self.towers])
@@ -111,11 +112,14 @@ class Case:
             free=self.free,
             rules=rules,
             cell_size=ELL,
+            ground=self.ground,
         )
 
     def implicit(self, objective: Objective, rules: FlightRules):
         towers = CubeTowers.from_pairs(self.shape3d, self.cell, self.tower, self.link_array, self.hsr_array)
-        return build_implicit_graph(towers, self.safeness, self.free, objective=objective, rules=rules, cell_size=ELL)
+        return build_implicit_graph(
+            towers, self.safeness, self.free, objective=objective, rules=rules, cell_size=ELL, ground=self.ground
+        )
 
     def gs(self, c: tuple[int, int, int]) -> float:
         return float(self.safeness[c[2] - 1, c[1], c[0]])
@@ -151,8 +155,11 @@ def oracle_edges(case: Case, objective: Objective, rules: FlightRules) -> dict[t
                 continue
             if not rules.corner_cutting and not block_free(case.free, c, d):
                 continue
-            length_km = ELL * math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) / 1000
-            flight = rules.distance_per_km * length_km + rules.climb_per_100m * max(0, d[2]) * ELL / 100
+            climb = d[2] * ELL  # over terrain, plus the rise of the ground from c's column to c2's
+            if case.ground is not None:
+                climb += float(case.ground[c2[1], c2[0]] - case.ground[c[1], c[0]])
+            length_km = math.sqrt((d[0] ** 2 + d[1] ** 2) * ELL**2 + climb**2) / 1000
+            flight = rules.distance_per_km * length_km + rules.climb_per_100m * max(0.0, climb) / 100
             for t in set(sees(c, case.towers)) & set(sees(c2, case.towers)):
                 link, gs = case.link[(c2, t)], case.gs(c2)
                 if link * gs > 0:
@@ -268,6 +275,58 @@ def test_explicit_builder_with_rules_equals_oracle(seed, rules):
     assert set(edges) == set(expected)
     for key, w in expected.items():
         assert edges[key] == pytest.approx(w, rel=1e-12, abs=1e-15)
+
+
+def terrain_case(seed: int) -> Case:
+    """A random box over random ground: columns 0-40 m apart (up to four levels of ℓ = 10 m)."""
+    case = Case(seed, quantised=False, per_pair_hsr=seed % 2 == 1)
+    _, m, n = case.shape3d
+    case.ground = np.round(np.random.default_rng(100 + seed).random((m, n)) * 40.0, 1)
+    return case
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("rules", [RULES["flight_costs"], RULES["operational"]], ids=["flight_costs", "operational"])
+def test_flight_costs_over_terrain_equal_oracle(seed, rules):
+    """Over terrain a move's climb is dz·ℓ plus the ground's rise between the columns, its length the 3D one."""
+    case = terrain_case(seed)
+    objective = OBJECTIVES["weighted"]
+    edges = graph_edges(case.explicit(objective, rules))
+    expected = oracle_edges(case, objective, rules)
+    assert set(edges) == set(expected)
+    for key, w in expected.items():
+        assert edges[key] == pytest.approx(w, rel=1e-12, abs=1e-15)
+    if any(u[0] == v[0] == "p" for u, v in edges):  # the ground changed the weights of the moves
+        flat = Case(seed, quantised=False, per_pair_hsr=seed % 2 == 1)
+        assert graph_edges(flat.explicit(objective, rules)) != edges
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("bidirectional", [False, True])
+def test_implicit_over_terrain_equals_explicit(seed, bidirectional):
+    case = terrain_case(seed)
+    objective, rules = OBJECTIVES["paper"], RULES["operational"]
+    start = case.covered[seed % len(case.covered)]
+    explicit, implicit = case.explicit(objective, rules), case.implicit(objective, rules)
+    for goal in [f for f in case.covered if f != start][:8]:
+        (a,) = solve_explicit(explicit, start, [goal], unreachable="none", bidirectional=bidirectional)
+        (b,) = solve_implicit(implicit, start, [goal], unreachable="none", bidirectional=bidirectional)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert_same_route(a, b)
+
+
+def test_a_level_move_up_a_slope_climbs():
+    """ℓ = 10 m, ground rising 4 m from one column to the next: the level move east climbs 4 m (cost 4/100 of
+    climb_per_100m = 1, plus 1 per km of √(10² + 4²) m); the move back west does not climb."""
+    from bvlos.plan.moves import terrain_flight_cost
+
+    east = terrain_flight_cost(0, 0, 1, 4.0, 10.0, 1.0, 1.0)
+    west = terrain_flight_cost(0, 0, -1, -4.0, 10.0, 1.0, 1.0)
+    assert east == pytest.approx(math.sqrt(116) / 1000 + 0.04, rel=1e-14)
+    assert west == pytest.approx(math.sqrt(116) / 1000, rel=1e-14)
+    # a move one level down onto ground 12 m higher still climbs 2 m
+    assert terrain_flight_cost(-1, 1, 0, 12.0, 10.0, 0.0, 1.0) == pytest.approx(0.02, rel=1e-14)
 
 
 def test_builders_reject_misuse():
@@ -395,7 +454,7 @@ def test_bidirectional_implicit_equals_explicit(seed, rules, objective):
     explicit, implicit = case.explicit(objective, rules), case.implicit(objective, rules)
     found = 0
     for goal, want in zip(goals.tolist(), one_way, strict=True):
-        (a,) = solve_explicit(explicit, start, [goal], unreachable="none")
+        (a,) = solve_explicit(explicit, start, [goal], unreachable="none", bidirectional=bidirectional)
         (b,) = solve_implicit(implicit, start, [goal], unreachable="none")
         assert (a is None) == (b is None) == (want is None)
         if a is None:

@@ -42,6 +42,7 @@ import numpy as np
 from bvlos.plan.heap import pop, push
 from bvlos.plan.kernels import TwoWayState, better, scan_csr
 from bvlos.plan.labels import distance, label
+from bvlos.plan.moves import terrain_flight_cost_jit
 
 
 @numba.njit(cache=True, nogil=True)
@@ -90,7 +91,8 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
     Both sides' loops are written out, as the one-way kernel's ([`bvlos.plan.kernels`][bvlos.plan.kernels]).
     """
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
-    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves
+    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves[:7]
+    ground, terrain, cell, per_km, per_100m = moves[7:]
     df, pf, hkf, hif = fwd
     db, pb, hkb, hib = bwd
     size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu = state
@@ -200,7 +202,13 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
                     if not ok:
                         continue
                 if has_flight:
-                    w = w + flight[o]
+                    if terrain:
+                        rise = ground[g // h] - ground[f // h]
+                        w = w + terrain_flight_cost_jit(
+                            offsets[o, 0], offsets[o, 1], offsets[o, 2], rise, cell, per_km, per_100m
+                        )
+                    else:
+                        w = w + flight[o]
                 d = du + w
                 v = n_cubes + k
                 ld = label(d)
@@ -314,7 +322,13 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
                         continue
                 w = w0
                 if has_flight:
-                    w = w + flight[o]
+                    if terrain:
+                        rise = ground[g // h] - ground[f // h]
+                        w = w + terrain_flight_cost_jit(
+                            offsets[o, 0], offsets[o, 1], offsets[o, 2], rise, cell, per_km, per_100m
+                        )
+                    else:
+                        w = w + flight[o]
                 d = du + w
                 xv = n_cubes + k
                 ld = label(d)

@@ -37,7 +37,14 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from bvlos.config.parameters import Objective
-from bvlos.plan.moves import BLOCK_OFFSETS, BLOCK_PTR, NEIGHBOUR_OFFSETS, FlightRules, flight_costs
+from bvlos.plan.moves import (
+    BLOCK_OFFSETS,
+    BLOCK_PTR,
+    NEIGHBOUR_OFFSETS,
+    FlightRules,
+    flight_costs,
+    terrain_flight_costs,
+)
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +160,7 @@ def build_graph(
     free: NDArray[np.bool_] | None = None,
     rules: FlightRules | None = None,
     cell_size: float | None = None,
+    ground: NDArray[np.float64] | None = None,
 ) -> DependabilityGraph:
     """Build the decoupled dependability graph.
 
@@ -179,6 +187,9 @@ def build_graph(
         preset, adds nothing.
     cell_size
         ℓ in metres; needed when the rules have flight costs.
+    ground
+        float64 (m, n): each column's ground in metres over terrain (None: flat): flight costs then take each move's
+        physical climb ([`bvlos.plan.moves.terrain_flight_cost`][bvlos.plan.moves.terrain_flight_cost]).
 
     Notes
     -----
@@ -235,7 +246,18 @@ def build_graph(
     slot += 1
     for o, (src, dst) in enumerate(moves):
         indices[slot[src]] = n_cells + dst
-        data[slot[src]] = w_dest[dst] if flight is None else w_dest[dst] + flight[o]
+        if flight is None:
+            data[slot[src]] = w_dest[dst]
+        elif ground is None:
+            data[slot[src]] = w_dest[dst] + flight[o]
+        else:
+            assert rules is not None and cell_size is not None
+            g = np.asarray(ground, dtype=np.float64).reshape(-1)
+            rise = g[pair_cell_flat[dst] % (m * n)] - g[pair_cell_flat[src] % (m * n)]
+            dz, dy, dx = NEIGHBOUR_OFFSETS[o]
+            data[slot[src]] = w_dest[dst] + terrain_flight_costs(
+                dz, dy, dx, rise, float(cell_size), float(rules.distance_per_km), float(rules.climb_per_100m)
+            )
         slot[src] += 1
     matrix = sp.csr_array((data, indices, indptr.astype(itype)), shape=(n_vertices, n_vertices))
     log.info(

@@ -8,7 +8,10 @@ A move goes from a cube to one of its 26 neighbours (``NEIGHBOUR_OFFSETS``, (dz,
   block {x, x+dx} × {y, y+dy} × {z, z+dz} is free (the cubes strictly between source and target:
   ``BLOCK_OFFSETS[BLOCK_PTR[o]:BLOCK_PTR[o+1]]``, relative to the source);
 - flight costs add ``distance_per_km × (3D centre distance, km) + climb_per_100m × max(0, dz)·ℓ/100``
-  to the weight of a move (never to the probabilities).
+  to the weight of a move (never to the probabilities). Over terrain (levels z·ℓ above each column's ground
+  ``g``) the climb of a move is the physical one, ``dz·ℓ + g(target) - g(source)``, so a move along a level
+  up a slope climbs; the distance is the 3D one between the two centres
+  ([`terrain_flight_cost`][bvlos.plan.moves.terrain_flight_cost], per move, in the kernels).
 
 [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] applies both rules to the explicit graph's moves when it
 builds them; the implicit kernels ([`bvlos.plan.search`][bvlos.plan.search],
@@ -22,6 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -97,6 +101,29 @@ def flight_costs(rules: FlightRules | None, cell_size: float | None) -> NDArray[
     return rules.distance_per_km * length_km + rules.climb_per_100m * climb_100m
 
 
+def terrain_flight_cost(dz, dy, dx, rise_ground, cell, per_km, per_100m):
+    """The flight cost of one move over terrain: ``per_km × 3D length / 1000 + per_100m × max(0, climb) / 100``, with
+    climb ``dz·ℓ + rise_ground`` (metres; ``rise_ground`` = target column's ground minus the source's) and
+    horizontal run ``ℓ·|(dx, dy)|``. Scalars only (the kernels inline it)."""
+    climb = dz * cell + rise_ground
+    run2 = (dx * dx + dy * dy) * cell * cell
+    return per_km * math.sqrt(run2 + climb * climb) / 1000.0 + per_100m * max(climb, 0.0) / 100.0
+
+
+terrain_flight_cost_jit = numba.njit(cache=True, inline="always")(terrain_flight_cost)
+
+
+@numba.njit(cache=True)
+def terrain_flight_costs(dz, dy, dx, rise_ground, cell, per_km, per_100m):  # pragma: no cover - compiled
+    """float64 (k,): [`terrain_flight_cost`][bvlos.plan.moves.terrain_flight_cost] of one offset for each of the
+    ground rises ``rise_ground`` (k,), compiled as the kernels compile it (so the explicit graph's weights are theirs
+    to the bit)."""
+    out = np.empty(rise_ground.size)
+    for i in range(rise_ground.size):
+        out[i] = terrain_flight_cost_jit(dz, dy, dx, rise_ground[i], cell, per_km, per_100m)
+    return out
+
+
 class MoveTable(NamedTuple):
     """The 26 moves of one box in column order ([`bvlos.plan.columns`][bvlos.plan.columns]) with the flight rules in
     effect, as the compiled kernels read them; build it with [`move_table`][bvlos.plan.moves.move_table]."""
@@ -105,21 +132,39 @@ class MoveTable(NamedTuple):
     delta: NDArray[np.int64]  # (26,): column index step of each move
     block_ptr: NDArray[np.int64]  # (27,): BLOCK_PTR
     block_delta: NDArray[np.int64]  # (B,): column index step of each BLOCK_OFFSETS cube from the source
-    flight: NDArray[np.float64]  # (26,): flight cost of each move (zeros without flight costs)
+    flight: NDArray[np.float64]  # (26,): flight cost of each move over flat ground (zeros without flight costs)
     corner_cutting: bool
     has_flight_costs: bool
+    ground: NDArray[np.float64]  # (m·n,): each column's ground, metres, row-major (y·n + x); (1,) over flat ground
+    terrain: bool  # the flight costs read ``ground`` (terrain_flight_cost), not ``flight``
+    cell: float  # ℓ, metres
+    per_km: float  # FlightRules.distance_per_km
+    per_100m: float  # FlightRules.climb_per_100m
 
 
 def move_table(
-    shape3d: tuple[int, int, int], *, corner_cutting: bool = True, flight: NDArray[np.float64] | None = None
+    shape3d: tuple[int, int, int],
+    *,
+    corner_cutting: bool = True,
+    flight: NDArray[np.float64] | None = None,
+    rules: FlightRules | None = None,
+    cell_size: float = 0.0,
+    ground: NDArray[np.float64] | None = None,
 ) -> MoveTable:
     """The moves of a box of ``shape3d`` (h, m, n), their index steps in column order ``(y·n + x)·h + z``.
 
     ``flight``: float64 (26,), the flight cost of each move ([`flight_costs`][bvlos.plan.moves.flight_costs]), None for
-    none.
+    none. ``ground``: float64 (m, n), each column's ground in metres (over terrain); with flight costs the kernels
+    then cost each move with [`terrain_flight_cost`][bvlos.plan.moves.terrain_flight_cost] from ``rules`` and
+    ``cell_size``.
     """
-    h, _, n = shape3d
+    h, m, n = shape3d
     step = np.array([1, n * h, h], dtype=np.int64)  # column index step per unit of (dz, dy, dx)
+    terrain = ground is not None and flight is not None
+    if terrain:
+        assert rules is not None and ground is not None
+        if np.shape(ground) != (m, n):
+            raise ValueError(f"ground must have the box's ground shape {(m, n)}, not {np.shape(ground)}")
     return MoveTable(
         offsets=NEIGHBOUR_OFFSETS,
         delta=NEIGHBOUR_OFFSETS @ step,
@@ -128,4 +173,9 @@ def move_table(
         flight=np.zeros(26) if flight is None else np.asarray(flight, dtype=np.float64),
         corner_cutting=bool(corner_cutting),
         has_flight_costs=flight is not None,
+        ground=np.ascontiguousarray(ground, dtype=np.float64).reshape(-1) if terrain else np.zeros(1),
+        terrain=terrain,
+        cell=float(cell_size),
+        per_km=float(rules.distance_per_km) if rules is not None else 0.0,
+        per_100m=float(rules.climb_per_100m) if rules is not None else 0.0,
     )

@@ -64,7 +64,7 @@ from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
 from bvlos.plan.kernels import CsrTables, ImplicitTables, OneWayState, SearchBuffers, TwoWayState, relax
 from bvlos.plan.labels import INF_BITS, distances, label
-from bvlos.plan.moves import FlightRules, MoveTable, flight_costs, move_table
+from bvlos.plan.moves import FlightRules, MoveTable, flight_costs, move_table, terrain_flight_cost_jit
 from bvlos.plan.route import Route, route_from_vertices
 
 log = logging.getLogger(__name__)
@@ -172,6 +172,7 @@ def build_implicit_graph(
     objective: Objective = _PAPER_OBJECTIVE,
     rules: FlightRules = FlightRules(),
     cell_size: float | None = None,
+    ground: NDArray[np.float64] | None = None,
 ) -> ImplicitGraph:
     """Prepare the per-pair tables of the implicit search.
 
@@ -189,6 +190,9 @@ def build_implicit_graph(
         corner cutting and flight costs ([model §9][model-flight]).
     cell_size
         ℓ in metres; needed when ``rules`` has flight costs.
+    ground
+        float64 (m, n): each column's ground in metres over terrain, None over flat ground: flight costs then take
+        each move's physical climb ([`bvlos.plan.moves.terrain_flight_cost`][bvlos.plan.moves.terrain_flight_cost]).
 
     Notes
     -----
@@ -240,7 +244,14 @@ def build_implicit_graph(
         col_w_up=col_w_up,
         col_w_move=col_w_move,
         col_free=col_free,
-        moves=move_table((h, m, n), corner_cutting=rules.corner_cutting, flight=flight),
+        moves=move_table(
+            (h, m, n),
+            corner_cutting=rules.corner_cutting,
+            flight=flight,
+            rules=rules,
+            cell_size=cell_size or 0.0,
+            ground=ground,
+        ),  # fmt: skip
         n_cells=int(rank_block[-1]),
         max_cube_pairs=int(counts.max(initial=0)),
         rank_block=rank_block,
@@ -347,7 +358,8 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
     [`bvlos.plan.kernels`][bvlos.plan.kernels] explains.
     """
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
-    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves
+    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves[:7]
+    ground, terrain, cell, per_km, per_100m = moves[7:]
     lab, pred, hkey, hid = buf
     size, remaining, settled = state
     n_cubes = h * m * n
@@ -445,7 +457,13 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
                 if not ok:
                     continue
             if has_flight:
-                w = w + flight[o]
+                if terrain:
+                    rise = ground[g // h] - ground[f // h]
+                    w = w + terrain_flight_cost_jit(
+                        offsets[o, 0], offsets[o, 1], offsets[o, 2], rise, cell, per_km, per_100m
+                    )
+                else:
+                    w = w + flight[o]
             d = du + w
             v = n_cubes + k
             ld = label(d)

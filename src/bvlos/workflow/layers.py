@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 
 import geopandas as gpd
+import numba
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
@@ -22,6 +23,7 @@ from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.obstacles import obstacle_blocked, rasterize_obstacles
 from bvlos.ingest.population import floor_area_from_buildings, population_from_source
+from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
 from bvlos.workflow.inputs import Inputs
@@ -63,14 +65,71 @@ def obstacle_table(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | No
     return gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs)
 
 
-def build_obstacles(table: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> NDArray[np.float64]:
+def build_obstacles(
+    table: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0, terrain: Terrain | None = None
+) -> NDArray[np.float64]:
     """H: the obstacles rasterised together, the tallest top in each ground cell; footprints grown
-    by ``buffer_m`` metres first (the horizontal clearance)."""
+    by ``buffer_m`` metres first (the horizontal clearance).
+
+    With ``terrain``, tops stand on it ([`obstacles_on_terrain`][bvlos.workflow.layers.obstacles_on_terrain]) and H is
+    metres above each cell's highest ground, the ground its levels stand on."""
     if not len(table):
         return np.zeros(grid.shape, np.float64)
     if buffer_m > 0:
         table = table.set_geometry(table.geometry.buffer(buffer_m, quad_segs=4))
-    return rasterize_obstacles(table, grid)
+    if terrain is None:
+        return rasterize_obstacles(table, grid)
+    return obstacles_on_terrain(table, grid, terrain)
+
+
+def footprint_bases(table: gpd.GeoDataFrame, grid: Grid, high: NDArray[np.float64]) -> NDArray[np.float64]:
+    """float64 (p,): the ground each obstacle stands on, metres AMSL: the highest ground (``high``, (m, n)) of the
+    cells its footprint's bounding box touches (the cells nearest where it lies beyond the box). An obstacle on a
+    slope is so taken to stand on the top of the slope: its top is never lower than the real one, whichever side
+    its height was measured from."""
+    bounds = np.asarray(table.geometry.bounds, dtype=float).reshape(-1, 4)
+    xmin, _, _, ymax = grid.bounds
+    m, n = grid.shape
+    ell = grid.cell_size
+    c0 = np.clip(np.floor((bounds[:, 0] - xmin) / ell), 0, n - 1).astype(np.intp)
+    c1 = np.clip(np.floor((bounds[:, 2] - xmin) / ell), 0, n - 1).astype(np.intp)
+    r0 = np.clip(np.floor((ymax - bounds[:, 3]) / ell), 0, m - 1).astype(np.intp)
+    r1 = np.clip(np.floor((ymax - bounds[:, 1]) / ell), 0, m - 1).astype(np.intp)
+    return _window_max(np.ascontiguousarray(high, dtype=np.float64), r0, r1, c0, c1)
+
+
+@numba.njit(cache=True)
+def _window_max(a, r0, r1, c0, c1):  # pragma: no cover - compiled
+    out = np.empty(r0.size)
+    for i in range(r0.size):
+        best = -np.inf
+        for r in range(r0[i], r1[i] + 1):
+            for c in range(c0[i], c1[i] + 1):
+                if a[r, c] > best:
+                    best = a[r, c]
+        out[i] = best
+    return out
+
+
+def obstacles_on_terrain(table: gpd.GeoDataFrame, grid: Grid, terrain: Terrain) -> NDArray[np.float64]:
+    """H over terrain, float64 (m, n): the tallest obstacle top (its base from
+    [`footprint_bases`][bvlos.workflow.layers.footprint_bases] plus its ``height``) in each cell, metres above the
+    cell's highest ground (``terrain.high``); 0 where no obstacle stands."""
+    heights = table["height"].to_numpy(dtype=float)
+    tops = footprint_bases(table, grid, terrain.high) + heights
+    floor = float(np.min(terrain.high)) - 1.0  # burnt as heights above it: every top is > 0
+    burnt = table.assign(_top=np.where(np.isfinite(heights) & (heights > 0), tops - floor, np.nan))
+    above = rasterize_obstacles(burnt, grid, height_column="_top")
+    return np.where(above > 0, np.maximum(above + floor - terrain.high, 0.0), 0.0)
+
+
+def ceiling_blocked(grid: Grid, ceiling_m: float, terrain: Terrain) -> NDArray[np.bool_]:
+    """bool (h, m, n): the cubes above ``ceiling_m`` metres over the lowest ground of their cell: level z of a cell
+    of relief ``high - low`` is flown ``z·ℓ + high - low`` above its lowest ground. The area's ceiling is h·ℓ, the
+    altitude of the flat grid's top level ([`Grid`][bvlos.grid.Grid]: h = floor(``ceiling_m`` / ℓ))."""
+    relief = terrain.high - terrain.low
+    altitude = np.arange(1, grid.levels + 1)[:, None, None] * grid.cell_size + relief[None]
+    return altitude > ceiling_m + 1e-9
 
 
 def lowest_cruise_level(grid: Grid, min_altitude_m: float) -> int:
@@ -108,9 +167,12 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
         heights = building_heights_of(inputs.buildings)
     flight = area.flight
     table = obstacle_table(inputs, grid, heights)
-    obstacles = build_obstacles(table, grid)
+    terrain = inputs.terrain
+    if terrain is not None and len(table):
+        table["base_amsl_m"] = footprint_bases(table, grid, terrain.high)
+    obstacles = build_obstacles(table, grid, terrain=terrain)
     buffer = flight.horizontal_clearance_m
-    clear = build_obstacles(table, grid, buffer_m=buffer) if buffer > 0 else obstacles
+    clear = build_obstacles(table, grid, buffer_m=buffer, terrain=terrain) if buffer > 0 else obstacles
     nofly = np.zeros(grid.shape3d, bool)
     if inputs.zones is not None:
         nofly = rasterize_nofly(inputs.zones, grid, buffer_m=flight.zone_buffer_m)
@@ -118,6 +180,8 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
     free = ~(obstacle_blocked(clear, grid, area.clearance_m) | nofly)
+    if terrain is not None:
+        free &= ~ceiling_blocked(grid, grid.levels * grid.cell_size, terrain)
     min_level = lowest_cruise_level(grid, flight.min_altitude_m)
     free[: min_level - 1] = False  # below the minimum altitude: take-off and landing columns only
     risk_rate = risk_blocked = None

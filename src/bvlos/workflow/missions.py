@@ -199,6 +199,7 @@ def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) ->
     return build_graph(
         ct.shape3d, cube, ct.tower.astype(np.int64), ct.link, 1.0 - layers.risk, handover_success=ct.handover_success,
         objective=area.objective, free=layers.free, rules=flight_rules(area), cell_size=area.grid.cell_size,
+        ground=None if layers.terrain is None else layers.terrain.high,
     )  # fmt: skip
 
 
@@ -206,7 +207,7 @@ def build_area_search(area: Area, layers: Layers, towers: CubeTowers) -> Implici
     """The implicit dependability graph of the area: memory proportional to the pairs, not the edges."""
     return build_implicit_graph(
         towers, 1.0 - layers.risk, layers.free, objective=area.objective, rules=flight_rules(area),
-        cell_size=area.grid.cell_size,
+        cell_size=area.grid.cell_size, ground=None if layers.terrain is None else layers.terrain.high,
     )  # fmt: skip
 
 

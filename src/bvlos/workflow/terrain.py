@@ -16,7 +16,6 @@ from bvlos.ingest.terrain import Terrain, terrain_on_grid
 from bvlos.io.area import read_area
 from bvlos.io.terrain import read_dem
 
-
 #: How far beyond the box the DEMs are read at most, metres: the towers that serve the box stand there.
 TOWER_MARGIN_M = 10_000.0
 
