@@ -454,7 +454,7 @@ def test_bidirectional_implicit_equals_explicit(seed, rules, objective):
     explicit, implicit = case.explicit(objective, rules), case.implicit(objective, rules)
     found = 0
     for goal, want in zip(goals.tolist(), one_way, strict=True):
-        (a,) = solve_explicit(explicit, start, [goal], unreachable="none", bidirectional=bidirectional)
+        (a,) = solve_explicit(explicit, start, [goal], unreachable="none")
         (b,) = solve_implicit(implicit, start, [goal], unreachable="none")
         assert (a is None) == (b is None) == (want is None)
         if a is None:
