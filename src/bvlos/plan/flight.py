@@ -116,17 +116,23 @@ class FlownLine:
         """float64 (k-1, 2, 3): the two ends of each leg."""
         return np.stack([self.points[:-1], self.points[1:]], axis=1)
 
+    def _absolute(self) -> NDArray[np.float64]:
+        """float64 (k, 3): ``x, y`` and the altitude in one frame: AMSL over terrain, above ground when flat."""
+        amsl = self.amsl
+        return self.points if amsl is None else np.column_stack([self.points[:, :2], amsl])
+
     def leg_lengths(self) -> NDArray[np.float64]:
-        """float64 (k-1,): 3D length of each leg, metres."""
-        return np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        """float64 (k-1,): 3D length of each leg as flown (over terrain, in AMSL), metres."""
+        return np.linalg.norm(np.diff(self._absolute(), axis=0), axis=1)
 
     @property
     def length_m(self) -> float:
         return float(self.leg_lengths().sum())
 
     def cruise_climb_descent_m(self) -> tuple[float, float]:
-        """Total climb and descent of the cruise legs, metres (take-off and landing apart)."""
-        dz = np.diff(self.points[:, 2])[self.leg_kind == CRUISE]
+        """Total climb and descent of the cruise legs as flown (over terrain, in AMSL), metres (take-off and landing
+        apart)."""
+        dz = np.diff(self._absolute()[:, 2])[self.leg_kind == CRUISE]
         return float(dz[dz > 0].sum()), float(-dz[dz < 0].sum())
 
     def flight_time_s(self, cruise_speed_mps: float, climb_speed_mps: float, descent_speed_mps: float) -> float:
@@ -205,6 +211,48 @@ def flown_line(
         points=xyz, waypoint=is_waypoint, leg_kind=kind, leg_tower=leg_tower,
         home_altitude_m=0.0 if math.isnan(home) else home, landing_altitude_m=0.0 if math.isnan(land) else land,
         cost=cost,
+    )  # fmt: skip
+
+
+def over_terrain(
+    line: FlownLine, ground: NDArray[np.float64], grid: Grid, takeoff_ground_m: float, landing_ground_m: float
+) -> FlownLine:
+    """``line`` flown over ``ground`` (float64 (m, n), metres AMSL: each column's ground, its levels z·ℓ above it).
+
+    Waypoints keep their altitude above their column's ground; the points between them (tower split points) are
+    put on the straight AMSL line between their waypoints, as the drone flies it, and measured from their own
+    column's ground. The take-off and landing surfaces are measured from ``takeoff_ground_m`` and
+    ``landing_ground_m``, the terrain at the start and the goal (metres AMSL): the ground, or the roof above it.
+    Returns the line with [`FlownLine.ground_amsl`][bvlos.plan.flight.FlownLine.ground_amsl] set.
+    """
+    p = line.points.copy()
+    col, row = grid.cell_of(p[:, 0], p[:, 1])
+    col = np.clip(np.asarray(col), 0, grid.width - 1)
+    row = np.clip(np.asarray(row), 0, grid.height - 1)
+    base = ground[row, col].astype(float)
+    amsl = base + p[:, 2]
+    wp = np.flatnonzero(line.waypoint)
+    for a, b in zip(wp[:-1], wp[1:], strict=True):
+        if b - a < 2:
+            continue
+        inner = np.arange(a + 1, b)
+        run = np.hypot(p[b, 0] - p[a, 0], p[b, 1] - p[a, 1])
+        t = np.hypot(p[inner, 0] - p[a, 0], p[inner, 1] - p[a, 1]) / run if run > 0 else np.zeros(inner.size)
+        amsl[inner] = amsl[a] + t * (amsl[b] - amsl[a])
+    ends = []
+    if line.leg_kind.size and line.leg_kind[0] == TAKEOFF:
+        ends.append((0, takeoff_ground_m, line.home_altitude_m))
+    if line.leg_kind.size and line.leg_kind[-1] == LANDING:
+        ends.append((len(p) - 1, landing_ground_m, line.landing_altitude_m))
+    for i, terrain_m, surface_m in ends:  # a roof's top stands on the column's ground, the ground is the terrain
+        base[i] = terrain_m
+        amsl[i] = ground[row[i], col[i]] + surface_m if surface_m > 0 else terrain_m
+    p[:, 2] = amsl - base
+    home = p[0, 2] if ends and ends[0][0] == 0 else line.home_altitude_m
+    land = p[-1, 2] if ends and ends[-1][0] == len(p) - 1 else line.landing_altitude_m
+    return FlownLine(
+        points=p, waypoint=line.waypoint, leg_kind=line.leg_kind, leg_tower=line.leg_tower,
+        home_altitude_m=float(home), landing_altitude_m=float(land), cost=line.cost, ground_amsl=base,
     )  # fmt: skip
 
 

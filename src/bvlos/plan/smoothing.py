@@ -464,6 +464,7 @@ def line_cost(
     towers: CubeTowers,
     safeness: NDArray[np.float64],
     objective: Objective = PAPER,
+    touched: tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]] | None = None,
 ) -> LineCost:
     """Length-weighted score of a polyline, with the best tower assignment along it.
 
@@ -477,6 +478,10 @@ def line_cost(
         float64 (h, m, n): P_GS of every cube.
     objective
         weights k_GS, k_LR, k_HSR.
+    touched
+        the cubes the line passes through, when they are not those of its straight legs in cube units (over
+        terrain: [`bvlos.plan.terrainline.touched_cubes`][bvlos.plan.terrainline.touched_cubes]): (x, y, z) int64
+        (K, 3), length in each (cube units), the leg each is first touched on, and where on it (0-1).
 
     Raises
     ------
@@ -491,7 +496,7 @@ def line_cost(
     """
     v = _vertices(vertices)
     safeness_flat = _check_inputs(towers, safeness)
-    cubes, lengths, cube_leg, t_enter = _line_cubes(v)
+    cubes, lengths, cube_leg, t_enter = _line_cubes(v) if touched is None else touched
     pos = np.flatnonzero(lengths > 0)
     if pos.size == 0:
         raise ValueError("the line has no length: its vertices are all the same point")

@@ -66,7 +66,7 @@ from bvlos.errors import InputError
 log = logging.getLogger(__name__)
 
 #: The kinds of violation.
-WHATS = ("obstacle", "zone", "altitude", "coverage", "dependability", "endurance")
+WHATS = ("obstacle", "zone", "terrain", "altitude", "coverage", "dependability", "endurance")
 #: Altitudes and distances within this many metres of a limit are allowed.
 TOLERANCE_M = 1e-6
 #: Segments per quarter circle of the buffers; the radius is enlarged so the polygon encloses the circle.
@@ -635,6 +635,53 @@ def _coverage_checks(
 def _point_row(leg: int, what: str, detail: str, by: float, how: str, p: NDArray[np.float64]) -> dict[str, Any]:
     return {"leg": leg, "what": what, "detail": detail, "by_how_much": by, "how": how,
             "x": float(p[0]), "y": float(p[1]), "altitude_m": float(p[2])}  # fmt: skip
+
+
+def terrain_violations(
+    mission: str,
+    line_amsl: ArrayLike,
+    ground: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]],
+    legs: Collection[int],
+    *,
+    clearance_m: float = 0.0,
+    sample_m: float = 1.0,
+    crs: CRS | None = None,
+    tolerance_m: float = TOLERANCE_M,
+) -> list[Violation]:
+    """The legs of a flown line that come closer to the terrain than ``clearance_m``.
+
+    ``line_amsl``: float64 (k, 3), ``x, y`` in ``crs`` and the altitude in metres AMSL, each leg straight in AMSL as
+    an autopilot flies it. ``ground(x, y)``: the terrain at points, metres AMSL (the DEM, not the planner's cells).
+    Each leg of ``legs`` (cruise legs: take-off and landing stand on the ground) is sampled every ``sample_m`` metres
+    of horizontal run, ends included; one ``terrain`` violation per leg whose lowest clearance over the samples is
+    below ``clearance_m``, at its worst point, by how much (``"too low"``).
+    """
+    pts = np.asarray(line_amsl, dtype=np.float64)
+    out = []
+    for leg in sorted(int(i) for i in legs):
+        a, b = pts[leg], pts[leg + 1]
+        run = float(np.hypot(*(b[:2] - a[:2])))
+        t = np.linspace(0.0, 1.0, max(2, math.ceil(run / sample_m) + 1))
+        p = a[None] + t[:, None] * (b - a)[None]
+        clearance = p[:, 2] - np.asarray(ground(p[:, 0], p[:, 1]), dtype=float)
+        known = np.isfinite(clearance)
+        if not known.all():
+            raise InputError(f"mission '{mission}' leg {leg}: the terrain is unknown under part of the leg")
+        worst = int(np.argmin(clearance))
+        if clearance[worst] < clearance_m - tolerance_m:
+            under = "below the terrain" if clearance[worst] < 0 else "above the terrain"
+            detail = (
+                f"passes {abs(clearance[worst]):.1f} m {under} (ground {p[worst, 2] - clearance[worst]:.1f} m AMSL, "
+                f"flown {p[worst, 2]:.1f} m AMSL), needs {_metres(clearance_m)} above it"
+            )
+            lon, lat = _lonlat(crs, p[worst : worst + 1, 0], p[worst : worst + 1, 1])
+            out.append(Violation(
+                mission=mission, leg=leg, what="terrain", detail=detail,
+                by_how_much=float(clearance_m - clearance[worst]), how="too low", x=float(p[worst, 0]),
+                y=float(p[worst, 1]), altitude_m=float(p[worst, 2]), lon=float(lon[0]), lat=float(lat[0]),
+                subject="terrain",
+            ))  # fmt: skip
+    return out
 
 
 def verify_line(

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import time
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -30,7 +29,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
-from bvlos.errors import VerticalReferenceWarning
 from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
@@ -52,7 +50,6 @@ from bvlos.workflow.missions import (
 )
 from bvlos.workflow.risk import assess_results
 from bvlos.workflow.stage_runner import AreaStages
-from bvlos.workflow.terrain import read_terrain
 
 log = logging.getLogger(__name__)
 
@@ -250,28 +247,12 @@ def _timed(timings: dict[str, float], stage: str, progress: Progress | None = No
         progress(stage, 1, 1)
 
 
-def _check_terrain(area: Area) -> None:
-    """Read ``[terrain]`` over the box, so that a DEM or geoid grid that cannot serve it fails now, and say that
-    the routes are still planned over flat ground (the terrain is not yet under the cubes)."""
-    terrain = read_terrain(area)
-    if terrain is not None:
-        warnings.warn(
-            VerticalReferenceWarning(
-                f"{area.name}: [terrain] read ({len(terrain.sources)} DEM, ground {terrain.low.min():.0f} to "
-                f"{terrain.high.max():.0f} m AMSL under the box), but routes are still planned over flat ground: "
-                "altitudes are metres above the take-off point's ground, and a route may cross the terrain"
-            ),
-            stacklevel=2,
-        )
-
-
 def _sources_and_layers(
     stages: AreaStages, timings: dict[str, float], progress: Progress | None
 ) -> tuple[Inputs, Layers, Towers]:
     """read_inputs, build_layers and build_towers, each reused from the cache when its inputs are unchanged
     ([`bvlos.workflow.cache`][bvlos.workflow.cache]); without a cache, the plain calls."""
     with _timed(timings, "read", progress):
-        _check_terrain(stages.area)
         inputs = stages.read_inputs()
     with _timed(timings, "layers", progress):
         layers = stages.build_layers(inputs)

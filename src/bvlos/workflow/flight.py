@@ -14,17 +14,20 @@ from dataclasses import replace
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
+from bvlos.ingest.terrain import Terrain
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.flight import LANDING, TAKEOFF, Column, FlownLine, flown_line
+from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, Column, FlownLine, flown_line, over_terrain
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.results import MissionResult
 from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
-from bvlos.plan.verify import Volumes, build_volumes, verify_line
+from bvlos.plan.terrainline import SAMPLES_PER_CELL, follow_terrain, touched_cubes
+from bvlos.plan.verify import Violation, Volumes, build_volumes, terrain_violations, verify_line
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.missions import MissionEnds
 
@@ -38,18 +41,82 @@ def cube_towers_of(graph: DependabilityGraph) -> CubeTowers:
     )
 
 
-def verification_volumes(area: Area, inputs: Inputs, layers: Layers) -> Volumes:
-    """The obstacle and zone volumes the flown lines are checked against, with the area's clearances."""
+def verification_volumes(
+    area: Area, inputs: Inputs, layers: Layers, *, amsl: bool = False, obstacles: bool = True
+) -> Volumes:
+    """The obstacle and zone volumes the flown lines are checked against, with the area's clearances;
+    ``obstacles=False``: the zones alone.
+
+    ``amsl`` (over terrain): the obstacles alone, their tops and floors in metres AMSL (each standing on the ground
+    of [`bvlos.workflow.layers.footprint_bases`][bvlos.workflow.layers.footprint_bases]), for the line in AMSL."""
     zones = inputs.zones
     if zones is not None and len(zones):
         zones = zones[zones.geometry.notna() & ~zones.geometry.is_empty]
     table = layers.obstacle_table
-    if table is None:
+    if table is None or not obstacles:
         table = gpd.GeoDataFrame({"height": np.zeros(0)}, geometry=[], crs=area.grid.crs)
+    if amsl:
+        zones = None
+        if len(table) and "base_amsl_m" in table:
+            base = table["base_amsl_m"].to_numpy(dtype=float)
+            table = table.assign(height=table["height"].to_numpy(dtype=float) + base)
+            if "min_height" in table:
+                floor = pd.to_numeric(table["min_height"], errors="coerce").to_numpy(dtype=float)
+                table = table.assign(min_height=np.where(floor > 0, floor + base, np.nan))
     return build_volumes(
         table, zones, crs=area.grid.crs, horizontal_clearance_m=area.flight.horizontal_clearance_m,
         clearance_m=area.clearance_m, zone_buffer_m=area.flight.zone_buffer_m,
     )  # fmt: skip
+
+
+def _above_ground(
+    line: FlownLine, grid: Grid, ground: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """A line over terrain above its columns' ground as flown: every cruise leg cut at
+    [`bvlos.plan.terrainline.SAMPLES_PER_CELL`][bvlos.plan.terrainline.SAMPLES_PER_CELL] points per cell of run, each
+    point's altitude the AMSL line's minus its column's ground (``ground``, (m, n), metres AMSL). Returns the
+    points (k', 3), the kind of each leg (k'-1,) and the leg of ``line`` each comes from (k'-1,)."""
+    assert line.amsl is not None and line.ground_amsl is not None
+    p, amsl = line.points, line.amsl
+    pts, kinds, owner = [p[:1]], [], []
+    for i, kind in enumerate(line.leg_kind):
+        a, b = p[i], p[i + 1]
+        run = float(np.hypot(*(b[:2] - a[:2]))) / grid.cell_size
+        pieces = max(1, int(np.ceil(run * SAMPLES_PER_CELL))) if kind == CRUISE else 1
+        t = np.linspace(0.0, 1.0, pieces + 1)[1:]
+        xy = a[None, :2] + t[:, None] * (b[None, :2] - a[None, :2])
+        alt = amsl[i] + t * (amsl[i + 1] - amsl[i])
+        col, row = grid.cell_of(xy[:, 0], xy[:, 1])
+        base = ground[np.clip(row, 0, grid.height - 1), np.clip(col, 0, grid.width - 1)]
+        if kind != CRUISE:
+            base = line.ground_amsl[i + 1 : i + 2]
+        seg = np.column_stack([xy, alt - base])
+        seg[-1, 2] = p[i + 1, 2]  # the end of the leg as the line has it
+        pts.append(seg)
+        kinds += [kind] * pieces
+        owner += [i] * pieces
+    return np.vstack(pts), np.array(kinds, dtype=np.int64), np.array(owner, dtype=np.int64)
+
+
+def _over_terrain_violations(
+    mission: str, line: FlownLine, amsl_volumes: Volumes | None, terrain: Terrain, area: Area
+) -> list[Violation]:
+    """The obstacles in AMSL and the terrain under every cruise leg, sampled at the DEM's resolution."""
+    assert line.amsl is not None and amsl_volumes is not None
+    kinds = line.leg_kind
+    pts = np.column_stack([line.points[:, :2], line.amsl])
+    grid = area.grid
+    found = verify_line(
+        mission, pts, amsl_volumes,
+        takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
+        landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
+    )  # fmt: skip
+    step = min(grid.cell_size / 4, terrain.resolution_m / 2)
+    found += terrain_violations(
+        mission, pts, lambda x, y: terrain.ground_at(x, y, grid.crs), np.flatnonzero(kinds == CRUISE),
+        clearance_m=area.flight.min_altitude_m, sample_m=step, crs=grid.crs,
+    )  # fmt: skip
+    return found
 
 
 def coverage_test(
@@ -82,7 +149,9 @@ def coverage_test(
 
 
 def fly_route(area: Area, layers: Layers, towers: CubeTowers, result: MissionResult, ends: MissionEnds) -> FlownLine:
-    """The flown line of a routed mission."""
+    """The flown line of a routed mission; over terrain its legs straight in AMSL
+    ([`bvlos.plan.terrainline`][bvlos.plan.terrainline]) and its altitudes measured from the ground
+    ([`bvlos.plan.flight.over_terrain`][bvlos.plan.flight.over_terrain])."""
     assert result.route is not None
     flight, objective = area.flight, area.objective
     cells = result.route.cells
@@ -101,7 +170,18 @@ def fly_route(area: Area, layers: Layers, towers: CubeTowers, result: MissionRes
         keep = turning_points(cells) if flight.operational else np.arange(len(cells))
         waypoints = cell_centres(cells[keep])
         cost = line_cost(waypoints, towers, safeness, objective)
-    return flown_line(waypoints, cost, area.grid, takeoff=ends.takeoff, landing=ends.landing)
+    terrain, grid = layers.terrain, area.grid
+    if terrain is None:
+        return flown_line(waypoints, cost, grid, takeoff=ends.takeoff, landing=ends.landing)
+    min_w = flight.min_altitude_m / grid.cell_size
+    followed = follow_terrain(waypoints, cells, terrain.high, flyable(layers.free, towers), grid.cell_size, min_w)
+    if len(followed) != len(waypoints) or not np.array_equal(followed, waypoints):
+        touched = touched_cubes(followed, terrain.high, grid.cell_size)
+        waypoints, cost = followed, line_cost(followed, towers, safeness, objective, touched=touched)
+    line = flown_line(waypoints, cost, grid, takeoff=ends.takeoff, landing=ends.landing)
+    start, goal = line.points[0], line.points[-1]
+    ground = terrain.ground_at([start[0], goal[0]], [start[1], goal[1]], grid.crs)
+    return over_terrain(line, terrain.high, grid, float(ground[0]), float(ground[1]))
 
 
 #: Cruise legs shorter than this many cells are merged into their neighbours where the line allows it.
@@ -149,7 +229,11 @@ def fly_missions(
     """Every routed mission with its flown line and the violations found (none: ``ok``)."""
     if not any(r.route is not None for r in results):
         return results
-    volumes = verification_volumes(area, inputs, layers)
+    terrain = layers.terrain
+    volumes = verification_volumes(area, inputs, layers, obstacles=terrain is None)
+    amsl_volumes = None  # over terrain the obstacles are checked in AMSL, the zones above ground
+    if terrain is not None:
+        amsl_volumes = verification_volumes(area, inputs, layers, amsl=True)
     flight, drone, grid = area.flight, area.drone, area.grid
     out = []
     for result, e in zip(results, ends, strict=True):
@@ -157,10 +241,13 @@ def fly_missions(
             out.append(result)
             continue
         line = fly_route(area, layers, towers, result, e)
-        kinds = line.leg_kind
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
+        # over terrain, the line above ground as flown: each leg cut where it crosses a column
+        points, kinds, owner = (
+            (line.points, line.leg_kind, None) if terrain is None else _above_ground(line, grid, terrain.high)
+        )
         violations = verify_line(
-            result.mission.name, line.points, volumes,
+            result.mission.name, points, volumes,
             takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
             landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
             min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 else None,
@@ -169,6 +256,10 @@ def fly_missions(
             covered=coverage_test(grid, towers, [e.takeoff, e.landing]),
             sample_m=grid.cell_size / 4,
         )  # fmt: skip
+        if owner is not None:
+            violations = [v if v.leg is None else replace(v, leg=int(owner[v.leg])) for v in violations]
+        if terrain is not None and line.amsl is not None:
+            violations += _over_terrain_violations(result.mission.name, line, amsl_volumes, terrain, area)
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
         reason = "; ".join(map(str, violations)) if violations else None
