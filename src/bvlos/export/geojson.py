@@ -1,4 +1,15 @@
-"""GeoJSON (RFC 7946) FeatureCollections of routes and towers, WGS 84, for QGIS."""
+"""GeoJSON (RFC 7946) FeatureCollections of routes and towers, WGS 84, for QGIS.
+
+Vertical frames
+    Over flat ground (no ``[terrain]``, the flown lines' ``ground_amsl`` None) the third coordinate is the
+    altitude in metres above the ground, and each collection says so in the foreign member ``altitude``
+    ([`ALTITUDE_NOTE`][bvlos.export.geojson.ALTITUDE_NOTE]). With a DEM it is the height above the WGS 84
+    ellipsoid, as RFC 7946 defines it: the altitude above mean sea level (EGM96) plus the EGM96 geoid undulation at
+    the position ([`bvlos.datums.to_ellipsoidal`][bvlos.datums.to_ellipsoidal]); the properties
+    ``altitude_agl_m`` and ``altitude_amsl_m`` give the other two heights of every position, and the foreign
+    members ``altitude`` ([`ELLIPSOIDAL_NOTE`][bvlos.export.geojson.ELLIPSOIDAL_NOTE]) and ``vertical_frame``
+    ([`VERTICAL_FRAME`][bvlos.export.geojson.VERTICAL_FRAME]) name the datums and the geoid grid.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +18,14 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from bvlos.config.parameters import DroneProfile
+from bvlos.datums import AMSL_DATUM, DATUM_GRIDS, to_ellipsoidal
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
-from bvlos.plan.flight import LEG_KINDS
+from bvlos.plan.flight import LEG_KINDS, FlownLine
 from bvlos.plan.results import MissionResult
 
 #: Foreign member of every FeatureCollection bvlos writes: what the third coordinate means.
@@ -18,6 +33,21 @@ ALTITUDE_NOTE = (
     "the third coordinate is the altitude in metres above the ground (the box is taken as flat), "
     "not above the WGS 84 ellipsoid as RFC 7946 defines it"
 )
+
+#: The foreign member ``altitude`` of a collection written with a DEM.
+ELLIPSOIDAL_NOTE = (
+    "the third coordinate is the height in metres above the WGS 84 ellipsoid (RFC 7946): the altitude above mean "
+    f"sea level (EGM96) plus the EGM96 geoid undulation (grid {DATUM_GRIDS[AMSL_DATUM]}); the properties "
+    "altitude_agl_m (above the ground under the position) and altitude_amsl_m (EGM96) give the other two heights"
+)
+
+#: The foreign member ``vertical_frame`` of a collection written with a DEM (none over flat ground).
+VERTICAL_FRAME: dict[str, str] = {
+    "coordinates": "WGS 84 ellipsoidal height",
+    "units": "m",
+    "amsl_datum": "EGM96",
+    "geoid_grid": str(DATUM_GRIDS[AMSL_DATUM]),
+}
 
 _EMPTY = dict.fromkeys(
     ("dependability", "log10_dependability", "cost", "weighted_cost", "ground_safeness", "link_reliability",
@@ -38,9 +68,75 @@ def straight_line_m(result: MissionResult, grid: Grid) -> float:
     return float(math.hypot(float(x1 - x0), float(y1 - y0)))
 
 
+def on_terrain(lines: list[FlownLine | None]) -> bool:
+    """Whether the flown lines stand on a DEM (each has ``ground_amsl``); False over flat ground or with no line.
+
+    Raises
+    ------
+    ValueError
+        Some lines have ``ground_amsl`` and others not: one file cannot hold two vertical frames.
+    """
+    known = [line.ground_amsl is not None for line in lines if line is not None]
+    if any(known) and not all(known):
+        raise ValueError(
+            f"{known.count(False)} of {len(known)} flown lines have no ground_amsl; a file of flown lines is "
+            "written in one vertical frame: give every line its ground (a DEM) or none"
+        )
+    return bool(known) and all(known)
+
+
+def ellipsoidal_heights(
+    amsl: NDArray[np.float64], lon: NDArray[np.float64], lat: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """float64 (k,): heights above the WGS 84 ellipsoid, metres, of ``amsl`` (m, EGM96) at WGS 84 ``lon``, ``lat``."""
+    return to_ellipsoidal(AMSL_DATUM, lon, lat, amsl)
+
+
+def line_positions(line: FlownLine, grid: Grid) -> tuple[list[list[float]], NDArray[np.float64] | None]:
+    """The positions ``[lon, lat, third]`` of a flown line (1e-7°, 1 cm) and its altitudes AMSL (None over flat ground).
+
+    The third coordinate is the altitude above ground over flat ground, else the height above the WGS 84
+    ellipsoid (module docstring).
+    """
+    lon, lat = grid.to_lonlat(line.points[:, 0], line.points[:, 1])
+    lon, lat = np.atleast_1d(np.asarray(lon, dtype=float)), np.atleast_1d(np.asarray(lat, dtype=float))
+    amsl = line.amsl
+    third = line.points[:, 2] if amsl is None else ellipsoidal_heights(amsl, lon, lat)
+    coords = [
+        [round(float(a), 7), round(float(b), 7), round(float(c), 2)] for a, b, c in zip(lon, lat, third, strict=True)
+    ]
+    return coords, amsl
+
+
+def heights_properties(line: FlownLine, amsl: NDArray[np.float64] | None, at: slice | int) -> dict[str, Any]:
+    """``altitude_agl_m`` and ``altitude_amsl_m`` of the positions ``at`` of a line (lists for a slice), rounded to
+    1 cm; nothing over flat ground (``amsl`` None)."""
+    if amsl is None:
+        return {}
+    agl, up = line.points[at, 2], amsl[at]
+    if isinstance(at, slice):
+        return {
+            "altitude_agl_m": [round(float(v), 2) for v in agl],
+            "altitude_amsl_m": [round(float(v), 2) for v in up],
+        }
+    return {"altitude_agl_m": round(float(agl), 2), "altitude_amsl_m": round(float(up), 2)}
+
+
+def collection(features: list[dict[str, Any]], *, terrain: bool) -> dict[str, Any]:
+    """A FeatureCollection of flown lines' features with the foreign members of its vertical frame."""
+    if terrain:
+        return {"type": "FeatureCollection", "altitude": ELLIPSOIDAL_NOTE, "vertical_frame": dict(VERTICAL_FRAME),
+                "features": features}  # fmt: skip
+    return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
+
+
 def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
-    """One Feature: the flown line as a 3D LineString ``[lon, lat, altitude m above ground]``, one position
-    per point (waypoints and tower split points), and the route's report."""
+    """One Feature: the flown line as a 3D LineString ``[lon, lat, altitude]``, one position per point
+    (waypoints and tower split points), and the route's report.
+
+    The altitude is metres above ground over flat ground; with a DEM (the line's ``ground_amsl``) the height
+    above the WGS 84 ellipsoid, with the properties ``altitude_agl_m`` and ``altitude_amsl_m`` (one per
+    position; module docstring)."""
     props: dict[str, Any] = {
         "mission": result.mission.name,
         "status": result.status,
@@ -51,11 +147,7 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
     if route is None or line is None:
         props.update(_EMPTY, dependability=0.0, towers=[], cells=[])
         return {"type": "Feature", "geometry": None, "properties": props}
-    lon, lat = grid.to_lonlat(line.points[:, 0], line.points[:, 1])
-    coords = [
-        [round(float(a), 7), round(float(b), 7), round(float(c), 2)]
-        for a, b, c in zip(lon, lat, line.points[:, 2], strict=True)
-    ]
+    coords, amsl = line_positions(line, grid)
     ids = towers.table["tower_id"].to_numpy()
     climb, descent = line.cruise_climb_descent_m()
     flown = line.cost
@@ -85,17 +177,16 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         violations=[str(v) for v in result.violations],
         cells=route.cells.tolist(),
         cell_towers=ids[route.towers].tolist(),
+        **heights_properties(line, amsl, slice(None)),
     )
     return {"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords}, "properties": props}
 
 
 def routes_geojson(results: list[MissionResult], grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
-    """FeatureCollection with one Feature per mission."""
-    return {
-        "type": "FeatureCollection",
-        "altitude": ALTITUDE_NOTE,
-        "features": [route_feature(r, grid, towers, drone) for r in results],
-    }
+    """FeatureCollection with one Feature per mission, in the vertical frame of the flown lines (module
+    docstring)."""
+    terrain = on_terrain([r.flown for r in results])
+    return collection([route_feature(r, grid, towers, drone) for r in results], terrain=terrain)
 
 
 def towers_geojson(towers: Towers, grid: Grid) -> dict[str, Any]:

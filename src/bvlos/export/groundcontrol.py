@@ -23,13 +23,28 @@ Mission items (one list for the ``.plan`` and the ``.waypoints`` file)
        autopilot's return path, not planned nor verified by bvlos); ``loiter`` =
        ``MAV_CMD_NAV_LOITER_UNLIM`` (17) at the last waypoint; ``none`` writes none (the paper preset).
 
-Altitudes
+Altitudes with a DEM (the flown line's ``ground_amsl``)
+    Items with a position use ``MAV_FRAME_GLOBAL`` (0) and QGroundControl's ``AltitudeMode`` 2
+    (absolute; ``globalPlanAltitudeMode`` 2): param7 = ``Altitude`` = the point's altitude above mean
+    sea level (EGM96), the altitude bvlos planned and verified above the ground under it
+    ([`FlownLine.amsl`][bvlos.plan.flight.FlownLine.amsl]); the land item is the goal's surface AMSL.
+    ``plannedHomePosition`` is ``[lat, lon, AMSL]`` of the surface the drone takes off from (the terrain
+    at the start, plus the roof's height for a roof take-off). Each item's altitude above ground is in
+    the plan's ``bvlos`` metadata (``item_altitudes_agl_m``, one per item, null for items without a
+    position), and row 0 of the ``.waypoints`` is home in frame 0 at that AMSL altitude.
+
+Altitudes over flat ground (no DEM)
     Items with a position use ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3): metres above home. bvlos plans
     altitudes above the ground of a box taken as flat, so an item's altitude is its altitude above
     ground minus the home altitude (a roof take-off at 20 m and a cruise at 60 m above ground write
     40 m). This is right only on flat ground: where the terrain rises or falls from home the drone
     flies that much lower or higher above it. The plan's metadata says so; terrain frames are not
     written. A landing on a roof at the goal writes the roof's altitude relative to home.
+    bvlos knows no altitude above mean sea level then, but QGroundControl requires a home altitude
+    (``plannedHomePosition``, read as AMSL) and the WPL format a number in row 0 (frame 0, AMSL):
+    both hold the home's height above the ground (0, or the roof's height), the number ``bvlos
+    verify`` reads back; the ``.plan``'s metadata says it is not AMSL (``planned_home_altitude``), and
+    the vehicle's own home replaces it on upload. The relative items do not depend on it.
 
 Yaw
     ``param4`` (yaw) of the take-off, waypoint, land and loiter items is NaN: keep the heading
@@ -81,10 +96,16 @@ log = logging.getLogger(__name__)
 #: MAVLink commands used.
 MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_RETURN_TO_LAUNCH = 16, 17, 20
 MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_DO_CHANGE_SPEED = 21, 22, 178
-#: MAVLink frames used: absolute (home row of the WPL), mission (no position), relative to home.
+#: MAVLink frames used: absolute (AMSL; the home row of the WPL, every item with a DEM), mission (no position),
+#: relative to home (over flat ground).
 MAV_FRAME_GLOBAL, MAV_FRAME_MISSION, MAV_FRAME_GLOBAL_RELATIVE_ALT = 0, 2, 3
-#: QGroundControl firmware and vehicle types: PX4, multirotor; its "relative to launch" altitude mode.
-FIRMWARE_PX4, VEHICLE_MULTIROTOR, ALTITUDE_MODE_RELATIVE = 12, 2, 1
+#: QGroundControl firmware and vehicle types: PX4, multirotor.
+FIRMWARE_PX4, VEHICLE_MULTIROTOR = 12, 2
+#: QGroundControl's altitude modes (``QGroundControlQmlGlobal::AltitudeFrame``): relative to launch (frame 3),
+#: absolute AMSL (frame 0).
+ALTITUDE_MODE_RELATIVE, ALTITUDE_MODE_ABSOLUTE = 1, 2
+#: The QGroundControl altitude mode of each MAVLink frame bvlos writes an item with a position in.
+ALTITUDE_MODES = {MAV_FRAME_GLOBAL_RELATIVE_ALT: ALTITUDE_MODE_RELATIVE, MAV_FRAME_GLOBAL: ALTITUDE_MODE_ABSOLUTE}
 #: The least plan-view distance of a geofence polygon from the route, metres.
 MIN_FENCE_CLEARANCE_M = 1.0
 #: What the plan's metadata says about the altitude frame.
@@ -92,6 +113,18 @@ ALTITUDE_NOTE = (
     "altitudes are MAV_FRAME_GLOBAL_RELATIVE_ALT (3), metres above home; bvlos plans altitudes above the ground of "
     "a box taken as flat, so each is the altitude above ground minus the home altitude; this is right only on flat "
     "ground: where the terrain rises or falls from home, the drone flies that much lower or higher above it"
+)
+#: What the plan's metadata says about the altitude frame with a DEM.
+ABSOLUTE_NOTE = (
+    "altitudes are MAV_FRAME_GLOBAL (0), QGroundControl AltitudeMode 2 (absolute): metres above mean sea level "
+    "(EGM96), each the altitude bvlos planned above the ground under the point plus that ground's height AMSL "
+    "from the DEM; item_altitudes_agl_m holds the altitudes above ground"
+)
+#: What the plan's metadata says about plannedHomePosition's altitude over flat ground.
+FLAT_HOME_NOTE = (
+    "metres above the ground (no DEM: bvlos knows no altitude above mean sea level), not AMSL; QGroundControl "
+    "requires the field and reads it as AMSL, so its AMSL figures are off by the ground's height; the items are "
+    "relative to home and do not depend on it, and the vehicle's own home replaces it on upload"
 )
 
 
@@ -104,15 +137,20 @@ class MissionItem:
     command
         ``MAV_CMD`` number.
     frame
-        ``MAV_FRAME``: 3 (relative to home) for items with a position, 2 (mission) for the others.
+        ``MAV_FRAME`` of items with a position: 0 (absolute, with a DEM) or 3 (relative to home, over
+        flat ground); 2 (mission) for the others.
     params
         The seven parameters; for items with a position param5/param6 are latitude/longitude
-        (degrees, WGS 84) and param7 the altitude (metres above home). NaN = unset (the yaw).
+        (degrees, WGS 84) and param7 the altitude (frame 0: metres AMSL, EGM96; frame 3: metres above
+        home). NaN = unset (the yaw).
+    altitude_agl_m
+        The item's altitude above the ground under it, metres; NaN for items without a position.
     """
 
     command: int
     frame: int
     params: tuple[float, float, float, float, float, float, float]
+    altitude_agl_m: float = math.nan
 
     @property
     def has_position(self) -> bool:
@@ -130,6 +168,9 @@ class FlightPlan:
     home
         ``(lat, lon, altitude)`` of home: degrees WGS 84, metres above ground (the roof's height
         for a roof take-off, else 0).
+    home_amsl_m
+        The surface home stands on, metres AMSL (EGM96: the terrain at the start plus the roof's
+        height); None over flat ground.
     on_roof
         Whether home is on a roof.
     landing_altitude_m
@@ -152,6 +193,12 @@ class FlightPlan:
     end: str
     fence: list[shapely.Polygon] = field(default_factory=list)
     fence_left_out: list[str] = field(default_factory=list)
+    home_amsl_m: float | None = None
+
+    @property
+    def absolute(self) -> bool:
+        """Whether the items are absolute (frame 0, AMSL): a plan over a DEM."""
+        return self.home_amsl_m is not None
 
 
 def _lat_lon(grid: Grid, point: NDArray[np.float64]) -> tuple[float, float]:
@@ -159,17 +206,21 @@ def _lat_lon(grid: Grid, point: NDArray[np.float64]) -> tuple[float, float]:
     return float(lat), float(lon)
 
 
-def _positioned(command: int, lat: float, lon: float, alt: float, p1: float = 0.0, p2: float = 0.0) -> MissionItem:
-    return MissionItem(command, MAV_FRAME_GLOBAL_RELATIVE_ALT, (p1, p2, 0.0, math.nan, lat, lon, alt))
+def _positioned(command: int, lat: float, lon: float, alt: tuple[int, float, float]) -> MissionItem:
+    frame, value, agl = alt
+    return MissionItem(command, frame, (0.0, 0.0, 0.0, math.nan, lat, lon, value), agl)
 
 
 def mission_items(line: FlownLine, grid: Grid, *, cruise_speed_mps: float, end: str) -> list[MissionItem]:
     """The mission items of a flown line (module docstring): take-off, speed, waypoints, end item.
 
+    Items with a position are absolute (frame 0, metres AMSL) when the line has ``ground_amsl`` (a DEM), else
+    relative to home (frame 3).
+
     Parameters
     ----------
     line
-        The flown line (x, y in the grid's CRS, altitude above ground).
+        The flown line (x, y in the grid's CRS, altitude above ground; ``ground_amsl`` or None).
     grid
         Its grid.
     cruise_speed_mps
@@ -181,29 +232,41 @@ def mission_items(line: FlownLine, grid: Grid, *, cruise_speed_mps: float, end: 
         raise ValueError(f"cruise_speed_mps = {cruise_speed_mps}; expected m/s > 0")
     if end not in ("land", "rtl", "loiter", "none"):
         raise ValueError(f"end = {end!r}; expected 'land', 'rtl', 'loiter' or 'none'")
-    pts, kinds, home = line.points, line.leg_kind, line.home_altitude_m
+    pts, kinds, home, ground = line.points, line.leg_kind, line.home_altitude_m, line.ground_amsl
+
+    def alt(i: int) -> tuple[int, float, float]:  # (frame, param7, altitude above ground) of point i
+        agl = float(pts[i, 2])
+        if ground is None:
+            return MAV_FRAME_GLOBAL_RELATIVE_ALT, agl - home, agl
+        return MAV_FRAME_GLOBAL, agl + float(ground[i]), agl
+
     first = 1 if kinds.size and kinds[0] == TAKEOFF else 0  # the first cruise point
     last = len(pts) - 2 if kinds.size and kinds[-1] == LANDING else len(pts) - 1  # the last cruise point
     lat0, lon0 = _lat_lon(grid, pts[0])
     if first:
-        items = [_positioned(MAV_CMD_NAV_TAKEOFF, lat0, lon0, float(pts[first, 2]) - home)]
+        items = [_positioned(MAV_CMD_NAV_TAKEOFF, lat0, lon0, alt(first))]
     else:  # no take-off column (the paper preset): the plan starts in the air at the start cube
-        items = [_positioned(MAV_CMD_NAV_WAYPOINT, lat0, lon0, float(pts[0, 2]) - home)]
+        items = [_positioned(MAV_CMD_NAV_WAYPOINT, lat0, lon0, alt(0))]
     items.append(
         MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, (1.0, float(cruise_speed_mps), -1.0, 0, 0, 0, 0))
     )
     for i in range(first + 1, last + 1):
         if line.waypoint[i]:
             lat, lon = _lat_lon(grid, pts[i])
-            items.append(_positioned(MAV_CMD_NAV_WAYPOINT, lat, lon, float(pts[i, 2]) - home))
+            items.append(_positioned(MAV_CMD_NAV_WAYPOINT, lat, lon, alt(i)))
     if end == "land":
         lat, lon = _lat_lon(grid, pts[-1])
-        items.append(_positioned(MAV_CMD_NAV_LAND, lat, lon, line.landing_altitude_m - home))
+        land = line.landing_altitude_m
+        where = (
+            (MAV_FRAME_GLOBAL_RELATIVE_ALT, land - home, land) if ground is None
+            else (MAV_FRAME_GLOBAL, land + float(ground[-1]), land)
+        )  # fmt: skip
+        items.append(_positioned(MAV_CMD_NAV_LAND, lat, lon, where))
     elif end == "rtl":
         items.append(MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_FRAME_MISSION, (0.0,) * 7))  # type: ignore[arg-type]
     elif end == "loiter":
         lat, lon = _lat_lon(grid, pts[last])
-        items.append(_positioned(MAV_CMD_NAV_LOITER_UNLIM, lat, lon, float(pts[last, 2]) - home))
+        items.append(_positioned(MAV_CMD_NAV_LOITER_UNLIM, lat, lon, alt(last)))
     return items
 
 
@@ -338,10 +401,12 @@ def flight_plan(
     items = mission_items(line, grid, cruise_speed_mps=cruise_speed_mps, end=flight.end)
     fence, left = route_fence(zones, line, flight, mission=result.mission.name) if zones is not None else (None, [])
     lat0, lon0 = _lat_lon(grid, line.points[0])
+    home_amsl = None if line.ground_amsl is None else float(line.ground_amsl[0]) + line.home_altitude_m
     return FlightPlan(
         mission=result.mission.name, home=(lat0, lon0, line.home_altitude_m), on_roof=line.home_altitude_m > 0,
         landing_altitude_m=line.landing_altitude_m, items=tuple(items), end=flight.end,
         fence=_to_wgs84(fence.polygons, grid) if fence is not None else [], fence_left_out=left,
+        home_amsl_m=home_amsl,
     )  # fmt: skip
 
 
@@ -362,7 +427,9 @@ def _plan_item(seq: int, item: MissionItem) -> dict[str, Any]:
         "params": [_json_number(v, d) for v, d in zip(p, digits, strict=True)],
     }  # fmt: skip
     if item.has_position:
-        out.update({"AMSLAltAboveTerrain": None, "Altitude": round(p[6], 3), "AltitudeMode": ALTITUDE_MODE_RELATIVE})
+        out.update(
+            {"AMSLAltAboveTerrain": None, "Altitude": round(p[6], 3), "AltitudeMode": ALTITUDE_MODES[item.frame]}
+        )
     return out
 
 
@@ -370,10 +437,12 @@ def qgc_plan(plan: FlightPlan, *, cruise_speed_mps: float) -> dict[str, Any]:
     """A QGroundControl ``.plan`` (JSON, ``fileType`` Plan version 1, mission version 2).
 
     The top-level ``bvlos`` object (QGroundControl ignores keys it does not know) holds the
-    metadata: the mission, the altitude frame and its flat-ground caveat, the home surface, the end
-    item and the zones left out of the fence.
+    metadata: the mission, the altitude frame (with its flat-ground caveat over flat ground), what
+    ``plannedHomePosition``'s altitude is, the home surface, the end item and the zones left out of the
+    fence; with a DEM also the home's altitude AMSL and every item's altitude above ground.
     """
     lat0, lon0, home_alt = plan.home
+    planned_home = home_alt if plan.home_amsl_m is None else plan.home_amsl_m
     polygons = [
         {"inclusion": False, "version": 1,
          "polygon": [[round(lat, 8), round(lon, 8)] for lon, lat in list(p.exterior.coords)[:-1]]}
@@ -383,12 +452,18 @@ def qgc_plan(plan: FlightPlan, *, cruise_speed_mps: float) -> dict[str, Any]:
     meta = {
         "generator": "bvlos",
         "mission": plan.mission,
-        "altitude_frame": ALTITUDE_NOTE,
+        "altitude_frame": ABSOLUTE_NOTE if plan.absolute else ALTITUDE_NOTE,
+        "planned_home_altitude": "metres above mean sea level (EGM96)" if plan.absolute else FLAT_HOME_NOTE,
         "home_surface": surface,
         "home_altitude_m": round(home_alt, 3),
         "home_note": (
             f"home is on the {surface} at the start point, {home_alt:g} m above ground; plannedHomePosition's "
-            "altitude is that height above ground, not above mean sea level (the vehicle's own home replaces it)"
+            + (
+                f"altitude is that surface's altitude above mean sea level (EGM96), {plan.home_amsl_m:.3f} m"
+                if plan.home_amsl_m is not None
+                else "altitude is that height above ground, not above mean sea level (the vehicle's own home "
+                "replaces it)"
+            )
         ),
         "landing_altitude_m": round(plan.landing_altitude_m, 3),
         "cruise_speed_mps": cruise_speed_mps,
@@ -396,13 +471,18 @@ def qgc_plan(plan: FlightPlan, *, cruise_speed_mps: float) -> dict[str, Any]:
         "fence_vertices": sum(len(p.exterior.coords) - 1 for p in plan.fence),
         "fence_left_out": list(plan.fence_left_out),
     }
+    if plan.home_amsl_m is not None:
+        meta["home_amsl_m"] = round(plan.home_amsl_m, 3)
+        meta["item_altitudes_agl_m"] = [
+            round(it.altitude_agl_m, 3) if it.has_position else None for it in plan.items
+        ]  # one per item of mission.items, in order
     return {
         "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
         "mission": {
             "version": 2, "firmwareType": FIRMWARE_PX4, "vehicleType": VEHICLE_MULTIROTOR,
             "cruiseSpeed": cruise_speed_mps, "hoverSpeed": cruise_speed_mps / 2,
-            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
-            "plannedHomePosition": [round(lat0, 8), round(lon0, 8), round(home_alt, 3)],
+            "globalPlanAltitudeMode": ALTITUDE_MODE_ABSOLUTE if plan.absolute else ALTITUDE_MODE_RELATIVE,
+            "plannedHomePosition": [round(lat0, 8), round(lon0, 8), round(planned_home, 3)],
             "items": [_plan_item(i + 1, item) for i, item in enumerate(plan.items)],
         },
         "geoFence": {"version": 2, "polygons": polygons, "circles": []},
@@ -416,10 +496,16 @@ def _wpl_number(value: float, digits: int) -> str:
 
 
 def wpl_text(plan: FlightPlan) -> str:
-    """MAVLink ``QGC WPL 110`` text: row 0 is home (absolute frame, altitude = the home altitude above
-    ground), then the mission items; NaN parameters are written ``nan``."""
+    """MAVLink ``QGC WPL 110`` text: row 0 is home (frame 0), then the mission items; NaN parameters are
+    written ``nan``.
+
+    With a DEM row 0's altitude is the home surface's altitude AMSL (EGM96), as the frame says, and the items
+    are absolute too. Over flat ground it is the home's height above ground (0, or the roof's height): the
+    format has no comment line to say so and requires a number (module docstring); the items are relative to
+    home."""
     lat0, lon0, home_alt = plan.home
-    rows = [(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, (0.0, 0.0, 0.0, 0.0, lat0, lon0, home_alt))]
+    home = home_alt if plan.home_amsl_m is None else plan.home_amsl_m
+    rows = [(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, (0.0, 0.0, 0.0, 0.0, lat0, lon0, home))]
     rows += [(i + 1, 0, it.frame, it.command, it.params) for i, it in enumerate(plan.items)]
     lines = ["QGC WPL 110"]
     for index, current, frame, command, p in rows:
@@ -429,20 +515,22 @@ def wpl_text(plan: FlightPlan) -> str:
 
 
 def kml_document(results: Sequence[MissionResult], grid: Grid) -> str:
-    """KML with one ``LineString`` (``relativeToGround``: the altitude above ground) per ok route, every
-    point of its flown line."""
+    """KML with one ``LineString`` per ok route, every point of its flown line: ``absolute`` with the
+    altitudes above mean sea level (EGM96; KML's absolute is above sea level) when the line has a DEM's
+    ``ground_amsl``, else ``relativeToGround`` with the altitudes above ground."""
     marks = []
     for r in results:
         if r.status != "ok" or r.flown is None or r.route is None:
             continue
-        pts = r.flown.points
+        pts, amsl = r.flown.points, r.flown.amsl
+        mode, heights = ("relativeToGround", pts[:, 2]) if amsl is None else ("absolute", amsl)
         lon, lat = grid.to_lonlat(pts[:, 0], pts[:, 1])
-        coords = " ".join(f"{a:.8f},{b:.8f},{c:.2f}" for a, b, c in zip(lon, lat, pts[:, 2], strict=True))
+        coords = " ".join(f"{a:.8f},{b:.8f},{c:.2f}" for a, b, c in zip(lon, lat, heights, strict=True))
         marks.append(
             f"<Placemark><name>{escape(r.mission.name)}</name>"
             f"<description>flown dependability {r.flown.cost.dependability:.6g}, "
             f"{r.flown.cost.handovers} handover(s)</description>"
-            f"<LineString><altitudeMode>relativeToGround</altitudeMode><coordinates>{coords}</coordinates>"
+            f"<LineString><altitudeMode>{mode}</altitudeMode><coordinates>{coords}</coordinates>"
             "</LineString></Placemark>"
         )
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<kml xmlns="http://www.opengis.net/kml/2.2"><Document>'

@@ -246,7 +246,7 @@ def write_outputs(
                 legs = route_legs(results, part.cube_towers, 1.0 - part.layers.risk, grid.cell_size)
                 write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, part.towers, area.drone))
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
-                write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids))
+                write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
             write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
             write_geojson(tmp / "zones.geojson", zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m))
             obstacles = obstacles_geojson(part.layers.obstacle_table)

@@ -12,9 +12,12 @@
   horizontal clearance), written when there are at most
   [`MAX_OBSTACLE_FEATURES`][bvlos.export.vectors.MAX_OBSTACLE_FEATURES].
 
-Positions are ``[lon, lat]`` rounded to 1e-7° (about 1 cm), with the altitude in metres above the
-ground as the third coordinate where there is one ([`ALTITUDE_NOTE`][bvlos.export.geojson.ALTITUDE_NOTE], stated
-in each file as the foreign member ``altitude``).
+Positions are ``[lon, lat]`` rounded to 1e-7° (about 1 cm), with a height as the third coordinate where
+there is one, in the vertical frame of the flown lines ([`bvlos.export.geojson`][bvlos.export.geojson]): over
+flat ground the altitude in metres above the ground
+([`ALTITUDE_NOTE`][bvlos.export.geojson.ALTITUDE_NOTE], stated in each file as the foreign member ``altitude``);
+with a DEM the height above the WGS 84 ellipsoid (RFC 7946), with the properties ``altitude_agl_m`` and
+``altitude_amsl_m`` (a pair per leg, one per point) and the foreign members ``altitude`` and ``vertical_frame``.
 """
 
 from __future__ import annotations
@@ -31,9 +34,10 @@ import shapely
 from numpy.typing import NDArray
 
 from bvlos.config.rules import KIND, LOWER, UPPER
-from bvlos.export.geojson import ALTITUDE_NOTE
+from bvlos.export.geojson import collection, ellipsoidal_heights, heights_properties, line_positions, on_terrain
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import blocking_zones, levels_blocked
+from bvlos.ingest.terrain import Terrain
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LEG_KINDS
 from bvlos.plan.legs import CubeProfile, LegFactors, cube_profile, leg_factors
@@ -68,14 +72,6 @@ def route_legs(
     return out
 
 
-def _lonlat_alt(grid: Grid, points: NDArray[np.float64]) -> list[list[float]]:
-    lon, lat = grid.to_lonlat(points[:, 0], points[:, 1])
-    return [
-        [round(float(a), 7), round(float(b), 7), round(float(c), 2)]
-        for a, b, c in zip(np.atleast_1d(lon), np.atleast_1d(lat), points[:, 2], strict=True)
-    ]
-
-
 def _log10(cost: float) -> float | None:
     return None if not math.isfinite(cost) else -cost / _LN10 + 0.0  # + 0.0: no "-0.0"
 
@@ -85,10 +81,12 @@ def _prob(cost: float) -> float:
 
 
 def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) -> list[dict[str, Any]]:
-    """One LineString Z Feature per leg of the route's flown line, start first."""
+    """One LineString Z Feature per leg of the route's flown line, start first; ``altitude_m`` and
+    ``altitude_end_m`` are above ground, and with a DEM ``altitude_agl_m`` / ``altitude_amsl_m`` hold the pair of
+    the leg's ends."""
     line, f = legs.result.flown, legs.factors
     assert line is not None
-    coords = _lonlat_alt(grid, line.points)
+    coords, amsl = line_positions(line, grid)
     length = line.leg_lengths()
     distance = np.concatenate([[0.0], np.cumsum(length)])
     cumulative = f.cumulative_cost
@@ -113,6 +111,7 @@ def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) 
             "altitude_end_m": round(float(line.points[i + 1, 2]), 2),
             "distance_m": round(float(distance[i]), 2),
             "length_m": round(float(length[i]), 2),
+            **heights_properties(line, amsl, slice(i, i + 2)),
         }
         geometry = {"type": "LineString", "coordinates": [coords[i], coords[i + 1]]}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
@@ -123,37 +122,69 @@ def segments_geojson(legs: list[RouteLegs], grid: Grid, tower_ids: NDArray[np.in
     """FeatureCollection of every leg of every flown route
     ([`segment_features`][bvlos.export.vectors.segment_features])."""
     features = [feat for r in legs for feat in segment_features(r, grid, tower_ids)]
-    return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
+    return collection(features, terrain=on_terrain([r.result.flown for r in legs]))
 
 
 def _point(coords: list[float], **props: Any) -> dict[str, Any]:
     return {"type": "Feature", "geometry": {"type": "Point", "coordinates": coords}, "properties": props}
 
 
+def _mission_point(
+    p: tuple[float, float, float], terrain: Terrain | None, ellipsoidal: bool
+) -> tuple[list[float], dict[str, Any]]:
+    """The position of a mission's own point ``(lon, lat, altitude m above ground)`` and its height properties.
+
+    Over flat ground ``[lon, lat, altitude]``. In a collection of ellipsoidal heights the ground under the point
+    is ``terrain``'s DEM surface there (bilinear); where there is none (no terrain, or off the DEMs) the position
+    has no height, ``[lon, lat]``, and ``altitude_amsl_m`` is null.
+    """
+    lon, lat, agl = round(float(p[0]), 7), round(float(p[1]), 7), round(float(p[2]), 2)
+    if not ellipsoidal:
+        return [lon, lat, agl], {}
+    ground = float(terrain.ground_at(p[0], p[1], "EPSG:4326")) if terrain is not None else math.nan
+    if not math.isfinite(ground):
+        return [lon, lat], {"altitude_agl_m": agl, "altitude_amsl_m": None}
+    amsl = float(p[2]) + ground
+    h = float(ellipsoidal_heights(np.array([amsl]), np.array([float(p[0])]), np.array([float(p[1])]))[0])
+    return [lon, lat, round(h, 2)], {"altitude_agl_m": agl, "altitude_amsl_m": round(amsl, 2)}
+
+
 def points_geojson(
-    results: list[MissionResult], legs: list[RouteLegs], grid: Grid, tower_ids: NDArray[np.int64]
+    results: list[MissionResult],
+    legs: list[RouteLegs],
+    grid: Grid,
+    tower_ids: NDArray[np.int64],
+    terrain: Terrain | None = None,
 ) -> dict[str, Any]:
     """FeatureCollection of Points Z: every mission's ``start`` and ``goal`` (where the flown line starts and
     ends: the take-off and landing surfaces; the mission's own points when it has no route) and the
-    ``handover`` points of the flown lines (the start of each leg whose serving tower is new)."""
+    ``handover`` points of the flown lines (the start of each leg whose serving tower is new).
+
+    ``altitude_m`` is above ground; with a DEM each point also has ``altitude_agl_m`` and ``altitude_amsl_m``.
+    ``terrain`` (the layers' [`Terrain`][bvlos.ingest.terrain.Terrain]) gives the ground under the own points of
+    missions without a flown line, in a collection of ellipsoidal heights."""
     by_name = {r.result.mission.name: r for r in legs}
+    ellipsoidal = on_terrain([r.result.flown for r in legs])
     features = []
     for result in results:
         name, status = result.mission.name, result.status
         rl = by_name.get(name)
         if rl is None or result.flown is None:
             for kind, p in (("start", result.mission.start), ("goal", result.mission.goal)):
-                pos = [round(float(p[0]), 7), round(float(p[1]), 7), round(float(p[2]), 2)]
-                features.append(_point(pos, mission=name, status=status, kind=kind, tower_id=None, altitude_m=p[2]))
+                pos, heights = _mission_point(p, terrain, ellipsoidal)
+                features.append(
+                    _point(pos, mission=name, status=status, kind=kind, tower_id=None, altitude_m=p[2], **heights)
+                )
             continue
         line, f = result.flown, rl.factors
-        coords = _lonlat_alt(grid, line.points)
+        coords, amsl = line_positions(line, grid)
+        agl = line.points[:, 2]
         distance = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
         ids = tower_ids[line.leg_tower]
         last = len(line.points) - 1
         features.append(
             _point(coords[0], mission=name, status=status, kind="start", tower_id=int(ids[0]),
-                   altitude_m=coords[0][2], distance_m=0.0, step=0)
+                   altitude_m=round(float(agl[0]), 2), distance_m=0.0, step=0, **heights_properties(line, amsl, 0))
         )  # fmt: skip
         cruise = np.flatnonzero(line.leg_kind == CRUISE)
         first = int(cruise[0]) if cruise.size else -1
@@ -162,14 +193,16 @@ def points_geojson(
                 continue  # the first attachment is not a handover
             features.append(
                 _point(coords[i], mission=name, status=status, kind="handover", tower_id=int(ids[i]),
-                       from_tower_id=int(ids[i - 1]), p_hsr=float(f.handover_success[i]), altitude_m=coords[i][2],
-                       distance_m=round(float(distance[i]), 2), step=int(i))
+                       from_tower_id=int(ids[i - 1]), p_hsr=float(f.handover_success[i]),
+                       altitude_m=round(float(agl[i]), 2), distance_m=round(float(distance[i]), 2), step=int(i),
+                       **heights_properties(line, amsl, int(i)))
             )  # fmt: skip
         features.append(
             _point(coords[last], mission=name, status=status, kind="goal", tower_id=int(ids[-1]),
-                   altitude_m=coords[last][2], distance_m=round(float(distance[last]), 2), step=last - 1)
+                   altitude_m=round(float(agl[last]), 2), distance_m=round(float(distance[last]), 2), step=last - 1,
+                   **heights_properties(line, amsl, last))
         )  # fmt: skip
-    return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
+    return collection(features, terrain=ellipsoidal)
 
 
 def _geometries(geoms: NDArray[np.object_] | list[Any]) -> list[dict[str, Any] | None]:

@@ -3,7 +3,9 @@
 The files are the ones a flight is drawn with or uploaded from ([`bvlos.io.flightfiles`][bvlos.io.flightfiles]):
 
 ``routes.geojson``
-    Each feature's LineString is the flown line ``[lon, lat, altitude m above ground]``; its
+    Each feature's LineString is the flown line ``[lon, lat, altitude m above ground]`` (written
+    with a DEM, ``[lon, lat, height above the WGS 84 ellipsoid]``, and the altitudes above ground are
+    read from its ``altitude_agl_m`` property); its
     ``leg_kinds`` property names the take-off and landing legs (without it, a vertical first leg
     that climbs is the take-off and a vertical last leg that descends the landing) and
     ``waypoint`` which points are waypoints (the others are tower split points). The reported
@@ -148,11 +150,19 @@ def _kinds_of(props: dict[str, Any], xyz: NDArray[np.float64]) -> NDArray[np.int
 
 
 def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine:
-    """The flown line of a ``routes.geojson`` feature."""
+    """The flown line of a ``routes.geojson`` feature.
+
+    The altitudes above ground are the third coordinates, or the ``altitude_agl_m`` property (one per position)
+    where there is one: a route written with a DEM has heights above the WGS 84 ellipsoid as coordinates.
+    """
     c = feature.coordinates
     x, y = _to_grid(grid, c[:, 0], c[:, 1])
-    points = np.column_stack([x, y, c[:, 2]])
     props = feature.properties
+    agl = props.get("altitude_agl_m")
+    if isinstance(agl, list) and len(agl) == len(c) and all(isinstance(v, int | float) for v in agl):
+        points = np.column_stack([x, y, np.asarray(agl, dtype=np.float64)])
+    else:
+        points = np.column_stack([x, y, c[:, 2]])
     mask = props.get("waypoint")  # 1/0 per position (files written before December 2026: true/false)
     if isinstance(mask, list) and len(mask) == len(points) and all(b in (0, 1) for b in mask):
         waypoint = np.array(mask, dtype=bool)
