@@ -71,6 +71,7 @@ EXPECTED = {
     "layers/population.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Layers"),
     "layers/free.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),
     "layers/nofly_levels.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),
+    "layers/terrain.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Layers"),
 }
 GEOMETRY = {
     "Point": QgsWkbTypes.PointGeometry,

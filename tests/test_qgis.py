@@ -16,7 +16,13 @@ import rasterio
 from pyproj import CRS, Transformer
 from rasterio.transform import from_origin
 
-from bvlos.export.colour_ranges import geometric_stops, linear_stops, present_layers, tower_count_stops
+from bvlos.export.colour_ranges import (
+    geometric_stops,
+    linear_stops,
+    present_layers,
+    range_stops,
+    tower_count_stops,
+)
 from bvlos.export.qgis import write_project, write_qgis, write_styles
 from bvlos.export.styles import default_level, radio_colour
 from bvlos.grid import Grid
@@ -171,6 +177,31 @@ def test_stops() -> None:
     stops, labels = tower_count_stops(20)
     assert stops == [0, 3, 5, 8, 10, 13, 15, 18, 20]
     assert labels[:3] == ["0 towers", "1–3 towers", "4–5 towers"] and labels[-1] == "19–20 towers"
+
+
+def test_range_stops_span_the_data_in_round_steps() -> None:
+    assert range_stops(40.0, 157.125) == [25.0, 50.0, 75.0, 100.0, 125.0, 150.0, 175.0]  # step 23.4 -> 25
+    assert range_stops(-2.0, 513.0) == [-200.0, 0.0, 200.0, 400.0, 600.0]  # Monaco: step 103 -> 200
+    assert range_stops(12.0, 18.0) == [12.0, 14.0, 16.0, 18.0]  # step 1.2 -> 2, both ends on a step
+    assert range_stops(7.4, 7.4) == [7.0, 8.0]  # flat
+
+
+def test_terrain_style_is_a_ramp_on_band_1_over_the_data(tmp_path: Path) -> None:
+    out = make_outputs(tmp_path / "out", with_new=False)
+    rows, cols = np.mgrid[0:N, 0:N]
+    high = (12.0 + 0.3 * cols + 0.1 * rows).astype(np.float32)  # 12 .. 19.6 m AMSL
+    write_tif(out / "layers" / "terrain.tif", np.stack([high, high - 1.5]))
+    write_qgis(out, GRID)
+    r = renderer_of(out / "layers" / "terrain.qml")
+    assert (r.get("type"), r.get("band")) == ("singlebandpseudocolor", "1")
+    assert (r.get("classificationMin"), r.get("classificationMax")) == ("12.0", "20.0")  # range_stops(12, 19.6): step 2
+    items = r.findall("rastershader/colorrampshader/item")
+    assert [i.get("label") for i in items] == ["12 m AMSL", "14 m AMSL", "16 m AMSL", "18 m AMSL", "20 m AMSL"]
+    assert r.find("rasterTransparency/singleValuePixelList") is None  # 0 m AMSL is ground, not a gap
+    project = ET.parse(out / "project.qgs").getroot()
+    names = [e.get("name") for e in project.iter("layer-tree-group")]
+    assert "Terrain" in names
+    assert any(e.text == "./layers/terrain.tif" for e in project.iter("datasource"))
 
 
 def test_radio_colour_takes_the_newest_generation() -> None:

@@ -2,8 +2,9 @@
 with its range read from the file.
 
 Stops (pure): [`linear_stops`][bvlos.export.colour_ranges.linear_stops] (0 to a round maximum in round steps, for
-heights), [`geometric_stops`][bvlos.export.colour_ranges.geometric_stops] (halvings down from a maximum rounded up to 2
-significant digits, for values that fall off fast: link reliability, ground risk, population),
+heights), [`range_stops`][bvlos.export.colour_ranges.range_stops] (round steps from the minimum to the maximum, for
+terrain heights), [`geometric_stops`][bvlos.export.colour_ranges.geometric_stops] (halvings down from a maximum
+rounded up to 2 significant digits, for values that fall off fast: link reliability, ground risk, population),
 [`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes).
 
 Reading (the only file reads of the styles): [`layer_style`][bvlos.export.colour_ranges.layer_style] takes the largest
@@ -65,6 +66,20 @@ def linear_stops(vmax: float, count: int = 5) -> list[float]:
     return [float(f"{i * step:.12g}") for i in range(k + 1)]
 
 
+def range_stops(vmin: float, vmax: float, count: int = 5) -> list[float]:
+    """Multiples of a round step s (1, 2, 2.5 or 5 × 10^k) from the last at or below ``vmin`` to the first at or
+    above ``vmax``, about ``count`` steps (for values that do not start at 0: terrain heights); two stops a step
+    of 1 apart when ``vmax`` is not above ``vmin``."""
+    if not vmax > vmin:
+        low = math.floor(vmin)
+        return [float(low), float(low + 1)]
+    raw = (vmax - vmin) / count
+    mag = 10.0 ** math.floor(math.log10(raw))
+    step = next(f * mag for f in (1.0, 2.0, 2.5, 5.0, 10.0) if f * mag >= raw * (1 - 1e-9))
+    first, last = math.floor(vmin / step + 1e-9), math.ceil(vmax / step - 1e-9)
+    return [float(f"{i * step:.12g}") for i in range(first, max(last, first + 1) + 1)]
+
+
 def geometric_stops(vmax: float, halvings: int = 5) -> list[float]:
     """0, then top/2^halvings ... top/2, top, with top = ``vmax`` > 0 rounded up to 2 significant digits.
 
@@ -109,20 +124,33 @@ def _distinct(features: list[dict[str, Any]], field: str) -> list[str]:
     return list(seen)
 
 
-def _band_max(path: Path, band: int) -> float:
-    """Largest finite value of ``band`` (0 when none is finite or positive)."""
+def _band_values(path: Path, band: int) -> np.ndarray:
+    """The finite values of ``band`` (nodata masked), float64."""
     with rasterio.open(path) as src:
         if band > src.count:
             raise ValueError(f"{path.name} has {src.count} band(s); band {band} was asked for")
         data = src.read(band, masked=True).astype(np.float64)
     values = data.compressed()
-    values = values[np.isfinite(values)]
+    return values[np.isfinite(values)]
+
+
+def _band_max(path: Path, band: int) -> float:
+    """Largest finite value of ``band`` (0 when none is finite or positive)."""
+    values = _band_values(path, band)
     return float(values.max()) if values.size else 0.0
 
 
 def _band_count(path: Path) -> int:
     with rasterio.open(path) as src:
         return int(src.count)
+
+
+def _terrain_style(path: Path, band: int) -> Style:
+    """Heights AMSL on the terrain ramp in round steps from the lowest to the highest value of ``band``; 0 m (the
+    sea) is ground, not a gap, so no value is transparent."""
+    values = _band_values(path, band)
+    lo, hi = (float(values.min()), float(values.max())) if values.size else (0.0, 0.0)
+    return pseudocolor_style("terrain", band, range_stops(lo, hi), zero_transparent=False)
 
 
 def layer_style(
@@ -138,6 +166,8 @@ def layer_style(
         altitude = f" at {band * cell_size:g} m (level {band})" if info.per_level else ""
         if info.key in MASKS:
             return mask_style(info.key, band, suffix=altitude)
+        if info.key == "terrain":
+            return _terrain_style(path, band)
         vmax = _band_max(path, band)
         if info.key == "coverage_towers":
             stops, labels = tower_count_stops(int(round(vmax)))

@@ -12,6 +12,14 @@
     L of the serving tower, the ground risk 1 − P_GS of each cube (log scale), and the serving tower;
     handovers as dashed lines.
 
+With terrain ([`Layers.terrain`][bvlos.ingest.layers.Layers]), heights are metres AMSL (EGM96): the overview has a
+hillshade of the DEM surface under its layers ([`hillshade`][bvlos.export.maps.hillshade], from the north-west, 45°
+high), and the altitude panel of a profile draws the DEM surface along the line, the highest ground of each cell
+under it (the ground the levels stand on, a step line), the obstacles standing on that ground, the minimum altitude
+and the ceiling above it, and the flown altitude AMSL ([`profile_ground`][bvlos.export.maps.profile_ground]). Every
+picture then carries the DEM's credit line ([`bvlos.export.attribution`][bvlos.export.attribution]). Over flat
+ground the pictures are those of before terrain.
+
 Figures are built on `matplotlib.figure.Figure` with the Agg canvas (no display, no pyplot state)
 and saved without a ``Software`` or date entry, so the same run gives the same bytes.
 """
@@ -21,6 +29,7 @@ from __future__ import annotations
 import math
 import textwrap
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +39,7 @@ from numpy.typing import NDArray
 from bvlos.export.styles import MISSION_COLOURS, radio_colour
 from bvlos.export.vectors import RouteLegs
 from bvlos.grid import Grid
+from bvlos.ingest.terrain import Terrain
 from bvlos.plan.flight import FlownLine
 
 if TYPE_CHECKING:
@@ -43,6 +53,9 @@ MAP_WIDTH_IN = 5.2
 MAP_MAX_HEIGHT_IN = 8.0
 #: Residents per cell below the densest cell's / this are not drawn.
 POPULATION_RANGE = 300.0
+
+#: Opacity of the grey hillshade of the terrain over the overview's obstacles (under its other layers).
+HILLSHADE_ALPHA = 0.45
 
 _LINK_CMAP = "RdYlGn"
 _HANDOVER = "#ffd92f"
@@ -72,20 +85,168 @@ def line_at(points: NDArray[np.float64], distance: NDArray[np.float64]) -> NDArr
     return np.column_stack([np.interp(d, cum, p[:, i]) for i in range(3)])
 
 
+def _along(line: FlownLine, step_m: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Distances flown every ``step_m`` metres and at each point (float64 (j,), sorted, unique) and the line's
+    points there (float64 (j, 3))."""
+    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    d = np.unique(np.concatenate([np.arange(0.0, line.length_m, step_m), cum]))
+    return d, line_at(line.points, d)
+
+
+def _cell_values(grid: Grid, xyz: NDArray[np.float64], *arrays: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The value of each (m, n) array in the ground cell under each point (0 outside the box)."""
+    col, row = grid.cell_of(xyz[:, 0], xyz[:, 1])
+    inside = grid.contains(col, row)
+    out = []
+    for values in arrays:
+        v = np.zeros(len(xyz))
+        v[inside] = np.asarray(values, dtype=float)[row[inside], col[inside]]
+        out.append(v)
+    return out
+
+
 def obstacle_tops(
     line: FlownLine, obstacles: NDArray[np.float64], grid: Grid, step_m: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Distances flown (every ``step_m`` metres and at each point) and the obstacle top (m) of the ground
     cell below the line there (0 outside the box)."""
-    total = line.length_m
-    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
-    d = np.unique(np.concatenate([np.arange(0.0, total, step_m), cum]))
-    xyz = line_at(line.points, d)
-    col, row = grid.cell_of(xyz[:, 0], xyz[:, 1])
-    inside = grid.contains(col, row)
-    tops = np.zeros(d.size)
-    tops[inside] = obstacles[row[inside], col[inside]]
+    d, xyz = _along(line, step_m)
+    (tops,) = _cell_values(grid, xyz, obstacles)
     return d, tops
+
+
+@dataclass(frozen=True)
+class ProfileGround:
+    """What the altitude panel of a profile draws, in metres AMSL (EGM96) with terrain, above ground without.
+
+    Attributes
+    ----------
+    distance_m
+        float64 (j,): distances flown (3D, from the start of the line) of the cell samples: every ℓ/4 and at
+        each point of the line.
+    ground_m
+        float64 (j,): the ground the levels of the cell under the line stand on there (``terrain.high``; 0 over
+        flat ground and outside the box).
+    tops_m
+        float64 (j,): the obstacle top of that cell, metres above its ground (0: none).
+    surface_distance_m
+        float64 (i,): distances flown of the DEM samples (about half the DEM's node spacing apart, and at each
+        point); empty over flat ground.
+    surface_m
+        float64 (i,): the DEM surface there ([`Terrain.ground_at`][bvlos.ingest.terrain.Terrain], bilinear), NaN
+        where no DEM covers it.
+    altitude_m
+        float64 (k,): the altitude of each point of the line (``line.amsl`` with terrain).
+    """
+
+    distance_m: NDArray[np.float64]
+    ground_m: NDArray[np.float64]
+    tops_m: NDArray[np.float64]
+    surface_distance_m: NDArray[np.float64]
+    surface_m: NDArray[np.float64]
+    altitude_m: NDArray[np.float64]
+
+
+#: At most this many DEM samples along a profile (a longer route is sampled more coarsely).
+MAX_SURFACE_SAMPLES = 20_000
+
+
+def profile_ground(
+    line: FlownLine, grid: Grid, obstacles: NDArray[np.float64], terrain: Terrain | None = None
+) -> ProfileGround:
+    """The ground, obstacles and altitudes along ``line`` that [`profile_figure`][bvlos.export.maps.profile_figure]
+    draws ([`ProfileGround`][bvlos.export.maps.ProfileGround]).
+
+    Parameters
+    ----------
+    line
+        the flown line (``x, y`` in the grid's CRS, altitudes above ground; ``ground_amsl`` with terrain).
+    grid
+        the box.
+    obstacles
+        float (m, n): obstacle tops, metres above the ground of each cell.
+    terrain
+        the ground under the box, or None (flat: every height is above ground). A line without ``ground_amsl``
+        over terrain is taken to fly above the highest ground of the cell under each point.
+
+    Notes
+    -----
+    Cost: ``line.length_m / (ℓ/4)`` cell samples and at most
+    [`MAX_SURFACE_SAMPLES`][bvlos.export.maps.MAX_SURFACE_SAMPLES] DEM samples (one datum-free bilinear
+    interpolation each, after one CRS transformation per DEM).
+    """
+    d, xyz = _along(line, grid.cell_size / 4)
+    if terrain is None:
+        (tops,) = _cell_values(grid, xyz, obstacles)
+        empty = np.zeros(0)
+        return ProfileGround(d, np.zeros(d.size), tops, empty, empty, line.points[:, 2].astype(float))
+    tops, ground = _cell_values(grid, xyz, obstacles, terrain.high)
+    amsl = line.amsl
+    if amsl is None:
+        (under,) = _cell_values(grid, line.points, terrain.high)
+        amsl = line.points[:, 2] + under
+    resolution = terrain.resolution_m
+    if math.isfinite(resolution):
+        step = max(resolution / 2, line.length_m / MAX_SURFACE_SAMPLES)
+        d_surface, xyz_surface = _along(line, step)
+        surface = terrain.ground_at(xyz_surface[:, 0], xyz_surface[:, 1], grid.crs)
+    else:
+        d_surface, surface = np.zeros(0), np.zeros(0)
+    return ProfileGround(d, ground, tops, d_surface, surface, np.asarray(amsl, dtype=float))
+
+
+def hillshade(
+    elevation: NDArray[np.floating],
+    cell_size: float,
+    *,
+    azimuth_deg: float = 315.0,
+    altitude_deg: float = 45.0,
+) -> NDArray[np.float64]:
+    """The standard hillshade of a surface: the cosine of the angle between its normal and the sun, clipped at 0.
+
+    Parameters
+    ----------
+    elevation
+        float (m, n): heights, metres, on square cells of ``cell_size`` metres, row 0 the north row.
+    cell_size
+        the cells' side, metres.
+    azimuth_deg, altitude_deg
+        where the light comes from: clockwise from north, and above the horizon (315°, 45°: the north-west,
+        the cartographers' convention).
+
+    Returns
+    -------
+    float64 (m, n) in [0, 1]
+        ``(sin a - p·sin A·cos a - q·cos A·cos a) / sqrt(1 + p² + q²)`` with ``p``, ``q`` the slopes towards
+        the east and the north (central differences inside, one-sided at the edges), ``A`` the azimuth and
+        ``a`` the altitude: ``sin 45° ≈ 0.707`` on flat ground, 1 facing the sun, 0 in its shadow.
+    """
+    z = np.asarray(elevation, dtype=float)
+    if min(z.shape) < 2:
+        p = q = np.zeros(z.shape)
+    else:
+        dz_drow, dz_dcol = np.gradient(z, cell_size, cell_size)
+        p, q = dz_dcol, -dz_drow  # rows run south
+    az, alt = math.radians(azimuth_deg), math.radians(altitude_deg)
+    lit = math.sin(alt) - p * math.sin(az) * math.cos(alt) - q * math.cos(az) * math.cos(alt)
+    return np.asarray(np.clip(lit / np.sqrt(1.0 + p * p + q * q), 0.0, 1.0), dtype=np.float64)
+
+
+def terrain_surface(terrain: Terrain, grid: Grid) -> NDArray[np.float64]:
+    """float64 (m, n): the DEM surface at each cell centre, metres AMSL (EGM96); ``terrain.high`` where no DEM
+    surface is known (a terrain without surfaces, or outside them)."""
+    m, n = grid.shape
+    cols, rows = np.meshgrid(np.arange(n), np.arange(m))
+    x, y = grid.centre_of(cols, rows)
+    surface = terrain.ground_at(x, y, grid.crs) if terrain.surfaces else np.full((m, n), np.nan)
+    return np.where(np.isfinite(surface), surface, terrain.high)
+
+
+def _attribution(fig: Figure, text: str, *, top: bool = False) -> None:
+    """The data's credit line in small print at the right edge (bottom, or ``top``)."""
+    if text:
+        y, va = (0.995, "top") if top else (0.005, "bottom")
+        fig.text(0.995, y, text, fontsize=6, color="#404040", ha="right", va=va)
 
 
 def _cube_paths(rl: RouteLegs) -> list[NDArray[np.float64]]:
@@ -137,6 +298,8 @@ def overview_figure(
     missions: Sequence[Any] = (),
     title: str = "",
     note: str = "",
+    terrain: Terrain | None = None,
+    attribution: str = "",
 ) -> Figure:
     """The overview map (module docstring).
 
@@ -160,6 +323,13 @@ def overview_figure(
         every [`MissionResult`][bvlos.plan.results.MissionResult] (those without a flown line show their ends).
     title, note
         the title, and a line of small print under the map (sources, attribution).
+    terrain
+        the ground under the box: its hillshade ([`terrain_surface`][bvlos.export.maps.terrain_surface],
+        [`hillshade`][bvlos.export.maps.hillshade]) is drawn in translucent grey over the obstacles, under the
+        other layers; None over flat ground.
+    attribution
+        the terrain's credit line ([`bvlos.export.attribution`][bvlos.export.attribution]), printed at the top
+        right; ``""`` for none.
     """
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm, Normalize
@@ -180,6 +350,10 @@ def overview_figure(
     ax = fig.add_axes((left / fig_w, bottom / fig_h, map_w / fig_w, map_h / fig_h))
     extent = (xmin, xmax, ymin, ymax)
     ax.imshow(_grey_relief(obstacles, grid.cell_size), extent=extent, origin="upper", interpolation="nearest")
+    if terrain is not None:
+        shade = hillshade(terrain_surface(terrain, grid), grid.cell_size)
+        ax.imshow(shade, extent=extent, origin="upper", cmap="gray", vmin=0.0, vmax=1.0, alpha=HILLSHADE_ALPHA,
+                  interpolation="bilinear")  # fmt: skip
     pop = np.ma.masked_less_equal(np.asarray(population, dtype=float), 0)
     pop_norm = None
     if pop.count():
@@ -264,6 +438,8 @@ def overview_figure(
         Patch(facecolor=(0.89, 0.10, 0.11, 0.35), edgecolor="#b2182b", hatch="///", label="no-fly zone (as used)"),
         Patch(facecolor="#8c8c8c", label="obstacles (darker = taller)"),
     ]  # fmt: skip
+    if terrain is not None:
+        marks.append(Patch(facecolor="#b0b0b0", label="terrain (hillshade)"))
     tower_handles, _ = ax.get_legend_handles_labels()
     ax.legend(
         handles=handles + marks + tower_handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
@@ -287,12 +463,71 @@ def overview_figure(
     if note:
         text = textwrap.fill(note, width=int((fig_w - left - 0.2) * 20))
         fig.text(left / fig_w, 0.06 / fig_h, text, fontsize=6, color="#404040", ha="left", va="bottom")
+    _attribution(fig, attribution, top=True)
     return fig
 
 
 def _steps(ax: Axes, edges: NDArray[np.float64], values: NDArray[np.float64], **kwargs: Any) -> None:
     if values.size:
         ax.stairs(values, edges, **kwargs)
+
+
+def _flat_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGround, min_altitude_m: float) -> None:
+    """The altitude panel over flat ground: metres above ground."""
+    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    ax.fill_between(
+        ground.distance_m, 0, ground.tops_m, step="mid", color="#8c8c8c", alpha=0.8, linewidth=0,
+        label="obstacle tops below",
+    )  # fmt: skip
+    ax.plot(cum, line.points[:, 2], color="#08519c", linewidth=1.8, label="flown altitude")
+    wp = line.waypoint
+    ax.plot(cum[wp], line.points[wp, 2], "o", color="#08519c", markersize=3, label="waypoints")
+    ceiling = grid.levels * grid.cell_size
+    ax.axhline(ceiling, color="#e31a1c", linestyle=":", linewidth=1, label=f"ceiling {ceiling:g} m")
+    if min_altitude_m > 0:
+        ax.axhline(min_altitude_m, color="#ff7f00", linestyle=":", linewidth=1,
+                   label=f"minimum altitude {min_altitude_m:g} m")  # fmt: skip
+    ax.set_ylim(0, ceiling * 1.32)
+    ax.set_ylabel("metres above ground", fontsize=8)
+    ax.legend(fontsize=7, loc="upper center", ncol=5, frameon=False, handlelength=1.6, columnspacing=1.2)
+
+
+#: Labels of the terrain profile's curves (tests find the curves by them).
+SURFACE_LABEL = "terrain (DEM)"
+GROUND_LABEL = "highest ground per cell"
+
+
+def _terrain_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGround, min_altitude_m: float) -> None:
+    """The altitude panel over terrain: metres AMSL (EGM96), the terrain and the obstacles standing on it."""
+    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    d, base = ground.distance_m, ground.ground_m
+    ceiling = grid.levels * grid.cell_size
+    surface = ground.surface_m[np.isfinite(ground.surface_m)]
+    lo = min(float(base.min()), float(surface.min()) if surface.size else math.inf)
+    hi = max(float((base + ceiling).max()), float(ground.altitude_m.max()), float((base + ground.tops_m).max()))
+    span = max(hi - lo, ceiling)
+    bottom = lo - 0.08 * span
+    if ground.surface_m.size:
+        ax.fill_between(ground.surface_distance_m, bottom, ground.surface_m, color="#e3d3b5", linewidth=0)
+        ax.plot(ground.surface_distance_m, ground.surface_m, color="#a0784a", linewidth=0.9, label=SURFACE_LABEL)
+    else:
+        ax.fill_between(d, bottom, base, step="mid", color="#e3d3b5", linewidth=0)
+    ax.fill_between(
+        d, base, base + ground.tops_m, step="mid", color="#8c8c8c", alpha=0.8, linewidth=0,
+        label="obstacle tops below",
+    )  # fmt: skip
+    ax.step(d, base, where="mid", color="#5a3d1e", linewidth=1.0, label=GROUND_LABEL)
+    ax.plot(cum, ground.altitude_m, color="#08519c", linewidth=1.8, label="flown altitude")
+    wp = line.waypoint
+    ax.plot(cum[wp], ground.altitude_m[wp], "o", color="#08519c", markersize=3, label="waypoints")
+    ax.step(d, base + ceiling, where="mid", color="#e31a1c", linestyle=":", linewidth=1,
+            label=f"ceiling {ceiling:g} m above ground")  # fmt: skip
+    if min_altitude_m > 0:
+        ax.step(d, base + min_altitude_m, where="mid", color="#ff7f00", linestyle=":", linewidth=1,
+                label=f"minimum altitude {min_altitude_m:g} m above ground")  # fmt: skip
+    ax.set_ylim(bottom, hi + 0.45 * span)
+    ax.set_ylabel("metres AMSL (EGM96)", fontsize=8)
+    ax.legend(fontsize=7, loc="upper center", ncol=4, frameon=False, handlelength=1.6, columnspacing=1.2)
 
 
 def profile_figure(
@@ -303,8 +538,29 @@ def profile_figure(
     *,
     min_altitude_m: float = 0.0,
     flight_time_s: float | None = None,
+    terrain: Terrain | None = None,
+    attribution: str = "",
 ) -> Figure:
-    """The profile of one flown route (module docstring)."""
+    """The profile of one flown route (module docstring).
+
+    Parameters
+    ----------
+    rl
+        the route explained cube by cube ([`route_legs`][bvlos.export.vectors.route_legs]).
+    grid
+        the box.
+    obstacles
+        float (m, n): obstacle tops, metres above the ground of each cell.
+    tower_ids
+        int64 (towers,): the ``tower_id`` of each tower index.
+    min_altitude_m, flight_time_s
+        the minimum cruise altitude above ground (drawn when > 0), and the flight time for the title (or None).
+    terrain
+        the ground under the box: heights are then metres AMSL (EGM96), and the altitude panel draws what
+        [`profile_ground`][bvlos.export.maps.profile_ground] finds; None over flat ground.
+    attribution
+        the terrain's credit line, printed at the bottom right; ``""`` for none.
+    """
     from matplotlib.ticker import LogFormatterSciNotation
 
     result, line, prof = rl.result, rl.result.flown, rl.profile
@@ -313,22 +569,12 @@ def profile_figure(
     axes = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": [2.4, 1.1, 1.1, 1.1], "hspace": 0.12})
     fig.subplots_adjust(top=0.94, bottom=0.08, left=0.1, right=0.98)
     ax_alt, ax_link, ax_risk, ax_tower = axes
-    d_obs, tops = obstacle_tops(line, obstacles, grid, grid.cell_size / 4)
+    ground = profile_ground(line, grid, obstacles, terrain)
     cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
-    ax_alt.fill_between(
-        d_obs, 0, tops, step="mid", color="#8c8c8c", alpha=0.8, linewidth=0, label="obstacle tops below"
-    )
-    ax_alt.plot(cum, line.points[:, 2], color="#08519c", linewidth=1.8, label="flown altitude")
-    wp = line.waypoint
-    ax_alt.plot(cum[wp], line.points[wp, 2], "o", color="#08519c", markersize=3, label="waypoints")
-    ceiling = grid.levels * grid.cell_size
-    ax_alt.axhline(ceiling, color="#e31a1c", linestyle=":", linewidth=1, label=f"ceiling {ceiling:g} m")
-    if min_altitude_m > 0:
-        ax_alt.axhline(min_altitude_m, color="#ff7f00", linestyle=":", linewidth=1,
-                       label=f"minimum altitude {min_altitude_m:g} m")  # fmt: skip
-    ax_alt.set_ylim(0, ceiling * 1.32)
-    ax_alt.set_ylabel("metres above ground", fontsize=8)
-    ax_alt.legend(fontsize=7, loc="upper center", ncol=5, frameon=False, handlelength=1.6, columnspacing=1.2)
+    if terrain is None:
+        _flat_altitudes(ax_alt, line, grid, ground, min_altitude_m)
+    else:
+        _terrain_altitudes(ax_alt, line, grid, ground, min_altitude_m)
     edges = np.concatenate([prof.start_m, prof.end_m[-1:]]) if prof.start_m.size else np.zeros(1)
     _steps(ax_link, edges, prof.link, color="#1a9641", linewidth=1.4, baseline=None)
     ax_link.set_ylabel("link\nreliability L", fontsize=8)
@@ -376,6 +622,7 @@ def profile_figure(
         f"(dashed), {line.length_m:,.0f} m{time_text}",
         fontsize=9, loc="left",
     )  # fmt: skip
+    _attribution(fig, attribution)
     return fig
 
 

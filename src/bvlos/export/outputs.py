@@ -14,7 +14,7 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     zones.geojson           the no-fly zones as used (rules applied, buffered)
     obstacles.geojson       obstacle footprints with heights (when at most 20,000)
     layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers,
-                            risk_rate (with [risk])
+                            risk_rate (with [risk]), terrain (with [terrain]: highest and lowest ground, m AMSL)
     plans/<mission>.plan *  QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
     overview.png            the map of the area (and its routes)
     profiles/<mission>.png * altitude, link, ground risk and serving tower along each flown route
@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bvlos.export.attribution import terrain_attribution
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
@@ -80,7 +81,14 @@ RASTERS: dict[str, tuple[str, str, str, bool]] = {
     "coverage_towers": ("towers", "number of towers the cube can use", "nearest", True),
     "risk_rate": ("fatalities per flight hour", "expected fatalities per flight hour over the cube ([risk])",
                   "average", True),
+    "terrain": ("m", "band 1 the highest, band 2 the lowest terrain under the ground cell, metres AMSL (EGM96)",
+                "average", False),
 }  # fmt: skip
+#: The bands of ``layers/terrain.tif`` (with ``[terrain]``): their descriptions, the highest ground first.
+TERRAIN_BANDS = (
+    "highest ground: the highest terrain under the cell, metres AMSL (EGM96); the levels stand on it",
+    "lowest ground: the lowest terrain under the cell, metres AMSL (EGM96)",
+)
 
 
 def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
@@ -102,6 +110,9 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
     }
     if layers.risk_rate is not None:  # [risk]: expected fatalities per flight hour over each cube
         arrays["risk_rate"] = layers.risk_rate.astype(np.float32)
+    if layers.terrain is not None:  # [terrain]: band 1 highest, band 2 lowest ground
+        arrays["terrain"] = np.stack([layers.terrain.high, layers.terrain.low]).astype(np.float32)
+    sources = ", ".join(Path(p).name for p in layers.terrain.sources) if layers.terrain is not None else ""
     written = []
     for stem, values in arrays.items():
         units, meaning, resampling, per_level = RASTERS[stem]
@@ -111,6 +122,9 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
             descriptions, band_tags = level_descriptions(grid), level_tags(grid)
             if stem == "risk_rate":  # as bvlos.workflow.risk has always described its bands
                 descriptions = [f"{d}, {units}" for d in descriptions]
+        elif stem == "terrain":
+            descriptions, band_tags = list(TERRAIN_BANDS), [{"ground": "highest"}, {"ground": "lowest"}]
+            tags.update(vertical_datum="EGM96", sources=sources)
         else:
             descriptions, band_tags = [f"{stem}: {meaning}"], None
         path = folder / f"{stem}.tif"
@@ -170,12 +184,14 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
     from bvlos.export.maps import close, overview_figure, profile_figure, save_png
 
     layers, grid, area = part.layers, part.grid, part.area
+    terrain = layers.terrain
+    credit = terrain_attribution(terrain.sources) if terrain is not None else ""
     fig = overview_figure(
         grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
         towers=part.towers, zones=zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
         f"{len(part.towers)} towers",
-        note=_note(part),
+        note=_note(part), terrain=terrain, attribution=credit,
     )  # fmt: skip
     save_png(fig, tmp / "overview.png")
     close(fig)
@@ -187,7 +203,7 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         assert line is not None
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         fig = profile_figure(rl, grid, layers.obstacles, ids, min_altitude_m=area.flight.min_altitude_m,
-                             flight_time_s=time_s)  # fmt: skip
+                             flight_time_s=time_s, terrain=terrain, attribution=credit)  # fmt: skip
         save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png")
         close(fig)
 

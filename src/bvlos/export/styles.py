@@ -94,6 +94,7 @@ LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("population", "layers/population.tif", "residents per cell", ("Layers", "Ground risk"), False),
     LayerInfo("free", "layers/free.tif", "free cubes", ("Layers", "Free & no-fly"), False, True),
     LayerInfo("nofly_levels", "layers/nofly_levels.tif", "no-fly cubes", ("Layers", "Free & no-fly"), False, True),
+    LayerInfo("terrain", "layers/terrain.tif", "highest ground (m AMSL, EGM96)", ("Layers", "Terrain"), True),
 )
 LAYER_BY_KEY = {info.key: info for info in LAYERS}
 
@@ -105,6 +106,7 @@ RAMPS: dict[str, tuple[str, ...]] = {
     "coverage_towers": ("#deebf7", "#9ecae1", "#4292c6", "#08519c", "#08306b"),
     "risk": ("#ffffcc", "#fed976", "#fd8d3c", "#e31a1c", "#800026"),
     "population": ("#efedf5", "#bcbddc", "#9e9ac8", "#756bb1", "#54278f"),
+    "terrain": ("#3a7d44", "#a6c964", "#f1e3a0", "#c8a46e", "#8c6239", "#f2f2f2"),  # lowland green to summit white
 }
 LAYER_OPACITY = {"obstacles": 0.9, "coverage": 0.75, "coverage_towers": 0.8, "risk": 0.8, "population": 0.8}
 MASKS = {  # key: (colour of value 1, alpha 0..255, label of 0, label of 1)
@@ -153,6 +155,8 @@ def unit_label(key: str, value: float) -> str:
     if key == "coverage_towers":
         n = int(round(value))
         return f"{n} tower" + ("" if n == 1 else "s")
+    if key == "terrain":
+        return f"{value:g} m AMSL"
     raise ValueError(f"no units for layer {key!r}")
 
 

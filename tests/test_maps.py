@@ -1,0 +1,318 @@
+"""The pictures and rasters of a run over terrain (bvlos.export.maps, .attribution, the terrain raster of
+bvlos.export.outputs): the hillshade and the profile's ground against hand values on planes, the credit lines, and a
+whole output folder over a synthetic cone hill (the planner's terrain is put in with ``dataclasses.replace``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+from affine import Affine
+from matplotlib.image import imread
+from pyproj import CRS
+
+import bvlos
+from bvlos.export.attribution import dem_credit, terrain_attribution
+from bvlos.export.maps import (
+    GROUND_LABEL,
+    SURFACE_LABEL,
+    close,
+    hillshade,
+    overview_figure,
+    profile_figure,
+    profile_ground,
+    terrain_surface,
+)
+from bvlos.export.vectors import route_legs
+from bvlos.grid import Grid
+from bvlos.ingest.terrain import DemSurface, Terrain
+from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, FlownLine
+from conftest import OK_MISSION, SMALL_CELL, SMALL_CRS, SMALL_SIDE, SMALL_X0, SMALL_Y0, SMALL_Y1, write_small_area
+
+GRID = Grid(CRS.from_user_input(SMALL_CRS), (SMALL_X0, SMALL_Y0, SMALL_X0 + SMALL_SIDE, SMALL_Y1), SMALL_CELL, 4)
+NODE = 5.0  # DEM node spacing, metres
+
+
+def dem_nodes(height_of) -> DemSurface:
+    """A DEM in the grid's CRS with nodes every 5 m, two nodes beyond the box on every side; heights
+    ``height_of(x, y)`` at the nodes."""
+    side = int(SMALL_SIDE / NODE) + 4
+    transform = Affine(NODE, 0.0, SMALL_X0 - 2 * NODE, 0.0, -NODE, SMALL_Y1 + 2 * NODE)
+    c, r = np.meshgrid(np.arange(side) + 0.5, np.arange(side) + 0.5)
+    x, y = transform * (c, r)
+    return DemSurface(np.asarray(height_of(x, y), dtype=float), transform, GRID.crs.to_wkt(), NODE)
+
+
+def plane_terrain() -> Terrain:
+    """Ground rising 0.2 m per metre to the east: 100 m AMSL at the box's west edge. A cell of column c spans
+    100 + 2c (west edge) to 102 + 2c m (east edge)."""
+    surface = dem_nodes(lambda x, y: 100.0 + 0.2 * (x - SMALL_X0) + 0.0 * y)
+    cols = np.tile(np.arange(GRID.width, dtype=float), (GRID.height, 1))
+    return Terrain(102.0 + 2 * cols, 100.0 + 2 * cols, ("dem/N43E007.hgt",), ("egm96",), (surface,))
+
+
+def cone_terrain() -> Terrain:
+    """A cone hill on a 40 m plain: top 160 m AMSL over the centre of cell (8, 4), flanks falling 0.8 m per metre;
+    heights rounded to 1/8 m (exact in float32). High and low of each cell from 5 × 5 samples of it."""
+    cx, cy = GRID.centre_of(8, 4)
+
+    def cone(x, y):
+        return np.round((40.0 + np.maximum(0.0, 120.0 - 0.8 * np.hypot(x - cx, y - cy))) * 8) / 8
+
+    surface = dem_nodes(cone)
+    cols, rows = np.meshgrid(np.arange(GRID.width), np.arange(GRID.height))
+    offsets = np.linspace(0.0, SMALL_CELL, 5)
+    x = SMALL_X0 + cols[..., None, None] * SMALL_CELL + offsets[None, None, :, None]
+    y = SMALL_Y1 - (rows[..., None, None] + 1) * SMALL_CELL + offsets[None, None, None, :]
+    heights = surface.sample(*np.broadcast_arrays(x, y), GRID.crs)
+    high, low = heights.max(axis=(2, 3)), heights.min(axis=(2, 3))
+    return Terrain(high, low, ("srtm3_N43E007.hgt.zip",), ("egm96",), (surface,))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# hillshade
+
+
+def test_hillshade_of_a_tilted_plane_is_the_hand_value() -> None:
+    # z = 0.5 m/m towards the east + 0.25 m/m towards the north (row 0 is the north row: north = -row·ℓ).
+    # Light from azimuth 315°, 45° high: (sin 45° - p·sin 315°·cos 45° - q·cos 315°·cos 45°) / sqrt(1 + p² + q²)
+    # = (0.707107 + 0.5·0.5 - 0.25·0.5) / sqrt(1.3125) = 0.832107 / 1.145644 = 0.726322.
+    rows, cols = np.mgrid[0:6, 0:7].astype(float)
+    plane = 0.5 * cols * 10.0 + 0.25 * (-rows * 10.0)
+    shade = hillshade(plane, 10.0)
+    assert shade.shape == (6, 7)
+    np.testing.assert_allclose(shade[1:-1, 1:-1], 0.726322, atol=1e-6)
+    # flat ground: sin 45°; a slope facing the south-east away from the light, (p, q) = (-2, 2): in shadow
+    np.testing.assert_allclose(hillshade(np.zeros((4, 4)), 10.0), math.sqrt(0.5), atol=1e-12)
+    away = -2.0 * cols * 10.0 + 2.0 * (-rows * 10.0)
+    assert np.all(hillshade(away, 10.0)[1:-1, 1:-1] == 0.0)
+    # a slope rising to the east (facing west) is lit more than one rising to the west (facing east)
+    assert hillshade(cols * 10.0, 10.0)[2, 2] > hillshade(-cols * 10.0, 10.0)[2, 2]
+
+
+def test_terrain_surface_is_the_dem_at_the_cell_centres() -> None:
+    surface = terrain_surface(plane_terrain(), GRID)
+    np.testing.assert_allclose(surface[3], 101.0 + 2.0 * np.arange(GRID.width), atol=1e-9)  # 100 + 0.2·(10c + 5)
+    bare = dataclasses.replace(plane_terrain(), surfaces=())  # no DEM surface: the highest ground of each cell
+    np.testing.assert_array_equal(terrain_surface(bare, GRID), bare.high)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the profile's ground
+
+
+def straight_line(ground_amsl: np.ndarray | None) -> FlownLine:
+    """Take off at the centre of cell (2, 3) up to 30 m, fly east to cell (8, 3), land: 30 + 60 + 30 = 120 m."""
+    x_s, y = GRID.centre_of(2, 3)
+    x_g, _ = GRID.centre_of(8, 3)
+    points = np.array([[x_s, y, 0.0], [x_s, y, 30.0], [x_g, y, 30.0], [x_g, y, 0.0]])
+    return FlownLine(
+        points, np.ones(4, bool), np.array([TAKEOFF, CRUISE, LANDING]), np.zeros(3, np.int64), 0.0, 0.0,
+        None, ground_amsl,  # type: ignore[arg-type]  # no cost: the profile's ground does not read it
+    )  # fmt: skip
+
+
+def test_profile_ground_on_a_plane_is_the_hand_values() -> None:
+    obstacles = np.zeros(GRID.shape)
+    obstacles[3, 5] = 25.0  # a 25 m building on the route, cell (5, 3)
+    # the planner's ground: the terrain at the start (x = 385025: 105 m) and the goal (385085: 117 m), the highest
+    # ground of the cell of the cruise points (columns 2 and 8: 106 and 118 m)
+    line = straight_line(np.array([105.0, 106.0, 118.0, 117.0]))
+    g = profile_ground(line, GRID, obstacles, plane_terrain())
+    np.testing.assert_array_equal(g.altitude_m, [105.0, 136.0, 148.0, 117.0])
+    # the DEM every 2.5 m (half the node spacing) and at the points; x = 385025 + (d - 30) during the cruise
+    np.testing.assert_allclose(np.diff(g.surface_distance_m), 2.5)
+    assert g.surface_distance_m[0] == 0.0 and g.surface_distance_m[-1] == 120.0
+    d = g.surface_distance_m
+    expected = np.where(d <= 30, 105.0, np.where(d >= 90, 117.0, 105.0 + 0.2 * (d - 30)))
+    np.testing.assert_allclose(g.surface_m, expected, atol=1e-9)
+    # the cells every 2.5 m (ℓ/4): the highest ground 102 + 2c of the column under the line, the building on it
+    at = {float(k): (ground, top) for k, ground, top in zip(g.distance_m, g.ground_m, g.tops_m, strict=True)}
+    assert at[0.0] == (106.0, 0.0) and at[30.0] == (106.0, 0.0)  # take-off column: cell 2
+    assert at[50.0] == (110.0, 0.0)  # x = 385045: cell 4
+    assert at[60.0] == (112.0, 25.0)  # x = 385055: cell 5, the building
+    assert at[120.0] == (118.0, 0.0)
+    # without the planner's ground: the highest ground of each point's cell
+    assert np.array_equal(profile_ground(straight_line(None), GRID, obstacles, plane_terrain()).altitude_m,
+                          [106.0, 136.0, 148.0, 118.0])  # fmt: skip
+
+
+def test_profile_ground_over_flat_ground_is_above_ground() -> None:
+    obstacles = np.zeros(GRID.shape)
+    obstacles[3, 5] = 25.0
+    g = profile_ground(straight_line(None), GRID, obstacles)
+    np.testing.assert_array_equal(g.altitude_m, [0.0, 30.0, 30.0, 0.0])
+    assert g.surface_m.size == 0 and not g.ground_m.any() and g.tops_m.max() == 25.0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# credits
+
+
+@pytest.mark.parametrize(
+    ("name", "credit"),
+    [
+        ("monaco/srtm3_N43E007.hgt.zip", "SRTM3 (NASA/USGS)"),
+        ("N43E007.hgt", "SRTM (NASA/USGS)"),
+        ("srtm1_N60E024.tif", "SRTM1 (NASA/USGS)"),
+        ("helsinki/nls_dem10m_L4133C_2013.xyz.gz", "© National Land Survey of Finland, 10 m DEM (CC BY 4.0)"),
+        ("helsinki/nls_dem10m_L4133C_2013_epsg3067.tif", "© National Land Survey of Finland, 10 m DEM (CC BY 4.0)"),
+        ("dem/lidar_tile.tif", "lidar_tile.tif"),
+    ],
+)
+def test_dem_credit_from_the_file_name(name: str, credit: str) -> None:
+    assert dem_credit(name) == credit
+
+
+def test_terrain_attribution_names_each_source_once() -> None:
+    assert terrain_attribution(["a/N43E007.hgt", "b/N43E008.hgt", "x.tif"]) == "Terrain: SRTM (NASA/USGS); x.tif"
+    assert terrain_attribution([]) == ""
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the figures and a whole output folder over terrain
+
+
+@pytest.fixture(scope="module")
+def small_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan:
+    area = write_small_area(
+        tmp_path_factory.mktemp("maps") / "src", [OK_MISSION], extra='[flight]\npreset = "operational"\n'
+    )
+    plan = bvlos.plan_area(area)
+    assert plan.area_layers.grid == GRID
+    return plan
+
+
+def over_terrain(plan: bvlos.AreaPlan, terrain: Terrain) -> bvlos.AreaPlan:
+    """The plan with ``terrain`` under its layers and its flown lines (the planner's ground: the terrain at the
+    ends, the highest ground of the cell of the other points)."""
+    grid = plan.area_layers.grid
+    results = []
+    for result in plan.planning.results:
+        line = result.flown
+        if line is not None:
+            col, row = grid.cell_of(line.points[:, 0], line.points[:, 1])
+            ground = terrain.high[row, col]
+            ground[[0, -1]] = terrain.ground_at(line.points[[0, -1], 0], line.points[[0, -1], 1], grid.crs)
+            result = dataclasses.replace(result, flown=dataclasses.replace(line, ground_amsl=ground))
+        results.append(result)
+    layers = dataclasses.replace(plan.area_layers.layers, terrain=terrain)
+    return dataclasses.replace(
+        plan,
+        area_layers=dataclasses.replace(plan.area_layers, layers=layers),
+        planning=dataclasses.replace(plan.planning, results=tuple(results)),
+    )
+
+
+def test_profile_figure_draws_the_terrain_in_amsl(small_plan: bvlos.AreaPlan) -> None:
+    plan = over_terrain(small_plan, plane_terrain())
+    part = plan.area_layers
+    (rl,) = route_legs(list(plan.planning.results), part.cube_towers, 1.0 - part.layers.risk, GRID.cell_size)
+    line = rl.result.flown
+    assert line is not None and line.amsl is not None
+    ids = part.towers.table["tower_id"].to_numpy()
+    credit = terrain_attribution(part.layers.terrain.sources)
+    fig = profile_figure(rl, GRID, part.layers.obstacles, ids, min_altitude_m=30.0, terrain=part.layers.terrain,
+                         attribution=credit)  # fmt: skip
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "metres AMSL (EGM96)"
+    drawn = {ln.get_label(): ln for ln in ax.get_lines()}
+    g = profile_ground(line, GRID, part.layers.obstacles, part.layers.terrain)
+    surface = drawn[SURFACE_LABEL]
+    np.testing.assert_array_equal(surface.get_xdata(), g.surface_distance_m)
+    np.testing.assert_array_equal(surface.get_ydata(), g.surface_m)
+    # the route flies along row 3 from cell 3 to cell 13: the plane 100 + 0.2 (x - x0) under it
+    assert float(np.min(g.surface_m)) == pytest.approx(100 + 0.2 * 35, abs=1e-9)
+    assert float(np.max(g.surface_m)) == pytest.approx(100 + 0.2 * 135, abs=1e-9)
+    np.testing.assert_array_equal(drawn[GROUND_LABEL].get_ydata(), g.ground_m)
+    np.testing.assert_array_equal(drawn["flown altitude"].get_ydata(), line.amsl)
+    assert set(np.unique(g.ground_m)) <= {102.0 + 2 * c for c in range(3, 14)}
+    assert ax.get_ylim()[0] < float(np.min(g.surface_m)) and ax.get_ylim()[1] > float(line.amsl.max())
+    assert [t.get_text() for t in fig.texts] == ["Terrain: SRTM (NASA/USGS)"]
+    close(fig)
+    flat = profile_figure(rl, GRID, part.layers.obstacles, ids)  # without terrain: above ground, no credit
+    assert flat.axes[0].get_ylabel() == "metres above ground" and not flat.texts
+    close(flat)
+
+
+def test_overview_has_a_hillshade_and_the_credit(small_plan: bvlos.AreaPlan) -> None:
+    part = small_plan.area_layers
+    layers = part.layers
+    common = dict(
+        obstacles=layers.obstacles, nofly=layers.nofly.any(axis=0), population=layers.population, towers=part.towers
+    )
+    flat = overview_figure(GRID, **common)
+    hilly = overview_figure(GRID, **common, terrain=plane_terrain(), attribution="Terrain: SRTM (NASA/USGS)")
+    assert len(hilly.axes[0].images) == len(flat.axes[0].images) + 1
+    shade = np.asarray(hilly.axes[0].images[1].get_array())
+    # the plane rises 0.2 m/m to the east: (sin 45° + 0.2·sin 45°·cos 45°) / sqrt(1.04) = 0.807107 / 1.019804 = 0.791433
+    np.testing.assert_allclose(shade, 0.791433, atol=1e-6)
+    assert [t.get_text() for t in hilly.texts] == ["Terrain: SRTM (NASA/USGS)"] and not flat.texts
+    close(flat)
+    close(hilly)
+
+
+@pytest.fixture(scope="module")
+def cone_out(small_plan: bvlos.AreaPlan, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Terrain]:
+    terrain = cone_terrain()
+    out = tmp_path_factory.mktemp("cone") / "out"
+    bvlos.write_outputs(over_terrain(small_plan, terrain), out)
+    return out, terrain
+
+
+def test_terrain_raster_holds_the_highest_and_lowest_ground(cone_out: tuple[Path, Terrain]) -> None:
+    out, terrain = cone_out
+    with rasterio.open(out / "layers" / "terrain.tif") as src, rasterio.open(out / "layers" / "obstacles.tif") as ref:
+        assert src.count == 2 and src.dtypes == ("float32", "float32") and src.nodata is None
+        assert src.crs == ref.crs and src.transform == ref.transform and src.shape == ref.shape
+        high, low = src.read(1), src.read(2)
+        assert [d.split(":")[0] for d in src.descriptions] == ["highest ground", "lowest ground"]
+        assert src.units == ("m", "m")
+        tags = src.tags()
+    np.testing.assert_array_equal(high.astype(float), terrain.high)  # heights in 1/8 m: exact in float32
+    np.testing.assert_array_equal(low.astype(float), terrain.low)
+    # the top: the cell centre, amid four nodes 2.5 m off in x and y, each 160 - 0.8·3.536 = 157.17 -> 157.125 m
+    assert high.max() == 157.125 and low.min() == 40.0
+    assert tags["vertical_datum"] == "EGM96" and tags["sources"] == "srtm3_N43E007.hgt.zip"
+    assert tags["layer"] == "terrain" and tags["units"] == "m"
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert "layers/terrain.tif" in manifest["outputs"] and "layers/terrain.qml" in manifest["outputs"]
+
+
+def test_pictures_over_the_cone(cone_out: tuple[Path, Terrain]) -> None:
+    out, _ = cone_out
+    for png in (out / "overview.png", out / "profiles" / "along-row-3.png"):
+        img = imread(png)[:, :, :3]
+        assert (img.max(axis=2) < 0.1).mean() < 0.05  # not black
+
+
+def test_no_terrain_raster_over_flat_ground(small_plan: bvlos.AreaPlan, tmp_path: Path) -> None:
+    from bvlos.export.outputs import write_layers
+
+    written = write_layers(tmp_path / "layers", small_plan)
+    assert "terrain.tif" not in {p.name for p in written}
+    hilly = write_layers(tmp_path / "hilly", over_terrain(small_plan, cone_terrain()))
+    assert {p.name for p in hilly} - {p.name for p in written} == {"terrain.tif"}
+
+
+def test_pyqgis_opens_the_terrain_layer(cone_out: tuple[Path, Terrain]) -> None:
+    """The folder over the cone, opened by PyQGIS (skipped where the system python has no PyQGIS): the terrain layer
+    loads, is valid, and is drawn by the pseudocolour ramp on band 1 over the data's range."""
+    from test_qgis import run_checker
+
+    out, terrain = cone_out
+    report = run_checker(out, "--crs", "EPSG:32635", "--render", str(out.parent / "png"))
+    entry = report["layers"]["layers/terrain.tif"]
+    assert entry["valid"] and entry["qml"]["loaded"] and entry["group"] == "Layers"
+    style = entry["style"]
+    assert style["renderer"] == "QgsSingleBandPseudoColorRenderer" and style["band"] == 1 and style["bands"] == 2
+    # range_stops(40, 157.125): steps of 25 m from 25 to 175 m
+    assert (style["min"], style["max"], style["ramp_items"]) == (25.0, 175.0, 7)
+    assert style["min"] <= terrain.high.min() and style["max"] >= terrain.high.max()
+    assert style["labels"][0] == "25 m AMSL"
+    assert report["renders"]["terrain"]["drawn"] > 0.5 and report["renders"]["terrain"]["black"] < 0.05
