@@ -35,6 +35,13 @@ level of the column could take the tower in one of its two states (LoS or NLoS p
 ray [`bvlos.model.viewshed.visible_altitude`][bvlos.model.viewshed.visible_altitude] uses for that cell (same rays, same
 arithmetic, so the same answers; the walk stops once the ray is blocked above the ceiling).
 
+Over terrain (``terrain=``, [`bvlos.model.terrain_link`][bvlos.model.terrain_link]) a pair's height difference
+adds the cube's ground minus the tower's, and the bounds take the best over the range of that offset (from the
+lowest to the highest ground of the box, per tower ground), so they stay exact upper bounds, only looser. A pair
+that could enter is tested against the terrain once per (ground cell, tower), as under the obstacle layer; a
+blocked ray puts it in the NLoS state, which only lowers its power, so the bounds still hold. With no terrain
+every offset is 0.0 and the arithmetic is that of flat ground bit for bit.
+
 Memory and cost
 ---------------
 The result holds 12 bytes per pair (int32 tower, float32 L and P̄_r; 13 with the ``clear`` flags under
@@ -67,9 +74,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import PhysicalLink
+from bvlos.errors import InputError
 from bvlos.model.enumeration import enumerate_pairs, obstacle_layer
 from bvlos.model.propagation import free_space_path_loss_db, itu_los_table
 from bvlos.model.radio import check_towers, physical_link
+from bvlos.model.terrain_link import LinkTerrain, terrain_altitude
 from bvlos.model.transmitters import Transmitters
 
 log = logging.getLogger(__name__)
@@ -105,8 +114,9 @@ _RAD2DEG = 180.0 / math.pi
     _SCALE,
     _SIG_L,
     _SIG_N,
+    _TERRAIN,
     _N_PRM,
-) = range(22)
+) = range(23)
 _LOS_MODES = {"itu_p1410": 0, "al_hourani": 1, "obstacles": 2}
 _REL_MODES = {"shadowing": 0, "logistic": 1, "normalised": 2}
 
@@ -194,7 +204,9 @@ def _budget(prm, g2, ground, alt, dh, gain, fspl0, itu, hg, z, clear):
         a = prm[_SA]
         p = 1.0 / (1.0 + a * math.exp(-prm[_SB] * (theta - a)))
     else:
-        p = 1.0 if clear else 0.0
+        p = 1.0
+    if not clear:  # blocked by the obstacle layer or the terrain: the NLoS state
+        p = 0.0
     power = p * p_l + (1.0 - p) * p_n
     return p, p_l, p_n, power, slant
 
@@ -288,11 +300,13 @@ def _altitude(padded, m, n, cell_size, col, row, h_a, radius, tx, ty, a_max):
 
 
 @numba.njit(cache=True)
-def _bounds(prm, h, n_bins, bin_w, g_gain, g_fspl0, g_height, g_hgrp, itu_max, per_group):
+def _bounds(prm, h, n_bins, bin_w, g_gain, g_fspl0, g_height, g_hgrp, g_off_lo, g_off_hi, itu_max, per_group):
     """Upper bounds of the expected power of a transmitter at a ground distance in [j·bin_w, (j+1)·bin_w).
 
     float64 (G, h, n_bins) per distinct transmitter when ``per_group``, else (1, h, n_bins): the maximum
-    over them. The last bin reaches to infinity.
+    over them. The last bin reaches to infinity. Over terrain the height difference of a level is
+    ``z·ℓ - h_g + δ`` for any ``δ`` in ``[g_off_lo, g_off_hi]`` (the cube's ground minus the tower's): the bounds
+    take the best over that range (both 0 over flat ground).
     """
     out = np.full((g_gain.size if per_group else 1, h, n_bins), -np.inf)
     tilt = prm[_TILT]
@@ -303,13 +317,20 @@ def _bounds(prm, h, n_bins, bin_w, g_gain, g_fspl0, g_height, g_hgrp, itu_max, p
             d_hi = np.inf if j == n_bins - 1 else (j + 1) * bin_w
             for g in range(g_gain.size):
                 dh = alt - g_height[g]
-                slant = math.sqrt(d_lo * d_lo + dh * dh)
+                dh_lo = dh + g_off_lo[g]
+                dh_hi = dh + g_off_hi[g]
+                # the smallest |Δh| of the range: 0 when it changes sign
+                ah = 0.0 if dh_lo <= 0.0 <= dh_hi else min(abs(dh_lo), abs(dh_hi))
+                slant = math.sqrt(d_lo * d_lo + ah * ah)
                 d = slant if slant > 1.0 else 1.0
                 base = g_gain[g] - (g_fspl0[g] + prm[_TEN_N] * math.log10(d))
                 if prm[_PATTERN] > 0:
-                    phi_a = -math.atan2(dh, d_lo) * _RAD2DEG
-                    phi_b = -math.atan2(dh, d_hi) * _RAD2DEG
-                    lo, hi = min(phi_a, phi_b), max(phi_a, phi_b)
+                    # the depression angle is monotone in Δh and in the ground distance: extremes at the corners
+                    phi_a = -math.atan2(dh_lo, d_lo) * _RAD2DEG
+                    phi_b = -math.atan2(dh_lo, d_hi) * _RAD2DEG
+                    phi_c = -math.atan2(dh_hi, d_lo) * _RAD2DEG
+                    phi_d = -math.atan2(dh_hi, d_hi) * _RAD2DEG
+                    lo, hi = min(phi_a, phi_b, phi_c, phi_d), max(phi_a, phi_b, phi_c, phi_d)
                     phi = min(max(tilt, lo), hi)
                     x = 12.0 * ((phi - tilt) / prm[_BW]) ** 2
                     base -= x if x < prm[_SLA] else prm[_SLA]
@@ -319,7 +340,7 @@ def _bounds(prm, h, n_bins, bin_w, g_gain, g_fspl0, g_height, g_hgrp, itu_max, p
                     p = row[min(int(math.floor(d_lo * prm[_CKM])), row.size - 1)]
                 elif los == 1:
                     if prm[_ANT_REF] > 0:
-                        theta = abs(math.atan2(dh, d_lo) * _RAD2DEG)
+                        theta = max(abs(math.atan2(dh_lo, d_lo) * _RAD2DEG), abs(math.atan2(dh_hi, d_lo) * _RAD2DEG))
                     else:
                         theta = math.atan2(alt, d_lo) * _RAD2DEG
                     a = prm[_SA]
@@ -422,19 +443,43 @@ def _weakest(bp, bt, c, z, k):
 
 
 @numba.njit(cache=True, inline="always")
+def _rays_clear(
+    obstacles, use_terrain, a_min, t_min, target, padded, m, n, ell, tcol, trow, h_a, radius, x, y, top, surface, pad
+):  # fmt: skip
+    """(clear, a_min, t_min): whether the ray from the antenna (``h_a`` m, AMSL over terrain) to the cube centre at
+    ``target`` clears the obstacle layer (its viewshed altitude ``a_min``) and the terrain (``t_min``), each computed
+    when first needed (NaN until then) and returned for the other levels of the column."""
+    clear = True
+    if obstacles:
+        if np.isnan(a_min):  # over terrain ``padded`` holds the obstacle tops in m AMSL
+            a_min = _altitude(padded, m, n, ell, tcol, trow, h_a, radius, x, y, top)
+        clear = target >= a_min
+    if clear and use_terrain:
+        if np.isnan(t_min):
+            t_min = terrain_altitude(surface, pad, tcol, trow, h_a, x, y, top)
+        clear = target >= t_min
+    return clear, a_min, t_min
+
+
+@numba.njit(cache=True, inline="always")
 def _column(
     c, x, y, count, lt, ld, m, n, h, k, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
-    gbin_w, padded, vs_radius, active, cell_active, slots,
+    gbin_w, padded, vs_radius, active, cell_active, slots, ter,
 ):  # fmt: skip
     """The cubes above ground cell c = (x, y) of the tile against the ``count`` towers of a ring, nearest first.
 
     Returns the link budgets evaluated and the cubes found done (no later tower can enter them). Inlined
     into `_tile` (at most 30 arguments: Python passes more as ``*args``, which numba cannot inline).
+    ``ter`` = (ground (m·n,), tower ground (T,), surface (rows, cols), pad): the terrain, zeros over flat ground.
     """
     cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws = slots
+    ground_amsl, tower_ground, surface, pad = ter
     ell = prm[_ELL]
     max_range = prm[_MAX_RANGE]
     obstacles = prm[_LOS] == 2
+    use_terrain = prm[_TERRAIN] > 0
+    gc = ground_amsl[y * n + x]  # the ground of this column, m AMSL (0 over flat ground)
+    top = gc + h * ell  # the column's top level, m AMSL
     n_gbins = gb.shape[1]
     n_bins = bstar.shape[0]
     evaluations = 0
@@ -451,6 +496,8 @@ def _column(
         tg = tgrp[t]
         jb = min(int(ground / gbin_w), n_gbins - 1)
         a_min = np.nan  # the viewshed altitude A of this (ground cell, tower), when first needed
+        t_min = np.nan  # the altitude the ray clears the terrain at, m AMSL, when first needed
+        offset = gc - tower_ground[t]  # Δh = z·ℓ - h_t + offset (0 over flat ground)
         for z in range(h):
             if not active[c, z]:
                 continue
@@ -463,20 +510,22 @@ def _column(
             if not in_range or gb[tg, jb, z] < need:
                 continue
             alt = (z + 1) * ell
-            dh = alt - height[t]
+            dh = (alt - height[t]) + offset
             evaluations += 1
             p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, True)
-            if obstacles:
-                # the two states: line of sight (p = 1, the budget above) or not (p = 0, power p_n);
-                # the viewshed decides only when one of them could enter
+            if obstacles or use_terrain:
+                # the two states: as computed (line of sight with probability p; p = 1 under the obstacle layer) or
+                # blocked (p = 0, power p_n); the rays decide only when one of them could enter
                 full = cnt[c, z] == k
-                los_in = _usable(prm, 1.0, p_l, ground) and (not full or _better(p_l, t, wp[c, z], wt[c, z]))
+                in_a = _usable(prm, p, power, ground) and (not full or _better(power, t, wp[c, z], wt[c, z]))
                 nlos_in = _usable(prm, 0.0, p_n, ground) and (not full or _better(p_n, t, wp[c, z], wt[c, z]))
-                if not (los_in or nlos_in):
+                if not (in_a or nlos_in):
                     continue
-                if np.isnan(a_min):
-                    a_min = _altitude(padded, m, n, ell, tcol[t], trow[t], height[t], vs_radius[t], x, y, h * ell)
-                if not alt >= a_min:
+                clear, a_min, t_min = _rays_clear(
+                    obstacles, use_terrain, a_min, t_min, alt + gc, padded, m, n, ell, tcol[t], trow[t],
+                    height[t] + tower_ground[t], vs_radius[t], x, y, top, surface, pad,
+                )  # fmt: skip
+                if not clear:
                     p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, False)
             if not _usable(prm, p, power, ground):
                 continue
@@ -527,7 +576,7 @@ def _write_tile(x0, y0, nx, nc, n, h, k, mn, prm, slots, out_count, out_tower, o
 def _tile(
     x0, y0, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
     gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
-    out_count, out_tower, out_link, out_power, out_clear, lt, ld,
+    out_count, out_tower, out_link, out_power, out_clear, lt, ld, ter,
 ):  # fmt: skip
     """The k strongest towers of every cube of one tile; returns the link budgets evaluated.
 
@@ -558,7 +607,7 @@ def _tile(
                 continue
             e, done = _column(
                 c, x0 + c % nx, y0 + c // nx, count, lt, ld, m, n, h, k, prm, tcol, trow, gain, fspl0, height, hgrp,
-                itu, bstar, bin_w, tgrp, gb, gbin_w, padded, vs_radius, active, cell_active, slots,
+                itu, bstar, bin_w, tgrp, gb, gbin_w, padded, vs_radius, active, cell_active, slots, ter,
             )  # fmt: skip
             evaluations += e
             n_active -= done
@@ -573,7 +622,7 @@ def _tile(
 def _run(
     tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w,
     bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
-    out_count, out_tower, out_link, out_power, out_clear,
+    out_count, out_tower, out_link, out_power, out_clear, ter,
 ):  # fmt: skip
     """Every tile, in parallel (a tile writes only its own cubes); returns the link budgets evaluated."""
     tiles_x = -(-n // tile)
@@ -585,7 +634,7 @@ def _run(
         evaluations += _tile(
             (i % tiles_x) * tile, (i // tiles_x) * tile, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0,
             height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d,
-            padded, vs_radius, out_count, out_tower, out_link, out_power, out_clear, lt, ld,
+            padded, vs_radius, out_count, out_tower, out_link, out_power, out_clear, lt, ld, ter,
         )  # fmt: skip
     return evaluations
 
@@ -657,16 +706,23 @@ def _itu_tables(
 _GROUP_TABLE = 1 << 23
 
 
-def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max):  # type: ignore[no-untyped-def]
+def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max, tground, ground_range):  # type: ignore[no-untyped-def]
     """The bounds of the stopping rule and of the per-pair screen.
+
+    ``tground`` float64 (T,): the ground under each antenna, m AMSL; ``ground_range`` (lowest, highest) ground of the
+    box's columns, m AMSL (all zeros over flat ground).
 
     Returns ``bin_w``, ``bstar`` (float64 (n_bins, h): the largest power of any transmitter at a ground
     distance ≥ j·bin_w), the transmitter group of each tower (int64 (T,)), ``gb`` (float32 (G, n_g, h):
     the largest power of group g in each bin of ``gbin_w`` metres, rounded up) and ``gbin_w``.
     """
-    keys = np.stack([gain, fspl0, height, hgrp.astype(float)], axis=1)
+    keys = np.stack([gain, fspl0, height, hgrp.astype(float), tground], axis=1)
     uniq, tgrp = np.unique(keys, axis=0, return_inverse=True)
-    g_args = (uniq[:, 0].copy(), uniq[:, 1].copy(), uniq[:, 2].copy(), uniq[:, 3].astype(np.int64), itu_max)
+    off_lo = ground_range[0] - uniq[:, 4]
+    off_hi = ground_range[1] - uniq[:, 4]
+    g_args = (
+        uniq[:, 0].copy(), uniq[:, 1].copy(), uniq[:, 2].copy(), uniq[:, 3].astype(np.int64), off_lo, off_hi, itu_max
+    )  # fmt: skip
     bin_w = float(cell_size)
     n_bins = int(max_d / bin_w) + 2
     factor = max(1, math.ceil(uniq.shape[0] * h * n_bins / _GROUP_TABLE))
@@ -690,6 +746,7 @@ def cube_links(
     *,
     obstacles: NDArray[np.floating] | None = None,
     tile: int = 8,
+    terrain: LinkTerrain | None = None,
 ) -> CubeLinks:
     """The ``model.max_towers`` strongest usable towers of every free cube, with their link reliability.
 
@@ -709,6 +766,10 @@ def cube_links(
         float (m, n): obstacle tops, metres; needed when ``model.line_of_sight = "obstacles"``.
     tile
         ground cells per side of a tile (the unit of work that shares one sorted tower list).
+    terrain
+        the terrain under the box and the towers ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]): absolute
+        heights in the geometry, rays tested against the terrain. None: flat ground. Only on the fast path
+        (raises [`InputError`][bvlos.errors.InputError] otherwise).
 
     Returns
     -------
@@ -731,8 +792,19 @@ def cube_links(
     tc, tr = check_towers(tower_col, tower_row, transmitters)
     layer = obstacle_layer(model, obstacles, (m, n))
     if not fast_path(model):
+        if terrain is not None:
+            raise InputError(
+                "terrain: links over terrain need the nearest-first ranking of [link]: set max_towers, and "
+                f'reliability other than "sinr" (got max_towers = {model.max_towers}, reliability = '
+                f'"{model.reliability}", visibility = "{model.visibility}")'
+            )
         return _enumerated_links(free, tc, tr, transmitters, cell_size, model, layer)
-    return _nearest_first(free, tc, tr, transmitters, cell_size, model, layer, tile)
+    if terrain is not None and (terrain.ground.shape != (m, n) or terrain.tower_ground.shape != tc.shape):
+        raise ValueError(
+            f"terrain: ground {terrain.ground.shape} and tower_ground {terrain.tower_ground.shape} for a box of "
+            f"{(m, n)} ground cells and {tc.size} towers"
+        )
+    return _nearest_first(free, tc, tr, transmitters, cell_size, model, layer, tile, terrain)
 
 
 def _nearest_first(
@@ -744,6 +816,7 @@ def _nearest_first(
     model: PhysicalLink,
     obstacles: NDArray[np.float64] | None,
     tile: int,
+    terrain: LinkTerrain | None = None,
 ) -> CubeLinks:
     """The fast path of [`cube_links`][bvlos.model.strongest.cube_links], on checked inputs: the bound tables, the tower
     buckets, the tiles."""
@@ -768,8 +841,20 @@ def _nearest_first(
     max_d = max_ground if model.max_range_m is None else min(max_ground, float(model.max_range_m))
     itu, itu_max, hgrp = _itu_tables(model, height, h, cell_size, max_d)
     prm = _parameters(model, cell_size)
+    if terrain is None:
+        ground_amsl, tground = np.zeros(m * n), np.zeros(tc.size)
+        surface, pad, ground_range = np.zeros((1, 1)), 0, (0.0, 0.0)
+    else:
+        prm[_TERRAIN] = 1.0
+        ground_amsl = np.ascontiguousarray(terrain.ground, dtype=float).reshape(-1)
+        tground = np.ascontiguousarray(terrain.tower_ground, dtype=float)
+        surface, pad = np.ascontiguousarray(terrain.surface, dtype=float), int(terrain.pad)
+        ground_range = (float(ground_amsl.min()), float(ground_amsl.max()))
+    ter = (ground_amsl, tground, surface, pad)
 
-    bin_w, bstar, tgrp, gb, gbin_w = _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max)
+    bin_w, bstar, tgrp, gb, gbin_w = _bound_tables(
+        prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max, tground, ground_range
+    )
 
     # grid buckets of the towers, one per tile
     bsize = int(tile)
@@ -787,6 +872,11 @@ def _nearest_first(
         padded = np.zeros((m + 2) * (n + 2) + 1)  # as Viewshed: a border of open ground, a last -inf entry
         padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = obstacles
         padded[-1] = -np.inf
+        if terrain is not None:  # obstacle tops in m AMSL on the ground of their cell; the terrain has its own rays
+            assert obstacles is not None
+            tops = np.where(obstacles > 0, terrain.ground + obstacles, -np.inf)
+            padded[:] = -np.inf
+            padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = tops
         box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
         vs_radius = (box_radius * _OVERSAMPLE).astype(np.int64)
     else:
@@ -799,7 +889,7 @@ def _nearest_first(
     evaluations = _run(
         tile, n, m, h, k, free2, prm, tc, tr, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w,
         bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
-        out_count, out_tower, out_link, out_power, out_clear,
+        out_count, out_tower, out_link, out_power, out_clear, ter,
     )  # fmt: skip
     indptr = _compact_slots(out_count, k, out_tower, out_link, out_power, out_clear, use_obstacles)
     n_pairs = int(indptr[-1])

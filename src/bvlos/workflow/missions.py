@@ -19,6 +19,7 @@ from bvlos.ingest.towers import Towers
 from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
+from bvlos.model.terrain_link import link_terrain
 from bvlos.model.transmitters import transmitters_from_radio
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.cubetowers import CubeTowers
@@ -165,7 +166,8 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     Paper preset: every tower of the visibility square
     ([`bvlos.model.link.visible_links`][bvlos.model.link.visible_links]). Physical model: the ``max_towers`` strongest
     usable towers of every cube, nearest first ([`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links];
-    its float32 links widened to float64). Tower ids are int32.
+    its float32 links widened to float64), over the terrain when the layers have one
+    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]). Tower ids are int32.
     """
     grid = area.grid
     if area.link.model == "paper":
@@ -178,7 +180,10 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     )
     heights = antenna_heights(layers.obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
     tx = tx.with_antenna_height(heights)
-    links = cube_links(layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles)
+    terrain = None if layers.terrain is None else link_terrain(layers.terrain, grid, towers.col, towers.row)
+    links = cube_links(
+        layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles, terrain=terrain
+    )
     log.info(
         "physical link model: %s usable (cube, tower) pairs (received power ≥ %g dBm), %s link budgets evaluated",
         f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
