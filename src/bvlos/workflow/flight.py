@@ -69,16 +69,16 @@ def verification_volumes(
     )  # fmt: skip
 
 
-def _above_ground(
-    line: FlownLine, grid: Grid, ground: NDArray[np.float64]
+def _above_terrain(
+    line: FlownLine, grid: Grid, terrain: Terrain
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
-    """A line over terrain above its columns' ground as flown: every cruise leg cut at
+    """A line over terrain above the DEM surface as flown: every cruise leg cut at
     [`bvlos.plan.terrainline.SAMPLES_PER_CELL`][bvlos.plan.terrainline.SAMPLES_PER_CELL] points per cell of run, each
-    point's altitude the AMSL line's minus its column's ground (``ground``, (m, n), metres AMSL). Returns the
-    points (k', 3), the kind of each leg (k'-1,) and the leg of ``line`` each comes from (k'-1,)."""
+    point's altitude the AMSL line's minus the terrain under it. Returns the points (k', 3), the kind of each leg
+    (k'-1,) and the leg of ``line`` each comes from (k'-1,)."""
     assert line.amsl is not None and line.ground_amsl is not None
     p, amsl = line.points, line.amsl
-    pts, kinds, owner = [p[:1]], [], []
+    pts, kinds, owner = [np.array([[p[0, 0], p[0, 1], amsl[0] - line.ground_amsl[0]]])], [], []
     for i, kind in enumerate(line.leg_kind):
         a, b = p[i], p[i + 1]
         run = float(np.hypot(*(b[:2] - a[:2]))) / grid.cell_size
@@ -86,16 +86,42 @@ def _above_ground(
         t = np.linspace(0.0, 1.0, pieces + 1)[1:]
         xy = a[None, :2] + t[:, None] * (b[None, :2] - a[None, :2])
         alt = amsl[i] + t * (amsl[i + 1] - amsl[i])
-        col, row = grid.cell_of(xy[:, 0], xy[:, 1])
-        base = ground[np.clip(row, 0, grid.height - 1), np.clip(col, 0, grid.width - 1)]
-        if kind != CRUISE:
-            base = line.ground_amsl[i + 1 : i + 2]
-        seg = np.column_stack([xy, alt - base])
-        seg[-1, 2] = p[i + 1, 2]  # the end of the leg as the line has it
-        pts.append(seg)
+        base = terrain.ground_at(xy[:, 0], xy[:, 1], grid.crs) if kind == CRUISE else line.ground_amsl[i + 1 : i + 2]
+        pts.append(np.column_stack([xy, alt - base]))
         kinds += [kind] * pieces
         owner += [i] * pieces
     return np.vstack(pts), np.array(kinds, dtype=np.int64), np.array(owner, dtype=np.int64)
+
+
+def _coverage_over_terrain(
+    mission: str, line: FlownLine, grid: Grid, ground: NDArray[np.float64], covered: Callable[..., NDArray[np.bool_]]
+) -> list[Violation]:
+    """Coverage of the line as flown over terrain: points every ℓ/4 of every leg (AMSL straight), each in the cube of
+    its column at its altitude above that column's ground (``ground``, (m, n)); one violation per leg with
+    uncovered points, by their length."""
+    assert line.amsl is not None
+    p, amsl = line.points, line.amsl
+    out = []
+    for i in range(len(p) - 1):
+        length = float(np.hypot(np.hypot(*(p[i + 1, :2] - p[i, :2])), amsl[i + 1] - amsl[i]))
+        k = max(1, int(np.ceil(length / (grid.cell_size / 4))))
+        t = np.linspace(0.0, 1.0, k + 1)
+        xy = p[i, :2][None] + t[:, None] * (p[i + 1, :2] - p[i, :2])[None]
+        col, row = grid.cell_of(xy[:, 0], xy[:, 1])
+        base = ground[np.clip(row, 0, grid.height - 1), np.clip(col, 0, grid.width - 1)]
+        if line.leg_kind[i] != CRUISE:  # the take-off and landing columns are measured as the line has them
+            base = np.interp(t, [0, 1], line.ground_amsl[i : i + 2]) if line.ground_amsl is not None else base
+        ok = np.asarray(covered(np.column_stack([xy, amsl[i] + t * (amsl[i + 1] - amsl[i]) - base])), dtype=bool)
+        if not ok.all():
+            first = int(np.flatnonzero(~ok)[0])
+            x, y = float(xy[first, 0]), float(xy[first, 1])
+            lon, lat = grid.to_lonlat(x, y)
+            out.append(Violation(
+                mission=mission, leg=i, what="coverage", detail="leaves the towers' coverage",
+                by_how_much=float((~ok).sum()) * length / k, how="uncovered", x=x, y=y,
+                altitude_m=float(amsl[i] + t[first] * (amsl[i + 1] - amsl[i])), lon=float(lon), lat=float(lat),
+            ))  # fmt: skip
+    return out
 
 
 def _over_terrain_violations(
@@ -242,24 +268,26 @@ def fly_missions(
             continue
         line = fly_route(area, layers, towers, result, e)
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
-        # over terrain, the line above ground as flown: each leg cut where it crosses a column
+        # over terrain, the line above the terrain as flown, cut at SAMPLES_PER_CELL points per cell
         points, kinds, owner = (
-            (line.points, line.leg_kind, None) if terrain is None else _above_ground(line, grid, terrain.high)
+            (line.points, line.leg_kind, None) if terrain is None else _above_terrain(line, grid, terrain)
         )
+        covered = coverage_test(grid, towers, [e.takeoff, e.landing])
         violations = verify_line(
             result.mission.name, points, volumes,
             takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
             landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
-            min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 else None,
+            min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 and terrain is None else None,
             ceiling_m=grid.levels * grid.cell_size,
             flight_time_min=time_s / 60.0, endurance_min=drone.endurance_min,
-            covered=coverage_test(grid, towers, [e.takeoff, e.landing]),
+            covered=covered if terrain is None else None,
             sample_m=grid.cell_size / 4,
         )  # fmt: skip
         if owner is not None:
             violations = [v if v.leg is None else replace(v, leg=int(owner[v.leg])) for v in violations]
         if terrain is not None and line.amsl is not None:
             violations += _over_terrain_violations(result.mission.name, line, amsl_volumes, terrain, area)
+            violations += _coverage_over_terrain(result.mission.name, line, grid, terrain.high, covered)
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
         reason = "; ".join(map(str, violations)) if violations else None
