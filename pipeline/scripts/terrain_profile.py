@@ -2,8 +2,9 @@
 
     python pipeline/scripts/terrain_profile.py AREA_FILE OUT_DIR
 
-For each route of ``OUT_DIR/routes.geojson`` (altitudes in metres above the take-off point's ground, as the
-``.plan`` flies them relative to home), the line is sampled every 5 m of ground track and compared with the
+For each route of ``OUT_DIR/routes.geojson`` (planned over terrain: its ``altitude_amsl_m`` per position, as the
+``.plan`` flies them, absolute; planned over flat ground: altitudes in metres above the take-off point's ground, as
+that ``.plan`` flies them relative to home), the line is sampled every 5 m of ground track and compared with the
 terrain of the area's ``[terrain]`` DEMs (bilinear between the DEM's nodes, in metres AMSL): the cruise length,
 the metres flown below the terrain, the deepest point, and the terrain under the route. Prints one JSON object.
 """
@@ -59,12 +60,14 @@ def ground_sampler(area: bvlos.Area):
     return ground
 
 
-def profile(area: bvlos.Area, coords: list[list[float]], ground) -> dict[str, float]:
+def profile(area: bvlos.Area, coords: list[list[float]], ground, amsl: list[float] | None = None) -> dict[str, float]:
     to_grid = Transformer.from_crs("EPSG:4326", area.grid.crs, always_xy=True)
     to_ll = Transformer.from_crs(area.grid.crs, "EPSG:4326", always_xy=True)
     pts = np.array(coords, dtype=float)
     x, y = to_grid.transform(pts[:, 0], pts[:, 1])
     home = float(ground(pts[:1, 0], pts[:1, 1])[0])
+    if amsl is not None:  # absolute altitudes: measured from 0 m AMSL, not from the home ground
+        pts[:, 2], home = np.asarray(amsl, dtype=float), 0.0
     xs, ys, zs = [], [], []
     for i in range(len(pts) - 1):
         d = float(np.hypot(x[i + 1] - x[i], y[i + 1] - y[i]))
@@ -80,8 +83,11 @@ def profile(area: bvlos.Area, coords: list[list[float]], ground) -> dict[str, fl
     lon, lat = to_ll.transform(sx, sy)
     terrain = ground(np.asarray(lon), np.asarray(lat))
     clearance = home + sz - terrain
+    climb = np.diff(np.concatenate([[pts[0, 2]], sz]))
     return {
-        "home_ground_amsl_m": round(home, 1),
+        "home_ground_amsl_m": round(float(ground(pts[:1, 0], pts[:1, 1])[0]), 1),
+        "cruise_amsl_m": [round(float((home + sz).min()), 1), round(float((home + sz).max()), 1)],
+        "cruise_climb_m": round(float(climb[1:][climb[1:] > 0].sum()), 0),
         "cruise_m": round(float(sx.size * step), 0),
         "below_terrain_m": round(float((clearance < 0).sum() * step), 0),
         "deepest_below_terrain_m": round(float(max(0.0, -clearance.min())), 1),
@@ -95,7 +101,9 @@ def main(area_file: str, out_dir: str) -> None:
     ground = ground_sampler(area)
     routes = json.loads((Path(out_dir) / "routes.geojson").read_text())["features"]
     report = {
-        f["properties"]["mission"]: profile(area, f["geometry"]["coordinates"], ground)
+        f["properties"]["mission"]: profile(
+            area, f["geometry"]["coordinates"], ground, f["properties"].get("altitude_amsl_m")
+        )
         for f in routes
         if f["geometry"] is not None
     }

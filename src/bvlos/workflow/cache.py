@@ -14,7 +14,8 @@ stage              key                                                          
 =================  ===================================================================  ===========
 ``read.sources``   every setting of the area but the zones, missions, objective,       pickle
                    drone, link (its ``tower_reach`` instead), handover, clearance,
-                   [towers], zone rules and terrain; the sha256 of every file it names
+                   [towers] and zone rules; the sha256 of every file it names (the
+                   DEMs and geoid grids of [terrain] too, whose ground it holds)
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
                    ``true``), [no_fly], the grid; their sha256
 ``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight],     ``.npy`` (+
@@ -38,8 +39,8 @@ until it is listed (a miss, never a wrong hit). Changing a mission or the object
 weights reuses every stage; touching a zone file (a change of its content: only the sha256
 counts, not the mtime) rebuilds ``read.zones``, ``layers.nofly`` and ``pairs`` and reuses the
 buildings, the base layers and the towers. ``[terrain]`` (the sha256 of every DEM and of the files of
-``geoid_grids``, the PROJ version: [`terrain_settings`][bvlos.workflow.cache.terrain_settings]) counts in the layers
-and every stage after them; an area without it keeps the keys it had before the section existed. The pairs are
+``geoid_grids``, the PROJ version: [`terrain_settings`][bvlos.workflow.cache.terrain_settings]) counts in the sources
+read (they hold the ground), so in every stage after them; an area without it keeps the keys it had before the section existed. The pairs are
 keyed on the *content* of the layers, so a zone edit that leaves the rasterised no-fly cubes as they were still
 reuses the pairs.
 
@@ -114,7 +115,7 @@ _ALWAYS = ("name", "path", "missions")
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
         *_ALWAYS, "sources.no_fly", "sources.no_fly_osm", "zone_rules", "clearance_m", "environment", "objective",
-        "drone", "towers", "link", "handover", "flight", "terrain",
+        "drone", "towers", "link", "handover", "flight",
     ),
     "read.zones": (
         *_ALWAYS, "sources.towers", "sources.population", "sources.cache_folder", "clearance_m", "environment",
