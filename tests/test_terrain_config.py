@@ -212,7 +212,7 @@ def terrain_area(tmp_path: Path) -> Area:
     return read_area(area_with(tmp_path, '[terrain]\ngeoid_grids = "geoid"\n' + dem_table()))
 
 
-def test_the_terrain_keys_the_layers_and_after_with_the_dem_bytes(tmp_path: Path) -> None:
+def test_the_terrain_keys_the_sources_read_and_after_with_the_dem_bytes(tmp_path: Path) -> None:
     area = terrain_area(tmp_path)
     before = {stage: settings_digest(area, stage, {}) for stage in cache.IGNORED}
     terrain = cache.area_settings(area, cache.IGNORED["layers.base"])["terrain"]
@@ -221,7 +221,7 @@ def test_the_terrain_keys_the_layers_and_after_with_the_dem_bytes(tmp_path: Path
     assert terrain["geoid_grid_files"] == {"us_nga_egm96_15.tif": hashlib.sha256(b"grid\n").hexdigest()}
     (tmp_path / "dem" / "a.tif").write_bytes(b"other heights\n")
     after = {stage: settings_digest(area, stage, {}) for stage in cache.IGNORED}
-    assert {s for s in before if before[s] != after[s]} == {"layers.base", "towers", "pairs"}
+    assert {s for s in before if before[s] != after[s]} == {"read.sources", "layers.base", "towers", "pairs"}
     (tmp_path / "geoid" / "us_nga_egm96_15.tif").write_bytes(b"another grid\n")
     assert settings_digest(area, "layers.base", {}) != after["layers.base"]
 
@@ -238,8 +238,7 @@ def _flat_dem(path: Path, height: float) -> None:
         dst.write(np.full((1, 40, 40), height, dtype=np.float32))
 
 
-@pytest.mark.filterwarnings("ignore:.*routes are still planned over flat ground:bvlos.errors.VerticalReferenceWarning")
-def test_a_changed_dem_rebuilds_the_layers_and_every_stage_after(tmp_path: Path) -> None:
+def test_a_changed_dem_rebuilds_the_sources_read_and_every_stage_after(tmp_path: Path) -> None:
     stages = tmp_path / "cache"
     (tmp_path / "area").mkdir()
     _flat_dem(tmp_path / "area" / "dem.tif", 5.0)
@@ -248,7 +247,7 @@ def test_a_changed_dem_rebuilds_the_layers_and_every_stage_after(tmp_path: Path)
     assert bvlos.plan_area(area, cache=stages).cache_hits == dict.fromkeys(cache.CACHED_STAGES, True)
     _flat_dem(tmp_path / "area" / "dem.tif", 6.0)
     hits = bvlos.plan_area(area, cache=stages).cache_hits
-    assert hits == {"read.sources": True, "read.zones": True, "layers.base": False, "layers.nofly": False,
+    assert hits == {"read.sources": False, "read.zones": True, "layers.base": False, "layers.nofly": False,
                     "towers": False, "pairs": False}  # fmt: skip
 
 

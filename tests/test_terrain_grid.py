@@ -175,9 +175,9 @@ goal = [7.43317, 43.74704, 60]
     # the port (start) is at sea level, the box reaches the La Turbie slopes
     col, row = area.grid.cell_of(*area.grid.from_lonlat(7.4237, 43.7350))
     assert terrain.low[row, col] < 5 and terrain.high.max() > 490
-    # planning still takes the ground as flat: it says so, with the ground the DEM gives
-    with pytest.warns(bvlos.VerticalReferenceWarning, match=r"routes are still planned over flat ground"):
-        bvlos.build_area_layers(path)
+    # the layers stand on that ground
+    layers = bvlos.build_area_layers(path).layers
+    assert layers.terrain is not None and np.array_equal(layers.terrain.high, terrain.high)
     # without [terrain] the ground stays flat: no terrain at all
     flat = tmp_path / "flat.toml"
     flat.write_text(text.split("[terrain]")[0] + text.split('datum = "egm96"\n')[1])
