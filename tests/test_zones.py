@@ -191,10 +191,13 @@ def test_ed269_several_volumes_and_bare_list(tmp_path: Path, grid: Grid) -> None
 def test_ed269_amsl_is_taken_as_agl_with_a_warning(tmp_path: Path, grid: Grid) -> None:
     poly = {"type": "Polygon", "coordinates": [ring(0, 0, 5, 5)]}
     doc = ed269_doc(ed269_zone("EFX5", "PROHIBITED", [ed269_volume(poly, 30, 60, ref="AMSL")]))
-    with pytest.warns(DataWarning, match="1 zone volume.* AMSL/WGS84 limits.*taken as heights above ground"):
-        zones = read_zones_ruled(write(tmp_path, "amsl.json", doc))
+    zones = read_zones_ruled(write(tmp_path, "amsl.json", doc))  # the reader keeps the reference, silently
     assert (zones["lower_m"].iloc[0], zones["upper_m"].iloc[0]) == (30.0, 60.0)
-    assert rasterize_nofly(zones, grid)[:, 2, 2].tolist() == [False, False, True, True, True, True] + [False] * 6
+    assert (zones["lower_ref"].iloc[0], zones["upper_ref"].iloc[0]) == ("AMSL", "AMSL")
+    # over flat ground (no terrain) rasterize_nofly takes them as AGL, and says so
+    with pytest.warns(DataWarning, match=r"1 zone volume\(s\) \(amsl.json\) have AMSL/WGS84 limits.*taken as heights"):
+        blocked = rasterize_nofly(zones, grid)
+    assert blocked[:, 2, 2].tolist() == [False, False, True, True, True, True] + [False] * 6
 
 
 def test_ed269_invalid_geometry_is_repaired_and_counted(tmp_path: Path, grid: Grid) -> None:

@@ -105,8 +105,13 @@ class CellFilter:
 
 #: Columns of a zone table: vertical limits (metres above ground; NaN = unlimited), the raw kind, and whether it blocks.
 LOWER, UPPER, KIND, BLOCKS = "lower_m", "upper_m", "kind", "blocks"
+#: Columns of a zone table: the vertical reference of each limit, ``"AGL"``, ``"AMSL"`` (EGM96) or ``"WGS84"``
+#: (the ellipsoid); a table without them (or a missing value) is AGL.
+LOWER_REF, UPPER_REF = "lower_ref", "upper_ref"
+#: The vertical references of a zone table, as [`bvlos.io.zones`][bvlos.io.zones] normalises them.
+VERTICAL_REFERENCES = ("AGL", "AMSL", "WGS84")
 #: Columns of every zone table after the rules, in order (plus ``geometry``).
-ZONE_COLUMNS = ("name", "source", KIND, BLOCKS, LOWER, UPPER, "identifier", "format")
+ZONE_COLUMNS = ("name", "source", KIND, BLOCKS, LOWER, UPPER, LOWER_REF, UPPER_REF, "identifier", "format")
 
 #: Default rules by (normalised) kind: ``("block", None)``, ``("allow", None)`` or ``("ceiling", metres)``.
 #: ED-269 restrictions / ED-318 types, then the Finnish AIP types of the dronemap files

@@ -248,7 +248,10 @@ def write_outputs(
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids))
             write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
-            write_geojson(tmp / "zones.geojson", zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m))
+            write_geojson(
+                tmp / "zones.geojson",
+                zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=part.inputs.terrain),
+            )
             obstacles = obstacles_geojson(part.layers.obstacle_table)
             if obstacles is not None:
                 write_geojson(tmp / "obstacles.geojson", obstacles)

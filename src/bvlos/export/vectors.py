@@ -29,11 +29,14 @@ import geopandas as gpd
 import numpy as np
 import shapely
 from numpy.typing import NDArray
+from rasterio.features import rasterize
 
-from bvlos.config.rules import KIND, LOWER, UPPER
+from bvlos.config.rules import KIND, LOWER, LOWER_REF, UPPER, UPPER_REF
+from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.export.geojson import ALTITUDE_NOTE
 from bvlos.grid import WGS84, Grid
-from bvlos.ingest.nofly import blocking_zones, levels_blocked
+from bvlos.ingest.nofly import blocking_zones, levels_blocked, levels_over_terrain, references
+from bvlos.ingest.terrain import Terrain
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LEG_KINDS
 from bvlos.plan.legs import CubeProfile, LegFactors, cube_profile, leg_factors
@@ -213,20 +216,42 @@ def _text(value: Any) -> str | None:
     return str(value)
 
 
-def zones_geojson(zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float = 0.0) -> dict[str, Any]:
+def zones_geojson(
+    zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float = 0.0, terrain: Terrain | None = None
+) -> dict[str, Any]:
     """FeatureCollection of the blocking zones that reach the box, grown by ``buffer_m`` metres, as Polygons /
-    MultiPolygons: ``name``, ``kind``, ``source`` (file name), ``identifier``, ``format``, ``lower_m`` /
-    ``upper_m`` (metres above ground, null = unlimited, after the ``[no_fly]`` rules), ``buffer_m`` and
-    ``levels`` (the levels z it blocks)."""
+    MultiPolygons.
+
+    Properties: ``name``, ``kind``, ``source`` (file name), ``identifier``, ``format``; ``lower_m`` / ``upper_m``
+    (metres above ``lower_ref`` / ``upper_ref``, null = unlimited, after the ``[no_fly]`` rules), ``lower_ref`` /
+    ``upper_ref`` (``"AGL"``, ``"AMSL"`` or ``"WGS84"``), ``lower_amsl_m`` / ``upper_amsl_m`` (the limit in metres
+    AMSL, EGM96, when it is referenced to AMSL or WGS84: a WGS84 limit less the EGM96 undulation at the zone's
+    representative point, ``point_on_surface``; null for AGL or unlimited limits), ``buffer_m`` and ``levels``:
+    the levels z it blocks; over ``terrain`` the levels it blocks in at least one of its ground cells, as
+    [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] computes them cell by cell.
+    """
     features: list[dict[str, Any]] = []
     if zones is not None and len(zones):
         used = blocking_zones(zones, grid, buffer_m=buffer_m)
         lower = used[LOWER].to_numpy(dtype=float) if LOWER in used else np.full(len(used), np.nan)
         upper = used[UPPER].to_numpy(dtype=float) if UPPER in used else np.full(len(used), np.nan)
-        wgs = _geometries(used.geometry.to_crs(WGS84).to_numpy())
+        lower_ref, upper_ref = references(used, LOWER_REF), references(used, UPPER_REF)
+        wgs_series = used.geometry.to_crs(WGS84)
+        wgs = _geometries(wgs_series.to_numpy())
+        geoid = np.zeros(len(used))
+        if len(used) and ((lower_ref == "WGS84") | (upper_ref == "WGS84")).any():
+            points = shapely.point_on_surface(wgs_series.to_numpy())
+            geoid = undulation(AMSL_DATUM, shapely.get_x(points), shapely.get_y(points))
         for i, row in enumerate(used.itertuples(index=False)):
             lo, up = lower[i], upper[i]
-            levels = levels_blocked(-math.inf if math.isnan(lo) else lo, math.inf if math.isnan(up) else up, grid)
+            lo_ref = lower_ref[i] if math.isfinite(lo) else "AGL"
+            up_ref = upper_ref[i] if math.isfinite(up) else "AGL"
+            limits = (-math.inf if math.isnan(lo) else lo, math.inf if math.isnan(up) else up, lo_ref, up_ref)
+            if terrain is None:
+                levels = levels_blocked(limits[0], limits[1], grid)
+            else:
+                rows, cols = np.nonzero(_footprint(used.geometry.iloc[i], grid))
+                levels = np.asarray(levels_over_terrain(limits, rows, cols, grid, terrain).any(axis=1))
             source = _text(getattr(row, "source", None))
             props = {
                 "name": _text(getattr(row, "name", None)),
@@ -236,11 +261,32 @@ def zones_geojson(zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float
                 "format": _text(getattr(row, "format", None)),
                 "lower_m": _number(lo),
                 "upper_m": _number(up),
+                "lower_ref": lo_ref,
+                "upper_ref": up_ref,
+                "lower_amsl_m": _amsl(lo, lo_ref, geoid[i]),
+                "upper_amsl_m": _amsl(up, up_ref, geoid[i]),
                 "buffer_m": float(buffer_m),
                 "levels": (np.flatnonzero(levels) + 1).tolist(),
             }
             features.append({"type": "Feature", "geometry": wgs[i], "properties": props})
     return {"type": "FeatureCollection", "features": features}
+
+
+def _amsl(value: float, reference: str, geoid: float) -> float | None:
+    """A zone limit in metres AMSL (EGM96) when it is referenced to AMSL or WGS84; None otherwise."""
+    if reference == "AMSL":
+        return _number(value)
+    if reference == "WGS84":
+        return _number(value - geoid)
+    return None
+
+
+def _footprint(geom: Any, grid: Grid) -> NDArray[np.bool_]:
+    """bool (m, n): the ground cells ``geom`` (in the grid's CRS) touches, as rasterize_nofly burns them."""
+    out = rasterize(
+        [(geom, 1)], out_shape=grid.shape, transform=grid.transform, fill=0, all_touched=True, dtype="uint8"
+    )
+    return np.asarray(out.astype(bool))
 
 
 def obstacles_geojson(

@@ -5,13 +5,24 @@ in any CRS, with the columns
 
 - ``kind``: the raw restriction or type of the source (``PROHIBITED``, ``R``, ``L``, ...);
 - ``blocks``: bool, whether the zone blocks any cube at all;
-- ``lower_m`` / ``upper_m``: float, metres above ground, NaN = unlimited below / above.
+- ``lower_m`` / ``upper_m``: float, metres, NaN = unlimited below / above;
+- ``lower_ref`` / ``upper_ref``: the reference of each limit, ``"AGL"`` (above ground), ``"AMSL"`` (EGM96) or
+  ``"WGS84"`` (the ellipsoid); a table without them is AGL.
 
 [`ZoneRules`][bvlos.config.rules.ZoneRules] decides ``blocks`` and the lowest blocked height from the kind;
 [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] turns the table into the bool (h, m, n) layer of [model
 §2][model-layers]: a zone blocks every cube of every ground cell it touches whose span ``[(z-½)ℓ, (z+½)ℓ)`` overlaps
 ``[lower_m, upper_m]``. A table with none of these columns (a plain polygon file) blocks every
 level, as in the paper.
+
+Over terrain ([`Terrain`][bvlos.ingest.terrain.Terrain]) the levels of ground cell ``(y, x)`` stand on its highest
+ground ``high``, and every limit is brought into that frame cell by cell, on the safe side (a cube is blocked when
+any part of it may lie in the zone, whatever the ground does between ``low`` and ``high`` in the cell): an AGL lower
+limit ``L`` becomes ``L − (high − low)`` (the cube's top may stand that much higher above the lowest ground), an AGL
+upper limit stays ``U`` (the cube's bottom is at least ``(z−½)ℓ`` above every ground of the cell), an AMSL limit
+``A`` becomes ``A − high``, a WGS 84 (ellipsoidal) limit ``E`` becomes ``E − N − high`` with ``N`` the EGM96
+undulation at the cell's centre ([`undulation`][bvlos.datums.undulation]; ``N`` changes by less than a metre per
+kilometre, far less across a cell). The cube test is then the flat one, with the same edges.
 """
 
 from __future__ import annotations
@@ -30,9 +41,21 @@ from numpy.typing import NDArray
 from pyproj import Transformer
 from rasterio.features import rasterize
 
-from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZONE_COLUMNS, ZoneRules, is_missing_kind
-from bvlos.errors import DataWarning, InputError, ZoneNotPlacedWarning
+from bvlos.config.rules import (
+    BLOCKS,
+    KIND,
+    LOWER,
+    LOWER_REF,
+    UPPER,
+    UPPER_REF,
+    ZONE_COLUMNS,
+    ZoneRules,
+    is_missing_kind,
+)
+from bvlos.datums import AMSL_DATUM, undulation
+from bvlos.errors import DataWarning, InputError, VerticalReferenceWarning, ZoneNotPlacedWarning
 from bvlos.grid import Grid
+from bvlos.ingest.terrain import Terrain
 
 log = logging.getLogger(__name__)
 
@@ -56,12 +79,24 @@ def apply_zone_rules(zones: gpd.GeoDataFrame, rules: ZoneRules, *, source: str =
     -------
     geopandas.GeoDataFrame
         A copy with ``blocks`` (bool) set; a ``ceiling`` rule sets ``lower_m = max(lower_m, ceiling)``.
-        A zone whose blocked interval comes out empty (``lower_m > upper_m``) gets ``blocks = False``.
+        A zone whose blocked interval comes out empty (``lower_m > upper_m``, both limits in one reference) gets
+        ``blocks = False``.
+
+    Notes
+    -----
+    A ceiling (metres above ground) meeting an AMSL or WGS 84 lower limit is compared with it as a number,
+    ``max(lower_m, ceiling)`` in the limit's reference: what [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly]
+    did before terrain, and on the safe side over terrain wherever the ground lies above that reference's zero
+    (above sea level, or above the ellipsoid), since a floor ``ceiling`` above such ground is at least ``ceiling``
+    above the reference.
     """
     out = zones.copy()
     n = len(out)
     lower = out[LOWER].to_numpy(dtype=float).copy() if LOWER in out else np.full(n, np.nan)
     upper = out[UPPER].to_numpy(dtype=float) if UPPER in out else np.full(n, np.nan)
+    lower_ref, upper_ref = references(out, LOWER_REF), references(out, UPPER_REF)
+    lower_ref[np.isnan(lower)] = "AGL"  # an unlimited lower limit (or the ceiling that replaces it) is above ground
+    upper_ref[np.isnan(upper)] = "AGL"
     blocks = np.ones(n, dtype=bool)
     unknown: Counter[str] = Counter()
     kinds = out[KIND].tolist() if KIND in out else [None] * n
@@ -76,7 +111,8 @@ def apply_zone_rules(zones: gpd.GeoDataFrame, rules: ZoneRules, *, source: str =
             blocks[i] = False
         elif rule.action == "ceiling" and rule.ceiling_m is not None:
             lower[i] = rule.ceiling_m if math.isnan(lower[i]) else max(lower[i], rule.ceiling_m)
-    blocks &= ~(np.nan_to_num(lower, nan=-np.inf) > np.nan_to_num(upper, nan=np.inf))
+    same = lower_ref == upper_ref  # limits in two frames cannot be compared without the ground
+    blocks &= ~(same & (np.nan_to_num(lower, nan=-np.inf) > np.nan_to_num(upper, nan=np.inf)))
     if unknown:
         what = "blocked within their limits" if rules.unknown == "block" else "not blocking"
         listed = ", ".join(f"{k} ×{c}" for k, c in sorted(unknown.items()))
@@ -88,6 +124,9 @@ def apply_zone_rules(zones: gpd.GeoDataFrame, rules: ZoneRules, *, source: str =
         )
     out[LOWER] = lower
     out[UPPER] = upper
+    if LOWER_REF in out or UPPER_REF in out:
+        out[LOWER_REF] = lower_ref
+        out[UPPER_REF] = upper_ref
     out[BLOCKS] = blocks
     first = [c for c in ZONE_COLUMNS if c in out]
     out = out[[*first, *(c for c in out.columns if c not in first)]]
@@ -95,11 +134,70 @@ def apply_zone_rules(zones: gpd.GeoDataFrame, rules: ZoneRules, *, source: str =
     return out
 
 
+def references(zones: pd.DataFrame, column: str) -> NDArray[np.str_]:
+    """The vertical reference of each row's limit in ``column`` (``lower_ref`` / ``upper_ref``), ``"AGL"`` where the
+    table has no such column or no value; str, shape (rows,)."""
+    if column not in zones:
+        return np.full(len(zones), "AGL", dtype="<U5")
+    values = zones[column].astype(object).where(zones[column].notna(), "AGL")
+    return np.asarray([str(v).strip().upper() or "AGL" for v in values], dtype="<U5")
+
+
 def levels_blocked(lower: float, upper: float, grid: Grid) -> NDArray[np.bool_]:
     """Levels whose cube ``[(z-½)ℓ, (z+½)ℓ)`` overlaps ``[lower, upper]``; bool, shape (h,)."""
     z = np.arange(1, grid.levels + 1)
     bottom, top = (z - 0.5) * grid.cell_size, (z + 0.5) * grid.cell_size
     return (bottom <= upper) & (top > lower)
+
+
+def levels_blocked_over(lower: NDArray[np.float64], upper: NDArray[np.float64], grid: Grid) -> NDArray[np.bool_]:
+    """[`levels_blocked`][bvlos.ingest.nofly.levels_blocked] for limits given per ground cell, in the frame of each
+    cell's levels (metres above its highest ground); ``lower``, ``upper`` float64 (k,), result bool (h, k)."""
+    z = np.arange(1, grid.levels + 1)[:, None]
+    bottom, top = (z - 0.5) * grid.cell_size, (z + 0.5) * grid.cell_size
+    return (bottom <= upper[None, :]) & (top > lower[None, :])
+
+
+def limit_in_level_frame(
+    value: float,
+    reference: str,
+    side: str,
+    high: NDArray[np.float64],
+    low: NDArray[np.float64],
+    geoid: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """One zone limit in the frame of each cell's levels (metres above the cell's highest ground), on the safe side.
+
+    Parameters
+    ----------
+    value
+        The limit, metres above ``reference``; ``-inf`` / ``inf`` = unlimited.
+    reference
+        ``"AGL"``, ``"AMSL"`` (EGM96) or ``"WGS84"`` (ellipsoid).
+    side
+        ``"lower"`` or ``"upper"``: an AGL lower limit is taken above the cell's lowest ground
+        (``value − (high − low)``), an AGL upper limit above its highest (``value``).
+    high, low
+        float64 (k,): the highest and lowest ground of the cells, metres AMSL (EGM96).
+    geoid
+        float64 (k,): the EGM96 undulation ``N`` at the cells' centres, metres; needed for ``"WGS84"``.
+
+    Returns
+    -------
+    NDArray[np.float64]
+        float64 (k,), metres above each cell's highest ground.
+    """
+    if not math.isfinite(value):
+        return np.full(high.shape, value)
+    if reference == "AGL":
+        return value - (high - low) if side == "lower" else np.full(high.shape, value)
+    if reference == "AMSL":
+        return value - high
+    if reference == "WGS84":
+        if geoid is None:
+            raise ValueError("a WGS84 limit needs the geoid undulation of the cells")
+        return value - geoid - high
+    raise InputError(f"zone limit reference {reference!r} is not one of AGL, AMSL, WGS84; fix the zone table")
 
 
 def blocking_zones(zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> gpd.GeoDataFrame:
@@ -131,19 +229,36 @@ def _blocking_rows(zones: gpd.GeoDataFrame, grid: Grid, buffer_m: float = 0.0) -
     return gdf
 
 
-def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> NDArray[np.bool_]:
+def rasterize_nofly(
+    zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0, terrain: Terrain | None = None
+) -> NDArray[np.bool_]:
     """Cubes in a no-fly zone; bool, shape (h, m, n). Zones are grown by ``buffer_m`` metres first
     (``[flight] zone_buffer_m``), horizontally.
 
     A zone blocks every cube of every cell it touches (``all_touched``), at every level,
-    unless it has ``lower_m`` / ``upper_m`` columns (metres above ground; NaN = unlimited),
+    unless it has ``lower_m`` / ``upper_m`` columns (NaN = unlimited),
     in which case only the levels overlapping ``[lower, upper]`` are blocked. Rows whose
     ``blocks`` column is False are skipped (a missing value blocks).
 
+    Parameters
+    ----------
+    zones
+        The zone table (any CRS), with ``lower_ref`` / ``upper_ref`` (``"AGL"``, ``"AMSL"``, ``"WGS84"``; AGL when
+        missing).
+    grid
+        The box.
+    buffer_m
+        Horizontal growth of every zone, metres.
+    terrain
+        The ground under the grid, or None (flat ground). Without it every limit is taken as metres above the flat
+        ground, with one [`VerticalReferenceWarning`][bvlos.errors.VerticalReferenceWarning] when some are AMSL or
+        WGS84. With it the limits are brought into each cell's level frame (module docstring), cell by cell.
+
     Notes
     -----
-    One rasterisation of the (m, n) footprint per distinct set of blocked levels, usually one
-    or two; zones that cannot reach the box are dropped before reprojection.
+    One rasterisation of the (m, n) footprint per distinct set of blocked levels (flat) or per distinct set of
+    limits (terrain), usually one or two; zones that cannot reach the box are dropped before reprojection. A WGS84
+    limit costs one geoid interpolation per ground cell, once.
     """
     blocked = np.zeros(grid.shape3d, dtype=bool)
     if zones.empty:
@@ -154,27 +269,101 @@ def rasterize_nofly(zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.
     lower = gdf[LOWER].to_numpy(dtype=float) if LOWER in gdf else np.full(len(gdf), np.nan)
     upper = gdf[UPPER].to_numpy(dtype=float) if UPPER in gdf else np.full(len(gdf), np.nan)
     lower, upper = np.nan_to_num(lower, nan=-np.inf), np.nan_to_num(upper, nan=np.inf)
-    masks = np.stack([levels_blocked(lo, up, grid) for lo, up in zip(lower, upper, strict=True)])
-    # one rasterisation per distinct set of blocked levels (usually one: all levels)
-    patterns, which = np.unique(masks, axis=0, return_inverse=True)
+    patterns = np.zeros((0, grid.levels), dtype=bool)
+    distinct: list[tuple[float, float, str, str]] = []
+    refs = np.stack([references(gdf, LOWER_REF), references(gdf, UPPER_REF)], axis=1)
+    refs[~np.isfinite(lower), 0] = "AGL"
+    refs[~np.isfinite(upper), 1] = "AGL"
+    if terrain is None:
+        _warn_sea_as_agl(gdf, refs)
+        masks = np.stack([levels_blocked(lo, up, grid) for lo, up in zip(lower, upper, strict=True)])
+        # one rasterisation per distinct set of blocked levels (usually one: all levels)
+        patterns, which = np.unique(masks, axis=0, return_inverse=True)
+    else:
+        if terrain.high.shape != grid.shape:
+            raise ValueError(f"terrain of shape {terrain.high.shape} does not fit the grid {grid.shape}")
+        keys = [(lo, up, a, b) for lo, up, (a, b) in zip(lower, upper, refs.tolist(), strict=True)]
+        distinct = list(dict.fromkeys(keys))  # one rasterisation per distinct set of limits
+        number = {key: i for i, key in enumerate(distinct)}
+        which = np.array([number[key] for key in keys], dtype=np.intp)
     which = which.ravel()
     geoms = gdf.geometry.to_numpy()
     footprints: dict[int, NDArray[np.bool_]] = {}
-    for k, levels in enumerate(patterns):
-        if not levels.any():
+    geoid: NDArray[np.float64] | None = None
+    for k in range(int(which.max()) + 1):
+        if terrain is None and not patterns[k].any():
             continue
         footprint = rasterize(
-            ((g, 1) for g in geoms[which.ravel() == k]),
+            ((g, 1) for g in geoms[which == k]),
             out_shape=grid.shape,
             transform=grid.transform,
             fill=0,
             all_touched=True,
             dtype="uint8",
         ).astype(bool)
-        blocked[levels] |= footprint[None, :, :]
-        footprints[k] = footprint
+        if terrain is None:
+            blocked[patterns[k]] |= footprint[None, :, :]
+            footprints[k] = footprint
+            continue
+        if geoid is None and "WGS84" in distinct[k][2:]:
+            geoid = cell_undulations(grid)
+        rows, cols = np.nonzero(footprint)
+        levels = levels_over_terrain(distinct[k], rows, cols, grid, terrain, geoid)
+        if levels.any():
+            blocked[:, rows, cols] |= levels
+            footprints[k] = footprint
     _check_placed(gdf, geoms, which, footprints, grid)
     return blocked
+
+
+def levels_over_terrain(
+    limits: tuple[float, float, str, str],
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    grid: Grid,
+    terrain: Terrain,
+    geoid: NDArray[np.float64] | None = None,
+) -> NDArray[np.bool_]:
+    """The levels one zone blocks in ground cells ``(rows, cols)`` over terrain; bool, shape (h, k).
+
+    ``limits`` is ``(lower, upper, lower_ref, upper_ref)``, metres (``-inf`` / ``inf`` = unlimited) above the
+    references; ``geoid`` is [`cell_undulations`][bvlos.ingest.nofly.cell_undulations] of the grid (computed here
+    when a limit is WGS84 and it is None).
+    """
+    lo, up, lo_ref, up_ref = limits
+    if geoid is None and "WGS84" in (lo_ref, up_ref):
+        geoid = cell_undulations(grid)
+    high, low = terrain.high[rows, cols], terrain.low[rows, cols]
+    n = None if geoid is None else geoid[rows, cols]
+    return levels_blocked_over(
+        limit_in_level_frame(lo, lo_ref, "lower", high, low, n),
+        limit_in_level_frame(up, up_ref, "upper", high, low, n),
+        grid,
+    )
+
+
+def cell_undulations(grid: Grid) -> NDArray[np.float64]:
+    """float64 (m, n): the EGM96 undulation ``N`` at each ground cell's centre, metres (ellipsoidal height =
+    AMSL + N)."""
+    rows, cols = np.indices(grid.shape)
+    lon, lat = grid.to_lonlat(*grid.centre_of(cols, rows))
+    return undulation(AMSL_DATUM, lon, lat)
+
+
+def _warn_sea_as_agl(gdf: gpd.GeoDataFrame, refs: NDArray[np.str_]) -> None:
+    """One VerticalReferenceWarning when zones with AMSL/WGS84 limits are read over flat ground."""
+    sea = (refs != "AGL").any(axis=1)
+    if not sea.any():
+        return
+    sources = sorted({str(v) for v in gdf["source"].to_numpy()[sea]}) if "source" in gdf else []
+    where = f" ({', '.join(sources)})" if sources else ""
+    warnings.warn(
+        f"{int(sea.sum()):,} zone volume(s){where} have AMSL/WGS84 limits; with no terrain model they are taken as "
+        f"heights above ground (exact at sea level; inland a lower limit is taken too high); give AGL limits to be "
+        f"exact, or add [terrain] to the area file",
+        VerticalReferenceWarning,
+        stacklevel=3,
+    )
 
 
 def _check_placed(

@@ -113,7 +113,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     clear = build_obstacles(table, grid, buffer_m=buffer) if buffer > 0 else obstacles
     nofly = np.zeros(grid.shape3d, bool)
     if inputs.zones is not None:
-        nofly = rasterize_nofly(inputs.zones, grid, buffer_m=flight.zone_buffer_m)
+        nofly = rasterize_nofly(inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=inputs.terrain)
         log.info("%s", nofly_summary(inputs.zones, nofly))
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)

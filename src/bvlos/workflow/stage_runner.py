@@ -228,8 +228,8 @@ class AreaStages:
             nofly = np.zeros(grid.shape3d, bool)
             self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
         else:
-            zones = inputs.zones
-            nofly = self._build("layers.nofly", lambda: rasterize_nofly(zones, grid, buffer_m=buffer_m))
+            zones, ground = inputs.zones, inputs.terrain
+            nofly = self._build("layers.nofly", lambda: rasterize_nofly(zones, grid, buffer_m=buffer_m, terrain=ground))
             log.info("%s", nofly_summary(inputs.zones, nofly))
             self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
         # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone

@@ -14,18 +14,20 @@ Every reader returns a zone table in EPSG:4326 with one row per zone volume and 
 ``blocks``
     bool, whether the zone blocks anything (from [`ZoneRules`][bvlos.config.rules.ZoneRules]).
 ``lower_m``, ``upper_m``
-    float, metres above ground; NaN = unlimited below / above.
+    float, metres above ``lower_ref`` / ``upper_ref``; NaN = unlimited below / above.
+``lower_ref``, ``upper_ref``
+    ``"AGL"``, ``"AMSL"`` or ``"WGS84"``, the vertical reference of each limit (an unlimited limit is AGL).
 ``identifier``
     ED-269/ED-318 ``identifier``, a plain file's ``id``, or ``way/123`` for OSM; may be None.
 ``format``
     ``"ED-269"``, ``"ED-318"``, ``"vector"`` or ``"OSM"``.
 
 Heights
-    Feet convert at 0.3048 m. bvlos has no terrain model, so limits referenced to mean sea level
-    (``AMSL``) or to the ellipsoid (``WGS84``) are taken as heights above ground, with one counted
-    [`DataWarning`][bvlos.errors.DataWarning] per file. That is exact at sea level; inland, an AMSL limit
-    ``L`` really lies ``L - terrain`` above ground, so an upper limit is over-stated (more cubes
-    blocked, the safe side) and a lower limit too (fewer cubes blocked). Give AGL limits to be exact.
+    Feet convert at 0.3048 m. Each limit keeps its vertical reference: ``AGL``, ``SFC``, ``GND`` and no reference
+    (counted, one [`VerticalReferenceWarning`][bvlos.errors.VerticalReferenceWarning] per file) are ``"AGL"``;
+    ``AMSL`` and ``MSL`` are ``"AMSL"`` (taken as EGM96); ``WGS84`` is ``"WGS84"`` (the ellipsoid). The readers do
+    not place them: [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] does, over the terrain cell by cell
+    when it has one, and otherwise reads every limit as above ground, with a warning for AMSL/WGS84 limits.
 
 Circles
     An ED-269 ``Circle`` (``center = [lon, lat]``, ``radius`` in metres, as InterUSS reads it) or an

@@ -17,7 +17,7 @@ import shapely
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
-from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZONE_COLUMNS
+from bvlos.config.rules import BLOCKS, KIND, LOWER, LOWER_REF, UPPER, UPPER_REF, ZONE_COLUMNS
 from bvlos.errors import DataWarning, GeometryRepairedWarning, InputError, VerticalReferenceWarning
 from bvlos.geometry import circle_polygon
 from bvlos.grid import WGS84
@@ -39,11 +39,13 @@ FOOT_M = 0.3048
 UNITS = {"M": 1.0, "FT": FOOT_M}
 
 
-#: Vertical references: AGL is exact; the others are taken as AGL with a warning (no terrain model).
+#: Vertical references read as above ground (``"AGL"`` in the zone table).
 AGL_REFERENCES = ("AGL", "SFC", "GND")
 
 
-SEA_REFERENCES = ("AMSL", "MSL", "WGS84")
+#: Vertical references above a sea-level surface, with their name in the zone table: the geoid (``"AMSL"``, taken
+#: as EGM96) or the WGS 84 ellipsoid (``"WGS84"``).
+SEA_REFERENCES = {"AMSL": "AMSL", "MSL": "AMSL", "WGS84": "WGS84"}
 
 
 MAX_LISTED = 6  # problems listed in one error message
@@ -94,8 +96,9 @@ def vertical_limits(
     *,
     uom_key: str,
     ref_keys: tuple[str, str],
-) -> tuple[float, float]:
-    """(lower_m, upper_m) metres above ground of one volume; NaN = unlimited."""
+) -> tuple[float, float, str, str]:
+    """(lower_m, upper_m, lower_ref, upper_ref) of one volume: metres (NaN = unlimited) above the reference,
+    ``"AGL"``, ``"AMSL"`` or ``"WGS84"`` (an unlimited or unreferenced limit is ``"AGL"``)."""
     values = []
     for key, value in (("lower", lower), ("upper", upper)):
         v = number_or_none(value)
@@ -105,32 +108,30 @@ def vertical_limits(
         values.append(v)
     lo, up = values
     if math.isnan(lo) and math.isnan(up):
-        return lo, up
+        return lo, up, "AGL", "AGL"
     unit = str(uom).strip().upper() if uom is not None else None
     if unit is None:
         log_.problem(f'{where}: has vertical limits but no {uom_key}; add "{uom_key}": "M" or "FT"')
-        return math.nan, math.nan
+        return math.nan, math.nan, "AGL", "AGL"
     if unit not in UNITS:
         log_.problem(f"{where}: {uom_key} {uom!r} is not a known unit; use M (metres) or FT (feet)")
-        return math.nan, math.nan
+        return math.nan, math.nan, "AGL", "AGL"
     factor = UNITS[unit]
-    sea = False
-    for key, value, ref in ((ref_keys[0], lo, lower_ref), (ref_keys[1], up, upper_ref)):
+    refs = ["AGL", "AGL"]
+    for i, (key, value, ref) in enumerate(((ref_keys[0], lo, lower_ref), (ref_keys[1], up, upper_ref))):
         if math.isnan(value):
             continue
         r = str(ref).strip().upper() if ref is not None else None
         if r is None:
             log_.counts["no_reference"] += 1
         elif r in SEA_REFERENCES:
-            sea = True
+            refs[i] = SEA_REFERENCES[r]
         elif r not in AGL_REFERENCES:
             log_.problem(f"{where}: {key} {ref!r} is not a known vertical reference; use AGL or AMSL")
-    if sea:
-        log_.counts["sea"] += 1
     lo, up = lo * factor, up * factor
-    if not (math.isnan(lo) or math.isnan(up)) and lo > up:
+    if not (math.isnan(lo) or math.isnan(up)) and lo > up and refs[0] == refs[1]:
         log_.problem(f"{where}: lower limit {lo:g} m lies above the upper limit {up:g} m; swap them")
-    return lo, up
+    return lo, up, refs[0], refs[1]
 
 
 def check_lonlat(log_: ZoneLog, where: str, geom: BaseGeometry) -> bool:
@@ -197,12 +198,6 @@ def finish_zones(gdf: gpd.GeoDataFrame, log_: ZoneLog, fmt: str) -> gpd.GeoDataF
     """Raise the file's problems, warn its counted issues once each, and order the columns."""
     log_.raise_if_any()
     log_.warn(
-        "sea",
-        "zone volume(s) have AMSL/WGS84 limits; with no terrain model they are taken as heights above ground "
-        "(exact at sea level; inland a lower limit is taken too high); give AGL limits to be exact",
-        VerticalReferenceWarning,
-    )
-    log_.warn(
         "no_reference",
         "zone limit(s) name no vertical reference; taken as above ground (AGL)",
         VerticalReferenceWarning,
@@ -224,8 +219,11 @@ def schema_warning(log_: ZoneLog, standard: str, message: str, bad: int = 1) -> 
 
 
 def zone_record(
-    log_: ZoneLog, name: Any, kind: Any, lower: float, upper: float, ident: Any, fmt: str
+    log_: ZoneLog, name: Any, kind: Any, limits: tuple[float, float, str, str], ident: Any, fmt: str
 ) -> dict[str, Any]:
-    """One zone volume's row of [`ZONE_COLUMNS`][bvlos.config.rules.ZONE_COLUMNS] (all but geometry)."""
+    """One zone volume's row of [`ZONE_COLUMNS`][bvlos.config.rules.ZONE_COLUMNS] (all but geometry); ``limits`` as
+    [`vertical_limits`][bvlos.io.zones.common.vertical_limits] returns them."""
+    lower, upper, lower_ref, upper_ref = limits
     return {"name": str(name), "source": log_.path.name, KIND: "" if kind is None else kind,
-            LOWER: lower, UPPER: upper, "identifier": ident, "format": fmt}  # fmt: skip
+            LOWER: lower, UPPER: upper, LOWER_REF: lower_ref, UPPER_REF: upper_ref,
+            "identifier": ident, "format": fmt}  # fmt: skip

@@ -76,7 +76,7 @@ def parse_ed269(doc: Any, log_: ZoneLog) -> gpd.GeoDataFrame:
             else:
                 log_.problem(f"{where}: horizontalProjection must be a Polygon or a Circle, got {hp!r:.80}")
                 geom = None
-            lower, upper = vertical_limits(
+            limits = vertical_limits(
                 log_,
                 where,
                 vol.get("lowerLimit"),
@@ -90,6 +90,6 @@ def parse_ed269(doc: Any, log_: ZoneLog) -> gpd.GeoDataFrame:
             if geom is None:
                 continue
             kind_value = zone.get("restriction")
-            records.append(zone_record(log_, name, kind_value, lower, upper, ident, "ED-269"))
+            records.append(zone_record(log_, name, kind_value, limits, ident, "ED-269"))
             geoms.append(geom)
     return zone_frame(records, repair_geometries(log_, geoms))

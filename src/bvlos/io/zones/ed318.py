@@ -137,7 +137,7 @@ def parse_ed318(doc: dict[str, Any], log_: ZoneLog) -> gpd.GeoDataFrame:
         kind_value = props.get("type")
         for geom, layer in _ed318_volumes(log_, label, feature.get("geometry")):
             layer = layer or {}
-            lower, upper = vertical_limits(
+            limits = vertical_limits(
                 log_,
                 label,
                 layer.get("lower"),
@@ -148,6 +148,6 @@ def parse_ed318(doc: dict[str, Any], log_: ZoneLog) -> gpd.GeoDataFrame:
                 uom_key="uom",
                 ref_keys=("lowerReference", "upperReference"),
             )
-            records.append(zone_record(log_, name, kind_value, lower, upper, ident, "ED-318"))
+            records.append(zone_record(log_, name, kind_value, limits, ident, "ED-318"))
             geoms.append(geom)
     return zone_frame(records, repair_geometries(log_, geoms))

@@ -12,7 +12,7 @@ import geopandas as gpd
 import osmium
 import shapely
 
-from bvlos.config.rules import BLOCKS, KIND, LOWER, UPPER, ZONE_COLUMNS, resolve_osm_buffers
+from bvlos.config.rules import BLOCKS, KIND, LOWER, LOWER_REF, UPPER, UPPER_REF, ZONE_COLUMNS, resolve_osm_buffers
 from bvlos.errors import InputError
 from bvlos.geometry import buffer_m
 from bvlos.io.zones.common import zone_frame
@@ -121,6 +121,8 @@ def read_osm_zones(
                     KIND: kind,
                     LOWER: math.nan,
                     UPPER: math.nan,
+                    LOWER_REF: "AGL",
+                    UPPER_REF: "AGL",
                     "identifier": f"{osm_type}/{osm_id}",
                     "format": "OSM",
                 }

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from bvlos.config.rules import KIND, LOWER, UPPER
+from bvlos.config.rules import KIND, LOWER, LOWER_REF, UPPER, UPPER_REF
 from bvlos.errors import InputError
 from bvlos.geometry import buffer_m, circle_polygon
 from bvlos.grid import WGS84
@@ -96,6 +96,8 @@ def read_plain(path: Path, kind_column: str | None, log_: ZoneLog) -> tuple[gpd.
             KIND: kinds,
             LOWER: lower,
             UPPER: upper,
+            LOWER_REF: "AGL",
+            UPPER_REF: "AGL",
             "identifier": ids,
             "format": "vector",
         }
