@@ -160,6 +160,7 @@ def test_agl_ceiling_is_measured_from_the_highest_ground(tmp_path, grid, terrain
     assert np.array_equal(blocked, rasterize_nofly(zones, grid))  # the same as over flat ground
 
 
+@pytest.mark.realdata
 def test_wgs84_limit_is_the_amsl_one_shifted_by_the_undulation(tmp_path, grid, terrain, real_data):
     use_geoid_grids(real_data / "geoid")
     lon, lat = TO_LONLAT.transform(X0 + W * CELL / 2, Y0 + H * CELL / 2)

@@ -155,6 +155,64 @@ def test_zone_that_does_not_block_is_skipped(volumes):
     assert verify_line("a", line((650, -50, 30), (650, 150, 30)), volumes) == []
 
 
+# --- zone limits over terrain ----------------------------------------------------------------
+# zone 'SEA': [200, 300] x [0, 100], from 60 m AMSL up (no buffer); the ground under the line (ground_amsl, what each
+# point's altitude is measured from) is 40 m AMSL at both ends unless said otherwise
+
+
+@pytest.fixture(scope="module")
+def sea_volumes():
+    zones = gpd.GeoDataFrame(
+        {"name": ["SEA"], "lower_m": [60.0], "upper_m": [np.nan], "lower_ref": ["AMSL"], "upper_ref": ["AGL"]},
+        geometry=[box(200, 0, 300, 100)], crs=CRS,
+    )  # fmt: skip
+    return build_volumes(None, zones, crs=CRS)
+
+
+def test_amsl_floor_is_compared_with_the_altitude_over_the_ground(sea_volumes):
+    # 30 m above ground at 40 m AMSL is 70 m AMSL: 10 m into the zone from 60 m AMSL up ("too high" by 10)
+    v = only(verify_line("a", line((150, 50, 30), (350, 50, 30)), sea_volumes, ground_amsl=[40.0, 40.0]))
+    assert (v.subject, v.how) == ("zone 'SEA'", "too high") and v.by_how_much == pytest.approx(10.0, abs=1e-9)
+    assert "above 60.0 m AMSL" in v.detail and "at 30.0 m above ground" in v.detail
+    # 15 m above 40 m ground is 55 m AMSL: below the floor, ok
+    assert verify_line("a", line((150, 50, 15), (350, 50, 15)), sea_volumes, ground_amsl=[40.0, 40.0]) == []
+    # over flat ground (no ground given) 60 is read as above ground: 30 m is below it, ok (as before terrain)
+    assert verify_line("a", line((150, 50, 30), (350, 50, 30)), sea_volumes) == []
+
+
+def test_amsl_floor_takes_the_higher_ground_of_a_leg(sea_volumes):
+    # ground 40 m at one end, 44 m at the other: the floor is taken 60 − 44 = 16 m above the line's ground (the
+    # safe side), so 18 m above ground is 2 m too high, 15 m is ok
+    ground = [40.0, 44.0]
+    v = only(verify_line("a", line((150, 50, 18), (350, 50, 18)), sea_volumes, ground_amsl=ground))
+    assert v.by_how_much == pytest.approx(2.0, abs=1e-9)
+    assert verify_line("a", line((150, 50, 15), (350, 50, 15)), sea_volumes, ground_amsl=ground) == []
+
+
+@pytest.mark.realdata
+def test_wgs84_limit_is_made_amsl_with_the_undulation(real_data):
+    from bvlos.datums import undulation, use_geoid_grids
+
+    use_geoid_grids(real_data / "geoid")
+    lon, lat = Transformer.from_crs(CRS, "EPSG:4326", always_xy=True).transform(X0 + 250, Y0 + 50)
+    n = float(undulation("egm96", lon, lat))
+    assert 17.5 < n < 18.5  # EGM96 in Helsinki
+    zones = gpd.GeoDataFrame(
+        {"name": ["ELL"], "lower_m": [60.0 + n], "upper_m": [np.nan], "lower_ref": ["WGS84"], "upper_ref": ["AGL"]},
+        geometry=[box(200, 0, 300, 100)], crs=CRS,
+    )  # fmt: skip
+    volumes = build_volumes(None, zones, crs=CRS)
+    # as the AMSL floor of 60 m, within the change of N over the zone's 100 m (about 2 mm here); the floor takes
+    # the largest N of the zone, so the breach is never understated
+    v = only(verify_line("a", line((150, 50, 30), (350, 50, 30)), volumes, ground_amsl=[40.0, 40.0]))
+    assert 10.0 <= v.by_how_much < 10.01
+
+
+def test_ground_amsl_must_fit_the_line(sea_volumes):
+    with pytest.raises(ValueError, match="ground_amsl has shape"):
+        verify_line("a", line((150, 50, 30), (350, 50, 30)), sea_volumes, ground_amsl=[40.0])
+
+
 # --- altitude, take-off and landing ----------------------------------------------------------
 
 

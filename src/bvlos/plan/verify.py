@@ -21,6 +21,17 @@ Conventions
     plan view is inside the buffered shape overlaps the volume's vertical range by more than the
     tolerance; touching a limit is allowed.
 
+Zone limits over terrain
+    A limit referenced to AMSL (EGM96) or to the WGS 84 ellipsoid (zone table ``lower_ref`` / ``upper_ref``)
+    needs the ground: with ``ground_amsl`` (the ground each point's altitude is measured from, metres AMSL,
+    [`FlownLine.ground_amsl`][bvlos.plan.flight.FlownLine]) it is brought into each leg's frame on the safe side,
+    ``A − max(ground at the leg's ends)`` for a lower limit and ``A − min(...)`` for an upper one (the flown
+    AMSL altitude is linear along the leg, and so is the ground it is measured from, between those two). A WGS84
+    limit is first made AMSL with the EGM96 undulation ``N`` of the zone, the largest of its bounding box's
+    corners and representative point for a lower limit, the smallest for an upper one (``N`` changes by less
+    than a metre per kilometre). Without ``ground_amsl`` every limit is read as metres above ground, as over
+    flat ground. AGL limits are compared with the altitude above the point's ground either way.
+
 How much ("by_how_much")
     For a volume: the smallest of three corrections of the offending piece of the leg (a
     straight run of it inside the buffered shape): raise it (``top - lowest altitude``, "too
@@ -52,7 +63,7 @@ import logging
 import math
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import geopandas as gpd
 import numpy as np
@@ -61,6 +72,8 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 from pyproj import CRS, Transformer
 
+from bvlos.config.rules import LOWER_REF, UPPER_REF
+from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -171,13 +184,17 @@ class Volumes:
     height, min_height
         float64 (p,): top and floor of each obstacle, metres above ground (floor 0 = from the ground).
     lower, upper
-        float64 (q,): vertical limits of each zone, metres above ground (``-inf``/``inf`` = unlimited).
+        float64 (q,): vertical limits of each zone, metres above ``lower_ref`` / ``upper_ref``
+        (``-inf``/``inf`` = unlimited).
     obstacle_labels, zone_labels
         [`VolumeLabels`][bvlos.plan.verify.VolumeLabels] (p,), (q,): the names used in messages, e.g. ``"building
         way/123"``,
         ``"zone 'EFR12'"`` (``labels[i]``, made when asked for).
     horizontal_clearance_m, clearance_m, zone_buffer_m
         The clearances, metres.
+    lower_ref, upper_ref
+        str (q,): ``"AGL"``, ``"AMSL"`` or ``"WGS84"`` of each limit; empty = all AGL. Over flat ground (no
+        ``ground_amsl`` given to [`verify_line`][bvlos.plan.verify.verify_line]) every limit is read as AGL.
     """
 
     crs: CRS | None
@@ -192,12 +209,42 @@ class Volumes:
     horizontal_clearance_m: float = 0.0
     clearance_m: float = 0.0
     zone_buffer_m: float = 0.0
+    lower_ref: NDArray[np.str_] = field(default_factory=lambda: np.zeros(0, dtype="<U5"))
+    upper_ref: NDArray[np.str_] = field(default_factory=lambda: np.zeros(0, dtype="<U5"))
     _obstacle_tree: shapely.STRtree = field(init=False, repr=False)
     _zone_tree: shapely.STRtree = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        for name in ("lower_ref", "upper_ref"):
+            refs = np.asarray(getattr(self, name), dtype="<U5")
+            object.__setattr__(self, name, refs if refs.size else np.full(len(self.zones), "AGL", dtype="<U5"))
         object.__setattr__(self, "_obstacle_tree", shapely.STRtree(self.obstacles))
         object.__setattr__(self, "_zone_tree", shapely.STRtree(self.zones))
+
+    @property
+    def lower_sea(self) -> NDArray[np.bool_]:
+        """bool (q,): the lower limit is AMSL or WGS84."""
+        return np.asarray(self.lower_ref != "AGL")
+
+    @property
+    def upper_sea(self) -> NDArray[np.bool_]:
+        """bool (q,): the upper limit is AMSL or WGS84."""
+        return np.asarray(self.upper_ref != "AGL")
+
+    def limits_amsl(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """float64 (q,) twice: ``lower``, ``upper`` with every WGS84 limit made AMSL (EGM96) on the safe side (module
+        docstring); AGL and AMSL limits as they are. Computed once."""
+        cached = self.__dict__.get("_limits_amsl")
+        if cached is not None:
+            return cast(tuple[NDArray[np.float64], NDArray[np.float64]], cached)
+        lower, upper = self.lower.copy(), self.upper.copy()
+        wgs = (self.lower_ref == "WGS84") | (self.upper_ref == "WGS84")
+        if wgs.any() and self.crs is not None:
+            n_max, n_min = _undulation_range(self.zones[wgs], self.crs)
+            lower[wgs] = np.where(self.lower_ref[wgs] == "WGS84", lower[wgs] - n_max, lower[wgs])
+            upper[wgs] = np.where(self.upper_ref[wgs] == "WGS84", upper[wgs] - n_min, upper[wgs])
+        object.__setattr__(self, "_limits_amsl", (lower, upper))
+        return lower, upper
 
 
 def _column(gdf: gpd.GeoDataFrame, name: str) -> pd.Series:
@@ -299,18 +346,47 @@ def _obstacle_table(
 
 def _zone_table(
     zones: gpd.GeoDataFrame | None, crs: CRS
-) -> tuple[NDArray[np.object_], NDArray[np.float64], NDArray[np.float64], VolumeLabels]:
+) -> tuple[NDArray[np.object_], NDArray[np.float64], NDArray[np.float64], VolumeLabels, NDArray, NDArray]:
     if zones is None or zones.empty:
-        return np.empty(0, dtype=object), np.empty(0), np.empty(0), VolumeLabels(pd.DataFrame(), "zone")
+        none = np.zeros(0, dtype="<U5")
+        return np.empty(0, dtype=object), np.empty(0), np.empty(0), VolumeLabels(pd.DataFrame(), "zone"), none, none
     gdf = _in_crs(zones, crs, "zones")
     if "blocks" in gdf:
         flags = gdf["blocks"].astype(object).where(gdf["blocks"].notna(), True)  # a missing flag blocks
         gdf = gdf[flags.astype(bool).to_numpy()]
     lower = np.nan_to_num(_numbers(gdf, "lower_m"), nan=-np.inf)
     upper = np.nan_to_num(_numbers(gdf, "upper_m"), nan=np.inf)
-    keep = lower <= upper
+    lower_ref = _references(gdf, LOWER_REF, lower)
+    upper_ref = _references(gdf, UPPER_REF, upper)
+    keep = (lower <= upper) | (lower_ref != upper_ref)  # limits in two frames cannot be compared without the ground
     gdf = gdf[keep]
-    return gdf.geometry.to_numpy(), lower[keep], upper[keep], VolumeLabels(gdf, "zone")
+    geoms = gdf.geometry.to_numpy()
+    return geoms, lower[keep], upper[keep], VolumeLabels(gdf, "zone"), lower_ref[keep], upper_ref[keep]
+
+
+def _references(gdf: pd.DataFrame, column: str, values: NDArray[np.float64]) -> NDArray[np.str_]:
+    """``"AGL"``, ``"AMSL"`` or ``"WGS84"`` per row (AGL when the column or the value is missing, or unlimited)."""
+    if column not in gdf:
+        return np.full(len(gdf), "AGL", dtype="<U5")
+    refs = gdf[column].astype(object).where(gdf[column].notna(), "AGL")
+    out = np.asarray([str(r).strip().upper() or "AGL" for r in refs], dtype="<U5")
+    out[~np.isfinite(values)] = "AGL"
+    bad = sorted(set(out.tolist()) - {"AGL", "AMSL", "WGS84"})
+    if bad:
+        raise InputError(f"zone {column} {bad[0]!r} is not one of AGL, AMSL, WGS84; fix the zone table")
+    return out
+
+
+def _undulation_range(geoms: NDArray[np.object_], crs: CRS) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """float64 (r,) twice: the largest and the smallest EGM96 undulation over each shape's bounding-box corners and
+    representative point, metres."""
+    x0, y0, x1, y1 = shapely.bounds(geoms).T
+    rep = shapely.point_on_surface(geoms)
+    xs = np.stack([x0, x1, x1, x0, shapely.get_x(rep)], axis=1)
+    ys = np.stack([y0, y0, y1, y1, shapely.get_y(rep)], axis=1)
+    lon, lat = Transformer.from_crs(crs, "EPSG:4326", always_xy=True).transform(xs, ys)
+    n = undulation(AMSL_DATUM, lon, lat)
+    return n.max(axis=1), n.min(axis=1)
 
 
 def build_volumes(
@@ -335,8 +411,10 @@ def build_volumes(
         ([`volume_labels`][bvlos.plan.verify.volume_labels]). Buildings and other obstacles may be concatenated into one
         table.
     zones
-        Zone shapes (any CRS) with optional ``lower_m``/``upper_m`` (metres above ground, NaN =
-        unlimited), ``blocks`` (False rows are skipped, a missing value blocks) and ``name``.
+        Zone shapes (any CRS) with optional ``lower_m``/``upper_m`` (metres, NaN = unlimited) above
+        ``lower_ref``/``upper_ref`` (``"AGL"``, the default, ``"AMSL"`` or ``"WGS84"``; a WGS84 limit is made AMSL
+        when a line is checked over terrain, module docstring), ``blocks`` (False rows are skipped, a missing value
+        blocks) and ``name``.
     crs
         The projected CRS of the lines (the grid's), anything `pyproj.CRS` accepts.
     horizontal_clearance_m, clearance_m
@@ -367,13 +445,13 @@ def build_volumes(
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} = {value}; expected a number of metres ≥ 0")
     geoms, height, floor, o_labels = _obstacle_table(obstacles, crs, missing_height_m)
-    zgeoms, lower, upper, z_labels = _zone_table(zones, crs)
+    zgeoms, lower, upper, z_labels, lower_ref, upper_ref = _zone_table(zones, crs)
     log.debug("verification volumes: %s obstacles, %s zones", f"{len(geoms):,}", f"{len(zgeoms):,}")
     return Volumes(
         crs=crs, obstacles=geoms, height=height, min_height=floor, obstacle_labels=o_labels,
         zones=zgeoms, lower=lower, upper=upper, zone_labels=z_labels,
         horizontal_clearance_m=float(horizontal_clearance_m), clearance_m=float(clearance_m),
-        zone_buffer_m=float(zone_buffer_m),
+        zone_buffer_m=float(zone_buffer_m), lower_ref=lower_ref, upper_ref=upper_ref,
     )  # fmt: skip
 
 
@@ -453,9 +531,12 @@ def _volume_hits(
     top: NDArray[np.float64],
     buffer_m: float,
     tol: float,
+    shift: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> _Hits:
     """Breaches of the legs ``legs`` (ends ``a[legs]``, ``b[legs]``) of the volumes ``shapes`` buffered by ``buffer_m``
-    from ``bottom`` to ``top`` (metres above ground; ``bottom`` ≤ 0 = from the ground)."""
+    from ``bottom`` to ``top`` (metres above ground; ``bottom`` ≤ 0 = from the ground). ``shift``: float64
+    (n_legs, q) twice, metres taken off ``bottom`` and ``top`` of each (leg, volume), to bring AMSL limits into a
+    leg's frame (0 for AGL limits)."""
     empty = _Hits(*(np.empty(0, np.int64),) * 2, np.empty(0), np.empty(0, np.int64), *(np.empty(0),) * 3)
     if legs.size == 0 or shapes.size == 0:
         return empty
@@ -494,6 +575,8 @@ def _volume_hits(
     lo, hi = np.minimum(alt0, alt1), np.maximum(alt0, alt1)
     vol = pair_vol[owner]
     bot, tp = bottom[vol], top[vol]
+    if shift is not None:
+        bot, tp = bot - shift[0][legs[pl], vol], tp - shift[1][legs[pl], vol]
     overlap = (hi > bot + tol) & (lo < tp - tol)
     if not overlap.any():
         return empty
@@ -565,19 +648,43 @@ def _obstacle_detail(volumes: Volumes, i: int, alt: float, clearances: bool) -> 
     return f"enters {volumes.obstacle_labels[i]} ({limits}) at {alt:.1f} m above ground"
 
 
-def _zone_detail(volumes: Volumes, i: int, alt: float) -> str:
-    lo, up = volumes.lower[i], volumes.upper[i]
-    low = lo > 0 and math.isfinite(lo)
+def _zone_detail(volumes: Volumes, i: int, alt: float, terrain: bool = False) -> str:
+    lower, upper = volumes.limits_amsl() if terrain else (volumes.lower, volumes.upper)
+    lo, up = lower[i], upper[i]
+    lo_unit = " AMSL" if terrain and volumes.lower_sea[i] else ""
+    up_unit = " AMSL" if terrain and volumes.upper_sea[i] else ""
+    low = (lo > 0 or lo_unit) and math.isfinite(lo)
     if not low and not math.isfinite(up):
         span = "ground to unlimited"
     elif not low:
-        span = f"up to {_metres(up)}"
+        span = f"up to {_metres(up)}{up_unit}"
     elif not math.isfinite(up):
-        span = f"above {_metres(lo)}"
+        span = f"above {_metres(lo)}{lo_unit}"
+    elif lo_unit == up_unit:
+        span = f"{lo:.1f}–{up:.1f} m{up_unit}"
     else:
-        span = f"{lo:.1f}–{up:.1f} m"
+        span = f"{_metres(lo)}{lo_unit or ' above ground'} to {_metres(up)}{up_unit or ' above ground'}"
     buf = f", {_metres(volumes.zone_buffer_m)} buffer" if volumes.zone_buffer_m > 0 else ""
     return f"enters {volumes.zone_labels[i]} ({span}{buf}) at {alt:.1f} m above ground"
+
+
+def _zone_shift(
+    volumes: Volumes, ground_amsl: ArrayLike | None, k: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """What to take off each zone's AMSL limits in each leg's frame: float64 (k-1, q) twice (lower: the higher ground
+    of the leg's ends, upper: the lower); None without ground or without AMSL limits."""
+    if ground_amsl is None:
+        return None
+    g = np.asarray(ground_amsl, dtype=np.float64)
+    if g.shape != (k,) or not np.isfinite(g).all():
+        raise ValueError(f"ground_amsl has shape {g.shape} or non-finite values; expected {k} finite heights AMSL")
+    if not (volumes.lower_sea.any() or volumes.upper_sea.any()):
+        return None
+    hi, lo = np.maximum(g[:-1], g[1:]), np.minimum(g[:-1], g[1:])
+    return (
+        np.where(volumes.lower_sea[None, :], hi[:, None], 0.0),
+        np.where(volumes.upper_sea[None, :], lo[:, None], 0.0),
+    )
 
 
 def _lonlat(crs: CRS | None, x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
@@ -652,6 +759,7 @@ def verify_line(
     covered: Callable[[NDArray[np.float64]], ArrayLike] | None = None,
     sample_m: float = 1.0,
     tolerance_m: float = TOLERANCE_M,
+    ground_amsl: ArrayLike | None = None,
 ) -> list[Violation]:
     """Every way a flown line breaks the obstacles, zones, altitude bounds, coverage and endurance.
 
@@ -682,6 +790,10 @@ def verify_line(
         Sampling step of the coverage check, metres (> 0).
     tolerance_m
         Metres within which a limit counts as kept (altitude and distance).
+    ground_amsl
+        float64 (k,): the ground each point's altitude is measured from, metres AMSL (EGM96), as
+        [`FlownLine.ground_amsl`][bvlos.plan.flight.FlownLine]; with it AMSL and WGS84 zone limits are compared in
+        each leg's frame (module docstring). None: every limit is metres above ground (flat ground).
 
     Returns
     -------
@@ -725,11 +837,13 @@ def verify_line(
                 "by_how_much": float(hits.by[k]), "how": _HOW[hits.how[k]], "x": hits.x[k], "y": hits.y[k],
                 "altitude_m": float(hits.alt[k]), "subject": str(v.obstacle_labels[i]),
             })  # fmt: skip
-    hits = _volume_hits(a, b, np.arange(n_legs), v.zones, v._zone_tree, v.lower, v.upper, v.zone_buffer_m, tol)
+    shift = _zone_shift(v, ground_amsl, len(pts))
+    z_lower, z_upper = (v.lower, v.upper) if shift is None else v.limits_amsl()
+    hits = _volume_hits(a, b, np.arange(n_legs), v.zones, v._zone_tree, z_lower, z_upper, v.zone_buffer_m, tol, shift)
     for k in range(hits.leg.size):
         i = int(hits.volume[k])
         rows.append({
-            "leg": int(hits.leg[k]), "what": "zone", "detail": _zone_detail(v, i, hits.alt[k]),
+            "leg": int(hits.leg[k]), "what": "zone", "detail": _zone_detail(v, i, hits.alt[k], shift is not None),
             "by_how_much": float(hits.by[k]), "how": _HOW[hits.how[k]], "x": hits.x[k], "y": hits.y[k],
             "altitude_m": float(hits.alt[k]), "subject": str(v.zone_labels[i]),
         })  # fmt: skip

@@ -167,7 +167,7 @@ def fly_missions(
             ceiling_m=grid.levels * grid.cell_size,
             flight_time_min=time_s / 60.0, endurance_min=drone.endurance_min,
             covered=coverage_test(grid, towers, [e.takeoff, e.landing]),
-            sample_m=grid.cell_size / 4,
+            sample_m=grid.cell_size / 4, ground_amsl=line.ground_amsl,
         )  # fmt: skip
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
