@@ -40,9 +40,9 @@ weights reuses every stage; touching a zone file (a change of its content: only 
 counts, not the mtime) rebuilds ``read.zones``, ``layers.nofly`` and ``pairs`` and reuses the
 buildings, the base layers and the towers. ``[terrain]`` (the sha256 of every DEM and of the files of
 ``geoid_grids``, the PROJ version: [`terrain_settings`][bvlos.workflow.cache.terrain_settings]) counts in the sources
-read (they hold the ground), so in every stage after them; an area without it keeps the keys it had before the section existed. The pairs are
-keyed on the *content* of the layers, so a zone edit that leaves the rasterised no-fly cubes as they were still
-reuses the pairs.
+read (they hold the ground), so in every stage after them; an area without it keeps the keys it had before the
+section existed. The pairs are keyed on the *content* of the layers, so a zone edit that leaves the rasterised
+no-fly cubes as they were still reuses the pairs.
 
 Storage (``build/cache/stages/<stage>/<key>/``)
 -----------------------------------------------

@@ -71,14 +71,15 @@ def verification_volumes(
 
 def _above_terrain(
     line: FlownLine, grid: Grid, terrain: Terrain
-) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
     """A line over terrain above the DEM surface as flown: every cruise leg cut at
     [`bvlos.plan.terrainline.SAMPLES_PER_CELL`][bvlos.plan.terrainline.SAMPLES_PER_CELL] points per cell of run, each
     point's altitude the AMSL line's minus the terrain under it. Returns the points (k', 3), the kind of each leg
-    (k'-1,) and the leg of ``line`` each comes from (k'-1,)."""
+    (k'-1,), the leg of ``line`` each comes from (k'-1,) and the ground under each point (k',), metres AMSL."""
     assert line.amsl is not None and line.ground_amsl is not None
     p, amsl = line.points, line.amsl
     pts, kinds, owner = [np.array([[p[0, 0], p[0, 1], amsl[0] - line.ground_amsl[0]]])], [], []
+    bases = [line.ground_amsl[:1]]
     for i, kind in enumerate(line.leg_kind):
         a, b = p[i], p[i + 1]
         run = float(np.hypot(*(b[:2] - a[:2]))) / grid.cell_size
@@ -88,9 +89,10 @@ def _above_terrain(
         alt = amsl[i] + t * (amsl[i + 1] - amsl[i])
         base = terrain.ground_at(xy[:, 0], xy[:, 1], grid.crs) if kind == CRUISE else line.ground_amsl[i + 1 : i + 2]
         pts.append(np.column_stack([xy, alt - base]))
+        bases.append(np.broadcast_to(base, (pieces,)))
         kinds += [kind] * pieces
         owner += [i] * pieces
-    return np.vstack(pts), np.array(kinds, dtype=np.int64), np.array(owner, dtype=np.int64)
+    return np.vstack(pts), np.array(kinds, dtype=np.int64), np.array(owner, dtype=np.int64), np.concatenate(bases)
 
 
 def _coverage_over_terrain(
@@ -269,8 +271,8 @@ def fly_missions(
         line = fly_route(area, layers, towers, result, e)
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         # over terrain, the line above the terrain as flown, cut at SAMPLES_PER_CELL points per cell
-        points, kinds, owner = (
-            (line.points, line.leg_kind, None) if terrain is None else _above_terrain(line, grid, terrain)
+        points, kinds, owner, dense_ground = (
+            (line.points, line.leg_kind, None, None) if terrain is None else _above_terrain(line, grid, terrain)
         )
         covered = coverage_test(grid, towers, [e.takeoff, e.landing])
         violations = verify_line(
@@ -281,7 +283,7 @@ def fly_missions(
             ceiling_m=grid.levels * grid.cell_size,
             flight_time_min=time_s / 60.0, endurance_min=drone.endurance_min,
             covered=covered if terrain is None else None,
-            sample_m=grid.cell_size / 4,
+            sample_m=grid.cell_size / 4, ground_amsl=dense_ground,
         )  # fmt: skip
         if owner is not None:
             violations = [v if v.leg is None else replace(v, leg=int(owner[v.leg])) for v in violations]
