@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Protocol
 
 import geopandas as gpd
 import numpy as np
@@ -27,7 +28,7 @@ from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.results import MissionResult
 from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
 from bvlos.plan.terrainline import SAMPLES_PER_CELL, follow_terrain, touched_cubes
-from bvlos.plan.verify import Violation, Volumes, build_volumes, terrain_violations, verify_line
+from bvlos.plan.verify import TOLERANCE_M, Violation, Volumes, build_volumes, terrain_violations, verify_line
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.missions import MissionEnds
 
@@ -70,7 +71,7 @@ def verification_volumes(
 
 
 def _above_terrain(
-    line: FlownLine, grid: Grid, terrain: Terrain
+    line: Flown, grid: Grid, terrain: Terrain
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
     """A line over terrain above the DEM surface as flown: every cruise leg cut at
     [`bvlos.plan.terrainline.SAMPLES_PER_CELL`][bvlos.plan.terrainline.SAMPLES_PER_CELL] points per cell of run, each
@@ -96,7 +97,7 @@ def _above_terrain(
 
 
 def _coverage_over_terrain(
-    mission: str, line: FlownLine, grid: Grid, ground: NDArray[np.float64], covered: Callable[..., NDArray[np.bool_]]
+    mission: str, line: Flown, grid: Grid, ground: NDArray[np.float64], covered: Callable[..., NDArray[np.bool_]]
 ) -> list[Violation]:
     """Coverage of the line as flown over terrain: points every ℓ/4 of every leg (AMSL straight), each in the cube of
     its column at its altitude above that column's ground (``ground``, (m, n)); one violation per leg with
@@ -127,7 +128,7 @@ def _coverage_over_terrain(
 
 
 def _over_terrain_violations(
-    mission: str, line: FlownLine, amsl_volumes: Volumes | None, terrain: Terrain, area: Area
+    mission: str, line: Flown, amsl_volumes: Volumes | None, terrain: Terrain, area: Area, tolerance_m: float
 ) -> list[Violation]:
     """The obstacles in AMSL and the terrain under every cruise leg, sampled at the DEM's resolution."""
     assert line.amsl is not None and amsl_volumes is not None
@@ -137,12 +138,12 @@ def _over_terrain_violations(
     found = verify_line(
         mission, pts, amsl_volumes,
         takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
-        landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
+        landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()), tolerance_m=tolerance_m,
     )  # fmt: skip
     step = min(grid.cell_size / 4, terrain.resolution_m / 2)
     found += terrain_violations(
         mission, pts, lambda x, y: terrain.ground_at(x, y, grid.crs), np.flatnonzero(kinds == CRUISE),
-        clearance_m=area.flight.min_altitude_m, sample_m=step, crs=grid.crs,
+        clearance_m=area.flight.min_altitude_m, sample_m=step, crs=grid.crs, tolerance_m=tolerance_m,
     )  # fmt: skip
     return found
 
@@ -246,6 +247,77 @@ def merge_short_legs(
     return wp, cost
 
 
+class Flown(Protocol):
+    """A flown line as [`check_flight`][bvlos.workflow.flight.check_flight] reads it
+    ([`bvlos.plan.flight.FlownLine`][bvlos.plan.flight.FlownLine] is one, and so is a line read from a file)."""
+
+    @property
+    def points(self) -> NDArray[np.float64]: ...
+    @property
+    def leg_kind(self) -> NDArray[np.int64]: ...
+    @property
+    def ground_amsl(self) -> NDArray[np.float64] | None: ...
+    @property
+    def amsl(self) -> NDArray[np.float64] | None: ...
+
+
+def flight_volumes(area: Area, inputs: Inputs, layers: Layers) -> tuple[Volumes, Volumes | None]:
+    """The volumes [`check_flight`][bvlos.workflow.flight.check_flight] takes: over flat ground the obstacles and
+    zones, and None; over terrain the zones (checked above the ground) and the obstacles in AMSL."""
+    if layers.terrain is None:
+        return verification_volumes(area, inputs, layers), None
+    return (
+        verification_volumes(area, inputs, layers, obstacles=False),
+        verification_volumes(area, inputs, layers, amsl=True),
+    )
+
+
+def check_flight(
+    area: Area,
+    layers: Layers,
+    towers: CubeTowers,
+    volumes: tuple[Volumes, Volumes | None],
+    mission: str,
+    line: Flown,
+    columns: list[Column | None],
+    flight_time_min: float,
+    *,
+    tolerance_m: float = TOLERANCE_M,
+    nudge: float = 1e-7,
+) -> list[Violation]:
+    """Every violation of a flown line: [`bvlos.plan.verify.verify_line`][bvlos.plan.verify.verify_line] over flat
+    ground; over terrain (``layers.terrain``, the line with its ground) the obstacles in AMSL, the zones and the
+    ceiling on the line above the DEM surface as flown, the coverage cube by cube along the AMSL legs and the DEM
+    under every cruise leg ([`bvlos.plan.verify.terrain_violations`][bvlos.plan.verify.terrain_violations]).
+
+    ``volumes``: from [`flight_volumes`][bvlos.workflow.flight.flight_volumes]; ``columns``: the take-off and landing
+    columns (exempt from coverage); ``nudge``: as [`coverage_test`][bvlos.workflow.flight.coverage_test]'s."""
+    terrain, grid, flight, drone = layers.terrain, area.grid, area.flight, area.drone
+    zone_volumes, amsl_volumes = volumes
+    if terrain is not None and line.amsl is None:
+        raise ValueError(f"mission '{mission}': a line over terrain needs its ground (ground_amsl)")
+    points, kinds, owner, dense_ground = (
+        (line.points, line.leg_kind, None, None) if terrain is None else _above_terrain(line, grid, terrain)
+    )
+    covered = coverage_test(grid, towers, columns, nudge=nudge)
+    violations = verify_line(
+        mission, points, zone_volumes,
+        takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
+        landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
+        min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 and terrain is None else None,
+        ceiling_m=grid.levels * grid.cell_size,
+        flight_time_min=flight_time_min, endurance_min=drone.endurance_min,
+        covered=covered if terrain is None else None,
+        sample_m=grid.cell_size / 4, tolerance_m=tolerance_m, ground_amsl=dense_ground,
+    )  # fmt: skip
+    if owner is not None:
+        violations = [v if v.leg is None else replace(v, leg=int(owner[v.leg])) for v in violations]
+    if terrain is not None:
+        violations += _over_terrain_violations(mission, line, amsl_volumes, terrain, area, tolerance_m)
+        violations += _coverage_over_terrain(mission, line, grid, terrain.high, covered)
+    return violations
+
+
 def fly_missions(
     area: Area,
     inputs: Inputs,
@@ -257,12 +329,8 @@ def fly_missions(
     """Every routed mission with its flown line and the violations found (none: ``ok``)."""
     if not any(r.route is not None for r in results):
         return results
-    terrain = layers.terrain
-    volumes = verification_volumes(area, inputs, layers, obstacles=terrain is None)
-    amsl_volumes = None  # over terrain the obstacles are checked in AMSL, the zones above ground
-    if terrain is not None:
-        amsl_volumes = verification_volumes(area, inputs, layers, amsl=True)
-    flight, drone, grid = area.flight, area.drone, area.grid
+    volumes, amsl_volumes = flight_volumes(area, inputs, layers)
+    drone = area.drone
     out = []
     for result, e in zip(results, ends, strict=True):
         if result.route is None:
@@ -270,26 +338,10 @@ def fly_missions(
             continue
         line = fly_route(area, layers, towers, result, e)
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
-        # over terrain, the line above the terrain as flown, cut at SAMPLES_PER_CELL points per cell
-        points, kinds, owner, dense_ground = (
-            (line.points, line.leg_kind, None, None) if terrain is None else _above_terrain(line, grid, terrain)
-        )
-        covered = coverage_test(grid, towers, [e.takeoff, e.landing])
-        violations = verify_line(
-            result.mission.name, points, volumes,
-            takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
-            landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
-            min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 and terrain is None else None,
-            ceiling_m=grid.levels * grid.cell_size,
-            flight_time_min=time_s / 60.0, endurance_min=drone.endurance_min,
-            covered=covered if terrain is None else None,
-            sample_m=grid.cell_size / 4, ground_amsl=dense_ground,
+        violations = check_flight(
+            area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, [e.takeoff, e.landing],
+            time_s / 60.0,
         )  # fmt: skip
-        if owner is not None:
-            violations = [v if v.leg is None else replace(v, leg=int(owner[v.leg])) for v in violations]
-        if terrain is not None and line.amsl is not None:
-            violations += _over_terrain_violations(result.mission.name, line, amsl_volumes, terrain, area)
-            violations += _coverage_over_terrain(result.mission.name, line, grid, terrain.high, covered)
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
         reason = "; ".join(map(str, violations)) if violations else None

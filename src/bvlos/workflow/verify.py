@@ -65,8 +65,9 @@ from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.route import route_from_vertices
 from bvlos.plan.smoothing import LineCost, line_cost
-from bvlos.plan.verify import Violation, Volumes, verify_line
-from bvlos.workflow.flight import coverage_test, cube_towers_of, verification_volumes
+from bvlos.plan.terrainline import touched_cubes
+from bvlos.plan.verify import Violation, Volumes
+from bvlos.workflow.flight import Flown, check_flight, cube_towers_of, flight_volumes
 from bvlos.workflow.inputs import read_inputs
 from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_graph
@@ -88,8 +89,9 @@ _MOVES = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV
 _STILL = {80, 92, 93}  # NAV_ROI, NAV_GUIDED_ENABLE, NAV_DELAY
 #: Commands from this number up are not navigation commands (DO_*, CONDITION_*, ...).
 _FIRST_NON_NAV = 96
-#: Frames whose altitude is relative to home.
+#: Frames whose altitude is relative to home; absolute (above mean sea level).
 _RELATIVE_FRAMES = {3, 6}
+_ABSOLUTE_FRAMES = {0, 5}
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,10 @@ class FileLine:
         The GeoJSON feature's properties (None for a plan).
     source
         The file, and the format (``geojson``, ``plan``, ``waypoints``).
+    absolute
+        float64 (k,): the altitudes above mean sea level (EGM96) the file gives (a ``routes.geojson``'s
+        ``altitude_amsl_m``, a plan in ``MAV_FRAME_GLOBAL``), None when its altitudes are relative (to the ground,
+        or to home).
     """
 
     mission: str
@@ -119,6 +125,17 @@ class FileLine:
     properties: dict[str, Any] | None
     source: Path
     format: str
+    absolute: NDArray[np.float64] | None = None
+
+    @property
+    def ground_amsl(self) -> None:
+        """None: a line as read is not yet placed on a ground ([`over_terrain`][bvlos.workflow.verify.over_terrain])."""
+        return None
+
+    @property
+    def amsl(self) -> None:
+        """None (see `ground_amsl`)."""
+        return None
 
     @property
     def cruise_range(self) -> tuple[int, int]:
@@ -163,12 +180,16 @@ def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine
         points = np.column_stack([x, y, np.asarray(agl, dtype=np.float64)])
     else:
         points = np.column_stack([x, y, c[:, 2]])
+    amsl = props.get("altitude_amsl_m")
+    absolute = None
+    if isinstance(amsl, list) and len(amsl) == len(c) and all(isinstance(v, int | float) for v in amsl):
+        absolute = np.asarray(amsl, dtype=np.float64)
     mask = props.get("waypoint")  # 1/0 per position (files written before December 2026: true/false)
     if isinstance(mask, list) and len(mask) == len(points) and all(b in (0, 1) for b in mask):
         waypoint = np.array(mask, dtype=bool)
     else:
         waypoint = np.ones(len(points), dtype=bool)
-    return FileLine(feature.name, points, _kinds_of(props, c), waypoint, props, path, GEOJSON)
+    return FileLine(feature.name, points, _kinds_of(props, c), waypoint, props, path, GEOJSON, absolute)
 
 
 def _home_altitude(planned: PlannedMission) -> float:
@@ -206,10 +227,10 @@ def _item_legs(
     cmd = item.command
     if cmd not in _MOVES | {NAV_TAKEOFF, NAV_LAND}:
         raise InputError(f"{where}: a navigation command bvlos verify does not read; use waypoints, take-off, land")
-    if item.frame not in _RELATIVE_FRAMES:
+    if item.frame not in _RELATIVE_FRAMES | _ABSOLUTE_FRAMES:
         raise InputError(
-            f"{where}: frame {item.frame}; bvlos checks altitudes relative to home only (frame 3), "
-            "an absolute or terrain frame cannot be checked on the box's flat ground"
+            f"{where}: frame {item.frame}; bvlos checks altitudes relative to home (frame 3) or above mean sea "
+            "level (frame 0), not above terrain the autopilot computes"
         )
     cx, cy, calt = current
     tx, ty, rel = _item_target(item, grid, cx, cy)
@@ -223,9 +244,12 @@ def _item_legs(
     return [(tx, ty, alt, CRUISE)], "unlimited loiter" if cmd == NAV_LOITER_UNLIM else None
 
 
-def _plan_legs(planned: PlannedMission, grid: Grid, path: Path, home: tuple[float, float, float]) -> list[_Leg]:
-    """The legs flown through a plan's items from ``home``, up to what ends the line (module docstring)."""
-    h0, current = home[2], home
+def _plan_legs(
+    planned: PlannedMission, grid: Grid, path: Path, home: tuple[float, float, float], absolute: bool = False
+) -> list[_Leg]:
+    """The legs flown through a plan's items from ``home``, up to what ends the line (module docstring); ``absolute``:
+    the items' altitudes are AMSL (home's too), not relative to home."""
+    h0, current = (0.0 if absolute else home[2]), home
     legs: list[_Leg] = []
     ended = None
     for item in planned.items:
@@ -246,14 +270,28 @@ def _plan_legs(planned: PlannedMission, grid: Grid, path: Path, home: tuple[floa
     return legs
 
 
+def _plan_is_absolute(planned: PlannedMission, path: Path) -> bool:
+    """Whether the navigation items of a plan are all above mean sea level (frame 0); mixed frames are an error."""
+    frames = {item.frame for item in planned.items if item.command < _FIRST_NON_NAV and item.command not in _STILL}
+    frames.discard(2)  # MAV_FRAME_MISSION: the items without a position
+    absolute = bool(frames) and frames <= _ABSOLUTE_FRAMES
+    if frames & _ABSOLUTE_FRAMES and not absolute:
+        raise InputError(f"{path}: items in frames {sorted(frames)}; one plan mixes absolute and relative altitudes")
+    return absolute
+
+
 def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str) -> FileLine:
     """The line an autopilot flies through a plan's items (module docstring)."""
     path = planned.path or Path(planned.name)
+    absolute = _plan_is_absolute(planned, path)
     h0 = _home_altitude(planned)
+    if absolute:  # altitudes AMSL: home is at its AMSL altitude, and every item's altitude is its own
+        value = planned.metadata.get("home_amsl_m")
+        h0 = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else float(planned.home[2])
     lat0, lon0, _ = planned.home
     x0, y0 = _to_grid(grid, lon0, lat0)
     home = (float(x0), float(y0), h0)
-    legs = _plan_legs(planned, grid, path, home)
+    legs = _plan_legs(planned, grid, path, home, absolute)
     points = [home, *((x, y, alt) for x, y, alt, _ in legs)]
     kinds = [kind for *_, kind in legs]
     if kinds and kinds[0] != TAKEOFF:
@@ -261,9 +299,11 @@ def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str) -> FileLine:
         points, kinds = points[1:], kinds[1:]
     if len(points) < 2:
         raise InputError(f"{path}: the plan has no item that moves the drone (take-off, waypoint, land)")
+    xyz = np.array(points, dtype=np.float64)
     return FileLine(
-        mission=planned.name, points=np.array(points, dtype=np.float64), leg_kind=np.array(kinds, dtype=np.int64),
+        mission=planned.name, points=xyz, leg_kind=np.array(kinds, dtype=np.int64),
         waypoint=np.ones(len(points), dtype=bool), properties=None, source=path, format=fmt,
+        absolute=xyz[:, 2].copy() if absolute else None,
     )  # fmt: skip
 
 
@@ -303,7 +343,10 @@ class VerificationContext:
     towers
         The towers each cube sees (coverage, the flown line's score).
     volumes
-        The obstacle and zone volumes from the original vector inputs.
+        The obstacle and zone volumes from the original vector inputs (over terrain: the zones).
+    amsl_volumes
+        Over terrain, the obstacle volumes in AMSL; None over flat ground
+        ([`flight_volumes`][bvlos.workflow.flight.flight_volumes]).
     """
 
     area: Area
@@ -311,6 +354,7 @@ class VerificationContext:
     graph: DependabilityGraph
     towers: CubeTowers
     volumes: Volumes
+    amsl_volumes: Volumes | None = None
 
     @property
     def grid(self) -> Grid:
@@ -324,9 +368,10 @@ def verification_context(area: Area | str | Path) -> VerificationContext:
     inputs = read_inputs(area)
     layers = build_layers(area, inputs)
     graph = build_area_graph(area, layers, build_towers(area, inputs))
+    volumes, amsl_volumes = flight_volumes(area, inputs, layers)
     return VerificationContext(
-        area=area, layers=layers, graph=graph, towers=cube_towers_of(graph),
-        volumes=verification_volumes(area, inputs, layers),
+        area=area, layers=layers, graph=graph, towers=cube_towers_of(graph), volumes=volumes,
+        amsl_volumes=amsl_volumes,
     )  # fmt: skip
 
 
@@ -393,7 +438,9 @@ def _flown_score(context: VerificationContext, line: FileLine) -> LineCost:
     keep[first : last + 1] = line.waypoint[first : last + 1]
     keep[first] = keep[last] = True
     uvw = _cube_units(line.points[keep], context.grid)
-    return line_cost(uvw, context.towers, 1.0 - context.layers.risk, context.area.objective)
+    terrain = context.layers.terrain  # over terrain: the cubes of the AMSL legs, as the planner scores them
+    touched = None if terrain is None else touched_cubes(uvw, terrain.high, context.grid.cell_size)
+    return line_cost(uvw, context.towers, 1.0 - context.layers.risk, context.area.objective, touched=touched)
 
 
 def _pair_vertices(graph: DependabilityGraph, cell_vertex: NDArray[np.int64], tower: NDArray[np.int64]) -> NDArray:
@@ -501,28 +548,70 @@ def _column(grid: Grid, point: NDArray[np.float64], top: NDArray[np.float64]) ->
     return Column(x=int(col), y=int(row), surface_m=float(point[2]), level=int(grid.level_of(top[2])))
 
 
+@dataclass(frozen=True)
+class _OverTerrain:
+    """A file's line over the area's terrain, as [`check_flight`][bvlos.workflow.flight.check_flight] reads it."""
+
+    points: NDArray[np.float64]
+    leg_kind: NDArray[np.int64]
+    ground_amsl: NDArray[np.float64]
+    amsl: NDArray[np.float64]
+
+
+def over_terrain(context: VerificationContext, line: FileLine) -> _OverTerrain:
+    """``line`` flown over the area's terrain: its AMSL altitudes (the file's own, or for altitudes relative to the
+    ground or to home, the terrain at the first point plus them: what an autopilot flying a relative plan does),
+    measured from the ground the planner measures from (the cell's highest ground; the terrain at the take-off and
+    landing points)."""
+    terrain, grid = context.layers.terrain, context.grid
+    assert terrain is not None
+    pts = line.points
+    if line.absolute is not None:
+        amsl = line.absolute
+    else:
+        home = terrain.ground_at(pts[:1, 0], pts[:1, 1], grid.crs)
+        amsl = float(home[0]) + pts[:, 2]
+    col, row = grid.cell_of(pts[:, 0], pts[:, 1])
+    ground = terrain.high[np.clip(row, 0, grid.height - 1), np.clip(col, 0, grid.width - 1)].astype(float)
+    kinds = line.leg_kind
+    for i, on in ((0, kinds.size and kinds[0] == TAKEOFF), (len(pts) - 1, kinds.size and kinds[-1] == LANDING)):
+        if on:
+            ground[i] = float(terrain.ground_at(pts[i : i + 1, 0], pts[i : i + 1, 1], grid.crs)[0])
+    agl = np.column_stack([pts[:, :2], amsl - ground])
+    return _OverTerrain(agl, kinds, ground, np.asarray(amsl, dtype=float))
+
+
 def verify_flown_line(context: VerificationContext, line: FileLine) -> list[Violation]:
-    """Every violation of one line read from a file (module docstring), dependabilities last."""
+    """Every violation of one line read from a file (module docstring), dependabilities last.
+
+    Over terrain (an area with ``[terrain]``) the line is flown in AMSL
+    ([`over_terrain`][bvlos.workflow.verify.over_terrain]): a plan relative to home is flown from the terrain at home,
+    so a plan made over flat ground is checked as it would fly over the hills. A file with altitudes above mean sea
+    level needs the area's ``[terrain]``.
+    """
     area, grid = context.area, context.grid
-    flight, drone = area.flight, area.drone
+    drone = area.drone
+    if line.absolute is not None and context.layers.terrain is None:
+        raise InputError(
+            f"{line.source}: mission '{line.mission}' has altitudes above mean sea level; the area {area.path} has "
+            "no [terrain] to check them against: add the [terrain] the plan was made with"
+        )
     pts, kinds = line.points, line.leg_kind
     columns: list[Column | None] = [None, None]
+    flown: Flown = line if context.layers.terrain is None else over_terrain(context, line)
+    agl = flown.points
     if kinds.size and kinds[0] == TAKEOFF:
-        columns[0] = _column(grid, pts[0], pts[1])
+        columns[0] = _column(grid, agl[0], agl[1])
     if kinds.size and kinds[-1] == LANDING:
-        columns[1] = _column(grid, pts[-1], pts[-2])
-    length = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        columns[1] = _column(grid, agl[-1], agl[-2])
+    absolute = flown.amsl if flown.amsl is not None else pts[:, 2]
+    length = np.linalg.norm(np.diff(np.column_stack([pts[:, :2], absolute]), axis=0), axis=1)
     speed = np.select([kinds == TAKEOFF, kinds == LANDING], [drone.climb_speed_mps, drone.descent_speed_mps],
                       drone.cruise_speed_mps)  # fmt: skip
-    violations = verify_line(
-        line.mission, pts, context.volumes,
-        takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
-        landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
-        min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 else None,
-        ceiling_m=grid.levels * grid.cell_size,
-        flight_time_min=float((length / speed).sum()) / 60.0, endurance_min=drone.endurance_min,
-        covered=coverage_test(grid, context.towers, columns, nudge=FILE_TOLERANCE_M / grid.cell_size),
-        sample_m=grid.cell_size / 4, tolerance_m=FILE_TOLERANCE_M,
+    violations = check_flight(
+        area, context.layers, context.towers, (context.volumes, context.amsl_volumes), line.mission, flown,
+        columns, float((length / speed).sum()) / 60.0, tolerance_m=FILE_TOLERANCE_M,
+        nudge=FILE_TOLERANCE_M / grid.cell_size,
     )  # fmt: skip
     if line.format == GEOJSON:
         violations += dependability_violations(context, line)
