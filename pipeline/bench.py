@@ -438,8 +438,51 @@ def million_towers(rows: int = 1_000_000, seed: int = 0) -> dict[str, object]:
     return out
 
 
+def terrain_monaco(repeats: int = 5) -> dict[str, object] | None:
+    """``pipeline/areas/monaco.toml`` planned over its SRTM terrain (stage times), and the searches of its missions on
+    the same graph with and without the terrain's per-move climb in the kernels (median of ``repeats``)."""
+    area = ROOT / "pipeline" / "areas" / "monaco.toml"
+    data = Path(os.environ.get("BVLOS_REAL_DATA", ROOT.parent / "shared" / "data"))
+    if not (data / "monaco").is_dir():
+        return None
+    from bvlos.plan.search import build_implicit_graph, solve_implicit
+    from bvlos.workflow.missions import flight_rules
+
+    t0 = time.perf_counter()
+    plan = bvlos.plan_area(area)
+    total = time.perf_counter() - t0
+    layers, a = plan.layers, plan.area
+    h, m, n = a.grid.shape3d
+    ends = [
+        (int((c[0][2] - 1) * m * n + c[0][1] * n + c[0][0]), int((c[-1][2] - 1) * m * n + c[-1][1] * n + c[-1][0]))
+        for c in (r.route.cells for r in plan.results if r.route is not None)
+    ]
+    out: dict[str, object] = {
+        "area": "pipeline/areas/monaco.toml (SRTM3, physical link)",
+        "plan_area_s": round(total, 3),
+        "stages_s": {k: round(v, 3) for k, v in plan.timings.items()},
+        "statuses": [r.status for r in plan.results],
+    }
+    for name, ground in (("search_flat_costs_s", None), ("search_terrain_costs_s", layers.terrain.high)):
+        graph = build_implicit_graph(
+            plan.cube_towers, 1.0 - layers.risk, layers.free, objective=a.objective, rules=flight_rules(a),
+            cell_size=a.grid.cell_size, ground=ground,
+        )  # fmt: skip
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for start, goal in ends:
+                solve_implicit(graph, start, [goal])
+            times.append(time.perf_counter() - t0)
+        out[name] = round(float(np.median(times)), 4)
+    return out
+
+
 def main() -> None:
     result: dict[str, object] = {"synthetic_200x200x12_200_towers": synthetic()}
+    terrain = terrain_monaco()
+    if terrain is not None:
+        result["terrain_monaco"] = terrain
     result["physical_200x200x12_200_towers"] = physical_synthetic()
     real = real_helsinki()
     if real is not None:

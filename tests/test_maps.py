@@ -120,11 +120,11 @@ def straight_line(ground_amsl: np.ndarray | None) -> FlownLine:
 def test_profile_ground_on_a_plane_is_the_hand_values() -> None:
     obstacles = np.zeros(GRID.shape)
     obstacles[3, 5] = 25.0  # a 25 m building on the route, cell (5, 3)
-    # the planner's ground: the terrain at the start (x = 385025: 105 m) and the goal (385085: 117 m), the highest
-    # ground of the cell of the cruise points (columns 2 and 8: 106 and 118 m)
-    line = straight_line(np.array([105.0, 106.0, 118.0, 117.0]))
+    # a ground under the line of 105 m at every point (the terrain at the start, x = 385025): the cruise level in
+    # AMSL, so the legs as flown are 30 + 60 + 30 m (the profile's distance is the 3D distance flown, in AMSL)
+    line = straight_line(np.array([105.0, 105.0, 105.0, 105.0]))
     g = profile_ground(line, GRID, obstacles, plane_terrain())
-    np.testing.assert_array_equal(g.altitude_m, [105.0, 136.0, 148.0, 117.0])
+    np.testing.assert_array_equal(g.altitude_m, [105.0, 135.0, 135.0, 105.0])
     # the DEM every 2.5 m (half the node spacing) and at the points; x = 385025 + (d - 30) during the cruise
     np.testing.assert_allclose(np.diff(g.surface_distance_m), 2.5)
     assert g.surface_distance_m[0] == 0.0 and g.surface_distance_m[-1] == 120.0
@@ -188,6 +188,15 @@ def small_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan:
     return plan
 
 
+def with_ground(line: FlownLine, ground_amsl: np.ndarray) -> FlownLine:
+    """``line`` with a ground under it, its score's cube lengths stretched to the legs' new (AMSL) lengths, as the
+    planner's score over terrain has them (the profile checks that the two agree)."""
+    moved = dataclasses.replace(line, ground_amsl=ground_amsl)
+    cruise = line.leg_kind == CRUISE
+    factor = moved.leg_lengths()[cruise].sum() / line.leg_lengths()[cruise].sum()
+    return dataclasses.replace(moved, cost=dataclasses.replace(line.cost, lengths=line.cost.lengths * factor))
+
+
 def over_terrain(plan: bvlos.AreaPlan, terrain: Terrain) -> bvlos.AreaPlan:
     """The plan with ``terrain`` under its layers and its flown lines (the planner's ground: the terrain at the
     ends, the highest ground of the cell of the other points)."""
@@ -199,7 +208,7 @@ def over_terrain(plan: bvlos.AreaPlan, terrain: Terrain) -> bvlos.AreaPlan:
             col, row = grid.cell_of(line.points[:, 0], line.points[:, 1])
             ground = terrain.high[row, col]
             ground[[0, -1]] = terrain.ground_at(line.points[[0, -1], 0], line.points[[0, -1], 1], grid.crs)
-            result = dataclasses.replace(result, flown=dataclasses.replace(line, ground_amsl=ground))
+            result = dataclasses.replace(result, flown=with_ground(line, ground))
         results.append(result)
     layers = dataclasses.replace(plan.area_layers.layers, terrain=terrain)
     return dataclasses.replace(

@@ -36,6 +36,7 @@ import logging
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numba
 import numpy as np
@@ -43,9 +44,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.errors import CoverageWarning
 from bvlos.grid import Grid
-from bvlos.ingest.terrain import Terrain
 
 log = logging.getLogger(__name__)
+
+
+class Terrain(Protocol):
+    """The ground as [`link_terrain`][bvlos.model.terrain_link.link_terrain] reads it
+    ([`bvlos.ingest.terrain.Terrain`][bvlos.ingest.terrain.Terrain] is one): per ground cell the highest and lowest
+    terrain, float64 (m, n) metres AMSL, and the DEM surface at points."""
+
+    @property
+    def high(self) -> NDArray[np.float64]: ...
+    @property
+    def low(self) -> NDArray[np.float64]: ...
+    def ground_at(self, x: ArrayLike, y: ArrayLike, crs: Any) -> NDArray[np.float64]: ...
 
 
 @dataclass(frozen=True)

@@ -204,9 +204,9 @@ def fly_route(area: Area, layers: Layers, towers: CubeTowers, result: MissionRes
         return flown_line(waypoints, cost, grid, takeoff=ends.takeoff, landing=ends.landing)
     min_w = flight.min_altitude_m / grid.cell_size
     followed = follow_terrain(waypoints, cells, terrain.high, flyable(layers.free, towers), grid.cell_size, min_w)
-    if len(followed) != len(waypoints) or not np.array_equal(followed, waypoints):
-        touched = touched_cubes(followed, terrain.high, grid.cell_size)
-        waypoints, cost = followed, line_cost(followed, towers, safeness, objective, touched=touched)
+    # scored along the cubes the AMSL legs fly through, with their lengths as flown (the legs' and the score's agree)
+    touched = touched_cubes(followed, terrain.high, grid.cell_size)
+    waypoints, cost = followed, line_cost(followed, towers, safeness, objective, touched=touched)
     line = flown_line(waypoints, cost, grid, takeoff=ends.takeoff, landing=ends.landing)
     start, goal = line.points[0], line.points[-1]
     ground = terrain.ground_at([start[0], goal[0]], [start[1], goal[1]], grid.crs)
