@@ -3,8 +3,8 @@ vertical datum of each.
 
 Absent, the ground is flat ([model §1][model-box]) and nothing changes. Present, it names one or more DEM files (one
 ``[[terrain.dem]]`` each; several are mosaicked) with the vertical datum their heights are given in, and optionally a
-folder of geoid grids added to PROJ's data path. Planning on terrain is being built: today the section is parsed and
-validated, keys the stage cache and is listed in the manifest; the layers do not read it yet.
+folder of geoid grids added to PROJ's data path; the area is then planned over that ground
+([`bvlos.workflow.terrain.read_terrain`][bvlos.workflow.terrain.read_terrain] reads it with the sources).
 
 ``[terrain]`` needs ``[flight] preset = "operational"``: the paper's model is flat ground, and the paper preset stays
 exact ([`bvlos.config.parse`][bvlos.config.parse] checks it).
