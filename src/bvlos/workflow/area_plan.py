@@ -32,6 +32,7 @@ from bvlos.config.area import Area
 from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
+from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.plan.cubetowers import CubeTowers
@@ -129,6 +130,11 @@ class AreaLayers:
         return self.area.grid
 
     @property
+    def terrain(self) -> Terrain | None:
+        """The ground the layers stand on ([`Terrain`][bvlos.ingest.terrain.Terrain]), None over flat ground."""
+        return self.layers.terrain
+
+    @property
     def area_layers(self) -> AreaLayers:
         """Itself: the layers part, as [`AreaPlan.area_layers`][bvlos.workflow.area_plan.AreaPlan.area_layers] is a
         plan's."""
@@ -169,8 +175,9 @@ class AreaPlan:
     planning part.
 
     The attributes of both parts read as the plan's own: ``plan.grid``, ``plan.area``, ``plan.inputs``,
-    ``plan.layers``, ``plan.towers``, ``plan.cube_towers``, ``plan.coverage`` and ``plan.cache_hits`` are those of
-    `area_layers`; ``plan.search``, ``plan.results`` and ``plan.all_routed`` those of `planning`.
+    ``plan.layers``, ``plan.terrain``, ``plan.towers``, ``plan.cube_towers``, ``plan.coverage`` and
+    ``plan.cache_hits`` are those of `area_layers`; ``plan.search``, ``plan.results`` and ``plan.all_routed`` those
+    of `planning`.
 
     Attributes
     ----------
@@ -196,6 +203,12 @@ class AreaPlan:
     @property
     def grid(self) -> Grid:
         return self.area_layers.grid
+
+    @property
+    def terrain(self) -> Terrain | None:
+        """The ground the plan was made over, None over flat ground (that of
+        [`AreaLayers.terrain`][bvlos.workflow.area_plan.AreaLayers.terrain])."""
+        return self.area_layers.terrain
 
     @property
     def inputs(self) -> Inputs:
