@@ -263,12 +263,12 @@ def test_building_heights_rule_order() -> None:
         (9.0, "height"),  # building:height when height is missing
         (15.0, "levels"),  # (4 + 1 roof) × 3 m
         (9.0, "levels"),  # 3 × 3 m, no roof levels
-        (7.0, "type default"),  # house: 7 m in DEFAULT_HEIGHTS
+        (7.0, "type_default"),  # house: 7 m in DEFAULT_HEIGHTS
         (10.0, "default"),  # building=yes has no type default: 10 m
-        (3.0, "type default"),  # unreadable height falls through to garage: 3 m
-        (18.0, "type default"),  # building:part=apartments: 18 m
+        (3.0, "type_default"),  # unreadable height falls through to garage: 3 m
+        (18.0, "type_default"),  # building:part=apartments: 18 m
         (10.0, "default"),  # 0 levels is no information
-        (18.0, "type default"),  # a negative height is no information: apartments 18 m
+        (18.0, "type_default"),  # a negative height is no information: apartments 18 m
     ]
     assert heights.dtype == np.float64
     assert heights.tolist() == [h for h, _ in expected]
@@ -280,7 +280,7 @@ def test_building_heights_without_tag_columns() -> None:
     tags = pd.DataFrame({"building": ["church", "yes", "shed"]})
     heights, rule = building_heights(tags)
     assert heights.tolist() == [20.0, 10.0, 3.0]
-    assert rule.tolist() == ["type default", "default", "type default"]
+    assert rule.tolist() == ["type_default", "default", "type_default"]
 
 
 def test_geojson_shapes_equal_the_geo_interface() -> None:

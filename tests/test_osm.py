@@ -274,7 +274,7 @@ def test_rasterized_buildings_and_obstacles(osm_xml: Path) -> None:
 
 def test_read_osm_obstacles(osm_xml: Path) -> None:
     obs = read_osm_obstacles(osm_xml)
-    assert list(obs.columns) == ["osm_type", "osm_id", "kind", "height", "rule", "name", "geometry"]
+    assert list(obs.columns) == ["osm_type", "osm_id", "kind", "height", "bottom", "rule", "name", "geometry"]
     assert obs.crs.to_epsg() == 4326
     table = {
         (t, i): (k, h, r)
@@ -282,9 +282,9 @@ def test_read_osm_obstacles(osm_xml: Path) -> None:
     }
     assert table == {
         ("node", 400): ("man_made=mast", 45.0, "height"),
-        ("node", 401): ("power=tower", 40.0, "kind default"),
-        ("way", 30): ("power=line", 20.0, "kind default"),
-        ("way", 31): ("man_made=chimney", 40.0, "kind default"),
+        ("node", 401): ("power=tower", 40.0, "type_default"),
+        ("way", 30): ("power=line", 20.0, "type_default"),
+        ("way", 31): ("man_made=chimney", 40.0, "type_default"),
     }
     # the chimney building (way 32) is in the buildings table; the underground tower is dropped
     assert obs.attrs["dropped"]["tagged as a building"] == 1
@@ -370,7 +370,7 @@ def test_building_heights_simple_3d_rules() -> None:
         ({"building:min_level": "3"}, 12.0, "min_height"),  # (3 + 1) × 3
         ({"min_height": "18", "height": "5"}, 23.0, "height"),  # height not above the floor: its own height
         ({"height": "41", "min_height": "37"}, 41.0, "height"),
-        ({"building": "chimney"}, 40.0, "type default"),
+        ({"building": "chimney"}, 40.0, "type_default"),
         ({"building": "yes", "building:levels": "abc"}, DEFAULT_HEIGHT, "default"),
     ]
     columns = sorted({k for tags, _, _ in rows for k in tags})
@@ -393,7 +393,7 @@ def test_obstacle_heights_and_kinds() -> None:
     heights, rule = obstacle_heights(tags, kind)
     np.testing.assert_array_equal(heights[:4], [45.0, 30.0, 20.0, 60.0])
     assert math.isnan(heights[4])
-    assert rule.tolist()[:4] == ["height", "kind default", "kind default", "height"]
+    assert rule.tolist()[:4] == ["height", "type_default", "type_default", "height"]
 
 
 def test_obstacles_from_features_footprints() -> None:
@@ -432,7 +432,7 @@ def test_obstacles_from_features_footprints() -> None:
     assert obs.crs.to_epsg() == 4326
     assert obs["osm_id"].tolist() == [1, 2, 3, 4, 5, 9, 10]
     assert obs["height"].tolist() == [10.0, 150.0, 15.0, 10.0, 40.0, 25.0, 30.0]
-    assert obs["rule"].tolist() == ["kind default"] * 5 + ["height", "kind default"]
+    assert obs["rule"].tolist() == ["type_default"] * 5 + ["height", "type_default"]
     assert obs.attrs["dropped"] == {
         "not an obstacle kind": 1,
         "tagged as a building": 1,
@@ -442,11 +442,13 @@ def test_obstacles_from_features_footprints() -> None:
     }
     area = obs.to_crs(UTM35).area.to_numpy()
     disc = 16 * math.sin(math.pi / 16)  # area of the 32-gon of radius 1
-    np.testing.assert_allclose(area[[0, 1, 2, 5, 6]], [disc * 1.5**2, disc * 50**2, disc, disc, disc], rtol=1e-3)
+    # the tree is its crown: TREE_CROWN_RADIUS_M = 3 m, not node_buffer_m
+    np.testing.assert_allclose(area[[0, 1, 2, 5, 6]], [disc * 1.5**2, disc * 50**2, disc * 9, disc, disc], rtol=1e-3)
     assert area[3] == pytest.approx(40 * 6 + disc * 9, rel=1e-3)
     assert area[4] == pytest.approx(16.0, rel=1e-3)
-    # without the tree kind the tree is not read
-    assert 3 not in obstacles_from_features(gdf)["osm_id"].tolist()
+    # with the paper's kinds alone the tree is not read; by default (the paper's and the world's kinds) it is
+    assert 3 not in obstacles_from_features(gdf, kinds=OBSTACLE_HEIGHTS)["osm_id"].tolist()
+    assert 3 in obstacles_from_features(gdf)["osm_id"].tolist()
 
 
 def test_obstacles_from_features_bad_buffer() -> None:
@@ -600,7 +602,7 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
     assert rule.value_counts().to_dict() == {
         "default": 830,
         "levels": 622,
-        "type default": 164,
+        "type_default": 164,
         "height": 46,
         "min_height": 7,
     }
@@ -614,15 +616,37 @@ def test_real_helsinki_large_extract(real_data: Path) -> None:
     assert len(tel) == 8 and tel["source_id"].str.startswith("osm-node-").all()
 
     obs = features.obstacles
-    assert obs["kind"].value_counts().to_dict() == {
+    counts = obs["kind"].value_counts().to_dict()
+    assert {k: n for k, n in counts.items() if k in OBSTACLE_HEIGHTS} == {
         "man_made=utility_pole": 212,
         "man_made=flagpole": 153,
         "man_made=mast": 1,
         "man_made=chimney": 1,
         "power=minor_line": 1,
     }
-    assert obs.attrs["dropped"]["tagged as a building"] == 3  # two towers and a chimney with building tags
+    # the world's kinds (read, placed under [flight] world_obstacles): the subway is in tunnels
+    assert {k: n for k, n in counts.items() if k not in OBSTACLE_HEIGHTS} == {
+        "natural=tree": 1165,
+        "railway=tram+electrified=contact_line": 292,
+        "railway=rail+electrified=contact_line": 190,
+        "bridge=yes": 45,
+        "man_made=canopy": 26,
+        "natural=wood": 12,
+        "natural=tree_row": 9,
+        "man_made=bridge": 6,
+        "amenity=shelter": 1,
+        "min_height=*": 1,
+    }
+    by_kind = obs.attrs["by_kind"]
+    assert by_kind["man_made=tower"] == {"read": 3, "kept": 0, "tagged as a building": 2, "below ground": 1}
+    assert by_kind["man_made=canopy"] == {"read": 29, "kept": 26, "tagged as a building": 3}
+    # two towers and a chimney with building tags, and 13 canopies, shelters and parts of the world's kinds
+    assert obs.attrs["dropped"]["tagged as a building"] == 3 + 13
     assert obs.attrs["dropped"]["below ground"] == 1
+    canopy = obs[obs["osm_id"] == 28908670].iloc[0]  # Helsinki Central's platform canopy
+    assert (canopy["kind"], canopy["bottom"], canopy["height"], canopy["rule"]) == (
+        "man_made=canopy", 10.0, 13.0, "min_height"
+    )  # fmt: skip
 
     # the default keeps what the extract has: the 109 cut ways (86 keep 3 or more nodes and are closed on
     # them, 23 keep 1 or 2 and are grown into 10 m wide footprints), 5 of the 6 multipolygons from the

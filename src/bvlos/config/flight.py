@@ -49,6 +49,14 @@ class Flight:
         total vertices of the geofence polygons of an exported plan (PX4 keeps 64).
     fence_margin_m
         zones farther than this from a route are left out of its geofence, metres.
+    world_obstacles
+        the obstacles the world has: each obstacle blocks from its bottom (``min_height``, a bridge's deck) to its
+        top, and canopies, shelters, bridges, contact lines, trees and woodland are obstacles
+        ([`bvlos.osmtags.WORLD_OBSTACLE_HEIGHTS`][bvlos.osmtags.WORLD_OBSTACLE_HEIGHTS]); false: the paper's obstacles,
+        each from the ground ([model §2][model-layers]).
+    unknown_height_margin_m
+        added to the top of every obstacle whose height is guessed (height source ``type_default`` or ``default``),
+        metres; a guessed floating extent is also lowered by it.
     """
 
     preset: str = "paper"
@@ -63,12 +71,17 @@ class Flight:
     end: str = "none"
     fence_max_vertices: int = 64
     fence_margin_m: float = 2000.0
+    world_obstacles: bool = False
+    unknown_height_margin_m: float = 0.0
 
     def __post_init__(self) -> None:
         problems = []
         if self.preset not in FLIGHT_PRESETS_NAMES:
             problems.append(_preset_problem(self.preset))
-        for name in ("min_altitude_m", "horizontal_clearance_m", "zone_buffer_m", "smoothing_tolerance"):
+        for name in (
+            "min_altitude_m", "horizontal_clearance_m", "zone_buffer_m", "smoothing_tolerance",
+            "unknown_height_margin_m",
+        ):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (0 <= value < math.inf):
                 problems.append(Problem(name, f"{name} = {value!r} must be a number ≥ 0"))
@@ -76,7 +89,7 @@ class Flight:
             problems.append(
                 Problem("fence_margin_m", f"fence_margin_m = {self.fence_margin_m!r} must be a number of metres > 0")
             )
-        for name in ("corner_cutting", "takeoff", "landing", "smoothing"):
+        for name in ("corner_cutting", "takeoff", "landing", "smoothing", "world_obstacles"):
             if not isinstance(getattr(self, name), bool):
                 problems.append(Problem(name, f"{name} = {getattr(self, name)!r} must be true or false"))
         if self.end not in ENDS:
@@ -108,6 +121,8 @@ OPERATIONAL = dict(
     end="land",
     fence_max_vertices=64,
     fence_margin_m=2000.0,
+    world_obstacles=True,
+    unknown_height_margin_m=10.0,
 )
 
 

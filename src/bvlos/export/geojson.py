@@ -53,7 +53,7 @@ _EMPTY = dict.fromkeys(
     ("dependability", "log10_dependability", "cost", "weighted_cost", "ground_safeness", "link_reliability",
      "handover_success", "handovers", "flown_dependability", "log10_flown_dependability", "flown_handovers",
      "length_m", "straight_line_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints",
-     "lowest_cruise_altitude_m", "home_altitude_m"),
+     "lowest_cruise_altitude_m", "home_altitude_m", "obstacles_under", "guessed_height_share"),
 )  # fmt: skip
 
 
@@ -171,6 +171,8 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         n_waypoints=line.n_waypoints,
         lowest_cruise_altitude_m=_r(line.lowest_cruise_altitude_m),
         home_altitude_m=_r(line.home_altitude_m),
+        obstacles_under=None if result.guessed_heights is None else result.guessed_heights[0],
+        guessed_height_share=None if result.guessed_heights is None else _r(result.guessed_share or 0.0, 3),
         towers=ids[line.leg_tower].tolist(),
         leg_kinds=[LEG_KINDS[k] for k in line.leg_kind],
         waypoint=line.waypoint.astype(int).tolist(),  # 1/0: GDAL reads a list of booleans, but pyogrio fails on it

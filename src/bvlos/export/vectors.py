@@ -330,8 +330,10 @@ def _footprint(geom: Any, grid: Grid) -> NDArray[np.bool_]:
 def obstacles_geojson(
     table: gpd.GeoDataFrame | None, *, max_features: int = MAX_OBSTACLE_FEATURES
 ) -> dict[str, Any] | None:
-    """FeatureCollection of the obstacle footprints (``height_m`` of the top, metres above ground; ``label``,
-    e.g. ``building way/123 'Name'``), or None when there are more than ``max_features``."""
+    """FeatureCollection of the obstacle footprints (``height_m`` of the top and ``bottom_m`` of the bottom, metres
+    above ground, 0: from the ground; ``height_source``, how sure the height is: ``height``, ``levels``,
+    ``min_height``, ``type_default`` or ``default``; ``label``, e.g. ``building way/123 'Name'``), or None when there
+    are more than ``max_features``."""
     if table is None:
         return {"type": "FeatureCollection", "features": []}
     if len(table) > max_features:
@@ -339,8 +341,20 @@ def obstacles_geojson(
     labels = volume_labels(table, "obstacle") if len(table) else np.empty(0, dtype=object)
     heights = table["height"].to_numpy(dtype=float) if len(table) else np.zeros(0)
     wgs = _geometries(table.geometry.to_crs(WGS84).to_numpy()) if len(table) else []
+    n = len(table)
+    sources = table["height_source"].to_numpy(dtype=object) if "height_source" in table else np.full(n, None)
+    bottoms = table["min_height"].to_numpy(dtype=float) if "min_height" in table else np.zeros(n)
     features = [
-        {"type": "Feature", "geometry": g, "properties": {"height_m": _number(h), "label": str(lab)}}
-        for g, h, lab in zip(wgs, heights, labels, strict=True)
+        {
+            "type": "Feature",
+            "geometry": g,
+            "properties": {
+                "height_m": _number(h),
+                "bottom_m": _number(b if np.isfinite(b) else 0.0),
+                "height_source": None if src is None else str(src),
+                "label": str(lab),
+            },  # fmt: skip
+        }
+        for g, h, b, src, lab in zip(wgs, heights, bottoms, sources, labels, strict=True)
     ]
     return {"type": "FeatureCollection", "features": features}

@@ -27,7 +27,7 @@ under one:
 3. a floor but no height or levels (a part resting on another) -> rule ``min_height``:
    ``floor + roof:height``, else ``floor + 3 m``.
 4. the ``building`` value (else ``building:part``) in [`DEFAULT_HEIGHTS`][bvlos.ingest.heights.DEFAULT_HEIGHTS] ->
-``type default``;
+``type_default``;
 5. [`DEFAULT_HEIGHT`][bvlos.ingest.heights.DEFAULT_HEIGHT] (10 m, three levels and a roof) -> ``default``.
 
 A building whose outline is untagged keeps its default even where its parts are lower: the
@@ -35,8 +35,27 @@ layer keeps the tallest top per cell, so a taller part wins where it stands, and
 default over-states rather than under-states the obstacle.
 
 Non-building obstacles ([`obstacle_heights`][bvlos.ingest.heights.obstacle_heights]): ``height`` when readable (rule
-``height``), else the default of their kind in [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] (rule ``kind
-default``). A kind is the first ``key=value`` of that table the object carries.
+``height``), else the default of their kind in [`ALL_OBSTACLE_HEIGHTS`][bvlos.osmtags.ALL_OBSTACLE_HEIGHTS] (rule
+``type_default``). A kind is the first of that table the object carries.
+
+The rule is an obstacle's ``height_source``, one vocabulary for buildings and obstacles: ``height``, ``levels``,
+``min_height`` (measured), ``type_default`` and ``default`` (guessed; [`GUESSED`][bvlos.ingest.heights.GUESSED]).
+
+The obstacles the world has ([`obstacle_extents`][bvlos.ingest.heights.obstacle_extents]): each obstacle blocks from
+a bottom to its top, metres above ground. The bottom is 0 (from the ground) except
+
+- an object with ``min_height`` (canopies, shelters, anything but the paper's kinds of
+  [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS], which keep their top from the ground): from ``min_height``;
+  its top is ``height`` (a
+  value not above the floor is read as the object's own height and added to it, as for buildings), else
+  ``min_height`` + [`FLOATING_ROOF_M`][bvlos.osmtags.FLOATING_ROOF_M] (rule ``min_height``);
+- a bridge ([`BRIDGE_KINDS`][bvlos.osmtags.BRIDGE_KINDS]): its deck at ``height`` (rule ``height``), else at
+  ``layer`` (at least 1) × [`METRES_PER_BRIDGE_LAYER`][bvlos.osmtags.METRES_PER_BRIDGE_LAYER] m (``type_default``),
+  blocking from [`BRIDGE_DECK_M`][bvlos.osmtags.BRIDGE_DECK_M] below the deck to
+  [`BRIDGE_TRAFFIC_M`][bvlos.osmtags.BRIDGE_TRAFFIC_M] above it.
+
+Buildings' floors ([`building_floors`][bvlos.ingest.heights.building_floors]) are ``min_height``, else
+``building:min_level`` × 3 m. The paper's model keeps every bottom at 0 ([model §2][model-layers]).
 """
 
 from __future__ import annotations
@@ -49,8 +68,19 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from bvlos.osmtags import OBSTACLE_HEIGHTS
+from bvlos.osmtags import (
+    ALL_OBSTACLE_HEIGHTS,
+    BRIDGE_DECK_M,
+    BRIDGE_KINDS,
+    BRIDGE_TRAFFIC_M,
+    FLOATING_ROOF_M,
+    METRES_PER_BRIDGE_LAYER,
+    OBSTACLE_HEIGHTS,
+    kind_tags,
+)
 
+#: The height sources (rules) that are guesses rather than tags: ``[flight] unknown_height_margin_m`` is added to them.
+GUESSED = frozenset({"type_default", "default"})
 #: Metres per storey, for ``building:levels``, ``roof:levels`` and ``building:min_level``.
 METRES_PER_LEVEL = 3.0
 FEET = 0.3048
@@ -251,7 +281,7 @@ def building_heights(tags: pd.DataFrame) -> tuple[NDArray[np.float64], pd.Series
         float64 (k,), metres above ground of each building's top.
     rule
         str (k,): the rule that gave each height (``height``, ``levels``, ``min_height``,
-        ``type default``, ``default``; see the module docstring).
+        ``type_default``, ``default``; see the module docstring).
     """
     tagged = _heights(tags, "height").fillna(_heights(tags, "building:height"))
     floor = _heights(tags, "min_height").fillna(_levels(tags, "building:min_level").clip(lower=0) * METRES_PER_LEVEL)
@@ -271,7 +301,7 @@ def building_heights(tags: pd.DataFrame) -> tuple[NDArray[np.float64], pd.Series
 
     out = tagged.copy()
     rule = pd.Series("height", index=tags.index, dtype=object)
-    for values, name in ((by_levels, "levels"), (on_floor, "min_height"), (by_type, "type default")):
+    for values, name in ((by_levels, "levels"), (on_floor, "min_height"), (by_type, "type_default")):
         use = out.isna() & values.notna()
         out[use], rule[use] = values[use], name
     use = out.isna()
@@ -279,15 +309,28 @@ def building_heights(tags: pd.DataFrame) -> tuple[NDArray[np.float64], pd.Series
     return out.to_numpy(dtype=float), rule
 
 
+def building_floors(tags: pd.DataFrame) -> NDArray[np.float64]:
+    """float64 (k,): the floor of each building part, metres above ground: ``min_height``, else ``building:min_level``
+    × 3 m, else 0; a floor at or above the part's top (``heights``) is no floor."""
+    floor = _heights(tags, "min_height").fillna(_levels(tags, "building:min_level").clip(lower=0) * METRES_PER_LEVEL)
+    return floor.fillna(0.0).to_numpy(dtype=float)
+
+
 def obstacle_kinds(tags: pd.DataFrame, kinds: Mapping[str, float] | None = None) -> pd.Series:
-    """The kind (``key=value`` of ``kinds``, default [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS]) of each row,
-    or None."""
-    kinds = OBSTACLE_HEIGHTS if kinds is None else kinds
+    """The kind (of ``kinds``, default [`ALL_OBSTACLE_HEIGHTS`][bvlos.osmtags.ALL_OBSTACLE_HEIGHTS]) of each row, or
+    None: the first whose every tag the row carries."""
+    kinds = ALL_OBSTACLE_HEIGHTS if kinds is None else kinds
     out = np.full(len(tags), None, dtype=object)
     for kind in kinds:
-        key, _, value = kind.partition("=")
-        if key in tags:
-            out[pd.isna(out) & (tags[key] == value).to_numpy(dtype=bool, na_value=False)] = kind
+        match = np.asarray(pd.isna(out), dtype=bool)
+        for key, value in kind_tags(kind):
+            if key not in tags:
+                match[:] = False
+                break
+            column = tags[key]
+            hit = column.notna() if value == "*" else (column == value)
+            match &= hit.to_numpy(dtype=bool, na_value=False)
+        out[match] = kind
     return pd.Series(out, index=tags.index, dtype=object)
 
 
@@ -303,17 +346,51 @@ def obstacle_heights(
     kind
         str (k,): each row's ``key=value`` kind (see [`obstacle_kinds`][bvlos.ingest.heights.obstacle_kinds]).
     kinds
-        default height in metres per kind; [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] when None.
+        default height in metres per kind; [`ALL_OBSTACLE_HEIGHTS`][bvlos.osmtags.ALL_OBSTACLE_HEIGHTS] when None.
 
     Returns
     -------
     heights
         float64 (k,), metres above ground (NaN for a row whose kind has no default).
     rule
-        str (k,): ``height`` or ``kind default``.
+        str (k,): ``height`` or ``type_default``.
     """
-    kinds = OBSTACLE_HEIGHTS if kinds is None else kinds
+    kinds = ALL_OBSTACLE_HEIGHTS if kinds is None else kinds
     tagged = _heights(tags, "height")
     default = kind.map(dict(kinds)).astype(float)
-    rule = pd.Series("height", index=tags.index, dtype=object).where(tagged.notna(), "kind default")
+    rule = pd.Series("height", index=tags.index, dtype=object).where(tagged.notna(), "type_default")
     return tagged.fillna(default).to_numpy(dtype=float), rule
+
+
+def obstacle_extents(
+    tags: pd.DataFrame, kind: pd.Series, kinds: Mapping[str, float] | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], pd.Series]:
+    """The vertical extent of non-building obstacles: bottom and top, metres above ground, and the rule of the top.
+
+    [`obstacle_heights`][bvlos.ingest.heights.obstacle_heights], with floating objects (``min_height``) and bridge
+    decks as the module docstring says.
+
+    Returns
+    -------
+    tops, bottoms
+        float64 (k,), metres above ground (NaN top: the kind has no default; bottom 0: from the ground).
+    rule
+        str (k,): ``height``, ``min_height`` or ``type_default``.
+    """
+    tops, rule = obstacle_heights(tags, kind, kinds)
+    tagged = _heights(tags, "height").to_numpy(dtype=float)
+    floor = _heights(tags, "min_height").fillna(0.0).to_numpy(dtype=float)
+    bottoms = np.zeros(len(tags))
+    # the paper's kinds keep the paper's reading (their top from the ground) in every preset
+    floats = (floor > 0) & ~kind.isin(BRIDGE_KINDS).to_numpy() & ~kind.isin(list(OBSTACLE_HEIGHTS)).to_numpy()
+    own = np.where(tagged > floor, tagged, floor + tagged)  # a height not above the floor is the object's own
+    tops = np.where(floats, np.where(np.isfinite(tagged), own, floor + FLOATING_ROOF_M), tops)
+    rule = rule.where(~(floats & ~np.isfinite(tagged)), "min_height")
+    bottoms = np.where(floats, floor, bottoms)
+    bridge = kind.isin(BRIDGE_KINDS).to_numpy()
+    if bridge.any():
+        layer = pd.to_numeric(_column(tags, "layer"), errors="coerce").fillna(1.0).clip(lower=1.0).to_numpy(float)
+        deck = np.where(np.isfinite(tagged), tagged, layer * METRES_PER_BRIDGE_LAYER)
+        tops = np.where(bridge, deck + BRIDGE_TRAFFIC_M, tops)
+        bottoms = np.where(bridge, np.maximum(deck - BRIDGE_DECK_M, 0.0), bottoms)
+    return np.asarray(tops, dtype=float), np.asarray(bottoms, dtype=float), rule

@@ -38,7 +38,8 @@ class Layers:
     min_level
         the lowest cruise level (from ``[flight] min_altitude_m``; 1 under the paper preset).
     obstacle_table
-        the obstacles as vectors in the grid's CRS (``height``, labels): what routes are verified against.
+        the obstacles as vectors in the grid's CRS (``height``, ``height_source``, ``min_height`` with
+        ``[flight] world_obstacles``, labels): what routes are verified against.
     risk_rate
         float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
     risk_blocked
@@ -47,6 +48,9 @@ class Layers:
         the ground under the grid ([`Terrain`][bvlos.ingest.terrain.Terrain]), None over flat ground. With it, level
         z of ground cell (y, x) is z·ℓ above ``terrain.high[y, x]`` (terrain-following levels), and ``obstacles``
         are tops above that ground.
+    obstacle_bottoms
+        float64 (m, n): the lowest obstacle bottom, metres (0: from the ground); with ``[flight] world_obstacles`` over
+        flat ground, else None (every obstacle from the ground). A cell's obstacles block from it to ``obstacles``.
     """
 
     grid: Grid
@@ -61,6 +65,7 @@ class Layers:
     risk_rate: NDArray[np.float64] | None = None
     risk_blocked: NDArray[np.bool_] | None = None
     terrain: Terrain | None = None
+    obstacle_bottoms: NDArray[np.float64] | None = None
 
     @property
     def ground(self) -> NDArray[np.float64]:

@@ -2,13 +2,17 @@
 
 Non-building obstacles from OSM ([`obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features]) become
 footprints before they are rasterised: a node is a disc of ``node_buffer_m`` metres radius (or half its ``diameter``,
-half the ``rotor:diameter`` of a wind turbine), a line (power lines, aerialways, any open way)
-is buffered by ``line_buffer_m`` metres on each side, a closed way or multipolygon keeps its
-area. Buffering is done in the UTM zone of the features' centre, the result is EPSG:4326.
-Left out, and counted: areas also tagged ``building``/``building:part`` (the buildings table
+half the ``rotor:diameter`` of a wind turbine; a tree its crown, half its ``diameter_crown``, else
+[`TREE_CROWN_RADIUS_M`][bvlos.osmtags.TREE_CROWN_RADIUS_M]), a line (power lines, aerialways, contact lines, bridges,
+any open way) is buffered by ``line_buffer_m`` metres on each side (a tree row by its crown radius), a closed way or
+multipolygon keeps its area. Buffering is done in the UTM zone of the features' centre, the result is EPSG:4326.
+Each obstacle has a vertical extent, ``bottom`` to ``height``
+([`bvlos.ingest.heights.obstacle_extents`][bvlos.ingest.heights.obstacle_extents]).
+Left out, and counted per kind: areas also tagged ``building``/``building:part`` (the buildings table
 has them, with the building height rules; a building node has no footprint there and stays),
-objects below ground (``location`` underground, underwater or indoor, or a negative ``layer``)
-and objects whose kind has no default height.
+objects below ground (``location`` underground, underwater or indoor, or a negative ``layer``; for the world's kinds
+of [`WORLD_OBSTACLE_HEIGHTS`][bvlos.osmtags.WORLD_OBSTACLE_HEIGHTS] also ``tunnel``) and objects whose kind has no
+default height.
 """
 
 from __future__ import annotations
@@ -27,13 +31,15 @@ from bvlos.config.parameters import LINE_BUFFER_M, NODE_BUFFER_M
 from bvlos.errors import InputError
 from bvlos.geometry import geojson_shapes
 from bvlos.grid import WGS84, Grid, utm_crs
-from bvlos.ingest.heights import obstacle_heights, obstacle_kinds, parse_height
-from bvlos.osmtags import OBSTACLE_HEIGHTS
+from bvlos.ingest.heights import obstacle_extents, obstacle_kinds, parse_height
+from bvlos.osmtags import ALL_OBSTACLE_HEIGHTS, OBSTACLE_HEIGHTS, TREE_CROWN_RADIUS_M
 
 log = logging.getLogger(__name__)
 
 #: Columns of the table `obstacles_from_features` returns.
-OBSTACLE_COLUMNS = ["osm_type", "osm_id", "kind", "height", "rule", "name"]
+OBSTACLE_COLUMNS = ["osm_type", "osm_id", "kind", "height", "bottom", "rule", "name"]
+#: Kinds whose footprint is a tree's crown.
+_TREES = frozenset({"natural=tree", "natural=tree_row"})
 _BELOW_GROUND = frozenset({"underground", "underwater", "indoor"})
 
 
@@ -66,11 +72,11 @@ def obstacles_from_features(
     ----------
     features
         one row per OSM object (points, lines, polygons, any CRS), with tag columns
-        (``man_made``, ``power``, ... ``height``, ``diameter``, ``location``, ``layer``, ``name``)
+        (``man_made``, ``power``, ... ``height``, ``min_height``, ``diameter``, ``location``, ``layer``, ``name``)
         and optionally ``osm_type``, ``osm_id``.
     kinds
-        default height in metres per ``key=value`` kind;
-        [`bvlos.osmtags.OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] when None. Only objects of one
+        default height in metres per kind;
+        [`bvlos.osmtags.ALL_OBSTACLE_HEIGHTS`][bvlos.osmtags.ALL_OBSTACLE_HEIGHTS] when None. Only objects of one
         of these kinds are kept.
     line_buffer_m
         buffer on each side of lines, metres (> 0).
@@ -80,19 +86,22 @@ def obstacles_from_features(
     Returns
     -------
     geopandas.GeoDataFrame
-        EPSG:4326, columns ``osm_type``, ``osm_id``, ``kind``, ``height`` (metres, float64),
-        ``rule`` (``height`` or ``kind default``), ``name``, polygon geometry. ``attrs["dropped"]``
-        counts the objects left out by reason.
+        EPSG:4326, columns ``osm_type``, ``osm_id``, ``kind``, ``height`` (the top, metres, float64), ``bottom``
+        (metres, 0: from the ground), ``rule`` (``height``, ``min_height`` or ``type_default``), ``name``, polygon
+        geometry. ``attrs["dropped"]`` counts the objects left out by reason; ``attrs["by_kind"]`` per kind, ``read``
+        (objects of the kind), ``kept`` and each reason.
     """
-    kinds = OBSTACLE_HEIGHTS if kinds is None else kinds
+    kinds = ALL_OBSTACLE_HEIGHTS if kinds is None else kinds
     for name, value in (("line_buffer_m", line_buffer_m), ("node_buffer_m", node_buffer_m)):
         if not (np.isfinite(value) and value > 0):
             raise InputError(f"{name} = {value}: the obstacle buffer must be a positive number of metres")
     empty = gpd.GeoDataFrame(
-        {c: pd.Series(dtype=float if c == "height" else object) for c in OBSTACLE_COLUMNS}, geometry=[], crs=WGS84
+        {c: pd.Series(dtype=float if c in ("height", "bottom") else object) for c in OBSTACLE_COLUMNS},
+        geometry=[],
+        crs=WGS84,
     )
     if features.empty:
-        empty.attrs["dropped"] = {}
+        empty.attrs["dropped"], empty.attrs["by_kind"] = {}, {}
         return empty
     gdf = features.to_crs(WGS84) if features.crs is not None and features.crs != WGS84 else features
     kind = obstacle_kinds(gdf, kinds)
@@ -101,23 +110,27 @@ def obstacles_from_features(
     is_building = (_text(gdf, "building").notna() | _text(gdf, "building:part").notna()) & polygonal_input
     layer = pd.to_numeric(_text(gdf, "layer"), errors="coerce")
     below = _text(gdf, "location").isin(_BELOW_GROUND) | (layer < 0)
+    tunnel = _text(gdf, "tunnel")
+    below |= tunnel.notna() & (tunnel != "no") & kind.notna() & ~kind.isin(list(OBSTACLE_HEIGHTS))
     geom = gdf.geometry
     no_geometry = geom.isna() | geom.is_empty
-    dropped = {
-        "not an obstacle kind": int(kind.isna().sum()),
-        "tagged as a building": int((kind.notna() & is_building).sum()),
-        "below ground": int((kind.notna() & ~is_building & below).sum()),
-        "no geometry": int((kind.notna() & ~is_building & ~below & no_geometry).sum()),
-    }
-    keep = (kind.notna() & ~is_building & ~below & ~no_geometry).to_numpy()
-    gdf, kind = gdf[keep], kind[keep]
-    heights, rule = obstacle_heights(gdf, kind, kinds)
-    ok = np.isfinite(heights) & (heights > 0)
-    dropped["no height"] = int((~ok).sum())
-    gdf, heights = gdf[ok].reset_index(drop=True), heights[ok]
-    kind, rule = kind[ok].reset_index(drop=True), rule[ok].reset_index(drop=True)
+    why = pd.Series(None, index=gdf.index, dtype=object)
+    for reason, mask in (
+        ("no geometry", no_geometry), ("below ground", below), ("tagged as a building", is_building),
+        ("not an obstacle kind", kind.isna()),
+    ):  # fmt: skip
+        why[mask.to_numpy()] = reason  # the last that applies wins: in the order of the counts below
+    keep = why.isna().to_numpy()
+    heights, bottoms, rule = obstacle_extents(gdf[keep], kind[keep], kinds)
+    ok = np.isfinite(heights) & (heights > bottoms) & (heights > 0)
+    why[np.flatnonzero(keep)[~ok]] = "no height"
+    dropped = {r: int((why == r).sum()) for r in _REASONS}
+    by_kind = _counts_by_kind(kind, why)
+    keep = why.isna().to_numpy()
+    gdf, heights, bottoms = gdf[keep].reset_index(drop=True), heights[ok], bottoms[ok]
+    kind, rule = kind[keep].reset_index(drop=True), rule[ok].reset_index(drop=True)
     if gdf.empty:
-        empty.attrs["dropped"] = dropped
+        empty.attrs["dropped"], empty.attrs["by_kind"] = dropped, by_kind
         return empty
 
     # footprints, in metres
@@ -126,9 +139,12 @@ def obstacles_from_features(
     gtype = metric.geom_type.to_numpy()
     diameter = _text(gdf, "diameter").map(parse_height).astype(float)
     rotor = _text(gdf, "rotor:diameter").map(parse_height).astype(float)
+    crown = _text(gdf, "diameter_crown").map(parse_height).astype(float)
+    tree = kind.isin(_TREES).to_numpy()
     radius = (diameter.fillna(rotor) / 2).fillna(node_buffer_m).to_numpy()
+    radius = np.where(tree, (crown / 2).fillna(TREE_CROWN_RADIUS_M).to_numpy(), radius)
     polygonal = np.isin(gtype, ["Polygon", "MultiPolygon"])
-    distance = np.where(np.isin(gtype, ["Point", "MultiPoint"]), radius, line_buffer_m)
+    distance = np.where(np.isin(gtype, ["Point", "MultiPoint"]) | tree, radius, line_buffer_m)
     shapes = metric.to_numpy().copy()
     shapes[~polygonal] = shapely.buffer(shapes[~polygonal], distance[~polygonal], quad_segs=8)
     shapes[polygonal] = shapely.make_valid(shapes[polygonal])
@@ -138,13 +154,14 @@ def obstacles_from_features(
             "osm_id": osm_ids(_text(gdf, "osm_id")),
             "kind": objects(kind),
             "height": heights,
+            "bottom": bottoms,
             "rule": objects(rule),
             "name": objects(_text(gdf, "name")),
         },
         geometry=gpd.GeoSeries(shapes, crs=metric.crs).to_crs(WGS84).to_numpy(),
         crs=WGS84,
     )
-    out.attrs["dropped"] = dropped
+    out.attrs["dropped"], out.attrs["by_kind"] = dropped, by_kind
     counts = out["kind"].value_counts()
     log.info(
         "%s obstacles (%s); %s",
@@ -152,6 +169,20 @@ def obstacles_from_features(
         ", ".join(f"{n:,} {k}" for k, n in counts.items()),
         ", ".join(f"{n:,} left out: {why}" for why, n in dropped.items() if n and why != "not an obstacle kind"),
     )
+    return out
+
+
+#: Why an object of an obstacle kind is left out, in the order they are tested.
+_REASONS = ("not an obstacle kind", "tagged as a building", "below ground", "no geometry", "no height")
+
+
+def _counts_by_kind(kind: pd.Series, why: pd.Series) -> dict[str, dict[str, int]]:
+    """Per kind: ``read``, ``kept`` and the count of each reason an object was left out (those that occur)."""
+    out: dict[str, dict[str, int]] = {}
+    for k, reasons in why[kind.notna()].groupby(kind[kind.notna()], sort=False):
+        counts = {"read": len(reasons), "kept": int(reasons.isna().sum())}
+        counts.update({str(r): int(n) for r, n in reasons.value_counts().items()})
+        out[str(k)] = counts
     return out
 
 
@@ -183,7 +214,48 @@ def rasterize_obstacles(obstacles: gpd.GeoDataFrame, grid: Grid, height_column: 
     )
 
 
-def obstacle_blocked(obstacles: NDArray[np.floating], grid: Grid, clearance_m: float = 0.0) -> NDArray[np.bool_]:
-    """Cubes an obstacle blocks: ``H + clearance > (z-½)ℓ``. bool, shape (h, m, n)."""
-    bottoms = (np.arange(1, grid.levels + 1) - 0.5) * grid.cell_size
-    return (np.asarray(obstacles, dtype=float)[None, :, :] + clearance_m) > bottoms[:, None, None]
+def rasterize_bottoms(
+    obstacles: gpd.GeoDataFrame, grid: Grid, bottom_column: str = "min_height", height_column: str = "height"
+) -> NDArray[np.float64]:
+    """B[y, x]: the lowest obstacle bottom in each ground cell, metres (0 = from the ground, or no obstacle).
+
+    Every obstacle of [`rasterize_obstacles`][bvlos.ingest.obstacles.rasterize_obstacles] counts, a missing bottom
+    being 0, so a cell blocks from its lowest bottom to its tallest top: two obstacles of one cell block the gap
+    between them too (the safe side). float64, shape (m, n).
+    """
+    if obstacles.empty:
+        return np.zeros(grid.shape, dtype=np.float64)
+    gdf = obstacles.to_crs(grid.crs) if obstacles.crs != grid.crs else obstacles
+    heights = gdf[height_column].to_numpy(dtype=float)
+    floor = pd.to_numeric(gdf[bottom_column], errors="coerce").to_numpy(dtype=float)
+    floor = np.where(np.isfinite(floor) & (floor > 0) & (floor < heights), floor, 0.0)
+    ok = np.isfinite(heights) & (heights > 0) & gdf.geometry.notna().to_numpy() & ~gdf.geometry.is_empty.to_numpy()
+    if not ok.any() or not (floor[ok] > 0).any():
+        return np.zeros(grid.shape, dtype=np.float64)
+    order = np.argsort(-floor[ok], kind="stable")  # burnt highest first, so the lowest wins
+    geoms = gdf.geometry.to_numpy()[ok][order]
+    return rasterize(
+        zip(geojson_shapes(geoms), floor[ok][order], strict=True),
+        out_shape=grid.shape,
+        transform=grid.transform,
+        fill=0.0,
+        all_touched=True,
+        dtype="float64",
+    )
+
+
+def obstacle_blocked(
+    obstacles: NDArray[np.floating],
+    grid: Grid,
+    clearance_m: float = 0.0,
+    *,
+    bottoms: NDArray[np.floating] | None = None,
+) -> NDArray[np.bool_]:
+    """Cubes an obstacle blocks: ``H + clearance > (z-½)ℓ`` (the paper), and with ``bottoms`` (B, (m, n), metres) also
+    ``B - clearance < (z+½)ℓ`` where B > 0: a floating obstacle blocks from its bottom up. bool, shape (h, m, n)."""
+    z = np.arange(1, grid.levels + 1)[:, None, None]
+    blocked = (np.asarray(obstacles, dtype=float)[None, :, :] + clearance_m) > (z - 0.5) * grid.cell_size
+    if bottoms is not None:
+        b = np.asarray(bottoms, dtype=float)[None, :, :]
+        blocked &= (b <= 0) | (b - clearance_m < (z + 0.5) * grid.cell_size)
+    return blocked

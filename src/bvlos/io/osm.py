@@ -51,7 +51,16 @@ import shapely
 
 from bvlos.errors import BuildingNodeWarning, InputError, PartialFeatureWarning
 from bvlos.grid import WGS84
-from bvlos.osmtags import LINE_KINDS, OBSTACLE_HEIGHTS, TELECOM_TAGS, is_telecom_site, match_kind
+from bvlos.osmtags import (
+    ALL_OBSTACLE_HEIGHTS,
+    AREA_KINDS,
+    LINE_KINDS,
+    TELECOM_TAGS,
+    is_telecom_site,
+    kind_keys,
+    kind_tags,
+    match_kind,
+)
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +90,10 @@ NOT_BUILDING_VALUES = frozenset({"entrance", "door", "no", "demolished", "razed"
 #: Metres per degree of latitude (WGS 84 mean), for the small squares of building nodes.
 _M_PER_DEG = 111_320.0
 #: Tags read from obstacle objects, besides the keys of their kinds.
-OBSTACLE_TAGS = ("height", "diameter", "rotor:diameter", "location", "layer", "name", "building", "building:part")
+OBSTACLE_TAGS = (
+    "height", "min_height", "diameter", "rotor:diameter", "diameter_crown", "location", "layer", "tunnel", "name",
+    "building", "building:part",
+)  # fmt: skip
 
 Bbox = tuple[float, float, float, float]
 
@@ -217,7 +229,7 @@ class _Scan:
         self, *, buildings: bool, kinds: Mapping[str, float] | None, telecom: bool, partial_ways: bool
     ) -> None:
         self.buildings, self.kinds, self.telecom, self.partial_ways = buildings, kinds, telecom, partial_ways
-        self.obstacle_columns = list(dict.fromkeys([*(k.partition("=")[0] for k in kinds or ()), *OBSTACLE_TAGS]))
+        self.obstacle_columns = list(dict.fromkeys([*kind_keys(kinds or {}), *OBSTACLE_TAGS]))
         self.b_rec: list[dict[str, object]] = []
         self.b_wkb: list[str] = []  # hex WKB
         self.o_rec: list[dict[str, object]] = []
@@ -240,7 +252,7 @@ class _Scan:
         if self.buildings:
             keys |= {"building", "building:part"}
         if self.kinds is not None:
-            keys |= {k.partition("=")[0] for k in self.kinds}
+            keys |= {kind_tags(k)[0][0] for k in self.kinds}  # a kind of several tags needs its first
         if self.telecom:
             keys |= {"telecom", "communication:mobile_phone", "man_made"}
         return sorted(keys)
@@ -405,9 +417,12 @@ class _Scan:
 def _way_geometry(
     coords: list[tuple[float, float]], closed: bool, kind: str | None, n_nodes: int
 ) -> shapely.Geometry | None:
-    """A feature way's geometry: a polygon when closed and whole (not a line kind), else its line or point."""
-    if closed and kind not in LINE_KINDS and len(coords) == n_nodes:
-        return _polygon(coords)
+    """A feature way's geometry: a polygon when closed and whole (not a line kind; an area kind cut by the extract is
+    closed from the nodes present), else its line or point."""
+    if closed and kind not in LINE_KINDS and (len(coords) == n_nodes or kind in AREA_KINDS):
+        polygon = _polygon(coords)
+        if polygon is not None or len(coords) == n_nodes:
+            return polygon
     if len(coords) >= 2:
         return shapely.LineString(coords)
     if coords:
@@ -463,8 +478,9 @@ def read_osm(
     buildings, obstacles, telecom
         which tables to read (the others come back empty).
     obstacle_kinds
-        the ``key=value`` obstacle kinds to read (the keys of a mapping of default heights);
-        [`bvlos.osmtags.OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS] when None.
+        the obstacle kinds to read (the keys of a mapping of default heights);
+        [`bvlos.osmtags.ALL_OBSTACLE_HEIGHTS`][bvlos.osmtags.ALL_OBSTACLE_HEIGHTS] (the paper's and the world's) when
+        None.
     partial_ways
         keep what the extract has (the default, see the module docstring): cut ways closed from the nodes
         present, multipolygons assembled from the members present, building nodes as squares; False drops them.
@@ -477,7 +493,7 @@ def read_osm(
         ``osm_id`` and its point, line or polygon geometry; ``telecom``: one row per telecom site
         ([`bvlos.osmtags.TELECOM_TAGS`][bvlos.osmtags.TELECOM_TAGS], ``osm_type``, ``osm_id``, geometry). EPSG:4326.
     """
-    kinds = (OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds) if obstacles else None
+    kinds = (ALL_OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds) if obstacles else None
     bld, raw_obs, raw_tel = _scan(path, buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
     attrs = dict(bld.attrs)
     bld = _clip(bld, bbox) if buildings else empty_buildings()

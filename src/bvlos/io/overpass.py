@@ -38,7 +38,7 @@ from bvlos.io.osm import (
     node_square,
     warn_partial_buildings,
 )
-from bvlos.osmtags import OBSTACLE_HEIGHTS
+from bvlos.osmtags import ALL_OBSTACLE_HEIGHTS, kind_tags
 
 log = logging.getLogger(__name__)
 
@@ -47,10 +47,13 @@ Bbox = tuple[float, float, float, float]
 
 def overpass_tags(kinds: Mapping[str, float] | None = None) -> dict[str, bool | list[str]]:
     """The osmnx ``tags`` of the query: buildings, parts, obstacle kinds and telecom sites."""
-    kinds = OBSTACLE_HEIGHTS if kinds is None else kinds
+    kinds = ALL_OBSTACLE_HEIGHTS if kinds is None else kinds
     tags: dict[str, bool | list[str]] = {"building": True, "building:part": True}
     for kind in kinds:
-        key, _, value = kind.partition("=")
+        key, value = kind_tags(kind)[0]  # the first tag of a kind selects it; the ingest stage tests the others
+        if value == "*":
+            tags[key] = True
+            continue
         values = tags.setdefault(key, [])
         if isinstance(values, list) and value not in values:
             values.append(value)
@@ -231,7 +234,7 @@ def read_overpass(
     downloaded features themselves: the ingest stage keeps the objects of its kinds and sites);
     see [`download_osm_features`][bvlos.io.overpass.download_osm_features] for the parameters shared with it.
     """
-    kinds = OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds
+    kinds = ALL_OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds
     tags = OVERPASS_TAGS if obstacle_kinds is None else overpass_tags(kinds)
     features = download_osm_features(bbox, cache_folder, tags=tags, timeout_s=timeout_s, overpass_url=overpass_url)
     buildings = buildings_from_features(features)

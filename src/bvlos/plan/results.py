@@ -32,6 +32,17 @@ class MissionResult:
     risk: dict[str, Any] | None = None
     #: why ``[risk] max_igrc`` rejects the route, or None
     rejection: str | None = None
+    #: obstacles under the flown line (footprint within the horizontal clearance of its plan view) and how many of
+    #: them have a guessed height (``height_source`` ``type_default`` or ``default``); None before it is flown
+    guessed_heights: tuple[int, int] | None = None
+
+    @property
+    def guessed_share(self) -> float | None:
+        """The share of guessed heights among the obstacles under the flown line (0 when none is under it)."""
+        if self.guessed_heights is None:
+            return None
+        under, guessed = self.guessed_heights
+        return guessed / under if under else 0.0
 
     @property
     def status(self) -> str:

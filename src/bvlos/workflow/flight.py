@@ -16,6 +16,7 @@ from typing import Protocol
 import geopandas as gpd
 import numpy as np
 import pandas as pd
+import shapely
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
@@ -30,6 +31,7 @@ from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, lin
 from bvlos.plan.terrainline import SAMPLES_PER_CELL, follow_terrain, touched_cubes
 from bvlos.plan.verify import TOLERANCE_M, Violation, Volumes, build_volumes, terrain_violations, verify_line
 from bvlos.workflow.inputs import Inputs
+from bvlos.workflow.layers import GUESSED_SHARE_WARNING, guessed_share
 from bvlos.workflow.missions import MissionEnds
 
 log = logging.getLogger(__name__)
@@ -345,5 +347,14 @@ def fly_missions(
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
         reason = "; ".join(map(str, violations)) if violations else None
-        out.append(replace(result, flown=line, violations=tuple(violations), reason=reason))
+        track = shapely.LineString(line.points[:, :2]) if len(line.points) > 1 else shapely.Point(line.points[0, :2])
+        under = guessed_share(layers.obstacle_table, track, area.flight.horizontal_clearance_m)
+        share = under[1] / under[0] if under[0] else 0.0
+        if share > GUESSED_SHARE_WARNING:
+            log.warning(
+                "mission '%s': %s of the %s obstacles under the route (%.0f %%) have a guessed height (type_default "
+                "or default); [flight] unknown_height_margin_m = %g m is added to them", result.mission.name,
+                f"{under[1]:,}", f"{under[0]:,}", 100 * share, area.flight.unknown_height_margin_m,
+            )  # fmt: skip
+        out.append(replace(result, flown=line, violations=tuple(violations), reason=reason, guessed_heights=under))
     return out

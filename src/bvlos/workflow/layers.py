@@ -1,8 +1,8 @@
 """The four layers on the box grid, built from what
 [`bvlos.workflow.inputs.read_inputs`][bvlos.workflow.inputs.read_inputs] read.
 
-Pure compute: obstacles (tallest top per ground cell), no-fly cubes, population and ground
-risk, the free cubes, and the towers serving the box.
+Pure compute: obstacles (tallest top per ground cell; with ``[flight] world_obstacles`` also the lowest bottom), no-fly
+cubes, population and ground risk, the free cubes, and the towers serving the box.
 """
 
 from __future__ import annotations
@@ -13,19 +13,22 @@ import geopandas as gpd
 import numba
 import numpy as np
 import pandas as pd
+import shapely
 from numpy.typing import NDArray
 
 from bvlos.config.area import OSM, Area
+from bvlos.config.flight import Flight
 from bvlos.errors import InputError
 from bvlos.grid import Grid
-from bvlos.ingest.heights import building_heights
+from bvlos.ingest.heights import GUESSED, building_floors, building_heights
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
-from bvlos.ingest.obstacles import obstacle_blocked, rasterize_obstacles
+from bvlos.ingest.obstacles import obstacle_blocked, rasterize_bottoms, rasterize_obstacles
 from bvlos.ingest.population import floor_area_from_buildings, population_from_source
 from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
+from bvlos.osmtags import OBSTACLE_HEIGHTS
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.risk import build_risk_layers
 
@@ -35,34 +38,127 @@ log = logging.getLogger(__name__)
 def building_heights_of(buildings: gpd.GeoDataFrame) -> NDArray[np.float64]:
     """Heights in metres: from OSM tags (how many buildings each rule served is logged), or a
     vector file's ``height`` column."""
+    return building_heights_and_sources(buildings)[0]
+
+
+def building_heights_and_sources(buildings: gpd.GeoDataFrame) -> tuple[NDArray[np.float64], NDArray[np.object_]]:
+    """Heights in metres and their ``height_source`` (the rule of
+    [`building_heights`][bvlos.ingest.heights.building_heights]; ``height`` for a vector file's column)."""
     if "osm_id" not in buildings:
-        return pd.to_numeric(buildings["height"], errors="coerce").to_numpy(dtype=float)
+        heights = pd.to_numeric(buildings["height"], errors="coerce").to_numpy(dtype=float)
+        return heights, np.full(len(heights), "height", dtype=object)
     heights, rule = building_heights(buildings)
     log.info("building heights: %s", ", ".join(f"{n:,} by {r}" for r, n in rule.value_counts().items()))
-    return heights
+    return heights, rule.to_numpy(dtype=object)
 
 
 #: Columns kept in the obstacle table beside ``height``: what names an obstacle in messages.
-LABEL_COLUMNS = ("osm_type", "osm_id", "name", "building", "building:part", "kind", "min_height")
+LABEL_COLUMNS = ("osm_type", "osm_id", "name", "building", "building:part", "kind")
+#: A route whose share of guessed heights under it is above this gets a warning.
+GUESSED_SHARE_WARNING = 0.25
 
 
-def obstacle_table(inputs: Inputs, grid: Grid, heights: NDArray[np.float64] | None) -> gpd.GeoDataFrame:
-    """Buildings and other obstacles in one table in the grid's CRS: ``height`` (metres, the top),
-    the columns of [`LABEL_COLUMNS`][bvlos.workflow.layers.LABEL_COLUMNS] they have, and their footprints."""
+def obstacle_table(
+    inputs: Inputs,
+    grid: Grid,
+    heights: NDArray[np.float64] | None,
+    sources: NDArray[np.object_] | None = None,
+    flight: Flight | None = None,
+) -> gpd.GeoDataFrame:
+    """Buildings and other obstacles in one table in the grid's CRS: ``height`` (metres, the top), ``height_source``
+    ([`bvlos.ingest.heights`][bvlos.ingest.heights]: ``height``, ``levels``, ``min_height``, ``type_default``,
+    ``default``), the columns of [`LABEL_COLUMNS`][bvlos.workflow.layers.LABEL_COLUMNS] they have, and their
+    footprints.
+
+    ``flight`` (default the paper's): without ``world_obstacles`` only the paper's kinds of
+    [`OBSTACLE_HEIGHTS`][bvlos.osmtags.OBSTACLE_HEIGHTS], each from the ground; with it every kind read and a
+    ``min_height`` column (the bottom, metres; 0: from the ground). ``unknown_height_margin_m`` is added to the guessed
+    tops (and taken from guessed bottoms)."""
+    flight = Flight() if flight is None else flight
     tables = []
     if inputs.buildings is not None and heights is not None:
         b = inputs.buildings
-        cols = {c: b[c].to_numpy() for c in LABEL_COLUMNS if c in b and c != "min_height"}
-        tables.append(gpd.GeoDataFrame({"height": heights, **cols}, geometry=b.geometry.values, crs=b.crs))
-    if inputs.obstacles is not None and len(inputs.obstacles):
-        o = inputs.obstacles
+        cols = {c: b[c].to_numpy() for c in LABEL_COLUMNS if c in b}
+        src = np.full(len(b), "height", dtype=object) if sources is None else sources
+        extra = {}
+        if flight.world_obstacles:
+            floor = building_floors(b) if "osm_id" in b else np.zeros(len(b))
+            extra["min_height"] = np.where(floor < heights, floor, 0.0)
+        tables.append(
+            gpd.GeoDataFrame(
+                {"height": heights, "height_source": src, **extra, **cols}, geometry=b.geometry.values, crs=b.crs
+            )
+        )
+    o = inputs.obstacles if inputs.obstacles is not None else None
+    if o is not None:
+        log_obstacle_counts(o, flight.world_obstacles)
+        if not flight.world_obstacles and len(o):
+            o = o[o["kind"].isin(list(OBSTACLE_HEIGHTS)).to_numpy()]
+    if o is not None and len(o):
         log.info("other obstacles: %s", ", ".join(f"{n:,} {k}" for k, n in o["kind"].value_counts().items()))
         cols = {c: o[c].to_numpy() for c in LABEL_COLUMNS if c in o and c != "height"}
-        tables.append(gpd.GeoDataFrame({"height": o["height"], **cols}, geometry=o.geometry.values, crs=o.crs))
+        src = o["rule"].to_numpy(dtype=object) if "rule" in o else np.full(len(o), "height", dtype=object)
+        extra = {}
+        if flight.world_obstacles:
+            extra["min_height"] = o["bottom"].to_numpy(dtype=float) if "bottom" in o else np.zeros(len(o))
+        tables.append(
+            gpd.GeoDataFrame(
+                {"height": o["height"].to_numpy(dtype=float), "height_source": src, **extra, **cols},
+                geometry=o.geometry.values,
+                crs=o.crs,
+            )
+        )
     if not tables:
-        return gpd.GeoDataFrame({"height": np.zeros(0)}, geometry=[], crs=grid.crs)
+        return gpd.GeoDataFrame({"height": np.zeros(0), "height_source": []}, geometry=[], crs=grid.crs)
     tables = [t.to_crs(grid.crs) for t in tables]
-    return gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs)
+    table = gpd.GeoDataFrame(pd.concat(tables, ignore_index=True), crs=grid.crs)
+    margin = flight.unknown_height_margin_m
+    if margin > 0:
+        guessed = table["height_source"].isin(list(GUESSED)).to_numpy()
+        table["height"] = np.where(guessed, table["height"].to_numpy(dtype=float) + margin, table["height"])
+        if "min_height" in table:
+            floor = table["min_height"].to_numpy(dtype=float)
+            table["min_height"] = np.where(guessed & (floor > 0), np.maximum(floor - margin, 0.0), floor)
+        log.info("unknown_height_margin_m: %g m added to %s guessed heights", margin, f"{int(guessed.sum()):,}")
+    return table
+
+
+def log_obstacle_counts(obstacles: gpd.GeoDataFrame, world: bool) -> None:
+    """One line per obstacle kind: how many were read, placed (in the box, and of a kind the preset places) and
+    dropped, with the reasons (``attrs["by_kind"]`` of
+    [`obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features], before the box clipped them)."""
+    by_kind = obstacles.attrs.get("by_kind") or {}
+    in_box = obstacles["kind"].value_counts().to_dict() if len(obstacles) else {}
+    for kind, counts in sorted(by_kind.items(), key=lambda kv: -kv[1]["read"]):
+        reasons = {k: n for k, n in counts.items() if k not in ("read", "kept")}
+        placed = int(in_box.get(kind, 0))
+        reasons["outside the box"] = counts["kept"] - placed
+        if not world and kind not in OBSTACLE_HEIGHTS:
+            reasons["not an obstacle without [flight] world_obstacles"], placed = placed, 0
+        dropped = counts["read"] - placed
+        why = ", ".join(f"{n:,} {r}" for r, n in reasons.items() if n)
+        log.info("obstacles %s: %s read, %s placed, %s dropped%s", kind, f"{counts['read']:,}", f"{placed:,}",
+                 f"{dropped:,}", f" ({why})" if why else "")  # fmt: skip
+
+
+def guessed_share(table: gpd.GeoDataFrame | None, track: shapely.Geometry, buffer_m: float) -> tuple[int, int]:
+    """How many obstacles lie under a route (footprint within ``buffer_m`` of its plan-view ``track``, grid CRS) and
+    how many of them have a guessed height (``height_source`` in [`GUESSED`][bvlos.ingest.heights.GUESSED])."""
+    if table is None or not len(table) or "height_source" not in table:
+        return 0, 0
+    near = table.geometry.dwithin(track, buffer_m).to_numpy()
+    guessed = table["height_source"].isin(list(GUESSED)).to_numpy()
+    return int(near.sum()), int((near & guessed).sum())
+
+
+def build_bottoms(table: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0) -> NDArray[np.float64]:
+    """The lowest obstacle bottom in each ground cell, metres (0 where none floats), of the footprints grown by
+    ``buffer_m`` metres: [`rasterize_bottoms`][bvlos.ingest.obstacles.rasterize_bottoms] of ``min_height``."""
+    if not len(table) or "min_height" not in table:
+        return np.zeros(grid.shape, np.float64)
+    if buffer_m > 0:
+        table = table.set_geometry(table.geometry.buffer(buffer_m, quad_segs=4))
+    return rasterize_bottoms(table, grid)
 
 
 def build_obstacles(
@@ -162,11 +258,11 @@ def build_population(area: Area, inputs: Inputs, heights: NDArray[np.float64] | 
 def build_layers(area: Area, inputs: Inputs) -> Layers:
     """Rasterise every source onto the box grid."""
     grid = area.grid
-    heights = None
+    heights = sources = None
     if inputs.buildings is not None and len(inputs.buildings):
-        heights = building_heights_of(inputs.buildings)
+        heights, sources = building_heights_and_sources(inputs.buildings)
     flight = area.flight
-    table = obstacle_table(inputs, grid, heights)
+    table = obstacle_table(inputs, grid, heights, sources, flight)
     terrain = inputs.terrain
     if terrain is not None and len(table):
         table["base_amsl_m"] = footprint_bases(table, grid, terrain.high)
@@ -179,7 +275,12 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
         log.info("%s", nofly_summary(inputs.zones, nofly))
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
-    free = ~(obstacle_blocked(clear, grid, area.clearance_m) | nofly)
+    # floating obstacles over flat ground (over terrain every obstacle stands on the ground: the safe side)
+    bottoms = clear_bottoms = None
+    if flight.world_obstacles and terrain is None and len(table):
+        bottoms = build_bottoms(table, grid)
+        clear_bottoms = build_bottoms(table, grid, buffer_m=buffer) if buffer > 0 else bottoms
+    free = ~(obstacle_blocked(clear, grid, area.clearance_m, bottoms=clear_bottoms) | nofly)
     if terrain is not None:
         free &= ~ceiling_blocked(grid, grid.levels * grid.cell_size, terrain)
     min_level = lowest_cruise_level(grid, flight.min_altitude_m)
@@ -194,7 +295,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     )  # fmt: skip
     return Layers(
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
-        clear_obstacles=clear, min_level=min_level, obstacle_table=table,
+        clear_obstacles=clear, min_level=min_level, obstacle_table=table, obstacle_bottoms=bottoms,
         risk_rate=risk_rate, risk_blocked=risk_blocked, terrain=inputs.terrain,
     )  # fmt: skip
 
