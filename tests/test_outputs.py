@@ -26,7 +26,7 @@ from conftest import OK_MISSION, ROOT, SMALL_CRS, write_small_area
 
 HELSINKI = ROOT / "pipeline" / "areas" / "helsinki.toml"
 NO_TOWER = ("to-the-dark-corner", (3, 3, 20.0), (18, 12, 20.0))
-OPERATIONAL = '[flight]\npreset = "operational"\n'
+OPERATIONAL = '[flight]\npreset = "operational"\nzone_buffer_m = 10\n'  # the zone's geometry below is the 10 m buffer's
 LN10 = math.log(10.0)
 
 
@@ -229,7 +229,7 @@ def test_manifest_hashes_match_the_files(small):
         data = (area_file.parent / name).read_bytes()
         assert entry["size"] == len(data) and entry["sha256"] == hashlib.sha256(data).hexdigest()
     assert names["towers.csv"]["key"] == "sources.towers[0]"
-    # effective settings: the operational preset filled in what the file does not say
+    # effective settings: the operational preset filled in what the file does not say (zone_buffer_m is the file's)
     flight = m["settings"]["flight"]
     assert flight["preset"] == "operational" and flight["min_altitude_m"] == 30.0 and flight["zone_buffer_m"] == 10.0
     assert m["settings"]["drone"]["cruise_speed_mps"] == 12.0 and m["settings"]["objective"]["distance_per_km"] == 0.05

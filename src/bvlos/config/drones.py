@@ -32,6 +32,25 @@ Ballistic drag: JARUS SORA Annex F (and casex's ``AnnexFParms``) uses a drag coe
 tumbling ballistic descent and frontal areas of 0.1 m² (1 m class) and 0.5 m² (3 m class); the presets'
 frontal areas are estimates from the plan-form sizes above and say so.
 
+Contingency distance ([`Drone.contingency_distance_m`][bvlos.config.drones.Drone.contingency_distance_m]): how far the
+drone may still travel past a point once it must stop there, the braking distance at cruise speed
+``d = v·t_r + v²/(2a)`` plus the GNSS and flight technical errors. The values of the presets are class values, not
+manufacturer figures:
+
+- ``reaction_time_s`` = 1 s for every preset: the time from a breach prediction or a command to full braking (the
+  autopilot's detection, the command link and the controller's response), a round figure, not a measurement.
+- ``max_deceleration_mps2`` = 4 m/s² for the multirotors: between PX4's multicopter defaults for the horizontal
+  acceleration of automatic flight (``MPC_ACC_HOR`` = 3 m/s²) and its maximum (``MPC_ACC_HOR_MAX`` = 5 m/s²), as
+  recalled, not re-checked in this session. A fixed wing cannot stop: 2.5 m/s² makes ``v²/(2a)`` (58 m at 17 m/s)
+  about the radius of a 30° banked turn at that speed (``v²/(g·tan 30°)`` = 51 m), the way it turns away.
+- ``gnss_error_m`` = 5 m (95 %, horizontal): a single-frequency multi-constellation receiver without RTK; the GPS
+  Standard Positioning Service Performance Standard promises 9 m (95 %, global average) for GPS alone (as recalled).
+- ``flight_technical_error_m`` = 5 m for the multirotors, 10 m for the fixed wing: how far the autopilot lets the
+  drone stray from the planned line in gusts (class estimates).
+
+For the ``paper`` drone (12 m/s): ``12·1 + 12²/(2·4)`` = 12 + 18 = 30 m of braking, plus 5 + 5 m: 40 m, the
+operational preset's ``[flight] zone_buffer_m``.
+
 Characteristic dimension follows SORA 2.5: the largest dimension, i.e. the wingspan of a fixed wing and the
 tip-to-tip distance of a multirotor (diagonal wheelbase plus one propeller diameter).
 """
@@ -92,6 +111,14 @@ class Drone:
     exposed_area_m2
         the paper model's exposed (lethal) area, m²; None means a disc of radius person radius + half the
         characteristic dimension, ``π·(0.3 + w/2)²``, the area a vertical impact can hit a standing person.
+    reaction_time_s
+        seconds from a breach prediction (or a command) to full braking.
+    max_deceleration_mps2
+        the horizontal deceleration of an emergency stop, m/s².
+    gnss_error_m
+        horizontal GNSS position error (95 %), metres.
+    flight_technical_error_m
+        how far the autopilot may stray from the planned line, metres.
     """
 
     name: str
@@ -112,6 +139,10 @@ class Drone:
     parachute_descent_speed_mps: float | None = None
     parachute_area_m2: float | None = None
     exposed_area_m2: float | None = None
+    reaction_time_s: float = 1.0
+    max_deceleration_mps2: float = 4.0
+    gnss_error_m: float = 5.0
+    flight_technical_error_m: float = 5.0
 
     def __post_init__(self) -> None:
         problems: list[str] = []
@@ -153,6 +184,18 @@ class Drone:
             return self.exposed_area_m2
         return math.pi * (PERSON_RADIUS_M + self.characteristic_dimension_m / 2.0) ** 2
 
+    @property
+    def braking_distance_m(self) -> float:
+        """Metres flown from a stop command at cruise speed to standstill:
+        [`braking_distance`][bvlos.config.drones.braking_distance] of the cruise speed."""
+        return braking_distance(self.cruise_speed_mps, self.reaction_time_s, self.max_deceleration_mps2)
+
+    @property
+    def contingency_distance_m(self) -> float:
+        """Metres a route keeps from a geofence: the braking distance plus the GNSS and flight technical errors
+        (module docstring)."""
+        return self.braking_distance_m + self.gnss_error_m + self.flight_technical_error_m
+
     def to_profile(self, *, sheltering: float = 0.5) -> DroneProfile:
         """The equivalent profile for the paper's ground-risk model ([model §4][model-risk]).
 
@@ -170,6 +213,15 @@ class Drone:
             failure_rate_per_hour=self.failure_rate_per_hour,
             sheltering=sheltering,
         )
+
+
+def braking_distance(speed_mps: float, reaction_time_s: float, deceleration_mps2: float) -> float:
+    """The distance to stop from ``speed_mps``: ``v·t_r`` flown before braking starts, then ``v²/(2a)``, metres.
+
+    >>> braking_distance(12.0, 1.0, 4.0)  # 12 m + 18 m
+    30.0
+    """
+    return speed_mps * reaction_time_s + speed_mps**2 / (2.0 * deceleration_mps2)
 
 
 #: Named presets. Keys are the names an area file's ``[drone] preset`` uses.
@@ -244,5 +296,7 @@ DRONE_PRESETS: dict[str, Drone] = {
         descent_speed_mps=2.0,
         endurance_min=180.0,
         glide_ratio=12.0,
+        max_deceleration_mps2=2.5,
+        flight_technical_error_m=10.0,
     ),
 }

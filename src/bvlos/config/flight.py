@@ -33,7 +33,12 @@ class Flight:
     horizontal_clearance_m
         obstacle footprints are buffered by this before rasterising, metres.
     zone_buffer_m
-        no-fly zones are buffered by this before rasterising, metres.
+        no-fly zones are buffered by this before rasterising, metres; the operational default is the
+        contingency distance of the default drone
+        ([`Drone.contingency_distance_m`][bvlos.config.drones.Drone.contingency_distance_m]).
+    ceiling_margin_m
+        no cruise altitude above the area's ceiling minus this, metres: the cubes flown higher are blocked
+        (the take-off and landing columns are below them).
     corner_cutting
         allow a move whose block {x, x+dx} × {y, y+dy} × {z, z+dz} holds a blocked cube.
     takeoff, landing
@@ -55,6 +60,7 @@ class Flight:
     min_altitude_m: float = 0.0
     horizontal_clearance_m: float = 0.0
     zone_buffer_m: float = 0.0
+    ceiling_margin_m: float = 0.0
     corner_cutting: bool = True
     takeoff: bool = False
     landing: bool = False
@@ -68,7 +74,13 @@ class Flight:
         problems = []
         if self.preset not in FLIGHT_PRESETS_NAMES:
             problems.append(_preset_problem(self.preset))
-        for name in ("min_altitude_m", "horizontal_clearance_m", "zone_buffer_m", "smoothing_tolerance"):
+        for name in (
+            "min_altitude_m",
+            "horizontal_clearance_m",
+            "zone_buffer_m",
+            "ceiling_margin_m",
+            "smoothing_tolerance",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (0 <= value < math.inf):
                 problems.append(Problem(name, f"{name} = {value!r} must be a number ≥ 0"))
@@ -99,7 +111,8 @@ OPERATIONAL = dict(
     preset="operational",
     min_altitude_m=30.0,
     horizontal_clearance_m=5.0,
-    zone_buffer_m=10.0,
+    zone_buffer_m=40.0,  # the paper drone's contingency distance: 12 m/s braking (30 m) + GNSS (5 m) + FTE (5 m)
+    ceiling_margin_m=5.0,  # the altitude hold and the barometer's drift below the legal ceiling
     corner_cutting=False,
     takeoff=True,
     landing=True,

@@ -8,6 +8,7 @@ per TOML section.
 from __future__ import annotations
 
 import datetime as dt
+import logging
 import math
 from dataclasses import fields, replace
 from pathlib import Path
@@ -94,6 +95,8 @@ _KEYS: dict[str, set[str]] = {
     "terrain": {"dem", "geoid_grids"},
     "terrain.dem": {f.name for f in fields(DemSource)},
 }
+
+log = logging.getLogger(__name__)
 
 
 #: Problems listed in one error message; the rest are counted ("and N more problem(s)").
@@ -701,6 +704,14 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
 
     p.raise_if_any()
     assert grid is not None and clearance is not None
+    if flight.operational and flight.zone_buffer_m < aircraft.contingency_distance_m - 1e-9:
+        log.warning(
+            "%s: [flight] zone_buffer_m = %g m is less than the drone's contingency distance %.1f m (braking %.1f m at "
+            "%g m/s + GNSS %g m + flight technical error %g m): routes may come within the braking distance of the "
+            "geofence, and verification rejects them there",
+            path, flight.zone_buffer_m, aircraft.contingency_distance_m, aircraft.braking_distance_m,
+            aircraft.cruise_speed_mps, aircraft.gnss_error_m, aircraft.flight_technical_error_m,
+        )  # fmt: skip
     return Area(
         name=name,  # type: ignore[arg-type]
         path=path,

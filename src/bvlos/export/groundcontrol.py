@@ -57,7 +57,9 @@ Geofence (``.plan`` only)
     ``[flight] zone_buffer_m`` (the zones as the planner used them), within ``fence_margin_m`` of the
     route, simplified conservatively by [`bvlos.export.fence.build_fence`][bvlos.export.fence.build_fence] to at most
     ``fence_max_vertices`` vertices in total and at least the horizontal clearance (≥ 1 m) from the
-    route. A buffered zone that comes closer than that to the route is fenced unbuffered; a zone left
+    route, and the drone's braking distance at cruise speed under the operational preset (an autopilot with
+    predictive geofencing must not find its stopping point inside the fence). A buffered zone that comes closer than
+    that to the route is fenced unbuffered; a zone left
     out all the same (or for the vertex budget) is a [`FenceWarning`][bvlos.errors.FenceWarning].
 """
 
@@ -81,12 +83,11 @@ from pyproj import Transformer
 
 from bvlos.config.flight import Flight
 from bvlos.config.parameters import DroneProfile
-from bvlos.config.rules import BLOCKS, LOWER, UPPER
 from bvlos.errors import FenceWarning
 from bvlos.export.fence import BEYOND_MARGIN, OVER_BUDGET, WITHIN_CLEARANCE, Fence, build_fence
 from bvlos.export.outdir import unique_stems
 from bvlos.grid import Grid
-from bvlos.ingest.nofly import levels_blocked
+from bvlos.ingest.nofly import every_level_mask
 from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
 from bvlos.plan.results import MissionResult
 from bvlos.plan.verify import volume_labels
@@ -308,15 +309,7 @@ def fence_zones(
         return FenceZones(empty, empty, empty)
     if zones.crs is None:
         raise ValueError("zones have no CRS; set one (GeoDataFrame.set_crs)")
-    gdf = zones[zones.geometry.notna() & ~zones.geometry.is_empty]
-    if BLOCKS in gdf:
-        gdf = gdf[gdf[BLOCKS].astype(object).where(gdf[BLOCKS].notna(), True).astype(bool).to_numpy()]
-    n = len(gdf)
-    lower = gdf[LOWER].to_numpy(dtype=float) if LOWER in gdf else np.full(n, np.nan)
-    upper = gdf[UPPER].to_numpy(dtype=float) if UPPER in gdf else np.full(n, np.nan)
-    lower, upper = np.nan_to_num(lower, nan=-np.inf), np.nan_to_num(upper, nan=np.inf)
-    every = np.array([levels_blocked(lo, up, grid).all() for lo, up in zip(lower, upper, strict=True)], dtype=bool)
-    gdf = gdf[every]
+    gdf = zones[every_level_mask(zones, grid)]
     if gdf.empty:
         return FenceZones(empty, empty, empty)
     if gdf.crs != grid.crs:
@@ -345,15 +338,19 @@ def _left_out_text(
     return f"{label} ({distance_m:.0f} m from the route): {why}"
 
 
-def route_fence(zones: FenceZones, line: FlownLine, flight: Flight, *, mission: str = "") -> tuple[Fence, list[str]]:
+def route_fence(
+    zones: FenceZones, line: FlownLine, flight: Flight, *, mission: str = "", braking_distance_m: float = 0.0
+) -> tuple[Fence, list[str]]:
     """The geofence of one flown line, and the zones near it left out (one line each, warned).
 
-    The clearance is the horizontal clearance, at least
+    The clearance is the largest of the horizontal clearance, ``braking_distance_m`` (the drone's braking distance at
+    cruise speed, [`Drone.braking_distance_m`][bvlos.config.drones.Drone.braking_distance_m]: an autopilot that
+    predicts its stopping point must not find it in the fence) and
     [`MIN_FENCE_CLEARANCE_M`][bvlos.export.groundcontrol.MIN_FENCE_CLEARANCE_M]; a buffered zone closer than that to the
     line is fenced as it was read (the buffer is the planner's margin, the zone itself is the limit).
     """
     xy = np.asarray(line.points[:, :2], dtype=float)
-    clearance = max(float(flight.horizontal_clearance_m), MIN_FENCE_CLEARANCE_M)
+    clearance = max(float(flight.horizontal_clearance_m), float(braking_distance_m), MIN_FENCE_CLEARANCE_M)
     if len(zones) == 0:
         return Fence(polygons=[], zone=np.zeros(0, np.int64), left_out=[]), []
     route = shapely.linestrings(xy) if len(xy) > 1 else shapely.points(xy[0])
@@ -393,13 +390,19 @@ def flight_plan(
     cruise_speed_mps: float,
     flight: Flight,
     zones: FenceZones | None = None,
+    braking_distance_m: float = 0.0,
 ) -> FlightPlan:
-    """The plan of one result with status ``ok`` (ValueError otherwise)."""
+    """The plan of one result with status ``ok`` (ValueError otherwise); ``braking_distance_m`` as
+    [`route_fence`][bvlos.export.groundcontrol.route_fence]'s."""
     line = result.flown
     if result.status != "ok" or line is None:
         raise ValueError(f"mission '{result.mission.name}' has status {result.status}; only an ok route gets a plan")
     items = mission_items(line, grid, cruise_speed_mps=cruise_speed_mps, end=flight.end)
-    fence, left = route_fence(zones, line, flight, mission=result.mission.name) if zones is not None else (None, [])
+    fence, left = (
+        route_fence(zones, line, flight, mission=result.mission.name, braking_distance_m=braking_distance_m)
+        if zones is not None
+        else (None, [])
+    )
     lat0, lon0 = _lat_lon(grid, line.points[0])
     home_amsl = None if line.ground_amsl is None else float(line.ground_amsl[0]) + line.home_altitude_m
     return FlightPlan(
@@ -544,15 +547,21 @@ def write_ground_control(
     drone: DroneProfile,
     flight: Flight,
     zones: FenceZones | None = None,
+    braking_distance_m: float = 0.0,
 ) -> None:
-    """Write ``<mission>.plan`` and ``<mission>.waypoints`` for every result with status ``ok``, and ``routes.kml``."""
+    """Write ``<mission>.plan`` and ``<mission>.waypoints`` for every result with status ``ok``, and ``routes.kml``;
+    ``braking_distance_m``: the least distance of the geofence from a route
+    ([`route_fence`][bvlos.export.groundcontrol.route_fence])."""
     folder.mkdir(parents=True, exist_ok=True)
     stems = unique_stems(r.mission.name for r in results)  # safe at any length, distinct
     for r in results:
         if r.status != "ok" or r.flown is None:
             continue
         stem = stems[r.mission.name]
-        plan = flight_plan(r, grid, cruise_speed_mps=drone.cruise_speed_mps, flight=flight, zones=zones)
+        plan = flight_plan(
+            r, grid, cruise_speed_mps=drone.cruise_speed_mps, flight=flight, zones=zones,
+            braking_distance_m=braking_distance_m,
+        )  # fmt: skip
         text = json.dumps(qgc_plan(plan, cruise_speed_mps=drone.cruise_speed_mps), indent=1, allow_nan=False)
         (folder / f"{stem}.plan").write_text(text + "\n", encoding="utf-8")
         (folder / f"{stem}.waypoints").write_text(wpl_text(plan), encoding="utf-8")

@@ -278,7 +278,8 @@ def write_outputs(
                 zones = fence_zones(
                     part.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m
                 )
-                write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones)
+                braking = area.aircraft.braking_distance_m if flight.operational else 0.0
+                write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones, braking)
         with _step(timings, "maps", progress, done, total):
             used = part.inputs.zones
             shapes = [] if used is None or not len(used) else list(

@@ -37,6 +37,10 @@ class Layers:
         it is 0); what blocks cubes, and the take-off and landing columns.
     min_level
         the lowest cruise level (from ``[flight] min_altitude_m``; 1 under the paper preset).
+    max_level
+        the highest cruise level over flat ground: the highest z with z·ℓ ≤ h·ℓ − ``[flight] ceiling_margin_m``
+        (h under the paper preset); the levels above it are not free. Over terrain a cell of relief r loses the
+        levels flown above the same limit over its lowest ground, z·ℓ + r.
     obstacle_table
         the obstacles as vectors in the grid's CRS (``height``, labels): what routes are verified against.
     risk_rate
@@ -57,6 +61,7 @@ class Layers:
     free: NDArray[np.bool_]
     clear_obstacles: NDArray[np.float64] | None = None
     min_level: int = 1
+    max_level: int | None = None
     obstacle_table: gpd.GeoDataFrame | None = None
     risk_rate: NDArray[np.float64] | None = None
     risk_blocked: NDArray[np.bool_] | None = None

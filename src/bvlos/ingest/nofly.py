@@ -150,6 +150,23 @@ def levels_blocked(lower: float, upper: float, grid: Grid) -> NDArray[np.bool_]:
     return (bottom <= upper) & (top > lower)
 
 
+def every_level_mask(zones: gpd.GeoDataFrame, grid: Grid) -> NDArray[np.bool_]:
+    """bool (len(zones),): the zones that block (``blocks``, absent: all) every level of the grid with their
+    ``lower_m`` / ``upper_m`` (absent or NaN: unlimited), the ones a geofence's exclusion polygons hold (an exclusion
+    polygon forbids every height). Rows with an empty geometry are False."""
+    n = len(zones)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    keep = np.array(zones.geometry.notna() & ~zones.geometry.is_empty, dtype=bool)
+    if BLOCKS in zones:
+        keep &= zones[BLOCKS].astype(object).where(zones[BLOCKS].notna(), True).astype(bool).to_numpy()
+    lower = zones[LOWER].to_numpy(dtype=float) if LOWER in zones else np.full(n, np.nan)
+    upper = zones[UPPER].to_numpy(dtype=float) if UPPER in zones else np.full(n, np.nan)
+    lower, upper = np.nan_to_num(lower, nan=-np.inf), np.nan_to_num(upper, nan=np.inf)
+    every = np.array([levels_blocked(lo, up, grid).all() for lo, up in zip(lower, upper, strict=True)], dtype=bool)
+    return keep & every
+
+
 def levels_blocked_over(lower: NDArray[np.float64], upper: NDArray[np.float64], grid: Grid) -> NDArray[np.bool_]:
     """[`levels_blocked`][bvlos.ingest.nofly.levels_blocked] for limits given per ground cell, in the frame of each
     cell's levels (metres above its highest ground); ``lower``, ``upper`` float64 (k,), result bool (h, k)."""

@@ -491,6 +491,24 @@ def _trace(pred, start, goal):
     return out
 
 
+@numba.njit(cache=True)
+def _trace_to_set(pred, roots, v):
+    """Vertex path ``v`` .. a root along the backward side's predecessors (``roots`` sorted: the backward search's
+    sources, whose own predecessors are not set)."""
+    k = 1
+    u = v
+    while not _is_goal(roots, u):
+        u = pred[u]
+        k += 1
+    out = np.empty(k, dtype=np.int64)
+    u = v
+    for i in range(k):
+        out[i] = u
+        if i < k - 1:
+            u = pred[u]
+    return out
+
+
 # --------------------------------------------------------------------------- public API
 
 
@@ -526,6 +544,16 @@ def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool,
     hid: NDArray[np.integer] = np.empty(hkey.size, dtype=itype)
     hkey[0], hid[0] = 0.0, root
     return SearchBuffers(dist, pred, hkey, hid)
+
+
+def _rooted_at(buf: SearchBuffers, roots: NDArray[np.int64]) -> SearchBuffers:
+    """``buf`` (labels, from `_search_buffers`) with every vertex of ``roots`` (sorted, unique) a source at distance 0:
+    their labels set and the heap holding them (ascending ids with equal keys are a valid heap)."""
+    k = roots.size
+    buf.dist[roots] = INF_BITS
+    buf.hkey[:k] = 0.0
+    buf.hid[:k] = roots
+    return buf
 
 
 def _grown(buf: SearchBuffers) -> SearchBuffers:
@@ -791,6 +819,73 @@ def solve_implicit(
         log.debug("implicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
     return [None if r is None else _route_from_path(graph, r[0], r[1]) for r in found]
+
+
+def solve_implicit_to_set(
+    graph: ImplicitGraph, start_flat: int, goal_flats: ArrayLike, *, bidirectional: bool = True
+) -> tuple[int, Route] | None:
+    """The route of maximum dependability (least weighted cost) from one start cell to whichever of several goal
+    cells is cheapest to reach, e.g. every cruise level of a landing column; None when none is reached.
+
+    Returns ``(i, route)``: ``goal_flats[i]`` is the goal the route ends in. Its cost equals the least over the goals
+    of [`solve_implicit`][bvlos.plan.search.solve_implicit]'s; among goals of equal cost the route may end in any.
+
+    Notes
+    -----
+    ``bidirectional=True`` (default): the bidirectional kernel ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional])
+    with the goals' cell vertices as the backward side's sources, all at distance 0 (a search from a super-goal
+    joined to each by a zero-weight edge), so it settles about what a one-goal search does; False: one one-way
+    Dijkstra stopped at the first goal it settles. Memory and time as
+    [`solve_implicit`][bvlos.plan.search.solve_implicit].
+    """
+    goals = _check_mission(graph.n_cubes, start_flat, goal_flats)
+    indptr = graph.towers.indptr
+
+    def vertex_of(flat: int) -> int | None:
+        return flat if indptr[flat] < indptr[flat + 1] else None
+
+    s_flat, goal_flat_vertices = _start_goal_vertices(vertex_of, start_flat, goals, "none")
+    s = int(column_of(s_flat, graph.shape3d))
+    goal_vertices = [None if g is None else int(column_of(g, graph.shape3d)) for g in goal_flat_vertices]
+    targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
+    if targets.size == 0:
+        return None
+    args = (graph.tables, graph.moves)
+    max_degree = max(27, graph.max_cube_pairs) + targets.size
+    n_vertices = graph.n_cubes + graph.n_pairs
+    if bidirectional:
+        sides = [
+            _search_buffers(n_vertices, s, max_degree, False, True),
+            _rooted_at(_search_buffers(n_vertices, int(targets[0]), max_degree, False, True), targets),
+        ]
+        state = TwoWayState(1, int(targets.size), 0, 0, -1, -1, np.inf)
+        while True:
+            code, state = bidirectional_implicit(*args, sides[0], sides[1], state, max_degree)
+            if code == 0:
+                break
+            sides[code - 1] = _grown(sides[code - 1])
+        log.debug("implicit search to %d goals (both ways) settled %s vertices", targets.size,
+                  f"{state.settled_f + state.settled_b:,}")  # fmt: skip
+        if not np.isfinite(state.mu):
+            return None
+        head = _trace(sides[0].pred, s, state.meet_a)
+        tail = _trace_to_set(sides[1].pred, targets, state.meet_b)
+        path, cost = np.concatenate([head, tail]), float(state.mu)
+    else:
+        buf = _search_buffers(n_vertices, s, max_degree, False, True)
+        one = OneWayState(size=1, remaining=1, settled=0)  # stop at the first goal settled: the nearest
+        while True:
+            one = _dijkstra_implicit(*args, targets, buf, one, max_degree)
+            if one.size == 0 or one.remaining == 0:
+                break
+            buf = _grown(buf)
+        if one.remaining != 0:
+            return None
+        d = distances(buf.dist[targets])
+        best = int(targets[int(np.argmin(d))])  # the settled goal: the least (distance, id)
+        path, cost = _trace(buf.pred, s, best), float(d.min())
+    reached = int(path[-1])
+    return goal_vertices.index(reached), _route_from_path(graph, path, cost)
 
 
 def _route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cost: float) -> Route:

@@ -41,6 +41,12 @@ How much ("by_how_much")
     distance counts negative). Of the pieces of one leg in one volume the worst is reported, with
     its point. For the altitude bounds: the metres below the minimum or above the ceiling.
 
+Geofence
+    ``fence`` holds the shapes a geofence's exclusion polygons cover (the zones that block every height, as read):
+    every leg, waypoints included, must keep ``braking_distance_m`` from each in plan view, so that an autopilot
+    predicting where it would stop from cruise speed never finds that point inside the fence. A leg that comes closer
+    is one ``geofence`` violation per shape, at its nearest point, by how much closer ("too close sideways").
+
 Coverage and dependability
     The coverage check takes a callable (``covered``) that says which sampled points of the line
     have a link; the dependability check needs the planner's scores and is left to the caller,
@@ -79,7 +85,7 @@ from bvlos.errors import InputError
 log = logging.getLogger(__name__)
 
 #: The kinds of violation.
-WHATS = ("obstacle", "zone", "terrain", "altitude", "coverage", "dependability", "endurance")
+WHATS = ("obstacle", "zone", "geofence", "terrain", "altitude", "coverage", "dependability", "endurance")
 #: Altitudes and distances within this many metres of a limit are allowed.
 TOLERANCE_M = 1e-6
 #: Segments per quarter circle of the buffers; the radius is enlarged so the polygon encloses the circle.
@@ -791,11 +797,33 @@ def terrain_violations(
     return out
 
 
+def fence_checks(
+    line: NDArray[np.float64], fence: Collection[Any], braking_distance_m: float, tol: float
+) -> list[tuple[int, int, float, NDArray[np.float64]]]:
+    """(leg, shape, distance m, nearest point x, y) of every leg of ``line`` (float64 (k, 3)) closer than
+    ``braking_distance_m`` to a shape of ``fence`` in plan view (the module docstring's *Geofence*)."""
+    shapes = np.asarray(list(fence), dtype=object)
+    if shapes.size == 0 or not braking_distance_m > 0:
+        return []
+    xy = line[:, :2]
+    legs = np.array([shapely.linestrings(xy[i : i + 2]) if (xy[i] != xy[i + 1]).any() else shapely.points(xy[i])
+                     for i in range(len(xy) - 1)], dtype=object)  # fmt: skip
+    dist = shapely.distance(legs[:, None], shapes[None, :])
+    out = []
+    for leg, k in zip(*np.nonzero(dist < braking_distance_m - tol), strict=True):
+        near = np.asarray(shapely.get_coordinates(shapely.shortest_line(legs[leg], shapes[k])))[0]
+        out.append((int(leg), int(k), float(dist[leg, k]), near))
+    return out
+
+
 def verify_line(
     mission: str,
     line: ArrayLike,
     volumes: Volumes,
     *,
+    fence: Collection[Any] = (),
+    fence_labels: Collection[str] = (),
+    braking_distance_m: float = 0.0,
     takeoff_legs: Collection[int] = (),
     landing_legs: Collection[int] = (),
     min_altitude_m: float | None = None,
@@ -808,7 +836,7 @@ def verify_line(
     tolerance_m: float = TOLERANCE_M,
     ground_amsl: ArrayLike | None = None,
 ) -> list[Violation]:
-    """Every way a flown line breaks the obstacles, zones, altitude bounds, coverage and endurance.
+    """Every way a flown line breaks the obstacles, zones, geofence, altitude bounds, coverage and endurance.
 
     Parameters
     ----------
@@ -818,6 +846,9 @@ def verify_line(
         float64 (k, 3), k ≥ 2: ``x, y`` in ``volumes.crs`` (metres), altitude metres above ground.
     volumes
         From [`build_volumes`][bvlos.plan.verify.build_volumes].
+    fence, fence_labels, braking_distance_m
+        Shapely polygons in ``volumes.crs`` that a geofence covers, their names, and the least plan-view distance of
+        every leg from them, metres (the module docstring's *Geofence*; 0 or no shapes: no check).
     takeoff_legs, landing_legs
         Leg indices (negative from the end: ``landing_legs=(-1,)``) exempt from the altitude bounds
         and checked against the bare obstacles (see the module docstring).
@@ -894,6 +925,19 @@ def verify_line(
             "by_how_much": float(hits.by[k]), "how": _HOW[hits.how[k]], "x": hits.x[k], "y": hits.y[k],
             "altitude_m": float(hits.alt[k]), "subject": str(v.zone_labels[i]),
         })  # fmt: skip
+    labels = list(fence_labels)
+    for leg, k, dist, near in fence_checks(pts, fence, braking_distance_m, tol):
+        label = labels[k] if k < len(labels) else f"fence polygon {k}"
+        run = b[leg, :2] - a[leg, :2]
+        t = float(np.clip(np.dot(near - a[leg, :2], run) / max(float(np.dot(run, run)), 1e-12), 0.0, 1.0))
+        alt = float(a[leg, 2] + t * (b[leg, 2] - a[leg, 2]))
+        detail = (
+            f"passes {dist:.1f} m from {label} of the geofence, within the braking distance "
+            f"{_metres(braking_distance_m)} at cruise speed"
+        )
+        rows.append({"leg": leg, "what": "geofence", "detail": detail, "by_how_much": braking_distance_m - dist,
+                     "how": "too close sideways", "x": float(near[0]), "y": float(near[1]), "altitude_m": alt,
+                     "subject": label})  # fmt: skip
     for leg, detail, by, how, end in _altitude_checks(pts, cruise, min_altitude_m, ceiling_m, tol):
         p = pts[leg + end]
         rows.append(_point_row(leg, "altitude", detail, by, how, p))

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from bvlos.config.area import Area
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
+from bvlos.ingest.nofly import levels_blocked
 from bvlos.ingest.terrain import Terrain
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, Column, FlownLine, flown_line, over_terrain
@@ -30,6 +31,7 @@ from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, lin
 from bvlos.plan.terrainline import SAMPLES_PER_CELL, follow_terrain, touched_cubes
 from bvlos.plan.verify import TOLERANCE_M, Violation, Volumes, build_volumes, terrain_violations, verify_line
 from bvlos.workflow.inputs import Inputs
+from bvlos.workflow.layers import cruise_ceiling_m
 from bvlos.workflow.missions import MissionEnds
 
 log = logging.getLogger(__name__)
@@ -272,6 +274,15 @@ def flight_volumes(area: Area, inputs: Inputs, layers: Layers) -> tuple[Volumes,
     )
 
 
+def fence_shapes(volumes: Volumes, grid: Grid) -> tuple[NDArray[np.object_], list[str]]:
+    """The zone shapes of ``volumes`` (as read, unbuffered) that block every level of the grid, the ones the
+    geofence covers ([`bvlos.ingest.nofly.every_level_mask`][bvlos.ingest.nofly.every_level_mask]'s rule), and their
+    labels."""
+    lower, upper = np.nan_to_num(volumes.lower, nan=-np.inf), np.nan_to_num(volumes.upper, nan=np.inf)
+    idx = [i for i in range(len(volumes.zones)) if levels_blocked(float(lower[i]), float(upper[i]), grid).all()]
+    return volumes.zones[idx], [str(volumes.zone_labels[i]) for i in idx]
+
+
 def check_flight(
     area: Area,
     layers: Layers,
@@ -286,9 +297,11 @@ def check_flight(
     nudge: float = 1e-7,
 ) -> list[Violation]:
     """Every violation of a flown line: [`bvlos.plan.verify.verify_line`][bvlos.plan.verify.verify_line] over flat
-    ground; over terrain (``layers.terrain``, the line with its ground) the obstacles in AMSL, the zones and the
-    ceiling on the line above the DEM surface as flown, the coverage cube by cube along the AMSL legs and the DEM
-    under every cruise leg ([`bvlos.plan.verify.terrain_violations`][bvlos.plan.verify.terrain_violations]).
+    ground (under the operational preset with the geofence's zones of
+    [`fence_shapes`][bvlos.workflow.flight.fence_shapes] kept at the drone's braking distance, and the ceiling less
+    ``ceiling_margin_m``); over terrain (``layers.terrain``, the line with its ground) the obstacles in AMSL, the zones
+    and the ceiling on the line above the DEM surface as flown, the coverage cube by cube along the AMSL legs and the
+    DEM under every cruise leg ([`bvlos.plan.verify.terrain_violations`][bvlos.plan.verify.terrain_violations]).
 
     ``volumes``: from [`flight_volumes`][bvlos.workflow.flight.flight_volumes]; ``columns``: the take-off and landing
     columns (exempt from coverage); ``nudge``: as [`coverage_test`][bvlos.workflow.flight.coverage_test]'s."""
@@ -300,12 +313,14 @@ def check_flight(
         (line.points, line.leg_kind, None, None) if terrain is None else _above_terrain(line, grid, terrain)
     )
     covered = coverage_test(grid, towers, columns, nudge=nudge)
+    fence, fence_labels = fence_shapes(zone_volumes, grid) if flight.operational else (np.empty(0, object), [])
     violations = verify_line(
-        mission, points, zone_volumes,
+        mission, points, zone_volumes, fence=fence, fence_labels=fence_labels,
+        braking_distance_m=area.aircraft.braking_distance_m if flight.operational else 0.0,
         takeoff_legs=tuple(np.flatnonzero(kinds == TAKEOFF).tolist()),
         landing_legs=tuple(np.flatnonzero(kinds == LANDING).tolist()),
         min_altitude_m=flight.min_altitude_m if flight.min_altitude_m > 0 and terrain is None else None,
-        ceiling_m=grid.levels * grid.cell_size,
+        ceiling_m=cruise_ceiling_m(grid, flight.ceiling_margin_m),
         flight_time_min=flight_time_min, endurance_min=drone.endurance_min,
         covered=covered if terrain is None else None,
         sample_m=grid.cell_size / 4, tolerance_m=tolerance_m, ground_amsl=dense_ground,
@@ -336,6 +351,8 @@ def fly_missions(
         if result.route is None:
             out.append(result)
             continue
+        if e.landing is not None and result.goal != e.goal:  # landed from the level the search ended at
+            e = replace(e, goal=result.goal, landing=replace(e.landing, level=int(result.goal[2])))
         line = fly_route(area, layers, towers, result, e)
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         violations = check_flight(

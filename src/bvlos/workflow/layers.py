@@ -132,6 +132,19 @@ def ceiling_blocked(grid: Grid, ceiling_m: float, terrain: Terrain) -> NDArray[n
     return altitude > ceiling_m + 1e-9
 
 
+def cruise_ceiling_m(grid: Grid, ceiling_margin_m: float) -> float:
+    """The highest altitude a cruise point may be flown at, metres above ground (over terrain: above the cell's
+    lowest ground): the area's ceiling h·ℓ less ``ceiling_margin_m``."""
+    return grid.levels * grid.cell_size - ceiling_margin_m
+
+
+def highest_cruise_level(grid: Grid, ceiling_margin_m: float) -> int:
+    """The highest level z whose flight altitude z·ℓ is at most
+    [`cruise_ceiling_m`][bvlos.workflow.layers.cruise_ceiling_m] (0 when none is)."""
+    z = int(np.floor(cruise_ceiling_m(grid, ceiling_margin_m) / grid.cell_size + 1e-9))
+    return int(min(max(z, 0), grid.levels))
+
+
 def lowest_cruise_level(grid: Grid, min_altitude_m: float) -> int:
     """The lowest level z whose flight altitude z·ℓ is at least ``min_altitude_m`` (at most h)."""
     z = int(np.ceil(min_altitude_m / grid.cell_size - 1e-9))
@@ -181,9 +194,11 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
     free = ~(obstacle_blocked(clear, grid, area.clearance_m) | nofly)
     if terrain is not None:
-        free &= ~ceiling_blocked(grid, grid.levels * grid.cell_size, terrain)
+        free &= ~ceiling_blocked(grid, cruise_ceiling_m(grid, flight.ceiling_margin_m), terrain)
     min_level = lowest_cruise_level(grid, flight.min_altitude_m)
+    max_level = highest_cruise_level(grid, flight.ceiling_margin_m)
     free[: min_level - 1] = False  # below the minimum altitude: take-off and landing columns only
+    free[max_level:] = False  # above the ceiling less its margin
     risk_rate = risk_blocked = None
     if area.risk is not None:
         risk_rate, risk, free, risk_blocked = build_risk_layers(area, population, obstacles, free)
@@ -194,7 +209,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     )  # fmt: skip
     return Layers(
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
-        clear_obstacles=clear, min_level=min_level, obstacle_table=table,
+        clear_obstacles=clear, min_level=min_level, max_level=max_level, obstacle_table=table,
         risk_rate=risk_rate, risk_blocked=risk_blocked, terrain=inputs.terrain,
     )  # fmt: skip
 

@@ -28,8 +28,9 @@ from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.moves import FlightRules
 from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
-from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit
+from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit, solve_implicit_to_set
 from bvlos.workflow.estimate import available_memory
+from bvlos.workflow.layers import cruise_ceiling_m, lowest_cruise_level
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +98,20 @@ def _column(
     return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
 
 
+def cruise_top(area: Area, layers: Layers, x: int, y: int) -> int:
+    """The highest cruise level of ground cell (x, y) under the ceiling less its margin: ``layers.max_level``, over
+    terrain lowered by the cell's relief (as [`ceiling_blocked`][bvlos.workflow.layers.ceiling_blocked]); h when the
+    layers have no ``max_level``."""
+    grid = area.grid
+    top = grid.levels if layers.max_level is None else layers.max_level
+    terrain = layers.terrain
+    if terrain is not None and grid.contains(x, y):
+        relief = float(terrain.high[y, x] - terrain.low[y, x])
+        limit = cruise_ceiling_m(grid, area.flight.ceiling_margin_m) - relief
+        top = min(top, int(np.floor(limit / grid.cell_size + 1e-9)))
+    return top
+
+
 def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
     """Whether the risk budget (not an obstacle or zone) blocks the cube (x, y, z): a mission end there has no
     route ([`bvlos.workflow.risk.assess_results`][bvlos.workflow.risk.assess_results] says why) rather than being bad
@@ -108,7 +123,9 @@ def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
 def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
     """Cells of every mission's ends, and their take-off and landing columns.
 
-    A cruise altitude below the minimum altitude is raised to the lowest cruise level. An end outside
+    A cruise altitude below the minimum altitude is raised to the lowest cruise level, one above the ceiling less
+    ``[flight] ceiling_margin_m`` lowered to the highest ([`cruise_top`][bvlos.workflow.missions.cruise_top]). An end
+    outside
     the box, in an obstacle or a no-fly zone, or a take-off / landing column that is not clear, is an
     error (every problem in one message).
     """
@@ -117,7 +134,7 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
         cubes, columns = [], []
         for label, point in (("start", mission.start), ("goal", mission.goal)):
             x, y, z = mission_cell(grid, point)
-            z = max(z, layers.min_level)
+            z = max(min(z, cruise_top(area, layers, x, y)), layers.min_level)
             cubes.append((x, y, z))
             where = f"mission '{mission.name}' {label} {list(point)}"
             column = None
@@ -243,27 +260,40 @@ def solve_missions(
     results do not depend on the number of threads.
     """
     grid = area.grid
+    columns = [landing_goals(area, search, e) for e in ends]
     groups = [
-        (int(grid.flat_index(*ends[idx[0]].start)), idx, [int(grid.flat_index(*ends[i].goal)) for i in idx])
+        (int(grid.flat_index(*ends[idx[0]].start)), idx, [g for i in idx for g in columns[i]])
         for idx in group_by_start(grid, ends)
     ]
     results: list[MissionResult | None] = [None] * len(ends)
 
-    def run(start: int, goals: list[int]) -> tuple[list[Route | None], str]:
+    def run(start: int, goals: list[int], idx: list[int]) -> tuple[list[Route | None], str]:
         try:
+            if len(idx) == 1 and len(goals) > 1:  # one mission to a landing column: both ways, to the set
+                found = solve_implicit_to_set(search, start, goals)
+                routes: list[Route | None] = [None] * len(goals)
+                if found is not None:
+                    routes[found[0]] = found[1]
+                return routes, ""
             return solve_implicit(search, start, goals, unreachable="none"), ""
         except NoRouteError as exc:
             return [None] * len(goals), str(exc)
 
     def record(idx: list[int], goals: list[int], routes: list[Route | None], why: str) -> None:
-        for i, goal, route in zip(idx, goals, routes, strict=True):
-            e = ends[i]
-            if route is not None:
-                results[i] = MissionResult(e.mission, e.start, e.goal, route=route)
+        k = 0
+        for i in idx:
+            e, mine = ends[i], columns[i]
+            found = [(r.weighted_cost, -g, g, r) for g, r in zip(mine, routes[k : k + len(mine)], strict=True) if r]
+            k += len(mine)
+            if found:
+                _, _, goal, route = min(found, key=lambda f: f[:3])  # the cheapest; on a tie the highest level
+                n, m = grid.width, grid.height
+                cube = (int(goal % n), int(goal // n % m), int(goal // (m * n) + 1))
+                results[i] = MissionResult(e.mission, e.start, cube, route=route)
                 continue
             reason = why or (
                 "no tower is visible from the goal cell"
-                if search.cell_vertex(goal) is None
+                if all(search.cell_vertex(g) is None for g in mine)
                 else "no path of free cells with tower coverage joins the start and the goal"
             )
             results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
@@ -273,14 +303,29 @@ def solve_missions(
     threads = search_threads(search, len(groups), workers)
     if threads <= 1:
         for start, idx, goals in groups:
-            record(idx, goals, *run(start, goals))
+            record(idx, goals, *run(start, goals, idx))
     else:
         log.info("%d searches, %d at a time", len(groups), threads)
         with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="bvlos-search") as pool:
-            futures = {pool.submit(run, start, goals): (idx, goals) for start, idx, goals in groups}
+            futures = {pool.submit(run, start, goals, idx): (idx, goals) for start, idx, goals in groups}
             for future in as_completed(futures):
                 record(*futures[future], *future.result())
     return [r for r in results if r is not None]
+
+
+def landing_goals(area: Area, search: ImplicitGraph, ends: MissionEnds) -> list[int]:
+    """The flat cube indices a mission's search may end in. With a landing column
+    ([model §9][model-flight]) the goal altitude is a maximum: every cruise level of the goal cell from the lowest
+    (``min_altitude_m``) up to the goal's (the column below it is clear up to there), highest first, that sees a
+    tower and is not the start; otherwise the goal cube alone."""
+    grid, (x, y, z) = area.grid, ends.goal
+    if ends.landing is None:
+        return [int(grid.flat_index(x, y, z))]
+    start = int(grid.flat_index(*ends.start))
+    low = lowest_cruise_level(grid, area.flight.min_altitude_m)
+    column = [int(grid.flat_index(x, y, level)) for level in range(z, min(low, z) - 1, -1)]
+    column = [f for f in column if f != start and search.cell_vertex(f) is not None]
+    return column or [int(grid.flat_index(x, y, z))]
 
 
 def group_by_start(grid: Grid, ends: Sequence[MissionEnds]) -> list[list[int]]:
