@@ -187,3 +187,21 @@ def test_plans_over_terrain_verify_and_a_relative_plan_of_flat_ground_does_not(t
     # and an absolute plan cannot be checked over flat ground
     with pytest.raises(bvlos.InputError, match="above mean sea level; the area .* has no \\[terrain\\]"):
         bvlos.verify_file(flat, tmp_path / "out-terrain" / "plans" / "up.plan")
+
+
+def test_a_second_route_from_the_stage_cache_finds_the_geoid_grids(tmp_path: Path, real_data: Path) -> None:
+    """Each ``bvlos route`` is a new process: when the sources come from the stage cache, the area's geoid grids must
+    still be on PROJ's data path for the outputs' ellipsoidal heights."""
+    import subprocess
+    import sys
+
+    area = write_area(tmp_path, plane, [("up", (25, 100), (375, 100))])
+    text = area.read_text().replace("[terrain]\n", f'[terrain]\ngeoid_grids = "{real_data / "geoid"}"\n')
+    area.write_text(text)
+    for run in ("cold", "warm"):
+        done = subprocess.run(
+            [sys.executable, "-m", "bvlos.cli", "-q", "route", str(area), "--out", str(tmp_path / run)],
+            capture_output=True, text=True, check=False,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        assert (tmp_path / run / "plans" / "up.plan").is_file()

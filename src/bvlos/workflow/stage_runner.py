@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import OSM, Area
+from bvlos.datums import use_geoid_grids
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.towers import Towers
@@ -187,8 +188,13 @@ class AreaStages:
 
     # -- the stages
     def read_inputs(self) -> Inputs:
-        """[`read_inputs`][bvlos.workflow.inputs.read_inputs], as two stages: the zones apart from everything else."""
+        """[`read_inputs`][bvlos.workflow.inputs.read_inputs], as two stages: the zones apart from everything else.
+
+        The area's geoid grids go on PROJ's data path first, also when the sources are reused from the cache: the
+        outputs convert heights with them ([`bvlos.datums.use_geoid_grids`][bvlos.datums.use_geoid_grids])."""
         area = self.area
+        if area.terrain is not None and area.terrain.geoid_grids is not None:
+            use_geoid_grids(area.terrain.geoid_grids)
         if self.cache is None:
             return read_inputs(area)
         rest_key = self._key("read.sources", settings=self._settings("read.sources"), tower_reach=area.tower_reach)
