@@ -18,6 +18,7 @@ import pytest
 import bvlos
 from bvlos.cli import main
 from bvlos.config.area import Area, Sources
+from bvlos.config.flight import Flight
 from bvlos.workflow.cache import CACHED_STAGES, IGNORED, StageCache, canonical, code_version, stage_key
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
@@ -178,13 +179,13 @@ def test_cache_clear_removes_only_the_stages(
 def test_every_ignored_field_exists() -> None:
     """A misspelt name in IGNORED would silently key a stage on a setting it does not read."""
     fields = {f.name: f.type for f in dataclasses.fields(Area)}
-    sub = {f.name for f in dataclasses.fields(Sources)}
+    sub = {section.__name__.lower(): {f.name for f in dataclasses.fields(section)} for section in (Sources, Flight)}
     for stage, names in IGNORED.items():
         assert stage in CACHED_STAGES
         for name in names:
             head, _, tail = name.partition(".")
             assert head in fields, (stage, name)
-            assert not tail or (head == "sources" and tail in sub), (stage, name)
+            assert not tail or tail in sub.get(head, ()), (stage, name)
 
 
 def test_keys_change_with_settings_and_reject_unknown_types(tmp_path: Path) -> None:

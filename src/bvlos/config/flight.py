@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from bvlos.config.tola import DEFAULT_RULES, TolaRule, tola_rules_from_dict
 from bvlos.errors import Problem, ProblemsError, raise_problems
 
 #: How a flight ends: MAV_CMD_NAV_LAND at the goal, return to launch, or loiter at the goal; "none"
@@ -49,6 +50,9 @@ class Flight:
         total vertices of the geofence polygons of an exported plan (PX4 keeps 64).
     fence_margin_m
         zones farther than this from a route are left out of its geofence, metres.
+    tola_rules
+        where a take-off or landing site is refused ([`bvlos.config.tola`][bvlos.config.tola]); they apply when
+        ``takeoff`` / ``landing`` are on.
     """
 
     preset: str = "paper"
@@ -63,6 +67,7 @@ class Flight:
     end: str = "none"
     fence_max_vertices: int = 64
     fence_margin_m: float = 2000.0
+    tola_rules: tuple[TolaRule, ...] = DEFAULT_RULES
 
     def __post_init__(self) -> None:
         problems = []
@@ -129,5 +134,16 @@ def flight_from_dict(table: dict[str, Any]) -> Flight:
         raise ProblemsError("flight: ", [_preset_problem(preset)])
     base = Flight(**OPERATIONAL) if preset == "operational" else Flight()  # type: ignore[arg-type]
     values = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool) and k.endswith("_m") else v)
-              for k, v in table.items() if k != "preset"}  # fmt: skip
-    return replace(base, **values)  # type: ignore[arg-type]
+              for k, v in table.items() if k not in ("preset", "tola_rules")}  # fmt: skip
+    problems: list[Problem] = []
+    if "tola_rules" in table:
+        try:
+            values["tola_rules"] = tola_rules_from_dict(table["tola_rules"])
+        except ProblemsError as exc:
+            problems.extend(exc.problems)
+    try:
+        flight = replace(base, **values)  # type: ignore[arg-type]
+    except ProblemsError as exc:
+        problems = [*exc.problems, *problems]
+    raise_problems("flight: ", problems)
+    return flight

@@ -57,11 +57,20 @@ def column_blockers(
 
 
 def nearest_clear_cell(
-    x: int, y: int, level: int, clear_obstacles: NDArray[np.float64], nofly: NDArray[np.bool_]
+    x: int,
+    y: int,
+    level: int,
+    clear_obstacles: NDArray[np.float64],
+    nofly: NDArray[np.bool_],
+    acceptable: NDArray[np.bool_] | None = None,
 ) -> tuple[int, int] | None:
     """The ground cell nearest (x, y) whose column from the ground up to ``level`` is clear of
-    obstacles (with the horizontal clearance) and of no-fly zones, or None when there is none."""
+    obstacles (with the horizontal clearance) and of no-fly zones, and which is ``acceptable`` (bool (m, n):
+    the take-off and landing site rules, [`bvlos.plan.sites.acceptable_cells`][bvlos.plan.sites.acceptable_cells])
+    when given; or None when there is none."""
     clear = (clear_obstacles <= 0) & ~nofly[:level].any(axis=0)
+    if acceptable is not None:
+        clear &= acceptable
     if not clear.any():
         return None
     if clear[y, x]:

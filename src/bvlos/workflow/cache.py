@@ -18,9 +18,9 @@ stage              key                                                          
                    DEMs and geoid grids of [terrain] too, whose ground it holds)
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
                    ``true``), [no_fly], the grid; their sha256
-``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight],     ``.npy`` (+
-                   the grid (everything [`build_layers`][bvlos.workflow.layers.build_layers]     pickle of
-                   makes without zones)                                                 the table)
+``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight]      ``.npy`` (+
+                   but its ``tola_rules``, the grid (everything                         pickle of
+                   [`build_layers`][bvlos.workflow.layers.build_layers] makes without zones)     the table)
 ``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``,           ``.npy``
                    [terrain] (when present)
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
@@ -123,6 +123,7 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
+        "flight.tola_rules",
     ),
     "towers": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",

@@ -7,15 +7,18 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from bvlos.config.area import Area, Mission
 from bvlos.config.parameters import PhysicalLink
+from bvlos.config.tola import active_rules, rule_keys
 from bvlos.errors import InputError, NoRouteError
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.towers import Towers
+from bvlos.io.osmsites import read_osm_site_features
 from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
@@ -29,6 +32,7 @@ from bvlos.plan.moves import FlightRules
 from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
 from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit
+from bvlos.plan.sites import SITE_WINDOW_M, SiteFeatures, acceptable_cells
 from bvlos.workflow.estimate import available_memory
 
 log = logging.getLogger(__name__)
@@ -68,10 +72,64 @@ def _obstacle_problem(area: Area, layers: Layers, where: str, x: int, y: int, z:
     return f"{where} lies in an obstacle ({height:.1f} m tall{within}) at level {z}; raise its altitude"
 
 
+def read_site_features(area: Area) -> SiteFeatures | None:
+    """The OSM features near the mission ends that take off or land, for the site rules of ``[flight.tola_rules]``
+    ([`bvlos.plan.sites`][bvlos.plan.sites]): a square of [`SITE_WINDOW_M`][bvlos.plan.sites.SITE_WINDOW_M] either
+    side of each end, read from the buildings' OSM file. None when no rule applies (no take-off or landing, every
+    rule off) or the area has no OSM file (logged: the sites are then not checked)."""
+    flight, grid = area.flight, area.grid
+    if not (flight.takeoff or flight.landing) or not active_rules(flight.tola_rules):
+        return None
+    source = area.sources.osm_source
+    if not isinstance(source, Path):
+        log.warning(
+            "the take-off and landing site rules need an OSM file as sources.buildings (not %s): sites not checked",
+            source or "a vector file",
+        )
+        return None
+    windows, lonlat = [], []
+    for mission in area.missions:
+        for on, point in ((flight.takeoff, mission.start), (flight.landing, mission.goal)):
+            if not on:
+                continue
+            x, y = (float(v) for v in grid.from_lonlat(point[0], point[1]))
+            w = (x - SITE_WINDOW_M, y - SITE_WINDOW_M, x + SITE_WINDOW_M, y + SITE_WINDOW_M)
+            lon, lat = grid.to_lonlat(np.array([w[0], w[2], w[0], w[2]]), np.array([w[1], w[1], w[3], w[3]]))
+            windows.append(w)
+            lonlat.append((float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max())))
+    if not windows:
+        return None
+    frame = read_osm_site_features(source, lonlat, rule_keys(flight.tola_rules))
+    return SiteFeatures.from_frame(frame, grid, flight.tola_rules, tuple(windows))
+
+
+@dataclass
+class _Sites:
+    """The site features of an area and, once asked for, its acceptable cells."""
+
+    features: SiteFeatures | None
+    _acceptable: np.ndarray | None = None
+
+    def acceptable(self, area: Area) -> np.ndarray | None:
+        if self.features is None:
+            return None
+        if self._acceptable is None:
+            self._acceptable = acceptable_cells(self.features, area.grid)
+        return self._acceptable
+
+
 def _column(
-    area: Area, layers: Layers, where: str, end: str, cube: tuple[int, int, int], on_roof: bool
+    area: Area,
+    layers: Layers,
+    where: str,
+    end: str,
+    cube: tuple[int, int, int],
+    on_roof: bool,
+    point: tuple[float, float],
+    sites: _Sites,
 ) -> tuple[Column | None, str | None]:
-    """The take-off / landing column of a mission end, or the problem with it."""
+    """The take-off / landing column of a mission end, or the problem with it: what stands in the column, and
+    every site rule the end breaks (at the mission's point or at its cell's centre, where the column stands)."""
     grid, x, y, z = area.grid, *cube
     what = "take-off" if end == "start" else "landing"
     clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
@@ -80,21 +138,40 @@ def _column(
         return None, f"{where}: {what} on the roof, but no building stands in its cell; set {end}_on_roof = false"
     surface = roof if on_roof else 0.0
     obstacle, zone = column_blockers(x, y, z, surface, clear, layers.nofly)
-    if not obstacle and not zone:
+    breaches = []
+    if sites.features is not None:
+        px, py = (float(v) for v in grid.from_lonlat(point[0], point[1]))
+        cx, cy = (float(v) for v in grid.centre_of(x, y))
+        breaches = sites.features.breaches(np.array([[px, py], [cx, cy]]), on_roof=on_roof, surface_m=surface)
+    if not obstacle and not zone and not breaches:
         return Column(x=x, y=y, surface_m=surface, level=z), None
-    cause = (
-        f"an obstacle {obstacle:.1f} m tall stands within the {area.flight.horizontal_clearance_m:g} m clearance"
-        if obstacle
-        else "a no-fly zone covers it"
-    )
-    near = nearest_clear_cell(x, y, z, clear, layers.nofly)
+    causes = []
+    if obstacle:
+        causes.append(
+            f"the {what} column is not clear: an obstacle {obstacle:.1f} m tall stands within the "
+            f"{area.flight.horizontal_clearance_m:g} m clearance"
+        )
+    elif zone:
+        causes.append(f"the {what} column is not clear: a no-fly zone covers it")
+    if breaches:
+        causes.append(
+            f"the {what} site breaks {len(breaches)} take-off and landing rule(s) ([flight.tola_rules]): "
+            + ", ".join(map(str, breaches))
+        )
+    acceptable = sites.acceptable(area)
+    near = nearest_clear_cell(x, y, z, clear, layers.nofly, acceptable)
+    what_point = "clear point" if acceptable is None else "clear point that passes the site rules"
     if near is None:
-        hint = "no ground cell of the box has a clear column"
+        hint = (
+            "no ground cell of the box has a clear column"
+            if acceptable is None
+            else f"no ground cell within {SITE_WINDOW_M:g} m has a clear column and passes the site rules"
+        )
     else:
         lon, lat = grid.to_lonlat(*grid.centre_of(*near))
-        hint = f"the nearest clear point is [{float(lon):.6f}, {float(lat):.6f}]"
+        hint = f"the nearest {what_point} is [{float(lon):.6f}, {float(lat):.6f}]"
     roof_hint = "" if on_roof or roof <= 0 else f" (or use the {roof:.1f} m roof: {end}_on_roof = true)"
-    return None, f"{where}: the {what} column is not clear: {cause}; {hint}{roof_hint}"
+    return None, f"{where}: {'; '.join(causes)}; {hint}{roof_hint}"
 
 
 def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
@@ -105,14 +182,17 @@ def over_budget(layers: Layers, cell: tuple[int, int, int]) -> bool:
     return layers.risk_blocked is not None and bool(layers.risk_blocked[z - 1, y, x])
 
 
-def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
+def check_missions(area: Area, layers: Layers, sites: SiteFeatures | None = None) -> list[MissionEnds]:
     """Cells of every mission's ends, and their take-off and landing columns.
 
     A cruise altitude below the minimum altitude is raised to the lowest cruise level. An end outside
-    the box, in an obstacle or a no-fly zone, or a take-off / landing column that is not clear, is an
-    error (every problem in one message).
+    the box, in an obstacle or a no-fly zone, a take-off / landing column that is not clear, or a take-off /
+    landing site that breaks a rule of ``[flight.tola_rules]`` is an error (every problem in one message).
+    ``sites``: the features the site rules are checked against; by default
+    [`read_site_features`][bvlos.workflow.missions.read_site_features] reads them.
     """
     grid, flight, problems, out = area.grid, area.flight, [], []
+    state = _Sites(sites if sites is not None else read_site_features(area))
     for mission in area.missions:
         cubes, columns = [], []
         for label, point in (("start", mission.start), ("goal", mission.goal)):
@@ -130,9 +210,7 @@ def check_missions(area: Area, layers: Layers) -> list[MissionEnds]:
             elif (flight.takeoff and label == "start") or (flight.landing and label == "goal"):
                 what = "takeoff" if label == "start" else "landing"
                 on_roof = mission.start_on_roof if label == "start" else mission.goal_on_roof
-                column, problem = _column(
-                    area, layers, where, "start" if label == "start" else "goal", (x, y, z), on_roof
-                )
+                column, problem = _column(area, layers, where, label, (x, y, z), on_roof, (point[0], point[1]), state)
                 if problem:
                     problems.append(
                         problem.replace(f"the {'start' if label == 'start' else 'goal'} column", f"the {what} column")
