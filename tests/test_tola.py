@@ -180,12 +180,19 @@ def test_acceptable_cells_pass_every_rule_with_the_margin(tmp_path, small_grid):
     assert ok.any() and not ok.all()
     rows, cols = np.nonzero(ok)
     x, y = small_grid.centre_of(cols, rows)
+    # only cells whose centres lie 15 m + the margin inside the window (the box): features beyond it were not read
+    reach = 15 + SUGGESTION_MARGIN_M
+    assert x.min() >= SMALL_X0 + reach and x.max() <= SMALL_X0 + 200 - reach
+    assert y.min() >= SMALL_Y0 + reach and y.max() <= SMALL_Y1 - reach
     rail = shapely.LineString([(SMALL_X0, RAIL_Y), (SMALL_X0 + 200, RAIL_Y)])
     assert shapely.distance(shapely.points(np.column_stack([x, y])), rail).min() >= 15 + SUGGESTION_MARGIN_M
     assert all(not sites.breaches(np.array([[a, b]])) for a, b in zip(x, y, strict=True))
-    # every refused cell breaks a rule at d + margin
+    # every refused cell inside breaks a rule at d + margin
     rows, cols = np.nonzero(~ok)
     x, y = small_grid.centre_of(cols, rows)
+    inside = (x >= SMALL_X0 + reach) & (x <= SMALL_X0 + 200 - reach) & (y >= SMALL_Y0 + reach) & (y <= SMALL_Y1 - reach)
+    x, y = x[inside], y[inside]
+    assert x.size > 50
     wide = _sites(tmp_path, small_grid, {s: d + SUGGESTION_MARGIN_M for s, d in DEFAULT_TOLA_RULES.items()})
     assert all(wide.breaches(np.array([[a, b]])) for a, b in zip(x, y, strict=True))
 

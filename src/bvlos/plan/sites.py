@@ -18,6 +18,7 @@ Cost: one STRtree per rule over the features read near the sites (the windows of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import geopandas as gpd
@@ -137,14 +138,18 @@ class SiteFeatures:
 
 
 def acceptable_cells(sites: SiteFeatures, grid: Grid, *, margin_m: float = SUGGESTION_MARGIN_M) -> NDArray[np.bool_]:
-    """bool (m, n): the ground cells inside the sites' windows whose centres break no rule (on the ground), with
-    ``margin_m`` to spare; cells outside every window are False (their features were not read)."""
+    """bool (m, n): the ground cells whose centres lie inside a site's window, farther from its edge than the
+    largest rule distance plus ``margin_m`` (features beyond a window were not read), and break no rule (on the
+    ground) with ``margin_m`` to spare; every other cell is False."""
     ok = np.zeros(grid.shape, dtype=bool)
     xmin, _, _, ymax = grid.bounds
     ell = grid.cell_size
+    reach = max((rf.rule.distance_m for rf in sites.by_rule), default=0.0) + margin_m
     for wx0, wy0, wx1, wy1 in sites.windows:
-        c0, c1 = max(int((wx0 - xmin) // ell), 0), min(int((wx1 - xmin) // ell) + 1, grid.width)
-        r0, r1 = max(int((ymax - wy1) // ell), 0), min(int((ymax - wy0) // ell) + 1, grid.height)
+        wx0, wy0, wx1, wy1 = wx0 + reach, wy0 + reach, wx1 - reach, wy1 - reach
+        # the cells whose centres xmin + (c + ½)ℓ, ymax − (r + ½)ℓ lie in the shrunk window
+        c0, c1 = max(math.ceil((wx0 - xmin) / ell - 0.5), 0), min(math.floor((wx1 - xmin) / ell - 0.5) + 1, grid.width)
+        r0, r1 = max(math.ceil((ymax - wy1) / ell - 0.5), 0), min(math.floor((ymax - wy0) / ell - 0.5) + 1, grid.height)
         if c0 >= c1 or r0 >= r1:
             continue
         cols, rows = np.meshgrid(np.arange(c0, c1), np.arange(r0, r1))

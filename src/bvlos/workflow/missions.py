@@ -165,7 +165,7 @@ def _column(
         hint = (
             "no ground cell of the box has a clear column"
             if acceptable is None
-            else f"no ground cell within {SITE_WINDOW_M:g} m has a clear column and passes the site rules"
+            else f"no ground cell within about {SITE_WINDOW_M:g} m has a clear column and passes the site rules"
         )
     else:
         lon, lat = grid.to_lonlat(*grid.centre_of(*near))
