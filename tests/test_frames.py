@@ -29,7 +29,7 @@ from bvlos.plan.flight import CRUISE, FlownLine
 from bvlos.workflow.area_plan import AreaPlan
 from conftest import OK_MISSION, SMALL_CRS, SMALL_X0, TO_LONLAT, write_small_area
 
-OPERATIONAL = '[flight]\npreset = "operational"\n'
+OPERATIONAL = '[flight]\npreset = "operational"\nzone_buffer_m = 10\n'  # the small area's dark corner stays outside
 #: A mission of the small area without a route (tests/test_outputs.py).
 NO_TOWER = ("to-the-dark-corner", (3, 3, 20.0), (18, 12, 20.0))
 FROM_LONLAT = Transformer.from_crs("EPSG:4326", SMALL_CRS, always_xy=True)

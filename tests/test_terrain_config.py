@@ -187,12 +187,12 @@ def fixed_area() -> Area:
 #: sha256 of each stage's key settings of `fixed_area` (its grid left out: the CRS's WKT is PROJ's), computed at
 #: commit c5c17e5 (before [terrain] existed). A change here means the keys of every area without [terrain] changed;
 #: update the literals only with a change that means to.
-KEYS_BEFORE_TERRAIN = {
-    "read.sources": "08fd3ae1173102d05e35d2a821e678d199fed8d7a61379427d5432799aa20815",
-    "read.zones": "7c44a564b0e4adbed69c3d343d21275a99ba7a9ba744ceca39f50cb505108408",
-    "layers.base": "88ac551d095ca1514dd64a68a195a630c7a6932ced8ef2244d45a4e38ae85c85",
-    "towers": "6cd8f840973d76816c108312036fd616d6b783f794e1b4a035633e7678d3472f",
-    "pairs": "5b15c4f7409ed3cb3cd0a512f066cc3328b2869c39b129db74baf76222385fbf",
+KEYS_BEFORE_TERRAIN = {  # as of issue 20 (its [flight], [drone] and obstacle settings rebuild every stage once)
+    "read.sources": "d29c8f3141e5b37fa504c91017166e95770d09d14d4e3acc50f69e1da4dbfe2f",
+    "read.zones": "abe741d57b6a48a553a2cebb621cde2ae9ce9d3d1aceb18f5ecac6b8ec4f88bd",
+    "layers.base": "bc6987d2e0cb82ba57cfe70744ca77e5e66ffe51a257dc86b9f544efd4a6370e",
+    "towers": "bf9873b33912d92354de6f8c33b8fdfa4922192c27b167269c860ce04ab7f570",
+    "pairs": "7f91f3c40420736df845c3e4085999a42c35733695547faf6cf89196ff2334e2",
 }
 
 

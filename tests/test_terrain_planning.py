@@ -142,14 +142,14 @@ def test_the_ceiling_holds_above_the_lowest_ground_of_each_cell(tmp_path: Path) 
     assert terrain is not None
     relief = terrain.high - terrain.low
     assert relief.max() > 5.0  # the cone's cells slope
+    ceiling = 120.0 - 5.0  # ceiling_m less the operational ceiling_margin_m
     z = np.arange(1, 13)[:, None, None] * CELL
-    assert not (layers.free & (z + relief[None] > 120 + 1e-9)).any()
-    # by hand: a cell of the cone's slope, relief between 0 and 10 m, keeps level 11 (110 m + relief <= 120) and
-    # loses level 12 (120 m + relief > 120); a flat cell keeps level 12
+    assert not (layers.free & (z + relief[None] > ceiling + 1e-9)).any()
+    # by hand: level 11 (110 m) stays where the relief is at most 5 m (110 + relief <= 115), not where it is more;
+    # level 12 (120 m) nowhere
     y, x = np.unravel_index(np.argmax(relief * (relief < 10)), relief.shape)
-    assert 5 < relief[y, x] < 10
-    assert layers.free[10, y, x] and not layers.free[11, y, x]
-    assert relief[0, 0] == 0 and layers.free[11, 0, 0]
+    assert 5 < relief[y, x] < 10 and not layers.free[10, y, x]
+    assert relief[0, 0] == 0 and layers.free[10, 0, 0] and not layers.free[11].any()
 
 
 def test_verify_finds_a_ridge_between_two_safe_waypoints() -> None:

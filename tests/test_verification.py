@@ -174,7 +174,7 @@ def test_waypoints_entering_the_no_fly_zone(written, tmp_path, capsys):
     zone = [x for x in lines if ": zone: " in x]
     # home 0, take-off top 1, the waypoint in the zone 2, the ground 3: legs 1 (into it) and 2 (landing in it)
     assert [re.search(r"leg (\d+):", x).group(1) for x in zone] == ["1", "2"]
-    assert all("mission 'along-row-3'" in x and "enters zone 'zone' (ground to unlimited, 10.0 m buffer)" in x
+    assert all("mission 'along-row-3'" in x and "enters zone 'zone' (ground to unlimited, 40.0 m buffer)" in x
                for x in zone)  # fmt: skip
 
 

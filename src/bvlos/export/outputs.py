@@ -49,6 +49,7 @@ from bvlos.export.groundcontrol import fence_zones, write_ground_control
 from bvlos.export.manifest import build_manifest, output_records
 from bvlos.export.outdir import MARKER, fault_point, staged_output, terminate_as_interrupt, unique_stems
 from bvlos.export.qgis import write_qgis
+from bvlos.export.styles import default_level
 from bvlos.export.summary import summary_rows, write_summary_csv
 from bvlos.export.vectors import (
     RouteLegs,
@@ -293,7 +294,13 @@ def write_outputs(
             layers_time = layers_written.result()  # raises what writing them raised
         timings["write.layers"] = layers_time  # their own time in the second thread, not this wait
         with _step(timings, "qgis", progress, done, total):
-            write_qgis(tmp, grid, mission_names=[m.name for m in area.missions], title=area.name)
+            # the level shown: nearest 60 m, but a cruise level (not above the ceiling less its margin)
+            shown = default_level(grid.levels, grid.cell_size)
+            top = part.layers.max_level
+            write_qgis(
+                tmp, grid, mission_names=[m.name for m in area.missions], title=area.name,
+                default_level=shown if top is None else max(1, min(shown, top)),
+            )  # fmt: skip
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(
