@@ -255,6 +255,7 @@ goal = [24.9440, 60.1700, 60]
     start = text.split("mission 'railway-station-to-market-square' start")[1].split("; mission")[0]
     assert "man_made=canopy way 28908670 at 0.0 m" in start
     assert "min_height=10 way 28908670 at 0.0 m" in start
+    assert "_on_roof" not in start  # the obstacle over the platform is the canopy and the wires, not a roof
     assert re.search(r"railway=platform way \d+ at 0\.3 m", start)
     rail = re.search(r"railway=rail way \d+ at ([\d.]+) m", start)  # 8.0 m from the point; its cell's centre nearer
     assert rail and float(rail.group(1)) <= 8.0

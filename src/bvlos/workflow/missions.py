@@ -10,6 +10,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import shapely
 
 from bvlos.config.area import Area, Mission
 from bvlos.config.parameters import PhysicalLink
@@ -119,6 +121,28 @@ class _Sites:
         return self._acceptable
 
 
+def building_roof(layers: Layers, grid: Grid, x: int, y: int) -> float:
+    """The tallest building top standing in ground cell (x, y), metres (0 = none): the roof a drone may take off
+    from or land on. Other obstacles (a wire, a tree, a canopy) are not roofs. Without the obstacle table, the
+    obstacle layer's top."""
+    table = layers.obstacle_table
+    if table is None:
+        return float(layers.obstacles[y, x])
+    if not len(table):
+        return 0.0
+    # the rows of the buildings source (an obstacle row has its kind), standing on the ground (no floating part)
+    is_building = table["kind"].isna().to_numpy().copy() if "kind" in table else np.ones(len(table), dtype=bool)
+    if "min_height" in table:
+        is_building &= ~(pd.to_numeric(table["min_height"], errors="coerce").to_numpy(dtype=float) > 0)
+    x0, _, _, y1 = grid.bounds
+    cell = shapely.box(x0 + x * grid.cell_size, y1 - (y + 1) * grid.cell_size, x0 + (x + 1) * grid.cell_size,
+                       y1 - y * grid.cell_size)  # fmt: skip
+    hits = table.geometry.values[is_building]
+    heights = table["height"].to_numpy(dtype=float)[is_building]
+    touching = shapely.intersects(hits, cell)
+    return float(heights[touching].max()) if touching.any() else 0.0
+
+
 def _column(
     area: Area,
     layers: Layers,
@@ -134,7 +158,7 @@ def _column(
     grid, x, y, z = area.grid, *cube
     what = "take-off" if end == "start" else "landing"
     clear = layers.clear_obstacles if layers.clear_obstacles is not None else layers.obstacles
-    roof = float(layers.obstacles[y, x])
+    roof = building_roof(layers, grid, x, y)
     if on_roof and roof <= 0:
         return None, f"{where}: {what} on the roof, but no building stands in its cell; set {end}_on_roof = false"
     surface = roof if on_roof else 0.0
