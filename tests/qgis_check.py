@@ -60,7 +60,7 @@ EXPECTED = {
     "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched"}, "Zones & obstacles"),
     "obstacles.geojson": (
         "vector",
-        {"geometry": "Polygon", "renderer": "graduated", "attr": "height_m"},
+        {"geometry": "Polygon", "renderer": "categorized", "attr": "height_source"},
         "Zones & obstacles",
     ),
     "layers/nofly.tif": ("raster", {"renderer": "paletted", "per_level": False}, "Zones & obstacles"),

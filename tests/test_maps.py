@@ -268,6 +268,14 @@ def test_overview_has_a_hillshade_and_the_credit(small_plan: bvlos.AreaPlan) -> 
 
 @pytest.fixture(scope="module")
 def cone_out(small_plan: bvlos.AreaPlan, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Terrain]:
+    """The outputs over the cone; the GeoJSON's ellipsoidal heights need the EGM96 grid of ../shared/data/geoid."""
+    from bvlos.datums import use_geoid_grids
+    from conftest import real_data_dir
+
+    data = real_data_dir()
+    if data is None or not (data / "geoid" / "us_nga_egm96_15.tif").is_file():
+        pytest.skip("the EGM96 grid us_nga_egm96_15.tif is not in ../shared/data/geoid")
+    use_geoid_grids(data / "geoid")
     terrain = cone_terrain()
     out = tmp_path_factory.mktemp("cone") / "out"
     bvlos.write_outputs(over_terrain(small_plan, terrain), out)

@@ -278,6 +278,8 @@ def test_summary_csv(small):
     assert int(ok["handovers"]) == routes[0]["flown_handovers"] and float(ok["length_m"]) == routes[0]["length_m"]
     assert float(ok["log10_link_reliability"]) == pytest.approx(math.log10(float(ok["link_reliability"])), rel=1e-9)
     assert dark["status"] == "no_route" and dark["flown_dependability"] == "" and "goal" in dark["reason"]
+    assert int(ok["obstacles_under"]) == routes[0]["obstacles_under"]
+    assert float(ok["guessed_height_share"]) == routes[0]["guessed_height_share"] and dark["guessed_height_share"] == ""
 
 
 def test_route_prints_the_table_and_progress_bars_on_a_terminal(tmp_path, monkeypatch, capsys):
@@ -339,7 +341,8 @@ def test_pyqgis_opens_the_written_project(small):
     from test_qgis import run_checker
 
     _, out, _, _ = small
-    report = run_checker(out, "--crs", "EPSG:32635", "--band", "4")  # 4 levels: the nearest to 60 m is 40 m
+    # 4 levels: the nearest to 60 m is 40 m, above the ceiling less its 5 m margin: the highest cruise level, 30 m
+    report = run_checker(out, "--crs", "EPSG:32635", "--band", "3")
     layers = report["layers"]
     assert layers["segments.geojson"]["features"] == len(read(out / "segments.geojson")["features"])
     assert layers["obstacles.geojson"]["features"] == 1 and layers["zones.geojson"]["features"] == 1

@@ -405,3 +405,22 @@ def test_project_moves_with_its_folder(tmp_path: Path) -> None:
 if __name__ == "__main__":  # build a folder to look at: python tests/test_qgis.py DIR
     folder = make_outputs(Path(sys.argv[1]))
     print(write_qgis(folder, GRID)[-1])
+
+
+def test_footprints_show_how_sure_each_height_is() -> None:
+    """obstacles.geojson's style: one category per height source present, measured in browns, guessed in orange
+    (a type's default) and red (nothing known), in the vocabulary's order; an unknown source in grey."""
+    from bvlos.export.styles import footprints_source_style
+
+    style = footprints_source_style(["default", "height", "mystery", "type_default"])
+    renderer = ET.fromstring(style.qml()).find("renderer-v2")
+    assert (renderer.get("type"), renderer.get("attr")) == ("categorizedSymbol", "height_source")
+    values = [c.get("value") for c in renderer.findall("categories/category")]
+    assert values == ["height", "type_default", "default", "mystery"]
+    colours = {}
+    for cat in renderer.findall("categories/category"):
+        symbol = renderer.find(f"symbols/symbol[@name='{cat.get('symbol')}']")
+        colour = next(o.get("value") for o in symbol.iter("Option") if o.get("name") == "color")
+        colours[cat.get("value")] = colour.split(",")[:3]
+    assert colours["default"] == ["227", "26", "28"] and colours["type_default"] == ["253", "141", "60"]
+    assert colours["mystery"] == ["150", "150", "150"]

@@ -31,6 +31,7 @@ from bvlos.export.styles import (
     NO_LINK_COLOUR,
     LayerInfo,
     Style,
+    footprints_source_style,
     footprints_style,
     mask_style,
     points_style,
@@ -194,6 +195,9 @@ def layer_style(
     if info.key == "zones":
         return zones_style()
     if info.key == "obstacle_footprints":
+        sources = [str(v) for v in _distinct(features, "height_source") if v is not None]
+        if sources:  # how sure each height is; the raster layers/obstacles.tif shows the heights
+            return footprints_source_style(sources)
         heights = [float(v) for v in _distinct(features, "height_m")]
         top = max((v for v in heights if math.isfinite(v)), default=0.0)
         return footprints_style(linear_stops(top if top > 0 else cell_size))

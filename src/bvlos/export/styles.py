@@ -85,7 +85,11 @@ LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("zones", "zones.geojson", "no-fly zones", ("Zones & obstacles",), True),
     LayerInfo("nofly", "layers/nofly.tif", "no-fly cells (any level)", ("Zones & obstacles",), True),
     LayerInfo(
-        "obstacle_footprints", "obstacles.geojson", "obstacle footprints by height (m)", ("Zones & obstacles",), False
+        "obstacle_footprints",
+        "obstacles.geojson",
+        "obstacle footprints by height source (guessed in orange and red)",
+        ("Zones & obstacles",),
+        False,
     ),
     LayerInfo("obstacles", "layers/obstacles.tif", "obstacle height (m)", ("Zones & obstacles",), True),
     LayerInfo("coverage", "layers/coverage.tif", "link reliability", ("Layers", "Coverage"), True, True),
@@ -448,6 +452,29 @@ def footprints_style(stops: Sequence[float]) -> Style:
         "height_m", stops, colours, lambda name, c: fill_symbol(name, c, alpha=0.85),
         lambda lo, hi: f"{lo:g} – {hi:g} m",
     )  # fmt: skip
+
+
+#: Height sources ([`bvlos.ingest.heights`][bvlos.ingest.heights]) in the order shown, with colour and label: measured
+#: heights in browns, guessed ones (the unknown-height margin added) in orange and red.
+HEIGHT_SOURCES = (
+    ("height", "#6b4226", "height tagged"),
+    ("levels", "#9c6b3c", "from building:levels"),
+    ("min_height", "#c8a46e", "from min_height"),
+    ("type_default", "#fd8d3c", "guessed: default of its type (+ margin)"),
+    ("default", "#e31a1c", "guessed: nothing known (+ margin)"),
+)
+
+
+def footprints_source_style(sources: Sequence[str]) -> Style:
+    """Obstacle footprints categorised by ``height_source``: how sure each height is (``HEIGHT_SOURCES``; a source
+    not in it in grey)."""
+    known = {value: (colour, label) for value, colour, label in HEIGHT_SOURCES}
+    ordered = [v for v, _, _ in HEIGHT_SOURCES if v in sources] + sorted(set(sources) - set(known))
+    cats = [
+        (v, known.get(v, ("#969696", v))[1], fill_symbol("", known.get(v, ("#969696", v))[0], alpha=0.85))
+        for v in ordered
+    ]
+    return categorized_style("height_source", cats)
 
 
 def zones_style() -> Style:

@@ -24,7 +24,8 @@ from bvlos.plan.results import MissionResult
 COLUMNS = (
     "mission", "status", "flown_dependability", "log10_flown_dependability", "ground_safeness", "link_reliability",
     "log10_link_reliability", "handover_success", "handovers", "dependability", "log10_dependability", "length_m",
-    "straight_line_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints", "reason",
+    "straight_line_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints", "obstacles_under",
+    "guessed_height_share", "reason",
 )  # fmt: skip
 
 _LN10 = math.log(10.0)
@@ -67,6 +68,8 @@ def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfi
                 ),
                 n_waypoints=line.n_waypoints,
             )
+        if r.guessed_heights is not None:
+            row.update(obstacles_under=r.guessed_heights[0], guessed_height_share=round(r.guessed_share or 0.0, 3))
         rows.append(row)
     return rows
 
