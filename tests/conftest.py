@@ -169,3 +169,17 @@ def output_files(folder: Path, *, skip: tuple[str, ...] = ()) -> dict[str, bytes
         for p in sorted(folder.rglob("*"))
         if p.is_file() and p.name not in skip
     }
+
+
+def with_ground(line, ground_amsl):  # noqa: ANN001, ANN201 (a FlownLine in and out)
+    """``line`` (a [`FlownLine`][bvlos.plan.flight.FlownLine]) with a ground under it, its score's cube lengths
+    stretched to the legs' new (AMSL) lengths, as the planner's score over terrain has them (the profile checks that
+    the two agree)."""
+    import dataclasses
+
+    from bvlos.plan.flight import CRUISE
+
+    moved = dataclasses.replace(line, ground_amsl=ground_amsl)
+    cruise = line.leg_kind == CRUISE
+    factor = moved.leg_lengths()[cruise].sum() / line.leg_lengths()[cruise].sum()
+    return dataclasses.replace(moved, cost=dataclasses.replace(line.cost, lengths=line.cost.lengths * factor))

@@ -25,9 +25,9 @@ from pyproj import Transformer
 
 import bvlos
 from bvlos.datums import use_geoid_grids
-from bvlos.plan.flight import CRUISE, FlownLine
+from bvlos.plan.flight import FlownLine
 from bvlos.workflow.area_plan import AreaPlan
-from conftest import OK_MISSION, SMALL_CRS, SMALL_X0, TO_LONLAT, write_small_area
+from conftest import OK_MISSION, SMALL_CRS, SMALL_X0, TO_LONLAT, with_ground, write_small_area
 
 OPERATIONAL = '[flight]\npreset = "operational"\nzone_buffer_m = 10\n'  # the small area's dark corner stays outside
 #: A mission of the small area without a route (tests/test_outputs.py).
@@ -68,15 +68,6 @@ def egm96_by_hand(grid_tif: Path, lon: float, lat: float) -> float:
         v = src.read(1, window=window).astype(float)
     fc, fr = col - c0, row - r0
     return float(v[0, 0] * (1 - fc) * (1 - fr) + v[0, 1] * fc * (1 - fr) + v[1, 0] * (1 - fc) * fr + v[1, 1] * fc * fr)
-
-
-def with_ground(line: FlownLine, ground_amsl: np.ndarray) -> FlownLine:
-    """``line`` with a ground under it, its score's cube lengths stretched to the legs' new (AMSL) lengths, as the
-    planner's score over terrain has them (the profile checks that the two agree)."""
-    moved = dataclasses.replace(line, ground_amsl=ground_amsl)
-    cruise = line.leg_kind == CRUISE
-    factor = moved.leg_lengths()[cruise].sum() / line.leg_lengths()[cruise].sum()
-    return dataclasses.replace(moved, cost=dataclasses.replace(line.cost, lengths=line.cost.lengths * factor))
 
 
 def on_slope(line: FlownLine) -> FlownLine:

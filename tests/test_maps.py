@@ -32,7 +32,17 @@ from bvlos.export.vectors import route_legs
 from bvlos.grid import Grid
 from bvlos.ingest.terrain import DemSurface, Terrain
 from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, FlownLine
-from conftest import OK_MISSION, SMALL_CELL, SMALL_CRS, SMALL_SIDE, SMALL_X0, SMALL_Y0, SMALL_Y1, write_small_area
+from conftest import (
+    OK_MISSION,
+    SMALL_CELL,
+    SMALL_CRS,
+    SMALL_SIDE,
+    SMALL_X0,
+    SMALL_Y0,
+    SMALL_Y1,
+    with_ground,
+    write_small_area,
+)
 
 GRID = Grid(CRS.from_user_input(SMALL_CRS), (SMALL_X0, SMALL_Y0, SMALL_X0 + SMALL_SIDE, SMALL_Y1), SMALL_CELL, 4)
 NODE = 5.0  # DEM node spacing, metres
@@ -186,15 +196,6 @@ def small_plan(tmp_path_factory: pytest.TempPathFactory) -> bvlos.AreaPlan:
     plan = bvlos.plan_area(area)
     assert plan.area_layers.grid == GRID
     return plan
-
-
-def with_ground(line: FlownLine, ground_amsl: np.ndarray) -> FlownLine:
-    """``line`` with a ground under it, its score's cube lengths stretched to the legs' new (AMSL) lengths, as the
-    planner's score over terrain has them (the profile checks that the two agree)."""
-    moved = dataclasses.replace(line, ground_amsl=ground_amsl)
-    cruise = line.leg_kind == CRUISE
-    factor = moved.leg_lengths()[cruise].sum() / line.leg_lengths()[cruise].sum()
-    return dataclasses.replace(moved, cost=dataclasses.replace(line.cost, lengths=line.cost.lengths * factor))
 
 
 def over_terrain(plan: bvlos.AreaPlan, terrain: Terrain) -> bvlos.AreaPlan:

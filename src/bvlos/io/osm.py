@@ -443,13 +443,7 @@ def _scan(
     processor = osmium.FileProcessor(str(path))
     processor = processor.with_areas() if (buildings or kinds is not None) else processor.with_locations()
     processor = processor.with_filter(osmium.filter.KeyFilter(*scan.keys()))
-    try:
-        for obj in processor:
-            scan.add(obj)
-    except RuntimeError as exc:
-        raise InputError(
-            f"{path}: cannot read the OSM file ({exc}); expected an .osm.pbf, .osm or .osm.bz2 extract"
-        ) from None
+    feed(processor, scan, path)
     return scan.tables(path)
 
 
@@ -552,3 +546,15 @@ def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bo
         MultiPolygon geometry (holes for inner rings). ``attrs`` as the module says.
     """
     return read_osm(path, bbox, obstacles=False, telecom=False, partial_ways=partial_ways).buildings
+
+
+def feed(processor: Any, scan: Any, path: Path) -> None:
+    """Give every object of an osmium ``processor`` over ``path`` to ``scan.add``; a file osmium cannot read is an
+    [`InputError`][bvlos.errors.InputError] naming it."""
+    try:
+        for obj in processor:
+            scan.add(obj)
+    except RuntimeError as exc:
+        raise InputError(
+            f"{path}: cannot read the OSM file ({exc}); expected an .osm.pbf, .osm or .osm.bz2 extract"
+        ) from None

@@ -20,8 +20,8 @@ import osmium
 import pandas as pd
 import shapely
 
-from bvlos.errors import InputError
 from bvlos.grid import WGS84
+from bvlos.io.osm import feed
 
 log = logging.getLogger(__name__)
 
@@ -96,13 +96,7 @@ def read_osm_site_features(path: Path, windows: Sequence[Bbox], keys: Sequence[s
             .with_filter(osmium.filter.EntityFilter(osmium.osm.WAY | osmium.osm.AREA))
             .with_filter(osmium.filter.KeyFilter(*keys))
         )
-        try:
-            for obj in processor:
-                scan.add(obj)
-        except RuntimeError as exc:
-            raise InputError(
-                f"{path}: cannot read the OSM file ({exc}); expected an .osm.pbf, .osm or .osm.bz2 extract"
-            ) from None
+        feed(processor, scan, path)
     frame = pd.DataFrame.from_records(scan.records, columns=SITE_COLUMNS)
     log.info("%s: %s features near %d take-off / landing site(s)", path.name, f"{len(frame):,}", len(windows))
     return gpd.GeoDataFrame(frame, geometry=scan.geoms if scan.geoms else [], crs=WGS84)
