@@ -244,6 +244,7 @@ def build_graph(
     indices[slot] = pair_vertex
     data[slot] = 0.0  # the down-edges v_c^t -> v_c: explicit zeros, kept as edges
     slot += 1
+    ground_flat = None if ground is None else np.asarray(ground, dtype=np.float64).reshape(-1)
     for o, (src, dst) in enumerate(moves):
         indices[slot[src]] = n_cells + dst
         if flight is None:
@@ -251,9 +252,8 @@ def build_graph(
         elif ground is None:
             data[slot[src]] = w_dest[dst] + flight[o]
         else:
-            assert rules is not None and cell_size is not None
-            g = np.asarray(ground, dtype=np.float64).reshape(-1)
-            rise = g[pair_cell_flat[dst] % (m * n)] - g[pair_cell_flat[src] % (m * n)]
+            assert rules is not None and cell_size is not None and ground_flat is not None
+            rise = ground_flat[pair_cell_flat[dst] % (m * n)] - ground_flat[pair_cell_flat[src] % (m * n)]
             dz, dy, dx = NEIGHBOUR_OFFSETS[o]
             data[slot[src]] = w_dest[dst] + terrain_flight_costs(
                 dz, dy, dx, rise, float(cell_size), float(rules.distance_per_km), float(rules.climb_per_100m)
