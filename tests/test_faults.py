@@ -28,9 +28,9 @@ CASES += [("before_swap", "SIGKILL"), ("after_swap", "SIGTERM")]
 
 
 def _route(area: Path, out: Path, fault: str | None = None, signal: str | None = None) -> int:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("BVLOS_FAULT")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("BVLOS_FAULT", "BVLOS_TEST_FAULTS"))}
     if fault:
-        env.update(BVLOS_FAULT_AT=fault, BVLOS_FAULT_SIGNAL=signal or "SIGKILL")
+        env.update(BVLOS_TEST_FAULTS="1", BVLOS_FAULT_AT=fault, BVLOS_FAULT_SIGNAL=signal or "SIGKILL")
     done = subprocess.run(
         [sys.executable, "-m", "bvlos.cli", "-q", "route", str(area), "--out", str(out), "--no-cache"],
         env=env, capture_output=True, text=True, timeout=120, check=False,

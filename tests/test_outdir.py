@@ -97,10 +97,10 @@ def driver(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def run_driver(
     driver: Path, out: Path, run_id: str, *, n: int | None = None, fault: str | None = None, sig: str = "SIGKILL"
 ) -> subprocess.CompletedProcess[str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("BVLOS_FAULT")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("BVLOS_FAULT", "BVLOS_TEST_FAULTS"))}
     env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
     if fault is not None:
-        env.update(BVLOS_FAULT_AT=fault, BVLOS_FAULT_SIGNAL=sig)
+        env.update(BVLOS_TEST_FAULTS="1", BVLOS_FAULT_AT=fault, BVLOS_FAULT_SIGNAL=sig)
     args = [sys.executable, str(driver), str(out), run_id, str(SIZES[run_id] if n is None else n)]
     return subprocess.run(args, env=env, capture_output=True, text=True, timeout=60, check=False)
 
@@ -229,11 +229,20 @@ def test_an_error_in_the_block_leaves_out_untouched(tmp_path, error):
 
 def test_an_oserror_of_a_write_is_an_input_error(tmp_path):
     out = tmp_path / "out"
-    with pytest.raises(
-        InputError, match=r"^--out .*out: cannot write the run: No space left on device \(.*\.out\.new-"
-    ):
+    with pytest.raises(InputError, match=r"^--out .*out: cannot write the run: Permission denied \(.*\.out\.new-"):
         with staged_output(out) as tmp:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp / "layers" / "risk.tif"))
+            raise OSError(errno.EACCES, os.strerror(errno.EACCES), str(tmp / "layers" / "risk.tif"))
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("filename", [True, False])
+def test_a_full_disk_names_the_folder_and_the_space(tmp_path, filename):
+    out = tmp_path / "out"
+    full = rf"^--out .*out: the disk of {tmp_path} is full \([0-9.]+ MiB free; the run needs more than the 0.0 MiB"
+    with pytest.raises(InputError, match=full):
+        with staged_output(out) as tmp:
+            (tmp / "half").write_bytes(b"x" * 1000)
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp / "half") if filename else None)
     assert not out.exists() and leftovers(tmp_path) == []
 
 
@@ -444,8 +453,10 @@ def test_fault_point_needs_a_signal_name(monkeypatch):
     fault_point("writing")  # no environment: nothing
     monkeypatch.setenv("BVLOS_FAULT_AT", "writing")
     monkeypatch.setenv("BVLOS_FAULT_SIGNAL", "SIGNOPE")
+    fault_point("writing")  # a leftover variable without the switch: nothing
+    monkeypatch.setenv("BVLOS_TEST_FAULTS", "1")
     fault_point("before_swap")  # another point: nothing
-    with pytest.raises(ValueError, match="BVLOS_FAULT_SIGNAL='SIGNOPE' is not a signal name"):
+    with pytest.raises(InputError, match="BVLOS_FAULT_SIGNAL='SIGNOPE' is not a signal name"):
         fault_point("writing")
 
 

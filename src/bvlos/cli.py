@@ -30,6 +30,7 @@ terminal or with ``-q``. The library only calls the ``progress`` hook the CLI pa
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import time
 import warnings
@@ -41,7 +42,7 @@ from typing import Any
 import click
 
 from bvlos._version import __version__
-from bvlos.errors import BvlosError, DataWarning, NoRouteError
+from bvlos.errors import BvlosError, DataWarning, InputError, NoRouteError
 from bvlos.export.outdir import check_output_folder
 from bvlos.export.outputs import write_outputs
 from bvlos.export.pareto import write_pareto
@@ -178,6 +179,18 @@ def cache_options(f: Callable[..., Any]) -> Callable[..., Any]:
     )
 
 
+def _check_cache_outside(cache: Path | None, out: Path) -> None:
+    """Refuse a stage cache inside the output folder, which every run replaces whole (before any work)."""
+    if cache is None:
+        return
+    c, o = Path(os.path.abspath(cache)), Path(os.path.abspath(out))
+    if c == o or o in c.parents:
+        raise InputError(
+            f"--cache {cache} lies inside the output folder {out}, which every run replaces whole; choose a cache "
+            "folder outside it (the default is build/cache/stages)"
+        )
+
+
 def _log_reuse(plan: AreaPlan, cache_dir: Path | None) -> None:
     if cache_dir is not None:
         reused = [s for s, hit in plan.cache_hits.items() if hit]
@@ -218,9 +231,10 @@ def route(
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
     area = read_area(area_file)
     out = out if out is not None else Path("build") / area.name
+    cache = None if no_cache else cache_dir
+    _check_cache_outside(cache, out)
     check_output_folder(out)  # before the work, not after it
     with _progress(ctx) as progress:
-        cache = None if no_cache else cache_dir
         plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache)
         write_outputs(plan, out, progress=progress)
     _log_reuse(plan, cache)
@@ -411,15 +425,42 @@ def clear(ctx: click.Context, cache_dir: Path, downloads: bool) -> int:
     return 0
 
 
+#: Exit status of an error bvlos did not foresee (a bug): one line, the traceback only with ``-v``.
+EXIT_INTERNAL = 3
+
+
+def _not_utf8(argv: list[str]) -> str | None:
+    """The first argument (or ``$BVLOS_STAGE_CACHE``) that is not valid UTF-8, as a message; None when all are.
+
+    Python hands such bytes over as lone surrogates; they cannot be written into the UTF-8 files bvlos writes
+    (the manifest, GeoJSON, QGIS projects) nor given to GDAL, so they are refused before any work.
+    """
+    named = [(f"argument {i + 1}", a) for i, a in enumerate(argv)]
+    named.append((f"${CACHE_ENV}", os.environ.get(CACHE_ENV, "")))
+    for where, text in named:
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError:
+            shown = os.fsencode(text)
+            why = "rename the file or folder (bvlos writes paths into UTF-8 files)"
+            return f"{where} {shown!r} is not valid UTF-8; {why}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 1 some missions without a route or some lines that fail
-    verification, 2 bad input)."""
+    verification, 2 bad input, 3 an unforeseen error, 130 interrupted)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    problem = _not_utf8(args)
+    if problem is not None:
+        print(f"bvlos: error: {problem}", file=sys.stderr)
+        return EXIT_INPUT
     try:
         with warnings.catch_warnings():
             # recoverable data problems are logged and counted, never raised, whatever the caller's filters
             warnings.simplefilter("always", DataWarning)
             warnings.showwarning = _log_warning
-            status = cli.main(args=argv, prog_name="bvlos", standalone_mode=False)
+            status = cli.main(args=args, prog_name="bvlos", standalone_mode=False)
             return int(status or 0)
     except click.exceptions.Exit as exc:  # --help, --version
         return int(exc.exit_code)
@@ -435,6 +476,23 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("bvlos: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        print("bvlos: error: out of memory; plan a smaller area, coarser cells or fewer missions, or use --max-memory "
+              "to be refused early (bvlos info estimates the need)", file=sys.stderr)  # fmt: skip
+        return EXIT_INPUT
+    except RecursionError:
+        print("bvlos: error: an input is nested too deeply to be read (a JSON or TOML file of thousands of levels?)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_INPUT
+    except OSError as exc:  # the environment, not the input: disk full, permissions, a vanished file...
+        where = f" ({os.fsdecode(exc.filename)!r})" if exc.filename is not None else ""
+        print(f"bvlos: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_INPUT
+    except Exception as exc:  # a bug: one line, the traceback under -v
+        log.debug("internal error", exc_info=True)
+        print(f"bvlos: internal error: {exc.__class__.__name__}: {exc} (a bug in bvlos; please report it with the "
+              "command and, from -v, the traceback)", file=sys.stderr)  # fmt: skip
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -452,6 +452,23 @@ def _grid(p: _Problems, data: dict[str, Any]) -> tuple[Grid | None, float | None
     return grid, clearance
 
 
+def _cruise_band(p: _Problems, grid: Grid, flight: Flight) -> None:
+    """Some level z (z·ℓ, z = 1..h) must lie within [``min_altitude_m``, h·ℓ − ``ceiling_margin_m``]: otherwise no
+    cube can be cruised through, and the planner would only find it out mission by mission, in other words."""
+    top = grid.levels * grid.cell_size
+    highest = min(grid.levels, math.floor((top - flight.ceiling_margin_m) / grid.cell_size + 1e-9))
+    lowest = max(1, math.ceil(flight.min_altitude_m / grid.cell_size - 1e-9))
+    if lowest <= highest:
+        return
+    margin = f" less [flight] ceiling_margin_m = {flight.ceiling_margin_m:g} m" if flight.ceiling_margin_m else ""
+    p.add(
+        "ceiling_m",
+        f"the cruise band is empty: the ceiling {top:g} m (ceiling_m, in whole {grid.cell_size:g} m levels){margin} "
+        f"is below [flight] min_altitude_m = {flight.min_altitude_m:g} m (the flight preset's when not given); "
+        "raise ceiling_m or lower min_altitude_m",
+    )
+
+
 def _box(p: _Problems, data: dict[str, Any], crs: CRS | None, cell: float, ceiling: float) -> Grid | None:
     """The grid of the file's ``bounds`` (in ``crs``) or ``bbox`` (WGS 84), or None when they are wrong."""
     key = "bounds" if "bounds" in data else "bbox"
@@ -695,6 +712,8 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
 
     flight_t = _table(p, data, "flight")
     flight = _flight(p, flight_t)
+    if grid is not None:
+        _cruise_band(p, grid, flight)
     objective = _objective(p, _table(p, data, "objective"), flight)
     aircraft, drone = _drone(p, _table(p, data, "drone"))
     risk = _risk(p, data, aircraft)

@@ -140,7 +140,11 @@ def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = 
             fault_point("before_swap")
             _swap(new, target, shown)
         except BaseException as exc:
+            full = isinstance(exc, OSError) and _disk_full(exc)
+            written = _folder_bytes(new) if full else 0
             shutil.rmtree(new, ignore_errors=True)
+            if full:
+                raise _disk_full_error(shown, parent, written) from exc
             if isinstance(exc, OSError) and _inside(exc.filename, new):
                 raise _input_error(shown, exc, "write the run") from exc
             raise
@@ -316,6 +320,36 @@ def _inside(filename: object, folder: Path) -> bool:
         return False
     path = Path(os.path.abspath(os.fsdecode(filename)))
     return path == folder or folder in path.parents
+
+
+def _disk_full(exc: OSError) -> bool:
+    """Whether a write failed for want of space (the errno, or GDAL's message, which carries none)."""
+    return exc.errno in (errno.ENOSPC, errno.EDQUOT) or "No space left on device" in str(exc)
+
+
+def _folder_bytes(folder: Path) -> int:
+    """Bytes of the files under ``folder`` (0 when it cannot be read)."""
+    total = 0
+    for root, _dirs, files in os.walk(folder):
+        for f in files:
+            with contextlib.suppress(OSError):
+                total += os.lstat(os.path.join(root, f)).st_size
+    return total
+
+
+def _disk_full_error(shown: str, parent: Path, written: int) -> InputError:
+    """The disk of ``parent`` filled while a run was written: one line with the space free and the space the run
+    had taken when it failed (a lower bound of what it needs); the previous run is untouched."""
+    try:
+        free = shutil.disk_usage(parent).free
+    except OSError:
+        free = 0
+    mib = 1 << 20
+    return InputError(
+        f"--out {shown}: the disk of {parent} is full ({free / mib:.1f} MiB free; the run needs more than the "
+        f"{written / mib:.1f} MiB it had written when it failed); free some disk space or choose another --out "
+        "(the previous run, if any, is untouched)"
+    )
 
 
 def _input_error(shown: str, exc: OSError, doing: str) -> InputError:

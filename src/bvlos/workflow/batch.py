@@ -272,9 +272,12 @@ class _Task:
     cubes: int = 0
 
 
-def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
+def _check(
+    files: Sequence[str], out: Path | None = None, cache_root: str | None = None
+) -> tuple[list[_Task], dict[int, AreaOutcome]]:
     """Read every area file: the ones to plan with their estimates, and the failures (unreadable, a name
-    another file already has, a name that is the summary's)."""
+    another file already has, a name that is the summary's, an output folder ``out/<name>`` that holds the stage
+    cache, which the area's run would replace)."""
     tasks: list[_Task] = []
     failed: dict[int, AreaOutcome] = {}
     names: dict[str, str] = {}
@@ -289,6 +292,16 @@ def _check(files: Sequence[str]) -> tuple[list[_Task], dict[int, AreaOutcome]]:
             reason = f"{file}: name '{area.name}' is already that of {other}; rename the area"
             failed[i] = AreaOutcome(file=file, name=area.name, status="error", reason=reason)
             continue
+        if out is not None and cache_root is not None:
+            folder = Path(os.path.abspath(out / area.name))
+            root = Path(os.path.abspath(cache_root))
+            if root == folder or folder in root.parents:
+                reason = (
+                    f"{file}: the area's output folder {out / area.name} holds the stage cache {cache_root}, which "
+                    "its run would replace; rename the area or choose another --out or --cache"
+                )
+                failed[i] = AreaOutcome(file=file, name=area.name, status="error", reason=reason)
+                continue
         names[area.name] = file
         starts = len({m.start for m in area.missions})
         h, m, n = area.grid.shape3d
@@ -355,17 +368,20 @@ def plan_batch(
     Raises
     ------
     InputError
-        ``scheduler`` is given but `distributed` is not installed.
+        ``scheduler`` is given but `distributed` is not installed, or is not an address
+        ([`check_scheduler_address`][bvlos.workflow.batch.check_scheduler_address]); both before any area is read.
     ValueError
         ``workers`` < 1.
     """
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be at least 1, not {workers}")
+    if isinstance(scheduler, str):
+        check_scheduler_address(scheduler)
     files = [str(f) for f in area_files]
     out = Path(out_dir)
     store = as_cache(cache)
     cache_root = None if store is None else str(store.root.resolve())
-    tasks, failed = _check(files)
+    tasks, failed = _check(files, out, cache_root)
     total = len(files)
     outcomes: dict[int, AreaOutcome] = {}
 
@@ -426,6 +442,29 @@ def bundle(groups: Sequence[tuple[int, ...]], tasks: int) -> list[tuple[int, ...
 
 
 # ------------------------------------------------------------------------------ on Dask
+def check_scheduler_address(address: str) -> None:
+    """Refuse a Dask scheduler address that is not one (``tcp://host:8786``, ``host:8786``, ``tls://[::1]:8786``).
+
+    Raises
+    ------
+    InputError
+        Dask is not installed, or the address has no port, a port outside 1..65535, or an unbracketed IPv6 host; one
+        line naming ``--scheduler`` and the form expected. Reaching the scheduler is tried later, when the batch runs.
+    """
+    if not dask_available():
+        raise InputError("--scheduler needs Dask: pip install 'bvlos[dask]'")
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    expected = "expected e.g. tcp://host:8786"
+    try:
+        _scheme, location = parse_address(address)
+        _host, port = parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler {address!r} is not a Dask scheduler address ({exc}); {expected}") from None
+    if not 1 <= int(port) <= 65535:
+        raise InputError(f"--scheduler {address!r}: port {port} is outside 1..65535; {expected}")
+
+
 def _on_dask(
     tasks: list[_Task], out_dir: str, cache: str | None, write: Writer, done: Callable[[int, AreaOutcome], None],
     workers: int | None, scheduler: str | Client | None, log_level: int | None,
@@ -442,7 +481,7 @@ def _on_dask(
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=WORKER_TIMEOUT_S)
-        except OSError as exc:
+        except (OSError, ValueError) as exc:
             raise InputError(
                 f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); check the address"
             ) from None
