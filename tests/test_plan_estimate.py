@@ -117,3 +117,19 @@ def test_bvlos_info_prints_the_estimate(tmp_path: Path, capsys: pytest.CaptureFi
     assert "towers serving the box: 3" in out
     assert "plan (implicit search):" in out and "cube-tower pairs" in out
     assert main(["-q", "info", str(tmp_path / "missing.toml")]) == 2
+
+
+@pytest.mark.realdata
+def test_bvlos_info_counts_the_towers_of_the_buildings_osm_file(real_data: Path) -> None:
+    """``towers = [..., "osm"]`` (helsinki-real): the OSM file's telecom sites are read for the estimate, without
+    its buildings, and the towers are the plan's (they counted 0 pairs before)."""
+    from bvlos.io.area import read_area
+    from bvlos.workflow.inputs import read_inputs
+    from bvlos.workflow.layers import build_towers
+
+    area = read_area(Path(__file__).resolve().parents[1] / "pipeline" / "areas" / "helsinki-real.toml")
+    assert "osm" in area.sources.towers
+    est = area_estimate(area)
+    planned = build_towers(area, read_inputs(area))
+    assert est.towers == len(planned) > 300
+    assert est.implicit.pairs > 500_000

@@ -257,8 +257,8 @@ class AreaEstimate:
     area
         the area file as read.
     towers
-        towers serving the box (from the OpenCelliD / OSM files named; None when they come from ``"osm"``,
-        the buildings' source, which is not read here).
+        towers serving the box (from the OpenCelliD / OSM files named, ``"osm"`` from the buildings' OSM file read
+        for its telecom sites only; None when they come from Overpass, which is not queried here).
     implicit, explicit
         the estimates of ``plan_area`` (implicit search) and of the explicit CSR graph.
     available_bytes
@@ -283,7 +283,7 @@ class AreaEstimate:
             f"area {area.name}: {n:,} x {m:,} cells x {h} levels of {grid.cell_size:g} m "
             f"({n * grid.cell_size / 1000:.3g} x {m * grid.cell_size / 1000:.3g} km, ceiling {h * grid.cell_size:g} m)",
             f"link model: {link}; towers serving the box: "
-            + (f"{self.towers:,}" if self.towers is not None else "unknown (from the buildings' OSM source)"),
+            + (f"{self.towers:,}" if self.towers is not None else "unknown (from Overpass, not queried here)"),
             f"plan (implicit search): {self.implicit}",
             f"explicit CSR graph (reference): {self.explicit}",
         ]
@@ -291,6 +291,18 @@ class AreaEstimate:
             fits = "fits" if self.implicit.bytes <= self.available_bytes else "does NOT fit"
             out.append(f"memory available: {self.available_bytes / 2**30:.1f} GiB: the plan {fits}")
         return out
+
+
+def _towers_readable_here(area: Area) -> Area | None:
+    """The area with its tower sources readable without the buildings: ``"osm"`` becomes the buildings' OSM file
+    (read for its telecom sites only, as an OSM file among the towers is); None when they come from Overpass."""
+    osm_file = area.sources.osm_source
+    if OSM not in area.sources.towers:
+        return area
+    if not isinstance(osm_file, Path):
+        return None
+    towers = tuple(osm_file if s == OSM else s for s in area.sources.towers)
+    return replace(area, sources=replace(area.sources, towers=towers))
 
 
 def area_estimate(area: Area | str | Path) -> AreaEstimate:
@@ -305,8 +317,9 @@ def area_estimate(area: Area | str | Path) -> AreaEstimate:
     if not isinstance(area, Area):
         area = read_area(area)
     towers = None
-    if OSM not in area.sources.towers:
-        towers = build_towers(area, Inputs(tower_rows=read_tower_rows(area, None)))
+    readable = _towers_readable_here(area)
+    if readable is not None:
+        towers = build_towers(readable, Inputs(tower_rows=read_tower_rows(readable, None)))
     implicit = estimate_area(area, towers)
     explicit = estimate_area(area, towers, search="explicit")
     return AreaEstimate(
