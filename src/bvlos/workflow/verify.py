@@ -59,7 +59,9 @@ from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
 from bvlos.io.area import read_area
-from bvlos.io.flightfiles import GEOJSON, PlannedItem, PlannedMission, RouteFeature, read_flight_file
+from bvlos.config.parameters import DroneProfile
+from bvlos.io.flightfiles import GEOJSON, PlannedMission, RouteFeature, read_flight_file
+from bvlos.plan.autopilot import POSITIONED, Speeds, fly
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column
 from bvlos.plan.graph import DependabilityGraph
@@ -81,14 +83,6 @@ SNAP_CUBES = 5e-3
 #: Relative difference beyond which a reported dependability is a violation.
 DEPENDABILITY_RTOL = 1e-6
 
-#: MAVLink commands read from plans.
-NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME = 16, 17, 18, 19
-NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, NAV_LOITER_TO_ALT, NAV_SPLINE_WAYPOINT = 20, 21, 22, 31, 82
-#: Navigation commands that fly to their position; ones that do not move the drone.
-_MOVES = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_LOITER_TO_ALT, NAV_SPLINE_WAYPOINT}
-_STILL = {80, 92, 93}  # NAV_ROI, NAV_GUIDED_ENABLE, NAV_DELAY
-#: Commands from this number up are not navigation commands (DO_*, CONDITION_*, ...).
-_FIRST_NON_NAV = 96
 #: Frames whose altitude is relative to home; absolute (above mean sea level).
 _RELATIVE_FRAMES = {3, 6}
 _ABSOLUTE_FRAMES = {0, 5}
@@ -116,6 +110,9 @@ class FileLine:
         float64 (k,): the altitudes above mean sea level (EGM96) the file gives (a ``routes.geojson``'s
         ``altitude_amsl_m``, a plan in ``MAV_FRAME_GLOBAL``), None when its altitudes are relative (to the ground,
         or to home).
+    flight_time_s
+        A plan's flight time, seconds: its legs at the plan's own speeds, its holds, delays and loiters; None for a
+        GeoJSON route (its legs at the drone's speeds).
     """
 
     mission: str
@@ -126,6 +123,7 @@ class FileLine:
     source: Path
     format: str
     absolute: NDArray[np.float64] | None = None
+    flight_time_s: float | None = None
 
     @property
     def ground_amsl(self) -> None:
@@ -199,116 +197,84 @@ def _home_altitude(planned: PlannedMission) -> float:
     return float(planned.home[2])
 
 
-#: A leg to the next point of a plan's line: ``(x, y, altitude m above ground, leg kind)``.
-_Leg = tuple[float, float, float, int]
-
-
-def _item_target(item: PlannedItem, grid: Grid, x: float, y: float) -> tuple[float, float, float]:
-    """An item's position in the grid's CRS (the current ``(x, y)`` when it has none: a latitude or longitude not
-    finite, or both 0) and its altitude relative to home in metres (NaN when it has none)."""
-    lat, lon, rel = (float(v) for v in item.params[4:7])
-    if math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0):
-        tx, ty = (float(v) for v in _to_grid(grid, lon, lat))
-        return tx, ty, rel
-    return x, y, rel
-
-
-def _item_legs(
-    item: PlannedItem, where: str, grid: Grid, h0: float, current: tuple[float, float, float]
-) -> tuple[list[_Leg], str | None]:
-    """The legs a navigation item other than the return to launch flies from the ``current`` point, and what ends
-    the line there (None when the line goes on).
-
-    Raises
-    ------
-    InputError
-        A navigation command bvlos does not read, or a frame not relative to home (``where`` names the item).
-    """
-    cmd = item.command
-    if cmd not in _MOVES | {NAV_TAKEOFF, NAV_LAND}:
-        raise InputError(f"{where}: a navigation command bvlos verify does not read; use waypoints, take-off, land")
-    if item.frame not in _RELATIVE_FRAMES | _ABSOLUTE_FRAMES:
-        raise InputError(
-            f"{where}: frame {item.frame}; bvlos checks altitudes relative to home (frame 3) or above mean sea "
-            "level (frame 0), not above terrain the autopilot computes"
-        )
-    cx, cy, calt = current
-    tx, ty, rel = _item_target(item, grid, cx, cy)
-    alt = h0 + rel if math.isfinite(rel) else calt
-    moves = math.hypot(tx - cx, ty - cy) > 1e-6
-    if cmd == NAV_TAKEOFF:
-        return [(cx, cy, alt, TAKEOFF), *([(tx, ty, alt, CRUISE)] if moves else [])], None
-    if cmd == NAV_LAND:
-        landed = h0 + rel if math.isfinite(rel) else 0.0
-        return [*([(tx, ty, calt, CRUISE)] if moves else []), (tx, ty, landed, LANDING)], "landing"
-    return [(tx, ty, alt, CRUISE)], "unlimited loiter" if cmd == NAV_LOITER_UNLIM else None
-
-
-def _plan_legs(
-    planned: PlannedMission, grid: Grid, path: Path, home: tuple[float, float, float], absolute: bool = False
-) -> list[_Leg]:
-    """The legs flown through a plan's items from ``home``, up to what ends the line (module docstring); ``absolute``:
-    the items' altitudes are AMSL (home's too), not relative to home."""
-    h0, current = (0.0 if absolute else home[2]), home
-    legs: list[_Leg] = []
-    ended = None
+def _plan_frames(planned: PlannedMission, path: Path) -> bool:
+    """Whether the items with a position are all above mean sea level (frame 0); mixed frames, or a frame bvlos
+    does not read, are an error."""
+    frames = {item.frame for item in planned.items if item.command in POSITIONED}
     for item in planned.items:
-        cmd = item.command
-        if cmd >= _FIRST_NON_NAV or cmd in _STILL:
-            continue
-        if ended is not None:
-            log.info("%s: items after the %s are not flown and not checked", path, ended)
-            break
-        if cmd == NAV_RETURN_TO_LAUNCH:
-            log.info("mission '%s': the return to launch is the autopilot's path and is not checked", planned.name)
-            ended = "return to launch"
-            continue
-        where = f"{path}: mission item {item.index} (command {item.command})"
-        new, ended = _item_legs(item, where, grid, h0, current)
-        legs += new
-        current = legs[-1][:3]
-    return legs
-
-
-def _plan_is_absolute(planned: PlannedMission, path: Path) -> bool:
-    """Whether the navigation items of a plan are all above mean sea level (frame 0); mixed frames are an error."""
-    frames = {item.frame for item in planned.items if item.command < _FIRST_NON_NAV and item.command not in _STILL}
-    frames.discard(2)  # MAV_FRAME_MISSION: the items without a position
+        if item.command in POSITIONED and item.frame not in _RELATIVE_FRAMES | _ABSOLUTE_FRAMES:
+            raise InputError(
+                f"{path}: mission item {item.index} (command {item.command}): frame {item.frame}; bvlos checks "
+                "altitudes relative to home (frame 3) or above mean sea level (frame 0), not above terrain the "
+                "autopilot computes"
+            )
     absolute = bool(frames) and frames <= _ABSOLUTE_FRAMES
     if frames & _ABSOLUTE_FRAMES and not absolute:
         raise InputError(f"{path}: items in frames {sorted(frames)}; one plan mixes absolute and relative altitudes")
     return absolute
 
 
-def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str) -> FileLine:
-    """The line an autopilot flies through a plan's items (module docstring)."""
+def _finite_meta(planned: PlannedMission, key: str) -> float | None:
+    value = planned.metadata.get(key)
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value):
+        return float(value)
+    return None
+
+
+def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str, speeds: Speeds | None = None) -> FileLine:
+    """The line an autopilot flies through a plan's items (module docstring), timed at ``speeds`` (the drone's
+    cruise, climb and descent speeds, m/s; default: bvlos's default drone) as the plan changes them.
+
+    Raises
+    ------
+    InputError
+        A command bvlos does not model, a parameter it cannot follow, no home altitude (null), or no move.
+    """
     path = planned.path or Path(planned.name)
-    absolute = _plan_is_absolute(planned, path)
-    h0 = _home_altitude(planned)
-    if absolute:  # altitudes AMSL: home is at its AMSL altitude, and every item's altitude is its own
-        value = planned.metadata.get("home_amsl_m")
-        h0 = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else float(planned.home[2])
+    absolute = _plan_frames(planned, path)
+    key = "home_amsl_m" if absolute else "home_altitude_m"
+    h0 = _finite_meta(planned, key)
+    if h0 is None:
+        h0 = float(planned.home[2])
+        if not math.isfinite(h0):
+            raise InputError(f"{path}: the home altitude is {h0} (null?); bvlos needs a number (null is not 0)")
     lat0, lon0, _ = planned.home
     x0, y0 = _to_grid(grid, lon0, lat0)
-    home = (float(x0), float(y0), h0)
-    legs = _plan_legs(planned, grid, path, home, absolute)
-    points = [home, *((x, y, alt) for x, y, alt, _ in legs)]
-    kinds = [kind for *_, kind in legs]
-    if kinds and kinds[0] != TAKEOFF:
+    if speeds is None:
+        d = DroneProfile()
+        speeds = Speeds(d.cruise_speed_mps, d.climb_speed_mps, d.descent_speed_mps)
+
+    def to_xy(lon: float, lat: float) -> tuple[float, float]:
+        x, y = _to_grid(grid, lon, lat)
+        return float(x), float(y)
+
+    def altitude(value: float) -> float:
+        return value if absolute else h0 + value
+
+    flown = fly(
+        planned.items, home=(float(x0), float(y0), h0), to_xy=to_xy, altitude=altitude, speeds=speeds,
+        where=lambda item: f"{path}: mission item {item.index}", multirotor=planned.vehicle_type != 1,
+        frames=frozenset(_ABSOLUTE_FRAMES if absolute else _RELATIVE_FRAMES),
+    )  # fmt: skip
+    points, kinds, leg_s = flown.points, flown.kinds, flown.leg_s
+    if kinds.size and kinds[0] != TAKEOFF:
         # no take-off: the plan starts in the air at its first waypoint (the paper preset's plans)
-        points, kinds = points[1:], kinds[1:]
+        points, kinds, leg_s = points[1:], kinds[1:], leg_s[1:]
     if len(points) < 2:
         raise InputError(f"{path}: the plan has no item that moves the drone (take-off, waypoint, land)")
-    xyz = np.array(points, dtype=np.float64)
+    if flown.end is not None:
+        log.info("mission '%s': the line ends at the %s; later items are not flown nor checked", planned.name,
+                 flown.end)  # fmt: skip
     return FileLine(
-        mission=planned.name, points=xyz, leg_kind=np.array(kinds, dtype=np.int64),
-        waypoint=np.ones(len(points), dtype=bool), properties=None, source=path, format=fmt,
-        absolute=xyz[:, 2].copy() if absolute else None,
+        mission=planned.name, points=points, leg_kind=kinds, waypoint=np.ones(len(points), dtype=bool),
+        properties=None, source=path, format=fmt, absolute=points[:, 2].copy() if absolute else None,
+        flight_time_s=float(leg_s.sum()) + flown.wait_s,
     )  # fmt: skip
 
 
-def read_flown_lines(path: str | Path, grid: Grid) -> list[FileLine]:
-    """Every flown line of a ``routes.geojson``, ``.plan`` or ``.waypoints`` file, in the grid's CRS.
+def read_flown_lines(path: str | Path, grid: Grid, drone: DroneProfile | None = None) -> list[FileLine]:
+    """Every flown line of a ``routes.geojson``, ``.plan`` or ``.waypoints`` file, in the grid's CRS; a plan's
+    legs timed at the ``drone``'s speeds (the area's ``[drone]``; None: the default drone) as the plan changes them.
 
     Raises
     ------
@@ -321,7 +287,8 @@ def read_flown_lines(path: str | Path, grid: Grid) -> list[FileLine]:
         assert isinstance(content, list)
         return [line_from_feature(f, grid, p) for f in content]
     assert isinstance(content, PlannedMission)
-    return [line_from_plan(content, grid, fmt)]
+    d = drone or DroneProfile()
+    return [line_from_plan(content, grid, fmt, Speeds(d.cruise_speed_mps, d.climb_speed_mps, d.descent_speed_mps))]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -608,9 +575,10 @@ def verify_flown_line(context: VerificationContext, line: FileLine) -> list[Viol
     length = np.linalg.norm(np.diff(np.column_stack([pts[:, :2], absolute]), axis=0), axis=1)
     speed = np.select([kinds == TAKEOFF, kinds == LANDING], [drone.climb_speed_mps, drone.descent_speed_mps],
                       drone.cruise_speed_mps)  # fmt: skip
+    seconds = float((length / speed).sum()) if line.flight_time_s is None else line.flight_time_s
     violations = check_flight(
         area, context.layers, context.towers, (context.volumes, context.amsl_volumes), line.mission, flown,
-        columns, float((length / speed).sum()) / 60.0, tolerance_m=FILE_TOLERANCE_M,
+        columns, seconds / 60.0, tolerance_m=FILE_TOLERANCE_M,
         nudge=FILE_TOLERANCE_M / grid.cell_size,
     )  # fmt: skip
     if line.format == GEOJSON:
@@ -656,8 +624,8 @@ def verify_file(
     """
     if context is None:
         area = area if isinstance(area, Area) else read_area(area)
-        lines = read_flown_lines(path, area.grid)  # a bad file fails before the layers are built
+        lines = read_flown_lines(path, area.grid, area.drone)  # a bad file fails before the layers are built
         context = verification_context(area)
     else:
-        lines = read_flown_lines(path, context.grid)
+        lines = read_flown_lines(path, context.grid, context.area.drone)
     return verify_lines(context, lines)
