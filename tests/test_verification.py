@@ -266,7 +266,7 @@ def test_plan_land_elsewhere_flies_there_first_and_rtl_ends_the_line(written):
     [((item(16, 10, 0, 0, 0, 0, 60.17, 24.93, 30.0),), r"mission item 1 \(command 16\): frame 10; bvlos checks"),
      ((item(16, 0, 0, 0, 0, 0, 60.17, 24.93, 30.0), item(16, 3, 0, 0, 0, 0, 60.18, 24.93, 30.0)),
       r"x\.plan: items in frames \[0, 3\]; one plan mixes absolute and relative altitudes"),
-     ((item(84, 3),), r"command 84\): a navigation command bvlos verify does not read"),
+     ((item(84, 3),), r"x\.plan: mission item 1: command 84 \(MAV_CMD_NAV_VTOL_TAKEOFF\) is not checked by bvlos; "),
      ((item(178, 2, 1, 12),), r"no item that moves the drone")],
 )  # fmt: skip
 def test_plan_that_cannot_be_followed(written, items, message):

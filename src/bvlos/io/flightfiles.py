@@ -280,8 +280,9 @@ def routes_from_geojson(data: Any, path: Path) -> list[RouteFeature]:
     return out
 
 
-def read_limited(path: Path, limit: int = MAX_FILE_BYTES) -> str:
-    """The text of a regular file of at most ``limit`` bytes (at most ``limit + 1`` are read).
+def read_limited(path: Path, limit: int | None = None) -> str:
+    """The text of a regular file of at most ``limit`` bytes (None: [`MAX_FILE_BYTES`][bvlos.io.flightfiles.MAX_FILE_BYTES];
+    at most ``limit + 1`` are read).
 
     Raises
     ------
@@ -296,6 +297,7 @@ def read_limited(path: Path, limit: int = MAX_FILE_BYTES) -> str:
         kind = "a folder" if stat.S_ISDIR(mode.st_mode) else "a named pipe" if stat.S_ISFIFO(mode.st_mode) else (
             "a device" if stat.S_ISCHR(mode.st_mode) or stat.S_ISBLK(mode.st_mode) else "not a regular file")
         raise InputError(f"{path}: {kind}; bvlos verify reads regular files only")
+    limit = MAX_FILE_BYTES if limit is None else limit
     too_big = f"{path}: larger than {limit:,} bytes; bvlos verify reads plans and routes up to that size"
     if mode.st_size > limit:
         raise InputError(too_big)

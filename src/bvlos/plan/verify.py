@@ -85,7 +85,8 @@ from bvlos.errors import InputError
 log = logging.getLogger(__name__)
 
 #: The kinds of violation.
-WHATS = ("obstacle", "zone", "geofence", "terrain", "altitude", "coverage", "dependability", "endurance")
+WHATS = ("obstacle", "zone", "geofence", "terrain", "altitude", "coverage", "dependability", "endurance",
+         "not checkable")
 #: Altitudes and distances within this many metres of a limit are allowed.
 TOLERANCE_M = 1e-6
 #: Segments per quarter circle of the buffers; the radius is enlarged so the polygon encloses the circle.
@@ -161,6 +162,8 @@ def violation_text(v: Violation) -> str:
     ground, 16.7 m too low, at 24.94121 E 60.17020 N"``.
     """
     head = f"mission '{v.mission}'" + (f" leg {v.leg}" if v.leg is not None else "")
+    if v.what == "not checkable":  # a figure bvlos cannot recompute: no amount
+        return f"{head}: {v.detail}"
     if v.unit == "relative":
         amount = f"{100 * v.by_how_much:.1f}% {v.how}"
     else:

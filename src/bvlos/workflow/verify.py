@@ -468,9 +468,27 @@ _CELL = (
 )  # fmt: skip
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def unchecked_figures(props: dict[str, Any]) -> list[str]:
+    """The reported figures of a GeoJSON feature bvlos cannot check: missing or not numbers, and the cell path
+    (``cells``, ``cell_towers``) when it is missing or not lists."""
+    bad = [name for name, _ in (*_FLOWN, *_CELL) if not _is_number(props.get(name))]
+    bad += [name for name in ("cells", "cell_towers") if not isinstance(props.get(name), list)]
+    return bad
+
+
 def dependability_violations(context: VerificationContext, line: FileLine) -> list[Violation]:
-    """The reported dependabilities of a GeoJSON route against their recomputation (module docstring)."""
+    """The reported dependabilities of a GeoJSON route against their recomputation (module docstring); a feature
+    whose figures are not all there as numbers, with its cell path, is one ``not checkable`` violation."""
     props = line.properties or {}
+    missing = unchecked_figures(props)
+    if missing:
+        detail = (f"not checkable: {', '.join(missing)} missing or not numbers; bvlos checks a route's reported "
+                  "dependabilities only when all are there (as bvlos route writes them)")  # fmt: skip
+        return [Violation(line.mission, None, "not checkable", detail, math.inf, "unchecked", unit="relative")]
     out: list[Violation] = []
     if any(props.get(name) is not None for name, _ in _FLOWN):
         try:
