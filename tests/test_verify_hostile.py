@@ -245,10 +245,13 @@ def test_endurance_counts_slow_speeds_and_waits(written, tmp_path):
     doc = json.loads((out / "plans" / "along-row-3.plan").read_text())
     ok = verify_lines(ctx, read_flown_lines(out / "plans" / "along-row-3.plan", ctx.grid, area.drone))
     assert not [v for v in ok if v.what == "endurance"]
+
+    def loiter(items: list) -> None:
+        items[2].update(command=19, params=[3600, 0, 0, None, *items[2]["params"][4:]])
+
     for name, change in [("slow", lambda items: items.insert(2, raw(178, 1, 0.5, -1, frame=2))),
                          ("delay", lambda items: items.insert(2, raw(93, 3600, -1, -1, -1, frame=2))),
-                         ("loiter", lambda items: items[2].update(command=19, params=[3600, 0, 0, None,
-                                                                                     *items[2]["params"][4:]]))]:  # fmt: skip
+                         ("loiter", loiter)]:  # fmt: skip
         d = json.loads(json.dumps(doc))
         change(d["mission"]["items"])
         path = write(tmp_path, f"{name}.plan", d)
@@ -275,8 +278,18 @@ def test_commands_not_modelled_are_refused_by_name(written, tmp_path, capsys, co
 def test_harmless_commands_change_nothing(written, tmp_path):
     base = [takeoff(), wp(85, 35, 20), wp(125, 35, 20)]
     plain = check(written, write(tmp_path, "plain.plan", plan_doc(base)))
-    extra = [base[0], raw(203, frame=2), raw(206, 5, frame=2), raw(115, 90, frame=2), raw(112, 4, frame=2),
-             base[1], raw(201, 0, 0, 0, 0, 60.17, 24.94, 0, frame=3), raw(80, frame=2), raw(2000, frame=2), base[2]]
+    extra = [
+        base[0],
+        raw(203, frame=2),
+        raw(206, 5, frame=2),
+        raw(115, 90, frame=2),
+        raw(112, 4, frame=2),
+        base[1],
+        raw(201, 0, 0, 0, 0, 60.17, 24.94, 0, frame=3),
+        raw(80, frame=2),
+        raw(2000, frame=2),
+        base[2],
+    ]
     assert [str(v) for v in check(written, write(tmp_path, "extra.plan", plan_doc(extra)))] == [str(v) for v in plain]
 
 
@@ -416,8 +429,11 @@ def test_inserted_item_is_checked_as_its_unrolled_equivalent(written, tmp_path, 
         items = [*head, *waypoints[:at], loiter, *waypoints[at + 1 :]]
         c, r = cells[at]
         centre = (SMALL_X0 + c * 10 + 5.0, SMALL_Y1 - r * 10 - 5.0)
-        ring = [] if radius == 0 else [wp(x - SMALL_X0, SMALL_Y1 - y, alts[at]) for x, y, _ in circle(centre, radius,
-                                                                                                     alts[at])]
+        ring = (
+            []
+            if radius == 0
+            else [wp(x - SMALL_X0, SMALL_Y1 - y, alts[at]) for x, y, _ in circle(centre, radius, alts[at])]
+        )
         unrolled = [*head, *waypoints[: at + 1], *ring, *([waypoints[at]] if ring else []), *waypoints[at + 1 :]]
     start = (cells[0][0] * 10 + 5.0, cells[0][1] * 10 + 5.0)
     got = check(written, write(tmp_path, "p.plan", plan_doc(items, home=start)))

@@ -293,7 +293,8 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
     routes.geojson the reported dependabilities."""
     _configure_logging(ctx)
     area = read_area(area_file)
-    lines = {path: read_flown_lines(path, area.grid, area.drone) for path in routes}  # every file read before the layers
+    # every file read before the layers; a plan's legs timed at the area's drone speeds
+    lines = {path: read_flown_lines(path, area.grid, area.drone) for path in routes}
     context = verification_context(area)
     failed = False
     for path, file_lines in lines.items():

@@ -262,7 +262,9 @@ def routes_from_geojson(data: Any, path: Path) -> list[RouteFeature]:
             raise InputError(f"{where} (mission '{name}'): the geometry must be a LineString")
         coords = geom.get("coordinates")
         if isinstance(coords, list) and len(coords) > MAX_ITEMS:
-            raise InputError(f"{where} (mission '{name}'): {len(coords):,} positions; bvlos reads at most {MAX_ITEMS:,}")
+            raise InputError(
+                f"{where} (mission '{name}'): {len(coords):,} positions; bvlos reads at most {MAX_ITEMS:,}"
+            )
         try:
             xyz = np.asarray(coords, dtype=np.float64)
         except (TypeError, ValueError):
@@ -281,8 +283,8 @@ def routes_from_geojson(data: Any, path: Path) -> list[RouteFeature]:
 
 
 def read_limited(path: Path, limit: int | None = None) -> str:
-    """The text of a regular file of at most ``limit`` bytes (None: [`MAX_FILE_BYTES`][bvlos.io.flightfiles.MAX_FILE_BYTES];
-    at most ``limit + 1`` are read).
+    """The text of a regular file of at most ``limit`` bytes (at most ``limit + 1`` are read; None:
+    [`MAX_FILE_BYTES`][bvlos.io.flightfiles.MAX_FILE_BYTES]).
 
     Raises
     ------
@@ -294,8 +296,13 @@ def read_limited(path: Path, limit: int | None = None) -> str:
     except OSError as exc:
         raise InputError(f"{path}: cannot read it ({exc.__class__.__name__}: {exc.strerror})") from None
     if not stat.S_ISREG(mode.st_mode):
-        kind = "a folder" if stat.S_ISDIR(mode.st_mode) else "a named pipe" if stat.S_ISFIFO(mode.st_mode) else (
-            "a device" if stat.S_ISCHR(mode.st_mode) or stat.S_ISBLK(mode.st_mode) else "not a regular file")
+        kind = (
+            "a folder"
+            if stat.S_ISDIR(mode.st_mode)
+            else "a named pipe"
+            if stat.S_ISFIFO(mode.st_mode)
+            else ("a device" if stat.S_ISCHR(mode.st_mode) or stat.S_ISBLK(mode.st_mode) else "not a regular file")
+        )
         raise InputError(f"{path}: {kind}; bvlos verify reads regular files only")
     limit = MAX_FILE_BYTES if limit is None else limit
     too_big = f"{path}: larger than {limit:,} bytes; bvlos verify reads plans and routes up to that size"

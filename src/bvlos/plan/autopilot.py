@@ -218,7 +218,9 @@ def unrolled(items: Sequence[PlannedItem], where: Callable[[PlannedItem], str]) 
         item = items[i]
         run += 1
         if run > MAX_UNROLLED_ITEMS:
-            raise _fail(where(item), f"the jumps unroll to more than {MAX_UNROLLED_ITEMS:,} items; bvlos checks no more")
+            raise _fail(
+                where(item), f"the jumps unroll to more than {MAX_UNROLLED_ITEMS:,} items; bvlos checks no more"
+            )
         if item.command != DO_JUMP:
             yield item
             i += 1

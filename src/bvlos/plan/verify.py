@@ -85,8 +85,17 @@ from bvlos.errors import InputError
 log = logging.getLogger(__name__)
 
 #: The kinds of violation.
-WHATS = ("obstacle", "zone", "geofence", "terrain", "altitude", "coverage", "dependability", "endurance",
-         "not checkable")
+WHATS = (
+    "obstacle",
+    "zone",
+    "geofence",
+    "terrain",
+    "altitude",
+    "coverage",
+    "dependability",
+    "endurance",
+    "not checkable",
+)
 #: Altitudes and distances within this many metres of a limit are allowed.
 TOLERANCE_M = 1e-6
 #: Segments per quarter circle of the buffers; the radius is enlarged so the polygon encloses the circle.

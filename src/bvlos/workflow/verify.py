@@ -11,17 +11,26 @@ The files are the ones a flight is drawn with or uploaded from ([`bvlos.io.fligh
     ``waypoint`` which points are waypoints (the others are tower split points). The reported
     dependabilities are recomputed too (below).
 ``.plan`` (QGroundControl) and ``.waypoints`` (QGC WPL 110)
-    The line the autopilot flies: home, then ``MAV_CMD_NAV_TAKEOFF`` straight up from home to its
-    altitude, each waypoint (``NAV_WAYPOINT``, ``LOITER_*``, ``SPLINE_WAYPOINT``) in a straight
-    leg, and ``NAV_LAND`` at its position (reached at the current altitude) straight down to its
-    altitude. Altitudes are relative to home (frames 3 and 6); the home altitude above ground is
-    the ``.plan``'s ``bvlos.home_altitude_m`` metadata, else the home position's altitude
-    (``plannedHomePosition``, row 0 of a ``.waypoints``), which bvlos writes as metres above
-    ground: a plan QGroundControl re-saved may hold the home's altitude above mean sea level
-    there, and must then be checked from bvlos's own file. The line ends at ``NAV_LAND``,
-    ``NAV_LOITER_UNLIM`` or ``NAV_RETURN_TO_LAUNCH`` (the autopilot's return path is not
-    checked); items that do not move the drone (``DO_*``, ``CONDITION_*``, ``NAV_DELAY``, ROI)
-    are skipped. Leg i joins point i and point i + 1 of that line (point 0 = home).
+    The line the autopilot flies through the items from home ([`bvlos.plan.autopilot.fly`][bvlos.plan.autopilot.fly]):
+    ``NAV_TAKEOFF`` straight up, ``NAV_WAYPOINT`` straight legs, ``NAV_LAND`` reached at the current altitude and
+    straight down; ``DO_JUMP`` unrolled with its repeat count (forever, or beyond
+    [`MAX_UNROLLED_ITEMS`][bvlos.plan.autopilot.MAX_UNROLLED_ITEMS], refused); ``DO_CHANGE_ALTITUDE`` a climb or
+    descent held to the next item with a position; ``DO_CHANGE_SPEED``, holds, ``NAV_DELAY`` and loiter times in
+    the flight time; ``NAV_LOITER_TIME`` / ``TURNS`` / ``UNLIM`` / ``TO_ALT`` as their circles (a polygon
+    circumscribed about each, so the circle is checked against the volumes; radius 0 hovers for a multirotor and is
+    refused for a fixed wing, and for ``LOITER_TURNS``). Camera, gimbal, ROI and ``CONDITION_*`` items move
+    nothing. Every other command is refused by name ([`ACCEPTED`][bvlos.plan.autopilot.ACCEPTED] is the table,
+    docs/cli.md shows it), never skipped. The line ends at ``NAV_LAND``, ``NAV_LOITER_UNLIM`` or
+    ``NAV_RETURN_TO_LAUNCH`` (the autopilot's return path is not checked). Altitudes are relative to home (frames 3
+    and 6) or all above mean sea level (0, 5); the home altitude above ground is the ``.plan``'s
+    ``bvlos.home_altitude_m`` metadata, else the home position's altitude (``plannedHomePosition``, row 0 of a
+    ``.waypoints``; null is refused), which bvlos writes as metres above ground: a plan QGroundControl re-saved may
+    hold the home's altitude above mean sea level there, and must then be checked from bvlos's own file. An item
+    that needs a position or an altitude and has none (null) is refused: null is not 0. Leg i joins point i and
+    point i + 1 of that line (point 0 = home).
+Not checkable
+    A GeoJSON feature whose reported figures are not all numbers, or which has no cell path (``cells``,
+    ``cell_towers``), is one ``not checkable`` violation (exit status 1), never "all hold".
 
 Checks ([`bvlos.plan.verify.verify_line`][bvlos.plan.verify.verify_line], with the area's clearances): no leg enters an
 obstacle volume (footprint + horizontal clearance, top + vertical clearance; the take-off and landing legs
@@ -55,11 +64,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
+from bvlos.config.parameters import DroneProfile
 from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
 from bvlos.io.area import read_area
-from bvlos.config.parameters import DroneProfile
 from bvlos.io.flightfiles import GEOJSON, PlannedMission, RouteFeature, read_flight_file
 from bvlos.plan.autopilot import POSITIONED, Speeds, fly
 from bvlos.plan.cubetowers import CubeTowers
