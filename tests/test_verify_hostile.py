@@ -336,6 +336,10 @@ def test_non_finite_in_routes(written, tmp_path, capsys):
     doc["features"][0]["geometry"]["coordinates"][1][2] = 12345.5
     err = refused(written, write(tmp_path, "r.geojson", json.dumps(doc).replace("12345.5", "1e999")), capsys)
     assert "r.geojson: the number 1e999 is not finite" in err
+    doc["features"][0]["properties"]["altitude_agl_m"] = ["20"] * len(doc["features"][0]["geometry"]["coordinates"])
+    err = refused(written, write(tmp_path, "r.geojson", doc), capsys)
+    assert "r.geojson: feature 0 (mission 'along-row-3'): altitude_agl_m must be" in err
+    del doc["features"][0]["properties"]["altitude_agl_m"]
     doc["features"][0]["geometry"]["coordinates"][1][1] = 95.0
     err = refused(written, write(tmp_path, "r.geojson", doc), capsys)
     assert "a position outside ±180° longitude, ±90° latitude" in err
@@ -344,7 +348,7 @@ def test_non_finite_in_routes(written, tmp_path, capsys):
 # --- routes.geojson: figures that cannot be checked -------------------------------------------------------------
 
 
-@pytest.mark.parametrize("forge", ["strings", "no cell path"])
+@pytest.mark.parametrize("forge", ["strings", "too large", "no cell path"])
 def test_geojson_figures_that_cannot_be_checked(written, tmp_path, capsys, forge):
     area, out, _ = written
     doc = json.loads((out / "routes.geojson").read_text())
@@ -352,6 +356,9 @@ def test_geojson_figures_that_cannot_be_checked(written, tmp_path, capsys, forge
     if forge == "strings":
         props["dependability"] = "0.999"
         expected = "dependability missing or not numbers"
+    elif forge == "too large":
+        props["handovers"] = 10**400  # an int no float holds
+        expected = "handovers missing or not numbers"
     else:
         del props["cells"], props["cell_towers"]
         expected = "cells, cell_towers missing or not numbers"

@@ -267,7 +267,7 @@ def routes_from_geojson(data: Any, path: Path) -> list[RouteFeature]:
             )
         try:
             xyz = np.asarray(coords, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InputError(f"{where} (mission '{name}'): coordinates are not numbers") from None
         if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 2:
             raise InputError(

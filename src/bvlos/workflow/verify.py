@@ -173,6 +173,27 @@ def _kinds_of(props: dict[str, Any], xyz: NDArray[np.float64]) -> NDArray[np.int
     return kinds
 
 
+def _is_number(value: Any) -> bool:
+    """A finite int or float (not a bool; an int too large for a float is not one)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def _heights(props: dict[str, Any], key: str, k: int, feature: RouteFeature, path: Path) -> NDArray | None:
+    """float64 (k,) of a per-position property (None when absent); present but not k finite numbers: InputError."""
+    values = props.get(key)
+    if values is None:
+        return None
+    if not (isinstance(values, list) and len(values) == k and all(_is_number(v) for v in values)):
+        raise InputError(f"{path}: feature {feature.index} (mission '{feature.name}'): {key} must be {k} numbers, "
+                         "one per position")  # fmt: skip
+    return np.asarray(values, dtype=np.float64)
+
+
 def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine:
     """The flown line of a ``routes.geojson`` feature.
 
@@ -182,15 +203,9 @@ def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine
     c = feature.coordinates
     x, y = _to_grid(grid, c[:, 0], c[:, 1])
     props = feature.properties
-    agl = props.get("altitude_agl_m")
-    if isinstance(agl, list) and len(agl) == len(c) and all(isinstance(v, int | float) for v in agl):
-        points = np.column_stack([x, y, np.asarray(agl, dtype=np.float64)])
-    else:
-        points = np.column_stack([x, y, c[:, 2]])
-    amsl = props.get("altitude_amsl_m")
-    absolute = None
-    if isinstance(amsl, list) and len(amsl) == len(c) and all(isinstance(v, int | float) for v in amsl):
-        absolute = np.asarray(amsl, dtype=np.float64)
+    agl = _heights(props, "altitude_agl_m", len(c), feature, path)
+    points = np.column_stack([x, y, c[:, 2] if agl is None else agl])
+    absolute = _heights(props, "altitude_amsl_m", len(c), feature, path)
     mask = props.get("waypoint")  # 1/0 per position (files written before December 2026: true/false)
     if isinstance(mask, list) and len(mask) == len(points) and all(b in (0, 1) for b in mask):
         waypoint = np.array(mask, dtype=bool)
@@ -475,10 +490,6 @@ _CELL = (
     ("dependability", "p"), ("log10_dependability", "log10"), ("ground_safeness", "p"), ("link_reliability", "p"),
     ("handover_success", "p"), ("handovers", "count"),
 )  # fmt: skip
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def unchecked_figures(props: dict[str, Any]) -> list[str]:
