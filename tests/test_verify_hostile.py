@@ -446,3 +446,29 @@ def test_inserted_item_is_checked_as_its_unrolled_equivalent(written, tmp_path, 
     got = check(written, write(tmp_path, "p.plan", plan_doc(items, home=start)))
     want = check(written, write(tmp_path, "u.plan", plan_doc(unrolled, home=start)))
     assert sorted({v.what for v in got}) == sorted({v.what for v in want})
+
+
+def test_loiter_to_altitude_sweeps_every_altitude_between(written):
+    """LOITER_TO_ALT from 20 m to 40 m, radius 30 m at (85, 35): flown to the centre at 20 m, then at every point of
+    the circle both 20 m and 40 m (points at most 5 m apart), back to the centre at 40 m."""
+    grid = written[2].grid
+    (lon0, lat0), (lon1, lat1) = lonlat(35, 35), lonlat(85, 35)
+    planned = PlannedMission("m", (lat0, lon0, 0.0), items_at(
+        grid, (22, 3, 0, 0, 0, None, 0, 0, 20), (31, 3, 0, 30, 0, 0, lat1, lon1, 40),
+    ))  # fmt: skip
+    pts = line_from_plan(planned, grid, "plan").points - [SMALL_X0 + 85, SMALL_Y1 - 35, 0]
+    assert np.allclose(pts[2], [0, 0, 20], atol=1e-6) and np.allclose(pts[-1], [0, 0, 40], atol=1e-6)
+    ring = pts[3:-1]
+    r = np.hypot(ring[:, 0], ring[:, 1])
+    assert r.min() >= 30 and r.max() <= 30.05 and set(np.round(ring[:, 2], 9)) == {20.0, 40.0}
+    flat = np.hypot(*np.diff(ring[:, :2], axis=0).T)
+    assert flat.max() <= autopilot.SWEEP_SPACING_M
+    vertical = flat < 1e-9  # at every point of the circle, up or down between the two altitudes
+    assert vertical.sum() >= 2 * math.pi * 30 / autopilot.SWEEP_SPACING_M
+
+
+def test_docs_list_every_accepted_command():
+    text = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
+    table = text[text.index("| command | what it means to the check |") :].split("\n\n")[0]
+    for number in ACCEPTED:
+        assert re.search(rf"(\| |, ){number}[ ,]", table), number
