@@ -446,6 +446,8 @@ def test_inserted_item_is_checked_as_its_unrolled_equivalent(written, tmp_path, 
     got = check(written, write(tmp_path, "p.plan", plan_doc(items, home=start)))
     want = check(written, write(tmp_path, "u.plan", plan_doc(unrolled, home=start)))
     assert sorted({v.what for v in got}) == sorted({v.what for v in want})
+    if kind != "loiter":  # the same points: the same violations, to the letter (the area has no endurance)
+        assert [str(v) for v in got] == [str(v) for v in want]
 
 
 def test_loiter_to_altitude_sweeps_every_altitude_between(written):
