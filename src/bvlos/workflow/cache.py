@@ -72,22 +72,26 @@ import datetime as dt
 import functools
 import hashlib
 import importlib.metadata
+import io
 import json
 import logging
 import os
-import pickle
 import re
 import secrets
 import shutil
-from collections.abc import Callable, Iterator, Mapping
+import stat
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import Any
 
+import geopandas as gpd
 import numpy as np
+import pandas as pd
 import pyproj
 import scipy.sparse as sp
+from affine import Affine
 from numpy.typing import NDArray
 from pyproj import CRS
 
@@ -102,11 +106,11 @@ DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order `bvlos.plan_area` runs them.
 CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
 #: Version of the folder layout and index; entries of another format are misses.
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2
 
 _KEY_RE = re.compile(r"^[0-9a-f]{64}$")
+_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*\.(npy|parquet)$")
 _INDEX = "index.json"
-_VALUE = "value.pkl"
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 # Area fields no stage reads (the name and file only appear in messages and outputs).
@@ -295,66 +299,120 @@ def stage_key(stage: str, **parts: Any) -> str:
 
 # ------------------------------------------------------------------------------ the store
 class CacheEntryError(Exception):
-    """An entry that cannot be read: damaged or incomplete (a miss, and removed)."""
+    """An entry that cannot be used: damaged, incomplete, forged or not the current user's alone (a miss, and
+    replaced)."""
 
 
 class UntrustedEntryError(CacheEntryError):
-    """An entry whose files are not the current user's alone (a miss, and left alone)."""
+    """An entry (or cache folder) that others may have written: a symlink, another user's, group- or
+    world-writable (a miss, and replaced)."""
 
 
-def _trusted(path: Path) -> bool:
-    """Whether ``path`` belongs to the current user and no one else may write it."""
+def _untrusted(path: Path, *, follow: bool = False) -> str | None:
+    """Why ``path`` may have been written by someone else (None when it is the current user's alone).
+
+    ``follow``: ``path`` itself may be a symlink (the cache folder); else a symlink is refused.
+    """
     try:
-        st = path.lstat()
-    except OSError:
-        return False
-    return st.st_uid == os.getuid() and not st.st_mode & 0o022 and not path.is_symlink()
+        st = path.stat() if follow else path.lstat()
+    except OSError as exc:
+        return f"{path.name}: {exc.strerror or exc}"
+    if stat.S_ISLNK(st.st_mode):
+        return f"{path.name} is a symlink"
+    if st.st_uid != os.getuid():
+        return f"{path.name} belongs to another user (uid {st.st_uid})"
+    if st.st_mode & 0o022:
+        return f"{path.name} is writable by others (mode {stat.S_IMODE(st.st_mode):o})"
+    return None
+
+
+def _file_sha256(data: bytes | Path) -> str:
+    if isinstance(data, Path):
+        with open(data, "rb") as f:
+            return hashlib.file_digest(f, "sha256").hexdigest()
+    return hashlib.sha256(data).hexdigest()
 
 
 @dataclass(frozen=True)
 class Entry:
-    """One stored stage: its folder and index."""
+    """One stored stage: its folder and index (read, not yet checked)."""
 
     folder: Path
     index: dict[str, Any]
 
-    def arrays(self, *, mmap: bool = True) -> dict[str, NDArray[Any]]:
-        """The stored arrays by name, read-only memory maps when ``mmap``."""
-        out = {}
-        for name, meta in self.index["files"].items():
-            if not name.endswith(".npy"):
-                continue
-            path = self.folder / name
-            if path.stat().st_size != meta["bytes"]:
-                raise CacheEntryError(f"{path}: size differs from the index")
-            out[name.removesuffix(".npy")] = np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
-        return out
+    @property
+    def meta(self) -> dict[str, Any]:
+        """The index's metadata (the warnings the stage's build emitted)."""
+        meta = self.index.get("meta", {})
+        return meta if isinstance(meta, dict) else {}
 
-    def value(self) -> Any:
-        """The pickled value, after the ownership and checksum checks of the module docstring."""
-        path = self.folder / _VALUE
-        meta = self.index["files"].get(_VALUE)
-        if meta is None:
-            raise CacheEntryError(f"{self.folder}: no pickled value in the index")
-        for p in (self.folder.parent.parent, self.folder, self.folder / _INDEX, path):
-            if not _trusted(p):
-                raise UntrustedEntryError(f"{p} is not the current user's alone (or is a symlink); not unpickling it")
-        data = path.read_bytes()
-        if len(data) != meta["bytes"] or hashlib.sha256(data).hexdigest() != meta["sha256"]:
-            raise CacheEntryError(f"{path}: content differs from its index; not unpickling it")
-        return pickle.loads(data)  # our own file: checked above
-
-    def dataclass(self, cls: type[Any], grid: Grid) -> Any:
-        """The dataclass [`StageCache.put_dataclass`][bvlos.workflow.cache.StageCache.put_dataclass] stored, its grid
-        field (if any) ``grid``.
+    def check(self) -> None:
+        """The trust and integrity checks of the module docstring, before anything is read.
 
         Raises
         ------
+        UntrustedEntryError
+            the stage or entry folder or one of its files a symlink, another user's or writable by others.
         CacheEntryError
-            a field missing from the entry, or a damaged file (`arrays`, `value`).
+            a file missing, unlisted, or whose size or sha256 differ from the index.
         """
-        extras = self.value() if _VALUE in self.index["files"] else {}
-        return _from_arrays(cls, self.arrays(), self.index.get("meta", {}), extras, grid)
+        files = self.index.get("files")
+        if not isinstance(files, dict) or not all(isinstance(n, str) and _NAME_RE.match(n) for n in files):
+            raise CacheEntryError("its index lists no files, or a bad file name")
+        for path in (self.folder.parent, self.folder):
+            if reason := _untrusted(path):
+                raise UntrustedEntryError(reason)
+        for child in self.folder.iterdir():
+            if reason := _untrusted(child):
+                raise UntrustedEntryError(reason)
+            if not stat.S_ISREG(child.lstat().st_mode):
+                raise UntrustedEntryError(f"{child.name} is not a regular file")
+            if child.name != _INDEX and child.name not in files:
+                raise CacheEntryError(f"{child.name} is not among the files its index lists")
+        for name in files:
+            if not (self.folder / name).is_file():
+                raise CacheEntryError(f"{name} is missing")
+
+    def _bytes(self, name: str) -> bytes:
+        """A file's content, checked against its index."""
+        data = (self.folder / name).read_bytes()
+        self._verify(name, len(data), _file_sha256(data))
+        return data
+
+    def _verify(self, name: str, size: int, sha256: str) -> None:
+        meta = self.index["files"][name]
+        if not isinstance(meta, dict) or (size, sha256) != (meta.get("bytes"), meta.get("sha256")):
+            raise CacheEntryError(f"{name}: content differs from its index (sha256)")
+
+    def array(self, name: str, *, mmap: bool) -> NDArray[Any]:
+        """A stored ``.npy`` (no pickle), its sha256 checked: a read-only memory map when ``mmap`` (the file hashed
+        once first), else a copy read from the checked bytes."""
+        file = f"{name}.npy"
+        if file not in self.index["files"]:
+            raise CacheEntryError(f"{file} is not in its index")
+        try:
+            if mmap:
+                path = self.folder / file
+                self._verify(file, path.stat().st_size, _file_sha256(path))
+                return np.load(path, mmap_mode="r", allow_pickle=False)
+            return np.load(io.BytesIO(self._bytes(file)), allow_pickle=False)
+        except CacheEntryError:
+            raise
+        except Exception as exc:  # a damaged header fails in many ways (ValueError, SyntaxError, TokenError, ...)
+            raise CacheEntryError(f"{file}: not a readable .npy ({type(exc).__name__}: {exc})") from None
+
+    def table(self, name: str, node: Mapping[str, Any]) -> pd.DataFrame:
+        """A stored Parquet table (GeoParquet for a GeoDataFrame), its sha256 checked, dtypes, JSON columns and
+        ``attrs`` restored from the index."""
+        file = f"{name}.parquet"
+        if file not in self.index["files"]:
+            raise CacheEntryError(f"{file} is not in its index")
+        data = io.BytesIO(self._bytes(file))
+        try:
+            frame = gpd.read_parquet(data) if node.get("geo") else pd.read_parquet(data)
+        except Exception as exc:
+            raise CacheEntryError(f"{file}: not a readable Parquet file ({type(exc).__name__}: {exc})") from None
+        return _restore_table(frame, node)
 
 
 class StageCache:
@@ -369,6 +427,7 @@ class StageCache:
 
     def __init__(self, root: str | Path = DEFAULT_ROOT) -> None:
         self.root = Path(root)
+        self._refused: str | None = None  # why the folder was refused, once warned
 
     def __repr__(self) -> str:
         return f"StageCache({str(self.root)!r})"
@@ -378,78 +437,148 @@ class StageCache:
             raise ValueError(f"stage {stage!r} / key {key!r}: expected one of {CACHED_STAGES} and 64 hex digits")
         return self.root / stage / key
 
+    def _usable(self) -> bool:
+        """Whether the cache folder is the current user's alone (else warned once, and neither read nor written)."""
+        if not self.root.exists():
+            return True
+        reason = _untrusted(self.root, follow=True)
+        if reason is not None and self._refused != reason:
+            self._refused = reason
+            log.warning("cache: not using %s: %s; make it yours alone (chmod go-w) or choose another --cache",
+                        self.root, reason)  # fmt: skip
+        return reason is None
+
     def get(self, stage: str, key: str) -> Entry | None:
-        """The entry of ``stage`` under ``key``, or None (missing, or an index of another format or key)."""
+        """The entry of ``stage`` under ``key`` (not yet checked), or None: missing, or a damaged index or one of
+        another stage, key or format (then the entry is removed, with a warning)."""
         folder = self._folder(stage, key)
-        try:
-            index = json.loads((folder / _INDEX).read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        if not self._usable() or not (folder.exists() or folder.is_symlink()):
             return None
-        if not isinstance(index, dict) or (index.get("format"), index.get("stage"), index.get("key")) != (
-            CACHE_FORMAT,
-            stage,
-            key,
-        ):
+        try:
+            index = json.loads((folder / _INDEX).read_bytes())
+            if not isinstance(index, dict):
+                raise ValueError("not a JSON object")
+        except (OSError, ValueError) as exc:
+            self._reject(folder, f"{_INDEX} unreadable ({exc})")
+            return None
+        found = (index.get("format"), index.get("stage"), index.get("key"))
+        if found != (CACHE_FORMAT, stage, key):
+            self._reject(folder, f"{_INDEX} is of format/stage/key {found}")
             return None
         return Entry(folder, index)
 
-    def put(
-        self, stage: str, key: str, *, arrays: Mapping[str, NDArray[Any]] | None = None, value: Any = None,
-        meta: Mapping[str, Any] | None = None,
-    ) -> None:  # fmt: skip
-        """Store arrays (``.npy``) and/or a value (pickle) under ``key``; a no-op when another process got there first.
+    def load(
+        self, stage: str, key: str, *, types: Iterable[type] = (), grid: Grid | None = None, mmap: bool = True
+    ) -> Entry | None:
+        """The entry of ``stage`` under ``key`` once checked ([`Entry.check`][bvlos.workflow.cache.Entry.check]),
+        with its value decoded (``entry.index["value"]`` replaced by it), or None (a miss).
 
-        Disk errors are logged and swallowed: the cache is an optimisation, a run never fails on it.
+        ``types`` are the dataclasses the value may hold (no other class is built), ``grid`` the area's (for the
+        grid marker); with ``mmap`` the arrays of the value's own fields are read-only memory maps, the others (and
+        all without ``mmap``) copies.
+
+        An entry that fails a check or does not decode is removed with one warning naming it and what failed, so
+        that the stage is built and stored again.
+        """
+        entry = self.get(stage, key)
+        if entry is None:
+            return None
+        try:
+            entry.check()
+            value = _decode(entry.index.get("value"), entry, _Types(types), grid, mmap)
+        except (CacheEntryError, OSError) as exc:
+            self._reject(entry.folder, str(exc))
+            return None
+        return Entry(entry.folder, {**entry.index, "value": value})
+
+    def _reject(self, folder: Path, reason: str) -> None:
+        log.warning("cache: %s unusable (%s); rebuilding it", folder, reason)
+        self._remove(folder)
+
+    def _remove(self, folder: Path) -> None:
+        try:
+            if folder.is_symlink() or not folder.is_dir():
+                folder.unlink()
+            else:
+                shutil.rmtree(folder)
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            log.warning("cache: could not remove %s (%s)", folder, exc)
+
+    def put(
+        self, stage: str, key: str, value: Any, *, types: Iterable[type] = (), meta: Mapping[str, Any] | None = None,
+    ) -> None:  # fmt: skip
+        """Store ``value`` under ``key``: its arrays as ``.npy``, tables as (Geo)Parquet, the rest as JSON in the
+        index (`encode`); a no-op when another process stored a good entry first, and a damaged one is replaced.
+
+        A value of a type the codec does not know, and disk errors, are logged and swallowed: the cache is an
+        optimisation, a run never fails on it.
         """
         folder = self._folder(stage, key)
+        try:
+            node, arrays, tables = encode(value, types)
+        except TypeError as exc:
+            log.warning("cache: not storing %s: %s", stage, exc)
+            return
+        if not self._usable():
+            return
         tmp = folder.parent / f".tmp-{key[:16]}-{secrets.token_hex(4)}"
         try:
             self.root.mkdir(parents=True, exist_ok=True, mode=0o700)
-            tmp.mkdir(parents=True, mode=0o700)
+            folder.parent.mkdir(exist_ok=True, mode=0o700)
+            tmp.mkdir(mode=0o700)
             files: dict[str, dict[str, Any]] = {}
 
             def write(name: str, fill: Callable[[Any], None]) -> None:
                 path = tmp / name
                 with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
                     fill(f)
-                files[name] = {"bytes": path.stat().st_size}
-                if not name.endswith(".npy"):  # .npy loads without pickle: its size and header suffice
-                    files[name]["sha256"] = _sha256_file(path)
+                files[name] = {"bytes": path.stat().st_size, "sha256": _file_sha256(path)}
 
-            for name, a in (arrays or {}).items():
+            for name, a in arrays.items():
                 write(f"{name}.npy", functools.partial(_save_npy, a=a))
-            if value is not None or arrays is None:
-                data = pickle.dumps(value, protocol=5)
-                write(_VALUE, lambda f: f.write(data))
-            index = {"format": CACHE_FORMAT, "stage": stage, "key": key, "code": code_version(),
-                     "files": files, "meta": dict(meta or {})}  # fmt: skip
-            write(_INDEX, lambda f: f.write(json.dumps(index, indent=1, sort_keys=True).encode()))
-            try:
-                tmp.rename(folder)
-            except OSError:
-                if not (folder / _INDEX).is_file():
-                    raise
-                log.debug("cache: %s %s already stored by another process", stage, key[:12])
-        except OSError as exc:
+            for name, frame in tables.items():
+                write(f"{name}.parquet", functools.partial(_save_table, frame=frame))
+            index = {"format": CACHE_FORMAT, "stage": stage, "key": key, "code": code_version(), "files": files,
+                     "value": node, "meta": dict(meta or {})}  # fmt: skip
+            with open(tmp / _INDEX, "xb") as f:
+                f.write(json.dumps(index, indent=1, sort_keys=True).encode())
+            self._place(tmp, folder, stage, key)
+        except (OSError, ValueError, TypeError) as exc:
             log.warning("cache: could not store %s under %s (%s); running without it", stage, self.root, exc)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
-    def put_dataclass(self, stage: str, key: str, obj: Any, *, meta: Mapping[str, Any] | None = None) -> None:
-        """Store a dataclass under ``key``: its arrays (a CSR matrix as three) as ``.npy``, its scalars in the
-        index beside ``meta``, its grid as a marker (given back on load), anything else pickled."""
-        arrays, fields, extras = _to_arrays(obj)
-        self.put(stage, key, arrays=arrays, meta={**fields, **(meta or {})}, value=extras or None)
+    def _place(self, tmp: Path, folder: Path, stage: str, key: str) -> None:
+        """Rename the written ``tmp`` into place; keep a good entry another process stored first, replace a bad one."""
+        try:
+            tmp.rename(folder)
+            return
+        except OSError:
+            if not (folder.exists() or folder.is_symlink()):
+                raise
+        try:
+            index = json.loads((folder / _INDEX).read_bytes())
+            good = isinstance(index, dict) and (index.get("format"), index.get("stage"), index.get("key")) == (
+                CACHE_FORMAT, stage, key)  # fmt: skip
+        except (OSError, ValueError):
+            good = False
+        if good and not _untrusted(folder):
+            log.debug("cache: %s %s already stored by another process", stage, key[:12])
+            return
+        self._remove(folder)
+        tmp.rename(folder)
 
     def discard(self, stage: str, key: str) -> None:
-        """Remove one entry (one that failed to load)."""
-        shutil.rmtree(self._folder(stage, key), ignore_errors=True)
+        """Remove one entry."""
+        self._remove(self._folder(stage, key))
 
     def entries(self) -> Iterator[Path]:
         """Folders of the stored entries (``<root>/<stage>/<key>/`` with an index), and staging leftovers."""
         for stage in CACHED_STAGES:
             folder = self.root / stage
-            if not folder.is_dir():
+            if not folder.is_dir() or folder.is_symlink():
                 continue
             for child in sorted(folder.iterdir()):
                 ours = (_KEY_RE.match(child.name) and (child / _INDEX).is_file()) or child.name.startswith(".tmp-")
@@ -475,6 +604,10 @@ def _save_npy(f: Any, a: NDArray[Any]) -> None:
     np.save(f, np.ascontiguousarray(a), allow_pickle=False)
 
 
+def _save_table(f: Any, frame: pd.DataFrame) -> None:
+    frame.to_parquet(f, index=True)
+
+
 def as_cache(cache: StageCache | str | Path | None) -> StageCache | None:
     """A [`StageCache`][bvlos.workflow.cache.StageCache] from a cache, a folder, or None (no cache)."""
     if cache is None or isinstance(cache, StageCache):
@@ -484,53 +617,197 @@ def as_cache(cache: StageCache | str | Path | None) -> StageCache | None:
     raise TypeError(f"cache must be a StageCache, a folder or None, not {type(cache).__qualname__}")
 
 
-# ------------------------------------------------------------------------------ dataclasses <-> arrays
+# ------------------------------------------------------------------------------ the codec: values <-> files, JSON
 _SCALARS = (bool, int, float, str, type(None))
 
 
-def _to_arrays(obj: Any) -> tuple[dict[str, NDArray[Any]], dict[str, Any], dict[str, Any]]:
-    """A dataclass as (arrays, JSON metadata, other values): ndarray fields (a CSR matrix as three arrays) for
-    ``.npy``, the grid and scalars in the index, anything else (e.g. a GeoDataFrame) to pickle."""
+class _Types:
+    """The dataclasses the codec may build, by ``module.qualname`` (no other class is ever looked up)."""
+
+    def __init__(self, types: Iterable[type]) -> None:
+        self.by_name = {_type_name(t): t for t in types}
+
+    def __getitem__(self, name: str) -> type:
+        try:
+            return self.by_name[name]
+        except KeyError:
+            raise CacheEntryError(f"its index names the type {name!r}, not one this stage stores") from None
+
+
+def _type_name(t: type) -> str:
+    return f"{t.__module__}.{t.__qualname__}"
+
+
+def encode(value: Any, types: Iterable[type] = ()) -> tuple[Any, dict[str, NDArray[Any]], dict[str, pd.DataFrame]]:
+    """A value as (a JSON node, arrays for ``.npy``, tables for Parquet), each array and table by the dotted path of
+    its field (``terrain.high``, ``surfaces.0.amsl``).
+
+    Known: None, bool, int, float, str, NumPy scalars, lists, tuples, dicts, ndarrays (not of objects), CSR matrices,
+    (Geo)DataFrames (their object columns as JSON text, dtypes and ``attrs`` in the node), CRSs, Affines, paths, the
+    [`Grid`][bvlos.grid.Grid] (a marker: the area's is given back on load), and the dataclasses in ``types``.
+
+    Raises
+    ------
+    TypeError
+        any other type (nothing is ever pickled).
+    """
     arrays: dict[str, NDArray[Any]] = {}
-    meta: dict[str, Any] = {}
-    extras: dict[str, Any] = {}
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
+    tables: dict[str, pd.DataFrame] = {}
+    known = {_type_name(t) for t in types}
+
+    def enc(v: Any, path: str, depth: int) -> Any:
+        leaf = _leaf(v)
+        if leaf is not _NOT_A_LEAF:
+            return leaf
         if isinstance(v, np.ndarray):
-            arrays[f.name] = v
-        elif isinstance(v, sp.csr_array):
-            arrays.update({f"{f.name}.data": v.data, f"{f.name}.indices": v.indices, f"{f.name}.indptr": v.indptr})
-            meta[f.name] = {"csr": list(v.shape)}
-        elif isinstance(v, Grid):
-            meta[f.name] = "grid"
-        elif isinstance(v, _SCALARS) and not (isinstance(v, float) and not np.isfinite(v)):
-            meta[f.name] = {"value": v}
-        elif isinstance(v, tuple) and all(isinstance(x, int) for x in v):
-            meta[f.name] = {"tuple": list(v)}
-        else:
-            extras[f.name] = v
-    return arrays, meta, extras
+            if v.dtype.hasobject:
+                raise TypeError(f"{path or 'the value'}: an array of Python objects")
+            arrays[path or "value"] = v
+            return {"array": path or "value", "mmap": depth <= 1}
+        if isinstance(v, sp.csr_array):
+            parts = {p: enc(getattr(v, p), f"{path}.{p}", depth) for p in ("data", "indices", "indptr")}
+            return {"csr": list(v.shape), **parts}
+        if isinstance(v, pd.DataFrame):
+            tables[path or "value"] = frame = _storable_table(v, path)
+            return _table_node(v, frame, path or "value", enc)
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            if _type_name(type(v)) not in known:
+                raise TypeError(f"{path or 'the value'}: a {_type_name(type(v))}, not a dataclass this stage stores")
+            fields = {f.name: enc(getattr(v, f.name), _join(path, f.name), depth + 1) for f in dataclasses.fields(v)}
+            return {"dataclass": _type_name(type(v)), "fields": fields}
+        if isinstance(v, list | tuple):
+            return {type(v).__name__: [enc(x, _join(path, str(i)), depth + 1) for i, x in enumerate(v)]}
+        if isinstance(v, dict):
+            items = list(v.items())
+            return {"dict": [[enc(k, _join(path, f"k{i}"), 2), enc(x, _join(path, str(i)), 2)]
+                             for i, (k, x) in enumerate(items)]}  # fmt: skip
+        raise TypeError(f"{path or 'the value'}: a {type(v).__module__}.{type(v).__qualname__}, which the cache "
+                        f"does not store")  # fmt: skip
+
+    return enc(value, "", 0), arrays, tables
 
 
-def _from_arrays(
-    cls: type[Any], arrays: dict[str, NDArray[Any]], meta: Mapping[str, Any], extras: Mapping[str, Any], grid: Grid
-) -> Any:
-    kwargs: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):
-        m = meta.get(f.name)
-        if m == "grid":
-            kwargs[f.name] = grid
-        elif isinstance(m, dict) and "csr" in m:
-            parts = (arrays[f"{f.name}.data"], arrays[f"{f.name}.indices"], arrays[f"{f.name}.indptr"])
-            kwargs[f.name] = sp.csr_array(parts, shape=tuple(m["csr"]))
-        elif isinstance(m, dict) and "value" in m:
-            kwargs[f.name] = m["value"]
-        elif isinstance(m, dict) and "tuple" in m:
-            kwargs[f.name] = tuple(m["tuple"])
-        elif f.name in arrays:
-            kwargs[f.name] = arrays[f.name]
-        elif f.name in extras:
-            kwargs[f.name] = extras[f.name]
-        else:
-            raise CacheEntryError(f"field {f.name} of {cls.__name__} is not in the entry")
-    return cls(**kwargs)
+_NOT_A_LEAF = object()
+
+
+def _leaf(v: Any) -> Any:
+    """The JSON node of a value that holds no array or table (`_NOT_A_LEAF` for any other)."""
+    if isinstance(v, _SCALARS):
+        return v
+    if isinstance(v, np.generic):
+        return {"scalar": v.dtype.str, "hex": v.tobytes().hex()}
+    if isinstance(v, Grid):
+        return {"grid": True}
+    if isinstance(v, CRS):
+        return {"crs": v.to_wkt()}
+    if isinstance(v, Affine):
+        return {"affine": list(v)[:6]}
+    if isinstance(v, Path):
+        return {"path": str(v)}
+    return _NOT_A_LEAF
+
+
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def _storable_table(frame: pd.DataFrame, path: str) -> pd.DataFrame:
+    """``frame`` with its object columns as JSON text (lists, None and str kept exactly); TypeError when a column
+    name is not a string or a cell is not JSON (e.g. a geometry outside the geometry column)."""
+    if not all(isinstance(c, str) for c in frame.columns):
+        raise TypeError(f"{path}: a table whose column names are not all strings")
+    out = frame.copy(deep=False)
+    out.attrs = {}
+    for c in frame.columns:
+        if frame[c].dtype == object:
+            try:
+                out[c] = [json.dumps(x, allow_nan=True) for x in frame[c]]
+            except TypeError as exc:
+                raise TypeError(f"{path}: column {c!r} holds a value the cache does not store ({exc})") from None
+    return out
+
+
+def _table_node(frame: pd.DataFrame, stored: pd.DataFrame, name: str, enc: Callable[[Any, str, int], Any]) -> Any:
+    geo = isinstance(frame, gpd.GeoDataFrame)
+    return {
+        "table": name,
+        "geo": geo,
+        "json": [c for c in frame.columns if frame[c].dtype == object],
+        "dtypes": {c: str(frame[c].dtype) for c in frame.columns if not (geo and frame[c].dtype.name == "geometry")},
+        "columns_dtype": str(frame.columns.dtype),
+        "attrs": enc(dict(frame.attrs), f"{name}.attrs", 2),
+    }
+
+
+def _restore_table(frame: pd.DataFrame, node: Mapping[str, Any]) -> pd.DataFrame:
+    """A table read back as it was stored: JSON columns decoded, dtypes and the columns' dtype restored."""
+    try:
+        for c in node.get("json", ()):
+            frame[c] = pd.Series([json.loads(x) for x in frame[c]], index=frame.index, dtype=object)
+        for c, dtype in node.get("dtypes", {}).items():
+            if str(frame[c].dtype) != dtype:
+                frame[c] = frame[c].astype(dtype)
+        frame.columns = pd.Index(list(frame.columns), dtype=node.get("columns_dtype", "object"))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CacheEntryError(f"{node.get('table')}.parquet: its columns differ from its index ({exc})") from None
+    return frame
+
+
+def _decode_tag(tag: str, body: Any, dec: Callable[[Any], Any], grid: Grid | None) -> Any:
+    """A one-key node of `encode` (`_NOT_A_LEAF` when ``tag`` is not one)."""
+    if tag in ("list", "tuple") and isinstance(body, list):
+        items = [dec(x) for x in body]
+        return items if tag == "list" else tuple(items)
+    if tag == "dict" and isinstance(body, list):
+        return {dec(k): dec(v) for k, v in body}
+    if tag == "grid":
+        if grid is None:
+            raise CacheEntryError("its value holds a grid, and none was given")
+        return grid
+    if tag == "crs":
+        return CRS.from_wkt(body)
+    if tag == "affine":
+        return Affine(*body)
+    if tag == "path":
+        return Path(body)
+    return _NOT_A_LEAF
+
+
+def _decode(node: Any, entry: Entry, types: _Types, grid: Grid | None, mmap: bool) -> Any:
+    """The value `encode` stored (``node`` from the index, arrays and tables from ``entry``'s checked files)."""
+
+    def dec(n: Any) -> Any:
+        if isinstance(n, _SCALARS):
+            return n
+        if isinstance(n, dict) and len(n) == 1:
+            ((tag, body),) = n.items()
+            value = _decode_tag(tag, body, dec, grid)
+            if value is not _NOT_A_LEAF:
+                return value
+        if not isinstance(n, dict):
+            raise CacheEntryError(f"its index holds a value node of type {type(n).__name__}")
+        if "array" in n:
+            return entry.array(n["array"], mmap=mmap and bool(n.get("mmap")))
+        if "table" in n:
+            frame = entry.table(n["table"], n)
+            frame.attrs = dec(n.get("attrs", {"dict": []}))
+            return frame
+        if "csr" in n:
+            return sp.csr_array((dec(n["data"]), dec(n["indices"]), dec(n["indptr"])), shape=tuple(n["csr"]))
+        if "scalar" in n:
+            return np.frombuffer(bytes.fromhex(n["hex"]), dtype=np.dtype(n["scalar"]))[0]
+        if "dataclass" in n:
+            cls = types[n["dataclass"]]
+            fields = n.get("fields", {})
+            names = {f.name for f in dataclasses.fields(cls)}
+            if set(fields) != names:
+                raise CacheEntryError(f"its {cls.__name__} has the fields {sorted(fields)}, not {sorted(names)}")
+            return cls(**{k: dec(v) for k, v in fields.items()})
+        raise CacheEntryError(f"its index holds an unknown value node {sorted(n)}")
+
+    try:
+        return dec(node)
+    except CacheEntryError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError, pyproj.exceptions.CRSError) as exc:
+        raise CacheEntryError(f"its value does not decode ({type(exc).__name__}: {exc})") from None

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import pickle
 import sys
 import warnings
 from collections.abc import Callable, Mapping
@@ -33,15 +32,15 @@ from bvlos.config.area import OSM, Area
 from bvlos.datums import use_geoid_grids
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
+from bvlos.ingest.terrain import DemSurface, Terrain
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
+from bvlos.raster import Raster
 from bvlos.workflow.cache import (
     IGNORED,
     PAIRS_IGNORE_LAYERS,
     WARNINGS_META,
-    CacheEntryError,
     StageCache,
-    UntrustedEntryError,
     area_settings,
     as_cache,
     layer_digest,
@@ -53,6 +52,10 @@ from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)
+
+#: The dataclasses the stages store (the cache's codec builds no other class): the sources read, the layers, the
+#: towers and the pairs, and what they hold.
+STORED_TYPES: tuple[type, ...] = (Inputs, Raster, Terrain, DemSurface, Layers, Towers, CubeTowers)
 
 
 def _replay(meta: Mapping[str, Any]) -> None:
@@ -121,66 +124,19 @@ class AreaStages:
         except KeyError:
             raise ValueError(f"AreaStages: run the {stage} stage first") from None
 
-    def _value(self, stage: str, key: str, build: Callable[[], Any]) -> Any:
-        """The pickled value of ``stage``: reused, or built and stored."""
+    def _cached(self, stage: str, key: str, build: Callable[[], Any], *, mmap: bool = False) -> Any:
+        """The value of ``stage``: reused (checked and decoded by the store, its warnings emitted again), or built
+        and stored. ``mmap``: the arrays of a reused value's own fields are read-only memory maps."""
         assert self.cache is not None
-        entry = self.cache.get(stage, key)
+        entry = self.cache.load(stage, key, types=STORED_TYPES, grid=self.area.grid, mmap=mmap)
         if entry is not None:
-            try:
-                value = entry.value()
-                self._hit(stage, key, True)
-                _replay(entry.index.get("meta", {}))
-                return value
-            except UntrustedEntryError as exc:
-                log.warning("cache: %s; rebuilding it", exc)
-            except (CacheEntryError, OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
-                log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
-                self.cache.discard(stage, key)
+            self._hit(stage, key, True)
+            _replay(entry.meta)
+            return entry.index["value"]
         value = self._build(stage, build)
         self._hit(stage, key, False)
-        self.cache.put(stage, key, value=value, meta=self._meta(stage))
+        self.cache.put(stage, key, value, types=STORED_TYPES, meta=self._meta(stage))
         return value
-
-    def _arrays(self, stage: str, key: str) -> tuple[dict[str, NDArray[Any]], dict[str, Any]] | None:
-        assert self.cache is not None
-        entry = self.cache.get(stage, key)
-        if entry is None:
-            return None
-        try:
-            found = entry.arrays(), entry.index.get("meta", {})
-        except (CacheEntryError, OSError, ValueError) as exc:
-            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
-            self.cache.discard(stage, key)
-            return None
-        _replay(found[1])
-        return found
-
-    def _load_dataclass(self, stage: str, key: str, cls: type[Any]) -> Any:
-        """A dataclass stored by `_store`, or None (missing or unusable: then rebuilt)."""
-        assert self.cache is not None
-        entry = self.cache.get(stage, key)
-        if entry is None:
-            return None
-        try:
-            obj = entry.dataclass(cls, self.area.grid)
-            _replay(entry.index.get("meta", {}))
-            return obj
-        except UntrustedEntryError as exc:
-            log.warning("cache: %s; rebuilding it", exc)
-        except (CacheEntryError, OSError, KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
-            log.warning("cache: %s unusable (%s); rebuilding it", entry.folder, exc)
-            self.cache.discard(stage, key)
-        return None
-
-    def _store(
-        self, stage: str, key: str, obj: Any = None, *, arrays: Mapping[str, NDArray[Any]] | None = None
-    ) -> None:
-        """Store a dataclass (``obj``: arrays as ``.npy``, scalars in the index, the rest pickled), or ``arrays``."""
-        assert self.cache is not None
-        if arrays is not None:
-            self.cache.put(stage, key, arrays=arrays, meta=self._meta(stage))
-            return
-        self.cache.put_dataclass(stage, key, obj, meta=self._meta(stage))
 
     def _hit(self, stage: str, key: str, hit: bool) -> None:
         self.hits[stage] = hit
@@ -203,8 +159,8 @@ class AreaStages:
             zones_settings["sources"].pop("buildings", None)
         zones_key = self._key("read.zones", settings=zones_settings)
         without_zones = replace(area, sources=replace(area.sources, no_fly=(), no_fly_osm=None))
-        rest = self._value("read.sources", rest_key, lambda: read_inputs(without_zones))
-        zones = self._value("read.zones", zones_key, lambda: read_zone_sources(area))
+        rest = self._cached("read.sources", rest_key, lambda: read_inputs(without_zones))
+        zones = self._cached("read.zones", zones_key, lambda: read_zone_sources(area))
         return replace(rest, zones=zones)
 
     def build_layers(self, inputs: Inputs) -> Layers:
@@ -216,28 +172,24 @@ class AreaStages:
         base_key = self._key(
             "layers.base", sources=self._upstream("read.sources"), settings=self._settings("layers.base")
         )
-        base = self._load_dataclass("layers.base", base_key, Layers)
-        self._hit("layers.base", base_key, base is not None)
-        if base is None:
-            base = self._build("layers.base", lambda: build_layers(area, replace(inputs, zones=None)))
-            self._store("layers.base", base_key, base)
+        base: Layers = self._cached(
+            "layers.base", base_key, lambda: build_layers(area, replace(inputs, zones=None)), mmap=True
+        )
         buffer_m = area.flight.zone_buffer_m
         terrain = {} if area.terrain is None else {"terrain": terrain_settings(area.terrain, self._digests)}
         nofly_key = self._key(
             "layers.nofly", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m, **terrain
         )
-        found = self._arrays("layers.nofly", nofly_key)
-        self._hit("layers.nofly", nofly_key, found is not None)
-        if found is not None:
-            nofly = found[0]["nofly"]
-        elif inputs.zones is None:
-            nofly = np.zeros(grid.shape3d, bool)
-            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
-        else:
-            zones, ground = inputs.zones, inputs.terrain
-            nofly = self._build("layers.nofly", lambda: rasterize_nofly(zones, grid, buffer_m=buffer_m, terrain=ground))
-            log.info("%s", nofly_summary(inputs.zones, nofly))
-            self._store("layers.nofly", nofly_key, arrays={"nofly": nofly})
+        zones, ground = inputs.zones, inputs.terrain
+
+        def rasterize() -> NDArray[np.bool_]:
+            if zones is None:
+                return np.zeros(grid.shape3d, bool)
+            cubes = rasterize_nofly(zones, grid, buffer_m=buffer_m, terrain=ground)
+            log.info("%s", nofly_summary(zones, cubes))
+            return cubes
+
+        nofly: NDArray[np.bool_] = self._cached("layers.nofly", nofly_key, rasterize, mmap=True)
         # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone
         blocked = None if base.risk_blocked is None else base.risk_blocked & ~nofly
         layers = replace(base, nofly=nofly, free=base.free & ~nofly, risk_blocked=blocked)
@@ -254,7 +206,7 @@ class AreaStages:
             "towers", sources=self._upstream("read.sources"), settings=self._settings("towers"),
             tower_reach=area.tower_reach,
         )  # fmt: skip
-        towers: Towers = self._value("towers", key, lambda: build_towers(area, inputs))
+        towers: Towers = self._cached("towers", key, lambda: build_towers(area, inputs))
         return towers
 
     def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
@@ -273,9 +225,5 @@ class AreaStages:
         key = self._key(
             "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs")
         )
-        pairs: CubeTowers | None = self._load_dataclass("pairs", key, CubeTowers)
-        self._hit("pairs", key, pairs is not None)
-        if pairs is None:
-            pairs = self._build("pairs", lambda: build_area_pairs(area, layers, towers))
-            self._store("pairs", key, pairs)
+        pairs: CubeTowers = self._cached("pairs", key, lambda: build_area_pairs(area, layers, towers), mmap=True)
         return pairs
