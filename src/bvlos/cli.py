@@ -47,6 +47,7 @@ from bvlos.export.outputs import write_outputs
 from bvlos.export.pareto import write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
+from bvlos.io.overpass import clear_downloads
 from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
 from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
@@ -394,7 +395,7 @@ def cache() -> None:
 @_cache_dir_option
 @click.option(
     "--downloads", is_flag=True,
-    help="Also remove the Overpass downloads (*.json) in the cache folder's parent (build/cache/).",
+    help="Also remove the Overpass downloads bvlos recorded in the cache folder's parent (build/cache/).",
 )  # fmt: skip
 @verbosity_options
 @click.pass_context
@@ -404,10 +405,7 @@ def clear(ctx: click.Context, cache_dir: Path, downloads: bool) -> int:
     removed = StageCache(cache_dir).clear()
     click.echo(f"removed {removed} cached stage(s) from {cache_dir}")
     if downloads:
-        files = sorted(cache_dir.parent.glob("*.json"))
-        for f in files:
-            f.unlink()
-        click.echo(f"removed {len(files)} Overpass download(s) from {cache_dir.parent}")
+        click.echo(f"removed {clear_downloads(cache_dir.parent)} Overpass download(s) from {cache_dir.parent}")
     return 0
 
 

@@ -6,6 +6,12 @@ caches the response as JSON in ``cache_folder`` (``<sha1 of the request URL>.jso
 own cache), so a second run with the same bbox needs no network. The tables have the columns
 of the pyosmium readers in [`bvlos.io.osm`][bvlos.io.osm].
 
+Each response file osmnx writes during a call is recorded, with its sha256, in
+[`DOWNLOADS_MANIFEST`][bvlos.io.overpass.DOWNLOADS_MANIFEST] beside it
+([`record_downloads`][bvlos.io.overpass.record_downloads]); ``bvlos cache clear --downloads``
+([`clear_downloads`][bvlos.io.overpass.clear_downloads]) removes those files only, and only while they still hold what
+was downloaded: never another ``*.json`` of the folder.
+
 osmnx keeps its configuration in module globals; [`download_osm_features`][bvlos.io.overpass.download_osm_features] sets
 them for the call only (cache folder, cache on, timeout, server) and restores them afterwards, so it is not
 safe to call from several threads at once. When the Overpass host does not resolve (offline),
@@ -17,9 +23,12 @@ osmnx is an optional dependency (``pip install osmnx``, the ``overpass`` extra).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import logging
+import os
+import re
 import socket
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Set
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -95,6 +104,54 @@ def _check_bbox(bbox: Bbox) -> Bbox:
     return west, south, east, north
 
 
+#: The record of the Overpass responses bvlos downloaded into a cache folder: one ``<file name> <sha256>`` a line.
+DOWNLOADS_MANIFEST = "bvlos-overpass-downloads.txt"
+_RESPONSE_RE = re.compile(r"^[0-9a-f]{40}\.json$")  # osmnx's response files: the sha1 of the request, hex
+
+
+def _sha256(path: Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def record_downloads(folder: Path, before: Set[Path]) -> int:
+    """Record in ``folder``'s [`DOWNLOADS_MANIFEST`][bvlos.io.overpass.DOWNLOADS_MANIFEST] the osmnx response files
+    (``<40 hex digits>.json``, regular files) in ``folder`` that are not in ``before``; returns how many."""
+    new = sorted(
+        p for p in folder.glob("*.json")
+        if p not in before and _RESPONSE_RE.match(p.name) and p.is_file() and not p.is_symlink()
+    )  # fmt: skip
+    if new:
+        lines = "".join(f"{p.name} {_sha256(p)}\n" for p in new)
+        with open(folder / DOWNLOADS_MANIFEST, "a", encoding="utf-8") as f:
+            f.write(lines)
+    return len(new)
+
+
+def clear_downloads(folder: Path) -> int:
+    """Remove the Overpass responses recorded in ``folder``'s manifest that still hold what was downloaded (a
+    regular file, its sha256 as recorded), then the manifest; returns how many files were removed. No other file is
+    ever removed."""
+    manifest = folder / DOWNLOADS_MANIFEST
+    try:
+        lines = manifest.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        return 0
+    removed = 0
+    for line in lines:
+        name, _, digest = line.partition(" ")
+        path = folder / name
+        if not _RESPONSE_RE.match(name) or path.is_symlink() or not path.is_file():
+            continue
+        if _sha256(path) == digest.strip():
+            path.unlink()
+            removed += 1
+        else:
+            log.warning("overpass: %s changed since bvlos downloaded it; left in place", path)
+    os.unlink(manifest)
+    return removed
+
+
 def _resolves(url: str) -> bool:
     """Whether the host of ``url`` has an address (a quick test for being online)."""
     host = urlparse(url).hostname
@@ -154,6 +211,7 @@ def download_osm_features(
         # osmnx's 60 s rate-limit pause and its DNS-over-HTTPS fallback
         settings.update(overpass_rate_limit=False, doh_url_template=None)
     query: dict[str, bool | str | list[str]] = dict(OVERPASS_TAGS if tags is None else tags)
+    before = set(folder.glob("*.json"))
     try:
         with _osmnx_settings(ox, **settings):
             gdf = ox.features_from_bbox((west, south, east, north), query)
@@ -164,6 +222,8 @@ def download_osm_features(
             f"cannot download OSM data for bbox {[west, south, east, north]} from Overpass ({exc}); "
             f"check the network, or give a local .osm.pbf extract as the source"
         ) from None
+    finally:
+        record_downloads(folder, before)
     if len(gdf):
         gdf = gdf.reset_index().rename(columns={"element": "osm_type", "id": "osm_id"})
     else:

@@ -526,6 +526,8 @@ class StageCache:
         tmp = folder.parent / f".tmp-{key[:16]}-{secrets.token_hex(4)}"
         try:
             self.root.mkdir(parents=True, exist_ok=True, mode=0o700)
+            if (folder.parent.exists() or folder.parent.is_symlink()) and _untrusted(folder.parent):
+                self._remove(folder.parent)  # others may have swapped any of its entries: all replaced
             folder.parent.mkdir(exist_ok=True, mode=0o700)
             tmp.mkdir(mode=0o700)
             files: dict[str, dict[str, Any]] = {}
@@ -542,7 +544,7 @@ class StageCache:
                 write(f"{name}.parquet", functools.partial(_save_table, frame=frame))
             index = {"format": CACHE_FORMAT, "stage": stage, "key": key, "code": code_version(), "files": files,
                      "value": node, "meta": dict(meta or {})}  # fmt: skip
-            with open(tmp / _INDEX, "xb") as f:
+            with os.fdopen(os.open(tmp / _INDEX, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
                 f.write(json.dumps(index, indent=1, sort_keys=True).encode())
             self._place(tmp, folder, stage, key)
         except (OSError, ValueError, TypeError) as exc:
