@@ -1,4 +1,4 @@
-"""The stage cache: what each change reuses and rebuilds, byte-identical outputs, and never unpickling foreign files."""
+"""The stage cache: what each change reuses and rebuilds, byte-identical outputs, and never unpickling anything."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ import bvlos
 from bvlos.cli import main
 from bvlos.config.area import Area, Sources
 from bvlos.config.flight import Flight
+from bvlos.io.overpass import record_downloads
 from bvlos.workflow.cache import CACHED_STAGES, IGNORED, StageCache, canonical, code_version, stage_key
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
@@ -124,11 +125,12 @@ def test_a_changed_tower_filter_keeps_the_sources_and_layers(tmp_path: Path) -> 
     assert plan.cache_hits == {**ALL_REUSED, "towers": False, "pairs": False}
 
 
-def test_a_tampered_pickle_is_never_unpickled(
-    area_file: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
-) -> None:
+def test_a_planted_pickle_is_never_unpickled(area_file: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """The cache holds no pickle: one planted in an entry (listed in its index with the right sha256 or not) makes
+    the entry a miss, rebuilt and replaced; it is never loaded (tests/test_cache_trust.py has the rest)."""
     cache = tmp_path / "cache"
     bvlos.plan_area(area_file, cache=cache)
+    assert not list(cache.rglob("*.pkl"))
 
     class Payload:
         def __reduce__(self) -> tuple[object, tuple[str]]:
@@ -139,23 +141,22 @@ def test_a_tampered_pickle_is_never_unpickled(
     with caplog.at_level(logging.WARNING, logger="bvlos"):
         plan = bvlos.plan_area(area_file, cache=cache)
     assert not hasattr(builtins, "bvlos_test_unpickled")
-    assert "content differs from its index; not unpickling it" in caplog.text
+    assert "unusable (value.pkl is not among the files its index lists); rebuilding it" in caplog.text
     assert plan.cache_hits["towers"] is False
     assert bvlos.plan_area(area_file, cache=cache).cache_hits == ALL_REUSED  # rebuilt and stored again
+    assert not (entry / "value.pkl").exists()
 
-    # an index that matches the forged pickle does not help when others may write the files
-    (entry,) = (cache / "towers").iterdir()
+    # an index that lists the pickle with its sha256 does not help: the cache reads .npy and .parquet files only
     data = pickle.dumps(Payload())
     (entry / "value.pkl").write_bytes(data)
     index = json.loads((entry / "index.json").read_text())
     index["files"]["value.pkl"] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
     (entry / "index.json").write_text(json.dumps(index))
-    os.chmod(entry / "value.pkl", 0o666)
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="bvlos"):
         plan = bvlos.plan_area(area_file, cache=cache)
     assert not hasattr(builtins, "bvlos_test_unpickled")
-    assert "is not the current user's alone" in caplog.text
+    assert "its index lists value.pkl, not a .npy or .parquet file" in caplog.text
     assert plan.cache_hits["towers"] is False
 
 
@@ -165,14 +166,18 @@ def test_cache_clear_removes_only_the_stages(
     root = tmp_path / "cache"
     stages = root / "stages"
     bvlos.plan_area(area_file, cache=stages)
-    (root / "0123abcd.json").write_text("{}")  # an Overpass download
+    (root / "0123abcd.json").write_text("{}")  # a file of the user's: not a download bvlos recorded
+    download = root / ("ab" * 20 + ".json")
+    download.write_text("{}")
+    record_downloads(root, {root / "0123abcd.json"})  # as io.overpass does after osmnx wrote it
     (stages / "notes.txt").write_text("mine")  # something not the cache's
     assert main(["cache", "clear", "--cache", str(stages)]) == 0
     assert f"removed {len(CACHED_STAGES)} cached stage(s)" in capsys.readouterr().out
     assert sorted(p.name for p in stages.iterdir()) == ["notes.txt"]
-    assert (root / "0123abcd.json").is_file()
+    assert (root / "0123abcd.json").is_file() and download.is_file()
     assert main(["cache", "clear", "--cache", str(stages), "--downloads"]) == 0
-    assert not (root / "0123abcd.json").exists()
+    assert "removed 1 Overpass download(s)" in capsys.readouterr().out
+    assert not download.exists() and (root / "0123abcd.json").is_file()
     assert StageCache(stages).clear() == 0
 
 

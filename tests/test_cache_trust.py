@@ -164,7 +164,7 @@ def test_a_planted_pickle_symlink_or_forged_array_never_changes_a_route(
     with caplog.at_level(logging.WARNING, logger="bvlos"):
         plan = bvlos.plan_area(HELSINKI, cache=cache)
     assert not hasattr(__import__("builtins"), "bvlos_test_unpickled")
-    assert f"cache: {towers} unusable (value.pkl is not among the files its index lists)" in caplog.text
+    assert f"cache: {towers} unusable (its index lists value.pkl, not a .npy or .parquet file)" in caplog.text
     assert f"cache: {pairs} unusable (link.npy is a symlink)" in caplog.text
     assert "risk.npy: content differs from its index (sha256)" in caplog.text
     assert plan.cache_hits == {**ALL_REUSED, "layers.base": False, "towers": False, "pairs": False}

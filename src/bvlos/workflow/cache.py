@@ -357,8 +357,10 @@ class Entry:
             a file missing, unlisted, or whose size or sha256 differ from the index.
         """
         files = self.index.get("files")
-        if not isinstance(files, dict) or not all(isinstance(n, str) and _NAME_RE.match(n) for n in files):
-            raise CacheEntryError("its index lists no files, or a bad file name")
+        if not isinstance(files, dict):
+            raise CacheEntryError("its index lists no files")
+        if bad := sorted(str(n) for n in files if not (isinstance(n, str) and _NAME_RE.match(n))):
+            raise CacheEntryError(f"its index lists {', '.join(bad)}, not a .npy or .parquet file")
         for path in (self.folder.parent, self.folder):
             if reason := _untrusted(path):
                 raise UntrustedEntryError(reason)
@@ -607,7 +609,7 @@ def _save_npy(f: Any, a: NDArray[Any]) -> None:
 
 
 def _save_table(f: Any, frame: pd.DataFrame) -> None:
-    frame.to_parquet(f, index=True)
+    frame.to_parquet(f)  # a RangeIndex as metadata, any other index as columns: both restored
 
 
 def as_cache(cache: StageCache | str | Path | None) -> StageCache | None:
