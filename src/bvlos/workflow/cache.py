@@ -9,26 +9,26 @@ stage runner that builds or reuses each stage through it is
 
 Stages and what each one's key hashes (besides the stage name and [`code_version`][bvlos.workflow.cache.code_version])
 --------------------------------------------------------------------------------------
-=================  ===================================================================  ===========
+=================  ===================================================================  =================
 stage              key                                                                  stored as
-=================  ===================================================================  ===========
-``read.sources``   every setting of the area but the zones, missions, objective,       pickle
-                   drone, link (its ``tower_reach`` instead), handover, clearance,
-                   [towers] and zone rules; the sha256 of every file it names (the
+=================  ===================================================================  =================
+``read.sources``   every setting of the area but the zones, missions, objective,       Parquet,
+                   drone, link (its ``tower_reach`` instead), handover, clearance,     ``.npy``,
+                   [towers] and zone rules; the sha256 of every file it names (the     JSON
                    DEMs and geoid grids of [terrain] too, whose ground it holds)
-``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       pickle
+``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       GeoParquet
                    ``true``), [no_fly], the grid; their sha256
 ``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight]      ``.npy`` (+
-                   but its ``tola_rules``, the grid (everything                         pickle of
-                   [`build_layers`][bvlos.workflow.layers.build_layers] makes without zones)     the table)
+                   but its ``tola_rules``, the grid (everything                         GeoParquet
+                   [`build_layers`][bvlos.workflow.layers.build_layers] makes without zones)     table)
 ``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``,           ``.npy``
                    [terrain] (when present)
-``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           pickle
+``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           ``.npy``, Parquet
 ``pairs``          the sha256 of the free cubes and of every other layer array but the  ``.npy``
                    population and the ground risk; ``towers``' key; [link],
                    [handover], ``environment``, the grid (the
                    [`CubeTowers`][bvlos.plan.cubetowers.CubeTowers])
-=================  ===================================================================  ===========
+=================  ===================================================================  =================
 
 The implicit search graph over the pairs ([`build_area_search`][bvlos.workflow.missions.build_area_search]) is
 not stored: it takes about 10 ms for 36,000 cubes, less than reading it back.
@@ -44,20 +44,32 @@ read (they hold the ground), so in every stage after them; an area without it ke
 section existed. The pairs are keyed on the *content* of the layers, so a zone edit that leaves the rasterised
 no-fly cubes as they were still reuses the pairs.
 
-Storage (``build/cache/stages/<stage>/<key>/``)
------------------------------------------------
-Arrays (layers, pairs) as ``.npy``, memory-mapped read-only on load, so
-the workers of one machine share the page cache rather than copies. Tables (GeoDataFrames of
-the sources, the towers) as pickle: a GeoPackage or Parquet round trip would not keep every
-dtype, ``attrs`` and CRS exactly (and there is no Parquet engine among the dependencies).
-Each entry has an ``index.json`` (format, stage, key, code version, its files with their size, and
-the sha256 of the pickle). A pickle is only ever loaded when (1) the cache folder, the entry folder, its index and
-the pickle belong to the current user and are writable by no one else, (2) the index names this
-stage and key, and (3) the pickle's sha256 equals the one its index records: a file that bvlos
-did not write itself (another user's, a copied-in folder, a truncated write) is never unpickled.
-``.npy`` files are loaded with ``allow_pickle=False``. An entry is written in a hidden sibling
-folder and renamed into place, so concurrent workers never see half an entry, and two that
-build the same entry keep the first.
+Storage (``build/cache/stages/<stage>/<key>/``) and trust
+-----------------------------------------------------------
+The cache is data, never code: nothing is pickled. [`encode`][bvlos.workflow.cache.encode] turns a stage's value
+into arrays (``.npy``, loaded with ``allow_pickle=False``; the arrays of the value's own fields memory-mapped
+read-only for the layers and the pairs, so the workers of one machine share the page cache rather than copies),
+tables (DataFrames as Parquet, GeoDataFrames as GeoParquet with their CRS; object columns as JSON text, and the
+dtypes, the columns' dtype and ``attrs`` in the index, so that a reload equals the build exactly) and a JSON tree
+(scalars, tuples, dicts, CRSs as WKT, affine transforms, paths, the grid as a marker given back on load,
+dataclasses field by field). Only the dataclasses a stage names
+([`STORED_TYPES`][bvlos.workflow.stage_runner.STORED_TYPES]) are built on load; any other type is refused when
+storing (logged; the stage is then not cached), never pickled.
+
+Each entry has an ``index.json``: format, stage, key, code version, the JSON tree, the warnings, and every file
+with its size and sha256. [`StageCache.load`][bvlos.workflow.cache.StageCache.load] uses an entry only when
+(1) the cache folder is the current user's and writable by no one else (else the cache is not used at all, with
+one warning), (2) the stage folder, the entry folder and each of its files are the current user's, not group- or
+world-writable, and not symlinks, (3) the index parses and names this format, stage and key, (4) the folder
+holds exactly the files its index lists, ``.npy`` and ``.parquet`` only, and (5) each file's sha256 equals its
+index's (a memory-mapped ``.npy`` is hashed once, as it is opened). An entry that fails any check, or whose
+``.npy`` header or Parquet file does not read, is removed with one warning naming it and what failed, built again
+and stored in its place (a damaged index is healed, not rebuilt on every run). A cache copied in from anywhere is
+then at worst a stale cache: it holds no code, and an entry is used only when its files are the ones its index
+records. The indexes are not signed: someone who can write the cache folder could write consistent entries, which
+is why a folder others may write is refused. An entry is written (mode 0600, folders 0700) in a hidden sibling
+folder and renamed into place, so concurrent workers never see half an entry, and two that build the same entry
+keep the first (a damaged one in the way is replaced).
 
 Warnings ([`DataWarning`][bvlos.errors.DataWarning] and the others) a stage emits are recorded in its index
 ([`WARNINGS_META`][bvlos.workflow.cache.WARNINGS_META]) and emitted again by the stage runner, with their category and
