@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import bz2
 import gzip
+import hashlib
 import json
 import math
 import os
@@ -51,6 +52,7 @@ from bvlos.ingest.heights import (
 from bvlos.ingest.obstacles import obstacles_from_features, rasterize_obstacles
 from bvlos.ingest.towers import towers_from_cells
 from bvlos.io.osm import BUILDING_COLUMNS, read_osm_buildings
+from bvlos.io.overpass import DOWNLOADS_MANIFEST, clear_downloads
 from bvlos.osmtags import OBSTACLE_HEIGHTS
 from readers import read_osm_ingested as read_osm
 from readers import read_osm_obstacles, read_osm_telecom
@@ -505,6 +507,9 @@ def test_overpass_matches_the_xml_reader(tmp_path: Path, osm_xml: Path, monkeypa
     # osmnx saved the response as <sha1 of the request URL>.json in the cache folder
     files = list(cache.glob("*.json"))
     assert len(files) == 1 and len(files[0].stem) == 40
+    # and bvlos recorded it as its download (bvlos cache clear --downloads removes that file only)
+    digest = hashlib.sha256(files[0].read_bytes()).hexdigest()
+    assert (cache / DOWNLOADS_MANIFEST).read_text().split() == [files[0].name, digest]
     want = read_osm(osm_xml, partial_ways=False)  # Overpass has no cut way 22
 
     b, w = got.buildings, want.buildings
@@ -532,6 +537,8 @@ def test_overpass_matches_the_xml_reader(tmp_path: Path, osm_xml: Path, monkeypa
     again = read_overpass(fixture_bbox(), cache)
     assert offline == []
     pd.testing.assert_frame_equal(pd.DataFrame(again.buildings), pd.DataFrame(got.buildings))
+    assert len((cache / DOWNLOADS_MANIFEST).read_text().splitlines()) == 1  # a response served again is not new
+    assert clear_downloads(cache) == 1 and not list(cache.iterdir())
 
 
 def test_overpass_single_tables_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
