@@ -288,6 +288,20 @@ def test_an_entry_folder_that_is_a_symlink_is_replaced(
     assert dependabilities(plan) == dependabilities(fresh)
 
 
+def test_a_symlinked_stage_folder_is_replaced_and_its_target_left_alone(
+    small: tuple[Path, Path, bvlos.AreaPlan], caplog: pytest.LogCaptureFixture, tmp_path: Path
+) -> None:
+    area_file, cache, fresh = small
+    target = tmp_path / "someone-elses"
+    shutil.move(cache / "pairs", target)
+    (cache / "pairs").symlink_to(target)
+    plan = replan(area_file, cache, caplog)
+    assert "unusable (pairs is a symlink); rebuilding it" in caplog.text
+    assert plan.cache_hits["pairs"] is False and dependabilities(plan) == dependabilities(fresh)
+    assert not (cache / "pairs").is_symlink() and len(list(target.iterdir())) == 1  # the target untouched
+    assert replan(area_file, cache, caplog).cache_hits == ALL_REUSED
+
+
 def test_a_copied_in_cache_holds_no_code(
     small: tuple[Path, Path, bvlos.AreaPlan], caplog: pytest.LogCaptureFixture
 ) -> None:

@@ -507,7 +507,10 @@ class StageCache:
 
     def _reject(self, folder: Path, reason: str) -> None:
         log.warning("cache: %s unusable (%s); rebuilding it", folder, reason)
-        self._remove(folder)
+        if folder.parent.is_symlink():  # never remove anything through a symlinked stage folder: the link only
+            self._remove(folder.parent)
+        else:
+            self._remove(folder)
 
     def _remove(self, folder: Path) -> None:
         try:
