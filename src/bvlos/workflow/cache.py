@@ -103,6 +103,7 @@ import numpy as np
 import pandas as pd
 import pyproj
 import scipy.sparse as sp
+import shapely
 from affine import Affine
 from numpy.typing import NDArray
 from pyproj import CRS
@@ -423,7 +424,7 @@ class Entry:
             raise CacheEntryError(f"{file} is not in its index")
         data = io.BytesIO(self._bytes(file))
         try:
-            frame = gpd.read_parquet(data) if node.get("geo") else pd.read_parquet(data)
+            frame = pd.read_parquet(data)  # geometries as WKB: built below with the CRS of the index, parsed once
         except Exception as exc:
             raise CacheEntryError(f"{file}: not a readable Parquet file ({type(exc).__name__}: {exc})") from None
         return _restore_table(frame, node)
@@ -748,9 +749,12 @@ def _storable_table(frame: pd.DataFrame, path: str) -> pd.DataFrame:
 
 def _table_node(frame: pd.DataFrame, stored: pd.DataFrame, name: str, enc: Callable[[Any, str, int], Any]) -> Any:
     geo = isinstance(frame, gpd.GeoDataFrame)
+    geometries = {c: frame[c].crs for c in frame.columns if isinstance(frame[c].dtype, gpd.array.GeometryDtype)}
     return {
         "table": name,
         "geo": geo,
+        "geometry": {c: None if crs is None else crs.to_wkt() for c, crs in geometries.items()},
+        "active": frame._geometry_column_name if geo else None,
         "json": [c for c in frame.columns if frame[c].dtype == object],
         "dtypes": {c: str(frame[c].dtype) for c in frame.columns if not (geo and frame[c].dtype.name == "geometry")},
         "columns_dtype": str(frame.columns.dtype),
@@ -758,16 +762,27 @@ def _table_node(frame: pd.DataFrame, stored: pd.DataFrame, name: str, enc: Calla
     }
 
 
+@functools.lru_cache(maxsize=32)
+def _crs(wkt: str) -> CRS:
+    """A CRS from its WKT, parsed once (pyproj takes some 30 ms a parse)."""
+    return CRS.from_wkt(wkt)
+
+
 def _restore_table(frame: pd.DataFrame, node: Mapping[str, Any]) -> pd.DataFrame:
     """A table read back as it was stored: JSON columns decoded, dtypes and the columns' dtype restored."""
     try:
         for c in node.get("json", ()):
-            frame[c] = pd.Series([json.loads(x) for x in frame[c]], index=frame.index, dtype=object)
+            frame[c] = pd.Series(json.loads("[" + ",".join(frame[c]) + "]"), index=frame.index, dtype=object)
         for c, dtype in node.get("dtypes", {}).items():
             if str(frame[c].dtype) != dtype:
                 frame[c] = frame[c].astype(dtype)
+        for c, wkt in node.get("geometry", {}).items():
+            frame[c] = gpd.GeoSeries.from_wkb(frame[c], index=frame.index, crs=None if wkt is None else _crs(wkt))
+        if node.get("geo"):
+            active = node.get("active")
+            frame = gpd.GeoDataFrame(frame, geometry=active if active in frame.columns else None)
         frame.columns = pd.Index(list(frame.columns), dtype=node.get("columns_dtype", "object"))
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, shapely.errors.ShapelyError) as exc:
         raise CacheEntryError(f"{node.get('table')}.parquet: its columns differ from its index ({exc})") from None
     return frame
 
@@ -784,7 +799,7 @@ def _decode_tag(tag: str, body: Any, dec: Callable[[Any], Any], grid: Grid | Non
             raise CacheEntryError("its value holds a grid, and none was given")
         return grid
     if tag == "crs":
-        return CRS.from_wkt(body)
+        return _crs(body)
     if tag == "affine":
         return Affine(*body)
     if tag == "path":
