@@ -42,9 +42,8 @@ import click
 
 from bvlos._version import __version__
 from bvlos.errors import BvlosError, DataWarning, NoRouteError
-from bvlos.export.outdir import check_output_folder
-from bvlos.export.outputs import write_outputs
-from bvlos.export.pareto import write_pareto
+from bvlos.export.outputs import prepare_out, write_outputs
+from bvlos.export.pareto import pareto_file_name, write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
@@ -217,12 +216,11 @@ def route(
         except BvlosError as exc:
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
     area = read_area(area_file)
-    out = out if out is not None else Path("build") / area.name
-    check_output_folder(out)  # before the work, not after it
+    out, run = prepare_out(out, area.name, "route")  # before the work, not after it
     with _progress(ctx) as progress:
         cache = None if no_cache else cache_dir
         plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache)
-        write_outputs(plan, out, progress=progress)
+        write_outputs(plan, out, progress=progress, run=run)
     _log_reuse(plan, cache)
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
@@ -231,7 +229,7 @@ def route(
 
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
-@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-layers/).")
 @verbosity_options
 @click.pass_context
 def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
@@ -240,11 +238,10 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     _configure_logging(ctx)
     t0 = time.perf_counter()
     area = read_area(area_file)
-    out = out if out is not None else Path("build") / area.name
-    check_output_folder(out)  # before the work, not after it
+    out, run = prepare_out(out, area.name, "layers")  # before the work, not after it
     with _progress(ctx) as progress:
         built = build_area_layers(area, progress=progress)
-        write_outputs(built, out, progress=progress)
+        write_outputs(built, out, progress=progress, run=run)
     click.echo(f"layers of '{built.area.name}' written to {out}")
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0
@@ -253,25 +250,28 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--mission", "mission", required=True, help="Name of the mission of AREA_FILE.")
-@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@click.option(
+    "--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-pareto-<mission>/)."
+)
 @verbosity_options
 @click.pass_context
 def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) -> int:
     """Non-dominated routes of one mission over (expected fatalities, link reliability, handovers, length)."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
+    area = read_area(area_file)
+    out, run = prepare_out(out, area.name, "pareto", mission)  # before the work, not after it
     with _progress(ctx) as progress:
-        plan = plan_area(area_file, progress=progress)
+        plan = plan_area(area, progress=progress)
     mission_result(plan, mission)  # an unknown name is bad input, before anything is written
-    out = out if out is not None else Path("build") / plan.area.name
     try:
         front = pareto_front(plan, mission)
     except NoRouteError as exc:
-        write_outputs(plan, out)
+        write_outputs(plan, out, run=run)
         click.echo(f"mission '{mission}': no route: {exc}")
         return 1
-    write_outputs(plan, out)
-    path = write_pareto(out, plan, mission, front)
+    write_outputs(plan, out, run=run, extra=lambda folder: write_pareto(folder, plan, mission, front))
+    path = out / pareto_file_name(mission)
     for i, item in enumerate(front):
         f = item.factors
         click.echo(

@@ -80,3 +80,63 @@ def geojson_shapes(geoms: NDArray[np.object_] | Sequence[BaseGeometry]) -> list[
     ]:  # other types, and polygons without rings (empty)
         out[i] = geoms[i].__geo_interface__
     return out
+
+
+def _unwrap(ring: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The ring (n, 2+) with its longitudes made continuous (a jump of more than 180° between neighbours is a crossing
+    of the antimeridian: ∓360° from there on); None when the ring does not close again (it circles a pole)."""
+    lon = ring[:, 0]
+    step = np.diff(lon)
+    shift = np.concatenate([[0.0], np.cumsum(np.where(step > 180, -360.0, np.where(step < -180, 360.0, 0.0)))])
+    if shift[-1] != 0:
+        return None
+    out = ring.copy()
+    out[:, 0] = lon + shift
+    return out
+
+
+def crosses_antimeridian(geom: BaseGeometry) -> bool:
+    """Whether a WGS 84 polygon or multipolygon has a ring whose neighbouring longitudes jump by more than 180°: a
+    shape across the antimeridian written in [-180, 180] whole, which every other tool reads as one around the
+    globe."""
+    polygons = getattr(geom, "geoms", [geom])
+    for poly in polygons:
+        if not isinstance(poly, Polygon) or poly.is_empty:
+            continue
+        for ring in (poly.exterior, *poly.interiors):
+            if (np.abs(np.diff(np.asarray(ring.coords)[:, 0])) > 180).any():
+                return True
+    return False
+
+
+def split_antimeridian(geom: BaseGeometry) -> BaseGeometry:
+    """A WGS 84 polygon or multipolygon that crosses the antimeridian, cut there: a MultiPolygon whose parts each lie
+    within [-180, 180] (RFC 7946 §3.1.9), the parts east of it at -180, those west at 180; any other geometry as it
+    is.
+
+    A crossing is a ring whose neighbouring longitudes jump by more than 180°
+    ([`crosses_antimeridian`][bvlos.geometry.crosses_antimeridian]); each polygon is unwrapped (its longitudes made
+    continuous, beyond ±180), cut by the meridian and its parts moved back by 360°. A ring that circles a pole (its
+    longitudes do not close) is left as it is.
+    """
+    if not crosses_antimeridian(geom):
+        return geom
+    parts: list[Polygon] = []
+    for poly in getattr(geom, "geoms", [geom]):
+        exterior = _unwrap(np.asarray(poly.exterior.coords))
+        if exterior is None:
+            return geom
+        holes = []
+        for ring in poly.interiors:
+            hole = _unwrap(np.asarray(ring.coords))
+            if hole is None:
+                return geom
+            # the hole on the side of the exterior it lies in
+            hole[:, 0] += 360.0 * np.round((exterior[:, 0].mean() - hole[:, 0].mean()) / 360.0)
+            holes.append(hole)
+        whole = shapely.make_valid(Polygon(exterior, holes))
+        for offset in (-360.0, 0.0, 360.0):  # the world west of -180, the world, east of 180
+            piece = shapely.clip_by_rect(whole, -180.0 - offset, -90.0, 180.0 - offset, 90.0)
+            piece = shapely.transform(piece, lambda c, dx=offset: c + np.array([dx, 0.0]))
+            parts.extend(p for p in getattr(piece, "geoms", [piece]) if isinstance(p, Polygon) and not p.is_empty)
+    return shapely.MultiPolygon(parts)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +33,23 @@ from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.config.terrain import TerrainSettings
 from bvlos.grid import Grid
 
-NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*\Z")  # \Z: "$" would let a trailing newline through
+#: The format characters (Unicode category Cf) a name may not hold: the bidirectional controls, which reorder the
+#: text around them in a terminal, a spreadsheet or QGIS (Trojan Source). Other Cf (zero-width joiners) are text.
+BIDI_CONTROLS = frozenset("\u061c\u200e\u200f\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+_CONTROL_NAMES = {"\x00": "NULL", "\t": "CHARACTER TABULATION", "\n": "LINE FEED", "\r": "CARRIAGE RETURN",
+                  "\x1b": "ESCAPE", "\x7f": "DELETE"}  # fmt: skip
+
+
+def control_character(text: str) -> str | None:
+    """The first control character of ``text`` as ``U+000A (LINE FEED)``, or None: Unicode category Cc (NUL, tab,
+    newline, escape...) or a bidirectional control of [`BIDI_CONTROLS`][bvlos.config.area.BIDI_CONTROLS]. Such a
+    character in a name forges lines of the report, breaks XML (QGIS) and reorders text."""
+    for ch in text:
+        if unicodedata.category(ch) == "Cc" or ch in BIDI_CONTROLS:
+            name = unicodedata.name(ch, None) or _CONTROL_NAMES.get(ch, "a control character")
+            return f"U+{ord(ch):04X} ({name})"
+    return None
 
 
 #: File name endings of OSM extracts.

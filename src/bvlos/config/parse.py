@@ -29,6 +29,7 @@ from bvlos.config.area import (
     PopulationOptions,
     Sources,
     TowerOptions,
+    control_character,
 )
 from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
@@ -633,6 +634,9 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
         if not isinstance(mname, str) or not mname:
             p.add(f"{label}.name", f"{mname!r} must be a non-empty string")
             mname = label
+        elif (control := control_character(mname)) is not None:
+            p.add(f"{label}.name", f"mission {mname!r} holds the control character {control}; remove it")
+            mname = label
         elif mname in seen:
             p.add(f"{label}.name", f"mission name {mname!r} is used twice")
         seen.add(mname)
@@ -659,7 +663,9 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     _unknown(p, data, "", "")
 
     name = data.get("name")
-    if not isinstance(name, str) or not NAME_RE.match(name):
+    if isinstance(name, str) and (control := control_character(name)) is not None:
+        p.add("name", f"{name!r} holds the control character {control}; remove it")
+    elif not isinstance(name, str) or not NAME_RE.match(name):
         p.add("name", f"{name!r} must be a name of letters, digits, '_', '-' or '.'")
 
     grid, clearance = _grid(p, data)

@@ -86,6 +86,7 @@ from bvlos.config.parameters import DroneProfile
 from bvlos.errors import FenceWarning
 from bvlos.export.fence import BEYOND_MARGIN, OVER_BUDGET, WITHIN_CLEARANCE, Fence, build_fence
 from bvlos.export.outdir import unique_stems
+from bvlos.geometry import split_antimeridian
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import every_level_mask
 from bvlos.plan.flight import LANDING, TAKEOFF, FlownLine
@@ -375,11 +376,14 @@ def route_fence(
 
 
 def _to_wgs84(polygons: Sequence[shapely.Polygon], grid: Grid) -> list[shapely.Polygon]:
+    """The fence polygons in WGS 84; one across the antimeridian as its parts cut at ±180, each a fence polygon of its
+    own (a ground station reads a polygon's longitudes as plane coordinates)."""
     out = []
     for p in polygons:
         xy = np.asarray(p.exterior.coords)
         lon, lat = grid.to_lonlat(xy[:, 0], xy[:, 1])
-        out.append(shapely.Polygon(np.column_stack([lon, lat])))
+        cut = split_antimeridian(shapely.Polygon(np.column_stack([lon, lat])))
+        out.extend(cut.geoms if isinstance(cut, shapely.MultiPolygon) else [cut])
     return out
 
 

@@ -17,8 +17,13 @@ Names beside ``out = <parent>/<name>`` (all in ``<parent>``):
     run restores ``.old`` to ``out`` before anything else, under the lock. A kill after the swap leaves ``.old``
     beside the new ``out``; the next run removes it.
 ``<name>/.bvlos-output``
-    The marker of a bvlos run. A folder that exists, is not empty and holds neither the marker nor only
-    ``legacy_names`` is refused rather than replaced, so ``--out .`` or ``--out ~`` never deletes anything.
+    The marker of a bvlos run: a sentence, then one JSON line with the run's ``kind`` (``route``, ``layers`` or
+    ``pareto``), its ``mission`` (pareto) and the ``files`` it wrote (folders end in ``/``). A run replaces a folder
+    only when it is missing, empty, or holds a run of the same kind (and mission), and nothing but that run's files
+    (and GDAL's ``.aux.xml`` side-cars of them); anything else is refused before any work, so ``--out .``, ``--out
+    ~`` or a file the user put into a run folder are never deleted. A marker without the JSON line (bvlos before
+    0.x) is a route run whose files are those of its ``manifest.json``; a folder that holds only ``legacy_names`` is a
+    route run too.
 
 Symlinks: every symlink in the path of ``out``, ``out`` itself included, is followed (a symlinked ``out`` keeps
 pointing at the folder that now holds the new run). Nothing inside ``out`` is followed: the new run is built in a
@@ -40,6 +45,7 @@ import contextlib
 import errno
 import fcntl
 import hashlib
+import json
 import logging
 import os
 import re
@@ -49,6 +55,7 @@ import signal
 import threading
 from collections import defaultdict
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 
@@ -70,6 +77,12 @@ _HASH_DIGITS = 10  # hex digits of the hash that keeps a cut stem distinct (40 b
 _HASH_LEVELS = (0, _HASH_DIGITS, 16, 32, 64)  # unique_stems: longer hashes while names still clash
 _MIN_STEM_BYTES = 16
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+#: Windows device names: a file named so, with any extension and in any case, is the device, not a file.
+_DEVICES = re.compile(r"(CON|PRN|AUX|NUL|COM[0-9¹²³]|LPT[0-9¹²³])(\..*)?", re.IGNORECASE)
+#: The run kinds, the command that writes each.
+KINDS = ("route", "layers", "pareto")
+_MARKER_TEXT = "This folder is one complete bvlos run (bvlos {command}); only a run of the same kind replaces it.\n"
+_SIDECAR = ".aux.xml"  # GDAL's statistics beside a raster, written by QGIS when it opens one
 _FIXES = {
     errno.EACCES: "check the folder's permissions or choose another --out",
     errno.EPERM: "check the folder's permissions or choose another --out",
@@ -81,6 +94,45 @@ _FIXES = {
 }
 
 
+@dataclass(frozen=True)
+class RunKind:
+    """What wrote an output folder: ``kind`` one of [`KINDS`][bvlos.export.outdir.KINDS], ``mission`` the
+    mission of a ``pareto`` run (None otherwise), ``suggestion`` the ``--out`` to name when the folder is refused
+    (the command's default folder; not recorded)."""
+
+    kind: str = "route"
+    mission: str | None = None
+    suggestion: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {', '.join(KINDS)}, not {self.kind!r}")
+        if (self.kind == "pareto") != (self.mission is not None):
+            raise ValueError("a pareto run, and only it, names its mission")
+
+    @property
+    def command(self) -> str:
+        """The command line that writes such a run: ``route``, ``layers``, ``pareto --mission 'M'``."""
+        return self.kind if self.mission is None else f"{self.kind} --mission {self.mission!r}"
+
+    def same(self, other: RunKind) -> bool:
+        return (self.kind, self.mission) == (other.kind, other.mission)
+
+
+def default_out(area_name: str, kind: str = "route", mission: str | None = None) -> Path:
+    """The default output folder of a command: ``build/<area>/`` (``route``), ``build/<area>-layers/`` (``layers``),
+    ``build/<area>-pareto-<mission>/`` (``pareto``), names as [`safe_file_stem`][bvlos.export.outdir.safe_file_stem]
+    makes them, so the commands of one area never replace each other's runs."""
+    area = safe_file_stem(area_name)
+    if kind == "route":
+        return Path("build") / area
+    if kind == "layers":
+        return Path("build") / f"{area}-layers"
+    if kind == "pareto" and mission is not None:
+        return Path("build") / f"{area}-pareto-{safe_file_stem(mission)}"
+    raise ValueError(f"no default folder for kind {kind!r} (mission {mission!r})")
+
+
 class SignalInterrupt(KeyboardInterrupt):
     """A `KeyboardInterrupt` raised by a signal other than SIGINT; ``signum`` is the signal's number."""
 
@@ -90,7 +142,9 @@ class SignalInterrupt(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = ()) -> Iterator[Path]:
+def staged_output(
+    out: str | os.PathLike[str], *, legacy_names: Iterable[str] = (), run: RunKind | None = None
+) -> Iterator[Path]:
     """Build a run in a fresh folder beside ``out`` and swap it in whole when the block ends without error.
 
     Parameters
@@ -102,6 +156,9 @@ def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = 
         Top-level names a run of an older bvlos (without the marker) may hold, e.g. ``{"layers", "plans",
         "routes.geojson", "towers.geojson"}``: such a folder is replaced too. Any other non-empty folder without
         [`MARKER`][bvlos.export.outdir.MARKER] is refused.
+    run
+        What this run is (default: a route run); recorded in the marker, and a folder holding a run of another kind,
+        or files that its run did not write, is refused.
 
     Yields
     ------
@@ -116,8 +173,8 @@ def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = 
     InputError
         Before anything is written, in one line naming the path, the problem and the fix: ``out`` is an existing
         file, lies under a file, is the root, the current folder or a mount point, its name is too long, its
-        parent cannot be created or written, another bvlos run holds the lock (with that run's pid), or it is a
-        folder that is not a bvlos run. After the block: an OSError of a write into the staging folder (disk
+        parent cannot be created or written, another bvlos run holds the lock (with that run's pid), it is a
+        folder that is not a bvlos run, holds a run of another kind, or files that its run did not write. After the block: an OSError of a write into the staging folder (disk
         full...) or of the swap.
 
     Notes
@@ -127,16 +184,18 @@ def staged_output(out: str | os.PathLike[str], *, legacy_names: Iterable[str] = 
     remove the lock file. The files are not fsync'ed: the guarantee covers a killed process, not a power cut.
     """
     shown = os.fspath(out)
+    run = run if run is not None else RunKind()
     target = _check_path(shown)
     parent, name = target.parent, target.name
     lock_path = parent / f".{name}.lock"
     fd = _acquire_lock(lock_path, shown)
     try:
         _recover(target, shown)
-        _check_replaceable(target, shown, frozenset(legacy_names))
-        new = _make_staging(parent, name, shown)
+        _check_replaceable(target, shown, frozenset(legacy_names), run)
+        new = _make_staging(parent, name, shown, run)
         try:
             yield new
+            _write_marker(new, run)
             fault_point("before_swap")
             _swap(new, target, shown)
         except BaseException as exc:
@@ -170,8 +229,10 @@ def terminate_as_interrupt() -> Iterator[None]:
 def safe_file_stem(name: str, max_bytes: int = 100) -> str:
     """A file-name-safe form of a mission name, at most ``max_bytes`` bytes, at any length of the name.
 
-    Every character outside ``[A-Za-z0-9._-]`` becomes ``_`` (one each), leading dots are dropped, an empty result
-    is ``mission``. When that is longer than ``max_bytes`` it is cut and ``-`` and the first 10 hex digits of the
+    Every character outside ``[A-Za-z0-9._-]`` becomes ``_`` (one each), leading and trailing dots are dropped, an
+    empty result is ``mission``, and a Windows device name (``CON``, ``PRN``, ``AUX``, ``NUL``, ``COM0``-``COM9``,
+    ``LPT0``-``LPT9``, in any case, with any extension: ``nul.txt``) gets a ``_`` after its first part (``CON_``,
+    ``nul_.txt``), so the files open on Windows too. When that is longer than ``max_bytes`` it is cut and ``-`` and the first 10 hex digits of the
     SHA-256 of the full name (UTF-8) are appended, so two long names that share a prefix stay distinct. The result is
     ASCII (bytes = characters) and depends on the name only.
 
@@ -226,11 +287,16 @@ def unique_stems(names: Iterable[str], max_bytes: int = 100) -> dict[str, str]:
 # --- the path ---------------------------------------------------------------------------------------------------
 
 
-def check_output_folder(out: str | os.PathLike[str]) -> None:
+def check_output_folder(
+    out: str | os.PathLike[str], *, run: RunKind | None = None, legacy_names: Iterable[str] = ()
+) -> None:
     """Refuse now an output folder that [`staged_output`][bvlos.export.outdir.staged_output] would refuse after the work
-    (a file, under a file,
-    the current folder, the root, a mount point, a name too long): InputError naming it. Creates nothing."""
-    _check_path(os.fspath(out), create=False)
+    (a file, under a file, the current folder, the root, a mount point, a name too long, a folder that holds no bvlos
+    run, a run of another kind than ``run`` or files its run did not write): InputError naming it. Creates
+    nothing."""
+    shown = os.fspath(out)
+    target = _check_path(shown, create=False)
+    _check_replaceable(target, shown, frozenset(legacy_names), run if run is not None else RunKind())
 
 
 def _check_path(shown: str, create: bool = True) -> Path:
@@ -293,21 +359,109 @@ def _name_max(folder: Path) -> int:
         return 255
 
 
-def _check_replaceable(target: Path, shown: str, legacy_names: frozenset[str]) -> None:
-    """Refuse to replace a non-empty folder that is not a bvlos run."""
+def _check_replaceable(target: Path, shown: str, legacy_names: frozenset[str], run: RunKind) -> None:
+    """Refuse to replace a non-empty folder that is not a bvlos run of ``run``'s kind, or holds files it did not
+    write."""
     try:
         names = set(os.listdir(target))
     except FileNotFoundError:
         return
     except OSError as exc:
         raise _input_error(shown, exc, f"read the folder {target}") from exc
-    if not names or MARKER in names or names <= legacy_names:
+    if not names:
         return
-    listed = ", ".join(sorted(names)[:3]) + (", ..." if len(names) > 3 else "")
-    raise InputError(
-        f"--out {shown}: the folder holds files that are not a bvlos run ({listed}) and bvlos replaces its output "
-        "folder whole; choose a new or empty folder for --out, or remove this one"
-    )
+    if MARKER not in names and not names <= legacy_names:
+        raise InputError(
+            f"--out {shown}: the folder holds files that are not a bvlos run ({_listed(names)}) and bvlos replaces "
+            f"its output folder whole; {_fix(shown, run)}"
+        )
+    held, files = _read_marker(target) if MARKER in names else (RunKind(), None)
+    if not held.same(run):
+        raise InputError(
+            f"--out {shown}: holds a run of 'bvlos {held.command}', which 'bvlos {run.command}' does not replace; "
+            f"{_fix(shown, run)}"
+        )
+    if files is not None:
+        foreign = _foreign(target, files)
+        if foreign:
+            raise InputError(
+                f"--out {shown}: holds files the bvlos run there did not write ({_listed(foreign)}) and bvlos replaces "
+                "its output folder whole; move them out of it, or choose another --out"
+            )
+
+
+def _listed(names: Iterable[str]) -> str:
+    ordered = sorted(names)
+    return ", ".join(ordered[:3]) + (", ..." if len(ordered) > 3 else "")
+
+
+def _fix(shown: str, run: RunKind) -> str:
+    """The way out of a refused folder: the command's default folder when it is another one."""
+    if run.suggestion is not None and os.path.realpath(run.suggestion) != os.path.realpath(shown):
+        return f"use --out {run.suggestion} (the default of 'bvlos {run.kind}'), or another new or empty folder"
+    return "choose a new or empty folder for --out, or remove this one"
+
+
+def _read_marker(target: Path) -> tuple[RunKind, frozenset[str] | None]:
+    """The run a marker records and the files it wrote; a marker of an older bvlos: a route run and the files of its
+    ``manifest.json`` (None: unknown, when it has none)."""
+    try:
+        lines = (target / MARKER).read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        lines = []
+    for line in lines:
+        if line.startswith("{"):
+            try:
+                record = json.loads(line)
+                files = record["files"]
+                held = RunKind(str(record["kind"]), record.get("mission"))
+            except (ValueError, KeyError, TypeError):
+                break
+            if isinstance(files, list) and all(isinstance(f, str) for f in files):
+                return held, frozenset(files) | {MARKER}
+            break
+    return RunKind(), _legacy_files(target)
+
+
+def _legacy_files(target: Path) -> frozenset[str] | None:
+    """The files a run of an older bvlos wrote, from its ``manifest.json`` (with their folders); None without one."""
+    try:
+        outputs = json.loads((target / "manifest.json").read_text(encoding="utf-8"))["outputs"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not isinstance(outputs, dict):
+        return None
+    files = {MARKER, "manifest.json"}
+    for rel in outputs:
+        parts = str(rel).split("/")
+        files.add(str(rel))
+        files.update("/".join(parts[:i]) + "/" for i in range(1, len(parts)))
+    return frozenset(files)
+
+
+def _tree(folder: Path) -> list[str]:
+    """Every entry under ``folder`` (relative POSIX paths, folders ending in ``/``); symlinks are not followed."""
+    entries = []
+    for root, dirs, files in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        for d in list(dirs):
+            path = Path(root) / d
+            if path.is_symlink():  # a symlink to a folder is an entry, not a folder to walk into
+                dirs.remove(d)
+                files.append(d)
+            else:
+                entries.append((rel / d).as_posix() + "/")
+        entries.extend((rel / f).as_posix() for f in files)
+    return sorted(entries)
+
+
+def _foreign(target: Path, files: frozenset[str]) -> list[str]:
+    """The entries of ``target`` that are not among ``files`` nor a GDAL side-car of one of them."""
+    return [
+        e
+        for e in _tree(target)
+        if e not in files and not (e.endswith(_SIDECAR) and e[: -len(_SIDECAR)] in files)
+    ]
 
 
 def _inside(filename: object, folder: Path) -> bool:
@@ -384,7 +538,7 @@ def _release_lock(fd: int, lock_path: Path) -> None:
 # --- staging, recovery and the swap ---------------------------------------------------------------------------------
 
 
-def _make_staging(parent: Path, name: str, shown: str) -> Path:
+def _make_staging(parent: Path, name: str, shown: str, run: RunKind) -> Path:
     """A fresh, empty ``.<name>.new-XXXXXXXX`` in ``parent``, with the marker; mode 0o777 less the umask."""
     for _ in range(100):
         path = parent / f".{name}.new-{secrets.token_hex(_NEW_DIGITS // 2)}"
@@ -395,12 +549,19 @@ def _make_staging(parent: Path, name: str, shown: str) -> Path:
         except OSError as exc:
             raise _input_error(shown, exc, "create the staging folder beside it") from exc
         try:
-            (path / MARKER).write_text("This folder is one complete bvlos run; each run replaces it whole.\n")
+            (path / MARKER).write_text(_MARKER_TEXT.format(command=run.command), encoding="utf-8")
         except BaseException:
             shutil.rmtree(path, ignore_errors=True)
             raise
         return path
     raise InputError(f"--out {shown}: cannot find a free staging folder name in {parent}; remove its .new-* folders")
+
+
+def _write_marker(new: Path, run: RunKind) -> None:
+    """The marker of the finished run in ``new``: the sentence and the JSON line of its kind, mission and files."""
+    record = {"kind": run.kind, "mission": run.mission, "files": [e for e in _tree(new) if e != MARKER]}
+    text = _MARKER_TEXT.format(command=run.command) + json.dumps(record, ensure_ascii=True) + "\n"
+    (new / MARKER).write_text(text, encoding="utf-8")
 
 
 def _recover(target: Path, shown: str) -> None:
@@ -501,13 +662,21 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def _plain_stem(name: str) -> str:
-    return _UNSAFE.sub("_", name).lstrip(".") or "mission"
+    """``[A-Za-z0-9._-]`` only, no leading or trailing dot, never a Windows device name (``CON`` -> ``CON_``)."""
+    stem = _UNSAFE.sub("_", name).strip(".") or "mission"
+    return _portable(stem)
+
+
+def _portable(stem: str) -> str:
+    """``stem`` with ``_`` after a Windows device name (``CON``, ``nul.txt``, ``COM1``): such a file is a device there."""
+    base, dot, rest = stem.partition(".")
+    return f"{base}_{dot}{rest}" if _DEVICES.fullmatch(stem) else stem
 
 
 def _hashed_stem(name: str, max_bytes: int, digits: int) -> str:
     digits = min(digits, max_bytes - 2)
     digest = hashlib.sha256(name.encode("utf-8", "surrogatepass")).hexdigest()[:digits]
-    return f"{_plain_stem(name)[: max_bytes - digits - 1]}-{digest}"
+    return f"{_plain_stem(name)[: max_bytes - digits - 1].rstrip('.')}-{digest}"
 
 
 def _stem_at(name: str, max_bytes: int, level: int) -> str:

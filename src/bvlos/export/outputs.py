@@ -21,7 +21,9 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     summary.csv *           one row per mission
     *.qml, project.qgs      QGIS styles next to each layer, and a project that opens them all
     manifest.json           version, area file, inputs, settings, grid, sizes, outputs' hashes, run timings
-    .bvlos-output           the marker of a bvlos run (a folder without it is never replaced)
+    pareto_<mission>.geojson  the Pareto front (``bvlos pareto`` only)
+    .bvlos-output           the marker of a bvlos run: its kind and files (a folder without it, with a run of
+                            another kind, or with files the run did not write is never replaced)
 
 The run is built beside ``out_dir`` and swapped in whole ([`bvlos.export.outdir`][bvlos.export.outdir]). The GeoTIFFs
 are written in a second thread while the vectors, plans and maps are made (GDAL compresses them without holding
@@ -47,7 +49,16 @@ from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
 from bvlos.export.manifest import build_manifest, output_records
-from bvlos.export.outdir import MARKER, fault_point, staged_output, terminate_as_interrupt, unique_stems
+from bvlos.export.outdir import (
+    MARKER,
+    RunKind,
+    check_output_folder,
+    default_out,
+    fault_point,
+    staged_output,
+    terminate_as_interrupt,
+    unique_stems,
+)
 from bvlos.export.qgis import write_qgis
 from bvlos.export.styles import default_level
 from bvlos.export.summary import summary_rows, write_summary_csv
@@ -90,6 +101,20 @@ TERRAIN_BANDS = (
     "highest ground: the highest terrain under the cell, metres AMSL (EGM96); the levels stand on it",
     "lowest ground: the lowest terrain under the cell, metres AMSL (EGM96)",
 )
+
+
+def prepare_out(
+    out: str | Path | None, area_name: str, kind: str, mission: str | None = None
+) -> tuple[Path, RunKind]:
+    """A command's output folder (``out``, or its [`default_out`][bvlos.export.outdir.default_out] when None) and the
+    [`RunKind`][bvlos.export.outdir.RunKind] to pass to [`write_outputs`][bvlos.export.outputs.write_outputs], checked
+    before any work: InputError when the folder would be refused after it (another kind of run in it, files that
+    are not its run's...)."""
+    default = default_out(area_name, kind, mission)
+    folder = Path(out) if out is not None else default
+    run = RunKind(kind, mission, suggestion=str(default))
+    check_output_folder(folder, run=run, legacy_names=LEGACY_NAMES)
+    return folder, run
 
 
 def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
@@ -214,6 +239,8 @@ def write_outputs(
     out_dir: str | Path,
     *,
     progress: Callable[[str, int, int], None] | None = None,
+    run: RunKind | None = None,
+    extra: Callable[[Path], object] | None = None,
 ) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
 
@@ -234,14 +261,24 @@ def write_outputs(
         the output folder.
     progress
         called as ``progress("write", done, total)`` after each group of files, or None.
+    run
+        what the run is ([`RunKind`][bvlos.export.outdir.RunKind]); default a ``route`` run for an
+        [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan], a ``layers`` run for an
+        [`AreaLayers`][bvlos.workflow.area_plan.AreaLayers]. A folder that holds a run of another kind is refused.
+    extra
+        called with the staging folder after the other files and before the manifest, to write more files into the
+        run (``bvlos pareto``'s front), or None.
 
     Raises
     ------
     InputError
-        ``out_dir`` is a file, lies under a file, cannot be written, or another run holds it.
+        ``out_dir`` is a file, lies under a file, cannot be written, another run holds it, or it holds a run of
+        another kind or files its run did not write.
     """
     out = Path(out_dir)
     part, planning = plan.area_layers, plan.planning
+    if run is None:
+        run = RunKind("route" if planning is not None else "layers")
     grid, area = part.grid, part.area
     results = list(planning.results) if planning is not None else []
     timings: dict[str, float] = dict(plan.timings)
@@ -251,7 +288,7 @@ def write_outputs(
     flight = area.flight
     with (
         terminate_as_interrupt(),
-        staged_output(out, legacy_names=LEGACY_NAMES) as tmp,
+        staged_output(out, legacy_names=LEGACY_NAMES, run=run) as tmp,
         ThreadPoolExecutor(max_workers=1, thread_name_prefix="bvlos-layers") as layer_thread,
     ):  # the executor is left (its thread joined) before the staging folder is swapped in or removed
         layers_written = layer_thread.submit(_timed, write_layers, tmp / "layers", part)
@@ -301,6 +338,8 @@ def write_outputs(
                 tmp, grid, mission_names=[m.name for m in area.missions], title=area.name,
                 default_level=shown if top is None else max(1, min(shown, top)),
             )  # fmt: skip
+        if extra is not None:
+            extra(tmp)
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(

@@ -42,9 +42,15 @@ def pareto_geojson(plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> di
     }
 
 
+def pareto_file_name(mission: str) -> str:
+    """``pareto_<mission>.geojson``, the mission's name as [`safe_file_stem`][bvlos.export.outdir.safe_file_stem]
+    makes it."""
+    return f"pareto_{safe_file_stem(mission)}.geojson"
+
+
 def write_pareto(out_dir: Path, plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> Path:
     """Write ``pareto_<mission>.geojson`` into ``out_dir`` (atomically: a temporary file renamed); its path."""
-    path = Path(out_dir) / f"pareto_{safe_file_stem(mission)}.geojson"
+    path = Path(out_dir) / pareto_file_name(mission)
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(pareto_geojson(plan, mission, front), indent=1, allow_nan=False) + "\n", "utf-8")
     os.replace(tmp, path)

@@ -20,6 +20,7 @@ from bvlos.config.parameters import DroneProfile
 from bvlos.export.geojson import straight_line_m
 from bvlos.grid import Grid
 from bvlos.plan.results import MissionResult
+from bvlos.workflow.outcomes import spreadsheet_text
 
 COLUMNS = (
     "mission", "status", "flown_dependability", "log10_flown_dependability", "ground_safeness", "link_reliability",
@@ -76,13 +77,21 @@ def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfi
 
 def summary_csv(rows: Sequence[dict[str, Any]]) -> str:
     """The rows as CSV text (header [`COLUMNS`][bvlos.export.summary.COLUMNS], ``\\n`` line ends, floats as Python
-    writes them)."""
+    writes them; a text that a spreadsheet would run as a formula, ``=...``, with a leading ``'``:
+    [`spreadsheet_text`][bvlos.workflow.outcomes.spreadsheet_text])."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: ("" if row.get(k) is None else row[k]) for k in COLUMNS})
+        writer.writerow({k: _cell(row.get(k)) for k in COLUMNS})
     return buf.getvalue()
+
+
+def _cell(value: Any) -> Any:
+    """None as an empty cell, a text made safe for spreadsheets, a number as it is."""
+    if value is None:
+        return ""
+    return spreadsheet_text(value) if isinstance(value, str) else value
 
 
 def write_summary_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:

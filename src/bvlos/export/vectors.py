@@ -7,7 +7,8 @@
   with a new serving tower starts);
 - ``zones.geojson``: the no-fly zones as the no-fly layer used them: the blocking ones that reach the
   box, after the ``[no_fly]`` rules, grown by ``[flight] zone_buffer_m``, with their vertical limits
-  and the levels they block;
+  and the levels they block; a zone across the antimeridian is a MultiPolygon cut at ±180
+  ([`split_antimeridian`][bvlos.geometry.split_antimeridian]);
 - ``obstacles.geojson``: the obstacle footprints with their heights (as rasterised, before the
   horizontal clearance), written when there are at most
   [`MAX_OBSTACLE_FEATURES`][bvlos.export.vectors.MAX_OBSTACLE_FEATURES].
@@ -43,6 +44,7 @@ from bvlos.export.geojson import (
     line_positions,
     on_terrain,
 )
+from bvlos.geometry import split_antimeridian
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import blocking_zones, levels_blocked, levels_over_terrain, references
 from bvlos.ingest.terrain import Terrain
@@ -274,7 +276,7 @@ def zones_geojson(
         lower = used[LOWER].to_numpy(dtype=float) if LOWER in used else np.full(len(used), np.nan)
         upper = used[UPPER].to_numpy(dtype=float) if UPPER in used else np.full(len(used), np.nan)
         lower_ref, upper_ref = references(used, LOWER_REF), references(used, UPPER_REF)
-        wgs_series = used.geometry.to_crs(WGS84)
+        wgs_series = used.geometry.to_crs(WGS84).apply(split_antimeridian)  # cut at ±180 (RFC 7946 §3.1.9)
         wgs = _geometries(wgs_series.to_numpy())
         geoid = np.zeros(len(used))
         if len(used) and ((lower_ref == "WGS84") | (upper_ref == "WGS84")).any():

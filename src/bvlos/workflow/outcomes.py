@@ -7,7 +7,8 @@ the one-line reason of its failure: [`failure_reason`][bvlos.workflow.outcomes.f
 area that failed), [`SUMMARY_COLUMNS`][bvlos.workflow.outcomes.SUMMARY_COLUMNS], every value text. A mission is ``ok``,
 ``no_route`` or ``rejected`` (a mission status of a later verification stage); an area is its worst mission's status
 ([`STATUSES`][bvlos.workflow.outcomes.STATUSES]), or ``error``. Identical runs write identical summaries but for the
-[`TIMING_COLUMNS`][bvlos.workflow.outcomes.TIMING_COLUMNS].
+[`TIMING_COLUMNS`][bvlos.workflow.outcomes.TIMING_COLUMNS]. A text cell a spreadsheet would take for a formula
+gets a leading ``'`` ([`spreadsheet_text`][bvlos.workflow.outcomes.spreadsheet_text]).
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ SUMMARY_COLUMNS = (
     "weighted_cost", "cells", "handovers", "reused", "seconds",
 )  # fmt: skip
 TIMING_COLUMNS = ("seconds",)
+#: The columns of batch_summary.csv that hold text (names, paths, reasons); the others hold numbers or nothing.
+TEXT_COLUMNS = ("area", "area_file", "mission", "status", "reason", "reused")
+#: The first characters that make a spreadsheet read a cell as a formula (OWASP, CSV injection).
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 #: Outcomes from best to worst; an area's status is its worst mission's.
 STATUSES = ("ok", "no_route", "rejected", "error")
 
@@ -147,6 +152,14 @@ def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
 
 
 # ------------------------------------------------------------------------------ the summary
+def spreadsheet_text(text: str) -> str:
+    """A text cell as a spreadsheet shows it, never runs it: ``'`` before a text that starts with ``=``, ``+``, ``-``,
+    ``@``, a tab or a carriage return ([`FORMULA_STARTS`][bvlos.workflow.outcomes.FORMULA_STARTS]; OWASP's advice on
+    CSV injection); other texts unchanged. Only for text: numbers are written as they are (``-1.5`` stays a number).
+    """
+    return "'" + text if text.startswith(FORMULA_STARTS) else text
+
+
 def _number(value: float | int | None) -> str:
     return "" if value is None else repr(value)
 
@@ -170,13 +183,17 @@ def summary_rows(areas: Sequence[AreaOutcome]) -> list[dict[str, str]]:
     return [{c: row.get(c, "") for c in SUMMARY_COLUMNS} for row in rows]
 
 
+def _csv_row(row: dict[str, str]) -> dict[str, str]:
+    return {c: spreadsheet_text(v) if c in TEXT_COLUMNS else v for c, v in row.items()}
+
+
 def write_summary(areas: Sequence[AreaOutcome], path: Path) -> None:
     """``batch_summary.csv``: [`SUMMARY_COLUMNS`][bvlos.workflow.outcomes.SUMMARY_COLUMNS], one row per mission; written
     whole, then renamed into place."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
     writer.writeheader()
-    writer.writerows(summary_rows(areas))
+    writer.writerows(_csv_row(row) for row in summary_rows(areas))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(buf.getvalue(), encoding="utf-8")
