@@ -129,7 +129,7 @@ def test_cli_pareto_writes_the_front(tmp_path: Path, capsys, monkeypatch) -> Non
     area = write_small_area(tmp_path / "src", [OK_MISSION], extra="[risk]\nmax_fatality_rate_per_hour = false\n")
     monkeypatch.chdir(tmp_path)
     assert main(["-q", "pareto", str(area), "--mission", OK_MISSION[0]]) == 0
-    path = tmp_path / "build" / "small" / "pareto_along-row-3.geojson"
+    path = tmp_path / "build" / "small-pareto-along-row-3" / "pareto_along-row-3.geojson"
     data = json.loads(path.read_text())
     assert data["type"] == "FeatureCollection" and data["mission"] == OK_MISSION[0]
     assert [f["name"] for f in data["factors"]] == ["expected_fatalities", "link_reliability", "handovers", "length_m"]
@@ -139,7 +139,7 @@ def test_cli_pareto_writes_the_front(tmp_path: Path, capsys, monkeypatch) -> Non
     weights = {"ground_safeness", "link_reliability", "handover", "distance_per_km", "climb_per_100m"}
     assert set(props[0]["weights"][0]) == weights
     assert_non_dominated(props)
-    assert (tmp_path / "build" / "small" / "routes.geojson").exists()  # the folder stays one bvlos run
+    assert (path.parent / "routes.geojson").exists()  # the folder stays one bvlos run
 
 
 def test_cli_pareto_unknown_mission_exit_2(tmp_path: Path, capsys) -> None:
