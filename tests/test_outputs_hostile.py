@@ -5,6 +5,8 @@ lon 180 (UTM 60S)."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 from pathlib import Path
@@ -20,8 +22,15 @@ import bvlos
 import bvlos.cli
 from bvlos.cli import main
 from bvlos.errors import InputError
-from bvlos.export.outdir import MARKER, RunKind, check_output_folder, default_out, safe_file_stem, staged_output
-from bvlos.export.outdir import unique_stems
+from bvlos.export.outdir import (
+    MARKER,
+    RunKind,
+    check_output_folder,
+    default_out,
+    safe_file_stem,
+    staged_output,
+    unique_stems,
+)
 from bvlos.export.summary import summary_csv
 from bvlos.geometry import crosses_antimeridian, split_antimeridian
 from bvlos.io.area import read_area
@@ -66,7 +75,11 @@ def write_fiji_area(folder: Path) -> Path:
     (folder / "towers.csv").write_text("\n".join(rows) + "\n")
     w, s, e, n = ZONE
     ring = [[w, s], [e, s], [e, n], [w, n], [w, s]]
-    zone = {"type": "Feature", "properties": {"name": "dateline"}, "geometry": {"type": "Polygon", "coordinates": [ring]}}
+    zone = {
+        "type": "Feature",
+        "properties": {"name": "dateline"},
+        "geometry": {"type": "Polygon", "coordinates": [ring]},
+    }
     (folder / "nofly.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [zone]}))
     with rasterio.open(
         folder / "population.tif", "w", driver="GTiff", width=8, height=8, count=1, dtype="float32", crs=FIJI_CRS,
@@ -215,10 +228,10 @@ def test_summary_csv_escapes_formulas_in_names(hostile_run: Path) -> None:
 def test_only_text_cells_are_escaped() -> None:
     text = summary_csv([{"mission": "-1", "status": "ok", "climb_m": -1.5, "log10_dependability": -4.2,
                          "reason": "\tx"}, {"mission": "\rCR", "status": "no_route", "reason": "=1+1"}])  # fmt: skip
-    rows = [line.split(",") for line in text.splitlines()[1:]]
-    assert rows[0][0] == "'-1" and rows[0][13] == "-1.5" and rows[0][10] == "-4.2" and rows[0][-1] == "'\tx"
-    assert text.splitlines()[2].startswith('"\'\r') or "'\rCR" in text
-    assert rows[-1][-1] == "'=1+1"
+    rows = list(csv.DictReader(io.StringIO(text, newline="")))
+    assert rows[0]["mission"] == "'-1" and rows[0]["climb_m"] == "-1.5" and rows[0]["reason"] == "'\tx"
+    assert rows[0]["log10_dependability"] == "-4.2"  # a negative number stays a number
+    assert rows[1]["mission"] == "'\rCR" and rows[1]["reason"] == "'=1+1"
     assert [spreadsheet_text(t) for t in ("=a", "+a", "-a", "@a", "\ta", "\ra", "a=b", "", "'x")] == [
         "'=a", "'+a", "'-a", "'@a", "'\ta", "'\ra", "a=b", "", "'x"
     ]  # fmt: skip
@@ -271,7 +284,9 @@ def test_a_newline_after_the_area_name_is_refused(tmp_path: Path) -> None:
     area.write_text(area.read_text().replace('name = "small"', 'name = "small\\n"'))
     with pytest.raises(InputError) as info:
         read_area(area)
-    assert str(info.value) == f"{area}: key 'name': 'small\\n' holds the control character U+000A (LINE FEED); remove it"
+    assert (
+        str(info.value) == f"{area}: key 'name': 'small\\n' holds the control character U+000A (LINE FEED); remove it"
+    )
 
 
 # ------------------------------------------------------------------------------ commands replace only their own runs
@@ -286,8 +301,9 @@ def run_folder(path: Path, run: RunKind) -> None:
 def test_the_marker_records_the_kind_and_the_files(tmp_path: Path) -> None:
     run_folder(tmp_path / "out", RunKind("pareto", "m 1"))
     first, record = (tmp_path / "out" / MARKER).read_text().splitlines()
-    assert first == "This folder is one complete bvlos run (bvlos pareto --mission 'm 1'); only a run of the same kind "\
-        "replaces it."  # fmt: skip
+    assert first == (
+        "This folder is one complete bvlos run (bvlos pareto --mission 'm 1'); only a run of the same kind replaces it."
+    )
     assert json.loads(record) == {"kind": "pareto", "mission": "m 1", "files": ["plans/", "plans/a.plan",
                                                                                 "routes.geojson"]}  # fmt: skip
 
@@ -330,8 +346,8 @@ def test_a_file_put_into_a_run_is_never_deleted(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         check_output_folder(out)
     assert str(info.value) == (
-        f"--out {out}: holds files the bvlos run there did not write (plans/my notes.txt) and bvlos replaces its output "
-        "folder whole; move them out of it, or choose another --out"
+        f"--out {out}: holds files the bvlos run there did not write (plans/my notes.txt) and bvlos replaces its "
+        "output folder whole; move them out of it, or choose another --out"
     )
     (out / "plans" / "my notes.txt").unlink()
     (out / "mine").mkdir()  # an empty folder of the user's too

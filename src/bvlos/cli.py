@@ -10,7 +10,8 @@ has a route, 1 when some have none (outputs still written), 2 on bad input (one 
 [--cache DIR]``: every area into ``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are
 not, 2 on a bad command line. On Dask, the dashboard's link first, then one log line per finished task and area.
 ``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
-``bvlos pareto AREA_FILE --mission NAME [--out DIR]``: the route outputs, plus ``pareto_<mission>.geojson``, the
+``bvlos pareto AREA_FILE --mission NAME [--out DIR]`` (default ``build/<name>-pareto-<mission>/``): the route
+outputs, plus ``pareto_<mission>.geojson``, the
 non-dominated routes of the mission over (expected fatalities, link reliability, handovers, length) found by
 sweeping the objective weights. Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
 
@@ -20,8 +21,11 @@ violation on stdout, 2 on a bad area or file.
 ``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area file and its
 tower sources only; 0, or 2 on a bad area.
 
-``bvlos [-v|-q] layers AREA_FILE [--out DIR]``: the layers only (no graph, no routes): rasters, towers, zones,
-obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
+``bvlos [-v|-q] layers AREA_FILE [--out DIR]`` (default ``build/<name>-layers/``): the layers only (no graph, no
+routes): rasters, towers, zones, obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
+
+A command replaces only an output folder that holds a run of its own kind and nothing else
+([`bvlos.export.outdir`][bvlos.export.outdir]); it refuses any other before the work.
 
 On a terminal, the stages of a run show as progress bars on stderr (rich); nothing when stderr is not a
 terminal or with ``-q``. The library only calls the ``progress`` hook the CLI passes in.
@@ -250,9 +254,7 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--mission", "mission", required=True, help="Name of the mission of AREA_FILE.")
-@click.option(
-    "--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-pareto-<mission>/)."
-)
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-pareto-<mission>/).")
 @verbosity_options
 @click.pass_context
 def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) -> int:

@@ -378,7 +378,7 @@ def route_fence(
 def _to_wgs84(polygons: Sequence[shapely.Polygon], grid: Grid) -> list[shapely.Polygon]:
     """The fence polygons in WGS 84; one across the antimeridian as its parts cut at ±180, each a fence polygon of its
     own (a ground station reads a polygon's longitudes as plane coordinates)."""
-    out = []
+    out: list[shapely.Polygon] = []
     for p in polygons:
         xy = np.asarray(p.exterior.coords)
         lon, lat = grid.to_lonlat(xy[:, 0], xy[:, 1])

@@ -174,8 +174,8 @@ def staged_output(
         Before anything is written, in one line naming the path, the problem and the fix: ``out`` is an existing
         file, lies under a file, is the root, the current folder or a mount point, its name is too long, its
         parent cannot be created or written, another bvlos run holds the lock (with that run's pid), it is a
-        folder that is not a bvlos run, holds a run of another kind, or files that its run did not write. After the block: an OSError of a write into the staging folder (disk
-        full...) or of the swap.
+        folder that is not a bvlos run, holds a run of another kind, or files that its run did not write. After the
+        block: an OSError of a write into the staging folder (disk full...) or of the swap.
 
     Notes
     -----
@@ -232,9 +232,9 @@ def safe_file_stem(name: str, max_bytes: int = 100) -> str:
     Every character outside ``[A-Za-z0-9._-]`` becomes ``_`` (one each), leading and trailing dots are dropped, an
     empty result is ``mission``, and a Windows device name (``CON``, ``PRN``, ``AUX``, ``NUL``, ``COM0``-``COM9``,
     ``LPT0``-``LPT9``, in any case, with any extension: ``nul.txt``) gets a ``_`` after its first part (``CON_``,
-    ``nul_.txt``), so the files open on Windows too. When that is longer than ``max_bytes`` it is cut and ``-`` and the first 10 hex digits of the
-    SHA-256 of the full name (UTF-8) are appended, so two long names that share a prefix stay distinct. The result is
-    ASCII (bytes = characters) and depends on the name only.
+    ``nul_.txt``), so the files open on Windows too. When that is longer than ``max_bytes`` it is cut and ``-`` and
+    the first 10 hex digits of the SHA-256 of the full name (UTF-8) are appended, so two long names that share a
+    prefix stay distinct. The result is ASCII (bytes = characters) and depends on the name only.
 
     Parameters
     ----------
@@ -457,11 +457,7 @@ def _tree(folder: Path) -> list[str]:
 
 def _foreign(target: Path, files: frozenset[str]) -> list[str]:
     """The entries of ``target`` that are not among ``files`` nor a GDAL side-car of one of them."""
-    return [
-        e
-        for e in _tree(target)
-        if e not in files and not (e.endswith(_SIDECAR) and e[: -len(_SIDECAR)] in files)
-    ]
+    return [e for e in _tree(target) if e not in files and not (e.endswith(_SIDECAR) and e[: -len(_SIDECAR)] in files)]
 
 
 def _inside(filename: object, folder: Path) -> bool:
@@ -668,7 +664,7 @@ def _plain_stem(name: str) -> str:
 
 
 def _portable(stem: str) -> str:
-    """``stem`` with ``_`` after a Windows device name (``CON``, ``nul.txt``, ``COM1``): such a file is a device there."""
+    """``stem`` with ``_`` after a Windows device name (``CON``, ``nul.txt``, ``COM1``): such a file is a device."""
     base, dot, rest = stem.partition(".")
     return f"{base}_{dot}{rest}" if _DEVICES.fullmatch(stem) else stem
 

@@ -103,9 +103,7 @@ TERRAIN_BANDS = (
 )
 
 
-def prepare_out(
-    out: str | Path | None, area_name: str, kind: str, mission: str | None = None
-) -> tuple[Path, RunKind]:
+def prepare_out(out: str | Path | None, area_name: str, kind: str, mission: str | None = None) -> tuple[Path, RunKind]:
     """A command's output folder (``out``, or its [`default_out`][bvlos.export.outdir.default_out] when None) and the
     [`RunKind`][bvlos.export.outdir.RunKind] to pass to [`write_outputs`][bvlos.export.outputs.write_outputs], checked
     before any work: InputError when the folder would be refused after it (another kind of run in it, files that
