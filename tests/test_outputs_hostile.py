@@ -231,9 +231,10 @@ def test_only_text_cells_are_escaped() -> None:
     rows = list(csv.DictReader(io.StringIO(text, newline="")))
     assert rows[0]["mission"] == "'-1" and rows[0]["climb_m"] == "-1.5" and rows[0]["reason"] == "'\tx"
     assert rows[0]["log10_dependability"] == "-4.2"  # a negative number stays a number
-    assert rows[1]["mission"] == "'\rCR" and rows[1]["reason"] == "'=1+1"
-    assert [spreadsheet_text(t) for t in ("=a", "+a", "-a", "@a", "\ta", "\ra", "a=b", "", "'x")] == [
-        "'=a", "'+a", "'-a", "'@a", "'\ta", "'\ra", "a=b", "", "'x"
+    assert rows[1]["mission"] == "'\nCR" and rows[1]["reason"] == "'=1+1"  # a carriage return: a quoted line feed
+    assert len(rows) == 2
+    assert [spreadsheet_text(t) for t in ("=a", "+a", "-a", "@a", "\ta", "\ra", "a=b", "", "'x", "a\r\nb")] == [
+        "'=a", "'+a", "'-a", "'@a", "'\ta", "'\na", "a=b", "", "'x", "a\nb"
     ]  # fmt: skip
 
 

@@ -155,9 +155,12 @@ def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
 def spreadsheet_text(text: str) -> str:
     """A text cell as a spreadsheet shows it, never runs it: ``'`` before a text that starts with ``=``, ``+``, ``-``,
     ``@``, a tab or a carriage return ([`FORMULA_STARTS`][bvlos.workflow.outcomes.FORMULA_STARTS]; OWASP's advice on
-    CSV injection); other texts unchanged. Only for text: numbers are written as they are (``-1.5`` stays a number).
+    CSV injection), and every carriage return a line feed (which the csv module quotes; a bare ``\\r`` it writes
+    unquoted, and readers end the row there); other texts unchanged. Only for text: numbers are written as they are
+    (``-1.5`` stays a number).
     """
-    return "'" + text if text.startswith(FORMULA_STARTS) else text
+    text = "'" + text if text.startswith(FORMULA_STARTS) else text
+    return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
 def _number(value: float | int | None) -> str:
