@@ -10,7 +10,8 @@ has a route, 1 when some have none (outputs still written), 2 on bad input (one 
 [--cache DIR]``: every area into ``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are
 not, 2 on a bad command line. On Dask, the dashboard's link first, then one log line per finished task and area.
 ``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
-``bvlos pareto AREA_FILE --mission NAME [--out DIR]``: the route outputs, plus ``pareto_<mission>.geojson``, the
+``bvlos pareto AREA_FILE --mission NAME [--out DIR]`` (default ``build/<name>-pareto-<mission>/``): the route
+outputs, plus ``pareto_<mission>.geojson``, the
 non-dominated routes of the mission over (expected fatalities, link reliability, handovers, length) found by
 sweeping the objective weights. Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
 
@@ -20,8 +21,11 @@ violation on stdout, 2 on a bad area or file.
 ``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area file and its
 tower sources only; 0, or 2 on a bad area.
 
-``bvlos [-v|-q] layers AREA_FILE [--out DIR]``: the layers only (no graph, no routes): rasters, towers, zones,
-obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
+``bvlos [-v|-q] layers AREA_FILE [--out DIR]`` (default ``build/<name>-layers/``): the layers only (no graph, no
+routes): rasters, towers, zones, obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
+
+A command replaces only an output folder that holds a run of its own kind and nothing else
+([`bvlos.export.outdir`][bvlos.export.outdir]); it refuses any other before the work.
 
 On a terminal, the stages of a run show as progress bars on stderr (rich); nothing when stderr is not a
 terminal or with ``-q``. The library only calls the ``progress`` hook the CLI passes in.
@@ -43,9 +47,8 @@ import click
 
 from bvlos._version import __version__
 from bvlos.errors import BvlosError, DataWarning, InputError, NoRouteError
-from bvlos.export.outdir import check_output_folder
-from bvlos.export.outputs import write_outputs
-from bvlos.export.pareto import write_pareto
+from bvlos.export.outputs import prepare_out, write_outputs
+from bvlos.export.pareto import pareto_file_name, write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.io.overpass import clear_downloads
@@ -231,13 +234,12 @@ def route(
         except BvlosError as exc:
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
     area = read_area(area_file)
-    out = out if out is not None else Path("build") / area.name
+    out, run = prepare_out(out, area.name, "route")  # before the work, not after it
     cache = None if no_cache else cache_dir
     _check_cache_outside(cache, out)
-    check_output_folder(out)  # before the work, not after it
     with _progress(ctx) as progress:
         plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache)
-        write_outputs(plan, out, progress=progress)
+        write_outputs(plan, out, progress=progress, run=run)
     _log_reuse(plan, cache)
     _report(plan)
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
@@ -246,7 +248,7 @@ def route(
 
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
-@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-layers/).")
 @verbosity_options
 @click.pass_context
 def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
@@ -255,11 +257,10 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     _configure_logging(ctx)
     t0 = time.perf_counter()
     area = read_area(area_file)
-    out = out if out is not None else Path("build") / area.name
-    check_output_folder(out)  # before the work, not after it
+    out, run = prepare_out(out, area.name, "layers")  # before the work, not after it
     with _progress(ctx) as progress:
         built = build_area_layers(area, progress=progress)
-        write_outputs(built, out, progress=progress)
+        write_outputs(built, out, progress=progress, run=run)
     click.echo(f"layers of '{built.area.name}' written to {out}")
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0
@@ -268,25 +269,26 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--mission", "mission", required=True, help="Name of the mission of AREA_FILE.")
-@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>/).")
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-pareto-<mission>/).")
 @verbosity_options
 @click.pass_context
 def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) -> int:
     """Non-dominated routes of one mission over (expected fatalities, link reliability, handovers, length)."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
+    area = read_area(area_file)
+    out, run = prepare_out(out, area.name, "pareto", mission)  # before the work, not after it
     with _progress(ctx) as progress:
-        plan = plan_area(area_file, progress=progress)
+        plan = plan_area(area, progress=progress)
     mission_result(plan, mission)  # an unknown name is bad input, before anything is written
-    out = out if out is not None else Path("build") / plan.area.name
     try:
         front = pareto_front(plan, mission)
     except NoRouteError as exc:
-        write_outputs(plan, out)
+        write_outputs(plan, out, run=run)
         click.echo(f"mission '{mission}': no route: {exc}")
         return 1
-    write_outputs(plan, out)
-    path = write_pareto(out, plan, mission, front)
+    write_outputs(plan, out, run=run, extra=lambda folder: write_pareto(folder, plan, mission, front))
+    path = out / pareto_file_name(mission)
     for i, item in enumerate(front):
         f = item.factors
         click.echo(
