@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from bvlos.errors import InputError, RowsDroppedWarning
+from bvlos.limits import check_decompressed
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,8 @@ def read_opencellid(path: Path) -> pd.DataFrame:
         ``source`` (``opencellid``). Rows without a valid position are dropped (counted, warned
         with [`bvlos.errors.DataWarning`][bvlos.errors.DataWarning]).
     """
+    if path.suffix == ".gz":
+        check_decompressed(path, "OpenCelliD file")
     try:
         lines = _first_lines(path)
     except (OSError, EOFError) as exc:

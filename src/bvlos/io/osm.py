@@ -39,7 +39,7 @@ import logging
 import math
 import warnings
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +51,7 @@ import shapely
 
 from bvlos.errors import BuildingNodeWarning, InputError, PartialFeatureWarning
 from bvlos.grid import WGS84
+from bvlos.limits import check_decompressed
 from bvlos.osmtags import (
     ALL_OBSTACLE_HEIGHTS,
     AREA_KINDS,
@@ -95,6 +96,15 @@ OBSTACLE_TAGS = (
     "building", "building:part",
 )  # fmt: skip
 
+#: Most vertices of an invalid ring (a cut way closed from its nodes, a self-intersecting way) repaired with
+#: ``make_valid``, whose time grows as the square of the vertices for a ring that runs over itself (a way of 12,000
+#: nodes took 80 s): a longer invalid ring becomes its convex hull, which holds every part of it (a footprint
+#: over-stated, never lost) in time linear in its nodes. Valid rings of any length are kept as they are.
+MAX_REPAIR_VERTICES = 100
+
+#: Most nodes of a way (OSM's own limit, that of its API): a file with a longer way is refused.
+MAX_WAY_NODES = 2_000
+
 Bbox = tuple[float, float, float, float]
 
 
@@ -117,11 +127,19 @@ def _tags(tags: osmium.osm.TagList, keys: tuple[str, ...]) -> dict[str, object]:
 
 
 def _polygon(coords: list[tuple[float, float]]) -> shapely.Geometry | None:
-    """A valid (multi)polygon from a ring of coordinates, or None."""
+    """A valid (multi)polygon from a ring of coordinates, or None: the ring itself when valid, else repaired with
+    ``make_valid``; an invalid ring of more than [`MAX_REPAIR_VERTICES`][bvlos.io.osm.MAX_REPAIR_VERTICES] vertices
+    becomes its convex hull (see there)."""
     if len(set(coords)) < 3:
         return None
     ring = coords if coords[0] == coords[-1] else [*coords, coords[0]]
-    geom = shapely.make_valid(shapely.Polygon(ring))
+    polygon = shapely.Polygon(ring)
+    if shapely.is_valid(polygon):
+        geom = polygon
+    elif len(ring) > MAX_REPAIR_VERTICES:
+        geom = shapely.convex_hull(polygon)
+    else:
+        geom = shapely.make_valid(polygon)
     polys = shapely.get_parts(geom)
     polys = polys[shapely.get_type_id(polys) == 3]  # the polygons of a repaired ring
     return shapely.multipolygons(polys) if len(polys) else None
@@ -440,11 +458,49 @@ def _scan(
 ) -> tuple[gpd.GeoDataFrame, gpd.GeoDataFrame, gpd.GeoDataFrame]:
     """Raw tables of one pass: building areas, obstacle candidates and telecom candidates (EPSG:4326)."""
     scan = _Scan(buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
-    processor = osmium.FileProcessor(str(path))
-    processor = processor.with_areas() if (buildings or kinds is not None) else processor.with_locations()
-    processor = processor.with_filter(osmium.filter.KeyFilter(*scan.keys()))
-    feed(processor, scan, path)
+    feed(objects(path, scan.keys(), areas=buildings or kinds is not None), scan, path)
     return scan.tables(path)
+
+
+class _WayLimit:
+    """A handler that refuses a way of more than [`MAX_WAY_NODES`][bvlos.io.osm.MAX_WAY_NODES] nodes."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def way(self, way: osmium.osm.Way) -> None:
+        if len(way.nodes) > MAX_WAY_NODES:
+            raise InputError(
+                f"{self.path}: way {way.id} has {len(way.nodes):,} nodes, more than the {MAX_WAY_NODES:,} an OSM way "
+                "can have; the file is not an OSM extract (export it again from OSM data)"
+            )
+
+
+def objects(path: Path, keys: Sequence[str], *, areas: bool, only: Any = None) -> Iterator[Any]:
+    """The objects of an OSM file tagged with one of ``keys``, ways with node locations, and (``areas``) the areas
+    libosmium assembles from closed ways and multipolygon relations: pyosmium's ``FileProcessor(path)
+    .with_areas().with_filter(KeyFilter(*keys))`` (or ``.with_locations()``), with a way of more than
+    [`MAX_WAY_NODES`][bvlos.io.osm.MAX_WAY_NODES] nodes refused before the area assembler sees it (its time grows
+    faster than the way's nodes). ``only``: an ``osmium.filter.EntityFilter`` applied before the key filter."""
+    name = str(path)
+    filters = [*([] if only is None else [only]), osmium.filter.KeyFilter(*keys)]
+    locations = osmium.NodeLocationsForWays(osmium.index.create_map("flex_mem"))
+    locations.ignore_errors()
+    handlers: list[Any] = [locations, _WayLimit(path)]
+    buffered = None
+    if areas:
+        manager = osmium.area.AreaManager()
+        with osmium.io.Reader(name, osmium.osm.RELATION) as reader:
+            osmium.apply(reader, manager.first_pass_handler())
+        buffered = osmium.BufferIterator(*filters)
+        handlers.append(manager.second_pass_to_buffer(buffered))
+    with osmium.io.Reader(name, osmium.osm.ALL) as reader:
+        for obj in osmium.OsmFileIterator(reader, *handlers, *filters):
+            yield obj
+            if buffered:
+                yield from buffered
+    if buffered:
+        yield from buffered
 
 
 def read_osm(
@@ -550,11 +606,16 @@ def read_osm_buildings(path: Path, bbox: Bbox | None = None, *, partial_ways: bo
 
 def feed(processor: Any, scan: Any, path: Path) -> None:
     """Give every object of an osmium ``processor`` over ``path`` to ``scan.add``; a file osmium cannot read is an
-    [`InputError`][bvlos.errors.InputError] naming it."""
+    [`InputError`][bvlos.errors.InputError] naming it, and so is a compressed file (``.osm.gz``, ``.osm.bz2``) that
+    decompresses beyond [`bvlos.limits.check_decompressed`][bvlos.limits.check_decompressed]'s limit (a decompression
+    bomb), checked as a counted stream before osmium reads it."""
+    check_decompressed(path, "OSM file")
     try:
         for obj in processor:
             scan.add(obj)
-    except RuntimeError as exc:
+    except InputError:
+        raise
+    except (RuntimeError, ValueError) as exc:  # ValueError: osmium's "OSM tag value is too long" and kin
         raise InputError(
             f"{path}: cannot read the OSM file ({exc}); expected an .osm.pbf, .osm or .osm.bz2 extract"
         ) from None

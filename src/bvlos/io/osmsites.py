@@ -21,7 +21,7 @@ import pandas as pd
 import shapely
 
 from bvlos.grid import WGS84
-from bvlos.io.osm import feed
+from bvlos.io.osm import feed, objects
 
 log = logging.getLogger(__name__)
 
@@ -90,12 +90,7 @@ def read_osm_site_features(path: Path, windows: Sequence[Bbox], keys: Sequence[s
     """
     scan = _SiteScan(keys, windows)
     if keys and windows:
-        processor = (
-            osmium.FileProcessor(str(path))
-            .with_areas()
-            .with_filter(osmium.filter.EntityFilter(osmium.osm.WAY | osmium.osm.AREA))
-            .with_filter(osmium.filter.KeyFilter(*keys))
-        )
+        processor = objects(path, keys, areas=True, only=osmium.filter.EntityFilter(osmium.osm.WAY | osmium.osm.AREA))
         feed(processor, scan, path)
     frame = pd.DataFrame.from_records(scan.records, columns=SITE_COLUMNS)
     log.info("%s: %s features near %d take-off / landing site(s)", path.name, f"{len(frame):,}", len(windows))

@@ -12,6 +12,7 @@ from rasterio.warp import transform_bounds
 from rasterio.windows import Window, from_bounds
 
 from bvlos.errors import InputError
+from bvlos.limits import check_read_bytes
 from bvlos.raster import Raster
 
 
@@ -31,6 +32,12 @@ def _window(
     col0, row0 = max(col0, 0), max(row0, 0)
     col1, row1 = min(col1, src.width), min(row1, src.height)
     return Window(col0, row0, max(col1 - col0, 0), max(row1 - row0, 0))
+
+
+def _pixel(src: rasterio.io.DatasetReader) -> str:
+    """The pixel size of ``src`` for a message: ``0.02 x 0.02 m``."""
+    unit = "m" if src.crs is not None and src.crs.is_projected else "°"
+    return f"{abs(src.res[0]):.3g} x {abs(src.res[1]):.3g} {unit}"
 
 
 def read_raster(
@@ -56,6 +63,13 @@ def read_raster(
         raster's CRS), with one pixel of margin: a continent-wide WorldPop or GHS-POP file then
         costs only the box. A window outside the raster gives a (0, 0) array.
 
+    Raises
+    ------
+    InputError
+        no CRS, no such band, an unreadable file, or a window whose pixels would not fit the memory limit
+        ([`bvlos.limits.check_read_bytes`][bvlos.limits.check_read_bytes]: ``--max-memory`` or the memory available),
+        refused before it is read.
+
     Returns
     -------
     Raster
@@ -70,6 +84,11 @@ def read_raster(
             description = src.descriptions[band - 1]
             crs = CRS.from_user_input(src.crs)
             window = _window(src, bounds, bounds_crs) if bounds is not None else None
+            shape = (src.height, src.width) if window is None else (int(window.height), int(window.width))
+            check_read_bytes(
+                path, what, shape, np.dtype(src.dtypes[band - 1]).itemsize + 8, _pixel(src),
+                "resample it to coarser pixels first (gdalwarp -tr 100 100 -r sum keeps the counts)",
+            )  # fmt: skip
             if window is None:
                 values, transform = src.read(band), src.transform
             elif window.width == 0 or window.height == 0:

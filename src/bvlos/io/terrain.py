@@ -16,7 +16,10 @@ Formats, told apart by the file name's suffix:
 Notes
 -----
 A window (``window_lonlat``) reads only the rows and columns covering it, except for XYZ files, which GDAL scans
-whole to learn their size. Memory: 8 bytes per height read.
+whole to learn their size. Memory: 8 bytes per height read (and the file's own type while reading); a window
+that would not fit the memory limit (``--max-memory``, else the memory available) is refused before it is read,
+and a compressed DEM (``.xyz.gz``, ``.hgt.zip``) that decompresses beyond [`bvlos.limits`][bvlos.limits]' limit is
+refused as a decompression bomb.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from rasterio.warp import transform_bounds
 from rasterio.windows import Window, from_bounds
 
 from bvlos.errors import InputError
+from bvlos.limits import check_decompressed, check_read_bytes
 
 SRTM_VOID = -32768
 """The void value of SRTM tiles (int16)."""
@@ -87,6 +91,7 @@ def _suffix(path: Path) -> str:
 def _gdal_path(path: Path, suffix: str) -> str:
     """The name GDAL opens ``path`` by: the ``.hgt`` inside a zip, gzip through ``/vsigzip/``."""
     if suffix == ".xyz.gz":
+        check_decompressed(path, "gzipped XYZ DEM")
         return f"/vsigzip/{path}"
     if suffix != ".hgt.zip":
         return str(path)
@@ -97,6 +102,7 @@ def _gdal_path(path: Path, suffix: str) -> str:
         raise InputError(f"{path}: cannot read the zip file ({exc}); download the SRTM tile again") from None
     if len(names) != 1:
         raise InputError(f"{path}: holds {len(names)} .hgt files, not one; use a zip of a single SRTM tile")
+    check_decompressed(path, "zipped SRTM tile", member=names[0])
     return f"zip://{path}!{names[0]}"
 
 
@@ -187,6 +193,13 @@ def read_dem(
         with rasterio.open(_gdal_path(path, suffix)) as src:
             dem_crs = _crs(path, suffix, src.crs, crs)
             window = None if window_lonlat is None else _window(path, src, dem_crs, window_lonlat)
+            shape = (src.height, src.width) if window is None else (int(window.height), int(window.width))
+            unit = "m" if dem_crs.is_projected else "°"
+            check_read_bytes(
+                path, "DEM", shape, np.dtype(src.dtypes[0]).itemsize + 10,
+                f"{abs(src.res[0]):.3g} x {abs(src.res[1]):.3g} {unit}",
+                "resample it to coarser pixels first (gdalwarp -tr 10 10 -r average)",
+            )  # fmt: skip
             raw = src.read(1, window=window, masked=False)
             transform = src.transform if window is None else src.window_transform(window)
             nodata = src.nodata

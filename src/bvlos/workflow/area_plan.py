@@ -35,6 +35,7 @@ from bvlos.ingest.layers import Layers
 from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
+from bvlos.limits import read_memory_limit
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
 from bvlos.workflow.cache import StageCache
@@ -299,7 +300,8 @@ def build_area_layers(
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     stages = AreaStages(area, None)
-    inputs, layers, towers = _sources_and_layers(stages, timings, progress)
+    with read_memory_limit(max_memory_bytes):  # the rasters read are held to the same limit
+        inputs, layers, towers = _sources_and_layers(stages, timings, progress)
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs", progress):
         cube_towers = stages.build_area_pairs(layers, towers)
@@ -402,7 +404,8 @@ def build_plan_stages(
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     stages = AreaStages(area, cache)
-    inputs, layers, towers = _sources_and_layers(stages, timings, progress)
+    with read_memory_limit(max_memory_bytes):  # the rasters read are held to the same limit
+        inputs, layers, towers = _sources_and_layers(stages, timings, progress)
     ends = check_missions(area, layers)
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs", progress):

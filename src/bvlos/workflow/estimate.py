@@ -38,7 +38,10 @@ to the peak RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of 
   [`BYTES_PER_EDGE`][bvlos.plan.estimate.BYTES_PER_EDGE] bytes per edge more).
 
 The limit is the machine's available memory (``MemAvailable`` of ``/proc/meminfo``) unless the caller gives one
-(``plan_area(..., max_memory_bytes=...)``, ``bvlos route --max-memory 4G``).
+(``plan_area(..., max_memory_bytes=...)``, ``bvlos route --max-memory 4G``). The same limit holds the rasters read
+(population, DEMs): `plan_area` reads its sources within
+[`bvlos.limits.read_memory_limit`][bvlos.limits.read_memory_limit], and a window whose pixels would not fit is refused
+before it is read ([`bvlos.limits.check_read_bytes`][bvlos.limits.check_read_bytes]).
 
 Before any data is read
 -----------------------
@@ -66,6 +69,7 @@ from numpy.typing import ArrayLike, NDArray
 from bvlos.config.area import OSM, Area
 from bvlos.errors import InputError
 from bvlos.io.area import read_area
+from bvlos.limits import available_memory
 from bvlos.plan.estimate import (
     BYTES_PER_PAIR_PAPER,
     BYTES_PER_PAIR_PHYSICAL,
@@ -107,17 +111,6 @@ def parse_memory(text: str | int | float) -> int:
     if not (math.isfinite(value) and value > 0):
         raise InputError(f"memory size {text!r} must be positive")
     return int(value * _UNITS[unit])
-
-
-def available_memory(meminfo: Path = Path("/proc/meminfo")) -> int | None:
-    """``MemAvailable`` of ``/proc/meminfo`` in bytes, or None where the file does not say."""
-    try:
-        for line in meminfo.read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
 
 
 def estimate_memory(

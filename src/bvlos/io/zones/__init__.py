@@ -52,7 +52,6 @@ Time
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import geopandas as gpd
@@ -64,6 +63,7 @@ from bvlos.io.zones.ed269 import looks_ed269, parse_ed269
 from bvlos.io.zones.ed318 import looks_ed318, parse_ed318
 from bvlos.io.zones.osm import read_osm_zones
 from bvlos.io.zones.plain import read_plain
+from bvlos.limits import load_json
 
 
 # ------------------------------------------------------------------------------ entry points
@@ -106,14 +106,7 @@ def read_zones(path: Path | str, *, kind_column: str | None = None) -> gpd.GeoDa
         raise InputError(f"{path}: no such no-fly zone file; check the path in [sources] no_fly")
     log_ = ZoneLog(path)
     if _sniff_json(path):
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8-sig"))
-        except json.JSONDecodeError as exc:
-            raise InputError(
-                f"{path}: not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno}); fix or re-export the file"
-            ) from None
-        except UnicodeDecodeError as exc:
-            raise InputError(f"{path}: not UTF-8 text ({exc.reason}); save the JSON as UTF-8") from None
+        doc = load_json(path, "no-fly zone file")
         if looks_ed269(doc):
             return finish_zones(parse_ed269(doc, log_), log_, "ED-269")
         if looks_ed318(doc):

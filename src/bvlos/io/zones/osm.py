@@ -15,7 +15,9 @@ import shapely
 from bvlos.config.rules import BLOCKS, KIND, LOWER, LOWER_REF, UPPER, UPPER_REF, ZONE_COLUMNS, resolve_osm_buffers
 from bvlos.errors import InputError
 from bvlos.geometry import buffer_m
+from bvlos.io.osm import objects
 from bvlos.io.zones.common import zone_frame
+from bvlos.limits import check_decompressed
 
 log = logging.getLogger(__name__)
 
@@ -82,12 +84,13 @@ def read_osm_zones(
     dist = resolve_osm_buffers(buffers, f"{path}: OSM zone buffers")
     if not path.is_file():
         raise InputError(f"{path}: no such OSM file; check the path in [sources]")
+    check_decompressed(path, "OSM file")
     records: list[dict[str, Any]] = []
     wkbs: list[bytes | str] = []
     hospitals: list[bytes | str] = []
     factory = osmium.geom.WKBFactory()
     try:
-        processor = osmium.FileProcessor(str(path)).with_areas().with_filter(osmium.filter.KeyFilter(*OSM_ZONE_KEYS))
+        processor = objects(path, OSM_ZONE_KEYS, areas=True)
         for obj in processor:
             if isinstance(obj, osmium.osm.Area):
                 is_area = True
@@ -128,7 +131,9 @@ def read_osm_zones(
                 }
             )
             wkbs.append(wkb)
-    except RuntimeError as exc:
+    except InputError:
+        raise
+    except (RuntimeError, ValueError) as exc:
         raise InputError(f"{path}: cannot read the OSM file ({exc})") from None
     geoms = list(shapely.from_wkb(wkbs)) if wkbs else []
     gdf = zone_frame(records, geoms)
