@@ -21,6 +21,7 @@ import json
 import re
 import tomllib
 import zipfile
+import zlib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -133,7 +134,7 @@ def _too_deep(path: Path, what: str) -> InputError:
     )
 
 
-def load_json(path: Path, what: str = "JSON file", *, limit: int = MAX_JSON_BYTES) -> Any:
+def load_json(path: Path, what: str = "JSON file", *, limit: int | None = None) -> Any:
     """A JSON document read whole, within the limits (size, depth, integers); UTF-8, a BOM allowed.
 
     Raises
@@ -141,7 +142,7 @@ def load_json(path: Path, what: str = "JSON file", *, limit: int = MAX_JSON_BYTE
     InputError
         one line naming the file: too large, too deep, an integer beyond int64, not UTF-8 or not JSON.
     """
-    data = _read_capped(path, limit, what)
+    data = _read_capped(path, MAX_JSON_BYTES if limit is None else limit, what)
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -167,7 +168,7 @@ def _big_int_line(text: str) -> str:
     return "a value"
 
 
-def load_toml(path: Path, what: str = "area file", *, limit: int = MAX_AREA_FILE_BYTES) -> dict[str, Any]:
+def load_toml(path: Path, what: str = "area file", *, limit: int | None = None) -> dict[str, Any]:
     """A TOML document within the limits (size, depth, integers).
 
     Raises
@@ -175,7 +176,7 @@ def load_toml(path: Path, what: str = "area file", *, limit: int = MAX_AREA_FILE
     InputError
         one line naming the file: too large, too deep, an integer beyond int64, not UTF-8 or not TOML.
     """
-    data = _read_capped(path, limit, what)
+    data = _read_capped(path, MAX_AREA_FILE_BYTES if limit is None else limit, what)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -230,12 +231,12 @@ def check_decompressed(path: Path, what: str, *, member: str | None = None) -> i
     Returns
     -------
     int or None
-        the decompressed size, bytes.
+        the decompressed size, bytes (None: not compressed, or broken).
 
     Raises
     ------
     InputError
-        a decompression bomb, or a file that does not decompress.
+        a decompression bomb (a file that does not decompress passes: its reader names it).
     """
     opener = _opener(path, member)
     if opener is None:
@@ -259,10 +260,10 @@ def check_decompressed(path: Path, what: str, *, member: str | None = None) -> i
                         f"{_size(stat.st_size)}, at least {_size(MIN_DECOMPRESSED_LIMIT)}): refused as a "
                         "decompression bomb; decompress it yourself if it is genuine"
                     )
-    except (OSError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
-        raise InputError(f"{path}: the {what} does not decompress ({exc}); download it again") from None
+    except InputError:
+        raise
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError, ValueError, zlib.error):
+        return None  # a broken file: its reader says so, in its own words
     _checked[key] = total
     return total
 
