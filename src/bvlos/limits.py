@@ -5,9 +5,9 @@ with one line instead of hanging the run or exhausting memory.
   [`MAX_AREA_FILE_BYTES`][bvlos.limits.MAX_AREA_FILE_BYTES]; nested at most [`MAX_DEPTH`][bvlos.limits.MAX_DEPTH]
   levels; integers within int64 ([`load_json`][bvlos.limits.load_json], [`load_toml`][bvlos.limits.load_toml]).
 - Compressed sources (``.gz``, ``.bz2``, a zip member): decompressed at most
-  [`MAX_RATIO`][bvlos.limits.MAX_RATIO] times their compressed size or [`MIN_DECOMPRESSED_LIMIT`][bvlos.limits.
-  MIN_DECOMPRESSED_LIMIT], whichever is larger, counted as the stream is read, never taken from a header
-  ([`check_decompressed`][bvlos.limits.check_decompressed]).
+  [`MAX_RATIO`][bvlos.limits.MAX_RATIO] times their compressed size or
+  [`MIN_DECOMPRESSED_LIMIT`][bvlos.limits.MIN_DECOMPRESSED_LIMIT], whichever is larger, counted as the stream is read,
+  never taken from a header ([`check_decompressed`][bvlos.limits.check_decompressed]).
 - Rasters (population, DEMs): the pixels of the window read must fit in the plan's memory limit (``--max-memory``,
   else the memory available), checked before reading ([`check_read_bytes`][bvlos.limits.check_read_bytes]).
 """
