@@ -22,6 +22,7 @@ from rasterio.transform import from_origin
 import bvlos.limits
 from bvlos.cli import main
 from bvlos.errors import InputError
+from bvlos.ingest.obstacles import obstacles_from_features
 from bvlos.io.area import read_area
 from bvlos.io.opencellid import read_opencellid
 from bvlos.io.osm import MAX_REPAIR_VERTICES, MAX_WAY_NODES, read_osm, read_osm_buildings
@@ -290,3 +291,16 @@ def test_json_and_toml_files_over_the_size_limit_are_refused(tmp_path, monkeypat
     area.write_text('name = "x"\n# ' + "x" * 600 + "\n")
     with pytest.raises(InputError, match=r"area\.toml: the area file is 614 B, more than the 500 B bvlos reads whole"):
         read_area(area)
+
+
+def test_a_long_line_over_itself_is_buffered_as_its_hull(tmp_path):
+    # a power line of 301 nodes round the triangle: buffered as it is, it was the triangle's outline (0.6 s here,
+    # 30 s at 2,000 nodes); as its hull it is the whole triangle grown by the buffer
+    refs = "".join(f'<nd ref="{1 + i % 3}"/>' for i in range(301))
+    body = TRIANGLE + f'<way id="5">{refs}<tag k="power" v="line"/></way>\n'
+    raw = read_osm(write_osm_gz(tmp_path / "line.osm.gz", body), buildings=False, telecom=False)
+    obstacles = obstacles_from_features(raw.obstacles, line_buffer_m=5.0, node_buffer_m=5.0)
+    assert len(obstacles) == 1
+    footprint = obstacles.geometry[0]
+    triangle = shapely.Polygon([(24.9, 60.1), (24.9, 60.2), (25.0, 60.2)])
+    assert footprint.contains(triangle.buffer(-1e-6))  # the triangle's inside is covered, not just its outline

@@ -39,6 +39,25 @@ log = logging.getLogger(__name__)
 #: Columns of the table `obstacles_from_features` returns.
 OBSTACLE_COLUMNS = ["osm_type", "osm_id", "kind", "height", "bottom", "rule", "name"]
 #: Kinds whose footprint is a tree's crown.
+#: Most vertices of a line that crosses or runs over itself buffered as it is: the buffer's time grows as the square
+#: of its vertices (2,000 nodes round a triangle: 30 s), so a longer one is buffered as its convex hull, which holds
+#: every part of it. Lines that do not cross themselves (any power line) are buffered as they are, of any length.
+MAX_BUFFER_VERTICES = 100
+
+
+def _bounded_lines(geoms: NDArray[np.object_]) -> NDArray[np.object_]:
+    """``geoms`` with each line of more than [`MAX_BUFFER_VERTICES`][bvlos.ingest.obstacles.MAX_BUFFER_VERTICES]
+    vertices that is not simple replaced by its convex hull (counted in the log)."""
+    geoms = np.asarray(geoms, dtype=object).copy()
+    big = np.flatnonzero(shapely.get_num_coordinates(geoms) > MAX_BUFFER_VERTICES)
+    crossing = big[~shapely.is_simple(geoms[big])] if len(big) else big
+    if len(crossing):
+        geoms[crossing] = shapely.convex_hull(geoms[crossing])
+        log.info("%s obstacle line(s) of more than %s nodes that cross themselves buffered as their convex hull",
+                 f"{len(crossing):,}", MAX_BUFFER_VERTICES)  # fmt: skip
+    return geoms
+
+
 _TREES = frozenset({"natural=tree", "natural=tree_row"})
 _BELOW_GROUND = frozenset({"underground", "underwater", "indoor"})
 
@@ -146,7 +165,7 @@ def obstacles_from_features(
     polygonal = np.isin(gtype, ["Polygon", "MultiPolygon"])
     distance = np.where(np.isin(gtype, ["Point", "MultiPoint"]) | tree, radius, line_buffer_m)
     shapes = metric.to_numpy().copy()
-    shapes[~polygonal] = shapely.buffer(shapes[~polygonal], distance[~polygonal], quad_segs=8)
+    shapes[~polygonal] = shapely.buffer(_bounded_lines(shapes[~polygonal]), distance[~polygonal], quad_segs=8)
     shapes[polygonal] = shapely.make_valid(shapes[polygonal])
     out = gpd.GeoDataFrame(
         {
