@@ -101,30 +101,42 @@ def _key(parts: list[str | int]) -> str:
     return out or "(the document)"
 
 
-def check_tree(doc: Any, path: Path, what: str) -> None:
-    """Refuse a parsed JSON/TOML document nested deeper than [`MAX_DEPTH`][bvlos.limits.MAX_DEPTH] or holding an
-    integer beyond int64; the message names the file and the key (iterative: no recursion)."""
+def _path_to(doc: Any, target: Any) -> list[str | int]:
+    """The keys from ``doc`` down to the object ``target`` (by identity), for a message."""
     stack: list[tuple[Any, list[str | int]]] = [(doc, [])]
     while stack:
         value, keys = stack.pop()
-        if isinstance(value, dict):
-            items: Iterator[tuple[str | int, Any]] = iter(value.items())
-        elif isinstance(value, list):
-            items = enumerate(value)
-        else:
-            if isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INT:
-                digits = getattr(value, "digits", len(str(abs(value))) if abs(value) < 10**4000 else "thousands of")
-                raise InputError(
-                    f"{path}: {_key(keys)} is an integer of {digits} digits, beyond the 64-bit integers bvlos reads; "
-                    f"fix the {what}"
-                )
-            continue
-        if len(keys) >= MAX_DEPTH:
+        if value is target:
+            return keys
+        if len(keys) <= MAX_DEPTH:
+            items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+            stack.extend((v, [*keys, k]) for k, v in items if isinstance(v, dict | list) or v is target)
+    return []
+
+
+def check_tree(doc: Any, path: Path, what: str) -> None:
+    """Refuse a parsed JSON/TOML document nested deeper than [`MAX_DEPTH`][bvlos.limits.MAX_DEPTH] or holding an
+    integer beyond int64; the message names the file and the key (iterative: no recursion; the keys are found again
+    only for the message)."""
+    stack: list[tuple[Any, int]] = [(doc, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if depth >= MAX_DEPTH:
+            keys = _path_to(doc, value)
             raise InputError(
                 f"{path}: {_key(keys[:8])}... is nested more than {MAX_DEPTH} levels deep; the {what} is not what "
                 "bvlos reads (GeoJSON and area files need a few levels)"
             )
-        stack.extend((v, [*keys, k]) for k, v in items)
+        for item in value.values() if isinstance(value, dict) else value:
+            kind = type(item)
+            if kind is dict or kind is list:
+                stack.append((item, depth + 1))
+            elif (kind is int or kind is _BigInt) and abs(item) > MAX_INT:
+                digits = getattr(item, "digits", None) or len(str(abs(item)))
+                raise InputError(
+                    f"{path}: {_key(_path_to(doc, item))} is an integer of {digits} digits, beyond the 64-bit integers "
+                    f"bvlos reads; fix the {what}"
+                )
 
 
 def _too_deep(path: Path, what: str) -> InputError:
