@@ -24,6 +24,7 @@ from bvlos.cli import main
 from bvlos.errors import InputError
 from bvlos.ingest.obstacles import obstacles_from_features
 from bvlos.io.area import read_area
+from bvlos.io.flightfiles import read_flight_file
 from bvlos.io.opencellid import read_opencellid
 from bvlos.io.osm import MAX_REPAIR_VERTICES, MAX_WAY_NODES, read_osm, read_osm_buildings
 from bvlos.io.population import read_population
@@ -304,3 +305,11 @@ def test_a_long_line_over_itself_is_buffered_as_its_hull(tmp_path):
     footprint = obstacles.geometry[0]
     triangle = shapely.Polygon([(24.9, 60.1), (24.9, 60.2), (25.0, 60.2)])
     assert footprint.contains(triangle.buffer(-1e-6))  # the triangle's inside is covered, not just its outline
+
+
+def test_a_deep_flight_file_is_refused(tmp_path):
+    path = tmp_path / "routes.geojson"
+    path.write_text('{"type": "FeatureCollection", "features": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(InputError, match=rf"routes\.geojson: nested more than {MAX_DEPTH} levels deep") as exc:
+        read_flight_file(path)
+    one_line(exc)

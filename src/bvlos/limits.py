@@ -160,15 +160,35 @@ def load_json(path: Path, what: str = "JSON file", *, limit: int | None = None) 
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not UTF-8 text ({exc.reason}); save the {what} as UTF-8") from None
     try:
-        doc = json.loads(text, parse_int=_parse_int)
+        return loads_json(text, path, what)
     except json.JSONDecodeError as exc:
         raise InputError(
             f"{path}: not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno}); fix or re-export the file"
         ) from None
+
+
+def loads_json(text: str, path: Path, what: str) -> Any:
+    """The JSON document ``text`` (of the file ``path``) within the limits of depth and integers.
+
+    Raises
+    ------
+    InputError
+        too deep, an integer beyond int64 (one line naming the file and the key).
+    json.JSONDecodeError
+        not JSON (for the caller to word).
+    """
+    try:
+        doc = json.loads(text, parse_int=_parse_int)
     except RecursionError:
         raise _too_deep(path, what) from None
     check_tree(doc, path, what)
     return doc
+
+
+def read_whole(path: Path, what: str, limit: int | None = None) -> bytes:
+    """The bytes of a file read whole, at most ``limit`` ([`MAX_JSON_BYTES`][bvlos.limits.MAX_JSON_BYTES] by
+    default); over it, an [`InputError`][bvlos.errors.InputError] naming the file, its size and the limit."""
+    return _read_capped(path, MAX_JSON_BYTES if limit is None else limit, what)
 
 
 def _big_int_line(text: str) -> str:

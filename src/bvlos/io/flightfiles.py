@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.errors import InputError
+from bvlos.limits import loads_json, read_whole
 
 #: Formats `read_flight_file` tells apart (by content, not by suffix).
 GEOJSON, QGC_PLAN, WPL = "geojson", "plan", "waypoints"
@@ -232,13 +233,13 @@ def read_flight_file(path: str | Path) -> tuple[str, PlannedMission | list[Route
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_whole(p, "flight file").decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise InputError(f"{p}: cannot read it ({exc.__class__.__name__}: {exc})") from None
     if text.lstrip().startswith("QGC WPL"):
         return WPL, wpl_from_text(text.lstrip(), p)
     try:
-        data = json.loads(text)
+        data = loads_json(text, p, "flight file")
     except json.JSONDecodeError as exc:
         raise InputError(
             f"{p}: neither JSON (a .plan or routes.geojson) nor a QGC WPL 110 file: {exc.msg} at line {exc.lineno}"
