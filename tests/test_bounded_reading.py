@@ -310,6 +310,6 @@ def test_a_long_line_over_itself_is_buffered_as_its_hull(tmp_path):
 def test_a_deep_flight_file_is_refused(tmp_path):
     path = tmp_path / "routes.geojson"
     path.write_text('{"type": "FeatureCollection", "features": ' + "[" * 100_000 + "]" * 100_000 + "}")
-    with pytest.raises(InputError, match=rf"routes\.geojson: nested more than {MAX_DEPTH} levels deep") as exc:
+    with pytest.raises(InputError, match=r"routes\.geojson: JSON nested 100,001 deep; bvlos reads at most 32") as exc:
         read_flight_file(path)
     one_line(exc)
