@@ -32,6 +32,16 @@ def _no_repository_stage_cache(tmp_path_factory: pytest.TempPathFactory) -> Iter
         yield
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _own_cache_key(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """The key that signs the stage cache's indexes in a session folder (``$BVLOS_CACHE_KEY_FILE``, seen by child
+    processes too), never the real ``~/.local/state/bvlos/cache.key`` of the machine running the tests."""
+    path = tmp_path_factory.mktemp("cache-key", numbered=True) / "bvlos" / "cache.key"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("BVLOS_CACHE_KEY_FILE", str(path))
+        yield path
+
+
 @pytest.fixture(autouse=True)
 def _own_stage_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> Path:
     """Every test's ``bvlos route`` / ``batch`` (and their child processes) use a stage cache of their own, never the

@@ -20,7 +20,16 @@ from bvlos.cli import main
 from bvlos.config.area import Area, Sources
 from bvlos.config.flight import Flight
 from bvlos.io.overpass import record_downloads
-from bvlos.workflow.cache import CACHED_STAGES, IGNORED, StageCache, canonical, code_version, stage_key
+from bvlos.workflow.cache import (
+    CACHED_STAGES,
+    IGNORED,
+    StageCache,
+    canonical,
+    code_version,
+    index_signature,
+    signing_key,
+    stage_key,
+)
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
 ALL_BUILT = dict.fromkeys(CACHED_STAGES, False)
@@ -146,11 +155,13 @@ def test_a_planted_pickle_is_never_unpickled(area_file: Path, tmp_path: Path, ca
     assert bvlos.plan_area(area_file, cache=cache).cache_hits == ALL_REUSED  # rebuilt and stored again
     assert not (entry / "value.pkl").exists()
 
-    # an index that lists the pickle with its sha256 does not help: the cache reads .npy and .parquet files only
+    # an index that lists the pickle with its sha256 (and signed with the user's key) does not help: the cache reads
+    # .npy and .parquet files only
     data = pickle.dumps(Payload())
     (entry / "value.pkl").write_bytes(data)
     index = json.loads((entry / "index.json").read_text())
     index["files"]["value.pkl"] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    index["hmac"] = index_signature(index, signing_key())
     (entry / "index.json").write_text(json.dumps(index))
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="bvlos"):

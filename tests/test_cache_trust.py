@@ -1,10 +1,11 @@
-"""The stage cache is data, never code: no pickle, every file checked against its index's sha256, symlinked, foreign
-or group/world-writable entries refused, damaged entries and indexes replaced; ``cache clear --downloads`` removes
-only the Overpass downloads bvlos recorded."""
+"""The stage cache is data, never code: no pickle, every index signed with the user's key and every file checked
+against its index's sha256, symlinked, foreign or group/world-writable entries refused, damaged, copied or edited
+entries and indexes replaced; ``cache clear --downloads`` removes only the Overpass downloads bvlos recorded."""
 
 from __future__ import annotations
 
 import dataclasses
+import errno
 import hashlib
 import json
 import logging
@@ -12,6 +13,8 @@ import math
 import os
 import pickle
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +33,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.terrain import DemSurface, Terrain
 from bvlos.io.area import read_area
 from bvlos.io.overpass import DOWNLOADS_MANIFEST, clear_downloads, record_downloads
-from bvlos.workflow.cache import CACHED_STAGES, StageCache, encode
+from bvlos.workflow.cache import CACHED_STAGES, CacheKeyError, StageCache, encode, index_signature, signing_key
 from bvlos.workflow.stage_runner import STORED_TYPES, AreaStages
 from conftest import OK_MISSION, ROOT, write_small_area
 
@@ -86,6 +89,22 @@ def routes(plan: bvlos.AreaPlan) -> list[list[int] | None]:
 def entry(cache: Path, stage: str) -> Path:
     (folder,) = [p for p in (cache / stage).iterdir() if not p.name.startswith(".")]
     return folder
+
+
+def write_index(folder: Path, index: dict[str, Any], *, sign: bool) -> None:
+    """Write an edited ``index.json``; ``sign``: signed with the user's key, as someone who holds it could (to reach
+    the checks behind the signature), else left with its old signature."""
+    if sign:
+        index["hmac"] = index_signature(index, signing_key())
+    (folder / "index.json").write_text(json.dumps(index))
+
+
+def list_file(folder: Path, name: str, *, sign: bool) -> None:
+    """Record ``folder/name`` in its entry's index, with its size and sha256 (a consistent index)."""
+    data = (folder / name).read_bytes()
+    index = json.loads((folder / "index.json").read_text())
+    index["files"][name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    write_index(folder, index, sign=sign)
 
 
 def forge_array(path: Path, value: float) -> None:
@@ -146,12 +165,9 @@ def test_a_planted_pickle_symlink_or_forged_array_never_changes_a_route(
     cache = tmp_path / "stages"
     shutil.copytree(pristine, cache)
     # a pickle planted in the towers' entry, its sha256 in the index
-    data = pickle.dumps(Payload())
     towers = entry(cache, "towers")
-    (towers / "value.pkl").write_bytes(data)
-    index = json.loads((towers / "index.json").read_text())
-    index["files"]["value.pkl"] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-    (towers / "index.json").write_text(json.dumps(index))
+    (towers / "value.pkl").write_bytes(pickle.dumps(Payload()))
+    list_file(towers, "value.pkl", sign=True)  # even signed with the user's key
     # the pairs' link quality a symlink to a forged array (every link perfect)
     pairs = entry(cache, "pairs")
     forged = tmp_path / "link.npy"
@@ -207,6 +223,162 @@ def test_a_forged_npy_of_the_same_size_is_rebuilt(
     assert replan(area_file, cache, caplog).cache_hits == ALL_REUSED and "cache:" not in caplog.text
 
 
+# ------------------------------------------------------------------------------ the signed indexes
+def test_a_forged_array_with_a_consistent_index_is_rebuilt(
+    small: tuple[Path, Path, bvlos.AreaPlan], caplog: pytest.LogCaptureFixture
+) -> None:
+    """Every link perfect, the index's size and sha256 updated to match: only the signature tells, and the route is
+    the fresh one."""
+    area_file, cache, fresh = small
+    pairs = entry(cache, "pairs")
+    forge_array(pairs / "link.npy", 1.0)
+    list_file(pairs, "link.npy", sign=False)
+    plan = replan(area_file, cache, caplog)
+    assert f"cache: {pairs} unusable (index.json is not signed by this user's key " in caplog.text
+    assert plan.cache_hits == {**ALL_REUSED, "pairs": False}
+    assert dependabilities(plan) == dependabilities(fresh) and routes(plan) == routes(fresh)
+    assert_same(fresh.cube_towers, plan.cube_towers)
+    assert replan(area_file, cache, caplog).cache_hits == ALL_REUSED and "cache:" not in caplog.text
+
+
+def test_a_cache_copied_from_a_colleague_is_rebuilt_once(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A cache built under another key (a colleague's tarball, a CI artefact) is a stale cache: every entry rebuilt on
+    first use, with one warning each, then reused."""
+    area_file = write_small_area(tmp_path / "area", [OK_MISSION])
+    theirs, cache = tmp_path / "theirs", tmp_path / "copied"
+    with monkeypatch.context() as m:
+        m.setenv("BVLOS_CACHE_KEY_FILE", str(tmp_path / "colleague" / "cache.key"))
+        built = bvlos.plan_area(area_file, cache=theirs)
+        assert bvlos.plan_area(area_file, cache=theirs).cache_hits == ALL_REUSED  # good under their key
+    shutil.copytree(theirs, cache)
+    plan = replan(area_file, cache, caplog)
+    assert plan.cache_hits == dict.fromkeys(CACHED_STAGES, False)
+    assert caplog.text.count("index.json is not signed by this user's key") == len(CACHED_STAGES)
+    assert dependabilities(plan) == dependabilities(built) and routes(plan) == routes(built)
+    assert replan(area_file, cache, caplog).cache_hits == ALL_REUSED and "cache:" not in caplog.text
+
+
+@pytest.mark.parametrize("how", ["a symlink", "world-readable", "group-readable", "another user's", "read-only home"])
+def test_a_key_file_others_may_read_or_swap_is_refused_and_the_run_goes_on(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch, how: str
+) -> None:
+    """The key file a symlink, others' to read or another user's, or not creatable (a read-only home): one warning,
+    and ``bvlos route`` plans without the cache, neither reading nor writing it."""
+    key = tmp_path / "state" / "cache.key"
+    key.parent.mkdir(mode=0o700)
+    if how == "a symlink":
+        real = tmp_path / "real.key"
+        real.write_bytes(b"k" * 32)
+        real.chmod(0o600)
+        key.symlink_to(real)
+        expected = f"{key} is a symlink"
+    elif how == "read-only home":  # (as root too, whom no mode stops): nothing can be created in the folder
+        real_open = os.open
+
+        def read_only(path: Any, flags: int, *args: Any, **kwargs: Any) -> int:
+            if flags & os.O_CREAT and Path(path).parent == key.parent:
+                raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
+            return real_open(path, flags, *args, **kwargs)
+
+        monkeypatch.setattr(os, "open", read_only)
+        expected = f"cannot create {key} (Read-only file system)"
+    else:
+        key.write_bytes(b"k" * 32)
+        key.chmod({"world-readable": 0o604, "group-readable": 0o640}.get(how, 0o600))
+        expected = f"{key} is readable or writable by others (mode {key.stat().st_mode & 0o777:o})"
+        if how == "another user's":
+            if os.getuid() != 0:
+                pytest.skip("needs root to give a file to another user")
+            os.chown(key, 65534, 65534)
+            expected = f"{key} belongs to another user (uid 65534)"
+    monkeypatch.setenv("BVLOS_CACHE_KEY_FILE", str(key))
+    with pytest.raises(CacheKeyError, match="^" + expected.replace("(", r"\(").replace(")", r"\)") + "$"):
+        signing_key()
+    area_file = write_small_area(tmp_path / "area", [OK_MISSION])
+    cache = tmp_path / "cache"
+    with caplog.at_level(logging.WARNING, logger="bvlos"):
+        assert main(["route", str(area_file), "--out", str(tmp_path / "out"), "--cache", str(cache)]) == 0
+    warned = f"cache: not using {cache}: no key to sign its indexes: {expected}; fix it or set $BVLOS_CACHE_KEY_FILE"
+    assert [r.getMessage() for r in caplog.records if "cache:" in r.getMessage()] == [warned]
+    assert not cache.exists()
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["run"]["cache"]["stages"] == dict.fromkeys(CACHED_STAGES, "built")
+    if how == "a symlink":
+        assert key.is_symlink() and real.read_bytes() == b"k" * 32  # left as it was
+
+
+def test_the_key_is_created_once_mode_0600_in_a_0700_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "state" / "bvlos" / "cache.key"
+    monkeypatch.setenv("BVLOS_CACHE_KEY_FILE", str(path))
+    key = signing_key()
+    assert len(key) == 32 and path.read_bytes() == key
+    assert (path.stat().st_mode & 0o777, path.parent.stat().st_mode & 0o777) == (0o600, 0o700)
+    inode = path.stat().st_ino
+    assert signing_key() == key and path.stat().st_ino == inode
+    assert [p.name for p in path.parent.iterdir()] == ["cache.key"]  # no temporary file left
+    # its default place: $XDG_STATE_HOME/bvlos/cache.key, else ~/.local/state/bvlos/cache.key
+    monkeypatch.delenv("BVLOS_CACHE_KEY_FILE")
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    assert signing_key() == key
+    monkeypatch.delenv("XDG_STATE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    signing_key()
+    assert (tmp_path / "home" / ".local" / "state" / "bvlos" / "cache.key").stat().st_size == 32
+
+
+def test_a_process_that_loses_the_race_to_create_the_key_uses_the_winners(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Another process creates the key between this one's finding none and linking its own: this one's is dropped."""
+    path = tmp_path / "bvlos" / "cache.key"
+    link = os.link
+    winner: list[bytes] = []
+
+    def other_process_first(src: str, dst: str) -> None:
+        if not winner:
+            monkeypatch.setattr(os, "link", link)
+            winner.append(signing_key(path))  # the other process, in full
+        link(src, dst)
+
+    monkeypatch.setattr(os, "link", other_process_first)
+    assert signing_key(path) == winner[0] == path.read_bytes()
+    assert [p.name for p in path.parent.iterdir()] == ["cache.key"]
+
+
+RACER = """
+import sys
+from pathlib import Path
+from bvlos.workflow.cache import signing_key
+print("ready", flush=True)
+sys.stdin.readline()
+print(signing_key(Path(sys.argv[1])).hex(), flush=True)
+"""
+
+
+def test_processes_racing_to_create_the_key_agree(tmp_path: Path) -> None:
+    """Four processes, held until all are ready, then let go at once, each creating the key: one key, theirs."""
+    path = tmp_path / "bvlos" / "cache.key"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", RACER, str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
+        )  # fmt: skip
+        for _ in range(4)
+    ]
+    for p in procs:
+        assert p.stdout is not None and p.stdout.readline() == "ready\n"
+    for p in procs:
+        assert p.stdin is not None
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    keys = {p.communicate()[0].strip() for p in procs}
+    assert [p.returncode for p in procs] == [0] * 4
+    assert keys == {path.read_bytes().hex()} and len(path.read_bytes()) == 32
+    assert [p.name for p in path.parent.iterdir()] == ["cache.key"]
+
+
 @pytest.mark.parametrize("how", ["another user's", "world-writable", "group-writable"])
 def test_an_entry_others_may_write_is_rebuilt_and_replaced(
     small: tuple[Path, Path, bvlos.AreaPlan], caplog: pytest.LogCaptureFixture, how: str
@@ -255,10 +427,8 @@ def test_a_damaged_npy_header_is_rebuilt_not_a_traceback(
     data = bytearray((pairs / "link.npy").read_bytes())
     data[10:20] = b"garbage!!!"
     (pairs / "link.npy").write_bytes(bytes(data))
-    # also with an index that matches the damaged file: the header fails to parse, and that is a miss too
-    index = json.loads((pairs / "index.json").read_text())
-    index["files"]["link.npy"]["sha256"] = hashlib.sha256(data).hexdigest()
-    (pairs / "index.json").write_text(json.dumps(index))
+    # also with a signed index that matches the damaged file: the header fails to parse, and that is a miss too
+    list_file(pairs, "link.npy", sign=True)
     plan = replan(area_file, cache, caplog)
     assert "link.npy: not a readable .npy" in caplog.text
     assert plan.cache_hits["pairs"] is False and dependabilities(plan) == dependabilities(fresh)
@@ -305,8 +475,8 @@ def test_a_symlinked_stage_folder_is_replaced_and_its_target_left_alone(
 def test_a_copied_in_cache_holds_no_code(
     small: tuple[Path, Path, bvlos.AreaPlan], caplog: pytest.LogCaptureFixture
 ) -> None:
-    """Whatever a copied-in cache holds (here: every entry's index pointing at a pickle, its sha256 right), nothing
-    in it is ever unpickled: a pickle is not a file the cache reads."""
+    """Whatever a copied-in cache holds (here: every entry's index pointing at a pickle, its sha256 right, and even
+    signed with the user's key), nothing in it is ever unpickled: a pickle is not a file the cache reads."""
     area_file, cache, _ = small
     data = pickle.dumps(Payload())
     for index_file in cache.rglob("index.json"):
@@ -314,7 +484,7 @@ def test_a_copied_in_cache_holds_no_code(
         index = json.loads(index_file.read_text())
         index["files"]["value.npy"] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
         index["value"] = {"array": "value", "mmap": False}
-        index_file.write_text(json.dumps(index))
+        write_index(index_file.parent, index, sign=True)
     plan = replan(area_file, cache, caplog)
     assert not hasattr(__import__("builtins"), "bvlos_test_unpickled")
     assert plan.cache_hits == dict.fromkeys(CACHED_STAGES, False)

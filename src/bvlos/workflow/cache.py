@@ -81,8 +81,10 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+import errno
 import functools
 import hashlib
+import hmac
 import importlib.metadata
 import io
 import json
@@ -119,11 +121,15 @@ DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order `bvlos.plan_area` runs them.
 CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
 #: Version of the folder layout and index; entries of another format are misses.
-CACHE_FORMAT = 2
+CACHE_FORMAT = 3
+#: The variable naming the key file that signs the indexes (default: [`key_file`][bvlos.workflow.cache.key_file]).
+KEY_FILE_ENV = "BVLOS_CACHE_KEY_FILE"
 
 _KEY_RE = re.compile(r"^[0-9a-f]{64}$")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*\.(npy|parquet)$")
 _INDEX = "index.json"
+_SIGNATURE = "hmac"  # the index field that holds its HMAC-SHA256
+_KEY_BYTES = 32
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 # Area fields no stage reads (the name and file only appear in messages and outputs).
@@ -311,6 +317,99 @@ def stage_key(stage: str, **parts: Any) -> str:
 
 
 # ------------------------------------------------------------------------------ the store
+class CacheKeyError(Exception):
+    """The key that signs the indexes cannot be read or created, or is not the current user's alone (the cache is
+    then not used)."""
+
+
+def key_file() -> Path:
+    """Where the key that signs the indexes is: ``$BVLOS_CACHE_KEY_FILE``, else ``$XDG_STATE_HOME/bvlos/cache.key``
+    (``~/.local/state/bvlos/cache.key`` when ``XDG_STATE_HOME`` is unset or not an absolute path)."""
+    if env := os.environ.get(KEY_FILE_ENV):
+        return Path(env).expanduser()
+    state = os.environ.get("XDG_STATE_HOME", "")
+    base = Path(state) if os.path.isabs(state) else Path.home() / ".local" / "state"
+    return base / "bvlos" / "cache.key"
+
+
+def signing_key(path: Path | None = None) -> bytes:
+    """The current user's key that signs the indexes ([`key_file`][bvlos.workflow.cache.key_file] by default),
+    created on first use: 32 random bytes, mode 0600 in a folder created 0700.
+
+    Two processes creating it at once agree: each writes a key of its own into a temporary file and hard-links it
+    into place, which fails for all but the first; every one then reads the file in place.
+
+    Raises
+    ------
+    CacheKeyError
+        the file is a symlink, not a regular file, another user's, readable or writable by others, shorter than 32
+        bytes, or cannot be read or created (e.g. a read-only home).
+    """
+    path = key_file() if path is None else path
+    try:
+        return _read_key(path)
+    except FileNotFoundError:
+        pass
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(8)}.tmp"
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(secrets.token_bytes(_KEY_BYTES))
+                f.flush()
+                os.fsync(f.fileno())
+            try:
+                os.link(tmp, path)  # never replaces a key in place
+            except FileExistsError:
+                pass  # another process created it first: both use its key
+        finally:
+            tmp.unlink(missing_ok=True)
+    except OSError as exc:
+        raise CacheKeyError(f"cannot create {path} ({exc.strerror or exc})") from None
+    try:
+        return _read_key(path)
+    except FileNotFoundError:
+        raise CacheKeyError(f"{path} vanished as it was created") from None
+
+
+def _read_key(path: Path) -> bytes:
+    """The key in ``path``, checked (FileNotFoundError when there is none)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise CacheKeyError(f"{path} is a symlink") from None
+        raise CacheKeyError(f"cannot read {path} ({exc.strerror or exc})") from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise CacheKeyError(f"{path} is not a regular file")
+        if st.st_uid != os.getuid():
+            raise CacheKeyError(f"{path} belongs to another user (uid {st.st_uid})")
+        if st.st_mode & 0o077:
+            raise CacheKeyError(f"{path} is readable or writable by others (mode {stat.S_IMODE(st.st_mode):o})")
+        key = f.read(4096)
+    if len(key) < _KEY_BYTES:
+        raise CacheKeyError(f"{path} holds {len(key)} bytes, fewer than {_KEY_BYTES}")
+    return key
+
+
+def index_signature(index: Mapping[str, Any], key: bytes) -> str:
+    """HMAC-SHA256 (hex) under ``key`` of an index's canonical JSON (sorted keys, no spaces), its signature field
+    left out; the index lists every file with its sha256, so the signature covers the whole entry."""
+    body = {k: v for k, v in index.items() if k != _SIGNATURE}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"))
+    return hmac.new(key, text.encode(), hashlib.sha256).hexdigest()
+
+
+def _signed(index: Mapping[str, Any], key: bytes) -> bool:
+    found = index.get(_SIGNATURE)
+    return isinstance(found, str) and hmac.compare_digest(found, index_signature(index, key))
+
+
 class CacheEntryError(Exception):
     """An entry that cannot be used: damaged, incomplete, forged or not the current user's alone (a miss, and
     replaced)."""
@@ -443,9 +542,13 @@ class StageCache:
     def __init__(self, root: str | Path = DEFAULT_ROOT) -> None:
         self.root = Path(root)
         self._refused: str | None = None  # why the folder was refused, once warned
+        self._key: bytes | None = None  # the signing key, read on first use
 
     def __repr__(self) -> str:
         return f"StageCache({str(self.root)!r})"
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_key": None}  # a cache sent to a worker never carries the key: it reads its own
 
     def _folder(self, stage: str, key: str) -> Path:
         if stage not in CACHED_STAGES or not _KEY_RE.match(key):
@@ -453,19 +556,30 @@ class StageCache:
         return self.root / stage / key
 
     def _usable(self) -> bool:
-        """Whether the cache folder is the current user's alone (else warned once, and neither read nor written)."""
+        """Whether the signing key is at hand and the cache folder is the current user's alone (else warned once, and
+        neither read nor written)."""
+        if self._key is None:
+            try:
+                self._key = signing_key()
+            except CacheKeyError as exc:
+                self._refuse(f"no key to sign its indexes: {exc}", f"fix it or set ${KEY_FILE_ENV}")
+                return False
         if not self.root.exists():
             return True
         reason = _untrusted(self.root, follow=True)
-        if reason is not None and self._refused != reason:
-            self._refused = reason
-            log.warning("cache: not using %s: %s; make it yours alone (chmod go-w) or choose another --cache",
-                        self.root, reason)  # fmt: skip
+        if reason is not None:
+            self._refuse(reason, "make it yours alone (chmod go-w) or choose another --cache")
         return reason is None
 
+    def _refuse(self, reason: str, fix: str) -> None:
+        if self._refused != reason:
+            self._refused = reason
+            log.warning("cache: not using %s: %s; %s", self.root, reason, fix)
+
     def get(self, stage: str, key: str) -> Entry | None:
-        """The entry of ``stage`` under ``key`` (not yet checked), or None: missing, or a damaged index or one of
-        another stage, key or format (then the entry is removed, with a warning)."""
+        """The entry of ``stage`` under ``key`` (its index signed, its files not yet checked), or None: missing, or a
+        damaged index, one of another stage, key or format, or one not signed by this user's key (then the entry is
+        removed, with a warning)."""
         folder = self._folder(stage, key)
         if not self._usable() or not (folder.exists() or folder.is_symlink()):
             return None
@@ -479,6 +593,10 @@ class StageCache:
         found = (index.get("format"), index.get("stage"), index.get("key"))
         if found != (CACHE_FORMAT, stage, key):
             self._reject(folder, f"{_INDEX} is of format/stage/key {found}")
+            return None
+        assert self._key is not None  # read by _usable
+        if not _signed(index, self._key):
+            self._reject(folder, f"{_INDEX} is not signed by this user's key {key_file()} (copied or edited)")
             return None
         return Entry(folder, index)
 
@@ -562,6 +680,8 @@ class StageCache:
                 write(f"{name}.parquet", functools.partial(_save_table, frame=frame))
             index = {"format": CACHE_FORMAT, "stage": stage, "key": key, "code": code_version(), "files": files,
                      "value": node, "meta": dict(meta or {})}  # fmt: skip
+            assert self._key is not None  # read by _usable
+            index[_SIGNATURE] = index_signature(json.loads(json.dumps(index)), self._key)  # as it will be read back
             with os.fdopen(os.open(tmp / _INDEX, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
                 f.write(json.dumps(index, indent=1, sort_keys=True).encode())
             self._place(tmp, folder, stage, key)
@@ -581,7 +701,7 @@ class StageCache:
         try:
             index = json.loads((folder / _INDEX).read_bytes())
             good = isinstance(index, dict) and (index.get("format"), index.get("stage"), index.get("key")) == (
-                CACHE_FORMAT, stage, key)  # fmt: skip
+                CACHE_FORMAT, stage, key) and self._key is not None and _signed(index, self._key)  # fmt: skip
         except (OSError, ValueError):
             good = False
         if good and not _untrusted(folder):
