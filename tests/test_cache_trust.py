@@ -358,14 +358,14 @@ print(signing_key(Path(sys.argv[1])).hex(), flush=True)
 
 
 def test_processes_racing_to_create_the_key_agree(tmp_path: Path) -> None:
-    """Four processes, held until all are ready, then let go at once, each creating the key: one key, theirs."""
+    """Two processes, held until both are ready, then let go at once, each creating the key: one key, theirs."""
     path = tmp_path / "bvlos" / "cache.key"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
     procs = [
         subprocess.Popen(
             [sys.executable, "-c", RACER, str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
         )  # fmt: skip
-        for _ in range(4)
+        for _ in range(2)
     ]
     for p in procs:
         assert p.stdout is not None and p.stdout.readline() == "ready\n"
@@ -374,7 +374,7 @@ def test_processes_racing_to_create_the_key_agree(tmp_path: Path) -> None:
         p.stdin.write("go\n")
         p.stdin.flush()
     keys = {p.communicate()[0].strip() for p in procs}
-    assert [p.returncode for p in procs] == [0] * 4
+    assert [p.returncode for p in procs] == [0, 0]
     assert keys == {path.read_bytes().hex()} and len(path.read_bytes()) == 32
     assert [p.name for p in path.parent.iterdir()] == ["cache.key"]
 

@@ -56,20 +56,30 @@ dataclasses field by field). Only the dataclasses a stage names
 ([`STORED_TYPES`][bvlos.workflow.stage_runner.STORED_TYPES]) are built on load; any other type is refused when
 storing (logged; the stage is then not cached), never pickled.
 
-Each entry has an ``index.json``: format, stage, key, code version, the JSON tree, the warnings, and every file
-with its size and sha256. [`StageCache.load`][bvlos.workflow.cache.StageCache.load] uses an entry only when
-(1) the cache folder is the current user's and writable by no one else (else the cache is not used at all, with
-one warning), (2) the stage folder, the entry folder and each of its files are the current user's, not group- or
-world-writable, and not symlinks, (3) the index parses and names this format, stage and key, (4) the folder
+Each entry has an ``index.json``: format, stage, key, code version, the JSON tree, the warnings, every file with
+its size and sha256, and ``hmac``: the HMAC-SHA256 of the rest of the index
+([`index_signature`][bvlos.workflow.cache.index_signature]) under the current user's key, kept outside the cache
+([`key_file`][bvlos.workflow.cache.key_file]: ``$BVLOS_CACHE_KEY_FILE``, else
+``$XDG_STATE_HOME/bvlos/cache.key``, else ``~/.local/state/bvlos/cache.key``; 32 random bytes created on first use,
+mode 0600 in a folder of mode 0700, by [`signing_key`][bvlos.workflow.cache.signing_key], so that processes racing to
+create it agree). [`StageCache.load`][bvlos.workflow.cache.StageCache.load] uses an entry only when (1) the key
+file is a regular file (not a symlink) of the current user's that no one else may read or write, and the cache
+folder is the current user's and writable by no one else (else the cache is not used at all, with one warning; a
+key that cannot be created, e.g. under a read-only home, likewise: the run goes on without the cache), (2) the
+index parses, names this format, stage and key, and its signature is right, (3) the stage folder, the entry
+folder and each of its files are the current user's, not group- or world-writable, and not symlinks, (4) the folder
 holds exactly the files its index lists, ``.npy`` and ``.parquet`` only, and (5) each file's sha256 equals its
 index's (a memory-mapped ``.npy`` is hashed once, as it is opened). An entry that fails any check, or whose
 ``.npy`` header or Parquet file does not read, is removed with one warning naming it and what failed, built again
-and stored in its place (a damaged index is healed, not rebuilt on every run). A cache copied in from anywhere is
-then at worst a stale cache: it holds no code, and an entry is used only when its files are the ones its index
-records. The indexes are not signed: someone who can write the cache folder could write consistent entries, which
-is why a folder others may write is refused. An entry is written (mode 0600, folders 0700) in a hidden sibling
-folder and renamed into place, so concurrent workers never see half an entry, and two that build the same entry
-keep the first (a damaged one in the way is replaced).
+and stored in its place (a damaged index is healed, not rebuilt on every run). A cache copied in from anywhere (a
+colleague's, a CI artefact), or an entry edited by hand (a forged array, its sha256 written into the index), is then
+at worst a stale cache: it holds no code, and an entry is used only when this user's key signed its index, which
+records every file. Whoever can read the key can forge entries: it is the user's alone, never in the cache. The
+workers of one machine read the same key (same ``$HOME`` or ``$BVLOS_CACHE_KEY_FILE``); the machines of a cluster
+sharing a cache folder need the same key file (a shared home, or a copy of it, mode 0600, on each), else each
+rebuilds and replaces the others' entries. An entry is written (mode 0600, folders
+0700) in a hidden sibling folder and renamed into place, so concurrent workers never see half an entry, and two
+that build the same entry keep the first (a damaged or unsigned one in the way is replaced).
 
 Warnings ([`DataWarning`][bvlos.errors.DataWarning] and the others) a stage emits are recorded in its index
 ([`WARNINGS_META`][bvlos.workflow.cache.WARNINGS_META]) and emitted again by the stage runner, with their category and
