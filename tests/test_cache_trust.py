@@ -326,6 +326,9 @@ def test_the_key_is_created_once_mode_0600_in_a_0700_folder(tmp_path: Path, monk
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     signing_key()
     assert (tmp_path / "home" / ".local" / "state" / "bvlos" / "cache.key").stat().st_size == 32
+    monkeypatch.setenv("BVLOS_CACHE_KEY_FILE", "relative/cache.key")  # another file for a worker elsewhere
+    with pytest.raises(CacheKeyError, match="^relative/cache.key is not an absolute path$"):
+        signing_key()
 
 
 def test_a_process_that_loses_the_race_to_create_the_key_uses_the_winners(

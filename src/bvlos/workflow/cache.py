@@ -338,7 +338,7 @@ def key_file() -> Path:
     if env := os.environ.get(KEY_FILE_ENV):
         return Path(env).expanduser()
     state = os.environ.get("XDG_STATE_HOME", "")
-    base = Path(state) if os.path.isabs(state) else Path.home() / ".local" / "state"
+    base = Path(state) if os.path.isabs(state) else Path(os.path.expanduser("~")) / ".local" / "state"
     return base / "bvlos" / "cache.key"
 
 
@@ -353,9 +353,11 @@ def signing_key(path: Path | None = None) -> bytes:
     ------
     CacheKeyError
         the file is a symlink, not a regular file, another user's, readable or writable by others, shorter than 32
-        bytes, or cannot be read or created (e.g. a read-only home).
+        bytes, or cannot be read or created (e.g. a read-only home), or its path is relative (no home folder).
     """
     path = key_file() if path is None else path
+    if not path.is_absolute():  # a worker elsewhere would read another file
+        raise CacheKeyError(f"{path} is not an absolute path")
     try:
         return _read_key(path)
     except FileNotFoundError:
