@@ -443,7 +443,7 @@ def search_bytes(search: ImplicitGraph) -> int:
 def search_threads(search: ImplicitGraph, searches: int, workers: int | None = None) -> int:
     """How many searches to run at once: ``workers`` (default: the cores), at most ``searches``, and no
     more than fit in half the available memory
-    ([`bvlos.workflow.estimate.available_memory`][bvlos.workflow.estimate.available_memory])."""
+    ([`bvlos.limits.available_memory`][bvlos.limits.available_memory])."""
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be at least 1, not {workers}")
     want = min(workers or os.cpu_count() or 1, searches)
