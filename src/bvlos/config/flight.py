@@ -15,8 +15,9 @@ from typing import Any
 from bvlos.config.tola import DEFAULT_RULES, TolaRule, tola_rules_from_dict
 from bvlos.errors import Problem, ProblemsError, raise_problems
 
-#: How a flight ends: MAV_CMD_NAV_LAND at the goal, return to launch, or loiter at the goal; "none"
-#: writes no end item (the paper preset, as bvlos always did).
+#: How a flight ends: MAV_CMD_NAV_LAND at the goal (both presets; under the paper preset a descent from the goal cube
+#: to the ground), return to launch, or loiter at the goal; "none" writes no end item (the drone stays at the last
+#: waypoint: what the autopilot then does is its own setting).
 ENDS = ("land", "rtl", "loiter", "none")
 
 
@@ -78,7 +79,7 @@ class Flight:
     landing: bool = False
     smoothing: bool = False
     smoothing_tolerance: float = 0.01
-    end: str = "none"
+    end: str = "land"
     fence_max_vertices: int = 64
     fence_margin_m: float = 2000.0
     world_obstacles: bool = False
@@ -112,8 +113,9 @@ class Flight:
 
     @property
     def operational(self) -> bool:
-        """Whether any rule beyond the paper is on (then routes get the flight report)."""
-        return self != Flight()
+        """Whether any rule beyond the paper is on (then routes get the flight report); ``end`` is not one (it is only
+        the exported plan's last item)."""
+        return replace(self, end=Flight.end) != Flight()
 
 
 FLIGHT_PRESETS_NAMES = ("paper", "operational")

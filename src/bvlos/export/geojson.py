@@ -176,7 +176,7 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         towers=ids[line.leg_tower].tolist(),
         leg_kinds=[LEG_KINDS[k] for k in line.leg_kind],
         waypoint=line.waypoint.astype(int).tolist(),  # 1/0: GDAL reads a list of booleans, but pyogrio fails on it
-        violations=[str(v) for v in result.violations],
+        violations=[str(v) for v in (*result.violations, *result.plan_violations)],  # the plan's too (status: the route's)
         cells=route.cells.tolist(),
         cell_towers=ids[route.towers].tolist(),
         **heights_properties(line, amsl, slice(None)),

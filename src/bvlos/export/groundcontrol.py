@@ -10,9 +10,12 @@ Mission items (one list for the ``.plan`` and the ``.waypoints`` file)
        and the plan's metadata says so).
     2. ``MAV_CMD_NAV_TAKEOFF`` (22) at home, to the first cruise altitude. It covers the take-off
        column, so the column's top is not repeated as a waypoint. Without a take-off column (the
-       paper preset, ``[flight] takeoff = false``) there is no take-off item: the plan starts with a
-       waypoint at the start cube and assumes the drone is in the air there; bvlos has planned no
-       climb from the ground, which may stand under a roof.
+       paper preset, ``[flight] takeoff = false``) the plan takes off all the same, from the ground at
+       the start's cell centre straight up to the start cube
+       ([`MissionResult.uploaded`][bvlos.plan.results.MissionResult.uploaded]): that climb goes through
+       whatever stands under the start (a building, when the start is inside one); bvlos checks it
+       and lists what it hits in the route's ``violations`` and the plan's ``bvlos.violations``, but
+       the route's status is its own (the paper preset reproduces the model).
     3. ``MAV_CMD_DO_CHANGE_SPEED`` (178; param1 = 1 ground speed, param2 = the drone's
        ``cruise_speed_mps``, param3 = -1 throttle unchanged) in ``MAV_FRAME_MISSION`` (2), no
        position: the speed the ground-risk model assumed.
@@ -21,7 +24,9 @@ Mission items (one list for the ``.plan`` and the ``.waypoints`` file)
     5. The end item of ``[flight] end``: ``land`` = ``MAV_CMD_NAV_LAND`` (21) at the goal, a
        vertical descent from the last waypoint; ``rtl`` = ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` (20, the
        autopilot's return path, not planned nor verified by bvlos); ``loiter`` =
-       ``MAV_CMD_NAV_LOITER_UNLIM`` (17) at the last waypoint; ``none`` writes none (the paper preset).
+       ``MAV_CMD_NAV_LOITER_UNLIM`` (17) at the last waypoint; ``none`` writes none. ``land`` is the
+       default of both presets; without a landing column (the paper preset) the descent from the goal
+       cube to the ground below it is checked as the take-off above is.
 
 Altitudes with a DEM (the flown line's ``ground_amsl``)
     Items with a position use ``MAV_FRAME_GLOBAL`` (0) and QGroundControl's ``AltitudeMode`` 2
@@ -185,6 +190,10 @@ class FlightPlan:
         One line per zone near the route that is not in the fence, with the reason.
     end
         ``[flight] end``.
+    added
+        The vertical legs the plan flies that the route has not (``"take-off"``, ``"landing"``; the paper preset).
+    violations
+        What those legs hit (one line each; the route's status does not depend on them).
     """
 
     mission: str
@@ -196,6 +205,8 @@ class FlightPlan:
     fence: list[shapely.Polygon] = field(default_factory=list)
     fence_left_out: list[str] = field(default_factory=list)
     home_amsl_m: float | None = None
+    added: tuple[str, ...] = ()
+    violations: list[str] = field(default_factory=list)
 
     @property
     def absolute(self) -> bool:
@@ -398,7 +409,7 @@ def flight_plan(
 ) -> FlightPlan:
     """The plan of one result with status ``ok`` (ValueError otherwise); ``braking_distance_m`` as
     [`route_fence`][bvlos.export.groundcontrol.route_fence]'s."""
-    line = result.flown
+    line = result.plan_line  # the flown line, with the take-off and landing the paper preset plans none of
     if result.status != "ok" or line is None:
         raise ValueError(f"mission '{result.mission.name}' has status {result.status}; only an ok route gets a plan")
     items = mission_items(line, grid, cruise_speed_mps=cruise_speed_mps, end=flight.end)
@@ -413,8 +424,21 @@ def flight_plan(
         mission=result.mission.name, home=(lat0, lon0, line.home_altitude_m), on_roof=line.home_altitude_m > 0,
         landing_altitude_m=line.landing_altitude_m, items=tuple(items), end=flight.end,
         fence=_to_wgs84(fence.polygons, grid) if fence is not None else [], fence_left_out=left,
-        home_amsl_m=home_amsl,
+        home_amsl_m=home_amsl, added=_added_legs(result), violations=[str(v) for v in result.plan_violations],
     )  # fmt: skip
+
+
+def _added_legs(result: MissionResult) -> tuple[str, ...]:
+    """The vertical legs of the plan the route has not: ``take-off``, ``landing``."""
+    plan, flown = result.uploaded, result.flown
+    if plan is None or flown is None:
+        return ()
+    added = []
+    if plan.leg_kind[0] == TAKEOFF and not (flown.leg_kind.size and flown.leg_kind[0] == TAKEOFF):
+        added.append("take-off")
+    if plan.leg_kind[-1] == LANDING and not (flown.leg_kind.size and flown.leg_kind[-1] == LANDING):
+        added.append("landing")
+    return tuple(added)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -478,6 +502,16 @@ def qgc_plan(plan: FlightPlan, *, cruise_speed_mps: float) -> dict[str, Any]:
         "fence_vertices": sum(len(p.exterior.coords) - 1 for p in plan.fence),
         "fence_left_out": list(plan.fence_left_out),
     }
+    if plan.added:
+        meta["added_legs"] = list(plan.added)
+        meta["added_legs_note"] = (
+            f"the route (the paper preset) has no {' nor '.join(plan.added)} column: this plan's "
+            + " and ".join({"take-off": "take-off climbs straight up from the ground at home",
+                            "landing": "landing descends straight down to the ground at the goal"}[a]
+                           for a in plan.added)
+            + ", through whatever stands there; violations lists what bvlos found on those legs"
+        )  # fmt: skip
+        meta["violations"] = list(plan.violations)
     if plan.home_amsl_m is not None:
         meta["home_amsl_m"] = round(plan.home_amsl_m, 3)
         meta["item_altitudes_agl_m"] = [

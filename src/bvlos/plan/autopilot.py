@@ -6,6 +6,14 @@ following legs are flown in, and every loiter is flown as its circle. A command 
 [`ACCEPTED`][bvlos.plan.autopilot.ACCEPTED] is refused by name (an [`InputError`][bvlos.errors.InputError]), never
 skipped: bvlos cannot say a plan is safe when it does not know what an item makes the vehicle do.
 
+From the ground
+    The vehicle starts at home, on the ground (or the roof) it stands on: home is never dropped. A mission whose
+    first move is not a ``NAV_TAKEOFF`` is flown as PX4 flies it from the ground (it inserts a take-off): straight up
+    at home to the altitude of the first item with a position (or of a ``DO_CHANGE_ALTITUDE`` before it), a
+    ``TAKEOFF`` leg, then on to that item. ArduPilot refuses to start such a mission on the ground (``Auto: Missing
+    Takeoff Cmd``); either way the climb from the ground is what the plan asks for, and it is checked
+    ([`AutopilotLine.inserted_takeoff`][bvlos.plan.autopilot.AutopilotLine.inserted_takeoff] says it was inserted).
+
 Conventions
     Positions are ``(x, y)`` in the caller's projected CRS (metres, ``to_xy`` converts the items' degrees) and
     altitudes in the caller's frame (``h0`` + an item's relative altitude, or an item's absolute altitude when
@@ -141,6 +149,9 @@ class AutopilotLine:
         Seconds spent still or circling beyond the legs' times (holds, delays, loiter times).
     end
         What ends the line ("landing", "return to launch", "unlimited loiter") or None (the last item).
+    inserted_takeoff
+        The item (its ``index``) whose altitude the vehicle climbed to straight up from home because the mission has
+        no ``NAV_TAKEOFF`` before it (module docstring), or None.
     """
 
     points: NDArray[np.float64]
@@ -148,6 +159,7 @@ class AutopilotLine:
     leg_s: NDArray[np.float64]
     wait_s: float
     end: str | None
+    inserted_takeoff: int | None = None
 
 
 @dataclass
@@ -162,6 +174,19 @@ class _Flight:
     leg_s: list[float] = field(default_factory=list)
     wait_s: float = 0.0
     held: float | None = None  # a DO_CHANGE_ALTITUDE held to the next item with a position
+    airborne: bool = False  # False until the first climb from home (a take-off, or the one inserted before a move)
+    inserted: int | None = None  # the item a take-off was inserted for
+
+    def lift_off(self, alt: float, item: PlannedItem | None = None) -> None:
+        """Leave the ground: straight up at home to ``alt`` (when above it), a take-off leg; ``item``: the item the
+        climb is inserted for (None: a ``NAV_TAKEOFF``)."""
+        if self.airborne:
+            return
+        self.airborne = True
+        x, y, here = self.here
+        if alt > here:
+            self.to(x, y, alt, TAKEOFF)
+            self.inserted = None if item is None else item.index
 
     @property
     def here(self) -> tuple[float, float, float]:
@@ -313,13 +338,16 @@ def _positioned(f: _Flight, item: PlannedItem, where: str, to_xy: Callable[[floa
         raise _fail(where, f"altitude (param7) {'null' if math.isnan(value) else value}; bvlos needs a number "
                     "(null is not 0)")  # fmt: skip
     alt = altitude(value)
-    cx, cy, calt = f.here
     tx, ty = _target(item, where, to_xy, f.here, cmd in (NAV_TAKEOFF, NAV_LAND))
+    if cmd != NAV_TAKEOFF:
+        f.lift_off(alt, item)  # no NAV_TAKEOFF first: the climb from the ground at home (module docstring)
+    cx, cy, calt = f.here
     if f.held is not None and cmd != NAV_TAKEOFF:
         calt = f.held
         f.to(tx, ty, calt)
     f.held = None
     if cmd == NAV_TAKEOFF:
+        f.airborne = True
         f.to(cx, cy, alt, TAKEOFF)
         f.to(tx, ty, alt)
         return None
@@ -441,11 +469,12 @@ def fly(
                 raise _fail(at, f"a DO_CHANGE_ALTITUDE in frame {frame:g}; bvlos reads it in the plan's frame "
                             f"({', '.join(str(x) for x in sorted(frames))})")  # fmt: skip
             new = altitude(_finite(item, 1, at, "the altitude"))
+            f.lift_off(new, item)
             f.to(f.here[0], f.here[1], new)
             f.held = new
         if end is not None:
             break
     return AutopilotLine(
         points=np.array(f.points, dtype=np.float64), kinds=np.array(f.kinds, dtype=np.int64),
-        leg_s=np.array(f.leg_s, dtype=np.float64), wait_s=f.wait_s, end=end,
+        leg_s=np.array(f.leg_s, dtype=np.float64), wait_s=f.wait_s, end=end, inserted_takeoff=f.inserted,
     )  # fmt: skip

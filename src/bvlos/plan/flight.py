@@ -265,6 +265,70 @@ def over_terrain(
     )  # fmt: skip
 
 
+def with_ground_ends(
+    line: FlownLine,
+    *,
+    land: bool,
+    takeoff_ground_amsl: float | None = None,
+    landing_ground_amsl: float | None = None,
+) -> FlownLine:
+    """The line an uploaded plan flies ([model §9][model-flight]): ``line`` with a vertical take-off leg from the
+    ground below its first point when it has none, and (``land``: the plan ends with ``NAV_LAND``) a vertical landing
+    leg down to the ground below its last point when it has none; ``line`` itself when it has both (or needs none).
+
+    Under the paper preset the flown line starts and ends in the air at the start and goal cubes, but the drone
+    stands on the ground at home: the plan's ``NAV_TAKEOFF`` climbs from there through whatever stands under the
+    start (a building, when the start is inside one), and its ``NAV_LAND`` descends through whatever stands under the
+    goal. These legs are not part of the route (its cubes, dependability and status), only of the uploaded plan.
+
+    Parameters
+    ----------
+    line
+        The flown line.
+    land
+        Whether the plan ends with a landing at the goal (``[flight] end = "land"``).
+    takeoff_ground_amsl, landing_ground_amsl
+        Over terrain (``line.ground_amsl`` set): the terrain at the first and the last point, metres AMSL (EGM96), the
+        ground the new legs start from and end on (required there; ignored over flat ground).
+
+    Returns
+    -------
+    FlownLine
+        The new points at altitude 0 (the ground), waypoints; the new legs ``TAKEOFF`` / ``LANDING`` served by the
+        first / last leg's tower; ``home_altitude_m`` / ``landing_altitude_m`` 0 for an added end; ``cost`` unchanged
+        (the cruise line's score).
+    """
+    kinds = line.leg_kind
+    add_takeoff = not (kinds.size and kinds[0] == TAKEOFF)
+    add_landing = land and not (kinds.size and kinds[-1] == LANDING)
+    if not (add_takeoff or add_landing) or kinds.size == 0:
+        return line
+    terrain = line.ground_amsl is not None
+    if terrain and ((add_takeoff and takeoff_ground_amsl is None) or (add_landing and landing_ground_amsl is None)):
+        raise ValueError("a line over terrain needs the ground at its added take-off and landing points (metres AMSL)")
+    pts, wp, leg_tower = line.points, line.waypoint, line.leg_tower
+    ground = line.ground_amsl
+    home, landing = line.home_altitude_m, line.landing_altitude_m
+    if add_takeoff:
+        pts = np.vstack([[pts[0, 0], pts[0, 1], 0.0], pts])
+        wp = np.concatenate([[True], wp])
+        kinds = np.concatenate([[TAKEOFF], kinds])
+        leg_tower = np.concatenate([leg_tower[:1], leg_tower])
+        ground = None if ground is None else np.concatenate([[float(takeoff_ground_amsl)], ground])  # type: ignore[arg-type]
+        home = 0.0
+    if add_landing:
+        pts = np.vstack([pts, [pts[-1, 0], pts[-1, 1], 0.0]])
+        wp = np.concatenate([wp, [True]])
+        kinds = np.concatenate([kinds, [LANDING]])
+        leg_tower = np.concatenate([leg_tower, leg_tower[-1:]])
+        ground = None if ground is None else np.concatenate([ground, [float(landing_ground_amsl)]])  # type: ignore[arg-type]
+        landing = 0.0
+    return FlownLine(
+        points=pts, waypoint=wp, leg_kind=kinds.astype(np.int64), leg_tower=leg_tower.astype(np.int64),
+        home_altitude_m=home, landing_altitude_m=landing, cost=line.cost, ground_amsl=ground,
+    )  # fmt: skip
+
+
 def self_crossings(points: NDArray[np.float64]) -> int:
     """How many pairs of non-adjacent legs of the plan-view line (x, y) cross or touch."""
     import shapely

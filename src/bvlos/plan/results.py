@@ -35,6 +35,13 @@ class MissionResult:
     #: obstacles under the flown line (footprint within the horizontal clearance of its plan view) and how many of
     #: them have a guessed height (``height_source`` ``type_default`` or ``default``); None before it is flown
     guessed_heights: tuple[int, int] | None = None
+    #: the line the exported plan flies when it is not ``flown``: ``flown`` with the climb from the ground at the
+    #: start and the descent to the ground at the goal that the route does not have (the paper preset,
+    #: [`with_ground_ends`][bvlos.plan.flight.with_ground_ends]); None when the plan flies ``flown``
+    uploaded: FlownLine | None = None
+    #: the violations of those added legs (and of the plan's longer flight): reported, but the route's ``status``
+    #: stays as its own ``violations`` make it (the paper preset reproduces the model)
+    plan_violations: tuple[Violation, ...] = ()
 
     @property
     def guessed_share(self) -> float | None:
@@ -43,6 +50,11 @@ class MissionResult:
             return None
         under, guessed = self.guessed_heights
         return guessed / under if under else 0.0
+
+    @property
+    def plan_line(self) -> FlownLine | None:
+        """The line the exported plan flies: ``uploaded`` when there is one, else ``flown``."""
+        return self.uploaded if self.uploaded is not None else self.flown
 
     @property
     def status(self) -> str:

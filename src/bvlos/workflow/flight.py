@@ -9,7 +9,7 @@ kept with ``status = "rejected"`` and the violations; it gets no ground-control 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Protocol
 
@@ -25,7 +25,7 @@ from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import levels_blocked
 from bvlos.ingest.terrain import Terrain
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, Column, FlownLine, flown_line, over_terrain
+from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, Column, FlownLine, flown_line, over_terrain, with_ground_ends
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.results import MissionResult
 from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
@@ -334,6 +334,69 @@ def check_flight(
     return violations
 
 
+def uploaded_line(area: Area, layers: Layers, line: FlownLine) -> FlownLine:
+    """The line the exported plan of ``line`` flies: [`with_ground_ends`][bvlos.plan.flight.with_ground_ends] with a
+    landing when ``[flight] end = "land"``, over terrain from and to the DEM's ground at the first and last point."""
+    ground: list[float | None] = [None, None]
+    terrain = layers.terrain
+    if terrain is not None and line.ground_amsl is not None:
+        ends = line.points[[0, -1]]
+        ground = [float(g) for g in terrain.ground_at(ends[:, 0], ends[:, 1], area.grid.crs)]
+    return with_ground_ends(
+        line, land=area.flight.end == "land", takeoff_ground_amsl=ground[0], landing_ground_amsl=ground[1]
+    )
+
+
+#: How the violations of the legs a plan adds to its route ([`uploaded_line`][bvlos.workflow.flight.uploaded_line])
+#: begin, by the leg's kind.
+ADDED_LEG_TEXT = {
+    TAKEOFF: "the uploaded plan's take-off from the ground at the start (not part of the route)",
+    LANDING: "the uploaded plan's landing on the ground at the goal (not part of the route)",
+}
+
+
+def plan_violations(
+    area: Area,
+    layers: Layers,
+    towers: CubeTowers,
+    volumes: tuple[Volumes, Volumes | None],
+    mission: str,
+    line: FlownLine,
+    uploaded: FlownLine,
+    found: Sequence[Violation],
+) -> list[Violation]:
+    """The violations of what the exported plan flies beyond ``line`` (the route's flown line, whose violations are
+    ``found``): the legs [`uploaded_line`][bvlos.workflow.flight.uploaded_line] added, checked as take-off and landing
+    legs are (the bare obstacles; their columns exempt from coverage), and a flight time the added legs take beyond
+    the endurance. Their ``leg`` is None (the route has no such leg) and ``detail`` says which of the plan's legs it
+    is."""
+    if uploaded is line:
+        return []
+    grid, drone = area.grid, area.drone
+    added = set()
+    if uploaded.leg_kind[0] == TAKEOFF and not (line.leg_kind.size and line.leg_kind[0] == TAKEOFF):
+        added.add(0)
+    if uploaded.leg_kind[-1] == LANDING and not (line.leg_kind.size and line.leg_kind[-1] == LANDING):
+        added.add(len(uploaded.leg_kind) - 1)
+    columns: list[Column | None] = [None, None]  # the added columns, exempt from coverage below their cruise level
+    k = len(uploaded.points)
+    for side, leg, i, top in ((0, 0, 0, 1), (1, k - 2, k - 1, k - 2)):
+        if leg in added:
+            col, row = grid.cell_of(uploaded.points[i, 0], uploaded.points[i, 1])
+            level = int(grid.level_of(uploaded.points[top, 2]))
+            columns[side] = Column(x=int(col), y=int(row), surface_m=0.0, level=level)
+    seconds = uploaded.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
+    checked = check_flight(area, layers, towers, volumes, mission, uploaded, columns, seconds / 60.0)
+    route_whole = {v.what for v in found if v.leg is None}  # whole-flight findings the route already has
+    out = []
+    for v in checked:
+        if v.leg in added:
+            out.append(replace(v, leg=None, detail=f"{ADDED_LEG_TEXT[int(uploaded.leg_kind[v.leg])]}: {v.detail}"))
+        elif v.leg is None and v.what not in route_whole:
+            out.append(replace(v, detail=f"the uploaded plan, with its take-off and landing: {v.detail}"))
+    return out
+
+
 def fly_missions(
     area: Area,
     inputs: Inputs,
@@ -362,6 +425,16 @@ def fly_missions(
         )  # fmt: skip
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
+        uploaded = uploaded_line(area, layers, line)
+        in_plan = plan_violations(
+            area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, uploaded, violations
+        )
+        if in_plan:
+            log.warning(
+                "%s%s; the route stays %s (its plan flies legs the route has not)", in_plan[0],
+                f" (and {len(in_plan) - 1} more, in routes.geojson's violations)" if len(in_plan) > 1 else "",
+                "ok" if not violations else "rejected",
+            )  # fmt: skip
         reason = "; ".join(map(str, violations)) if violations else None
         track = shapely.LineString(line.points[:, :2]) if len(line.points) > 1 else shapely.Point(line.points[0, :2])
         under = guessed_share(layers.obstacle_table, track, area.flight.horizontal_clearance_m)
@@ -372,5 +445,8 @@ def fly_missions(
                 "or default); [flight] unknown_height_margin_m = %g m is added to them", result.mission.name,
                 f"{under[1]:,}", f"{under[0]:,}", 100 * share, area.flight.unknown_height_margin_m,
             )  # fmt: skip
-        out.append(replace(result, flown=line, violations=tuple(violations), reason=reason, guessed_heights=under))
+        out.append(replace(
+            result, flown=line, violations=tuple(violations), reason=reason, guessed_heights=under,
+            uploaded=None if uploaded is line else uploaded, plan_violations=tuple(in_plan),
+        ))  # fmt: skip
     return out

@@ -11,8 +11,10 @@ The files are the ones a flight is drawn with or uploaded from ([`bvlos.io.fligh
     ``waypoint`` which points are waypoints (the others are tower split points). The reported
     dependabilities are recomputed too (below).
 ``.plan`` (QGroundControl) and ``.waypoints`` (QGC WPL 110)
-    The line the autopilot flies through the items from home ([`bvlos.plan.autopilot.fly`][bvlos.plan.autopilot.fly]):
-    ``NAV_TAKEOFF`` straight up, ``NAV_WAYPOINT`` straight legs, ``NAV_LAND`` reached at the current altitude and
+    The line the autopilot flies through the items from home ([`bvlos.plan.autopilot.fly`][bvlos.plan.autopilot.fly]),
+    on the ground (or roof) at its altitude: a plan whose first move is not a ``NAV_TAKEOFF`` climbs straight up at
+    home to the first item's altitude (as PX4 does; ArduPilot refuses to start it), checked as a take-off, with a
+    warning; ``NAV_TAKEOFF`` straight up, ``NAV_WAYPOINT`` straight legs, ``NAV_LAND`` reached at the current altitude and
     straight down; ``DO_JUMP`` unrolled with its repeat count (forever, or beyond
     [`MAX_UNROLLED_ITEMS`][bvlos.plan.autopilot.MAX_UNROLLED_ITEMS], refused); ``DO_CHANGE_ALTITUDE`` a climb or
     descent held to the next item with a position; ``DO_CHANGE_SPEED``, holds, ``NAV_DELAY`` and loiter times in
@@ -280,10 +282,13 @@ def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str, speeds: Speeds
         where=lambda item: f"{path}: mission item {item.index}", multirotor=planned.vehicle_type != 1,
         frames=frozenset(_ABSOLUTE_FRAMES if absolute else _RELATIVE_FRAMES),
     )  # fmt: skip
-    points, kinds, leg_s = flown.points, flown.kinds, flown.leg_s
-    if kinds.size and kinds[0] != TAKEOFF:
-        # no take-off: the plan starts in the air at its first waypoint (the paper preset's plans)
-        points, kinds, leg_s = points[1:], kinds[1:], leg_s[1:]
+    points, kinds, leg_s = flown.points, flown.kinds, flown.leg_s  # from home, on the ground: never dropped
+    if flown.inserted_takeoff is not None:
+        log.warning(
+            "%s: mission '%s' has no NAV_TAKEOFF before mission item %d: checked from home on the ground, straight up "
+            "to that item's altitude first (PX4 inserts this take-off; ArduPilot refuses to start the mission on the "
+            "ground)", path, planned.name, flown.inserted_takeoff,
+        )  # fmt: skip
     if len(points) < 2:
         raise InputError(f"{path}: the plan has no item that moves the drone (take-off, waypoint, land)")
     if flown.end is not None:
