@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, cell_lonlat, write_small_area
 
 from bvlos.cli import main
 from bvlos.config.flight import Flight, flight_from_dict
 from bvlos.io.flightfiles import PlannedItem
 from bvlos.plan.autopilot import Speeds, fly
 from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, FlownLine, with_ground_ends
+from conftest import ROOT, cell_lonlat, write_small_area
 
 MISSION = ("from-the-roof", (5, 5, 40.0), (13, 3, 20.0))
 #: What the take-off climbs through: the building's footprint begins 4 m from the start cell's centre.

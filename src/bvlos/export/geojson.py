@@ -176,7 +176,8 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         towers=ids[line.leg_tower].tolist(),
         leg_kinds=[LEG_KINDS[k] for k in line.leg_kind],
         waypoint=line.waypoint.astype(int).tolist(),  # 1/0: GDAL reads a list of booleans, but pyogrio fails on it
-        violations=[str(v) for v in (*result.violations, *result.plan_violations)],  # the plan's too (status: the route's)
+        # the route's, then its plan's (a paper-preset plan's take-off and landing: the status is the route's alone)
+        violations=[str(v) for v in (*result.violations, *result.plan_violations)],
         cells=route.cells.tolist(),
         cell_towers=ids[route.towers].tolist(),
         **heights_properties(line, amsl, slice(None)),

@@ -14,8 +14,8 @@ The files are the ones a flight is drawn with or uploaded from ([`bvlos.io.fligh
     The line the autopilot flies through the items from home ([`bvlos.plan.autopilot.fly`][bvlos.plan.autopilot.fly]),
     on the ground (or roof) at its altitude: a plan whose first move is not a ``NAV_TAKEOFF`` climbs straight up at
     home to the first item's altitude (as PX4 does; ArduPilot refuses to start it), checked as a take-off, with a
-    warning; ``NAV_TAKEOFF`` straight up, ``NAV_WAYPOINT`` straight legs, ``NAV_LAND`` reached at the current altitude and
-    straight down; ``DO_JUMP`` unrolled with its repeat count (forever, or beyond
+    warning; ``NAV_TAKEOFF`` straight up, ``NAV_WAYPOINT`` straight legs, ``NAV_LAND`` reached at the current altitude
+    and straight down; ``DO_JUMP`` unrolled with its repeat count (forever, or beyond
     [`MAX_UNROLLED_ITEMS`][bvlos.plan.autopilot.MAX_UNROLLED_ITEMS], refused); ``DO_CHANGE_ALTITUDE`` a climb or
     descent held to the next item with a position; ``DO_CHANGE_SPEED``, holds, ``NAV_DELAY`` and loiter times in
     the flight time; ``NAV_LOITER_TIME`` / ``TURNS`` / ``UNLIM`` / ``TO_ALT`` as their circles (a polygon
