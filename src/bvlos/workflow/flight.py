@@ -4,6 +4,11 @@ against the original vector inputs ([model §9][model-flight]).
 Under the paper preset the flown line is the cell path itself (every cell centre), with no take-off
 or landing; it is still verified, with the paper's clearances. A route whose flown line fails is
 kept with ``status = "rejected"`` and the violations; it gets no ground-control plan.
+
+The plan of an ``ok`` route flies what the route does not have: under the paper preset the climb from the ground at
+the start and the descent to the ground at the goal ([`uploaded_line`][bvlos.workflow.flight.uploaded_line]). Those
+legs are checked too ([`plan_violations`][bvlos.workflow.flight.plan_violations]); what they hit is reported
+(``MissionResult.plan_violations``, a warning per mission) but leaves the route's status alone.
 """
 
 from __future__ import annotations
@@ -426,14 +431,14 @@ def fly_missions(
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
         uploaded = uploaded_line(area, layers, line)
-        in_plan = plan_violations(
-            area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, uploaded, violations
-        )
+        in_plan = (  # a rejected route gets no plan
+            [] if violations
+            else plan_violations(area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, uploaded, [])
+        )  # fmt: skip
         if in_plan:
             log.warning(
-                "%s%s; the route stays %s (its plan flies legs the route has not)", in_plan[0],
+                "%s%s; the route stays ok (its plan flies legs the route has not)", in_plan[0],
                 f" (and {len(in_plan) - 1} more, in routes.geojson's violations)" if len(in_plan) > 1 else "",
-                "ok" if not violations else "rejected",
             )  # fmt: skip
         reason = "; ".join(map(str, violations)) if violations else None
         track = shapely.LineString(line.points[:, :2]) if len(line.points) > 1 else shapely.Point(line.points[0, :2])
