@@ -239,3 +239,22 @@ def test_autopilot_flies_a_mission_without_takeoff_from_the_ground():
                        altitude=lambda a: a, speeds=Speeds(10.0, 2.0, 1.0), where=str)  # fmt: skip
     np.testing.assert_array_equal(with_takeoff.points, flown.points)
     assert with_takeoff.inserted_takeoff is None
+
+
+def test_over_terrain_a_plan_without_columns_takes_off_from_the_dem_ground(tmp_path):
+    """The operational preset over a plane tilted 20 % up to the east, its take-off and landing columns turned off: the
+    plan's added climb starts on the DEM's ground under the start (0.2 m per metre east), not on the cell's highest
+    ground the cruise altitudes are measured from; nothing stands there, so nothing is reported."""
+    import bvlos
+    from test_terrain_planning import X0, plane, write_area
+
+    area = write_area(tmp_path, plane, [("up", (25, 100), (375, 100))], objective="takeoff = false\nlanding = false")
+    (result,) = bvlos.plan_area(area).results
+    assert result.status == "ok" and result.plan_violations == ()
+    flown, up = result.flown, result.uploaded
+    assert flown.leg_kind[0] == CRUISE and flown.leg_kind[-1] == CRUISE  # the route has no columns
+    assert up.leg_kind[0] == TAKEOFF and up.leg_kind[-1] == LANDING
+    np.testing.assert_array_equal(up.points[1:-1], flown.points)
+    for i in (0, -1):
+        assert up.points[i, 2] == 0.0
+        assert up.amsl[i] == pytest.approx(float(plane(up.points[i, 0] - X0, 0)), abs=0.05)
