@@ -258,7 +258,7 @@ def mission_items(line: FlownLine, grid: Grid, *, cruise_speed_mps: float, end: 
     lat0, lon0 = _lat_lon(grid, pts[0])
     if first:
         items = [_positioned(MAV_CMD_NAV_TAKEOFF, lat0, lon0, alt(first))]
-    else:  # no take-off column (the paper preset): the plan starts in the air at the start cube
+    else:  # a line without a take-off leg (flight_plan adds one: MissionResult.plan_line): starts at the start cube
         items = [_positioned(MAV_CMD_NAV_WAYPOINT, lat0, lon0, alt(0))]
     items.append(
         MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, (1.0, float(cruise_speed_mps), -1.0, 0, 0, 0, 0))
