@@ -158,7 +158,7 @@ def _progress(ctx: click.Context) -> Iterator[Progress | None]:
 
 def _report(plan: AreaPlan) -> None:
     """The one-screen table of the missions, then the reason of each one without an ``ok`` route."""
-    click.echo(summary_table(summary_rows(list(plan.results), plan.grid, plan.area.drone)))
+    click.echo(summary_table(summary_rows(list(plan.results), plan.grid, plan.area.drone), risk=plan.area.risk))
     for r in plan.results:
         if r.status != "ok":
             click.echo(f"mission '{r.mission.name}': {r.status.replace('_', ' ')}: {r.reason}")

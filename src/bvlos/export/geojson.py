@@ -49,12 +49,17 @@ VERTICAL_FRAME: dict[str, str] = {
     "geoid_grid": str(DATUM_GRIDS[AMSL_DATUM]),
 }
 
-_EMPTY = dict.fromkeys(
-    ("dependability", "log10_dependability", "cost", "weighted_cost", "ground_safeness", "link_reliability",
-     "handover_success", "handovers", "flown_dependability", "log10_flown_dependability", "flown_handovers",
-     "length_m", "straight_line_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints",
-     "lowest_cruise_altitude_m", "home_altitude_m", "obstacles_under", "guessed_height_share"),
+#: The figures of a route: null in the Feature of a mission without one. The cell path's keep the paper's names
+#: (``dependability``, ``ground_safeness``, ``link_reliability``, ``handover_success``, ``handovers``); the flown
+#: line's are ``flown_*`` (docs/outputs.md, "Names").
+ROUTE_FIGURES = (
+    "dependability", "log10_dependability", "cost", "weighted_cost", "ground_safeness", "link_reliability",
+    "handover_success", "handovers", "flown_dependability", "log10_flown_dependability", "flown_ground_safeness",
+    "flown_link_reliability", "log10_flown_link_reliability", "flown_handover_success", "flown_handovers",
+    "length_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints", "lowest_cruise_altitude_m",
+    "home_altitude_m", "obstacles_under", "guessed_height_share",
 )  # fmt: skip
+_EMPTY = dict.fromkeys(ROUTE_FIGURES)
 
 
 def _r(value: float, digits: int = 2) -> float | None:
@@ -145,7 +150,7 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
     }
     route, line = result.route, result.flown
     if route is None or line is None:
-        props.update(_EMPTY, dependability=0.0, towers=[], cells=[])
+        props.update(_EMPTY, straight_line_m=_r(straight_line_m(result, grid)), towers=[], cells=[])
         return {"type": "Feature", "geometry": None, "properties": props}
     coords, amsl = line_positions(line, grid)
     ids = towers.table["tower_id"].to_numpy()
@@ -162,6 +167,10 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         handovers=route.handovers,
         flown_dependability=flown.dependability,
         log10_flown_dependability=-flown.cost / math.log(10.0),
+        flown_ground_safeness=flown.ground_safeness,
+        flown_link_reliability=flown.link_reliability,
+        log10_flown_link_reliability=flown.log10_link_reliability,
+        flown_handover_success=flown.handover_success,
         flown_handovers=flown.handovers,
         length_m=_r(line.length_m),
         straight_line_m=_r(straight_line_m(result, grid)),

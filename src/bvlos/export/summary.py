@@ -1,10 +1,12 @@
 """One row per mission: ``summary.csv`` and the table ``bvlos route`` prints at the end.
 
 Columns ([`COLUMNS`][bvlos.export.summary.COLUMNS]): the mission, its status, the flown line's dependability (and its
-log10, exact where the product underflows to 0) with its three factors and handovers, the cell path's dependability,
-the flown length, the straight line between the ends, the climb and descent of the cruise, the flight
-time, the number of waypoints, and the reason when there is no ``ok`` route. Empty cells where a
-mission has no route.
+log10, exact where the product underflows to 0) with its three factors and handovers (``flown_*``), the cell path's
+dependability (the paper's names), the flown length, the straight line between the ends, the climb and descent of
+the cruise, the flight time, the number of waypoints, the obstacles under the line, and the reason when there is no
+``ok`` route. With ``[risk]`` also [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] before the reason. Empty cells
+where a mission has no route. Every column holds the value of the property of the same name in ``routes.geojson``
+(docs/outputs.md, "Names").
 """
 
 from __future__ import annotations
@@ -17,36 +19,45 @@ from pathlib import Path
 from typing import Any
 
 from bvlos.config.parameters import DroneProfile
+from bvlos.config.risk import RiskSettings
 from bvlos.export.geojson import straight_line_m
 from bvlos.grid import Grid
 from bvlos.plan.results import MissionResult
 from bvlos.workflow.outcomes import spreadsheet_text
 
 COLUMNS = (
-    "mission", "status", "flown_dependability", "log10_flown_dependability", "ground_safeness", "link_reliability",
-    "log10_link_reliability", "handover_success", "handovers", "dependability", "log10_dependability", "length_m",
-    "straight_line_m", "climb_m", "descent_m", "flight_time_s", "n_waypoints", "obstacles_under",
-    "guessed_height_share", "reason",
+    "mission", "status", "flown_dependability", "log10_flown_dependability", "flown_ground_safeness",
+    "flown_link_reliability", "log10_flown_link_reliability", "flown_handover_success", "flown_handovers",
+    "dependability", "log10_dependability", "length_m", "straight_line_m", "climb_m", "descent_m", "flight_time_s",
+    "n_waypoints", "obstacles_under", "guessed_height_share", "reason",
 )  # fmt: skip
+#: The columns an area with ``[risk]`` adds (before ``reason``): of the flight along the flown line
+#: ([`bvlos.workflow.risk.route_risk`][bvlos.workflow.risk.route_risk]).
+RISK_COLUMNS = ("expected_fatalities", "max_fatality_rate_per_hour", "igrc")
 
 _LN10 = math.log(10.0)
 
 
-def _log10_link(cost: float, ground_safeness: float, handover_success: float) -> float | None:
-    """log10 of the link factor from the total ``-ln`` and the two others (exact where the factor underflows)."""
-    if not (ground_safeness > 0 and handover_success > 0 and math.isfinite(cost)):
-        return None
-    return (-cost - math.log(ground_safeness) - math.log(handover_success)) / _LN10
+def columns_of(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
+    """The columns of the rows: [`COLUMNS`][bvlos.export.summary.COLUMNS], with the
+    [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] before ``reason`` when the rows have them."""
+    if not any("igrc" in row for row in rows):
+        return COLUMNS
+    return (*COLUMNS[:-1], *RISK_COLUMNS, COLUMNS[-1])
 
 
 def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfile) -> list[dict[str, Any]]:
     """One dict per mission with the keys of [`COLUMNS`][bvlos.export.summary.COLUMNS] (None where a value does not
-    apply)."""
+    apply), and those of [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] when the results carry ground-risk
+    numbers (``[risk]``: every result's ``risk`` is a dict)."""
+    with_risk = any(r.risk is not None for r in results)
     rows = []
     for r in results:
-        row: dict[str, Any] = dict.fromkeys(COLUMNS)
+        row: dict[str, Any] = dict.fromkeys(COLUMNS + (RISK_COLUMNS if with_risk else ()))
         row.update(mission=r.mission.name, status=r.status, reason=r.reason)
         row["straight_line_m"] = round(straight_line_m(r, grid), 2)
+        if with_risk:
+            row.update({k: (r.risk or {}).get(k) for k in RISK_COLUMNS})
         if r.route is not None:
             row.update(dependability=r.route.dependability, log10_dependability=-r.route.cost / _LN10)
         line = r.flown
@@ -56,11 +67,11 @@ def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfi
             row.update(
                 flown_dependability=c.dependability,
                 log10_flown_dependability=-c.cost / _LN10,
-                ground_safeness=c.ground_safeness,
-                link_reliability=c.link_reliability,
-                handover_success=c.handover_success,
-                handovers=c.handovers,
-                log10_link_reliability=_log10_link(c.cost, c.ground_safeness, c.handover_success),
+                flown_ground_safeness=c.ground_safeness,
+                flown_link_reliability=c.link_reliability,
+                log10_flown_link_reliability=c.log10_link_reliability,
+                flown_handover_success=c.handover_success,
+                flown_handovers=c.handovers,
                 length_m=round(line.length_m, 2),
                 climb_m=round(climb, 2) + 0.0,  # + 0.0: no "-0.0"
                 descent_m=round(descent, 2) + 0.0,
@@ -76,14 +87,15 @@ def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfi
 
 
 def summary_csv(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows as CSV text (header [`COLUMNS`][bvlos.export.summary.COLUMNS], ``\\n`` line ends, floats as Python
-    writes them; a text that a spreadsheet would run as a formula, ``=...``, with a leading ``'``:
+    """The rows as CSV text (header [`columns_of`][bvlos.export.summary.columns_of] the rows, ``\\n`` line ends,
+    floats as Python writes them; a text that a spreadsheet would run as a formula, ``=...``, with a leading ``'``:
     [`spreadsheet_text`][bvlos.workflow.outcomes.spreadsheet_text])."""
+    columns = columns_of(rows)
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: _cell(row.get(k)) for k in COLUMNS})
+        writer.writerow({k: _cell(row.get(k)) for k in columns})
     return buf.getvalue()
 
 
@@ -98,46 +110,91 @@ def write_summary_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
     path.write_text(summary_csv(rows), encoding="utf-8")
 
 
-def _probability(value: float | None, log10: float | None) -> str:
+def probability_text(value: float | None, log10: float | None = None) -> str:
+    """A probability in plain scientific notation, 3 significant digits: ``0.987``, ``4.9e-07``; where it underflows
+    to 0 the same form from its ``log10`` (``7.94e-346``, which no float holds); ``-`` for None."""
     if value is None:
         return "-"
-    if value > 0:
+    if value > 0 and value >= 1e-300:
         return f"{value:.3g}"
-    return f"1e{log10:.1f}" if log10 is not None and math.isfinite(log10) else "0"
+    if log10 is None or not math.isfinite(log10):
+        return "0" if value == 0 else f"{value:.3g}"
+    exponent = math.floor(log10)
+    mantissa = round(10.0 ** (log10 - exponent), 2)
+    if mantissa >= 10.0:
+        mantissa, exponent = mantissa / 10.0, exponent + 1
+    return f"{mantissa:.3g}e{exponent:+03d}"
 
 
-def _safeness(value: float | None) -> str:
-    """P_GS, which is 1 to several digits: ``1-2.7e-07``."""
-    if value is None:
-        return "-"
-    return f"1-{1 - value:.2g}" if 0.999 < value < 1 else f"{value:.3g}"
+def _complement(value: float | None) -> str:
+    """``1 - P`` of a probability near 1 (P_GS): ``5.7e-09``; ``-`` for None."""
+    return "-" if value is None else f"{1.0 - value:.2g}"
 
 
 def _number(value: float | None, fmt: str) -> str:
     return "-" if value is None else format(value, fmt)
 
 
-def summary_table(rows: Sequence[dict[str, Any]], *, name_width: int = 34) -> str:
-    """A plain aligned table of the rows, one line per mission (names cut to ``name_width`` characters)."""
-    head = ("mission", "status", "flown dep.", "P_GS", "L", "P_HSR", "hand.", "length m", "climb m", "time")
+#: The table's headers, in plain words; [`TABLE_LEGEND`][bvlos.export.summary.TABLE_LEGEND] says what each is.
+TABLE_HEAD = ("mission", "status", "dependability", "link", "ground risk", "handover", "handovers", "length m",
+              "climb m", "time")  # fmt: skip
+TABLE_RISK_HEAD = ("fatalities", "max rate/h", "iGRC")
+#: The line under the table.
+TABLE_LEGEND = (
+    "dependability = link × handover × (1 − ground risk), all of the flown line (summary.csv: flown_*); "
+    "4.9e-07 = 4.9 × 10^-7; time min:s"
+)
+
+
+def _risk_legend(risk: RiskSettings | None) -> str:
+    """The legend line of the risk columns, with the budgets of ``risk``."""
+    budget = None if risk is None else risk.max_fatality_rate_per_hour
+    most = None if risk is None else risk.max_igrc
+    return (
+        "fatalities: expected, of the flight; max rate/h: the highest fatality rate per flight hour over a cube flown"
+        + ("" if budget is None else f" (budget {budget:g})")
+        + "; iGRC: SORA intrinsic ground-risk class"
+        + ("" if most is None else f" (at most {most})")
+    )
+
+
+def _risk_cells(r: dict[str, Any]) -> tuple[str, ...]:
+    igrc = r.get("igrc")
+    no_class = igrc is None and r.get("flown_dependability") is not None
+    return (
+        _number(r.get("expected_fatalities"), ".2g"),
+        _number(r.get("max_fatality_rate_per_hour"), ".2g"),
+        "none" if no_class else _number(igrc, "d"),
+    )
+
+
+def summary_table(
+    rows: Sequence[dict[str, Any]], *, name_width: int = 34, risk: RiskSettings | None = None
+) -> str:
+    """A plain aligned table of the rows, one line per mission (names cut to ``name_width`` characters), headers in
+    plain words ([`TABLE_HEAD`][bvlos.export.summary.TABLE_HEAD]; [`TABLE_RISK_HEAD`][bvlos.export.summary.TABLE_RISK_HEAD]
+    when the rows have the risk columns), then the legend ([`TABLE_LEGEND`][bvlos.export.summary.TABLE_LEGEND], and
+    one line for the risk columns naming ``risk``'s budgets). Probabilities as
+    [`probability_text`][bvlos.export.summary.probability_text] writes them."""
+    with_risk = "igrc" in columns_of(rows)
+    head = TABLE_HEAD + (TABLE_RISK_HEAD if with_risk else ())
     lines = []
     for r in rows:
         name = r["mission"] if len(r["mission"]) <= name_width else r["mission"][: name_width - 1] + "…"
         time_s = r["flight_time_s"]
-        lines.append(
-            (
-                name,
-                r["status"],
-                _probability(r["flown_dependability"], r["log10_flown_dependability"]),
-                _safeness(r["ground_safeness"]),
-                _probability(r["link_reliability"], r["log10_link_reliability"]),
-                _probability(r["handover_success"], None),
-                _number(r["handovers"], "d"),
-                _number(r["length_m"], ",.0f"),
-                _number(r["climb_m"], ",.0f"),
-                "-" if time_s is None else f"{int(round(time_s)) // 60}:{int(round(time_s)) % 60:02d}",
-            )
+        cells = (
+            name,
+            r["status"],
+            probability_text(r["flown_dependability"], r["log10_flown_dependability"]),
+            probability_text(r["flown_link_reliability"], r["log10_flown_link_reliability"]),
+            _complement(r["flown_ground_safeness"]),
+            probability_text(r["flown_handover_success"]),
+            _number(r["flown_handovers"], "d"),
+            _number(r["length_m"], ",.0f"),
+            _number(r["climb_m"], ",.0f"),
+            "-" if time_s is None else f"{int(round(time_s)) // 60}:{int(round(time_s)) % 60:02d}",
         )
+        lines.append(cells + (_risk_cells(r) if with_risk else ()))
     widths = [max(len(h), *(len(row[i]) for row in lines)) if lines else len(h) for i, h in enumerate(head)]
     left = {0, 1}
 
@@ -147,4 +204,7 @@ def summary_table(rows: Sequence[dict[str, Any]], *, name_width: int = 34) -> st
         )
 
     out = [fmt(head), "  ".join("-" * w for w in widths)] + [fmt(row) for row in lines]
+    out.append(TABLE_LEGEND)
+    if with_risk:
+        out.append(_risk_legend(risk))
     return "\n".join(line.rstrip() for line in out)

@@ -63,6 +63,7 @@ the leg, and a backward pass over the rest of the cell path computed once.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -324,6 +325,14 @@ class LineCost:
     split_points: NDArray[np.float64]
     split_legs: NDArray[np.int64]
     piece_towers: NDArray[np.int64]
+
+    @property
+    def log10_link_reliability(self) -> float | None:
+        """log10 of ``link_reliability`` from ``cost`` and the two other factors: exact where the product underflows
+        to 0; None where it cannot be had (a factor 0 or an infinite cost)."""
+        if not (self.ground_safeness > 0 and self.handover_success > 0 and math.isfinite(self.cost)):
+            return None
+        return (-self.cost - math.log(self.ground_safeness) - math.log(self.handover_success)) / math.log(10.0)
 
 
 def _weight(p: NDArray[np.float64], k: float) -> NDArray[np.float64]:

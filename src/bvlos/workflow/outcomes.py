@@ -29,8 +29,9 @@ from bvlos.workflow.estimate import memory_estimate
 SUMMARY_NAME = "batch_summary.csv"
 #: Columns of the summary; `TIMING_COLUMNS` are the ones that differ between identical runs.
 SUMMARY_COLUMNS = (
-    "area", "area_file", "mission", "status", "reason", "dependability", "log10_dependability", "cost",
-    "weighted_cost", "cells", "handovers", "reused", "seconds",
+    "area", "area_file", "mission", "status", "reason", "flown_dependability", "log10_flown_dependability",
+    "flown_handovers", "dependability", "log10_dependability", "cost", "weighted_cost", "cells", "handovers", "reused",
+    "seconds",
 )  # fmt: skip
 TIMING_COLUMNS = ("seconds",)
 #: The columns of batch_summary.csv that hold text (names, paths, reasons); the others hold numbers or nothing.
@@ -43,11 +44,15 @@ STATUSES = ("ok", "no_route", "rejected", "error")
 
 @dataclass(frozen=True)
 class MissionOutcome:
-    """One mission of a batch: its status and, with a route, the route's figures."""
+    """One mission of a batch: its status and, with a route, the route's figures: ``flown_*`` of the flown line, the
+    others of the cell path (the names of ``routes.geojson``)."""
 
     name: str
     status: str
     reason: str | None = None
+    flown_dependability: float | None = None
+    flown_cost: float | None = None
+    flown_handovers: int | None = None
     dependability: float | None = None
     cost: float | None = None
     weighted_cost: float | None = None
@@ -135,9 +140,13 @@ def outcome_of(plan: AreaPlan, file: str, seconds: float) -> AreaOutcome:
         violations = r.violations
         if reason is None and violations:  # rejected: the first violation, and how many more
             reason = str(violations[0]) + (f" (and {len(violations) - 1} more)" if len(violations) > 1 else "")
+        flown = None if r.flown is None else r.flown.cost
         missions.append(
             MissionOutcome(
                 name=r.mission.name, status=r.status, reason=reason,
+                flown_dependability=None if flown is None else float(flown.dependability),
+                flown_cost=None if flown is None else float(flown.cost),
+                flown_handovers=None if flown is None else int(flown.handovers),
                 dependability=None if route is None else float(route.dependability),
                 cost=None if route is None else float(route.cost),
                 weighted_cost=None if route is None else float(route.weighted_cost),
@@ -177,8 +186,11 @@ def summary_rows(areas: Sequence[AreaOutcome]) -> list[dict[str, str]]:
             rows.append({**base, "mission": "", "status": a.status, "reason": a.reason or ""})
         for m in a.missions:
             log10 = None if m.cost is None else -m.cost / math.log(10)
+            flown_log10 = None if m.flown_cost is None else -m.flown_cost / math.log(10)
             rows.append({
                 **base, "mission": m.name, "status": m.status, "reason": " ".join((m.reason or "").split()),
+                "flown_dependability": _number(m.flown_dependability), "log10_flown_dependability": _number(flown_log10),
+                "flown_handovers": _number(m.flown_handovers),
                 "dependability": _number(m.dependability), "log10_dependability": _number(log10),
                 "cost": _number(m.cost), "weighted_cost": _number(m.weighted_cost), "cells": _number(m.cells),
                 "handovers": _number(m.handovers),

@@ -38,8 +38,9 @@ against the bare obstacles) or a zone volume (buffered by ``zone_buffer_m``); cr
 ``[min_altitude_m, ceiling]``; every point of a cruise leg in a cube that sees a tower (the take-off
 and landing columns are exempt); the flight time within ``[drone] endurance_min``. For a GeoJSON
 route the dependabilities are recomputed from the layers and compared at 1e-6 relative (violation
-``dependability``): ``flown_dependability`` / ``log10_flown_dependability`` and
-``flown_handovers`` by the length-weighted score of the cruise waypoints
+``dependability``): ``flown_dependability`` / ``log10_flown_dependability``, ``flown_ground_safeness``,
+``flown_link_reliability``, ``flown_handover_success`` and ``flown_handovers`` by the length-weighted score of the
+cruise waypoints
 ([`bvlos.plan.smoothing.line_cost`][bvlos.plan.smoothing.line_cost]), and ``dependability``, ``log10_dependability``,
 ``ground_safeness``, ``link_reliability``, ``handover_success`` and ``handovers`` of the cell path
 (``cells`` with ``cell_towers``), whose every move must be an edge of the area's graph.
@@ -485,7 +486,10 @@ def cell_path_vertices(
     return np.asarray(compact, dtype=np.int64), None
 
 
-_FLOWN = (("flown_dependability", "p"), ("log10_flown_dependability", "log10"), ("flown_handovers", "count"))
+_FLOWN = (
+    ("flown_dependability", "p"), ("log10_flown_dependability", "log10"), ("flown_ground_safeness", "p"),
+    ("flown_link_reliability", "p"), ("flown_handover_success", "p"), ("flown_handovers", "count"),
+)  # fmt: skip
 _CELL = (
     ("dependability", "p"), ("log10_dependability", "log10"), ("ground_safeness", "p"), ("link_reliability", "p"),
     ("handover_success", "p"), ("handovers", "count"),
@@ -517,7 +521,8 @@ def dependability_violations(context: VerificationContext, line: FileLine) -> li
             detail = f"the flown dependability cannot be recomputed: {exc}"
             return [Violation(line.mission, None, "dependability", detail, math.inf, "off", unit="relative")]
         values = {"flown_dependability": score.dependability, "log10_flown_dependability": -score.cost / math.log(10),
-                  "flown_handovers": float(score.handovers)}  # fmt: skip
+                  "flown_ground_safeness": score.ground_safeness, "flown_link_reliability": score.link_reliability,
+                  "flown_handover_success": score.handover_success, "flown_handovers": float(score.handovers)}  # fmt: skip
         out += _compare(line.mission, props, _FLOWN, values)
     cells, ids = props.get("cells"), props.get("cell_towers")
     if cells is not None and ids is not None and any(props.get(name) is not None for name, _ in _CELL):
