@@ -68,6 +68,7 @@ EXPECTED = {
     "layers/coverage.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/coverage_towers.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/risk.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
+    "layers/risk_rate.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/population.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Layers"),
     "layers/free.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),
     "layers/nofly_levels.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),

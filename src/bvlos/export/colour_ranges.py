@@ -36,6 +36,7 @@ from bvlos.export.styles import (
     mask_style,
     points_style,
     pseudocolor_style,
+    risk_rate_style,
     routes_style,
     segments_style,
     towers_style,
@@ -89,6 +90,23 @@ def geometric_stops(vmax: float, halvings: int = 5) -> list[float]:
     top = _round_sig(vmax, 2, up=True)
     stops = [0.0] + [_round_sig(top / 2.0**k, 2) for k in range(halvings, 0, -1)] + [top]
     return sorted(set(stops))
+
+
+def decade_stops(vmin: float, vmax: float, budget: float | None = None, decades: int = 6) -> list[float]:
+    """Powers of ten from the decade of ``vmin`` (at most ``decades`` below the top) to the first at or above
+    ``vmax``, for values spread over orders of magnitude (fatality rates); with a ``budget`` the budget is a stop
+    and the top at least the decade above it, so that the classes above the budget show. ``vmin``, ``vmax`` > 0
+    (the smallest and largest positive value), else a nominal decade below the top."""
+    top = math.ceil(math.log10(vmax) - 1e-9) if vmax > 0 else (-9 if budget is None else math.floor(math.log10(budget)))
+    if budget is not None:
+        top = max(top, math.floor(math.log10(budget) + 1e-9) + 1)
+    low = math.floor(math.log10(vmin) + 1e-9) if vmin > 0 else top - 1
+    low = min(max(low, top - decades), top - 1)
+    stops = [float(f"1e{e}") for e in range(low, top + 1)]
+    if budget is not None:
+        stops = [v for v in stops if not math.isclose(v, budget, rel_tol=1e-9)] + [float(budget)]
+        stops = sorted(v for v in stops if v >= min(budget, stops[0]))
+    return stops
 
 
 def tower_count_stops(vmax: int, max_classes: int = 8) -> tuple[list[float], list[str]]:
@@ -154,6 +172,27 @@ def _terrain_style(path: Path, band: int) -> Style:
     return pseudocolor_style("terrain", band, range_stops(lo, hi), zero_transparent=False)
 
 
+#: The tag of ``layers/risk_rate.tif`` that holds the budget, ``[risk] max_fatality_rate_per_hour`` (``none``).
+BUDGET_TAG = "max_fatality_rate_per_hour"
+
+
+def _risk_rate_style(path: Path, band: int) -> Style:
+    """Fatality rates by decade from the band's smallest positive value to its largest, the budget (the file's
+    [`BUDGET_TAG`][bvlos.export.colour_ranges.BUDGET_TAG]) a class break."""
+    values = _band_values(path, band)
+    positive = values[values > 0]
+    with rasterio.open(path) as src:
+        tag = src.tags().get(BUDGET_TAG, "none")
+    try:
+        budget: float | None = float(tag)
+    except ValueError:
+        budget = None
+    if budget is not None and not (math.isfinite(budget) and budget > 0):
+        budget = None
+    lo, hi = (float(positive.min()), float(positive.max())) if positive.size else (0.0, 0.0)
+    return risk_rate_style(band, decade_stops(lo, hi, budget), budget)
+
+
 def layer_style(
     out_dir: Path, info: LayerInfo, *, level: int, cell_size: float, mission_names: Sequence[str] | None = None
 ) -> Style:
@@ -169,6 +208,8 @@ def layer_style(
             return mask_style(info.key, band, suffix=altitude)
         if info.key == "terrain":
             return _terrain_style(path, band)
+        if info.key == "risk_rate":
+            return _risk_rate_style(path, band)
         vmax = _band_max(path, band)
         if info.key == "coverage_towers":
             stops, labels = tower_count_stops(int(round(vmax)))

@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.export.attribution import terrain_attribution
+from bvlos.export.colour_ranges import BUDGET_TAG
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
@@ -146,6 +147,8 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
             descriptions, band_tags = level_descriptions(grid), level_tags(grid)
             if stem == "risk_rate":  # as bvlos.workflow.risk has always described its bands
                 descriptions = [f"{d}, {units}" for d in descriptions]
+                budget = part.area.risk.max_fatality_rate_per_hour if part.area.risk is not None else None
+                tags[BUDGET_TAG] = "none" if budget is None else repr(float(budget))  # the style marks it
         elif stem == "terrain":
             descriptions, band_tags = list(TERRAIN_BANDS), [{"ground": "highest"}, {"ground": "lowest"}]
             tags.update(vertical_datum="EGM96", sources=sources)

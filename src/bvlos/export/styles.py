@@ -95,6 +95,9 @@ LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("coverage", "layers/coverage.tif", "link reliability", ("Layers", "Coverage"), True, True),
     LayerInfo("coverage_towers", "layers/coverage_towers.tif", "usable towers", ("Layers", "Coverage"), False, True),
     LayerInfo("risk", "layers/risk.tif", "ground risk per crossing", ("Layers", "Ground risk"), False, True),
+    LayerInfo(
+        "risk_rate", "layers/risk_rate.tif", "fatalities per flight hour", ("Layers", "Ground risk"), False, True
+    ),
     LayerInfo("population", "layers/population.tif", "residents per cell", ("Layers", "Ground risk"), False),
     LayerInfo("free", "layers/free.tif", "free cubes", ("Layers", "Free & no-fly"), False, True),
     LayerInfo("nofly_levels", "layers/nofly_levels.tif", "no-fly cubes", ("Layers", "Free & no-fly"), False, True),
@@ -109,10 +112,12 @@ RAMPS: dict[str, tuple[str, ...]] = {
     "segments": ("#d7191c", "#f46d43", "#fdae61", "#66bd63", "#1a9850"),  # no pale middle: lines on light maps
     "coverage_towers": ("#deebf7", "#9ecae1", "#4292c6", "#08519c", "#08306b"),
     "risk": ("#ffffcc", "#fed976", "#fd8d3c", "#e31a1c", "#800026"),
+    "risk_rate": ("#ffffcc", "#fed976", "#fd8d3c", "#e31a1c", "#800026"),  # no budget: yellow to dark red
     "population": ("#efedf5", "#bcbddc", "#9e9ac8", "#756bb1", "#54278f"),
     "terrain": ("#3a7d44", "#a6c964", "#f1e3a0", "#c8a46e", "#8c6239", "#f2f2f2"),  # lowland green to summit white
 }
-LAYER_OPACITY = {"obstacles": 0.9, "coverage": 0.75, "coverage_towers": 0.8, "risk": 0.8, "population": 0.8}
+LAYER_OPACITY = {"obstacles": 0.9, "coverage": 0.75, "coverage_towers": 0.8, "risk": 0.8, "population": 0.8,
+                 "risk_rate": 0.8}
 MASKS = {  # key: (colour of value 1, alpha 0..255, label of 0, label of 1)
     "free": ("#31a354", 110, "blocked", "free cube"),
     "nofly": ("#e31a1c", 140, "outside no-fly zones", "no-fly"),
@@ -154,6 +159,8 @@ def unit_label(key: str, value: float) -> str:
         return f"{value:.3g} residents"
     if key == "risk":
         return "0 per crossing" if value == 0 else f"{value:.1e} per crossing"
+    if key == "risk_rate":
+        return f"{value:g} per flight hour"
     if key == "coverage":
         return f"{value:.3g}" + (" (no link)" if value == 0 else "")
     if key == "coverage_towers":
@@ -239,6 +246,7 @@ def pseudocolor_style(
     labels: Sequence[str] | None = None,
     zero_transparent: bool = True,
     zero_colour: str | None = None,
+    colours: Sequence[str] | None = None,
 ) -> Style:
     """Singleband pseudocolour on ``band`` (1-based) with one ramp item per stop, labelled in the layer's units.
 
@@ -258,6 +266,8 @@ def pseudocolor_style(
         Pixels equal to 0 fully transparent.
     zero_colour
         Colour of the first stop (0) instead of the ramp's first colour; the ramp then spans the other stops.
+    colours
+        One colour per stop (hex), instead of the layer's ramp.
     """
     if len(stops) < 2 or any(b <= a for a, b in zip(stops, stops[1:], strict=False)):
         raise ValueError(f"stops {list(stops)} must be at least 2 increasing values")
@@ -266,9 +276,13 @@ def pseudocolor_style(
     labels = list(labels) if labels is not None else [unit_label(key, v) for v in stops]
     if len(labels) != len(stops):
         raise ValueError(f"{len(labels)} labels for {len(stops)} stops")
-    colours = ramp_colours(RAMPS[key], len(stops))
+    given, colours = colours, ramp_colours(RAMPS[key], len(stops))
     if zero_colour is not None:
         colours = [zero_colour, *ramp_colours(RAMPS[key], len(stops) - 1)]
+    if given is not None:
+        if len(given) != len(stops):
+            raise ValueError(f"{len(given)} colours for {len(stops)} stops")
+        colours = list(given)
     vmin, vmax = float(stops[0]), float(stops[-1])
     shader = element(
         "colorrampshader",
@@ -310,6 +324,39 @@ def pseudocolor_style(
         transparency.append(pixels)
     renderer.extend([transparency, _min_max_origin(), element("rastershader", {}, shader)])
     return _raster_style(renderer)
+
+
+#: Colours of the fatality-rate classes at or below the budget (yellows to orange) and above it (reds).
+RISK_RATE_WITHIN = ("#ffffcc", "#fed976", "#feb24c", "#fd8d3c")
+RISK_RATE_ABOVE = ("#e31a1c", "#800026")
+
+
+def risk_rate_style(band: int, stops: Sequence[float], budget: float | None) -> Style:
+    """``layers/risk_rate.tif``: fatalities per flight hour in DISCRETE classes between ``stops`` (one per decade:
+    a log scale), 0 (nobody under the cube) transparent.
+
+    With a ``budget`` (``[risk] max_fatality_rate_per_hour``, one of the stops) the classes up to it are yellow to
+    orange and those above it red, and the budget's class says so in its label; without one the classes run from
+    yellow to dark red.
+    """
+    stops = [float(v) for v in stops]
+    if budget is not None and not any(math.isclose(v, budget, rel_tol=1e-9) for v in stops):
+        raise ValueError(f"the budget {budget:g} must be one of the stops {stops}")
+    labels = []
+    for i, v in enumerate(stops):
+        text = f"≤ {v:g} per flight hour" if i == 0 else f"{stops[i - 1]:g} – {v:g} per flight hour"
+        if budget is not None and math.isclose(v, budget, rel_tol=1e-9):
+            text += " (up to the budget)"
+        elif budget is not None and v > budget:
+            text = "above the budget: " + text
+        labels.append(text)
+    if budget is None:
+        colours = ramp_colours(RAMPS["risk_rate"], len(stops))
+    else:
+        within = sum(v <= budget * (1 + 1e-9) for v in stops)
+        above = len(stops) - within
+        colours = ramp_colours(RISK_RATE_WITHIN, within) + (ramp_colours(RISK_RATE_ABOVE, above) if above else [])
+    return pseudocolor_style("risk_rate", band, stops, discrete=True, labels=labels, colours=colours)
 
 
 def mask_style(key: str, band: int, *, suffix: str = "") -> Style:
