@@ -36,7 +36,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bvlos.config.risk import RiskSettings
 from bvlos.export.styles import MISSION_COLOURS, radio_colour
+from bvlos.export.summary import probability_text
 from bvlos.export.vectors import RouteLegs
 from bvlos.grid import Grid
 from bvlos.ingest.terrain import Terrain
@@ -279,11 +281,27 @@ def _grey_relief(obstacles: NDArray[np.float64], cell_size: float) -> NDArray[np
     return np.repeat(tone[:, :, None], 3, axis=2)
 
 
-def _legend_text(rl_status: str, dependability: float, log10: float | None) -> str:
+def _legend_text(rl_status: str, dependability: float, log10: float | None, risk: dict[str, Any] | None = None) -> str:
+    """A route's line in the overview's legend: its status and flown dependability, and with ``[risk]`` its iGRC and
+    expected fatalities."""
     if rl_status == "no_route":
         return "no route"
-    dep = f"{dependability:.3g}" if dependability > 0 else (f"1e{log10:.1f}" if log10 is not None else "0")
-    return f"{rl_status}, flown dependability {dep}"
+    text = f"{rl_status}, flown dependability {probability_text(dependability, log10)}"
+    if risk and risk.get("expected_fatalities") is not None:
+        cls = risk.get("igrc")
+        text += f"\n   iGRC {'none' if cls is None else cls}, {risk['expected_fatalities']:.2g} expected fatalities"
+    return text
+
+
+def budget_text(risk: RiskSettings) -> str:
+    """The ``[risk]`` budgets in words, for the overview's legend and the profiles: ``risk budget: at most 1e-06
+    fatalities per flight hour over a cube, iGRC at most 4`` (``no risk budget`` without either)."""
+    parts = []
+    if risk.max_fatality_rate_per_hour is not None:
+        parts.append(f"at most {risk.max_fatality_rate_per_hour:g} fatalities per flight hour over a cube")
+    if risk.max_igrc is not None:
+        parts.append(f"iGRC at most {risk.max_igrc}")
+    return "risk budget: " + ", ".join(parts) if parts else "no risk budget"
 
 
 def overview_figure(
@@ -300,6 +318,7 @@ def overview_figure(
     note: str = "",
     terrain: Terrain | None = None,
     attribution: str = "",
+    risk: RiskSettings | None = None,
 ) -> Figure:
     """The overview map (module docstring).
 
@@ -330,6 +349,9 @@ def overview_figure(
     attribution
         the terrain's credit line ([`bvlos.export.attribution`][bvlos.export.attribution]), printed at the top
         right; ``""`` for none.
+    risk
+        the area's ``[risk]``: the legend then gives each route's iGRC and expected fatalities, and the budget
+        ([`budget_text`][bvlos.export.maps.budget_text]); None without.
     """
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm, Normalize
@@ -406,7 +428,7 @@ def overview_figure(
             start, goal = pts[0, :2], pts[-1, :2]
             flown = result.flown.cost
             log10 = -flown.cost / math.log(10.0) if math.isfinite(flown.cost) else None
-            text = _legend_text(result.status, flown.dependability, log10)
+            text = _legend_text(result.status, flown.dependability, log10, result.risk)
         else:
             start = np.array(grid.from_lonlat(result.mission.start[0], result.mission.start[1]), dtype=float)
             goal = np.array(grid.from_lonlat(result.mission.goal[0], result.mission.goal[1]), dtype=float)
@@ -440,6 +462,8 @@ def overview_figure(
     ]  # fmt: skip
     if terrain is not None:
         marks.append(Patch(facecolor="#b0b0b0", label="terrain (hillshade)"))
+    if risk is not None:
+        marks.append(Line2D([], [], linestyle="none", label=textwrap.fill(budget_text(risk), 44)))
     tower_handles, _ = ax.get_legend_handles_labels()
     ax.legend(
         handles=handles + marks + tower_handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
@@ -540,6 +564,8 @@ def profile_figure(
     flight_time_s: float | None = None,
     terrain: Terrain | None = None,
     attribution: str = "",
+    rate: NDArray[np.float64] | None = None,
+    risk: RiskSettings | None = None,
 ) -> Figure:
     """The profile of one flown route (module docstring).
 
@@ -560,6 +586,10 @@ def profile_figure(
         [`profile_ground`][bvlos.export.maps.profile_ground] finds; None over flat ground.
     attribution
         the terrain's credit line, printed at the bottom right; ``""`` for none.
+    rate, risk
+        with ``[risk]``: the fatality-rate layer (float (h, m, n), fatalities per flight hour, band ``z-1`` level z)
+        and the settings; the risk panel then shows the rate of each cube flown with the budget as a line
+        ([`_rate_panel`][bvlos.export.maps._rate_panel]). None: the ground risk 1 − P_GS per crossing.
     """
     from matplotlib.ticker import LogFormatterSciNotation
 
@@ -584,12 +614,16 @@ def profile_figure(
             ax_link.set_ylim(max(0.0, lo - 0.15 * (1 - lo) - 0.01), 1.005)
         else:  # small (the paper's P_norm): from 0 to just above the best
             ax_link.set_ylim(0.0, min(1.02, hi * 1.15 if hi > 0 else 1.0))
-    risk = 1.0 - prof.safeness
-    if np.any(risk > 0):
-        _steps(ax_risk, edges, np.where(risk > 0, risk, np.nan), color="#800026", linewidth=1.4, baseline=None)
-        ax_risk.set_yscale("log")
-        ax_risk.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
-    ax_risk.set_ylabel("ground risk\n1 − P_GS", fontsize=8)
+    if rate is not None:
+        _rate_panel(ax_risk, edges, prof.cubes, rate, risk, result.risk)
+    else:
+        risk_per_cube = 1.0 - prof.safeness
+        if np.any(risk_per_cube > 0):
+            _steps(ax_risk, edges, np.where(risk_per_cube > 0, risk_per_cube, np.nan), color="#800026",
+                   linewidth=1.4, baseline=None)  # fmt: skip
+            ax_risk.set_yscale("log")
+            ax_risk.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
+        ax_risk.set_ylabel("ground risk\n1 − P_GS", fontsize=8)
     # the serving tower: one row per tower, in order of first use
     ids = tower_ids[prof.tower] if prof.tower.size else np.zeros(0, dtype=np.int64)
     order = list(dict.fromkeys(ids.tolist()))
@@ -615,7 +649,7 @@ def profile_figure(
         ax.grid(True, color="#e0e0e0", linewidth=0.5)
     flown = line.cost
     log10 = -flown.cost / math.log(10.0)
-    dep = f"{flown.dependability:.3g}" if flown.dependability > 0 else f"1e{log10:.1f}"
+    dep = probability_text(flown.dependability, log10)
     time_text = f", {flight_time_s / 60:.1f} min" if flight_time_s is not None else ""
     ax_alt.set_title(
         f"{result.mission.name} ({result.status}): flown dependability {dep}, {flown.handovers} handover(s) "
@@ -624,6 +658,48 @@ def profile_figure(
     )  # fmt: skip
     _attribution(fig, attribution)
     return fig
+
+
+#: Label of the budget line on a profile's risk panel (tests find the line by it).
+BUDGET_LABEL = "budget"
+
+
+def _rate_panel(
+    ax: Axes,
+    edges: NDArray[np.float64],
+    cubes: NDArray[np.int64],
+    rate: NDArray[np.float64],
+    risk: RiskSettings | None,
+    numbers: dict[str, Any] | None,
+) -> None:
+    """The risk panel with ``[risk]``: the fatality rate of each cube flown (``cubes`` (K, 3) x, y, z), log scale, the
+    budget ``max_fatality_rate_per_hour`` as a dashed line (labelled [`BUDGET_LABEL`][bvlos.export.maps.BUDGET_LABEL]
+    and its value), and the route's iGRC (with ``max_igrc``) and expected fatalities in the legend."""
+    from matplotlib.lines import Line2D
+
+    values = rate[cubes[:, 2] - 1, cubes[:, 1], cubes[:, 0]] if cubes.size else np.zeros(0)
+    positive = values[values > 0]
+    budget = None if risk is None else risk.max_fatality_rate_per_hour
+    if positive.size:
+        _steps(ax, edges, np.where(values > 0, values, np.nan), color="#800026", linewidth=1.4, baseline=None,
+               label="fatality rate of the cube")  # fmt: skip
+    marks = [float(positive.min()), float(positive.max())] if positive.size else []
+    if budget is not None:
+        ax.axhline(budget, color="#e31a1c", linestyle="--", linewidth=1.2, label=f"{BUDGET_LABEL} {budget:g} per hour")
+        marks.append(budget)
+    if marks:
+        ax.set_yscale("log")
+        ax.set_ylim(min(marks) / 3.0, max(marks) * 3.0)
+    handles, _ = ax.get_legend_handles_labels()
+    if numbers and numbers.get("expected_fatalities") is not None:
+        cls = numbers.get("igrc")
+        most = None if risk is None else risk.max_igrc
+        text = f"iGRC {'none' if cls is None else cls}" + ("" if most is None else f" (at most {most})")
+        text += f", {numbers['expected_fatalities']:.2g} expected fatalities"
+        handles.append(Line2D([], [], linestyle="none", label=text))
+    if handles:
+        ax.legend(handles=handles, fontsize=6, loc="upper right", frameon=False, ncol=len(handles))
+    ax.set_ylabel("fatalities per\nflight hour", fontsize=8)
 
 
 def close(fig: Figure) -> None:

@@ -218,7 +218,7 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         towers=part.towers, zones=zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
         f"{len(part.towers)} towers",
-        note=_note(part), terrain=terrain, attribution=credit,
+        note=_note(part), terrain=terrain, attribution=credit, risk=area.risk,
     )  # fmt: skip
     save_png(fig, tmp / "overview.png")
     close(fig)
@@ -230,7 +230,8 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         assert line is not None
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         fig = profile_figure(rl, grid, layers.obstacles, ids, min_altitude_m=area.flight.min_altitude_m,
-                             flight_time_s=time_s, terrain=terrain, attribution=credit)  # fmt: skip
+                             flight_time_s=time_s, terrain=terrain, attribution=credit, rate=layers.risk_rate,
+                             risk=area.risk)  # fmt: skip
         save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png")
         close(fig)
 
