@@ -127,7 +127,7 @@ def test_some_missions_without_route_exit_1(tmp_path, capsys):
     assert "mission 'to-the-dark-corner': no route: no tower is visible from the goal cell" in stdout
     features = json.loads((out / "routes.geojson").read_text())["features"]
     assert [f["properties"]["status"] for f in features] == ["ok", "no_route"]
-    assert features[1]["geometry"] is None and features[1]["properties"]["dependability"] == 0.0
+    assert features[1]["geometry"] is None and features[1]["properties"]["dependability"] is None
     assert "goal" in features[1]["properties"]["reason"]
 
 

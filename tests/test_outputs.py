@@ -272,11 +272,12 @@ def test_summary_csv(small):
     routes = [f["properties"] for f in read(out / "routes.geojson")["features"]]
     ok, dark = rows
     assert ok["status"] == "ok" and float(ok["flown_dependability"]) == routes[0]["flown_dependability"]
-    assert float(ok["ground_safeness"]) * float(ok["link_reliability"]) * float(ok["handover_success"]) == (
-        pytest.approx(float(ok["flown_dependability"]), rel=1e-9)
-    )
-    assert int(ok["handovers"]) == routes[0]["flown_handovers"] and float(ok["length_m"]) == routes[0]["length_m"]
-    assert float(ok["log10_link_reliability"]) == pytest.approx(math.log10(float(ok["link_reliability"])), rel=1e-9)
+    flown = (float(ok[f"flown_{k}"]) for k in ("ground_safeness", "link_reliability", "handover_success"))
+    assert math.prod(flown) == pytest.approx(float(ok["flown_dependability"]), rel=1e-9)
+    assert int(ok["flown_handovers"]) == routes[0]["flown_handovers"] and float(ok["length_m"]) == routes[0]["length_m"]
+    link = float(ok["flown_link_reliability"])
+    assert float(ok["log10_flown_link_reliability"]) == pytest.approx(math.log10(link), rel=1e-9)
+    assert not {"ground_safeness", "link_reliability", "handover_success", "handovers"} & set(ok)  # cell path's
     assert dark["status"] == "no_route" and dark["flown_dependability"] == "" and "goal" in dark["reason"]
     assert int(ok["obstacles_under"]) == routes[0]["obstacles_under"]
     assert float(ok["guessed_height_share"]) == routes[0]["guessed_height_share"] and dark["guessed_height_share"] == ""
@@ -292,11 +293,13 @@ def test_route_prints_the_table_and_progress_bars_on_a_terminal(tmp_path, monkey
     out, err = capsys.readouterr()
     assert "reading the sources" in err and "route search" in err and "writing the outputs" in err
     lines = out.splitlines()
-    head = r"mission\s+status\s+flown dep\.\s+P_GS\s+L\s+P_HSR\s+hand\.\s+length m\s+climb m\s+time$"
+    head = (r"mission\s+status\s+dependability\s+link\s+ground risk\s+handover\s+handovers\s+length m\s+climb m"
+            r"\s+time$")  # fmt: skip
     assert re.match(head, lines[0])
-    assert re.match(r"along-row-3\s+ok\s+\S+\s+1-\S+\s+\S+\s+0\.125\s+2\s+", lines[2])
+    assert re.match(r"along-row-3\s+ok\s+\d\.?\d*e-\d\d\s+\S+\s+\d\.?\d*e-\d\d\s+0\.125\s+2\s+", lines[2])
     assert re.match(rf"{NO_TOWER[0]}\s+no_route\s+-\s+-", lines[3])
-    assert lines[4].startswith(f"mission '{NO_TOWER[0]}': no route: ") and len(lines) == 5
+    assert lines[4].startswith("dependability = link × handover × (1 − ground risk), all of the flown line")
+    assert lines[5].startswith(f"mission '{NO_TOWER[0]}': no route: ") and len(lines) == 6
 
 
 def test_layers_command_writes_layers_only(tmp_path, capsys):
