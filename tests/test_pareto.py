@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -140,6 +141,11 @@ def test_cli_pareto_writes_the_front(tmp_path: Path, capsys, monkeypatch) -> Non
     assert set(props[0]["weights"][0]) == weights
     assert_non_dominated(props)
     assert (path.parent / "routes.geojson").exists()  # the folder stays one bvlos run
+    for p in props:  # one name, one quantity: the flown line's factors are flown_*, the cell path's the paper's
+        flown = [p[f"flown_{k}"] for k in ("ground_safeness", "link_reliability", "handover_success")]
+        assert math.prod(flown) == pytest.approx(p["flown_dependability"], rel=1e-9)
+        cell = [p[k] for k in ("ground_safeness", "link_reliability", "handover_success")]
+        assert math.prod(cell) == pytest.approx(p["dependability"], rel=1e-9)
 
 
 def test_cli_pareto_unknown_mission_exit_2(tmp_path: Path, capsys) -> None:

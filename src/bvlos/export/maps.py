@@ -5,12 +5,14 @@
     no-fly cells in red with the zones as used hatched, towers as triangles by radio, and every flown route
     coloured cube by cube by the link reliability L of its serving tower, with its start (numbered
     circle), goal (square) and handovers (yellow diamonds); the legend gives each route's status and
-    flown dependability.
+    flown dependability, and with ``[risk]`` its iGRC and expected fatalities and the budget
+    ([`budget_text`][bvlos.export.maps.budget_text]).
 ``profiles/<mission>.png``
     against the distance flown (3D, from the start of the line: the take-off point when there is one):
     the altitude of the line and the obstacle tops below it (with the minimum altitude and the ceiling),
-    L of the serving tower, the ground risk 1 − P_GS of each cube (log scale), and the serving tower;
-    handovers as dashed lines.
+    L of the serving tower, the ground risk 1 − P_GS of each cube (log scale; with ``[risk]`` the fatality rate
+    per flight hour of each cube with the budget as a dashed line), and the serving tower; handovers as dashed
+    lines.
 
 With terrain ([`Layers.terrain`][bvlos.ingest.layers.Layers]), heights are metres AMSL (EGM96): the overview has a
 hillshade of the DEM surface under its layers ([`hillshade`][bvlos.export.maps.hillshade], from the north-west, 45°
@@ -304,6 +306,26 @@ def budget_text(risk: RiskSettings) -> str:
     return "risk budget: " + ", ".join(parts) if parts else "no risk budget"
 
 
+def _legend_marks(terrain: bool, risk: RiskSettings | None) -> list[Any]:
+    """The overview legend's entries after the routes: goal, handover, zones, obstacles, the terrain's hillshade, and
+    with ``[risk]`` the budget ([`budget_text`][bvlos.export.maps.budget_text])."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    marks: list[Any] = [
+        Line2D([], [], marker="s", color="#636363", linestyle="none", markersize=7, label="goal (landing)"),
+        Line2D([], [], marker="D", color=_HANDOVER, markeredgecolor="black", linestyle="none", markersize=6,
+               label="handover"),
+        Patch(facecolor=(0.89, 0.10, 0.11, 0.35), edgecolor="#b2182b", hatch="///", label="no-fly zone (as used)"),
+        Patch(facecolor="#8c8c8c", label="obstacles (darker = taller)"),
+    ]  # fmt: skip
+    if terrain:
+        marks.append(Patch(facecolor="#b0b0b0", label="terrain (hillshade)"))
+    if risk is not None:
+        marks.append(Line2D([], [], linestyle="none", label=textwrap.fill(budget_text(risk), 44)))
+    return marks
+
+
 def overview_figure(
     grid: Grid,
     *,
@@ -357,7 +379,6 @@ def overview_figure(
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.font_manager import FontProperties
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
     from matplotlib.ticker import MaxNLocator, NullFormatter
 
     xmin, ymin, xmax, ymax = grid.raster_bounds
@@ -453,17 +474,7 @@ def overview_figure(
     ax.set_ylabel("northing, km", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.set_title(title, fontsize=10, loc="left")
-    marks = [
-        Line2D([], [], marker="s", color="#636363", linestyle="none", markersize=7, label="goal (landing)"),
-        Line2D([], [], marker="D", color=_HANDOVER, markeredgecolor="black", linestyle="none", markersize=6,
-               label="handover"),
-        Patch(facecolor=(0.89, 0.10, 0.11, 0.35), edgecolor="#b2182b", hatch="///", label="no-fly zone (as used)"),
-        Patch(facecolor="#8c8c8c", label="obstacles (darker = taller)"),
-    ]  # fmt: skip
-    if terrain is not None:
-        marks.append(Patch(facecolor="#b0b0b0", label="terrain (hillshade)"))
-    if risk is not None:
-        marks.append(Line2D([], [], linestyle="none", label=textwrap.fill(budget_text(risk), 44)))
+    marks = _legend_marks(terrain is not None, risk)
     tower_handles, _ = ax.get_legend_handles_labels()
     ax.legend(
         handles=handles + marks + tower_handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,

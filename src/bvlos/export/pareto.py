@@ -18,7 +18,8 @@ def pareto_geojson(plan: AreaPlan, mission: str, front: list[ParetoRoute]) -> di
     """One Feature per route of the front, as in ``routes.geojson``, plus its factors and weights.
 
     Properties added to those of a route: ``rank`` (0 = fewest expected fatalities), the four factors of the
-    front (``expected_fatalities``, ``link_reliability``, ``handovers``, ``length_m``) and
+    front (``expected_fatalities``, ``link_reliability``, ``handovers``, ``length_m``: the link reliability and
+    handovers of the cell path, as ``routes.geojson`` names them; the flown line's are ``flown_*``) and
     ``max_fatality_rate_per_hour`` as [`bvlos.workflow.pareto.route_factors`][bvlos.workflow.pareto.route_factors] gives
     them, ``weights`` (every ``{ground_safeness, link_reliability, handover, distance_per_km, climb_per_100m}`` setting
     of the sweep that found the route); the collection's ``factors`` name the four and whether each is minimised.

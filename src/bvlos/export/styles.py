@@ -116,8 +116,14 @@ RAMPS: dict[str, tuple[str, ...]] = {
     "population": ("#efedf5", "#bcbddc", "#9e9ac8", "#756bb1", "#54278f"),
     "terrain": ("#3a7d44", "#a6c964", "#f1e3a0", "#c8a46e", "#8c6239", "#f2f2f2"),  # lowland green to summit white
 }
-LAYER_OPACITY = {"obstacles": 0.9, "coverage": 0.75, "coverage_towers": 0.8, "risk": 0.8, "population": 0.8,
-                 "risk_rate": 0.8}
+LAYER_OPACITY = {
+    "obstacles": 0.9,
+    "coverage": 0.75,
+    "coverage_towers": 0.8,
+    "risk": 0.8,
+    "population": 0.8,
+    "risk_rate": 0.8,
+}
 MASKS = {  # key: (colour of value 1, alpha 0..255, label of 0, label of 1)
     "free": ("#31a354", 110, "blocked", "free cube"),
     "nofly": ("#e31a1c", 140, "outside no-fly zones", "no-fly"),

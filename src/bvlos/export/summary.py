@@ -127,8 +127,11 @@ def probability_text(value: float | None, log10: float | None = None) -> str:
 
 
 def _complement(value: float | None) -> str:
-    """``1 - P`` of a probability near 1 (P_GS): ``5.7e-09``; ``-`` for None."""
-    return "-" if value is None else f"{1.0 - value:.2g}"
+    """``1 - P`` of a probability near 1 (P_GS): ``5.7e-09``; ``<1.1e-16`` where P is 1 in double precision (a
+    risk below half an ulp of 1, or none); ``-`` for None."""
+    if value is None:
+        return "-"
+    return "<1.1e-16" if value == 1.0 else f"{1.0 - value:.2g}"
 
 
 def _number(value: float | None, fmt: str) -> str:
@@ -168,13 +171,12 @@ def _risk_cells(r: dict[str, Any]) -> tuple[str, ...]:
     )
 
 
-def summary_table(
-    rows: Sequence[dict[str, Any]], *, name_width: int = 34, risk: RiskSettings | None = None
-) -> str:
+def summary_table(rows: Sequence[dict[str, Any]], *, name_width: int = 34, risk: RiskSettings | None = None) -> str:
     """A plain aligned table of the rows, one line per mission (names cut to ``name_width`` characters), headers in
-    plain words ([`TABLE_HEAD`][bvlos.export.summary.TABLE_HEAD]; [`TABLE_RISK_HEAD`][bvlos.export.summary.TABLE_RISK_HEAD]
-    when the rows have the risk columns), then the legend ([`TABLE_LEGEND`][bvlos.export.summary.TABLE_LEGEND], and
-    one line for the risk columns naming ``risk``'s budgets). Probabilities as
+    plain words ([`TABLE_HEAD`][bvlos.export.summary.TABLE_HEAD], and
+    [`TABLE_RISK_HEAD`][bvlos.export.summary.TABLE_RISK_HEAD] when the rows have the risk columns), then the legend
+    ([`TABLE_LEGEND`][bvlos.export.summary.TABLE_LEGEND], and one line for the risk columns naming ``risk``'s
+    budgets). Probabilities as
     [`probability_text`][bvlos.export.summary.probability_text] writes them."""
     with_risk = "igrc" in columns_of(rows)
     head = TABLE_HEAD + (TABLE_RISK_HEAD if with_risk else ())

@@ -189,8 +189,8 @@ def summary_rows(areas: Sequence[AreaOutcome]) -> list[dict[str, str]]:
             flown_log10 = None if m.flown_cost is None else -m.flown_cost / math.log(10)
             rows.append({
                 **base, "mission": m.name, "status": m.status, "reason": " ".join((m.reason or "").split()),
-                "flown_dependability": _number(m.flown_dependability), "log10_flown_dependability": _number(flown_log10),
-                "flown_handovers": _number(m.flown_handovers),
+                "flown_dependability": _number(m.flown_dependability),
+                "log10_flown_dependability": _number(flown_log10), "flown_handovers": _number(m.flown_handovers),
                 "dependability": _number(m.dependability), "log10_dependability": _number(log10),
                 "cost": _number(m.cost), "weighted_cost": _number(m.weighted_cost), "cells": _number(m.cells),
                 "handovers": _number(m.handovers),

@@ -522,7 +522,8 @@ def dependability_violations(context: VerificationContext, line: FileLine) -> li
             return [Violation(line.mission, None, "dependability", detail, math.inf, "off", unit="relative")]
         values = {"flown_dependability": score.dependability, "log10_flown_dependability": -score.cost / math.log(10),
                   "flown_ground_safeness": score.ground_safeness, "flown_link_reliability": score.link_reliability,
-                  "flown_handover_success": score.handover_success, "flown_handovers": float(score.handovers)}  # fmt: skip
+                  "flown_handover_success": score.handover_success,
+                  "flown_handovers": float(score.handovers)}  # fmt: skip
         out += _compare(line.mission, props, _FLOWN, values)
     cells, ids = props.get("cells"), props.get("cell_towers")
     if cells is not None and ids is not None and any(props.get(name) is not None for name, _ in _CELL):
