@@ -197,7 +197,9 @@ def test_geojson_below_the_minimum_altitude(written, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("name", "factor", "fails"),
     [("flown_dependability", 1 + 1e-4, True), ("flown_dependability", 1 + 1e-7, False), ("dependability", 0.99, True),
-     ("ground_safeness", 1.001, True), ("handovers", None, True), ("flown_handovers", None, True)],
+     ("ground_safeness", 1.001, True), ("handovers", None, True), ("flown_handovers", None, True),
+     ("flown_link_reliability", 0.99, True), ("flown_ground_safeness", 1.001, True),
+     ("flown_handover_success", 0.5, True)],
 )  # fmt: skip
 def test_geojson_misreporting_a_dependability(written, tmp_path, name, factor, fails):
     area, out, _, context = written
