@@ -5,7 +5,8 @@ Stops (pure): [`linear_stops`][bvlos.export.colour_ranges.linear_stops] (0 to a 
 heights), [`range_stops`][bvlos.export.colour_ranges.range_stops] (round steps from the minimum to the maximum, for
 terrain heights), [`geometric_stops`][bvlos.export.colour_ranges.geometric_stops] (halvings down from a maximum
 rounded up to 2 significant digits, for values that fall off fast: link reliability, ground risk, population),
-[`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes).
+[`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes),
+[`decade_stops`][bvlos.export.colour_ranges.decade_stops] (powers of ten and the budget, for fatality rates).
 
 Reading (the only file reads of the styles): [`layer_style`][bvlos.export.colour_ranges.layer_style] takes the largest
 finite value of the band shown (rasterio, masked by nodata) or the distinct values of a GeoJSON property (``mission``,

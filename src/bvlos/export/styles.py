@@ -11,9 +11,10 @@ the project's ``<maplayer>`` embeds as they are. Rasters get a single-band pseud
 ([`pseudocolor_style`][bvlos.export.styles.pseudocolor_style]) or a paletted 0/1 mask
 ([`mask_style`][bvlos.export.styles.mask_style]); vectors a categorised (routes by mission, towers by radio, points by
 kind), graduated (legs by link reliability, footprints by height) or single-symbol (zones) renderer. Legend labels carry
-the units: metres, residents per cell, risk per crossing of one cube (scientific notation), link reliability 0-1, tower
-counts. The builders take the ramp's stops as arguments ([`bvlos.export.colour_ranges`][bvlos.export.colour_ranges]
-finds them in the data); nothing here reads a file.
+the units: metres, residents per cell, risk per crossing of one cube (scientific notation), fatalities per flight hour
+(one class per decade, the ``[risk]`` budget a class break: [`risk_rate_style`][bvlos.export.styles.risk_rate_style]),
+link reliability 0-1, tower counts. The builders take the ramp's stops as arguments
+([`bvlos.export.colour_ranges`][bvlos.export.colour_ranges] finds them in the data); nothing here reads a file.
 """
 
 from __future__ import annotations
