@@ -600,7 +600,7 @@ def profile_figure(
     rate, risk
         with ``[risk]``: the fatality-rate layer (float (h, m, n), fatalities per flight hour, band ``z-1`` level z)
         and the settings; the risk panel then shows the rate of each cube flown with the budget as a line
-        ([`_rate_panel`][bvlos.export.maps._rate_panel]). None: the ground risk 1 − P_GS per crossing.
+        (labelled [`BUDGET_LABEL`][bvlos.export.maps.BUDGET_LABEL]). None: the ground risk 1 − P_GS per crossing.
     """
     from matplotlib.ticker import LogFormatterSciNotation
 
