@@ -700,7 +700,7 @@ def _rate_panel(
         marks.append(budget)
     if marks:
         ax.set_yscale("log")
-        ax.set_ylim(min(marks) / 3.0, max(marks) * 3.0)
+        ax.set_ylim(min(marks) / 3.0, max(marks) * 100.0)  # room for the legend above the budget
     handles, _ = ax.get_legend_handles_labels()
     if numbers and numbers.get("expected_fatalities") is not None:
         cls = numbers.get("igrc")
