@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.export.attribution import terrain_attribution
+from bvlos.export.colour_ranges import BUDGET_TAG
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
@@ -146,6 +147,8 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
             descriptions, band_tags = level_descriptions(grid), level_tags(grid)
             if stem == "risk_rate":  # as bvlos.workflow.risk has always described its bands
                 descriptions = [f"{d}, {units}" for d in descriptions]
+                budget = part.area.risk.max_fatality_rate_per_hour if part.area.risk is not None else None
+                tags[BUDGET_TAG] = "none" if budget is None else repr(float(budget))  # the style marks it
         elif stem == "terrain":
             descriptions, band_tags = list(TERRAIN_BANDS), [{"ground": "highest"}, {"ground": "lowest"}]
             tags.update(vertical_datum="EGM96", sources=sources)
@@ -215,7 +218,7 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         towers=part.towers, zones=zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
         f"{len(part.towers)} towers",
-        note=_note(part), terrain=terrain, attribution=credit,
+        note=_note(part), terrain=terrain, attribution=credit, risk=area.risk,
     )  # fmt: skip
     save_png(fig, tmp / "overview.png")
     close(fig)
@@ -227,7 +230,8 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         assert line is not None
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         fig = profile_figure(rl, grid, layers.obstacles, ids, min_altitude_m=area.flight.min_altitude_m,
-                             flight_time_s=time_s, terrain=terrain, attribution=credit)  # fmt: skip
+                             flight_time_s=time_s, terrain=terrain, attribution=credit, rate=layers.risk_rate,
+                             risk=area.risk)  # fmt: skip
         save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png")
         close(fig)
 
