@@ -12,7 +12,10 @@ feature count (counted here from the GeoJSON), under the expected top-level grou
 intended band with a ramp of more than one item, paletted 0/1 masks). Each ``.qml`` next to a file must load with
 ``loadNamedStyle`` onto a fresh layer and give the same renderer. ``--render DIR`` also renders the project's
 initial view and each layer alone to PNGs and fails on an image that is mostly black or a layer that draws
-nothing. Exits 1 on any failure, 2 when the project does not open.
+nothing; and it samples the render of the legs (``segments.geojson`` alone) at the middle of each leg that has a
+``link_min``: the pixel must have the colour of the range its value falls in (``leg_colours`` in the report), so
+legs in different ranges are drawn in different colours. ``checked`` lists the files of the layers shown when
+the project opens. Exits 1 on any failure, 2 when the project does not open.
 
 Standalone on purpose: it imports neither bvlos nor anything outside the standard library and PyQGIS, and its
 expectations are written out here, independent of the code that wrote the project.
@@ -35,6 +38,8 @@ from qgis.core import (  # noqa: E402
     QgsCategorizedSymbolRenderer,
     QgsCoordinateReferenceSystem,
     QgsCoordinateTransform,
+    QgsGeometry,
+    QgsPointXY,
     QgsGraduatedSymbolRenderer,
     QgsLayerTreeGroup,
     QgsMapRendererParallelJob,
@@ -54,8 +59,9 @@ from qgis.PyQt.QtGui import QColor  # noqa: E402
 # file -> (kind, expectation, top-level group)
 EXPECTED = {
     "points.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "kind"}, "Routes"),
-    "segments.geojson": ("vector", {"geometry": "Line", "renderer": "graduated", "attr": "p_lr"}, "Routes"),
     "routes.geojson": ("vector", {"geometry": "Line", "renderer": "categorized", "attr": "mission"}, "Routes"),
+    "segments.geojson": ("vector", {"geometry": "Line", "renderer": "graduated", "attr": "link_min"}, "Routes"),
+    "pareto_*.geojson": ("vector", {"geometry": "Line", "renderer": "categorized", "attr": "rank"}, "Routes"),
     "towers.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "radio"}, "Routes"),
     "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched"}, "Zones & obstacles"),
     "obstacles.geojson": (
@@ -227,7 +233,7 @@ def image_stats(image) -> dict:
     return {"black": round(black / total, 4), "drawn": round(drawn / total, 4)}
 
 
-def render(project: QgsProject, layers: list, extent: QgsRectangle, path: Path, size: int = 600) -> dict:
+def map_settings(project: QgsProject, layers: list, extent: QgsRectangle, size: int) -> QgsMapSettings:
     settings = QgsMapSettings()
     settings.setLayers(layers)
     settings.setDestinationCrs(project.crs())
@@ -235,10 +241,18 @@ def render(project: QgsProject, layers: list, extent: QgsRectangle, path: Path, 
     settings.setBackgroundColor(QColor(255, 255, 255))
     settings.setOutputSize(QSize(size, size))
     settings.setExtent(extent)
+    return settings
+
+
+def render_image(settings: QgsMapSettings):
     job = QgsMapRendererParallelJob(settings)
     job.start()
     job.waitForFinished()
-    image = job.renderedImage()
+    return job.renderedImage()
+
+
+def render(project: QgsProject, layers: list, extent: QgsRectangle, path: Path, size: int = 600) -> dict:
+    image = render_image(map_settings(project, layers, extent, size))
     image.save(str(path), "PNG")
     return {"png": str(path), **image_stats(image)}
 
@@ -353,26 +367,69 @@ def check_layers(
     """One valid, well-styled layer per output file present, no other layer, and one band for the per-level
     rasters."""
     known = set()
-    for rel, expected in EXPECTED.items():
-        path = out_dir / rel
-        if not path.is_file():
-            continue
-        known.add(rel)
-        matches = [lyr for lyr in layers if source_path(lyr).exists() and source_path(lyr).samefile(path)]
-        entry: dict = {}
-        report["layers"][rel] = entry
-        if len(matches) != 1:
-            fails.append(f"{rel}: {len(matches)} project layers on this file, expected 1")
-            continue
-        lf = check_layer(project, matches[0], path, expected, view, band, entry)
-        entry["failures"] = lf
-        fails.extend(f"{rel}: {f}" for f in lf)
+    for pattern, expected in EXPECTED.items():
+        for path in sorted(out_dir.glob(pattern)):
+            rel = path.relative_to(out_dir).as_posix()
+            known.add(rel)
+            check_file(project, layers, path, rel, expected, view, band, report, fails)
     if len(layers) != len(known):
         fails.append(f"the project has {len(layers)} layers for {len(known)} output files")
     if report["layers"] and band is None:
-        bands = {e["style"].get("band") for r, e in report["layers"].items() if EXPECTED[r][1].get("per_level")}
+        bands = {e.get("style", {}).get("band") for r, e in report["layers"].items() if e.get("per_level")}
         if len(bands) > 1:
             fails.append(f"the per-level rasters show different bands {sorted(bands)}")
+
+
+def check_file(
+    project: QgsProject, layers: list, path: Path, rel: str, expected: tuple[str, dict, str], view: QgsRectangle,
+    band: int | None, report: dict, fails: list[str],
+) -> None:  # fmt: skip
+    """The project's one layer on the output file ``rel``."""
+    matches = [lyr for lyr in layers if source_path(lyr).exists() and source_path(lyr).samefile(path)]
+    entry: dict = {"per_level": bool(expected[1].get("per_level"))}
+    report["layers"][rel] = entry
+    if len(matches) != 1:
+        fails.append(f"{rel}: {len(matches)} project layers on this file, expected 1")
+        return
+    lf = check_layer(project, matches[0], path, expected, view, band, entry)
+    entry["failures"] = lf
+    fails.extend(f"{rel}: {f}" for f in lf)
+
+
+def _rgb(colour: QColor) -> list[int]:
+    return [colour.red(), colour.green(), colour.blue()]
+
+
+def leg_colours(project: QgsProject, layer: QgsVectorLayer, path: Path, fails: list[str]) -> list[dict]:
+    """The legs' layer alone, rendered over its extent at 900 px: per leg with a ``link_min``, the colour at the
+    middle of the leg and the colour of its range; a failure where they differ by more than 8 per channel (or the
+    renderer has no range for it)."""
+    to_project = QgsCoordinateTransform(layer.crs(), project.crs(), project)
+    extent = to_project.transformBoundingBox(layer.extent())
+    extent = extent.buffered(max(extent.width(), extent.height(), 1) * 0.05)
+    settings = map_settings(project, [layer], extent, 900)
+    image = render_image(settings)
+    image.save(str(path), "PNG")
+    to_pixel, renderer, out = settings.mapToPixel(), layer.renderer(), []
+    for feat in layer.getFeatures():
+        value = feat["link_min"]
+        if value is None or (isinstance(value, float) and math.isnan(value)) or str(value) == "NULL":
+            continue
+        geom = QgsGeometry(feat.geometry())
+        geom.transform(to_project)
+        mid = geom.interpolate(geom.length() / 2).asPoint()
+        px = to_pixel.transform(QgsPointXY(mid))
+        x, y = int(round(px.x())), int(round(px.y()))
+        got = _rgb(QColor(image.pixel(x, y))) if 0 <= x < image.width() and 0 <= y < image.height() else None
+        rng = renderer.rangeForValue(float(value)) if isinstance(renderer, QgsGraduatedSymbolRenderer) else None
+        want = _rgb(rng.symbol().color()) if rng is not None else None
+        out.append({"link_min": float(value), "pixel": [x, y], "colour": got, "range_colour": want,
+                    "range": [rng.lowerValue(), rng.upperValue()] if rng is not None else None})  # fmt: skip
+        if want is None:
+            fails.append(f"leg with link_min {value} is in no range of the legs' style")
+        elif got is None or max(abs(a - b) for a, b in zip(got, want)) > 8:
+            fails.append(f"leg with link_min {value} drawn {got} at {x},{y}, its range's colour is {want}")
+    return out
 
 
 def check_renders(project: QgsProject, layers: list, view: QgsRectangle, folder: Path, fails: list[str]) -> dict:
@@ -391,7 +448,12 @@ def check_renders(project: QgsProject, layers: list, view: QgsRectangle, folder:
         )
         stem = source_path(lyr).stem
         renders[stem] = render(project, [lyr], extent, folder / f"{stem}.png", size=300)
+    for lyr in layers:
+        if source_path(lyr).name == "segments.geojson":
+            renders["leg_colours"] = leg_colours(project, lyr, folder / "leg_colours.png", fails)
     for name, stats in renders.items():
+        if name == "leg_colours":
+            continue
         if stats["black"] > 0.5:
             fails.append(f"render {name}: {stats['black']:.0%} of the image is black")
         if stats["drawn"] == 0:
@@ -410,6 +472,8 @@ def run_checks(args: argparse.Namespace) -> tuple[dict, int]:
     view = check_project(project, args.crs, report, fails)
     layers = list(project.mapLayers().values())
     report["layer_count"] = len(layers)
+    report["checked"] = [source_path(lyr).relative_to(out_dir).as_posix() if source_path(lyr).is_relative_to(out_dir)
+                         else str(source_path(lyr)) for lyr in project.layerTreeRoot().checkedLayers()]  # fmt: skip
     check_layers(project, layers, out_dir, view, args.band, report, fails)
     if args.render:
         report["renders"] = check_renders(project, layers, view, args.render, fails)

@@ -48,7 +48,7 @@ import click
 from bvlos._version import __version__
 from bvlos.errors import BvlosError, DataWarning, InputError, NoRouteError
 from bvlos.export.outputs import prepare_out, write_outputs
-from bvlos.export.pareto import pareto_file_name, write_pareto
+from bvlos.export.pareto import PLANS_FOLDER, check_export, pareto_file_name, write_front_plans, write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.io.overpass import clear_downloads
@@ -270,9 +270,14 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--mission", "mission", required=True, help="Name of the mission of AREA_FILE.")
 @click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-pareto-<mission>/).")
+@click.option(
+    "--export", "export", type=click.IntRange(min=0), multiple=True, metavar="K",
+    help=f"Also write the flight plan of front route K (rank K, 0 = fewest expected fatalities) into {PLANS_FOLDER}/; "
+    "repeatable.",
+)  # fmt: skip
 @verbosity_options
 @click.pass_context
-def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) -> int:
+def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None, export: tuple[int, ...]) -> int:
     """Non-dominated routes of one mission over (expected fatalities, link reliability, handovers, length)."""
     _configure_logging(ctx)
     t0 = time.perf_counter()
@@ -287,7 +292,15 @@ def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) 
         write_outputs(plan, out, run=run)
         click.echo(f"mission '{mission}': no route: {exc}")
         return 1
-    write_outputs(plan, out, run=run, extra=lambda folder: write_pareto(folder, plan, mission, front))
+    check_export(mission, front, export)  # before anything is written
+
+    exported: list[Path] = []
+
+    def extra(folder: Path) -> None:
+        write_pareto(folder, plan, mission, front)
+        exported.extend(out / p.relative_to(folder) for p in write_front_plans(folder, plan, mission, front, export))
+
+    write_outputs(plan, out, run=run, extra=extra)
     path = out / pareto_file_name(mission)
     for i, item in enumerate(front):
         f = item.factors
@@ -295,6 +308,8 @@ def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) 
             f"{i}: expected fatalities {f['expected_fatalities']:.3g}, link reliability {f['link_reliability']:.6g}, "
             f"{f['handovers']} handover(s), {f['length_m']:.0f} m ({len(item.weights)} weight setting(s))"
         )
+    for plan_file in exported:
+        click.echo(f"plan written: {plan_file} (and its .waypoints)")
     log.info("wrote %s (%d routes) in %.1f s", path, len(front), time.perf_counter() - t0)
     return 0
 

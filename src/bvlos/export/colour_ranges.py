@@ -5,11 +5,14 @@ Stops (pure): [`linear_stops`][bvlos.export.colour_ranges.linear_stops] (0 to a 
 heights), [`range_stops`][bvlos.export.colour_ranges.range_stops] (round steps from the minimum to the maximum, for
 terrain heights), [`geometric_stops`][bvlos.export.colour_ranges.geometric_stops] (halvings down from a maximum
 rounded up to 2 significant digits, for values that fall off fast: link reliability, ground risk, population),
-[`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes).
+[`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes),
+[`quantile_stops`][bvlos.export.colour_ranges.quantile_stops] (classes of equal counts of the run's own values, for the
+legs' lowest link reliability: the run decides what is poor, so a sample area at L ≈ 0.01 and a real one at
+L ≈ 0.99 both show their poorest legs in red and their best in green).
 
 Reading (the only file reads of the styles): [`layer_style`][bvlos.export.colour_ranges.layer_style] takes the largest
 finite value of the band shown (rasterio, masked by nodata) or the distinct values of a GeoJSON property (``mission``,
-``radio``, ``kind``, ``p_lr``, ``height_m``) and builds the layer's style of
+``radio``, ``kind``, ``link_min``, ``height_m``, a front's ``rank``) and builds the layer's style of
 [`bvlos.export.styles`][bvlos.export.styles]; [`present_layers`][bvlos.export.colour_ranges.present_layers] lists the
 known outputs a folder holds. Each raster band read is loaded whole, as float64.
 """
@@ -19,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +38,7 @@ from bvlos.export.styles import (
     footprints_source_style,
     footprints_style,
     mask_style,
+    pareto_style,
     points_style,
     pseudocolor_style,
     routes_style,
@@ -103,6 +108,48 @@ def tower_count_stops(vmax: int, max_classes: int = 8) -> tuple[list[float], lis
         labels.append(unit_label("coverage_towers", u) if u == lower else f"{lower}–{u} towers")
         lower = u + 1
     return [float(u) for u in uppers], labels
+
+
+def _to_digits(value: float, digits: int, how: str) -> float:
+    """``value`` to ``digits`` significant digits: ``how`` "down" (never above it), "up" (never below) or "near"."""
+    if value == 0 or not math.isfinite(value):
+        return float(value)
+    k = digits - 1 - math.floor(math.log10(abs(value)))
+    scale = 10.0**k
+    step = {"down": math.floor, "up": math.ceil, "near": round}[how]
+    out = float(f"{step(value * scale) / scale:.{digits}g}")
+    if how == "down" and out > value:
+        out = float(f"{(step(value * scale) - 1) / scale:.{digits}g}")
+    if how == "up" and out < value:
+        out = float(f"{(step(value * scale) + 1) / scale:.{digits}g}")
+    return out
+
+
+def quantile_stops(values: Sequence[float], classes: int = 5) -> list[float]:
+    """Class breaks with about equal numbers of ``values`` in each class: the quantiles 0, 1/classes, ..., 1 of the
+    finite values, the lowest rounded down and the highest up, the others to the nearest, at 3 significant digits
+    or more until the breaks are distinct; repeated quantiles (many equal values) are one break.
+
+    Every finite value lies in ``[stops[0], stops[-1]]``. One distinct value ``v > 0`` gives ``[0, v rounded up]``;
+    none (or only 0) ``[0, 1]``. Examples: ``quantile_stops([0.1, 0.2, 0.3, 0.4, 0.5], 4) == [0.1, 0.2, 0.3, 0.4,
+    0.5]``; ``quantile_stops([0.99912, 0.99957, 0.99981], 2) == [0.9991, 0.9996, 0.9999]`` (4 digits: 0.999, 1.0
+    and 1.0 at 3 are not distinct).
+    """
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=np.float64)
+    if v.size == 0 or not (v.max() > 0 or v.min() < 0):
+        return [0.0, 1.0]
+    lo, hi = float(v.min()), float(v.max())
+    if hi == lo:
+        return [0.0, _to_digits(hi, 3, "up")] if hi > 0 else [_to_digits(lo, 3, "down"), 0.0]
+    raw = sorted(set(np.quantile(v, np.linspace(0.0, 1.0, classes + 1)).tolist()))
+    raw[0], raw[-1] = lo, hi
+    for digits in range(3, 16):
+        stops = [_to_digits(raw[0], digits, "down")]
+        stops += [_to_digits(q, digits, "near") for q in raw[1:-1]]
+        stops.append(_to_digits(raw[-1], digits, "up"))
+        if all(b > a for a, b in zip(stops, stops[1:], strict=False)):
+            return stops
+    return raw  # pragma: no cover - 15 digits always separate distinct float64 quantiles
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -189,9 +236,9 @@ def layer_style(
         kinds = ["start", "goal", "handover"]
         return points_style(kinds + [k for k in _distinct(features, "kind") if k not in kinds])
     if info.key == "segments":
-        values = [float(v) for v in _distinct(features, "p_lr")]
-        top = max((v for v in values if math.isfinite(v)), default=0.0)
-        return segments_style(geometric_stops(top if top > 0 else 1.0, halvings=4))
+        return segments_style(quantile_stops([float(v) for v in _distinct(features, "link_min")]))
+    if info.key == "pareto":
+        return pareto_style([(str(f["properties"]["rank"]), _front_label(f["properties"])) for f in features])
     if info.key == "zones":
         return zones_style()
     if info.key == "obstacle_footprints":
@@ -204,6 +251,24 @@ def layer_style(
     raise ValueError(f"no style for layer {info.key!r}")
 
 
+def _front_label(props: dict[str, Any]) -> str:
+    """The legend label of a route of a Pareto front: its rank and four factors."""
+    link = props.get("link_reliability", props.get("flown_link_reliability"))
+    parts = [f"{props['rank']}: {float(props['expected_fatalities']):.2g} expected fatalities"]
+    if link is not None:
+        parts.append(f"link {float(link):.4g}")
+    parts += [f"{props['handovers']} handover(s)", f"{float(props['length_m']):.0f} m"]
+    return ", ".join(parts)
+
+
 def present_layers(out_dir: Path) -> list[LayerInfo]:
-    """The known output layers whose files exist in ``out_dir``, in layers-panel order."""
-    return [info for info in LAYERS if (Path(out_dir) / info.path).is_file()]
+    """The known output layers whose files exist in ``out_dir``, in layers-panel order; a path with ``*`` gives one
+    layer per file it matches, in name order."""
+    out_dir = Path(out_dir)
+    found = []
+    for info in LAYERS:
+        if "*" in info.path:
+            found += [replace(info, path=p.relative_to(out_dir).as_posix()) for p in sorted(out_dir.glob(info.path))]
+        elif (out_dir / info.path).is_file():
+            found.append(info)
+    return found

@@ -21,7 +21,8 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     summary.csv *           one row per mission
     *.qml, project.qgs      QGIS styles next to each layer, and a project that opens them all
     manifest.json           version, area file, inputs, settings, grid, sizes, outputs' hashes, run timings
-    pareto_<mission>.geojson  the Pareto front (``bvlos pareto`` only)
+    pareto_<mission>.geojson  the Pareto front (``bvlos pareto`` only), in the project too
+    pareto_plans/           ``bvlos pareto --export K``: <mission>-<K>.plan / .waypoints of front route K
     .bvlos-output           the marker of a bvlos run: its kind and files (a folder without it, with a run of
                             another kind, or with files the run did not write is never replaced)
 
@@ -264,8 +265,8 @@ def write_outputs(
         [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan], a ``layers`` run for an
         [`AreaLayers`][bvlos.workflow.area_plan.AreaLayers]. A folder that holds a run of another kind is refused.
     extra
-        called with the staging folder after the other files and before the manifest, to write more files into the
-        run (``bvlos pareto``'s front), or None.
+        called with the staging folder after the other files and before the QGIS project and the manifest (which
+        list what it wrote), to write more files into the run (``bvlos pareto``'s front), or None.
 
     Raises
     ------
@@ -328,6 +329,8 @@ def write_outputs(
         with _step(timings, "layers", progress, done, total):
             layers_time = layers_written.result()  # raises what writing them raised
         timings["write.layers"] = layers_time  # their own time in the second thread, not this wait
+        if extra is not None:  # before the project, which lists what it wrote (the Pareto front)
+            extra(tmp)
         with _step(timings, "qgis", progress, done, total):
             # the level shown: nearest 60 m, but a cruise level (not above the ceiling less its margin)
             shown = default_level(grid.levels, grid.cell_size)
@@ -336,8 +339,6 @@ def write_outputs(
                 tmp, grid, mission_names=[m.name for m in area.missions], title=area.name,
                 default_level=shown if top is None else max(1, min(shown, top)),
             )  # fmt: skip
-        if extra is not None:
-            extra(tmp)
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(

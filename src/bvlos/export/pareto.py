@@ -1,14 +1,18 @@
-"""The Pareto front of a mission as one GeoJSON FeatureCollection (``pareto_<mission>.geojson``)."""
+"""The Pareto front of a mission as one GeoJSON FeatureCollection (``pareto_<mission>.geojson``), and the flight
+plans of chosen routes of it (``pareto_plans/<mission>-<K>.plan`` and ``.waypoints``, ``bvlos pareto --export K``)."""
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict
+from collections.abc import Sequence
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
+from bvlos.errors import InputError
 from bvlos.export.geojson import route_feature
+from bvlos.export.groundcontrol import fence_zones, write_ground_control
 from bvlos.export.outdir import safe_file_stem
 from bvlos.workflow.area_plan import AreaPlan
 from bvlos.workflow.pareto import FACTORS, ParetoRoute, mission_result
@@ -55,3 +59,38 @@ def write_pareto(out_dir: Path, plan: AreaPlan, mission: str, front: list[Pareto
     tmp.write_text(json.dumps(pareto_geojson(plan, mission, front), indent=1, allow_nan=False) + "\n", "utf-8")
     os.replace(tmp, path)
     return path
+
+
+#: The folder of the front's exported plans, in the run's folder.
+PLANS_FOLDER = "pareto_plans"
+
+
+def check_export(mission: str, front: Sequence[ParetoRoute], ranks: Sequence[int]) -> None:
+    """InputError (one line) when a rank of ``--export`` is not a route of the front."""
+    for k in ranks:
+        if not 0 <= k < len(front):
+            raise InputError(
+                f"--export {k}: the front of mission '{mission}' has {len(front)} route(s), ranks 0..{len(front) - 1}; "
+                "pick one of them"
+            )
+
+
+def write_front_plans(out_dir: Path, plan: AreaPlan, mission: str, front: Sequence[ParetoRoute],
+                      ranks: Sequence[int]) -> list[Path]:  # fmt: skip
+    """Write the flight plans of the front's routes ``ranks`` into ``out_dir/pareto_plans/``: for rank K
+    ``<mission>-<K>.plan`` (QGroundControl) and ``<mission>-<K>.waypoints`` (MAVLink WPL 110), as ``plans/`` holds
+    the plan's routes ([`write_ground_control`][bvlos.export.groundcontrol.write_ground_control]: the same fence,
+    take-off and landing), and ``routes.kml`` of them; the ``.plan`` files written."""
+    check_export(mission, front, ranks)
+    if not ranks:
+        return []
+    area, grid, flight = plan.area, plan.grid, plan.area.flight
+    results = [
+        replace(front[k].result, mission=replace(front[k].result.mission, name=f"{mission}-{k}"))
+        for k in dict.fromkeys(ranks)
+    ]
+    zones = fence_zones(plan.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m)
+    braking = area.aircraft.braking_distance_m if flight.operational else 0.0
+    folder = Path(out_dir) / PLANS_FOLDER
+    write_ground_control(folder, results, grid, area.drone, flight, zones, braking)
+    return sorted(folder.glob("*.plan"))

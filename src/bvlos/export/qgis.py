@@ -27,7 +27,7 @@ from pyproj import CRS
 
 from bvlos.export.colour_ranges import geojson_features, layer_style, present_layers
 from bvlos.export.qgisxml import QGIS_VERSION, element, num, to_text
-from bvlos.export.styles import LayerInfo, Style, default_level
+from bvlos.export.styles import LAYER_BY_KEY, LayerInfo, Style, default_level
 from bvlos.grid import Grid
 
 log = logging.getLogger(__name__)
@@ -122,7 +122,7 @@ def _geometry_of(features: list[dict[str, Any]], default: str) -> str:
 
 _DEFAULT_GEOMETRY = {
     "routes": "Line", "segments": "Line", "points": "Point", "towers": "Point", "zones": "Polygon",
-    "obstacle_footprints": "Polygon",
+    "obstacle_footprints": "Polygon", "pareto": "Line",
 }  # fmt: skip
 
 
@@ -151,13 +151,15 @@ def _maplayer(out_dir: Path, info: LayerInfo, name: str, style: Style, crs: CRS)
 
 
 def _layer_id(info: LayerInfo) -> str:
-    """A stable layer id; QGIS replaces ids of 10 characters or fewer by random ones."""
-    return f"bvlos_{info.key}_{hashlib.sha1(info.key.encode()).hexdigest()[:12]}"
+    """A stable layer id; QGIS replaces ids of 10 characters or fewer by random ones. Layers of one key (the fronts
+    ``pareto_*.geojson``) differ by their file's path."""
+    seed = info.key if "*" not in LAYER_BY_KEY[info.key].path else f"{info.key}:{info.path}"
+    return f"bvlos_{info.key}_{hashlib.sha1(seed.encode()).hexdigest()[:12]}"
 
 
 def layer_name(info: LayerInfo, *, band: int | None, cell_size: float) -> str:
     """Layer name shown in the layers panel: ``coverage — link reliability at 60 m (level 6)`` (band = level)."""
-    name = f"{info.key} — {info.title}"
+    name = f"{Path(info.path).stem if info.key == 'pareto' else info.key} — {info.title}"
     if info.per_level and band is not None:
         name += f" at {band * cell_size:g} m (level {band})"
     return name

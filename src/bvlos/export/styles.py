@@ -10,7 +10,8 @@ A [`Style`][bvlos.export.styles.Style] is the attributes and children of the ``<
 the project's ``<maplayer>`` embeds as they are. Rasters get a single-band pseudocolour renderer
 ([`pseudocolor_style`][bvlos.export.styles.pseudocolor_style]) or a paletted 0/1 mask
 ([`mask_style`][bvlos.export.styles.mask_style]); vectors a categorised (routes by mission, towers by radio, points by
-kind), graduated (legs by link reliability, footprints by height) or single-symbol (zones) renderer. Legend labels carry
+kind, a Pareto front by rank), graduated (legs by the lowest link reliability along them, in classes of the run's
+own values; footprints by height) or single-symbol (zones) renderer. Legend labels carry
 the units: metres, residents per cell, risk per crossing of one cube (scientific notation), link reliability 0-1, tower
 counts. The builders take the ramp's stops as arguments ([`bvlos.export.colour_ranges`][bvlos.export.colour_ranges]
 finds them in the data); nothing here reads a file.
@@ -76,14 +77,17 @@ class LayerInfo:
         return self.path.endswith(".tif")
 
 
-# Top to bottom as in the layers panel (the top one draws last, on top of the others).
+# Top to bottom as in the layers panel (the top one draws last, on top of the others). Off when the project opens:
+# every raster but the obstacle heights (the one that says where the buildings are), and the obstacle footprints.
+# A path with ``*`` stands for every file it matches (``pareto_<mission>.geojson``), one layer each.
 LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("points", "points.geojson", "start, goal and handover points", ("Routes",), True),
-    LayerInfo("segments", "segments.geojson", "legs by link reliability", ("Routes",), True),
     LayerInfo("routes", "routes.geojson", "routes by mission", ("Routes",), True),
+    LayerInfo("segments", "segments.geojson", "legs by the lowest link reliability along them", ("Routes",), True),
+    LayerInfo("pareto", "pareto_*.geojson", "Pareto front by rank", ("Routes",), True),
     LayerInfo("towers", "towers.geojson", "towers by radio", ("Routes",), True),
     LayerInfo("zones", "zones.geojson", "no-fly zones", ("Zones & obstacles",), True),
-    LayerInfo("nofly", "layers/nofly.tif", "no-fly cells (any level)", ("Zones & obstacles",), True),
+    LayerInfo("nofly", "layers/nofly.tif", "no-fly cells (any level)", ("Zones & obstacles",), False),
     LayerInfo(
         "obstacle_footprints",
         "obstacles.geojson",
@@ -92,13 +96,13 @@ LAYERS: tuple[LayerInfo, ...] = (
         False,
     ),
     LayerInfo("obstacles", "layers/obstacles.tif", "obstacle height (m)", ("Zones & obstacles",), True),
-    LayerInfo("coverage", "layers/coverage.tif", "link reliability", ("Layers", "Coverage"), True, True),
+    LayerInfo("coverage", "layers/coverage.tif", "link reliability", ("Layers", "Coverage"), False, True),
     LayerInfo("coverage_towers", "layers/coverage_towers.tif", "usable towers", ("Layers", "Coverage"), False, True),
     LayerInfo("risk", "layers/risk.tif", "ground risk per crossing", ("Layers", "Ground risk"), False, True),
     LayerInfo("population", "layers/population.tif", "residents per cell", ("Layers", "Ground risk"), False),
     LayerInfo("free", "layers/free.tif", "free cubes", ("Layers", "Free & no-fly"), False, True),
     LayerInfo("nofly_levels", "layers/nofly_levels.tif", "no-fly cubes", ("Layers", "Free & no-fly"), False, True),
-    LayerInfo("terrain", "layers/terrain.tif", "highest ground (m AMSL, EGM96)", ("Layers", "Terrain"), True),
+    LayerInfo("terrain", "layers/terrain.tif", "highest ground (m AMSL, EGM96)", ("Layers", "Terrain"), False),
 )
 LAYER_BY_KEY = {info.key: info for info in LAYERS}
 
@@ -107,6 +111,7 @@ RAMPS: dict[str, tuple[str, ...]] = {
     "obstacles": ("#e6d3b3", "#c8a46e", "#9c6b3c", "#6b4226", "#3b2314"),  # buildings in browns
     "coverage": ("#d7191c", "#fdae61", "#ffffbf", "#a6d96a", "#1a9641"),
     "segments": ("#d7191c", "#f46d43", "#fdae61", "#66bd63", "#1a9850"),  # no pale middle: lines on light maps
+    "pareto": ("#084594", "#4292c6", "#807dba", "#e7298a", "#67000d"),  # rank 0 (fewest fatalities) dark blue
     "coverage_towers": ("#deebf7", "#9ecae1", "#4292c6", "#08519c", "#08306b"),
     "risk": ("#ffffcc", "#fed976", "#fd8d3c", "#e31a1c", "#800026"),
     "population": ("#efedf5", "#bcbddc", "#9e9ac8", "#756bb1", "#54278f"),
@@ -366,13 +371,20 @@ def categorized_style(
 
 
 def routes_style(missions: Sequence[str]) -> Style:
-    """Routes: one colour per mission (``mission`` field), wide and translucent: a halo around the legs on top."""
+    """Routes: one colour per mission (``mission`` field), a thin line with a white casing, drawn above the legs
+    so that each leg shows its link colour on both sides of its mission's line."""
     colours = [MISSION_COLOURS[i % len(MISSION_COLOURS)] for i in range(len(missions))]
-    cats = [
-        (name, name, line_symbol("", c, 3.6, casing=False, alpha=0.5))
-        for name, c in zip(missions, colours, strict=True)
-    ]
+    cats = [(name, name, line_symbol("", c, 0.5, casing=True)) for name, c in zip(missions, colours, strict=True)]
     return categorized_style("mission", cats)
+
+
+def pareto_style(routes: Sequence[tuple[str, str]]) -> Style:
+    """A Pareto front: one category per route (``rank`` field, ``routes`` as (rank, label)), dashed, dark blue for
+    rank 0 (the fewest expected fatalities) through purple to dark red for the last."""
+    colours = ramp_colours(RAMPS["pareto"], len(routes)) if routes else []
+    cats = [(rank, label, line_symbol("", c, 0.7, casing=False, style="dash")) for (rank, label), c in
+            zip(routes, colours, strict=True)]  # fmt: skip
+    return categorized_style("rank", cats)
 
 
 def radio_colour(radio: str) -> str:
@@ -430,16 +442,19 @@ def _graduated_style(
 
 
 def segments_style(stops: Sequence[float]) -> Style:
-    """Legs graduated by link reliability ``p_lr``: one range per pair of consecutive stops, red (poor) to green."""
+    """Legs graduated by ``link_min``, the lowest link reliability L over the cubes of the leg, one range per pair
+    of consecutive ``stops`` (from the run's data: [`quantile_stops`][bvlos.export.colour_ranges.quantile_stops]),
+    red (the poorest legs of the run) to green (its best); wide, under the routes' thin lines. Take-off and landing
+    legs (no cube of their own) have no value and show as their route's line only."""
     if len(stops) < 2:
         raise ValueError(f"stops {list(stops)} must be at least 2 increasing values")
     colours = ramp_colours(RAMPS["segments"], len(stops) - 1)
     return _graduated_style(
-        "p_lr",
+        "link_min",
         stops,
         colours,
-        lambda name, c: line_symbol(name, c, 1.3),
-        lambda lo, hi: f"link reliability {lo:.3g} – {hi:.3g}",
+        lambda name, c: line_symbol(name, c, 2.2, casing=False),
+        lambda lo, hi: f"lowest link {lo:.3g} – {hi:.3g}",
     )
 
 

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -159,6 +160,25 @@ def route_under(plan: AreaPlan, objective: Objective, start_flat: int, goal_flat
     return route
 
 
+class _BelowWarning(logging.Filter):
+    """Lets warnings and errors through, nothing else."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING
+
+
+@contextmanager
+def _quiet(name: str) -> Iterator[None]:
+    """Within the block, logger ``name`` logs warnings only: the sweep rebuilds the plan's graph under every
+    setting, and its size, logged once by the plan, is not news 80 times over."""
+    logger, quiet = logging.getLogger(name), _BelowWarning()
+    logger.addFilter(quiet)
+    try:
+        yield
+    finally:
+        logger.removeFilter(quiet)
+
+
 def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] | None = None) -> list[ParetoRoute]:
     """The non-dominated routes of ``mission`` over the weight settings ``objectives``
     ([`weight_grid`][bvlos.workflow.pareto.weight_grid]).
@@ -187,11 +207,12 @@ def pareto_front(plan: AreaPlan, mission: str, objectives: Sequence[Objective] |
     start, goal = int(grid.flat_index(*result.start)), int(grid.flat_index(*result.goal))
     routes: dict[bytes, Route] = {}
     found_by: dict[bytes, list[Objective]] = {}
-    for objective in settings:
-        route = route_under(plan, objective, start, goal)  # NoRouteError: the ends, not the weights
-        path = route.cells.tobytes() + route.towers.tobytes()
-        routes.setdefault(path, route)
-        found_by.setdefault(path, []).append(objective)
+    with _quiet("bvlos.plan.search"):
+        for objective in settings:
+            route = route_under(plan, objective, start, goal)  # NoRouteError: the ends, not the weights
+            path = route.cells.tobytes() + route.towers.tobytes()
+            routes.setdefault(path, route)
+            found_by.setdefault(path, []).append(objective)
     (ends,) = [e for e in check_missions(area, plan.layers) if e.mission.name == mission]
     flown = []
     for path, route in routes.items():
