@@ -403,7 +403,8 @@ def _rgb(colour: QColor) -> list[int]:
 def leg_colours(project: QgsProject, layer: QgsVectorLayer, path: Path, fails: list[str]) -> list[dict]:
     """The legs' layer alone, rendered over its extent at 900 px: per leg with a ``link_min``, the colour at the
     middle of the leg and the colour of its range; a failure where they differ by more than 8 per channel (or the
-    renderer has no range for it)."""
+    renderer has no range for it). A leg with another within 8 px of its middle (routes that cross or share a
+    stretch) is only marked ``overlapped``."""
     to_project = QgsCoordinateTransform(layer.crs(), project.crs(), project)
     extent = to_project.transformBoundingBox(layer.extent())
     extent = extent.buffered(max(extent.width(), extent.height(), 1) * 0.05)
@@ -411,13 +412,20 @@ def leg_colours(project: QgsProject, layer: QgsVectorLayer, path: Path, fails: l
     image = render_image(settings)
     image.save(str(path), "PNG")
     to_pixel, renderer, out = settings.mapToPixel(), layer.renderer(), []
+    legs = []
     for feat in layer.getFeatures():
-        value = feat["link_min"]
-        if value is None or (isinstance(value, float) and math.isnan(value)) or str(value) == "NULL":
-            continue
         geom = QgsGeometry(feat.geometry())
         geom.transform(to_project)
+        legs.append((feat.id(), feat["link_min"], geom))
+    near = 8 * to_pixel.mapUnitsPerPixel()  # another leg within 8 px of the middle may be drawn over it
+    for fid, value, geom in legs:
+        if value is None or (isinstance(value, float) and math.isnan(value)) or str(value) == "NULL":
+            continue
         mid = geom.interpolate(geom.length() / 2).asPoint()
+        middle = QgsGeometry.fromPointXY(mid)
+        if any(other != fid and g.distance(middle) < near for other, _, g in legs):
+            out.append({"link_min": float(value), "overlapped": True})
+            continue
         px = to_pixel.transform(QgsPointXY(mid))
         x, y = int(round(px.x())), int(round(px.y()))
         got = _rgb(QColor(image.pixel(x, y))) if 0 <= x < image.width() and 0 <= y < image.height() else None

@@ -84,6 +84,10 @@ class Sources:
         a raster or vector population file, or ``"osm"`` (estimate from residential floor area).
     cache_folder
         where Overpass downloads are cached.
+    attribution
+        ``(kind, text)`` of ``[sources.attribution]``: the credit line of the sources of each kind (``buildings``,
+        ``towers``, ``no_fly``, ``population``, ``terrain``), added to what
+        [`bvlos.export.attribution`][bvlos.export.attribution] knows of them.
     """
 
     towers: tuple[Path | str, ...]
@@ -92,6 +96,7 @@ class Sources:
     no_fly_osm: Path | str | None = None
     population: Path | str | None = None
     cache_folder: Path = Path("build/cache")
+    attribution: tuple[tuple[str, str], ...] = ()
 
     @property
     def osm_source(self) -> Path | str | None:

@@ -79,7 +79,8 @@ _KEYS: dict[str, set[str]] = {
         "terrain",
         "missions",
     },
-    "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder"},
+    "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder", "attribution"},
+    "sources.attribution": {"buildings", "towers", "no_fly", "population", "terrain"},
     "obstacles": {"osm_obstacles", "line_buffer_m", "node_buffer_m", "partial_ways"},
     "towers": {"radio", "mcc", "net", "min_samples", "updated_after", "cluster_radius_m"},
     "population": {"band", "column", "dasymetric", "fallback_all_buildings", "m2_per_resident"},
@@ -218,6 +219,22 @@ def _source(p: _Problems, base: Path, value: Any, label: str, names: tuple[str, 
     return _path(p, base, value, label)
 
 
+def _attribution(p: _Problems, value: Any) -> tuple[tuple[str, str], ...]:
+    """``[sources.attribution]``: kind -> one credit line (a non-empty string)."""
+    if not isinstance(value, dict):
+        p.add("sources.attribution", f"{value!r} must be a table of credit lines, e.g. population = \"© Holder (CC BY 4.0)\"")
+        return ()
+    _unknown(p, value, "sources.attribution", "sources.attribution")
+    out = []
+    for kind in sorted(value):
+        text = value[kind]
+        if not isinstance(text, str) or not text.strip() or "\n" in text:
+            p.add(f"sources.attribution.{kind}", f"{text!r} must be one line of text: the licence and holder")
+        elif kind in _KEYS["sources.attribution"]:
+            out.append((kind, text.strip()))
+    return tuple(out)
+
+
 def _sources(p: _Problems, base: Path, t: dict[str, Any]) -> Sources:
     raw_towers = t.get("towers", [])
     raw_towers = [raw_towers] if isinstance(raw_towers, str) else raw_towers
@@ -245,6 +262,7 @@ def _sources(p: _Problems, base: Path, t: dict[str, Any]) -> Sources:
         cache = "build/cache"
     cache_path = Path(cache).expanduser()
     return Sources(
+        attribution=_attribution(p, t.get("attribution", {})),
         towers=tuple(towers),
         buildings=buildings,
         no_fly=_paths(p, base, t.get("no_fly", []), "sources.no_fly"),

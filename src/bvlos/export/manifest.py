@@ -19,6 +19,10 @@ Everything but the ``run`` section is deterministic: the same inputs and setting
 ``sizes``
     towers, cube-tower pairs, and (for a plan) the graph's vertices, cells and edges; free and
     covered cubes.
+``attribution``
+    the credits the outputs carry: ``credits`` (the distinct lines, as on the pictures and in the QGIS project) and
+    ``sources`` (per source: ``key``, ``kind``, ``source``, its ``credits`` and what gave each, ``found_by``:
+    ``format``, ``sha256``, ``file name`` or ``area file``; see [`bvlos.export.attribution`][bvlos.export.attribution]).
 ``outputs``
     every file written beside the manifest (POSIX path relative to the folder -> ``size``, ``sha256``),
     the manifest itself and the run marker excepted.
@@ -44,6 +48,7 @@ from pyproj import CRS
 
 from bvlos._version import __version__
 from bvlos.config.area import OVERPASS, Area
+from bvlos.export.attribution import file_sha256
 from bvlos.grid import Grid
 
 
@@ -134,7 +139,7 @@ def input_records(area: Area) -> list[dict[str, Any]]:
     for key, source in source_files(area):
         record: dict[str, Any] = {"key": key, "path": str(source), "size": None, "sha256": None}
         if isinstance(source, Path) and source.is_file():
-            record.update(size=source.stat().st_size, sha256=sha256_of(source))
+            record.update(size=source.stat().st_size, sha256=file_sha256(source))  # hashed once per run
         records.append(record)
     return records
 
@@ -183,8 +188,11 @@ def build_manifest(
     outputs: Mapping[str, Mapping[str, Any]],
     timings: Mapping[str, float],
     stages: Mapping[str, bool] | None = None,
+    attribution: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The manifest (module docstring) of a run of ``area``; ``stages``: stage -> reused (stage cache), or None."""
+    """The manifest (module docstring) of a run of ``area``; ``stages``: stage -> reused (stage cache), or None;
+    ``attribution``: [`attribution_record`][bvlos.export.attribution.attribution_record] of the credits, or None
+    (the section is left out)."""
     cache = cache_record(area)
     cache["stages"] = {k: "reused" if hit else "built" for k, hit in stages.items()} if stages else None
     return {
@@ -194,6 +202,7 @@ def build_manifest(
         "settings": settings_record(area),
         "grid": grid_record(area.grid),
         "sizes": dict(sizes),
+        **({"attribution": dict(attribution)} if attribution is not None else {}),
         "outputs": dict(outputs),
         "run": {"timings_s": {k: round(float(v), 4) for k, v in timings.items()}, "cache": cache},
     }

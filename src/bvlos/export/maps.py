@@ -243,10 +243,15 @@ def terrain_surface(terrain: Terrain, grid: Grid) -> NDArray[np.float64]:
 
 
 def _attribution(fig: Figure, text: str, *, top: bool = False) -> None:
-    """The data's credit line in small print at the right edge (bottom, or ``top``)."""
+    """The data's credits in small print at the right edge (bottom, or ``top``), wrapped to the figure's width."""
     if text:
         y, va = (0.995, "top") if top else (0.005, "bottom")
-        fig.text(0.995, y, text, fontsize=6, color="#404040", ha="right", va=va)
+        fig.text(0.995, y, _wrap_credit(text, fig.get_figwidth()), fontsize=6, color="#404040", ha="right", va=va)
+
+
+def _wrap_credit(text: str, width_in: float) -> str:
+    """``text`` wrapped to a figure ``width_in`` inches wide, in 6 pt characters (about 19 an inch, with a margin)."""
+    return textwrap.fill(text, width=max(int(width_in * 19), 40))
 
 
 def _cube_paths(rl: RouteLegs) -> list[NDArray[np.float64]]:
@@ -565,9 +570,11 @@ def profile_figure(
 
     result, line, prof = rl.result, rl.result.flown, rl.profile
     assert line is not None
-    fig = _new_figure(9.0, 7.2)
+    credit_rows = len(_wrap_credit(attribution, 9.0).splitlines()) if attribution else 0
+    fig = _new_figure(9.0, 7.2 + 0.12 * credit_rows)
     axes = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": [2.4, 1.1, 1.1, 1.1], "hspace": 0.12})
-    fig.subplots_adjust(top=0.94, bottom=0.08, left=0.1, right=0.98)
+    bottom = (0.08 * 7.2 + 0.12 * credit_rows) / (7.2 + 0.12 * credit_rows)  # the credits' rows under the x label
+    fig.subplots_adjust(top=1 - 0.06 * 7.2 / (7.2 + 0.12 * credit_rows), bottom=bottom, left=0.1, right=0.98)
     ax_alt, ax_link, ax_risk, ax_tower = axes
     ground = profile_ground(line, grid, obstacles, terrain)
     cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bvlos.export.attribution import terrain_attribution
+from bvlos.export.attribution import SourceCredit, attribution_record, attribution_text, source_credits
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
@@ -194,32 +194,36 @@ def _sizes(part: AreaLayers, planning: Planning | None) -> dict[str, int]:
     return sizes
 
 
-def _note(part: AreaLayers) -> str:
-    """The small print under the map: the sources (OSM ones with their attribution)."""
+def _note(part: AreaLayers, credits: list[SourceCredit]) -> str:
+    """The small print under the map: the sources' file names, then the credit of every source used
+    ([`bvlos.export.attribution`][bvlos.export.attribution])."""
     src = part.area.sources
     names = [str(getattr(s, "name", s)) for s in (src.buildings, *src.towers, *src.no_fly, src.population) if s]
     text = "sources: " + ", ".join(dict.fromkeys(names))
-    if part.area.sources.osm_source is not None or any(str(s) == "osm" for s in src.towers):
-        text += ". Map data © OpenStreetMap contributors (ODbL 1.0)"
-    return text
+    credit = attribution_text(credits, sep="; ")
+    return f"{text}. Data: {credit}" if credit else text
 
 
-def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: list[RouteLegs], zones: Any) -> None:
-    """``overview.png`` and ``profiles/<mission>.png`` of every flown route of ``legs`` (none without planning)."""
+def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: list[RouteLegs], zones: Any,
+               credits: list[SourceCredit] | None = None) -> None:  # fmt: skip
+    """``overview.png`` and ``profiles/<mission>.png`` of every flown route of ``legs`` (none without planning),
+    each with the credits of the sources used (``credits``, default
+    [`source_credits`][bvlos.export.attribution.source_credits] of the area)."""
     from bvlos.export.maps import close, overview_figure, profile_figure, save_png
 
     layers, grid, area = part.layers, part.grid, part.area
     terrain = layers.terrain
-    credit = terrain_attribution(terrain.sources) if terrain is not None else ""
+    credits = source_credits(area, warn=False) if credits is None else credits
     fig = overview_figure(
         grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
         towers=part.towers, zones=zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
         f"{len(part.towers)} towers",
-        note=_note(part), terrain=terrain, attribution=credit,
+        note=_note(part, credits), terrain=terrain,
     )  # fmt: skip
     save_png(fig, tmp / "overview.png")
     close(fig)
+    credit = attribution_text(credits)
     stems = unique_stems(r.mission.name for r in results)
     ids = part.towers.table["tower_id"].to_numpy()
     drone = area.drone
@@ -285,6 +289,7 @@ def write_outputs(
     if progress is not None:
         progress("write", 0, total)
     flight = area.flight
+    credits = source_credits(area)  # a DataWarning for each source nothing credits
     with (
         terminate_as_interrupt(),
         staged_output(out, legacy_names=LEGACY_NAMES, run=run) as tmp,
@@ -322,7 +327,7 @@ def write_outputs(
             shapes = [] if used is None or not len(used) else list(
                 blocking_zones(used, grid, buffer_m=flight.zone_buffer_m).geometry.to_numpy()
             )  # fmt: skip
-            write_maps(tmp, part, results, legs, shapes)
+            write_maps(tmp, part, results, legs, shapes, credits)
         if planning is not None:
             with _step(timings, "summary", progress, done, total):
                 write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))
@@ -337,12 +342,13 @@ def write_outputs(
             top = part.layers.max_level
             write_qgis(
                 tmp, grid, mission_names=[m.name for m in area.missions], title=area.name,
-                default_level=shown if top is None else max(1, min(shown, top)),
+                default_level=shown if top is None else max(1, min(shown, top)), credits=credits,
             )  # fmt: skip
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(
-                area, sizes=_sizes(part, planning), outputs=outputs, timings=timings, stages=part.cache_hits
+                area, sizes=_sizes(part, planning), outputs=outputs, timings=timings, stages=part.cache_hits,
+                attribution=attribution_record(credits),
             )
             text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
             (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from pyproj import CRS
 
+from bvlos.export.attribution import SourceCredit, credit_lines
 from bvlos.export.colour_ranges import geojson_features, layer_style, present_layers
 from bvlos.export.qgisxml import QGIS_VERSION, element, num, to_text
 from bvlos.export.styles import LAYER_BY_KEY, LayerInfo, Style, default_level
@@ -126,7 +127,26 @@ _DEFAULT_GEOMETRY = {
 }  # fmt: skip
 
 
-def _maplayer(out_dir: Path, info: LayerInfo, name: str, style: Style, crs: CRS) -> ET.Element:
+#: The kinds of source each layer is made from (the others, routes, coverage and the rest, from all of them): the
+#: credits its ``<attribution>`` and metadata ``<rights>`` name.
+LAYER_SOURCES: dict[str, tuple[str, ...]] = {
+    "obstacles": ("buildings", "terrain"), "obstacle_footprints": ("buildings",), "towers": ("towers",),
+    "zones": ("no_fly",), "nofly": ("no_fly",), "population": ("population", "buildings"), "terrain": ("terrain",),
+}  # fmt: skip
+
+
+def _credit_elements(lines: Sequence[str]) -> list[ET.Element]:
+    """A layer's ``<attribution>`` (QGIS: Layer Properties > QGIS Server > Attribution) and ``<resourceMetadata>``
+    with one ``<rights>`` per credit line (Layer Properties > Metadata > Access)."""
+    metadata = element("resourceMetadata", {}, *(element(tag) for tag in ("identifier", "parentidentifier")))
+    metadata.append(element("type", text="dataset"))
+    metadata.extend(element("rights", text=line) for line in lines)
+    return [element("attribution", {"href": ""}, text="; ".join(lines)), metadata]
+
+
+def _maplayer(
+    out_dir: Path, info: LayerInfo, name: str, style: Style, crs: CRS, credits: Sequence[SourceCredit] = ()
+) -> ET.Element:
     attrs = dict(style.attrs)
     if info.is_raster:
         attrs = {"type": "raster", **attrs}
@@ -144,8 +164,11 @@ def _maplayer(out_dir: Path, info: LayerInfo, name: str, style: Style, crs: CRS)
         element("datasource", text=f"./{info.path}"),
         element("layername", text=name),
         element("srs", {}, spatialrefsys(layer_crs)),
-        provider,
     )
+    lines = credit_lines(credits, LAYER_SOURCES.get(info.key))
+    if lines:
+        e.extend(_credit_elements(lines))
+    e.append(provider)
     e.extend(style.children)
     return e
 
@@ -185,6 +208,7 @@ def write_project(
     title: str | None = None,
     margin: float = 0.05,
     filename: str = PROJECT_NAME,
+    credits: Sequence[SourceCredit] = (),
 ) -> Path:
     """Write a QGIS project opening every known output present in ``out_dir``, styled and grouped.
 
@@ -208,6 +232,10 @@ def write_project(
         Project title (default the folder's name).
     filename
         ``project.qgs`` by default.
+    credits
+        The sources' credits ([`source_credits`][bvlos.export.attribution.source_credits]): every line in the
+        project's metadata (Project Properties > Metadata: the abstract, one line each), and each layer's own in its
+        attribution and metadata rights.
 
     Returns
     -------
@@ -229,6 +257,16 @@ def write_project(
     root.append(element("homePath", {"path": ""}))
     root.append(element("title", text=title))
     root.append(element("projectCrs", {}, spatialrefsys(crs)))
+    lines = credit_lines(credits)
+    if lines:
+        abstract = "Data used by this run, credited as their licences ask:\n" + "\n".join(lines)
+        root.append(
+            element(
+                "projectMetadata", {}, *(element(tag) for tag in ("identifier", "parentidentifier", "language", "type")),
+                element("title", text=title), element("abstract", text=abstract), element("links"),
+                element("author", text="bvlos"),
+            )
+        )  # fmt: skip
     tree = element("layer-tree-group", {}, element("customproperties"))
     groups: dict[tuple[str, ...], ET.Element] = {(): tree}
     layers = element("projectlayers")
@@ -237,7 +275,7 @@ def write_project(
         qml = (out_dir / info.path).with_suffix(".qml")
         style = _read_qml(qml) if qml.is_file() else layer_style(out_dir, info, level=level, cell_size=cell_size)
         name = layer_name(info, band=style_band(style), cell_size=cell_size)
-        layers.append(_maplayer(out_dir, info, name, style, crs))
+        layers.append(_maplayer(out_dir, info, name, style, crs, credits))
         parent = _group(groups, info.group)
         parent.append(
             element(
@@ -306,9 +344,10 @@ def write_qgis(
     default_level: int | None = None,
     mission_names: Sequence[str] | None = None,
     title: str | None = None,
+    credits: Sequence[SourceCredit] = (),
 ) -> list[Path]:
     """[`write_styles`][bvlos.export.qgis.write_styles] then [`write_project`][bvlos.export.qgis.write_project] for
-    ``grid``'s CRS, box and levels; the files written."""
+    ``grid``'s CRS, box and levels (and the sources' ``credits``); the files written."""
     h, cell = grid.levels, grid.cell_size
     written = write_styles(out_dir, levels=h, cell_size=cell, default_level=default_level, mission_names=mission_names)
     written.append(
@@ -320,6 +359,7 @@ def write_qgis(
             cell_size=cell,
             default_level=default_level,
             title=title,
+            credits=credits,
         )
     )
     return written

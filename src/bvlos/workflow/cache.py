@@ -126,8 +126,8 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*\.(npy|parquet)$")
 _INDEX = "index.json"
 _PACKAGE = Path(__file__).resolve().parents[1]
 
-# Area fields no stage reads (the name and file only appear in messages and outputs).
-_ALWAYS = ("name", "path", "missions")
+# Area fields no stage reads (the name, the file and the credits only appear in messages and outputs).
+_ALWAYS = ("name", "path", "missions", "sources.attribution")
 #: Area fields (dotted: a field of a section) each stage's key leaves out; every other field counts.
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
