@@ -279,6 +279,8 @@ def main(argv: list[str] | None = None) -> int:
 def check_project(project: QgsProject, crs: str | None, report: dict, fails: list[str]) -> QgsRectangle:
     """The project's CRS (``crs`` when given) and its initial view, recorded in ``report``; the view."""
     report["crs"] = project.crs().authid()
+    report["metadata"] = {"title": project.metadata().title(), "abstract": project.metadata().abstract(),
+                          "author": project.metadata().author()}  # fmt: skip
     if crs and project.crs() != QgsCoordinateReferenceSystem(crs):
         fails.append(f"project CRS {project.crs().authid()}, expected {crs}")
     view = project.viewSettings().defaultViewExtent()
@@ -344,7 +346,8 @@ def check_layer(
     kind, exp, group = expected
     lf: list[str] = []
     entry.update(
-        name=layer.name(), valid=layer.isValid(), crs=layer.crs().authid(), group=top_group(project, layer.id())
+        name=layer.name(), valid=layer.isValid(), crs=layer.crs().authid(), group=top_group(project, layer.id()),
+        attribution=layer.attribution(), rights=list(layer.metadata().rights()),
     )
     if not layer.isValid():
         lf.append("layer is not valid")

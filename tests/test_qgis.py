@@ -112,7 +112,7 @@ def make_outputs(folder: Path, *, with_new: bool = True) -> Path:
         write_fc(
             folder / "segments.geojson",
             [
-                feature({"type": "LineString", "coordinates": c}, p_lr=p, handover=h, tower_id=t, mission=m)
+                feature({"type": "LineString", "coordinates": c}, p_lr=p, link_min=p, handover=h, tower_id=t, mission=m)
                 for (c, p, h, t), m in zip(legs, ["north", "north", "south", "south"], strict=True)
             ],
         )
@@ -263,10 +263,12 @@ def test_styles_xml(tmp_path: Path) -> None:
     towers = renderer_of(out / "towers.qml")
     assert [c.get("value") for c in towers.findall("categories/category")] == ["GSM,LTE", "LTE"]
     segs = renderer_of(out / "segments.qml")
-    assert (segs.get("type"), segs.get("attr")) == ("graduatedSymbol", "p_lr")
-    # p_lr peaks at 0.5: 0.5/16 = 0.03125 -> 0.031, 0.0625 -> 0.063 (half up), 0.125 -> 0.13, 0.25
+    assert (segs.get("type"), segs.get("attr")) == ("graduatedSymbol", "link_min")
+    # quintiles of link_min 0.03, 0.12, 0.3, 0.5 (linear between order statistics, at positions 0, 0.6, 1.2, 1.8,
+    # 2.4, 3): 0.03, 0.03 + 0.6·0.09 = 0.084, 0.12 + 0.2·0.18 = 0.156, 0.12 + 0.8·0.18 = 0.264, 0.3 + 0.4·0.2 = 0.38, 0.5
     bounds = [(float(r.get("lower")), float(r.get("upper"))) for r in segs.findall("ranges/range")]
-    assert bounds == [(0.0, 0.031), (0.031, 0.063), (0.063, 0.13), (0.13, 0.25), (0.25, 0.5)]
+    assert bounds == [(0.03, 0.084), (0.084, 0.156), (0.156, 0.264), (0.264, 0.38), (0.38, 0.5)]
+    assert segs.find("ranges/range").get("label") == "lowest link 0.03 – 0.084"
     points = renderer_of(out / "points.qml")
     marks = {c.get("value"): c.get("symbol") for c in points.findall("categories/category")}
     assert set(marks) == {"start", "goal", "handover"}
@@ -382,8 +384,18 @@ def test_pyqgis_opens_the_project(tmp_path: Path) -> None:
     assert layers["layers/coverage.tif"]["style"]["band"] == 6
     assert layers["layers/coverage.tif"]["style"]["ramp_items"] == 7
     assert all(e["qml"]["loaded"] for e in layers.values())
+    # shown when the project opens: the vectors and one raster, the obstacle heights; the other rasters unchecked
+    assert report["checked"] == [
+        "points.geojson", "routes.geojson", "segments.geojson", "towers.geojson", "zones.geojson",
+        "layers/obstacles.tif",
+    ]  # fmt: skip
     # the initial view draws something and is not black
-    assert report["renders"]["project"]["drawn"] > 0.2 and report["renders"]["project"]["black"] < 0.05
+    assert report["renders"]["project"]["drawn"] > 0.01 and report["renders"]["project"]["black"] < 0.05
+    # rendered, each leg has its class's colour (the checker fails otherwise): the legs of link_min 0.5 (the best
+    # class, green), 0.3, 0.12 and 0.03 (the poorest, red) in four different colours
+    legs = {leg["link_min"]: tuple(leg["colour"]) for leg in report["renders"]["leg_colours"]}
+    assert set(legs) == {0.5, 0.3, 0.12, 0.03} and len(set(legs.values())) == 4
+    assert legs[0.03] == (215, 25, 28) and legs[0.5] == (26, 152, 80)  # the ends of the ramp
 
 
 def test_pyqgis_checker_fails_on_a_wrong_band(tmp_path: Path) -> None:

@@ -156,7 +156,7 @@ def file_sha256(path: Path) -> str:
 
 def _is_osm_file(path: Path) -> bool:
     name = path.name.lower()
-    return name.endswith((".osm.pbf", ".osm", ".osm.bz2", ".osm.gz", ".pbf"))
+    return name.endswith((".osm.pbf", ".osm", ".osm.bz2", ".osm.gz", ".pbf", ".osc"))
 
 
 def _is_opencellid(path: Path) -> bool:

@@ -70,10 +70,14 @@ def _new_figure(width: float, height: float) -> Figure:
     return fig
 
 
-def save_png(fig: Figure, path: Path) -> None:
-    """Save ``fig`` as a PNG with no Software / date metadata (the same figure gives the same bytes)."""
+def save_png(fig: Figure, path: Path, credits: str = "") -> None:
+    """Save ``fig`` as a PNG with no Software / date metadata (the same figure gives the same bytes); ``credits``
+    (the data's credits, as drawn on it) in its ``Copyright`` text chunk, when given."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", dpi=DPI, metadata={"Software": None})
+    metadata: dict[str, str | None] = {"Software": None}
+    if credits:
+        metadata["Copyright"] = credits
+    fig.savefig(path, format="png", dpi=DPI, metadata=metadata)
 
 
 def line_at(points: NDArray[np.float64], distance: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -221,9 +221,9 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         f"{len(part.towers)} towers",
         note=_note(part, credits), terrain=terrain,
     )  # fmt: skip
-    save_png(fig, tmp / "overview.png")
-    close(fig)
     credit = attribution_text(credits)
+    save_png(fig, tmp / "overview.png", credit)
+    close(fig)
     stems = unique_stems(r.mission.name for r in results)
     ids = part.towers.table["tower_id"].to_numpy()
     drone = area.drone
@@ -233,7 +233,7 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         fig = profile_figure(rl, grid, layers.obstacles, ids, min_altitude_m=area.flight.min_altitude_m,
                              flight_time_s=time_s, terrain=terrain, attribution=credit)  # fmt: skip
-        save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png")
+        save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png", credit)
         close(fig)
 
 
