@@ -39,12 +39,12 @@ from qgis.core import (  # noqa: E402
     QgsCoordinateReferenceSystem,
     QgsCoordinateTransform,
     QgsGeometry,
-    QgsPointXY,
     QgsGraduatedSymbolRenderer,
     QgsLayerTreeGroup,
     QgsMapRendererParallelJob,
     QgsMapSettings,
     QgsPalettedRasterRenderer,
+    QgsPointXY,
     QgsProject,
     QgsRasterLayer,
     QgsRectangle,
@@ -124,12 +124,14 @@ def check_categories(r: QgsCategorizedSymbolRenderer, exp: dict, features: list[
 
 
 def check_ranges(r: QgsGraduatedSymbolRenderer, exp: dict, features: list[dict], fails: list[str]) -> dict:
-    """At least two ranges on the attribute, covering every value of the features; what the report shows of it."""
+    """At least two ranges on the attribute (one when the features have a single value), covering every value of
+    the features; what the report shows of it."""
     ranges = [(rg.lowerValue(), rg.upperValue()) for rg in r.ranges()]
     if r.classAttribute() != exp["attr"]:
         fails.append(f"graduated on {r.classAttribute()!r}, expected {exp['attr']!r}")
-    if len(ranges) < 2:
-        fails.append(f"{len(ranges)} range(s), expected at least 2")
+    values = {float(f["properties"][exp["attr"]]) for f in features if f["properties"].get(exp["attr"]) is not None}
+    if len(ranges) < min(2, max(len(values), 1)):
+        fails.append(f"{len(ranges)} range(s) for {len(values)} distinct values, expected at least 2")
     for f in features:
         v = f["properties"].get(exp["attr"])
         if v is not None and not any(lo <= float(v) <= hi for lo, hi in ranges):
@@ -346,8 +348,12 @@ def check_layer(
     kind, exp, group = expected
     lf: list[str] = []
     entry.update(
-        name=layer.name(), valid=layer.isValid(), crs=layer.crs().authid(), group=top_group(project, layer.id()),
-        attribution=layer.attribution(), rights=list(layer.metadata().rights()),
+        name=layer.name(),
+        valid=layer.isValid(),
+        crs=layer.crs().authid(),
+        group=top_group(project, layer.id()),
+        attribution=layer.attribution(),
+        rights=list(layer.metadata().rights()),
     )
     if not layer.isValid():
         lf.append("layer is not valid")
@@ -438,7 +444,7 @@ def leg_colours(project: QgsProject, layer: QgsVectorLayer, path: Path, fails: l
                     "range": [rng.lowerValue(), rng.upperValue()] if rng is not None else None})  # fmt: skip
         if want is None:
             fails.append(f"leg with link_min {value} is in no range of the legs' style")
-        elif got is None or max(abs(a - b) for a, b in zip(got, want)) > 8:
+        elif got is None or max(abs(a - b) for a, b in zip(got, want, strict=True)) > 8:
             fails.append(f"leg with link_min {value} drawn {got} at {x},{y}, its range's colour is {want}")
     return out
 

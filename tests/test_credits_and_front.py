@@ -15,8 +15,8 @@ import pytest
 from PIL import Image
 
 from bvlos.cli import main
-from bvlos.io.area import read_area
 from bvlos.export.attribution import source_credits
+from bvlos.io.area import read_area
 from conftest import OK_MISSION, write_small_area
 from test_qgis import run_checker
 

@@ -264,8 +264,9 @@ def test_styles_xml(tmp_path: Path) -> None:
     assert [c.get("value") for c in towers.findall("categories/category")] == ["GSM,LTE", "LTE"]
     segs = renderer_of(out / "segments.qml")
     assert (segs.get("type"), segs.get("attr")) == ("graduatedSymbol", "link_min")
-    # quintiles of link_min 0.03, 0.12, 0.3, 0.5 (linear between order statistics, at positions 0, 0.6, 1.2, 1.8,
-    # 2.4, 3): 0.03, 0.03 + 0.6·0.09 = 0.084, 0.12 + 0.2·0.18 = 0.156, 0.12 + 0.8·0.18 = 0.264, 0.3 + 0.4·0.2 = 0.38, 0.5
+    # quintiles of link_min 0.03, 0.12, 0.3, 0.5 (linear between order statistics, at positions 0, 0.6, 1.2,
+    # 1.8, 2.4, 3): 0.03, 0.03 + 0.6·0.09 = 0.084, 0.12 + 0.2·0.18 = 0.156, 0.12 + 0.8·0.18 = 0.264,
+    # 0.3 + 0.4·0.2 = 0.38, 0.5
     bounds = [(float(r.get("lower")), float(r.get("upper"))) for r in segs.findall("ranges/range")]
     assert bounds == [(0.03, 0.084), (0.084, 0.156), (0.156, 0.264), (0.264, 0.38), (0.38, 0.5)]
     assert segs.find("ranges/range").get("label") == "lowest link 0.03 – 0.084"

@@ -96,3 +96,8 @@ class CoverageWarning(DataWarning):
 class FenceWarning(DataWarning):
     """A no-fly zone near a route was left out of its plan's geofence (the vertex budget, or the route
     passes within the fence clearance); the message names the zone, the mission and the reason."""
+
+
+class UncreditedSourceWarning(DataWarning):
+    """A source of the area nothing credits (no known format or file, no ``[sources.attribution]`` line): the
+    outputs name it by its file name instead ([`bvlos.export.attribution`][bvlos.export.attribution])."""

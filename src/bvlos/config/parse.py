@@ -222,7 +222,8 @@ def _source(p: _Problems, base: Path, value: Any, label: str, names: tuple[str, 
 def _attribution(p: _Problems, value: Any) -> tuple[tuple[str, str], ...]:
     """``[sources.attribution]``: kind -> one credit line (a non-empty string)."""
     if not isinstance(value, dict):
-        p.add("sources.attribution", f"{value!r} must be a table of credit lines, e.g. population = \"© Holder (CC BY 4.0)\"")
+        example = 'population = "© Holder (CC BY 4.0)"'
+        p.add("sources.attribution", f"{value!r} must be a table of credit lines, e.g. {example}")
         return ()
     _unknown(p, value, "sources.attribution", "sources.attribution")
     out = []

@@ -16,7 +16,8 @@ and the area file's ``[sources.attribution]`` text for the source's kind (``buil
 ``population``, ``terrain``) is added to what the tables know (it may name a licence they do not know, never
 drop one they do).
 
-A source none of these credits gets a [`DataWarning`][bvlos.errors.DataWarning] naming it and the key that would
+A source none of these credits gets an [`UncreditedSourceWarning`][bvlos.errors.UncreditedSourceWarning] (a
+[`DataWarning`][bvlos.errors.DataWarning]) naming it and the key that would
 credit it; its file name then stands in the credits (``sources: …``), as before.
 """
 
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePath
 
 from bvlos.config.area import OSM, OVERPASS, Area
-from bvlos.errors import DataWarning
+from bvlos.errors import UncreditedSourceWarning
 
 OSM_CREDIT = "© OpenStreetMap contributors (ODbL 1.0)"
 OPENCELLID_CREDIT = "OpenCelliD Project (CC BY-SA 4.0)"
@@ -215,7 +216,7 @@ def _credit_of(key: str, kind: str, source: Path | str) -> list[tuple[str, str]]
 
 def source_credits(area: Area, *, warn: bool = True) -> list[SourceCredit]:
     """The credit of every source the area uses (module docstring), in the manifest's order; with ``warn``, a
-    [`DataWarning`][bvlos.errors.DataWarning] for each source nothing credits."""
+    [`UncreditedSourceWarning`][bvlos.errors.UncreditedSourceWarning] for each source nothing credits."""
     extra = dict(area.sources.attribution)
     out = []
     for key, kind, source in _kind_sources(area):
@@ -227,7 +228,7 @@ def source_credits(area: Area, *, warn: bool = True) -> list[SourceCredit]:
             warnings.warn(
                 f"{key} = {str(source)!r}: no attribution known for this source; add "
                 f'[sources.attribution] {kind} = "…" (its licence and holder) to {area.path}',
-                DataWarning,
+                UncreditedSourceWarning,
                 stacklevel=2,
             )
         out.append(SourceCredit(key, kind, str(source), tuple(c for c, _ in found), tuple(b for _, b in found)))

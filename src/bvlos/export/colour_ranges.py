@@ -116,12 +116,13 @@ def _to_digits(value: float, digits: int, how: str) -> float:
         return float(value)
     k = digits - 1 - math.floor(math.log10(abs(value)))
     scale = 10.0**k
-    step = {"down": math.floor, "up": math.ceil, "near": round}[how]
-    out = float(f"{step(value * scale) / scale:.{digits}g}")
+    units = value * scale
+    whole = math.floor(units) if how == "down" else math.ceil(units) if how == "up" else round(units)
+    out = float(f"{whole / scale:.{digits}g}")
     if how == "down" and out > value:
-        out = float(f"{(step(value * scale) - 1) / scale:.{digits}g}")
+        out = float(f"{(whole - 1) / scale:.{digits}g}")
     if how == "up" and out < value:
-        out = float(f"{(step(value * scale) + 1) / scale:.{digits}g}")
+        out = float(f"{(whole + 1) / scale:.{digits}g}")
     return out
 
 

@@ -347,7 +347,11 @@ def write_outputs(
         with _step(timings, "manifest", progress, done, total):
             outputs = output_records(tmp, exclude={MANIFEST, MARKER})
             manifest = build_manifest(
-                area, sizes=_sizes(part, planning), outputs=outputs, timings=timings, stages=part.cache_hits,
+                area,
+                sizes=_sizes(part, planning),
+                outputs=outputs,
+                timings=timings,
+                stages=part.cache_hits,
                 attribution=attribution_record(credits),
             )
             text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)

@@ -262,7 +262,8 @@ def write_project(
         abstract = "Data used by this run, credited as their licences ask:\n" + "\n".join(lines)
         root.append(
             element(
-                "projectMetadata", {}, *(element(tag) for tag in ("identifier", "parentidentifier", "language", "type")),
+                "projectMetadata", {},
+                *(element(tag) for tag in ("identifier", "parentidentifier", "language", "type")),
                 element("title", text=title), element("abstract", text=abstract), element("links"),
                 element("author", text="bvlos"),
             )
