@@ -175,3 +175,36 @@ def test_front_project_renders_legs_by_their_link(front_run: tuple[Path, Path, s
     assert len({tuple(leg["colour"]) for leg in legs}) == len({leg["range"][0] for leg in legs})  # ... one colour each
     assert "OpenCelliD Project (CC BY-SA 4.0)" in report["metadata"]["abstract"]
     assert report["layers"]["towers.geojson"]["rights"] == ["OpenCelliD Project (CC BY-SA 4.0)"]
+
+
+def test_docs_numbers_are_the_scripts() -> None:
+    """The budget's and the front's numbers of docs/ground-risk.md sit between the markers
+    pipeline/scripts/pareto_numbers.py rewrites from a run (so they cannot drift unnoticed: its --check says)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pareto_numbers", ROOT / "pipeline" / "scripts" / "pareto_numbers.py")
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    page = (ROOT / "docs" / "ground-risk.md").read_text(encoding="utf-8")
+    for name in ("budget", "front"):
+        assert page.count(f"<!-- pareto-numbers:{name} -->") == page.count(f"<!-- /pareto-numbers:{name} -->") == 1
+    new = script.rewrite(page, {"budget": "BUDGET", "front": "FRONT"})
+    assert "<!-- pareto-numbers:budget -->BUDGET<!-- /pareto-numbers:budget -->" in new
+    assert "<!-- pareto-numbers:front -->FRONT<!-- /pareto-numbers:front -->" in new
+    assert "29 non-dominated" not in page and "156,939" not in page  # the numbers the issue found stale
+    with pytest.raises(SystemExit, match="no markers"):
+        script.rewrite("no markers here", {"budget": "x"})
+
+
+def test_sample_area_legs_are_not_all_one_colour(tmp_path: Path) -> None:
+    """The issue's case: on the sample area (paper preset, L ≈ 0.01 everywhere) the fixed p_lr breaks drew every leg
+    red. Now the classes come from the run: rendered by PyQGIS, its legs take all five colours of the ramp."""
+    out = tmp_path / "helsinki"
+    assert main(["-q", "route", str(ROOT / "pipeline" / "areas" / "helsinki.toml"), "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["attribution"]["credits"] == [OSM]
+    assert _png_credits(out / "overview.png") == OSM
+    report = run_checker(out, "--render", str(tmp_path / "png"))
+    legs = [leg for leg in report["renders"]["leg_colours"] if not leg.get("overlapped")]
+    assert len({tuple(leg["colour"]) for leg in legs}) == 5
