@@ -10,10 +10,11 @@ has a route, 1 when some have none (outputs still written), 2 on bad input (one 
 [--cache DIR]``: every area into ``DIR/<name>/`` and ``DIR/batch_summary.csv``; 0 when all are ok, 1 when some are
 not, 2 on a bad command line. On Dask, the dashboard's link first, then one log line per finished task and area.
 ``bvlos cache clear [--cache DIR] [--downloads]``: the stage cache (and the Overpass downloads beside it).
-``bvlos pareto AREA_FILE --mission NAME [--out DIR]`` (default ``build/<name>-pareto-<mission>/``): the route
-outputs, plus ``pareto_<mission>.geojson``, the
+``bvlos pareto AREA_FILE --mission NAME [--out DIR] [--export K ...]`` (default ``build/<name>-pareto-<mission>/``):
+the route outputs, plus ``pareto_<mission>.geojson`` (in the QGIS project and the manifest), the
 non-dominated routes of the mission over (expected fatalities, link reliability, handovers, length) found by
-sweeping the objective weights. Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
+sweeping the objective weights, and with ``--export K`` the flight plan of front route K in ``pareto_plans/``.
+Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
 
 ``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
 violation on stdout, 2 on a bad area or file.
