@@ -142,8 +142,8 @@ _SIGNATURE = "hmac"  # the index field that holds its HMAC-SHA256
 _KEY_BYTES = 32
 _PACKAGE = Path(__file__).resolve().parents[1]
 
-# Area fields no stage reads (the name and file only appear in messages and outputs).
-_ALWAYS = ("name", "path", "missions")
+# Area fields no stage reads (the name, the file and the credits only appear in messages and outputs).
+_ALWAYS = ("name", "path", "missions", "sources.attribution")
 #: Area fields (dotted: a field of a section) each stage's key leaves out; every other field counts.
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
