@@ -37,9 +37,11 @@ pages it writes, [`bvlos.plan.labels`][bvlos.plan.labels]). The constants are fi
 ``write_outputs`` on the synthetic city boxes of ``pipeline/bench_city.py`` (200², 500² and 1000² × 12, both models:
 within -2 % to +8 % at 500² and 1000²).
 
-Seconds: per stage, per item (read: per ground cell of buildings; layers: per cube; pairs: per pair, or per
-cube for the physical model's ranking; graph: per pair, and per edge when explicit; search: per vertex
-settled; outputs: per cube), the wall time of the benchmark machine (two cores shared, load about 2). A
+Seconds: per stage, per item (start: fixed; read: fixed and per ground cell; layers: per cube; pairs: per pair;
+graph: per pair, and per edge when explicit; search: per vertex settled; fly: per mission; outputs: fixed and per
+cube), the warm wall time of ``bvlos route`` on the benchmark machine (two cores shared, load about 2), numba's
+kernels compiled: their one-time compilation on a fresh machine is apart
+([`bvlos.workflow.estimate.kernel_cache`][bvlos.workflow.estimate.kernel_cache]). A
 search settles about the vertices within the mission's length of its start: the share ``min(1, π·L²/A)`` of
 the box (A its ground area, L the ground distance from start to goal; a whole search without the missions).
 """
@@ -49,7 +51,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
@@ -91,16 +93,21 @@ PAIRS_PER_CUBE = 4
 #: pair under the paper preset, 22.1 under the physical model's k = 4 strongest).
 SHARED_NEIGHBOURS = {"paper": 0.867, "physical": 0.818}
 
-# Seconds per item on the benchmark machine (2 cores, load about 2): the wall time of each stage of plan_area
+# Seconds per item, warm (numba's kernels compiled and cached), fitted on ``bvlos route --no-cache`` of the embedded
+# areas (pipeline/areas/*.toml: 0.06 to 1.1 M cubes, 0.1 to 1.7 M pairs) on the benchmark machine (2 cores, load
+# about 2; docs/performance.md "bvlos info against the plan"). ``bvlos info`` measures read and layers itself.
+_STARTUP = 2.7  # Python, numpy, GDAL, numba and bvlos imported, the area file read
+_READ_FIXED = 1.2  # the sources opened and read (an OSM extract of a city centre: 1-2.7 s)
 _READ_PER_GROUND_CELL = 1.8e-6
-_LAYERS_PER_CUBE = 0.22e-6
-_PAPER_PAIRS_PER_PAIR = 0.1e-6  # on both cores
-_PHYSICAL_PAIRS_PER_CUBE = 0.6e-6  # the ranking, nearest first, on both cores
+_LAYERS_PER_CUBE = 2.0e-6  # 0.5-3.3 µs (obstacle buffers, zones and population rasterised)
+_PAPER_PAIRS_PER_PAIR = 2.5e-6  # the visibility squares (1.7-3.2 µs)
+_PHYSICAL_PAIRS_PER_PAIR = 1.0e-6  # the k strongest of each cube (0.8-1.0 µs per usable pair; 4.3 over a DEM)
 _PHYSICAL_OBSTACLES_FACTOR = 15.0  # line of sight from the obstacle layer: the ranking's cost is about 15x
-_GRAPH_PER_PAIR = {"paper": 0.12e-6, "physical": 0.09e-6}  # the column tables, on both cores
-_SEARCH_PER_VERTEX = {"paper": 0.35e-6, "physical": 0.5e-6}  # per vertex within reach (searches one by one)
-_OUTPUTS_FIXED = 1.2  # flying the routes and writing the outputs: the maps, styles and project
-_OUTPUTS_PER_CUBE = 0.18e-6
+_GRAPH_PER_PAIR = {"paper": 0.1e-6, "physical": 0.08e-6}  # the column tables, on both cores
+_SEARCH_PER_VERTEX = {"paper": 0.5e-6, "physical": 0.6e-6}  # per vertex within reach (searches one by one)
+_FLY_PER_MISSION = 0.5  # the flown line: smoothing, the verifier's volumes (0.1-1.8 s)
+_OUTPUTS_FIXED = 3.5  # the maps, profiles, styles, project, plans and manifest (3.1-4.5 s)
+_OUTPUTS_PER_CUBE = 0.5e-6
 _EXPLICIT_PER_EDGE = 0.25e-6
 
 
@@ -355,6 +362,8 @@ def estimate_plan(
     mission_lengths_m: Sequence[float] | None = None,
     cell_size: float = 10.0,
     searches_at_once: int | None = None,
+    flown: int | None = None,
+    measured: Mapping[str, float] | None = None,
 ) -> Estimate:
     """Pairs, peak memory and time of a plan, from sizes.
 
@@ -390,6 +399,11 @@ def estimate_plan(
         searches whose buffers are held at once
         ([`bvlos.workflow.missions.search_threads`][bvlos.workflow.missions.search_threads]); default: the searches, at
         most the cores (1 for the explicit graph).
+    flown
+        missions flown (default: ``missions``).
+    measured
+        seconds of stages already measured (``bvlos info`` reads the sources and builds the layers: ``read``,
+        ``layers``), in place of their estimates.
 
     Returns
     -------
@@ -422,15 +436,19 @@ def estimate_plan(
     if model == "paper":
         pair_s = _PAPER_PAIRS_PER_PAIR * pairs
     else:
-        pair_s = _PHYSICAL_PAIRS_PER_CUBE * cubes * (_PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1)
+        pair_s = _PHYSICAL_PAIRS_PER_PAIR * pairs
+        pair_s *= _PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1.0
     stage_seconds = {
-        "read": _READ_PER_GROUND_CELL * ground,
+        "start": _STARTUP,
+        "read": _READ_FIXED + _READ_PER_GROUND_CELL * ground,
         "layers": _LAYERS_PER_CUBE * cubes,
         "pairs": pair_s,
         "graph": _GRAPH_PER_PAIR[model] * pairs + (_EXPLICIT_PER_EDGE * edges if search == "explicit" else 0.0),
         "search": _SEARCH_PER_VERTEX[model] * vertices * searched,
+        "fly": _FLY_PER_MISSION * (flown if flown is not None else missions),
         "outputs": _OUTPUTS_FIXED + _OUTPUTS_PER_CUBE * cubes,
     }
+    stage_seconds.update(measured or {})
     return Estimate(
         pairs=int(pairs), bytes=int(total), seconds=float(sum(stage_seconds.values())), cubes=cubes, edges=edges,
         search=search, stage_seconds=stage_seconds,
@@ -443,6 +461,9 @@ def estimate_area(
     *,
     free: NDArray[np.bool_] | None = None,
     search: Literal["implicit", "explicit"] = "implicit",
+    pairs: int | None = None,
+    free_fraction: float = 0.945,
+    measured: Mapping[str, float] | None = None,
 ) -> Estimate:
     """[`estimate_plan`][bvlos.plan.estimate.estimate_plan] of an area: its box, link model and missions; its towers and
     free cubes when given.
@@ -454,8 +475,15 @@ def estimate_area(
     towers
         the towers serving the box (their number; with ``free`` their cells count the pairs), or None: none known.
     free
-        bool (h, m, n): the free cubes, or None (their share taken as 0.945).
+        bool (h, m, n): the free cubes, or None (their share taken as ``free_fraction``).
     search
+        as [`estimate_plan`][bvlos.plan.estimate.estimate_plan].
+    pairs
+        the pairs when known otherwise (the physical model's usable pairs from a sample of the free cubes), in place
+        of [`count_pairs`][bvlos.plan.estimate.count_pairs].
+    free_fraction
+        the free share of the cubes without ``free``.
+    measured
         as [`estimate_plan`][bvlos.plan.estimate.estimate_plan].
     """
     grid = area.grid
@@ -466,16 +494,17 @@ def estimate_area(
     if physical is not None and physical.max_range_m is not None:
         range_cells = int(math.ceil(physical.max_range_m / grid.cell_size))
     n_towers = 0 if towers is None else len(towers)
-    pairs = None
-    share = 0.945
-    if free is not None and towers is not None:
-        pairs = count_pairs(free, towers.col, towers.row, model, k, range_cells)
+    share = free_fraction
+    if free is not None:
         share = float(np.asarray(free).mean())
+        if pairs is None and towers is not None:
+            pairs = count_pairs(free, towers.col, towers.row, model, k, range_cells)
     farthest = farthest_goals_m(area)
     est = estimate_plan(
         grid.shape3d, n_towers, model, k, search=search, pairs=pairs, free_fraction=share, range_cells=range_cells,
         line_of_sight=physical.line_of_sight if physical is not None else "itu_p1410",
-        missions=1, mission_lengths_m=farthest or None, cell_size=grid.cell_size,
+        missions=1, mission_lengths_m=farthest or None, cell_size=grid.cell_size, flown=len(area.missions),
+        measured=measured,
     )  # fmt: skip
     log.debug("plan estimate: %s", est)
     return est

@@ -60,13 +60,16 @@ import logging
 import math
 import os
 import re
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bvlos.config.area import OSM, Area
+from bvlos.config.area import OSM, OVERPASS, Area
 from bvlos.errors import InputError
 from bvlos.io.area import read_area
 from bvlos.limits import available_memory
@@ -85,8 +88,10 @@ from bvlos.plan.estimate import (
     format_count,
     reach_shares,
 )
-from bvlos.workflow.inputs import Inputs, read_tower_rows
-from bvlos.workflow.layers import build_towers
+from bvlos.ingest.layers import Layers
+from bvlos.ingest.towers import Towers
+from bvlos.workflow.inputs import Inputs, read_inputs, read_tower_rows
+from bvlos.workflow.layers import build_layers, build_towers, highest_cruise_level, lowest_cruise_level
 
 log = logging.getLogger(__name__)
 
@@ -241,6 +246,83 @@ def memory_estimate(area: Area) -> int:
                        searches=starts).total_bytes)  # fmt: skip
 
 
+#: The kernels a plan compiles (numba, cached on disk), by what needs them: (module, function) entry points, and the
+#: seconds their first compilation takes on the benchmark machine (a fresh copy of ``src``, no numba cache: ``bvlos
+#: route`` of helsinki 37.7 s cold, 9.9 s warm; of helsinki-real 86.8 s cold, 12.1 s warm). "search" covers the search,
+#: the graph, the layers' and the outputs' kernels every plan runs.
+KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
+    "search": (23.0, (
+        ("bvlos.plan.search", "_column_tables"), ("bvlos.plan.bidirectional", "bidirectional_implicit"),
+        ("bvlos.plan.search", "_trace"), ("bvlos.plan.search", "_trace_to_set"), ("bvlos.plan.heap", "push"),
+        ("bvlos.plan.cubetowers", "_best_links"),
+    )),
+    "paper": (4.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
+    "physical": (50.0, (("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "_compact_slots"))),
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class KernelCache:
+    """Whether the numba kernels a plan needs are compiled and cached on this machine.
+
+    Attributes
+    ----------
+    missing
+        the groups of [`KERNELS`][bvlos.workflow.estimate.KERNELS] with a kernel not in the cache (or whose cache is
+        stale: the source changed).
+    seconds
+        their one-time compilation, seconds on the benchmark machine.
+    folder
+        where numba keeps the index (``.nbi``) and code (``.nbc``) files: ``NUMBA_CACHE_DIR`` when set, else the
+        ``__pycache__`` folders next to bvlos's modules (or numba's user-wide cache where those are read-only).
+    """
+
+    missing: tuple[str, ...]
+    seconds: float
+    folder: str
+
+    def line(self) -> str:
+        """The line ``bvlos info`` prints."""
+        if not self.missing:
+            return f"numba kernels: compiled and cached (numba cache: {self.folder})"
+        return (
+            f"first run on this machine: about {self.seconds:.0f} s more to compile the kernels "
+            f"({', '.join(self.missing)}; once: numba cache: {self.folder})"
+        )
+
+
+def _cached(module: str, name: str) -> bool:
+    """Whether numba's on-disk cache holds a compiled version of ``module.name`` for its current source."""
+    import importlib
+
+    function = getattr(importlib.import_module(module), name)
+    cache = getattr(function, "_cache", None)
+    try:
+        return bool(cache._cache_file._load_index())  # type: ignore[union-attr]  # {} when absent or stale
+    except Exception:  # numba's cache layout is private: when it changes, say "not cached" rather than fail
+        log.debug("numba cache of %s.%s not readable", module, name, exc_info=True)
+        return False
+
+
+def kernel_cache(area: Area) -> KernelCache:
+    """The [`KernelCache`][bvlos.workflow.estimate.KernelCache] state of the kernels a plan of ``area`` compiles."""
+    import importlib
+
+    import numba
+
+    groups = ["search", "physical" if area.link.model == "physical" and area.link.physical is not None else "paper"]
+    missing = tuple(g for g in groups if not all(_cached(m, f) for m, f in KERNELS[g][1]))
+    folder = numba.config.CACHE_DIR or ""
+    if not folder:
+        search = importlib.import_module("bvlos.plan.search")
+        try:
+            folder = str(search._dijkstra_implicit._cache._cache_path)  # type: ignore[attr-defined]
+            folder = folder.replace(f"{os.sep}plan{os.sep}__pycache__", f"{os.sep}*{os.sep}__pycache__")
+        except AttributeError:
+            folder = "numba's default"
+    return KernelCache(missing=missing, seconds=sum(KERNELS[g][0] for g in missing), folder=folder)
+
+
 @dataclass(frozen=True)
 class AreaEstimate:
     """An area, its towers and what planning it will take (``bvlos info``).
@@ -256,6 +338,13 @@ class AreaEstimate:
         the estimates of ``plan_area`` (implicit search) and of the explicit CSR graph.
     available_bytes
         the machine's available memory (None where unknown).
+    free_cubes
+        the free cubes, counted on the layers built from the sources (None: not built, their share taken from the
+        cruise band, [`cruise_band_share`][bvlos.workflow.estimate.cruise_band_share]).
+    pairs_how
+        how the pairs were counted, for the report.
+    kernels
+        the numba kernels' cache ([`kernel_cache`][bvlos.workflow.estimate.kernel_cache]), None when not looked at.
     """
 
     area: Area
@@ -263,6 +352,9 @@ class AreaEstimate:
     implicit: Estimate
     explicit: Estimate
     available_bytes: int | None
+    free_cubes: int | None = None
+    pairs_how: str = ""
+    kernels: KernelCache | None = None
 
     def lines(self) -> list[str]:
         """The report ``bvlos info`` prints."""
@@ -272,18 +364,136 @@ class AreaEstimate:
         if area.link.physical is not None and link == "physical":
             p = area.link.physical
             link += f" (max_towers {p.max_towers if p.max_towers is not None else 'all'}, {p.line_of_sight})"
+        cubes = h * m * n
+        if self.free_cubes is not None:
+            free = f"free cubes: {self.free_cubes:,} of {cubes:,} ({100 * self.free_cubes / cubes:.1f} %, counted)"
+        else:
+            free = f"free cubes: about {100 * cruise_band_share(area) * BUILDING_FREE_SHARE:.0f} % (the cruise band)"
         out = [
             f"area {area.name}: {n:,} x {m:,} cells x {h} levels of {grid.cell_size:g} m "
             f"({n * grid.cell_size / 1000:.3g} x {m * grid.cell_size / 1000:.3g} km, ceiling {h * grid.cell_size:g} m)",
             f"link model: {link}; towers serving the box: "
             + (f"{self.towers:,}" if self.towers is not None else "unknown (from Overpass, not queried here)"),
+            free + (f"; pairs {self.pairs_how}" if self.pairs_how else ""),
             f"plan (implicit search): {self.implicit}",
             f"explicit CSR graph (reference): {self.explicit}",
         ]
+        if self.kernels is not None:
+            out.append(self.kernels.line())
         if self.available_bytes is not None:
             fits = "fits" if self.implicit.bytes <= self.available_bytes else "does NOT fit"
             out.append(f"memory available: {self.available_bytes / 2**30:.1f} GiB: the plan {fits}")
         return out
+
+
+#: Share of the cruise band's cubes free of buildings and zones assumed when the sources are not read (the benchmark
+#: city's 0.945: buildings on 20 % of the ground, 5-60 m).
+BUILDING_FREE_SHARE = 0.945
+#: Ground cells per side of the sample whose cubes' usable pairs the physical model's estimate evaluates (one
+#: ground cell in SAMPLE_STRIDE² , every level).
+SAMPLE_STRIDE = 4
+
+
+def cruise_band_share(area: Area) -> float:
+    """Share of the levels a cruise point may be flown at: from the lowest (``[flight] min_altitude_m``,
+    [`lowest_cruise_level`][bvlos.workflow.layers.lowest_cruise_level]) to the highest (the ceiling less
+    ``ceiling_margin_m``, [`highest_cruise_level`][bvlos.workflow.layers.highest_cruise_level]); the levels outside
+    are not free. 1 under the paper preset; 9 of 12 levels under the operational preset at ℓ = 10 m, ceiling 120 m."""
+    grid, flight = area.grid, area.flight
+    low = lowest_cruise_level(grid, flight.min_altitude_m)
+    high = highest_cruise_level(grid, flight.ceiling_margin_m)
+    return max(0, high - low + 1) / grid.levels
+
+
+def _reads_overpass(area: Area) -> bool:
+    """Whether reading the area's sources would query Overpass (``bvlos info`` does not)."""
+    return area.sources.osm_source == OVERPASS or OVERPASS in area.sources.towers
+
+
+def _sampled_pairs(area: Area, layers: Layers, towers: Towers) -> int:
+    """The physical model's usable pairs: those of the free cubes of every ``SAMPLE_STRIDE``-th ground cell
+    (both ways) from the model itself, scaled to all the free cubes. Compiles its kernels when they are not cached."""
+    from bvlos.workflow.missions import build_area_pairs  # (missions imports this module)
+
+    free = layers.free
+    sample = np.zeros_like(free)
+    sample[:, ::SAMPLE_STRIDE, ::SAMPLE_STRIDE] = free[:, ::SAMPLE_STRIDE, ::SAMPLE_STRIDE]
+    sampled = int(np.count_nonzero(sample))
+    if sampled == 0:
+        return 0
+    with _quiet("bvlos.workflow.missions", "bvlos.model"):
+        pairs = build_area_pairs(area, replace(layers, free=sample), towers).tower.size
+    return int(round(pairs * np.count_nonzero(free) / sampled))
+
+
+@contextmanager
+def _quiet(*names: str) -> Iterator[None]:
+    """Hold the INFO lines of these loggers (a sample's pairs are not the plan's)."""
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(max(lg.getEffectiveLevel(), logging.WARNING))
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+
+def area_estimate(area: Area | str | Path) -> AreaEstimate:
+    """Estimate what [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] will take for an area.
+
+    Reads the area's sources and builds its layers as the plan does (a few seconds: the buildings are read), so
+    the free cubes are counted, not assumed: the pairs are then exact under the paper preset
+    ([`count_pairs`][bvlos.plan.estimate.count_pairs]) and, under the physical model, the usable pairs of a sample
+    of the free cubes (one ground cell in ``SAMPLE_STRIDE``², [`SAMPLE_STRIDE`][bvlos.workflow.estimate.SAMPLE_STRIDE])
+    scaled to all. The read and layer stages' seconds are those measured here. When a source comes from Overpass
+    (not queried here) only the tower files are read and the free share is the cruise band's
+    ([`cruise_band_share`][bvlos.workflow.estimate.cruise_band_share]) times
+    [`BUILDING_FREE_SHARE`][bvlos.workflow.estimate.BUILDING_FREE_SHARE].
+
+    Raises
+    ------
+    InputError
+        a bad area file or data source.
+    """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    kernels = kernel_cache(area)
+    if _reads_overpass(area):
+        return _estimate_from_towers(area, kernels)
+    t0 = time.perf_counter()
+    inputs = read_inputs(area)
+    t1 = time.perf_counter()
+    layers = build_layers(area, inputs)
+    t2 = time.perf_counter()
+    towers = build_towers(area, inputs)
+    measured = {"read": t1 - t0, "layers": t2 - t1}
+    physical = area.link.model == "physical" and area.link.physical is not None
+    pairs = _sampled_pairs(area, layers, towers) if physical else None
+    how = (f"from the link model on 1 ground cell in {SAMPLE_STRIDE ** 2}" if physical
+           else "counted (the visibility squares)")  # fmt: skip
+    implicit = estimate_area(area, towers, free=layers.free, pairs=pairs, measured=measured)
+    explicit = estimate_area(area, towers, free=layers.free, pairs=pairs, measured=measured, search="explicit")
+    return AreaEstimate(
+        area=area, towers=len(towers), implicit=implicit, explicit=explicit, available_bytes=available_memory(),
+        free_cubes=int(np.count_nonzero(layers.free)), pairs_how=how, kernels=kernels,
+    )  # fmt: skip
+
+
+def _estimate_from_towers(area: Area, kernels: KernelCache | None = None) -> AreaEstimate:
+    """The estimate from the area file and its tower files alone (no source from Overpass is queried)."""
+    towers = None
+    readable = _towers_readable_here(area)
+    if readable is not None:
+        towers = build_towers(readable, Inputs(tower_rows=read_tower_rows(readable, None)))
+    share = cruise_band_share(area) * BUILDING_FREE_SHARE
+    implicit = estimate_area(area, towers, free_fraction=share)
+    explicit = estimate_area(area, towers, free_fraction=share, search="explicit")
+    return AreaEstimate(
+        area=area, towers=None if towers is None else len(towers), implicit=implicit, explicit=explicit,
+        available_bytes=available_memory(), pairs_how="for towers spread evenly", kernels=kernels,
+    )  # fmt: skip
 
 
 def _towers_readable_here(area: Area) -> Area | None:
@@ -296,26 +506,3 @@ def _towers_readable_here(area: Area) -> Area | None:
         return None
     towers = tuple(osm_file if s == OSM else s for s in area.sources.towers)
     return replace(area, sources=replace(area.sources, towers=towers))
-
-
-def area_estimate(area: Area | str | Path) -> AreaEstimate:
-    """Estimate what [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] will take for an area, reading only its
-    tower sources.
-
-    Raises
-    ------
-    InputError
-        a bad area file or tower source.
-    """
-    if not isinstance(area, Area):
-        area = read_area(area)
-    towers = None
-    readable = _towers_readable_here(area)
-    if readable is not None:
-        towers = build_towers(readable, Inputs(tower_rows=read_tower_rows(readable, None)))
-    implicit = estimate_area(area, towers)
-    explicit = estimate_area(area, towers, search="explicit")
-    return AreaEstimate(
-        area=area, towers=None if towers is None else len(towers), implicit=implicit, explicit=explicit,
-        available_bytes=available_memory(),
-    )  # fmt: skip
