@@ -93,7 +93,7 @@ def test_estimate_grows_with_the_box_and_the_explicit_graph() -> None:
     large = estimate_plan((12, 1000, 1000), 4000, "physical", 4)
     assert small.bytes < large.bytes and small.seconds < large.seconds
     assert estimate_plan((12, 1000, 1000), 4000, "physical", 4, search="explicit").bytes > 5 * large.bytes
-    assert set(large.stage_seconds) == {"read", "layers", "pairs", "graph", "search", "outputs"}
+    assert set(large.stage_seconds) == {"start", "read", "layers", "pairs", "graph", "search", "fly", "outputs"}
     assert large.seconds == pytest.approx(sum(large.stage_seconds.values()))
 
 
@@ -133,3 +133,89 @@ def test_bvlos_info_counts_the_towers_of_the_buildings_osm_file(real_data: Path)
     planned = build_towers(area, read_inputs(area))
     assert est.towers == len(planned) > 300
     assert est.implicit.pairs > 500_000
+
+
+# ------------------------------------------------------------------------------ bvlos info agrees with the plan
+def test_info_counts_the_free_cubes_of_the_small_area_by_hand(tmp_path: Path) -> None:
+    """20 x 20 cells x 4 levels = 1,600 cubes; the 25 m building over 2 x 2 cells blocks levels 1-2 (8 cubes), the
+    no-fly zone over 4 x 5 cells every level (80): 1,512 free, as the plan's layers; the paper preset's pairs are
+    counted exactly on them, so they are the plan's."""
+    from bvlos.workflow.area_plan import build_area_layers
+
+    path = write_small_area(tmp_path, [OK_MISSION])
+    est = area_estimate(path)
+    assert est.free_cubes == 1_600 - 8 - 80 == 1_512
+    built = build_area_layers(path)
+    assert est.free_cubes == int(built.layers.free.sum())
+    assert est.implicit.pairs == built.cube_towers.tower.size
+    assert "free cubes: 1,512 of 1,600 (94.5 %, counted)" in "\n".join(est.lines())
+
+
+def test_the_cruise_band_of_the_operational_preset(tmp_path: Path) -> None:
+    """Levels 10-40 m: the paper preset flies all 4; the operational one from 30 m (min_altitude_m) to
+    40 - 5 = 35 m (ceiling_margin_m): level 3 only, so 1 of 4 and no cube below 30 m or above 35 m is free."""
+    from bvlos.io.area import read_area
+    from bvlos.workflow.estimate import cruise_band_share
+
+    paper = read_area(write_small_area(tmp_path / "paper", [OK_MISSION]))
+    assert cruise_band_share(paper) == 1.0
+    oper = read_area(write_small_area(tmp_path / "oper", [("m", (3, 3, 30.0), (13, 3, 30.0))],
+                                      '[flight]\npreset = "operational"'))  # fmt: skip
+    assert cruise_band_share(oper) == 0.25
+    est = area_estimate(oper)
+    assert est.free_cubes is not None and 0 < est.free_cubes <= 400  # level 3 at most
+
+
+def test_info_physical_pairs_from_a_sample_agree_with_the_plan(tmp_path: Path) -> None:
+    """Under the physical model the usable pairs of one ground cell in 16 are scaled to every free cube: within
+    25 % of the pairs the plan builds."""
+    from bvlos.workflow.area_plan import build_area_layers
+
+    path = write_small_area(tmp_path, [OK_MISSION], '[link]\nmodel = "physical"')
+    est = area_estimate(path)
+    planned = build_area_layers(path).cube_towers.tower.size
+    assert planned > 0
+    assert abs(est.implicit.pairs - planned) <= 0.25 * planned
+
+
+def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without numba's cache of the kernels a paper-preset plan runs (search and visibility squares) ``bvlos info``
+    adds their one-time compilation (23 + 4 s) as its own line; with it, it says they are cached."""
+    import bvlos.workflow.estimate as estimate
+
+    path = write_small_area(tmp_path, [OK_MISSION])
+    from bvlos.io.area import read_area
+
+    area = read_area(path)
+    monkeypatch.setattr(estimate, "_cached", lambda module, name: False)
+    cold = estimate.kernel_cache(area)
+    assert cold.missing == ("search", "paper") and cold.seconds == 27.0
+    assert cold.line().startswith("first run on this machine: about 27 s more to compile the kernels")
+    monkeypatch.setattr(estimate, "_cached", lambda module, name: True)
+    warm = estimate.kernel_cache(area)
+    assert warm.missing == () and warm.line().startswith("numba kernels: compiled and cached")
+
+
+def test_the_numba_cache_is_read_for_a_compiled_kernel() -> None:
+    """``_cached`` reads numba's own index: a kernel just compiled and cached is found (and a function numba does
+    not cache is not)."""
+    from bvlos.workflow.estimate import _cached
+
+    count_pairs(np.ones((2, 4, 4), bool), [1], [1], "paper")  # (pure numpy: compiles nothing)
+    assert _cached("bvlos.plan.estimate", "count_pairs") is False
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_bvlos_info_pairs_on_helsinki_real_agree_with_the_plan(real_data: Path) -> None:
+    """helsinki-real (operational preset, physical model, zones): the pairs ``bvlos info`` gives are within 25 % of
+    the pairs the plan builds (825,098 before it counted the free cubes, 545,216 built)."""
+    from bvlos.io.area import read_area
+    from bvlos.workflow.area_plan import build_area_layers
+
+    area = read_area(Path(__file__).resolve().parents[1] / "pipeline" / "areas" / "helsinki-real.toml")
+    est = area_estimate(area)
+    built = build_area_layers(area)
+    planned = built.cube_towers.tower.size
+    assert est.free_cubes == int(built.layers.free.sum())
+    assert abs(est.implicit.pairs - planned) <= 0.25 * planned
