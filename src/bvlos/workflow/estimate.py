@@ -71,6 +71,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.area import OSM, OVERPASS, Area
 from bvlos.errors import InputError
+from bvlos.ingest.layers import Layers
+from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.limits import available_memory
 from bvlos.plan.estimate import (
@@ -88,10 +90,9 @@ from bvlos.plan.estimate import (
     format_count,
     reach_shares,
 )
-from bvlos.ingest.layers import Layers
-from bvlos.ingest.towers import Towers
 from bvlos.workflow.inputs import Inputs, read_inputs, read_tower_rows
 from bvlos.workflow.layers import build_layers, build_towers, highest_cruise_level, lowest_cruise_level
+from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)
 
@@ -312,7 +313,7 @@ def kernel_cache(area: Area) -> KernelCache:
 
     groups = ["search", "physical" if area.link.model == "physical" and area.link.physical is not None else "paper"]
     missing = tuple(g for g in groups if not all(_cached(m, f) for m, f in KERNELS[g][1]))
-    folder = numba.config.CACHE_DIR or ""
+    folder = str(getattr(numba.config, "CACHE_DIR", "") or "")
     if not folder:
         search = importlib.import_module("bvlos.plan.search")
         try:
@@ -413,8 +414,6 @@ def _reads_overpass(area: Area) -> bool:
 def _sampled_pairs(area: Area, layers: Layers, towers: Towers) -> int:
     """The physical model's usable pairs: those of the free cubes of every ``SAMPLE_STRIDE``-th ground cell
     (both ways) from the model itself, scaled to all the free cubes. Compiles its kernels when they are not cached."""
-    from bvlos.workflow.missions import build_area_pairs  # (missions imports this module)
-
     free = layers.free
     sample = np.zeros_like(free)
     sample[:, ::SAMPLE_STRIDE, ::SAMPLE_STRIDE] = free[:, ::SAMPLE_STRIDE, ::SAMPLE_STRIDE]

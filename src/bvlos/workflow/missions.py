@@ -21,6 +21,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.towers import Towers
 from bvlos.io.osmsites import read_osm_site_features
+from bvlos.limits import available_memory
 from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
@@ -35,7 +36,6 @@ from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
 from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit, solve_implicit_to_set
 from bvlos.plan.sites import SITE_WINDOW_M, SiteFeatures, acceptable_cells
-from bvlos.workflow.estimate import available_memory
 from bvlos.workflow.layers import cruise_ceiling_m, lowest_cruise_level
 
 log = logging.getLogger(__name__)
