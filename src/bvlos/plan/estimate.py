@@ -37,8 +37,9 @@ pages it writes, [`bvlos.plan.labels`][bvlos.plan.labels]). The constants are fi
 ``write_outputs`` on the synthetic city boxes of ``pipeline/bench_city.py`` (200², 500² and 1000² × 12, both models:
 within -2 % to +8 % at 500² and 1000²).
 
-Seconds: per stage, per item (start: fixed; read: fixed and per ground cell; layers: per cube; pairs: per pair;
-graph: per pair, and per edge when explicit; search: per vertex settled; fly: per mission; outputs: fixed and per
+Seconds: per stage (start, read, layers, pairs, graph, search, fly, outputs), a fixed part and one per item (read:
+per ground cell; layers: per cube; pairs: per pair under the paper preset, per cube for the physical model's
+ranking; graph: per pair, and per edge when explicit; search: per vertex settled; fly: per mission; outputs: per
 cube), the warm wall time of ``bvlos route`` on the benchmark machine (two cores shared, load about 2), numba's
 kernels compiled: their one-time compilation on a fresh machine is apart
 ([`bvlos.workflow.estimate.kernel_cache`][bvlos.workflow.estimate.kernel_cache]). A
@@ -96,18 +97,21 @@ SHARED_NEIGHBOURS = {"paper": 0.867, "physical": 0.818}
 # Seconds per item, warm (numba's kernels compiled and cached), fitted on ``bvlos route --no-cache`` of the embedded
 # areas (pipeline/areas/*.toml: 0.06 to 1.1 M cubes, 0.1 to 1.7 M pairs) on the benchmark machine (2 cores, load
 # about 2; docs/performance.md "bvlos info against the plan"). ``bvlos info`` measures read and layers itself.
-_STARTUP = 2.7  # Python, numpy, GDAL, numba and bvlos imported, the area file read
+_STARTUP = 2.7  # Python, numpy, GDAL, numba and bvlos imported, the area file read (2.4-3.2 s)
 _READ_FIXED = 1.2  # the sources opened and read (an OSM extract of a city centre: 1-2.7 s)
 _READ_PER_GROUND_CELL = 1.8e-6
-_LAYERS_PER_CUBE = 2.0e-6  # 0.5-3.3 µs (obstacle buffers, zones and population rasterised)
-_PAPER_PAIRS_PER_PAIR = 2.5e-6  # the visibility squares (1.7-3.2 µs)
-_PHYSICAL_PAIRS_PER_PAIR = 1.0e-6  # the k strongest of each cube (0.8-1.0 µs per usable pair; 4.3 over a DEM)
+_LAYERS_FIXED = 0.4  # obstacle buffers, zones and population rasterised (0.5-0.7 s on the embedded areas)
+_LAYERS_PER_CUBE = 0.22e-6
+_PAPER_PAIRS_FIXED = 0.2  # the visibility squares (0.23-0.33 s on the embedded areas)
+_PAPER_PAIRS_PER_PAIR = 0.1e-6  # on both cores
+_PHYSICAL_PAIRS_FIXED = 0.3  # the transmitters, rooftop masts, tiles (0.55-1.43 s on the embedded areas)
+_PHYSICAL_PAIRS_PER_CUBE = 0.6e-6  # the ranking, nearest first, on both cores
 _PHYSICAL_OBSTACLES_FACTOR = 15.0  # line of sight from the obstacle layer: the ranking's cost is about 15x
-_GRAPH_PER_PAIR = {"paper": 0.1e-6, "physical": 0.08e-6}  # the column tables, on both cores
+_GRAPH_PER_PAIR = {"paper": 0.12e-6, "physical": 0.09e-6}  # the column tables, on both cores
 _SEARCH_PER_VERTEX = {"paper": 0.5e-6, "physical": 0.6e-6}  # per vertex within reach (searches one by one)
 _FLY_PER_MISSION = 0.5  # the flown line: smoothing, the verifier's volumes (0.1-1.8 s)
-_OUTPUTS_FIXED = 3.5  # the maps, profiles, styles, project, plans and manifest (3.1-4.5 s)
-_OUTPUTS_PER_CUBE = 0.5e-6
+_OUTPUTS_FIXED = 3.3  # the maps, profiles, styles, project, plans and manifest (3.1-4.5 s)
+_OUTPUTS_PER_CUBE = 0.18e-6
 _EXPLICIT_PER_EDGE = 0.25e-6
 
 
@@ -434,14 +438,14 @@ def estimate_plan(
         total += BYTES_PER_EDGE * edges
 
     if model == "paper":
-        pair_s = _PAPER_PAIRS_PER_PAIR * pairs
+        pair_s = _PAPER_PAIRS_FIXED + _PAPER_PAIRS_PER_PAIR * pairs
     else:
-        pair_s = _PHYSICAL_PAIRS_PER_PAIR * pairs
-        pair_s *= _PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1.0
+        pair_s = _PHYSICAL_PAIRS_PER_CUBE * cubes * (_PHYSICAL_OBSTACLES_FACTOR if line_of_sight == "obstacles" else 1)
+        pair_s += _PHYSICAL_PAIRS_FIXED
     stage_seconds = {
         "start": _STARTUP,
         "read": _READ_FIXED + _READ_PER_GROUND_CELL * ground,
-        "layers": _LAYERS_PER_CUBE * cubes,
+        "layers": _LAYERS_FIXED + _LAYERS_PER_CUBE * cubes,
         "pairs": pair_s,
         "graph": _GRAPH_PER_PAIR[model] * pairs + (_EXPLICIT_PER_EDGE * edges if search == "explicit" else 0.0),
         "search": _SEARCH_PER_VERTEX[model] * vertices * searched,

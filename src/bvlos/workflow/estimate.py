@@ -346,6 +346,8 @@ class AreaEstimate:
         how the pairs were counted, for the report.
     kernels
         the numba kernels' cache ([`kernel_cache`][bvlos.workflow.estimate.kernel_cache]), None when not looked at.
+    seconds_here
+        what reading the sources, building the layers and sampling the pairs took here, seconds (None: not done).
     """
 
     area: Area
@@ -356,6 +358,7 @@ class AreaEstimate:
     free_cubes: int | None = None
     pairs_how: str = ""
     kernels: KernelCache | None = None
+    seconds_here: float | None = None
 
     def lines(self) -> list[str]:
         """The report ``bvlos info`` prints."""
@@ -370,12 +373,19 @@ class AreaEstimate:
             free = f"free cubes: {self.free_cubes:,} of {cubes:,} ({100 * self.free_cubes / cubes:.1f} %, counted)"
         else:
             free = f"free cubes: about {100 * cruise_band_share(area) * BUILDING_FREE_SHARE:.0f} % (the cruise band)"
+        here = f" (sources read, layers built in {self.seconds_here:.1f} s)" if self.seconds_here is not None else ""
         out = [
             f"area {area.name}: {n:,} x {m:,} cells x {h} levels of {grid.cell_size:g} m "
             f"({n * grid.cell_size / 1000:.3g} x {m * grid.cell_size / 1000:.3g} km, ceiling {h * grid.cell_size:g} m)",
             f"link model: {link}; towers serving the box: "
             + (f"{self.towers:,}" if self.towers is not None else "unknown (from Overpass, not queried here)"),
-            free + (f"; pairs {self.pairs_how}" if self.pairs_how else ""),
+            free
+            + (f"; pairs {self.pairs_how}" if self.pairs_how else "")
+            + (
+                f" (sources read and layers built in {self.seconds_here:.1f} s)"
+                if self.seconds_here is not None
+                else ""
+            ),
             f"plan (implicit search): {self.implicit}",
             f"explicit CSR graph (reference): {self.explicit}",
         ]
@@ -446,7 +456,8 @@ def area_estimate(area: Area | str | Path) -> AreaEstimate:
     the free cubes are counted, not assumed: the pairs are then exact under the paper preset
     ([`count_pairs`][bvlos.plan.estimate.count_pairs]) and, under the physical model, the usable pairs of a sample
     of the free cubes (one ground cell in ``SAMPLE_STRIDE``², [`SAMPLE_STRIDE`][bvlos.workflow.estimate.SAMPLE_STRIDE])
-    scaled to all. The read and layer stages' seconds are those measured here. When a source comes from Overpass
+    scaled to all (compiling the physical model's kernels first when they are not cached). When a source comes from
+    Overpass
     (not queried here) only the tower files are read and the free share is the cruise band's
     ([`cruise_band_share`][bvlos.workflow.estimate.cruise_band_share]) times
     [`BUILDING_FREE_SHARE`][bvlos.workflow.estimate.BUILDING_FREE_SHARE].
@@ -463,20 +474,26 @@ def area_estimate(area: Area | str | Path) -> AreaEstimate:
         return _estimate_from_towers(area, kernels)
     t0 = time.perf_counter()
     inputs = read_inputs(area)
-    t1 = time.perf_counter()
     layers = build_layers(area, inputs)
-    t2 = time.perf_counter()
     towers = build_towers(area, inputs)
-    measured = {"read": t1 - t0, "layers": t2 - t1}
     physical = area.link.model == "physical" and area.link.physical is not None
-    pairs = _sampled_pairs(area, layers, towers) if physical else None
+    pairs = None
+    if physical:
+        if "physical" in kernels.missing:
+            log.warning(
+                "compiling the physical link model's kernels for the pairs' sample: once on this machine, about "
+                "%.0f s (the plan then skips it; numba cache: %s)", KERNELS["physical"][0], kernels.folder,
+            )  # fmt: skip
+        pairs = _sampled_pairs(area, layers, towers)
+        kernels = kernel_cache(area)
     how = (f"from the link model on 1 ground cell in {SAMPLE_STRIDE ** 2}" if physical
            else "counted (the visibility squares)")  # fmt: skip
-    implicit = estimate_area(area, towers, free=layers.free, pairs=pairs, measured=measured)
-    explicit = estimate_area(area, towers, free=layers.free, pairs=pairs, measured=measured, search="explicit")
+    implicit = estimate_area(area, towers, free=layers.free, pairs=pairs)
+    explicit = estimate_area(area, towers, free=layers.free, pairs=pairs, search="explicit")
     return AreaEstimate(
         area=area, towers=len(towers), implicit=implicit, explicit=explicit, available_bytes=available_memory(),
         free_cubes=int(np.count_nonzero(layers.free)), pairs_how=how, kernels=kernels,
+        seconds_here=time.perf_counter() - t0,
     )  # fmt: skip
 
 
