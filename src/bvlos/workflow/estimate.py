@@ -379,13 +379,7 @@ class AreaEstimate:
             f"({n * grid.cell_size / 1000:.3g} x {m * grid.cell_size / 1000:.3g} km, ceiling {h * grid.cell_size:g} m)",
             f"link model: {link}; towers serving the box: "
             + (f"{self.towers:,}" if self.towers is not None else "unknown (from Overpass, not queried here)"),
-            free
-            + (f"; pairs {self.pairs_how}" if self.pairs_how else "")
-            + (
-                f" (sources read and layers built in {self.seconds_here:.1f} s)"
-                if self.seconds_here is not None
-                else ""
-            ),
+            free + (f"; pairs {self.pairs_how}" if self.pairs_how else "") + here,
             f"plan (implicit search): {self.implicit}",
             f"explicit CSR graph (reference): {self.explicit}",
         ]
