@@ -18,8 +18,8 @@ sweeping the objective weights. Exit status 0 with a front, 1 when the mission h
 ``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
 violation on stdout, 2 on a bad area or file.
 
-``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area file and its
-tower sources only; 0, or 2 on a bad area.
+``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area's sources and
+layers (the plan's heavy stages not run); 0, or 2 on a bad area.
 
 ``bvlos [-v|-q] layers AREA_FILE [--out DIR]`` (default ``build/<name>-layers/``): the layers only (no graph, no
 routes): rasters, towers, zones, obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
@@ -330,8 +330,8 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
 @verbosity_options
 @click.pass_context
 def info(ctx: click.Context, area_file: Path) -> int:
-    """Estimate the pairs, peak memory and time of planning AREA_FILE, without planning it (reads the area file
-    and its tower sources only)."""
+    """Estimate the pairs, peak memory and time of planning AREA_FILE, without planning it (reads its sources and
+    builds its layers to count the free cubes: a few seconds)."""
     _configure_logging(ctx)
     for line in area_estimate(area_file).lines():
         click.echo(line)

@@ -47,11 +47,14 @@ Before any data is read
 -----------------------
 [`memory_estimate`][bvlos.workflow.estimate.memory_estimate] bounds a plan from the area file alone, for placing a
 batch's areas on machines ([`bvlos.workflow.placement`][bvlos.workflow.placement]);
-[`area_estimate`][bvlos.workflow.estimate.area_estimate] reads the area file and its tower sources (not the buildings,
-zones or population) and estimates the pairs, the peak memory and the time of
+[`area_estimate`][bvlos.workflow.estimate.area_estimate] reads the area's sources and builds its layers (the free cubes
+counted), counts or samples the pairs and estimates the peak memory and the time of
 [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] with
-[`bvlos.plan.estimate.estimate_area`][bvlos.plan.estimate.estimate_area] (the free cubes' share taken as that of the
-benchmark city), for ``bvlos info``.
+[`bvlos.plan.estimate.estimate_area`][bvlos.plan.estimate.estimate_area], for ``bvlos info``; with a source from
+Overpass (not queried) it reads the tower files only and takes the free share from the cruise band
+([`cruise_band_share`][bvlos.workflow.estimate.cruise_band_share]).
+[`kernel_cache`][bvlos.workflow.estimate.kernel_cache] tells whether numba's kernels are compiled and cached, and what
+compiling them adds.
 """
 
 from __future__ import annotations
