@@ -197,11 +197,14 @@ def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch
 
 
 def test_the_numba_cache_is_read_for_a_compiled_kernel() -> None:
-    """``_cached`` reads numba's own index: a kernel just compiled and cached is found (and a function numba does
-    not cache is not)."""
+    """``_cached`` reads numba's own index: the paper preset's kernels, once run (``cache=True`` writes them), are
+    found; a function numba does not compile is not."""
+    from bvlos.model.link import visible_links
     from bvlos.workflow.estimate import _cached
 
-    count_pairs(np.ones((2, 4, 4), bool), [1], [1], "paper")  # (pure numpy: compiles nothing)
+    visible_links(np.ones((2, 4, 4), bool), [1], [1], 10.0, "urban")
+    assert _cached("bvlos.model.link", "_count_visible") is True
+    assert _cached("bvlos.model.link", "_fill_visible") is True
     assert _cached("bvlos.plan.estimate", "count_pairs") is False
 
 
