@@ -46,7 +46,7 @@ from typing import Any
 import click
 
 from bvlos._version import __version__
-from bvlos.errors import BvlosError, DataWarning, InputError, NoRouteError
+from bvlos.errors import NOTICE, BvlosError, DataWarning, InputError, NoRouteError
 from bvlos.export.outputs import prepare_out, write_outputs
 from bvlos.export.pareto import pareto_file_name, write_pareto
 from bvlos.export.summary import summary_rows, summary_table
@@ -86,8 +86,14 @@ def verbosity_options(f: Callable[..., Any]) -> Callable[..., Any]:
         "-q", "--quiet", count=True, expose_value=False, callback=_set_verbosity, help="Only the error line."
     )(f)
     return click.option(
-        "-v", "--verbose", count=True, expose_value=False, callback=_set_verbosity, help="Log every stage."
-    )(f)
+        "-v", "--verbose", count=True, expose_value=False, callback=_set_verbosity,
+        help="Log every stage (-v); and the details (-vv).",
+    )(f)  # fmt: skip
+
+
+#: The level of bvlos's loggers by the count of ``-v``: warnings and notices by default, the stages under ``-v``,
+#: the details under ``-vv``.
+VERBOSITY_LEVELS = (NOTICE, logging.INFO, logging.DEBUG)
 
 
 def _configure_logging(ctx: click.Context) -> None:
@@ -95,12 +101,27 @@ def _configure_logging(ctx: click.Context) -> None:
     verbose, quiet = obj.get("verbose", 0), obj.get("quiet", 0)
     if verbose and quiet:
         raise click.UsageError("-v/--verbose and -q/--quiet are mutually exclusive")
-    level = logging.ERROR if quiet else (logging.DEBUG if verbose else logging.INFO)
-    logging.basicConfig(format="%(levelname)s %(name)s: %(message)s", handlers=[_StderrHandler()])
+    level = logging.ERROR if quiet else VERBOSITY_LEVELS[min(verbose, len(VERBOSITY_LEVELS) - 1)]
+    logging.addLevelName(NOTICE, "NOTICE")
+    handler = _StderrHandler()
+    handler.setFormatter(_Formatter())
+    logging.basicConfig(handlers=[handler])
     log.setLevel(level)
     # other libraries (rasterio, pyogrio, GDAL through them) log their warnings at the default level; under -q
     # nothing but bvlos's own error line may reach stderr
     logging.getLogger().setLevel(logging.CRITICAL if quiet else logging.WARNING)
+
+
+class _Formatter(logging.Formatter):
+    """``LEVEL logger: message``; a notice as ``bvlos: message`` (what a command says by default is no warning)."""
+
+    def __init__(self) -> None:
+        super().__init__("%(levelname)s %(name)s: %(message)s")
+
+    def format(self, record: logging.LogRecord) -> str:
+        if record.levelno == NOTICE:
+            return f"bvlos: {record.getMessage()}"
+        return super().format(record)
 
 
 class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
@@ -242,7 +263,7 @@ def route(
         write_outputs(plan, out, progress=progress, run=run)
     _log_reuse(plan, cache)
     _report(plan)
-    log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)
+    log.log(NOTICE, "wrote %s in %.1f s", out, time.perf_counter() - t0)
     return 0 if plan.all_routed else 1
 
 
@@ -295,7 +316,7 @@ def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None) 
             f"{i}: expected fatalities {f['expected_fatalities']:.3g}, link reliability {f['link_reliability']:.6g}, "
             f"{f['handovers']} handover(s), {f['length_m']:.0f} m ({len(item.weights)} weight setting(s))"
         )
-    log.info("wrote %s (%d routes) in %.1f s", path, len(front), time.perf_counter() - t0)
+    log.log(NOTICE, "wrote %s (%d routes) in %.1f s", path, len(front), time.perf_counter() - t0)
     return 0
 
 
@@ -387,7 +408,7 @@ def batch(
 
     def progress(outcome: AreaOutcome, done: int, total: int) -> None:
         tasks = f", {outcome.mission_tasks} mission tasks" if outcome.mission_tasks else ""
-        log.info("[%d/%d] %s: %s in %.1f s%s", done, total, outcome.name or outcome.file, outcome.status,
+        log.log(NOTICE, "[%d/%d] %s: %s in %.1f s%s", done, total, outcome.name or outcome.file, outcome.status,
                  outcome.seconds, tasks)  # fmt: skip
 
     def task_progress(description: str, done: int, submitted: int) -> None:

@@ -96,3 +96,8 @@ class CoverageWarning(DataWarning):
 class FenceWarning(DataWarning):
     """A no-fly zone near a route was left out of its plan's geofence (the vertex budget, or the route
     passes within the fence clearance); the message names the zone, the mission and the reason."""
+
+
+#: Log level of the few lines a command shows by default that are not warnings (between INFO and WARNING): the
+#: one-time compilation notice, the "wrote" line. The CLI shows WARNING and NOTICE by default, INFO under ``-v``.
+NOTICE = 25

@@ -10,6 +10,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import math
+import os
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
@@ -160,12 +161,25 @@ def _numbers(p: _Problems, value: Any, label: str, count: int, context: str = ""
     return tuple(float(v) for v in value)
 
 
+def normalised(path: Path) -> Path:
+    """``path`` without ``..`` and ``.`` parts (as messages show it), when that names the same file: lexical
+    normalising is wrong only after a symbolic link, where ``path`` is kept as it is."""
+    norm = Path(os.path.normpath(path))
+    if norm == path:
+        return path
+    try:
+        same = os.path.samefile(norm, path)
+    except OSError:  # one of them does not exist: the same when neither does
+        same = not norm.exists() and not path.exists()
+    return norm if same else path
+
+
 def _path(p: _Problems, base: Path, value: Any, label: str) -> Path | None:
     if not isinstance(value, str) or not value:
         p.add(label, f"{value!r} must be a file path")
         return None
     path = Path(value).expanduser()
-    path = path if path.is_absolute() else (base / path)
+    path = normalised(path if path.is_absolute() else (base / path))
     if path.is_dir():
         p.add(label, f"{path} is a directory, not a file; name the file inside it")
         return None

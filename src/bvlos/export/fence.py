@@ -247,6 +247,7 @@ def build_fence(
     clearance_m: float,
     margin_m: float = MARGIN_M,
     max_vertices: int = PX4_FENCE_POINTS,
+    mission: str = "",
 ) -> Fence:
     """Exclusion polygons that cover the zones near the routes, keep clear of them and fit the vertex budget.
 
@@ -263,6 +264,8 @@ def build_fence(
         Zone parts farther than this from every route are left out, metres.
     max_vertices
         Total exterior vertices over the polygons (≥ 3).
+    mission
+        The mission's name, for the log line.
 
     Returns
     -------
@@ -290,8 +293,8 @@ def build_fence(
     _check_promises(fence, route, clearance_m=clearance_m, max_vertices=max_vertices)
     warn = [lo for lo in left_out if lo.reason != BEYOND_MARGIN]
     log.info(
-        "fence: %d polygons, %d vertices of %d; %d zone parts beyond %.0f m%s",
-        len(polygons), fence.vertices, max_vertices, len(left_out) - len(warn), margin_m,
+        "%sfence: %d polygons, %d vertices of %d; %d zone parts beyond %.0f m%s",
+        f"mission '{mission}': " if mission else "", len(polygons), fence.vertices, max_vertices, len(left_out) - len(warn), margin_m,
         f"; {len(warn)} left out: " + "; ".join(map(str, warn)) if warn else "",
     )  # fmt: skip
     return fence

@@ -363,7 +363,7 @@ def route_fence(
         )
     fence = build_fence(
         list(shapes), [xy], clearance_m=clearance, margin_m=flight.fence_margin_m,
-        max_vertices=flight.fence_max_vertices,
+        max_vertices=flight.fence_max_vertices, mission=mission,
     )  # fmt: skip
     left = [
         _left_out_text(zones, lo.zone, lo.reason, lo.distance_m, clearance, flight.fence_max_vertices)

@@ -80,7 +80,8 @@ def write_styles(
         path = (out_dir / info.path).with_suffix(".qml")
         path.write_text(style.qml(), encoding="utf-8")
         written.append(path)
-    log.info("%d QGIS styles written to %s (level %d, %g m)", len(written), out_dir, level, level * cell_size)
+    # the folder is the staging folder of the atomic swap: the CLI names the final one
+    log.info("%d QGIS styles written (level %d, %g m)", len(written), level, level * cell_size)
     return written
 
 
@@ -278,7 +279,7 @@ def write_project(
     )
     path = out_dir / filename
     path.write_text(to_text(root), encoding="utf-8")
-    log.info("QGIS project %s: %d layers", path, len(infos))
+    log.info("QGIS project %s: %d layers", path.name, len(infos))
     return path
 
 

@@ -182,7 +182,7 @@ def obstacles_from_features(
     )
     out.attrs["dropped"], out.attrs["by_kind"] = dropped, by_kind
     counts = out["kind"].value_counts()
-    log.info(
+    log.debug(  # the counts placed in the box, by kind and in total, follow in bvlos.workflow.layers
         "%s obstacles (%s); %s",
         f"{len(out):,}",
         ", ".join(f"{n:,} {k}" for k, n in counts.items()),

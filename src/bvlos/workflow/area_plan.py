@@ -19,6 +19,7 @@ calls into progress bars on a terminal.
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -29,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
+from bvlos.errors import NOTICE
 from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
@@ -298,6 +300,7 @@ def build_area_layers(
     if not isinstance(area, Area):
         area = read_area(area)
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
+    _compile_notice(area)
     timings: dict[str, float] = {}
     stages = AreaStages(area, None)
     with read_memory_limit(max_memory_bytes):  # the rasters read are held to the same limit
@@ -310,6 +313,53 @@ def build_area_layers(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers,
         coverage=Coverage(*cube_towers.best_links()), timings=timings, cache_hits=stages.hits,
     )  # fmt: skip
+
+
+#: The modules of the kernels every plan calls (the search), and those of each link model (the pairs stage).
+SEARCH_KERNELS = ("bvlos.plan.search", "bvlos.plan.bidirectional")
+LINK_KERNELS = {"paper": ("bvlos.model.link",), "physical": ("bvlos.model.strongest",)}
+
+
+def uncompiled_kernels(modules: Sequence[str]) -> list[str]:
+    """Those of ``modules`` (loaded bvlos modules) whose numba kernels numba's cache holds no compiled code for.
+
+    A kernel with ``cache=True`` is compiled on its first call from Python and kept in numba's cache (an index file
+    beside its module, or under ``$NUMBA_CACHE_DIR``); on a fresh machine, or after the module's source changed, no
+    kernel of the module has a valid index (a kernel only called by other kernels never has one: a module counts as
+    compiled when any of its kernels is). Reading the indexes costs milliseconds; numba's layout unknown: ``[]``.
+    """
+    if "numba" not in sys.modules:
+        return []
+    from numba.core.registry import CPUDispatcher
+
+    found = []
+    for name in modules:
+        module = sys.modules.get(name)
+        if module is None:
+            continue
+        caches = [
+            v._cache for v in vars(module).values()
+            if isinstance(v, CPUDispatcher) and v.__module__ == name and getattr(v, "_cache", None) is not None
+        ]  # fmt: skip
+        try:
+            compiled = any(c._cache_file._load_index() for c in caches)  # {} when absent or stale
+        except Exception:  # numba's private layout changed: say nothing rather than something wrong
+            return []
+        if caches and not compiled:
+            found.append(name)
+    return found
+
+
+def _compile_notice(area: Area) -> None:
+    """The one-line notice that this run compiles numba kernels (once per machine): most of a first run's time."""
+    missing = uncompiled_kernels([*SEARCH_KERNELS, *LINK_KERNELS.get(area.link.model, ())])
+    if missing:
+        log.log(
+            NOTICE,
+            "first run on this machine: compiling the numba kernels of %s (tens of seconds, once; numba caches them "
+            "for the next runs)",
+            ", ".join(missing),
+        )
 
 
 def plan_area(
@@ -402,6 +452,7 @@ def build_plan_stages(
     if not isinstance(area, Area):
         area = read_area(area)
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
+    _compile_notice(area)
     timings: dict[str, float] = {}
     stages = AreaStages(area, cache)
     with read_memory_limit(max_memory_bytes):  # the rasters read are held to the same limit

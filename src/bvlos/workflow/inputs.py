@@ -211,11 +211,7 @@ def read_inputs(area: Area) -> Inputs:
     check_box_near_towers(area, tower_rows)
     buildings = obstacles = None
     if osm is not None:
-        for what, table in (("buildings", osm.buildings), ("obstacles", osm.obstacles)):
-            if table.attrs.get("dropped"):
-                log.info(
-                    "OSM %s left out: %s", what, ", ".join(f"{n:,} {k}" for k, n in table.attrs["dropped"].items())
-                )
+        # what was left out is logged once, where it is read (bvlos.io.osm) and placed (bvlos.workflow.layers)
         if isinstance(src.buildings, Path):
             how = "bounding box (its header)" if osm.buildings.attrs.get("extent_from") == "header" else "node extent"
             warn_beyond_extent(grid, osm.buildings.attrs.get("extent"), src.buildings.name, how)

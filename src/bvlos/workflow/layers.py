@@ -95,7 +95,6 @@ def obstacle_table(
         if not flight.world_obstacles and len(o):
             o = o[o["kind"].isin(list(OBSTACLE_HEIGHTS)).to_numpy()]
     if o is not None and len(o):
-        log.info("other obstacles: %s", ", ".join(f"{n:,} {k}" for k, n in o["kind"].value_counts().items()))
         cols = {c: o[c].to_numpy() for c in LABEL_COLUMNS if c in o and c != "height"}
         src = o["rule"].to_numpy(dtype=object) if "rule" in o else np.full(len(o), "height", dtype=object)
         extra = {}
@@ -124,11 +123,12 @@ def obstacle_table(
 
 
 def log_obstacle_counts(obstacles: gpd.GeoDataFrame, world: bool) -> None:
-    """One line per obstacle kind: how many were read, placed (in the box, and of a kind the preset places) and
-    dropped, with the reasons (``attrs["by_kind"]`` of
-    [`obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features], before the box clipped them)."""
+    """How many obstacles were read, placed (in the box, and of a kind the preset places) and dropped, with the
+    reasons (``attrs["by_kind"]`` of [`obstacles_from_features`][bvlos.ingest.obstacles.obstacles_from_features],
+    before the box clipped them): one line in total (INFO), one per kind (DEBUG)."""
     by_kind = obstacles.attrs.get("by_kind") or {}
     in_box = obstacles["kind"].value_counts().to_dict() if len(obstacles) else {}
+    total: dict[str, int] = {"read": 0, "placed": 0}
     for kind, counts in sorted(by_kind.items(), key=lambda kv: -kv[1]["read"]):
         reasons = {k: n for k, n in counts.items() if k not in ("read", "kept")}
         placed = int(in_box.get(kind, 0))
@@ -137,8 +137,16 @@ def log_obstacle_counts(obstacles: gpd.GeoDataFrame, world: bool) -> None:
             reasons["not an obstacle without [flight] world_obstacles"], placed = placed, 0
         dropped = counts["read"] - placed
         why = ", ".join(f"{n:,} {r}" for r, n in reasons.items() if n)
-        log.info("obstacles %s: %s read, %s placed, %s dropped%s", kind, f"{counts['read']:,}", f"{placed:,}",
-                 f"{dropped:,}", f" ({why})" if why else "")  # fmt: skip
+        log.debug("obstacles %s: %s read, %s placed, %s dropped%s", kind, f"{counts['read']:,}", f"{placed:,}",
+                  f"{dropped:,}", f" ({why})" if why else "")  # fmt: skip
+        total["read"], total["placed"] = total["read"] + counts["read"], total["placed"] + placed
+        for r, n in reasons.items():
+            total[r] = total.get(r, 0) + n
+    if by_kind:
+        why = ", ".join(f"{n:,} {r}" for r, n in total.items() if n and r not in ("read", "placed"))
+        log.info("other obstacles (not buildings): %s read, %s placed in the box, %s dropped%s (by kind under -vv)",
+                 f"{total['read']:,}", f"{total['placed']:,}", f"{total['read'] - total['placed']:,}",
+                 f" ({why})" if why else "")  # fmt: skip
 
 
 def guessed_share(table: gpd.GeoDataFrame | None, track: shapely.Geometry, buffer_m: float) -> tuple[int, int]:
@@ -303,10 +311,12 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     risk_rate = risk_blocked = None
     if area.risk is not None:
         risk_rate, risk, free, risk_blocked = build_risk_layers(area, population, obstacles, free)
+    # without zones (the stage cache adds them apart, bvlos.workflow.stage_runner) the line says nothing of them
+    zones = "" if inputs.zones is None else f"; no-fly in {100 * nofly.any(axis=0).mean():.1f}% of ground cells"
     log.info(
-        "layers: %s×%s×%s cubes, %.1f%% free; obstacles in %.1f%% of ground cells; no-fly in %.1f%%; %s residents",
-        grid.width, grid.height, grid.levels, 100 * free.mean(), 100 * (obstacles > 0).mean(),
-        100 * nofly.any(axis=0).mean(), f"{population.sum():,.0f}",
+        "layers: %s×%s×%s cubes, %.1f%% free%s; obstacles in %.1f%% of ground cells%s; %s residents",
+        grid.width, grid.height, grid.levels, 100 * free.mean(), "" if inputs.zones is None else " with the zones",
+        100 * (obstacles > 0).mean(), zones, f"{population.sum():,.0f}",
     )  # fmt: skip
     return Layers(
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,

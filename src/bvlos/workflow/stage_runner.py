@@ -193,8 +193,9 @@ class AreaStages:
         # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone
         blocked = None if base.risk_blocked is None else base.risk_blocked & ~nofly
         layers = replace(base, nofly=nofly, free=base.free & ~nofly, risk_blocked=blocked)
-        log.info("layers: %.1f%% free, no-fly in %.1f%% of ground cells", 100 * layers.free.mean(),
-                 100 * nofly.any(axis=0).mean())  # fmt: skip
+        if zones is not None:
+            log.info("layers with the zones: %.1f%% free, no-fly in %.1f%% of ground cells", 100 * layers.free.mean(),
+                     100 * nofly.any(axis=0).mean())  # fmt: skip
         return layers
 
     def build_towers(self, inputs: Inputs) -> Towers:

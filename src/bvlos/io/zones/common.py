@@ -205,7 +205,8 @@ def finish_zones(gdf: gpd.GeoDataFrame, log_: ZoneLog, fmt: str) -> gpd.GeoDataF
     log_.warn("repaired", "invalid zone geometr(y/ies) repaired with make_valid", GeometryRepairedWarning)
     log_.warn("dropped", "zone(s) with no geometry dropped", GeometryRepairedWarning)
     gdf = gdf[[*RAW_ZONE_COLUMNS, gdf.geometry.name]].reset_index(drop=True)
-    log.info("%s: %s zone volumes read (%s)", log_.path.name, f"{len(gdf):,}", fmt)
+    # how many of them block follows, from bvlos.ingest.nofly
+    log.debug("%s: %s zone volumes read (%s)", log_.path.name, f"{len(gdf):,}", fmt)
     return gdf
 
 
