@@ -190,7 +190,7 @@ def test_verbosity_on_either_side_of_the_subcommand(tmp_path, capsys, args):
     code, _, _ = run(argv, capsys)
     assert code == 0
     level = logging.getLogger("bvlos").level
-    assert level == (logging.ERROR if "-q" in argv else logging.DEBUG)  # -q: only the error line
+    assert level == (logging.ERROR if "-q" in argv else logging.INFO)  # -q: only the error line; -v: the stages
 
 
 def test_verbose_and_quiet_are_exclusive(tmp_path, capsys):

@@ -511,7 +511,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bvlos: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_INPUT
     except Exception as exc:  # a bug: one line, the traceback under -v
-        log.debug("internal error", exc_info=True)
+        log.info("internal error", exc_info=True)
         print(f"bvlos: internal error: {exc.__class__.__name__}: {exc} (a bug in bvlos; please report it with the "
               "command and, from -v, the traceback)", file=sys.stderr)  # fmt: skip
         return EXIT_INTERNAL
