@@ -189,7 +189,7 @@ def test_zones_geojson_gives_amsl_limits_and_the_levels_over_terrain(tmp_path, g
     features = zones_geojson(zones, grid, terrain=terrain)["features"]
     props = [f["properties"] for f in features]
     assert (props[0]["lower_m"], props[0]["lower_ref"], props[0]["lower_amsl_m"]) == (60.0, "AMSL", 60.0)
-    assert (props[1]["upper_m"], props[1]["upper_ref"], props[1]["upper_amsl_m"]) == (30.0, "AGL", None)
+    assert (props[1]["upper_m"], props[1]["upper_ref"], props[1].get("upper_amsl_m")) == (30.0, "AGL", None)
     # over terrain: the levels blocked in at least one cell (level 1 on the high side, up to 12)
     assert props[0]["levels"] == list(range(1, 13)) and props[1]["levels"] == [1, 2, 3]
     # over flat ground: 60 read as above ground, levels 6..12

@@ -159,7 +159,7 @@ def test_points_zones_and_obstacles(small):
     (zone,) = read(out / "zones.geojson")["features"]
     props = zone["properties"]
     assert props["name"] == "zone" and props["buffer_m"] == 10.0 and props["levels"] == [1, 2, 3, 4]
-    assert props["lower_m"] is None and props["upper_m"] is None  # no vertical limits: every level
+    assert "lower_m" not in props and "upper_m" not in props  # no vertical limits: every level (left out, not null)
     # the conftest zone, about 33 m x 43 m, grown by the operational 10 m buffer:
     # 33·43 + 2·10·(33 + 43) + π·10² = 3253 m² (the buffer's arcs are 32-gons: 0.3 % less)
     to_grid = Transformer.from_crs("EPSG:4326", SMALL_CRS, always_xy=True)

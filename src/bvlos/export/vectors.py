@@ -1,7 +1,8 @@
 """The vector layers beside ``routes.geojson``: legs, points, zones and obstacle footprints (RFC 7946, WGS 84).
 
 - ``segments.geojson``: one LineString Z per leg of each flown line (legs are split where the serving
-  tower changes, so each has one tower), with its three factors ([`bvlos.plan.legs`][bvlos.plan.legs]): the product
+  tower changes, so each has one tower; a vertical leg is an empty LineString with its column in ``column_lon``,
+  ``column_lat``: a line on one spot is no valid geometry in plan view), with its three factors ([`bvlos.plan.legs`][bvlos.plan.legs]): the product
   of ``p_gs · p_lr · p_hsr`` over a route's legs is its ``flown_dependability``;
 - ``points.geojson``: each mission's start and goal (``kind``), and the handover points (where a leg
   with a new serving tower starts);
@@ -93,7 +94,9 @@ def _prob(cost: float) -> float:
 def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) -> list[dict[str, Any]]:
     """One LineString Z Feature per leg of the route's flown line, start first; ``altitude_m`` and
     ``altitude_end_m`` are above ground, and with a DEM ``altitude_agl_m`` / ``altitude_amsl_m`` hold the pair of
-    the leg's ends."""
+    the leg's ends. A vertical leg (take-off, landing: both ends at the same position in plan view) is an empty
+    LineString, valid in GEOS, OGR and QGIS where a two-point line on one spot is not, with its column in
+    ``column_lon`` / ``column_lat``."""
     line, f = legs.result.flown, legs.factors
     assert line is not None
     coords, amsl = line_positions(line, grid)
@@ -123,7 +126,11 @@ def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) 
             "length_m": round(float(length[i]), 2),
             **heights_properties(line, amsl, slice(i, i + 2)),
         }
-        geometry = {"type": "LineString", "coordinates": [coords[i], coords[i + 1]]}
+        if coords[i][:2] == coords[i + 1][:2]:  # vertical: no extent in plan view, where GIS validity is judged
+            props["column_lon"], props["column_lat"] = coords[i][0], coords[i][1]
+            geometry = {"type": "LineString", "coordinates": []}
+        else:
+            geometry = {"type": "LineString", "coordinates": [coords[i], coords[i + 1]]}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     return features
 
@@ -263,7 +270,8 @@ def zones_geojson(
     MultiPolygons.
 
     Properties: ``name``, ``kind``, ``source`` (file name), ``identifier``, ``format``; ``lower_m`` / ``upper_m``
-    (metres above ``lower_ref`` / ``upper_ref``, null = unlimited, after the ``[no_fly]`` rules), ``lower_ref`` /
+    (metres above ``lower_ref`` / ``upper_ref``, after the ``[no_fly]`` rules; left out where unlimited, and so are
+    the ``_amsl_m`` pair, so that OGR types them Real even when no zone has one), ``lower_ref`` /
     ``upper_ref`` (``"AGL"``, ``"AMSL"`` or ``"WGS84"``), ``lower_amsl_m`` / ``upper_amsl_m`` (the limit in metres
     AMSL, EGM96, when it is referenced to AMSL or WGS84: a WGS84 limit less the EGM96 undulation at the zone's
     representative point, ``point_on_surface``; null for AGL or unlimited limits), ``buffer_m`` and ``levels``:
@@ -308,8 +316,14 @@ def zones_geojson(
                 "buffer_m": float(buffer_m),
                 "levels": (np.flatnonzero(levels) + 1).tolist(),
             }
+            # an unlimited limit is left out, not null: a column of nulls only is typed String by OGR
+            props = {k: v for k, v in props.items() if v is not None or k not in _LIMITS}
             features.append({"type": "Feature", "geometry": wgs[i], "properties": props})
     return {"type": "FeatureCollection", "features": features}
+
+
+#: The number properties of ``zones.geojson`` left out of a feature where they are unlimited (null).
+_LIMITS = ("lower_m", "upper_m", "lower_amsl_m", "upper_amsl_m")
 
 
 def _amsl(value: float, reference: str, geoid: float) -> float | None:
