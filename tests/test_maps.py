@@ -21,9 +21,13 @@ from bvlos.export.attribution import dem_credit, terrain_attribution
 from bvlos.export.maps import (
     GROUND_LABEL,
     SURFACE_LABEL,
+    NOBODY_NOTE,
+    RISK_LABEL,
+    X_LABEL,
     close,
     hillshade,
     overview_figure,
+    plan_distance,
     profile_figure,
     profile_ground,
     terrain_surface,
@@ -234,7 +238,7 @@ def test_profile_figure_draws_the_terrain_in_amsl(small_plan: bvlos.AreaPlan) ->
     drawn = {ln.get_label(): ln for ln in ax.get_lines()}
     g = profile_ground(line, GRID, part.layers.obstacles, part.layers.terrain)
     surface = drawn[SURFACE_LABEL]
-    np.testing.assert_array_equal(surface.get_xdata(), g.surface_distance_m)
+    np.testing.assert_array_equal(surface.get_xdata(), plan_distance(line, g.surface_distance_m))
     np.testing.assert_array_equal(surface.get_ydata(), g.surface_m)
     # the route flies along row 3 from cell 3 to cell 13: the plane 100 + 0.2 (x - x0) under it
     assert float(np.min(g.surface_m)) == pytest.approx(100 + 0.2 * 35, abs=1e-9)
@@ -334,3 +338,47 @@ def test_pyqgis_opens_the_terrain_layer(cone_out: tuple[Path, Terrain]) -> None:
     assert style["min"] <= terrain.high.min() and style["max"] >= terrain.high.max()
     assert style["labels"][0] == "25 m AMSL"
     assert report["renders"]["terrain"]["drawn"] > 0.5 and report["renders"]["terrain"]["black"] < 0.05
+
+
+def test_profile_axes_plan_distance_l_in_0_1_risk_unit_and_nobody(small_plan: bvlos.AreaPlan) -> None:
+    """Issue 22 item 10: x is the distance in plan view (a vertical take-off is vertical), L stays within [0, 1],
+    the risk panel says what it measures, and a route over nobody gets a note, not an axis around zero."""
+    part = small_plan.area_layers
+    (rl,) = route_legs(list(small_plan.planning.results), part.cube_towers, 1.0 - part.layers.risk, GRID.cell_size)
+    line = rl.result.flown
+    assert line is not None and line.leg_kind[0] == TAKEOFF and line.leg_kind[-1] == LANDING
+    ids = part.towers.table["tower_id"].to_numpy()
+    fig = profile_figure(rl, GRID, part.layers.obstacles, ids, min_altitude_m=30.0)
+    ax_alt, ax_link, ax_risk, ax_tower = fig.axes[:4]
+    x = {ln.get_label(): ln for ln in ax_alt.get_lines()}["flown altitude"].get_xdata()
+    assert x[0] == x[1] == 0.0 and x[-1] == x[-2]  # take-off and landing: straight up and down
+    horizontal = float(np.hypot(*np.diff(line.points[:, :2], axis=0).T).sum())
+    assert x[-1] == pytest.approx(horizontal) and ax_tower.get_xlim()[1] == pytest.approx(horizontal)
+    assert ax_tower.get_xlabel() == X_LABEL
+    assert 0.0 <= ax_link.get_ylim()[0] and ax_link.get_ylim()[1] <= 1.0
+    assert ax_risk.get_ylabel() == RISK_LABEL and "probability" in RISK_LABEL
+    nobody = float(np.sum(part.layers.population)) == 0 or bool(np.all(rl.profile.safeness == 1.0))
+    notes = [t.get_text() for t in ax_risk.texts]
+    assert (notes == [NOBODY_NOTE]) == nobody
+    if nobody:
+        assert ax_risk.get_ylim() == (0.0, 1.0)
+    close(fig)
+    # a route over nobody: the same figure with every cube safe
+    safe = dataclasses.replace(rl, profile=dataclasses.replace(rl.profile, safeness=np.ones_like(rl.profile.safeness)))
+    fig = profile_figure(safe, GRID, part.layers.obstacles, ids)
+    assert [t.get_text() for t in fig.axes[2].texts] == [NOBODY_NOTE] and fig.axes[2].get_ylim() == (0.0, 1.0)
+    close(fig)
+
+
+def test_plan_distance_maps_3d_distance_to_plan_view() -> None:
+    class Line:  # what plan_distance reads of a FlownLine
+        points = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 30.0], [40.0, 0.0, 60.0], [40.0, 0.0, 0.0]])
+
+        def leg_lengths(self):  # noqa: ANN202
+            return np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+
+    line = Line()
+    np.testing.assert_allclose(plan_distance(line), [0.0, 0.0, 40.0, 40.0])
+    # 3D: 30 up, 50 along the climb (40 across, 30 up), 60 down
+    np.testing.assert_allclose(plan_distance(line, np.array([0.0, 15.0, 30.0, 55.0, 80.0, 110.0, 140.0])),
+                               [0.0, 0.0, 0.0, 20.0, 40.0, 40.0, 40.0])  # fmt: skip

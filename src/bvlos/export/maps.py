@@ -7,9 +7,11 @@
     circle), goal (square) and handovers (yellow diamonds); the legend gives each route's status and
     flown dependability.
 ``profiles/<mission>.png``
-    against the distance flown (3D, from the start of the line: the take-off point when there is one):
+    against the distance along the route in plan view (from the start of the line, the take-off point when there is
+    one; a vertical take-off or landing is drawn vertical):
     the altitude of the line and the obstacle tops below it (with the minimum altitude and the ceiling),
-    L of the serving tower, the ground risk 1 − P_GS of each cube (log scale), and the serving tower;
+    L of the serving tower (0 to 1), the ground risk 1 − P_GS of each cube (a probability, log scale; a note when
+    nobody lives under the route), and the serving tower;
     handovers as dashed lines.
 
 With terrain ([`Layers.terrain`][bvlos.ingest.layers.Layers]), heights are metres AMSL (EGM96): the overview has a
@@ -29,7 +31,7 @@ from __future__ import annotations
 import math
 import textwrap
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -474,7 +476,7 @@ def _steps(ax: Axes, edges: NDArray[np.float64], values: NDArray[np.float64], **
 
 def _flat_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGround, min_altitude_m: float) -> None:
     """The altitude panel over flat ground: metres above ground."""
-    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    cum = plan_distance(line)
     ax.fill_between(
         ground.distance_m, 0, ground.tops_m, step="mid", color="#8c8c8c", alpha=0.8, linewidth=0,
         label="obstacle tops below",
@@ -492,6 +494,11 @@ def _flat_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGround
     ax.legend(fontsize=7, loc="upper center", ncol=5, frameon=False, handlelength=1.6, columnspacing=1.2)
 
 
+#: The profile's x axis, the risk panel's label (the unit: a probability per cube) and its note without residents.
+X_LABEL = "distance along the route in plan view, m (from the start of the line; vertical legs are vertical)"
+RISK_LABEL = "ground risk per\ncube, 1 − P_GS\n(probability)"
+NOBODY_NOTE = "nobody under the route: ground risk 0 in every cube"
+
 #: Labels of the terrain profile's curves (tests find the curves by them).
 SURFACE_LABEL = "terrain (DEM)"
 GROUND_LABEL = "highest ground per cell"
@@ -499,7 +506,7 @@ GROUND_LABEL = "highest ground per cell"
 
 def _terrain_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGround, min_altitude_m: float) -> None:
     """The altitude panel over terrain: metres AMSL (EGM96), the terrain and the obstacles standing on it."""
-    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    cum = plan_distance(line)
     d, base = ground.distance_m, ground.ground_m
     ceiling = grid.levels * grid.cell_size
     surface = ground.surface_m[np.isfinite(ground.surface_m)]
@@ -528,6 +535,17 @@ def _terrain_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGro
     ax.set_ylim(bottom, hi + 0.45 * span)
     ax.set_ylabel("metres AMSL (EGM96)", fontsize=8)
     ax.legend(fontsize=7, loc="upper center", ncol=4, frameon=False, handlelength=1.6, columnspacing=1.2)
+
+
+def plan_distance(line: FlownLine, distance_m: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """The distance along the line in plan view (metres, horizontal) of each point (``distance_m`` None) or of each
+    3D distance flown ``distance_m``: the x axis of a profile, on which a vertical take-off is vertical."""
+    xy = np.asarray(line.points, dtype=float)
+    cum2 = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[:, :2], axis=0).T))])
+    if distance_m is None:
+        return cum2
+    cum3 = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    return np.interp(np.asarray(distance_m, dtype=float), cum3, cum2)
 
 
 def profile_figure(
@@ -570,26 +588,34 @@ def profile_figure(
     fig.subplots_adjust(top=0.94, bottom=0.08, left=0.1, right=0.98)
     ax_alt, ax_link, ax_risk, ax_tower = axes
     ground = profile_ground(line, grid, obstacles, terrain)
-    cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
+    # x: the distance in plan view (a vertical take-off or landing is a vertical line, not a slope)
+    ground = replace(ground, distance_m=plan_distance(line, ground.distance_m),
+                     surface_distance_m=plan_distance(line, ground.surface_distance_m))  # fmt: skip
+    cum = plan_distance(line)
     if terrain is None:
         _flat_altitudes(ax_alt, line, grid, ground, min_altitude_m)
     else:
         _terrain_altitudes(ax_alt, line, grid, ground, min_altitude_m)
-    edges = np.concatenate([prof.start_m, prof.end_m[-1:]]) if prof.start_m.size else np.zeros(1)
+    edges = plan_distance(line, np.concatenate([prof.start_m, prof.end_m[-1:]]) if prof.start_m.size else np.zeros(1))
     _steps(ax_link, edges, prof.link, color="#1a9641", linewidth=1.4, baseline=None)
     ax_link.set_ylabel("link\nreliability L", fontsize=8)
     if prof.link.size:
         lo, hi = float(prof.link.min()), float(prof.link.max())
         if lo >= 0.5:  # near 1: show the dips
-            ax_link.set_ylim(max(0.0, lo - 0.15 * (1 - lo) - 0.01), 1.005)
+            ax_link.set_ylim(max(0.0, lo - 0.15 * (1 - lo) - 0.01), 1.0)
         else:  # small (the paper's P_norm): from 0 to just above the best
-            ax_link.set_ylim(0.0, min(1.02, hi * 1.15 if hi > 0 else 1.0))
+            ax_link.set_ylim(0.0, min(1.0, hi * 1.15 if hi > 0 else 1.0))
     risk = 1.0 - prof.safeness
     if np.any(risk > 0):
         _steps(ax_risk, edges, np.where(risk > 0, risk, np.nan), color="#800026", linewidth=1.4, baseline=None)
         ax_risk.set_yscale("log")
         ax_risk.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
-    ax_risk.set_ylabel("ground risk\n1 − P_GS", fontsize=8)
+    else:  # nobody under the route: no curve, and no axis around zero
+        ax_risk.set_ylim(0.0, 1.0)
+        ax_risk.set_yticks([0.0], ["0"])
+        ax_risk.text(0.5, 0.5, NOBODY_NOTE, transform=ax_risk.transAxes, ha="center", va="center", fontsize=8,
+                     color="#404040")  # fmt: skip
+    ax_risk.set_ylabel(RISK_LABEL, fontsize=8)
     # the serving tower: one row per tower, in order of first use
     ids = tower_ids[prof.tower] if prof.tower.size else np.zeros(0, dtype=np.int64)
     order = list(dict.fromkeys(ids.tolist()))
@@ -603,9 +629,9 @@ def profile_figure(
         ax_tower.annotate(str(ids[a]), ((edges[a] + edges[b]) / 2, rows[a]), xytext=(0, 3), textcoords="offset points",
                           ha="center", va="bottom", fontsize=6, color="#54278f")  # fmt: skip
     ax_tower.set_ylabel("serving\ntower", fontsize=8)
-    ax_tower.set_xlabel("distance flown, m (3D, from the start of the line)", fontsize=8)
+    ax_tower.set_xlabel(X_LABEL, fontsize=8)
     # handovers (changes of tower after the first attachment)
-    handover_m = prof.start_m[np.flatnonzero(prof.attach)[1:]]
+    handover_m = plan_distance(line, prof.start_m[np.flatnonzero(prof.attach)[1:]])
     for ax in axes:  # one collection per axis (a line per handover is slow on long routes)
         ax.vlines(handover_m, 0, 1, transform=ax.get_xaxis_transform(), color="#b8860b", linestyle="--",
                   linewidth=0.8, alpha=0.9)  # fmt: skip
