@@ -157,6 +157,9 @@ def test_segments_and_points_with_a_dem(plans, written, geoid_grid):
         assert props["altitude_agl_m"] == pytest.approx(line.points[i : i + 2, 2], abs=0.006)
         assert props["altitude_amsl_m"] == pytest.approx(amsl[i : i + 2], abs=0.006)
         assert props["altitude_m"] == pytest.approx(line.points[i, 2], abs=0.006)  # still above ground
+        if not feat["geometry"]["coordinates"]:  # a vertical leg: no extent in plan view, its column in properties
+            assert "column_lon" in props and line.points[i, 0] == line.points[i + 1, 0]
+            continue
         for (lon, lat, h), up in zip(feat["geometry"]["coordinates"], amsl[i : i + 2], strict=True):
             assert h == pytest.approx(up + egm96_by_hand(geoid_grid, lon, lat), abs=0.006)
     pts = read(written[1] / "points.geojson")

@@ -132,3 +132,53 @@ def test_compile_notice_is_one_line(monkeypatch, caplog):
         "first run on this machine: compiling the numba kernels of bvlos.plan.search, bvlos.plan.bidirectional, "
         "bvlos.model.link (tens of seconds"
     )
+
+
+@pytest.mark.realdata
+def test_real_area_default_output(tmp_path, real_data):
+    """helsinki-real: 65 stderr lines before issue 22, now the warnings and the `wrote` line."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    area = ROOT / "pipeline" / "areas" / "helsinki-real.toml"
+    proc = subprocess.run(
+        [sys.executable, "-m", "bvlos.cli", "route", str(area), "--out", str(tmp_path / "out"), "--cache",
+         str(tmp_path / "cache")], capture_output=True, text=True, check=False, env=env, cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) <= 6 and all(line.startswith(("WARNING ", "bvlos: ")) for line in lines), proc.stderr
+    _common(proc.stderr, tmp_path / "out")
+
+
+# --- item 10: the files of the same default run ---------------------------------------------------------------
+
+
+def test_every_leg_is_a_valid_geometry(runs):
+    import json
+
+    import pyogrio
+    import shapely
+
+    _, out = runs["default"]
+    doc = json.loads((out / "segments.geojson").read_text())
+    vertical = [f for f in doc["features"] if not f["geometry"]["coordinates"]]
+    assert len(vertical) == 6  # a take-off and a landing per mission (6 of 47 were invalid two-point lines)
+    assert {f["properties"]["leg_kind"] for f in vertical} == {"takeoff", "landing"}
+    for f in vertical:  # the column is the next (take-off) or previous (landing) leg's end in plan view
+        p = f["properties"]
+        assert isinstance(p["column_lon"], float) and isinstance(p["column_lat"], float)
+        assert p["altitude_m"] != p["altitude_end_m"]
+    frame = pyogrio.read_dataframe(out / "segments.geojson")
+    assert len(frame) == len(doc["features"]) and shapely.is_valid(frame.geometry.values).all()
+    assert pyogrio.read_info(out / "segments.geojson")["geometry_type"] == "LineString Z"
+    assert shapely.is_valid(shapely.force_2d(frame.geometry.values)).all()
+
+
+def test_zone_limits_are_numbers_for_ogr(runs):
+    import pyogrio
+
+    _, out = runs["default"]
+    info = pyogrio.read_info(out / "zones.geojson")
+    types = dict(zip(info["fields"], info["dtypes"], strict=True))
+    # the sample's zone has no vertical limits: the columns are left out rather than typed String by OGR
+    assert all(types.get(k, "float64") == "float64" for k in ("lower_m", "upper_m", "lower_amsl_m", "upper_amsl_m"))
+    assert all(t != "object" or k not in ("lower_m", "upper_m") for k, t in types.items())

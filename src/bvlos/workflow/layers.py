@@ -332,7 +332,7 @@ def build_towers(area: Area, inputs: Inputs) -> Towers:
     opts = area.towers
     cells, dropped = filter_tower_rows(inputs.tower_rows, opts.filter)
     if any(dropped.values()):
-        log.info("tower rows dropped by [towers]: %s", ", ".join(f"{n:,} by {k}" for k, n in dropped.items() if n))
+        log.debug("tower rows dropped by [towers]: %s", ", ".join(f"{n:,} by {k}" for k, n in dropped.items() if n))
     reach = area.tower_reach
     towers = towers_from_cells(cells, area.grid, reach=reach, cluster_radius_m=opts.cluster_radius_m)
     log.info("towers: %s source rows -> %s towers serving the box", f"{len(cells):,}", f"{len(towers):,}")

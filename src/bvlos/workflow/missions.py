@@ -298,7 +298,7 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     links = cube_links(
         layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles, terrain=terrain
     )
-    log.info(
+    log.debug(  # the counts are bvlos.model.strongest's INFO line; this one adds the threshold
         "physical link model: %s usable (cube, tower) pairs (received power ≥ %g dBm), %s link budgets evaluated",
         f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
     )  # fmt: skip
