@@ -20,9 +20,9 @@ import bvlos
 from bvlos.export.attribution import dem_credit, terrain_attribution
 from bvlos.export.maps import (
     GROUND_LABEL,
-    SURFACE_LABEL,
     NOBODY_NOTE,
     RISK_LABEL,
+    SURFACE_LABEL,
     X_LABEL,
     close,
     hillshade,

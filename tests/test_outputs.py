@@ -107,6 +107,8 @@ def test_segments_multiply_back_to_the_flown_dependability(small, helsinki):
 
 def positions(geometry: dict) -> list[list[float]]:
     coords = geometry["coordinates"]
+    if not coords:
+        return []  # an empty LineString (a vertical leg of segments.geojson)
     if not isinstance(coords[0], list):
         return [coords]  # a Point
     while isinstance(coords[0][0], list):

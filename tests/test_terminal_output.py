@@ -128,9 +128,13 @@ def test_compile_notice_is_one_line(monkeypatch, caplog):
         a._compile_notice(read_area(SAMPLE))
     notices = [r for r in caplog.records if r.levelno == NOTICE]
     assert len(notices) == 1
-    assert notices[0].getMessage().startswith(
-        "first run on this machine: compiling the numba kernels of bvlos.plan.search, bvlos.plan.bidirectional, "
-        "bvlos.model.link (tens of seconds"
+    assert (
+        notices[0]
+        .getMessage()
+        .startswith(
+            "first run on this machine: compiling the numba kernels of bvlos.plan.search, bvlos.plan.bidirectional, "
+            "bvlos.model.link (tens of seconds"
+        )
     )
 
 

@@ -294,7 +294,8 @@ def build_fence(
     warn = [lo for lo in left_out if lo.reason != BEYOND_MARGIN]
     log.info(
         "%sfence: %d polygons, %d vertices of %d; %d zone parts beyond %.0f m%s",
-        f"mission '{mission}': " if mission else "", len(polygons), fence.vertices, max_vertices, len(left_out) - len(warn), margin_m,
+        f"mission '{mission}': " if mission else "", len(polygons), fence.vertices, max_vertices,
+        len(left_out) - len(warn), margin_m,
         f"; {len(warn)} left out: " + "; ".join(map(str, warn)) if warn else "",
     )  # fmt: skip
     return fence

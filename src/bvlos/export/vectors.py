@@ -2,8 +2,9 @@
 
 - ``segments.geojson``: one LineString Z per leg of each flown line (legs are split where the serving
   tower changes, so each has one tower; a vertical leg is an empty LineString with its column in ``column_lon``,
-  ``column_lat``: a line on one spot is no valid geometry in plan view), with its three factors ([`bvlos.plan.legs`][bvlos.plan.legs]): the product
-  of ``p_gs · p_lr · p_hsr`` over a route's legs is its ``flown_dependability``;
+  ``column_lat``: a line on one spot is no valid geometry in plan view), with its three factors
+  ([`bvlos.plan.legs`][bvlos.plan.legs]): the product of ``p_gs · p_lr · p_hsr`` over a route's legs is its
+  ``flown_dependability``;
 - ``points.geojson``: each mission's start and goal (``kind``), and the handover points (where a leg
   with a new serving tower starts);
 - ``zones.geojson``: the no-fly zones as the no-fly layer used them: the blocking ones that reach the
@@ -128,7 +129,7 @@ def segment_features(legs: RouteLegs, grid: Grid, tower_ids: NDArray[np.int64]) 
         }
         if coords[i][:2] == coords[i + 1][:2]:  # vertical: no extent in plan view, where GIS validity is judged
             props["column_lon"], props["column_lat"] = coords[i][0], coords[i][1]
-            geometry = {"type": "LineString", "coordinates": []}
+            geometry: dict[str, Any] = {"type": "LineString", "coordinates": []}
         else:
             geometry = {"type": "LineString", "coordinates": [coords[i], coords[i + 1]]}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})

@@ -338,7 +338,7 @@ def uncompiled_kernels(modules: Sequence[str]) -> list[str]:
         if module is None:
             continue
         caches = [
-            v._cache for v in vars(module).values()
+            getattr(v, "_cache") for v in vars(module).values()  # noqa: B009 (numba's private attribute)
             if isinstance(v, CPUDispatcher) and v.__module__ == name and getattr(v, "_cache", None) is not None
         ]  # fmt: skip
         try:
