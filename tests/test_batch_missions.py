@@ -141,7 +141,7 @@ def test_route_reuses_the_stages_after_a_mission_change(
     tmp_path: Path, caplog: pytest.LogCaptureFixture, _own_stage_cache: Path
 ) -> None:
     area = write_small_area(tmp_path / "area", MISSIONS[:2])
-    assert main(["route", str(area), "--out", str(tmp_path / "first")]) == 0
+    assert main(["-v", "route", str(area), "--out", str(tmp_path / "first")]) == 0
     assert "reused nothing (all built)" in caplog.text
     assert (_own_stage_cache / "pairs").is_dir()  # the default cache: $BVLOS_STAGE_CACHE, this test's own
     s, g = cell_lonlat(12, 4), cell_lonlat(8, 6)
@@ -149,7 +149,7 @@ def test_route_reuses_the_stages_after_a_mission_change(
     text[-1] = f'\nname = "changed"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 20.0]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 30.0]\n'
     area.write_text("[[missions]]".join(text))
     caplog.clear()
-    assert main(["route", str(area), "--out", str(tmp_path / "second")]) == 0
+    assert main(["-v", "route", str(area), "--out", str(tmp_path / "second")]) == 0
     err = caplog.text
     assert f"stage cache {_own_stage_cache}: reused {', '.join(CACHED_STAGES)}" in err
     assert "cache: layers.base reused" in err and "cache: pairs reused" in err

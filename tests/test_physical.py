@@ -129,5 +129,5 @@ def test_fitted_environment_runs_end_to_end(tmp_path, caplog):
     extra = '[link]\nmodel = "physical"\ns_curve = "fit"\nitu_buildings = "fit"\nline_of_sight = "al_hourani"\n'
     area = write_small_area(tmp_path, [OK_MISSION], extra=extra)
     with caplog.at_level("INFO", logger="bvlos"):
-        assert main(["route", str(area), "--out", str(tmp_path / "out")]) == 0
+        assert main(["-v", "route", str(area), "--out", str(tmp_path / "out")]) == 0  # the stages' lines: -v
     assert "building statistics" in caplog.text

@@ -412,7 +412,7 @@ def batch(
                  outcome.seconds, tasks)  # fmt: skip
 
     def task_progress(description: str, done: int, submitted: int) -> None:
-        log.info("Dask task %d/%d done: %s", done, submitted, description)
+        log.log(NOTICE, "Dask task %d/%d done: %s", done, submitted, description)  # a batch's progress, by default
 
     result = plan_batch(
         area_files, out, write=write_outputs, workers=workers, scheduler=scheduler,

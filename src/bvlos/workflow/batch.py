@@ -50,7 +50,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bvlos.errors import BvlosError, InputError
+from bvlos.errors import NOTICE, BvlosError, InputError
 from bvlos.io.area import read_area
 from bvlos.plan.results import MissionResult
 from bvlos.workflow.area_plan import (
@@ -486,7 +486,7 @@ def _on_dask(
                 f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); check the address"
             ) from None
         with client:
-            log.info("batch: Dask scheduler %s; %s", scheduler, _dashboard(client))
+            log.log(NOTICE, "batch: Dask scheduler %s; %s", scheduler, _dashboard(client))  # shown by default
             _run_dask(client, tasks, out_dir, cache, write, done, None, log_level, mission_tasks, on_task)
         return f"dask {scheduler}"
     import psutil  # a dependency of distributed
@@ -504,8 +504,8 @@ def _on_dask(
                      dashboard_address=":0") as cluster,
         Client(cluster) as client,
     ):  # fmt: skip
-        log.info(
-            "batch: local Dask cluster of %d workers, %.1f GiB each, areas placed within %.1f GiB; %s", n,
+        log.log(  # shown by default: the dashboard's link
+            NOTICE, "batch: local Dask cluster of %d workers, %.1f GiB each, areas placed within %.1f GiB; %s", n,
             per_worker / 2**30, budget / 2**30, _dashboard(client),
         )  # fmt: skip
         _run_dask(client, tasks, out_dir, cache, write, done, budget, log_level, mission_tasks, on_task)
