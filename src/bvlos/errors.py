@@ -101,3 +101,8 @@ class FenceWarning(DataWarning):
 class UncreditedSourceWarning(DataWarning):
     """A source of the area nothing credits (no known format or file, no ``[sources.attribution]`` line): the
     outputs name it by its file name instead ([`bvlos.export.attribution`][bvlos.export.attribution])."""
+
+
+#: Log level of the few lines a command shows by default that are not warnings (between INFO and WARNING): the
+#: one-time compilation notice, the "wrote" line. The CLI shows WARNING and NOTICE by default, INFO under ``-v``.
+NOTICE = 25
