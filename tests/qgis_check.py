@@ -425,6 +425,8 @@ def leg_colours(project: QgsProject, layer: QgsVectorLayer, path: Path, fails: l
     legs = []
     for feat in layer.getFeatures():
         geom = QgsGeometry(feat.geometry())
+        if geom.isEmpty():  # a vertical leg (take-off, landing): no line in plan view
+            continue
         geom.transform(to_project)
         legs.append((feat.id(), feat["link_min"], geom))
     near = 8 * to_pixel.mapUnitsPerPixel()  # another leg within 8 px of the middle may be drawn over it

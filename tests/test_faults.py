@@ -20,10 +20,11 @@ from conftest import write_small_area
 OLD = [("old-a", (3, 3, 20.0), (13, 3, 20.0)), ("old-b", (13, 3, 20.0), (3, 3, 20.0))]
 NEW = [("new-only", (3, 3, 30.0), (13, 3, 30.0))]
 
-#: Every stage and swap point, each signal at least twice; all three signals where the swap is delicate.
-CASES = [("stage:read", "SIGINT"), ("stage:layers", "SIGKILL"), ("stage:pairs", "SIGTERM"), ("stage:search", "SIGKILL"),
-         ("stage:fly", "SIGINT")]  # fmt: skip
-CASES += [(p, s) for p in ("writing", "between_renames") for s in ("SIGINT", "SIGTERM", "SIGKILL")]
+#: A stage early and late, every swap point, each signal at least twice; all three signals between the two renames,
+#: where the swap is delicate (each case is a planning subprocess of about 12 s: the other stages and signals are the
+#: same code path, and tests/test_outdir.py drives every swap point with every signal in a small driver).
+CASES = [("stage:read", "SIGINT"), ("stage:pairs", "SIGTERM"), ("writing", "SIGKILL")]
+CASES += [("between_renames", s) for s in ("SIGINT", "SIGTERM", "SIGKILL")]
 CASES += [("before_swap", "SIGKILL"), ("after_swap", "SIGTERM")]
 
 

@@ -190,7 +190,7 @@ def fixed_area() -> Area:
 KEYS_BEFORE_TERRAIN = {  # as of issue 20 (its [flight], [drone] and obstacle settings rebuild every stage once)
     "read.sources": "d29c8f3141e5b37fa504c91017166e95770d09d14d4e3acc50f69e1da4dbfe2f",
     "read.zones": "abe741d57b6a48a553a2cebb621cde2ae9ce9d3d1aceb18f5ecac6b8ec4f88bd",
-    "layers.base": "bc6987d2e0cb82ba57cfe70744ca77e5e66ffe51a257dc86b9f544efd4a6370e",
+    "layers.base": "1b63daa665ac252a2273e07d30b7daeffa4f918e1c3b68f9900c72da76f84f61",  # issue 22: without flight.end
     "towers": "bf9873b33912d92354de6f8c33b8fdfa4922192c27b167269c860ce04ab7f570",
     "pairs": "7f91f3c40420736df845c3e4085999a42c35733695547faf6cf89196ff2334e2",
 }

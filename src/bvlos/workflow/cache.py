@@ -156,7 +156,7 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
-        "flight.tola_rules",
+        "flight.tola_rules", "flight.end",
     ),
     "towers": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",
