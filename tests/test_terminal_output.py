@@ -103,17 +103,15 @@ def test_source_paths_are_normalised(tmp_path):
 
 
 def test_first_compilation_is_detected_from_numba_s_cache(tmp_path):
-    """With an empty numba cache (a fresh machine) every kernel module of the search and link models is listed;
+    """With an empty numba cache (a fresh machine) the search kernels and the area's link model's are missing;
     the notice's test is the cache index numba itself reads."""
     code = (
-        "import bvlos.workflow.area_plan as a; "
-        "print(a.uncompiled_kernels([*a.SEARCH_KERNELS, 'bvlos.model.link', 'bvlos.model.strongest']))"
+        "from bvlos.io.area import read_area; from bvlos.workflow.estimate import kernel_cache; "
+        f"print(kernel_cache(read_area({str(SAMPLE)!r})).missing)"
     )
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     fresh = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
-    assert fresh.stdout.strip() == (
-        "['bvlos.plan.search', 'bvlos.plan.bidirectional', 'bvlos.model.link', 'bvlos.model.strongest']"
-    )
+    assert fresh.stdout.strip() == "('search', 'paper')"
 
 
 def test_compile_notice_is_one_line(monkeypatch, caplog):
@@ -123,7 +121,7 @@ def test_compile_notice_is_one_line(monkeypatch, caplog):
     from bvlos.errors import NOTICE
     from bvlos.io.area import read_area
 
-    monkeypatch.setattr(a, "uncompiled_kernels", lambda modules: list(modules))
+    monkeypatch.setattr("bvlos.workflow.estimate._cached", lambda module, name: False)
     with caplog.at_level(logging.INFO, logger="bvlos"):
         a._compile_notice(read_area(SAMPLE))
     notices = [r for r in caplog.records if r.levelno == NOTICE]
@@ -131,10 +129,7 @@ def test_compile_notice_is_one_line(monkeypatch, caplog):
     assert (
         notices[0]
         .getMessage()
-        .startswith(
-            "first run on this machine: compiling the numba kernels of bvlos.plan.search, bvlos.plan.bidirectional, "
-            "bvlos.model.link (tens of seconds"
-        )
+        .startswith("first run on this machine: compiling the numba kernels of search, paper (about 27 s, once")
     )
 
 

@@ -19,7 +19,6 @@ calls into progress bars on a terminal.
 from __future__ import annotations
 
 import logging
-import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -41,7 +40,7 @@ from bvlos.limits import read_memory_limit
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.search import ImplicitGraph
 from bvlos.workflow.cache import StageCache
-from bvlos.workflow.estimate import check_memory, estimate_memory
+from bvlos.workflow.estimate import check_memory, estimate_memory, kernel_cache
 from bvlos.workflow.flight import fly_missions
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.missions import (
@@ -316,50 +315,17 @@ def build_area_layers(
 
 
 #: The modules of the kernels every plan calls (the search), and those of each link model (the pairs stage).
-SEARCH_KERNELS = ("bvlos.plan.search", "bvlos.plan.bidirectional")
-LINK_KERNELS = {"paper": ("bvlos.model.link",), "physical": ("bvlos.model.strongest",)}
-
-
-def uncompiled_kernels(modules: Sequence[str]) -> list[str]:
-    """Those of ``modules`` (loaded bvlos modules) whose numba kernels numba's cache holds no compiled code for.
-
-    A kernel with ``cache=True`` is compiled on its first call from Python and kept in numba's cache (an index file
-    beside its module, or under ``$NUMBA_CACHE_DIR``); on a fresh machine, or after the module's source changed, no
-    kernel of the module has a valid index (a kernel only called by other kernels never has one: a module counts as
-    compiled when any of its kernels is). Reading the indexes costs milliseconds; numba's layout unknown: ``[]``.
-    """
-    if "numba" not in sys.modules:
-        return []
-    from numba.core.registry import CPUDispatcher
-
-    found = []
-    for name in modules:
-        module = sys.modules.get(name)
-        if module is None:
-            continue
-        caches = [
-            getattr(v, "_cache") for v in vars(module).values()  # noqa: B009 (numba's private attribute)
-            if isinstance(v, CPUDispatcher) and v.__module__ == name and getattr(v, "_cache", None) is not None
-        ]  # fmt: skip
-        try:
-            compiled = any(c._cache_file._load_index() for c in caches)  # {} when absent or stale
-        except Exception:  # numba's private layout changed: say nothing rather than something wrong
-            return []
-        if caches and not compiled:
-            found.append(name)
-    return found
-
-
 def _compile_notice(area: Area) -> None:
-    """The one-line notice that this run compiles numba kernels (once per machine): most of a first run's time."""
-    missing = uncompiled_kernels([*SEARCH_KERNELS, *LINK_KERNELS.get(area.link.model, ())])
-    if missing:
+    """The one-line notice that this run compiles numba kernels (once per machine): most of a first run's time
+    ([`kernel_cache`][bvlos.workflow.estimate.kernel_cache], what ``bvlos info`` reports too)."""
+    kernels = kernel_cache(area)
+    if kernels.missing:
         log.log(
             NOTICE,
-            "first run on this machine: compiling the numba kernels of %s (tens of seconds, once; numba caches them "
+            "first run on this machine: compiling the numba kernels of %s (about %.0f s, once; numba caches them "
             "for the next runs)",
-            ", ".join(missing),
-        )
+            ", ".join(kernels.missing), kernels.seconds,
+        )  # fmt: skip
 
 
 def plan_area(

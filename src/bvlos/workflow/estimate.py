@@ -257,7 +257,7 @@ def memory_estimate(area: Area) -> int:
 KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
     "search": (23.0, (
         ("bvlos.plan.search", "_column_tables"), ("bvlos.plan.bidirectional", "bidirectional_implicit"),
-        ("bvlos.plan.search", "_trace"), ("bvlos.plan.search", "_trace_to_set"), ("bvlos.plan.heap", "push"),
+        ("bvlos.plan.search", "_trace"), ("bvlos.plan.heap", "push"),
         ("bvlos.plan.cubetowers", "_best_links"),
     )),
     "paper": (4.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
