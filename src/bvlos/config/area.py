@@ -141,9 +141,10 @@ class LinkSettings:
     Attributes
     ----------
     model
-        ``"paper"`` (the default, exact) or ``"physical"``.
+        ``"paper"`` (the default, exact) or ``"physical"`` (also for ``[link] model = "3gpp"``, whose
+        parameters name a ``scenario``: see `name`).
     physical
-        the physical model's parameters (``model = "physical"`` only).
+        the physical model's parameters (``model = "physical"`` or ``"3gpp"``).
     fit_s_curve, fit_itu
         fit the Al-Hourani S-curve / the ITU-R P.1410 building parameters from the area's buildings.
     rooftop_mast_m
@@ -161,6 +162,11 @@ class LinkSettings:
     profiles: Mapping[str, RadioProfile] = field(default_factory=lambda: dict(RADIO_PROFILES))
     preference: tuple[str, ...] = RADIO_PREFERENCE
     default_radio: str = "LTE"
+
+    @property
+    def name(self) -> str:
+        """The model as the area file names it: ``"paper"``, ``"physical"`` or ``"3gpp"``."""
+        return "3gpp" if self.physical is not None and self.physical.scenario is not None else self.model
 
 
 #: Physical-model k strongest towers per cube when the area file does not say (graph size ∝ k).

@@ -45,10 +45,36 @@ EXCESS_LOSS: dict[str, tuple[float, float]] = {
     "highrise_urban": (2.3, 34.0),
 }
 
+#: The 3GPP TR 36.777 aerial scenarios of ``[link] model = "3gpp"``.
+SCENARIOS: tuple[str, ...] = ("UMa-AV", "UMi-AV", "RMa-AV")
+
+#: The scenario of ``model = "3gpp"`` when the area file names none, by environment.
+SCENARIO_OF_ENVIRONMENT: dict[str, str] = {
+    "suburban": "RMa-AV",
+    "urban": "UMa-AV",
+    "dense_urban": "UMa-AV",
+    "highrise_urban": "UMa-AV",
+}
+
+#: Largest ground distance of each scenario's path-loss formulas (TR 36.777 Table B-2), metres.
+SCENARIO_RANGE_M: dict[str, float] = {"UMa-AV": 4000.0, "UMi-AV": 4000.0, "RMa-AV": 10000.0}
+
+#: Electrical downtilt of the sector arrays of each scenario when the towers give none, degrees (TR 36.777
+#: calibration: 12° at 500 m (UMa) and 200 m (UMi) inter-site distance; 6° for the 1732 m of RMa).
+SCENARIO_DOWNTILT_DEG: dict[str, float] = {"UMa-AV": 12.0, "UMi-AV": 12.0, "RMa-AV": 6.0}
+
+#: Keys of the physical model that ``model = "3gpp"`` does not use (its channel, antennas and reliability are the
+#: 3GPP ones).
+NOT_3GPP_KEYS: tuple[str, ...] = (
+    "itu_buildings", "s_curve", "excess_loss", "excess_loss_db", "elevation_reference", "path_loss_exponent",
+    "antenna_pattern", "vertical_beamwidth_deg", "side_lobe_db", "visibility", "reliability", "scale_db",
+    "shadowing_los_db", "shadowing_nlos_db",
+)  # fmt: skip
+
 _CHOICES: dict[str, tuple[str, ...]] = {
     "visibility": ("sensitivity", "square"),
-    "reliability": ("shadowing", "sinr", "logistic", "normalised"),
-    "line_of_sight": ("itu_p1410", "al_hourani", "obstacles"),
+    "reliability": ("shadowing", "logistic", "normalised"),
+    "line_of_sight": ("itu_p1410", "al_hourani", "obstacles", "3gpp"),
     "elevation_reference": ("antenna", "ground"),
     "antenna_pattern": ("3gpp", "none"),
     "excess_loss": ("al_hourani", "none"),
@@ -122,18 +148,22 @@ class PhysicalLink:
         - ``"shadowing"``: ``p = Φ((P_r - sensitivity - margin_db)/σ)``, the probability that log-normal
           shadowing of σ dB (``shadowing_los_db``, ``shadowing_nlos_db``; 3GPP TR 38.901 UMa: 4 and 6 dB)
           leaves the power above the sensitivity plus margin;
-        - ``"sinr"``: ``p = Φ((min(P_r - sensitivity, SINR - threshold) - margin_db)/σ)`` with
-          ``SINR = P_r - 10·log10(load·I + N)``: I the expected power received from every other tower on
-          the same carrier within range (linear sum, from
-          [`bvlos.model.pairs.candidate_pairs`][bvlos.model.pairs.candidate_pairs]), ``load`` = ``interference_load``, N
-          and the threshold from the tower's [`RadioProfile`][bvlos.config.parameters.RadioProfile]. A drone in the air
-          sees many cells in line of sight, so it is interference-limited (3GPP TR 36.777);
         - ``"logistic"``: ``p = 1/(1 + exp(-(P_r - sensitivity - margin_db)/scale_db))``;
         - ``"normalised"``: the paper's ``L = P_LoS·(ℓ/max(d_S, ℓ))²`` (no dBm at all).
     margin_db, scale_db, shadowing_los_db, shadowing_nlos_db
         parameters of the maps above, dB.
     interference_load
         fraction of the time-frequency resources of the interfering cells that are busy, in [0, 1].
+    scenario
+        None: the model above. ``"UMa-AV"``, ``"UMi-AV"`` or ``"RMa-AV"``: the 3GPP aerial channel of
+        [`bvlos.model.aerial`][bvlos.model.aerial] (``[link] model = "3gpp"``): TR 36.777 Annex B over TR 38.901,
+        3GPP sector arrays, co-channel interference and ``L = P(SINR ≥ threshold + margin_db)``; it needs
+        ``line_of_sight = "3gpp"`` and ignores the keys of `NOT_3GPP_KEYS`.
+    array_elements
+        elements of the vertical sector array under a scenario (0.5 λ apart; 10: 18 dBi at boresight).
+    interference_range_m
+        towers farther than this ground distance from a cube add no interference under a scenario (the omitted
+        power is bounded and logged by [`bvlos.model.aerial.aerial_links`][bvlos.model.aerial.aerial_links]).
     """
 
     environment: str = "urban"
@@ -161,6 +191,9 @@ class PhysicalLink:
     shadowing_los_db: float = 4.0
     shadowing_nlos_db: float = 6.0
     interference_load: float = 0.5
+    scenario: str | None = None
+    array_elements: int = 10
+    interference_range_m: float = 5000.0
 
     def __post_init__(self) -> None:
         raise_problems("link model: ", [*_choice_problems(self), *_override_problems(self), *_number_problems(self)])
@@ -179,6 +212,18 @@ class PhysicalLink:
             visibility="square",
             reliability="normalised",
         )
+
+    @classmethod
+    def threegpp(cls, scenario: str = "UMa-AV", environment: str = "urban", **changes: object) -> PhysicalLink:
+        """The parameters of ``[link] model = "3gpp"``: the scenario's tilt and range, no margin, k = 8."""
+        tilt = SCENARIO_DOWNTILT_DEG.get(scenario, 12.0)
+        reach = SCENARIO_RANGE_M.get(scenario, 4000.0)
+        values: dict[str, object] = {
+            "environment": environment, "scenario": scenario, "line_of_sight": "3gpp", "downtilt_deg": tilt,
+            "max_range_m": reach, "interference_range_m": max(reach, 5000.0), "margin_db": 0.0,
+        }  # fmt: skip
+        values.update(changes)
+        return cls(**values)  # type: ignore[arg-type]
 
     @property
     def s_curve_ab(self) -> tuple[float, float]:
@@ -213,6 +258,18 @@ def _choice_problems(link: PhysicalLink) -> list[Problem]:
         value = getattr(link, name)
         if value not in choices:
             problems.append(Problem(name, f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}"))
+    if link.scenario is not None and link.scenario not in SCENARIOS:
+        problems.append(Problem("scenario", f"scenario = {link.scenario!r} is not one of {', '.join(SCENARIOS)}"))
+    if (link.scenario is None) != (link.line_of_sight != "3gpp"):
+        problems.append(
+            Problem(
+                "line_of_sight",
+                'line_of_sight = "3gpp" (TR 36.777 Table B-1) goes with model = "3gpp" and only with it'
+                if link.scenario is None
+                else f'model = "3gpp" takes its line of sight from TR 36.777 (line_of_sight = "3gpp"), not '
+                f"{link.line_of_sight!r}",
+            )
+        )
     if link.environment not in ENVIRONMENTS:
         problems.append(
             Problem("environment", f"environment = {link.environment!r} is not one of {', '.join(ENVIRONMENTS)}")
@@ -258,6 +315,15 @@ def _number_problems(link: PhysicalLink) -> list[Problem]:
         problems.append(
             Problem("max_range_m", f"max_range_m = {link.max_range_m} must be a positive number of metres or None")
         )
+    if not (link.interference_range_m > 0 and math.isfinite(link.interference_range_m)):
+        problems.append(
+            Problem("interference_range_m", f"interference_range_m = {link.interference_range_m} must be a positive "
+                    "number of metres")
+        )  # fmt: skip
+    if int(link.array_elements) != link.array_elements or not 1 <= link.array_elements <= 64:
+        problems.append(
+            Problem("array_elements", f"array_elements = {link.array_elements} must be a whole number in 1..64")
+        )
     if link.max_towers is not None and (int(link.max_towers) != link.max_towers or link.max_towers < 1):
         problems.append(
             Problem("max_towers", f"max_towers = {link.max_towers} must be a whole number ≥ 1 or None (every tower)")
@@ -294,10 +360,11 @@ class RadioProfile:
         receiver noise in the bandwidth of that reference signal, dBm
         ([`thermal_noise_dbm`][bvlos.config.parameters.thermal_noise_dbm] with a 9 dB noise figure: 15 kHz -123.2, 30
         kHz -120.2, 200 kHz -112.0, 1.2288 MHz -104.1, 3.84 MHz
-        -99.2); used by ``reliability = "sinr"``.
+        -99.2); used by ``model = "3gpp"`` (SINR).
     sinr_threshold_db
         SINR of that reference signal below which the control link fails, dB: LTE/NR -6 (the Q_in
-        threshold of radio-link monitoring), UMTS CPICH Ec/Io -15, CDMA pilot Ec/Io -15, GSM C/I 9.
+        threshold of radio-link monitoring), UMTS CPICH Ec/Io -15, CDMA pilot Ec/Io -15, GSM C/I 9; the threshold of
+        ``model = "3gpp"``.
     """
 
     tx_power_dbm: float

@@ -36,9 +36,12 @@ from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
 from bvlos.config.parameters import (
     ENVIRONMENTS,
+    NOT_3GPP_KEYS,
     RADIO_PREFERENCE,
     RADIO_PROFILES,
     ROOFTOP_MAST_M,
+    SCENARIO_OF_ENVIRONMENT,
+    SCENARIOS,
     DroneProfile,
     Handover,
     Objective,
@@ -375,10 +378,23 @@ def _link_model_problems(p: _Problems, exc: ProblemsError) -> None:
         p.add(f"link.{problem.key}" if problem.key in _LINK_FIELD_TYPES else "link", problem.text)
 
 
+def _threegpp_defaults(p: _Problems, t: dict[str, Any], environment: str) -> dict[str, Any]:
+    """The [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] keywords of ``model = "3gpp"`` before the area
+    file's own keys: the scenario (by default the environment's) and its defaults; keys that do not apply refused."""
+    scenario = t.get("scenario", SCENARIO_OF_ENVIRONMENT.get(environment, "UMa-AV"))
+    if scenario not in SCENARIOS:
+        p.add("link.scenario", f"{scenario!r} is not one of {', '.join(SCENARIOS)}")
+        scenario = "UMa-AV"
+    for key in sorted(set(t) & set(NOT_3GPP_KEYS)):
+        p.add(f"link.{key}", f'{key} does not apply to model = "3gpp" (its channel and antennas are 3GPP\'s): remove it')
+    defaults = PhysicalLink.threegpp(scenario, environment)
+    return {f.name: getattr(defaults, f.name) for f in fields(PhysicalLink)}
+
+
 def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment: str) -> LinkSettings:
     model = t.get("model", "paper")
-    if model not in ("paper", "physical"):
-        p.add("link.model", f"{model!r} must be 'paper' or 'physical'")
+    if model not in ("paper", "physical", "3gpp"):
+        p.add("link.model", f"{model!r} must be 'paper', 'physical' or '3gpp'")
         return LinkSettings()
     physical_keys = sorted(set(t) - {"model", "environment"})
     if model == "paper":
@@ -386,7 +402,17 @@ def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment:
             keys = ", ".join([f"link.{k}" for k in physical_keys] + ["[radio]"] * bool(radio_t))
             p.add("link.model", f'{keys} apply to the physical model only: set model = "physical" or remove them')
         return LinkSettings()
+    if t.get("reliability") == "sinr":
+        p.add(
+            "link.reliability",
+            'reliability = "sinr" was replaced by model = "3gpp" (the TR 36.777 aerial channel with the '
+            'interference of every co-channel tower): set model = "3gpp" and remove reliability',
+        )
+        return LinkSettings()
     kwargs: dict[str, Any] = {"environment": environment, "max_towers": DEFAULT_MAX_TOWERS}
+    if model == "3gpp":
+        kwargs = {**_threegpp_defaults(p, t, environment), "max_towers": DEFAULT_MAX_TOWERS}
+        physical_keys = [k for k in physical_keys if k != "scenario" and k not in NOT_3GPP_KEYS]
     fit_s = t.get("s_curve") == "fit"
     fit_itu = t.get("itu_buildings") == "fit"
     for key in physical_keys:

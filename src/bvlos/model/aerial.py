@@ -1,0 +1,622 @@
+"""The cellular link as an aerial modem sees it: the 3GPP aerial channel with interference (``[link] model = "3gpp"``).
+
+For a drone in cube ``c`` (ground distance ``d_2D``, slant distance ``d_3D``, height ``h_UT = z·ℓ`` above its
+ground) and a site ``t`` (antenna ``h_BS`` above its ground, carrier frequency ``f_c``), with the formulas of
+[`bvlos.model.threegpp`][bvlos.model.threegpp] for the area's scenario (TR 36.777 Annex B over TR 38.901):
+
+- **line of sight** with probability ``P_LoS(d_2D, h_UT)`` (Table B-1), independently per site;
+- **received power** of the site's best sector in each state, a normal variable in dBm::
+
+      S_LoS|NLoS = P_t - O_ref + G(φ, θ) + G_r - L_sys - PL_LoS|NLoS(d_3D),   σ = σ_SF,LoS|NLoS(h_UT)
+
+  with ``G`` the 3GPP sector gain (element pattern in a vertical array of ``array_elements`` with electrical
+  downtilt) of the sector that sees the cube best (``φ`` off its azimuth, ``θ`` the zenith angle from the
+  antenna); a site without azimuths is taken to turn its best sector to the drone (``φ = 0``);
+- **interference**: every other site of the same carrier within ``interference_range_m``, all its sectors, at
+  full power times ``interference_load``; its power ``I_k`` is the mixture of the two states (log-normal
+  shadowing, independent per site). The sum ``N + load·Σ I_k`` is replaced by the log-normal of the same mean
+  and variance (Fenton-Wilkinson), ``N`` the thermal noise of the reference signal's bandwidth;
+- **the serving site's other sectors** share its shadowing and line of sight, so they add a fixed fraction
+  ``r = Σ_{s ≠ best} g_s / g_best`` of the signal: ``S / (N + load·(r·S + I)) ≥ γ`` exactly when
+  ``S / (N + load·I) ≥ γ / (1 - γ·load·r)`` (never when ``γ·load·r ≥ 1``);
+- **link reliability** ``L = P_LoS·Φ((μ_LoS - μ_I - γ'_dB)/√(σ_LoS² + σ_I²)) + (1 - P_LoS)·Φ(...NLoS)``,
+  the probability that the SINR stays at or above ``γ = sinr_threshold_db + margin_db``; the pair's median SINR
+  solves the same mixture for ``L = ½``. Cubes stay independent along a route, as under every model: an
+  approximation, since shadowing is correlated over tens of metres.
+
+A site serves a cube only within ``min(max_range_m, validity)`` (TR 36.777: 4 km UMa/UMi-AV, 10 km RMa-AV)
+and when the expected power ``P̄ = P_LoS·S_LoS + (1 - P_LoS)·S_NLoS`` reaches ``sensitivity_dbm``; the
+``max_towers`` of largest ``P̄`` are kept (ties: the lower tower index). Beyond the validity distance a site
+still interferes, on the same formulas extrapolated, up to ``interference_range_m``.
+
+Algorithm
+---------
+The ground is cut into tiles of 8 × 8 cells, in parallel. For a tile, sites within 750 m of its rectangle
+are evaluated exactly for every cube; sites farther away (up to ``interference_range_m`` from the tile's
+centre) once per level at the tile's centre, and their interference shared by the tile's cubes (at 750 m and
+more from a cube, 57 m of offset changes a site's path loss by at most 0.7 dB), except the ``max_towers`` of
+them strongest at the centre, which are evaluated exactly as candidate servers. Per ground cell the horizontal
+geometry of a site (distance, bearing, the sectors' azimuth offsets) is computed once for all levels.
+
+What is cut off
+---------------
+For every tile the power the sites beyond ``interference_range_m`` could add is bounded from above (every
+one in line of sight in free space at its nearest distance to the tile, at the array's boresight gain, with
+the mean of the largest shadowing); [`aerial_links`][bvlos.model.aerial.aerial_links] returns the largest
+bound over the tiles relative to the noise and logs it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bvlos.config.parameters import SCENARIO_RANGE_M, PhysicalLink
+from bvlos.model.radio import check_towers
+from bvlos.model.strongest import CubeLinks
+from bvlos.model.terrain_link import LinkTerrain
+from bvlos.model.threegpp import (
+    SCENARIOS,
+    array_factor_db,
+    element_gain_dbi,
+    los_probability,
+    path_loss_los_db,
+    path_loss_nlos_db,
+    shadow_sigma_db,
+)
+from bvlos.model.transmitters import Transmitters
+
+log = logging.getLogger(__name__)
+
+#: Ground cells per side of a tile.
+TILE = 8
+#: Sites within this ground distance of a tile's rectangle are evaluated cube by cube, metres.
+NEAR_M = 200.0
+_A = math.log(10.0) / 10.0  # dB -> natural log units
+_ITERATIONS = 12
+#: Points of the log-spaced distance grid of the far-field tables.
+_GRID = 2048
+
+# indices of the scalars of the parameter vector
+_ELL, _CODE, _NEL, _SENS, _SERVE, _IRANGE, _LOAD, _RXG, _NEAR, _N_PRM = range(10)
+
+
+@dataclass(frozen=True)
+class AerialLinks:
+    """[`CubeLinks`][bvlos.model.strongest.CubeLinks] of the 3GPP model, with the per-pair median SINR.
+
+    Attributes
+    ----------
+    links
+        the pairs (tower, L = P(SINR ≥ threshold), expected RSRP ``P̄`` dBm), grouped by cube.
+    sinr_db
+        float32 (P,): median SINR of each pair, dB.
+    omitted_db
+        the largest bound, over the tiles, of the interference from sites beyond ``interference_range_m``,
+        in dB relative to the noise (-inf when none is omitted).
+    """
+
+    links: CubeLinks
+    sinr_db: NDArray[np.float32]
+    omitted_db: float
+
+
+@numba.njit(cache=True)
+def _phi(x):
+    """Standard normal CDF."""
+    return 0.5 * math.erfc(-x / math.sqrt(2.0))
+
+
+@numba.njit(cache=True)
+def _wrap(angle):
+    """Degrees into (-180, 180]."""
+    a = (angle + 180.0) - 360.0 * math.floor((angle + 180.0) / 360.0)
+    return a - 180.0
+
+
+@numba.njit(cache=True)
+def _gains(bearing, theta, az, n_az, tilt, n_el):
+    """(best sector gain dBi, r = other sectors' gain over the best's, linear) toward a cube."""
+    af = array_factor_db(theta, tilt, n_el)
+    if n_az == 0:
+        return element_gain_dbi(0.0, theta) + af, 0.0
+    best = -1e300
+    total = 0.0
+    for s in range(n_az):
+        g = element_gain_dbi(_wrap(bearing - az[s]), theta) + af
+        total += 10.0 ** (g / 10.0)
+        if g > best:
+            best = g
+    return best, max(total / 10.0 ** (best / 10.0) - 1.0, 0.0)
+
+
+@numba.njit(cache=True)
+def _site(code, d2d, dh, h_ut, h_bs, fc, base, bearing, az, n_az, tilt, n_el):
+    """One site toward one cube: (P_LoS, S_LoS, S_NLoS dBm, σ_LoS, σ_NLoS dB, r, E[I] mW, Var[I] mW²)."""
+    d3d = math.sqrt(d2d * d2d + dh * dh)
+    theta = math.degrees(math.atan2(d2d, dh))
+    g, r = _gains(bearing, theta, az, n_az, tilt, n_el)
+    p = los_probability(code, d2d, h_ut)
+    s_l = base + g - path_loss_los_db(code, d2d, d3d, h_bs, h_ut, fc)
+    s_n = base + g - path_loss_nlos_db(code, d2d, d3d, h_bs, h_ut, fc)
+    sig_l = shadow_sigma_db(code, True, d2d, d3d, h_bs, h_ut, fc)
+    sig_n = shadow_sigma_db(code, False, d2d, d3d, h_bs, h_ut, fc)
+    site = 10.0 * math.log10(1.0 + r)  # all the site's sectors over its best one
+    u_l, u_n = _A * (s_l + site), _A * (s_n + site)
+    v_l, v_n = (_A * sig_l) ** 2, (_A * sig_n) ** 2
+    mean = p * math.exp(u_l + v_l / 2.0) + (1.0 - p) * math.exp(u_n + v_n / 2.0)
+    second = p * math.exp(2.0 * u_l + 2.0 * v_l) + (1.0 - p) * math.exp(2.0 * u_n + 2.0 * v_n)
+    return p, s_l, s_n, sig_l, sig_n, r, mean, max(second - mean * mean, 0.0)
+
+
+@numba.njit(cache=True)
+def _mixture(p, m_l, sd_l, m_n, sd_n, x):
+    """P(SINR ≥ x) of the two-state mixture of normal SINRs (dB)."""
+    return p * _phi((m_l - x) / sd_l) + (1.0 - p) * _phi((m_n - x) / sd_n)
+
+
+@numba.njit(cache=True)
+def pair_link(p, s_l, s_n, sig_l, sig_n, r, i_mean, i_var, threshold_db, load):
+    """(L = P(SINR ≥ threshold), median SINR dB) of a serving pair against interference plus noise of mean
+    ``i_mean`` mW and variance ``i_var`` mW² (Fenton-Wilkinson); see the module docstring."""
+    s2 = math.log(1.0 + i_var / (i_mean * i_mean))
+    mu_i = (math.log(i_mean) - s2 / 2.0) / _A
+    sig_i2 = s2 / (_A * _A)
+    sd_l = math.sqrt(sig_l * sig_l + sig_i2)
+    sd_n = math.sqrt(sig_n * sig_n + sig_i2)
+    m_l, m_n = s_l - mu_i, s_n - mu_i  # medians of the SINR against the others and the noise, dB
+    gamma = 10.0 ** (threshold_db / 10.0)
+    den = 1.0 - gamma * load * r
+    link = 0.0
+    if den > 0.0:
+        link = _mixture(p, m_l, sd_l, m_n, sd_n, 10.0 * math.log10(gamma / den))
+    if p >= 1.0 - 1e-9:
+        x = m_l
+    elif p <= 1e-9:
+        x = m_n
+    else:  # the median lies between the two states' medians: regula falsi (Illinois) on that bracket
+        lo, hi = min(m_l, m_n), max(m_l, m_n)
+        f_lo = _mixture(p, m_l, sd_l, m_n, sd_n, lo) - 0.5
+        f_hi = _mixture(p, m_l, sd_l, m_n, sd_n, hi) - 0.5
+        x = 0.5 * (lo + hi)
+        side = 0
+        for _ in range(_ITERATIONS):
+            if f_lo == f_hi or hi - lo < 1e-6:
+                break
+            x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+            fx = _mixture(p, m_l, sd_l, m_n, sd_n, x) - 0.5
+            if abs(fx) < 1e-7:  # about 1e-5 dB
+                break
+            if fx * f_hi > 0.0:
+                hi, f_hi = x, fx
+                if side == -1:
+                    f_lo *= 0.5
+                side = -1
+            else:
+                lo, f_lo = x, fx
+                if side == 1:
+                    f_hi *= 0.5
+                side = 1
+    # the serving site's other sectors: 1/SINR = 1/SINR_others + load·r
+    return link, -10.0 * math.log10(10.0 ** (-x / 10.0) + load * r)
+
+
+@numba.njit(cache=True)
+def _offer(slot_t, slot_v, k, t, pbar, vals):
+    """Keep tower t in the k slots (largest P̄, ties the lower tower) of one cube; ``vals`` = its 8 site values."""
+    worst = -1
+    for j in range(k):
+        if slot_t[j] < 0:
+            worst = j
+            break
+        if worst < 0 or slot_v[j, 0] < slot_v[worst, 0] or (
+            slot_v[j, 0] == slot_v[worst, 0] and slot_t[j] > slot_t[worst]
+        ):
+            worst = j
+    w_t = slot_t[worst]
+    if w_t >= 0 and not (pbar > slot_v[worst, 0] or (pbar == slot_v[worst, 0] and t < w_t)):
+        return
+    slot_t[worst] = t
+    slot_v[worst, 0] = pbar
+    for q in range(8):
+        slot_v[worst, 1 + q] = vals[q]
+
+
+@numba.njit(cache=True)
+def _visit(t, z, d2d, bearing, dh, prm, tx, az, n_az, carrier, s1, s2, slot_t, slot_v, k, vals):
+    """Site t toward the cube of level z of one ground cell: its interference added, its offer as a server."""
+    ell = prm[_ELL]
+    p, s_l, s_n, sig_l, sig_n, r, mean, var = _site(
+        int(prm[_CODE]), d2d, dh, z * ell, tx[t, 2], tx[t, 1], tx[t, 0] + prm[_RXG], bearing, az[t], n_az[t],
+        tx[t, 3], int(prm[_NEL]),
+    )  # fmt: skip
+    inside = d2d <= prm[_IRANGE]
+    if inside:
+        s1[z - 1, carrier[t]] += mean
+        s2[z - 1, carrier[t]] += var
+    pbar = p * s_l + (1.0 - p) * s_n
+    if d2d <= prm[_SERVE] and pbar >= prm[_SENS]:
+        vals[0], vals[1], vals[2], vals[3], vals[4], vals[5] = p, s_l, s_n, sig_l, sig_n, r
+        vals[6] = mean if inside else 0.0
+        vals[7] = var if inside else 0.0
+        _offer(slot_t[z - 1], slot_v[z - 1], k, t, pbar, vals)
+
+
+@numba.njit(cache=True)
+def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, near, n_near,
+          promoted, sum1, sum2, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
+    """The k serving candidates of every free cube of one ground cell, with their L and median SINR; ``sum1``,
+    ``sum2`` (h, carriers) the far field's interference there (mean mW, variance mW²)."""
+    ell = prm[_ELL]
+    g = y * n + x
+    s1 = sum1.copy()
+    s2 = sum2.copy()
+    slot_t = np.full((h, k), -1, dtype=np.int64)
+    slot_v = np.zeros((h, k, 9))
+    vals = np.empty(8)
+    for q in range(n_near):  # the horizontal geometry once for every level
+        t = near[q]
+        ex, ny = ell * (x - tcol[t]), ell * (trow[t] - y)
+        d2d = math.hypot(ex, ny)
+        bearing = math.degrees(math.atan2(ex, ny))
+        for z in range(1, h + 1):
+            if free[z - 1, g]:
+                dh = ground[g] + z * ell - (tground[t] + tx[t, 2])
+                _visit(t, z, d2d, bearing, dh, prm, tx, az, n_az, carrier, s1, s2, slot_t, slot_v, k, vals)
+    for z in range(1, h + 1):  # far sites promoted as candidate servers at this level
+        if not free[z - 1, g]:
+            continue
+        for j in range(promoted.shape[1]):
+            t = promoted[z - 1, j]
+            if t >= 0:
+                ex, ny = ell * (x - tcol[t]), ell * (trow[t] - y)
+                dh = ground[g] + z * ell - (tground[t] + tx[t, 2])
+                d2d, bearing = math.hypot(ex, ny), math.degrees(math.atan2(ex, ny))
+                _visit(t, z, d2d, bearing, dh, prm, tx, az, n_az, carrier, s1, s2, slot_t, slot_v, k, vals)
+    for z in range(1, h + 1):
+        f = (z - 1) * m * n + g
+        if not free[z - 1, g]:
+            continue
+        order = np.argsort(slot_t[z - 1])
+        c = 0
+        for j in order:
+            t = slot_t[z - 1, j]
+            if t < 0:
+                continue
+            v = slot_v[z - 1, j]
+            i_mean = prm[_LOAD] * max(s1[z - 1, carrier[t]] - v[7], 0.0) + noise[t, 0]
+            i_var = prm[_LOAD] ** 2 * max(s2[z - 1, carrier[t]] - v[8], 0.0)
+            link, sinr = pair_link(v[1], v[2], v[3], v[4], v[5], v[6], i_mean, i_var, noise[t, 1], prm[_LOAD])
+            out_tower[f * k + c] = t
+            out_link[f * k + c] = link
+            out_power[f * k + c] = v[0]
+            out_sinr[f * k + c] = sinr
+            c += 1
+        out_count[f] = c
+
+
+@numba.njit(cache=True)
+def _table_index(d2d, grid0, grid_step, n_grid):
+    """(bin, weight) of a ground distance on the log-spaced distance grid of the tables."""
+    u = (math.log(max(d2d, 1.0)) - grid0) / grid_step
+    if u <= 0.0:
+        return 0, 0.0
+    i = int(u)
+    if i >= n_grid - 1:
+        return n_grid - 2, 1.0
+    return i, u - i
+
+
+@numba.njit(cache=True, parallel=True)
+def _tables(prm, classes, h, grid0, grid_step, n_grid):
+    """(class, level, distance) tables of a site without azimuths on flat ground: ln E[I], ln Var[I] and P̄."""
+    ell = prm[_ELL]
+    out = np.empty((classes.shape[0], h, n_grid, 3))
+    empty = np.zeros(1)
+    for i in numba.prange(classes.shape[0] * h):
+        c, z = i // h, i % h + 1
+        for j in range(n_grid):
+            d2d = math.exp(grid0 + j * grid_step)
+            p, s_l, s_n, _, _, _, mean, var = _site(
+                int(prm[_CODE]), d2d, z * ell - classes[c, 2], z * ell, classes[c, 2], classes[c, 1],
+                classes[c, 0] + prm[_RXG], 0.0, empty, 0, classes[c, 3], int(prm[_NEL]),
+            )  # fmt: skip
+            out[c, z - 1, j, 0] = math.log(max(mean, 1e-300))
+            out[c, z - 1, j, 1] = math.log(max(var, 1e-300))
+            out[c, z - 1, j, 2] = p * s_l + (1.0 - p) * s_n
+    return out
+
+
+@numba.njit(cache=True)
+def _far_value(t, z, px, py, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step):
+    """(E[I] mW, Var[I] mW², P̄ dBm, d_2D m) of site t at level z at the point (px, py) (cells) of the far field:
+    from the tables for a site without azimuths, else its exact link budget on flat ground."""
+    ell = prm[_ELL]
+    ex, ny = ell * (px - tcol[t]), ell * (trow[t] - py)
+    d2d = math.hypot(ex, ny)
+    if n_az[t] == 0:
+        i, w = _table_index(d2d, grid0, grid_step, tables.shape[2])
+        row = tables[tclass[t], z - 1]
+        mean = math.exp(row[i, 0] + w * (row[i + 1, 0] - row[i, 0]))
+        var = math.exp(row[i, 1] + w * (row[i + 1, 1] - row[i, 1]))
+        return mean, var, row[i, 2] + w * (row[i + 1, 2] - row[i, 2]), d2d
+    p, s_l, s_n, _, _, _, mean, var = _site(
+        int(prm[_CODE]), d2d, z * ell - tx[t, 2], z * ell, tx[t, 2], tx[t, 1], tx[t, 0] + prm[_RXG],
+        math.degrees(math.atan2(ex, ny)), az[t], n_az[t], tx[t, 3], int(prm[_NEL]),
+    )  # fmt: skip
+    return mean, var, p * s_l + (1.0 - p) * s_n, d2d
+
+
+@numba.njit(cache=True, parallel=True)
+def _lattice(lat_x, lat_y, h, n_carriers, prm, tcol, trow, tx, az, n_az, carrier, tclass, tables, grid0, grid_step):
+    """Interference of every site within ``interference_range_m`` at the lattice points (every ``TILE`` cells):
+    (level, carrier, point) mean and variance."""
+    n_pts = lat_x.size
+    mean = np.zeros((h, n_carriers, n_pts))
+    var = np.zeros((h, n_carriers, n_pts))
+    reach = prm[_IRANGE] / prm[_ELL]
+    for q in numba.prange(n_pts):
+        px, py = lat_x[q], lat_y[q]
+        for t in range(tcol.size):
+            if math.hypot(px - tcol[t], py - trow[t]) > reach:
+                continue
+            for z in range(1, h + 1):
+                e, v, _, _ = _far_value(t, z, px, py, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step)
+                mean[z - 1, carrier[t], q] += e
+                var[z - 1, carrier[t], q] += v
+    return mean, var
+
+
+@numba.njit(cache=True)
+def _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers):
+    """Bound on the power of the sites beyond ``interference_range_m`` of every corner of the tile, per carrier (mW):
+    each in line of sight in free space at its nearest distance to the tile, at boresight, with the mean of the
+    largest shadowing (8 dB)."""
+    ell = prm[_ELL]
+    omitted = np.zeros(n_carriers)
+    reach = prm[_IRANGE] / ell
+    gmax = 8.0 + 10.0 * math.log10(prm[_NEL])
+    for t in range(tcol.size):
+        far = True
+        for cx in (x0, x1 + 1):
+            for cy in (y0, y1 + 1):
+                if math.hypot(cx - tcol[t], cy - trow[t]) <= reach:
+                    far = False
+        if far:
+            ddx = max(x0 - tcol[t], 0, tcol[t] - x1)
+            ddy = max(y0 - trow[t], 0, trow[t] - y1)
+            d = max(ell * math.hypot(ddx, ddy), 1.0)
+            fspl = 20.0 * math.log10(4.0 * math.pi * d / 0.3) + 20.0 * math.log10(tx[t, 1])
+            omitted[carrier[t]] += math.exp(_A * (tx[t, 0] + prm[_RXG] + gmax - fspl) + (_A * 8.0) ** 2 / 2.0)
+    return omitted
+
+
+@numba.njit(cache=True)
+def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
+          tclass, tables, grid0, grid_step, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
+          out_sinr):  # fmt: skip
+    """One tile: its near sites (within ``NEAR_M`` of its rectangle), its promoted far sites (the k of largest P̄ at
+    its centre within serving range, per level), the far field at its corners without them, then its cells."""
+    x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
+    ell = prm[_ELL]
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    near = np.empty(tcol.size, dtype=np.int64)
+    n_near = 0
+    best_p = np.full((h, k), -np.inf)
+    promoted = np.full((h, k), -1, dtype=np.int64)
+    for t in range(tcol.size):
+        ddx = max(x0 - tcol[t], 0, tcol[t] - x1)
+        ddy = max(y0 - trow[t], 0, trow[t] - y1)
+        if ell * math.hypot(ddx, ddy) <= prm[_NEAR]:
+            near[n_near] = t
+            n_near += 1
+            continue
+        if ell * math.hypot(cx - tcol[t], cy - trow[t]) > prm[_SERVE] + 0.75 * TILE * ell:
+            continue
+        for z in range(1, h + 1):  # candidate servers: the k of largest P̄ at the centre
+            _, _, pbar, _ = _far_value(t, z, cx, cy, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step)
+            j = np.argmin(best_p[z - 1])
+            if pbar > best_p[z - 1, j]:
+                best_p[z - 1, j] = pbar
+                promoted[z - 1, j] = t
+    # the far field at the 4 corners: the lattice less the near and promoted sites, as the lattice counted them
+    i0, j0 = x0 // TILE, y0 // TILE
+    corners = np.empty(4, dtype=np.int64)
+    corners[0], corners[1] = j0 * lat_n + i0, j0 * lat_n + i0 + 1
+    corners[2], corners[3] = (j0 + 1) * lat_n + i0, (j0 + 1) * lat_n + i0 + 1
+    fm = np.empty((h, n_carriers, 4))
+    fv = np.empty((h, n_carriers, 4))
+    reach = prm[_IRANGE] / ell
+    for c in range(4):
+        px, py = (i0 + c % 2) * TILE, (j0 + c // 2) * TILE
+        fm[:, :, c] = lat_mean[:, :, corners[c]]
+        fv[:, :, c] = lat_var[:, :, corners[c]]
+        for z in range(1, h + 1):
+            for q in range(n_near + k):
+                t = near[q] if q < n_near else promoted[z - 1, q - n_near]
+                if t < 0 or math.hypot(px - tcol[t], py - trow[t]) > reach:
+                    continue
+                e, v, _, _ = _far_value(t, z, px, py, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step)
+                fm[z - 1, carrier[t], c] -= e
+                fv[z - 1, carrier[t], c] -= v
+    s1 = np.empty((h, n_carriers))
+    s2 = np.empty((h, n_carriers))
+    for y in range(y0, y1 + 1):
+        for x in range(x0, x1 + 1):
+            wx, wy = (x - i0 * TILE) / TILE, (y - j0 * TILE) / TILE
+            w = ((1 - wx) * (1 - wy), wx * (1 - wy), (1 - wx) * wy, wx * wy)
+            for z in range(h):
+                for c in range(n_carriers):
+                    s1[z, c] = max(w[0] * fm[z, c, 0] + w[1] * fm[z, c, 1] + w[2] * fm[z, c, 2] + w[3] * fm[z, c, 3], 0.0)
+                    s2[z, c] = max(w[0] * fv[z, c, 0] + w[1] * fv[z, c, 1] + w[2] * fv[z, c, 2] + w[3] * fv[z, c, 3], 0.0)
+            _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, near,
+                  n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power, out_sinr)  # fmt: skip
+
+
+@numba.njit(cache=True, parallel=True)
+def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
+         tclass, tables, grid0, grid_step, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
+         out_sinr):  # fmt: skip
+    """Every tile in parallel; returns the largest omitted-interference bound over the tiles, mW per mW of noise."""
+    tiles_x = -(-n // TILE)
+    n_tiles = tiles_x * (-(-m // TILE))
+    worst = np.zeros(n_tiles)
+    noise_min = noise[:, 0].min()
+    for i in numba.prange(n_tiles):
+        x0, y0 = (i % tiles_x) * TILE, (i // tiles_x) * TILE
+        x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
+        worst[i] = _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers).max() / noise_min
+        _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
+              tclass, tables, grid0, grid_step, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
+              out_sinr)  # fmt: skip
+    return worst.max()
+
+
+@numba.njit(cache=True)
+def _compact(out_count, k, tower, link, power, sinr):
+    """Move the filled slots of the (cube, k) tables to their fronts, in cube order; returns indptr."""
+    indptr = np.zeros(out_count.size + 1, dtype=np.int64)
+    w = 0
+    for f in range(out_count.size):
+        for r in range(out_count[f]):
+            tower[w] = tower[f * k + r]
+            link[w] = link[f * k + r]
+            power[w] = power[f * k + r]
+            sinr[w] = sinr[f * k + r]
+            w += 1
+        indptr[f + 1] = w
+    return indptr
+
+
+def _sectors(transmitters: Transmitters) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """(T, S) azimuths packed to the left and the count per site (0: no azimuth, the best sector)."""
+    az = getattr(transmitters, "azimuth_deg", None)
+    t = len(transmitters)
+    if az is None:
+        return np.zeros((t, 1)), np.zeros(t, dtype=np.int64)
+    az = np.asarray(az, dtype=float).reshape(t, -1)
+    ok = np.isfinite(az)
+    count = ok.sum(axis=1).astype(np.int64)
+    packed = np.zeros((t, max(int(count.max(initial=0)), 1)))
+    for i in np.flatnonzero(count):
+        packed[i, : count[i]] = az[i][ok[i]]
+    return packed, count
+
+
+def aerial_links(
+    free: NDArray[np.bool_],
+    tower_col: ArrayLike,
+    tower_row: ArrayLike,
+    transmitters: Transmitters,
+    cell_size: float,
+    model: PhysicalLink,
+    *,
+    terrain: LinkTerrain | None = None,
+) -> AerialLinks:
+    """The ``model.max_towers`` serving candidates of every free cube under the 3GPP aerial model.
+
+    Parameters
+    ----------
+    free
+        bool (h, m, n): the free cubes.
+    tower_col, tower_row
+        int (T,): ground cells of the sites (may lie outside the box).
+    transmitters
+        the sites (T,): power, reference-signal offset, frequency, antenna height, noise and SINR threshold,
+        carrier, and the optional sector azimuths and downtilts.
+    cell_size
+        ℓ, metres.
+    model
+        the link parameters; ``model.scenario`` must be set.
+    terrain
+        ground under the cubes and the sites (heights in the geometry; the line of sight stays the
+        statistical one of Table B-1). None: flat ground.
+
+    Returns
+    -------
+    AerialLinks
+        the pairs grouped by cube (``link`` = P(SINR ≥ threshold), ``power_dbm`` = expected RSRP ``P̄``), the
+        median SINR per pair and the bound on what the interference range leaves out.
+    """
+    if model.scenario is None:
+        raise ValueError("aerial_links needs a model with a scenario (PhysicalLink.threegpp)")
+    free = np.asarray(free, dtype=bool)
+    h, m, n = free.shape
+    tc, tr = check_towers(tower_col, tower_row, transmitters)
+    k = int(model.max_towers or 8)
+    n_cubes = h * m * n
+    assert transmitters.carrier is not None
+    _, carrier = np.unique(transmitters.carrier, return_inverse=True)
+    carrier = carrier.reshape(-1).astype(np.int64)
+    n_carriers = int(carrier.max(initial=-1)) + 1
+    tilt = getattr(transmitters, "downtilt_deg", None)
+    tilt = np.full(tc.size, model.downtilt_deg) if tilt is None else np.asarray(tilt, dtype=float)
+    tilt = np.where(np.isfinite(tilt), tilt, model.downtilt_deg)
+    tx = np.ascontiguousarray(
+        np.column_stack(
+            [
+                transmitters.tx_power_dbm - transmitters.reference_offset_db,  # per reference-signal element
+                transmitters.frequency_mhz / 1000.0,
+                transmitters.antenna_height_m,
+                tilt,
+            ]
+        ).reshape(tc.size, 4)
+    )
+    gamma = transmitters.sinr_threshold_db + model.margin_db
+    noise = np.ascontiguousarray(np.column_stack([10.0 ** (transmitters.noise_dbm / 10.0), gamma]).reshape(-1, 2))
+    az, n_az = _sectors(transmitters)
+    if terrain is None:
+        ground, tground = np.zeros(m * n), np.zeros(tc.size)
+    else:
+        ground = np.ascontiguousarray(terrain.ground, dtype=float).reshape(-1)
+        tground = np.ascontiguousarray(terrain.tower_ground, dtype=float)
+    prm = np.zeros(_N_PRM)
+    prm[_ELL], prm[_CODE], prm[_NEL] = cell_size, SCENARIOS[model.scenario], model.array_elements
+    serve = SCENARIO_RANGE_M[model.scenario]
+    prm[_SENS], prm[_SERVE] = model.sensitivity_dbm, min(serve, model.max_range_m or serve)
+    prm[_IRANGE], prm[_LOAD] = model.interference_range_m, model.interference_load
+    prm[_RXG], prm[_NEAR] = model.rx_gain_dbi - model.losses_db, NEAR_M
+    out_count = np.zeros(n_cubes, dtype=np.int32)
+    out_tower = np.empty(n_cubes * k, dtype=np.int32)
+    out_link = np.empty(n_cubes * k, dtype=np.float32)
+    out_power = np.empty(n_cubes * k, dtype=np.float32)
+    out_sinr = np.empty(n_cubes * k, dtype=np.float32)
+    worst = 0.0
+    if tc.size and n_cubes:
+        classes, tclass = np.unique(tx, axis=0, return_inverse=True)
+        reach = model.interference_range_m + cell_size * math.hypot(m, n) + cell_size * np.abs(np.r_[tc, tr]).max()
+        grid0, n_grid = 0.0, _GRID
+        grid_step = math.log(reach) / (n_grid - 1)
+        tables = _tables(prm, np.ascontiguousarray(classes), h, grid0, grid_step, n_grid)
+        lat_n = -(-n // TILE) + 1
+        lat_y, lat_x = np.divmod(np.arange(lat_n * (-(-m // TILE) + 1)), lat_n)
+        lat_mean, lat_var = _lattice(
+            (lat_x * TILE).astype(float), (lat_y * TILE).astype(float), h, n_carriers, prm, tc, tr, tx, az, n_az,
+            carrier, tclass.reshape(-1).astype(np.int64), tables, grid0, grid_step,
+        )  # fmt: skip
+        worst = _run(
+            n, m, h, k, prm, np.ascontiguousarray(free.reshape(h, m * n)), tc, tr, tx, az, n_az, ground, tground,
+            carrier, noise, n_carriers, tclass.reshape(-1).astype(np.int64), tables, grid0, grid_step, lat_mean,
+            lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
+        )  # fmt: skip
+    indptr = _compact(out_count, k, out_tower, out_link, out_power, out_sinr)
+    n_pairs = int(indptr[-1])
+    for a in (out_tower, out_link, out_power, out_sinr):
+        a.resize(n_pairs, refcheck=False)
+    omitted_db = 10.0 * math.log10(worst) if worst > 0 else -math.inf
+    log.info(
+        "3gpp link (%s): %s (cube, tower) pairs over %s cubes from %s sites on %s carriers; interference beyond "
+        "%g m left out: at most %.1f dB relative to the noise in any cube",
+        model.scenario, f"{n_pairs:,}", f"{int(np.count_nonzero(out_count)):,}", f"{tc.size:,}", n_carriers,
+        model.interference_range_m, omitted_db,
+    )  # fmt: skip
+    links = CubeLinks(
+        shape3d=(h, m, n), indptr=indptr, tower=out_tower, link=out_link, power_dbm=out_power, clear=None,
+        evaluations=0,
+    )  # fmt: skip
+    return AerialLinks(links=links, sinr_db=out_sinr, omitted_db=omitted_db)
