@@ -150,8 +150,6 @@ def test_elevation_reference_of_the_s_curve(pattern: str) -> None:
 def test_obstacles_model_needs_clear_flags() -> None:
     with pytest.raises(ValueError, match=r'line_of_sight = "obstacles" needs clear='):
         _one_pair(PhysicalLink(line_of_sight="obstacles"), clear=None)
-    with pytest.raises(ValueError, match=r'reliability = "sinr" needs total_power_mw='):
-        _one_pair(PhysicalLink(reliability="sinr"), clear=None)
 
 
 def test_itu_p1410_by_hand() -> None:
@@ -169,34 +167,7 @@ def test_itu_p1410_by_hand() -> None:
     assert np.all(np.diff(far) > 0)
 
 
-def test_sinr_of_two_equal_towers() -> None:
-    # two identical LTE towers 100 m either side of the drone: each is the other's interferer. With load ½,
-    # SINR = 10·log10(S / (½·S + N)) ≈ 10·log10(2) = 3.0103 dB since N (-123 dBm) ≪ S (about -60 dBm).
-    free = np.ones((3, 1, 21), dtype=bool)
-    tx = transmitters_from_radio(["LTE", "LTE"])
-    model = PhysicalLink(reliability="sinr", line_of_sight="obstacles", max_towers=None)
-    obstacles = np.zeros((1, 21))
-    pairs = candidate_pairs(free, [0, 20], [0, 0], tx, 10.0, model, obstacles=obstacles)
-    at = pairs.cell == 2 * 21 + 10  # the middle of level 3
-    links = physical_link(
-        (3, 1, 21), pairs.cell, pairs.tower, [0, 20], [0, 0], tx, 10.0, model, clear=pairs.clear,
-        total_power_mw=pairs.total_power_mw,
-    )  # fmt: skip
-    assert links.sinr_db is not None
-    np.testing.assert_allclose(links.sinr_db[at], [3.0103, 3.0103], atol=1e-3)
-    # on different carriers they do not interfere: SINR = S - N
-    tx2 = tx.with_carrier([1, 2])
-    pairs2 = candidate_pairs(free, [0, 20], [0, 0], tx2, 10.0, model, obstacles=obstacles)
-    links2 = physical_link(
-        (3, 1, 21), pairs2.cell, pairs2.tower, [0, 20], [0, 0], tx2, 10.0, model, clear=pairs2.clear,
-        total_power_mw=pairs2.total_power_mw,
-    )  # fmt: skip
-    assert links2.sinr_db is not None
-    np.testing.assert_allclose(links2.sinr_db, links2.power_dbm - tx.noise_dbm[0], atol=1e-9)
-    assert np.all(links2.link >= links.link)
-
-
-@pytest.mark.parametrize("reliability", ["shadowing", "logistic", "sinr"])
+@pytest.mark.parametrize("reliability", ["shadowing", "logistic"])
 def test_reliability_increases_with_power(reliability: str) -> None:
     # 41 towers in one ground cell, transmit powers from 0 to 80 dBm, seen from one cube; L must increase
     powers = np.linspace(0.0, 80.0, 41)
@@ -205,23 +176,9 @@ def test_reliability_increases_with_power(reliability: str) -> None:
     model = PhysicalLink(reliability=reliability, line_of_sight="obstacles")
     cell = np.full(41, 5 * 60 + 40)  # level 1, cell (40, 0) of a 60-wide row: 400 m from the towers
     tower = np.arange(41)
-    no_load = physical_link(
-        (3, 1, 60), cell, tower, np.zeros(41), np.zeros(41), tx, 10.0,
-        PhysicalLink(line_of_sight="obstacles"), clear=np.ones(41, bool),
-    )  # fmt: skip
-    own = 10.0 ** (no_load.power_dbm / 10.0)
-    got = physical_link(
-        (3, 1, 60), cell, tower, np.zeros(41), np.zeros(41), tx, 10.0, model, clear=np.ones(41, bool),
-        total_power_mw=own + 1e-9,  # a fixed -90 dBm of interference
-    )  # fmt: skip
+    got = physical_link((3, 1, 60), cell, tower, np.zeros(41), np.zeros(41), tx, 10.0, model, clear=np.ones(41, bool))
     assert np.all(np.diff(got.link) >= 0) and got.link[-1] > got.link[0]
     assert np.all((got.link >= 0) & (got.link <= 1))
-    if reliability == "sinr":  # more interference, less reliability
-        worse = physical_link(
-            (3, 1, 60), cell, tower, np.zeros(41), np.zeros(41), tx, 10.0, model, clear=np.ones(41, bool),
-            total_power_mw=own + 1e-7,
-        )  # fmt: skip
-        assert np.all(worse.link <= got.link) and np.any(worse.link < got.link)
 
 
 # -- the paper preset ------------------------------------------------------------------------------------------

@@ -139,15 +139,13 @@ def test_float32_links_leave_the_optimum_unchanged() -> None:
         assert routes[1].cost == pytest.approx(routes[0].cost, rel=1e-6)
 
 
-@pytest.mark.parametrize(
-    "options", [{"max_towers": None}, {"reliability": "sinr"}, {"visibility": "square", "max_towers": 2}]
-)
+@pytest.mark.parametrize("options", [{"max_towers": None}, {"visibility": "square", "max_towers": 2}])
 def test_other_models_fall_back_to_the_exhaustive_links(options: dict) -> None:
     free, obstacles, tc, tr, tx = _random_case(2, h=2, m=9, n=9, n_towers=6)
     model = PhysicalLink(sensitivity_dbm=-80.0, **options)
     assert not fast_path(model)
     ref = candidate_pairs(free, tc, tr, tx, 10.0, model)
-    links = physical_link(free.shape, ref.cell, ref.tower, tc, tr, tx, 10.0, model, total_power_mw=ref.total_power_mw)
+    links = physical_link(free.shape, ref.cell, ref.tower, tc, tr, tx, 10.0, model)
     got = cube_links(free, tc, tr, tx, 10.0, model)
     np.testing.assert_array_equal(got.cell(), ref.cell[links.usable])
     np.testing.assert_allclose(got.link, links.link[links.usable], atol=1e-6)

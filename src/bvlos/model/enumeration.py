@@ -4,7 +4,7 @@
 ``max_towers`` strongest towers of each cube, with the same link budget as
 [`bvlos.model.radio.physical_link`][bvlos.model.radio.physical_link]. It serves the models that
 [`bvlos.model.strongest`][bvlos.model.strongest] does not rank nearest first (``max_towers = None``,
-``reliability = "sinr"``, ``visibility = "square"``), through
+``visibility = "square"``), through
 [`bvlos.model.pairs.candidate_pairs`][bvlos.model.pairs.candidate_pairs] and
 [`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links], and it is the reference the nearest-first
 ranking is tested against; it calls neither of them. [`Pairs`][bvlos.model.enumeration.Pairs] (its result) and
@@ -21,7 +21,7 @@ strictly stronger; the towers come in increasing order, so ties go to the lower 
 
 Exactness
 ---------
-With k and unless the model sums interference (``"sinr"``), two screens skip work without changing the pairs:
+With k, two screens skip work without changing the pairs:
 cubes where an upper bound of the tower's power (no pattern loss, the smaller excess loss, plus 1e-9 dB for
 rounding) cannot beat the cube's k-th best are not evaluated, and under ``line_of_sight = "obstacles"`` the
 tower's viewshed is computed only for the ground cells where its LoS or NLoS power could.
@@ -29,7 +29,7 @@ tower's viewshed is computed only for the ground cells where its LoS or NLoS pow
 Memory and cost
 ---------------
 With k, ``13·k`` bytes per cube (float64 power, int32 tower and bool clear flag per slot); without, the pairs
-themselves (16 bytes each); ``"sinr"`` adds 8 bytes per cube and carrier. Time is
+themselves (16 bytes each). Time is
 ``O(Σ_t |cells in range of t| · h)`` plus one viewshed per tower under ``"obstacles"``. A 200 x 200 x 12 box
 of 10 m cells with 200 towers and k = 8 (3.6 M pairs) peaks at about 300 MB with
 [`physical_link`][bvlos.model.radio.physical_link].
@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import PhysicalLink
 from bvlos.model.propagation import path_loss_db
-from bvlos.model.radio import TowerTx, check_towers, linear_mw, received_power, tx_of, usable_pairs
+from bvlos.model.radio import TowerTx, check_towers, received_power, tx_of, usable_pairs
 from bvlos.model.transmitters import Transmitters
 from bvlos.model.viewshed import Viewshed
 
@@ -71,15 +71,11 @@ class Pairs:
     clear
         bool (P,): the ray from the antenna to the cube centre clears the obstacle layer; None when the
         model does not use the obstacle layer.
-    total_power_mw
-        float64 (P,): expected power received at the cube from every tower within range on the pair's
-        carrier (its own included), mW; None unless ``reliability = "sinr"``.
     """
 
     cell: NDArray[np.int64]
     tower: NDArray[np.int64]
     clear: NDArray[np.bool_] | None = None
-    total_power_mw: NDArray[np.float64] | None = None
 
     def __len__(self) -> int:
         return int(self.cell.size)
@@ -217,8 +213,8 @@ _Pending = tuple[int, NDArray[np.intp] | None, NDArray[np.int64], NDArray[np.flo
 
 
 class _Enumeration:
-    """The state of [`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] over the towers: the box, the model,
-    the kept pairs and the sums."""
+    """The state of [`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] over the towers: the box, the model
+    and the kept pairs."""
 
     def __init__(
         self,
@@ -227,8 +223,6 @@ class _Enumeration:
         model: PhysicalLink,
         shed: Viewshed | None,
         kept: _Collector,
-        total: NDArray[np.float64],
-        carrier_of: NDArray[np.intp],
     ) -> None:
         h, m, n = free.shape
         self.h, self.mn = h, m * n
@@ -237,14 +231,11 @@ class _Enumeration:
         self.model = model
         self.shed = shed
         self.kept = kept
-        self.total = total
-        self.carrier_of = carrier_of
-        self.sinr = model.reliability == "sinr"
-        # with the k strongest and no interference to sum, cubes a tower cannot enter are screened out first
-        self.screen = kept.k is not None and not self.sinr
+        # with the k strongest, cubes a tower cannot enter are screened out first
+        self.screen = kept.k is not None
         # with the k strongest kept, the viewshed is needed only where the LoS or NLoS power could beat the
         # cube's k-th best: a cube changes only through this tower while it is processed
-        self.prune = shed is not None and kept.k is not None and not self.sinr
+        self.prune = shed is not None and kept.k is not None
         self.eta_min = min(model.excess_db)
 
     def tower(self, t: int, col: int, row: int, tx: TowerTx, w: _Window) -> None:
@@ -310,14 +301,12 @@ class _Enumeration:
         tx: TowerTx,
         min_alt: NDArray[np.float64] | None,
     ) -> None:
-        """The link budgets of one level, added to the interference sums, and the usable pairs offered."""
+        """The link budgets of one level, and the usable pairs offered."""
         model, cell_size = self.model, self.cell_size
         clr = None if min_alt is None else (z * cell_size >= _pick(min_alt, idx))
         p_los, p_l, p_n, power, _ = received_power(
             _pick(w.g2, idx), _pick(w.ground, idx), z * cell_size, cell_size, tx, model, clr
         )
-        if self.sinr:
-            self.total[self.carrier_of[t], flat_all] += linear_mw(p_los, p_l, p_n)
         ok = usable_pairs(_pick(w.dx, idx), _pick(w.dy, idx), float(z), _pick(w.ground, idx), p_los, power, model)
         self.kept.add(flat_all[ok], t, power[ok], np.zeros(int(ok.sum()), bool) if clr is None else clr[ok])
 
@@ -401,8 +390,7 @@ def enumerate_pairs(
     -------
     Pairs
         sorted by cell then tower, as [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them, with
-        the ``clear`` flags and the ``total_power_mw`` that [`physical_link`][bvlos.model.radio.physical_link] needs for
-        the model.
+        the ``clear`` flags that [`physical_link`][bvlos.model.radio.physical_link] needs for the model.
 
     Notes
     -----
@@ -416,12 +404,7 @@ def enumerate_pairs(
     radius = _range_cells(model, cell_size, h, m, n)
     n_cells = h * m * n
     kept = _Collector(n_cells, model.max_towers)
-    sinr = model.reliability == "sinr"
-    assert transmitters.carrier is not None
-    carriers, carrier_of = np.unique(transmitters.carrier, return_inverse=True)
-    carrier_of = carrier_of.reshape(-1)
-    total = np.zeros((carriers.size if sinr else 0, n_cells))
-    run = _Enumeration(free, cell_size, model, shed, kept, total, carrier_of)
+    run = _Enumeration(free, cell_size, model, shed, kept)
     for t in range(tc.size):
         w = _window(tc[t], tr[t], radius, m, n, cell_size, model)
         if w is not None:
@@ -434,9 +417,4 @@ def enumerate_pairs(
         f"{np.unique(cell).size:,}",
         f"{tc.size:,}",
     )
-    return Pairs(
-        cell=cell,
-        tower=tower,
-        clear=clear if layer is not None else None,
-        total_power_mw=total[carrier_of[tower], cell] if sinr else None,
-    )
+    return Pairs(cell=cell, tower=tower, clear=clear if layer is not None else None)

@@ -64,15 +64,14 @@ def candidate_pairs(
     exhaustive
         enumerate every (tower, cube) pair even where
         [`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links] ranks the
-        towers nearest first (``max_towers`` set, no ``"sinr"``, ``visibility = "sensitivity"``); both give
+        towers nearest first (``max_towers`` set, ``visibility = "sensitivity"``); both give
         the same pairs, the nearest-first ranking in a fraction of the time (the reference for tests).
 
     Returns
     -------
     Pairs
         sorted by cell then tower, as [`bvlos.plan.graph.build_graph`][bvlos.plan.graph.build_graph] takes them, with
-        the ``clear`` flags and the ``total_power_mw`` that [`physical_link`][bvlos.model.radio.physical_link] needs for
-        the model.
+        the ``clear`` flags that [`physical_link`][bvlos.model.radio.physical_link] needs for the model.
 
     Notes
     -----

@@ -23,8 +23,8 @@ ground cell ``(x_t, y_t)`` whose antenna is ``h_t`` metres above ground:
   the strongest RSRP) and decides visibility (``P̄_r ≥ sensitivity`` and ``P_LoS ≥ min_los_probability``
   within ``max_range_m``);
 - link reliability ``L = P_LoS·p_LoS + (1 - P_LoS)·p_NLoS`` with ``p`` a monotone map of the margin above the
-  sensitivity (or, for ``"sinr"``, of the smaller of the margins above the sensitivity and above the SINR
-  threshold): see [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``reliability``.
+  sensitivity: see [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``reliability``. Interference is not
+  modelled here: the 3GPP aerial model (``[link] model = "3gpp"``) computes the SINR.
 
 Reduction to the paper preset
 -----------------------------
@@ -47,8 +47,7 @@ Use
     tx = transmitters_from_radio(towers.table["radio"])                      # one RadioProfile per tower
     tx = tx.with_antenna_height(antenna_heights(obstacles, col, row, tx.antenna_height_m))  # rooftops
     pairs = candidate_pairs(free, col, row, tx, cell_size, model, obstacles=obstacles)  # bvlos.model.pairs
-    links = physical_link(shape3d, pairs.cell, pairs.tower, col, row, tx, cell_size, model,
-                          clear=pairs.clear, total_power_mw=pairs.total_power_mw)
+    links = physical_link(shape3d, pairs.cell, pairs.tower, col, row, tx, cell_size, model, clear=pairs.clear)
     p_hsr = handover_success(links.power_dbm, model.sensitivity_dbm, handover)  # bvlos.model.handover
     graph = build_graph(shape3d, pairs.cell, pairs.tower, links.link, 1 - risk, handover_success=p_hsr)
 """
@@ -88,9 +87,6 @@ class PairLinks:
         float64: link reliability L in [0, 1].
     usable
         bool: the visibility rule holds.
-    sinr_db
-        float64: expected-power SINR ``P̄_r - 10·log10(load·I + N)``, dB, under ``reliability = "sinr"``;
-        None otherwise.
     """
 
     power_los_dbm: NDArray[np.float64]
@@ -99,7 +95,6 @@ class PairLinks:
     p_los: NDArray[np.float64]
     link: NDArray[np.float64]
     usable: NDArray[np.bool_]
-    sinr_db: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -109,8 +104,6 @@ class TowerTx:
     eirp: NDArray[np.float64] | float  # P_t - O_ref + G_t, dBm
     frequency: NDArray[np.float64] | float
     height: NDArray[np.float64] | float
-    noise: NDArray[np.float64] | float
-    threshold: NDArray[np.float64] | float
 
 
 def tx_of(transmitters: Transmitters, index: NDArray[np.int64] | int) -> TowerTx:
@@ -119,8 +112,6 @@ def tx_of(transmitters: Transmitters, index: NDArray[np.int64] | int) -> TowerTx
         eirp=eirp[index],
         frequency=transmitters.frequency_mhz[index],
         height=transmitters.antenna_height_m[index],
-        noise=transmitters.noise_dbm[index],
-        threshold=transmitters.sinr_threshold_db[index],
     )
 
 
@@ -188,11 +179,6 @@ def usable_pairs(
     return usable
 
 
-def linear_mw(p_los: NDArray[np.float64], power_los: NDArray[np.float64], power_nlos: NDArray[np.float64]):
-    """Expected received power in mW (the linear mean over the LoS and NLoS states)."""
-    return p_los * 10.0 ** (power_los / 10.0) + (1.0 - p_los) * 10.0 ** (power_nlos / 10.0)
-
-
 def check_towers(tower_col: ArrayLike, tower_row: ArrayLike, transmitters: Transmitters) -> tuple[NDArray, NDArray]:
     tc = np.asarray(tower_col, dtype=np.int64).reshape(-1)
     tr = np.asarray(tower_row, dtype=np.int64).reshape(-1)
@@ -219,7 +205,6 @@ def physical_link(
     model: PhysicalLink = PhysicalLink(),
     *,
     clear: ArrayLike | None = None,
-    total_power_mw: ArrayLike | None = None,
 ) -> PairLinks:
     """The physical link of (cell, tower) pairs.
 
@@ -242,16 +227,11 @@ def physical_link(
         ([`bvlos.model.enumeration.Pairs.clear`][bvlos.model.enumeration.Pairs.clear], or
         [`bvlos.model.viewshed.line_of_sight`][bvlos.model.viewshed.line_of_sight]); needed
         when ``model.line_of_sight = "obstacles"``.
-    total_power_mw
-        float (P,): expected power received at the pair's cube from every tower on the pair's carrier,
-        its own included, mW
-        ([`bvlos.model.enumeration.Pairs.total_power_mw`][bvlos.model.enumeration.Pairs.total_power_mw]); needed when
-        ``model.reliability = "sinr"``.
 
     Returns
     -------
     PairLinks
-        float64 (P,) powers (dBm), P_LoS, L (and SINR), and the bool (P,) visibility.
+        float64 (P,) powers (dBm), P_LoS, L, and the bool (P,) visibility.
 
     Notes
     -----
@@ -269,17 +249,10 @@ def physical_link(
         if clear is None:
             raise ValueError('line_of_sight = "obstacles" needs clear= (Pairs.clear or viewshed.line_of_sight)')
         clr = np.asarray(clear, dtype=bool).reshape(-1)
-    total = None
-    if model.reliability == "sinr":
-        if total_power_mw is None:
-            raise ValueError('reliability = "sinr" needs total_power_mw= (Pairs.total_power_mw of candidate_pairs)')
-        total = np.asarray(total_power_mw, dtype=float).reshape(-1)
-    for name, arr in (("clear", clr), ("total_power_mw", total)):
-        if arr is not None and arr.size != n_pairs:
-            raise ValueError(f"{name} has {arr.size} values for {n_pairs} pairs")
+        if clr.size != n_pairs:
+            raise ValueError(f"clear has {clr.size} values for {n_pairs} pairs")
     out = {k: np.empty(n_pairs) for k in ("power_los_dbm", "power_nlos_dbm", "power_dbm", "p_los", "link")}
     usable = np.empty(n_pairs, dtype=bool)
-    sinr = np.empty(n_pairs) if total is not None else None
     for lo in range(0, n_pairs, _BLOCK):
         s = slice(lo, min(lo + _BLOCK, n_pairs))
         c, t = cell[s], tower[s]
@@ -293,15 +266,11 @@ def physical_link(
         p_los, p_l, p_n, power, slant = received_power(
             g2, ground, zf * cell_size, cell_size, tx, model, None if clr is None else clr[s]
         )
-        link, sinr_block = _reliability(
-            p_los, p_l, p_n, slant, cell_size, tx, model, None if total is None else total[s]
-        )
+        link = _reliability(p_los, p_l, p_n, slant, cell_size, model)
         out["power_los_dbm"][s], out["power_nlos_dbm"][s], out["power_dbm"][s] = p_l, p_n, power
         out["p_los"][s], out["link"][s] = p_los, link
         usable[s] = usable_pairs(dx, dy, zf, ground, p_los, power, model)
-        if sinr is not None:
-            sinr[s] = sinr_block
-    return PairLinks(**out, usable=usable, sinr_db=sinr)
+    return PairLinks(**out, usable=usable)
 
 
 def _reliability(
@@ -310,28 +279,15 @@ def _reliability(
     power_nlos: NDArray[np.float64],
     slant: NDArray[np.float64],
     cell_size: float,
-    tx: TowerTx,
     model: PhysicalLink,
-    total_mw: NDArray[np.float64] | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """(L, SINR dB or None) of pairs; see [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``reliability``."""
+) -> NDArray[np.float64]:
+    """L of pairs; see [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] ``reliability``."""
     margin = model.sensitivity_dbm + model.margin_db
     if model.reliability == "normalised":
-        return p_los * normalised_power(slant, cell_size), None
+        return p_los * normalised_power(slant, cell_size)
     if model.reliability == "logistic":
         s = model.scale_db
-        return p_los * expit((power_los - margin) / s) + (1.0 - p_los) * expit((power_nlos - margin) / s), None
+        return p_los * expit((power_los - margin) / s) + (1.0 - p_los) * expit((power_nlos - margin) / s)
     m_los = power_los - margin
     m_nlos = power_nlos - margin
-    sinr = None
-    if model.reliability == "sinr":
-        assert total_mw is not None
-        own = linear_mw(p_los, power_los, power_nlos)
-        interference = model.interference_load * np.maximum(total_mw - own, 0.0) + 10.0 ** (tx.noise / 10.0)
-        i_db = 10.0 * np.log10(interference)
-        sinr_margin = -i_db - tx.threshold - model.margin_db
-        m_los = np.minimum(m_los, power_los + sinr_margin)
-        m_nlos = np.minimum(m_nlos, power_nlos + sinr_margin)
-        sinr = p_los * power_los + (1.0 - p_los) * power_nlos - i_db
-    link = p_los * ndtr(m_los / model.shadowing_los_db) + (1.0 - p_los) * ndtr(m_nlos / model.shadowing_nlos_db)
-    return link, sinr
+    return p_los * ndtr(m_los / model.shadowing_los_db) + (1.0 - p_los) * ndtr(m_nlos / model.shadowing_nlos_db)

@@ -52,9 +52,8 @@ On the city-scale black box of ``pipeline/bench_city.py`` (1000 x 1000 x 12 cube
 is 45.4 M pairs from 74 M budgets in 0.9 GB, where the exhaustive loop visits each tower's cubes within 5 km
 (up to 9 M each). Under ``"obstacles"`` the bound must assume line of sight, and cubes low among buildings
 evaluate 50-100 towers and walk their rays, so the gain over the exhaustive loop is much smaller. Models
-outside the fast path (``max_towers = None``, ``reliability = "sinr"``, which sums the power of every tower,
-and ``visibility = "square"``) take the exhaustive [`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] and
-[`physical_link`][bvlos.model.radio.physical_link].
+outside the fast path (``max_towers = None`` and ``visibility = "square"``) take the exhaustive
+[`enumerate_pairs`][bvlos.model.enumeration.enumerate_pairs] and [`physical_link`][bvlos.model.radio.physical_link].
 
 Pair order
 ----------
@@ -171,7 +170,7 @@ class CubeLinks:
 def fast_path(model: PhysicalLink) -> bool:
     """Whether [`cube_links`][bvlos.model.strongest.cube_links] ranks towers nearest first for ``model`` (else it
     enumerates every pair)."""
-    return model.max_towers is not None and model.reliability != "sinr" and model.visibility == "sensitivity"
+    return model.max_towers is not None and model.visibility == "sensitivity"
 
 
 # --------------------------------------------------------------------------- the link budget of one pair
@@ -794,9 +793,8 @@ def cube_links(
     if not fast_path(model):
         if terrain is not None:
             raise InputError(
-                "terrain: links over terrain need the nearest-first ranking of [link]: set max_towers, and "
-                f'reliability other than "sinr" (got max_towers = {model.max_towers}, reliability = '
-                f'"{model.reliability}", visibility = "{model.visibility}")'
+                "terrain: links over terrain need the nearest-first ranking of [link]: set max_towers and "
+                f'visibility = "sensitivity" (got max_towers = {model.max_towers}, visibility = "{model.visibility}")'
             )
         return _enumerated_links(free, tc, tr, transmitters, cell_size, model, layer)
     if terrain is not None and (terrain.ground.shape != (m, n) or terrain.tower_ground.shape != tc.shape):
@@ -918,10 +916,7 @@ def _enumerated_links(
     link."""
     h, m, n = free.shape
     pairs = enumerate_pairs(free, tc, tr, transmitters, cell_size, model, obstacles=obstacles)
-    links = physical_link(
-        (h, m, n), pairs.cell, pairs.tower, tc, tr, transmitters, cell_size, model,
-        clear=pairs.clear, total_power_mw=pairs.total_power_mw,
-    )  # fmt: skip
+    links = physical_link((h, m, n), pairs.cell, pairs.tower, tc, tr, transmitters, cell_size, model, clear=pairs.clear)
     keep = links.usable
     cell = pairs.cell[keep]
     indptr = np.zeros(h * m * n + 1, dtype=np.int64)
