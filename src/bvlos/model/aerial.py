@@ -83,7 +83,7 @@ _ITERATIONS = 12
 _GRID = 2048
 
 # indices of the scalars of the parameter vector
-_ELL, _CODE, _NEL, _SENS, _SERVE, _IRANGE, _LOAD, _RXG, _NEAR, _N_PRM = range(10)
+_ELL, _CODE, _NEL, _SENS, _SERVE, _IRANGE, _LOAD, _RXG, _NEAR, _STEP, _FLAT, _N_PRM = range(12)
 
 
 @dataclass(frozen=True)
@@ -179,36 +179,28 @@ def pair_link(p, s_l, s_n, sig_l, sig_n, r, i_mean, i_var, threshold_db, load):
         x = m_l
     elif p <= 1e-9:
         x = m_n
-    else:  # the median lies between the two states' medians: regula falsi (Illinois) on that bracket
+    else:  # the median lies between the two states' medians: Newton's method kept inside that bracket
         lo, hi = min(m_l, m_n), max(m_l, m_n)
-        f_lo = _mixture(p, m_l, sd_l, m_n, sd_n, lo) - 0.5
-        f_hi = _mixture(p, m_l, sd_l, m_n, sd_n, hi) - 0.5
-        x = 0.5 * (lo + hi)
-        side = 0
+        x = p * m_l + (1.0 - p) * m_n
         for _ in range(_ITERATIONS):
-            if f_lo == f_hi or hi - lo < 1e-6:
+            u_l, u_n = (m_l - x) / sd_l, (m_n - x) / sd_n
+            f = p * _phi(u_l) + (1.0 - p) * _phi(u_n) - 0.5
+            if abs(f) < 1e-6:  # about 1e-4 dB
                 break
-            x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-            fx = _mixture(p, m_l, sd_l, m_n, sd_n, x) - 0.5
-            if abs(fx) < 1e-7:  # about 1e-5 dB
-                break
-            if fx * f_hi > 0.0:
-                hi, f_hi = x, fx
-                if side == -1:
-                    f_lo *= 0.5
-                side = -1
+            if f > 0.0:
+                lo = x
             else:
-                lo, f_lo = x, fx
-                if side == 1:
-                    f_hi *= 0.5
-                side = 1
+                hi = x
+            slope = p * math.exp(-0.5 * u_l * u_l) / sd_l + (1.0 - p) * math.exp(-0.5 * u_n * u_n) / sd_n
+            step = x + f / (slope * 0.3989422804014327) if slope > 0.0 else 0.5 * (lo + hi)
+            x = step if lo < step < hi else 0.5 * (lo + hi)
     # the serving site's other sectors: 1/SINR = 1/SINR_others + load·r
     return link, -10.0 * math.log10(10.0 ** (-x / 10.0) + load * r)
 
 
 @numba.njit(cache=True)
-def _offer(slot_t, slot_v, k, t, pbar, vals):
-    """Keep tower t in the k slots (largest P̄, ties the lower tower) of one cube; ``vals`` = its 8 site values."""
+def _offer(slot_t, slot_v, k, t, vals):
+    """Keep tower t in the k slots (largest P̄ = ``vals[0]``, ties the lower tower) of one cube."""
     worst = -1
     for j in range(k):
         if slot_t[j] < 0:
@@ -219,156 +211,111 @@ def _offer(slot_t, slot_v, k, t, pbar, vals):
         ):
             worst = j
     w_t = slot_t[worst]
-    if w_t >= 0 and not (pbar > slot_v[worst, 0] or (pbar == slot_v[worst, 0] and t < w_t)):
+    if w_t >= 0 and not (vals[0] > slot_v[worst, 0] or (vals[0] == slot_v[worst, 0] and t < w_t)):
         return
     slot_t[worst] = t
-    slot_v[worst, 0] = pbar
-    for q in range(8):
-        slot_v[worst, 1 + q] = vals[q]
+    for q in range(_NV):
+        slot_v[worst, q] = vals[q]
+
+
+# values of a (site, cube) in the tables and the slots
+_PBAR, _P, _SL, _SN, _SIGL, _SIGN, _R, _MEAN, _VAR, _NV = range(10)
 
 
 @numba.njit(cache=True)
-def _visit(t, z, d2d, bearing, dh, prm, tx, az, n_az, carrier, s1, s2, slot_t, slot_v, k, vals):
-    """Site t toward the cube of level z of one ground cell: its interference added, its offer as a server."""
+def _exact(t, z, d2d, bearing, dh, prm, tx, az, n_az, vals):
+    """The exact link budget of site t toward a cube of level z into ``vals``."""
     ell = prm[_ELL]
     p, s_l, s_n, sig_l, sig_n, r, mean, var = _site(
         int(prm[_CODE]), d2d, dh, z * ell, tx[t, 2], tx[t, 1], tx[t, 0] + prm[_RXG], bearing, az[t], n_az[t],
         tx[t, 3], int(prm[_NEL]),
     )  # fmt: skip
-    inside = d2d <= prm[_IRANGE]
-    if inside:
-        s1[z - 1, carrier[t]] += mean
-        s2[z - 1, carrier[t]] += var
-    pbar = p * s_l + (1.0 - p) * s_n
-    if d2d <= prm[_SERVE] and pbar >= prm[_SENS]:
-        vals[0], vals[1], vals[2], vals[3], vals[4], vals[5] = p, s_l, s_n, sig_l, sig_n, r
-        vals[6] = mean if inside else 0.0
-        vals[7] = var if inside else 0.0
-        _offer(slot_t[z - 1], slot_v[z - 1], k, t, pbar, vals)
+    vals[_PBAR], vals[_P], vals[_SL], vals[_SN] = p * s_l + (1.0 - p) * s_n, p, s_l, s_n
+    vals[_SIGL], vals[_SIGN], vals[_R], vals[_MEAN], vals[_VAR] = sig_l, sig_n, r, mean, var
 
 
 @numba.njit(cache=True)
-def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, near, n_near,
-          promoted, sum1, sum2, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
-    """The k serving candidates of every free cube of one ground cell, with their L and median SINR; ``sum1``,
-    ``sum2`` (h, carriers) the far field's interference there (mean mW, variance mW²)."""
-    ell = prm[_ELL]
-    g = y * n + x
-    s1 = sum1.copy()
-    s2 = sum2.copy()
-    slot_t = np.full((h, k), -1, dtype=np.int64)
-    slot_v = np.zeros((h, k, 9))
-    vals = np.empty(8)
-    for q in range(n_near):  # the horizontal geometry once for every level
-        t = near[q]
-        ex, ny = ell * (x - tcol[t]), ell * (trow[t] - y)
-        d2d = math.hypot(ex, ny)
-        bearing = math.degrees(math.atan2(ex, ny))
-        for z in range(1, h + 1):
-            if free[z - 1, g]:
-                dh = ground[g] + z * ell - (tground[t] + tx[t, 2])
-                _visit(t, z, d2d, bearing, dh, prm, tx, az, n_az, carrier, s1, s2, slot_t, slot_v, k, vals)
-    for z in range(1, h + 1):  # far sites promoted as candidate servers at this level
-        if not free[z - 1, g]:
-            continue
-        for j in range(promoted.shape[1]):
-            t = promoted[z - 1, j]
-            if t >= 0:
-                ex, ny = ell * (x - tcol[t]), ell * (trow[t] - y)
-                dh = ground[g] + z * ell - (tground[t] + tx[t, 2])
-                d2d, bearing = math.hypot(ex, ny), math.degrees(math.atan2(ex, ny))
-                _visit(t, z, d2d, bearing, dh, prm, tx, az, n_az, carrier, s1, s2, slot_t, slot_v, k, vals)
-    for z in range(1, h + 1):
-        f = (z - 1) * m * n + g
-        if not free[z - 1, g]:
-            continue
-        order = np.argsort(slot_t[z - 1])
-        c = 0
-        for j in order:
-            t = slot_t[z - 1, j]
-            if t < 0:
-                continue
-            v = slot_v[z - 1, j]
-            i_mean = prm[_LOAD] * max(s1[z - 1, carrier[t]] - v[7], 0.0) + noise[t, 0]
-            i_var = prm[_LOAD] ** 2 * max(s2[z - 1, carrier[t]] - v[8], 0.0)
-            link, sinr = pair_link(v[1], v[2], v[3], v[4], v[5], v[6], i_mean, i_var, noise[t, 1], prm[_LOAD])
-            out_tower[f * k + c] = t
-            out_link[f * k + c] = link
-            out_power[f * k + c] = v[0]
-            out_sinr[f * k + c] = sinr
-            c += 1
-        out_count[f] = c
-
-
-@numba.njit(cache=True)
-def _table_index(d2d, grid0, grid_step, n_grid):
-    """(bin, weight) of a ground distance on the log-spaced distance grid of the tables."""
-    u = (math.log(max(d2d, 1.0)) - grid0) / grid_step
-    if u <= 0.0:
-        return 0, 0.0
+def _table_index(d2d, grid_step, n_grid):
+    """(bin, weight) of a ground distance on the log-spaced grid ``exp(j·grid_step)`` m of the tables."""
+    u = math.log(max(d2d, 1.0)) / grid_step
     i = int(u)
     if i >= n_grid - 1:
         return n_grid - 2, 1.0
     return i, u - i
 
 
+@numba.njit(cache=True)
+def _lookup(tables, c, i, w, z, vals):
+    """The values of a site of class c at bin (i, w), level z, into ``vals`` (linear in ln d)."""
+    a = tables[c, i, z - 1]
+    b = tables[c, i + 1, z - 1]
+    for q in range(_NV):
+        vals[q] = a[q] + w * (b[q] - a[q])
+
+
 @numba.njit(cache=True, parallel=True)
-def _tables(prm, classes, h, grid0, grid_step, n_grid):
-    """(class, level, distance) tables of a site without azimuths on flat ground: ln E[I], ln Var[I] and P̄."""
+def _tables(prm, classes, h, grid_step, n_grid):
+    """(class, distance, level, value) tables of a site without azimuths on flat ground."""
     ell = prm[_ELL]
-    out = np.empty((classes.shape[0], h, n_grid, 3))
+    out = np.empty((classes.shape[0], n_grid, h, _NV))
     empty = np.zeros(1)
-    for i in numba.prange(classes.shape[0] * h):
-        c, z = i // h, i % h + 1
-        for j in range(n_grid):
-            d2d = math.exp(grid0 + j * grid_step)
-            p, s_l, s_n, _, _, _, mean, var = _site(
+    for i in numba.prange(classes.shape[0] * n_grid):
+        c, j = i // n_grid, i % n_grid
+        d2d = math.exp(j * grid_step)
+        for z in range(1, h + 1):
+            p, s_l, s_n, sig_l, sig_n, r, mean, var = _site(
                 int(prm[_CODE]), d2d, z * ell - classes[c, 2], z * ell, classes[c, 2], classes[c, 1],
                 classes[c, 0] + prm[_RXG], 0.0, empty, 0, classes[c, 3], int(prm[_NEL]),
             )  # fmt: skip
-            out[c, z - 1, j, 0] = math.log(max(mean, 1e-300))
-            out[c, z - 1, j, 1] = math.log(max(var, 1e-300))
-            out[c, z - 1, j, 2] = p * s_l + (1.0 - p) * s_n
+            v = out[c, j, z - 1]
+            v[_PBAR], v[_P], v[_SL], v[_SN] = p * s_l + (1.0 - p) * s_n, p, s_l, s_n
+            v[_SIGL], v[_SIGN], v[_R], v[_MEAN], v[_VAR] = sig_l, sig_n, r, mean, var
     return out
 
 
 @numba.njit(cache=True)
-def _far_value(t, z, px, py, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step):
-    """(E[I] mW, Var[I] mW², P̄ dBm, d_2D m) of site t at level z at the point (px, py) (cells) of the far field:
-    from the tables for a site without azimuths, else its exact link budget on flat ground."""
+def _values(t, z, px, py, gz, prm, tcol, trow, tx, az, n_az, tground, tclass, tables, vals, use_table):
+    """Site t toward the point (px, py) (cells, ground ``gz`` m) at level z, into ``vals``; from the tables when
+    ``use_table`` and the site has no azimuths, else exact. Returns d_2D (m)."""
     ell = prm[_ELL]
     ex, ny = ell * (px - tcol[t]), ell * (trow[t] - py)
     d2d = math.hypot(ex, ny)
-    if n_az[t] == 0:
-        i, w = _table_index(d2d, grid0, grid_step, tables.shape[2])
-        row = tables[tclass[t], z - 1]
-        mean = math.exp(row[i, 0] + w * (row[i + 1, 0] - row[i, 0]))
-        var = math.exp(row[i, 1] + w * (row[i + 1, 1] - row[i, 1]))
-        return mean, var, row[i, 2] + w * (row[i + 1, 2] - row[i, 2]), d2d
-    p, s_l, s_n, _, _, _, mean, var = _site(
-        int(prm[_CODE]), d2d, z * ell - tx[t, 2], z * ell, tx[t, 2], tx[t, 1], tx[t, 0] + prm[_RXG],
-        math.degrees(math.atan2(ex, ny)), az[t], n_az[t], tx[t, 3], int(prm[_NEL]),
-    )  # fmt: skip
-    return mean, var, p * s_l + (1.0 - p) * s_n, d2d
+    if use_table and n_az[t] == 0:
+        i, w = _table_index(d2d, prm[_STEP], tables.shape[1])
+        _lookup(tables, tclass[t], i, w, z, vals)
+    else:
+        dh = gz + z * ell - (tground[t] + tx[t, 2])
+        _exact(t, z, d2d, math.degrees(math.atan2(ex, ny)), dh, prm, tx, az, n_az, vals)
+    return d2d
 
 
 @numba.njit(cache=True, parallel=True)
-def _lattice(lat_x, lat_y, h, n_carriers, prm, tcol, trow, tx, az, n_az, carrier, tclass, tables, grid0, grid_step):
-    """Interference of every site within ``interference_range_m`` at the lattice points (every ``TILE`` cells):
-    (level, carrier, point) mean and variance."""
+def _lattice(lat_x, lat_y, h, n_carriers, prm, tcol, trow, tx, az, n_az, tground, carrier, tclass, tables):
+    """Interference of every site within ``interference_range_m`` at the lattice points (every ``TILE`` cells),
+    on flat ground: (point, level, carrier) mean (mW) and variance (mW²)."""
     n_pts = lat_x.size
-    mean = np.zeros((h, n_carriers, n_pts))
-    var = np.zeros((h, n_carriers, n_pts))
+    mean = np.zeros((n_pts, h, n_carriers))
+    var = np.zeros((n_pts, h, n_carriers))
     reach = prm[_IRANGE] / prm[_ELL]
     for q in numba.prange(n_pts):
+        vals = np.empty(_NV)
         px, py = lat_x[q], lat_y[q]
         for t in range(tcol.size):
-            if math.hypot(px - tcol[t], py - trow[t]) > reach:
+            d_cells = math.hypot(px - tcol[t], py - trow[t])
+            if d_cells > reach:
                 continue
-            for z in range(1, h + 1):
-                e, v, _, _ = _far_value(t, z, px, py, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step)
-                mean[z - 1, carrier[t], q] += e
-                var[z - 1, carrier[t], q] += v
+            c = carrier[t]
+            if n_az[t] == 0:
+                i, w = _table_index(prm[_ELL] * d_cells, prm[_STEP], tables.shape[1])
+                a, b = tables[tclass[t], i], tables[tclass[t], i + 1]
+                for z in range(h):
+                    mean[q, z, c] += a[z, _MEAN] + w * (b[z, _MEAN] - a[z, _MEAN])
+                    var[q, z, c] += a[z, _VAR] + w * (b[z, _VAR] - a[z, _VAR])
+            else:
+                for z in range(1, h + 1):
+                    _values(t, z, px, py, 0.0, prm, tcol, trow, tx, az, n_az, tground, tclass, tables, vals, True)
+                    mean[q, z - 1, c] += vals[_MEAN]
+                    var[q, z - 1, c] += vals[_VAR]
     return mean, var
 
 
@@ -397,9 +344,54 @@ def _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers):
 
 
 @numba.njit(cache=True)
+def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, tclass, tables,
+          near, n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
+    """The k serving candidates of every free cube of one ground cell, with their L and median SINR; ``s1``,
+    ``s2`` (h, carriers) hold the far field's interference there (mean mW, variance mW²) and are added to."""
+    g = y * n + x
+    flat = prm[_FLAT] > 0.0
+    slot_t = np.full((h, k), -1, dtype=np.int64)
+    slot_v = np.zeros((h, k, _NV))
+    vals = np.empty(_NV)
+    for q in range(n_near + k):
+        for z in range(1, h + 1):
+            t = near[q] if q < n_near else promoted[z - 1, q - n_near]
+            if t < 0 or not free[z - 1, g]:
+                continue
+            d2d = _values(t, z, x, y, ground[g], prm, tcol, trow, tx, az, n_az, tground, tclass, tables, vals, flat)
+            if d2d <= prm[_IRANGE]:
+                s1[z - 1, carrier[t]] += vals[_MEAN]
+                s2[z - 1, carrier[t]] += vals[_VAR]
+            else:
+                vals[_MEAN] = vals[_VAR] = 0.0
+            if d2d <= prm[_SERVE] and vals[_PBAR] >= prm[_SENS]:
+                _offer(slot_t[z - 1], slot_v[z - 1], k, t, vals)
+    load = prm[_LOAD]
+    for z in range(1, h + 1):
+        f = (z - 1) * m * n + g
+        if not free[z - 1, g]:
+            continue
+        order = np.argsort(slot_t[z - 1])
+        c = 0
+        for j in order:
+            t = slot_t[z - 1, j]
+            if t < 0:
+                continue
+            v = slot_v[z - 1, j]
+            i_mean = load * max(s1[z - 1, carrier[t]] - v[_MEAN], 0.0) + noise[t, 0]
+            i_var = load * load * max(s2[z - 1, carrier[t]] - v[_VAR], 0.0)
+            link, sinr = pair_link(v[_P], v[_SL], v[_SN], v[_SIGL], v[_SIGN], v[_R], i_mean, i_var, noise[t, 1], load)
+            out_tower[f * k + c] = t
+            out_link[f * k + c] = link
+            out_power[f * k + c] = v[_PBAR]
+            out_sinr[f * k + c] = sinr
+            c += 1
+        out_count[f] = c
+
+
+@numba.njit(cache=True)
 def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-          tclass, tables, grid0, grid_step, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
-          out_sinr):  # fmt: skip
+          tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
     """One tile: its near sites (within ``NEAR_M`` of its rectangle), its promoted far sites (the k of largest P̄ at
     its centre within serving range, per level), the far field at its corners without them, then its cells."""
     x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
@@ -409,6 +401,7 @@ def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tgrou
     n_near = 0
     best_p = np.full((h, k), -np.inf)
     promoted = np.full((h, k), -1, dtype=np.int64)
+    vals = np.empty(_NV)
     for t in range(tcol.size):
         ddx = max(x0 - tcol[t], 0, tcol[t] - x1)
         ddy = max(y0 - trow[t], 0, trow[t] - y1)
@@ -419,49 +412,47 @@ def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tgrou
         if ell * math.hypot(cx - tcol[t], cy - trow[t]) > prm[_SERVE] + 0.75 * TILE * ell:
             continue
         for z in range(1, h + 1):  # candidate servers: the k of largest P̄ at the centre
-            _, _, pbar, _ = _far_value(t, z, cx, cy, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step)
+            _values(t, z, cx, cy, 0.0, prm, tcol, trow, tx, az, n_az, tground, tclass, tables, vals, True)
             j = np.argmin(best_p[z - 1])
-            if pbar > best_p[z - 1, j]:
-                best_p[z - 1, j] = pbar
+            if vals[_PBAR] > best_p[z - 1, j]:
+                best_p[z - 1, j] = vals[_PBAR]
                 promoted[z - 1, j] = t
     # the far field at the 4 corners: the lattice less the near and promoted sites, as the lattice counted them
     i0, j0 = x0 // TILE, y0 // TILE
-    corners = np.empty(4, dtype=np.int64)
-    corners[0], corners[1] = j0 * lat_n + i0, j0 * lat_n + i0 + 1
-    corners[2], corners[3] = (j0 + 1) * lat_n + i0, (j0 + 1) * lat_n + i0 + 1
-    fm = np.empty((h, n_carriers, 4))
-    fv = np.empty((h, n_carriers, 4))
+    fm = np.empty((4, h, n_carriers))
+    fv = np.empty((4, h, n_carriers))
     reach = prm[_IRANGE] / ell
     for c in range(4):
         px, py = (i0 + c % 2) * TILE, (j0 + c // 2) * TILE
-        fm[:, :, c] = lat_mean[:, :, corners[c]]
-        fv[:, :, c] = lat_var[:, :, corners[c]]
+        point = (j0 + c // 2) * lat_n + i0 + c % 2
+        fm[c] = lat_mean[point]
+        fv[c] = lat_var[point]
         for z in range(1, h + 1):
             for q in range(n_near + k):
                 t = near[q] if q < n_near else promoted[z - 1, q - n_near]
                 if t < 0 or math.hypot(px - tcol[t], py - trow[t]) > reach:
                     continue
-                e, v, _, _ = _far_value(t, z, px, py, prm, tcol, trow, tx, az, n_az, tclass, tables, grid0, grid_step)
-                fm[z - 1, carrier[t], c] -= e
-                fv[z - 1, carrier[t], c] -= v
+                _values(t, z, px, py, 0.0, prm, tcol, trow, tx, az, n_az, tground, tclass, tables, vals, True)
+                fm[c, z - 1, carrier[t]] -= vals[_MEAN]
+                fv[c, z - 1, carrier[t]] -= vals[_VAR]
     s1 = np.empty((h, n_carriers))
     s2 = np.empty((h, n_carriers))
     for y in range(y0, y1 + 1):
         for x in range(x0, x1 + 1):
             wx, wy = (x - i0 * TILE) / TILE, (y - j0 * TILE) / TILE
-            w = ((1 - wx) * (1 - wy), wx * (1 - wy), (1 - wx) * wy, wx * wy)
+            w0, w1, w2, w3 = (1 - wx) * (1 - wy), wx * (1 - wy), (1 - wx) * wy, wx * wy
             for z in range(h):
                 for c in range(n_carriers):
-                    s1[z, c] = max(w[0] * fm[z, c, 0] + w[1] * fm[z, c, 1] + w[2] * fm[z, c, 2] + w[3] * fm[z, c, 3], 0.0)
-                    s2[z, c] = max(w[0] * fv[z, c, 0] + w[1] * fv[z, c, 1] + w[2] * fv[z, c, 2] + w[3] * fv[z, c, 3], 0.0)
-            _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, near,
-                  n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power, out_sinr)  # fmt: skip
+                    s1[z, c] = max(w0 * fm[0, z, c] + w1 * fm[1, z, c] + w2 * fm[2, z, c] + w3 * fm[3, z, c], 0.0)
+                    s2[z, c] = max(w0 * fv[0, z, c] + w1 * fv[1, z, c] + w2 * fv[2, z, c] + w3 * fv[3, z, c], 0.0)
+            _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, tclass,
+                  tables, near, n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power,
+                  out_sinr)  # fmt: skip
 
 
 @numba.njit(cache=True, parallel=True)
 def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-         tclass, tables, grid0, grid_step, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
-         out_sinr):  # fmt: skip
+         tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
     """Every tile in parallel; returns the largest omitted-interference bound over the tiles, mW per mW of noise."""
     tiles_x = -(-n // TILE)
     n_tiles = tiles_x * (-(-m // TILE))
@@ -472,8 +463,7 @@ def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carri
         x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
         worst[i] = _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers).max() / noise_min
         _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-              tclass, tables, grid0, grid_step, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
-              out_sinr)  # fmt: skip
+              tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr)  # fmt: skip
     return worst.max()
 
 
@@ -589,20 +579,21 @@ def aerial_links(
     worst = 0.0
     if tc.size and n_cubes:
         classes, tclass = np.unique(tx, axis=0, return_inverse=True)
-        reach = model.interference_range_m + cell_size * math.hypot(m, n) + cell_size * np.abs(np.r_[tc, tr]).max()
-        grid0, n_grid = 0.0, _GRID
-        grid_step = math.log(reach) / (n_grid - 1)
-        tables = _tables(prm, np.ascontiguousarray(classes), h, grid0, grid_step, n_grid)
+        tclass = tclass.reshape(-1).astype(np.int64)
+        reach = model.interference_range_m + cell_size * (math.hypot(m, n) + np.abs(np.r_[tc, tr]).max())
+        prm[_STEP] = math.log(reach) / (_GRID - 1)
+        prm[_FLAT] = 1.0 if terrain is None else 0.0
+        tables = _tables(prm, np.ascontiguousarray(classes), h, prm[_STEP], _GRID)
         lat_n = -(-n // TILE) + 1
         lat_y, lat_x = np.divmod(np.arange(lat_n * (-(-m // TILE) + 1)), lat_n)
         lat_mean, lat_var = _lattice(
             (lat_x * TILE).astype(float), (lat_y * TILE).astype(float), h, n_carriers, prm, tc, tr, tx, az, n_az,
-            carrier, tclass.reshape(-1).astype(np.int64), tables, grid0, grid_step,
+            tground, carrier, tclass, tables,
         )  # fmt: skip
         worst = _run(
             n, m, h, k, prm, np.ascontiguousarray(free.reshape(h, m * n)), tc, tr, tx, az, n_az, ground, tground,
-            carrier, noise, n_carriers, tclass.reshape(-1).astype(np.int64), tables, grid0, grid_step, lat_mean,
-            lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
+            carrier, noise, n_carriers, tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link,
+            out_power, out_sinr,
         )  # fmt: skip
     indptr = _compact(out_count, k, out_tower, out_link, out_power, out_sinr)
     n_pairs = int(indptr[-1])
