@@ -150,7 +150,12 @@ def test_towers_cluster_before_the_cell_merge() -> None:
     assert t["radio"].tolist() == ["GSM,LTE", "LTE"]
     assert t["operators"].tolist() == [["5", "91"], ["91"]]
     assert t["source_ids"].tolist() == [["a", "b"], ["c"]]
-    assert list(t.columns) == ["tower_id", "col", "row", "lon", "lat", "rows", "radio", "operators", "source_ids"]
+    assert list(t.columns) == [
+        "tower_id", "col", "row", "lon", "lat", "rows", "radio", "operators", "source_ids",
+        "carrier", "carrier_name", "azimuths_deg", "downtilt_deg", "height_m", "power_dbm",
+    ]  # fmt: skip
+    # one cell, two carriers: merged (the paper preset), carrier -1
+    assert t["carrier"].tolist() == [-1, 1] and t["carrier_name"].tolist() == ["", "?-91 LTE"]
     with pytest.raises(InputError, match=r"towers\.cluster_radius_m = -1\.0: must be 0 or a positive"):
         towers_from_cells(cells, grid(), reach=0, cluster_radius_m=-1.0)
 

@@ -219,10 +219,30 @@ def towers_geojson(towers: Towers, grid: Grid) -> dict[str, Any]:
                     "radio": rec.radio,
                     "operators": list(rec.operators),
                     "source_ids": list(rec.source_ids),
+                    **_site_properties(rec),
                 },
             }
         )
     return {"type": "FeatureCollection", "features": features}
+
+
+def _site_properties(rec: Any) -> dict[str, Any]:
+    """A tower's carrier and antenna properties (a table without them, from before they existed, gives none);
+    unknown values are null."""
+    if not hasattr(rec, "carrier"):
+        return {}
+
+    def number(v: Any) -> float | None:
+        return None if v is None or not np.isfinite(v) else round(float(v), 3)
+
+    return {
+        "carrier": int(rec.carrier),
+        "carrier_name": rec.carrier_name or None,
+        "azimuths_deg": [round(float(a), 3) for a in rec.azimuths_deg],
+        "downtilt_deg": number(rec.downtilt_deg),
+        "height_m": number(rec.height_m),
+        "power_dbm": number(rec.power_dbm),
+    }
 
 
 def write_geojson(path: Path, collection: dict[str, Any]) -> None:

@@ -8,12 +8,13 @@ Stages, each pure:
 2. [`cells_from_osm`][bvlos.ingest.towers.cells_from_osm] turns OSM telecom sites into rows of the same shape
    (``source_id`` ``osm-node-123``), so both sources can be concatenated;
 3. [`towers_from_cells`][bvlos.ingest.towers.towers_from_cells] optionally clusters rows within ``cluster_radius_m``
-metres into one
-   site at their mean position ([`cluster_labels`][bvlos.ingest.towers.cluster_labels]: the sectors, bands and operators
-   of one mast sit a few metres apart in OpenCelliD's estimated positions), then merges the rows that
-   fall in one ground cell into one tower (the paper allows at most one per cell), which keeps
-   the radios, operators and ids of all of them. Towers outside the box are kept up to ``reach``
-   cells from its edge, since they still serve the cells near it.
+   metres into one site at their mean position ([`cluster_labels`][bvlos.ingest.towers.cluster_labels]: the sectors,
+   bands and operators of one mast sit a few metres apart in OpenCelliD's estimated positions), then merges the rows
+   that fall in one ground cell into one tower (the paper preset: at most one per cell), or, for the physical
+   models (``by_carrier``), the rows of one ground cell and one carrier (operator, radio, band: different carriers
+   do not interfere, and a drone's modem uses its own operator's cells). A tower keeps the radios, operators and ids
+   of its rows, their distinct sector azimuths and the median of their downtilts, heights and powers. Towers
+   outside the box are kept up to ``reach`` cells from its edge, since they still serve the cells near it.
 """
 
 from __future__ import annotations
@@ -173,10 +174,15 @@ class Towers:
     col, row
         int64 (T,): ground cell of each tower (may lie outside the box, within reach).
     table
-        one row per tower: ``tower_id`` (its index), ``col``, ``row``, ``lon``, ``lat`` (cell
-        centre), ``rows`` (number of source rows), ``radio`` (comma-joined radio types, or
-        ``unknown``), ``operators`` (list of str: the ``operator`` of each row, else its ``net``
-        code), ``source_ids`` (list of str).
+        one row per tower, columns [`TOWER_COLUMNS`][bvlos.ingest.towers.TOWER_COLUMNS]: ``tower_id`` (its index),
+        ``col``, ``row``, ``lon``, ``lat`` (cell centre), ``rows`` (number of source rows), ``radio``
+        (comma-joined radio types, or ``unknown``), ``operators`` (list of str: the ``operator`` of each row, else
+        its ``net`` code), ``source_ids`` (list of str); ``carrier`` (int64: one id per distinct
+        [`carrier_names`][bvlos.ingest.towers.carrier_names] value among the towers, -1 for a tower whose rows are
+        of several carriers, which only ``by_carrier=False`` makes) and ``carrier_name`` (str, "" for -1);
+        ``azimuths_deg`` (list of float: the distinct sector azimuths of its rows, degrees clockwise from north,
+        sorted; empty = omnidirectional), ``downtilt_deg``, ``height_m``, ``power_dbm`` (float64: the median of its
+        rows' values, NaN when none has one).
     """
 
     col: NDArray[np.int64]
@@ -245,14 +251,85 @@ def _operators(cells: pd.DataFrame) -> NDArray[np.object_]:
     return out
 
 
-def towers_from_cells(cells: pd.DataFrame, grid: Grid, reach: int, *, cluster_radius_m: float = 0.0) -> Towers:
+def _code(values: pd.Series) -> NDArray[np.object_]:
+    """Integer codes (mcc, net) as text, "" where missing."""
+    v = pd.to_numeric(values, errors="coerce")
+    out = np.full(len(v), "", dtype=object)
+    ok = (v.notna() & np.isfinite(v)).to_numpy()
+    out[ok] = v[ok].astype(np.int64).astype(str).to_numpy()
+    return out
+
+
+def carrier_names(cells: pd.DataFrame) -> NDArray[np.object_]:
+    """The carrier of each source row as text: ``mcc-net radio`` and `` band`` when known (``244-91 LTE B3``).
+
+    Parameters
+    ----------
+    cells
+        source rows; optional columns ``mcc``, ``net``, ``operator``, ``radio``, ``band``.
+
+    Returns
+    -------
+    numpy.ndarray
+        object (k,): rows with equal names share a carrier. A row without a ``net`` code (OSM sites) is named by its
+        ``operator`` tag instead, ``osm:<operator>`` (lower-cased; ``osm:`` without one), so it never shares a carrier
+        with an OpenCelliD row; a missing mcc or radio type is ``?``.
+    """
+    k = len(cells)
+
+    def column(name: str) -> pd.Series:
+        return cells[name] if name in cells else pd.Series([None] * k, index=cells.index, dtype=object)
+
+    mcc, net = _code(column("mcc")), _code(column("net"))
+    operator = column("operator").astype("string").str.strip().str.lower().fillna("").to_numpy(dtype=object)
+    radio = column("radio").astype("string").str.upper().str.replace(r"\s+", "", regex=True)
+    radio = radio.map(lambda r: ",".join(sorted(r.split(","))) if isinstance(r, str) and r else "?", na_action=None)
+    band = column("band").astype("string").str.strip().str.upper().fillna("").to_numpy(dtype=object)
+    out = np.empty(k, dtype=object)
+    for i in range(k):
+        who = f"{mcc[i] or '?'}-{net[i]}" if net[i] != "" else f"osm:{operator[i]}"
+        out[i] = f"{who} {radio.iloc[i]}" + (f" {band[i]}" if band[i] != "" else "")
+    return out
+
+
+def _azimuths(values: Iterable[float]) -> list[float]:
+    return sorted({float(v) for v in values if np.isfinite(v)})
+
+
+def _one_carrier(values: Iterable[int]) -> int:
+    distinct = set(values)
+    return distinct.pop() if len(distinct) == 1 else -1
+
+
+def _one_name(values: Iterable[str]) -> str:
+    distinct = set(values)
+    return distinct.pop() if len(distinct) == 1 else ""
+
+
+def _site_column(cells: pd.DataFrame, name: str) -> NDArray[np.float64]:
+    if name not in cells:
+        return np.full(len(cells), np.nan)
+    return pd.to_numeric(cells[name], errors="coerce").to_numpy(dtype=np.float64)
+
+
+#: The columns of [`Towers.table`][bvlos.ingest.towers.Towers], in order.
+TOWER_COLUMNS = [
+    "tower_id", "col", "row", "lon", "lat", "rows", "radio", "operators", "source_ids",
+    "carrier", "carrier_name", "azimuths_deg", "downtilt_deg", "height_m", "power_dbm",
+]  # fmt: skip
+
+
+def towers_from_cells(
+    cells: pd.DataFrame, grid: Grid, reach: int, *, cluster_radius_m: float = 0.0, by_carrier: bool = False
+) -> Towers:
     """Merge source rows with ``lon``, ``lat``, ``source_id`` and ``radio`` columns into towers.
 
     Parameters
     ----------
     cells
-        one row per radio cell or site, WGS 84 positions; optional ``net`` (MNC) and
-        ``operator`` (text) columns name the operator.
+        one row per radio cell or site, WGS 84 positions; optional ``mcc``, ``net`` (MNC) and ``operator`` (text)
+        columns name the operator, ``band`` the band, and the antenna columns ``azimuth_deg``, ``downtilt_deg``,
+        ``height_m``, ``power_dbm`` ([`bvlos.io.opencellid.SITE_COLUMNS`][bvlos.io.opencellid.SITE_COLUMNS]).
     grid
         the box.
     reach
@@ -261,11 +338,16 @@ def towers_from_cells(cells: pd.DataFrame, grid: Grid, reach: int, *, cluster_ra
         when positive, rows within this distance (metres, chained) first become one site at
         their mean position ([`cluster_labels`][bvlos.ingest.towers.cluster_labels]); 0 (default) keeps each row's
         position.
+    by_carrier
+        False (the paper preset: at most one tower per ground cell): the rows of one ground cell are one tower.
+        True (the physical models): the rows of one ground cell and one carrier
+        ([`carrier_names`][bvlos.ingest.towers.carrier_names]: operator, radio, band) are one tower, so a
+        mast of two operators gives two towers in one cell.
 
     Returns
     -------
     Towers
-        numbered in raster order of their cells (row, then column).
+        numbered in raster order of their cells (row, then column), then by carrier.
     """
     if not (np.isfinite(cluster_radius_m) and cluster_radius_m >= 0):
         raise InputError(f"towers.cluster_radius_m = {cluster_radius_m}: must be 0 or a positive number of metres")
@@ -284,6 +366,8 @@ def towers_from_cells(cells: pd.DataFrame, grid: Grid, reach: int, *, cluster_ra
     n, m = grid.width, grid.height
     near = (col >= -reach) & (col < n + reach) & (row >= -reach) & (row < m + reach)
     radio = cells["radio"].to_numpy(dtype=object) if "radio" in cells else np.full(len(cells), None, dtype=object)
+    names = carrier_names(cells)[near]
+    carrier = np.unique(names.astype(str), return_inverse=True)[1].reshape(-1) if names.size else np.zeros(0, int)
     rows = pd.DataFrame(
         {
             "col": col[near],
@@ -291,18 +375,38 @@ def towers_from_cells(cells: pd.DataFrame, grid: Grid, reach: int, *, cluster_ra
             "radio": radio[near],
             "operator": _operators(cells)[near],
             "source_id": cells["source_id"].to_numpy()[near],
+            "carrier": carrier.astype(np.int64),
+            "group": carrier.astype(np.int64) if by_carrier else np.zeros(carrier.size, np.int64),
+            "carrier_name": names,
+            **{c: _site_column(cells, c)[near] for c in ("azimuth_deg", "downtilt_deg", "height_m", "power_dbm")},
         }
     )
-    grouped = rows.groupby(["row", "col"], sort=True)
+    grouped = rows.groupby(["row", "col", "group"], sort=True)
     table = grouped.agg(
         rows=("source_id", "size"),
         radio=("radio", _join_radios),
         operators=("operator", _join_sorted),
         source_ids=("source_id", list),
+        carrier=("carrier", _one_carrier),
+        carrier_name=("carrier_name", _one_name),
+        azimuths_deg=("azimuth_deg", _azimuths),
+        downtilt_deg=("downtilt_deg", "median"),
+        height_m=("height_m", "median"),
+        power_dbm=("power_dbm", "median"),
     ).reset_index()
     cx, cy = grid.centre_of(table["col"].to_numpy(), table["row"].to_numpy())
     lon, lat = grid.to_lonlat(cx, cy)
     table.insert(0, "tower_id", np.arange(len(table), dtype=np.int64))
     table["lon"], table["lat"] = lon, lat
-    table = table[["tower_id", "col", "row", "lon", "lat", "rows", "radio", "operators", "source_ids"]]
+    kinds = {
+        "carrier": np.int64,
+        "azimuths_deg": object,
+        **dict.fromkeys(("downtilt_deg", "height_m", "power_dbm"), float),
+    }
+    table = table[TOWER_COLUMNS].astype(kinds)
+    if by_carrier and len(table):
+        log.info(
+            "towers: %s towers on %s carriers (operator, radio, band)",
+            f"{len(table):,}", f"{table['carrier'].nunique():,}",
+        )  # fmt: skip
     return Towers(col=table["col"].to_numpy(np.int64), row=table["row"].to_numpy(np.int64), table=table)

@@ -40,6 +40,17 @@ COLUMNS = [
     "averageSignal",
 ]
 
+#: Optional antenna columns of a CSV with a header row: name -> (lowest, highest, whether the highest is excluded,
+#: what the value is). A row without a value (an empty field) gets NaN: the model's default.
+SITE_COLUMNS: dict[str, tuple[float, float, bool, str]] = {
+    "azimuth_deg": (0.0, 360.0, True, "the sector's boresight, degrees clockwise from north, 0 <= value < 360"),
+    "downtilt_deg": (-10.0, 30.0, False, "the downtilt below the horizon, degrees, -10 to 30"),
+    "height_m": (0.0, 1000.0, False, "the antenna height above ground, metres, 0 to 1000"),
+    "power_dbm": (0.0, 60.0, False, "the total transmit power of the cell, dBm, 0 to 60"),
+}
+#: The optional carrier band label (text such as ``3``, ``B20`` or ``n78``, upper-cased; empty = unknown).
+BAND_COLUMN = "band"
+
 
 def _first_lines(path: Path, count: int = 2) -> list[str]:
     opener = gzip.open if path.suffix == ".gz" else open
@@ -73,8 +84,15 @@ def read_opencellid(path: Path) -> pd.DataFrame:
     pandas.DataFrame
         the OpenCelliD columns (``lon``/``lat`` float64 WGS 84 degrees, ``range`` metres,
         ``created``/``updated`` unix seconds), ``source_id`` (``radio-mcc-net-area-cell``) and
-        ``source`` (``opencellid``). Rows without a valid position are dropped (counted, warned
-        with [`bvlos.errors.DataWarning`][bvlos.errors.DataWarning]).
+        ``source`` (``opencellid``); the antenna columns [`SITE_COLUMNS`][bvlos.io.opencellid.SITE_COLUMNS]
+        (float64, NaN where the file has no value or no such column) and ``band`` (str, None where unknown).
+        Rows without a valid position are dropped (counted, warned with
+        [`bvlos.errors.DataWarning`][bvlos.errors.DataWarning]).
+
+    Raises
+    ------
+    InputError
+        an antenna value that is not a number or lies outside its range, naming the file, the column and the line.
     """
     if path.suffix == ".gz":
         check_decompressed(path, "OpenCelliD file")
@@ -93,7 +111,7 @@ def read_opencellid(path: Path) -> pd.DataFrame:
             header=0 if has_header else None,
             names=None if has_header else COLUMNS,
             compression="infer",
-            dtype={"radio": str},
+            dtype={"radio": str, BAND_COLUMN: str, **dict.fromkeys(SITE_COLUMNS, str)},  # checked as written
             low_memory=False,
         )
     except (OSError, ValueError, pd.errors.ParserError) as exc:
@@ -120,6 +138,7 @@ def read_opencellid(path: Path) -> pd.DataFrame:
         warnings.warn(
             f"{path}: {int((~ok).sum()):,} rows without a valid lon/lat dropped", RowsDroppedWarning, stacklevel=2
         )
+    _site_columns(frame, path, first_line=2 if has_header else 1, decimal=decimal)
     frame = frame[ok].copy()
     frame["lon"], frame["lat"] = lon[ok].astype(float), lat[ok].astype(float)
     ids = frame[["radio", "mcc", "net", "area", "cell"]].astype(str)
@@ -127,3 +146,31 @@ def read_opencellid(path: Path) -> pd.DataFrame:
     frame["source"] = "opencellid"
     log.info("%s: %s OpenCelliD rows", path.name, f"{len(frame):,}")
     return frame.reset_index(drop=True).astype({"lon": np.float64, "lat": np.float64})
+
+
+def _site_columns(frame: pd.DataFrame, path: Path, first_line: int, decimal: str) -> None:
+    """Check and convert, in place, the optional antenna columns (NaN / None where absent); ``first_line`` is the
+    file line of the first row (2 below a header), ``decimal`` the file's decimal mark."""
+    for name, (low, high, open_high, what) in SITE_COLUMNS.items():
+        if name not in frame:
+            frame[name] = np.nan
+            continue
+        raw = frame[name].astype("string").str.strip()
+        given = (raw.notna() & (raw != "")).fillna(False).astype(bool)
+        text = raw.str.replace(",", ".", regex=False) if decimal == "," else raw
+        value = pd.to_numeric(text, errors="coerce").astype(float)
+        bad = given & ~(np.isfinite(value) & (value >= low) & ((value < high) if open_high else (value <= high)))
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise InputError(
+                f"{path}: column {name}, line {first_line + i}: {str(raw.iloc[i]).strip()!r} is not {what}; "
+                f"correct it or leave the field empty ({int(bad.sum()):,} such row(s))"
+            )
+        frame[name] = value.where(given, np.nan)
+    if BAND_COLUMN in frame:
+        band = frame[BAND_COLUMN].astype("string").str.strip().str.upper()
+        known = (band.notna() & (band != "")).fillna(False).to_numpy(dtype=bool)
+        labels = [b if k else None for b, k in zip(band.astype(object).tolist(), known, strict=True)]
+        frame[BAND_COLUMN] = pd.Series(labels, index=frame.index, dtype=object)
+    else:
+        frame[BAND_COLUMN] = None

@@ -44,7 +44,7 @@ Use
 ---
 ::
 
-    tx = transmitters_from_radio(towers.table["radio"])                      # one RadioProfile per tower
+    tx = transmitters_from_towers(towers.table)           # a RadioProfile per tower, the CSV's antennas
     tx = tx.with_antenna_height(antenna_heights(obstacles, col, row, tx.antenna_height_m))  # rooftops
     pairs = candidate_pairs(free, col, row, tx, cell_size, model, obstacles=obstacles)  # bvlos.model.pairs
     links = physical_link(shape3d, pairs.cell, pairs.tower, col, row, tx, cell_size, model,

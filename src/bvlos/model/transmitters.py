@@ -11,9 +11,10 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import RADIO_PREFERENCE, RADIO_PROFILES, RadioProfile
@@ -46,9 +47,16 @@ class Transmitters:
     carrier
         int64 (T,): towers with the same carrier interfere with each other (``reliability = "sinr"``); by
         default the carrier frequency in kHz. Give one value per operator and band when the sources tell
-        the operators apart, since different operators do not share a carrier.
+        the operators apart, since different operators do not share a carrier
+        ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers] does).
     radio
         the radio type of each tower (empty when not from a profile).
+    azimuth_deg
+        float64 (T, S) or None: the sector azimuths of each tower (boresight, degrees clockwise from north), S the
+        most sectors of any tower, NaN-padded; a row of NaN is an omnidirectional site. None: no tower has any.
+    downtilt_deg
+        float64 (T,) or None: the downtilt of each tower below the horizon, degrees; NaN (or None for every tower)
+        is the link model's default.
     """
 
     tx_power_dbm: NDArray[np.float64]
@@ -60,13 +68,19 @@ class Transmitters:
     sinr_threshold_db: NDArray[np.float64]
     carrier: NDArray[np.int64] | None = None
     radio: tuple[str, ...] = field(default=())
+    azimuth_deg: NDArray[np.float64] | None = None
+    downtilt_deg: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         shapes = {np.shape(getattr(self, k)) for k in _TX_FIELDS}
-        if self.carrier is not None:
-            shapes.add(np.shape(self.carrier))
+        for name in ("carrier", "downtilt_deg"):
+            if getattr(self, name) is not None:
+                shapes.add(np.shape(getattr(self, name)))
         if len(shapes) != 1 or len(next(iter(shapes))) != 1:
             raise ValueError(f"transmitters: every array must have the same shape (T,); got {sorted(shapes)}")
+        azimuth = self.azimuth_deg
+        if azimuth is not None and (np.ndim(azimuth) != 2 or np.shape(azimuth)[0] != next(iter(shapes))[0]):
+            raise ValueError(f"transmitters: azimuth_deg must have the shape (T, S); got {np.shape(azimuth)}")
         if self.carrier is None:
             khz = np.rint(np.asarray(self.frequency_mhz, dtype=float) * 1000.0).astype(np.int64)
             object.__setattr__(self, "carrier", khz)
@@ -93,14 +107,11 @@ class Transmitters:
     def with_antenna_height(self, antenna_height_m: ArrayLike) -> Transmitters:
         """A copy with the antenna heights replaced (float, scalar or (T,), metres above ground)."""
         height = np.broadcast_to(np.asarray(antenna_height_m, dtype=np.float64), (len(self),)).copy()
-        cols = {k: getattr(self, k) for k in _TX_FIELDS}
-        cols["antenna_height_m"] = height
-        return Transmitters(**cols, carrier=self.carrier, radio=self.radio)
+        return replace(self, antenna_height_m=height)
 
     def with_carrier(self, carrier: ArrayLike) -> Transmitters:
         """A copy with the carrier groups replaced (int (T,))."""
-        cols = {k: getattr(self, k) for k in _TX_FIELDS}
-        return Transmitters(**cols, carrier=np.asarray(carrier, dtype=np.int64).reshape(-1), radio=self.radio)
+        return replace(self, carrier=np.asarray(carrier, dtype=np.int64).reshape(-1))
 
 
 def transmitters_from_radio(
@@ -153,3 +164,65 @@ def transmitters_from_radio(
         log.info("%s towers have no known radio type; they use the %s profile", f"{n_default:,}", default)
     names = [chosen[i] for i in inverse]
     return Transmitters.from_profiles([by_upper[t] for t in names], radio=names)
+
+
+def sector_azimuths(azimuths: Sequence[object]) -> NDArray[np.float64] | None:
+    """The (T, S) NaN-padded array of per-tower sector azimuths, None when no tower has any.
+
+    Parameters
+    ----------
+    azimuths
+        (T,): per tower a sequence of azimuths (degrees), empty (or None) for an omnidirectional site.
+    """
+    lists: list[list[float]] = [
+        [] if a is None or (isinstance(a, float) and math.isnan(a)) else [float(v) for v in a]  # type: ignore[attr-defined]
+        for a in azimuths
+    ]
+    width = max((len(a) for a in lists), default=0)
+    if width == 0:
+        return None
+    out = np.full((len(lists), width), np.nan)
+    for i, a in enumerate(lists):
+        out[i, : len(a)] = np.asarray(a, dtype=np.float64)
+    return out
+
+
+def transmitters_from_towers(
+    table: pd.DataFrame,
+    profiles: Mapping[str, RadioProfile] = RADIO_PROFILES,
+    *,
+    preference: Sequence[str] = RADIO_PREFERENCE,
+    default: str = "LTE",
+) -> Transmitters:
+    """Transmitters of towers from their table ([`Towers.table`][bvlos.ingest.towers.Towers]).
+
+    The profile of each tower's ``radio``
+    ([`transmitters_from_radio`][bvlos.model.transmitters.transmitters_from_radio], same parameters), then, per
+    tower, what its sources give: ``power_dbm`` replaces the transmit power and ``height_m`` the antenna height
+    where they are not NaN; ``carrier`` (an id per operator, radio and band) replaces the frequency-kHz default
+    where it is not negative (-1: a tower merged from several carriers keeps the kHz); ``azimuths_deg`` (lists)
+    becomes [`Transmitters.azimuth_deg`][bvlos.model.transmitters.Transmitters] and
+    ``downtilt_deg`` the downtilts. A column the table lacks is taken as unknown.
+    """
+    tx = transmitters_from_radio(table["radio"], profiles, preference=preference, default=default)
+    k = len(tx)
+
+    def numbers(name: str) -> NDArray[np.float64]:
+        return table[name].to_numpy(dtype=np.float64) if name in table else np.full(k, np.nan)
+
+    power, height, tilt = numbers("power_dbm"), numbers("height_m"), numbers("downtilt_deg")
+    carrier = np.asarray(tx.carrier, dtype=np.int64).copy()
+    if "carrier" in table:
+        ids = table["carrier"].to_numpy(dtype=np.int64)
+        carrier[ids >= 0] = ids[ids >= 0]
+    given = np.isfinite(power).sum(), np.isfinite(height).sum(), np.isfinite(tilt).sum()
+    if any(given):
+        log.info("towers from the sources: %s powers, %s antenna heights, %s downtilts", *(f"{g:,}" for g in given))
+    return replace(
+        tx,
+        tx_power_dbm=np.where(np.isfinite(power), power, tx.tx_power_dbm),
+        antenna_height_m=np.where(np.isfinite(height), height, tx.antenna_height_m),
+        carrier=carrier,
+        azimuth_deg=sector_azimuths(table["azimuths_deg"].tolist()) if "azimuths_deg" in table else None,
+        downtilt_deg=tilt if np.isfinite(tilt).any() else None,
+    )

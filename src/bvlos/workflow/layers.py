@@ -326,15 +326,25 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     )  # fmt: skip
 
 
+def towers_by_carrier(area: Area) -> bool:
+    """Whether the area's towers are one per ground cell and carrier (the physical models: carriers do not
+    interfere, and a modem uses its operator's cells) rather than one per ground cell (the paper preset, whose
+    towers stay as the paper has them)."""
+    return area.link.model != "paper" and area.link.physical is not None
+
+
 def build_towers(area: Area, inputs: Inputs) -> Towers:
-    """Towers serving the box: rows filtered, clustered into sites, merged per ground cell, kept
-    up to [`Area.tower_reach`][bvlos.config.area.Area.tower_reach] cells beyond the box edge."""
+    """Towers serving the box: rows filtered, clustered into sites, merged per ground cell (and, under the physical
+    models, per carrier: [`towers_by_carrier`][bvlos.workflow.layers.towers_by_carrier]), kept up to
+    [`Area.tower_reach`][bvlos.config.area.Area.tower_reach] cells beyond the box edge."""
     opts = area.towers
     cells, dropped = filter_tower_rows(inputs.tower_rows, opts.filter)
     if any(dropped.values()):
         log.debug("tower rows dropped by [towers]: %s", ", ".join(f"{n:,} by {k}" for k, n in dropped.items() if n))
     reach = area.tower_reach
-    towers = towers_from_cells(cells, area.grid, reach=reach, cluster_radius_m=opts.cluster_radius_m)
+    towers = towers_from_cells(
+        cells, area.grid, reach=reach, cluster_radius_m=opts.cluster_radius_m, by_carrier=towers_by_carrier(area)
+    )
     log.info("towers: %s source rows -> %s towers serving the box", f"{len(cells):,}", f"{len(towers):,}")
     if len(towers) == 0:
         raise InputError(

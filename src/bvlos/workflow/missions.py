@@ -26,7 +26,7 @@ from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.terrain_link import link_terrain
-from bvlos.model.transmitters import transmitters_from_radio
+from bvlos.model.transmitters import transmitters_from_towers
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, column_blockers, nearest_clear_cell
@@ -281,7 +281,10 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     ([`bvlos.model.link.visible_links`][bvlos.model.link.visible_links]). Physical model: the ``max_towers`` strongest
     usable towers of every cube, nearest first ([`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links];
     its float32 links widened to float64), over the terrain when the layers have one
-    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]). Tower ids are int32.
+    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]). The transmitters come from the towers' table
+    ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers]: profile by radio, the sources'
+    power, height, carrier, sectors and downtilt); a tower without a given height gets the rooftop rule
+    ([`antenna_heights`][bvlos.model.viewshed.antenna_heights]). Tower ids are int32.
     """
     grid = area.grid
     if area.link.model == "paper":
@@ -289,10 +292,13 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
         p_hsr = np.full(tower.size, area.handover.success, dtype=np.float64)
         return CubeTowers(shape3d=grid.shape3d, indptr=indptr, tower=tower, link=link, handover_success=p_hsr)
     model, settings = physical_model(area, layers), area.link
-    tx = transmitters_from_radio(
-        towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
+    tx = transmitters_from_towers(
+        towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
     )
     heights = antenna_heights(layers.obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
+    if "height_m" in towers.table:  # a height the sources give is the antenna's: no rooftop rule
+        given = towers.table["height_m"].to_numpy(dtype=float)
+        heights = np.where(np.isfinite(given), given, heights)
     tx = tx.with_antenna_height(heights)
     terrain = None if layers.terrain is None else link_terrain(layers.terrain, grid, towers.col, towers.row)
     links = cube_links(

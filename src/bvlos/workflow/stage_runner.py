@@ -48,7 +48,7 @@ from bvlos.workflow.cache import (
     terrain_settings,
 )
 from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
-from bvlos.workflow.layers import build_layers, build_towers
+from bvlos.workflow.layers import build_layers, build_towers, towers_by_carrier
 from bvlos.workflow.missions import build_area_pairs
 
 log = logging.getLogger(__name__)
@@ -205,7 +205,7 @@ class AreaStages:
             return build_towers(area, inputs)
         key = self._key(
             "towers", sources=self._upstream("read.sources"), settings=self._settings("towers"),
-            tower_reach=area.tower_reach,
+            tower_reach=area.tower_reach, by_carrier=towers_by_carrier(area),
         )  # fmt: skip
         towers: Towers = self._cached("towers", key, lambda: build_towers(area, inputs))
         return towers
