@@ -56,6 +56,12 @@ def test_reads_the_antenna_columns(tmp_path: Path) -> None:
     assert cells["downtilt_deg"].tolist()[:2] == [6.0, 8.0] and cells["downtilt_deg"][2:].isna().all()
     assert cells["height_m"].tolist()[:3] == [25.0, 25.0, 35.0] and cells["power_dbm"].tolist()[:3] == [46, 46, 43]
     assert cells["band"].tolist() == ["3", "3", "3", None, None]
+    # semicolon-separated with decimal commas: 12,5 is 12.5
+    semi = tmp_path / "semi.csv"
+    lines = csv_rows(["12.5,2.5,,,n78", ",,,,", ",,,,", ",,,,", ",,,,"]).splitlines()
+    semi.write_text("\n".join(line.replace(",", ";").replace(".", ",") for line in lines) + "\n")
+    cells = read_opencellid(semi)
+    assert cells["azimuth_deg"][0] == 12.5 and cells["downtilt_deg"][0] == 2.5 and cells["band"][0] == "N78"
     # a file without them: NaN and None
     plain = tmp_path / "plain.csv"
     plain.write_text("\n".join(line.rsplit(",", 5)[0] for line in csv_rows(GOOD).splitlines()) + "\n")
@@ -162,6 +168,11 @@ def test_physical_run_splits_the_mast_and_passes_the_antennas(tmp_path, capsys, 
     # the given 25 m stays (no rooftop rule); the others keep the profile's 30 m on open ground
     assert tx.antenna_height_m.tolist() == [30.0, 25.0, 30.0]
     np.testing.assert_array_equal(tx.azimuth_deg[1], [30.0, 150.0, 270.0])
+    # the same towers back from the stage cache (the second run reads the towers stage: Parquet, lists as JSON)
+    cache = tmp_path / "cache"
+    for run in ("a", "b"):
+        assert main(["-q", "route", str(area), "--out", str(tmp_path / run), "--cache", str(cache)]) == 0
+    assert (tmp_path / "b" / "towers.geojson").read_text() == (tmp_path / "out" / "towers.geojson").read_text()
 
 
 def test_paper_run_keeps_one_tower_per_cell(tmp_path, capsys) -> None:
