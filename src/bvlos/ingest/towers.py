@@ -285,11 +285,9 @@ def carrier_names(cells: pd.DataFrame) -> NDArray[np.object_]:
     radio = column("radio").astype("string").str.upper().str.replace(r"\s+", "", regex=True)
     radio = radio.map(lambda r: ",".join(sorted(r.split(","))) if isinstance(r, str) and r else "?", na_action=None)
     band = column("band").astype("string").str.strip().str.upper().fillna("").to_numpy(dtype=object)
-    out = np.empty(k, dtype=object)
-    for i in range(k):
-        who = f"{mcc[i] or '?'}-{net[i]}" if net[i] != "" else f"osm:{operator[i]}"
-        out[i] = f"{who} {radio.iloc[i]}" + (f" {band[i]}" if band[i] != "" else "")
-    return out
+    who = np.where(net != "", np.where(mcc != "", mcc, "?") + "-" + net, "osm:" + operator)
+    out = who + " " + radio.to_numpy(dtype=object) + np.where(band != "", " " + band, "")
+    return np.asarray(out, dtype=object)
 
 
 def _azimuths(values: Iterable[float]) -> list[float]:
@@ -366,7 +364,7 @@ def towers_from_cells(
     n, m = grid.width, grid.height
     near = (col >= -reach) & (col < n + reach) & (row >= -reach) & (row < m + reach)
     radio = cells["radio"].to_numpy(dtype=object) if "radio" in cells else np.full(len(cells), None, dtype=object)
-    names = carrier_names(cells)[near]
+    names = carrier_names(cells[near])
     carrier = np.unique(names.astype(str), return_inverse=True)[1].reshape(-1) if names.size else np.zeros(0, int)
     rows = pd.DataFrame(
         {
