@@ -73,6 +73,8 @@ EXPECTED = {
     "layers/obstacles.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Zones & obstacles"),
     "layers/coverage.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/coverage_towers.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
+    "layers/sinr.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
+    "layers/rsrp.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/risk.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/risk_rate.tif": ("raster", {"renderer": "pseudocolor", "per_level": True}, "Layers"),
     "layers/population.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Layers"),

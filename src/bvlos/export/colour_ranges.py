@@ -7,6 +7,7 @@ terrain heights), [`geometric_stops`][bvlos.export.colour_ranges.geometric_stops
 rounded up to 2 significant digits, for values that fall off fast: link reliability, ground risk, population),
 [`tower_count_stops`][bvlos.export.colour_ranges.tower_count_stops] (one class per count, or ranges past 8 classes),
 [`decade_stops`][bvlos.export.colour_ranges.decade_stops] (powers of ten and the budget, for fatality rates),
+[`diverging_stops`][bvlos.export.colour_ranges.diverging_stops] (round steps each side of a threshold, for the SINR),
 [`quantile_stops`][bvlos.export.colour_ranges.quantile_stops] (classes of equal counts of the run's own values, for the
 legs' lowest link reliability: the run decides what is poor, so a sample area at L ≈ 0.01 and a real one at
 L ≈ 0.99 both show their poorest legs in red and their best in green).
@@ -44,7 +45,9 @@ from bvlos.export.styles import (
     pseudocolor_style,
     risk_rate_style,
     routes_style,
+    rsrp_style,
     segments_style,
+    sinr_style,
     towers_style,
     unit_label,
     zones_style,
@@ -113,6 +116,23 @@ def decade_stops(vmin: float, vmax: float, budget: float | None = None, decades:
         stops = [v for v in stops if not math.isclose(v, budget, rel_tol=1e-9)] + [float(budget)]
         stops = sorted(v for v in stops if v >= min(budget, stops[0]))
     return stops
+
+
+def _round_step(raw: float) -> float:
+    """The smallest round step (1, 2, 2.5 or 5 × 10^k) at least ``raw`` > 0."""
+    mag = 10.0 ** math.floor(math.log10(raw))
+    return next(f * mag for f in (1.0, 2.0, 2.5, 5.0, 10.0) if f * mag >= raw * (1 - 1e-9))
+
+
+def diverging_stops(vmin: float, vmax: float, centre: float, steps: int = 3) -> list[float]:
+    """``centre`` and ``steps`` stops on each side of it, a round step s (1, 2, 2.5 or 5 × 10^k, at least 1) apart:
+    the smallest with which they reach both ``vmin`` and ``vmax``. For a value judged against a threshold (the
+    SINR), which is then the middle of the ramp whatever the data. E.g. ``diverging_stops(-14.2, 3.5, -6)``: the
+    values reach 8.2 below the centre and 9.5 above it, 9.5 / 3 = 3.17 rounds up to s = 5:
+    ``[-21, -16, -11, -6, -1, 4, 9]``."""
+    half = max(vmax - centre, centre - vmin, float(steps))
+    step = _round_step(half / steps)
+    return [float(f"{centre + k * step:.12g}") for k in range(-steps, steps + 1)]
 
 
 def tower_count_stops(vmax: int, max_classes: int = 8) -> tuple[list[float], list[str]]:
@@ -242,6 +262,39 @@ def _risk_rate_style(path: Path, band: int) -> Style:
     return risk_rate_style(band, decade_stops(lo, hi, budget), budget)
 
 
+#: The tag of ``layers/sinr.tif`` that holds the SINR threshold the style is centred on, dB (``[radio.<RADIO>]
+#: sinr_threshold_db`` of the towers' radio).
+SINR_THRESHOLD_TAG = "sinr_threshold_db"
+#: The centre of the SINR ramp when the file has no readable threshold tag, dB (LTE / NR Q_in).
+DEFAULT_SINR_THRESHOLD_DB = -6.0
+#: The RSRP ramp of a band with no value (no cube with a tower at that level), dBm.
+EMPTY_RSRP_DBM = (-120.0, -60.0)
+
+
+def _sinr_style(path: Path, band: int) -> Style:
+    """The median SINR on a diverging ramp centred on the file's threshold
+    ([`SINR_THRESHOLD_TAG`][bvlos.export.colour_ranges.SINR_THRESHOLD_TAG]), reaching the band's lowest and highest
+    values."""
+    values = _band_values(path, band)
+    with rasterio.open(path) as src:
+        tag = src.tags().get(SINR_THRESHOLD_TAG, "")
+    try:
+        threshold = float(tag)
+    except ValueError:
+        threshold = DEFAULT_SINR_THRESHOLD_DB
+    if not math.isfinite(threshold):
+        threshold = DEFAULT_SINR_THRESHOLD_DB
+    lo, hi = (float(values.min()), float(values.max())) if values.size else (threshold, threshold)
+    return sinr_style(band, diverging_stops(lo, hi, threshold), threshold)
+
+
+def _rsrp_style(path: Path, band: int) -> Style:
+    """The received power in round steps from the band's lowest to its highest value."""
+    values = _band_values(path, band)
+    lo, hi = (float(values.min()), float(values.max())) if values.size else EMPTY_RSRP_DBM
+    return rsrp_style(band, range_stops(lo, hi))
+
+
 def layer_style(
     out_dir: Path, info: LayerInfo, *, level: int, cell_size: float, mission_names: Sequence[str] | None = None
 ) -> Style:
@@ -265,6 +318,10 @@ def _raster_style(path: Path, info: LayerInfo, *, level: int, cell_size: float) 
         return _terrain_style(path, band)
     if info.key == "risk_rate":
         return _risk_rate_style(path, band)
+    if info.key == "sinr":
+        return _sinr_style(path, band)
+    if info.key == "rsrp":
+        return _rsrp_style(path, band)
     vmax = _band_max(path, band)
     if info.key == "coverage_towers":
         stops, labels = tower_count_stops(int(round(vmax)))

@@ -150,7 +150,8 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
     }
     route, line = result.route, result.flown
     if route is None or line is None:
-        props.update(_EMPTY, straight_line_m=_r(straight_line_m(result, grid)), towers=[], cells=[])
+        props.update(_EMPTY, straight_line_m=_r(straight_line_m(result, grid)), **(result.sinr or {}), towers=[],
+                     cells=[])  # fmt: skip
         return {"type": "Feature", "geometry": None, "properties": props}
     coords, amsl = line_positions(line, grid)
     ids = towers.table["tower_id"].to_numpy()
@@ -182,6 +183,7 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         home_altitude_m=_r(line.home_altitude_m),
         obstacles_under=None if result.guessed_heights is None else result.guessed_heights[0],
         guessed_height_share=None if result.guessed_heights is None else _r(result.guessed_share or 0.0, 3),
+        **(result.sinr or {}),  # the 3GPP model's SINR figures (bvlos.plan.legs.SINR_FIGURES); none under the others
         towers=ids[line.leg_tower].tolist(),
         leg_kinds=[LEG_KINDS[k] for k in line.leg_kind],
         waypoint=line.waypoint.astype(int).tolist(),  # 1/0: GDAL reads a list of booleans, but pyogrio fails on it

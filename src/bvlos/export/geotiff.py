@@ -6,8 +6,9 @@ a description and a unit on every band, and dataset tags (``layer``, ``units``, 
 ``level z: z·ℓ m`` with the band tags ``level``, ``altitude_m`` (z·ℓ) and ``bottom_m`` / ``top_m`` (the
 cube's span ``[(z-½)ℓ, (z+½)ℓ)``).
 
-No bvlos layer sets nodata: every cell of the box has a value that means something (0 m of obstacle,
-0 residents, a mask's 0, coverage 0 = no usable tower, which is a probability and not a gap).
+Nodata is set only where a cube can have no value: ``sinr`` and ``rsrp`` (NaN, float32) where a cube has no usable
+tower. Every other layer has a value that means something in every cell (0 m of obstacle, 0 residents, a mask's 0,
+coverage 0 = no usable tower, which is a probability and not a gap), and sets none.
 
 Large boxes (a side of more than [`COG_MIN_SIDE`][bvlos.export.geotiff.COG_MIN_SIDE] cells) are written as
 Cloud-Optimised GeoTIFFs (GDAL's COG driver: 512 × 512 tiles, internal overviews halving down to one tile), so that QGIS
@@ -73,7 +74,7 @@ def write_layer(
     grid
         the box: CRS, transform, (m, n).
     nodata
-        the nodata value, or None (bvlos layers set none; module docstring).
+        the nodata value (NaN for the SINR and RSRP layers), or None (module docstring).
     descriptions
         one description per band (a single string for a one-band file).
     units

@@ -13,7 +13,11 @@
     the altitude of the line and the obstacle tops below it (with the minimum altitude and the ceiling),
     L of the serving tower (0 to 1), the ground risk 1 − P_GS of each cube (a probability, log scale; a note when
     nobody lives under the route; with ``[risk]`` the fatality rate per flight hour of each cube with the budget as
-    a dashed line), and the serving tower; handovers as dashed lines.
+    a dashed line), and the serving tower; handovers as dashed lines. Under a model that gives the SINR
+    (``[link] model = "3gpp"``) a panel between the link and the risk shows the median SINR of the serving tower in
+    each cube (dB), its threshold as a dashed line (labelled
+    [`SINR_THRESHOLD_LABEL`][bvlos.export.maps.SINR_THRESHOLD_LABEL]) and the route's lowest and 5th-percentile
+    SINR and expected seconds below the threshold in its legend.
 
 With terrain ([`Layers.terrain`][bvlos.ingest.layers.Layers]), heights are metres AMSL (EGM96): the overview has a
 hillshade of the DEM surface under its layers ([`hillshade`][bvlos.export.maps.hillshade], from the north-west, 45°
@@ -46,6 +50,7 @@ from bvlos.export.vectors import RouteLegs
 from bvlos.grid import Grid
 from bvlos.ingest.terrain import Terrain
 from bvlos.plan.flight import FlownLine
+from bvlos.plan.legs import CubeProfile
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -603,6 +608,7 @@ def profile_figure(
     attribution: str = "",
     rate: NDArray[np.float64] | None = None,
     risk: RiskSettings | None = None,
+    sinr_threshold_db: NDArray[np.float64] | None = None,
 ) -> Figure:
     """The profile of one flown route (module docstring).
 
@@ -627,17 +633,24 @@ def profile_figure(
         with ``[risk]``: the fatality-rate layer (float (h, m, n), fatalities per flight hour, band ``z-1`` level z)
         and the settings; the risk panel then shows the rate of each cube flown with the budget as a line
         (labelled [`BUDGET_LABEL`][bvlos.export.maps.BUDGET_LABEL]). None: the ground risk 1 − P_GS per crossing.
+    sinr_threshold_db
+        float64 (towers,): the SINR threshold of each tower, dB
+        ([`bvlos.workflow.missions.sinr_thresholds`][bvlos.workflow.missions.sinr_thresholds]), for the SINR panel
+        (drawn when the profile has ``sinr_db``); None: no threshold line.
     """
     from matplotlib.ticker import LogFormatterSciNotation
 
     result, line, prof = rl.result, rl.result.flown, rl.profile
     assert line is not None
     credit_rows = len(_wrap_credit(attribution, 9.0).splitlines()) if attribution else 0
-    fig = _new_figure(9.0, 7.2 + 0.12 * credit_rows)
-    axes = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": [2.4, 1.1, 1.1, 1.1], "hspace": 0.12})
-    bottom = (0.08 * 7.2 + 0.12 * credit_rows) / (7.2 + 0.12 * credit_rows)  # the credits' rows under the x label
-    fig.subplots_adjust(top=1 - 0.06 * 7.2 / (7.2 + 0.12 * credit_rows), bottom=bottom, left=0.1, right=0.98)
-    ax_alt, ax_link, ax_risk, ax_tower = axes
+    with_sinr = prof.sinr_db is not None
+    tall = 7.2 + (1.5 if with_sinr else 0.0)
+    fig = _new_figure(9.0, tall + 0.12 * credit_rows)
+    ratios = [2.4, 1.1, 1.1, 1.1, 1.1] if with_sinr else [2.4, 1.1, 1.1, 1.1]
+    axes = fig.subplots(len(ratios), 1, sharex=True, gridspec_kw={"height_ratios": ratios, "hspace": 0.12})
+    bottom = (0.08 * tall + 0.12 * credit_rows) / (tall + 0.12 * credit_rows)  # the credits' rows under the x label
+    fig.subplots_adjust(top=1 - 0.06 * tall / (tall + 0.12 * credit_rows), bottom=bottom, left=0.1, right=0.98)
+    ax_alt, ax_link, *ax_sinr, ax_risk, ax_tower = axes
     ground = profile_ground(line, grid, obstacles, terrain)
     # x: the distance in plan view (a vertical take-off or landing is a vertical line, not a slope)
     ground = replace(ground, distance_m=plan_distance(line, ground.distance_m),
@@ -656,6 +669,8 @@ def profile_figure(
             ax_link.set_ylim(max(0.0, lo - 0.15 * (1 - lo) - 0.01), 1.0)
         else:  # small (the paper's P_norm): from 0 to just above the best
             ax_link.set_ylim(0.0, min(1.0, hi * 1.15 if hi > 0 else 1.0))
+    if ax_sinr:
+        _sinr_panel(ax_sinr[0], edges, prof, sinr_threshold_db, result.sinr)
     if rate is not None:
         _rate_panel(ax_risk, edges, prof.cubes, rate, risk, result.risk)
     else:
@@ -709,6 +724,42 @@ def profile_figure(
 
 #: Label of the budget line on a profile's risk panel (tests find the line by it).
 BUDGET_LABEL = "budget"
+#: Label of the threshold line on a profile's SINR panel (tests find the line by it).
+SINR_THRESHOLD_LABEL = "SINR threshold"
+
+
+def _sinr_panel(
+    ax: Axes,
+    edges: NDArray[np.float64],
+    prof: CubeProfile,
+    thresholds: NDArray[np.float64] | None,
+    numbers: dict[str, Any] | None,
+) -> None:
+    """The SINR panel: the median SINR of the serving tower in each cube (dB), the threshold of that tower as a
+    dashed step line, and the route's figures ([`bvlos.plan.legs.SINR_FIGURES`][bvlos.plan.legs.SINR_FIGURES]) in
+    the legend."""
+    from matplotlib.lines import Line2D
+
+    sinr = np.asarray(prof.sinr_db, dtype=float)
+    _steps(ax, edges, sinr, color="#2166ac", linewidth=1.4, baseline=None, label="median SINR of the serving tower")
+    marks = [float(v) for v in sinr[np.isfinite(sinr)]]
+    if thresholds is not None and prof.tower.size:
+        limit = np.asarray(thresholds, dtype=float)[prof.tower]
+        _steps(ax, edges, limit, color="#b2182b", linestyle="--", linewidth=1.1, baseline=None,
+               label=SINR_THRESHOLD_LABEL)  # fmt: skip
+        marks += [float(limit.min()), float(limit.max())]
+    if marks:
+        lo, hi = min(marks), max(marks)
+        pad = max(hi - lo, 2.0)
+        ax.set_ylim(lo - 0.15 * pad, hi + 0.6 * pad)  # room for the legend
+    handles, _ = ax.get_legend_handles_labels()
+    if numbers and numbers.get("sinr_min_db") is not None:
+        text = (f"lowest {numbers['sinr_min_db']:.1f} dB, 5th percentile {numbers['sinr_p5_db']:.1f} dB, "
+                f"{numbers['sinr_below_s']:.3g} s expected below the threshold")  # fmt: skip
+        handles.append(Line2D([], [], linestyle="none", label=text))
+    if handles:
+        ax.legend(handles=handles, fontsize=6, loc="upper right", frameon=False, ncol=len(handles))
+    ax.set_ylabel("SINR dB", fontsize=8)
 
 
 def _rate_panel(

@@ -14,7 +14,8 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     zones.geojson           the no-fly zones as used (rules applied, buffered)
     obstacles.geojson       obstacle footprints with heights (when at most 20,000)
     layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers,
-                            risk_rate (with [risk]), terrain (with [terrain]: highest and lowest ground, m AMSL)
+                            rsrp (physical and 3GPP link models), sinr (3GPP), risk_rate (with [risk]), terrain
+                            (with [terrain]: highest and lowest ground, m AMSL)
     plans/<mission>.plan *  QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
     overview.png            the map of the area (and its routes)
     profiles/<mission>.png * altitude, link, ground risk and serving tower along each flown route
@@ -46,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.export.attribution import SourceCredit, attribution_record, attribution_text, source_credits
-from bvlos.export.colour_ranges import BUDGET_TAG
+from bvlos.export.colour_ranges import BUDGET_TAG, DEFAULT_SINR_THRESHOLD_DB, SINR_THRESHOLD_TAG
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
@@ -75,6 +76,7 @@ from bvlos.export.vectors import (
 from bvlos.ingest.nofly import blocking_zones
 from bvlos.plan.results import MissionResult
 from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
+from bvlos.workflow.missions import sinr_thresholds
 
 log = logging.getLogger(__name__)
 
@@ -93,11 +95,16 @@ RASTERS: dict[str, tuple[str, str, str, bool]] = {
              True),
     "coverage": ("1", "best link reliability L over the towers of the cube (0: no usable tower)", "average", True),
     "coverage_towers": ("towers", "number of towers the cube can use", "nearest", True),
+    "sinr": ("dB", "median SINR of the cube's best tower (highest L), dB (nodata: no usable tower)", "average", True),
+    "rsrp": ("dBm", "received power (RSRP) of the cube's best tower (highest L), dBm (nodata: no usable tower)",
+             "average", True),
     "risk_rate": ("fatalities per flight hour", "expected fatalities per flight hour over the cube ([risk])",
                   "average", True),
     "terrain": ("m", "band 1 the highest, band 2 the lowest terrain under the ground cell, metres AMSL (EGM96)",
                 "average", False),
 }  # fmt: skip
+#: The nodata value of the rasters that have one (a cube without a usable tower has no SINR and no RSRP).
+NODATA: dict[str, float] = {"sinr": float("nan"), "rsrp": float("nan")}
 #: The bands of ``layers/terrain.tif`` (with ``[terrain]``): their descriptions, the highest ground first.
 TERRAIN_BANDS = (
     "highest ground: the highest terrain under the cell, metres AMSL (EGM96); the levels stand on it",
@@ -134,6 +141,11 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
         "coverage": part.coverage.link,
         "coverage_towers": part.coverage.towers,
     }
+    pairs = part.cube_towers
+    if pairs.sinr_db is not None:  # the 3GPP model: the median SINR of each cube's best pair, NaN without one
+        arrays["sinr"] = pairs.best_pair_values(pairs.sinr_db)
+    if pairs.power_dbm is not None:  # the physical and 3GPP models: that pair's received power
+        arrays["rsrp"] = pairs.best_pair_values(pairs.power_dbm)
     if layers.risk_rate is not None:  # [risk]: expected fatalities per flight hour over each cube
         arrays["risk_rate"] = layers.risk_rate.astype(np.float32)
     if layers.terrain is not None:  # [terrain]: band 1 highest, band 2 lowest ground
@@ -150,6 +162,10 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
                 descriptions = [f"{d}, {units}" for d in descriptions]
                 budget = part.area.risk.max_fatality_rate_per_hour if part.area.risk is not None else None
                 tags[BUDGET_TAG] = "none" if budget is None else repr(float(budget))  # the style marks it
+            if stem in ("sinr", "rsrp"):
+                descriptions = [f"{d}, {units}" for d in descriptions]
+            if stem == "sinr":  # the style's centre
+                tags[SINR_THRESHOLD_TAG] = repr(sinr_threshold(part))
         elif stem == "terrain":
             descriptions, band_tags = list(TERRAIN_BANDS), [{"ground": "highest"}, {"ground": "lowest"}]
             tags.update(vertical_datum="EGM96", sources=sources)
@@ -158,10 +174,20 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
         path = folder / f"{stem}.tif"
         write_layer(
             path, values, grid, descriptions=descriptions, units=units, tags=tags, band_tags=band_tags,
-            resampling=resampling,
+            resampling=resampling, nodata=NODATA.get(stem),
         )  # fmt: skip
         written.append(path)
     return written
+
+
+def sinr_threshold(part: AreaLayers) -> float:
+    """The SINR threshold ``layers/sinr.tif``'s style is centred on, dB: the ``[radio.<RADIO>] sinr_threshold_db`` of
+    the towers' radio type ([`sinr_thresholds`][bvlos.workflow.missions.sinr_thresholds]); where the towers' radio
+    types have different thresholds, the one most towers have (a tie: the lowest)."""
+    values, counts = np.unique(sinr_thresholds(part.area, part.towers), return_counts=True)
+    if not values.size:
+        return DEFAULT_SINR_THRESHOLD_DB
+    return float(values[int(np.argmax(counts))])
 
 
 @contextmanager
@@ -230,13 +256,14 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
     stems = unique_stems(r.mission.name for r in results)
     ids = part.towers.table["tower_id"].to_numpy()
     drone = area.drone
+    thresholds = sinr_thresholds(area, part.towers) if any(rl.profile.sinr_db is not None for rl in legs) else None
     for rl in legs:
         line = rl.result.flown
         assert line is not None
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         fig = profile_figure(rl, grid, layers.obstacles, ids, min_altitude_m=area.flight.min_altitude_m,
                              flight_time_s=time_s, terrain=terrain, attribution=credit, rate=layers.risk_rate,
-                             risk=area.risk)  # fmt: skip
+                             risk=area.risk, sinr_threshold_db=thresholds)  # fmt: skip
         save_png(fig, tmp / "profiles" / f"{stems[rl.result.mission.name]}.png", credit)
         close(fig)
 

@@ -14,7 +14,8 @@ kind, a Pareto front by rank), graduated (legs by the lowest link reliability al
 own values; footprints by height) or single-symbol (zones) renderer. Legend labels carry
 the units: metres, residents per cell, risk per crossing of one cube (scientific notation), fatalities per flight hour
 (one class per decade, the ``[risk]`` budget a class break: [`risk_rate_style`][bvlos.export.styles.risk_rate_style]),
-link reliability 0-1, tower counts. The builders take the ramp's stops as arguments
+link reliability 0-1, tower counts, the SINR in dB on a diverging ramp centred on its threshold
+([`sinr_style`][bvlos.export.styles.sinr_style]) and the RSRP in dBm. The builders take the ramp's stops as arguments
 ([`bvlos.export.colour_ranges`][bvlos.export.colour_ranges] finds them in the data); nothing here reads a file.
 """
 
@@ -99,6 +100,10 @@ LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("obstacles", "layers/obstacles.tif", "obstacle height (m)", ("Zones & obstacles",), True),
     LayerInfo("coverage", "layers/coverage.tif", "link reliability", ("Layers", "Coverage"), False, True),
     LayerInfo("coverage_towers", "layers/coverage_towers.tif", "usable towers", ("Layers", "Coverage"), False, True),
+    LayerInfo("sinr", "layers/sinr.tif", "median SINR of the best tower (dB)", ("Layers", "Coverage"), False, True),
+    LayerInfo(
+        "rsrp", "layers/rsrp.tif", "received power of the best tower (RSRP, dBm)", ("Layers", "Coverage"), False, True
+    ),  # fmt: skip
     LayerInfo("risk", "layers/risk.tif", "ground risk per crossing", ("Layers", "Ground risk"), False, True),
     LayerInfo(
         "risk_rate", "layers/risk_rate.tif", "fatalities per flight hour", ("Layers", "Ground risk"), False, True
@@ -117,6 +122,8 @@ RAMPS: dict[str, tuple[str, ...]] = {
     "segments": ("#d7191c", "#f46d43", "#fdae61", "#66bd63", "#1a9850"),  # no pale middle: lines on light maps
     "pareto": ("#084594", "#4292c6", "#807dba", "#e7298a", "#67000d"),  # rank 0 (fewest fatalities) dark blue
     "coverage_towers": ("#deebf7", "#9ecae1", "#4292c6", "#08519c", "#08306b"),
+    "sinr": ("#d7191c", "#fdae61", "#ffffbf", "#a6d96a", "#1a9641"),  # red below the threshold (pale yellow), green
+    "rsrp": ("#ffffcc", "#a1dab4", "#41b6c4", "#2c7fb8", "#253494"),  # weak pale yellow to strong blue
     "risk": ("#ffffcc", "#fed976", "#fd8d3c", "#e31a1c", "#800026"),
     "risk_rate": ("#ffffcc", "#fed976", "#fd8d3c", "#e31a1c", "#800026"),  # no budget: yellow to dark red
     "population": ("#efedf5", "#bcbddc", "#9e9ac8", "#756bb1", "#54278f"),
@@ -126,6 +133,8 @@ LAYER_OPACITY = {
     "obstacles": 0.9,
     "coverage": 0.75,
     "coverage_towers": 0.8,
+    "sinr": 0.8,
+    "rsrp": 0.8,
     "risk": 0.8,
     "population": 0.8,
     "risk_rate": 0.8,
@@ -180,6 +189,10 @@ def unit_label(key: str, value: float) -> str:
         return f"{n} tower" + ("" if n == 1 else "s")
     if key == "terrain":
         return f"{value:g} m AMSL"
+    if key == "sinr":
+        return f"{value:g} dB"
+    if key == "rsrp":
+        return f"{value:g} dBm"
     raise ValueError(f"no units for layer {key!r}")
 
 
@@ -369,6 +382,30 @@ def risk_rate_style(band: int, stops: Sequence[float], budget: float | None) -> 
         above = len(stops) - within
         colours = ramp_colours(RISK_RATE_WITHIN, within) + (ramp_colours(RISK_RATE_ABOVE, above) if above else [])
     return pseudocolor_style("risk_rate", band, stops, discrete=True, labels=labels, colours=colours)
+
+
+def sinr_style(band: int, stops: Sequence[float], threshold_db: float) -> Style:
+    """``layers/sinr.tif``: the median SINR (dB) on a diverging ramp centred on the threshold ``threshold_db`` (one of
+    ``stops``, the middle one of [`diverging_stops`][bvlos.export.colour_ranges.diverging_stops]): red below it,
+    pale yellow at it (not white, which a cube without a tower shows: nodata, transparent), green above; 0 dB is a
+    value like any other (not transparent)."""
+    stops = [float(v) for v in stops]
+    if not any(math.isclose(v, threshold_db, abs_tol=1e-9) for v in stops):
+        raise ValueError(f"the threshold {threshold_db:g} dB must be one of the stops {stops}")
+    below = sum(v < threshold_db - 1e-9 for v in stops)
+    above = len(stops) - below - 1
+    anchors = RAMPS["sinr"]
+    colours = (ramp_colours(anchors[:3], below + 1)[:-1] if below else []) + [anchors[2]]
+    colours += ramp_colours(anchors[2:], above + 1)[1:] if above else []
+    labels = [unit_label("sinr", v) + (" (threshold)" if math.isclose(v, threshold_db, abs_tol=1e-9) else "")
+              for v in stops]  # fmt: skip
+    return pseudocolor_style("sinr", band, stops, labels=labels, zero_transparent=False, colours=colours)
+
+
+def rsrp_style(band: int, stops: Sequence[float]) -> Style:
+    """``layers/rsrp.tif``: the received power (RSRP, dBm) of the best tower on a sequential ramp (pale yellow weak,
+    dark blue strong); no value is transparent, cubes without a tower are nodata."""
+    return pseudocolor_style("rsrp", band, stops, zero_transparent=False)
 
 
 def mask_style(key: str, band: int, *, suffix: str = "") -> Style:

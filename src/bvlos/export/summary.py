@@ -4,7 +4,8 @@ Columns ([`COLUMNS`][bvlos.export.summary.COLUMNS]): the mission, its status, th
 log10, exact where the product underflows to 0) with its three factors and handovers (``flown_*``), the cell path's
 dependability (the paper's names), the flown length, the straight line between the ends, the climb and descent of
 the cruise, the flight time, the number of waypoints, the obstacles under the line, and the reason when there is no
-``ok`` route. With ``[risk]`` also [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] before the reason. Empty cells
+``ok`` route. With ``[risk]`` also [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] before the reason, and under a
+model that gives the SINR (``[link] model = "3gpp"``) [`SINR_COLUMNS`][bvlos.export.summary.SINR_COLUMNS]. Empty cells
 where a mission has no route. Every column holds the value of the property of the same name in ``routes.geojson``
 (docs/outputs.md, "Names").
 """
@@ -22,6 +23,7 @@ from bvlos.config.parameters import DroneProfile
 from bvlos.config.risk import RiskSettings
 from bvlos.export.geojson import straight_line_m
 from bvlos.grid import Grid
+from bvlos.plan.legs import SINR_FIGURES
 from bvlos.plan.results import MissionResult
 from bvlos.workflow.outcomes import spreadsheet_text
 
@@ -34,26 +36,38 @@ COLUMNS = (
 #: The columns an area with ``[risk]`` adds (before ``reason``): of the flight along the flown line
 #: ([`bvlos.workflow.risk.route_risk`][bvlos.workflow.risk.route_risk]).
 RISK_COLUMNS = ("expected_fatalities", "max_fatality_rate_per_hour", "igrc")
+#: The columns a model whose pairs carry a median SINR adds (before ``reason``, after the risk columns): the flown
+#: line's lowest and 5th-percentile SINR and expected seconds below the threshold
+#: ([`bvlos.plan.legs.sinr_figures`][bvlos.plan.legs.sinr_figures]).
+SINR_COLUMNS = SINR_FIGURES
 
 _LN10 = math.log(10.0)
 
 
 def columns_of(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
     """The columns of the rows: [`COLUMNS`][bvlos.export.summary.COLUMNS], with the
-    [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] before ``reason`` when the rows have them."""
-    if not any("igrc" in row for row in rows):
-        return COLUMNS
-    return (*COLUMNS[:-1], *RISK_COLUMNS, COLUMNS[-1])
+    [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] and the [`SINR_COLUMNS`][bvlos.export.summary.SINR_COLUMNS]
+    before ``reason`` when the rows have them."""
+    extra = (RISK_COLUMNS if any("igrc" in row for row in rows) else ()) + (
+        SINR_COLUMNS if any("sinr_min_db" in row for row in rows) else ()
+    )
+    return (*COLUMNS[:-1], *extra, COLUMNS[-1])
 
 
 def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfile) -> list[dict[str, Any]]:
     """One dict per mission with the keys of [`COLUMNS`][bvlos.export.summary.COLUMNS] (None where a value does not
-    apply), and those of [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] when the results carry ground-risk
-    numbers (``[risk]``: every result's ``risk`` is a dict)."""
+    apply), those of [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] when the results carry ground-risk
+    numbers (``[risk]``: every result's ``risk`` is a dict), and those of
+    [`SINR_COLUMNS`][bvlos.export.summary.SINR_COLUMNS] when they carry SINR figures (``sinr``)."""
     with_risk = any(r.risk is not None for r in results)
+    with_sinr = any(r.sinr is not None for r in results)
     rows = []
     for r in results:
-        row: dict[str, Any] = dict.fromkeys(COLUMNS + (RISK_COLUMNS if with_risk else ()))
+        row: dict[str, Any] = dict.fromkeys(
+            COLUMNS + (RISK_COLUMNS if with_risk else ()) + (SINR_COLUMNS if with_sinr else ())
+        )
+        if with_sinr:
+            row.update({k: (r.sinr or {}).get(k) for k in SINR_COLUMNS})
         row.update(mission=r.mission.name, status=r.status, reason=r.reason)
         row["straight_line_m"] = round(straight_line_m(r, grid), 2)
         if with_risk:
@@ -142,6 +156,12 @@ def _number(value: float | None, fmt: str) -> str:
 TABLE_HEAD = ("mission", "status", "dependability", "link", "ground risk", "handover", "handovers", "length m",
               "climb m", "time")  # fmt: skip
 TABLE_RISK_HEAD = ("fatalities", "max rate/h", "iGRC")
+TABLE_SINR_HEAD = ("SINR min", "SINR p5", "below s")
+#: The line under the SINR columns.
+TABLE_SINR_LEGEND = (
+    "SINR min / p5: the lowest and the 5th-percentile median SINR (dB) of the serving tower over the cubes flown; "
+    "below s: the expected seconds below the SINR threshold"
+)
 #: The line under the table.
 TABLE_LEGEND = (
     "dependability = link × handover × (1 − ground risk), all of the flown line (summary.csv: flown_*); "
@@ -175,11 +195,13 @@ def summary_table(rows: Sequence[dict[str, Any]], *, name_width: int = 34, risk:
     """A plain aligned table of the rows, one line per mission (names cut to ``name_width`` characters), headers in
     plain words ([`TABLE_HEAD`][bvlos.export.summary.TABLE_HEAD], and
     [`TABLE_RISK_HEAD`][bvlos.export.summary.TABLE_RISK_HEAD] when the rows have the risk columns), then the legend
-    ([`TABLE_LEGEND`][bvlos.export.summary.TABLE_LEGEND], and one line for the risk columns naming ``risk``'s
-    budgets). Probabilities as
+    ([`TABLE_LEGEND`][bvlos.export.summary.TABLE_LEGEND], one line for the risk columns naming ``risk``'s
+    budgets, and [`TABLE_SINR_LEGEND`][bvlos.export.summary.TABLE_SINR_LEGEND] with the SINR columns,
+    [`TABLE_SINR_HEAD`][bvlos.export.summary.TABLE_SINR_HEAD]). Probabilities as
     [`probability_text`][bvlos.export.summary.probability_text] writes them."""
-    with_risk = "igrc" in columns_of(rows)
-    head = TABLE_HEAD + (TABLE_RISK_HEAD if with_risk else ())
+    columns = columns_of(rows)
+    with_risk, with_sinr = "igrc" in columns, "sinr_min_db" in columns
+    head = TABLE_HEAD + (TABLE_RISK_HEAD if with_risk else ()) + (TABLE_SINR_HEAD if with_sinr else ())
     lines = []
     for r in rows:
         name = r["mission"] if len(r["mission"]) <= name_width else r["mission"][: name_width - 1] + "…"
@@ -196,7 +218,9 @@ def summary_table(rows: Sequence[dict[str, Any]], *, name_width: int = 34, risk:
             _number(r["climb_m"], ",.0f"),
             "-" if time_s is None else f"{int(round(time_s)) // 60}:{int(round(time_s)) % 60:02d}",
         )
-        lines.append(cells + (_risk_cells(r) if with_risk else ()))
+        sinr = (_number(r.get("sinr_min_db"), ".1f"), _number(r.get("sinr_p5_db"), ".1f"),
+                _number(r.get("sinr_below_s"), ".3g"))  # fmt: skip
+        lines.append(cells + (_risk_cells(r) if with_risk else ()) + (sinr if with_sinr else ()))
     widths = [max(len(h), *(len(row[i]) for row in lines)) if lines else len(h) for i, h in enumerate(head)]
     left = {0, 1}
 
@@ -209,4 +233,6 @@ def summary_table(rows: Sequence[dict[str, Any]], *, name_width: int = 34, risk:
     out.append(TABLE_LEGEND)
     if with_risk:
         out.append(_risk_legend(risk))
+    if with_sinr:
+        out.append(TABLE_SINR_LEGEND)
     return "\n".join(line.rstrip() for line in out)

@@ -30,6 +30,12 @@ class CubeTowers:
         float64 (P,): L(c, t) of each pair, in (0, 1].
     handover_success
         float64 (P,): P_HSR of attaching to (or handing over to) the pair's tower in that cube.
+    sinr_db
+        float32 (P,): the median SINR of each pair, dB (the 3GPP aerial model), or None: a model without
+        interference (the paper preset, the physical model).
+    power_dbm
+        float32 (P,): the expected received power (RSRP) of each pair, dBm (the physical and 3GPP models), or None
+        (the paper preset).
     """
 
     shape3d: tuple[int, int, int]
@@ -37,6 +43,14 @@ class CubeTowers:
     tower: NDArray[np.integer]
     link: NDArray[np.float64]
     handover_success: NDArray[np.float64]
+    sinr_db: NDArray[np.float32] | None = None
+    power_dbm: NDArray[np.float32] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("sinr_db", "power_dbm"):
+            values = getattr(self, name)
+            if values is not None and values.shape != self.tower.shape:
+                raise ValueError(f"{name} has the shape {values.shape}, not the pairs' {self.tower.shape}")
 
     @classmethod
     def from_pairs(
@@ -46,8 +60,12 @@ class CubeTowers:
         tower: NDArray[np.int64],
         link: NDArray[np.float64],
         handover_success: float | NDArray[np.float64] = 0.5,
+        *,
+        sinr_db: NDArray[np.float32] | None = None,
+        power_dbm: NDArray[np.float32] | None = None,
     ) -> CubeTowers:
-        """Group (flat cube, tower) pairs; they need not be sorted."""
+        """Group (flat cube, tower) pairs; they need not be sorted. ``sinr_db`` and ``power_dbm`` (P,) of the pairs
+        as given, or None (stored as float32)."""
         h, m, n = shape3d
         cube = np.asarray(cube, dtype=np.int64)
         tower = np.asarray(tower, dtype=np.int64)
@@ -55,6 +73,8 @@ class CubeTowers:
             raise ValueError(f"cube and tower must be 1-D arrays of one length, not {cube.shape} and {tower.shape}")
         p_hsr = np.broadcast_to(np.asarray(handover_success, dtype=float), cube.shape)
         link = np.asarray(link, dtype=float)
+        sinr = None if sinr_db is None else np.asarray(sinr_db, dtype=np.float32)
+        power = None if power_dbm is None else np.asarray(power_dbm, dtype=np.float32)
         counts = np.bincount(cube, minlength=h * m * n)
         indptr = np.zeros(h * m * n + 1, dtype=np.int64)
         np.cumsum(counts, out=indptr[1:])
@@ -62,7 +82,7 @@ class CubeTowers:
             np.all((cube[1:] > cube[:-1]) | ((cube[1:] == cube[:-1]) & (tower[1:] > tower[:-1])))
         )
         if ordered:  # the pair enumerators already sort by cube then tower: no copy
-            return cls((int(h), int(m), int(n)), indptr, tower, link, np.ascontiguousarray(p_hsr))
+            return cls((int(h), int(m), int(n)), indptr, tower, link, np.ascontiguousarray(p_hsr), sinr, power)
         order = np.lexsort((tower, cube))
         return cls(
             shape3d=(int(h), int(m), int(n)),
@@ -70,6 +90,8 @@ class CubeTowers:
             tower=tower[order],
             link=link[order],
             handover_success=np.ascontiguousarray(p_hsr[order]),
+            sinr_db=None if sinr is None else sinr[order],
+            power_dbm=None if power is None else power[order],
         )
 
     @property
@@ -91,6 +113,25 @@ class CubeTowers:
         _best_links(self.indptr, self.link, link, count)
         return link.reshape(self.shape3d), count.reshape(self.shape3d)
 
+    def best_pairs(self) -> NDArray[np.int64]:
+        """int64 (h, m, n): per cube the index (into the pair arrays) of its best pair, the highest L (a tie: the
+        lower tower, the first of the cube's pairs), -1 for a cube without one: the pair behind
+        [`best_links`][bvlos.plan.cubetowers.CubeTowers.best_links]."""
+        best = np.empty(self.indptr.size - 1, dtype=np.int64)
+        _best_pairs(self.indptr, self.link, best)
+        return best.reshape(self.shape3d)
+
+    def best_pair_values(self, values: NDArray[np.floating]) -> NDArray[np.float32]:
+        """float32 (h, m, n): ``values`` (P,) of each cube's best pair
+        ([`best_pairs`][bvlos.plan.cubetowers.CubeTowers.best_pairs]), NaN for a cube without a pair (e.g.
+        ``sinr_db``: the SINR layer)."""
+        values = np.asarray(values)
+        if values.shape != self.tower.shape:
+            raise ValueError(f"values have the shape {values.shape}, not the pairs' {self.tower.shape}")
+        out = np.empty(self.indptr.size - 1, dtype=np.float32)
+        _best_pair_values(self.indptr, self.link, values, out)
+        return out.reshape(self.shape3d)
+
     def pairs_of(self, flat: int) -> slice:
         """The slice of the pair arrays that belongs to cube ``flat``."""
         return slice(int(self.indptr[flat]), int(self.indptr[flat + 1]))
@@ -106,3 +147,27 @@ def _best_links(indptr, link, best, count):
                 top = link[j]
         best[c] = top
         count[c] = min(hi - lo, 65535)
+
+
+@numba.njit(cache=True)
+def _best_pair(indptr, link, c):
+    """The pair of cube ``c`` with the highest L, the first on a tie; -1 without one (as `_best_links` picks it)."""
+    lo, hi = indptr[c], indptr[c + 1]
+    best, top = -1, 0.0
+    for j in range(lo, hi):
+        if best < 0 or link[j] > top:
+            best, top = j, link[j]
+    return best
+
+
+@numba.njit(cache=True, parallel=True)
+def _best_pairs(indptr, link, best):
+    for c in numba.prange(best.size):
+        best[c] = _best_pair(indptr, link, c)
+
+
+@numba.njit(cache=True, parallel=True)
+def _best_pair_values(indptr, link, values, out):
+    for c in numba.prange(out.size):
+        j = _best_pair(indptr, link, c)
+        out[c] = values[j] if j >= 0 else np.nan

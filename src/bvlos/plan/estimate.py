@@ -76,8 +76,9 @@ BYTES_PER_GROUND_CELL = 100
 #: Per pair under the paper preset: the pairs (int32 tower, float64 L and P_HSR), the implicit search's
 #: column tables (tower, pair cube, two float64 weights), temporaries of the link and weight computations.
 BYTES_PER_PAIR_PAPER = 48
-#: Per pair under the physical model (the k-slot ranking tables shrink into the pairs; float32 links).
-BYTES_PER_PAIR_PHYSICAL = 46
+#: Per pair under the physical model (the k-slot ranking tables shrink into the pairs; float32 links; the pairs keep
+#: each one's float32 received power, `CubeTowers.power_dbm`, for ``layers/rsrp.tif``).
+BYTES_PER_PAIR_PHYSICAL = 50
 #: Per vertex of each search running at once: an int64 label (or float64 distance) and an int32 predecessor,
 #: both ways.
 SEARCH_BYTES_PER_VERTEX = 24

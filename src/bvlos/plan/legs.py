@@ -23,10 +23,20 @@ cover ``[T_j, T_{j+1})`` with ``T`` the running sum of their lengths (scaled by 
 both end at the same total). Each piece of the common refinement of the two partitions belongs to
 one cube and one leg. Tower split points lie on cube boundaries, so a leg's cubes all have the leg's
 serving tower (up to pieces of rounding length).
+
+SINR along the line ([`sinr_figures`][bvlos.plan.legs.sinr_figures], under a model whose pairs carry a median SINR:
+``[link] model = "3gpp"``), over the cubes of positive length of the cruise line, each with its serving pair:
+``sinr_min_db`` the lowest median SINR, ``sinr_p5_db`` its 5th percentile over those cubes (one value per cube
+entered, unweighted; linear interpolation between order statistics, NumPy's default ``method="linear"``: position
+``0.05·(K-1)`` of the K sorted values), and ``sinr_below_s`` the expected time below the threshold,
+``Σ (1 - L(c, t(c))) · len(c) / v`` seconds with ``len(c)`` the metres flown in cube ``c`` and ``v`` the cruise speed
+(take-off and landing legs, which no cube scores, are not counted). The cubes are taken as independent, as the
+link reliability is.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +74,10 @@ class CubeProfile:
         float64 (K,): P_HSR of the (cube, tower) pair; counted where ``attach`` is True.
     attach
         bool (K,): the cube where the first attachment or a change of tower happens.
+    sinr_db, power_dbm
+        float64 (K,): the median SINR (dB) and the received power (RSRP, dBm) of the cube with its serving tower;
+        None when the pairs have none ([`CubeTowers`][bvlos.plan.cubetowers.CubeTowers] ``sinr_db``,
+        ``power_dbm``).
     """
 
     start_m: NDArray[np.float64]
@@ -75,6 +89,12 @@ class CubeProfile:
     safeness: NDArray[np.float64]
     handover_success: NDArray[np.float64]
     attach: NDArray[np.bool_]
+    sinr_db: NDArray[np.float64] | None = None
+    power_dbm: NDArray[np.float64] | None = None
+
+    def seconds(self, cruise_speed_mps: float) -> NDArray[np.float64]:
+        """float64 (K,): the time spent in each cube at the cruise speed (m/s), seconds."""
+        return (self.end_m - self.start_m) / cruise_speed_mps
 
 
 @dataclass(frozen=True)
@@ -123,7 +143,9 @@ def _pairs_of(towers: CubeTowers, flat: NDArray[np.int64], tower: NDArray[np.int
     return pair
 
 
-def cube_profile(line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float64], cell_size: float) -> CubeProfile:
+def cube_profile(
+    line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float64] | None, cell_size: float
+) -> CubeProfile:
     """The cubes of positive length of ``line``'s cruise score, placed on the distance flown.
 
     Parameters
@@ -134,7 +156,7 @@ def cube_profile(line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float
         the towers each cube sees (the graph's pairs:
         [`bvlos.workflow.flight.cube_towers_of`][bvlos.workflow.flight.cube_towers_of]).
     safeness
-        float64 (h, m, n): P_GS of every cube.
+        float64 (h, m, n): P_GS of every cube; None: the profile's ``safeness`` is NaN (for its link figures alone).
     cell_size
         ℓ, metres (a cube side).
 
@@ -144,9 +166,10 @@ def cube_profile(line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float
         ``safeness`` is not of the box's shape, a cube does not see its serving tower, or the cruise
         legs' length differs from the score's (the line and its cost do not belong together).
     """
-    safeness = np.asarray(safeness, dtype=np.float64)
-    if safeness.shape != towers.shape3d:
-        raise ValueError(f"safeness must have the box's shape {towers.shape3d} (h, m, n), not {safeness.shape}")
+    if safeness is not None:
+        safeness = np.asarray(safeness, dtype=np.float64)
+        if safeness.shape != towers.shape3d:
+            raise ValueError(f"safeness must have the box's shape {towers.shape3d} (h, m, n), not {safeness.shape}")
     cost = line.cost
     pos = np.flatnonzero(cost.lengths > 0)
     cubes = cost.cubes[pos].astype(np.int64)
@@ -167,9 +190,50 @@ def cube_profile(line: FlownLine, towers: CubeTowers, safeness: NDArray[np.float
     scale = cell_size * (total / s[-1] if s[-1] > 0 else 1.0)
     return CubeProfile(
         start_m=offset + s[:-1] * scale, end_m=offset + s[1:] * scale, cubes=cubes, lengths=lengths, tower=tower,
-        link=towers.link[pair], safeness=safeness.reshape(-1)[flat], handover_success=towers.handover_success[pair],
-        attach=attach,
+        link=towers.link[pair], safeness=np.full(flat.size, np.nan) if safeness is None else safeness.reshape(-1)[flat],
+        handover_success=towers.handover_success[pair], attach=attach, sinr_db=_of_pairs(towers.sinr_db, pair),
+        power_dbm=_of_pairs(towers.power_dbm, pair),
     )  # fmt: skip
+
+
+def _of_pairs(values: NDArray[np.floating] | None, pair: NDArray[np.int64]) -> NDArray[np.float64] | None:
+    return None if values is None else np.asarray(values, dtype=np.float64)[pair]
+
+
+#: The route figures of a model whose pairs carry a median SINR (module docstring): in ``routes.geojson``, the
+#: summary and the profile.
+SINR_FIGURES = ("sinr_min_db", "sinr_p5_db", "sinr_below_s")
+
+
+def sinr_figures(
+    sinr_db: NDArray[np.float64], link: NDArray[np.float64], seconds: NDArray[np.float64]
+) -> dict[str, float | None]:
+    """The SINR figures of a line (module docstring) from its cubes: ``sinr_db`` the median SINR of each cube's
+    serving pair (dB), ``link`` its L, ``seconds`` the time flown in it (all (K,)).
+
+    ``sinr_min_db`` and ``sinr_p5_db`` are rounded to 0.01 dB, None without a cube (or where they are not finite);
+    ``sinr_below_s`` is 0 without a cube.
+    """
+    sinr = np.asarray(sinr_db, dtype=np.float64)
+    link = np.asarray(link, dtype=np.float64)
+    seconds = np.asarray(seconds, dtype=np.float64)
+    if not sinr.shape == link.shape == seconds.shape:
+        raise ValueError(f"sinr_db, link and seconds have the shapes {sinr.shape}, {link.shape}, {seconds.shape}")
+
+    def db(value: float) -> float | None:
+        return round(value, 2) + 0.0 if math.isfinite(value) else None  # + 0.0: no "-0.0"
+
+    lowest = db(float(sinr.min())) if sinr.size else None
+    p5 = db(float(np.percentile(sinr, 5.0, method="linear"))) if sinr.size else None
+    return {"sinr_min_db": lowest, "sinr_p5_db": p5, "sinr_below_s": float(np.sum((1.0 - link) * seconds)) + 0.0}
+
+
+def profile_sinr(profile: CubeProfile, cruise_speed_mps: float) -> dict[str, float | None] | None:
+    """[`sinr_figures`][bvlos.plan.legs.sinr_figures] of a [`CubeProfile`][bvlos.plan.legs.CubeProfile] flown at
+    ``cruise_speed_mps``; None when its pairs have no SINR."""
+    if profile.sinr_db is None:
+        return None
+    return sinr_figures(profile.sinr_db, profile.link, profile.seconds(cruise_speed_mps))
 
 
 def _neg_log(p: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -42,6 +42,10 @@ class MissionResult:
     #: the violations of those added legs (and of the plan's longer flight): reported, but the route's ``status``
     #: stays as its own ``violations`` make it (the paper preset reproduces the model)
     plan_violations: tuple[Violation, ...] = ()
+    #: under a model whose pairs carry a median SINR (``[link] model = "3gpp"``): the flown line's
+    #: [`bvlos.plan.legs.SINR_FIGURES`][bvlos.plan.legs.SINR_FIGURES] (their values None without a line); None under
+    #: the other models, whose outputs then have no SINR figures at all
+    sinr: dict[str, float | None] | None = None
 
     @property
     def guessed_share(self) -> float | None:

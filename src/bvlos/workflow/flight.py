@@ -32,6 +32,7 @@ from bvlos.ingest.terrain import Terrain
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, Column, FlownLine, flown_line, over_terrain, with_ground_ends
 from bvlos.plan.graph import DependabilityGraph
+from bvlos.plan.legs import SINR_FIGURES, cube_profile, profile_sinr
 from bvlos.plan.results import MissionResult
 from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
 from bvlos.plan.terrainline import SAMPLES_PER_CELL, follow_terrain, touched_cubes
@@ -410,7 +411,11 @@ def fly_missions(
     results: list[MissionResult],
     ends: list[MissionEnds],
 ) -> list[MissionResult]:
-    """Every routed mission with its flown line and the violations found (none: ``ok``)."""
+    """Every routed mission with its flown line and the violations found (none: ``ok``); when the pairs carry a
+    median SINR (``towers.sinr_db``), every mission with its ``sinr`` figures
+    ([`bvlos.plan.legs.profile_sinr`][bvlos.plan.legs.profile_sinr]; None values without a route)."""
+    if towers.sinr_db is not None:  # the figures' keys on every mission, null without a line
+        results = [r if r.route is not None else replace(r, sinr=dict.fromkeys(SINR_FIGURES)) for r in results]
     if not any(r.route is not None for r in results):
         return results
     volumes, amsl_volumes = flight_volumes(area, inputs, layers)
@@ -450,8 +455,11 @@ def fly_missions(
                 "or default); [flight] unknown_height_margin_m = %g m is added to them", result.mission.name,
                 f"{under[1]:,}", f"{under[0]:,}", 100 * share, area.flight.unknown_height_margin_m,
             )  # fmt: skip
+        sinr = None
+        if towers.sinr_db is not None:
+            sinr = profile_sinr(cube_profile(line, towers, None, area.grid.cell_size), drone.cruise_speed_mps)
         out.append(replace(
             result, flown=line, violations=tuple(violations), reason=reason, guessed_heights=under,
-            uploaded=None if uploaded is line else uploaded, plan_violations=tuple(in_plan),
+            uploaded=None if uploaded is line else uploaded, plan_violations=tuple(in_plan), sinr=sinr,
         ))  # fmt: skip
     return out

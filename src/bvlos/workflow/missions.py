@@ -281,7 +281,8 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     ([`bvlos.model.link.visible_links`][bvlos.model.link.visible_links]). Physical model: the ``max_towers`` strongest
     usable towers of every cube, nearest first ([`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links];
     its float32 links widened to float64), over the terrain when the layers have one
-    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]). Tower ids are int32.
+    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]), with each pair's received power ``power_dbm`` (RSRP, dBm)
+    and, under the 3GPP model, its median SINR ``sinr_db``. Tower ids are int32.
     """
     grid = area.grid
     if area.link.model == "paper":
@@ -303,10 +304,25 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
         f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
     )  # fmt: skip
     p_hsr = handover_success(links.power_dbm, model.sensitivity_dbm, area.handover)
+    sinr = getattr(links, "sinr_db", None)  # the 3GPP model's (bvlos.model.strongest.CubeLinks.sinr_db), else None
     return CubeTowers(
         shape3d=grid.shape3d, indptr=links.indptr, tower=links.tower.astype(np.int32, copy=False),
         link=links.link.astype(np.float64), handover_success=p_hsr,
+        sinr_db=None if sinr is None else sinr.astype(np.float32, copy=False),
+        power_dbm=links.power_dbm.astype(np.float32, copy=False),
     )  # fmt: skip
+
+
+def sinr_thresholds(area: Area, towers: Towers) -> np.ndarray:
+    """float64 (T,): the SINR threshold of each tower, dB: ``[radio.<RADIO>] sinr_threshold_db`` of the radio type the
+    link model gives it
+    ([`transmitters_from_radio`][bvlos.model.transmitters.transmitters_from_radio]), the threshold its pairs' L is
+    the probability of reaching."""
+    settings = area.link
+    tx = transmitters_from_radio(
+        towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
+    )
+    return np.asarray(tx.sinr_threshold_db, dtype=np.float64)
 
 
 def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
