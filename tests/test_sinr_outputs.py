@@ -344,3 +344,44 @@ def test_paper_preset_writes_neither(tmp_path) -> None:
     assert main(["-q", "layers", str(area), "--out", str(out)]) == 0
     assert not (out / "layers" / "rsrp.tif").exists() and not (out / "layers" / "sinr.tif").exists()
     assert not (out / "layers" / "rsrp.qml").exists()
+
+
+def test_styles_of_bands_without_a_value_and_of_a_file_without_its_tag(tmp_path) -> None:
+    """A level no tower reaches (every cube nodata) still gets a valid ramp; a sinr.tif without its threshold tag is
+    centred on -6 dB (LTE / NR), one with a tag on it."""
+    from pyproj import CRS
+
+    from bvlos.export.colour_ranges import layer_style
+    from bvlos.export.geotiff import write_layer
+    from bvlos.export.styles import LAYER_BY_KEY
+    from bvlos.grid import Grid
+
+    grid = Grid(CRS.from_epsg(3067), (0.0, 0.0, 30.0, 20.0), 10.0, 2)
+    values = np.full((2, 2, 3), np.nan, dtype=np.float32)
+    values[1] = [[-9.5, 0.0, 2.0], [np.nan, -3.0, 7.25]]  # level 2 only
+    (tmp_path / "layers").mkdir()
+    for stem, tags in (("sinr", {"sinr_threshold_db": "-8.0"}), ("rsrp", {})):
+        write_layer(tmp_path / "layers" / f"{stem}.tif", values, grid, nodata=float("nan"), tags=tags)
+
+    def items(stem: str, level: int) -> list[tuple[float, str]]:
+        style = layer_style(tmp_path, LAYER_BY_KEY[stem], level=level, cell_size=10.0)
+        shader = style.children[0].find("rasterrenderer/rastershader/colorrampshader")
+        return [(float(i.get("value")), i.get("label")) for i in shader.findall("item")]
+
+    # level 1: no value; centred on the file's -8 dB, 1 dB steps
+    assert [v for v, _ in items("sinr", 1)] == [-11.0, -10.0, -9.0, -8.0, -7.0, -6.0, -5.0]
+    # level 2: -9.5 .. 7.25 around -8: 15.25 dB above, / 3 = 5.08 -> steps of 10 dB
+    assert items("sinr", 2)[3] == (-8.0, "-8 dB (threshold)")
+    assert [v for v, _ in items("sinr", 2)] == [-38.0, -28.0, -18.0, -8.0, 2.0, 12.0, 22.0]
+    assert [v for v, _ in items("rsrp", 1)] == [-120.0, -100.0, -80.0, -60.0]  # nominal, no value
+    assert items("rsrp", 2)[0] == (-10.0, "-10 dBm") and items("rsrp", 2)[-1][0] >= 7.25
+    with rasterio.open(tmp_path / "layers" / "sinr.tif", "r+") as src:
+        src.update_tags(sinr_threshold_db="not a number")
+    assert items("sinr", 2)[3] == (-6.0, "-6 dB (threshold)")
+
+
+def test_a_non_finite_sinr_makes_the_figures_null_not_nan() -> None:
+    # a NaN SINR (no value from the model) makes the lowest and the percentile unknown: null in the files, never NaN
+    figures = sinr_figures(np.array([1.0, np.nan]), np.array([0.5, 0.5]), np.array([2.0, 2.0]))
+    assert figures == {"sinr_min_db": None, "sinr_p5_db": None, "sinr_below_s": 2.0}
+    json.dumps(figures, allow_nan=False)

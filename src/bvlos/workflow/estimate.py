@@ -261,7 +261,10 @@ KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
         ("bvlos.plan.cubetowers", "_best_links"),
     )),
     "paper": (4.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
-    "physical": (50.0, (("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "_compact_slots"))),
+    "physical": (50.0, (
+        ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "_compact_slots"),
+        ("bvlos.plan.cubetowers", "_best_pair_values"),  # layers/rsrp.tif (and sinr.tif)
+    )),
 }  # fmt: skip
 
 
