@@ -26,6 +26,7 @@ from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.terrain_link import link_terrain
+from bvlos.model.aerial import aerial_links
 from bvlos.model.transmitters import transmitters_from_towers
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.cubetowers import CubeTowers
@@ -281,7 +282,10 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     ([`bvlos.model.link.visible_links`][bvlos.model.link.visible_links]). Physical model: the ``max_towers`` strongest
     usable towers of every cube, nearest first ([`bvlos.model.strongest.cube_links`][bvlos.model.strongest.cube_links];
     its float32 links widened to float64), over the terrain when the layers have one
-    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]). The transmitters come from the towers' table
+    ([`bvlos.model.terrain_link`][bvlos.model.terrain_link]), with each pair's received power ``power_dbm`` (RSRP,
+    dBm). 3GPP model (``model.scenario``): the candidates of
+    [`bvlos.model.aerial.aerial_links`][bvlos.model.aerial.aerial_links], L = P(SINR ≥ threshold), and each pair's
+    median SINR ``sinr_db``. The transmitters come from the towers' table
     ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers]: profile by radio, the sources'
     power, height, carrier, sectors and downtilt); a tower without a given height gets the rooftop rule
     ([`antenna_heights`][bvlos.model.viewshed.antenna_heights]). Tower ids are int32.
@@ -301,9 +305,15 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
         heights = np.where(np.isfinite(given), given, heights)
     tx = tx.with_antenna_height(heights)
     terrain = None if layers.terrain is None else link_terrain(layers.terrain, grid, towers.col, towers.row)
-    links = cube_links(
-        layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles, terrain=terrain
-    )
+    sinr = None
+    if model.scenario is not None:
+        aerial = aerial_links(layers.free, towers.col, towers.row, tx, grid.cell_size, model, terrain=terrain)
+        links, sinr = aerial.links, aerial.sinr_db
+    else:
+        links = cube_links(
+            layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles,
+            terrain=terrain,
+        )  # fmt: skip
     log.debug(  # the counts are bvlos.model.strongest's INFO line; this one adds the threshold
         "physical link model: %s usable (cube, tower) pairs (received power ≥ %g dBm), %s link budgets evaluated",
         f"{links.n_pairs:,}", model.sensitivity_dbm, f"{links.evaluations:,}",
@@ -312,7 +322,21 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     return CubeTowers(
         shape3d=grid.shape3d, indptr=links.indptr, tower=links.tower.astype(np.int32, copy=False),
         link=links.link.astype(np.float64), handover_success=p_hsr,
+        sinr_db=None if sinr is None else sinr.astype(np.float32, copy=False),
+        power_dbm=links.power_dbm.astype(np.float32, copy=False),
     )  # fmt: skip
+
+
+def sinr_thresholds(area: Area, towers: Towers) -> np.ndarray:
+    """float64 (T,): the SINR threshold of each tower, dB: ``[radio.<RADIO>] sinr_threshold_db`` of the radio type the
+    link model gives it
+    ([`transmitters_from_radio`][bvlos.model.transmitters.transmitters_from_radio]), the threshold its pairs' L is
+    the probability of reaching."""
+    settings = area.link
+    tx = transmitters_from_radio(
+        towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
+    )
+    return np.asarray(tx.sinr_threshold_db, dtype=np.float64)
 
 
 def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
