@@ -55,6 +55,20 @@ h (m)   median of the cells' SINR    mean L        median L        served by sit
 100     −7.10 dB                     0.426         0.335           0.479
 120     −6.67 dB                     0.404         0.380           0.264
 ======  ===========================  ============  ==============  ==================
+
+Every 10 m from 50 to 120 m (600 draws per cell, seed 0; the best-server median at 50 000 drops, seed 1):
+
+==============================  =====  =====  =====  =====  =====  =====  =====  =====
+h (m)                           50     60     70     80     90     100    110    120
+==============================  =====  =====  =====  =====  =====  =====  =====  =====
+median of the cells' SINR (dB)  −2.32  −4.34  −6.53  −7.76  −7.51  −7.05  −7.19  −6.66
+mean L of the cells             0.796  0.681  0.487  0.399  0.430  0.427  0.374  0.404
+best-server median SINR (dB)    −1.29  −2.93  −4.24  −4.91  −5.24  −5.54  −6.16  −6.03
+==============================  =====  =====  =====  =====  =====  =====  =====  =====
+
+So the per-cell median falls from 50 m to its lowest at 80 m and rises by about 1 dB to 120 m. It is the array:
+with every link in line of sight and no shadowing, the median of the cells' best-pair SINR is −6.9, −6.7, −6.2 and
+−5.3 dB at 100, 110, 120 and 150 m with 10 elements, but −2.5, −2.9, −3.3 and −4.4 dB with one element.
 """
 
 from __future__ import annotations
