@@ -137,7 +137,8 @@ def _gains(bearing, theta, az, n_az, tilt, n_el):
 
 @numba.njit(cache=True)
 def _site(code, d2d, dh, h_ut, h_bs, fc, base, bearing, az, n_az, tilt, n_el):
-    """One site toward one cube: (P_LoS, S_LoS, S_NLoS dBm, σ_LoS, σ_NLoS dB, r, E[I] mW, Var[I] mW²)."""
+    """One site toward one cube: (P_LoS, S_LoS, S_NLoS dBm, σ_LoS, σ_NLoS dB, r, E[I], Var[I], E[I | LoS],
+    E[I | NLoS]) with I the power of all its sectors, mW."""
     d3d = math.sqrt(d2d * d2d + dh * dh)
     theta = math.degrees(math.atan2(d2d, dh))
     g, r = _gains(bearing, theta, az, n_az, tilt, n_el)
@@ -149,51 +150,93 @@ def _site(code, d2d, dh, h_ut, h_bs, fc, base, bearing, az, n_az, tilt, n_el):
     site = 10.0 * math.log10(1.0 + r)  # all the site's sectors over its best one
     u_l, u_n = _A * (s_l + site), _A * (s_n + site)
     v_l, v_n = (_A * sig_l) ** 2, (_A * sig_n) ** 2
-    mean = p * math.exp(u_l + v_l / 2.0) + (1.0 - p) * math.exp(u_n + v_n / 2.0)
-    second = p * math.exp(2.0 * u_l + 2.0 * v_l) + (1.0 - p) * math.exp(2.0 * u_n + 2.0 * v_n)
-    return p, s_l, s_n, sig_l, sig_n, r, mean, max(second - mean * mean, 0.0)
+    e_l, e_n = math.exp(u_l + v_l / 2.0), math.exp(u_n + v_n / 2.0)
+    mean = p * e_l + (1.0 - p) * e_n
+    second = p * e_l * e_l * math.exp(v_l) + (1.0 - p) * e_n * e_n * math.exp(v_n)
+    return p, s_l, s_n, sig_l, sig_n, r, mean, max(second - mean * mean, 0.0), e_l, e_n
 
 
 @numba.njit(cache=True)
-def _mixture(p, m_l, sd_l, m_n, sd_n, x):
-    """P(SINR ≥ x) of the two-state mixture of normal SINRs (dB)."""
-    return p * _phi((m_l - x) / sd_l) + (1.0 - p) * _phi((m_n - x) / sd_n)
+def _lognormal_db(mean, var):
+    """(median dB, σ dB) of the log-normal of that mean (mW) and variance (mW²): Fenton-Wilkinson."""
+    s2 = math.log(1.0 + var / (mean * mean))
+    return (math.log(mean) - s2 / 2.0) / _A, math.sqrt(s2) / _A
 
 
 @numba.njit(cache=True)
-def pair_link(p, s_l, s_n, sig_l, sig_n, r, i_mean, i_var, threshold_db, load):
-    """(L = P(SINR ≥ threshold), median SINR dB) of a serving pair against interference plus noise of mean
-    ``i_mean`` mW and variance ``i_var`` mW² (Fenton-Wilkinson); see the module docstring."""
-    s2 = math.log(1.0 + i_var / (i_mean * i_mean))
-    mu_i = (math.log(i_mean) - s2 / 2.0) / _A
-    sig_i2 = s2 / (_A * _A)
-    sd_l = math.sqrt(sig_l * sig_l + sig_i2)
-    sd_n = math.sqrt(sig_n * sig_n + sig_i2)
-    m_l, m_n = s_l - mu_i, s_n - mu_i  # medians of the SINR against the others and the noise, dB
+def _mixture(w, m, sd, x):
+    """P(SINR ≥ x) of a mixture of normal SINRs (dB): weights w, medians m, deviations sd (4,)."""
+    total = 0.0
+    for i in range(4):
+        if w[i] > 0.0:
+            total += w[i] * _phi((m[i] - x) / sd[i])
+    return total
+
+
+@numba.njit(cache=True)
+def _median(w, m, sd):
+    """The median of the mixture: Newton's method kept inside the bracket of the components' medians."""
+    lo, hi, x = np.inf, -np.inf, 0.0
+    for i in range(4):
+        if w[i] > 0.0:
+            lo, hi = min(lo, m[i]), max(hi, m[i])
+            x += w[i] * m[i]
+    for _ in range(_ITERATIONS):
+        if hi - lo < 1e-9:
+            return lo
+        f = -0.5
+        slope = 0.0
+        for i in range(4):
+            if w[i] > 0.0:
+                u = (m[i] - x) / sd[i]
+                f += w[i] * _phi(u)
+                slope += w[i] * math.exp(-0.5 * u * u) / sd[i]
+        if abs(f) < 1e-6:  # about 1e-4 dB
+            break
+        if f > 0.0:
+            lo = x
+        else:
+            hi = x
+        step = x + f / (slope * 0.3989422804014327) if slope > 0.0 else 0.5 * (lo + hi)
+        x = step if lo < step < hi else 0.5 * (lo + hi)
+    return x
+
+
+@numba.njit(cache=True)
+def pair_link(p, s_l, s_n, sig_l, sig_n, r, i_mean, i_var, threshold_db, load, q, e_lq, v_lq, e_nq, v_nq):
+    """(L = P(SINR ≥ threshold), median SINR dB) of a serving pair (P_LoS p, S_LoS / S_NLoS dBm, σ dB, other
+    sectors' ratio r) against interference plus noise of mean ``i_mean`` mW and variance ``i_var`` mW², conditioned
+    on the line-of-sight state of its strongest interferer (P_LoS q, the mean and variance of its power in each
+    state, already counted in ``i_mean``, ``i_var`` at their mixture); see the module docstring."""
+    w = np.empty(4)
+    m = np.empty(4)
+    sd = np.empty(4)
+    if 0.0 < q < 1.0:
+        e_q = q * e_lq + (1.0 - q) * e_nq
+        v_q = q * (v_lq + e_lq * e_lq) + (1.0 - q) * (v_nq + e_nq * e_nq) - e_q * e_q
+        branches = 2
+    else:
+        branches = 1
+    for b in range(2):
+        if b >= branches:
+            w[2 * b] = w[2 * b + 1] = 0.0
+            continue
+        if branches == 1:
+            mu_i, sig_i = _lognormal_db(i_mean, i_var)
+            wb = 1.0
+        else:
+            e_b, v_b, wb = (e_lq, v_lq, q) if b == 0 else (e_nq, v_nq, 1.0 - q)
+            mean = max(i_mean + load * (e_b - e_q), 1e-300)
+            var = max(i_var + load * load * (v_b - v_q), 0.0)
+            mu_i, sig_i = _lognormal_db(mean, var)
+        w[2 * b], w[2 * b + 1] = wb * p, wb * (1.0 - p)
+        m[2 * b], m[2 * b + 1] = s_l - mu_i, s_n - mu_i
+        sd[2 * b] = math.sqrt(sig_l * sig_l + sig_i * sig_i)
+        sd[2 * b + 1] = math.sqrt(sig_n * sig_n + sig_i * sig_i)
     gamma = 10.0 ** (threshold_db / 10.0)
     den = 1.0 - gamma * load * r
-    link = 0.0
-    if den > 0.0:
-        link = _mixture(p, m_l, sd_l, m_n, sd_n, 10.0 * math.log10(gamma / den))
-    if p >= 1.0 - 1e-9:
-        x = m_l
-    elif p <= 1e-9:
-        x = m_n
-    else:  # the median lies between the two states' medians: Newton's method kept inside that bracket
-        lo, hi = min(m_l, m_n), max(m_l, m_n)
-        x = p * m_l + (1.0 - p) * m_n
-        for _ in range(_ITERATIONS):
-            u_l, u_n = (m_l - x) / sd_l, (m_n - x) / sd_n
-            f = p * _phi(u_l) + (1.0 - p) * _phi(u_n) - 0.5
-            if abs(f) < 1e-6:  # about 1e-4 dB
-                break
-            if f > 0.0:
-                lo = x
-            else:
-                hi = x
-            slope = p * math.exp(-0.5 * u_l * u_l) / sd_l + (1.0 - p) * math.exp(-0.5 * u_n * u_n) / sd_n
-            step = x + f / (slope * 0.3989422804014327) if slope > 0.0 else 0.5 * (lo + hi)
-            x = step if lo < step < hi else 0.5 * (lo + hi)
+    link = _mixture(w, m, sd, 10.0 * math.log10(gamma / den)) if den > 0.0 else 0.0
+    x = _median(w, m, sd)
     # the serving site's other sectors: 1/SINR = 1/SINR_others + load·r
     return link, -10.0 * math.log10(10.0 ** (-x / 10.0) + load * r)
 
@@ -218,20 +261,34 @@ def _offer(slot_t, slot_v, k, t, vals):
         slot_v[worst, q] = vals[q]
 
 
+@numba.njit(cache=True)
+def _keep_strongest(top_t, top_v, t, vals):
+    """Keep site t among the two of largest E[I] (``top_t`` (2,), ``top_v`` (2, values))."""
+    if top_t[0] < 0 or vals[_MEAN] > top_v[0, _MEAN]:
+        top_t[1] = top_t[0]
+        top_v[1] = top_v[0]
+        top_t[0] = t
+        top_v[0] = vals
+    elif top_t[1] < 0 or vals[_MEAN] > top_v[1, _MEAN]:
+        top_t[1] = t
+        top_v[1] = vals
+
+
 # values of a (site, cube) in the tables and the slots
-_PBAR, _P, _SL, _SN, _SIGL, _SIGN, _R, _MEAN, _VAR, _NV = range(10)
+_PBAR, _P, _SL, _SN, _SIGL, _SIGN, _R, _MEAN, _VAR, _EL, _EN, _NV = range(12)
 
 
 @numba.njit(cache=True)
 def _exact(t, z, d2d, bearing, dh, prm, tx, az, n_az, vals):
     """The exact link budget of site t toward a cube of level z into ``vals``."""
     ell = prm[_ELL]
-    p, s_l, s_n, sig_l, sig_n, r, mean, var = _site(
+    p, s_l, s_n, sig_l, sig_n, r, mean, var, e_l, e_n = _site(
         int(prm[_CODE]), d2d, dh, z * ell, tx[t, 2], tx[t, 1], tx[t, 0] + prm[_RXG], bearing, az[t], n_az[t],
         tx[t, 3], int(prm[_NEL]),
     )  # fmt: skip
     vals[_PBAR], vals[_P], vals[_SL], vals[_SN] = p * s_l + (1.0 - p) * s_n, p, s_l, s_n
     vals[_SIGL], vals[_SIGN], vals[_R], vals[_MEAN], vals[_VAR] = sig_l, sig_n, r, mean, var
+    vals[_EL], vals[_EN] = e_l, e_n
 
 
 @numba.njit(cache=True)
@@ -263,13 +320,14 @@ def _tables(prm, classes, h, grid_step, n_grid):
         c, j = i // n_grid, i % n_grid
         d2d = math.exp(j * grid_step)
         for z in range(1, h + 1):
-            p, s_l, s_n, sig_l, sig_n, r, mean, var = _site(
+            p, s_l, s_n, sig_l, sig_n, r, mean, var, e_l, e_n = _site(
                 int(prm[_CODE]), d2d, z * ell - classes[c, 2], z * ell, classes[c, 2], classes[c, 1],
                 classes[c, 0] + prm[_RXG], 0.0, empty, 0, classes[c, 3], int(prm[_NEL]),
             )  # fmt: skip
             v = out[c, j, z - 1]
             v[_PBAR], v[_P], v[_SL], v[_SN] = p * s_l + (1.0 - p) * s_n, p, s_l, s_n
             v[_SIGL], v[_SIGN], v[_R], v[_MEAN], v[_VAR] = sig_l, sig_n, r, mean, var
+            v[_EL], v[_EN] = e_l, e_n
     return out
 
 
@@ -353,6 +411,9 @@ def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground
     slot_t = np.full((h, k), -1, dtype=np.int64)
     slot_v = np.zeros((h, k, _NV))
     vals = np.empty(_NV)
+    n_car = s1.shape[1]
+    top_t = np.full((h, n_car, 2), -1, dtype=np.int64)  # the two strongest interferers (by E[I]) evaluated here
+    top_v = np.zeros((h, n_car, 2, _NV))
     for q in range(n_near + k):
         for z in range(1, h + 1):
             t = near[q] if q < n_near else promoted[z - 1, q - n_near]
@@ -360,10 +421,12 @@ def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground
                 continue
             d2d = _values(t, z, x, y, ground[g], prm, tcol, trow, tx, az, n_az, tground, tclass, tables, vals, flat)
             if d2d <= prm[_IRANGE]:
-                s1[z - 1, carrier[t]] += vals[_MEAN]
-                s2[z - 1, carrier[t]] += vals[_VAR]
+                c = carrier[t]
+                s1[z - 1, c] += vals[_MEAN]
+                s2[z - 1, c] += vals[_VAR]
+                _keep_strongest(top_t[z - 1, c], top_v[z - 1, c], t, vals)
             else:
-                vals[_MEAN] = vals[_VAR] = 0.0
+                vals[_MEAN] = vals[_VAR] = vals[_EL] = vals[_EN] = 0.0
             if d2d <= prm[_SERVE] and vals[_PBAR] >= prm[_SENS]:
                 _offer(slot_t[z - 1], slot_v[z - 1], k, t, vals)
     load = prm[_LOAD]
@@ -378,9 +441,17 @@ def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground
             if t < 0:
                 continue
             v = slot_v[z - 1, j]
-            i_mean = load * max(s1[z - 1, carrier[t]] - v[_MEAN], 0.0) + noise[t, 0]
-            i_var = load * load * max(s2[z - 1, carrier[t]] - v[_VAR], 0.0)
-            link, sinr = pair_link(v[_P], v[_SL], v[_SN], v[_SIGL], v[_SIGN], v[_R], i_mean, i_var, noise[t, 1], load)
+            car = carrier[t]
+            i_mean = load * max(s1[z - 1, car] - v[_MEAN], 0.0) + noise[t, 0]
+            i_var = load * load * max(s2[z - 1, car] - v[_VAR], 0.0)
+            u = 0 if top_t[z - 1, car, 0] != t else 1  # the strongest interferer: not the server itself
+            qv = top_v[z - 1, car, u]
+            q = qv[_P] if top_t[z - 1, car, u] >= 0 else 0.0
+            link, sinr = pair_link(
+                v[_P], v[_SL], v[_SN], v[_SIGL], v[_SIGN], v[_R], i_mean, i_var, noise[t, 1], load, q, qv[_EL],
+                qv[_EL] ** 2 * (math.exp((_A * qv[_SIGL]) ** 2) - 1.0), qv[_EN],
+                qv[_EN] ** 2 * (math.exp((_A * qv[_SIGN]) ** 2) - 1.0),
+            )  # fmt: skip
             out_tower[f * k + c] = t
             out_link[f * k + c] = link
             out_power[f * k + c] = v[_PBAR]

@@ -330,11 +330,11 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
 def sinr_thresholds(area: Area, towers: Towers) -> np.ndarray:
     """float64 (T,): the SINR threshold of each tower, dB: ``[radio.<RADIO>] sinr_threshold_db`` of the radio type the
     link model gives it
-    ([`transmitters_from_radio`][bvlos.model.transmitters.transmitters_from_radio]), the threshold its pairs' L is
+    ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers]), the threshold its pairs' L is
     the probability of reaching."""
     settings = area.link
-    tx = transmitters_from_radio(
-        towers.table["radio"], settings.profiles, preference=settings.preference, default=settings.default_radio
+    tx = transmitters_from_towers(
+        towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
     )
     return np.asarray(tx.sinr_threshold_db, dtype=np.float64)
 
