@@ -79,6 +79,8 @@ TILE = 8
 NEAR_M = 200.0
 _A = math.log(10.0) / 10.0  # dB -> natural log units
 _ITERATIONS = 12
+#: Far sites promoted to exact candidate servers per tile and level, per kept tower.
+_PROMOTE = 2
 #: Points of the log-spaced distance grid of the far-field tables.
 _GRID = 2048
 
@@ -414,7 +416,7 @@ def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground
     n_car = s1.shape[1]
     top_t = np.full((h, n_car, 2), -1, dtype=np.int64)  # the two strongest interferers (by E[I]) evaluated here
     top_v = np.zeros((h, n_car, 2, _NV))
-    for q in range(n_near + k):
+    for q in range(n_near + promoted.shape[1]):
         for z in range(1, h + 1):
             t = near[q] if q < n_near else promoted[z - 1, q - n_near]
             if t < 0 or not free[z - 1, g]:
@@ -470,8 +472,8 @@ def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tgrou
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     near = np.empty(tcol.size, dtype=np.int64)
     n_near = 0
-    best_p = np.full((h, k), -np.inf)
-    promoted = np.full((h, k), -1, dtype=np.int64)
+    best_p = np.full((h, _PROMOTE * k), -np.inf)
+    promoted = np.full((h, _PROMOTE * k), -1, dtype=np.int64)
     vals = np.empty(_NV)
     for t in range(tcol.size):
         ddx = max(x0 - tcol[t], 0, tcol[t] - x1)
@@ -499,7 +501,7 @@ def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tgrou
         fm[c] = lat_mean[point]
         fv[c] = lat_var[point]
         for z in range(1, h + 1):
-            for q in range(n_near + k):
+            for q in range(n_near + promoted.shape[1]):
                 t = near[q] if q < n_near else promoted[z - 1, q - n_near]
                 if t < 0 or math.hypot(px - tcol[t], py - trow[t]) > reach:
                     continue
