@@ -69,7 +69,7 @@ def test_pair_link_other_sectors_of_the_serving_site():
     # r = 0.5: SINR = S / (N + I + r·S): the threshold γ = 0.251 becomes γ/(1 - γ r) = 0.2885 (-5.398 dB);
     # the median 20 dB becomes -10 log10(10^-2 + 0.5) = 2.924 dB
     link, sinr = pair_link(1.0, -70.0, -85.0, 4.0, 6.0, 0.5, 1e-9, 0.0, -6.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    gamma = 10 ** -0.6
+    gamma = 10**-0.6
     assert link == pytest.approx(ndtr((20.0 - 10 * math.log10(gamma / (1 - gamma * 0.5))) / 4.0), abs=1e-12)
     assert sinr == pytest.approx(-10 * math.log10(0.01 + 0.5), abs=1e-4)
     # γ·load·r ≥ 1 (r = 4 at γ = 0.251): the own site alone keeps the SINR below the threshold

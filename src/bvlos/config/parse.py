@@ -386,9 +386,22 @@ def _threegpp_defaults(p: _Problems, t: dict[str, Any], environment: str) -> dic
         p.add("link.scenario", f"{scenario!r} is not one of {', '.join(SCENARIOS)}")
         scenario = "UMa-AV"
     for key in sorted(set(t) & set(NOT_3GPP_KEYS)):
-        p.add(f"link.{key}", f'{key} does not apply to model = "3gpp" (its channel and antennas are 3GPP\'s): remove it')
+        p.add(
+            f"link.{key}", f'{key} does not apply to model = "3gpp" (its channel and antennas are 3GPP\'s): remove it'
+        )
     defaults = PhysicalLink.threegpp(scenario, environment)
     return {f.name: getattr(defaults, f.name) for f in fields(PhysicalLink)}
+
+
+def _model_defaults(
+    p: _Problems, t: dict[str, Any], model: str, environment: str, keys: list[str]
+) -> tuple[dict[str, Any], list[str]]:
+    """The [`PhysicalLink`][bvlos.config.parameters.PhysicalLink] keywords before the area file's own keys, and the
+    keys of ``[link]`` to read into them, for ``model = "physical"`` or ``"3gpp"``."""
+    if model != "3gpp":
+        return {"environment": environment, "max_towers": DEFAULT_MAX_TOWERS}, keys
+    kwargs = {**_threegpp_defaults(p, t, environment), "max_towers": DEFAULT_MAX_TOWERS}
+    return kwargs, [k for k in keys if k != "scenario" and k not in NOT_3GPP_KEYS]
 
 
 def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment: str) -> LinkSettings:
@@ -409,10 +422,7 @@ def _link(p: _Problems, t: dict[str, Any], radio_t: dict[str, Any], environment:
             'interference of every co-channel tower): set model = "3gpp" and remove reliability',
         )
         return LinkSettings()
-    kwargs: dict[str, Any] = {"environment": environment, "max_towers": DEFAULT_MAX_TOWERS}
-    if model == "3gpp":
-        kwargs = {**_threegpp_defaults(p, t, environment), "max_towers": DEFAULT_MAX_TOWERS}
-        physical_keys = [k for k in physical_keys if k != "scenario" and k not in NOT_3GPP_KEYS]
+    kwargs, physical_keys = _model_defaults(p, t, model, environment, physical_keys)
     fit_s = t.get("s_curve") == "fit"
     fit_itu = t.get("itu_buildings") == "fit"
     for key in physical_keys:

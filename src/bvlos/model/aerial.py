@@ -251,8 +251,10 @@ def _offer(slot_t, slot_v, k, t, vals):
         if slot_t[j] < 0:
             worst = j
             break
-        if worst < 0 or slot_v[j, 0] < slot_v[worst, 0] or (
-            slot_v[j, 0] == slot_v[worst, 0] and slot_t[j] > slot_t[worst]
+        if (
+            worst < 0
+            or slot_v[j, 0] < slot_v[worst, 0]
+            or (slot_v[j, 0] == slot_v[worst, 0] and slot_t[j] > slot_t[worst])
         ):
             worst = j
     w_t = slot_t[worst]
@@ -536,7 +538,8 @@ def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carri
         x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
         worst[i] = _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers).max() / noise_min
         _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-              tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr)  # fmt: skip
+              tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
+              out_sinr)  # fmt: skip
     return worst.max()
 
 

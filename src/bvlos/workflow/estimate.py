@@ -265,6 +265,10 @@ KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
         ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "_compact_slots"),
         ("bvlos.plan.cubetowers", "_best_pair_values"),  # layers/rsrp.tif (and sinr.tif)
     )),
+    "3gpp": (75.0, (
+        ("bvlos.model.aerial", "_run"), ("bvlos.model.aerial", "_lattice"), ("bvlos.model.aerial", "_tables"),
+        ("bvlos.model.aerial", "_compact"), ("bvlos.plan.cubetowers", "_best_pair_values"),
+    )),
 }  # fmt: skip
 
 
@@ -317,7 +321,7 @@ def kernel_cache(area: Area) -> KernelCache:
 
     import numba
 
-    groups = ["search", "physical" if area.link.model == "physical" and area.link.physical is not None else "paper"]
+    groups = ["search", area.link.name if area.link.physical is not None else "paper"]
     missing = tuple(g for g in groups if not all(_cached(m, f) for m, f in KERNELS[g][1]))
     folder = str(getattr(numba.config, "CACHE_DIR", "") or "")
     if not folder:
@@ -479,10 +483,11 @@ def area_estimate(area: Area | str | Path) -> AreaEstimate:
     physical = area.link.model == "physical" and area.link.physical is not None
     pairs = None
     if physical:
-        if "physical" in kernels.missing:
+        name = area.link.name
+        if name in kernels.missing:
             log.warning(
-                "compiling the physical link model's kernels for the pairs' sample: once on this machine, about "
-                "%.0f s (the plan then skips it; numba cache: %s)", KERNELS["physical"][0], kernels.folder,
+                "compiling the %s link model's kernels for the pairs' sample: once on this machine, about "
+                "%.0f s (the plan then skips it; numba cache: %s)", name, KERNELS[name][0], kernels.folder,
             )  # fmt: skip
         pairs = _sampled_pairs(area, layers, towers)
         kernels = kernel_cache(area)

@@ -22,11 +22,11 @@ from bvlos.ingest.layers import Layers
 from bvlos.ingest.towers import Towers
 from bvlos.io.osmsites import read_osm_site_features
 from bvlos.limits import available_memory
+from bvlos.model.aerial import aerial_links
 from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.terrain_link import link_terrain
-from bvlos.model.aerial import aerial_links
 from bvlos.model.transmitters import transmitters_from_towers
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.cubetowers import CubeTowers
