@@ -497,11 +497,13 @@ def main() -> None:
     if batch is not None:
         result["batch_20_areas_200_missions"] = batch
     result["peak_rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
-    # the synthetic city box from files, 200² to 1000² x 12, both models, each run in its own process
+    # the synthetic city box from files, 200² to 1000² x 12, the three link models, each run in its own process
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_city import black_box
 
-    result["city_black_box"] = black_box(modes=("plan_area", "explicit", "networkx"))
+    result["city_black_box"] = black_box(
+        models=("paper", "physical", "3gpp"), modes=("plan_area", "explicit", "networkx")
+    )
     json.dump(result, sys.stdout, indent=1)
     print()
 

@@ -5,7 +5,8 @@ temporary folder as a user would give it: random buildings on about 20 % of the 
 (5-60 m, one footprint per cell, GeoJSON with a ``height`` column), OpenCelliD-format towers at 40
 per km² (CSV, LTE, random positions; one at each mission end), an area file per link model (paper
 preset, physical model with its defaults: ITU-R P.1410 line of sight, k = 4 strongest towers,
-5 km range), and two missions at 60 m: 2 km east-west through the middle and the box diagonal.
+5 km range; on request the 3GPP aerial model with its defaults: UMa-AV, k = 4, interference of every tower within
+5 km, all on one carrier), and two missions at 60 m: 2 km east-west through the middle and the box diagonal.
 
 Every (box, model) runs in its own subprocess per mode, so its peak RSS (VmHWM) is its own:
 
@@ -22,7 +23,7 @@ Every (box, model) runs in its own subprocess per mode, so its peak RSS (VmHWM) 
 
 Each result carries the estimate of `bvlos.plan.estimate.estimate_area` beside the measurement.
 
-Usage: ``python pipeline/bench_city.py [--sizes 200 500 1000] [--models paper physical]
+Usage: ``python pipeline/bench_city.py [--sizes 200 500 1000] [--models paper physical 3gpp]
 [--modes plan_area stages explicit] [--explicit auto|always|never] [--keep DIR]``.
 """
 
@@ -134,7 +135,7 @@ def write_area(folder: Path, n: int, seed: int = 0) -> dict[str, Path]:
         start, goal = f"[{slon:.7f}, {slat:.7f}, 60]", f"[{glon:.7f}, {glat:.7f}, 60]"
         missions.append(f'[[missions]]\nname = "{name}"\nstart = {start}\ngoal = {goal}\n')
     out = {}
-    for model in ("paper", "physical"):
+    for model in ("paper", "physical", "3gpp"):
         path = folder / f"city-{n}-{model}.toml"
         path.write_text(
             f'name = "city-{n}-{model}"\ncrs = "EPSG:32635"\nbounds = [{x0}, {y0}, {x1}, {y1}]\n'
@@ -403,7 +404,8 @@ def black_box(
                     if mode == "networkx" and (model != "paper" or n > 200):
                         continue  # the plain program is for the paper preset on a small box
                     if mode == "explicit":
-                        guess = estimate_plan((LEVELS, n, n), n_towers, model, 4, search="explicit")
+                        family = "paper" if model == "paper" else "physical"  # the 3GPP pairs count as physical ones
+                        guess = estimate_plan((LEVELS, n, n), n_towers, family, 4, search="explicit")
                         fits = guess.bytes / 2**20 < 0.7 * _available_mib()
                         if explicit == "never" or (explicit == "auto" and not fits):
                             entry[mode] = {
@@ -420,7 +422,7 @@ def black_box(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
-    parser.add_argument("--models", nargs="+", default=["paper", "physical"], choices=["paper", "physical"])
+    parser.add_argument("--models", nargs="+", default=["paper", "physical"], choices=["paper", "physical", "3gpp"])
     parser.add_argument(
         "--modes", nargs="+", default=["plan_area", "explicit"], choices=["plan_area", "stages", "explicit", "networkx"]
     )
