@@ -282,6 +282,37 @@ def test_model_3gpp_bad_keys_exit_2(tmp_path, capsys, lines, message):
     assert not (tmp_path / "out").exists()
 
 
+def test_viewshed_line_of_sight_of_the_serving_pairs():
+    # a site at x = 0 (25 m mast) and a 45 m wall at x = 20 (200 m): the ray to the cube at x = 40 (400 m) passes
+    # the wall at 25 + (40 - 25)·200/400 = 32.5 m at 40 m height (blocked) and at 42.5 m at 60 m (blocked), 47.5 m at
+    # 70 m (clear)
+    free = np.ones((7, 1, 60), dtype=bool)
+    wall = np.zeros((1, 60))
+    wall[0, 20] = 45.0
+    tx = Transmitters.from_profiles([PROFILE, PROFILE])
+    stats = aerial_links(free, [0, 59], [0, 0], tx, 10.0, PhysicalLink.threegpp(max_towers=2), obstacles=wall)
+    rays = aerial_links(
+        free, [0, 59], [0, 0], tx, 10.0, PhysicalLink.threegpp(max_towers=2, line_of_sight="obstacles"),
+        obstacles=wall,
+    )  # fmt: skip
+
+    def pair(res, z, tower):
+        f = (z - 1) * 60 + 40
+        s = slice(res.links.indptr[f], res.links.indptr[f + 1])
+        i = list(res.links.tower[s]).index(tower)
+        return res.links.power_dbm[s][i], res.links.link[s][i]
+
+    for z in (4, 6):  # blocked: the NLoS state, below Table B-1's expected power
+        assert pair(rays, z, 0)[0] < pair(stats, z, 0)[0] - 3.0
+        assert pair(rays, z, 0)[1] < pair(stats, z, 0)[1]
+    # clear (and tower 1 has no wall in between at all): the LoS state, above the expected power
+    assert pair(rays, 7, 0)[0] > pair(stats, 7, 0)[0]
+    assert pair(rays, 4, 1)[0] >= pair(stats, 4, 1)[0]
+    with pytest.raises(ValueError, match="obstacle layer"):
+        aerial_links(free, [0], [0], Transmitters.from_profiles([PROFILE]), 10.0,
+                     PhysicalLink.threegpp(line_of_sight="obstacles"))  # fmt: skip
+
+
 def test_default_profile_sites_plan_and_report(tmp_path):
     # OpenCelliD-like sites with no azimuths (the best sector toward the drone) at the LTE profile: pairs exist,
     # L in [0, 1], SINR finite

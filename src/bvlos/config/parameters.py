@@ -158,7 +158,8 @@ class PhysicalLink:
         None: the model above. ``"UMa-AV"``, ``"UMi-AV"`` or ``"RMa-AV"``: the 3GPP aerial channel of
         [`bvlos.model.aerial`][bvlos.model.aerial] (``[link] model = "3gpp"``): TR 36.777 Annex B over TR 38.901,
         3GPP sector arrays, co-channel interference and ``L = P(SINR ≥ threshold + margin_db)``; it needs
-        ``line_of_sight = "3gpp"`` and ignores the keys of `NOT_3GPP_KEYS`.
+        ``line_of_sight = "3gpp"`` (Table B-1) or ``"obstacles"`` (the serving pairs' rays over the obstacle layer)
+        and ignores the keys of `NOT_3GPP_KEYS`.
     array_elements
         elements of the vertical sector array under a scenario (0.5 λ apart; 10: 18 dBi at boresight).
     interference_range_m
@@ -260,14 +261,16 @@ def _choice_problems(link: PhysicalLink) -> list[Problem]:
             problems.append(Problem(name, f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}"))
     if link.scenario is not None and link.scenario not in SCENARIOS:
         problems.append(Problem("scenario", f"scenario = {link.scenario!r} is not one of {', '.join(SCENARIOS)}"))
-    if (link.scenario is None) != (link.line_of_sight != "3gpp"):
+    if link.scenario is None and link.line_of_sight == "3gpp":
+        problems.append(
+            Problem("line_of_sight", 'line_of_sight = "3gpp" (TR 36.777 Table B-1) goes with model = "3gpp" only')
+        )
+    if link.scenario is not None and link.line_of_sight not in ("3gpp", "obstacles"):
         problems.append(
             Problem(
                 "line_of_sight",
-                'line_of_sight = "3gpp" (TR 36.777 Table B-1) goes with model = "3gpp" and only with it'
-                if link.scenario is None
-                else f'model = "3gpp" takes its line of sight from TR 36.777 (line_of_sight = "3gpp"), not '
-                f"{link.line_of_sight!r}",
+                f'model = "3gpp" takes its line of sight from TR 36.777 Table B-1 ("3gpp") or from the obstacle layer '
+                f'("obstacles"), not {link.line_of_sight!r}',
             )
         )
     if link.environment not in ENVIRONMENTS:

@@ -58,8 +58,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import SCENARIO_RANGE_M, PhysicalLink
 from bvlos.model.radio import check_towers
-from bvlos.model.strongest import CubeLinks
-from bvlos.model.terrain_link import LinkTerrain
+from bvlos.model.enumeration import obstacle_layer
+from bvlos.model.strongest import OVERSAMPLE, CubeLinks, ray_altitude
+from bvlos.model.terrain_link import LinkTerrain, terrain_altitude
 from bvlos.model.threegpp import (
     SCENARIOS,
     array_factor_db,
@@ -85,7 +86,7 @@ _PROMOTE = 2
 _GRID = 2048
 
 # indices of the scalars of the parameter vector
-_ELL, _CODE, _NEL, _SENS, _SERVE, _IRANGE, _LOAD, _RXG, _NEAR, _STEP, _FLAT, _N_PRM = range(12)
+_ELL, _CODE, _NEL, _SENS, _SERVE, _IRANGE, _LOAD, _RXG, _NEAR, _STEP, _FLAT, _VIEW, _N_PRM = range(13)
 
 
 @dataclass(frozen=True)
@@ -407,7 +408,7 @@ def _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers):
 
 @numba.njit(cache=True)
 def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, tclass, tables,
-          near, n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
+          near, n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power, out_sinr, view):  # fmt: skip
     """The k serving candidates of every free cube of one ground cell, with their L and median SINR; ``s1``,
     ``s2`` (h, carriers) hold the far field's interference there (mean mW, variance mW²) and are added to."""
     g = y * n + x
@@ -433,6 +434,8 @@ def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground
                 vals[_MEAN] = vals[_VAR] = vals[_EL] = vals[_EN] = 0.0
             if d2d <= prm[_SERVE] and vals[_PBAR] >= prm[_SENS]:
                 _offer(slot_t[z - 1], slot_v[z - 1], k, t, vals)
+    if prm[_VIEW] > 0.0:
+        _viewshed_states(x, y, g, m, n, h, k, prm, tcol, trow, tx, ground, tground, slot_t, slot_v, view)
     load = prm[_LOAD]
     for z in range(1, h + 1):
         f = (z - 1) * m * n + g
@@ -465,8 +468,40 @@ def _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground
 
 
 @numba.njit(cache=True)
+def _viewshed_states(x, y, g, m, n, h, k, prm, tcol, trow, tx, ground, tground, slot_t, slot_v, view):
+    """Under ``line_of_sight = "obstacles"``: each candidate server's line of sight from the ray of its antenna
+    over the obstacle layer (and the terrain), once per (ground cell, tower), in place of Table B-1's probability."""
+    padded, vs_radius, surface, pad = view
+    ell = prm[_ELL]
+    terrain = prm[_FLAT] == 0.0
+    seen_t = np.full(h * k, -1, dtype=np.int64)
+    seen_a = np.empty(h * k)
+    n_seen = 0
+    for z in range(1, h + 1):
+        for j in range(k):
+            t = slot_t[z - 1, j]
+            if t < 0:
+                continue
+            a_min = np.nan
+            for q in range(n_seen):
+                if seen_t[q] == t:
+                    a_min = seen_a[q]
+            h_a = tx[t, 2] + (tground[t] if terrain else 0.0)
+            if np.isnan(a_min):  # the lowest altitude the ray clears, over the obstacles then the terrain
+                a_min = ray_altitude(padded, m, n, ell, tcol[t], trow[t], h_a, vs_radius[t], x, y, np.inf)
+                if terrain:
+                    a_min = max(a_min, terrain_altitude(surface, pad, tcol[t], trow[t], h_a, x, y, np.inf))
+                seen_t[n_seen], seen_a[n_seen] = t, a_min
+                n_seen += 1
+            v = slot_v[z - 1, j]
+            v[_P] = 1.0 if z * ell + (ground[g] if terrain else 0.0) >= a_min else 0.0
+            v[_PBAR] = v[_P] * v[_SL] + (1.0 - v[_P]) * v[_SN]
+
+
+@numba.njit(cache=True)
 def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-          tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
+          tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
+          view):  # fmt: skip
     """One tile: its near sites (within ``NEAR_M`` of its rectangle), its promoted far sites (the k of largest P̄ at
     its centre within serving range, per level), the far field at its corners without them, then its cells."""
     x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
@@ -521,13 +556,14 @@ def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tgrou
                     s1[z, c] = max(w0 * fm[0, z, c] + w1 * fm[1, z, c] + w2 * fm[2, z, c] + w3 * fm[3, z, c], 0.0)
                     s2[z, c] = max(w0 * fv[0, z, c] + w1 * fv[1, z, c] + w2 * fv[2, z, c] + w3 * fv[3, z, c], 0.0)
             _cell(x, y, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, tclass,
-                  tables, near, n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power,
-                  out_sinr)  # fmt: skip
+                  tables, near, n_near, promoted, s1, s2, out_count, out_tower, out_link, out_power, out_sinr,
+                  view)  # fmt: skip
 
 
 @numba.njit(cache=True, parallel=True)
 def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-         tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr):  # fmt: skip
+         tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
+         view):  # fmt: skip
     """Every tile in parallel; returns the largest omitted-interference bound over the tiles, mW per mW of noise."""
     tiles_x = -(-n // TILE)
     n_tiles = tiles_x * (-(-m // TILE))
@@ -538,8 +574,8 @@ def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carri
         x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
         worst[i] = _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers).max() / noise_min
         _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
-              tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power,
-              out_sinr)  # fmt: skip
+              tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
+              view)  # fmt: skip
     return worst.max()
 
 
@@ -557,6 +593,32 @@ def _compact(out_count, k, tower, link, power, sinr):
             w += 1
         indptr[f + 1] = w
     return indptr
+
+
+def _view(
+    model: PhysicalLink,
+    obstacles: NDArray[np.floating] | None,
+    terrain: LinkTerrain | None,
+    tc: NDArray[np.int64],
+    tr: NDArray[np.int64],
+    m: int,
+    n: int,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], int]:
+    """The arrays of the candidate servers' rays (as `bvlos.model.strongest` lays them out): the padded obstacle
+    tops (m above ground, or m AMSL over terrain), each tower's ray radius, the DEM surface and its pad."""
+    layer = obstacle_layer(model, obstacles, (m, n))
+    if layer is None:
+        return np.zeros(1), np.zeros(max(tc.size, 1), dtype=np.int64), np.zeros((1, 1)), 0
+    padded = np.zeros((m + 2) * (n + 2) + 1)  # a border of open ground, a last -inf entry
+    padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = layer
+    padded[-1] = -np.inf
+    surface, pad = np.zeros((1, 1)), 0
+    if terrain is not None:
+        padded[:] = -np.inf
+        padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = np.where(layer > 0, terrain.ground + layer, -np.inf)
+        surface, pad = np.ascontiguousarray(terrain.surface, dtype=float), int(terrain.pad)
+    box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
+    return padded, (box_radius * OVERSAMPLE).astype(np.int64), surface, pad
 
 
 def _sectors(transmitters: Transmitters) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -582,6 +644,7 @@ def aerial_links(
     cell_size: float,
     model: PhysicalLink,
     *,
+    obstacles: NDArray[np.floating] | None = None,
     terrain: LinkTerrain | None = None,
 ) -> AerialLinks:
     """The ``model.max_towers`` serving candidates of every free cube under the 3GPP aerial model.
@@ -599,9 +662,12 @@ def aerial_links(
         ℓ, metres.
     model
         the link parameters; ``model.scenario`` must be set.
+    obstacles
+        float (m, n): obstacle tops, metres above ground; needed when ``model.line_of_sight = "obstacles"`` (the
+        candidate servers' line of sight from their rays; the interferers keep Table B-1).
     terrain
-        ground under the cubes and the sites (heights in the geometry; the line of sight stays the
-        statistical one of Table B-1). None: flat ground.
+        ground under the cubes and the sites (heights in the geometry, and under ``"obstacles"`` the rays tested
+        against the DEM surface). None: flat ground.
 
     Returns
     -------
@@ -641,7 +707,9 @@ def aerial_links(
     else:
         ground = np.ascontiguousarray(terrain.ground, dtype=float).reshape(-1)
         tground = np.ascontiguousarray(terrain.tower_ground, dtype=float)
+    view = _view(model, obstacles, terrain, tc, tr, m, n)
     prm = np.zeros(_N_PRM)
+    prm[_VIEW] = 1.0 if model.line_of_sight == "obstacles" else 0.0
     prm[_ELL], prm[_CODE], prm[_NEL] = cell_size, SCENARIOS[model.scenario], model.array_elements
     serve = SCENARIO_RANGE_M[model.scenario]
     prm[_SENS], prm[_SERVE] = model.sensitivity_dbm, min(serve, model.max_range_m or serve)
@@ -669,7 +737,7 @@ def aerial_links(
         worst = _run(
             n, m, h, k, prm, np.ascontiguousarray(free.reshape(h, m * n)), tc, tr, tx, az, n_az, ground, tground,
             carrier, noise, n_carriers, tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link,
-            out_power, out_sinr,
+            out_power, out_sinr, view,
         )  # fmt: skip
     indptr = _compact(out_count, k, out_tower, out_link, out_power, out_sinr)
     n_pairs = int(indptr[-1])

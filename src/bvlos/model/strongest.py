@@ -87,7 +87,7 @@ _GUARD_DB = 1e-6
 #: Ground-distance radius of the first ring of towers, in cells.
 _FIRST_RING_CELLS = 32
 #: Rays per lattice step of the viewshed (`bvlos.model.viewshed.visible_altitude`'s default).
-_OVERSAMPLE = 2
+OVERSAMPLE = 2
 _RAD2DEG = 180.0 / math.pi
 
 # indices of the model scalars in the parameter vector of the kernels
@@ -240,7 +240,7 @@ def _usable(prm, p, power, ground):
 
 
 @numba.njit(cache=True)
-def _altitude(padded, m, n, cell_size, col, row, h_a, radius, tx, ty, a_max):
+def ray_altitude(padded, m, n, cell_size, col, row, h_a, radius, tx, ty, a_max):
     """[`bvlos.model.viewshed.visible_altitude`][bvlos.model.viewshed.visible_altitude] of one target cell (the same
     rays, the same arithmetic).
 
@@ -451,7 +451,7 @@ def _rays_clear(
     clear = True
     if obstacles:
         if np.isnan(a_min):  # over terrain ``padded`` holds the obstacle tops in m AMSL
-            a_min = _altitude(padded, m, n, ell, tcol, trow, h_a, radius, x, y, top)
+            a_min = ray_altitude(padded, m, n, ell, tcol, trow, h_a, radius, x, y, top)
         clear = target >= a_min
     if clear and use_terrain:
         if np.isnan(t_min):
@@ -876,7 +876,7 @@ def _nearest_first(
             padded[:] = -np.inf
             padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = tops
         box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
-        vs_radius = (box_radius * _OVERSAMPLE).astype(np.int64)
+        vs_radius = (box_radius * OVERSAMPLE).astype(np.int64)
     else:
         padded, vs_radius = np.zeros(1), np.zeros(1, dtype=np.int64)
     out_count = np.zeros(n_cubes, dtype=np.int32)

@@ -307,7 +307,9 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     terrain = None if layers.terrain is None else link_terrain(layers.terrain, grid, towers.col, towers.row)
     sinr = None
     if model.scenario is not None:
-        aerial = aerial_links(layers.free, towers.col, towers.row, tx, grid.cell_size, model, terrain=terrain)
+        aerial = aerial_links(
+            layers.free, towers.col, towers.row, tx, grid.cell_size, model, obstacles=layers.obstacles, terrain=terrain
+        )
         links, sinr = aerial.links, aerial.sinr_db
     else:
         links = cube_links(
