@@ -57,8 +57,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import SCENARIO_RANGE_M, PhysicalLink
-from bvlos.model.radio import check_towers
 from bvlos.model.enumeration import obstacle_layer
+from bvlos.model.radio import check_towers
 from bvlos.model.strongest import OVERSAMPLE, CubeLinks, ray_altitude
 from bvlos.model.terrain_link import LinkTerrain, terrain_altitude
 from bvlos.model.threegpp import (
