@@ -787,6 +787,8 @@ def cube_links(
     free = np.asarray(free, dtype=bool)
     if free.ndim != 3:
         raise ValueError(f"free must be a (h, m, n) bool array, not shape {free.shape}")
+    if model.scenario is not None:
+        raise ValueError("a 3GPP model (scenario set) takes bvlos.model.aerial.aerial_links, not cube_links")
     h, m, n = free.shape
     tc, tr = check_towers(tower_col, tower_row, transmitters)
     layer = obstacle_layer(model, obstacles, (m, n))

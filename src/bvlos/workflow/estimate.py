@@ -374,10 +374,11 @@ class AreaEstimate:
         """The report ``bvlos info`` prints."""
         grid, area = self.area.grid, self.area
         h, m, n = grid.shape3d
-        link = area.link.model
-        if area.link.physical is not None and link == "physical":
+        link = area.link.name
+        if area.link.physical is not None:
             p = area.link.physical
-            link += f" (max_towers {p.max_towers if p.max_towers is not None else 'all'}, {p.line_of_sight})"
+            scenario = f"{p.scenario}, " if p.scenario is not None else ""
+            link += f" ({scenario}max_towers {p.max_towers if p.max_towers is not None else 'all'}, {p.line_of_sight})"
         cubes = h * m * n
         if self.free_cubes is not None:
             free = f"free cubes: {self.free_cubes:,} of {cubes:,} ({100 * self.free_cubes / cubes:.1f} %, counted)"
