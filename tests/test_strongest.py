@@ -14,7 +14,7 @@ from bvlos.config.parameters import PhysicalLink, RadioProfile
 from bvlos.errors import InputError
 from bvlos.model.pairs import candidate_pairs
 from bvlos.model.radio import physical_link
-from bvlos.model.strongest import _altitude, cube_links, fast_path
+from bvlos.model.strongest import cube_links, fast_path, ray_altitude
 from bvlos.model.transmitters import Transmitters, transmitters_from_radio
 from bvlos.model.viewshed import Viewshed
 from bvlos.plan.graph import build_graph
@@ -183,12 +183,12 @@ def test_the_ray_walk_gives_the_viewshed_altitudes() -> None:
         padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = obstacles
         padded[-1] = -np.inf
         walked = np.array(
-            [_altitude(padded, m, n, 10.0, col, row, h_a, radius, x, y, np.inf) for x, y in zip(gx, gy, strict=True)]
+            [ray_altitude(padded, m, n, 10.0, col, row, h_a, radius, x, y, np.inf) for x, y in zip(gx, gy, strict=True)]
         )
         np.testing.assert_array_equal(walked, expected)
         # stopped above a ceiling: +inf exactly where A lies above it
         capped = np.array(
-            [_altitude(padded, m, n, 10.0, col, row, h_a, radius, x, y, 30.0) for x, y in zip(gx, gy, strict=True)]
+            [ray_altitude(padded, m, n, 10.0, col, row, h_a, radius, x, y, 30.0) for x, y in zip(gx, gy, strict=True)]
         )
         np.testing.assert_array_equal(capped > 30.0, expected > 30.0)
         np.testing.assert_array_equal(capped[expected <= 30.0], expected[expected <= 30.0])

@@ -59,7 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from bvlos.config.parameters import SCENARIO_RANGE_M, PhysicalLink
 from bvlos.model.enumeration import obstacle_layer
 from bvlos.model.radio import check_towers
-from bvlos.model.strongest import OVERSAMPLE, CubeLinks, ray_altitude
+from bvlos.model.strongest import CubeLinks, compact_slots, ray_altitude, ray_layout
 from bvlos.model.terrain_link import LinkTerrain, terrain_altitude
 from bvlos.model.threegpp import (
     SCENARIOS,
@@ -579,22 +579,6 @@ def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carri
     return worst.max()
 
 
-@numba.njit(cache=True)
-def _compact(out_count, k, tower, link, power, sinr):
-    """Move the filled slots of the (cube, k) tables to their fronts, in cube order; returns indptr."""
-    indptr = np.zeros(out_count.size + 1, dtype=np.int64)
-    w = 0
-    for f in range(out_count.size):
-        for r in range(out_count[f]):
-            tower[w] = tower[f * k + r]
-            link[w] = link[f * k + r]
-            power[w] = power[f * k + r]
-            sinr[w] = sinr[f * k + r]
-            w += 1
-        indptr[f + 1] = w
-    return indptr
-
-
 def _view(
     model: PhysicalLink,
     obstacles: NDArray[np.floating] | None,
@@ -609,16 +593,10 @@ def _view(
     layer = obstacle_layer(model, obstacles, (m, n))
     if layer is None:
         return np.zeros(1), np.zeros(max(tc.size, 1), dtype=np.int64), np.zeros((1, 1)), 0
-    padded = np.zeros((m + 2) * (n + 2) + 1)  # a border of open ground, a last -inf entry
-    padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = layer
-    padded[-1] = -np.inf
-    surface, pad = np.zeros((1, 1)), 0
-    if terrain is not None:
-        padded[:] = -np.inf
-        padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = np.where(layer > 0, terrain.ground + layer, -np.inf)
-        surface, pad = np.ascontiguousarray(terrain.surface, dtype=float), int(terrain.pad)
-    box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
-    return padded, (box_radius * OVERSAMPLE).astype(np.int64), surface, pad
+    padded, radius = ray_layout(layer, terrain, tc, tr)
+    if terrain is None:
+        return padded, radius, np.zeros((1, 1)), 0
+    return padded, radius, np.ascontiguousarray(terrain.surface, dtype=float), int(terrain.pad)
 
 
 def _sectors(transmitters: Transmitters) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -739,7 +717,7 @@ def aerial_links(
             carrier, noise, n_carriers, tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link,
             out_power, out_sinr, view,
         )  # fmt: skip
-    indptr = _compact(out_count, k, out_tower, out_link, out_power, out_sinr)
+    indptr = compact_slots(out_count, k, out_tower, out_link, out_power, out_sinr, True)
     n_pairs = int(indptr[-1])
     for a in (out_tower, out_link, out_power, out_sinr):
         a.resize(n_pairs, refcheck=False)

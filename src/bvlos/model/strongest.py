@@ -639,8 +639,9 @@ def _run(
 
 
 @numba.njit(cache=True)
-def _compact_slots(out_count, k, tower, link, power, clear, with_clear):
-    """Move the filled slots of the (cube, k) tables to their fronts, in cube order; returns indptr."""
+def compact_slots(out_count, k, tower, link, power, clear, with_clear):
+    """Move the filled slots of the (cube, k) tables to their fronts, in cube order; returns indptr. ``clear``: a
+    fourth table moved with them when ``with_clear`` (the clear flags here, the SINR in `bvlos.model.aerial`)."""
     indptr = np.zeros(out_count.size + 1, dtype=np.int64)
     w = 0
     for f in range(out_count.size):
@@ -656,6 +657,24 @@ def _compact_slots(out_count, k, tower, link, power, clear, with_clear):
 
 
 # --------------------------------------------------------------------------- the driver
+
+
+def ray_layout(
+    obstacles: NDArray[np.float64], terrain: LinkTerrain | None, tc: NDArray[np.int64], tr: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The obstacle tops as [`ray_altitude`][bvlos.model.strongest.ray_altitude] walks them, and each tower's ray
+    radius: float64 ((m + 2)·(n + 2) + 1,) with a border of open ground and a last -inf entry (as
+    [`bvlos.model.viewshed.Viewshed`][bvlos.model.viewshed.Viewshed]), heights above ground, or over terrain the tops
+    in m AMSL on the ground of their cell (-inf where none: the terrain has its own rays); int64 (T,)."""
+    m, n = obstacles.shape
+    padded = np.zeros((m + 2) * (n + 2) + 1)
+    padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = obstacles
+    padded[-1] = -np.inf
+    if terrain is not None:
+        padded[:] = -np.inf
+        padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = np.where(obstacles > 0, terrain.ground + obstacles, -np.inf)
+    box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
+    return padded, (box_radius * OVERSAMPLE).astype(np.int64)
 
 
 def _parameters(model: PhysicalLink, cell_size: float) -> NDArray[np.float64]:
@@ -869,16 +888,8 @@ def _nearest_first(
     free2 = np.ascontiguousarray(free.reshape(h, m * n))
     use_obstacles = model.line_of_sight == "obstacles"
     if use_obstacles:
-        padded = np.zeros((m + 2) * (n + 2) + 1)  # as Viewshed: a border of open ground, a last -inf entry
-        padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = obstacles
-        padded[-1] = -np.inf
-        if terrain is not None:  # obstacle tops in m AMSL on the ground of their cell; the terrain has its own rays
-            assert obstacles is not None
-            tops = np.where(obstacles > 0, terrain.ground + obstacles, -np.inf)
-            padded[:] = -np.inf
-            padded[:-1].reshape(m + 2, n + 2)[1:-1, 1:-1] = tops
-        box_radius = np.maximum.reduce([np.abs(tc), np.abs(tc - (n - 1)), np.abs(tr), np.abs(tr - (m - 1))])
-        vs_radius = (box_radius * OVERSAMPLE).astype(np.int64)
+        assert obstacles is not None
+        padded, vs_radius = ray_layout(obstacles, terrain, tc, tr)
     else:
         padded, vs_radius = np.zeros(1), np.zeros(1, dtype=np.int64)
     out_count = np.zeros(n_cubes, dtype=np.int32)
@@ -891,7 +902,7 @@ def _nearest_first(
         bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
         out_count, out_tower, out_link, out_power, out_clear, ter,
     )  # fmt: skip
-    indptr = _compact_slots(out_count, k, out_tower, out_link, out_power, out_clear, use_obstacles)
+    indptr = compact_slots(out_count, k, out_tower, out_link, out_power, out_clear, use_obstacles)
     n_pairs = int(indptr[-1])
     for a in (out_tower, out_link, out_power) + ((out_clear,) if use_obstacles else ()):
         a.resize(n_pairs, refcheck=False)  # shrinks in place: no copy of the pairs

@@ -262,12 +262,12 @@ KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
     )),
     "paper": (4.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
     "physical": (50.0, (
-        ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "_compact_slots"),
+        ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "compact_slots"),
         ("bvlos.plan.cubetowers", "_best_pair_values"),  # layers/rsrp.tif (and sinr.tif)
     )),
     "3gpp": (75.0, (
         ("bvlos.model.aerial", "_run"), ("bvlos.model.aerial", "_lattice"), ("bvlos.model.aerial", "_tables"),
-        ("bvlos.model.aerial", "_compact"), ("bvlos.plan.cubetowers", "_best_pair_values"),
+        ("bvlos.model.strongest", "compact_slots"), ("bvlos.plan.cubetowers", "_best_pair_values"),
     )),
 }  # fmt: skip
 
