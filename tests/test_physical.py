@@ -42,7 +42,7 @@ def test_paper_is_the_default_and_physical_defaults(tmp_path):
 
 @pytest.mark.parametrize(("extra", "message"), [
     ("[link]\nsensitivity_dbm = -90\n", r"link\.sensitivity_dbm apply to the physical model only"),
-    ('[link]\nmodel = "radio"\n', r"key 'link\.model': 'radio' must be 'paper' or 'physical'"),
+    ('[link]\nmodel = "radio"\n', r"key 'link\.model': 'radio' must be 'paper', 'physical' or '3gpp'"),
     ('[link]\nmodel = "physical"\nreliability = "magic"\n', r"reliability = 'magic' is not one of"),
     ('[link]\nmodel = "physical"\n[radio.LTE]\npower = 3\n', r"key 'radio\.LTE\.power': unknown key"),
     ('[handover]\nmodel = "link"\n', r"key 'handover\.model': 'link' needs received powers"),
