@@ -22,7 +22,7 @@ routes: $(STAMP)
 	$(BIN)/bvlos batch $(foreach a,$(AREAS),pipeline/areas/$(a).toml) --out build $(if $(WORKERS),--workers $(WORKERS))
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests pipeline
