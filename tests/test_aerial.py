@@ -257,6 +257,17 @@ def _area(tmp_path, link_lines):
     return p
 
 
+def test_memory_estimate_counts_the_sinr_of_each_pair(tmp_path):
+    from bvlos.plan.estimate import BYTES_PER_PAIR_3GPP, BYTES_PER_PAIR_PHYSICAL
+    from bvlos.workflow.estimate import estimate_memory
+
+    free = np.ones((3, 10, 10), dtype=bool)
+    physical = estimate_memory(bvlos.read_area(_area(tmp_path, 'model = "physical"')), free, [5], [5])
+    threegpp = estimate_memory(bvlos.read_area(_area(tmp_path, 'model = "3gpp"')), free, [5], [5])
+    assert (physical.per_pair_bytes, threegpp.per_pair_bytes) == (BYTES_PER_PAIR_PHYSICAL, BYTES_PER_PAIR_PHYSICAL + 4)
+    assert BYTES_PER_PAIR_3GPP == BYTES_PER_PAIR_PHYSICAL + 4
+
+
 def test_model_3gpp_defaults_by_environment(tmp_path):
     a = bvlos.read_area(_area(tmp_path, 'model = "3gpp"\nenvironment = "suburban"'))
     assert a.link.name == "3gpp" and a.link.physical.scenario == "RMa-AV"

@@ -79,6 +79,8 @@ BYTES_PER_PAIR_PAPER = 48
 #: Per pair under the physical model (the k-slot ranking tables shrink into the pairs; float32 links; the pairs keep
 #: each one's float32 received power, `CubeTowers.power_dbm`, for ``layers/rsrp.tif``).
 BYTES_PER_PAIR_PHYSICAL = 50
+#: Per pair under the 3GPP model: the physical model's and each pair's float32 median SINR, `CubeTowers.sinr_db`.
+BYTES_PER_PAIR_3GPP = BYTES_PER_PAIR_PHYSICAL + 4
 #: Per vertex of each search running at once: an int64 label (or float64 distance) and an int32 predecessor,
 #: both ways.
 SEARCH_BYTES_PER_VERTEX = 24
@@ -176,8 +178,9 @@ class MemoryEstimate:
     per_cube_bytes
         bytes per cube of the layers.
     per_pair_bytes
-        bytes per pair ([`BYTES_PER_PAIR_PAPER`][bvlos.plan.estimate.BYTES_PER_PAIR_PAPER] or
-        [`BYTES_PER_PAIR_PHYSICAL`][bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL]).
+        bytes per pair ([`BYTES_PER_PAIR_PAPER`][bvlos.plan.estimate.BYTES_PER_PAIR_PAPER],
+        [`BYTES_PER_PAIR_PHYSICAL`][bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL] or
+        [`BYTES_PER_PAIR_3GPP`][bvlos.plan.estimate.BYTES_PER_PAIR_3GPP]).
     vertices
         search vertices (covered cubes, at most the free ones, and pairs).
     searches

@@ -20,7 +20,8 @@ to the peak RSS of ``plan_area`` + ``write_outputs`` on the city-scale boxes of 
 - pairs ``P``: the (cell, tower) pairs ([`CubeTowers`][bvlos.plan.cubetowers.CubeTowers]), their link values, the
   implicit search's column tables and per-pair temporaries:
   [`BYTES_PER_PAIR_PAPER`][bvlos.plan.estimate.BYTES_PER_PAIR_PAPER] (physical model:
-  [`BYTES_PER_PAIR_PHYSICAL`][bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL]). Under the paper preset P is counted exactly
+  [`BYTES_PER_PAIR_PHYSICAL`][bvlos.plan.estimate.BYTES_PER_PAIR_PHYSICAL]; 3GPP model:
+  [`BYTES_PER_PAIR_3GPP`][bvlos.plan.estimate.BYTES_PER_PAIR_3GPP]). Under the paper preset P is counted exactly
   from the free cubes and the towers (each tower's square of side ``1 + 2z`` at level z, clipped to the box: ``Σ_z
   (1+2z)²`` per tower inside, and fewer at the edge,
   [`bvlos.plan.estimate.count_pairs`][bvlos.plan.estimate.count_pairs]); under the physical model it is bounded by
@@ -79,6 +80,7 @@ from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.limits import available_memory
 from bvlos.plan.estimate import (
+    BYTES_PER_PAIR_3GPP,
     BYTES_PER_PAIR_PAPER,
     BYTES_PER_PAIR_PHYSICAL,
     FIXED_BYTES,
@@ -159,7 +161,6 @@ def estimate_memory(
         pairs = count_pairs(free, tower_col, tower_row, "physical", physical.max_towers, radius)
     share = float(np.asarray(free).mean()) if np.asarray(free).size else 0.0
     edges = int(pairs * (2 + NEIGHBOURS * share))
-    is_physical = area.link.model == "physical" and area.link.physical is not None
     starts = len({tuple(mission.start) for mission in area.missions})
     return MemoryEstimate(
         cubes=est.cubes,
@@ -167,10 +168,17 @@ def estimate_memory(
         pairs=pairs,
         edges=edges,
         per_cube_bytes=est.per_cube_bytes,
-        per_pair_bytes=BYTES_PER_PAIR_PHYSICAL if is_physical else BYTES_PER_PAIR_PAPER,
+        per_pair_bytes=_per_pair_bytes(area),
         vertices=min(int(np.count_nonzero(free)), pairs) + pairs,
         searches=buffers_written(reach_shares(area), min(starts, os.cpu_count() or 1)),
     )
+
+
+def _per_pair_bytes(area: Area) -> int:
+    """Bytes per (cube, tower) pair of the area's link model."""
+    if area.link.physical is None or area.link.model == "paper":
+        return BYTES_PER_PAIR_PAPER
+    return BYTES_PER_PAIR_3GPP if area.link.physical.scenario is not None else BYTES_PER_PAIR_PHYSICAL
 
 
 def _advice(area: Area, est: MemoryEstimate, limit: int) -> str:
@@ -244,7 +252,7 @@ def memory_estimate(area: Area) -> int:
     physical = area.link.physical if area.link.model != "paper" else None
     per_cube = physical.max_towers if physical is not None and physical.max_towers else PAIRS_PER_CUBE
     pairs = int(est.cubes) * per_cube
-    per_pair = BYTES_PER_PAIR_PHYSICAL if physical is not None else BYTES_PER_PAIR_PAPER
+    per_pair = _per_pair_bytes(area)
     starts = max(1, min(len({tuple(m.start) for m in area.missions}), os.cpu_count() or 1))
     return int(replace(est, pairs=pairs, per_pair_bytes=per_pair, vertices=int(est.cubes) + pairs,
                        searches=starts).total_bytes)  # fmt: skip
