@@ -20,9 +20,11 @@ ground) and a site ``t`` (antenna ``h_BS`` above its ground, carrier frequency `
   ``r = Σ_{s ≠ best} g_s / g_best`` of the signal: ``S / (N + load·(r·S + I)) ≥ γ`` exactly when
   ``S / (N + load·I) ≥ γ / (1 - γ·load·r)`` (never when ``γ·load·r ≥ 1``);
 - **link reliability** ``L = P_LoS·Φ((μ_LoS - μ_I - γ'_dB)/√(σ_LoS² + σ_I²)) + (1 - P_LoS)·Φ(...NLoS)``,
-  the probability that the SINR stays at or above ``γ = sinr_threshold_db + margin_db``; the pair's median SINR
-  solves the same mixture for ``L = ½``. Cubes stay independent along a route, as under every model: an
-  approximation, since shadowing is correlated over tens of metres.
+  the probability that the SINR stays at or above ``γ = sinr_threshold_db + margin_db``, with the log-normal of the
+  interference fitted once for each line-of-sight state of the strongest interferer (evaluated cube by cube) and
+  the two mixed by its P_LoS: one log-normal for a sum of two-state interferers is too heavy-tailed low down. The
+  pair's median SINR solves the same mixture for ``L = ½``. Cubes stay independent along a route, as under every
+  model: an approximation, since shadowing is correlated over tens of metres.
 
 A site serves a cube only within ``min(max_range_m, validity)`` (TR 36.777: 4 km UMa/UMi-AV, 10 km RMa-AV)
 and when the expected power ``P̄ = P_LoS·S_LoS + (1 - P_LoS)·S_NLoS`` reaches ``sensitivity_dbm``; the
@@ -31,12 +33,15 @@ still interferes, on the same formulas extrapolated, up to ``interference_range_
 
 Algorithm
 ---------
-The ground is cut into tiles of 8 × 8 cells, in parallel. For a tile, sites within 750 m of its rectangle
-are evaluated exactly for every cube; sites farther away (up to ``interference_range_m`` from the tile's
-centre) once per level at the tile's centre, and their interference shared by the tile's cubes (at 750 m and
-more from a cube, 57 m of offset changes a site's path loss by at most 0.7 dB), except the ``max_towers`` of
-them strongest at the centre, which are evaluated exactly as candidate servers. Per ground cell the horizontal
-geometry of a site (distance, bearing, the sectors' azimuth offsets) is computed once for all levels.
+The ground is cut into tiles of ``TILE × TILE`` (8 × 8) cells, in parallel. For a tile, the sites within
+``NEAR_M`` (200 m) of its rectangle are evaluated for every cube, and so are, per level, the ``2·max_towers`` other
+sites of largest P̄ at the tile's centre (the candidate servers from afar). Every other site within
+``interference_range_m`` comes from a lattice of points every ``TILE`` cells, holding the interference of all sites
+(mean and variance, per level and carrier), less those evaluated cube by cube, bilinearly interpolated to each cube
+(on a 1.2 km box of 60 sites: within 1 dB of the exact sum for every pair, 0.05 dB on average). A site without
+azimuths on flat ground is read from tables of its transmitter class over a log-spaced distance grid (linear in ln
+d); a site with azimuths, or any site over terrain near the cube, is evaluated exactly. The lattice is on flat
+ground.
 
 What is cut off
 ---------------
@@ -601,17 +606,12 @@ def _view(
 
 def _sectors(transmitters: Transmitters) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """(T, S) azimuths packed to the left and the count per site (0: no azimuth, the best sector)."""
-    az = getattr(transmitters, "azimuth_deg", None)
     t = len(transmitters)
-    if az is None:
+    if transmitters.azimuth_deg is None:
         return np.zeros((t, 1)), np.zeros(t, dtype=np.int64)
-    az = np.asarray(az, dtype=float).reshape(t, -1)
-    ok = np.isfinite(az)
-    count = ok.sum(axis=1).astype(np.int64)
-    packed = np.zeros((t, max(int(count.max(initial=0)), 1)))
-    for i in np.flatnonzero(count):
-        packed[i, : count[i]] = az[i][ok[i]]
-    return packed, count
+    az = np.sort(np.asarray(transmitters.azimuth_deg, dtype=float).reshape(t, -1), axis=1)  # NaN last
+    count = np.isfinite(az).sum(axis=1).astype(np.int64)
+    return np.nan_to_num(az[:, : max(int(count.max(initial=0)), 1)]), count
 
 
 def aerial_links(
@@ -664,7 +664,7 @@ def aerial_links(
     _, carrier = np.unique(transmitters.carrier, return_inverse=True)
     carrier = carrier.reshape(-1).astype(np.int64)
     n_carriers = int(carrier.max(initial=-1)) + 1
-    tilt = getattr(transmitters, "downtilt_deg", None)
+    tilt = transmitters.downtilt_deg
     tilt = np.full(tc.size, model.downtilt_deg) if tilt is None else np.asarray(tilt, dtype=float)
     tilt = np.where(np.isfinite(tilt), tilt, model.downtilt_deg)
     tx = np.ascontiguousarray(

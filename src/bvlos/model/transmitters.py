@@ -45,7 +45,7 @@ class Transmitters:
         float64 (T,): the [`RadioProfile`][bvlos.config.parameters.RadioProfile] fields of each tower (dBm, dBi, MHz,
         metres, dB).
     carrier
-        int64 (T,): towers with the same carrier interfere with each other (``reliability = "sinr"``); by
+        int64 (T,): towers with the same carrier interfere with each other (``[link] model = "3gpp"``); by
         default the carrier frequency in kHz. Give one value per operator and band when the sources tell
         the operators apart, since different operators do not share a carrier
         ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers] does).
