@@ -110,8 +110,11 @@ LOWER, UPPER, KIND, BLOCKS = "lower_m", "upper_m", "kind", "blocks"
 LOWER_REF, UPPER_REF = "lower_ref", "upper_ref"
 #: The vertical references of a zone table, as [`bvlos.io.zones`][bvlos.io.zones] normalises them.
 VERTICAL_REFERENCES = ("AGL", "AMSL", "WGS84")
+#: Column of a zone table: when the zone applies, JSON text of a [`ZoneSchedule`][bvlos.schedules.ZoneSchedule]
+#: (None = always); read, not yet used: every zone blocks always.
+SCHEDULE = "schedule"
 #: Columns of every zone table after the rules, in order (plus ``geometry``).
-ZONE_COLUMNS = ("name", "source", KIND, BLOCKS, LOWER, UPPER, LOWER_REF, UPPER_REF, "identifier", "format")
+ZONE_COLUMNS = ("name", "source", KIND, BLOCKS, LOWER, UPPER, LOWER_REF, UPPER_REF, "identifier", "format", SCHEDULE)
 
 #: Default rules by (normalised) kind: ``("block", None)``, ``("allow", None)`` or ``("ceiling", metres)``.
 #: ED-269 restrictions / ED-318 types, then the Finnish AIP types of the dronemap files

@@ -8,6 +8,8 @@ in any CRS, with the columns
 - ``lower_m`` / ``upper_m``: float, metres, NaN = unlimited below / above;
 - ``lower_ref`` / ``upper_ref``: the reference of each limit, ``"AGL"`` (above ground), ``"AMSL"`` (EGM96) or
   ``"WGS84"`` (the ellipsoid); a table without them is AGL.
+- ``schedule``: when the zone applies ([`schedule_of`][bvlos.schedules.schedule_of] reads it); not used yet: every
+  zone blocks always.
 
 [`ZoneRules`][bvlos.config.rules.ZoneRules] decides ``blocks`` and the lowest blocked height from the kind;
 [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] turns the table into the bool (h, m, n) layer of [model

@@ -21,6 +21,9 @@ Every reader returns a zone table in EPSG:4326 with one row per zone volume and 
     ED-269/ED-318 ``identifier``, a plain file's ``id``, or ``way/123`` for OSM; may be None.
 ``format``
     ``"ED-269"``, ``"ED-318"``, ``"vector"`` or ``"OSM"``.
+``schedule``
+    when the zone applies: JSON text of a [`ZoneSchedule`][bvlos.schedules.ZoneSchedule], None = always (read
+    with [`schedule_of`][bvlos.schedules.schedule_of]).
 
 Heights
     Feet convert at 0.3048 m. Each limit keeps its vertical reference: ``AGL``, ``SFC``, ``GND`` and no reference
@@ -46,8 +49,10 @@ Validation
     Invalid geometries are repaired with ``make_valid`` and counted.
 
 Time
-    Applicability periods (ED-269 ``applicability``, ED-318 ``limitedApplicability``, the Finnish
-    ``timeBegin``/``timeEnd``) are not read: every zone is taken as active.
+    Applicability periods (ED-269 ``applicability``, ED-318 ``limitedApplicability``, a plain file's
+    ``start``/``end`` or ``timeBegin``/``timeEnd``) are read by [`bvlos.io.zones.times`][bvlos.io.zones.times] into
+    the ``schedule`` column; a time, day, event or date that does not parse is a problem of the file. The planner
+    does not use them yet: every zone is taken as active.
 """
 
 from __future__ import annotations

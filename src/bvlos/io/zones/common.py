@@ -17,7 +17,7 @@ import shapely
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
-from bvlos.config.rules import BLOCKS, KIND, LOWER, LOWER_REF, UPPER, UPPER_REF, ZONE_COLUMNS
+from bvlos.config.rules import BLOCKS, KIND, LOWER, LOWER_REF, SCHEDULE, UPPER, UPPER_REF, ZONE_COLUMNS
 from bvlos.errors import DataWarning, GeometryRepairedWarning, InputError, VerticalReferenceWarning
 from bvlos.geometry import circle_polygon
 from bvlos.grid import WGS84
@@ -191,6 +191,7 @@ def zone_frame(records: list[dict[str, Any]], geoms: list[BaseGeometry], crs: An
     frame = pd.DataFrame.from_records(records, columns=[c for c in ZONE_COLUMNS if c != BLOCKS])
     frame[LOWER] = frame[LOWER].astype(float)
     frame[UPPER] = frame[UPPER].astype(float)
+    frame[SCHEDULE] = pd.Series([r.get(SCHEDULE) for r in records], index=frame.index, dtype=object)
     return gpd.GeoDataFrame(frame, geometry=gpd.GeoSeries(geoms, crs=crs) if geoms else [], crs=crs)
 
 
@@ -220,11 +221,18 @@ def schema_warning(log_: ZoneLog, standard: str, message: str, bad: int = 1) -> 
 
 
 def zone_record(
-    log_: ZoneLog, name: Any, kind: Any, limits: tuple[float, float, str, str], ident: Any, fmt: str
+    log_: ZoneLog,
+    name: Any,
+    kind: Any,
+    limits: tuple[float, float, str, str],
+    ident: Any,
+    fmt: str,
+    schedule: str | None = None,
 ) -> dict[str, Any]:
     """One zone volume's row of [`ZONE_COLUMNS`][bvlos.config.rules.ZONE_COLUMNS] (all but geometry); ``limits`` as
-    [`vertical_limits`][bvlos.io.zones.common.vertical_limits] returns them."""
+    [`vertical_limits`][bvlos.io.zones.common.vertical_limits] returns them, ``schedule`` the JSON text of the
+    zone's [`ZoneSchedule`][bvlos.schedules.ZoneSchedule] (None = always)."""
     lower, upper, lower_ref, upper_ref = limits
     return {"name": str(name), "source": log_.path.name, KIND: "" if kind is None else kind,
             LOWER: lower, UPPER: upper, LOWER_REF: lower_ref, UPPER_REF: upper_ref,
-            "identifier": ident, "format": fmt}  # fmt: skip
+            "identifier": ident, "format": fmt, SCHEDULE: schedule}  # fmt: skip

@@ -17,6 +17,7 @@ from bvlos.io.zones.common import (
     zone_record,
     zone_shape,
 )
+from bvlos.io.zones.times import ed269_schedule
 
 try:  # optional: schema validation of ED-269 documents
     from uas_standards.eurocae_ed269 import ED269Schema
@@ -61,6 +62,7 @@ def parse_ed269(doc: Any, log_: ZoneLog) -> gpd.GeoDataFrame:
             log_.problem(f"{label}: 'geometry' must be a non-empty list of airspace volumes")
             continue
         name = zone.get("name") or ident or label
+        schedule = ed269_schedule(log_, label, zone)
         for j, vol in enumerate(volumes):
             where = f"{label} volume {j}"
             if not isinstance(vol, dict):
@@ -90,6 +92,6 @@ def parse_ed269(doc: Any, log_: ZoneLog) -> gpd.GeoDataFrame:
             if geom is None:
                 continue
             kind_value = zone.get("restriction")
-            records.append(zone_record(log_, name, kind_value, limits, ident, "ED-269"))
+            records.append(zone_record(log_, name, kind_value, limits, ident, "ED-269", schedule))
             geoms.append(geom)
     return zone_frame(records, repair_geometries(log_, geoms))

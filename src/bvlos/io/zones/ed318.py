@@ -17,6 +17,7 @@ from bvlos.io.zones.common import (
     zone_record,
     zone_shape,
 )
+from bvlos.io.zones.times import ed318_schedule
 
 try:  # optional: schema validation of ED-318 documents
     from implicitdict import ImplicitDict
@@ -135,6 +136,7 @@ def parse_ed318(doc: dict[str, Any], log_: ZoneLog) -> gpd.GeoDataFrame:
         label = f"feature {i}" + (f" ({ident})" if ident else "")
         name = _text(props.get("name")) or ident or label
         kind_value = props.get("type")
+        schedule = ed318_schedule(log_, label, props)
         for geom, layer in _ed318_volumes(log_, label, feature.get("geometry")):
             layer = layer or {}
             limits = vertical_limits(
@@ -148,6 +150,6 @@ def parse_ed318(doc: dict[str, Any], log_: ZoneLog) -> gpd.GeoDataFrame:
                 uom_key="uom",
                 ref_keys=("lowerReference", "upperReference"),
             )
-            records.append(zone_record(log_, name, kind_value, limits, ident, "ED-318"))
+            records.append(zone_record(log_, name, kind_value, limits, ident, "ED-318", schedule))
             geoms.append(geom)
     return zone_frame(records, repair_geometries(log_, geoms))

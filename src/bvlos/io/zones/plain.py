@@ -10,11 +10,12 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from bvlos.config.rules import KIND, LOWER, LOWER_REF, UPPER, UPPER_REF
+from bvlos.config.rules import KIND, LOWER, LOWER_REF, SCHEDULE, UPPER, UPPER_REF
 from bvlos.errors import InputError
 from bvlos.geometry import buffer_m, circle_polygon
 from bvlos.grid import WGS84
 from bvlos.io.zones.common import ZoneLog, repair_geometries
+from bvlos.io.zones.times import plain_schedules
 
 #: Columns of a plain vector file that may hold the kind, tried in order.
 KIND_COLUMNS = ("type", "restriction", "kind")
@@ -89,6 +90,7 @@ def read_plain(path: Path, kind_column: str | None, log_: ZoneLog) -> tuple[gpd.
     _check_lonlat(path, gdf, wgs84, names, log_)
     areas = _zone_areas(wgs84, radius, names, log_)
     geoms = repair_geometries(log_, list(areas.to_numpy()))
+    schedules = plain_schedules(log_, gdf, names)
     frame = pd.DataFrame(
         {
             "name": names,
@@ -100,6 +102,7 @@ def read_plain(path: Path, kind_column: str | None, log_: ZoneLog) -> tuple[gpd.
             UPPER_REF: "AGL",
             "identifier": ids,
             "format": "vector",
+            SCHEDULE: pd.Series(schedules, dtype=object),
         }
     )
     out = gpd.GeoDataFrame(frame, geometry=gpd.GeoSeries(geoms, crs=WGS84), crs=WGS84)
