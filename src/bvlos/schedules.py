@@ -103,7 +103,8 @@ class DayTime:
 @dataclass(frozen=True)
 class DailyPeriod:
     """A weekly period: on each of ``days`` from ``start`` to ``end``; an end at or before its start is on the next
-    day (``22:00`` to ``06:00`` crosses midnight; equal bounds = 24 hours).
+    day (``22:00`` to ``06:00`` crosses midnight; equal bounds = 24 hours), except between two sun events in their
+    order within a day (``SR`` to ``SS``), which never cross midnight (empty in the polar night, when they meet).
 
     Attributes
     ----------
@@ -136,6 +137,10 @@ class DailyPeriod:
         end = self.end.at(day, lon, lat, local_to_utc, sun_events)
         if end is None:
             end = _utc(local_to_utc("00:00", day + dt.timedelta(days=1), lon, lat))
+        if self.start.event is not None and self.end.event is not None and _order(self.start) < _order(self.end):
+            # events of one solar day in their order (SR -> SS): never past midnight; empty when they meet (the
+            # polar night's SR = SS = noon)
+            return (start, end) if end > start else None
         if end <= start:  # crosses midnight: the end falls on the next day
             nxt = self.end.at(day + dt.timedelta(days=1), lon, lat, local_to_utc, sun_events)
             end = nxt if nxt is not None and nxt > start else start + dt.timedelta(days=1)
@@ -295,6 +300,11 @@ def split_offset(text: str) -> tuple[str, int | None]:
             value = int(digits[:2]) * 3600 + int(digits[2:]) * 60
             return clock.split(".")[0], value if sign == "+" else -value
     return text.split(".")[0], None
+
+
+def _order(bound: DayTime) -> int:
+    """The place of a sun event in its day (BMCT 0 … EECT 3)."""
+    return SUN_EVENTS.index(bound.event or "")
 
 
 def _utc(value: dt.datetime) -> dt.datetime:

@@ -6,6 +6,8 @@ a parsed TOML file; the stages read it and never the reverse.
 
 from __future__ import annotations
 
+import datetime as dt
+
 import math
 import re
 import unicodedata
@@ -180,6 +182,8 @@ class Mission:
     The altitudes are those of the first and last cruise cube; with take-off and landing on
     (``[flight]``), the drone takes off from the ground below ``start`` (the roof, with
     ``start_on_roof``) and lands on the ground below ``goal`` (the roof, with ``goal_on_roof``).
+    ``departure`` is the take-off instant (an aware datetime), None when the mission has no time: every timed zone
+    is then taken as always active.
     """
 
     name: str
@@ -187,6 +191,7 @@ class Mission:
     goal: tuple[float, float, float]
     start_on_roof: bool = False
     goal_on_roof: bool = False
+    departure: dt.datetime | None = None
 
 
 @dataclass(frozen=True)

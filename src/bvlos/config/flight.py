@@ -67,6 +67,12 @@ class Flight:
     tola_rules
         where a take-off or landing site is refused ([`bvlos.config.tola`][bvlos.config.tola]); they apply when
         ``takeoff`` / ``landing`` are on.
+    max_wait_min
+        how long a mission with a departure time may hold on the ground at its start for a timed zone to close,
+        minutes (0: it departs at its time or not at all).
+    zone_time_buffer_s
+        a timed zone counts as active from this many seconds before it opens to this many after it closes, seconds
+        (the planned times' uncertainty: wind, a later take-off).
     """
 
     preset: str = "paper"
@@ -85,6 +91,8 @@ class Flight:
     world_obstacles: bool = False
     unknown_height_margin_m: float = 0.0
     tola_rules: tuple[TolaRule, ...] = DEFAULT_RULES
+    max_wait_min: float = 0.0
+    zone_time_buffer_s: float = 60.0
 
     def __post_init__(self) -> None:
         problems = []
@@ -92,7 +100,7 @@ class Flight:
             problems.append(_preset_problem(self.preset))
         for name in (
             "min_altitude_m", "horizontal_clearance_m", "zone_buffer_m", "ceiling_margin_m", "smoothing_tolerance",
-            "unknown_height_margin_m",
+            "unknown_height_margin_m", "max_wait_min", "zone_time_buffer_s",
         ):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not (0 <= value < math.inf):
@@ -114,8 +122,9 @@ class Flight:
     @property
     def operational(self) -> bool:
         """Whether any rule beyond the paper is on (then routes get the flight report); ``end`` is not one (it is only
-        the exported plan's last item)."""
-        return replace(self, end=Flight.end) != Flight()
+        the exported plan's last item), nor are the time settings (they act only on timed zones)."""
+        untimed = replace(self, end=Flight.end, max_wait_min=Flight.max_wait_min)
+        return replace(untimed, zone_time_buffer_s=Flight.zone_time_buffer_s) != Flight()
 
 
 FLIGHT_PRESETS_NAMES = ("paper", "operational")
@@ -157,7 +166,8 @@ def flight_from_dict(table: dict[str, Any]) -> Flight:
     if preset not in FLIGHT_PRESETS_NAMES:
         raise ProblemsError("flight: ", [_preset_problem(preset)])
     base = Flight(**OPERATIONAL) if preset == "operational" else Flight()  # type: ignore[arg-type]
-    values = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool) and k.endswith("_m") else v)
+    units = ("_m", "_min", "_s")
+    values = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool) and k.endswith(units) else v)
               for k, v in table.items() if k not in ("preset", "tola_rules")}  # fmt: skip
     problems: list[Problem] = []
     if "tola_rules" in table:

@@ -32,6 +32,7 @@ from bvlos.config.area import (
     TowerOptions,
     control_character,
 )
+from bvlos.config.departure import departure_time
 from bvlos.config.drones import DRONE_PRESETS, Drone
 from bvlos.config.flight import FLIGHT_COSTS, FLIGHT_KEYS, Flight, flight_from_dict
 from bvlos.config.parameters import (
@@ -97,7 +98,7 @@ _KEYS: dict[str, set[str]] = {
     "flight": set(FLIGHT_KEYS),
     "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
     "risk": {f.name for f in fields(RiskSettings)},
-    "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof"},
+    "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof", "departure"},
     "terrain": {"dem", "geoid_grids"},
     "terrain.dem": {f.name for f in fields(DemSource)},
 }
@@ -735,9 +736,16 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
                 v = None
             ends.append(v)
         roofs = [_bool(p, m, f"{end}_on_roof", f"{label}.{end}_on_roof", False) for end in ("start", "goal")]
+        departure = None
+        if "departure" in m:
+            try:
+                departure = departure_time(m["departure"], "departure")
+            except InputError as exc:
+                p.add(f"{label}.departure", str(exc).removeprefix("departure: "), f" (mission '{mname}')")
         if ends[0] is not None and ends[1] is not None:
             missions.append(
-                Mission(name=mname, start=ends[0], goal=ends[1], start_on_roof=roofs[0], goal_on_roof=roofs[1])  # type: ignore[arg-type]
+                Mission(name=mname, start=ends[0], goal=ends[1], start_on_roof=roofs[0], goal_on_roof=roofs[1],  # type: ignore[arg-type]
+                        departure=departure)  # fmt: skip
             )
     return tuple(missions)
 

@@ -8,8 +8,9 @@ in any CRS, with the columns
 - ``lower_m`` / ``upper_m``: float, metres, NaN = unlimited below / above;
 - ``lower_ref`` / ``upper_ref``: the reference of each limit, ``"AGL"`` (above ground), ``"AMSL"`` (EGM96) or
   ``"WGS84"`` (the ellipsoid); a table without them is AGL.
-- ``schedule``: when the zone applies ([`schedule_of`][bvlos.schedules.schedule_of] reads it); not used yet: every
-  zone blocks always.
+- ``schedule``: when the zone applies ([`schedule_of`][bvlos.schedules.schedule_of] reads it); a zone whose
+  schedule is not permanent is a *timed* zone, left out of the layer (its cubes stay free and keep their pairs):
+  [`bvlos.ingest.timedzones`][bvlos.ingest.timedzones] gives its cubes and when it is active.
 
 [`ZoneRules`][bvlos.config.rules.ZoneRules] decides ``blocks`` and the lowest blocked height from the kind;
 [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] turns the table into the bool (h, m, n) layer of [model
@@ -48,6 +49,7 @@ from bvlos.config.rules import (
     KIND,
     LOWER,
     LOWER_REF,
+    SCHEDULE,
     UPPER,
     UPPER_REF,
     ZONE_COLUMNS,
@@ -58,6 +60,7 @@ from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.errors import DataWarning, InputError, VerticalReferenceWarning, ZoneNotPlacedWarning
 from bvlos.grid import Grid
 from bvlos.ingest.terrain import Terrain
+from bvlos.schedules import schedule_of
 
 log = logging.getLogger(__name__)
 
@@ -249,7 +252,12 @@ def _blocking_rows(zones: gpd.GeoDataFrame, grid: Grid, buffer_m: float = 0.0) -
 
 
 def rasterize_nofly(
-    zones: gpd.GeoDataFrame, grid: Grid, *, buffer_m: float = 0.0, terrain: Terrain | None = None
+    zones: gpd.GeoDataFrame,
+    grid: Grid,
+    *,
+    buffer_m: float = 0.0,
+    terrain: Terrain | None = None,
+    timed: bool = False,
 ) -> NDArray[np.bool_]:
     """Cubes in a no-fly zone; bool, shape (h, m, n). Zones are grown by ``buffer_m`` metres first
     (``[flight] zone_buffer_m``), horizontally.
@@ -272,6 +280,8 @@ def rasterize_nofly(
         The ground under the grid, or None (flat ground). Without it every limit is taken as metres above the flat
         ground, with one [`VerticalReferenceWarning`][bvlos.errors.VerticalReferenceWarning] when some are AMSL or
         WGS84. With it the limits are brought into each cell's level frame (module docstring), cell by cell.
+    timed
+        rasterise the timed zones too (a schedule that is not permanent); by default they are left out.
 
     Notes
     -----
