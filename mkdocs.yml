@@ -31,6 +31,7 @@ nav:
       - Link models: link-models.md
       - Ground risk: ground-risk.md
       - Terrain: terrain.md
+      - Time: time.md
   - Internals:
       - Architecture: architecture.md
       - API reference: reference/api.md

@@ -1,8 +1,9 @@
 """The ``bvlos`` command line, a thin layer over [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] and
 [`bvlos.write_outputs`][bvlos.export.outputs.write_outputs].
 
-``bvlos [-v|-q] route AREA_FILE [--out DIR] [--no-cache] [--cache DIR] [-v|-q]``. Exit status: 0 when every mission
-has a route, 1 when some have none (outputs still written), 2 on bad input (one line on stderr, nothing written).
+``bvlos [-v|-q] route AREA_FILE [--out DIR] [--at TIME] [--no-cache] [--cache DIR] [-v|-q]``. Exit status: 0 when
+every mission has a route, 1 when some have none (outputs still written), 2 on bad input (one line on stderr,
+nothing written). ``--at`` is the departure of every mission.
 ``route`` and ``batch`` reuse the unchanged stages from the stage cache (``--cache DIR``, default
 ``build/cache/stages`` or ``$BVLOS_STAGE_CACHE``; ``--no-cache`` neither reads nor writes it).
 
@@ -47,6 +48,7 @@ from typing import Any
 import click
 
 from bvlos._version import __version__
+from bvlos.config.departure import departure_time
 from bvlos.errors import NOTICE, BvlosError, DataWarning, InputError, NoRouteError
 from bvlos.export.outputs import prepare_out, write_outputs
 from bvlos.export.pareto import PLANS_FOLDER, check_export, pareto_file_name, write_front_plans, write_pareto
@@ -239,11 +241,24 @@ def cli() -> None:
     metavar="SIZE",
     help="Refuse a plan estimated to need more memory than SIZE (e.g. 4G, 512M); default: the available memory.",
 )
+@click.option(
+    "--at",
+    "at",
+    metavar="TIME",
+    help="The departure of every mission, an offset datetime (e.g. 2026-12-24T10:00:00+02:00); default: each "
+    "mission's own departure, else none (every timed zone active).",
+)
 @cache_options
 @verbosity_options
 @click.pass_context
 def route(
-    ctx: click.Context, area_file: Path, out: Path | None, max_memory: str | None, no_cache: bool, cache_dir: Path
+    ctx: click.Context,
+    area_file: Path,
+    out: Path | None,
+    max_memory: str | None,
+    at: str | None,
+    no_cache: bool,
+    cache_dir: Path,
 ) -> int:
     """Plan every mission of AREA_FILE (TOML, e.g. pipeline/areas/helsinki.toml) and write the outputs, reusing the
     stages (sources, layers, towers, pairs) whose inputs are unchanged from the stage cache."""
@@ -255,12 +270,18 @@ def route(
             limit = parse_memory(max_memory)
         except BvlosError as exc:
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
+    departure = None
+    if at is not None:
+        try:
+            departure = departure_time(at, "--at")
+        except BvlosError as exc:
+            raise click.BadParameter(str(exc).removeprefix("--at: "), param_hint="--at") from None
     area = read_area(area_file)
     out, run = prepare_out(out, area.name, "route")  # before the work, not after it
     cache = None if no_cache else cache_dir
     _check_cache_outside(cache, out)
     with _progress(ctx) as progress:
-        plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache)
+        plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure)
         write_outputs(plan, out, progress=progress, run=run)
     _log_reuse(plan, cache)
     _report(plan)

@@ -7,7 +7,6 @@ a parsed TOML file; the stages read it and never the reverse.
 from __future__ import annotations
 
 import datetime as dt
-
 import math
 import re
 import unicodedata

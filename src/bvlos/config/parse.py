@@ -744,8 +744,14 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
                 p.add(f"{label}.departure", str(exc).removeprefix("departure: "), f" (mission '{mname}')")
         if ends[0] is not None and ends[1] is not None:
             missions.append(
-                Mission(name=mname, start=ends[0], goal=ends[1], start_on_roof=roofs[0], goal_on_roof=roofs[1],  # type: ignore[arg-type]
-                        departure=departure)  # fmt: skip
+                Mission(
+                    name=mname,
+                    start=ends[0],
+                    goal=ends[1],
+                    start_on_roof=roofs[0],
+                    goal_on_roof=roofs[1],  # type: ignore[arg-type]
+                    departure=departure,
+                )  # fmt: skip
             )
     return tuple(missions)
 

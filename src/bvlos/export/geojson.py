@@ -27,6 +27,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.plan.flight import LEG_KINDS, FlownLine
 from bvlos.plan.results import MissionResult
+from bvlos.export.timeline import time_properties
 
 #: Foreign member of every FeatureCollection bvlos writes: what the third coordinate means.
 ALTITUDE_NOTE = (
@@ -135,9 +136,12 @@ def collection(features: list[dict[str, Any]], *, terrain: bool) -> dict[str, An
     return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
 
 
-def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
+def route_feature(
+    result: MissionResult, grid: Grid, towers: Towers, drone: DroneProfile, *, time_buffer_s: float = 0.0
+) -> dict[str, Any]:
     """One Feature: the flown line as a 3D LineString ``[lon, lat, altitude]``, one position per point
-    (waypoints and tower split points), and the route's report.
+    (waypoints and tower split points), and the route's report, its time included
+    ([`time_properties`][bvlos.export.timeline.time_properties]; ``time_buffer_s``: ``[flight] zone_time_buffer_s``).
 
     The altitude is metres above ground over flat ground; with a DEM (the line's ``ground_amsl``) the height
     above the WGS 84 ellipsoid, with the properties ``altitude_agl_m`` and ``altitude_amsl_m`` (one per
@@ -147,6 +151,7 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
         "status": result.status,
         "reason": result.reason,
         **(result.risk or {}),
+        **time_properties(result, time_buffer_s),
     }
     route, line = result.route, result.flown
     if route is None or line is None:
@@ -196,11 +201,14 @@ def route_feature(result: MissionResult, grid: Grid, towers: Towers, drone: Dron
     return {"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords}, "properties": props}
 
 
-def routes_geojson(results: list[MissionResult], grid: Grid, towers: Towers, drone: DroneProfile) -> dict[str, Any]:
+def routes_geojson(
+    results: list[MissionResult], grid: Grid, towers: Towers, drone: DroneProfile, *, time_buffer_s: float = 0.0
+) -> dict[str, Any]:
     """FeatureCollection with one Feature per mission, in the vertical frame of the flown lines (module
     docstring)."""
     terrain = on_terrain([r.flown for r in results])
-    return collection([route_feature(r, grid, towers, drone) for r in results], terrain=terrain)
+    features = [route_feature(r, grid, towers, drone, time_buffer_s=time_buffer_s) for r in results]
+    return collection(features, terrain=terrain)
 
 
 def towers_geojson(towers: Towers, grid: Grid) -> dict[str, Any]:

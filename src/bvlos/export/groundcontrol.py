@@ -91,6 +91,7 @@ from bvlos.config.parameters import DroneProfile
 from bvlos.errors import FenceWarning
 from bvlos.export.fence import BEYOND_MARGIN, OVER_BUDGET, WITHIN_CLEARANCE, Fence, build_fence
 from bvlos.export.outdir import unique_stems
+from bvlos.export.timeline import time_properties
 from bvlos.geometry import split_antimeridian
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import every_level_mask
@@ -194,6 +195,9 @@ class FlightPlan:
         The vertical legs the plan flies that the route has not (``"take-off"``, ``"landing"``; the paper preset).
     violations
         What those legs hit (one line each; the route's status does not depend on them).
+    time
+        The mission's time: ``departure``, ``arrival``, ``validity`` and ``zone_passes``
+        ([`bvlos.export.timeline`][bvlos.export.timeline]), or the note that it has none.
     """
 
     mission: str
@@ -207,6 +211,7 @@ class FlightPlan:
     home_amsl_m: float | None = None
     added: tuple[str, ...] = ()
     violations: list[str] = field(default_factory=list)
+    time: dict[str, Any] = field(default_factory=dict)
 
     @property
     def absolute(self) -> bool:
@@ -425,7 +430,23 @@ def flight_plan(
         landing_altitude_m=line.landing_altitude_m, items=tuple(items), end=flight.end,
         fence=_to_wgs84(fence.polygons, grid) if fence is not None else [], fence_left_out=left,
         home_amsl_m=home_amsl, added=_added_legs(result), violations=[str(v) for v in result.plan_violations],
+        time=_plan_time(result, flight.zone_time_buffer_s),
     )  # fmt: skip
+
+
+def _plan_time(result: MissionResult, buffer_s: float) -> dict[str, Any]:
+    """The ``.plan``'s time metadata: departure, arrival, validity window, zones passed while inactive; timed zones
+    are never in its fence (a fence holds for the whole flight)."""
+    props = time_properties(result, buffer_s)
+    keep = ("departure", "arrival", "wait_s", "validity", "zone_passes", "time_note")
+    return {k: props[k] for k in keep} | {"timed_zones_note": TIMED_FENCE_NOTE}
+
+
+#: Why a plan's fence has no timed zone.
+TIMED_FENCE_NOTE = (
+    "timed zones (active only at times) are not in the geofence, which holds for the whole flight; the route keeps "
+    "clear of them at their active times when it takes off within the validity window"
+)
 
 
 def _added_legs(result: MissionResult) -> tuple[str, ...]:
@@ -502,6 +523,7 @@ def qgc_plan(plan: FlightPlan, *, cruise_speed_mps: float) -> dict[str, Any]:
         "fence_vertices": sum(len(p.exterior.coords) - 1 for p in plan.fence),
         "fence_left_out": list(plan.fence_left_out),
     }
+    meta.update(plan.time)
     if plan.added:
         meta["added_legs"] = list(plan.added)
         meta["added_legs_note"] = (

@@ -189,10 +189,12 @@ def build_manifest(
     timings: Mapping[str, float],
     stages: Mapping[str, bool] | None = None,
     attribution: Mapping[str, Any] | None = None,
+    times: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The manifest (module docstring) of a run of ``area``; ``stages``: stage -> reused (stage cache), or None;
     ``attribution``: [`attribution_record`][bvlos.export.attribution.attribution_record] of the credits, or None
-    (the section is left out)."""
+    (the section is left out); ``times``: per mission its departure, arrival and validity window
+    ([`mission_times`][bvlos.export.timeline.mission_times]), or None (no planning: left out)."""
     cache = cache_record(area)
     cache["stages"] = {k: "reused" if hit else "built" for k, hit in stages.items()} if stages else None
     return {
@@ -203,6 +205,7 @@ def build_manifest(
         "grid": grid_record(area.grid),
         "sizes": dict(sizes),
         **({"attribution": dict(attribution)} if attribution is not None else {}),
+        **({"missions": dict(times)} if times is not None else {}),
         "outputs": dict(outputs),
         "run": {"timings_s": {k: round(float(v), 4) for k, v in timings.items()}, "cache": cache},
     }

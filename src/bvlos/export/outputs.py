@@ -74,6 +74,8 @@ from bvlos.export.vectors import (
     zones_geojson,
 )
 from bvlos.ingest.nofly import blocking_zones
+from bvlos.ingest.timedzones import timed_mask
+from bvlos.export.timeline import mission_times, mission_windows
 from bvlos.plan.results import MissionResult
 from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
 from bvlos.workflow.missions import sinr_thresholds
@@ -333,13 +335,15 @@ def write_outputs(
         with _step(timings, "vectors", progress, done, total):
             if planning is not None:
                 legs = route_legs(results, part.cube_towers, 1.0 - part.layers.risk, grid.cell_size)
-                write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, part.towers, area.drone))
+                write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, part.towers, area.drone,
+                                                                     time_buffer_s=area.flight.zone_time_buffer_s))
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
             write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
             write_geojson(
                 tmp / "zones.geojson",
-                zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=part.inputs.terrain),
+                zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=part.inputs.terrain,
+                              windows=mission_windows(results, area)),
             )
             obstacles = obstacles_geojson(part.layers.obstacle_table)
             if obstacles is not None:
@@ -348,9 +352,10 @@ def write_outputs(
                 log.info("obstacles.geojson not written: more than 20,000 obstacles (see layers/obstacles.tif)")
         if planning is not None:
             with _step(timings, "plans", progress, done, total):
-                zones = fence_zones(
-                    part.inputs.zones, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m
-                )
+                permanent = part.inputs.zones  # a timed zone is not fenced: a fence holds for the whole flight
+                if permanent is not None and len(permanent):
+                    permanent = permanent[~timed_mask(permanent)]
+                zones = fence_zones(permanent, grid, zone_buffer_m=flight.zone_buffer_m, margin_m=flight.fence_margin_m)
                 braking = area.aircraft.braking_distance_m if flight.operational else 0.0
                 write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones, braking)
         with _step(timings, "maps", progress, done, total):
@@ -384,6 +389,7 @@ def write_outputs(
                 timings=timings,
                 stages=part.cache_hits,
                 attribution=attribution_record(credits),
+                times=None if planning is None else mission_times(results, flight.zone_time_buffer_s),
             )
             text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
             (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")

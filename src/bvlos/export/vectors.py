@@ -25,8 +25,10 @@ with a DEM the height above the WGS 84 ellipsoid (RFC 7946), with the properties
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +39,7 @@ import shapely
 from numpy.typing import NDArray
 from rasterio.features import rasterize
 
-from bvlos.config.rules import KIND, LOWER, LOWER_REF, UPPER, UPPER_REF
+from bvlos.config.rules import KIND, LOWER, LOWER_REF, SCHEDULE, UPPER, UPPER_REF
 from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.export.geojson import (
     collection,
@@ -50,11 +52,13 @@ from bvlos.geometry import split_antimeridian
 from bvlos.grid import WGS84, Grid
 from bvlos.ingest.nofly import blocking_zones, levels_blocked, levels_over_terrain, references
 from bvlos.ingest.terrain import Terrain
+from bvlos.ingest.timedzones import active_intervals_utc
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LEG_KINDS
 from bvlos.plan.legs import CubeProfile, LegFactors, cube_profile, leg_factors
 from bvlos.plan.results import MissionResult
 from bvlos.plan.verify import volume_labels
+from bvlos.schedules import schedule_of
 
 #: obstacles.geojson is written only for at most this many footprints (a city's would be tens of MB).
 MAX_OBSTACLE_FEATURES = 20_000
@@ -265,7 +269,12 @@ def _text(value: Any) -> str | None:
 
 
 def zones_geojson(
-    zones: gpd.GeoDataFrame | None, grid: Grid, *, buffer_m: float = 0.0, terrain: Terrain | None = None
+    zones: gpd.GeoDataFrame | None,
+    grid: Grid,
+    *,
+    buffer_m: float = 0.0,
+    terrain: Terrain | None = None,
+    windows: Mapping[str, tuple[dt.datetime, dt.datetime]] | None = None,
 ) -> dict[str, Any]:
     """FeatureCollection of the blocking zones that reach the box, grown by ``buffer_m`` metres, as Polygons /
     MultiPolygons.
@@ -277,7 +286,11 @@ def zones_geojson(
     AMSL, EGM96, when it is referenced to AMSL or WGS84: a WGS84 limit less the EGM96 undulation at the zone's
     representative point, ``point_on_surface``; null for AGL or unlimited limits), ``buffer_m`` and ``levels``:
     the levels z it blocks; over ``terrain`` the levels it blocks in at least one of its ground cells, as
-    [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] computes them cell by cell.
+    [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] computes them cell by cell. ``timed``: whether it applies
+    only at times; ``schedule``: when, JSON text of [`ZoneSchedule.to_dict`][bvlos.schedules.ZoneSchedule.to_dict]
+    (``{"permanent": true}`` for the others); ``active``: for a timed zone, JSON text of ``{mission: [[start, end],
+    ...]}``, its active intervals (RFC 3339, UTC) within each mission's window (``windows``: mission -> (departure,
+    end of its window); the missions without a departure are not in it).
     """
     features: list[dict[str, Any]] = []
     if zones is not None and len(zones):
@@ -316,11 +329,30 @@ def zones_geojson(
                 "upper_amsl_m": _amsl(up, up_ref, geoid[i]),
                 "buffer_m": float(buffer_m),
                 "levels": (np.flatnonzero(levels) + 1).tolist(),
+                **_schedule_properties(getattr(row, SCHEDULE, None), wgs_series.iloc[i], windows or {}),
             }
             # an unlimited limit is left out, not null: a column of nulls only is typed String by OGR
             props = {k: v for k, v in props.items() if v is not None or k not in _LIMITS}
             features.append({"type": "Feature", "geometry": wgs[i], "properties": props})
     return {"type": "FeatureCollection", "features": features}
+
+
+def _schedule_properties(
+    value: Any, geom: Any, windows: Mapping[str, tuple[dt.datetime, dt.datetime]]
+) -> dict[str, Any]:
+    """``timed``, ``schedule`` and ``active`` of a zone (``geom`` in WGS 84)."""
+    schedule = schedule_of(value)
+    props: dict[str, Any] = {"timed": not schedule.permanent, "schedule": json.dumps(schedule.to_dict())}
+    if schedule.permanent:
+        return props
+    point = geom.representative_point()
+    active = {
+        mission: [[a.isoformat(timespec="seconds"), b.isoformat(timespec="seconds")]
+                  for a, b in active_intervals_utc(schedule, start, end, point.x, point.y)]
+        for mission, (start, end) in windows.items()
+    }  # fmt: skip
+    props["active"] = json.dumps(active)
+    return props
 
 
 #: The number properties of ``zones.geojson`` left out of a feature where they are unlimited (null).

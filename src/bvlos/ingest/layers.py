@@ -55,6 +55,10 @@ class Layers:
     obstacle_bottoms
         float64 (m, n): the lowest obstacle bottom, metres (0: from the ground); with ``[flight] world_obstacles`` over
         flat ground, else None (every obstacle from the ground). A cell's obstacles block from it to ``obstacles``.
+    timed
+        the cubes of the timed zones ([`bvlos.ingest.timedzones.TimedCubes`][bvlos.ingest.timedzones.TimedCubes]:
+        zone i of [`timed_zones`][bvlos.ingest.timedzones.timed_zones] blocks ``cubes[indptr[i]:indptr[i+1]]`` while
+        it is active; they are not in ``nofly`` and stay ``free``); None without timed zones.
     """
 
     grid: Grid
@@ -71,6 +75,7 @@ class Layers:
     risk_blocked: NDArray[np.bool_] | None = None
     terrain: Terrain | None = None
     obstacle_bottoms: NDArray[np.float64] | None = None
+    timed: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
 
     @property
     def ground(self) -> NDArray[np.float64]:

@@ -49,7 +49,6 @@ from bvlos.config.rules import (
     KIND,
     LOWER,
     LOWER_REF,
-    SCHEDULE,
     UPPER,
     UPPER_REF,
     ZONE_COLUMNS,
@@ -60,7 +59,6 @@ from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.errors import DataWarning, InputError, VerticalReferenceWarning, ZoneNotPlacedWarning
 from bvlos.grid import Grid
 from bvlos.ingest.terrain import Terrain
-from bvlos.schedules import schedule_of
 
 log = logging.getLogger(__name__)
 

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from bvlos.config.rules import SCHEDULE
 from bvlos.grid import Grid
-from bvlos.ingest.nofly import rasterize_nofly
+from bvlos.ingest.nofly import blocking_zones, rasterize_nofly
 from bvlos.ingest.terrain import Terrain
 from bvlos.schedules import SUN_EVENTS, ZoneSchedule, schedule_of
 from bvlos.suntime import schedule_time_utc, sun_events, time_zone
@@ -62,8 +62,12 @@ def rasterize_timed_zones(
     timed = timed_zones(zones)
     if timed is None:
         return None
+    near = set(blocking_zones(timed, grid).index.tolist())  # the rows that block and can reach the box
+    empty = np.zeros(0, np.int64)
     parts = [
         np.flatnonzero(rasterize_nofly(timed.iloc[[i]], grid, buffer_m=buffer_m, terrain=terrain, timed=True))
+        if i in near
+        else empty
         for i in range(len(timed))
     ]
     indptr = np.concatenate([[0], np.cumsum([len(p) for p in parts])]).astype(np.int64)
@@ -84,8 +88,9 @@ def local_to_utc(text: str, day: dt.date, lon: float, lat: float) -> dt.datetime
 
 
 def sun_event_times(lon: float, lat: float, day: dt.date) -> Mapping[str, dt.datetime | None]:
-    """The ED-318 sun events of the local date at the position ([`bvlos.schedules.SunEvents`][bvlos.schedules.SunEvents]):
-    [`sun_events`][bvlos.suntime.sun_events], polar cases included (never None)."""
+    """The ED-318 sun events of the local date at the position
+    ([`bvlos.schedules.SunEvents`][bvlos.schedules.SunEvents]): [`sun_events`][bvlos.suntime.sun_events], polar
+    cases included (never None)."""
     events = sun_events(lat, lon, day)
     return {name: events.event(name) for name in SUN_EVENTS}
 
@@ -97,9 +102,7 @@ def active_intervals_utc(
     return schedule.active_intervals(start, end, local_to_utc, sun_event_times, lon, lat)
 
 
-def active_seconds(
-    zones: gpd.GeoDataFrame, departure: dt.datetime, window_s: float
-) -> list[NDArray[np.float64]]:
+def active_seconds(zones: gpd.GeoDataFrame, departure: dt.datetime, window_s: float) -> list[NDArray[np.float64]]:
     """Per zone, float64 (j, 2): the intervals ``[start, end)`` in which it applies within ``[0, window_s]``, seconds
     from ``departure`` (an aware datetime), sorted and merged; a permanent zone gives ``[[0, window_s]]``.
 
@@ -113,7 +116,8 @@ def active_seconds(
     for schedule, (lon, lat) in zip(schedules, where, strict=True):
         got = active_intervals_utc(schedule, departure, end, float(lon), float(lat))
         out.append(
-            np.array([[(a - departure).total_seconds(), (b - departure).total_seconds()] for a, b in got], dtype=float)
-            .reshape(-1, 2)
+            np.array(
+                [[(a - departure).total_seconds(), (b - departure).total_seconds()] for a, b in got], dtype=float
+            ).reshape(-1, 2)
         )
     return out

@@ -3,13 +3,43 @@ exports, the batch summary and the risk assessment."""
 
 from __future__ import annotations
 
+import datetime as dt
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from bvlos.config.area import Mission
 from bvlos.plan.flight import FlownLine
 from bvlos.plan.route import Route
 from bvlos.plan.verify import Violation
+
+
+@dataclass(frozen=True)
+class MissionTime:
+    """What a mission's time makes of the timed zones.
+
+    Attributes
+    ----------
+    departure
+        the planned take-off (aware; the wait included), None without a time.
+    wait_s
+        the hold on the ground before it, seconds.
+    window_s
+        W: the seconds after ``departure`` the zones are considered for.
+    intervals
+        per timed zone, float64 (j, 2): its active intervals in ``[0, W]``, seconds from ``departure`` (not widened).
+    always, switching
+        the zones active over the whole window, and those that switch within it (by the widened intervals).
+    """
+
+    departure: dt.datetime | None
+    wait_s: float
+    window_s: float
+    intervals: tuple[NDArray[np.float64], ...]
+    always: tuple[int, ...]
+    switching: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -46,6 +76,16 @@ class MissionResult:
     #: [`bvlos.plan.legs.SINR_FIGURES`][bvlos.plan.legs.SINR_FIGURES] (their values None without a line); None under
     #: the other models, whose outputs then have no SINR figures at all
     sinr: dict[str, float | None] | None = None
+    #: the mission's time ([`bvlos.workflow.timing`][bvlos.workflow.timing]): its departure (None: no time, every
+    #: timed zone taken as active), the wait, and what the timed zones were for it; None in an area without timed
+    #: zones and without a departure
+    time: MissionTime | None = None
+    #: moves the time-aware search refused (> 0: the route may not be the optimum for its departure)
+    refused_moves: int = 0
+    #: float64 (k,): the planned time of each point of ``flown``, seconds from ``time.departure``; None without a line
+    time_s: NDArray[np.float64] | None = None
+    #: the timed zones the flown line crosses while they are inactive (bvlos.plan.timing.ZonePass records)
+    zone_passes: tuple[Any, ...] = ()
 
     @property
     def guessed_share(self) -> float | None:
@@ -59,6 +99,18 @@ class MissionResult:
     def plan_line(self) -> FlownLine | None:
         """The line the exported plan flies: ``uploaded`` when there is one, else ``flown``."""
         return self.uploaded if self.uploaded is not None else self.flown
+
+    @property
+    def departure(self) -> dt.datetime | None:
+        """The planned take-off (after any wait), None without a time."""
+        return None if self.time is None else self.time.departure
+
+    @property
+    def arrival(self) -> dt.datetime | None:
+        """The planned end of the flown line, None without a time or a line."""
+        if self.departure is None or self.time_s is None or not len(self.time_s):
+            return None
+        return self.departure + dt.timedelta(seconds=float(self.time_s[-1]))
 
     @property
     def status(self) -> str:

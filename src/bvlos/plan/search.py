@@ -47,7 +47,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numba
@@ -925,3 +925,29 @@ def _route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cos
         handovers=max(int(up.sum()) - 1, 0),
         vertices=vertices.astype(np.int64),
     )
+
+
+def without_cubes(graph: ImplicitGraph, flat: ArrayLike) -> ImplicitGraph:
+    """A copy of ``graph`` in which the cubes ``flat`` (canonical flat indices) are blocked: no move enters them,
+    none starts from them, and with corner cutting off they block the moves around them, as cubes outside ``free``
+    do (their pairs stay in the tables, unreachable). For zones active over a whole mission
+    ([`bvlos.workflow.timing`][bvlos.workflow.timing]); ``graph`` itself is not changed.
+
+    Notes
+    -----
+    Copies the per-pair move and up weights and the free flags (about 17 bytes per pair and 1 per cube).
+    """
+    flat = np.unique(np.asarray(flat, dtype=np.int64).ravel())
+    if flat.size == 0:
+        return graph
+    q = column_of(flat, graph.shape3d).astype(np.int64)
+    col_free = graph.col_free.copy()
+    col_free[q] = False
+    w_move, w_up = graph.col_w_move.copy(), graph.col_w_up.copy()
+    start, stop = graph.col_indptr[q].astype(np.int64), graph.col_indptr[q + 1].astype(np.int64)
+    counts = stop - start
+    if counts.sum():
+        pairs = np.repeat(start - np.cumsum(np.concatenate([[0], counts[:-1]])), counts) + np.arange(counts.sum())
+        w_move[pairs] = np.inf
+        w_up[pairs] = np.inf
+    return replace(graph, col_free=col_free, col_w_move=w_move, col_w_up=w_up)

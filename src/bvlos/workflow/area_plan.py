@@ -18,6 +18,7 @@ calls into progress bars on a terminal.
 
 from __future__ import annotations
 
+import datetime as dt
 import logging
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -53,6 +54,7 @@ from bvlos.workflow.missions import (
 )
 from bvlos.workflow.risk import assess_results
 from bvlos.workflow.stage_runner import AreaStages
+from bvlos.workflow.timing import TimedZoneSet, timed_zone_set
 
 log = logging.getLogger(__name__)
 
@@ -334,6 +336,7 @@ def plan_area(
     progress: Progress | None = None,
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
+    at: dt.datetime | None = None,
 ) -> AreaPlan:
     """Plan every mission of an area.
 
@@ -350,6 +353,9 @@ def plan_area(
         a [`StageCache`][bvlos.workflow.cache.StageCache] or its folder (e.g. ``build/cache/stages``):
         the read, layer, tower and pair stages whose inputs are unchanged are reused from it, the
         others built and stored. None (default): everything is built.
+    at
+        the departure of every mission (an aware datetime; ``bvlos route --at``), instead of each mission's own
+        ``departure``; None: their own (a mission without one flies at no known time: every timed zone active).
 
     Returns
     -------
@@ -364,7 +370,7 @@ def plan_area(
         (every problem in one message), or a plan larger than the memory limit (checked before the layers
         and again before the graph are built).
     """
-    stages = build_plan_stages(area, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache)
+    stages = build_plan_stages(area, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at)
     timings = dict(stages.timings)
     results = plan_missions(stages, progress=progress, timings=timings)
     plan = assemble_plan(stages, results, timings=timings)
@@ -385,6 +391,10 @@ class PlanStages:
         as in [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan].
     ends
         the checked ends of every mission, in the area file's order.
+    timed_zones
+        the area's timed zones with their cubes ([`bvlos.workflow.timing`][bvlos.workflow.timing]), None without.
+    at
+        the departure of every mission (``plan_area(at=...)``), or None: each mission's own.
     timings
         seconds of the stages ``read`` to ``graph``.
     cache_hits
@@ -398,6 +408,8 @@ class PlanStages:
     cube_towers: CubeTowers
     search: ImplicitGraph
     ends: tuple[MissionEnds, ...]
+    timed_zones: TimedZoneSet | None = None
+    at: dt.datetime | None = None
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     cache_hits: dict[str, bool] = field(default_factory=dict, compare=False)
 
@@ -408,6 +420,7 @@ def build_plan_stages(
     progress: Progress | None = None,
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
+    at: dt.datetime | None = None,
 ) -> PlanStages:
     """The stages ``read`` to ``graph`` of [`plan_area`][bvlos.workflow.area_plan.plan_area] (same parameters and
     errors), the missions checked.
@@ -431,7 +444,8 @@ def build_plan_stages(
         search = build_area_search(area, layers, cube_towers)
     return PlanStages(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
-        ends=tuple(ends), timings=timings, cache_hits=stages.hits,
+        ends=tuple(ends), timed_zones=timed_zone_set(inputs.zones, layers), at=at, timings=timings,
+        cache_hits=stages.hits,
     )  # fmt: skip
 
 
@@ -485,7 +499,11 @@ def plan_missions(
         steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
         if steps is not None:
             steps(0)
-        results = solve_missions(area, stages.search, ends, progress=steps, workers=threads)
+        ground = None if stages.layers.terrain is None else stages.layers.terrain.high
+        results = solve_missions(
+            area, stages.search, ends, progress=steps, workers=threads, zones=stages.timed_zones, at=stages.at,
+            ground=ground,
+        )  # fmt: skip
         if steps is not None:
             steps(len(ends))
     with _timed(spent, "fly", progress):

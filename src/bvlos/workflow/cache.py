@@ -23,6 +23,8 @@ stage              key                                                          
                    [`build_layers`][bvlos.workflow.layers.build_layers] makes without zones)     table)
 ``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``,           ``.npy``
                    [terrain] (when present)
+``layers.timed``   as ``layers.nofly``: the cubes of each timed zone                    ``.npy``
+                   ([`TimedCubes`][bvlos.ingest.timedzones.TimedCubes])
 ``towers``         ``read.sources``' key; [towers], the grid, ``tower_reach``           ``.npy``, Parquet
 ``pairs``          the sha256 of the free cubes and of every other layer array but the  ``.npy``
                    population and the ground risk; ``towers``' key; [link],
@@ -129,7 +131,7 @@ log = logging.getLogger(__name__)
 #: Where the stages are stored by default (beside the Overpass downloads of ``build/cache``).
 DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order `bvlos.plan_area` runs them.
-CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "towers", "pairs")
+CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "layers.timed", "towers", "pairs")
 #: Version of the folder layout and index; entries of another format are misses.
 CACHE_FORMAT = 3
 #: The variable naming the key file that signs the indexes (default: [`key_file`][bvlos.workflow.cache.key_file]).
@@ -171,7 +173,7 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
 WARNINGS_META = "__warnings__"
 #: Layers the pairs never read (the search graph reads the risk; the obstacle table is the vector form of
 #: ``obstacles``, for verification).
-PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk", "obstacle_table"})
+PAIRS_IGNORE_LAYERS = frozenset({"grid", "population", "risk", "obstacle_table", "timed"})
 
 
 # ------------------------------------------------------------------------------ keys

@@ -29,6 +29,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import levels_blocked
 from bvlos.ingest.terrain import Terrain
+from bvlos.ingest.timedzones import timed_mask
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, TAKEOFF, Column, FlownLine, flown_line, over_terrain, with_ground_ends
 from bvlos.plan.graph import DependabilityGraph
@@ -52,16 +53,20 @@ def cube_towers_of(graph: DependabilityGraph) -> CubeTowers:
 
 
 def verification_volumes(
-    area: Area, inputs: Inputs, layers: Layers, *, amsl: bool = False, obstacles: bool = True
+    area: Area, inputs: Inputs, layers: Layers, *, amsl: bool = False, obstacles: bool = True, timed: bool = False
 ) -> Volumes:
     """The obstacle and zone volumes the flown lines are checked against, with the area's clearances;
-    ``obstacles=False``: the zones alone.
+    ``obstacles=False``: the zones alone. The zones are the permanent ones; ``timed=True``: the timed zones alone
+    (no obstacles), row i timed zone i of [`timed_zones`][bvlos.ingest.timedzones.timed_zones], checked at the
+    line's times.
 
     ``amsl`` (over terrain): the obstacles alone, their tops and floors in metres AMSL (each standing on the ground
     of [`bvlos.workflow.layers.footprint_bases`][bvlos.workflow.layers.footprint_bases]), for the line in AMSL."""
     zones = inputs.zones
     if zones is not None and len(zones):
+        zones = zones[timed_mask(zones) == timed].reset_index(drop=True)
         zones = zones[zones.geometry.notna() & ~zones.geometry.is_empty]
+    obstacles = obstacles and not timed
     table = layers.obstacle_table
     if table is None or not obstacles:
         table = gpd.GeoDataFrame({"height": np.zeros(0)}, geometry=[], crs=area.grid.crs)

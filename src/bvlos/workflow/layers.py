@@ -26,6 +26,7 @@ from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.obstacles import obstacle_blocked, rasterize_bottoms, rasterize_obstacles
 from bvlos.ingest.population import floor_area_from_buildings, population_from_source
 from bvlos.ingest.terrain import Terrain
+from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.ingest.towers import Towers, filter_tower_rows, towers_from_cells
 from bvlos.model.risk import ground_risk
 from bvlos.osmtags import OBSTACLE_HEIGHTS
@@ -291,8 +292,10 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
     buffer = flight.horizontal_clearance_m
     clear = build_obstacles(table, grid, buffer_m=buffer, terrain=terrain) if buffer > 0 else obstacles
     nofly = np.zeros(grid.shape3d, bool)
+    timed = None
     if inputs.zones is not None:
         nofly = rasterize_nofly(inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=inputs.terrain)
+        timed = rasterize_timed_zones(inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=inputs.terrain)
         log.info("%s", nofly_summary(inputs.zones, nofly))
     population = build_population(area, inputs, heights)
     risk = ground_risk(population, grid.cell_size, grid.levels, area.drone)
@@ -322,7 +325,7 @@ def build_layers(area: Area, inputs: Inputs) -> Layers:
         grid=grid, obstacles=obstacles, nofly=nofly, population=population, risk=risk, free=free,
         clear_obstacles=clear, min_level=min_level, max_level=max_level, obstacle_table=table,
         obstacle_bottoms=bottoms,
-        risk_rate=risk_rate, risk_blocked=risk_blocked, terrain=inputs.terrain,
+        risk_rate=risk_rate, risk_blocked=risk_blocked, terrain=inputs.terrain, timed=timed,
     )  # fmt: skip
 
 

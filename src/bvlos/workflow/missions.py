@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import logging
 import os
 from collections.abc import Callable, Sequence
@@ -38,6 +39,17 @@ from bvlos.plan.route import Route
 from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit, solve_implicit_to_set
 from bvlos.plan.sites import SITE_WINDOW_M, SiteFeatures, acceptable_cells
 from bvlos.workflow.layers import cruise_ceiling_m, lowest_cruise_level
+from bvlos.workflow.timing import (
+    TimedSearch,
+    TimedZoneSet,
+    best_in_time,
+    mission_departure,
+    mission_time,
+    search_in_time,
+    takeoff_seconds,
+    wait_candidates,
+    zone_labels,
+)
 
 log = logging.getLogger(__name__)
 
@@ -377,6 +389,9 @@ def solve_missions(
     *,
     progress: Callable[[int], None] | None = None,
     workers: int | None = None,
+    zones: TimedZoneSet | None = None,
+    at: dt.datetime | None = None,
+    ground: np.ndarray | None = None,
 ) -> list[MissionResult]:
     """Solve each checked mission on the area's implicit graph; missions that share a start cube share
     one search (it stops once all their goals are settled). The cell paths;
@@ -387,14 +402,23 @@ def solve_missions(
     release the GIL), by default as many as the machine has cores, fewer when their buffers
     ([`search_bytes`][bvlos.workflow.missions.search_bytes] each) would not fit in half the available memory. The
     results do not depend on the number of threads.
+
+    With timed ``zones`` ([`bvlos.workflow.timing`][bvlos.workflow.timing]) each mission is searched alone for its
+    departure (``at`` for all, else its own; ``ground``: the levels' ground over terrain, for the flight times).
     """
     grid = area.grid
     columns = [landing_goals(area, search, e) for e in ends]
+    results: list[MissionResult | None] = [None] * len(ends)
+    if zones is not None:
+        for i, e in enumerate(ends):
+            results[i] = _solve_in_time(area, search, e, columns[i], zones, at, ground)
+            if progress is not None:
+                progress(i + 1)
+        return [r for r in results if r is not None]
     groups = [
         (int(grid.flat_index(*ends[idx[0]].start)), idx, [g for i in idx for g in columns[i]])
         for idx in group_by_start(grid, ends)
     ]
-    results: list[MissionResult | None] = [None] * len(ends)
 
     def run(start: int, goals: list[int], idx: list[int]) -> tuple[list[Route | None], str]:
         try:
@@ -439,7 +463,63 @@ def solve_missions(
             futures = {pool.submit(run, start, goals, idx): (idx, goals) for start, idx, goals in groups}
             for future in as_completed(futures):
                 record(*futures[future], *future.result())
-    return [r for r in results if r is not None]
+    return _with_departures(area, [r for r in results if r is not None], at)
+
+
+def _with_departures(area: Area, results: list[MissionResult], at: dt.datetime | None) -> list[MissionResult]:
+    """The results with their departure when they have one (an area without timed zones)."""
+    if at is None and all(r.mission.departure is None for r in results):
+        return results
+    return [replace(r, time=mission_time(area, None, mission_departure(r.mission, at))) for r in results]
+
+
+def _solve_in_time(
+    area: Area,
+    search: ImplicitGraph,
+    ends: MissionEnds,
+    goals: list[int],
+    zones: TimedZoneSet,
+    at: dt.datetime | None,
+    ground: np.ndarray | None,
+) -> MissionResult:
+    """One mission searched for its departure against the timed zones, each ground wait tried
+    ([`bvlos.workflow.timing`][bvlos.workflow.timing])."""
+    grid, name = area.grid, ends.mission.name
+    departure = mission_departure(ends.mission, at)
+    start = int(grid.flat_index(*ends.start))
+    t0 = takeoff_seconds(area, ends.takeoff, ends.start)
+    searches = []
+    for wait in wait_candidates(area, zones, departure):
+        time = mission_time(area, zones, departure, wait)
+        try:
+            searches.append(search_in_time(area, search, start, goals, zones, time, start_time_s=t0, ground=ground))
+        except NoRouteError as exc:
+            searches.append(TimedSearch(None, -1, time))
+            log.debug("mission '%s' (wait %.0f s): %s", name, wait, exc)
+    best = best_in_time(searches)
+    time = best.time
+    labels = zone_labels(zones.zones)
+    if time.always:
+        log.info("mission '%s': %s active over its whole flight window, blocked like permanent zones", name,
+                 ", ".join(labels[i] for i in time.always))  # fmt: skip
+    if best.refused:
+        log.info(
+            "mission '%s': the time-aware search refused %s move(s) into zones active at the drone's time (%s); the "
+            "route never enters them, but another departure of the labels could have been cheaper (bvlos.plan.timed)",
+            name, f"{best.refused:,}", ", ".join(labels[i] for i in time.switching),
+        )  # fmt: skip
+    if time.wait_s > 0:
+        log.info("mission '%s': holds %.0f s on the ground at its start for a timed zone to close", name, time.wait_s)
+    if best.route is None:
+        active = [labels[i] for i in (*time.always, *time.switching)]
+        reason = "no path of free cells with tower coverage joins the start and the goal" + (
+            f" while the timed zones {', '.join(active)} are active" if active else ""
+        )
+        return MissionResult(ends.mission, ends.start, ends.goal, reason=reason, time=time)
+    n, m = grid.width, grid.height
+    g = best.goal
+    cube = (int(g % n), int(g // n % m), int(g // (m * n) + 1))
+    return MissionResult(ends.mission, ends.start, cube, route=best.route, time=time, refused_moves=best.refused)
 
 
 def landing_goals(area: Area, search: ImplicitGraph, ends: MissionEnds) -> list[int]:

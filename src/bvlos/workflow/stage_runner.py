@@ -33,6 +33,7 @@ from bvlos.datums import use_geoid_grids
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.terrain import DemSurface, Terrain
+from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.raster import Raster
@@ -190,9 +191,17 @@ class AreaStages:
             return cubes
 
         nofly: NDArray[np.bool_] = self._cached("layers.nofly", nofly_key, rasterize, mmap=True)
+        timed_key = self._key("layers.timed", zones=self._upstream("read.zones"), grid=grid, buffer_m=buffer_m,
+                              **terrain)  # fmt: skip
+        timed = self._cached(
+            "layers.timed", timed_key,
+            lambda: rasterize_timed_zones(zones, grid, buffer_m=buffer_m, terrain=ground), mmap=True,
+        )  # fmt: skip
+        if timed is not None:
+            timed = (np.asarray(timed[0]), np.asarray(timed[1]))
         # as build_layers with the zones: the risk budget blocks only cubes that are free, so none in a zone
         blocked = None if base.risk_blocked is None else base.risk_blocked & ~nofly
-        layers = replace(base, nofly=nofly, free=base.free & ~nofly, risk_blocked=blocked)
+        layers = replace(base, nofly=nofly, free=base.free & ~nofly, risk_blocked=blocked, timed=timed)
         if zones is not None:
             log.info("layers with the zones: %.1f%% free, no-fly in %.1f%% of ground cells", 100 * layers.free.mean(),
                      100 * nofly.any(axis=0).mean())  # fmt: skip

@@ -1,0 +1,93 @@
+"""Planning around timed zones (issue 24) on the small area: an ED-269 zone across the straight route, active on
+weekdays 10:00-11:00 local (Helsinki, UTC+2 in December), blocks exactly when it is active, ± the 60 s buffer.
+
+The mission flies along row 3 from ground cell (3, 3) to (13, 3) at 20 m; the zone covers ground cells 7..9 of
+rows 0..5, so the straight route crosses it and the others go round it (rows 6 and below are free). At the
+paper drone's 12 m/s the cruise from the start to the zone's first cell (col 7, 40 m) takes about 3.3 s; the
+zone is left after about 6 s.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from bvlos.workflow.area_plan import build_plan_stages, plan_missions
+from conftest import OK_MISSION, cell_lonlat, write_small_area
+
+LOCAL = dt.timezone(dt.timedelta(hours=2))
+ZONE_COLS, ZONE_ROWS = range(7, 10), range(0, 6)
+
+
+def ed269_zone_file(path: Path, schedule: list[dict[str, object]] | None) -> Path:
+    """One ED-269 zone over ground cells 7..9 × 0..5 of the small area (0 to 120 m AGL)."""
+    corners = [cell_lonlat(c, r) for c, r in [(6.6, -0.4), (9.4, -0.4), (9.4, 5.4), (6.6, 5.4), (6.6, -0.4)]]
+    applicability = [{"permanent": "YES"}] if schedule is None else [{"permanent": "NO", "schedule": schedule}]
+    zone = {
+        "identifier": "EFTEST", "country": "FIN", "name": "test zone", "type": "COMMON", "restriction": "PROHIBITED",
+        "reason": ["OTHER"], "applicability": applicability,
+        "zoneAuthority": [{"name": "Traficom", "purpose": "AUTHORIZATION"}],
+        "geometry": [{
+            "uomDimensions": "M", "lowerLimit": 0, "lowerVerticalReference": "AGL", "upperLimit": 120,
+            "upperVerticalReference": "AGL",
+            "horizontalProjection": {"type": "Polygon", "coordinates": [[list(p) for p in corners]]},
+        }],
+    }  # fmt: skip
+    path.write_text(json.dumps({"title": "test", "features": [zone]}))
+    return path
+
+
+WEEKDAYS_10_11 = [{"day": ["MON", "TUE", "WED", "THU", "FRI"], "startTime": "10:00", "endTime": "11:00"}]
+
+
+@pytest.fixture(scope="module")
+def stages(tmp_path_factory: pytest.TempPathFactory):
+    folder = tmp_path_factory.mktemp("timed")
+    area = write_small_area(folder, [OK_MISSION])
+    ed269_zone_file(folder / "timed.json", WEEKDAYS_10_11)
+    area.write_text(area.read_text().replace('no_fly = ["nofly.geojson"]', 'no_fly = ["timed.json"]'))
+    return build_plan_stages(area)
+
+
+def crosses(result) -> bool:
+    cells = result.route.cells
+    return bool(any(int(x) in ZONE_COLS and int(y) in ZONE_ROWS for x, y, _ in cells))
+
+
+def at(day: int, hh: int, mm: int, ss: int = 0) -> dt.datetime:
+    return dt.datetime(2026, 12, day, hh, mm, ss, tzinfo=LOCAL)
+
+
+CASES = [
+    # (when, crosses the zone): 24 December 2026 is a Thursday, the 26th a Saturday
+    (at(24, 9, 50), True),  # long before it opens
+    (at(24, 9, 58, 50), True),  # leaves it about 6 s later, 64 s before it opens: past the 60 s buffer
+    (at(24, 9, 59, 30), False),  # would be in it within 60 s of its opening
+    (at(24, 10, 30), False),  # active
+    (at(24, 10, 59, 30), False),  # closes at 11:00, but the buffer holds it 60 s longer
+    (at(24, 11, 1, 5), True),  # closed more than 60 s before the drone arrives (3.3 s after take-off)
+    (at(26, 10, 30), True),  # Saturday: the schedule is weekdays only
+    (None, False),  # no departure: every timed zone is active
+]
+
+
+@pytest.mark.parametrize(("when", "through"), CASES)
+def test_the_zone_blocks_exactly_when_active(stages, when: dt.datetime | None, through: bool) -> None:
+    (result,) = plan_missions(replace(stages, at=when))
+    assert result.status == "ok", result.reason
+    assert crosses(result) is through
+    assert result.departure == when
+    if when is not None:
+        assert result.arrival is not None and result.arrival > when
+        assert result.time_s is not None and len(result.time_s) == len(result.flown.points)
+
+
+def test_timed_zones_are_not_in_the_nofly_layer(stages) -> None:
+    assert not stages.layers.nofly.any()
+    assert stages.layers.free[:, 0:6, 7:10].any()  # their cubes stay free
+    assert stages.timed_zones is not None and len(stages.timed_zones) == 1
+    assert stages.layers.timed is not None and stages.layers.timed[1].size > 0
