@@ -297,7 +297,7 @@ def _column_tables(h, m, n, indptr, tower, link, p_hsr, safe, free, k_gs, k_lr, 
 
 
 @numba.njit(cache=True)
-def _is_goal(goals, u):
+def is_goal(goals, u):
     """Binary search of ``u`` in the sorted ``goals``."""
     lo, hi = 0, goals.size
     while lo < hi:
@@ -337,7 +337,7 @@ def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
         if du > buf.dist[u]:
             continue
         settled += 1
-        if u < n_cells and _is_goal(goals, u):
+        if u < n_cells and is_goal(goals, u):
             remaining -= 1
             if remaining == 0:
                 break
@@ -392,7 +392,7 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
             continue
         settled += 1
         if u < n_cubes:  # cell vertex: up-edges to its pairs
-            if _is_goal(goals, u):
+            if is_goal(goals, u):
                 remaining -= 1
                 if remaining == 0:
                     break
@@ -497,7 +497,7 @@ def _trace_to_set(pred, roots, v):
     sources, whose own predecessors are not set)."""
     k = 1
     u = v
-    while not _is_goal(roots, u):
+    while not is_goal(roots, u):
         u = pred[u]
         k += 1
     out = np.empty(k, dtype=np.int64)
@@ -512,7 +512,7 @@ def _trace_to_set(pred, roots, v):
 # --------------------------------------------------------------------------- public API
 
 
-def _check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDArray[np.int64]:
+def check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDArray[np.int64]:
     """The goals as int64 (k,); misuse raises TypeError/ValueError, start == goal InputError."""
     if not isinstance(start_flat, int | np.integer) or isinstance(start_flat, bool):
         raise TypeError(f"start_flat must be an integer flat index, not {start_flat!r}")
@@ -528,7 +528,7 @@ def _check_mission(n_cubes: int, start_flat: int, goal_flats: ArrayLike) -> NDAr
     return goals.astype(np.int64)
 
 
-def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool, labels: bool) -> SearchBuffers:
+def search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool, labels: bool) -> SearchBuffers:
     """The arrays of one search from ``root``: distances as float64 (``inf``: unreached), or with
     ``labels`` as the zero-started labels of [`bvlos.plan.labels`][bvlos.plan.labels]; int32 ids while they fit."""
     itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
@@ -547,7 +547,7 @@ def _search_buffers(n_vertices: int, root: int, max_degree: int, populate: bool,
 
 
 def _rooted_at(buf: SearchBuffers, roots: NDArray[np.int64]) -> SearchBuffers:
-    """``buf`` (labels, from `_search_buffers`) with every vertex of ``roots`` (sorted, unique) a source at distance 0:
+    """``buf`` (labels, from `search_buffers`) with every vertex of ``roots`` (sorted, unique) a source at distance 0:
     their labels set and the heap holding them (ascending ids with equal keys are a valid heap)."""
     k = roots.size
     buf.dist[roots] = INF_BITS
@@ -556,7 +556,7 @@ def _rooted_at(buf: SearchBuffers, roots: NDArray[np.int64]) -> SearchBuffers:
     return buf
 
 
-def _grown(buf: SearchBuffers) -> SearchBuffers:
+def grown(buf: SearchBuffers) -> SearchBuffers:
     """``buf`` with its heap doubled (the entries kept)."""
     return buf._replace(
         hkey=np.concatenate([buf.hkey, np.empty_like(buf.hkey)]), hid=np.concatenate([buf.hid, np.empty_like(buf.hid)])
@@ -575,14 +575,14 @@ def _run(
 ) -> tuple[NDArray, NDArray[np.integer], int]:
     """Drive a one-way Dijkstra kernel from ``start`` (``graph_args``: its leading arguments, the graph's
     records): (dist or labels, pred, settled vertices)."""
-    buf = _search_buffers(n_vertices, start, max_degree, populate, labels)
+    buf = search_buffers(n_vertices, start, max_degree, populate, labels)
     state = OneWayState(size=1, remaining=goals.size, settled=0)
     while True:
         state = kernel(*graph_args, goals, buf, state, max_degree)
         if state.size == 0 or state.remaining == 0:
             return buf.dist, buf.pred, state.settled
         log.debug("heap grown to %d entries", 2 * buf.hkey.size)
-        buf = _grown(buf)  # the heap is full: double it and resume
+        buf = grown(buf)  # the heap is full: double it and resume
 
 
 def _run_both_ways(
@@ -598,14 +598,14 @@ def _run_both_ways(
     """Drive a bidirectional kernel ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional]) from ``start`` to ``goal``
     (``graph_args`` as `_run`): (vertex path or None when there is none, its weighted cost, settled
     vertices)."""
-    sides = [_search_buffers(n_vertices, root, max_degree, populate, labels) for root in (start, goal)]
+    sides = [search_buffers(n_vertices, root, max_degree, populate, labels) for root in (start, goal)]
     state = TwoWayState.start()
     while True:
         code, state = kernel(*graph_args, sides[0], sides[1], state, max_degree)
         if code == 0:
             break
         log.debug("%s heap grown to %d entries", "forward" if code == 1 else "backward", 2 * sides[code - 1].hkey.size)
-        sides[code - 1] = _grown(sides[code - 1])  # that heap is full: double it and resume
+        sides[code - 1] = grown(sides[code - 1])  # that heap is full: double it and resume
     settled = state.settled_f + state.settled_b
     if not np.isfinite(state.mu):
         return None, float("inf"), settled
@@ -664,7 +664,7 @@ def _collect(
     return out
 
 
-def _start_goal_vertices(
+def start_goal_vertices(
     vertex_of: Callable[[int], int | None], start_flat: int, goals: NDArray[np.int64], unreachable: str
 ) -> tuple[int, list[int | None]]:
     """Vertex ids of the start and the goals (None: the goal sees no tower)."""
@@ -724,8 +724,8 @@ def solve_explicit(
         ``bidirectional=True`` with more than one goal.
     """
     h, m, n = graph.shape3d
-    goals = _check_mission(h * m * n, start_flat, goal_flats)
-    s_old, goal_old = _start_goal_vertices(graph.cell_vertex, start_flat, goals, unreachable)
+    goals = check_mission(h * m * n, start_flat, goal_flats)
+    s_old, goal_old = start_goal_vertices(graph.cell_vertex, start_flat, goals, unreachable)
     # search in the column order of the implicit search (the tie-break), then map the paths back
     order = column_vertex_order(graph)
     new_id = np.empty_like(order)
@@ -787,13 +787,13 @@ def solve_implicit(
     the vertices). Time: each settled pair vertex
     scans its 26 neighbour cubes' sorted tower lists.
     """
-    goals = _check_mission(graph.n_cubes, start_flat, goal_flats)
+    goals = check_mission(graph.n_cubes, start_flat, goal_flats)
     indptr = graph.towers.indptr
 
     def vertex_of(flat: int) -> int | None:
         return flat if indptr[flat] < indptr[flat + 1] else None
 
-    s_flat, goal_flat_vertices = _start_goal_vertices(vertex_of, start_flat, goals, unreachable)
+    s_flat, goal_flat_vertices = start_goal_vertices(vertex_of, start_flat, goals, unreachable)
     h, m, n = graph.shape3d
     # the search's vertex ids: column cubes (bvlos.plan.columns)
     s = int(column_of(s_flat, graph.shape3d))
@@ -818,7 +818,7 @@ def solve_implicit(
         lab, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree, populate, labels=True)
         log.debug("implicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
-    return [None if r is None else _route_from_path(graph, r[0], r[1]) for r in found]
+    return [None if r is None else route_from_path(graph, r[0], r[1]) for r in found]
 
 
 def solve_implicit_to_set(
@@ -838,13 +838,13 @@ def solve_implicit_to_set(
     Dijkstra stopped at the first goal it settles. Memory and time as
     [`solve_implicit`][bvlos.plan.search.solve_implicit].
     """
-    goals = _check_mission(graph.n_cubes, start_flat, goal_flats)
+    goals = check_mission(graph.n_cubes, start_flat, goal_flats)
     indptr = graph.towers.indptr
 
     def vertex_of(flat: int) -> int | None:
         return flat if indptr[flat] < indptr[flat + 1] else None
 
-    s_flat, goal_flat_vertices = _start_goal_vertices(vertex_of, start_flat, goals, "none")
+    s_flat, goal_flat_vertices = start_goal_vertices(vertex_of, start_flat, goals, "none")
     s = int(column_of(s_flat, graph.shape3d))
     goal_vertices = [None if g is None else int(column_of(g, graph.shape3d)) for g in goal_flat_vertices]
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
@@ -855,15 +855,15 @@ def solve_implicit_to_set(
     n_vertices = graph.n_cubes + graph.n_pairs
     if bidirectional:
         sides = [
-            _search_buffers(n_vertices, s, max_degree, False, True),
-            _rooted_at(_search_buffers(n_vertices, int(targets[0]), max_degree, False, True), targets),
+            search_buffers(n_vertices, s, max_degree, False, True),
+            _rooted_at(search_buffers(n_vertices, int(targets[0]), max_degree, False, True), targets),
         ]
         state = TwoWayState(1, int(targets.size), 0, 0, -1, -1, np.inf)
         while True:
             code, state = bidirectional_implicit(*args, sides[0], sides[1], state, max_degree)
             if code == 0:
                 break
-            sides[code - 1] = _grown(sides[code - 1])
+            sides[code - 1] = grown(sides[code - 1])
         log.debug("implicit search to %d goals (both ways) settled %s vertices", targets.size,
                   f"{state.settled_f + state.settled_b:,}")  # fmt: skip
         if not np.isfinite(state.mu):
@@ -872,23 +872,23 @@ def solve_implicit_to_set(
         tail = _trace_to_set(sides[1].pred, targets, state.meet_b)
         path, cost = np.concatenate([head, tail]), float(state.mu)
     else:
-        buf = _search_buffers(n_vertices, s, max_degree, False, True)
+        buf = search_buffers(n_vertices, s, max_degree, False, True)
         one = OneWayState(size=1, remaining=1, settled=0)  # stop at the first goal settled: the nearest
         while True:
             one = _dijkstra_implicit(*args, targets, buf, one, max_degree)
             if one.size == 0 or one.remaining == 0:
                 break
-            buf = _grown(buf)
+            buf = grown(buf)
         if one.remaining != 0:
             return None
         d = distances(buf.dist[targets])
         best = int(targets[int(np.argmin(d))])  # the settled goal: the least (distance, id)
         path, cost = _trace(buf.pred, s, best), float(d.min())
     reached = int(path[-1])
-    return goal_vertices.index(reached), _route_from_path(graph, path, cost)
+    return goal_vertices.index(reached), route_from_path(graph, path, cost)
 
 
-def _route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cost: float) -> Route:
+def route_from_path(graph: ImplicitGraph, path: NDArray[np.int64], weighted_cost: float) -> Route:
     """The Route of an implicit vertex path in column ids (column cube for cells, h·m·n + k for column
     pairs), computed as [`bvlos.plan.route.route_from_vertices`][bvlos.plan.route.route_from_vertices] does."""
     n_cubes = graph.n_cubes
