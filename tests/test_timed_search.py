@@ -462,6 +462,11 @@ def test_brute_force_optimum(capsys):
             "walks": brute_optimum(box, start, goals, zones, buffer, t0),
             "simple paths": brute_optimum(box, start, goals, zones, buffer, t0, simple=True),
         }
+        simple = exact["simple paths"]
+        if simple is not None:  # the brute force's own path keeps out of the zones too (a check of the brute force)
+            h, m, n = box.shape3d
+            cells = np.array([(f % n, (f // n) % m, f // (m * n) + 1) for f in simple[1]])
+            assert violations(box, cells, flat_times(cells, t0), zones, buffer, t0) == 0
         if got is None:
             for kind, best in exact.items():
                 missed[kind] += best is not None
