@@ -41,7 +41,10 @@ def ed269_zone_file(path: Path, schedule: list[dict[str, object]] | None) -> Pat
     return path
 
 
-WEEKDAYS_10_11 = [{"day": ["MON", "TUE", "WED", "THU", "FRI"], "startTime": "10:00", "endTime": "11:00"}]
+#: 10:00-11:00 Helsinki time in December, written in UTC as the ED-269 time type wants it
+WEEKDAYS_10_11 = [
+    {"day": ["MON", "TUE", "WED", "THU", "FRI"], "startTime": "08:00:00.00Z", "endTime": "09:00:00.00Z"}
+]
 
 
 @pytest.fixture(scope="module")

@@ -270,12 +270,7 @@ def route(
             limit = parse_memory(max_memory)
         except BvlosError as exc:
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
-    departure = None
-    if at is not None:
-        try:
-            departure = departure_time(at, "--at")
-        except BvlosError as exc:
-            raise click.BadParameter(str(exc).removeprefix("--at: "), param_hint="--at") from None
+    departure = None if at is None else departure_time(at, "--at")  # an InputError: one line, exit 2
     area = read_area(area_file)
     out, run = prepare_out(out, area.name, "route")  # before the work, not after it
     cache = None if no_cache else cache_dir

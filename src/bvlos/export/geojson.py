@@ -23,11 +23,11 @@ from numpy.typing import NDArray
 
 from bvlos.config.parameters import DroneProfile
 from bvlos.datums import AMSL_DATUM, DATUM_GRIDS, to_ellipsoidal
+from bvlos.export.timeline import time_properties
 from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.plan.flight import LEG_KINDS, FlownLine
 from bvlos.plan.results import MissionResult
-from bvlos.export.timeline import time_properties
 
 #: Foreign member of every FeatureCollection bvlos writes: what the third coordinate means.
 ALTITUDE_NOTE = (

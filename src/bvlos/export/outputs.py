@@ -65,6 +65,7 @@ from bvlos.export.outdir import (
 from bvlos.export.qgis import write_qgis
 from bvlos.export.styles import default_level
 from bvlos.export.summary import summary_rows, write_summary_csv
+from bvlos.export.timeline import mission_times, mission_windows
 from bvlos.export.vectors import (
     RouteLegs,
     obstacles_geojson,
@@ -75,7 +76,6 @@ from bvlos.export.vectors import (
 )
 from bvlos.ingest.nofly import blocking_zones
 from bvlos.ingest.timedzones import timed_mask
-from bvlos.export.timeline import mission_times, mission_windows
 from bvlos.plan.results import MissionResult
 from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
 from bvlos.workflow.missions import sinr_thresholds
@@ -335,15 +335,24 @@ def write_outputs(
         with _step(timings, "vectors", progress, done, total):
             if planning is not None:
                 legs = route_legs(results, part.cube_towers, 1.0 - part.layers.risk, grid.cell_size)
-                write_geojson(tmp / "routes.geojson", routes_geojson(results, grid, part.towers, area.drone,
-                                                                     time_buffer_s=area.flight.zone_time_buffer_s))
+                write_geojson(
+                    tmp / "routes.geojson",
+                    routes_geojson(
+                        results, grid, part.towers, area.drone, time_buffer_s=area.flight.zone_time_buffer_s
+                    ),
+                )
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
             write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
             write_geojson(
                 tmp / "zones.geojson",
-                zones_geojson(part.inputs.zones, grid, buffer_m=flight.zone_buffer_m, terrain=part.inputs.terrain,
-                              windows=mission_windows(results, area)),
+                zones_geojson(
+                    part.inputs.zones,
+                    grid,
+                    buffer_m=flight.zone_buffer_m,
+                    terrain=part.inputs.terrain,
+                    windows=mission_windows(results, area),
+                ),
             )
             obstacles = obstacles_geojson(part.layers.obstacle_table)
             if obstacles is not None:

@@ -49,6 +49,7 @@ from bvlos.config.rules import (
     KIND,
     LOWER,
     LOWER_REF,
+    SCHEDULE,
     UPPER,
     UPPER_REF,
     ZONE_COLUMNS,
@@ -59,6 +60,7 @@ from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.errors import DataWarning, InputError, VerticalReferenceWarning, ZoneNotPlacedWarning
 from bvlos.grid import Grid
 from bvlos.ingest.terrain import Terrain
+from bvlos.schedules import schedule_of
 
 log = logging.getLogger(__name__)
 
@@ -288,6 +290,8 @@ def rasterize_nofly(
     limit costs one geoid interpolation per ground cell, once.
     """
     blocked = np.zeros(grid.shape3d, dtype=bool)
+    if not timed and SCHEDULE in zones and len(zones):
+        zones = zones[[schedule_of(v).permanent for v in zones[SCHEDULE]]]
     if zones.empty:
         return blocked
     gdf = _blocking_rows(zones, grid, buffer_m)
