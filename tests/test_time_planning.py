@@ -42,9 +42,7 @@ def ed269_zone_file(path: Path, schedule: list[dict[str, object]] | None) -> Pat
 
 
 #: 10:00-11:00 Helsinki time in December, written in UTC as the ED-269 time type wants it
-WEEKDAYS_10_11 = [
-    {"day": ["MON", "TUE", "WED", "THU", "FRI"], "startTime": "08:00:00.00Z", "endTime": "09:00:00.00Z"}
-]
+WEEKDAYS_10_11 = [{"day": ["MON", "TUE", "WED", "THU", "FRI"], "startTime": "08:00:00.00Z", "endTime": "09:00:00.00Z"}]
 
 
 @pytest.fixture(scope="module")

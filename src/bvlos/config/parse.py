@@ -746,12 +746,12 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
             missions.append(
                 Mission(
                     name=mname,
-                    start=ends[0],
-                    goal=ends[1],
+                    start=ends[0],  # type: ignore[arg-type]
+                    goal=ends[1],  # type: ignore[arg-type]
                     start_on_roof=roofs[0],
-                    goal_on_roof=roofs[1],  # type: ignore[arg-type]
+                    goal_on_roof=roofs[1],
                     departure=departure,
-                )  # fmt: skip
+                )
             )
     return tuple(missions)
 

@@ -33,6 +33,7 @@ and saved without a ``Software`` or date entry, so the same run gives the same b
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 import textwrap
 from collections.abc import Sequence
@@ -51,6 +52,7 @@ from bvlos.grid import Grid
 from bvlos.ingest.terrain import Terrain
 from bvlos.plan.flight import FlownLine
 from bvlos.plan.legs import CubeProfile
+from bvlos.plan.results import MissionResult
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -585,6 +587,46 @@ def _terrain_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGro
     ax.legend(fontsize=7, loc="upper center", ncol=4, frameon=False, handlelength=1.6, columnspacing=1.2)
 
 
+#: The label of a profile's time axis (the planned clock time, in the departure's offset).
+TIME_LABEL = "planned time"
+
+
+def _time_marks(ax_alt: Any, axes: Any, cum: NDArray[np.float64], result: MissionResult) -> None:
+    """The planned clock time on the top of the altitude panel (in the departure's offset), and each timed zone the
+    line crosses while inactive as a shaded span, labelled with the zone and its next activation."""
+    from matplotlib.ticker import FuncFormatter
+
+    departure, times = result.departure, np.asarray(result.time_s, dtype=float)
+    assert departure is not None
+    if len(times) != len(cum) or len(times) < 2:
+        return
+
+    def to_time(d: Any) -> Any:
+        return np.interp(d, cum, times)
+
+    def to_distance(t: Any) -> Any:
+        return np.interp(t, times, cum)
+
+    top = ax_alt.secondary_xaxis("top", functions=(to_time, to_distance))
+    clock = FuncFormatter(lambda t, _: (departure + dt.timedelta(seconds=float(t))).strftime("%H:%M:%S"))
+    top.xaxis.set_major_formatter(clock)
+    top.tick_params(labelsize=6)
+    offset = departure.strftime("%z")
+    top.set_xlabel(f"{TIME_LABEL} (UTC{offset[:3]}:{offset[3:]}), departure {departure:%Y-%m-%d %H:%M:%S}",
+                   fontsize=7)  # fmt: skip
+    for p in result.zone_passes:
+        a, b = float(to_distance(p.t_in)), float(to_distance(p.t_out))
+        for ax in axes:
+            ax.axvspan(a, b, color="#fdae61", alpha=0.25, linewidth=0)
+        nxt = (
+            ""
+            if p.next_activation_s is None
+            else (f", active from {departure + dt.timedelta(seconds=float(p.next_activation_s)):%H:%M}")
+        )
+        ax_alt.annotate(f"{p.zone}: inactive{nxt}", ((a + b) / 2, 0.98), xycoords=("data", "axes fraction"),
+                        ha="center", va="top", fontsize=6, color="#a6611a")  # fmt: skip
+
+
 def plan_distance(line: FlownLine, distance_m: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """The distance along the line in plan view (metres, horizontal) of each point (``distance_m`` None) or of each
     3D distance flown ``distance_m``: the x axis of a profile, on which a vertical take-off is vertical."""
@@ -709,6 +751,8 @@ def profile_figure(
         ax.tick_params(labelsize=7, which="both")
         ax.set_xlim(0, max(cum[-1], 1.0))
         ax.grid(True, color="#e0e0e0", linewidth=0.5)
+    if result.departure is not None and result.time_s is not None:
+        _time_marks(ax_alt, axes, cum, result)
     flown = line.cost
     log10 = -flown.cost / math.log(10.0)
     dep = probability_text(flown.dependability, log10)
