@@ -20,6 +20,7 @@ import pytest
 import shapely
 
 from bvlos.workflow.area_plan import build_plan_stages, plan_missions
+from conftest import real_data_dir
 
 pytestmark = pytest.mark.realdata
 
@@ -82,8 +83,16 @@ goal = [24.952777, 60.166674, 60]
 
 
 @pytest.fixture(scope="module")
-def stages(real_data: Path, tmp_path_factory: pytest.TempPathFactory):
-    return build_plan_stages(write_area(tmp_path_factory.mktemp("kruununhaka"), real_data))
+def data() -> Path:
+    found = real_data_dir()
+    if found is None:
+        pytest.skip("real map data not found: set BVLOS_REAL_DATA or place shared/data beside the project")
+    return found
+
+
+@pytest.fixture(scope="module")
+def stages(data: Path, tmp_path_factory: pytest.TempPathFactory):
+    return build_plan_stages(write_area(tmp_path_factory.mktemp("kruununhaka"), data))
 
 
 def inside_zone_m(result, grid, zone: shapely.Geometry) -> float:
@@ -106,10 +115,10 @@ def inside_zone_m(result, grid, zone: shapely.Geometry) -> float:
         (dt.datetime(2026, 12, 27, 18, 0, tzinfo=HELSINKI), True),  # Sunday evening
     ],
 )
-def test_the_route_follows_the_schedule(stages, real_data: Path, when: dt.datetime, active: bool) -> None:
+def test_the_route_follows_the_schedule(stages, data: Path, when: dt.datetime, active: bool) -> None:
     (result,) = plan_missions(replace(stages, at=when))
     assert result.status == "ok", result.reason
-    zone = shapely.geometry.shape(efp50(real_data))
+    zone = shapely.geometry.shape(efp50(data))
     inside = inside_zone_m(result, stages.area.grid, zone)
     if active:
         assert inside == 0.0
@@ -121,14 +130,14 @@ def test_the_route_follows_the_schedule(stages, real_data: Path, when: dt.dateti
     assert 60 < (result.arrival - when).total_seconds() < 600
 
 
-def test_the_zone_closing_during_the_flight(stages, real_data: Path) -> None:
+def test_the_zone_closing_during_the_flight(stages, data: Path) -> None:
     """At 16:59 on the Wednesday the zone closes a minute after the take-off (plus the 60 s buffer): the
     time-aware search runs; the route never enters the zone before 17:01."""
     when = dt.datetime(2026, 12, 23, 16, 59, tzinfo=HELSINKI)
     (result,) = plan_missions(replace(stages, at=when))
     assert result.status == "ok", result.reason
     assert result.time is not None and result.time.switching == (0,)
-    zone = shapely.geometry.shape(efp50(real_data))
+    zone = shapely.geometry.shape(efp50(data))
     grid = stages.area.grid
     lon, lat = grid.to_lonlat(result.flown.points[:, 0], result.flown.points[:, 1])
     closes = (dt.datetime(2026, 12, 23, 17, 1, tzinfo=HELSINKI) - when).total_seconds()

@@ -507,7 +507,7 @@ def plan_missions(
         if steps is not None:
             steps(len(ends))
     with _timed(spent, "fly", progress):
-        flown = fly_missions(area, stages.inputs, stages.layers, stages.cube_towers, results, ends)
+        flown = fly_missions(area, stages.inputs, stages.layers, stages.cube_towers, results, ends, stages.timed_zones)
         results = assess_results(area, stages.layers, flown)
     if timings is not None:
         for k, v in spent.items():

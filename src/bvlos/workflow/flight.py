@@ -41,6 +41,7 @@ from bvlos.plan.verify import TOLERANCE_M, Violation, Volumes, build_volumes, te
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.layers import GUESSED_SHARE_WARNING, cruise_ceiling_m, guessed_share
 from bvlos.workflow.missions import MissionEnds
+from bvlos.workflow.timing import TimedZoneSet, mission_free
 
 log = logging.getLogger(__name__)
 
@@ -415,10 +416,14 @@ def fly_missions(
     towers: CubeTowers,
     results: list[MissionResult],
     ends: list[MissionEnds],
+    zones: TimedZoneSet | None = None,
 ) -> list[MissionResult]:
     """Every routed mission with its flown line and the violations found (none: ``ok``); when the pairs carry a
     median SINR (``towers.sinr_db``), every mission with its ``sinr`` figures
-    ([`bvlos.plan.legs.profile_sinr`][bvlos.plan.legs.profile_sinr]; None values without a route)."""
+    ([`bvlos.plan.legs.profile_sinr`][bvlos.plan.legs.profile_sinr]; None values without a route).
+
+    With timed ``zones`` a line is smoothed only through cubes no timed zone covers while active in its window
+    (but its own route's, [`mission_free`][bvlos.workflow.timing.mission_free])."""
     if towers.sinr_db is not None:  # the figures' keys on every mission, null without a line
         results = [r if r.route is not None else replace(r, sinr=dict.fromkeys(SINR_FIGURES)) for r in results]
     if not any(r.route is not None for r in results):
@@ -432,7 +437,7 @@ def fly_missions(
             continue
         if e.landing is not None and result.goal != e.goal:  # landed from the level the search ended at
             e = replace(e, goal=result.goal, landing=replace(e.landing, level=int(result.goal[2])))
-        line = fly_route(area, layers, towers, result, e)
+        line = fly_route(area, mission_free(layers, zones, result.time, result.route), towers, result, e)
         time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
         violations = check_flight(
             area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, [e.takeoff, e.landing],

@@ -24,7 +24,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import geopandas as gpd
 import numpy as np
@@ -227,3 +227,20 @@ def best_in_time(searches: list[TimedSearch]) -> TimedSearch:
     if not routed:
         return searches[0]
     return min(routed, key=lambda s: (s.route.weighted_cost if s.route else math.inf, s.time.wait_s))
+
+
+def mission_free(layers: Layers, zones: TimedZoneSet | None, time: MissionTime | None, route: Route) -> Layers:
+    """The layers a mission's line is flown (smoothed) in: ``free`` less the cubes of the timed zones active at some
+    instant of its window, except the route's own cubes (the search placed it there at safe times; the flown line is
+    re-checked at its own times). ``layers`` itself when no timed zone is active for it."""
+    if zones is None or time is None or not (time.always or time.switching):
+        return layers
+    cubes = np.concatenate([zones.cubes_of(i) for i in (*time.always, *time.switching)])
+    if not cubes.size:
+        return layers
+    grid = layers.grid
+    cells = np.asarray(route.cells, dtype=np.int64)
+    own = (cells[:, 2] - 1) * grid.height * grid.width + cells[:, 1] * grid.width + cells[:, 0]
+    free = layers.free.copy()
+    free.reshape(-1)[np.setdiff1d(cubes, own)] = False
+    return replace(layers, free=free)
