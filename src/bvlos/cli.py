@@ -53,6 +53,7 @@ from bvlos.export.pareto import PLANS_FOLDER, check_export, pareto_file_name, wr
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.io.overpass import clear_downloads
+from bvlos.plan.timing import ZonePass
 from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
 from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
@@ -352,9 +353,12 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
     context = verification_context(area)
     failed = False
     for path, file_lines in lines.items():
-        violations = verify_lines(context, file_lines)
+        passes: list[ZonePass] = []
+        violations = verify_lines(context, file_lines, passes)
         for v in violations:
             click.echo(f"{path}: {v.what}: {v}")
+        for p in passes:
+            click.echo(f"{path}: zone pass: {p}")
         if violations:
             failed = True
         else:

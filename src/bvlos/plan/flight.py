@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from bvlos.grid import Grid
@@ -145,12 +145,15 @@ class FlownLine:
         return float(dz[dz > 0].sum()), float(-dz[dz < 0].sum())
 
     def flight_time_s(self, cruise_speed_mps: float, climb_speed_mps: float, descent_speed_mps: float) -> float:
-        """Cruise legs at the cruise speed, take-off at the climb speed, landing at the descent speed."""
-        length = self.leg_lengths()
-        speed = np.select(
-            [self.leg_kind == TAKEOFF, self.leg_kind == LANDING], [climb_speed_mps, descent_speed_mps], cruise_speed_mps
-        )
-        return float((length / speed).sum())
+        """Cruise legs at the cruise speed, take-off at the climb speed, landing at the descent speed: the last of
+        [`times_s`][bvlos.plan.flight.FlownLine.times_s]."""
+        return float(self.times_s(cruise_speed_mps, climb_speed_mps, descent_speed_mps)[-1])
+
+    def times_s(self, cruise_speed_mps: float, climb_speed_mps: float, descent_speed_mps: float) -> NDArray[np.float64]:
+        """float64 (k,): the time of each point from the first, seconds ([`times_along`][bvlos.plan.flight.times_along]
+        of the legs as flown: over terrain in AMSL); the last is
+        [`flight_time_s`][bvlos.plan.flight.FlownLine.flight_time_s]."""
+        return times_along(self._absolute(), self.leg_kind, cruise_speed_mps, climb_speed_mps, descent_speed_mps)
 
     @property
     def n_waypoints(self) -> int:
@@ -176,6 +179,43 @@ class FlownLine:
         if inner and lengths.size > 2:
             lengths = lengths[1:-1]
         return float(lengths.min()) if lengths.size else float("nan")
+
+
+def times_along(
+    points: ArrayLike,
+    leg_kind: ArrayLike,
+    cruise_speed_mps: float,
+    climb_speed_mps: float,
+    descent_speed_mps: float,
+) -> NDArray[np.float64]:
+    """float64 (k,): the time of each point of a line from its first, seconds: each leg's 3D length at the speed of
+    its kind (`TAKEOFF` the climb speed, `LANDING` the descent speed, `CRUISE` the cruise speed), added up.
+
+    Parameters
+    ----------
+    points
+        float64 (k, 3), k ≥ 1: ``x, y`` (metres) and the altitude in one frame (over terrain: AMSL, the legs
+        straight as flown; a line whose altitudes are above a changing ground would have the wrong lengths).
+    leg_kind
+        int (k-1,): the kind of each leg.
+    cruise_speed_mps, climb_speed_mps, descent_speed_mps
+        The drone's speeds, m/s (> 0).
+
+    Raises
+    ------
+    ValueError
+        shapes that do not fit, or a speed that is not > 0.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    kinds = np.asarray(leg_kind, dtype=np.int64).reshape(-1)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1 or kinds.shape != (len(p) - 1,):
+        raise ValueError(f"points {p.shape} and leg kinds {kinds.shape}: expected (k, 3) and (k-1,)")
+    speeds = (cruise_speed_mps, climb_speed_mps, descent_speed_mps)
+    if not all(math.isfinite(v) and v > 0 for v in speeds):
+        raise ValueError(f"speeds {speeds}: expected m/s > 0")
+    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    speed = np.select([kinds == TAKEOFF, kinds == LANDING], [climb_speed_mps, descent_speed_mps], cruise_speed_mps)
+    return np.concatenate([[0.0], np.cumsum(length / speed)])
 
 
 def flown_line(

@@ -47,6 +47,12 @@ Geofence
     predicting where it would stop from cruise speed never finds that point inside the fence. A leg that comes closer
     is one ``geofence`` violation per shape, at its nearest point, by how much closer ("too close sideways").
 
+Timed zones
+    A zone with a schedule is checked at the line's own times by
+    [`check_timed_zones`][bvlos.plan.timing.check_timed_zones], on the volume
+    [`zone_entries`][bvlos.plan.verify.zone_entries] finds (the one ``verify_line`` tests), with the fraction of each
+    leg inside it.
+
 Coverage and dependability
     The coverage check takes a callable (``covered``) that says which sampled points of the line
     have a link; the dependability check needs the planner's scores and is left to the caller,
@@ -316,6 +322,12 @@ class VolumeLabels:
     def __len__(self) -> int:
         return len(self._gdf)
 
+    @property
+    def index(self) -> pd.Index:
+        """The index labels, in the table given to [`build_volumes`][bvlos.plan.verify.build_volumes], of the rows
+        kept (a zone that does not block, or whose limits cannot hold a drone, is left out)."""
+        return self._gdf.index
+
     def __getitem__(self, i: int) -> str:
         return str(volume_labels(self._gdf.iloc[[int(i)]], self._noun)[0])
 
@@ -488,6 +500,8 @@ class _Hits:
     x: NDArray[np.float64]
     y: NDArray[np.float64]
     alt: NDArray[np.float64]
+    enter: NDArray[np.float64]  # the first and last fraction of the leg inside the volume (every piece in breach)
+    leave: NDArray[np.float64]
 
 
 _HOW = ("too low", "too high", "too close sideways")
@@ -555,7 +569,7 @@ def _volume_hits(
     from ``bottom`` to ``top`` (metres above ground; ``bottom`` ≤ 0 = from the ground). ``shift``: float64
     (n_legs, q) twice, metres taken off ``bottom`` and ``top`` of each (leg, volume), to bring AMSL limits into a
     leg's frame (0 for AGL limits)."""
-    empty = _Hits(*(np.empty(0, np.int64),) * 2, np.empty(0), np.empty(0, np.int64), *(np.empty(0),) * 3)
+    empty = _Hits(*(np.empty(0, np.int64),) * 2, np.empty(0), np.empty(0, np.int64), *(np.empty(0),) * 5)
     if legs.size == 0 or shapes.size == 0:
         return empty
     a, b = a[legs], b[legs]
@@ -634,9 +648,11 @@ def _volume_hits(
     # the worst piece of each (leg, volume) pair
     leg_out, vol_out = legs[pl[sel]], vol[sel]
     order = np.lexsort((-by[sel], vol_out, leg_out))
-    firsts = order[_first_of_groups(leg_out[order] * (len(shapes) + 1) + vol_out[order])]
-    idx = np.flatnonzero(sel)[firsts]
-    return _Hits(legs[pl[idx]], vol[idx], by[idx], choice[idx], xy[idx, 0], xy[idx, 1], alt[idx])
+    groups = _first_of_groups(leg_out[order] * (len(shapes) + 1) + vol_out[order])
+    idx = np.flatnonzero(sel)[order[groups]]
+    enter = np.minimum.reduceat(s0[sel][order], groups)
+    leave = np.maximum.reduceat(s1[sel][order], groups)
+    return _Hits(legs[pl[idx]], vol[idx], by[idx], choice[idx], xy[idx, 0], xy[idx, 1], alt[idx], enter, leave)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -828,6 +844,63 @@ def fence_checks(
     return out
 
 
+@dataclass(frozen=True)
+class ZoneEntry:
+    """A leg's way into a zone volume, as [`verify_line`][bvlos.plan.verify.verify_line] finds it.
+
+    Attributes
+    ----------
+    leg
+        The leg's index.
+    zone
+        The zone's index in the [`Volumes`][bvlos.plan.verify.Volumes] (``volumes.zones[zone]``).
+    enter, leave
+        The first and the last fraction of the leg (0 at its start, 1 at its end) inside the zone's volume: the
+        horizontal crossing of the buffered shape and the vertical limits along the leg, over every piece of the
+        leg in breach (a leg that leaves a hollow zone and comes back counts as inside between).
+    violation
+        The ``zone`` violation [`verify_line`][bvlos.plan.verify.verify_line] reports for it.
+    """
+
+    leg: int
+    zone: int
+    enter: float
+    leave: float
+    violation: Violation
+
+
+def zone_entries(
+    mission: str,
+    line: ArrayLike,
+    volumes: Volumes,
+    *,
+    ground_amsl: ArrayLike | None = None,
+    tolerance_m: float = TOLERANCE_M,
+) -> list[ZoneEntry]:
+    """Every (leg, zone) of a flown line (float64 (k, 3), as [`verify_line`][bvlos.plan.verify.verify_line] takes it)
+    whose leg enters the zone's volume (the zone buffered by ``zone_buffer_m``, its limits as the module docstring
+    reads them, ``ground_amsl`` the same), in leg order, then zone order."""
+    pts = np.asarray(line, dtype=np.float64)
+    v, tol = volumes, float(tolerance_m)
+    a, b = pts[:-1], pts[1:]
+    shift = _zone_shift(v, ground_amsl, len(pts))
+    z_lower, z_upper = (v.lower, v.upper) if shift is None else v.limits_amsl()
+    hits = _volume_hits(a, b, np.arange(len(pts) - 1), v.zones, v._zone_tree, z_lower, z_upper, v.zone_buffer_m, tol,
+                        shift)  # fmt: skip
+    lon, lat = _lonlat(v.crs, hits.x, hits.y)
+    out = []
+    for k in range(hits.leg.size):
+        i = int(hits.volume[k])
+        detail = _zone_detail(v, i, hits.alt[k], shift is not None)
+        found = Violation(
+            mission=mission, leg=int(hits.leg[k]), what="zone", detail=detail,
+            by_how_much=float(hits.by[k]), how=_HOW[hits.how[k]], x=float(hits.x[k]), y=float(hits.y[k]),
+            altitude_m=float(hits.alt[k]), lon=float(lon[k]), lat=float(lat[k]), subject=str(v.zone_labels[i]),
+        )  # fmt: skip
+        out.append(ZoneEntry(int(hits.leg[k]), i, float(hits.enter[k]), float(hits.leave[k]), found))
+    return out
+
+
 def verify_line(
     mission: str,
     line: ArrayLike,
@@ -927,16 +1000,7 @@ def verify_line(
                 "by_how_much": float(hits.by[k]), "how": _HOW[hits.how[k]], "x": hits.x[k], "y": hits.y[k],
                 "altitude_m": float(hits.alt[k]), "subject": str(v.obstacle_labels[i]),
             })  # fmt: skip
-    shift = _zone_shift(v, ground_amsl, len(pts))
-    z_lower, z_upper = (v.lower, v.upper) if shift is None else v.limits_amsl()
-    hits = _volume_hits(a, b, np.arange(n_legs), v.zones, v._zone_tree, z_lower, z_upper, v.zone_buffer_m, tol, shift)
-    for k in range(hits.leg.size):
-        i = int(hits.volume[k])
-        rows.append({
-            "leg": int(hits.leg[k]), "what": "zone", "detail": _zone_detail(v, i, hits.alt[k], shift is not None),
-            "by_how_much": float(hits.by[k]), "how": _HOW[hits.how[k]], "x": hits.x[k], "y": hits.y[k],
-            "altitude_m": float(hits.alt[k]), "subject": str(v.zone_labels[i]),
-        })  # fmt: skip
+    zone_found = [e.violation for e in zone_entries(mission, pts, v, ground_amsl=ground_amsl, tolerance_m=tol)]
     labels = list(fence_labels)
     for leg, k, dist, near in fence_checks(pts, fence, braking_distance_m, tol):
         label = labels[k] if k < len(labels) else f"fence polygon {k}"
@@ -967,7 +1031,7 @@ def verify_line(
     out = [
         Violation(mission=mission, **{**r, "x": float(xs[i]), "y": float(ys[i])}, lon=float(lon[i]), lat=float(lat[i]))
         for i, r in enumerate(rows)
-    ]
+    ] + zone_found
     out.sort(key=lambda w: (w.leg is None, w.leg if w.leg is not None else 0, WHATS.index(w.what), -w.by_how_much))
     if out:
         log.debug("mission '%s': %d violation(s)", mission, len(out))

@@ -22,7 +22,7 @@ import geopandas as gpd
 import numpy as np
 import pandas as pd
 import shapely
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.area import Area
 from bvlos.grid import Grid
@@ -36,6 +36,7 @@ from bvlos.plan.legs import SINR_FIGURES, cube_profile, profile_sinr
 from bvlos.plan.results import MissionResult
 from bvlos.plan.smoothing import LineCost, cell_centres, flyable, leg_valid, line_cost, smooth_path, turning_points
 from bvlos.plan.terrainline import SAMPLES_PER_CELL, follow_terrain, touched_cubes
+from bvlos.plan.timing import TimedZones, ZonePass, check_timed_zones, dense_times, merge_passes
 from bvlos.plan.verify import TOLERANCE_M, Violation, Volumes, build_volumes, terrain_violations, verify_line
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.layers import GUESSED_SHARE_WARNING, cruise_ceiling_m, guessed_share
@@ -302,6 +303,10 @@ def check_flight(
     *,
     tolerance_m: float = TOLERANCE_M,
     nudge: float = 1e-7,
+    times_s: ArrayLike | None = None,
+    timed: TimedZones | None = None,
+    time_buffer_s: float = 0.0,
+    passes: list[ZonePass] | None = None,
 ) -> list[Violation]:
     """Every violation of a flown line: [`bvlos.plan.verify.verify_line`][bvlos.plan.verify.verify_line] over flat
     ground (under the operational preset with the geofence's zones of
@@ -311,7 +316,13 @@ def check_flight(
     DEM under every cruise leg ([`bvlos.plan.verify.terrain_violations`][bvlos.plan.verify.terrain_violations]).
 
     ``volumes``: from [`flight_volumes`][bvlos.workflow.flight.flight_volumes]; ``columns``: the take-off and landing
-    columns (exempt from coverage); ``nudge``: as [`coverage_test`][bvlos.workflow.flight.coverage_test]'s."""
+    columns (exempt from coverage); ``nudge``: as [`coverage_test`][bvlos.workflow.flight.coverage_test]'s.
+
+    ``timed`` (with ``times_s``, float64 (k,): the time of each point of ``line``, seconds from the departure): the
+    timed zones, checked at the line's times with ``time_buffer_s``
+    ([`check_timed_zones`][bvlos.plan.timing.check_timed_zones]; over terrain on the line above the DEM surface, each
+    point's time linear along its leg); they must not be in ``volumes`` too (there they block always). The crossings
+    of inactive zones are appended to ``passes`` when it is given, one per leg of ``line`` and zone."""
     terrain, grid, flight, drone = layers.terrain, area.grid, area.flight, area.drone
     zone_volumes, amsl_volumes = volumes
     if terrain is not None and line.amsl is None:
@@ -332,6 +343,16 @@ def check_flight(
         covered=covered if terrain is None else None,
         sample_m=grid.cell_size / 4, tolerance_m=tolerance_m, ground_amsl=dense_ground,
     )  # fmt: skip
+    if timed is not None:
+        if times_s is None:
+            raise ValueError(f"mission '{mission}': the timed zones need the line's times (times_s)")
+        dense_t = times_s if owner is None else dense_times(line.points, times_s, points, owner)
+        found, crossed = check_timed_zones(
+            mission, points, dense_t, timed, buffer_s=time_buffer_s, ground_amsl=dense_ground, tolerance_m=tolerance_m
+        )
+        violations += found
+        if passes is not None:
+            passes += crossed if owner is None else merge_passes(crossed, owner)
     if owner is not None:
         violations = [v if v.leg is None else replace(v, leg=int(owner[v.leg])) for v in violations]
     if terrain is not None:

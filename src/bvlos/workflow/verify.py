@@ -30,6 +30,15 @@ The files are the ones a flight is drawn with or uploaded from ([`bvlos.io.fligh
     hold the home's altitude above mean sea level there, and must then be checked from bvlos's own file. An item
     that needs a position or an altitude and has none (null) is refused: null is not 0. Leg i joins point i and
     point i + 1 of that line (point 0 = home).
+Timed zones
+    A ``routes.geojson`` feature with ``departure`` (RFC 3339 text with its offset) and ``time_s`` (one number per
+    position: seconds from the departure, not decreasing) is checked against the area's timed zones (a schedule that
+    is not permanent) at those times ([`check_timed_zones`][bvlos.plan.timing.check_timed_zones], the area's
+    ``[flight] zone_time_buffer_s``): a zone active while the drone is inside it (with the buffer) is a ``zone``
+    violation, one crossed while inactive a [`ZonePass`][bvlos.plan.timing.ZonePass] (``bvlos verify`` prints it as
+    a ``zone pass`` line). A feature with ``departure`` and no ``time_s`` is timed at the area's ``[drone]`` speeds.
+    A feature without ``departure``, and every ``.plan`` and ``.waypoints`` (they carry no times), is checked with
+    every timed zone always active, as before zones had times; a notice says so once per file.
 Not checkable
     A GeoJSON feature whose reported figures are not all numbers, or which has no cell path (``cells``,
     ``cell_towers``), is one ``not checkable`` violation (exit status 1), never "all hold".
@@ -56,32 +65,37 @@ Tolerances
 
 from __future__ import annotations
 
+import datetime as dt
 import logging
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import geopandas as gpd
 import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
+from bvlos.config.departure import departure_time
 from bvlos.config.parameters import DroneProfile
-from bvlos.errors import InputError
+from bvlos.errors import NOTICE, InputError
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
+from bvlos.ingest.timedzones import active_seconds, timed_mask, timed_zones
 from bvlos.io.area import read_area
 from bvlos.io.flightfiles import GEOJSON, PlannedMission, RouteFeature, read_flight_file
 from bvlos.plan.autopilot import POSITIONED, Speeds, fly
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column
+from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column, times_along
 from bvlos.plan.graph import DependabilityGraph
 from bvlos.plan.route import route_from_vertices
 from bvlos.plan.smoothing import LineCost, line_cost
 from bvlos.plan.terrainline import touched_cubes
+from bvlos.plan.timing import TimedZones, ZonePass
 from bvlos.plan.verify import Violation, Volumes
-from bvlos.workflow.flight import Flown, check_flight, cube_towers_of, flight_volumes
+from bvlos.workflow.flight import Flown, check_flight, cube_towers_of, flight_volumes, verification_volumes
 from bvlos.workflow.inputs import read_inputs
 from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_graph
@@ -94,6 +108,9 @@ FILE_TOLERANCE_M = 0.02
 SNAP_CUBES = 5e-3
 #: Relative difference beyond which a reported dependability is a violation.
 DEPENDABILITY_RTOL = 1e-6
+#: Seconds before the departure and after the last point (beyond the time buffer) in which a timed zone's activations
+#: are looked up, for the margins a [`ZonePass`][bvlos.plan.timing.ZonePass] reports.
+MARGIN_WINDOW_S = 3600.0
 
 #: Frames whose altitude is relative to home; absolute (above mean sea level).
 _RELATIVE_FRAMES = {3, 6}
@@ -125,6 +142,11 @@ class FileLine:
     flight_time_s
         A plan's flight time, seconds: its legs at the plan's own speeds, its holds, delays and loiters; None for a
         GeoJSON route (its legs at the drone's speeds).
+    departure
+        A GeoJSON route's ``departure`` (an aware datetime), None when it has none (and for a plan).
+    times_s
+        float64 (k,): with ``departure``, the time of each point, seconds from it (the feature's ``time_s``, else its
+        legs at the drone's speeds); None without.
     """
 
     mission: str
@@ -136,6 +158,8 @@ class FileLine:
     format: str
     absolute: NDArray[np.float64] | None = None
     flight_time_s: float | None = None
+    departure: dt.datetime | None = None
+    times_s: NDArray[np.float64] | None = None
 
     @property
     def ground_amsl(self) -> None:
@@ -197,11 +221,36 @@ def _heights(props: dict[str, Any], key: str, k: int, feature: RouteFeature, pat
     return np.asarray(values, dtype=np.float64)
 
 
-def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine:
+def _timing(
+    feature: RouteFeature, path: Path, kinds: NDArray[np.int64], xyz: NDArray[np.float64], drone: DroneProfile | None
+) -> tuple[dt.datetime | None, NDArray[np.float64] | None]:
+    """A feature's ``departure`` and the time of each point (module docstring, *Timed zones*); (None, None) without a
+    departure. ``xyz``: the points in one frame (AMSL when the file has it), for the times at the drone's speeds."""
+    props, where = feature.properties, f"{path}: feature {feature.index} (mission '{feature.name}')"
+    times = _heights(props, "time_s", len(xyz), feature, path)
+    if props.get("departure") is None:
+        if times is not None:
+            raise InputError(f"{where}: time_s without a departure; add departure (RFC 3339, e.g. "
+                             "2026-12-24T10:00:00+02:00) or remove time_s")  # fmt: skip
+        return None, None
+    departure = departure_time(props["departure"], f"{where}: departure")
+    if times is None:
+        d = drone or DroneProfile()
+        return departure, times_along(xyz, kinds, d.cruise_speed_mps, d.climb_speed_mps, d.descent_speed_mps)
+    if (np.diff(times) < 0).any():
+        i = int(np.flatnonzero(np.diff(times) < 0)[0])
+        raise InputError(f"{where}: time_s goes back from position {i} to {i + 1} ({times[i]:g} s to "
+                         f"{times[i + 1]:g} s); times from the departure never decrease")  # fmt: skip
+    return departure, times
+
+
+def line_from_feature(feature: RouteFeature, grid: Grid, path: Path, drone: DroneProfile | None = None) -> FileLine:
     """The flown line of a ``routes.geojson`` feature.
 
     The altitudes above ground are the third coordinates, or the ``altitude_agl_m`` property (one per position)
-    where there is one: a route written with a DEM has heights above the WGS 84 ellipsoid as coordinates.
+    where there is one: a route written with a DEM has heights above the WGS 84 ellipsoid as coordinates. With a
+    ``departure``, the times of its points (module docstring, *Timed zones*; without ``time_s`` at the ``drone``'s
+    speeds, the default drone when None).
     """
     c = feature.coordinates
     x, y = _to_grid(grid, c[:, 0], c[:, 1])
@@ -214,7 +263,11 @@ def line_from_feature(feature: RouteFeature, grid: Grid, path: Path) -> FileLine
         waypoint = np.array(mask, dtype=bool)
     else:
         waypoint = np.ones(len(points), dtype=bool)
-    return FileLine(feature.name, points, _kinds_of(props, c), waypoint, props, path, GEOJSON, absolute)
+    kinds = _kinds_of(props, c)
+    frame = points if absolute is None else np.column_stack([points[:, :2], absolute])
+    departure, times = _timing(feature, path, kinds, frame, drone)
+    return FileLine(feature.name, points, kinds, waypoint, props, path, GEOJSON, absolute, departure=departure,
+                    times_s=times)  # fmt: skip
 
 
 def _home_altitude(planned: PlannedMission) -> float:
@@ -315,7 +368,7 @@ def read_flown_lines(path: str | Path, grid: Grid, drone: DroneProfile | None = 
     fmt, content = read_flight_file(p)
     if fmt == GEOJSON:
         assert isinstance(content, list)
-        return [line_from_feature(f, grid, p) for f in content]
+        return [line_from_feature(f, grid, p, drone) for f in content]
     assert isinstance(content, PlannedMission)
     d = drone or DroneProfile()
     return [line_from_plan(content, grid, fmt, Speeds(d.cruise_speed_mps, d.climb_speed_mps, d.descent_speed_mps))]
@@ -344,6 +397,11 @@ class VerificationContext:
     amsl_volumes
         Over terrain, the obstacle volumes in AMSL; None over flat ground
         ([`flight_volumes`][bvlos.workflow.flight.flight_volumes]).
+    timed_zones
+        The area's timed zones ([`bvlos.ingest.timedzones.timed_zones`][bvlos.ingest.timedzones.timed_zones]), None
+        when it has none.
+    untimed_volumes, timed_volumes
+        With timed zones: ``volumes`` without them, and the timed zones' own volumes (for the lines with times).
     """
 
     area: Area
@@ -352,6 +410,9 @@ class VerificationContext:
     towers: CubeTowers
     volumes: Volumes
     amsl_volumes: Volumes | None = None
+    timed_zones: gpd.GeoDataFrame | None = None
+    untimed_volumes: Volumes | None = None
+    timed_volumes: Volumes | None = None
 
     @property
     def grid(self) -> Grid:
@@ -366,9 +427,16 @@ def verification_context(area: Area | str | Path) -> VerificationContext:
     layers = build_layers(area, inputs)
     graph = build_area_graph(area, layers, build_towers(area, inputs))
     volumes, amsl_volumes = flight_volumes(area, inputs, layers)
+    timed = timed_zones(inputs.zones)
+    untimed = timed_volumes = None
+    if timed is not None:
+        assert inputs.zones is not None
+        static = inputs.zones[~timed_mask(inputs.zones)]
+        untimed = verification_volumes(area, replace(inputs, zones=static), layers, obstacles=layers.terrain is None)
+        timed_volumes = verification_volumes(area, replace(inputs, zones=timed), layers, obstacles=False)
     return VerificationContext(
         area=area, layers=layers, graph=graph, towers=cube_towers_of(graph), volumes=volumes,
-        amsl_volumes=amsl_volumes,
+        amsl_volumes=amsl_volumes, timed_zones=timed, untimed_volumes=untimed, timed_volumes=timed_volumes,
     )  # fmt: skip
 
 
@@ -597,13 +665,31 @@ def over_terrain(context: VerificationContext, line: FileLine) -> _OverTerrain:
     return _OverTerrain(agl, kinds, ground, np.asarray(amsl, dtype=float))
 
 
-def verify_flown_line(context: VerificationContext, line: FileLine) -> list[Violation]:
+def line_timed_zones(context: VerificationContext, line: FileLine) -> TimedZones | None:
+    """The area's timed zones with their active intervals on the clock of a line with times (seconds from its
+    departure, looked up from [`MARGIN_WINDOW_S`][bvlos.workflow.verify.MARGIN_WINDOW_S] and the time buffer before
+    the departure to as long after its last point); None for a line without times or an area without timed zones."""
+    if context.timed_zones is None or context.timed_volumes is None or line.departure is None or line.times_s is None:
+        return None
+    lead = context.area.flight.zone_time_buffer_s + MARGIN_WINDOW_S
+    start = line.departure - dt.timedelta(seconds=lead)
+    found = active_seconds(context.timed_zones, start, float(line.times_s[-1]) + 2 * lead)
+    return TimedZones.of_rows(context.timed_volumes, [iv - lead for iv in found], line.departure)
+
+
+def verify_flown_line(
+    context: VerificationContext, line: FileLine, passes: list[ZonePass] | None = None
+) -> list[Violation]:
     """Every violation of one line read from a file (module docstring), dependabilities last.
 
     Over terrain (an area with ``[terrain]``) the line is flown in AMSL
     ([`over_terrain`][bvlos.workflow.verify.over_terrain]): a plan relative to home is flown from the terrain at home,
     so a plan made over flat ground is checked as it would fly over the hills. A file with altitudes above mean sea
     level needs the area's ``[terrain]``.
+
+    A line with times (a ``routes.geojson`` feature with ``departure``) is checked against the area's timed zones at
+    its times (module docstring, *Timed zones*); the zones it crosses while they are inactive are appended to
+    ``passes`` when it is given.
     """
     area, grid = context.area, context.grid
     drone = area.drone
@@ -625,28 +711,49 @@ def verify_flown_line(context: VerificationContext, line: FileLine) -> list[Viol
     speed = np.select([kinds == TAKEOFF, kinds == LANDING], [drone.climb_speed_mps, drone.descent_speed_mps],
                       drone.cruise_speed_mps)  # fmt: skip
     seconds = float((length / speed).sum()) if line.flight_time_s is None else line.flight_time_s
+    timed = line_timed_zones(context, line)
+    volumes = context.volumes if timed is None or context.untimed_volumes is None else context.untimed_volumes
     violations = check_flight(
-        area, context.layers, context.towers, (context.volumes, context.amsl_volumes), line.mission, flown,
+        area, context.layers, context.towers, (volumes, context.amsl_volumes), line.mission, flown,
         columns, seconds / 60.0, tolerance_m=FILE_TOLERANCE_M,
-        nudge=FILE_TOLERANCE_M / grid.cell_size,
+        nudge=FILE_TOLERANCE_M / grid.cell_size, times_s=line.times_s, timed=timed,
+        time_buffer_s=area.flight.zone_time_buffer_s, passes=passes,
     )  # fmt: skip
     if line.format == GEOJSON:
         violations += dependability_violations(context, line)
     return violations
 
 
-def verify_lines(context: VerificationContext, lines: Iterable[FileLine]) -> list[Violation]:
-    """The violations of many lines, in their order."""
+def verify_lines(
+    context: VerificationContext, lines: Iterable[FileLine], passes: list[ZonePass] | None = None
+) -> list[Violation]:
+    """The violations of many lines, in their order; the timed zones they cross while inactive appended to ``passes``
+    when it is given. When the area has timed zones, a notice per file names the lines without times (checked with
+    every timed zone always active)."""
     out: list[Violation] = []
+    untimed: dict[Path, list[str]] = {}
     for line in lines:
-        found = verify_flown_line(context, line)
+        found = verify_flown_line(context, line, passes)
         log.info("%s: mission '%s': %s", line.source, line.mission, f"{len(found)} violation(s)" if found else "ok")
         out += found
+        if context.timed_zones is not None and line.departure is None:
+            untimed.setdefault(line.source, []).append(line.mission)
+    n_timed = 0 if context.timed_zones is None else len(context.timed_zones)
+    for source, names in untimed.items():
+        shown = ", ".join(f"'{n}'" for n in names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        log.log(
+            NOTICE, "%s: %s without a departure (and time_s): the area's %d timed zone(s) checked as always active",
+            source, f"mission {shown}" if len(names) == 1 else f"missions {shown}", n_timed,
+        )  # fmt: skip
     return out
 
 
 def verify_file(
-    area: Area | str | Path, path: str | Path, *, context: VerificationContext | None = None
+    area: Area | str | Path,
+    path: str | Path,
+    *,
+    context: VerificationContext | None = None,
+    passes: list[ZonePass] | None = None,
 ) -> list[Violation]:
     """Check every flown line of a ``routes.geojson``, ``.plan`` or ``.waypoints`` file against an area.
 
@@ -659,6 +766,9 @@ def verify_file(
     context
         The area's [`verification_context`][bvlos.workflow.verify.verification_context], to check many files against one
         build.
+    passes
+        When given, the timed zones the lines with times cross while inactive are appended to it
+        ([`ZonePass`][bvlos.plan.timing.ZonePass]).
 
     Returns
     -------
@@ -677,4 +787,4 @@ def verify_file(
         context = verification_context(area)
     else:
         lines = read_flown_lines(path, context.grid, context.area.drone)
-    return verify_lines(context, lines)
+    return verify_lines(context, lines, passes)
