@@ -92,3 +92,44 @@ def test_timed_zones_are_not_in_the_nofly_layer(stages) -> None:
     assert stages.layers.free[:, 0:6, 7:10].any()  # their cubes stay free
     assert stages.timed_zones is not None and len(stages.timed_zones) == 1
     assert stages.layers.timed is not None and stages.layers.timed[1].size > 0
+
+
+# ------------------------------------------------------------------------------ ED-318: from sunset to sunrise
+def ed318_dark_file(path: Path) -> Path:
+    """The same footprint as an ED-318 zone active from sunset to the next sunrise (the real sun of the small area,
+    60.17° N: on 24 December 2026 sunrise 09:24 and sunset 15:15, Helsinki time)."""
+    from test_zone_schedules import ed318_feature
+
+    feature = ed318_feature("DARK", [{"schedule": [{"day": ["ANY"], "startEvent": "SS", "endEvent": "SR"}]}])
+    corners = [cell_lonlat(c, r) for c, r in [(6.6, -0.4), (9.4, -0.4), (9.4, 5.4), (6.6, 5.4), (6.6, -0.4)]]
+    feature["geometry"]["coordinates"] = [[list(p) for p in corners]]
+    path.write_text(json.dumps({"type": "FeatureCollection", "metadata": {}, "features": [feature]}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def dark(tmp_path_factory: pytest.TempPathFactory):
+    folder = tmp_path_factory.mktemp("dark")
+    area = write_small_area(folder, [OK_MISSION])
+    ed318_dark_file(folder / "dark.geojson")
+    area.write_text(area.read_text().replace('no_fly = ["nofly.geojson"]', 'no_fly = ["dark.geojson"]'))
+    return build_plan_stages(area)
+
+
+@pytest.mark.parametrize(
+    ("when", "through", "kind"),
+    [
+        (at(24, 12, 0), True, "ignored"),  # daylight, and the window (2 h) ends before the sunset
+        (at(24, 16, 0), False, "always"),  # after the sunset: active until 09:24 the next day
+        (at(24, 8, 30), False, "switching"),  # before the sunrise: active for the first minutes of the window
+        (at(24, 9, 30), True, "ignored"),  # after the sunrise (+ 60 s): the window lies in daylight
+    ],
+)
+def test_a_sun_event_zone(dark, when: dt.datetime, through: bool, kind: str) -> None:
+    (result,) = plan_missions(replace(dark, at=when))
+    assert result.status == "ok", result.reason
+    assert crosses(result) is through
+    t = result.time
+    assert t is not None
+    assert {"ignored": (t.always, t.switching) == ((), ()), "always": t.always == (0,),
+            "switching": t.switching == (0,)}[kind]  # fmt: skip
