@@ -132,16 +132,12 @@ def test_the_route_follows_the_schedule(stages, data: Path, when: dt.datetime, a
 
 def test_the_zone_closing_during_the_flight(stages, data: Path) -> None:
     """At 16:59 on the Wednesday the zone closes a minute after the take-off (plus the 60 s buffer): the
-    time-aware search runs; the route never enters the zone before 17:01."""
+    time-aware search runs, and the flown line enters the zone only once it has been closed for 60 s."""
     when = dt.datetime(2026, 12, 23, 16, 59, tzinfo=HELSINKI)
     (result,) = plan_missions(replace(stages, at=when))
     assert result.status == "ok", result.reason
     assert result.time is not None and result.time.switching == (0,)
-    zone = shapely.geometry.shape(efp50(data))
-    grid = stages.area.grid
-    lon, lat = grid.to_lonlat(result.flown.points[:, 0], result.flown.points[:, 1])
-    closes = (dt.datetime(2026, 12, 23, 17, 1, tzinfo=HELSINKI) - when).total_seconds()
-    for i in range(len(lon) - 1):
-        leg = shapely.LineString([(lon[i], lat[i]), (lon[i + 1], lat[i + 1])])
-        if leg.intersects(zone):
-            assert result.time_s[i] >= closes - 1e-6 or result.time_s[i + 1] >= closes
+    assert result.time_s is not None and len(result.time_s) == len(result.flown.points)
+    for p in result.zone_passes:  # crossed after 17:00 + 60 s
+        assert "Kruununhaka" in p.subject and p.t_in_s >= 120.0 - 1e-6
+        assert p.previous_margin_s is not None and p.previous_margin_s >= 60.0 - 1e-6

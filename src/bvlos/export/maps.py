@@ -615,7 +615,7 @@ def _time_marks(ax_alt: Any, axes: Any, cum: NDArray[np.float64], result: Missio
     top.set_xlabel(f"{TIME_LABEL} (UTC{offset[:3]}:{offset[3:]}), departure {departure:%Y-%m-%d %H:%M:%S}",
                    fontsize=7)  # fmt: skip
     for p in result.zone_passes:
-        a, b = float(to_distance(p.t_in)), float(to_distance(p.t_out))
+        a, b = float(to_distance(p.t_in_s)), float(to_distance(p.t_out_s))
         for ax in axes:
             ax.axvspan(a, b, color="#fdae61", alpha=0.25, linewidth=0)
         nxt = (
@@ -623,7 +623,7 @@ def _time_marks(ax_alt: Any, axes: Any, cum: NDArray[np.float64], result: Missio
             if p.next_activation_s is None
             else (f", active from {departure + dt.timedelta(seconds=float(p.next_activation_s)):%H:%M}")
         )
-        ax_alt.annotate(f"{p.zone}: inactive{nxt}", ((a + b) / 2, 0.98), xycoords=("data", "axes fraction"),
+        ax_alt.annotate(f"{p.subject}: inactive{nxt}", ((a + b) / 2, 0.98), xycoords=("data", "axes fraction"),
                         ha="center", va="top", fontsize=6, color="#a6611a")  # fmt: skip
 
 

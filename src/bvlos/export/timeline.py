@@ -44,7 +44,7 @@ def validity_window(result: MissionResult, buffer_s: float) -> dict[str, Any] | 
     for p in result.zone_passes:
         if p.margin_s is not None:
             late = min(late, max(float(p.margin_s), 0.0))
-        if getattr(p, "previous_margin_s", None) is not None:
+        if p.previous_margin_s is not None:
             early = min(early, max(float(p.previous_margin_s), 0.0))
     return {
         "takeoff_from": _iso(departure - dt.timedelta(seconds=early)),
@@ -61,14 +61,16 @@ def zone_pass_records(result: MissionResult) -> list[dict[str, Any]]:
     out = []
     for p in result.zone_passes:
         out.append({
-            "zone": p.zone,
+            "zone": p.subject,
             "leg": int(p.leg),
-            "enter": _at(departure, p.t_in) if departure else None,
-            "exit": _at(departure, p.t_out) if departure else None,
-            "enter_s": round(float(p.t_in), 1),
-            "exit_s": round(float(p.t_out), 1),
+            "enter": _at(departure, p.t_in_s) if departure else None,
+            "exit": _at(departure, p.t_out_s) if departure else None,
+            "enter_s": round(float(p.t_in_s), 1),
+            "exit_s": round(float(p.t_out_s), 1),
             "next_activation": _at(departure, p.next_activation_s) if departure else None,
             "margin_s": None if p.margin_s is None else round(float(p.margin_s), 1),
+            "previous_end": _at(departure, p.previous_end_s) if departure else None,
+            "previous_margin_s": None if p.previous_margin_s is None else round(float(p.previous_margin_s), 1),
         })  # fmt: skip
     return out
 

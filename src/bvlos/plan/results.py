@@ -84,7 +84,7 @@ class MissionResult:
     refused_moves: int = 0
     #: float64 (k,): the planned time of each point of ``flown``, seconds from ``time.departure``; None without a line
     time_s: NDArray[np.float64] | None = None
-    #: the timed zones the flown line crosses while they are inactive (bvlos.plan.timing.ZonePass records)
+    #: the timed zones the flown line crosses while they are inactive ([`ZonePass`][bvlos.plan.timing.ZonePass] s)
     zone_passes: tuple[Any, ...] = ()
 
     @property

@@ -55,18 +55,25 @@ def cube_towers_of(graph: DependabilityGraph) -> CubeTowers:
 
 
 def verification_volumes(
-    area: Area, inputs: Inputs, layers: Layers, *, amsl: bool = False, obstacles: bool = True, timed: bool = False
+    area: Area,
+    inputs: Inputs,
+    layers: Layers,
+    *,
+    amsl: bool = False,
+    obstacles: bool = True,
+    timed: bool | None = None,
 ) -> Volumes:
     """The obstacle and zone volumes the flown lines are checked against, with the area's clearances;
-    ``obstacles=False``: the zones alone. The zones are the permanent ones; ``timed=True``: the timed zones alone
-    (no obstacles), row i timed zone i of [`timed_zones`][bvlos.ingest.timedzones.timed_zones], checked at the
-    line's times.
+    ``obstacles=False``: the zones alone. ``timed``: None, every zone (each then blocks always); False, the permanent
+    ones; True, the timed zones alone (no obstacles), row i timed zone i of
+    [`timed_zones`][bvlos.ingest.timedzones.timed_zones], to check at the line's times.
 
     ``amsl`` (over terrain): the obstacles alone, their tops and floors in metres AMSL (each standing on the ground
     of [`bvlos.workflow.layers.footprint_bases`][bvlos.workflow.layers.footprint_bases]), for the line in AMSL."""
     zones = inputs.zones
     if zones is not None and len(zones):
-        zones = zones[timed_mask(zones) == timed].reset_index(drop=True)
+        if timed is not None:
+            zones = zones[timed_mask(zones) == timed].reset_index(drop=True)
         zones = zones[zones.geometry.notna() & ~zones.geometry.is_empty]
     obstacles = obstacles and not timed
     table = layers.obstacle_table
@@ -430,6 +437,26 @@ def plan_violations(
     return out
 
 
+def _split_volumes(
+    area: Area, inputs: Inputs, layers: Layers, zones: TimedZoneSet | None
+) -> tuple[Volumes, Volumes | None, Volumes | None]:
+    """[`flight_volumes`][bvlos.workflow.flight.flight_volumes] of the permanent zones, and the volumes of the timed
+    ones (None without), checked at the line's times."""
+    if zones is None or inputs.zones is None:
+        return (*flight_volumes(area, inputs, layers), None)
+    permanent = replace(inputs, zones=inputs.zones[~timed_mask(inputs.zones)])
+    timed = verification_volumes(area, replace(inputs, zones=zones.zones), layers, obstacles=False)
+    return (*flight_volumes(area, permanent, layers), timed)
+
+
+def _timed_zones(timed_volumes: Volumes | None, result: MissionResult) -> TimedZones | None:
+    """The timed zones of a mission's check: their volumes with the mission's active intervals (every zone active
+    over the whole window without a departure)."""
+    if timed_volumes is None or result.time is None:
+        return None
+    return TimedZones.of_rows(timed_volumes, list(result.time.intervals), result.time.departure)
+
+
 def fly_missions(
     area: Area,
     inputs: Inputs,
@@ -449,7 +476,7 @@ def fly_missions(
         results = [r if r.route is not None else replace(r, sinr=dict.fromkeys(SINR_FIGURES)) for r in results]
     if not any(r.route is not None for r in results):
         return results
-    volumes, amsl_volumes = flight_volumes(area, inputs, layers)
+    volumes, amsl_volumes, timed_volumes = _split_volumes(area, inputs, layers, zones)
     drone = area.drone
     out = []
     for result, e in zip(results, ends, strict=True):
@@ -458,12 +485,33 @@ def fly_missions(
             continue
         if e.landing is not None and result.goal != e.goal:  # landed from the level the search ended at
             e = replace(e, goal=result.goal, landing=replace(e.landing, level=int(result.goal[2])))
-        line = fly_route(area, mission_free(layers, zones, result.time, result.route), towers, result, e)
-        time_s = line.flight_time_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
-        violations = check_flight(
-            area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, [e.takeoff, e.landing],
-            time_s / 60.0,
-        )  # fmt: skip
+        timed = _timed_zones(timed_volumes, result)
+        flying = mission_free(layers, zones, result.time, result.route)
+
+        def fly_and_check(how: Area) -> tuple[FlownLine, NDArray[np.float64], list[ZonePass], list[Violation]]:
+            line = fly_route(how, flying, towers, result, e)  # noqa: B023 (called in this iteration only)
+            times = line.times_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
+            passes: list[ZonePass] = []
+            found = check_flight(
+                area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, [e.takeoff, e.landing],  # noqa: B023
+                float(times[-1]) / 60.0, times_s=None if timed is None else times, timed=timed,  # noqa: B023
+                time_buffer_s=area.flight.zone_time_buffer_s, passes=passes,
+            )  # fmt: skip
+            return line, times, passes, found
+
+        line, times, passes, violations = fly_and_check(area)
+        if violations and timed is not None and area.flight.smoothing:
+            # the smoothed line flies shorter than the cube path the time-aware search timed, so it may reach a
+            # zone before it closes: the cell path keeps the search's times
+            unsmoothed = fly_and_check(replace(area, flight=replace(area.flight, smoothing=False)))
+            if not unsmoothed[3]:
+                log.info("mission '%s': the smoothed line would meet a timed zone while active (%s); flown as the "
+                         "cell path, whose times the search planned", result.mission.name, violations[0])  # fmt: skip
+                line, times, passes, violations = unsmoothed
+        for p in passes:
+            log.info("%s", p)
+        if result.time is not None:
+            result = replace(result, time_s=times, zone_passes=tuple(passes))
         if violations:
             log.warning("mission '%s' rejected: %s", result.mission.name, "; ".join(map(str, violations[:3])))
         uploaded = uploaded_line(area, layers, line)
