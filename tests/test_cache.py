@@ -118,7 +118,7 @@ def test_a_changed_zone_file_rebuilds_exactly_the_stages_that_depend_on_it(area_
     second = plan_and_write(area_file, tmp_path / "second", cache)
     assert second.cache_hits == {
         "read.sources": True, "read.zones": False, "layers.base": True, "layers.nofly": False,
-        "towers": True, "pairs": False,
+        "layers.timed": False, "towers": True, "pairs": False,
     }  # fmt: skip
     assert second.layers.nofly[:, 16, 11].all() and not second.layers.nofly[:, 16, 17].any()
     plan_and_write(area_file, tmp_path / "fresh", None)

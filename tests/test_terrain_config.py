@@ -248,7 +248,7 @@ def test_a_changed_dem_rebuilds_the_sources_read_and_every_stage_after(tmp_path:
     _flat_dem(tmp_path / "area" / "dem.tif", 6.0)
     hits = bvlos.plan_area(area, cache=stages).cache_hits
     assert hits == {"read.sources": False, "read.zones": True, "layers.base": False, "layers.nofly": False,
-                    "towers": False, "pairs": False}  # fmt: skip
+                    "layers.timed": False, "towers": False, "pairs": False}  # fmt: skip
 
 
 def test_the_manifest_lists_the_terrain(tmp_path: Path) -> None:

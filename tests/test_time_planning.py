@@ -133,3 +133,18 @@ def test_a_sun_event_zone(dark, when: dt.datetime, through: bool, kind: str) -> 
     assert t is not None
     assert {"ignored": (t.always, t.switching) == ((), ()), "always": t.always == (0,),
             "switching": t.switching == (0,)}[kind]  # fmt: skip
+
+
+def test_waiting_on_the_ground_for_the_zone_to_close(stages) -> None:
+    """At 10:59:00 the zone (10:00-11:00) is active for another minute, and the buffer holds it a minute more: with
+    ``max_wait_min = 5`` the drone holds 120 s on the ground and flies straight across; without, it goes round."""
+    when = at(24, 10, 59)
+    (direct,) = plan_missions(replace(stages, at=when))
+    assert direct.status == "ok" and not crosses(direct) and direct.time.wait_s == 0.0
+    area = stages.area
+    waiting = replace(stages, at=when, area=replace(area, flight=replace(area.flight, max_wait_min=5.0)))
+    (held,) = plan_missions(waiting)
+    assert held.status == "ok" and crosses(held)
+    assert held.time.wait_s == pytest.approx(120.0)  # the close at 11:00 plus the 60 s buffer
+    assert held.departure == when + dt.timedelta(seconds=120)
+    assert held.route.weighted_cost < direct.route.weighted_cost

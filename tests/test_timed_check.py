@@ -251,11 +251,12 @@ def test_verify_checks_the_timed_zone_at_the_routes_times(planned, tmp_path, cap
     area, doc = planned
     with_zone(area, {"start": start, "end": end})
     path = routes(tmp_path, doc, "2026-12-24T12:00:00+02:00")
-    main(["-q", "verify", str(area), str(path)])
-    # the zone lines only: while the layers still block the timed zone (its cubes see no tower), the coverage and the
-    # dependabilities fail too (design 24: timed zones are left out of the no-fly layer)
-    out = [line for line in capsys.readouterr().out.splitlines() if line.startswith((f"{path}: zone", f"{path}: 1 "))]
+    status = main(["-q", "verify", str(area), str(path)])
+    lines = capsys.readouterr().out.splitlines()
+    out = [line for line in lines if line.startswith(f"{path}: zone")]
+    assert status == (0 if passed else 1), lines  # timed zones are not in the layers: nothing else fails
     if passed:
+        assert lines[-1] == f"{path}: 1 line(s), all hold"
         (line,) = out
         assert line == (f"{path}: zone pass: mission 'along-row-3' leg 2: crosses zone 'fair' from 35.0 s to 55.0 s "
                         "after departure (2026-12-24T12:00:35+02:00 to 2026-12-24T12:00:55+02:00) while it is "

@@ -22,6 +22,7 @@ from bvlos.cli import EXIT_INPUT, main
 from bvlos.errors import DataWarning
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import rasterize_nofly
+from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.schedules import ActivePeriod, DailyPeriod, DayTime, ZoneSchedule, schedule_of
 from conftest import OK_MISSION, cell_lonlat, write_small_area
 from readers import read_zones_ruled
@@ -161,7 +162,7 @@ def schedules(tmp_path: Path) -> dict[str, ZoneSchedule]:
     )
     out = {}
     for zones in (ed269, ed318):
-        assert zones["blocks"].all()  # the planner does not use the schedules yet: every zone blocks always
+        assert zones["blocks"].all()  # by their kind; when, the schedule says
         out.update({str(i): schedule_of(s) for i, s in zip(zones["identifier"], zones["schedule"], strict=True)})
     return out
 
@@ -266,11 +267,18 @@ def test_the_zone_table_keeps_its_schedules_through_parquet(tmp_path: Path) -> N
     assert zones["schedule"].iloc[0] is None and schedule_of(back["schedule"].iloc[0]).permanent  # NaN from parquet
 
 
-def test_a_timed_zone_still_blocks_always(tmp_path: Path) -> None:
-    zones = read_zones_ruled(write(tmp_path, "ed269.json", {"features": [ED269_ZONES[1]]}))
+def test_a_timed_zone_is_not_in_the_nofly_layer_but_has_its_cubes(tmp_path: Path) -> None:
+    zones = read_zones_ruled(write(tmp_path, "ed269.json", {"features": [ED269_ZONES[0], ED269_ZONES[1]]}))
     x, y = Transformer.from_crs("EPSG:4326", "EPSG:32635", always_xy=True).transform(LON, LAT)
     grid = Grid.from_bounds((x - 50, y - 50, x + 50, y + 50), CRS.from_epsg(32635), 10.0, 40.0)
-    assert rasterize_nofly(zones, grid).all()
+    assert rasterize_nofly(zones, grid).all()  # PERM
+    assert not rasterize_nofly(zones.iloc[[1]], grid).any()  # DATED: timed, left out
+    assert rasterize_nofly(zones.iloc[[1]], grid, timed=True).all()
+    cubes = rasterize_timed_zones(zones, grid)
+    assert cubes is not None
+    indptr, flat = cubes
+    assert indptr.tolist() == [0, grid.levels * grid.height * grid.width]  # the one timed zone covers the box
+    assert flat.tolist() == list(range(grid.levels * grid.height * grid.width))
 
 
 # ------------------------------------------------------------------------------ deviations: read exactly, a warning

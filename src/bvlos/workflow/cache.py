@@ -19,7 +19,7 @@ stage              key                                                          
 ``read.zones``     the zone files and ``no_fly_osm`` (and the OSM file when it is       GeoParquet
                    ``true``), [no_fly], the grid; their sha256
 ``layers.base``    ``read.sources``' key; clearance, drone, [population], [flight]      ``.npy`` (+
-                   but its ``tola_rules``, the grid (everything                         GeoParquet
+                   but its ``tola_rules`` and time keys, the grid (everything           GeoParquet
                    [`build_layers`][bvlos.workflow.layers.build_layers] makes without zones)     table)
 ``layers.nofly``   ``read.zones``' key, the grid, [flight] ``zone_buffer_m``,           ``.npy``
                    [terrain] (when present)
@@ -158,7 +158,7 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
-        "flight.tola_rules", "flight.end",
+        "flight.tola_rules", "flight.end", "flight.max_wait_min", "flight.zone_time_buffer_s",
     ),
     "towers": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",

@@ -155,7 +155,7 @@ class TimedSearch:
     goal
         the goal cube the route ends in (one of the mission's goal cubes), flat, or -1.
     time
-        the [`MissionTime`][bvlos.workflow.timing.MissionTime] it was planned for (the wait chosen).
+        the [`MissionTime`][bvlos.plan.results.MissionTime] it was planned for (the wait chosen).
     refused
         moves the time-aware search refused (0: the route is optimal for that departure; more: it may not be, the
         module docstring of [`bvlos.plan.timed`][bvlos.plan.timed] says when).

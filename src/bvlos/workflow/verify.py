@@ -37,7 +37,8 @@ Timed zones
     ``[flight] zone_time_buffer_s``): a zone active while the drone is inside it (with the buffer) is a ``zone``
     violation, one crossed while inactive a [`ZonePass`][bvlos.plan.timing.ZonePass] (``bvlos verify`` prints it as
     a ``zone pass`` line). A feature with ``departure`` and no ``time_s`` is timed at the area's ``[drone]`` speeds.
-    A feature without ``departure``, and every ``.plan`` and ``.waypoints`` (they carry no times), is checked with
+    A ``.plan`` bvlos wrote for a departure (its ``bvlos.departure``) is timed as the autopilot flies its items, from
+    that departure. A feature without ``departure``, a ``.plan`` without one and every ``.waypoints``, is checked with
     every timed zone always active, as before zones had times; a notice says so once per file.
 Not checkable
     A GeoJSON feature whose reported figures are not all numbers, or which has no cell path (``cells``,
@@ -348,10 +349,14 @@ def line_from_plan(planned: PlannedMission, grid: Grid, fmt: str, speeds: Speeds
     if flown.end is not None:
         log.info("mission '%s': the line ends at the %s; later items are not flown nor checked", planned.name,
                  flown.end)  # fmt: skip
+    departure = None
+    if isinstance(planned.metadata.get("departure"), str):  # a plan bvlos wrote for a time: timed as it is flown
+        departure = departure_time(planned.metadata["departure"], f"{path}: bvlos.departure")
     return FileLine(
         mission=planned.name, points=points, leg_kind=kinds, waypoint=np.ones(len(points), dtype=bool),
         properties=None, source=path, format=fmt, absolute=points[:, 2].copy() if absolute else None,
-        flight_time_s=float(leg_s.sum()) + flown.wait_s,
+        flight_time_s=float(leg_s.sum()) + flown.wait_s, departure=departure,
+        times_s=None if departure is None else np.concatenate([[0.0], np.cumsum(leg_s)]),
     )  # fmt: skip
 
 
