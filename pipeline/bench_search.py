@@ -7,7 +7,10 @@ between stages through /proc/self/clear_refs where the kernel allows it):
 
 - the pairs (``visible_pairs``), their links, ``CubeTowers.from_pairs`` and ``build_implicit_graph``;
 - the first call of the search on a tiny box (numba compile, or loading its cache);
-- one 2 km mission at 60 m, and one box-diagonal mission at 60 m.
+- one 2 km mission at 60 m, and one box-diagonal mission at 60 m;
+- the 2 km mission again with the time-aware forward search (``bvlos.plan.timed``, issue 24): with an empty time
+  mask, and with a switching zone of 400 m × 400 m across its middle, active from 60 s after the departure (the
+  drone reaches it at about 70 s at 12 m/s); beside it the static searches with the zone ignored and blocked.
 
 Usage: ``python pipeline/bench_search.py [--size 1000] [--towers-per-km2 40] [--one-way] [--cold]``;
 ``--one-way`` times the one-way search instead of the bidirectional one (the default for one goal);
@@ -59,7 +62,8 @@ def main() -> None:
     from bvlos.model.link import link_reliability, visible_pairs
     from bvlos.model.risk import ground_risk
     from bvlos.plan.cubetowers import CubeTowers
-    from bvlos.plan.search import build_implicit_graph, solve_implicit
+    from bvlos.plan.search import build_implicit_graph, solve_implicit, without_cubes
+    from bvlos.plan.timed import solve_timed, time_mask
 
     settled = _Settled()
     search_log = logging.getLogger("bvlos.plan.search")
@@ -147,6 +151,26 @@ def main() -> None:
             handovers=route.handovers,
             cost=round(route.cost, 4),
         )
+    # the time-aware search on the 2 km mission (issue 24)
+    (s, g) = short
+    zx, zy = np.meshgrid(np.arange(n // 2 - 20, n // 2 + 20), np.arange(mid - 20, mid + 20))
+    zone = np.concatenate([(z - 1) * m * n + zy.ravel() * n + zx.ravel() for z in range(1, h + 1)]).astype(np.int64)
+    for name, intervals in [("timed_2km_empty_mask", np.zeros((0, 2))), ("timed_2km_zone", np.array([[60.0, 7200.0]]))]:
+        mask = time_mask(grid.shape3d, [zone], [intervals], 60.0)
+        reset_peak()
+        cpu0[0] = time.process_time()
+        t0 = time.perf_counter()
+        timed = solve_timed(graph, flat(s), [flat(g)], mask, cruise_speed_mps=12.0, cell_size=ell)
+        stage(name, t0)
+        assert timed is not None
+        stages[name].update(
+            settled_vertices=timed.settled, refused_moves=timed.refused, route_cells=len(timed.route.cells),
+            cost=round(timed.route.cost, 4), arrival_s=round(float(timed.times_s[-1]), 1),
+        )  # fmt: skip
+    t0 = time.perf_counter()
+    (blocked,) = solve_implicit(without_cubes(graph, zone), flat(s), [flat(g)], bidirectional=not args.one_way)
+    stage("static_2km_zone_blocked", t0)
+    stages["static_2km_zone_blocked"].update(cost=round(blocked.cost, 4), route_cells=len(blocked.cells))
     result["stages"] = stages
     result["total_s"] = round(sum(v["s"] for v in stages.values()), 3)
     result["load_average_at_end"] = os.getloadavg()[0]

@@ -591,40 +591,52 @@ def _terrain_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGro
 TIME_LABEL = "planned time"
 
 
+def _time_ticks(cum: NDArray[np.float64], times: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Round clock seconds along the line for the time axis, at least 8 % of its plan length apart (a vertical
+    take-off or landing takes time at no distance)."""
+    total = float(times[-1])
+    step = next((s for s in (10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600) if total / s <= 8), 7200)
+    out: list[float] = []
+    for t in np.arange(0.0, total + 1e-9, step):
+        d = float(np.interp(t, times, cum))
+        if not out or d - float(np.interp(out[-1], times, cum)) >= 0.08 * max(float(cum[-1]), 1.0):
+            out.append(float(t))
+    return np.asarray(out)
+
+
 def _time_marks(ax_alt: Any, axes: Any, cum: NDArray[np.float64], result: MissionResult) -> None:
     """The planned clock time on the top of the altitude panel (in the departure's offset), and each timed zone the
-    line crosses while inactive as a shaded span, labelled with the zone and its next activation."""
-    from matplotlib.ticker import FuncFormatter
-
+    line crosses while inactive as a shaded span (the passes of one zone on consecutive legs joined), labelled with
+    the zone and its next activation."""
     departure, times = result.departure, np.asarray(result.time_s, dtype=float)
     assert departure is not None
     if len(times) != len(cum) or len(times) < 2:
         return
-
-    def to_time(d: Any) -> Any:
-        return np.interp(d, cum, times)
-
-    def to_distance(t: Any) -> Any:
-        return np.interp(t, times, cum)
-
-    top = ax_alt.secondary_xaxis("top", functions=(to_time, to_distance))
-    clock = FuncFormatter(lambda t, _: (departure + dt.timedelta(seconds=float(t))).strftime("%H:%M:%S"))
-    top.xaxis.set_major_formatter(clock)
+    top = ax_alt.twiny()
+    top.set_xlim(ax_alt.get_xlim())
+    ticks = _time_ticks(cum, times)
+    top.set_xticks(np.interp(ticks, times, cum))
+    top.set_xticklabels([(departure + dt.timedelta(seconds=float(t))).strftime("%H:%M:%S") for t in ticks])
     top.tick_params(labelsize=6)
     offset = departure.strftime("%z")
     top.set_xlabel(f"{TIME_LABEL} (UTC{offset[:3]}:{offset[3:]}), departure {departure:%Y-%m-%d %H:%M:%S}",
                    fontsize=7)  # fmt: skip
+    spans: list[list[Any]] = []  # [zone, t_in, t_out, next activation, previous end]
     for p in result.zone_passes:
-        a, b = float(to_distance(p.t_in_s)), float(to_distance(p.t_out_s))
+        if spans and spans[-1][0] == p.subject and p.t_in_s <= spans[-1][2] + 1e-6:
+            spans[-1][2], spans[-1][3] = max(spans[-1][2], p.t_out_s), p.next_activation_s
+        else:
+            spans.append([p.subject, p.t_in_s, p.t_out_s, p.next_activation_s, p.previous_end_s])
+    for zone, t_in, t_out, nxt, before in spans:
+        a, b = float(np.interp(t_in, times, cum)), float(np.interp(t_out, times, cum))
         for ax in axes:
             ax.axvspan(a, b, color="#fdae61", alpha=0.25, linewidth=0)
-        nxt = (
-            ""
-            if p.next_activation_s is None
-            else (f", active from {departure + dt.timedelta(seconds=float(p.next_activation_s)):%H:%M}")
-        )
-        ax_alt.annotate(f"{p.subject}: inactive{nxt}", ((a + b) / 2, 0.98), xycoords=("data", "axes fraction"),
-                        ha="center", va="top", fontsize=6, color="#a6611a")  # fmt: skip
+        when = "" if before is None else f", closed at {departure + dt.timedelta(seconds=float(before)):%H:%M:%S}"
+        if nxt is not None:
+            when += f", active from {departure + dt.timedelta(seconds=float(nxt)):%H:%M:%S}"
+        ax_alt.annotate(f"{zone}: inactive{when}", ((a + b) / 2, 0.04), xycoords=("data", "axes fraction"),
+                        ha="center", va="bottom", fontsize=6, color="#a6611a",
+                        bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})  # fmt: skip
 
 
 def plan_distance(line: FlownLine, distance_m: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -691,7 +703,9 @@ def profile_figure(
     ratios = [2.4, 1.1, 1.1, 1.1, 1.1] if with_sinr else [2.4, 1.1, 1.1, 1.1]
     axes = fig.subplots(len(ratios), 1, sharex=True, gridspec_kw={"height_ratios": ratios, "hspace": 0.12})
     bottom = (0.08 * tall + 0.12 * credit_rows) / (tall + 0.12 * credit_rows)  # the credits' rows under the x label
-    fig.subplots_adjust(top=1 - 0.06 * tall / (tall + 0.12 * credit_rows), bottom=bottom, left=0.1, right=0.98)
+    timed = result.departure is not None and result.time_s is not None  # a time axis on top: room for it
+    head = 0.06 * tall + (0.45 if timed else 0.0)
+    fig.subplots_adjust(top=1 - head / (tall + 0.12 * credit_rows), bottom=bottom, left=0.1, right=0.98)
     ax_alt, ax_link, *ax_sinr, ax_risk, ax_tower = axes
     ground = profile_ground(line, grid, obstacles, terrain)
     # x: the distance in plan view (a vertical take-off or landing is a vertical line, not a slope)
@@ -751,7 +765,9 @@ def profile_figure(
         ax.tick_params(labelsize=7, which="both")
         ax.set_xlim(0, max(cum[-1], 1.0))
         ax.grid(True, color="#e0e0e0", linewidth=0.5)
-    if result.departure is not None and result.time_s is not None:
+    for ax in axes:
+        ax.set_xlim(0, max(cum[-1], 1.0))
+    if timed:
         _time_marks(ax_alt, axes, cum, result)
     flown = line.cost
     log10 = -flown.cost / math.log(10.0)
