@@ -23,6 +23,7 @@ from bvlos.errors import DataWarning
 from bvlos.grid import Grid
 from bvlos.ingest.nofly import rasterize_nofly
 from bvlos.ingest.timedzones import rasterize_timed_zones
+from bvlos.io.zones import read_zones
 from bvlos.schedules import ActivePeriod, DailyPeriod, DayTime, ZoneSchedule, schedule_of
 from conftest import OK_MISSION, cell_lonlat, write_small_area
 from readers import read_zones_ruled
@@ -369,6 +370,22 @@ def test_plain_start_end(tmp_path: Path) -> None:
     assert schedule_of(zones["schedule"].iloc[0]) == ZoneSchedule((ActivePeriod(utc("2026-12-24T08:00"), None),))
     plain = read_zones_ruled(write(tmp_path, "plain.geojson", _plain({"name": "always"})))
     assert plain["schedule"].tolist() == [None]
+
+
+def test_time_columns_named_in_no_fly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``[no_fly] start_column`` / ``end_column`` name the columns of a plain file; a missing one is exit 2."""
+    doc = _plain({"name": "fair", "valid_from": "2026-12-24T10:00:00+02:00", "valid_to": "2026-12-24T12:00:00Z"})
+    path = write(tmp_path, "fair.geojson", doc)
+    zones = read_zones(path, time_columns=("valid_from", "valid_to"))
+    assert schedule_of(zones["schedule"].iloc[0]) == ZoneSchedule(
+        (ActivePeriod(utc("2026-12-24T08:00"), utc("2026-12-24T12:00")),)
+    )
+    assert read_zones(path)["schedule"].tolist() == [None]  # not the default names: always
+    area = write_small_area(tmp_path / "area", [OK_MISSION], extra='[no_fly]\nstart_column = "opens"\n')
+    area.write_text(area.read_text().replace('no_fly = ["nofly.geojson"]', f'no_fly = ["{path}"]'))
+    assert main(["route", str(area), "--out", str(tmp_path / "o")]) == EXIT_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "start_column 'opens' is not a column of the file" in err[0], err
 
 
 @pytest.mark.realdata

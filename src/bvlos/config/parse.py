@@ -89,7 +89,7 @@ _KEYS: dict[str, set[str]] = {
     "obstacles": {"osm_obstacles", "line_buffer_m", "node_buffer_m", "partial_ways"},
     "towers": {"radio", "mcc", "net", "min_samples", "updated_after", "cluster_radius_m"},
     "population": {"band", "column", "dasymetric", "fallback_all_buildings", "m2_per_resident"},
-    "no_fly": {"block", "allow", "ceiling_m", "kind_column", "unknown", "osm_buffers"},
+    "no_fly": {"block", "allow", "ceiling_m", "kind_column", "unknown", "osm_buffers", "start_column", "end_column"},
     "link": {"model", "environment", "rooftop_mast_m", *(f.name for f in fields(PhysicalLink))},
     "handover": {f.name for f in fields(Handover)},
     "radio": {"preference", "default", *RADIO_PROFILES},

@@ -142,7 +142,7 @@ DEFAULT_OSM_BUFFERS: Mapping[str, float] = {
     "prison": 50.0,
 }
 
-_RULE_KEYS = ("block", "allow", "ceiling_m", "kind_column", "unknown", "osm_buffers")
+_RULE_KEYS = ("block", "allow", "ceiling_m", "kind_column", "unknown", "osm_buffers", "start_column", "end_column")
 _UNKNOWN_CHOICES = ("block", "allow")
 
 
@@ -241,6 +241,9 @@ class ZoneRules:
     osm_buffers
         ``(kind, metres)`` overrides of [`DEFAULT_OSM_BUFFERS`][bvlos.config.rules.DEFAULT_OSM_BUFFERS] for OSM-derived
         zones.
+    start_column, end_column
+        Columns of a plain vector file that hold when each zone starts and ends to apply (RFC 3339); default
+        ``start``/``end``, else ``timeBegin``/``timeEnd``. Naming one that the file lacks is an error.
     """
 
     block: tuple[str, ...] = ()
@@ -249,6 +252,8 @@ class ZoneRules:
     kind_column: str | None = None
     unknown: str = "block"
     osm_buffers: tuple[tuple[str, float], ...] = ()
+    start_column: str | None = None
+    end_column: str | None = None
 
     def __post_init__(self) -> None:
         problems: list[str] = []
@@ -258,8 +263,10 @@ class ZoneRules:
         osm = _number_table(self.osm_buffers, "osm_buffers", problems, allowed=DEFAULT_OSM_BUFFERS)
         if self.unknown not in _UNKNOWN_CHOICES:
             problems.append(f"key 'unknown': {self.unknown!r} must be one of {', '.join(_UNKNOWN_CHOICES)}")
-        if self.kind_column is not None and (not isinstance(self.kind_column, str) or not self.kind_column.strip()):
-            problems.append(f"key 'kind_column': {self.kind_column!r} must be a column name")
+        for key in ("kind_column", "start_column", "end_column"):
+            value = getattr(self, key)
+            if value is not None and (not isinstance(value, str) or not value.strip()):
+                problems.append(f"key '{key}': {value!r} must be a column name")
         problems += _conflicts(block, allow, ceiling)
         if problems:
             raise InputError("ZoneRules: " + "; ".join(problems))
@@ -285,10 +292,14 @@ class ZoneRules:
         allow = _kind_list(d.get("allow"), "allow", problems)
         ceiling = _number_table(d.get("ceiling_m"), "ceiling_m", problems)
         osm = _number_table(d.get("osm_buffers"), "osm_buffers", problems, allowed=DEFAULT_OSM_BUFFERS)
-        kind_column = d.get("kind_column")
-        if kind_column is not None and (not isinstance(kind_column, str) or not kind_column.strip()):
-            problems.append(f"key 'kind_column': {kind_column!r} must be a column name (a string)")
-            kind_column = None
+        columns: dict[str, str | None] = {}
+        for key in ("kind_column", "start_column", "end_column"):
+            value = d.get(key)
+            if value is not None and (not isinstance(value, str) or not value.strip()):
+                problems.append(f"key '{key}': {value!r} must be a column name (a string)")
+                value = None
+            columns[key] = value
+        kind_column = columns["kind_column"]
         unknown = d.get("unknown", "block")
         if unknown not in _UNKNOWN_CHOICES:
             problems.append(f"key 'unknown': {unknown!r} must be one of {', '.join(map(repr, _UNKNOWN_CHOICES))}")
@@ -301,6 +312,8 @@ class ZoneRules:
             allow=allow,
             ceiling_m=tuple(ceiling.items()),
             kind_column=kind_column,
+            start_column=columns["start_column"],
+            end_column=columns["end_column"],
             unknown=unknown,
             osm_buffers=tuple(osm.items()),
         )

@@ -169,6 +169,9 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
         "flight",
     ),
 }  # fmt: skip
+#: Settings added after areas were cached, with the default that means what the areas meant before: left out of the
+#: keys when at it.
+LATER_DEFAULTS: Mapping[str, Any] = {"zone_rules.start_column": None, "zone_rules.end_column": None}
 #: Key of the index's ``meta`` that holds the warnings a stage emitted: [["module:Category", "message"], ...].
 WARNINGS_META = "__warnings__"
 #: Layers the pairs never read (the search graph reads the risk; the obstacle table is the vector form of
@@ -301,13 +304,18 @@ def area_settings(
     """[`canonical`][bvlos.workflow.cache.canonical] of ``area`` without the (dotted) fields in ``ignore``.
 
     An area without ``[terrain]`` has no ``terrain`` entry (its keys are those of the areas from before the section
-    existed); one with it has [`terrain_settings`][bvlos.workflow.cache.terrain_settings].
+    existed); one with it has [`terrain_settings`][bvlos.workflow.cache.terrain_settings]. So for the settings of
+    [`LATER_DEFAULTS`][bvlos.workflow.cache.LATER_DEFAULTS] left at their default.
     """
     out = canonical(area, memo)
     if area.terrain is None:
         out.pop("terrain", None)
     elif "terrain" in out:
         out["terrain"] = terrain_settings(area.terrain, memo)
+    for name, default in LATER_DEFAULTS.items():  # unused later settings leave the keys as they were
+        table, _, key = name.partition(".")
+        if isinstance(out.get(table), dict) and out[table].get(key, default) == default:
+            out[table].pop(key, None)
     for name in ignore:
         *parents, last = name.split(".")
         table = out

@@ -156,7 +156,14 @@ def read_zone_sources(area: Area) -> gpd.GeoDataFrame | None:
     """Every no-fly zone volume: zone files, and OSM-derived zones when asked for."""
     src = area.sources
     rules = area.zone_rules
-    frames = [apply_zone_rules(read_zones(p, kind_column=rules.kind_column), rules, source=str(p)) for p in src.no_fly]
+    frames = [
+        apply_zone_rules(
+            read_zones(p, kind_column=rules.kind_column, time_columns=(rules.start_column, rules.end_column)),
+            rules,
+            source=str(p),
+        )
+        for p in src.no_fly
+    ]
     if src.no_fly_osm is not None:
         osm_file = src.osm_source if src.no_fly_osm == OSM else src.no_fly_osm
         if not isinstance(osm_file, Path):

@@ -28,7 +28,7 @@ from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
-from bvlos.plan.search import solve_implicit
+from bvlos.plan.search import solve_implicit, without_cubes
 from bvlos.workflow.area_plan import AreaPlan
 from bvlos.workflow.flight import fly_missions
 from bvlos.workflow.missions import build_area_search, check_missions
@@ -147,7 +147,8 @@ def mission_result(plan: AreaPlan, mission: str) -> MissionResult:
 
 def route_under(plan: AreaPlan, objective: Objective, start_flat: int, goal_flat: int) -> Route:
     """The route of maximum weighted dependability from one cube to another under ``objective``: the plan's
-    pairs, layers and flight rules, the implicit graph rebuilt with these weights.
+    pairs, layers and flight rules, the implicit graph rebuilt with these weights. The front has no time: every
+    timed zone blocks (as for a mission without a departure, [`bvlos.workflow.timing`][bvlos.workflow.timing]).
 
     Raises
     ------
@@ -155,6 +156,8 @@ def route_under(plan: AreaPlan, objective: Objective, start_flat: int, goal_flat
         the ends see no tower, or nothing joins them.
     """
     search = build_area_search(replace(plan.area, objective=objective), plan.layers, plan.cube_towers)
+    if plan.layers.timed is not None:
+        search = without_cubes(search, plan.layers.timed[1])
     (route,) = solve_implicit(search, start_flat, [goal_flat])
     assert route is not None
     return route

@@ -78,7 +78,12 @@ def _sniff_json(path: Path) -> bool:
     return head[:1] in (b"{", b"[")
 
 
-def read_zones(path: Path | str, *, kind_column: str | None = None) -> gpd.GeoDataFrame:
+def read_zones(
+    path: Path | str,
+    *,
+    kind_column: str | None = None,
+    time_columns: tuple[str | None, str | None] = (None, None),
+) -> gpd.GeoDataFrame:
     """Read a no-fly zone file; the format is detected from its content.
 
     Parameters
@@ -92,6 +97,9 @@ def read_zones(path: Path | str, *, kind_column: str | None = None) -> gpd.GeoDa
     kind_column
         the column of a plain vector file that holds each zone's kind; by default the first of
         `KIND_COLUMNS` the file has.
+    time_columns
+        the columns of a plain vector file that hold when each zone starts and ends to apply (``[no_fly]
+        start_column``, ``end_column``); None: ``start``/``end``, else ``timeBegin``/``timeEnd``.
 
     Returns
     -------
@@ -125,7 +133,7 @@ def read_zones(path: Path | str, *, kind_column: str | None = None) -> gpd.GeoDa
             raise InputError(
                 f"{path}: JSON is neither ED-269, ED-318 nor GeoJSON; give a FeatureCollection or an ED-269 document"
             )
-    gdf, typed = read_plain(path, kind_column, log_)
+    gdf, typed = read_plain(path, kind_column, log_, time_columns)
     if not typed:
         gdf[KIND] = None
     return finish_zones(gdf, log_, "vector")

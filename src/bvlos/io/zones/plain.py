@@ -50,8 +50,15 @@ def _numeric_column(gdf: gpd.GeoDataFrame, column: str, log_: ZoneLog) -> np.nda
     return values.to_numpy(dtype=float)
 
 
-def read_plain(path: Path, kind_column: str | None, log_: ZoneLog) -> tuple[gpd.GeoDataFrame, bool]:
-    """A vector file through pyogrio; returns the zone table and whether it has a kind column."""
+def read_plain(
+    path: Path,
+    kind_column: str | None,
+    log_: ZoneLog,
+    time_columns: tuple[str | None, str | None] = (None, None),
+) -> tuple[gpd.GeoDataFrame, bool]:
+    """A vector file through pyogrio; returns the zone table and whether it has a kind column. ``time_columns``:
+    the start and end columns named in ``[no_fly]`` (None: the defaults of
+    [`plain_schedules`][bvlos.io.zones.times.plain_schedules])."""
     try:
         gdf = gpd.read_file(path, engine="pyogrio")
     except Exception as exc:  # pyogrio raises DataSourceError, DataLayerError, ...
@@ -67,6 +74,10 @@ def read_plain(path: Path, kind_column: str | None, log_: ZoneLog) -> tuple[gpd.
         cols = ", ".join(str(c) for c in gdf.columns if c != gdf.geometry.name)
         raise InputError(f"{path}: kind_column '{kind_col}' is not a column of the file; columns are {cols}")
     kind_col = kind_col or _pick_column(gdf, KIND_COLUMNS)
+    for key, col in zip(("start_column", "end_column"), time_columns, strict=True):
+        if col is not None and col not in gdf:
+            cols = ", ".join(str(c) for c in gdf.columns if c != gdf.geometry.name)
+            raise InputError(f"{path}: {key} '{col}' is not a column of the file; columns are {cols}")
     name_col = _pick_column(gdf, ("name",))
     id_col = _pick_column(gdf, ("id", "identifier"))
     lower = _numeric_column(gdf, LOWER, log_)
@@ -90,7 +101,7 @@ def read_plain(path: Path, kind_column: str | None, log_: ZoneLog) -> tuple[gpd.
     _check_lonlat(path, gdf, wgs84, names, log_)
     areas = _zone_areas(wgs84, radius, names, log_)
     geoms = repair_geometries(log_, list(areas.to_numpy()))
-    schedules = plain_schedules(log_, gdf, names)
+    schedules = plain_schedules(log_, gdf, names, time_columns)
     frame = pd.DataFrame(
         {
             "name": names,

@@ -217,15 +217,21 @@ def ed318_schedule(log_: ZoneLog, where: str, props: dict[str, Any]) -> str | No
 PLAIN_TIME_COLUMNS = (("start", "end"), ("timeBegin", "timeEnd"))
 
 
-def plain_schedules(log_: ZoneLog, frame: pd.DataFrame, names: list[str]) -> list[str | None]:
+def plain_schedules(
+    log_: ZoneLog, frame: pd.DataFrame, names: list[str], columns: tuple[str | None, str | None] = (None, None)
+) -> list[str | None]:
     """The ``schedule`` column of a plain vector file: one dated window per zone from its ``start``/``end`` or
-    ``timeBegin``/``timeEnd`` values (RFC 3339; an empty value leaves that side open; both empty = permanent)."""
+    ``timeBegin``/``timeEnd`` values, or the ``columns`` named in ``[no_fly]`` (RFC 3339; an empty value leaves that
+    side open; both empty = permanent)."""
     n = len(frame)
-    for begin, end in PLAIN_TIME_COLUMNS:
-        if begin in frame or end in frame:
-            break
+    if columns != (None, None):
+        begin, end = columns  # a side not named has no bound
     else:
-        return [None] * n
+        for begin, end in PLAIN_TIME_COLUMNS:
+            if begin in frame or end in frame:
+                break
+        else:
+            return [None] * n
     out: list[str | None] = []
     for i in range(n):
         bounds: list[dt.datetime | None] = []
