@@ -49,7 +49,6 @@ from qgis.core import (  # noqa: E402
     QgsRasterLayer,
     QgsRectangle,
     QgsSingleBandPseudoColorRenderer,
-    QgsSingleSymbolRenderer,
     QgsVectorLayer,
     QgsWkbTypes,
 )
@@ -63,7 +62,7 @@ EXPECTED = {
     "segments.geojson": ("vector", {"geometry": "Line", "renderer": "graduated", "attr": "link_min"}, "Routes"),
     "pareto_*.geojson": ("vector", {"geometry": "Line", "renderer": "categorized", "attr": "rank"}, "Routes"),
     "towers.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "radio"}, "Routes"),
-    "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched"}, "Zones & obstacles"),
+    "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched", "attr": "applies"}, "Zones & obstacles"),
     "obstacles.geojson": (
         "vector",
         {"geometry": "Polygon", "renderer": "categorized", "attr": "height_source"},
@@ -142,12 +141,21 @@ def check_ranges(r: QgsGraduatedSymbolRenderer, exp: dict, features: list[dict],
     return {"attr": r.classAttribute(), "ranges": ranges}
 
 
-def check_hatching(r: QgsSingleSymbolRenderer, fails: list[str]) -> dict:
-    """A symbol with a line pattern fill; what the report shows of it."""
-    classes = [r.symbol().symbolLayer(i).layerType() for i in range(r.symbol().symbolLayerCount())]
-    if "LinePatternFill" not in classes:
-        fails.append(f"symbol layers {classes} have no LinePatternFill (hatching)")
-    return {"symbol_layers": classes}
+def check_hatching(r: QgsCategorizedSymbolRenderer, exp: dict, features: list[dict], fails: list[str]) -> dict:
+    """One category per value of the attribute (at least those present), each symbol with a line pattern fill; what
+    the report shows of it."""
+    values = [str(c.value()) for c in r.categories()]
+    if r.classAttribute() != exp["attr"]:
+        fails.append(f"categorised on {r.classAttribute()!r}, expected {exp['attr']!r}")
+    data = distinct(features, exp["attr"])
+    if not data <= set(values):
+        fails.append(f"values {sorted(data - set(values))} have no category (those features are not drawn)")
+    classes = []
+    for c in r.categories():
+        classes = [c.symbol().symbolLayer(i).layerType() for i in range(c.symbol().symbolLayerCount())]
+        if "LinePatternFill" not in classes:
+            fails.append(f"category {c.value()!r}: symbol layers {classes} have no LinePatternFill (hatching)")
+    return {"attr": r.classAttribute(), "categories": values, "symbol_layers": classes}
 
 
 def check_vector_renderer(layer: QgsVectorLayer, exp: dict, features: list[dict], fails: list[str]) -> dict:
@@ -158,8 +166,8 @@ def check_vector_renderer(layer: QgsVectorLayer, exp: dict, features: list[dict]
         info.update(check_categories(r, exp, features, fails))
     elif kind == "graduated" and renderer_is(r, QgsGraduatedSymbolRenderer, fails):
         info.update(check_ranges(r, exp, features, fails))
-    elif kind == "hatched" and renderer_is(r, QgsSingleSymbolRenderer, fails):
-        info.update(check_hatching(r, fails))
+    elif kind == "hatched" and renderer_is(r, QgsCategorizedSymbolRenderer, fails):
+        info.update(check_hatching(r, exp, features, fails))
     return info
 
 

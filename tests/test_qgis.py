@@ -131,7 +131,8 @@ def make_outputs(folder: Path, *, with_new: bool = True) -> Path:
             folder / "zones.geojson",
             [
                 feature(
-                    {"type": "Polygon", "coordinates": [ring]}, name="Heliport", kind="nofly", lower_m=0, upper_m=120
+                    {"type": "Polygon", "coordinates": [ring]}, name="Heliport", kind="nofly", lower_m=0, upper_m=120,
+                    applies="always",
                 )
             ],
         )
@@ -276,8 +277,10 @@ def test_styles_xml(tmp_path: Path) -> None:
     shapes = {s.get("name"): s.find("layer/Option/Option[@name='name']").get("value") for s in points.iter("symbol")}
     assert {k: shapes[v] for k, v in marks.items()} == {"start": "circle", "goal": "square", "handover": "diamond"}
     zones = renderer_of(out / "zones.qml")
-    assert zones.get("type") == "singleSymbol"
-    assert [la.get("class") for la in zones.findall("symbols/symbol/layer")] == ["LinePatternFill", "SimpleFill"]
+    assert zones.get("type") == "categorizedSymbol" and zones.get("attr") == "applies"
+    assert [c.get("value") for c in zones.findall("categories/category")] == ["always", "at times"]
+    for symbol in zones.findall("symbols/symbol"):
+        assert [la.get("class") for la in symbol.findall("layer")] == ["LinePatternFill", "SimpleFill"]
 
 
 def test_styles_other_level_and_given_missions(tmp_path: Path) -> None:

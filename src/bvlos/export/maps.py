@@ -71,6 +71,10 @@ HILLSHADE_ALPHA = 0.45
 
 _LINK_CMAP = "RdYlGn"
 _HANDOVER = "#ffd92f"
+#: The colour and legend label of the timed zones on the overview (the QGIS style's, ``ZONE_APPLIES``).
+TIMED_ZONE_COLOUR = "#ff7f00"
+TIMED_ZONE_LABEL = "timed zone (active at times)"
+TIMED_HATCH = "\\\\\\"
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -323,9 +327,10 @@ def budget_text(risk: RiskSettings) -> str:
     return "risk budget: " + ", ".join(parts) if parts else "no risk budget"
 
 
-def _legend_marks(terrain: bool, risk: RiskSettings | None) -> list[Any]:
-    """The overview legend's entries after the routes: goal, handover, zones, obstacles, the terrain's hillshade, and
-    with ``[risk]`` the budget ([`budget_text`][bvlos.export.maps.budget_text])."""
+def _legend_marks(terrain: bool, risk: RiskSettings | None, timed: bool = False) -> list[Any]:
+    """The overview legend's entries after the routes: goal, handover, zones (and the timed ones, when there are),
+    obstacles, the terrain's hillshade, and with ``[risk]`` the budget
+    ([`budget_text`][bvlos.export.maps.budget_text])."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -334,6 +339,8 @@ def _legend_marks(terrain: bool, risk: RiskSettings | None) -> list[Any]:
         Line2D([], [], marker="D", color=_HANDOVER, markeredgecolor="black", linestyle="none", markersize=6,
                label="handover"),
         Patch(facecolor=(0.89, 0.10, 0.11, 0.35), edgecolor="#b2182b", hatch="///", label="no-fly zone (as used)"),
+        *([Patch(facecolor="none", edgecolor=TIMED_ZONE_COLOUR, hatch=TIMED_HATCH, label=TIMED_ZONE_LABEL)]
+          if timed else []),
         Patch(facecolor="#8c8c8c", label="obstacles (darker = taller)"),
     ]  # fmt: skip
     if terrain:
@@ -351,6 +358,7 @@ def overview_figure(
     population: NDArray[np.floating],
     towers: Any,
     zones: Sequence[Any] = (),
+    timed_zones: Sequence[Any] = (),
     legs: Sequence[RouteLegs] = (),
     missions: Sequence[Any] = (),
     title: str = "",
@@ -375,6 +383,8 @@ def overview_figure(
         [`Towers`][bvlos.ingest.towers.Towers] (``col``, ``row``, ``table.radio``, ``table.tower_id``).
     zones
         shapely polygons in the grid's CRS (the zones as used), hatched.
+    timed_zones
+        the same for the timed zones (active only at times: not in ``nofly``), hatched in orange.
     legs
         the flown routes ([`bvlos.export.vectors.route_legs`][bvlos.export.vectors.route_legs]).
     missions
@@ -428,12 +438,13 @@ def overview_figure(
         red = np.zeros((*nofly.shape, 4))
         red[nofly] = (0.89, 0.10, 0.11, 0.35)
         ax.imshow(red, extent=extent, origin="upper", interpolation="nearest")
-    for z in zones:
-        for poly in getattr(z, "geoms", [z]):
-            if poly.geom_type != "Polygon":
-                continue
-            x, y = poly.exterior.xy
-            ax.fill(x, y, facecolor="none", edgecolor="#b2182b", hatch="///", linewidth=1.0)
+    for shapes, colour, hatch in ((zones, "#b2182b", "///"), (timed_zones, TIMED_ZONE_COLOUR, TIMED_HATCH)):
+        for z in shapes:
+            for poly in getattr(z, "geoms", [z]):
+                if poly.geom_type != "Polygon":
+                    continue
+                x, y = poly.exterior.xy
+                ax.fill(x, y, facecolor="none", edgecolor=colour, hatch=hatch, linewidth=1.0)
     # towers in (and just around) the box
     tx, ty = grid.centre_of(towers.col, towers.row)
     near = (tx > xmin - grid.cell_size) & (tx < xmax + grid.cell_size) & (ty > ymin - grid.cell_size)
@@ -491,7 +502,7 @@ def overview_figure(
     ax.set_ylabel("northing, km", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.set_title(title, fontsize=10, loc="left")
-    marks = _legend_marks(terrain is not None, risk)
+    marks = _legend_marks(terrain is not None, risk, timed=len(timed_zones) > 0)
     tower_handles, _ = ax.get_legend_handles_labels()
     ax.legend(
         handles=handles + marks + tower_handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,

@@ -236,7 +236,7 @@ def _note(part: AreaLayers, credits: list[SourceCredit]) -> str:
 
 
 def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: list[RouteLegs], zones: Any,
-               credits: list[SourceCredit] | None = None) -> None:  # fmt: skip
+               credits: list[SourceCredit] | None = None, timed_zones: Any = ()) -> None:  # fmt: skip
     """``overview.png`` and ``profiles/<mission>.png`` of every flown route of ``legs`` (none without planning),
     each with the credits of the sources used (``credits``, default
     [`source_credits`][bvlos.export.attribution.source_credits] of the area)."""
@@ -247,7 +247,7 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
     credits = source_credits(area, warn=False) if credits is None else credits
     fig = overview_figure(
         grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
-        towers=part.towers, zones=zones, legs=legs, missions=results,
+        towers=part.towers, zones=zones, timed_zones=timed_zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
         f"{len(part.towers)} towers",
         note=_note(part, credits), terrain=terrain, risk=area.risk,
@@ -369,10 +369,14 @@ def write_outputs(
                 write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones, braking)
         with _step(timings, "maps", progress, done, total):
             used = part.inputs.zones
-            shapes = [] if used is None or not len(used) else list(
-                blocking_zones(used, grid, buffer_m=flight.zone_buffer_m).geometry.to_numpy()
-            )  # fmt: skip
-            write_maps(tmp, part, results, legs, shapes, credits)
+            shapes: dict[bool, list[Any]] = {False: [], True: []}  # the permanent zones, the timed ones
+            if used is not None and len(used):
+                timed = timed_mask(used)
+                for kind in (False, True):
+                    if (timed == kind).any():
+                        rows = used[timed == kind]
+                        shapes[kind] = list(blocking_zones(rows, grid, buffer_m=flight.zone_buffer_m).geometry)
+            write_maps(tmp, part, results, legs, shapes[False], credits, timed_zones=shapes[True])
         if planning is not None:
             with _step(timings, "summary", progress, done, total):
                 write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))

@@ -583,10 +583,16 @@ def footprints_source_style(sources: Sequence[str]) -> Style:
     return categorized_style("height_source", cats)
 
 
+#: The ``applies`` values of ``zones.geojson`` with their colour and legend label: permanent zones red, timed ones
+#: (active only at times) orange.
+ZONE_APPLIES = (
+    ("always", "#e31a1c", "no-fly zone (always)"),
+    ("at times", "#ff7f00", "timed zone (when: its schedule and active)"),
+)
+
+
 def zones_style() -> Style:
-    """Zones: red hatching with a red outline, labelled with ``name``."""
-    renderer = _renderer("singleSymbol")
-    renderer.extend(
-        [element("symbols", {}, hatched_fill_symbol("0", "#e31a1c")), element("rotation"), element("sizescale")]
-    )
-    return _vector_style(renderer, simple_labeling("name", 8.5, "#a50f15"))
+    """Zones: hatching with an outline of the same colour, red for the permanent ones and orange for the timed ones
+    (``applies``), labelled with ``name``."""
+    cats = [(value, label, hatched_fill_symbol("", colour)) for value, colour, label in ZONE_APPLIES]
+    return categorized_style("applies", cats, simple_labeling("name", 8.5, "#a50f15"))

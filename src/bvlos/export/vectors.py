@@ -287,8 +287,9 @@ def zones_geojson(
     representative point, ``point_on_surface``; null for AGL or unlimited limits), ``buffer_m`` and ``levels``:
     the levels z it blocks; over ``terrain`` the levels it blocks in at least one of its ground cells, as
     [`rasterize_nofly`][bvlos.ingest.nofly.rasterize_nofly] computes them cell by cell. ``timed``: whether it applies
-    only at times; ``schedule``: when, JSON text of [`ZoneSchedule.to_dict`][bvlos.schedules.ZoneSchedule.to_dict]
-    (``{"permanent": true}`` for the others); ``active``: for a timed zone, JSON text of ``{mission: [[start, end],
+    only at times (``applies``: ``"always"`` or ``"at times"``, what the QGIS style colours); ``schedule``: when,
+    JSON text of [`ZoneSchedule.to_dict`][bvlos.schedules.ZoneSchedule.to_dict] (``{"permanent": true}`` for the
+    others); ``active``: for a timed zone, JSON text of ``{mission: [[start, end],
     ...]}``, its active intervals (RFC 3339, UTC) within each mission's window (``windows``: mission -> (departure,
     end of its window); the missions without a departure are not in it).
     """
@@ -342,7 +343,11 @@ def _schedule_properties(
 ) -> dict[str, Any]:
     """``timed``, ``schedule`` and ``active`` of a zone (``geom`` in WGS 84)."""
     schedule = schedule_of(value)
-    props: dict[str, Any] = {"timed": not schedule.permanent, "schedule": json.dumps(schedule.to_dict())}
+    props: dict[str, Any] = {
+        "timed": not schedule.permanent,
+        "applies": "always" if schedule.permanent else "at times",
+        "schedule": json.dumps(schedule.to_dict()),
+    }
     if schedule.permanent:
         return props
     point = geom.representative_point()
