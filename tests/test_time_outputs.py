@@ -114,3 +114,13 @@ def test_verify_times_a_plan_from_its_departure(written: tuple[Path, Path], caps
     untimed.write_text(json.dumps(doc))
     assert main(["verify", str(area), str(untimed)]) == 1
     assert "test zone" in capsys.readouterr().out
+
+
+def test_the_summary_has_the_times(written: tuple[Path, Path]) -> None:
+    import csv
+
+    _, out = written
+    (row,) = csv.DictReader((out / "summary.csv").read_text().splitlines())
+    routes = json.loads((out / "routes.geojson").read_text())["features"][0]["properties"]
+    assert (row["departure"], row["arrival"], row["wait_s"]) == (routes["departure"], routes["arrival"], "0.0")
+    assert list(row)[-1] == "reason"

@@ -40,6 +40,9 @@ RISK_COLUMNS = ("expected_fatalities", "max_fatality_rate_per_hour", "igrc")
 #: line's lowest and 5th-percentile SINR and expected seconds below the threshold
 #: ([`bvlos.plan.legs.sinr_figures`][bvlos.plan.legs.sinr_figures]).
 SINR_COLUMNS = SINR_FIGURES
+#: The columns a run where some mission has a departure adds (before ``reason``, after the others): its planned
+#: take-off and arrival (RFC 3339) and the ground wait, seconds.
+TIME_COLUMNS = ("departure", "arrival", "wait_s")
 
 _LN10 = math.log(10.0)
 
@@ -48,8 +51,10 @@ def columns_of(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
     """The columns of the rows: [`COLUMNS`][bvlos.export.summary.COLUMNS], with the
     [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] and the [`SINR_COLUMNS`][bvlos.export.summary.SINR_COLUMNS]
     before ``reason`` when the rows have them."""
-    extra = (RISK_COLUMNS if any("igrc" in row for row in rows) else ()) + (
-        SINR_COLUMNS if any("sinr_min_db" in row for row in rows) else ()
+    extra = (
+        (RISK_COLUMNS if any("igrc" in row for row in rows) else ())
+        + (SINR_COLUMNS if any("sinr_min_db" in row for row in rows) else ())
+        + (TIME_COLUMNS if any("departure" in row for row in rows) else ())
     )
     return (*COLUMNS[:-1], *extra, COLUMNS[-1])
 
@@ -57,15 +62,25 @@ def columns_of(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
 def summary_rows(results: Sequence[MissionResult], grid: Grid, drone: DroneProfile) -> list[dict[str, Any]]:
     """One dict per mission with the keys of [`COLUMNS`][bvlos.export.summary.COLUMNS] (None where a value does not
     apply), those of [`RISK_COLUMNS`][bvlos.export.summary.RISK_COLUMNS] when the results carry ground-risk
-    numbers (``[risk]``: every result's ``risk`` is a dict), and those of
-    [`SINR_COLUMNS`][bvlos.export.summary.SINR_COLUMNS] when they carry SINR figures (``sinr``)."""
+    numbers (``[risk]``: every result's ``risk`` is a dict), those of
+    [`SINR_COLUMNS`][bvlos.export.summary.SINR_COLUMNS] when they carry SINR figures (``sinr``), and those of
+    [`TIME_COLUMNS`][bvlos.export.summary.TIME_COLUMNS] when some mission has a departure."""
     with_risk = any(r.risk is not None for r in results)
     with_sinr = any(r.sinr is not None for r in results)
+    with_time = any(r.departure is not None for r in results)
     rows = []
     for r in results:
         row: dict[str, Any] = dict.fromkeys(
             COLUMNS + (RISK_COLUMNS if with_risk else ()) + (SINR_COLUMNS if with_sinr else ())
-        )
+            + (TIME_COLUMNS if with_time else ())
+        )  # fmt: skip
+        if with_time:
+            dep, arr = r.departure, r.arrival
+            row.update(
+                departure=None if dep is None else dep.isoformat(timespec="seconds"),
+                arrival=None if arr is None else arr.isoformat(timespec="seconds"),
+                wait_s=None if r.time is None or dep is None else round(r.time.wait_s, 1),
+            )
         if with_sinr:
             row.update({k: (r.sinr or {}).get(k) for k in SINR_COLUMNS})
         row.update(mission=r.mission.name, status=r.status, reason=r.reason)
