@@ -131,7 +131,11 @@ def make_outputs(folder: Path, *, with_new: bool = True) -> Path:
             folder / "zones.geojson",
             [
                 feature(
-                    {"type": "Polygon", "coordinates": [ring]}, name="Heliport", kind="nofly", lower_m=0, upper_m=120,
+                    {"type": "Polygon", "coordinates": [ring]},
+                    name="Heliport",
+                    kind="nofly",
+                    lower_m=0,
+                    upper_m=120,
                     applies="always",
                 )
             ],
