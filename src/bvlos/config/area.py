@@ -182,7 +182,8 @@ class Mission:
     (``[flight]``), the drone takes off from the ground below ``start`` (the roof, with
     ``start_on_roof``) and lands on the ground below ``goal`` (the roof, with ``goal_on_roof``).
     ``departure`` is the take-off instant (an aware datetime), None when the mission has no time: every timed zone
-    is then taken as always active.
+    is then taken as always active. ``priority``: under deconfliction, missions of higher priority are planned first
+    (ties: the area file's order).
     """
 
     name: str
@@ -191,6 +192,7 @@ class Mission:
     start_on_roof: bool = False
     goal_on_roof: bool = False
     departure: dt.datetime | None = None
+    priority: int = 0
 
 
 @dataclass(frozen=True)

@@ -98,7 +98,7 @@ _KEYS: dict[str, set[str]] = {
     "flight": set(FLIGHT_KEYS),
     "drone": {"preset", "sheltering", *(f.name for f in fields(Drone))},
     "risk": {f.name for f in fields(RiskSettings)},
-    "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof", "departure"},
+    "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof", "departure", "priority"},
     "terrain": {"dem", "geoid_grids"},
     "terrain.dem": {f.name for f in fields(DemSource)},
 }
@@ -742,6 +742,11 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
                 departure = departure_time(m["departure"], "departure")
             except InputError as exc:
                 p.add(f"{label}.departure", str(exc).removeprefix("departure: "), f" (mission '{mname}')")
+        priority = m.get("priority", 0)
+        if isinstance(priority, bool) or not isinstance(priority, int):
+            p.add(f"{label}.priority", f"{priority!r} must be a whole number (higher: planned first)",
+                  f" (mission '{mname}')")  # fmt: skip
+            priority = 0
         if ends[0] is not None and ends[1] is not None:
             missions.append(
                 Mission(
@@ -751,6 +756,7 @@ def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
                     start_on_roof=roofs[0],
                     goal_on_roof=roofs[1],
                     departure=departure,
+                    priority=priority,
                 )
             )
     return tuple(missions)

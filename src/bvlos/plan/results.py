@@ -46,9 +46,9 @@ class MissionTime:
 class MissionResult:
     """The outcome of one mission: a route (and the line flown), or the reason there is none.
 
-    ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes) or ``rejected`` (a route was
+    ``status`` is ``ok``, ``no_route`` (no path of free, covered cubes), ``rejected`` (a route was
     found but its flown line fails verification against the vector inputs: ``violations``; or its ground
-    risk class is above ``[risk] max_igrc``: ``rejection``).
+    risk class is above ``[risk] max_igrc``: ``rejection``) or, under deconfliction, ``conflict`` (``conflicts``).
     """
 
     mission: Mission
@@ -84,6 +84,9 @@ class MissionResult:
     refused_moves: int = 0
     #: float64 (k,): the planned time of each point of ``flown``, seconds from ``time.departure``; None without a line
     time_s: NDArray[np.float64] | None = None
+    #: under deconfliction ([`bvlos.workflow.deconflict`][bvlos.workflow.deconflict]), why the mission conflicts with
+    #: an accepted intent (its intent meets one, or they leave it no route); empty otherwise
+    conflicts: tuple[str, ...] = ()
     #: the timed zones the flown line crosses while they are inactive ([`ZonePass`][bvlos.plan.timing.ZonePass] s)
     zone_passes: tuple[Any, ...] = ()
 
@@ -114,6 +117,8 @@ class MissionResult:
 
     @property
     def status(self) -> str:
+        if self.conflicts:
+            return "conflict"
         if self.route is None:
             return "no_route"
         return "rejected" if self.violations or self.rejection else "ok"
