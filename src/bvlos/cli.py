@@ -18,7 +18,8 @@ sweeping the objective weights, and with ``--export K`` the flight plan of front
 Exit status 0 with a front, 1 when the mission has no route, 2 on bad input.
 
 ``bvlos [-v|-q] verify AREA_FILE ROUTES...``: 0 when every flown line of the files holds, 1 with one line per
-violation on stdout, 2 on a bad area or file.
+violation on stdout, 2 on a bad area or file. ROUTES may hold ``intents/<mission>.json`` files; an intent given or
+found beside a flight file is checked too (4D containment, no conflict with the folder's other intents).
 
 ``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area's sources and
 layers (the plan's heavy stages not run); 0, or 2 on a bad area.
@@ -50,12 +51,15 @@ import click
 from bvlos._version import __version__
 from bvlos.config.departure import departure_time
 from bvlos.errors import NOTICE, BvlosError, DataWarning, InputError, NoRouteError
+from bvlos.export.intents import looks_like_intent, read_intent
 from bvlos.export.outputs import prepare_out, write_outputs
 from bvlos.export.pareto import PLANS_FOLDER, check_export, pareto_file_name, write_front_plans, write_pareto
 from bvlos.export.summary import summary_rows, summary_table
 from bvlos.io.area import read_area
 from bvlos.io.overpass import clear_downloads
+from bvlos.plan.intent import Intent
 from bvlos.plan.timing import ZonePass
+from bvlos.plan.verify import Violation
 from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
 from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
@@ -63,7 +67,16 @@ from bvlos.workflow.estimate import area_estimate, parse_memory
 from bvlos.workflow.outcomes import AreaOutcome, BatchResult
 from bvlos.workflow.outcomes import summary_rows as batch_summary_rows
 from bvlos.workflow.pareto import mission_result, pareto_front
-from bvlos.workflow.verify import read_flown_lines, verification_context, verify_lines
+from bvlos.workflow.verify import (
+    FileLine,
+    VerificationContext,
+    intent_conflicts,
+    intent_path_of,
+    intent_violations,
+    read_flown_lines,
+    verification_context,
+    verify_lines,
+)
 
 log = logging.getLogger("bvlos")
 
@@ -353,6 +366,48 @@ def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None, 
     return 0
 
 
+class _Intents:
+    """The intent files of one ``verify`` run: those given, those found beside the flight files, read once."""
+
+    def __init__(self, given: list[Path]) -> None:
+        self.read: dict[Path, Intent] = {}
+        self.by_mission: dict[str, Path] = {}
+        for path in given:
+            intent = self.get(path)
+            self.by_mission[intent.mission or path.stem] = path
+        self.used: set[Path] = set()
+        self.told: set[Path] = set()
+
+    def get(self, path: Path) -> Intent:
+        if path not in self.read:
+            self.read[path] = read_intent(path)
+        return self.read[path]
+
+    def of(self, flight_file: Path, mission: str) -> Path | None:
+        path = self.by_mission.get(mission)
+        if path is None:
+            found = intent_path_of(flight_file, mission)
+            path = found if found.is_file() else None
+        return path
+
+    def others(self, path: Path) -> dict[Path, Intent]:
+        return {p: self.get(p) for p in sorted(path.parent.glob("*.json")) if p != path and looks_like_intent(p)}
+
+
+def _intent_checks(context: VerificationContext, intents: _Intents, path: Path, line: FileLine) -> list[Violation]:
+    """The intent of a line (given, or found beside its file): containment and conflicts; its not-fileable line."""
+    where = intents.of(path, line.mission)
+    if where is None:
+        return []
+    intents.used.add(where)
+    intent = intents.get(where)
+    if not intent.fileable and where not in intents.told:  # once a run
+        intents.told.add(where)
+        click.echo(f"{where}: not fileable: {intent.reason}")
+    return intent_violations(context, line, intent, where) + intent_conflicts(line.mission, intent,
+                                                                              intents.others(where))  # fmt: skip
+
+
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.argument("routes", nargs=-1, required=True, type=click.Path(path_type=Path))
@@ -361,16 +416,21 @@ def pareto(ctx: click.Context, area_file: Path, mission: str, out: Path | None, 
 def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int:
     """Check the flown lines of ROUTES (routes.geojson, .plan or .waypoints files) against AREA_FILE's original
     vector inputs: obstacles with both clearances, no-fly zones, altitude bounds, coverage, endurance, and for
-    routes.geojson the reported dependabilities."""
+    routes.geojson the reported dependabilities; and against their operational intents (intents/<mission>.json
+    files among ROUTES, or beside them in the same output folder): 4D containment and no conflict with the other
+    intents of that folder."""
     _configure_logging(ctx)
     area = read_area(area_file)
+    intents = _Intents([p for p in routes if looks_like_intent(p)])
     # every file read before the layers; a plan's legs timed at the area's drone speeds
-    lines = {path: read_flown_lines(path, area.grid, area.drone) for path in routes}
+    lines = {path: read_flown_lines(path, area.grid, area.drone) for path in routes if not looks_like_intent(path)}
     context = verification_context(area)
     failed = False
     for path, file_lines in lines.items():
         passes: list[ZonePass] = []
         violations = verify_lines(context, file_lines, passes)
+        for line in file_lines:
+            violations += _intent_checks(context, intents, path, line)
         for v in violations:
             click.echo(f"{path}: {v.what}: {v}")
         for p in passes:
@@ -379,6 +439,10 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
             failed = True
         else:
             click.echo(f"{path}: {len(file_lines)} line(s), all hold")
+    for path in intents.by_mission.values():
+        if path not in intents.used:
+            click.echo(f"{path}: intent of mission '{intents.get(path).mission}': no flown line of that mission given")
+            failed = True
     return 1 if failed else 0
 
 

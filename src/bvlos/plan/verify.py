@@ -101,6 +101,8 @@ WHATS = (
     "dependability",
     "endurance",
     "not checkable",
+    "intent",
+    "intent conflict",
 )
 #: Altitudes and distances within this many metres of a limit are allowed.
 TOLERANCE_M = 1e-6

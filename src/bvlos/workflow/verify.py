@@ -81,6 +81,7 @@ from numpy.typing import NDArray
 from bvlos.config.area import Area
 from bvlos.config.departure import departure_time
 from bvlos.config.parameters import DroneProfile
+from bvlos.datums import AMSL_DATUM, to_ellipsoidal
 from bvlos.errors import NOTICE, InputError
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
@@ -91,6 +92,7 @@ from bvlos.plan.autopilot import POSITIONED, Speeds, fly
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LANDING, LEG_KINDS, TAKEOFF, Column, times_along
 from bvlos.plan.graph import DependabilityGraph
+from bvlos.plan.intent import Intent, contains, intersections
 from bvlos.plan.route import route_from_vertices
 from bvlos.plan.smoothing import LineCost, line_cost
 from bvlos.plan.terrainline import touched_cubes
@@ -793,3 +795,103 @@ def verify_file(
     else:
         lines = read_flown_lines(path, context.grid, context.area.drone)
     return verify_lines(context, lines, passes)
+
+
+# ----------------------------------------------------------------------------------------------
+# Operational intents
+
+#: Metres between the points at which a line's legs are checked against its intent (and both ends of every leg).
+INTENT_STEP_M = 1.0
+
+
+def intent_path_of(flight_file: str | Path, mission: str) -> Path:
+    """Where bvlos writes the intent of ``mission`` beside a flight file of its output folder:
+    ``<out>/intents/<mission>.json`` for ``<out>/plans/<mission>.plan`` (or ``.waypoints``) and for
+    ``<out>/routes.geojson``."""
+    p = Path(flight_file)
+    out = p.parent.parent if p.parent.name == "plans" else p.parent
+    return out / "intents" / f"{mission}.json"
+
+
+def _samples(
+    xy: NDArray[np.float64], hz: NDArray[np.float64], t: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.int64]]:
+    """Points every [`INTENT_STEP_M`][bvlos.workflow.verify.INTENT_STEP_M] along each leg (ends included), the
+    columns of ``hz`` (k, m; the first the height) and the times linear along it; the leg of each sample."""
+    pxy, phz, pt, pleg = [], [], [], []
+    for i in range(max(len(xy) - 1, 1)):
+        j = min(i + 1, len(xy) - 1)
+        n = max(1, math.ceil(math.hypot(*(xy[j] - xy[i]), hz[j, 0] - hz[i, 0]) / INTENT_STEP_M))
+        f = np.linspace(0.0, 1.0, n + 1)
+        pxy.append(xy[i] + f[:, None] * (xy[j] - xy[i]))
+        phz.append(hz[i] + f[:, None] * (hz[j] - hz[i]))
+        pleg.append(np.full(n + 1, i, dtype=np.int64))
+        if t is not None:
+            pt.append(t[i] + f * (t[j] - t[i]))
+    return np.concatenate(pxy), np.concatenate(phz), None if t is None else np.concatenate(pt), np.concatenate(pleg)
+
+
+def line_heights_w84(context: VerificationContext, line: FileLine) -> NDArray[np.float64]:
+    """float64 (k,): a line's heights above the WGS 84 ellipsoid over the area's terrain
+    ([`over_terrain`][bvlos.workflow.verify.over_terrain]); over flat ground its altitudes above the ground (what a
+    not-fileable intent holds)."""
+    if context.layers.terrain is None:
+        return np.asarray(line.points[:, 2], dtype=float)
+    amsl = over_terrain(context, line).amsl
+    lon, lat = context.grid.to_lonlat(line.points[:, 0], line.points[:, 1])
+    return to_ellipsoidal(AMSL_DATUM, lon, lat, amsl)
+
+
+def intent_violations(context: VerificationContext, line: FileLine, intent: Intent, source: Path) -> list[Violation]:
+    """The legs of ``line`` not inside ``intent`` (read from ``source``) at their times: one ``intent`` violation per
+    leg with a point outside every volume, by the share of its sampled points outside, at the first of them. A line
+    without times is checked in space only (at any time)."""
+    heights = np.column_stack([line_heights_w84(context, line), line.points[:, 2]])
+    xy, hz, t, leg = _samples(line.points[:, :2], heights, line.times_s)
+    h, agl = hz[:, 0], hz[:, 1]
+    lon, lat = context.grid.to_lonlat(xy[:, 0], xy[:, 1])
+    lon, lat = np.atleast_1d(lon), np.atleast_1d(lat)
+    when = None
+    if t is not None and line.departure is not None:
+        when = line.departure.timestamp() + t
+    else:
+        log.info("%s: mission '%s' has no times: checked against its intent in space only", line.source, line.mission)
+    inside = contains(intent, lon, lat, h, when)
+    out = []
+    for i in np.unique(leg[~inside]).tolist():
+        mine = leg == i
+        first = int(np.flatnonzero(mine & ~inside)[0])
+        at = "" if when is None else f" at {dt.datetime.fromtimestamp(when[first], dt.UTC):%Y-%m-%dT%H:%M:%SZ}"
+        detail = f"leaves its intent {source}{at}, {h[first]:.1f} m above the WGS 84 ellipsoid"
+        share = float((mine & ~inside).sum() / mine.sum())
+        out.append(Violation(
+            line.mission, int(i), "intent", detail, share, "outside", unit="relative", x=float(xy[first, 0]),
+            y=float(xy[first, 1]), altitude_m=float(agl[first]), lon=float(lon[first]), lat=float(lat[first]),
+            subject=str(source),
+        ))  # fmt: skip
+    return out
+
+
+def intent_conflicts(mission: str, intent: Intent, others: dict[Path, Intent]) -> list[Violation]:
+    """One ``intent conflict`` violation per other intent that intersects ``intent`` in 4D
+    ([`intersections`][bvlos.plan.intent.intersections]), by the minutes from the first overlap's start to the last
+    one's end (``inf`` for volumes without times)."""
+    out = []
+    for path, other in others.items():
+        pairs = intersections(intent, other)
+        if not pairs:
+            continue
+        i, j, _, _ = pairs[0]
+        starts = [s for _, _, s, _ in pairs]
+        ends = [e for _, _, _, e in pairs]
+        if any(s is None for s in starts) or any(e is None for e in ends):
+            minutes, span = math.inf, "at any time (volumes without times)"
+        else:
+            first, last = min(s for s in starts if s), max(e for e in ends if e)
+            minutes = (last - first).total_seconds() / 60.0
+            span = f"from {first:%Y-%m-%dT%H:%M:%SZ} to {last:%Y-%m-%dT%H:%M:%SZ}"
+        detail = (f"its intent intersects the intent of mission '{other.mission}' ({path}) {span}: {len(pairs)} volume "
+                  f"pair(s), the first its volume {i} with volume {j}")  # fmt: skip
+        out.append(Violation(mission, None, "intent conflict", detail, minutes, "overlapping", unit="min",
+                             subject=str(path)))  # fmt: skip
+    return out
