@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -185,13 +186,32 @@ def test_a_bad_intent_file_is_one_error_line(tmp_path, text, message):
     assert message in str(err.value) and str(path) in str(err.value) and "\n" not in str(err.value)
 
 
-def test_altitudes_not_w84_are_refused(tmp_path):
+@pytest.mark.parametrize(
+    ("where", "key", "value", "message"),
+    [
+        ("volume.altitude_lower", "reference", "SFC", "'SFC' is not a valid AltitudeReference"),
+        ("volume.altitude_upper", "units", "FT", "'FT' is not a valid AltitudeUnits"),
+        ("volume.altitude_upper", "value", 0.0, "volumes[0]: altitude_upper 0.0 below altitude_lower 15.0"),
+        ("volume.altitude_lower", "value", math.inf, "volumes[0] altitude_lower: inf is not a number"),
+        ("time_start", "value", "2026-12-24T10:00:00", "time '2026-12-24T10:00:00' has no offset (write it with Z)"),
+        ("time_end", "value", "2026-12-24T09:00:00Z", "time_start and time_end must both be there, the end not before"),
+        ("volume.outline_polygon.vertices", 0, {"lat": 91.0, "lng": 24.0}, "lat in [-90, 90], lng in [-180, 180]"),
+        ("volume.outline_polygon.vertices", 0, "x", "Expected to find dictionary data to populate LatLngPoint"),
+    ],
+)
+def test_a_bad_volume_is_one_error_line(tmp_path, where, key, value, message):
     doc = intent_document(intent_of([[0, 0], [100, 0]], [20, 20], [0, 10]))
-    doc["volumes"][0]["volume"]["altitude_lower"]["reference"] = "SFC"
+    node = doc["volumes"][0]
+    for part in where.split("."):
+        node = node[part]
+    node[key] = value
     path = tmp_path / "m.json"
-    path.write_text(json.dumps(doc))
-    with pytest.raises(InputError, match="OperationalIntentDetails: .*.SFC. is not a valid AltitudeReference"):
+    path.write_text(json.dumps(doc))  # inf as Infinity, which Python's json reads back
+    with pytest.raises(InputError) as err:
         read_intent(path)
+    text = str(err.value)
+    assert text.startswith(f"{path}: not a valid ASTM F3548 OperationalIntentDetails: ") and "\n" not in text
+    assert message in text
 
 
 # --- verify ---------------------------------------------------------------------------------

@@ -372,6 +372,7 @@ class _Intents:
     def __init__(self, given: list[Path]) -> None:
         self.read: dict[Path, Intent] = {}
         self.by_mission: dict[str, Path] = {}
+        self.folders: dict[Path, list[Path]] = {}
         for path in given:
             intent = self.get(path)
             self.by_mission[intent.mission or path.stem] = path
@@ -391,7 +392,10 @@ class _Intents:
         return path
 
     def others(self, path: Path) -> dict[Path, Intent]:
-        return {p: self.get(p) for p in sorted(path.parent.glob("*.json")) if p != path and looks_like_intent(p)}
+        """The other intents of the folder of ``path`` (each file looked at once a run)."""
+        if path.parent not in self.folders:
+            self.folders[path.parent] = [p for p in sorted(path.parent.glob("*.json")) if looks_like_intent(p)]
+        return {p: self.get(p) for p in self.folders[path.parent] if p.resolve() != path.resolve()}
 
 
 def _intent_checks(context: VerificationContext, intents: _Intents, path: Path, line: FileLine) -> list[Violation]:

@@ -24,6 +24,7 @@ from implicitdict import ImplicitDict, StringBasedDateTime
 from uas_standards.astm.f3548.v21 import api
 
 from bvlos.errors import InputError
+from bvlos.io.flightfiles import read_limited
 from bvlos.plan.intent import Intent, Volume4
 from bvlos.plan.results import MissionResult
 
@@ -109,8 +110,9 @@ def _volume(v: api.Volume4D, where: str) -> Volume4:
     if v3.get("outline_polygon") is None:
         raise ValueError(f"{where}: no outline_polygon (bvlos reads polygons, not circles)")
     ring = [(float(p.lng), float(p.lat)) for p in v3.outline_polygon.vertices]
-    if len(ring) < 3 or not all(math.isfinite(a) and math.isfinite(b) and abs(b) <= 90 for a, b in ring):
-        raise ValueError(f"{where}: the outline_polygon needs ≥ 3 vertices with lat in [-90, 90]")
+    if len(ring) < 3 or not all(math.isfinite(a) and math.isfinite(b) and abs(a) <= 180 and abs(b) <= 90
+                                for a, b in ring):  # fmt: skip
+        raise ValueError(f"{where}: the outline_polygon needs ≥ 3 vertices, lat in [-90, 90], lng in [-180, 180]")
     start, end = _when(v.get("time_start"), f"{where} time_start"), _when(v.get("time_end"), f"{where} time_end")
     if (start is None) != (end is None) or (start is not None and end is not None and end < start):
         raise ValueError(f"{where}: time_start and time_end must both be there, the end not before the start")
@@ -134,11 +136,10 @@ def read_intent(path: str | Path) -> Intent:
         RFC 3339 with an offset (one line naming the file).
     """
     p = Path(path)
+    text = read_limited(p, MAX_BYTES)  # a regular file of bounded size (InputError)
     try:
-        if p.stat().st_size > MAX_BYTES:
-            raise InputError(f"{p}: {p.stat().st_size} bytes; an intent file is at most {MAX_BYTES} bytes")
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        data = json.loads(text)
+    except (ValueError, RecursionError) as exc:
         raise InputError(f"{p}: cannot read the intent file: {exc}") from None
     if not isinstance(data, dict) or not isinstance(data.get("volumes"), list):
         raise InputError(f"{p}: not an operational intent (a JSON object with a 'volumes' list)")
@@ -162,13 +163,14 @@ def read_intent(path: str | Path) -> Intent:
 
 
 def looks_like_intent(path: str | Path) -> bool:
-    """Whether a file holds an intent rather than a flight (a JSON object with ``volumes`` and neither
-    ``fileType`` nor ``type``); False for a file that is not JSON."""
+    """Whether a file holds an intent rather than a flight: a ``.json`` file (of a bounded size, regular) holding a
+    JSON object with ``volumes`` and neither ``fileType`` nor ``type``; False for any other file (the flight file
+    reader then tells what is wrong with it)."""
     p = Path(path)
-    if p.suffix.lower() not in (".json", ""):
+    if p.suffix.lower() != ".json":
         return False
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        data = json.loads(read_limited(p, MAX_BYTES))
+    except (InputError, ValueError, RecursionError):
         return False
     return isinstance(data, dict) and "volumes" in data and "fileType" not in data and "type" not in data
