@@ -63,12 +63,17 @@ def samples(xy, h, t, per_leg: int = 20):  # noqa: ANN001, ANN201
 
 @st.composite
 def routes(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Up to 30 points, steps up to 400 m each way, heights 20..200 m, 0..120 s a leg; maybe vertical ends."""
     k = draw(st.integers(2, 30))
     steps = draw(st.lists(st.tuples(st.floats(-400, 400), st.floats(-400, 400)), min_size=k - 1, max_size=k - 1))
     xy = np.vstack([[0.0, 0.0], np.cumsum(np.asarray(steps), axis=0)])
     h = np.asarray(draw(st.lists(st.floats(20, 200), min_size=k, max_size=k)))
     dts = np.asarray(draw(st.lists(st.floats(0, 120), min_size=k - 1, max_size=k - 1)))
-    return xy, h, np.concatenate([[0.0], np.cumsum(dts)])
+    t = np.concatenate([[0.0], np.cumsum(dts)])
+    if draw(st.booleans()):  # a vertical take-off from the ground and a landing
+        xy, h = np.vstack([xy[:1], xy, xy[-1:]]), np.concatenate([[0.0], h, [0.0]])
+        t = np.concatenate([[-10.0], t, [t[-1] + draw(st.floats(0, 30))]])
+    return xy, h, t
 
 
 @settings(max_examples=40, deadline=None)
@@ -79,6 +84,12 @@ def test_every_point_of_the_flight_at_its_time_is_inside(route, lateral, vertica
     assert intent.fileable and intent.reason is None
     lon, lat, ph, pt = samples(xy, h, t)
     assert contains(intent, lon, lat, ph, pt).all()
+    # and so is every point lateral_m from them, vertical_m above or below, time_buffer_s before or after
+    rng = np.random.default_rng(len(lon))
+    angle, sign = rng.uniform(0, 2 * np.pi, len(lon)), rng.choice([-1.0, 1.0], (2, len(lon)))
+    x, y = GRID.from_lonlat(lon, lat)
+    lon2, lat2 = GRID.to_lonlat(x + lateral * np.cos(angle), y + lateral * np.sin(angle))
+    assert contains(intent, lon2, lat2, ph + sign[0] * vertical, pt + sign[1] * buffer).all()
     # the same points an hour later, or 1 m above the top margin, are outside
     assert not contains(intent, lon, lat, ph, pt + 3600 + buffer + 600).any()
     assert not contains(intent, lon, lat, np.full(len(ph), h.max() + vertical + 1.0), None).any()
@@ -147,6 +158,22 @@ def test_crossing_routes_intersect_at_the_same_time_only():
     assert intersections(a, parallel) == []
     no_time = intent_of([[0, -200], [0, 200]], [50, 50], [0, 40], departure=None)
     assert intersections(a, no_time) == [(0, 0, T0 - dt.timedelta(seconds=30), T0 + dt.timedelta(seconds=70))]
+
+
+@settings(max_examples=20, deadline=None)
+@given(routes(), routes(), st.integers(-300, 300))
+def test_intersections_are_every_pair_that_meets_in_4d(ra, rb, shift_s):
+    a = intent_of(*ra)
+    b = intent_of(*rb, departure=T0 + dt.timedelta(seconds=shift_s))
+    brute = []
+    for i, u in enumerate(a.volumes):
+        for j, v in enumerate(b.volumes):
+            start, end = max(u.start, v.start), min(u.end, v.end)
+            overlap = u.lower_w84_m <= v.upper_w84_m and v.lower_w84_m <= u.upper_w84_m and start <= end
+            if overlap and u.polygon.intersects(v.polygon):
+                brute.append((i, j, start, end))
+    assert intersections(a, b) == brute
+    assert sorted((j, i, s, e) for i, j, s, e in brute) == intersections(b, a)
 
 
 # --- files ---------------------------------------------------------------------------------
