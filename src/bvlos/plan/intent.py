@@ -234,12 +234,14 @@ def build_intent(
     Raises
     ------
     ValueError
-        No point, mismatched shapes, times that decrease, a naive departure, or a negative margin.
+        No point, mismatched shapes, values not finite, times that decrease, a naive departure, or a negative margin.
     """
     p = np.asarray(xy, dtype=float).reshape(-1, 2)
     h, t = np.asarray(heights_w84, dtype=float).ravel(), np.asarray(times_s, dtype=float).ravel()
     if not len(p) or len(h) != len(p) or len(t) != len(p):
         raise ValueError(f"build_intent: {len(p)} points, {len(h)} heights, {len(t)} times; need as many, ≥ 1")
+    if not (np.isfinite(p).all() and np.isfinite(h).all() and np.isfinite(t).all()):
+        raise ValueError("build_intent: points, heights and times must be finite")
     if (np.diff(t) < 0).any():
         raise ValueError("build_intent: times_s decrease")
     if departure is not None and departure.utcoffset() is None:
@@ -260,8 +262,8 @@ def build_intent(
             start, end = start.replace(microsecond=0), end.replace(microsecond=0)
             if end < base + dt.timedelta(seconds=float(t[b]) + late_s + time_buffer_s):
                 end += dt.timedelta(seconds=1)
-        lower = math.floor((float(h[a : b + 1].min()) - vertical_m) * 100) / 100
-        upper = math.ceil((float(h[a : b + 1].max()) + vertical_m) * 100) / 100
+        low, high = float(h[a : b + 1].min()) - vertical_m, float(h[a : b + 1].max()) + vertical_m
+        lower, upper = min(math.floor(low * 100) / 100, low), max(math.ceil(high * 100) / 100, high)
         volumes.append(Volume4(shapely.Polygon(np.column_stack([lon, lat])), lower, upper, start, end))
     reasons = [r for r in (None if ellipsoidal else NO_TERRAIN, None if departure else NO_DEPARTURE, reason) if r]
     return Intent(tuple(volumes), not reasons, "; ".join(reasons) if reasons else None, mission)
