@@ -23,7 +23,7 @@ import logging
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +39,10 @@ from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.limits import read_memory_limit
 from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.intent import TIME_BUFFER_S, Intent, mission_intent
 from bvlos.plan.search import ImplicitGraph
 from bvlos.workflow.cache import StageCache
+from bvlos.workflow.deconflict import Conflict, intent_conflicts, plan_deconflicted
 from bvlos.workflow.estimate import check_memory, estimate_memory, kernel_cache
 from bvlos.workflow.flight import fly_missions
 from bvlos.workflow.inputs import Inputs
@@ -162,10 +164,18 @@ class Planning:
         routes).
     results
         one [`MissionResult`][bvlos.plan.results.MissionResult] per mission, in the area file's order.
+    intents
+        the operational intent of each mission with status ``ok`` ([`bvlos.plan.intent`][bvlos.plan.intent]), None
+        for the others, in the same order (empty: not built).
+    conflicts
+        the pairs of intents that meet in 4D (planned without deconfliction; with it, the conflicting missions have
+        the status ``conflict`` instead).
     """
 
     search: ImplicitGraph
     results: tuple[MissionResult, ...]
+    intents: tuple[Intent | None, ...] = ()
+    conflicts: tuple[Conflict, ...] = ()
 
     @property
     def all_routed(self) -> bool:
@@ -337,6 +347,7 @@ def plan_area(
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
+    deconflict: bool = False,
 ) -> AreaPlan:
     """Plan every mission of an area.
 
@@ -356,6 +367,10 @@ def plan_area(
     at
         the departure of every mission (an aware datetime; ``bvlos route --at``), instead of each mission's own
         ``departure``; None: their own (a mission without one flies at no known time: every timed zone active).
+    deconflict
+        plan the missions one after another in priority order, each keeping clear of the operational intents of
+        those before it ([`bvlos.workflow.deconflict`][bvlos.workflow.deconflict]; ``bvlos route --deconflict``);
+        False: each alone, and every pair of intents that meets in 4D is reported (``plan.planning.conflicts``).
 
     Returns
     -------
@@ -372,8 +387,16 @@ def plan_area(
     """
     stages = build_plan_stages(area, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at)
     timings = dict(stages.timings)
-    results = plan_missions(stages, progress=progress, timings=timings)
-    plan = assemble_plan(stages, results, timings=timings)
+    if deconflict:
+        results, intents = deconflict_missions(stages, progress=progress, timings=timings)
+        conflicts: list[Conflict] = []
+    else:
+        results = plan_missions(stages, progress=progress, timings=timings)
+        intents = mission_intents(stages.area, results)
+        conflicts = intent_conflicts([(r.mission.name, i) for r, i in zip(results, intents, strict=True) if i])
+        for c in conflicts:
+            log.warning("%s (plan with --deconflict to keep them apart; conflicts.csv)", c)
+    plan = assemble_plan(stages, results, timings=timings, intents=intents, conflicts=conflicts)
     log.info("planned %s: %s", plan.area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return plan
 
@@ -515,17 +538,62 @@ def plan_missions(
     return results
 
 
+def intent_margins(area: Area) -> tuple[float, float]:
+    """The half-width and the vertical margin of a mission's intent, metres: the flight geography (flight technical
+    and navigation errors, ``[drone]``) and the contingency distance laterally, the errors vertically."""
+    a = area.aircraft
+    errors = a.flight_technical_error_m + a.gnss_error_m
+    return errors + a.contingency_distance_m, errors
+
+
+def mission_intents(area: Area, results: Sequence[MissionResult]) -> list[Intent | None]:
+    """The operational intent of each mission with status ``ok`` ([`mission_intent`][bvlos.plan.intent.mission_intent]
+    with [`intent_margins`][bvlos.workflow.area_plan.intent_margins]), None for the others."""
+    lateral, vertical = intent_margins(area)
+    return [
+        mission_intent(r, area.grid, lateral_m=lateral, vertical_m=vertical, drone=area.drone)
+        if r.status == "ok" else None
+        for r in results
+    ]  # fmt: skip
+
+
+def deconflict_missions(
+    stages: PlanStages, *, progress: Progress | None = None, timings: dict[str, float] | None = None
+) -> tuple[list[MissionResult], list[Intent | None]]:
+    """Every mission planned in priority order against the intents of those before it
+    ([`plan_deconflicted`][bvlos.workflow.deconflict.plan_deconflicted]); the results and intents in the area
+    file's order."""
+    area = stages.area
+    lateral, vertical = intent_margins(area)
+
+    def plan_one(i: int, zones: TimedZoneSet | None) -> MissionResult:
+        (result,) = plan_missions(replace(stages, timed_zones=zones), [i], progress=progress, timings=timings)
+        return result
+
+    def intent_of(result: MissionResult) -> Intent | None:
+        return mission_intents(area, [result])[0]
+
+    return plan_deconflicted(
+        len(stages.ends), [m.priority for m in area.missions], plan_one, intent_of, stages.timed_zones, stages.layers,
+        grow_m=max(lateral - area.flight.zone_buffer_m, 0.0), vertical_m=vertical, time_buffer_s=TIME_BUFFER_S,
+        buffer_m=area.flight.zone_buffer_m,
+    )  # fmt: skip
+
+
 def assemble_plan(
     stages: PlanStages,
     results: Sequence[MissionResult],
     *,
     timings: dict[str, float] | None = None,
     cache_hits: dict[str, bool] | None = None,
+    intents: Sequence[Intent | None] = (),
+    conflicts: Sequence[Conflict] = (),
 ) -> AreaPlan:
     """The [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] of the stages and one result per mission, in the area file's
     order.
 
-    ``timings`` and ``cache_hits`` default to the stages' (pass the ones of the run that built them).
+    ``timings`` and ``cache_hits`` default to the stages' (pass the ones of the run that built them); ``intents`` and
+    ``conflicts`` as [`Planning`][bvlos.workflow.area_plan.Planning]'s.
     """
     if len(results) != len(stages.ends):
         raise ValueError(f"{len(results)} results for {len(stages.ends)} missions")
@@ -536,4 +604,7 @@ def assemble_plan(
         timings={k: v for k, v in run_timings.items() if k in LAYER_STAGES},
         cache_hits=dict(stages.cache_hits if cache_hits is None else cache_hits),
     )  # fmt: skip
-    return AreaPlan(area_layers, Planning(search=stages.search, results=tuple(results)), timings=run_timings)
+    planning = Planning(
+        search=stages.search, results=tuple(results), intents=tuple(intents), conflicts=tuple(conflicts)
+    )
+    return AreaPlan(area_layers, planning, timings=run_timings)

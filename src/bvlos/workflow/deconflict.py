@@ -51,19 +51,23 @@ INTENT_KIND = "INTENT"
 
 @dataclass(frozen=True)
 class Conflict:
-    """Two intents that meet in 4D: the missions, the volumes and the time they share."""
+    """Two intents that meet in 4D: the missions, the volumes and the time they share (None: intents without
+    times, which meet at every time)."""
 
     mission_a: str
     mission_b: str
-    start: dt.datetime
-    end: dt.datetime
+    start: dt.datetime | None
+    end: dt.datetime | None
     volumes_a: tuple[int, ...]
     volumes_b: tuple[int, ...]
 
     def __str__(self) -> str:
+        when = (
+            "at any time (no departure)" if self.start is None or self.end is None
+            else f"from {self.start.isoformat(timespec='seconds')} to {self.end.isoformat(timespec='seconds')}"
+        )  # fmt: skip
         return (
-            f"the intents of missions '{self.mission_a}' and '{self.mission_b}' meet from "
-            f"{self.start.isoformat(timespec='seconds')} to {self.end.isoformat(timespec='seconds')} (volumes "
+            f"the intents of missions '{self.mission_a}' and '{self.mission_b}' meet {when} (volumes "
             f"{', '.join(map(str, self.volumes_a))} and {', '.join(map(str, self.volumes_b))})"
         )
 
@@ -84,7 +88,10 @@ def intent_zones(
             local = f"+proj=aeqd +lat_0={c.y} +lon_0={c.x} +units=m"
             poly = gpd.GeoSeries([poly], crs=WGS84).to_crs(local).buffer(grow_m, quad_segs=8).to_crs(WGS84).iloc[0]
         pad = dt.timedelta(seconds=time_buffer_s)
-        period = ActivePeriod((v.start - pad).astimezone(dt.UTC), (v.end + pad).astimezone(dt.UTC))
+        if v.start is None or v.end is None:  # an intent without a departure holds at every time
+            period = ActivePeriod()
+        else:
+            period = ActivePeriod((v.start - pad).astimezone(dt.UTC), (v.end + pad).astimezone(dt.UTC))
         rows.append({
             "name": f"mission {mission}, volume {k}", "source": f"intent of mission '{mission}'", KIND: INTENT_KIND,
             BLOCKS: True, LOWER: v.lower_w84_m - vertical_m, UPPER: v.upper_w84_m + vertical_m, LOWER_REF: ref,
@@ -121,8 +128,11 @@ def intent_conflicts(intents: Sequence[tuple[str, Intent]]) -> list[Conflict]:
         for b_name, b in intents[i + 1 :]:
             met = intersections(a, b)
             if met:
+                starts = [m[2] for m in met if m[2] is not None]
+                ends = [m[3] for m in met if m[3] is not None]
                 out.append(Conflict(
-                    a_name, b_name, min(m[2] for m in met), max(m[3] for m in met),
+                    a_name, b_name, min(starts) if len(starts) == len(met) else None,
+                    max(ends) if len(ends) == len(met) else None,
                     tuple(sorted({m[0] for m in met})), tuple(sorted({m[1] for m in met})),
                 ))  # fmt: skip
     return out
@@ -197,7 +207,9 @@ def conflicts_csv(conflicts: Sequence[Conflict]) -> str:
     writer.writerow(["mission_a", "mission_b", "start", "end", "volumes_a", "volumes_b"])
     for c in conflicts:
         writer.writerow([
-            spreadsheet_text(c.mission_a), spreadsheet_text(c.mission_b), c.start.isoformat(timespec="seconds"),
-            c.end.isoformat(timespec="seconds"), " ".join(map(str, c.volumes_a)), " ".join(map(str, c.volumes_b)),
+            spreadsheet_text(c.mission_a), spreadsheet_text(c.mission_b),
+            "" if c.start is None else c.start.isoformat(timespec="seconds"),
+            "" if c.end is None else c.end.isoformat(timespec="seconds"),
+            " ".join(map(str, c.volumes_a)), " ".join(map(str, c.volumes_b)),
         ])  # fmt: skip
     return buf.getvalue()
