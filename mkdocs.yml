@@ -32,6 +32,7 @@ nav:
       - Ground risk: ground-risk.md
       - Terrain: terrain.md
       - Time: time.md
+      - Operational volumes: utm.md
   - Internals:
       - Architecture: architecture.md
       - API reference: reference/api.md

@@ -62,6 +62,7 @@ EXPECTED = {
     "segments.geojson": ("vector", {"geometry": "Line", "renderer": "graduated", "attr": "link_min"}, "Routes"),
     "pareto_*.geojson": ("vector", {"geometry": "Line", "renderer": "categorized", "attr": "rank"}, "Routes"),
     "towers.geojson": ("vector", {"geometry": "Point", "renderer": "categorized", "attr": "radio"}, "Routes"),
+    "volumes.geojson": ("vector", {"geometry": "Polygon", "renderer": "categorized", "attr": "kind"}, "Routes"),
     "zones.geojson": ("vector", {"geometry": "Polygon", "renderer": "hatched", "attr": "applies"}, "Zones & obstacles"),
     "obstacles.geojson": (
         "vector",

@@ -140,6 +140,12 @@ def make_outputs(folder: Path, *, with_new: bool = True) -> Path:
                 )
             ],
         )
+        volumes = []  # nested rectangles around the north route, one per kind
+        for i, kind in enumerate(("flight_geography", "contingency_volume", "ground_risk_buffer")):
+            lo, hi = 1.5 - 0.5 * i, 2.5 + 0.5 * i
+            box = [corner(lo, lo), corner(18 + i, lo), corner(18 + i, hi + 1), corner(lo, hi + 1), corner(lo, lo)]
+            volumes.append(feature({"type": "Polygon", "coordinates": [box]}, mission="north", kind=kind))
+        write_fc(folder / "volumes.geojson", volumes)
     return folder
 
 
@@ -219,7 +225,7 @@ def test_styles_xml(tmp_path: Path) -> None:
     out = make_outputs(tmp_path / "out")
     written = write_styles(out, levels=H, cell_size=CELL)
     assert {p.relative_to(out).as_posix() for p in written} == {
-        "points.qml", "segments.qml", "routes.qml", "towers.qml", "zones.qml",
+        "points.qml", "segments.qml", "routes.qml", "towers.qml", "zones.qml", "volumes.qml",
         "layers/nofly.qml", "layers/obstacles.qml", "layers/coverage.qml", "layers/coverage_towers.qml",
         "layers/risk.qml", "layers/population.qml", "layers/free.qml", "layers/nofly_levels.qml",
     }  # fmt: skip
@@ -285,6 +291,11 @@ def test_styles_xml(tmp_path: Path) -> None:
     assert [c.get("value") for c in zones.findall("categories/category")] == ["always", "at times"]
     for symbol in zones.findall("symbols/symbol"):
         assert [la.get("class") for la in symbol.findall("layer")] == ["LinePatternFill", "SimpleFill"]
+    volumes = renderer_of(out / "volumes.qml")
+    assert volumes.get("type") == "categorizedSymbol" and volumes.get("attr") == "kind"
+    kinds = ["flight_geography", "contingency_volume", "ground_risk_buffer"]
+    assert [c.get("value") for c in volumes.findall("categories/category")] == kinds
+    assert [float(s.get("alpha")) for s in volumes.findall("symbols/symbol")] == [0.35, 0.25, 0.2]
 
 
 def test_styles_other_level_and_given_missions(tmp_path: Path) -> None:
@@ -384,7 +395,7 @@ def test_pyqgis_opens_the_project(tmp_path: Path) -> None:
     out = make_outputs(tmp_path / "out")
     write_qgis(out, GRID)
     report = run_checker(out, "--crs", "EPSG:3067", "--band", "6", "--render", str(tmp_path / "png"))
-    assert report["layer_count"] == 13
+    assert report["layer_count"] == 14
     layers = report["layers"]
     assert layers["routes.geojson"]["features"] == 3
     assert layers["routes.geojson"]["style"]["categories"] == ["north", "south", "blocked"]
@@ -394,7 +405,7 @@ def test_pyqgis_opens_the_project(tmp_path: Path) -> None:
     assert all(e["qml"]["loaded"] for e in layers.values())
     # shown when the project opens: the vectors and one raster, the obstacle heights; the other rasters unchecked
     assert report["checked"] == [
-        "points.geojson", "routes.geojson", "segments.geojson", "towers.geojson", "zones.geojson",
+        "points.geojson", "routes.geojson", "segments.geojson", "towers.geojson", "volumes.geojson", "zones.geojson",
         "layers/obstacles.tif",
     ]  # fmt: skip
     # the initial view draws something and is not black

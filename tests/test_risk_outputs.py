@@ -1,7 +1,7 @@
 """Risk results everywhere a user looks, and one name per quantity (issue 22, items 4 and 7), through the CLI.
 
 The small area of conftest.py (20 × 20 cells of 10 m, 4 levels, 1.6 residents in every cell, towers along row 3)
-with ``[risk]`` (budget 1e-5 per flight hour, iGRC at most 6: the route along row 3 has iGRC 7 and is rejected)
+with ``[risk]`` (budget 1e-5 per flight hour, iGRC at most 7: the route along row 3 has iGRC 7, its footprint too)
 and without, each with a mission that has no route.
 """
 
@@ -24,7 +24,7 @@ from bvlos.export.summary import COLUMNS, RISK_COLUMNS, probability_text
 from bvlos.export.vectors import route_legs
 from conftest import OK_MISSION, write_small_area
 
-RISK = "[risk]\nmax_fatality_rate_per_hour = 1e-5\nmax_igrc = 6\n"
+RISK = "[risk]\nmax_fatality_rate_per_hour = 1e-5\nmax_igrc = 7\n"
 NO_ROUTE = ("to-the-dark-corner", (3, 3, 20.0), (18, 12, 20.0))  # the goal sees no tower
 #: The cell path's figures: the paper's names, in routes.geojson only.
 CELL_PATH = ("dependability", "ground_safeness", "link_reliability", "handover_success", "handovers")
@@ -41,7 +41,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, Path
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             code = main(["-q", "route", str(area), "--out", str(folder)])
-        assert code == 1  # rejected / no route
+        assert code == 1  # no route
         out[name] = (area, folder, buf.getvalue())
     return out
 
@@ -59,10 +59,15 @@ def routes(folder: Path) -> list[dict]:
 
 def test_risk_columns_with_risk_and_not_without(runs) -> None:
     head, rows = summary(runs["risk"][1])
-    assert head == [*COLUMNS[:-1], "expected_fatalities", "max_fatality_rate_per_hour", "igrc", "reason"]
+    assert head == [
+        *COLUMNS[:-1], "expected_fatalities", "max_fatality_rate_per_hour", "igrc",
+        "footprint_max_population_density_per_km2", "footprint_igrc", "reason",
+    ]  # fmt: skip
     ok, dark = rows
     props = routes(runs["risk"][1])[0]
-    assert ok["igrc"] == "7" and props["igrc"] == 7 and ok["status"] == "rejected"
+    assert ok["igrc"] == "7" and props["igrc"] == 7 and ok["status"] == "ok"
+    assert ok["footprint_igrc"] == "7" and props["footprint_igrc"] == 7
+    assert props["footprint_reach_m"] == 103.0  # at 30 m: 10 + 40 + (30 + 10 + 13), docs/utm.md
     assert float(ok["expected_fatalities"]) == props["expected_fatalities"] > 0
     assert float(ok["max_fatality_rate_per_hour"]) == props["max_fatality_rate_per_hour"] < 1e-5  # within budget
     assert dark["igrc"] == dark["expected_fatalities"] == ""
@@ -75,13 +80,13 @@ def test_the_table_shows_the_risk_columns_and_says_what_they_are(runs) -> None:
     assert lines[0].split("  ")[0] == "mission" and lines[0].endswith("fatalities  max rate/h  iGRC")
     props = routes(runs["risk"][1])[0]
     cells = lines[2].split()
-    assert cells[:2] == ["along-row-3", "rejected"]
+    assert cells[:2] == ["along-row-3", "ok"]
     assert cells[2] == probability_text(props["flown_dependability"])  # e.g. 4.9e-07: plain scientific notation
     assert cells[3] == probability_text(props["flown_link_reliability"])
     assert cells[4] == f"{1 - props['flown_ground_safeness']:.2g}"  # the ground risk, 1 − P_GS
     assert cells[-3:] == [f"{props['expected_fatalities']:.2g}", f"{props['max_fatality_rate_per_hour']:.2g}", "7"]
     assert lines[4].startswith("dependability = link × handover × (1 − ground risk), all of the flown line")
-    assert "(budget 1e-05)" in lines[5] and "iGRC: SORA intrinsic ground-risk class (at most 6)" in lines[5]
+    assert "(budget 1e-05)" in lines[5] and "iGRC: SORA intrinsic ground-risk class (at most 7)" in lines[5]
     plain = runs["plain"][2].splitlines()
     assert plain[0].endswith("climb m  time") and "fatalities" not in runs["plain"][2]
     assert plain[4].startswith("dependability = ") and not plain[5].startswith("fatalities")
@@ -191,7 +196,7 @@ def test_overview_and_profile_show_the_budget(runs) -> None:
         risk=plan.area.risk,
     )  # fmt: skip
     texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    assert "risk budget: at most 1e-05 fatalities per\nflight hour over a cube, iGRC at most 6" in texts
+    assert "risk budget: at most 1e-05 fatalities per\nflight hour over a cube, iGRC at most 7" in texts
     assert any("iGRC 7, " in t and "expected fatalities" in t for t in texts)
     fig = profile_figure(legs[0], plan.grid, plan.layers.obstacles, plan.towers.table["tower_id"].to_numpy(),
                          rate=plan.layers.risk_rate, risk=plan.area.risk)  # fmt: skip
@@ -200,4 +205,4 @@ def test_overview_and_profile_show_the_budget(runs) -> None:
     assert len(budget) == 1 and list(budget[0].get_ydata()) == [1e-5, 1e-5]
     assert ax_risk.get_yscale() == "log" and ax_risk.get_ylabel() == "fatalities per\nflight hour"
     legend = [t.get_text() for t in ax_risk.get_legend().get_texts()]
-    assert any(t.startswith("iGRC 7 (at most 6), ") for t in legend)
+    assert any(t.startswith("iGRC 7 (at most 7), ") for t in legend)

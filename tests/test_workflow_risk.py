@@ -176,21 +176,25 @@ def test_end_above_the_budget_says_so(tmp_path: Path, capsys) -> None:
     assert f"max_fatality_rate_per_hour = 1e-06 blocks {n_blocked:,} of 1,512 free cubes" in props["reason"]
 
 
-def test_max_igrc_rejects_the_route(tmp_path: Path, capsys) -> None:
+def test_max_igrc_keeps_the_footprint_off_dense_ground(tmp_path: Path, capsys) -> None:
+    """16,000 people/km² everywhere is iGRC 7: under max_igrc = 6 every cube lies within the footprint's reach of such
+    ground (docs/utm.md), so the planner finds no route and says why (a route's rejection: tests/test_opvolume.py).
+    The reach: a flight at the top level 4 (40 m) has its CV top at 40 + 10 (margin) + 3·1 + 10 (vertical contingency)
+    = 63 m, the 1:1 buffer; 5 + 5 (FTE + NSE) + 40 (contingency) + 63 = 113 m."""
     area = small(tmp_path, "max_fatality_rate_per_hour = false\nmax_igrc = 6\n")
     out = tmp_path / "out"
     assert main(["route", str(area), "--out", str(out)]) == 1
     stdout = capsys.readouterr().out
     assert (
-        "mission 'along-row-3': rejected: rejected by [risk] max_igrc = 6: the route's iGRC 7 at 16,000 people/km² "
-        "overflown (drone 1.1 m, 23 m/s)" in stdout
+        "mission 'along-row-3': no route: the start cube [3, 3, 2] lies within the footprint's reach of ground whose "
+        "iGRC is above [risk] max_igrc = 6: [risk] max_igrc = 6 over the footprint (113 m around the line) blocks "
+        "1,512 of 1,512 free cubes" in stdout
     )
     feature = json.loads((out / "routes.geojson").read_text())["features"][0]
-    assert feature["properties"]["status"] == "rejected" and feature["properties"]["igrc"] == 7
-    assert feature["geometry"] is not None  # kept, as routes rejected by verification are
+    assert feature["properties"]["status"] == "no_route" and feature["properties"]["footprint_igrc"] is None
     plan = bvlos.plan_area(area)
-    assert plan.results[0].rejection is not None and plan.results[0].route is not None
-    assert not plan.all_routed
+    assert plan.layers.risk_blocked is not None and plan.layers.risk_blocked.sum() == 1512
+    assert not plan.layers.free.any() and not plan.all_routed
 
 
 def test_risk_settings_reach_the_layer(tmp_path: Path) -> None:

@@ -32,6 +32,7 @@ from bvlos.config.parameters import (
 from bvlos.config.risk import RiskSettings
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.config.terrain import TerrainSettings
+from bvlos.config.utm import UtmSettings
 from bvlos.grid import Grid
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*\Z")  # \Z: "$" would let a trailing newline through
@@ -201,6 +202,7 @@ class Area:
     fields the file overrides); ``drone`` is its view for the paper's ground-risk model ([model §4][model-risk],
     [`to_profile`][bvlos.config.drones.Drone.to_profile] with ``[drone] sheltering``). ``risk`` is ``[risk]``, None when
     the file has none (the paper preset). ``terrain`` is ``[terrain]``, None when the file has none (flat ground).
+    ``utm`` is ``[utm]`` ([`UtmSettings`][bvlos.config.utm.UtmSettings]), its defaults when the file has none.
     """
 
     name: str
@@ -222,6 +224,7 @@ class Area:
     risk: RiskSettings | None = None
     flight: Flight = Flight()
     terrain: TerrainSettings | None = None
+    utm: UtmSettings = UtmSettings()
 
     @property
     def tower_reach(self) -> int:

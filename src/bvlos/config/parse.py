@@ -57,6 +57,7 @@ from bvlos.config.risk import (
 )
 from bvlos.config.rules import CellFilter, ZoneRules
 from bvlos.config.terrain import DemSource, TerrainSettings, terrain_from_dict
+from bvlos.config.utm import UTM_KEYS, UtmSettings, utm_from_dict, utm_problems
 from bvlos.errors import InputError, ProblemsError
 from bvlos.grid import Grid, crs_problems
 
@@ -82,6 +83,7 @@ _KEYS: dict[str, set[str]] = {
         "risk",
         "flight",
         "terrain",
+        "utm",
         "missions",
     },
     "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder", "attribution"},
@@ -100,6 +102,7 @@ _KEYS: dict[str, set[str]] = {
     "risk": {f.name for f in fields(RiskSettings)},
     "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof", "departure"},
     "terrain": {"dem", "geoid_grids"},
+    "utm": set(UTM_KEYS),
     "terrain.dem": {f.name for f in fields(DemSource)},
 }
 
@@ -704,6 +707,17 @@ def _terrain(p: _Problems, data: dict[str, Any], base: Path, flight_t: dict[str,
     return None
 
 
+def _utm(p: _Problems, data: dict[str, Any]) -> UtmSettings:
+    """``[utm]``: the operational volumes' margins (all defaults when the file has none)."""
+    t = _table(p, data, "utm")
+    problems = utm_problems(t)
+    for key, text in problems:
+        p.add(f"utm.{key}", text)
+    if problems:
+        return UtmSettings()
+    return utm_from_dict({k: v for k, v in t.items() if k in UTM_KEYS})
+
+
 def _missions(p: _Problems, raw_missions: Any) -> tuple[Mission, ...]:
     """``[[missions]]``: name, start and goal of each."""
     missions: list[Mission] = []
@@ -807,6 +821,7 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     aircraft, drone = _drone(p, _table(p, data, "drone"))
     risk = _risk(p, data, aircraft)
     terrain = _terrain(p, data, base, flight_t)
+    utm = _utm(p, data)
 
     missions = _missions(p, data.get("missions", []))
 
@@ -840,4 +855,5 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         aircraft=aircraft,
         risk=risk,
         terrain=terrain,
+        utm=utm,
     )

@@ -50,6 +50,7 @@ from bvlos.export.styles import (
     sinr_style,
     towers_style,
     unit_label,
+    volumes_style,
     zones_style,
 )
 
@@ -351,6 +352,8 @@ def _vector_style(path: Path, info: LayerInfo, *, cell_size: float, mission_name
         return pareto_style([(str(f["properties"]["rank"]), _front_label(f["properties"])) for f in features])
     if info.key == "zones":
         return zones_style()
+    if info.key == "volumes":
+        return volumes_style()
     if info.key == "obstacle_footprints":
         sources = [str(v) for v in _distinct(features, "height_source") if v is not None]
         if sources:  # how sure each height is; the raster layers/obstacles.tif shows the heights

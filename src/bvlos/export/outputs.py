@@ -10,6 +10,8 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     routes.geojson *        one 3D LineString per mission (RFC 7946)
     segments.geojson *      one 3D LineString per leg, with its factors (bvlos.export.vectors)
     points.geojson *        starts, goals and handover points
+    volumes.geojson *       SORA 2.5 operational volumes per route: flight geography, contingency volume, ground-risk
+                            buffer (bvlos.plan.opvolume)
     towers.geojson          the towers serving the box
     zones.geojson           the no-fly zones as used (rules applied, buffered)
     obstacles.geojson       obstacle footprints with heights (when at most 20,000)
@@ -72,6 +74,7 @@ from bvlos.export.vectors import (
     points_geojson,
     route_legs,
     segments_geojson,
+    volumes_geojson,
     zones_geojson,
 )
 from bvlos.ingest.nofly import blocking_zones
@@ -343,6 +346,7 @@ def write_outputs(
                 )
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
+                write_geojson(tmp / "volumes.geojson", volumes_geojson(results, area))
             write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
             write_geojson(
                 tmp / "zones.geojson",

@@ -124,7 +124,7 @@ def _geometry_of(features: list[dict[str, Any]], default: str) -> str:
 
 _DEFAULT_GEOMETRY = {
     "routes": "Line", "segments": "Line", "points": "Point", "towers": "Point", "zones": "Polygon",
-    "obstacle_footprints": "Polygon", "pareto": "Line",
+    "obstacle_footprints": "Polygon", "pareto": "Line", "volumes": "Polygon",
 }  # fmt: skip
 
 

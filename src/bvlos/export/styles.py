@@ -1,7 +1,8 @@
 """The style catalogue: every output layer bvlos may write ([`LAYERS`][bvlos.export.styles.LAYERS]), its colours, and
 pure builders of its QGIS 3 style.
 
-The output folder holds GeoJSON in WGS 84 (``routes``, ``towers``, ``segments``, ``points``, ``zones``) and GeoTIFFs
+The output folder holds GeoJSON in WGS 84 (``routes``, ``towers``, ``segments``, ``points``, ``zones``,
+``volumes``) and GeoTIFFs
 in the grid's projected CRS under ``layers/``. Multi-band rasters have one band per flight level: band ``z`` is level
 ``z``, flown at ``z·ℓ`` metres. Each style shows ONE band, by default the level nearest 60 m
 ([`default_level`][bvlos.export.styles.default_level]).
@@ -88,6 +89,7 @@ LAYERS: tuple[LayerInfo, ...] = (
     LayerInfo("segments", "segments.geojson", "legs by the lowest link reliability along them", ("Routes",), True),
     LayerInfo("pareto", "pareto_*.geojson", "Pareto front by rank", ("Routes",), True),
     LayerInfo("towers", "towers.geojson", "towers by radio", ("Routes",), True),
+    LayerInfo("volumes", "volumes.geojson", "operational volumes (SORA 2.5) and ground-risk buffer", ("Routes",), True),
     LayerInfo("zones", "zones.geojson", "no-fly zones", ("Zones & obstacles",), True),
     LayerInfo("nofly", "layers/nofly.tif", "no-fly cells (any level)", ("Zones & obstacles",), False),
     LayerInfo(
@@ -596,3 +598,20 @@ def zones_style() -> Style:
     (``applies``), labelled with ``name``."""
     cats = [(value, label, hatched_fill_symbol("", colour)) for value, colour, label in ZONE_APPLIES]
     return categorized_style("applies", cats, simple_labeling("name", 8.5, "#a50f15"))
+
+
+#: The ``kind`` values of ``volumes.geojson`` with their colour, fill opacity and legend label, innermost first: the
+#: flight geography green, the contingency volume amber, the ground-risk buffer a light purple, all translucent.
+VOLUME_STYLES = (
+    ("flight_geography", "#1a9641", 0.35, "flight geography (line + FTE + NSE)"),
+    ("contingency_volume", "#fdae61", 0.25, "contingency volume (+ contingency distance)"),
+    ("ground_risk_buffer", "#9e9ac8", 0.2, "ground-risk buffer (footprint of the iGRC)"),
+)
+
+
+def volumes_style() -> Style:
+    """Operational volumes: one translucent fill per ``kind`` (the outline in the same colour); ``volumes.geojson``
+    lists each route's ground-risk buffer first, so the flight geography is drawn on top (the polygons nest)."""
+    cats = [(kind, label, fill_symbol("", colour, outline=colour, alpha=alpha)) for kind, colour, alpha, label in
+            VOLUME_STYLES]  # fmt: skip
+    return categorized_style("kind", cats)

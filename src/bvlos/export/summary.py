@@ -33,9 +33,13 @@ COLUMNS = (
     "dependability", "log10_dependability", "length_m", "straight_line_m", "climb_m", "descent_m", "flight_time_s",
     "n_waypoints", "obstacles_under", "guessed_height_share", "reason",
 )  # fmt: skip
-#: The columns an area with ``[risk]`` adds (before ``reason``): of the flight along the flown line
+#: The columns an area with ``[risk]`` adds (before ``reason``): of the flight along the flown line, and the largest
+#: density and the iGRC over its footprint (operational volume and ground-risk buffer)
 #: ([`bvlos.workflow.risk.route_risk`][bvlos.workflow.risk.route_risk]).
-RISK_COLUMNS = ("expected_fatalities", "max_fatality_rate_per_hour", "igrc")
+RISK_COLUMNS = (
+    "expected_fatalities", "max_fatality_rate_per_hour", "igrc", "footprint_max_population_density_per_km2",
+    "footprint_igrc",
+)  # fmt: skip
 #: The columns a model whose pairs carry a median SINR adds (before ``reason``, after the risk columns): the flown
 #: line's lowest and 5th-percentile SINR and expected seconds below the threshold
 #: ([`bvlos.plan.legs.sinr_figures`][bvlos.plan.legs.sinr_figures]).

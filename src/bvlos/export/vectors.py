@@ -11,6 +11,9 @@
   box, after the ``[no_fly]`` rules, grown by ``[flight] zone_buffer_m``, with their vertical limits
   and the levels they block; a zone across the antimeridian is a MultiPolygon cut at ±180
   ([`split_antimeridian`][bvlos.geometry.split_antimeridian]);
+- ``volumes.geojson``: the SORA 2.5 operational volumes of each flown route
+  ([`bvlos.plan.opvolume`][bvlos.plan.opvolume]), one Polygon per kind (flight geography, contingency volume,
+  ground-risk buffer) and route, cut at ±180 as the zones are;
 - ``obstacles.geojson``: the obstacle footprints with their heights (as rasterised, before the
   horizontal clearance), written when there are at most
   [`MAX_OBSTACLE_FEATURES`][bvlos.export.vectors.MAX_OBSTACLE_FEATURES].
@@ -39,6 +42,7 @@ import shapely
 from numpy.typing import NDArray
 from rasterio.features import rasterize
 
+from bvlos.config.area import Area
 from bvlos.config.rules import KIND, LOWER, LOWER_REF, SCHEDULE, UPPER, UPPER_REF
 from bvlos.datums import AMSL_DATUM, undulation
 from bvlos.export.geojson import (
@@ -56,6 +60,7 @@ from bvlos.ingest.timedzones import active_intervals_utc
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import CRUISE, LEG_KINDS
 from bvlos.plan.legs import CubeProfile, LegFactors, cube_profile, leg_factors
+from bvlos.plan.opvolume import VOLUME_KINDS, descent_mode, operational_volumes
 from bvlos.plan.results import MissionResult
 from bvlos.plan.verify import volume_labels
 from bvlos.schedules import schedule_of
@@ -411,4 +416,39 @@ def obstacles_geojson(
         }
         for g, h, b, src, lab in zip(wgs, heights, bottoms, sources, labels, strict=True)
     ]
+    return {"type": "FeatureCollection", "features": features}
+
+
+def volumes_geojson(results: list[MissionResult], area: Area) -> dict[str, Any]:
+    """FeatureCollection of the operational volumes of every result with a flown line (``ok`` and ``rejected``): one
+    Polygon (a MultiPolygon across ±180) per kind of [`VOLUME_KINDS`][bvlos.plan.opvolume.VOLUME_KINDS] and route,
+    each the whole polygon out to its own edge (they nest), outermost first (a map draws the flight geography on
+    top).
+
+    Properties: ``mission``, ``status``, ``kind``, ``lower_m`` / ``upper_m`` (metres above ground:
+    [`OperationalVolumes.limits`][bvlos.plan.opvolume.OperationalVolumes.limits]), ``buffer_m`` (what the kind adds
+    to the one inside it: ``fte + nse`` from the line for the flight geography), ``reach_m`` (metres from the line to
+    the kind's edge) and ``rule``: the ground-risk buffer's ``[utm] ground_risk_buffer`` (null for the others).
+    """
+    grid, descent, rule = area.grid, descent_mode(area.risk), area.utm.ground_risk_buffer
+    rows: list[dict[str, Any]] = []
+    polygons: list[Any] = []
+    for result in results:
+        if result.route is None or result.flown is None:
+            continue
+        volumes = operational_volumes(result.flown, grid, area.aircraft, area.utm, descent=descent)
+        reaches = np.cumsum([volumes.limits(kind)[2] for kind in VOLUME_KINDS])
+        for kind, reach in reversed(list(zip(VOLUME_KINDS, reaches.tolist(), strict=True))):  # outermost first
+            lower, upper, buffer = volumes.limits(kind)
+            rows.append({
+                "mission": result.mission.name, "status": result.status, "kind": kind,
+                "lower_m": round(lower, 2), "upper_m": round(upper, 2), "buffer_m": round(buffer, 2),
+                "reach_m": round(reach, 2), "rule": rule if kind == "ground_risk_buffer" else None,
+            })  # fmt: skip
+            polygons.append(volumes.polygon(kind))
+    if not polygons:
+        return {"type": "FeatureCollection", "features": []}
+    wgs = gpd.GeoSeries(polygons, crs=grid.crs).to_crs(WGS84).apply(split_antimeridian)  # RFC 7946 §3.1.9
+    geometries = _geometries(wgs.to_numpy())
+    features = [{"type": "Feature", "geometry": g, "properties": p} for g, p in zip(geometries, rows, strict=True)]
     return {"type": "FeatureCollection", "features": features}

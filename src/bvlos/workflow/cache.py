@@ -150,11 +150,11 @@ _ALWAYS = ("name", "path", "missions", "sources.attribution")
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
         *_ALWAYS, "sources.no_fly", "sources.no_fly_osm", "zone_rules", "clearance_m", "environment", "objective",
-        "drone", "towers", "link", "handover", "flight",
+        "drone", "towers", "link", "handover", "flight", "utm",
     ),
     "read.zones": (
         *_ALWAYS, "sources.towers", "sources.population", "sources.cache_folder", "clearance_m", "environment",
-        "objective", "drone", "towers", "population", "obstacles", "link", "handover", "flight", "terrain",
+        "objective", "drone", "towers", "population", "obstacles", "link", "handover", "flight", "terrain", "utm",
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
@@ -162,7 +162,7 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
     ),
     "towers": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",
-        "obstacles", "link", "handover", "flight",
+        "obstacles", "link", "handover", "flight", "utm",
     ),
     "pairs": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
@@ -305,13 +305,16 @@ def area_settings(
 
     An area without ``[terrain]`` has no ``terrain`` entry (its keys are those of the areas from before the section
     existed); one with it has [`terrain_settings`][bvlos.workflow.cache.terrain_settings]. So for the settings of
-    [`LATER_DEFAULTS`][bvlos.workflow.cache.LATER_DEFAULTS] left at their default.
+    [`LATER_DEFAULTS`][bvlos.workflow.cache.LATER_DEFAULTS] left at their default. ``[utm]`` counts only under
+    ``[risk] max_igrc`` (it then widens the cubes the budget blocks: [`bvlos.workflow.risk`][bvlos.workflow.risk]).
     """
     out = canonical(area, memo)
     if area.terrain is None:
         out.pop("terrain", None)
     elif "terrain" in out:
         out["terrain"] = terrain_settings(area.terrain, memo)
+    if area.risk is None or area.risk.max_igrc is None:  # [utm] changes the layers only under a max_igrc budget
+        out.pop("utm", None)
     for name, default in LATER_DEFAULTS.items():  # unused later settings leave the keys as they were
         table, _, key = name.partition(".")
         if isinstance(out.get(table), dict) and out[table].get(key, default) == default:
