@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,7 @@ from bvlos.model.descent import descent_of
 from bvlos.plan.opvolume import VOLUME_KINDS, footprint_cells, lateral_reach_m, volumes_of_points
 from bvlos.plan.results import MissionResult
 from bvlos.plan.route import Route
+from bvlos.workflow import cache
 from bvlos.workflow.risk import assess_results, footprint_blocked, reach_kernel, route_risk
 from conftest import OK_MISSION, write_small_area
 
@@ -209,3 +211,14 @@ def test_volumes_geojson_per_route_and_kind(tmp_path: Path) -> None:
     manifest = json.loads((out / "manifest.json").read_text())
     assert "volumes.geojson" in json.dumps(manifest["outputs"])
     assert "./volumes.geojson" in (out / "project.qgs").read_text() and (out / "volumes.qml").is_file()
+
+
+def test_utm_keys_the_stage_cache_only_under_max_igrc() -> None:
+    def keys(area: Area) -> dict[str, object]:
+        return {stage: cache.area_settings(area, (*cache.IGNORED[stage], "grid"), {}) for stage in cache.IGNORED}
+
+    plain, budget = hand_area(), hand_area(max_igrc=6)
+    other = UtmSettings(fte_m=1.0, ground_risk_buffer="ballistic")
+    assert keys(replace(plain, utm=other)) == keys(plain)  # the volumes are drawn after the stages
+    before, after = keys(budget), keys(replace(budget, utm=other))
+    assert {stage for stage in cache.IGNORED if before[stage] != after[stage]} == {"layers.base", "pairs"}

@@ -4,8 +4,8 @@ Absent, the paper preset holds exactly ([model §4][model-risk]): the risk layer
 no budget and no fatality rate. Present, [`RiskSettings`][bvlos.config.risk.RiskSettings] picks the descent, the
 critical area and the fatality model of
 [`bvlos.model.sora.fatality_rate_by_level`][bvlos.model.sora.fatality_rate_by_level], the wind and headings of the
-impact kernel, and the budget: cubes above ``max_fatality_rate_per_hour`` are blocked and routes above ``max_igrc`` are
-rejected.
+impact kernel, and the budget: cubes above ``max_fatality_rate_per_hour`` are blocked and routes whose footprint is
+above ``max_igrc`` are rejected (and kept off such ground).
 """
 
 from __future__ import annotations
@@ -60,7 +60,9 @@ class RiskSettings:
     max_fatality_rate_per_hour
         the budget: cubes whose rate exceeds it are blocked; None is no budget. Default 1e-6.
     max_igrc
-        routes whose intrinsic ground-risk class (SORA 2.5 Table 2) exceeds it are rejected; None is no limit.
+        routes whose intrinsic ground-risk class (SORA 2.5 Table 2) over their footprint (operational volume and
+        ground-risk buffer, [`bvlos.plan.opvolume`][bvlos.plan.opvolume]) exceeds it are rejected, and the cubes from
+        which that footprint would reach such ground are blocked; None is no limit.
     """
 
     model: str = "ballistic"

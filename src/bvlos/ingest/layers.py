@@ -47,7 +47,8 @@ class Layers:
     risk_rate
         float64 (h, m, n): expected fatalities per flight hour over each cube; None without ``[risk]``.
     risk_blocked
-        bool (h, m, n): cubes free of obstacles and zones that the risk budget blocks; None without ``[risk]``.
+        bool (h, m, n): cubes free of obstacles and zones that the risk budget blocks (the fatality rate, and under
+        ``max_igrc`` the footprint's reach of ground above it); None without ``[risk]``.
     terrain
         the ground under the grid ([`Terrain`][bvlos.ingest.terrain.Terrain]), None over flat ground. With it, level
         z of ground cell (y, x) is z·ℓ above ``terrain.high[y, x]`` (terrain-following levels), and ``obstacles``
