@@ -58,8 +58,10 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
         "segments.geojson",
         "summary.csv",
         "towers.geojson",
+        "volumes.geojson",
         "zones.geojson",
     ]
+    assert "volumes.qml" in styles
 
     routes = json.loads((out / "routes.geojson").read_text())
     assert routes["type"] == "FeatureCollection" and "crs" not in routes
