@@ -1,9 +1,10 @@
 """The ``bvlos`` command line, a thin layer over [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] and
 [`bvlos.write_outputs`][bvlos.export.outputs.write_outputs].
 
-``bvlos [-v|-q] route AREA_FILE [--out DIR] [--at TIME] [--no-cache] [--cache DIR] [-v|-q]``. Exit status: 0 when
-every mission has a route, 1 when some have none (outputs still written), 2 on bad input (one line on stderr,
-nothing written). ``--at`` is the departure of every mission.
+``bvlos [-v|-q] route AREA_FILE [--out DIR] [--at TIME] [--deconflict] [--no-cache] [--cache DIR] [-v|-q]``. Exit
+status: 0 when every mission has a route, 1 when some have none (outputs still written), 2 on bad input (one line on
+stderr, nothing written). ``--at`` is the departure of every mission; ``--deconflict`` plans them one after another,
+each clear of the operational intents of those before it.
 ``route`` and ``batch`` reuse the unchanged stages from the stage cache (``--cache DIR``, default
 ``build/cache/stages`` or ``$BVLOS_STAGE_CACHE``; ``--no-cache`` neither reads nor writes it).
 
@@ -262,6 +263,11 @@ def cli() -> None:
     help="The departure of every mission, an offset datetime (e.g. 2026-12-24T10:00:00+02:00); default: each "
     "mission's own departure, else none (every timed zone active).",
 )
+@click.option(
+    "--deconflict",
+    is_flag=True,
+    help="Plan the missions one after another (priority order), each clear of the intents of those before it.",
+)
 @cache_options
 @verbosity_options
 @click.pass_context
@@ -271,6 +277,7 @@ def route(
     out: Path | None,
     max_memory: str | None,
     at: str | None,
+    deconflict: bool,
     no_cache: bool,
     cache_dir: Path,
 ) -> int:
@@ -290,7 +297,8 @@ def route(
     cache = None if no_cache else cache_dir
     _check_cache_outside(cache, out)
     with _progress(ctx) as progress:
-        plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure)
+        plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure,
+                         deconflict=deconflict)  # fmt: skip
         write_outputs(plan, out, progress=progress, run=run)
     _log_reuse(plan, cache)
     _report(plan)

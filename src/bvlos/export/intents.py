@@ -11,10 +11,12 @@ volumes are made and when an intent is not fileable).
 
 from __future__ import annotations
 
+import csv
 import datetime as dt
+import io
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +29,8 @@ from bvlos.errors import InputError
 from bvlos.io.flightfiles import read_limited
 from bvlos.plan.intent import Intent, Volume4
 from bvlos.plan.results import MissionResult
+from bvlos.workflow.deconflict import Conflict
+from bvlos.workflow.outcomes import spreadsheet_text
 
 #: The folder of the intent files inside an output folder.
 INTENTS_FOLDER = "intents"
@@ -174,3 +178,19 @@ def looks_like_intent(path: str | Path) -> bool:
     except (InputError, ValueError, RecursionError):
         return False
     return isinstance(data, dict) and "volumes" in data and "fileType" not in data and "type" not in data
+
+
+def conflicts_csv(conflicts: Sequence[Conflict]) -> str:
+    """``conflicts.csv``: mission_a, mission_b, start, end, volumes_a, volumes_b (volume indices joined by spaces;
+    text cells as [`spreadsheet_text`][bvlos.workflow.outcomes.spreadsheet_text] makes them safe)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["mission_a", "mission_b", "start", "end", "volumes_a", "volumes_b"])
+    for c in conflicts:
+        writer.writerow([
+            spreadsheet_text(c.mission_a), spreadsheet_text(c.mission_b),
+            "" if c.start is None else c.start.isoformat(timespec="seconds"),
+            "" if c.end is None else c.end.isoformat(timespec="seconds"),
+            " ".join(map(str, c.volumes_a)), " ".join(map(str, c.volumes_b)),
+        ])  # fmt: skip
+    return buf.getvalue()

@@ -53,6 +53,7 @@ from bvlos.export.colour_ranges import BUDGET_TAG, DEFAULT_SINR_THRESHOLD_DB, SI
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
 from bvlos.export.geotiff import level_descriptions, level_tags, write_layer
 from bvlos.export.groundcontrol import fence_zones, write_ground_control
+from bvlos.export.intents import conflicts_csv, write_intents
 from bvlos.export.manifest import build_manifest, output_records
 from bvlos.export.outdir import (
     MARKER,
@@ -347,6 +348,10 @@ def write_outputs(
                 write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
                 write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
                 write_geojson(tmp / "volumes.geojson", volumes_geojson(results, area))
+                if planning.intents:
+                    write_intents(tmp, zip(results, planning.intents, strict=True))
+                if planning.conflicts:
+                    (tmp / "conflicts.csv").write_text(conflicts_csv(planning.conflicts), encoding="utf-8")
             write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
             write_geojson(
                 tmp / "zones.geojson",

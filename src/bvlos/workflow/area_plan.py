@@ -39,7 +39,8 @@ from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.limits import read_memory_limit
 from bvlos.plan.cubetowers import CubeTowers
-from bvlos.plan.intent import TIME_BUFFER_S, Intent, mission_intent
+from bvlos.plan.intent import Intent, mission_intent
+from bvlos.plan.opvolume import margins
 from bvlos.plan.search import ImplicitGraph
 from bvlos.workflow.cache import StageCache
 from bvlos.workflow.deconflict import Conflict, intent_conflicts, plan_deconflicted
@@ -539,19 +540,22 @@ def plan_missions(
 
 
 def intent_margins(area: Area) -> tuple[float, float]:
-    """The half-width and the vertical margin of a mission's intent, metres: the flight geography (flight technical
-    and navigation errors, ``[drone]``) and the contingency distance laterally, the errors vertically."""
-    a = area.aircraft
-    errors = a.flight_technical_error_m + a.gnss_error_m
-    return errors + a.contingency_distance_m, errors
+    """The half-width and the vertical margin of a mission's intent, metres: its operational volume (flight
+    geography and contingency volume, [`bvlos.plan.opvolume.margins`][bvlos.plan.opvolume.margins]): laterally
+    ``fte + nse`` and the contingency distance, vertically the vertical contingency."""
+    e, c, _, v = margins(area.aircraft, area.utm)
+    return e + c, v
 
 
 def mission_intents(area: Area, results: Sequence[MissionResult]) -> list[Intent | None]:
     """The operational intent of each mission with status ``ok`` ([`mission_intent`][bvlos.plan.intent.mission_intent]
-    with [`intent_margins`][bvlos.workflow.area_plan.intent_margins]), None for the others."""
+    with [`intent_margins`][bvlos.workflow.area_plan.intent_margins] and ``[utm]``'s time buffer and vertex limit),
+    None for the others."""
     lateral, vertical = intent_margins(area)
+    utm = area.utm
     return [
-        mission_intent(r, area.grid, lateral_m=lateral, vertical_m=vertical, drone=area.drone)
+        mission_intent(r, area.grid, lateral_m=lateral, vertical_m=vertical, time_buffer_s=utm.time_buffer_s,
+                       max_vertices=utm.max_vertices, drone=area.drone)
         if r.status == "ok" else None
         for r in results
     ]  # fmt: skip
@@ -575,7 +579,7 @@ def deconflict_missions(
 
     return plan_deconflicted(
         len(stages.ends), [m.priority for m in area.missions], plan_one, intent_of, stages.timed_zones, stages.layers,
-        grow_m=max(lateral - area.flight.zone_buffer_m, 0.0), vertical_m=vertical, time_buffer_s=TIME_BUFFER_S,
+        grow_m=max(lateral - area.flight.zone_buffer_m, 0.0), vertical_m=vertical, time_buffer_s=area.utm.time_buffer_s,
         buffer_m=area.flight.zone_buffer_m,
     )  # fmt: skip
 

@@ -22,9 +22,7 @@ intents that intersects in 4D.
 
 from __future__ import annotations
 
-import csv
 import datetime as dt
-import io
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -40,7 +38,6 @@ from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.plan.intent import Intent, intersections
 from bvlos.plan.results import MissionResult
 from bvlos.schedules import ActivePeriod, ZoneSchedule
-from bvlos.workflow.outcomes import spreadsheet_text
 from bvlos.workflow.timing import TimedZoneSet
 
 log = logging.getLogger(__name__)
@@ -197,19 +194,3 @@ def _in_the_way(result: MissionResult) -> bool:
 def _conflicted(result: MissionResult, why: list[str]) -> MissionResult:
     log.warning("mission '%s': conflict: %s", result.mission.name, "; ".join(why))
     return replace(result, conflicts=tuple(why))
-
-
-def conflicts_csv(conflicts: Sequence[Conflict]) -> str:
-    """``conflicts.csv``: mission_a, mission_b, start, end, volumes_a, volumes_b (volume indices joined by spaces;
-    text cells as [`spreadsheet_text`][bvlos.workflow.outcomes.spreadsheet_text] makes them safe)."""
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["mission_a", "mission_b", "start", "end", "volumes_a", "volumes_b"])
-    for c in conflicts:
-        writer.writerow([
-            spreadsheet_text(c.mission_a), spreadsheet_text(c.mission_b),
-            "" if c.start is None else c.start.isoformat(timespec="seconds"),
-            "" if c.end is None else c.end.isoformat(timespec="seconds"),
-            " ".join(map(str, c.volumes_a)), " ".join(map(str, c.volumes_b)),
-        ])  # fmt: skip
-    return buf.getvalue()
