@@ -37,6 +37,7 @@ def test_route_ok_writes_every_output(tmp_path, capsys):
     assert {"routes.qml", "towers.qml", "layers/coverage.qml", "layers/free.qml", "layers/risk.qml"} <= styles
     assert names == [
         ".bvlos-output",
+        "intents/along-row-3.json",
         "layers/coverage.tif",
         "layers/coverage_towers.tif",
         "layers/free.tif",

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import logging
 import math
 from dataclasses import replace
 
@@ -262,12 +263,13 @@ def written(tmp_path_factory):
     return area, out
 
 
-def test_verify_finds_the_intent_beside_the_routes_and_it_holds(written, capsys):
+def test_verify_finds_the_intent_beside_the_routes_and_it_holds(written, capsys, caplog):
     area, out = written
-    assert main(["-q", "verify", str(area), str(out / "routes.geojson")]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert lines == [f"{out / 'intents' / 'along-row-3.json'}: not fileable: {NO_TERRAIN}",
-                     f"{out / 'routes.geojson'}: 1 line(s), all hold"]  # fmt: skip
+    with caplog.at_level(logging.INFO, logger="bvlos"):
+        assert main(["verify", str(area), str(out / "routes.geojson")]) == 0
+    assert capsys.readouterr().out.splitlines() == [f"{out / 'routes.geojson'}: 1 line(s), all hold"]
+    notice = f"{out / 'intents' / 'along-row-3.json'}: not fileable: {NO_TERRAIN}"  # a notice: the line holds
+    assert notice in [r.getMessage() for r in caplog.records]
 
 
 def test_a_moved_line_leaves_its_intent(written, tmp_path, capsys):

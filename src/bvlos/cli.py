@@ -393,11 +393,13 @@ class _Intents:
         return self.read[path]
 
     def of(self, flight_file: Path, mission: str) -> Path | None:
+        """The intent of ``mission``: given, else the one of the output folder's ``intents/`` whose mission it is."""
         path = self.by_mission.get(mission)
-        if path is None:
-            found = intent_path_of(flight_file, mission)
-            path = found if found.is_file() else None
-        return path
+        if path is not None:
+            return path
+        folder = intent_path_of(flight_file, mission).parent
+        self.others(folder / f"{mission}.json")  # lists the folder's intent files, once a run
+        return next((c for c in self.folders.get(folder, []) if self.get(c).mission == mission), None)
 
     def others(self, path: Path) -> dict[Path, Intent]:
         """The other intents of the folder of ``path`` (each file looked at once a run)."""
@@ -415,7 +417,7 @@ def _intent_checks(context: VerificationContext, intents: _Intents, path: Path, 
     intent = intents.get(where)
     if not intent.fileable and where not in intents.told:  # once a run
         intents.told.add(where)
-        click.echo(f"{where}: not fileable: {intent.reason}")
+        log.log(NOTICE, "%s: not fileable: %s", where, intent.reason)  # a notice: the lines still hold
     return intent_violations(context, line, intent, where) + intent_conflicts(line.mission, intent,
                                                                               intents.others(where))  # fmt: skip
 

@@ -26,6 +26,7 @@ from implicitdict import ImplicitDict, StringBasedDateTime
 from uas_standards.astm.f3548.v21 import api
 
 from bvlos.errors import InputError
+from bvlos.export.outdir import unique_stems
 from bvlos.io.flightfiles import read_limited
 from bvlos.plan.intent import Intent, Volume4
 from bvlos.plan.results import MissionResult
@@ -67,20 +68,23 @@ def intent_document(intent: Intent, mission: str | None = None) -> dict[str, Any
     return doc
 
 
-def intent_file_name(mission: str) -> str:
-    """``<mission>.json``."""
-    return f"{mission}.json"
+def intent_file_name(stem: str) -> str:
+    """``<stem>.json``."""
+    return f"{stem}.json"
 
 
 def write_intents(folder: str | Path, results_and_intents: Iterable[tuple[MissionResult, Intent | None]]) -> list[Path]:
-    """Write ``folder/intents/<mission>.json`` for every mission with an intent (None: none written); returns the
-    paths written (the folder is made only when there is one)."""
+    """Write ``folder/intents/<stem>.json`` for every mission with an intent (None: none written; ``<stem>``: the
+    mission's portable file stem, as its ``.plan``'s); returns the paths written (the folder is made only when there
+    is one)."""
+    pairs = list(results_and_intents)
+    stems = unique_stems(r.mission.name for r, _ in pairs)  # the plans' portable stems: <stem>.plan, <stem>.json
     out: list[Path] = []
-    for result, intent in results_and_intents:
+    for result, intent in pairs:
         if intent is None:
             continue
         name = result.mission.name
-        path = Path(folder) / INTENTS_FOLDER / intent_file_name(name)
+        path = Path(folder) / INTENTS_FOLDER / intent_file_name(stems[name])
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(intent_document(intent, name), indent=1) + "\n", encoding="utf-8")
         out.append(path)

@@ -120,6 +120,12 @@ class Intent:
         """The vertices of all its polygons."""
         return sum(v.vertices for v in self.volumes)
 
+    @property
+    def timed(self) -> bool:
+        """Whether its volumes have times (the mission had a departure): only timed intents can be deconflicted;
+        two without times would meet wherever they share space."""
+        return bool(self.volumes) and all(v.start is not None and v.end is not None for v in self.volumes)
+
 
 def _densify(
     xy: NDArray[np.float64], h: NDArray[np.float64], t: NDArray[np.float64], step_m: float

@@ -390,14 +390,10 @@ def plan_area(
     timings = dict(stages.timings)
     if deconflict:
         results, intents = deconflict_missions(stages, progress=progress, timings=timings)
-        conflicts: list[Conflict] = []
+        plan = assemble_plan(stages, results, timings=timings, intents=intents, conflicts=())
     else:
         results = plan_missions(stages, progress=progress, timings=timings)
-        intents = mission_intents(stages.area, results)
-        conflicts = intent_conflicts([(r.mission.name, i) for r, i in zip(results, intents, strict=True) if i])
-        for c in conflicts:
-            log.warning("%s (plan with --deconflict to keep them apart; conflicts.csv)", c)
-    plan = assemble_plan(stages, results, timings=timings, intents=intents, conflicts=conflicts)
+        plan = assemble_plan(stages, results, timings=timings)
     log.info("planned %s: %s", plan.area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return plan
 
@@ -590,14 +586,16 @@ def assemble_plan(
     *,
     timings: dict[str, float] | None = None,
     cache_hits: dict[str, bool] | None = None,
-    intents: Sequence[Intent | None] = (),
-    conflicts: Sequence[Conflict] = (),
+    intents: Sequence[Intent | None] | None = None,
+    conflicts: Sequence[Conflict] | None = None,
 ) -> AreaPlan:
     """The [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] of the stages and one result per mission, in the area file's
     order.
 
     ``timings`` and ``cache_hits`` default to the stages' (pass the ones of the run that built them); ``intents`` and
-    ``conflicts`` as [`Planning`][bvlos.workflow.area_plan.Planning]'s.
+    ``conflicts`` as [`Planning`][bvlos.workflow.area_plan.Planning]'s, by default built from the results: every ok
+    route's intent, and the pairs of intents with times that meet in 4D (each a warning line; intents without
+    times, of missions without a departure, would meet wherever they share space: not reported).
     """
     if len(results) != len(stages.ends):
         raise ValueError(f"{len(results)} results for {len(stages.ends)} missions")
@@ -608,6 +606,13 @@ def assemble_plan(
         timings={k: v for k, v in run_timings.items() if k in LAYER_STAGES},
         cache_hits=dict(stages.cache_hits if cache_hits is None else cache_hits),
     )  # fmt: skip
+    if intents is None:
+        intents = mission_intents(stages.area, results)
+    if conflicts is None:
+        timed = [(r.mission.name, i) for r, i in zip(results, intents, strict=True) if i is not None and i.timed]
+        conflicts = intent_conflicts(timed)
+        for c in conflicts:
+            log.warning("%s (plan with --deconflict to keep them apart; conflicts.csv)", c)
     planning = Planning(
         search=stages.search, results=tuple(results), intents=tuple(intents), conflicts=tuple(conflicts)
     )

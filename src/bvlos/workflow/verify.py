@@ -875,9 +875,12 @@ def intent_violations(context: VerificationContext, line: FileLine, intent: Inte
 def intent_conflicts(mission: str, intent: Intent, others: dict[Path, Intent]) -> list[Violation]:
     """One ``intent conflict`` violation per other intent that intersects ``intent`` in 4D
     ([`intersections`][bvlos.plan.intent.intersections]), by the minutes from the first overlap's start to the last
-    one's end (``inf`` for volumes without times)."""
+    one's end. Intents without times (no departure: [`Intent.timed`][bvlos.plan.intent.Intent.timed]) are not
+    deconflicted: they are not checked against each other."""
     out = []
     for path, other in others.items():
+        if not (intent.timed and other.timed):
+            continue
         pairs = intersections(intent, other)
         if not pairs:
             continue
