@@ -138,6 +138,7 @@ def test_the_zone_closing_during_the_flight(stages, data: Path) -> None:
     assert result.status == "ok", result.reason
     assert result.time is not None and result.time.switching == (0,)
     assert result.time_s is not None and len(result.time_s) == len(result.flown.points)
+    assert result.zone_passes  # it does cross the zone, once closed
     for p in result.zone_passes:  # crossed after 17:00 + 60 s
         assert "Kruununhaka" in p.subject and p.t_in_s >= 120.0 - 1e-6
         assert p.previous_margin_s is not None and p.previous_margin_s >= 60.0 - 1e-6

@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import DroneProfile
 from bvlos.datums import AMSL_DATUM, to_ellipsoidal
+from bvlos.errors import InputError
 from bvlos.grid import Grid
 from bvlos.plan.flight import TAKEOFF
 from bvlos.plan.results import MissionResult
@@ -304,7 +305,13 @@ def mission_intent(
     pts = line.points
     lon, lat = grid.to_lonlat(pts[:, 0], pts[:, 1])
     amsl = line.amsl
-    heights = pts[:, 2] if amsl is None else to_ellipsoidal(AMSL_DATUM, lon, lat, amsl)
+    heights = pts[:, 2] if amsl is None else amsl
+    if amsl is not None:
+        try:
+            heights = to_ellipsoidal(AMSL_DATUM, lon, lat, amsl)
+        except InputError as exc:  # no geoid grid: planning goes on, the intent cannot be filed
+            reason = "; ".join(r for r in (reason, f"heights above mean sea level (EGM96), not the ellipsoid: {exc}")
+                               if r)  # fmt: skip
     times = np.asarray(result.time_s, dtype=float) if result.time_s is not None else np.zeros(len(flown.points))
     added_takeoff = bool(line.leg_kind.size and line.leg_kind[0] == TAKEOFF and not (
         flown.leg_kind.size and flown.leg_kind[0] == TAKEOFF))  # fmt: skip

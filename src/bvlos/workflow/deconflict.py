@@ -159,16 +159,13 @@ def plan_deconflicted(
     results: list[MissionResult | None] = [None] * n_missions
     intents: list[Intent | None] = [None] * n_missions
     accepted: list[tuple[str, Intent]] = []
-    tables: list[gpd.GeoDataFrame] = []
+    current = zones  # the area's timed zones and the accepted intents' so far, each rasterised once
     for i in priority_order(priorities):
-        current = with_intents(zones, pd.concat(tables, ignore_index=True) if tables else _no_rows(), layers,
-                               buffer_m=buffer_m)  # fmt: skip
         result = plan_one(i, current)
         intent = intent_of(result) if result.status == "ok" else None
         name = result.mission.name
         if intent is not None:
-            met = intent_conflicts([*accepted, (name, intent)])
-            mine = [c for c in met if name in (c.mission_a, c.mission_b)]
+            mine = [c for other in accepted for c in intent_conflicts([other, (name, intent)])]
             if mine:
                 result = _conflicted(result, [str(c) for c in mine])
                 intent = None
@@ -176,14 +173,10 @@ def plan_deconflicted(
             result = _conflicted(result, [result.reason or "no route"])
         if intent is not None:
             accepted.append((name, intent))
-            tables.append(intent_zones(name, intent, grow_m=grow_m, vertical_m=vertical_m,
-                                       time_buffer_s=time_buffer_s))  # fmt: skip
+            rows = intent_zones(name, intent, grow_m=grow_m, vertical_m=vertical_m, time_buffer_s=time_buffer_s)
+            current = with_intents(current, rows, layers, buffer_m=buffer_m)
         results[i], intents[i] = result, intent
     return [r for r in results if r is not None], intents
-
-
-def _no_rows() -> gpd.GeoDataFrame:
-    return gpd.GeoDataFrame(geometry=[], crs=WGS84)
 
 
 def _in_the_way(result: MissionResult) -> bool:

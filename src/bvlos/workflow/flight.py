@@ -457,6 +457,42 @@ def _timed_zones(timed_volumes: Volumes | None, result: MissionResult) -> TimedZ
     return TimedZones.of_rows(timed_volumes, list(result.time.intervals), result.time.departure)
 
 
+def _fly_and_check(
+    area: Area,
+    flying: Layers,
+    layers: Layers,
+    towers: CubeTowers,
+    volumes: tuple[Volumes, Volumes | None],
+    result: MissionResult,
+    ends: MissionEnds,
+    timed: TimedZones | None,
+) -> tuple[FlownLine, NDArray[np.float64], list[ZonePass], list[Violation]]:
+    """A mission's flown line (smoothed in ``flying``), its times, the timed zones it passes while inactive and its
+    violations. A smoothed line flies shorter than the cube path the time-aware search timed, so it may reach a timed
+    zone before it closes: then the cell path, whose times the search planned, is flown if it holds."""
+    drone = area.drone
+
+    def fly(how: Area) -> tuple[FlownLine, NDArray[np.float64], list[ZonePass], list[Violation]]:
+        line = fly_route(how, flying, towers, result, ends)
+        times = line.times_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
+        passes: list[ZonePass] = []
+        found = check_flight(
+            area, layers, towers, volumes, result.mission.name, line, [ends.takeoff, ends.landing],
+            float(times[-1]) / 60.0, times_s=None if timed is None else times, timed=timed,
+            time_buffer_s=area.flight.zone_time_buffer_s, passes=passes,
+        )  # fmt: skip
+        return line, times, passes, found
+
+    flown = fly(area)
+    if flown[3] and timed is not None and area.flight.smoothing:
+        unsmoothed = fly(replace(area, flight=replace(area.flight, smoothing=False)))
+        if not unsmoothed[3]:
+            log.info("mission '%s': the smoothed line would meet a timed zone while active (%s); flown as the cell "
+                     "path, whose times the search planned", result.mission.name, flown[3][0])  # fmt: skip
+            return unsmoothed
+    return flown
+
+
 def fly_missions(
     area: Area,
     inputs: Inputs,
@@ -485,29 +521,10 @@ def fly_missions(
             continue
         if e.landing is not None and result.goal != e.goal:  # landed from the level the search ended at
             e = replace(e, goal=result.goal, landing=replace(e.landing, level=int(result.goal[2])))
-        timed = _timed_zones(timed_volumes, result)
-        flying = mission_free(layers, zones, result.time, result.route)
-
-        def fly_and_check(how: Area) -> tuple[FlownLine, NDArray[np.float64], list[ZonePass], list[Violation]]:
-            line = fly_route(how, flying, towers, result, e)  # noqa: B023 (called in this iteration only)
-            times = line.times_s(drone.cruise_speed_mps, drone.climb_speed_mps, drone.descent_speed_mps)
-            passes: list[ZonePass] = []
-            found = check_flight(
-                area, layers, towers, (volumes, amsl_volumes), result.mission.name, line, [e.takeoff, e.landing],  # noqa: B023
-                float(times[-1]) / 60.0, times_s=None if timed is None else times, timed=timed,  # noqa: B023
-                time_buffer_s=area.flight.zone_time_buffer_s, passes=passes,
-            )  # fmt: skip
-            return line, times, passes, found
-
-        line, times, passes, violations = fly_and_check(area)
-        if violations and timed is not None and area.flight.smoothing:
-            # the smoothed line flies shorter than the cube path the time-aware search timed, so it may reach a
-            # zone before it closes: the cell path keeps the search's times
-            unsmoothed = fly_and_check(replace(area, flight=replace(area.flight, smoothing=False)))
-            if not unsmoothed[3]:
-                log.info("mission '%s': the smoothed line would meet a timed zone while active (%s); flown as the "
-                         "cell path, whose times the search planned", result.mission.name, violations[0])  # fmt: skip
-                line, times, passes, violations = unsmoothed
+        line, times, passes, violations = _fly_and_check(
+            area, mission_free(layers, zones, result.time, result.route), layers, towers, (volumes, amsl_volumes),
+            result, e, _timed_zones(timed_volumes, result),
+        )  # fmt: skip
         for p in passes:
             log.info("%s", p)
         if result.time is not None:

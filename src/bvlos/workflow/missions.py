@@ -505,7 +505,8 @@ def _solve_in_time(
     if best.refused:
         log.info(
             "mission '%s': the time-aware search refused %s move(s) into zones active at the drone's time (%s); the "
-            "route never enters them, but another departure of the labels could have been cheaper (bvlos.plan.timed)",
+            "route never enters them, but may not be the cheapest for this departure (a dearer partial path that "
+            "arrives at another time is not kept: bvlos.plan.timed)",
             name, f"{best.refused:,}", ", ".join(labels[i] for i in time.switching),
         )  # fmt: skip
     if time.wait_s > 0:
@@ -516,10 +517,8 @@ def _solve_in_time(
             f" while the timed zones {', '.join(active)} are active" if active else ""
         )
         return MissionResult(ends.mission, ends.start, ends.goal, reason=reason, time=time)
-    n, m = grid.width, grid.height
-    g = best.goal
-    cube = (int(g % n), int(g // n % m), int(g // (m * n) + 1))
-    return MissionResult(ends.mission, ends.start, cube, route=best.route, time=time, refused_moves=best.refused)
+    x, y, z = (int(v) for v in grid.unravel(best.goal))
+    return MissionResult(ends.mission, ends.start, (x, y, z), route=best.route, time=time, refused_moves=best.refused)
 
 
 def landing_goals(area: Area, search: ImplicitGraph, ends: MissionEnds) -> list[int]:

@@ -159,15 +159,12 @@ class TimedSearch:
     refused
         moves the time-aware search refused (0: the route is optimal for that departure; more: it may not be, the
         module docstring of [`bvlos.plan.timed`][bvlos.plan.timed] says when).
-    searched
-        "static" (no switching zone: the usual search) or "timed".
     """
 
     route: Route | None
     goal: int
     time: MissionTime
     refused: int = 0
-    searched: str = "static"
 
 
 def takeoff_seconds(area: Area, takeoff: Column | None, start: tuple[int, int, int]) -> float:
@@ -213,11 +210,11 @@ def search_in_time(
         start_time_s=start_time_s, ground=ground,
     )  # fmt: skip
     if timed is None:
-        return TimedSearch(None, -1, time, searched="timed")
+        return TimedSearch(None, -1, time)
     route = timed.route
     last = route.cells[-1]
     goal = int(area.grid.flat_index(int(last[0]), int(last[1]), int(last[2])))
-    return TimedSearch(route, goal, time, refused=int(timed.refused), searched="timed")
+    return TimedSearch(route, goal, time, refused=int(timed.refused))
 
 
 def best_in_time(searches: list[TimedSearch]) -> TimedSearch:
@@ -238,9 +235,8 @@ def mission_free(layers: Layers, zones: TimedZoneSet | None, time: MissionTime |
     cubes = np.concatenate([zones.cubes_of(i) for i in (*time.always, *time.switching)])
     if not cubes.size:
         return layers
-    grid = layers.grid
     cells = np.asarray(route.cells, dtype=np.int64)
-    own = (cells[:, 2] - 1) * grid.height * grid.width + cells[:, 1] * grid.width + cells[:, 0]
+    own = layers.grid.flat_index(cells[:, 0], cells[:, 1], cells[:, 2])
     free = layers.free.copy()
     free.reshape(-1)[np.setdiff1d(cubes, own)] = False
     return replace(layers, free=free)
