@@ -31,6 +31,7 @@ from bvlos.config.parameters import (
 )
 from bvlos.config.risk import RiskSettings
 from bvlos.config.rules import CellFilter, ZoneRules
+from bvlos.config.search import SearchSettings
 from bvlos.config.terrain import TerrainSettings
 from bvlos.config.utm import UtmSettings
 from bvlos.grid import Grid
@@ -204,7 +205,8 @@ class Area:
     fields the file overrides); ``drone`` is its view for the paper's ground-risk model ([model §4][model-risk],
     [`to_profile`][bvlos.config.drones.Drone.to_profile] with ``[drone] sheltering``). ``risk`` is ``[risk]``, None when
     the file has none (the paper preset). ``terrain`` is ``[terrain]``, None when the file has none (flat ground).
-    ``utm`` is ``[utm]`` ([`UtmSettings`][bvlos.config.utm.UtmSettings]), its defaults when the file has none.
+    ``utm`` is ``[utm]`` ([`UtmSettings`][bvlos.config.utm.UtmSettings]), its defaults when the file has none;
+    ``search`` is ``[search]`` ([`SearchSettings`][bvlos.config.search.SearchSettings]), likewise.
     """
 
     name: str
@@ -227,6 +229,7 @@ class Area:
     flight: Flight = Flight()
     terrain: TerrainSettings | None = None
     utm: UtmSettings = UtmSettings()
+    search: SearchSettings = SearchSettings()
 
     @property
     def tower_reach(self) -> int:

@@ -56,6 +56,7 @@ from bvlos.config.risk import (
     RiskSettings,
 )
 from bvlos.config.rules import CellFilter, ZoneRules
+from bvlos.config.search import SEARCH_KEYS, SearchSettings, search_from_dict, search_problems
 from bvlos.config.terrain import DemSource, TerrainSettings, terrain_from_dict
 from bvlos.config.utm import UTM_KEYS, UtmSettings, utm_from_dict, utm_problems
 from bvlos.errors import InputError, ProblemsError
@@ -84,6 +85,7 @@ _KEYS: dict[str, set[str]] = {
         "flight",
         "terrain",
         "utm",
+        "search",
         "missions",
     },
     "sources": {"buildings", "no_fly", "no_fly_osm", "towers", "population", "cache_folder", "attribution"},
@@ -103,6 +105,7 @@ _KEYS: dict[str, set[str]] = {
     "missions": {"name", "start", "goal", "start_on_roof", "goal_on_roof", "departure", "priority"},
     "terrain": {"dem", "geoid_grids"},
     "utm": set(UTM_KEYS),
+    "search": set(SEARCH_KEYS),
     "terrain.dem": {f.name for f in fields(DemSource)},
 }
 
@@ -707,6 +710,17 @@ def _terrain(p: _Problems, data: dict[str, Any], base: Path, flight_t: dict[str,
     return None
 
 
+def _search(p: _Problems, data: dict[str, Any]) -> SearchSettings:
+    """``[search]``: how the missions' routes are searched (all defaults when the file has none)."""
+    t = _table(p, data, "search")
+    problems = search_problems(t)
+    for key, text in problems:
+        p.add(f"search.{key}", text)
+    if problems:
+        return SearchSettings()
+    return search_from_dict({k: v for k, v in t.items() if k in SEARCH_KEYS})
+
+
 def _utm(p: _Problems, data: dict[str, Any]) -> UtmSettings:
     """``[utm]``: the operational volumes' margins (all defaults when the file has none)."""
     t = _table(p, data, "utm")
@@ -828,6 +842,7 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
     risk = _risk(p, data, aircraft)
     terrain = _terrain(p, data, base, flight_t)
     utm = _utm(p, data)
+    search = _search(p, data)
 
     missions = _missions(p, data.get("missions", []))
 
@@ -862,4 +877,5 @@ def area_from_dict(data: dict[str, Any], path: Path) -> Area:
         risk=risk,
         terrain=terrain,
         utm=utm,
+        search=search,
     )

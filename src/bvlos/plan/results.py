@@ -17,6 +17,35 @@ from bvlos.plan.verify import Violation
 
 
 @dataclass(frozen=True)
+class SearchReport:
+    """How a mission's route was found: the method and the vertices its searches settled.
+
+    Attributes
+    ----------
+    method
+        ``astar`` (A* on the whole box: the optimum), ``dijkstra`` (the plain search: the optimum) or ``corridor``
+        (A* within a corridor of tiles around a coarse route: the optimum within the corridor, not proven the box's).
+    settled
+        vertices settled by the mission's searches (every ground wait tried; the fine ones in a corridor).
+    corridor_m
+        the corridor's half-width around the coarse route, metres (after widening); None unless ``corridor``.
+    widened
+        how many times the corridor was doubled because the route touched its edge.
+    window
+        the corridor's window, ``(xmin, ymin, xmax, ymax)`` in the area's CRS; None unless ``corridor``.
+    tiles
+        the corridor's tiles, ``(row, column)`` of the area's tiling; empty unless ``corridor``.
+    """
+
+    method: str
+    settled: int = 0
+    corridor_m: float | None = None
+    widened: int = 0
+    window: tuple[float, float, float, float] | None = None
+    tiles: tuple[tuple[int, int], ...] = ()
+
+
+@dataclass(frozen=True)
 class MissionTime:
     """What a mission's time makes of the timed zones.
 
@@ -89,6 +118,9 @@ class MissionResult:
     conflicts: tuple[str, ...] = ()
     #: the timed zones the flown line crosses while they are inactive ([`ZonePass`][bvlos.plan.timing.ZonePass] s)
     zone_passes: tuple[Any, ...] = ()
+    #: how the route was searched and what it cost ([`SearchReport`][bvlos.plan.results.SearchReport]); None when the
+    #: mission was not searched
+    search: SearchReport | None = None
 
     @property
     def guessed_share(self) -> float | None:

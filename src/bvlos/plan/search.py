@@ -58,12 +58,13 @@ from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.plan import buffers
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
+from bvlos.plan.bound import Bound, column_bound, tower_bound
 from bvlos.plan.columns import canonical_of, column_of
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
 from bvlos.plan.kernels import CsrTables, ImplicitTables, OneWayState, SearchBuffers, TwoWayState, relax
-from bvlos.plan.labels import INF_BITS, distances, label
+from bvlos.plan.labels import INF_BITS, distance, distances, label
 from bvlos.plan.moves import FlightRules, MoveTable, flight_costs, move_table, terrain_flight_cost_jit
 from bvlos.plan.route import Route, route_from_vertices
 
@@ -347,11 +348,17 @@ def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C901 (its loop written out for speed)
+def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # noqa: C901 (its loop written out)
     """Dijkstra on the implicit graph in column order ([`bvlos.plan.columns`][bvlos.plan.columns]): ``tables``, its
     [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables]; ``moves``, its [`MoveTable`][bvlos.plan.moves.MoveTable].
     Vertex ids: column cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column
     order).
+
+    ``bound``: float64 (m·n,), the consistent lower bound of [`bvlos.plan.bound`][bvlos.plan.bound] per ground column,
+    or empty. Given, the search is A*: the heap is keyed by distance + bound (ties by id), the labels hold the
+    distances, a popped entry whose key exceeds the vertex's current distance + bound is stale, and a vertex whose
+    distance improves after it was settled is expanded again; vertices of a column whose bound is inf are never
+    pushed.
 
     ``buf`` holds distance labels ([`bvlos.plan.labels`][bvlos.plan.labels]). Returns the state as `_dijkstra_csr`.
     The loop is written out (heap pop, tower lookup, move rules, relaxation), as
@@ -364,6 +371,9 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
     size, remaining, settled = state
     n_cubes = h * m * n
     nh = n * h
+    hcol, htow = bound
+    astar = hcol.size > 0
+    towered = htow.size > 0
     while size > 0:
         if size + max_degree > hkey.size:
             break
@@ -388,7 +398,22 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
                 i = best
             hkey[i] = d
             hid[i] = v
-        if label(du) < lab[u]:  # stale: du > dist(u)
+        hu = 0.0
+        if astar:  # the bound of u (bvlos.plan.bound), as it was computed when u was pushed
+            if u >= n_cubes:
+                hu = hcol[pair_cube[u - n_cubes] // h] + (htow[tower[u - n_cubes]] if towered else 0.0)
+            elif not is_goal(goals, u):
+                least = np.inf
+                for jj in range(indptr[u], indptr[u + 1]):
+                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
+                    if b < least:
+                        least = b
+                hu = hcol[u // h] + least
+            gu = distance(lab[u])
+            if du > gu + hu:  # stale: the key of an older, longer distance
+                continue
+            du = gu
+        elif label(du) < lab[u]:  # stale: du > dist(u)
             continue
         settled += 1
         if u < n_cubes:  # cell vertex: up-edges to its pairs
@@ -401,9 +426,14 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
                 v = n_cubes + j
                 ld = label(d)
                 if ld > lab[v]:
+                    hv = 0.0
+                    if astar:
+                        hv = hcol[u // h] + (htow[tower[j]] if towered else 0.0)
+                        if not hv < np.inf:
+                            continue
                     lab[v] = ld
                     pred[v] = u
-                    push(hkey, hid, size, d, v)
+                    push(hkey, hid, size, d + hv, v)
                     size += 1
             continue
         j = u - n_cubes
@@ -413,9 +443,17 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
         d = du + 0.0  # the down-edge
         ld = label(d)
         if ld > lab[f]:
+            hf = 0.0
+            if astar and not is_goal(goals, f):
+                least = np.inf
+                for jj in range(indptr[f], indptr[f + 1]):
+                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
+                    if b < least:
+                        least = b
+                hf = hcol[f // h] + least
             lab[f] = ld
             pred[f] = u
-            push(hkey, hid, size, d, f)
+            push(hkey, hid, size, d + hf, f)
             size += 1
         z = f % h
         x = (f // h) % n
@@ -468,9 +506,14 @@ def _dijkstra_implicit(tables, moves, goals, buf, state, max_degree):  # noqa: C
             v = n_cubes + k
             ld = label(d)
             if ld > lab[v]:
+                hv = 0.0
+                if astar:
+                    hv = hcol[g // h] + (htow[t] if towered else 0.0)
+                    if not hv < np.inf:
+                        continue
                 lab[v] = ld
                 pred[v] = u
-                push(hkey, hid, size, d, v)
+                push(hkey, hid, size, d + hv, v)
                 size += 1
     return OneWayState(size, remaining, settled)
 
@@ -769,6 +812,8 @@ def solve_implicit(
     *,
     unreachable: Literal["raise", "none"] = "raise",
     bidirectional: bool | None = None,
+    astar: bool = False,
+    stats: dict[str, int] | None = None,
 ) -> list[Route | None]:
     """Routes of maximum dependability from one start cell to each goal cell, without storing edges.
 
@@ -777,6 +822,11 @@ def solve_implicit(
     Parameters, returns and errors as [`solve_explicit`][bvlos.plan.search.solve_explicit]; the routes are equal to its
     routes on the explicit graph built from the same layers and rules (``Route.vertices`` in the explicit
     numbering of [`bvlos.plan.graph`][bvlos.plan.graph]).
+
+    ``astar=True``: the one-way search is A* with the column bound of [`bvlos.plan.bound`][bvlos.plan.bound] to the
+    goals' columns (not with ``bidirectional=True``): the same costs, each goal's route one of least cost (the same
+    cells where the least-cost route is unique), fewer vertices settled. ``stats``, when given, receives
+    ``settled`` (vertices settled) and, with A*, ``bound_s`` is left to the caller's clock.
 
     Notes
     -----
@@ -807,7 +857,17 @@ def solve_implicit(
     sx, sy = s_flat % n, (s_flat // n) % m
     reach = max(math.hypot(int(g) % n - sx, (int(g) // n) % m - sy) for g in goals)
     populate = math.pi * reach**2 / (m * n) >= buffers.POPULATE_SHARE
-    if _both_ways(bidirectional, targets):
+    if astar:
+        if bidirectional:
+            raise ValueError("A* searches one way; pass bidirectional=None or False with astar=True")
+        populate = False  # A* reaches a small part of what its reach would suggest
+        bound = goal_bound(graph, goals) if targets.size else Bound.none()
+        lab, pred, settled = _run(
+            _dijkstra_implicit, (*args, bound), n_vertices, s, targets, max_degree, populate, labels=True
+        )
+        log.debug("implicit A* settled %s vertices", f"{settled:,}")
+        found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
+    elif _both_ways(bidirectional, targets):
         goal = int(targets[0])
         path, cost, settled = _run_both_ways(
             bidirectional_implicit, args, n_vertices, s, goal, max_degree, populate, labels=True
@@ -815,14 +875,43 @@ def solve_implicit(
         log.debug("implicit search (both ways) settled %s vertices", f"{settled:,}")
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
-        lab, pred, settled = _run(_dijkstra_implicit, args, n_vertices, s, targets, max_degree, populate, labels=True)
+        lab, pred, settled = _run(
+            _dijkstra_implicit, (*args, Bound.none()), n_vertices, s, targets, max_degree, populate, labels=True
+        )
         log.debug("implicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
+    if stats is not None:
+        stats["settled"] = stats.get("settled", 0) + int(settled)
     return [None if r is None else route_from_path(graph, r[0], r[1]) for r in found]
 
 
+def goal_bound(graph: ImplicitGraph, goal_flats: ArrayLike) -> Bound:
+    """The A* bound to the cubes ``goal_flats`` (flat cube indices): the column part
+    ([`column_bound`][bvlos.plan.bound.column_bound], on the graph's own move weights and flight rules) and the tower
+    part ([`tower_bound`][bvlos.plan.bound.tower_bound], the towers of the goal cubes at 0)."""
+    h, m, n = graph.shape3d
+    flats = np.asarray(goal_flats, dtype=np.int64).reshape(-1)
+    mv = graph.moves
+    per_km = float(mv.per_km) if mv.has_flight_costs else 0.0
+    column = column_bound(
+        graph.shape3d, graph.col_indptr, graph.col_w_move, flats % (m * n), cell_size=float(mv.cell),
+        distance_per_km=per_km,
+    )  # fmt: skip
+    ind = graph.towers.indptr
+    goal_towers = np.concatenate([graph.towers.tower[ind[f] : ind[f + 1]] for f in flats.tolist()])
+    n_towers = int(graph.col_tower.max()) + 1 if graph.col_tower.size else 0
+    tower = tower_bound(n_towers, graph.col_indptr, graph.col_tower, graph.col_w_up, goal_towers)
+    return Bound(column, tower)
+
+
 def solve_implicit_to_set(
-    graph: ImplicitGraph, start_flat: int, goal_flats: ArrayLike, *, bidirectional: bool = True
+    graph: ImplicitGraph,
+    start_flat: int,
+    goal_flats: ArrayLike,
+    *,
+    bidirectional: bool = True,
+    astar: bool = False,
+    stats: dict[str, int] | None = None,
 ) -> tuple[int, Route] | None:
     """The route of maximum dependability (least weighted cost) from one start cell to whichever of several goal
     cells is cheapest to reach, e.g. every cruise level of a landing column; None when none is reached.
@@ -835,7 +924,9 @@ def solve_implicit_to_set(
     ``bidirectional=True`` (default): the bidirectional kernel ([`bvlos.plan.bidirectional`][bvlos.plan.bidirectional])
     with the goals' cell vertices as the backward side's sources, all at distance 0 (a search from a super-goal
     joined to each by a zero-weight edge), so it settles about what a one-goal search does; False: one one-way
-    Dijkstra stopped at the first goal it settles. Memory and time as
+    Dijkstra stopped at the first goal it settles. ``astar=True``: that one-way search as A* with the bound to the
+    goals' columns ([`bvlos.plan.bound`][bvlos.plan.bound]; ``bidirectional`` is then ignored). ``stats`` as
+    [`solve_implicit`][bvlos.plan.search.solve_implicit]'s. Memory and time as
     [`solve_implicit`][bvlos.plan.search.solve_implicit].
     """
     goals = check_mission(graph.n_cubes, start_flat, goal_flats)
@@ -853,7 +944,7 @@ def solve_implicit_to_set(
     args = (graph.tables, graph.moves)
     max_degree = max(27, graph.max_cube_pairs) + targets.size
     n_vertices = graph.n_cubes + graph.n_pairs
-    if bidirectional:
+    if bidirectional and not astar:
         sides = [
             search_buffers(n_vertices, s, max_degree, False, True),
             _rooted_at(search_buffers(n_vertices, int(targets[0]), max_degree, False, True), targets),
@@ -864,8 +955,10 @@ def solve_implicit_to_set(
             if code == 0:
                 break
             sides[code - 1] = grown(sides[code - 1])
-        log.debug("implicit search to %d goals (both ways) settled %s vertices", targets.size,
-                  f"{state.settled_f + state.settled_b:,}")  # fmt: skip
+        settled = state.settled_f + state.settled_b
+        log.debug("implicit search to %d goals (both ways) settled %s vertices", targets.size, f"{settled:,}")
+        if stats is not None:
+            stats["settled"] = stats.get("settled", 0) + int(settled)
         if not np.isfinite(state.mu):
             return None
         head = _trace(sides[0].pred, s, state.meet_a)
@@ -873,12 +966,18 @@ def solve_implicit_to_set(
         path, cost = np.concatenate([head, tail]), float(state.mu)
     else:
         buf = search_buffers(n_vertices, s, max_degree, False, True)
+        bound = goal_bound(graph, goal_flats) if astar else Bound.none()
         one = OneWayState(size=1, remaining=1, settled=0)  # stop at the first goal settled: the nearest
         while True:
-            one = _dijkstra_implicit(*args, targets, buf, one, max_degree)
+            one = _dijkstra_implicit(*args, bound, targets, buf, one, max_degree)
             if one.size == 0 or one.remaining == 0:
                 break
             buf = grown(buf)
+        settled = one.settled
+        log.debug("implicit %s to %d goals settled %s vertices", "A*" if astar else "search", targets.size,
+                  f"{settled:,}")  # fmt: skip
+        if stats is not None:
+            stats["settled"] = stats.get("settled", 0) + int(settled)
         if one.remaining != 0:
             return None
         d = distances(buf.dist[targets])

@@ -54,14 +54,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.plan import buffers
+from bvlos.plan.bound import Bound
 from bvlos.plan.columns import column_of
 from bvlos.plan.heap import push
-from bvlos.plan.labels import distances, label
+from bvlos.plan.labels import distance, distances, label
 from bvlos.plan.moves import terrain_flight_cost_jit
 from bvlos.plan.route import Route
 from bvlos.plan.search import (
     ImplicitGraph,
     check_mission,
+    goal_bound,
     grown,
     is_goal,
     route_from_path,
@@ -269,10 +271,12 @@ def _blocked(mask, flat, a, b):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_degree):  # noqa: C901 (written out)
+def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, max_degree):  # noqa: C901
     """`bvlos.plan.search._dijkstra_implicit` with a time per vertex (``tim``, seconds, float64 (V,)): the same loop,
     weights and tie-break; a move that would improve a label is refused when its source or target cube is blocked by
-    ``mask`` over the move's time span. Stops at the first goal settled (``state.reached``)."""
+    ``mask`` over the move's time span. Stops at the first goal settled (``state.reached``). ``bound``: A*'s column
+    bound or empty, as `_dijkstra_implicit` takes it (with a consistent bound each vertex is settled with the label
+    the plain search gives it, so the two return the same route)."""
     h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
     offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves[:7]
     ground, terrain, cell, per_km, per_100m = moves[7:]
@@ -282,6 +286,9 @@ def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_deg
     n_cubes = h * m * n
     nh = n * h
     mn = m * n
+    hcol, htow = bound
+    astar = hcol.size > 0
+    towered = htow.size > 0
     while size > 0:
         if size + max_degree > hkey.size:
             break
@@ -306,7 +313,22 @@ def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_deg
                 i = best
             hkey[i] = d
             hid[i] = v
-        if label(du) < lab[u]:  # stale: du > dist(u)
+        hu = 0.0
+        if astar:  # the bound of u (bvlos.plan.bound), as it was computed when u was pushed
+            if u >= n_cubes:
+                hu = hcol[pair_cube[u - n_cubes] // h] + (htow[tower[u - n_cubes]] if towered else 0.0)
+            elif not is_goal(goals, u):
+                least = np.inf
+                for jj in range(indptr[u], indptr[u + 1]):
+                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
+                    if b < least:
+                        least = b
+                hu = hcol[u // h] + least
+            gu = distance(lab[u])
+            if du > gu + hu:  # stale
+                continue
+            du = gu
+        elif label(du) < lab[u]:  # stale: du > dist(u)
             continue
         settled += 1
         tu = tim[u]
@@ -319,10 +341,15 @@ def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_deg
                 v = n_cubes + j
                 ld = label(d)
                 if ld > lab[v]:
+                    hv = 0.0
+                    if astar:
+                        hv = hcol[u // h] + (htow[tower[j]] if towered else 0.0)
+                        if not hv < np.inf:
+                            continue
                     lab[v] = ld
                     pred[v] = u
                     tim[v] = tu
-                    push(hkey, hid, size, d, v)
+                    push(hkey, hid, size, d + hv, v)
                     size += 1
             continue
         j = u - n_cubes
@@ -332,10 +359,18 @@ def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_deg
         d = du + 0.0  # the down-edge (no time)
         ld = label(d)
         if ld > lab[f]:
+            hf = 0.0
+            if astar and not is_goal(goals, f):
+                least = np.inf
+                for jj in range(indptr[f], indptr[f + 1]):
+                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
+                    if b < least:
+                        least = b
+                hf = hcol[f // h] + least
             lab[f] = ld
             pred[f] = u
             tim[f] = tu
-            push(hkey, hid, size, d, f)
+            push(hkey, hid, size, d + hf, f)
             size += 1
         z = f % h
         x = (f // h) % n
@@ -389,6 +424,11 @@ def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_deg
             v = n_cubes + k
             ld = label(d)
             if ld > lab[v]:
+                hv = 0.0
+                if astar:
+                    hv = hcol[g // h] + (htow[t] if towered else 0.0)
+                    if not hv < np.inf:
+                        continue
                 dz = offsets[o, 0]
                 run2 = (offsets[o, 1] * offsets[o, 1] + offsets[o, 2] * offsets[o, 2]) * t_cell * t_cell
                 climb = dz * t_cell
@@ -401,7 +441,7 @@ def _dijkstra_timed(tables, moves, mask, timing, goals, buf, tim, state, max_deg
                 lab[v] = ld
                 pred[v] = u
                 tim[v] = tv
-                push(hkey, hid, size, d, v)
+                push(hkey, hid, size, d + hv, v)
                 size += 1
     return _TimedState(size, reached, settled, refused)
 
@@ -424,6 +464,7 @@ def solve_timed(
     cell_size: float,
     start_time_s: float = 0.0,
     ground: NDArray[np.float64] | None = None,
+    astar: bool = False,
 ) -> TimedRoute | None:
     """The route of least weighted cost from the start cell to the cheapest of the goal cells that never occupies a
     cube while a zone covering it is active (module docstring: exact when ``refused == 0``, else possibly dearer).
@@ -449,6 +490,9 @@ def solve_timed(
     ground
         float64 (m, n): each column's ground in metres over terrain (a move's length between the cube centres as they
         stand on it), None over flat ground.
+    astar
+        search as A* with the column bound of [`bvlos.plan.bound`][bvlos.plan.bound] to the goals' columns: the same
+        route, fewer vertices settled.
 
     Returns
     -------
@@ -505,9 +549,10 @@ def solve_timed(
         ground is not None,
         np.zeros(1) if ground is None else np.ascontiguousarray(ground, dtype=np.float64).reshape(-1),
     )
+    bound = goal_bound(graph, goals) if astar else Bound.none()
     state = _TimedState(size=1, reached=-1, settled=0, refused=0)
     while True:
-        state = _dijkstra_timed(graph.tables, graph.moves, tables, timing, targets, buf, tim, state, max_degree)
+        state = _dijkstra_timed(graph.tables, graph.moves, tables, timing, bound, targets, buf, tim, state, max_degree)
         if state.size == 0 or state.reached >= 0:
             break
         buf = grown(buf)  # the heap is full: double it and resume

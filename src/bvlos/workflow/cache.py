@@ -150,23 +150,24 @@ _ALWAYS = ("name", "path", "missions", "sources.attribution")
 IGNORED: Mapping[str, tuple[str, ...]] = {
     "read.sources": (
         *_ALWAYS, "sources.no_fly", "sources.no_fly_osm", "zone_rules", "clearance_m", "environment", "objective",
-        "drone", "towers", "link", "handover", "flight", "utm",
+        "drone", "towers", "link", "handover", "flight", "utm", "search",
     ),
     "read.zones": (
         *_ALWAYS, "sources.towers", "sources.population", "sources.cache_folder", "clearance_m", "environment",
         "objective", "drone", "towers", "population", "obstacles", "link", "handover", "flight", "terrain", "utm",
+        "search",
     ),
     "layers.base": (
         *_ALWAYS, "sources", "zone_rules", "environment", "objective", "towers", "link", "handover",
-        "flight.tola_rules", "flight.end", "flight.max_wait_min", "flight.zone_time_buffer_s",
+        "flight.tola_rules", "flight.end", "flight.max_wait_min", "flight.zone_time_buffer_s", "search",
     ),
     "towers": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "environment", "objective", "drone", "population",
-        "obstacles", "link", "handover", "flight", "utm",
+        "obstacles", "link", "handover", "flight", "utm", "search",
     ),
     "pairs": (
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
-        "flight",
+        "flight", "search",
     ),
 }  # fmt: skip
 #: Settings added after areas were cached, with the default that means what the areas meant before: left out of the

@@ -34,7 +34,7 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
 from bvlos.plan.moves import FlightRules
-from bvlos.plan.results import MissionResult
+from bvlos.plan.results import MissionResult, SearchReport
 from bvlos.plan.route import Route
 from bvlos.plan.search import ImplicitGraph, build_implicit_graph, solve_implicit, solve_implicit_to_set
 from bvlos.plan.sites import SITE_WINDOW_M, SiteFeatures, acceptable_cells
@@ -47,6 +47,7 @@ from bvlos.workflow.timing import (
     mission_time,
     search_in_time,
     takeoff_seconds,
+    uses_astar,
     wait_candidates,
     zone_labels,
 )
@@ -420,20 +421,29 @@ def solve_missions(
         for idx in group_by_start(grid, ends)
     ]
 
-    def run(start: int, goals: list[int], idx: list[int]) -> tuple[list[Route | None], str]:
+    astar = uses_astar(area)
+    method = "astar" if astar else "dijkstra"
+
+    def run(start: int, goals: list[int], idx: list[int]) -> tuple[list[Route | None], str, int]:
+        stats: dict[str, int] = {}
         try:
-            if len(idx) == 1 and len(goals) > 1:  # one mission to a landing column: both ways, to the set
-                found = solve_implicit_to_set(search, start, goals)
+            if len(idx) == 1 and len(goals) > 1:  # one mission to a landing column: to the set
+                found = solve_implicit_to_set(search, start, goals, astar=astar, stats=stats)
                 routes: list[Route | None] = [None] * len(goals)
                 if found is not None:
                     routes[found[0]] = found[1]
-                return routes, ""
-            return solve_implicit(search, start, goals, unreachable="none"), ""
+                return routes, "", stats.get("settled", 0)
+            return (
+                solve_implicit(search, start, goals, unreachable="none", astar=astar, stats=stats),
+                "",
+                stats.get("settled", 0),
+            )
         except NoRouteError as exc:
-            return [None] * len(goals), str(exc)
+            return [None] * len(goals), str(exc), stats.get("settled", 0)
 
-    def record(idx: list[int], goals: list[int], routes: list[Route | None], why: str) -> None:
+    def record(idx: list[int], goals: list[int], routes: list[Route | None], why: str, settled: int) -> None:
         k = 0
+        report = SearchReport(method, settled)
         for i in idx:
             e, mine = ends[i], columns[i]
             found = [(r.weighted_cost, -g, g, r) for g, r in zip(mine, routes[k : k + len(mine)], strict=True) if r]
@@ -442,14 +452,14 @@ def solve_missions(
                 _, _, goal, route = min(found, key=lambda f: f[:3])  # the cheapest; on a tie the highest level
                 n, m = grid.width, grid.height
                 cube = (int(goal % n), int(goal // n % m), int(goal // (m * n) + 1))
-                results[i] = MissionResult(e.mission, e.start, cube, route=route)
+                results[i] = MissionResult(e.mission, e.start, cube, route=route, search=report)
                 continue
             reason = why or (
                 "no tower is visible from the goal cell"
                 if all(search.cell_vertex(g) is None for g in mine)
                 else "no path of free cells with tower coverage joins the start and the goal"
             )
-            results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason)
+            results[i] = MissionResult(e.mission, e.start, e.goal, reason=reason, search=report)
         if progress is not None:
             progress(sum(r is not None for r in results))
 
@@ -462,7 +472,8 @@ def solve_missions(
         with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="bvlos-search") as pool:
             futures = {pool.submit(run, start, goals, idx): (idx, goals) for start, idx, goals in groups}
             for future in as_completed(futures):
-                record(*futures[future], *future.result())
+                idx, goals = futures[future]
+                record(idx, goals, *future.result())
     return _with_departures(area, [r for r in results if r is not None], at)
 
 
@@ -498,6 +509,7 @@ def _solve_in_time(
             log.debug("mission '%s' (wait %.0f s): %s", name, wait, exc)
     best = best_in_time(searches)
     time = best.time
+    report = SearchReport("astar" if uses_astar(area) else "dijkstra", sum(t.settled for t in searches))
     labels = zone_labels(zones.zones)
     if time.always:
         log.info("mission '%s': %s active over its whole flight window, blocked like permanent zones", name,
@@ -516,9 +528,11 @@ def _solve_in_time(
         reason = "no path of free cells with tower coverage joins the start and the goal" + (
             f" while the timed zones {', '.join(active)} are active" if active else ""
         )
-        return MissionResult(ends.mission, ends.start, ends.goal, reason=reason, time=time)
+        return MissionResult(ends.mission, ends.start, ends.goal, reason=reason, time=time, search=report)
     x, y, z = (int(v) for v in grid.unravel(best.goal))
-    return MissionResult(ends.mission, ends.start, (x, y, z), route=best.route, time=time, refused_moves=best.refused)
+    return MissionResult(
+        ends.mission, ends.start, (x, y, z), route=best.route, time=time, refused_moves=best.refused, search=report
+    )
 
 
 def landing_goals(area: Area, search: ImplicitGraph, ends: MissionEnds) -> list[int]:

@@ -159,12 +159,15 @@ class TimedSearch:
     refused
         moves the time-aware search refused (0: the route is optimal for that departure; more: it may not be, the
         module docstring of [`bvlos.plan.timed`][bvlos.plan.timed] says when).
+    settled
+        vertices the search settled.
     """
 
     route: Route | None
     goal: int
     time: MissionTime
     refused: int = 0
+    settled: int = 0
 
 
 def takeoff_seconds(area: Area, takeoff: Column | None, start: tuple[int, int, int]) -> float:
@@ -191,14 +194,16 @@ def search_in_time(
     time-aware search."""
     if time.always and zones is not None:
         graph = without_cubes(graph, np.concatenate([zones.cubes_of(i) for i in time.always]))
+    astar = uses_astar(area)
+    stats: dict[str, int] = {}
     if not time.switching or zones is None:
         if len(goals) == 1:
-            found = solve_implicit(graph, start, goals, unreachable="none")[0]
-            return TimedSearch(found, goals[0] if found is not None else -1, time)
-        got = solve_implicit_to_set(graph, start, goals)
+            found = solve_implicit(graph, start, goals, unreachable="none", astar=astar, stats=stats)[0]
+            return TimedSearch(found, goals[0] if found is not None else -1, time, settled=stats.get("settled", 0))
+        got = solve_implicit_to_set(graph, start, goals, astar=astar, stats=stats)
         if got is None:
-            return TimedSearch(None, -1, time)
-        return TimedSearch(got[1], goals[got[0]], time)
+            return TimedSearch(None, -1, time, settled=stats.get("settled", 0))
+        return TimedSearch(got[1], goals[got[0]], time, settled=stats.get("settled", 0))
     mask = time_mask(
         graph.shape3d,
         [zones.cubes_of(i) for i in time.switching],
@@ -207,14 +212,19 @@ def search_in_time(
     )
     timed = solve_timed(
         graph, start, goals, mask, cruise_speed_mps=area.drone.cruise_speed_mps, cell_size=area.grid.cell_size,
-        start_time_s=start_time_s, ground=ground,
+        start_time_s=start_time_s, ground=ground, astar=astar,
     )  # fmt: skip
     if timed is None:
         return TimedSearch(None, -1, time)
     route = timed.route
     last = route.cells[-1]
     goal = int(area.grid.flat_index(int(last[0]), int(last[1]), int(last[2])))
-    return TimedSearch(route, goal, time, refused=int(timed.refused))
+    return TimedSearch(route, goal, time, refused=int(timed.refused), settled=int(timed.settled))
+
+
+def uses_astar(area: Area) -> bool:
+    """Whether the area's missions are searched with A* (``[search] method`` other than ``dijkstra``)."""
+    return area.search.method != "dijkstra"
 
 
 def best_in_time(searches: list[TimedSearch]) -> TimedSearch:
