@@ -65,6 +65,9 @@ _FACE = {
     "pareto_front": "bvlos.workflow.pareto",
     "plan_area": "bvlos.workflow.area_plan",
     "plan_batch": "bvlos.workflow.batch",
+    "plan_region": "bvlos.workflow.corridor",
+    "CorridorPlan": "bvlos.workflow.corridor",
+    "write_region_outputs": "bvlos.export.corridors",
     "read_area": "bvlos.io.area",
     "read_inputs": "bvlos.workflow.inputs",
     "read_terrain": "bvlos.workflow.terrain",
@@ -91,6 +94,7 @@ if TYPE_CHECKING:
         RowsDroppedWarning,
         VerticalReferenceWarning,
     )
+    from bvlos.export.corridors import write_region_outputs
     from bvlos.export.outputs import write_layers, write_outputs
     from bvlos.grid import Grid
     from bvlos.ingest.layers import Layers
@@ -103,6 +107,7 @@ if TYPE_CHECKING:
     from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Coverage, Planning, build_area_layers, plan_area
     from bvlos.workflow.batch import plan_batch
     from bvlos.workflow.cache import StageCache
+    from bvlos.workflow.corridor import CorridorPlan, plan_region
     from bvlos.workflow.inputs import Inputs, read_inputs
     from bvlos.workflow.layers import build_layers, build_towers
     from bvlos.workflow.missions import build_area_graph
@@ -165,6 +170,9 @@ __all__ = [
     "pareto_front",
     "plan_area",
     "plan_batch",
+    "plan_region",
+    "CorridorPlan",
+    "write_region_outputs",
     "read_area",
     "read_inputs",
     "read_terrain",

@@ -1,7 +1,8 @@
 """The ``bvlos`` command line, a thin layer over [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] and
 [`bvlos.write_outputs`][bvlos.export.outputs.write_outputs].
 
-``bvlos [-v|-q] route AREA_FILE [--out DIR] [--at TIME] [--deconflict] [--no-cache] [--cache DIR] [-v|-q]``. Exit
+``bvlos [-v|-q] route AREA_FILE [--out DIR] [--at TIME] [--deconflict] [--search METHOD] [--no-cache] [--cache DIR]
+[-v|-q]``. Exit
 status: 0 when every mission has a route, 1 when some have none (outputs still written), 2 on bad input (one line on
 stderr, nothing written). ``--at`` is the departure of every mission; ``--deconflict`` plans them one after another,
 each clear of the operational intents of those before it.
@@ -44,6 +45,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +53,9 @@ import click
 
 from bvlos._version import __version__
 from bvlos.config.departure import departure_time
+from bvlos.config.search import SEARCH_METHODS
 from bvlos.errors import NOTICE, BvlosError, DataWarning, InputError, NoRouteError
+from bvlos.export.corridors import write_region_outputs
 from bvlos.export.intents import looks_like_intent, read_intent
 from bvlos.export.outputs import prepare_out, write_outputs
 from bvlos.export.pareto import PLANS_FOLDER, check_export, pareto_file_name, write_front_plans, write_pareto
@@ -61,9 +65,18 @@ from bvlos.io.overpass import clear_downloads
 from bvlos.plan.intent import Intent
 from bvlos.plan.timing import ZonePass
 from bvlos.plan.verify import Violation
-from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
+from bvlos.workflow.area_plan import (
+    CORRIDOR_CUBES,
+    PROGRESS_STAGES,
+    AreaPlan,
+    Progress,
+    build_area_layers,
+    plan_area,
+    search_method,
+)
 from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
+from bvlos.workflow.corridor import plan_region
 from bvlos.workflow.estimate import area_estimate, parse_memory
 from bvlos.workflow.outcomes import AreaOutcome, BatchResult
 from bvlos.workflow.outcomes import summary_rows as batch_summary_rows
@@ -268,6 +281,14 @@ def cli() -> None:
     is_flag=True,
     help="Plan the missions one after another (priority order), each clear of the intents of those before it.",
 )
+@click.option(
+    "--search",
+    "search",
+    type=click.Choice(SEARCH_METHODS),
+    help="How routes are searched (default: the area file's [search] method, else auto): astar on the whole box, "
+    "dijkstra (the plain search, for comparison), corridor (coarse to fine, for a region), auto (corridor above "
+    f"{CORRIDOR_CUBES // 1_000_000} M cubes, else astar).",
+)
 @cache_options
 @verbosity_options
 @click.pass_context
@@ -278,6 +299,7 @@ def route(
     max_memory: str | None,
     at: str | None,
     deconflict: bool,
+    search: str | None,
     no_cache: bool,
     cache_dir: Path,
 ) -> int:
@@ -293,9 +315,22 @@ def route(
             raise click.BadParameter(str(exc), param_hint="--max-memory") from None
     departure = None if at is None else departure_time(at, "--at")  # an InputError: one line, exit 2
     area = read_area(area_file)
+    if search is not None:
+        area = replace(area, search=replace(area.search, method=search))
     out, run = prepare_out(out, area.name, "route")  # before the work, not after it
     cache = None if no_cache else cache_dir
     _check_cache_outside(cache, out)
+    if search_method(area) == "corridor":
+        if deconflict:
+            raise click.UsageError("--deconflict is not available with the corridor search yet")
+        with _progress(ctx) as progress:
+            region = plan_region(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure)
+            write_region_outputs(region, out, progress=progress, run=run)
+        for fine in region.plans:
+            _log_reuse(fine, cache)
+            _report(fine)
+        log.log(NOTICE, "wrote %s in %.1f s", out, time.perf_counter() - t0)
+        return 0 if region.all_routed else 1
     with _progress(ctx) as progress:
         plan = plan_area(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure,
                          deconflict=deconflict)  # fmt: skip

@@ -101,10 +101,13 @@ class Tiling:
     def window(self, win: Window) -> Grid:
         """The sub-grid of the box over the cells of ``win`` (same CRS, cell size and levels)."""
         g = self.grid
-        xmin, _, _, ymax = g.bounds
-        ell = g.cell_size
-        bounds = (xmin + win.col0 * ell, ymax - win.row1 * ell, xmin + win.col1 * ell, ymax - win.row0 * ell)
-        return Grid(crs=g.crs, bounds=bounds, cell_size=ell, levels=g.levels)
+        return Grid(crs=g.crs, bounds=self.bounds(win), cell_size=g.cell_size, levels=g.levels)
+
+    def bounds(self, win: Window) -> tuple[float, float, float, float]:
+        """``(xmin, ymin, xmax, ymax)`` of the cells of ``win`` in the grid's CRS."""
+        xmin, _, _, ymax = self.grid.bounds
+        ell = self.grid.cell_size
+        return (xmin + win.col0 * ell, ymax - win.row1 * ell, xmin + win.col1 * ell, ymax - win.row0 * ell)
 
     def grid_of(self, i: int, j: int, halo: int = 0) -> Grid:
         """The sub-grid of tile (i, j), grown by ``halo`` cells ([`cells`][bvlos.tiling.Tiling.cells])."""

@@ -136,6 +136,28 @@ def collection(features: list[dict[str, Any]], *, terrain: bool) -> dict[str, An
     return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
 
 
+def search_properties(result: MissionResult) -> dict[str, Any]:
+    """How the route was searched ([`SearchReport`][bvlos.plan.results.SearchReport]): ``search`` (``astar``,
+    ``dijkstra`` or ``corridor``), ``settled_vertices`` and, in a corridor, ``corridor_m``, ``corridor_widened``,
+    ``corridor_tiles``, ``corridor_window`` (xmin, ymin, xmax, ymax in the area's CRS) and ``search_note``; nothing
+    when the mission was not searched."""
+    report = result.search
+    if report is None:
+        return {}
+    props: dict[str, Any] = {"search": report.method, "settled_vertices": report.settled}
+    if report.method == "corridor":
+        props.update(
+            corridor_m=report.corridor_m, corridor_widened=report.widened, corridor_tiles=len(report.tiles),
+            corridor_window=None if report.window is None else [round(v, 3) for v in report.window],
+            search_note=(
+                f"found by A* within a corridor of {report.corridor_m:.0f} m either side of a coarse route "
+                f"({len(report.tiles)} tiles, widened {report.widened} time(s)): the least cost within the corridor, "
+                "not proven the least over the whole box"
+            ),
+        )  # fmt: skip
+    return props
+
+
 def route_feature(
     result: MissionResult, grid: Grid, towers: Towers, drone: DroneProfile, *, time_buffer_s: float = 0.0
 ) -> dict[str, Any]:
@@ -152,6 +174,7 @@ def route_feature(
         "reason": result.reason,
         **(result.risk or {}),
         **time_properties(result, time_buffer_s),
+        **search_properties(result),
     }
     route, line = result.route, result.flown
     if route is None or line is None:

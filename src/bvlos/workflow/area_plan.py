@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
-from bvlos.errors import NOTICE
+from bvlos.errors import NOTICE, InputError
 from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
@@ -66,6 +66,7 @@ Progress = Callable[[str, int, int], None]
 
 #: The stages `plan_area` reports, with what they do (``write`` is `bvlos.write_outputs`'s).
 PROGRESS_STAGES = {
+    "corridors": "missions planned in their corridors",
     "read": "reading the sources",
     "layers": "rasterising the layers",
     "towers": "towers",
@@ -349,6 +350,7 @@ def plan_area(
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
     deconflict: bool = False,
+    search: str | None = None,
 ) -> AreaPlan:
     """Plan every mission of an area.
 
@@ -372,6 +374,11 @@ def plan_area(
         plan the missions one after another in priority order, each keeping clear of the operational intents of
         those before it ([`bvlos.workflow.deconflict`][bvlos.workflow.deconflict]; ``bvlos route --deconflict``);
         False: each alone, and every pair of intents that meets in 4D is reported (``plan.planning.conflicts``).
+    search
+        ``[search] method`` for this run (``bvlos route --search``): ``astar`` or ``dijkstra``, or ``auto`` (A*);
+        None: the area file's ([`bvlos.config.search`][bvlos.config.search]). A box planned in corridors (``corridor``,
+        or ``auto`` above [`CORRIDOR_CUBES`][bvlos.workflow.area_plan.CORRIDOR_CUBES] cubes) is
+        [`bvlos.plan_region`][bvlos.workflow.corridor.plan_region]'s.
 
     Returns
     -------
@@ -386,6 +393,16 @@ def plan_area(
         (every problem in one message), or a plan larger than the memory limit (checked before the layers
         and again before the graph are built).
     """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    if search is not None:
+        area = replace(area, search=replace(area.search, method=search))
+    if search_method(area) == "corridor":
+        h, m, n = area.grid.shape3d
+        raise InputError(
+            f"{area.path}: [search] method = {area.search.method!r} plans this box of {h * m * n:,} cubes in "
+            'corridors: call bvlos.plan_region (bvlos route does), or give method = "astar" to plan the whole box'
+        )
     stages = build_plan_stages(area, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at)
     timings = dict(stages.timings)
     if deconflict:
@@ -396,6 +413,21 @@ def plan_area(
         plan = assemble_plan(stages, results, timings=timings)
     log.info("planned %s: %s", plan.area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return plan
+
+
+#: ``[search] method = "auto"`` plans a box of more cubes than this in corridors
+#: ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]): the 10 km box at 10 m has 12 M, a 40 × 30 km region 144 M.
+CORRIDOR_CUBES = 50_000_000
+
+
+def search_method(area: Area) -> str:
+    """The area's search method with ``auto`` decided: ``corridor`` above
+    [`CORRIDOR_CUBES`][bvlos.workflow.area_plan.CORRIDOR_CUBES] cubes, else ``astar``."""
+    method = area.search.method
+    if method != "auto":
+        return method
+    h, m, n = area.grid.shape3d
+    return "corridor" if h * m * n > CORRIDOR_CUBES else "astar"
 
 
 # ------------------------------------------------------------------------------ plan_area in three parts
@@ -441,9 +473,14 @@ def build_plan_stages(
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
+    corridor: NDArray[np.bool_] | None = None,
 ) -> PlanStages:
     """The stages ``read`` to ``graph`` of [`plan_area`][bvlos.workflow.area_plan.plan_area] (same parameters and
     errors), the missions checked.
+
+    ``corridor``: bool (m, n), the ground cells of the box the pairs, the graph and the search may use (a region's
+    corridor, [`bvlos.workflow.corridor`][bvlos.workflow.corridor]); the cubes of the others are blocked once the
+    missions are checked. None: the whole box.
 
     With a ``cache`` whose entries are all present, every array of the result is a read-only memory map
     of the cache's ``.npy`` files: processes of one machine that load the same area share those pages.
@@ -457,6 +494,10 @@ def build_plan_stages(
     with read_memory_limit(max_memory_bytes):  # the rasters read are held to the same limit
         inputs, layers, towers = _sources_and_layers(stages, timings, progress)
     ends = check_missions(area, layers)
+    if corridor is not None:
+        if corridor.shape != area.grid.shape:
+            raise ValueError(f"the corridor must have the box's ground shape {area.grid.shape}, not {corridor.shape}")
+        layers = replace(layers, free=layers.free & corridor[None])
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
     with _timed(timings, "pairs", progress):
         cube_towers = stages.build_area_pairs(layers, towers)

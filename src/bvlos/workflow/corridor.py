@@ -1,0 +1,290 @@
+"""Region planning, coarse to fine: each mission planned on the tiles of a corridor around a coarse route.
+
+A region (say 40 × 30 km at 10 m: 144 M cubes) does not fit: the pairs of the whole box under the physical model
+alone would take tens of GB. [`plan_region`][bvlos.workflow.corridor.plan_region] pays for the corridor
+instead:
+
+1. **Coarse plan.** The same area on a grid of ``[search] coarse_cell_m`` cells (4 × the fine cell, at least 40 m;
+   the same sources, link model, objective and flight rules, so the same cost model on bigger cubes), every mission
+   searched on it with A* ([`bvlos.plan.bound`][bvlos.plan.bound]) from the coarse cube nearest its start to the one
+   nearest its goal that sees a tower. A mission the coarse grid cannot route gets the straight line as its coarse
+   route.
+2. **Corridor.** The tiles ([`bvlos.tiling`][bvlos.tiling], ``[search] tile_m``) that come within ``corridor_m`` of
+   the coarse route (and hold the mission's ends). The mission's *window* is their span: a sub-grid of the fine
+   grid on the same cell lattice, so its layers are the box's layers there.
+3. **Fine plan.** The mission alone on ``replace(area, grid=window)`` with every cube outside the corridor's tiles
+   blocked before the pairs are built: layers over the window, pairs, graph and A* over the corridor only, then the
+   flight, its checks and the outputs as usual. Its stages go in the stage cache by their content (the window's
+   inputs), so a second run of the same missions reuses them.
+4. **Widening.** When the route comes within a tile of the corridor's inner edge (not the box's edge), or finds no
+   route, the corridor is doubled and the mission planned again, up to ``max_widenings`` times.
+
+The route is then the optimum *within the corridor*; the report ([`SearchReport`][bvlos.plan.results.SearchReport],
+``routes.geojson``'s ``search`` properties) says so, with the corridor's width and window. docs/region.md gives the
+gap to the whole-box optimum measured on boxes where both fit.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from bvlos.config.area import Area, Mission
+from bvlos.errors import BvlosError, InputError
+from bvlos.grid import Grid
+from bvlos.io.area import read_area
+from bvlos.plan.results import MissionResult, SearchReport
+from bvlos.plan.search import ImplicitGraph, solve_implicit
+from bvlos.tiling import Tiling, Window
+from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, plan_missions
+from bvlos.workflow.cache import StageCache
+from bvlos.workflow.missions import build_area_search
+from bvlos.workflow.stage_runner import AreaStages
+
+log = logging.getLogger(__name__)
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class Corridor:
+    """One mission's corridor: the coarse route, the tiles and their window.
+
+    Attributes
+    ----------
+    mission
+        the mission.
+    coarse_line
+        the coarse route's plan view (x, y in the area's CRS), from start to goal.
+    coarse_found
+        whether the coarse grid routed the mission (else ``coarse_line`` is the straight line).
+    half_width_m
+        the corridor's half-width around ``coarse_line``, metres.
+    tiles
+        the corridor's tiles, (row, column) of the area's [`Tiling`][bvlos.tiling.Tiling].
+    window
+        the span of ``tiles`` on the fine grid.
+    """
+
+    mission: Mission
+    coarse_line: shapely.LineString
+    coarse_found: bool
+    half_width_m: float
+    tiles: tuple[tuple[int, int], ...]
+    window: Window
+
+
+@dataclass(frozen=True)
+class CorridorPlan:
+    """What [`plan_region`][bvlos.workflow.corridor.plan_region] computed: one fine plan per mission.
+
+    Attributes
+    ----------
+    area
+        the region's area file.
+    tiling
+        the tiles of the region's fine grid.
+    corridors
+        the final corridor of each mission, in the area file's order.
+    plans
+        the fine plan of each mission (an [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] over its window), same
+        order.
+    timings
+        seconds of ``coarse`` and of each mission's fine plan (``fine.<mission>``).
+    """
+
+    area: Area
+    tiling: Tiling
+    corridors: tuple[Corridor, ...]
+    plans: tuple[AreaPlan, ...]
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
+
+    @property
+    def results(self) -> tuple[MissionResult, ...]:
+        """The result of every mission, in the area file's order."""
+        return tuple(r for p in self.plans for r in p.results)
+
+    @property
+    def all_routed(self) -> bool:
+        return all(r.status == "ok" for r in self.results)
+
+
+def tiling_of(area: Area) -> Tiling:
+    """The tiles of the area's grid: ``[search] tile_m`` rounded to whole cells (at least one)."""
+    return Tiling(area.grid, max(1, round(area.search.tile_m / area.grid.cell_size)))
+
+
+def coarse_area(area: Area) -> Area:
+    """The area on the coarse grid (same bounds, CRS and ceiling; ``[search] coarse_cell_m`` cells), its missions
+    kept, its searches A*."""
+    g = area.grid
+    cell = area.search.coarse_cell(g.cell_size)
+    ceiling = g.levels * g.cell_size
+    if cell > ceiling:
+        raise InputError(
+            f"{area.path}: [search] coarse_cell_m = {cell:g} m is above the ceiling ({ceiling:g} m); give a smaller one"
+        )
+    grid = Grid.from_bounds(g.bounds, g.crs, cell, ceiling)
+    return replace(area, name=f"{area.name}-coarse", grid=grid, search=replace(area.search, method="astar"))
+
+
+def _nearest_covered(search: ImplicitGraph, grid: Grid, xyz: tuple[float, float, float]) -> int | None:
+    """The flat index of the coarse cube nearest the point (x, y in the CRS, altitude in metres) that sees a tower,
+    within two cells; None when there is none."""
+    col, row = (int(v) for v in grid.cell_of(xyz[0], xyz[1]))
+    z = int(grid.level_of(xyz[2]))
+    indptr = search.towers.indptr
+    best: tuple[float, int] | None = None
+    for dz in (0, -1, 1):
+        for dy in range(-2, 3):
+            for dx in range(-2, 3):
+                c, r, lv = col + dx, row + dy, z + dz
+                if not (0 <= c < grid.width and 0 <= r < grid.height and 1 <= lv <= grid.levels):
+                    continue
+                f = int(grid.flat_index(c, r, lv))
+                if indptr[f] < indptr[f + 1]:
+                    d = dx * dx + dy * dy + dz * dz
+                    if best is None or (d, f) < best:
+                        best = (d, f)
+    return None if best is None else best[1]
+
+
+def coarse_routes(
+    area: Area, cache: StageCache | str | Path | None, timings: dict[str, float]
+) -> list[tuple[shapely.LineString, bool]]:
+    """Per mission, its coarse route's plan view and whether the coarse grid found it (else the straight line)."""
+    import time
+
+    t0 = time.perf_counter()
+    coarse = coarse_area(area)
+    stages = AreaStages(coarse, cache)
+    inputs = stages.read_inputs()
+    layers = stages.build_layers(inputs)
+    towers = stages.build_towers(inputs)
+    pairs = stages.build_area_pairs(layers, towers)
+    search = build_area_search(coarse, layers, pairs)
+    grid, fine = coarse.grid, area.grid
+    out = []
+    for m in area.missions:
+        (sx, sy), (gx, gy) = (fine.from_lonlat(p[0], p[1]) for p in (m.start, m.goal))
+        ends = [(float(sx), float(sy), m.start[2]), (float(gx), float(gy), m.goal[2])]
+        straight = shapely.LineString([e[:2] for e in ends])
+        s, g = (_nearest_covered(search, grid, e) for e in ends)
+        route = None
+        if s is not None and g is not None and s != g:
+            try:
+                (route,) = solve_implicit(search, s, [g], astar=True, unreachable="none")
+            except BvlosError as exc:
+                log.debug("mission '%s': no coarse route (%s)", m.name, exc)
+        if route is None:
+            log.info("mission '%s': the coarse grid has no route; its corridor follows the straight line", m.name)
+            out.append((straight, False))
+            continue
+        x, y = grid.centre_of(route.cells[:, 0], route.cells[:, 1])
+        out.append((shapely.LineString([ends[0][:2], *zip(x.tolist(), y.tolist(), strict=True), ends[1][:2]]), True))
+    timings["coarse"] = time.perf_counter() - t0
+    log.info("coarse plan of %s (%g m cells): %.1f s", area.name, grid.cell_size, timings["coarse"])
+    return out
+
+
+def corridor_tiles(tiling: Tiling, line: shapely.LineString, half_width_m: float) -> tuple[tuple[int, int], ...]:
+    """The tiles whose cells come within ``half_width_m`` of ``line`` (x, y in the grid's CRS)."""
+    near = line.buffer(half_width_m)
+    return tuple(t for t in tiling.tiles() if near.intersects(shapely.box(*tiling.bounds(tiling.cells(*t)))))
+
+
+#: A route within this many cells of the corridor's inner edge touches it (the corridor is widened).
+EDGE_CELLS = 2
+
+
+def touches_edge(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -> bool:
+    """Whether route ``cells`` (x, y, z in the window) come within [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS]
+    of the corridor's inner edge: next to a cell of the window outside the corridor's tiles (the box's own edge is
+    not an edge of the corridor, nor is the window's, which is the box's or a tile's outer side)."""
+    inside = tiling.mask_of(corridor.tiles, corridor.window)
+    near = ndimage.binary_dilation(~inside, iterations=EDGE_CELLS) & inside  # the band along the inner edge
+    return bool(near[cells[:, 1], cells[:, 0]].any())
+
+
+def _fine_area(area: Area, mission: Mission, tiling: Tiling, window: Window) -> Area:
+    """The area of one mission's window (its own name, so its stages and outputs are apart)."""
+    return replace(area, grid=tiling.window(window), missions=(mission,), search=replace(area.search, method="astar"))
+
+
+def plan_region(
+    area: Area | str | Path,
+    *,
+    progress: Progress | None = None,
+    max_memory_bytes: int | None = None,
+    cache: StageCache | str | Path | None = None,
+    at: dt.datetime | None = None,
+) -> CorridorPlan:
+    """Plan every mission of a region coarse to fine (module docstring).
+
+    Parameters and errors as [`plan_area`][bvlos.workflow.area_plan.plan_area]'s (without ``deconflict`` and
+    ``search``: this is the ``corridor`` search); the memory limit is checked on each mission's window and corridor,
+    not on the region.
+    """
+    import time
+
+    if not isinstance(area, Area):
+        area = read_area(area)
+    timings: dict[str, float] = {}
+    tiling = tiling_of(area)
+    lines = coarse_routes(area, cache, timings)
+    corridors, plans = [], []
+    for k, (mission, (line, found)) in enumerate(zip(area.missions, lines, strict=True)):
+        half = area.search.corridor_m
+        t0 = time.perf_counter()
+        for widened in range(area.search.max_widenings + 1):
+            tiles = corridor_tiles(tiling, line, half)
+            window = tiling.span(tiles)
+            corridor = Corridor(mission, line, found, half, tiles, window)
+            fine = _fine_area(area, mission, tiling, window)
+            mask = tiling.mask_of(tiles, window)
+            log.info(
+                "mission '%s': corridor of %d tiles (%.0f m either side of the %s route), window %d × %d cells",
+                mission.name, len(tiles), half, "coarse" if found else "straight", *window.shape,
+            )  # fmt: skip
+            stages = build_plan_stages(
+                fine, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at, corridor=mask
+            )
+            stage_times = dict(stages.timings)
+            results = plan_missions(stages, progress=progress, timings=stage_times)
+            result = results[0]
+            edge = result.route is not None and touches_edge(tiling, corridor, result.route.cells)
+            last = widened == area.search.max_widenings or len(tiles) == tiling.shape[0] * tiling.shape[1]
+            if (result.route is not None and not edge) or last:
+                break
+            log.info(
+                "mission '%s': %s; corridor widened to %.0f m", mission.name,
+                "the route touches the corridor's edge" if edge else "no route in the corridor", 2 * half,
+            )  # fmt: skip
+            half *= 2
+        report = SearchReport(
+            "corridor", result.search.settled if result.search else 0, corridor_m=half, widened=widened,
+            window=fine.grid.bounds, tiles=tiles,
+        )  # fmt: skip
+        results = [replace(r, search=report) for r in results]
+        plan = assemble_plan(stages, results, timings=stage_times)
+        corridors.append(corridor)
+        plans.append(plan)
+        timings[f"fine.{mission.name}"] = time.perf_counter() - t0
+        if progress is not None:
+            progress("corridors", k + 1, len(area.missions))
+    return CorridorPlan(area, tiling, tuple(corridors), tuple(plans), timings)
+
+
+def corridor_memory_share(corridor: Corridor, tiling: Tiling) -> float:
+    """The share of the region's ground cells the corridor's window holds."""
+    m, n = tiling.grid.shape
+    r, c = corridor.window.shape
+    return r * c / (m * n)
