@@ -175,7 +175,11 @@ def test_bound_is_a_lower_bound_of_every_vertex(seed):
             k2 = pairs.get((f2, t))
             if k2 is None:
                 continue
-            w = -math.log(safe[f2]) - math.log(towers.link[k2]) + 30.0 * CELL * math.sqrt(dz * dz + dy * dy + dx * dx) / 1000
+            w = (
+                -math.log(safe[f2])
+                - math.log(towers.link[k2])
+                + 30.0 * CELL * math.sqrt(dz * dz + dy * dy + dx * dx) / 1000
+            )
             g.add_edge(("p", f, t), ("p", f2, t), w=w)
     togo = nx.single_source_dijkstra_path_length(g.reverse(), ("c", goal), weight="w")
     checked = 0

@@ -21,7 +21,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -42,7 +42,7 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.intent import Intent, mission_intent
 from bvlos.plan.opvolume import margins
 from bvlos.plan.search import ImplicitGraph
-from bvlos.workflow.cache import StageCache
+from bvlos.workflow.cache import StageCache, array_digest
 from bvlos.workflow.deconflict import Conflict, intent_conflicts, plan_deconflicted
 from bvlos.workflow.estimate import check_memory, estimate_memory, kernel_cache
 from bvlos.workflow.flight import fly_missions
@@ -474,13 +474,16 @@ def build_plan_stages(
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
     corridor: NDArray[np.bool_] | None = None,
+    antennas: Mapping[tuple[float, float, str], float] | None = None,
 ) -> PlanStages:
     """The stages ``read`` to ``graph`` of [`plan_area`][bvlos.workflow.area_plan.plan_area] (same parameters and
     errors), the missions checked.
 
     ``corridor``: bool (m, n), the ground cells of the box the pairs, the graph and the search may use (a region's
     corridor, [`bvlos.workflow.corridor`][bvlos.workflow.corridor]); the cubes of the others are blocked once the
-    missions are checked. None: the whole box.
+    missions are checked. None: the whole box. ``antennas``: the antenna height (metres) of towers by (x, y of their
+    ground cell's centre in the CRS, carrier name), which they take before the pairs are built (a region's towers,
+    their rooftops known beyond the window); None: the rooftop rule on this box's obstacles.
 
     With a ``cache`` whose entries are all present, every array of the result is a read-only memory map
     of the cache's ``.npy`` files: processes of one machine that load the same area share those pages.
@@ -499,8 +502,11 @@ def build_plan_stages(
             raise ValueError(f"the corridor must have the box's ground shape {area.grid.shape}, not {corridor.shape}")
         layers = replace(layers, free=layers.free & corridor[None])
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
+    digest = None
+    if antennas is not None:
+        towers, digest = with_antennas(towers, area.grid, antennas)
     with _timed(timings, "pairs", progress):
-        cube_towers = stages.build_area_pairs(layers, towers)
+        cube_towers = stages.build_area_pairs(layers, towers, antenna_digest=digest)
     with _timed(timings, "graph", progress):
         search = build_area_search(area, layers, cube_towers)
     return PlanStages(
@@ -508,6 +514,22 @@ def build_plan_stages(
         ends=tuple(ends), timed_zones=timed_zone_set(inputs.zones, layers), at=at, timings=timings,
         cache_hits=stages.hits,
     )  # fmt: skip
+
+
+def with_antennas(towers: Towers, grid: Grid, antennas: Mapping[tuple[float, float, str], float]) -> tuple[Towers, str]:
+    """The towers with the antenna heights of ``antennas`` (keyed as
+    [`build_plan_stages`][bvlos.workflow.area_plan.build_plan_stages] says) in ``height_m`` where it has them, and the
+    digest of the heights."""
+    x, y = grid.centre_of(towers.col, towers.row)
+    names = towers.table["carrier_name"].astype(str).tolist()
+    given = np.full(len(towers), np.nan)
+    if "height_m" in towers.table:
+        given = towers.table["height_m"].to_numpy(dtype=float)
+    keys = zip(np.round(x, 3).tolist(), np.round(y, 3).tolist(), names, given.tolist(), strict=True)
+    heights = np.array([antennas.get((a, b, c), g) for a, b, c, g in keys], dtype=np.float64)
+    table = towers.table.copy()
+    table["height_m"] = heights
+    return replace(towers, table=table), array_digest(heights)
 
 
 def start_groups(stages: PlanStages) -> list[tuple[int, ...]]:

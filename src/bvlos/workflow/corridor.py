@@ -41,12 +41,15 @@ from bvlos.config.area import Area, Mission
 from bvlos.errors import BvlosError, InputError
 from bvlos.grid import Grid
 from bvlos.io.area import read_area
+from bvlos.model.viewshed import building_statistics_from_obstacles
 from bvlos.plan.results import MissionResult, SearchReport
 from bvlos.plan.search import ImplicitGraph, solve_implicit
 from bvlos.tiling import Tiling, Window
 from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, plan_missions
 from bvlos.workflow.cache import StageCache
-from bvlos.workflow.missions import build_area_search
+from bvlos.workflow.inputs import Inputs
+from bvlos.workflow.layers import build_obstacles, build_towers, building_heights_and_sources, obstacle_table
+from bvlos.workflow.missions import build_area_search, tower_antenna_heights
 from bvlos.workflow.stage_runner import AreaStages
 
 log = logging.getLogger(__name__)
@@ -124,7 +127,8 @@ def tiling_of(area: Area) -> Tiling:
 
 def coarse_area(area: Area) -> Area:
     """The area on the coarse grid (same bounds, CRS and ceiling; ``[search] coarse_cell_m`` cells), its missions
-    kept, its searches A*."""
+    kept, its searches A*; without the clearances around obstacles, the minimum altitude and the ceiling margin (a
+    coarse cube holding an obstacle is blocked whole, so the guide errs on the open side)."""
     g = area.grid
     cell = area.search.coarse_cell(g.cell_size)
     ceiling = g.levels * g.cell_size
@@ -133,7 +137,12 @@ def coarse_area(area: Area) -> Area:
             f"{area.path}: [search] coarse_cell_m = {cell:g} m is above the ceiling ({ceiling:g} m); give a smaller one"
         )
     grid = Grid.from_bounds(g.bounds, g.crs, cell, ceiling)
-    return replace(area, name=f"{area.name}-coarse", grid=grid, search=replace(area.search, method="astar"))
+    # a guide, optimistic where the big cubes cut the fine ones: no clearance around obstacles, every level
+    flight = replace(area.flight, horizontal_clearance_m=0.0, min_altitude_m=0.0, ceiling_margin_m=0.0)
+    return replace(
+        area, name=f"{area.name}-coarse", grid=grid, clearance_m=0.0, flight=flight,
+        search=replace(area.search, method="astar"),
+    )  # fmt: skip
 
 
 def _nearest_covered(search: ImplicitGraph, grid: Grid, xyz: tuple[float, float, float]) -> int | None:
@@ -157,10 +166,43 @@ def _nearest_covered(search: ImplicitGraph, grid: Grid, xyz: tuple[float, float,
     return None if best is None else best[1]
 
 
+def region_links(area: Area, inputs: Inputs) -> tuple[dict[tuple[float, float, str], float] | None, Area]:
+    """What a window's pairs take from the whole region: each tower's antenna height (the rooftop rule needs the
+    obstacle of its ground cell, which may lie outside the window), keyed as
+    [`build_plan_stages`][bvlos.workflow.area_plan.build_plan_stages]'s ``antennas``, and the area with the link
+    model's fitted building statistics (``fit_s_curve``, ``fit_itu``) fitted on the region's obstacles and fixed.
+    (None, area) under the paper preset."""
+    if area.link.model == "paper" or area.link.physical is None:
+        return None, area
+    grid = area.grid
+    heights = sources = None
+    if inputs.buildings is not None and len(inputs.buildings):
+        heights, sources = building_heights_and_sources(inputs.buildings)
+    obstacles = build_obstacles(obstacle_table(inputs, grid, heights, sources, area.flight), grid)
+    towers = build_towers(area, inputs)
+    antenna = tower_antenna_heights(area, obstacles, towers)
+    x, y = grid.centre_of(towers.col, towers.row)
+    names = towers.table["carrier_name"].astype(str).tolist()
+    keys = zip(np.round(x, 3).tolist(), np.round(y, 3).tolist(), names, strict=True)
+    antennas = {k: float(h) for k, h in zip(keys, antenna.tolist(), strict=True)}
+    link = area.link
+    if link.fit_s_curve or link.fit_itu:
+        stats = building_statistics_from_obstacles(obstacles, grid.cell_size)
+        model = link.physical
+        assert model is not None
+        if link.fit_s_curve:
+            model = replace(model, s_curve=stats.s_curve())
+        if link.fit_itu:
+            model = replace(model, itu_buildings=stats.itu_parameters())
+        area = replace(area, link=replace(link, physical=model, fit_s_curve=False, fit_itu=False))
+    return antennas, area
+
+
 def coarse_routes(
     area: Area, cache: StageCache | str | Path | None, timings: dict[str, float]
-) -> list[tuple[shapely.LineString, bool]]:
-    """Per mission, its coarse route's plan view and whether the coarse grid found it (else the straight line)."""
+) -> tuple[list[tuple[shapely.LineString, bool]], Inputs]:
+    """Per mission, its coarse route's plan view and whether the coarse grid found it (else the straight line); and
+    the sources as read over the region."""
     import time
 
     t0 = time.perf_counter()
@@ -192,7 +234,7 @@ def coarse_routes(
         out.append((shapely.LineString([ends[0][:2], *zip(x.tolist(), y.tolist(), strict=True), ends[1][:2]]), True))
     timings["coarse"] = time.perf_counter() - t0
     log.info("coarse plan of %s (%g m cells): %.1f s", area.name, grid.cell_size, timings["coarse"])
-    return out
+    return out, inputs
 
 
 def corridor_tiles(tiling: Tiling, line: shapely.LineString, half_width_m: float) -> tuple[tuple[int, int], ...]:
@@ -208,10 +250,16 @@ EDGE_CELLS = 2
 def touches_edge(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -> bool:
     """Whether route ``cells`` (x, y, z in the window) come within [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS]
     of the corridor's inner edge: next to a cell of the window outside the corridor's tiles (the box's own edge is
-    not an edge of the corridor, nor is the window's, which is the box's or a tile's outer side)."""
-    inside = tiling.mask_of(corridor.tiles, corridor.window)
-    near = ndimage.binary_dilation(~inside, iterations=EDGE_CELLS) & inside  # the band along the inner edge
-    return bool(near[cells[:, 1], cells[:, 0]].any())
+    not an edge of the corridor; the window's sides inside the box are)."""
+    win, e = corridor.window, EDGE_CELLS
+    m, n = tiling.grid.shape
+    inside = np.pad(tiling.mask_of(corridor.tiles, win), e, constant_values=False)
+    for side, at_box_edge in ((np.s_[:e, :], win.row0 == 0), (np.s_[-e:, :], win.row1 == m),
+                              (np.s_[:, :e], win.col0 == 0), (np.s_[:, -e:], win.col1 == n)):  # fmt: skip
+        if at_box_edge:
+            inside[side] = True
+    near = ndimage.binary_dilation(~inside, iterations=e) & inside  # the band along the corridor's edge
+    return bool(near[cells[:, 1] + e, cells[:, 0] + e].any())
 
 
 def _fine_area(area: Area, mission: Mission, tiling: Tiling, window: Window) -> Area:
@@ -239,7 +287,9 @@ def plan_region(
         area = read_area(area)
     timings: dict[str, float] = {}
     tiling = tiling_of(area)
-    lines = coarse_routes(area, cache, timings)
+    lines, inputs = coarse_routes(area, cache, timings)
+    antennas, area = region_links(area, inputs)
+    del inputs
     corridors, plans = [], []
     for k, (mission, (line, found)) in enumerate(zip(area.missions, lines, strict=True)):
         half = area.search.corridor_m
@@ -255,8 +305,9 @@ def plan_region(
                 mission.name, len(tiles), half, "coarse" if found else "straight", *window.shape,
             )  # fmt: skip
             stages = build_plan_stages(
-                fine, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at, corridor=mask
-            )
+                fine, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at, corridor=mask,
+                antennas=antennas,
+            )  # fmt: skip
             stage_times = dict(stages.timings)
             results = plan_missions(stages, progress=progress, timings=stage_times)
             result = results[0]

@@ -288,6 +288,22 @@ def physical_model(area: Area, layers: Layers) -> PhysicalLink:
     return model
 
 
+def tower_antenna_heights(area: Area, obstacles: np.ndarray, towers: Towers) -> np.ndarray:
+    """float64 (T,): each tower's antenna height above its ground, metres: the height its sources give
+    (``height_m``), else its radio profile's, raised onto the roof of an obstacle in its ground cell
+    ([`antenna_heights`][bvlos.model.viewshed.antenna_heights]; ``obstacles``: float (m, n) tops of the box, a tower
+    outside it keeps its profile's height)."""
+    settings = area.link
+    tx = transmitters_from_towers(
+        towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
+    )
+    heights = antenna_heights(obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
+    if "height_m" in towers.table:  # a height the sources give is the antenna's: no rooftop rule
+        given = towers.table["height_m"].to_numpy(dtype=float)
+        heights = np.where(np.isfinite(given), given, heights)
+    return np.asarray(heights, dtype=np.float64)
+
+
 def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     """The (free cube, usable tower) pairs of the area under its link model, with L and P_HSR, grouped by cube.
 
@@ -312,11 +328,7 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
     tx = transmitters_from_towers(
         towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
     )
-    heights = antenna_heights(layers.obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
-    if "height_m" in towers.table:  # a height the sources give is the antenna's: no rooftop rule
-        given = towers.table["height_m"].to_numpy(dtype=float)
-        heights = np.where(np.isfinite(given), given, heights)
-    tx = tx.with_antenna_height(heights)
+    tx = tx.with_antenna_height(tower_antenna_heights(area, layers.obstacles, towers))
     terrain = None if layers.terrain is None else link_terrain(layers.terrain, grid, towers.col, towers.row)
     sinr = None
     if model.scenario is not None:

@@ -219,8 +219,10 @@ class AreaStages:
         towers: Towers = self._cached("towers", key, lambda: build_towers(area, inputs))
         return towers
 
-    def build_area_pairs(self, layers: Layers, towers: Towers) -> CubeTowers:
-        """[`build_area_pairs`][bvlos.workflow.missions.build_area_pairs]: the (cube, tower) pairs with L and P_HSR."""
+    def build_area_pairs(self, layers: Layers, towers: Towers, *, antenna_digest: str | None = None) -> CubeTowers:
+        """[`build_area_pairs`][bvlos.workflow.missions.build_area_pairs]: the (cube, tower) pairs with L and P_HSR.
+        ``antenna_digest``: the digest of antenna heights given to the towers after their stage (a region's window,
+        [`bvlos.workflow.corridor`][bvlos.workflow.corridor]), part of the key."""
         area = self.area
         if self.cache is None:
             return build_area_pairs(area, layers, towers)
@@ -232,8 +234,9 @@ class AreaStages:
         if any(v is None for v in layer_digests.values()):  # a layer with no digest: count the layers' own key
             layer_digests["layers.base"] = self._upstream("layers.base")
             layer_digests["layers.nofly"] = self._upstream("layers.nofly")
+        extra = {} if antenna_digest is None else {"antenna": antenna_digest}
         key = self._key(
-            "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs")
+            "pairs", layers=layer_digests, towers=self._upstream("towers"), settings=self._settings("pairs"), **extra
         )
         pairs: CubeTowers = self._cached("pairs", key, lambda: build_area_pairs(area, layers, towers), mmap=True)
         return pairs

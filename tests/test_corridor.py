@@ -1,0 +1,162 @@
+"""Region planning in corridors (bvlos.workflow.corridor) against A* on the whole box, on a small synthetic strip.
+
+The strip is 1.6 km × 0.8 km of 10 m cells (60 m ceiling) with random buildings and towers; the corridor's tiles are
+200 m, its half-width 100 m, the coarse grid 20 m. Both searches fit, so the corridor's cost can be compared with the
+whole box's optimum.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import geopandas as gpd
+import numpy as np
+import pytest
+import shapely
+from pyproj import CRS, Transformer
+
+import bvlos
+from bvlos.cli import main
+from bvlos.errors import InputError
+from bvlos.tiling import Tiling, Window
+from bvlos.workflow.corridor import EDGE_CELLS, Corridor, corridor_tiles, plan_region, touches_edge
+
+X0, Y0, W, H, CELL = 385000.0, 6672000.0, 1600.0, 800.0, 10.0
+TO_LONLAT = Transformer.from_crs("EPSG:32635", "EPSG:4326", always_xy=True)
+
+
+def lonlat(x: float, y: float) -> tuple[float, float]:
+    lon, lat = TO_LONLAT.transform(x, y)
+    return float(lon), float(lat)
+
+
+def write_strip(
+    folder: Path, *, model: str = "physical", preset: str = "operational", search: str = "", corridor_m: float = 100
+) -> Path:
+    """The strip's buildings (GeoJSON), towers (OpenCelliD CSV) and area file; one mission west to east at 40 m."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(7)
+    n, m = int(W / CELL), int(H / CELL)
+    built = rng.random((m, n)) < 0.1
+    built[:, :3] = built[:, -3:] = False
+    rows, cols = np.nonzero(built)
+    left, top = X0 + cols * CELL, Y0 + H - rows * CELL
+    gdf = gpd.GeoDataFrame(
+        {"height": np.round(rng.uniform(5, 55, rows.size), 1)},
+        geometry=shapely.box(left + 0.5, top - CELL + 0.5, left + CELL - 0.5, top - 0.5),
+        crs="EPSG:32635",
+    )
+    gdf.to_file(folder / "buildings.geojson", driver="GeoJSON")
+    tx = np.concatenate([[X0 + 15, X0 + W - 15], rng.uniform(X0, X0 + W, 60)])
+    ty = np.concatenate([[Y0 + H / 2 + 5, Y0 + H / 2 + 5], rng.uniform(Y0, Y0 + H, 60)])
+    if model == "paper":  # the paper's towers see a square of (1 + 2z)² cells: a wavy chain of them joins the ends
+        along = np.arange(X0 + 45, X0 + W - 30, 50.0)
+        tx = np.concatenate([tx, along])
+        ty = np.concatenate([ty, Y0 + H / 2 + 5 + 60 * np.sin(along / 200.0)])
+    lines = ["radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,averageSignal"]
+    for i, (x, y) in enumerate(zip(tx, ty, strict=True)):
+        lon, lat = lonlat(x, y)
+        lines.append(f"LTE,244,91,1,{100 + i},0,{lon:.8f},{lat:.8f},1000,5,1,1600000000,1600000000,0")
+    (folder / "towers.csv").write_text("\n".join(lines) + "\n")
+    s, g = lonlat(X0 + 15, Y0 + H / 2 + 5), lonlat(X0 + W - 15, Y0 + H / 2 + 5)
+    path = folder / "strip.toml"
+    path.write_text(
+        f'name = "strip"\ncrs = "EPSG:32635"\nbounds = [{X0}, {Y0}, {X0 + W}, {Y0 + H}]\ncell_size_m = {CELL}\n'
+        'ceiling_m = 60\n\n[sources]\nbuildings = "buildings.geojson"\ntowers = ["towers.csv"]\n\n'
+        f'[link]\nmodel = "{model}"\n\n[flight]\npreset = "{preset}"\n\n'
+        f"[search]\ntile_m = 200\ncorridor_m = {corridor_m:g}\ncoarse_cell_m = 20\n{search}\n\n"
+        f'[[missions]]\nname = "west-east"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 40]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 40]\n'
+    )
+    return path
+
+
+@pytest.mark.parametrize(("model", "preset"), [("physical", "operational"), ("paper", "paper")])
+def test_corridor_route_within_one_percent_of_the_whole_box(tmp_path, model, preset):
+    """The corridor's route costs at most 1 % more than A* over the whole box (here: the same), and its report says
+    how it was found: a window smaller than the box, fewer vertices settled."""
+    path = write_strip(tmp_path, model=model, preset=preset)
+    whole = bvlos.plan_area(path, search="astar")
+    region = plan_region(path)
+    (a,) = whole.results
+    (b,) = region.results
+    assert a.status == b.status == "ok"
+    assert b.route.weighted_cost <= a.route.weighted_cost * 1.01
+    assert b.route.weighted_cost >= a.route.weighted_cost * (1 - 1e-9)  # never below the optimum
+    assert b.search.method == "corridor" and a.search.method == "astar"
+    tiles = region.tiling.shape[0] * region.tiling.shape[1]
+    assert 0 < len(b.search.tiles) < tiles
+    (fine,) = region.plans
+    assert fine.grid.shape[0] * fine.grid.shape[1] < whole.grid.shape[0] * whole.grid.shape[1]
+    assert b.search.settled <= a.search.settled
+
+
+def test_astar_and_dijkstra_agree_through_plan_area(tmp_path):
+    path = write_strip(tmp_path)
+    (a,) = bvlos.plan_area(path, search="dijkstra").results
+    (b,) = bvlos.plan_area(path, search="astar").results
+    assert b.route.weighted_cost == pytest.approx(a.route.weighted_cost, rel=1e-9)
+    assert b.route.cells.tolist() == a.route.cells.tolist()
+    assert a.search.method == "dijkstra" and b.search.settled < a.search.settled
+
+
+def test_a_narrow_corridor_is_widened(tmp_path):
+    """A corridor of 10 m either side: the route touches its edge, so it is doubled until it no longer does (or
+    twice); the cost is then the whole box's."""
+    path = write_strip(tmp_path, search="max_widenings = 3", corridor_m=10)
+    (b,) = plan_region(path).results
+    (a,) = bvlos.plan_area(path, search="astar").results
+    assert b.search.widened >= 1
+    assert b.search.corridor_m == 10 * 2**b.search.widened
+    assert b.route.weighted_cost <= a.route.weighted_cost * 1.01
+
+
+def test_route_command_writes_the_region(tmp_path):
+    path = write_strip(tmp_path / "in")
+    out = tmp_path / "out"
+    assert main(["route", str(path), "--search", "corridor", "--out", str(out), "--no-cache", "-q"]) == 0
+    routes = json.loads((out / "routes.geojson").read_text())
+    (feature,) = routes["features"]
+    props = feature["properties"]
+    assert props["search"] == "corridor" and props["corridor_m"] == 100 and props["settled_vertices"] > 0
+    assert "not proven the least over the whole box" in props["search_note"]
+    kinds = {f["properties"]["kind"] for f in json.loads((out / "corridors.geojson").read_text())["features"]}
+    assert kinds == {"coarse_route", "corridor", "window"}
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["search"] == "corridor" and manifest["missions"][0]["folder"] == "corridors/west-east"
+    assert (out / "corridors" / "west-east" / "project.qgs").is_file()
+    assert (out / "summary.csv").read_text().count("\n") == 2
+
+
+def test_plan_area_refuses_the_corridor_in_one_line(tmp_path):
+    path = write_strip(tmp_path, search='method = "corridor"')
+    with pytest.raises(InputError, match=r"plans this box of .* cubes in corridors: call bvlos.plan_region") as exc:
+        bvlos.plan_area(path)
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_search_settings_are_one_line_errors(tmp_path, capsys):
+    path = write_strip(tmp_path, search='method = "fast"\nmax_widenings = -1')
+    assert main(["route", str(path), "--no-cache"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "search.method" in err[0] and "search.max_widenings" in err[0]
+
+
+# --------------------------------------------------------------------------- the corridor's geometry by hand
+
+
+def test_corridor_tiles_and_edge_by_hand():
+    """A 10 × 10-cell box of 10 m cells in tiles of 2 cells: a line along row 5 with a 1 m half-width meets the tiles
+    of tile row 2 only; a corridor of tile rows 1-3 (cell rows 2-7) spans the box's width, so its edges are rows 1 and
+    8: a route along row 5 (3 cells from row 8) does not touch them, one along row 3 (2 cells from row 1) does, and
+    the box's own west and east edges never count."""
+    grid = bvlos.Grid.from_bounds((0, 0, 100, 100), CRS("EPSG:32635"), 10.0, 20.0)
+    tiling = Tiling(grid, 2)
+    line = shapely.LineString([(0, 45), (100, 45)])  # y = 45: row 5 (rows run south from y = 100)
+    assert corridor_tiles(tiling, line, 1.0) == tuple((2, j) for j in range(5))
+    tiles = tuple((i, j) for i in (1, 2, 3) for j in range(5))
+    corridor = Corridor(None, line, True, 1.0, tiles, tiling.span(tiles))  # type: ignore[arg-type]
+    assert corridor.window == Window(2, 8, 0, 10)
+    assert EDGE_CELLS == 2
+    assert not touches_edge(tiling, corridor, np.array([[x, 5 - 2, 1] for x in range(10)]))  # window rows from 2
+    assert touches_edge(tiling, corridor, np.array([[x, 3 - 2, 1] for x in range(10)]))
