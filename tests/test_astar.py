@@ -12,14 +12,14 @@ import math
 
 import numpy as np
 import pytest
-from test_search import OBJECTIVES, RULES, Case
-from test_timed_search import CELL, SPEED, Box, brute_cases
 
 from bvlos.plan.bound import column_bound, tower_bound
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.moves import FlightRules
 from bvlos.plan.search import build_implicit_graph, goal_bound, solve_implicit, solve_implicit_to_set
 from bvlos.plan.timed import TimeMask, solve_timed, time_mask
+from test_search import OBJECTIVES, RULES, Case
+from test_timed_search import CELL, SPEED, Box, brute_cases
 
 
 def assert_same_route(a, b) -> None:
