@@ -7,10 +7,12 @@ between stages through /proc/self/clear_refs where the kernel allows it):
 
 - the pairs (``visible_pairs``), their links, ``CubeTowers.from_pairs`` and ``build_implicit_graph``;
 - the first call of the search on a tiny box (numba compile, or loading its cache);
-- one 2 km mission at 60 m, and one box-diagonal mission at 60 m;
+- one 2 km mission at 60 m, and one box-diagonal mission at 60 m, each with Dijkstra (bidirectional, or one way) and
+  with A* (``astar``: ``bvlos.plan.bound``, issue 26);
 - the 2 km mission again with the time-aware forward search (``bvlos.plan.timed``, issue 24): with an empty time
   mask, and with a switching zone of 400 m × 400 m across its middle, active from 60 s after the departure (the
-  drone reaches it at about 70 s at 12 m/s); beside it the static searches with the zone ignored and blocked.
+  drone reaches it at about 70 s at 12 m/s), each also as A*; beside it the static searches with the zone ignored and
+  blocked.
 
 Usage: ``python pipeline/bench_search.py [--size 1000] [--towers-per-km2 40] [--one-way] [--cold]``;
 ``--one-way`` times the one-way search instead of the bidirectional one (the default for one goal);
@@ -21,24 +23,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import sys
 import tempfile
 import time
 
 from bench_city import peak_mib, reset_peak  # the same peak-RSS probe, one copy
-
-
-class _Settled(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__(logging.DEBUG)
-        self.last = ""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        msg = record.getMessage()
-        if msg.startswith("implicit search") and "settled" in msg:  # one way or both ways
-            self.last = msg.split()[-2]
 
 
 def main() -> None:
@@ -64,11 +54,6 @@ def main() -> None:
     from bvlos.plan.cubetowers import CubeTowers
     from bvlos.plan.search import build_implicit_graph, solve_implicit, without_cubes
     from bvlos.plan.timed import solve_timed, time_mask
-
-    settled = _Settled()
-    search_log = logging.getLogger("bvlos.plan.search")
-    search_log.addHandler(settled)
-    search_log.setLevel(logging.DEBUG)
 
     n = m = args.size
     h = args.levels
@@ -140,17 +125,24 @@ def main() -> None:
         return (c[2] - 1) * m * n + c[1] * n + c[0]
 
     for name, (s, g) in [("search_2km", short), ("search_diagonal", diagonal)]:
-        reset_peak()
-        cpu0[0] = time.process_time()
-        t0 = time.perf_counter()
-        (route,) = solve_implicit(graph, flat(s), [flat(g)], bidirectional=not args.one_way)
-        stage(name, t0)
-        stages[name].update(
-            settled_vertices=int(settled.last.replace(",", "")),
-            route_cells=len(route.cells),
-            handovers=route.handovers,
-            cost=round(route.cost, 4),
-        )
+        for astar in (False, True):  # Dijkstra (bidirectional or one way), then A* (bvlos.plan.bound, issue 26)
+            key = f"{name}_astar" if astar else name
+            reset_peak()
+            cpu0[0] = time.process_time()
+            t0 = time.perf_counter()
+            counts: dict[str, int] = {}
+            if astar:
+                (route,) = solve_implicit(graph, flat(s), [flat(g)], astar=True, stats=counts)
+            else:
+                (route,) = solve_implicit(graph, flat(s), [flat(g)], bidirectional=not args.one_way, stats=counts)
+            stage(key, t0)
+            stages[key].update(
+                settled_vertices=counts["settled"],
+                route_cells=len(route.cells),
+                handovers=route.handovers,
+                cost=round(route.cost, 4),
+                weighted_cost=route.weighted_cost,
+            )
     # the time-aware search on the 2 km mission (issue 24)
     (s, g) = short
     zx, zy = np.meshgrid(np.arange(n // 2 - 20, n // 2 + 20), np.arange(mid - 20, mid + 20))
@@ -162,6 +154,11 @@ def main() -> None:
         t0 = time.perf_counter()
         timed = solve_timed(graph, flat(s), [flat(g)], mask, cruise_speed_mps=12.0, cell_size=ell)
         stage(name, t0)
+        t0 = time.perf_counter()
+        timed_astar = solve_timed(graph, flat(s), [flat(g)], mask, cruise_speed_mps=12.0, cell_size=ell, astar=True)
+        stage(f"{name}_astar", t0)
+        assert timed_astar is not None
+        stages[f"{name}_astar"].update(settled_vertices=timed_astar.settled, cost=round(timed_astar.route.cost, 4))
         assert timed is not None
         stages[name].update(
             settled_vertices=timed.settled, refused_moves=timed.refused, route_cells=len(timed.route.cells),

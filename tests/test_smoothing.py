@@ -21,6 +21,7 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import build_graph
 from bvlos.plan.route import solve_route
 from bvlos.plan.smoothing import (
+    MAX_LEG_CELLS,
     cell_centres,
     cube_of,
     flyable,
@@ -562,3 +563,22 @@ def test_smooth_path_errors():
     with pytest.raises(ValueError, match=r"free must be bool of shape \(1, 3, 3\)"):
         smooth_path(np.array([(0, 0, 1), (1, 0, 1)]), ct, safe, free[0])
     assert flyable(free, ct).all()
+
+
+def test_a_long_staircase_is_smoothed_in_legs_of_at_most_max_leg_cells():
+    """A 1 × 3 × 900 box, one tower seeing every cube, the path a staircase along rows 0 and 1 (a turn every 5 cells):
+    every cube is free and sees the tower, so the smoothed line needs few legs, each replacing at most MAX_LEG_CELLS
+    cells of the path (the candidates of a waypoint start that far ahead), and the whole stays linear in the path."""
+    h, m, n = 1, 3, 900
+    cells = []
+    for x in range(n):
+        cells.append((x, (x // 5) % 2, 1))
+    cells_arr = np.array(cells, dtype=np.int64)
+    flat = np.arange(h * m * n)
+    towers = CubeTowers.from_pairs((h, m, n), flat, np.zeros(flat.size, np.int64), np.full(flat.size, 0.99))
+    line = smooth_path(cells_arr, towers, np.ones((h, m, n)), np.ones((h, m, n), bool))
+    steps = np.diff(line.cell_index)
+    assert steps.max() <= MAX_LEG_CELLS
+    assert line.cell_index[0] == 0 and line.cell_index[-1] == n - 1
+    assert len(line.cell_index) <= n // MAX_LEG_CELLS + 3
+    assert line.flown.weighted_cost <= line.cell_path.weighted_cost * 1.01

@@ -84,6 +84,8 @@ _EPS_T = 1e-9
 _MARGIN = 1e-9
 #: The paper's objective, every factor weighted 1 (the default of the functions here).
 PAPER = Objective()
+#: The most cells of the path one smoothed leg may replace: the candidates of a waypoint start this far ahead.
+MAX_LEG_CELLS = 256
 #: The eight ways of taking each axis's lower or upper cube at a point on faces, edges, corners.
 _OFFSETS = np.array([(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=bool)
 
@@ -664,8 +666,11 @@ def smooth_path(
     -----
     A leg the cell path itself flies (from a waypoint along the path's straight run to its next
     turning point) is kept without the validity test: it is the search's own move. Every other
-    leg touches only free, covered cubes. Greedy: for each waypoint, candidates from the goal
-    backwards; each is a supercover (O(leg)) and, when valid, a Viterbi over the leg (O(leg·U)).
+    leg touches only free, covered cubes. Greedy: for each waypoint, candidates from
+    [`MAX_LEG_CELLS`][bvlos.plan.smoothing.MAX_LEG_CELLS] cells along the path ahead (the goal when nearer)
+    backwards; each is a supercover (O(leg)) and, when valid, a Viterbi over the leg (O(leg·U)). The cap keeps a long
+    route's smoothing linear in its length (without it each waypoint tries every later cell: a 38 km route of 10 m
+    cells would take minutes) and a leg at most that many cells of the path long.
     """
     c = _check_cells(cells)
     if not smoothing_tolerance >= 0:
@@ -694,7 +699,7 @@ def smooth_path(
     while i < k - 1:
         j_min = int(next_turn[i])
         accepted = None
-        for j in range(k - 1, j_min, -1):
+        for j in range(min(k - 1, i + MAX_LEG_CELLS), j_min, -1):
             if _surely_invalid(centres[i], centres[j], allowed):
                 continue
             cubes, lengths, _ = _supercover(centres[i], centres[j])
