@@ -29,7 +29,8 @@ a goal cube, on the graph of towers that share a cube (a handover happens within
 
 - pair vertex ``v_c^t``: ``h_col(c) + H(t)``;
 - cell vertex ``v_c``: 0 at a goal, else ``h_col(c) + min over the towers t' of c of (w_up(c, t') + H(t'))`` (its
-  cheapest way out, exactly).
+  cheapest way out, exactly), computed once for every cube ([`cell_bounds`][bvlos.plan.bound.cell_bounds]: 8 bytes
+  per cube) so that the search reads it instead of scanning the cube's towers at every push.
 
 Both parts bound separate terms of a path's cost (moves; up-edges), so their sum is admissible; it is consistent
 edge by edge: a move keeps ``H``; an up-edge ``v_c -> v_c^t`` costs ``w_up(c, t)``, which the cell's minimum
@@ -61,15 +62,50 @@ MAX_TOWERS = 40_000
 
 
 class Bound(NamedTuple):
-    """The A* bound as the kernels take it (module docstring); two empty arrays: no bound (plain Dijkstra)."""
+    """The A* bound as the kernels take it (module docstring); empty arrays: no bound (plain Dijkstra)."""
 
     column: NDArray[np.float64]  # (m·n,): h_col by flat column id y·n + x
     tower: NDArray[np.float64]  # (T,): H by tower; (0,) without the tower part
+    cell: NDArray[np.float64]  # (h·m·n,): the bound of each cell vertex by column cube (cell_bounds)
 
     @classmethod
     def none(cls) -> Bound:
         """No bound: the kernels run plain Dijkstra."""
-        return cls(np.zeros(0), np.zeros(0))
+        return cls(np.zeros(0), np.zeros(0), np.zeros(0))
+
+
+@numba.njit(cache=True, nogil=True)
+def _cell_bounds(h, indptr, tower, w_up, column, htower, goals):
+    """float64 (h·m·n,): per column cube q, ``column[q // h] + min over its pairs j of (w_up[j] + htower[tower[j]])``
+    (``htower`` empty: 0), inf without pairs, 0 at the (sorted) ``goals``."""
+    n_cubes = indptr.size - 1
+    out = np.empty(n_cubes)
+    towered = htower.size > 0
+    for q in range(n_cubes):
+        least = np.inf
+        for j in range(indptr[q], indptr[q + 1]):
+            b = w_up[j] + (htower[tower[j]] if towered else 0.0)
+            if b < least:
+                least = b
+        out[q] = column[q // h] + least
+    for g in goals:
+        out[g] = 0.0
+    return out
+
+
+def cell_bounds(
+    h: int,
+    col_indptr: NDArray[np.integer],
+    col_tower: NDArray[np.integer],
+    col_w_up: NDArray[np.float64],
+    column: NDArray[np.float64],
+    tower: NDArray[np.float64],
+    goal_cubes: ArrayLike,
+) -> NDArray[np.float64]:
+    """The bound of every cell vertex (module docstring, the tower part), by column cube: float64 (h·m·n,), 0 at the
+    ``goal_cubes`` (column cubes), inf at a cube without pairs."""
+    goals = np.unique(np.asarray(goal_cubes, dtype=np.int64).reshape(-1))
+    return _cell_bounds(h, np.asarray(col_indptr), np.asarray(col_tower), np.asarray(col_w_up), column, tower, goals)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -58,7 +58,7 @@ from bvlos.config.parameters import Objective
 from bvlos.errors import InputError, NoRouteError
 from bvlos.plan import buffers
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
-from bvlos.plan.bound import Bound, column_bound, tower_bound
+from bvlos.plan.bound import Bound, cell_bounds, column_bound, tower_bound
 from bvlos.plan.columns import canonical_of, column_of
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
@@ -371,7 +371,7 @@ def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # 
     size, remaining, settled = state
     n_cubes = h * m * n
     nh = n * h
-    hcol, htow = bound
+    hcol, htow, hcell = bound
     astar = hcol.size > 0
     towered = htow.size > 0
     while size > 0:
@@ -402,13 +402,8 @@ def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # 
         if astar:  # the bound of u (bvlos.plan.bound), as it was computed when u was pushed
             if u >= n_cubes:
                 hu = hcol[pair_cube[u - n_cubes] // h] + (htow[tower[u - n_cubes]] if towered else 0.0)
-            elif not is_goal(goals, u):
-                least = np.inf
-                for jj in range(indptr[u], indptr[u + 1]):
-                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
-                    if b < least:
-                        least = b
-                hu = hcol[u // h] + least
+            else:
+                hu = hcell[u]
             gu = distance(lab[u])
             if du > gu + hu:  # stale: the key of an older, longer distance
                 continue
@@ -443,14 +438,7 @@ def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # 
         d = du + 0.0  # the down-edge
         ld = label(d)
         if ld > lab[f]:
-            hf = 0.0
-            if astar and not is_goal(goals, f):
-                least = np.inf
-                for jj in range(indptr[f], indptr[f + 1]):
-                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
-                    if b < least:
-                        least = b
-                hf = hcol[f // h] + least
+            hf = hcell[f] if astar else 0.0
             lab[f] = ld
             pred[f] = u
             push(hkey, hid, size, d + hf, f)
@@ -901,7 +889,10 @@ def goal_bound(graph: ImplicitGraph, goal_flats: ArrayLike) -> Bound:
     goal_towers = np.concatenate([graph.towers.tower[ind[f] : ind[f + 1]] for f in flats.tolist()])
     n_towers = int(graph.col_tower.max()) + 1 if graph.col_tower.size else 0
     tower = tower_bound(n_towers, graph.col_indptr, graph.col_tower, graph.col_w_up, goal_towers)
-    return Bound(column, tower)
+    cell = cell_bounds(
+        h, graph.col_indptr, graph.col_tower, graph.col_w_up, column, tower, column_of(flats, graph.shape3d)
+    )
+    return Bound(column, tower, cell)
 
 
 def solve_implicit_to_set(

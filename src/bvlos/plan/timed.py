@@ -286,7 +286,7 @@ def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, 
     n_cubes = h * m * n
     nh = n * h
     mn = m * n
-    hcol, htow = bound
+    hcol, htow, hcell = bound
     astar = hcol.size > 0
     towered = htow.size > 0
     while size > 0:
@@ -317,13 +317,8 @@ def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, 
         if astar:  # the bound of u (bvlos.plan.bound), as it was computed when u was pushed
             if u >= n_cubes:
                 hu = hcol[pair_cube[u - n_cubes] // h] + (htow[tower[u - n_cubes]] if towered else 0.0)
-            elif not is_goal(goals, u):
-                least = np.inf
-                for jj in range(indptr[u], indptr[u + 1]):
-                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
-                    if b < least:
-                        least = b
-                hu = hcol[u // h] + least
+            else:
+                hu = hcell[u]
             gu = distance(lab[u])
             if du > gu + hu:  # stale
                 continue
@@ -359,14 +354,7 @@ def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, 
         d = du + 0.0  # the down-edge (no time)
         ld = label(d)
         if ld > lab[f]:
-            hf = 0.0
-            if astar and not is_goal(goals, f):
-                least = np.inf
-                for jj in range(indptr[f], indptr[f + 1]):
-                    b = w_up[jj] + (htow[tower[jj]] if towered else 0.0)
-                    if b < least:
-                        least = b
-                hf = hcol[f // h] + least
+            hf = hcell[f] if astar else 0.0
             lab[f] = ld
             pred[f] = u
             tim[f] = tu
