@@ -180,7 +180,7 @@ def test_info_physical_pairs_from_a_sample_agree_with_the_plan(tmp_path: Path) -
 
 def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Without numba's cache of the kernels a paper-preset plan runs (search and visibility squares) ``bvlos info``
-    adds their one-time compilation (23 + 4 s) as its own line; with it, it says they are cached."""
+    adds their one-time compilation (9 + 3 s) as its own line; with it, it says they are cached."""
     import bvlos.workflow.estimate as estimate
 
     path = write_small_area(tmp_path, [OK_MISSION])
@@ -189,8 +189,8 @@ def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch
     area = read_area(path)
     monkeypatch.setattr(estimate, "_cached", lambda module, name: False)
     cold = estimate.kernel_cache(area)
-    assert cold.missing == ("search", "paper") and cold.seconds == 27.0
-    assert cold.line().startswith("first run on this machine: about 27 s more to compile the kernels")
+    assert cold.missing == ("search", "paper") and cold.seconds == 12.0
+    assert cold.line().startswith("first run on this machine: about 12 s more to compile the kernels")
     monkeypatch.setattr(estimate, "_cached", lambda module, name: True)
     warm = estimate.kernel_cache(area)
     assert warm.missing == () and warm.line().startswith("numba kernels: compiled and cached")

@@ -129,7 +129,7 @@ def test_compile_notice_is_one_line(monkeypatch, caplog):
     assert (
         notices[0]
         .getMessage()
-        .startswith("first run on this machine: compiling the numba kernels of search, paper (about 27 s, once")
+        .startswith("first run on this machine: compiling the numba kernels of search, paper (about 12 s on an idle")
     )
 
 

@@ -13,6 +13,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+_ARRAYS = ("indptr", "tower", "link", "handover_success", "sinr_db", "power_dbm")
+
 
 @dataclass(frozen=True)
 class CubeTowers:
@@ -36,6 +38,10 @@ class CubeTowers:
     power_dbm
         float32 (P,): the expected received power (RSRP) of each pair, dBm (the physical and 3GPP models), or None
         (the paper preset).
+
+    The arrays are read-only (a read-only view of an array given writable): the pairs reused from the stage cache are
+    read-only memory maps, and numba compiles a kernel once per argument type, a read-only array being a type of its
+    own, so pairs built and pairs reused reach the kernels as one type (one compilation, one cache entry).
     """
 
     shape3d: tuple[int, int, int]
@@ -47,10 +53,23 @@ class CubeTowers:
     power_dbm: NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
+        self._freeze()
         for name in ("sinr_db", "power_dbm"):
             values = getattr(self, name)
             if values is not None and values.shape != self.tower.shape:
                 raise ValueError(f"{name} has the shape {values.shape}, not the pairs' {self.tower.shape}")
+
+    def _freeze(self) -> None:
+        for name in _ARRAYS:
+            values = getattr(self, name)
+            if isinstance(values, np.ndarray) and values.flags.writeable:
+                values = values.view()
+                values.flags.writeable = False
+                object.__setattr__(self, name, values)
+
+    def __setstate__(self, state: dict[str, object]) -> None:  # unpickled (a Dask worker): read-only as built
+        self.__dict__.update(state)
+        self._freeze()
 
     @classmethod
     def from_pairs(
@@ -163,11 +182,11 @@ def _best_pair(indptr, link, c):
 @numba.njit(cache=True, parallel=True)
 def _best_pairs(indptr, link, best):
     for c in numba.prange(best.size):
-        best[c] = _best_pair(indptr, link, c)
+        best[c] = _best_pair(indptr, link, np.int64(c))  # prange's index is uint64 in the gufunc: one signature
 
 
 @numba.njit(cache=True, parallel=True)
 def _best_pair_values(indptr, link, values, out):
     for c in numba.prange(out.size):
-        j = _best_pair(indptr, link, c)
+        j = _best_pair(indptr, link, np.int64(c))
         out[c] = values[j] if j >= 0 else np.nan

@@ -335,8 +335,8 @@ def _compile_notice(area: Area) -> None:
     if kernels.missing:
         log.log(
             NOTICE,
-            "first run on this machine: compiling the numba kernels of %s (about %.0f s, once; numba caches them "
-            "for the next runs)",
+            "first run on this machine: compiling the numba kernels of %s (about %.0f s on an idle machine, once; "
+            "numba caches them for the next runs)",
             ", ".join(kernels.missing), kernels.seconds,
         )  # fmt: skip
 

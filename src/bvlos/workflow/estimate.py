@@ -259,21 +259,23 @@ def memory_estimate(area: Area) -> int:
 
 
 #: The kernels a plan compiles (numba, cached on disk), by what needs them: (module, function) entry points, and the
-#: seconds their first compilation takes on the benchmark machine (a fresh copy of ``src``, no numba cache: ``bvlos
-#: route`` of helsinki 37.7 s cold, 9.9 s warm; of helsinki-real 86.8 s cold, 12.1 s warm). "search" covers the search,
-#: the graph, the layers' and the outputs' kernels every plan runs.
+#: seconds their first compilation takes on an idle 2-core machine of the benchmark (``pipeline/bench_compile.py``:
+#: ``bvlos route --no-cache`` with an empty ``NUMBA_CACHE_DIR``, numba's compile events summed per entry point;
+#: helsinki 22.9 s cold against 10.2 s warm, helsinki-real 47.6 s against 12.5 s; 1.5 to 3 times as long on a
+#: machine busy with other work; "3gpp": 75 s on helsinki-3gpp at load 3.7, scaled by the physical model's ratio).
+#: "search" covers the search, the graph, the layers' and the outputs' kernels every plan runs.
 KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
-    "search": (23.0, (
+    "search": (9.0, (
         ("bvlos.plan.search", "_column_tables"), ("bvlos.plan.bidirectional", "bidirectional_implicit"),
         ("bvlos.plan.search", "_trace"), ("bvlos.plan.heap", "push"),
         ("bvlos.plan.cubetowers", "_best_links"),
     )),
-    "paper": (4.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
-    "physical": (50.0, (
+    "paper": (3.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
+    "physical": (26.0, (
         ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "compact_slots"),
         ("bvlos.plan.cubetowers", "_best_pair_values"),  # layers/rsrp.tif (and sinr.tif)
     )),
-    "3gpp": (75.0, (
+    "3gpp": (48.0, (
         ("bvlos.model.aerial", "_run"), ("bvlos.model.aerial", "_lattice"), ("bvlos.model.aerial", "_tables"),
         ("bvlos.model.strongest", "compact_slots"), ("bvlos.plan.cubetowers", "_best_pair_values"),
     )),

@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.signal import fftconvolve
 
 from bvlos.config.area import Area
 from bvlos.config.parameters import DroneProfile
@@ -204,6 +203,8 @@ def footprint_blocked(area: Area, population: NDArray[np.floating], free: NDArra
     out = np.zeros(np.shape(free), bool)
     if not bad.any():
         return out
+    from scipy.signal import fftconvolve  # here: importing scipy.signal takes 0.6 s of every run's start-up
+
     kernel = reach_kernel(footprint_reach(area, free), area.grid.cell_size)
     near = fftconvolve(bad.astype(np.float64), kernel.astype(np.float64), mode="same") > 0.5
     return np.asarray(free, dtype=bool) & near[None, :, :]
