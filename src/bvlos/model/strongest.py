@@ -10,7 +10,7 @@ every pair enumerated, then its link.
 
 Algorithm
 ---------
-The ground is cut into tiles of ``tile × tile`` cells (tiles run in parallel, numba ``prange``). For each
+The ground is cut into tiles of ``tile × tile`` cells (tiles run in parallel, on threads without the GIL). For each
 tile the towers are taken in rings of ground distance ``d`` to the tile's rectangle (0-320 m, 320-640 m,
 640-1280 m, ... from a grid-bucket index of the towers), each ring sorted by ``d``; each cube of the tile
 takes the towers in that order, keeps its k best in place, and
@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import logging
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -617,25 +618,40 @@ def _tile(
     return evaluations
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, nogil=True)
 def _run(
-    tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w,
-    bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
+    first, step, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb,
+    gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
     out_count, out_tower, out_link, out_power, out_clear, ter,
 ):  # fmt: skip
-    """Every tile, in parallel (a tile writes only its own cubes); returns the link budgets evaluated."""
+    """Tiles ``first, first + step, ...`` (a tile writes only its own cubes); returns the link budgets evaluated.
+
+    One thread runs each ``first`` of ``range(step)`` (`_run_tiles`), without the GIL: as parallel as numba's
+    ``prange`` was, and compiled as a plain loop (with ``parallel=True`` this loop's own compilation took about 3.5
+    times as long, about 4 s more of the physical model's first run on an idle machine; pipeline/bench_compile.py).
+    """
     tiles_x = -(-n // tile)
     n_tiles = tiles_x * (-(-m // tile))
     evaluations = 0
-    for i in numba.prange(n_tiles):
-        lt = np.empty(tcol.size, dtype=np.int64)
-        ld = np.empty(tcol.size)
+    lt = np.empty(tcol.size, dtype=np.int64)  # scratch of `_tile`, per thread
+    ld = np.empty(tcol.size)
+    for i in range(first, n_tiles, step):
         evaluations += _tile(
             (i % tiles_x) * tile, (i // tiles_x) * tile, tile, n, m, h, k, free, prm, tcol, trow, gain, fspl0,
             height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d,
             padded, vs_radius, out_count, out_tower, out_link, out_power, out_clear, lt, ld, ter,
         )  # fmt: skip
     return evaluations
+
+
+def _run_tiles(n_tiles: int, *args: object) -> int:
+    """`_run` on ``numba.get_num_threads()`` threads (at most one per tile), the tiles interleaved (tile i on thread
+    i mod threads: the dense tiles of a city centre spread over the threads); returns the link budgets evaluated."""
+    threads = max(1, min(numba.get_num_threads(), n_tiles))
+    if threads == 1:
+        return int(_run(0, 1, *args))
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="bvlos-tiles") as pool:
+        return sum(int(e) for e in pool.map(lambda first: _run(first, threads, *args), range(threads)))
 
 
 @numba.njit(cache=True)
@@ -897,9 +913,9 @@ def _nearest_first(
     out_link = np.empty(n_cubes * k, dtype=np.float32)
     out_power = np.empty(n_cubes * k, dtype=np.float32)
     out_clear = np.zeros(n_cubes * k if use_obstacles else 1, dtype=bool)
-    evaluations = _run(
-        tile, n, m, h, k, free2, prm, tc, tr, gain, fspl0, height, hgrp, itu, bstar, bin_w, tgrp, gb, gbin_w,
-        bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
+    evaluations = _run_tiles(
+        -(-n // tile) * (-(-m // tile)), tile, n, m, h, k, free2, prm, tc, tr, gain, fspl0, height, hgrp, itu, bstar,
+        bin_w, tgrp, gb, gbin_w, bptr, btower, bx0, by0, bsize, nbx, nby, max_d, padded, vs_radius,
         out_count, out_tower, out_link, out_power, out_clear, ter,
     )  # fmt: skip
     indptr = compact_slots(out_count, k, out_tower, out_link, out_power, out_clear, use_obstacles)

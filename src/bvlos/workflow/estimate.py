@@ -262,7 +262,8 @@ def memory_estimate(area: Area) -> int:
 #: seconds their first compilation takes on an idle 2-core machine of the benchmark (``pipeline/bench_compile.py``:
 #: ``bvlos route --no-cache`` with an empty ``NUMBA_CACHE_DIR``, numba's compile events summed per entry point;
 #: helsinki 22.9 s cold against 10.2 s warm, helsinki-real 47.6 s against 12.5 s; 1.5 to 3 times as long on a
-#: machine busy with other work; "3gpp": 75 s on helsinki-3gpp at load 3.7, scaled by the physical model's ratio).
+#: machine busy with other work; "3gpp": 75 s on helsinki-3gpp at load 3.7, scaled by the physical model's ratio;
+#: "physical": 25.8 s measured, less the 3.8 s the tile loop's own compilation lost with ``parallel=True``).
 #: "search" covers the search, the graph, the layers' and the outputs' kernels every plan runs.
 KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
     "search": (9.0, (
@@ -271,7 +272,7 @@ KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
         ("bvlos.plan.cubetowers", "_best_links"),
     )),
     "paper": (3.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
-    "physical": (26.0, (
+    "physical": (22.0, (
         ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "compact_slots"),
         ("bvlos.plan.cubetowers", "_best_pair_values"),  # layers/rsrp.tif (and sinr.tif)
     )),
