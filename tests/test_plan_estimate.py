@@ -196,6 +196,22 @@ def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch
     assert warm.missing == () and warm.line().startswith("numba kernels: compiled and cached")
 
 
+def test_after_info_only_the_rsrp_layer_of_the_physical_model_is_left_to_compile(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``bvlos info`` of a physical area compiles the pairs' kernels for its sample, not the RSRP layer's: the plan
+    then announces that group alone (2.5 s), not the physical model's 20 s again."""
+    import bvlos.workflow.estimate as estimate
+    from bvlos.io.area import read_area
+
+    area = read_area(write_small_area(tmp_path, [OK_MISSION], extra='[link]\nmodel = "physical"\n'))
+    monkeypatch.setattr(estimate, "_cached", lambda module, name: False)
+    assert estimate.kernel_cache(area).missing == ("search", "physical", "rsrp layer")
+    assert estimate.kernel_cache(area).seconds == 9.0 + 20.0 + 2.5
+    monkeypatch.setattr(estimate, "_cached", lambda module, name: name != "_best_pair_values")
+    assert estimate.kernel_cache(area).missing == ("rsrp layer",)
+
+
 def test_the_numba_cache_is_read_for_a_compiled_kernel() -> None:
     """``_cached`` reads numba's own index: the paper preset's kernels, once run (``cache=True`` writes them), are
     found; a function numba does not compile is not."""

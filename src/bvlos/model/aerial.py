@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import logging
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -565,23 +566,35 @@ def _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tgrou
                   view)  # fmt: skip
 
 
-@numba.njit(cache=True, parallel=True)
-def _run(n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
+@numba.njit(cache=True, nogil=True)
+def _run(first, step, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
          tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
          view):  # fmt: skip
-    """Every tile in parallel; returns the largest omitted-interference bound over the tiles, mW per mW of noise."""
+    """Tiles ``first, first + step, ...`` (one thread each ``first``, without the GIL: `_run_tiles`; a plain loop
+    compiles faster than ``parallel=True``, as in `bvlos.model.strongest`); returns the largest omitted-interference
+    bound over them, mW per mW of noise."""
     tiles_x = -(-n // TILE)
     n_tiles = tiles_x * (-(-m // TILE))
-    worst = np.zeros(n_tiles)
+    worst = 0.0
     noise_min = noise[:, 0].min()
-    for i in numba.prange(n_tiles):
+    for i in range(first, n_tiles, step):
         x0, y0 = (i % tiles_x) * TILE, (i // tiles_x) * TILE
         x1, y1 = min(x0 + TILE, n) - 1, min(y0 + TILE, m) - 1
-        worst[i] = _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers).max() / noise_min
+        worst = max(worst, _omitted(x0, x1, y0, y1, prm, tcol, trow, carrier, tx, n_carriers).max() / noise_min)
         _tile(x0, y0, n, m, h, k, prm, free, tcol, trow, tx, az, n_az, ground, tground, carrier, noise, n_carriers,
               tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link, out_power, out_sinr,
               view)  # fmt: skip
-    return worst.max()
+    return worst
+
+
+def _run_tiles(n: int, m: int, *args: object) -> float:
+    """`_run` on ``numba.get_num_threads()`` threads (at most one per tile), the tiles interleaved; the largest
+    bound of them."""
+    threads = max(1, min(numba.get_num_threads(), -(-n // TILE) * (-(-m // TILE))))
+    if threads == 1:
+        return float(_run(0, 1, n, m, *args))
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="bvlos-tiles") as pool:
+        return max(float(w) for w in pool.map(lambda first: _run(first, threads, n, m, *args), range(threads)))
 
 
 def _view(
@@ -712,7 +725,7 @@ def aerial_links(
             (lat_x * TILE).astype(float), (lat_y * TILE).astype(float), h, n_carriers, prm, tc, tr, tx, az, n_az,
             tground, carrier, tclass, tables,
         )  # fmt: skip
-        worst = _run(
+        worst = _run_tiles(
             n, m, h, k, prm, np.ascontiguousarray(free.reshape(h, m * n)), tc, tr, tx, az, n_az, ground, tground,
             carrier, noise, n_carriers, tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link,
             out_power, out_sinr, view,

@@ -262,8 +262,9 @@ def memory_estimate(area: Area) -> int:
 #: seconds their first compilation takes on an idle 2-core machine of the benchmark (``pipeline/bench_compile.py``:
 #: ``bvlos route --no-cache`` with an empty ``NUMBA_CACHE_DIR``, numba's compile events summed per entry point;
 #: helsinki 22.9 s cold against 10.2 s warm, helsinki-real 47.6 s against 12.5 s; 1.5 to 3 times as long on a
-#: machine busy with other work; "3gpp": 75 s on helsinki-3gpp at load 3.7, scaled by the physical model's ratio;
-#: "physical": 25.8 s measured, less the 3.8 s the tile loop's own compilation lost with ``parallel=True``).
+#: machine busy with other work; "physical" and "rsrp layer": 25.8 s measured (the layer 2.5 s of it), less the
+#: 3.8 s the tile loop's own compilation lost with ``parallel=True``; "3gpp": 45 s on helsinki-3gpp at load 4 with
+#: its tile loop on threads (75 s before), scaled to an idle machine by the physical model's ratio, 1.56).
 #: "search" covers the search, the graph, the layers' and the outputs' kernels every plan runs.
 KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
     "search": (9.0, (
@@ -272,14 +273,13 @@ KERNELS: dict[str, tuple[float, tuple[tuple[str, str], ...]]] = {
         ("bvlos.plan.cubetowers", "_best_links"),
     )),
     "paper": (3.0, (("bvlos.model.link", "_count_visible"), ("bvlos.model.link", "_fill_visible"))),
-    "physical": (22.0, (
-        ("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "compact_slots"),
-        ("bvlos.plan.cubetowers", "_best_pair_values"),  # layers/rsrp.tif (and sinr.tif)
-    )),
-    "3gpp": (48.0, (
+    "physical": (20.0, (("bvlos.model.strongest", "_run"), ("bvlos.model.strongest", "compact_slots"))),
+    "3gpp": (29.0, (
         ("bvlos.model.aerial", "_run"), ("bvlos.model.aerial", "_lattice"), ("bvlos.model.aerial", "_tables"),
-        ("bvlos.model.strongest", "compact_slots"), ("bvlos.plan.cubetowers", "_best_pair_values"),
+        ("bvlos.model.strongest", "compact_slots"),
     )),
+    # layers/rsrp.tif (and sinr.tif) of the physical and 3GPP models: the plan compiles it, `bvlos info` does not
+    "rsrp layer": (2.5, (("bvlos.plan.cubetowers", "_best_pair_values"),)),
 }  # fmt: skip
 
 
@@ -332,7 +332,7 @@ def kernel_cache(area: Area) -> KernelCache:
 
     import numba
 
-    groups = ["search", area.link.name if area.link.physical is not None else "paper"]
+    groups = ["search", *((area.link.name, "rsrp layer") if area.link.physical is not None else ("paper",))]
     missing = tuple(g for g in groups if not all(_cached(m, f) for m, f in KERNELS[g][1]))
     folder = str(getattr(numba.config, "CACHE_DIR", "") or "")
     if not folder:
