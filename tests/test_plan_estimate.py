@@ -180,7 +180,7 @@ def test_info_physical_pairs_from_a_sample_agree_with_the_plan(tmp_path: Path) -
 
 def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Without numba's cache of the kernels a paper-preset plan runs (search and visibility squares) ``bvlos info``
-    adds their one-time compilation (23 + 4 s) as its own line; with it, it says they are cached."""
+    adds their one-time compilation (9 + 3 s) as its own line; with it, it says they are cached."""
     import bvlos.workflow.estimate as estimate
 
     path = write_small_area(tmp_path, [OK_MISSION])
@@ -189,11 +189,27 @@ def test_info_says_when_the_kernels_must_be_compiled(tmp_path: Path, monkeypatch
     area = read_area(path)
     monkeypatch.setattr(estimate, "_cached", lambda module, name: False)
     cold = estimate.kernel_cache(area)
-    assert cold.missing == ("search", "paper") and cold.seconds == 27.0
-    assert cold.line().startswith("first run on this machine: about 27 s more to compile the kernels")
+    assert cold.missing == ("search", "paper") and cold.seconds == 12.0
+    assert cold.line().startswith("first run on this machine: about 12 s more to compile the kernels")
     monkeypatch.setattr(estimate, "_cached", lambda module, name: True)
     warm = estimate.kernel_cache(area)
     assert warm.missing == () and warm.line().startswith("numba kernels: compiled and cached")
+
+
+def test_after_info_only_the_rsrp_layer_of_the_physical_model_is_left_to_compile(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``bvlos info`` of a physical area compiles the pairs' kernels for its sample, not the RSRP layer's: the plan
+    then announces that group alone (2.5 s), not the physical model's 20 s again."""
+    import bvlos.workflow.estimate as estimate
+    from bvlos.io.area import read_area
+
+    area = read_area(write_small_area(tmp_path, [OK_MISSION], extra='[link]\nmodel = "physical"\n'))
+    monkeypatch.setattr(estimate, "_cached", lambda module, name: False)
+    assert estimate.kernel_cache(area).missing == ("search", "physical", "rsrp layer")
+    assert estimate.kernel_cache(area).seconds == 9.0 + 20.0 + 2.5
+    monkeypatch.setattr(estimate, "_cached", lambda module, name: name != "_best_pair_values")
+    assert estimate.kernel_cache(area).missing == ("rsrp layer",)
 
 
 def test_the_numba_cache_is_read_for_a_compiled_kernel() -> None:
