@@ -82,6 +82,8 @@ EXPECTED = {
     "layers/nofly_levels.tif": ("raster", {"renderer": "paletted", "per_level": True}, "Layers"),
     "layers/terrain.tif": ("raster", {"renderer": "pseudocolor", "per_level": False}, "Layers"),
 }
+# a tiled run: each raster is layers/<stem>.vrt over layers/<stem>/<tile>.tif (the tiles are no layers of their own)
+EXPECTED.update({k[: -len(".tif")] + ".vrt": v for k, v in list(EXPECTED.items()) if k.endswith(".tif")})
 GEOMETRY = {
     "Point": QgsWkbTypes.PointGeometry,
     "Line": QgsWkbTypes.LineGeometry,

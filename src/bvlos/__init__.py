@@ -61,6 +61,7 @@ _FACE = {
     "build_area_layers": "bvlos.workflow.area_plan",
     "build_graph": "bvlos.plan.graph",
     "build_layers": "bvlos.workflow.layers",
+    "build_layers_tiled": "bvlos.workflow.tiled",
     "build_towers": "bvlos.workflow.layers",
     "pareto_front": "bvlos.workflow.pareto",
     "plan_area": "bvlos.workflow.area_plan",
@@ -69,6 +70,7 @@ _FACE = {
     "read_inputs": "bvlos.workflow.inputs",
     "read_terrain": "bvlos.workflow.terrain",
     "Terrain": "bvlos.ingest.terrain",
+    "TiledLayers": "bvlos.workflow.tiled",
     "solve_route": "bvlos.plan.route",
     "verification_context": "bvlos.workflow.verify",
     "verify_file": "bvlos.workflow.verify",
@@ -109,6 +111,7 @@ if TYPE_CHECKING:
     from bvlos.workflow.outcomes import BatchResult
     from bvlos.workflow.pareto import pareto_front
     from bvlos.workflow.terrain import read_terrain
+    from bvlos.workflow.tiled import TiledLayers, build_layers_tiled
     from bvlos.workflow.verify import verification_context, verify_file
 
 
@@ -161,6 +164,7 @@ __all__ = [
     "build_area_layers",
     "build_graph",
     "build_layers",
+    "build_layers_tiled",
     "build_towers",
     "pareto_front",
     "plan_area",
@@ -169,6 +173,7 @@ __all__ = [
     "read_inputs",
     "read_terrain",
     "Terrain",
+    "TiledLayers",
     "solve_route",
     "verification_context",
     "verify_file",

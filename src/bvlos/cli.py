@@ -25,8 +25,10 @@ found beside a flight file is checked too (4D containment, no conflict with the 
 ``bvlos info AREA_FILE``: what planning the area will take (pairs, peak memory, time), from the area's sources and
 layers (the plan's heavy stages not run); 0, or 2 on a bad area.
 
-``bvlos [-v|-q] layers AREA_FILE [--out DIR]`` (default ``build/<name>-layers/``): the layers only (no graph, no
-routes): rasters, towers, zones, obstacles, the overview map, QGIS styles and project, manifest; 0, or 2 on bad input.
+``bvlos [-v|-q] layers AREA_FILE [--out DIR] [--tile-cells N]`` (default ``build/<name>-layers/``): the layers only
+(no graph, no routes): rasters, towers, zones, obstacles, the overview map, QGIS styles and project, manifest; with
+``--tile-cells`` built and written tile by tile ([`bvlos.workflow.tiled`][bvlos.workflow.tiled]); 0, or 2 on bad
+input.
 
 A command replaces only an output folder that holds a run of its own kind and nothing else
 ([`bvlos.export.outdir`][bvlos.export.outdir]); it refuses any other before the work.
@@ -61,13 +63,14 @@ from bvlos.io.overpass import clear_downloads
 from bvlos.plan.intent import Intent
 from bvlos.plan.timing import ZonePass
 from bvlos.plan.verify import Violation
-from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaPlan, Progress, build_area_layers, plan_area
+from bvlos.workflow.area_plan import PROGRESS_STAGES, AreaLayers, AreaPlan, Progress, build_area_layers, plan_area
 from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
 from bvlos.workflow.estimate import area_estimate, parse_memory
 from bvlos.workflow.outcomes import AreaOutcome, BatchResult
 from bvlos.workflow.outcomes import summary_rows as batch_summary_rows
 from bvlos.workflow.pareto import mission_result, pareto_front
+from bvlos.workflow.tiled import TiledLayers, build_layers_tiled
 from bvlos.workflow.verify import (
     FileLine,
     VerificationContext,
@@ -309,9 +312,14 @@ def route(
 @cli.command()
 @click.argument("area_file", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), help="Output folder (default build/<name>-layers/).")
+@click.option(
+    "--tile-cells", type=click.IntRange(min=1), default=None, metavar="N",
+    help="Build and write the layers tile by tile, N × N ground cells each (one tile's memory; one COG per tile "
+    "and a VRT per layer).",
+)  # fmt: skip
 @verbosity_options
 @click.pass_context
-def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
+def layers(ctx: click.Context, area_file: Path, out: Path | None, tile_cells: int | None) -> int:
     """Build the layers of AREA_FILE without planning (no graph, no routes) and write them with the towers, zones,
     obstacles, the overview map, the QGIS styles and project, and the manifest."""
     _configure_logging(ctx)
@@ -319,7 +327,10 @@ def layers(ctx: click.Context, area_file: Path, out: Path | None) -> int:
     area = read_area(area_file)
     out, run = prepare_out(out, area.name, "layers")  # before the work, not after it
     with _progress(ctx) as progress:
-        built = build_area_layers(area, progress=progress)
+        if tile_cells is None:
+            built: AreaLayers | TiledLayers = build_area_layers(area, progress=progress)
+        else:
+            built = build_layers_tiled(area, tile_cells, progress=progress)
         write_outputs(built, out, progress=progress, run=run)
     click.echo(f"layers of '{built.area.name}' written to {out}")
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t0)

@@ -376,12 +376,16 @@ def _front_label(props: dict[str, Any]) -> str:
 
 def present_layers(out_dir: Path) -> list[LayerInfo]:
     """The known output layers whose files exist in ``out_dir``, in layers-panel order; a path with ``*`` gives one
-    layer per file it matches, in name order."""
+    layer per file it matches, in name order; a raster whose ``.tif`` is not there and whose ``.vrt`` is (a tiled
+    run, [`bvlos.export.tiles`][bvlos.export.tiles]) is that VRT."""
     out_dir = Path(out_dir)
     found = []
     for info in LAYERS:
+        vrt = info.path[: -len(".tif")] + ".vrt" if info.path.endswith(".tif") else None
         if "*" in info.path:
             found += [replace(info, path=p.relative_to(out_dir).as_posix()) for p in sorted(out_dir.glob(info.path))]
         elif (out_dir / info.path).is_file():
             found.append(info)
+        elif vrt is not None and (out_dir / vrt).is_file():
+            found.append(replace(info, path=vrt))
     return found

@@ -23,6 +23,10 @@ Everything but the ``run`` section is deterministic: the same inputs and setting
     the credits the outputs carry: ``credits`` (the distinct lines, as on the pictures and in the QGIS project) and
     ``sources`` (per source: ``key``, ``kind``, ``source``, its ``credits`` and what gave each, ``found_by``:
     ``format``, ``sha256``, ``file name`` or ``area file``; see [`bvlos.export.attribution`][bvlos.export.attribution]).
+``tiles``
+    only when the layers were written tiled ([`bvlos.export.tiles`][bvlos.export.tiles]): ``tile_cells`` (a tile's
+    side), ``shape`` (tile rows, tile columns) and ``written`` (per layer, the tiles whose file was written: a tile
+    left out holds only the layer's fill, 0 or nodata, which its VRT reads there).
 ``outputs``
     every file written beside the manifest (POSIX path relative to the folder -> ``size``, ``sha256``),
     the manifest itself and the run marker excepted.
@@ -190,11 +194,14 @@ def build_manifest(
     stages: Mapping[str, bool] | None = None,
     attribution: Mapping[str, Any] | None = None,
     times: Mapping[str, Any] | None = None,
+    tiles: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The manifest (module docstring) of a run of ``area``; ``stages``: stage -> reused (stage cache), or None;
     ``attribution``: [`attribution_record`][bvlos.export.attribution.attribution_record] of the credits, or None
     (the section is left out); ``times``: per mission its departure, arrival and validity window
-    ([`mission_times`][bvlos.export.timeline.mission_times]), or None (no planning: left out)."""
+    ([`mission_times`][bvlos.export.timeline.mission_times]), or None (no planning: left out); ``tiles``: the tiles
+    the layers were written in ([`TiledLayerWriter.record`][bvlos.export.tiles.TiledLayerWriter.record]), or None
+    (one GeoTIFF per layer: left out)."""
     cache = cache_record(area)
     cache["stages"] = {k: "reused" if hit else "built" for k, hit in stages.items()} if stages else None
     return {
@@ -206,6 +213,7 @@ def build_manifest(
         "sizes": dict(sizes),
         **({"attribution": dict(attribution)} if attribution is not None else {}),
         **({"missions": dict(times)} if times is not None else {}),
+        **({"tiles": dict(tiles)} if tiles is not None else {}),
         "outputs": dict(outputs),
         "run": {"timings_s": {k: round(float(v), 4) for k, v in timings.items()}, "cache": cache},
     }

@@ -42,12 +42,15 @@ import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from bvlos.config.area import Area
+from bvlos.errors import InputError
 from bvlos.export.attribution import SourceCredit, attribution_record, attribution_text, source_credits
 from bvlos.export.colour_ranges import BUDGET_TAG, DEFAULT_SINR_THRESHOLD_DB, SINR_THRESHOLD_TAG
 from bvlos.export.geojson import routes_geojson, towers_geojson, write_geojson
@@ -68,6 +71,7 @@ from bvlos.export.outdir import (
 from bvlos.export.qgis import write_qgis
 from bvlos.export.styles import default_level
 from bvlos.export.summary import summary_rows, write_summary_csv
+from bvlos.export.tiles import DEFAULT_TILE_CELLS, TILED_MIN_CELLS, LayerMeta, TiledLayerWriter
 from bvlos.export.timeline import mission_times, mission_windows
 from bvlos.export.vectors import (
     RouteLegs,
@@ -78,11 +82,16 @@ from bvlos.export.vectors import (
     volumes_geojson,
     zones_geojson,
 )
+from bvlos.grid import Grid
 from bvlos.ingest.nofly import blocking_zones
+from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.timedzones import timed_mask
+from bvlos.ingest.towers import Towers
 from bvlos.plan.results import MissionResult
+from bvlos.tiling import Tiling
 from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
 from bvlos.workflow.missions import sinr_thresholds
+from bvlos.workflow.tiled import TiledLayers
 
 log = logging.getLogger(__name__)
 
@@ -130,13 +139,9 @@ def prepare_out(out: str | Path | None, area_name: str, kind: str, mission: str 
     return folder, run
 
 
-def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
-    """Every layer of the plan as a GeoTIFF in ``folder`` (one band per level for the 3D ones), each band with
-    a description and a unit, and the tags of [`bvlos.export.geotiff.write_layer`][bvlos.export.geotiff.write_layer];
-    the files written."""
-    part = plan.area_layers
-    grid, layers = part.grid, part.layers
-    folder.mkdir(parents=True, exist_ok=True)
+def layer_arrays(part: AreaLayers) -> dict[str, NDArray[Any]]:
+    """The rasters of ``layers/`` of an area's layers part, stem -> (m, n) or (bands, m, n) array as written."""
+    layers = part.layers
     arrays: dict[str, NDArray[Any]] = {
         "obstacles": layers.obstacles.astype(np.float32),
         "nofly": np.asarray(layers.nofly.any(axis=0), dtype=np.uint8),
@@ -156,41 +161,94 @@ def write_layers(folder: Path, plan: AreaPlan | AreaLayers) -> list[Path]:
         arrays["risk_rate"] = layers.risk_rate.astype(np.float32)
     if layers.terrain is not None:  # [terrain]: band 1 highest, band 2 lowest ground
         arrays["terrain"] = np.stack([layers.terrain.high, layers.terrain.low]).astype(np.float32)
-    sources = ", ".join(Path(p).name for p in layers.terrain.sources) if layers.terrain is not None else ""
+    return arrays
+
+
+def layer_meta(stem: str, area: Area, towers: Towers, terrain: Terrain | None = None) -> LayerMeta:
+    """How the raster ``stem`` of ``layers/`` is described (band descriptions, unit, tags, overview resampling,
+    nodata) for an area with these towers and ground: the same for the box's file and each of its tiles."""
+    grid = area.grid
+    units, meaning, resampling, per_level = RASTERS[stem]
+    tags = {"layer": stem, "units": units, "values": meaning, "cell_size_m": f"{grid.cell_size:g}",
+            "levels": str(grid.levels if per_level else 1)}  # fmt: skip
+    band_tags: list[dict[str, str]] | None = None
+    if per_level:
+        descriptions, band_tags = level_descriptions(grid), level_tags(grid)
+        if stem == "risk_rate":  # as bvlos.workflow.risk has always described its bands
+            descriptions = [f"{d}, {units}" for d in descriptions]
+            budget = area.risk.max_fatality_rate_per_hour if area.risk is not None else None
+            tags[BUDGET_TAG] = "none" if budget is None else repr(float(budget))  # the style marks it
+        if stem in ("sinr", "rsrp"):
+            descriptions = [f"{d}, {units}" for d in descriptions]
+        if stem == "sinr":  # the style's centre
+            tags[SINR_THRESHOLD_TAG] = repr(_sinr_threshold(area, towers))
+    elif stem == "terrain":
+        descriptions, band_tags = list(TERRAIN_BANDS), [{"ground": "highest"}, {"ground": "lowest"}]
+        sources = ", ".join(Path(p).name for p in terrain.sources) if terrain is not None else ""
+        tags.update(vertical_datum="EGM96", sources=sources)
+    else:
+        descriptions = [f"{stem}: {meaning}"]
+    return LayerMeta(descriptions=descriptions, units=units, tags=tags, band_tags=band_tags, resampling=resampling,
+                     nodata=NODATA.get(stem))  # fmt: skip
+
+
+def output_tiling(grid: Grid, tile_cells: int | None) -> Tiling | None:
+    """The tiles the layers of ``grid`` are written in: ``tile_cells`` cells a side when given (0: none, one GeoTIFF
+    per layer); None: [`DEFAULT_TILE_CELLS`][bvlos.export.tiles.DEFAULT_TILE_CELLS] for a box of more than
+    [`TILED_MIN_CELLS`][bvlos.export.tiles.TILED_MIN_CELLS] ground cells, else none."""
+    if tile_cells is None:
+        return Tiling(grid, DEFAULT_TILE_CELLS) if grid.width * grid.height > TILED_MIN_CELLS else None
+    if int(tile_cells) != tile_cells or tile_cells < 0:
+        raise InputError(f"tile_cells = {tile_cells!r}: a tile is a whole number of cells (0: no tiles)")
+    return Tiling(grid, int(tile_cells)) if tile_cells else None
+
+
+def write_layers(folder: Path, plan: AreaPlan | AreaLayers, tiling: Tiling | None = None) -> list[Path]:
+    """Every layer of the plan as a GeoTIFF in ``folder`` (one band per level for the 3D ones), each band with
+    a description and a unit, and the tags of [`bvlos.export.geotiff.write_layer`][bvlos.export.geotiff.write_layer];
+    with a ``tiling``, one COG per tile and layer and a VRT per layer
+    ([`bvlos.export.tiles`][bvlos.export.tiles]); the files written."""
+    return _write_layers(folder, plan, tiling)[0]
+
+
+def _write_layers(
+    folder: Path, plan: AreaPlan | AreaLayers, tiling: Tiling | None
+) -> tuple[list[Path], dict[str, Any] | None]:
+    """[`write_layers`][bvlos.export.outputs.write_layers], and the tiles written (None untiled)."""
+    part = plan.area_layers
+    grid = part.grid
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays = layer_arrays(part)
+    metas = {stem: layer_meta(stem, part.area, part.towers, part.layers.terrain) for stem in arrays}
     written = []
+    if tiling is not None:
+        writer = TiledLayerWriter(folder, tiling)
+        for i, j in tiling.tiles():
+            rows, cols = tiling.cells(i, j).slices
+            for stem, values in arrays.items():
+                path = writer.add(stem, i, j, values[..., rows, cols], metas[stem])
+                written += [path] if path is not None else []
+        return written + writer.finish(), writer.record()
     for stem, values in arrays.items():
-        units, meaning, resampling, per_level = RASTERS[stem]
-        tags = {"layer": stem, "units": units, "values": meaning, "cell_size_m": f"{grid.cell_size:g}",
-                "levels": str(grid.levels if per_level else 1)}  # fmt: skip
-        if per_level:
-            descriptions, band_tags = level_descriptions(grid), level_tags(grid)
-            if stem == "risk_rate":  # as bvlos.workflow.risk has always described its bands
-                descriptions = [f"{d}, {units}" for d in descriptions]
-                budget = part.area.risk.max_fatality_rate_per_hour if part.area.risk is not None else None
-                tags[BUDGET_TAG] = "none" if budget is None else repr(float(budget))  # the style marks it
-            if stem in ("sinr", "rsrp"):
-                descriptions = [f"{d}, {units}" for d in descriptions]
-            if stem == "sinr":  # the style's centre
-                tags[SINR_THRESHOLD_TAG] = repr(sinr_threshold(part))
-        elif stem == "terrain":
-            descriptions, band_tags = list(TERRAIN_BANDS), [{"ground": "highest"}, {"ground": "lowest"}]
-            tags.update(vertical_datum="EGM96", sources=sources)
-        else:
-            descriptions, band_tags = [f"{stem}: {meaning}"], None
+        meta = metas[stem]
         path = folder / f"{stem}.tif"
         write_layer(
-            path, values, grid, descriptions=descriptions, units=units, tags=tags, band_tags=band_tags,
-            resampling=resampling, nodata=NODATA.get(stem),
+            path, values, grid, descriptions=meta.descriptions, units=meta.units, tags=meta.tags,
+            band_tags=meta.band_tags, resampling=meta.resampling, nodata=meta.nodata,
         )  # fmt: skip
         written.append(path)
-    return written
+    return written, None
 
 
 def sinr_threshold(part: AreaLayers) -> float:
     """The SINR threshold ``layers/sinr.tif``'s style is centred on, dB: the ``[radio.<RADIO>] sinr_threshold_db`` of
     the towers' radio type ([`sinr_thresholds`][bvlos.workflow.missions.sinr_thresholds]); where the towers' radio
     types have different thresholds, the one most towers have (a tie: the lowest)."""
-    values, counts = np.unique(sinr_thresholds(part.area, part.towers), return_counts=True)
+    return _sinr_threshold(part.area, part.towers)
+
+
+def _sinr_threshold(area: Area, towers: Towers) -> float:
+    values, counts = np.unique(sinr_thresholds(area, towers), return_counts=True)
     if not values.size:
         return DEFAULT_SINR_THRESHOLD_DB
     return float(values[int(np.argmax(counts))])
@@ -207,11 +265,11 @@ def _step(timings: dict[str, float], name: str, progress: Callable[[str, int, in
         progress("write", done[0], total)
 
 
-def _timed(function: Callable[..., Any], *args: Any) -> float:
-    """Call ``function(*args)``; its wall time, seconds."""
+def _timed_result(function: Callable[..., Any], *args: Any) -> tuple[float, Any]:
+    """Call ``function(*args)``; its wall time, seconds, and what it returned."""
     t0 = time.perf_counter()
-    function(*args)
-    return time.perf_counter() - t0
+    value = function(*args)
+    return time.perf_counter() - t0, value
 
 
 def _sizes(part: AreaLayers, planning: Planning | None) -> dict[str, int]:
@@ -229,36 +287,61 @@ def _sizes(part: AreaLayers, planning: Planning | None) -> dict[str, int]:
     return sizes
 
 
-def _note(part: AreaLayers, credits: list[SourceCredit]) -> str:
+def _note(area: Area, credits: list[SourceCredit]) -> str:
     """The small print under the map: the sources' file names, then the credit of every source used
     ([`bvlos.export.attribution`][bvlos.export.attribution])."""
-    src = part.area.sources
+    src = area.sources
     names = [str(getattr(s, "name", s)) for s in (src.buildings, *src.towers, *src.no_fly, src.population) if s]
     text = "sources: " + ", ".join(dict.fromkeys(names))
     credit = attribution_text(credits, sep="; ")
     return f"{text}. Data: {credit}" if credit else text
 
 
-def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: list[RouteLegs], zones: Any,
-               credits: list[SourceCredit] | None = None, timed_zones: Any = ()) -> None:  # fmt: skip
+@dataclass(frozen=True)
+class Ground:
+    """The box's 2D layers the overview map draws: obstacle tops (m), no-fly cells (any level), residents per cell,
+    each (m, n), and the terrain (None over flat ground)."""
+
+    obstacles: NDArray[np.float64]
+    nofly: NDArray[np.bool_]
+    population: NDArray[np.float32]
+    terrain: Terrain | None = None
+
+    @classmethod
+    def of(cls, part: AreaLayers) -> Ground:
+        layers = part.layers
+        return cls(layers.obstacles, np.asarray(layers.nofly.any(axis=0)), layers.population, layers.terrain)
+
+
+def write_maps(tmp: Path, part: AreaLayers | TiledLayers, results: list[MissionResult], legs: list[RouteLegs],
+               zones: Any, credits: list[SourceCredit] | None = None, timed_zones: Any = (),
+               ground: Ground | None = None) -> None:  # fmt: skip
     """``overview.png`` and ``profiles/<mission>.png`` of every flown route of ``legs`` (none without planning),
     each with the credits of the sources used (``credits``, default
-    [`source_credits`][bvlos.export.attribution.source_credits] of the area)."""
+    [`source_credits`][bvlos.export.attribution.source_credits] of the area); the overview of ``ground`` (default
+    the layers part's)."""
     from bvlos.export.maps import close, overview_figure, profile_figure, save_png
 
-    layers, grid, area = part.layers, part.grid, part.area
-    terrain = layers.terrain
+    grid, area = part.grid, part.area
+    if ground is None:
+        assert isinstance(part, AreaLayers), "the ground of tiled layers is assembled as they are written"
+        ground = Ground.of(part)
+    terrain = ground.terrain
     credits = source_credits(area, warn=False) if credits is None else credits
     fig = overview_figure(
-        grid, obstacles=layers.obstacles, nofly=np.asarray(layers.nofly.any(axis=0)), population=layers.population,
+        grid, obstacles=ground.obstacles, nofly=ground.nofly, population=ground.population,
         towers=part.towers, zones=zones, timed_zones=timed_zones, legs=legs, missions=results,
         title=f"{area.name}: {grid.width}×{grid.height} cells of {grid.cell_size:g} m, {grid.levels} levels, "
         f"{len(part.towers)} towers",
-        note=_note(part, credits), terrain=terrain, risk=area.risk,
+        note=_note(area, credits), terrain=terrain, risk=area.risk,
     )  # fmt: skip
     credit = attribution_text(credits)
     save_png(fig, tmp / "overview.png", credit)
     close(fig)
+    if not legs:
+        return
+    assert isinstance(part, AreaLayers)
+    layers = part.layers
     stems = unique_stems(r.mission.name for r in results)
     ids = part.towers.table["tower_id"].to_numpy()
     drone = area.drone
@@ -275,17 +358,20 @@ def write_maps(tmp: Path, part: AreaLayers, results: list[MissionResult], legs: 
 
 
 def write_outputs(
-    plan: AreaPlan | AreaLayers,
+    plan: AreaPlan | AreaLayers | TiledLayers,
     out_dir: str | Path,
     *,
     progress: Callable[[str, int, int], None] | None = None,
     run: RunKind | None = None,
     extra: Callable[[Path], object] | None = None,
+    tile_cells: int | None = None,
 ) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
 
     An [`AreaLayers`][bvlos.workflow.area_plan.AreaLayers] (no planning) gets the layers, towers, zones,
-    obstacles, the overview map, the QGIS styles and project, and the manifest.
+    obstacles, the overview map, the QGIS styles and project, and the manifest; so does a
+    [`TiledLayers`][bvlos.workflow.tiled.TiledLayers] (``bvlos layers --tile-cells``), whose tiles are built here one
+    at a time, each written ([`bvlos.export.tiles`][bvlos.export.tiles]) and dropped before the next.
 
     The whole run is built in a sibling folder and swapped in under a lock
     ([`bvlos.export.outdir.staged_output`][bvlos.export.outdir.staged_output]): ``out_dir`` always holds one complete
@@ -295,19 +381,26 @@ def write_outputs(
     Parameters
     ----------
     plan
-        what [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area] or
-        [`bvlos.build_area_layers`][bvlos.workflow.area_plan.build_area_layers] returned.
+        what [`bvlos.plan_area`][bvlos.workflow.area_plan.plan_area],
+        [`bvlos.build_area_layers`][bvlos.workflow.area_plan.build_area_layers] or
+        [`build_layers_tiled`][bvlos.workflow.tiled.build_layers_tiled] returned.
     out_dir
         the output folder.
     progress
         called as ``progress("write", done, total)`` after each group of files, or None.
     run
         what the run is ([`RunKind`][bvlos.export.outdir.RunKind]); default a ``route`` run for an
-        [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan], a ``layers`` run for an
-        [`AreaLayers`][bvlos.workflow.area_plan.AreaLayers]. A folder that holds a run of another kind is refused.
+        [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan], a ``layers`` run for the others. A folder that holds a run
+        of another kind is refused.
     extra
         called with the staging folder after the other files and before the QGIS project and the manifest (which
         list what it wrote), to write more files into the run (``bvlos pareto``'s front), or None.
+    tile_cells
+        write the rasters as one Cloud-Optimised GeoTIFF per tile of this many cells a side and a VRT per layer
+        ([`output_tiling`][bvlos.export.outputs.output_tiling]: None tiles a box of more than
+        [`TILED_MIN_CELLS`][bvlos.export.tiles.TILED_MIN_CELLS] ground cells, 0 never); the QGIS project and the
+        manifest name the VRTs, and the manifest's ``tiles`` the tiles written. A
+        [`TiledLayers`][bvlos.workflow.tiled.TiledLayers] is written in its own tiles.
 
     Raises
     ------
@@ -316,10 +409,13 @@ def write_outputs(
         another kind or files its run did not write.
     """
     out = Path(out_dir)
+    if isinstance(plan, TiledLayers):
+        return _write_tiled_outputs(plan, out, progress=progress, run=run, extra=extra)
     part, planning = plan.area_layers, plan.planning
     if run is None:
         run = RunKind("route" if planning is not None else "layers")
     grid, area = part.grid, part.area
+    tiling = output_tiling(grid, tile_cells)
     results = list(planning.results) if planning is not None else []
     timings: dict[str, float] = dict(plan.timings)
     total, done = (7 if planning is not None else 5), [0]
@@ -332,42 +428,15 @@ def write_outputs(
         staged_output(out, legacy_names=LEGACY_NAMES, run=run) as tmp,
         ThreadPoolExecutor(max_workers=1, thread_name_prefix="bvlos-layers") as layer_thread,
     ):  # the executor is left (its thread joined) before the staging folder is swapped in or removed
-        layers_written = layer_thread.submit(_timed, write_layers, tmp / "layers", part)
+        layers_written = layer_thread.submit(_timed_result, _write_layers, tmp / "layers", part, tiling)
         fault_point("writing")
         legs: list[RouteLegs] = []
-        ids = part.towers.table["tower_id"].to_numpy()
         with _step(timings, "vectors", progress, done, total):
             if planning is not None:
-                legs = route_legs(results, part.cube_towers, 1.0 - part.layers.risk, grid.cell_size)
-                write_geojson(
-                    tmp / "routes.geojson",
-                    routes_geojson(
-                        results, grid, part.towers, area.drone, time_buffer_s=area.flight.zone_time_buffer_s
-                    ),
-                )
-                write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
-                write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
-                write_geojson(tmp / "volumes.geojson", volumes_geojson(results, area))
-                if planning.intents:
-                    write_intents(tmp, zip(results, planning.intents, strict=True))
-                if planning.conflicts:
-                    (tmp / "conflicts.csv").write_text(conflicts_csv(planning.conflicts), encoding="utf-8")
-            write_geojson(tmp / "towers.geojson", towers_geojson(part.towers, grid))
-            write_geojson(
-                tmp / "zones.geojson",
-                zones_geojson(
-                    part.inputs.zones,
-                    grid,
-                    buffer_m=flight.zone_buffer_m,
-                    terrain=part.inputs.terrain,
-                    windows=mission_windows(results, area),
-                ),
+                legs = _write_route_vectors(tmp, part, planning, results)
+            _write_area_vectors(
+                tmp, area, part.towers, part.inputs.zones, part.layers.obstacle_table, results, part.inputs.terrain
             )
-            obstacles = obstacles_geojson(part.layers.obstacle_table)
-            if obstacles is not None:
-                write_geojson(tmp / "obstacles.geojson", obstacles)
-            else:
-                log.info("obstacles.geojson not written: more than 20,000 obstacles (see layers/obstacles.tif)")
         if planning is not None:
             with _step(timings, "plans", progress, done, total):
                 permanent = part.inputs.zones  # a timed zone is not fenced: a fence holds for the whole flight
@@ -377,42 +446,174 @@ def write_outputs(
                 braking = area.aircraft.braking_distance_m if flight.operational else 0.0
                 write_ground_control(tmp / "plans", results, grid, area.drone, flight, zones, braking)
         with _step(timings, "maps", progress, done, total):
-            used = part.inputs.zones
-            shapes: dict[bool, list[Any]] = {False: [], True: []}  # the permanent zones, the timed ones
-            if used is not None and len(used):
-                timed = timed_mask(used)
-                for kind in (False, True):
-                    if (timed == kind).any():
-                        rows = used[timed == kind]
-                        shapes[kind] = list(blocking_zones(rows, grid, buffer_m=flight.zone_buffer_m).geometry)
+            shapes = _zone_shapes(part.inputs.zones, grid, flight.zone_buffer_m)
             write_maps(tmp, part, results, legs, shapes[False], credits, timed_zones=shapes[True])
         if planning is not None:
             with _step(timings, "summary", progress, done, total):
                 write_summary_csv(tmp / "summary.csv", summary_rows(results, grid, area.drone))
         with _step(timings, "layers", progress, done, total):
-            layers_time = layers_written.result()  # raises what writing them raised
+            layers_time, (_, tiles) = layers_written.result()  # raises what writing them raised
         timings["write.layers"] = layers_time  # their own time in the second thread, not this wait
         if extra is not None:  # before the project, which lists what it wrote (the Pareto front)
             extra(tmp)
-        with _step(timings, "qgis", progress, done, total):
-            # the level shown: nearest 60 m, but a cruise level (not above the ceiling less its margin)
-            shown = default_level(grid.levels, grid.cell_size)
-            top = part.layers.max_level
-            write_qgis(
-                tmp, grid, mission_names=[m.name for m in area.missions], title=area.name,
-                default_level=shown if top is None else max(1, min(shown, top)), credits=credits,
-            )  # fmt: skip
-        with _step(timings, "manifest", progress, done, total):
-            outputs = output_records(tmp, exclude={MANIFEST, MARKER})
-            manifest = build_manifest(
-                area,
-                sizes=_sizes(part, planning),
-                outputs=outputs,
-                timings=timings,
-                stages=part.cache_hits,
-                attribution=attribution_record(credits),
-                times=None if planning is None else mission_times(results, flight.zone_time_buffer_s),
-            )
-            text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
-            (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")
+        times = None if planning is None else mission_times(results, flight.zone_time_buffer_s)
+        _write_project_and_manifest(
+            tmp, area, part.layers.max_level, credits, sizes=_sizes(part, planning), timings=timings,
+            stages=part.cache_hits, times=times, tiles=tiles, steps=(progress, done, total),
+        )  # fmt: skip
     return sorted(p for p in out.resolve().rglob("*") if p.is_file() and p.name != MARKER)
+
+
+def _write_route_vectors(
+    tmp: Path, part: AreaLayers, planning: Planning, results: list[MissionResult]
+) -> list[RouteLegs]:
+    """routes, segments, points and volumes (and the intents and conflicts); the routes' legs."""
+    grid, area = part.grid, part.area
+    ids = part.towers.table["tower_id"].to_numpy()
+    legs = route_legs(results, part.cube_towers, 1.0 - part.layers.risk, grid.cell_size)
+    write_geojson(
+        tmp / "routes.geojson",
+        routes_geojson(results, grid, part.towers, area.drone, time_buffer_s=area.flight.zone_time_buffer_s),
+    )
+    write_geojson(tmp / "segments.geojson", segments_geojson(legs, grid, ids))
+    write_geojson(tmp / "points.geojson", points_geojson(results, legs, grid, ids, part.layers.terrain))
+    write_geojson(tmp / "volumes.geojson", volumes_geojson(results, area))
+    if planning.intents:
+        write_intents(tmp, zip(results, planning.intents, strict=True))
+    if planning.conflicts:
+        (tmp / "conflicts.csv").write_text(conflicts_csv(planning.conflicts), encoding="utf-8")
+    return legs
+
+
+def _write_area_vectors(tmp: Path, area: Area, towers: Towers, zones: Any, obstacle_table: Any,
+                        results: list[MissionResult], terrain: Terrain | None = None) -> None:  # fmt: skip
+    """towers, zones and (when at most 20,000) obstacles."""
+    grid, flight = area.grid, area.flight
+    write_geojson(tmp / "towers.geojson", towers_geojson(towers, grid))
+    write_geojson(
+        tmp / "zones.geojson",
+        zones_geojson(zones, grid, buffer_m=flight.zone_buffer_m, terrain=terrain,
+                      windows=mission_windows(results, area)),
+    )  # fmt: skip
+    obstacles = obstacles_geojson(obstacle_table)
+    if obstacles is not None:
+        write_geojson(tmp / "obstacles.geojson", obstacles)
+    else:
+        log.info("obstacles.geojson not written: more than 20,000 obstacles (see layers/obstacles.tif)")
+
+
+def _zone_shapes(used: Any, grid: Grid, buffer_m: float) -> dict[bool, list[Any]]:
+    """The permanent zones' (False) and the timed ones' (True) blocking shapes, for the maps."""
+    shapes: dict[bool, list[Any]] = {False: [], True: []}
+    if used is not None and len(used):
+        timed = timed_mask(used)
+        for kind in (False, True):
+            if (timed == kind).any():
+                rows = used[timed == kind]
+                shapes[kind] = list(blocking_zones(rows, grid, buffer_m=buffer_m).geometry)
+    return shapes
+
+
+def _write_project_and_manifest(
+    tmp: Path,
+    area: Area,
+    max_level: int | None,
+    credits: list[SourceCredit],
+    *,
+    sizes: dict[str, int],
+    timings: dict[str, float],
+    stages: dict[str, bool],
+    times: Any,
+    tiles: dict[str, Any] | None,
+    steps: tuple[Callable[[str, int, int], None] | None, list[int], int],
+) -> None:
+    """The QGIS styles and project, then the manifest (which lists every file before it)."""
+    grid = area.grid
+    progress, done, total = steps
+    with _step(timings, "qgis", progress, done, total):
+        # the level shown: nearest 60 m, but a cruise level (not above the ceiling less its margin)
+        shown = default_level(grid.levels, grid.cell_size)
+        write_qgis(
+            tmp, grid, mission_names=[m.name for m in area.missions], title=area.name,
+            default_level=shown if max_level is None else max(1, min(shown, max_level)), credits=credits,
+        )  # fmt: skip
+    with _step(timings, "manifest", progress, done, total):
+        outputs = output_records(tmp, exclude={MANIFEST, MARKER})
+        manifest = build_manifest(
+            area, sizes=sizes, outputs=outputs, timings=timings, stages=stages,
+            attribution=attribution_record(credits), times=times, tiles=tiles,
+        )  # fmt: skip
+        text = json.dumps(manifest, indent=1, ensure_ascii=False, allow_nan=False)
+        (tmp / MANIFEST).write_text(text + "\n", encoding="utf-8")
+
+
+def _write_tiled_outputs(
+    tiled: TiledLayers,
+    out: Path,
+    *,
+    progress: Callable[[str, int, int], None] | None,
+    run: RunKind | None,
+    extra: Callable[[Path], object] | None,
+) -> list[Path]:
+    """[`write_outputs`][bvlos.export.outputs.write_outputs] of tiled layers: the tiles built and written one by one
+    (the box's 2D ground and the sizes gathered as they pass), then the vectors, the map, the project and the
+    manifest."""
+    area, grid = tiled.area, tiled.grid
+    run = RunKind("layers") if run is None else run
+    timings: dict[str, float] = {}
+    total, done = 5, [0]
+    if progress is not None:
+        progress("write", 0, total)
+    credits = source_credits(area)
+    with terminate_as_interrupt(), staged_output(out, legacy_names=LEGACY_NAMES, run=run) as tmp:
+        fault_point("writing")
+        with _step(timings, "layers", progress, done, total):
+            ground, sizes, tiles, max_level = _stream_tiles(tmp / "layers", tiled, progress)
+        timings = {**tiled.timings, **timings}
+        with _step(timings, "vectors", progress, done, total):
+            table = tiled.obstacle_table()
+            _write_area_vectors(tmp, area, tiled.towers, tiled.inputs.zones, table, [])
+        with _step(timings, "maps", progress, done, total):
+            shapes = _zone_shapes(tiled.inputs.zones, grid, area.flight.zone_buffer_m)
+            write_maps(tmp, tiled, [], [], shapes[False], credits, timed_zones=shapes[True], ground=ground)
+        if extra is not None:
+            extra(tmp)
+        _write_project_and_manifest(
+            tmp, area, max_level, credits, sizes=sizes, timings=timings, stages=tiled.cache_hits, times=None,
+            tiles=tiles, steps=(progress, done, total),
+        )  # fmt: skip
+    return sorted(p for p in out.resolve().rglob("*") if p.is_file() and p.name != MARKER)
+
+
+def _stream_tiles(
+    folder: Path, tiled: TiledLayers, progress: Callable[[str, int, int], None] | None
+) -> tuple[Ground, dict[str, int], dict[str, Any], int | None]:
+    """Build, write and drop each tile of ``tiled``; the box's ground (2D), the sizes, the tiles written and the
+    highest cruise level."""
+    grid, area = tiled.grid, tiled.area
+    writer = TiledLayerWriter(folder, tiled.tiling)
+    obstacles = np.zeros(grid.shape, np.float64)
+    nofly = np.zeros(grid.shape, np.bool_)
+    population = np.zeros(grid.shape, np.float32)
+    sizes = {"towers": len(tiled.towers), "free_cubes": 0, "covered_cubes": 0, "pairs": 0, "max_towers_per_cube": 0}
+    metas: dict[str, LayerMeta] = {}
+    max_level: int | None = None
+    for tile in tiled.tiles(progress):
+        part = tile.part
+        for stem, values in layer_arrays(part).items():
+            meta = metas.setdefault(stem, layer_meta(stem, area, tiled.towers))
+            writer.add(stem, tile.i, tile.j, tile.crop(values), meta)
+        rows, cols = tile.cells.slices
+        layers = part.layers
+        obstacles[rows, cols] = tile.crop(layers.obstacles)
+        nofly[rows, cols] = tile.crop(np.asarray(layers.nofly.any(axis=0)))
+        population[rows, cols] = tile.crop(layers.population)
+        per_cube = tile.crop(np.diff(part.cube_towers.indptr).reshape(part.grid.shape3d))
+        sizes["free_cubes"] += int(tile.crop(layers.free).sum())
+        sizes["covered_cubes"] += int(np.count_nonzero(tile.crop(part.coverage.towers)))
+        sizes["pairs"] += int(per_cube.sum())
+        sizes["max_towers_per_cube"] = max(sizes["max_towers_per_cube"], int(per_cube.max(initial=0)))
+        max_level = layers.max_level
+        del tile, part, layers, per_cube  # the next tile is built with this one's memory given back
+    writer.finish()
+    return Ground(obstacles, nofly, population), sizes, writer.record(), max_level

@@ -57,7 +57,8 @@ class LayerInfo:
         Short name, also the data file's stem (``coverage``) and the style's (``coverage.qml``), except for
         ``obstacle_footprints`` (``obstacles.geojson``: the raster ``layers/obstacles.tif`` has the key ``obstacles``).
     path
-        Data file relative to the output folder, POSIX separators.
+        Data file relative to the output folder, POSIX separators (a raster's ``.tif``; a tiled run's raster is the
+        ``.vrt`` of the same stem over its tiles, [`bvlos.export.tiles`][bvlos.export.tiles]).
     title
         What the layer shows, for the layer name in the project.
     group
@@ -77,7 +78,7 @@ class LayerInfo:
 
     @property
     def is_raster(self) -> bool:
-        return self.path.endswith(".tif")
+        return self.path.endswith((".tif", ".vrt"))
 
 
 # Top to bottom as in the layers panel (the top one draws last, on top of the others). Off when the project opens:
