@@ -449,7 +449,7 @@ def verify(ctx: click.Context, area_file: Path, routes: tuple[Path, ...]) -> int
     intents = _Intents([p for p in routes if looks_like_intent(p)])
     # every file read before the layers; a plan's legs timed at the area's drone speeds
     lines = {path: read_flown_lines(path, area.grid, area.drone) for path in routes if not looks_like_intent(path)}
-    context = verification_context(area)
+    context = verification_context(area, [line for file_lines in lines.values() for line in file_lines])
     failed = False
     for path, file_lines in lines.items():
         passes: list[ZonePass] = []

@@ -569,6 +569,9 @@ def _write_tiled_outputs(
         fault_point("writing")
         with _step(timings, "layers", progress, done, total):
             ground, sizes, tiles, max_level = _stream_tiles(tmp / "layers", tiled, progress)
+        # the tiles' layers and pairs were built in that step: their time is theirs, the rest the writing's
+        built = tiled.timings.get("layers", 0.0) + tiled.timings.get("pairs", 0.0)
+        timings["write.layers"] = max(timings["write.layers"] - built, 0.0)
         timings = {**tiled.timings, **timings}
         with _step(timings, "vectors", progress, done, total):
             table = tiled.obstacle_table()

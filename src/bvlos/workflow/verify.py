@@ -69,6 +69,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import math
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -98,10 +99,20 @@ from bvlos.plan.smoothing import LineCost, line_cost
 from bvlos.plan.terrainline import touched_cubes
 from bvlos.plan.timing import TimedZones, ZonePass
 from bvlos.plan.verify import Violation, Volumes
+from bvlos.tiling import Tiling, Window
 from bvlos.workflow.flight import Flown, check_flight, cube_towers_of, flight_volumes, verification_volumes
-from bvlos.workflow.inputs import read_inputs
+from bvlos.workflow.inputs import Inputs, read_inputs
 from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_graph
+from bvlos.workflow.tiled import (
+    check_tileable,
+    layer_halo,
+    near_towers,
+    rooftop_towers,
+    tile_inputs,
+    tile_reach,
+    tile_towers,
+)
 
 log = logging.getLogger(__name__)
 
@@ -409,6 +420,15 @@ class VerificationContext:
         when it has none.
     untimed_volumes, timed_volumes
         With timed zones: ``volumes`` without them, and the timed zones' own volumes (for the lines with times).
+    window
+        The cells of the box the layers and the graph were built on (the tiles the lines touch, grown by the halo:
+        [`verification_window`][bvlos.workflow.verify.verification_window]; ``area.grid`` is then its grid), or None:
+        the whole box.
+    tower_index
+        With a window: int64 (T,), the window's index of each tower of the box (-1: out of reach of the window), to
+        read a ``routes.geojson``'s ``cell_towers``; None without.
+    box
+        With a window: the whole box's grid (for the messages); None without.
     """
 
     area: Area
@@ -420,19 +440,98 @@ class VerificationContext:
     timed_zones: gpd.GeoDataFrame | None = None
     untimed_volumes: Volumes | None = None
     timed_volumes: Volumes | None = None
+    window: Window | None = None
+    tower_index: NDArray[np.int64] | None = None
+    box: Grid | None = None
 
     @property
     def grid(self) -> Grid:
         return self.area.grid
 
 
-def verification_context(area: Area | str | Path) -> VerificationContext:
-    """Read an area's sources and build its layers, towers, graph and volumes (no mission is solved)."""
+#: The side of the tiles ``bvlos verify`` builds, cells: it builds the span of the tiles its lines touch.
+VERIFY_TILE_CELLS = 128
+#: Cells added to the halo of the layers ([`layer_halo`][bvlos.workflow.tiled.layer_halo]) around the tiles verify
+#: builds: the neighbours of a cell path's cells (corner cutting, the moves of the graph), and a margin.
+VERIFY_MARGIN_CELLS = 2
+
+
+def _line_cells(line: FileLine, grid: Grid) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(col, row) of every point of the line, and of the cells of its ``cells`` property (a GeoJSON route's cell
+    path) when it has one that reads as integers."""
+    cols, rows = grid.cell_of(line.points[:, 0], line.points[:, 1])
+    cols, rows = np.asarray(cols, dtype=np.int64).ravel(), np.asarray(rows, dtype=np.int64).ravel()
+    cells = (line.properties or {}).get("cells")
+    if cells is not None:
+        try:
+            c = np.asarray(cells, dtype=np.int64).reshape(-1, 3)
+        except (TypeError, ValueError):  # not checkable: dependability_violations says so
+            c = np.zeros((0, 3), np.int64)
+        cols, rows = np.r_[cols, c[:, 0]], np.r_[rows, c[:, 1]]
+    return cols, rows
+
+
+def verification_window(
+    area: Area, lines: Iterable[FileLine], inputs: Inputs, *, tile_cells: int = VERIFY_TILE_CELLS
+) -> Window | None:
+    """The cells of the box ``bvlos verify`` builds for ``lines``: the span ([`Tiling.span`][bvlos.tiling.Tiling.span])
+    of the tiles of ``tile_cells`` cells their points (and cell paths) lie in, grown by the layers' halo
+    ([`layer_halo`][bvlos.workflow.tiled.layer_halo]) and
+    [`VERIFY_MARGIN_CELLS`][bvlos.workflow.verify.VERIFY_MARGIN_CELLS]; on it the layers, the pairs and the graph
+    equal the whole box's ([`bvlos.workflow.tiled`][bvlos.workflow.tiled]), so the verdicts are the same. None (build
+    the whole box) when there is no line, a point lies outside the box, the area's layers are not built tile by
+    tile ([`check_tileable`][bvlos.workflow.tiled.check_tileable]: with ``[terrain]``, ``[risk]`` or a fitted link
+    model) or the window would be the box."""
+    grid = area.grid
+    try:
+        check_tileable(area)
+    except InputError:
+        return None
+    m, n = grid.shape
+    cols, rows = [], []
+    for line in lines:
+        c, r = _line_cells(line, grid)
+        cols.append(c)
+        rows.append(r)
+    if not cols:
+        return None
+    col, row = np.concatenate(cols), np.concatenate(rows)
+    if not col.size or not ((col >= 0) & (col < n) & (row >= 0) & (row < m)).all():
+        return None
+    tiling = Tiling(grid, tile_cells)
+    ti, tj = tiling.tile_of(col, row)
+    tiles = set(zip(ti.tolist(), tj.tolist(), strict=True))
+    win = tiling.span(tiles, layer_halo(area, inputs) + VERIFY_MARGIN_CELLS)
+    return None if win.shape == (m, n) else win
+
+
+def verification_context(
+    area: Area | str | Path, lines: Sequence[FileLine] | None = None, *, tile_cells: int = VERIFY_TILE_CELLS
+) -> VerificationContext:
+    """Read an area's sources and build its layers, towers, graph and volumes (no mission is solved): with ``lines``,
+    only on the tiles they touch ([`verification_window`][bvlos.workflow.verify.verification_window]), else on the
+    whole box."""
     if not isinstance(area, Area):
         area = read_area(area)
     inputs = read_inputs(area)
-    layers = build_layers(area, inputs)
-    graph = build_area_graph(area, layers, build_towers(area, inputs))
+    win = None if lines is None else verification_window(area, lines, inputs, tile_cells=tile_cells)
+    tower_index, box = None, area.grid
+    if win is None:
+        layers = build_layers(area, inputs)
+        graph = build_area_graph(area, layers, build_towers(area, inputs))
+    else:
+        box_towers = rooftop_towers(area, inputs, build_towers(area, inputs))
+        reach = tile_reach(area)
+        near = near_towers(box_towers, win, reach)
+        tower_index = np.full(len(box_towers), -1, dtype=np.int64)
+        tower_index[near] = np.arange(int(near.sum()))
+        grid = Tiling(area.grid, 1).window(win)
+        log.info("verify: the layers of %d × %d of the box's %d × %d cells (the tiles the lines touch)",
+                 grid.width, grid.height, area.grid.width, area.grid.height)  # fmt: skip
+        area = replace(area, grid=grid)
+        inputs = tile_inputs(area, inputs, grid)
+        layers = build_layers(area, inputs)
+        graph = build_area_graph(area, layers, tile_towers(box_towers, win, reach))
     volumes, amsl_volumes = flight_volumes(area, inputs, layers)
     timed = timed_zones(inputs.zones)
     untimed = timed_volumes = None
@@ -444,6 +543,7 @@ def verification_context(area: Area | str | Path) -> VerificationContext:
     return VerificationContext(
         area=area, layers=layers, graph=graph, towers=cube_towers_of(graph), volumes=volumes,
         amsl_volumes=amsl_volumes, timed_zones=timed, untimed_volumes=untimed, timed_volumes=timed_volumes,
+        window=win, tower_index=tower_index, box=None if win is None else box,
     )  # fmt: skip
 
 
@@ -512,7 +612,24 @@ def _flown_score(context: VerificationContext, line: FileLine) -> LineCost:
     uvw = _cube_units(line.points[keep], context.grid)
     terrain = context.layers.terrain  # over terrain: the cubes of the AMSL legs, as the planner scores them
     touched = None if terrain is None else touched_cubes(uvw, terrain.high, context.grid.cell_size)
-    return line_cost(uvw, context.towers, 1.0 - context.layers.risk, context.area.objective, touched=touched)
+    try:
+        return line_cost(uvw, context.towers, 1.0 - context.layers.risk, context.area.objective, touched=touched)
+    except ValueError as exc:
+        raise ValueError(_box_cubes(context, str(exc))) from None
+
+
+_CUBE = re.compile(r"cube \[(-?\d+), (-?\d+), (-?\d+)\]")
+_SHAPE = re.compile(r"\(n, m, h\) = \(\d+, \d+, \d+\)")
+
+
+def _box_cubes(context: VerificationContext, text: str) -> str:
+    """A message about cubes of the context's window (``cube [x, y, z]``, the box's ``(n, m, h)``) naming the box's
+    cubes and size."""
+    win, box = context.window, context.box
+    if win is None or box is None:
+        return text
+    text = _CUBE.sub(lambda m: f"cube [{int(m[1]) + win.col0}, {int(m[2]) + win.row0}, {m[3]}]", text)
+    return _SHAPE.sub(f"(n, m, h) = ({box.width}, {box.height}, {box.levels})", text)
 
 
 def _pair_vertices(graph: DependabilityGraph, cell_vertex: NDArray[np.int64], tower: NDArray[np.int64]) -> NDArray:
@@ -532,11 +649,27 @@ def _has_edge(graph: DependabilityGraph, a: int, b: int) -> bool:
 
 
 def cell_path_vertices(
-    graph: DependabilityGraph, grid: Grid, cells: NDArray[np.int64], towers: NDArray[np.int64]
+    graph: DependabilityGraph,
+    grid: Grid,
+    cells: NDArray[np.int64],
+    towers: NDArray[np.int64],
+    *,
+    window: Window | None = None,
+    tower_index: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.int64] | None, str | None]:
     """The graph's vertex path of a cell path (``cells`` int64 (k, 3) x, y, z; ``towers`` int64 (k,), the
-    tower counted on entering each cell, the first attachment's for the start), or the reason there is none."""
+    tower counted on entering each cell, the first attachment's for the start), or the reason there is none.
+
+    With a ``window`` (the graph and ``grid`` of those cells of the box), ``cells`` and ``towers`` are the box's, read
+    through the window's offset and ``tower_index`` (box tower -> the graph's, -1: none); the messages name the box's
+    cells and towers."""
     x, y, z = cells.T
+    asked = towers  # the box's, for the messages
+    x0, y0 = (window.col0, window.row0) if window is not None else (0, 0)
+    x, y = x - x0, y - y0
+    if tower_index is not None:
+        known = (towers >= 0) & (towers < tower_index.size)
+        towers = np.where(known, tower_index[np.where(known, towers, 0)], -1)
     h, m, n = grid.shape3d
     inside = (x >= 0) & (x < n) & (y >= 0) & (y < m) & (z >= 1) & (z <= h)
     if not inside.all():
@@ -556,12 +689,13 @@ def cell_path_vertices(
     path.append(int(cv[-1]))
     if min(path) < 0:
         i = int(np.flatnonzero((here < 0) | np.r_[False, prev < 0])[0])
-        return None, f"cell {cells[i].tolist()} does not see tower {int(towers[i])}"
+        return None, f"cell {cells[i].tolist()} does not see tower {int(asked[i])}"
+    shift = np.array([x0, y0, 0])
     for a, b in zip(path[:-1], path[1:], strict=True):
         if a != b and not _has_edge(graph, a, b):
             xa = graph.cell_xyz(np.array([a if a < graph.n_cells else graph.pair_cell_vertex[a - graph.n_cells]]))[0]
             xb = graph.cell_xyz(np.array([b if b < graph.n_cells else graph.pair_cell_vertex[b - graph.n_cells]]))[0]
-            return None, f"the move {xa.tolist()} -> {xb.tolist()} is not an edge of the graph"
+            return None, f"the move {(xa + shift).tolist()} -> {(xb + shift).tolist()} is not an edge of the graph"
     compact = [path[0]] + [b for a, b in zip(path[:-1], path[1:], strict=True) if a != b]
     return np.asarray(compact, dtype=np.int64), None
 
@@ -617,7 +751,9 @@ def dependability_violations(context: VerificationContext, line: FileLine) -> li
                 f"{line.source}: mission '{line.mission}': {len(c)} cells and {len(t)} cell_towers; "
                 "expected one tower per cell, ≥ 2 cells"
             )
-        vertices, problem = cell_path_vertices(context.graph, context.grid, c, t)
+        vertices, problem = cell_path_vertices(
+            context.graph, context.grid, c, t, window=context.window, tower_index=context.tower_index
+        )
         if vertices is None:
             detail = f"the cell path's dependability cannot be recomputed: {problem}"
             out.append(Violation(line.mission, None, "dependability", detail, math.inf, "off", unit="relative"))
@@ -791,7 +927,7 @@ def verify_file(
     if context is None:
         area = area if isinstance(area, Area) else read_area(area)
         lines = read_flown_lines(path, area.grid, area.drone)  # a bad file fails before the layers are built
-        context = verification_context(area)
+        context = verification_context(area, lines)  # the tiles the lines touch
     else:
         lines = read_flown_lines(path, context.grid, context.area.drone)
     return verify_lines(context, lines, passes)
