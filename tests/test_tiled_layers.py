@@ -173,3 +173,23 @@ def test_pyqgis_opens_the_tiled_layers(tmp_path: Path) -> None:
     report = run_checker(out, "--crs", "EPSG:32635", "--render", str(tmp_path / "png"))
     assert "layers/coverage.vrt" in report["layers"] and "layers/coverage.tif" not in report["layers"]
     assert report["renders"]["coverage"]["drawn"] > 0.5
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_real_helsinki_dasymetric_tiles_equal_the_box(real_data: Path, tmp_path: Path) -> None:
+    """helsinki-real (OSM buildings and telecom sites, OpenCelliD LTE, the Finnish zones, the HSY 250 m population in
+    EPSG:3879) with the dasymetric refinement: the halo of a 250 m source cell (27 cells) keeps the tiles equal to
+    the box; without it the population of the tiles' edge cells is shared out wrong."""
+    text = (Path(__file__).resolve().parents[1] / "pipeline" / "areas" / "helsinki-real.toml").read_text()
+    path = tmp_path / "helsinki-dasymetric.toml"
+    path.write_text(text.replace("../../../shared/data", str(real_data)) + "\n[population]\ndasymetric = true\n")
+    area = bvlos.read_area(path)
+    whole = layer_arrays(bvlos.build_area_layers(area))
+    tiled = bvlos.build_layers_tiled(area, 60)
+    assert tiled.halo == 27 and tiled.tiling.shape == (3, 2)
+    got = _assembled(tiled)
+    for stem, values in whole.items():
+        assert np.array_equal(got[stem], values, equal_nan=True), stem
+    cut = _assembled(bvlos.build_layers_tiled(area, 60, halo_cells=0))
+    assert not np.array_equal(cut["population"], whole["population"])

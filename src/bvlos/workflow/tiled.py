@@ -7,7 +7,7 @@ box (vectors and the population raster: small), and returns a [`TiledLayers`][bv
 coverage), on the tile's cells grown by a halo (``dataclasses.replace(area, grid=tiling.grid_of(i, j, halo))``). The
 writer ([`bvlos.write_outputs`][bvlos.export.outputs.write_outputs]) crops the halo off, writes the tile's files and
 drops the tile before the next is built: the memory is one tile's (plus the box's 2D ground layers the overview map is
-drawn from, 9 bytes per ground cell).
+drawn from, 13 bytes per ground cell).
 
 **What a tile depends on beyond its cells**, and how each is kept equal to the box's layers there
 ([`layer_halo`][bvlos.workflow.tiled.layer_halo] is the halo):
