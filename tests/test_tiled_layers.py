@@ -14,6 +14,8 @@ import rasterio
 import bvlos
 from bvlos.cli import main
 from bvlos.export.outputs import layer_arrays
+from bvlos.grid import Grid
+from bvlos.tiling import Tiling
 from bvlos.workflow.tiled import layer_halo
 from conftest import OK_MISSION, cell_lonlat, output_files, write_small_area
 
@@ -193,3 +195,40 @@ def test_real_helsinki_dasymetric_tiles_equal_the_box(real_data: Path, tmp_path:
         assert np.array_equal(got[stem], values, equal_nan=True), stem
     cut = _assembled(bvlos.build_layers_tiled(area, 60, halo_cells=0))
     assert not np.array_equal(cut["population"], whole["population"])
+
+
+def test_a_window_of_a_region_is_written_in_the_regions_tiles(tmp_path: Path) -> None:
+    """A plan made on a window of a larger grid (a corridor of a region) writes the region's tiles it meets, named
+    as the region's, and VRTs over the region that read the window's layers at its cells and the fill elsewhere."""
+    area = _area(tmp_path / "area", PHYSICAL)
+    built = bvlos.build_area_layers(area)
+    xmin, ymin, xmax, ymax = area.grid.bounds
+    region = Grid(crs=area.grid.crs, bounds=(xmin - 100, ymin - 30, xmax + 30, ymax + 50), cell_size=10.0,
+                  levels=area.grid.levels)  # fmt: skip
+    tiling = Tiling(region, 7)  # 28 × 33 cells, the window at rows 5..24, columns 10..29
+    bvlos.write_outputs(built, tmp_path / "whole", tile_cells=0)
+    bvlos.write_outputs(built, tmp_path / "region", tile_cells=tiling)
+    for stem in ("coverage", "rsrp", "free", "obstacles"):
+        window, _ = _read(tmp_path / "whole" / "layers" / f"{stem}.tif")
+        vrt, meta = _read(tmp_path / "region" / "layers" / f"{stem}.vrt")
+        assert vrt.shape[1:] == (28, 33)
+        assert np.array_equal(vrt[:, 5:25, 10:30], window, equal_nan=True), stem
+        outside = np.ones((28, 33), bool)
+        outside[5:25, 10:30] = False
+        fill = vrt[:, outside]
+        assert np.isnan(fill).all() if stem == "rsrp" else not fill.any(), stem
+    manifest = json.loads((tmp_path / "region" / "manifest.json").read_text())
+    # the window's cells meet tile rows 0..3 and tile columns 1..4 of the region's 4 × 5 tiles; r3_c4 holds only
+    # the window's cells (18..19, 16..19), in the no-fly zone: blocked, no coverage, not written but for nofly
+    meets = [f"r{i}_c{j}" for i in range(4) for j in range(1, 5)]
+    written = manifest["tiles"]["written"]
+    assert manifest["tiles"]["shape"] == [4, 5] and written["coverage"] == written["free"] == meets[:-1]
+    assert written["nofly"] == ["r2_c3", "r2_c4", "r3_c3", "r3_c4"]
+
+
+def test_a_tiling_the_grid_is_not_a_window_of_is_refused(tmp_path: Path) -> None:
+    area = _area(tmp_path / "area", "")
+    xmin, ymin, xmax, ymax = area.grid.bounds
+    shifted = Grid(crs=area.grid.crs, bounds=(xmin - 5, ymin, xmax, ymax), cell_size=10.0, levels=area.grid.levels)
+    with pytest.raises(ValueError, match="not on its lattice"):
+        bvlos.write_outputs(bvlos.build_area_layers(area), tmp_path / "out", tile_cells=Tiling(shifted, 7))

@@ -71,7 +71,7 @@ from bvlos.export.outdir import (
 from bvlos.export.qgis import write_qgis
 from bvlos.export.styles import default_level
 from bvlos.export.summary import summary_rows, write_summary_csv
-from bvlos.export.tiles import DEFAULT_TILE_CELLS, TILED_MIN_CELLS, LayerMeta, TiledLayerWriter
+from bvlos.export.tiles import DEFAULT_TILE_CELLS, TILED_MIN_CELLS, LayerMeta, TiledLayerWriter, window_in
 from bvlos.export.timeline import mission_times, mission_windows
 from bvlos.export.vectors import (
     RouteLegs,
@@ -192,10 +192,15 @@ def layer_meta(stem: str, area: Area, towers: Towers, terrain: Terrain | None = 
                      nodata=NODATA.get(stem))  # fmt: skip
 
 
-def output_tiling(grid: Grid, tile_cells: int | None) -> Tiling | None:
+def output_tiling(grid: Grid, tile_cells: int | Tiling | None) -> Tiling | None:
     """The tiles the layers of ``grid`` are written in: ``tile_cells`` cells a side when given (0: none, one GeoTIFF
     per layer); None: [`DEFAULT_TILE_CELLS`][bvlos.export.tiles.DEFAULT_TILE_CELLS] for a box of more than
-    [`TILED_MIN_CELLS`][bvlos.export.tiles.TILED_MIN_CELLS] ground cells, else none."""
+    [`TILED_MIN_CELLS`][bvlos.export.tiles.TILED_MIN_CELLS] ground cells, else none; a
+    [`Tiling`][bvlos.tiling.Tiling] as it is: the tiles of a larger grid (a region) of which ``grid`` is a window
+    ([`window_in`][bvlos.export.tiles.window_in]; ValueError otherwise)."""
+    if isinstance(tile_cells, Tiling):
+        window_in(tile_cells.grid, grid)  # checks it
+        return tile_cells
     if tile_cells is None:
         return Tiling(grid, DEFAULT_TILE_CELLS) if grid.width * grid.height > TILED_MIN_CELLS else None
     if int(tile_cells) != tile_cells or tile_cells < 0:
@@ -223,11 +228,9 @@ def _write_layers(
     written = []
     if tiling is not None:
         writer = TiledLayerWriter(folder, tiling)
-        for i, j in tiling.tiles():
-            rows, cols = tiling.cells(i, j).slices
-            for stem, values in arrays.items():
-                path = writer.add(stem, i, j, values[..., rows, cols], metas[stem])
-                written += [path] if path is not None else []
+        win = window_in(tiling.grid, grid)
+        for stem, values in arrays.items():
+            written += writer.add_window(stem, values, win, metas[stem])
         return written + writer.finish(), writer.record()
     for stem, values in arrays.items():
         meta = metas[stem]
@@ -364,7 +367,7 @@ def write_outputs(
     progress: Callable[[str, int, int], None] | None = None,
     run: RunKind | None = None,
     extra: Callable[[Path], object] | None = None,
-    tile_cells: int | None = None,
+    tile_cells: int | Tiling | None = None,
 ) -> list[Path]:
     """Write every output of ``plan`` into ``out_dir``; returns the files written.
 
@@ -398,9 +401,11 @@ def write_outputs(
     tile_cells
         write the rasters as one Cloud-Optimised GeoTIFF per tile of this many cells a side and a VRT per layer
         ([`output_tiling`][bvlos.export.outputs.output_tiling]: None tiles a box of more than
-        [`TILED_MIN_CELLS`][bvlos.export.tiles.TILED_MIN_CELLS] ground cells, 0 never); the QGIS project and the
-        manifest name the VRTs, and the manifest's ``tiles`` the tiles written. A
-        [`TiledLayers`][bvlos.workflow.tiled.TiledLayers] is written in its own tiles.
+        [`TILED_MIN_CELLS`][bvlos.export.tiles.TILED_MIN_CELLS] ground cells, 0 never); or a
+        [`Tiling`][bvlos.tiling.Tiling] of a region whose window the plan's grid is (a corridor plan): the tiles of
+        the region it meets, named as the region's, and VRTs over the region. The QGIS project and the manifest name
+        the VRTs, and the manifest's ``tiles`` the tiles written. A [`TiledLayers`][bvlos.workflow.tiled.TiledLayers]
+        is written in its own tiles.
 
     Raises
     ------

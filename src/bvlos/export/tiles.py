@@ -141,6 +141,36 @@ def vrt_xml(
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
+def window_in(outer: Grid, inner: Grid) -> Window:
+    """The cells of ``outer`` that ``inner`` covers: ``inner`` must lie on ``outer``'s cell lattice (same CRS, cell
+    size and levels, its corners on cell corners) and within it, as a [`Tiling.window`][bvlos.tiling.Tiling.window]
+    does (a region's tiles and the window a corridor plan was made on).
+
+    Raises
+    ------
+    ValueError
+        ``inner`` is not such a window of ``outer``.
+    """
+    ell = outer.cell_size
+    if not (inner.crs == outer.crs and inner.cell_size == ell and inner.levels == outer.levels):
+        raise ValueError("the grid is not on the tiling's lattice: another CRS, cell size or levels")
+    col = (inner.bounds[0] - outer.bounds[0]) / ell
+    row = (outer.bounds[3] - inner.bounds[3]) / ell
+    col0, row0 = round(col), round(row)
+    if abs(col - col0) > 1e-6 or abs(row - row0) > 1e-6:
+        raise ValueError(f"the grid's corner is {col:g}, {row:g} cells from the tiling's: not on its lattice")
+    win = Window(row0, row0 + inner.height, col0, col0 + inner.width)
+    if win.row0 < 0 or win.col0 < 0 or win.row1 > outer.height or win.col1 > outer.width:
+        raise ValueError(f"the grid's cells {win} are not all within the tiling's {outer.height} × {outer.width}")
+    return win
+
+
+def fill_value(dtype: np.dtype[Any], nodata: float | None) -> Any:
+    """What a VRT reads where it has no source ([`tile_is_empty`][bvlos.export.tiles.tile_is_empty]): ``nodata``,
+    else 0, in ``dtype``."""
+    return np.zeros((), dtype)[()] if nodata is None else np.asarray(nodata, dtype=dtype)[()]
+
+
 @dataclass
 class _Layer:
     meta: LayerMeta
@@ -195,6 +225,27 @@ class TiledLayerWriter:
         )  # fmt: skip
         layer.tiles.append((f"{stem}/{name}.tif", win))
         return path
+
+    def add_window(self, stem: str, values: NDArray[Any], win: Window, meta: LayerMeta) -> list[Path]:
+        """Write every tile that meets the window ``win`` (cells of the tiling's grid) of layer ``stem``, ``values``
+        being (…, rows, columns) over ``win``; a tile's cells outside ``win`` get the fill
+        ([`fill_value`][bvlos.export.tiles.fill_value]). The files written."""
+        written = []
+        s = self.tiling.size
+        for i in range(win.row0 // s, (win.row1 - 1) // s + 1):
+            for j in range(win.col0 // s, (win.col1 - 1) // s + 1):
+                cells = self.tiling.cells(i, j)
+                meet = Window(max(cells.row0, win.row0), min(cells.row1, win.row1), max(cells.col0, win.col0),
+                              min(cells.col1, win.col1))  # fmt: skip
+                rows, cols = meet.within(win)
+                if meet == cells:
+                    tile = values[..., rows, cols]
+                else:
+                    tile = np.full(values.shape[:-2] + cells.shape, fill_value(values.dtype, meta.nodata), values.dtype)
+                    tile[(..., *meet.within(cells))] = values[..., rows, cols]
+                path = self.add(stem, i, j, tile, meta)
+                written += [path] if path is not None else []
+        return written
 
     def finish(self) -> list[Path]:
         """Write ``<stem>.vrt`` of every layer added (its tiles in raster order); the VRTs written."""
