@@ -52,7 +52,11 @@ def _assembled(tiled: bvlos.TiledLayers) -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("extra", ["", PHYSICAL, RAYS], ids=["paper", "physical", "physical-rays"])
+#: towers reaching 3 cells: the tiles of the last tile row see none (their pairs are empty)
+SHORT = '[link]\nmodel = "physical"\nmax_range_m = 30\n'
+
+
+@pytest.mark.parametrize("extra", ["", PHYSICAL, RAYS, SHORT], ids=["paper", "physical", "physical-rays", "short"])
 def test_tiled_layers_equal_the_whole_box_cell_by_cell(tmp_path: Path, extra: str) -> None:
     area = _area(tmp_path / "area", extra)
     whole = layer_arrays(bvlos.build_area_layers(area))

@@ -17,7 +17,8 @@ Layout of ``out_dir`` (a layers-only run, ``bvlos layers``, writes the files not
     obstacles.geojson       obstacle footprints with heights (when at most 20,000)
     layers/*.tif            obstacles, nofly, nofly_levels, population, risk, free, coverage, coverage_towers,
                             rsrp (physical and 3GPP link models), sinr (3GPP), risk_rate (with [risk]), terrain
-                            (with [terrain]: highest and lowest ground, m AMSL)
+                            (with [terrain]: highest and lowest ground, m AMSL); tiled (a large box, tile_cells):
+                            layers/<layer>.vrt over layers/<layer>/<tile>.tif COGs (bvlos.export.tiles)
     plans/<mission>.plan *  QGroundControl plans of the ok routes, <mission>.waypoints (MAVLink WPL 110), routes.kml
     overview.png            the map of the area (and its routes)
     profiles/<mission>.png * altitude, link, ground risk and serving tower along each flown route
