@@ -21,7 +21,7 @@ from bvlos.io.area import read_area
 from bvlos.tiling import Window
 from bvlos.workflow.area_plan import plan_area
 from bvlos.workflow.verify import read_flown_lines, verification_context, verify_file
-from conftest import cell_lonlat, write_small_area
+from conftest import SMALL_X0, SMALL_Y1, cell_lonlat, write_small_area
 
 FLIGHT = '[flight]\npreset = "operational"\nmin_altitude_m = 20\n'
 MISSION = ("along-row-12", (3, 12, 20.0), (8, 12, 20.0))
@@ -31,6 +31,14 @@ MISSION = ("along-row-12", (3, 12, 20.0), (8, 12, 20.0))
 def written(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp("window")
     area_file = write_small_area(folder / "src", [MISSION], FLIGHT + request.param)
+    buildings = folder / "src" / "buildings.geojson"
+    doc = json.loads(buildings.read_text())
+    for col, row in [(1, 0), (12, 14)]:  # obstacles #1 (out of the window) and #2 (in it), 25 m, 2 × 2 cells
+        x0, y1 = SMALL_X0 + col * 10, SMALL_Y1 - row * 10
+        ring = [[x0 + 1, y1 - 1], [x0 + 19, y1 - 1], [x0 + 19, y1 - 19], [x0 + 1, y1 - 19], [x0 + 1, y1 - 1]]
+        doc["features"].append({"type": "Feature", "properties": {"height": 25.0},
+                                "geometry": {"type": "Polygon", "coordinates": [ring]}})  # fmt: skip
+    buildings.write_text(json.dumps(doc))
     with (folder / "src" / "towers.csv").open("a") as f:
         for i, (col, row) in enumerate([(3, 12), (8, 12), (10, 17)]):
             lon, lat = cell_lonlat(col, row)
@@ -74,25 +82,33 @@ def _grounded(doc):
     doc["features"][0]["geometry"]["coordinates"][2][2] = 2.0  # a cruise point below level 1: outside the box
 
 
+def _into_building(doc):
+    lon, lat = cell_lonlat(12, 14)  # inside obstacle #2, the first of the window's obstacle table
+    doc["features"][0]["geometry"]["coordinates"][2][:2] = [lon, lat]
+
+
 def _far_tower(doc):
     doc["features"][0]["properties"]["cell_towers"][1] = 0  # the tower at (3, 3): out of the paper's reach
 
 
 @pytest.mark.parametrize(
     "change",
-    [None, _misreported, _low, _grounded, _far_tower],
-    ids=["ok", "misreported", "low", "grounded", "far-tower"],
+    [None, _misreported, _low, _grounded, _into_building, _far_tower],
+    ids=["ok", "misreported", "low", "grounded", "into-building", "far-tower"],
 )
 def test_geojson_verdicts_on_the_window_are_the_boxs(written, tmp_path, change):
     area_file, out, whole = written
     path = out / "routes.geojson" if change is None else edited(out / "routes.geojson", tmp_path, change)
     on_box, on_window, window = _both(area_file, whole, path)
-    assert window == Window(10, 18, 0, 14)
+    # the building's cell (12, 14) is in tile r3_c3: two cells more
+    assert window == (Window(10, 18, 0, 18) if change is _into_building else Window(10, 18, 0, 14))
     assert on_window == on_box
     if change is None:
         assert on_box == []
     else:
         assert on_box  # each edit is caught
+    if change is _into_building:
+        assert any("enters obstacle #2" in v for v in on_box)  # the box's number, in both
     if change is _far_tower and read_area(area_file).link.model == "paper":  # physical: 5 km reach, it sees it
         assert any("does not see tower 0" in v for v in on_box)  # the box's tower id, in both
 

@@ -55,6 +55,7 @@ from bvlos.io.area import read_area
 from bvlos.limits import read_memory_limit
 from bvlos.model.transmitters import transmitters_from_towers
 from bvlos.model.viewshed import antenna_heights
+from bvlos.osmtags import OBSTACLE_HEIGHTS
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.raster import Raster
 from bvlos.tiling import Tiling, Window
@@ -130,22 +131,55 @@ def layer_halo(area: Area, inputs: Inputs) -> int:
     return int(halo)
 
 
-def _clip_frame(frame: gpd.GeoDataFrame | None, grid: Grid, margin_m: float) -> gpd.GeoDataFrame | None:
-    """The rows of ``frame`` whose geometry meets the grid's box grown by ``margin_m``, in their order."""
-    if frame is None or not len(frame):
-        return frame
+def _clip_rows(frame: gpd.GeoDataFrame, grid: Grid, margin_m: float) -> NDArray[np.int64]:
+    """The positions of the rows of ``frame`` whose geometry meets the grid's box grown by ``margin_m``, sorted."""
+    if not len(frame):
+        return np.zeros(0, np.int64)
     xmin, ymin, xmax, ymax = grid.raster_bounds
     box = shapely.box(xmin - margin_m, ymin - margin_m, xmax + margin_m, ymax + margin_m)
     if frame.crs is not None:
         box = gpd.GeoSeries([box], crs=grid.crs).to_crs(frame.crs).iloc[0]
-    rows = np.sort(frame.sindex.query(box, predicate="intersects"))
-    return frame.iloc[rows]
+    return np.sort(np.asarray(frame.sindex.query(box, predicate="intersects"), dtype=np.int64))
+
+
+def _clip_frame(frame: gpd.GeoDataFrame | None, grid: Grid, margin_m: float) -> gpd.GeoDataFrame | None:
+    """The rows of ``frame`` whose geometry meets the grid's box grown by ``margin_m``, in their order."""
+    if frame is None or not len(frame):
+        return frame
+    return frame.iloc[_clip_rows(frame, grid, margin_m)]
+
+
+def _tile_margin(area: Area, grid: Grid) -> float:
+    """How far beyond a tile's grid its footprints are taken: the horizontal clearance and two cells, metres."""
+    return area.flight.horizontal_clearance_m + 2 * grid.cell_size
+
+
+def box_obstacle_rows(area: Area, inputs: Inputs, grid: Grid) -> NDArray[np.int64]:
+    """The row of the box's obstacle table ([`obstacle_table`][bvlos.workflow.layers.obstacle_table] of ``inputs``,
+    the box's sources) of each row of the obstacle table of the tile on ``grid``
+    ([`tile_inputs`][bvlos.workflow.tiled.tile_inputs]): its buildings, then its other obstacles of a kind the
+    preset places, each in the box's order. A tile's obstacles so keep the box's numbers (``obstacle #12``)."""
+    margin = _tile_margin(area, grid)
+    parts, offset = [], 0
+    buildings = inputs.buildings
+    if buildings is not None and len(buildings):
+        parts.append(_clip_rows(buildings, grid, margin))
+        offset = len(buildings)
+    other = inputs.obstacles
+    if other is not None and len(other):
+        placed = np.ones(len(other), bool)
+        if not area.flight.world_obstacles:
+            placed = other["kind"].isin(list(OBSTACLE_HEIGHTS)).to_numpy()
+        rank = np.cumsum(placed) - 1
+        rows = _clip_rows(other, grid, margin)
+        parts.append(offset + rank[rows[placed[rows]]])
+    return np.concatenate(parts) if parts else np.zeros(0, np.int64)
 
 
 def tile_inputs(area: Area, inputs: Inputs, grid: Grid) -> Inputs:
     """The sources a tile's layers read: the buildings, obstacles and population polygons that meet its grid (grown
-    by the horizontal clearance and a cell), the rest as read."""
-    margin = area.flight.horizontal_clearance_m + 2 * grid.cell_size
+    by the horizontal clearance and two cells), the rest as read."""
+    margin = _tile_margin(area, grid)
     population = inputs.population
     if isinstance(population, gpd.GeoDataFrame):
         population = _clip_frame(population, grid, margin)

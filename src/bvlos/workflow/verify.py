@@ -77,6 +77,7 @@ from typing import Any
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
@@ -105,6 +106,7 @@ from bvlos.workflow.inputs import Inputs, read_inputs
 from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_graph
 from bvlos.workflow.tiled import (
+    box_obstacle_rows,
     check_tileable,
     layer_halo,
     near_towers,
@@ -529,8 +531,12 @@ def verification_context(
         log.info("verify: the layers of %d × %d of the box's %d × %d cells (the tiles the lines touch)",
                  grid.width, grid.height, area.grid.width, area.grid.height)  # fmt: skip
         area = replace(area, grid=grid)
+        rows = box_obstacle_rows(area, inputs, grid)
         inputs = tile_inputs(area, inputs, grid)
         layers = build_layers(area, inputs)
+        table = layers.obstacle_table
+        if table is not None and len(table) == len(rows):  # the box's numbers in the messages (obstacle #12)
+            layers = replace(layers, obstacle_table=table.set_axis(pd.Index(rows)))
         graph = build_area_graph(area, layers, tile_towers(box_towers, win, reach))
     volumes, amsl_volumes = flight_volumes(area, inputs, layers)
     timed = timed_zones(inputs.zones)
