@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +87,22 @@ _MARGIN = 1e-9
 PAPER = Objective()
 #: The most cells of the path one smoothed leg may replace: the candidates of a waypoint start this far ahead.
 MAX_LEG_CELLS = 256
+#: On a route of more than MAX_LEG_CELLS cells, the candidates beyond _NEAR cells ahead are taken every _STRIDE cells
+#: (then the cells skipped before the one accepted), which bounds the legs scored per waypoint.
+_NEAR, _STRIDE = 16, 16
+
+
+def _candidates(i: int, j_min: int, j_max: int, long_route: bool) -> Iterator[int]:
+    """The ends of the candidate legs from cell i, farthest first, down to (not including) the next turning point
+    ``j_min``: every cell up to ``j_max``, or on a long route every _STRIDE-th beyond ``i + _NEAR``."""
+    if not long_route:
+        yield from range(j_max, j_min, -1)
+        return
+    near = max(j_min, i + _NEAR)
+    yield from range(j_max, near, -_STRIDE)
+    yield from range(min(near, j_max), j_min, -1)
+
+
 #: The eight ways of taking each axis's lower or upper cube at a point on faces, edges, corners.
 _OFFSETS = np.array([(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=bool)
 
@@ -670,7 +687,9 @@ def smooth_path(
     [`MAX_LEG_CELLS`][bvlos.plan.smoothing.MAX_LEG_CELLS] cells along the path ahead (the goal when nearer)
     backwards; each is a supercover (O(leg)) and, when valid, a Viterbi over the leg (O(leg·U)). The cap keeps a long
     route's smoothing linear in its length (without it each waypoint tries every later cell: a 38 km route of 10 m
-    cells would take minutes) and a leg at most that many cells of the path long.
+    cells would take minutes) and a leg at most that many cells of the path long. On a route longer than the cap, the
+    candidates beyond 16 cells ahead are taken every 16 cells, then the 15 cells skipped before the first accepted
+    one (farthest first): at most about 46 legs scored per waypoint instead of 256.
     """
     c = _check_cells(cells)
     if not smoothing_tolerance >= 0:
@@ -696,22 +715,35 @@ def smooth_path(
     state: tuple[NDArray[np.int64], NDArray[np.float64]] | None = None
     carried = 0.0  # length already flown in the current waypoint's cube by the leg into it
     i, n_checked = 0, 0
+
+    def scored(i: int, j: int) -> tuple[int, NDArray[np.int64], NDArray[np.float64], float] | None:
+        """The leg i -> j with its forward table when it is valid and keeps the line within the budget."""
+        nonlocal n_checked
+        if _surely_invalid(centres[i], centres[j], allowed):
+            return None
+        cubes, lengths, _ = _supercover(centres[i], centres[j])
+        if not _cubes_valid(cubes, allowed):
+            return None
+        n_checked += 1
+        leg = _leg_forward(towers, safeness_flat, objective, cubes, lengths, carried, half_after[j], state)
+        end = np.searchsorted(path_table.ids, leg[0]).clip(max=path_table.ids.size - 1)
+        end_ok = path_table.ids[end] == leg[0]
+        total = float((leg[1][-1, end_ok] + suffix[j, end[end_ok]]).min()) if end_ok.any() else np.inf
+        return (j, *leg) if total <= limit else None
+
+    long_route = k > MAX_LEG_CELLS
     while i < k - 1:
         j_min = int(next_turn[i])
         accepted = None
-        for j in range(min(k - 1, i + MAX_LEG_CELLS), j_min, -1):
-            if _surely_invalid(centres[i], centres[j], allowed):
-                continue
-            cubes, lengths, _ = _supercover(centres[i], centres[j])
-            if not _cubes_valid(cubes, allowed):
-                continue
-            n_checked += 1
-            leg = _leg_forward(towers, safeness_flat, objective, cubes, lengths, carried, half_after[j], state)
-            end = np.searchsorted(path_table.ids, leg[0]).clip(max=path_table.ids.size - 1)
-            end_ok = path_table.ids[end] == leg[0]
-            total = float((leg[1][-1, end_ok] + suffix[j, end[end_ok]]).min()) if end_ok.any() else np.inf
-            if total <= limit:
-                accepted = (j, *leg)
+        for j in _candidates(i, j_min, min(k - 1, i + MAX_LEG_CELLS), long_route):
+            accepted = scored(i, j)
+            if accepted is not None:
+                if long_route and j > max(j_min, i + _NEAR):  # a strided candidate: the farthest of those it skipped
+                    for j2 in range(min(j + _STRIDE - 1, k - 1, i + MAX_LEG_CELLS), j, -1):
+                        farther = scored(i, j2)
+                        if farther is not None:
+                            accepted = farther
+                            break
                 break
         if accepted is None:  # follow the cell path's straight run: the line does not change
             j = j_min
