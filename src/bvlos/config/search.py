@@ -30,20 +30,20 @@ class SearchSettings:
     method
         one of [`SEARCH_METHODS`][bvlos.config.search.SEARCH_METHODS] (``auto`` by default).
     corridor_m
-        the corridor's half-width around the coarse route, metres (1,500 by default).
+        the corridor's half-width around the coarse route, metres (500 by default).
     coarse_cell_m
         the cell size of the coarse plan, metres (None: 4 × the area's ``cell_size_m``, at least 40 m).
     tile_m
-        the side of a tile, metres (the unit the corridor is built and cached in; 2,000 by default, rounded to whole
+        the side of a tile, metres (the unit the corridor is built and cached in; 500 by default, rounded to whole
         cells).
     max_widenings
         how many times a corridor is doubled when the fine route touches its edge (2 by default).
     """
 
     method: str = "auto"
-    corridor_m: float = 1500.0
+    corridor_m: float = 500.0
     coarse_cell_m: float | None = None
-    tile_m: float = 2000.0
+    tile_m: float = 500.0
     max_widenings: int = 2
 
     def __post_init__(self) -> None:
