@@ -71,6 +71,18 @@ class Inputs:
     terrain: Terrain | None = None
 
 
+def vector_building_margin_m(area: Area) -> float:
+    """Metres around the box within which a vector buildings file (GeoPackage, FlatGeobuf, Shapefile, GeoJSON) is
+    read: ``BUILDING_MARGIN_M`` (50 m), or more when the footprints are buffered
+    by a wider ``[flight] horizontal_clearance_m`` (plus a cell), so that every footprint whose buffer reaches a cell
+    of the box is read."""
+    return max(BUILDING_MARGIN_M, area.flight.horizontal_clearance_m + area.grid.cell_size)
+
+
+def _grown(bounds: tuple[float, float, float, float], margin: float) -> tuple[float, float, float, float]:
+    return (bounds[0] - margin, bounds[1] - margin, bounds[2] + margin, bounds[3] + margin)
+
+
 def _clip(gdf: gpd.GeoDataFrame, bbox: tuple[float, float, float, float]) -> gpd.GeoDataFrame:
     if gdf.empty:
         return gdf
@@ -226,7 +238,9 @@ def read_inputs(area: Area) -> Inputs:
         buildings = _clip(osm.buildings, bbox)
         obstacles = _clip(osm.obstacles, bbox) if area.obstacles.osm_obstacles else None
     elif isinstance(src.buildings, Path):
-        buildings = read_vector(src.buildings, "buildings")
+        # only the features within the margin of the box are read (by the file's spatial index where it has one)
+        bounds = _grown(grid.raster_bounds, vector_building_margin_m(area))
+        buildings = read_vector(src.buildings, "buildings", bounds=bounds, bounds_crs=grid.crs)
         if "height" not in buildings and len(buildings):
             columns = ", ".join(str(c) for c in buildings.columns if c != buildings.geometry.name)
             raise InputError(f"{src.buildings}: buildings file has no 'height' column (metres); columns are {columns}")
