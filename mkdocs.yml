@@ -26,6 +26,7 @@ nav:
       - Outputs: outputs.md
       - Errors and bad input: errors.md
       - Performance and batch runs: performance.md
+      - Region scale: region.md
   - Model:
       - Model specification: model.md
       - Link models: link-models.md

@@ -33,6 +33,7 @@ import argparse
 import json
 import logging
 import os
+import re
 import resource
 import subprocess
 import sys
@@ -151,14 +152,20 @@ def write_area(folder: Path, n: int, seed: int = 0) -> dict[str, Path]:
 
 
 class _Settled(logging.Handler):
+    """The vertices each search settled, from the searches' DEBUG lines: ``last`` and ``counts`` (every search, in
+    order; ``pipeline/bench_region.py`` reports them)."""
+
     def __init__(self) -> None:
         super().__init__(logging.DEBUG)
         self.last = 0
+        self.counts: list[int] = []
 
     def emit(self, record: logging.LogRecord) -> None:
         msg = record.getMessage()
-        if "vertices" in msg and "settled" in msg and "search" in msg:
-            self.last = int(msg.split()[-2].replace(",", ""))
+        found = re.search(r"search.* settled ([\d,]+) vertices", msg)
+        if found:
+            self.last = int(found.group(1).replace(",", ""))
+            self.counts.append(self.last)
 
 
 def run_stages(area_path: Path) -> dict[str, object]:
