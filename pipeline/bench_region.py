@@ -28,9 +28,10 @@ Modes, in the order given, each in its own subprocess (its own peak RSS, VmHWM) 
 - ``ten``: ``region-ten.toml``, the same cache (warm after ``cold``; fresh when run alone).
 
 Each reports the wall seconds (in the child, and of the process with its imports), the peak RSS, the seconds of the
-plan's stages (``plan.timings``), the cache hits, the vertices each search settled (from the searches' DEBUG lines;
-per mission where the result exposes them), and per mission its status, cost, dependability, handovers and the 3D
-length of the line flown beside the straight distance. ``--prewarm`` first plans the same region at scale 0.05 once,
+plan's stages (``plan.timings``) and of the rest of ``plan_area`` (``plan_s_outside_stages``), the cache hits, the
+vertices each search settled (from the searches' DEBUG lines; per mission where the result exposes them), and per
+mission its status, cost, dependability, handovers and the 3D length of the line flown (the straight distance is in
+``region.missions``). ``--prewarm`` first plans the same region at scale 0.05 once (with ``--search`` if given),
 so that numba's kernels are compiled and cached before anything is timed.
 
 Usage: ``python pipeline/bench_region.py [--scale 1] [--towns 6] [--modes cold warm ten] [--search auto]
@@ -287,6 +288,10 @@ def run_plan(area_path: Path, out: Path, cache: Path, search: str | None, output
         plan = bvlos.plan_area(area_path, **kwargs)  # type: ignore[arg-type]
     except BvlosError as exc:
         return {"refused": str(exc), "wall_s": round(time.perf_counter() - t0, 3), "peak_rss_mib": peak_mib()}
+    except TypeError as exc:
+        if search is None or "search" not in str(exc):
+            raise
+        return {"refused": f"this bvlos's plan_area has no search keyword ({exc}); run without --search"}
     t1 = time.perf_counter()
     if outputs:
         bvlos.write_outputs(plan, out)
@@ -312,6 +317,7 @@ def run_plan(area_path: Path, out: Path, cache: Path, search: str | None, output
         "wall_s": round(t2 - t0, 3), "plan_s": round(t1 - t0, 3), "outputs_s": round(t2 - t1, 3) if outputs else None,
         "peak_rss_mib": peak_mib(), "search": search,
         "stages": {k: round(v, 3) for k, v in plan.timings.items()},
+        "plan_s_outside_stages": round(t1 - t0 - sum(plan.timings.values()), 3),
         "cache_hits": dict(plan.cache_hits), "settled_vertices_per_search": settled.counts,
         "missions": per_mission,
     }  # fmt: skip
@@ -343,7 +349,7 @@ def bench(
         write_region(small, scale=0.05, towns=2, seed=int(region.get("seed", 0)))  # type: ignore[call-overload]
         shutil.rmtree(small / "stage-cache", ignore_errors=True)
         warm = _spawn(small / "region.toml", small / "out", small / "stage-cache", search, False)
-        results["prewarm_s"] = warm.get("process_s")
+        results["prewarm"] = {k: warm[k] for k in ("process_s", "refused", "error") if k in warm}
     cache = folder / "stage-cache"
     for mode in modes:
         if mode == "cold":
