@@ -1,4 +1,5 @@
-"""Region inputs: a vector buildings file is read only within the box and its margin (pyogrio's ``bbox``).
+"""Region inputs: a vector buildings file is read only within the box and its margin (pyogrio's ``bbox``); an OSM
+pass with a bbox keeps what the whole file clipped keeps.
 
 The file holds seven footprints around the small area of conftest.py (200 m x 200 m from (385000, 6672000), UTM 35N):
 one inside, one across the east edge, one 1 m west of the box (inside the 5 m horizontal clearance of the box's
@@ -13,11 +14,13 @@ from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
 import pytest
 import shapely
 
 import bvlos
 from bvlos.io.area import read_area
+from bvlos.io.osm import read_osm
 from bvlos.io.vector import read_vector
 from bvlos.workflow.estimate import area_estimate
 from bvlos.workflow.inputs import read_inputs
@@ -93,3 +96,25 @@ def test_estimate_and_plan_see_the_same_buildings(tmp_path: Path) -> None:
     assert estimate.free_cubes == int(np.count_nonzero(old.free))
     plan = bvlos.plan_area(path)
     assert [r.status for r in plan.results] == ["ok"]
+
+
+def _values(frame: pd.DataFrame) -> pd.DataFrame:
+    """A table's values as objects, missing ones None (a column with no value left may be typed either way)."""
+    plain = pd.DataFrame(frame).drop(columns="geometry", errors="ignore").astype(object)
+    return plain.where(plain.notna(), None)
+
+
+def test_an_osm_pass_with_a_bbox_keeps_what_the_whole_file_clipped_keeps() -> None:
+    """The OSM pass skips the kind and telecom tests of nodes and ways wholly outside the bbox: the tables and their
+    counts are those of the whole file read, then clipped (the sample extract, a bbox over its south-east part)."""
+    path = Path(__file__).resolve().parents[1] / "sample_data" / "helsinki" / "helsinki_centre.osm.pbf"
+    bbox = (24.945, 60.166, 24.95, 60.169)
+    cut, whole = read_osm(path, bbox), read_osm(path)
+    box = shapely.box(*bbox)
+    for name in ("buildings", "obstacles", "telecom"):
+        a, b = getattr(cut, name), getattr(whole, name)
+        b = b[b.intersects(box)].reset_index(drop=True)
+        assert 0 < len(a) < len(getattr(whole, name))
+        pd.testing.assert_frame_equal(_values(a), _values(b))
+        assert a.geometry.geom_equals_exact(b.geometry, 0).all()
+    assert cut.buildings.attrs == whole.buildings.attrs

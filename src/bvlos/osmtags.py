@@ -7,6 +7,7 @@ objects these tags select, and the ingest stage ([`bvlos.ingest.obstacles`][bvlo
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 
 #: Default heights in metres of non-building obstacles by ``key=value``, for objects with no
@@ -106,9 +107,11 @@ LINE_KINDS = frozenset(
 )
 
 
-def kind_tags(kind: str) -> list[tuple[str, str]]:
-    """The ``(key, value)`` conditions of a kind (``a=b+c=d``: both; value ``*``: any value)."""
-    return [(key, value) for key, _, value in (part.partition("=") for part in kind.split("+"))]
+@functools.cache
+def kind_tags(kind: str) -> tuple[tuple[str, str], ...]:
+    """The ``(key, value)`` conditions of a kind (``a=b+c=d``: both; value ``*``: any value); parsed once per kind
+    (an OSM file's every object is tested against every kind)."""
+    return tuple((key, value) for key, _, value in (part.partition("=") for part in kind.split("+")))
 
 
 def kind_keys(kinds: Mapping[str, float]) -> list[str]:

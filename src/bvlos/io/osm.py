@@ -233,6 +233,17 @@ def _frame(records: list[dict[str, object]], geoms: list[object], columns: list[
     return gpd.GeoDataFrame(frame, geometry=geoms if geoms else [], crs=WGS84)
 
 
+def _envelope(coords: list[tuple[float, float]]) -> tuple[float, float, float, float]:
+    """(west, south, east, north) of coordinates (at least one)."""
+    xs, ys = zip(*coords, strict=True)
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def _outside(bbox: Bbox, west: float, south: float, east: float, north: float) -> bool:
+    """Whether an envelope lies wholly outside ``bbox`` (so nothing within it intersects the bbox)."""
+    return east < bbox[0] or west > bbox[2] or north < bbox[1] or south > bbox[3]
+
+
 def _clip(gdf: gpd.GeoDataFrame, bbox: Bbox | None) -> gpd.GeoDataFrame:
     if bbox is not None and len(gdf):
         gdf = gdf[gdf.intersects(shapely.box(*bbox))]
@@ -244,9 +255,16 @@ class _Scan:
     relations, nodes, ways), then `tables` assembles what is left (cut ways, partial multipolygons)."""
 
     def __init__(
-        self, *, buildings: bool, kinds: Mapping[str, float] | None, telecom: bool, partial_ways: bool
+        self,
+        *,
+        buildings: bool,
+        kinds: Mapping[str, float] | None,
+        telecom: bool,
+        partial_ways: bool,
+        bbox: Bbox | None = None,
     ) -> None:
         self.buildings, self.kinds, self.telecom, self.partial_ways = buildings, kinds, telecom, partial_ways
+        self.bbox = bbox  # nodes and ways wholly outside it are not tested for obstacle kinds or telecom sites
         self.obstacle_columns = list(dict.fromkeys([*kind_keys(kinds or {}), *OBSTACLE_TAGS]))
         self.b_rec: list[dict[str, object]] = []
         self.b_wkb: list[str] = []  # hex WKB
@@ -282,20 +300,32 @@ class _Scan:
         if isinstance(obj, osmium.osm.Area):
             self._area(obj, is_building)
             return
-        kind = match_kind(tags.get, self.kinds) if self.kinds is not None else None
-        site = self.telecom and is_telecom_site(tags.get)
         if isinstance(obj, osmium.osm.Relation):
             if is_building:
                 self._building_relation(obj)
             return
         if isinstance(obj, osmium.osm.Node):
             self._node(obj, is_building)
+            loc = obj.location
+            if self.bbox is not None and loc.valid() and _outside(self.bbox, loc.lon, loc.lat, loc.lon, loc.lat):
+                return
+            kind, site = self._kind_and_site(tags)
             if kind or site:
-                self._feature(obj, "node", shapely.Point(obj.location.lon, obj.location.lat), kind, site)
+                self._feature(obj, "node", shapely.Point(loc.lon, loc.lat), kind, site)
         elif isinstance(obj, osmium.osm.Way):
             coords, closed = self._way(obj, is_building)
+            if self.bbox is not None and (not coords or _outside(self.bbox, *_envelope(coords))):
+                return  # no geometry, or none that reaches the bbox
+            kind, site = self._kind_and_site(tags)
             if kind or site:
                 self._feature(obj, "way", _way_geometry(coords, closed, kind, len(obj.nodes)), kind, site)
+
+    def _kind_and_site(self, tags: osmium.osm.TagList) -> tuple[str | None, bool]:
+        """The obstacle kind of an object's tags (or None) and whether it is a telecom site; the tags are copied into
+        a dict once, so that testing every kind costs a dictionary lookup per key rather than a call into osmium."""
+        get = {t.k: t.v for t in tags}.get
+        kind = match_kind(get, self.kinds) if self.kinds is not None else None
+        return kind, bool(self.telecom and is_telecom_site(get))
 
     def _area(self, obj: osmium.osm.Area, is_building: bool) -> None:
         """An area libosmium assembled: a building footprint, or an obstacle multipolygon relation."""
@@ -455,9 +485,11 @@ def _scan(
     kinds: Mapping[str, float] | None,
     telecom: bool,
     partial_ways: bool,
+    bbox: Bbox | None = None,
 ) -> tuple[gpd.GeoDataFrame, gpd.GeoDataFrame, gpd.GeoDataFrame]:
-    """Raw tables of one pass: building areas, obstacle candidates and telecom candidates (EPSG:4326)."""
-    scan = _Scan(buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
+    """Raw tables of one pass: building areas, obstacle candidates and telecom candidates (EPSG:4326); with ``bbox``
+    the obstacle and telecom candidates are only those whose nodes' envelope reaches it (the caller clips exactly)."""
+    scan = _Scan(buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways, bbox=bbox)
     feed(objects(path, scan.keys(), areas=buildings or kinds is not None), scan, path)
     return scan.tables(path)
 
@@ -544,7 +576,9 @@ def read_osm(
         ([`bvlos.osmtags.TELECOM_TAGS`][bvlos.osmtags.TELECOM_TAGS], ``osm_type``, ``osm_id``, geometry). EPSG:4326.
     """
     kinds = (ALL_OBSTACLE_HEIGHTS if obstacle_kinds is None else obstacle_kinds) if obstacles else None
-    bld, raw_obs, raw_tel = _scan(path, buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways)
+    bld, raw_obs, raw_tel = _scan(
+        path, buildings=buildings, kinds=kinds, telecom=telecom, partial_ways=partial_ways, bbox=bbox
+    )
     attrs = dict(bld.attrs)
     bld = _clip(bld, bbox) if buildings else empty_buildings()
     if buildings:
