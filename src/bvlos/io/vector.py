@@ -12,22 +12,29 @@ from pyproj import CRS, Transformer
 
 from bvlos.errors import InputError
 
+#: Suffixes of formats whose GDAL driver parses the whole file when it opens it (no spatial index to use): read whole
+#: and clipped in memory, rather than parsed twice (once for the CRS, once with the bbox).
+PARSED_WHOLE = frozenset({".geojson", ".json"})
+
+
+def _file_crs(path: Path, what: str) -> object:
+    try:
+        return pyogrio.read_info(path).get("crs")
+    except Exception as exc:  # pyogrio raises DataSourceError, DataLayerError, ...
+        raise InputError(f"{path}: cannot read {what} ({type(exc).__name__}: {exc})") from None
+
 
 def _file_bbox(
-    path: Path, what: str, bounds: tuple[float, float, float, float], bounds_crs: CRS | str | None
+    file_crs: object, bounds: tuple[float, float, float, float], bounds_crs: CRS | str | None
 ) -> tuple[float, float, float, float] | None:
     """``bounds`` (in ``bounds_crs``, default the file's CRS) as a box in the file's CRS, densified so that it encloses
     the curved edges of the transformed box; None (read the whole file) when the file has no CRS (reported by the
     caller) or the box does not transform to a finite, west-to-east box (one across the antimeridian)."""
-    try:
-        info = pyogrio.read_info(path)
-    except Exception as exc:  # pyogrio raises DataSourceError, DataLayerError, ...
-        raise InputError(f"{path}: cannot read {what} ({type(exc).__name__}: {exc})") from None
-    if info.get("crs") is None:
+    if file_crs is None:
         return None
     b = tuple(float(v) for v in bounds)
     if bounds_crs is not None:
-        src, dst = CRS.from_user_input(bounds_crs), CRS.from_user_input(info["crs"])
+        src, dst = CRS.from_user_input(bounds_crs), CRS.from_user_input(file_crs)
         if src != dst:
             to_file = Transformer.from_crs(src, dst, always_xy=True)
             b = tuple(to_file.transform_bounds(b[0], b[1], b[2], b[3], densify_pts=21))
@@ -56,9 +63,14 @@ def read_vector(
         the box is transformed into the file's CRS (its envelope, edges densified) and given to pyogrio as ``bbox``,
         so a file indexed spatially (GeoPackage, FlatGeobuf, a Shapefile with its ``.qix``) is read only there; a
         feature whose geometry, in the file's CRS, intersects that envelope is kept (its envelope, when GDAL is built
-        without GEOS), so nothing within ``bounds`` is lost. None: every feature.
+        without GEOS), so nothing within ``bounds`` is lost. A GeoJSON file (parsed whole by GDAL whatever is asked,
+        [`PARSED_WHOLE`][bvlos.io.vector.PARSED_WHOLE]) is read whole and its features that intersect the envelope
+        kept, repaired first. None: every feature.
     """
-    bbox = _file_bbox(path, what, bounds, bounds_crs) if bounds is not None else None
+    in_memory = bounds is not None and path.suffix.lower() in PARSED_WHOLE
+    bbox = None
+    if bounds is not None and not in_memory:
+        bbox = _file_bbox(_file_crs(path, what), bounds, bounds_crs)
     try:
         gdf = gpd.read_file(path, engine="pyogrio", bbox=bbox)
     except Exception as exc:  # pyogrio raises DataSourceError, DataLayerError, ...
@@ -70,4 +82,8 @@ def read_vector(
         bad = ~shapely.is_valid(geoms) & ~shapely.is_missing(geoms)
         if bad.any():
             gdf.loc[bad, gdf.geometry.name] = shapely.make_valid(geoms[bad])
+    if in_memory and bounds is not None and len(gdf):
+        envelope = _file_bbox(gdf.crs, bounds, bounds_crs)
+        if envelope is not None:
+            gdf = gdf[gdf.intersects(shapely.box(*envelope))].reset_index(drop=True)
     return gdf
