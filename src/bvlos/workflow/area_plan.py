@@ -21,7 +21,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bvlos.config.area import Area
-from bvlos.errors import NOTICE
+from bvlos.errors import NOTICE, InputError
 from bvlos.faults import fault_point
 from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
@@ -42,7 +42,7 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.intent import Intent, mission_intent
 from bvlos.plan.opvolume import margins
 from bvlos.plan.search import ImplicitGraph
-from bvlos.workflow.cache import StageCache
+from bvlos.workflow.cache import StageCache, array_digest
 from bvlos.workflow.deconflict import Conflict, intent_conflicts, plan_deconflicted
 from bvlos.workflow.estimate import check_memory, estimate_memory, kernel_cache
 from bvlos.workflow.flight import fly_missions
@@ -66,6 +66,7 @@ Progress = Callable[[str, int, int], None]
 
 #: The stages `plan_area` reports, with what they do (``write`` is `bvlos.write_outputs`'s).
 PROGRESS_STAGES = {
+    "corridors": "missions planned in their corridors",
     "read": "reading the sources",
     "layers": "rasterising the layers",
     "towers": "towers",
@@ -349,6 +350,7 @@ def plan_area(
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
     deconflict: bool = False,
+    search: str | None = None,
 ) -> AreaPlan:
     """Plan every mission of an area.
 
@@ -372,6 +374,11 @@ def plan_area(
         plan the missions one after another in priority order, each keeping clear of the operational intents of
         those before it ([`bvlos.workflow.deconflict`][bvlos.workflow.deconflict]; ``bvlos route --deconflict``);
         False: each alone, and every pair of intents that meets in 4D is reported (``plan.planning.conflicts``).
+    search
+        ``[search] method`` for this run (``bvlos route --search``): ``astar`` or ``dijkstra``, or ``auto`` (A*);
+        None: the area file's ([`bvlos.config.search`][bvlos.config.search]). A box planned in corridors (``corridor``,
+        or ``auto`` above [`CORRIDOR_CUBES`][bvlos.workflow.area_plan.CORRIDOR_CUBES] cubes) is
+        [`bvlos.plan_region`][bvlos.workflow.corridor.plan_region]'s.
 
     Returns
     -------
@@ -386,6 +393,16 @@ def plan_area(
         (every problem in one message), or a plan larger than the memory limit (checked before the layers
         and again before the graph are built).
     """
+    if not isinstance(area, Area):
+        area = read_area(area)
+    if search is not None:
+        area = replace(area, search=replace(area.search, method=search))
+    if search_method(area) == "corridor":
+        h, m, n = area.grid.shape3d
+        raise InputError(
+            f"{area.path}: [search] method = {area.search.method!r} plans this box of {h * m * n:,} cubes in "
+            'corridors: call bvlos.plan_region (bvlos route does), or give method = "astar" to plan the whole box'
+        )
     stages = build_plan_stages(area, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at)
     timings = dict(stages.timings)
     if deconflict:
@@ -396,6 +413,21 @@ def plan_area(
         plan = assemble_plan(stages, results, timings=timings)
     log.info("planned %s: %s", plan.area.name, ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     return plan
+
+
+#: ``[search] method = "auto"`` plans a box of more cubes than this in corridors
+#: ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]): the 10 km box at 10 m has 12 M, a 40 × 30 km region 144 M.
+CORRIDOR_CUBES = 50_000_000
+
+
+def search_method(area: Area) -> str:
+    """The area's search method with ``auto`` decided: ``corridor`` above
+    [`CORRIDOR_CUBES`][bvlos.workflow.area_plan.CORRIDOR_CUBES] cubes, else ``astar``."""
+    method = area.search.method
+    if method != "auto":
+        return method
+    h, m, n = area.grid.shape3d
+    return "corridor" if h * m * n > CORRIDOR_CUBES else "astar"
 
 
 # ------------------------------------------------------------------------------ plan_area in three parts
@@ -441,9 +473,17 @@ def build_plan_stages(
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
+    corridor: NDArray[np.bool_] | None = None,
+    antennas: Mapping[tuple[float, float, str], float] | None = None,
 ) -> PlanStages:
     """The stages ``read`` to ``graph`` of [`plan_area`][bvlos.workflow.area_plan.plan_area] (same parameters and
     errors), the missions checked.
+
+    ``corridor``: bool (m, n), the ground cells of the box the pairs, the graph and the search may use (a region's
+    corridor, [`bvlos.workflow.corridor`][bvlos.workflow.corridor]); the cubes of the others are blocked once the
+    missions are checked. None: the whole box. ``antennas``: the antenna height (metres) of towers by (x, y of their
+    ground cell's centre in the CRS, carrier name), which they take before the pairs are built (a region's towers,
+    their rooftops known beyond the window); None: the rooftop rule on this box's obstacles.
 
     With a ``cache`` whose entries are all present, every array of the result is a read-only memory map
     of the cache's ``.npy`` files: processes of one machine that load the same area share those pages.
@@ -457,9 +497,16 @@ def build_plan_stages(
     with read_memory_limit(max_memory_bytes):  # the rasters read are held to the same limit
         inputs, layers, towers = _sources_and_layers(stages, timings, progress)
     ends = check_missions(area, layers)
+    if corridor is not None:
+        if corridor.shape != area.grid.shape:
+            raise ValueError(f"the corridor must have the box's ground shape {area.grid.shape}, not {corridor.shape}")
+        layers = replace(layers, free=layers.free & corridor[None])
     check_memory(area, estimate_memory(area, layers.free, towers.col, towers.row), max_memory_bytes, "towers")
+    digest = None
+    if antennas is not None:
+        towers, digest = with_antennas(towers, area.grid, antennas)
     with _timed(timings, "pairs", progress):
-        cube_towers = stages.build_area_pairs(layers, towers)
+        cube_towers = stages.build_area_pairs(layers, towers, antenna_digest=digest)
     with _timed(timings, "graph", progress):
         search = build_area_search(area, layers, cube_towers)
     return PlanStages(
@@ -467,6 +514,22 @@ def build_plan_stages(
         ends=tuple(ends), timed_zones=timed_zone_set(inputs.zones, layers), at=at, timings=timings,
         cache_hits=stages.hits,
     )  # fmt: skip
+
+
+def with_antennas(towers: Towers, grid: Grid, antennas: Mapping[tuple[float, float, str], float]) -> tuple[Towers, str]:
+    """The towers with the antenna heights of ``antennas`` (keyed as
+    [`build_plan_stages`][bvlos.workflow.area_plan.build_plan_stages] says) in ``height_m`` where it has them, and the
+    digest of the heights."""
+    x, y = grid.centre_of(towers.col, towers.row)
+    names = towers.table["carrier_name"].astype(str).tolist()
+    given = np.full(len(towers), np.nan)
+    if "height_m" in towers.table:
+        given = towers.table["height_m"].to_numpy(dtype=float)
+    keys = zip(np.round(x, 3).tolist(), np.round(y, 3).tolist(), names, given.tolist(), strict=True)
+    heights = np.array([antennas.get((a, b, c), g) for a, b, c, g in keys], dtype=np.float64)
+    table = towers.table.copy()
+    table["height_m"] = heights
+    return replace(towers, table=table), array_digest(heights)
 
 
 def start_groups(stages: PlanStages) -> list[tuple[int, ...]]:
