@@ -19,9 +19,11 @@ The region is written into a folder as a user would give it (``--keep DIR``, els
 4 x 3 km box with six 300 m town centres, the missions 3.8 km and 0.5-3 km; ``--towns 2``: the first two centres
 only), to test the generator and the runner on a box that fits.
 
-Modes, in the order given, each in its own subprocess (its own peak RSS, VmHWM) calling
-``bvlos.plan_area(area, cache=<stage cache>)`` (``search=`` only when ``--search`` is given) and
-``bvlos.write_outputs`` (not with ``--no-outputs``):
+Modes, in the order given, each in its own subprocess (its own peak RSS, VmHWM) planning as ``bvlos route`` does:
+the area's ``[search] method`` (``--search`` sets it) decided by ``bvlos.workflow.area_plan.search_method``, then
+``bvlos.plan_region(area, cache=<stage cache>)`` + ``bvlos.write_region_outputs`` for ``corridor`` (``auto`` on a box
+above ``CORRIDOR_CUBES``: the full region), else ``bvlos.plan_area`` + ``bvlos.write_outputs`` (no outputs with
+``--no-outputs``):
 
 - ``cold``: ``region.toml`` with a fresh stage-cache folder (``<folder>/stage-cache``, emptied first);
 - ``warm``: ``region.toml`` again, the same cache;
@@ -51,6 +53,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from bench_city import _Settled, peak_mib
 
@@ -259,67 +262,78 @@ def write_region(
 # --------------------------------------------------------------------------- the children
 
 
-def _settled_of(result: object) -> int | None:
-    """The vertices a mission's search settled, where the result (or its route) exposes them."""
-    for owner in (result, getattr(result, "route", None)):
-        for name in ("settled", "settled_vertices"):
-            value = getattr(owner, name, None)
-            if isinstance(value, int):
-                return value
-    return None
+def _mission(r: Any) -> dict[str, object]:
+    """A mission's outcome: status, costs, handovers, cells, the 3D length flown, and how it was searched."""
+    import numpy as np
+
+    entry: dict[str, object] = {"status": r.status}
+    if r.reason:
+        entry["reason"] = r.reason
+    route = r.route
+    if route is not None:
+        entry.update(
+            weighted_cost=round(route.weighted_cost, 6), cost=round(route.cost, 6),
+            dependability=float(f"{route.dependability:.6g}"), handovers=route.handovers,
+            route_cells=int(len(route.cells)),
+        )  # fmt: skip
+    if r.flown is not None:
+        legs = np.diff(r.flown.points, axis=0)
+        entry["flown_km"] = round(float(np.linalg.norm(legs, axis=1).sum()) / 1000, 3)
+    report = getattr(r, "search", None)  # bvlos.plan.results.SearchReport, where this bvlos has it
+    if report is not None:
+        entry.update(search=report.method, settled_vertices=report.settled)
+        if report.method == "corridor":
+            entry.update(corridor_m=report.corridor_m, widened=report.widened, corridor_tiles=len(report.tiles))
+    return entry
 
 
 def run_plan(area_path: Path, out: Path, cache: Path, search: str | None, outputs: bool) -> dict[str, object]:
-    """``bvlos.plan_area`` (and ``bvlos.write_outputs``) end to end."""
-    import numpy as np
+    """The plan end to end as ``bvlos route`` makes it: ``bvlos.plan_region`` + ``bvlos.write_region_outputs`` when the
+    search is ``corridor`` (``--search corridor``, or ``auto`` on a box above
+    ``bvlos.workflow.area_plan.CORRIDOR_CUBES``), else ``bvlos.plan_area(search=...)`` + ``bvlos.write_outputs``."""
+    from dataclasses import replace
 
     import bvlos
     from bvlos.errors import BvlosError
+    from bvlos.io.area import read_area
 
     settled = _Settled()
     logger = logging.getLogger("bvlos.plan")
     logger.addHandler(settled)
     logger.setLevel(logging.DEBUG)
-    kwargs: dict[str, object] = {"cache": cache}
-    if search is not None:
-        kwargs["search"] = search  # the A* / corridor keyword of issue 26, once plan_area has it
     t0 = time.perf_counter()
     try:
-        plan = bvlos.plan_area(area_path, **kwargs)  # type: ignore[arg-type]
+        area = read_area(area_path)
+        if search is not None:
+            if not hasattr(area, "search"):
+                return {"refused": "this bvlos has no [search] (A*, corridors): run without --search"}
+            area = replace(area, search=replace(area.search, method=search))
+        try:
+            from bvlos.workflow.area_plan import search_method
+        except ImportError:  # a bvlos before issue 26's search
+            method = "dijkstra"
+        else:
+            method = search_method(area)
+        plan = bvlos.plan_region(area, cache=cache) if method == "corridor" else bvlos.plan_area(area, cache=cache)
     except BvlosError as exc:
         return {"refused": str(exc), "wall_s": round(time.perf_counter() - t0, 3), "peak_rss_mib": peak_mib()}
-    except TypeError as exc:
-        if search is None or "search" not in str(exc):
-            raise
-        return {"refused": f"this bvlos's plan_area has no search keyword ({exc}); run without --search"}
     t1 = time.perf_counter()
     if outputs:
-        bvlos.write_outputs(plan, out)
+        (bvlos.write_region_outputs if method == "corridor" else bvlos.write_outputs)(plan, out)
     t2 = time.perf_counter()
-    per_mission = {}
-    for r in plan.results:
-        entry: dict[str, object] = {"status": r.status}
-        if r.reason:
-            entry["reason"] = r.reason
-        if r.route is not None:
-            entry.update(
-                weighted_cost=round(r.route.weighted_cost, 6), cost=round(r.route.cost, 6),
-                dependability=float(f"{r.route.dependability:.6g}"), handovers=r.route.handovers,
-                route_cells=int(len(r.route.cells)),
-            )  # fmt: skip
-        if r.flown is not None:
-            legs = np.diff(r.flown.points, axis=0)
-            entry["flown_km"] = round(float(np.linalg.norm(legs, axis=1).sum()) / 1000, 3)
-        if (n := _settled_of(r)) is not None:
-            entry["settled_vertices"] = n
-        per_mission[r.mission.name] = entry
+    stages = {k: round(v, 3) for k, v in plan.timings.items()}
+    if method == "corridor":  # the coarse plan, and each mission's fine plan with its own stages and cache hits
+        fine = {p.results[0].mission.name: p for p in plan.plans}
+        stages |= {f"{m}.{k}": round(v, 3) for m, p in fine.items() for k, v in p.timings.items()}
+        hits: dict[str, object] = {m: dict(p.cache_hits) for m, p in fine.items()}
+    else:
+        hits = dict(plan.cache_hits)
     return {
         "wall_s": round(t2 - t0, 3), "plan_s": round(t1 - t0, 3), "outputs_s": round(t2 - t1, 3) if outputs else None,
-        "peak_rss_mib": peak_mib(), "search": search,
-        "stages": {k: round(v, 3) for k, v in plan.timings.items()},
+        "peak_rss_mib": peak_mib(), "search": search, "method": method, "stages": stages,
         "plan_s_outside_stages": round(t1 - t0 - sum(plan.timings.values()), 3),
-        "cache_hits": dict(plan.cache_hits), "settled_vertices_per_search": settled.counts,
-        "missions": per_mission,
+        "cache_hits": hits, "settled_vertices_per_search": settled.counts,
+        "missions": {r.mission.name: _mission(r) for r in plan.results},
     }  # fmt: skip
 
 
