@@ -21,6 +21,7 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import build_graph
 from bvlos.plan.route import solve_route
 from bvlos.plan.smoothing import (
+    LONG_ROUTE_LEG_CELLS,
     MAX_LEG_CELLS,
     cell_centres,
     cube_of,
@@ -565,10 +566,10 @@ def test_smooth_path_errors():
     assert flyable(free, ct).all()
 
 
-def test_a_long_staircase_is_smoothed_in_legs_of_at_most_max_leg_cells():
+def test_a_long_staircase_is_smoothed_in_legs_of_bounded_length():
     """A 1 × 3 × 900 box, one tower seeing every cube, the path a staircase along rows 0 and 1 (a turn every 5 cells):
-    every cube is free and sees the tower, so the smoothed line needs few legs, each replacing at most MAX_LEG_CELLS
-    cells of the path (the candidates of a waypoint start that far ahead), and the whole stays linear in the path."""
+    every cube is free and sees the tower, so the smoothed line needs few legs; the route is longer than
+    MAX_LEG_CELLS, so each leg replaces at most LONG_ROUTE_LEG_CELLS cells of the path."""
     h, m, n = 1, 3, 900
     cells = []
     for x in range(n):
@@ -578,7 +579,7 @@ def test_a_long_staircase_is_smoothed_in_legs_of_at_most_max_leg_cells():
     towers = CubeTowers.from_pairs((h, m, n), flat, np.zeros(flat.size, np.int64), np.full(flat.size, 0.99))
     line = smooth_path(cells_arr, towers, np.ones((h, m, n)), np.ones((h, m, n), bool))
     steps = np.diff(line.cell_index)
-    assert steps.max() <= MAX_LEG_CELLS
+    assert n > MAX_LEG_CELLS and steps.max() <= LONG_ROUTE_LEG_CELLS
     assert line.cell_index[0] == 0 and line.cell_index[-1] == n - 1
-    assert len(line.cell_index) <= n // MAX_LEG_CELLS + 3
+    assert len(line.cell_index) <= n // (LONG_ROUTE_LEG_CELLS - 8) + 3
     assert line.flown.weighted_cost <= line.cell_path.weighted_cost * 1.01

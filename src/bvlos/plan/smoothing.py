@@ -87,9 +87,11 @@ _MARGIN = 1e-9
 PAPER = Objective()
 #: The most cells of the path one smoothed leg may replace: the candidates of a waypoint start this far ahead.
 MAX_LEG_CELLS = 256
-#: On a route of more than MAX_LEG_CELLS cells, the candidates beyond _NEAR cells ahead are taken every _STRIDE cells
-#: (then the cells skipped before the one accepted), which bounds the legs scored per waypoint.
-_NEAR, _STRIDE = 16, 16
+#: On a route of more than MAX_LEG_CELLS cells a leg replaces at most LONG_ROUTE_LEG_CELLS cells of the path, and the
+#: candidates beyond _NEAR cells ahead are taken every _STRIDE cells (then the cells skipped before the one
+#: accepted), which bounds the legs scored per waypoint and their lengths.
+LONG_ROUTE_LEG_CELLS = 64
+_NEAR, _STRIDE = 16, 8
 
 
 def _candidates(i: int, j_min: int, j_max: int, long_route: bool) -> Iterator[int]:
@@ -687,9 +689,10 @@ def smooth_path(
     [`MAX_LEG_CELLS`][bvlos.plan.smoothing.MAX_LEG_CELLS] cells along the path ahead (the goal when nearer)
     backwards; each is a supercover (O(leg)) and, when valid, a Viterbi over the leg (O(leg·U)). The cap keeps a long
     route's smoothing linear in its length (without it each waypoint tries every later cell: a 38 km route of 10 m
-    cells would take minutes) and a leg at most that many cells of the path long. On a route longer than the cap, the
-    candidates beyond 16 cells ahead are taken every 16 cells, then the 15 cells skipped before the first accepted
-    one (farthest first): at most about 46 legs scored per waypoint instead of 256.
+    cells would take minutes) and a leg at most that many cells of the path long. On a route longer than the cap, a
+    leg replaces at most [`LONG_ROUTE_LEG_CELLS`][bvlos.plan.smoothing.LONG_ROUTE_LEG_CELLS] (64) cells, and the
+    candidates beyond 16 cells ahead are taken every 8 cells, then the 7 cells skipped before the first accepted one
+    (farthest first): at most 29 legs scored per waypoint instead of 256.
     """
     c = _check_cells(cells)
     if not smoothing_tolerance >= 0:
@@ -732,14 +735,15 @@ def smooth_path(
         return (j, *leg) if total <= limit else None
 
     long_route = k > MAX_LEG_CELLS
+    reach = LONG_ROUTE_LEG_CELLS if long_route else MAX_LEG_CELLS
     while i < k - 1:
         j_min = int(next_turn[i])
         accepted = None
-        for j in _candidates(i, j_min, min(k - 1, i + MAX_LEG_CELLS), long_route):
+        for j in _candidates(i, j_min, min(k - 1, i + reach), long_route):
             accepted = scored(i, j)
             if accepted is not None:
                 if long_route and j > max(j_min, i + _NEAR):  # a strided candidate: the farthest of those it skipped
-                    for j2 in range(min(j + _STRIDE - 1, k - 1, i + MAX_LEG_CELLS), j, -1):
+                    for j2 in range(min(j + _STRIDE - 1, k - 1, i + reach), j, -1):
                         farther = scored(i, j2)
                         if farther is not None:
                             accepted = farther
