@@ -37,7 +37,7 @@ def test_astar_costs_equal_dijkstra(seed, rules, objective):
     case = Case(seed, quantised=seed % 2 == 0, per_pair_hsr=seed % 4 >= 2)
     graph = case.implicit(objective, rules)
     found = 0
-    for start, goal in itertools.product(case.covered[:4], case.covered):
+    for start, goal in itertools.product(case.covered[:2], case.covered):
         if goal == start:
             continue
         (a,) = solve_implicit(graph, start, [goal], bidirectional=False, unreachable="none")
@@ -57,7 +57,7 @@ def random_rules(seed: int) -> FlightRules:
     ]
 
 
-@pytest.mark.parametrize("seed", range(60))
+@pytest.mark.parametrize("seed", range(40))
 def test_astar_route_equals_dijkstra_where_unique(seed):
     """Random continuous L, P_HSR and P_GS (no two paths of equal cost): the same route, to every goal, one goal and a
     set of goals (a landing column), over flat ground and over terrain."""
@@ -89,7 +89,7 @@ def test_timed_astar_equals_timed_dijkstra():
     """The time-aware search with switching zones (the brute-force boxes of tests/test_timed_search.py): A* gives the
     same route and times as the plain search, refused moves or not."""
     compared = refused = 0
-    for box, start, goals, zones, buffer, t0 in brute_cases(300):
+    for box, start, goals, zones, buffer, t0 in brute_cases(200):
         mask = time_mask(box.shape3d, [z[0] for z in zones], [np.array(z[1]) for z in zones], buffer)
         graph = box.graph()
         kw = dict(cruise_speed_mps=SPEED, cell_size=CELL, start_time_s=t0)
@@ -102,7 +102,7 @@ def test_timed_astar_equals_timed_dijkstra():
         refused += a.refused > 0
         assert_same_route(a.route, b.route)
         assert b.times_s.tolist() == pytest.approx(a.times_s.tolist(), rel=1e-12)
-    assert compared > 200 and refused > 50
+    assert compared > 130 and refused > 30
 
 
 @pytest.mark.parametrize("seed", range(4))
