@@ -47,6 +47,7 @@ from bvlos.plan.search import ImplicitGraph, solve_implicit
 from bvlos.tiling import Tiling, Window
 from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, plan_missions
 from bvlos.workflow.cache import StageCache
+from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.layers import build_obstacles, build_towers, building_heights_and_sources, obstacle_table
 from bvlos.workflow.missions import build_area_search, tower_antenna_heights
@@ -279,12 +280,15 @@ def plan_region(
 
     Parameters and errors as [`plan_area`][bvlos.workflow.area_plan.plan_area]'s (without ``deconflict`` and
     ``search``: this is the ``corridor`` search); the memory limit is checked on each mission's window and corridor,
-    not on the region.
+    and, before anything is read, on the region's grid as [`plan_area`][bvlos.workflow.area_plan.plan_area] checks it
+    (a box whose layers alone would not fit is refused).
     """
     import time
 
     if not isinstance(area, Area):
         area = read_area(area)
+    # the region's own layers are never built, but a box whose layers would not fit is refused as plan_area does
+    check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     tiling = tiling_of(area)
     lines, inputs = coarse_routes(area, cache, timings)
