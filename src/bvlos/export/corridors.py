@@ -22,6 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import shapely
 from pyproj import Transformer
 
@@ -39,8 +40,6 @@ def _wgs84(geom: shapely.Geometry, to_lonlat: Transformer) -> dict[str, Any]:
 
 
 def _transform(xy: Any, to_lonlat: Transformer) -> Any:
-    import numpy as np
-
     lon, lat = to_lonlat.transform(xy[:, 0], xy[:, 1])
     return np.column_stack([lon, lat])
 

@@ -248,7 +248,8 @@ def tower_bound(
     weight = least[dst] * (1.0 - SHRINK)
     ok = np.isfinite(weight)
     # distances from each tower to the goal towers = distances from the goals on the reversed graph (dst -> src);
-    # a zero weight is kept as an edge by adding a tiny offset the bound then subtracts
+    # a zero weight is kept as an edge (a sparse matrix drops zeros) by a tiny offset: 1e-300 per handover, far
+    # inside the relative shrink
     eps = 1e-300
     graph = sp.csr_array((weight[ok] + eps, (dst[ok], src[ok])), shape=(n_towers, n_towers))
     out = dijkstra(graph, directed=True, indices=goals, min_only=True)

@@ -26,7 +26,8 @@ class SearchReport:
         ``astar`` (A* on the whole box: the optimum), ``dijkstra`` (the plain search: the optimum) or ``corridor``
         (A* within a corridor of tiles around a coarse route: the optimum within the corridor, not proven the box's).
     settled
-        vertices settled by the mission's searches (every ground wait tried; the fine ones in a corridor).
+        vertices settled by the mission's searches (every ground wait tried; in a corridor, the fine searches of
+        every widening).
     corridor_m
         the corridor's half-width around the coarse route, metres (after widening); None unless ``corridor``.
     widened

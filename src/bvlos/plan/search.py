@@ -813,8 +813,8 @@ def solve_implicit(
 
     ``astar=True``: the one-way search is A* with the column bound of [`bvlos.plan.bound`][bvlos.plan.bound] to the
     goals' columns (not with ``bidirectional=True``): the same costs, each goal's route one of least cost (the same
-    cells where the least-cost route is unique), fewer vertices settled. ``stats``, when given, receives
-    ``settled`` (vertices settled) and, with A*, ``bound_s`` is left to the caller's clock.
+    cells where the least-cost route is unique), fewer vertices settled. ``stats``, when given, has the vertices
+    settled added to its ``settled``.
 
     Notes
     -----

@@ -10,14 +10,15 @@ instead:
    nearest its goal that sees a tower. A mission the coarse grid cannot route gets the straight line as its coarse
    route.
 2. **Corridor.** The tiles ([`bvlos.tiling`][bvlos.tiling], ``[search] tile_m``) that come within ``corridor_m`` of
-   the coarse route (and hold the mission's ends). The mission's *window* is their span: a sub-grid of the fine
-   grid on the same cell lattice, so its layers are the box's layers there.
+   the coarse route (which runs from the mission's start to its goal). The mission's *window* is their span: a
+   sub-grid of the fine grid on the same cell lattice, so its layers are the box's layers there.
 3. **Fine plan.** The mission alone on ``replace(area, grid=window)`` with every cube outside the corridor's tiles
    blocked before the pairs are built: layers over the window, pairs, graph and A* over the corridor only, then the
    flight, its checks and the outputs as usual. Its stages go in the stage cache by their content (the window's
    inputs), so a second run of the same missions reuses them.
-4. **Widening.** When the route comes within a tile of the corridor's inner edge (not the box's edge), or finds no
-   route, the corridor is doubled and the mission planned again, up to ``max_widenings`` times.
+4. **Widening.** When the route comes within [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS] of the corridor's
+   edge (not the box's edge), or finds no route, the corridor is doubled and the mission planned again, up to
+   ``max_widenings`` times.
 
 The route is then the optimum *within the corridor*; the report ([`SearchReport`][bvlos.plan.results.SearchReport],
 ``routes.geojson``'s ``search`` properties) says so, with the corridor's width and window. docs/region.md gives the
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -49,7 +51,7 @@ from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages,
 from bvlos.workflow.cache import StageCache
 from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.inputs import Inputs
-from bvlos.workflow.layers import build_obstacles, build_towers, building_heights_and_sources, obstacle_table
+from bvlos.workflow.layers import build_towers, obstacle_tops
 from bvlos.workflow.missions import build_area_search, tower_antenna_heights
 from bvlos.workflow.stage_runner import AreaStages
 
@@ -176,10 +178,7 @@ def region_links(area: Area, inputs: Inputs) -> tuple[dict[tuple[float, float, s
     if area.link.model == "paper" or area.link.physical is None:
         return None, area
     grid = area.grid
-    heights = sources = None
-    if inputs.buildings is not None and len(inputs.buildings):
-        heights, sources = building_heights_and_sources(inputs.buildings)
-    obstacles = build_obstacles(obstacle_table(inputs, grid, heights, sources, area.flight), grid)
+    obstacles = obstacle_tops(area, inputs)
     towers = build_towers(area, inputs)
     antenna = tower_antenna_heights(area, obstacles, towers)
     x, y = grid.centre_of(towers.col, towers.row)
@@ -204,8 +203,6 @@ def coarse_routes(
 ) -> tuple[list[tuple[shapely.LineString, bool]], Inputs]:
     """Per mission, its coarse route's plan view and whether the coarse grid found it (else the straight line); and
     the sources as read over the region."""
-    import time
-
     t0 = time.perf_counter()
     coarse = coarse_area(area)
     stages = AreaStages(coarse, cache)
@@ -264,7 +261,8 @@ def touches_edge(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -
 
 
 def _fine_area(area: Area, mission: Mission, tiling: Tiling, window: Window) -> Area:
-    """The area of one mission's window (its own name, so its stages and outputs are apart)."""
+    """The area of one mission's window: its grid, that mission alone, searched with A* (the stage cache keys it
+    by the window's content; the outputs put it in a folder of its own)."""
     return replace(area, grid=tiling.window(window), missions=(mission,), search=replace(area.search, method="astar"))
 
 
@@ -283,8 +281,6 @@ def plan_region(
     and, before anything is read, on the region's grid as [`plan_area`][bvlos.workflow.area_plan.plan_area] checks it
     (a box whose layers alone would not fit is refused).
     """
-    import time
-
     if not isinstance(area, Area):
         area = read_area(area)
     # the region's own layers are never built, but a box whose layers would not fit is refused as plan_area does
@@ -298,6 +294,7 @@ def plan_region(
     for k, (mission, (line, found)) in enumerate(zip(area.missions, lines, strict=True)):
         half = area.search.corridor_m
         t0 = time.perf_counter()
+        settled = 0
         for widened in range(area.search.max_widenings + 1):
             tiles = corridor_tiles(tiling, line, half)
             window = tiling.span(tiles)
@@ -315,6 +312,7 @@ def plan_region(
             stage_times = dict(stages.timings)
             results = plan_missions(stages, progress=progress, timings=stage_times)
             result = results[0]
+            settled += result.search.settled if result.search is not None else 0
             edge = result.route is not None and touches_edge(tiling, corridor, result.route.cells)
             last = widened == area.search.max_widenings or len(tiles) == tiling.shape[0] * tiling.shape[1]
             if (result.route is not None and not edge) or last:
@@ -325,7 +323,7 @@ def plan_region(
             )  # fmt: skip
             half *= 2
         report = SearchReport(
-            "corridor", result.search.settled if result.search else 0, corridor_m=half, widened=widened,
+            "corridor", settled, corridor_m=half, widened=widened,
             window=fine.grid.bounds, tiles=tiles,
         )  # fmt: skip
         results = [replace(r, search=report) for r in results]
@@ -336,10 +334,3 @@ def plan_region(
         if progress is not None:
             progress("corridors", k + 1, len(area.missions))
     return CorridorPlan(area, tiling, tuple(corridors), tuple(plans), timings)
-
-
-def corridor_memory_share(corridor: Corridor, tiling: Tiling) -> float:
-    """The share of the region's ground cells the corridor's window holds."""
-    m, n = tiling.grid.shape
-    r, c = corridor.window.shape
-    return r * c / (m * n)

@@ -277,6 +277,20 @@ def build_population(area: Area, inputs: Inputs, heights: NDArray[np.float64] | 
     return residents
 
 
+def obstacle_tops(area: Area, inputs: Inputs) -> NDArray[np.float64]:
+    """H of the box from its sources, as [`build_layers`][bvlos.workflow.layers.build_layers] rasterises it (the
+    tallest obstacle top in each ground cell, over the terrain when the inputs have one), without the other layers:
+    what a tower's rooftop antenna stands on."""
+    grid = area.grid
+    heights = sources = None
+    if inputs.buildings is not None and len(inputs.buildings):
+        heights, sources = building_heights_and_sources(inputs.buildings)
+    table = obstacle_table(inputs, grid, heights, sources, area.flight)
+    if inputs.terrain is not None and len(table):
+        table["base_amsl_m"] = footprint_bases(table, grid, inputs.terrain.high)
+    return build_obstacles(table, grid, terrain=inputs.terrain)
+
+
 def build_layers(area: Area, inputs: Inputs) -> Layers:
     """Rasterise every source onto the box grid."""
     grid = area.grid

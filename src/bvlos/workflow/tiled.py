@@ -53,8 +53,6 @@ from bvlos.grid import Grid
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.limits import read_memory_limit
-from bvlos.model.transmitters import transmitters_from_towers
-from bvlos.model.viewshed import antenna_heights
 from bvlos.osmtags import OBSTACLE_HEIGHTS
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.raster import Raster
@@ -64,12 +62,12 @@ from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.inputs import Inputs, read_inputs
 from bvlos.workflow.layers import (
     build_layers,
-    build_obstacles,
     build_towers,
     building_heights_and_sources,
     obstacle_table,
+    obstacle_tops,
 )
-from bvlos.workflow.missions import build_area_pairs
+from bvlos.workflow.missions import build_area_pairs, tower_antenna_heights
 
 log = logging.getLogger(__name__)
 
@@ -217,19 +215,8 @@ def rooftop_towers(area: Area, inputs: Inputs, towers: Towers) -> Towers:
     settings = area.link
     if settings.model == "paper" or settings.physical is None or not len(towers):
         return towers
-    grid = area.grid
-    heights = sources = None
-    if inputs.buildings is not None and len(inputs.buildings):
-        heights, sources = building_heights_and_sources(inputs.buildings)
-    table = obstacle_table(inputs, grid, heights, sources, area.flight)
-    obstacles = build_obstacles(table, grid, terrain=inputs.terrain)
-    tx = transmitters_from_towers(
-        towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
-    )
-    roof = antenna_heights(obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
-    given = towers.table["height_m"].to_numpy(dtype=float)
     out = towers.table.copy()
-    out["height_m"] = np.where(np.isfinite(given), given, roof)
+    out["height_m"] = tower_antenna_heights(area, obstacle_tops(area, inputs), towers)
     return replace(towers, table=out)
 
 
