@@ -70,6 +70,21 @@ def test_nearest_first_gives_the_exhaustive_pairs(line_of_sight: str, k: int) ->
         assert len(ref) > 0
 
 
+def test_towers_far_beyond_the_range_change_nothing() -> None:
+    # towers scattered up to 40 cells from a 17 x 19 box with a 60 m range: the rings stop at the range, so the far
+    # ones are never listed, and the pairs are the exhaustive ones (every near tower kept, none of the far ones)
+    free, obstacles, tc, tr, tx = _random_case(11, n_towers=60)
+    rng = np.random.default_rng(11)
+    tc = np.concatenate([tc[:20], rng.integers(-40, 60, 40)])
+    tr = np.concatenate([tr[:20], rng.integers(-40, 57, 40)])
+    for los in ("itu_p1410", "obstacles"):
+        model = PhysicalLink(line_of_sight=los, max_towers=4, max_range_m=60.0, sensitivity_dbm=-90.0)
+        got, ref = _assert_same(free, obstacles, tc, tr, tx, model, tile=4)
+        assert len(ref) > 0
+        far = np.hypot(np.clip(tc, 0, 18) - tc, np.clip(tr, 0, 16) - tr) * 10.0 > 60.0
+        assert far.any() and not np.isin(got.tower, np.flatnonzero(far)).any()
+
+
 @pytest.mark.parametrize(
     "options",
     [
