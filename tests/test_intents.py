@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from implicitdict import ImplicitDict
 from pyproj import CRS
@@ -49,12 +49,16 @@ def intent_of(xy, h, t, departure=T0, **kw) -> Intent:  # noqa: ANN001
 
 
 def samples(xy, h, t, per_leg: int = 20):  # noqa: ANN001, ANN201
-    """Points along every leg, ends included, heights and times linear; in lon/lat, with POSIX times."""
+    """Points along every leg, ends included (exactly the given points: ``a + 1.0 * (b - a)`` can miss ``b`` in the
+    last place), heights and times linear; in lon/lat, with POSIX times."""
     xy, h, t = np.asarray(xy, float) + [X0, Y0], np.asarray(h, float), np.asarray(t, float)
-    f = np.linspace(0, 1, per_leg + 1)
-    px = np.concatenate([xy[i] + f[:, None] * (xy[i + 1] - xy[i]) for i in range(len(xy) - 1)])
-    ph = np.concatenate([h[i] + f * (h[i + 1] - h[i]) for i in range(len(xy) - 1)])
-    pt = np.concatenate([t[i] + f * (t[i + 1] - t[i]) for i in range(len(xy) - 1)])
+    f = np.linspace(0, 1, per_leg + 1)[:-1]
+
+    def along(v: np.ndarray) -> np.ndarray:
+        return np.concatenate([p for i in range(len(v) - 1) for p in (v[i] + np.multiply.outer(f, v[i + 1] - v[i]),
+                                                                      v[i + 1 : i + 2])])  # fmt: skip
+
+    px, ph, pt = along(xy), along(h), along(t)
     lon, lat = GRID.to_lonlat(px[:, 0], px[:, 1])
     return lon, lat, ph, T0.timestamp() + pt
 
@@ -79,6 +83,15 @@ def routes(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @settings(max_examples=40, deadline=None)
 @given(routes(), st.floats(0, 50), st.floats(0, 20), st.sampled_from([0.0, 30.0]))
+@example(  # found by hypothesis: (1, 500) at 20.4 m, the lowest of its volume, 5 m below it was outside (by 1e-14 m)
+    route=(np.array([[0, 0], [0, 100], [1, 500], [1, 501], [1, 600], [1, 600], [1, 600]], dtype=float),
+           np.array([20, 85, 20.4, 21, 20, 20, 20], dtype=float), np.zeros(7)),
+    lateral=0.0, vertical=5.0, buffer=0.0,
+)  # fmt: skip
+@example(  # the leg's end sampled as given: 84.4 + 1.0 * (20.1 - 84.4) is 20.099999999999994, below the 20.1 m bound
+    route=(np.array([[0.0, 0.0], [0.0, 100.0]]), np.array([84.4, 20.1]), np.array([0.0, 10.0])),
+    lateral=0.0, vertical=0.0, buffer=0.0,
+)  # fmt: skip
 def test_every_point_of_the_flight_at_its_time_is_inside(route, lateral, vertical, buffer):
     xy, h, t = route
     intent = intent_of(xy, h, t, lateral_m=lateral, vertical_m=vertical, time_buffer_s=buffer)
@@ -111,6 +124,15 @@ def test_a_straight_leg_by_hand():
     lon, lat = GRID.to_lonlat(np.array([X0 + 600] * 2), np.array([Y0 + 10 + EDGE_MARGIN_M - 0.01, Y0 + 12.0]))
     at = [(T0 + dt.timedelta(seconds=60)).timestamp()] * 2
     assert contains(intent, lon, lat, [50, 50], at).tolist() == [True, False]
+
+
+def test_a_given_point_is_in_its_volume_at_exactly_its_height():
+    # 85 m -> 20.4 m -> 21 m: one volume (401 m, 41 s). 85 + 1.0 * (20.4 - 85) is 20.400000000000006 in floating
+    # point: the lowest height is the given 20.4 m, 5 m below it 15.399999999999999, rounded outward to 15.39 m
+    intent = intent_of([[0, 0], [0, 400], [0, 401]], [85, 20.4, 21], [0, 40, 41])
+    assert [(v.lower_w84_m, v.upper_w84_m) for v in intent.volumes] == [(15.39, 90.0)]
+    lon, lat = GRID.to_lonlat(np.array([X0]), np.array([Y0 + 400]))
+    assert contains(intent, lon, lat, [20.4 - 5.0], [T0.timestamp() + 40]).tolist() == [True]
 
 
 def test_the_vertex_limit_holds_on_2000_legs():

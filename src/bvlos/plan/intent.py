@@ -131,14 +131,18 @@ class Intent:
 def _densify(
     xy: NDArray[np.float64], h: NDArray[np.float64], t: NDArray[np.float64], step_m: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """The line with every leg longer than ``step_m`` (plan view) cut into equal pieces, h and t linear along it."""
+    """The line with every leg longer than ``step_m`` (plan view) cut into equal pieces, h and t linear along it.
+
+    Every given point is kept exactly as given (the end of a leg is not recomputed as ``a + 1.0 * (b - a)``, which
+    in floating point can differ from ``b`` by a unit in the last place: a volume's lowest height would then lie
+    above the given point's height minus ``vertical_m``, and the point would be outside its volume)."""
     parts_xy, parts_h, parts_t = [xy[:1]], [h[:1]], [t[:1]]
     for i in range(len(xy) - 1):
         n = max(1, math.ceil(float(np.hypot(*(xy[i + 1] - xy[i]))) / step_m))
-        f = np.arange(1, n + 1, dtype=float) / n
-        parts_xy.append(xy[i] + f[:, None] * (xy[i + 1] - xy[i]))
-        parts_h.append(h[i] + f * (h[i + 1] - h[i]))
-        parts_t.append(t[i] + f * (t[i + 1] - t[i]))
+        f = np.arange(1, n, dtype=float) / n  # the cuts inside the leg, then its end as given
+        parts_xy += [xy[i] + f[:, None] * (xy[i + 1] - xy[i]), xy[i + 1 : i + 2]]
+        parts_h += [h[i] + f * (h[i + 1] - h[i]), h[i + 1 : i + 2]]
+        parts_t += [t[i] + f * (t[i + 1] - t[i]), t[i + 1 : i + 2]]
     return np.concatenate(parts_xy), np.concatenate(parts_h), np.concatenate(parts_t)
 
 
