@@ -17,10 +17,18 @@ import shapely
 from pyproj import CRS, Transformer
 
 import bvlos
+import bvlos.workflow.spill as spill_module
 from bvlos.cli import main
 from bvlos.errors import InputError
 from bvlos.tiling import Tiling, Window
-from bvlos.workflow.corridor import EDGE_CELLS, Corridor, corridor_tiles, plan_region, touches_edge
+from bvlos.workflow.corridor import (
+    EDGE_CELLS,
+    Corridor,
+    corridor_tiles,
+    edge_cells,
+    plan_region,
+    widened_tiles,
+)
 
 X0, Y0, W, H, CELL = 385000.0, 6672000.0, 1600.0, 800.0, 10.0
 TO_LONLAT = Transformer.from_crs("EPSG:32635", "EPSG:4326", always_xy=True)
@@ -32,7 +40,13 @@ def lonlat(x: float, y: float) -> tuple[float, float]:
 
 
 def write_strip(
-    folder: Path, *, model: str = "physical", preset: str = "operational", search: str = "", corridor_m: float = 100
+    folder: Path,
+    *,
+    model: str = "physical",
+    preset: str = "operational",
+    search: str = "",
+    corridor_m: float = 100,
+    tile_m: float = 200,
 ) -> Path:
     """The strip's buildings (GeoJSON), towers (OpenCelliD CSV) and area file; one mission west to east at 40 m."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -65,7 +79,7 @@ def write_strip(
         f'name = "strip"\ncrs = "EPSG:32635"\nbounds = [{X0}, {Y0}, {X0 + W}, {Y0 + H}]\ncell_size_m = {CELL}\n'
         'ceiling_m = 60\n\n[sources]\nbuildings = "buildings.geojson"\ntowers = ["towers.csv"]\n\n'
         f'[link]\nmodel = "{model}"\n\n[flight]\npreset = "{preset}"\n\n'
-        f"[search]\ntile_m = 200\ncorridor_m = {corridor_m:g}\ncoarse_cell_m = 20\n{search}\n\n"
+        f"[search]\ntile_m = {tile_m:g}\ncorridor_m = {corridor_m:g}\ncoarse_cell_m = 20\n{search}\n\n"
         f'[[missions]]\nname = "west-east"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 40]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 40]\n'
     )
     return path
@@ -100,15 +114,67 @@ def test_astar_and_dijkstra_agree_through_plan_area(tmp_path):
     assert a.search.method == "dijkstra" and b.search.settled < a.search.settled
 
 
-def test_a_narrow_corridor_is_widened(tmp_path):
-    """A corridor of 10 m either side: the route touches its edge, so it is doubled until it no longer does (or
-    twice); the cost is then the whole box's."""
-    path = write_strip(tmp_path, search="max_widenings = 3", corridor_m=10)
-    (b,) = plan_region(path).results
+def test_a_narrow_corridor_is_widened_where_the_route_touches_it(tmp_path):
+    """Tiles of 20 m within 30 m of the coarse route: the fine route touches the corridor's edge, so the tiles near the
+    cells where it does are added (the half-width stays 30 m) until it no longer does (or three times); the cost is
+    then within 1 % of the whole box's."""
+    path = write_strip(tmp_path, search="max_widenings = 3", corridor_m=30, tile_m=20)
+    region = plan_region(path)
+    (b,) = region.results
     (a,) = bvlos.plan_area(path, search="astar").results
-    assert b.search.widened >= 1
-    assert b.search.corridor_m == 10 * 2**b.search.widened
+    first = corridor_tiles(region.tiling, region.corridors[0].coarse_line, 30)
+    assert b.search.widened >= 1 and b.search.corridor_m == 30
+    assert set(first) < set(b.search.tiles)  # only added to
+    assert len(b.search.tiles) < region.tiling.shape[0] * region.tiling.shape[1]  # where it touched, not everywhere
     assert b.route.weighted_cost <= a.route.weighted_cost * 1.01
+
+
+def test_a_second_run_reuses_the_coarse_routes_the_corridor_and_its_tiles(tmp_path):
+    """With a stage store, the second run of a widened corridor takes the coarse route, the final corridor and every
+    tile's pairs from it: one pass instead of two, the same route, its report the first run's."""
+    path = write_strip(tmp_path, search="max_widenings = 3", corridor_m=30, tile_m=20)
+    cache = tmp_path / "cache"
+    first = plan_region(path, cache=cache)
+    second = plan_region(path, cache=cache)
+    (a,), (b,) = first.results, second.results
+    assert a.search.widened >= 1 and "fine.west-east.1" in first.timings
+    assert "fine.west-east.1" not in second.timings  # planned once
+    assert b.route.cells.tolist() == a.route.cells.tolist()
+    assert b.search.widened == a.search.widened and b.search.tiles == a.search.tiles
+    assert second.plans[0].cache_hits["pairs"] is True
+
+
+def test_two_missions_keep_their_plans_mapped(tmp_path, monkeypatch):
+    """Two missions: each is planned on its own window as it would be alone, and the finished plans keep their arrays
+    (here every one of them) as memory maps (bvlos.workflow.spill) for the outputs, which still write."""
+    (one,) = plan_region(write_strip(tmp_path / "one")).results  # west-east alone
+    path = write_strip(tmp_path / "two")
+    s, g = lonlat(X0 + 15, Y0 + 155), lonlat(X0 + W - 15, Y0 + 655)
+    second = f'name = "diagonal"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 40]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 40]\n'
+    path.write_text(path.read_text() + "\n[[missions]]\n" + second)
+    monkeypatch.setattr(spill_module, "MIN_BYTES", 1)
+    both = plan_region(path)
+    assert [r.mission.name for r in both.results] == ["west-east", "diagonal"]
+    assert all(r.status == "ok" for r in both.results)
+    assert both.results[0].route.cells.tolist() == one.route.cells.tolist()
+    for plan in both.plans:
+        layers = plan.area_layers
+        assert isinstance(layers.layers.risk, np.memmap) and isinstance(layers.cube_towers.link, np.memmap)
+    bvlos.write_region_outputs(both, tmp_path / "out")
+    assert json.loads((tmp_path / "out" / "routes.geojson").read_text())["features"][1]["properties"]["status"] == "ok"
+
+
+def test_widened_tiles_are_those_near_the_touching_cells():
+    """A corridor of tiles (0, 0) and (0, 1) of a 3 × 4 tiling of 10-cell tiles; a route cell at the corridor's bottom
+    edge in tile (0, 1), at (155, 205), adds the tiles within a tile's side (100 m, more than the half-width of 50 m)
+    of it: (0, 2), (1, 0), (1, 1), (1, 2) (tile (2, 1) lies 105 m away, (0, 3) 145 m)."""
+    grid = bvlos.Grid.from_bounds((0.0, 0.0, 400.0, 300.0), CRS("EPSG:32635"), 10.0, 60.0)
+    tiling = Tiling(grid, 10)
+    tiles = ((0, 0), (0, 1))
+    corridor = Corridor(None, shapely.LineString([(5, 295), (195, 295)]), True, 50.0, tiles, tiling.span(tiles))
+    cells = np.array([[15, 9, 3], [3, 3, 3]])  # (x, y, z) in the window: on the edge band, and inside
+    assert edge_cells(tiling, corridor, cells).tolist() == [True, False]
+    assert widened_tiles(tiling, corridor, cells[:1], 50.0) == ((0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2))
 
 
 def test_route_command_writes_the_region(tmp_path):
@@ -158,5 +224,5 @@ def test_corridor_tiles_and_edge_by_hand():
     corridor = Corridor(None, line, True, 1.0, tiles, tiling.span(tiles))  # type: ignore[arg-type]
     assert corridor.window == Window(2, 8, 0, 10)
     assert EDGE_CELLS == 2
-    assert not touches_edge(tiling, corridor, np.array([[x, 5 - 2, 1] for x in range(10)]))  # window rows from 2
-    assert touches_edge(tiling, corridor, np.array([[x, 3 - 2, 1] for x in range(10)]))
+    assert not edge_cells(tiling, corridor, np.array([[x, 5 - 2, 1] for x in range(10)])).any()  # window rows from 2
+    assert edge_cells(tiling, corridor, np.array([[x, 3 - 2, 1] for x in range(10)])).any()

@@ -37,7 +37,8 @@ class SearchSettings:
         the side of a tile, metres (the unit the corridor is built and cached in; 500 by default, rounded to whole
         cells).
     max_widenings
-        how many times a corridor is doubled when the fine route touches its edge (2 by default).
+        how many times a corridor is widened where the fine route touches its edge (or doubled when it holds no route;
+        2 by default).
     """
 
     method: str = "auto"

@@ -29,9 +29,11 @@ class SearchReport:
         vertices settled by the mission's searches (every ground wait tried; in a corridor, the fine searches of
         every widening).
     corridor_m
-        the corridor's half-width around the coarse route, metres (after widening); None unless ``corridor``.
+        the corridor's half-width around the coarse route, metres (doubled when a corridor held no route); None unless
+        ``corridor``.
     widened
-        how many times the corridor was doubled because the route touched its edge.
+        how many times the corridor was widened: where the route touched its edge, or everywhere when it held no
+        route.
     window
         the corridor's window, ``(xmin, ymin, xmax, ymax)`` in the area's CRS; None unless ``corridor``.
     tiles

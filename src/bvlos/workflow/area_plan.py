@@ -42,6 +42,7 @@ from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.intent import Intent, mission_intent
 from bvlos.plan.opvolume import margins
 from bvlos.plan.search import ImplicitGraph
+from bvlos.tiling import Window
 from bvlos.workflow.cache import StageCache, array_digest
 from bvlos.workflow.deconflict import Conflict, intent_conflicts, plan_deconflicted
 from bvlos.workflow.estimate import check_memory, estimate_memory, kernel_cache
@@ -57,6 +58,7 @@ from bvlos.workflow.missions import (
 )
 from bvlos.workflow.risk import assess_results
 from bvlos.workflow.stage_runner import AreaStages
+from bvlos.workflow.tile_pairs import supports_tiles
 from bvlos.workflow.timing import TimedZoneSet, timed_zone_set
 
 log = logging.getLogger(__name__)
@@ -475,6 +477,7 @@ def build_plan_stages(
     at: dt.datetime | None = None,
     corridor: NDArray[np.bool_] | None = None,
     antennas: Mapping[tuple[float, float, str], float] | None = None,
+    pair_tiles: Sequence[Window] | None = None,
 ) -> PlanStages:
     """The stages ``read`` to ``graph`` of [`plan_area`][bvlos.workflow.area_plan.plan_area] (same parameters and
     errors), the missions checked.
@@ -483,7 +486,12 @@ def build_plan_stages(
     corridor, [`bvlos.workflow.corridor`][bvlos.workflow.corridor]); the cubes of the others are blocked once the
     missions are checked. None: the whole box. ``antennas``: the antenna height (metres) of towers by (x, y of their
     ground cell's centre in the CRS, carrier name), which they take before the pairs are built (a region's towers,
-    their rooftops known beyond the window); None: the rooftop rule on this box's obstacles.
+    their rooftops known beyond the window); None: the rooftop rule on this box's obstacles. ``pair_tiles``: windows
+    of the box's cells (not overlapping) whose pairs are built and cached one by one
+    ([`AreaStages.build_tile_pairs`][bvlos.workflow.stage_runner.AreaStages.build_tile_pairs]: a region's corridor
+    tiles, which ``corridor`` must cover), where the link model allows it
+    ([`supports_tiles`][bvlos.workflow.tile_pairs.supports_tiles]); the cubes of no tile get no pairs. None: the box's
+    pairs at once.
 
     With a ``cache`` whose entries are all present, every array of the result is a read-only memory map
     of the cache's ``.npy`` files: processes of one machine that load the same area share those pages.
@@ -506,7 +514,10 @@ def build_plan_stages(
     if antennas is not None:
         towers, digest = with_antennas(towers, area.grid, antennas)
     with _timed(timings, "pairs", progress):
-        cube_towers = stages.build_area_pairs(layers, towers, antenna_digest=digest)
+        if pair_tiles is not None and supports_tiles(area, layers):
+            cube_towers = stages.build_tile_pairs(layers, towers, pair_tiles)
+        else:
+            cube_towers = stages.build_area_pairs(layers, towers, antenna_digest=digest)
     with _timed(timings, "graph", progress):
         search = build_area_search(area, layers, cube_towers)
     return PlanStages(

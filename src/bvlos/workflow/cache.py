@@ -132,6 +132,9 @@ log = logging.getLogger(__name__)
 DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order `bvlos.plan_area` runs them.
 CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "layers.timed", "towers", "pairs")
+#: Everything the store holds: the stages, and per region mission the tiles its corridor ended with
+#: ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]).
+STORED_STAGES = (*CACHED_STAGES, "corridor")
 #: Version of the folder layout and index; entries of another format are misses.
 CACHE_FORMAT = 3
 #: The variable naming the key file that signs the indexes (default: [`key_file`][bvlos.workflow.cache.key_file]).
@@ -577,8 +580,8 @@ class StageCache:
         return {**self.__dict__, "_key": None}  # a cache sent to a worker never carries the key: it reads its own
 
     def _folder(self, stage: str, key: str) -> Path:
-        if stage not in CACHED_STAGES or not _KEY_RE.match(key):
-            raise ValueError(f"stage {stage!r} / key {key!r}: expected one of {CACHED_STAGES} and 64 hex digits")
+        if stage not in STORED_STAGES or not _KEY_RE.match(key):
+            raise ValueError(f"stage {stage!r} / key {key!r}: expected one of {STORED_STAGES} and 64 hex digits")
         return self.root / stage / key
 
     def _usable(self) -> bool:
@@ -742,7 +745,7 @@ class StageCache:
 
     def entries(self) -> Iterator[Path]:
         """Folders of the stored entries (``<root>/<stage>/<key>/`` with an index), and staging leftovers."""
-        for stage in CACHED_STAGES:
+        for stage in STORED_STAGES:
             folder = self.root / stage
             if not folder.is_dir() or folder.is_symlink():
                 continue
@@ -758,7 +761,7 @@ class StageCache:
         for folder in list(self.entries()):
             shutil.rmtree(folder)
             count += not folder.name.startswith(".tmp-")
-        for folder in (*(self.root / s for s in CACHED_STAGES), self.root):
+        for folder in (*(self.root / s for s in STORED_STAGES), self.root):
             try:
                 folder.rmdir()
             except OSError:

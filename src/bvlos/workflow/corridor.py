@@ -17,8 +17,11 @@ instead:
    flight, its checks and the outputs as usual. Its stages go in the stage cache by their content (the window's
    inputs), so a second run of the same missions reuses them.
 4. **Widening.** When the route comes within [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS] of the corridor's
-   edge (not the box's edge), or finds no route, the corridor is doubled and the mission planned again, up to
-   ``max_widenings`` times.
+   edge (not the box's edge), the tiles within ``corridor_m`` of the cells where it does are added
+   ([`widened_tiles`][bvlos.workflow.corridor.widened_tiles]); when the corridor holds no route, it is doubled
+   everywhere. The mission is then planned again, up to ``max_widenings`` times. The pairs are built and cached tile
+   by tile ([`bvlos.workflow.tile_pairs`][bvlos.workflow.tile_pairs]), so a widened corridor builds only the tiles it
+   adds, and a second mission or a second run reuses every tile it shares.
 
 The route is then the optimum *within the corridor*; the report ([`SearchReport`][bvlos.plan.results.SearchReport],
 ``routes.geojson``'s ``search`` properties) says so, with the corridor's width and window. docs/region.md gives the
@@ -30,7 +33,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -48,11 +51,12 @@ from bvlos.plan.results import MissionResult, SearchReport
 from bvlos.plan.search import ImplicitGraph, solve_implicit
 from bvlos.tiling import Tiling, Window
 from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, plan_missions
-from bvlos.workflow.cache import StageCache
+from bvlos.workflow.cache import StageCache, area_settings, as_cache, stage_key
 from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.inputs import Inputs
 from bvlos.workflow.layers import build_towers, obstacle_tops
 from bvlos.workflow.missions import build_area_search, tower_antenna_heights
+from bvlos.workflow.spill import spill
 from bvlos.workflow.stage_runner import AreaStages
 
 log = logging.getLogger(__name__)
@@ -73,7 +77,8 @@ class Corridor:
     coarse_found
         whether the coarse grid routed the mission (else ``coarse_line`` is the straight line).
     half_width_m
-        the corridor's half-width around ``coarse_line``, metres.
+        the corridor's half-width around ``coarse_line``, metres (doubled when a corridor held no route; a widening
+        where the route touched the edge adds tiles and keeps it).
     tiles
         the corridor's tiles, (row, column) of the area's [`Tiling`][bvlos.tiling.Tiling].
     window
@@ -104,7 +109,8 @@ class CorridorPlan:
         the fine plan of each mission (an [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] over its window), same
         order.
     timings
-        seconds of ``coarse`` and of each mission's fine plan (``fine.<mission>``).
+        seconds of ``coarse`` and of each mission's fine plan (``fine.<mission>``), of each of its passes
+        (``fine.<mission>.<widenings before it>``) and of their stages (``fine.<mission>.<pass>.<stage>``).
     """
 
     area: Area
@@ -142,8 +148,13 @@ def coarse_area(area: Area) -> Area:
     grid = Grid.from_bounds(g.bounds, g.crs, cell, ceiling)
     # a guide, optimistic where the big cubes cut the fine ones: no clearance around obstacles, every level
     flight = replace(area.flight, horizontal_clearance_m=0.0, min_altitude_m=0.0, ceiling_margin_m=0.0)
+    # a coarse move stands for cell / g.cell_size fine moves: its per-cube weights count that many times, so that
+    # they weigh against the handovers (per event) and the flight costs (per metre) as the fine route's do
+    ratio = cell / g.cell_size
+    o = area.objective
+    objective = replace(o, ground_safeness=o.ground_safeness * ratio, link_reliability=o.link_reliability * ratio)
     return replace(
-        area, name=f"{area.name}-coarse", grid=grid, clearance_m=0.0, flight=flight,
+        area, name=f"{area.name}-coarse", grid=grid, clearance_m=0.0, flight=flight, objective=objective,
         search=replace(area.search, method="astar"),
     )  # fmt: skip
 
@@ -207,6 +218,13 @@ def coarse_routes(
     coarse = coarse_area(area)
     stages = AreaStages(coarse, cache)
     inputs = stages.read_inputs()
+    store = as_cache(cache)
+    keys = [_coarse_key(coarse, m) for m in area.missions]
+    known = [_remembered_line(store, k) for k in keys]
+    if all(k is not None for k in known):  # every coarse route as last planned with these inputs
+        timings["coarse"] = time.perf_counter() - t0
+        log.info("coarse routes of %s reused from the stage store", area.name)
+        return [k for k in known if k is not None], inputs
     layers = stages.build_layers(inputs)
     towers = stages.build_towers(inputs)
     pairs = stages.build_area_pairs(layers, towers)
@@ -230,6 +248,9 @@ def coarse_routes(
             continue
         x, y = grid.centre_of(route.cells[:, 0], route.cells[:, 1])
         out.append((shapely.LineString([ends[0][:2], *zip(x.tolist(), y.tolist(), strict=True), ends[1][:2]]), True))
+    if store is not None:
+        for key, (line, found) in zip(keys, out, strict=True):
+            store.put("corridor", key, {"line": shapely.to_wkb(line, hex=True), "found": found})
     timings["coarse"] = time.perf_counter() - t0
     log.info("coarse plan of %s (%g m cells): %.1f s", area.name, grid.cell_size, timings["coarse"])
     return out, inputs
@@ -245,10 +266,11 @@ def corridor_tiles(tiling: Tiling, line: shapely.LineString, half_width_m: float
 EDGE_CELLS = 2
 
 
-def touches_edge(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -> bool:
-    """Whether route ``cells`` (x, y, z in the window) come within [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS]
-    of the corridor's inner edge: next to a cell of the window outside the corridor's tiles (the box's own edge is
-    not an edge of the corridor; the window's sides inside the box are)."""
+def edge_cells(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """bool (k,): which of the route ``cells`` (x, y, z in the window) come within
+    [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS] of the corridor's inner edge: next to a cell of the window
+    outside the corridor's tiles (the box's own edge is not an edge of the corridor; the window's sides inside the box
+    are)."""
     win, e = corridor.window, EDGE_CELLS
     m, n = tiling.grid.shape
     inside = np.pad(tiling.mask_of(corridor.tiles, win), e, constant_values=False)
@@ -257,13 +279,159 @@ def touches_edge(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -
         if at_box_edge:
             inside[side] = True
     near = ndimage.binary_dilation(~inside, iterations=e) & inside  # the band along the corridor's edge
-    return bool(near[cells[:, 1] + e, cells[:, 0] + e].any())
+    return np.asarray(near[cells[:, 1] + e, cells[:, 0] + e], dtype=np.bool_)
+
+
+def widened_tiles(
+    tiling: Tiling, corridor: Corridor, touching: NDArray[np.int64], half_width_m: float
+) -> tuple[tuple[int, int], ...]:
+    """The corridor's tiles and those within ``half_width_m`` of the route cells ``touching`` its edge (x, y, z in the
+    window), or of one tile when that is wider: the corridor widened where the route met its edge, in the tiling's
+    order."""
+    win = corridor.window
+    x, y = tiling.grid.centre_of(touching[:, 0] + win.col0, touching[:, 1] + win.row0)
+    reach = max(half_width_m, tiling.size * tiling.grid.cell_size)  # at least the tiles next to the touches
+    near = shapely.MultiPoint(np.column_stack([x, y])).buffer(reach)
+    added = {t for t in tiling.tiles() if near.intersects(shapely.box(*tiling.bounds(tiling.cells(*t))))}
+    keep = set(corridor.tiles) | added
+    return tuple(t for t in tiling.tiles() if t in keep)
+
+
+def pair_windows(tiling: Tiling, tiles: Sequence[tuple[int, int]], window: Window) -> list[Window]:
+    """The cells of each of ``tiles`` in the window ``window`` (the windows
+    [`build_plan_stages`][bvlos.workflow.area_plan.build_plan_stages] builds the pairs on, one by one)."""
+    out = []
+    for i, j in tiles:
+        c = tiling.cells(i, j)
+        out.append(Window(c.row0 - window.row0, c.row1 - window.row0, c.col0 - window.col0, c.col1 - window.col0))
+    return out
+
+
+def _coarse_key(coarse: Area, mission: Mission) -> str:
+    """The key under which the stage store remembers a mission's coarse route: the coarse area's settings and
+    sources (by content) and the mission."""
+    settings = area_settings(replace(coarse, missions=(mission,)), ("name", "path", "sources.attribution"))
+    return stage_key("corridor", coarse=settings)
+
+
+def _remembered_line(store: StageCache | None, key: str) -> tuple[shapely.LineString, bool] | None:
+    """A coarse route and whether the coarse grid found it, as stored under ``key``, or None."""
+    entry = None if store is None else store.load("corridor", key)
+    if entry is None:
+        return None
+    try:
+        line = shapely.from_wkb(entry.index["value"]["line"])
+        found = bool(entry.index["value"]["found"])
+    except (KeyError, TypeError, shapely.errors.ShapelyError):
+        return None
+    return (line, found) if isinstance(line, shapely.LineString) else None
+
+
+def _corridor_key(area: Area, mission: Mission, line: shapely.LineString, at: dt.datetime | None) -> str:
+    """The key under which the stage store remembers a mission's final corridor: the region's settings and sources
+    (by content), the mission, its coarse route and the departure time."""
+    settings = area_settings(replace(area, missions=(mission,)), ("name", "path", "sources.attribution"))
+    return stage_key("corridor", settings=settings, line=shapely.to_wkb(line, hex=True), at=at)
+
+
+def _remembered(
+    store: StageCache | None, key: str | None, tiling: Tiling
+) -> tuple[tuple[tuple[int, int], ...], float, int] | None:
+    """The tiles, half-width and widenings a mission's corridor ended with when it was last planned with these
+    inputs (a widened corridor is then planned once, not widened again), or None."""
+    if store is None or key is None:
+        return None
+    entry = store.load("corridor", key)
+    if entry is None:
+        return None
+    rows, cols = tiling.shape
+    value = entry.index["value"]
+    try:
+        tiles = tuple((int(i), int(j)) for i, j in value["tiles"] if 0 <= i < rows and 0 <= j < cols)
+        half, widened = float(value["corridor_m"]), int(value["widened"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return (tiles, half, widened) if tiles else None
 
 
 def _fine_area(area: Area, mission: Mission, tiling: Tiling, window: Window) -> Area:
     """The area of one mission's window: its grid, that mission alone, searched with A* (the stage cache keys it
     by the window's content; the outputs put it in a folder of its own)."""
     return replace(area, grid=tiling.window(window), missions=(mission,), search=replace(area.search, method="astar"))
+
+
+@dataclass(frozen=True)
+class _Region:
+    """What every mission's fine plan of a region shares."""
+
+    area: Area
+    tiling: Tiling
+    antennas: dict[tuple[float, float, str], float] | None
+    store: StageCache | None
+    progress: Progress | None
+    at: dt.datetime | None
+
+
+def _plan_mission(
+    region: _Region, mission: Mission, line: shapely.LineString, found: bool, max_memory_bytes: int | None
+) -> tuple[Corridor, AreaPlan, dict[str, float]]:
+    """One mission's fine plan (module docstring, steps 2-4): its corridor, plan and timings."""
+    area, tiling, antennas, store, progress, at = (
+        region.area, region.tiling, region.antennas, region.store, region.progress, region.at
+    )  # fmt: skip
+    timings: dict[str, float] = {}
+    half = area.search.corridor_m
+    t0 = time.perf_counter()
+    settled = 0
+    memory = _corridor_key(area, mission, line, at) if store is not None else None
+    tiles, half, before = _remembered(store, memory, tiling) or (corridor_tiles(tiling, line, half), half, 0)
+    for widened in range(area.search.max_widenings + 1):
+        t_pass = time.perf_counter()
+        window = tiling.span(tiles)
+        corridor = Corridor(mission, line, found, half, tiles, window)
+        fine = _fine_area(area, mission, tiling, window)
+        log.info(
+            "mission '%s': corridor of %d tiles (%.0f m either side of the %s route), window %d × %d cells",
+            mission.name, len(tiles), half, "coarse" if found else "straight", *window.shape,
+        )  # fmt: skip
+        stages = build_plan_stages(
+            fine, progress=progress, max_memory_bytes=max_memory_bytes, cache=store, at=at,
+            corridor=tiling.mask_of(tiles, window), antennas=antennas,
+            pair_tiles=pair_windows(tiling, tiles, window),
+        )  # fmt: skip
+        stage_times = dict(stages.timings)
+        results = plan_missions(stages, progress=progress, timings=stage_times)
+        timings.update({f"fine.{mission.name}.{widened}.{stage}": s for stage, s in stage_times.items()})
+        timings[f"fine.{mission.name}.{widened}"] = time.perf_counter() - t_pass
+        result = results[0]
+        settled += result.search.settled if result.search is not None else 0
+        touching = None if result.route is None else edge_cells(tiling, corridor, result.route.cells)
+        last = widened == area.search.max_widenings or len(tiles) == tiling.shape[0] * tiling.shape[1]
+        if (touching is not None and not touching.any()) or last:
+            break
+        if touching is None:  # no route in the corridor: twice as wide everywhere
+            half *= 2
+            tiles = corridor_tiles(tiling, line, half)
+            log.info("mission '%s': no route in the corridor; widened to %.0f m", mission.name, half)
+        else:  # the route met the edge: wider there
+            assert result.route is not None
+            tiles = widened_tiles(tiling, corridor, result.route.cells[touching], half)
+            if len(tiles) == len(corridor.tiles):  # nothing left to add
+                break
+            log.info(
+                "mission '%s': the route touches the corridor's edge in %d cells; %d tiles added there",
+                mission.name, int(touching.sum()), len(tiles) - len(corridor.tiles),
+            )  # fmt: skip
+    widened += before
+    if store is not None and memory is not None:
+        store.put("corridor", memory, {"tiles": [list(t) for t in tiles], "corridor_m": half, "widened": widened})
+    report = SearchReport(
+        "corridor", settled, corridor_m=half, widened=widened, window=fine.grid.bounds, tiles=tiles,
+    )  # fmt: skip
+    results = [replace(r, search=report) for r in results]
+    plan = assemble_plan(stages, results, timings=stage_times)
+    timings[f"fine.{mission.name}"] = time.perf_counter() - t0
+    return corridor, plan, timings
 
 
 def plan_region(
@@ -280,6 +448,11 @@ def plan_region(
     ``search``: this is the ``corridor`` search); the memory limit is checked on each mission's window and corridor,
     and, before anything is read, on the region's grid as [`plan_area`][bvlos.workflow.area_plan.plan_area] checks it
     (a box whose layers alone would not fit is refused).
+
+    The missions are planned one after the other: on threads, the stage runner's recording of each stage's warnings
+    (Python's warning filters are one per process) would race. With more than one mission, each finished plan's large
+    arrays are moved into memory maps of temporary files ([`bvlos.workflow.spill`][bvlos.workflow.spill]) while the
+    others are planned.
     """
     if not isinstance(area, Area):
         area = read_area(area)
@@ -287,50 +460,19 @@ def plan_region(
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
     tiling = tiling_of(area)
-    lines, inputs = coarse_routes(area, cache, timings)
+    store = as_cache(cache)
+    lines, inputs = coarse_routes(area, store, timings)
     antennas, area = region_links(area, inputs)
     del inputs
+    region = _Region(area, tiling, antennas, store, progress, at)
     corridors, plans = [], []
     for k, (mission, (line, found)) in enumerate(zip(area.missions, lines, strict=True)):
-        half = area.search.corridor_m
-        t0 = time.perf_counter()
-        settled = 0
-        for widened in range(area.search.max_widenings + 1):
-            tiles = corridor_tiles(tiling, line, half)
-            window = tiling.span(tiles)
-            corridor = Corridor(mission, line, found, half, tiles, window)
-            fine = _fine_area(area, mission, tiling, window)
-            mask = tiling.mask_of(tiles, window)
-            log.info(
-                "mission '%s': corridor of %d tiles (%.0f m either side of the %s route), window %d × %d cells",
-                mission.name, len(tiles), half, "coarse" if found else "straight", *window.shape,
-            )  # fmt: skip
-            stages = build_plan_stages(
-                fine, progress=progress, max_memory_bytes=max_memory_bytes, cache=cache, at=at, corridor=mask,
-                antennas=antennas,
-            )  # fmt: skip
-            stage_times = dict(stages.timings)
-            results = plan_missions(stages, progress=progress, timings=stage_times)
-            result = results[0]
-            settled += result.search.settled if result.search is not None else 0
-            edge = result.route is not None and touches_edge(tiling, corridor, result.route.cells)
-            last = widened == area.search.max_widenings or len(tiles) == tiling.shape[0] * tiling.shape[1]
-            if (result.route is not None and not edge) or last:
-                break
-            log.info(
-                "mission '%s': %s; corridor widened to %.0f m", mission.name,
-                "the route touches the corridor's edge" if edge else "no route in the corridor", 2 * half,
-            )  # fmt: skip
-            half *= 2
-        report = SearchReport(
-            "corridor", settled, corridor_m=half, widened=widened,
-            window=fine.grid.bounds, tiles=tiles,
-        )  # fmt: skip
-        results = [replace(r, search=report) for r in results]
-        plan = assemble_plan(stages, results, timings=stage_times)
+        corridor, plan, mission_timings = _plan_mission(region, mission, line, found, max_memory_bytes)
+        if len(area.missions) > 1:  # kept for the outputs while the next windows are planned: on disk, mapped
+            plan = spill(plan)
         corridors.append(corridor)
         plans.append(plan)
-        timings[f"fine.{mission.name}"] = time.perf_counter() - t0
+        timings.update(mission_timings)
         if progress is not None:
             progress("corridors", k + 1, len(area.missions))
     return CorridorPlan(area, tiling, tuple(corridors), tuple(plans), timings)

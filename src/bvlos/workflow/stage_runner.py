@@ -17,10 +17,11 @@ incomplete, another user's) is a miss: it is built again, and removed unless it 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import sys
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.raster import Raster
+from bvlos.tiling import Window
 from bvlos.workflow.cache import (
     IGNORED,
     PAIRS_IGNORE_LAYERS,
@@ -50,7 +52,15 @@ from bvlos.workflow.cache import (
 )
 from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
 from bvlos.workflow.layers import build_layers, build_towers, towers_by_carrier
-from bvlos.workflow.missions import build_area_pairs
+from bvlos.workflow.missions import build_area_pairs, tower_antenna_heights
+from bvlos.workflow.tile_pairs import (
+    assemble_pairs,
+    crop_layers,
+    tile_area,
+    tower_hashes,
+    towers_digest,
+    towers_near,
+)
 
 log = logging.getLogger(__name__)
 
@@ -240,3 +250,49 @@ class AreaStages:
         )
         pairs: CubeTowers = self._cached("pairs", key, lambda: build_area_pairs(area, layers, towers), mmap=True)
         return pairs
+
+    def build_tile_pairs(self, layers: Layers, towers: Towers, tiles: Sequence[Window]) -> CubeTowers:
+        """The pairs of [`build_area_pairs`][bvlos.workflow.missions.build_area_pairs] built on each of ``tiles``
+        (windows of this area's cells that do not overlap; the cubes of no tile get no pairs) and joined
+        ([`bvlos.workflow.tile_pairs`][bvlos.workflow.tile_pairs]; only where
+        [`supports_tiles`][bvlos.workflow.tile_pairs.supports_tiles] holds). Each tile is reused from the store by its
+        own key: its cropped layers, the towers within reach of it (their table, with the antenna heights of this
+        box's rooftop rule where the sources give none) and the link settings on its grid, whichever window it is part
+        of. ``hits["pairs"]`` is True when every tile was
+        reused."""
+        area = self.area
+        reach = area.tower_reach
+        if area.link.model != "paper" and area.link.physical is not None and len(towers):
+            # the rooftop rule reads the obstacle under each tower, which a tile may not hold: the box's heights
+            table = towers.table.copy()
+            table["height_m"] = tower_antenna_heights(area, layers.obstacles, towers)
+            towers = replace(towers, table=table)
+        hashes = tower_hashes(towers)
+        parts = []
+        reused = 0
+        for win in tiles:
+            part_area = tile_area(area, win)
+            part_layers = crop_layers(layers, win)
+            near, ids = towers_near(towers, win, reach)
+            if self.cache is None:
+                parts.append((win, build_area_pairs(part_area, part_layers, near), ids))
+                continue
+            key = stage_key(
+                "pairs.tile", towers=towers_digest(hashes, ids, near),
+                layers={f.name: layer_digest(getattr(part_layers, f.name)) for f in dataclasses.fields(part_layers)
+                        if f.name not in PAIRS_IGNORE_LAYERS},
+                settings=area_settings(part_area, IGNORED["pairs"], self._digests),
+            )  # fmt: skip
+            entry = self.cache.load("pairs", key, types=STORED_TYPES, grid=part_area.grid, mmap=True)
+            if entry is not None:
+                _replay(entry.meta)
+                parts.append((win, entry.index["value"], ids))
+                reused += 1
+                continue
+            built = self._build("pairs", functools.partial(build_area_pairs, part_area, part_layers, near))
+            self.cache.put("pairs", key, built, types=STORED_TYPES, meta=self._meta("pairs"))
+            parts.append((win, built, ids))
+        if self.cache is not None:
+            self.hits["pairs"] = reused == len(tiles)
+            log.info("cache: pairs of %d tiles, %d reused", len(tiles), reused)
+        return assemble_pairs(area.grid.shape3d, parts)

@@ -68,6 +68,7 @@ from bvlos.workflow.layers import (
     obstacle_tops,
 )
 from bvlos.workflow.missions import build_area_pairs, tower_antenna_heights
+from bvlos.workflow.tile_pairs import tile_towers
 
 log = logging.getLogger(__name__)
 
@@ -187,25 +188,6 @@ def tile_inputs(area: Area, inputs: Inputs, grid: Grid) -> Inputs:
         obstacles=_clip_frame(inputs.obstacles, grid, margin),
         population=population,
     )
-
-
-def near_towers(towers: Towers, win: Window, reach: int) -> NDArray[np.bool_]:
-    """bool (T,): the towers of the box within ``reach`` cells of the window ``win`` (box cells)."""
-    col, row = towers.col - win.col0, towers.row - win.row0
-    m, n = win.shape
-    return np.asarray((col >= -reach) & (col < n + reach) & (row >= -reach) & (row < m + reach), dtype=np.bool_)
-
-
-def tile_towers(towers: Towers, win: Window, reach: int) -> Towers:
-    """The towers of the box within ``reach`` cells of the window ``win`` (box cells,
-    [`near_towers`][bvlos.workflow.tiled.near_towers]), in the box's order, their cells and ``col`` / ``row`` relative
-    to the window and ``tower_id`` their new index."""
-    col, row = towers.col - win.col0, towers.row - win.row0
-    near = near_towers(towers, win, reach)
-    table = towers.table[near].reset_index(drop=True)
-    table["col"], table["row"] = col[near], row[near]
-    table["tower_id"] = np.arange(len(table), dtype=np.int64)
-    return Towers(col=col[near].astype(np.int64), row=row[near].astype(np.int64), table=table)
 
 
 def rooftop_towers(area: Area, inputs: Inputs, towers: Towers) -> Towers:

@@ -105,15 +105,14 @@ from bvlos.workflow.flight import Flown, check_flight, cube_towers_of, flight_vo
 from bvlos.workflow.inputs import Inputs, read_inputs
 from bvlos.workflow.layers import build_layers, build_towers
 from bvlos.workflow.missions import build_area_graph
+from bvlos.workflow.tile_pairs import near_towers, tile_towers
 from bvlos.workflow.tiled import (
     box_obstacle_rows,
     check_tileable,
     layer_halo,
-    near_towers,
     rooftop_towers,
     tile_inputs,
     tile_reach,
-    tile_towers,
 )
 
 log = logging.getLogger(__name__)
@@ -964,12 +963,13 @@ def _samples(
     for i in range(max(len(xy) - 1, 1)):
         j = min(i + 1, len(xy) - 1)
         n = max(1, math.ceil(math.hypot(*(xy[j] - xy[i]), hz[j, 0] - hz[i, 0]) / INTENT_STEP_M))
-        f = np.linspace(0.0, 1.0, n + 1)
-        pxy.append(xy[i] + f[:, None] * (xy[j] - xy[i]))
-        phz.append(hz[i] + f[:, None] * (hz[j] - hz[i]))
+        # the leg's start and inside, then its end as given: a + 1.0 * (b - a) can miss b in the last place
+        f = np.linspace(0.0, 1.0, n + 1)[:-1]
+        pxy += [xy[i] + f[:, None] * (xy[j] - xy[i]), xy[j : j + 1]]
+        phz += [hz[i] + f[:, None] * (hz[j] - hz[i]), hz[j : j + 1]]
         pleg.append(np.full(n + 1, i, dtype=np.int64))
         if t is not None:
-            pt.append(t[i] + f * (t[j] - t[i]))
+            pt += [t[i] + f * (t[j] - t[i]), t[j : j + 1]]
     return np.concatenate(pxy), np.concatenate(phz), None if t is None else np.concatenate(pt), np.concatenate(pleg)
 
 
