@@ -287,7 +287,18 @@ def _mission(r: Any) -> dict[str, object]:
     return entry
 
 
-def run_plan(area_path: Path, out: Path, cache: Path, search: str | None, outputs: bool) -> dict[str, object]:
+def _top_timings(plan: Any, method: str) -> dict[str, float]:
+    """The timings that do not overlap on one thread: a corridor plan's coarse plan and each mission's fine plan (not
+    their passes and stages, which they hold); with threads the missions' seconds overlap."""
+    if method != "corridor":
+        return dict(plan.timings)
+    names = {f"fine.{r.mission.name}" for r in plan.results}
+    return {k: v for k, v in plan.timings.items() if k == "coarse" or k in names}
+
+
+def run_plan(
+    area_path: Path, out: Path, cache: Path, search: str | None, outputs: bool, threads: int | None = None
+) -> dict[str, object]:
     """The plan end to end as ``bvlos route`` makes it: ``bvlos.plan_region`` + ``bvlos.write_region_outputs`` when the
     search is ``corridor`` (``--search corridor``, or ``auto`` on a box above
     ``bvlos.workflow.area_plan.CORRIDOR_CUBES``), else ``bvlos.plan_area(search=...)`` + ``bvlos.write_outputs``."""
@@ -314,7 +325,12 @@ def run_plan(area_path: Path, out: Path, cache: Path, search: str | None, output
             method = "dijkstra"
         else:
             method = search_method(area)
-        plan = bvlos.plan_region(area, cache=cache) if method == "corridor" else bvlos.plan_area(area, cache=cache)
+        region = {} if threads is None else {"threads": threads}  # plan_region(threads=): since the region's threads
+        plan = (
+            bvlos.plan_region(area, cache=cache, **region)
+            if method == "corridor"
+            else bvlos.plan_area(area, cache=cache)
+        )
     except BvlosError as exc:
         return {"refused": str(exc), "wall_s": round(time.perf_counter() - t0, 3), "peak_rss_mib": peak_mib()}
     t1 = time.perf_counter()
@@ -331,15 +347,19 @@ def run_plan(area_path: Path, out: Path, cache: Path, search: str | None, output
     return {
         "wall_s": round(t2 - t0, 3), "plan_s": round(t1 - t0, 3), "outputs_s": round(t2 - t1, 3) if outputs else None,
         "peak_rss_mib": peak_mib(), "search": search, "method": method, "stages": stages,
-        "plan_s_outside_stages": round(t1 - t0 - sum(plan.timings.values()), 3),
+        "plan_s_outside_stages": round(t1 - t0 - sum(_top_timings(plan, method).values()), 3),
+        "threads": getattr(plan, "threads", 1),
         "cache_hits": hits, "settled_vertices_per_search": settled.counts,
         "missions": {r.mission.name: _mission(r) for r in plan.results},
     }  # fmt: skip
 
 
-def _spawn(area: Path, out: Path, cache: Path, search: str | None, outputs: bool) -> dict[str, object]:
+def _spawn(
+    area: Path, out: Path, cache: Path, search: str | None, outputs: bool, threads: int | None = None
+) -> dict[str, object]:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
-    cmd = [sys.executable, __file__, "--child", str(area), str(out), str(cache), search or "-", str(int(outputs))]
+    cmd = [sys.executable, __file__, "--child", str(area), str(out), str(cache), search or "-", str(int(outputs)),
+           str(threads or 0)]  # fmt: skip
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
     if proc.returncode != 0:
@@ -351,7 +371,13 @@ def _spawn(area: Path, out: Path, cache: Path, search: str | None, outputs: bool
 
 
 def bench(
-    folder: Path, modes: tuple[str, ...], search: str | None, outputs: bool, prewarm: bool, **region: object
+    folder: Path,
+    modes: tuple[str, ...],
+    search: str | None,
+    outputs: bool,
+    prewarm: bool,
+    threads: int | None = None,
+    **region: object,
 ) -> dict[str, object]:
     """Write the region into ``folder`` and run the modes."""
     results: dict[str, object] = {"load_average_at_start": os.getloadavg()[0], "cpus": os.cpu_count()}
@@ -369,7 +395,7 @@ def bench(
         if mode == "cold":
             shutil.rmtree(cache, ignore_errors=True)
         area = folder / ("region-ten.toml" if mode == "ten" else "region.toml")
-        results[mode] = _spawn(area, folder / f"out-{mode}", cache, search, outputs)
+        results[mode] = _spawn(area, folder / f"out-{mode}", cache, search, outputs, threads)
     results["load_average_at_end"] = os.getloadavg()[0]
     return results
 
@@ -386,11 +412,14 @@ def main() -> None:
     parser.add_argument("--prewarm", action="store_true", help="compile numba's kernels first (a 2 x 1.5 km plan)")
     parser.add_argument("--no-outputs", action="store_true", help="plan only: no write_outputs")
     parser.add_argument("--write-only", action="store_true", help="write the region, run nothing")
-    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
+    parser.add_argument("--threads", type=int, help="plan_region(threads=...): the missions planned at once")
+    parser.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        area, out, cache, search, outputs = args.child
-        result = run_plan(Path(area), Path(out), Path(cache), None if search == "-" else search, outputs == "1")
+        area, out, cache, search, outputs, threads = args.child
+        result = run_plan(
+            Path(area), Path(out), Path(cache), None if search == "-" else search, outputs == "1", int(threads) or None
+        )
         json.dump(result, sys.stdout)
         sys.stdout.write("\n")
         return
@@ -400,7 +429,9 @@ def main() -> None:
         if args.write_only:
             result: dict[str, object] = write_region(folder, **region)  # type: ignore[arg-type]
         else:
-            result = bench(folder, tuple(args.modes), args.search, not args.no_outputs, args.prewarm, **region)
+            result = bench(
+                folder, tuple(args.modes), args.search, not args.no_outputs, args.prewarm, args.threads, **region
+            )
     json.dump(result, sys.stdout, indent=1)
     sys.stdout.write("\n")
 

@@ -8,6 +8,7 @@ whole box's optimum.
 from __future__ import annotations
 
 import json
+import threading
 from pathlib import Path
 
 import geopandas as gpd
@@ -26,6 +27,7 @@ from bvlos.workflow.corridor import (
     Corridor,
     corridor_tiles,
     edge_cells,
+    interleave_searches,
     plan_region,
     widened_tiles,
 )
@@ -145,18 +147,24 @@ def test_a_second_run_reuses_the_coarse_routes_the_corridor_and_its_tiles(tmp_pa
 
 
 def test_two_missions_keep_their_plans_mapped(tmp_path, monkeypatch):
-    """Two missions: each is planned on its own window as it would be alone, and the finished plans keep their arrays
-    (here every one of them) as memory maps (bvlos.workflow.spill) for the outputs, which still write."""
+    """Two missions, planned on two threads: each is planned on its own window as it would be alone (and as one thread
+    plans them), and the finished plans keep their arrays (here every one of them) as memory maps
+    (bvlos.workflow.spill) for the outputs, which still write."""
     (one,) = plan_region(write_strip(tmp_path / "one")).results  # west-east alone
     path = write_strip(tmp_path / "two")
     s, g = lonlat(X0 + 15, Y0 + 155), lonlat(X0 + W - 15, Y0 + 655)
     second = f'name = "diagonal"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 40]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 40]\n'
     path.write_text(path.read_text() + "\n[[missions]]\n" + second)
     monkeypatch.setattr(spill_module, "MIN_BYTES", 1)
-    both = plan_region(path)
+    both = plan_region(path)  # on two threads (DEFAULT_THREADS)
+    assert both.threads == 2
     assert [r.mission.name for r in both.results] == ["west-east", "diagonal"]
     assert all(r.status == "ok" for r in both.results)
     assert both.results[0].route.cells.tolist() == one.route.cells.tolist()
+    serial = plan_region(path, threads=1)
+    assert serial.threads == 1
+    for a, b in zip(serial.results, both.results, strict=True):
+        assert a.route.cells.tolist() == b.route.cells.tolist() and a.route.weighted_cost == b.route.weighted_cost
     for plan in both.plans:
         layers = plan.area_layers
         assert isinstance(layers.layers.risk, np.memmap) and isinstance(layers.cube_towers.link, np.memmap)
@@ -226,3 +234,30 @@ def test_corridor_tiles_and_edge_by_hand():
     assert EDGE_CELLS == 2
     assert not edge_cells(tiling, corridor, np.array([[x, 5 - 2, 1] for x in range(10)])).any()  # window rows from 2
     assert edge_cells(tiling, corridor, np.array([[x, 3 - 2, 1] for x in range(10)])).any()
+
+
+def test_one_missions_search_runs_while_the_next_ones_stages_are_built():
+    """interleave_searches by hand: mission A's search waits for mission B's stage code (run on the calling thread) to
+    have run, which it can only when the search runs on a thread of its own; both plans come back in order, each
+    through ``finish``, and the stage code of both ran on the calling thread."""
+    b_built = threading.Event()
+    where: list[tuple[str, bool]] = []
+    main_thread = threading.get_ident()
+
+    def mission(name: str):  # noqa: ANN202
+        where.append((f"{name} build", threading.get_ident() == main_thread))
+        if name == "b":
+            b_built.set()
+
+        def search() -> list[str]:
+            if name == "a":
+                assert b_built.wait(120), "b's stages were not built while a searched"
+            return [f"{name} route"]
+
+        found = yield search
+        where.append((f"{name} fly", threading.get_ident() == main_thread))
+        return name, found, {}
+
+    done = interleave_searches([mission("a"), mission("b")], 2, lambda p: (p[0].upper(), p[1], p[2]))
+    assert done == [("A", ["a route"], {}), ("B", ["b route"], {})]
+    assert all(on_main for _, on_main in where) and {w for w, _ in where} == {"a build", "b build", "a fly", "b fly"}

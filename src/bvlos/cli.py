@@ -79,7 +79,7 @@ from bvlos.workflow.area_plan import (
 )
 from bvlos.workflow.batch import dask_available, plan_batch
 from bvlos.workflow.cache import DEFAULT_ROOT, StageCache
-from bvlos.workflow.corridor import plan_region
+from bvlos.workflow.corridor import DEFAULT_THREADS, plan_region
 from bvlos.workflow.estimate import area_estimate, parse_memory
 from bvlos.workflow.outcomes import AreaOutcome, BatchResult
 from bvlos.workflow.outcomes import summary_rows as batch_summary_rows
@@ -293,6 +293,13 @@ def cli() -> None:
     "dijkstra (the plain search, for comparison), corridor (coarse to fine, for a region), auto (corridor above "
     f"{CORRIDOR_CUBES // 1_000_000} M cubes, else astar).",
 )
+@click.option(
+    "--threads",
+    "threads",
+    type=click.IntRange(min=1),
+    help=f"With the corridor search: the missions planned at once (default {DEFAULT_THREADS}), one's search "
+    "running while the next one's stages are built; each holds its window in memory.",
+)
 @cache_options
 @verbosity_options
 @click.pass_context
@@ -304,6 +311,7 @@ def route(
     at: str | None,
     deconflict: bool,
     search: str | None,
+    threads: int | None,
     no_cache: bool,
     cache_dir: Path,
 ) -> int:
@@ -328,7 +336,8 @@ def route(
         if deconflict:
             raise click.UsageError("--deconflict is not available with the corridor search yet")
         with _progress(ctx) as progress:
-            region = plan_region(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure)
+            region = plan_region(area, progress=progress, max_memory_bytes=limit, cache=cache, at=departure,
+                                 threads=threads)  # fmt: skip
             write_region_outputs(region, out, progress=progress, run=run)
         for fine in region.plans:
             _log_reuse(fine, cache)

@@ -77,6 +77,7 @@ from bvlos.model.threegpp import (
     shadow_sigma_db,
 )
 from bvlos.model.transmitters import Transmitters
+from bvlos.threads import PARALLEL_KERNELS
 
 log = logging.getLogger(__name__)
 
@@ -718,13 +719,15 @@ def aerial_links(
         reach = model.interference_range_m + cell_size * (math.hypot(m, n) + np.abs(np.r_[tc, tr]).max())
         prm[_STEP] = math.log(reach) / (_GRID - 1)
         prm[_FLAT] = 1.0 if terrain is None else 0.0
-        tables = _tables(prm, np.ascontiguousarray(classes), h, prm[_STEP], _GRID)
+        with PARALLEL_KERNELS:
+            tables = _tables(prm, np.ascontiguousarray(classes), h, prm[_STEP], _GRID)
         lat_n = -(-n // TILE) + 1
         lat_y, lat_x = np.divmod(np.arange(lat_n * (-(-m // TILE) + 1)), lat_n)
-        lat_mean, lat_var = _lattice(
-            (lat_x * TILE).astype(float), (lat_y * TILE).astype(float), h, n_carriers, prm, tc, tr, tx, az, n_az,
-            tground, carrier, tclass, tables,
-        )  # fmt: skip
+        with PARALLEL_KERNELS:
+            lat_mean, lat_var = _lattice(
+                (lat_x * TILE).astype(float), (lat_y * TILE).astype(float), h, n_carriers, prm, tc, tr, tx, az, n_az,
+                tground, carrier, tclass, tables,
+            )  # fmt: skip
         worst = _run_tiles(
             n, m, h, k, prm, np.ascontiguousarray(free.reshape(h, m * n)), tc, tr, tx, az, n_az, ground, tground,
             carrier, noise, n_carriers, tclass, tables, lat_mean, lat_var, lat_n, out_count, out_tower, out_link,

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bvlos.config.parameters import ENVIRONMENTS
+from bvlos.threads import PARALLEL_KERNELS
 
 #: Al-Hourani S-curve parameters (α, β) by environment.
 
@@ -145,12 +146,14 @@ def visible_links(
         raise ValueError(f"at most 2**31 - 2 towers, not {tc.size:,}")
     alpha, beta = ENVIRONMENTS[environment]
     h, m, n = free.shape
-    counts = _count_visible(free, tc, tr)
+    with PARALLEL_KERNELS:
+        counts = _count_visible(free, tc, tr)
     indptr = np.zeros(h * m * n + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
     tower = np.empty(int(indptr[-1]), dtype=np.int32)
     link = np.empty(int(indptr[-1]), dtype=np.float64)
-    _fill_visible(free, tc, tr, float(cell_size), float(alpha), float(beta), indptr, tower, link)
+    with PARALLEL_KERNELS:
+        _fill_visible(free, tc, tr, float(cell_size), float(alpha), float(beta), indptr, tower, link)
     return indptr, tower, link
 
 

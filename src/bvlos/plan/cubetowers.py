@@ -13,6 +13,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from bvlos.threads import PARALLEL_KERNELS
+
 _ARRAYS = ("indptr", "tower", "link", "handover_success", "sinr_db", "power_dbm")
 
 
@@ -129,7 +131,8 @@ class CubeTowers:
         allocates only the two results (no per-pair temporaries)."""
         link = np.empty(self.indptr.size - 1, dtype=np.float32)
         count = np.empty(self.indptr.size - 1, dtype=np.uint16)
-        _best_links(self.indptr, self.link, link, count)
+        with PARALLEL_KERNELS:
+            _best_links(self.indptr, self.link, link, count)
         return link.reshape(self.shape3d), count.reshape(self.shape3d)
 
     def best_pairs(self) -> NDArray[np.int64]:
@@ -137,7 +140,8 @@ class CubeTowers:
         lower tower, the first of the cube's pairs), -1 for a cube without one: the pair behind
         [`best_links`][bvlos.plan.cubetowers.CubeTowers.best_links]."""
         best = np.empty(self.indptr.size - 1, dtype=np.int64)
-        _best_pairs(self.indptr, self.link, best)
+        with PARALLEL_KERNELS:
+            _best_pairs(self.indptr, self.link, best)
         return best.reshape(self.shape3d)
 
     def best_pair_values(self, values: NDArray[np.floating]) -> NDArray[np.float32]:
@@ -148,7 +152,8 @@ class CubeTowers:
         if values.shape != self.tower.shape:
             raise ValueError(f"values have the shape {values.shape}, not the pairs' {self.tower.shape}")
         out = np.empty(self.indptr.size - 1, dtype=np.float32)
-        _best_pair_values(self.indptr, self.link, values, out)
+        with PARALLEL_KERNELS:
+            _best_pair_values(self.indptr, self.link, values, out)
         return out.reshape(self.shape3d)
 
     def pairs_of(self, flat: int) -> slice:

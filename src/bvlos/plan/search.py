@@ -67,6 +67,7 @@ from bvlos.plan.kernels import CsrTables, ImplicitTables, OneWayState, SearchBuf
 from bvlos.plan.labels import INF_BITS, distance, distances, label
 from bvlos.plan.moves import FlightRules, MoveTable, flight_costs, move_table, terrain_flight_cost_jit
 from bvlos.plan.route import Route, route_from_vertices
+from bvlos.threads import PARALLEL_KERNELS
 
 log = logging.getLogger(__name__)
 
@@ -225,12 +226,13 @@ def build_implicit_graph(
     col_w_up, col_w_move = np.empty(n_pairs), np.empty(n_pairs)
     col_free = np.empty(n_cubes, dtype=np.bool_)
     o = objective
-    _column_tables(
-        h, m, n, towers.indptr, np.ascontiguousarray(towers.tower), np.ascontiguousarray(towers.link, dtype=float),
-        np.ascontiguousarray(towers.handover_success, dtype=float), safe_flat, free_flat, float(o.ground_safeness),
-        float(o.link_reliability), float(o.handover), col_indptr, col_tower, col_pair_cube, col_w_up, col_w_move,
-        col_free,
-    )  # fmt: skip
+    with PARALLEL_KERNELS:
+        _column_tables(
+            h, m, n, towers.indptr, np.ascontiguousarray(towers.tower), np.ascontiguousarray(towers.link, dtype=float),
+            np.ascontiguousarray(towers.handover_success, dtype=float), safe_flat, free_flat, float(o.ground_safeness),
+            float(o.link_reliability), float(o.handover), col_indptr, col_tower, col_pair_cube, col_w_up, col_w_move,
+            col_free,
+        )  # fmt: skip
     flight = flight_costs(rules, cell_size)
     covered = counts > 0
     pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.bool_)

@@ -558,7 +558,9 @@ def plan_missions(
     threads: int | None = None,
 ) -> list[MissionResult]:
     """Solve, fly and assess the given missions on the stages: the ``search`` and ``fly`` stages of
-    [`plan_area`][bvlos.workflow.area_plan.plan_area].
+    [`plan_area`][bvlos.workflow.area_plan.plan_area]
+    ([`search_missions`][bvlos.workflow.area_plan.search_missions], then
+    [`fly_searched`][bvlos.workflow.area_plan.fly_searched]).
 
     Parameters
     ----------
@@ -581,13 +583,34 @@ def plan_missions(
     list of MissionResult
         in the order of ``missions``.
     """
-    area = stages.area
+    searched = search_missions(stages, missions, progress=progress, timings=timings, threads=threads)
+    return fly_searched(stages, searched, missions, progress=progress, timings=timings)
+
+
+def _picked_ends(stages: PlanStages, missions: Sequence[int] | None) -> list[MissionEnds]:
     picked = range(len(stages.ends)) if missions is None else missions
     ends = []
     for i in picked:
         if not 0 <= int(i) < len(stages.ends):
             raise ValueError(f"mission index {i} out of range for {len(stages.ends)} missions")
         ends.append(stages.ends[int(i)])
+    return ends
+
+
+def search_missions(
+    stages: PlanStages,
+    missions: Sequence[int] | None = None,
+    *,
+    progress: Progress | None = None,
+    timings: dict[str, float] | None = None,
+    threads: int | None = None,
+) -> list[MissionResult]:
+    """The ``search`` stage of [`plan_missions`][bvlos.workflow.area_plan.plan_missions] (same parameters): each
+    mission's cell path, not yet flown. It runs compiled searches and numpy only, no stage builds, so a region
+    ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]) runs it on a thread of its own while it builds the next
+    mission's stages."""
+    area = stages.area
+    ends = _picked_ends(stages, missions)
     spent: dict[str, float] = {}
     with _timed(spent, "search"):
         steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
@@ -600,13 +623,35 @@ def plan_missions(
         )  # fmt: skip
         if steps is not None:
             steps(len(ends))
+    _add_timings(timings, spent)
+    return results
+
+
+def fly_searched(
+    stages: PlanStages,
+    searched: list[MissionResult],
+    missions: Sequence[int] | None = None,
+    *,
+    progress: Progress | None = None,
+    timings: dict[str, float] | None = None,
+) -> list[MissionResult]:
+    """The ``fly`` stage of [`plan_missions`][bvlos.workflow.area_plan.plan_missions]: the results of
+    [`search_missions`][bvlos.workflow.area_plan.search_missions] (for the same ``missions``) flown and assessed."""
+    ends = _picked_ends(stages, missions)
+    spent: dict[str, float] = {}
     with _timed(spent, "fly", progress):
-        flown = fly_missions(area, stages.inputs, stages.layers, stages.cube_towers, results, ends, stages.timed_zones)
-        results = assess_results(area, stages.layers, flown)
+        flown = fly_missions(
+            stages.area, stages.inputs, stages.layers, stages.cube_towers, searched, ends, stages.timed_zones
+        )
+        results = assess_results(stages.area, stages.layers, flown)
+    _add_timings(timings, spent)
+    return results
+
+
+def _add_timings(timings: dict[str, float] | None, spent: dict[str, float]) -> None:
     if timings is not None:
         for k, v in spent.items():
             timings[k] = timings.get(k, 0.0) + v
-    return results
 
 
 def intent_margins(area: Area) -> tuple[float, float]:

@@ -31,9 +31,12 @@ gap to the whole-box optimum measured on boxes where both fit.
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import logging
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -50,7 +53,7 @@ from bvlos.model.viewshed import building_statistics_from_obstacles
 from bvlos.plan.results import MissionResult, SearchReport
 from bvlos.plan.search import ImplicitGraph, solve_implicit
 from bvlos.tiling import Tiling, Window
-from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, plan_missions
+from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, fly_searched, search_missions
 from bvlos.workflow.cache import StageCache, area_settings, as_cache, stage_key
 from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.inputs import Inputs
@@ -62,6 +65,9 @@ from bvlos.workflow.stage_runner import AreaStages
 log = logging.getLogger(__name__)
 
 Progress = Callable[[str, int, int], None]
+
+#: One mission's fine plan: its final corridor, its plan and its timings.
+_Planned = tuple["Corridor", AreaPlan, dict[str, float]]
 
 
 @dataclass(frozen=True)
@@ -110,7 +116,10 @@ class CorridorPlan:
         order.
     timings
         seconds of ``coarse`` and of each mission's fine plan (``fine.<mission>``), of each of its passes
-        (``fine.<mission>.<widenings before it>``) and of their stages (``fine.<mission>.<pass>.<stage>``).
+        (``fine.<mission>.<widenings before it>``) and of their stages (``fine.<mission>.<pass>.<stage>``); with
+        ``threads`` > 1 the missions' seconds overlap.
+    threads
+        the missions planned at once.
     """
 
     area: Area
@@ -118,6 +127,7 @@ class CorridorPlan:
     corridors: tuple[Corridor, ...]
     plans: tuple[AreaPlan, ...]
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    threads: int = 1
 
     @property
     def results(self) -> tuple[MissionResult, ...]:
@@ -372,10 +382,17 @@ class _Region:
     at: dt.datetime | None
 
 
+#: A mission's fine plan as a generator: it yields each search to run (a call without arguments, its results sent
+#: back) and returns the plan.
+_Mission = Generator[Callable[[], list[MissionResult]], list[MissionResult], _Planned]
+
+
 def _plan_mission(
     region: _Region, mission: Mission, line: shapely.LineString, found: bool, max_memory_bytes: int | None
-) -> tuple[Corridor, AreaPlan, dict[str, float]]:
-    """One mission's fine plan (module docstring, steps 2-4): its corridor, plan and timings."""
+) -> _Mission:
+    """One mission's fine plan (module docstring, steps 2-4), its corridor, plan and timings: a generator that yields
+    each pass's search ([`search_missions`][bvlos.workflow.area_plan.search_missions]) for
+    [`interleave_searches`][bvlos.workflow.corridor.interleave_searches] to run on a thread."""
     area, tiling, antennas, store, progress, at = (
         region.area, region.tiling, region.antennas, region.store, region.progress, region.at
     )  # fmt: skip
@@ -400,7 +417,8 @@ def _plan_mission(
             pair_tiles=pair_windows(tiling, tiles, window),
         )  # fmt: skip
         stage_times = dict(stages.timings)
-        results = plan_missions(stages, progress=progress, timings=stage_times)
+        searched = yield functools.partial(search_missions, stages, progress=progress, timings=stage_times)
+        results = fly_searched(stages, searched, progress=progress, timings=stage_times)
         timings.update({f"fine.{mission.name}.{widened}.{stage}": s for stage, s in stage_times.items()})
         timings[f"fine.{mission.name}.{widened}"] = time.perf_counter() - t_pass
         result = results[0]
@@ -434,6 +452,65 @@ def _plan_mission(
     return corridor, plan, timings
 
 
+#: Missions a region plans at once by default: one mission's A* (serial) runs while the next one's stages are built;
+#: each holds its window (about 6 GB cold for the 38 km mission of docs/region.md).
+DEFAULT_THREADS = 2
+
+
+def _serialized(progress: Progress | None) -> Progress | None:
+    """``progress`` called by one thread at a time."""
+    if progress is None:
+        return None
+    lock = threading.Lock()
+
+    def report(stage: str, done: int, total: int) -> None:
+        with lock:
+            progress(stage, done, total)
+
+    return report
+
+
+def interleave_searches(
+    missions: list[_Mission], threads: int, finish: Callable[[_Planned], _Planned]
+) -> list[_Planned]:
+    """Run the missions' generators (``_plan_mission``), at most ``threads`` of them begun and not finished: their
+    code (stage builds, flights) on this thread, each search they yield on a pool thread, so that one mission's
+    search runs while another's stages are built. Each plan goes through ``finish`` (on this thread) as it ends;
+    returns them in the missions' order.
+
+    Only the searches leave this thread: Python's warning filters, which the stage builds and the libraries they
+    call change, are one per process. The first error ends the region (the searches running are waited for).
+    """
+    planned: list[_Planned | None] = [None] * len(missions)
+    waiting = list(range(len(missions)))[::-1]
+    running: dict[Future[list[MissionResult]], int] = {}
+    with ThreadPoolExecutor(max(1, threads), thread_name_prefix="bvlos-region-search") as pool:
+
+        def advance(k: int, sent: list[MissionResult] | None) -> None:  # to its next search, or to its end
+            try:
+                job = missions[k].send(sent)  # type: ignore[arg-type]  # None starts a generator
+            except StopIteration as end:
+                planned[k] = finish(end.value)
+                return
+            running[pool.submit(job)] = k
+
+        try:
+            while waiting or running:
+                while waiting and len(running) < threads:
+                    advance(waiting.pop(), None)
+                if running:
+                    ready, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in ready:
+                        advance(running.pop(future), future.result())
+        except BaseException:
+            for future in running:
+                future.cancel()
+            for mission in missions:
+                mission.close()
+            raise
+    return [p for p in planned if p is not None]
+
+
 def plan_region(
     area: Area | str | Path,
     *,
@@ -441,21 +518,27 @@ def plan_region(
     max_memory_bytes: int | None = None,
     cache: StageCache | str | Path | None = None,
     at: dt.datetime | None = None,
+    threads: int | None = None,
 ) -> CorridorPlan:
     """Plan every mission of a region coarse to fine (module docstring).
 
     Parameters and errors as [`plan_area`][bvlos.workflow.area_plan.plan_area]'s (without ``deconflict`` and
-    ``search``: this is the ``corridor`` search); the memory limit is checked on each mission's window and corridor,
-    and, before anything is read, on the region's grid as [`plan_area`][bvlos.workflow.area_plan.plan_area] checks it
-    (a box whose layers alone would not fit is refused).
+    ``search``: this is the ``corridor`` search); the memory limit is checked on the region's grid as
+    [`plan_area`][bvlos.workflow.area_plan.plan_area] checks it before anything is read (a box whose layers alone
+    would not fit is refused), and on each mission's window and corridor, each of the ``threads`` windows planned at
+    once given its share of the limit.
 
-    The missions are planned one after the other: on threads, the stage runner's recording of each stage's warnings
-    (Python's warning filters are one per process) would race. With more than one mission, each finished plan's large
-    arrays are moved into memory maps of temporary files ([`bvlos.workflow.spill`][bvlos.workflow.spill]) while the
-    others are planned.
+    ``threads``: the missions planned at once (default [`DEFAULT_THREADS`][bvlos.workflow.corridor.DEFAULT_THREADS],
+    at most one per mission). Their stages are built on the calling thread, one after the other, and their searches
+    run on threads of their own, so that one mission's search runs while the next one's stages are built
+    ([`interleave_searches`][bvlos.workflow.corridor.interleave_searches]); the routes are those of one at a time.
+    With more than one mission, each finished plan's large arrays are moved into memory maps of temporary files
+    ([`bvlos.workflow.spill`][bvlos.workflow.spill]) while the others are planned.
     """
     if not isinstance(area, Area):
         area = read_area(area)
+    if threads is not None and threads < 1:
+        raise InputError(f"threads must be at least 1, not {threads}")
     # the region's own layers are never built, but a box whose layers would not fit is refused as plan_area does
     check_memory(area, estimate_memory(area), max_memory_bytes, "grid")
     timings: dict[str, float] = {}
@@ -464,15 +547,27 @@ def plan_region(
     lines, inputs = coarse_routes(area, store, timings)
     antennas, area = region_links(area, inputs)
     del inputs
-    region = _Region(area, tiling, antennas, store, progress, at)
-    corridors, plans = [], []
-    for k, (mission, (line, found)) in enumerate(zip(area.missions, lines, strict=True)):
-        corridor, plan, mission_timings = _plan_mission(region, mission, line, found, max_memory_bytes)
+    n_threads = max(1, min(threads or DEFAULT_THREADS, len(area.missions)))
+    share = None if max_memory_bytes is None else max_memory_bytes // n_threads
+    region = _Region(area, tiling, antennas, store, _serialized(progress), at)
+    finished = 0
+
+    def mission_done(planned: _Planned) -> _Planned:
+        nonlocal finished
+        corridor, plan, mission_timings = planned
         if len(area.missions) > 1:  # kept for the outputs while the next windows are planned: on disk, mapped
             plan = spill(plan)
-        corridors.append(corridor)
-        plans.append(plan)
+        finished += 1
+        if region.progress is not None:
+            region.progress("corridors", finished, len(area.missions))
+        return corridor, plan, mission_timings
+
+    missions = [
+        _plan_mission(region, m, line, found, share) for m, (line, found) in zip(area.missions, lines, strict=True)
+    ]
+    done = interleave_searches(missions, n_threads, mission_done)
+    for _, _, mission_timings in done:
         timings.update(mission_timings)
-        if progress is not None:
-            progress("corridors", k + 1, len(area.missions))
-    return CorridorPlan(area, tiling, tuple(corridors), tuple(plans), timings)
+    return CorridorPlan(
+        area, tiling, tuple(c for c, _, _ in done), tuple(p for _, p, _ in done), timings, threads=n_threads
+    )

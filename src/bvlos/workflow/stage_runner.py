@@ -38,6 +38,7 @@ from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.raster import Raster
+from bvlos.threads import recorded_warnings
 from bvlos.tiling import Window
 from bvlos.workflow.cache import (
     IGNORED,
@@ -112,8 +113,7 @@ class AreaStages:
     # -- helpers
     def _build(self, stage: str, build: Callable[[], Any]) -> Any:
         """``build()``, its warnings recorded for the entry (and emitted as usual, once it returns)."""
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with recorded_warnings() as caught:  # this thread's alone: a region plans missions on threads
             value = build()
         self._warned[stage] = [[f"{w.category.__module__}:{w.category.__qualname__}", str(w.message)] for w in caught]
         for w in caught:
