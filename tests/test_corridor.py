@@ -129,6 +129,24 @@ def test_a_narrow_corridor_is_widened_where_the_route_touches_it(tmp_path):
     assert set(first) < set(b.search.tiles)  # only added to
     assert len(b.search.tiles) < region.tiling.shape[0] * region.tiling.shape[1]  # where it touched, not everywhere
     assert b.route.weighted_cost <= a.route.weighted_cost * 1.01
+    assert b.search.edge_cells == 0  # it ended clear of the edge
+
+
+def test_a_route_still_at_the_edge_says_so(tmp_path, caplog):
+    """No widening allowed: the narrow corridor's route touches its edge, and the report, the log (a warning) and
+    routes.geojson say so, with the count edge_cells recomputes."""
+    path = write_strip(tmp_path, search="max_widenings = 0", corridor_m=30, tile_m=20)
+    with caplog.at_level("WARNING", logger="bvlos.workflow.corridor"):
+        region = plan_region(path)
+    (b,) = region.results
+    assert b.status == "ok" and b.search.widened == 0
+    expected = int(edge_cells(region.tiling, region.corridors[0], b.route.cells).sum())
+    assert b.search.edge_cells == expected > 0
+    assert any("still comes within 2 cells of its corridor's edge" in r.getMessage() for r in caplog.records)
+    bvlos.write_region_outputs(region, tmp_path / "out")
+    (feature,) = json.loads((tmp_path / "out" / "routes.geojson").read_text())["features"]
+    assert feature["properties"]["corridor_edge_cells"] == expected
+    assert "a wider corridor may hold a cheaper one" in feature["properties"]["search_note"]
 
 
 def test_a_second_run_reuses_the_coarse_routes_the_corridor_and_its_tiles(tmp_path):

@@ -139,8 +139,8 @@ def collection(features: list[dict[str, Any]], *, terrain: bool) -> dict[str, An
 def search_properties(result: MissionResult) -> dict[str, Any]:
     """How the route was searched ([`SearchReport`][bvlos.plan.results.SearchReport]): ``search`` (``astar``,
     ``dijkstra`` or ``corridor``), ``settled_vertices`` and, in a corridor, ``corridor_m``, ``corridor_widened``,
-    ``corridor_tiles``, ``corridor_window`` (xmin, ymin, xmax, ymax in the area's CRS) and ``search_note``; nothing
-    when the mission was not searched."""
+    ``corridor_tiles``, ``corridor_edge_cells``, ``corridor_window`` (xmin, ymin, xmax, ymax in the area's CRS) and
+    ``search_note``; nothing when the mission was not searched."""
     report = result.search
     if report is None:
         return {}
@@ -148,11 +148,18 @@ def search_properties(result: MissionResult) -> dict[str, Any]:
     if report.method == "corridor":
         props.update(
             corridor_m=report.corridor_m, corridor_widened=report.widened, corridor_tiles=len(report.tiles),
+            corridor_edge_cells=report.edge_cells,
             corridor_window=None if report.window is None else [round(v, 3) for v in report.window],
             search_note=(
                 f"found by A* within a corridor of {report.corridor_m:.0f} m either side of a coarse route "
                 f"({len(report.tiles)} tiles, widened {report.widened} time(s)): the least cost within the corridor, "
                 "not proven the least over the whole box"
+                + (
+                    f"; the route still comes within 2 cells of the corridor's edge in {report.edge_cells} cells, "
+                    "so a wider corridor may hold a cheaper one"
+                    if report.edge_cells
+                    else ""
+                )
             ),
         )  # fmt: skip
     return props

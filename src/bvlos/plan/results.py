@@ -38,6 +38,9 @@ class SearchReport:
         the corridor's window, ``(xmin, ymin, xmax, ymax)`` in the area's CRS; None unless ``corridor``.
     tiles
         the corridor's tiles, ``(row, column)`` of the area's tiling; empty unless ``corridor``.
+    edge_cells
+        the route's cells that still come within 2 cells of the corridor's edge after its last widening: 0 when the
+        route keeps clear of it; more when ``max_widenings`` ran out, and a wider corridor may hold a cheaper route.
     """
 
     method: str
@@ -46,6 +49,7 @@ class SearchReport:
     widened: int = 0
     window: tuple[float, float, float, float] | None = None
     tiles: tuple[tuple[int, int], ...] = ()
+    edge_cells: int = 0
 
 
 @dataclass(frozen=True)

@@ -275,6 +275,12 @@ def corridor_tiles(tiling: Tiling, line: shapely.LineString, half_width_m: float
 #: A route within this many cells of the corridor's inner edge touches it (the corridor is widened).
 EDGE_CELLS = 2
 
+#: A corridor is widened by the tiles within this many times ``corridor_m`` (or one tile's side, when wider) of the
+#: cells where its route touched the edge. Measured on the region's ten missions (docs/region.md): at 1 × the 5 km
+#: ``m01`` needed two widenings where one did at 2 ×, for the same route, and the 26 km ``m09`` ended, after its two,
+#: 4.6 % dearer than at 2 ×.
+WIDEN_REACH = 2.0
+
 
 def edge_cells(tiling: Tiling, corridor: Corridor, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
     """bool (k,): which of the route ``cells`` (x, y, z in the window) come within
@@ -433,7 +439,7 @@ def _plan_mission(
             log.info("mission '%s': no route in the corridor; widened to %.0f m", mission.name, half)
         else:  # the route met the edge: wider there
             assert result.route is not None
-            tiles = widened_tiles(tiling, corridor, result.route.cells[touching], half)
+            tiles = widened_tiles(tiling, corridor, result.route.cells[touching], WIDEN_REACH * half)
             if len(tiles) == len(corridor.tiles):  # nothing left to add
                 break
             log.info(
@@ -443,8 +449,16 @@ def _plan_mission(
     widened += before
     if store is not None and memory is not None:
         store.put("corridor", memory, {"tiles": [list(t) for t in tiles], "corridor_m": half, "widened": widened})
+    at_edge = 0 if touching is None else int(touching.sum())
+    if at_edge:
+        log.warning(
+            "mission '%s': after %d widening(s) the route still comes within %d cells of its corridor's edge in %d "
+            "cells: a wider corridor may hold a cheaper route; raise [search] max_widenings or corridor_m",
+            mission.name, widened, EDGE_CELLS, at_edge,
+        )  # fmt: skip
     report = SearchReport(
         "corridor", settled, corridor_m=half, widened=widened, window=fine.grid.bounds, tiles=tiles,
+        edge_cells=at_edge,
     )  # fmt: skip
     results = [replace(r, search=report) for r in results]
     plan = assemble_plan(stages, results, timings=stage_times)
