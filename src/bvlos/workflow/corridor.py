@@ -484,6 +484,16 @@ def _serialized(progress: Progress | None) -> Progress | None:
     return report
 
 
+def _run_inline(mission: _Mission) -> _Planned:
+    """A mission's generator run to its end, each search it yields run on this thread."""
+    try:
+        job = next(mission)
+        while True:
+            job = mission.send(job())
+    except StopIteration as end:
+        return end.value
+
+
 def interleave_searches(
     missions: list[_Mission], threads: int, finish: Callable[[_Planned], _Planned]
 ) -> list[_Planned]:
@@ -495,6 +505,8 @@ def interleave_searches(
     Only the searches leave this thread: Python's warning filters, which the stage builds and the libraries they
     call change, are one per process. The first error ends the region (the searches running are waited for).
     """
+    if threads <= 1:  # one at a time, each search on this thread
+        return [finish(_run_inline(mission)) for mission in missions]
     planned: list[_Planned | None] = [None] * len(missions)
     waiting = list(range(len(missions)))[::-1]
     running: dict[Future[list[MissionResult]], int] = {}
