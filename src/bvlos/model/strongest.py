@@ -484,23 +484,17 @@ def _column(
     n_bins = bstar.shape[0]
     evaluations = 0
     done = 0
-    least = _least_need(active, lim, c, h)  # the least power that enters some active cube of the column
     for j in range(count):
         t = lt[j]
         b = min(int(ld[j] * (1.0 - 1e-12) / bin_w), n_bins - 1)
-        if bstar[b, h] + _GUARD_DB < least:  # the stopping rule of every level at once: the column is done
-            done += _column_done(active, cell_active, c, h)
-            break
         dx = float(x - tcol[t])
         dy = float(y - trow[t])
         ground = ell * math.hypot(dx, dy)
         in_range = ground <= max_range
-        tg = tgrp[t]
-        jb = min(int(ground / gbin_w), n_gbins - 1)
-        if not in_range or gb[tg, jb, h] < least:  # the per-tower screen of every level at once
-            continue
         g2 = dx**2 + dy**2
         hg = hgrp[t]
+        tg = tgrp[t]
+        jb = min(int(ground / gbin_w), n_gbins - 1)
         a_min = np.nan  # the viewshed altitude A of this (ground cell, tower), when first needed
         t_min = np.nan  # the altitude the ray clears the terrain at, m AMSL, when first needed
         offset = gc - tower_ground[t]  # Δh = z·ℓ - h_t + offset (0 over flat ground)
@@ -513,7 +507,7 @@ def _column(
                 cell_active[c] -= 1
                 done += 1
                 continue
-            if gb[tg, jb, z] < need:  # (a tower out of range was skipped above)
+            if not in_range or gb[tg, jb, z] < need:
                 continue
             alt = (z + 1) * ell
             dh = (alt - height[t]) + offset
@@ -533,53 +527,25 @@ def _column(
                 )  # fmt: skip
                 if not clear:
                     p, p_l, p_n, power, slant = _budget(prm, g2, ground, alt, dh, gain[t], fspl0[t], itu, hg, z, False)
-            if _usable(prm, p, power, ground):
-                _keep(slots, c, z, k, t, p, p_l, p_n, power, slant)
+            if not _usable(prm, p, power, ground):
+                continue
+            # keep the k best in place
+            if cnt[c, z] < k:
+                s = cnt[c, z]
+                cnt[c, z] += 1
+            elif _better(power, t, wp[c, z], wt[c, z]):
+                s = ws[c, z]
+            else:
+                continue
+            bp[c, z, s], bt[c, z, s] = power, t
+            b_los[c, z, s], b_pl[c, z, s], b_pn[c, z, s], b_sl[c, z, s] = p, p_l, p_n, slant
+            if cnt[c, z] == k:
+                w = _weakest(bp, bt, c, z, k)
+                ws[c, z], wp[c, z], wt[c, z] = w, bp[c, z, w], bt[c, z, w]
+                lim[c, z] = max(lim[c, z], wp[c, z])
         if cell_active[c] == 0:
             break
-        least = _least_need(active, lim, c, h)
     return evaluations, done
-
-
-@numba.njit(cache=True, inline="always")
-def _keep(slots, c, z, k, t, p, p_l, p_n, power, slant):
-    """Keep tower t (its budget: P_LoS, P_r,LoS, P_r,NLoS, P̄_r, d_S) among the k best of cube (c, z), in place."""
-    cnt, lim, bp, bt, b_los, b_pl, b_pn, b_sl, wp, wt, ws = slots
-    if cnt[c, z] < k:
-        s = cnt[c, z]
-        cnt[c, z] += 1
-    elif _better(power, t, wp[c, z], wt[c, z]):
-        s = ws[c, z]
-    else:
-        return
-    bp[c, z, s], bt[c, z, s] = power, t
-    b_los[c, z, s], b_pl[c, z, s], b_pn[c, z, s], b_sl[c, z, s] = p, p_l, p_n, slant
-    if cnt[c, z] == k:
-        w = _weakest(bp, bt, c, z, k)
-        ws[c, z], wp[c, z], wt[c, z] = w, bp[c, z, w], bt[c, z, w]
-        lim[c, z] = max(lim[c, z], wp[c, z])
-
-
-@numba.njit(cache=True, inline="always")
-def _least_need(active, lim, c, h):
-    """The least ``lim`` of the active cubes of column c: a tower below it enters none of them."""
-    least = np.inf
-    for z in range(h):
-        if active[c, z] and lim[c, z] < least:
-            least = lim[c, z]
-    return least
-
-
-@numba.njit(cache=True, inline="always")
-def _column_done(active, cell_active, c, h):
-    """Mark every active cube of column c done; returns how many were."""
-    done = 0
-    for z in range(h):
-        if active[c, z]:
-            active[c, z] = False
-            cell_active[c] -= 1
-            done += 1
-    return done
 
 
 @numba.njit(cache=True)
@@ -783,10 +749,9 @@ def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max, 
     ``tground`` float64 (T,): the ground under each antenna, m AMSL; ``ground_range`` (lowest, highest) ground of the
     box's columns, m AMSL (all zeros over flat ground).
 
-    Returns ``bin_w``, ``bstar`` (float64 (n_bins, h + 1): the largest power of any transmitter at a ground
-    distance ≥ j·bin_w at each level, the last column their maximum), the transmitter group of each tower (int64
-    (T,)), ``gb`` (float32 (G, n_g, h + 1): the largest power of group g in each bin of ``gbin_w`` metres, rounded up,
-    at each level and, last, over the levels) and ``gbin_w``.
+    Returns ``bin_w``, ``bstar`` (float64 (n_bins, h): the largest power of any transmitter at a ground
+    distance ≥ j·bin_w), the transmitter group of each tower (int64 (T,)), ``gb`` (float32 (G, n_g, h):
+    the largest power of group g in each bin of ``gbin_w`` metres, rounded up) and ``gbin_w``.
     """
     keys = np.stack([gain, fspl0, height, hgrp.astype(float), tground], axis=1)
     uniq, tgrp = np.unique(keys, axis=0, return_inverse=True)
@@ -802,13 +767,9 @@ def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max, 
     gb64 = _bounds(prm, h, int(max_d / gbin_w) + 2, gbin_w, *g_args, True)
     bstar = gb64.max(axis=0) if factor == 1 else _bounds(prm, h, n_bins, bin_w, *g_args, False)[0]
     bstar = np.ascontiguousarray(np.maximum.accumulate(bstar[:, ::-1], axis=1)[:, ::-1].T)  # (n_bins, h), ≥ j·bin_w
-    gb = (gb64 + 1e-3).astype(np.float32).transpose(0, 2, 1)  # (G, n_g, h); +1e-3 dB keeps it a bound in float32
-    # (steps of ~1e-5 dB at these magnitudes)
+    gb = np.ascontiguousarray((gb64 + 1e-3).astype(np.float32).transpose(0, 2, 1))  # (G, n_g, h); +1e-3 dB
+    # keeps it a bound in float32 (steps of ~1e-5 dB at these magnitudes)
     del gb64
-    # a last level holding the maximum over the levels: the bound of a whole column, which lets `_column` stop or skip a
-    # tower with one test instead of one per level
-    bstar = np.ascontiguousarray(np.concatenate([bstar, bstar.max(axis=1, keepdims=True)], axis=1))
-    gb = np.ascontiguousarray(np.concatenate([gb, gb.max(axis=2, keepdims=True)], axis=2))
     return bin_w, bstar, tgrp.reshape(-1).astype(np.int64), gb, gbin_w
 
 
