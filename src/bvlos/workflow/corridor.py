@@ -17,11 +17,12 @@ instead:
    flight, its checks and the outputs as usual. Its stages go in the stage cache by their content (the window's
    inputs), so a second run of the same missions reuses them.
 4. **Widening.** When the route comes within [`EDGE_CELLS`][bvlos.workflow.corridor.EDGE_CELLS] of the corridor's
-   edge (not the box's edge), the tiles within ``corridor_m`` of the cells where it does are added
-   ([`widened_tiles`][bvlos.workflow.corridor.widened_tiles]); when the corridor holds no route, it is doubled
-   everywhere. The mission is then planned again, up to ``max_widenings`` times. The pairs are built and cached tile
-   by tile ([`bvlos.workflow.tile_pairs`][bvlos.workflow.tile_pairs]), so a widened corridor builds only the tiles it
-   adds, and a second mission or a second run reuses every tile it shares.
+   edge (not the box's edge), the tiles within [`WIDEN_REACH`][bvlos.workflow.corridor.WIDEN_REACH] × ``corridor_m``
+   of the cells where it does are added ([`widened_tiles`][bvlos.workflow.corridor.widened_tiles]); when the
+   corridor holds no route, it is doubled everywhere. The mission is then planned again, up to ``max_widenings``
+   times. The pairs are built and cached tile by tile ([`bvlos.workflow.tile_pairs`][bvlos.workflow.tile_pairs]), so
+   a widened corridor builds only the tiles it adds, and a second mission or a second run reuses every tile it
+   shares.
 
 The route is then the optimum *within the corridor*; the report ([`SearchReport`][bvlos.plan.results.SearchReport],
 ``routes.geojson``'s ``search`` properties) says so, with the corridor's width and window. docs/region.md gives the
@@ -39,6 +40,7 @@ from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import shapely
@@ -323,11 +325,15 @@ def pair_windows(tiling: Tiling, tiles: Sequence[tuple[int, int]], window: Windo
     return out
 
 
+def _mission_settings(area: Area, mission: Mission) -> dict[str, Any]:
+    """The area's settings and sources (by content) with ``mission`` as its only mission, its name and path aside."""
+    return area_settings(replace(area, missions=(mission,)), ("name", "path", "sources.attribution"))
+
+
 def _coarse_key(coarse: Area, mission: Mission) -> str:
     """The key under which the stage store remembers a mission's coarse route: the coarse area's settings and
     sources (by content) and the mission."""
-    settings = area_settings(replace(coarse, missions=(mission,)), ("name", "path", "sources.attribution"))
-    return stage_key("corridor", coarse=settings)
+    return stage_key("corridor", coarse=_mission_settings(coarse, mission))
 
 
 def _remembered_line(store: StageCache | None, key: str) -> tuple[shapely.LineString, bool] | None:
@@ -346,8 +352,7 @@ def _remembered_line(store: StageCache | None, key: str) -> tuple[shapely.LineSt
 def _corridor_key(area: Area, mission: Mission, line: shapely.LineString, at: dt.datetime | None) -> str:
     """The key under which the stage store remembers a mission's final corridor: the region's settings and sources
     (by content), the mission, its coarse route and the departure time."""
-    settings = area_settings(replace(area, missions=(mission,)), ("name", "path", "sources.attribution"))
-    return stage_key("corridor", settings=settings, line=shapely.to_wkb(line, hex=True), at=at)
+    return stage_key("corridor", settings=_mission_settings(area, mission), line=shapely.to_wkb(line, hex=True), at=at)
 
 
 def _remembered(
@@ -510,7 +515,7 @@ def interleave_searches(
     planned: list[_Planned | None] = [None] * len(missions)
     waiting = list(range(len(missions)))[::-1]
     running: dict[Future[list[MissionResult]], int] = {}
-    with ThreadPoolExecutor(max(1, threads), thread_name_prefix="bvlos-region-search") as pool:
+    with ThreadPoolExecutor(threads, thread_name_prefix="bvlos-region-search") as pool:
 
         def advance(k: int, sent: list[MissionResult] | None) -> None:  # to its next search, or to its end
             try:

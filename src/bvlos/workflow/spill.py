@@ -1,6 +1,7 @@
 """Large arrays of a finished plan moved out of memory into file-backed memory maps.
 
-A region plans its missions one window after another and keeps every window's plan for its outputs
+A region plans its missions one window after another (two at a time by default) and keeps every window's plan for its
+outputs
 ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]): the layers, the pairs and the search tables of ten windows
 would stay resident together. [`spill`][bvlos.workflow.spill.spill] writes each array of a finished plan above a size
 into a temporary ``.npy`` file and puts a read-only memory map of it in its place: the operating system then pages

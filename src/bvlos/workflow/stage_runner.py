@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from bvlos.config.area import OSM, Area
 from bvlos.datums import use_geoid_grids
+from bvlos.grid import Grid
 from bvlos.ingest.layers import Layers
 from bvlos.ingest.nofly import nofly_summary, rasterize_nofly
 from bvlos.ingest.terrain import DemSurface, Terrain
@@ -138,16 +139,23 @@ class AreaStages:
     def _cached(self, stage: str, key: str, build: Callable[[], Any], *, mmap: bool = False) -> Any:
         """The value of ``stage``: reused (checked and decoded by the store, its warnings emitted again), or built
         and stored. ``mmap``: the arrays of a reused value's own fields are read-only memory maps."""
-        assert self.cache is not None
-        entry = self.cache.load(stage, key, types=STORED_TYPES, grid=self.area.grid, mmap=mmap)
-        if entry is not None:
-            self._hit(stage, key, True)
-            _replay(entry.meta)
-            return entry.index["value"]
-        value = self._build(stage, build)
-        self._hit(stage, key, False)
-        self.cache.put(stage, key, value, types=STORED_TYPES, meta=self._meta(stage))
+        value, hit = self._reused_or_built(stage, key, build, self.area.grid, mmap)
+        self._hit(stage, key, hit)
         return value
+
+    def _reused_or_built(
+        self, stage: str, key: str, build: Callable[[], Any], grid: Grid, mmap: bool
+    ) -> tuple[Any, bool]:
+        """``stage``'s entry ``key`` on ``grid`` reused (its warnings emitted again) or built and stored, and whether
+        it was reused."""
+        assert self.cache is not None
+        entry = self.cache.load(stage, key, types=STORED_TYPES, grid=grid, mmap=mmap)
+        if entry is not None:
+            _replay(entry.meta)
+            return entry.index["value"], True
+        value = self._build(stage, build)
+        self.cache.put(stage, key, value, types=STORED_TYPES, meta=self._meta(stage))
+        return value, False
 
     def _hit(self, stage: str, key: str, hit: bool) -> None:
         self.hits[stage] = hit
@@ -283,15 +291,10 @@ class AreaStages:
                         if f.name not in PAIRS_IGNORE_LAYERS},
                 settings=area_settings(part_area, IGNORED["pairs"], self._digests),
             )  # fmt: skip
-            entry = self.cache.load("pairs", key, types=STORED_TYPES, grid=part_area.grid, mmap=True)
-            if entry is not None:
-                _replay(entry.meta)
-                parts.append((win, entry.index["value"], ids))
-                reused += 1
-                continue
-            built = self._build("pairs", functools.partial(build_area_pairs, part_area, part_layers, near))
-            self.cache.put("pairs", key, built, types=STORED_TYPES, meta=self._meta("pairs"))
-            parts.append((win, built, ids))
+            build = functools.partial(build_area_pairs, part_area, part_layers, near)
+            pairs, hit = self._reused_or_built("pairs", key, build, part_area.grid, True)
+            parts.append((win, pairs, ids))
+            reused += hit
         if self.cache is not None:
             self.hits["pairs"] = reused == len(tiles)
             log.info("cache: pairs of %d tiles, %d reused", len(tiles), reused)
