@@ -59,6 +59,7 @@ from bvlos.errors import InputError, NoRouteError
 from bvlos.plan import buffers
 from bvlos.plan.bidirectional import bidirectional_csr, bidirectional_implicit
 from bvlos.plan.bound import Bound, cell_bounds, column_bound, tower_bound
+from bvlos.plan.carry import SearchCarry, carried_buffers, keep
 from bvlos.plan.columns import canonical_of, column_of
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
@@ -804,6 +805,7 @@ def solve_implicit(
     bidirectional: bool | None = None,
     astar: bool = False,
     stats: dict[str, int] | None = None,
+    carry: SearchCarry | None = None,
 ) -> list[Route | None]:
     """Routes of maximum dependability from one start cell to each goal cell, without storing edges.
 
@@ -816,7 +818,8 @@ def solve_implicit(
     ``astar=True``: the one-way search is A* with the column bound of [`bvlos.plan.bound`][bvlos.plan.bound] to the
     goals' columns (not with ``bidirectional=True``): the same costs, each goal's route one of least cost (the same
     cells where the least-cost route is unique), fewer vertices settled. ``stats``, when given, has the vertices
-    settled added to its ``settled``.
+    settled added to its ``settled``. ``carry`` (with ``astar``): start from the state the previous search of the same
+    mission left there, on a graph that holds this one ([`bvlos.plan.carry`][bvlos.plan.carry]), and leave this one's.
 
     Notes
     -----
@@ -852,9 +855,8 @@ def solve_implicit(
             raise ValueError("A* searches one way; pass bidirectional=None or False with astar=True")
         populate = False  # A* reaches a small part of what its reach would suggest
         bound = goal_bound(graph, goals) if targets.size else Bound.none()
-        lab, pred, settled = _run(
-            _dijkstra_implicit, (*args, bound), n_vertices, s, targets, max_degree, populate, labels=True
-        )
+        buf, one = astar_search(graph, s_flat, goals, targets, bound, int(targets.size), max_degree, carry)
+        lab, pred, settled = buf.dist, buf.pred, one.settled
         log.debug("implicit A* settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
     elif _both_ways(bidirectional, targets):
@@ -873,6 +875,41 @@ def solve_implicit(
     if stats is not None:
         stats["settled"] = stats.get("settled", 0) + int(settled)
     return [None if r is None else route_from_path(graph, r[0], r[1]) for r in found]
+
+
+def astar_search(
+    graph: ImplicitGraph,
+    start_flat: int,
+    goal_flats: NDArray[np.int64],
+    targets: NDArray[np.int64],
+    bound: Bound,
+    remaining: int,
+    max_degree: int,
+    carry: SearchCarry | None = None,
+) -> tuple[SearchBuffers, OneWayState]:
+    """Run the implicit kernel (A* with ``bound``, or Dijkstra with an empty one) from the cube ``start_flat`` until
+    ``remaining`` of the ``targets`` (the goals' column cubes, sorted) are settled or the heap is empty: its buffers
+    and final state. With ``carry``, from where the previous search left off when it can
+    ([`bvlos.plan.carry`][bvlos.plan.carry]), leaving this one's there."""
+    carried = None
+    if carry is not None:
+        carried = carried_buffers(carry, graph, start_flat, goal_flats, targets, bound, max_degree)
+    if carried is None:
+        buf = search_buffers(graph.n_cubes + graph.n_pairs, int(column_of(start_flat, graph.shape3d)), max_degree,
+                             False, True)  # fmt: skip
+        size = 1
+    else:
+        buf, size = carried
+        log.debug("A* carried over: %d vertices in its heap", size)
+    one = OneWayState(size=size, remaining=remaining, settled=0)
+    while True:
+        one = _dijkstra_implicit(graph.tables, graph.moves, bound, targets, buf, one, max_degree)
+        if one.size == 0 or one.remaining == 0:
+            break
+        buf = grown(buf)  # the heap is full: double it and resume
+    if carry is not None:
+        keep(carry, graph, start_flat, goal_flats, bound, buf, one.size)
+    return buf, one
 
 
 def goal_bound(graph: ImplicitGraph, goal_flats: ArrayLike) -> Bound:
@@ -905,6 +942,7 @@ def solve_implicit_to_set(
     bidirectional: bool = True,
     astar: bool = False,
     stats: dict[str, int] | None = None,
+    carry: SearchCarry | None = None,
 ) -> tuple[int, Route] | None:
     """The route of maximum dependability (least weighted cost) from one start cell to whichever of several goal
     cells is cheapest to reach, e.g. every cruise level of a landing column; None when none is reached.
@@ -918,8 +956,8 @@ def solve_implicit_to_set(
     with the goals' cell vertices as the backward side's sources, all at distance 0 (a search from a super-goal
     joined to each by a zero-weight edge), so it settles about what a one-goal search does; False: one one-way
     Dijkstra stopped at the first goal it settles. ``astar=True``: that one-way search as A* with the bound to the
-    goals' columns ([`bvlos.plan.bound`][bvlos.plan.bound]; ``bidirectional`` is then ignored). ``stats`` as
-    [`solve_implicit`][bvlos.plan.search.solve_implicit]'s. Memory and time as
+    goals' columns ([`bvlos.plan.bound`][bvlos.plan.bound]; ``bidirectional`` is then ignored). ``stats`` and
+    ``carry`` (with ``astar``) as [`solve_implicit`][bvlos.plan.search.solve_implicit]'s. Memory and time as
     [`solve_implicit`][bvlos.plan.search.solve_implicit].
     """
     goals = check_mission(graph.n_cubes, start_flat, goal_flats)
@@ -958,14 +996,9 @@ def solve_implicit_to_set(
         tail = _trace_to_set(sides[1].pred, targets, state.meet_b)
         path, cost = np.concatenate([head, tail]), float(state.mu)
     else:
-        buf = search_buffers(n_vertices, s, max_degree, False, True)
         bound = goal_bound(graph, goal_flats) if astar else Bound.none()
-        one = OneWayState(size=1, remaining=1, settled=0)  # stop at the first goal settled: the nearest
-        while True:
-            one = _dijkstra_implicit(*args, bound, targets, buf, one, max_degree)
-            if one.size == 0 or one.remaining == 0:
-                break
-            buf = grown(buf)
+        # stop at the first goal settled: the nearest
+        buf, one = astar_search(graph, s_flat, goals, targets, bound, 1, max_degree, carry if astar else None)
         settled = one.settled
         log.debug("implicit %s to %d goals settled %s vertices", "A*" if astar else "search", targets.size,
                   f"{settled:,}")  # fmt: skip

@@ -38,6 +38,7 @@ from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.limits import read_memory_limit
+from bvlos.plan.carry import SearchCarry
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.intent import Intent, mission_intent
 from bvlos.plan.opvolume import margins
@@ -604,11 +605,13 @@ def search_missions(
     progress: Progress | None = None,
     timings: dict[str, float] | None = None,
     threads: int | None = None,
+    carry: SearchCarry | None = None,
 ) -> list[MissionResult]:
     """The ``search`` stage of [`plan_missions`][bvlos.workflow.area_plan.plan_missions] (same parameters): each
     mission's cell path, not yet flown. It runs compiled searches and numpy only, no stage builds, so a region
     ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]) runs it on a thread of its own while it builds the next
-    mission's stages."""
+    mission's stages. ``carry``: a mission's A* carried over from a smaller graph
+    ([`solve_missions`][bvlos.workflow.missions.solve_missions])."""
     area = stages.area
     ends = _picked_ends(stages, missions)
     spent: dict[str, float] = {}
@@ -619,7 +622,7 @@ def search_missions(
         ground = None if stages.layers.terrain is None else stages.layers.terrain.high
         results = solve_missions(
             area, stages.search, ends, progress=steps, workers=threads, zones=stages.timed_zones, at=stages.at,
-            ground=ground,
+            ground=ground, carry=carry,
         )  # fmt: skip
         if steps is not None:
             steps(len(ends))

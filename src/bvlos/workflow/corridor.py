@@ -50,8 +50,10 @@ from scipy import ndimage
 from bvlos.config.area import Area, Mission
 from bvlos.errors import BvlosError, InputError
 from bvlos.grid import Grid
+from bvlos.ingest.towers import Towers
 from bvlos.io.area import read_area
 from bvlos.model.viewshed import building_statistics_from_obstacles
+from bvlos.plan.carry import SearchCarry
 from bvlos.plan.results import MissionResult, SearchReport
 from bvlos.plan.search import ImplicitGraph, solve_implicit
 from bvlos.tiling import Tiling, Window
@@ -325,6 +327,22 @@ def pair_windows(tiling: Tiling, tiles: Sequence[tuple[int, int]], window: Windo
     return out
 
 
+def tower_keys(towers: Towers, window: Window) -> NDArray[np.str_]:
+    """(T,): a name of each of a window's towers that other windows of the region give it too (its ground cell in
+    the region, its carrier and its source rows), for a search carried from one window to another
+    ([`bvlos.plan.carry`][bvlos.plan.carry])."""
+    table = towers.table
+    return np.array(
+        [
+            f"{r + window.row0},{c + window.col0},{carrier},{'|'.join(map(str, ids))}"
+            for r, c, carrier, ids in zip(
+                towers.row.tolist(), towers.col.tolist(), table["carrier_name"], table["source_ids"], strict=True
+            )
+        ],
+        dtype=str,
+    )
+
+
 def _mission_settings(area: Area, mission: Mission) -> dict[str, Any]:
     """The area's settings and sources (by content) with ``mission`` as its only mission, its name and path aside."""
     return area_settings(replace(area, missions=(mission,)), ("name", "path", "sources.attribution"))
@@ -413,6 +431,7 @@ def _plan_mission(
     settled = 0
     memory = _corridor_key(area, mission, line, at) if store is not None else None
     tiles, half, before = _remembered(store, memory, tiling) or (corridor_tiles(tiling, line, half), half, 0)
+    carry = SearchCarry()  # each widened pass's A* starts where the last one stopped (bvlos.plan.carry)
     for widened in range(area.search.max_widenings + 1):
         t_pass = time.perf_counter()
         window = tiling.span(tiles)
@@ -428,7 +447,12 @@ def _plan_mission(
             pair_tiles=pair_windows(tiling, tiles, window),
         )  # fmt: skip
         stage_times = dict(stages.timings)
-        searched = yield functools.partial(search_missions, stages, progress=progress, timings=stage_times)
+        carry.offset, carry.tower_keys = (window.row0, window.col0), tower_keys(stages.towers, window)
+        searched = yield functools.partial(
+            search_missions, stages, progress=progress, timings=stage_times, carry=carry
+        )  # fmt: skip
+        if carry.resumed:
+            log.info("mission '%s': the search went on from the last corridor's", mission.name)
         results = fly_searched(stages, searched, progress=progress, timings=stage_times)
         timings.update({f"fine.{mission.name}.{widened}.{stage}": s for stage, s in stage_times.items()})
         timings[f"fine.{mission.name}.{widened}"] = time.perf_counter() - t_pass
@@ -451,6 +475,7 @@ def _plan_mission(
                 "mission '%s': the route touches the corridor's edge in %d cells; %d tiles added there",
                 mission.name, int(touching.sum()), len(tiles) - len(corridor.tiles),
             )  # fmt: skip
+    carry.kept = None  # the last search's labels: not needed any more
     widened += before
     if store is not None and memory is not None:
         store.put("corridor", memory, {"tiles": [list(t) for t in tiles], "corridor_m": half, "widened": widened})

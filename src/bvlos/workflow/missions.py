@@ -30,6 +30,7 @@ from bvlos.model.strongest import cube_links
 from bvlos.model.terrain_link import link_terrain
 from bvlos.model.transmitters import transmitters_from_towers
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
+from bvlos.plan.carry import SearchCarry
 from bvlos.plan.cubetowers import CubeTowers
 from bvlos.plan.flight import Column, column_blockers, nearest_clear_cell
 from bvlos.plan.graph import DependabilityGraph, build_graph
@@ -395,6 +396,11 @@ def flight_rules(area: Area) -> FlightRules:
     )
 
 
+def _carried(carry: SearchCarry | None, n_starts: int, astar: bool) -> SearchCarry | None:
+    """``carry`` where it applies: one start's A*."""
+    return carry if n_starts == 1 and astar else None
+
+
 def solve_missions(
     area: Area,
     search: ImplicitGraph,
@@ -405,6 +411,7 @@ def solve_missions(
     zones: TimedZoneSet | None = None,
     at: dt.datetime | None = None,
     ground: np.ndarray | None = None,
+    carry: SearchCarry | None = None,
 ) -> list[MissionResult]:
     """Solve each checked mission on the area's implicit graph; missions that share a start cube share
     one search (it stops once all their goals are settled). The cell paths;
@@ -418,6 +425,9 @@ def solve_missions(
 
     With timed ``zones`` ([`bvlos.workflow.timing`][bvlos.workflow.timing]) each mission is searched alone for its
     departure (``at`` for all, else its own; ``ground``: the levels' ground over terrain, for the flight times).
+
+    ``carry``: one mission's A* carried over from its search on a smaller graph ([`bvlos.plan.carry`][bvlos.plan.carry],
+    a widened corridor); used when the missions have one start and A* searches without timed zones.
     """
     grid = area.grid
     columns = [landing_goals(area, search, e) for e in ends]
@@ -435,18 +445,19 @@ def solve_missions(
 
     astar = uses_astar(area)
     method = "astar" if astar else "dijkstra"
+    carry = _carried(carry, len(groups), astar)
 
     def run(start: int, goals: list[int], idx: list[int]) -> tuple[list[Route | None], str, int]:
         stats: dict[str, int] = {}
         try:
             if len(idx) == 1 and len(goals) > 1:  # one mission to a landing column: to the set
-                found = solve_implicit_to_set(search, start, goals, astar=astar, stats=stats)
+                found = solve_implicit_to_set(search, start, goals, astar=astar, stats=stats, carry=carry)
                 routes: list[Route | None] = [None] * len(goals)
                 if found is not None:
                     routes[found[0]] = found[1]
                 return routes, "", stats.get("settled", 0)
             return (
-                solve_implicit(search, start, goals, unreachable="none", astar=astar, stats=stats),
+                solve_implicit(search, start, goals, unreachable="none", astar=astar, stats=stats, carry=carry),
                 "",
                 stats.get("settled", 0),
             )
