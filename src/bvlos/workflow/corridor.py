@@ -453,10 +453,9 @@ def _plan_mission(
         )  # fmt: skip
         if carry.resumed:
             log.info("mission '%s': the search went on from the last corridor's", mission.name)
-        results = fly_searched(stages, searched, progress=progress, timings=stage_times)
         timings.update({f"fine.{mission.name}.{widened}.{stage}": s for stage, s in stage_times.items()})
         timings[f"fine.{mission.name}.{widened}"] = time.perf_counter() - t_pass
-        result = results[0]
+        result = searched[0]  # widened on the searched cells; only the last pass's route is flown
         settled += result.search.settled if result.search is not None else 0
         touching = None if result.route is None else edge_cells(tiling, corridor, result.route.cells)
         last = widened == area.search.max_widenings or len(tiles) == tiling.shape[0] * tiling.shape[1]
@@ -476,6 +475,12 @@ def _plan_mission(
                 mission.name, int(touching.sum()), len(tiles) - len(corridor.tiles),
             )  # fmt: skip
     carry.kept = None  # the last search's labels: not needed any more
+    t_fly = time.perf_counter()
+    fly_times: dict[str, float] = {}
+    results = fly_searched(stages, searched, progress=progress, timings=fly_times)
+    stage_times.update(fly_times)
+    timings.update({f"fine.{mission.name}.{widened}.{stage}": s for stage, s in fly_times.items()})
+    timings[f"fine.{mission.name}.{widened}"] += time.perf_counter() - t_fly
     widened += before
     if store is not None and memory is not None:
         store.put("corridor", memory, {"tiles": [list(t) for t in tiles], "corridor_m": half, "widened": widened})
