@@ -130,6 +130,23 @@ def test_a_narrow_corridor_is_widened_where_the_route_touches_it(tmp_path):
     assert len(b.search.tiles) < region.tiling.shape[0] * region.tiling.shape[1]  # where it touched, not everywhere
     assert b.route.weighted_cost <= a.route.weighted_cost * 1.01
     assert b.search.edge_cells == 0  # it ended clear of the edge
+    flown = sorted(k for k in region.timings if k.startswith("fine.west-east.") and k.endswith(".fly"))
+    assert flown == [f"fine.west-east.{b.search.widened}.fly"]  # only the last pass's route is flown
+
+
+def test_a_widened_pass_goes_on_from_the_last_search(tmp_path, monkeypatch, caplog):
+    """The widened passes carry the last pass's search over (bvlos.plan.carry): the same route cost as passes that
+    each search afresh, fewer vertices settled in all."""
+    path = write_strip(tmp_path, search="max_widenings = 3", corridor_m=30, tile_m=20)
+    with caplog.at_level("INFO", logger="bvlos.workflow.corridor"):
+        (carried,) = plan_region(path).results
+    assert carried.search.widened >= 1
+    assert any("went on from the last corridor's" in r.getMessage() for r in caplog.records)
+    monkeypatch.setattr("bvlos.plan.search.carried_buffers", lambda *a, **k: None)
+    (fresh,) = plan_region(path).results
+    assert fresh.search.widened == carried.search.widened
+    assert carried.route.weighted_cost == pytest.approx(fresh.route.weighted_cost, rel=1e-9)
+    assert carried.search.settled < fresh.search.settled
 
 
 def test_a_route_still_at_the_edge_says_so(tmp_path, caplog):
