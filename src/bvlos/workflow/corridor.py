@@ -57,7 +57,14 @@ from bvlos.plan.carry import SearchCarry
 from bvlos.plan.results import MissionResult, SearchReport
 from bvlos.plan.search import ImplicitGraph, solve_implicit
 from bvlos.tiling import Tiling, Window
-from bvlos.workflow.area_plan import AreaPlan, assemble_plan, build_plan_stages, fly_searched, search_missions
+from bvlos.workflow.area_plan import (
+    AreaPlan,
+    PlanStages,
+    assemble_plan,
+    build_plan_stages,
+    fly_searched,
+    search_missions,
+)
 from bvlos.workflow.cache import StageCache, area_settings, as_cache, stage_key
 from bvlos.workflow.estimate import check_memory, estimate_memory
 from bvlos.workflow.inputs import Inputs
@@ -432,6 +439,7 @@ def _plan_mission(
     memory = _corridor_key(area, mission, line, at) if store is not None else None
     tiles, half, before = _remembered(store, memory, tiling) or (corridor_tiles(tiling, line, half), half, 0)
     carry = SearchCarry()  # each widened pass's A* starts where the last one stopped (bvlos.plan.carry)
+    stages: PlanStages | None = None
     for widened in range(area.search.max_widenings + 1):
         t_pass = time.perf_counter()
         window = tiling.span(tiles)
@@ -474,7 +482,10 @@ def _plan_mission(
                 "mission '%s': the route touches the corridor's edge in %d cells; %d tiles added there",
                 mission.name, int(touching.sum()), len(tiles) - len(corridor.tiles),
             )  # fmt: skip
+        # free the last window's layers and pairs before the next one's are built (the carry keeps its search)
+        stages = None
     carry.kept = None  # the last search's labels: not needed any more
+    assert stages is not None  # the loop ends on a pass's search
     t_fly = time.perf_counter()
     fly_times: dict[str, float] = {}
     results = fly_searched(stages, searched, progress=progress, timings=fly_times)
