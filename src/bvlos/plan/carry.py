@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numba
 import numpy as np
@@ -42,11 +42,38 @@ from scipy import ndimage
 
 from bvlos.plan import buffers
 from bvlos.plan.bound import Bound
-from bvlos.plan.kernels import SearchBuffers
+from bvlos.plan.kernels import ImplicitTables, SearchBuffers
 from bvlos.plan.labels import distance
+from bvlos.plan.moves import MoveTable
 
-if TYPE_CHECKING:
-    from bvlos.plan.search import ImplicitGraph
+
+class CarriedGraph(Protocol):
+    """What the carry reads of an [`ImplicitGraph`][bvlos.plan.search.ImplicitGraph]."""
+
+    @property
+    def shape3d(self) -> tuple[int, int, int]: ...
+    @property
+    def n_cubes(self) -> int: ...
+    @property
+    def n_pairs(self) -> int: ...
+    @property
+    def tables(self) -> ImplicitTables: ...
+
+    @property
+    def col_indptr(self) -> NDArray[np.integer]: ...
+    @property
+    def col_tower(self) -> NDArray[np.integer]: ...
+    @property
+    def col_pair_cube(self) -> NDArray[np.integer]: ...
+    @property
+    def col_w_up(self) -> NDArray[np.float64]: ...
+    @property
+    def col_w_move(self) -> NDArray[np.float64]: ...
+    @property
+    def col_free(self) -> NDArray[np.bool_]: ...
+    @property
+    def moves(self) -> MoveTable: ...
+
 
 log = logging.getLogger(__name__)
 
@@ -98,14 +125,14 @@ def _framed(flat: int, shape3d: tuple[int, int, int], offset: tuple[int, int]) -
     return (z, y + offset[0], x + offset[1])
 
 
-def _rules(graph: ImplicitGraph) -> tuple[object, ...]:
+def _rules(graph: CarriedGraph) -> tuple[object, ...]:
     mv = graph.moves
     return (mv.corner_cutting, mv.has_flight_costs, mv.terrain, mv.cell, mv.per_km, mv.per_100m, mv.flight.tobytes())
 
 
 def keep(
     carry: SearchCarry,
-    graph: ImplicitGraph,
+    graph: CarriedGraph,
     start_flat: int,
     goal_flats: NDArray[np.int64],
     bound: Bound,
@@ -253,7 +280,7 @@ def _heap_of(old_heap, h, shape_old, offset, n2, old_ptr, old_pair_cube, new_ptr
 
 def carried_buffers(
     carry: SearchCarry,
-    graph: ImplicitGraph,
+    graph: CarriedGraph,
     start_flat: int,
     goal_flats: NDArray[np.int64],
     targets: NDArray[np.int64],
