@@ -85,15 +85,9 @@ class KeptSearch:
     """What one search leaves (column-order ids of its graph, [`bvlos.plan.columns`][bvlos.plan.columns])."""
 
     offset: tuple[int, int]  # (row, column) of the graph's cell (0, 0) in the common frame
-    shape3d: tuple[int, int, int]
     start: tuple[int, int, int]  # (level, row, column) in the common frame
     goals: tuple[tuple[int, int, int], ...]
-    indptr: NDArray[np.integer] = field(repr=False)  # the graph's col_indptr, col_tower, col_w_up, col_w_move, col_free
-    tower: NDArray[np.integer] = field(repr=False)
-    w_up: NDArray[np.float64] = field(repr=False)
-    w_move: NDArray[np.float64] = field(repr=False)
-    free: NDArray[np.bool_] = field(repr=False)
-    pair_cube: NDArray[np.integer] = field(repr=False)
+    tables: ImplicitTables = field(repr=False)  # the graph's column-order tables
     lab: NDArray[np.int64] = field(repr=False)
     pred: NDArray[np.integer] = field(repr=False)
     heap: NDArray[np.integer] = field(repr=False)  # the ids in the heap when the search stopped
@@ -142,9 +136,8 @@ def keep(
     """Leave a finished one-way A* (its ``bound``, buffers and heap ``size``) in ``carry`` for the next search."""
     shape = graph.shape3d
     carry.kept = KeptSearch(
-        carry.offset, shape, _framed(start_flat, shape, carry.offset),
-        tuple(_framed(int(g), shape, carry.offset) for g in goal_flats),
-        graph.col_indptr, graph.col_tower, graph.col_w_up, graph.col_w_move, graph.col_free, graph.col_pair_cube,
+        carry.offset, _framed(start_flat, shape, carry.offset),
+        tuple(_framed(int(g), shape, carry.offset) for g in goal_flats), graph.tables,
         buf.dist, buf.pred, np.unique(buf.hid[:size]), bound.column, bound.tower, _rules(graph), graph.moves.ground,
         carry.tower_keys,
     )  # fmt: skip
@@ -153,7 +146,7 @@ def keep(
 def _tower_map(kept: KeptSearch, keys: NDArray[np.str_] | None) -> NDArray[np.int64] | None:
     """The new graph's id of each old tower (-1: gone), or None when the towers keep their order not (a cube's pairs
     would be ordered otherwise); identity without keys."""
-    n_old = int(kept.tower.max()) + 1 if kept.tower.size else 0
+    n_old = int(kept.tables.tower.max()) + 1 if kept.tables.tower.size else 0
     if kept.tower_keys is None or keys is None:
         return None if (kept.tower_keys is None) != (keys is None) else np.arange(n_old, dtype=np.int64)
     index = {k: i for i, k in enumerate(keys.tolist())}
@@ -174,15 +167,14 @@ def _new_id(v, h, n1, dy, dx, n2, n_old_cubes, n_new_cubes, old_ptr, old_pair_cu
 
 
 @numba.njit(cache=True, nogil=True)
-def _carry_labels(old, new, tmap, shape, offset, lab_old, pred_old, lab_new, pred_new, bounds, changed):  # noqa: C901
+def _carry_labels(old, new, tmap, offset, lab_old, pred_old, lab_new, pred_new, bounds, changed):  # noqa: C901
     """Copy the old search's labels and predecessors into the new graph's ids; mark in ``changed`` (bool (m·n,) of the
     new window) the columns with a new cube, a changed free flag or a pair the old bound cut off and the new one
-    does not. ``old``, ``new``: (indptr, tower, w_up, w_move, free, pair_cube) in column order. False (the buffers
-    then half written) when an old cube's pairs differ in the new graph."""
-    h, m1, n1, m2, n2 = shape
+    does not. ``old``, ``new``: the graphs' [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables]. False (the
+    buffers then half written) when an old cube's pairs differ in the new graph."""
+    h, m1, n1, old_ptr, old_tower, old_pair_cube, old_up, old_move, old_free = old
+    _, m2, n2, new_ptr, new_tower, _, new_up, new_move, new_free = new
     dy, dx = offset
-    old_ptr, old_tower, old_up, old_move, old_free, old_pair_cube = old
-    new_ptr, new_tower, new_up, new_move, new_free, _ = new
     old_col, old_tow, new_col, new_tow = bounds
     n_old_cubes = h * m1 * n1
     n_new_cubes = h * m2 * n2
@@ -299,7 +291,8 @@ def carried_buffers(
     ):
         log.debug("search not carried over: another start or other goals")
         return None
-    h, m1, n1 = kept.shape3d
+    old = kept.tables
+    h, m1, n1 = old.h, old.m, old.n
     h2, m2, n2 = graph.shape3d
     dy, dx = kept.offset[0] - carry.offset[0], kept.offset[1] - carry.offset[1]
     tmap = _tower_map(kept, carry.tower_keys)
@@ -317,16 +310,13 @@ def carried_buffers(
     pred = buffers.zeros(n_vertices, itype, populate=False)
     changed = np.zeros(m2 * n2, dtype=np.bool_)
     t = graph.tables
-    old = (kept.indptr, kept.tower, kept.w_up, kept.w_move, kept.free, kept.pair_cube)
-    new = (t.indptr, t.tower, t.w_up, t.w_move, t.free, t.pair_cube)
     bounds = (kept.column, kept.towers, bound.column, bound.tower)
-    if not _carry_labels(old, new, tmap, (h, m1, n1, m2, n2), (dy, dx), kept.lab, kept.pred, lab, pred, bounds,
-                         changed):  # fmt: skip
+    if not _carry_labels(old, t, tmap, (dy, dx), kept.lab, kept.pred, lab, pred, bounds, changed):
         log.debug("search not carried over: the old graph is not part of the new one")
         return None
     near = ndimage.binary_dilation(changed.reshape(m2, n2), structure=np.ones((3, 3), dtype=bool)).reshape(-1)
     ids, key = _heap_of(
-        kept.heap.astype(np.int64), h, (m1, n1), (dy, dx), n2, kept.indptr, kept.pair_cube, t.indptr, near, lab,
+        kept.heap.astype(np.int64), h, (m1, n1), (dy, dx), n2, old.indptr, old.pair_cube, t.indptr, near, lab,
         targets.astype(np.int64), (t.pair_cube, t.tower, bound.column, bound.tower, bound.cell),
     )  # fmt: skip
     order = np.lexsort((ids, key))  # ascending (key, id): a valid heap
