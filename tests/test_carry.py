@@ -179,15 +179,18 @@ def test_a_graph_that_does_not_hold_the_last_one_is_searched_afresh(what):
     box, start, goal, narrow, wide, rules, ground = case(3)
     g1, o1 = corridor_graph(box, narrow, rules, ground)
     scale = None
-    if what == "weights":
+    if what == "weights":  # one pair the narrow graph holds (a free cube of its corridor) gets a weaker link
+        held = narrow.reshape(-1)[box.cube % narrow.size] & box.free.reshape(-1)[box.cube]
         scale = np.ones(box.link.size)
-        scale[np.flatnonzero(narrow.reshape(-1)[box.cube % (narrow.size)])[:1]] = 0.9
+        scale[np.flatnonzero(held)[0]] = 0.9
+    if what == "window":  # the wide corridor without the narrow window's first row: the old window sticks out
+        assert o1[0] == 0 < start[1]
+        wide = wide.copy()
+        wide[0] = False
     g2, o2 = corridor_graph(box, wide, rules, ground, link_scale=scale)
-    if what == "window":
-        o2 = (o2[0] + 1, o2[1])  # as if the wide window started one row lower: the old one is not inside it
-    s2 = flat_in(start, g2.shape3d, o2 if what != "window" else (o2[0] - 1, o2[1]))
-    target = goal if what != "goal" else (goal[0], goal[1] - 1, goal[2])
-    t2 = flat_in(target, g2.shape3d, o2 if what != "window" else (o2[0] - 1, o2[1]))
+    assert (o2[0] > o1[0]) == (what == "window")
+    s2 = flat_in(start, g2.shape3d, o2)
+    t2 = flat_in(goal if what != "goal" else (goal[0], goal[1] - 1, goal[2]), g2.shape3d, o2)
     carry = SearchCarry(offset=o1)
     solve_implicit(g1, flat_in(start, g1.shape3d, o1), [flat_in(goal, g1.shape3d, o1)], astar=True,
                    unreachable="none", carry=carry)  # fmt: skip

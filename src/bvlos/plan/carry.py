@@ -25,8 +25,9 @@ The carry is refused (a fresh search runs; [`SearchCarry.resumed`][bvlos.plan.ca
 the start, the goals and the levels are the same, the old window lies inside the new one and every old cube has the
 same towers, weights and free flag in the new graph.
 
-Cost: a pass over the old labels and pairs (numpy), about 40 bytes per old labelled vertex while it runs; the old
-search's labels, predecessors and heap, and the old graph's pair tables, are held between the two searches.
+Cost: one compiled pass over the new window's cubes and one over the old pairs, writing the new search's labels and
+predecessors in place (no copies); the old search's labels, predecessors and heap, and the old graph's tables, are
+held between the two searches.
 """
 
 from __future__ import annotations
@@ -40,7 +41,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from bvlos.plan import buffers
 from bvlos.plan.bound import Bound
 from bvlos.plan.kernels import ImplicitTables, SearchBuffers
 from bvlos.plan.labels import distance
@@ -58,26 +58,11 @@ class CarriedGraph(Protocol):
     def n_pairs(self) -> int: ...
     @property
     def tables(self) -> ImplicitTables: ...
-
-    @property
-    def col_indptr(self) -> NDArray[np.integer]: ...
-    @property
-    def col_tower(self) -> NDArray[np.integer]: ...
-    @property
-    def col_pair_cube(self) -> NDArray[np.integer]: ...
-    @property
-    def col_w_up(self) -> NDArray[np.float64]: ...
-    @property
-    def col_w_move(self) -> NDArray[np.float64]: ...
-    @property
-    def col_free(self) -> NDArray[np.bool_]: ...
     @property
     def moves(self) -> MoveTable: ...
 
 
 log = logging.getLogger(__name__)
-
-_HEAP_CAPACITY = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -91,10 +76,9 @@ class KeptSearch:
     lab: NDArray[np.int64] = field(repr=False)
     pred: NDArray[np.integer] = field(repr=False)
     heap: NDArray[np.integer] = field(repr=False)  # the ids in the heap when the search stopped
-    column: NDArray[np.float64] = field(repr=False)  # its bound's column and tower parts (bvlos.plan.bound)
-    towers: NDArray[np.float64] = field(repr=False)
-    rules: tuple[object, ...]  # the moves' flight rules (corner cutting, costs, cell, weights)
-    ground: NDArray[np.float64] = field(repr=False)  # the moves' ground per column, (1,) over flat ground
+    bound_column: NDArray[np.float64] = field(repr=False)  # its bound's column and tower parts (bvlos.plan.bound)
+    bound_tower: NDArray[np.float64] = field(repr=False)
+    moves: MoveTable = field(repr=False)
     tower_keys: NDArray[np.str_] | None = field(repr=False)
 
 
@@ -119,8 +103,8 @@ def _framed(flat: int, shape3d: tuple[int, int, int], offset: tuple[int, int]) -
     return (z, y + offset[0], x + offset[1])
 
 
-def _rules(graph: CarriedGraph) -> tuple[object, ...]:
-    mv = graph.moves
+def _rules(mv: MoveTable) -> tuple[object, ...]:
+    """The flight rules of a move table (what its moves weigh, the ground aside)."""
     return (mv.corner_cutting, mv.has_flight_costs, mv.terrain, mv.cell, mv.per_km, mv.per_100m, mv.flight.tobytes())
 
 
@@ -138,8 +122,7 @@ def keep(
     carry.kept = KeptSearch(
         carry.offset, _framed(start_flat, shape, carry.offset),
         tuple(_framed(int(g), shape, carry.offset) for g in goal_flats), graph.tables,
-        buf.dist, buf.pred, np.unique(buf.hid[:size]), bound.column, bound.tower, _rules(graph), graph.moves.ground,
-        carry.tower_keys,
+        buf.dist, buf.pred, np.unique(buf.hid[:size]), bound.column, bound.tower, graph.moves, carry.tower_keys,
     )  # fmt: skip
 
 
@@ -278,10 +261,13 @@ def carried_buffers(
     targets: NDArray[np.int64],
     bound: Bound,
     max_degree: int,
+    fresh: SearchBuffers,
 ) -> tuple[SearchBuffers, int] | None:
     """The buffers and heap size of a search of ``graph`` that starts where ``carry``'s last search stopped (module
     docstring), or None when it cannot (then ``carry.resumed`` is False). ``targets``: the goals' column cubes;
-    ``bound``: the new graph's A* bound. The carried state is released either way."""
+    ``bound``: the new graph's A* bound; ``fresh``: unwritten zero-label buffers of the new graph
+    ([`search_buffers`][bvlos.plan.search.search_buffers]), filled here (written in part when None is returned). The
+    carried state is released either way."""
     kept, carry.kept, carry.resumed = carry.kept, None, False
     if kept is None:
         return None
@@ -296,21 +282,26 @@ def carried_buffers(
     h2, m2, n2 = graph.shape3d
     dy, dx = kept.offset[0] - carry.offset[0], kept.offset[1] - carry.offset[1]
     tmap = _tower_map(kept, carry.tower_keys)
-    if h2 != h or dy < 0 or dx < 0 or dy + m1 > m2 or dx + n1 > n2 or kept.rules != _rules(graph) or tmap is None:
+    if (
+        h2 != h
+        or dy < 0
+        or dx < 0
+        or dy + m1 > m2
+        or dx + n1 > n2
+        or _rules(kept.moves) != _rules(graph.moves)
+        or tmap is None
+    ):
         log.debug("search not carried over: the old window, rules or towers are not the new one's")
         return None
-    if kept.rules[2]:  # over terrain the moves read each column's ground
+    if kept.moves.terrain:  # over terrain the moves read each column's ground
         column_new = ((np.arange(m1)[:, None] + dy) * n2 + np.arange(n1)[None, :] + dx).reshape(-1)
-        if not np.array_equal(graph.moves.ground[column_new], kept.ground):
+        if not np.array_equal(graph.moves.ground[column_new], kept.moves.ground):
             log.debug("search not carried over: the ground differs")
             return None
-    n_vertices = graph.n_cubes + graph.n_pairs
-    itype = np.int32 if n_vertices < 2**31 - 1 else np.int64
-    lab = buffers.zeros(n_vertices, np.int64, populate=False)
-    pred = buffers.zeros(n_vertices, itype, populate=False)
+    lab, pred = fresh.dist, fresh.pred
     changed = np.zeros(m2 * n2, dtype=np.bool_)
     t = graph.tables
-    bounds = (kept.column, kept.towers, bound.column, bound.tower)
+    bounds = (kept.bound_column, kept.bound_tower, bound.column, bound.tower)
     if not _carry_labels(old, t, tmap, (dy, dx), kept.lab, kept.pred, lab, pred, bounds, changed):
         log.debug("search not carried over: the old graph is not part of the new one")
         return None
@@ -321,8 +312,8 @@ def carried_buffers(
     )  # fmt: skip
     order = np.lexsort((ids, key))  # ascending (key, id): a valid heap
     size = int(order.size)
-    hkey = np.empty(max(_HEAP_CAPACITY, 2 * size + max_degree + 1))
-    hid: NDArray[np.integer] = np.empty(hkey.size, dtype=itype)
+    hkey = np.empty(max(fresh.hkey.size, 2 * size + max_degree + 1))
+    hid = np.empty(hkey.size, dtype=fresh.hid.dtype)
     hkey[:size], hid[:size] = key[order], ids[order]
     carry.resumed = True
-    return SearchBuffers(lab, pred, hkey, hid), size
+    return fresh._replace(hkey=hkey, hid=hid), size

@@ -891,13 +891,15 @@ def astar_search(
     ``remaining`` of the ``targets`` (the goals' column cubes, sorted) are settled or the heap is empty: its buffers
     and final state. With ``carry``, from where the previous search left off when it can
     ([`bvlos.plan.carry`][bvlos.plan.carry]), leaving this one's there."""
-    carried = None
-    if carry is not None:
-        carried = carried_buffers(carry, graph, start_flat, goal_flats, targets, bound, max_degree)
+
+    def fresh() -> SearchBuffers:
+        return search_buffers(graph.n_cubes + graph.n_pairs, int(column_of(start_flat, graph.shape3d)), max_degree,
+                              False, True)  # fmt: skip
+
+    carried = None if carry is None else carried_buffers(carry, graph, start_flat, goal_flats, targets, bound,
+                                                         max_degree, fresh())  # fmt: skip
     if carried is None:
-        buf = search_buffers(graph.n_cubes + graph.n_pairs, int(column_of(start_flat, graph.shape3d)), max_degree,
-                             False, True)  # fmt: skip
-        size = 1
+        buf, size = fresh(), 1
     else:
         buf, size = carried
         log.debug("A* carried over: %d vertices in its heap", size)
