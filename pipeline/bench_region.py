@@ -281,7 +281,7 @@ def _mission(r: Any) -> dict[str, object]:
         entry["flown_km"] = round(float(np.linalg.norm(legs, axis=1).sum()) / 1000, 3)
     report = getattr(r, "search", None)  # bvlos.plan.results.SearchReport, where this bvlos has it
     if report is not None:
-        entry.update(search=report.method, settled_vertices=report.settled)
+        entry.update(search=report.method, settled_vertices=report.settled, search_reused=report.reused)
         if report.method == "corridor":
             entry.update(corridor_m=report.corridor_m, widened=report.widened, corridor_tiles=len(report.tiles))
     return entry

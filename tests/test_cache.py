@@ -183,7 +183,7 @@ def test_cache_clear_removes_only_the_stages(
     record_downloads(root, {root / "0123abcd.json"})  # as io.overpass does after osmnx wrote it
     (stages / "notes.txt").write_text("mine")  # something not the cache's
     assert main(["cache", "clear", "--cache", str(stages)]) == 0
-    assert f"removed {len(CACHED_STAGES)} cached stage(s)" in capsys.readouterr().out
+    assert f"removed {len(CACHED_STAGES) + 1} cached stage(s)" in capsys.readouterr().out  # and the search
     assert sorted(p.name for p in stages.iterdir()) == ["notes.txt"]
     assert (root / "0123abcd.json").is_file() and download.is_file()
     assert main(["cache", "clear", "--cache", str(stages), "--downloads"]) == 0

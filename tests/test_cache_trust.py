@@ -255,7 +255,8 @@ def test_a_cache_copied_from_a_colleague_is_rebuilt_once(
     shutil.copytree(theirs, cache)
     plan = replan(area_file, cache, caplog)
     assert plan.cache_hits == dict.fromkeys(CACHED_STAGES, False)
-    assert caplog.text.count("index.json is not signed by this user's key") == len(CACHED_STAGES)
+    stored = len(CACHED_STAGES) + 1  # and the missions' search
+    assert caplog.text.count("index.json is not signed by this user's key") == stored
     assert dependabilities(plan) == dependabilities(built) and routes(plan) == routes(built)
     assert replan(area_file, cache, caplog).cache_hits == ALL_REUSED and "cache:" not in caplog.text
 
@@ -491,7 +492,7 @@ def test_a_copied_in_cache_holds_no_code(
     plan = replan(area_file, cache, caplog)
     assert not hasattr(__import__("builtins"), "bvlos_test_unpickled")
     assert plan.cache_hits == dict.fromkeys(CACHED_STAGES, False)
-    assert caplog.text.count("value.npy: not a readable .npy") == len(CACHED_STAGES)
+    assert caplog.text.count("value.npy: not a readable .npy") == len(CACHED_STAGES) + 1  # and the search
 
 
 # ------------------------------------------------------------------------------ the codec

@@ -179,6 +179,9 @@ def test_a_second_run_reuses_the_coarse_routes_the_corridor_and_its_tiles(tmp_pa
     assert b.route.cells.tolist() == a.route.cells.tolist()
     assert b.search.widened == a.search.widened and b.search.tiles == a.search.tiles
     assert second.plans[0].cache_hits["pairs"] is True
+    # the last pass's search (carried over from the first) is reused too: the same route, no search run
+    assert b.search.reused and not a.search.reused
+    assert b.route.towers.tolist() == a.route.towers.tolist() and b.route.weighted_cost == a.route.weighted_cost
 
 
 def test_two_missions_keep_their_plans_mapped(tmp_path, monkeypatch):

@@ -41,6 +41,10 @@ class SearchReport:
     edge_cells
         the route's cells that still come within 2 cells of the corridor's edge after its last widening: 0 when the
         route keeps clear of it; more when ``max_widenings`` ran out, and a wider corridor may hold a cheaper route.
+    reused
+        True when the route is a stored search's, reused from the stage cache: the same graph (its stages' keys), the
+        same mission and settings ([`bvlos.workflow.stage_runner.search_key`][bvlos.workflow.stage_runner.search_key]);
+        ``settled`` then counts the vertices that search settled. In a corridor: every pass's search was reused.
     """
 
     method: str
@@ -50,6 +54,7 @@ class SearchReport:
     window: tuple[float, float, float, float] | None = None
     tiles: tuple[tuple[int, int], ...] = ()
     edge_cells: int = 0
+    reused: bool = False
 
 
 @dataclass(frozen=True)

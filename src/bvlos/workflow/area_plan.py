@@ -56,9 +56,10 @@ from bvlos.workflow.missions import (
     check_missions,
     group_by_start,
     solve_missions,
+    with_departures,
 )
 from bvlos.workflow.risk import assess_results
-from bvlos.workflow.stage_runner import AreaStages
+from bvlos.workflow.stage_runner import AreaStages, reused_search, search_key, store_search
 from bvlos.workflow.tile_pairs import supports_tiles
 from bvlos.workflow.timing import TimedZoneSet, timed_zone_set
 
@@ -454,6 +455,11 @@ class PlanStages:
         seconds of the stages ``read`` to ``graph``.
     cache_hits
         as [`AreaPlan.cache_hits`][bvlos.workflow.area_plan.AreaPlan.cache_hits].
+    store, graph_key
+        the stage store the stages came from and the key of ``search``
+        ([`AreaStages.graph_key`][bvlos.workflow.stage_runner.AreaStages.graph_key]), under which the missions'
+        searches are stored; None without a store. A copy with another ``search`` graph must set ``graph_key`` to
+        None.
     """
 
     area: Area
@@ -467,6 +473,8 @@ class PlanStages:
     at: dt.datetime | None = None
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     cache_hits: dict[str, bool] = field(default_factory=dict, compare=False)
+    store: StageCache | None = field(default=None, compare=False, repr=False)
+    graph_key: str | None = field(default=None, compare=False)
 
 
 def build_plan_stages(
@@ -524,7 +532,7 @@ def build_plan_stages(
     return PlanStages(
         area=area, inputs=inputs, layers=layers, towers=towers, cube_towers=cube_towers, search=search,
         ends=tuple(ends), timed_zones=timed_zone_set(inputs.zones, layers), at=at, timings=timings,
-        cache_hits=stages.hits,
+        cache_hits=stages.hits, store=stages.cache, graph_key=stages.graph_key(layers),
     )  # fmt: skip
 
 
@@ -611,7 +619,11 @@ def search_missions(
     mission's cell path, not yet flown. It runs compiled searches and numpy only, no stage builds, so a region
     ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]) runs it on a thread of its own while it builds the next
     mission's stages. ``carry``: a mission's A* carried over from a smaller graph
-    ([`solve_missions`][bvlos.workflow.missions.solve_missions])."""
+    ([`solve_missions`][bvlos.workflow.missions.solve_missions]).
+
+    With a stage store and no timed zones, the results are stored under
+    [`search_key`][bvlos.workflow.stage_runner.search_key] and reused when the same search comes again (its report
+    then says ``reused``, and a carry is left as it was)."""
     area = stages.area
     ends = _picked_ends(stages, missions)
     spent: dict[str, float] = {}
@@ -619,11 +631,20 @@ def search_missions(
         steps = None if progress is None else (lambda done: progress("search", done, len(ends)))
         if steps is not None:
             steps(0)
-        ground = None if stages.layers.terrain is None else stages.layers.terrain.high
-        results = solve_missions(
-            area, stages.search, ends, progress=steps, workers=threads, zones=stages.timed_zones, at=stages.at,
-            ground=ground, carry=carry,
-        )  # fmt: skip
+        store, key = stages.store, None
+        if store is not None and stages.graph_key is not None and stages.timed_zones is None:
+            key = search_key(stages.graph_key, area, ends)
+        stored = None if store is None or key is None else reused_search(store, key, area, ends)
+        if stored is not None:
+            results = with_departures(area, stored, stages.at)
+        else:
+            ground = None if stages.layers.terrain is None else stages.layers.terrain.high
+            results = solve_missions(
+                area, stages.search, ends, progress=steps, workers=threads, zones=stages.timed_zones, at=stages.at,
+                ground=ground, carry=carry,
+            )  # fmt: skip
+            if store is not None and key is not None:
+                store_search(store, key, results)
         if steps is not None:
             steps(len(ends))
     _add_timings(timings, spent)

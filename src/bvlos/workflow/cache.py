@@ -132,9 +132,10 @@ log = logging.getLogger(__name__)
 DEFAULT_ROOT = Path("build/cache/stages")
 #: The stages, in the order `bvlos.plan_area` runs them.
 CACHED_STAGES = ("read.sources", "read.zones", "layers.base", "layers.nofly", "layers.timed", "towers", "pairs")
-#: Everything the store holds: the stages, and per region mission the tiles its corridor ended with
-#: ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]).
-STORED_STAGES = (*CACHED_STAGES, "corridor")
+#: Everything the store holds: the stages, the searches of missions (their routes before they are flown,
+#: [`bvlos.workflow.stage_runner.search_key`][bvlos.workflow.stage_runner.search_key]) and per region mission the tiles
+#: its corridor ended with ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]).
+STORED_STAGES = (*CACHED_STAGES, "search", "corridor")
 #: Version of the folder layout and index; entries of another format are misses.
 CACHE_FORMAT = 3
 #: The variable naming the key file that signs the indexes (default: [`key_file`][bvlos.workflow.cache.key_file]).

@@ -436,6 +436,7 @@ def _plan_mission(
     half = area.search.corridor_m
     t0 = time.perf_counter()
     settled = 0
+    reused = True  # every pass's search reused from the store
     memory = _corridor_key(area, mission, line, at) if store is not None else None
     tiles, half, before = _remembered(store, memory, tiling) or (corridor_tiles(tiling, line, half), half, 0)
     carry = SearchCarry()  # each widened pass's A* starts where the last one stopped (bvlos.plan.carry)
@@ -465,6 +466,7 @@ def _plan_mission(
         timings[f"fine.{mission.name}.{widened}"] = time.perf_counter() - t_pass
         result = searched[0]  # widened on the searched cells; only the last pass's route is flown
         settled += result.search.settled if result.search is not None else 0
+        reused = reused and result.search is not None and result.search.reused
         touching = None if result.route is None else edge_cells(tiling, corridor, result.route.cells)
         last = widened == area.search.max_widenings or len(tiles) == tiling.shape[0] * tiling.shape[1]
         if (touching is not None and not touching.any()) or last:
@@ -504,7 +506,7 @@ def _plan_mission(
         )  # fmt: skip
     report = SearchReport(
         "corridor", settled, corridor_m=half, widened=widened, window=fine.grid.bounds, tiles=tiles,
-        edge_cells=at_edge,
+        edge_cells=at_edge, reused=reused,
     )  # fmt: skip
     results = [replace(r, search=report) for r in results]
     plan = assemble_plan(stages, results, timings=stage_times)

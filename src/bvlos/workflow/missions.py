@@ -497,11 +497,12 @@ def solve_missions(
             for future in as_completed(futures):
                 idx, goals = futures[future]
                 record(idx, goals, *future.result())
-    return _with_departures(area, [r for r in results if r is not None], at)
+    return with_departures(area, [r for r in results if r is not None], at)
 
 
-def _with_departures(area: Area, results: list[MissionResult], at: dt.datetime | None) -> list[MissionResult]:
-    """The results with their departure when they have one (an area without timed zones)."""
+def with_departures(area: Area, results: list[MissionResult], at: dt.datetime | None) -> list[MissionResult]:
+    """The results of an area without timed zones with their departure (``at`` for all, else each mission's own)
+    when they have one."""
     if at is None and all(r.mission.departure is None for r in results):
         return results
     return [replace(r, time=mission_time(area, None, mission_departure(r.mission, at))) for r in results]

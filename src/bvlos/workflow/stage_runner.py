@@ -4,8 +4,9 @@ stage store when its key is unchanged, else built and stored.
 [`AreaStages`][bvlos.workflow.stage_runner.AreaStages] runs the stages of one area in order
 ([`CACHED_STAGES`][bvlos.workflow.cache.CACHED_STAGES]): the sources and the zones read apart (``read.sources``,
 ``read.zones``), the layers without zones and the no-fly cubes apart (``layers.base``, ``layers.nofly``), the towers,
-and the (cube, tower) pairs. What each stage's key hashes, and how the entries are stored and checked, is
-[`bvlos.workflow.cache`][bvlos.workflow.cache]'s; the stage functions are
+and the (cube, tower) pairs; then, per set of missions, their searches (``search``: the routes found, before they are
+flown, [`search_key`][bvlos.workflow.stage_runner.search_key]). What each stage's key hashes, and how the entries are
+stored and checked, is [`bvlos.workflow.cache`][bvlos.workflow.cache]'s; the stage functions are
 [`bvlos.workflow.inputs`][bvlos.workflow.inputs]', [`bvlos.workflow.layers`][bvlos.workflow.layers]' and
 [`bvlos.workflow.missions`][bvlos.workflow.missions]'. Without a store every method calls its stage function itself.
 
@@ -38,6 +39,8 @@ from bvlos.ingest.terrain import DemSurface, Terrain
 from bvlos.ingest.timedzones import rasterize_timed_zones
 from bvlos.ingest.towers import Towers
 from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.results import MissionResult, SearchReport
+from bvlos.plan.route import Route
 from bvlos.raster import Raster
 from bvlos.threads import recorded_warnings
 from bvlos.tiling import Window
@@ -54,7 +57,7 @@ from bvlos.workflow.cache import (
 )
 from bvlos.workflow.inputs import Inputs, read_inputs, read_zone_sources
 from bvlos.workflow.layers import build_layers, build_towers, towers_by_carrier
-from bvlos.workflow.missions import build_area_pairs, tower_antenna_heights
+from bvlos.workflow.missions import MissionEnds, build_area_pairs, tower_antenna_heights
 from bvlos.workflow.tile_pairs import (
     assemble_pairs,
     crop_layers,
@@ -277,6 +280,7 @@ class AreaStages:
             towers = replace(towers, table=table)
         hashes = tower_hashes(towers)
         parts = []
+        tile_keys: list[list[Any]] = []
         reused = 0
         for win in tiles:
             part_area = tile_area(area, win)
@@ -293,9 +297,79 @@ class AreaStages:
             )  # fmt: skip
             build = functools.partial(build_area_pairs, part_area, part_layers, near)
             pairs, hit = self._reused_or_built("pairs", key, build, part_area.grid, True)
+            tile_keys.append([win.row0, win.row1, win.col0, win.col1, key])
             parts.append((win, pairs, ids))
             reused += hit
         if self.cache is not None:
             self.hits["pairs"] = reused == len(tiles)
+            self._keys["pairs"] = stage_key("pairs.tiles", tiles=tile_keys)
             log.info("cache: pairs of %d tiles, %d reused", len(tiles), reused)
         return assemble_pairs(area.grid.shape3d, parts)
+
+    def graph_key(self, layers: Layers) -> str | None:
+        """The key of the search graph built from these stages and ``layers``: the keys of the layers, towers and
+        pairs stages this runner used, and the free cubes by digest (a region's corridor blocks cubes after the
+        layers stage). None without a store, or before the pairs."""
+        if self.cache is None or "pairs" not in self._keys:
+            return None
+        upstream = {s: self._keys.get(s) for s in ("layers.base", "layers.nofly", "layers.timed", "towers", "pairs")}
+        return stage_key("graph", upstream=upstream, free=layer_digest(layers.free))
+
+
+#: Area fields a search's key leaves out: the name and file, and the sources, which count by the stages' keys in the
+#: graph's key.
+SEARCH_IGNORED = ("name", "path", "sources")
+
+
+def search_key(graph_key: str, area: Area, ends: Sequence[MissionEnds]) -> str:
+    """The key of the searches of ``ends`` on a graph
+    ([`AreaStages.graph_key`][bvlos.workflow.stage_runner.AreaStages.graph_key]), every setting of ``area`` but
+    [`SEARCH_IGNORED`][bvlos.workflow.stage_runner.SEARCH_IGNORED] (objective, flight rules, link and handover
+    models, search method and bounds, the grid) and the missions' checked ends. The departure is not in it: without
+    timed zones the search does not read it (only such searches are stored)."""
+    return stage_key("search", graph=graph_key, settings=area_settings(area, SEARCH_IGNORED), ends=list(ends))
+
+
+def reused_search(cache: StageCache, key: str, area: Area, ends: Sequence[MissionEnds]) -> list[MissionResult] | None:
+    """The results stored by [`store_search`][bvlos.workflow.stage_runner.store_search] under ``key``, one per end
+    (their search report marked ``reused``), or None (a miss; an entry that does not hold one result per end is
+    removed, with a warning)."""
+    entry = cache.load("search", key, types=(Route,), grid=area.grid, mmap=False)
+    if entry is None:
+        return None
+    stored = entry.index["value"]
+    try:
+        if len(stored) != len(ends):
+            raise ValueError(f"{len(stored)} results for {len(ends)} missions")
+        results = []
+        for e, s in zip(ends, stored, strict=True):
+            route = s["route"]
+            if route is not None and not isinstance(route, Route):
+                raise TypeError(f"a route of type {type(route).__name__}")
+            x, y, z = (int(v) for v in s["goal"])
+            report = SearchReport(str(s["method"]), int(s["settled"]), reused=True)
+            results.append(MissionResult(e.mission, e.start, (x, y, z), route=route, reason=s["reason"], search=report))
+    except (KeyError, TypeError, ValueError) as exc:
+        log.warning("cache: search %s does not hold the results of its missions (%s); searching again", key[:12], exc)
+        cache.discard("search", key)  # so that this search's results replace it
+        return None
+    log.info("cache: search reused (%s)", key[:12])
+    return results
+
+
+def store_search(cache: StageCache, key: str, results: Sequence[MissionResult]) -> None:
+    """Store the routes (not yet flown) of a search under ``key``
+    ([`search_key`][bvlos.workflow.stage_runner.search_key]), with each mission's goal cube, why it has no route and
+    what its search settled."""
+    value = [
+        {
+            "goal": list(r.goal),
+            "route": r.route,
+            "reason": r.reason,
+            "method": None if r.search is None else r.search.method,
+            "settled": 0 if r.search is None else r.search.settled,
+        }
+        for r in results
+    ]
+    cache.put("search", key, value, types=(Route,))
+    log.info("cache: search built (%s)", key[:12])
