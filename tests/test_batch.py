@@ -177,9 +177,9 @@ def test_batch_needs_an_area_file(capsys: pytest.CaptureFixture[str]) -> None:
 def test_memory_estimate_of_the_small_area(tmp_path: Path) -> None:
     area = bvlos.read_area(write_small_area(tmp_path, [OK_MISSION]))
     # 20 x 20 x 4 = 1,600 cubes and 400 ground cells under the paper preset: the estimator's 320 MiB fixed,
-    # 48 B per cube and 100 B per ground cell, 4 pairs per cube at 48 B per pair, and one search (one start)
+    # 52 B per cube and 100 B per ground cell, 4 pairs per cube at 48 B per pair, and one search (one start)
     # of 24 B per vertex over the 1,600 cubes and 6,400 pairs
-    assert memory_estimate(area) == 320 * 2**20 + 1_600 * 48 + 400 * 100 + 6_400 * 48 + 8_000 * 24
+    assert memory_estimate(area) == 320 * 2**20 + 1_600 * 52 + 400 * 100 + 6_400 * 48 + 8_000 * 24
 
 
 def test_two_large_areas_never_run_at_once_on_one_machine() -> None:

@@ -428,6 +428,46 @@ def test_routes_never_cut_a_corner():
     assert checked > 100
 
 
+@pytest.mark.parametrize("corner_cutting", [True, False])
+def test_move_masks_equal_brute_force(corner_cutting):
+    """Bit o of a cube's mask (in column order) is set exactly when NEIGHBOUR_OFFSETS[o] = (dz, dy, dx) from it stays
+    in the box, ends in a cube with pairs and, without corner cutting, has the cubes of its block between the two
+    free; also after `without_cubes` blocks some cubes (their pairs stay, so moves into them keep their bit and are
+    refused by their weight; the corners they block lose theirs)."""
+    from bvlos.plan.moves import NEIGHBOUR_OFFSETS
+
+    checked = set_bits = 0
+    for seed in range(12):
+        case = Case(seed, quantised=False, per_pair_hsr=False)
+        graph = case.implicit(OBJECTIVES["paper"], FlightRules(corner_cutting=corner_cutting))
+        h, m, n = case.shape3d
+        blocked = case.covered[::3]
+        for free, g in [(case.free, graph), (case.free.copy(), search.without_cubes(graph, blocked))]:
+            for f in blocked if g is not graph else ():
+                free[f // (m * n), (f // n) % m, f % n] = False
+            covered = set(case.covered)
+            for f in range(h * m * n):
+                x, y, z = f % n, (f // n) % m, f // (m * n) + 1
+                q = (y * n + x) * h + z - 1  # the column order (bvlos.plan.columns)
+                for o, (dz, dy, dx) in enumerate(NEIGHBOUR_OFFSETS.tolist()):
+                    t = (x + dx, y + dy, z + dz)
+                    target = (t[2] - 1) * m * n + t[1] * n + t[0]
+                    expected = (
+                        f in covered
+                        and 0 <= t[0] < n and 0 <= t[1] < m and 1 <= t[2] <= h
+                        and target in covered
+                        and (corner_cutting or all(
+                            is_free(free, (x + a, y + b, z + e))
+                            for a in {0, dx} for b in {0, dy} for e in {0, dz}
+                            if (a, b, e) not in ((0, 0, 0), (dx, dy, dz))
+                        ))
+                    )  # fmt: skip
+                    assert bool((int(g.col_moves[q]) >> o) & 1) == expected, (seed, f, o)
+                    checked += 1
+                    set_bits += expected
+    assert checked > 10_000 and set_bits > 1_000
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_multi_goal_equals_single_goal(seed):
     case = Case(seed, quantised=True, per_pair_hsr=True)

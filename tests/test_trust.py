@@ -335,10 +335,10 @@ def test_available_memory_reads_meminfo(tmp_path):
     [
         (
             "cell_size_m = 0.5\nceiling_m = 40",
-            # 12.8 M cubes x 48 B + 160,000 ground cells x 100 B + 320 MiB fixed = 921.2 MiB; the arrays (601.2 MiB)
-            # must shrink 601.2 / (512 - 320) = 3.131 times: 0.5 m x 3.131^(1/3) x 1.05 = 0.768 m
-            r"the plan needs about 921 MiB, more than --max-memory \(512 MiB\): the box is 400 x 400 cells x 80 levels "
-            r"of 0\.5 m = 12,800,000 cubes .*give cell_size_m above 0\.768 m",
+            # 12.8 M cubes x 52 B + 160,000 ground cells x 100 B + 320 MiB fixed = 970.0 MiB; the arrays (650.0 MiB)
+            # must shrink 650.0 / (512 - 320) = 3.386 times: 0.5 m x 3.386^(1/3) x 1.05 = 0.788 m
+            r"the plan needs about 970 MiB, more than --max-memory \(512 MiB\): the box is 400 x 400 cells x 80 levels "
+            r"of 0\.5 m = 12,800,000 cubes .*give cell_size_m above 0\.788 m",
         ),
         ("cell_size_m = 10\nceiling_m = 1e300", r"the box is 20 x 20 cells x 1e\+299 levels of 10 m = 4e\+301 cubes"),
         ("cell_size_m = 10\nceiling_m = 1e6", r"x 100,000 levels of 10 m = 40,000,000 cubes .*ceiling_m below"),

@@ -69,8 +69,9 @@ log = logging.getLogger(__name__)
 
 #: What any plan loads whatever the box (Python, numpy, GDAL, numba and its kernels, the map outputs), bytes.
 FIXED_BYTES = 320 * 2**20
-#: Per cube: free / no-fly masks, ground risk and safeness (float64), coverage, the search's per-cube tables.
-BYTES_PER_CUBE = 48
+#: Per cube: free / no-fly masks, ground risk and safeness (float64), coverage, the search's per-cube tables (its
+#: pair offsets, free flags and move masks).
+BYTES_PER_CUBE = 52
 #: Per ground cell: the 2D layers, the building footprints as read (at about one building per five cells).
 BYTES_PER_GROUND_CELL = 100
 #: Per pair under the paper preset: the pairs (int32 tower, float64 L and P_HSR), the implicit search's

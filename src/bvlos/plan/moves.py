@@ -179,3 +179,45 @@ def move_table(
         per_km=float(rules.distance_per_km) if rules is not None else 0.0,
         per_100m=float(rules.climb_per_100m) if rules is not None else 0.0,
     )
+
+
+@numba.njit(cache=True, parallel=True)
+def allowed_moves(h, m, n, col_indptr, col_free, moves):  # noqa: C901 (the rules written out)
+    """The moves each cube's pairs may take, as the implicit kernels read them: uint32 (h·m·n,), in column order
+    ([`bvlos.plan.columns`][bvlos.plan.columns]); bit ``o`` of cube ``q`` is set when move ``o``
+    (``NEIGHBOUR_OFFSETS[o]``) from ``q`` stays in the box, ends in a cube that has pairs
+    (``col_indptr[g] < col_indptr[g + 1]``) and, without corner cutting, crosses only free cubes
+    (``col_free`` over its block). 0 for a cube without pairs. A move of a set bit still needs its tower in the target
+    cube and a finite weight there.
+
+    Rows ``y`` in parallel. Memory: 4 bytes per cube."""
+    offsets, delta, block_ptr, block_delta = moves[0], moves[1], moves[2], moves[3]
+    corner_cutting = moves[5]
+    out = np.zeros(h * m * n, dtype=np.uint32)
+    nh = n * h
+    for y in numba.prange(m):
+        for x in range(n):
+            for z in range(h):
+                f = y * nh + x * h + z
+                if col_indptr[f] == col_indptr[f + 1]:
+                    continue
+                mask = 0
+                for o in range(26):
+                    xx = x + offsets[o, 2]
+                    yy = y + offsets[o, 1]
+                    zz = z + offsets[o, 0]
+                    if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
+                        continue
+                    g = f + delta[o]
+                    if col_indptr[g] == col_indptr[g + 1]:
+                        continue
+                    ok = True
+                    if not corner_cutting:
+                        for b in range(block_ptr[o], block_ptr[o + 1]):
+                            if not col_free[f + block_delta[b]]:
+                                ok = False
+                                break
+                    if ok:
+                        mask |= 1 << o
+                out[f] = mask
+    return out

@@ -66,7 +66,14 @@ from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
 from bvlos.plan.kernels import CsrTables, ImplicitTables, OneWayState, SearchBuffers, TwoWayState, relax
 from bvlos.plan.labels import INF_BITS, distance, distances, label
-from bvlos.plan.moves import FlightRules, MoveTable, flight_costs, move_table, terrain_flight_cost_jit
+from bvlos.plan.moves import (
+    FlightRules,
+    MoveTable,
+    allowed_moves,
+    flight_costs,
+    move_table,
+    terrain_flight_cost_jit,
+)
 from bvlos.plan.route import Route, route_from_vertices
 from bvlos.threads import PARALLEL_KERNELS
 
@@ -106,6 +113,9 @@ class ImplicitGraph:
         bool (h·m·n,): the free cubes, column order.
     moves
         the moves in column order with the flight rules in effect (corner cutting, flight costs).
+    col_moves
+        uint32 (h·m·n,): per column cube, the moves its pairs may take (in the box, into a cube with pairs, the
+        corner rule: [`allowed_moves`][bvlos.plan.moves.allowed_moves]).
     n_cells
         C, the number of covered cubes (cell vertices).
     max_cube_pairs
@@ -123,6 +133,7 @@ class ImplicitGraph:
     col_w_move: NDArray[np.float64] = field(repr=False)
     col_free: NDArray[np.bool_] = field(repr=False)
     moves: MoveTable = field(repr=False)
+    col_moves: NDArray[np.uint32] = field(repr=False)
     n_cells: int
     max_cube_pairs: int
     rank_block: NDArray[np.int64] = field(repr=False)
@@ -199,7 +210,7 @@ def build_implicit_graph(
 
     Notes
     -----
-    Memory: about 8·(h·m·n) bytes of references plus 20–24 bytes per pair (two float64 weights, the
+    Memory: about 13·(h·m·n) bytes of references and move masks plus 20–24 bytes per pair (two float64 weights, the
     cube of each pair), on top of ``towers``. Time: one ``log`` per pair.
     """
     h, m, n = towers.shape3d
@@ -239,6 +250,12 @@ def build_implicit_graph(
     pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.bool_)
     pad[:n_cubes] = covered
     rank_block = np.concatenate([[0], np.cumsum(pad.reshape(-1, _RANK_BLOCK).sum(axis=1, dtype=np.int64))])
+    moves = move_table(
+        (h, m, n), corner_cutting=rules.corner_cutting, flight=flight, rules=rules, cell_size=cell_size or 0.0,
+        ground=ground,
+    )  # fmt: skip
+    with PARALLEL_KERNELS:
+        col_moves = allowed_moves(h, m, n, col_indptr, col_free, moves)
     graph = ImplicitGraph(
         towers=towers,
         safeness=safe_flat,
@@ -248,14 +265,8 @@ def build_implicit_graph(
         col_w_up=col_w_up,
         col_w_move=col_w_move,
         col_free=col_free,
-        moves=move_table(
-            (h, m, n),
-            corner_cutting=rules.corner_cutting,
-            flight=flight,
-            rules=rules,
-            cell_size=cell_size or 0.0,
-            ground=ground,
-        ),  # fmt: skip
+        moves=moves,
+        col_moves=col_moves,
         n_cells=int(rank_block[-1]),
         max_cube_pairs=int(counts.max(initial=0)),
         rank_block=rank_block,
@@ -351,9 +362,11 @@ def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # noqa: C901 (its loop written out)
+def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_degree):  # noqa: C901 (its loop written out)
     """Dijkstra on the implicit graph in column order ([`bvlos.plan.columns`][bvlos.plan.columns]): ``tables``, its
-    [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables]; ``moves``, its [`MoveTable`][bvlos.plan.moves.MoveTable].
+    [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables]; ``moves``, its [`MoveTable`][bvlos.plan.moves.MoveTable];
+    ``allowed``, the moves of each cube's pairs ([`allowed_moves`][bvlos.plan.moves.allowed_moves]: the box, the
+    cubes with pairs and the corner rule in one bit per move, so the loop tests none of them).
     Vertex ids: column cube ``q`` for cell vertices, h·m·n + k for column pair k (ties by id: the column
     order).
 
@@ -367,13 +380,12 @@ def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # 
     The loop is written out (heap pop, tower lookup, move rules, relaxation), as
     [`bvlos.plan.kernels`][bvlos.plan.kernels] explains.
     """
-    h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
-    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves[:7]
+    h, m, n, indptr, tower, pair_cube, w_up, w_move = tables[:8]
+    offsets, delta, flight, has_flight = moves[0], moves[1], moves[4], moves[6]
     ground, terrain, cell, per_km, per_100m = moves[7:]
     lab, pred, hkey, hid = buf
     size, remaining, settled = state
     n_cubes = h * m * n
-    nh = n * h
     hcol, htow, hcell = bound
     astar = hcol.size > 0
     towered = htow.size > 0
@@ -446,14 +458,9 @@ def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # 
             pred[f] = u
             push(hkey, hid, size, d + hf, f)
             size += 1
-        z = f % h
-        x = (f // h) % n
-        y = f // nh
+        moves_of_f = allowed[f]
         for o in range(26):
-            xx = x + offsets[o, 2]
-            yy = y + offsets[o, 1]
-            zz = z + offsets[o, 0]
-            if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
+            if not (moves_of_f >> o) & 1:  # out of the box, into a cube without pairs, or across a blocked corner
                 continue
             g = f + delta[o]  # find tower t in cube g's sorted list: first at t's rank r in cube f
             k0 = indptr[g]
@@ -477,14 +484,6 @@ def _dijkstra_implicit(tables, moves, bound, goals, buf, state, max_degree):  # 
             w = w_move[k]  # the move rules (bvlos.plan.moves)
             if not w < np.inf:
                 continue
-            if not corner_cutting:
-                ok = True
-                for b in range(block_ptr[o], block_ptr[o + 1]):
-                    if not free[f + block_delta[b]]:
-                        ok = False
-                        break
-                if not ok:
-                    continue
             if has_flight:
                 if terrain:
                     rise = ground[g // h] - ground[f // h]
@@ -868,7 +867,14 @@ def solve_implicit(
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
         lab, pred, settled = _run(
-            _dijkstra_implicit, (*args, Bound.none()), n_vertices, s, targets, max_degree, populate, labels=True
+            _dijkstra_implicit,
+            (*args, graph.col_moves, Bound.none()),
+            n_vertices,
+            s,
+            targets,
+            max_degree,
+            populate,
+            labels=True,
         )
         log.debug("implicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
@@ -905,7 +911,7 @@ def astar_search(
         log.debug("A* carried over: %d vertices in its heap", size)
     one = OneWayState(size=size, remaining=remaining, settled=0)
     while True:
-        one = _dijkstra_implicit(graph.tables, graph.moves, bound, targets, buf, one, max_degree)
+        one = _dijkstra_implicit(graph.tables, graph.moves, graph.col_moves, bound, targets, buf, one, max_degree)
         if one.size == 0 or one.remaining == 0:
             break
         buf = grown(buf)  # the heap is full: double it and resume
@@ -1062,7 +1068,8 @@ def without_cubes(graph: ImplicitGraph, flat: ArrayLike) -> ImplicitGraph:
 
     Notes
     -----
-    Copies the per-pair move and up weights and the free flags (about 17 bytes per pair and 1 per cube).
+    Copies the per-pair move and up weights, the free flags and the move masks (about 17 bytes per pair and 5 per
+    cube).
     """
     flat = np.unique(np.asarray(flat, dtype=np.int64).ravel())
     if flat.size == 0:
@@ -1077,4 +1084,7 @@ def without_cubes(graph: ImplicitGraph, flat: ArrayLike) -> ImplicitGraph:
         pairs = np.repeat(start - np.cumsum(np.concatenate([[0], counts[:-1]])), counts) + np.arange(counts.sum())
         w_move[pairs] = np.inf
         w_up[pairs] = np.inf
-    return replace(graph, col_free=col_free, col_w_move=w_move, col_w_up=w_up)
+    h, m, n = graph.shape3d
+    with PARALLEL_KERNELS:  # the corner rule reads the free cubes
+        col_moves = allowed_moves(h, m, n, graph.col_indptr, col_free, graph.moves)
+    return replace(graph, col_free=col_free, col_w_move=w_move, col_w_up=w_up, col_moves=col_moves)
