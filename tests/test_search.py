@@ -436,6 +436,7 @@ def test_move_masks_equal_brute_force(corner_cutting):
     refused by their weight; the corners they block lose theirs)."""
     from bvlos.plan.moves import NEIGHBOUR_OFFSETS
 
+    assert (NEIGHBOUR_OFFSETS[::-1] == -NEIGHBOUR_OFFSETS).all()  # move 25 - o reverses move o (the backward side)
     checked = set_bits = 0
     for seed in range(12):
         case = Case(seed, quantised=False, per_pair_hsr=False)

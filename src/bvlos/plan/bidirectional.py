@@ -81,23 +81,24 @@ def bidirectional_csr(csr, rcsr, fwd, bwd, state, max_degree):
 
 
 @numba.njit(cache=True, nogil=True)
-def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa: C901 (both loops written out for speed)
+def bidirectional_implicit(tables, moves, allowed, fwd, bwd, state, max_degree):  # noqa: C901 (both loops written out)
     """Bidirectional Dijkstra on the implicit graph of
     [`bvlos.plan.search.solve_implicit`][bvlos.plan.search.solve_implicit] (its column vertex ids, edges and tie-break):
-    ``tables``, ``moves`` as `bvlos.plan.search._dijkstra_implicit` takes them; ``fwd``, ``bwd``: the sides'
-    [`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] of distance labels ([`bvlos.plan.labels`][bvlos.plan.labels]).
-    Returns as [`bidirectional_csr`][bvlos.plan.bidirectional.bidirectional_csr].
+    ``tables``, ``moves``, ``allowed`` as `bvlos.plan.search._dijkstra_implicit` takes them (the backward side reads
+    a move ``f -> g`` as the reverse move ``25 - o`` from ``g``, whose bit has the same block); ``fwd``, ``bwd``: the
+    sides' [`SearchBuffers`][bvlos.plan.kernels.SearchBuffers] of distance labels
+    ([`bvlos.plan.labels`][bvlos.plan.labels]). Returns as
+    [`bidirectional_csr`][bvlos.plan.bidirectional.bidirectional_csr].
 
     Both sides' loops are written out, as the one-way kernel's ([`bvlos.plan.kernels`][bvlos.plan.kernels]).
     """
-    h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
-    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves[:7]
+    h, m, n, indptr, tower, pair_cube, w_up, w_move = tables[:8]
+    offsets, delta, flight, has_flight = moves[0], moves[1], moves[4], moves[6]
     ground, terrain, cell, per_km, per_100m = moves[7:]
     df, pf, hkf, hif = fwd
     db, pb, hkb, hib = bwd
     size_f, size_b, settled_f, settled_b, meet_a, meet_b, mu = state
     n_cubes = h * m * n
-    nh = n * h
     while True:
         if size_f == 0 or size_b == 0 or hkf[0] + hkb[0] >= mu:
             code = 0
@@ -162,14 +163,9 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
                 cand = d + distance(db[f])
                 if better(cand, u, f, mu, meet_a, meet_b):
                     mu, meet_a, meet_b = cand, u, f
-            z = f % h
-            x = (f // h) % n
-            y = f // nh
+            moves_of_f = allowed[f]
             for o in range(26):
-                xx = x + offsets[o, 2]
-                yy = y + offsets[o, 1]
-                zz = z + offsets[o, 0]
-                if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
+                if not (moves_of_f >> o) & 1:  # out of the box, into a cube without pairs, or across a blocked corner
                     continue
                 g = f + delta[o]  # find tower t in cube g's sorted list: first at t's rank r in cube f
                 k0 = indptr[g]
@@ -193,14 +189,6 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
                 w = w_move[k]  # the move rules (bvlos.plan.moves)
                 if not w < np.inf:
                     continue
-                if not corner_cutting:
-                    ok = True
-                    for b in range(block_ptr[o], block_ptr[o + 1]):
-                        if not free[f + block_delta[b]]:
-                            ok = False
-                            break
-                    if not ok:
-                        continue
                 if has_flight:
                     if terrain:
                         rise = ground[g // h] - ground[f // h]
@@ -284,14 +272,9 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
             w0 = w_move[j]
             if not w0 < np.inf:  # no move enters this pair
                 continue
-            z = g % h
-            x = (g // h) % n
-            y = g // nh
-            for o in range(26):  # the moves f -> g of offset o, from f = g - offset
-                xx = x - offsets[o, 2]
-                yy = y - offsets[o, 1]
-                zz = z - offsets[o, 0]
-                if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
+            moves_of_g = allowed[g]
+            for o in range(26):  # the moves f -> g of offset o, from f = g - offset: g's reverse move 25 - o
+                if not (moves_of_g >> (25 - o)) & 1:  # f out of the box, without pairs, or a blocked corner between
                     continue
                 f = g - delta[o]  # find tower t in cube f's sorted list: first at t's rank r in cube g
                 k0 = indptr[f]
@@ -311,14 +294,6 @@ def bidirectional_implicit(tables, moves, fwd, bwd, state, max_degree):  # noqa:
                         while k < end and tower[k] < t:
                             k += 1
                     if k == end or tower[k] != t:
-                        continue
-                if not corner_cutting:  # the move rules (bvlos.plan.moves), from source f
-                    ok = True
-                    for b in range(block_ptr[o], block_ptr[o + 1]):
-                        if not free[f + block_delta[b]]:
-                            ok = False
-                            break
-                    if not ok:
                         continue
                 w = w0
                 if has_flight:

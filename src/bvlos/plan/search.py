@@ -841,7 +841,7 @@ def solve_implicit(
     s = int(column_of(s_flat, graph.shape3d))
     goal_vertices = [None if g is None else int(column_of(g, graph.shape3d)) for g in goal_flat_vertices]
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
-    args = (graph.tables, graph.moves)
+    args = (graph.tables, graph.moves, graph.col_moves)
     max_degree = max(27, graph.max_cube_pairs)
     n_vertices = graph.n_cubes + graph.n_pairs
     # a search reaches about the ground within its farthest goal's distance: when that is much of the box,
@@ -868,7 +868,7 @@ def solve_implicit(
     else:
         lab, pred, settled = _run(
             _dijkstra_implicit,
-            (*args, graph.col_moves, Bound.none()),
+            (*args, Bound.none()),
             n_vertices,
             s,
             targets,
@@ -980,7 +980,7 @@ def solve_implicit_to_set(
     targets = np.unique(np.array([g for g in goal_vertices if g is not None], dtype=np.int64))
     if targets.size == 0:
         return None
-    args = (graph.tables, graph.moves)
+    args = (graph.tables, graph.moves, graph.col_moves)
     max_degree = max(27, graph.max_cube_pairs) + targets.size
     n_vertices = graph.n_cubes + graph.n_pairs
     if bidirectional and not astar:

@@ -271,20 +271,19 @@ def _blocked(mask, flat, a, b):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, max_degree):  # noqa: C901
+def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, tim, state, max_degree):  # noqa: C901
     """`bvlos.plan.search._dijkstra_implicit` with a time per vertex (``tim``, seconds, float64 (V,)): the same loop,
     weights and tie-break; a move that would improve a label is refused when its source or target cube is blocked by
     ``mask`` over the move's time span. Stops at the first goal settled (``state.reached``). ``bound``: A*'s column
     bound or empty, as `_dijkstra_implicit` takes it (with a consistent bound each vertex is settled with the label
     the plain search gives it, so the two return the same route)."""
-    h, m, n, indptr, tower, pair_cube, w_up, w_move, free = tables
-    offsets, delta, block_ptr, block_delta, flight, corner_cutting, has_flight = moves[:7]
+    h, m, n, indptr, tower, pair_cube, w_up, w_move = tables[:8]
+    offsets, delta, flight, has_flight = moves[0], moves[1], moves[4], moves[6]
     ground, terrain, cell, per_km, per_100m = moves[7:]
     t_cell, speed, t_terrain, t_ground = timing
     lab, pred, hkey, hid = buf
     size, reached, settled, refused = state
     n_cubes = h * m * n
-    nh = n * h
     mn = m * n
     hcol, htow, hcell = bound
     astar = hcol.size > 0
@@ -360,15 +359,10 @@ def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, 
             tim[f] = tu
             push(hkey, hid, size, d + hf, f)
             size += 1
-        z = f % h
-        x = (f // h) % n
-        y = f // nh
-        f_flat = z * mn + f // h  # canonical index of cube f
+        f_flat = (f % h) * mn + f // h  # canonical index of cube f
+        moves_of_f = allowed[f]
         for o in range(26):
-            xx = x + offsets[o, 2]
-            yy = y + offsets[o, 1]
-            zz = z + offsets[o, 0]
-            if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
+            if not (moves_of_f >> o) & 1:  # out of the box, into a cube without pairs, or across a blocked corner
                 continue
             g = f + delta[o]  # find tower t in cube g's sorted list: first at t's rank r in cube f
             k0 = indptr[g]
@@ -392,14 +386,6 @@ def _dijkstra_timed(tables, moves, mask, timing, bound, goals, buf, tim, state, 
             w = w_move[k]  # the move rules (bvlos.plan.moves)
             if not w < np.inf:
                 continue
-            if not corner_cutting:
-                ok = True
-                for b in range(block_ptr[o], block_ptr[o + 1]):
-                    if not free[f + block_delta[b]]:
-                        ok = False
-                        break
-                if not ok:
-                    continue
             if has_flight:
                 if terrain:
                     rise = ground[g // h] - ground[f // h]
@@ -540,7 +526,9 @@ def solve_timed(
     bound = goal_bound(graph, goals) if astar else Bound.none()
     state = _TimedState(size=1, reached=-1, settled=0, refused=0)
     while True:
-        state = _dijkstra_timed(graph.tables, graph.moves, tables, timing, bound, targets, buf, tim, state, max_degree)
+        state = _dijkstra_timed(
+            graph.tables, graph.moves, graph.col_moves, tables, timing, bound, targets, buf, tim, state, max_degree
+        )
         if state.size == 0 or state.reached >= 0:
             break
         buf = grown(buf)  # the heap is full: double it and resume
