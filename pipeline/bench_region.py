@@ -26,7 +26,10 @@ above ``CORRIDOR_CUBES``: the full region), else ``bvlos.plan_area`` + ``bvlos.w
 ``--no-outputs``):
 
 - ``cold``: ``region.toml`` with a fresh stage-cache folder (``<folder>/stage-cache``, emptied first);
-- ``warm``: ``region.toml`` again, the same cache;
+- ``warm``: ``region.toml`` again, the same cache (its tiles, corridors and the stored search: the route is flown
+  again without searching);
+- ``warm-search``: ``region.toml`` again, the same cache without its stored searches (``<cache>/search`` removed
+  first): the tiles and corridors warm, the search run again;
 - ``ten``: ``region-ten.toml``, the same cache (warm after ``cold``; fresh when run alone).
 
 Each reports the wall seconds (in the child, and of the process with its imports), the peak RSS, the seconds of the
@@ -36,7 +39,7 @@ mission its status, cost, dependability, handovers and the 3D length of the line
 ``region.missions``). ``--prewarm`` first plans the same region at scale 0.05 once (with ``--search`` if given),
 so that numba's kernels are compiled and cached before anything is timed.
 
-Usage: ``python pipeline/bench_region.py [--scale 1] [--towns 6] [--modes cold warm ten] [--search auto]
+Usage: ``python pipeline/bench_region.py [--scale 1] [--towns 6] [--modes cold warm warm-search ten] [--search auto]
 [--keep DIR] [--buildings fgb|gpkg] [--prewarm] [--no-outputs] [--write-only]``.
 """
 
@@ -394,6 +397,8 @@ def bench(
     for mode in modes:
         if mode == "cold":
             shutil.rmtree(cache, ignore_errors=True)
+        if mode == "warm-search":
+            shutil.rmtree(cache / "search", ignore_errors=True)
         area = folder / ("region-ten.toml" if mode == "ten" else "region.toml")
         results[mode] = _spawn(area, folder / f"out-{mode}", cache, search, outputs, threads)
     results["load_average_at_end"] = os.getloadavg()[0]
@@ -406,7 +411,9 @@ def main() -> None:
     parser.add_argument("--towns", type=int, default=len(TOWNS), choices=range(len(TOWNS) + 1))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--buildings", default="fgb", choices=["fgb", "gpkg"])
-    parser.add_argument("--modes", nargs="+", default=["cold", "warm", "ten"], choices=["cold", "warm", "ten"])
+    parser.add_argument(
+        "--modes", nargs="+", default=["cold", "warm", "ten"], choices=["cold", "warm", "warm-search", "ten"]
+    )
     parser.add_argument("--search", choices=["auto", "astar", "dijkstra", "corridor"], help="plan_area(search=...)")
     parser.add_argument("--keep", type=Path, help="write the region here and keep it (and the stage cache)")
     parser.add_argument("--prewarm", action="store_true", help="compile numba's kernels first (a 2 x 1.5 km plan)")
