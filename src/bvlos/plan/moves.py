@@ -181,18 +181,32 @@ def move_table(
     )
 
 
+def _block_bits() -> NDArray[np.uint32]:
+    """For each of the 26 offsets, the bits (offset indices) of the cubes strictly inside its block
+    (``BLOCK_OFFSETS[BLOCK_PTR[o]:BLOCK_PTR[o+1]]``, each itself a neighbour offset)."""
+    index = {tuple(d): i for i, d in enumerate(NEIGHBOUR_OFFSETS.tolist())}
+    bits = np.zeros(26, dtype=np.uint32)
+    for o in range(26):
+        for d in BLOCK_OFFSETS[BLOCK_PTR[o] : BLOCK_PTR[o + 1]].tolist():
+            bits[o] |= np.uint32(1 << index[tuple(d)])
+    return bits
+
+
+#: For each of the 26 offsets, the neighbours (bits by offset index) that its move crosses: the corner rule.
+BLOCK_BITS = _block_bits()
+
+
 @numba.njit(cache=True, parallel=True)
-def allowed_moves(h, m, n, col_indptr, col_free, moves):  # noqa: C901 (the rules written out)
+def allowed_moves(h, m, n, col_indptr, col_free, moves):
     """The moves each cube's pairs may take, as the implicit kernels read them: uint32 (h·m·n,), in column order
     ([`bvlos.plan.columns`][bvlos.plan.columns]); bit ``o`` of cube ``q`` is set when move ``o``
     (``NEIGHBOUR_OFFSETS[o]``) from ``q`` stays in the box, ends in a cube that has pairs
     (``col_indptr[g] < col_indptr[g + 1]``) and, without corner cutting, crosses only free cubes
-    (``col_free`` over its block). 0 for a cube without pairs. A move of a set bit still needs its tower in the target
-    cube and a finite weight there.
+    (``col_free`` at the neighbours of [`BLOCK_BITS`][bvlos.plan.moves.BLOCK_BITS]). 0 for a cube without pairs. A
+    move of a set bit still needs its tower in the target cube and a finite weight there.
 
     Rows ``y`` in parallel. Memory: 4 bytes per cube."""
-    offsets, delta, block_ptr, block_delta = moves[0], moves[1], moves[2], moves[3]
-    corner_cutting = moves[5]
+    offsets, delta, corner_cutting = moves[0], moves[1], moves[5]
     out = np.zeros(h * m * n, dtype=np.uint32)
     nh = n * h
     for y in numba.prange(m):
@@ -201,7 +215,8 @@ def allowed_moves(h, m, n, col_indptr, col_free, moves):  # noqa: C901 (the rule
                 f = y * nh + x * h + z
                 if col_indptr[f] == col_indptr[f + 1]:
                     continue
-                mask = 0
+                covered = 0  # the neighbours in the box with pairs, and those free, by offset index
+                free = 0
                 for o in range(26):
                     xx = x + offsets[o, 2]
                     yy = y + offsets[o, 1]
@@ -209,15 +224,16 @@ def allowed_moves(h, m, n, col_indptr, col_free, moves):  # noqa: C901 (the rule
                     if xx < 0 or xx >= n or yy < 0 or yy >= m or zz < 0 or zz >= h:
                         continue
                     g = f + delta[o]
-                    if col_indptr[g] == col_indptr[g + 1]:
-                        continue
-                    ok = True
-                    if not corner_cutting:
-                        for b in range(block_ptr[o], block_ptr[o + 1]):
-                            if not col_free[f + block_delta[b]]:
-                                ok = False
-                                break
-                    if ok:
+                    if col_indptr[g] < col_indptr[g + 1]:
+                        covered |= 1 << o
+                    if not corner_cutting and col_free[g]:
+                        free |= 1 << o
+                if corner_cutting:
+                    out[f] = covered
+                    continue
+                mask = 0
+                for o in range(26):
+                    if (covered >> o) & 1 and (free & BLOCK_BITS[o]) == BLOCK_BITS[o]:
                         mask |= 1 << o
                 out[f] = mask
     return out
