@@ -226,8 +226,8 @@ def build_implicit_graph(
     n_cubes = h * m * n
     free_flat = np.ascontiguousarray(free).reshape(-1)
     safe_flat = np.ascontiguousarray(safeness, dtype=np.float64).reshape(-1)
-    counts = np.diff(towers.indptr)
-    if bool((counts > 0)[~free_flat].any()):
+    on_blocked, max_cube_pairs, rank_block = _cube_counts(np.ascontiguousarray(towers.indptr), free_flat, _RANK_BLOCK)
+    if on_blocked:
         raise ValueError("every (cube, tower) pair must lie on a free cube; drop the pairs of blocked cubes")
     itype = np.int32 if n_cubes < 2**31 - 1 else np.int64
     n_pairs = towers.n_pairs
@@ -246,10 +246,6 @@ def build_implicit_graph(
             col_free,
         )  # fmt: skip
     flight = flight_costs(rules, cell_size)
-    covered = counts > 0
-    pad = np.zeros(-(-n_cubes // _RANK_BLOCK) * _RANK_BLOCK, dtype=np.bool_)
-    pad[:n_cubes] = covered
-    rank_block = np.concatenate([[0], np.cumsum(pad.reshape(-1, _RANK_BLOCK).sum(axis=1, dtype=np.int64))])
     moves = move_table(
         (h, m, n), corner_cutting=rules.corner_cutting, flight=flight, rules=rules, cell_size=cell_size or 0.0,
         ground=ground,
@@ -268,13 +264,37 @@ def build_implicit_graph(
         moves=moves,
         col_moves=col_moves,
         n_cells=int(rank_block[-1]),
-        max_cube_pairs=int(counts.max(initial=0)),
+        max_cube_pairs=int(max_cube_pairs),
         rank_block=rank_block,
     )
     log.info(
         "implicit dependability graph: %s cell vertices, %s pair vertices", f"{graph.n_cells:,}", f"{graph.n_pairs:,}"
     )
     return graph
+
+
+@numba.njit(cache=True)
+def _cube_counts(indptr, free, block):
+    """From the canonical pair offsets ``indptr`` (h·m·n + 1,) and the free cubes: whether a pair lies on a blocked
+    cube, the most pairs of one cube, and the covered cubes before each block of ``block`` flat indices, int64
+    (ceil(h·m·n / block) + 1,) (`ImplicitGraph.rank_block`). One pass, no temporaries of the box's size."""
+    n_cubes = indptr.size - 1
+    n_blocks = -(-n_cubes // block)
+    rank = np.zeros(n_blocks + 1, dtype=np.int64)
+    on_blocked = False
+    most = 0
+    for b in range(n_blocks):
+        covered = 0
+        for c in range(b * block, min((b + 1) * block, n_cubes)):
+            k = indptr[c + 1] - indptr[c]
+            if k > 0:
+                covered += 1
+                if not free[c]:
+                    on_blocked = True
+                if k > most:
+                    most = k
+        rank[b + 1] = rank[b] + covered
+    return on_blocked, most, rank
 
 
 @numba.njit(cache=True, parallel=True)
