@@ -23,6 +23,7 @@ from bvlos.io.overpass import record_downloads
 from bvlos.workflow.cache import (
     CACHED_STAGES,
     IGNORED,
+    STORED_STAGES,
     StageCache,
     canonical,
     code_version,
@@ -197,7 +198,7 @@ def test_every_ignored_field_exists() -> None:
     fields = {f.name: f.type for f in dataclasses.fields(Area)}
     sub = {section.__name__.lower(): {f.name for f in dataclasses.fields(section)} for section in (Sources, Flight)}
     for stage, names in IGNORED.items():
-        assert stage in CACHED_STAGES
+        assert stage in STORED_STAGES
         for name in names:
             head, _, tail = name.partition(".")
             assert head in fields, (stage, name)

@@ -89,3 +89,18 @@ def test_a_search_with_timed_zones_is_not_stored(tmp_path: Path) -> None:
     second = bvlos.plan_area(area, cache=cache)
     assert second.cache_hits["pairs"] and not second.results[0].search.reused
     assert not (cache / "search").exists()
+
+
+def test_a_search_of_some_missions_ignores_the_others(tmp_path: Path) -> None:
+    """A batch's mission tasks search a start group each (`search_missions(stages, [i])`): another mission of the
+    area changed does not make that search miss, the searched one changed does."""
+    store = StageCache(tmp_path / "cache")
+    first = build_plan_stages(write_small_area(tmp_path / "a", [OK_MISSION, SECOND_MISSION]), cache=store)
+    (before,) = search_missions(first, [0])
+    other = ("row-3-to-8", (12, 3, 20.0), (8, 6, 30.0))
+    changed = build_plan_stages(write_small_area(tmp_path / "a", [OK_MISSION, other]), cache=store)
+    (after,) = search_missions(changed, [0])
+    assert not before.search.reused and after.search.reused
+    assert after.route.cells.tolist() == before.route.cells.tolist()
+    (moved,) = search_missions(changed, [1])
+    assert not moved.search.reused

@@ -173,6 +173,8 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
         "flight", "search",
     ),
+    # the missions' search: the sources count by the stages' keys in the graph's key, the missions by their ends
+    "search": (*_ALWAYS, "sources"),
 }  # fmt: skip
 #: Settings added after areas were cached, with the default that means what the areas meant before: left out of the
 #: keys when at it.

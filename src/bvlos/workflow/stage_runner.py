@@ -316,18 +316,14 @@ class AreaStages:
         return stage_key("graph", upstream=upstream, free=layer_digest(layers.free))
 
 
-#: Area fields a search's key leaves out: the name and file, and the sources, which count by the stages' keys in the
-#: graph's key.
-SEARCH_IGNORED = ("name", "path", "sources")
-
-
 def search_key(graph_key: str, area: Area, ends: Sequence[MissionEnds]) -> str:
     """The key of the searches of ``ends`` on a graph
     ([`AreaStages.graph_key`][bvlos.workflow.stage_runner.AreaStages.graph_key]), every setting of ``area`` but
-    [`SEARCH_IGNORED`][bvlos.workflow.stage_runner.SEARCH_IGNORED] (objective, flight rules, link and handover
-    models, search method and bounds, the grid) and the missions' checked ends. The departure is not in it: without
+    those of [`IGNORED`][bvlos.workflow.cache.IGNORED]``["search"]`` (so the objective, flight rules, link and handover
+    models, search method and bounds, the grid count) and the checked ends of the missions searched (the area's
+    other missions do not count). The departure is not in it: without
     timed zones the search does not read it (only such searches are stored)."""
-    return stage_key("search", graph=graph_key, settings=area_settings(area, SEARCH_IGNORED), ends=list(ends))
+    return stage_key("search", graph=graph_key, settings=area_settings(area, IGNORED["search"]), ends=list(ends))
 
 
 def reused_search(cache: StageCache, key: str, area: Area, ends: Sequence[MissionEnds]) -> list[MissionResult] | None:
