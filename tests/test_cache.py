@@ -23,6 +23,7 @@ from bvlos.io.overpass import record_downloads
 from bvlos.workflow.cache import (
     CACHED_STAGES,
     IGNORED,
+    SEARCH_IGNORED,
     STORED_STAGES,
     StageCache,
     canonical,
@@ -197,7 +198,7 @@ def test_every_ignored_field_exists() -> None:
     """A misspelt name in IGNORED would silently key a stage on a setting it does not read."""
     fields = {f.name: f.type for f in dataclasses.fields(Area)}
     sub = {section.__name__.lower(): {f.name for f in dataclasses.fields(section)} for section in (Sources, Flight)}
-    for stage, names in IGNORED.items():
+    for stage, names in [*IGNORED.items(), ("search", SEARCH_IGNORED)]:
         assert stage in STORED_STAGES
         for name in names:
             head, _, tail = name.partition(".")

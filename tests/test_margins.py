@@ -72,6 +72,8 @@ def test_verify_reports_a_line_above_the_ceiling_less_its_margin():
 
 @pytest.mark.parametrize("path", sorted((ROOT / "pipeline" / "areas").glob("*.toml")), ids=lambda p: p.stem)
 def test_ceiling_margin_on_every_embedded_area(path):
+    if "shared/data" in path.read_text() and not (ROOT.parent / "shared" / "data").is_dir():
+        pytest.skip(f"{path.name} reads the real map data of ../shared/data beside the project, which is absent")
     area = read_area(path)
     flight, grid = area.flight, area.grid
     if flight.preset == "paper":

@@ -173,9 +173,11 @@ IGNORED: Mapping[str, tuple[str, ...]] = {
         *_ALWAYS, "sources", "zone_rules", "clearance_m", "objective", "drone", "population", "obstacles", "towers",
         "flight", "search",
     ),
-    # the missions' search: the sources count by the stages' keys in the graph's key, the missions by their ends
-    "search": (*_ALWAYS, "sources"),
 }  # fmt: skip
+#: Area fields the missions' search leaves out of its key
+#: ([`search_key`][bvlos.workflow.stage_runner.search_key]): the sources count by the stages' keys in the graph's key,
+#: the missions searched by their ends.
+SEARCH_IGNORED = (*_ALWAYS, "sources")
 #: Settings added after areas were cached, with the default that means what the areas meant before: left out of the
 #: keys when at it.
 LATER_DEFAULTS: Mapping[str, Any] = {"zone_rules.start_column": None, "zone_rules.end_column": None}

@@ -47,6 +47,7 @@ from bvlos.tiling import Window
 from bvlos.workflow.cache import (
     IGNORED,
     PAIRS_IGNORE_LAYERS,
+    SEARCH_IGNORED,
     WARNINGS_META,
     StageCache,
     area_settings,
@@ -319,11 +320,11 @@ class AreaStages:
 def search_key(graph_key: str, area: Area, ends: Sequence[MissionEnds]) -> str:
     """The key of the searches of ``ends`` on a graph
     ([`AreaStages.graph_key`][bvlos.workflow.stage_runner.AreaStages.graph_key]), every setting of ``area`` but
-    those of [`IGNORED`][bvlos.workflow.cache.IGNORED]``["search"]`` (so the objective, flight rules, link and handover
+    [`SEARCH_IGNORED`][bvlos.workflow.cache.SEARCH_IGNORED] (so the objective, flight rules, link and handover
     models, search method and bounds, the grid count) and the checked ends of the missions searched (the area's
     other missions do not count). The departure is not in it: without
     timed zones the search does not read it (only such searches are stored)."""
-    return stage_key("search", graph=graph_key, settings=area_settings(area, IGNORED["search"]), ends=list(ends))
+    return stage_key("search", graph=graph_key, settings=area_settings(area, SEARCH_IGNORED), ends=list(ends))
 
 
 def reused_search(cache: StageCache, key: str, area: Area, ends: Sequence[MissionEnds]) -> list[MissionResult] | None:
