@@ -18,6 +18,7 @@ import shapely
 from pyproj import CRS, Transformer
 
 import bvlos
+import bvlos.workflow.corridor as corridor_module
 import bvlos.workflow.spill as spill_module
 from bvlos.cli import main
 from bvlos.errors import InputError
@@ -194,8 +195,16 @@ def test_two_missions_keep_their_plans_mapped(tmp_path, monkeypatch):
     second = f'name = "diagonal"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 40]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 40]\n'
     path.write_text(path.read_text() + "\n[[missions]]\n" + second)
     monkeypatch.setattr(spill_module, "MIN_BYTES", 1)
+    begun: list[list[int]] = []
+
+    def interleave(missions, threads, finish, order=None):  # noqa: ANN001, ANN202
+        begun.append(list(order))
+        return interleave_searches(missions, threads, finish, order)
+
+    monkeypatch.setattr(corridor_module, "interleave_searches", interleave)
     both = plan_region(path)  # on two threads (DEFAULT_THREADS)
     assert both.threads == 2
+    assert begun == [[1, 0]]  # the longer mission (the diagonal) begun first
     assert [r.mission.name for r in both.results] == ["west-east", "diagonal"]
     assert all(r.status == "ok" for r in both.results)
     assert both.results[0].route.cells.tolist() == one.route.cells.tolist()
@@ -299,3 +308,19 @@ def test_one_missions_search_runs_while_the_next_ones_stages_are_built():
     done = interleave_searches([mission("a"), mission("b")], 2, lambda p: (p[0].upper(), p[1], p[2]))
     assert done == [("A", ["a route"], {}), ("B", ["b route"], {})]
     assert all(on_main for _, on_main in where) and {w for w, _ in where} == {"a build", "b build", "a fly", "b fly"}
+
+
+def test_missions_begin_in_the_order_given_and_come_back_in_theirs():
+    """interleave_searches with ``order``: on two threads, the third mission is begun first, then the first, and the
+    second only when one of them has finished; the plans come back in the missions' order."""
+    begun: list[str] = []
+
+    def mission(name: str):  # noqa: ANN202
+        begun.append(name)
+        found = yield lambda: [f"{name} route"]
+        return name, found, {}
+
+    done = interleave_searches([mission("a"), mission("b"), mission("c")], 2, lambda p: p, order=[2, 0, 1])
+    assert begun == ["c", "a", "b"]
+    assert [name for name, _, _ in done] == ["a", "b", "c"]
+    assert [found for _, found, _ in done] == [["a route"], ["b route"], ["c route"]]

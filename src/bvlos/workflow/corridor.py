@@ -543,12 +543,18 @@ def _run_inline(mission: _Mission) -> _Planned:
 
 
 def interleave_searches(
-    missions: list[_Mission], threads: int, finish: Callable[[_Planned], _Planned]
+    missions: list[_Mission],
+    threads: int,
+    finish: Callable[[_Planned], _Planned],
+    order: Sequence[int] | None = None,
 ) -> list[_Planned]:
     """Run the missions' generators (``_plan_mission``), at most ``threads`` of them begun and not finished: their
     code (stage builds, flights) on this thread, each search they yield on a pool thread, so that one mission's
     search runs while another's stages are built. Each plan goes through ``finish`` (on this thread) as it ends;
     returns them in the missions' order.
+
+    ``order``: the indices of the missions in the order they are begun (default: theirs). A region begins its
+    longest missions first, so that the last to finish are short ones and no long search runs alone at the end.
 
     Only the searches leave this thread: Python's warning filters, which the stage builds and the libraries they
     call change, are one per process. The first error ends the region (the searches running are waited for).
@@ -556,7 +562,7 @@ def interleave_searches(
     if threads <= 1:  # one at a time, each search on this thread
         return [finish(_run_inline(mission)) for mission in missions]
     planned: list[_Planned | None] = [None] * len(missions)
-    waiting = list(range(len(missions)))[::-1]
+    waiting = list(range(len(missions)) if order is None else order)[::-1]
     running: dict[Future[list[MissionResult]], int] = {}
     with ThreadPoolExecutor(threads, thread_name_prefix="bvlos-region-search") as pool:
 
@@ -639,7 +645,8 @@ def plan_region(
     missions = [
         _plan_mission(region, m, line, found, share) for m, (line, found) in zip(area.missions, lines, strict=True)
     ]
-    done = interleave_searches(missions, n_threads, mission_done)
+    longest_first = sorted(range(len(lines)), key=lambda k: -lines[k][0].length)  # the searches' cost, roughly
+    done = interleave_searches(missions, n_threads, mission_done, longest_first)
     for _, _, mission_timings in done:
         timings.update(mission_timings)
     return CorridorPlan(
