@@ -310,6 +310,32 @@ def _site_column(cells: pd.DataFrame, name: str) -> NDArray[np.float64]:
     return pd.to_numeric(cells[name], errors="coerce").to_numpy(dtype=np.float64)
 
 
+def _merged_rows(rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per (row, col, group) of the source ``rows``, in that order: their count, radios, operators, source
+    ids, carrier, antenna azimuths and median antenna values. The text and list columns are merged in one Python loop
+    over the groups (a group of one row, most towers, is copied); pandas' aggregation with Python functions, a call
+    per group and column, took about 1 s for the 7,575 rows of the Helsinki region."""
+    keys = ["row", "col", "group"]
+    grouped = rows.groupby(keys, sort=True)
+    table = grouped[["downtilt_deg", "height_m", "power_dbm"]].median()
+    table.insert(0, "rows", grouped.size())
+    ordered = rows.sort_values(keys, kind="stable")  # groupby's order: the groups sorted, each in the rows' order
+    starts = np.cumsum(np.r_[0, table["rows"].to_numpy()])
+    columns = {
+        "radio": (ordered["radio"].tolist(), _join_radios),
+        "operators": (ordered["operator"].tolist(), _join_sorted),
+        "source_ids": (ordered["source_id"].tolist(), list),
+        "carrier": (ordered["carrier"].tolist(), _one_carrier),
+        "carrier_name": (ordered["carrier_name"].tolist(), _one_name),
+        "azimuths_deg": (ordered["azimuth_deg"].tolist(), _azimuths),
+    }
+    for name, (values, merge) in columns.items():
+        merged = [merge(values[i:j]) for i, j in zip(starts[:-1].tolist(), starts[1:].tolist(), strict=True)]
+        table[name] = merged if merged else pd.Series([], dtype=object)
+    names = ["rows", "radio", "operators", "source_ids", "carrier", "carrier_name", "azimuths_deg"]
+    return table[[*names, "downtilt_deg", "height_m", "power_dbm"]].reset_index()
+
+
 #: The columns of [`Towers.table`][bvlos.ingest.towers.Towers], in order.
 TOWER_COLUMNS = [
     "tower_id", "col", "row", "lon", "lat", "rows", "radio", "operators", "source_ids",
@@ -379,19 +405,7 @@ def towers_from_cells(
             **{c: _site_column(cells, c)[near] for c in ("azimuth_deg", "downtilt_deg", "height_m", "power_dbm")},
         }
     )
-    grouped = rows.groupby(["row", "col", "group"], sort=True)
-    table = grouped.agg(
-        rows=("source_id", "size"),
-        radio=("radio", _join_radios),
-        operators=("operator", _join_sorted),
-        source_ids=("source_id", list),
-        carrier=("carrier", _one_carrier),
-        carrier_name=("carrier_name", _one_name),
-        azimuths_deg=("azimuth_deg", _azimuths),
-        downtilt_deg=("downtilt_deg", "median"),
-        height_m=("height_m", "median"),
-        power_dbm=("power_dbm", "median"),
-    ).reset_index()
+    table = _merged_rows(rows)
     cx, cy = grid.centre_of(table["col"].to_numpy(), table["row"].to_numpy())
     lon, lat = grid.to_lonlat(cx, cy)
     table.insert(0, "tower_id", np.arange(len(table), dtype=np.int64))
