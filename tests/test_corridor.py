@@ -32,6 +32,7 @@ from bvlos.workflow.corridor import (
     plan_region,
     widened_tiles,
 )
+from bvlos.workflow.missions import build_area_search
 
 X0, Y0, W, H, CELL = 385000.0, 6672000.0, 1600.0, 800.0, 10.0
 TO_LONLAT = Transformer.from_crs("EPSG:32635", "EPSG:4326", always_xy=True)
@@ -215,8 +216,15 @@ def test_two_missions_keep_their_plans_mapped(tmp_path, monkeypatch):
     for plan in both.plans:
         layers = plan.area_layers
         assert isinstance(layers.layers.risk, np.memmap) and isinstance(layers.cube_towers.link, np.memmap)
+        graph = plan.planning.search  # released: its sizes kept, its tables gone (not written to disk)
+        assert graph.col_w_move.size == graph.col_indptr.size == graph.safeness.size == 0
+        assert graph.n_pairs == layers.cube_towers.n_pairs > 0 and 0 < graph.n_cells <= int(layers.layers.free.sum())
     bvlos.write_region_outputs(both, tmp_path / "out")
     assert json.loads((tmp_path / "out" / "routes.geojson").read_text())["features"][1]["properties"]["status"] == "ok"
+    for name, plan in zip(("west-east", "diagonal"), both.plans, strict=True):  # the graph's sizes, as built
+        full = build_area_search(plan.area, plan.layers, plan.cube_towers)
+        sizes = json.loads((tmp_path / "out" / "corridors" / name / "manifest.json").read_text())["sizes"]
+        assert (sizes["graph_cells"], sizes["graph_vertices"]) == (full.n_cells, full.n_vertices)
 
 
 def test_widened_tiles_are_those_near_the_touching_cells():

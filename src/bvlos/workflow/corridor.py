@@ -124,7 +124,8 @@ class CorridorPlan:
         the final corridor of each mission, in the area file's order.
     plans
         the fine plan of each mission (an [`AreaPlan`][bvlos.workflow.area_plan.AreaPlan] over its window), same
-        order.
+        order, kept for the outputs: its search graph holds its sizes and towers only, its search tables released
+        ([`released_graph`][bvlos.workflow.corridor.released_graph]).
     timings
         seconds of ``coarse`` and of each mission's fine plan (``fine.<mission>``), of each of its passes
         (``fine.<mission>.<widenings before it>``) and of their stages (``fine.<mission>.<pass>.<stage>``); with
@@ -519,6 +520,18 @@ def _plan_mission(
 DEFAULT_THREADS = 2
 
 
+def released_graph(graph: ImplicitGraph) -> ImplicitGraph:
+    """``graph`` without its search tables: ``safeness``, the ``col_*`` tables and the rank blocks become empty arrays
+    of their dtypes; ``towers`` (shared with the plan's layers part), ``moves``, ``n_cells`` and so ``n_vertices``
+    stay. What a region keeps of a mission's graph once the mission is planned: its outputs read only the sizes, and
+    the tables are about half of a finished plan's memory (0.9 of 1.7 GB for the 24 km ``m07`` of docs/region.md),
+    which [`spill`][bvlos.workflow.spill.spill] would otherwise write to disk. It cannot be searched; build the
+    window's graph again for that ([`build_area_search`][bvlos.workflow.missions.build_area_search])."""
+    tables = ("safeness", "col_indptr", "col_tower", "col_pair_cube", "col_w_up", "col_w_move", "col_free",
+              "col_moves", "rank_block")  # fmt: skip
+    return replace(graph, **{name: np.empty(0, dtype=getattr(graph, name).dtype) for name in tables})
+
+
 def _serialized(progress: Progress | None) -> Progress | None:
     """``progress`` called by one thread at a time."""
     if progress is None:
@@ -635,6 +648,7 @@ def plan_region(
     def mission_done(planned: _Planned) -> _Planned:
         nonlocal finished
         corridor, plan, mission_timings = planned
+        plan = replace(plan, planning=replace(plan.planning, search=released_graph(plan.planning.search)))
         if len(area.missions) > 1:  # kept for the outputs while the next windows are planned: on disk, mapped
             plan = spill(plan)
         finished += 1
