@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import geopandas as gpd
 import numpy as np
@@ -321,7 +322,7 @@ def _merged_rows(rows: pd.DataFrame) -> pd.DataFrame:
     table.insert(0, "rows", grouped.size())
     ordered = rows.sort_values(keys, kind="stable")  # groupby's order: the groups sorted, each in the rows' order
     starts = np.cumsum(np.r_[0, table["rows"].to_numpy()])
-    columns = {
+    columns: dict[str, tuple[list[Any], Callable[[list[Any]], object]]] = {
         "radio": (ordered["radio"].tolist(), _join_radios),
         "operators": (ordered["operator"].tolist(), _join_sorted),
         "source_ids": (ordered["source_id"].tolist(), list),

@@ -527,9 +527,16 @@ def released_graph(graph: ImplicitGraph) -> ImplicitGraph:
     the tables are about half of a finished plan's memory (0.9 of 1.7 GB for the 24 km ``m07`` of docs/region.md),
     which [`spill`][bvlos.workflow.spill.spill] would otherwise write to disk. It cannot be searched; build the
     window's graph again for that ([`build_area_search`][bvlos.workflow.missions.build_area_search])."""
-    tables = ("safeness", "col_indptr", "col_tower", "col_pair_cube", "col_w_up", "col_w_move", "col_free",
-              "col_moves", "rank_block")  # fmt: skip
-    return replace(graph, **{name: np.empty(0, dtype=getattr(graph, name).dtype) for name in tables})
+    g = graph
+
+    def empty(a: NDArray[Any]) -> NDArray[Any]:
+        return np.empty(0, dtype=a.dtype)
+
+    return replace(
+        g, safeness=empty(g.safeness), col_indptr=empty(g.col_indptr), col_tower=empty(g.col_tower),
+        col_pair_cube=empty(g.col_pair_cube), col_w_up=empty(g.col_w_up), col_w_move=empty(g.col_w_move),
+        col_free=empty(g.col_free), col_moves=empty(g.col_moves), rank_block=empty(g.rank_block),
+    )  # fmt: skip
 
 
 def _serialized(progress: Progress | None) -> Progress | None:
