@@ -527,15 +527,15 @@ def released_graph(graph: ImplicitGraph) -> ImplicitGraph:
     the tables are about half of a finished plan's memory (0.9 of 1.7 GB for the 24 km ``m07`` of docs/region.md),
     which [`spill`][bvlos.workflow.spill.spill] would otherwise write to disk. It cannot be searched; build the
     window's graph again for that ([`build_area_search`][bvlos.workflow.missions.build_area_search])."""
-    g = graph
 
     def empty(a: NDArray[Any]) -> NDArray[Any]:
         return np.empty(0, dtype=a.dtype)
 
     return replace(
-        g, safeness=empty(g.safeness), col_indptr=empty(g.col_indptr), col_tower=empty(g.col_tower),
-        col_pair_cube=empty(g.col_pair_cube), col_w_up=empty(g.col_w_up), col_w_move=empty(g.col_w_move),
-        col_free=empty(g.col_free), col_moves=empty(g.col_moves), rank_block=empty(g.rank_block),
+        graph, safeness=empty(graph.safeness), col_indptr=empty(graph.col_indptr),
+        col_tower=empty(graph.col_tower), col_pair_cube=empty(graph.col_pair_cube), col_w_up=empty(graph.col_w_up),
+        col_w_move=empty(graph.col_w_move), col_free=empty(graph.col_free), col_moves=empty(graph.col_moves),
+        rank_block=empty(graph.rank_block),
     )  # fmt: skip
 
 
@@ -573,8 +573,9 @@ def interleave_searches(
     search runs while another's stages are built. Each plan goes through ``finish`` (on this thread) as it ends;
     returns them in the missions' order.
 
-    ``order``: the indices of the missions in the order they are begun (default: theirs). A region begins its
-    longest missions first, so that the last to finish are short ones and no long search runs alone at the end.
+    ``order``: the indices of the missions in the order they are begun (default, and with one thread: theirs). A
+    region begins its longest missions first, so that the last to finish are short ones and no long search runs
+    alone at the end.
 
     Only the searches leave this thread: Python's warning filters, which the stage builds and the libraries they
     call change, are one per process. The first error ends the region (the searches running are waited for).
