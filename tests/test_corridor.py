@@ -321,14 +321,20 @@ def test_one_missions_search_runs_while_the_next_ones_stages_are_built():
 def test_missions_begin_in_the_order_given_and_come_back_in_theirs():
     """interleave_searches with ``order``: on two threads, the third mission is begun first, then the first, and the
     second only when one of them has finished; the plans come back in the missions' order."""
-    begun: list[str] = []
+    begun: list[tuple[str, int]] = []  # each mission as it begins, with the plans finished by then
+    finished: list[str] = []
 
     def mission(name: str):  # noqa: ANN202
-        begun.append(name)
+        begun.append((name, len(finished)))
         found = yield lambda: [f"{name} route"]
         return name, found, {}
 
-    done = interleave_searches([mission("a"), mission("b"), mission("c")], 2, lambda p: p, order=[2, 0, 1])
-    assert begun == ["c", "a", "b"]
+    def finish(planned):  # noqa: ANN001, ANN202
+        finished.append(planned[0])
+        return planned
+
+    done = interleave_searches([mission("a"), mission("b"), mission("c")], 2, finish, order=[2, 0, 1])
+    assert [name for name, _ in begun] == ["c", "a", "b"]
+    assert begun[0][1] == begun[1][1] == 0 and begun[2][1] >= 1
     assert [name for name, _, _ in done] == ["a", "b", "c"]
     assert [found for _, found, _ in done] == [["a route"], ["b route"], ["c route"]]

@@ -313,9 +313,10 @@ def _site_column(cells: pd.DataFrame, name: str) -> NDArray[np.float64]:
 
 def _merged_rows(rows: pd.DataFrame) -> pd.DataFrame:
     """One row per (row, col, group) of the source ``rows``, in that order: their count, radios, operators, source
-    ids, carrier, antenna azimuths and median antenna values. The text and list columns are merged in one Python loop
-    over the groups (a group of one row, most towers, is copied); pandas' aggregation with Python functions, a call
-    per group and column, took 0.4 s for the 7,575 rows of the Helsinki region (0.05 s now)."""
+    ids, carrier, antenna azimuths and median antenna values. The medians and counts are pandas' own; the text and
+    list columns are merged by slicing the sorted rows' lists once per group, which pandas' aggregation with Python
+    functions (a call per group and column through its machinery) did in 0.4 s for the 7,575 rows of the Helsinki
+    region, against 0.05 s here."""
     keys = ["row", "col", "group"]
     grouped = rows.groupby(keys, sort=True)
     table = grouped[["downtilt_deg", "height_m", "power_dbm"]].median()
