@@ -521,6 +521,40 @@ def test_the_codec_round_trips_terrain_and_refuses_unknown_types(tmp_path: Path)
     assert cache.load("read.sources", KEY, types=(), grid=grid) is None
 
 
+def test_a_kept_entry_is_loaded_once_and_the_kept_ones_are_the_last_used(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """load(keep=True) checks and maps an entry's files once per store object: a second keep load of the same entry
+    on an equal grid returns it without reading the files, a load without keep (or on another grid) reads them again,
+    a pickled store keeps nothing, and only the last KEPT_ENTRIES are kept."""
+    import bvlos.workflow.cache as cache_module
+
+    grid = Grid(CRS.from_epsg(32635), (0.0, 0.0, 40.0, 30.0), 10.0, 2)
+    cache = StageCache(tmp_path / "c")
+    keys = [f"{i:02x}" * 32 for i in range(3)]
+    for i, key in enumerate(keys):
+        cache.put("pairs", key, {"a": np.arange(5) + i, "grid": grid}, types=STORED_TYPES)
+    checks: list[Path] = []
+    check = cache_module.Entry.check
+    monkeypatch.setattr(cache_module.Entry, "check", lambda self: (checks.append(self.folder), check(self))[1])
+    first = cache.load("pairs", keys[0], types=STORED_TYPES, grid=grid, keep=True)
+    same_grid = dataclasses.replace(grid)  # equal, another object (each tile's grid is made anew)
+    again = cache.load("pairs", keys[0], types=STORED_TYPES, grid=same_grid, keep=True)
+    assert first is not None and again is first and len(checks) == 1
+    assert again.index["value"]["a"].tolist() == [0, 1, 2, 3, 4]
+    assert cache.load("pairs", keys[0], types=STORED_TYPES, grid=grid) is not first  # not kept: read again
+    other = dataclasses.replace(grid, bounds=(0.0, 0.0, 40.0, 40.0))
+    assert cache.load("pairs", keys[0], types=STORED_TYPES, grid=other, keep=True).index["value"]["grid"] is other
+    assert len(checks) == 3
+    assert pickle.loads(pickle.dumps(cache))._kept == {}
+    monkeypatch.setattr(cache_module, "KEPT_ENTRIES", 2)
+    for key in keys:  # keys[0] (on `other`) is the oldest, then 1 and 2 push it out
+        cache.load("pairs", key, types=STORED_TYPES, grid=other, keep=True)
+    assert len(checks) == 5 and [k[1] for k in cache._kept] == keys[1:]
+    cache.load("pairs", keys[0], types=STORED_TYPES, grid=other, keep=True)
+    assert len(checks) == 6  # read again, having been pushed out
+
+
 # ------------------------------------------------------------------------------ cache clear --downloads
 def test_clear_downloads_removes_only_the_recorded_downloads(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]

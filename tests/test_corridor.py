@@ -186,6 +186,21 @@ def test_a_second_run_reuses_the_coarse_routes_the_corridor_and_its_tiles(tmp_pa
     assert b.route.towers.tolist() == a.route.towers.tolist() and b.route.weighted_cost == a.route.weighted_cost
 
 
+def test_the_coarse_searches_on_threads_give_the_routes_of_one_at_a_time(tmp_path):
+    """coarse_routes with two threads: each mission's coarse route and whether it was found, in the missions'
+    order, as one thread gives them."""
+    path = write_strip(tmp_path)
+    s, g = lonlat(X0 + 15, Y0 + 155), lonlat(X0 + W - 15, Y0 + 655)
+    second = f'name = "diagonal"\nstart = [{s[0]:.8f}, {s[1]:.8f}, 40]\ngoal = [{g[0]:.8f}, {g[1]:.8f}, 40]\n'
+    path.write_text(path.read_text() + "\n[[missions]]\n" + second)
+    area = bvlos.read_area(path)
+    one, _ = corridor_module.coarse_routes(area, None, {}, 1)
+    two, _ = corridor_module.coarse_routes(area, None, {}, 2)
+    assert [found for _, found in one] == [True, True]
+    assert [(line.wkb, found) for line, found in two] == [(line.wkb, found) for line, found in one]
+    assert one[0][0].coords[0][1] != one[1][0].coords[0][1]  # the two missions' own routes, in their order
+
+
 def test_two_missions_keep_their_plans_mapped(tmp_path, monkeypatch):
     """Two missions, planned on two threads: each is planned on its own window as it would be alone (and as one thread
     plans them), and the finished plans keep their arrays (here every one of them) as memory maps

@@ -106,6 +106,8 @@ import re
 import secrets
 import shutil
 import stat
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from enum import Enum
@@ -563,6 +565,21 @@ class Entry:
         return _restore_table(frame, node)
 
 
+#: The entries a [`StageCache`][bvlos.workflow.cache.StageCache] keeps loaded (``load(keep=True)``), the last used:
+#: each holds a few memory maps (a tile's pairs: five), and a process may hold about 65,000 maps on Linux.
+KEPT_ENTRIES = 2048
+
+
+def _same_grid(a: Grid | None, b: Grid | None) -> bool:
+    """Whether two grids are one for the grid marker: the same object, or equal fields with the same CRS object
+    (a CRS's own equality is slow)."""
+    if a is b:
+        return True
+    if a is None or b is None:
+        return False
+    return a.crs is b.crs and (a.bounds, a.cell_size, a.levels) == (b.bounds, b.cell_size, b.levels)
+
+
 class StageCache:
     """The stage store under ``root`` (default [`DEFAULT_ROOT`][bvlos.workflow.cache.DEFAULT_ROOT]): one folder per
     stage and key.
@@ -577,12 +594,19 @@ class StageCache:
         self.root = Path(root)
         self._refused: str | None = None  # why the folder was refused, once warned
         self._key: bytes | None = None  # the signing key, read on first use
+        self._kept: OrderedDict[tuple[Any, ...], tuple[Grid | None, Entry]] = OrderedDict()  # load(keep=True)
+        self._kept_lock = threading.Lock()
 
     def __repr__(self) -> str:
         return f"StageCache({str(self.root)!r})"
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_key": None}  # a cache sent to a worker never carries the key: it reads its own
+        # a cache sent to a worker never carries the key (it reads its own) nor the entries this process keeps
+        return {**self.__dict__, "_key": None, "_kept": None, "_kept_lock": None}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._kept, self._kept_lock = OrderedDict(), threading.Lock()
 
     def _folder(self, stage: str, key: str) -> Path:
         if stage not in STORED_STAGES or not _KEY_RE.match(key):
@@ -635,7 +659,14 @@ class StageCache:
         return Entry(folder, index)
 
     def load(
-        self, stage: str, key: str, *, types: Iterable[type] = (), grid: Grid | None = None, mmap: bool = True
+        self,
+        stage: str,
+        key: str,
+        *,
+        types: Iterable[type] = (),
+        grid: Grid | None = None,
+        mmap: bool = True,
+        keep: bool = False,
     ) -> Entry | None:
         """The entry of ``stage`` under ``key`` once checked ([`Entry.check`][bvlos.workflow.cache.Entry.check]),
         with its value decoded (``entry.index["value"]`` replaced by it), or None (a miss).
@@ -644,9 +675,23 @@ class StageCache:
         grid marker); with ``mmap`` the arrays of the value's own fields are read-only memory maps, the others (and
         all without ``mmap``) copies.
 
+        ``keep`` (with ``mmap``): this store object keeps the loaded entry (its memory maps: address space, not
+        memory), the last [`KEPT_ENTRIES`][bvlos.workflow.cache.KEPT_ENTRIES] of them, and a later ``keep`` load of
+        the same stage, key, types and grid returns it without reading or checking the files again: a region's
+        passes and missions load the same tiles' pairs many times
+        ([`bvlos.workflow.tile_pairs`][bvlos.workflow.tile_pairs]). The files are checked when first mapped, as
+        for a map the caller holds: a change made to them later is not checked again while the entry is kept.
+
         An entry that fails a check or does not decode is removed with one warning naming it and what failed, so
         that the stage is built and stored again.
         """
+        kept = (stage, key, tuple(types)) if keep and mmap else None
+        if kept is not None:
+            with self._kept_lock:
+                held = self._kept.get(kept)
+                if held is not None and _same_grid(held[0], grid):
+                    self._kept.move_to_end(kept)
+                    return held[1]
         entry = self.get(stage, key)
         if entry is None:
             return None
@@ -656,7 +701,14 @@ class StageCache:
         except (CacheEntryError, OSError) as exc:
             self._reject(entry.folder, str(exc))
             return None
-        return Entry(entry.folder, {**entry.index, "value": value})
+        loaded = Entry(entry.folder, {**entry.index, "value": value})
+        if kept is not None:
+            with self._kept_lock:
+                self._kept[kept] = (grid, loaded)
+                self._kept.move_to_end(kept)
+                while len(self._kept) > KEPT_ENTRIES:
+                    self._kept.popitem(last=False)
+        return loaded
 
     def _reject(self, folder: Path, reason: str) -> None:
         log.warning("cache: %s unusable (%s); rebuilding it", folder, reason)

@@ -232,10 +232,10 @@ def region_links(area: Area, inputs: Inputs) -> tuple[dict[tuple[float, float, s
 
 
 def coarse_routes(
-    area: Area, cache: StageCache | str | Path | None, timings: dict[str, float]
+    area: Area, cache: StageCache | str | Path | None, timings: dict[str, float], threads: int = 1
 ) -> tuple[list[tuple[shapely.LineString, bool]], Inputs]:
     """Per mission, its coarse route's plan view and whether the coarse grid found it (else the straight line); and
-    the sources as read over the region."""
+    the sources as read over the region. ``threads``: the coarse searches run at once (the same routes)."""
     t0 = time.perf_counter()
     coarse = coarse_area(area)
     stages = AreaStages(coarse, cache)
@@ -252,11 +252,10 @@ def coarse_routes(
     pairs = stages.build_area_pairs(layers, towers)
     search = build_area_search(coarse, layers, pairs)
     grid, fine = coarse.grid, area.grid
-    out = []
-    for m in area.missions:
+
+    def coarse_route(m: Mission) -> tuple[shapely.LineString, bool]:
         (sx, sy), (gx, gy) = (fine.from_lonlat(p[0], p[1]) for p in (m.start, m.goal))
         ends = [(float(sx), float(sy), m.start[2]), (float(gx), float(gy), m.goal[2])]
-        straight = shapely.LineString([e[:2] for e in ends])
         s, g = (_nearest_covered(search, grid, e) for e in ends)
         route = None
         if s is not None and g is not None and s != g:
@@ -266,10 +265,12 @@ def coarse_routes(
                 log.debug("mission '%s': no coarse route (%s)", m.name, exc)
         if route is None:
             log.info("mission '%s': the coarse grid has no route; its corridor follows the straight line", m.name)
-            out.append((straight, False))
-            continue
+            return shapely.LineString([e[:2] for e in ends]), False
         x, y = grid.centre_of(route.cells[:, 0], route.cells[:, 1])
-        out.append((shapely.LineString([ends[0][:2], *zip(x.tolist(), y.tolist(), strict=True), ends[1][:2]]), True))
+        return shapely.LineString([ends[0][:2], *zip(x.tolist(), y.tolist(), strict=True), ends[1][:2]]), True
+
+    with ThreadPoolExecutor(max(1, threads), thread_name_prefix="bvlos-coarse") as pool:  # searches free the GIL
+        out = list(pool.map(coarse_route, area.missions))
     if store is not None:
         for key, (line, found) in zip(keys, out, strict=True):
             store.put("corridor", key, {"line": shapely.to_wkb(line, hex=True), "found": found})
@@ -630,7 +631,7 @@ def plan_region(
     once given its share of the limit.
 
     ``threads``: the missions planned at once (default [`DEFAULT_THREADS`][bvlos.workflow.corridor.DEFAULT_THREADS],
-    at most one per mission). Their stages are built on the calling thread, one after the other, and their searches
+    at most one per mission), and their coarse searches run at once. Their stages are built on the calling thread, one after the other, and their searches
     run on threads of their own, so that one mission's search runs while the next one's stages are built
     ([`interleave_searches`][bvlos.workflow.corridor.interleave_searches]); the routes are those of one at a time.
     With more than one mission, each finished plan's large arrays are moved into memory maps of temporary files
@@ -645,10 +646,10 @@ def plan_region(
     timings: dict[str, float] = {}
     tiling = tiling_of(area)
     store = as_cache(cache)
-    lines, inputs = coarse_routes(area, store, timings)
+    n_threads = max(1, min(threads or DEFAULT_THREADS, len(area.missions)))
+    lines, inputs = coarse_routes(area, store, timings, n_threads)
     antennas, area = region_links(area, inputs)
     del inputs
-    n_threads = max(1, min(threads or DEFAULT_THREADS, len(area.missions)))
     share = None if max_memory_bytes is None else max_memory_bytes // n_threads
     region = _Region(area, tiling, antennas, store, _serialized(progress), at)
     finished = 0

@@ -148,12 +148,12 @@ class AreaStages:
         return value
 
     def _reused_or_built(
-        self, stage: str, key: str, build: Callable[[], Any], grid: Grid, mmap: bool
+        self, stage: str, key: str, build: Callable[[], Any], grid: Grid, mmap: bool, keep: bool = False
     ) -> tuple[Any, bool]:
         """``stage``'s entry ``key`` on ``grid`` reused (its warnings emitted again) or built and stored, and whether
-        it was reused."""
+        it was reused; ``keep``: as [`StageCache.load`][bvlos.workflow.cache.StageCache.load]'s."""
         assert self.cache is not None
-        entry = self.cache.load(stage, key, types=STORED_TYPES, grid=grid, mmap=mmap)
+        entry = self.cache.load(stage, key, types=STORED_TYPES, grid=grid, mmap=mmap, keep=keep)
         if entry is not None:
             _replay(entry.meta)
             return entry.index["value"], True
@@ -297,7 +297,7 @@ class AreaStages:
                 settings=area_settings(part_area, IGNORED["pairs"], self._digests),
             )  # fmt: skip
             build = functools.partial(build_area_pairs, part_area, part_layers, near)
-            pairs, hit = self._reused_or_built("pairs", key, build, part_area.grid, True)
+            pairs, hit = self._reused_or_built("pairs", key, build, part_area.grid, True, keep=True)
             tile_keys.append([win.row0, win.row1, win.col0, win.col1, key])
             parts.append((win, pairs, ids))
             reused += hit
