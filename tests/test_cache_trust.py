@@ -555,6 +555,32 @@ def test_a_kept_entry_is_loaded_once_and_the_kept_ones_are_the_last_used(
     assert len(checks) == 6  # read again, having been pushed out
 
 
+def _rss_file_bytes() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("RssFile:"):
+            return int(line.split()[1]) * 1024
+    pytest.skip("no RssFile in /proc/self/status (not Linux)")
+
+
+def test_dropped_pages_leave_resident_memory_and_read_back_the_same(tmp_path: Path) -> None:
+    """drop_resident_pages on a dataclass holding a read 64 MiB memory map: the process's file-backed resident memory
+    falls by about its size, and the array reads back the same values."""
+    from bvlos.plan.cubetowers import CubeTowers
+    from bvlos.workflow.cache import drop_resident_pages
+
+    n = 8 << 20  # 64 MiB of float64
+    np.save(tmp_path / "link.npy", np.arange(n, dtype=np.float64))
+    link = np.load(tmp_path / "link.npy", mmap_mode="r")
+    value = CubeTowers((1, 1, 1), np.array([0, 1]), np.zeros(1, np.int32), link, link)
+    assert float(link.sum()) == n * (n - 1) / 2  # every page read: resident
+    before = _rss_file_bytes()
+    drop_resident_pages(value)
+    after = _rss_file_bytes()
+    assert before - after > 48 << 20
+    assert float(link.sum()) == n * (n - 1) / 2 and link[12345] == 12345.0
+    drop_resident_pages(np.arange(3))  # not a map: left alone
+
+
 # ------------------------------------------------------------------------------ cache clear --downloads
 def test_clear_downloads_removes_only_the_recorded_downloads(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]

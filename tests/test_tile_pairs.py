@@ -93,6 +93,36 @@ def test_tiles_are_cached_by_their_content(tmp_path):
     assert reused.cache_hits["pairs"] is True
 
 
+def test_a_tiles_key_holds_the_tiles_own_settings_and_towers(tmp_path, monkeypatch):
+    """Each tile's key is made of the settings of the area on the tile's own grid and of the towers within reach of
+    it (their rows and cells relative to the tile: towers_digest), as built the long way for each tile."""
+    import bvlos.workflow.stage_runner as runner
+    from bvlos.workflow.cache import IGNORED, area_settings, array_digest
+    from bvlos.workflow.tile_pairs import tile_area, tower_hashes, towers_digest, towers_near
+
+    area, _, layers, towers = _stages(write_strip(tmp_path))
+    tiling = Tiling(area.grid, 20)
+    wins = [tiling.cells(i, j) for i, j in [(0, 0), (1, 3), (3, 7)]]
+    calls = []
+    key = runner.stage_key
+
+    def recorded(stage, **parts):  # noqa: ANN001, ANN003, ANN202
+        calls.append((stage, parts))
+        return key(stage, **parts)
+
+    monkeypatch.setattr(runner, "stage_key", recorded)
+    AreaStages(area, StageCache(tmp_path / "cache")).build_tile_pairs(layers, towers, wins)
+    tiles = [parts for stage, parts in calls if stage == "pairs.tile"]
+    assert len(tiles) == len(wins)
+    hashes = tower_hashes(towers)
+    for win, parts in zip(wins, tiles, strict=True):
+        assert parts["settings"] == area_settings(tile_area(area, win), IGNORED["pairs"])
+        near, ids = towers_near(towers, win, area.tower_reach)
+        assert len(ids) > 0
+        digest = array_digest(np.concatenate([hashes[ids].view(np.int64), near.col, near.row]))
+        assert towers_digest(hashes, towers, win, area.tower_reach) == digest
+
+
 def test_models_that_read_other_cells_build_the_window_whole(tmp_path):
     path = write_strip(tmp_path)
     text = path.read_text().replace(

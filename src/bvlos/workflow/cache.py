@@ -101,6 +101,7 @@ import importlib.metadata
 import io
 import json
 import logging
+import mmap
 import os
 import re
 import secrets
@@ -578,6 +579,20 @@ def _same_grid(a: Grid | None, b: Grid | None) -> bool:
     if a is None or b is None:
         return False
     return a.crs is b.crs and (a.bounds, a.cell_size, a.levels) == (b.bounds, b.cell_size, b.levels)
+
+
+def drop_resident_pages(value: Any) -> None:
+    """Drop the pages of the read-only memory maps in ``value`` (an array, or the fields of a dataclass, recursively)
+    from this process's resident memory: they stay in the page cache and are mapped again (a minor fault) when next
+    read. For what a kept entry ([`StageCache.load`][bvlos.workflow.cache.StageCache.load] with ``keep``) holds
+    between its uses, so that the process's memory counts only what it reads. Other values are left alone."""
+    if isinstance(value, np.memmap):
+        mapped = getattr(value, "_mmap", None)  # numpy's map of the file; None for a view made another way
+        if isinstance(mapped, mmap.mmap) and not mapped.closed and hasattr(mmap, "MADV_DONTNEED"):
+            mapped.madvise(mmap.MADV_DONTNEED)
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            drop_resident_pages(getattr(value, f.name))
 
 
 class StageCache:

@@ -631,9 +631,10 @@ def plan_region(
     once given its share of the limit.
 
     ``threads``: the missions planned at once (default [`DEFAULT_THREADS`][bvlos.workflow.corridor.DEFAULT_THREADS],
-    at most one per mission), and their coarse searches run at once. Their stages are built on the calling thread, one after the other, and their searches
-    run on threads of their own, so that one mission's search runs while the next one's stages are built
-    ([`interleave_searches`][bvlos.workflow.corridor.interleave_searches]); the routes are those of one at a time.
+    at most one per mission), as many coarse searches at once. Their stages are built on the calling thread, one
+    after the other, and their searches run on threads of their own, so that one mission's search runs while the next
+    one's stages are built ([`interleave_searches`][bvlos.workflow.corridor.interleave_searches]); the routes are
+    those of one at a time.
     With more than one mission, each finished plan's large arrays are moved into memory maps of temporary files
     ([`bvlos.workflow.spill`][bvlos.workflow.spill]) while the others are planned.
     """

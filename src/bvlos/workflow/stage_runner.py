@@ -52,6 +52,8 @@ from bvlos.workflow.cache import (
     StageCache,
     area_settings,
     as_cache,
+    canonical,
+    drop_resident_pages,
     layer_digest,
     stage_key,
     terrain_settings,
@@ -62,6 +64,7 @@ from bvlos.workflow.missions import MissionEnds, build_area_pairs, tower_antenna
 from bvlos.workflow.tile_pairs import (
     assemble_pairs,
     crop_layers,
+    near_towers,
     tile_area,
     tower_hashes,
     towers_digest,
@@ -283,20 +286,25 @@ class AreaStages:
         parts = []
         tile_keys: list[list[Any]] = []
         reused = 0
+        settings = area_settings(area, IGNORED["pairs"], self._digests)  # each tile's, but for its grid
+
+        def tile_pairs(part_area: Area, part_layers: Layers, win: Window) -> CubeTowers:
+            return build_area_pairs(part_area, part_layers, towers_near(towers, win, reach)[0])
+
         for win in tiles:
             part_area = tile_area(area, win)
             part_layers = crop_layers(layers, win)
-            near, ids = towers_near(towers, win, reach)
+            ids = np.flatnonzero(near_towers(towers, win, reach))
             if self.cache is None:
-                parts.append((win, build_area_pairs(part_area, part_layers, near), ids))
+                parts.append((win, tile_pairs(part_area, part_layers, win), ids))
                 continue
             key = stage_key(
-                "pairs.tile", towers=towers_digest(hashes, ids, near),
+                "pairs.tile", towers=towers_digest(hashes, towers, win, reach),
                 layers={f.name: layer_digest(getattr(part_layers, f.name)) for f in dataclasses.fields(part_layers)
                         if f.name not in PAIRS_IGNORE_LAYERS},
-                settings=area_settings(part_area, IGNORED["pairs"], self._digests),
+                settings={**settings, "grid": canonical(part_area.grid)},
             )  # fmt: skip
-            build = functools.partial(build_area_pairs, part_area, part_layers, near)
+            build = functools.partial(tile_pairs, part_area, part_layers, win)
             pairs, hit = self._reused_or_built("pairs", key, build, part_area.grid, True, keep=True)
             tile_keys.append([win.row0, win.row1, win.col0, win.col1, key])
             parts.append((win, pairs, ids))
@@ -305,7 +313,10 @@ class AreaStages:
             self.hits["pairs"] = reused == len(tiles)
             self._keys["pairs"] = stage_key("pairs.tiles", tiles=tile_keys)
             log.info("cache: pairs of %d tiles, %d reused", len(tiles), reused)
-        return assemble_pairs(area.grid.shape3d, parts)
+        joined = assemble_pairs(area.grid.shape3d, parts)
+        for _, pairs, _ in parts:  # the kept tiles' maps, until a later pass reads them again
+            drop_resident_pages(pairs)
+        return joined
 
     def graph_key(self, layers: Layers) -> str | None:
         """The key of the search graph built from these stages and ``layers``: the keys of the layers, towers and
