@@ -75,7 +75,7 @@ class KeptSearch:
     tables: ImplicitTables = field(repr=False)  # the graph's column-order tables
     lab: NDArray[np.int64] = field(repr=False)
     pred: NDArray[np.integer] = field(repr=False)
-    heap: NDArray[np.integer] = field(repr=False)  # the ids in the heap when the search stopped
+    heap: NDArray[np.integer] = field(repr=False)  # the ids in the heap when the search stopped (some repeated)
     bound_column: NDArray[np.float64] = field(repr=False)  # its bound's column and tower parts (bvlos.plan.bound)
     bound_tower: NDArray[np.float64] = field(repr=False)
     moves: MoveTable = field(repr=False)
@@ -122,7 +122,7 @@ def keep(
     carry.kept = KeptSearch(
         carry.offset, _framed(start_flat, shape, carry.offset),
         tuple(_framed(int(g), shape, carry.offset) for g in goal_flats), graph.tables,
-        buf.dist, buf.pred, np.unique(buf.hid[:size]), bound.column, bound.tower, graph.moves, carry.tower_keys,
+        buf.dist, buf.pred, buf.hid[:size].copy(), bound.column, bound.tower, graph.moves, carry.tower_keys,
     )  # fmt: skip
 
 
@@ -206,7 +206,8 @@ def _carry_labels(old, new, tmap, offset, lab_old, pred_old, lab_new, pred_new, 
 @numba.njit(cache=True, nogil=True)
 def _heap_of(old_heap, h, shape_old, offset, n2, old_ptr, old_pair_cube, new_ptr, near, lab, targets, tables):
     """The ids of the new search's first heap (the old heap's, the labelled vertices of old cubes in the ``near``
-    columns, the labelled ``targets``) and their keys (label + new bound), unsorted, without an infinite bound."""
+    columns, the labelled ``targets``) and their keys (label + new bound), unsorted, without an infinite bound; an id
+    may come more than once, always with the same key."""
     m1, n1 = shape_old
     dy, dx = offset
     pair_cube, tower, bcol, btow, bcell = tables
@@ -235,7 +236,6 @@ def _heap_of(old_heap, h, shape_old, offset, n2, old_ptr, old_pair_cube, new_ptr
             for k in range(new_ptr[qn], new_ptr[qn] + old_ptr[q + 1] - old_ptr[q]):
                 ids[i] = n_new_cubes + k
                 i += 1
-    ids = np.unique(ids)
     keys = np.empty(ids.size)
     keep = np.zeros(ids.size, dtype=np.bool_)
     for i in range(ids.size):
@@ -311,9 +311,13 @@ def carried_buffers(
         targets.astype(np.int64), (t.pair_cube, t.tower, bound.column, bound.tower, bound.cell),
     )  # fmt: skip
     order = np.lexsort((ids, key))  # ascending (key, id): a valid heap
-    size = int(order.size)
+    ids, key = ids[order], key[order]
+    once = np.ones(ids.size, dtype=np.bool_)  # an id's copies have one key, so they are neighbours here: keep one
+    once[1:] = ids[1:] != ids[:-1]
+    ids, key = ids[once], key[once]
+    size = int(ids.size)
     hkey = np.empty(max(fresh.hkey.size, 2 * size + max_degree + 1))
     hid = np.empty(hkey.size, dtype=fresh.hid.dtype)
-    hkey[:size], hid[:size] = key[order], ids[order]
+    hkey[:size], hid[:size] = key, ids
     carry.resumed = True
     return fresh._replace(hkey=hkey, hid=hid), size

@@ -3,8 +3,9 @@
 A region's missions are planned on windows of its tiles ([`bvlos.workflow.corridor`][bvlos.workflow.corridor]). Two
 windows that share a tile, or one window widened, need that tile's pairs again: built per tile, they are found in the
 stage cache by the tile's content (its layers, the towers within reach of it, the link settings), whichever window
-asks. [`AreaStages.build_tile_pairs`][bvlos.workflow.stage_runner.AreaStages.build_tile_pairs] runs it;
-this module holds its parts.
+asks. [`AreaStages.build_tile_pairs`][bvlos.workflow.stage_runner.AreaStages.build_tile_pairs] runs it (the store
+keeps the tiles it loads, so that a run maps each once: [`StageCache.load`][bvlos.workflow.cache.StageCache.load]'s
+``keep``); this module holds its parts.
 
 **What a tile's pairs depend on.** A cube's pairs are its towers and their links: under the paper preset the towers
 whose visibility square holds it, under the physical model (statistical line of sight) its strongest usable towers.
