@@ -120,7 +120,7 @@ def test_a_tiles_key_holds_the_tiles_own_settings_and_towers(tmp_path, monkeypat
         near, ids = towers_near(towers, win, area.tower_reach)
         assert len(ids) > 0
         digest = array_digest(np.concatenate([hashes[ids].view(np.int64), near.col, near.row]))
-        assert towers_digest(hashes, towers, win, area.tower_reach) == digest
+        assert towers_digest(hashes, towers, ids, win) == digest
 
 
 def test_models_that_read_other_cells_build_the_window_whole(tmp_path):

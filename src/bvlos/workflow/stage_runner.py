@@ -299,7 +299,7 @@ class AreaStages:
                 parts.append((win, tile_pairs(part_area, part_layers, win), ids))
                 continue
             key = stage_key(
-                "pairs.tile", towers=towers_digest(hashes, towers, win, reach),
+                "pairs.tile", towers=towers_digest(hashes, towers, ids, win),
                 layers={f.name: layer_digest(getattr(part_layers, f.name)) for f in dataclasses.fields(part_layers)
                         if f.name not in PAIRS_IGNORE_LAYERS},
                 settings={**settings, "grid": canonical(part_area.grid)},

@@ -102,12 +102,11 @@ def tower_hashes(towers: Towers) -> NDArray[np.uint64]:
     return np.asarray(pd.util.hash_pandas_object(table.astype(str), index=False).to_numpy(), dtype=np.uint64)
 
 
-def towers_digest(hashes: NDArray[np.uint64], towers: Towers, win: Window, reach: int) -> str:
-    """The digest of the towers within ``reach`` cells of the cells ``win`` (those of
-    [`towers_near`][bvlos.workflow.tile_pairs.towers_near], not built: ``hashes`` are
+def towers_digest(hashes: NDArray[np.uint64], towers: Towers, ids: NDArray[np.int64], win: Window) -> str:
+    """The digest of the towers ``ids`` of ``towers`` near the cells ``win`` (those
+    [`towers_near`][bvlos.workflow.tile_pairs.towers_near] would build; ``hashes`` are
     [`tower_hashes`][bvlos.workflow.tile_pairs.tower_hashes] of ``towers``): their rows and their cells relative to
     the tile."""
-    ids = np.flatnonzero(near_towers(towers, win, reach))
     col, row = towers.col[ids] - win.col0, towers.row[ids] - win.row0
     return array_digest(np.concatenate([hashes[ids].view(np.int64), col.astype(np.int64), row.astype(np.int64)]))
 
