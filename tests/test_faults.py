@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -47,19 +48,21 @@ def _run_of(out: Path) -> tuple[set[str], list[str]]:
 
 @pytest.fixture(scope="module")
 def areas(tmp_path_factory):
-    """The old and the new area files, and the files a complete new run writes."""
+    """A complete old run (copied into each case's ``--out``: planned once), the new area file, and the files a
+    complete new run writes."""
     root = tmp_path_factory.mktemp("areas")
     old_area, new_area = write_small_area(root / "old", OLD), write_small_area(root / "new", NEW)
+    assert _route(old_area, root / "old-run") == 0
     assert _route(new_area, root / "reference") == 0
-    return old_area, new_area, _run_of(root / "reference")[0]
+    return root / "old-run", new_area, _run_of(root / "reference")[0]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("fault", "signal"), CASES)
 def test_a_killed_run_leaves_one_complete_run(tmp_path, areas, fault, signal):
-    old_area, new_area, new_files = areas
+    old_run, new_area, new_files = areas
     out = tmp_path / "runs" / "out"
-    assert _route(old_area, out) == 0
+    shutil.copytree(old_run, out)  # the old run, as `bvlos route` left it
     old = _run_of(out)
 
     code = _route(new_area, out, fault, signal)
