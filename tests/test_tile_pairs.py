@@ -98,7 +98,7 @@ def test_a_tiles_key_holds_the_tiles_own_settings_and_towers(tmp_path, monkeypat
     it (their rows and cells relative to the tile: towers_digest), as built the long way for each tile."""
     import bvlos.workflow.stage_runner as runner
     from bvlos.workflow.cache import IGNORED, area_settings, array_digest
-    from bvlos.workflow.tile_pairs import tile_area, tower_hashes, towers_digest, towers_near
+    from bvlos.workflow.tile_pairs import near_towers, tile_area, tile_towers, tower_hashes, towers_digest
 
     area, _, layers, towers = _stages(write_strip(tmp_path))
     tiling = Tiling(area.grid, 20)
@@ -117,7 +117,8 @@ def test_a_tiles_key_holds_the_tiles_own_settings_and_towers(tmp_path, monkeypat
     hashes = tower_hashes(towers)
     for win, parts in zip(wins, tiles, strict=True):
         assert parts["settings"] == area_settings(tile_area(area, win), IGNORED["pairs"])
-        near, ids = towers_near(towers, win, area.tower_reach)
+        near = tile_towers(towers, win, area.tower_reach)
+        ids = np.flatnonzero(near_towers(towers, win, area.tower_reach))
         assert len(ids) > 0
         digest = array_digest(np.concatenate([hashes[ids].view(np.int64), near.col, near.row]))
         assert towers_digest(hashes, towers, ids, win) == digest

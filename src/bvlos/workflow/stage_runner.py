@@ -66,9 +66,9 @@ from bvlos.workflow.tile_pairs import (
     crop_layers,
     near_towers,
     tile_area,
+    tile_towers,
     tower_hashes,
     towers_digest,
-    towers_near,
 )
 
 log = logging.getLogger(__name__)
@@ -289,7 +289,7 @@ class AreaStages:
         settings = area_settings(area, IGNORED["pairs"], self._digests)  # each tile's, but for its grid
 
         def tile_pairs(part_area: Area, part_layers: Layers, win: Window) -> CubeTowers:
-            return build_area_pairs(part_area, part_layers, towers_near(towers, win, reach)[0])
+            return build_area_pairs(part_area, part_layers, tile_towers(towers, win, reach))
 
         for win in tiles:
             part_area = tile_area(area, win)

@@ -80,19 +80,12 @@ def tile_towers(towers: Towers, win: Window, reach: int) -> Towers:
     """The towers of the box within ``reach`` cells of the window ``win`` (box cells,
     [`near_towers`][bvlos.workflow.tile_pairs.near_towers]), in the box's order, their cells and ``col`` / ``row``
     relative to the window and ``tower_id`` their new index."""
-    return towers_near(towers, win, reach)[0]
-
-
-def towers_near(towers: Towers, win: Window, reach: int) -> tuple[Towers, NDArray[np.int64]]:
-    """The towers within ``reach`` cells of the cells ``win`` ([`tile_towers`][bvlos.workflow.tile_pairs.tile_towers]:
-    their cells relative to it, the area's order kept), and the index of each in ``towers``."""
     col, row = towers.col - win.col0, towers.row - win.row0
     near = near_towers(towers, win, reach)
     table = towers.table[near].reset_index(drop=True)
     table["col"], table["row"] = col[near], row[near]
     table["tower_id"] = np.arange(len(table), dtype=np.int64)
-    tile = Towers(col=col[near].astype(np.int64), row=row[near].astype(np.int64), table=table)
-    return tile, np.flatnonzero(near).astype(np.int64)
+    return Towers(col=col[near].astype(np.int64), row=row[near].astype(np.int64), table=table)
 
 
 def tower_hashes(towers: Towers) -> NDArray[np.uint64]:
@@ -104,7 +97,7 @@ def tower_hashes(towers: Towers) -> NDArray[np.uint64]:
 
 def towers_digest(hashes: NDArray[np.uint64], towers: Towers, ids: NDArray[np.int64], win: Window) -> str:
     """The digest of the towers ``ids`` of ``towers`` near the cells ``win`` (those
-    [`towers_near`][bvlos.workflow.tile_pairs.towers_near] would build; ``hashes`` are
+    [`tile_towers`][bvlos.workflow.tile_pairs.tile_towers] would build; ``hashes`` are
     [`tower_hashes`][bvlos.workflow.tile_pairs.tower_hashes] of ``towers``): their rows and their cells relative to
     the tile."""
     col, row = towers.col[ids] - win.col0, towers.row[ids] - win.row0
