@@ -474,7 +474,9 @@ def check_renders(project: QgsProject, layers: list, view: QgsRectangle, folder:
     renders["project"]["layers"] = [lyr.name() for lyr in shown]
     for lyr in layers:
         extent = lyr.extent()
-        if lyr.crs() != project.crs():
+        if extent.isNull() or not all(math.isfinite(v) for v in extent.toRectF().getCoords()):
+            extent = view  # a layer without features (no zones): no extent of its own
+        elif lyr.crs() != project.crs():
             extent = QgsCoordinateTransform(lyr.crs(), project.crs(), project).transformBoundingBox(extent)
         extent = (
             view if isinstance(lyr, QgsRasterLayer) else extent.buffered(max(extent.width(), extent.height(), 1) * 0.1)

@@ -14,14 +14,17 @@ from pathlib import Path
 import geopandas as gpd
 import numpy as np
 import pytest
+import rasterio
 import shapely
 from pyproj import CRS, Transformer
 
 import bvlos
+import bvlos.export.corridors as corridors_module
 import bvlos.workflow.corridor as corridor_module
 import bvlos.workflow.spill as spill_module
 from bvlos.cli import main
 from bvlos.errors import InputError
+from bvlos.export.outputs import layer_arrays
 from bvlos.tiling import Tiling, Window
 from bvlos.workflow.corridor import (
     EDGE_CELLS,
@@ -270,6 +273,35 @@ def test_route_command_writes_the_region(tmp_path):
     assert manifest["search"] == "corridor" and manifest["missions"][0]["folder"] == "corridors/west-east"
     assert (out / "corridors" / "west-east" / "project.qgs").is_file()
     assert (out / "summary.csv").read_text().count("\n") == 2
+
+
+def test_a_corridors_rasters_are_cogs_of_whole_tiles_and_a_vrt_per_layer(tmp_path, monkeypatch):
+    """Each mission's rasters are written in tiles of its window of two 20-cell planning tiles a side, and a VRT per
+    layer over the window that reads as the window's layers; the tiles that hold only the fill (outside the corridor)
+    are left out."""
+    monkeypatch.setattr(corridors_module, "OUTPUT_TILE_CELLS", 45)  # the nearest whole number of tiles: 2
+    region = plan_region(write_strip(tmp_path / "in", corridor_m=30))
+    (corridor,), (plan,) = region.corridors, region.plans
+    out = tmp_path / "out"
+    bvlos.write_region_outputs(region, out)
+    assert json.loads((out / "manifest.json").read_text())["output_tile_cells"] == 40
+    layers = out / "corridors" / "west-east" / "layers"
+    m, n = corridor.window.shape
+    shape = (-(-m // 40), -(-n // 40))
+    arrays = layer_arrays(plan.area_layers)
+    written = json.loads((out / "corridors" / "west-east" / "manifest.json").read_text())["tiles"]
+    assert written["tile_cells"] == 40 and written["shape"] == list(shape)
+    for stem in ("coverage", "rsrp", "free", "obstacles"):
+        assert not (layers / f"{stem}.tif").exists(), stem
+        with rasterio.open(layers / f"{stem}.vrt") as src:
+            vrt = src.read()
+        assert np.array_equal(vrt, arrays[stem].reshape(vrt.shape), equal_nan=True), stem
+        files = sorted(p.stem for p in (layers / stem).glob("*.tif"))
+        assert files == written["written"][stem], stem
+    i0, j0 = corridor.window.row0 // 20, corridor.window.col0 // 20
+    covered = {f"r{(i - i0) // 2}_c{(j - j0) // 2}" for i, j in corridor.tiles}  # those holding the corridor's tiles
+    assert set(written["written"]["coverage"]) == covered
+    assert len(covered) < shape[0] * shape[1]  # some output tiles of the window lie outside the corridor
 
 
 def test_plan_area_refuses_the_corridor_in_one_line(tmp_path):

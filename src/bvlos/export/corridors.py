@@ -3,8 +3,10 @@
 [`write_region_outputs`][bvlos.export.corridors.write_region_outputs] writes one run into the output folder:
 
 - ``corridors/<mission>/``: every output of that mission's fine plan over its window, as
-  [`write_outputs`][bvlos.export.outputs.write_outputs] writes an area (layers of the window, routes, plans, QGIS
-  project, manifest);
+  [`write_outputs`][bvlos.export.outputs.write_outputs] writes an area (routes, plans, QGIS project, manifest); its
+  rasters are written in tiles of whole planning tiles ([`output_tile_cells`][bvlos.export.corridors.output_tile_cells]:
+  one Cloud-Optimised GeoTIFF per tile of the window that holds more than the layer's fill, and a VRT per layer over
+  the window, which QGIS opens as one layer);
 - ``routes.geojson``: the routes of every mission in one collection (the features of the missions' own
   ``routes.geojson``, with their ``search`` properties);
 - ``summary.csv``: one row per mission (the missions' own rows);
@@ -28,10 +30,23 @@ from pyproj import Transformer
 
 from bvlos.export.outdir import RunKind, staged_output, unique_stems
 from bvlos.export.outputs import write_outputs
+from bvlos.tiling import Tiling
 from bvlos.workflow.corridor import CorridorPlan
 
 #: The manifest's file name.
 MANIFEST = "manifest.json"
+
+#: About the side of a region's output tile, cells: one 512-cell block of a COG (docs/region.md, "Region outputs").
+OUTPUT_TILE_CELLS = 512
+
+
+def output_tile_cells(tiling: Tiling, cells: int | None = None) -> int:
+    """The side, in cells, of the tiles a corridor's rasters are written in: the whole planning tiles of ``tiling``
+    that come nearest ``cells`` cells (default [`OUTPUT_TILE_CELLS`][bvlos.export.corridors.OUTPUT_TILE_CELLS]; at
+    least one tile). A window is a span of planning tiles, so its output tiles, cut from its top-left corner, hold
+    whole planning tiles."""
+    side = OUTPUT_TILE_CELLS if cells is None else cells
+    return tiling.size * max(1, round(side / tiling.size))
 
 
 def _wgs84(geom: shapely.Geometry, to_lonlat: Transformer) -> dict[str, Any]:
@@ -89,6 +104,7 @@ def write_region_outputs(
     """
     out = Path(out_dir)
     stems = unique_stems([c.mission.name for c in plan.corridors])
+    tile_cells = output_tile_cells(plan.tiling)
     with staged_output(out, run=run or RunKind("route")) as tmp:
         features: list[dict[str, Any]] = []
         rows: list[dict[str, str]] = []
@@ -96,7 +112,7 @@ def write_region_outputs(
         missions = []
         for k, (corridor, fine) in enumerate(zip(plan.corridors, plan.plans, strict=True)):
             folder = tmp / "corridors" / stems[corridor.mission.name]
-            write_outputs(fine, folder)
+            write_outputs(fine, folder, tile_cells=tile_cells)
             routes = json.loads((folder / "routes.geojson").read_text(encoding="utf-8"))
             features += routes["features"]
             with (folder / "summary.csv").open(encoding="utf-8", newline="") as fh:
@@ -122,6 +138,7 @@ def write_region_outputs(
         manifest = {
             "area": plan.area.name, "search": "corridor", "crs": g.crs.to_string(), "bounds": list(g.bounds),
             "cell_size_m": g.cell_size, "levels": g.levels, "tile_cells": plan.tiling.size,
+            "output_tile_cells": tile_cells,
             "tiles": list(plan.tiling.shape), "timings_s": {k: round(v, 3) for k, v in plan.timings.items()},
             "missions": missions,
         }  # fmt: skip
