@@ -62,11 +62,13 @@ the leg, and a backward pass over the rest of the cell path computed once.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -441,19 +443,34 @@ def _forward(
     """Viterbi forward pass: F (K, U) the best cost ending in each (cube, tower); ``stay`` (K, U)
     whether that best came from the same tower; ``arg`` (K,) the best previous column (-1 for a
     state carried in from before)."""
-    k, _ = table.unit.shape
-    f = np.empty_like(table.unit)
-    stay = np.empty(f.shape, dtype=bool)
-    arg = np.full(k, -1, dtype=np.int64)
     prev, best = _carry(state, table.ids)
+    return _forward_loop(np.ascontiguousarray(table.unit), np.ascontiguousarray(table.switch), prev, best)
+
+
+@numba.njit(cache=True)
+def _forward_loop(unit, switch, prev0, best0):  # noqa: ANN001, ANN202 (numba)
+    """`_forward`'s loop: from the stay costs ``prev0`` (U,) and the best cost ``best0`` before the first cube, per
+    cube i the previous cube's first least column (``arg``), whether staying on each tower is no dearer than
+    switching to it from that column (ties keep the tower), and the cost with the cube's own."""
+    k, u = unit.shape
+    f = np.empty_like(unit)
+    stay = np.empty((k, u), dtype=np.bool_)
+    arg = np.full(k, -1, dtype=np.int64)
+    prev, best = prev0, best0
     for i in range(k):
         if i > 0:
             prev = f[i - 1]
-            arg[i] = int(prev.argmin())
-            best = prev[arg[i]]
-        switched = best + table.switch[i]
-        stay[i] = prev <= switched  # ties keep the tower
-        f[i] = np.where(stay[i], prev, switched) + table.unit[i]
+            a = 0
+            for j in range(1, u):  # the first least, as numpy's argmin
+                if prev[j] < prev[a]:
+                    a = j
+            arg[i] = a
+            best = prev[a]
+        for j in range(u):
+            switched = best + switch[i, j]
+            keep = prev[j] <= switched
+            stay[i, j] = keep
+            f[i, j] = (prev[j] if keep else switched) + unit[i, j]
     return f, stay, arg
 
 
@@ -465,11 +482,21 @@ def _backtrack(f: NDArray[np.float64], stay: NDArray[np.bool_], arg: NDArray[np.
     return col
 
 
+@functools.lru_cache(maxsize=4096)
+def _leg_supercover(p0: bytes, p1: bytes) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """`_supercover` of a leg given by its ends' float64 bytes, remembered: a line scored again with one waypoint
+    dropped (`bvlos.workflow.flight.merge_short_legs`) has all its legs but two as before. Read-only arrays."""
+    parts = _supercover(np.frombuffer(p0), np.frombuffer(p1))
+    for a in parts:
+        a.flags.writeable = False
+    return parts
+
+
 def _line_cubes(
     vertices: NDArray[np.float64],
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
     """Touched cubes of a polyline, each leg's supercover joined; a cube at a vertex merged once."""
-    parts = [_supercover(vertices[i], vertices[i + 1]) for i in range(len(vertices) - 1)]
+    parts = [_leg_supercover(vertices[i].tobytes(), vertices[i + 1].tobytes()) for i in range(len(vertices) - 1)]
     cubes = np.concatenate([p[0] for p in parts])
     lengths = np.concatenate([p[1] for p in parts])
     t_enter = np.concatenate([p[2] for p in parts])
