@@ -17,6 +17,7 @@ from matplotlib.image import imread
 from pyproj import CRS
 
 import bvlos
+import bvlos.export.maps as maps_module
 from bvlos.export.attribution import dem_credit, terrain_attribution
 from bvlos.export.maps import (
     GROUND_LABEL,
@@ -382,3 +383,20 @@ def test_plan_distance_maps_3d_distance_to_plan_view() -> None:
     # 3D: 30 up, 50 along the climb (40 across, 30 up), 60 down
     np.testing.assert_allclose(plan_distance(line, np.array([0.0, 15.0, 30.0, 55.0, 80.0, 110.0, 140.0])),
                                [0.0, 0.0, 0.0, 20.0, 40.0, 40.0, 40.0])  # fmt: skip
+
+
+def test_each_cubes_path_is_the_flown_line_between_its_ends(small_plan: bvlos.AreaPlan) -> None:
+    """The overview's link-coloured line: one (x, y) path per cube of the profile, from where the line enters the
+    cube to where it leaves, through every waypoint between; the points by interpolation along the 3D line, written
+    out here one cube at a time."""
+    part = small_plan.area_layers
+    (rl,) = route_legs(list(small_plan.planning.results), part.cube_towers, 1.0 - part.layers.risk, GRID.cell_size)
+    line, prof = rl.result.flown, rl.profile
+    assert line is not None
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line.points, axis=0), axis=1))])
+    paths = maps_module._cube_paths(rl)
+    assert len(paths) == len(prof.start_m) > 1
+    for path, a, b in zip(paths, prof.start_m, prof.end_m, strict=True):
+        d = np.concatenate([[a], cum[(cum > a) & (cum < b)], [b]])
+        want = np.column_stack([np.interp(d, cum, line.points[:, i]) for i in range(2)])
+        assert np.allclose(path, want, rtol=0, atol=1e-9)

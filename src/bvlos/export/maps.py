@@ -279,11 +279,11 @@ def _cube_paths(rl: RouteLegs) -> list[NDArray[np.float64]]:
     line, prof = rl.result.flown, rl.profile
     assert line is not None
     cum = np.concatenate([[0.0], np.cumsum(line.leg_lengths())])
-    paths = []
-    for a, b in zip(prof.start_m, prof.end_m, strict=True):
-        inner = cum[(cum > a) & (cum < b)]
-        paths.append(line_at(line.points, np.concatenate([[a], inner, [b]]))[:, :2])
-    return paths
+    at = [np.concatenate([[a], cum[(cum > a) & (cum < b)], [b]]) for a, b in zip(prof.start_m, prof.end_m, strict=True)]
+    if not at:
+        return []
+    points = line_at(line.points, np.concatenate(at))[:, :2]  # one interpolation for every cube's path
+    return np.split(points, np.cumsum([d.size for d in at])[:-1])
 
 
 def _km_formatter() -> Any:
