@@ -36,7 +36,7 @@ from bvlos.workflow.corridor import CorridorPlan
 #: The manifest's file name.
 MANIFEST = "manifest.json"
 
-#: About the side of a region's output tile, cells: one 512-cell block of a COG (docs/region.md, "Region outputs").
+#: About the side of a corridor's output tile, cells: one 512-cell block of a COG (docs/region.md#region-outputs).
 OUTPUT_TILE_CELLS = 512
 
 
