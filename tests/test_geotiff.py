@@ -78,3 +78,30 @@ def test_misuse_is_a_value_error(tmp_path: Path):
         write_layer(tmp_path / "x.tif", np.zeros((3, 5, 5), np.uint8), SMALL)
     with pytest.raises(ValueError, match="descriptions has 2 entries for 3 band"):
         write_layer(tmp_path / "x.tif", np.zeros(SMALL.shape3d, np.uint8), SMALL, descriptions=["a", "b"])
+
+
+def test_a_cog_is_the_cog_drivers_own_bytes(tmp_path: Path):
+    """write_layer makes its COG by a copy from memory (which frees the GIL): the file is byte for byte the one
+    GDAL's COG driver writes directly from the same array, descriptions, units, nodata and tags."""
+    values = np.random.default_rng(2).random(WIDE.shape3d).astype(np.float32)
+    values[0, :3, :5] = np.nan
+    kwargs = dict(nodata=float("nan"), descriptions=level_descriptions(WIDE), units="dBm", tags={"layer": "rsrp"},
+                  band_tags=level_tags(WIDE), resampling="average")  # fmt: skip
+    path = tmp_path / "rsrp.tif"
+    write_layer(path, values, WIDE, **kwargs)
+    direct = tmp_path / "direct.tif"
+    profile = dict(driver="COG", width=WIDE.width, height=WIDE.height, count=WIDE.levels, dtype="float32",
+                   crs=WIDE.crs.to_wkt(), transform=WIDE.transform, compress="deflate", nodata=float("nan"),
+                   blocksize=512, overview_resampling="average", bigtiff="if_safer")  # fmt: skip
+    with rasterio.open(direct, "w", **profile) as dst:
+        dst.write(values)
+        for i, text in enumerate(level_descriptions(WIDE), start=1):
+            dst.set_band_description(i, text)
+        dst.units = ["dBm"] * WIDE.levels
+        dst.update_tags(layer="rsrp")
+        for i, band in enumerate(level_tags(WIDE), start=1):
+            dst.update_tags(i, **band)
+    assert path.read_bytes() == direct.read_bytes()
+    with rasterio.open(path) as src:
+        assert src.units == ("dBm",) * 3 and src.tags(3)["altitude_m"] == "30" and np.isnan(src.nodata)
+        assert src.tags(ns="IMAGE_STRUCTURE")["LAYOUT"] == "COG"

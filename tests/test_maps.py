@@ -400,3 +400,51 @@ def test_each_cubes_path_is_the_flown_line_between_its_ends(small_plan: bvlos.Ar
         d = np.concatenate([[a], cum[(cum > a) & (cum < b)], [b]])
         want = np.column_stack([np.interp(d, cum, line.points[:, i]) for i in range(2)])
         assert np.allclose(path, want, rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the overview at the map's resolution
+def test_display_block_and_block_reduce_by_hand() -> None:
+    assert maps_module.display_block((1000, 1000), (572.0, 572.0)) == 1  # fewer cells than pixels: every cell
+    assert maps_module.display_block((1000, 3800), (150.5, 572.0)) == 6  # 1000 // 150.5 = 6, 3800 // 572 = 6
+    assert maps_module.display_block((1300, 5000), (572.0, 572.0)) == 2  # the smaller of 2 and 8: a block per pixel
+    v = np.array([[1, 0, 0, 5, 0], [0, 0, 7, 0, 0], [0, 2, 0, 0, 9]], dtype=float)
+    # blocks of 2 x 2 from the top left, the last row and column padded with the fill
+    np.testing.assert_array_equal(maps_module.block_reduce(v, 2), [[1, 7, 0], [2, 0, 9]])
+    np.testing.assert_array_equal(maps_module.block_reduce(v, 2, np.mean, fill=np.nan)[0], [0.25, 3.0, np.nan])
+    np.testing.assert_array_equal(maps_module.block_reduce(v > 6, 3, np.any, fill=False), [[True, True]])
+    assert maps_module.block_reduce(v, 1) is v
+
+
+def test_a_large_overview_shows_every_building_and_zone_cell_in_blocks() -> None:
+    """A box of 1301 x 1301 cells on a map of 572 pixels is drawn in blocks of 2 x 2 cells (651 a side, the last
+    half outside the box): one 30 m building cell and one no-fly cell, each alone in its block, still show."""
+    import pandas as pd
+
+    side = 1301
+    grid = Grid(CRS.from_epsg(3067), (385000.0, 6672000.0, 385000.0 + side * 10.0, 6672000.0 + side * 10.0), 10.0, 3)
+    obstacles = np.zeros(grid.shape)
+    obstacles[7, 9] = 30.0  # block (3, 4)
+    nofly = np.zeros(grid.shape, bool)
+    nofly[1001, 3] = True  # block (500, 1)
+    towers = type("T", (), {"col": np.array([5]), "row": np.array([5]),
+                            "table": pd.DataFrame({"radio": ["LTE"], "tower_id": [1]})})()  # fmt: skip
+    fig = overview_figure(grid, obstacles=obstacles, nofly=nofly, population=np.zeros(grid.shape), towers=towers)
+    relief, red = (np.asarray(im.get_array()) for im in fig.axes[0].images)
+    assert relief.shape == (651, 651, 3) and red.shape == (651, 651, 4)
+    assert relief[3, 4, 0] < 0.97 and np.count_nonzero(relief[..., 0] < 0.97) == 1  # the one block with a building
+    assert red[500, 1, 3] > 0 and np.count_nonzero(red[..., 3]) == 1
+    xmin, ymin, xmax, ymax = grid.raster_bounds
+    assert fig.axes[0].images[0].get_extent() == [xmin, xmin + 1302 * 10.0, ymax - 1302 * 10.0, ymax]
+    assert fig.axes[0].get_xlim() == (xmin, xmax) and fig.axes[0].get_ylim() == (ymin, ymax)
+    close(fig)
+
+
+def test_a_step_line_is_level_across_each_step_and_broken_at_nan() -> None:
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot()
+    maps_module._steps(ax, np.array([0.0, 10.0, 25.0, 30.0]), np.array([1.0, np.nan, 3.0]), color="k")
+    (line,) = ax.get_lines()
+    np.testing.assert_array_equal(line.get_xdata(), [0, 10, 10, 25, 25, 30])
+    np.testing.assert_array_equal(line.get_ydata(), [1, 1, np.nan, np.nan, 3, 3])

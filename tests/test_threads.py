@@ -1,7 +1,8 @@
-"""bvlos.threads: warnings recorded per thread, and numba's parallel kernels one at a time."""
+"""bvlos.threads: warnings recorded per thread, numba's parallel kernels one at a time, and the switch interval."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -9,7 +10,7 @@ import textwrap
 import threading
 import warnings
 
-from bvlos.threads import recorded_warnings
+from bvlos.threads import SHORT_SWITCH_INTERVAL_S, recorded_warnings, short_switch_interval
 
 
 def test_a_thread_records_its_own_warnings_only():
@@ -99,3 +100,39 @@ def test_parallel_kernels_from_two_threads_do_not_abort():
     env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue"}  # the layer that aborts (omp and tbb do not)
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=False, env=env)
     assert run.returncode == 0 and run.stdout.strip() == "done", run.stderr[-2000:]
+
+
+def test_the_switch_interval_is_short_inside_and_restored_after_the_last_block():
+    """Two threads inside at once: the interval stays short until the second leaves, then is what it was."""
+    before = sys.getswitchinterval()
+    first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
+    seen: dict[str, float] = {}
+
+    def first() -> None:
+        with short_switch_interval(0.0003):
+            first_in.set()
+            second_in.wait()
+        seen["first left"] = sys.getswitchinterval()
+        first_out.set()
+
+    def second() -> None:
+        first_in.wait()
+        with short_switch_interval(0.0003):
+            second_in.set()
+            first_out.wait()
+            seen["inside"] = sys.getswitchinterval()
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert math.isclose(seen["inside"], 0.0003) and math.isclose(seen["first left"], 0.0003)
+    assert sys.getswitchinterval() == before
+    try:
+        with short_switch_interval():
+            assert math.isclose(sys.getswitchinterval(), SHORT_SWITCH_INTERVAL_S)
+            raise KeyError("inside")
+    except KeyError:
+        pass
+    assert sys.getswitchinterval() == before  # restored when the block raises

@@ -9,6 +9,9 @@ warnings recorded for its own thread.
 - [`recorded_warnings`][bvlos.threads.recorded_warnings]: what ``warnings.catch_warnings(record=True)`` does, for the
   calling thread only, so that a warning another thread emits meanwhile (a region's search,
   [`bvlos.workflow.corridor`][bvlos.workflow.corridor]) is shown, not stored with the stage being built.
+- [`short_switch_interval`][bvlos.threads.short_switch_interval]: the interpreter's switch interval shortened while
+  a thread that takes the GIL for many short steps (the layer writer of
+  [`write_outputs`][bvlos.export.outputs.write_outputs]) runs beside one that runs Python.
 
 Python's warning filters are one per process (before Python 3.14): code that enters ``warnings.catch_warnings`` on
 two threads at once (rasterio does, in every ``rasterize``) can restore the other's filters. So a region builds its
@@ -17,6 +20,7 @@ stages on one thread and runs only its searches (compiled code and numpy) on oth
 
 from __future__ import annotations
 
+import sys
 import threading
 import warnings
 from collections.abc import Iterator
@@ -27,6 +31,38 @@ from typing import Any
 PARALLEL_KERNELS = threading.RLock()
 
 _RECORDING = threading.RLock()
+
+#: The switch interval of [`short_switch_interval`][bvlos.threads.short_switch_interval], seconds (CPython's default
+#: is 0.005).
+SHORT_SWITCH_INTERVAL_S = 0.0005
+
+_SWITCH = threading.Lock()
+_switch_state = {"depth": 0, "saved": 0.005}
+
+
+@contextmanager
+def short_switch_interval(seconds: float = SHORT_SWITCH_INTERVAL_S) -> Iterator[None]:
+    """Run the block with the interpreter's switch interval (``sys.setswitchinterval``) at ``seconds``, and restore
+    it when the last such block in the process ends (blocks on several threads nest).
+
+    A thread waiting for the GIL gets it only once the thread holding it has run Python for the switch interval. A
+    thread that takes the GIL for many short steps between calls that release it (the layer writer: a numpy copy,
+    then a GDAL write, per tile and layer) waits that long at each step while another thread runs Python: the ten
+    benchmark missions' layers took 19.2 s alone and 49.4 s beside a busy Python thread at CPython's 5 ms, 24.3 s at
+    0.5 ms (docs/outputs.md#write-speed).
+    """
+    with _SWITCH:
+        if _switch_state["depth"] == 0:
+            _switch_state["saved"] = sys.getswitchinterval()
+            sys.setswitchinterval(seconds)
+        _switch_state["depth"] += 1
+    try:
+        yield
+    finally:
+        with _SWITCH:
+            _switch_state["depth"] -= 1
+            if _switch_state["depth"] == 0:
+                sys.setswitchinterval(_switch_state["saved"])
 
 
 @contextmanager

@@ -243,45 +243,51 @@ def routes_geojson(
 
 def towers_geojson(towers: Towers, grid: Grid) -> dict[str, Any]:
     """FeatureCollection with one Point per tower, at the centre of its ground cell."""
+    table = towers.table
+    inside = grid.contains(towers.col, towers.row).tolist()
+    lon = [round(v, 7) for v in table["lon"].to_numpy(dtype=float).tolist()]
+    lat = [round(v, 7) for v in table["lat"].to_numpy(dtype=float).tolist()]
+    names = ("tower_id", "col", "row", "rows", "radio", "operators", "source_ids")
+    columns = {name: table[name].tolist() for name in names}
+    sites = _site_columns(table)
     features = []
-    inside = grid.contains(towers.col, towers.row)
-    for rec, in_box in zip(towers.table.itertuples(index=False), inside, strict=True):
+    for k, in_box in enumerate(inside):
         features.append(
             {
                 "type": "Feature",
-                "geometry": {"type": "Point", "coordinates": [round(rec.lon, 7), round(rec.lat, 7)]},
+                "geometry": {"type": "Point", "coordinates": [lon[k], lat[k]]},
                 "properties": {
-                    "tower_id": int(rec.tower_id),
-                    "col": int(rec.col),
-                    "row": int(rec.row),
+                    "tower_id": int(columns["tower_id"][k]),
+                    "col": int(columns["col"][k]),
+                    "row": int(columns["row"][k]),
                     "in_box": bool(in_box),
-                    "rows": int(rec.rows),
-                    "radio": rec.radio,
-                    "operators": list(rec.operators),
-                    "source_ids": list(rec.source_ids),
-                    **_site_properties(rec),
+                    "rows": int(columns["rows"][k]),
+                    "radio": columns["radio"][k],
+                    "operators": list(columns["operators"][k]),
+                    "source_ids": list(columns["source_ids"][k]),
+                    **{name: values[k] for name, values in sites.items()},
                 },
             }
         )
     return {"type": "FeatureCollection", "features": features}
 
 
-def _site_properties(rec: Any) -> dict[str, Any]:
-    """A tower's carrier and antenna properties (a table without them, from before they existed, gives none);
-    unknown values are null."""
-    if not hasattr(rec, "carrier"):
+def _site_columns(table: Any) -> dict[str, list[Any]]:
+    """The towers' carrier and antenna properties, one list per property (a table without them, from before they
+    existed, gives none); unknown values are null."""
+    if "carrier" not in table:
         return {}
 
-    def number(v: Any) -> float | None:
-        return None if v is None or not np.isfinite(v) else round(float(v), 3)
+    def numbers(name: str) -> list[float | None]:
+        return [round(v, 3) if math.isfinite(v) else None for v in table[name].to_numpy(dtype=float).tolist()]
 
     return {
-        "carrier": int(rec.carrier),
-        "carrier_name": rec.carrier_name or None,
-        "azimuths_deg": [round(float(a), 3) for a in rec.azimuths_deg],
-        "downtilt_deg": number(rec.downtilt_deg),
-        "height_m": number(rec.height_m),
-        "power_dbm": number(rec.power_dbm),
+        "carrier": [int(c) for c in table["carrier"].tolist()],
+        "carrier_name": [name or None for name in table["carrier_name"].tolist()],
+        "azimuths_deg": [[round(float(a), 3) for a in azimuths] for azimuths in table["azimuths_deg"].tolist()],
+        "downtilt_deg": numbers("downtilt_deg"),
+        "height_m": numbers("height_m"),
+        "power_dbm": numbers("power_dbm"),
     }
 
 

@@ -20,10 +20,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rasterio
+import rasterio.shutil
 from numpy.typing import NDArray
+from rasterio.io import MemoryFile
 
 from bvlos.grid import Grid
 
@@ -109,11 +112,8 @@ def write_layer(
         "compress": "deflate",
         "nodata": nodata,
     }
-    if max(grid.width, grid.height) > cog_min_side:
-        profile.update(driver="COG", blocksize=512, overview_resampling=resampling, bigtiff="if_safer")
-    else:
-        profile.update(driver="GTiff")
-    with rasterio.open(path, "w", **profile) as dst:
+
+    def describe(dst: Any) -> None:
         dst.write(arr)
         for i, text in enumerate(descriptions or [], start=1):
             dst.set_band_description(i, text)
@@ -123,3 +123,16 @@ def write_layer(
             dst.update_tags(**tags)
         for i, band in enumerate(band_tags or [], start=1):
             dst.update_tags(i, **band)
+
+    if max(grid.width, grid.height) > cog_min_side:
+        # The COG driver does its work (the overviews, the compression) when its file is closed, and rasterio holds
+        # the GIL there; its CreateCopy from a dataset in memory releases it (the same bytes), so a second thread
+        # writing layers lets the calling thread run (bvlos.export.outputs).
+        options = {"compress": "deflate", "blocksize": 512, "overview_resampling": resampling, "bigtiff": "if_safer"}
+        mem_profile = {k: v for k, v in profile.items() if k != "compress"}
+        with MemoryFile() as memory, memory.open(driver="MEM", **mem_profile) as mem:
+            describe(mem)
+            rasterio.shutil.copy(mem, path, driver="COG", **options)
+    else:
+        with rasterio.open(path, "w", driver="GTiff", **profile) as dst:
+            describe(dst)

@@ -27,6 +27,11 @@ and the ceiling above it, and the flown altitude AMSL ([`profile_ground`][bvlos.
 picture then carries the DEM's credit line ([`bvlos.export.attribution`][bvlos.export.attribution]). Over flat
 ground the pictures are those of before terrain.
 
+The overview's rasters are drawn at the map's own resolution: a box of more cells than the map has pixels is shown
+in blocks of k × k cells ([`display_block`][bvlos.export.maps.display_block]), each block its highest obstacle, its
+densest cell, and red when any of its cells is no-fly ([`block_reduce`][bvlos.export.maps.block_reduce]), so that
+no building or zone is lost between two pixels, and a region's window is drawn in a fraction of the time.
+
 Figures are built on `matplotlib.figure.Figure` with the Agg canvas (no display, no pyplot state)
 and saved without a ``Software`` or date entry, so the same run gives the same bytes.
 """
@@ -262,6 +267,25 @@ def terrain_surface(terrain: Terrain, grid: Grid) -> NDArray[np.float64]:
     return np.where(np.isfinite(surface), surface, terrain.high)
 
 
+def display_block(shape: tuple[int, int], pixels: tuple[float, float]) -> int:
+    """The side k of the blocks of cells one map pixel shows: the largest k that leaves at least one block per pixel
+    both ways (1 when the box has no more cells than the map has pixels). ``shape`` (m, n) cells, ``pixels``
+    (rows, columns) of the map."""
+    return max(1, min(int(shape[0] // max(pixels[0], 1.0)), int(shape[1] // max(pixels[1], 1.0))))
+
+
+def block_reduce(values: NDArray[Any], k: int, reduce: Any = np.max, fill: Any = 0) -> NDArray[Any]:
+    """(ceil(m / k), ceil(n / k)): ``reduce`` (a numpy reduction taking ``axis``) of each k × k block of ``values``
+    (m, n), from the top-left; the last blocks padded with ``fill``. ``values`` itself when k is 1."""
+    if k <= 1:
+        return values
+    m, n = values.shape
+    mb, nb = -(-m // k), -(-n // k)
+    padded = np.full((mb * k, nb * k), fill, dtype=values.dtype)
+    padded[:m, :n] = values
+    return np.asarray(reduce(padded.reshape(mb, k, nb, k), axis=(1, 3)))
+
+
 def _attribution(fig: Figure, text: str, *, top: bool = False) -> None:
     """The data's credits in small print at the right edge (bottom, or ``top``), wrapped to the figure's width."""
     if text:
@@ -418,10 +442,14 @@ def overview_figure(
     fig_w, fig_h = left + map_w + right, top + map_h + bottom
     fig = _new_figure(fig_w, fig_h)
     ax = fig.add_axes((left / fig_w, bottom / fig_h, map_w / fig_w, map_h / fig_h))
-    extent = (xmin, xmax, ymin, ymax)
-    ax.imshow(_grey_relief(obstacles, grid.cell_size), extent=extent, origin="upper", interpolation="nearest")
+    k = display_block(grid.shape, (map_h * DPI, map_w * DPI))  # cells a map pixel shows, each way
+    rows, cols = -(-grid.height // k), -(-grid.width // k)
+    extent = (xmin, xmin + cols * k * grid.cell_size, ymax - rows * k * grid.cell_size, ymax)  # whole blocks
+    relief = _grey_relief(block_reduce(np.asarray(obstacles, dtype=float), k), grid.cell_size * k)
+    ax.imshow(relief, extent=extent, origin="upper", interpolation="nearest")
     if terrain is not None:
-        shade = hillshade(terrain_surface(terrain, grid), grid.cell_size)
+        surface = block_reduce(terrain_surface(terrain, grid), k, np.nanmean, fill=np.nan)  # the padding left out
+        shade = hillshade(surface, grid.cell_size * k)
         ax.imshow(shade, extent=extent, origin="upper", cmap="gray", vmin=0.0, vmax=1.0, alpha=HILLSHADE_ALPHA,
                   interpolation="bilinear")  # fmt: skip
     pop = np.ma.masked_less_equal(np.asarray(population, dtype=float), 0)
@@ -430,13 +458,14 @@ def overview_figure(
         hi = float(pop.max())
         lo = max(float(pop.min()), hi / POPULATION_RANGE)  # sparser cells stay clear: the obstacles show
         pop_norm = LogNorm(vmin=lo, vmax=hi if hi > lo else lo * 10)
-        pop = np.ma.masked_less(pop, lo)
+        dense = np.ma.masked_less(block_reduce(np.asarray(population, dtype=float), k), lo)  # the densest cell
         ax.imshow(
-            pop, extent=extent, origin="upper", cmap="Purples", norm=pop_norm, alpha=0.45, interpolation="nearest"
+            dense, extent=extent, origin="upper", cmap="Purples", norm=pop_norm, alpha=0.45, interpolation="nearest"
         )
     if np.any(nofly):
-        red = np.zeros((*nofly.shape, 4))
-        red[nofly] = (0.89, 0.10, 0.11, 0.35)
+        blocked = block_reduce(np.asarray(nofly, dtype=bool), k, np.any, fill=False)
+        red = np.zeros((*blocked.shape, 4))
+        red[blocked] = (0.89, 0.10, 0.11, 0.35)
         ax.imshow(red, extent=extent, origin="upper", interpolation="nearest")
     for shapes, colour, hatch in ((zones, "#b2182b", "///"), (timed_zones, TIMED_ZONE_COLOUR, TIMED_HATCH)):
         for z in shapes:
@@ -531,8 +560,13 @@ def overview_figure(
 
 
 def _steps(ax: Axes, edges: NDArray[np.float64], values: NDArray[np.float64], **kwargs: Any) -> None:
+    """Draw ``values`` (k,) as a step line over ``edges`` (k + 1,): level across each step, vertical between
+    steps, broken at a NaN. One line of 2k points: a ``stairs`` patch of a long route has matplotlib compute its
+    limits one segment at a time."""
     if values.size:
-        ax.stairs(values, edges, **kwargs)
+        x = np.repeat(np.asarray(edges, dtype=float), 2)[1:-1]
+        y = np.repeat(np.asarray(values, dtype=float), 2)
+        ax.plot(x, y, **kwargs)
 
 
 def _flat_altitudes(ax: Axes, line: FlownLine, grid: Grid, ground: ProfileGround, min_altitude_m: float) -> None:
@@ -728,7 +762,7 @@ def profile_figure(
     else:
         _terrain_altitudes(ax_alt, line, grid, ground, min_altitude_m)
     edges = plan_distance(line, np.concatenate([prof.start_m, prof.end_m[-1:]]) if prof.start_m.size else np.zeros(1))
-    _steps(ax_link, edges, prof.link, color="#1a9641", linewidth=1.4, baseline=None)
+    _steps(ax_link, edges, prof.link, color="#1a9641", linewidth=1.4)
     ax_link.set_ylabel("link\nreliability L", fontsize=8)
     if prof.link.size:
         lo, hi = float(prof.link.min()), float(prof.link.max())
@@ -744,7 +778,7 @@ def profile_figure(
         risk_per_cube = 1.0 - prof.safeness
         if np.any(risk_per_cube > 0):
             _steps(ax_risk, edges, np.where(risk_per_cube > 0, risk_per_cube, np.nan), color="#800026",
-                   linewidth=1.4, baseline=None)  # fmt: skip
+                   linewidth=1.4)  # fmt: skip
             ax_risk.set_yscale("log")
             ax_risk.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
         else:  # nobody under the route: no curve, and no axis around zero
@@ -757,7 +791,7 @@ def profile_figure(
     ids = tower_ids[prof.tower] if prof.tower.size else np.zeros(0, dtype=np.int64)
     order = list(dict.fromkeys(ids.tolist()))
     rows = np.array([order.index(t) for t in ids.tolist()], dtype=float)
-    _steps(ax_tower, edges, rows, color="#756bb1", linewidth=2.0, baseline=None)
+    _steps(ax_tower, edges, rows, color="#756bb1", linewidth=2.0)
     ax_tower.set_yticks(range(len(order)), [""] * len(order))
     ax_tower.set_ylim(max(len(order) - 0.4, 0.6), -0.9)  # the first tower on top
     starts = np.flatnonzero(prof.attach)
@@ -812,11 +846,11 @@ def _sinr_panel(
     from matplotlib.lines import Line2D
 
     sinr = np.asarray(prof.sinr_db, dtype=float)
-    _steps(ax, edges, sinr, color="#2166ac", linewidth=1.4, baseline=None, label="median SINR of the serving tower")
+    _steps(ax, edges, sinr, color="#2166ac", linewidth=1.4, label="median SINR of the serving tower")
     marks = [float(v) for v in sinr[np.isfinite(sinr)]]
     if thresholds is not None and prof.tower.size:
         limit = np.asarray(thresholds, dtype=float)[prof.tower]
-        _steps(ax, edges, limit, color="#b2182b", linestyle="--", linewidth=1.1, baseline=None,
+        _steps(ax, edges, limit, color="#b2182b", linestyle="--", linewidth=1.1,
                label=SINR_THRESHOLD_LABEL)  # fmt: skip
         marks += [float(limit.min()), float(limit.max())]
     if marks:
@@ -850,7 +884,7 @@ def _rate_panel(
     positive = values[values > 0]
     budget = None if risk is None else risk.max_fatality_rate_per_hour
     if positive.size:
-        _steps(ax, edges, np.where(values > 0, values, np.nan), color="#800026", linewidth=1.4, baseline=None,
+        _steps(ax, edges, np.where(values > 0, values, np.nan), color="#800026", linewidth=1.4,
                label="fatality rate of the cube")  # fmt: skip
     marks = [float(positive.min()), float(positive.max())] if positive.size else []
     if budget is not None:

@@ -89,6 +89,7 @@ from bvlos.ingest.terrain import Terrain
 from bvlos.ingest.timedzones import timed_mask
 from bvlos.ingest.towers import Towers
 from bvlos.plan.results import MissionResult
+from bvlos.threads import short_switch_interval
 from bvlos.tiling import Tiling
 from bvlos.workflow.area_plan import AreaLayers, AreaPlan, Planning
 from bvlos.workflow.missions import sinr_thresholds
@@ -432,6 +433,7 @@ def write_outputs(
     with (
         terminate_as_interrupt(),
         staged_output(out, legacy_names=LEGACY_NAMES, run=run) as tmp,
+        short_switch_interval(),  # the layer thread's many short GIL steps do not wait 5 ms each (bvlos.threads)
         ThreadPoolExecutor(max_workers=1, thread_name_prefix="bvlos-layers") as layer_thread,
     ):  # the executor is left (its thread joined) before the staging folder is swapped in or removed
         layers_written = layer_thread.submit(_timed_result, _write_layers, tmp / "layers", part, tiling)
