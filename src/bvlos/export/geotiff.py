@@ -113,7 +113,7 @@ def write_layer(
         "nodata": nodata,
     }
 
-    def describe(dst: Any) -> None:
+    def write_into(dst: Any) -> None:  # the array, then its descriptions, units and tags
         dst.write(arr)
         for i, text in enumerate(descriptions or [], start=1):
             dst.set_band_description(i, text)
@@ -131,8 +131,8 @@ def write_layer(
         options = {"compress": "deflate", "blocksize": 512, "overview_resampling": resampling, "bigtiff": "if_safer"}
         mem_profile = {k: v for k, v in profile.items() if k != "compress"}
         with MemoryFile() as memory, memory.open(driver="MEM", **mem_profile) as mem:
-            describe(mem)
+            write_into(mem)
             rasterio.shutil.copy(mem, path, driver="COG", **options)
     else:
         with rasterio.open(path, "w", driver="GTiff", **profile) as dst:
-            describe(dst)
+            write_into(dst)
