@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from bvlos.config.parameters import ENVIRONMENTS, RADIO_PROFILES, PhysicalLink, RadioProfile
@@ -22,7 +23,7 @@ from bvlos.model.propagation import (
     vertical_pattern_db,
 )
 from bvlos.model.radio import physical_link
-from bvlos.model.transmitters import Transmitters, transmitters_from_radio
+from bvlos.model.transmitters import Transmitters, sector_azimuths, transmitters_from_radio
 
 
 # -- Friis and path loss --------------------------------------------------------------------------------------
@@ -80,6 +81,24 @@ def test_transmitters_from_radio() -> None:
     # towers on one carrier frequency interfere by default (carrier = frequency in kHz)
     np.testing.assert_array_equal(tx.carrier, [1800000, 2100000, 1800000, 3500000, 1800000, 900000])
     assert len(tx.with_antenna_height(12.0)) == 6 and np.all(tx.with_antenna_height(12.0).antenna_height_m == 12)
+
+
+def test_missing_radio_values_take_the_default_profile() -> None:
+    # None, NaN and pandas' NA are all "no radio type" (the LTE default), in a list and in a pandas column
+    column = pd.Series([pd.NA, None, "GSM", "UMTS,GSM"], dtype="string")
+    for values in ([None, float("nan"), "gsm", "UMTS,GSM"], column):
+        tx = transmitters_from_radio(values)
+        assert tx.radio == ("LTE", "LTE", "GSM", "UMTS")
+        np.testing.assert_array_equal(tx.frequency_mhz, [1800, 1800, 900, 2100])
+    assert transmitters_from_radio([]).radio == () and len(transmitters_from_radio([])) == 0
+
+
+def test_sector_azimuths_pad_with_nan_and_none_without_sectors() -> None:
+    np.testing.assert_array_equal(
+        sector_azimuths([[], None, float("nan"), [10, 20], (90.0,)]),
+        [[np.nan, np.nan], [np.nan, np.nan], [np.nan, np.nan], [10.0, 20.0], [90.0, np.nan]],
+    )
+    assert sector_azimuths([[], None, float("nan")]) is None and sector_azimuths([]) is None
 
 
 def test_bad_parameters_are_reported() -> None:

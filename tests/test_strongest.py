@@ -13,8 +13,9 @@ import pytest
 from bvlos.config.parameters import PhysicalLink, RadioProfile
 from bvlos.errors import InputError
 from bvlos.model.pairs import candidate_pairs
+from bvlos.model.propagation import itu_los_table
 from bvlos.model.radio import physical_link
-from bvlos.model.strongest import cube_links, fast_path, ray_altitude
+from bvlos.model.strongest import _itu_tables, cube_links, fast_path, ray_altitude, unique_rows
 from bvlos.model.transmitters import Transmitters, transmitters_from_radio
 from bvlos.model.viewshed import Viewshed
 from bvlos.plan.graph import build_graph
@@ -207,3 +208,29 @@ def test_the_ray_walk_gives_the_viewshed_altitudes() -> None:
         )
         np.testing.assert_array_equal(capped > 30.0, expected > 30.0)
         np.testing.assert_array_equal(capped[expected <= 30.0], expected[expected <= 30.0])
+
+
+def test_unique_rows_are_numpys_unique_rows() -> None:
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 7, 500):
+        keys = rng.integers(0, 3, (n, 5)).astype(float) * rng.choice([-1.0, 1.0], (n, 5))  # ±0.0 among them
+        want, want_inverse = np.unique(keys, axis=0, return_inverse=True)
+        got, inverse = unique_rows(keys)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(inverse, want_inverse.reshape(-1))
+        np.testing.assert_array_equal(got[inverse], keys)
+
+
+def test_the_remembered_itu_tables_are_copies_of_the_direct_ones() -> None:
+    model = PhysicalLink(line_of_sight="itu_p1410")
+    heights = np.array([30.0, 12.5, 30.0])
+    first = _itu_tables(model, heights, 4, 10.0, 2000.0)
+    first[0][:] = -1.0  # a caller writing into its table changes no later call's
+    table, suffix, group = _itu_tables(model, heights, 4, 10.0, 2000.0)
+    alpha, beta, gamma = model.itu_abg
+    n_max = int(2000.0 * (alpha * beta) ** 0.5 / 1000.0) + 2
+    h_tx, h_rx = np.repeat([12.5, 30.0], 4), np.tile([10.0, 20.0, 30.0, 40.0], 2)
+    want = itu_los_table(h_tx, h_rx, n_max, gamma).reshape(2, 4, n_max + 1)
+    np.testing.assert_array_equal(table, want)
+    np.testing.assert_array_equal(suffix, np.maximum.accumulate(want[:, :, ::-1], axis=2)[:, :, ::-1])
+    np.testing.assert_array_equal(group, [1, 0, 1])

@@ -64,6 +64,7 @@ Flat cube index ``(z-1)·m·n + y·n + x``; pairs sorted by cube, then tower, as
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -732,11 +733,21 @@ def _itu_tables(
         ones = np.ones((values.size, h, 1))
         return ones, ones, group.reshape(-1).astype(np.int64)
     n_max = int(math.floor(max_ground * (per_km / 1000.0))) + 2
-    h_tx = np.repeat(values, h)
-    h_rx = np.tile(np.arange(1, h + 1) * cell_size, values.size)
-    table = itu_los_table(h_tx, h_rx, n_max, gamma).reshape(values.size, h, n_max + 1)
+    table, suffix = _itu_table(tuple(values.tolist()), h, float(cell_size), n_max, float(gamma))
+    return table.copy(), suffix.copy(), group.reshape(-1).astype(np.int64)
+
+
+@functools.lru_cache(maxsize=64)
+def _itu_table(
+    heights: tuple[float, ...], h: int, cell_size: float, n_max: int, gamma: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The tables of `_itu_tables` for distinct antenna heights, remembered: the
+    tiles of a region's window mostly share them (their callers get copies)."""
+    h_tx = np.repeat(np.asarray(heights, dtype=float), h)
+    h_rx = np.tile(np.arange(1, h + 1) * cell_size, len(heights))
+    table = itu_los_table(h_tx, h_rx, n_max, gamma).reshape(len(heights), h, n_max + 1)
     suffix = np.maximum.accumulate(table[:, :, ::-1], axis=2)[:, :, ::-1]
-    return np.ascontiguousarray(table), np.ascontiguousarray(suffix), group.reshape(-1).astype(np.int64)
+    return np.ascontiguousarray(table), np.ascontiguousarray(suffix)
 
 
 #: Entries of the per-transmitter bound table (float32); coarser distance bins beyond it.
@@ -754,7 +765,7 @@ def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max, 
     the largest power of group g in each bin of ``gbin_w`` metres, rounded up) and ``gbin_w``.
     """
     keys = np.stack([gain, fspl0, height, hgrp.astype(float), tground], axis=1)
-    uniq, tgrp = np.unique(keys, axis=0, return_inverse=True)
+    uniq, tgrp = unique_rows(keys)
     off_lo = ground_range[0] - uniq[:, 4]
     off_hi = ground_range[1] - uniq[:, 4]
     g_args = (
@@ -771,6 +782,20 @@ def _bound_tables(prm, h, cell_size, max_d, gain, fspl0, height, hgrp, itu_max, 
     # keeps it a bound in float32 (steps of ~1e-5 dB at these magnitudes)
     del gb64
     return bin_w, bstar, tgrp.reshape(-1).astype(np.int64), gb, gbin_w
+
+
+def unique_rows(keys: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The distinct rows of a float (N, K) array in lexicographic order, and the index of each row's among them:
+    ``np.unique(keys, axis=0, return_inverse=True)``, by one ``lexsort`` (several times faster on a tile's towers)."""
+    if keys.shape[0] == 0:
+        return keys[:0].copy(), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(keys.T[::-1])
+    ranked = keys[order]
+    new = np.ones(keys.shape[0], dtype=bool)
+    new[1:] = np.any(ranked[1:] != ranked[:-1], axis=1)
+    inverse = np.empty(keys.shape[0], dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ranked[new], inverse
 
 
 def cube_links(
@@ -871,7 +896,8 @@ def _nearest_first(
     # transmitters: the gains and the free-space loss at 1 m as radio.received_power computes them
     eirp = transmitters.tx_power_dbm - transmitters.reference_offset_db + transmitters.antenna_gain_dbi
     gain = eirp + (model.rx_gain_dbi - model.losses_db)
-    fspl0 = np.array([free_space_path_loss_db(1.0, f) for f in transmitters.frequency_mhz], dtype=float)
+    bands, band = np.unique(np.asarray(transmitters.frequency_mhz, dtype=float), return_inverse=True)
+    fspl0 = np.array([free_space_path_loss_db(1.0, f) for f in bands], dtype=float)[band.reshape(-1)]  # per band
     height = np.ascontiguousarray(transmitters.antenna_height_m, dtype=float)
     far_x = np.maximum(np.abs(tc), np.abs(tc - (n - 1))).max()
     far_y = np.maximum(np.abs(tr), np.abs(tr - (m - 1))).max()

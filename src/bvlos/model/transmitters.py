@@ -139,19 +139,17 @@ def transmitters_from_radio(
 
     Notes
     -----
-    One pass per distinct ``radio`` value, not per tower.
+    One pass per distinct ``radio`` value, not per tower (the profiles' arrays are indexed by value).
     """
     by_upper = {k.upper(): v for k, v in profiles.items()}
     if default.upper() not in by_upper:
         raise InputError(f"default radio {default!r} has no profile; profiles are {', '.join(profiles)}")
     order = [p.upper() for p in preference if p.upper() in by_upper]
     order += [k for k in by_upper if k not in order]
-    values = np.asarray(radio, dtype=object).reshape(-1)
-    keys = np.array(["" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v) for v in values], str)
-    if keys.size == 0:
+    values = pd.Series(np.asarray(radio, dtype=object).reshape(-1), dtype=object)
+    if values.size == 0:
         return Transmitters.from_profiles([])
-    unique, inverse = np.unique(keys, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    inverse, unique = pd.factorize(values.where(values.notna(), "").astype(str))  # None and NaN: ""
     chosen, n_default = [], 0
     for i, value in enumerate(unique):
         have = {s.strip().upper() for s in value.split(",") if s.strip()}
@@ -162,8 +160,9 @@ def transmitters_from_radio(
         chosen.append(pick)
     if n_default:
         log.info("%s towers have no known radio type; they use the %s profile", f"{n_default:,}", default)
-    names = [chosen[i] for i in inverse]
-    return Transmitters.from_profiles([by_upper[t] for t in names], radio=names)
+    per_value = Transmitters.from_profiles([by_upper[t] for t in chosen])  # one profile per distinct value
+    cols = {k: getattr(per_value, k)[inverse] for k in _TX_FIELDS}
+    return Transmitters(**cols, radio=tuple(np.array(chosen, dtype=object)[inverse].tolist()))
 
 
 def sector_azimuths(azimuths: Sequence[object]) -> NDArray[np.float64] | None:
@@ -174,13 +173,14 @@ def sector_azimuths(azimuths: Sequence[object]) -> NDArray[np.float64] | None:
     azimuths
         (T,): per tower a sequence of azimuths (degrees), empty (or None) for an omnidirectional site.
     """
-    lists: list[list[float]] = [
-        [] if a is None or (isinstance(a, float) and math.isnan(a)) else [float(v) for v in a]  # type: ignore[attr-defined]
-        for a in azimuths
-    ]
-    width = max((len(a) for a in lists), default=0)
-    if width == 0:
+
+    def given(a: object) -> bool:
+        return a is not None and not (isinstance(a, float) and math.isnan(a)) and len(a) > 0  # type: ignore[arg-type]
+
+    if not any(given(a) for a in azimuths):  # the common case, no sectors: no lists built
         return None
+    lists: list[list[float]] = [[float(v) for v in a] if given(a) else [] for a in azimuths]  # type: ignore[attr-defined]
+    width = max(len(a) for a in lists)
     out = np.full((len(lists), width), np.nan)
     for i, a in enumerate(lists):
         out[i, : len(a)] = np.asarray(a, dtype=np.float64)

@@ -28,7 +28,7 @@ from bvlos.model.handover import handover_success
 from bvlos.model.link import visible_links
 from bvlos.model.strongest import cube_links
 from bvlos.model.terrain_link import link_terrain
-from bvlos.model.transmitters import transmitters_from_towers
+from bvlos.model.transmitters import Transmitters, transmitters_from_towers
 from bvlos.model.viewshed import antenna_heights, building_statistics_from_obstacles
 from bvlos.plan.carry import SearchCarry
 from bvlos.plan.cubetowers import CubeTowers
@@ -294,11 +294,22 @@ def tower_antenna_heights(area: Area, obstacles: np.ndarray, towers: Towers) -> 
     (``height_m``), else its radio profile's, raised onto the roof of an obstacle in its ground cell
     ([`antenna_heights`][bvlos.model.viewshed.antenna_heights]; ``obstacles``: float (m, n) tops of the box, a tower
     outside it keeps its profile's height)."""
+    return _antenna_heights(area, obstacles, towers, area_transmitters(area, towers))
+
+
+def area_transmitters(area: Area, towers: Towers) -> Transmitters:
+    """The transmitters of the towers under the area's radio settings
+    ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers]), their profiles' antenna
+    heights."""
     settings = area.link
-    tx = transmitters_from_towers(
+    return transmitters_from_towers(
         towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
     )
-    heights = antenna_heights(obstacles, towers.col, towers.row, tx.antenna_height_m, settings.rooftop_mast_m)
+
+
+def _antenna_heights(area: Area, obstacles: np.ndarray, towers: Towers, tx: Transmitters) -> np.ndarray:
+    """[`tower_antenna_heights`][bvlos.workflow.missions.tower_antenna_heights] given the towers' transmitters."""
+    heights = antenna_heights(obstacles, towers.col, towers.row, tx.antenna_height_m, area.link.rooftop_mast_m)
     if "height_m" in towers.table:  # a height the sources give is the antenna's: no rooftop rule
         given = towers.table["height_m"].to_numpy(dtype=float)
         heights = np.where(np.isfinite(given), given, heights)
@@ -325,11 +336,9 @@ def build_area_pairs(area: Area, layers: Layers, towers: Towers) -> CubeTowers:
         indptr, tower, link = visible_links(layers.free, towers.col, towers.row, grid.cell_size, area.environment)
         p_hsr = np.full(tower.size, area.handover.success, dtype=np.float64)
         return CubeTowers(shape3d=grid.shape3d, indptr=indptr, tower=tower, link=link, handover_success=p_hsr)
-    model, settings = physical_model(area, layers), area.link
-    tx = transmitters_from_towers(
-        towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
-    )
-    tx = tx.with_antenna_height(tower_antenna_heights(area, layers.obstacles, towers))
+    model = physical_model(area, layers)
+    tx = area_transmitters(area, towers)
+    tx = tx.with_antenna_height(_antenna_heights(area, layers.obstacles, towers, tx))
     terrain = None if layers.terrain is None else link_terrain(layers.terrain, grid, towers.col, towers.row)
     sinr = None
     if model.scenario is not None:
@@ -360,11 +369,7 @@ def sinr_thresholds(area: Area, towers: Towers) -> np.ndarray:
     link model gives it
     ([`transmitters_from_towers`][bvlos.model.transmitters.transmitters_from_towers]), the threshold its pairs' L is
     the probability of reaching."""
-    settings = area.link
-    tx = transmitters_from_towers(
-        towers.table, settings.profiles, preference=settings.preference, default=settings.default_radio
-    )
-    return np.asarray(tx.sinr_threshold_db, dtype=np.float64)
+    return np.asarray(area_transmitters(area, towers).sinr_threshold_db, dtype=np.float64)
 
 
 def build_area_graph(area: Area, layers: Layers, towers: Towers | CubeTowers) -> DependabilityGraph:
