@@ -111,13 +111,12 @@ def assemble_pairs(
     (on its own grid) and the index in the box's towers of each of its towers (increasing). Cubes of no tile have no
     pairs. The fields a tile has (``power_dbm``, ``sinr_db``) are every tile's or none's."""
     h, m, n = shape3d
-    counts = np.zeros((h, m, n), dtype=np.int64)
+    indptr = np.zeros(h * m * n + 1, dtype=np.int64)
+    counts = indptr[1:].reshape(h, m, n)  # each cube's pair count, then summed in place (no second box-sized array)
     for win, ct, _ in parts:
         rows, cols = win.slices
         counts[:, rows, cols] = np.diff(ct.indptr).reshape(ct.shape3d)
-    indptr = np.zeros(h * m * n + 1, dtype=np.int64)
-    np.cumsum(counts.reshape(-1), out=indptr[1:])
-    del counts
+    np.cumsum(indptr[1:], out=indptr[1:])
     total = int(indptr[-1])
     power = sinr = None
     if parts and parts[0][1].power_dbm is not None:
