@@ -741,8 +741,8 @@ def _itu_tables(
 def _itu_table(
     heights: tuple[float, ...], h: int, cell_size: float, n_max: int, gamma: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The tables of `_itu_tables` for distinct antenna heights, remembered: the
-    tiles of a region's window mostly share them (their callers get copies)."""
+    """The tables of `_itu_tables` for distinct antenna heights, remembered: the tiles of a region's window mostly
+    share them (their callers get copies)."""
     h_tx = np.repeat(np.asarray(heights, dtype=float), h)
     h_rx = np.tile(np.arange(1, h + 1) * cell_size, len(heights))
     table = itu_los_table(h_tx, h_rx, n_max, gamma).reshape(len(heights), h, n_max + 1)
