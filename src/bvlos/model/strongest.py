@@ -897,7 +897,8 @@ def _nearest_first(
     eirp = transmitters.tx_power_dbm - transmitters.reference_offset_db + transmitters.antenna_gain_dbi
     gain = eirp + (model.rx_gain_dbi - model.losses_db)
     bands, band = np.unique(np.asarray(transmitters.frequency_mhz, dtype=float), return_inverse=True)
-    fspl0 = np.array([free_space_path_loss_db(1.0, f) for f in bands], dtype=float)[band.reshape(-1)]  # per band
+    # one scalar call per band, not one array call: each tower's loss keeps the bits of the scalar call it had
+    fspl0 = np.array([free_space_path_loss_db(1.0, f) for f in bands], dtype=float)[band.reshape(-1)]
     height = np.ascontiguousarray(transmitters.antenna_height_m, dtype=float)
     far_x = np.maximum(np.abs(tc), np.abs(tc - (n - 1))).max()
     far_y = np.maximum(np.abs(tr), np.abs(tr - (m - 1))).max()
