@@ -115,14 +115,15 @@ def keep(
     goal_flats: NDArray[np.int64],
     bound: Bound,
     buf: SearchBuffers,
-    size: int,
+    queued: NDArray[np.integer],
 ) -> None:
-    """Leave a finished one-way A* (its ``bound``, buffers and heap ``size``) in ``carry`` for the next search."""
+    """Leave a finished one-way A* (its ``bound``, buffers and the ids ``queued`` in its queue) in ``carry`` for the
+    next search."""
     shape = graph.shape3d
     carry.kept = KeptSearch(
         carry.offset, _framed(start_flat, shape, carry.offset),
         tuple(_framed(int(g), shape, carry.offset) for g in goal_flats), graph.tables,
-        buf.dist, buf.pred, buf.hid[:size].copy(), bound.column, bound.tower, graph.moves, carry.tower_keys,
+        buf.dist, buf.pred, queued, bound.column, bound.tower, graph.moves, carry.tower_keys,
     )  # fmt: skip
 
 

@@ -4,7 +4,8 @@ Entries are ordered by (distance, vertex id), which makes the pop order a functi
 entries alone (the tie-break of [`bvlos.plan.search`][bvlos.plan.search]). The caller owns the arrays and the size
 and ensures capacity before a push. The explicit (reference) kernels call [`pop`][bvlos.plan.heap.pop]; the implicit
 ones write it out inline, as their tower lookups (a numba call with array arguments costs a reference
-count per array, a third of the search time there).
+count per array, a third of the search time there). The implicit one-way kernel keeps only the entries of its
+current key range here, the others in far buckets ([`bvlos.plan.farbuckets`][bvlos.plan.farbuckets]).
 """
 
 from __future__ import annotations

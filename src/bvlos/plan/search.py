@@ -62,6 +62,19 @@ from bvlos.plan.bound import Bound, cell_bounds, column_bound, tower_bound
 from bvlos.plan.carry import SearchCarry, carried_buffers, keep
 from bvlos.plan.columns import canonical_of, column_of
 from bvlos.plan.cubetowers import CubeTowers
+from bvlos.plan.farbuckets import (
+    FarBuckets,
+    far_buckets,
+    far_entries,
+    far_ids,
+    free_blocks,
+    grown_buckets,
+    push_far,
+    refill,
+    short_of_blocks,
+    spill,
+    spill_due,
+)
 from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
 from bvlos.plan.kernels import CsrTables, ImplicitTables, OneWayState, SearchBuffers, TwoWayState, relax
@@ -382,7 +395,7 @@ def _dijkstra_csr(csr, n_cells, goals, buf, state, max_degree):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_degree):  # noqa: C901 (its loop written out)
+def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, far, state, max_degree):  # noqa: C901 (its loop written out)
     """Dijkstra on the implicit graph in column order ([`bvlos.plan.columns`][bvlos.plan.columns]): ``tables``, its
     [`ImplicitTables`][bvlos.plan.kernels.ImplicitTables]; ``moves``, its [`MoveTable`][bvlos.plan.moves.MoveTable];
     ``allowed``, the moves of each cube's pairs ([`allowed_moves`][bvlos.plan.moves.allowed_moves]: the box, the
@@ -396,9 +409,11 @@ def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_deg
     distance improves after it was settled is expanded again; vertices of a column whose bound is inf are never
     pushed.
 
-    ``buf`` holds distance labels ([`bvlos.plan.labels`][bvlos.plan.labels]). Returns the state as `_dijkstra_csr`.
-    The loop is written out (heap pop, tower lookup, move rules, relaxation), as
-    [`bvlos.plan.kernels`][bvlos.plan.kernels] explains.
+    ``buf`` holds distance labels ([`bvlos.plan.labels`][bvlos.plan.labels]) and the near heap, ``far`` the queue's
+    far buckets ([`bvlos.plan.farbuckets`][bvlos.plan.farbuckets]): the pop order is (key, id) all the same. Returns
+    the state as `_dijkstra_csr`, its ``size`` the near heap's: the search is over when it is 0 and ``far`` is empty,
+    or no goal remains; else the near heap or the pool ran out of room (grow them and resume). The loop is written out
+    (heap pop, tower lookup, move rules, relaxation), as [`bvlos.plan.kernels`][bvlos.plan.kernels] explains.
     """
     h, m, n, indptr, tower, pair_cube, w_up, w_move = tables[:8]
     offsets, delta, flight, has_flight = moves[0], moves[1], moves[4], moves[6]
@@ -409,9 +424,21 @@ def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_deg
     hcol, htow, hcell = bound
     astar = hcol.size > 0
     towered = htow.size > 0
-    while size > 0:
-        if size + max_degree > hkey.size:
+    fmeta, fimeta = far.meta, far.imeta
+    while True:
+        if size == 0:
+            size = refill(far, hkey, hid, max_degree)
+            if size <= 0:  # the queue is empty, or the near heap or the pool is short of room
+                size = 0
+                break
+        elif spill_due(far, size):
+            got = spill(far, hkey, hid, size, max_degree)
+            if got < 0:
+                break
+            size = got
+        if size + max_degree > hkey.size or free_blocks(far) <= max_degree:
             break
+        f_base, f_scale, f_near = fmeta[0], fmeta[1], fimeta[0] + 1  # a key is near when (key - base)·scale < near
         du, u = hkey[0], hid[0]  # pop (written out)
         size -= 1
         if size > 0:
@@ -463,8 +490,11 @@ def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_deg
                             continue
                     lab[v] = ld
                     pred[v] = u
-                    push(hkey, hid, size, d + hv, v)
-                    size += 1
+                    if (d + hv - f_base) * f_scale < f_near:
+                        push(hkey, hid, size, d + hv, v)
+                        size += 1
+                    else:
+                        push_far(far, d + hv, v)
             continue
         j = u - n_cubes
         f = pair_cube[j]
@@ -476,8 +506,11 @@ def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_deg
             hf = hcell[f] if astar else 0.0
             lab[f] = ld
             pred[f] = u
-            push(hkey, hid, size, d + hf, f)
-            size += 1
+            if (d + hf - f_base) * f_scale < f_near:
+                push(hkey, hid, size, d + hf, f)
+                size += 1
+            else:
+                push_far(far, d + hf, f)
         moves_of_f = allowed[f]
         for o in range(26):
             if not (moves_of_f >> o) & 1:  # out of the box, into a cube without pairs, or across a blocked corner
@@ -523,8 +556,11 @@ def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, state, max_deg
                         continue
                 lab[v] = ld
                 pred[v] = u
-                push(hkey, hid, size, d + hv, v)
-                size += 1
+                if (d + hv - f_base) * f_scale < f_near:
+                    push(hkey, hid, size, d + hv, v)
+                    size += 1
+                else:
+                    push_far(far, d + hv, v)
     return OneWayState(size, remaining, settled)
 
 
@@ -844,9 +880,10 @@ def solve_implicit(
     -----
     Memory: per vertex (h·m·n cubes + P pairs) an int64 distance label and an int32 predecessor (int64
     beyond 2³¹ vertices), 12 bytes each way, of which only the pages the search writes are faulted in
-    (all of them, mapped at once, when it is expected to reach a quarter of the box or more); the heap
+    (all of them, mapped at once, when it is expected to reach a quarter of the box or more); the queue
     holds 12 bytes per entry (one per strict improvement not yet popped, typically a small fraction of
-    the vertices). Time: each settled pair vertex
+    the vertices) in its near heap or its far buckets ([`bvlos.plan.farbuckets`][bvlos.plan.farbuckets]). Time: each
+    settled pair vertex
     scans its 26 neighbour cubes' sorted tower lists.
     """
     goals = check_mission(graph.n_cubes, start_flat, goal_flats)
@@ -886,16 +923,9 @@ def solve_implicit(
         log.debug("implicit search (both ways) settled %s vertices", f"{settled:,}")
         found = _collect_path(goal_vertices, goals, path, cost, unreachable)
     else:
-        lab, pred, settled = _run(
-            _dijkstra_implicit,
-            (*args, Bound.none()),
-            n_vertices,
-            s,
-            targets,
-            max_degree,
-            populate,
-            labels=True,
-        )
+        buf, one = astar_search(graph, s_flat, goals, targets, Bound.none(), int(targets.size), max_degree,
+                                populate=populate)  # fmt: skip
+        lab, pred, settled = buf.dist, buf.pred, one.settled
         log.debug("implicit search settled %s vertices", f"{settled:,}")
         found = _collect(goal_vertices, goals, s, lambda g: float(distances(lab[g : g + 1])[0]), pred, unreachable)
     if stats is not None:
@@ -912,15 +942,17 @@ def astar_search(
     remaining: int,
     max_degree: int,
     carry: SearchCarry | None = None,
+    populate: bool = False,
 ) -> tuple[SearchBuffers, OneWayState]:
     """Run the implicit kernel (A* with ``bound``, or Dijkstra with an empty one) from the cube ``start_flat`` until
-    ``remaining`` of the ``targets`` (the goals' column cubes, sorted) are settled or the heap is empty: its buffers
+    ``remaining`` of the ``targets`` (the goals' column cubes, sorted) are settled or the queue is empty: its buffers
     and final state. With ``carry``, from where the previous search left off when it can
-    ([`bvlos.plan.carry`][bvlos.plan.carry]), leaving this one's there."""
+    ([`bvlos.plan.carry`][bvlos.plan.carry]), leaving this one's there. ``populate``: map the labels at once
+    ([`bvlos.plan.buffers`][bvlos.plan.buffers])."""
 
     def fresh() -> SearchBuffers:
         return search_buffers(graph.n_cubes + graph.n_pairs, int(column_of(start_flat, graph.shape3d)), max_degree,
-                              False, True)  # fmt: skip
+                              populate, True)  # fmt: skip
 
     carried = None if carry is None else carried_buffers(carry, graph, start_flat, goal_flats, targets, bound,
                                                          max_degree, fresh())  # fmt: skip
@@ -929,15 +961,27 @@ def astar_search(
     else:
         buf, size = carried
         log.debug("A* carried over: %d vertices in its heap", size)
+    far = far_buckets(id_dtype=buf.hid.dtype)
     one = OneWayState(size=size, remaining=remaining, settled=0)
     while True:
-        one = _dijkstra_implicit(graph.tables, graph.moves, graph.col_moves, bound, targets, buf, one, max_degree)
-        if one.size == 0 or one.remaining == 0:
+        one = _dijkstra_implicit(graph.tables, graph.moves, graph.col_moves, bound, targets, buf, far, one, max_degree)
+        if one.remaining == 0 or (one.size == 0 and far_entries(far) == 0):
             break
-        buf = grown(buf)  # the heap is full: double it and resume
+        buf, far = _grown_queue(buf, far, one.size, max_degree)
     if carry is not None:
-        keep(carry, graph, start_flat, goal_flats, bound, buf, one.size)
+        keep(carry, graph, start_flat, goal_flats, bound, buf, np.concatenate([buf.hid[: one.size], far_ids(far)]))
     return buf, one
+
+
+def _grown_queue(buf: SearchBuffers, far: FarBuckets, size: int, max_degree: int) -> tuple[SearchBuffers, FarBuckets]:
+    """The near heap of ``buf`` (``size`` entries) and the far buckets' pool, each doubled when it is what stopped
+    the implicit kernel: the heap when it is empty (a bucket did not fit in it) or nearly full, the pool when it is
+    short of blocks."""
+    while short_of_blocks(far, size, 2 * max_degree + 2):
+        far = grown_buckets(far)
+    if size == 0 or size + max_degree > buf.hkey.size:
+        buf = grown(buf)
+    return buf, far
 
 
 def goal_bound(graph: ImplicitGraph, goal_flats: ArrayLike) -> Bound:
