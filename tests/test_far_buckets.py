@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 from bvlos.plan import farbuckets as fb
-from bvlos.plan import search
+from bvlos.plan import search, timed
 from bvlos.plan.carry import SearchCarry
 from bvlos.plan.heap import pop, push
 from bvlos.plan.search import solve_implicit, solve_implicit_to_set
+from bvlos.plan.timed import solve_timed, time_mask
 from test_carry import case, corridor_graph, flat_in
 from test_search import OBJECTIVES, RULES, Case
-from test_timed_search import Box
+from test_timed_search import CELL, SPEED, Box, brute_cases
 
 
 @numba.njit
@@ -184,3 +185,26 @@ def test_a_carried_search_through_far_buckets(seed, monkeypatch) -> None:
     want = carried()
     monkeypatch.setattr(search, "far_buckets", _tiny)
     assert carried() == want
+
+
+def test_timed_searches_through_far_buckets_are_the_heaps(monkeypatch) -> None:
+    """The time-aware search with switching zones (tests/test_timed_search.py's brute-force boxes), plain and A*, with
+    tiny far buckets: the default's routes, times, settled vertices and refused moves."""
+
+    def timed_runs():
+        out = []
+        for box, start, goals, zones, buffer, t0 in brute_cases(60):
+            mask = time_mask(box.shape3d, [z[0] for z in zones], [np.array(z[1]) for z in zones], buffer)
+            graph = box.graph()
+            for astar in (False, True):
+                r = solve_timed(graph, start, sorted(goals), mask, cruise_speed_mps=SPEED, cell_size=CELL,
+                                start_time_s=t0, astar=astar)  # fmt: skip
+                out.append(None if r is None else (r.route.cells.tolist(), r.route.weighted_cost, r.times_s.tolist(),
+                                                   r.settled, r.refused))  # fmt: skip
+        return out
+
+    want = timed_runs()
+    monkeypatch.setattr(timed, "far_buckets", _tiny)
+    got = timed_runs()
+    assert got == want
+    assert sum(r is not None and r[4] > 0 for r in want) > 5  # some moves refused by a zone

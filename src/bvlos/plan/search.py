@@ -967,13 +967,13 @@ def astar_search(
         one = _dijkstra_implicit(graph.tables, graph.moves, graph.col_moves, bound, targets, buf, far, one, max_degree)
         if one.remaining == 0 or (one.size == 0 and far_entries(far) == 0):
             break
-        buf, far = _grown_queue(buf, far, one.size, max_degree)
+        buf, far = grown_queue(buf, far, one.size, max_degree)
     if carry is not None:
         keep(carry, graph, start_flat, goal_flats, bound, buf, np.concatenate([buf.hid[: one.size], far_ids(far)]))
     return buf, one
 
 
-def _grown_queue(buf: SearchBuffers, far: FarBuckets, size: int, max_degree: int) -> tuple[SearchBuffers, FarBuckets]:
+def grown_queue(buf: SearchBuffers, far: FarBuckets, size: int, max_degree: int) -> tuple[SearchBuffers, FarBuckets]:
     """The near heap of ``buf`` (``size`` entries) and the far buckets' pool, each doubled when it is what stopped
     the implicit kernel: the heap when it is empty (a bucket did not fit in it) or nearly full, the pool when it is
     short of blocks."""

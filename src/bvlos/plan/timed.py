@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from bvlos.plan import buffers
 from bvlos.plan.bound import Bound
 from bvlos.plan.columns import column_of
+from bvlos.plan.farbuckets import far_buckets, far_entries, free_blocks, push_far, refill, spill, spill_due
 from bvlos.plan.heap import push
 from bvlos.plan.labels import distance, distances, label
 from bvlos.plan.moves import terrain_flight_cost_jit
@@ -64,7 +65,7 @@ from bvlos.plan.search import (
     ImplicitGraph,
     check_mission,
     goal_bound,
-    grown,
+    grown_queue,
     is_goal,
     route_from_path,
     search_buffers,
@@ -271,12 +272,13 @@ def _blocked(mask, flat, a, b):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, tim, state, max_degree):  # noqa: C901
+def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, far, tim, state, max_degree):  # noqa: C901
     """`bvlos.plan.search._dijkstra_implicit` with a time per vertex (``tim``, seconds, float64 (V,)): the same loop,
     weights and tie-break; a move that would improve a label is refused when its source or target cube is blocked by
     ``mask`` over the move's time span. Stops at the first goal settled (``state.reached``). ``bound``: A*'s column
-    bound or empty, as `_dijkstra_implicit` takes it (with a consistent bound each vertex is settled with the label
-    the plain search gives it, so the two return the same route)."""
+    bound or empty, and ``far`` its far buckets ([`bvlos.plan.farbuckets`][bvlos.plan.farbuckets]), as
+    `_dijkstra_implicit` takes them (with a consistent bound each vertex is settled with the label the plain search
+    gives it, so the two return the same route)."""
     h, m, n, indptr, tower, pair_cube, w_up, w_move = tables[:8]
     offsets, delta, flight, has_flight = moves[0], moves[1], moves[4], moves[6]
     ground, terrain, cell, per_km, per_100m = moves[7:]
@@ -288,9 +290,21 @@ def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, tim
     hcol, htow, hcell = bound
     astar = hcol.size > 0
     towered = htow.size > 0
-    while size > 0:
-        if size + max_degree > hkey.size:
+    fmeta, fimeta = far.meta, far.imeta
+    while True:
+        if size == 0:
+            size = refill(far, hkey, hid, max_degree)
+            if size <= 0:  # the queue is empty, or the near heap or the pool is short of room
+                size = 0
+                break
+        elif spill_due(far, size):
+            got = spill(far, hkey, hid, size, max_degree)
+            if got < 0:
+                break
+            size = got
+        if size + max_degree > hkey.size or free_blocks(far) <= max_degree:
             break
+        f_base, f_scale, f_near = fmeta[0], fmeta[1], fimeta[0] + 1  # a key is near when (key - base)·scale < near
         du, u = hkey[0], hid[0]  # pop (written out)
         size -= 1
         if size > 0:
@@ -343,8 +357,11 @@ def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, tim
                     lab[v] = ld
                     pred[v] = u
                     tim[v] = tu
-                    push(hkey, hid, size, d + hv, v)
-                    size += 1
+                    if (d + hv - f_base) * f_scale < f_near:
+                        push(hkey, hid, size, d + hv, v)
+                        size += 1
+                    else:
+                        push_far(far, d + hv, v)
             continue
         j = u - n_cubes
         f = pair_cube[j]
@@ -357,8 +374,11 @@ def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, tim
             lab[f] = ld
             pred[f] = u
             tim[f] = tu
-            push(hkey, hid, size, d + hf, f)
-            size += 1
+            if (d + hf - f_base) * f_scale < f_near:
+                push(hkey, hid, size, d + hf, f)
+                size += 1
+            else:
+                push_far(far, d + hf, f)
         f_flat = (f % h) * mn + f // h  # canonical index of cube f
         moves_of_f = allowed[f]
         for o in range(26):
@@ -415,8 +435,11 @@ def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, tim
                 lab[v] = ld
                 pred[v] = u
                 tim[v] = tv
-                push(hkey, hid, size, d + hv, v)
-                size += 1
+                if (d + hv - f_base) * f_scale < f_near:
+                    push(hkey, hid, size, d + hv, v)
+                    size += 1
+                else:
+                    push_far(far, d + hv, v)
     return _TimedState(size, reached, settled, refused)
 
 
@@ -525,13 +548,15 @@ def solve_timed(
     )
     bound = goal_bound(graph, goals) if astar else Bound.none()
     state = _TimedState(size=1, reached=-1, settled=0, refused=0)
+    far = far_buckets(id_dtype=buf.hid.dtype)
     while True:
         state = _dijkstra_timed(
-            graph.tables, graph.moves, graph.col_moves, tables, timing, bound, targets, buf, tim, state, max_degree
-        )
-        if state.size == 0 or state.reached >= 0:
+            graph.tables, graph.moves, graph.col_moves, tables, timing, bound, targets, buf, far, tim, state,
+            max_degree,
+        )  # fmt: skip
+        if state.reached >= 0 or (state.size == 0 and far_entries(far) == 0):
             break
-        buf = grown(buf)  # the heap is full: double it and resume
+        buf, far = grown_queue(buf, far, state.size, max_degree)  # the near heap or the pool is full
     log.debug("timed search settled %s vertices, %d moves refused", f"{state.settled:,}", state.refused)
     if state.reached < 0:
         return None
