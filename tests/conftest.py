@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -14,6 +15,12 @@ from pyproj import Transformer
 from rasterio.transform import from_origin
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# A shell without job control starts a background command (`make test &`, `nohup ... &`) with SIGINT ignored, which
+# its children inherit, and Python then never raises KeyboardInterrupt: the tests of Ctrl-C would fail. Catching
+# SIGINT again here restores it for this process and for the runs it starts (exec resets a caught signal).
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def real_data_dir() -> Path | None:
