@@ -32,6 +32,8 @@ import numba
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
+from bvlos.plan.heap import sift_down
+
 #: Entries per block of the pool.
 BLOCK = 256
 #: Buckets of the circular window (an overflow bucket holds the numbers beyond it).
@@ -229,24 +231,7 @@ def _rebuild(far, extra_keys, extra_ids, width):
 def _heapify(hkey, hid, size):
     """Make ``hkey[:size], hid[:size]`` a 4-ary heap by (key, id), sifting down from the last parent."""
     for top in range((size - 2) // 4, -1, -1):
-        d, v = hkey[top], hid[top]
-        i = top
-        while True:
-            c = 4 * i + 1
-            if c >= size:
-                break
-            best, bk, bv = c, hkey[c], hid[c]
-            for c2 in range(c + 1, min(c + 4, size)):
-                k2 = hkey[c2]
-                if k2 < bk or (k2 == bk and hid[c2] < bv):
-                    best, bk, bv = c2, k2, hid[c2]
-            if not (bk < d or (bk == d and bv < v)):
-                break
-            hkey[i] = bk
-            hid[i] = bv
-            i = best
-        hkey[i] = d
-        hid[i] = v
+        sift_down(hkey, hid, size, top, hkey[top], hid[top])
 
 
 @numba.njit(cache=True)
@@ -300,6 +285,24 @@ def spill(far, hkey, hid, size, spare):
     if not _rebuild(far, hkey[:size].copy(), hid[:size].copy(), 0.0):
         return -1
     return refill(far, hkey, hid, spare)
+
+
+@numba.njit(cache=True, inline="always")
+def ready_to_pop(far, hkey, hid, size, spare):
+    """Make the near heap of ``size`` entries hold the queue's least entry before a pop, with room for ``spare`` more
+    entries and pool blocks: refilled when empty, spilled when due. Returns (its size, whether to pop): False when
+    the queue is empty (size 0, ``far`` empty) or the heap or the pool is short of room (grow them:
+    [`grown_queue`][bvlos.plan.search.grown_queue])."""
+    if size == 0:
+        size = refill(far, hkey, hid, spare)
+        if size <= 0:
+            return 0, False
+    elif spill_due(far, size):
+        got = spill(far, hkey, hid, size, spare)
+        if got < 0:
+            return size, False
+        size = got
+    return size, size + spare <= hkey.size and far.imeta[_N_FREE] > spare
 
 
 @numba.njit(cache=True)

@@ -35,26 +35,31 @@ def push(hkey, hid, size, d, v):
 
 
 @numba.njit(cache=True, inline="always")
+def sift_down(hkey, hid, size, i, d, v):
+    """Put (d, v) at position ``i`` of a heap of ``size`` entries whose subtrees below ``i`` are heaps, moving the
+    lesser children up."""
+    while True:
+        c = 4 * i + 1
+        if c >= size:
+            break
+        best, bk, bv = c, hkey[c], hid[c]
+        for c2 in range(c + 1, min(c + 4, size)):
+            if hkey[c2] < bk or (hkey[c2] == bk and hid[c2] < bv):
+                best, bk, bv = c2, hkey[c2], hid[c2]
+        if not (bk < d or (bk == d and bv < v)):
+            break
+        hkey[i] = bk
+        hid[i] = bv
+        i = best
+    hkey[i] = d
+    hid[i] = v
+
+
+@numba.njit(cache=True, inline="always")
 def pop(hkey, hid, size):
     """Remove the minimum of a heap of ``size`` ≥ 1 entries; returns it as (d, v). The size is then size - 1."""
     du, u = hkey[0], hid[0]
     size -= 1
     if size > 0:
-        d, v = hkey[size], hid[size]
-        i = 0
-        while True:
-            c = 4 * i + 1
-            if c >= size:
-                break
-            best, bk, bv = c, hkey[c], hid[c]
-            for c2 in range(c + 1, min(c + 4, size)):
-                if hkey[c2] < bk or (hkey[c2] == bk and hid[c2] < bv):
-                    best, bk, bv = c2, hkey[c2], hid[c2]
-            if not (bk < d or (bk == d and bv < v)):
-                break
-            hkey[i] = bk
-            hid[i] = bv
-            i = best
-        hkey[i] = d
-        hid[i] = v
+        sift_down(hkey, hid, size, 0, hkey[size], hid[size])
     return du, u

@@ -67,13 +67,10 @@ from bvlos.plan.farbuckets import (
     far_buckets,
     far_entries,
     far_ids,
-    free_blocks,
     grown_buckets,
     push_far,
-    refill,
+    ready_to_pop,
     short_of_blocks,
-    spill,
-    spill_due,
 )
 from bvlos.plan.graph import DependabilityGraph, move_weight, up_weight
 from bvlos.plan.heap import pop, push
@@ -426,17 +423,8 @@ def _dijkstra_implicit(tables, moves, allowed, bound, goals, buf, far, state, ma
     towered = htow.size > 0
     fmeta, fimeta = far.meta, far.imeta
     while True:
-        if size == 0:
-            size = refill(far, hkey, hid, max_degree)
-            if size <= 0:  # the queue is empty, or the near heap or the pool is short of room
-                size = 0
-                break
-        elif spill_due(far, size):
-            got = spill(far, hkey, hid, size, max_degree)
-            if got < 0:
-                break
-            size = got
-        if size + max_degree > hkey.size or free_blocks(far) <= max_degree:
+        size, go = ready_to_pop(far, hkey, hid, size, max_degree)
+        if not go:  # the queue is empty, or the near heap or the pool is short of room
             break
         f_base, f_scale, f_near = fmeta[0], fmeta[1], fimeta[0] + 1  # a key is near when (key - base)·scale < near
         du, u = hkey[0], hid[0]  # pop (written out)

@@ -56,7 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from bvlos.plan import buffers
 from bvlos.plan.bound import Bound
 from bvlos.plan.columns import column_of
-from bvlos.plan.farbuckets import far_buckets, far_entries, free_blocks, push_far, refill, spill, spill_due
+from bvlos.plan.farbuckets import far_buckets, far_entries, push_far, ready_to_pop
 from bvlos.plan.heap import push
 from bvlos.plan.labels import distance, distances, label
 from bvlos.plan.moves import terrain_flight_cost_jit
@@ -292,17 +292,8 @@ def _dijkstra_timed(tables, moves, allowed, mask, timing, bound, goals, buf, far
     towered = htow.size > 0
     fmeta, fimeta = far.meta, far.imeta
     while True:
-        if size == 0:
-            size = refill(far, hkey, hid, max_degree)
-            if size <= 0:  # the queue is empty, or the near heap or the pool is short of room
-                size = 0
-                break
-        elif spill_due(far, size):
-            got = spill(far, hkey, hid, size, max_degree)
-            if got < 0:
-                break
-            size = got
-        if size + max_degree > hkey.size or free_blocks(far) <= max_degree:
+        size, go = ready_to_pop(far, hkey, hid, size, max_degree)
+        if not go:  # the queue is empty, or the near heap or the pool is short of room
             break
         f_base, f_scale, f_near = fmeta[0], fmeta[1], fimeta[0] + 1  # a key is near when (key - base)·scale < near
         du, u = hkey[0], hid[0]  # pop (written out)
