@@ -8,7 +8,8 @@ is two parts (measured in `docs/region.md#far-buckets`: the same searches 15-22 
 - the **near heap** (the 4-ary heap of [`bvlos.plan.heap`][bvlos.plan.heap] in ``hkey``, ``hid``) holds every entry
   whose *bucket number* is at most the current one ``C``;
 - the **far buckets** (here) hold the others, unsorted, one bucket per number above ``C``: a circular array of
-  [`N_BUCKETS`][bvlos.plan.farbuckets.N_BUCKETS] buckets and one overflow bucket for numbers beyond them.
+  [`N_BUCKETS`][bvlos.plan.farbuckets.N_BUCKETS] buckets for a window of numbers fixed at the last rebuild, and one
+  overflow bucket for the numbers beyond it.
 
 An entry's bucket number is ``floor((key - base) · scale)``, a non-decreasing function of the key, so every entry of the
 near heap comes before every far entry, and a bucket's entries before the next one's. When the near heap is empty,
@@ -16,10 +17,13 @@ the next non-empty bucket is moved into it and heapified ([`refill`][bvlos.plan.
 therefore the 4-ary heap's alone: by (key, vertex id), whatever the buckets. Stale entries are skipped by the kernel as
 before.
 
-``base`` and ``scale`` are set when the buckets are rebuilt: at the first refill, when the circular buckets are empty
-but the overflow is not, and when the bucket moved into the near heap holds far more or far fewer entries than
-[`TARGET`][bvlos.plan.farbuckets.TARGET] (at most as often as the far entries, a quarter of them, have been popped
-since the last rebuild, so the rebuilds cost O(1) per pop). Each bucket is a list of blocks of
+Until the near heap first holds more than [`SPILL`][bvlos.plan.farbuckets.SPILL] entries every key is near, so a small
+search is the 4-ary heap alone. ``base`` and ``scale`` are set when the buckets are rebuilt (the least key the base,
+the first bucket as wide as the least [`TARGET`][bvlos.plan.farbuckets.TARGET] keys): when the near heap
+[spills][bvlos.plan.farbuckets.spill] into them, when the window is used up but the overflow is not, and when the
+bucket moved into the near heap holds more than 4 × or fewer than 1/16 of ``TARGET`` entries. Other than for the
+overflow, a rebuild waits until a quarter as many entries as the far buckets hold have been moved into the near heap
+since the last one, so the rebuilds cost O(1) per pop. Each bucket is a list of blocks of
 [`BLOCK`][bvlos.plan.farbuckets.BLOCK] entries from one pool (``key``, ``vid``, ``nxt``), so appending to it writes
 memory in order.
 """

@@ -870,9 +870,8 @@ def solve_implicit(
     beyond 2³¹ vertices), 12 bytes each way, of which only the pages the search writes are faulted in
     (all of them, mapped at once, when it is expected to reach a quarter of the box or more); the queue
     holds 12 bytes per entry (one per strict improvement not yet popped, typically a small fraction of
-    the vertices) in its near heap or its far buckets ([`bvlos.plan.farbuckets`][bvlos.plan.farbuckets]). Time: each
-    settled pair vertex
-    scans its 26 neighbour cubes' sorted tower lists.
+    the vertices) in its near heap or its far buckets ([`bvlos.plan.farbuckets`][bvlos.plan.farbuckets]). Time:
+    each settled pair vertex scans its 26 neighbour cubes' sorted tower lists.
     """
     goals = check_mission(graph.n_cubes, start_flat, goal_flats)
     indptr = graph.towers.indptr
