@@ -14,6 +14,7 @@ from bvlos.plan import farbuckets as fb
 from bvlos.plan import search, timed
 from bvlos.plan.carry import SearchCarry
 from bvlos.plan.heap import pop, push
+from bvlos.plan.kernels import SearchBuffers
 from bvlos.plan.search import solve_implicit, solve_implicit_to_set
 from bvlos.plan.timed import solve_timed, time_mask
 from test_carry import case, corridor_graph, flat_in
@@ -29,19 +30,9 @@ def _drive(far, hkey, hid, size, steps, incs, fanout, pops, spare, counter):
     out_v = np.empty(steps, dtype=np.int64)
     j = counter[0]
     for i in range(pops, steps):
-        if size == 0:
-            size = fb.refill(far, hkey, hid, spare)
-            if size < 0:
-                return out_k[: i - pops], out_v[: i - pops], 0, i, True
-            if size == 0:
-                return out_k[: i - pops], out_v[: i - pops], 0, i, False
-        elif fb.spill_due(far, size):
-            got = fb.spill(far, hkey, hid, size, spare)
-            if got < 0:
-                return out_k[: i - pops], out_v[: i - pops], size, i, True
-            size = got
-        if size + spare > hkey.size or fb.free_blocks(far) <= spare:
-            return out_k[: i - pops], out_v[: i - pops], size, i, True
+        size, go = fb.ready_to_pop(far, hkey, hid, size, spare)
+        if not go:  # empty, or short of room
+            return out_k[: i - pops], out_v[: i - pops], size, i, size > 0 or fb.far_entries(far) > 0
         d, v = pop(hkey, hid, size)
         size -= 1
         out_k[i - pops], out_v[i - pops] = d, v
@@ -86,10 +77,8 @@ def _queue_pops(steps, incs, fanout, n_blocks=16, heap=64):
         ids.extend(v.tolist())
         if not short:
             return list(zip(keys, ids, strict=True)), far
-        if fb.short_of_blocks(far, size, 62):
-            far = fb.grown_buckets(far)
-        if size == 0 or size + 30 > hkey.size:
-            hkey, hid = np.concatenate([hkey, np.empty_like(hkey)]), np.concatenate([hid, np.empty_like(hid)])
+        buf, far = search.grown_queue(SearchBuffers(np.zeros(1), np.zeros(1, np.int64), hkey, hid), far, size, 30)
+        hkey, hid = buf.hkey, buf.hid
 
 
 @pytest.mark.parametrize(

@@ -101,12 +101,6 @@ def grown_buckets(far: FarBuckets) -> FarBuckets:
     )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
-def free_blocks(far):
-    """The pool's free blocks."""
-    return far.imeta[_N_FREE]
-
-
 @numba.njit(cache=True)
 def far_entries(far):
     """The entries in the far buckets."""
@@ -157,7 +151,7 @@ def _append(far, slot, d, v):
 @numba.njit(cache=True, inline="always")
 def push_far(far, d, v):
     """Put (d, v), whose key is not near ([`is_near`][bvlos.plan.farbuckets.is_near]), in its bucket (the caller ensures
-    a free block: [`free_blocks`][bvlos.plan.farbuckets.free_blocks] ≥ 1)."""
+    a free block, as [`ready_to_pop`][bvlos.plan.farbuckets.ready_to_pop] does)."""
     number = np.floor((d - far.meta[0]) * far.meta[1])
     if number >= far.imeta[_LIMIT]:
         _append(far, _OVERFLOW, d, v)
